@@ -1,0 +1,1 @@
+"""baselines: policies and experiments on the environment (reference policy, RL agents, CLI)."""

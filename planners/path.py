@@ -1,0 +1,93 @@
+"""The result of a planner: a :class:`Path` of cells with its cost and survival (Eq. 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uavthreat_env.risk import RiskMap
+
+__all__ = ["Path", "NoPathError", "path_from_cells"]
+
+
+class NoPathError(ValueError):
+    """No admissible path joins the origin and the target; the message says what to change."""
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """A path of adjacent cells from the origin to the target.
+
+    Attributes
+    ----------
+    cells : ndarray of int64
+        Flat cell ids, origin first, target last.
+    cost : float
+        Sum of the link weights (Eq. 6/7, without any §7 penalty) of its moves.
+    survival : float
+        Eq. 3: probability that one UAV flying it survives, the origin cell included.
+    length : float
+        Length of the polygon through the cell centres [m].
+    labels : object, optional
+        The planner's cost-to-go labels, to warm-start the next call (Bellman-Ford).
+    """
+
+    cells: NDArray[np.int64]
+    cost: float
+    survival: float
+    length: float
+    labels: object | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        cells = np.asarray(self.cells, dtype=np.int64).copy()
+        cells.setflags(write=False)
+        object.__setattr__(self, "cells", cells)
+
+    @property
+    def origin(self) -> int:
+        return int(self.cells[0])
+
+    @property
+    def target(self) -> int:
+        return int(self.cells[-1])
+
+    @property
+    def n_moves(self) -> int:
+        return len(self.cells) - 1
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def __repr__(self) -> str:
+        return (
+            f"Path(cells={len(self.cells)} cells {self.cells[0]}->{self.cells[-1]}, cost={self.cost:.6g}, "
+            f"survival={self.survival:.6g}, length={self.length:.6g})"
+        )
+
+
+def path_from_cells(risk: RiskMap, cells, c: float = 0.0, labels: object | None = None) -> Path:
+    """Build a :class:`Path` from a sequence of cells, checking adjacency, and compute its numbers."""
+    from .weights import link_weights
+
+    grid = risk.grid
+    idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+    if idx.size < 2:
+        raise ValueError(f"cells={idx.tolist()} has fewer than 2 cells: a path runs from origin to target.")
+    if idx.min() < 0 or idx.max() >= grid.n_cells:
+        raise ValueError(f"cells has ids outside [0, {grid.n_cells}): {idx.tolist()[:10]}...")
+    nb = grid.neighbors
+    adjacent = (nb[idx[:-1]] == idx[1:, None]).any(axis=1)
+    if not adjacent.all():
+        k = int(np.flatnonzero(~adjacent)[0])
+        raise ValueError(
+            f"cells {int(idx[k])} and {int(idx[k + 1])} (positions {k}, {k + 1}) are not adjacent: "
+            "consecutive cells of a path must be neighbours."
+        )
+    w = link_weights(risk, c)
+    cost = float(np.sum(w[idx[1:]]))
+    survival = risk.survival(idx)
+    ctr = grid.centers[idx]
+    length = float(np.sum(np.hypot(*(np.diff(ctr, axis=0).T))))
+    return Path(idx, cost, survival, length, labels)

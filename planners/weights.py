@@ -1,0 +1,76 @@
+"""Link weights of the digraph (paper §5.1, Eq. 6 and Eq. 7).
+
+Every link into cell ``j`` has the same weight, ``d_ij = -log(1 - P(S_j)) + c``, so the
+digraph is stored as one weight per cell: ``weights[j]`` is the cost of entering ``j``.
+A cell with P(S) = 1 gets weight ``inf`` and is impassable. Every planner of the project
+(Bellman-Ford, Dijkstra, D* Lite, the heading-aware planner, the team planners) takes its
+weights from :func:`link_weights`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uavthreat_env.risk import RiskMap
+
+__all__ = ["link_weights", "check_c", "kill_weights"]
+
+
+def check_c(c: object) -> float:
+    """Validate the per-move constant ``c`` of Eq. 7."""
+    try:
+        value = float(c)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"c={c!r} is not a number: give the per-move cost of Eq. 7 as a float >= 0.") from None
+    if not math.isfinite(value) or value < 0.0:
+        raise ValueError(
+            f"c={c!r} must be finite and >= 0: a negative per-move cost makes cycles of "
+            "zero-risk cells negative, and no shortest path exists."
+        )
+    return value
+
+
+def kill_weights(p_kill: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Eq. 6: ``-log(1 - P(S_j))`` per cell, ``inf`` where P(S) = 1."""
+    with np.errstate(divide="ignore"):
+        w = -np.log1p(-np.asarray(p_kill, dtype=np.float64))
+    return np.where(w < 0.0, 0.0, w)  # -log1p(-0) is -0.0
+
+
+def link_weights(risk: RiskMap, c: float = 0.0, penalty: ArrayLike | None = None) -> NDArray[np.float64]:
+    """Weight of entering each cell: Eq. 6 (``c = 0``) or Eq. 7, plus an optional penalty.
+
+    Parameters
+    ----------
+    risk : RiskMap
+    c : float
+        Constant added to every move (Eq. 7), >= 0.
+    penalty : array_like, optional
+        Extra per-cell weight (>= 0, finite), e.g. the §7 penalty on earlier vehicles' paths.
+
+    Returns
+    -------
+    ndarray, shape ``(n_cells,)``, C-contiguous float64.
+
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid, RiskMap
+    >>> risk = RiskMap.from_kill_probability(SquareGrid(1, 3), [0.0, 0.5, 1.0])
+    >>> link_weights(risk, c=0.1).round(4).tolist()
+    [0.1, 0.7931, inf]
+    """
+    if not isinstance(risk, RiskMap):
+        raise ValueError(f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability.")
+    w = kill_weights(risk.p_kill) + check_c(c)
+    if penalty is not None:
+        pen = np.asarray(penalty, dtype=np.float64)
+        pen = np.broadcast_to(pen, w.shape) if pen.ndim == 0 else pen.reshape(-1)
+        if pen.shape != w.shape:
+            raise ValueError(f"penalty has {pen.size} entries: give one per cell ({w.size}).")
+        if not np.all(np.isfinite(pen)) or np.any(pen < 0):
+            raise ValueError("penalty must be finite and >= 0 in every cell.")
+        w = w + pen
+    return np.ascontiguousarray(w)
