@@ -69,7 +69,7 @@ class Path:
 
 def path_from_cells(risk: RiskMap, cells, c: float = 0.0, labels: object | None = None) -> Path:
     """Build a :class:`Path` from a sequence of cells, checking adjacency, and compute its numbers."""
-    from .weights import link_weights
+    from .weights import link_weights_of
 
     grid = risk.grid
     idx = np.asarray(cells, dtype=np.int64).reshape(-1)
@@ -77,17 +77,15 @@ def path_from_cells(risk: RiskMap, cells, c: float = 0.0, labels: object | None 
         raise ValueError(f"cells={idx.tolist()} has fewer than 2 cells: a path runs from origin to target.")
     if idx.min() < 0 or idx.max() >= grid.n_cells:
         raise ValueError(f"cells has ids outside [0, {grid.n_cells}): {idx.tolist()[:10]}...")
-    nb = grid.neighbors
-    adjacent = (nb[idx[:-1]] == idx[1:, None]).any(axis=1)
+    adjacent = grid.adjacent(idx[:-1], idx[1:])
     if not adjacent.all():
         k = int(np.flatnonzero(~adjacent)[0])
         raise ValueError(
             f"cells {int(idx[k])} and {int(idx[k + 1])} (positions {k}, {k + 1}) are not adjacent: "
             "consecutive cells of a path must be neighbours."
         )
-    w = link_weights(risk, c)
-    cost = float(np.sum(w[idx[1:]]))
+    cost = float(np.sum(link_weights_of(risk, idx[1:], c)))
     survival = risk.survival(idx)
-    ctr = grid.centers[idx]
+    ctr = grid.center_of(idx)
     length = float(np.sum(np.hypot(*(np.diff(ctr, axis=0).T))))
     return Path(idx, cost, survival, length, labels)

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.risk import RiskMap
 
-__all__ = ["link_weights", "check_c", "kill_weights"]
+__all__ = ["link_weights", "link_weights_of", "check_c", "kill_weights"]
 
 
 def check_c(c: object) -> float:
@@ -74,3 +74,9 @@ def link_weights(risk: RiskMap, c: float = 0.0, penalty: ArrayLike | None = None
             raise ValueError("penalty must be finite and >= 0 in every cell.")
         w = w + pen
     return np.ascontiguousarray(w)
+
+
+def link_weights_of(risk: RiskMap, cells: ArrayLike, c: float = 0.0) -> NDArray[np.float64]:
+    """The Eq. 6/7 weights of entering the given cells only (no full-map array)."""
+    idx = np.asarray(cells, dtype=np.int64)
+    return kill_weights(risk.p_kill[idx]) + check_c(c)

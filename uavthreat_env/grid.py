@@ -183,6 +183,21 @@ class Grid:
             raise GridError(f"cells {a} and {b} are not adjacent on this grid.")
         return int(hit[0])
 
+    def center_of(self, cells: ArrayLike) -> NDArray[np.float64]:
+        """Centres [m] of the given flat cells, shape ``(k, 2)``, without building :attr:`centers`."""
+        idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+        r, c = np.divmod(idx, self.cols)
+        return np.stack(self._center_xy(r, c), axis=1).astype(np.float64)
+
+    def adjacent(self, a: ArrayLike, b: ArrayLike) -> NDArray[np.bool_]:
+        """Elementwise: is cell ``b`` a neighbour of cell ``a``? (no neighbour table needed)."""
+        a = np.asarray(a, dtype=np.int64)
+        b = np.asarray(b, dtype=np.int64)
+        ra, ca = np.divmod(a, self.cols)
+        rb, cb = np.divmod(b, self.cols)
+        off = self.offsets[ra % 2]  # (..., D, 2)
+        return ((off[..., 0] == (rb - ra)[..., None]) & (off[..., 1] == (cb - ca)[..., None])).any(axis=-1)
+
     def distance(self, a: int, b: int) -> float:
         """Euclidean distance between the centres of cells ``a`` and ``b`` [m]."""
         pa, pb = self.centers[self.check_cell("a", a)], self.centers[self.check_cell("b", b)]

@@ -1,0 +1,186 @@
+"""Planning entry points: :func:`plan_path` (one UAV, §5-§6) and :func:`plan_team` (§7)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from uavthreat_env.risk import RiskMap
+
+from .bellman_ford import Labels, cost_to_go
+from .dijkstra import dijkstra_cost_to_go
+from .path import NoPathError, Path
+from .weights import check_c, link_weights
+
+__all__ = ["plan_path", "plan_team", "METHODS"]
+
+METHODS = ("bellman-ford", "dijkstra")
+
+
+def _check_risk(risk: object) -> RiskMap:
+    if not isinstance(risk, RiskMap):
+        raise ValueError(
+            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability(grid, p_kill)."
+        )
+    return risk
+
+
+def _endpoints(risk: RiskMap, origin: object, target: object) -> tuple[int, int]:
+    grid = risk.grid
+    o = grid.cell_of("origin", origin)
+    t = grid.cell_of("target", target)
+    if o == t:
+        raise ValueError(f"origin and target are the same cell {grid.row_col(o)}: give two different cells.")
+    if risk.p_kill[t] >= 1.0:
+        raise NoPathError(
+            f"target {grid.row_col(t)} has P(S) = 1, so no UAV can enter it: lower its kill probability or choose another target."
+        )
+    return o, t
+
+
+def _make_path(risk: RiskMap, cells: np.ndarray, w_plain: np.ndarray, c: float, labels: Labels | None) -> Path:
+    grid = risk.grid
+    cost = float(np.sum(w_plain[cells[1:]]))
+    survival = float(np.exp(np.sum(np.log1p(-risk.p_kill[cells]))))
+    ctr = grid.center_of(cells)
+    length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
+    return Path(cells, cost, survival, length, labels)
+
+
+def plan_path(
+    risk: RiskMap,
+    origin,
+    target,
+    c: float = 0.0,
+    method: str = "bellman-ford",
+    *,
+    labels: Labels | ArrayLike | None = None,
+    penalty: ArrayLike | None = None,
+    turn_penalty: float = 0.0,
+    max_turn: float | None = None,
+    initial_heading: int | None = None,
+    r_min: float | None = None,
+) -> Path:
+    """Minimum-risk path from ``origin`` to ``target`` (Problem 1, Eq. 4/5; weights Eq. 6/7).
+
+    Parameters
+    ----------
+    risk : RiskMap
+    origin, target : (row, col) or int
+        0-based cells (or flat ids).
+    c : float
+        Per-move constant of Eq. 7 (``0`` gives the pure minimum-risk path of Eq. 6).
+    method : {"bellman-ford", "dijkstra"}
+        Bellman-Ford (Eq. 8, in-place Gauss–Seidel sweeps with early exit; labels returned
+        in ``path.labels`` for warm starts) or Dijkstra (stops when the origin is settled).
+    labels : Labels or array, optional
+        Bellman-Ford warm start, e.g. ``previous_path.labels``; exact after any rise or fall
+        of the weights.
+    penalty : array, optional
+        Extra per-cell weight used for planning only (the §7 team penalty); ``path.cost``
+        is always the plain Eq. 6/7 cost.
+    turn_penalty, max_turn, initial_heading, r_min
+        Heading-aware planning (§9): see :func:`planners.heading.plan_heading_path`.
+
+    Returns
+    -------
+    Path
+        ``cells`` origin first, ``cost`` (sum of link weights), ``survival`` (Eq. 3, origin
+        included), ``length`` [m], ``labels``.
+
+    Raises
+    ------
+    NoPathError
+        The target is unreachable from the origin (impassable cells with P(S) = 1 cut it off).
+    ValueError
+        Origin or target outside the grid, origin == target, bad ``c`` or ``method``.
+
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid, RiskMap
+    >>> risk = RiskMap.from_kill_probability(SquareGrid(3, 3), [[0, 0, 0], [0, 0.9, 0], [0, 0, 0]])
+    >>> p = plan_path(risk, (0, 0), (2, 2), c=0.1)   # three moves around the threat
+    >>> p.cells.tolist(), round(p.cost, 3), p.survival
+    ([0, 1, 5, 8], 0.3, 1.0)
+    """
+    risk = _check_risk(risk)
+    c = check_c(c)
+    if method not in METHODS:
+        raise ValueError(f"method={method!r} is unknown: use one of {METHODS}.")
+    if turn_penalty or max_turn is not None or initial_heading is not None or r_min is not None:
+        from .heading import plan_heading_path
+
+        if labels is not None or penalty is not None:
+            raise ValueError("labels and penalty are not supported with heading-aware planning (turn_penalty, max_turn, initial_heading, r_min).")
+        return plan_heading_path(
+            risk, origin, target, c=c, turn_penalty=turn_penalty, max_turn=max_turn, initial_heading=initial_heading, r_min=r_min
+        )
+    o, t = _endpoints(risk, origin, target)
+    grid = risk.grid
+    w_plain = link_weights(risk, c)
+    w = w_plain if penalty is None else link_weights(risk, c, penalty)
+    if method == "dijkstra":
+        if labels is not None:
+            raise ValueError("labels (warm start) is a Bellman-Ford feature: use method='bellman-ford'.")
+        lab = dijkstra_cost_to_go(grid, w, t, stop_at=o)
+        keep = None
+    else:
+        if isinstance(labels, Labels) and (labels.grid != grid or labels.target != t):
+            raise ValueError(
+                f"labels were computed for target {labels.grid.row_col(labels.target)} on {labels.grid!r}: "
+                "warm-start only with labels of the same grid and target."
+            )
+        lab = cost_to_go(grid, w, t, init=labels)
+        keep = lab
+    if not np.isfinite(lab.distance[o]):
+        raise NoPathError(
+            f"no path from origin {grid.row_col(o)} to target {grid.row_col(t)}: cells with P(S) = 1 cut them apart. "
+            "Lower those kill probabilities or move the origin or target."
+        )
+    cells = lab.path_from(o)
+    return _make_path(risk, cells, w_plain, c, keep)
+
+
+def plan_team(
+    risk: RiskMap,
+    origin,
+    target,
+    n_uavs: int,
+    penalty: float,
+    c: float = 0.0,
+    method: str = "bellman-ford",
+) -> list[Path]:
+    """Paths for ``n_uavs`` UAVs planned one after another with penalties (paper §7).
+
+    i) plan vehicle 1 on the map; ii) add ``penalty`` (link-weight units) to every cell of
+    its path, origin and target excepted; iii) plan vehicle 2 on the penalised map; iv)
+    repeat. Penalties accumulate: a cell on two earlier paths carries ``2 * penalty``.
+    ``penalty = 0`` gives every UAV the same path. Each ``Path.cost`` and ``survival`` is on
+    the plain map. Bellman-Ford reuses each vehicle's labels to warm-start the next.
+
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid, RiskMap
+    >>> risk = RiskMap.from_kill_probability(SquareGrid(3, 4), 0.1)
+    >>> [p.cells.tolist() for p in plan_team(risk, (1, 0), (1, 3), 2, penalty=1.0)]
+    [[4, 5, 2, 7], [4, 9, 6, 7]]
+    """
+    risk = _check_risk(risk)
+    if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
+        raise ValueError(f"n_uavs={n_uavs!r} must be an int >= 1.")
+    try:
+        pen = float(penalty)
+    except (TypeError, ValueError):
+        raise ValueError(f"penalty={penalty!r} is not a number: give a link-weight penalty >= 0.") from None
+    if not np.isfinite(pen) or pen < 0:
+        raise ValueError(f"penalty={penalty!r} must be finite and >= 0 (link-weight units).")
+    o, t = _endpoints(risk, origin, target)
+    extra = np.zeros(risk.grid.n_cells)
+    paths: list[Path] = []
+    labels = None
+    for _ in range(int(n_uavs)):
+        p = plan_path(risk, o, t, c, method, labels=labels, penalty=extra if extra.any() else None)
+        paths.append(p)
+        labels = p.labels
+        extra[p.cells[1:-1]] += pen
+    return paths

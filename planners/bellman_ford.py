@@ -1,0 +1,540 @@
+"""Bellman-Ford cost-to-go labels toward the target (paper §5.2, Eq. 8), compiled with numba.
+
+The digraph of §5.1 has one weight per entered cell (``d_ij = w[j]``, see
+:mod:`planners.weights`), and adjacency is symmetric, so the labels ``D_i`` (the least cost
+from cell ``i`` to the target) satisfy Eq. 8, ``D_i = min_j (w[j] + D_j)`` for ``i != T`` with
+``D_T = 0``.
+
+How it is computed
+------------------
+*Cold start.* Eq. 8 is iterated in place (Gauss–Seidel): each sweep visits every cell and
+replaces ``D_i`` by ``min(D_i, min_j w[j] + D_j)`` using the labels already updated in this sweep.
+Successive sweeps alternate between four visiting orders (rows up/down x columns left/right),
+so information travels along every direction of the grid within a few sweeps; the iteration
+stops as soon as a sweep changes nothing (early exit), which is the fixed point of Eq. 8.
+When sweeps stop paying (few labels change per sweep, as on maze-like maps), the iteration
+continues as a FIFO label-correcting queue (Bellman-Ford-Moore) seeded with the cells changed
+in the last sweep, which is the asynchronous form of the same iteration.
+
+*Successors.* A cell's successor is set only when its label strictly decreases, which keeps
+the successor graph a tree rooted at the target even on zero-weight plateaus (where Eq. 8
+has ties and zero-length cycles), and makes every finite label exactly ``w[succ] + D[succ]``.
+
+*Warm start.* §5.2's point is that the labels survive changes of the link weights. After a
+weight **falls**, old labels are upper bounds and relaxing from the changed cells is correct.
+After a weight **rises**, the old labels of every cell whose successor chain enters the risen
+cell are too low, and the plain min-update would keep them (a wrong answer); so those cells
+(the risen cells' subtrees of the successor tree) are invalidated first, re-seeded from their
+valid neighbours, and relaxed with the queue. Work is proportional to the affected region.
+Given bare labels (without successors and the weights they were computed for), the labels
+are first checked against Eq. 8 on the new weights: every cell whose chain of best neighbours
+meets a label that is too low, or loops, is invalidated, so any initial labels give the
+exact answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uavthreat_env.grid import Grid
+
+__all__ = ["Labels", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
+
+_INF = np.inf
+
+
+@dataclass(frozen=True, eq=False)
+class Labels:
+    """Cost-to-go labels toward ``target`` (Eq. 8) and the weights they are exact for.
+
+    Attributes
+    ----------
+    distance : (n_cells,) float64
+        ``D_i``, least cost from cell i to the target; ``inf`` where the target is unreachable.
+    successor : (n_cells,) int32
+        Next cell on a least-cost path; ``-1`` at the target and where unreachable.
+    weights : (n_cells,) float64
+        The link weights (weight of entering each cell) the labels were computed for.
+    target : int
+        Flat id of the target.
+    sweeps : int
+        Gauss–Seidel sweeps of the last computation (0 for a pure queue repair).
+    relaxations : int
+        Label updates done by the queue phase of the last computation.
+    """
+
+    distance: NDArray[np.float64]
+    successor: NDArray[np.int32]
+    weights: NDArray[np.float64]
+    target: int
+    grid: Grid
+    sweeps: int = 0
+    relaxations: int = 0
+
+    def path_from(self, origin: int) -> NDArray[np.int64]:
+        """Cells of the least-cost path from ``origin`` (flat id) to the target."""
+        return _follow(self.successor, int(origin), int(self.target))
+
+
+# --------------------------------------------------------------------------- kernels
+@numba.njit(cache=True)
+def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, min_changes):
+    """Gauss–Seidel sweeps of Eq. 8 in place. Returns (sweeps, changes in the last sweep).
+
+    Stops when a sweep changes nothing, after ``max_sweeps``, or when a sweep changes fewer
+    than ``min_changes`` labels (the caller then continues with the queue).
+    """
+    ndir = off.shape[1]
+    s = 0
+    last = 0
+    while s < max_sweeps:
+        order = s % 4
+        row_up = order == 0 or order == 2
+        col_up = order == 0 or order == 3
+        changes = 0
+        for ri in range(rows):
+            r = ri if row_up else rows - 1 - ri
+            par = r & 1
+            for ci in range(cols):
+                c = ci if col_up else cols - 1 - ci
+                i = r * cols + c
+                if i == target:
+                    continue
+                best = dist[i]
+                bj = -1
+                for k in range(ndir):
+                    nr = r + off[par, k, 0]
+                    nc = c + off[par, k, 1]
+                    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                        continue
+                    j = nr * cols + nc
+                    cand = w[j] + dist[j]
+                    if cand < best:
+                        best = cand
+                        bj = j
+                if bj >= 0:
+                    dist[i] = best
+                    succ[i] = bj
+                    stamp[i] = s
+                    changes += 1
+        s += 1
+        last = changes
+        if changes == 0 or changes < min_changes:
+            break
+    return s, last
+
+
+@numba.njit(cache=True)
+def _queue_relax(w, rows, cols, off, target, dist, succ, queue, inq, head, count):
+    """FIFO label-correcting relaxation (Bellman-Ford-Moore) from the queued cells.
+
+    ``queue`` is a circular buffer of capacity n_cells holding ``count`` cells from ``head``;
+    a queued cell ``u`` offers ``w[u] + D_u`` to each neighbour. Returns the number of label updates.
+    """
+    n = rows * cols
+    ndir = off.shape[1]
+    updates = 0
+    tail = (head + count) % n
+    while count > 0:
+        u = queue[head]
+        head += 1
+        if head == n:
+            head = 0
+        count -= 1
+        inq[u] = False
+        cand = w[u] + dist[u]
+        if not cand < _INF:
+            continue
+        r = u // cols
+        c = u - r * cols
+        par = r & 1
+        for k in range(ndir):
+            nr = r + off[par, k, 0]
+            nc = c + off[par, k, 1]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            i = nr * cols + nc
+            if i == target:
+                continue
+            if cand < dist[i]:
+                dist[i] = cand
+                succ[i] = u
+                updates += 1
+                if not inq[i]:
+                    inq[i] = True
+                    queue[tail] = i
+                    tail += 1
+                    if tail == n:
+                        tail = 0
+                    count += 1
+    return updates
+
+
+@numba.njit(cache=True)
+def _seed_from_stamp(stamp, last_sweep, queue, inq):
+    n = stamp.shape[0]
+    count = 0
+    for i in range(n):
+        if stamp[i] == last_sweep:
+            queue[count] = i
+            inq[i] = True
+            count += 1
+    return count
+
+
+@numba.njit(cache=True)
+def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark):
+    """Set ``D = inf`` on every cell whose successor chain enters one of ``roots``.
+
+    The children of a cell ``j`` are its neighbours ``i`` with ``succ[i] == j``; found locally,
+    so the work is proportional to the invalidated region. Marked cells get ``mark[i] = True``
+    and are left in ``stack[:count]``; returns ``count``.
+    """
+    ndir = off.shape[1]
+    count = 0
+    top = 0
+    # stack[:count] holds every invalidated cell; top walks it as a work list.
+    for q in range(nroots):
+        j = roots[q]
+        r = j // cols
+        c = j - r * cols
+        par = r & 1
+        for k in range(ndir):
+            nr = r + off[par, k, 0]
+            nc = c + off[par, k, 1]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            i = nr * cols + nc
+            if succ[i] == j and not mark[i]:
+                mark[i] = True
+                stack[count] = i
+                count += 1
+    while top < count:
+        j = stack[top]
+        top += 1
+        r = j // cols
+        c = j - r * cols
+        par = r & 1
+        for k in range(ndir):
+            nr = r + off[par, k, 0]
+            nc = c + off[par, k, 1]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            i = nr * cols + nc
+            if succ[i] == j and not mark[i]:
+                mark[i] = True
+                stack[count] = i
+                count += 1
+    for q in range(count):
+        i = stack[q]
+        dist[i] = _INF
+        succ[i] = -1
+    return count
+
+
+@numba.njit(cache=True)
+def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, queue, inq, head, count):
+    """Give each of ``cells`` its best label from its neighbours and queue it if finite."""
+    n = rows * cols
+    ndir = off.shape[1]
+    tail = (head + count) % n
+    for q in range(ncells):
+        i = cells[q]
+        if i == target:
+            continue
+        r = i // cols
+        c = i - r * cols
+        par = r & 1
+        best = dist[i]
+        bj = -1
+        for k in range(ndir):
+            nr = r + off[par, k, 0]
+            nc = c + off[par, k, 1]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            j = nr * cols + nc
+            cand = w[j] + dist[j]
+            if cand < best:
+                best = cand
+                bj = j
+        if bj >= 0:
+            dist[i] = best
+            succ[i] = bj
+        if dist[i] < _INF and not inq[i]:
+            inq[i] = True
+            queue[tail] = i
+            tail += 1
+            if tail == n:
+                tail = 0
+            count += 1
+    return count
+
+
+@numba.njit(cache=True)
+def _validate_bare(w, rows, cols, off, target, dist, succ, state):
+    """Check bare labels against Eq. 8 on weights ``w``; invalidate the untrustworthy ones.
+
+    For each cell the best neighbour (successor) is recomputed. A label is kept only if every
+    cell on its chain of successors has a label no lower than its Eq. 8 right-hand side and the
+    chain reaches the target without a loop; such a label is the cost of a real path or more,
+    an upper bound, which the queue can then lower to the exact value. Returns the number of
+    invalidated cells.
+    """
+    n = rows * cols
+    ndir = off.shape[1]
+    # state: 0 unknown, 1 trusted, 2 invalid, 3 on the current chain
+    dist[target] = 0.0
+    for i in range(n):
+        state[i] = 0
+        succ[i] = -1
+    for i in range(n):
+        if i == target:
+            continue
+        if not dist[i] < _INF:
+            state[i] = 2
+            dist[i] = _INF
+            continue
+        r = i // cols
+        c = i - r * cols
+        par = r & 1
+        best = _INF
+        bj = -1
+        for k in range(ndir):
+            nr = r + off[par, k, 0]
+            nc = c + off[par, k, 1]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            j = nr * cols + nc
+            cand = w[j] + dist[j]
+            if cand < best:
+                best = cand
+                bj = j
+        if bj < 0 or dist[i] < best:  # too low for Eq. 8 (or nothing reachable): not trusted
+            state[i] = 2
+        else:
+            succ[i] = bj
+    state[target] = 1
+    succ[target] = -1
+    invalid = 0
+    for i0 in range(n):
+        if state[i0] != 0:
+            continue
+        # walk the chain, marking it; then assign the verdict along it
+        i = i0
+        while state[i] == 0:
+            state[i] = 3
+            i = succ[i]
+        verdict = 1 if state[i] == 1 else 2  # a 3 here means a loop
+        i = i0
+        while state[i] == 3:
+            state[i] = verdict
+            i = succ[i]
+    for i in range(n):
+        if state[i] == 2:
+            dist[i] = _INF
+            succ[i] = -1
+            invalid += 1
+    return invalid
+
+
+@numba.njit(cache=True)
+def _follow_kernel(succ, origin, target, out):
+    n = succ.shape[0]
+    i = origin
+    k = 0
+    out[k] = i
+    while i != target:
+        i = succ[i]
+        if i < 0 or k + 1 >= n:
+            return -1
+        k += 1
+        out[k] = i
+    return k + 1
+
+
+def _follow(successor: NDArray[np.int32], origin: int, target: int) -> NDArray[np.int64]:
+    out = np.empty(successor.shape[0], dtype=np.int64)
+    k = _follow_kernel(successor, origin, target, out)
+    if k < 0:
+        raise RuntimeError("successor chain does not reach the target")  # labels are inconsistent
+    return out[:k].copy()
+
+
+# --------------------------------------------------------------------------- drivers
+def _grid_args(grid: Grid) -> tuple[int, int, NDArray[np.int64]]:
+    return grid.rows, grid.cols, np.ascontiguousarray(grid.offsets)
+
+
+def _check_weights(grid: Grid, weights: ArrayLike) -> NDArray[np.float64]:
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    if w.shape != (grid.n_cells,):
+        raise ValueError(f"weights has shape {w.shape}: give one link weight per cell ({grid.n_cells},).")
+    if np.isnan(w).any() or (w < 0).any():
+        bad = int(np.flatnonzero(np.isnan(w) | (w < 0))[0])
+        raise ValueError(
+            f"weights[{bad}] is {w[bad]!r}: link weights must be >= 0 (inf = impassable); "
+            "build them with planners.link_weights."
+        )
+    return w
+
+
+def _solve(w, grid, target, dist, succ, max_sweeps=64):
+    """Run sweeps then the queue on prepared arrays; returns (sweeps, relaxations)."""
+    rows, cols, off = _grid_args(grid)
+    n = grid.n_cells
+    stamp = np.full(n, -1, dtype=np.int32)
+    # Switch to the queue once a sweep changes under 1/32 of the cells: sweeps then mostly
+    # re-read settled labels, while the queue touches only the changing frontier.
+    sweeps, last = _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, max(1, n // 32))
+    relax = 0
+    if last > 0:
+        queue = np.empty(n, dtype=np.int32)
+        inq = np.zeros(n, dtype=np.bool_)
+        count = _seed_from_stamp(stamp, sweeps - 1, queue, inq)
+        relax = _queue_relax(w, rows, cols, off, target, dist, succ, queue, inq, 0, count)
+    return sweeps, relax
+
+
+def cost_to_go(grid: Grid, weights: ArrayLike, target: int, init: ArrayLike | Labels | None = None) -> Labels:
+    """Bellman-Ford labels ``D_i`` (least cost from each cell to ``target``) by Eq. 8.
+
+    Parameters
+    ----------
+    grid : Grid
+    weights : (n_cells,) array
+        Weight of entering each cell (:func:`planners.link_weights`); ``inf`` is impassable.
+    target : int
+        Flat id of the target cell.
+    init : Labels or array, optional
+        Warm start. A :class:`Labels` (e.g. ``path.labels`` of an earlier plan) is repaired
+        locally from the difference between its weights and ``weights``; bare distances are
+        validated against Eq. 8 first. The result is exact either way.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from uavthreat_env import SquareGrid
+    >>> lab = cost_to_go(SquareGrid(3, 3, connectivity=4), np.ones(9), target=0)
+    >>> lab.distance.reshape(3, 3).tolist()
+    [[0.0, 1.0, 2.0], [1.0, 2.0, 3.0], [2.0, 3.0, 4.0]]
+    """
+    w = _check_weights(grid, weights)
+    target = grid.check_cell("target", target)
+    if isinstance(init, Labels):
+        return repair_labels(init, w)
+    n = grid.n_cells
+    succ = np.full(n, -1, dtype=np.int32)
+    if init is None:
+        dist = np.full(n, _INF)
+        dist[target] = 0.0
+    else:
+        dist = np.array(init, dtype=np.float64).reshape(-1)
+        if dist.shape != (n,):
+            raise ValueError(f"labels has {dist.size} entries: give one label per cell ({n}).")
+        if np.isnan(dist).any():
+            raise ValueError("labels contain NaN: give finite labels or inf (unknown).")
+        rows, cols, off = _grid_args(grid)
+        _validate_bare(w, rows, cols, off, target, dist, succ, np.empty(n, dtype=np.int8))
+    sweeps, relax = _solve(w, grid, target, dist, succ)
+    return Labels(dist, succ, w.copy(), target, grid, sweeps, relax)
+
+
+class IncrementalBellmanFord:
+    """Bellman-Ford labels kept up to date in place while link weights change (§5.2).
+
+    ``update(cells, weights)`` changes the weights of some cells and repairs the labels
+    locally: risen cells' subtrees are invalidated and re-seeded, fallen cells are relaxed
+    from; the queue then restores Eq. 8 exactly. Work is proportional to the affected region.
+    """
+
+    def __init__(self, grid: Grid, weights: ArrayLike, target: int, labels: Labels | None = None) -> None:
+        self.grid = grid
+        self._rows, self._cols, self._off = _grid_args(grid)
+        n = grid.n_cells
+        if labels is not None:
+            lab = repair_labels(labels, _check_weights(grid, weights))
+        else:
+            lab = cost_to_go(grid, weights, target)
+        self.target = lab.target
+        self.weights = lab.weights.copy()
+        self.distance = lab.distance.copy()
+        self.successor = lab.successor.copy()
+        self._queue = np.empty(n, dtype=np.int32)
+        self._inq = np.zeros(n, dtype=np.bool_)
+        self._mark = np.zeros(n, dtype=np.bool_)
+        self._stack = np.empty(n, dtype=np.int32)
+        self.relaxations = 0
+        self.invalidated = 0
+
+    def update(self, cells: ArrayLike, weights: ArrayLike) -> None:
+        """Set ``weights[cells]`` and repair the labels. ``cells`` are flat ids."""
+        idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+        neww = np.broadcast_to(np.asarray(weights, dtype=np.float64), idx.shape).copy()
+        n = self.grid.n_cells
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ValueError(f"cells has ids outside [0, {n}): give flat cell ids of the grid.")
+        if np.isnan(neww).any() or (neww < 0).any():
+            raise ValueError("weights must be >= 0 (inf = impassable) for every changed cell.")
+        # last write wins for duplicated cells, as with numpy fancy assignment
+        _, last = np.unique(idx[::-1], return_index=True)
+        keep = idx.size - 1 - last
+        idx, neww = idx[keep], neww[keep]
+        old = self.weights[idx]
+        rose = idx[neww > old].astype(np.int32)
+        fell = idx[neww < old].astype(np.int32)
+        if rose.size == 0 and fell.size == 0:
+            return
+        self.weights[idx] = neww
+        self._repair(rose, fell)
+
+    def _repair(self, rose: NDArray[np.int32], fell: NDArray[np.int32]) -> None:
+        rows, cols, off = self._rows, self._cols, self._off
+        dist, succ, w = self.distance, self.successor, self.weights
+        count = 0
+        inval = 0
+        if rose.size:
+            inval = _invalidate_subtrees(rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark)
+            self._mark[self._stack[:inval]] = False
+            count = _reseed(w, rows, cols, off, self.target, dist, succ, self._stack, inval, self._queue, self._inq, 0, 0)
+        if fell.size:
+            # A fallen cell offers a cheaper entry to its neighbours: queue it.
+            fresh = fell[~self._inq[fell] & (dist[fell] < _INF)]
+            self._queue[count : count + fresh.size] = fresh
+            self._inq[fresh] = True
+            count += fresh.size
+        self.relaxations = int(_queue_relax(w, rows, cols, off, self.target, dist, succ, self._queue, self._inq, 0, count))
+        self.invalidated = int(inval)
+
+    def labels(self) -> Labels:
+        """A snapshot of the current labels."""
+        return Labels(self.distance.copy(), self.successor.copy(), self.weights.copy(), self.target, self.grid, 0, self.relaxations)
+
+    def path_from(self, origin: int) -> NDArray[np.int64]:
+        return _follow(self.successor, int(origin), self.target)
+
+
+def repair_labels(labels: Labels, weights: ArrayLike) -> Labels:
+    """Exact labels for new ``weights``, repaired from ``labels`` (which is not modified)."""
+    if not isinstance(labels, Labels):
+        raise ValueError(f"labels={labels!r} is not a Labels object (e.g. path.labels of a Bellman-Ford plan).")
+    grid = labels.grid
+    w = _check_weights(grid, weights)
+    inc = IncrementalBellmanFord.__new__(IncrementalBellmanFord)
+    inc.grid = grid
+    inc._rows, inc._cols, inc._off = _grid_args(grid)
+    n = grid.n_cells
+    inc.target = labels.target
+    inc.weights = labels.weights.copy()
+    inc.distance = labels.distance.copy()
+    inc.successor = labels.successor.copy()
+    inc._queue = np.empty(n, dtype=np.int32)
+    inc._inq = np.zeros(n, dtype=np.bool_)
+    inc._mark = np.zeros(n, dtype=np.bool_)
+    inc._stack = np.empty(n, dtype=np.int32)
+    changed = np.flatnonzero(w != inc.weights)
+    inc.update(changed, w[changed])
+    return Labels(inc.distance, inc.successor, inc.weights, inc.target, grid, 0, inc.relaxations)
