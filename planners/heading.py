@@ -45,6 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 
+from .bellman_ford import cost_to_go
 from .path import NoPathError, Path, path_from_cells
 from .weights import check_c, link_weights
 
@@ -172,7 +173,11 @@ def heading_sequence(grid: Grid, cells: ArrayLike) -> NDArray[np.int64]:
         raise ValueError(f"cells has ids outside [0, {grid.n_cells}): {idx.tolist()[:10]}")
     if idx.size < 2:
         return np.zeros(0, dtype=np.int64)
-    hit = grid.neighbors[idx[:-1]] == idx[1:, None]  # (moves, D)
+    # Match each move's (d_row, d_col) against the offsets table of its row parity: no
+    # (n_cells, D) neighbour table is built, which matters on 1000x1000 grids.
+    r, c = np.divmod(idx, grid.cols)
+    off = grid.offsets[r[:-1] % 2]  # (moves, D, 2)
+    hit = (off[:, :, 0] == np.diff(r)[:, None]) & (off[:, :, 1] == np.diff(c)[:, None])
     ok = hit.any(axis=1)
     if not ok.all():
         k = int(np.flatnonzero(~ok)[0])
@@ -192,7 +197,9 @@ def _turn_steps(headings: NDArray[np.int64], d: int, initial_heading: int) -> ND
     return np.minimum(dk, d - dk)
 
 
-def turn_angles(grid: Grid, cells: ArrayLike, initial_heading: int | None = None) -> NDArray[np.float64]:
+def turn_angles(
+    grid: Grid, cells: ArrayLike, initial_heading: int | None = None
+) -> NDArray[np.float64]:
     """Heading change [deg] at each vertex of ``cells`` (and at the origin if ``initial_heading``)."""
     h0 = _check_initial_heading(grid, initial_heading)
     steps = _turn_steps(heading_sequence(grid, cells), grid.max_degree, h0)
@@ -403,47 +410,42 @@ class HeadingPlan:
         return len(np.unique(self.path.cells)) == len(self.path.cells)
 
 
-def _cut_loops(cells: NDArray[np.int64], grid: Grid, initial_heading: int, max_steps: int) -> NDArray[np.int64]:
+def _cut_loops(
+    cells: NDArray[np.int64], grid: Grid, initial_heading: int, max_steps: int
+) -> NDArray[np.int64]:
     """Cut every loop ``i ... i`` of a walk whose shortcut keeps the turn at ``i`` within the limit.
 
     Never raises the cost (see the module docstring), so an optimal walk stays optimal.
     """
     d = grid.max_degree
-    cells = [int(x) for x in cells]
+    walk = [int(x) for x in cells]
     changed = True
     while changed:
         changed = False
-        last = {cell: p for p, cell in enumerate(cells)}
-        for p, cell in enumerate(cells):
+        headings = heading_sequence(grid, walk)  # headings[p] is the move walk[p] -> walk[p + 1]
+        last = {cell: p for p, cell in enumerate(walk)}
+        for p, cell in enumerate(walk):
             q = last[cell]
             if q == p:
                 continue
-            if p > 0:
-                h_in = grid.direction_between(cells[p - 1], cell)
-            else:
-                h_in = initial_heading
-            if h_in >= 0 and q + 1 < len(cells):
-                h_out = grid.direction_between(cell, cells[q + 1])
-                dk = abs(h_out - h_in) % d
+            h_in = int(headings[p - 1]) if p > 0 else initial_heading
+            if h_in >= 0 and q + 1 < len(walk):
+                dk = abs(int(headings[q]) - h_in) % d
                 if min(dk, d - dk) > max_steps:
-                    continue
-            cells = cells[: p + 1] + cells[q + 1 :]
+                    continue  # this loop is how the walk turns around within the limit
+            walk = walk[: p + 1] + walk[q + 1 :]
             changed = True
             break
-    return np.asarray(cells, dtype=np.int64)
+    return np.asarray(walk, dtype=np.int64)
 
 
 def _heuristic(weights: NDArray[np.float64], grid: Grid, target: int) -> NDArray[np.float64]:
-    """Consistent A* heuristic: the plain minimum cost from each cell to the target.
+    """Consistent A* heuristic: the plain minimum cost from each cell to the target (Eq. 8).
 
-    Zeros (plain Dijkstra, still exact) when the plain planners' cost-to-go is not available.
+    A lower bound on the heading-aware cost-to-go, since turn costs are >= 0 and a turn limit
+    only removes walks; ``inf`` marks cells from which the target is unreachable.
     """
-    try:
-        from .api import cost_to_go  # the plain planners' labels (one implementation)
-    except ImportError:
-        return np.zeros(grid.n_cells)
-    labels = cost_to_go(weights, grid, target)
-    return np.ascontiguousarray(np.asarray(labels.dist, dtype=np.float64))
+    return np.ascontiguousarray(cost_to_go(grid, weights, target).distance, dtype=np.float64)
 
 
 def plan_heading(
@@ -568,4 +570,6 @@ def plan_heading_path(
     ``Path.cost`` is the link-weight sum without turn costs; use :func:`turn_cost` /
     :func:`count_heading_changes` on its cells, or :func:`plan_heading`, for the turns.
     """
-    return plan_heading(risk, origin, target, c, turn_penalty, max_turn, initial_heading, r_min).path
+    return plan_heading(
+        risk, origin, target, c, turn_penalty, max_turn, initial_heading, r_min
+    ).path
