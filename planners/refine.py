@@ -1,0 +1,730 @@
+"""Polygonal path through a channel of cells and its smoothing by arcs of radius ``r_min``.
+
+Paper §6.1 (the polygonal path) and §6.2 (path refinement, Eq. 9 and Eq. 10).
+
+Geometry of one vertex (Eq. 9)
+------------------------------
+At a vertex ``V`` the path comes in along the unit vector ``u_in`` and leaves along
+``u_out``. Let ``phi`` in ``[0, pi)`` be the *deflection* (the change of heading, "turn
+angle") and ``alpha = pi - phi`` the angle between the two segments at ``V``. The circle of
+radius ``r`` tangent to both segments touches them at distance
+
+    d = r * tan(phi / 2) = r * cot(alpha / 2)
+
+from ``V`` (Figure 6.4). So the ``theta`` of Eq. 9, ``d = r_min * tan(theta)``, is **half the
+deflection**, ``theta = phi / 2 = (pi - alpha) / 2``. The paper's "minimum angle between
+vertices 2 pi / 3 gives minimum theta pi / 6" is the gentlest hexagonal turn (60°). But ``d``
+grows with ``theta``, so the turn that limits ``r_min`` is the *sharpest* one the path makes,
+not the gentlest: on a hex grid a path may also turn by 120° (``theta = pi / 3``), on a
+square-8 grid by 45°, 90° or 135° (``theta`` = pi/8, pi/4, 3 pi/8), on a square-4 grid only
+by 90° (``theta = pi / 4``, the paper's value for squares). A 180° turn would revisit a cell.
+
+The condition this module enforces (Eq. 10, re-derived)
+--------------------------------------------------------
+Waypoints are ``P_1`` (origin point, in cell ``a_1``), the centres ``P_i = c(a_i)`` for
+``2 <= i <= l - 1``, and ``P_l`` (target point, in cell ``a_l``). Each interior vertex ``P_i``
+gets the arc tangent to its two segments, with tangent length ``d_i = r_min tan(phi_i / 2)``.
+The code requires, at every interior vertex ``i``,
+
+    d_i <= b_in(i)  and  d_i <= b_out(i),
+
+where the *budget* ``b`` of a segment at ``P_i`` is the length of the part of that segment
+that lies in the cell ``a_i``:
+
+* for a segment between two centres this is **half its length**: ``s / 2`` for an edge move
+  (hex and square) and ``sqrt(2) s / 2`` for a diagonal move of a square-8 grid (``s`` is
+  ``grid.cell_size``), because a segment between adjacent centres leaves one cell and enters
+  the next at its midpoint (the shared edge's midpoint, or the shared corner). Both ends of
+  such a segment may carry an arc, so neither may take more than half of it;
+* for the first segment ``P_1 P_2`` (no arc at ``P_1``) it is the part of that segment inside
+  ``a_2`` (never less than the cell's inradius ``s / 2``; exactly half the segment when
+  ``P_1`` is the centre of ``a_1``), and likewise for the last segment.
+
+Why this guarantees the channel: the arc at ``P_i`` lies in the triangle formed by ``P_i`` and
+its two tangent points (it is bounded by the two tangent lines and the chord). With the budget
+above, both tangent points lie in cell ``a_i``, and so does ``P_i``; cells are convex, so the
+triangle, and the arc, lie in cell ``a_i``. The straight pieces lie on the polygon, and a
+segment between adjacent centres lies in the union of their two cells. Hence, **with the
+default origin and target points (cell centres) the whole refined curve lies in the channel
+cells** ``a_1 ... a_l``. With other origin/target points, only the first leg before it enters
+``a_2`` and the last leg after it leaves ``a_{l-1}`` may cross other cells (the paper's
+"possible exceptions at the origin and target cells"). We do not let the arc at ``P_2`` run
+into ``a_1``: the union of two adjacent cells is not convex (hex cells, diagonal moves through
+a corner), so that arc could cross a third cell.
+
+For a turn between grid moves ``k_in -> k_out`` this gives ``r_min <= min(b_in, b_out) /
+tan(phi / 2)``. Worked out for ``cell_size = s``:
+
+============  ===========  ==========================================  ==============
+grid          turn         largest r_min                               value
+============  ===========  ==========================================  ==============
+square-4      90°          (s / 2) / tan(45°) = s / 2                  0.500 s
+square-8      45°          (s / 2) / tan(22.5°) = (1 + sqrt 2) s / 2    1.207 s
+square-8      90° edges    (s / 2) / tan(45°) = s / 2                  0.500 s
+square-8      90° diags    (sqrt 2 s / 2) / tan(45°) = s / sqrt 2      0.707 s
+square-8      135°         (s / 2) / tan(67.5°) = (sqrt 2 - 1) s / 2    0.207 s
+hex           60°          (s / 2) / tan(30°) = sqrt(3) s / 2          0.866 s
+hex           120°         (s / 2) / tan(60°) = s / (2 sqrt 3)         0.289 s
+============  ===========  ==========================================  ==============
+
+(The paper's Eq. 10 for hexagons, ``s >= r_min tan(pi / 6)``, lets one arc take the whole
+segment; with arcs at both ends of a segment it must be ``s / 2 >= r_min tan(pi / 6)``, and
+it only covers 60° turns.) :func:`max_r_min` gives the largest ``r_min`` for which every turn
+the grid allows (or every turn up to ``max_turn`` direction steps) can be smoothed;
+:func:`max_turn_for_r_min` is its inverse, for turn-limited planning (issue 7).
+
+Examples
+--------
+>>> from uavthreat_env.grid import SquareGrid
+>>> g = SquareGrid(3, 3, connectivity=4)
+>>> cells = [g.index(0, 0), g.index(0, 1), g.index(1, 1)]   # east, then north: a 90° turn
+>>> curve = refine_path(g, cells, r_min=0.5)
+>>> [type(s).__name__ for s in curve.segments]
+['LineSegment', 'ArcSegment', 'LineSegment']
+>>> round(curve.length, 6) == round(2 - 2 * 0.5 + 0.5 * np.pi / 2, 6)
+True
+>>> round(max_r_min(g), 6), max_turn_for_r_min(g, 0.6)
+(0.5, 0)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uavthreat_env.grid import Grid
+
+__all__ = [
+    "RefinementError",
+    "LineSegment",
+    "ArcSegment",
+    "Violation",
+    "RefinedPath",
+    "polygonal_path",
+    "refine_path",
+    "max_r_min",
+    "check_r_min",
+    "max_turn_for_r_min",
+    "allowed_turns",
+]
+
+# A turn smaller than this is treated as straight (no arc) [rad].
+_COLLINEAR = 1e-9
+# Relative slack on the budget test, so r_min == max_r_min(grid) passes despite rounding.
+_SLACK = 1e-9
+
+
+class RefinementError(ValueError):
+    """``r_min`` is too large to smooth some vertex inside its cell (§6.2).
+
+    Attributes
+    ----------
+    violations : tuple of Violation
+        Every vertex that could not be smoothed, with the largest ``r_min`` that would work.
+    """
+
+    def __init__(self, message: str, violations: tuple[Violation, ...] = ()) -> None:
+        super().__init__(message)
+        self.violations = violations
+
+
+# --------------------------------------------------------------------------- segments
+@dataclass(frozen=True)
+class LineSegment:
+    """A straight piece from ``start`` to ``end`` [m]."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+
+    @property
+    def length(self) -> float:  # [m]
+        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+
+    @property
+    def heading(self) -> float:
+        """Direction of travel [rad], counter-clockwise from east."""
+        return math.atan2(self.end[1] - self.start[1], self.end[0] - self.start[0])
+
+    def evaluate(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Points ``(k, 2)`` and headings ``(k,)`` at arc lengths ``s`` [m] from ``start``."""
+        p0, p1 = np.asarray(self.start), np.asarray(self.end)
+        length = self.length
+        t = np.asarray(s, dtype=np.float64) / length if length > 0 else np.zeros(np.shape(s))
+        return p0 + t[:, None] * (p1 - p0), np.full(t.shape, self.heading)
+
+
+@dataclass(frozen=True)
+class ArcSegment:
+    """A circular arc of the smoothing circle at one vertex (Figure 6.4).
+
+    Attributes
+    ----------
+    center : (float, float)
+        Centre of the circle [m].
+    radius : float
+        Its radius [m] (``r_min``).
+    start_angle, end_angle : float
+        Polar angles [rad] of the start and end points about ``center``;
+        ``end_angle = start_angle + direction * sweep`` (not wrapped).
+    direction : int
+        ``+1`` counter-clockwise (a left turn), ``-1`` clockwise (a right turn).
+    vertex : int
+        Position ``i`` (0-based) of the smoothed waypoint in the polygon.
+    """
+
+    center: tuple[float, float]
+    radius: float
+    start_angle: float
+    end_angle: float
+    direction: int
+    vertex: int
+
+    @property
+    def sweep(self) -> float:
+        """Turned angle [rad], equal to the vertex's deflection ``phi``."""
+        return abs(self.end_angle - self.start_angle)
+
+    @property
+    def length(self) -> float:  # [m]
+        return self.radius * self.sweep
+
+    @property
+    def start(self) -> tuple[float, float]:
+        return self._at(self.start_angle)
+
+    @property
+    def end(self) -> tuple[float, float]:
+        return self._at(self.end_angle)
+
+    def _at(self, angle: float) -> tuple[float, float]:
+        return (
+            self.center[0] + self.radius * math.cos(angle),
+            self.center[1] + self.radius * math.sin(angle),
+        )
+
+    def evaluate(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Points ``(k, 2)`` and headings ``(k,)`` at arc lengths ``s`` [m] from ``start``."""
+        ang = self.start_angle + self.direction * np.asarray(s, dtype=np.float64) / self.radius
+        pts = np.stack(
+            [
+                self.center[0] + self.radius * np.cos(ang),
+                self.center[1] + self.radius * np.sin(ang),
+            ],
+            axis=1,
+        )
+        # The velocity of a counter-clockwise circle points a quarter turn ahead of the radius.
+        heading = ang + self.direction * (np.pi / 2.0)
+        return pts, np.angle(np.exp(1j * heading))
+
+
+Segment = LineSegment | ArcSegment
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A vertex that ``r_min`` cannot smooth inside its cell.
+
+    Attributes
+    ----------
+    vertex : int
+        Position ``i`` (0-based) of the waypoint in the polygon (and of its cell in the path).
+    cell : int
+        Flat id of the cell ``a_i``.
+    turn : float
+        Deflection ``phi`` at the vertex [rad].
+    tangent_length : float
+        ``d = r_min * tan(phi / 2)`` that the arc would need [m].
+    budget : float
+        The most the two adjacent segments allow (see the module docstring) [m].
+    max_r_min : float
+        The largest radius that would fit at this vertex, ``budget / tan(phi / 2)`` [m].
+    """
+
+    vertex: int
+    cell: int
+    turn: float
+    tangent_length: float
+    budget: float
+    max_r_min: float
+
+    def describe(self, r_min: float) -> str:
+        return (
+            f"vertex {self.vertex} (cell {self.cell}) turns by {math.degrees(self.turn):.1f}°: "
+            f"r_min={r_min:g} m needs tangent length {self.tangent_length:.4g} m but only "
+            f"{self.budget:.4g} m fit inside the cell; r_min <= {self.max_r_min:.6g} m works there"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class RefinedPath:
+    """The §6.2 refined curve: straight pieces and tangential arcs of radius ``r_min``.
+
+    Attributes
+    ----------
+    segments : tuple of LineSegment | ArcSegment
+        The curve in order of travel; consecutive pieces share their end points. Where
+        ``feasible`` is true, headings are continuous too (the arcs are tangential).
+    waypoints : ndarray, shape (l, 2)
+        The §6.1 polygon [m] (read-only).
+    cells : ndarray of int64, shape (l,)
+        The channel ``a_1 ... a_l`` (read-only).
+    r_min : float
+        Radius of the arcs [m].
+    length : float
+        Length of the curve [m]: polygon length minus ``2 d_i`` plus ``r_min phi_i`` per arc.
+    feasible : bool
+        Whether every vertex was smoothed. If not (``on_violation="flag"``), the vertices in
+        ``violations`` are left as sharp corners, so the curve still stays in the channel
+        but is not flyable with turn radius ``r_min`` there.
+    violations : tuple of Violation
+        The vertices that could not be smoothed and why.
+    """
+
+    segments: tuple[Segment, ...]
+    waypoints: NDArray[np.float64]
+    cells: NDArray[np.int64]
+    r_min: float
+    length: float
+    feasible: bool
+    violations: tuple[Violation, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        for name, dtype in (("waypoints", np.float64), ("cells", np.int64)):
+            arr = np.array(getattr(self, name), dtype=dtype)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def polygon_length(self) -> float:
+        """Length of the unsmoothed polygon [m]."""
+        return float(np.sum(np.hypot(*np.diff(self.waypoints, axis=0).T)))
+
+    @property
+    def arcs(self) -> tuple[ArcSegment, ...]:
+        return tuple(s for s in self.segments if isinstance(s, ArcSegment))
+
+    def evaluate(self, s: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Points ``(k, 2)`` [m] and headings ``(k,)`` [rad] at arc lengths ``s`` [m].
+
+        ``s`` is clipped to ``[0, length]``. At a junction the later segment is used.
+        """
+        s_arr = np.asarray(s, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(s_arr)):
+            raise ValueError("s has NaN or infinite arc lengths: give finite lengths in metres.")
+        s_arr = np.clip(s_arr, 0.0, self.length)
+        seg_len = np.array([seg.length for seg in self.segments])
+        starts = np.concatenate([[0.0], np.cumsum(seg_len)[:-1]])
+        which = np.clip(np.searchsorted(starts, s_arr, side="right") - 1, 0, len(self.segments) - 1)
+        pts = np.empty((s_arr.size, 2))
+        hdg = np.empty(s_arr.size)
+        for j in np.unique(which):
+            m = which == j
+            seg = self.segments[j]
+            local = np.clip(s_arr[m] - starts[j], 0.0, seg_len[j])
+            pts[m], hdg[m] = seg.evaluate(local)
+        return pts, hdg
+
+    def sample(self, spacing: float | None = None, *, n: int | None = None) -> NDArray[np.float64]:
+        """Points along the curve [m], shape ``(k, 2)``, from start to end inclusive.
+
+        Give either ``spacing`` [m] (``k = ceil(length / spacing) + 1`` evenly spaced points,
+        so no gap exceeds ``spacing``) or ``n`` (exactly ``n >= 2`` evenly spaced points).
+        """
+        if (spacing is None) == (n is None):
+            raise ValueError(
+                f"sample got spacing={spacing!r} and n={n!r}: give exactly one of them."
+            )
+        if n is not None:
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+                raise ValueError(f"n={n!r} is not an int >= 2: give the number of points wanted.")
+            k = int(n)
+        else:
+            step = _check_positive_real("spacing", spacing)
+            k = int(math.ceil(self.length / step)) + 1
+        return self.evaluate(np.linspace(0.0, self.length, k))[0]
+
+
+# --------------------------------------------------------------------------- validation
+def _check_grid(grid: object) -> Grid:
+    if not isinstance(grid, Grid):
+        raise ValueError(f"grid={grid!r} is not a Grid: pass a SquareGrid or HexGrid.")
+    return grid
+
+
+def _check_positive_real(name: str, value: object) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{name}={value!r} is not a length: give a finite number of metres > 0.")
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name}={value!r} is not a number: give a finite length in metres > 0."
+        ) from None
+    if not math.isfinite(x) or x <= 0.0:
+        raise ValueError(f"{name}={value!r} must be a finite length in metres > 0.")
+    return x
+
+
+def _check_cells(grid: Grid, path_or_cells: object) -> NDArray[np.int64]:
+    """The channel as int64 flat ids: >= 2 distinct cells on the grid, consecutive ones adjacent."""
+    raw = getattr(path_or_cells, "cells", path_or_cells)
+    arr = np.asarray(raw)
+    if arr.ndim != 1 or arr.size < 2:
+        raise ValueError(
+            f"cells={arr.tolist()!r} is not a sequence of at least 2 flat cell ids: "
+            "a path runs from the origin cell to a different target cell."
+        )
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(f"cells has dtype {arr.dtype}: give integer flat cell ids (or a Path).")
+    idx = arr.astype(np.int64)
+    bad = np.flatnonzero((idx < 0) | (idx >= grid.n_cells))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(
+            f"cells[{k}]={int(idx[k])} is outside the grid: flat ids run from 0 to {grid.n_cells - 1}."
+        )
+    adjacent = (grid.neighbors[idx[:-1]] == idx[1:, None]).any(axis=1)
+    if not adjacent.all():
+        k = int(np.flatnonzero(~adjacent)[0])
+        raise ValueError(
+            f"cells {int(idx[k])} and {int(idx[k + 1])} (positions {k}, {k + 1}) are not adjacent: "
+            "consecutive cells of a path must be neighbours."
+        )
+    _, first = np.unique(idx, return_index=True)
+    if first.size != idx.size:
+        dup = np.setdiff1d(np.arange(idx.size), first)[0]
+        raise ValueError(
+            f"cells[{int(dup)}]={int(idx[dup])} repeats an earlier cell: a path (§4) visits each "
+            "cell once, and a return would need a turn that no arc can smooth."
+        )
+    return idx
+
+
+def _check_point(grid: Grid, name: str, point: object, cell: int) -> NDArray[np.float64]:
+    try:
+        p = np.asarray(point, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={point!r} is not an (x, y) point in metres.") from None
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"{name}={point!r} is not a finite (x, y) point in metres.")
+    if int(grid.locate(p)[0]) != cell:
+        raise ValueError(
+            f"{name}=({p[0]:g}, {p[1]:g}) is not inside its cell {cell}: give a point in that "
+            "cell, or None for the cell's centre."
+        )
+    return p
+
+
+# --------------------------------------------------------------------------- §6.1
+def polygonal_path(
+    grid: Grid,
+    cells: object,
+    origin_point: ArrayLike | None = None,
+    target_point: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """The §6.1 polygonal path through the channel ``(a_1, ..., a_l)``.
+
+    Waypoints: the origin point (in ``a_1``) -> the centres of ``a_2 ... a_{l-1}`` -> the
+    target point (in ``a_l``).
+
+    Parameters
+    ----------
+    grid : Grid
+    cells : Path or sequence of int
+        The channel, origin cell first; consecutive cells must be adjacent, none repeated.
+    origin_point, target_point : (x, y), optional
+        Start and end [m]; they must lie in the origin and target cells. Default: the centres.
+
+    Returns
+    -------
+    ndarray, shape (l, 2)
+        The waypoints [m].
+
+    Examples
+    --------
+    >>> from uavthreat_env.grid import SquareGrid
+    >>> polygonal_path(SquareGrid(3, 3), [0, 4, 5]).tolist()
+    [[0.5, 0.5], [1.5, 1.5], [2.5, 1.5]]
+    """
+    grid = _check_grid(grid)
+    idx = _check_cells(grid, cells)
+    pts = grid.centers[idx].astype(np.float64)  # copy: fancy indexing
+    if origin_point is not None:
+        pts[0] = _check_point(grid, "origin_point", origin_point, int(idx[0]))
+    if target_point is not None:
+        pts[-1] = _check_point(grid, "target_point", target_point, int(idx[-1]))
+    return pts
+
+
+# --------------------------------------------------------------------------- §6.2
+def _exit_distance(polygon: NDArray[np.float64], origin: NDArray[np.float64], u: NDArray) -> float:
+    """Distance [m] from ``origin`` (inside the convex CCW ``polygon``) along ``u`` to its boundary."""
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)  # outward for counter-clockwise order
+    toward = normals @ u
+    gap = np.einsum("ij,ij->i", normals, polygon - origin)  # >= 0 for an inside origin
+    out = toward > 1e-15
+    return float(np.min(gap[out] / toward[out]))
+
+
+def _budgets(
+    grid: Grid, idx: NDArray[np.int64], pts: NDArray[np.float64]
+) -> tuple[NDArray, NDArray]:
+    """Per interior vertex: the most its incoming / outgoing segment gives to its arc [m]."""
+    seg = np.hypot(*np.diff(pts, axis=0).T)  # (l-1,) [m]
+    b_in = seg[:-1] / 2.0  # vertex i = 1..l-2 (0-based) takes segment i-1 ...
+    b_out = seg[1:] / 2.0  # ... and segment i
+    if len(idx) >= 3:
+        # The first and last legs carry no arc at their outer end: they give the vertex the
+        # whole part of the leg inside its cell (half the leg when the end point is a centre).
+        c1 = pts[1]
+        b_in[0] = min(
+            seg[0], _exit_distance(grid.cell_polygon(int(idx[1])), c1, _unit(pts[0] - c1))
+        )
+        cl = pts[-2]
+        b_out[-1] = min(
+            seg[-1], _exit_distance(grid.cell_polygon(int(idx[-2])), cl, _unit(pts[-1] - cl))
+        )
+    return b_in, b_out
+
+
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return v / math.hypot(v[0], v[1])
+
+
+def refine_path(
+    grid: Grid,
+    path_or_cells: object,
+    r_min: float,
+    origin_point: ArrayLike | None = None,
+    target_point: ArrayLike | None = None,
+    on_violation: Literal["raise", "flag"] = "raise",
+) -> RefinedPath:
+    """Smooth every vertex of the §6.1 polygon by the tangential arc of radius ``r_min`` (§6.2).
+
+    At each interior vertex with deflection ``phi`` the corner is replaced by the arc of
+    radius ``r_min`` tangent to both segments, whose tangent points are
+    ``d = r_min tan(phi / 2)`` from the vertex (Eq. 9 with ``theta = phi / 2``). Collinear
+    vertices get no arc. The arc must fit in the vertex's own cell: ``d`` may not exceed the
+    budgets of the module docstring (half of each adjacent centre-to-centre segment; the part
+    inside the cell for the first and last legs). Under that condition the curve stays in the
+    channel cells (all of it with the default end points, otherwise all but the legs from the
+    origin point into ``a_2`` and from ``a_{l-1}`` to the target point).
+
+    Parameters
+    ----------
+    grid : Grid
+    path_or_cells : Path or sequence of int
+        The channel ``a_1 ... a_l`` (``l >= 2``, adjacent, no repeats).
+    r_min : float
+        Minimum turn radius of the UAV [m], > 0.
+    origin_point, target_point : (x, y), optional
+        Start and end of the curve [m], inside the origin / target cell; default the centres.
+    on_violation : {"raise", "flag"}
+        If some vertex cannot be smoothed inside its cell: ``"raise"`` a
+        :class:`RefinementError` naming each such vertex, its cell and turn, ``r_min`` and the
+        largest ``r_min`` that works; ``"flag"`` return with ``feasible=False``, the vertices
+        in ``violations`` left as sharp corners (so the curve never leaves the channel).
+
+    Returns
+    -------
+    RefinedPath
+
+    Examples
+    --------
+    >>> from uavthreat_env.grid import HexGrid
+    >>> g = HexGrid(3, 4)
+    >>> curve = refine_path(g, [g.index(0, 0), g.index(0, 1), g.index(1, 1)], r_min=0.8)
+    >>> curve.feasible, len(curve.arcs), round(curve.arcs[0].sweep, 6) == round(np.pi / 3, 6)
+    (True, 1, True)
+    """
+    grid = _check_grid(grid)
+    r = _check_positive_real("r_min", r_min)
+    if on_violation not in ("raise", "flag"):
+        raise ValueError(f"on_violation={on_violation!r} is not supported: use 'raise' or 'flag'.")
+    idx = _check_cells(grid, path_or_cells)
+    pts = polygonal_path(grid, idx, origin_point, target_point)
+    n = len(pts)
+
+    b_in, b_out = _budgets(grid, idx, pts)
+    # Per interior vertex i (1..n-2, 0-based): tangent points, or None for a corner / straight.
+    corners: list[tuple[NDArray, NDArray, ArcSegment] | None] = [None] * n
+    violations: list[Violation] = []
+    for i in range(1, n - 1):
+        u_in, u_out = _unit(pts[i] - pts[i - 1]), _unit(pts[i + 1] - pts[i])
+        cross = u_in[0] * u_out[1] - u_in[1] * u_out[0]
+        phi_signed = math.atan2(cross, float(u_in @ u_out))
+        phi = abs(phi_signed)
+        if phi < _COLLINEAR:
+            continue
+        half_tan = math.tan(phi / 2.0)
+        d = r * half_tan  # Eq. 9 [m]
+        budget = min(b_in[i - 1], b_out[i - 1])  # [m]
+        if d > budget * (1.0 + _SLACK):
+            violations.append(Violation(i, int(idx[i]), phi, d, budget, budget / half_tan))
+            continue
+        direction = 1 if phi_signed > 0 else -1
+        t1, t2 = pts[i] - d * u_in, pts[i] + d * u_out
+        left = np.array([-u_in[1], u_in[0]])
+        centre = t1 + direction * r * left
+        a0 = math.atan2(t1[1] - centre[1], t1[0] - centre[0])
+        arc = ArcSegment(
+            (float(centre[0]), float(centre[1])), r, a0, a0 + direction * phi, direction, i
+        )
+        corners[i] = (t1, t2, arc)
+
+    if violations and on_violation == "raise":
+        worst = min(v.max_r_min for v in violations)
+        lines = "; ".join(v.describe(r) for v in violations[:5])
+        more = f" (and {len(violations) - 5} more)" if len(violations) > 5 else ""
+        raise RefinementError(
+            f"r_min={r:g} m is too large for this path: {lines}{more}. Use r_min <= {worst:.6g} m, "
+            "plan with a turn limit (max_turn_for_r_min), or pass on_violation='flag'.",
+            tuple(violations),
+        )
+
+    sharp = {v.vertex for v in violations}
+    segments: list[Segment] = []
+    cursor = pts[0]
+    tiny = 1e-12 * grid.cell_size  # [m] drop zero-length straight pieces between touching arcs
+    for i in range(1, n):
+        corner = corners[i] if i < n - 1 else None
+        if corner is None and 0 < i < n - 1:
+            if i not in sharp:
+                continue  # collinear: the straight piece runs on through this vertex
+            segments.append(LineSegment(_xy(cursor), _xy(pts[i])))
+            cursor = pts[i]
+            continue
+        if corner is None:  # the end point
+            if math.hypot(*(pts[i] - cursor)) > tiny:
+                segments.append(LineSegment(_xy(cursor), _xy(pts[i])))
+            continue
+        t1, t2, arc = corner
+        if math.hypot(*(t1 - cursor)) > tiny:
+            segments.append(LineSegment(_xy(cursor), _xy(t1)))
+        segments.append(arc)
+        cursor = t2
+
+    length = float(sum(s.length for s in segments))
+    return RefinedPath(tuple(segments), pts, idx, r, length, not violations, tuple(violations))
+
+
+def _xy(p: NDArray[np.float64]) -> tuple[float, float]:
+    return (float(p[0]), float(p[1]))
+
+
+# --------------------------------------------------------------------------- turn limits
+def _turn_limits(grid: Grid) -> NDArray[np.float64]:
+    """``(D, D)`` largest r_min [m] for turning from move ``k_in`` to ``k_out`` at a centre.
+
+    ``inf`` for going straight, ``0`` for a reversal (it would revisit a cell).
+    """
+    ang = grid.direction_angles
+    half = grid.step_lengths / 2.0  # budget a centre-to-centre move gives each end [m]
+    phi = np.abs(np.angle(np.exp(1j * (ang[None, :] - ang[:, None]))))  # deflection [rad]
+    budget = np.minimum(half[:, None], half[None, :])
+    with np.errstate(divide="ignore"):
+        limit = budget / np.tan(phi / 2.0)
+    limit[phi < _COLLINEAR] = np.inf
+    limit[phi > np.pi - _COLLINEAR] = 0.0
+    return limit
+
+
+def allowed_turns(grid: Grid, r_min: float) -> NDArray[np.bool_]:
+    """``(D, D)`` table: can the turn from direction ``k_in`` to ``k_out`` be smoothed?
+
+    Entry ``[k_in, k_out]`` is true when a vertex at a cell centre, entered by a move in
+    direction ``k_in`` and left by a move in ``k_out`` (both between centres), can carry the
+    arc of radius ``r_min`` inside its cell (the condition of the module docstring). Finer than
+    :func:`max_turn_for_r_min` on square-8 grids, where a 90° turn between two diagonal moves
+    allows a larger radius than one between two edge moves.
+    """
+    grid = _check_grid(grid)
+    r = _check_positive_real("r_min", r_min)
+    return r <= _turn_limits(grid) * (1.0 + _SLACK)
+
+
+def _default_max_turn(grid: Grid) -> int:
+    return grid.max_degree // 2 - 1  # every turn but the reversal [direction steps]
+
+
+def _check_max_turn(grid: Grid, max_turn: object) -> int:
+    top = _default_max_turn(grid)
+    if max_turn is None:
+        return top
+    if isinstance(max_turn, bool) or not isinstance(max_turn, (int, np.integer)):
+        raise ValueError(f"max_turn={max_turn!r} is not an int number of direction steps.")
+    if not 1 <= int(max_turn) <= top:
+        raise ValueError(
+            f"max_turn={int(max_turn)} is outside 1..{top}: on this grid a turn is 1 to {top} "
+            f"direction steps of {360 / grid.max_degree:g}° (a reversal revisits a cell)."
+        )
+    return int(max_turn)
+
+
+def max_r_min(grid: Grid, max_turn: int | None = None) -> float:
+    """Largest ``r_min`` [m] for which every turn of up to ``max_turn`` steps can be smoothed.
+
+    A turn of ``k`` direction steps (``k * 360° / D``) between moves of half-lengths ``h_in``
+    and ``h_out`` needs ``r_min <= min(h_in, h_out) / tan(k * 180° / D)`` (module docstring).
+    ``max_turn`` defaults to every turn the grid allows (all but the reversal): square-4
+    ``s / 2``, square-8 ``(sqrt 2 - 1) s / 2`` (the 135° turn), hex ``s / (2 sqrt 3)`` (the
+    120° turn), with ``s = grid.cell_size``.
+
+    >>> from uavthreat_env.grid import HexGrid
+    >>> round(max_r_min(HexGrid(2, 2)), 4), round(max_r_min(HexGrid(2, 2), max_turn=1), 4)
+    (0.2887, 0.866)
+    """
+    grid = _check_grid(grid)
+    k_max = _check_max_turn(grid, max_turn)
+    limit = _turn_limits(grid)
+    d = grid.max_degree
+    k_in, k_out = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")
+    steps = np.minimum((k_out - k_in) % d, (k_in - k_out) % d)
+    return float(np.min(limit[(steps >= 1) & (steps <= k_max)]))
+
+
+def check_r_min(grid: Grid, r_min: float, max_turn: int | None = None) -> float:
+    """Validate ``r_min`` against :func:`max_r_min`; return it as ``float``.
+
+    Raises :class:`RefinementError` when some turn of up to ``max_turn`` steps (default: every
+    turn the grid allows) could not be smoothed inside its cell, and ``ValueError`` when
+    ``r_min`` is not a finite length > 0.
+    """
+    grid = _check_grid(grid)
+    r = _check_positive_real("r_min", r_min)
+    k_max = _check_max_turn(grid, max_turn)
+    top = max_r_min(grid, k_max)
+    if r > top * (1.0 + _SLACK):
+        allowed = max_turn_for_r_min(grid, r)
+        raise RefinementError(
+            f"r_min={r:g} m is too large for turns of up to {k_max} steps "
+            f"({k_max * 360 / grid.max_degree:g}°) on this grid (cell_size={grid.cell_size:g} m): "
+            f"use r_min <= {top:.6g} m, or limit turns to {allowed} steps "
+            f"(max_turn_for_r_min), or use larger cells."
+        )
+    return r
+
+
+def max_turn_for_r_min(grid: Grid, r_min: float) -> int:
+    """Largest turn, in direction steps, such that every turn up to it can be smoothed.
+
+    Returns ``k`` in ``0 .. D/2 - 1``: every heading change of at most ``k * 360° / D`` between
+    two centre-to-centre moves can carry the arc of radius ``r_min`` inside its cell. ``0``
+    means only straight moves are flyable. The heading-aware planner (issue 7) uses it as its
+    hard turn limit; :func:`allowed_turns` gives the per-pair table.
+
+    >>> from uavthreat_env.grid import SquareGrid
+    >>> [max_turn_for_r_min(SquareGrid(2, 2), r) for r in (0.2, 0.5, 1.0, 1.3)]
+    [3, 2, 1, 0]
+    """
+    grid = _check_grid(grid)
+    r = _check_positive_real("r_min", r_min)
+    for k in range(_default_max_turn(grid), 0, -1):
+        if r <= max_r_min(grid, k) * (1.0 + _SLACK):
+            return k
+    return 0
