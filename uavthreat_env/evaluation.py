@@ -1,0 +1,523 @@
+"""Mission evaluation: how many of m UAVs reach the target (paper §3 Eq. 2-3, §7, §9).
+
+Two ways to get the distribution of the number of UAVs that arrive:
+
+* :func:`exact_outcome` computes it exactly for fixed paths on a static :class:`RiskMap`;
+* :func:`monte_carlo` flies the paths open loop on the batched simulator
+  (:class:`uavthreat_env.sim.BatchSim`, the one copy of the dynamics), and
+  :func:`evaluate_policy` plays any policy with a ``predict(observation)`` method through
+  the environment. Both return a :class:`MissionReport`.
+
+The model (issue 3). At the start of an episode the presence E_i ~ Bernoulli(p_i) of a
+threat is drawn once per cell and shared by every UAV. Every UAV starts in the origin and is
+exposed there. On each entry into cell i a UAV is neutralised with
+``q1_i = P(S|D) P(D|E)`` if the threat is present and ``q0_i = P(S|D) P(D|~E)`` if not,
+independently of every other entry given the presences. A UAV arrives when it survives every
+entry of its path (Eq. 3 for one UAV). Because presences are shared, UAVs whose paths share
+cells are correlated: the joint survival of a set A of UAVs is
+
+    S(A) = prod_i [ p_i prod_{u in A} (1 - q1_i)^{n_ui} + (1 - p_i) prod_{u in A} (1 - q0_i)^{n_ui} ]
+
+with ``n_ui`` the number of entries of UAV u into cell i (§7 is the special case of one
+latent adversary per path with q1 = 1, q0 = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from .grid import Grid
+from .risk import RiskMap
+
+__all__ = [
+    "MissionReport",
+    "EvaluationError",
+    "exact_outcome",
+    "exact_report",
+    "conditional_presence",
+    "wilson_interval",
+    "as_path_cells",
+    "MAX_EXACT_STATES",
+]
+
+# Largest joint state space of the exact DP (product over groups of identical paths of
+# (group size + 1)); 2**20 states is 8 MB per vector and about a second per 100 cells.
+MAX_EXACT_STATES = 1 << 20
+
+
+class EvaluationError(ValueError):
+    """A bad argument to an evaluation function; the message names it and says what to do."""
+
+
+# --------------------------------------------------------------------------- inputs
+def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArray[np.int64]]:
+    """Validate ``paths`` (a list of ``Path`` or of sequences of flat ids, origin first).
+
+    Every path must have at least 2 cells, ids on the grid, and consecutive cells adjacent.
+    Returns one read-only int64 array per path.
+    """
+    if (
+        isinstance(paths, (str, bytes))
+        or not isinstance(paths, Sequence)
+        and not isinstance(paths, np.ndarray)
+    ):
+        if hasattr(paths, "cells"):
+            raise EvaluationError(
+                f"{name}={paths!r} is a single path: give a list of paths, e.g. [{name}]."
+            )
+        raise EvaluationError(
+            f"{name}={paths!r} is not a list of paths: give a list of Path objects or of "
+            "sequences of flat cell ids (origin first)."
+        )
+    if len(paths) == 0:
+        raise EvaluationError(f"{name} is empty: give at least one path (one per UAV).")
+    out = []
+    nb = grid.neighbors
+    for k, p in enumerate(paths):
+        raw = p.cells if hasattr(p, "cells") else p
+        if isinstance(raw, (int, np.integer)):
+            raise EvaluationError(
+                f"{name}[{k}]={raw!r} is a single cell id: {name} looks like one path; "
+                f"wrap it in a list ([{name}]) to evaluate one UAV."
+            )
+        try:
+            arr = np.asarray(raw)
+        except (TypeError, ValueError):
+            raise EvaluationError(
+                f"{name}[{k}]={raw!r} is not a sequence of flat cell ids."
+            ) from None
+        if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
+            raise EvaluationError(
+                f"{name}[{k}] has shape {arr.shape} and dtype {arr.dtype}: give a 1-D "
+                "sequence of integer flat cell ids (origin first)."
+            )
+        arr = arr.astype(np.int64)
+        if arr.size < 2:
+            raise EvaluationError(
+                f"{name}[{k}]={arr.tolist()} has fewer than 2 cells: a path runs from the "
+                "origin to the target."
+            )
+        if arr.min() < 0 or arr.max() >= grid.n_cells:
+            bad = int(arr[(arr < 0) | (arr >= grid.n_cells)][0])
+            raise EvaluationError(
+                f"{name}[{k}] has cell id {bad}, outside [0, {grid.n_cells}) of the "
+                f"{grid.rows}x{grid.cols} grid."
+            )
+        adjacent = (nb[arr[:-1]] == arr[1:, None]).any(axis=1)
+        if not adjacent.all():
+            i = int(np.flatnonzero(~adjacent)[0])
+            raise EvaluationError(
+                f"{name}[{k}] moves from cell {int(arr[i])} to {int(arr[i + 1])} (positions "
+                f"{i}, {i + 1}), which are not adjacent: consecutive cells must be neighbours."
+            )
+        arr.setflags(write=False)
+        out.append(arr)
+    return out
+
+
+def _check_risk(risk: object, name: str = "risk") -> RiskMap:
+    if not isinstance(risk, RiskMap):
+        raise EvaluationError(
+            f"{name}={risk!r} is not a RiskMap: build one with RiskMap(...) or "
+            "RiskMap.from_kill_probability(grid, p_kill, model)."
+        )
+    return risk
+
+
+# --------------------------------------------------------------------------- exact DP
+@dataclass(frozen=True)
+class _Problem:
+    """The exact problem reduced to visited cells and groups of exchangeable UAVs."""
+
+    radix: NDArray[np.int64]  # (G,) group size + 1
+    stride: NDArray[np.int64]  # (G,)
+    n_states: int
+    cells: NDArray[np.int64]  # (C,) visited cells
+    p: NDArray[np.float64]  # (C,) P(E) of the visited cells
+    s1: NDArray[np.float64]  # (C, G) survival of one group member over its entries, threat present
+    s0: NDArray[np.float64]  # (C, G) same, threat absent
+    digit_sum: NDArray[np.int64]  # (n_states,) number of UAVs alive in each joint state
+    m: int
+
+
+def _reduce(risk: RiskMap, cell_paths: list[NDArray[np.int64]]) -> _Problem:
+    # UAVs that enter the same cells the same number of times are exchangeable: track how
+    # many of each group are alive instead of which ones, so m UAVs on one path cost m + 1
+    # states, not 2**m.
+    keys: dict[bytes, int] = {}
+    sizes: list[int] = []
+    reps: list[NDArray[np.int64]] = []
+    for cells in cell_paths:
+        key = np.sort(cells).tobytes()
+        g = keys.get(key)
+        if g is None:
+            keys[key] = len(sizes)
+            sizes.append(1)
+            reps.append(cells)
+        else:
+            sizes[g] += 1
+    radix = np.asarray(sizes, dtype=np.int64) + 1
+    n_states = int(np.prod(radix.astype(np.float64)))
+    if n_states > MAX_EXACT_STATES:
+        raise EvaluationError(
+            f"paths: {len(cell_paths)} UAVs on {len(sizes)} distinct paths make {n_states} joint "
+            f"states, above MAX_EXACT_STATES={MAX_EXACT_STATES}: use monte_carlo(...) instead, "
+            "or fewer distinct paths."
+        )
+    stride = np.ones(len(sizes), dtype=np.int64)
+    for g in range(1, len(sizes)):
+        stride[g] = stride[g - 1] * radix[g - 1]
+    n_groups = len(sizes)
+    all_cells = np.concatenate(reps)
+    all_groups = np.repeat(np.arange(n_groups), [len(r) for r in reps])
+    pair, n_entries = np.unique(all_cells * n_groups + all_groups, return_counts=True)
+    pair_cell, pair_group = np.divmod(pair, n_groups)
+    cells, ci = np.unique(pair_cell, return_inverse=True)
+    with np.errstate(divide="ignore"):
+        log1 = np.log1p(-np.minimum(risk.p_kill_if_threat[pair_cell], 1.0))
+        log0 = np.log1p(-np.minimum(risk.p_kill_if_clear[pair_cell], 1.0))
+    s1 = np.ones((cells.size, n_groups))
+    s0 = np.ones((cells.size, n_groups))
+    with np.errstate(invalid="ignore"):  # -inf * count is -inf: exp gives 0 survival
+        s1[ci, pair_group] = np.exp(log1 * n_entries)
+        s0[ci, pair_group] = np.exp(log0 * n_entries)
+    idx = np.arange(n_states)
+    digit_sum = ((idx[:, None] // stride[None, :]) % radix[None, :]).sum(axis=1)
+    return _Problem(
+        radix,
+        stride,
+        n_states,
+        cells,
+        np.ascontiguousarray(risk.p_occupied[cells]),
+        s1,
+        s0,
+        digit_sum.astype(np.int64),
+        len(cell_paths),
+    )
+
+
+@numba.njit(cache=True)
+def _thin(x, tmp, radix, stride, s):  # pragma: no cover - compiled
+    # Binomial thinning along each group axis: given a alive members that each survive with
+    # probability s independently, b survive with probability C(a, b) s^b (1-s)^(a-b).
+    n = x.size
+    for g in range(radix.size):
+        sg = s[g]
+        if sg >= 1.0:
+            continue
+        r = radix[g]
+        st = stride[g]
+        pmf = np.zeros((r, r))
+        pmf[0, 0] = 1.0
+        for a in range(1, r):
+            pmf[a, 0] = pmf[a - 1, 0] * (1.0 - sg)
+            for b in range(1, a + 1):
+                pmf[a, b] = pmf[a - 1, b] * (1.0 - sg) + pmf[a - 1, b - 1] * sg
+        for base in range(n):
+            if (base // st) % r != 0:
+                continue
+            for b in range(r):
+                acc = 0.0
+                for a in range(b, r):
+                    acc += pmf[a, b] * x[base + a * st]
+                tmp[b] = acc
+            for b in range(r):
+                x[base + b * st] = tmp[b]
+
+
+@numba.njit(cache=True)
+def _outcome_kernel(radix, stride, n_states, p, s1, s0):  # pragma: no cover - compiled
+    d = np.zeros(n_states)
+    d[n_states - 1] = 1.0  # every UAV alive in the origin before its exposure there
+    a = np.empty(n_states)
+    b = np.empty(n_states)
+    tmp = np.empty(radix.max())
+    for c in range(p.size):
+        pc = p[c]
+        act1 = False
+        act0 = False
+        for g in range(radix.size):
+            if s1[c, g] < 1.0:
+                act1 = True
+            if s0[c, g] < 1.0:
+                act0 = True
+        if pc <= 0.0:
+            if act0:
+                _thin(d, tmp, radix, stride, s0[c])
+        elif pc >= 1.0:
+            if act1:
+                _thin(d, tmp, radix, stride, s1[c])
+        elif act1 or act0:
+            # Condition on the shared presence E_c: the mixture of the two thinned states.
+            a[:] = d
+            b[:] = d
+            _thin(a, tmp, radix, stride, s1[c])
+            _thin(b, tmp, radix, stride, s0[c])
+            for i in range(n_states):
+                d[i] = pc * a[i] + (1.0 - pc) * b[i]
+    return d
+
+
+def _solve(prob: _Problem, p: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    d = _outcome_kernel(
+        prob.radix, prob.stride, prob.n_states, prob.p if p is None else p, prob.s1, prob.s0
+    )
+    return np.bincount(prob.digit_sum, weights=d, minlength=prob.m + 1)[: prob.m + 1]
+
+
+def exact_outcome(risk: RiskMap, paths: Sequence[object]) -> NDArray[np.float64]:
+    """Exact probability that exactly j of the m UAVs arrive, j = 0..m (§7, Eq. 2-3).
+
+    Parameters
+    ----------
+    risk : RiskMap
+        Any map: general P(D|E), P(D|~E), P(S|D) per cell, so both the ``latent`` and the
+        ``independent`` model (and mixtures).
+    paths : list of Path or of sequences of flat cell ids
+        One path per UAV, origin first; every listed cell is one entry (the origin included,
+        as in Eq. 3; a cell listed twice is entered twice).
+
+    Returns
+    -------
+    ndarray, shape ``(m + 1,)``, non-negative, summing to 1.
+
+    Notes
+    -----
+    A dynamic programme over the visited cells on the joint distribution of which UAVs are
+    still alive (cells may be taken in any order, since presences are independent across
+    cells and kills independent given them). In each cell the state is mixed over the
+    shared presence: ``p_i T(1 - q1_i) + (1 - p_i) T(1 - q0_i)``, where ``T(s)`` kills each
+    entering UAV independently. Every term is non-negative, so there is no cancellation (as
+    inclusion-exclusion over subsets would suffer); UAVs with identical paths are grouped
+    and counted, so identical paths are cheap. Cost: O(cells x states x group size).
+
+    Examples
+    --------
+    The §7 example: two paths, each guarded by one latent adversary (P(S) = 0.1 and 0.2).
+
+    >>> from uavthreat_env import SquareGrid, RiskMap
+    >>> risk = RiskMap.from_kill_probability(SquareGrid(2, 3), [[0, 0.1, 0], [0, 0.2, 0]])
+    >>> exact_outcome(risk, [[0, 1, 2], [0, 1, 2]]).round(4).tolist()   # same path
+    [0.1, 0.0, 0.9]
+    >>> exact_outcome(risk, [[0, 1, 2], [0, 4, 2]]).round(4).tolist()   # different paths
+    [0.02, 0.26, 0.72]
+    """
+    risk = _check_risk(risk)
+    return _solve(_reduce(risk, as_path_cells(risk.grid, paths)))
+
+
+def conditional_presence(
+    risk: RiskMap, paths: Sequence[object], arrivals: int
+) -> NDArray[np.float64]:
+    """P(E_i | exactly ``arrivals`` of the UAVs on ``paths`` arrive), per cell (Bayes on §7's model).
+
+    Cells no path visits keep their prior ``p_occupied``. Used by the ``optimize`` strategy:
+    the best extra path for a mission "at least k of m" is the safest path under the belief
+    conditioned on exactly k - 1 of the others arriving. Raises :class:`EvaluationError` when
+    that outcome has probability 0.
+    """
+    risk = _check_risk(risk)
+    prob = _reduce(risk, as_path_cells(risk.grid, paths))
+    if (
+        isinstance(arrivals, bool)
+        or not isinstance(arrivals, (int, np.integer))
+        or not 0 <= arrivals <= prob.m
+    ):
+        raise EvaluationError(f"arrivals={arrivals!r} must be an int in [0, {prob.m}].")
+    base = _solve(prob)[arrivals]
+    if base <= 0.0:
+        raise EvaluationError(
+            f"arrivals={arrivals}: the paths give this outcome probability 0, so there is "
+            "nothing to condition on; choose another count."
+        )
+    post = np.array(risk.p_occupied, dtype=np.float64)
+    forced = prob.p.copy()
+    for c in range(prob.cells.size):
+        pc = prob.p[c]
+        if pc <= 0.0 or pc >= 1.0:
+            continue
+        forced[c] = 1.0
+        post[prob.cells[c]] = min(1.0, pc * _solve(prob, forced)[arrivals] / base)
+        forced[c] = pc
+    return post
+
+
+# --------------------------------------------------------------------------- report
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (two-sided, ``confidence`` level)."""
+    if n <= 0:
+        raise EvaluationError(f"n={n!r}: a confidence interval needs at least one episode.")
+    if not 0.0 < confidence < 1.0:
+        raise EvaluationError(f"confidence={confidence!r} must lie strictly in (0, 1), e.g. 0.95.")
+    from scipy.special import ndtri
+
+    z = float(ndtri(0.5 + confidence / 2.0))
+    phat = successes / n
+    denom = 1.0 + z * z / n
+    centre = (phat + z * z / (2 * n)) / denom
+    half = z * math.sqrt(phat * (1 - phat) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True, eq=False)
+class MissionReport:
+    """Outcome of m UAVs on a mission: the distribution of the number that arrive.
+
+    Attributes
+    ----------
+    distribution : ndarray, shape ``(m + 1,)``
+        ``distribution[j]`` = P(exactly j arrive) (estimated, or exact when ``episodes == 0``).
+    episodes : int
+        Number of simulated episodes; 0 for an exact evaluation.
+    counts : ndarray of int64, shape ``(m + 1,)``
+        Episodes with exactly j arrivals (zeros for an exact evaluation).
+    mean_flight_time : float
+        Mean over UAVs and episodes of the number of steps flown before arriving, being
+        neutralised or the time limit [steps].
+    mean_exposure : float
+        Mean over UAVs and episodes of the exposure at the end of the flight,
+        ``-log`` of the Eq. 3 survival probability of the cells entered (origin included).
+    method : str
+        ``"exact"``, ``"monte-carlo"`` or ``"policy"``.
+    seed : int or None
+    chunk_size : int or None
+    """
+
+    distribution: NDArray[np.float64]
+    episodes: int = 0
+    counts: NDArray[np.int64] | None = None
+    mean_flight_time: float = float("nan")
+    mean_exposure: float = float("nan")
+    method: str = "exact"
+    seed: int | None = None
+    chunk_size: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.distribution, dtype=np.float64).copy()
+        d.setflags(write=False)
+        object.__setattr__(self, "distribution", d)
+        c = (
+            np.zeros(d.size, dtype=np.int64)
+            if self.counts is None
+            else np.asarray(self.counts, dtype=np.int64).copy()
+        )
+        c.setflags(write=False)
+        object.__setattr__(self, "counts", c)
+
+    @property
+    def n_uavs(self) -> int:
+        return int(self.distribution.size - 1)
+
+    def _check_k(self, k: object) -> int:
+        if (
+            isinstance(k, bool)
+            or not isinstance(k, (int, np.integer))
+            or not 0 <= int(k) <= self.n_uavs
+        ):
+            raise EvaluationError(
+                f"k={k!r} must be an int in [0, {self.n_uavs}] (a number of UAVs)."
+            )
+        return int(k)
+
+    def p_at_least(self, k: int) -> float:
+        """P(at least ``k`` UAVs arrive)."""
+        k = self._check_k(k)
+        return float(min(1.0, self.distribution[k:].sum()))
+
+    @property
+    def p_all(self) -> float:
+        """P(every UAV arrives)."""
+        return float(self.distribution[-1])
+
+    @property
+    def p_none(self) -> float:
+        """P(no UAV arrives)."""
+        return float(self.distribution[0])
+
+    def interval(self, k: int, confidence: float = 0.95) -> tuple[float, float]:
+        """Wilson score interval for P(at least ``k`` arrive); the point itself when exact."""
+        k = self._check_k(k)
+        if self.episodes == 0:
+            p = self.p_at_least(k)
+            return (p, p)
+        return wilson_interval(int(self.counts[k:].sum()), self.episodes, confidence)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (plain floats, ints and lists)."""
+        m = self.n_uavs
+        return {
+            "method": self.method,
+            "n_uavs": m,
+            "episodes": int(self.episodes),
+            "seed": self.seed,
+            "chunk_size": self.chunk_size,
+            "distribution": [float(x) for x in self.distribution],
+            "counts": [int(x) for x in self.counts],
+            "p_all": self.p_all,
+            "p_none": self.p_none,
+            "p_at_least": {str(k): self.p_at_least(k) for k in range(m + 1)},
+            "interval_95": {str(k): list(self.interval(k)) for k in range(m + 1)},
+            "interval_method": "wilson",
+            "mean_flight_time": _json_float(self.mean_flight_time),
+            "mean_exposure": _json_float(self.mean_exposure),
+            **{k: v for k, v in self.extra.items()},
+        }
+
+
+def _json_float(x: float) -> float | None:
+    return None if not math.isfinite(x) else float(x)
+
+
+def _alive_prefix(risk: RiskMap, cells: NDArray[np.int64]) -> NDArray[np.float64]:
+    """P(one UAV is alive after its entries 0..t), t = 0..L-1 (revisits included)."""
+    p = risk.p_occupied
+    q1 = risk.p_kill_if_threat
+    q0 = risk.p_kill_if_clear
+    seen: dict[int, int] = {}
+    alive = np.empty(cells.size)
+    a = 1.0
+    for t, cell in enumerate(cells.tolist()):
+        k = seen.get(cell, 0) + 1
+        seen[cell] = k
+        before = p[cell] * (1 - q1[cell]) ** (k - 1) + (1 - p[cell]) * (1 - q0[cell]) ** (k - 1)
+        after = p[cell] * (1 - q1[cell]) ** k + (1 - p[cell]) * (1 - q0[cell]) ** k
+        a = a * after / before if before > 0.0 else 0.0
+        alive[t] = a
+    return alive
+
+
+def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
+    """:func:`exact_outcome` as a :class:`MissionReport` (``episodes = 0``, ``method = "exact"``).
+
+    The mean flight time and exposure are exact expectations under the same definitions as
+    :func:`monte_carlo`: a UAV makes move t (t = 1..L-1) if it is alive after its first t
+    entries; its exposure adds ``-log(1 - P(S))`` (Eq. 2, 6) of every cell it enters, the
+    one where it is neutralised included.
+    """
+    risk = _check_risk(risk)
+    cell_paths = as_path_cells(risk.grid, paths)
+    dist = _solve(_reduce(risk, cell_paths))
+    with np.errstate(divide="ignore"):
+        w = -np.log1p(-risk.p_kill)
+    times, expo = [], []
+    for cells in cell_paths:
+        alive = _alive_prefix(risk, cells)
+        reach = np.concatenate([[1.0], alive[:-1]])  # P(the UAV makes entry t)
+        times.append(float(alive[:-1].sum()))
+        wt = w[cells]
+        expo.append(float(np.sum(np.where(reach > 0, reach * wt, 0.0))))
+    return MissionReport(
+        dist,
+        episodes=0,
+        mean_flight_time=float(np.mean(times)),
+        mean_exposure=float(np.mean(expo)),
+        method="exact",
+    )
