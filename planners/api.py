@@ -30,7 +30,9 @@ def _endpoints(risk: RiskMap, origin: object, target: object) -> tuple[int, int]
     o = grid.cell_of("origin", origin)
     t = grid.cell_of("target", target)
     if o == t:
-        raise ValueError(f"origin and target are the same cell {grid.row_col(o)}: give two different cells.")
+        raise ValueError(
+            f"origin and target are the same cell {grid.row_col(o)}: give two different cells."
+        )
     if risk.p_kill[t] >= 1.0:
         raise NoPathError(
             f"target {grid.row_col(t)} has P(S) = 1, so no UAV can enter it: lower its kill probability or choose another target."
@@ -38,10 +40,12 @@ def _endpoints(risk: RiskMap, origin: object, target: object) -> tuple[int, int]
     return o, t
 
 
-def _make_path(risk: RiskMap, cells: np.ndarray, w_plain: np.ndarray, c: float, labels: Labels | None) -> Path:
+def _make_path(
+    risk: RiskMap, cells: np.ndarray, w_plain: np.ndarray, c: float, labels: Labels | None
+) -> Path:
     grid = risk.grid
     cost = float(np.sum(w_plain[cells[1:]]))
-    survival = float(np.exp(np.sum(np.log1p(-risk.p_kill[cells]))))
+    survival = risk.survival(cells)
     ctr = grid.center_of(cells)
     length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
     return Path(cells, cost, survival, length, labels)
@@ -111,9 +115,18 @@ def plan_path(
         from .heading import plan_heading_path
 
         if labels is not None or penalty is not None:
-            raise ValueError("labels and penalty are not supported with heading-aware planning (turn_penalty, max_turn, initial_heading, r_min).")
+            raise ValueError(
+                "labels and penalty are not supported with heading-aware planning (turn_penalty, max_turn, initial_heading, r_min)."
+            )
         return plan_heading_path(
-            risk, origin, target, c=c, turn_penalty=turn_penalty, max_turn=max_turn, initial_heading=initial_heading, r_min=r_min
+            risk,
+            origin,
+            target,
+            c=c,
+            turn_penalty=turn_penalty,
+            max_turn=max_turn,
+            initial_heading=initial_heading,
+            r_min=r_min,
         )
     o, t = _endpoints(risk, origin, target)
     grid = risk.grid
@@ -121,7 +134,9 @@ def plan_path(
     w = w_plain if penalty is None else link_weights(risk, c, penalty)
     if method == "dijkstra":
         if labels is not None:
-            raise ValueError("labels (warm start) is a Bellman-Ford feature: use method='bellman-ford'.")
+            raise ValueError(
+                "labels (warm start) is a Bellman-Ford feature: use method='bellman-ford'."
+            )
         lab = dijkstra_cost_to_go(grid, w, t, stop_at=o)
         keep = None
     else:
@@ -171,7 +186,9 @@ def plan_team(
     try:
         pen = float(penalty)
     except (TypeError, ValueError):
-        raise ValueError(f"penalty={penalty!r} is not a number: give a link-weight penalty >= 0.") from None
+        raise ValueError(
+            f"penalty={penalty!r} is not a number: give a link-weight penalty >= 0."
+        ) from None
     if not np.isfinite(pen) or pen < 0:
         raise ValueError(f"penalty={penalty!r} must be finite and >= 0 (link-weight units).")
     o, t = _endpoints(risk, origin, target)

@@ -45,6 +45,10 @@ from uavthreat_env.grid import Grid
 __all__ = ["Labels", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
 
 _INF = np.inf
+# Relative improvement below which a label is not updated. Labels end within about
+# (path length) * _RTOL of the exact least cost: far below any physical meaning of a risk,
+# and it stops ulp-sized "improvements" between equal-cost routes from driving extra sweeps.
+_RTOL = 1e-13
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,7 +120,9 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, min_chang
                     if cand < best:
                         best = cand
                         bj = j
-                if bj >= 0:
+                # Accept only improvements beyond rounding (see _RTOL): equal-cost routes summed
+                # in another order differ in the last bits and would keep sweeps going.
+                if bj >= 0 and best < dist[i] - _RTOL * best:
                     dist[i] = best
                     succ[i] = bj
                     stamp[i] = s
@@ -160,7 +166,7 @@ def _queue_relax(w, rows, cols, off, target, dist, succ, queue, inq, head, count
             i = nr * cols + nc
             if i == target:
                 continue
-            if cand < dist[i]:
+            if cand < dist[i] - _RTOL * cand:
                 dist[i] = cand
                 succ[i] = u
                 updates += 1
@@ -372,11 +378,13 @@ def _grid_args(grid: Grid) -> tuple[int, int, NDArray[np.int64]]:
 def _check_weights(grid: Grid, weights: ArrayLike) -> NDArray[np.float64]:
     w = np.ascontiguousarray(weights, dtype=np.float64)
     if w.shape != (grid.n_cells,):
-        raise ValueError(f"weights has shape {w.shape}: give one link weight per cell ({grid.n_cells},).")
+        raise ValueError(
+            f"weights has shape {w.shape}: give one link weight per cell ({grid.n_cells},)."
+        )
     if np.isnan(w).any() or (w < 0).any():
         bad = int(np.flatnonzero(np.isnan(w) | (w < 0))[0])
         raise ValueError(
-            f"weights[{bad}] is {w[bad]!r}: link weights must be >= 0 (inf = impassable); "
+            f"weights[{bad}] is {float(w[bad])!r}: link weights must be >= 0 (inf = impassable); "
             "build them with planners.link_weights."
         )
     return w
@@ -387,9 +395,11 @@ def _solve(w, grid, target, dist, succ, max_sweeps=64):
     rows, cols, off = _grid_args(grid)
     n = grid.n_cells
     stamp = np.full(n, -1, dtype=np.int32)
-    # Switch to the queue once a sweep changes under 1/32 of the cells: sweeps then mostly
+    # Switch to the queue once a sweep changes under 1/4 of the cells: sweeps then mostly
     # re-read settled labels, while the queue touches only the changing frontier.
-    sweeps, last = _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, max(1, n // 32))
+    sweeps, last = _sweeps(
+        w, rows, cols, off, target, dist, succ, stamp, max_sweeps, max(1, n // 4)
+    )
     relax = 0
     if last > 0:
         queue = np.empty(n, dtype=np.int32)
@@ -399,7 +409,9 @@ def _solve(w, grid, target, dist, succ, max_sweeps=64):
     return sweeps, relax
 
 
-def cost_to_go(grid: Grid, weights: ArrayLike, target: int, init: ArrayLike | Labels | None = None) -> Labels:
+def cost_to_go(
+    grid: Grid, weights: ArrayLike, target: int, init: ArrayLike | Labels | None = None
+) -> Labels:
     """Bellman-Ford labels ``D_i`` (least cost from each cell to ``target``) by Eq. 8.
 
     Parameters
@@ -451,24 +463,33 @@ class IncrementalBellmanFord:
     from; the queue then restores Eq. 8 exactly. Work is proportional to the affected region.
     """
 
-    def __init__(self, grid: Grid, weights: ArrayLike, target: int, labels: Labels | None = None) -> None:
+    def __init__(
+        self, grid: Grid, weights: ArrayLike, target: int, labels: Labels | None = None
+    ) -> None:
+        w = _check_weights(grid, weights)
+        target = grid.check_cell("target", target)
+        if labels is None:
+            labels = cost_to_go(grid, w, target)
+        elif not isinstance(labels, Labels) or labels.grid != grid or labels.target != target:
+            raise ValueError(
+                "labels must be a Labels object of the same grid and target (e.g. path.labels)."
+            )
         self.grid = grid
         self._rows, self._cols, self._off = _grid_args(grid)
         n = grid.n_cells
-        if labels is not None:
-            lab = repair_labels(labels, _check_weights(grid, weights))
-        else:
-            lab = cost_to_go(grid, weights, target)
-        self.target = lab.target
-        self.weights = lab.weights.copy()
-        self.distance = lab.distance.copy()
-        self.successor = lab.successor.copy()
+        self.target = labels.target
+        self.weights = labels.weights.copy()
+        self.distance = labels.distance.copy()
+        self.successor = labels.successor.copy()
         self._queue = np.empty(n, dtype=np.int32)
         self._inq = np.zeros(n, dtype=np.bool_)
         self._mark = np.zeros(n, dtype=np.bool_)
         self._stack = np.empty(n, dtype=np.int32)
         self.relaxations = 0
         self.invalidated = 0
+        changed = np.flatnonzero(w != self.weights)
+        if changed.size:
+            self.update(changed, w[changed])
 
     def update(self, cells: ArrayLike, weights: ArrayLike) -> None:
         """Set ``weights[cells]`` and repair the labels. ``cells`` are flat ids."""
@@ -497,44 +518,61 @@ class IncrementalBellmanFord:
         count = 0
         inval = 0
         if rose.size:
-            inval = _invalidate_subtrees(rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark)
+            inval = _invalidate_subtrees(
+                rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark
+            )
             self._mark[self._stack[:inval]] = False
-            count = _reseed(w, rows, cols, off, self.target, dist, succ, self._stack, inval, self._queue, self._inq, 0, 0)
+            count = _reseed(
+                w,
+                rows,
+                cols,
+                off,
+                self.target,
+                dist,
+                succ,
+                self._stack,
+                inval,
+                self._queue,
+                self._inq,
+                0,
+                0,
+            )
         if fell.size:
             # A fallen cell offers a cheaper entry to its neighbours: queue it.
             fresh = fell[~self._inq[fell] & (dist[fell] < _INF)]
             self._queue[count : count + fresh.size] = fresh
             self._inq[fresh] = True
             count += fresh.size
-        self.relaxations = int(_queue_relax(w, rows, cols, off, self.target, dist, succ, self._queue, self._inq, 0, count))
+        self.relaxations = int(
+            _queue_relax(
+                w, rows, cols, off, self.target, dist, succ, self._queue, self._inq, 0, count
+            )
+        )
         self.invalidated = int(inval)
 
     def labels(self) -> Labels:
         """A snapshot of the current labels."""
-        return Labels(self.distance.copy(), self.successor.copy(), self.weights.copy(), self.target, self.grid, 0, self.relaxations)
+        return Labels(
+            self.distance.copy(),
+            self.successor.copy(),
+            self.weights.copy(),
+            self.target,
+            self.grid,
+            0,
+            self.relaxations,
+        )
 
     def path_from(self, origin: int) -> NDArray[np.int64]:
         return _follow(self.successor, int(origin), self.target)
 
 
 def repair_labels(labels: Labels, weights: ArrayLike) -> Labels:
-    """Exact labels for new ``weights``, repaired from ``labels`` (which is not modified)."""
+    """Exact labels for new ``weights``, repaired locally from ``labels`` (which is not modified)."""
     if not isinstance(labels, Labels):
-        raise ValueError(f"labels={labels!r} is not a Labels object (e.g. path.labels of a Bellman-Ford plan).")
-    grid = labels.grid
-    w = _check_weights(grid, weights)
-    inc = IncrementalBellmanFord.__new__(IncrementalBellmanFord)
-    inc.grid = grid
-    inc._rows, inc._cols, inc._off = _grid_args(grid)
-    n = grid.n_cells
-    inc.target = labels.target
-    inc.weights = labels.weights.copy()
-    inc.distance = labels.distance.copy()
-    inc.successor = labels.successor.copy()
-    inc._queue = np.empty(n, dtype=np.int32)
-    inc._inq = np.zeros(n, dtype=np.bool_)
-    inc._mark = np.zeros(n, dtype=np.bool_)
-    inc._stack = np.empty(n, dtype=np.int32)
-    changed = np.flatnonzero(w != inc.weights)
-    inc.update(changed, w[changed])
-    return Labels(inc.distance, inc.successor, inc.weights, inc.target, grid, 0, inc.relaxations)
+        raise ValueError(
+            f"labels={labels!r} is not a Labels object (e.g. path.labels of a Bellman-Ford plan)."
+        )
+    inc = IncrementalBellmanFord(labels.grid, weights, labels.target, labels=labels)
+    return Labels(
+        inc.distance, inc.successor, inc.weights, inc.target, inc.grid, 0, inc.relaxations
+    )

@@ -109,7 +109,9 @@ def _dijkstra(w, rows, cols, off, target, stop_at, dist, succ):
     return settled
 
 
-def dijkstra_cost_to_go(grid: Grid, weights: ArrayLike, target: int, stop_at: int | None = None) -> Labels:
+def dijkstra_cost_to_go(
+    grid: Grid, weights: ArrayLike, target: int, stop_at: int | None = None
+) -> Labels:
     """Cost-to-go labels toward ``target`` by Dijkstra; exact for every cell settled.
 
     With ``stop_at`` (a flat id) the search ends once that cell is settled: its label and

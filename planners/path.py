@@ -74,7 +74,9 @@ def path_from_cells(risk: RiskMap, cells, c: float = 0.0, labels: object | None 
     grid = risk.grid
     idx = np.asarray(cells, dtype=np.int64).reshape(-1)
     if idx.size < 2:
-        raise ValueError(f"cells={idx.tolist()} has fewer than 2 cells: a path runs from origin to target.")
+        raise ValueError(
+            f"cells={idx.tolist()} has fewer than 2 cells: a path runs from origin to target."
+        )
     if idx.min() < 0 or idx.max() >= grid.n_cells:
         raise ValueError(f"cells has ids outside [0, {grid.n_cells}): {idx.tolist()[:10]}...")
     adjacent = grid.adjacent(idx[:-1], idx[1:])

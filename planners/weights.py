@@ -24,7 +24,9 @@ def check_c(c: object) -> float:
     try:
         value = float(c)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"c={c!r} is not a number: give the per-move cost of Eq. 7 as a float >= 0.") from None
+        raise ValueError(
+            f"c={c!r} is not a number: give the per-move cost of Eq. 7 as a float >= 0."
+        ) from None
     if not math.isfinite(value) or value < 0.0:
         raise ValueError(
             f"c={c!r} must be finite and >= 0: a negative per-move cost makes cycles of "
@@ -40,7 +42,9 @@ def kill_weights(p_kill: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.where(w < 0.0, 0.0, w)  # -log1p(-0) is -0.0
 
 
-def link_weights(risk: RiskMap, c: float = 0.0, penalty: ArrayLike | None = None) -> NDArray[np.float64]:
+def link_weights(
+    risk: RiskMap, c: float = 0.0, penalty: ArrayLike | None = None
+) -> NDArray[np.float64]:
     """Weight of entering each cell: Eq. 6 (``c = 0``) or Eq. 7, plus an optional penalty.
 
     Parameters
@@ -63,7 +67,9 @@ def link_weights(risk: RiskMap, c: float = 0.0, penalty: ArrayLike | None = None
     [0.1, 0.7931, inf]
     """
     if not isinstance(risk, RiskMap):
-        raise ValueError(f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability.")
+        raise ValueError(
+            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability."
+        )
     w = kill_weights(risk.p_kill) + check_c(c)
     if penalty is not None:
         pen = np.asarray(penalty, dtype=np.float64)

@@ -36,7 +36,9 @@ def _check_cell_size(value: object) -> float:
     try:
         size = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise GridError(f"cell_size={value!r} is not a number: give a length in metres > 0.") from None
+        raise GridError(
+            f"cell_size={value!r} is not a number: give a length in metres > 0."
+        ) from None
     if not math.isfinite(size) or size <= 0.0:
         raise GridError(f"cell_size={value!r} must be a finite length in metres > 0.")
     return size
@@ -97,7 +99,9 @@ class Grid:
     def check_cell(self, name: str, cell: object) -> int:
         """Validate a flat cell id given as argument ``name``; return it as ``int``."""
         if isinstance(cell, bool) or not isinstance(cell, (int, np.integer)):
-            raise GridError(f"{name}={cell!r} is not a flat cell id: give an int in [0, {self.n_cells}).")
+            raise GridError(
+                f"{name}={cell!r} is not a flat cell id: give an int in [0, {self.n_cells})."
+            )
         if not 0 <= int(cell) < self.n_cells:
             raise GridError(
                 f"{name}={int(cell)} is outside the {self.rows}x{self.cols} grid: "
@@ -196,7 +200,9 @@ class Grid:
         ra, ca = np.divmod(a, self.cols)
         rb, cb = np.divmod(b, self.cols)
         off = self.offsets[ra % 2]  # (..., D, 2)
-        return ((off[..., 0] == (rb - ra)[..., None]) & (off[..., 1] == (cb - ca)[..., None])).any(axis=-1)
+        return ((off[..., 0] == (rb - ra)[..., None]) & (off[..., 1] == (cb - ca)[..., None])).any(
+            axis=-1
+        )
 
     def distance(self, a: int, b: int) -> float:
         """Euclidean distance between the centres of cells ``a`` and ``b`` [m]."""
@@ -220,7 +226,9 @@ class Grid:
         """Reshape a flat per-cell array to ``(rows, cols)`` (hex grids in their offset layout)."""
         arr = np.asarray(values)
         if arr.shape[:1] != (self.n_cells,):
-            raise GridError(f"values has shape {arr.shape}: expected ({self.n_cells}, ...) per-cell values.")
+            raise GridError(
+                f"values has shape {arr.shape}: expected ({self.n_cells}, ...) per-cell values."
+            )
         return arr.reshape((self.rows, self.cols) + arr.shape[1:])
 
     def spec(self) -> dict:
@@ -374,7 +382,9 @@ class HexGrid(Grid):
     def cell_polygon(self, cell: int) -> NDArray[np.float64]:
         cx, cy = self.centers[self.check_cell("cell", cell)]
         ang = np.deg2rad(30.0 + 60.0 * np.arange(6))
-        return np.stack([cx + self.circumradius * np.cos(ang), cy + self.circumradius * np.sin(ang)], 1)
+        return np.stack(
+            [cx + self.circumradius * np.cos(ang), cy + self.circumradius * np.sin(ang)], 1
+        )
 
     @property
     def extent(self) -> tuple[float, float, float, float]:

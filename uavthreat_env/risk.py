@@ -49,7 +49,9 @@ def as_cell_probabilities(name: str, value: ArrayLike, grid: Grid) -> NDArray[np
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise RiskMapError(f"{name}={value!r} is not numeric: give probabilities in [0, 1].") from None
+        raise RiskMapError(
+            f"{name}={value!r} is not numeric: give probabilities in [0, 1]."
+        ) from None
     if arr.ndim == 0:
         arr = np.full(grid.n_cells, float(arr))
     elif arr.shape == (grid.rows, grid.cols):
@@ -64,7 +66,7 @@ def as_cell_probabilities(name: str, value: ArrayLike, grid: Grid) -> NDArray[np
     bad = ~np.isfinite(arr) | (arr < 0.0) | (arr > 1.0)
     if bad.any():
         where = _first_bad(grid, bad)
-        v = arr.reshape(-1)[np.flatnonzero(bad)[0]]
+        v = float(arr.reshape(-1)[np.flatnonzero(bad)[0]])
         raise RiskMapError(
             f"{name} at {where} is {v!r}: probabilities must be finite and in [0, 1]."
         )
@@ -103,15 +105,19 @@ def occupancy_posterior(readings: ArrayLike, prior: ArrayLike) -> NDArray[np.flo
     r = np.asarray(readings, dtype=np.float64)
     pr = np.asarray(prior, dtype=np.float64)
     if r.ndim == 0:
-        raise RiskMapError("readings is a scalar: give an array of shape (k, ...) with one row per reading.")
+        raise RiskMapError(
+            "readings is a scalar: give an array of shape (k, ...) with one row per reading."
+        )
     bad = ~np.isfinite(pr) | (pr <= 0.0) | (pr >= 1.0)
     if bad.any():
-        v = pr.reshape(-1)[np.flatnonzero(bad.reshape(-1))[0]]
+        v = float(pr.reshape(-1)[np.flatnonzero(bad.reshape(-1))[0]])
         raise RiskMapError(f"prior has value {v!r}: P(E) must lie strictly in (0, 1) for Eq. 1.")
     badr = ~np.isfinite(r) | (r < 0.0) | (r > 1.0)
     if badr.any():
         idx = np.unravel_index(int(np.flatnonzero(badr.reshape(-1))[0]), r.shape)
-        raise RiskMapError(f"readings{list(idx)} is {r[idx]!r}: readings must be probabilities in [0, 1].")
+        raise RiskMapError(
+            f"readings{[int(i) for i in idx]} is {float(r[idx])!r}: readings must be probabilities in [0, 1]."
+        )
     k = r.shape[0]
     cell_shape = np.broadcast_shapes(r.shape[1:], pr.shape)
     if k == 0:
@@ -120,9 +126,11 @@ def occupancy_posterior(readings: ArrayLike, prior: ArrayLike) -> NDArray[np.flo
     zeros = (r == 0.0).any(axis=0)
     clash = ones & zeros
     if np.any(clash):
-        idx = np.unravel_index(int(np.flatnonzero(np.broadcast_to(clash, cell_shape))[0]), cell_shape)
+        idx = np.unravel_index(
+            int(np.flatnonzero(np.broadcast_to(clash, cell_shape))[0]), cell_shape
+        )
         raise RiskMapError(
-            f"readings contradict each other at cell {list(idx)}: one reading is 0 and another 1. "
+            f"readings contradict each other at cell {[int(i) for i in idx]}: one reading is 0 and another 1. "
             "Drop one of them or give readings strictly inside (0, 1)."
         )
     with np.errstate(divide="ignore"):
@@ -168,8 +176,15 @@ class RiskMap:
     def __post_init__(self) -> None:
         if not isinstance(self.grid, Grid):
             raise RiskMapError(f"grid={self.grid!r} is not a SquareGrid or HexGrid.")
-        for name in ("p_occupied", "p_detect_given_threat", "p_detect_given_clear", "p_kill_given_detect"):
-            object.__setattr__(self, name, as_cell_probabilities(name, getattr(self, name), self.grid))
+        for name in (
+            "p_occupied",
+            "p_detect_given_threat",
+            "p_detect_given_clear",
+            "p_kill_given_detect",
+        ):
+            object.__setattr__(
+                self, name, as_cell_probabilities(name, getattr(self, name), self.grid)
+            )
 
     @classmethod
     def from_kill_probability(cls, grid: Grid, p_kill: ArrayLike, model: str = "latent") -> RiskMap:
@@ -229,7 +244,8 @@ class RiskMap:
         idx = np.asarray(cells, dtype=np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= self.grid.n_cells):
             raise RiskMapError(f"cells {idx.tolist()} has ids outside [0, {self.grid.n_cells}).")
-        return float(np.exp(np.sum(np.log1p(-self.p_kill[idx])))) if idx.size else 1.0
+        with np.errstate(divide="ignore"):  # a cell with P(S) = 1 gives survival 0
+            return float(np.exp(np.sum(np.log1p(-self.p_kill[idx])))) if idx.size else 1.0
 
     def replace(self, **changes: ArrayLike) -> RiskMap:
         """A copy with some of the four probability arrays replaced (validated again)."""
@@ -241,7 +257,9 @@ class RiskMap:
         }
         unknown = set(changes) - set(fields)
         if unknown:
-            raise RiskMapError(f"replace() got unknown fields {sorted(unknown)}: use {sorted(fields)}.")
+            raise RiskMapError(
+                f"replace() got unknown fields {sorted(unknown)}: use {sorted(fields)}."
+            )
         fields.update(changes)
         return RiskMap(self.grid, **fields)
 
@@ -276,7 +294,12 @@ class RiskMap:
             and self.grid == other.grid
             and all(
                 np.array_equal(getattr(self, n), getattr(other, n))
-                for n in ("p_occupied", "p_detect_given_threat", "p_detect_given_clear", "p_kill_given_detect")
+                for n in (
+                    "p_occupied",
+                    "p_detect_given_threat",
+                    "p_detect_given_clear",
+                    "p_kill_given_detect",
+                )
             )
         )
 
@@ -285,4 +308,3 @@ def log_survival(p_kill: NDArray[np.float64]) -> NDArray[np.float64]:
     """``log(1 - P(S))`` per cell, ``-inf`` where P(S) = 1."""
     with np.errstate(divide="ignore"):
         return np.log1p(-p_kill)
-

@@ -42,7 +42,9 @@ class MapEvent:
                 "a MapEvent needs exactly one trigger: step=N (a step count) or cell=C "
                 f"(UAV `uav` enters flat cell C); got step={self.step!r}, cell={self.cell!r}."
             )
-        if self.step is not None and (not isinstance(self.step, (int, np.integer)) or self.step < 0):
+        if self.step is not None and (
+            not isinstance(self.step, (int, np.integer)) or self.step < 0
+        ):
             raise ScenarioError(f"MapEvent step={self.step!r} must be an int >= 0.")
         if self.cell is not None:
             self.risk.grid.check_cell("MapEvent cell", self.cell)
@@ -92,29 +94,45 @@ class Scenario:
         if not isinstance(self.risk, RiskMap):
             raise ScenarioError(f"risk={self.risk!r} is not a RiskMap.")
         if self.risk.grid != self.grid:
-            raise ScenarioError(f"risk is built on {self.risk.grid!r}, not on the scenario's {self.grid!r}.")
+            raise ScenarioError(
+                f"risk is built on {self.risk.grid!r}, not on the scenario's {self.grid!r}."
+            )
         o = self.grid.cell_of("origin", self.origin)
         t = self.grid.cell_of("target", self.target)
         object.__setattr__(self, "origin", self.grid.row_col(o))
         object.__setattr__(self, "target", self.grid.row_col(t))
         if o == t:
-            raise ScenarioError(f"origin and target are the same cell {self.origin}: give two different cells.")
-        if isinstance(self.n_uavs, bool) or not isinstance(self.n_uavs, (int, np.integer)) or self.n_uavs < 1:
+            raise ScenarioError(
+                f"origin and target are the same cell {self.origin}: give two different cells."
+            )
+        if (
+            isinstance(self.n_uavs, bool)
+            or not isinstance(self.n_uavs, (int, np.integer))
+            or self.n_uavs < 1
+        ):
             raise ScenarioError(f"n_uavs={self.n_uavs!r} must be an int >= 1.")
         if self.time_limit is not None and (
-            isinstance(self.time_limit, bool) or not isinstance(self.time_limit, (int, np.integer)) or self.time_limit < 1
+            isinstance(self.time_limit, bool)
+            or not isinstance(self.time_limit, (int, np.integer))
+            or self.time_limit < 1
         ):
-            raise ScenarioError(f"time_limit={self.time_limit!r} must be None or an int >= 1 (steps).")
+            raise ScenarioError(
+                f"time_limit={self.time_limit!r} must be None or an int >= 1 (steps)."
+            )
         events = tuple(self.events)
         for k, ev in enumerate(events):
             if not isinstance(ev, MapEvent):
                 raise ScenarioError(f"events[{k}]={ev!r} is not a MapEvent.")
             if ev.risk.grid != self.grid:
-                raise ScenarioError(f"events[{k}] has a map on {ev.risk.grid!r}, not on the scenario grid.")
+                raise ScenarioError(
+                    f"events[{k}] has a map on {ev.risk.grid!r}, not on the scenario grid."
+                )
         object.__setattr__(self, "events", events)
         speed = float(self.threat_speed)
         if not 0.0 <= speed <= 1.0:
-            raise ScenarioError(f"threat_speed={self.threat_speed!r} must be a probability in [0, 1].")
+            raise ScenarioError(
+                f"threat_speed={self.threat_speed!r} must be a probability in [0, 1]."
+            )
         object.__setattr__(self, "threat_speed", speed)
         patrols = tuple(tuple(int(c) for c in route) for route in self.patrols)
         nb = self.grid.neighbors if patrols else None
@@ -123,9 +141,11 @@ class Scenario:
                 raise ScenarioError(f"patrols[{k}] is empty: give at least one cell.")
             for c in route:
                 self.grid.check_cell(f"patrols[{k}] cell", c)
-            for a, b in zip(route, route[1:] + route[:1]):
+            for a, b in zip(route, route[1:] + route[:1], strict=True):
                 if len(route) > 1 and a != b and b not in nb[a]:
-                    raise ScenarioError(f"patrols[{k}] moves from cell {a} to {b}, which are not adjacent.")
+                    raise ScenarioError(
+                        f"patrols[{k}] moves from cell {a} to {b}, which are not adjacent."
+                    )
         object.__setattr__(self, "patrols", patrols)
 
     @property

@@ -1,0 +1,148 @@
+"""The probability map: Eq. 1 posterior, Eq. 2 kill probability, the two risk models, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from uavthreat_env import RiskMap, RiskMapError, SquareGrid, occupancy_posterior
+
+
+def eq1_literal(readings, prior):
+    """Eq. 1 exactly as printed in the paper."""
+    r = np.asarray(readings, dtype=float)
+    odds = r[0] / (1 - r[0])
+    for rj in r[1:]:
+        odds = odds * (rj / (1 - rj)) * ((1 - prior) / prior)
+    return 1 - 1 / (1 + odds)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.floats(0.01, 0.99), min_size=1, max_size=6),
+    st.floats(0.05, 0.95),
+)
+def test_occupancy_posterior__equals_eq1_as_printed(readings, prior):
+    got = occupancy_posterior(np.array(readings)[:, None], prior)
+    assert got.shape == (1,)
+    assert got[0] == pytest.approx(eq1_literal(readings, prior), rel=1e-9, abs=1e-12)
+
+
+def test_occupancy_posterior__vectorised_over_cells_and_stable():
+    rng = np.random.default_rng(0)
+    readings = rng.uniform(0.01, 0.99, size=(5, 4, 3))
+    got = occupancy_posterior(readings, prior=0.3)
+    assert got.shape == (4, 3)
+    for i in range(4):
+        for j in range(3):
+            assert got[i, j] == pytest.approx(eq1_literal(readings[:, i, j], 0.3))
+    # many confident readings: the literal product overflows to nan, log-odds does not
+    many = np.full((2000, 1), 0.999)
+    assert occupancy_posterior(many, 0.5)[0] == 1.0 or occupancy_posterior(many, 0.5)[0] > 1 - 1e-12
+    assert occupancy_posterior(np.full((2000, 1), 0.001), 0.5)[0] < 1e-12
+
+
+def test_occupancy_posterior__prior_reading_is_uninformative_and_no_reading_gives_prior():
+    assert occupancy_posterior([[0.7], [0.2], [0.2]], prior=0.2)[0] == pytest.approx(0.7)
+    np.testing.assert_allclose(
+        occupancy_posterior(np.empty((0, 3)), prior=[0.1, 0.2, 0.3]), [0.1, 0.2, 0.3]
+    )
+
+
+def test_occupancy_posterior__certain_readings_are_exact():
+    got = occupancy_posterior([[1.0, 0.0, 0.4], [0.3, 0.6, 0.4]], prior=0.4)
+    assert got[0] == 1.0 and got[1] == 0.0 and got[2] == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize(
+    "readings, prior, match",
+    [
+        ([[0.5]], 0.0, "prior has value 0.0"),
+        ([[0.5]], 1.0, "prior has value 1.0"),
+        ([[1.2]], 0.5, r"readings\[0, 0\] is 1.2"),
+        ([[0.2, np.nan]], 0.5, r"readings\[0, 1\] is nan"),
+        ([[1.0], [0.0]], 0.5, r"contradict each other at cell \[0\]"),
+        (0.3, 0.5, "readings is a scalar"),
+    ],
+)
+def test_occupancy_posterior__bad_input(readings, prior, match):
+    with pytest.raises(RiskMapError, match=match):
+        occupancy_posterior(readings, prior)
+
+
+def test_riskmap__eq2_and_per_entry_kill_probabilities():
+    grid = SquareGrid(2, 2)
+    p = np.array([[0.0, 0.5], [1.0, 0.2]])
+    risk = RiskMap(
+        grid, p, p_detect_given_threat=0.9, p_detect_given_clear=0.05, p_kill_given_detect=0.6
+    )
+    expected = 0.6 * (0.9 * p.reshape(-1) + 0.05 * (1 - p.reshape(-1)))
+    np.testing.assert_allclose(risk.p_kill, expected)
+    np.testing.assert_allclose(risk.p_kill_if_threat, 0.54)
+    np.testing.assert_allclose(risk.p_kill_if_clear, 0.03)
+    assert risk.p_kill.flags.writeable is False
+    assert risk.model is None
+
+
+@pytest.mark.parametrize("model", ["latent", "independent"])
+def test_riskmap__from_kill_probability_models(model):
+    grid = SquareGrid(3, 4)
+    p = np.linspace(0, 1, 12).reshape(3, 4)
+    risk = RiskMap.from_kill_probability(grid, p, model=model)
+    np.testing.assert_allclose(risk.p_kill, p.reshape(-1))
+    assert risk.model == model
+    if model == "latent":  # the adversary is there with P(S) and kills surely
+        np.testing.assert_allclose(risk.p_occupied, p.reshape(-1))
+        np.testing.assert_allclose(risk.p_kill_if_threat, 1.0)
+    else:  # every entry kills independently with P(S)
+        np.testing.assert_allclose(risk.p_occupied, 1.0)
+        np.testing.assert_allclose(risk.p_kill_if_threat, p.reshape(-1))
+    assert risk.impassable.tolist() == [False] * 11 + [True]
+    flat = RiskMap.from_kill_probability(grid, p.reshape(-1), model=model)
+    assert flat.equals(risk)
+
+
+def test_riskmap__survival_is_eq3_and_with_p_kill_keeps_model():
+    grid = SquareGrid(1, 4)
+    risk = RiskMap.from_kill_probability(grid, [0.1, 0.2, 0.0, 0.5], model="independent")
+    assert risk.survival([0, 1, 2, 3]) == pytest.approx(0.9 * 0.8 * 1.0 * 0.5)
+    changed = risk.with_p_kill([2], 0.3)
+    assert changed.model == "independent"
+    assert changed.p_kill.tolist() == pytest.approx([0.1, 0.2, 0.3, 0.5])
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (
+            {"p_occupied": [[0.1, 0.2], [np.nan, 0.1]]},
+            r"p_occupied at cell 2 \(row 1, col 0\) is nan",
+        ),
+        (
+            {"p_detect_given_threat": [0.5, 0.5, 1.5, 0.5]},
+            r"p_detect_given_threat at cell 2 \(row 1, col 0\) is 1.5",
+        ),
+        ({"p_kill_given_detect": -0.1}, "p_kill_given_detect at cell 0 .* is -0.1"),
+        ({"p_detect_given_clear": np.zeros(5)}, r"p_detect_given_clear has shape \(5,\)"),
+        ({"p_occupied": "high"}, "p_occupied='high' is not numeric"),
+    ],
+)
+def test_riskmap__bad_input_names_argument_and_first_bad_cell(kwargs, match):
+    args = {
+        "p_occupied": 0.1,
+        "p_detect_given_threat": 0.9,
+        "p_detect_given_clear": 0.0,
+        "p_kill_given_detect": 1.0,
+    }
+    args.update(kwargs)
+    with pytest.raises(RiskMapError, match=match):
+        RiskMap(SquareGrid(2, 2), **args)
+
+
+def test_riskmap__from_kill_probability_bad_model_and_values():
+    with pytest.raises(RiskMapError, match="model='both' is unknown"):
+        RiskMap.from_kill_probability(SquareGrid(2, 2), 0.1, model="both")
+    with pytest.raises(RiskMapError, match=r"p_kill at cell 3 \(row 1, col 1\) is 2.0"):
+        RiskMap.from_kill_probability(SquareGrid(2, 2), [0, 0, 0, 2.0])
