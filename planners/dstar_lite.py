@@ -1,0 +1,650 @@
+"""D* Lite: incremental replanning when the threat map changes (paper §6, §8 Figures 6.7/6.8).
+
+Koenig & Likhachev (2002), "D* Lite", the optimised version (their Figure 4), on the implicit
+grid digraph of §5.1: nodes are cells, a link joins adjacent cells and the weight of a move
+into cell ``j`` is ``w[j]`` (Eq. 6/7, from :func:`planners.link_weights`; ``inf`` =
+impassable). Adjacency is symmetric, so predecessors and successors of a cell are both its
+neighbours.
+
+The search runs *from the target toward the UAV*: ``g(s)`` and ``rhs(s)`` estimate the cost
+to go from ``s`` to the target (the Bellman-Ford labels ``D_s`` of Eq. 8), and the goal of
+the search is the UAV's current cell ``s_start``. When cells change, only the labels that
+depend on them are repaired, and the repair stops as soon as the UAV's label is exact.
+
+Heuristic
+---------
+``h(a, b) = w_min * moves(a, b)`` where ``moves`` is the least number of moves between the
+two cells on an unbounded grid (hex distance on hex grids, Chebyshev distance on square-8,
+Manhattan distance on square-4) and ``w_min`` is the least link weight of the map (so
+``h = 0`` when some move is free, e.g. zero-risk cells with ``c = 0``).
+
+*Admissible*: a walk from ``a`` to ``b`` makes at least ``moves(a, b)`` moves, each of weight
+``>= w_min``. *Consistent*: ``moves`` is a metric in which adjacent cells are 1 apart, so for
+adjacent ``a, a'`` ``moves(s, a) <= 1 + moves(s, a')`` and ``h(s, a) <= w_min + h(s, a') <=
+w[a'] + h(s, a')``; the triangle inequality ``h(s, s'') <= h(s, s') + h(s', s'')`` holds for
+the same reason, which is what the key modifier ``k_m`` needs when the UAV moves (keys in
+the queue stay lower bounds). If an update lowers the least weight below ``w_min``, ``w_min``
+is lowered and every queued key recomputed (``k_m`` restarts at 0), so ``h`` stays
+admissible. ``w_min`` is scaled by ``1 - 1e-6`` so that rounding in sums of weights can never
+make ``h`` exceed a true cost.
+
+Zero-cost moves
+---------------
+D* Lite (like LPA*) needs positive link costs; with ``c = 0`` the zero-risk cells give links
+of weight 0, and a zero-cost cycle of cells can then keep supporting its own stale labels
+after a rise (each cell's rhs comes from a neighbour whose g came from it), so the repair
+stops at a wrong, self-consistent state. The search therefore runs on the lexicographic
+cost ``(w[j], 1)`` per move: ``g`` and ``rhs`` are pairs (risk cost, moves), compared first by
+cost and then by number of moves, which is a positive cost in an ordered group, so D* Lite's
+proofs apply. Its optimum is a least-cost path (Eq. 5), and among those one with fewest moves;
+the heuristic gets the matching second part ``moves(a, b)``. The path is read off by
+following the best neighbour, which cannot cycle because every step lowers the pair.
+
+All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
+decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uavthreat_env.grid import Grid
+from uavthreat_env.risk import RiskMap
+
+from .path import NoPathError, Path
+from .weights import check_c, kill_weights, link_weights
+
+__all__ = ["DStarLite"]
+
+_INF = np.inf
+# Kinds of move metric for the heuristic.
+_SQUARE4, _SQUARE8, _HEX = 0, 1, 2
+# Shrink of w_min: a safety margin against rounding (see the module docstring).
+_H_SHRINK = 1.0 - 1e-6
+
+
+# --------------------------------------------------------------------------- kernels
+# A cost is a pair (risk cost, moves) compared lexicographically; every link costs
+# (w[j], 1). Unreachable is (inf, inf): _add keeps the moves inf whenever the cost is.
+@numba.njit(cache=True)
+def _moves(a, b, cols, kind):
+    """Least number of moves between cells ``a`` and ``b`` on the unbounded grid."""
+    ra, ca = a // cols, a % cols
+    rb, cb = b // cols, b % cols
+    dr = abs(ra - rb)
+    if kind == _SQUARE4:
+        return dr + abs(ca - cb)
+    if kind == _SQUARE8:
+        return max(dr, abs(ca - cb))
+    # odd-r offset -> axial coordinates (q, r); hex distance = (|dq| + |dr| + |dq + dr|) / 2
+    qa = ca - (ra - (ra & 1)) // 2
+    qb = cb - (rb - (rb & 1)) // 2
+    dq = qa - qb
+    drr = ra - rb
+    return (abs(dq) + abs(drr) + abs(dq + drr)) // 2
+
+
+@numba.njit(cache=True)
+def _neighbor(cell, k, rows, cols, off):
+    r = cell // cols
+    c = cell % cols
+    nr = r + off[r & 1, k, 0]
+    nc = c + off[r & 1, k, 1]
+    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+        return -1
+    return nr * cols + nc
+
+
+@numba.njit(cache=True)
+def _lt2(a1, a2, b1, b2):
+    return a1 < b1 or (a1 == b1 and a2 < b2)
+
+
+@numba.njit(cache=True)
+def _lt4(a0, a1, a2, a3, b0, b1, b2, b3):
+    """Lexicographic ``a < b`` of two keys of 4 floats."""
+    if a0 != b0:
+        return a0 < b0
+    if a1 != b1:
+        return a1 < b1
+    if a2 != b2:
+        return a2 < b2
+    return a3 < b3
+
+
+@numba.njit(cache=True)
+def _lt_row(hk, i, j):
+    return _lt4(hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3], hk[j, 0], hk[j, 1], hk[j, 2], hk[j, 3])
+
+
+@numba.njit(cache=True)
+def _link(wv, gcv, ghv):
+    """Cost ``(w[v], 1) + g(v)`` of reaching the target through neighbour ``v``."""
+    cost = wv + gcv
+    return cost, (np.inf if cost == np.inf else ghv + 1.0)
+
+
+@numba.njit(cache=True)
+def _move_row(hc, hk, pos, dst, src):
+    hc[dst] = hc[src]
+    for q in range(4):
+        hk[dst, q] = hk[src, q]
+    pos[hc[dst]] = dst
+
+
+@numba.njit(cache=True)
+def _sift_up(hc, hk, pos, i):
+    cell = hc[i]
+    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
+    while i > 0:
+        parent = (i - 1) >> 1
+        if _lt4(k0, k1, k2, k3, hk[parent, 0], hk[parent, 1], hk[parent, 2], hk[parent, 3]):
+            _move_row(hc, hk, pos, i, parent)
+            i = parent
+        else:
+            break
+    hc[i] = cell
+    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
+    pos[cell] = i
+
+
+@numba.njit(cache=True)
+def _sift_down(hc, hk, pos, size, i):
+    cell = hc[i]
+    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        right = child + 1
+        if right < size and _lt_row(hk, right, child):
+            child = right
+        if _lt4(hk[child, 0], hk[child, 1], hk[child, 2], hk[child, 3], k0, k1, k2, k3):
+            _move_row(hc, hk, pos, i, child)
+            i = child
+        else:
+            break
+    hc[i] = cell
+    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
+    pos[cell] = i
+
+
+@numba.njit(cache=True)
+def _heap_set(hc, hk, pos, meta, cell, k0, k1, k2, k3):
+    """Insert ``cell`` with key ``(k0, k1, k2, k3)``, or change its key if it is queued."""
+    i = pos[cell]
+    if i < 0:
+        i = meta[0]
+        meta[0] = i + 1
+        hc[i] = cell
+        pos[cell] = i
+        up = True
+    else:
+        up = _lt4(k0, k1, k2, k3, hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3])
+    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
+    if up:
+        _sift_up(hc, hk, pos, i)
+    else:
+        _sift_down(hc, hk, pos, meta[0], i)
+
+
+@numba.njit(cache=True)
+def _heap_remove(hc, hk, pos, meta, cell):
+    i = pos[cell]
+    if i < 0:
+        return
+    pos[cell] = -1
+    last = meta[0] - 1
+    meta[0] = last
+    if i == last:
+        return
+    _move_row(hc, hk, pos, i, last)
+    if i > 0 and _lt_row(hk, i, (i - 1) >> 1):
+        _sift_up(hc, hk, pos, i)
+    else:
+        _sift_down(hc, hk, pos, meta[0], i)
+
+
+@numba.njit(cache=True)
+def _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind):
+    """CalculateKey(u) = [min(g, rhs) + h(s_start, u) + k_m; min(g, rhs)] as 4 floats."""
+    if _lt2(rc[u], rh[u], gc[u], gh[u]):
+        mc, mh = rc[u], rh[u]
+    else:
+        mc, mh = gc[u], gh[u]
+    mv = _moves(start, u, cols, kind)
+    return mc + hscale * mv + km[0], mh + mv + km[1], mc, mh
+
+
+@numba.njit(cache=True)
+def _update_vertex(u, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
+    """UpdateVertex of D* Lite: ``u`` is queued with CalculateKey(u) iff it is inconsistent."""
+    if gc[u] != rc[u] or gh[u] != rh[u]:
+        k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
+        _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
+    elif pos[u] >= 0:
+        _heap_remove(hc, hk, pos, meta, u)
+
+
+@numba.njit(cache=True)
+def _set_best_rhs(u, gc, gh, rc, rh, w, rows, cols, off):
+    """rhs(u) = min over successors s' of ((w[s'], 1) + g(s')), its definition."""
+    bc = np.inf
+    bh = np.inf
+    for k in range(off.shape[1]):
+        v = _neighbor(u, k, rows, cols, off)
+        if v >= 0:
+            cc, ch = _link(w[v], gc[v], gh[v])
+            if _lt2(cc, ch, bc, bh):
+                bc, bh = cc, ch
+    rc[u] = bc
+    rh[u] = bh
+
+
+@numba.njit(cache=True)
+def _compute_shortest_path(
+    start, target, gc, gh, rc, rh, w, hc, hk, pos, meta, km, hscale, rows, cols, off, kind
+):
+    """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded."""
+    degree = off.shape[1]
+    expanded = 0
+    while meta[0] > 0:
+        s0, s1, s2, s3 = _calc_key(start, gc, gh, rc, rh, start, km, hscale, cols, kind)
+        top_lt = _lt4(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
+        if not (top_lt or gc[start] != rc[start] or gh[start] != rh[start]):
+            break
+        u = hc[0]
+        k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
+        if _lt4(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], k0, k1, k2, k3):
+            # k_old < k_new: the UAV moved since u was queued
+            _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
+            continue
+        expanded += 1
+        if _lt2(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
+            gc[u] = rc[u]
+            gh[u] = rh[u]
+            _heap_remove(hc, hk, pos, meta, u)
+            vc, vh = _link(w[u], gc[u], gh[u])
+            for k in range(degree):
+                s = _neighbor(u, k, rows, cols, off)
+                if s < 0:
+                    continue
+                if s != target and _lt2(vc, vh, rc[s], rh[s]):
+                    rc[s] = vc
+                    rh[s] = vh
+                _update_vertex(s, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind)
+        else:  # underconsistent: raise g to inf and re-derive what depended on it
+            oc, oh = _link(w[u], gc[u], gh[u])
+            gc[u] = np.inf
+            gh[u] = np.inf
+            for k in range(degree + 1):
+                s = u if k == degree else _neighbor(u, k, rows, cols, off)
+                if s < 0:
+                    continue
+                if s != target and (s == u or (rc[s] == oc and rh[s] == oh)):
+                    _set_best_rhs(s, gc, gh, rc, rh, w, rows, cols, off)
+                _update_vertex(s, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind)
+    return expanded
+
+
+@numba.njit(cache=True)
+def _apply_changes(
+    cells,
+    new_w,
+    target,
+    gc,
+    gh,
+    rc,
+    rh,
+    w,
+    hc,
+    hk,
+    pos,
+    meta,
+    start,
+    km,
+    hscale,
+    rows,
+    cols,
+    off,
+    kind,
+):
+    """The edge-cost update loop of D* Lite's main procedure, for changed cells.
+
+    Changing ``w[j]`` changes every link ``(u, j)`` into ``j``: one link from each neighbour
+    ``u``. Cells are handled one after another, so a repeated cell ends with its last weight.
+    """
+    degree = off.shape[1]
+    for i in range(cells.shape[0]):
+        j = cells[i]
+        c_old = w[j]
+        c_new = new_w[i]
+        if c_old == c_new:
+            continue
+        oc, oh = _link(c_old, gc[j], gh[j])
+        w[j] = c_new
+        nc, nh = _link(c_new, gc[j], gh[j])
+        for k in range(degree):
+            u = _neighbor(j, k, rows, cols, off)
+            if u < 0:
+                continue
+            if u != target:
+                if c_old > c_new:
+                    if _lt2(nc, nh, rc[u], rh[u]):
+                        rc[u] = nc
+                        rh[u] = nh
+                elif rc[u] == oc and rh[u] == oh:
+                    _set_best_rhs(u, gc, gh, rc, rh, w, rows, cols, off)
+            _update_vertex(u, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind)
+
+
+@numba.njit(cache=True)
+def _rekey(gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
+    """Recompute every queued key (after ``w_min`` was lowered) and re-heapify."""
+    size = meta[0]
+    for i in range(size):
+        hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = _calc_key(
+            hc[i], gc, gh, rc, rh, start, km, hscale, cols, kind
+        )
+    for i in range(size // 2 - 1, -1, -1):
+        _sift_down(hc, hk, pos, size, i)
+
+
+@numba.njit(cache=True)
+def _trace(start, target, gc, gh, w, rows, cols, off, path):
+    """Follow the best neighbour (least ``(w, 1) + g``) from ``start``; returns the path length.
+
+    Costs are pairs that fall by at least one move at every step, so the walk cannot cycle
+    even on zero-cost plateaus. Returns 0 if it does not reach the target (a bug).
+    """
+    n = path.shape[0]
+    s = start
+    path[0] = s
+    k = 1
+    while s != target:
+        if k >= n:
+            return 0
+        bc = np.inf
+        bh = np.inf
+        best = -1
+        for d in range(off.shape[1]):
+            v = _neighbor(s, d, rows, cols, off)
+            if v >= 0:
+                cc, ch = _link(w[v], gc[v], gh[v])
+                if _lt2(cc, ch, bc, bh):
+                    bc, bh, best = cc, ch, v
+        if best < 0:
+            return 0
+        s = best
+        path[k] = s
+        k += 1
+    return k
+
+
+# --------------------------------------------------------------------------- driver
+def _metric_kind(grid: Grid) -> int:
+    if grid.kind == "hex":
+        return _HEX
+    if grid.kind == "square":
+        return _SQUARE8 if grid.max_degree == 8 else _SQUARE4
+    raise ValueError(
+        f"grid={grid!r} has kind {grid.kind!r}: D* Lite supports square and hex grids."
+    )
+
+
+class DStarLite:
+    """D* Lite replanner for one target on a changing threat map (Koenig & Likhachev 2002).
+
+    Parameters
+    ----------
+    risk : RiskMap
+        The initial map; its link weights (Eq. 6/7) come from :func:`planners.link_weights`.
+    target : (row, col) or int
+        The mission target (0-based, or a flat id). The search grows from it.
+    c : float
+        Per-move constant of Eq. 7 (``0``: the pure minimum-risk weights of Eq. 6).
+
+    Attributes
+    ----------
+    grid : Grid
+    target : int
+        Flat id of the target.
+    c : float
+    expanded : int
+        Cells expanded by the last :meth:`plan` (a measure of the replanning work).
+
+    Notes
+    -----
+    :meth:`plan` returns the same cost as a cold :func:`planners.plan_path` on the current
+    map; :meth:`update` is cheap and the repair happens in the next :meth:`plan`. The UAV may
+    jump between calls: the key modifier ``k_m`` accumulates ``h(s_last, s_start)`` on every
+    move. See the module docstring for the heuristic and zero-cost moves.
+
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid, RiskMap
+    >>> risk = RiskMap.from_kill_probability(SquareGrid(3, 3), [[0, 0, 0], [0, 0.9, 0], [0, 0, 0]])
+    >>> planner = DStarLite(risk, target=(2, 2))
+    >>> planner.plan((0, 0)).cost
+    0.0
+    >>> planner.update([1, 5], 0.5)       # the cells (0, 1) and (1, 2) get P(S) = 0.5
+    >>> planner.plan((0, 0)).cells.tolist()
+    [0, 3, 7, 8]
+    """
+
+    def __init__(self, risk: RiskMap, target: object, c: float = 0.0) -> None:
+        if not isinstance(risk, RiskMap):
+            raise ValueError(
+                f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or "
+                "RiskMap.from_kill_probability(grid, p_kill)."
+            )
+        self.c = check_c(c)
+        grid = risk.grid
+        self.grid = grid
+        self.target = grid.cell_of("target", target)
+        if risk.p_kill[self.target] >= 1.0:
+            raise NoPathError(
+                f"target {grid.row_col(self.target)} has P(S) = 1, so no UAV can enter it: "
+                "lower its kill probability or choose another target."
+            )
+        self._kind = _metric_kind(grid)
+        self._rows, self._cols = grid.rows, grid.cols
+        self._off = np.ascontiguousarray(grid.offsets, dtype=np.int64)
+        n = grid.n_cells
+        self._risk0 = risk
+        self._risk: RiskMap | None = risk
+        self._p_kill = np.array(risk.p_kill, dtype=np.float64)
+        self._changed = np.zeros(n, dtype=np.bool_)
+        self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
+        self._w_min = self._least_weight(self._w)
+        self._hscale = self._w_min * _H_SHRINK
+        # g and rhs as (cost, moves) pairs, see the kernels.
+        self._gc = np.full(n, _INF)
+        self._gh = np.full(n, _INF)
+        self._rc = np.full(n, _INF)
+        self._rh = np.full(n, _INF)
+        self._hc = np.empty(n, dtype=np.int64)  # heap of queued cells
+        self._hk = np.empty((n, 4))  # their keys
+        self._pos = np.full(n, -1, dtype=np.int64)  # heap position of each cell, -1 if not queued
+        self._meta = np.zeros(1, dtype=np.int64)  # [heap size]
+        self._trace_path = np.empty(n, dtype=np.int64)
+        # Initialize(): rhs(target) = 0 and the target queued. The UAV's cell is not known
+        # yet, so keys start relative to the target itself; the first plan() adds
+        # h(target, origin) to k_m like any other move of the UAV.
+        self._s_last = self.target
+        self._km = np.zeros(2)  # k_m as a (cost, moves) pair
+        self._rc[self.target] = 0.0
+        self._rh[self.target] = 0.0
+        _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
+        self.expanded = 0
+
+    # ----------------------------------------------------------------- helpers
+    @staticmethod
+    def _least_weight(w: NDArray[np.float64]) -> float:
+        finite = w[np.isfinite(w)]
+        return float(finite.min()) if finite.size else 0.0
+
+    @property
+    def risk(self) -> RiskMap:
+        """The current map (the initial one with every :meth:`update` applied)."""
+        if self._risk is None:
+            idx = np.flatnonzero(self._changed)
+            base = self._risk0
+            if base.model is None:
+                # A general four-probability map cannot be given a new P(S) cell by cell
+                # without choosing which factor changes: take the latent model (P(E) = P(S)).
+                base = RiskMap.from_kill_probability(self.grid, base.p_kill, "latent")
+            self._risk = base.with_p_kill(idx, self._p_kill[idx])
+        return self._risk
+
+    @property
+    def weights(self) -> NDArray[np.float64]:
+        """Current link weights (weight of entering each cell, Eq. 6/7); read-only view."""
+        view = self._w.view()
+        view.setflags(write=False)
+        return view
+
+    def cost_to_go(self, cell: object) -> float:
+        """``g`` of a cell: its cost to the target if the last :meth:`plan` settled it, else an upper bound or inf."""
+        return float(self._gc[self.grid.cell_of("cell", cell)])
+
+    def _path(self, cells: NDArray[np.int64]) -> Path:
+        # The numbers of planners.path_from_cells (cost: Eq. 6/7 weights of the moves;
+        # survival: Eq. 3 with the origin), from the arrays kept here, so a replan does not
+        # pay for building a full RiskMap.
+        cost = float(np.sum(self._w[cells[1:]]))
+        with np.errstate(divide="ignore"):  # a UAV may sit in a cell with P(S) = 1
+            survival = float(np.exp(np.sum(np.log1p(-self._p_kill[cells]))))
+        ctr = self.grid.center_of(cells)
+        length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
+        return Path(cells, cost, survival, length)
+
+    # ----------------------------------------------------------------- public API
+    def update(self, cells: ArrayLike, p_kill: ArrayLike) -> None:
+        """Report new kill probabilities P(S) (Eq. 2) of some cells.
+
+        Parameters
+        ----------
+        cells : array_like of int
+            Flat cell ids; a repeated cell takes its last value.
+        p_kill : float or array_like
+            New P(S) per cell (broadcast to ``cells``), in [0, 1]; 1 makes a cell impassable.
+
+        The link weights of the moves into these cells change (Eq. 6/7); the affected labels
+        are queued now and repaired by the next :meth:`plan`.
+        """
+        try:
+            idx = np.asarray(cells)
+        except (TypeError, ValueError):
+            raise ValueError(f"cells={cells!r} is not an array of flat cell ids.") from None
+        if idx.size and not np.issubdtype(idx.dtype, np.integer):
+            raise ValueError(
+                f"cells has dtype {idx.dtype}: give integer flat cell ids in [0, {self.grid.n_cells})."
+            )
+        idx = idx.astype(np.int64).reshape(-1)
+        n = self.grid.n_cells
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            bad = int(idx[(idx < 0) | (idx >= n)][0])
+            raise ValueError(
+                f"cells contains {bad}, outside the {self.grid.rows}x{self.grid.cols} grid: "
+                f"flat ids run from 0 to {n - 1}."
+            )
+        try:
+            p = np.asarray(p_kill, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"p_kill={p_kill!r} is not numeric: give probabilities in [0, 1]."
+            ) from None
+        if p.ndim > 0 and p.size != idx.size:
+            raise ValueError(
+                f"p_kill has {p.size} values for {idx.size} cells: give one P(S) per cell or a scalar."
+            )
+        p = np.broadcast_to(p.reshape(-1) if p.ndim else p, idx.shape).copy()
+        bad = ~np.isfinite(p) | (p < 0.0) | (p > 1.0)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(
+                f"p_kill for cell {int(idx[k])} is {p[k]!r}: kill probabilities must be finite and in [0, 1]."
+            )
+        if idx.size == 0:
+            return
+        new_w = np.ascontiguousarray(kill_weights(p) + self.c)  # Eq. 6/7, as link_weights
+        self._p_kill[idx] = p
+        self._changed[idx] = True
+        self._risk = None
+        finite = new_w[np.isfinite(new_w)]
+        if finite.size and float(finite.min()) < self._w_min:
+            # The heuristic would overestimate: lower w_min and re-key the queue.
+            self._w_min = float(finite.min())
+            self._hscale = self._w_min * _H_SHRINK
+            self._km[:] = 0.0
+            _rekey(
+                self._gc, self._gh, self._rc, self._rh, self._hc, self._hk, self._pos, self._meta,
+                self._s_last, self._km, self._hscale, self._cols, self._kind,
+            )  # fmt: skip
+        _apply_changes(
+            idx, new_w, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
+            self._hk, self._pos, self._meta, self._s_last, self._km, self._hscale, self._rows,
+            self._cols, self._off, self._kind,
+        )  # fmt: skip
+
+    def plan(self, origin: object) -> Path:
+        """Least-cost path from the UAV's current cell to the target on the current map.
+
+        Parameters
+        ----------
+        origin : (row, col) or int
+            The UAV's current cell (0-based, or a flat id).
+
+        Returns
+        -------
+        Path
+            ``cells`` origin first, ``cost`` (Eq. 6/7 weights of its moves), ``survival``
+            (Eq. 3, origin included) and ``length`` [m], as :func:`planners.path_from_cells`.
+
+        Raises
+        ------
+        NoPathError
+            Impassable cells (P(S) = 1) cut the origin off the target.
+        ValueError
+            The origin is outside the grid or is the target.
+        """
+        grid = self.grid
+        o = grid.cell_of("origin", origin)
+        if o == self.target:
+            raise ValueError(
+                f"origin {grid.row_col(o)} is the target: the UAV has arrived, there is nothing to plan."
+            )
+        if o != self._s_last:
+            # k_m += h(s_last, s_start): the queued keys stay lower bounds after the move.
+            mv = int(_moves(self._s_last, o, self._cols, self._kind))
+            self._km[0] += self._hscale * mv
+            self._km[1] += mv
+            self._s_last = o
+        self.expanded = int(
+            _compute_shortest_path(
+                o, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
+                self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
+                self._off, self._kind,
+            )
+        )  # fmt: skip
+        if not math.isfinite(self._gc[o]):
+            raise NoPathError(
+                f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
+                "with P(S) = 1 cut them apart. Lower those kill probabilities or move the UAV."
+            )
+        k = int(
+            _trace(
+                o, self.target, self._gc, self._gh, self._w, self._rows, self._cols, self._off,
+                self._trace_path,
+            )
+        )  # fmt: skip
+        if k == 0:  # pragma: no cover - would be a bug in the kernels
+            raise RuntimeError(
+                "D* Lite labels are inconsistent: the best-neighbour walk does not reach the target"
+            )
+        return self._path(self._trace_path[:k].copy())
