@@ -40,16 +40,15 @@ import inspect
 import json
 import math
 import os
-import tempfile
 import zipfile
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path as FilePath
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .atomic import atomic_write
 from .grid import Grid, GridError, HexGrid, SquareGrid, grid_from_spec
 from .risk import RISK_MODELS, RiskMap, RiskMapError
 from .scenario import MapEvent, Scenario, ScenarioError
@@ -453,24 +452,8 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
     arrays: dict[str, NDArray] = {"header": np.array(json.dumps(header))}
     for k, risk in enumerate(maps):
         arrays.update(_risk_arrays(k, risk))
-    dest = FilePath(os.fspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp creates the file 0600; give it the permissions of a plain open().
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, dest)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_write(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
 
 
 _HEADER_KEYS = (
@@ -626,3 +609,7 @@ def _int_list(value: object, name: str, fail: Callable[[str], ScenarioFileError]
     ):
         raise fail(f"{name} entry {value!r} must be a list of ints.")
     return list(value)
+
+
+# Scenarios of later issues register themselves on import (issue 4: "barrier").
+from . import scenarios_extra  # noqa: E402, F401

@@ -1,0 +1,176 @@
+"""Pieces shared by the ``uavthreat`` subcommands: scenario options, argument types, outputs.
+
+Every subcommand module (``plan_cmd``, ``demo``, ``compare``, ...) uses these so that
+``--scenario`` means the same everywhere: a registered name (``paper``, ``random-areas``,
+``tiny``, ...) or the path of a ``.npz`` scenario file, with ``--set KEY=VALUE`` and
+``--seed`` as factory parameters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path as FilePath
+
+from uavthreat_env.atomic import write_text_atomic
+from uavthreat_env.scenario import Scenario
+from uavthreat_env.scenarios import make_scenario, scenario_names
+
+__all__ = [
+    "add_scenario_arguments",
+    "scenario_from_args",
+    "parse_set",
+    "non_negative_float",
+    "positive_float",
+    "positive_int",
+    "prepare_out_dir",
+    "write_json",
+    "write_csv",
+    "markdown_table",
+]
+
+
+# --------------------------------------------------------------------------- types
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite float >= 0."""
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative: give a number >= 0")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    value = _number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not > 0: give a positive number")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not >= 1")
+    return value
+
+
+def parse_set(text: str) -> tuple[str, object]:
+    """argparse type for ``--set KEY=VALUE``; VALUE is read as JSON, else kept as a string.
+
+    ``rows=50`` gives ``("rows", 50)``, ``grid=hex`` gives ``("grid", "hex")``, ``origin=[3,4]``
+    a list. Dashes in KEY become underscores (``p-max`` = ``p_max``).
+    """
+    key, sep, raw = text.partition("=")
+    key = key.strip().replace("-", "_")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"{text!r} is not KEY=VALUE (e.g. rows=50 or grid=hex)")
+    try:
+        value: object = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return key, value
+
+
+# ----------------------------------------------------------------------- scenarios
+def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "paper") -> None:
+    """Add ``--scenario``, ``--set`` and ``--seed`` to a subcommand's parser."""
+    parser.add_argument(
+        "--scenario",
+        default=default,
+        metavar="NAME|FILE.npz",
+        help=f"a registered scenario ({', '.join(scenario_names())}) or a .npz scenario file (default: {default})",
+    )
+    parser.add_argument(
+        "--set",
+        dest="scenario_params",
+        action="append",
+        type=parse_set,
+        default=[],
+        metavar="KEY=VALUE",
+        help="scenario parameter, repeatable (e.g. --set rows=60 --set grid=hex for random-areas)",
+    )
+    parser.add_argument("--seed", type=int, default=None, help="seed of the scenario's random map")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """Build the scenario named by ``args.scenario`` with ``--set`` and ``--seed`` parameters."""
+    params = dict(getattr(args, "scenario_params", []) or [])
+    if getattr(args, "seed", None) is not None:
+        params["seed"] = args.seed
+    name = args.scenario
+    if not name.endswith(".npz") and os.path.isfile(name):
+        raise ValueError(
+            f"--scenario {name!r} is a file but not a .npz scenario file: give a FILE.npz or a name."
+        )
+    return make_scenario(name, **params)
+
+
+# ------------------------------------------------------------------------- outputs
+def prepare_out_dir(out: str | os.PathLike) -> FilePath:
+    """Create the output directory (and parents); ``ValueError`` if ``out`` is a file."""
+    path = FilePath(out)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--out {os.fspath(out)!r} is a file: give a directory for the outputs.")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def write_json(path: str | os.PathLike, data: object) -> None:
+    """Write ``data`` as indented JSON, atomically."""
+    write_text_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
+
+
+def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, object]]) -> None:
+    """Write dict rows as CSV (columns in order of first appearance), atomically."""
+    rows = list(rows)
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, buf.getvalue())
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.4f}"
+    return str(value)
+
+
+def markdown_table(rows: Iterable[Mapping[str, object]]) -> str:
+    """A GitHub-flavoured markdown table of dict rows (floats to 4 decimals)."""
+    rows = list(rows)
+    if not rows:
+        return ""
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    cells = [[_fmt(row.get(c, "")) for c in columns] for row in rows]
+    widths = [max(len(c), *(len(r[i]) for r in cells)) for i, c in enumerate(columns)]
+
+    def line(vals: list[str]) -> str:
+        return "| " + " | ".join(v.ljust(w) for v, w in zip(vals, widths, strict=True)) + " |"
+
+    sep = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
+    return "\n".join([line(columns), sep, *(line(r) for r in cells)])

@@ -1,0 +1,70 @@
+"""Atomic file writes: a file is either complete or absent, never half written.
+
+Used by the scenario file format (:mod:`uavthreat_env.scenarios`) and by the CLI's outputs
+(figures, JSON, CSV). The data go to a temporary file in the destination directory, which
+is flushed, synced and then renamed into place with ``os.replace`` (atomic on POSIX and
+Windows within one file system).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import IO
+
+__all__ = ["atomic_write", "write_text_atomic"]
+
+
+@contextmanager
+def atomic_write(
+    path: str | os.PathLike, mode: str = "wb", encoding: str | None = None
+) -> Iterator[IO]:
+    """Open a temporary file for writing; on success rename it to ``path``, on error delete it.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Destination; its directory must exist. An existing file is replaced only on success.
+    mode : {"wb", "w"}
+    encoding : str, optional
+        Text encoding for ``mode="w"`` (default UTF-8).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with atomic_write(d / "a.txt", "w") as fh:
+    ...     _ = fh.write("hello")
+    >>> (d / "a.txt").read_text()
+    'hello'
+    """
+    if mode not in ("wb", "w"):
+        raise ValueError(f"mode={mode!r} is not supported: use 'wb' (bytes) or 'w' (text).")
+    dest = os.fspath(path)
+    directory = os.path.dirname(dest) or "."
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(dest)}.", suffix=".tmp", dir=directory)
+    try:
+        kwargs = {"encoding": encoding or "utf-8", "newline": ""} if mode == "w" else {}
+        with os.fdopen(fd, mode, **kwargs) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        # mkstemp creates the file 0600; give it the permissions of a plain open().
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, dest)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    with atomic_write(path, "w") as fh:
+        fh.write(text)
