@@ -3,6 +3,7 @@
 from .api import METHODS, plan_path, plan_team
 from .bellman_ford import IncrementalBellmanFord, Labels, cost_to_go, repair_labels
 from .dijkstra import dijkstra_cost_to_go
+from .dstar_lite import DStarLite
 from .path import NoPathError, Path, path_from_cells
 from .weights import link_weights
 
@@ -15,6 +16,7 @@ __all__ = [
     "cost_to_go",
     "repair_labels",
     "dijkstra_cost_to_go",
+    "DStarLite",
     "NoPathError",
     "Path",
     "path_from_cells",

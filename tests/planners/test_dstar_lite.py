@@ -1,0 +1,285 @@
+"""D* Lite and the warm-started Bellman-Ford against cold planning while the map changes (issue 5)."""
+
+from __future__ import annotations
+
+import doctest
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import planners.dstar_lite as dstar_module
+from planners import (
+    DStarLite,
+    IncrementalBellmanFord,
+    NoPathError,
+    link_weights,
+    path_from_cells,
+    plan_path,
+)
+from tests.oracles import geometric_adjacency, oracle_cost
+from uavthreat_env import HexGrid, RiskMap, SquareGrid
+
+GRID_KINDS = ["square4", "square8", "hex"]
+
+
+def make_grid(kind: str, rows: int, cols: int):
+    if kind == "hex":
+        return HexGrid(rows, cols)
+    return SquareGrid(rows, cols, connectivity=4 if kind == "square4" else 8)
+
+
+def cold_cost(risk: RiskMap, origin: int, target: int, c: float) -> float:
+    """Cost of a cold plan_path, inf when there is no path."""
+    try:
+        return plan_path(risk, origin, target, c).cost
+    except NoPathError:
+        return math.inf
+
+
+def check_path(risk: RiskMap, path, origin: int, target: int, c: float) -> None:
+    """A valid path of distinct adjacent cells whose numbers are those of path_from_cells."""
+    cells = path.cells
+    assert cells[0] == origin and cells[-1] == target
+    assert len(set(cells.tolist())) == len(cells), "a path never repeats a cell"
+    ref = path_from_cells(risk, cells, c)  # also checks adjacency
+    assert path.cost == pytest.approx(ref.cost, rel=1e-12, abs=1e-12)
+    assert path.survival == pytest.approx(ref.survival, rel=1e-12, abs=1e-300)
+    assert path.length == pytest.approx(ref.length, rel=1e-12)
+
+
+@st.composite
+def scenarios(draw, max_side: int = 8):
+    """A small map of any grid kind and shape, zero-risk plateaus, walls, and a change script.
+
+    The script is a list of steps; each step reports new P(S) for a few cells (rises and
+    falls, to 1 and back to lower values) and then moves the UAV along its current path
+    (or makes it jump to a random cell).
+    """
+    kind = draw(st.sampled_from(GRID_KINDS))
+    rows = draw(st.integers(1, max_side))
+    cols = draw(st.integers(2 if rows == 1 else 1, max_side))
+    grid = make_grid(kind, rows, cols)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = grid.n_cells
+    p = rng.uniform(0.0, 0.9, n)
+    p[rng.random(n) < draw(st.sampled_from([0.0, 0.5, 0.8]))] = 0.0  # zero-risk plateaus
+    p[rng.random(n) < draw(st.sampled_from([0.0, 0.1, 0.25]))] = 1.0  # walls
+    origin, target = (int(x) for x in rng.choice(n, size=2, replace=False))
+    p[target] = min(p[target], 0.8)
+    c = draw(st.sampled_from([0.0, 0.1, 1.0]))
+    values = np.array([0.0, 0.0, 0.05, 0.3, 0.9, 1.0, 1.0])
+    steps = []
+    for _ in range(draw(st.integers(1, 8))):
+        k = int(rng.integers(1, max(2, n // 3)))
+        cells = rng.integers(0, n, k)
+        newp = rng.choice(values, k)
+        newp[cells == target] = np.minimum(newp[cells == target], 0.5)
+        steps.append((cells, newp, int(rng.integers(0, 3)), int(rng.integers(n))))
+    model = draw(st.sampled_from(["latent", "independent"]))
+    return RiskMap.from_kill_probability(grid, p, model), origin, target, c, steps
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenarios())
+def test_dstar_lite__same_cost_as_cold_plan_after_changes_and_moves(case):
+    risk, uav, target, c, steps = case
+    planner = DStarLite(risk, target, c)
+    warm_bf = IncrementalBellmanFord(risk.grid, link_weights(risk, c), target)
+    current = risk
+    for cells, newp, move, jump in steps:
+        if uav != target:
+            want = cold_cost(current, uav, target, c)
+            oracle = oracle_cost(current.grid, link_weights(current, c), uav, target)
+            assert want == pytest.approx(oracle, rel=1e-9, abs=1e-12)
+            if math.isinf(want):
+                with pytest.raises(NoPathError):
+                    planner.plan(uav)
+                assert math.isinf(warm_bf.distance[uav])
+            else:
+                got = planner.plan(uav)
+                check_path(current, got, uav, target, c)
+                assert got.cost == pytest.approx(want, rel=1e-9, abs=1e-12)
+                bf_cells = warm_bf.path_from(uav)
+                bf_path = path_from_cells(current, bf_cells, c)
+                assert bf_path.cost == pytest.approx(want, rel=1e-9, abs=1e-12)
+                # move == 0: fly one cell along the plan; 1: two cells; 2: jump anywhere
+                if move < 2:
+                    uav = int(got.cells[min(move + 1, len(got.cells) - 1)])
+                else:
+                    uav = jump
+            if move == 2 and math.isinf(want):
+                uav = jump
+        planner.update(cells, newp)
+        current = current.with_p_kill(cells, newp)
+        new_w = link_weights(current, c)
+        warm_bf.update(cells, new_w[cells])
+        assert np.array_equal(planner.risk.p_kill, current.p_kill)
+        assert np.array_equal(planner.weights, new_w)
+
+
+@pytest.mark.parametrize("kind", GRID_KINDS)
+def test_dstar_lite__heuristic_moves_is_the_hop_distance(kind):
+    """moves(a, b) equals the least number of moves (networkx BFS on geometric adjacency)."""
+    grid = make_grid(kind, 6, 7)
+    graph = nx.DiGraph(geometric_adjacency(grid))
+    hops = dict(nx.all_pairs_shortest_path_length(graph))
+    code = dstar_module._metric_kind(grid)
+    for a in range(grid.n_cells):
+        for b in range(grid.n_cells):
+            assert dstar_module._moves(a, b, grid.cols, code) == hops[a][b], (a, b)
+
+
+@pytest.mark.parametrize("kind", GRID_KINDS)
+def test_dstar_lite__zero_cost_cycle_after_a_rise(kind):
+    """A zero-risk plateau around the UAV: a rise must not leave the plateau's old labels."""
+    grid = make_grid(kind, 5, 6)
+    p = np.zeros(grid.n_cells)
+    target = grid.index(0, 5)
+    uav = grid.index(4, 0)
+    planner = DStarLite(RiskMap.from_kill_probability(grid, p), target)
+    assert planner.plan(uav).cost == 0.0
+    # Wall off the target but for one risky gap: every plateau label must rise.
+    wall = [grid.index(r, 4) for r in range(5)] + [grid.index(1, 5), grid.index(1, 3)]
+    newp = np.ones(len(wall))
+    newp[0] = 0.5  # the gap at (0, 4)
+    planner.update(wall, newp)
+    current = RiskMap.from_kill_probability(grid, p).with_p_kill(wall, newp)
+    got = planner.plan(uav)
+    assert got.cost == pytest.approx(cold_cost(current, uav, target, 0.0))
+    assert got.cost == pytest.approx(-math.log(0.5))
+
+
+def test_dstar_lite__local_change_far_behind_the_uav_is_cheap():
+    """After the first plan, a change that does not touch the UAV's labels expands few cells."""
+    grid = SquareGrid(40, 40)
+    rng = np.random.default_rng(3)
+    p = np.where(rng.random(grid.n_cells) < 0.3, rng.uniform(0, 0.5, grid.n_cells), 0.0)
+    risk = RiskMap.from_kill_probability(grid, p)
+    planner = DStarLite(risk, (0, 0), c=0.1)
+    first = planner.plan((20, 20))
+    first_work = planner.expanded
+    planner.update([grid.index(39, 39)], [0.9])  # far behind the UAV, not on any path it needs
+    second = planner.plan((20, 20))
+    assert second.cost == pytest.approx(first.cost)
+    assert planner.expanded < first_work / 10
+    # moving along the path needs no new search at all
+    planner.plan(int(first.cells[1]))
+    assert planner.expanded <= 2
+
+
+def test_dstar_lite__lowering_the_least_weight_rekeys_the_queue():
+    """A fall below the initial least weight lowers the heuristic: the result stays optimal."""
+    grid = SquareGrid(12, 12)
+    risk = RiskMap.from_kill_probability(grid, 0.3)
+    planner = DStarLite(risk, (0, 0), c=0.1)
+    planner.plan((11, 11))
+    hscale = planner._hscale
+    cells = [grid.index(r, 11 - r) for r in range(12)]  # a free diagonal band
+    planner.update(cells, 0.0)
+    assert planner._hscale < hscale
+    current = risk.with_p_kill(cells, 0.0)
+    for uav in [(11, 11), (5, 5), (11, 0)]:
+        got = planner.plan(uav)
+        assert got.cost == pytest.approx(cold_cost(current, grid.index(*uav), 0, 0.1))
+
+
+def test_dstar_lite__path_numbers_match_path_from_cells_and_origin_risk():
+    grid = HexGrid(4, 5)
+    p = np.linspace(0.0, 0.6, grid.n_cells)
+    risk = RiskMap.from_kill_probability(grid, p)
+    planner = DStarLite(risk, 0)
+    path = planner.plan((3, 4))
+    check_path(risk, path, grid.index(3, 4), 0, 0.0)
+    assert path.survival < math.exp(-path.cost)  # the origin's own risk counts in Eq. 3
+
+
+def test_dstar_lite__unreachable_then_reopened():
+    grid = SquareGrid(3, 3, connectivity=4)
+    planner = DStarLite(RiskMap.from_kill_probability(grid, 0.0), (0, 0))
+    wall = [1, 3, 4]
+    planner.update(wall, 1.0)
+    with pytest.raises(NoPathError, match="no path"):
+        planner.plan((2, 2))
+    planner.update([1], 0.2)  # reopen (0, 1): 8 -> 5 -> 2 -> 1 -> 0
+    assert planner.plan((2, 2)).cost == pytest.approx(-math.log(0.8))
+
+
+def test_dstar_lite__docstring_example_runs():
+    result = doctest.testmod(dstar_module, verbose=False)
+    assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.fixture
+def small_risk():
+    return RiskMap.from_kill_probability(SquareGrid(3, 4), 0.1)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"risk": "map"}, ValueError, "risk="),
+        ({"c": -1.0}, ValueError, "c=-1.0"),
+        ({"c": "x"}, ValueError, "c='x'"),
+        ({"target": (5, 0)}, ValueError, "target=\\(5, 0\\)"),
+        ({"target": 12}, ValueError, "target=12"),
+        ({"target": 1.5}, ValueError, "target=1.5"),
+    ],
+)
+def test_dstar_lite__bad_constructor_input_is_named(small_risk, kwargs, error, match):
+    args = {"risk": small_risk, "target": (0, 0), "c": 0.0} | kwargs
+    with pytest.raises(error, match=match):
+        DStarLite(**args)
+
+
+def test_dstar_lite__impassable_target_is_refused(small_risk):
+    risk = small_risk.with_p_kill([0], 1.0)
+    with pytest.raises(NoPathError, match="P\\(S\\) = 1"):
+        DStarLite(risk, (0, 0))
+
+
+@pytest.mark.parametrize(
+    ("origin", "match"),
+    [
+        ((0, 0), "is the target"),
+        ((3, 0), "origin=\\(3, 0\\)"),
+        (-1, "origin=-1"),
+        ("a", "origin='a'"),
+    ],
+)
+def test_dstar_lite__bad_origin_is_named(small_risk, origin, match):
+    planner = DStarLite(small_risk, (0, 0))
+    with pytest.raises(ValueError, match=match):
+        planner.plan(origin)
+
+
+@pytest.mark.parametrize(
+    ("cells", "p_kill", "match"),
+    [
+        ([12], 0.5, "cells contains 12"),
+        ([-1], 0.5, "cells contains -1"),
+        ([0.5], 0.5, "dtype float"),
+        ([1, 2], [0.5, 0.5, 0.5], "3 values for 2 cells"),
+        ([1], 1.5, "1.5"),
+        ([1], -0.1, "-0.1"),
+        ([1], float("nan"), "nan"),
+        ([1], "high", "p_kill='high'"),
+    ],
+)
+def test_dstar_lite__bad_update_is_named_and_changes_nothing(small_risk, cells, p_kill, match):
+    planner = DStarLite(small_risk, (0, 0))
+    before = planner.plan((2, 3)).cost
+    with pytest.raises(ValueError, match=match):
+        planner.update(cells, p_kill)
+    assert np.array_equal(planner.risk.p_kill, small_risk.p_kill)
+    assert planner.plan((2, 3)).cost == before
+
+
+def test_dstar_lite__repeated_cell_takes_the_last_value(small_risk):
+    planner = DStarLite(small_risk, (0, 0))
+    planner.update([5, 5], [1.0, 0.0])
+    assert planner.risk.p_kill[5] == 0.0
+    assert planner.weights[5] == 0.0
