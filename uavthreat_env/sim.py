@@ -1,0 +1,1039 @@
+"""The batched simulation core: B episodes x m UAVs on a threat map (issue 3, paper §3, §6.3, §7).
+
+This is the one copy of the dynamics. The PettingZoo ``ParallelEnv`` (B = 1), the Gymnasium
+vector environment (B = ``num_envs``) and the Monte Carlo evaluator all step a :class:`BatchSim`;
+it knows nothing of agents' names, spaces or observations.
+
+The model
+---------
+* **Latent threats.** Threat presence E_i ~ Bernoulli(p_i = P(E_i)) is drawn once per cell and
+  episode and shared by all UAVs of the episode (what correlates same-path UAVs, §7). For static
+  threats without reports the draw is *lazy*: a cell's presence is drawn the first time any UAV
+  of the episode enters it and reused afterwards (identical in distribution to drawing the whole
+  field at reset, and ~n_cells times cheaper for short paths). With moving threats or reports the
+  whole field is drawn at reset (``draw_all_threats``).
+* **Exposure.** Every UAV starts in the origin and is exposed there (Eq. 3 includes the origin).
+  Each step every active UAV moves to ``grid.neighbors[cell, action]``; on *entering* cell i it is
+  detected with P(D|E) if a threat is present, P(D|~E) if not, and once detected neutralised with
+  P(S|D): the marginal kill probability of one entry is P(S_i) of Eq. 2. One uniform u decides
+  both: detected if ``u < P(D)``, neutralised if ``u < P(D) P(S|D)``.
+* **Masked moves.** A move off the grid or into a cell the belief says is impassable (P(S) = 1)
+  leaves the UAV in its cell, which it re-enters (exposed again); ``invalid_move`` flags it.
+* **Ending.** A UAV that enters the target has arrived; a neutralised UAV stops. An episode ends
+  when no UAV is active, or at ``max_cycles`` steps (the active UAVs are truncated). A UAV
+  neutralised in the origin at reset is inactive from the start; its termination is *reported*
+  by the first step of the episode (so single-agent APIs can return it).
+* **Moving threats** (``threat_speed > 0``): every present threat is a unit that moves to a
+  uniformly chosen neighbour cell with probability ``threat_speed`` per step (stays otherwise);
+  ``scenario.patrols`` are units that are always present and move one cell along their cyclic
+  route per step (at step t a patrol sits at ``route[t % len(route)]``), known to the commanders.
+  UAVs move first, against the threats as they were observed; then the threats move.
+* **Belief.** The commanders' belief P(E) is propagated through the same motion model,
+  ``b'_j = 1 - prod_i (1 - b_i T_ij)`` (a unit moves from i to j with probability T_ij), and
+  corrected by **reports** every ``report_every`` steps: a simulated sensor reading of every
+  cell of the true field (detection rate ``report_p_detect``, false-alarm rate
+  ``report_p_false_alarm``) fused by Eq. 1 (:func:`~uavthreat_env.risk.occupancy_posterior`).
+  UAVs observe the belief (P(S) through Eq. 2); outcomes follow the truth. With no motion and
+  no reports the belief is the prior and stays it.
+* **Scripted events** (``scenario.events``, §8 Figures 6.7/6.8): at the first step at which its
+  trigger holds (``step == t`` or UAV ``uav`` enters ``cell``), the belief becomes the event's
+  map and the truth of the cells whose P(E) changed is redrawn from it; the event's detection
+  and kill probabilities apply from then on. ``report`` flags it.
+* **Rewards** (``reward=``): ``"individual"`` +1 to a UAV that arrives; ``"team"`` every UAV still
+  in the episode gets the number of the team's arrivals of the step; ``"at_least_k"`` every UAV
+  still in the episode gets 1 at the step at which the k-th UAV arrives. In every mode an active
+  UAV pays ``step_cost`` per step.
+
+API (shapes: B = ``n_envs`` episodes, m = ``n_uavs``, n = ``grid.n_cells``)
+------------------------------------------------------------------------------
+``BatchSim(scenario, n_envs, n_uavs=None, *, max_cycles=None, threat_speed=None,
+report_every=None, report_p_detect=0.9, report_p_false_alarm=0.1, reward="individual", k=1,
+step_cost=0.0, auto_reset=False, draw_all_threats=None, seed=None)``
+
+``reset(seed=None)``                   reset every episode (``seed`` re-seeds the generator)
+``reset_episodes(mask)``               reset the episodes where ``mask`` (B,) is True
+``step(actions, episodes=None)``       ``actions`` (B, m) int directions -> :class:`StepResult`;
+                                       ``episodes`` (B,) bool: advance only these (others hold)
+``step_to(next_cells, episodes=None)`` the same with the next cell of every UAV, (B, m)
+``action_mask()``                      (B, m, D) bool legal moves
+``belief_p_kill(episodes=None)``       (len, n) belief P(S) (Eq. 2) of the given episodes
+``paths_to_actions(grid, paths)``      open-loop direction table (T, m) for fixed paths
+
+State (read them, do not write them): ``position`` (B, m) int64 flat cell, ``active`` (B, m),
+``arrived`` (B, m), ``neutralised`` (B, m), ``detected`` (B, m) (ever detected), ``exposure``
+(B, m) float64 -log survival so far from the belief P(S) of the entered cells (Eq. 3, origin
+included), ``t`` (B,) steps taken, ``done`` (B,), ``map_id`` (B,) current map (0 = prior,
+e + 1 = after event e), ``truth`` (B, n) int16 threat units per cell (-1 = not drawn yet),
+``belief_occupancy`` (R, n) P(E) rows and ``belief_row`` (B,): episode b believes
+``belief_occupancy[belief_row[b]]``. While no motion or report makes beliefs differ, R is the
+number of maps (prior + events) and all episodes share those rows: the map is never copied per
+episode.
+
+Examples
+--------
+>>> from uavthreat_env import RiskMap, Scenario, SquareGrid
+>>> g = SquareGrid(1, 3)
+>>> sc = Scenario(g, RiskMap.from_kill_probability(g, [0.0, 0.5, 0.0]), (0, 0), (0, 2))
+>>> sim = BatchSim(sc, n_envs=4000, seed=0)
+>>> res = sim.step(np.zeros((4000, 1), dtype=np.int64))   # east, into the risky cell
+>>> res = sim.step(np.zeros((4000, 1), dtype=np.int64))   # east, into the target
+>>> round(float(sim.arrived.mean()), 1)
+0.5
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .grid import Grid
+from .risk import RiskMap, occupancy_posterior
+from .scenario import Scenario
+
+__all__ = [
+    "BatchSim",
+    "StepResult",
+    "REWARD_MODES",
+    "SimError",
+    "resolve_scenario",
+    "paths_to_actions",
+]
+
+REWARD_MODES = ("individual", "team", "at_least_k")
+_UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
+_EPS = 1e-12  # belief margin used only where a report is certain and the belief says the opposite
+
+
+class SimError(ValueError):
+    """A simulator argument or action that is not valid; the message says what to give instead."""
+
+
+def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
+    """A :class:`Scenario`, or the registered scenario of that name (``uavthreat_env.scenarios``)."""
+    if isinstance(scenario, Scenario):
+        if kwargs:
+            raise SimError(f"scenario parameters {sorted(kwargs)} apply to named scenarios only.")
+        return scenario
+    if isinstance(scenario, str):
+        from .scenarios import make_scenario  # lazy: the registry imports more than the core
+
+        return make_scenario(scenario, **kwargs)
+    raise SimError(
+        f"scenario={scenario!r} is not a Scenario or a registered scenario name: "
+        "give a Scenario object or a name such as 'paper', 'random-areas' or 'tiny'."
+    )
+
+
+def paths_to_actions(
+    grid: Grid, paths: list[ArrayLike] | tuple[ArrayLike, ...]
+) -> NDArray[np.int64]:
+    """Open-loop direction table for fixed paths: ``actions[s, u]`` moves UAV u along ``paths[u]``.
+
+    Each path starts at the origin. Its shape is ``(T, m)`` with ``T`` the most moves of any
+    path; after its last move a UAV has arrived (inactive), and its padding entries (0) are ignored.
+    """
+    if len(paths) == 0:
+        raise SimError("paths is empty: give one sequence of cells per UAV.")
+    cells = [np.asarray(p, dtype=np.int64).reshape(-1) for p in paths]
+    n_moves = max(len(c) - 1 for c in cells)
+    out = np.zeros((max(n_moves, 0), len(cells)), dtype=np.int64)
+    nb = grid.neighbors
+    for u, c in enumerate(cells):
+        if c.size == 0 or c.min() < 0 or c.max() >= grid.n_cells:
+            raise SimError(
+                f"paths[{u}] has cell ids outside [0, {grid.n_cells}): give flat ids of the grid."
+            )
+        for s in range(len(c) - 1):
+            hit = np.flatnonzero(nb[c[s]] == c[s + 1])
+            if hit.size == 0:
+                raise SimError(
+                    f"paths[{u}] moves from cell {int(c[s])} to {int(c[s + 1])} at step {s}, which are not "
+                    "adjacent: give a path of adjacent cells."
+                )
+            out[s, u] = hit[0]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    """What happened in one :meth:`BatchSim.step` (fresh arrays every step).
+
+    Per (B, m): ``reward`` float64; ``terminated`` (arrived or neutralised this step, including a
+    loss at the origin reported by the first step); ``truncated`` (time limit this step);
+    ``arrived``; ``neutralised``; ``detected`` (detected on this step's entry); ``invalid_move``
+    (a masked move was taken; the UAV stayed). Per (B,): ``report`` (a map report or a scripted
+    event arrived) and ``stepped`` (the episode advanced).
+    """
+
+    reward: NDArray[np.float64]
+    terminated: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+    arrived: NDArray[np.bool_]
+    neutralised: NDArray[np.bool_]
+    detected: NDArray[np.bool_]
+    invalid_move: NDArray[np.bool_]
+    report: NDArray[np.bool_]
+    stepped: NDArray[np.bool_]
+
+
+# =============================================================================== kernels
+# All inputs are validated in Python (BatchSim) before these are called.
+
+
+@numba.njit(cache=True)
+def _uniform(rs):
+    """A uniform double in [0, 1) from the xoshiro256+ state ``rs`` (4,) uint64, advanced in place.
+
+    The kernels carry their own small generator because numba unboxes a numpy Generator in
+    ~20 us per call, which would dominate a B = 1 step; ``rs`` is seeded from the simulator's
+    ``numpy.random.Generator`` (see ``BatchSim.reset``), so every stream follows from the seed.
+    """
+    s0 = rs[0]
+    s1 = rs[1]
+    s2 = rs[2] ^ s0
+    s3 = rs[3] ^ s1
+    result = s0 + rs[3]
+    t = s1 << np.uint64(17)
+    rs[1] = s1 ^ s2
+    rs[0] = s0 ^ s3
+    rs[2] = s2 ^ t
+    rs[3] = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
+    return np.float64(result >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@numba.njit(cache=True)
+def _patrol_at(c, t, patrol_routes, patrol_len):
+    for p in range(patrol_len.shape[0]):
+        if patrol_routes[p, t % patrol_len[p]] == c:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _exposure_of(ps):
+    """-log(1 - P(S)) (the Eq. 5 term of one entry) [nats]; inf where P(S) = 1."""
+    if ps >= 1.0:
+        return np.inf
+    return -math.log1p(-ps)
+
+
+# The entry of a UAV into a cell (exposure, lazy presence draw, detection, kill; Eq. 2) is written
+# out in both kernels below rather than called: a numba call that passes ~20 arrays costs
+# ~300 ns of reference counting, more than all the rest of an agent-step.
+
+
+@numba.njit(cache=True)
+def _fire_event(b, new_mid, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs):
+    old = map_id[b]
+    n = pocc.shape[1]
+    for c in range(n):
+        if pocc[old, c] != pocc[new_mid, c]:
+            if lazy:
+                truth[b, c] = -1
+            else:
+                truth[b, c] = 1 if _uniform(rs) < pocc[new_mid, c] else 0
+    map_id[b] = new_mid
+    if shared:
+        belief_row[b] = new_mid
+    else:
+        r = belief_row[b]
+        for c in range(n):
+            belief_occ[r, c] = pocc[new_mid, c]
+
+
+@numba.njit(cache=True)
+def _reset_kernel(
+    mask,
+    origin,
+    lazy,
+    shared,
+    maps,
+    expo_table,
+    belief_occ,
+    truth,
+    patrol_routes,
+    patrol_len,
+    ev,
+    fired,
+    position,
+    flags,
+    exposure,
+    ep,
+    done,
+    rs,
+):
+    # bundled arguments (fewer to unbox per call): maps = (P(E), P(D|E), P(D|~E), P(S|D)) per map,
+    # flags = (active, pending, arrived, neutralised, detected), ep = (t, map_id, n_arrived, belief_row)
+    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
+    active, pending, arrived, neutralised, detected = (
+        flags[0],
+        flags[1],
+        flags[2],
+        flags[3],
+        flags[4],
+    )
+    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
+    ev_step = ev[0]
+    B, m = position.shape
+    n = pocc.shape[1]
+    for b in range(B):
+        if not mask[b]:
+            continue
+        t[b] = 0
+        done[b] = False
+        n_arrived[b] = 0
+        map_id[b] = 0
+        if shared:
+            belief_row[b] = 0
+        else:
+            r = belief_row[b]
+            for c in range(n):
+                belief_occ[r, c] = pocc[0, c]
+        if lazy:
+            for c in range(n):
+                truth[b, c] = -1
+        else:
+            for c in range(n):
+                truth[b, c] = 1 if _uniform(rs) < pocc[0, c] else 0
+        for e in range(fired.shape[1]):
+            fired[b, e] = False
+        for e in range(ev_step.shape[0]):
+            if ev_step[e] == 0 and not fired[b, e]:
+                fired[b, e] = True
+                _fire_event(b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs)
+        for i in range(m):
+            position[b, i] = origin
+            active[b, i] = True
+            pending[b, i] = False
+            arrived[b, i] = False
+            neutralised[b, i] = False
+            detected[b, i] = False
+            exposure[b, i] = 0.0
+        n_patrol = patrol_len.shape[0]
+        mid = map_id[b]
+        c = origin
+        for i in range(m):  # the origin is entered at reset (Eq. 3 includes it)
+            # ---- entry of UAV (b, i) into cell c at time 0 (same block as in _step_kernel)
+            patrol = n_patrol > 0 and _patrol_at(c, 0, patrol_routes, patrol_len)
+            if shared and not patrol:
+                exposure[b, i] += expo_table[belief_row[b], c]
+            else:
+                bo = 1.0 if patrol else belief_occ[belief_row[b], c]
+                exposure[b, i] += _exposure_of(
+                    pks[mid, c] * (pdt[mid, c] * bo + pdc[mid, c] * (1.0 - bo))
+                )
+            st = truth[b, c]
+            if st < 0:
+                st = 1 if _uniform(rs) < pocc[mid, c] else 0
+                truth[b, c] = st
+            pd = pdt[mid, c] if (st > 0 or patrol) else pdc[mid, c]
+            if pd > 0.0:
+                u = _uniform(rs)
+                if u < pd:
+                    detected[b, i] = True
+                    if u < pd * pks[mid, c]:
+                        active[b, i] = False
+                        pending[b, i] = True
+                        neutralised[b, i] = True
+
+
+@numba.njit(cache=True)
+def _step_kernel(
+    actions,
+    advance,
+    nb,
+    target,
+    max_cycles,
+    lazy,
+    shared,
+    maps,
+    expo_table,
+    belief_occ,
+    truth,
+    patrol_routes,
+    patrol_len,
+    ev,
+    fired,
+    position,
+    flags,
+    exposure,
+    ep,
+    done,
+    reward_mode,
+    k_arrive,
+    step_cost,
+    entered,
+    o_reward,
+    o_flags,
+    o_ep,
+    rs,
+):
+    # bundled arguments as in _reset_kernel; o_flags = (terminated, truncated, arrived,
+    # neutralised, detected, invalid_move) of this step, o_ep = (report, stepped)
+    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
+    active, pending, arrived, neutralised, detected = (
+        flags[0],
+        flags[1],
+        flags[2],
+        flags[3],
+        flags[4],
+    )
+    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
+    ev_step = ev[0]
+    ev_uav, ev_cell = ev[1], ev[2]
+    o_term, o_trunc, o_arr, o_neut, o_det, o_invalid = (
+        o_flags[0],
+        o_flags[1],
+        o_flags[2],
+        o_flags[3],
+        o_flags[4],
+        o_flags[5],
+    )
+    o_report, o_stepped = o_ep[0], o_ep[1]
+    B, m = position.shape
+    n_patrol = patrol_len.shape[0]
+    for b in range(B):
+        if done[b] or not advance[b]:
+            continue
+        o_stepped[b] = True
+        tb = t[b]
+        mid = map_id[b]
+        new_arrivals = 0
+        for i in range(m):
+            entered[i] = False
+            if not active[b, i]:
+                if pending[b, i]:  # lost at the origin: report it now
+                    pending[b, i] = False
+                    o_term[b, i] = True
+                    o_neut[b, i] = True
+                continue
+            c = position[b, i]
+            nxt = nb[c, actions[b, i]]
+            # ---- entry of UAV (b, i) into cell nxt at time tb (same block as in _reset_kernel)
+            patrol = False
+            ex = np.inf
+            if nxt >= 0:
+                patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
+                if shared and not patrol:
+                    ex = expo_table[belief_row[b], nxt]
+                else:
+                    bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
+                    ex = _exposure_of(
+                        pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
+                    )
+            if ex == np.inf:  # masked move (off the grid or into P(S) = 1): stay, re-enter the cell
+                o_invalid[b, i] = True
+                nxt = c
+                patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
+                if shared and not patrol:
+                    ex = expo_table[belief_row[b], nxt]
+                else:
+                    bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
+                    ex = _exposure_of(
+                        pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
+                    )
+            position[b, i] = nxt
+            entered[i] = True
+            o_reward[b, i] -= step_cost
+            exposure[b, i] += ex
+            st = truth[b, nxt]
+            if st < 0:  # lazy: the first entry of any UAV of the episode draws the shared presence
+                st = 1 if _uniform(rs) < pocc[mid, nxt] else 0
+                truth[b, nxt] = st
+            pd = pdt[mid, nxt] if (st > 0 or patrol) else pdc[mid, nxt]
+            det = False
+            killed = False
+            if pd > 0.0:
+                u = _uniform(
+                    rs
+                )  # one uniform: detected if u < P(D), neutralised if u < P(D) P(S|D)
+                if u < pd:
+                    det = True
+                    detected[b, i] = True
+                    killed = u < pd * pks[mid, nxt]
+            o_det[b, i] = det
+            if killed:
+                active[b, i] = False
+                neutralised[b, i] = True
+                o_term[b, i] = True
+                o_neut[b, i] = True
+            elif nxt == target:
+                active[b, i] = False
+                arrived[b, i] = True
+                o_term[b, i] = True
+                o_arr[b, i] = True
+                new_arrivals += 1
+        t[b] = tb + 1
+        prev = n_arrived[b]
+        n_arrived[b] = prev + new_arrivals
+        # rewards: a UAV "in the episode" this step is active or finished on this step
+        if reward_mode == 0:
+            for i in range(m):
+                if o_arr[b, i]:
+                    o_reward[b, i] += 1.0
+        elif reward_mode == 1:
+            if new_arrivals > 0:
+                for i in range(m):
+                    if active[b, i] or o_term[b, i]:
+                        o_reward[b, i] += new_arrivals
+        else:
+            if prev < k_arrive <= prev + new_arrivals:
+                for i in range(m):
+                    if active[b, i] or o_term[b, i]:
+                        o_reward[b, i] += 1.0
+        # scripted events
+        for e in range(ev_step.shape[0]):
+            if fired[b, e]:
+                continue
+            hit = ev_step[e] >= 0 and t[b] == ev_step[e]
+            if not hit and ev_cell[e] >= 0:
+                u = ev_uav[e]
+                hit = u < m and entered[u] and position[b, u] == ev_cell[e]
+            if hit:
+                fired[b, e] = True
+                o_report[b] = True
+                _fire_event(b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs)
+        # ending
+        any_active = False
+        for i in range(m):
+            if active[b, i] or pending[b, i]:
+                any_active = True
+        if not any_active:
+            done[b] = True
+        elif t[b] >= max_cycles:
+            for i in range(m):
+                if active[b, i] or pending[b, i]:
+                    if pending[b, i]:
+                        pending[b, i] = False
+                        o_term[b, i] = True
+                        o_neut[b, i] = True
+                    else:
+                        o_trunc[b, i] = True
+                    active[b, i] = False
+            done[b] = True
+
+
+@numba.njit(cache=True)
+def _move_threats(stepped, truth, valid_nb, deg, speed, scratch, rs):
+    """Each present unit moves to a uniform valid neighbour with probability ``speed``."""
+    B, n = truth.shape
+    for b in range(B):
+        if not stepped[b]:
+            continue
+        for c in range(n):
+            scratch[c] = 0
+        for c in range(n):
+            for _ in range(truth[b, c]):
+                if deg[c] > 0 and _uniform(rs) < speed:
+                    j = int(_uniform(rs) * deg[c])
+                    if j >= deg[c]:
+                        j = deg[c] - 1
+                    scratch[valid_nb[c, j]] += 1
+                else:
+                    scratch[c] += 1
+        for c in range(n):
+            truth[b, c] = scratch[c]
+
+
+@numba.njit(cache=True)
+def _propagate_belief(stepped, belief_occ, belief_row, valid_nb, deg, speed, scratch):
+    """b'_j = 1 - prod_i (1 - b_i T_ij) with T_jj = 1 - speed, T_ij = speed / deg(i) (same motion model)."""
+    B = stepped.shape[0]
+    n = belief_occ.shape[1]
+    for b in range(B):
+        if not stepped[b]:
+            continue
+        r = belief_row[b]
+        for j in range(n):
+            keep = 1.0 - belief_occ[r, j] * (1.0 - speed) if deg[j] > 0 else 1.0 - belief_occ[r, j]
+            for k in range(deg[j]):
+                i = valid_nb[
+                    j, k
+                ]  # adjacency is symmetric: j's neighbours are the cells that reach j
+                keep *= 1.0 - belief_occ[r, i] * speed / deg[i]
+            scratch[j] = 1.0 - keep
+        for j in range(n):
+            belief_occ[r, j] = min(max(scratch[j], 0.0), 1.0)
+
+
+# ============================================================================ the simulator
+def _check_int(name: str, value: object, lo: int, hint: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < lo:
+        raise SimError(f"{name}={value!r} is not an int >= {lo}: {hint}.")
+    return int(value)
+
+
+def _check_prob(name: str, value: object, hint: str = "give a probability in [0, 1]") -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise SimError(f"{name}={value!r} is not a number: {hint}.") from None
+    if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+        raise SimError(f"{name}={value!r} is out of range: {hint}.")
+    return v
+
+
+def _exposure_row(
+    risk_occ: NDArray, pdt: NDArray, pdc: NDArray, pks: NDArray
+) -> NDArray[np.float64]:
+    ps = np.clip(pks * (pdt * risk_occ + pdc * (1.0 - risk_occ)), 0.0, 1.0)
+    with np.errstate(divide="ignore"):
+        return -np.log1p(-ps)
+
+
+class BatchSim:
+    """B episodes x m UAVs on a scenario's threat map, stepped with numpy arrays (see the module doc).
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario or a registered name (``uavthreat_env.scenarios.make_scenario``).
+    n_envs : int
+        Number of episodes B stepped together.
+    n_uavs : int, optional
+        UAVs per episode m (default ``scenario.n_uavs``).
+    max_cycles : int, optional
+        Mission time limit [steps] (default ``scenario.time_limit``, else ``4 (rows + cols)``).
+    threat_speed : float, optional
+        Probability that a threat unit moves per step (default ``scenario.threat_speed``).
+    report_every : int, optional
+        Steps between reports of the true field fused by Eq. 1 (None: no periodic reports).
+    report_p_detect, report_p_false_alarm : float
+        Per-cell detection and false-alarm rates of a report's sensor (detect > false alarm).
+    reward : {"individual", "team", "at_least_k"}
+    k : int
+        Arrivals needed by ``"at_least_k"``.
+    step_cost : float
+        Cost per step of an active UAV (reward term ``-step_cost``).
+    auto_reset : bool
+        Reset every finished episode at the end of :meth:`step` (same-step autoreset).
+    draw_all_threats : bool, optional
+        Draw the whole threat field at reset instead of lazily on first entry (forced on by
+        motion and reports; lazy is identical in distribution for static threats).
+    seed : int or numpy.random.Generator, optional
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario | str,
+        n_envs: int,
+        n_uavs: int | None = None,
+        *,
+        max_cycles: int | None = None,
+        threat_speed: float | None = None,
+        report_every: int | None = None,
+        report_p_detect: float = 0.9,
+        report_p_false_alarm: float = 0.1,
+        reward: str = "individual",
+        k: int = 1,
+        step_cost: float = 0.0,
+        auto_reset: bool = False,
+        draw_all_threats: bool | None = None,
+        seed: int | np.random.Generator | None = None,
+    ) -> None:
+        sc = resolve_scenario(scenario)
+        self.scenario = sc
+        self.grid: Grid = sc.grid
+        self.n_envs = _check_int(
+            "n_envs", n_envs, 1, "give the number of episodes to step together"
+        )
+        self.n_uavs = (
+            sc.n_uavs if n_uavs is None else _check_int("n_uavs", n_uavs, 1, "give the team size")
+        )
+        if max_cycles is None:
+            max_cycles = (
+                sc.time_limit if sc.time_limit is not None else 4 * (sc.grid.rows + sc.grid.cols)
+            )
+        self.max_cycles = _check_int(
+            "max_cycles", max_cycles, 1, "give the mission time limit in steps"
+        )
+        self.threat_speed = _check_prob(
+            "threat_speed",
+            sc.threat_speed if threat_speed is None else threat_speed,
+            "give the probability in [0, 1] that a threat moves per step",
+        )
+        if report_every is not None:
+            report_every = _check_int(
+                "report_every", report_every, 1, "give the steps between reports or None"
+            )
+        self.report_every = report_every
+        self.report_p_detect = _check_prob("report_p_detect", report_p_detect)
+        self.report_p_false_alarm = _check_prob("report_p_false_alarm", report_p_false_alarm)
+        if report_every is not None and not self.report_p_detect > self.report_p_false_alarm:
+            raise SimError(
+                f"report_p_detect={report_p_detect!r} must exceed report_p_false_alarm={report_p_false_alarm!r}: "
+                "a report whose detections are no likelier than its false alarms carries no information."
+            )
+        if reward not in REWARD_MODES:
+            raise SimError(f"reward={reward!r} is unknown: use one of {REWARD_MODES}.")
+        self.reward_mode = reward
+        self.k = _check_int("k", k, 1, "give the number of arrivals needed by reward='at_least_k'")
+        if reward == "at_least_k" and self.k > self.n_uavs:
+            raise SimError(f"k={k} exceeds n_uavs={self.n_uavs}: at_least_k needs k <= n_uavs.")
+        try:
+            self.step_cost = float(step_cost)
+        except (TypeError, ValueError):
+            raise SimError(
+                f"step_cost={step_cost!r} is not a number: give a cost per step >= 0."
+            ) from None
+        if not (math.isfinite(self.step_cost) and self.step_cost >= 0.0):
+            raise SimError(f"step_cost={step_cost!r} must be a finite cost per step >= 0.")
+        self.auto_reset = bool(auto_reset)
+        for e, ev in enumerate(sc.events):
+            if ev.cell is not None and ev.uav >= self.n_uavs:
+                raise SimError(
+                    f"scenario.events[{e}] is triggered by UAV {ev.uav}, but n_uavs={self.n_uavs}: "
+                    "give more UAVs or an event for an existing UAV."
+                )
+
+        dynamic = self.threat_speed > 0.0 or report_every is not None
+        self.lazy = not dynamic and not bool(draw_all_threats)
+        self.shared_belief = not dynamic
+
+        # maps: row 0 = prior, row e + 1 = event e
+        maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
+        self.maps = maps
+        self._maps = np.array(
+            [
+                [getattr(mp, f) for mp in maps]
+                for f in (
+                    "p_occupied",
+                    "p_detect_given_threat",
+                    "p_detect_given_clear",
+                    "p_kill_given_detect",
+                )
+            ],
+            dtype=np.float64,
+        )  # (4, K, n)
+        self._pocc, self._pdt, self._pdc, self._pks = self._maps
+        self._expo_table = _exposure_row(self._pocc, self._pdt, self._pdc, self._pks)
+        self._ps_table = np.clip(
+            self._pks * (self._pdt * self._pocc + self._pdc * (1.0 - self._pocc)), 0.0, 1.0
+        )
+        self._ps_table.setflags(write=False)
+        self._ev = np.array(
+            [
+                [-1 if ev.step is None else ev.step for ev in sc.events],
+                [ev.uav for ev in sc.events],
+                [-1 if ev.cell is None else ev.cell for ev in sc.events],
+            ],
+            dtype=np.int64,
+        ).reshape(3, len(sc.events))  # (step, uav, cell) per event
+
+        routes = sc.patrols
+        lmax = max((len(r) for r in routes), default=1)
+        self._patrol_routes = np.zeros((len(routes), lmax), dtype=np.int64)
+        for p, r in enumerate(routes):
+            self._patrol_routes[p, : len(r)] = r
+        self._patrol_len = np.array([len(r) for r in routes], dtype=np.int64)
+
+        nb = np.ascontiguousarray(self.grid.neighbors, dtype=np.int64)
+        self._nb = nb
+        self._deg = (nb >= 0).sum(axis=1).astype(np.int64)
+        valid = np.full_like(nb, -1)
+        for c in range(nb.shape[0]):
+            v = nb[c][nb[c] >= 0]
+            valid[c, : len(v)] = v
+        self._valid_nb = valid
+        self.origin = sc.origin_cell
+        self.target = sc.target_cell
+
+        B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
+        self.position = np.zeros((B, m), dtype=np.int64)
+        # state blocks (one kernel argument each) and their named views
+        self._flags = np.zeros((5, B, m), dtype=bool)
+        self.active, self._pending, self.arrived, self.neutralised, self.detected = self._flags
+        self.exposure = np.zeros((B, m), dtype=np.float64)
+        self._ep = np.zeros((4, B), dtype=np.int64)
+        self.t, self.map_id, self._n_arrived, self.belief_row = self._ep
+        self.done = np.zeros(B, dtype=bool)
+        self.truth = np.full((B, n), _UNDRAWN, dtype=np.int16)
+        self._fired = np.zeros((B, len(sc.events)), dtype=bool)
+        if self.shared_belief:
+            self.belief_occupancy = self._pocc  # shared rows, never copied per episode
+        else:
+            self.belief_occupancy = np.repeat(self._pocc[:1], B, axis=0)
+            self.belief_row[:] = np.arange(B)
+        self._entered = np.zeros(m, dtype=bool)
+        self._scratch_i = np.zeros(n, dtype=np.int16)
+        self._scratch_f = np.zeros(n, dtype=np.float64)
+        self._rs = np.zeros(4, dtype=np.uint64)
+        self._seed(seed)
+        self.reset_episodes(np.ones(B, dtype=bool))
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _make_rng(seed: object) -> np.random.Generator:
+        if isinstance(seed, np.random.Generator):
+            return seed
+        if seed is None:
+            return np.random.default_rng()
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
+            raise SimError(f"seed={seed!r} must be None, an int >= 0 or a numpy.random.Generator.")
+        return np.random.default_rng(int(seed))
+
+    def _seed(self, seed: object) -> None:
+        # numpy-level draws (reports) use ``rng``; the kernels use the xoshiro256+ state seeded from it
+        self.rng = self._make_rng(seed)
+        state = self.rng.integers(0, 2**63, size=4, dtype=np.int64).astype(np.uint64) * np.uint64(
+            2
+        ) + np.uint64(1)
+        self._rs[:] = state
+
+    @property
+    def max_degree(self) -> int:
+        return int(self._nb.shape[1])
+
+    @property
+    def _reward_code(self) -> int:
+        return REWARD_MODES.index(self.reward_mode)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | np.random.Generator | None = None) -> None:
+        """Reset every episode; ``seed`` (int or Generator) re-seeds the simulator's generator."""
+        if seed is not None:
+            self._rs = np.zeros(4, dtype=np.uint64)
+        self._seed(seed)
+        self.reset_episodes(np.ones(self.n_envs, dtype=bool))
+
+    def reset_episodes(self, mask: ArrayLike) -> None:
+        """Reset the episodes where ``mask`` (B,) is True (autoreset of finished episodes)."""
+        mask = np.asarray(mask)
+        if mask.shape != (self.n_envs,) or mask.dtype != np.bool_:
+            raise SimError(
+                f"mask has shape {mask.shape} and dtype {mask.dtype}: give a ({self.n_envs},) bool array."
+            )
+        _reset_kernel(
+            mask,
+            self.origin,
+            self.lazy,
+            self.shared_belief,
+            self._maps,
+            self._expo_table,
+            self.belief_occupancy,
+            self.truth,
+            self._patrol_routes,
+            self._patrol_len,
+            self._ev,
+            self._fired,
+            self.position,
+            self._flags,
+            self.exposure,
+            self._ep,
+            self.done,
+            self._rs,
+        )
+
+    # ------------------------------------------------------------------ step
+    def _check_actions(self, actions: ArrayLike) -> NDArray[np.int64]:
+        a = np.asarray(actions)
+        if a.shape != (self.n_envs, self.n_uavs):
+            raise SimError(
+                f"actions has shape {a.shape}: give a ({self.n_envs}, {self.n_uavs}) array of directions."
+            )
+        if a.dtype != np.int64:
+            if a.dtype.kind not in "iu":
+                raise SimError(
+                    f"actions has dtype {a.dtype}: give integer directions in [0, {self.max_degree})."
+                )
+            a = a.astype(np.int64)
+        if a.min() < 0 or a.max() >= self.max_degree:
+            # out-of-range entries are an error only for active UAVs; the others are ignored
+            bad = self.active & ((a < 0) | (a >= self.max_degree))
+            if bad.any():
+                b, i = map(int, np.argwhere(bad)[0])
+                raise SimError(
+                    f"actions[{b}, {i}]={int(a[b, i])} is not a direction: give an int in [0, {self.max_degree})."
+                )
+            a = np.where(self.active, a, 0)
+        return np.ascontiguousarray(a)
+
+    def step(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
+        """Advance the episodes by one step: every active UAV moves in direction ``actions[b, i]``.
+
+        ``actions`` is (B, m) int; entries of inactive UAVs are ignored. ``episodes`` (B,) bool
+        restricts the step to some episodes (the others hold still). Finished episodes do not
+        advance; with ``auto_reset`` they are reset at the end of the step.
+        """
+        a = self._check_actions(actions)
+        if episodes is None:
+            adv = np.ones(self.n_envs, dtype=bool)
+        else:
+            adv = np.asarray(episodes)
+            if adv.shape != (self.n_envs,) or adv.dtype != np.bool_:
+                raise SimError(
+                    f"episodes has shape {adv.shape}: give a ({self.n_envs},) bool mask or None."
+                )
+        B, m = self.n_envs, self.n_uavs
+        reward = np.zeros((B, m), dtype=np.float64)
+        # one fresh block per step, handed out as views (fewer allocations at B = 1)
+        out = np.zeros((6, B, m), dtype=bool)
+        term, trunc, arr, neut, det, invalid = out
+        out_ep = np.zeros((2, B), dtype=bool)
+        report, stepped = out_ep
+        _step_kernel(
+            a,
+            adv,
+            self._nb,
+            self.target,
+            self.max_cycles,
+            self.lazy,
+            self.shared_belief,
+            self._maps,
+            self._expo_table,
+            self.belief_occupancy,
+            self.truth,
+            self._patrol_routes,
+            self._patrol_len,
+            self._ev,
+            self._fired,
+            self.position,
+            self._flags,
+            self.exposure,
+            self._ep,
+            self.done,
+            self._reward_code,
+            self.k,
+            self.step_cost,
+            self._entered,
+            reward,
+            out,
+            out_ep,
+            self._rs,
+        )
+        if self.threat_speed > 0.0:
+            _move_threats(
+                stepped,
+                self.truth,
+                self._valid_nb,
+                self._deg,
+                self.threat_speed,
+                self._scratch_i,
+                self._rs,
+            )
+            _propagate_belief(
+                stepped,
+                self.belief_occupancy,
+                self.belief_row,
+                self._valid_nb,
+                self._deg,
+                self.threat_speed,
+                self._scratch_f,
+            )
+        if self.report_every is not None:
+            due = stepped & (self.t % self.report_every == 0)
+            if due.any():
+                self._report(np.flatnonzero(due))
+                report |= due
+        result = StepResult(reward, term, trunc, arr, neut, det, invalid, report, stepped)
+        if self.auto_reset and self.done.any():
+            self.reset_episodes(self.done.copy())
+        return result
+
+    def step_to(self, next_cells: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
+        """:meth:`step` with the next cell of every UAV, (B, m) flat ids (ignored for inactive UAVs).
+
+        A next cell that is not adjacent to an active UAV's cell raises :class:`SimError`.
+        """
+        nxt = np.asarray(next_cells)
+        if nxt.shape != (self.n_envs, self.n_uavs) or nxt.dtype.kind not in "iu":
+            raise SimError(
+                f"next_cells has shape {nxt.shape} and dtype {nxt.dtype}: give a ({self.n_envs}, {self.n_uavs}) "
+                "int array of flat cell ids."
+            )
+        hit = self._nb[self.position] == nxt[..., None]  # (B, m, D)
+        ok = hit.any(axis=-1)
+        bad = self.active & ~ok
+        if bad.any():
+            b, i = map(int, np.argwhere(bad)[0])
+            raise SimError(
+                f"next_cells[{b}, {i}]={int(nxt[b, i])} is not adjacent to UAV {i}'s cell "
+                f"{int(self.position[b, i])}: give a neighbour cell."
+            )
+        return self.step(np.where(self.active, hit.argmax(axis=-1), 0), episodes)
+
+    def _report(self, rows: NDArray[np.int64]) -> None:
+        """Fuse a simulated reading of every cell of the true field into the belief by Eq. 1."""
+        pd, pfa = self.report_p_detect, self.report_p_false_alarm
+        present = self.truth[rows] > 0
+        y = self.rng.random(present.shape) < np.where(present, pd, pfa)
+        # P(E | X) of a reading alone under the reference prior 1/2 (its likelihood ratio), so that
+        # Eq. 1 with prior 1/2 fuses it with the current belief exactly (Bayes).
+        r = np.where(y, pd / (pd + pfa), (1.0 - pd) / ((1.0 - pd) + (1.0 - pfa)))
+        if self._patrol_len.size:  # known patrol cells: the report adds nothing
+            for b_idx, b in enumerate(rows):
+                cells = self._patrol_routes[
+                    np.arange(self._patrol_len.size), int(self.t[b]) % self._patrol_len
+                ]
+                r[b_idx, cells] = 0.5
+        br = self.belief_row[rows]
+        bel = self.belief_occupancy[br]
+        bel = np.where((r == 1.0) & (bel == 0.0), _EPS, bel)
+        bel = np.where((r == 0.0) & (bel == 1.0), 1.0 - _EPS, bel)
+        self.belief_occupancy[br] = occupancy_posterior(np.stack([bel, r]), prior=0.5)
+
+    # ------------------------------------------------------------------ views
+    def action_mask(self) -> NDArray[np.bool_]:
+        """(B, m, D) legal moves: on the grid and into a cell whose belief P(S) < 1."""
+        nb = self._nb[self.position]  # (B, m, D)
+        ps = self.belief_p_kill()  # (B, n)
+        ok = nb >= 0
+        safe = (
+            np.take_along_axis(ps, np.where(ok, nb, 0).reshape(self.n_envs, -1), axis=1).reshape(
+                nb.shape
+            )
+            < 1.0
+        )
+        return ok & safe
+
+    def belief_p_kill(self, episodes: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Belief P(S) (Eq. 2) of the given episodes (indices; default all), shape (len, n).
+
+        Known patrol units count as present. In shared mode rows are read from one table per map.
+        """
+        idx = (
+            np.arange(self.n_envs)
+            if episodes is None
+            else np.asarray(episodes, dtype=np.int64).reshape(-1)
+        )
+        mid = self.map_id[idx]
+        if self.shared_belief:
+            ps = self._ps_table[self.belief_row[idx]]
+        else:
+            bo = self.belief_occupancy[self.belief_row[idx]]
+            ps = np.clip(
+                self._pks[mid] * (self._pdt[mid] * bo + self._pdc[mid] * (1.0 - bo)), 0.0, 1.0
+            )
+        if self._patrol_len.size:
+            ps = np.array(ps)
+            P = np.arange(self._patrol_len.size)
+            for row, b in enumerate(idx):
+                cells = self._patrol_routes[P, int(self.t[b]) % self._patrol_len]
+                mb = mid[row]
+                ps[row, cells] = np.clip(self._pks[mb, cells] * self._pdt[mb, cells], 0.0, 1.0)
+        return ps
+
+    def belief_p_kill_of(self, b: int) -> NDArray[np.float64]:
+        """Belief P(S) of episode ``b``, shape (n,) (a read-only shared row when possible)."""
+        if self.shared_belief and not self._patrol_len.size:
+            return self._ps_table[self.belief_row[b]]
+        return self.belief_p_kill([b])[0]
+
+    def patrol_cells(self, b: int = 0) -> NDArray[np.int64]:
+        """Cells of the patrol units of episode ``b`` now, shape (n_patrols,)."""
+        if not self._patrol_len.size:
+            return np.zeros(0, dtype=np.int64)
+        P = np.arange(self._patrol_len.size)
+        return self._patrol_routes[P, int(self.t[b]) % self._patrol_len]
+
+    def true_threats(self, b: int = 0) -> NDArray[np.int16]:
+        """Threat units per cell of episode ``b`` (n,), patrols included; -1 = not drawn (lazy mode)."""
+        out = self.truth[b].copy()
+        for c in self.patrol_cells(b):
+            out[c] = max(out[c], 0) + 1
+        return out
