@@ -14,9 +14,12 @@ A move from state ``(i, k)`` to the neighbour ``j`` of ``i`` in direction ``k'``
 where ``w = link_weights(risk, c)`` is the weight of entering ``j`` (Eq. 6/7) and
 ``theta`` the heading change [deg] (0, 45, ..., 180 on square-8; multiples of 90 on square-4
 and of 60 on hex). The first move is free of turn cost unless ``initial_heading`` is given.
-A hard limit ``max_turn`` [deg] forbids heading changes larger than it at any cell; it is
-derived from the minimum turn radius by the refinement's condition (§6.2, Eq. 9-10) when
-``r_min`` is given.
+A hard limit ``max_turn`` forbids heading changes of more than ``max_turn`` direction steps
+(of ``360° / D``: 45° on square-8, 90° on square-4, 60° on hex, the unit of
+:mod:`planners.refine`) at any cell. When ``r_min`` [m] is given instead, the allowed turns
+are those the refinement can smooth with arcs of radius ``r_min`` inside the vertex cell
+(§6.2, Eq. 9-10; :func:`planners.refine.allowed_turns`, per pair of directions), so the
+refined curve of a plan keeps the refinement's condition.
 
 What is returned: the minimum-cost *walk* of the state graph, with its loops cut wherever
 that keeps it feasible. Without a turn limit the result is always a simple path (no repeated
@@ -57,7 +60,8 @@ __all__ = [
     "count_heading_changes",
     "turn_angles",
     "turn_cost",
-    "turn_limit_steps",
+    "allowed_turn_table",
+    "turn_steps_table",
 ]
 
 _MAX_STATES = 2**31 - 1  # state ids and predecessors are int32 in the kernel
@@ -97,41 +101,53 @@ def _check_initial_heading(grid: Grid, initial_heading: object) -> int:
     return int(initial_heading)
 
 
-def _max_turn_for_r_min(grid: Grid, r_min: float) -> float:
-    """Largest heading change [deg] the refinement (§6.2) can fly with radius ``r_min``.
+def _turns_for_r_min(grid: Grid, r_min: float) -> NDArray[np.bool_]:
+    """``(D, D)`` table of the turns ``k_in -> k_out`` flyable with turn radius ``r_min`` [m].
 
-    The derivation belongs to the refinement (:mod:`planners.refine`); this is the one call
-    through which the heading-aware planner reaches it.
+    The derivation belongs to the refinement (§6.2, Eq. 9-10, :mod:`planners.refine`); this
+    is the one call through which the heading-aware planner reaches it. The per-pair table
+    is finer than :func:`planners.refine.max_turn_for_r_min`: on square-8 a 90° turn between
+    two diagonal moves admits a larger radius than one between two edge moves.
     """
-    from . import refine  # the refinement owns Eq. 9-10; import late to keep the layers loose
+    from .refine import allowed_turns
 
-    return float(refine.max_turn_for_r_min(grid, r_min))
+    return np.asarray(allowed_turns(grid, r_min), dtype=np.bool_)
 
 
-def turn_limit_steps(grid: Grid, max_turn: object = None, r_min: object = None) -> int:
-    """Largest allowed heading change at a cell, in direction steps of ``360° / D``.
+def turn_steps_table(grid: Grid) -> NDArray[np.int64]:
+    """``(D, D)`` heading change from direction ``k_in`` to ``k_out`` [direction steps]."""
+    k = np.arange(grid.max_degree)
+    dk = np.abs(k[:, None] - k[None, :])
+    return np.minimum(dk, grid.max_degree - dk)
+
+
+def allowed_turn_table(
+    grid: Grid, max_turn: object = None, r_min: object = None
+) -> NDArray[np.bool_]:
+    """``(D, D)`` table: may a UAV arriving in direction ``k_in`` leave in direction ``k_out``?
 
     Parameters
     ----------
     grid : Grid
-    max_turn : float, optional
-        Hard limit on the heading change at a cell [deg], in ``[0, 180]``. Turns of angle
-        ``theta <= max_turn`` are allowed (so ``max_turn=45`` allows only straight moves on
-        hex, whose smallest turn is 60°). None: no limit.
+    max_turn : int, optional
+        Largest heading change at a cell, in direction steps of ``360° / D`` (1 = 45° on
+        square-8, 90° on square-4, 60° on hex), an int in ``[0, D // 2]``; ``D // 2`` allows
+        reversals, i.e. no limit. None: no limit.
     r_min : float, optional
-        Minimum turn radius [m]; the limit is then the refinement's (§6.2, Eq. 9-10). Give
+        Minimum turn radius [m]: allow the turns the refinement can smooth (§6.2). Give
         ``max_turn`` or ``r_min``, not both.
 
-    Returns
-    -------
-    int
-        ``m`` in ``[0, D // 2]``; ``D // 2`` means no limit.
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid
+    >>> allowed_turn_table(SquareGrid(2, 2), max_turn=1)[0].astype(int).tolist()  # from east
+    [1, 1, 0, 0, 0, 0, 0, 1]
     """
     d = grid.max_degree
     if max_turn is not None and r_min is not None:
         raise ValueError(
             f"max_turn={max_turn!r} and r_min={r_min!r} were both given: give one of them "
-            "(r_min derives the turn limit by the refinement's condition of §6.2)."
+            "(r_min derives the allowed turns by the refinement's condition of §6.2)."
         )
     if r_min is not None:
         try:
@@ -140,20 +156,20 @@ def turn_limit_steps(grid: Grid, max_turn: object = None, r_min: object = None) 
             r = math.nan
         if isinstance(r_min, bool) or not math.isfinite(r) or r <= 0.0:
             raise ValueError(f"r_min={r_min!r} is not a turn radius: give a finite length > 0 [m].")
-        max_turn = _max_turn_for_r_min(grid, r)
+        return _turns_for_r_min(grid, r)
     if max_turn is None:
-        return d // 2
-    try:
-        limit = float(max_turn)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        limit = math.nan
-    if isinstance(max_turn, bool) or not math.isfinite(limit) or not 0.0 <= limit <= 180.0:
+        return np.ones((d, d), dtype=np.bool_)
+    if (
+        isinstance(max_turn, bool)
+        or not isinstance(max_turn, (int, np.integer))
+        or not 0 <= int(max_turn) <= d // 2
+    ):
         raise ValueError(
-            f"max_turn={max_turn!r} is not a heading change: give degrees in [0, 180] "
-            f"(this grid turns in steps of {360 // d}°), or None for no limit."
+            f"max_turn={max_turn!r} is not a number of direction steps: give an int in "
+            f"[0, {d // 2}] (one step is {360 // d}° on this grid; e.g. 1 allows {360 // d}° "
+            "turns), or None for no limit."
         )
-    # A tolerance so that e.g. 3 * 60° = 180° passes a limit of 180 exactly.
-    return min(d // 2, int(math.floor(limit / (360.0 / d) + 1e-9)))
+    return turn_steps_table(grid) <= int(max_turn)
 
 
 # ---------------------------------------------------------------- path measurements
@@ -188,13 +204,12 @@ def heading_sequence(grid: Grid, cells: ArrayLike) -> NDArray[np.int64]:
     return np.argmax(hit, axis=1).astype(np.int64)
 
 
-def _turn_steps(headings: NDArray[np.int64], d: int, initial_heading: int) -> NDArray[np.int64]:
+def _turn_steps(grid: Grid, headings: NDArray[np.int64], initial_heading: int) -> NDArray[np.int64]:
     """Heading change at each vertex in direction steps (the initial one first if given)."""
     h = np.asarray(headings, dtype=np.int64)
     if initial_heading >= 0:
         h = np.concatenate([[initial_heading], h])
-    dk = np.abs(np.diff(h)) % d
-    return np.minimum(dk, d - dk)
+    return turn_steps_table(grid)[h[:-1], h[1:]]
 
 
 def turn_angles(
@@ -202,7 +217,7 @@ def turn_angles(
 ) -> NDArray[np.float64]:
     """Heading change [deg] at each vertex of ``cells`` (and at the origin if ``initial_heading``)."""
     h0 = _check_initial_heading(grid, initial_heading)
-    steps = _turn_steps(heading_sequence(grid, cells), grid.max_degree, h0)
+    steps = _turn_steps(grid, heading_sequence(grid, cells), h0)
     return steps * (360.0 / grid.max_degree)
 
 
@@ -277,8 +292,8 @@ def _heading_search(
     origin,
     target,
     initial_heading,  # direction index, or -1 for none
-    max_steps,  # largest allowed heading change [direction steps]
-    step_cost,  # turn cost of one direction step [link-weight units]
+    allowed,  # (D, D) bool, allowed[k_in, k_out]: the turn limit
+    turn_costs,  # (D, D) float64, turn cost of k_in -> k_out [link-weight units]
 ):
     """A* / Dijkstra on the implicit (cell, incoming heading) graph; returns (cells, cost, n_expanded)."""
     d = offsets.shape[1]
@@ -287,15 +302,15 @@ def _heading_search(
     pred = np.full(n_states, -1, dtype=np.int32)
     closed = np.zeros(n_states, dtype=np.bool_)
 
-    # Successor directions of a state with heading k: k + dk for |dk| <= max_steps, each
-    # direction once (dk = -D/2 and +D/2 coincide when D is even).
-    n_succ = 0
-    dks = np.empty(d, dtype=np.int64)
-    for dk in range(-max_steps, max_steps + 1):
-        if 2 * max_steps == d and dk == -max_steps:
-            continue
-        dks[n_succ] = dk
-        n_succ += 1
+    # Successor directions of each heading as short lists, so the inner loop visits only the
+    # allowed turns.
+    n_succ = np.zeros(d, dtype=np.int64)
+    succ_dir = np.empty((d, d), dtype=np.int64)
+    for k in range(d):
+        for k2 in range(d):
+            if allowed[k, k2]:
+                succ_dir[k, n_succ[k]] = k2
+                n_succ[k] += 1
 
     keys = np.empty(4096, dtype=np.float64)
     items = np.empty(4096, dtype=np.int32)
@@ -336,9 +351,8 @@ def _heading_search(
         g0 = dist[s]
         r, c = i // cols, i % cols
         par = r % 2
-        for t in range(n_succ):
-            dk = dks[t]
-            k2 = (k + dk) % d
+        for t in range(n_succ[k]):
+            k2 = succ_dir[k, t]
             nr = r + offsets[par, k2, 0]
             nc = c + offsets[par, k2, 1]
             if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
@@ -347,7 +361,7 @@ def _heading_search(
             s2 = j * d + k2
             if closed[s2]:
                 continue
-            g = g0 + weights[j] + step_cost * abs(dk)
+            g = g0 + weights[j] + turn_costs[k, k2]
             if g < dist[s2]:
                 h = heuristic[j]
                 if g + h < np.inf:
@@ -387,8 +401,8 @@ class HeadingPlan:
         ``turn_penalty * sum(theta) / 45°`` over its heading changes [link-weight units].
     n_turns : int
         Number of heading changes (the first move counts only with ``initial_heading``).
-    max_turn : float or None
-        The hard limit that was applied [deg] (None: no limit).
+    allowed_turns : ndarray of bool, shape ``(D, D)``
+        The turn limit that was applied: ``allowed_turns[k_in, k_out]``.
     n_expanded : int
         States the search closed (a measure of its work).
     """
@@ -396,7 +410,7 @@ class HeadingPlan:
     path: Path
     turn_cost: float
     n_turns: int
-    max_turn: float | None
+    allowed_turns: NDArray[np.bool_]
     n_expanded: int
 
     @property
@@ -411,13 +425,12 @@ class HeadingPlan:
 
 
 def _cut_loops(
-    cells: NDArray[np.int64], grid: Grid, initial_heading: int, max_steps: int
+    cells: NDArray[np.int64], grid: Grid, initial_heading: int, allowed: NDArray[np.bool_]
 ) -> NDArray[np.int64]:
-    """Cut every loop ``i ... i`` of a walk whose shortcut keeps the turn at ``i`` within the limit.
+    """Cut every loop ``i ... i`` of a walk whose shortcut keeps the turn at ``i`` allowed.
 
     Never raises the cost (see the module docstring), so an optimal walk stays optimal.
     """
-    d = grid.max_degree
     walk = [int(x) for x in cells]
     changed = True
     while changed:
@@ -429,10 +442,8 @@ def _cut_loops(
             if q == p:
                 continue
             h_in = int(headings[p - 1]) if p > 0 else initial_heading
-            if h_in >= 0 and q + 1 < len(walk):
-                dk = abs(int(headings[q]) - h_in) % d
-                if min(dk, d - dk) > max_steps:
-                    continue  # this loop is how the walk turns around within the limit
+            if h_in >= 0 and q + 1 < len(walk) and not allowed[h_in, int(headings[q])]:
+                continue  # this loop is how the walk turns around within the limit
             walk = walk[: p + 1] + walk[q + 1 :]
             changed = True
             break
@@ -454,7 +465,7 @@ def plan_heading(
     target: object,
     c: float = 0.0,
     turn_penalty: float = 0.0,
-    max_turn: float | None = None,
+    max_turn: int | None = None,
     initial_heading: int | None = None,
     r_min: float | None = None,
 ) -> HeadingPlan:
@@ -470,14 +481,16 @@ def plan_heading(
     turn_penalty : float
         Cost of a 45° heading change [link-weight units]; a change of ``theta`` costs
         ``turn_penalty * theta / 45°``.
-    max_turn : float, optional
-        Hard limit on the heading change at a cell [deg], in [0, 180]; see :func:`turn_limit_steps`.
+    max_turn : int, optional
+        Hard limit on the heading change at a cell, in direction steps of ``360° / D`` (an int
+        in ``[0, D // 2]``, as in :mod:`planners.refine`); see :func:`allowed_turn_table`.
         With ``initial_heading`` it applies to the first move too.
     initial_heading : int, optional
         Direction index the UAV flies before the first move; the first move then pays for
         (and is limited in) its heading change.
     r_min : float, optional
-        Minimum turn radius [m]; derives ``max_turn`` by the refinement's condition (§6.2).
+        Minimum turn radius [m]: allow only the turns the refinement can smooth with arcs of
+        this radius inside their cells (§6.2). Give ``max_turn`` or ``r_min``, not both.
 
     Returns
     -------
@@ -509,7 +522,7 @@ def plan_heading(
     c = check_c(c)
     tp = _check_turn_penalty(turn_penalty)
     h0 = _check_initial_heading(grid, initial_heading)
-    m = turn_limit_steps(grid, max_turn, r_min)
+    allowed = allowed_turn_table(grid, max_turn, r_min)
     d = grid.max_degree
     if grid.n_cells * d > _MAX_STATES:
         raise ValueError(
@@ -518,36 +531,45 @@ def plan_heading(
         )
     w = link_weights(risk, c)
     h = _heuristic(w, grid, t)
-    step_cost = tp * (360.0 / d) / 45.0  # [link-weight units per direction step]
+    turn_costs = tp * turn_steps_table(grid) * (360.0 / d) / 45.0  # [link-weight units]
     offsets = np.ascontiguousarray(grid.offsets, dtype=np.int64)
     cells, _, n_expanded = _heading_search(
-        w, h, offsets, grid.rows, grid.cols, o, t, h0, m, step_cost
+        w, h, offsets, grid.rows, grid.cols, o, t, h0, allowed, turn_costs
     )
-    limit_deg = None if m == d // 2 else m * 360.0 / d
     if cells.size == 0:
-        _raise_no_path(w, grid, o, t, offsets, m)
-    cells = _cut_loops(cells, grid, h0, m)
+        _raise_no_path(w, grid, o, t, offsets, allowed)
+    cells = _cut_loops(cells, grid, h0, allowed)
     path = path_from_cells(risk, cells, c)
+    allowed.setflags(write=False)
     return HeadingPlan(
         path=path,
         turn_cost=turn_cost(grid, cells, tp, initial_heading),
         n_turns=count_heading_changes(grid, cells, initial_heading),
-        max_turn=limit_deg,
+        allowed_turns=allowed,
         n_expanded=int(n_expanded),
     )
 
 
-def _raise_no_path(w, grid: Grid, o: int, t: int, offsets, m: int) -> None:
+def _raise_no_path(w, grid: Grid, o: int, t: int, offsets, allowed: NDArray[np.bool_]) -> None:
     d = grid.max_degree
-    if m < d // 2:
+    if not allowed.all():
         free, _, _ = _heading_search(
-            w, np.zeros(grid.n_cells), offsets, grid.rows, grid.cols, o, t, -1, d // 2, 0.0
+            w,
+            np.zeros(grid.n_cells),
+            offsets,
+            grid.rows,
+            grid.cols,
+            o,
+            t,
+            -1,
+            np.ones((d, d), dtype=np.bool_),
+            np.zeros((d, d)),
         )
         if free.size:
             raise NoPathError(
-                f"no path from cell {o} to cell {t} keeps every heading change within "
-                f"{m * 360 // d}°, though an unlimited one exists: raise max_turn, lower r_min, "
-                "or drop initial_heading."
+                f"no path from cell {o} to cell {t} keeps every heading change within the turn "
+                "limit, though an unlimited one exists: raise max_turn, lower r_min, or drop "
+                "initial_heading."
             )
     raise NoPathError(
         f"no path from cell {o} to cell {t}: every route crosses a cell with P(S) = 1 "
@@ -561,7 +583,7 @@ def plan_heading_path(
     target: object,
     c: float = 0.0,
     turn_penalty: float = 0.0,
-    max_turn: float | None = None,
+    max_turn: int | None = None,
     initial_heading: int | None = None,
     r_min: float | None = None,
 ) -> Path:

@@ -15,14 +15,16 @@ import planners
 import planners.heading as heading
 from planners import NoPathError, link_weights
 from planners.heading import (
+    allowed_turn_table,
     count_heading_changes,
     heading_sequence,
     plan_heading,
     plan_heading_path,
     turn_angles,
     turn_cost,
-    turn_limit_steps,
+    turn_steps_table,
 )
+from planners.refine import allowed_turns, refine_path
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 GRIDS = {
@@ -39,7 +41,15 @@ def _steps(d: int, a: int, b: int) -> int:
     return min(dk, d - dk)
 
 
-def brute_force_simple(grid, w, o, t, step_cost, max_steps, h0):
+def turn_tables(grid, tp, max_turn=None):
+    """Oracle's own (D, D) turn costs (tp * theta / 45°) and allowed turns (<= max_turn steps)."""
+    d = grid.max_degree
+    steps = np.array([[_steps(d, a, b) for b in range(d)] for a in range(d)])
+    allowed = steps <= (d // 2 if max_turn is None else max_turn)
+    return tp * steps * (360.0 / d) / 45.0, allowed
+
+
+def brute_force_simple(grid, w, o, t, turn_costs, allowed, h0):
     """Least risk + turn cost over every heading-feasible SIMPLE path (depth-first enumeration).
 
     Branches whose partial cost already reaches the best complete cost are cut: weights and
@@ -60,18 +70,17 @@ def brute_force_simple(grid, w, o, t, step_cost, max_steps, h0):
             j = int(nb[cell, k])
             if j < 0 or j in visited or not np.isfinite(w[j]):
                 continue
-            s = 0 if h < 0 else _steps(d, h, k)
-            if h >= 0 and s > max_steps:
+            if h >= 0 and not allowed[h, k]:
                 continue
             visited.add(j)
-            dfs(j, k, cost + w[j] + step_cost * s)
+            dfs(j, k, cost + w[j] + (0.0 if h < 0 else turn_costs[h, k]))
             visited.remove(j)
 
     dfs(o, h0, 0.0)
     return best[0]
 
 
-def walk_optima(grid, w, o, step_cost, max_steps, h0):
+def walk_optima(grid, w, o, turn_costs, allowed, h0):
     """Least risk + turn cost from ``o`` to every cell over heading-feasible WALKS.
 
     networkx Dijkstra on the explicit (cell, heading) state graph: an implementation
@@ -91,9 +100,8 @@ def walk_optima(grid, w, o, step_cost, max_steps, h0):
         for k in range(d):
             for k2 in range(d):
                 j = int(nb[i, k2])
-                s = _steps(d, k, k2)
-                if j >= 0 and np.isfinite(w[j]) and s <= max_steps:
-                    g.add_edge((i, k), (j, k2), weight=float(w[j] + step_cost * s))
+                if j >= 0 and np.isfinite(w[j]) and allowed[k, k2]:
+                    g.add_edge((i, k), (j, k2), weight=float(w[j] + turn_costs[k, k2]))
     dist = nx.single_source_dijkstra_path_length(g, "S")
     best = np.full(grid.n_cells, math.inf)
     for node, value in dist.items():
@@ -102,9 +110,9 @@ def walk_optima(grid, w, o, step_cost, max_steps, h0):
     return best
 
 
-def walk_optimum(grid, w, o, t, step_cost, max_steps, h0):
+def walk_optimum(grid, w, o, t, turn_costs, allowed, h0):
     """Least risk + turn cost from ``o`` to ``t`` over heading-feasible walks."""
-    return float(walk_optima(grid, w, o, step_cost, max_steps, h0)[t])
+    return float(walk_optima(grid, w, o, turn_costs, allowed, h0)[t])
 
 
 def random_risk(grid, rng: np.random.Generator, p_zero=0.4, p_wall=0.1, safe=None) -> RiskMap:
@@ -133,32 +141,36 @@ def problems(draw, limited: bool, tight: bool = False):
     tp = draw(st.sampled_from([0.0, 0.05, 0.3, 1.0, 4.0]) | st.floats(0.0, 3.0))
     if tight:
         h0 = draw(st.integers(0, grid.max_degree - 1))
-        max_turn = draw(st.sampled_from([45, 60, 90]))
+        max_turn = 1  # one direction step: 45° (square-8), 90° (square-4), 60° (hex)
     else:
         h0 = draw(st.none() | st.integers(0, grid.max_degree - 1))
-        max_turn = (
-            draw(st.sampled_from([0, 45, 60, 90, 120, 135, 180]) | st.floats(0, 180))
-            if limited
-            else None
-        )
-    return risk, o, t, c, tp, max_turn, h0
+        max_turn = draw(st.integers(0, grid.max_degree // 2)) if limited else None
+    # A turn radius [m] instead of max_turn: the refinement's per-pair table of turns.
+    r_min = draw(st.none() | st.floats(0.05, 1.5)) if limited and not tight else None
+    if r_min is not None:
+        max_turn = None
+    return risk, o, t, c, tp, max_turn, h0, r_min
 
 
-def _oracle_args(risk, o, t, c, tp, max_turn, h0):
+def _oracle_args(risk, o, t, c, tp, max_turn, h0, r_min=None):
     grid = risk.grid
     w = link_weights(risk, c)
-    step_cost = tp * (360.0 / grid.max_degree) / 45.0
-    return grid, w, o, t, step_cost, turn_limit_steps(grid, max_turn), -1 if h0 is None else h0
+    costs, allowed = turn_tables(grid, tp, max_turn)
+    if r_min is not None:
+        allowed = allowed_turns(grid, r_min)
+    return (grid, w, o, t, costs, allowed, -1 if h0 is None else h0)
 
 
-def _plan_or_none(risk, o, t, c, tp, max_turn, h0):
+def _plan_or_none(risk, o, t, c, tp, max_turn, h0, r_min=None):
     try:
-        return plan_heading(risk, o, t, c, turn_penalty=tp, max_turn=max_turn, initial_heading=h0)
+        return plan_heading(
+            risk, o, t, c, turn_penalty=tp, max_turn=max_turn, initial_heading=h0, r_min=r_min
+        )
     except NoPathError:
         return None
 
 
-def _check_plan_consistent(plan, risk, o, t, c, tp, max_turn, h0):
+def _check_plan_consistent(plan, risk, o, t, c, tp, max_turn, h0, r_min=None):
     grid = risk.grid
     cells = plan.path.cells
     assert cells[0] == o and cells[-1] == t
@@ -169,14 +181,19 @@ def _check_plan_consistent(plan, risk, o, t, c, tp, max_turn, h0):
     )
     assert plan.n_turns == count_heading_changes(grid, cells, h0)
     if max_turn is not None:
-        assert np.all(turn_angles(grid, cells, h0) <= max_turn + 1e-9)
+        assert np.all(turn_angles(grid, cells, h0) <= max_turn * 360.0 / grid.max_degree + 1e-9)
+    if r_min is not None:
+        h = heading_sequence(grid, cells)
+        assert np.all(allowed_turns(grid, r_min)[h[:-1], h[1:]])
+        if plan.is_simple:
+            refine_path(grid, cells, r_min=r_min)  # raises RefinementError if not flyable
 
 
 # ------------------------------------------------------------------------ exactness
 @settings(max_examples=120, deadline=None)
 @given(problems(limited=False))
 def test_heading__unlimited_equals_brute_force_over_simple_paths(problem):
-    risk, o, t, c, tp, max_turn, h0 = problem
+    risk, o, t, c, tp, max_turn, h0, r_min = problem
     best = brute_force_simple(*_oracle_args(*problem))
     plan = _plan_or_none(*problem)
     if not np.isfinite(best):
@@ -191,7 +208,7 @@ def test_heading__unlimited_equals_brute_force_over_simple_paths(problem):
 @settings(max_examples=120, deadline=None)
 @given(problems(limited=True) | problems(limited=True, tight=True))
 def test_heading__turn_limited_is_the_optimal_walk_and_simple_when_it_can_be(problem):
-    risk, o, t, c, tp, max_turn, h0 = problem
+    risk, o, t, c, tp, max_turn, h0, r_min = problem
     args = _oracle_args(*problem)
     best_simple = brute_force_simple(*args)
     best_walk = walk_optimum(*args)
@@ -217,15 +234,15 @@ def test_heading__turn_limited_exhaustive_with_loops():
     risk = random_risk(grid, np.random.default_rng(11), p_zero=0.7, p_wall=0.0)
     c, tp = 0.1, 0.3
     w = link_weights(risk, c)
-    step_cost, m = tp, turn_limit_steps(grid, 45)
+    costs, allowed = turn_tables(grid, tp, max_turn=1)
     n_loops = 0
     for o in range(grid.n_cells):
         for h0 in range(grid.max_degree):
-            walks = walk_optima(grid, w, o, step_cost, m, h0)
+            walks = walk_optima(grid, w, o, costs, allowed, h0)
             for t in range(grid.n_cells):
                 if t == o:
                     continue
-                plan = _plan_or_none(risk, o, t, c, tp, 45, h0)
+                plan = _plan_or_none(risk, o, t, c, tp, 1, h0)
                 if not np.isfinite(walks[t]):
                     assert plan is None
                     continue
@@ -235,7 +252,7 @@ def test_heading__turn_limited_exhaustive_with_loops():
                     n_loops += 1
                     assert (
                         plan.total_cost
-                        < brute_force_simple(grid, w, o, t, step_cost, m, h0) - 1e-12
+                        < brute_force_simple(grid, w, o, t, costs, allowed, h0) - 1e-12
                     )
     assert n_loops > 0, n_loops
 
@@ -245,27 +262,29 @@ def test_heading__loop_to_turn_around_when_no_simple_path_exists():
     # per cell reaches its western neighbour (0, 0) only by an octagon back through its origin.
     grid = SquareGrid(4, 4)
     risk = RiskMap.from_kill_probability(grid, 0.0)
-    plan = plan_heading(risk, (0, 1), (0, 0), c=1.0, initial_heading=2, max_turn=45)
+    plan = plan_heading(risk, (0, 1), (0, 0), c=1.0, initial_heading=2, max_turn=1)
     assert plan.path.cells.tolist() == [1, 4, 8, 13, 14, 11, 7, 2, 1, 0]
     assert not plan.is_simple and plan.total_cost == 9.0
     assert np.all(turn_angles(grid, plan.path.cells, 2) <= 45)
-    args = (grid, link_weights(risk, 1.0), 1, 0, 0.0, 1, 2)
+    args = (grid, link_weights(risk, 1.0), 1, 0, *turn_tables(grid, 0.0, max_turn=1), 2)
     assert walk_optimum(*args) == 9.0
     assert brute_force_simple(*args) == math.inf
 
 
 def test_heading__cut_loops_removes_loops_unless_they_turn_the_uav_around():
     grid = SquareGrid(4, 4)
+    free, one_step = allowed_turn_table(grid), allowed_turn_table(grid, 1)
+    cut = heading._cut_loops
     # No limit: any loop is cut (tie-breaking on zero plateaus may produce such walks).
-    assert heading._cut_loops(np.array([0, 1, 5, 4, 1, 2]), grid, -1, 4).tolist() == [0, 1, 2]
-    assert heading._cut_loops(np.array([1, 5, 4, 1, 0]), grid, -1, 4).tolist() == [1, 0]
+    assert cut(np.array([0, 1, 5, 4, 1, 2]), grid, -1, free).tolist() == [0, 1, 2]
+    assert cut(np.array([1, 5, 4, 1, 0]), grid, -1, free).tolist() == [1, 0]
     # 45° limit, flying north at 1: the octagon back through 1 is how the UAV turns west.
     octagon = [1, 4, 8, 13, 14, 11, 7, 2, 1, 0]
-    assert heading._cut_loops(np.array(octagon), grid, 2, 1).tolist() == octagon
+    assert cut(np.array(octagon), grid, 2, one_step).tolist() == octagon
     # The same loop with the heading free at the start is cut.
-    assert heading._cut_loops(np.array(octagon), grid, -1, 1).tolist() == [1, 0]
+    assert cut(np.array(octagon), grid, -1, one_step).tolist() == [1, 0]
     # A loop whose shortcut turns 45° is cut under a 45° limit: 0 -> 1 -> (loop) -> 1 -> 6.
-    assert heading._cut_loops(np.array([0, 1, 5, 4, 1, 6]), grid, -1, 1).tolist() == [0, 1, 6]
+    assert cut(np.array([0, 1, 5, 4, 1, 6]), grid, -1, one_step).tolist() == [0, 1, 6]
 
 
 @settings(max_examples=40, deadline=None)
@@ -297,8 +316,8 @@ def test_heading__zero_penalty_equals_plain_planner(kind, rows, cols, seed, c):
 def test_heading__plan_path_routes_heading_options_here():
     grid = SquareGrid(6, 7)
     risk = random_risk(grid, np.random.default_rng(3), p_wall=0.0)
-    via_api = planners.plan_path(risk, (0, 0), (5, 6), 0.1, turn_penalty=0.5, max_turn=90)
-    direct = plan_heading_path(risk, (0, 0), (5, 6), 0.1, turn_penalty=0.5, max_turn=90)
+    via_api = planners.plan_path(risk, (0, 0), (5, 6), 0.1, turn_penalty=0.5, max_turn=2)
+    direct = plan_heading_path(risk, (0, 0), (5, 6), 0.1, turn_penalty=0.5, max_turn=2)
     assert via_api.cells.tolist() == direct.cells.tolist()
     assert via_api.cost == direct.cost
 
@@ -324,7 +343,9 @@ def test_heading__initial_heading_pays_for_the_first_turn():
     # Reversing costs 1 + 4 (180° = 4 x 45°); every detour turns at least as much and moves more.
     assert facing_east.path.cells.tolist() == [4, 3]
     assert facing_east.turn_cost == 4.0 and facing_east.n_turns == 1
-    assert facing_east.total_cost == walk_optimum(grid, link_weights(risk, 1.0), 4, 3, 1.0, 4, 0)
+    costs, allowed = turn_tables(grid, 1.0)
+    w = link_weights(risk, 1.0)
+    assert facing_east.total_cost == walk_optimum(grid, w, 4, 3, costs, allowed, 0)
 
 
 def test_heading__hex_turns_are_multiples_of_60_degrees():
@@ -335,11 +356,10 @@ def test_heading__hex_turns_are_multiples_of_60_degrees():
     assert np.all(np.isin(angles, [0.0, 60.0, 120.0, 180.0]))
     assert plan.turn_cost == pytest.approx(0.3 * angles.sum() / 45.0)
     # max_turn below 60° on hex allows only straight flight.
-    assert turn_limit_steps(grid, 45) == 0
-    straight = plan_heading(risk, (2, 0), (2, 4), c=1.0, max_turn=45)
+    straight = plan_heading(risk, (2, 0), (2, 4), c=1.0, max_turn=0)
     assert count_heading_changes(grid, straight.path.cells) == 0
     with pytest.raises(NoPathError, match="raise max_turn"):
-        plan_heading(risk, (0, 0), (4, 4), c=1.0, max_turn=45)
+        plan_heading(risk, (0, 0), (4, 4), c=1.0, max_turn=0)
 
 
 def test_heading__heading_sequence_and_counts_per_grid_kind():
@@ -361,12 +381,30 @@ def test_heading__heading_sequence_and_counts_per_grid_kind():
     assert heading_sequence(sq8, [4]).tolist() == []
 
 
-def test_heading__turn_limit_steps_units():
+def test_heading__allowed_turn_table_from_max_turn():
     sq8, sq4, hexg = SquareGrid(3, 3), SquareGrid(3, 3, connectivity=4), HexGrid(3, 3)
-    assert [turn_limit_steps(sq8, m) for m in (0, 44.9, 45, 90, 135, 180)] == [0, 0, 1, 2, 3, 4]
-    assert [turn_limit_steps(sq4, m) for m in (45, 90, 180)] == [0, 1, 2]
-    assert [turn_limit_steps(hexg, m) for m in (59, 60, 120, 180)] == [0, 1, 2, 3]
-    assert turn_limit_steps(sq8, None) == 4
+    # Row 0: turns from east; steps of 45°, 90° and 60°.
+    assert allowed_turn_table(sq8, 0)[0].tolist() == [True] + [False] * 7
+    assert allowed_turn_table(sq8, 3)[0].astype(int).tolist() == [1, 1, 1, 1, 0, 1, 1, 1]
+    assert allowed_turn_table(sq4, 1)[0].astype(int).tolist() == [1, 1, 0, 1]
+    assert allowed_turn_table(hexg, 2)[0].astype(int).tolist() == [1, 1, 1, 0, 1, 1]
+    assert allowed_turn_table(hexg, 3).all() and allowed_turn_table(hexg, None).all()
+    assert turn_steps_table(hexg)[1].tolist() == [1, 0, 1, 2, 3, 2]
+
+
+def test_heading__r_min_uses_the_refinement_turns():
+    grid = SquareGrid(6, 6)
+    for r_min in (0.1, 0.3, 0.6, 1.0, 2.0):
+        assert np.array_equal(allowed_turn_table(grid, r_min=r_min), allowed_turns(grid, r_min))
+    risk = RiskMap.from_kill_probability(grid, 0.0)
+    # r_min = 1 m on 1 m cells: only 45° turns are smoothable inside their cells.
+    plan = plan_heading(risk, (0, 0), (5, 2), c=1.0, r_min=1.0)
+    assert np.all(turn_angles(grid, plan.path.cells) <= 45.0)
+    refine_path(grid, plan.path.cells, r_min=1.0)  # raises RefinementError if not flyable
+    assert np.array_equal(plan.allowed_turns, allowed_turns(grid, 1.0))
+    # Too large a radius for any turn: straight flight only.
+    with pytest.raises(NoPathError, match="lower r_min"):
+        plan_heading(risk, (0, 0), (5, 2), c=1.0, r_min=5.0)
 
 
 def test_heading__docstring_examples_run():
@@ -386,7 +424,7 @@ def test_heading__bad_turn_penalty(risk3, tp):
         plan_heading(risk3, 0, 8, turn_penalty=tp)
 
 
-@pytest.mark.parametrize("mt", [-1, 180.5, math.nan, "left", True])
+@pytest.mark.parametrize("mt", [-1, 5, 45, 1.0, math.nan, "left", True])
 def test_heading__bad_max_turn(risk3, mt):
     with pytest.raises(ValueError, match="max_turn"):
         plan_heading(risk3, 0, 8, max_turn=mt)
@@ -405,8 +443,8 @@ def test_heading__bad_r_min(risk3, r_min):
 
 
 def test_heading__max_turn_and_r_min_together(risk3):
-    with pytest.raises(ValueError, match="max_turn=90 and r_min=1.0"):
-        plan_heading(risk3, 0, 8, max_turn=90, r_min=1.0)
+    with pytest.raises(ValueError, match="max_turn=2 and r_min=1.0"):
+        plan_heading(risk3, 0, 8, max_turn=2, r_min=1.0)
 
 
 def test_heading__bad_endpoints_and_risk(risk3):
