@@ -92,8 +92,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
-from .risk import RiskMap, occupancy_posterior
+from .risk import RiskMap
 from .scenario import Scenario
+from .threats import _uniform, fuse_report, move_threats, propagate_belief
 
 __all__ = [
     "BatchSim",
@@ -106,7 +107,6 @@ __all__ = [
 
 REWARD_MODES = ("individual", "team", "at_least_k")
 _UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
-_EPS = 1e-12  # belief margin used only where a report is certain and the belief says the opposite
 
 
 class SimError(ValueError):
@@ -183,27 +183,6 @@ class StepResult:
 
 # =============================================================================== kernels
 # All inputs are validated in Python (BatchSim) before these are called.
-
-
-@numba.njit(cache=True)
-def _uniform(rs):
-    """A uniform double in [0, 1) from the xoshiro256+ state ``rs`` (4,) uint64, advanced in place.
-
-    The kernels carry their own small generator because numba unboxes a numpy Generator in
-    ~20 us per call, which would dominate a B = 1 step; ``rs`` is seeded from the simulator's
-    ``numpy.random.Generator`` (see ``BatchSim.reset``), so every stream follows from the seed.
-    """
-    s0 = rs[0]
-    s1 = rs[1]
-    s2 = rs[2] ^ s0
-    s3 = rs[3] ^ s1
-    result = s0 + rs[3]
-    t = s1 << np.uint64(17)
-    rs[1] = s1 ^ s2
-    rs[0] = s0 ^ s3
-    rs[2] = s2 ^ t
-    rs[3] = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
-    return np.float64(result >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @numba.njit(cache=True)
@@ -516,49 +495,6 @@ def _step_kernel(
                         o_trunc[b, i] = True
                     active[b, i] = False
             done[b] = True
-
-
-@numba.njit(cache=True)
-def _move_threats(stepped, truth, valid_nb, deg, speed, scratch, rs):
-    """Each present unit moves to a uniform valid neighbour with probability ``speed``."""
-    B, n = truth.shape
-    for b in range(B):
-        if not stepped[b]:
-            continue
-        for c in range(n):
-            scratch[c] = 0
-        for c in range(n):
-            for _ in range(truth[b, c]):
-                if deg[c] > 0 and _uniform(rs) < speed:
-                    j = int(_uniform(rs) * deg[c])
-                    if j >= deg[c]:
-                        j = deg[c] - 1
-                    scratch[valid_nb[c, j]] += 1
-                else:
-                    scratch[c] += 1
-        for c in range(n):
-            truth[b, c] = scratch[c]
-
-
-@numba.njit(cache=True)
-def _propagate_belief(stepped, belief_occ, belief_row, valid_nb, deg, speed, scratch):
-    """b'_j = 1 - prod_i (1 - b_i T_ij) with T_jj = 1 - speed, T_ij = speed / deg(i) (same motion model)."""
-    B = stepped.shape[0]
-    n = belief_occ.shape[1]
-    for b in range(B):
-        if not stepped[b]:
-            continue
-        r = belief_row[b]
-        for j in range(n):
-            keep = 1.0 - belief_occ[r, j] * (1.0 - speed) if deg[j] > 0 else 1.0 - belief_occ[r, j]
-            for k in range(deg[j]):
-                i = valid_nb[
-                    j, k
-                ]  # adjacency is symmetric: j's neighbours are the cells that reach j
-                keep *= 1.0 - belief_occ[r, i] * speed / deg[i]
-            scratch[j] = 1.0 - keep
-        for j in range(n):
-            belief_occ[r, j] = min(max(scratch[j], 0.0), 1.0)
 
 
 # ============================================================================ the simulator
@@ -907,7 +843,7 @@ class BatchSim:
             self._rs,
         )
         if self.threat_speed > 0.0:
-            _move_threats(
+            move_threats(
                 stepped,
                 self.truth,
                 self._valid_nb,
@@ -916,7 +852,7 @@ class BatchSim:
                 self._scratch_i,
                 self._rs,
             )
-            _propagate_belief(
+            propagate_belief(
                 stepped,
                 self.belief_occupancy,
                 self.belief_row,
@@ -958,24 +894,19 @@ class BatchSim:
         return self.step(np.where(self.active, hit.argmax(axis=-1), 0), episodes)
 
     def _report(self, rows: NDArray[np.int64]) -> None:
-        """Fuse a simulated reading of every cell of the true field into the belief by Eq. 1."""
-        pd, pfa = self.report_p_detect, self.report_p_false_alarm
-        present = self.truth[rows] > 0
-        y = self.rng.random(present.shape) < np.where(present, pd, pfa)
-        # P(E | X) of a reading alone under the reference prior 1/2 (its likelihood ratio), so that
-        # Eq. 1 with prior 1/2 fuses it with the current belief exactly (Bayes).
-        r = np.where(y, pd / (pd + pfa), (1.0 - pd) / ((1.0 - pd) + (1.0 - pfa)))
-        if self._patrol_len.size:  # known patrol cells: the report adds nothing
-            for b_idx, b in enumerate(rows):
-                cells = self._patrol_routes[
-                    np.arange(self._patrol_len.size), int(self.t[b]) % self._patrol_len
-                ]
-                r[b_idx, cells] = 0.5
+        """Fuse a simulated reading of every cell of the true field into the belief (Eq. 1)."""
+        known = np.zeros((len(rows), self.grid.n_cells), dtype=bool)
+        for k, b in enumerate(rows):  # known patrol cells: the report adds nothing there
+            known[k, self.patrol_cells(int(b))] = True
         br = self.belief_row[rows]
-        bel = self.belief_occupancy[br]
-        bel = np.where((r == 1.0) & (bel == 0.0), _EPS, bel)
-        bel = np.where((r == 0.0) & (bel == 1.0), 1.0 - _EPS, bel)
-        self.belief_occupancy[br] = occupancy_posterior(np.stack([bel, r]), prior=0.5)
+        self.belief_occupancy[br] = fuse_report(
+            self.belief_occupancy[br],
+            self.truth[rows] > 0,
+            self.report_p_detect,
+            self.report_p_false_alarm,
+            self.rng,
+            known=known,
+        )
 
     # ------------------------------------------------------------------ views
     def action_mask(self) -> NDArray[np.bool_]:
