@@ -1,0 +1,637 @@
+"""A simulation of the asynchronous distributed Bellman-Ford algorithm of paper §5.2.
+
+§5.2 chooses Bellman-Ford because its iteration (Eq. 8) "is very flexible with respect to the
+choice of initial estimates and updates", which "allows an asynchronous, real-time distributed
+implementation of the algorithm, which can tolerate changes in the link lengths ... as the
+algorithm executes" (Bertsekas & Gallager 1992, §5.2.4). This module makes that concrete:
+
+* every cell ``i`` is a node that keeps its label ``D_i`` and the last label it received
+  from each neighbour ``j``, ``D_ij`` (possibly stale);
+* when a node wakes up it sets ``D_i = min_j (d_ij + D_ij)`` (Eq. 8 with its local, stale
+  information; ``D_T = 0`` at the target) and, if ``D_i`` changed, sends the new value to
+  every neighbour;
+* messages arrive after random delays, possibly out of order (a receiver keeps the newest
+  value of each sender, by sequence number); a node wakes up a random time after a message
+  arrives or one of its outgoing links changes, so nodes update in random order;
+* link weights change mid-run by a schedule of :class:`MapChange`: at the change time the
+  nodes whose outgoing links changed (the neighbours of the changed cells, since
+  ``d_ij = w[j]``) learn the new weights and wake up.
+
+The run is an event-driven simulation (a heap of message arrival, wake-up and change times)
+compiled with numba, reproducible from a seed, and fast enough for grids of ~100x100 cells.
+It reports the number of messages, the number of label updates and the simulated time to
+converge, and samples ``max_i |D_i - D*_i|`` over time against the cold labels ``D*`` of the
+weights in force (:func:`planners.cost_to_go`), for :func:`plot_convergence`.
+
+Assumptions of §5.2 this relies on
+----------------------------------
+*ii) Symmetric links*: if ``(i, j)`` is a link so is ``(j, i)``; every grid here is symmetric
+in adjacency (the weights are not: ``d_ij = w[j]``), so node ``i`` can send its label to the
+very nodes whose labels it reads, and no link is one-way.
+
+*i) Every cycle has positive length.* Under it, the asynchronous iteration converges to the
+unique solution of Eq. 8 from *any* initial labels and after any changes of the weights.
+With ``c = 0`` a cycle through zero-risk cells has length 0, and Eq. 8 has many solutions: a
+plateau of zero-risk cells whose labels are too low keeps them, each cell being "supported"
+by a neighbour, so the iteration can stop at wrong labels. What that means here:
+
+- the run starts from ``D^0 = inf`` (``D_T = 0``), as Eq. 8. Then every finite label is the
+  length of a real walk to the target, labels only fall, and the iteration converges to the
+  exact labels even with zero-length cycles, as long as weights only fall;
+- a *rise* makes some labels too low, which is the case of arbitrary initial labels. With
+  ``c > 0`` every cycle has length ``>= 2c`` and the too-low labels count up to the right
+  values (in steps of a cycle length, so a large rise costs many rounds); with ``c = 0`` they
+  may never recover. So a schedule containing a rise requires ``c > 0`` (``strict=False``
+  lifts the check, to show the failure);
+- a cell cut off from the target by a rise (impassable cells, P(S) = 1) would count to
+  infinity: §5.2 assumes a path from every node to the target, so a schedule that
+  disconnects a cell that was connected is refused (``strict=True``).
+
+Examples
+--------
+>>> from uavthreat_env import SquareGrid, RiskMap
+>>> risk = RiskMap.from_kill_probability(SquareGrid(4, 4), 0.1)
+>>> rise = MapChange(time=5.0, cells=[5, 6], p_kill=0.8)
+>>> result = simulate_async_bellman_ford(risk, target=0, c=0.1, changes=[rise], seed=1)
+>>> result.converged, result.messages > 0
+(True, True)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uavthreat_env.grid import Grid
+from uavthreat_env.risk import RiskMap
+
+from .bellman_ford import cost_to_go
+from .weights import check_c, link_weights
+
+__all__ = ["MapChange", "AsyncBellmanFordResult", "simulate_async_bellman_ford", "plot_convergence"]
+
+# Event kinds, in the order they are handled at equal times.
+_EV_CHANGE, _EV_MESSAGE, _EV_WAKE = 0, 1, 2
+# Status codes of the kernel.
+_DONE, _FULL, _MAX_EVENTS = 0, 1, 2
+# Indices into the int64 counters array.
+_C_MESSAGES, _C_UPDATES, _C_EVENTS, _C_ORDER, _C_SIZE, _C_PHASE, _C_SAMPLES = range(7)
+_C_MSG_AFTER, _C_UPD_AFTER = 7, 8
+# Indices into the float64 clock array.
+_T_NOW, _T_NEXT_SAMPLE, _T_LAST_LABEL_CHANGE, _T_LAST_CHANGE, _T_DT = range(5)
+
+
+@dataclass(frozen=True, eq=False)
+class MapChange:
+    """A report at simulated time ``time`` setting P(S) of ``cells`` (flat ids) to ``p_kill``.
+
+    The links into those cells change weight (Eq. 6/7); their neighbours learn it at once.
+    """
+
+    time: float
+    cells: ArrayLike
+    p_kill: ArrayLike
+
+
+@dataclass(frozen=True, eq=False)
+class AsyncBellmanFordResult:
+    """Outcome of :func:`simulate_async_bellman_ford`.
+
+    Attributes
+    ----------
+    labels : (n_cells,) float64
+        Final labels ``D_i`` of the nodes.
+    reference : (n_cells,) float64
+        Cold Bellman-Ford labels ``D*`` for the final weights (:func:`planners.cost_to_go`).
+    converged : bool
+        ``labels`` equal ``reference`` (relative tolerance 1e-9; inf where unreachable).
+    messages, updates : int
+        Messages sent and label computations (node wake-ups) in the whole run.
+    messages_after_last_change, updates_after_last_change : int
+        The same, counted from the last scheduled change (the cost of absorbing it).
+    converge_time : float
+        Simulated time of the last label change: from then on every label is final.
+    time_after_last_change : float
+        ``converge_time`` minus the time of the last change (time 0 without changes).
+    change_times : (k,) float64
+    trace_time, trace_max_error, trace_wrong : (s,) arrays
+        Samples every ``sample_dt``: ``max |D - D*|`` over nodes where both are finite, and
+        the number of nodes whose label is not (yet) ``D*``, against the cold labels of
+        the weights in force at that time.
+    """
+
+    labels: NDArray[np.float64] = field(repr=False)
+    reference: NDArray[np.float64] = field(repr=False)
+    converged: bool
+    messages: int
+    updates: int
+    messages_after_last_change: int
+    updates_after_last_change: int
+    converge_time: float
+    time_after_last_change: float
+    change_times: NDArray[np.float64] = field(repr=False)
+    trace_time: NDArray[np.float64] = field(repr=False)
+    trace_max_error: NDArray[np.float64] = field(repr=False)
+    trace_wrong: NDArray[np.int64] = field(repr=False)
+
+
+# --------------------------------------------------------------------------- kernels
+@numba.njit(cache=True)
+def _ev_less(ev_t, ev_kind, ev_order, a, b):
+    if ev_t[a] != ev_t[b]:
+        return ev_t[a] < ev_t[b]
+    if ev_kind[a] != ev_kind[b]:
+        return ev_kind[a] < ev_kind[b]
+    return ev_order[a] < ev_order[b]
+
+
+@numba.njit(cache=True)
+def _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, a, b):
+    ev_t[a], ev_t[b] = ev_t[b], ev_t[a]
+    ev_kind[a], ev_kind[b] = ev_kind[b], ev_kind[a]
+    ev_node[a], ev_node[b] = ev_node[b], ev_node[a]
+    ev_slot[a], ev_slot[b] = ev_slot[b], ev_slot[a]
+    ev_val[a], ev_val[b] = ev_val[b], ev_val[a]
+    ev_seq[a], ev_seq[b] = ev_seq[b], ev_seq[a]
+    ev_order[a], ev_order[b] = ev_order[b], ev_order[a]
+
+
+@numba.njit(cache=True)
+def _ev_push(
+    ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt, t, kind, node, slot, val, seq
+):
+    i = cnt[_C_SIZE]
+    cnt[_C_SIZE] = i + 1
+    ev_t[i] = t
+    ev_kind[i] = kind
+    ev_node[i] = node
+    ev_slot[i] = slot
+    ev_val[i] = val
+    ev_seq[i] = seq
+    ev_order[i] = cnt[_C_ORDER]  # ties broken by creation order: deterministic
+    cnt[_C_ORDER] += 1
+    while i > 0:
+        p = (i - 1) >> 1
+        if _ev_less(ev_t, ev_kind, ev_order, i, p):
+            _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, i, p)
+            i = p
+        else:
+            break
+
+
+@numba.njit(cache=True)
+def _ev_pop(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt):
+    """Move the earliest event to the end of the heap's used part; return its index."""
+    last = cnt[_C_SIZE] - 1
+    _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, 0, last)
+    cnt[_C_SIZE] = last
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= last:
+            break
+        if child + 1 < last and _ev_less(ev_t, ev_kind, ev_order, child + 1, child):
+            child += 1
+        if _ev_less(ev_t, ev_kind, ev_order, child, i):
+            _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, i, child)
+            i = child
+        else:
+            break
+    return last
+
+
+@numba.njit(cache=True)
+def _sample(D, ref, phase, clock, cnt, tr_t, tr_err, tr_wrong, rtol):
+    """Record ``max |D - D*|`` and the number of wrong labels at the next sample time.
+
+    When the trace is full, every other sample is dropped and the spacing doubles, so a long
+    run keeps a trace of bounded size over its whole duration.
+    """
+    k = cnt[_C_SAMPLES]
+    if k >= tr_t.shape[0]:
+        half = tr_t.shape[0] // 2
+        for q in range(half):
+            tr_t[q] = tr_t[2 * q]
+            tr_err[q] = tr_err[2 * q]
+            tr_wrong[q] = tr_wrong[2 * q]
+        k = half
+        clock[_T_DT] *= 2.0
+    err = 0.0
+    wrong = 0
+    for i in range(D.shape[0]):
+        a = D[i]
+        b = ref[phase, i]
+        if a == b:
+            continue
+        if math.isinf(a) or math.isinf(b):
+            wrong += 1
+            continue
+        e = abs(a - b)
+        if e > err:
+            err = e
+        if e > rtol * max(1.0, abs(b)):
+            wrong += 1
+    tr_t[k] = clock[_T_NEXT_SAMPLE]
+    tr_err[k] = err
+    tr_wrong[k] = wrong
+    cnt[_C_SAMPLES] = k + 1
+
+
+@numba.njit(cache=True)
+def _run(
+    rng, D, Dhat, seen, sent, pending, w, nbr, rev, target,
+    ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order,
+    ch_ptr, ch_cells, ch_w, ref, cnt, clock,
+    d_lo, d_hi, wake_hi, tr_t, tr_err, tr_wrong, rtol, max_events,
+):  # fmt: skip
+    """Process events until none is left (_DONE), the heap may overflow (_FULL), or max_events."""
+    degree = nbr.shape[1]
+    n = D.shape[0]
+    n_changes = ch_ptr.shape[0] - 1
+    while cnt[_C_SIZE] > 0:
+        # Room for the worst event: a change wakes at most n nodes (one pending wake-up per
+        # node), a wake-up sends at most `degree` messages.
+        if cnt[_C_SIZE] + n + degree + 2 > ev_t.shape[0]:
+            return _FULL
+        if cnt[_C_EVENTS] >= max_events:
+            return _MAX_EVENTS
+        t = ev_t[0]
+        while clock[_T_NEXT_SAMPLE] < t:
+            _sample(D, ref, cnt[_C_PHASE], clock, cnt, tr_t, tr_err, tr_wrong, rtol)
+            clock[_T_NEXT_SAMPLE] += clock[_T_DT]
+        e = _ev_pop(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt)
+        cnt[_C_EVENTS] += 1
+        clock[_T_NOW] = t
+        kind = ev_kind[e]
+        i = ev_node[e]
+        if kind == _EV_CHANGE:
+            # Node-local knowledge of link weights: the neighbours of a changed cell j learn
+            # the new weight of their link into j, and wake up.
+            cnt[_C_PHASE] = i + 1
+            clock[_T_LAST_CHANGE] = t
+            cnt[_C_MSG_AFTER] = 0
+            cnt[_C_UPD_AFTER] = 0
+            for q in range(ch_ptr[i], ch_ptr[i + 1]):
+                j = ch_cells[q]
+                w[j] = ch_w[q]
+                for k in range(degree):
+                    u = nbr[j, k]
+                    if u >= 0 and not pending[u]:
+                        pending[u] = True
+                        _ev_push(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt,
+                                 t + rng.uniform(0.0, wake_hi), _EV_WAKE, u, 0, 0.0, 0)  # fmt: skip
+        elif kind == _EV_MESSAGE:
+            k = ev_slot[e]
+            if ev_seq[e] > seen[i, k]:  # out-of-order delivery: keep the newest label only
+                seen[i, k] = ev_seq[e]
+                Dhat[i, k] = ev_val[e]
+                if not pending[i]:
+                    pending[i] = True
+                    _ev_push(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt,
+                             t + rng.uniform(0.0, wake_hi), _EV_WAKE, i, 0, 0.0, 0)  # fmt: skip
+        else:
+            pending[i] = False
+            cnt[_C_UPDATES] += 1
+            cnt[_C_UPD_AFTER] += 1
+            if i == target:
+                new = 0.0
+            else:
+                new = np.inf
+                for k in range(degree):
+                    j = nbr[i, k]
+                    if j >= 0:
+                        cand = w[j] + Dhat[i, k]  # Eq. 8 with the last label received from j
+                        if cand < new:
+                            new = cand
+            if new != D[i]:
+                D[i] = new
+                clock[_T_LAST_LABEL_CHANGE] = t
+                sent[i] += 1
+                for k in range(degree):
+                    j = nbr[i, k]
+                    if j >= 0:
+                        cnt[_C_MESSAGES] += 1
+                        cnt[_C_MSG_AFTER] += 1
+                        _ev_push(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt,
+                                 t + rng.uniform(d_lo, d_hi), _EV_MESSAGE, j, rev[i, k], new, sent[i])  # fmt: skip
+    # a final sample at the end, so the trace shows the converged state
+    _sample(D, ref, min(cnt[_C_PHASE], n_changes), clock, cnt, tr_t, tr_err, tr_wrong, rtol)
+    return _DONE
+
+
+# --------------------------------------------------------------------------- driver
+def _check_pair(name: str, value: object, low_min: float) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name}={value!r} is not a (low, high) pair of times: e.g. (0.5, 1.5)."
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo < low_min or hi < lo or hi <= 0.0:
+        raise ValueError(
+            f"{name}={value!r} must satisfy {low_min} <= low <= high, high > 0, both finite "
+            "(simulated time units)."
+        )
+    return lo, hi
+
+
+def _reverse_slots(grid: Grid) -> NDArray[np.int64]:
+    """``rev[i, k]``: the slot of ``i`` in the table of its neighbour ``nbr[i, k]``."""
+    nbr = grid.neighbors
+    rev = np.full(nbr.shape, -1, dtype=np.int64)
+    for k in range(nbr.shape[1]):
+        ok = nbr[:, k] >= 0
+        i = np.flatnonzero(ok)
+        j = nbr[i, k]
+        back = nbr[j] == i[:, None]  # (m, D): where j lists i
+        rev[i, k] = np.argmax(back, axis=1)
+    return rev
+
+
+def _check_changes(risk: RiskMap, changes: object, c: float) -> tuple[list[float], list[RiskMap]]:
+    """Validate the schedule; return the change times and the map of every phase."""
+    if changes is None:
+        changes = ()
+    if not isinstance(changes, Sequence) or isinstance(changes, (str, bytes)):
+        raise ValueError(f"changes={changes!r} is not a sequence of MapChange.")
+    grid = risk.grid
+    n = grid.n_cells
+    times: list[float] = []
+    maps = [risk]
+    for k, ch in enumerate(changes):
+        if not isinstance(ch, MapChange):
+            raise ValueError(f"changes[{k}]={ch!r} is not a MapChange(time, cells, p_kill).")
+        try:
+            t = float(ch.time)
+        except (TypeError, ValueError):
+            raise ValueError(f"changes[{k}].time={ch.time!r} is not a number.") from None
+        if not math.isfinite(t) or t < 0.0 or (times and t < times[-1]):
+            raise ValueError(
+                f"changes[{k}].time={ch.time!r} must be finite, >= 0 and not before the previous "
+                "change: give the schedule in time order."
+            )
+        idx = np.asarray(ch.cells)
+        if idx.size and not np.issubdtype(idx.dtype, np.integer):
+            raise ValueError(
+                f"changes[{k}].cells has dtype {idx.dtype}: give integer flat cell ids."
+            )
+        idx = idx.astype(np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ValueError(
+                f"changes[{k}].cells has ids outside [0, {n}): give flat ids of the grid."
+            )
+        try:
+            p = np.broadcast_to(np.asarray(ch.p_kill, dtype=np.float64), idx.shape)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"changes[{k}].p_kill={ch.p_kill!r} does not fit its {idx.size} cells: give one "
+                "P(S) per cell or a scalar."
+            ) from None
+        if not np.all(np.isfinite(p)) or np.any((p < 0.0) | (p > 1.0)):
+            raise ValueError(f"changes[{k}].p_kill must be finite and in [0, 1].")
+        times.append(t)
+        maps.append(maps[-1].with_p_kill(idx, p))
+    return times, maps
+
+
+def simulate_async_bellman_ford(
+    risk: RiskMap,
+    target: object,
+    c: float = 0.1,
+    changes: Sequence[MapChange] = (),
+    *,
+    seed: int | np.random.Generator = 0,
+    delay: tuple[float, float] = (0.5, 1.5),
+    wake_delay: float = 1.0,
+    sample_dt: float = 1.0,
+    max_events: int = 200_000_000,
+    strict: bool = True,
+) -> AsyncBellmanFordResult:
+    """Run the asynchronous distributed Bellman-Ford of §5.2 on the cells of ``risk``.
+
+    Parameters
+    ----------
+    risk : RiskMap
+        The initial map; link weights by Eq. 6/7 (:func:`planners.link_weights`).
+    target : (row, col) or int
+        The node every label measures the distance to (``D_T = 0``).
+    c : float
+        Per-move constant of Eq. 7. Must be ``> 0`` if ``changes`` raise any weight (see the
+        module docstring: zero-length cycles), unless ``strict=False``.
+    changes : sequence of MapChange
+        Schedule of reports, in time order [simulated time].
+    seed : int or numpy.random.Generator
+        Source of the message delays and wake-up times; the same seed gives the same run.
+    delay : (low, high)
+        Message delays are uniform in this range [simulated time].
+    wake_delay : float
+        A node recomputes its label a uniform time in ``[0, wake_delay]`` after an input
+        changes (the random order of the updates) [simulated time].
+    sample_dt : float
+        Spacing of the convergence samples [simulated time]; doubled (and every other sample
+        dropped) whenever 4096 samples are full.
+    max_events : int
+        Safety bound on the number of events; exceeding it raises ``RuntimeError``.
+    strict : bool
+        Refuse schedules that break the assumptions of §5.2 (rises with ``c = 0``, changes
+        that cut connected cells off the target).
+
+    Returns
+    -------
+    AsyncBellmanFordResult
+    """
+    if not isinstance(risk, RiskMap):
+        raise ValueError(
+            f"risk={risk!r} is not a RiskMap: build one with RiskMap.from_kill_probability."
+        )
+    c = check_c(c)
+    grid = risk.grid
+    t_cell = grid.cell_of("target", target)
+    lo, hi = _check_pair("delay", delay, 0.0)
+    try:
+        wake_hi = float(wake_delay)
+    except (TypeError, ValueError):
+        raise ValueError(f"wake_delay={wake_delay!r} is not a number: give a time >= 0.") from None
+    if not math.isfinite(wake_hi) or wake_hi < 0.0:
+        raise ValueError(f"wake_delay={wake_delay!r} must be finite and >= 0 [simulated time].")
+    try:
+        dt = float(sample_dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"sample_dt={sample_dt!r} is not a number: give a time > 0.") from None
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ValueError(f"sample_dt={sample_dt!r} must be finite and > 0 [simulated time].")
+    if (
+        isinstance(max_events, bool)
+        or not isinstance(max_events, (int, np.integer))
+        or max_events < 1
+    ):
+        raise ValueError(f"max_events={max_events!r} must be an int >= 1.")
+    if isinstance(seed, np.random.Generator):
+        rng = seed
+    elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        rng = np.random.default_rng(int(seed))
+    else:
+        raise ValueError(f"seed={seed!r} must be an int or a numpy.random.Generator.")
+
+    times, maps = _check_changes(risk, changes, c)
+    weights = [link_weights(m, c) for m in maps]
+    refs = np.stack([cost_to_go(grid, w, t_cell).distance for w in weights])
+    if strict:
+        for k in range(1, len(weights)):
+            if c == 0.0 and np.any(weights[k] > weights[k - 1]):
+                raise ValueError(
+                    f"changes[{k - 1}] raises link weights while c=0: zero-risk cells then form "
+                    "zero-length cycles (§5.2 assumes every cycle has positive length) and labels "
+                    "made too low by the rise may never recover. Use c > 0."
+                )
+            # A cell that loses its route but keeps a passable neighbour exchanges finite labels
+            # with it forever (count to infinity); an isolated cell just computes inf.
+            nb = grid.neighbors
+            passable_nb = ((nb >= 0) & np.isfinite(weights[k][np.maximum(nb, 0)])).any(axis=1)
+            cut = np.isfinite(refs[k - 1]) & ~np.isfinite(refs[k]) & passable_nb
+            if cut.any():
+                cell = int(np.flatnonzero(cut)[0])
+                raise ValueError(
+                    f"changes[{k - 1}] cuts cell {grid.row_col(cell)} off the target: its label would "
+                    "count to infinity (§5.2 assumes a path from every node to the target). "
+                    "Keep a passable route, or use strict=False."
+                )
+    n = grid.n_cells
+    nbr = np.ascontiguousarray(grid.neighbors, dtype=np.int64)
+    rev = _reverse_slots(grid)
+    degree = nbr.shape[1]
+    # D^0 = inf everywhere but the target (Eq. 8); nothing received yet.
+    D = np.full(n, np.inf)
+    Dhat = np.full((n, degree), np.inf)
+    seen = np.zeros((n, degree), dtype=np.int64)
+    sent = np.zeros(n, dtype=np.int64)
+    pending = np.zeros(n, dtype=np.bool_)
+    w = weights[0].copy()
+    ch_ptr = np.zeros(len(times) + 1, dtype=np.int64)
+    cells_list, w_list = [], []
+    for k in range(len(times)):
+        changed = np.flatnonzero(weights[k + 1] != weights[k])
+        cells_list.append(changed)
+        w_list.append(weights[k + 1][changed])
+        ch_ptr[k + 1] = ch_ptr[k] + changed.size
+    ch_cells = np.concatenate(cells_list).astype(np.int64) if cells_list else np.zeros(0, np.int64)
+    ch_w = np.concatenate(w_list) if w_list else np.zeros(0)
+
+    cap = max(1024, 4 * n)
+    ev = [
+        np.empty(cap),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap, dtype=np.int64),
+    ]
+    cnt = np.zeros(9, dtype=np.int64)
+    clock = np.zeros(5)
+    clock[_T_DT] = dt
+    n_samples = 4096
+    tr_t, tr_err, tr_wrong = (
+        np.empty(n_samples),
+        np.empty(n_samples),
+        np.empty(n_samples, dtype=np.int64),
+    )
+    for k, t in enumerate(times):
+        _ev_push(*ev, cnt, t, _EV_CHANGE, k, 0, 0.0, 0)
+    # The target knows D_T = 0 at time 0 and tells its neighbours.
+    pending[t_cell] = True
+    _ev_push(*ev, cnt, 0.0, _EV_WAKE, t_cell, 0, 0.0, 0)
+    while True:
+        status = _run(
+            rng, D, Dhat, seen, sent, pending, w, nbr, rev, t_cell, *ev, ch_ptr, ch_cells, ch_w,
+            refs, cnt, clock, lo, hi, wake_hi, tr_t, tr_err, tr_wrong, 1e-9, max_events,
+        )  # fmt: skip
+        if status == _DONE:
+            break
+        if status == _MAX_EVENTS:
+            raise RuntimeError(
+                f"the simulation did not settle within max_events={max_events} events; raise it or "
+                "check that the schedule keeps every cell connected with c > 0."
+            )
+        size = int(cnt[_C_SIZE])
+        grown = []
+        for a in ev:
+            b = np.empty(2 * a.shape[0], dtype=a.dtype)
+            b[:size] = a[:size]
+            grown.append(b)
+        ev = grown
+    final = refs[-1]
+    both_inf = np.isinf(D) & np.isinf(final)
+    close = np.isclose(D, final, rtol=1e-9, atol=1e-12) | both_inf
+    last_change = times[-1] if times else 0.0
+    converge_time = float(clock[_T_LAST_LABEL_CHANGE])
+    k = int(cnt[_C_SAMPLES])
+    return AsyncBellmanFordResult(
+        labels=D,
+        reference=final.copy(),
+        converged=bool(close.all()),
+        messages=int(cnt[_C_MESSAGES]),
+        updates=int(cnt[_C_UPDATES]),
+        messages_after_last_change=int(cnt[_C_MSG_AFTER]) if times else int(cnt[_C_MESSAGES]),
+        updates_after_last_change=int(cnt[_C_UPD_AFTER]) if times else int(cnt[_C_UPDATES]),
+        converge_time=converge_time,
+        time_after_last_change=max(0.0, converge_time - last_change),
+        change_times=np.asarray(times, dtype=np.float64),
+        trace_time=tr_t[:k].copy(),
+        trace_max_error=tr_err[:k].copy(),
+        trace_wrong=tr_wrong[:k].copy(),
+    )
+
+
+def plot_convergence(result: AsyncBellmanFordResult, path: str, title: str | None = None) -> str:
+    """Save a PNG of the convergence of a run: ``max |D - D*|`` and wrong labels over time.
+
+    Parameters
+    ----------
+    result : AsyncBellmanFordResult
+    path : str
+        Output file (PNG).
+    title : str, optional
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
+    if not isinstance(result, AsyncBellmanFordResult):
+        raise ValueError(
+            f"result={result!r} is not an AsyncBellmanFordResult from simulate_async_bellman_ford."
+        )
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, no display
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    t = result.trace_time
+    err = np.where(result.trace_max_error > 0, result.trace_max_error, np.nan)
+    ax.semilogy(t, err, color="C0", label=r"max $|D_i - D^*_i|$ (finite labels)")
+    ax.set_xlabel("simulated time")
+    ax.set_ylabel(r"max $|D - D^*|$")
+    ax2 = ax.twinx()
+    ax2.plot(t, result.trace_wrong, color="C1", label="labels not yet exact")
+    ax2.set_ylabel("labels not yet exact")
+    for k, tc in enumerate(result.change_times):
+        ax.axvline(tc, color="0.5", ls="--", lw=1, label="map change" if k == 0 else None)
+    ax.axvline(result.converge_time, color="C2", ls=":", lw=1.5, label="converged")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="upper right", fontsize=8)
+    ax.set_title(
+        title
+        or f"Asynchronous Bellman-Ford (§5.2): {result.messages} messages, {result.updates} updates"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
