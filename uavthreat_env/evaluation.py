@@ -25,6 +25,7 @@ latent adversary per path with q1 = 1, q0 = 0).
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -35,6 +36,7 @@ from numpy.typing import NDArray
 
 from .grid import Grid
 from .risk import RiskMap
+from .scenario import Scenario
 
 __all__ = [
     "MissionReport",
@@ -42,6 +44,7 @@ __all__ = [
     "exact_outcome",
     "exact_report",
     "conditional_presence",
+    "monte_carlo",
     "wilson_interval",
     "as_path_cells",
     "MAX_EXACT_STATES",
@@ -520,4 +523,166 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
         mean_flight_time=float(np.mean(times)),
         mean_exposure=float(np.mean(expo)),
         method="exact",
+    )
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+DEFAULT_CHUNK = 32768  # episodes per batch: ~60 MB of lazy threat state on a 30x30 map
+
+
+def _check_count(name: str, value: object, hint: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < 1:
+        raise EvaluationError(f"{name}={value!r} must be an int >= 1: {hint}.")
+    return int(value)
+
+
+def _progress_bar(progress: bool | None, total: int, desc: str):
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    if not show:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="ep", unit_scale=True, leave=False)
+
+
+def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int64]] | None):
+    """A Scenario for the simulator from a Scenario, a registered name or a RiskMap."""
+    if isinstance(risk_or_scenario, Scenario):
+        return risk_or_scenario
+    if isinstance(risk_or_scenario, str):
+        from .sim import resolve_scenario
+
+        return resolve_scenario(risk_or_scenario)
+    if isinstance(risk_or_scenario, RiskMap):
+        if cell_paths is None:
+            raise EvaluationError("a RiskMap alone has no origin and target: give a Scenario.")
+        grid = risk_or_scenario.grid
+        return Scenario(
+            grid,
+            risk_or_scenario,
+            grid.row_col(int(cell_paths[0][0])),
+            grid.row_col(int(cell_paths[0][-1])),
+            n_uavs=len(cell_paths),
+            name="monte-carlo",
+        )
+    raise EvaluationError(
+        f"risk_or_scenario={risk_or_scenario!r} is not a RiskMap, a Scenario or a registered "
+        "scenario name: give one of those."
+    )
+
+
+def monte_carlo(
+    risk_or_scenario: RiskMap | Scenario | str,
+    paths: Sequence[object],
+    episodes: int,
+    seed: int | np.random.Generator | None = None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool | None = None,
+    max_cycles: int | None = None,
+) -> MissionReport:
+    """Fly fixed paths open loop on the batched simulator and count arrivals (§7, issue 3 model).
+
+    Parameters
+    ----------
+    risk_or_scenario : RiskMap, Scenario or str
+        A map (origin and target are then the first and last cell of ``paths[0]``), a
+        :class:`Scenario` (its events, moving threats and patrols apply) or a registered
+        scenario name.
+    paths : list of Path or of sequences of flat ids
+        One per UAV; each starts at the origin, ends at the target and does not visit the
+        target before its end, nor enter a cell with P(S) = 1 (the simulator masks such a
+        move, so the UAV could not follow the path).
+    episodes : int
+        Number of episodes (missions).
+    seed : int, numpy.random.Generator or None
+        The same seed and the same ``chunk_size`` give the same report; a different
+        chunk size draws the same distribution but other samples (the generator is consumed
+        chunk by chunk).
+    chunk_size : int
+        Episodes simulated together; memory is O(chunk_size x n_cells) whatever ``episodes``.
+    progress : bool or None
+        A tqdm bar: ``None`` shows it only when stderr is a terminal.
+    max_cycles : int, optional
+        Time limit [steps]; default: the longest path's number of moves (every UAV can finish).
+
+    Returns
+    -------
+    MissionReport
+        ``method = "monte-carlo"``, with the counts, Wilson intervals, mean flight time
+        [steps] and mean exposure (the simulator's ``-log`` survival of the entered cells).
+    """
+    from .sim import BatchSim, paths_to_actions
+
+    episodes = _check_count("episodes", episodes, "give the number of simulated missions")
+    chunk_size = _check_count("chunk_size", chunk_size, "give the episodes simulated per batch")
+    if isinstance(risk_or_scenario, RiskMap):
+        cell_paths = as_path_cells(risk_or_scenario.grid, paths)
+        sc = _mission_scenario(risk_or_scenario, cell_paths)
+    else:
+        sc = _mission_scenario(risk_or_scenario, None)
+        cell_paths = as_path_cells(sc.grid, paths)
+    o, t = sc.origin_cell, sc.target_cell
+    p_kill = sc.risk.p_kill
+    for k, cells in enumerate(cell_paths):
+        if cells[0] != o or cells[-1] != t:
+            raise EvaluationError(
+                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
+                f"at the origin {o} and end at the target {t} of the mission."
+            )
+        if np.any(cells[:-1] == t):
+            raise EvaluationError(
+                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
+                "there; cut the path at its first visit of the target."
+            )
+        if np.any(p_kill[cells[1:]] >= 1.0):
+            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
+            raise EvaluationError(
+                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
+                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
+            )
+    m = len(cell_paths)
+    actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
+    n_moves = actions.shape[0]
+    if max_cycles is None:
+        max_cycles = max(n_moves, 1)
+    max_cycles = _check_count("max_cycles", max_cycles, "give the mission time limit in steps")
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    seed_value = None if isinstance(seed, np.random.Generator) else seed
+    chunk = min(chunk_size, episodes)
+    counts = np.zeros(m + 1, dtype=np.int64)
+    moves = 0
+    exposure = 0.0
+    sim = None
+    bar = _progress_bar(progress, episodes, "monte carlo")
+    try:
+        done_eps = 0
+        while done_eps < episodes:
+            b = min(chunk, episodes - done_eps)
+            if sim is None or sim.n_envs != b:
+                sim = BatchSim(sc, n_envs=b, n_uavs=m, max_cycles=max_cycles, seed=rng)
+            else:
+                sim.reset()
+            for s in range(min(n_moves, max_cycles)):
+                n_active = int(np.count_nonzero(sim.active))
+                if n_active == 0:
+                    break
+                moves += n_active  # every active UAV makes this move
+                sim.step(np.broadcast_to(actions[s], (b, m)))
+            counts += np.bincount(sim.arrived.sum(axis=1), minlength=m + 1)
+            exposure += float(sim.exposure.sum())
+            done_eps += b
+            if bar is not None:
+                bar.update(b)
+    finally:
+        if bar is not None:
+            bar.close()
+    return MissionReport(
+        counts / episodes,
+        episodes=episodes,
+        counts=counts,
+        mean_flight_time=moves / (episodes * m),
+        mean_exposure=exposure / (episodes * m),
+        method="monte-carlo",
+        seed=seed_value if isinstance(seed_value, (int, np.integer)) else None,
+        chunk_size=chunk_size,
     )

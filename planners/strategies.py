@@ -1,0 +1,439 @@
+"""Routing strategies for a team of m UAVs between one origin and one target (paper §7, §9).
+
+=====================  =====================================================================
+``same``               every UAV on the minimum-risk path (Eq. 4/5);
+``sequential-penalty`` the §7 heuristic (:func:`planners.plan_team`): plan one UAV after
+                       another, adding a penalty to the cells of earlier paths; with no
+                       ``penalty`` given, :func:`penalty_sweep` picks the penalty that
+                       maximises P(at least k arrive) by the exact evaluator;
+``disjoint``           m paths that share no cell but the origin and the target, of minimum
+                       total link weight (a min-cost flow on the node-split digraph,
+                       :func:`disjoint_paths`);
+``optimize``           the "more direct approach" of §9: maximise P(at least k of m arrive)
+                       itself by local search scored by
+                       :func:`uavthreat_env.evaluation.exact_outcome`, seeded by the other
+                       strategies and never worse than the best of them
+                       (:func:`optimize_paths`).
+=====================  =====================================================================
+
+Why diversity matters (§7): under the ``latent`` model a threat, once present, is present for
+every UAV, so UAVs on one path die together; diverse paths make P(no UAV arrives) smaller
+and P(all arrive) smaller too. Under ``independent`` every entry is an independent trial, and
+the safest path for each UAV is the best for every k.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
+
+from uavthreat_env.evaluation import EvaluationError, conditional_presence, exact_outcome
+from uavthreat_env.risk import RiskMap
+
+from .api import plan_path, plan_team
+from .path import NoPathError, Path, path_from_cells
+from .weights import check_c, link_weights
+
+__all__ = [
+    "STRATEGIES",
+    "DEFAULT_PENALTIES",
+    "team_paths",
+    "penalty_sweep",
+    "PenaltySweep",
+    "disjoint_paths",
+    "optimize_paths",
+    "OptimizeResult",
+    "p_at_least",
+]
+
+STRATEGIES = ("same", "sequential-penalty", "disjoint", "optimize")
+
+# §7 penalties tried by the sweep [link-weight units]: one cell of P(S) = 0.1 weighs 0.105,
+# so the range goes from "share unless it costs a little" to "never share".
+DEFAULT_PENALTIES: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
+
+
+# --------------------------------------------------------------------------- helpers
+def _check_risk(risk: object) -> RiskMap:
+    if not isinstance(risk, RiskMap):
+        raise ValueError(
+            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or "
+            "RiskMap.from_kill_probability(grid, p_kill, model)."
+        )
+    return risk
+
+
+def _check_n_uavs(n_uavs: object) -> int:
+    if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or int(n_uavs) < 1:
+        raise ValueError(f"n_uavs={n_uavs!r} must be an int >= 1 (the team size).")
+    return int(n_uavs)
+
+
+def _check_k(k: object, m: int) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= int(k) <= m:
+        raise ValueError(
+            f"k={k!r} must be an int in [1, n_uavs={m}]: the mission succeeds when at least k "
+            "UAVs arrive."
+        )
+    return int(k)
+
+
+def _endpoints(risk: RiskMap, origin: object, target: object) -> tuple[int, int]:
+    o = risk.grid.cell_of("origin", origin)
+    t = risk.grid.cell_of("target", target)
+    if o == t:
+        raise ValueError(
+            f"origin and target are the same cell {risk.grid.row_col(o)}: give two different cells."
+        )
+    return o, t
+
+
+def p_at_least(risk: RiskMap, paths: Sequence[Path], k: int) -> float:
+    """Exact P(at least ``k`` of the UAVs on ``paths`` arrive) (the strategies' score)."""
+    return float(min(1.0, exact_outcome(risk, paths)[k:].sum()))
+
+
+# --------------------------------------------------------------------------- §7 sweep
+@dataclass(frozen=True, eq=False)
+class PenaltySweep:
+    """Result of :func:`penalty_sweep`: the best penalty, its paths and every score.
+
+    ``scores[i]`` is the exact P(at least k arrive) with ``penalties[i]``.
+    """
+
+    best_penalty: float
+    paths: list[Path]
+    penalties: NDArray[np.float64]
+    scores: NDArray[np.float64]
+
+
+def penalty_sweep(
+    risk: RiskMap,
+    origin,
+    target,
+    n_uavs: int,
+    k: int = 1,
+    *,
+    c: float = 0.0,
+    penalties: Sequence[float] = DEFAULT_PENALTIES,
+    method: str = "bellman-ford",
+) -> PenaltySweep:
+    """Run the §7 sequential planner for each penalty and keep the best by exact P(>= k).
+
+    Ties go to the first (smallest, as listed) penalty.
+    """
+    risk = _check_risk(risk)
+    m = _check_n_uavs(n_uavs)
+    k = _check_k(k, m)
+    pens = np.asarray(list(penalties), dtype=np.float64)
+    if pens.ndim != 1 or pens.size == 0 or not np.all(np.isfinite(pens)) or np.any(pens < 0):
+        raise ValueError(
+            f"penalties={list(penalties)!r} must be a non-empty list of finite numbers >= 0."
+        )
+    best: tuple[float, float, list[Path]] | None = None
+    scores = np.empty(pens.size)
+    for i, pen in enumerate(pens):
+        paths = plan_team(risk, origin, target, m, float(pen), c=c, method=method)
+        scores[i] = p_at_least(risk, paths, k)
+        if best is None or scores[i] > best[0] + 1e-12:
+            best = (float(scores[i]), float(pen), paths)
+    assert best is not None
+    return PenaltySweep(best[1], best[2], pens, scores)
+
+
+# --------------------------------------------------------------------------- disjoint
+def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0) -> list[Path]:
+    """``n_uavs`` node-disjoint paths (origin and target excepted) of minimum total cost.
+
+    The cost of a path is the sum of its Eq. 6/7 link weights (``Path.cost``), so for
+    ``c = 0`` the paths minimise ``-sum log`` of the single-UAV survivals (Eq. 5) jointly.
+    Solved as a min-cost flow of value m on the node-split digraph (every cell v becomes
+    ``in(v) -> out(v)`` with capacity 1 and cost ``w_v``; every move ``out(u) -> in(v)`` has
+    capacity 1): successive shortest paths with Johnson potentials, each a Dijkstra of
+    :mod:`scipy.sparse.csgraph` on the residual graph. Moves are edges of capacity 1, so if
+    origin and target are adjacent the direct move is used by at most one path.
+
+    Paths are returned cheapest first.
+
+    Raises
+    ------
+    NoPathError
+        Fewer than ``n_uavs`` disjoint paths exist (the message gives how many do).
+    """
+    risk = _check_risk(risk)
+    m = _check_n_uavs(n_uavs)
+    o, t = _endpoints(risk, origin, target)
+    grid = risk.grid
+    n = grid.n_cells
+    w = link_weights(risk, check_c(c))
+    if not np.isfinite(w[t]):
+        raise NoPathError(
+            f"target {grid.row_col(t)} has P(S) = 1, so no UAV can enter it: lower its kill "
+            "probability or choose another target."
+        )
+    # Node ids: in(v) = v, out(v) = n + v. Source out(o), sink in(t).
+    nb = grid.neighbors
+    u_idx, d_idx = np.nonzero(nb >= 0)
+    v_idx = nb[u_idx, d_idx]
+    ok = np.isfinite(w[v_idx]) & (v_idx != o) & (u_idx != t)
+    mu, mv = u_idx[ok], v_idx[ok]
+    split = np.flatnonzero(np.isfinite(w))
+    split = split[(split != o) & (split != t)]
+    tail = np.concatenate([split, n + mu])
+    head = np.concatenate([n + split, mv])
+    cost = np.concatenate([w[split], np.zeros(mu.size)])
+    n_nodes = 2 * n
+    src, snk = n + o, t
+    flow = np.zeros(tail.size, dtype=bool)
+    pot = np.zeros(n_nodes)
+    fkey = tail * n_nodes + head
+    order = np.argsort(fkey)
+    skey = fkey[order]
+    for found in range(m):
+        fw = ~flow
+        rt = np.concatenate([tail[fw], head[flow]])
+        rh = np.concatenate([head[fw], tail[flow]])
+        rc = np.concatenate([cost[fw], -cost[flow]]) + pot[rt] - pot[rh]
+        # Reduced costs are >= 0 in exact arithmetic; clip the rounding error for Dijkstra.
+        rc = np.maximum(rc, 0.0)
+        g = sp.csr_matrix((rc, (rt, rh)), shape=(n_nodes, n_nodes))
+        dist, pred = _csgraph_dijkstra(g, directed=True, indices=src, return_predecessors=True)
+        if not np.isfinite(dist[snk]):
+            raise NoPathError(
+                f"only {found} node-disjoint paths join origin {grid.row_col(o)} and target "
+                f"{grid.row_col(t)}, not n_uavs={m}: use fewer UAVs or another strategy "
+                "('sequential-penalty' or 'optimize' allow shared cells)."
+            )
+        pot += np.minimum(dist, dist[snk])
+        v = snk
+        while v != src:
+            u = int(pred[v])
+            key = u * n_nodes + v
+            pos = np.searchsorted(skey, key)
+            if pos < skey.size and skey[pos] == key:  # forward edge: push flow
+                flow[order[pos]] = True
+            else:  # backward edge: cancel the flow of the edge v -> u
+                back = np.searchsorted(skey, v * n_nodes + u)
+                flow[order[back]] = False
+            v = u
+    # Decompose the flow into m paths: node capacities make every inner cell's successor unique.
+    mv_flow = flow[split.size :]
+    succ = np.full(n, -1, dtype=np.int64)
+    starts = []
+    for a, b in zip(mu[mv_flow], mv[mv_flow], strict=True):
+        if a == o:
+            starts.append(int(b))
+        else:
+            succ[a] = b
+    paths = []
+    for first in starts:
+        cells = [o, first]
+        while cells[-1] != t:
+            cells.append(int(succ[cells[-1]]))
+        paths.append(path_from_cells(risk, cells, c))
+    paths.sort(key=lambda p: (p.cost, len(p.cells)))
+    return paths
+
+
+# --------------------------------------------------------------------------- optimize
+@dataclass(frozen=True, eq=False)
+class OptimizeResult:
+    """Result of :func:`optimize_paths`.
+
+    Attributes
+    ----------
+    paths : list of Path
+    score : float
+        Exact P(at least k arrive) of ``paths``.
+    seed_scores : dict
+        Score of each seed strategy (``"same"``, ``"sequential-penalty"``, ``"disjoint"``
+        when it exists, ``"given-<i>"`` for seeds passed in).
+    rounds : int
+        Rounds of local search run (a round tries to replace every UAV's path once).
+    """
+
+    paths: list[Path]
+    score: float
+    seed_scores: dict[str, float]
+    rounds: int
+
+
+def _as_paths(risk: RiskMap, paths: Sequence[object], c: float, m: int, name: str) -> list[Path]:
+    out = []
+    for p in paths:
+        out.append(p if isinstance(p, Path) else path_from_cells(risk, p, c))
+    if len(out) != m:
+        raise ValueError(f"{name} has {len(out)} paths: give one per UAV (n_uavs={m}).")
+    return out
+
+
+def optimize_paths(
+    risk: RiskMap,
+    origin,
+    target,
+    n_uavs: int,
+    k: int = 1,
+    *,
+    c: float = 0.0,
+    seeds: Sequence[Sequence[object]] = (),
+    penalties: Sequence[float] = DEFAULT_PENALTIES,
+    max_rounds: int = 10,
+    method: str = "bellman-ford",
+) -> OptimizeResult:
+    """Paths that maximise P(at least ``k`` of ``n_uavs`` arrive) itself (the §9 direction).
+
+    Local search over paths, one UAV at a time (coordinate ascent), each candidate scored by
+    the exact evaluator. Seeds: ``same``, the best ``sequential-penalty`` of the sweep,
+    ``disjoint`` (when m disjoint paths exist) and any ``seeds`` given; the search starts
+    from the best and accepts only strict improvements, so the result is never worse than
+    any seed. Candidates for UAV u, the others fixed:
+
+    * the *conditional best response*: the mission succeeds through u exactly when k - 1 of
+      the others arrive, so plan u's safest path on the belief conditioned on that event
+      (:func:`uavthreat_env.evaluation.conditional_presence`, Bayes' rule on the shared
+      presences; exact for u's own marginal when u's cells are conditionally independent);
+    * the others' paths (joining a path: what ``latent`` missions needing all UAVs prefer);
+    * the safest path avoiding the others' cells with a penalty from ``penalties``.
+
+    ``c`` shapes the candidate paths (Eq. 7) but the score is the probability alone.
+    """
+    risk = _check_risk(risk)
+    m = _check_n_uavs(n_uavs)
+    k = _check_k(k, m)
+    o, t = _endpoints(risk, origin, target)
+    c = check_c(c)
+    if (
+        isinstance(max_rounds, bool)
+        or not isinstance(max_rounds, (int, np.integer))
+        or max_rounds < 0
+    ):
+        raise ValueError(f"max_rounds={max_rounds!r} must be an int >= 0.")
+    candidates: dict[str, list[Path]] = {}
+    safest = plan_path(risk, o, t, c, method)
+    candidates["same"] = [safest] * m
+    if m > 1:
+        candidates["sequential-penalty"] = penalty_sweep(
+            risk, o, t, m, k, c=c, penalties=penalties, method=method
+        ).paths
+        try:
+            candidates["disjoint"] = disjoint_paths(risk, o, t, m, c=c)
+        except NoPathError:
+            pass
+    for i, s in enumerate(seeds):
+        candidates[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
+    seed_scores = {name: p_at_least(risk, ps, k) for name, ps in candidates.items()}
+    best_name = max(seed_scores, key=lambda nm: seed_scores[nm])
+    paths = list(candidates[best_name])
+    score = seed_scores[best_name]
+    rounds = 0
+    if m == 1:
+        # One UAV: the minimum-risk path maximises Eq. 3 (exactly, for c = 0).
+        return OptimizeResult(paths, score, seed_scores, 0)
+    for rounds in range(1, max_rounds + 1):  # noqa: B007 - reported
+        improved = False
+        for u in range(m):
+            others = paths[:u] + paths[u + 1 :]
+            pool: list[Path] = []
+            try:
+                post = conditional_presence(risk, others, k - 1)
+                pool.append(plan_path(risk.replace(p_occupied=post), o, t, c, method))
+            except (EvaluationError, NoPathError):
+                pass  # the others never give exactly k - 1 arrivals: no conditioning
+            seen = {p.cells.tobytes() for p in pool}
+            for p in others:
+                if p.cells.tobytes() not in seen:
+                    seen.add(p.cells.tobytes())
+                    pool.append(p)
+            used = np.zeros(risk.grid.n_cells)
+            for p in others:
+                used[p.cells[1:-1]] = 1.0
+            for pen in penalties:
+                if pen <= 0:
+                    continue
+                try:
+                    p = plan_path(risk, o, t, c, method, penalty=pen * used)
+                except NoPathError:
+                    continue
+                if p.cells.tobytes() not in seen:
+                    seen.add(p.cells.tobytes())
+                    pool.append(p)
+            for cand in pool:
+                if cand.cells.tobytes() == paths[u].cells.tobytes():
+                    continue
+                trial = paths[:u] + [cand] + paths[u + 1 :]
+                s = p_at_least(risk, trial, k)
+                if s > score + 1e-12:
+                    paths, score, improved = trial, s, True
+        if not improved:
+            break
+    # Recompute each Path's numbers on the plain map (conditioned plans carry other costs).
+    paths = [path_from_cells(risk, p.cells, c) for p in paths]
+    return OptimizeResult(paths, score, seed_scores, rounds)
+
+
+# --------------------------------------------------------------------------- entry point
+def team_paths(
+    risk: RiskMap,
+    origin,
+    target,
+    n_uavs: int,
+    strategy: str,
+    *,
+    c: float = 0.0,
+    penalty: float | None = None,
+    k: int = 1,
+    method: str = "bellman-ford",
+    penalties: Sequence[float] = DEFAULT_PENALTIES,
+    max_rounds: int = 10,
+) -> list[Path]:
+    """m paths from ``origin`` to ``target`` by one of :data:`STRATEGIES` (§7, §9).
+
+    Parameters
+    ----------
+    risk : RiskMap
+    origin, target : (row, col) or int
+    n_uavs : int
+        Team size m.
+    strategy : {"same", "sequential-penalty", "disjoint", "optimize"}
+    c : float
+        Eq. 7 per-move constant for the planners.
+    penalty : float, optional
+        ``sequential-penalty`` only: the §7 penalty [link-weight units]; ``None`` sweeps
+        ``penalties`` and keeps the best by exact P(at least k arrive).
+    k : int
+        Mission success = at least k arrive (used by the sweep and by ``optimize``).
+
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid, RiskMap
+    >>> risk = RiskMap.from_kill_probability(SquareGrid(3, 3), [[0, 0, 0], [0.1, 0.2, 0.3], [0, 0, 0]])
+    >>> [p.cells.tolist() for p in team_paths(risk, (0, 1), (2, 1), 2, "disjoint")]
+    [[1, 3, 7], [1, 4, 7]]
+    """
+    risk = _check_risk(risk)
+    m = _check_n_uavs(n_uavs)
+    k = _check_k(k, m)
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy={strategy!r} is unknown: use one of {STRATEGIES}.")
+    if penalty is not None and strategy != "sequential-penalty":
+        raise ValueError(
+            f"penalty={penalty!r} applies to strategy 'sequential-penalty' only, not {strategy!r}."
+        )
+    if strategy == "same":
+        return [plan_path(risk, origin, target, c, method)] * m
+    if strategy == "sequential-penalty":
+        if penalty is not None:
+            return plan_team(risk, origin, target, m, penalty, c=c, method=method)
+        return penalty_sweep(
+            risk, origin, target, m, k, c=c, penalties=penalties, method=method
+        ).paths
+    if strategy == "disjoint":
+        return disjoint_paths(risk, origin, target, m, c=c)
+    return optimize_paths(
+        risk, origin, target, m, k, c=c, penalties=penalties, max_rounds=max_rounds, method=method
+    ).paths

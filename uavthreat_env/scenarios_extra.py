@@ -1,0 +1,73 @@
+"""Scenarios added by the mission-evaluation issue (§7), registered with :func:`register_scenario`.
+
+``barrier``  :func:`barrier`, a threat band across the whole region that every route must
+             cross: on a map with a threat-free route no team strategy loses anything, so
+             this is where the §7 trade-off between same and diverse paths shows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .risk import RiskMap
+from .scenario import Scenario, ScenarioError
+from .scenarios import _check_model, _make_grid, _rng, register_scenario
+
+__all__ = ["barrier"]
+
+
+def barrier(
+    rows: int = 30,
+    cols: int = 30,
+    band_rows: int = 3,
+    p_low: float = 0.05,
+    p_high: float = 0.15,
+    seed: int = 0,
+    grid: str = "square8",
+    model: str = "latent",
+    n_uavs: int = 3,
+) -> Scenario:
+    """A band of ``band_rows`` full rows of threat cells across the middle of the region.
+
+    Every cell of the band gets P(S_i) uniform in ``[p_low, p_high)`` (Eq. 2 via
+    :meth:`RiskMap.from_kill_probability`), zero elsewhere, so every route enters at least
+    ``band_rows`` band cells. The origin is the bottom-right cell ``(rows-1, cols-1)``, the
+    target ``(0, 0)``.
+
+    Examples
+    --------
+    >>> sc = barrier(seed=1)
+    >>> sc.grid.shape, sc.origin, sc.target, bool((sc.risk.p_kill.reshape(30, 30)[13:16] > 0).all())
+    ((30, 30), (29, 29), (0, 0), True)
+    """
+    g = _make_grid(grid, rows, cols, 1.0)
+    if (
+        isinstance(band_rows, bool)
+        or not isinstance(band_rows, (int, np.integer))
+        or not 1 <= band_rows <= g.rows - 2
+    ):
+        raise ScenarioError(
+            f"band_rows={band_rows!r} must be an int in [1, rows - 2 = {g.rows - 2}]."
+        )
+    if not 0.0 <= p_low <= p_high < 1.0:
+        raise ScenarioError(
+            f"p_low={p_low!r}, p_high={p_high!r}: give 0 <= p_low <= p_high < 1 (a band of "
+            "P(S) = 1 would be impassable)."
+        )
+    rng = _rng(seed)
+    p = np.zeros((g.rows, g.cols))
+    top = (g.rows - band_rows) // 2
+    p[top : top + band_rows] = rng.uniform(p_low, p_high, size=(band_rows, g.cols))
+    risk = RiskMap.from_kill_probability(g, p.reshape(-1), _check_model(model))
+    return Scenario(
+        g,
+        risk,
+        (g.rows - 1, g.cols - 1),
+        (0, 0),
+        n_uavs=n_uavs,
+        time_limit=g.n_cells,
+        name="barrier",
+    )
+
+
+register_scenario("barrier", barrier, overwrite=True)
