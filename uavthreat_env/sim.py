@@ -84,8 +84,7 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -159,8 +158,7 @@ def paths_to_actions(
     return out
 
 
-@dataclass(frozen=True, eq=False)
-class StepResult:
+class StepResult(NamedTuple):
     """What happened in one :meth:`BatchSim.step` (fresh arrays every step).
 
     Per (B, m): ``reward`` float64; ``terminated`` (arrived or neutralised this step, including a
@@ -652,6 +650,7 @@ class BatchSim:
             self._pks * (self._pdt * self._pocc + self._pdc * (1.0 - self._pocc)), 0.0, 1.0
         )
         self._ps_table.setflags(write=False)
+        self._blocked = self._ps_table >= 1.0  # (K, n) impassable under each map
         self._ev = np.array(
             [
                 [-1 if ev.step is None else ev.step for ev in sc.events],
@@ -805,6 +804,10 @@ class BatchSim:
                 raise SimError(
                     f"episodes has shape {adv.shape}: give a ({self.n_envs},) bool mask or None."
                 )
+        return self._step(a, adv)
+
+    def _step(self, a: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
+        """:meth:`step` on validated inputs: ``a`` (B, m) int64 C-contiguous, ``adv`` (B,) bool."""
         B, m = self.n_envs, self.n_uavs
         reward = np.zeros((B, m), dtype=np.float64)
         # one fresh block per step, handed out as views (fewer allocations at B = 1)
@@ -909,18 +912,25 @@ class BatchSim:
         )
 
     # ------------------------------------------------------------------ views
-    def action_mask(self) -> NDArray[np.bool_]:
-        """(B, m, D) legal moves: on the grid and into a cell whose belief P(S) < 1."""
-        nb = self._nb[self.position]  # (B, m, D)
-        ps = self.belief_p_kill()  # (B, n)
-        ok = nb >= 0
-        safe = (
-            np.take_along_axis(ps, np.where(ok, nb, 0).reshape(self.n_envs, -1), axis=1).reshape(
-                nb.shape
-            )
-            < 1.0
+    def action_mask(self, episodes: ArrayLike | None = None) -> NDArray[np.bool_]:
+        """(len, m, D) legal moves of the given episodes (indices; default all): on the grid and
+        into a cell whose belief P(S) < 1 (the cells :attr:`RiskMap.impassable` would block)."""
+        idx = (
+            np.arange(self.n_envs)
+            if episodes is None
+            else np.asarray(episodes, dtype=np.int64).reshape(-1)
         )
-        return ok & safe
+        nb = self._nb[self.position[idx]]  # (N, m, D)
+        ok = nb >= 0
+        safe_nb = np.where(ok, nb, 0)
+        if self.shared_belief and not self._patrol_len.size:
+            # one blocked-cell table per map, shared by all episodes: no per-episode copy
+            rows = self.belief_row[idx][:, None, None]
+            return ok & ~self._blocked[rows, safe_nb]
+        ps = self.belief_p_kill(idx)  # (N, n)
+        return ok & (
+            np.take_along_axis(ps, safe_nb.reshape(len(idx), -1), axis=1).reshape(nb.shape) < 1.0
+        )
 
     def belief_p_kill(self, episodes: ArrayLike | None = None) -> NDArray[np.float64]:
         """Belief P(S) (Eq. 2) of the given episodes (indices; default all), shape (len, n).

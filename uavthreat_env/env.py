@@ -1,0 +1,311 @@
+"""The PettingZoo environment: m UAVs on a threat probability map (issue 3).
+
+A thin adapter over the one simulation core, :class:`uavthreat_env.sim.BatchSim` with one
+episode (B = 1): it maps agent names ``uav_0 .. uav_{m-1}`` to UAV indices, validates actions
+and fills the PettingZoo dicts. The dynamics, rewards and endings are the simulator's; see
+:mod:`uavthreat_env.sim` for the model.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from . import render as _render
+from .observations import (
+    check_observation,
+    global_state,
+    observation_space,
+    observations,
+    state_space,
+)
+from .scenario import Scenario
+from .sim import BatchSim, SimError, _check_int, resolve_scenario
+
+__all__ = ["UAVThreatParallelEnv", "parallel_env", "env", "RENDER_MODES"]
+
+RENDER_MODES = ("human", "rgb_array", "ansi")
+
+
+def check_action(agent: str, action: object, n_actions: int) -> int:
+    """An action as an int in [0, n_actions); :class:`SimError` naming the agent otherwise."""
+    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
+        action = action.item()
+    if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
+        raise SimError(
+            f"action {action!r} for {agent} has type {type(action).__name__}: give an int direction in [0, {n_actions})."
+        )
+    if not 0 <= int(action) < n_actions:
+        raise SimError(
+            f"action {int(action)} for {agent} is outside Discrete({n_actions}): give an int in [0, {n_actions})."
+        )
+    return int(action)
+
+
+class UAVThreatParallelEnv(ParallelEnv):
+    """UAVs fly from the origin to the target across a map of latent threats (paper §3, §7, §8).
+
+    ## Action Space
+    ``Discrete(D)`` per agent, D = ``grid.max_degree`` (8 on the §8 square grid with oblique
+    moves, 4 or 6 otherwise): action k moves to ``grid.neighbors[cell, k]``, direction k at
+    heading ``k * 360° / D`` counter-clockwise from east. Moves off the grid or into a cell of
+    belief P(S) = 1 are masked (``"action_mask"``); a masked move taken anyway leaves the UAV in
+    its cell, exposed again, with ``info["invalid_move"] = True``. An action outside the space,
+    of the wrong type, or for an agent that is not in ``env.agents`` raises ``ValueError``.
+
+    ## Observation Space
+    ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``. ``observation="grid"``:
+    a (4, rows, cols) float32 image of the belief P(S), own cell, active teammates, target;
+    ``observation="local"``: a k x k window of the belief P(S) around the UAV (off-grid = 1) and
+    the relative target vector, ``k * k + 2`` float32 (see :mod:`uavthreat_env.observations`).
+    ``state()`` is a (2 + m, rows, cols) global image for centralised training.
+
+    ## Rewards
+    ``reward="individual"``: +1 to a UAV that reaches the target; ``"team"``: every UAV still
+    flying gets the number of the team's arrivals of the step; ``"at_least_k"``: every UAV
+    still flying gets 1 at the step at which the k-th UAV arrives. Every active UAV pays
+    ``step_cost`` per step (terms: arrival, step cost).
+
+    ## Episode End
+    A UAV is terminated when it reaches the target or is neutralised (detected with P(D|E) or
+    P(D|~E) on entering a cell, then neutralised with P(S|D): P(S_i) of Eq. 2 per entry, the
+    origin included; threat presence is drawn once per episode and shared by all UAVs). All
+    UAVs still flying are truncated after ``max_cycles`` steps. Finished agents leave
+    ``env.agents``. ``info[agent]`` has ``reached``, ``neutralised``, ``detected`` (ever),
+    ``exposure`` (-log of the Eq. 3 survival so far under the belief), ``invalid_move``,
+    ``report`` (a map report or scripted event arrived this step) and ``action_mask``.
+
+    ## Arguments
+    ``scenario`` (Scenario or registered name: ``"paper"``, ``"random-areas"``, ``"tiny"``),
+    ``n_uavs`` (default the scenario's), ``max_cycles`` (default the scenario's time limit),
+    ``render_mode`` (``"human"``, ``"rgb_array"``, ``"ansi"``), ``observation`` (``"grid"`` or
+    ``"local"``), ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``threat_speed``,
+    ``report_every``, ``report_p_detect``, ``report_p_false_alarm`` (see
+    :class:`~uavthreat_env.sim.BatchSim`), ``show_truth`` (draw the true threats in
+    ``rgb_array`` frames), ``scenario_kwargs`` (parameters of a named scenario).
+    """
+
+    metadata = {
+        "name": "uavthreat_v0",
+        "render_modes": list(RENDER_MODES),
+        "render_fps": 4,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        scenario: Scenario | str = "paper",
+        n_uavs: int | None = None,
+        max_cycles: int | None = None,
+        render_mode: str | None = None,
+        observation: str = "grid",
+        local_size: int = 7,
+        reward: str = "individual",
+        k: int = 1,
+        step_cost: float = 0.0,
+        threat_speed: float | None = None,
+        report_every: int | None = None,
+        report_p_detect: float = 0.9,
+        report_p_false_alarm: float = 0.1,
+        show_truth: bool = False,
+        scenario_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode={render_mode!r} is unknown: use None or one of {RENDER_MODES}."
+            )
+        self.render_mode = render_mode
+        self.observation_kind, self.local_size = check_observation(observation, local_size)
+        sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
+        self.scenario = sc
+        # show_truth needs the whole field, so draw it at reset (identical in distribution)
+        self._sim = BatchSim(
+            sc,
+            1,
+            n_uavs,
+            max_cycles=max_cycles,
+            threat_speed=threat_speed,
+            report_every=report_every,
+            report_p_detect=report_p_detect,
+            report_p_false_alarm=report_p_false_alarm,
+            reward=reward,
+            k=k,
+            step_cost=step_cost,
+            draw_all_threats=bool(show_truth),
+        )
+        self.show_truth = bool(show_truth)
+        self.max_cycles = self._sim.max_cycles  # settable; read at every reset
+        m = self._sim.n_uavs
+        self.possible_agents = [f"uav_{i}" for i in range(m)]
+        self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        grid = sc.grid
+        # one space object per agent, returned by every call (PettingZoo's API test checks identity)
+        self._obs_spaces = {
+            a: observation_space(self.observation_kind, grid, self.local_size)
+            for a in self.possible_agents
+        }
+        from gymnasium.spaces import Discrete
+
+        self._act_spaces = {a: Discrete(grid.max_degree) for a in self.possible_agents}
+        self.state_space = state_space(grid, m)
+        self._trails: list[list[int]] = [[] for _ in range(m)]
+        self._window: _render.HumanWindow | None = None
+        self._last_report = False
+        self._advance = np.ones(1, dtype=bool)
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str):
+        return self._obs_spaces[agent]
+
+    def action_space(self, agent: str):
+        return self._act_spaces[agent]
+
+    @property
+    def sim(self) -> BatchSim:
+        """The simulator (B = 1) under the environment."""
+        return self._sim
+
+    # ------------------------------------------------------------------ helpers
+    def _get_obs(self, uavs: NDArray[np.int64]) -> tuple[dict[str, dict], NDArray[np.int8]]:
+        obs, mask = observations(
+            self._sim,
+            np.zeros(len(uavs), dtype=np.int64),
+            uavs,
+            self.observation_kind,
+            self.local_size,
+        )
+        names = self.possible_agents
+        return {
+            names[u]: {"observation": obs[j], "action_mask": mask[j]} for j, u in enumerate(uavs)
+        }, mask
+
+    def _get_info(
+        self, uavs: NDArray[np.int64], mask: NDArray[np.int8], invalid=None, report: bool = False
+    ) -> dict:
+        s = self._sim
+        names = self.possible_agents
+        infos = {}
+        for j, u in enumerate(uavs):
+            infos[names[u]] = {
+                "reached": bool(s.arrived[0, u]),
+                "neutralised": bool(s.neutralised[0, u]),
+                "detected": bool(s.detected[0, u]),
+                "exposure": float(s.exposure[0, u]),
+                "invalid_move": bool(invalid[u]) if invalid is not None else False,
+                "report": report,
+                "action_mask": mask[j],
+            }
+        return infos
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start an episode; ``seed`` seeds the simulator (same seed, same episode)."""
+        self._sim.max_cycles = _check_int(
+            "max_cycles", self.max_cycles, 1, "give the mission time limit in steps"
+        )
+        self._sim.reset(seed)
+        self.agents = self.possible_agents[:]
+        uavs = np.arange(self._sim.n_uavs)
+        self._trails = [[int(c)] for c in self._sim.position[0]]
+        self._last_report = bool(self._sim.map_id[0] != 0)
+        obs, mask = self._get_obs(uavs)
+        infos = self._get_info(uavs, mask, report=self._last_report)
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    def step(self, actions: dict[str, Any]):
+        """Move every agent in ``env.agents`` by its action (a dict with one entry per agent)."""
+        names = self.agent_name_mapping
+        live = self.agents
+        if not isinstance(actions, dict):
+            raise SimError(
+                f"actions={actions!r} is not a dict: give {{agent: int direction}} for {live}."
+            )
+        n_act = self._sim.max_degree
+        a = np.zeros((1, self._sim.n_uavs), dtype=np.int64)
+        for agent, action in actions.items():
+            if agent not in names:
+                raise SimError(
+                    f"actions has an unknown agent {agent!r}: agents are {self.possible_agents}."
+                )
+            if agent not in live:
+                raise SimError(
+                    f"{agent} is not active (finished or not reset): give actions only for env.agents={live}."
+                )
+            a[0, names[agent]] = check_action(agent, action, n_act)
+        missing = [ag for ag in live if ag not in actions]
+        if missing:
+            raise SimError(
+                f"actions has no entry for {missing}: give one action for every agent in env.agents."
+            )
+        uavs = np.array([names[ag] for ag in live], dtype=np.int64)
+        res = self._sim._step(a, self._advance)  # actions validated above
+        if self.render_mode is not None:
+            for u in uavs:
+                self._trails[u].append(int(self._sim.position[0, u]))
+        self._last_report = bool(res.report[0])
+        obs, mask = self._get_obs(uavs)
+        infos = self._get_info(uavs, mask, res.invalid_move[0], self._last_report)
+        rew = res.reward[0]
+        term = res.terminated[0]
+        trunc = res.truncated[0]
+        rewards = {ag: float(rew[u]) for ag, u in zip(live, uavs, strict=True)}
+        terminations = {ag: bool(term[u]) for ag, u in zip(live, uavs, strict=True)}
+        truncations = {ag: bool(trunc[u]) for ag, u in zip(live, uavs, strict=True)}
+        self.agents = [ag for ag in live if not (terminations[ag] or truncations[ag])]
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def state(self) -> NDArray[np.float32]:
+        return global_state(self._sim, 0)
+
+    def render(self):
+        """``rgb_array``: uint8 (H, W, 3); ``ansi``: a string; ``human``: a matplotlib window."""
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn(
+                "render() called without a render_mode: pass render_mode= to the constructor."
+            )
+            return None
+        s = self._sim
+        ps = s.belief_p_kill_of(0)
+        if self.render_mode == "ansi":
+            return _render.ansi_frame(s.grid, ps, s.position[0], s.active[0], s.target, s.origin)
+        threats = None
+        if self.show_truth:
+            threats = s.true_threats(0)
+        frame = _render.rgb_frame(
+            s.grid, ps, s.position[0], s.active[0], s.target, s.origin, self._trails, threats
+        )
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = _render.HumanWindow(fps=self.metadata["render_fps"])
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+    def __str__(self) -> str:
+        return f"UAVThreatParallelEnv({self.scenario.name}, n_uavs={self._sim.n_uavs})"
+
+
+def parallel_env(**kwargs: Any) -> UAVThreatParallelEnv:
+    """The PettingZoo ``ParallelEnv``; keyword arguments as :class:`UAVThreatParallelEnv`."""
+    return UAVThreatParallelEnv(**kwargs)
+
+
+def env(**kwargs: Any):
+    """The AEC version of :func:`parallel_env` (through PettingZoo's ``parallel_to_aec``)."""
+    return parallel_to_aec(parallel_env(**kwargs))

@@ -1,0 +1,208 @@
+"""What a UAV observes of a :class:`~uavthreat_env.sim.BatchSim` (issue 3).
+
+Two observation kinds, selected by ``observation=`` in the environments:
+
+``"grid"``  a ``(4, rows, cols)`` float32 image (hex grids in their offset layout); channels
+            :data:`GRID_CHANNELS`: the belief P(S) (Eq. 2 on the commanders' belief), the UAV's
+            own cell, the cells of its active teammates, the target cell.
+``"local"`` an egocentric ``k x k`` window of the belief P(S) centred on the UAV (cells off the
+            grid read 1, i.e. impassable), flattened, followed by the relative target vector
+            ``(d_row / rows, d_col / cols)`` in [-1, 1]: ``k * k + 2`` float32 values, the same
+            size on every map, so one policy can fly maps of any size.
+
+The action mask (D,) int8 (1 = legal move) goes next to it in the observation dict under
+``"action_mask"``. Every call returns freshly allocated arrays (Gymnasium's determinism checks
+are fooled by reused buffers).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from .grid import Grid
+from .sim import BatchSim
+
+__all__ = [
+    "OBSERVATIONS",
+    "GRID_CHANNELS",
+    "check_observation",
+    "observation_box",
+    "observation_space",
+    "state_space",
+    "observations",
+    "global_state",
+]
+
+OBSERVATIONS = ("grid", "local")
+GRID_CHANNELS = ("belief_p_kill", "own", "teammates", "target")
+
+
+def check_observation(observation: object, local_size: object) -> tuple[str, int]:
+    """Validate ``observation`` and ``local_size`` (an odd int >= 1); return them."""
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"observation={observation!r} is unknown: use one of {OBSERVATIONS}.")
+    if (
+        isinstance(local_size, bool)
+        or not isinstance(local_size, (int, np.integer))
+        or local_size < 1
+        or local_size % 2 == 0
+    ):
+        raise ValueError(
+            f"local_size={local_size!r} must be an odd int >= 1 (the window is centred on the UAV)."
+        )
+    return str(observation), int(local_size)
+
+
+def observation_box(kind: str, grid: Grid, local_size: int = 7) -> spaces.Box:
+    """The Box of the ``"observation"`` entry for ``kind``."""
+    if kind == "grid":
+        return spaces.Box(
+            0.0, 1.0, shape=(len(GRID_CHANNELS), grid.rows, grid.cols), dtype=np.float32
+        )
+    k2 = local_size * local_size
+    low = np.concatenate([np.zeros(k2), [-1.0, -1.0]]).astype(np.float32)
+    high = np.ones(k2 + 2, dtype=np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def observation_space(kind: str, grid: Grid, local_size: int = 7) -> spaces.Dict:
+    """``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})`` of one UAV."""
+    return spaces.Dict(
+        {
+            "observation": observation_box(kind, grid, local_size),
+            "action_mask": spaces.Box(0, 1, shape=(grid.max_degree,), dtype=np.int8),
+        }
+    )
+
+
+def state_space(grid: Grid, n_uavs: int) -> spaces.Box:
+    """Global state for centralised training: belief P(S), target, then one channel per UAV."""
+    return spaces.Box(0.0, 1.0, shape=(2 + n_uavs, grid.rows, grid.cols), dtype=np.float32)
+
+
+def _belief_rows(
+    sim: BatchSim, episodes: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Belief P(S) rows and the row of each of ``episodes``: while beliefs are shared these are the
+    simulator's per-map rows (no per-episode copy), otherwise one row per episode."""
+    if sim.shared_belief and not sim.scenario.patrols:
+        return sim._ps_table, sim.belief_row[episodes]
+    return sim.belief_p_kill(episodes), np.arange(len(episodes))
+
+
+@numba.njit(cache=True)
+def _obs_kernel(
+    kind_grid,
+    local_size,
+    ps,
+    row_of,
+    pos,
+    episodes,
+    uavs,
+    position,
+    active,
+    nb,
+    target,
+    cols,
+    out,
+    mask,
+):
+    N = pos.shape[0]
+    m = position.shape[1]
+    D = nb.shape[1]
+    n = ps.shape[1]
+    rows = n // cols
+    for j in range(N):
+        r = row_of[j]
+        c = pos[j]
+        for k in range(D):
+            nxt = nb[c, k]
+            mask[j, k] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
+        if kind_grid:
+            for x in range(n):
+                out[j, x] = ps[r, x]
+            out[j, n + c] = 1.0
+            e = episodes[j]
+            for i in range(m):
+                if i != uavs[j] and active[e, i]:
+                    out[j, 2 * n + position[e, i]] = 1.0
+            out[j, 3 * n + target] = 1.0
+        else:
+            half = local_size // 2
+            cr = c // cols
+            cc = c - cr * cols
+            x = 0
+            for dr in range(-half, half + 1):
+                for dc in range(-half, half + 1):
+                    rr = cr + dr
+                    c2 = cc + dc
+                    if 0 <= rr < rows and 0 <= c2 < cols:
+                        out[j, x] = ps[r, rr * cols + c2]
+                    else:
+                        out[j, x] = 1.0  # off the grid reads as impassable
+                    x += 1
+            tr = target // cols
+            tc = target - tr * cols
+            out[j, x] = (tr - cr) / max(rows - 1, 1)
+            out[j, x + 1] = (tc - cc) / max(cols - 1, 1)
+
+
+def observations(
+    sim: BatchSim,
+    episodes: NDArray[np.int64],
+    uavs: NDArray[np.int64],
+    kind: str = "grid",
+    local_size: int = 7,
+) -> tuple[NDArray[np.float32], NDArray[np.int8]]:
+    """Observations of UAV ``uavs[j]`` of episode ``episodes[j]`` for every j (fresh arrays).
+
+    Returns ``(obs, mask)``: ``obs`` is (N, 4, rows, cols) for ``"grid"`` and (N, k*k + 2) for
+    ``"local"``; ``mask`` is the (N, D) int8 action mask (1 where the move stays on the grid and
+    enters a cell of belief P(S) < 1, the simulator's rule).
+    """
+    grid = sim.grid
+    episodes = np.ascontiguousarray(episodes, dtype=np.int64)
+    uavs = np.ascontiguousarray(uavs, dtype=np.int64)
+    N = len(episodes)
+    ps, row_of = _belief_rows(sim, episodes)
+    pos = sim.position[episodes, uavs]
+    mask = np.empty((N, grid.max_degree), dtype=np.int8)
+    if kind == "grid":
+        out = np.zeros((N, len(GRID_CHANNELS) * grid.n_cells), dtype=np.float32)
+    else:
+        out = np.empty((N, local_size * local_size + 2), dtype=np.float32)
+    _obs_kernel(
+        kind == "grid",
+        local_size,
+        ps,
+        row_of,
+        pos,
+        episodes,
+        uavs,
+        sim.position,
+        sim.active,
+        sim._nb,
+        sim.target,
+        grid.cols,
+        out,
+        mask,
+    )
+    if kind == "grid":
+        out = out.reshape(N, len(GRID_CHANNELS), grid.rows, grid.cols)
+    return out, mask
+
+
+def global_state(sim: BatchSim, b: int = 0) -> NDArray[np.float32]:
+    """The (2 + m, rows, cols) global state of episode ``b``: belief P(S), target, active UAVs."""
+    grid = sim.grid
+    n = grid.n_cells
+    out = np.zeros((2 + sim.n_uavs, n), dtype=np.float32)
+    out[0] = sim.belief_p_kill_of(b)
+    out[1, sim.target] = 1.0
+    for i in range(sim.n_uavs):
+        if sim.active[b, i]:
+            out[2 + i, sim.position[b, i]] = 1.0
+    return out.reshape(2 + sim.n_uavs, grid.rows, grid.cols)
