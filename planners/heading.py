@@ -32,8 +32,10 @@ only when it is cheaper than every heading-feasible simple path (or none exists)
 ``Path.cost`` / survival count the cells it enters twice twice.
 
 The kernel is Dijkstra's algorithm (binary heap) on the implicit state graph, made an A*
-search by a consistent heuristic: the plain cost-to-go of a cell (turn costs are >= 0, so the
-plain minimum risk to the target is a lower bound on the heading-aware one).
+search by a consistent heuristic: the plain cost-to-go of the cell (Bellman-Ford labels; the
+risk still to be entered can be no less) plus a bound on the turns still needed (the
+heading must swing to the bearing of the target). Without the turn bound, zero-risk plateaus
+(``c = 0``) would leave the search uninformed over most of the map.
 """
 
 from __future__ import annotations
@@ -283,6 +285,32 @@ def _heap_pop(keys, items, size):
 
 
 @numba.njit(cache=True)
+def _turn_bound_steps(r, c, k, t_row, t_col, d, hex_layout):
+    """Lower bound on the heading change still needed from state (cell (r, c), heading k).
+
+    Any walk from there to the target moves by a positive combination of the headings it
+    uses; for that combination to point at the target, the headings it turns through must
+    reach the bearing of the target, ``delta`` away from ``k``. Its turns thus add up to at
+    least ``ceil(delta / step)`` direction steps. The bound is consistent: a straight move
+    never decreases ``delta``, and a turn of ``s`` steps lowers it by at most ``s``.
+    """
+    if r == t_row and c == t_col:
+        return 0
+    # Centre offsets in units of the cell spacing (only the bearing matters).
+    if hex_layout:
+        dx = (t_col + 0.5 * (t_row % 2)) - (c + 0.5 * (r % 2))
+        dy = (t_row - r) * 0.8660254037844386  # sqrt(3) / 2
+    else:
+        dx = float(t_col - c)
+        dy = float(t_row - r)
+    step = 2.0 * np.pi / d
+    delta = abs(np.arctan2(dy, dx) - k * step) % (2.0 * np.pi)
+    delta = min(delta, 2.0 * np.pi - delta)
+    # The tolerance keeps exact alignments (delta a multiple of the step) from rounding up.
+    return int(np.ceil(delta / step - 1e-9))
+
+
+@numba.njit(cache=True)
 def _heading_search(
     weights,  # (n_cells,) float64, weight of entering each cell, inf = impassable
     heuristic,  # (n_cells,) float64, consistent lower bound on the cost to the target
@@ -294,9 +322,18 @@ def _heading_search(
     initial_heading,  # direction index, or -1 for none
     allowed,  # (D, D) bool, allowed[k_in, k_out]: the turn limit
     turn_costs,  # (D, D) float64, turn cost of k_in -> k_out [link-weight units]
+    turn_bound_cost,  # cost of one direction step in the A* turn bound (0: no bound)
+    hex_layout,  # bool: centres of odd rows shifted by half a cell (HexGrid)
 ):
-    """A* / Dijkstra on the implicit (cell, incoming heading) graph; returns (cells, cost, n_expanded)."""
+    """A* on the implicit (cell, incoming heading) graph; returns (cells, cost, n_expanded).
+
+    The A* key of a state is ``g + heuristic[cell] + turn_bound_cost * turn bound``: both
+    parts are consistent lower bounds (risk still to enter, turns still to make), and so is
+    their sum, so a state is final when it is popped and the first target state popped is
+    optimal.
+    """
     d = offsets.shape[1]
+    t_row, t_col = target // cols, target % cols
     n_states = rows * cols * d
     dist = np.full(n_states, np.inf)
     pred = np.full(n_states, -1, dtype=np.int32)
@@ -320,7 +357,10 @@ def _heading_search(
     if initial_heading >= 0:
         s0 = origin * d + initial_heading
         dist[s0] = 0.0
-        keys, items, size = _heap_push(keys, items, size, heuristic[origin], s0)
+        h = heuristic[origin] + turn_bound_cost * _turn_bound_steps(
+            orow, ocol, initial_heading, t_row, t_col, d, hex_layout
+        )
+        keys, items, size = _heap_push(keys, items, size, h, s0)
     else:
         # No heading before the first move: every first move is free of turn cost.
         for k in range(d):
@@ -330,7 +370,9 @@ def _heading_search(
                 continue
             j = nr * cols + nc
             g = weights[j]
-            h = heuristic[j]
+            h = heuristic[j] + turn_bound_cost * _turn_bound_steps(
+                nr, nc, k, t_row, t_col, d, hex_layout
+            )
             if g + h < np.inf and g < dist[j * d + k]:
                 dist[j * d + k] = g
                 keys, items, size = _heap_push(keys, items, size, g + h, j * d + k)
@@ -363,7 +405,9 @@ def _heading_search(
                 continue
             g = g0 + weights[j] + turn_costs[k, k2]
             if g < dist[s2]:
-                h = heuristic[j]
+                h = heuristic[j] + turn_bound_cost * _turn_bound_steps(
+                    nr, nc, k2, t_row, t_col, d, hex_layout
+                )
                 if g + h < np.inf:
                     dist[s2] = g
                     pred[s2] = s
@@ -533,8 +577,10 @@ def plan_heading(
     h = _heuristic(w, grid, t)
     turn_costs = tp * turn_steps_table(grid) * (360.0 / d) / 45.0  # [link-weight units]
     offsets = np.ascontiguousarray(grid.offsets, dtype=np.int64)
+    step_cost = tp * (360.0 / d) / 45.0  # [link-weight units per direction step]
+    hex_layout = grid.kind == "hex"
     cells, _, n_expanded = _heading_search(
-        w, h, offsets, grid.rows, grid.cols, o, t, h0, allowed, turn_costs
+        w, h, offsets, grid.rows, grid.cols, o, t, h0, allowed, turn_costs, step_cost, hex_layout
     )
     if cells.size == 0:
         _raise_no_path(w, grid, o, t, offsets, allowed)
@@ -564,6 +610,8 @@ def _raise_no_path(w, grid: Grid, o: int, t: int, offsets, allowed: NDArray[np.b
             -1,
             np.ones((d, d), dtype=np.bool_),
             np.zeros((d, d)),
+            0.0,
+            grid.kind == "hex",
         )
         if free.size:
             raise NoPathError(

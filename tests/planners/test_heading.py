@@ -271,6 +271,46 @@ def test_heading__loop_to_turn_around_when_no_simple_path_exists():
     assert brute_force_simple(*args) == math.inf
 
 
+@pytest.mark.parametrize(
+    ("kind", "rows", "cols"), [("square4", 4, 5), ("square8", 4, 5), ("hex", 5, 4)]
+)
+def test_heading__turn_bound_is_a_consistent_lower_bound(kind, rows, cols):
+    # The A* turn bound against the exact least number of direction steps to the target,
+    # by networkx on the reversed state graph of the open grid.
+    grid = GRIDS[kind](rows, cols)
+    d = grid.max_degree
+    nb = grid.neighbors
+    steps = turn_steps_table(grid)
+    hexl = kind == "hex"
+    n_positive = n_tight = 0
+    for t in range(grid.n_cells):
+        tr, tc = divmod(t, cols)
+        g = nx.DiGraph()
+        for i in range(grid.n_cells):
+            for k in range(d):
+                if i == t:
+                    g.add_edge("T", (i, k), weight=0)
+                    continue
+                for k2 in range(d):
+                    j = int(nb[i, k2])
+                    if j >= 0:
+                        g.add_edge((j, k2), (i, k), weight=int(steps[k, k2]))
+        exact = nx.single_source_dijkstra_path_length(g, "T")
+        for i in range(grid.n_cells):
+            r, c = divmod(i, cols)
+            for k in range(d):
+                b = heading._turn_bound_steps(r, c, k, tr, tc, d, hexl)
+                assert b <= exact[(i, k)], (t, i, k)  # admissible
+                n_positive += b > 0
+                n_tight += b == exact[(i, k)] and b > 0
+                for k2 in range(d):  # consistent along every move
+                    j = int(nb[i, k2])
+                    if j >= 0:
+                        b2 = heading._turn_bound_steps(j // cols, j % cols, k2, tr, tc, d, hexl)
+                        assert b <= steps[k, k2] + b2, (t, i, k, k2)
+    assert n_positive > 0 and n_tight > 0
+
+
 def test_heading__cut_loops_removes_loops_unless_they_turn_the_uav_around():
     grid = SquareGrid(4, 4)
     free, one_step = allowed_turn_table(grid), allowed_turn_table(grid, 1)
