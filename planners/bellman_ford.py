@@ -42,6 +42,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
 
+from ._heap import heap_pop, heap_push
+
 __all__ = ["Labels", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
 
 _INF = np.inf
@@ -86,20 +88,27 @@ class Labels:
 
 # --------------------------------------------------------------------------- kernels
 @numba.njit(cache=True)
-def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, min_changes):
-    """Gauss–Seidel sweeps of Eq. 8 in place. Returns (sweeps, changes in the last sweep).
+def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_ratio):
+    """Gauss–Seidel sweeps of Eq. 8 in place.
 
-    Stops when a sweep changes nothing, after ``max_sweeps``, or when a sweep changes fewer
-    than ``min_changes`` labels (the caller then continues with the queue).
+    Returns ``(sweeps, pending)``: the number of sweeps done and the number of cells of the
+    last sweep stamped ``stamp[j] == sweeps - 1`` because they changed *after* a neighbour
+    that could use them had been visited in that sweep. Those are the only places where
+    Eq. 8 may still be violated: every other neighbour saw the final value of the sweep.
+    ``pending == 0`` is the fixed point (early exit). Sweeping also stops when a sweep fails
+    to cut ``pending`` below ``stall_ratio`` times its previous value (the sweeps have
+    stalled, as on maps whose least-cost routes zigzag through per-cell noise) or after
+    ``max_sweeps``; the caller then finishes from the stamped cells with the label-ordered queue.
     """
     ndir = off.shape[1]
     s = 0
-    last = 0
+    pending = 0
+    previous = rows * cols
     while s < max_sweeps:
         order = s % 4
         row_up = order == 0 or order == 2
         col_up = order == 0 or order == 3
-        changes = 0
+        pending = 0
         for ri in range(rows):
             r = ri if row_up else rows - 1 - ri
             par = r & 1
@@ -125,33 +134,44 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, min_chang
                 if bj >= 0 and best < dist[i] - _RTOL * best:
                     dist[i] = best
                     succ[i] = bj
-                    stamp[i] = s
-                    changes += 1
+                    # Neighbours visited earlier in this sweep read the old label: if one of
+                    # them can use the new one, Eq. 8 is violated there until the next pass.
+                    offer = w[i] + best
+                    for k in range(ndir):
+                        nr = r + off[par, k, 0]
+                        nc = c + off[par, k, 1]
+                        if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                            continue
+                        if nr == r:
+                            earlier = (nc < c) == col_up
+                        else:
+                            earlier = (nr < r) == row_up
+                        if earlier:
+                            j = nr * cols + nc
+                            if j != target and offer < dist[j] - _RTOL * offer:
+                                stamp[i] = s
+                                pending += 1
+                                break
         s += 1
-        last = changes
-        if changes == 0 or changes < min_changes:
+        if pending == 0 or pending > stall_ratio * previous:
             break
-    return s, last
+        previous = pending
+    return s, pending
 
 
 @numba.njit(cache=True)
-def _queue_relax(w, rows, cols, off, target, dist, succ, queue, inq, head, count):
-    """FIFO label-correcting relaxation (Bellman-Ford-Moore) from the queued cells.
+def _ordered_relax(w, rows, cols, off, target, dist, succ, hkey, hnode, pos, size):
+    """Label-correcting relaxation from the queued cells, least label first.
 
-    ``queue`` is a circular buffer of capacity n_cells holding ``count`` cells from ``head``;
-    a queued cell ``u`` offers ``w[u] + D_u`` to each neighbour. Returns the number of label updates.
+    A queued cell ``u`` offers ``w[u] + D_u`` to each neighbour; improved neighbours are
+    queued. Taking the least label first (the best-first selection rule of the generic
+    label-correcting method) settles each cell about once, where FIFO order (Bellman-Ford-
+    Moore) re-corrects labels many times on rough maps. Returns the number of label updates.
     """
-    n = rows * cols
     ndir = off.shape[1]
     updates = 0
-    tail = (head + count) % n
-    while count > 0:
-        u = queue[head]
-        head += 1
-        if head == n:
-            head = 0
-        count -= 1
-        inq[u] = False
+    while size > 0:
+        u, size = heap_pop(hkey, hnode, pos, size)
         cand = w[u] + dist[u]
         if not cand < _INF:
             continue
@@ -170,26 +190,18 @@ def _queue_relax(w, rows, cols, off, target, dist, succ, queue, inq, head, count
                 dist[i] = cand
                 succ[i] = u
                 updates += 1
-                if not inq[i]:
-                    inq[i] = True
-                    queue[tail] = i
-                    tail += 1
-                    if tail == n:
-                        tail = 0
-                    count += 1
+                size = heap_push(hkey, hnode, pos, size, i, cand)
     return updates
 
 
 @numba.njit(cache=True)
-def _seed_from_stamp(stamp, last_sweep, queue, inq):
+def _seed_from_stamp(stamp, last_sweep, dist, hkey, hnode, pos):
     n = stamp.shape[0]
-    count = 0
+    size = 0
     for i in range(n):
         if stamp[i] == last_sweep:
-            queue[count] = i
-            inq[i] = True
-            count += 1
-    return count
+            size = heap_push(hkey, hnode, pos, size, i, dist[i])
+    return size
 
 
 @numba.njit(cache=True)
@@ -243,11 +255,9 @@ def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark
 
 
 @numba.njit(cache=True)
-def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, queue, inq, head, count):
+def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, hkey, hnode, pos, size):
     """Give each of ``cells`` its best label from its neighbours and queue it if finite."""
-    n = rows * cols
     ndir = off.shape[1]
-    tail = (head + count) % n
     for q in range(ncells):
         i = cells[q]
         if i == target:
@@ -270,14 +280,18 @@ def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, queue, inq, h
         if bj >= 0:
             dist[i] = best
             succ[i] = bj
-        if dist[i] < _INF and not inq[i]:
-            inq[i] = True
-            queue[tail] = i
-            tail += 1
-            if tail == n:
-                tail = 0
-            count += 1
-    return count
+        if dist[i] < _INF:
+            size = heap_push(hkey, hnode, pos, size, i, dist[i])
+    return size
+
+
+@numba.njit(cache=True)
+def _queue_cells(dist, cells, hkey, hnode, pos, size):
+    for q in range(cells.shape[0]):
+        i = cells[q]
+        if dist[i] < _INF:
+            size = heap_push(hkey, hnode, pos, size, i, dist[i])
+    return size
 
 
 @numba.njit(cache=True)
@@ -390,7 +404,7 @@ def _check_weights(grid: Grid, weights: ArrayLike) -> NDArray[np.float64]:
     return w
 
 
-def _solve(w, grid, target, dist, succ, max_sweeps=64):
+def _solve(w, grid, target, dist, succ, max_sweeps=4):
     """Run sweeps then the queue on prepared arrays; returns (sweeps, relaxations)."""
     rows, cols, off = _grid_args(grid)
     n = grid.n_cells
@@ -402,10 +416,11 @@ def _solve(w, grid, target, dist, succ, max_sweeps=64):
     )
     relax = 0
     if last > 0:
-        queue = np.empty(n, dtype=np.int32)
-        inq = np.zeros(n, dtype=np.bool_)
-        count = _seed_from_stamp(stamp, sweeps - 1, queue, inq)
-        relax = _queue_relax(w, rows, cols, off, target, dist, succ, queue, inq, 0, count)
+        hkey = np.empty(n, dtype=np.float64)
+        hnode = np.empty(n, dtype=np.int32)
+        pos = np.full(n, -1, dtype=np.int32)
+        size = _seed_from_stamp(stamp, sweeps - 1, dist, hkey, hnode, pos)
+        relax = _ordered_relax(w, rows, cols, off, target, dist, succ, hkey, hnode, pos, size)
     return sweeps, relax
 
 
@@ -481,8 +496,9 @@ class IncrementalBellmanFord:
         self.weights = labels.weights.copy()
         self.distance = labels.distance.copy()
         self.successor = labels.successor.copy()
-        self._queue = np.empty(n, dtype=np.int32)
-        self._inq = np.zeros(n, dtype=np.bool_)
+        self._hkey = np.empty(n, dtype=np.float64)
+        self._hnode = np.empty(n, dtype=np.int32)
+        self._pos = np.full(n, -1, dtype=np.int32)
         self._mark = np.zeros(n, dtype=np.bool_)
         self._stack = np.empty(n, dtype=np.int32)
         self.relaxations = 0
@@ -515,37 +531,22 @@ class IncrementalBellmanFord:
     def _repair(self, rose: NDArray[np.int32], fell: NDArray[np.int32]) -> None:
         rows, cols, off = self._rows, self._cols, self._off
         dist, succ, w = self.distance, self.successor, self.weights
-        count = 0
+        size = 0
         inval = 0
         if rose.size:
             inval = _invalidate_subtrees(
                 rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark
             )
             self._mark[self._stack[:inval]] = False
-            count = _reseed(
-                w,
-                rows,
-                cols,
-                off,
-                self.target,
-                dist,
-                succ,
-                self._stack,
-                inval,
-                self._queue,
-                self._inq,
-                0,
-                0,
+            size = _reseed(
+                w, rows, cols, off, self.target, dist, succ, self._stack, inval, self._hkey, self._hnode, self._pos, 0
             )
         if fell.size:
             # A fallen cell offers a cheaper entry to its neighbours: queue it.
-            fresh = fell[~self._inq[fell] & (dist[fell] < _INF)]
-            self._queue[count : count + fresh.size] = fresh
-            self._inq[fresh] = True
-            count += fresh.size
+            size = _queue_cells(dist, fell, self._hkey, self._hnode, self._pos, size)
         self.relaxations = int(
-            _queue_relax(
-                w, rows, cols, off, self.target, dist, succ, self._queue, self._inq, 0, count
+            _ordered_relax(
+                w, rows, cols, off, self.target, dist, succ, self._hkey, self._hnode, self._pos, size
             )
         )
         self.invalidated = int(inval)

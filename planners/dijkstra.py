@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 
 from uavthreat_env.grid import Grid
 
+from ._heap import heap_pop, heap_push
 from .bellman_ford import Labels, _check_weights, _grid_args
 
 __all__ = ["dijkstra_cost_to_go"]
@@ -22,62 +23,19 @@ _INF = np.inf
 
 
 @numba.njit(cache=True)
-def _sift_up(heap, pos, key, k):
-    node = heap[k]
-    kv = key[node]
-    while k > 0:
-        parent = (k - 1) >> 1
-        pn = heap[parent]
-        if key[pn] <= kv:
-            break
-        heap[k] = pn
-        pos[pn] = k
-        k = parent
-    heap[k] = node
-    pos[node] = k
+def _dijkstra(w, rows, cols, off, target, stop_at, dist, succ, hkey, hnode, pos, done):
+    """Settle cells in order of D from the target; stop after settling ``stop_at`` (>= 0).
 
-
-@numba.njit(cache=True)
-def _sift_down(heap, pos, key, k, size):
-    node = heap[k]
-    kv = key[node]
-    while True:
-        child = 2 * k + 1
-        if child >= size:
-            break
-        if child + 1 < size and key[heap[child + 1]] < key[heap[child]]:
-            child += 1
-        cn = heap[child]
-        if key[cn] >= kv:
-            break
-        heap[k] = cn
-        pos[cn] = k
-        k = child
-    heap[k] = node
-    pos[node] = k
-
-
-@numba.njit(cache=True)
-def _dijkstra(w, rows, cols, off, target, stop_at, dist, succ):
-    """Settle cells in order of D from the target; stop after settling ``stop_at`` (>= 0)."""
-    n = rows * cols
+    ``hkey`` (n,) float64 and ``hnode`` (n,) int32 are scratch, ``pos`` (n,) int32 all -1,
+    ``done`` (n,) bool all False.
+    """
     ndir = off.shape[1]
-    heap = np.empty(n, dtype=np.int32)
-    pos = np.full(n, -1, dtype=np.int32)  # -1 never queued, -2 settled
-    size = 0
     dist[target] = 0.0
-    heap[0] = target
-    pos[target] = 0
-    size = 1
+    size = heap_push(hkey, hnode, pos, 0, target, 0.0)
     settled = 0
     while size > 0:
-        u = heap[0]
-        size -= 1
-        if size > 0:
-            heap[0] = heap[size]
-            pos[heap[0]] = 0
-            _sift_down(heap, pos, dist, 0, size)
-        pos[u] = -2
+        u, size = heap_pop(hkey, hnode, pos, size)
+        done[u] = True
         settled += 1
         if u == stop_at:
             break
@@ -93,19 +51,12 @@ def _dijkstra(w, rows, cols, off, target, stop_at, dist, succ):
             if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
                 continue
             i = nr * cols + nc
-            p = pos[i]
-            if p == -2:
+            if done[i]:
                 continue
             if cand < dist[i]:
                 dist[i] = cand
                 succ[i] = u
-                if p == -1:
-                    heap[size] = i
-                    pos[i] = size
-                    size += 1
-                    _sift_up(heap, pos, dist, size - 1)
-                else:
-                    _sift_up(heap, pos, dist, p)
+                size = heap_push(hkey, hnode, pos, size, i, cand)
     return settled
 
 
@@ -124,5 +75,10 @@ def dijkstra_cost_to_go(
     n = grid.n_cells
     dist = np.full(n, _INF)
     succ = np.full(n, -1, dtype=np.int32)
-    settled = _dijkstra(w, rows, cols, off, target, stop, dist, succ)
+    # scratch allocated here, not in the kernel, so memory profilers see it
+    hkey = np.empty(n, dtype=np.float64)
+    hnode = np.empty(n, dtype=np.int32)
+    pos = np.full(n, -1, dtype=np.int32)
+    done = np.zeros(n, dtype=np.bool_)
+    settled = _dijkstra(w, rows, cols, off, target, stop, dist, succ, hkey, hnode, pos, done)
     return Labels(dist, succ, w.copy(), target, grid, 0, int(settled))

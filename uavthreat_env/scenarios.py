@@ -247,6 +247,7 @@ def random_areas(
     n_uavs: int = 1,
     walls: bool = False,
     cell_size: float = 1.0,
+    texture: str = "cell",
 ) -> Scenario:
     """A seeded map of ``k`` random elliptic threat areas in the manner of §8, on any grid.
 
@@ -274,6 +275,10 @@ def random_areas(
     walls : bool
     cell_size : float
         [m]
+    texture : {"cell", "area"}
+        ``"cell"``: every cell of an area draws its own uniform P(S_i) (a rough map, whose
+        least-cost routes zigzag between cells); ``"area"``: one uniform draw per area,
+        shared by its cells (smooth areas of constant risk).
     """
     g = _make_grid(grid, rows, cols, cell_size)
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
@@ -288,6 +293,8 @@ def random_areas(
         raise ScenarioError(
             f"p_max={p_max!r} must lie in (0, 1]; use walls=True for impassable areas."
         )
+    if texture not in ("cell", "area"):
+        raise ScenarioError(f"texture={texture!r} is unknown: use 'cell' or 'area'.")
     rng = _rng(seed)
     xmin, xmax, ymin, ymax = g.extent
     side = min(xmax - xmin, ymax - ymin)
@@ -297,6 +304,8 @@ def random_areas(
         a, b = rng.uniform(0.05 * side, 0.2 * side, size=2)
         angle = rng.uniform(0.0, math.pi)
         lo, hi = (1.0, 1.0) if walls else (0.0, p_max)
+        if texture == "area" and not walls:
+            lo = hi = float(min(rng.uniform(0.0, p_max), np.nextafter(1.0, 0.0)))
         areas.append(
             ThreatArea(
                 (cx, cy), (max(a, 0.5 * g.cell_size), max(b, 0.5 * g.cell_size)), angle, lo, hi

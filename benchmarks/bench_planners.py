@@ -1,0 +1,176 @@
+"""Planner benchmark: plan_path against scipy.sparse.csgraph and a compiled C++ Dijkstra.
+
+Single-source minimum-risk planning (weights Eq. 7 with c = 0.1, 5 random threat areas of
+§8-style uniform P(S_i)) on square-8 30x30, 300x300, 1000x1000 and hex 1000x1000, with the
+areas' P(S_i) drawn per cell ("cell" texture, rough) and once per area ("area", smooth). For each
+map, in the same run and interleaved: ``planners.plan_path`` (Bellman-Ford and Dijkstra),
+scipy (CSR build with numpy + ``csgraph.dijkstra`` solve), and a C++ Dijkstra on the implicit
+grid (``benchmarks/cpp/grid_dijkstra.cpp``, built with g++ -O3 if g++ is present). Times are
+the median of ``--repeats`` runs; memory is the tracemalloc peak of one plan_path call per
+cell. Also the first call in a fresh process with a warm numba cache.
+
+    python benchmarks/bench_planners.py [--repeats 5] [--sizes 30,300,1000] [--no-cpp]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+from planners import link_weights, plan_path
+from uavthreat_env.scenarios import random_areas
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def scipy_build(grid, w):
+    """CSR of the reversed §5.1 digraph (edge j -> i of weight w[j]) built with numpy."""
+    n = grid.n_cells
+    r, c = np.divmod(np.arange(n), grid.cols)
+    srcs, dsts = [], []
+    for k in range(grid.max_degree):
+        off = grid.offsets[r % 2, k]
+        nr, nc = r + off[:, 0], c + off[:, 1]
+        ok = (nr >= 0) & (nr < grid.rows) & (nc >= 0) & (nc < grid.cols)
+        j = (nr * grid.cols + nc)[ok]
+        i = np.arange(n)[ok]
+        fin = np.isfinite(w[j])
+        srcs.append(j[fin])
+        dsts.append(i[fin])
+    src = np.concatenate(srcs)
+    dst = np.concatenate(dsts)
+    return sp.csr_matrix((w[src], (src, dst)), shape=(n, n))
+
+
+def scipy_solve(mat, target):
+    return csgraph.dijkstra(mat, directed=True, indices=target)
+
+
+def build_cpp():
+    if shutil.which("g++") is None:
+        return None
+    exe = os.path.join(tempfile.gettempdir(), "uavthreat_grid_dijkstra")
+    src = os.path.join(HERE, "cpp", "grid_dijkstra.cpp")
+    if not os.path.exists(exe) or os.path.getmtime(exe) < os.path.getmtime(src):
+        subprocess.run(["g++", "-O3", "-march=native", "-std=c++17", "-o", exe, src], check=True)
+    return exe
+
+
+def run_cpp(exe, grid, w, origin, target, repeats):
+    with tempfile.NamedTemporaryFile(suffix=".bin", delete=False) as f:
+        hdr = np.array([grid.rows, grid.cols, grid.max_degree, target, repeats], dtype=np.int32)
+        f.write(hdr.tobytes())
+        f.write(np.ascontiguousarray(grid.offsets, dtype=np.int32).tobytes())
+        f.write(np.ascontiguousarray(w, dtype=np.float64).tobytes())
+        name = f.name
+    try:
+        out = subprocess.run([exe, name, str(origin)], check=True, capture_output=True, text=True).stdout
+    finally:
+        os.unlink(name)
+    secs, dist = out.split()
+    return float(secs), float(dist)
+
+
+def peak_bytes(fn):
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    fn()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak - base
+
+
+def first_call_seconds():
+    code = (
+        "import time; t0 = time.perf_counter();"
+        "from planners import plan_path; from uavthreat_env.scenarios import paper_section8;"
+        "s = paper_section8(); t1 = time.perf_counter();"
+        "plan_path(s.risk, s.origin, s.target); t2 = time.perf_counter();"
+        "plan_path(s.risk, s.origin, s.target, method='dijkstra'); t3 = time.perf_counter();"
+        "print(t1 - t0, t2 - t1, t3 - t2)"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # warm the cache
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    return [float(x) for x in out.split()]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--sizes", default="30,300,1000")
+    ap.add_argument("--hex", type=int, default=1000, help="side of the hex map (0 to skip)")
+    ap.add_argument("--no-cpp", action="store_true")
+    ap.add_argument("--c", type=float, default=0.1)
+    args = ap.parse_args(argv)
+
+    cases = [("square-8", int(s), "cell") for s in args.sizes.split(",")]
+    big = max(int(s) for s in args.sizes.split(","))
+    cases.append(("square-8", big, "area"))
+    if args.hex:
+        cases += [("hex", args.hex, "cell"), ("hex", args.hex, "area")]
+    exe = None if args.no_cpp else build_cpp()
+
+    print("| map | plan_path BF [ms] | plan_path Dijkstra [ms] | scipy build + solve [ms] | C++ Dijkstra [ms] "
+          "| scipy / BF | C++ / BF | BF sweeps + queue updates | BF peak [B/cell] |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for kind, side, texture in cases:
+        grid_kind = "square8" if kind == "square-8" else "hex"
+        sc = random_areas(side, side, k=5, seed=0, grid=grid_kind, texture=texture)
+        risk, grid = sc.risk, sc.grid
+        o, t = sc.origin_cell, sc.target_cell
+        w = link_weights(risk, args.c)
+        plan_path(risk, o, t, c=args.c)  # compile / load the cache
+        plan_path(risk, o, t, c=args.c, method="dijkstra")
+        bf, dj, sb = [], [], []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            path = plan_path(risk, o, t, c=args.c)
+            bf.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            pd = plan_path(risk, o, t, c=args.c, method="dijkstra")
+            dj.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            dist = scipy_solve(scipy_build(grid, link_weights(risk, args.c)), t)
+            sb.append(time.perf_counter() - t0)
+        assert abs(path.cost - dist[o]) <= 1e-9 * max(1.0, dist[o]), (path.cost, dist[o])
+        assert abs(pd.cost - dist[o]) <= 1e-9 * max(1.0, dist[o])
+        cpp = "n/a"
+        cpp_ratio = "n/a"
+        if exe:
+            secs, d_cpp = run_cpp(exe, grid, w, o, t, args.repeats)
+            assert abs(d_cpp - dist[o]) <= 1e-9 * max(1.0, dist[o])
+            cpp = f"{secs * 1e3:.1f}"
+            cpp_ratio = f"{secs / statistics.median(bf):.2f}"
+        mem = peak_bytes(lambda: plan_path(risk, o, t, c=args.c)) / grid.n_cells
+        lab = path.labels
+        m_bf, m_dj, m_sp = (statistics.median(x) * 1e3 for x in (bf, dj, sb))
+        print(
+            f"| {kind} {side}x{side} {texture} | {m_bf:.2f} | {m_dj:.2f} | {m_sp:.1f} | {cpp} | {m_sp / m_bf:.1f} | {cpp_ratio} "
+            f"| {lab.sweeps} + {lab.relaxations} | {mem:.0f} |"
+        )
+    imp, first_bf, first_dj = first_call_seconds()
+    print()
+    print(f"Fresh process, warm numba cache: imports + §8 map {imp * 1e3:.0f} ms, first plan_path "
+          f"Bellman-Ford {first_bf * 1e3:.0f} ms, first Dijkstra {first_dj * 1e3:.0f} ms.")
+    try:
+        from bench_heading import bench_heading  # issue 7: heading-aware planning
+
+        print()
+        bench_heading()
+    except ImportError:
+        pass
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""An indexed binary min-heap of cells with their keys stored inline, for numba kernels.
+
+``hkey[:size]`` / ``hnode[:size]`` hold the keys and cell ids in heap order; ``pos[cell]`` is
+the cell's slot, or -1 when it is not queued. Keeping the keys inline (rather than reading
+them from the label array through the cell id) makes sifting touch contiguous memory,
+about 1.6x faster on 10^6 cells. :func:`heap_push` of a queued cell with a smaller key is a
+decrease-key. Used by Dijkstra and by the label-ordered phase of Bellman-Ford; one
+implementation for both.
+"""
+
+from __future__ import annotations
+
+import numba
+
+
+@numba.njit(cache=True, inline="always")
+def heap_push(hkey, hnode, pos, size, node, key):
+    """Insert ``node`` with ``key``, or lower its key if queued; returns the new size."""
+    p = pos[node]
+    if p < 0:
+        p = size
+        size += 1
+    while p > 0:
+        parent = (p - 1) >> 1
+        if hkey[parent] <= key:
+            break
+        hkey[p] = hkey[parent]
+        hnode[p] = hnode[parent]
+        pos[hnode[p]] = p
+        p = parent
+    hkey[p] = key
+    hnode[p] = node
+    pos[node] = p
+    return size
+
+
+@numba.njit(cache=True, inline="always")
+def heap_pop(hkey, hnode, pos, size):
+    """Remove the cell of least key; returns ``(cell, new size)``; ``pos[cell]`` becomes -1."""
+    u = hnode[0]
+    pos[u] = -1
+    size -= 1
+    if size > 0:
+        key = hkey[size]
+        node = hnode[size]
+        k = 0
+        while True:
+            child = 2 * k + 1
+            if child >= size:
+                break
+            if child + 1 < size and hkey[child + 1] < hkey[child]:
+                child += 1
+            if hkey[child] >= key:
+                break
+            hkey[k] = hkey[child]
+            hnode[k] = hnode[child]
+            pos[hnode[k]] = k
+            k = child
+        hkey[k] = key
+        hnode[k] = node
+        pos[node] = k
+    return u, size
