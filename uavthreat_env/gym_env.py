@@ -1,0 +1,384 @@
+"""Single-UAV Gymnasium environments over the simulation core (issue 3).
+
+* :class:`UAVThreatEnv` — a ``gymnasium.Env`` with one UAV (one episode of
+  :class:`~uavthreat_env.sim.BatchSim`, B = 1, m = 1).
+* :class:`UAVThreatVectorEnv` — a ``gymnasium.vector.VectorEnv`` of ``num_envs`` such episodes
+  stepped together by one ``BatchSim`` (B = ``num_envs``): the registered ``vector_entry_point``,
+  so ``gymnasium.make_vec("uavthreat/UAVThreat-v0", num_envs=N)`` runs the batched simulator.
+
+Both share the spaces, observations and rules of the PettingZoo environment
+(:class:`uavthreat_env.env.UAVThreatParallelEnv`); the dynamics are the simulator's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from . import render as _render
+from .env import RENDER_MODES, check_action
+from .observations import check_observation, observation_space, observations
+from .scenario import Scenario
+from .sim import BatchSim, SimError, resolve_scenario
+
+__all__ = ["UAVThreatEnv", "UAVThreatVectorEnv"]
+
+
+def _make_sim(
+    scenario, n_envs: int, max_cycles, reward_kwargs: dict, scenario_kwargs, draw_all: bool = False
+):
+    sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
+    return BatchSim(
+        sc, n_envs, 1, max_cycles=max_cycles, draw_all_threats=draw_all, **reward_kwargs
+    )
+
+
+class UAVThreatEnv(gym.Env):
+    """One UAV flies from the origin to the target across a map of latent threats (paper §3, §8).
+
+    ## Action Space
+    ``Discrete(D)``, D = ``grid.max_degree``: action k moves to ``grid.neighbors[cell, k]``.
+    Moves off the grid or into a cell of belief P(S) = 1 are masked (``"action_mask"`` and
+    :meth:`action_masks`); a masked move leaves the UAV in its cell, exposed again, with
+    ``info["invalid_move"] = True``. An action outside the space or of the wrong type raises.
+
+    ## Observation Space
+    ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``; ``observation="grid"``
+    is a (4, rows, cols) float32 image (belief P(S), own cell, teammates (none), target),
+    ``observation="local"`` a k x k belief window plus the relative target vector.
+
+    ## Rewards
+    +1 on reaching the target, ``-step_cost`` per step.
+
+    ## Episode End
+    Terminated when the UAV reaches the target or is neutralised (P(S_i) of Eq. 2 per entered
+    cell, the origin included; threats drawn once per episode); truncated after ``max_cycles``
+    steps. A UAV lost in the origin at reset is reported terminated by the first step.
+    ``info`` has ``reached``, ``neutralised``, ``detected``, ``exposure``, ``invalid_move``,
+    ``report`` and ``action_mask``.
+
+    ## Arguments
+    ``scenario`` (Scenario or registered name), ``max_cycles``, ``render_mode``
+    (``"human"``, ``"rgb_array"``, ``"ansi"``), ``observation``, ``local_size``, ``step_cost``,
+    ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
+    ``show_truth``, ``scenario_kwargs``.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}
+
+    def __init__(
+        self,
+        scenario: Scenario | str = "paper",
+        max_cycles: int | None = None,
+        render_mode: str | None = None,
+        observation: str = "grid",
+        local_size: int = 7,
+        step_cost: float = 0.0,
+        threat_speed: float | None = None,
+        report_every: int | None = None,
+        report_p_detect: float = 0.9,
+        report_p_false_alarm: float = 0.1,
+        show_truth: bool = False,
+        scenario_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode={render_mode!r} is unknown: use None or one of {RENDER_MODES}."
+            )
+        self.render_mode = render_mode
+        self.observation_kind, self.local_size = check_observation(observation, local_size)
+        kw = dict(
+            threat_speed=threat_speed,
+            report_every=report_every,
+            report_p_detect=report_p_detect,
+            report_p_false_alarm=report_p_false_alarm,
+            step_cost=step_cost,
+        )
+        self._sim = _make_sim(
+            scenario, 1, max_cycles, kw, scenario_kwargs, draw_all=bool(show_truth)
+        )
+        self.show_truth = bool(show_truth)
+        grid = self._sim.grid
+        self.observation_space = observation_space(self.observation_kind, grid, self.local_size)
+        self.action_space = spaces.Discrete(grid.max_degree)
+        self._one = np.zeros(1, dtype=np.int64)
+        self._advance = np.ones(1, dtype=bool)
+        self._trail: list[int] = []
+        self._window: _render.HumanWindow | None = None
+        self._mask = np.ones(grid.max_degree, dtype=np.int8)
+
+    @property
+    def sim(self) -> BatchSim:
+        return self._sim
+
+    def _get_obs(self) -> dict[str, NDArray]:
+        obs, mask = observations(
+            self._sim, self._one, self._one, self.observation_kind, self.local_size
+        )
+        self._mask = mask[0]
+        return {"observation": obs[0], "action_mask": mask[0]}
+
+    def _get_info(self, invalid: bool = False, report: bool = False) -> dict[str, Any]:
+        s = self._sim
+        return {
+            "reached": bool(s.arrived[0, 0]),
+            "neutralised": bool(s.neutralised[0, 0]),
+            "detected": bool(s.detected[0, 0]),
+            "exposure": float(s.exposure[0, 0]),
+            "invalid_move": invalid,
+            "report": report,
+            "action_mask": self._mask.copy(),
+        }
+
+    def action_masks(self) -> NDArray[np.bool_]:
+        """Legal moves now, (D,) bool (the interface of sb3-contrib's MaskablePPO)."""
+        return self._mask.astype(bool)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        # the simulator draws from its own generator, seeded from the env's np_random
+        self._sim.reset(
+            self.np_random if seed is not None or not hasattr(self, "_seeded") else None
+        )
+        self._seeded = True
+        self._trail = [int(self._sim.position[0, 0])]
+        obs = self._get_obs()
+        info = self._get_info(report=bool(self._sim.map_id[0] != 0))
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        if self._sim.done[0]:
+            raise SimError("the episode has ended: call reset() before step().")
+        a = check_action("the UAV", action, self.action_space.n)
+        res = self._sim._step(np.full((1, 1), a, dtype=np.int64), self._advance)
+        self._trail.append(int(self._sim.position[0, 0]))
+        obs = self._get_obs()
+        info = self._get_info(bool(res.invalid_move[0, 0]), bool(res.report[0]))
+        if self.render_mode == "human":
+            self.render()
+        return (
+            obs,
+            float(res.reward[0, 0]),
+            bool(res.terminated[0, 0]),
+            bool(res.truncated[0, 0]),
+            info,
+        )
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode: pass render_mode= to the constructor."
+            )
+            return None
+        s = self._sim
+        ps = s.belief_p_kill_of(0)
+        if self.render_mode == "ansi":
+            return _render.ansi_frame(s.grid, ps, s.position[0], s.active[0], s.target, s.origin)
+        threats = s.true_threats(0) if self.show_truth else None
+        frame = _render.rgb_frame(
+            s.grid, ps, s.position[0], s.active[0], s.target, s.origin, [self._trail], threats
+        )
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = _render.HumanWindow(fps=self.metadata["render_fps"])
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+
+class UAVThreatVectorEnv(VectorEnv):
+    """``num_envs`` single-UAV episodes stepped together by one :class:`BatchSim` (B = num_envs).
+
+    Same spaces, rewards and endings as :class:`UAVThreatEnv`. ``autoreset_mode`` is
+    ``AutoresetMode.NEXT_STEP`` (Gymnasium's default: the step after an episode ends resets it
+    and ignores its action) or ``AutoresetMode.SAME_STEP`` (finished episodes are reset in the
+    same step; their last observation is in ``infos["final_obs"]`` and their info in
+    ``infos["final_info"]``). ``infos`` holds arrays per key with the boolean ``"_key"`` masks.
+    ``render_mode="rgb_array"`` renders every sub-environment (a tuple of frames).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: Scenario | str = "paper",
+        max_cycles: int | None = None,
+        render_mode: str | None = None,
+        observation: str = "grid",
+        local_size: int = 7,
+        step_cost: float = 0.0,
+        threat_speed: float | None = None,
+        report_every: int | None = None,
+        report_p_detect: float = 0.9,
+        report_p_false_alarm: float = 0.1,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        scenario_kwargs: dict[str, Any] | None = None,
+        show_truth: bool = False,
+    ) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(
+                f"render_mode={render_mode!r} is not supported by the vector env: use None or 'rgb_array'."
+            )
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(
+                f"autoreset_mode={autoreset_mode!r} is not supported: use AutoresetMode.NEXT_STEP or SAME_STEP."
+            ) from None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(
+                f"autoreset_mode={mode} is not supported: use AutoresetMode.NEXT_STEP or SAME_STEP."
+            )
+        self.autoreset_mode = mode
+        self.metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": mode}
+        self.render_mode = render_mode
+        self.observation_kind, self.local_size = check_observation(observation, local_size)
+        kw = dict(
+            threat_speed=threat_speed,
+            report_every=report_every,
+            report_p_detect=report_p_detect,
+            report_p_false_alarm=report_p_false_alarm,
+            step_cost=step_cost,
+        )
+        if (
+            isinstance(num_envs, bool)
+            or not isinstance(num_envs, (int, np.integer))
+            or num_envs < 1
+        ):
+            raise ValueError(f"num_envs={num_envs!r} must be an int >= 1.")
+        self.num_envs = int(num_envs)
+        self._sim = _make_sim(
+            scenario, self.num_envs, max_cycles, kw, scenario_kwargs, draw_all=bool(show_truth)
+        )
+        self.show_truth = bool(show_truth)
+        grid = self._sim.grid
+        self.single_observation_space = observation_space(
+            self.observation_kind, grid, self.local_size
+        )
+        self.single_action_space = spaces.Discrete(grid.max_degree)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._episodes = np.arange(self.num_envs, dtype=np.int64)
+        self._uavs = np.zeros(self.num_envs, dtype=np.int64)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._all = np.ones(self.num_envs, dtype=bool)
+
+    @property
+    def sim(self) -> BatchSim:
+        return self._sim
+
+    def _get_obs(self) -> dict[str, NDArray]:
+        obs, mask = observations(
+            self._sim, self._episodes, self._uavs, self.observation_kind, self.local_size
+        )
+        return {"observation": obs, "action_mask": mask}
+
+    def _get_info(self, obs, invalid=None, report=None) -> dict[str, Any]:
+        s = self._sim
+        B = self.num_envs
+        info = {
+            "reached": s.arrived[:, 0].copy(),
+            "neutralised": s.neutralised[:, 0].copy(),
+            "detected": s.detected[:, 0].copy(),
+            "exposure": s.exposure[:, 0].copy(),
+            "invalid_move": np.zeros(B, dtype=bool) if invalid is None else invalid.copy(),
+            "report": np.zeros(B, dtype=bool) if report is None else report.copy(),
+            "action_mask": obs["action_mask"].copy(),
+        }
+        for key in list(info):
+            info["_" + key] = np.ones(B, dtype=bool)
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise ValueError(
+                f"seed={seed!r}: give one int (the episodes share one simulator stream) or None."
+            )
+        self._sim.reset(
+            self.np_random if seed is not None or not hasattr(self, "_seeded") else None
+        )
+        self._seeded = True
+        self._autoreset[:] = False
+        obs = self._get_obs()
+        return obs, self._get_info(obs, report=self._sim.map_id != 0)
+
+    def step(self, actions):
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
+            raise SimError(
+                f"actions has shape {a.shape} and dtype {a.dtype}: give ({self.num_envs},) int directions "
+                f"in [0, {self.single_action_space.n})."
+            )
+        a = a.astype(np.int64).reshape(self.num_envs, 1)
+        sim = self._sim
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
+            sim.reset_episodes(self._autoreset.copy())
+            advance = ~self._autoreset
+        else:
+            advance = self._all
+        check = advance[:, None] & sim.active
+        bad = check & ((a < 0) | (a >= sim.max_degree))
+        if bad.any():
+            b = int(np.argwhere(bad)[0, 0])
+            raise SimError(
+                f"actions[{b}]={int(a[b, 0])} is outside Discrete({sim.max_degree}): give an int in range."
+            )
+        a = np.where(sim.active, a, 0)
+        res = sim._step(np.ascontiguousarray(a), advance)
+        rewards = res.reward[:, 0].copy()
+        term = res.terminated[:, 0].copy()
+        trunc = res.truncated[:, 0].copy()
+        obs = self._get_obs()
+        infos = self._get_info(obs, res.invalid_move[:, 0], res.report)
+        done = term | trunc
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            if done.any():
+                final_obs = np.full(self.num_envs, None, dtype=object)
+                for b in np.flatnonzero(done):
+                    final_obs[b] = {k: v[b].copy() for k, v in obs.items()}
+                infos["final_obs"] = final_obs
+                infos["_final_obs"] = done.copy()
+                infos["final_info"] = {
+                    k: v.copy() for k, v in infos.items() if k not in ("final_obs", "_final_obs")
+                }
+                infos["_final_info"] = done.copy()
+                sim.reset_episodes(done)
+                obs = self._get_obs()
+                fresh = self._get_info(obs)
+                for key, value in fresh.items():  # the reset episodes report their reset info
+                    if not key.startswith("_"):
+                        infos[key][done] = value[done]
+        else:
+            self._autoreset = done
+        return obs, rewards, term, trunc, infos
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        s = self._sim
+        return tuple(
+            _render.rgb_frame(
+                s.grid,
+                s.belief_p_kill_of(b),
+                s.position[b],
+                s.active[b],
+                s.target,
+                s.origin,
+                None,
+                s.true_threats(b) if self.show_truth else None,
+            )
+            for b in range(self.num_envs)
+        )
