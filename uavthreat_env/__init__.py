@@ -2,8 +2,26 @@
 scenarios and the multi-UAV simulation."""
 
 from .grid import Grid, GridError, HexGrid, SquareGrid
+from .registration import register_envs
 from .risk import RISK_MODELS, RiskMap, RiskMapError, occupancy_posterior
 from .scenario import MapEvent, Scenario, ScenarioError
+
+
+def parallel_env(**kwargs):
+    """The PettingZoo ParallelEnv (:class:`uavthreat_env.env.UAVThreatParallelEnv`)."""
+    from .env import parallel_env as _parallel_env  # lazy: keeps ``import uavthreat_env`` light
+
+    return _parallel_env(**kwargs)
+
+
+def env(**kwargs):
+    """The PettingZoo AEC env (``parallel_to_aec`` of :func:`parallel_env`)."""
+    from .env import env as _env
+
+    return _env(**kwargs)
+
+
+register_envs()
 
 __all__ = [
     "Grid",
@@ -17,4 +35,7 @@ __all__ = [
     "MapEvent",
     "Scenario",
     "ScenarioError",
+    "parallel_env",
+    "env",
+    "register_envs",
 ]
