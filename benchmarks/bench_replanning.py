@@ -1,0 +1,171 @@
+"""Replanning benchmark (issue 5): D* Lite and warm Bellman-Ford against a cold plan_path.
+
+Map: square-8 1000x1000, 5 random threat areas (``uavthreat_env.scenarios.random_areas``),
+origin (999, 999), target (0, 0). The UAV flies the cold plan and stands either at the cell
+of that path with the most risk within 10 cells (``threat``), a third of the way along it
+(``third``) or 20 cells after the origin (``early``); then a report changes every cell within
+radius 10 [cells] of the UAV:
+
+* ``rise``: P(S) = max(P(S), 0.5) there (a new threat on top of the UAV);
+* ``fall``: P(S) = 0 there (the threats near the UAV are gone).
+
+For each report, in the same run and interleaved, the replanning time from the UAV's cell of
+
+* cold ``plan_path`` on the new map (Bellman-Ford, and Dijkstra that stops at the UAV);
+* ``DStarLite.update(cells, p_kill)`` + ``plan(uav)`` (the planner has planned from the
+  origin and from the UAV's cell before the report);
+* ``IncrementalBellmanFord.update(cells, weights)`` + path from the UAV (+ ``path_from_cells``);
+* ``plan_path(..., labels=previous.labels)`` (the warm start through the public API).
+
+Times are medians over ``--repeats``; between repeats the report is undone (untimed), so every
+repeat replans the same change. Every replanned cost is checked against the cold cost.
+Ratios are cold time / incremental time, against the cold Bellman-Ford and the faster of the
+two cold planners (the issue's target: >= 10).
+
+    python benchmarks/bench_replanning.py [--size 1000] [--repeats 5] [--seed 0] [--c 0.1,0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import numpy as np
+
+from planners import DStarLite, IncrementalBellmanFord, link_weights, path_from_cells, plan_path
+from planners.weights import link_weights_of
+from uavthreat_env.scenarios import random_areas
+
+RADIUS = 10  # [cells]
+
+
+def disk(grid, centre: int, radius: int) -> np.ndarray:
+    """Flat ids of the cells whose centre is within ``radius`` cells of ``centre``'s."""
+    r0, c0 = divmod(centre, grid.cols)
+    dr, dc = np.mgrid[-radius : radius + 1, -radius : radius + 1]
+    inside = dr**2 + dc**2 <= radius**2
+    r, c = r0 + dr[inside], c0 + dc[inside]
+    ok = (r >= 0) & (r < grid.rows) & (c >= 0) & (c < grid.cols)
+    return (r[ok] * grid.cols + c[ok]).astype(np.int64)
+
+
+def pick_uav(risk, path) -> int:
+    """The cell of ``path`` (not its ends) with the most risk within RADIUS: a report there matters."""
+    best, best_sum = int(path.cells[len(path.cells) // 2]), -1.0
+    for cell in path.cells[RADIUS:-RADIUS:5]:
+        s = float(risk.p_kill[disk(risk.grid, int(cell), RADIUS)].sum())
+        if s > best_sum:
+            best, best_sum = int(cell), s
+    return best
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def run(size: int, repeats: int, seed: int, c: float, where: str, rows: list) -> None:
+    sc = random_areas(size, size, 5, seed=seed, grid="square8")
+    risk = sc.risk
+    grid = risk.grid
+    origin, target = sc.origin_cell, sc.target_cell
+    first = plan_path(risk, origin, target, c)
+    if where == "threat":
+        uav = pick_uav(risk, first)
+    else:
+        uav = int(first.cells[20 if where == "early" else len(first.cells) // 3])
+    cells = disk(grid, uav, RADIUS)
+    old_p = risk.p_kill[cells].copy()
+    reports = {"rise": np.maximum(old_p, 0.5), "fall": np.zeros_like(old_p)}
+
+    dstar = DStarLite(risk, target, c)
+    dstar.plan(origin)
+    dstar.plan(uav)
+    inc = IncrementalBellmanFord(grid, link_weights(risk, c), target)
+    before_uav = plan_path(risk, uav, target, c)
+
+    for kind, new_p in reports.items():
+        new_risk = risk.with_p_kill(cells, new_p)
+        times = {k: [] for k in ("cold_bf", "cold_dij", "dstar", "inc_bf", "warm_api")}
+        costs = {}
+        expanded = []
+        for _ in range(repeats):
+            t, p = timed(lambda: plan_path(new_risk, uav, target, c))  # noqa: B023
+            times["cold_bf"].append(t)
+            costs["cold_bf"] = p.cost
+            t, p = timed(lambda: plan_path(new_risk, uav, target, c, method="dijkstra"))  # noqa: B023
+            times["cold_dij"].append(t)
+            costs["cold_dij"] = p.cost
+
+            def dstar_replan():
+                dstar.update(cells, new_p)  # noqa: B023
+                return dstar.plan(uav)
+
+            t, p = timed(dstar_replan)
+            times["dstar"].append(t)
+            costs["dstar"] = p.cost
+            expanded.append(dstar.expanded)
+
+            def inc_replan():
+                inc.update(cells, link_weights_of(new_risk, cells, c))  # noqa: B023
+                return path_from_cells(new_risk, inc.path_from(uav), c)  # noqa: B023
+
+            t, p = timed(inc_replan)
+            times["inc_bf"].append(t)
+            costs["inc_bf"] = p.cost
+            t, p = timed(lambda: plan_path(new_risk, uav, target, c, labels=before_uav.labels))  # noqa: B023
+            times["warm_api"].append(t)
+            costs["warm_api"] = p.cost
+            # undo the report (untimed) so that the next repeat replans the same change
+            dstar.update(cells, old_p)
+            dstar.plan(uav)
+            inc.update(cells, link_weights_of(risk, cells, c))
+        ref = costs["cold_bf"]
+        ok = all(math.isclose(v, ref, rel_tol=1e-9, abs_tol=1e-12) for v in costs.values())
+        med = {k: statistics.median(v) * 1e3 for k, v in times.items()}  # [ms]
+        n_exp = int(statistics.median(expanded))
+        rows.append((c, where, kind, before_uav.cost, ref, med, n_exp, "yes" if ok else "NO"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--c", default="0.1,0", help="comma-separated values of the Eq. 7 constant")
+    args = ap.parse_args()
+    # compile every kernel once (numba cache) on a small map so no timing includes it
+    rows: list = []
+    cs = [float(x) for x in args.c.split(",")]
+    for c in cs:
+        run(40, 1, args.seed, c, "early", [])
+    for c in cs:
+        for where in ("threat", "third", "early"):
+            run(args.size, args.repeats, args.seed, c, where, rows)
+    n = args.size
+    print(
+        f"square-8 {n}x{n}, 5 random threat areas (seed {args.seed}), report within radius {RADIUS} "
+        f"of the UAV; median of {args.repeats} [ms]; ratio = cold time / incremental time\n"
+    )
+    print(
+        "| c | UAV | report | UAV cost before -> after | cold BF | cold Dijkstra | D* Lite "
+        "| ratio vs BF / best cold | warm BF (incremental) | ratio vs BF / best cold "
+        "| plan_path(labels=) | ratio vs BF | D* Lite expansions | same cost |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for c, where, kind, before, after, m, exp, ok in rows:
+        cold = m["cold_bf"]
+        best = min(cold, m["cold_dij"])
+        print(
+            f"| {c:g} | {where} | {kind} | {before:.2f} -> {after:.2f} | {cold:.1f} | {m['cold_dij']:.1f} "
+            f"| {m['dstar']:.2f} | {cold / m['dstar']:.0f}x / {best / m['dstar']:.0f}x "
+            f"| {m['inc_bf']:.1f} | {cold / m['inc_bf']:.1f}x / {best / m['inc_bf']:.2f}x "
+            f"| {m['warm_api']:.1f} | {cold / m['warm_api']:.1f}x | {exp} | {ok} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
