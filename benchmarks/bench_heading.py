@@ -13,6 +13,8 @@ the (cell, heading) states the turn cost does not exclude.
 
     python benchmarks/bench_heading.py [--size 1000] [--seed 1] [--repeats 3]
 
+runs the random-risk map of ``--seed`` and a map of impassable areas (seed + 2).
+
 The lead's ``benchmarks/bench_planners.py`` calls :func:`bench_heading`.
 """
 
@@ -47,16 +49,20 @@ def _median_time(fn, repeats: int):
     return statistics.median(times), out
 
 
-def bench_heading(size: int = 1000, seed: int = 1, repeats: int = 3, cs=(0.1, 0.0)) -> list[dict]:
+def bench_heading(
+    size: int = 1000, seed: int = 1, repeats: int = 3, cs=(0.1, 0.0), walls: bool = False
+) -> list[dict]:
     """Time heading-aware planning against the plain planner on one map; print a table.
 
+    ``walls=True`` makes the 5 areas impassable (P(S) = 1) instead of uniform random risk.
     Returns the rows (dicts) of the table.
     """
-    sc = random_areas(size, size, k=5, seed=seed, grid="square8")
+    sc = random_areas(size, size, k=5, seed=seed, grid="square8", walls=walls)
     risk, o, t = sc.risk, sc.origin, sc.target
     rows: list[dict] = []
+    kind = "impassable" if walls else "random-risk"
     print(
-        f"\nheading-aware planning, square-8 {size}x{size}, 5 random areas (seed {seed}), "
+        f"\nheading-aware planning, square-8 {size}x{size}, 5 {kind} areas (seed {seed}), "
         f"origin {o} -> target {t}; median of {repeats}"
     )
     header = f"{'c':>4}  {'planner':<34} {'time [ms]':>10} {'x plain BF':>10} {'states closed':>14} {'risk cost':>10} {'turns':>6}"
@@ -107,6 +113,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     bench_heading(args.size, args.seed, args.repeats)
+    bench_heading(args.size, args.seed + 2, args.repeats, walls=True)
 
 
 if __name__ == "__main__":
