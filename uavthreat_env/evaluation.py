@@ -661,7 +661,7 @@ def monte_carlo(
             if sim is None or sim.n_envs != b:
                 sim = BatchSim(sc, n_envs=b, n_uavs=m, max_cycles=max_cycles, seed=rng)
             else:
-                sim.reset()
+                sim.reset(seed=rng)  # continue the one stream of ``seed``, chunk after chunk
             for s in range(min(n_moves, max_cycles)):
                 n_active = int(np.count_nonzero(sim.active))
                 if n_active == 0:

@@ -18,6 +18,7 @@ from uavthreat_env.evaluation import (
     conditional_presence,
     exact_outcome,
     exact_report,
+    monte_carlo,
     wilson_interval,
 )
 
@@ -287,3 +288,108 @@ def test_wilson_interval__known_values_and_errors():
         wilson_interval(0, 0)
     with pytest.raises(EvaluationError, match="confidence=1.5"):
         wilson_interval(1, 2, confidence=1.5)
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+def walk_to_target(grid, o, t, rng, max_len=25) -> list[int]:
+    """A random walk from o stopped at its first visit of t (revisits other cells)."""
+    while True:
+        cells = [o]
+        while cells[-1] != t and len(cells) < max_len:
+            nb = grid.neighbors[cells[-1]]
+            cells.append(int(rng.choice(nb[nb >= 0])))
+        if cells[-1] == t:
+            return cells
+
+
+def assert_within_4_sigma(report, exact):
+    n = report.episodes
+    sigma = np.sqrt(np.maximum(exact * (1 - exact), 1e-12) / n)
+    assert np.all(np.abs(report.distribution - exact) <= 4 * sigma + 1e-12), (report.distribution, exact)
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 4), model=st.sampled_from(["latent", "independent", "general"]))
+def test_monte_carlo__within_4_sigma_of_exact_on_random_maps(seed, m, model):
+    rng = np.random.default_rng(seed)
+    grid = SquareGrid(3, 3)
+    if model == "general":
+        risk = random_general_risk(grid, rng)
+    else:
+        risk = RiskMap.from_kill_probability(grid, rng.uniform(0, 0.5, 9), model)
+    o, t = 0, 8
+    # paths that share cells, revisit cells, and may be identical
+    paths = [walk_to_target(grid, o, t, rng) for _ in range(m)]
+    if m > 1 and rng.random() < 0.5:
+        paths[1] = paths[0]
+    rep = monte_carlo(risk, paths, 20000, seed=int(rng.integers(2**31)), chunk_size=8192)
+    assert_within_4_sigma(rep, exact_outcome(risk, paths))
+    assert rep.counts.sum() == 20000
+
+
+def test_monte_carlo__section7_two_paths_match_by_hand():
+    # Same path: both arrive together (1 - p1); different paths: none arrive with p1 p2.
+    same = monte_carlo(SEC7, [UPPER, UPPER], 40000, seed=1)
+    assert same.counts[1] == 0
+    assert_within_4_sigma(same, np.array([0.1, 0.0, 0.9]))
+    diff = monte_carlo(SEC7, [UPPER, LOWER], 40000, seed=2)
+    assert_within_4_sigma(diff, np.array([0.02, 0.26, 0.72]))
+
+
+def test_monte_carlo__flight_time_and_exposure_match_exact_report():
+    rng = np.random.default_rng(7)
+    grid = SquareGrid(3, 4)
+    risk = random_general_risk(grid, rng)
+    paths = [walk_to_target(grid, 0, 11, rng) for _ in range(3)]
+    mc = monte_carlo(risk, paths, 30000, seed=3)
+    ex = exact_report(risk, paths)
+    assert mc.mean_flight_time == pytest.approx(ex.mean_flight_time, rel=0.02)
+    assert mc.mean_exposure == pytest.approx(ex.mean_exposure, rel=0.02)
+
+
+def test_monte_carlo__reproducible_from_seed_and_chunked():
+    risk = RiskMap.from_kill_probability(SquareGrid(3, 3), np.linspace(0, 0.4, 9))
+    paths = [[0, 4, 8], [0, 1, 5, 8], [0, 3, 7, 8]]
+    a = monte_carlo(risk, paths, 5000, seed=11, chunk_size=700)
+    b = monte_carlo(risk, paths, 5000, seed=11, chunk_size=700)
+    c = monte_carlo(risk, paths, 5000, seed=12, chunk_size=700)
+    assert a.counts.tolist() == b.counts.tolist()
+    assert a.counts.tolist() != c.counts.tolist()
+    assert a.chunk_size == 700 and a.seed == 11 and a.episodes == 5000
+    # a generator is consumed: two calls on one generator differ
+    g = np.random.default_rng(0)
+    assert monte_carlo(risk, paths, 2000, seed=g).counts.tolist() != monte_carlo(risk, paths, 2000, seed=g).counts.tolist()
+
+
+def test_monte_carlo__scenario_name_and_max_cycles():
+    from uavthreat_env.scenarios import make_scenario
+
+    sc = make_scenario("tiny")
+    detour = [sc.origin_cell] + [sc.grid.index(r, c) for r, c in [(1, 1), (2, 1), (3, 1), (4, 2), (4, 3), (4, 4), (3, 5), (2, 5), (1, 6), (0, 6)]]
+    rep = monte_carlo("tiny", [detour], 200, seed=0)
+    assert rep.p_all == 1.0 and rep.mean_flight_time == len(detour) - 1
+    cut = monte_carlo("tiny", [detour], 200, seed=0, max_cycles=5)  # time limit before the target
+    assert cut.p_all == 0.0 and cut.mean_flight_time == 5
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"episodes": 0}, "episodes=0"),
+        ({"episodes": 10, "chunk_size": 0}, "chunk_size=0"),
+        ({"episodes": 10, "paths": [[0, 1, 2], [1, 2]]}, "start at the origin"),
+        ({"episodes": 10, "paths": [[0, 1, 2, 1, 2]]}, "before its last cell"),
+        ({"episodes": 10, "max_cycles": 0}, "max_cycles=0"),
+        ({"episodes": 10, "risk_or_scenario": 3}, "not a RiskMap, a Scenario"),
+    ],
+)
+def test_monte_carlo__bad_arguments_raise(kwargs, match):
+    args = {"risk_or_scenario": SEC7, "paths": [UPPER], **kwargs}
+    with pytest.raises(EvaluationError, match=match):
+        monte_carlo(**args)
+
+
+def test_monte_carlo__impassable_cell_on_path_raises():
+    risk = RiskMap.from_kill_probability(SquareGrid(1, 3), [0.0, 1.0, 0.0])
+    with pytest.raises(EvaluationError, match="P\\(S\\) = 1"):
+        monte_carlo(risk, [[0, 1, 2]], 10)
