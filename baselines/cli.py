@@ -24,6 +24,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 COMMANDS: list[str] = [
     "baselines.plan_cmd",
     "baselines.demo",
+    "baselines.compare",
 ]
 
 

@@ -78,6 +78,7 @@ def static_examples(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
 
 #: The demo, in order. Later issues append their steps here.
 DEMO_STEPS: list[Callable[[FilePath, int], list[DemoSection]]] = [static_examples]
+DEMO_STEPS.append(__import__("baselines.compare", fromlist=["compare_demo_step"]).compare_demo_step)  # issue 4
 
 
 def run_demo(out: str | FilePath, seed: int = 0, steps: list | None = None) -> list[DemoSection]:
