@@ -27,9 +27,11 @@ cell, the paper's definition of a path, §2 and §4) and optimal among all simpl
 cutting a loop ``... a, i, ..., i, b ...`` to ``... a, i, b ...`` removes non-negative
 weights, and the single turn at ``i`` is never larger than the sum of the turns it replaces
 (angles between headings obey the triangle inequality). With a turn limit, an optimal walk
-may have to fly a loop to turn around (as a fixed-wing UAV does); such a walk is returned
-only when it is cheaper than every heading-feasible simple path (or none exists), and its
-``Path.cost`` / survival count the cells it enters twice twice.
+may have to fly a loop to turn around (as a fixed-wing UAV does). The result is then still
+optimal among all heading-feasible walks, hence never worse than the best simple path; it
+repeats a cell only when no simple path is as cheap (or, in an exact tie, by the order of
+the search). ``Path.cost`` and ``Path.survival`` (Eq. 3) count a cell entered twice twice,
+as independent entries.
 
 The kernel is Dijkstra's algorithm (binary heap) on the implicit state graph, made an A*
 search by a consistent heuristic: the plain cost-to-go of the cell (Bellman-Ford labels; the
