@@ -28,7 +28,7 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numba
 import numpy as np
@@ -45,6 +45,8 @@ __all__ = [
     "exact_report",
     "conditional_presence",
     "monte_carlo",
+    "evaluate_policy",
+    "Policy",
     "wilson_interval",
     "as_path_cells",
     "MAX_EXACT_STATES",
@@ -685,4 +687,124 @@ def monte_carlo(
         method="monte-carlo",
         seed=seed_value if isinstance(seed_value, (int, np.integer)) else None,
         chunk_size=chunk_size,
+    )
+
+
+# --------------------------------------------------------------------------- policies
+@runtime_checkable
+class Policy(Protocol):
+    """Anything with ``predict(observation, ...)``: a stable-baselines3 model, the reference
+    planner policy, a hand-written rule. ``predict`` returns an action or ``(action, state)``
+    as SB3 does; it is called with ``deterministic=True`` when it accepts that keyword."""
+
+    def predict(self, observation: Any, *args: Any, **kwargs: Any) -> Any: ...
+
+
+def _predict(policy: Any, observation: Any, deterministic: bool, use_kw: list[bool]) -> Any:
+    if use_kw[0]:
+        try:
+            out = policy.predict(observation, deterministic=deterministic)
+        except TypeError:
+            use_kw[0] = False  # e.g. predict(self, observation) without keywords
+            out = policy.predict(observation)
+    else:
+        out = policy.predict(observation)
+    if isinstance(out, tuple) and len(out) == 2:  # SB3: (action, recurrent state)
+        out = out[0]
+    if isinstance(out, np.ndarray) and out.size == 1:
+        out = out.reshape(()).astype(np.int64)
+    return out
+
+
+def evaluate_policy(
+    env_or_scenario: Any,
+    policy: Policy,
+    episodes: int,
+    seed: int | None = None,
+    *,
+    deterministic: bool = True,
+    progress: bool | None = None,
+    **env_kwargs: Any,
+) -> MissionReport:
+    """Play a policy through the PettingZoo environment and count arrivals (issue 3 model).
+
+    Parameters
+    ----------
+    env_or_scenario : ParallelEnv, Scenario or str
+        An environment of :mod:`uavthreat_env.env` (or anything with the ParallelEnv API and
+        its ``info`` keys ``reached`` and ``exposure``), or a scenario / registered name, for
+        which ``uavthreat_env.parallel_env(scenario=..., **env_kwargs)`` is built.
+    policy : Policy
+        Called once per agent and step on that agent's observation; the same policy flies
+        every UAV (decentralised execution).
+    episodes : int
+    seed : int, optional
+        Episode e is reset with a seed drawn from ``numpy.random.SeedSequence(seed)``, so the
+        report is reproducible whatever the environment's reset semantics.
+
+    Returns
+    -------
+    MissionReport
+        ``method = "policy"``; flight time = steps an agent was in ``env.agents``.
+    """
+    episodes = _check_count("episodes", episodes, "give the number of episodes to play")
+    if not callable(getattr(policy, "predict", None)):
+        raise EvaluationError(
+            f"policy={policy!r} has no predict(observation) method: give a stable-baselines3 model, "
+            "the reference policy or any object with predict()."
+        )
+    if isinstance(env_or_scenario, (Scenario, str)):
+        from .env import parallel_env
+
+        env = parallel_env(scenario=env_or_scenario, **env_kwargs)
+    else:
+        if env_kwargs:
+            raise EvaluationError(
+                f"environment options {sorted(env_kwargs)} apply only when a scenario is given, not an env."
+            )
+        env = env_or_scenario
+        if not all(hasattr(env, a) for a in ("reset", "step", "possible_agents")):
+            raise EvaluationError(
+                f"env_or_scenario={env_or_scenario!r} is not a ParallelEnv, a Scenario or a scenario name."
+            )
+    if seed is not None and (
+        isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+    ):
+        raise EvaluationError(f"seed={seed!r} must be None or an int >= 0.")
+    seeds = (
+        np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)
+        if seed is not None
+        else None
+    )
+    m = len(env.possible_agents)
+    counts = np.zeros(m + 1, dtype=np.int64)
+    steps = 0
+    exposure = 0.0
+    use_kw = [True]
+    bar = _progress_bar(progress, episodes, "policy")
+    try:
+        for e in range(episodes):
+            obs, infos = env.reset(seed=None if seeds is None else int(seeds[e]))
+            last = dict(infos)
+            while env.agents:
+                # a UAV lost in the origin at reset is in env.agents for one step, but does not fly
+                steps += sum(1 for a in env.agents if not last[a]["neutralised"])
+                actions = {a: _predict(policy, obs[a], deterministic, use_kw) for a in env.agents}
+                obs, _, _, _, infos = env.step(actions)
+                last.update(infos)
+            counts[sum(bool(last[a]["reached"]) for a in env.possible_agents)] += 1
+            exposure += sum(float(last[a]["exposure"]) for a in env.possible_agents)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return MissionReport(
+        counts / episodes,
+        episodes=episodes,
+        counts=counts,
+        mean_flight_time=steps / (episodes * m),
+        mean_exposure=exposure / (episodes * m),
+        method="policy",
+        seed=None if seed is None else int(seed),
     )

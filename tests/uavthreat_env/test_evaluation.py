@@ -16,6 +16,7 @@ from uavthreat_env.evaluation import (
     EvaluationError,
     MissionReport,
     conditional_presence,
+    evaluate_policy,
     exact_outcome,
     exact_report,
     monte_carlo,
@@ -305,11 +306,18 @@ def walk_to_target(grid, o, t, rng, max_len=25) -> list[int]:
 def assert_within_4_sigma(report, exact):
     n = report.episodes
     sigma = np.sqrt(np.maximum(exact * (1 - exact), 1e-12) / n)
-    assert np.all(np.abs(report.distribution - exact) <= 4 * sigma + 1e-12), (report.distribution, exact)
+    assert np.all(np.abs(report.distribution - exact) <= 4 * sigma + 1e-12), (
+        report.distribution,
+        exact,
+    )
 
 
 @settings(max_examples=8, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 4), model=st.sampled_from(["latent", "independent", "general"]))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    m=st.integers(1, 4),
+    model=st.sampled_from(["latent", "independent", "general"]),
+)
 def test_monte_carlo__within_4_sigma_of_exact_on_random_maps(seed, m, model):
     rng = np.random.default_rng(seed)
     grid = SquareGrid(3, 3)
@@ -358,14 +366,20 @@ def test_monte_carlo__reproducible_from_seed_and_chunked():
     assert a.chunk_size == 700 and a.seed == 11 and a.episodes == 5000
     # a generator is consumed: two calls on one generator differ
     g = np.random.default_rng(0)
-    assert monte_carlo(risk, paths, 2000, seed=g).counts.tolist() != monte_carlo(risk, paths, 2000, seed=g).counts.tolist()
+    assert (
+        monte_carlo(risk, paths, 2000, seed=g).counts.tolist()
+        != monte_carlo(risk, paths, 2000, seed=g).counts.tolist()
+    )
 
 
 def test_monte_carlo__scenario_name_and_max_cycles():
     from uavthreat_env.scenarios import make_scenario
 
     sc = make_scenario("tiny")
-    detour = [sc.origin_cell] + [sc.grid.index(r, c) for r, c in [(1, 1), (2, 1), (3, 1), (4, 2), (4, 3), (4, 4), (3, 5), (2, 5), (1, 6), (0, 6)]]
+    detour = [sc.origin_cell] + [
+        sc.grid.index(r, c)
+        for r, c in [(1, 1), (2, 1), (3, 1), (4, 2), (4, 3), (4, 4), (3, 5), (2, 5), (1, 6), (0, 6)]
+    ]
     rep = monte_carlo("tiny", [detour], 200, seed=0)
     assert rep.p_all == 1.0 and rep.mean_flight_time == len(detour) - 1
     cut = monte_carlo("tiny", [detour], 200, seed=0, max_cycles=5)  # time limit before the target
@@ -393,3 +407,50 @@ def test_monte_carlo__impassable_cell_on_path_raises():
     risk = RiskMap.from_kill_probability(SquareGrid(1, 3), [0.0, 1.0, 0.0])
     with pytest.raises(EvaluationError, match="P\\(S\\) = 1"):
         monte_carlo(risk, [[0, 1, 2]], 10)
+
+
+# --------------------------------------------------------------------------- policies
+class FollowPath:
+    """A policy flying fixed paths from the grid observation (own-cell channel 1)."""
+
+    def __init__(self, grid, path):
+        self.grid = grid
+        self.next = {a: b for a, b in zip(path[:-1], path[1:], strict=True)}
+
+    def predict(self, observation, deterministic=True):
+        cell = int(np.argmax(observation["observation"][1]))
+        return np.array(self.grid.direction_between(cell, self.next[cell])), None
+
+
+def test_evaluate_policy__path_policy_matches_exact_outcome():
+    from uavthreat_env.scenario import Scenario
+
+    grid = SquareGrid(3, 3)
+    risk = RiskMap.from_kill_probability(grid, [0, 0.3, 0, 0.2, 0.4, 0.1, 0, 0.2, 0], "latent")
+    sc = Scenario(grid, risk, (0, 0), (2, 2), n_uavs=2)
+    path = [0, 1, 4, 5, 8]
+    rep = evaluate_policy(sc, FollowPath(grid, path), 3000, seed=5)
+    assert rep.method == "policy" and rep.episodes == 3000
+    assert_within_4_sigma(rep, exact_outcome(risk, [path, path]))
+    ex = exact_report(risk, [path, path])
+    assert rep.mean_flight_time == pytest.approx(ex.mean_flight_time, rel=0.03)
+    again = evaluate_policy(sc, FollowPath(grid, path), 300, seed=5)
+    assert (
+        again.counts.tolist()
+        == evaluate_policy(sc, FollowPath(grid, path), 300, seed=5).counts.tolist()
+    )
+
+
+def test_evaluate_policy__bad_arguments_raise():
+    from uavthreat_env.scenario import Scenario
+
+    grid = SquareGrid(3, 3)
+    sc = Scenario(grid, RiskMap.from_kill_probability(grid, 0.0), (0, 0), (2, 2))
+    with pytest.raises(EvaluationError, match="no predict"):
+        evaluate_policy(sc, object(), 10)
+    with pytest.raises(EvaluationError, match="episodes=0"):
+        evaluate_policy(sc, FollowPath(grid, [0, 4, 8]), 0)
+    with pytest.raises(EvaluationError, match="not a ParallelEnv"):
+        evaluate_policy(42, FollowPath(grid, [0, 4, 8]), 1)
+    with pytest.raises(EvaluationError, match="seed=-1"):
+        evaluate_policy(sc, FollowPath(grid, [0, 4, 8]), 1, seed=-1)
