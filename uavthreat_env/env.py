@@ -8,6 +8,8 @@ and fills the PettingZoo dicts. The dynamics, rewards and endings are the simula
 
 from __future__ import annotations
 
+import sys
+import types
 from typing import Any
 
 import numpy as np
@@ -309,3 +311,16 @@ def parallel_env(**kwargs: Any) -> UAVThreatParallelEnv:
 def env(**kwargs: Any):
     """The AEC version of :func:`parallel_env` (through PettingZoo's ``parallel_to_aec``)."""
     return parallel_to_aec(parallel_env(**kwargs))
+
+
+class _CallableModule(types.ModuleType):
+    """``import uavthreat_env.env`` rebinds the package attribute ``env`` to this module, which
+    would shadow the package-level factory ``uavthreat_env.env(...)`` (PettingZoo's convention);
+    calling the module calls :func:`env`, so both spellings keep working without importing the
+    environment (and numba) eagerly in ``uavthreat_env/__init__.py``."""
+
+    def __call__(self, **kwargs: Any):
+        return env(**kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
