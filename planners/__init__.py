@@ -1,10 +1,17 @@
-"""planners: minimum-risk path planning on a grid's threat map (paper §5-§7, §9)."""
+"""planners: minimum-risk path planning on a grid's threat map (paper §5-§7, §9).
+
+- :func:`plan_path` / :func:`plan_team`: Bellman-Ford (Eq. 8) or Dijkstra on the Eq. 6/7 digraph,
+  sequential §7 penalties for teams, heading-aware planning (§9) through ``turn_penalty`` etc.
+- :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius.
+- :class:`IncrementalBellmanFord`, :class:`DStarLite`: replanning after map changes.
+"""
 
 from .api import METHODS, plan_path, plan_team
 from .bellman_ford import IncrementalBellmanFord, Labels, cost_to_go, repair_labels
 from .dijkstra import dijkstra_cost_to_go
-from .dstar_lite import DStarLite
+from .heading import HeadingPlan, count_heading_changes, heading_sequence, plan_heading
 from .path import NoPathError, Path, path_from_cells
+from .refine import RefinedPath, RefinementError, max_r_min, polygonal_path, refine_path
 from .weights import link_weights
 
 __all__ = [
@@ -16,9 +23,17 @@ __all__ = [
     "cost_to_go",
     "repair_labels",
     "dijkstra_cost_to_go",
-    "DStarLite",
+    "HeadingPlan",
+    "count_heading_changes",
+    "heading_sequence",
+    "plan_heading",
     "NoPathError",
     "Path",
     "path_from_cells",
+    "RefinedPath",
+    "RefinementError",
+    "max_r_min",
+    "polygonal_path",
+    "refine_path",
     "link_weights",
 ]

@@ -61,7 +61,7 @@ def plan_path(
     labels: Labels | ArrayLike | None = None,
     penalty: ArrayLike | None = None,
     turn_penalty: float = 0.0,
-    max_turn: float | None = None,
+    max_turn: int | None = None,
     initial_heading: int | None = None,
     r_min: float | None = None,
 ) -> Path:

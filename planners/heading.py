@@ -52,6 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 
+from ._heap import heap_pop, heap_push
 from .bellman_ford import cost_to_go
 from .path import NoPathError, Path, path_from_cells
 from .weights import check_c, link_weights
@@ -243,50 +244,6 @@ def turn_cost(
 
 # ------------------------------------------------------------------------- kernel
 @numba.njit(cache=True)
-def _heap_push(keys, items, size, key, item):
-    if size == keys.shape[0]:
-        nk = np.empty(2 * size, dtype=keys.dtype)
-        ni = np.empty(2 * size, dtype=items.dtype)
-        nk[:size] = keys
-        ni[:size] = items
-        keys, items = nk, ni
-    i = size
-    while i > 0:
-        p = (i - 1) >> 1
-        if keys[p] <= key:
-            break
-        keys[i] = keys[p]
-        items[i] = items[p]
-        i = p
-    keys[i] = key
-    items[i] = item
-    return keys, items, size + 1
-
-
-@numba.njit(cache=True)
-def _heap_pop(keys, items, size):
-    key, item = keys[0], items[0]
-    size -= 1
-    lk, li = keys[size], items[size]
-    i = 0
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        if child + 1 < size and keys[child + 1] < keys[child]:
-            child += 1
-        if keys[child] >= lk:
-            break
-        keys[i] = keys[child]
-        items[i] = items[child]
-        i = child
-    if size > 0:
-        keys[i] = lk
-        items[i] = li
-    return key, item, size
-
-
-@numba.njit(cache=True)
 def _turn_bound_steps(r, c, k, t_row, t_col, d, hex_layout):
     """Lower bound on the heading change still needed from state (cell (r, c), heading k).
 
@@ -351,8 +308,11 @@ def _heading_search(
                 succ_dir[k, n_succ[k]] = k2
                 n_succ[k] += 1
 
-    keys = np.empty(4096, dtype=np.float64)
-    items = np.empty(4096, dtype=np.int32)
+    # The indexed heap shared with Dijkstra and Bellman-Ford (planners._heap): decrease-key
+    # in place, so no stale entries.
+    hkey = np.empty(n_states, dtype=np.float64)
+    hnode = np.empty(n_states, dtype=np.int32)
+    hpos = np.full(n_states, -1, dtype=np.int32)
     size = 0
 
     orow, ocol = origin // cols, origin % cols
@@ -362,7 +322,7 @@ def _heading_search(
         h = heuristic[origin] + turn_bound_cost * _turn_bound_steps(
             orow, ocol, initial_heading, t_row, t_col, d, hex_layout
         )
-        keys, items, size = _heap_push(keys, items, size, h, s0)
+        size = heap_push(hkey, hnode, hpos, size, s0, h)
     else:
         # No heading before the first move: every first move is free of turn cost.
         for k in range(d):
@@ -377,14 +337,12 @@ def _heading_search(
             )
             if g + h < np.inf and g < dist[j * d + k]:
                 dist[j * d + k] = g
-                keys, items, size = _heap_push(keys, items, size, g + h, j * d + k)
+                size = heap_push(hkey, hnode, hpos, size, j * d + k, g + h)
 
     found = -1
     n_expanded = 0
     while size > 0:
-        _, s, size = _heap_pop(keys, items, size)
-        if closed[s]:
-            continue  # a stale heap entry (lazy deletion)
+        s, size = heap_pop(hkey, hnode, hpos, size)
         closed[s] = True
         n_expanded += 1
         i = s // d
@@ -413,7 +371,7 @@ def _heading_search(
                 if g + h < np.inf:
                     dist[s2] = g
                     pred[s2] = s
-                    keys, items, size = _heap_push(keys, items, size, g + h, s2)
+                    size = heap_push(hkey, hnode, hpos, size, s2, g + h)
 
     if found < 0:
         return np.zeros(0, dtype=np.int64), np.inf, n_expanded
