@@ -9,6 +9,7 @@
 from .api import METHODS, plan_path, plan_team
 from .bellman_ford import IncrementalBellmanFord, Labels, cost_to_go, repair_labels
 from .dijkstra import dijkstra_cost_to_go
+from .dstar_lite import DStarLite
 from .heading import HeadingPlan, count_heading_changes, heading_sequence, plan_heading
 from .path import NoPathError, Path, path_from_cells
 from .refine import RefinedPath, RefinementError, max_r_min, polygonal_path, refine_path
@@ -23,6 +24,7 @@ __all__ = [
     "cost_to_go",
     "repair_labels",
     "dijkstra_cost_to_go",
+    "DStarLite",
     "HeadingPlan",
     "count_heading_changes",
     "heading_sequence",

@@ -247,15 +247,35 @@ def _set_best_rhs(u, gc, gh, rc, rh, w, rows, cols, off):
 
 @numba.njit(cache=True)
 def _compute_shortest_path(
-    start, target, gc, gh, rc, rh, w, hc, hk, pos, meta, km, hscale, rows, cols, off, kind
+    start,
+    target,
+    gc,
+    gh,
+    rc,
+    rh,
+    w,
+    hc,
+    hk,
+    pos,
+    meta,
+    km,
+    hscale,
+    rows,
+    cols,
+    off,
+    kind,
+    settle_all,
 ):
-    """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded."""
+    """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded.
+
+    ``settle_all`` empties the queue instead of stopping once the UAV's label is exact.
+    """
     degree = off.shape[1]
     expanded = 0
     while meta[0] > 0:
         s0, s1, s2, s3 = _calc_key(start, gc, gh, rc, rh, start, km, hscale, cols, kind)
         top_lt = _lt4(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
-        if not (top_lt or gc[start] != rc[start] or gh[start] != rh[start]):
+        if not (settle_all or top_lt or gc[start] != rc[start] or gh[start] != rh[start]):
             break
         u = hc[0]
         k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
@@ -592,6 +612,26 @@ class DStarLite:
             self._cols, self._off, self._kind,
         )  # fmt: skip
 
+    def settle(self) -> int:
+        """Make every label exact now (a full search from the target); returns the cells expanded.
+
+        D* Lite normally stops as soon as the UAV's label is exact, so its labels are exact
+        only inside the region its searches covered. A report that raises the UAV's cost then
+        makes the next :meth:`plan` extend that region up to the new cost, which costs about
+        as much as a cold search when the UAV is far from the target and the heuristic is
+        weak (``c`` small). After :meth:`settle` a replan only repairs the labels that the
+        change affects and that the UAV's cost depends on; the price is one full search up
+        front (call it again after updates to keep every label exact).
+        """
+        self.expanded = int(
+            _compute_shortest_path(
+                self._s_last, self.target, self._gc, self._gh, self._rc, self._rh, self._w,
+                self._hc, self._hk, self._pos, self._meta, self._km, self._hscale, self._rows,
+                self._cols, self._off, self._kind, True,
+            )
+        )  # fmt: skip
+        return self.expanded
+
     def plan(self, origin: object) -> Path:
         """Least-cost path from the UAV's current cell to the target on the current map.
 
@@ -629,7 +669,7 @@ class DStarLite:
             _compute_shortest_path(
                 o, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
                 self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
-                self._off, self._kind,
+                self._off, self._kind, False,
             )
         )  # fmt: skip
         if not math.isfinite(self._gc[o]):

@@ -20,7 +20,7 @@ from planners import (
     path_from_cells,
     plan_path,
 )
-from tests.oracles import geometric_adjacency, oracle_cost
+from tests.oracles import geometric_adjacency, oracle_cost, oracle_cost_to_go
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 GRID_KINDS = ["square4", "square8", "hex"]
@@ -90,7 +90,14 @@ def test_dstar_lite__same_cost_as_cold_plan_after_changes_and_moves(case):
     planner = DStarLite(risk, target, c)
     warm_bf = IncrementalBellmanFord(risk.grid, link_weights(risk, c), target)
     current = risk
-    for cells, newp, move, jump in steps:
+    for step, (cells, newp, move, jump) in enumerate(steps):
+        if step % 3 == 2:  # sometimes settle every label: then all of them are exact
+            planner.settle()
+            w = link_weights(current, c)
+            labels = [planner.cost_to_go(i) for i in range(current.grid.n_cells)]
+            np.testing.assert_allclose(
+                labels, oracle_cost_to_go(current.grid, w, target), rtol=1e-9, atol=1e-12
+            )
         if uav != target:
             want = cold_cost(current, uav, target, c)
             oracle = oracle_cost(current.grid, link_weights(current, c), uav, target)
