@@ -55,6 +55,9 @@ step_cost=0.0, auto_reset=False, draw_all_threats=None, seed=None)``
 ``step(actions, episodes=None)``       ``actions`` (B, m) int directions -> :class:`StepResult`;
                                        ``episodes`` (B,) bool: advance only these (others hold)
 ``step_to(next_cells, episodes=None)`` the same with the next cell of every UAV, (B, m)
+``run(actions, episodes=None)``       open-loop table (S, m) or (S, B, m): up to S steps per episode,
+                                       episode by episode (same kernel; fast fixed paths for
+                                       Monte Carlo: ``reset(); run(paths_to_actions(grid, paths))``)
 ``action_mask()``                      (B, m, D) bool legal moves
 ``belief_p_kill(episodes=None)``       (len, n) belief P(S) (Eq. 2) of the given episodes
 ``paths_to_actions(grid, paths)``      open-loop direction table (T, m) for fixed paths
@@ -344,7 +347,7 @@ def _step_kernel(
     reward_mode,
     k_arrive,
     step_cost,
-    entered,
+    scratch,
     o_reward,
     o_flags,
     o_ep,
@@ -374,125 +377,144 @@ def _step_kernel(
     o_report, o_stepped = o_ep[0], o_ep[1]
     B, m = position.shape
     n_patrol = patrol_len.shape[0]
+    S = actions.shape[0]
+    entered, finished, arrived_now = scratch[0], scratch[1], scratch[2]
     for b in range(B):
         if done[b] or not advance[b]:
             continue
         o_stepped[b] = True
-        tb = t[b]
-        mid = map_id[b]
-        new_arrivals = 0
-        for i in range(m):
-            entered[i] = False
-            if not active[b, i]:
-                if pending[b, i]:  # lost at the origin: report it now
-                    pending[b, i] = False
-                    o_term[b, i] = True
-                    o_neut[b, i] = True
-                continue
-            c = position[b, i]
-            nxt = nb[c, actions[b, i]]
-            # ---- entry of UAV (b, i) into cell nxt at time tb (same block as in _reset_kernel)
-            patrol = False
-            ex = np.inf
-            if nxt >= 0:
-                patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
-                if shared and not patrol:
-                    ex = expo_table[belief_row[b], nxt]
-                else:
-                    bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
-                    ex = _exposure_of(
-                        pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
-                    )
-            if ex == np.inf:  # masked move (off the grid or into P(S) = 1): stay, re-enter the cell
-                o_invalid[b, i] = True
-                nxt = c
-                patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
-                if shared and not patrol:
-                    ex = expo_table[belief_row[b], nxt]
-                else:
-                    bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
-                    ex = _exposure_of(
-                        pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
-                    )
-            position[b, i] = nxt
-            entered[i] = True
-            o_reward[b, i] -= step_cost
-            exposure[b, i] += ex
-            st = truth[b, nxt]
-            if st < 0:  # lazy: the first entry of any UAV of the episode draws the shared presence
-                st = 1 if _uniform(rs) < pocc[mid, nxt] else 0
-                truth[b, nxt] = st
-            pd = pdt[mid, nxt] if (st > 0 or patrol) else pdc[mid, nxt]
-            det = False
-            killed = False
-            if pd > 0.0:
-                u = _uniform(
-                    rs
-                )  # one uniform: detected if u < P(D), neutralised if u < P(D) P(S|D)
-                if u < pd:
-                    det = True
-                    detected[b, i] = True
-                    killed = u < pd * pks[mid, nxt]
-            o_det[b, i] = det
-            if killed:
-                active[b, i] = False
-                neutralised[b, i] = True
-                o_term[b, i] = True
-                o_neut[b, i] = True
-            elif nxt == target:
-                active[b, i] = False
-                arrived[b, i] = True
-                o_term[b, i] = True
-                o_arr[b, i] = True
-                new_arrivals += 1
-        t[b] = tb + 1
-        prev = n_arrived[b]
-        n_arrived[b] = prev + new_arrivals
-        # rewards: a UAV "in the episode" this step is active or finished on this step
-        if reward_mode == 0:
+        ab = 0 if actions.shape[1] == 1 else b  # one action table for every episode, or one each
+        for s in range(S):
+            if done[b]:
+                break
+            tb = t[b]
+            mid = map_id[b]
+            new_arrivals = 0
             for i in range(m):
-                if o_arr[b, i]:
-                    o_reward[b, i] += 1.0
-        elif reward_mode == 1:
-            if new_arrivals > 0:
-                for i in range(m):
-                    if active[b, i] or o_term[b, i]:
-                        o_reward[b, i] += new_arrivals
-        else:
-            if prev < k_arrive <= prev + new_arrivals:
-                for i in range(m):
-                    if active[b, i] or o_term[b, i]:
-                        o_reward[b, i] += 1.0
-        # scripted events
-        for e in range(ev_step.shape[0]):
-            if fired[b, e]:
-                continue
-            hit = ev_step[e] >= 0 and t[b] == ev_step[e]
-            if not hit and ev_cell[e] >= 0:
-                u = ev_uav[e]
-                hit = u < m and entered[u] and position[b, u] == ev_cell[e]
-            if hit:
-                fired[b, e] = True
-                o_report[b] = True
-                _fire_event(b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs)
-        # ending
-        any_active = False
-        for i in range(m):
-            if active[b, i] or pending[b, i]:
-                any_active = True
-        if not any_active:
-            done[b] = True
-        elif t[b] >= max_cycles:
-            for i in range(m):
-                if active[b, i] or pending[b, i]:
-                    if pending[b, i]:
+                entered[i] = False
+                finished[i] = False
+                arrived_now[i] = False
+                if not active[b, i]:
+                    if pending[b, i]:  # lost at the origin: report it now
                         pending[b, i] = False
+                        finished[i] = True
                         o_term[b, i] = True
                         o_neut[b, i] = True
+                    continue
+                c = position[b, i]
+                nxt = nb[c, actions[s, ab, i]]
+                # ---- entry of UAV (b, i) into cell nxt at time tb (same block as in _reset_kernel)
+                patrol = False
+                ex = np.inf
+                if nxt >= 0:
+                    patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
+                    if shared and not patrol:
+                        ex = expo_table[belief_row[b], nxt]
                     else:
-                        o_trunc[b, i] = True
+                        bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
+                        ex = _exposure_of(
+                            pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
+                        )
+                if (
+                    ex == np.inf
+                ):  # masked move (off the grid or into P(S) = 1): stay, re-enter the cell
+                    o_invalid[b, i] = True
+                    nxt = c
+                    patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
+                    if shared and not patrol:
+                        ex = expo_table[belief_row[b], nxt]
+                    else:
+                        bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
+                        ex = _exposure_of(
+                            pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
+                        )
+                position[b, i] = nxt
+                entered[i] = True
+                o_reward[b, i] -= step_cost
+                exposure[b, i] += ex
+                st = truth[b, nxt]
+                if (
+                    st < 0
+                ):  # lazy: the first entry of any UAV of the episode draws the shared presence
+                    st = 1 if _uniform(rs) < pocc[mid, nxt] else 0
+                    truth[b, nxt] = st
+                pd = pdt[mid, nxt] if (st > 0 or patrol) else pdc[mid, nxt]
+                det = False
+                killed = False
+                if pd > 0.0:
+                    u = _uniform(
+                        rs
+                    )  # one uniform: detected if u < P(D), neutralised if u < P(D) P(S|D)
+                    if u < pd:
+                        det = True
+                        detected[b, i] = True
+                        killed = u < pd * pks[mid, nxt]
+                if det:
+                    o_det[b, i] = True
+                if killed:
                     active[b, i] = False
-            done[b] = True
+                    neutralised[b, i] = True
+                    finished[i] = True
+                    o_term[b, i] = True
+                    o_neut[b, i] = True
+                elif nxt == target:
+                    active[b, i] = False
+                    arrived[b, i] = True
+                    finished[i] = True
+                    arrived_now[i] = True
+                    o_term[b, i] = True
+                    o_arr[b, i] = True
+                    new_arrivals += 1
+            t[b] = tb + 1
+            prev = n_arrived[b]
+            n_arrived[b] = prev + new_arrivals
+            # rewards: a UAV "in the episode" this step is active or finished on this step
+            if reward_mode == 0:
+                for i in range(m):
+                    if arrived_now[i]:
+                        o_reward[b, i] += 1.0
+            elif reward_mode == 1:
+                if new_arrivals > 0:
+                    for i in range(m):
+                        if active[b, i] or finished[i]:
+                            o_reward[b, i] += new_arrivals
+            else:
+                if prev < k_arrive <= prev + new_arrivals:
+                    for i in range(m):
+                        if active[b, i] or finished[i]:
+                            o_reward[b, i] += 1.0
+            # scripted events
+            for e in range(ev_step.shape[0]):
+                if fired[b, e]:
+                    continue
+                hit = ev_step[e] >= 0 and t[b] == ev_step[e]
+                if not hit and ev_cell[e] >= 0:
+                    u = ev_uav[e]
+                    hit = u < m and entered[u] and position[b, u] == ev_cell[e]
+                if hit:
+                    fired[b, e] = True
+                    o_report[b] = True
+                    _fire_event(
+                        b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs
+                    )
+            # ending
+            any_active = False
+            for i in range(m):
+                if active[b, i] or pending[b, i]:
+                    any_active = True
+            if not any_active:
+                done[b] = True
+            elif t[b] >= max_cycles:
+                for i in range(m):
+                    if active[b, i] or pending[b, i]:
+                        if pending[b, i]:
+                            pending[b, i] = False
+                            o_term[b, i] = True
+                            o_neut[b, i] = True
+                        else:
+                            o_trunc[b, i] = True
+                        active[b, i] = False
+                done[b] = True
 
 
 # ============================================================================ the simulator
@@ -694,7 +716,7 @@ class BatchSim:
         else:
             self.belief_occupancy = np.repeat(self._pocc[:1], B, axis=0)
             self.belief_row[:] = np.arange(B)
-        self._entered = np.zeros(m, dtype=bool)
+        self._scratch_b = np.zeros((3, m), dtype=bool)  # per-UAV flags of the step in the kernel
         self._scratch_i = np.zeros(n, dtype=np.int16)
         self._scratch_f = np.zeros(n, dtype=np.float64)
         self._rs = np.zeros(4, dtype=np.uint64)
@@ -806,17 +828,15 @@ class BatchSim:
                 )
         return self._step(a, adv)
 
-    def _step(self, a: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
-        """:meth:`step` on validated inputs: ``a`` (B, m) int64 C-contiguous, ``adv`` (B,) bool."""
+    def _kernel(self, table: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
+        """Run the step kernel for ``table.shape[0]`` steps per episode (episode by episode)."""
         B, m = self.n_envs, self.n_uavs
         reward = np.zeros((B, m), dtype=np.float64)
-        # one fresh block per step, handed out as views (fewer allocations at B = 1)
+        # one fresh block per call, handed out as views (fewer allocations at B = 1)
         out = np.zeros((6, B, m), dtype=bool)
-        term, trunc, arr, neut, det, invalid = out
         out_ep = np.zeros((2, B), dtype=bool)
-        report, stepped = out_ep
         _step_kernel(
-            a,
+            table,
             adv,
             self._nb,
             self.target,
@@ -839,12 +859,60 @@ class BatchSim:
             self._reward_code,
             self.k,
             self.step_cost,
-            self._entered,
+            self._scratch_b,
             reward,
             out,
             out_ep,
             self._rs,
         )
+        return StepResult(reward, *out, *out_ep)
+
+    def run(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
+        """Run up to S steps in every episode from an open-loop action table, episode by episode.
+
+        ``actions`` is (S, m) (the same table for every episode, e.g. :func:`paths_to_actions`)
+        or (S, B, m). The dynamics are those of :meth:`step` (the same kernel), but each episode
+        runs all its steps before the next one starts, which keeps its state in cache: the fast
+        way to fly fixed paths for Monte Carlo. The result sums the rewards and ORs the flags
+        over the steps. Only for static threats without reports (motion and reports act between
+        steps); ``auto_reset`` does not apply.
+        """
+        if self.threat_speed > 0.0 or self.report_every is not None:
+            raise SimError(
+                "run() needs static threats without reports: use step() when threat_speed > 0 or "
+                "report_every is set."
+            )
+        a = np.asarray(actions)
+        if a.ndim == 2:
+            a = a[:, None, :]
+        if a.ndim != 3 or a.shape[1] not in (1, self.n_envs) or a.shape[2] != self.n_uavs:
+            raise SimError(
+                f"actions has shape {np.shape(actions)}: give (S, {self.n_uavs}) or (S, {self.n_envs}, "
+                f"{self.n_uavs}) directions."
+            )
+        if a.dtype.kind not in "iu":
+            raise SimError(
+                f"actions has dtype {a.dtype}: give integer directions in [0, {self.max_degree})."
+            )
+        if a.size and (a.min() < 0 or a.max() >= self.max_degree):
+            raise SimError(
+                f"actions has values in [{int(a.min())}, {int(a.max())}]: give directions in [0, {self.max_degree}) "
+                "(pad finished UAVs with 0)."
+            )
+        if episodes is None:
+            adv = np.ones(self.n_envs, dtype=bool)
+        else:
+            adv = np.asarray(episodes)
+            if adv.shape != (self.n_envs,) or adv.dtype != np.bool_:
+                raise SimError(
+                    f"episodes has shape {adv.shape}: give a ({self.n_envs},) bool mask or None."
+                )
+        return self._kernel(np.ascontiguousarray(a, dtype=np.int64), adv)
+
+    def _step(self, a: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
+        """:meth:`step` on validated inputs: ``a`` (B, m) int64 C-contiguous, ``adv`` (B,) bool."""
+        result = self._kernel(a.reshape(1, self.n_envs, self.n_uavs), adv)
+        stepped, report = result.stepped, result.report
         if self.threat_speed > 0.0:
             move_threats(
                 stepped,
@@ -869,7 +937,6 @@ class BatchSim:
             if due.any():
                 self._report(np.flatnonzero(due))
                 report |= due
-        result = StepResult(reward, term, trunc, arr, neut, det, invalid, report, stepped)
         if self.auto_reset and self.done.any():
             self.reset_episodes(self.done.copy())
         return result

@@ -476,3 +476,50 @@ def test_sim__paths_to_actions_errors():
         paths_to_actions(g, [[0, 99]])
     with pytest.raises(SimError, match="empty"):
         paths_to_actions(g, [])
+
+
+# ------------------------------------------------------------------------------ open-loop run()
+
+
+def test_sim__run_equals_step_on_a_risk_free_map():
+    g = SquareGrid(3, 5)
+    sc = box_scenario(risk=RiskMap.from_kill_probability(g, 0.0), n_uavs=2)
+    table = paths_to_actions(g, [UPPER(g), [g.index(1, c) for c in range(5)]])
+    a = BatchSim(sc, 7, seed=0, step_cost=0.5)
+    b = BatchSim(sc, 7, seed=0, step_cost=0.5)
+    total = np.zeros((7, 2))
+    for row in table:
+        total += a.step(np.broadcast_to(row, (7, 2)).copy()).reward
+    res = b.run(table)
+    for name in ("position", "arrived", "active", "exposure", "t", "done"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_allclose(res.reward, total)
+    assert res.terminated.all() and res.arrived.all()
+
+
+def test_sim__run_is_calibrated_and_deterministic():
+    sc = box_scenario(n_uavs=3)
+    g = sc.grid
+    table = paths_to_actions(g, [UPPER(g), UPPER(g), LOWER(g)])
+    N = 60_000
+    sim = BatchSim(sc, N, seed=9)
+    sim.run(table)
+    counts = np.bincount(sim.arrived.sum(axis=1), minlength=4) / N
+    for k, p in enumerate([0.15, 0.15, 0.35, 0.35]):
+        assert within_4_sigma(counts[k], p, N)
+    again = BatchSim(sc, N, seed=9)
+    again.run(np.broadcast_to(table[:, None, :], (len(table), N, 3)))  # per-episode table
+    np.testing.assert_array_equal(again.arrived, sim.arrived)
+
+
+def test_sim__run_errors():
+    sc = box_scenario()
+    sim = BatchSim(sc, 2, seed=0)
+    with pytest.raises(SimError, match="shape"):
+        sim.run(np.zeros((3, 5), dtype=np.int64))
+    with pytest.raises(SimError, match="dtype"):
+        sim.run(np.zeros((3, 2)))
+    with pytest.raises(SimError, match="directions in"):
+        sim.run(np.full((3, 2), 8))
+    with pytest.raises(SimError, match="static threats"):
+        BatchSim(sc, 2, threat_speed=0.5, seed=0).run(np.zeros((3, 2), dtype=np.int64))
