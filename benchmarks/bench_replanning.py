@@ -12,15 +12,16 @@ radius 10 [cells] of the UAV:
 For each report, in the same run and interleaved, the replanning time from the UAV's cell of
 
 * cold ``plan_path`` on the new map (Bellman-Ford, and Dijkstra that stops at the UAV);
-* ``DStarLite.update(cells, p_kill)`` + ``plan(uav)`` (the planner has planned from the
-  origin and from the UAV's cell before the report);
+* ``DStarLite.update(cells, p_kill)`` + ``plan(uav)``, the planner having planned from the
+  origin and from the UAV's cell before the report ("D* Lite"), and the same after a
+  ``settle()`` that made every label exact before the flight ("settled");
 * ``IncrementalBellmanFord.update(cells, weights)`` + path from the UAV (+ ``path_from_cells``);
 * ``plan_path(..., labels=previous.labels)`` (the warm start through the public API).
 
-Times are medians over ``--repeats``; between repeats the report is undone (untimed), so every
-repeat replans the same change. Every replanned cost is checked against the cold cost.
-Ratios are cold time / incremental time, against the cold Bellman-Ford and the faster of the
-two cold planners (the issue's target: >= 10).
+Times are medians over ``--repeats``; every repeat starts from fresh planners (built and run
+from the origin and the UAV's cell, untimed), so every repeat replans the same change. Every
+replanned cost is checked against the cold cost. Speed-ups are (faster of the two cold
+planners) / (incremental time); the issue's target is >= 10.
 
     python benchmarks/bench_replanning.py [--size 1000] [--repeats 5] [--seed 0] [--c 0.1,0]
 """
@@ -39,6 +40,7 @@ from planners.weights import link_weights_of
 from uavthreat_env.scenarios import random_areas
 
 RADIUS = 10  # [cells]
+COLUMNS = ("cold_bf", "cold_dij", "dstar", "dstar_settled", "inc_bf", "warm_api")
 
 
 def disk(grid, centre: int, radius: int) -> np.ndarray:
@@ -61,12 +63,6 @@ def pick_uav(risk, path) -> int:
     return best
 
 
-def timed(fn):
-    t0 = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t0, out
-
-
 def run(size: int, repeats: int, seed: int, c: float, where: str, rows: list) -> None:
     sc = random_areas(size, size, 5, seed=seed, grid="square8")
     risk = sc.risk
@@ -81,53 +77,57 @@ def run(size: int, repeats: int, seed: int, c: float, where: str, rows: list) ->
     old_p = risk.p_kill[cells].copy()
     reports = {"rise": np.maximum(old_p, 0.5), "fall": np.zeros_like(old_p)}
 
-    dstar = DStarLite(risk, target, c)
-    dstar.plan(origin)
-    dstar.plan(uav)
-    inc = IncrementalBellmanFord(grid, link_weights(risk, c), target)
     before_uav = plan_path(risk, uav, target, c)
 
     for kind, new_p in reports.items():
         new_risk = risk.with_p_kill(cells, new_p)
-        times = {k: [] for k in ("cold_bf", "cold_dij", "dstar", "inc_bf", "warm_api")}
-        costs = {}
-        expanded = []
+        times: dict[str, list[float]] = {k: [] for k in COLUMNS}
+        costs: dict[str, float] = {}
+        expanded: dict[str, list[int]] = {"dstar": [], "dstar_settled": []}
         for _ in range(repeats):
-            t, p = timed(lambda: plan_path(new_risk, uav, target, c))  # noqa: B023
-            times["cold_bf"].append(t)
-            costs["cold_bf"] = p.cost
-            t, p = timed(lambda: plan_path(new_risk, uav, target, c, method="dijkstra"))  # noqa: B023
-            times["cold_dij"].append(t)
-            costs["cold_dij"] = p.cost
-
-            def dstar_replan():
-                dstar.update(cells, new_p)  # noqa: B023
-                return dstar.plan(uav)
-
-            t, p = timed(dstar_replan)
-            times["dstar"].append(t)
-            costs["dstar"] = p.cost
-            expanded.append(dstar.expanded)
-
-            def inc_replan():
-                inc.update(cells, link_weights_of(new_risk, cells, c))  # noqa: B023
-                return path_from_cells(new_risk, inc.path_from(uav), c)  # noqa: B023
-
-            t, p = timed(inc_replan)
-            times["inc_bf"].append(t)
-            costs["inc_bf"] = p.cost
-            t, p = timed(lambda: plan_path(new_risk, uav, target, c, labels=before_uav.labels))  # noqa: B023
-            times["warm_api"].append(t)
-            costs["warm_api"] = p.cost
-            # undo the report (untimed) so that the next repeat replans the same change
-            dstar.update(cells, old_p)
-            dstar.plan(uav)
-            inc.update(cells, link_weights_of(risk, cells, c))
+            # Fresh incremental planners in the state of a UAV that planned at the origin and
+            # flew to `uav` (untimed): a replan after undoing a report would find the region
+            # already searched and be unfairly cheap.
+            planners = {
+                "dstar": DStarLite(risk, target, c),
+                "dstar_settled": DStarLite(risk, target, c),
+            }
+            for name, dstar in planners.items():
+                dstar.plan(origin)
+                if name == "dstar_settled":
+                    dstar.settle()
+                dstar.plan(uav)
+            inc = IncrementalBellmanFord(grid, link_weights(risk, c), target)
+            runs = {
+                "cold_bf": lambda: plan_path(new_risk, uav, target, c),  # noqa: B023
+                "cold_dij": lambda: plan_path(new_risk, uav, target, c, method="dijkstra"),  # noqa: B023
+                "dstar": lambda: dstar_replan(planners["dstar"], cells, new_p, uav),  # noqa: B023
+                "dstar_settled": lambda: dstar_replan(planners["dstar_settled"], cells, new_p, uav),  # noqa: B023
+                "inc_bf": lambda: inc_replan(inc, new_risk, cells, uav, c),  # noqa: B023
+                "warm_api": lambda: plan_path(new_risk, uav, target, c, labels=before_uav.labels),  # noqa: B023
+            }
+            for name, fn in runs.items():
+                t0 = time.perf_counter()
+                path = fn()
+                times[name].append(time.perf_counter() - t0)
+                costs[name] = path.cost
+                if name in expanded:
+                    expanded[name].append(planners[name].expanded)
         ref = costs["cold_bf"]
         ok = all(math.isclose(v, ref, rel_tol=1e-9, abs_tol=1e-12) for v in costs.values())
         med = {k: statistics.median(v) * 1e3 for k, v in times.items()}  # [ms]
-        n_exp = int(statistics.median(expanded))
+        n_exp = {k: int(statistics.median(v)) for k, v in expanded.items()}
         rows.append((c, where, kind, before_uav.cost, ref, med, n_exp, "yes" if ok else "NO"))
+
+
+def dstar_replan(dstar: DStarLite, cells, new_p, uav: int):
+    dstar.update(cells, new_p)
+    return dstar.plan(uav)
+
+
+def inc_replan(inc: IncrementalBellmanFord, new_risk, cells, uav: int, c: float):
+    inc.update(cells, link_weights_of(new_risk, cells, c))
+    return path_from_cells(new_risk, inc.path_from(uav), c)
 
 
 def main() -> None:
@@ -151,19 +151,18 @@ def main() -> None:
         f"of the UAV; median of {args.repeats} [ms]; ratio = cold time / incremental time\n"
     )
     print(
-        "| c | UAV | report | UAV cost before -> after | cold BF | cold Dijkstra | D* Lite "
-        "| ratio vs BF / best cold | warm BF (incremental) | ratio vs BF / best cold "
-        "| plan_path(labels=) | ratio vs BF | D* Lite expansions | same cost |"
+        "| c | UAV | report | UAV cost before -> after | cold BF | cold Dijkstra "
+        "| D* Lite | D* Lite, settled | warm BF (incremental) | plan_path(labels=) "
+        "| speed-up vs best cold: D* Lite / settled / warm BF | D* Lite expansions (settled) | same cost |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for c, where, kind, before, after, m, exp, ok in rows:
-        cold = m["cold_bf"]
-        best = min(cold, m["cold_dij"])
+        best = min(m["cold_bf"], m["cold_dij"])
         print(
-            f"| {c:g} | {where} | {kind} | {before:.2f} -> {after:.2f} | {cold:.1f} | {m['cold_dij']:.1f} "
-            f"| {m['dstar']:.2f} | {cold / m['dstar']:.0f}x / {best / m['dstar']:.0f}x "
-            f"| {m['inc_bf']:.1f} | {cold / m['inc_bf']:.1f}x / {best / m['inc_bf']:.2f}x "
-            f"| {m['warm_api']:.1f} | {cold / m['warm_api']:.1f}x | {exp} | {ok} |"
+            f"| {c:g} | {where} | {kind} | {before:.2f} -> {after:.2f} | {m['cold_bf']:.1f} | {m['cold_dij']:.1f} "
+            f"| {m['dstar']:.2f} | {m['dstar_settled']:.2f} | {m['inc_bf']:.2f} | {m['warm_api']:.1f} "
+            f"| {best / m['dstar']:.1f}x / {best / m['dstar_settled']:.1f}x / {best / m['inc_bf']:.1f}x "
+            f"| {exp['dstar']} ({exp['dstar_settled']}) | {ok} |"
         )
 
 

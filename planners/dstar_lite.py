@@ -444,6 +444,12 @@ class DStarLite:
     jump between calls: the key modifier ``k_m`` accumulates ``h(s_last, s_start)`` on every
     move. See the module docstring for the heuristic and zero-cost moves.
 
+    Plain D* Lite searches only as far as the UAV's cost; a report that raises that cost makes
+    the next plan extend the search, which with a weak heuristic (``c`` small, UAV far from the
+    target) costs as much as a cold search. :meth:`settle` once after the first plan makes
+    every label exact, and later replans then only repair what the report affects
+    (``benchmarks/bench_replanning.py`` measures both).
+
     Examples
     --------
     >>> from uavthreat_env import SquareGrid, RiskMap

@@ -290,3 +290,28 @@ def test_dstar_lite__repeated_cell_takes_the_last_value(small_risk):
     planner.update([5, 5], [1.0, 0.0])
     assert planner.risk.p_kill[5] == 0.0
     assert planner.weights[5] == 0.0
+
+
+def test_dstar_lite__settle_makes_a_rise_far_from_the_target_cheap():
+    """Without settle() a rise that lifts the UAV's cost extends the search; with it, it does not."""
+    grid = SquareGrid(60, 60)
+    risk = RiskMap.from_kill_probability(grid, 0.0)
+    uav = grid.index(55, 55)
+    ring = [
+        grid.index(55 + dr, 55 + dc)
+        for dr in range(-3, 4)
+        for dc in range(-3, 4)
+        if (dr, dc) != (0, 0)
+    ]
+    work = {}
+    for settled in (False, True):
+        planner = DStarLite(risk, (0, 0), c=0.1)
+        planner.plan(uav)
+        if settled:
+            assert planner.settle() > 0
+            assert planner.cost_to_go((59, 0)) == pytest.approx(5.9)  # exact far from any search
+        planner.update(ring, 0.5)
+        got = planner.plan(uav)
+        assert got.cost == pytest.approx(cold_cost(risk.with_p_kill(ring, 0.5), uav, 0, 0.1))
+        work[settled] = planner.expanded
+    assert work[True] * 5 < work[False]
