@@ -11,8 +11,8 @@ Rows:
   chunks of B = 4096 with ``BatchSim.run`` (episode by episode), lazy threat draws;
   reported as episodes/s.
 
-Agent-steps/s counts one step of one active UAV. Peak memory is measured separately with
-tracemalloc (numpy allocations included) over a few steps, so it does not slow the timing.
+Agent-steps/s counts one step of one active UAV. Peak memory is the peak of tracemalloc (numpy allocations included) while
+building the object and running a few steps, measured apart from the timing.
 The machine is shared and noisy: compare ratios within one run.
 """
 
@@ -63,8 +63,13 @@ def bench_parallel_env(seconds: float) -> tuple[float, float]:
     t0 = time.perf_counter()
     n = run(seconds)
     rate = n / (time.perf_counter() - t0)
-    mem = _peak_mb(lambda: run(None, 3000))
-    return rate, mem
+
+    def fresh() -> None:  # the environment's construction is included, as for BatchSim below
+        nonlocal env
+        env = parallel_env(scenario="paper", n_uavs=3)
+        run(None, 3000)
+
+    return rate, _peak_mb(fresh)
 
 
 def bench_batch(B: int, seconds: float, m: int = 3) -> tuple[float, float]:
