@@ -7,7 +7,6 @@ grid's offset layout (row 0 at the top; odd hex rows shifted half a cell to the 
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -125,6 +124,15 @@ def ansi_frame(
     return "\n".join(lines) + "\n"
 
 
+def _interactive_backend(name: str) -> bool:
+    try:
+        from matplotlib.backends import BackendFilter, backend_registry
+
+        return name.lower() not in backend_registry.list_builtin(BackendFilter.NON_INTERACTIVE)
+    except ImportError:  # matplotlib < 3.9
+        return name.lower() not in ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+
+
 class HumanWindow:
     """A matplotlib window showing RGB frames (works, without showing, under the Agg backend)."""
 
@@ -144,10 +152,10 @@ class HumanWindow:
         else:
             self._im.set_data(frame)
         self._fig.canvas.draw_idle()
-        with warnings.catch_warnings():
-            # non-interactive backends (Agg in tests) warn that they cannot show a window
-            warnings.simplefilter("ignore", UserWarning)
+        if _interactive_backend(plt.get_backend()):
             plt.pause(1.0 / self.fps)
+        else:  # Agg in tests and headless runs: draw, do not wait for a window that never opens
+            self._fig.canvas.draw()
 
     def close(self) -> None:
         if self._fig is not None:
