@@ -27,7 +27,9 @@ from uavthreat_env.evaluation import exact_outcome
 from uavthreat_env.scenarios import make_scenario, random_areas
 
 M = 3
-C = 0.1
+# c of Eq. 7 per named map: the §8 map has a zero-risk detour, so c = 0.1 (as for Figure 6.9
+# in the demo) makes its routes short and risky; the barrier is risky at any c.
+NAMED_C = {"paper": 0.1, "barrier": 0.0}
 
 
 def table(rows: list[dict]) -> str:
@@ -42,12 +44,12 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def scores(sc, k: int) -> dict[str, np.ndarray | None]:
+def scores(sc, k: int, c: float) -> dict[str, np.ndarray | None]:
     out = {}
     for s in STRATEGIES:
         try:
             out[s] = exact_outcome(
-                sc.risk, team_paths(sc.risk, sc.origin, sc.target, M, s, c=C, k=k)
+                sc.risk, team_paths(sc.risk, sc.origin, sc.target, M, s, c=c, k=k)
             )
         except NoPathError:
             out[s] = None
@@ -59,12 +61,13 @@ def named_maps() -> None:
     for name in ("paper", "barrier"):
         for model in ("latent", "independent"):
             sc = make_scenario(name, model=model)
-            for s, d in scores(sc, 1).items():
+            for s, d in scores(sc, 1, NAMED_C[name]).items():
                 if d is None:
                     continue
                 rows.append(
                     {
                         "map": name,
+                        "c": NAMED_C[name],
                         "model": model,
                         "strategy": s,
                         "P(none)": float(d[0]),
@@ -73,11 +76,11 @@ def named_maps() -> None:
                         "P(>=2)": float(d[2:].sum()),
                     }
                 )
-    print(f"## {M} UAVs on the named maps (c = {C}, strategies tuned for k = 1)\n")
+    print(f"## {M} UAVs on the named maps (strategies tuned for k = 1)\n")
     print(table(rows) + "\n")
 
 
-def random_maps(n_maps: int, rows_: int, areas: int) -> None:
+def random_maps(n_maps: int, rows_: int, areas: int, c: float) -> None:
     t0 = time.perf_counter()
     ks = (1, 2, 3)
     wins = {(model, k, s): 0 for model in ("latent", "independent") for k in ks for s in STRATEGIES}
@@ -91,7 +94,7 @@ def random_maps(n_maps: int, rows_: int, areas: int) -> None:
         for model in ("latent", "independent"):
             sc = random_areas(rows_, rows_, k=areas, seed=i, model=model)
             for k in ks:
-                res = scores(sc, k)
+                res = scores(sc, k, c)
                 val = {s: float(d[k:].sum()) for s, d in res.items() if d is not None}
                 best = max(val.values())
                 winners = [s for s, v in val.items() if v >= best - 1e-9]
@@ -120,7 +123,7 @@ def random_maps(n_maps: int, rows_: int, areas: int) -> None:
             row["optimize - best heuristic: mean / max"] = f"{g.mean():.4f} / {g.max():.4f}"
             rows.append(row)
     print(
-        f"## {n_maps} random-areas maps ({rows_}x{rows_}, {areas} areas, p_max 0.9, seeds 0..{n_maps - 1}), {M} UAVs, c = {C}\n"
+        f"## {n_maps} random-areas maps ({rows_}x{rows_}, {areas} areas, p_max 0.9, seeds 0..{n_maps - 1}), {M} UAVs, c = {c}\n"
     )
     print(
         "Share of maps on which each strategy maximises P(at least k of 3 arrive) (ties count for every tied strategy; strict = sole best).\n"
@@ -147,9 +150,12 @@ def main() -> None:
     ap.add_argument("--rows", type=int, default=20)
     # 15 areas: on ~3/4 of the 20x20 maps the c = 0.1 route carries risk (with 5, on ~1/3)
     ap.add_argument("--areas", type=int, default=15)
+    # c = 0: the 'same' path is then the most probable one (Eq. 4), as §7's argument assumes;
+    # with c > 0 every strategy trades probability for length.
+    ap.add_argument("--c", type=float, default=0.0)
     args = ap.parse_args()
     named_maps()
-    random_maps(args.maps, args.rows, args.areas)
+    random_maps(args.maps, args.rows, args.areas, args.c)
 
 
 if __name__ == "__main__":
