@@ -8,7 +8,7 @@ Rows:
 * BatchSim at B = 1, 64, 1024, 8192 episodes x 3 UAVs on the §8 map, uniformly random
   directions (masked moves stay), same-step autoreset.
 * Open-loop fixed paths (the Monte Carlo workload): 3 UAVs fly a fixed path each, episodes in
-  chunks of B = 4096 with ``BatchSim.run`` (episode by episode), lazy threat draws;
+  chunks of B = 1024 with ``BatchSim.run`` (episode by episode), lazy threat draws;
   reported as episodes/s.
 
 Agent-steps/s counts one step of one active UAV. Peak memory is the peak of tracemalloc (numpy allocations included) while
@@ -111,7 +111,7 @@ def _greedy_path(grid, a: int, b: int) -> list[int]:
     return path
 
 
-def bench_fixed_paths(n_episodes: int, chunk: int = 4096) -> tuple[float, float, float]:
+def bench_fixed_paths(n_episodes: int, chunk: int = 1024) -> tuple[float, float, float]:
     sc = make_scenario("paper")
     g = sc.grid
     direct = _greedy_path(g, sc.origin_cell, sc.target_cell)
@@ -175,7 +175,7 @@ def main() -> None:
     print("|---|---:|---:|---:|")
     print(
         f"| {args.episodes:,} episodes x 3 UAVs, §8 map, paths of <= {length} cells, lazy draws "
-        f"| 4096 | {eps:,.0f} ({args.episodes / eps:.2f} s) | {mem:.1f} |"
+        f"| 1024 | {eps:,.0f} ({args.episodes / eps:.2f} s) | {mem:.1f} |"
     )
 
 
