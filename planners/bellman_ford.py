@@ -538,15 +538,44 @@ class IncrementalBellmanFord:
                 rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark
             )
             self._mark[self._stack[:inval]] = False
+            if inval > self.grid.n_cells // 8:
+                # A rise near the target invalidates much of the map: sweeps rebuild a large
+                # region faster than the queue (every remaining label is still an upper bound,
+                # and a sweep visits every cell, fallen ones included).
+                sweeps, self.relaxations = _solve(w, self.grid, self.target, dist, succ)
+                self.invalidated = int(inval)
+                return
             size = _reseed(
-                w, rows, cols, off, self.target, dist, succ, self._stack, inval, self._hkey, self._hnode, self._pos, 0
+                w,
+                rows,
+                cols,
+                off,
+                self.target,
+                dist,
+                succ,
+                self._stack,
+                inval,
+                self._hkey,
+                self._hnode,
+                self._pos,
+                0,
             )
         if fell.size:
             # A fallen cell offers a cheaper entry to its neighbours: queue it.
             size = _queue_cells(dist, fell, self._hkey, self._hnode, self._pos, size)
         self.relaxations = int(
             _ordered_relax(
-                w, rows, cols, off, self.target, dist, succ, self._hkey, self._hnode, self._pos, size
+                w,
+                rows,
+                cols,
+                off,
+                self.target,
+                dist,
+                succ,
+                self._hkey,
+                self._hnode,
+                self._pos,
+                size,
             )
         )
         self.invalidated = int(inval)
