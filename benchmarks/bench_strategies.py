@@ -106,7 +106,8 @@ def random_maps(n_maps: int, rows_: int, areas: int, c: float) -> None:
                     all_tie[(model, k)] += 1
                 heur = max(v for s, v in val.items() if s != "optimize")
                 gain[(model, k)].append(val["optimize"] - heur)
-                if k == 1 and res["disjoint"] is not None:
+                # only maps on which the safest route carries risk: elsewhere nothing can be lowered
+                if k == 1 and res["disjoint"] is not None and res["same"][0] > 1e-12:
                     compared[model] += 1
                     lower_none[model] += res["disjoint"][0] < res["same"][0] - 1e-12
                     lower_all[model] += res["disjoint"][-1] < res["same"][-1] - 1e-12
@@ -120,6 +121,7 @@ def random_maps(n_maps: int, rows_: int, areas: int, c: float) -> None:
                 )
             row["all tie"] = f"{100 * all_tie[(model, k)] / n_maps:.0f}%"
             g = np.array(gain[(model, k)])
+            g[np.abs(g) < 1e-12] = 0.0  # same paths scored twice: rounding only
             row["optimize - best heuristic: mean / max"] = f"{g.mean():.4f} / {g.max():.4f}"
             rows.append(row)
     print(
@@ -132,7 +134,7 @@ def random_maps(n_maps: int, rows_: int, areas: int, c: float) -> None:
     rows = [
         {
             "model": model,
-            "maps with 3 disjoint paths": compared[model],
+            "maps with a risky safest route and 3 disjoint paths": compared[model],
             "disjoint lowers P(none) vs same": f"{100 * lower_none[model] / max(compared[model], 1):.0f}%",
             "disjoint lowers P(all) vs same": f"{100 * lower_all[model] / max(compared[model], 1):.0f}%",
         }
