@@ -40,12 +40,21 @@ class DemoSection:
 # makes them the short, distinct routes the figure shows. The penalty is in link-weight units.
 TEAM_C = 0.1
 TEAM_PENALTY = 1.0
+# Figure 6.5 (Eq. 6, c = 0) has the same tie: among the many zero-risk routes the planner's
+# choice is arbitrary (it may hug the map edges). A per-move cost far below any risk weight
+# on the map picks the shortest of the safest routes without changing their risk.
+FIG65_TIE_BREAK_C = 1e-3
 
 
 def static_examples(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
     """Figures 6.5 (c = 0), 6.6 (c = 0.1) and 6.9 (three UAVs, §7 penalties) on the §8 map."""
     cases = [
-        ("fig6_5", "Fig 6.5: c=0", paper_section8(seed), {"c": 0.0}),
+        (
+            "fig6_5",
+            f"Fig 6.5: c=0 (ties broken by c={FIG65_TIE_BREAK_C:g})",
+            paper_section8(seed),
+            {"c": FIG65_TIE_BREAK_C},
+        ),
         ("fig6_6", "Fig 6.6: c=0.1", paper_section8(seed), {"c": 0.1}),
         (
             "fig6_9",
