@@ -13,7 +13,7 @@ import pytest
 import planners
 from baselines import cli
 from baselines.cli_common import markdown_table, parse_set
-from baselines.demo import DEMO_STEPS, DemoSection, run_demo
+from baselines.demo import DEMO_STEPS, FIG65_TIE_BREAK_C, DemoSection, run_demo
 from baselines.figures import plot_plan
 from planners.refine import max_r_min, refine_path
 from uavthreat_env.scenarios import make_scenario, paper_section8, save_scenario, tiny
@@ -143,10 +143,14 @@ def test_cli__demo_writes_figures_and_summary(tmp_path, capsys):
     assert code == 0
     for name in ("fig6_5.png", "fig6_6.png", "fig6_9.png"):
         assert_png(out / name)
-    rows = list(csv.DictReader((out / "summary.csv").open()))
+    rows = [
+        r
+        for r in csv.DictReader((out / "summary.csv").open())
+        if r["section"].startswith("§8 static")
+    ]
     assert [r["UAV"] for r in rows] == ["1", "1", "1", "2", "3"]
     s = paper_section8()
-    for row, c in zip(rows[:2], (0.0, 0.1), strict=True):
+    for row, c in zip(rows[:2], (FIG65_TIE_BREAK_C, 0.1), strict=True):
         ref = planners.plan_path(s.risk, s.origin, s.target, c=c)
         assert int(row["cells"]) == len(ref.cells)
         assert float(row["cost"]) == pytest.approx(ref.cost)
@@ -154,6 +158,10 @@ def test_cli__demo_writes_figures_and_summary(tmp_path, capsys):
         assert float(row["length"]) == pytest.approx(ref.length)
     # Figures 6.5 / 6.6: the safe path is longer and risk-free, the c = 0.1 one shorter but risky.
     assert float(rows[0]["survival"]) == 1.0 and float(rows[1]["survival"]) < 1.0
+    safest = planners.plan_path(
+        s.risk, s.origin, s.target, c=0.0
+    )  # the tie-break keeps Eq. 6's optimum
+    assert safest.survival == 1.0
     assert float(rows[1]["length"]) < float(rows[0]["length"])
     team = planners.plan_team(s.risk, s.origin, s.target, 3, 1.0, c=0.1)
     assert [float(r["cost"]) for r in rows[2:]] == pytest.approx([p.cost for p in team])
