@@ -529,7 +529,7 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
 
 
 # --------------------------------------------------------------------------- Monte Carlo
-DEFAULT_CHUNK = 32768  # episodes per batch: ~60 MB of lazy threat state on a 30x30 map
+DEFAULT_CHUNK = 16384  # episodes per batch: ~30 MB of lazy threat state on a 30x30 map, fastest in bench_montecarlo
 
 
 def _check_count(name: str, value: object, hint: str) -> int:
