@@ -25,6 +25,7 @@ COMMANDS: list[str] = [
     "baselines.plan_cmd",
     "baselines.demo",
     "baselines.compare",
+    "baselines.sweep",
 ]
 
 
