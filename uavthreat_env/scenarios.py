@@ -620,5 +620,6 @@ def _int_list(value: object, name: str, fail: Callable[[str], ScenarioFileError]
     return list(value)
 
 
-# Scenarios of later issues register themselves on import (issue 4: "barrier").
-from . import scenarios_extra  # noqa: E402, F401
+# Scenarios of later issues register themselves on import (issue 4: "barrier", issue 5:
+# "paper-dynamic").
+from . import scenarios_dynamic, scenarios_extra  # noqa: E402, F401
