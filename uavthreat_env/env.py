@@ -39,7 +39,7 @@ def check_action(agent: str, action: object, n_actions: int) -> int:
         action = action.item()
     if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
         raise SimError(
-            f"action {action!r} for {agent} has type {type(action).__name__}: give an int direction in [0, {n_actions})."
+            f"action {action!r} for {agent} has type {type(action).__name__}: give an int action in [0, {n_actions})."
         )
     if not 0 <= int(action) < n_actions:
         raise SimError(
@@ -59,12 +59,21 @@ class UAVThreatParallelEnv(ParallelEnv):
     its cell, exposed again, with ``info["invalid_move"] = True``. An action outside the space,
     of the wrong type, or for an agent that is not in ``env.agents`` raises ``ValueError``.
 
+    ``kinematics="turn-limited"`` (a fixed-wing UAV, issue 7): ``Discrete(3)``, relative to the
+    UAV's heading: 0 turn left by one direction step (45° on square-8, 60° on hex, 90° on
+    square-4), 1 straight, 2 turn right; no hovering. The heading starts at ``initial_heading``
+    (default: the direction nearest the bearing of the target). A masked relative move taken
+    anyway, or entering a cell from which no relative move is legal, loses the UAV
+    (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`.
+
     ## Observation Space
     ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``. ``observation="grid"``:
     a (4, rows, cols) float32 image of the belief P(S), own cell, active teammates, target;
     ``observation="local"``: a k x k window of the belief P(S) around the UAV (off-grid = 1) and
     the relative target vector, ``k * k + 2`` float32 (see :mod:`uavthreat_env.observations`).
-    ``state()`` is a (2 + m, rows, cols) global image for centralised training.
+    ``state()`` is a (2 + m, rows, cols) global image for centralised training. Under
+    turn-limited kinematics the observation also one-hot encodes the heading (D more ``grid``
+    channels, or D more ``local`` values) and the mask has 3 entries.
 
     ## Rewards
     ``reward="individual"``: +1 to a UAV that reaches the target; ``"team"``: every UAV still
@@ -79,7 +88,8 @@ class UAVThreatParallelEnv(ParallelEnv):
     UAVs still flying are truncated after ``max_cycles`` steps. Finished agents leave
     ``env.agents``. ``info[agent]`` has ``reached``, ``neutralised``, ``detected`` (ever),
     ``exposure`` (-log of the Eq. 3 survival so far under the belief), ``invalid_move``,
-    ``report`` (a map report or scripted event arrived this step) and ``action_mask``.
+    ``crashed`` (turn-limited only: lost), ``heading`` (direction index), ``report`` (a map
+    report or scripted event arrived this step) and ``action_mask``.
 
     ## Arguments
     ``scenario`` (Scenario or registered name: ``"paper"``, ``"random-areas"``, ``"tiny"``),
@@ -88,7 +98,8 @@ class UAVThreatParallelEnv(ParallelEnv):
     ``"local"``), ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``threat_speed``,
     ``report_every``, ``report_p_detect``, ``report_p_false_alarm`` (see
     :class:`~uavthreat_env.sim.BatchSim`), ``show_truth`` (draw the true threats in
-    ``rgb_array`` frames), ``scenario_kwargs`` (parameters of a named scenario).
+    ``rgb_array`` frames), ``kinematics`` (``"free"`` or ``"turn-limited"``),
+    ``initial_heading`` (direction index), ``scenario_kwargs`` (parameters of a named scenario).
     """
 
     metadata = {
@@ -114,6 +125,8 @@ class UAVThreatParallelEnv(ParallelEnv):
         report_p_detect: float = 0.9,
         report_p_false_alarm: float = 0.1,
         show_truth: bool = False,
+        kinematics: str = "free",
+        initial_heading: int | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
@@ -138,8 +151,11 @@ class UAVThreatParallelEnv(ParallelEnv):
             k=k,
             step_cost=step_cost,
             draw_all_threats=bool(show_truth),
+            kinematics=kinematics,
+            initial_heading=initial_heading,
         )
         self.show_truth = bool(show_truth)
+        self.kinematics = self._sim.kinematics
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
         m = self._sim.n_uavs
         self.possible_agents = [f"uav_{i}" for i in range(m)]
@@ -148,12 +164,12 @@ class UAVThreatParallelEnv(ParallelEnv):
         grid = sc.grid
         # one space object per agent, returned by every call (PettingZoo's API test checks identity)
         self._obs_spaces = {
-            a: observation_space(self.observation_kind, grid, self.local_size)
+            a: observation_space(self.observation_kind, grid, self.local_size, self.kinematics)
             for a in self.possible_agents
         }
         from gymnasium.spaces import Discrete
 
-        self._act_spaces = {a: Discrete(grid.max_degree) for a in self.possible_agents}
+        self._act_spaces = {a: Discrete(self._sim.n_actions) for a in self.possible_agents}
         self.state_space = state_space(grid, m)
         self._trails: list[list[int]] = [[] for _ in range(m)]
         self._window: _render.HumanWindow | None = None
@@ -199,6 +215,8 @@ class UAVThreatParallelEnv(ParallelEnv):
                 "detected": bool(s.detected[0, u]),
                 "exposure": float(s.exposure[0, u]),
                 "invalid_move": bool(invalid[u]) if invalid is not None else False,
+                "crashed": bool(s.crashed[0, u]),
+                "heading": int(s.heading[0, u]),
                 "report": report,
                 "action_mask": mask[j],
             }
@@ -229,7 +247,7 @@ class UAVThreatParallelEnv(ParallelEnv):
             raise SimError(
                 f"actions={actions!r} is not a dict: give {{agent: int direction}} for {live}."
             )
-        n_act = self._sim.max_degree
+        n_act = self._sim.n_actions
         a = np.zeros((1, self._sim.n_uavs), dtype=np.int64)
         for agent, action in actions.items():
             if agent not in names:
@@ -250,7 +268,8 @@ class UAVThreatParallelEnv(ParallelEnv):
         res = self._sim._step(a, self._advance)  # actions validated above
         if self.render_mode is not None:
             for u in uavs:
-                self._trails[u].append(int(self._sim.position[0, u]))
+                if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
+                    self._trails[u].append(int(self._sim.position[0, u]))
         self._last_report = bool(res.report[0])
         obs, mask = self._get_obs(uavs)
         infos = self._get_info(uavs, mask, res.invalid_move[0], self._last_report)

@@ -33,6 +33,7 @@ __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv"]
 def _make_sim(
     scenario, n_envs: int, max_cycles, reward_kwargs: dict, scenario_kwargs, draw_all: bool = False
 ):
+    # reward_kwargs also carries the sim's rule options (threats, reports, kinematics)
     sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
     return BatchSim(
         sc, n_envs, 1, max_cycles=max_cycles, draw_all_threats=draw_all, **reward_kwargs
@@ -47,11 +48,15 @@ class UAVThreatEnv(gym.Env):
     Moves off the grid or into a cell of belief P(S) = 1 are masked (``"action_mask"`` and
     :meth:`action_masks`); a masked move leaves the UAV in its cell, exposed again, with
     ``info["invalid_move"] = True``. An action outside the space or of the wrong type raises.
+    ``kinematics="turn-limited"``: ``Discrete(3)`` relative to the heading (0 left by one
+    direction step, 1 straight, 2 right), no hovering; a masked move or a dead end loses the
+    UAV (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`.
 
     ## Observation Space
     ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``; ``observation="grid"``
     is a (4, rows, cols) float32 image (belief P(S), own cell, teammates (none), target),
-    ``observation="local"`` a k x k belief window plus the relative target vector.
+    ``observation="local"`` a k x k belief window plus the relative target vector; under
+    turn-limited kinematics both also one-hot encode the heading (:mod:`.observations`).
 
     ## Rewards
     +1 on reaching the target, ``-step_cost`` per step.
@@ -61,13 +66,14 @@ class UAVThreatEnv(gym.Env):
     cell, the origin included; threats drawn once per episode); truncated after ``max_cycles``
     steps. A UAV lost in the origin at reset is reported terminated by the first step.
     ``info`` has ``reached``, ``neutralised``, ``detected``, ``exposure``, ``invalid_move``,
-    ``report`` and ``action_mask``.
+    ``crashed``, ``heading``, ``report`` and ``action_mask``.
 
     ## Arguments
     ``scenario`` (Scenario or registered name), ``max_cycles``, ``render_mode``
     (``"human"``, ``"rgb_array"``, ``"ansi"``), ``observation``, ``local_size``, ``step_cost``,
     ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
-    ``show_truth``, ``scenario_kwargs``.
+    ``show_truth``, ``kinematics`` (``"free"`` or ``"turn-limited"``), ``initial_heading``,
+    ``scenario_kwargs``.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}
@@ -85,6 +91,8 @@ class UAVThreatEnv(gym.Env):
         report_p_detect: float = 0.9,
         report_p_false_alarm: float = 0.1,
         show_truth: bool = False,
+        kinematics: str = "free",
+        initial_heading: int | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
@@ -99,19 +107,24 @@ class UAVThreatEnv(gym.Env):
             report_p_detect=report_p_detect,
             report_p_false_alarm=report_p_false_alarm,
             step_cost=step_cost,
+            kinematics=kinematics,
+            initial_heading=initial_heading,
         )
         self._sim = _make_sim(
             scenario, 1, max_cycles, kw, scenario_kwargs, draw_all=bool(show_truth)
         )
         self.show_truth = bool(show_truth)
+        self.kinematics = self._sim.kinematics
         grid = self._sim.grid
-        self.observation_space = observation_space(self.observation_kind, grid, self.local_size)
-        self.action_space = spaces.Discrete(grid.max_degree)
+        self.observation_space = observation_space(
+            self.observation_kind, grid, self.local_size, self.kinematics
+        )
+        self.action_space = spaces.Discrete(self._sim.n_actions)
         self._one = np.zeros(1, dtype=np.int64)
         self._advance = np.ones(1, dtype=bool)
         self._trail: list[int] = []
         self._window: _render.HumanWindow | None = None
-        self._mask = np.ones(grid.max_degree, dtype=np.int8)
+        self._mask = np.ones(self._sim.n_actions, dtype=np.int8)
 
     @property
     def sim(self) -> BatchSim:
@@ -132,6 +145,8 @@ class UAVThreatEnv(gym.Env):
             "detected": bool(s.detected[0, 0]),
             "exposure": float(s.exposure[0, 0]),
             "invalid_move": invalid,
+            "crashed": bool(s.crashed[0, 0]),
+            "heading": int(s.heading[0, 0]),
             "report": report,
             "action_mask": self._mask.copy(),
         }
@@ -159,7 +174,8 @@ class UAVThreatEnv(gym.Env):
             raise SimError("the episode has ended: call reset() before step().")
         a = check_action("the UAV", action, self.action_space.n)
         res = self._sim._step(np.full((1, 1), a, dtype=np.int64), self._advance)
-        self._trail.append(int(self._sim.position[0, 0]))
+        if not self._sim.crashed[0, 0]:
+            self._trail.append(int(self._sim.position[0, 0]))
         obs = self._get_obs()
         info = self._get_info(bool(res.invalid_move[0, 0]), bool(res.report[0]))
         if self.render_mode == "human":
@@ -206,7 +222,8 @@ class UAVThreatVectorEnv(VectorEnv):
     ``AutoresetMode.NEXT_STEP`` (Gymnasium's default: the step after an episode ends resets it
     and ignores its action) or ``AutoresetMode.SAME_STEP`` (finished episodes are reset in the
     same step; their last observation is in ``infos["final_obs"]`` and their info in
-    ``infos["final_info"]``). ``infos`` holds arrays per key with the boolean ``"_key"`` masks.
+    ``infos["final_info"]``). ``infos`` holds arrays per key with the boolean ``"_key"`` masks. ``kinematics`` and
+    ``initial_heading`` as in :class:`UAVThreatEnv`.
     ``render_mode="rgb_array"`` renders every sub-environment (a tuple of frames).
     """
 
@@ -226,6 +243,8 @@ class UAVThreatVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         scenario_kwargs: dict[str, Any] | None = None,
         show_truth: bool = False,
+        kinematics: str = "free",
+        initial_heading: int | None = None,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(
@@ -251,6 +270,8 @@ class UAVThreatVectorEnv(VectorEnv):
             report_p_detect=report_p_detect,
             report_p_false_alarm=report_p_false_alarm,
             step_cost=step_cost,
+            kinematics=kinematics,
+            initial_heading=initial_heading,
         )
         if (
             isinstance(num_envs, bool)
@@ -263,11 +284,12 @@ class UAVThreatVectorEnv(VectorEnv):
             scenario, self.num_envs, max_cycles, kw, scenario_kwargs, draw_all=bool(show_truth)
         )
         self.show_truth = bool(show_truth)
+        self.kinematics = self._sim.kinematics
         grid = self._sim.grid
         self.single_observation_space = observation_space(
-            self.observation_kind, grid, self.local_size
+            self.observation_kind, grid, self.local_size, self.kinematics
         )
-        self.single_action_space = spaces.Discrete(grid.max_degree)
+        self.single_action_space = spaces.Discrete(self._sim.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._episodes = np.arange(self.num_envs, dtype=np.int64)
@@ -294,6 +316,8 @@ class UAVThreatVectorEnv(VectorEnv):
             "detected": s.detected[:, 0].copy(),
             "exposure": s.exposure[:, 0].copy(),
             "invalid_move": np.zeros(B, dtype=bool) if invalid is None else invalid.copy(),
+            "crashed": s.crashed[:, 0].copy(),
+            "heading": s.heading[:, 0].copy(),
             "report": np.zeros(B, dtype=bool) if report is None else report.copy(),
             "action_mask": obs["action_mask"].copy(),
         }
@@ -319,7 +343,7 @@ class UAVThreatVectorEnv(VectorEnv):
         a = np.asarray(actions)
         if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
             raise SimError(
-                f"actions has shape {a.shape} and dtype {a.dtype}: give ({self.num_envs},) int directions "
+                f"actions has shape {a.shape} and dtype {a.dtype}: give ({self.num_envs},) int actions "
                 f"in [0, {self.single_action_space.n})."
             )
         a = a.astype(np.int64).reshape(self.num_envs, 1)
@@ -330,11 +354,11 @@ class UAVThreatVectorEnv(VectorEnv):
         else:
             advance = self._all
         check = advance[:, None] & sim.active
-        bad = check & ((a < 0) | (a >= sim.max_degree))
+        bad = check & ((a < 0) | (a >= sim.n_actions))
         if bad.any():
             b = int(np.argwhere(bad)[0, 0])
             raise SimError(
-                f"actions[{b}]={int(a[b, 0])} is outside Discrete({sim.max_degree}): give an int in range."
+                f"actions[{b}]={int(a[b, 0])} is outside Discrete({sim.n_actions}): give an int in range."
             )
         a = np.where(sim.active, a, 0)
         res = sim._step(np.ascontiguousarray(a), advance)

@@ -13,6 +13,13 @@ Two observation kinds, selected by ``observation=`` in the environments:
 The action mask (D,) int8 (1 = legal move) goes next to it in the observation dict under
 ``"action_mask"``. Every call returns freshly allocated arrays (Gymnasium's determinism checks
 are fooled by reused buffers).
+
+Under turn-limited kinematics (``BatchSim(kinematics="turn-limited")``, issue 7) the heading is
+part of the UAV's state, so it is observed: ``"grid"`` gets ``D`` more channels after
+:data:`GRID_CHANNELS`, constant planes that one-hot encode the heading (channel ``4 + k`` is 1
+everywhere when the UAV flies direction ``k``; the planes keep the image a CNN input with values
+in [0, 1]), and ``"local"`` gets the ``D`` one-hot values appended (``k * k + 2 + D`` values).
+The mask then has the 3 entries of the relative actions (left, straight, right).
 """
 
 from __future__ import annotations
@@ -56,24 +63,38 @@ def check_observation(observation: object, local_size: object) -> tuple[str, int
     return str(observation), int(local_size)
 
 
-def observation_box(kind: str, grid: Grid, local_size: int = 7) -> spaces.Box:
-    """The Box of the ``"observation"`` entry for ``kind``."""
+def _n_heading(grid: Grid, kinematics: str) -> int:
+    """Number of heading one-hot entries: D under turn-limited kinematics, else 0."""
+    return grid.max_degree if kinematics == "turn-limited" else 0
+
+
+def observation_box(
+    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
+) -> spaces.Box:
+    """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``)."""
+    nh = _n_heading(grid, kinematics)
     if kind == "grid":
         return spaces.Box(
-            0.0, 1.0, shape=(len(GRID_CHANNELS), grid.rows, grid.cols), dtype=np.float32
+            0.0, 1.0, shape=(len(GRID_CHANNELS) + nh, grid.rows, grid.cols), dtype=np.float32
         )
     k2 = local_size * local_size
-    low = np.concatenate([np.zeros(k2), [-1.0, -1.0]]).astype(np.float32)
-    high = np.ones(k2 + 2, dtype=np.float32)
+    low = np.concatenate([np.zeros(k2), [-1.0, -1.0], np.zeros(nh)]).astype(np.float32)
+    high = np.ones(k2 + 2 + nh, dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 
-def observation_space(kind: str, grid: Grid, local_size: int = 7) -> spaces.Dict:
-    """``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})`` of one UAV."""
+def observation_space(
+    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
+) -> spaces.Dict:
+    """``Dict({"observation": Box, "action_mask": Box(0, 1, (A,), int8)})`` of one UAV.
+
+    ``A`` is ``grid.max_degree`` (free kinematics) or 3 (turn-limited: left, straight, right).
+    """
+    n_actions = 3 if kinematics == "turn-limited" else grid.max_degree
     return spaces.Dict(
         {
-            "observation": observation_box(kind, grid, local_size),
-            "action_mask": spaces.Box(0, 1, shape=(grid.max_degree,), dtype=np.int8),
+            "observation": observation_box(kind, grid, local_size, kinematics),
+            "action_mask": spaces.Box(0, 1, shape=(n_actions,), dtype=np.int8),
         }
     )
 
@@ -107,6 +128,8 @@ def _obs_kernel(
     nb,
     target,
     cols,
+    turn_limited,
+    hdg,
     out,
     mask,
 ):
@@ -115,12 +138,19 @@ def _obs_kernel(
     D = nb.shape[1]
     n = ps.shape[1]
     rows = n // cols
+    n_ch = len(GRID_CHANNELS)
     for j in range(N):
         r = row_of[j]
         c = pos[j]
-        for k in range(D):
-            nxt = nb[c, k]
-            mask[j, k] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
+        if turn_limited:  # relative actions: 0 = left (+1 step), 1 = straight, 2 = right
+            h = hdg[j]
+            for a in range(3):
+                nxt = nb[c, (h + 1 - a + D) % D]
+                mask[j, a] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
+        else:
+            for k in range(D):
+                nxt = nb[c, k]
+                mask[j, k] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
         if kind_grid:
             for x in range(n):
                 out[j, x] = ps[r, x]
@@ -130,6 +160,10 @@ def _obs_kernel(
                 if i != uavs[j] and active[e, i]:
                     out[j, 2 * n + position[e, i]] = 1.0
             out[j, 3 * n + target] = 1.0
+            if turn_limited:  # a constant one-hot plane of the heading
+                base = (n_ch + hdg[j]) * n
+                for x in range(n):
+                    out[j, base + x] = 1.0
         else:
             half = local_size // 2
             cr = c // cols
@@ -148,6 +182,9 @@ def _obs_kernel(
             tc = target - tr * cols
             out[j, x] = (tr - cr) / max(rows - 1, 1)
             out[j, x + 1] = (tc - cc) / max(cols - 1, 1)
+            if turn_limited:
+                for k in range(D):
+                    out[j, x + 2 + k] = 1.0 if k == hdg[j] else 0.0
 
 
 def observations(
@@ -160,8 +197,9 @@ def observations(
     """Observations of UAV ``uavs[j]`` of episode ``episodes[j]`` for every j (fresh arrays).
 
     Returns ``(obs, mask)``: ``obs`` is (N, 4, rows, cols) for ``"grid"`` and (N, k*k + 2) for
-    ``"local"``; ``mask`` is the (N, D) int8 action mask (1 where the move stays on the grid and
-    enters a cell of belief P(S) < 1, the simulator's rule).
+    ``"local"`` (plus the D heading one-hot entries under turn-limited kinematics, see the
+    module doc); ``mask`` is the (N, A) int8 action mask (1 where the move stays on the grid and
+    enters a cell of belief P(S) < 1, the simulator's rule; A = D, or 3 relative actions).
     """
     grid = sim.grid
     episodes = np.ascontiguousarray(episodes, dtype=np.int64)
@@ -169,11 +207,13 @@ def observations(
     N = len(episodes)
     ps, row_of = _belief_rows(sim, episodes)
     pos = sim.position[episodes, uavs]
-    mask = np.empty((N, grid.max_degree), dtype=np.int8)
+    hdg = sim.heading[episodes, uavs]
+    nh = _n_heading(grid, sim.kinematics)
+    mask = np.empty((N, sim.n_actions), dtype=np.int8)
     if kind == "grid":
-        out = np.zeros((N, len(GRID_CHANNELS) * grid.n_cells), dtype=np.float32)
+        out = np.zeros((N, (len(GRID_CHANNELS) + nh) * grid.n_cells), dtype=np.float32)
     else:
-        out = np.empty((N, local_size * local_size + 2), dtype=np.float32)
+        out = np.empty((N, local_size * local_size + 2 + nh), dtype=np.float32)
     _obs_kernel(
         kind == "grid",
         local_size,
@@ -187,11 +227,13 @@ def observations(
         sim._nb,
         sim.target,
         grid.cols,
+        sim.turn_limited,
+        hdg,
         out,
         mask,
     )
     if kind == "grid":
-        out = out.reshape(N, len(GRID_CHANNELS), grid.rows, grid.cols)
+        out = out.reshape(N, len(GRID_CHANNELS) + nh, grid.rows, grid.cols)
     return out, mask
 
 

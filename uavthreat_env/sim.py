@@ -19,6 +19,22 @@ The model
   both: detected if ``u < P(D)``, neutralised if ``u < P(D) P(S|D)``.
 * **Masked moves.** A move off the grid or into a cell the belief says is impassable (P(S) = 1)
   leaves the UAV in its cell, which it re-enters (exposed again); ``invalid_move`` flags it.
+* **Turn-limited kinematics** (``kinematics="turn-limited"``, issue 7; default ``"free"``). A
+  fixed-wing UAV keeps its speed and turns by at most one direction step per move (45° on
+  square-8, 60° on hex, 90° on square-4). Its ``heading`` (a direction index) is part of the
+  state; it starts at ``initial_heading`` (default :func:`heading_toward` the target: the
+  direction nearest the bearing from the origin's centre to the target's). Actions are
+  relative, ``Discrete(3)`` (:data:`TURN_ACTIONS`): 0 turns left (heading + 1, counter-
+  clockwise), 1 flies straight, 2 turns right, and the move goes to the neighbour in the new
+  heading. There is no hovering, so where the free model lets a masked move stay, here the UAV
+  is **lost** (``crashed``: it left the region or flew into a cell of belief P(S) = 1; inactive,
+  terminated, neither arrived nor neutralised, exposure not increased), and a UAV that enters
+  a cell from which none of its three relative moves is legal (a dead end, e.g. flying into
+  a corner) is lost on that same step, before it could be asked to act: an agent still in the
+  mission always has a legal action, except when a later belief change (report, motion) leaves
+  it none, in which case its next move is masked and it is lost then. A UAV whose origin is
+  already a dead end is lost at reset and reported by the first step, like one neutralised
+  there. In free mode ``heading`` is the direction of the last move (informational).
 * **Ending.** A UAV that enters the target has arrived; a neutralised UAV stops. An episode ends
   when no UAV is active, or at ``max_cycles`` steps (the active UAVs are truncated). A UAV
   neutralised in the origin at reset is inactive from the start; its termination is *reported*
@@ -48,21 +64,25 @@ API (shapes: B = ``n_envs`` episodes, m = ``n_uavs``, n = ``grid.n_cells``)
 ------------------------------------------------------------------------------
 ``BatchSim(scenario, n_envs, n_uavs=None, *, max_cycles=None, threat_speed=None,
 report_every=None, report_p_detect=0.9, report_p_false_alarm=0.1, reward="individual", k=1,
-step_cost=0.0, auto_reset=False, draw_all_threats=None, seed=None)``
+step_cost=0.0, auto_reset=False, draw_all_threats=None, kinematics="free", initial_heading=None,
+    seed=None)``
 
 ``reset(seed=None)``                   reset every episode (``seed`` re-seeds the generator)
 ``reset_episodes(mask)``               reset the episodes where ``mask`` (B,) is True
-``step(actions, episodes=None)``       ``actions`` (B, m) int directions -> :class:`StepResult`;
+``step(actions, episodes=None)``       ``actions`` (B, m) int directions (turn-limited: relative
+                                       actions) -> :class:`StepResult`;
                                        ``episodes`` (B,) bool: advance only these (others hold)
 ``step_to(next_cells, episodes=None)`` the same with the next cell of every UAV, (B, m)
 ``run(actions, episodes=None)``       open-loop table (S, m) or (S, B, m): up to S steps per episode,
                                        episode by episode (same kernel; fast fixed paths for
                                        Monte Carlo: ``reset(); run(paths_to_actions(grid, paths))``)
-``action_mask()``                      (B, m, D) bool legal moves
+``action_mask()``                      (B, m, D) bool legal moves ((B, m, 3) when turn-limited)
 ``belief_p_kill(episodes=None)``       (len, n) belief P(S) (Eq. 2) of the given episodes
 ``paths_to_actions(grid, paths)``      open-loop direction table (T, m) for fixed paths
+``relative_actions(grid, cells, h0)``  turn-limited actions that fly a walk from heading ``h0``
 
-State (read them, do not write them): ``position`` (B, m) int64 flat cell, ``active`` (B, m),
+State (read them, do not write them): ``position`` (B, m) int64 flat cell, ``heading`` (B, m)
+int64 direction index, ``crashed`` (B, m) (turn-limited: lost), ``active`` (B, m),
 ``arrived`` (B, m), ``neutralised`` (B, m), ``detected`` (B, m) (ever detected), ``exposure``
 (B, m) float64 -log survival so far from the belief P(S) of the entered cells (Eq. 3, origin
 included), ``t`` (B,) steps taken, ``done`` (B,), ``map_id`` (B,) current map (0 = prior,
@@ -105,9 +125,17 @@ __all__ = [
     "SimError",
     "resolve_scenario",
     "paths_to_actions",
+    "relative_actions",
+    "heading_toward",
+    "KINEMATICS",
+    "TURN_ACTIONS",
 ]
 
 REWARD_MODES = ("individual", "team", "at_least_k")
+KINEMATICS = ("free", "turn-limited")
+#: The relative actions of turn-limited kinematics, by index: a turn of +1 direction step
+#: (counter-clockwise, as directions are numbered), none, -1 step.
+TURN_ACTIONS = ("left", "straight", "right")
 _UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
 
 
@@ -131,14 +159,126 @@ def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
     )
 
 
+def check_kinematics(kinematics: object) -> str:
+    """Validate ``kinematics`` (one of :data:`KINEMATICS`)."""
+    if kinematics not in KINEMATICS:
+        raise SimError(
+            f"kinematics={kinematics!r} is unknown: use 'free' (any neighbour, hovering allowed) or "
+            "'turn-limited' (left / straight / right relative to the heading, no hovering)."
+        )
+    return str(kinematics)
+
+
+def heading_toward(grid: Grid, origin: int, target: int) -> int:
+    """The direction index nearest the bearing from the centre of ``origin`` to that of ``target``.
+
+    The default initial heading of turn-limited UAVs: they enter the region flying toward the
+    target. Ties go to the lower index.
+    """
+    o, t = grid.check_cell("origin", origin), grid.check_cell("target", target)
+    dx, dy = (grid.center_of([t]) - grid.center_of([o]))[0]
+    bearing = math.atan2(dy, dx)
+    gap = np.abs(np.angle(np.exp(1j * (grid.direction_angles - bearing))))
+    return int(np.argmin(np.round(gap, 9)))
+
+
+def check_initial_heading(grid: Grid, initial_heading: object, origin: int, target: int) -> int:
+    """A direction index in ``[0, D)``; None gives :func:`heading_toward` the target."""
+    if initial_heading is None:
+        return heading_toward(grid, origin, target)
+    d = grid.max_degree
+    if (
+        isinstance(initial_heading, bool)
+        or not isinstance(initial_heading, (int, np.integer))
+        or not 0 <= int(initial_heading) < d
+    ):
+        raise SimError(
+            f"initial_heading={initial_heading!r} is not a direction index: give an int k in [0, {d}) "
+            f"(heading k*{360 // d}° counter-clockwise from east) or None (toward the target)."
+        )
+    return int(initial_heading)
+
+
+def relative_actions(grid: Grid, cells: ArrayLike, initial_heading: int) -> NDArray[np.int64]:
+    """The turn-limited actions (:data:`TURN_ACTIONS`) that fly ``cells`` from ``initial_heading``.
+
+    ``cells`` is a walk of adjacent cells starting where the UAV is; ``initial_heading`` the
+    direction index it flies now. Action ``a`` of a move in direction ``k`` after heading ``h``
+    is ``h + 1 - k`` (mod D): 0 = left, 1 = straight, 2 = right. A heading change of more than
+    one direction step (what ``planners.plan_heading(..., max_turn=1, initial_heading=h)``
+    never returns) raises :class:`SimError`.
+
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid
+    >>> g = SquareGrid(3, 3)
+    >>> relative_actions(g, [0, 1, 5, 8], initial_heading=0).tolist()  # E, NE, N from east
+    [1, 0, 0]
+    """
+    idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+    d = grid.max_degree
+    if initial_heading is None:
+        raise SimError("initial_heading=None: give the direction index the UAV flies now.")
+    h = check_initial_heading(grid, initial_heading, 0, 1)
+    if idx.size and (idx.min() < 0 or idx.max() >= grid.n_cells):
+        raise SimError(f"cells has ids outside [0, {grid.n_cells}): give flat ids of the grid.")
+    nb = grid.neighbors
+    out = np.zeros(max(idx.size - 1, 0), dtype=np.int64)
+    for s in range(idx.size - 1):
+        hit = np.flatnonzero(nb[idx[s]] == idx[s + 1])
+        if hit.size == 0:
+            raise SimError(
+                f"cells moves from {int(idx[s])} to {int(idx[s + 1])} at step {s}, which are not "
+                "adjacent: give a walk of adjacent cells."
+            )
+        k = int(hit[0])
+        a = (h + 1 - k) % d
+        if a > 2:
+            raise SimError(
+                f"cells turns from heading {h} to {k} at step {s} (cell {int(idx[s])}): more than one "
+                f"direction step ({360 // d}°). Plan with planners.plan_heading(..., max_turn=1, "
+                "initial_heading=...) for turn-limited kinematics."
+            )
+        out[s] = a
+        h = k
+    return out
+
+
 def paths_to_actions(
-    grid: Grid, paths: list[ArrayLike] | tuple[ArrayLike, ...]
+    grid: Grid,
+    paths: list[ArrayLike] | tuple[ArrayLike, ...],
+    kinematics: str = "free",
+    initial_heading: int | None = None,
 ) -> NDArray[np.int64]:
-    """Open-loop direction table for fixed paths: ``actions[s, u]`` moves UAV u along ``paths[u]``.
+    """Open-loop action table for fixed paths: ``actions[s, u]`` moves UAV u along ``paths[u]``.
 
     Each path starts at the origin. Its shape is ``(T, m)`` with ``T`` the most moves of any
     path; after its last move a UAV has arrived (inactive), and its padding entries (0) are ignored.
+    ``kinematics="free"``: directions; ``"turn-limited"``: :func:`relative_actions` from
+    ``initial_heading`` (default :func:`heading_toward` from the path's first to its last cell,
+    the simulator's default).
     """
+    check_kinematics(kinematics)
+    if kinematics == "turn-limited":
+        if len(paths) == 0:
+            raise SimError("paths is empty: give one sequence of cells per UAV.")
+        rel = []
+        for p in paths:
+            c = np.asarray(p, dtype=np.int64).reshape(-1)
+            if c.size == 0 or c.min() < 0 or c.max() >= grid.n_cells:
+                raise SimError(
+                    f"paths has cell ids outside [0, {grid.n_cells}): give flat ids of the grid."
+                )
+            h0 = (
+                heading_toward(grid, int(c[0]), int(c[-1]))
+                if initial_heading is None and c.size > 1 and c[0] != c[-1]
+                else initial_heading
+            )
+            rel.append(relative_actions(grid, c, 0 if h0 is None else h0))
+        out = np.zeros((max(len(r) for r in rel), len(rel)), dtype=np.int64)
+        for u, r in enumerate(rel):
+            out[: len(r), u] = r
+        return out
     if len(paths) == 0:
         raise SimError("paths is empty: give one sequence of cells per UAV.")
     cells = [np.asarray(p, dtype=np.int64).reshape(-1) for p in paths]
@@ -167,8 +307,10 @@ class StepResult(NamedTuple):
     Per (B, m): ``reward`` float64; ``terminated`` (arrived or neutralised this step, including a
     loss at the origin reported by the first step); ``truncated`` (time limit this step);
     ``arrived``; ``neutralised``; ``detected`` (detected on this step's entry); ``invalid_move``
-    (a masked move was taken; the UAV stayed). Per (B,): ``report`` (a map report or a scripted
-    event arrived) and ``stepped`` (the episode advanced).
+    (a masked move was taken; the UAV stayed, or under turn-limited kinematics was lost). Per
+    (B,): ``report`` (a map report or a scripted event arrived) and ``stepped`` (the episode
+    advanced). Per (B, m), last: ``crashed`` (turn-limited kinematics only: lost this step
+    because it took a masked move or was left without a legal one; see the module doc).
     """
 
     reward: NDArray[np.float64]
@@ -180,6 +322,7 @@ class StepResult(NamedTuple):
     invalid_move: NDArray[np.bool_]
     report: NDArray[np.bool_]
     stepped: NDArray[np.bool_]
+    crashed: NDArray[np.bool_]
 
 
 # =============================================================================== kernels
@@ -200,6 +343,28 @@ def _exposure_of(ps):
     if ps >= 1.0:
         return np.inf
     return -math.log1p(-ps)
+
+
+@numba.njit(cache=True)
+def _dead_end(
+    c, h, t, nb, shared, expo_table, row, belief_occ, mid, pdt, pdc, pks, patrol_routes, patrol_len
+):
+    """Turn-limited kinematics: are all three relative moves from cell ``c`` at heading ``h``
+    masked at time ``t`` (off the grid or into a cell of belief P(S) = 1)?"""
+    d = nb.shape[1]
+    for a in range(3):
+        nxt = nb[c, (h + 1 - a + d) % d]
+        if nxt < 0:
+            continue
+        patrol = patrol_len.shape[0] > 0 and _patrol_at(nxt, t, patrol_routes, patrol_len)
+        if shared and not patrol:
+            if expo_table[row, nxt] < np.inf:
+                return False
+        else:
+            bo = 1.0 if patrol else belief_occ[row, nxt]
+            if pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo)) < 1.0:
+                return False
+    return True
 
 
 # The entry of a UAV into a cell (exposure, lazy presence draw, detection, kill; Eq. 2) is written
@@ -240,22 +405,28 @@ def _reset_kernel(
     patrol_len,
     ev,
     fired,
-    position,
+    ph,
     flags,
     exposure,
     ep,
     done,
+    turn_limited,
+    h0,
+    nb,
     rs,
 ):
     # bundled arguments (fewer to unbox per call): maps = (P(E), P(D|E), P(D|~E), P(S|D)) per map,
-    # flags = (active, pending, arrived, neutralised, detected), ep = (t, map_id, n_arrived, belief_row)
+    # ph = (position, heading), flags = (active, pending, arrived, neutralised, detected, crashed),
+    # ep = (t, map_id, n_arrived, belief_row)
     pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    active, pending, arrived, neutralised, detected = (
+    position, heading = ph[0], ph[1]
+    active, pending, arrived, neutralised, detected, crashed = (
         flags[0],
         flags[1],
         flags[2],
         flags[3],
         flags[4],
+        flags[5],
     )
     t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
     ev_step = ev[0]
@@ -288,11 +459,13 @@ def _reset_kernel(
                 _fire_event(b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs)
         for i in range(m):
             position[b, i] = origin
+            heading[b, i] = h0
             active[b, i] = True
             pending[b, i] = False
             arrived[b, i] = False
             neutralised[b, i] = False
             detected[b, i] = False
+            crashed[b, i] = False
             exposure[b, i] = 0.0
         n_patrol = patrol_len.shape[0]
         mid = map_id[b]
@@ -320,6 +493,29 @@ def _reset_kernel(
                         active[b, i] = False
                         pending[b, i] = True
                         neutralised[b, i] = True
+            if (
+                turn_limited
+                and active[b, i]
+                and _dead_end(
+                    c,
+                    h0,
+                    0,
+                    nb,
+                    shared,
+                    expo_table,
+                    belief_row[b],
+                    belief_occ,
+                    mid,
+                    pdt,
+                    pdc,
+                    pks,
+                    patrol_routes,
+                    patrol_len,
+                )
+            ):  # no relative move out of the origin: lost at the start (reported by step 1)
+                active[b, i] = False
+                pending[b, i] = True
+                crashed[b, i] = True
 
 
 @numba.njit(cache=True)
@@ -339,7 +535,7 @@ def _step_kernel(
     patrol_len,
     ev,
     fired,
-    position,
+    ph,
     flags,
     exposure,
     ep,
@@ -347,6 +543,7 @@ def _step_kernel(
     reward_mode,
     k_arrive,
     step_cost,
+    turn_limited,
     scratch,
     o_reward,
     o_flags,
@@ -354,28 +551,32 @@ def _step_kernel(
     rs,
 ):
     # bundled arguments as in _reset_kernel; o_flags = (terminated, truncated, arrived,
-    # neutralised, detected, invalid_move) of this step, o_ep = (report, stepped)
+    # neutralised, detected, invalid_move, crashed) of this step, o_ep = (report, stepped)
     pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    active, pending, arrived, neutralised, detected = (
+    position, heading = ph[0], ph[1]
+    active, pending, arrived, neutralised, detected, crashed = (
         flags[0],
         flags[1],
         flags[2],
         flags[3],
         flags[4],
+        flags[5],
     )
     t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
     ev_step = ev[0]
     ev_uav, ev_cell = ev[1], ev[2]
-    o_term, o_trunc, o_arr, o_neut, o_det, o_invalid = (
+    o_term, o_trunc, o_arr, o_neut, o_det, o_invalid, o_crash = (
         o_flags[0],
         o_flags[1],
         o_flags[2],
         o_flags[3],
         o_flags[4],
         o_flags[5],
+        o_flags[6],
     )
     o_report, o_stepped = o_ep[0], o_ep[1]
     B, m = position.shape
+    D = nb.shape[1]
     n_patrol = patrol_len.shape[0]
     S = actions.shape[0]
     entered, finished, arrived_now = scratch[0], scratch[1], scratch[2]
@@ -399,10 +600,16 @@ def _step_kernel(
                         pending[b, i] = False
                         finished[i] = True
                         o_term[b, i] = True
-                        o_neut[b, i] = True
+                        if crashed[b, i]:
+                            o_crash[b, i] = True
+                        else:
+                            o_neut[b, i] = True
                     continue
                 c = position[b, i]
-                nxt = nb[c, actions[s, ab, i]]
+                k = actions[s, ab, i]
+                if turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
+                    k = (heading[b, i] + 1 - k + D) % D
+                nxt = nb[c, k]
                 # ---- entry of UAV (b, i) into cell nxt at time tb (same block as in _reset_kernel)
                 patrol = False
                 ex = np.inf
@@ -419,7 +626,16 @@ def _step_kernel(
                     ex == np.inf
                 ):  # masked move (off the grid or into P(S) = 1): stay, re-enter the cell
                     o_invalid[b, i] = True
+                    if turn_limited:  # ... but a fixed-wing UAV cannot hover: it is lost
+                        o_reward[b, i] -= step_cost
+                        active[b, i] = False
+                        crashed[b, i] = True
+                        finished[i] = True
+                        o_term[b, i] = True
+                        o_crash[b, i] = True
+                        continue
                     nxt = c
+                    k = heading[b, i]
                     patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
                     if shared and not patrol:
                         ex = expo_table[belief_row[b], nxt]
@@ -429,6 +645,7 @@ def _step_kernel(
                             pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
                         )
                 position[b, i] = nxt
+                heading[b, i] = k
                 entered[i] = True
                 o_reward[b, i] -= step_cost
                 exposure[b, i] += ex
@@ -497,6 +714,32 @@ def _step_kernel(
                     _fire_event(
                         b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs
                     )
+            # turn-limited: a UAV that entered a dead end (no relative move is legal) is lost now
+            if turn_limited:
+                for i in range(m):
+                    if entered[i] and active[b, i]:
+                        c = position[b, i]
+                        if _dead_end(
+                            c,
+                            heading[b, i],
+                            t[b],
+                            nb,
+                            shared,
+                            expo_table,
+                            belief_row[b],
+                            belief_occ,
+                            map_id[b],
+                            pdt,
+                            pdc,
+                            pks,
+                            patrol_routes,
+                            patrol_len,
+                        ):
+                            active[b, i] = False
+                            crashed[b, i] = True
+                            finished[i] = True
+                            o_term[b, i] = True
+                            o_crash[b, i] = True
             # ending
             any_active = False
             for i in range(m):
@@ -571,6 +814,14 @@ class BatchSim:
     draw_all_threats : bool, optional
         Draw the whole threat field at reset instead of lazily on first entry (forced on by
         motion and reports; lazy is identical in distribution for static threats).
+    kinematics : {"free", "turn-limited"}
+        ``"free"``: action k moves in direction k (``Discrete(D)``, masked moves stay).
+        ``"turn-limited"``: actions :data:`TURN_ACTIONS` relative to the heading
+        (``Discrete(3)``, no hovering; see the module doc).
+    initial_heading : int, optional
+        Direction index each UAV flies before its first move (default
+        :func:`heading_toward` the target). Under ``"free"`` kinematics it only initialises
+        :attr:`heading`.
     seed : int or numpy.random.Generator, optional
     """
 
@@ -590,9 +841,16 @@ class BatchSim:
         step_cost: float = 0.0,
         auto_reset: bool = False,
         draw_all_threats: bool | None = None,
+        kinematics: str = "free",
+        initial_heading: int | None = None,
         seed: int | np.random.Generator | None = None,
     ) -> None:
         sc = resolve_scenario(scenario)
+        self.kinematics = check_kinematics(kinematics)
+        self.turn_limited = self.kinematics == "turn-limited"
+        self.initial_heading = check_initial_heading(
+            sc.grid, initial_heading, sc.origin_cell, sc.target_cell
+        )
         self.scenario = sc
         self.grid: Grid = sc.grid
         self.n_envs = _check_int(
@@ -701,10 +959,18 @@ class BatchSim:
         self.target = sc.target_cell
 
         B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
-        self.position = np.zeros((B, m), dtype=np.int64)
         # state blocks (one kernel argument each) and their named views
-        self._flags = np.zeros((5, B, m), dtype=bool)
-        self.active, self._pending, self.arrived, self.neutralised, self.detected = self._flags
+        self._ph = np.zeros((2, B, m), dtype=np.int64)
+        self.position, self.heading = self._ph
+        self._flags = np.zeros((6, B, m), dtype=bool)
+        (
+            self.active,
+            self._pending,
+            self.arrived,
+            self.neutralised,
+            self.detected,
+            self.crashed,
+        ) = self._flags
         self.exposure = np.zeros((B, m), dtype=np.float64)
         self._ep = np.zeros((4, B), dtype=np.int64)
         self.t, self.map_id, self._n_arrived, self.belief_row = self._ep
@@ -747,6 +1013,17 @@ class BatchSim:
         return int(self._nb.shape[1])
 
     @property
+    def _action_word(self) -> str:
+        return (
+            "relative actions (0 left, 1 straight, 2 right)" if self.turn_limited else "directions"
+        )
+
+    @property
+    def n_actions(self) -> int:
+        """Size of the action space: ``max_degree`` (free) or 3 (turn-limited)."""
+        return len(TURN_ACTIONS) if self.turn_limited else self.max_degree
+
+    @property
     def _reward_code(self) -> int:
         return REWARD_MODES.index(self.reward_mode)
 
@@ -778,11 +1055,14 @@ class BatchSim:
             self._patrol_len,
             self._ev,
             self._fired,
-            self.position,
+            self._ph,
             self._flags,
             self.exposure,
             self._ep,
             self.done,
+            self.turn_limited,
+            self.initial_heading,
+            self._nb,
             self._rs,
         )
 
@@ -793,19 +1073,25 @@ class BatchSim:
             raise SimError(
                 f"actions has shape {a.shape}: give a ({self.n_envs}, {self.n_uavs}) array of directions."
             )
+        na = self.n_actions
         if a.dtype != np.int64:
             if a.dtype.kind not in "iu":
                 raise SimError(
-                    f"actions has dtype {a.dtype}: give integer directions in [0, {self.max_degree})."
+                    f"actions has dtype {a.dtype}: give integer {self._action_word} in [0, {na})."
                 )
             a = a.astype(np.int64)
-        if a.min() < 0 or a.max() >= self.max_degree:
+        if a.min() < 0 or a.max() >= na:
             # out-of-range entries are an error only for active UAVs; the others are ignored
-            bad = self.active & ((a < 0) | (a >= self.max_degree))
+            bad = self.active & ((a < 0) | (a >= na))
             if bad.any():
                 b, i = map(int, np.argwhere(bad)[0])
+                what = (
+                    "a relative action (0 left, 1 straight, 2 right)"
+                    if self.turn_limited
+                    else "a direction"
+                )
                 raise SimError(
-                    f"actions[{b}, {i}]={int(a[b, i])} is not a direction: give an int in [0, {self.max_degree})."
+                    f"actions[{b}, {i}]={int(a[b, i])} is not {what}: give an int in [0, {na})."
                 )
             a = np.where(self.active, a, 0)
         return np.ascontiguousarray(a)
@@ -833,7 +1119,7 @@ class BatchSim:
         B, m = self.n_envs, self.n_uavs
         reward = np.zeros((B, m), dtype=np.float64)
         # one fresh block per call, handed out as views (fewer allocations at B = 1)
-        out = np.zeros((6, B, m), dtype=bool)
+        out = np.zeros((7, B, m), dtype=bool)
         out_ep = np.zeros((2, B), dtype=bool)
         _step_kernel(
             table,
@@ -851,7 +1137,7 @@ class BatchSim:
             self._patrol_len,
             self._ev,
             self._fired,
-            self.position,
+            self._ph,
             self._flags,
             self.exposure,
             self._ep,
@@ -859,13 +1145,14 @@ class BatchSim:
             self._reward_code,
             self.k,
             self.step_cost,
+            self.turn_limited,
             self._scratch_b,
             reward,
             out,
             out_ep,
             self._rs,
         )
-        return StepResult(reward, *out, *out_ep)
+        return StepResult(reward, *out[:6], *out_ep, out[6])
 
     def run(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
         """Run up to S steps in every episode from an open-loop action table, episode by episode.
@@ -890,13 +1177,14 @@ class BatchSim:
                 f"actions has shape {np.shape(actions)}: give (S, {self.n_uavs}) or (S, {self.n_envs}, "
                 f"{self.n_uavs}) directions."
             )
+        na = self.n_actions
         if a.dtype.kind not in "iu":
             raise SimError(
-                f"actions has dtype {a.dtype}: give integer directions in [0, {self.max_degree})."
+                f"actions has dtype {a.dtype}: give integer {self._action_word} in [0, {na})."
             )
-        if a.size and (a.min() < 0 or a.max() >= self.max_degree):
+        if a.size and (a.min() < 0 or a.max() >= na):
             raise SimError(
-                f"actions has values in [{int(a.min())}, {int(a.max())}]: give directions in [0, {self.max_degree}) "
+                f"actions has values in [{int(a.min())}, {int(a.max())}]: give {self._action_word} in [0, {na}) "
                 "(pad finished UAVs with 0)."
             )
         if episodes is None:
@@ -961,7 +1249,19 @@ class BatchSim:
                 f"next_cells[{b}, {i}]={int(nxt[b, i])} is not adjacent to UAV {i}'s cell "
                 f"{int(self.position[b, i])}: give a neighbour cell."
             )
-        return self.step(np.where(self.active, hit.argmax(axis=-1), 0), episodes)
+        k = hit.argmax(axis=-1)
+        if self.turn_limited:
+            d = self.max_degree
+            k = (self.heading + 1 - k) % d  # the relative action that flies there
+            bad = self.active & (k > 2)
+            if bad.any():
+                b, i = map(int, np.argwhere(bad)[0])
+                raise SimError(
+                    f"next_cells[{b}, {i}]={int(nxt[b, i])} needs a turn of more than one direction step "
+                    f"from UAV {i}'s heading {int(self.heading[b, i])} (turn-limited kinematics): give "
+                    "the cell ahead or the one ahead to the left or right."
+                )
+        return self.step(np.where(self.active, k, 0), episodes)
 
     def _report(self, rows: NDArray[np.int64]) -> None:
         """Fuse a simulated reading of every cell of the true field into the belief (Eq. 1)."""
@@ -980,13 +1280,23 @@ class BatchSim:
 
     # ------------------------------------------------------------------ views
     def action_mask(self, episodes: ArrayLike | None = None) -> NDArray[np.bool_]:
-        """(len, m, D) legal moves of the given episodes (indices; default all): on the grid and
-        into a cell whose belief P(S) < 1 (the cells :attr:`RiskMap.impassable` would block)."""
+        """(len, m, A) legal actions of the given episodes (indices; default all): moves on the
+        grid and into a cell whose belief P(S) < 1 (the cells :attr:`RiskMap.impassable` would
+        block). A = D directions (free) or the 3 relative actions (turn-limited)."""
         idx = (
             np.arange(self.n_envs)
             if episodes is None
             else np.asarray(episodes, dtype=np.int64).reshape(-1)
         )
+        full = self._direction_mask(idx)
+        if not self.turn_limited:
+            return full
+        # relative action a flies direction heading + 1 - a (left, straight, right)
+        k = (self.heading[idx][..., None] + 1 - np.arange(3)) % self.max_degree  # (N, m, 3)
+        return np.take_along_axis(full, k, axis=-1)
+
+    def _direction_mask(self, idx: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """(N, m, D) legal moves by absolute direction of the episodes ``idx``."""
         nb = self._nb[self.position[idx]]  # (N, m, D)
         ok = nb >= 0
         safe_nb = np.where(ok, nb, 0)
