@@ -736,7 +736,10 @@ def evaluate_policy(
         which ``uavthreat_env.parallel_env(scenario=..., **env_kwargs)`` is built.
     policy : Policy
         Called once per agent and step on that agent's observation; the same policy flies
-        every UAV (decentralised execution).
+        every UAV (decentralised execution). A *team* policy (class attribute
+        ``team_policy = True``, e.g. the reference planner) is called once per step with the
+        dict ``{agent: observation}`` of the agents in ``env.agents`` and returns
+        ``{agent: action}`` (the UAVs are planned jointly).
     episodes : int
     seed : int, optional
         Episode e is reset with a seed drawn from ``numpy.random.SeedSequence(seed)``, so the
@@ -781,6 +784,7 @@ def evaluate_policy(
     steps = 0
     exposure = 0.0
     use_kw = [True]
+    team = bool(getattr(policy, "team_policy", False))
     bar = _progress_bar(progress, episodes, "policy")
     try:
         for e in range(episodes):
@@ -789,7 +793,14 @@ def evaluate_policy(
             while env.agents:
                 # a UAV lost in the origin at reset is in env.agents for one step, but does not fly
                 steps += sum(1 for a in env.agents if not last[a]["neutralised"])
-                actions = {a: _predict(policy, obs[a], deterministic, use_kw) for a in env.agents}
+                if team:
+                    actions = _predict(
+                        policy, {a: obs[a] for a in env.agents}, deterministic, use_kw
+                    )
+                else:
+                    actions = {
+                        a: _predict(policy, obs[a], deterministic, use_kw) for a in env.agents
+                    }
                 obs, _, _, _, infos = env.step(actions)
                 last.update(infos)
             counts[sum(bool(last[a]["reached"]) for a in env.possible_agents)] += 1
