@@ -1,0 +1,406 @@
+"""The reference policy: the paper's Bellman-Ford planner flying the environment (§5-§7, issue 5).
+
+:class:`ReferencePolicy` plays :mod:`uavthreat_env` from what the UAVs observe (the ``"grid"``
+observation: belief P(S) channel, own cell, teammates, target). At the start of an episode it
+plans the team on the belief with the §7 strategy (sequential penalties by default, through
+:func:`planners.strategies.team_paths`); whenever a report or a scripted event changes the map
+(seen as a change of the observed belief) it replans every UAV from its current cell, one after
+another as in §7, with the penalties kept only on the cells the other UAVs have still to fly
+(§7, last paragraph: "removing penalties in the links that the vehicles have ... passed";
+:func:`remaining_penalty`). Replans are warm-started Bellman-Ford: the labels of the last plan
+(``Path.labels``) are repaired, not recomputed (§5.2, :func:`planners.cost_to_go`).
+
+It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
+stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` compares it with
+trained agents. The observations carry no agent identity and the team is planned jointly, so it
+is a *team* policy (``team_policy = True``): ``predict`` takes the ParallelEnv's dict
+``{agent: observation}`` and returns ``({agent: action}, None)``; given one observation (the
+single-UAV Gymnasium env :mod:`uavthreat_env.gym_env`) it returns ``(action, None)``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planners.api import plan_path
+from planners.path import NoPathError
+from planners.strategies import disjoint_paths, team_paths
+from planners.weights import check_c
+from uavthreat_env.grid import Grid, HexGrid, SquareGrid
+from uavthreat_env.observations import GRID_CHANNELS
+from uavthreat_env.risk import RiskMap
+
+__all__ = ["ReferencePolicy", "REFERENCE_STRATEGIES", "remaining_penalty", "DISJOINT_PENALTY"]
+
+#: Team strategies of the reference policy (the planning ones of :mod:`planners.strategies`).
+REFERENCE_STRATEGIES = ("sequential-penalty", "same", "disjoint")
+
+#: Penalty [link-weight units] on the cells of the others when ``disjoint`` replans from cells
+#: that are no longer one common origin: a UAV then shares a cell only when every alternative
+#: costs more than this (survival below exp(-50), i.e. never in practice).
+DISJOINT_PENALTY = 50.0
+
+_AGENT_INDEX = re.compile(r"(\d+)$")
+
+
+def remaining_penalty(
+    n_cells: int,
+    remaining: Sequence[NDArray[np.int64]],
+    penalty: float,
+    target: int,
+) -> NDArray[np.float64]:
+    """The §7 penalty map of a replan: ``penalty`` on every cell other UAVs have still to fly.
+
+    Parameters
+    ----------
+    n_cells : int
+    remaining : list of int arrays
+        For each other UAV, the cells of its plan it has not flown yet (its current cell
+        excluded: it is already in it).
+    penalty : float
+        Link-weight units, added once per UAV that still has to fly the cell (as
+        :func:`planners.plan_team` accumulates them).
+    target : int
+        Flat id of the target, never penalised (every UAV ends there).
+
+    Returns
+    -------
+    ndarray, shape ``(n_cells,)``; cells already flown carry no penalty.
+
+    Examples
+    --------
+    >>> remaining_penalty(5, [np.array([2, 3, 4]), np.array([3, 4])], 1.0, target=4).tolist()
+    [0.0, 0.0, 1.0, 2.0, 0.0]
+    """
+    extra = np.zeros(int(n_cells))
+    for cells in remaining:
+        cells = np.asarray(cells, dtype=np.int64)
+        np.add.at(extra, cells[cells != target], penalty)
+    return extra
+
+
+def _agent_order(names: list[Any]) -> list[Any]:
+    """Agents in the order of their index (``uav_0, uav_1, ...``): the §7 planning order."""
+
+    def key(a: Any) -> tuple[int, int, str]:
+        m = _AGENT_INDEX.search(str(a))
+        return (0, int(m.group(1)), str(a)) if m else (1, 0, str(a))
+
+    return sorted(names, key=key)
+
+
+class ReferencePolicy:
+    """The Bellman-Ford planner with §7 team strategies as a (team) policy.
+
+    Needs the environment's ``observation="grid"`` (the belief map is the planner's input):
+    any other observation raises ``ValueError``. One instance flies one episode at a time; it
+    keeps its plans between calls and notices a new episode from ``episode_start`` or from
+    observations it did not expect (every UAV where its plan did not take it).
+
+    Parameters
+    ----------
+    strategy : {"sequential-penalty", "same", "disjoint"}
+        Team paths at the start (§7, :func:`planners.strategies.team_paths`). ``same``: every
+        UAV on the minimum-risk path; ``disjoint``: node-disjoint paths (min-cost flow) at the
+        start, and at replans each UAV avoids the others' remaining cells with
+        :data:`DISJOINT_PENALTY`.
+    penalty : float
+        ``sequential-penalty``: the §7 penalty [link-weight units] on earlier UAVs' cells.
+    c : float
+        Per-move constant of Eq. 7 (0: the minimum-risk path of Eq. 6).
+    grid : Grid, optional
+        The grid. By default it is read off the observation: ``(4, rows, cols)`` and the
+        action-mask length D (8: square, oblique moves; 4: square; 6: hex).
+
+    Attributes
+    ----------
+    initial_paths : dict
+        Agent -> flat cells of its plan at the start of the episode.
+    paths : dict
+        Agent -> flat cells of its current plan (from its cell at the last replan).
+    flown : dict
+        Agent -> flat cells it has been observed in, origin first.
+    replans : list of dict
+        One entry per replan: ``{"step": t, "cells": {agent: cell}}`` (t = calls since the start).
+
+    Examples
+    --------
+    Two UAVs on the ``tiny`` map: the first takes the zero-risk detour (10 moves); with a
+    penalty of 1 on its cells the second prefers the direct route across the threats.
+
+    >>> import uavthreat_env
+    >>> env = uavthreat_env.parallel_env(scenario="tiny", n_uavs=2)
+    >>> policy = ReferencePolicy(penalty=1.0, c=0.1)
+    >>> obs, _ = env.reset(seed=0)
+    >>> actions, _ = policy.predict(obs)
+    >>> actions, [len(p) - 1 for p in policy.initial_paths.values()]
+    ({'uav_0': 1, 'uav_1': 0}, [10, 6])
+    """
+
+    team_policy = True
+
+    def __init__(
+        self,
+        strategy: str = "sequential-penalty",
+        penalty: float = 1.0,
+        c: float = 0.0,
+        grid: Grid | None = None,
+    ) -> None:
+        if strategy not in REFERENCE_STRATEGIES:
+            raise ValueError(
+                f"strategy={strategy!r} is unknown: use one of {REFERENCE_STRATEGIES}."
+            )
+        try:
+            pen = float(penalty)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"penalty={penalty!r} is not a number: give a §7 penalty >= 0 in link-weight units."
+            ) from None
+        if not np.isfinite(pen) or pen < 0.0:
+            raise ValueError(f"penalty={penalty!r} must be finite and >= 0 (link-weight units).")
+        if grid is not None and not isinstance(grid, Grid):
+            raise ValueError(f"grid={grid!r} is not a SquareGrid or HexGrid: give one or None.")
+        self.strategy = strategy
+        self.penalty = pen
+        self.c = check_c(c)
+        self._given_grid = grid
+        self.grid: Grid | None = grid  # the grid of the episode being flown
+        # start plans by (belief, origin, target, agents): evaluation replays the same start
+        # thousands of times, and the plan is a deterministic function of these
+        self._start_cache: dict[tuple, dict[Any, NDArray[np.int64]]] = {}
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the episode (the next ``predict`` plans from scratch)."""
+        self.initial_paths: dict[Any, NDArray[np.int64]] = {}
+        self.paths: dict[Any, NDArray[np.int64]] = {}
+        self.flown: dict[Any, list[int]] = {}
+        self.replans: list[dict] = []
+        self._index: dict[Any, int] = {}  # agent -> position of its cell in paths[agent]
+        self._belief: NDArray[np.float32] | None = None
+        self._labels = None  # Bellman-Ford labels of the last plan (warm start)
+        self._calls = 0
+
+    # ------------------------------------------------------------------ parsing
+    def _grid_for(self, image: NDArray, n_actions: int | None) -> Grid:
+        rows, cols = image.shape[1:]
+        g = self._given_grid
+        if g is not None:
+            if g.shape != (rows, cols) or (n_actions is not None and n_actions != g.max_degree):
+                raise ValueError(
+                    f"observation is a {rows}x{cols} map with {n_actions} moves but grid={g!r}: "
+                    "give the environment's grid."
+                )
+            return g
+        g = self.grid
+        if g is not None and g.shape == (rows, cols) and n_actions in (None, g.max_degree):
+            return g
+        if n_actions == 8 or n_actions is None:
+            g = SquareGrid(rows, cols, connectivity=8)
+        elif n_actions == 4:
+            g = SquareGrid(rows, cols, connectivity=4)
+        elif n_actions == 6:
+            g = HexGrid(rows, cols)
+        else:
+            raise ValueError(
+                f"action_mask has {n_actions} entries: a grid has 4, 6 or 8 moves; pass grid=."
+            )
+        self.grid = g
+        return g
+
+    def _parse(self, agent: Any, observation: object) -> tuple[NDArray[np.float32], int, int]:
+        """``(belief image, own cell, target cell)`` of one agent's observation."""
+        mask = None
+        if isinstance(observation, Mapping):
+            if "observation" not in observation:
+                raise ValueError(
+                    f"observation of {agent!r} is a dict without an 'observation' entry: give the "
+                    "environment's observation dict (or the ParallelEnv's {agent: observation})."
+                )
+            mask = observation.get("action_mask")
+            observation = observation["observation"]
+        image = np.asarray(observation)
+        if image.ndim != 3 or image.shape[0] != len(GRID_CHANNELS):
+            raise ValueError(
+                f"observation of {agent!r} has shape {image.shape}: ReferencePolicy needs the "
+                f"{len(GRID_CHANNELS)}-channel map of observation='grid' "
+                f"({', '.join(GRID_CHANNELS)}); build the environment with observation='grid'."
+            )
+        self.grid = self._grid_for(image, None if mask is None else int(np.asarray(mask).size))
+        own = np.flatnonzero(image[1].reshape(-1) > 0.5)
+        target = np.flatnonzero(image[3].reshape(-1) > 0.5)
+        if own.size != 1 or target.size != 1:
+            raise ValueError(
+                f"observation of {agent!r} marks {own.size} own cell(s) and {target.size} target "
+                "cell(s): a 'grid' observation marks exactly one of each."
+            )
+        belief = image[0]
+        if not np.all((belief >= 0.0) & (belief <= 1.0)):
+            raise ValueError(
+                f"observation of {agent!r} has belief values outside [0, 1]: channel 0 is P(S)."
+            )
+        return belief, int(own[0]), int(target[0])
+
+    # ------------------------------------------------------------------ planning
+    def _risk(self, belief: NDArray[np.float32]) -> RiskMap:
+        # The planners need only P(S) (Eq. 6/7 weights), so any model with that P(S) will do.
+        p = np.asarray(belief, dtype=np.float64).reshape(-1)
+        return RiskMap.from_kill_probability(self.grid, p, "latent")
+
+    def _plan_one(self, risk: RiskMap, start: int, target: int, extra=None) -> NDArray[np.int64]:
+        lab = self._labels
+        if lab is not None and (lab.target != target or lab.grid != risk.grid):
+            lab = None  # labels are cost-to-go to one target on one grid
+        path = plan_path(
+            risk,
+            start,
+            target,
+            self.c,
+            labels=lab,
+            penalty=extra if extra is not None and extra.any() else None,
+        )
+        self._labels = path.labels  # warm start of the next plan (same target)
+        return np.asarray(path.cells, dtype=np.int64)
+
+    def _plan_start(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
+        """Plan the team from one common origin (the start of an episode)."""
+        origin = cells[agents[0]]
+        m = len(agents)
+        if self.strategy == "sequential-penalty":
+            paths = team_paths(
+                risk, origin, target, m, "sequential-penalty", c=self.c, penalty=self.penalty
+            )
+        elif self.strategy == "same":
+            paths = team_paths(risk, origin, target, m, "same", c=self.c)
+        else:
+            paths = team_paths(risk, origin, target, m, "disjoint", c=self.c)
+        self._labels = next((p.labels for p in paths if p.labels is not None), self._labels)
+        for a, p in zip(agents, paths, strict=True):
+            self.paths[a] = np.asarray(p.cells, dtype=np.int64)
+            self._index[a] = 0
+
+    def _replan(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
+        """Replan every agent from its current cell, in §7 order, penalising only what the
+        others have still to fly (their old plans until replanned, then their new ones)."""
+        if self.strategy == "disjoint" and len(agents) > 1 and len({cells[a] for a in agents}) == 1:
+            try:
+                paths = disjoint_paths(risk, cells[agents[0]], target, len(agents), c=self.c)
+            except NoPathError:
+                paths = None
+            if paths is not None:
+                for a, p in zip(agents, paths, strict=True):
+                    self.paths[a] = np.asarray(p.cells, dtype=np.int64)
+                    self._index[a] = 0
+                return
+        per_uav = {"sequential-penalty": self.penalty, "same": 0.0, "disjoint": DISJOINT_PENALTY}[
+            self.strategy
+        ]
+        n = self.grid.n_cells
+        for u, a in enumerate(agents):
+            extra = None
+            if per_uav > 0.0:
+                # §7 order: UAVs before u have their new plans, which u must avoid; the later
+                # ones are planned after u and avoid u (as in plan_team, earlier UAVs see no
+                # penalty from later ones).
+                remaining = [self.paths[b][self._index[b] + 1 :] for b in agents[:u]]
+                extra = remaining_penalty(n, remaining, per_uav, target)
+            self.paths[a] = self._plan_one(risk, cells[a], target, extra)
+            self._index[a] = 0
+
+    # ------------------------------------------------------------------ API
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[Any, None]:
+        """Actions for the UAVs (SB3's signature; ``state`` and ``deterministic`` are unused).
+
+        Parameters
+        ----------
+        observation : dict
+            The ParallelEnv's ``{agent: observation}`` for the agents to move (every agent in
+            ``env.agents``), or one observation (a Gymnasium observation dict or the
+            ``(4, rows, cols)`` image) for a single UAV.
+        episode_start : bool or array, optional
+            True at the first step of an episode (plans from scratch).
+
+        Returns
+        -------
+        (actions, None)
+            ``{agent: int}`` for a dict of agents, an ``int`` for a single observation.
+        """
+        single = not isinstance(observation, Mapping) or "observation" in observation
+        obs = {"uav_0": observation} if single else dict(observation)
+        if not obs:
+            raise ValueError(
+                "observation is an empty dict: give {agent: observation} for the agents to move."
+            )
+        parsed = {a: self._parse(a, o) for a, o in obs.items()}
+        agents = _agent_order(list(parsed))
+        beliefs = [parsed[a][0] for a in agents]
+        targets = {parsed[a][2] for a in agents}
+        if len(targets) != 1:
+            raise ValueError(
+                f"the agents' observations mark different targets {sorted(targets)}: give the "
+                "observations of one team."
+            )
+        target = targets.pop()
+        belief = beliefs[0]
+        cells = {a: parsed[a][1] for a in agents}
+        if np.any(episode_start) or not self._expected(agents, cells):
+            self.reset()
+            self._belief = belief.copy()
+            key = (belief.tobytes(), belief.shape, self.grid.max_degree, target, tuple(agents))
+            key += tuple(cells[a] for a in agents)
+            cached = self._start_cache.get(key)
+            if cached is not None:
+                self.paths = {a: p.copy() for a, p in cached.items()}
+                self._index = dict.fromkeys(agents, 0)
+            else:
+                risk = self._risk(belief)
+                if len(set(cells.values())) == 1:
+                    self._plan_start(risk, agents, cells, target)
+                else:  # started mid-episode: every UAV from where it is
+                    self._replan(risk, agents, cells, target)
+                if len(self._start_cache) >= 64:
+                    self._start_cache.clear()
+                self._start_cache[key] = {a: self.paths[a].copy() for a in agents}
+            self.initial_paths = {a: self.paths[a].copy() for a in agents}
+            self.flown = {a: [cells[a]] for a in agents}
+        else:
+            for a in agents:
+                self.flown[a].append(cells[a])
+                self._index[a] += 1
+            if not np.array_equal(belief, self._belief):
+                # a report or event changed the map (§8 dynamic case): replan everyone
+                self._belief = belief.copy()
+                self._replan(self._risk(belief), agents, cells, target)
+                self.replans.append({"step": self._calls, "cells": dict(cells)})
+        self._calls += 1
+        actions = {}
+        for a in agents:
+            path, k = self.paths[a], self._index[a]
+            actions[a] = self.grid.direction_between(int(path[k]), int(path[k + 1]))
+        if single:
+            return actions["uav_0"], None
+        return {a: actions[a] for a in obs}, None
+
+    def _expected(self, agents: list, cells: dict) -> bool:
+        """Whether every agent is in the cell its plan took it to (else a new episode)."""
+        if not self.paths:
+            return False
+        for a in agents:
+            if a not in self.paths:
+                return False
+            path, k = self.paths[a], self._index[a]
+            if k + 1 >= len(path) or int(path[k + 1]) != cells[a]:
+                return False
+        return True
