@@ -19,6 +19,7 @@ from uavthreat_env.atomic import write_text_atomic
 from uavthreat_env.scenarios import paper_section8
 
 from .cli_common import markdown_table, prepare_out_dir, write_csv
+from .demo_dynamic import dynamic_demo_step
 from .figures import plot_plan
 from .plan_cmd import plan_scenario, summary_rows
 
@@ -88,6 +89,7 @@ def static_examples(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
 #: The demo, in order. Later issues append their steps here.
 DEMO_STEPS: list[Callable[[FilePath, int], list[DemoSection]]] = [static_examples]
 DEMO_STEPS.append(__import__("baselines.compare", fromlist=["compare_demo_step"]).compare_demo_step)  # issue 4
+DEMO_STEPS.append(dynamic_demo_step)  # issue 5: Figures 6.7, 6.8
 
 
 def run_demo(out: str | FilePath, seed: int = 0, steps: list | None = None) -> list[DemoSection]:
