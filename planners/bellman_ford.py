@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
 
-from ._heap import heap_pop, heap_push
+from ._kernels import heap_pop, heap_push, neighbor
 
 __all__ = ["Labels", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
 
@@ -120,11 +120,9 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_rat
                 best = dist[i]
                 bj = -1
                 for k in range(ndir):
-                    nr = r + off[par, k, 0]
-                    nc = c + off[par, k, 1]
-                    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                    j = neighbor(r, c, k, off, rows, cols)
+                    if j < 0:
                         continue
-                    j = nr * cols + nc
                     cand = w[j] + dist[j]
                     if cand < best:
                         best = cand
@@ -177,13 +175,10 @@ def _ordered_relax(w, rows, cols, off, target, dist, succ, hkey, hnode, pos, siz
             continue
         r = u // cols
         c = u - r * cols
-        par = r & 1
         for k in range(ndir):
-            nr = r + off[par, k, 0]
-            nc = c + off[par, k, 1]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+            i = neighbor(r, c, k, off, rows, cols)
+            if i < 0:
                 continue
-            i = nr * cols + nc
             if i == target:
                 continue
             if cand < dist[i] - _RTOL * cand:
@@ -204,6 +199,20 @@ def _seed_from_stamp(stamp, last_sweep, dist, hkey, hnode, pos):
     return size
 
 
+@numba.njit(cache=True, inline="always")
+def _mark_children(j, rows, cols, off, succ, stack, count, mark):
+    """Append the unmarked children of ``j`` (neighbours with ``succ == j``) to ``stack``."""
+    r = j // cols
+    c = j - r * cols
+    for k in range(off.shape[1]):
+        i = neighbor(r, c, k, off, rows, cols)
+        if i >= 0 and succ[i] == j and not mark[i]:
+            mark[i] = True
+            stack[count] = i
+            count += 1
+    return count
+
+
 @numba.njit(cache=True)
 def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark):
     """Set ``D = inf`` on every cell whose successor chain enters one of ``roots``.
@@ -212,41 +221,13 @@ def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark
     so the work is proportional to the invalidated region. Marked cells get ``mark[i] = True``
     and are left in ``stack[:count]``; returns ``count``.
     """
-    ndir = off.shape[1]
     count = 0
-    top = 0
-    # stack[:count] holds every invalidated cell; top walks it as a work list.
     for q in range(nroots):
-        j = roots[q]
-        r = j // cols
-        c = j - r * cols
-        par = r & 1
-        for k in range(ndir):
-            nr = r + off[par, k, 0]
-            nc = c + off[par, k, 1]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
-                continue
-            i = nr * cols + nc
-            if succ[i] == j and not mark[i]:
-                mark[i] = True
-                stack[count] = i
-                count += 1
+        count = _mark_children(roots[q], rows, cols, off, succ, stack, count, mark)
+    top = 0  # stack[:count] holds every invalidated cell; top walks it as a work list
     while top < count:
-        j = stack[top]
+        count = _mark_children(stack[top], rows, cols, off, succ, stack, count, mark)
         top += 1
-        r = j // cols
-        c = j - r * cols
-        par = r & 1
-        for k in range(ndir):
-            nr = r + off[par, k, 0]
-            nc = c + off[par, k, 1]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
-                continue
-            i = nr * cols + nc
-            if succ[i] == j and not mark[i]:
-                mark[i] = True
-                stack[count] = i
-                count += 1
     for q in range(count):
         i = stack[q]
         dist[i] = _INF
@@ -264,15 +245,12 @@ def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, hkey, hnode, 
             continue
         r = i // cols
         c = i - r * cols
-        par = r & 1
         best = dist[i]
         bj = -1
         for k in range(ndir):
-            nr = r + off[par, k, 0]
-            nc = c + off[par, k, 1]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+            j = neighbor(r, c, k, off, rows, cols)
+            if j < 0:
                 continue
-            j = nr * cols + nc
             cand = w[j] + dist[j]
             if cand < best:
                 best = cand
@@ -320,15 +298,12 @@ def _validate_bare(w, rows, cols, off, target, dist, succ, state):
             continue
         r = i // cols
         c = i - r * cols
-        par = r & 1
         best = _INF
         bj = -1
         for k in range(ndir):
-            nr = r + off[par, k, 0]
-            nc = c + off[par, k, 1]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+            j = neighbor(r, c, k, off, rows, cols)
+            if j < 0:
                 continue
-            j = nr * cols + nc
             cand = w[j] + dist[j]
             if cand < best:
                 best = cand

@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 
 from uavthreat_env.grid import Grid
 
-from ._heap import heap_pop, heap_push
+from ._kernels import heap_pop, heap_push, neighbor
 from .bellman_ford import Labels, _check_weights, _grid_args
 
 __all__ = ["dijkstra_cost_to_go"]
@@ -44,13 +44,10 @@ def _dijkstra(w, rows, cols, off, target, stop_at, dist, succ, hkey, hnode, pos,
             continue
         r = u // cols
         c = u - r * cols
-        par = r & 1
         for k in range(ndir):
-            nr = r + off[par, k, 0]
-            nc = c + off[par, k, 1]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+            i = neighbor(r, c, k, off, rows, cols)
+            if i < 0:
                 continue
-            i = nr * cols + nc
             if done[i]:
                 continue
             if cand < dist[i]:

@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 
-from ._heap import heap_pop, heap_push
+from ._kernels import heap_pop, heap_push
 from .bellman_ford import cost_to_go
 from .path import NoPathError, Path, path_from_cells
 from .weights import check_c, link_weights
@@ -308,7 +308,7 @@ def _heading_search(
                 succ_dir[k, n_succ[k]] = k2
                 n_succ[k] += 1
 
-    # The indexed heap shared with Dijkstra and Bellman-Ford (planners._heap): decrease-key
+    # The indexed heap shared with Dijkstra and Bellman-Ford (planners._kernels): decrease-key
     # in place, so no stale entries.
     hkey = np.empty(n_states, dtype=np.float64)
     hnode = np.empty(n_states, dtype=np.int32)

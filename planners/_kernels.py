@@ -1,4 +1,9 @@
-"""An indexed binary min-heap of cells with their keys stored inline, for numba kernels.
+"""Building blocks of the planners' numba kernels: grid neighbours and an indexed min-heap.
+
+:func:`neighbor` finds the neighbour of a cell on the implicit grid from the offsets table
+(``grid.offsets``), so kernels need no materialised neighbour table.
+
+The heap is an indexed binary min-heap of cells with their keys stored inline.
 
 ``hkey[:size]`` / ``hnode[:size]`` hold the keys and cell ids in heap order; ``pos[cell]`` is
 the cell's slot, or -1 when it is not queued. Keeping the keys inline (rather than reading
@@ -11,6 +16,17 @@ implementation for both.
 from __future__ import annotations
 
 import numba
+
+
+@numba.njit(cache=True, inline="always")
+def neighbor(r, c, k, off, rows, cols):
+    """Flat id of the neighbour of cell (r, c) in direction k, or -1 off the grid."""
+    par = r & 1
+    nr = r + off[par, k, 0]
+    nc = c + off[par, k, 1]
+    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+        return -1
+    return nr * cols + nc
 
 
 @numba.njit(cache=True, inline="always")
