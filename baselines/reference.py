@@ -16,6 +16,12 @@ trained agents. The observations carry no agent identity and the team is planned
 is a *team* policy (``team_policy = True``): ``predict`` takes the ParallelEnv's dict
 ``{agent: observation}`` and returns ``({agent: action}, None)``; given one observation (the
 single-UAV Gymnasium env :mod:`uavthreat_env.gym_env`) it returns ``(action, None)``.
+
+Under turn-limited kinematics (``kinematics="turn-limited"``, issue 7; recognised from the
+heading planes of the observation) every UAV is planned with the heading-aware planner,
+``planners.plan_heading(..., max_turn=1, initial_heading=its heading)``, in the same §7 order
+with the penalties folded into the map, and its next move is sent as a relative action
+(:func:`uavthreat_env.sim.relative_actions`).
 """
 
 from __future__ import annotations
@@ -28,12 +34,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planners.api import plan_path
+from planners.heading import plan_heading
 from planners.path import NoPathError
 from planners.strategies import disjoint_paths, team_paths
 from planners.weights import check_c
 from uavthreat_env.grid import Grid, HexGrid, SquareGrid
 from uavthreat_env.observations import GRID_CHANNELS
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.sim import relative_actions
 
 __all__ = ["ReferencePolicy", "REFERENCE_STRATEGIES", "remaining_penalty", "DISJOINT_PENALTY"]
 
@@ -172,7 +180,7 @@ class ReferencePolicy:
         self.grid: Grid | None = grid  # the grid of the episode being flown
         # start plans by (belief, origin, target, agents): evaluation replays the same start
         # thousands of times, and the plan is a deterministic function of these
-        self._start_cache: dict[tuple, dict[Any, NDArray[np.int64]]] = {}
+        self._start_cache: dict[tuple, tuple[dict[Any, NDArray[np.int64]], Any]] = {}
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -186,6 +194,7 @@ class ReferencePolicy:
         self._belief: NDArray[np.float32] | None = None
         self._labels = None  # Bellman-Ford labels of the last plan (warm start)
         self._calls = 0
+        self._headings: dict[Any, int] = {}  # turn-limited kinematics: agent -> heading now
 
     # ------------------------------------------------------------------ parsing
     def _grid_for(self, image: NDArray, n_actions: int | None) -> Grid:
@@ -215,7 +224,8 @@ class ReferencePolicy:
         return g
 
     def _parse(self, agent: Any, observation: object) -> tuple[NDArray[np.float32], int, int]:
-        """``(belief image, own cell, target cell)`` of one agent's observation."""
+        """``(belief image, own cell, target cell)`` of one agent's observation (and, under
+        turn-limited kinematics, its heading into ``self._headings``)."""
         mask = None
         if isinstance(observation, Mapping):
             if "observation" not in observation:
@@ -226,7 +236,16 @@ class ReferencePolicy:
             mask = observation.get("action_mask")
             observation = observation["observation"]
         image = np.asarray(observation)
-        if image.ndim != 3 or image.shape[0] != len(GRID_CHANNELS):
+        n_ch = len(GRID_CHANNELS)
+        if image.ndim == 3 and image.shape[0] in (n_ch + 4, n_ch + 6, n_ch + 8):
+            # turn-limited: D one-hot heading planes follow, and the mask has 3 relative actions
+            planes = image[n_ch:].reshape(image.shape[0] - n_ch, -1)[:, 0]
+            self._headings[agent] = int(np.argmax(planes))
+            mask = np.zeros(image.shape[0] - n_ch)  # the grid has D moves
+            image = image[:n_ch]
+        else:
+            self._headings.pop(agent, None)
+        if image.ndim != 3 or image.shape[0] != n_ch:
             raise ValueError(
                 f"observation of {agent!r} has shape {image.shape}: ReferencePolicy needs the "
                 f"{len(GRID_CHANNELS)}-channel map of observation='grid' "
@@ -253,7 +272,16 @@ class ReferencePolicy:
         p = np.asarray(belief, dtype=np.float64).reshape(-1)
         return RiskMap.from_kill_probability(self.grid, p, "latent")
 
-    def _plan_one(self, risk: RiskMap, start: int, target: int, extra=None) -> NDArray[np.int64]:
+    def _plan_one(
+        self, risk: RiskMap, start: int, target: int, extra=None, heading: int | None = None
+    ) -> NDArray[np.int64]:
+        if heading is not None:  # turn-limited: turns of one direction step from the heading
+            if extra is not None and extra.any():
+                # a penalty x on entering j is the weight of P(S_j)' = 1 - (1 - P(S_j)) e^-x
+                p = 1.0 - (1.0 - risk.p_kill) * np.exp(-extra)
+                risk = RiskMap.from_kill_probability(risk.grid, p, "latent")
+            plan = plan_heading(risk, start, target, self.c, max_turn=1, initial_heading=heading)
+            return np.asarray(plan.path.cells, dtype=np.int64)
         lab = self._labels
         if lab is not None and (lab.target != target or lab.grid != risk.grid):
             lab = None  # labels are cost-to-go to one target on one grid
@@ -270,6 +298,9 @@ class ReferencePolicy:
 
     def _plan_start(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Plan the team from one common origin (the start of an episode)."""
+        if self._headings:  # turn-limited: each UAV from its heading, in §7 order
+            self._replan(risk, agents, cells, target)
+            return
         origin = cells[agents[0]]
         m = len(agents)
         if self.strategy == "sequential-penalty":
@@ -288,7 +319,12 @@ class ReferencePolicy:
     def _replan(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Replan every agent from its current cell, in §7 order, penalising only what the
         others have still to fly (their old plans until replanned, then their new ones)."""
-        if self.strategy == "disjoint" and len(agents) > 1 and len({cells[a] for a in agents}) == 1:
+        if (
+            self.strategy == "disjoint"
+            and not self._headings
+            and len(agents) > 1
+            and len({cells[a] for a in agents}) == 1
+        ):
             try:
                 paths = disjoint_paths(risk, cells[agents[0]], target, len(agents), c=self.c)
             except NoPathError:
@@ -310,7 +346,7 @@ class ReferencePolicy:
                 # penalty from later ones).
                 remaining = [self.paths[b][self._index[b] + 1 :] for b in agents[:u]]
                 extra = remaining_penalty(n, remaining, per_uav, target)
-            self.paths[a] = self._plan_one(risk, cells[a], target, extra)
+            self.paths[a] = self._plan_one(risk, cells[a], target, extra, self._headings.get(a))
             self._index[a] = 0
 
     # ------------------------------------------------------------------ API
@@ -356,13 +392,19 @@ class ReferencePolicy:
         belief = beliefs[0]
         cells = {a: parsed[a][1] for a in agents}
         if np.any(episode_start) or not self._expected(agents, cells):
+            headings = dict(self._headings)
             self.reset()
+            self._headings = headings
             self._belief = belief.copy()
             key = (belief.tobytes(), belief.shape, self.grid.max_degree, target, tuple(agents))
             key += tuple(cells[a] for a in agents)
+            key += tuple(self._headings.get(a, -1) for a in agents)
             cached = self._start_cache.get(key)
             if cached is not None:
-                self.paths = {a: p.copy() for a, p in cached.items()}
+                # the labels too: replans warm-start from them, and ties between equal-cost
+                # paths are broken by the labels a repair starts from
+                self.paths = {a: p.copy() for a, p in cached[0].items()}
+                self._labels = cached[1]
                 self._index = dict.fromkeys(agents, 0)
             else:
                 risk = self._risk(belief)
@@ -372,7 +414,7 @@ class ReferencePolicy:
                     self._replan(risk, agents, cells, target)
                 if len(self._start_cache) >= 64:
                     self._start_cache.clear()
-                self._start_cache[key] = {a: self.paths[a].copy() for a in agents}
+                self._start_cache[key] = ({a: self.paths[a].copy() for a in agents}, self._labels)
             self.initial_paths = {a: self.paths[a].copy() for a in agents}
             self.flown = {a: [cells[a]] for a in agents}
         else:
@@ -388,7 +430,10 @@ class ReferencePolicy:
         actions = {}
         for a in agents:
             path, k = self.paths[a], self._index[a]
-            actions[a] = self.grid.direction_between(int(path[k]), int(path[k + 1]))
+            if a in self._headings:
+                actions[a] = int(relative_actions(self.grid, path[k : k + 2], self._headings[a])[0])
+            else:
+                actions[a] = self.grid.direction_between(int(path[k]), int(path[k + 1]))
         if single:
             return actions["uav_0"], None
         return {a: actions[a] for a in obs}, None
