@@ -1,0 +1,282 @@
+"""Tests of baselines.reference: the reference (Bellman-Ford, §7 team) policy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import baselines.reference as reference
+from baselines import ReferencePolicy
+from baselines.reference import DISJOINT_PENALTY, remaining_penalty
+from planners import plan_path
+from planners.strategies import team_paths
+from uavthreat_env.env import parallel_env
+from uavthreat_env.evaluation import evaluate_policy, exact_outcome
+from uavthreat_env.grid import SquareGrid
+from uavthreat_env.gym_env import UAVThreatEnv
+from uavthreat_env.risk import RiskMap
+from uavthreat_env.scenario import MapEvent, Scenario
+from uavthreat_env.scenarios import random_areas, tiny
+from uavthreat_env.scenarios_extra import barrier
+
+
+def _within_4_sigma(freq: float, p: float, n: int) -> bool:
+    sigma = math.sqrt(max(p * (1 - p), 1e-12) / n)
+    return abs(freq - p) <= 4 * sigma + 1e-12
+
+
+def _fly(env, policy, seed=0):
+    """One episode; returns each agent's trail of cells (origin first) and the final infos."""
+    obs, infos = env.reset(seed=seed)
+    trails = {a: [int(env.sim.position[0, i])] for i, a in enumerate(env.possible_agents)}
+    last = dict(infos)
+    while env.agents:
+        live = list(env.agents)
+        actions, state = policy.predict({a: obs[a] for a in live})
+        assert state is None and set(actions) == set(live)
+        obs, _, _, _, infos = env.step(actions)
+        last.update(infos)
+        for a in live:
+            trails[a].append(int(env.sim.position[0, env.possible_agents.index(a)]))
+    return trails, last
+
+
+# --------------------------------------------------------------------------- static maps
+def test_reference__team_success_matches_exact_outcome_on_a_static_map():
+    sc = barrier(rows=8, cols=8, band_rows=2, p_low=0.1, p_high=0.3, seed=1, n_uavs=3)
+    policy = ReferencePolicy(penalty=1.0, c=0.1)
+    n = 1500
+    report = evaluate_policy(sc, policy, n, seed=3)
+    paths = [policy.initial_paths[a] for a in ("uav_0", "uav_1", "uav_2")]
+    # the plans are the §7 sequential-penalty paths of the map (no replans on a static map)
+    expected = team_paths(
+        sc.risk, sc.origin, sc.target, 3, "sequential-penalty", c=0.1, penalty=1.0
+    )
+    assert [p.tolist() for p in paths] == [p.cells.tolist() for p in expected]
+    assert policy.replans == []
+    exact = exact_outcome(sc.risk, paths)
+    assert 0.05 < exact[3] < 0.95 and 0.05 < exact[0] + exact[1]  # a non-trivial mission
+    for j in range(4):
+        assert _within_4_sigma(report.distribution[j], exact[j], n), (j, report, exact)
+    assert _within_4_sigma(report.p_at_least(1), float(exact[1:].sum()), n)
+
+
+def test_reference__runs_on_the_single_uav_gymnasium_env():
+    sc = barrier(rows=6, cols=6, band_rows=1, p_low=0.2, p_high=0.4, seed=2, n_uavs=1)
+    env = UAVThreatEnv(scenario=sc)
+    policy = ReferencePolicy(c=0.1)
+    n, arrived = 600, 0
+    for e in range(n):
+        obs, _ = env.reset(seed=e)
+        done = False
+        while not done:
+            action, _ = policy.predict(obs)
+            assert isinstance(action, int)
+            obs, _, term, trunc, info = env.step(action)
+            done = term or trunc
+        arrived += bool(info["reached"])
+    best = plan_path(sc.risk, sc.origin, sc.target, c=0.1)
+    assert policy.initial_paths["uav_0"].tolist() == best.cells.tolist()
+    assert _within_4_sigma(arrived / n, best.survival, n)
+
+
+@pytest.mark.parametrize("kind", ["square4", "hex"])
+def test_reference__reads_the_grid_kind_from_the_action_mask(kind):
+    sc = random_areas(9, 11, k=3, seed=4, grid=kind, n_uavs=1)
+    env = parallel_env(scenario=sc)
+    policy = ReferencePolicy(c=0.1)
+    trails, last = _fly(env, policy)
+    assert policy.grid == sc.grid
+    best = plan_path(sc.risk, sc.origin, sc.target, c=0.1)
+    assert policy.initial_paths["uav_0"].tolist() == best.cells.tolist()
+    if last["uav_0"]["reached"]:
+        assert trails["uav_0"] == best.cells.tolist()
+
+
+# --------------------------------------------------------------------------- replanning
+def _corridor_with_event(n_uavs: int = 1) -> tuple[Scenario, set[int]]:
+    """A 5x9 zero-risk map; at step 2 a wall of threats appears on the c = 0.1 plan, 4 and 5
+    moves from the origin (the plan's cells there and the cells above and below them)."""
+    g = SquareGrid(5, 9)
+    prior = RiskMap.from_kill_probability(g, np.zeros(45))
+    plan = plan_path(prior, (2, 0), (2, 8), c=0.1).cells
+    wall = []
+    for cell in plan[4:6]:
+        r, c = g.row_col(int(cell))
+        wall += [g.index(rr, c) for rr in (r - 1, r, r + 1) if 0 <= rr < 5]
+    new = prior.with_p_kill(wall, 0.8)
+    sc = Scenario(
+        g, prior, (2, 0), (2, 8), n_uavs=n_uavs, time_limit=45, events=(MapEvent(new, step=2),)
+    )
+    return sc, set(wall)
+
+
+def test_reference__replans_after_a_scripted_event_and_avoids_the_new_threat():
+    sc, wall = _corridor_with_event()
+    policy = ReferencePolicy(c=0.1)
+    trails, last = _fly(parallel_env(scenario=sc), policy)
+    initial = policy.initial_paths["uav_0"].tolist()
+    assert initial == plan_path(sc.risk, sc.origin, sc.target, c=0.1).cells.tolist()
+    assert len(initial) == 9  # 8 moves, a shortest route
+    assert wall & set(initial[3:]) and not wall & set(initial[:3])  # the threat is ahead
+    flown = trails["uav_0"]
+    assert last["uav_0"]["reached"] and flown[-1] == sc.target_cell
+    assert flown != initial and not wall & set(flown)
+    assert flown[:3] == initial[:3]  # the report came after two moves
+    assert len(policy.replans) == 1 and policy.replans[0]["cells"] == {"uav_0": initial[2]}
+
+
+def test_reference__replans_on_paper_dynamic():
+    from baselines.demo_dynamic import fly_dynamic
+    from uavthreat_env.scenarios_dynamic import paper_dynamic
+
+    sc = paper_dynamic(report_cell=(21, 17))
+    run = fly_dynamic(sc, ReferencePolicy(c=0.0), seed=0)
+    new = set(np.flatnonzero(sc.events[0].risk.p_kill != sc.risk.p_kill).tolist())
+    assert run.report_step == 13 and run.report_cell == int(run.flown[13])
+    assert set(run.initial.tolist()) & new
+    assert not set(run.flown.tolist()) & new
+    assert run.flown[:14].tolist() == run.initial[:14].tolist()
+    assert run.flown.tolist() != run.initial.tolist()
+
+
+def test_remaining_penalty__only_cells_still_to_fly_count():
+    rem = [np.array([5, 6, 7, 9]), np.array([6, 9]), np.array([], dtype=np.int64)]
+    pen = remaining_penalty(10, rem, 0.5, target=9)
+    assert pen.tolist() == [0, 0, 0, 0, 0, 0.5, 1.0, 0.5, 0, 0]  # target never penalised
+
+
+def test_reference__replan_penalises_the_remaining_cells_of_earlier_uavs(monkeypatch):
+    sc, _ = _corridor_with_event(n_uavs=2)
+    seen = []
+    real = reference.remaining_penalty
+
+    def spy(n_cells, remaining, penalty, target):
+        seen.append(([r.tolist() for r in remaining], penalty))
+        return real(n_cells, remaining, penalty, target)
+
+    monkeypatch.setattr(reference, "remaining_penalty", spy)
+    policy = ReferencePolicy(penalty=0.7, c=0.1)
+    trails, _ = _fly(parallel_env(scenario=sc), policy)
+    assert len(policy.replans) == 1
+    # uav_0 is replanned first with no penalty; uav_1 then gets 0.7 on uav_0's new plan
+    # after its current cell, and on none of the cells uav_0 has already flown
+    assert [s[0] for s in seen] == [[], [policy.paths["uav_0"][1:].tolist()]]
+    assert all(s[1] == 0.7 for s in seen)
+    flown0 = set(trails["uav_0"][:3])
+    assert not flown0 & set(seen[1][0][0])
+    # and the replanned UAVs take different routes round the wall
+    assert policy.paths["uav_0"].tolist() != policy.paths["uav_1"].tolist()
+
+
+# --------------------------------------------------------------------------- strategies
+def test_reference__same_and_disjoint_strategies():
+    sc = barrier(rows=8, cols=8, band_rows=2, p_low=0.1, p_high=0.3, seed=1, n_uavs=3)
+    env = parallel_env(scenario=sc)
+    obs, _ = env.reset(seed=0)
+    same = ReferencePolicy(strategy="same", c=0.1)
+    same.predict(obs)
+    best = plan_path(sc.risk, sc.origin, sc.target, c=0.1).cells.tolist()
+    assert [p.tolist() for p in same.initial_paths.values()] == [best] * 3
+    disjoint = ReferencePolicy(strategy="disjoint", c=0.1)
+    disjoint.predict(obs)
+    inner = [set(p[1:-1].tolist()) for p in disjoint.initial_paths.values()]
+    assert all(not inner[i] & inner[j] for i in range(3) for j in range(i + 1, 3))
+    zero = ReferencePolicy(penalty=0.0, c=0.1)
+    zero.predict(obs)
+    assert [p.tolist() for p in zero.initial_paths.values()] == [best] * 3
+
+
+def test_reference__disjoint_replans_keep_uavs_apart():
+    sc, wall = _corridor_with_event(n_uavs=2)
+    policy = ReferencePolicy(strategy="disjoint", c=0.1)
+    trails, _ = _fly(parallel_env(scenario=sc), policy)
+    assert len(policy.replans) == 1
+    a, b = (policy.paths[u][1:-1].tolist() for u in ("uav_0", "uav_1"))
+    assert not set(a) & set(b) and not (set(a) | set(b)) & wall
+    assert DISJOINT_PENALTY > 10.0
+
+
+# --------------------------------------------------------------------------- determinism
+def test_reference__deterministic_evaluation_and_new_episodes_are_detected():
+    sc = barrier(rows=8, cols=8, band_rows=2, p_low=0.1, p_high=0.3, seed=1, n_uavs=2)
+    r1 = evaluate_policy(sc, ReferencePolicy(c=0.1), 200, seed=5)
+    r2 = evaluate_policy(sc, ReferencePolicy(c=0.1), 200, seed=5)
+    assert np.array_equal(r1.counts, r2.counts)
+    # one instance reused over episodes flies the same paths every episode
+    sc2, _ = _corridor_with_event()
+    env = parallel_env(scenario=sc2)
+    policy = ReferencePolicy(c=0.1)
+    first, _ = _fly(env, policy, seed=1)
+    second, _ = _fly(env, policy, seed=2)
+    assert first == second and len(policy.replans) == 1
+    # episode_start forces a fresh plan even where the observation looks expected
+    obs, _ = env.reset(seed=0)
+    policy.predict(obs)
+    policy.predict(obs, episode_start=True)
+    assert policy.flown == {"uav_0": [sc2.origin_cell]}
+
+
+# --------------------------------------------------------------------------- errors
+def test_reference__bad_arguments():
+    with pytest.raises(ValueError, match="strategy='optimize'"):
+        ReferencePolicy(strategy="optimize")
+    with pytest.raises(ValueError, match="penalty=-1"):
+        ReferencePolicy(penalty=-1)
+    with pytest.raises(ValueError, match="penalty=nan"):
+        ReferencePolicy(penalty=float("nan"))
+    with pytest.raises(ValueError, match="penalty='a'"):
+        ReferencePolicy(penalty="a")
+    with pytest.raises(ValueError, match="c=-0.5"):
+        ReferencePolicy(c=-0.5)
+    with pytest.raises(ValueError, match="grid="):
+        ReferencePolicy(grid="square")
+
+
+def test_reference__bad_observations():
+    env = parallel_env(scenario=tiny(), observation="local")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match="observation='grid'"):
+        ReferencePolicy().predict(obs)
+    genv = parallel_env(scenario=tiny(n_uavs=2))
+    gobs, _ = genv.reset(seed=0)
+    with pytest.raises(ValueError, match="empty dict"):
+        ReferencePolicy().predict({})
+    with pytest.raises(ValueError, match="without an 'observation' entry"):
+        ReferencePolicy().predict({"uav_0": {"action_mask": gobs["uav_0"]["action_mask"]}})
+    with pytest.raises(ValueError, match="grid="):
+        ReferencePolicy(grid=SquareGrid(4, 4)).predict(gobs)
+    bad = {"observation": gobs["uav_0"]["observation"].copy()}
+    bad["observation"][1] = 0.0
+    with pytest.raises(ValueError, match="0 own cell"):
+        ReferencePolicy().predict(bad)
+    other = {k: {"observation": v["observation"].copy()} for k, v in gobs.items()}
+    other["uav_1"]["observation"][3] = 0.0
+    other["uav_1"]["observation"][3, 4, 6] = 1.0
+    with pytest.raises(ValueError, match="different targets"):
+        ReferencePolicy().predict(other)
+    neg = {"observation": gobs["uav_0"]["observation"].copy()}
+    neg["observation"][0, 0, 0] = -0.5
+    with pytest.raises(ValueError, match="outside \\[0, 1\\]"):
+        ReferencePolicy().predict(neg)
+
+
+def test_evaluate_policy__team_policy_gets_the_dict_of_active_agents():
+    class Stub:
+        team_policy = True
+
+        def __init__(self):
+            self.calls = []
+
+        def predict(self, observation, deterministic=True):
+            self.calls.append(sorted(observation))
+            return {a: 0 for a in observation}, None
+
+    sc = tiny(n_uavs=3)
+    env = parallel_env(scenario=sc)
+    stub = Stub()
+    evaluate_policy(env, stub, 3, seed=0)
+    assert stub.calls and all(c and set(c) <= set(env.possible_agents) for c in stub.calls)
+    assert stub.calls[0] == ["uav_0", "uav_1", "uav_2"]
