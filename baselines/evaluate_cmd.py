@@ -1,0 +1,111 @@
+"""``uavthreat evaluate``: a trained model against the reference and the random policy (issue 6).
+
+``uavthreat evaluate --model DIR/model.zip [--scenario NAME] [--episodes N] [--json]`` reloads
+the model and the ``config.json`` that ``uavthreat train`` wrote next to it, rebuilds the
+mission (the training scenario, or its held-out maps for a random-maps run, or ``--scenario``)
+and plays three policies through :func:`uavthreat_env.evaluation.evaluate_policy` with the same
+episode seeds: the model, the Bellman-Ford reference (on the ``grid`` observation it needs; the
+dynamics are the same) and uniformly random legal moves.
+
+With ``--json`` it prints ONE JSON object ``{"model": {...}, "reference": {...}, "random":
+{...}}``; each entry has ``p_at_least_1``, ``p_all``, ``mean_steps`` and ``episodes`` (plus the
+95 % Wilson intervals ``p_at_least_1_ci`` and ``p_all_ci``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from uavthreat_env.evaluation import MissionReport
+
+from .cli_common import parse_set, positive_int
+
+__all__ = ["add_parser", "run", "report_summary", "evaluate_model"]
+
+
+def report_summary(report: MissionReport) -> dict[str, Any]:
+    """The JSON entry of one policy: ``p_at_least_1``, ``p_all``, ``mean_steps``, ``episodes``."""
+    m = report.n_uavs
+    return {
+        "p_at_least_1": report.p_at_least(1),
+        "p_all": report.p_all,
+        "mean_steps": float(report.mean_flight_time),
+        "episodes": int(report.episodes),
+        "p_at_least_1_ci": list(report.interval(1)),
+        "p_all_ci": list(report.interval(m)),
+        "n_uavs": m,
+    }
+
+
+def evaluate_model(
+    model_path: str,
+    episodes: int = 100,
+    seed: int = 0,
+    scenario: Any = None,
+) -> dict[str, MissionReport]:
+    """Reports of the model, the reference and the random policy on the model's mission."""
+    from .train import RandomPolicy, SB3Policy, evaluate_agent, load_agent, reference_policy
+
+    model, config = load_agent(model_path)
+    return {
+        "model": evaluate_agent(SB3Policy(model), config, episodes, seed, scenario=scenario),
+        "reference": evaluate_agent(
+            reference_policy(), config, episodes, seed, scenario=scenario, observation="grid"
+        ),
+        "random": evaluate_agent(RandomPolicy(seed), config, episodes, seed, scenario=scenario),
+    }
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "evaluate",
+        help="evaluate a trained model against the reference and the random policy",
+        description=(
+            "Reload DIR/model.zip (and DIR/config.json) and print the success of the model, of "
+            "the Bellman-Ford reference and of the random policy on the same episodes."
+        ),
+    )
+    p.add_argument("--model", required=True, help="DIR/model.zip written by 'uavthreat train'")
+    p.add_argument(
+        "--scenario",
+        default=None,
+        help="registered scenario (default: the training mission, or its held-out maps)",
+    )
+    p.add_argument(
+        "--set",
+        dest="scenario_params",
+        action="append",
+        type=parse_set,
+        default=[],
+        metavar="KEY=VALUE",
+        help="parameter of --scenario, repeatable",
+    )
+    p.add_argument("--episodes", type=positive_int, default=100)
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    from uavthreat_env.scenarios import make_scenario
+
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed} is negative: give a seed >= 0.")
+    if args.scenario_params and args.scenario is None:
+        raise ValueError("--set needs --scenario: parameters apply to a named scenario.")
+    scenario = make_scenario(args.scenario, **dict(args.scenario_params)) if args.scenario else None
+    reports = evaluate_model(args.model, args.episodes, args.seed, scenario)
+    summary = {name: report_summary(rep) for name, rep in reports.items()}
+    if args.json:
+        print(json.dumps(summary, allow_nan=False))
+        return 0
+    print(f"{'policy':<10} {'P(>=1)':>8} {'95% interval':>17} {'P(all)':>8} {'mean steps':>11}")
+    for name, s in summary.items():
+        lo, hi = s["p_at_least_1_ci"]
+        print(
+            f"{name:<10} {s['p_at_least_1']:>8.3f}  [{lo:.3f}, {hi:.3f}] {s['p_all']:>8.3f} "
+            f"{s['mean_steps']:>11.1f}"
+        )
+    print(f"({summary['model']['episodes']} episodes each, {summary['model']['n_uavs']} UAV(s))")
+    return 0
