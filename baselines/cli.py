@@ -26,6 +26,8 @@ COMMANDS: list[str] = [
     "baselines.demo",
     "baselines.compare",
     "baselines.sweep",
+    "baselines.train",
+    "baselines.evaluate_cmd",
 ]
 
 
