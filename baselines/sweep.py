@@ -80,6 +80,7 @@ from typing import Any
 import numpy as np
 
 from uavthreat_env.atomic import write_text_atomic
+from uavthreat_env.evaluation import DEFAULT_CHUNK
 
 from .cli_common import markdown_table, positive_int, prepare_out_dir, write_csv, write_json
 
@@ -146,7 +147,7 @@ class SweepConfig:
     episodes: tuple[int, ...] = (10000,)
     c: float = DEFAULT_C
     seed: int = 0
-    chunk_size: int = 32768
+    chunk_size: int = DEFAULT_CHUNK  # Monte Carlo episodes per batch (evaluation's default)
     retries: int = 2
 
 
@@ -249,7 +250,7 @@ def parse_config(data: Any) -> SweepConfig:
     if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) or c < 0:
         raise SweepConfigError(f"config key 'c' is {c!r}: give a finite number >= 0 (Eq. 7).")
     seed = _ints("seed", data.get("seed", 0), 0)
-    chunk = _ints("chunk_size", data.get("chunk_size", 32768), 1)
+    chunk = _ints("chunk_size", data.get("chunk_size", DEFAULT_CHUNK), 1)
     retries = _ints("retries", data.get("retries", 2), 0)
     for key, val in (("seed", seed), ("chunk_size", chunk), ("retries", retries)):
         if len(val) != 1:
@@ -648,7 +649,7 @@ def run_sweep(
     backend: str = "ray",
     address: str | None = None,
     workers: int | None = None,
-    task: Callable[[SweepCell], dict[str, Any]] = run_cell,
+    task: Callable[[SweepCell], dict[str, Any]] | None = None,
     progress: Callable[[str], None] | None = None,
     figure: bool = True,
 ) -> SweepResult:
@@ -664,7 +665,7 @@ def run_sweep(
         ``"ray"``: one Ray task per cell (joins ``address``, or uses the Ray instance already
         initialised in this process, or starts one with ``workers`` CPUs); ``"local"``: in
         this process, or in ``workers`` processes.
-    task : callable
+    task : callable, optional
         The cell evaluator, :func:`run_cell` by default (a hook for other evaluations and
         for tests); it must be picklable for Ray and for ``workers > 1``.
     progress : callable, optional
@@ -685,6 +686,7 @@ def run_sweep(
         raise ValueError(f"workers={workers!r} must be None or an int >= 1.")
     if backend == "local" and address is not None:
         raise ValueError(f"address={address!r} applies to the Ray backend only, not to 'local'.")
+    task = task or run_cell
     t0 = time.perf_counter()
     out = prepare_out_dir(out_dir)
     records_path = out / RECORDS
@@ -852,7 +854,8 @@ def plot_sweep(cells: Sequence[SweepCell], records: Mapping[str, Mapping[str, An
         ax.set_ylabel(f"P(at least {k} of {m} arrive)")
         ax.set_title(f"{model}, m = {m}, k = {k}, {episodes} episodes", fontsize=10)
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:  # empty when no cell of the panel has a result
+            ax.legend(fontsize=7)
     for ax in axes[len(groups) :]:
         ax.set_visible(False)
     fig.suptitle("sweep: dots Monte Carlo with 95% Wilson interval, crosses exact")
