@@ -2,8 +2,9 @@
 
 Each case builds the ``paper-dynamic`` scenario (:func:`uavthreat_env.scenarios_dynamic.paper_dynamic`)
 with the paper's report cell, flies one episode of the PettingZoo environment with
-:class:`baselines.ReferencePolicy` (c = 0, Eq. 6, "the same weight as in the first example")
-and draws, on the map after the change, the initial plan dashed, the path actually flown solid,
+:class:`baselines.ReferencePolicy` (Eq. 6, "the same weight as in the first example", with the
+zero-risk ties broken by the same tiny per-move cost as the demo's Figure 6.5, so that the
+dashed initial plan is the Figure 6.5 path, as in the paper) and draws, on the map after the change, the initial plan dashed, the path actually flown solid,
 the UAV's cell when the change was reported (a triangle) and the paper's report cell (a
 diamond; see the scenario's docstring for why the two differ on our map).
 """
@@ -99,17 +100,18 @@ def _survival(scenario: Scenario, cells: NDArray[np.int64], step: int | None) ->
 
 def dynamic_demo_step(out_dir: FilePath, seed: int = 0) -> list:
     """Figures 6.7 and 6.8: ``fig6_7.png``, ``fig6_8.png`` and one summary row per case."""
-    from .demo import DemoSection  # the demo imports this module: import at call time
+    # the demo imports this module: import from it at call time
+    from .demo import FIG65_TIE_BREAK_C, DemoSection
 
     rows: list[dict] = []
     files: list[str] = []
     for stem, paper_cell in REPORT_CELLS.items():
         scenario = paper_dynamic(seed, report_cell=paper_cell)
-        run = fly_dynamic(scenario, ReferencePolicy(c=0.0), seed=seed)
+        run = fly_dynamic(scenario, ReferencePolicy(c=FIG65_TIE_BREAK_C), seed=seed)
         grid = scenario.grid
         paper0 = (paper_cell[0] - 1, paper_cell[1] - 1)
         paths = [run.initial, run.flown]
-        styles, labels = ["--", "-"], ["initial plan (c = 0)", "flown path"]
+        styles, labels = ["--", "-"], ["initial plan (as Fig 6.5)", "flown path"]
         if run.remaining.size > 1:
             paths.append(run.remaining)
             styles.append(":")
@@ -153,11 +155,12 @@ def dynamic_demo_step(out_dir: FilePath, seed: int = 0) -> list:
         )
     notes = (
         f"`paper-dynamic` (seed {seed}): the §8 map; at the report two new threats close the "
-        "zero-risk gaps at both ends of the band, so the initial c = 0 detour (dashed) is cut "
-        "ahead of the UAV and the reference policy replans (warm-started Bellman-Ford) across "
-        "the band (solid). Our map is not the paper's: its c = 0 plan does not pass the paper's "
-        "report cells (diamonds), so the report comes at the step at which a UAV on a shortest "
-        "route through that cell would be in it (triangle: where our UAV was). Survivals are "
-        "Eq. 3 with the prior before the report and the new map after it; cells are 1-based."
+        "zero-risk gaps at both ends of the band, so the initial zero-risk detour (dashed, the "
+        f"Fig 6.5 plan: Eq. 6 with ties broken by c = {FIG65_TIE_BREAK_C:g}) is cut ahead of the "
+        "UAV and the reference policy replans (warm-started Bellman-Ford) across the band "
+        "(solid). Our map is not the paper's: its plan does not pass the paper's report cells "
+        "(diamonds), so the report comes at the step at which a UAV on a shortest route through "
+        "that cell would be in it (triangle: where our UAV was). Survivals are Eq. 3 with the "
+        "prior before the report and the new map after it; cells are 1-based."
     )
     return [DemoSection("§8 dynamic examples (Figures 6.7, 6.8)", rows, files, notes)]
