@@ -152,7 +152,7 @@ def main(argv=None):
             assert abs(d_cpp - dist[o]) <= 1e-9 * max(1.0, dist[o])
             cpp = f"{secs * 1e3:.1f}"
             cpp_ratio = f"{secs / statistics.median(bf):.2f}"
-        mem = peak_bytes(lambda: plan_path(risk, o, t, c=args.c)) / grid.n_cells
+        mem = peak_bytes(lambda risk=risk, o=o, t=t: plan_path(risk, o, t, c=args.c)) / grid.n_cells
         lab = path.labels
         m_bf, m_dj, m_sp = (statistics.median(x) * 1e3 for x in (bf, dj, sb))
         print(
