@@ -648,6 +648,7 @@ def monte_carlo(
     if max_cycles is None:
         max_cycles = max(n_moves, 1)
     max_cycles = _check_count("max_cycles", max_cycles, "give the mission time limit in steps")
+    table = np.ascontiguousarray(actions[: min(n_moves, max_cycles)])
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     seed_value = None if isinstance(seed, np.random.Generator) else seed
     chunk = min(chunk_size, episodes)
@@ -664,12 +665,10 @@ def monte_carlo(
                 sim = BatchSim(sc, n_envs=b, n_uavs=m, max_cycles=max_cycles, seed=rng)
             else:
                 sim.reset(seed=rng)  # continue the one stream of ``seed``, chunk after chunk
-            for s in range(min(n_moves, max_cycles)):
-                n_active = int(np.count_nonzero(sim.active))
-                if n_active == 0:
-                    break
-                moves += n_active  # every active UAV makes this move
-                sim.step(np.broadcast_to(actions[s], (b, m)))
+            # episode by episode in the step kernel (BatchSim.run): the same dynamics as
+            # step(), with each episode's state kept in cache
+            sim.run(table)
+            moves += int(sim.flight_time.sum())
             counts += np.bincount(sim.arrived.sum(axis=1), minlength=m + 1)
             exposure += float(sim.exposure.sum())
             done_eps += b

@@ -85,8 +85,9 @@ State (read them, do not write them): ``position`` (B, m) int64 flat cell, ``hea
 int64 direction index, ``crashed`` (B, m) (turn-limited: lost), ``active`` (B, m),
 ``arrived`` (B, m), ``neutralised`` (B, m), ``detected`` (B, m) (ever detected), ``exposure``
 (B, m) float64 -log survival so far from the belief P(S) of the entered cells (Eq. 3, origin
-included), ``t`` (B,) steps taken, ``done`` (B,), ``map_id`` (B,) current map (0 = prior,
-e + 1 = after event e), ``truth`` (B, n) int16 threat units per cell (-1 = not drawn yet),
+included), ``flight_time`` (B, m) int64 steps each UAV has flown, ``t`` (B,) steps taken,
+``done`` (B,), ``map_id`` (B,) current map (0 = prior, e + 1 = after event e), ``truth`` (B, n)
+int16 threat units per cell (-1 = not drawn yet; lazily, a cell of P(E) 0 or 1 is never drawn),
 ``belief_occupancy`` (R, n) P(E) rows and ``belief_row`` (B,): episode b believes
 ``belief_occupancy[belief_row[b]]``. While no motion or report makes beliefs differ, R is the
 number of maps (prior + events) and all episodes share those rows: the map is never copied per
@@ -416,10 +417,10 @@ def _reset_kernel(
     rs,
 ):
     # bundled arguments (fewer to unbox per call): maps = (P(E), P(D|E), P(D|~E), P(S|D)) per map,
-    # ph = (position, heading), flags = (active, pending, arrived, neutralised, detected, crashed),
+    # ph = (position, heading, flight_time), flags = (active, pending, arrived, neutralised, detected, crashed),
     # ep = (t, map_id, n_arrived, belief_row)
     pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    position, heading = ph[0], ph[1]
+    position, heading, flight_time = ph[0], ph[1], ph[2]
     active, pending, arrived, neutralised, detected, crashed = (
         flags[0],
         flags[1],
@@ -467,6 +468,7 @@ def _reset_kernel(
             detected[b, i] = False
             crashed[b, i] = False
             exposure[b, i] = 0.0
+            flight_time[b, i] = 0
         n_patrol = patrol_len.shape[0]
         mid = map_id[b]
         c = origin
@@ -553,7 +555,7 @@ def _step_kernel(
     # bundled arguments as in _reset_kernel; o_flags = (terminated, truncated, arrived,
     # neutralised, detected, invalid_move, crashed) of this step, o_ep = (report, stepped)
     pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    position, heading = ph[0], ph[1]
+    position, heading, flight_time = ph[0], ph[1], ph[2]
     active, pending, arrived, neutralised, detected, crashed = (
         flags[0],
         flags[1],
@@ -607,6 +609,7 @@ def _step_kernel(
                     continue
                 c = position[b, i]
                 k = actions[s, ab, i]
+                flight_time[b, i] += 1  # a step flown (a masked move too: time passes in the air)
                 if turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
                     k = (heading[b, i] + 1 - k + D) % D
                 nxt = nb[c, k]
@@ -649,12 +652,16 @@ def _step_kernel(
                 entered[i] = True
                 o_reward[b, i] -= step_cost
                 exposure[b, i] += ex
-                st = truth[b, nxt]
-                if (
-                    st < 0
-                ):  # lazy: the first entry of any UAV of the episode draws the shared presence
-                    st = 1 if _uniform(rs) < pocc[mid, nxt] else 0
-                    truth[b, nxt] = st
+                po = pocc[mid, nxt]
+                if lazy and (po <= 0.0 or po >= 1.0):
+                    st = 1 if po >= 1.0 else 0  # a certain presence needs no draw (nor memory)
+                else:
+                    st = truth[b, nxt]
+                    if (
+                        st < 0
+                    ):  # lazy: the first entry of any UAV of the episode draws the shared presence
+                        st = 1 if _uniform(rs) < po else 0
+                        truth[b, nxt] = st
                 pd = pdt[mid, nxt] if (st > 0 or patrol) else pdc[mid, nxt]
                 det = False
                 killed = False
@@ -960,8 +967,8 @@ class BatchSim:
 
         B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
         # state blocks (one kernel argument each) and their named views
-        self._ph = np.zeros((2, B, m), dtype=np.int64)
-        self.position, self.heading = self._ph
+        self._ph = np.zeros((3, B, m), dtype=np.int64)
+        self.position, self.heading, self.flight_time = self._ph
         self._flags = np.zeros((6, B, m), dtype=bool)
         (
             self.active,
@@ -1029,10 +1036,13 @@ class BatchSim:
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | np.random.Generator | None = None) -> None:
-        """Reset every episode; ``seed`` (int or Generator) re-seeds the simulator's generator."""
+        """Reset every episode; ``seed`` (int or Generator) re-seeds the simulator's generator.
+
+        Without a seed the random stream simply continues (as Gymnasium's ``reset`` does).
+        """
         if seed is not None:
             self._rs = np.zeros(4, dtype=np.uint64)
-        self._seed(seed)
+            self._seed(seed)
         self.reset_episodes(np.ones(self.n_envs, dtype=bool))
 
     def reset_episodes(self, mask: ArrayLike) -> None:
