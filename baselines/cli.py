@@ -28,6 +28,7 @@ COMMANDS: list[str] = [
     "baselines.sweep",
     "baselines.train",
     "baselines.evaluate_cmd",
+    "baselines.benchmark_rl",
 ]
 
 

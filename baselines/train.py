@@ -410,12 +410,14 @@ def evaluate_agent(
     *,
     scenario: Any = None,
     observation: str | None = None,
+    maps: list[tuple[int | None, int]] | None = None,
 ) -> MissionReport:
     """Evaluate ``policy`` on the mission of ``config`` through :func:`evaluate_policy`.
 
     ``scenario`` (a Scenario or a name) replaces the config's mission; otherwise the fixed map,
     or the held-out maps of ``config.eval_seeds`` (pooled). ``observation`` overrides the env's
-    observation (``"grid"`` for the reference planner: the dynamics are the same).
+    observation (``"grid"`` for the reference planner: the dynamics are the same). ``maps``
+    gives the ``(map seed, episodes)`` pairs explicitly (default :func:`evaluation_maps`).
     """
     from uavthreat_env.sim import resolve_scenario
 
@@ -423,7 +425,8 @@ def evaluate_agent(
     if scenario is not None:
         return evaluate_policy(scenario, policy, episodes, seed=seed, **kw)
     reports = []
-    for i, (map_seed, n) in enumerate(evaluation_maps(config, episodes)):
+    pairs = evaluation_maps(config, episodes) if maps is None else maps
+    for i, (map_seed, n) in enumerate(pairs):
         params = dict(config.scenario_kwargs)
         if map_seed is not None:
             params["seed"] = map_seed
