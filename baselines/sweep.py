@@ -620,8 +620,9 @@ def _run_ray(cells, task, retries, address, num_cpus, on_done, on_fail) -> None:
         started = True
     try:
         # Ray retries a task whose worker died or that raised (retry_exceptions).
-        remote = ray.remote(max_retries=retries, retry_exceptions=True, num_cpus=1)(task)
-        pending = {remote.remote(cell): cell for cell in cells}
+        remote = ray.remote(max_retries=retries, retry_exceptions=True, num_cpus=1)(_call_task)
+        task_ref = ray.put(task)  # shipped once; any picklable callable (partials included)
+        pending = {remote.remote(task_ref, cell): cell for cell in cells}
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
@@ -640,6 +641,11 @@ def _run_ray(cells, task, retries, address, num_cpus, on_done, on_fail) -> None:
     finally:
         if started:
             ray.shutdown()
+
+
+def _call_task(task: Callable[[SweepCell], dict[str, Any]], cell: SweepCell) -> dict[str, Any]:
+    # The Ray task: ray.remote takes functions only, not partials or other callables.
+    return task(cell)
 
 
 def run_sweep(

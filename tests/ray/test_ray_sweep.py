@@ -1,0 +1,141 @@
+"""Tests of the Ray backend of baselines.sweep on a local Ray instance (2 CPUs)."""
+
+from __future__ import annotations
+
+import functools
+import json
+import pathlib
+import sys
+
+import ray.cloudpickle
+from ray.exceptions import RayTaskError
+
+from baselines import sweep
+from baselines.sweep import expand_cells, parse_config, run_cell, run_sweep
+
+# The tasks below run in Ray workers: ship them by value, whatever the workers' sys.path.
+ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+CONFIG = {
+    "scenarios": [
+        {"name": "random-areas", "seeds": [0, 1], "params": {"rows": 8, "cols": 8, "k": 3}},
+        "tiny",
+    ],
+    "strategies": ["same", "sequential-penalty", "disjoint"],
+    "n_uavs": [2, 3],
+    "k": [1, 2],
+    "models": ["latent", "independent"],
+    "episodes": 400,
+    "retries": 1,
+}
+
+
+def counting_task(log_dir: str, cell: sweep.SweepCell) -> dict:
+    """run_cell, leaving one file per computation (workers run in parallel: no shared file)."""
+    import uuid
+
+    (pathlib.Path(log_dir) / f"{cell.cell_id}.{uuid.uuid4().hex}").write_text("")
+    return run_cell(cell)
+
+
+def flaky_task(state_dir: str, cell: sweep.SweepCell) -> dict:
+    """Fails the first attempt of every cell (a transient error), then works."""
+    marker = pathlib.Path(state_dir) / cell.cell_id
+    if not marker.exists():
+        marker.write_text("tried")
+        raise RuntimeError(f"transient failure of {cell.cell_id}")
+    return run_cell(cell)
+
+
+def failing_task(bad_strategy: str, cell: sweep.SweepCell) -> dict:
+    if cell.strategy == bad_strategy:
+        raise RuntimeError("broken evaluator")
+    return run_cell(cell)
+
+
+def computed(log_dir: pathlib.Path) -> list[str]:
+    return sorted(p.name.split(".")[0] for p in log_dir.iterdir())
+
+
+def test_ray_sweep__same_table_as_local(tmp_path, ray_local):
+    cfg = parse_config(CONFIG)
+    local = run_sweep(cfg, tmp_path / "local", backend="local", figure=False)
+    lines = []
+    distributed = run_sweep(cfg, tmp_path / "ray", backend="ray", progress=lines.append)
+    assert ray_local.is_initialized()  # the caller's instance is left running
+    assert local.failures == [] and distributed.failures == []
+    assert len(distributed.computed) == len(expand_cells(cfg))
+    assert (tmp_path / "local/sweep.csv").read_bytes() == (tmp_path / "ray/sweep.csv").read_bytes()
+    # the results came from Ray worker processes, reported as each arrived
+    workers = {r["worker"] for r in distributed.records.values()}
+    assert workers.isdisjoint({r["worker"] for r in local.records.values()})
+    assert sum(x.startswith("[") for x in lines) == len(distributed.computed)
+    assert (tmp_path / "ray/sweep.png").stat().st_size > 0
+
+
+def test_ray_sweep__resume_recomputes_nothing(tmp_path, ray_local):
+    full = parse_config(CONFIG)
+    part = parse_config({**CONFIG, "models": ["latent"], "n_uavs": [2]})
+    log = tmp_path / "log"
+    log.mkdir()
+    task = functools.partial(counting_task, str(log))
+    out = tmp_path / "out"
+    first = run_sweep(part, out, backend="ray", task=task, figure=False)
+    assert computed(log) == sorted(first.computed)
+    second = run_sweep(full, out, backend="ray", task=task, figure=False)
+    all_ids = sorted(c.cell_id for c in expand_cells(full))
+    assert computed(log) == all_ids  # each cell computed once over the two runs
+    assert sorted(second.reused) == sorted(first.computed)
+    third = run_sweep(full, out, backend="ray", task=task, figure=False)
+    assert third.computed == [] and computed(log) == all_ids
+    fresh = run_sweep(full, tmp_path / "fresh", backend="local", figure=False)
+    assert (out / "sweep.csv").read_text() == (tmp_path / "fresh/sweep.csv").read_text()
+    assert len(fresh.computed) == len(all_ids)
+
+
+def test_ray_sweep__ray_retries_a_failed_task(tmp_path, ray_local):
+    cfg = parse_config({**CONFIG, "models": ["latent"], "retries": 1})
+    state = tmp_path / "state"
+    state.mkdir()
+    res = run_sweep(
+        cfg,
+        tmp_path / "out",
+        backend="ray",
+        figure=False,
+        task=functools.partial(flaky_task, str(state)),
+    )
+    assert res.failures == []
+    assert len(res.computed) == len(expand_cells(cfg)) == len(list(state.iterdir()))
+
+
+def test_ray_sweep__failures_after_retries_are_reported(tmp_path, ray_local):
+    cfg = parse_config({**CONFIG, "models": ["latent"], "n_uavs": [2], "retries": 2})
+    lines = []
+    res = run_sweep(
+        cfg,
+        tmp_path / "out",
+        backend="ray",
+        figure=False,
+        progress=lines.append,
+        task=functools.partial(failing_task, "disjoint"),
+    )
+    bad = [c for c in expand_cells(cfg) if c.strategy == "disjoint"]
+    assert sorted(f["cell_id"] for f in res.failures) == sorted(c.cell_id for c in bad)
+    assert all(f["attempts"] == 3 and "broken evaluator" in f["error"] for f in res.failures)
+    assert all("RuntimeError" in f["error"] for f in res.failures)  # the cause, not the wrapper
+    assert sum("FAILED" in x for x in lines) == len(bad)
+    on_disk = json.loads((tmp_path / "out/failures.json").read_text())
+    assert [f["cell_id"] for f in on_disk] == [f["cell_id"] for f in res.failures]
+    # the good cells are kept; the failed ones are not in cells.jsonl, so a rerun retries them
+    stored = sweep.read_records(tmp_path / "out/cells.jsonl")
+    assert set(stored) == {c.cell_id for c in expand_cells(cfg)} - {c.cell_id for c in bad}
+
+
+def test_ray_sweep__task_error_type_is_unwrapped(ray_local):
+    # _failure reports the task's own exception, not Ray's wrapper around it
+    cell = expand_cells(parse_config(CONFIG))[0]
+    try:
+        ray.get(ray.remote(max_retries=0)(failing_task).remote(cell.strategy, cell))
+    except RayTaskError as exc:
+        fail = sweep._failure(cell, exc, 1)
+    assert fail["error"] == "RuntimeError: broken evaluator"
