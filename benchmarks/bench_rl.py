@@ -1,0 +1,129 @@
+"""RL baselines benchmark (issue 6): trains the agents, then runs ``uavthreat benchmark-rl``.
+
+Runs, with ``--timesteps`` steps each (default 300,000, the issue's budget):
+
+1. PPO, one UAV on the §8 map (``paper``), individual reward;
+2. PPO, three UAVs on the §8 map with the ``at_least_k`` (k = 1) team reward;
+3. PPO, one UAV on random maps (``random-areas``, a fresh map per episode from seeds
+   0:100000), evaluated on held-out maps 1000000:1000050.
+
+and prints: the training speed of each run [env steps/s, wall time of ``learn`` without the
+evaluations], the raw speed of the SB3 adapter under random actions side by side, the
+benchmark table (P(>= 1), P(all), mean steps with 95 % intervals) and the targets of the issue
+(>= 95 % / 90 % / 80 % of the reference, >= 3,000 steps/s) with what was reached.
+
+    .venv/bin/python benchmarks/bench_rl.py --out runs/bench_rl [--timesteps 300000] [--episodes 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from baselines.benchmark_rl import DEFAULT_EVAL_SEEDS, benchmark, figure
+from baselines.cli_common import markdown_table
+from baselines.sb3_vec import UAVVecEnv
+from baselines.train import TrainConfig, train
+
+RUNS = {
+    "ppo-paper-1uav": dict(scenario="paper", n_uavs=1, reward="individual"),
+    "ppo-paper-3uav-atleast1": dict(scenario="paper", n_uavs=3, reward="at_least_k", k=1),
+    "ppo-random-maps-1uav": dict(
+        scenario="random-areas",
+        n_uavs=1,
+        reward="individual",
+        train_seeds=(0, 100_000),
+        eval_seeds=DEFAULT_EVAL_SEEDS,
+    ),
+}
+
+TARGETS = {  # (mission label prefix, run, required fraction of the reference's P(>= 1))
+    "ppo-paper-1uav": ("paper", 0.95),
+    "ppo-paper-3uav-atleast1": ("paper", 0.90),
+    "ppo-random-maps-1uav": ("held-out", 0.80),
+}
+
+
+def adapter_speed(scenario: str, n_episodes: int = 16, steps: int = 2000, **kw) -> float:
+    """Agent-steps/s of the adapter alone under random actions."""
+    env = UAVVecEnv(scenario, n_episodes=n_episodes, seed=0, **kw)
+    env.reset()
+    acts = np.random.default_rng(0).integers(0, env.action_space.n, size=(steps, env.num_envs))
+    t = time.perf_counter()
+    for a in acts:
+        env.step(a)
+    return steps * env.num_envs / (time.perf_counter() - t)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/bench_rl")
+    ap.add_argument("--timesteps", type=int, default=300_000)
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--runs", nargs="*", default=list(RUNS), choices=list(RUNS))
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    print("adapter alone (random actions), agent-steps/s:")
+    print(f"  paper, 16 episodes x 1 UAV:        {adapter_speed('paper'):>10.0f}")
+    print(f"  paper, 16 episodes x 3 UAVs:       {adapter_speed('paper', n_uavs=3):>10.0f}")
+    print(
+        "  random maps, 16 episodes x 1 UAV:  "
+        f"{adapter_speed('random-areas', map_seeds=(0, 100_000)):>10.0f}"
+    )
+
+    speeds = {}
+    for name in args.runs:
+        cfg = TrainConfig(
+            timesteps=args.timesteps,
+            seed=args.seed,
+            eval_every=max(args.timesteps // 3, 1),
+            eval_episodes=100,
+            **RUNS[name],
+        )
+        t = time.perf_counter()
+        res = train(cfg, out / name, progress=sys.stderr.isatty())
+        speeds[name] = res.steps_per_second
+        last = res.log[-1]
+        print(
+            f"{name}: {args.timesteps} steps in {time.perf_counter() - t:.0f} s wall "
+            f"({res.steps_per_second:.0f} env steps/s in learn), last evaluation P(>= {last['k']}) "
+            f"{last['agent_p_at_least_k']:.3f} vs reference {last['reference_p_at_least_k']:.3f}",
+            flush=True,
+        )
+
+    rows = benchmark(
+        [str(out / n) for n in args.runs],
+        episodes=args.episodes,
+        batches=10,
+        seed=args.seed,
+        names=list(args.runs),
+    )
+    table = markdown_table(rows)
+    (out / "benchmark_rl.md").write_text(table + "\n")
+    figure(rows, out / "benchmark_rl.png")
+    print()
+    print(table)
+    print()
+    print("targets (issue 6):")
+    for name in args.runs:
+        prefix, need = TARGETS[name]
+        got = [r for r in rows if r["policy"] == name and r["mission"].startswith(prefix)]
+        if got:
+            frac = got[0]["vs reference"]
+            ok = "met" if frac >= need else "MISSED"
+            print(f"  {name}: {frac:.3f} of the reference's P(>=1) (target >= {need}) {ok}")
+    for name, s in speeds.items():
+        ok = "met" if s >= 3000 else "MISSED"
+        print(f"  {name}: {s:.0f} env steps/s (target >= 3000) {ok}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
