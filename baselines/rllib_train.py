@@ -482,7 +482,7 @@ def _config_from_args(args: argparse.Namespace) -> RLlibTrainConfig:
         reward=get("reward", base.reward),
         k=get("k", base.k),
         step_cost=get("step_cost", base.step_cost),
-        max_cycles=get("max_cycles", base.max_cycles),
+        max_cycles=getattr(args, "max_cycles", None),  # None: the scenario's time limit
         timesteps=get("timesteps", base.timesteps),
         num_env_runners=get("num_env_runners", base.num_env_runners),
         seed=get("train_seed", get("seed", base.seed)),
@@ -499,11 +499,16 @@ def run(args: argparse.Namespace) -> int:
 
     from .cli_common import prepare_out_dir, write_csv, write_json
 
+    algo = getattr(args, "algo", "ppo")
+    if algo != "ppo":
+        raise ValueError(
+            f"--algo {algo} with --engine rllib: the RLlib engine trains PPO; give --algo ppo."
+        )
     cfg = _config_from_args(args)
     out = prepare_out_dir(getattr(args, "out", None) or "runs/train-rllib")
     eval_episodes = int(getattr(args, "eval_episodes", None) or 200)
     write_json(out / "rllib_config.json", {"engine": "rllib", **cfg.to_dict()})
-    quiet = bool(getattr(args, "quiet", False))
+    quiet = bool(getattr(args, "quiet", False) or getattr(args, "no_progress", False))
 
     def say(line: str) -> None:
         if not quiet:
