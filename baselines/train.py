@@ -723,6 +723,15 @@ def add_parser(subparsers: Any) -> None:
         help="hyperparameter override, repeatable (e.g. --hp gamma=0.99)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--engine",
+        choices=("sb3", "rllib"),
+        default="sb3",
+        help="sb3: stable-baselines3 here (default); rllib: Ray RLlib PPO (baselines.rllib_train)",
+    )
+    from . import rllib_train  # imports no Ray: it is needed only by rllib_train.run
+
+    rllib_train.add_arguments(p)
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
@@ -752,6 +761,10 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "engine", "sb3") == "rllib":
+        from .rllib_train import run as run_rllib
+
+        return run_rllib(args)
     from uavthreat_env.sim import resolve_scenario
 
     config = config_from_args(args)
