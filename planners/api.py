@@ -9,7 +9,7 @@ from uavthreat_env.risk import RiskMap
 
 from .bellman_ford import Labels, cost_to_go
 from .dijkstra import dijkstra_cost_to_go
-from .path import NoPathError, Path
+from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
 
 __all__ = ["plan_path", "plan_team", "METHODS"]
@@ -38,17 +38,6 @@ def _endpoints(risk: RiskMap, origin: object, target: object) -> tuple[int, int]
             f"target {grid.row_col(t)} has P(S) = 1, so no UAV can enter it: lower its kill probability or choose another target."
         )
     return o, t
-
-
-def _make_path(
-    risk: RiskMap, cells: np.ndarray, w_plain: np.ndarray, c: float, labels: Labels | None
-) -> Path:
-    grid = risk.grid
-    cost = float(np.sum(w_plain[cells[1:]]))
-    survival = risk.survival(cells)
-    ctr = grid.center_of(cells)
-    length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
-    return Path(cells, cost, survival, length, labels)
 
 
 def plan_path(
@@ -153,7 +142,7 @@ def plan_path(
             "Lower those kill probabilities or move the origin or target."
         )
     cells = lab.path_from(o)
-    return _make_path(risk, cells, w_plain, c, keep)
+    return make_path(grid, cells, w_plain[cells[1:]], risk.p_kill[cells], keep)
 
 
 def plan_team(

@@ -55,7 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 
-from .path import NoPathError, Path
+from .path import NoPathError, Path, make_path
 from .weights import check_c, kill_weights, link_weights
 
 __all__ = ["DStarLite"]
@@ -539,15 +539,8 @@ class DStarLite:
         return float(self._gc[self.grid.cell_of("cell", cell)])
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
-        # The numbers of planners.path_from_cells (cost: Eq. 6/7 weights of the moves;
-        # survival: Eq. 3 with the origin), from the arrays kept here, so a replan does not
-        # pay for building a full RiskMap.
-        cost = float(np.sum(self._w[cells[1:]]))
-        with np.errstate(divide="ignore"):  # a UAV may sit in a cell with P(S) = 1
-            survival = float(np.exp(np.sum(np.log1p(-self._p_kill[cells]))))
-        ctr = self.grid.center_of(cells)
-        length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
-        return Path(cells, cost, survival, length)
+        # from the arrays kept here, so a replan does not pay for building a full RiskMap
+        return make_path(self.grid, cells, self._w[cells[1:]], self._p_kill[cells])
 
     # ----------------------------------------------------------------- public API
     def update(self, cells: ArrayLike, p_kill: ArrayLike) -> None:

@@ -7,9 +7,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from uavthreat_env.risk import RiskMap
+from uavthreat_env.grid import Grid
+from uavthreat_env.risk import RiskMap, survival_probability
 
-__all__ = ["Path", "NoPathError", "path_from_cells"]
+__all__ = ["Path", "NoPathError", "path_from_cells", "make_path"]
 
 
 class NoPathError(ValueError):
@@ -86,8 +87,24 @@ def path_from_cells(risk: RiskMap, cells, c: float = 0.0, labels: object | None 
             f"cells {int(idx[k])} and {int(idx[k + 1])} (positions {k}, {k + 1}) are not adjacent: "
             "consecutive cells of a path must be neighbours."
         )
-    cost = float(np.sum(link_weights_of(risk, idx[1:], c)))
-    survival = risk.survival(idx)
-    ctr = grid.center_of(idx)
-    length = float(np.sum(np.hypot(*(np.diff(ctr, axis=0).T))))
-    return Path(idx, cost, survival, length, labels)
+    return make_path(grid, idx, link_weights_of(risk, idx[1:], c), risk.p_kill[idx], labels)
+
+
+def make_path(
+    grid: Grid,
+    cells: NDArray[np.int64],
+    move_weights: NDArray[np.float64],
+    cell_p_kill: NDArray[np.float64],
+    labels: object | None = None,
+) -> Path:
+    """A :class:`Path` of already-checked ``cells`` with its numbers.
+
+    ``move_weights`` are the link weights of entering ``cells[1:]`` (Eq. 6/7), ``cell_p_kill``
+    the P(S) of every cell of the path, origin included (Eq. 3). Planners that keep their own
+    weight arrays (D* Lite, warm starts) build their paths here, so no full map is rebuilt.
+    """
+    ctr = grid.center_of(cells)
+    length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
+    return Path(
+        cells, float(np.sum(move_weights)), survival_probability(cell_p_kill), length, labels
+    )

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uavthreat_env.risk import RiskMap
+from uavthreat_env.risk import RiskMap, exposure
 
 __all__ = ["link_weights", "link_weights_of", "check_c", "kill_weights"]
 
@@ -36,10 +36,8 @@ def check_c(c: object) -> float:
 
 
 def kill_weights(p_kill: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Eq. 6: ``-log(1 - P(S_j))`` per cell, ``inf`` where P(S) = 1."""
-    with np.errstate(divide="ignore"):
-        w = -np.log1p(-np.asarray(p_kill, dtype=np.float64))
-    return np.where(w < 0.0, 0.0, w)  # -log1p(-0) is -0.0
+    """Eq. 6: ``-log(1 - P(S_j))`` per cell, ``inf`` where P(S) = 1 (the cells' exposure)."""
+    return exposure(p_kill)
 
 
 def link_weights(

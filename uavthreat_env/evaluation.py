@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .grid import Grid
-from .risk import RiskMap
+from .risk import RiskMap, exposure
 from .scenario import Scenario
 
 __all__ = [
@@ -510,8 +510,7 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
     risk = _check_risk(risk)
     cell_paths = as_path_cells(risk.grid, paths)
     dist = _solve(_reduce(risk, cell_paths))
-    with np.errstate(divide="ignore"):
-        w = -np.log1p(-risk.p_kill)
+    w = exposure(risk.p_kill)
     times, expo = [], []
     for cells in cell_paths:
         alive = _alive_prefix(risk, cells)

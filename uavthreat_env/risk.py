@@ -24,7 +24,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
 
-__all__ = ["RiskMap", "RiskMapError", "occupancy_posterior", "RISK_MODELS"]
+__all__ = [
+    "RiskMap",
+    "RiskMapError",
+    "occupancy_posterior",
+    "RISK_MODELS",
+    "exposure",
+    "survival_probability",
+]
 
 RISK_MODELS = ("latent", "independent")
 
@@ -244,8 +251,7 @@ class RiskMap:
         idx = np.asarray(cells, dtype=np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= self.grid.n_cells):
             raise RiskMapError(f"cells {idx.tolist()} has ids outside [0, {self.grid.n_cells}).")
-        with np.errstate(divide="ignore"):  # a cell with P(S) = 1 gives survival 0
-            return float(np.exp(np.sum(np.log1p(-self.p_kill[idx])))) if idx.size else 1.0
+        return survival_probability(self.p_kill[idx])
 
     def replace(self, **changes: ArrayLike) -> RiskMap:
         """A copy with some of the four probability arrays replaced (validated again)."""
@@ -304,7 +310,18 @@ class RiskMap:
         )
 
 
-def log_survival(p_kill: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``log(1 - P(S))`` per cell, ``-inf`` where P(S) = 1."""
+def survival_probability(p_kill_of_cells: ArrayLike) -> float:
+    """Eq. 3: ``prod (1 - P(S_i))`` over the given per-entry kill probabilities (0 if any is 1)."""
+    p = np.asarray(p_kill_of_cells, dtype=np.float64)
+    with np.errstate(divide="ignore"):  # a cell with P(S) = 1 gives survival 0
+        return float(np.exp(np.sum(np.log1p(-p)))) if p.size else 1.0
+
+
+def exposure(p_kill: ArrayLike) -> NDArray[np.float64]:
+    """``-log(1 - P(S))`` per cell: a cell's exposure (Eq. 3 in log form) and its Eq. 6 link weight.
+
+    ``inf`` where P(S) = 1; exactly 0 where P(S) = 0.
+    """
     with np.errstate(divide="ignore"):
-        return np.log1p(-p_kill)
+        w = -np.log1p(-np.asarray(p_kill, dtype=np.float64))
+    return np.where(w < 0.0, 0.0, w)  # -log1p(-0) is -0.0

@@ -115,7 +115,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
-from .risk import RiskMap
+from .risk import RiskMap, exposure
 from .scenario import Scenario
 from .threats import _uniform, fuse_report, move_threats, propagate_belief
 
@@ -787,9 +787,7 @@ def _check_prob(name: str, value: object, hint: str = "give a probability in [0,
 def _exposure_row(
     risk_occ: NDArray, pdt: NDArray, pdc: NDArray, pks: NDArray
 ) -> NDArray[np.float64]:
-    ps = np.clip(pks * (pdt * risk_occ + pdc * (1.0 - risk_occ)), 0.0, 1.0)
-    with np.errstate(divide="ignore"):
-        return -np.log1p(-ps)
+    return exposure(np.clip(pks * (pdt * risk_occ + pdc * (1.0 - risk_occ)), 0.0, 1.0))
 
 
 class BatchSim:
