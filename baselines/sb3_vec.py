@@ -28,6 +28,9 @@ start a new episode until the whole team's episode ends. Slot ``j`` therefore sh
 4. When the team's episode ends, the simulator resets it and every slot of that episode
    returns the fresh first observation.
 
+SB3 counts every slot-step as a timestep, padding included: with teams, ``learn(T)`` sees fewer
+than T real UAV steps (a mission time limit well above the needed path keeps the share small).
+
 A UAV lost in the origin at reset flies zero steps: its slot reports ``done`` (neutralised, reward
 0) on the first step, as the simulator reports it.
 
@@ -116,6 +119,13 @@ class UAVVecEnv(VecEnv):
         name whose factory takes ``seed``, e.g. ``"random-areas"``).
     scenario_kwargs : dict, optional
         Parameters of a named scenario.
+    progress_reward : float
+        Weight w of a potential-based shaping term ``gamma Phi(s') - Phi(s)`` added to the
+        mission reward, ``Phi = w (1 - hops(cell, target) / hops(origin, target))`` (moves
+        ignoring risk) and ``Phi = 0`` once the UAV is terminated (Ng, Harada & Russell 1999:
+        the optimal policies are unchanged). 0 (default): the mission reward alone.
+    gamma : float
+        Discount of the shaping term: give the learning algorithm's.
     map_cache : int
         Maps kept built (random maps only).
     seed : int, optional

@@ -496,6 +496,12 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
                     "reference_p_at_least_k": self.reference.p_at_least(k),
                     "reference_p_all": self.reference.p_all,
                     "episodes": rep.episodes,
+                    # success of the UAV episodes of the last rollouts (stochastic policy)
+                    "train_success": (
+                        float(np.mean(self.model.ep_success_buffer))
+                        if len(self.model.ep_success_buffer)
+                        else float("nan")
+                    ),
                 }
             )
             if out is not None:
