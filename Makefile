@@ -3,8 +3,13 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+# A second venv for Ray (issue 8): ray[rllib] 2.60 pins gymnasium == 1.2.2, while .venv keeps
+# the newest gymnasium; torch stays on the CPU build through constraints.txt in both.
+VENV_RAY  := .venv-ray
+PY_RAY    := $(VENV_RAY)/bin/python
+STAMP_RAY := $(VENV_RAY)/.installed-stamp
 
-.PHONY: install test demo lint bench clean
+.PHONY: install install-ray test test-main test-ray demo lint bench bench-sweep clean
 
 install: $(STAMP)
 
@@ -13,8 +18,23 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[dev,rl]"
 	touch $(STAMP)
 
-test: $(STAMP)
-	$(PY) -m pytest -q
+$(STAMP_RAY): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV_RAY)
+	$(PY_RAY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[dev,rl,ray]"
+	touch $(STAMP_RAY)
+
+install-ray: $(STAMP_RAY)
+
+test: test-main test-ray
+
+# The main suite in .venv (no Ray there: tests/ray is left out).
+test-main: $(STAMP)
+	$(PY) -m pytest -q --ignore=tests/ray
+
+# Ray sweeps and RLlib, then the environment and evaluation tests again under RLlib's gymnasium.
+test-ray: $(STAMP_RAY)
+	$(PY_RAY) -c "import gymnasium, ray; print('.venv-ray: ray', ray.__version__, 'gymnasium', gymnasium.__version__)"
+	$(PY_RAY) -m pytest -q tests/ray tests/uavthreat_env
 
 demo: $(STAMP)
 	$(VENV)/bin/uavthreat demo --out runs/demo
@@ -26,5 +46,8 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_planners.py
 
+bench-sweep: $(STAMP_RAY)
+	$(PY_RAY) benchmarks/bench_sweep.py
+
 clean:
-	rm -rf $(VENV) runs build *.egg-info
+	rm -rf $(VENV) $(VENV_RAY) runs build *.egg-info
