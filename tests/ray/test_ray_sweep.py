@@ -11,6 +11,7 @@ import ray.cloudpickle
 from ray.exceptions import RayTaskError
 
 from baselines import sweep
+from baselines.cli import main
 from baselines.sweep import expand_cells, parse_config, run_cell, run_sweep
 
 # The tasks below run in Ray workers: ship them by value, whatever the workers' sys.path.
@@ -139,3 +140,27 @@ def test_ray_sweep__task_error_type_is_unwrapped(ray_local):
     except RayTaskError as exc:
         fail = sweep._failure(cell, exc, 1)
     assert fail["error"] == "RuntimeError: broken evaluator"
+
+
+def test_ray_sweep__cli_yaml_on_ray_and_local(tmp_path, ray_local, capsys):
+    yaml_text = """
+scenarios:
+  - {name: random-areas, seeds: [0, 1], params: {rows: 8, cols: 8, k: 3}}
+  - tiny
+strategies: [same, disjoint]
+n_uavs: [2]
+k: [1, 2]
+episodes: 300
+"""
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml_text)
+    n = len(expand_cells(sweep.load_config(path)))
+    assert n == 3 * 2 * 2
+    # no --local, no --address: Ray (here the session's instance, already initialised)
+    assert main(["sweep", "--config", str(path), "--out", str(tmp_path / "ray"), "--quiet"]) == 0
+    assert f"{n} cells computed" in capsys.readouterr().out
+    assert (
+        main(["sweep", "--config", str(path), "--local", "--out", str(tmp_path / "loc"), "--quiet"])
+        == 0
+    )
+    assert (tmp_path / "ray/sweep.csv").read_bytes() == (tmp_path / "loc/sweep.csv").read_bytes()

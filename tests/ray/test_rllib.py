@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 
@@ -170,27 +169,28 @@ def test_rllib__checkpoint_round_trip(trained):
         RLlibPolicy.from_checkpoint(out)
 
 
-def test_rllib__cli_run(ray_local, tmp_path, capsys):
-    from baselines import rllib_train
+def test_rllib__train_cli_engine_rllib(ray_local, tmp_path, capsys):
+    from baselines.cli import main
 
     torch.set_num_threads(1)
-    args = argparse.Namespace(
-        scenario="tiny",
-        scenario_params=[],
-        n_uavs=1,
-        timesteps=200,
-        num_env_runners=0,
-        seed=3,
-        out=str(tmp_path / "run"),
-        eval_episodes=20,
-        quiet=True,
-    )
-    assert rllib_train.run(args) == 0
+    out = tmp_path / "run"
+    argv = ["train", "--engine", "rllib", "--scenario", "tiny", "--n-uavs", "1", "--seed", "3"]
+    argv += ["--timesteps", "200", "--num-env-runners", "0", "--eval-episodes", "20"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
     assert ray_local.is_initialized()  # an instance it did not start is left running
-    summary = json.loads((tmp_path / "run/rllib_eval.json").read_text())
+    summary = json.loads((out / "rllib_eval.json").read_text())
     assert summary["engine"] == "rllib" and summary["evaluation"]["episodes"] == 20
     assert summary["agent_steps"] >= 200
-    config = json.loads((tmp_path / "run/rllib_config.json").read_text())
+    config = json.loads((out / "rllib_config.json").read_text())
     assert config["scenario"] == "tiny" and config["n_uavs"] == 1 and config["seed"] == 3
-    assert (tmp_path / "run/rllib_log.csv").read_text().startswith("iteration,agent_steps")
+    assert config["max_cycles"] is None  # the scenario's time limit
+    assert (out / "rllib_log.csv").read_text().startswith("iteration,agent_steps")
+    assert RLlibPolicy.from_checkpoint(summary["checkpoint"]).predict(
+        uavthreat_env.parallel_env(scenario="tiny", observation="local", local_size=7).reset(
+            seed=0
+        )[0]["uav_0"]
+    )[0] in range(8)
     assert "P(>=1)" in capsys.readouterr().out
+    # the RLlib engine trains PPO only
+    assert main([*argv, "--algo", "dqn", "--out", str(tmp_path / "dqn")]) == 2
+    assert "--engine rllib" in capsys.readouterr().err
