@@ -164,3 +164,17 @@ episodes: 300
         == 0
     )
     assert (tmp_path / "ray/sweep.csv").read_bytes() == (tmp_path / "loc/sweep.csv").read_bytes()
+
+
+def test_ray_sweep__package_imports_no_ray():
+    # Ray is installed here; still, importing the packages and building the CLI must not load it.
+    import subprocess
+
+    code = (
+        "import sys, uavthreat_env, planners, baselines, baselines.sweep, baselines.rllib_train\n"
+        "from baselines.cli import build_parser\n"
+        "build_parser()\n"
+        "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
