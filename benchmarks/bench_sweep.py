@@ -71,8 +71,10 @@ def measure(cfg, backend: str, workers: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--maps", type=int, default=6, help="random-areas maps (default 6)")
-    ap.add_argument("--episodes", type=int, default=50000, help="episodes per cell (default 50000)")
+    ap.add_argument("--maps", type=int, default=8, help="random-areas maps (default 8)")
+    ap.add_argument(
+        "--episodes", type=int, default=200000, help="episodes per cell (default 200000)"
+    )
     ap.add_argument("--size", type=int, default=30, help="map rows = cols (default 30)")
     ap.add_argument("--backends", nargs="+", default=["local", "ray"], choices=["local", "ray"])
     ap.add_argument(
