@@ -29,7 +29,8 @@ start a new episode until the whole team's episode ends. Slot ``j`` therefore sh
    returns the fresh first observation.
 
 SB3 counts every slot-step as a timestep, padding included: with teams, ``learn(T)`` sees fewer
-than T real UAV steps (a mission time limit well above the needed path keeps the share small).
+than T real UAV steps (a UAV that loiters until the time limit keeps its teammates padded: a
+time limit not far above the needed path keeps the share small).
 
 A UAV lost in the origin at reset flies zero steps: its slot reports ``done`` (neutralised, reward
 0) on the first step, as the simulator reports it.
@@ -124,6 +125,11 @@ class UAVVecEnv(VecEnv):
         mission reward, ``Phi = w (1 - hops(cell, target) / hops(origin, target))`` (moves
         ignoring risk) and ``Phi = 0`` once the UAV is terminated (Ng, Harada & Russell 1999:
         the optimal policies are unchanged). 0 (default): the mission reward alone.
+    exposure_cost : float
+        Weight of a dense cost ``-log(1 - P(S_j))`` per entered cell j (the Eq. 6 link weight on
+        the belief): the return then sums to ``arrival - exposure_cost x (-log survival)``
+        (Eq. 3, 5), so the agent trades path length against risk as the planner does instead of
+        only through the discount. 0 (default): no such term.
     gamma : float
         Discount of the shaping term: give the learning algorithm's.
     map_cache : int
@@ -149,6 +155,7 @@ class UAVVecEnv(VecEnv):
         map_seeds: tuple[int, int] | range | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
         progress_reward: float = 0.0,
+        exposure_cost: float = 0.0,
         gamma: float = 0.99,
         map_cache: int = 512,
         seed: int | None = None,
@@ -199,6 +206,14 @@ class UAVVecEnv(VecEnv):
         if not (np.isfinite(self.progress_reward) and self.progress_reward >= 0.0):
             raise ValueError(
                 f"progress_reward={progress_reward!r} must be a finite weight >= 0 (0: no shaping)."
+            )
+        try:
+            self.exposure_cost = float(exposure_cost)
+        except (TypeError, ValueError):
+            raise ValueError(f"exposure_cost={exposure_cost!r} must be a number >= 0.") from None
+        if not (np.isfinite(self.exposure_cost) and self.exposure_cost >= 0.0):
+            raise ValueError(
+                f"exposure_cost={exposure_cost!r} must be a finite weight >= 0 (0: no exposure term)."
             )
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(
@@ -367,10 +382,15 @@ class UAVVecEnv(VecEnv):
             live = self._live[b0 : b0 + B]  # (B, m) view: UAVs whose end is not reported yet
             was_live = live.copy()
             before = sim.position.copy()
+            expo_before = sim.exposure.copy()
             res = sim.step(np.ascontiguousarray(actions[b0 : b0 + B]))
             o, mask = self._observe(g)
             end = (res.terminated | res.truncated) & was_live
             r = res.reward
+            if self.exposure_cost > 0.0:
+                # the Eq. 6 link weight -log(1 - P(S)) of the entered cell (belief), finite
+                # because masked moves are never entered
+                r = r - self.exposure_cost * np.minimum(sim.exposure - expo_before, 50.0)
             if self.progress_reward > 0.0:
                 # potential-based shaping (Ng et al. 1999): gamma Phi(s') - Phi(s), Phi = 0 once
                 # terminated, so the optimal policies of the mission reward are unchanged

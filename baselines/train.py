@@ -30,10 +30,13 @@ the same heads. Reward shaping: ``progress_reward=0.5``, a potential-based term 
 1999, Phi = 0.5 (1 - moves-to-target / moves-from-origin), Phi = 0 once terminated) that
 leaves the optimal policies of the mission reward unchanged and lets the agent find the target
 at all (a random walk reaches it in 0.2 % of the episodes on ``tiny``).
-Caveat: the agent maximises the *discounted* return, gamma^L P(arrive), so it may accept a
-little risk for a much shorter path (with gamma = 0.99, 10 moves are worth 10 % of survival),
-where the reference (Eq. 6, c = 0) maximises P(arrive) alone. Larger gammas (0.995, 0.999)
-trained worse here within 300k steps (0 successes on ``tiny`` at 40k steps with 0.995).
+Risk cost: ``exposure_cost=1.0``, a dense reward ``-log(1 - P(S_j))`` per entered cell j (the
+Eq. 6 link weight on the belief). Without it the agent maximises the *discounted* success
+gamma^L P(arrive) and takes risk for shorter paths (measured on the §8 map: a 30-move path with
+P = 0.86 instead of the 58-move zero-risk detour of the reference, with gamma = 0.99; 37 moves
+and P = 0.92 with gamma = 0.995), while larger discounts (0.999) did not learn at all within
+300k steps (no time pressure: the agent loiters). With the risk cost the return is the
+planner's objective (Eq. 5) plus the arrival bonus, and gamma = 0.99 learns fast.
 
 Random maps: ``--scenario random-areas --train-seeds 0:10000 --eval-seeds 100000:100100`` flies
 a fresh map per training episode and evaluates on held-out maps (the ranges must not overlap).
@@ -132,6 +135,7 @@ class TrainConfig:
     k: int = 1
     step_cost: float = 0.0
     progress_reward: float = 0.5
+    exposure_cost: float = 1.0
     max_cycles: int | None = None
     timesteps: int = 300_000
     seed: int = 0
@@ -242,6 +246,7 @@ def make_vec_env(config: TrainConfig, seed: int | None = None) -> UAVVecMonitor:
         map_seeds=config.train_seeds,
         scenario_kwargs=config.scenario_kwargs,
         progress_reward=config.progress_reward,
+        exposure_cost=config.exposure_cost,
         gamma=float(config.hp["gamma"]),
         seed=config.seed if seed is None else seed,
     )
@@ -695,6 +700,12 @@ def add_parser(subparsers: Any) -> None:
         default=0.5,
         help="weight of the potential-based shaping term (0: none)",
     )
+    p.add_argument(
+        "--exposure-cost",
+        type=float,
+        default=1.0,
+        help="weight of the dense Eq. 6 risk cost -log(1 - P(S)) per entered cell (0: none)",
+    )
     p.add_argument("--max-cycles", type=positive_int, default=None)
     p.add_argument(
         "--n-episodes",
@@ -753,6 +764,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         k=args.k,
         step_cost=args.step_cost,
         progress_reward=args.progress_reward,
+        exposure_cost=args.exposure_cost,
         max_cycles=args.max_cycles,
         timesteps=args.timesteps,
         seed=args.seed,

@@ -203,3 +203,27 @@ def test_train__held_out_maps_are_spread_and_pooled():
 def test_train__config_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
         TrainConfig(**kwargs)
+
+
+def test_train__benchmark_rl_writes_table_and_figure(tiny_run, tmp_path, capsys):
+    out = tmp_path / "bench"
+    argv = ["benchmark-rl", "--model", str(tiny_run), "--name", "tiny-ppo", "--episodes", "4"]
+    argv += ["--batches", "2", "--eval-seeds", "2000000:2000002", "--out", str(out)]
+    assert main(argv) == 0
+    table = (out / "benchmark_rl.md").read_text()
+    assert table == capsys.readouterr().out
+    rows = json.loads((out / "benchmark_rl.json").read_text())
+    missions = {r["mission"] for r in rows}
+    assert len(missions) == 2 and any(m.startswith("paper") for m in missions)
+    assert {r["policy"] for r in rows} == {"random", "reference (Bellman-Ford)", "tiny-ppo"}
+    ref = [r for r in rows if r["policy"].startswith("reference")]
+    assert all(r["vs reference"] == 1.0 or r["P(>=1)"] == 0.0 for r in ref)
+    assert (out / "benchmark_rl.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_train__benchmark_rl_errors(tiny_run, tmp_path, capsys):
+    assert main(["benchmark-rl", "--out", str(tmp_path)]) == 2
+    assert "no --model" in capsys.readouterr().err
+    argv = ["benchmark-rl", "--model", str(tiny_run), "--name", "a", "--name", "b"]
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    assert "one name per model" in capsys.readouterr().err
