@@ -68,7 +68,7 @@ def link_weights(
         raise ValueError(
             f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability."
         )
-    w = kill_weights(risk.p_kill) + check_c(c)
+    w = risk.exposure + check_c(c)  # the map's exposure is computed once per RiskMap
     if penalty is not None:
         pen = np.asarray(penalty, dtype=np.float64)
         pen = np.broadcast_to(pen, w.shape) if pen.ndim == 0 else pen.reshape(-1)
@@ -83,4 +83,4 @@ def link_weights(
 def link_weights_of(risk: RiskMap, cells: ArrayLike, c: float = 0.0) -> NDArray[np.float64]:
     """The Eq. 6/7 weights of entering the given cells only (no full-map array)."""
     idx = np.asarray(cells, dtype=np.int64)
-    return kill_weights(risk.p_kill[idx]) + check_c(c)
+    return risk.exposure[idx] + check_c(c)

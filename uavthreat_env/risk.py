@@ -231,6 +231,13 @@ class RiskMap:
         out.setflags(write=False)
         return out
 
+    @cached_property
+    def exposure(self) -> NDArray[np.float64]:
+        """``-log(1 - P(S_i))`` per cell (Eq. 6 weight, ``inf`` where P(S) = 1), computed once."""
+        out = exposure(self.p_kill)
+        out.setflags(write=False)
+        return out
+
     @property
     def model(self) -> str | None:
         """``"latent"`` or ``"independent"`` when the map has that form, else ``None``."""
