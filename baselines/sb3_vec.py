@@ -73,7 +73,18 @@ from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import make_scenario
 from uavthreat_env.sim import BatchSim, SimError, resolve_scenario
 
-__all__ = ["UAVVecEnv", "UAVVecMonitor", "check_map_seeds", "hop_distance"]
+__all__ = [
+    "UAVVecEnv",
+    "UAVVecMonitor",
+    "check_map_seeds",
+    "hop_distance",
+    "PROGRESS_POTENTIALS",
+]
+
+#: Potentials of the shaping term: ``"hops"`` (moves to the target, ignoring risk) or
+#: ``"risk"`` (the planner's Bellman-Ford cost-to-go, Eq. 7 with c = RISK_POTENTIAL_C).
+PROGRESS_POTENTIALS = ("hops", "risk")
+RISK_POTENTIAL_C = 0.05
 
 
 def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, int] | None:
@@ -122,9 +133,14 @@ class UAVVecEnv(VecEnv):
         Parameters of a named scenario.
     progress_reward : float
         Weight w of a potential-based shaping term ``gamma Phi(s') - Phi(s)`` added to the
-        mission reward, ``Phi = w (1 - hops(cell, target) / hops(origin, target))`` (moves
-        ignoring risk) and ``Phi = 0`` once the UAV is terminated (Ng, Harada & Russell 1999:
-        the optimal policies are unchanged). 0 (default): the mission reward alone.
+        mission reward, ``Phi = w (1 - D(cell) / D(origin))`` and ``Phi = 0`` once the UAV is
+        terminated (Ng, Harada & Russell 1999: the optimal policies are unchanged). 0
+        (default): the mission reward alone.
+    progress : {"hops", "risk"}
+        D of the potential: ``"hops"`` the moves to the target ignoring risk; ``"risk"`` the
+        Bellman-Ford cost-to-go of the belief map (Eq. 7 weights, c = 0.05, §5-6), the
+        planner's own value, computed once per map (a heuristic, not the policy: the agent
+        still acts from its observation alone).
     exposure_cost : float
         Weight of a dense cost ``-log(1 - P(S_j))`` per entered cell j (the Eq. 6 link weight on
         the belief): the return then sums to ``arrival - exposure_cost x (-log survival)``
@@ -155,6 +171,7 @@ class UAVVecEnv(VecEnv):
         map_seeds: tuple[int, int] | range | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
         progress_reward: float = 0.0,
+        progress: str = "hops",
         exposure_cost: float = 0.0,
         gamma: float = 0.99,
         map_cache: int = 512,
@@ -219,7 +236,10 @@ class UAVVecEnv(VecEnv):
             raise ValueError(
                 f"gamma={gamma!r} must lie in (0, 1]: give the discount of the learning algorithm."
             )
-        self._phi_cache: dict[tuple, NDArray[np.float64]] = {}
+        if progress not in PROGRESS_POTENTIALS:
+            raise ValueError(f"progress={progress!r} is unknown: use one of {PROGRESS_POTENTIALS}.")
+        self.progress = progress
+        self._phi_cache: dict[tuple, tuple[Scenario, NDArray[np.float64]]] = {}
         self._map_cache: OrderedDict[int, Scenario] = OrderedDict()
         self._map_cache_size = max(int(map_cache), 1)
         self._rng = np.random.default_rng(seed)
@@ -289,16 +309,29 @@ class UAVVecEnv(VecEnv):
 
     def _potential(self, sim: BatchSim) -> NDArray[np.float64]:
         """Phi per cell: progress_reward * (1 - hops(cell -> target) / hops(origin -> target))."""
-        key = (repr(sim.grid), sim.origin, sim.target)  # random maps share grid and endpoints
-        phi = self._phi_cache.get(key)
+        key = (id(sim.scenario), sim.origin, sim.target)
+        entry = self._phi_cache.get(key)
+        # the scenario is kept with its table, so an id reused after garbage collection misses
+        phi = entry[1] if entry is not None and entry[0] is sim.scenario else None
         if phi is None:
-            hops = hop_distance(sim.grid.neighbors, sim.target)
-            scale = max(float(hops[sim.origin]), 1.0)
+            if self.progress == "hops":
+                d = hop_distance(sim.grid.neighbors, sim.target).astype(np.float64)
+                d[d < 0] = np.inf
+            else:
+                from planners.bellman_ford import cost_to_go
+                from planners.weights import link_weights
+
+                w = link_weights(sim.scenario.risk, c=RISK_POTENTIAL_C)
+                d = np.asarray(cost_to_go(sim.grid, w, sim.target).distance, dtype=np.float64)
+            finite = np.isfinite(d)
+            d[~finite] = d[finite].max() if finite.any() else 1.0
+            scale = max(float(d[sim.origin]), 1e-9)
             # 0 in the origin, progress_reward in the target: dying loses the progress made,
             # idling near the target costs (1 - gamma) Phi per step (no bonus for loitering)
-            far = np.where(hops >= 0, hops, hops.max() + 1)
-            phi = self.progress_reward * (1.0 - far / scale)
-            self._phi_cache[key] = phi
+            phi = self.progress_reward * (1.0 - d / scale)
+            if len(self._phi_cache) > self._map_cache_size:
+                self._phi_cache.clear()
+            self._phi_cache[key] = (sim.scenario, phi)
         return phi
 
     @property

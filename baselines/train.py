@@ -135,6 +135,7 @@ class TrainConfig:
     k: int = 1
     step_cost: float = 0.0
     progress_reward: float = 0.5
+    progress: str = "hops"
     exposure_cost: float = 1.0
     max_cycles: int | None = None
     timesteps: int = 300_000
@@ -246,6 +247,7 @@ def make_vec_env(config: TrainConfig, seed: int | None = None) -> UAVVecMonitor:
         map_seeds=config.train_seeds,
         scenario_kwargs=config.scenario_kwargs,
         progress_reward=config.progress_reward,
+        progress=config.progress,
         exposure_cost=config.exposure_cost,
         gamma=float(config.hp["gamma"]),
         seed=config.seed if seed is None else seed,
@@ -701,6 +703,12 @@ def add_parser(subparsers: Any) -> None:
         help="weight of the potential-based shaping term (0: none)",
     )
     p.add_argument(
+        "--progress",
+        choices=("hops", "risk"),
+        default="hops",
+        help="potential of the shaping term: planner cost-to-go (risk) or moves (hops)",
+    )
+    p.add_argument(
         "--exposure-cost",
         type=float,
         default=1.0,
@@ -764,6 +772,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         k=args.k,
         step_cost=args.step_cost,
         progress_reward=args.progress_reward,
+        progress=args.progress,
         exposure_cost=args.exposure_cost,
         max_cycles=args.max_cycles,
         timesteps=args.timesteps,

@@ -30,12 +30,15 @@ from baselines.sb3_vec import UAVVecEnv
 from baselines.train import TrainConfig, train
 
 RUNS = {
-    "ppo-paper-1uav": dict(scenario="paper", n_uavs=1, reward="individual"),
-    "ppo-paper-3uav-atleast1": dict(scenario="paper", n_uavs=3, reward="at_least_k", k=1),
+    "ppo-paper-1uav": dict(scenario="paper", n_uavs=1, reward="individual", step_cost=0.002),
+    "ppo-paper-3uav-atleast1": dict(
+        scenario="paper", n_uavs=3, reward="at_least_k", k=1, step_cost=0.002
+    ),
     "ppo-random-maps-1uav": dict(
         scenario="random-areas",
         n_uavs=1,
         reward="individual",
+        step_cost=0.002,
         train_seeds=(0, 100_000),
         eval_seeds=DEFAULT_EVAL_SEEDS,
     ),
@@ -63,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/bench_rl")
     ap.add_argument("--timesteps", type=int, default=300_000)
-    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--runs", nargs="*", default=list(RUNS), choices=list(RUNS))
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)

@@ -255,3 +255,30 @@ def test_sb3_vec__bad_actions():
         env.step(np.array([0, 8]))
     with pytest.raises(SimError, match="dtype"):
         env.step(np.zeros(2))
+
+
+def test_sb3_vec__exposure_cost_is_the_eq6_weight():
+    """Entering a P(S) = 0.6 cell of tiny costs exposure_cost x -log(1 - 0.6) (if survived)."""
+    env = UAVVecEnv("tiny", n_episodes=200, exposure_cost=2.0, seed=0)
+    env.reset()
+    east = 0  # (0, 0) -> (0, 1): zero risk
+    _, r, d, _ = env.step(np.full(200, east))
+    np.testing.assert_allclose(r, 0.0)
+    _, r, d, infos = env.step(np.full(200, east))  # into (0, 2), P(S) = 0.6
+    np.testing.assert_allclose(r, -2.0 * -np.log(0.4), rtol=1e-6)
+    assert 0.4 < d.mean() < 0.8  # about 60 % neutralised there
+
+
+def test_sb3_vec__risk_potential_follows_the_planner():
+    """progress='risk': Phi rises along the Bellman-Ford path and is 0 in the origin."""
+    from planners.api import plan_path
+
+    env = UAVVecEnv("tiny", n_episodes=1, progress_reward=0.5, progress="risk", seed=0)
+    sim = env.sims[0]
+    phi = env._potential(sim)
+    assert phi[sim.origin] == 0.0
+    path = plan_path(sim.scenario.risk, sim.origin, sim.target, c=0.05)
+    along = phi[np.asarray(path.cells)]
+    assert np.all(np.diff(along) > 0) and along[-1] == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="progress"):
+        UAVVecEnv("tiny", progress="distance")
