@@ -7,6 +7,8 @@ Bellman-Ford reference (:class:`baselines.reference.ReferencePolicy`, Eq. 6 / §
 trained model with a matching team size, all through
 :func:`uavthreat_env.evaluation.evaluate_policy` on the same episode seeds.
 
+Each model is evaluated twice: with its most probable action (deterministic, as SB3 evaluates)
+and sampling its action distribution (``(sampled)``; reproducible, from a seeded generator).
 Reported per (mission, policy): P(at least one arrives) and P(all arrive) with 95 % Wilson
 intervals, the mean steps flown per UAV with a 95 % t interval over ``--batches`` batch means
 (independent batches of episodes, or of maps), and P(>= 1) as a fraction of the reference's.
@@ -132,8 +134,14 @@ def benchmark(
     seed: int = 0,
     eval_seeds: tuple[int, int] = DEFAULT_EVAL_SEEDS,
     names: list[str] | None = None,
+    sampled: bool = True,
 ) -> list[dict[str, Any]]:
-    """Rows of the benchmark table (see the module doc)."""
+    """Rows of the benchmark table (see the module doc).
+
+    Every model is evaluated with its most probable action (SB3's deterministic evaluation)
+    and, with ``sampled``, also sampling its action distribution (row ``"<name> (sampled)"``):
+    a deterministic policy can cycle where its stochastic version does not.
+    """
     from .train import RandomPolicy, SB3Policy, load_agent, reference_policy
 
     agents = [load_agent(d) for d in model_dirs]
@@ -163,10 +171,15 @@ def benchmark(
             if (cfg.n_uavs, cfg.reward, cfg.k) != (mission.n_uavs, mission.reward, mission.k):
                 continue
             mcfg = _for_mission(cfg, mission)
-            rep, means = evaluate_batches(
-                lambda model=model: SB3Policy(model), mcfg, episodes, batches, seed
-            )
-            rows.append(_row(label, name, rep, means, p_ref))
+            for det in (True, False) if sampled else (True,):
+                rep, means = evaluate_batches(
+                    lambda model=model, det=det: SB3Policy(model, deterministic=det, seed=seed),
+                    mcfg,
+                    episodes,
+                    batches,
+                    seed,
+                )
+                rows.append(_row(label, name if det else f"{name} (sampled)", rep, means, p_ref))
     return rows
 
 
@@ -245,6 +258,11 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-seeds", type=_seed_range, default=DEFAULT_EVAL_SEEDS, metavar="LO:HI")
+    p.add_argument(
+        "--no-sampled",
+        action="store_true",
+        help="only the deterministic evaluation of the models (no sampled rows)",
+    )
     p.add_argument("--out", required=True)
 
 
@@ -259,7 +277,13 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--seed {args.seed} is negative: give a seed >= 0.")
     out = prepare_out_dir(args.out)
     rows = benchmark(
-        args.models, args.episodes, args.batches, args.seed, args.eval_seeds, args.names or None
+        args.models,
+        args.episodes,
+        args.batches,
+        args.seed,
+        args.eval_seeds,
+        args.names or None,
+        sampled=not args.no_sampled,
     )
     table = markdown_table(rows)
     from uavthreat_env.atomic import write_text_atomic

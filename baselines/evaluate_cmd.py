@@ -44,13 +44,20 @@ def evaluate_model(
     episodes: int = 100,
     seed: int = 0,
     scenario: Any = None,
+    deterministic: bool = True,
 ) -> dict[str, MissionReport]:
     """Reports of the model, the reference and the random policy on the model's mission."""
     from .train import RandomPolicy, SB3Policy, evaluate_agent, load_agent, reference_policy
 
     model, config = load_agent(model_path)
     return {
-        "model": evaluate_agent(SB3Policy(model), config, episodes, seed, scenario=scenario),
+        "model": evaluate_agent(
+            SB3Policy(model, deterministic=deterministic, seed=seed),
+            config,
+            episodes,
+            seed,
+            scenario=scenario,
+        ),
         "reference": evaluate_agent(
             reference_policy(), config, episodes, seed, scenario=scenario, observation="grid"
         ),
@@ -84,6 +91,11 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("--episodes", type=positive_int, default=100)
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    p.add_argument(
+        "--stochastic",
+        action="store_true",
+        help="sample the model's actions (default: its most probable action)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -95,7 +107,9 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario_params and args.scenario is None:
         raise ValueError("--set needs --scenario: parameters apply to a named scenario.")
     scenario = make_scenario(args.scenario, **dict(args.scenario_params)) if args.scenario else None
-    reports = evaluate_model(args.model, args.episodes, args.seed, scenario)
+    reports = evaluate_model(
+        args.model, args.episodes, args.seed, scenario, deterministic=not args.stochastic
+    )
     summary = {name: report_summary(rep) for name, rep in reports.items()}
     if args.json:
         print(json.dumps(summary, allow_nan=False))

@@ -146,6 +146,7 @@ class TrainConfig:
     eval_every: int = 50_000
     eval_episodes: int = 100
     checkpoint_every: int | None = None
+    eval_deterministic: bool = True
     hyperparameters: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -330,27 +331,45 @@ class SB3Policy:
     ``predict`` takes the ParallelEnv's ``{agent: {"observation", "action_mask"}}`` and returns
     ``{agent: action}``: one batched forward pass for the whole team. MaskablePPO gets the
     masks; the other algorithms act on the observation alone (as in training).
+
+    ``deterministic=True`` (SB3's usual evaluation) takes the most probable action;
+    ``deterministic=False`` samples the policy's action distribution (PPO, MaskablePPO) with
+    this object's own ``numpy.random.Generator`` (``seed``), so a stochastic evaluation is
+    reproducible without touching torch's global generator. The policy's own setting wins over
+    the ``deterministic`` keyword that :func:`evaluate_policy` passes.
     """
 
     team_policy = True
 
-    def __init__(self, model: Any, deterministic: bool = True) -> None:
+    def __init__(self, model: Any, deterministic: bool = True, seed: int | None = 0) -> None:
         self.model = model
-        self.deterministic = deterministic
+        self.deterministic = bool(deterministic)
+        self.rng = np.random.default_rng(seed)
         self._masked = type(model).__name__ == "MaskablePPO"
+        self._sampled = not self.deterministic and hasattr(model.policy, "get_distribution")
 
     def predict(self, observation: Any, deterministic: bool | None = None, **_: Any):
-        det = self.deterministic if deterministic is None else deterministic
         single = "observation" in observation
         obs_dict = {"_": observation} if single else observation
         agents = list(obs_dict)
         obs = np.stack([np.asarray(obs_dict[a]["observation"]) for a in agents])
-        kw: dict[str, Any] = {}
+        masks = None
         if self._masked:
-            kw["action_masks"] = np.stack(
-                [np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents]
-            )
-        actions, _ = self.model.predict(obs, deterministic=det, **kw)
+            masks = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
+        if self._sampled:
+            import torch
+
+            with torch.no_grad():
+                t = self.model.policy.obs_to_tensor(obs)[0]
+                kw = {"action_masks": masks} if self._masked else {}
+                dist = self.model.policy.get_distribution(t, **kw)
+                probs = dist.distribution.probs.cpu().numpy().astype(np.float64)
+            cum = np.cumsum(probs, axis=1)
+            u = self.rng.random((len(agents), 1)) * cum[:, -1:]
+            actions = np.minimum((cum < u).sum(axis=1), probs.shape[1] - 1)
+        else:
+            kw = {"action_masks": masks} if self._masked else {}
+            actions, _ = self.model.predict(obs, deterministic=True, **kw)
         out = {a: int(x) for a, x in zip(agents, np.asarray(actions).reshape(-1), strict=True)}
         return (out["_"] if single else out), None
 
@@ -483,7 +502,8 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
             self.train_time += time.perf_counter() - self.t_last
             steps = int(self.num_timesteps)
             k = config.k if config.reward == "at_least_k" else 1
-            rep = evaluate_agent(SB3Policy(self.model), config, config.eval_episodes, seed=12345)
+            policy = SB3Policy(self.model, deterministic=config.eval_deterministic, seed=12345)
+            rep = evaluate_agent(policy, config, config.eval_episodes, seed=12345)
             if self.reference is None:
                 self.reference = evaluate_agent(
                     reference_policy(), config, config.eval_episodes, seed=12345, observation="grid"
@@ -739,6 +759,11 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--eval-episodes", type=positive_int, default=100)
     p.add_argument("--checkpoint-every", type=positive_int, default=None)
     p.add_argument(
+        "--stochastic-eval",
+        action="store_true",
+        help="evaluate by sampling the policy's actions (default: most probable action)",
+    )
+    p.add_argument(
         "--hp",
         dest="hyperparameters",
         action="append",
@@ -783,6 +808,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         eval_every=min(args.eval_every, args.timesteps),
         eval_episodes=args.eval_episodes,
         checkpoint_every=args.checkpoint_every,
+        eval_deterministic=not args.stochastic_eval,
         hyperparameters=dict(args.hyperparameters),
     )
 

@@ -3,7 +3,8 @@
 Runs, with ``--timesteps`` steps each (default 300,000, the issue's budget):
 
 1. PPO, one UAV on the §8 map (``paper``), individual reward;
-2. PPO, three UAVs on the §8 map with the ``at_least_k`` (k = 1) team reward;
+2. MaskablePPO, three UAVs on the §8 map with the ``at_least_k`` (k = 1) team reward (PPO's
+   team policies reached the target in training but their deterministic versions cycled);
 3. PPO, one UAV on random maps (``random-areas``, a fresh map per episode from seeds
    0:100000), evaluated on held-out maps 1000000:1000050.
 
@@ -31,8 +32,14 @@ from baselines.train import TrainConfig, train
 
 RUNS = {
     "ppo-paper-1uav": dict(scenario="paper", n_uavs=1, reward="individual", step_cost=0.002),
-    "ppo-paper-3uav-atleast1": dict(
-        scenario="paper", n_uavs=3, reward="at_least_k", k=1, step_cost=0.002
+    "maskable-ppo-paper-3uav-atleast1": dict(
+        algo="maskable-ppo",
+        scenario="paper",
+        n_uavs=3,
+        reward="at_least_k",
+        k=1,
+        step_cost=0.002,
+        eval_deterministic=False,
     ),
     "ppo-random-maps-1uav": dict(
         scenario="random-areas",
@@ -46,7 +53,7 @@ RUNS = {
 
 TARGETS = {  # (mission label prefix, run, required fraction of the reference's P(>= 1))
     "ppo-paper-1uav": ("paper", 0.95),
-    "ppo-paper-3uav-atleast1": ("paper", 0.90),
+    "maskable-ppo-paper-3uav-atleast1": ("paper", 0.90),
     "ppo-random-maps-1uav": ("held-out", 0.80),
 }
 
@@ -69,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--runs", nargs="*", default=list(RUNS), choices=list(RUNS))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--reuse", action="store_true", help="skip the training of runs whose model.zip exists"
+    )
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -83,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
 
     speeds = {}
     for name in args.runs:
+        if args.reuse and (out / name / "model.zip").is_file():
+            print(f"{name}: reusing {out / name / 'model.zip'}")
+            continue
         cfg = TrainConfig(
             timesteps=args.timesteps,
             seed=args.seed,
@@ -117,11 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     print("targets (issue 6):")
     for name in args.runs:
         prefix, need = TARGETS[name]
-        got = [r for r in rows if r["policy"] == name and r["mission"].startswith(prefix)]
-        if got:
-            frac = got[0]["vs reference"]
-            ok = "met" if frac >= need else "MISSED"
-            print(f"  {name}: {frac:.3f} of the reference's P(>=1) (target >= {need}) {ok}")
+        for pol in (name, f"{name} (sampled)"):
+            got = [r for r in rows if r["policy"] == pol and r["mission"].startswith(prefix)]
+            if got:
+                frac = got[0]["vs reference"]
+                ok = "met" if frac >= need else "MISSED"
+                print(f"  {pol}: {frac:.3f} of the reference's P(>=1) (target >= {need}) {ok}")
     for name, s in speeds.items():
         ok = "met" if s >= 3000 else "MISSED"
         print(f"  {name}: {s:.0f} env steps/s (target >= 3000) {ok}")

@@ -222,7 +222,12 @@ def test_train__benchmark_rl_writes_table_and_figure(tiny_run, tmp_path, capsys)
     rows = json.loads((out / "benchmark_rl.json").read_text())
     missions = {r["mission"] for r in rows}
     assert len(missions) == 2 and any(m.startswith("paper") for m in missions)
-    assert {r["policy"] for r in rows} == {"random", "reference (Bellman-Ford)", "tiny-ppo"}
+    assert {r["policy"] for r in rows} == {
+        "random",
+        "reference (Bellman-Ford)",
+        "tiny-ppo",
+        "tiny-ppo (sampled)",
+    }
     ref = [r for r in rows if r["policy"].startswith("reference")]
     assert all(r["vs reference"] == 1.0 or r["P(>=1)"] == 0.0 for r in ref)
     assert (out / "benchmark_rl.png").read_bytes()[:4] == b"\x89PNG"
@@ -234,3 +239,16 @@ def test_train__benchmark_rl_errors(tiny_run, tmp_path, capsys):
     argv = ["benchmark-rl", "--model", str(tiny_run), "--name", "a", "--name", "b"]
     assert main([*argv, "--out", str(tmp_path)]) == 2
     assert "one name per model" in capsys.readouterr().err
+
+
+def test_train__sampled_evaluation_is_reproducible(tiny_run):
+    model, config = load_agent(tiny_run)
+    a = evaluate_agent(SB3Policy(model, deterministic=False, seed=3), config, 20, seed=1)
+    b = evaluate_agent(SB3Policy(model, deterministic=False, seed=3), config, 20, seed=1)
+    np.testing.assert_array_equal(a.counts, b.counts)
+    assert a.mean_flight_time == b.mean_flight_time
+    # the policy's setting wins over evaluate_policy's deterministic=True keyword
+    pol = SB3Policy(model, deterministic=False, seed=0)
+    obs = {"observation": np.zeros(51, dtype=np.float32), "action_mask": np.ones(8, np.int8)}
+    acts = {pol.predict(obs, deterministic=True)[0] for _ in range(50)}
+    assert len(acts) > 1
