@@ -35,6 +35,8 @@ RENDER_MODES = ("human", "rgb_array", "ansi")
 
 def check_action(agent: str, action: object, n_actions: int) -> int:
     """An action as an int in [0, n_actions); :class:`SimError` naming the agent otherwise."""
+    if type(action) is int and 0 <= action < n_actions:  # the common case, checked first
+        return action
     if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
         action = action.item()
     if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
@@ -207,16 +209,28 @@ class UAVThreatParallelEnv(ParallelEnv):
     ) -> dict:
         s = self._sim
         names = self.possible_agents
+        # one conversion per array, not per agent and key (this runs every step)
+        arrived, neutralised, detected = (
+            s.arrived[0].tolist(),
+            s.neutralised[0].tolist(),
+            s.detected[0].tolist(),
+        )
+        exposure, crashed, heading = (
+            s.exposure[0].tolist(),
+            s.crashed[0].tolist(),
+            s.heading[0].tolist(),
+        )
+        invalid_l = invalid.tolist() if invalid is not None else None
         infos = {}
-        for j, u in enumerate(uavs):
+        for j, u in enumerate(uavs.tolist()):
             infos[names[u]] = {
-                "reached": bool(s.arrived[0, u]),
-                "neutralised": bool(s.neutralised[0, u]),
-                "detected": bool(s.detected[0, u]),
-                "exposure": float(s.exposure[0, u]),
-                "invalid_move": bool(invalid[u]) if invalid is not None else False,
-                "crashed": bool(s.crashed[0, u]),
-                "heading": int(s.heading[0, u]),
+                "reached": arrived[u],
+                "neutralised": neutralised[u],
+                "detected": detected[u],
+                "exposure": exposure[u],
+                "invalid_move": invalid_l[u] if invalid_l is not None else False,
+                "crashed": crashed[u],
+                "heading": heading[u],
                 "report": report,
                 "action_mask": mask[j],
             }
@@ -273,12 +287,13 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._last_report = bool(res.report[0])
         obs, mask = self._get_obs(uavs)
         infos = self._get_info(uavs, mask, res.invalid_move[0], self._last_report)
-        rew = res.reward[0]
-        term = res.terminated[0]
-        trunc = res.truncated[0]
-        rewards = {ag: float(rew[u]) for ag, u in zip(live, uavs, strict=True)}
-        terminations = {ag: bool(term[u]) for ag, u in zip(live, uavs, strict=True)}
-        truncations = {ag: bool(trunc[u]) for ag, u in zip(live, uavs, strict=True)}
+        rew = res.reward[0].tolist()
+        term = res.terminated[0].tolist()
+        trunc = res.truncated[0].tolist()
+        ids = uavs.tolist()
+        rewards = {ag: rew[u] for ag, u in zip(live, ids, strict=True)}
+        terminations = {ag: term[u] for ag, u in zip(live, ids, strict=True)}
+        truncations = {ag: trunc[u] for ag, u in zip(live, ids, strict=True)}
         self.agents = [ag for ag in live if not (terminations[ag] or truncations[ag])]
         if self.render_mode == "human":
             self.render()

@@ -528,7 +528,7 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
 
 
 # --------------------------------------------------------------------------- Monte Carlo
-DEFAULT_CHUNK = 16384  # episodes per batch: ~30 MB of lazy threat state on a 30x30 map, fastest in bench_montecarlo
+DEFAULT_CHUNK = 4096  # episodes per batch: ~7 MB of lazy threat state on a 30x30 map; fastest with BatchSim.run in bench_montecarlo
 
 
 def _check_count(name: str, value: object, hint: str) -> int:
