@@ -41,7 +41,9 @@ def evaluate_batches(
     """Pooled report and per-batch mean steps of ``batches`` independent evaluations.
 
     On a fixed map the batches are episode seeds ``seed + 1000 b``; on held-out maps they are
-    disjoint groups of the maps of :func:`baselines.train.evaluation_maps`.
+    disjoint groups of the maps of :func:`baselines.train.evaluation_maps`. ``policy_factory(b)``
+    makes the policy of batch b (a stochastic policy gets its own seed per batch, so batches
+    are independent).
     """
     from .train import combine_reports, evaluate_agent, evaluation_maps
 
@@ -52,7 +54,7 @@ def evaluate_batches(
         for b, n in enumerate(sizes):
             reports.append(
                 evaluate_agent(
-                    policy_factory(), config, n, seed=seed + 1000 * b, observation=observation
+                    policy_factory(b), config, n, seed=seed + 1000 * b, observation=observation
                 )
             )
     else:
@@ -61,7 +63,7 @@ def evaluate_batches(
         for b, idx in enumerate(groups):
             reports.append(
                 evaluate_agent(
-                    policy_factory(),
+                    policy_factory(b),
                     config,
                     int(sum(pairs[i][1] for i in idx)),
                     seed=seed + 1000 * b,
@@ -159,10 +161,10 @@ def benchmark(
     rows: list[dict[str, Any]] = []
     for label, mission in _missions([c for _, c in agents], eval_seeds):
         rand, rand_means = evaluate_batches(
-            lambda: RandomPolicy(seed), mission, episodes, batches, seed
+            lambda b: RandomPolicy(seed + 7919 * b), mission, episodes, batches, seed
         )
         ref, ref_means = evaluate_batches(
-            reference_policy, mission, episodes, batches, seed, observation="grid"
+            lambda b: reference_policy(), mission, episodes, batches, seed, observation="grid"
         )
         p_ref = ref.p_at_least(1)
         rows.append(_row(label, "random", rand, rand_means, p_ref))
@@ -173,7 +175,9 @@ def benchmark(
             mcfg = _for_mission(cfg, mission)
             for det in (True, False) if sampled else (True,):
                 rep, means = evaluate_batches(
-                    lambda model=model, det=det: SB3Policy(model, deterministic=det, seed=seed),
+                    lambda b, model=model, det=det: SB3Policy(
+                        model, deterministic=det, seed=seed + 7919 * b
+                    ),
                     mcfg,
                     episodes,
                     batches,
