@@ -38,6 +38,12 @@ and P = 0.92 with gamma = 0.995), while larger discounts (0.999) did not learn a
 300k steps (no time pressure: the agent loiters). With the risk cost the return is the
 planner's objective (Eq. 5) plus the arrival bonus, and gamma = 0.99 learns fast.
 
+Evaluation: by default the agent's most probable action (SB3's ``deterministic=True``);
+``--stochastic-eval`` samples its distribution instead (seeded, reproducible). Measured on the
+§8 map with 3 UAVs and ``at_least_k``: team policies that reach the target in nearly every
+training rollout can cycle forever when made deterministic (the UAVs share one observation
+and so one argmax), while their sampled versions arrive (benchmarks/bench_rl.py).
+
 Random maps: ``--scenario random-areas --train-seeds 0:10000 --eval-seeds 100000:100100`` flies
 a fresh map per training episode and evaluates on held-out maps (the ranges must not overlap).
 """
