@@ -88,9 +88,13 @@ def static_examples(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
 
 #: The demo, in order. Later issues append their steps here.
 DEMO_STEPS: list[Callable[[FilePath, int], list[DemoSection]]] = [static_examples]
-DEMO_STEPS.append(__import__("baselines.compare", fromlist=["compare_demo_step"]).compare_demo_step)  # issue 4
+DEMO_STEPS.append(
+    __import__("baselines.compare", fromlist=["compare_demo_step"]).compare_demo_step
+)  # issue 4
 DEMO_STEPS.append(dynamic_demo_step)  # issue 5: Figures 6.7, 6.8
-DEMO_STEPS.append(__import__("baselines.demo_turns", fromlist=["turns_demo_step"]).turns_demo_step)  # issue 7
+DEMO_STEPS.append(
+    __import__("baselines.demo_turns", fromlist=["turns_demo_step"]).turns_demo_step
+)  # issue 7
 
 
 def run_demo(out: str | FilePath, seed: int = 0, steps: list | None = None) -> list[DemoSection]:

@@ -75,7 +75,9 @@ def run_cpp(exe, grid, w, origin, target, repeats):
         f.write(np.ascontiguousarray(w, dtype=np.float64).tobytes())
         name = f.name
     try:
-        out = subprocess.run([exe, name, str(origin)], check=True, capture_output=True, text=True).stdout
+        out = subprocess.run(
+            [exe, name, str(origin)], check=True, capture_output=True, text=True
+        ).stdout
     finally:
         os.unlink(name)
     secs, dist = out.split()
@@ -101,7 +103,9 @@ def first_call_seconds():
         "print(t1 - t0, t2 - t1, t3 - t2)"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # warm the cache
-    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True
+    ).stdout
     return [float(x) for x in out.split()]
 
 
@@ -121,8 +125,10 @@ def main(argv=None):
         cases += [("hex", args.hex, "cell"), ("hex", args.hex, "area")]
     exe = None if args.no_cpp else build_cpp()
 
-    print("| map | plan_path BF [ms] | plan_path Dijkstra [ms] | scipy build + solve [ms] | C++ Dijkstra [ms] "
-          "| scipy / BF | C++ / BF | BF sweeps + queue updates | BF peak [B/cell] |")
+    print(
+        "| map | plan_path BF [ms] | plan_path Dijkstra [ms] | scipy build + solve [ms] | C++ Dijkstra [ms] "
+        "| scipy / BF | C++ / BF | BF sweeps + queue updates | BF peak [B/cell] |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for kind, side, texture in cases:
         grid_kind = "square8" if kind == "square-8" else "hex"
@@ -161,8 +167,10 @@ def main(argv=None):
         )
     imp, first_bf, first_dj = first_call_seconds()
     print()
-    print(f"Fresh process, warm numba cache: imports + §8 map {imp * 1e3:.0f} ms, first plan_path "
-          f"Bellman-Ford {first_bf * 1e3:.0f} ms, first Dijkstra {first_dj * 1e3:.0f} ms.")
+    print(
+        f"Fresh process, warm numba cache: imports + §8 map {imp * 1e3:.0f} ms, first plan_path "
+        f"Bellman-Ford {first_bf * 1e3:.0f} ms, first Dijkstra {first_dj * 1e3:.0f} ms."
+    )
     try:
         from bench_heading import bench_heading  # issue 7: heading-aware planning
 
