@@ -23,6 +23,7 @@ from uavthreat_env.scenarios import make_scenario, scenario_names
 
 __all__ = [
     "add_scenario_arguments",
+    "add_set_argument",
     "scenario_from_args",
     "parse_set",
     "non_negative_float",
@@ -91,6 +92,20 @@ def parse_set(text: str) -> tuple[str, object]:
 
 
 # ----------------------------------------------------------------------- scenarios
+def add_set_argument(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """Add the repeatable ``--set KEY=VALUE`` scenario parameter (into ``scenario_params``)."""
+    parser.add_argument(
+        "--set",
+        dest="scenario_params",
+        action="append",
+        type=parse_set,
+        default=[],
+        metavar="KEY=VALUE",
+        help=help
+        or "scenario parameter, repeatable (e.g. --set rows=60 --set grid=hex for random-areas)",
+    )
+
+
 def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "paper") -> None:
     """Add ``--scenario``, ``--set`` and ``--seed`` to a subcommand's parser."""
     parser.add_argument(
@@ -99,15 +114,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "pape
         metavar="NAME|FILE.npz",
         help=f"a registered scenario ({', '.join(scenario_names())}) or a .npz scenario file (default: {default})",
     )
-    parser.add_argument(
-        "--set",
-        dest="scenario_params",
-        action="append",
-        type=parse_set,
-        default=[],
-        metavar="KEY=VALUE",
-        help="scenario parameter, repeatable (e.g. --set rows=60 --set grid=hex for random-areas)",
-    )
+    add_set_argument(parser)
     parser.add_argument("--seed", type=int, default=None, help="seed of the scenario's random map")
 
 

@@ -20,7 +20,7 @@ from typing import Any
 
 from uavthreat_env.evaluation import MissionReport
 
-from .cli_common import parse_set, positive_int
+from .cli_common import add_set_argument, positive_int
 
 __all__ = ["add_parser", "run", "report_summary", "evaluate_model"]
 
@@ -80,15 +80,7 @@ def add_parser(subparsers: Any) -> None:
         default=None,
         help="registered scenario (default: the training mission, or its held-out maps)",
     )
-    p.add_argument(
-        "--set",
-        dest="scenario_params",
-        action="append",
-        type=parse_set,
-        default=[],
-        metavar="KEY=VALUE",
-        help="parameter of --scenario, repeatable",
-    )
+    add_set_argument(p, "parameter of --scenario, repeatable")
     p.add_argument("--episodes", type=positive_int, default=100)
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     p.add_argument(

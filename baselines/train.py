@@ -63,7 +63,14 @@ import numpy as np
 from uavthreat_env.evaluation import MissionReport, evaluate_policy
 from uavthreat_env.sim import REWARD_MODES
 
-from .cli_common import parse_set, positive_int, prepare_out_dir, write_csv, write_json
+from .cli_common import (
+    add_set_argument,
+    parse_set,
+    positive_int,
+    prepare_out_dir,
+    write_csv,
+    write_json,
+)
 from .sb3_vec import UAVVecEnv, UAVVecMonitor, check_map_seeds
 
 __all__ = [
@@ -699,15 +706,7 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--scenario", default="paper", help="registered scenario name (default: paper)")
-    p.add_argument(
-        "--set",
-        dest="scenario_params",
-        action="append",
-        type=parse_set,
-        default=[],
-        metavar="KEY=VALUE",
-        help="scenario parameter, repeatable (e.g. --set rows=20)",
-    )
+    add_set_argument(p, "scenario parameter, repeatable (e.g. --set rows=20)")
     p.add_argument("--n-uavs", type=positive_int, default=1)
     p.add_argument("--timesteps", type=positive_int, default=300_000)
     p.add_argument("--seed", type=int, default=0, help="training seed (model and environment)")
