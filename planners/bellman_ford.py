@@ -87,6 +87,23 @@ class Labels:
 
 
 # --------------------------------------------------------------------------- kernels
+@numba.njit(cache=True, inline="always")
+def _best_offer(r, c, bound, w, dist, off, rows, cols):
+    """Eq. 8's right-hand side at cell (r, c) if below ``bound``: ``(min_j w[j] + D_j, argmin)``,
+    or ``(bound, -1)`` when no neighbour offers less than ``bound``."""
+    best = bound
+    bj = -1
+    for k in range(off.shape[1]):
+        j = neighbor(r, c, k, off, rows, cols)
+        if j < 0:
+            continue
+        cand = w[j] + dist[j]
+        if cand < best:
+            best = cand
+            bj = j
+    return best, bj
+
+
 @numba.njit(cache=True)
 def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_ratio):
     """Gauss–Seidel sweeps of Eq. 8 in place.
@@ -117,16 +134,7 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_rat
                 i = r * cols + c
                 if i == target:
                     continue
-                best = dist[i]
-                bj = -1
-                for k in range(ndir):
-                    j = neighbor(r, c, k, off, rows, cols)
-                    if j < 0:
-                        continue
-                    cand = w[j] + dist[j]
-                    if cand < best:
-                        best = cand
-                        bj = j
+                best, bj = _best_offer(r, c, dist[i], w, dist, off, rows, cols)
                 # Accept only improvements beyond rounding (see _RTOL): equal-cost routes summed
                 # in another order differ in the last bits and would keep sweeps going.
                 if bj >= 0 and best < dist[i] - _RTOL * best:
@@ -238,23 +246,13 @@ def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark
 @numba.njit(cache=True)
 def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, hkey, hnode, pos, size):
     """Give each of ``cells`` its best label from its neighbours and queue it if finite."""
-    ndir = off.shape[1]
     for q in range(ncells):
         i = cells[q]
         if i == target:
             continue
         r = i // cols
         c = i - r * cols
-        best = dist[i]
-        bj = -1
-        for k in range(ndir):
-            j = neighbor(r, c, k, off, rows, cols)
-            if j < 0:
-                continue
-            cand = w[j] + dist[j]
-            if cand < best:
-                best = cand
-                bj = j
+        best, bj = _best_offer(r, c, dist[i], w, dist, off, rows, cols)
         if bj >= 0:
             dist[i] = best
             succ[i] = bj
@@ -283,7 +281,6 @@ def _validate_bare(w, rows, cols, off, target, dist, succ, state):
     invalidated cells.
     """
     n = rows * cols
-    ndir = off.shape[1]
     # state: 0 unknown, 1 trusted, 2 invalid, 3 on the current chain
     dist[target] = 0.0
     for i in range(n):
@@ -298,16 +295,7 @@ def _validate_bare(w, rows, cols, off, target, dist, succ, state):
             continue
         r = i // cols
         c = i - r * cols
-        best = _INF
-        bj = -1
-        for k in range(ndir):
-            j = neighbor(r, c, k, off, rows, cols)
-            if j < 0:
-                continue
-            cand = w[j] + dist[j]
-            if cand < best:
-                best = cand
-                bj = j
+        best, bj = _best_offer(r, c, _INF, w, dist, off, rows, cols)
         if bj < 0 or dist[i] < best:  # too low for Eq. 8 (or nothing reachable): not trusted
             state[i] = 2
         else:
