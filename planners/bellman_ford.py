@@ -118,6 +118,11 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_rat
     ``max_sweeps``; the caller then finishes from the stamped cells with the label-ordered queue.
     """
     ndir = off.shape[1]
+    # flat offsets of the neighbours of an interior cell, which need no bounds checks
+    flat = np.empty((2, ndir), dtype=np.int64)
+    for p in range(2):
+        for k in range(ndir):
+            flat[p, k] = off[p, k, 0] * cols + off[p, k, 1]
     s = 0
     pending = 0
     previous = rows * cols
@@ -134,12 +139,24 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_rat
                 i = r * cols + c
                 if i == target:
                     continue
-                best, bj = _best_offer(r, c, dist[i], w, dist, off, rows, cols)
+                if 0 < r < rows - 1 and 0 < c < cols - 1:
+                    best = dist[i]
+                    bj = -1
+                    for k in range(ndir):
+                        j = i + flat[par, k]
+                        cand = w[j] + dist[j]
+                        if cand < best:
+                            best = cand
+                            bj = j
+                else:
+                    best, bj = _best_offer(r, c, dist[i], w, dist, off, rows, cols)
                 # Accept only improvements beyond rounding (see _RTOL): equal-cost routes summed
                 # in another order differ in the last bits and would keep sweeps going.
                 if bj >= 0 and best < dist[i] - _RTOL * best:
                     dist[i] = best
                     succ[i] = bj
+                    if s == 0 and max_sweeps > 1:
+                        continue  # the first sweep is never the last: its stamps are not needed
                     # Neighbours visited earlier in this sweep read the old label: if one of
                     # them can use the new one, Eq. 8 is violated there until the next pass.
                     offer = w[i] + best
@@ -159,7 +176,11 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_rat
                                 pending += 1
                                 break
         s += 1
-        if pending == 0 or pending > stall_ratio * previous:
+        if s == 1 and max_sweeps > 1:
+            continue  # pending was not counted in the first sweep
+        # stalled: many cells still pending and not falling fast (a rough map); a few pending
+        # cells are worth another sweep, since their corrections can reach far downstream
+        if pending == 0 or (pending > stall_ratio * previous and pending > rows * cols // 64):
             break
         previous = pending
     return s, pending
