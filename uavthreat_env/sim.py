@@ -114,7 +114,17 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import SimError
 from .grid import Grid
+from .kinematics import (
+    KINEMATICS,
+    TURN_ACTIONS,
+    check_initial_heading,
+    check_kinematics,
+    heading_toward,
+    paths_to_actions,
+    relative_actions,
+)
 from .risk import RiskMap, exposure
 from .scenario import Scenario
 from .threats import _uniform, fuse_report, move_threats, propagate_belief
@@ -133,15 +143,7 @@ __all__ = [
 ]
 
 REWARD_MODES = ("individual", "team", "at_least_k")
-KINEMATICS = ("free", "turn-limited")
-#: The relative actions of turn-limited kinematics, by index: a turn of +1 direction step
-#: (counter-clockwise, as directions are numbered), none, -1 step.
-TURN_ACTIONS = ("left", "straight", "right")
 _UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
-
-
-class SimError(ValueError):
-    """A simulator argument or action that is not valid; the message says what to give instead."""
 
 
 def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
@@ -158,148 +160,6 @@ def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
         f"scenario={scenario!r} is not a Scenario or a registered scenario name: "
         "give a Scenario object or a name such as 'paper', 'random-areas' or 'tiny'."
     )
-
-
-def check_kinematics(kinematics: object) -> str:
-    """Validate ``kinematics`` (one of :data:`KINEMATICS`)."""
-    if kinematics not in KINEMATICS:
-        raise SimError(
-            f"kinematics={kinematics!r} is unknown: use 'free' (any neighbour, hovering allowed) or "
-            "'turn-limited' (left / straight / right relative to the heading, no hovering)."
-        )
-    return str(kinematics)
-
-
-def heading_toward(grid: Grid, origin: int, target: int) -> int:
-    """The direction index nearest the bearing from the centre of ``origin`` to that of ``target``.
-
-    The default initial heading of turn-limited UAVs: they enter the region flying toward the
-    target. Ties go to the lower index.
-    """
-    o, t = grid.check_cell("origin", origin), grid.check_cell("target", target)
-    dx, dy = (grid.center_of([t]) - grid.center_of([o]))[0]
-    bearing = math.atan2(dy, dx)
-    gap = np.abs(np.angle(np.exp(1j * (grid.direction_angles - bearing))))
-    return int(np.argmin(np.round(gap, 9)))
-
-
-def check_initial_heading(grid: Grid, initial_heading: object, origin: int, target: int) -> int:
-    """A direction index in ``[0, D)``; None gives :func:`heading_toward` the target."""
-    if initial_heading is None:
-        return heading_toward(grid, origin, target)
-    d = grid.max_degree
-    if (
-        isinstance(initial_heading, bool)
-        or not isinstance(initial_heading, (int, np.integer))
-        or not 0 <= int(initial_heading) < d
-    ):
-        raise SimError(
-            f"initial_heading={initial_heading!r} is not a direction index: give an int k in [0, {d}) "
-            f"(heading k*{360 // d}° counter-clockwise from east) or None (toward the target)."
-        )
-    return int(initial_heading)
-
-
-def relative_actions(grid: Grid, cells: ArrayLike, initial_heading: int) -> NDArray[np.int64]:
-    """The turn-limited actions (:data:`TURN_ACTIONS`) that fly ``cells`` from ``initial_heading``.
-
-    ``cells`` is a walk of adjacent cells starting where the UAV is; ``initial_heading`` the
-    direction index it flies now. Action ``a`` of a move in direction ``k`` after heading ``h``
-    is ``h + 1 - k`` (mod D): 0 = left, 1 = straight, 2 = right. A heading change of more than
-    one direction step (what ``planners.plan_heading(..., max_turn=1, initial_heading=h)``
-    never returns) raises :class:`SimError`.
-
-    Examples
-    --------
-    >>> from uavthreat_env import SquareGrid
-    >>> g = SquareGrid(3, 3)
-    >>> relative_actions(g, [0, 1, 5, 8], initial_heading=0).tolist()  # E, NE, N from east
-    [1, 0, 0]
-    """
-    idx = np.asarray(cells, dtype=np.int64).reshape(-1)
-    d = grid.max_degree
-    if initial_heading is None:
-        raise SimError("initial_heading=None: give the direction index the UAV flies now.")
-    h = check_initial_heading(grid, initial_heading, 0, 1)
-    if idx.size and (idx.min() < 0 or idx.max() >= grid.n_cells):
-        raise SimError(f"cells has ids outside [0, {grid.n_cells}): give flat ids of the grid.")
-    nb = grid.neighbors
-    out = np.zeros(max(idx.size - 1, 0), dtype=np.int64)
-    for s in range(idx.size - 1):
-        hit = np.flatnonzero(nb[idx[s]] == idx[s + 1])
-        if hit.size == 0:
-            raise SimError(
-                f"cells moves from {int(idx[s])} to {int(idx[s + 1])} at step {s}, which are not "
-                "adjacent: give a walk of adjacent cells."
-            )
-        k = int(hit[0])
-        a = (h + 1 - k) % d
-        if a > 2:
-            raise SimError(
-                f"cells turns from heading {h} to {k} at step {s} (cell {int(idx[s])}): more than one "
-                f"direction step ({360 // d}°). Plan with planners.plan_heading(..., max_turn=1, "
-                "initial_heading=...) for turn-limited kinematics."
-            )
-        out[s] = a
-        h = k
-    return out
-
-
-def paths_to_actions(
-    grid: Grid,
-    paths: list[ArrayLike] | tuple[ArrayLike, ...],
-    kinematics: str = "free",
-    initial_heading: int | None = None,
-) -> NDArray[np.int64]:
-    """Open-loop action table for fixed paths: ``actions[s, u]`` moves UAV u along ``paths[u]``.
-
-    Each path starts at the origin. Its shape is ``(T, m)`` with ``T`` the most moves of any
-    path; after its last move a UAV has arrived (inactive), and its padding entries (0) are ignored.
-    ``kinematics="free"``: directions; ``"turn-limited"``: :func:`relative_actions` from
-    ``initial_heading`` (default :func:`heading_toward` from the path's first to its last cell,
-    the simulator's default).
-    """
-    check_kinematics(kinematics)
-    if kinematics == "turn-limited":
-        if len(paths) == 0:
-            raise SimError("paths is empty: give one sequence of cells per UAV.")
-        rel = []
-        for p in paths:
-            c = np.asarray(p, dtype=np.int64).reshape(-1)
-            if c.size == 0 or c.min() < 0 or c.max() >= grid.n_cells:
-                raise SimError(
-                    f"paths has cell ids outside [0, {grid.n_cells}): give flat ids of the grid."
-                )
-            h0 = (
-                heading_toward(grid, int(c[0]), int(c[-1]))
-                if initial_heading is None and c.size > 1 and c[0] != c[-1]
-                else initial_heading
-            )
-            rel.append(relative_actions(grid, c, 0 if h0 is None else h0))
-        out = np.zeros((max(len(r) for r in rel), len(rel)), dtype=np.int64)
-        for u, r in enumerate(rel):
-            out[: len(r), u] = r
-        return out
-    if len(paths) == 0:
-        raise SimError("paths is empty: give one sequence of cells per UAV.")
-    cells = [np.asarray(p, dtype=np.int64).reshape(-1) for p in paths]
-    n_moves = max(len(c) - 1 for c in cells)
-    out = np.zeros((max(n_moves, 0), len(cells)), dtype=np.int64)
-    nb = grid.neighbors
-    for u, c in enumerate(cells):
-        if c.size == 0 or c.min() < 0 or c.max() >= grid.n_cells:
-            raise SimError(
-                f"paths[{u}] has cell ids outside [0, {grid.n_cells}): give flat ids of the grid."
-            )
-        for s in range(len(c) - 1):
-            hit = np.flatnonzero(nb[c[s]] == c[s + 1])
-            if hit.size == 0:
-                raise SimError(
-                    f"paths[{u}] moves from cell {int(c[s])} to {int(c[s + 1])} at step {s}, which are not "
-                    "adjacent: give a path of adjacent cells."
-                )
-            out[s, u] = hit[0]
-    return out
 
 
 class StepResult(NamedTuple):

@@ -1,0 +1,221 @@
+"""Argument checks shared by every layer: one helper for each kind of check.
+
+Each helper takes the argument's ``name`` (so the message names it), the value, and an optional
+``error`` class (a :class:`ValueError` subclass such as ``SimError`` or ``GridError``, so callers
+keep raising their own type). Messages say what was given and what to give instead.
+
+Rules applied everywhere:
+
+* an integer is a Python ``int`` or a numpy integer, never a ``bool`` and never a float
+  (``3.7`` and ``3.0`` are refused, not truncated);
+* a real number is an ``int``, ``float`` or numpy real scalar, never a ``bool``, ``str`` or
+  complex number; NaN and infinities are refused unless ``finite=False``;
+* arrays of cell ids must have an integer dtype; arrays of probabilities a real (not complex,
+  not object) dtype with every entry in ``[0, 1]``.
+
+Examples
+--------
+>>> check_int("n_uavs", 3, lo=1)
+3
+>>> check_int("n_uavs", 2.0, lo=1)
+Traceback (most recent call last):
+...
+ValueError: n_uavs=2.0 is not an integer: give an int >= 1.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "as_generator",
+    "check_cell_ids",
+    "check_choice",
+    "check_int",
+    "check_probabilities",
+    "check_probability",
+    "check_real",
+    "check_seed",
+    "is_int",
+]
+
+
+def is_int(value: object) -> bool:
+    """True for a Python or numpy integer that is not a ``bool``."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _range_words(lo: float | None, hi: float | None) -> str:
+    if lo is not None and hi is not None:
+        return f"in [{lo}, {hi}]"
+    if lo is not None:
+        return f">= {lo}"
+    if hi is not None:
+        return f"<= {hi}"
+    return ""
+
+
+def check_int(
+    name: str,
+    value: object,
+    lo: int | None = None,
+    hi: int | None = None,
+    hint: str = "",
+    error: type[ValueError] = ValueError,
+) -> int:
+    """Return ``value`` as an ``int`` in ``[lo, hi]``, or raise ``error`` naming ``name``.
+
+    ``hint`` (optional) says what the argument means, e.g. ``"give the team size"``.
+    """
+    want = " ".join(w for w in ("an int", _range_words(lo, hi)) if w)
+    tail = f"{hint}" if hint else f"give {want}"
+    if not is_int(value):
+        raise error(f"{name}={value!r} is not an integer: {tail}.")
+    v = int(value)  # type: ignore[arg-type]
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        raise error(f"{name}={v!r} is out of range (want {want}): {tail}.")
+    return v
+
+
+def check_real(
+    name: str,
+    value: object,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    finite: bool = True,
+    hint: str = "",
+    error: type[ValueError] = ValueError,
+) -> float:
+    """Return ``value`` as a ``float`` in ``[lo, hi]``; refuse bool, str, complex, NaN, inf."""
+    want = " ".join(w for w in ("a real number", _range_words(lo, hi)) if w)
+    tail = hint if hint else f"give {want}"
+    ok_type = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+    if not ok_type:
+        raise error(f"{name}={value!r} is not a real number: {tail}.")
+    v = float(value)  # type: ignore[arg-type]
+    if math.isnan(v) or (finite and math.isinf(v)):
+        raise error(f"{name}={value!r} is not finite: {tail}.")
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        raise error(f"{name}={value!r} is out of range (want {want}): {tail}.")
+    return v
+
+
+def check_probability(
+    name: str, value: object, hint: str = "", error: type[ValueError] = ValueError
+) -> float:
+    """Return ``value`` as a ``float`` probability in ``[0, 1]``."""
+    return check_real(
+        name, value, 0.0, 1.0, hint=hint or "give a probability in [0, 1]", error=error
+    )
+
+
+def check_choice(
+    name: str, value: object, choices: Iterable[Any], error: type[ValueError] = ValueError
+) -> Any:
+    """Return ``value`` if it is one of ``choices`` (compared with ``==``, hashable or not)."""
+    options = tuple(choices)
+    try:
+        ok = any(value == c and type(value) is type(c) for c in options)
+    except Exception:  # a value whose == raises is not one of the choices
+        ok = False
+    if not ok:
+        raise error(f"{name}={value!r} is unknown: use one of {', '.join(map(repr, options))}.")
+    return value
+
+
+def check_seed(name: str, seed: object, error: type[ValueError] = ValueError) -> int | None:
+    """``None`` or a non-negative ``int`` seed (bool, float, str refused)."""
+    if seed is None:
+        return None
+    return check_int(
+        name, seed, lo=0, hint="give a non-negative int, a numpy Generator or None", error=error
+    )
+
+
+def as_generator(
+    seed: object, name: str = "seed", error: type[ValueError] = ValueError
+) -> np.random.Generator:
+    """A ``numpy.random.Generator`` from ``None``, a non-negative int, or a Generator (as is)."""
+    if isinstance(seed, np.random.Generator):
+        return seed
+    return np.random.default_rng(check_seed(name, seed, error=error))
+
+
+def check_cell_ids(
+    name: str,
+    cells: object,
+    n_cells: int,
+    *,
+    ndim: int | None = 1,
+    error: type[ValueError] = ValueError,
+) -> NDArray[np.int64]:
+    """Flat cell ids in ``[0, n_cells)`` as an int64 array; floats and bools are refused.
+
+    A scalar is accepted when ``ndim`` is 1 (it becomes a one-element array); ``ndim=None``
+    keeps any shape.
+    """
+    if is_int(cells):
+        arr = np.asarray([cells], dtype=np.int64)
+    else:
+        try:
+            raw = np.asarray(cells)
+        except (TypeError, ValueError):
+            raise error(
+                f"{name}={cells!r} is not a sequence of cell ids: give ints in [0, {n_cells})."
+            ) from None
+        if raw.size == 0:
+            arr = np.zeros(raw.shape, dtype=np.int64)
+        elif raw.dtype.kind not in "iu":
+            raise error(
+                f"{name} has entries of type {raw.dtype} (e.g. {raw.reshape(-1)[0]!r}): "
+                f"cell ids are ints in [0, {n_cells}); floats are not truncated."
+            )
+        else:
+            arr = raw.astype(np.int64)
+    if ndim is not None and arr.ndim != ndim:
+        raise error(f"{name} has shape {arr.shape}: give a {ndim}-d array of cell ids.")
+    if arr.size and (arr.min() < 0 or arr.max() >= n_cells):
+        bad = arr[(arr < 0) | (arr >= n_cells)].reshape(-1)[0]
+        raise error(
+            f"{name} has cell id {int(bad)} outside [0, {n_cells}): give flat ids of the grid."
+        )
+    return arr
+
+
+def check_probabilities(
+    name: str,
+    values: object,
+    shape: tuple[int, ...] | None = None,
+    *,
+    error: type[ValueError] = ValueError,
+) -> NDArray[np.float64]:
+    """A float64 array of probabilities in ``[0, 1]`` (complex, object, bool and NaN refused)."""
+    try:
+        raw = np.asarray(values)
+    except (TypeError, ValueError):
+        raise error(f"{name} is not an array of probabilities: give reals in [0, 1].") from None
+    if raw.dtype.kind not in "iuf":
+        raise error(
+            f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1] "
+            "(complex, bool, string and object arrays are refused)."
+        )
+    arr = raw.astype(np.float64)
+    if shape is not None and arr.shape != tuple(shape):
+        if arr.ndim == 0 and len(shape) == 1:
+            arr = np.full(shape, float(arr))
+        else:
+            raise error(f"{name} has shape {arr.shape}: give shape {tuple(shape)}.")
+    if arr.size:
+        bad = ~((arr >= 0.0) & (arr <= 1.0))  # NaN fails both comparisons
+        if bad.any():
+            v = arr[bad].reshape(-1)[0]
+            raise error(f"{name} has entry {v!r} outside [0, 1]: give probabilities in [0, 1].")
+    return arr
