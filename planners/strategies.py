@@ -32,7 +32,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
-from uavthreat_env.evaluation import EvaluationError, conditional_presence, exact_outcome
+from uavthreat_env.exact import EvaluationError, conditional_presence, exact_outcome
 from uavthreat_env.risk import RiskMap
 
 from .api import plan_path, plan_team

@@ -1,20 +1,19 @@
-"""Mission evaluation: how many of m UAVs reach the target (paper §3 Eq. 2-3, §7, §9).
+"""The exact outcome of a mission: how many of m UAVs on fixed paths arrive (paper §3 Eq. 2-3, §7).
 
-Two ways to get the distribution of the number of UAVs that arrive:
+:func:`exact_outcome` computes the distribution of the number of arrivals exactly for fixed
+paths on a static :class:`RiskMap`; :func:`exact_report` wraps it, with the exact mean flight
+time and exposure, in a :class:`~uavthreat_env.report.MissionReport`;
+:func:`conditional_presence` gives the posterior presence of threats given an outcome (the
+``optimize`` team strategy). Monte Carlo and policy play are in :mod:`uavthreat_env.evaluation`;
+this module does not reach the simulator, so planners can use it.
 
-* :func:`exact_outcome` computes it exactly for fixed paths on a static :class:`RiskMap`;
-* :func:`monte_carlo` flies the paths open loop on the batched simulator
-  (:class:`uavthreat_env.sim.BatchSim`, the one copy of the dynamics), and
-  :func:`evaluate_policy` plays any policy with a ``predict(observation)`` method through
-  the environment. Both return a :class:`MissionReport`.
-
-The model (issue 3). At the start of an episode the presence E_i ~ Bernoulli(p_i) of a
-threat is drawn once per cell and shared by every UAV. Every UAV starts in the origin and is
-exposed there. On each entry into cell i a UAV is neutralised with
-``q1_i = P(S|D) P(D|E)`` if the threat is present and ``q0_i = P(S|D) P(D|~E)`` if not,
-independently of every other entry given the presences. A UAV arrives when it survives every
-entry of its path (Eq. 3 for one UAV). Because presences are shared, UAVs whose paths share
-cells are correlated: the joint survival of a set A of UAVs is
+The model. At the start of an episode the presence E_i ~ Bernoulli(p_i) of a threat is drawn
+once per cell and shared by every UAV. Every UAV starts in the origin and is exposed there. On
+each entry into cell i a UAV is neutralised with ``q1_i = P(S|D) P(D|E)`` if the threat is
+present and ``q0_i = P(S|D) P(D|~E)`` if not, independently of every other entry given the
+presences. A UAV arrives when it survives every entry of its path (Eq. 3 for one UAV). Because
+presences are shared, UAVs whose paths share cells are correlated: the joint survival of a set
+A of UAVs is
 
     S(A) = prod_i [ p_i prod_{u in A} (1 - q1_i)^{n_ui} + (1 - p_i) prod_{u in A} (1 - q0_i)^{n_ui} ]
 
@@ -24,30 +23,23 @@ latent adversary per path with q1 = 1, q0 = 0).
 
 from __future__ import annotations
 
-import math
-import sys
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from .grid import Grid
-from .risk import RiskMap, exposure
-from .scenario import Scenario
+from .report import EvaluationError, MissionReport
+from .risk import RiskMap, check_risk_map, exposure
+from .validation import check_int, is_int
 
 __all__ = [
-    "MissionReport",
     "EvaluationError",
     "exact_outcome",
     "exact_report",
     "conditional_presence",
-    "monte_carlo",
-    "evaluate_policy",
-    "Policy",
-    "wilson_interval",
     "as_path_cells",
     "MAX_EXACT_STATES",
 ]
@@ -55,10 +47,6 @@ __all__ = [
 # Largest joint state space of the exact DP (product over groups of identical paths of
 # (group size + 1)); 2**20 states is 8 MB per vector and about a second per 100 cells.
 MAX_EXACT_STATES = 1 << 20
-
-
-class EvaluationError(ValueError):
-    """A bad argument to an evaluation function; the message names it and says what to do."""
 
 
 # --------------------------------------------------------------------------- inputs
@@ -87,7 +75,7 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
     nb = grid.neighbors
     for k, p in enumerate(paths):
         raw = p.cells if hasattr(p, "cells") else p
-        if isinstance(raw, (int, np.integer)):
+        if is_int(raw):
             raise EvaluationError(
                 f"{name}[{k}]={raw!r} is a single cell id: {name} looks like one path; "
                 f"wrap it in a list ([{name}]) to evaluate one UAV."
@@ -125,15 +113,6 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
         arr.setflags(write=False)
         out.append(arr)
     return out
-
-
-def _check_risk(risk: object, name: str = "risk") -> RiskMap:
-    if not isinstance(risk, RiskMap):
-        raise EvaluationError(
-            f"{name}={risk!r} is not a RiskMap: build one with RiskMap(...) or "
-            "RiskMap.from_kill_probability(grid, p_kill, model)."
-        )
-    return risk
 
 
 # --------------------------------------------------------------------------- exact DP
@@ -314,7 +293,7 @@ def exact_outcome(risk: RiskMap, paths: Sequence[object]) -> NDArray[np.float64]
     >>> exact_outcome(risk, [[0, 1, 2], [0, 4, 2]]).round(4).tolist()   # different paths
     [0.02, 0.26, 0.72]
     """
-    risk = _check_risk(risk)
+    risk = check_risk_map(risk, error=EvaluationError)
     return _solve(_reduce(risk, as_path_cells(risk.grid, paths)))
 
 
@@ -328,14 +307,16 @@ def conditional_presence(
     conditioned on exactly k - 1 of the others arriving. Raises :class:`EvaluationError` when
     that outcome has probability 0.
     """
-    risk = _check_risk(risk)
+    risk = check_risk_map(risk, error=EvaluationError)
     prob = _reduce(risk, as_path_cells(risk.grid, paths))
-    if (
-        isinstance(arrivals, bool)
-        or not isinstance(arrivals, (int, np.integer))
-        or not 0 <= arrivals <= prob.m
-    ):
-        raise EvaluationError(f"arrivals={arrivals!r} must be an int in [0, {prob.m}].")
+    arrivals = check_int(
+        "arrivals",
+        arrivals,
+        lo=0,
+        hi=prob.m,
+        hint=f"give a number of arriving UAVs in [0, {prob.m}]",
+        error=EvaluationError,
+    )
     base = _solve(prob)[arrivals]
     if base <= 0.0:
         raise EvaluationError(
@@ -355,132 +336,6 @@ def conditional_presence(
 
 
 # --------------------------------------------------------------------------- report
-def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion (two-sided, ``confidence`` level)."""
-    if n <= 0:
-        raise EvaluationError(f"n={n!r}: a confidence interval needs at least one episode.")
-    if not 0.0 < confidence < 1.0:
-        raise EvaluationError(f"confidence={confidence!r} must lie strictly in (0, 1), e.g. 0.95.")
-    from scipy.special import ndtri
-
-    z = float(ndtri(0.5 + confidence / 2.0))
-    phat = successes / n
-    denom = 1.0 + z * z / n
-    centre = (phat + z * z / (2 * n)) / denom
-    half = z * math.sqrt(phat * (1 - phat) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-@dataclass(frozen=True, eq=False)
-class MissionReport:
-    """Outcome of m UAVs on a mission: the distribution of the number that arrive.
-
-    Attributes
-    ----------
-    distribution : ndarray, shape ``(m + 1,)``
-        ``distribution[j]`` = P(exactly j arrive) (estimated, or exact when ``episodes == 0``).
-    episodes : int
-        Number of simulated episodes; 0 for an exact evaluation.
-    counts : ndarray of int64, shape ``(m + 1,)``
-        Episodes with exactly j arrivals (zeros for an exact evaluation).
-    mean_flight_time : float
-        Mean over UAVs and episodes of the number of steps flown before arriving, being
-        neutralised or the time limit [steps].
-    mean_exposure : float
-        Mean over UAVs and episodes of the exposure at the end of the flight,
-        ``-log`` of the Eq. 3 survival probability of the cells entered (origin included).
-    method : str
-        ``"exact"``, ``"monte-carlo"`` or ``"policy"``.
-    seed : int or None
-    chunk_size : int or None
-    """
-
-    distribution: NDArray[np.float64]
-    episodes: int = 0
-    counts: NDArray[np.int64] | None = None
-    mean_flight_time: float = float("nan")
-    mean_exposure: float = float("nan")
-    method: str = "exact"
-    seed: int | None = None
-    chunk_size: int | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        d = np.asarray(self.distribution, dtype=np.float64).copy()
-        d.setflags(write=False)
-        object.__setattr__(self, "distribution", d)
-        c = (
-            np.zeros(d.size, dtype=np.int64)
-            if self.counts is None
-            else np.asarray(self.counts, dtype=np.int64).copy()
-        )
-        c.setflags(write=False)
-        object.__setattr__(self, "counts", c)
-
-    @property
-    def n_uavs(self) -> int:
-        return int(self.distribution.size - 1)
-
-    def _check_k(self, k: object) -> int:
-        if (
-            isinstance(k, bool)
-            or not isinstance(k, (int, np.integer))
-            or not 0 <= int(k) <= self.n_uavs
-        ):
-            raise EvaluationError(
-                f"k={k!r} must be an int in [0, {self.n_uavs}] (a number of UAVs)."
-            )
-        return int(k)
-
-    def p_at_least(self, k: int) -> float:
-        """P(at least ``k`` UAVs arrive)."""
-        k = self._check_k(k)
-        return float(min(1.0, self.distribution[k:].sum()))
-
-    @property
-    def p_all(self) -> float:
-        """P(every UAV arrives)."""
-        return float(self.distribution[-1])
-
-    @property
-    def p_none(self) -> float:
-        """P(no UAV arrives)."""
-        return float(self.distribution[0])
-
-    def interval(self, k: int, confidence: float = 0.95) -> tuple[float, float]:
-        """Wilson score interval for P(at least ``k`` arrive); the point itself when exact."""
-        k = self._check_k(k)
-        if self.episodes == 0:
-            p = self.p_at_least(k)
-            return (p, p)
-        return wilson_interval(int(self.counts[k:].sum()), self.episodes, confidence)
-
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict (plain floats, ints and lists)."""
-        m = self.n_uavs
-        return {
-            "method": self.method,
-            "n_uavs": m,
-            "episodes": int(self.episodes),
-            "seed": self.seed,
-            "chunk_size": self.chunk_size,
-            "distribution": [float(x) for x in self.distribution],
-            "counts": [int(x) for x in self.counts],
-            "p_all": self.p_all,
-            "p_none": self.p_none,
-            "p_at_least": {str(k): self.p_at_least(k) for k in range(m + 1)},
-            "interval_95": {str(k): list(self.interval(k)) for k in range(m + 1)},
-            "interval_method": "wilson",
-            "mean_flight_time": _json_float(self.mean_flight_time),
-            "mean_exposure": _json_float(self.mean_exposure),
-            **{k: v for k, v in self.extra.items()},
-        }
-
-
-def _json_float(x: float) -> float | None:
-    return None if not math.isfinite(x) else float(x)
-
-
 def _alive_prefix(risk: RiskMap, cells: NDArray[np.int64]) -> NDArray[np.float64]:
     """P(one UAV is alive after its entries 0..t), t = 0..L-1 (revisits included)."""
     p = risk.p_occupied
@@ -507,7 +362,7 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
     entries; its exposure adds ``-log(1 - P(S))`` (Eq. 2, 6) of every cell it enters, the
     one where it is neutralised included.
     """
-    risk = _check_risk(risk)
+    risk = check_risk_map(risk, error=EvaluationError)
     cell_paths = as_path_cells(risk.grid, paths)
     dist = _solve(_reduce(risk, cell_paths))
     w = exposure(risk.p_kill)
@@ -524,296 +379,4 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
         mean_flight_time=float(np.mean(times)),
         mean_exposure=float(np.mean(expo)),
         method="exact",
-    )
-
-
-# --------------------------------------------------------------------------- Monte Carlo
-DEFAULT_CHUNK = 4096  # episodes per batch: ~7 MB of lazy threat state on a 30x30 map; fastest with BatchSim.run in bench_montecarlo
-
-
-def _check_count(name: str, value: object, hint: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < 1:
-        raise EvaluationError(f"{name}={value!r} must be an int >= 1: {hint}.")
-    return int(value)
-
-
-def _progress_bar(progress: bool | None, total: int, desc: str):
-    show = sys.stderr.isatty() if progress is None else bool(progress)
-    if not show:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="ep", unit_scale=True, leave=False)
-
-
-def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int64]] | None):
-    """A Scenario for the simulator from a Scenario, a registered name or a RiskMap."""
-    if isinstance(risk_or_scenario, Scenario):
-        return risk_or_scenario
-    if isinstance(risk_or_scenario, str):
-        from .sim import resolve_scenario
-
-        return resolve_scenario(risk_or_scenario)
-    if isinstance(risk_or_scenario, RiskMap):
-        if cell_paths is None:
-            raise EvaluationError("a RiskMap alone has no origin and target: give a Scenario.")
-        grid = risk_or_scenario.grid
-        return Scenario(
-            grid,
-            risk_or_scenario,
-            grid.row_col(int(cell_paths[0][0])),
-            grid.row_col(int(cell_paths[0][-1])),
-            n_uavs=len(cell_paths),
-            name="monte-carlo",
-        )
-    raise EvaluationError(
-        f"risk_or_scenario={risk_or_scenario!r} is not a RiskMap, a Scenario or a registered "
-        "scenario name: give one of those."
-    )
-
-
-def monte_carlo(
-    risk_or_scenario: RiskMap | Scenario | str,
-    paths: Sequence[object],
-    episodes: int,
-    seed: int | np.random.Generator | None = None,
-    chunk_size: int = DEFAULT_CHUNK,
-    progress: bool | None = None,
-    max_cycles: int | None = None,
-) -> MissionReport:
-    """Fly fixed paths open loop on the batched simulator and count arrivals (§7, issue 3 model).
-
-    Parameters
-    ----------
-    risk_or_scenario : RiskMap, Scenario or str
-        A map (origin and target are then the first and last cell of ``paths[0]``), a
-        :class:`Scenario` (its events, moving threats and patrols apply) or a registered
-        scenario name.
-    paths : list of Path or of sequences of flat ids
-        One per UAV; each starts at the origin, ends at the target and does not visit the
-        target before its end, nor enter a cell with P(S) = 1 (the simulator masks such a
-        move, so the UAV could not follow the path).
-    episodes : int
-        Number of episodes (missions).
-    seed : int, numpy.random.Generator or None
-        The same seed and the same ``chunk_size`` give the same report; a different
-        chunk size draws the same distribution but other samples (the generator is consumed
-        chunk by chunk).
-    chunk_size : int
-        Episodes simulated together; memory is O(chunk_size x n_cells) whatever ``episodes``.
-    progress : bool or None
-        A tqdm bar: ``None`` shows it only when stderr is a terminal.
-    max_cycles : int, optional
-        Time limit [steps]; default: the longest path's number of moves (every UAV can finish).
-
-    Returns
-    -------
-    MissionReport
-        ``method = "monte-carlo"``, with the counts, Wilson intervals, mean flight time
-        [steps] and mean exposure (the simulator's ``-log`` survival of the entered cells).
-    """
-    from .sim import BatchSim, paths_to_actions
-
-    episodes = _check_count("episodes", episodes, "give the number of simulated missions")
-    chunk_size = _check_count("chunk_size", chunk_size, "give the episodes simulated per batch")
-    if isinstance(risk_or_scenario, RiskMap):
-        cell_paths = as_path_cells(risk_or_scenario.grid, paths)
-        sc = _mission_scenario(risk_or_scenario, cell_paths)
-    else:
-        sc = _mission_scenario(risk_or_scenario, None)
-        cell_paths = as_path_cells(sc.grid, paths)
-    o, t = sc.origin_cell, sc.target_cell
-    p_kill = sc.risk.p_kill
-    for k, cells in enumerate(cell_paths):
-        if cells[0] != o or cells[-1] != t:
-            raise EvaluationError(
-                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
-                f"at the origin {o} and end at the target {t} of the mission."
-            )
-        if np.any(cells[:-1] == t):
-            raise EvaluationError(
-                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
-                "there; cut the path at its first visit of the target."
-            )
-        if np.any(p_kill[cells[1:]] >= 1.0):
-            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
-            raise EvaluationError(
-                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
-                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
-            )
-    m = len(cell_paths)
-    actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
-    n_moves = actions.shape[0]
-    if max_cycles is None:
-        max_cycles = max(n_moves, 1)
-    max_cycles = _check_count("max_cycles", max_cycles, "give the mission time limit in steps")
-    table = np.ascontiguousarray(actions[: min(n_moves, max_cycles)])
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    seed_value = None if isinstance(seed, np.random.Generator) else seed
-    chunk = min(chunk_size, episodes)
-    counts = np.zeros(m + 1, dtype=np.int64)
-    moves = 0
-    exposure = 0.0
-    sim = None
-    bar = _progress_bar(progress, episodes, "monte carlo")
-    try:
-        done_eps = 0
-        while done_eps < episodes:
-            b = min(chunk, episodes - done_eps)
-            if sim is None or sim.n_envs != b:
-                sim = BatchSim(sc, n_envs=b, n_uavs=m, max_cycles=max_cycles, seed=rng)
-            else:
-                sim.reset(seed=rng)  # continue the one stream of ``seed``, chunk after chunk
-            # episode by episode in the step kernel (BatchSim.run): the same dynamics as
-            # step(), with each episode's state kept in cache
-            sim.run(table)
-            moves += int(sim.flight_time.sum())
-            counts += np.bincount(sim.arrived.sum(axis=1), minlength=m + 1)
-            exposure += float(sim.exposure.sum())
-            done_eps += b
-            if bar is not None:
-                bar.update(b)
-    finally:
-        if bar is not None:
-            bar.close()
-    return MissionReport(
-        counts / episodes,
-        episodes=episodes,
-        counts=counts,
-        mean_flight_time=moves / (episodes * m),
-        mean_exposure=exposure / (episodes * m),
-        method="monte-carlo",
-        seed=seed_value if isinstance(seed_value, (int, np.integer)) else None,
-        chunk_size=chunk_size,
-    )
-
-
-# --------------------------------------------------------------------------- policies
-@runtime_checkable
-class Policy(Protocol):
-    """Anything with ``predict(observation, ...)``: a stable-baselines3 model, the reference
-    planner policy, a hand-written rule. ``predict`` returns an action or ``(action, state)``
-    as SB3 does; it is called with ``deterministic=True`` when it accepts that keyword."""
-
-    def predict(self, observation: Any, *args: Any, **kwargs: Any) -> Any: ...
-
-
-def _predict(policy: Any, observation: Any, deterministic: bool, use_kw: list[bool]) -> Any:
-    if use_kw[0]:
-        try:
-            out = policy.predict(observation, deterministic=deterministic)
-        except TypeError:
-            use_kw[0] = False  # e.g. predict(self, observation) without keywords
-            out = policy.predict(observation)
-    else:
-        out = policy.predict(observation)
-    if isinstance(out, tuple) and len(out) == 2:  # SB3: (action, recurrent state)
-        out = out[0]
-    if isinstance(out, np.ndarray) and out.size == 1:
-        out = out.reshape(()).astype(np.int64)
-    return out
-
-
-def evaluate_policy(
-    env_or_scenario: Any,
-    policy: Policy,
-    episodes: int,
-    seed: int | None = None,
-    *,
-    deterministic: bool = True,
-    progress: bool | None = None,
-    **env_kwargs: Any,
-) -> MissionReport:
-    """Play a policy through the PettingZoo environment and count arrivals (issue 3 model).
-
-    Parameters
-    ----------
-    env_or_scenario : ParallelEnv, Scenario or str
-        An environment of :mod:`uavthreat_env.env` (or anything with the ParallelEnv API and
-        its ``info`` keys ``reached`` and ``exposure``), or a scenario / registered name, for
-        which ``uavthreat_env.parallel_env(scenario=..., **env_kwargs)`` is built.
-    policy : Policy
-        Called once per agent and step on that agent's observation; the same policy flies
-        every UAV (decentralised execution). A *team* policy (class attribute
-        ``team_policy = True``, e.g. the reference planner) is called once per step with the
-        dict ``{agent: observation}`` of the agents in ``env.agents`` and returns
-        ``{agent: action}`` (the UAVs are planned jointly).
-    episodes : int
-    seed : int, optional
-        Episode e is reset with a seed drawn from ``numpy.random.SeedSequence(seed)``, so the
-        report is reproducible whatever the environment's reset semantics.
-
-    Returns
-    -------
-    MissionReport
-        ``method = "policy"``; flight time = steps an agent was in ``env.agents``.
-    """
-    episodes = _check_count("episodes", episodes, "give the number of episodes to play")
-    if not callable(getattr(policy, "predict", None)):
-        raise EvaluationError(
-            f"policy={policy!r} has no predict(observation) method: give a stable-baselines3 model, "
-            "the reference policy or any object with predict()."
-        )
-    if isinstance(env_or_scenario, (Scenario, str)):
-        from .env import parallel_env
-
-        env = parallel_env(scenario=env_or_scenario, **env_kwargs)
-    else:
-        if env_kwargs:
-            raise EvaluationError(
-                f"environment options {sorted(env_kwargs)} apply only when a scenario is given, not an env."
-            )
-        env = env_or_scenario
-        if not all(hasattr(env, a) for a in ("reset", "step", "possible_agents")):
-            raise EvaluationError(
-                f"env_or_scenario={env_or_scenario!r} is not a ParallelEnv, a Scenario or a scenario name."
-            )
-    if seed is not None and (
-        isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
-    ):
-        raise EvaluationError(f"seed={seed!r} must be None or an int >= 0.")
-    seeds = (
-        np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)
-        if seed is not None
-        else None
-    )
-    m = len(env.possible_agents)
-    counts = np.zeros(m + 1, dtype=np.int64)
-    steps = 0
-    exposure = 0.0
-    use_kw = [True]
-    team = bool(getattr(policy, "team_policy", False))
-    bar = _progress_bar(progress, episodes, "policy")
-    try:
-        for e in range(episodes):
-            obs, infos = env.reset(seed=None if seeds is None else int(seeds[e]))
-            last = dict(infos)
-            while env.agents:
-                # a UAV lost in the origin at reset is in env.agents for one step, but does not fly
-                steps += sum(1 for a in env.agents if not last[a]["neutralised"])
-                if team:
-                    actions = _predict(
-                        policy, {a: obs[a] for a in env.agents}, deterministic, use_kw
-                    )
-                else:
-                    actions = {
-                        a: _predict(policy, obs[a], deterministic, use_kw) for a in env.agents
-                    }
-                obs, _, _, _, infos = env.step(actions)
-                last.update(infos)
-            counts[sum(bool(last[a]["reached"]) for a in env.possible_agents)] += 1
-            exposure += sum(float(last[a]["exposure"]) for a in env.possible_agents)
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
-    return MissionReport(
-        counts / episodes,
-        episodes=episodes,
-        counts=counts,
-        mean_flight_time=steps / (episodes * m),
-        mean_exposure=exposure / (episodes * m),
-        method="policy",
-        seed=None if seed is None else int(seed),
     )

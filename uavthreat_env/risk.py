@@ -31,6 +31,8 @@ __all__ = [
     "RISK_MODELS",
     "exposure",
     "survival_probability",
+    "as_cell_probabilities",
+    "check_risk_map",
 ]
 
 RISK_MODELS = ("latent", "independent")
@@ -315,6 +317,21 @@ class RiskMap:
                 )
             )
         )
+
+
+def check_risk_map(
+    risk: object, name: str = "risk", error: type[ValueError] = RiskMapError
+) -> RiskMap:
+    """Return ``risk`` if it is a :class:`RiskMap`, else raise ``error`` naming ``name``.
+
+    The one check of a risk-map argument, for every layer (evaluation, planners, ...).
+    """
+    if not isinstance(risk, RiskMap):
+        raise error(
+            f"{name}={risk!r} is not a RiskMap: build one with RiskMap(...) or "
+            "RiskMap.from_kill_probability(grid, p_kill, model)."
+        )
+    return risk
 
 
 def survival_probability(p_kill_of_cells: ArrayLike) -> float:

@@ -1,0 +1,339 @@
+"""Mission evaluation by simulation: Monte Carlo of fixed paths and policy play (paper §7, §9).
+
+* :func:`monte_carlo` flies fixed paths open loop on the batched simulator
+  (:class:`uavthreat_env.sim.BatchSim`, the one copy of the dynamics);
+* :func:`evaluate_policy` plays any policy with a ``predict(observation)`` method (the
+  :class:`Policy` protocol) through the PettingZoo environment.
+
+Both return a :class:`~uavthreat_env.report.MissionReport` and follow the model of
+:mod:`uavthreat_env.exact` (presences drawn once per episode and shared by the UAVs, one kill
+chance per entry). For users, this module also re-exports the exact evaluation
+(:func:`exact_outcome`, :func:`exact_report`, :func:`conditional_presence`) and the report
+types (:class:`MissionReport`, :func:`wilson_interval`, :class:`EvaluationError`), so
+``from uavthreat_env.evaluation import exact_outcome, monte_carlo`` keeps working.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .exact import (
+    MAX_EXACT_STATES,
+    as_path_cells,
+    conditional_presence,
+    exact_outcome,
+    exact_report,
+)
+from .report import EvaluationError, MissionReport, combine_reports, wilson_interval
+from .risk import RiskMap
+from .scenario import Scenario
+from .validation import as_generator, check_int, check_seed
+
+__all__ = [
+    "DEFAULT_CHUNK",
+    "Policy",
+    "evaluate_policy",
+    "monte_carlo",
+    # re-exported from uavthreat_env.exact and uavthreat_env.report
+    "MAX_EXACT_STATES",
+    "EvaluationError",
+    "MissionReport",
+    "as_path_cells",
+    "combine_reports",
+    "conditional_presence",
+    "exact_outcome",
+    "exact_report",
+    "wilson_interval",
+]
+
+# --------------------------------------------------------------------------- Monte Carlo
+DEFAULT_CHUNK = 4096  # episodes per batch: ~7 MB of lazy threat state on a 30x30 map; fastest with BatchSim.run in bench_montecarlo
+
+
+def _check_count(name: str, value: object, hint: str) -> int:
+    return check_int(name, value, lo=1, hint=hint, error=EvaluationError)
+
+
+def _progress_bar(progress: bool | None, total: int, desc: str):
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    if not show:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="ep", unit_scale=True, leave=False)
+
+
+def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int64]] | None):
+    """A Scenario for the simulator from a Scenario, a registered name or a RiskMap."""
+    if isinstance(risk_or_scenario, Scenario):
+        return risk_or_scenario
+    if isinstance(risk_or_scenario, str):
+        from .sim import resolve_scenario
+
+        return resolve_scenario(risk_or_scenario)
+    if isinstance(risk_or_scenario, RiskMap):
+        if cell_paths is None:
+            raise EvaluationError("a RiskMap alone has no origin and target: give a Scenario.")
+        grid = risk_or_scenario.grid
+        return Scenario(
+            grid,
+            risk_or_scenario,
+            grid.row_col(int(cell_paths[0][0])),
+            grid.row_col(int(cell_paths[0][-1])),
+            n_uavs=len(cell_paths),
+            name="monte-carlo",
+        )
+    raise EvaluationError(
+        f"risk_or_scenario={risk_or_scenario!r} is not a RiskMap, a Scenario or a registered "
+        "scenario name: give one of those."
+    )
+
+
+def monte_carlo(
+    risk_or_scenario: RiskMap | Scenario | str,
+    paths: Sequence[object],
+    episodes: int,
+    seed: int | np.random.Generator | None = None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool | None = None,
+    max_cycles: int | None = None,
+) -> MissionReport:
+    """Fly fixed paths open loop on the batched simulator and count arrivals (§7, the exact model).
+
+    Parameters
+    ----------
+    risk_or_scenario : RiskMap, Scenario or str
+        A map (origin and target are then the first and last cell of ``paths[0]``), a
+        :class:`Scenario` (its events, moving threats and patrols apply) or a registered
+        scenario name.
+    paths : list of Path or of sequences of flat ids
+        One per UAV; each starts at the origin, ends at the target and does not visit the
+        target before its end, nor enter a cell with P(S) = 1 (the simulator masks such a
+        move, so the UAV could not follow the path).
+    episodes : int
+        Number of episodes (missions).
+    seed : int, numpy.random.Generator or None
+        The same seed and the same ``chunk_size`` give the same report; a different
+        chunk size draws the same distribution but other samples (the generator is consumed
+        chunk by chunk).
+    chunk_size : int
+        Episodes simulated together; memory is O(chunk_size x n_cells) whatever ``episodes``.
+    progress : bool or None
+        A tqdm bar: ``None`` shows it only when stderr is a terminal.
+    max_cycles : int, optional
+        Time limit [steps]; default: the longest path's number of moves (every UAV can finish).
+
+    Returns
+    -------
+    MissionReport
+        ``method = "monte-carlo"``, with the counts, Wilson intervals, mean flight time
+        [steps] and mean exposure (the simulator's ``-log`` survival of the entered cells).
+    """
+    from .sim import BatchSim, paths_to_actions
+
+    episodes = _check_count("episodes", episodes, "give the number of simulated missions")
+    chunk_size = _check_count("chunk_size", chunk_size, "give the episodes simulated per batch")
+    # one stream of draws for the whole run; a non-negative int seed is kept in the report
+    rng = as_generator(seed, "seed", error=EvaluationError)
+    seed_value = None if isinstance(seed, np.random.Generator) else check_seed("seed", seed)
+    if isinstance(risk_or_scenario, RiskMap):
+        cell_paths = as_path_cells(risk_or_scenario.grid, paths)
+        sc = _mission_scenario(risk_or_scenario, cell_paths)
+    else:
+        sc = _mission_scenario(risk_or_scenario, None)
+        cell_paths = as_path_cells(sc.grid, paths)
+    o, t = sc.origin_cell, sc.target_cell
+    p_kill = sc.risk.p_kill
+    for k, cells in enumerate(cell_paths):
+        if cells[0] != o or cells[-1] != t:
+            raise EvaluationError(
+                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
+                f"at the origin {o} and end at the target {t} of the mission."
+            )
+        if np.any(cells[:-1] == t):
+            raise EvaluationError(
+                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
+                "there; cut the path at its first visit of the target."
+            )
+        if np.any(p_kill[cells[1:]] >= 1.0):
+            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
+            raise EvaluationError(
+                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
+                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
+            )
+    m = len(cell_paths)
+    actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
+    n_moves = actions.shape[0]
+    if max_cycles is None:
+        max_cycles = max(n_moves, 1)
+    max_cycles = _check_count("max_cycles", max_cycles, "give the mission time limit in steps")
+    table = np.ascontiguousarray(actions[: min(n_moves, max_cycles)])
+    chunk = min(chunk_size, episodes)
+    counts = np.zeros(m + 1, dtype=np.int64)
+    moves = 0
+    exposure = 0.0
+    sim = None
+    bar = _progress_bar(progress, episodes, "monte carlo")
+    try:
+        done_eps = 0
+        while done_eps < episodes:
+            b = min(chunk, episodes - done_eps)
+            if sim is None or sim.n_envs != b:
+                sim = BatchSim(sc, n_envs=b, n_uavs=m, max_cycles=max_cycles, seed=rng)
+            else:
+                sim.reset(seed=rng)  # continue the one stream of ``seed``, chunk after chunk
+            # episode by episode in the step kernel (BatchSim.run): the same dynamics as
+            # step(), with each episode's state kept in cache
+            sim.run(table)
+            moves += int(sim.flight_time.sum())
+            counts += np.bincount(sim.arrived.sum(axis=1), minlength=m + 1)
+            exposure += float(sim.exposure.sum())
+            done_eps += b
+            if bar is not None:
+                bar.update(b)
+    finally:
+        if bar is not None:
+            bar.close()
+    return MissionReport(
+        counts / episodes,
+        episodes=episodes,
+        counts=counts,
+        mean_flight_time=moves / (episodes * m),
+        mean_exposure=exposure / (episodes * m),
+        method="monte-carlo",
+        seed=seed_value,
+        chunk_size=chunk_size,
+    )
+
+
+# --------------------------------------------------------------------------- policies
+@runtime_checkable
+class Policy(Protocol):
+    """Anything with ``predict(observation, ...)``: a stable-baselines3 model, the reference
+    planner policy, a hand-written rule. ``predict`` returns an action or ``(action, state)``
+    as SB3 does; it is called with ``deterministic=True`` when it accepts that keyword."""
+
+    def predict(self, observation: Any, *args: Any, **kwargs: Any) -> Any: ...
+
+
+def _predict(policy: Any, observation: Any, deterministic: bool, use_kw: list[bool]) -> Any:
+    if use_kw[0]:
+        try:
+            out = policy.predict(observation, deterministic=deterministic)
+        except TypeError:
+            use_kw[0] = False  # e.g. predict(self, observation) without keywords
+            out = policy.predict(observation)
+    else:
+        out = policy.predict(observation)
+    if isinstance(out, tuple) and len(out) == 2:  # SB3: (action, recurrent state)
+        out = out[0]
+    if isinstance(out, np.ndarray) and out.size == 1:
+        out = out.reshape(()).astype(np.int64)
+    return out
+
+
+def evaluate_policy(
+    env_or_scenario: Any,
+    policy: Policy,
+    episodes: int,
+    seed: int | None = None,
+    *,
+    deterministic: bool = True,
+    progress: bool | None = None,
+    **env_kwargs: Any,
+) -> MissionReport:
+    """Play a policy through the PettingZoo environment and count arrivals (§7 model).
+
+    Parameters
+    ----------
+    env_or_scenario : ParallelEnv, Scenario or str
+        An environment of :mod:`uavthreat_env.env` (or anything with the ParallelEnv API and
+        its ``info`` keys ``reached`` and ``exposure``), or a scenario / registered name, for
+        which ``uavthreat_env.parallel_env(scenario=..., **env_kwargs)`` is built.
+    policy : Policy
+        Called once per agent and step on that agent's observation; the same policy flies
+        every UAV (decentralised execution). A *team* policy (class attribute
+        ``team_policy = True``, e.g. the reference planner) is called once per step with the
+        dict ``{agent: observation}`` of the agents in ``env.agents`` and returns
+        ``{agent: action}`` (the UAVs are planned jointly).
+    episodes : int
+    seed : int, optional
+        Episode e is reset with a seed drawn from ``numpy.random.SeedSequence(seed)``, so the
+        report is reproducible whatever the environment's reset semantics.
+
+    Returns
+    -------
+    MissionReport
+        ``method = "policy"``; flight time = steps an agent was in ``env.agents``.
+    """
+    episodes = _check_count("episodes", episodes, "give the number of episodes to play")
+    if not callable(getattr(policy, "predict", None)):
+        raise EvaluationError(
+            f"policy={policy!r} has no predict(observation) method: give a stable-baselines3 model, "
+            "the reference policy or any object with predict()."
+        )
+    if isinstance(env_or_scenario, (Scenario, str)):
+        from .env import parallel_env
+
+        env = parallel_env(scenario=env_or_scenario, **env_kwargs)
+    else:
+        if env_kwargs:
+            raise EvaluationError(
+                f"environment options {sorted(env_kwargs)} apply only when a scenario is given, not an env."
+            )
+        env = env_or_scenario
+        if not all(hasattr(env, a) for a in ("reset", "step", "possible_agents")):
+            raise EvaluationError(
+                f"env_or_scenario={env_or_scenario!r} is not a ParallelEnv, a Scenario or a scenario name."
+            )
+    seed = check_seed("seed", seed, error=EvaluationError)
+    seeds = (
+        np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)
+        if seed is not None
+        else None
+    )
+    m = len(env.possible_agents)
+    counts = np.zeros(m + 1, dtype=np.int64)
+    steps = 0
+    exposure = 0.0
+    use_kw = [True]
+    team = bool(getattr(policy, "team_policy", False))
+    bar = _progress_bar(progress, episodes, "policy")
+    try:
+        for e in range(episodes):
+            obs, infos = env.reset(seed=None if seeds is None else int(seeds[e]))
+            last = dict(infos)
+            while env.agents:
+                # a UAV lost in the origin at reset is in env.agents for one step, but does not fly
+                steps += sum(1 for a in env.agents if not last[a]["neutralised"])
+                if team:
+                    actions = _predict(
+                        policy, {a: obs[a] for a in env.agents}, deterministic, use_kw
+                    )
+                else:
+                    actions = {
+                        a: _predict(policy, obs[a], deterministic, use_kw) for a in env.agents
+                    }
+                obs, _, _, _, infos = env.step(actions)
+                last.update(infos)
+            counts[sum(bool(last[a]["reached"]) for a in env.possible_agents)] += 1
+            exposure += sum(float(last[a]["exposure"]) for a in env.possible_agents)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return MissionReport(
+        counts / episodes,
+        episodes=episodes,
+        counts=counts,
+        mean_flight_time=steps / (episodes * m),
+        mean_exposure=exposure / (episodes * m),
+        method="policy",
+        seed=None if seed is None else int(seed),
+    )

@@ -1,0 +1,199 @@
+"""Mission reports: the distribution of the number of UAVs that arrive, and its statistics (§7).
+
+:class:`MissionReport` is the one result type of every evaluation (the exact dynamic programme
+of :mod:`uavthreat_env.exact`, Monte Carlo and policy play of :mod:`uavthreat_env.evaluation`):
+``distribution[j]`` = P(exactly j of the m UAVs arrive), the episode counts it was estimated
+from, Wilson score intervals (:func:`wilson_interval`) for P(at least k arrive), and the mean
+flight time and exposure (``-log`` of the Eq. 3 survival of the cells entered).
+:func:`combine_reports` pools reports of one mission.
+
+This module imports nothing else of the package, so every evaluation module can build on it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .validation import check_int, check_real
+
+__all__ = ["EvaluationError", "MissionReport", "combine_reports", "wilson_interval"]
+
+
+class EvaluationError(ValueError):
+    """A bad argument to an evaluation function; the message names it and says what to do."""
+
+
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (two-sided, ``confidence`` level).
+
+    Parameters
+    ----------
+    successes : int
+        Number of successes, in ``[0, n]``.
+    n : int
+        Number of trials (episodes), ``>= 1``.
+    confidence : float
+        Level of the interval, strictly in (0, 1).
+
+    Examples
+    --------
+    >>> [round(x, 4) for x in wilson_interval(5, 10)]
+    [0.2366, 0.7634]
+    """
+    n = check_int(
+        "n", n, lo=1, hint="a confidence interval needs at least one episode", error=EvaluationError
+    )
+    successes = check_int(
+        "successes",
+        successes,
+        lo=0,
+        hi=n,
+        hint=f"give the number of successes among the n={n} episodes, in [0, {n}]",
+        error=EvaluationError,
+    )
+    confidence = check_real("confidence", confidence, hint="give e.g. 0.95", error=EvaluationError)
+    if not 0.0 < confidence < 1.0:
+        raise EvaluationError(f"confidence={confidence!r} must lie strictly in (0, 1), e.g. 0.95.")
+    from scipy.special import ndtri
+
+    z = float(ndtri(0.5 + confidence / 2.0))
+    phat = successes / n
+    denom = 1.0 + z * z / n
+    centre = (phat + z * z / (2 * n)) / denom
+    half = z * math.sqrt(phat * (1 - phat) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True, eq=False)
+class MissionReport:
+    """Outcome of m UAVs on a mission: the distribution of the number that arrive.
+
+    Attributes
+    ----------
+    distribution : ndarray, shape ``(m + 1,)``
+        ``distribution[j]`` = P(exactly j arrive) (estimated, or exact when ``episodes == 0``).
+    episodes : int
+        Number of simulated episodes; 0 for an exact evaluation.
+    counts : ndarray of int64, shape ``(m + 1,)``
+        Episodes with exactly j arrivals (zeros for an exact evaluation).
+    mean_flight_time : float
+        Mean over UAVs and episodes of the number of steps flown before arriving, being
+        neutralised or the time limit [steps].
+    mean_exposure : float
+        Mean over UAVs and episodes of the exposure at the end of the flight,
+        ``-log`` of the Eq. 3 survival probability of the cells entered (origin included).
+    method : str
+        ``"exact"``, ``"monte-carlo"`` or ``"policy"``.
+    seed : int or None
+    chunk_size : int or None
+    """
+
+    distribution: NDArray[np.float64]
+    episodes: int = 0
+    counts: NDArray[np.int64] | None = None
+    mean_flight_time: float = float("nan")
+    mean_exposure: float = float("nan")
+    method: str = "exact"
+    seed: int | None = None
+    chunk_size: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.distribution, dtype=np.float64).copy()
+        d.setflags(write=False)
+        object.__setattr__(self, "distribution", d)
+        c = (
+            np.zeros(d.size, dtype=np.int64)
+            if self.counts is None
+            else np.asarray(self.counts, dtype=np.int64).copy()
+        )
+        c.setflags(write=False)
+        object.__setattr__(self, "counts", c)
+
+    @property
+    def n_uavs(self) -> int:
+        return int(self.distribution.size - 1)
+
+    def _check_k(self, k: object) -> int:
+        return check_int(
+            "k",
+            k,
+            lo=0,
+            hi=self.n_uavs,
+            hint=f"give a number of UAVs in [0, {self.n_uavs}]",
+            error=EvaluationError,
+        )
+
+    def p_at_least(self, k: int) -> float:
+        """P(at least ``k`` UAVs arrive)."""
+        k = self._check_k(k)
+        return float(min(1.0, self.distribution[k:].sum()))
+
+    @property
+    def p_all(self) -> float:
+        """P(every UAV arrives)."""
+        return float(self.distribution[-1])
+
+    @property
+    def p_none(self) -> float:
+        """P(no UAV arrives)."""
+        return float(self.distribution[0])
+
+    def interval(self, k: int, confidence: float = 0.95) -> tuple[float, float]:
+        """Wilson score interval for P(at least ``k`` arrive); the point itself when exact."""
+        k = self._check_k(k)
+        if self.episodes == 0:
+            p = self.p_at_least(k)
+            return (p, p)
+        return wilson_interval(int(self.counts[k:].sum()), self.episodes, confidence)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (plain floats, ints and lists)."""
+        m = self.n_uavs
+        return {
+            "method": self.method,
+            "n_uavs": m,
+            "episodes": int(self.episodes),
+            "seed": self.seed,
+            "chunk_size": self.chunk_size,
+            "distribution": [float(x) for x in self.distribution],
+            "counts": [int(x) for x in self.counts],
+            "p_all": self.p_all,
+            "p_none": self.p_none,
+            "p_at_least": {str(k): self.p_at_least(k) for k in range(m + 1)},
+            "interval_95": {str(k): list(self.interval(k)) for k in range(m + 1)},
+            "interval_method": "wilson",
+            "mean_flight_time": _json_float(self.mean_flight_time),
+            "mean_exposure": _json_float(self.mean_exposure),
+            **{k: v for k, v in self.extra.items()},
+        }
+
+
+def _json_float(x: float) -> float | None:
+    return None if not math.isfinite(x) else float(x)
+
+
+def combine_reports(reports: list[MissionReport]) -> MissionReport:
+    """Pool Monte Carlo / policy reports of the same team size (counts add up)."""
+    if not reports:
+        raise EvaluationError("reports is empty: give at least one MissionReport to combine.")
+    m = reports[0].n_uavs
+    if any(r.n_uavs != m for r in reports):
+        raise EvaluationError("reports have different team sizes: combine reports of one mission.")
+    n = sum(r.episodes for r in reports)
+    counts = np.sum([r.counts for r in reports], axis=0)
+    w = np.array([r.episodes for r in reports], dtype=np.float64) / n
+    return MissionReport(
+        counts / n,
+        episodes=n,
+        counts=counts,
+        mean_flight_time=float(np.dot(w, [r.mean_flight_time for r in reports])),
+        mean_exposure=float(np.dot(w, [r.mean_exposure for r in reports])),
+        method=reports[0].method,
+        seed=reports[0].seed,
+    )
