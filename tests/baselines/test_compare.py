@@ -11,7 +11,7 @@ import pytest
 from baselines.cli import main
 from baselines.compare import compare_strategies, result_rows
 from planners.strategies import STRATEGIES
-from uavthreat_env.scenarios_extra import barrier
+from uavthreat_env.scenarios import barrier
 
 SMALL = ["--scenario", "barrier", "--set", "rows=10", "--set", "cols=10", "--set", "band_rows=2"]
 

@@ -18,8 +18,7 @@ from uavthreat_env.grid import SquareGrid
 from uavthreat_env.gym_env import UAVThreatEnv
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.scenario import MapEvent, Scenario
-from uavthreat_env.scenarios import random_areas, tiny
-from uavthreat_env.scenarios_extra import barrier
+from uavthreat_env.scenarios import barrier, random_areas, tiny
 
 
 def _within_4_sigma(freq: float, p: float, n: int) -> bool:
@@ -130,7 +129,7 @@ def test_reference__replans_after_a_scripted_event_and_avoids_the_new_threat():
 
 def test_reference__replans_on_paper_dynamic():
     from baselines.demo_dynamic import fly_dynamic
-    from uavthreat_env.scenarios_dynamic import paper_dynamic
+    from uavthreat_env.scenarios import paper_dynamic
 
     sc = paper_dynamic(report_cell=(21, 17))
     run = fly_dynamic(sc, ReferencePolicy(c=0.0), seed=0)

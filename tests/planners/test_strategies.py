@@ -20,7 +20,7 @@ from planners.strategies import (
 from planners.weights import link_weights
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 from uavthreat_env.evaluation import exact_outcome
-from uavthreat_env.scenarios_extra import barrier
+from uavthreat_env.scenarios import barrier
 
 GRIDS = {
     "square8": lambda: SquareGrid(5, 6),

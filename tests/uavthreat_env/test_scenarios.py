@@ -30,6 +30,7 @@ from uavthreat_env.scenarios import (
     save_scenario,
     scenario_names,
     tiny,
+    unregister_scenario,
 )
 
 _RISK_FIELDS = (
@@ -273,9 +274,10 @@ def test_scenarios__register_new_and_duplicates():
         with pytest.raises(ScenarioError, match="returned int"):
             make_scenario("test-mine")
     finally:
-        from uavthreat_env import scenarios
-
-        scenarios._REGISTRY.pop("test-mine", None)
+        unregister_scenario("test-mine")
+    assert "test-mine" not in scenario_names()
+    with pytest.raises(ScenarioError, match="not registered"):
+        unregister_scenario("test-mine")
     with pytest.raises(ScenarioError, match="not callable"):
         register_scenario("test-x", 3)
     with pytest.raises(ScenarioError, match="name="):

@@ -1,4 +1,4 @@
-"""Scenarios added by the mission-evaluation issue (§7), registered with :func:`register_scenario`.
+"""The ``barrier`` scenario of the mission evaluation (§7).
 
 ``barrier``  :func:`barrier`, a threat band across the whole region that every route must
              cross: on a map with a threat-free route no team strategy loses anything, so
@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .risk import RiskMap
-from .scenario import Scenario, ScenarioError
-from .scenarios import _check_model, _make_grid, _rng, register_scenario
+from ..risk import RiskMap
+from ..scenario import Scenario, ScenarioError
+from .common import check_model, make_grid, scenario_rng
 
 __all__ = ["barrier"]
 
@@ -40,7 +40,7 @@ def barrier(
     >>> sc.grid.shape, sc.origin, sc.target, bool((sc.risk.p_kill.reshape(30, 30)[13:16] > 0).all())
     ((30, 30), (29, 29), (0, 0), True)
     """
-    g = _make_grid(grid, rows, cols, 1.0)
+    g = make_grid(grid, rows, cols, 1.0)
     if (
         isinstance(band_rows, bool)
         or not isinstance(band_rows, (int, np.integer))
@@ -54,11 +54,11 @@ def barrier(
             f"p_low={p_low!r}, p_high={p_high!r}: give 0 <= p_low <= p_high < 1 (a band of "
             "P(S) = 1 would be impassable)."
         )
-    rng = _rng(seed)
+    rng = scenario_rng(seed)
     p = np.zeros((g.rows, g.cols))
     top = (g.rows - band_rows) // 2
     p[top : top + band_rows] = rng.uniform(p_low, p_high, size=(band_rows, g.cols))
-    risk = RiskMap.from_kill_probability(g, p.reshape(-1), _check_model(model))
+    risk = RiskMap.from_kill_probability(g, p.reshape(-1), check_model(model))
     return Scenario(
         g,
         risk,
@@ -68,6 +68,3 @@ def barrier(
         time_limit=g.n_cells,
         name="barrier",
     )
-
-
-register_scenario("barrier", barrier, overwrite=True)

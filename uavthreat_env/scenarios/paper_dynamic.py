@@ -1,4 +1,4 @@
-"""The dynamic scenario of §8 (Figures 6.7 and 6.8), registered with :func:`register_scenario`.
+"""The dynamic scenario of §8 (Figures 6.7 and 6.8).
 
 ``paper-dynamic``  :func:`paper_dynamic`: the §8 map (:func:`~uavthreat_env.scenarios.paper_section8`)
                    with one scripted map change (:class:`~uavthreat_env.scenario.MapEvent`)
@@ -26,9 +26,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .risk import RiskMap
-from .scenario import MapEvent, Scenario, ScenarioError
-from .scenarios import ThreatArea, _rng, paint_areas, paper_section8, register_scenario
+from ..risk import RiskMap
+from ..scenario import MapEvent, Scenario, ScenarioError
+from .areas import ThreatArea, paint_areas
+from .common import scenario_rng
+from .paper import paper_section8
 
 __all__ = ["paper_dynamic", "DYNAMIC_AREAS", "REPORT_CELLS", "TRIGGERS"]
 
@@ -103,7 +105,7 @@ def paper_dynamic(
     """
     if trigger not in TRIGGERS:
         raise ScenarioError(f"trigger={trigger!r} is unknown: use one of {TRIGGERS}.")
-    rng = _rng(seed)
+    rng = scenario_rng(seed)
     base = paper_section8(rng, model=model, n_uavs=n_uavs)  # consumes the prior's draws of rng
     grid = base.grid
     r, c = _report_cell(report_cell, grid.rows, grid.cols)
@@ -122,6 +124,3 @@ def paper_dynamic(
     else:
         event = MapEvent(new_risk, uav=0, cell=cell)
     return base.replace(name="paper-dynamic", events=(event,))
-
-
-register_scenario("paper-dynamic", paper_dynamic, overwrite=True)

@@ -1,4 +1,4 @@
-"""Tests of uavthreat_env.scenarios_extra: the ``barrier`` scenario."""
+"""Tests of uavthreat_env.scenarios.barrier: the ``barrier`` scenario."""
 
 from __future__ import annotations
 
@@ -7,8 +7,7 @@ import pytest
 
 from planners import plan_path
 from uavthreat_env.scenario import ScenarioError
-from uavthreat_env.scenarios import make_scenario, scenario_names
-from uavthreat_env.scenarios_extra import barrier
+from uavthreat_env.scenarios import barrier, make_scenario, scenario_names
 
 
 def test_barrier__registered_and_seeded():

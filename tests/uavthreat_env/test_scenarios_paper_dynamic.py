@@ -1,4 +1,4 @@
-"""Tests of uavthreat_env.scenarios_dynamic: the ``paper-dynamic`` scenario (§8, Figs 6.7/6.8)."""
+"""Tests of uavthreat_env.scenarios.paper_dynamic: the ``paper-dynamic`` scenario (§8, Figs 6.7/6.8)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,14 @@ import pytest
 from planners import plan_path
 from uavthreat_env.env import parallel_env
 from uavthreat_env.scenario import ScenarioError
-from uavthreat_env.scenarios import load_scenario, make_scenario, paper_section8, save_scenario
-from uavthreat_env.scenarios_dynamic import REPORT_CELLS, paper_dynamic
+from uavthreat_env.scenarios import (
+    REPORT_CELLS,
+    load_scenario,
+    make_scenario,
+    paper_dynamic,
+    paper_section8,
+    save_scenario,
+)
 
 
 def _new_cells(sc):

@@ -1,0 +1,59 @@
+"""Named mission scenarios, their registry, and the scenario file format (paper §8).
+
+Scenarios (registered in :mod:`~uavthreat_env.scenarios.catalog`)
+--------------------------------------------------------------------
+``paper``          :func:`paper_section8`, the 30x30 map of §8 (Figures 6.5, 6.6, 6.9).
+``paper-dynamic``  :func:`paper_dynamic`, the §8 map with a reported map change (Figures 6.7, 6.8).
+``random-areas``   :func:`random_areas`, k random threat areas on any grid kind and size.
+``tiny``           :func:`tiny`, a 5x7 map with a risky direct route and a zero-risk detour.
+``barrier``        :func:`barrier`, a threat band across the region that every route crosses.
+
+:func:`make_scenario` builds a scenario by name, or loads it when given the path of a ``.npz``
+scenario file; :func:`register_scenario` adds one. The file format is described in
+:mod:`~uavthreat_env.scenarios.files` (:func:`save_scenario`, :func:`load_scenario`).
+
+Modules: ``registry`` (the registry), ``files`` (file format), ``areas`` (threat areas),
+``common`` (helpers of the generators), the generators ``paper``, ``paper_dynamic``,
+``synthetic`` and ``barrier``, and ``catalog`` (the registrations).
+"""
+
+from ..scenario import MapEvent, Scenario, ScenarioError
+from .areas import ThreatArea, paint_areas
+from .barrier import barrier
+from .catalog import BUILTIN_SCENARIOS, register_builtin_scenarios
+from .common import GRID_KINDS
+from .files import FORMAT_NAME, FORMAT_VERSION, ScenarioFileError, load_scenario, save_scenario
+from .paper import paper_section8
+from .paper_dynamic import DYNAMIC_AREAS, REPORT_CELLS, TRIGGERS, paper_dynamic
+from .registry import make_scenario, register_scenario, scenario_names, unregister_scenario
+from .synthetic import random_areas, tiny
+
+register_builtin_scenarios()
+
+__all__ = [
+    "ThreatArea",
+    "paint_areas",
+    "paper_section8",
+    "paper_dynamic",
+    "random_areas",
+    "tiny",
+    "barrier",
+    "register_scenario",
+    "unregister_scenario",
+    "make_scenario",
+    "scenario_names",
+    "save_scenario",
+    "load_scenario",
+    "ScenarioFileError",
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "GRID_KINDS",
+    "BUILTIN_SCENARIOS",
+    "DYNAMIC_AREAS",
+    "REPORT_CELLS",
+    "TRIGGERS",
+    # the scenario types, for convenience
+    "MapEvent",
+    "Scenario",
+    "ScenarioError",
+]

@@ -1,0 +1,90 @@
+"""Threat areas of the §8 maps: ellipses or rectangles painted with uniform random P(S_i)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..grid import Grid
+from ..scenario import ScenarioError
+
+__all__ = ["ThreatArea", "paint_areas"]
+
+
+@dataclass(frozen=True)
+class ThreatArea:
+    """An elliptic or rectangular area whose cells get P(S_i) uniform in ``[p_low, p_high)`` (§8).
+
+    Attributes
+    ----------
+    center : (float, float)
+        Centre ``(x, y)`` [m], in the frame of :attr:`Grid.centers`.
+    radii : (float, float)
+        Semi-axes [m] before rotation (along x, along y).
+    angle : float
+        Rotation of the ellipse [rad], counter-clockwise.
+    p_low, p_high : float
+        Range of the uniform P(S_i) of the area's cells, ``0 <= p_low <= p_high <= 1``.
+    shape : {"ellipse", "rectangle"}
+        A rectangle has blunt ends: the tapered tips of a long thin ellipse leave diagonal
+        gaps that an 8-connected path slips through between two threat cells.
+    """
+
+    center: tuple[float, float]
+    radii: tuple[float, float]
+    angle: float = 0.0
+    p_low: float = 0.0
+    p_high: float = 1.0
+    shape: str = "ellipse"
+
+    def contains(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether each point ``(x, y)`` [m] lies in the ellipse."""
+        d = np.asarray(points, dtype=np.float64) - np.asarray(self.center, dtype=np.float64)
+        cos, sin = math.cos(self.angle), math.sin(self.angle)
+        u = d[:, 0] * cos + d[:, 1] * sin  # coordinates in the ellipse's own axes
+        v = -d[:, 0] * sin + d[:, 1] * cos
+        a, b = self.radii
+        if self.shape == "rectangle":
+            return (np.abs(u) <= a) & (np.abs(v) <= b)
+        return (u / a) ** 2 + (v / b) ** 2 <= 1.0
+
+
+def paint_areas(
+    grid: Grid, areas: list[ThreatArea] | tuple[ThreatArea, ...], rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """Flat P(S_i) of ``grid`` from threat areas: uniform random inside each area, zero elsewhere.
+
+    A cell belongs to an area when its centre does. Where areas overlap, the larger value
+    holds, so every P(S_i) stays within its areas' ranges; a draw never reaches 1 unless the
+    area asks for it (``p_low == p_high == 1``, an impassable wall), so maps of areas with
+    ``p_high <= 1`` always leave a path. Draws come from ``rng`` in the order of ``areas``
+    and then of the flat cell ids, so a seed fixes the map.
+    """
+    p = np.zeros(grid.n_cells)
+    centers = grid.centers
+    below_one = np.nextafter(1.0, 0.0)
+    for k, area in enumerate(areas):
+        if not 0.0 <= area.p_low <= area.p_high <= 1.0:
+            raise ScenarioError(
+                f"areas[{k}] has p_low={area.p_low!r}, p_high={area.p_high!r}: "
+                "give 0 <= p_low <= p_high <= 1."
+            )
+        if area.shape not in ("ellipse", "rectangle"):
+            raise ScenarioError(
+                f"areas[{k}] has shape={area.shape!r}: use 'ellipse' or 'rectangle'."
+            )
+        if min(area.radii) <= 0.0:
+            raise ScenarioError(f"areas[{k}] has radii={area.radii!r}: give semi-axes > 0 [m].")
+        inside = area.contains(centers)
+        if area.p_low == area.p_high:
+            draw = np.full(int(inside.sum()), float(area.p_low))
+        else:
+            # uniform(a, b) may round up to b; keep P(S) < 1 so no accidental wall appears.
+            draw = np.minimum(
+                rng.uniform(area.p_low, area.p_high, size=int(inside.sum())), below_one
+            )
+        p[inside] = np.maximum(p[inside], draw)
+    return p
