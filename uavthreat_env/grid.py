@@ -19,6 +19,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .validation import check_int, check_real, is_int
+
 __all__ = ["Grid", "SquareGrid", "HexGrid", "GridError"]
 
 
@@ -27,18 +29,15 @@ class GridError(ValueError):
 
 
 def _check_positive_int(name: str, value: object) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < 1:
+    if not is_int(value) or int(value) < 1:  # type: ignore[arg-type]
         raise GridError(f"{name}={value!r} is not a positive integer: give a whole number >= 1.")
     return int(value)
 
 
 def _check_cell_size(value: object) -> float:
-    try:
-        size = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise GridError(
-            f"cell_size={value!r} is not a number: give a length in metres > 0."
-        ) from None
+    size = check_real(
+        "cell_size", value, finite=False, hint="give a length in metres > 0", error=GridError
+    )
     if not math.isfinite(size) or size <= 0.0:
         raise GridError(f"cell_size={value!r} must be a finite length in metres > 0.")
     return size
@@ -98,7 +97,7 @@ class Grid:
 
     def check_cell(self, name: str, cell: object) -> int:
         """Validate a flat cell id given as argument ``name``; return it as ``int``."""
-        if isinstance(cell, bool) or not isinstance(cell, (int, np.integer)):
+        if not is_int(cell):
             raise GridError(
                 f"{name}={cell!r} is not a flat cell id: give an int in [0, {self.n_cells})."
             )
@@ -114,9 +113,8 @@ class Grid:
             row, col = rc  # type: ignore[misc]
         except (TypeError, ValueError):
             raise GridError(f"{name}={rc!r} is not a (row, col) pair of ints.") from None
-        for v in (row, col):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-                raise GridError(f"{name}={rc!r} is not a (row, col) pair of ints.")
+        if not (is_int(row) and is_int(col)):
+            raise GridError(f"{name}={rc!r} is not a (row, col) pair of ints.")
         if not self.contains(int(row), int(col)):
             raise GridError(
                 f"{name}=({int(row)}, {int(col)}) is outside the {self.rows}x{self.cols} grid: "
@@ -126,10 +124,26 @@ class Grid:
 
     def cell_of(self, name: str, where: object) -> int:
         """Flat id of ``where``, given as ``(row, col)`` or as a flat id; argument ``name`` in errors."""
-        if isinstance(where, (int, np.integer)) and not isinstance(where, bool):
+        if is_int(where):
             return self.check_cell(name, where)
         r, c = self._check_row_col(name, where)
         return r * self.cols + c
+
+    def endpoints(
+        self, origin: object, target: object, *, error: type[ValueError] = GridError
+    ) -> tuple[int, int]:
+        """Flat ids of a mission's ``origin`` and ``target`` (each ``(row, col)`` or a flat id).
+
+        The one check of a pair of mission endpoints (scenarios, planners): both on the grid
+        (:class:`GridError` otherwise) and different (``error`` otherwise).
+        """
+        o = self.cell_of("origin", origin)
+        t = self.cell_of("target", target)
+        if o == t:
+            raise error(
+                f"origin and target are the same cell {self.row_col(o)}: give two different cells."
+            )
+        return o, t
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -175,6 +189,14 @@ class Grid:
     def neighbor(self, cell: int, direction: int) -> int:
         """Neighbour of ``cell`` in ``direction``, or ``-1`` off the grid."""
         r, c = divmod(self.check_cell("cell", cell), self.cols)
+        direction = check_int(
+            "direction",
+            direction,
+            lo=0,
+            hi=self.max_degree - 1,
+            hint=f"give a direction in [0, {self.max_degree}) of this grid",
+            error=GridError,
+        )
         dr, dc = self.offsets[r % 2, direction]
         nr, nc = r + int(dr), c + int(dc)
         return nr * self.cols + nc if self.contains(nr, nc) else -1
@@ -262,7 +284,7 @@ class SquareGrid(Grid):
 
     def __init__(self, rows: int, cols: int, connectivity: int = 8, cell_size: float = 1.0) -> None:
         super().__init__(rows, cols, cell_size)
-        if isinstance(connectivity, bool) or connectivity not in (4, 8):
+        if not is_int(connectivity) or connectivity not in (4, 8):
             raise GridError(f"connectivity={connectivity!r} is not supported: use 4 or 8.")
         self.connectivity = int(connectivity)
 

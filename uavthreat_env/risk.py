@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
+from .validation import check_cell_ids, check_choice, check_probabilities
 
 __all__ = [
     "RiskMap",
@@ -50,17 +51,36 @@ def _first_bad(grid: Grid | None, mask: NDArray[np.bool_]) -> str:
     return f"entry {flat}"
 
 
+def _real_array(name: str, value: object) -> NDArray[np.float64]:
+    """``value`` as a float64 array; complex, bool, string and object values are refused.
+
+    A complex probability would otherwise lose its imaginary part with only a warning.
+    """
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raw = None
+    if raw is None or raw.dtype.kind in "OSUV":
+        try:  # a list of numpy floats is an object array of numbers: let float64 decide
+            return np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise RiskMapError(
+                f"{name}={value!r} is not numeric: give probabilities in [0, 1]."
+            ) from None
+    if raw.dtype.kind not in "iuf":
+        raise RiskMapError(
+            f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1]; complex and "
+            "bool values are refused, not converted."
+        )
+    return raw.astype(np.float64)
+
+
 def as_cell_probabilities(name: str, value: ArrayLike, grid: Grid) -> NDArray[np.float64]:
     """Validate a scalar, flat ``(n_cells,)`` or ``(rows, cols)`` probability array; return it flat.
 
     Raises :class:`RiskMapError` naming ``name``, the first bad cell and its value.
     """
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise RiskMapError(
-            f"{name}={value!r} is not numeric: give probabilities in [0, 1]."
-        ) from None
+    arr = _real_array(name, value)
     if arr.ndim == 0:
         arr = np.full(grid.n_cells, float(arr))
     elif arr.shape == (grid.rows, grid.cols):
@@ -111,8 +131,8 @@ def occupancy_posterior(readings: ArrayLike, prior: ArrayLike) -> NDArray[np.flo
     >>> occupancy_posterior([[0.8, 0.5], [0.8, 0.2]], prior=0.5).round(3).tolist()
     [0.941, 0.2]
     """
-    r = np.asarray(readings, dtype=np.float64)
-    pr = np.asarray(prior, dtype=np.float64)
+    r = _real_array("readings", readings)
+    pr = _real_array("prior", prior)
     if r.ndim == 0:
         raise RiskMapError(
             "readings is a scalar: give an array of shape (k, ...) with one row per reading."
@@ -205,11 +225,10 @@ class RiskMap:
         probability P(S_i) (an adversary is always present and detects with P(S_i)).
         """
         p = as_cell_probabilities("p_kill", p_kill, grid)
+        model = check_choice("model", model, RISK_MODELS, error=RiskMapError)
         if model == "latent":
             return cls(grid, p, 1.0, 0.0, 1.0)
-        if model == "independent":
-            return cls(grid, 1.0, p, 0.0, 1.0)
-        raise RiskMapError(f"model={model!r} is unknown: use one of {RISK_MODELS}.")
+        return cls(grid, 1.0, p, 0.0, 1.0)
 
     @cached_property
     def p_kill_if_threat(self) -> NDArray[np.float64]:
@@ -257,9 +276,7 @@ class RiskMap:
 
     def survival(self, cells: ArrayLike) -> float:
         """Eq. 3: probability that one UAV flying through ``cells`` (each entered once) survives."""
-        idx = np.asarray(cells, dtype=np.int64)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.grid.n_cells):
-            raise RiskMapError(f"cells {idx.tolist()} has ids outside [0, {self.grid.n_cells}).")
+        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None, error=RiskMapError)
         return survival_probability(self.p_kill[idx])
 
     def replace(self, **changes: ArrayLike) -> RiskMap:
@@ -290,11 +307,19 @@ class RiskMap:
                 "with_p_kill needs a 'latent' or 'independent' map: use replace() to set the "
                 "four probabilities of a general map."
             )
-        idx = np.asarray(cells, dtype=np.int64).reshape(-1)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.grid.n_cells):
-            raise RiskMapError(f"cells has ids outside [0, {self.grid.n_cells}).")
+        idx = check_cell_ids(
+            "cells", cells, self.grid.n_cells, ndim=None, error=RiskMapError
+        ).reshape(-1)
+        values = check_probabilities("p_kill", p_kill, error=RiskMapError)
+        try:
+            values = np.broadcast_to(values, idx.shape)
+        except ValueError:
+            raise RiskMapError(
+                f"p_kill has shape {values.shape}: give one value or one per cell of cells "
+                f"({idx.size})."
+            ) from None
         new = np.array(self.p_kill, dtype=np.float64)
-        new[idx] = np.broadcast_to(np.asarray(p_kill, dtype=np.float64), idx.shape)
+        new[idx] = values
         return RiskMap.from_kill_probability(self.grid, new, model)
 
     def __repr__(self) -> str:

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from .grid import Grid
 from .risk import RiskMap
+from .validation import check_cell_ids, check_int, check_probability
 
 __all__ = ["Scenario", "MapEvent", "ScenarioError"]
 
@@ -42,14 +41,13 @@ class MapEvent:
                 "a MapEvent needs exactly one trigger: step=N (a step count) or cell=C "
                 f"(UAV `uav` enters flat cell C); got step={self.step!r}, cell={self.cell!r}."
             )
-        if self.step is not None and (
-            not isinstance(self.step, (int, np.integer)) or self.step < 0
-        ):
-            raise ScenarioError(f"MapEvent step={self.step!r} must be an int >= 0.")
+        if self.step is not None:
+            check_int(
+                "MapEvent step", self.step, lo=0, hint="give a step count >= 0", error=ScenarioError
+            )
         if self.cell is not None:
             self.risk.grid.check_cell("MapEvent cell", self.cell)
-        if not isinstance(self.uav, (int, np.integer)) or self.uav < 0:
-            raise ScenarioError(f"MapEvent uav={self.uav!r} must be an int >= 0 (a UAV index).")
+        check_int("MapEvent uav", self.uav, lo=0, hint="give a UAV index >= 0", error=ScenarioError)
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,27 +95,17 @@ class Scenario:
             raise ScenarioError(
                 f"risk is built on {self.risk.grid!r}, not on the scenario's {self.grid!r}."
             )
-        o = self.grid.cell_of("origin", self.origin)
-        t = self.grid.cell_of("target", self.target)
+        o, t = self.grid.endpoints(self.origin, self.target, error=ScenarioError)
         object.__setattr__(self, "origin", self.grid.row_col(o))
         object.__setattr__(self, "target", self.grid.row_col(t))
-        if o == t:
-            raise ScenarioError(
-                f"origin and target are the same cell {self.origin}: give two different cells."
-            )
-        if (
-            isinstance(self.n_uavs, bool)
-            or not isinstance(self.n_uavs, (int, np.integer))
-            or self.n_uavs < 1
-        ):
-            raise ScenarioError(f"n_uavs={self.n_uavs!r} must be an int >= 1.")
-        if self.time_limit is not None and (
-            isinstance(self.time_limit, bool)
-            or not isinstance(self.time_limit, (int, np.integer))
-            or self.time_limit < 1
-        ):
-            raise ScenarioError(
-                f"time_limit={self.time_limit!r} must be None or an int >= 1 (steps)."
+        check_int("n_uavs", self.n_uavs, lo=1, hint="give the team size", error=ScenarioError)
+        if self.time_limit is not None:
+            check_int(
+                "time_limit",
+                self.time_limit,
+                lo=1,
+                hint="give None or the mission time limit in steps (>= 1)",
+                error=ScenarioError,
             )
         events = tuple(self.events)
         for k, ev in enumerate(events):
@@ -128,19 +116,22 @@ class Scenario:
                     f"events[{k}] has a map on {ev.risk.grid!r}, not on the scenario grid."
                 )
         object.__setattr__(self, "events", events)
-        speed = float(self.threat_speed)
-        if not 0.0 <= speed <= 1.0:
-            raise ScenarioError(
-                f"threat_speed={self.threat_speed!r} must be a probability in [0, 1]."
-            )
+        speed = check_probability(
+            "threat_speed",
+            self.threat_speed,
+            hint="give the probability in [0, 1] that a threat moves each step (0 = static)",
+            error=ScenarioError,
+        )
         object.__setattr__(self, "threat_speed", speed)
-        patrols = tuple(tuple(int(c) for c in route) for route in self.patrols)
+        n = self.grid.n_cells
+        patrols = tuple(
+            tuple(check_cell_ids(f"patrols[{k}]", route, n, error=ScenarioError).tolist())
+            for k, route in enumerate(self.patrols)
+        )
         nb = self.grid.neighbors if patrols else None
         for k, route in enumerate(patrols):
             if len(route) < 1:
                 raise ScenarioError(f"patrols[{k}] is empty: give at least one cell.")
-            for c in route:
-                self.grid.check_cell(f"patrols[{k}] cell", c)
             for a, b in zip(route, route[1:] + route[:1], strict=True):
                 if len(route) > 1 and a != b and b not in nb[a]:
                     raise ScenarioError(

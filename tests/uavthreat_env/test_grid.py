@@ -89,3 +89,44 @@ def test_grid__bad_input(make, match):
     with pytest.raises(GridError, match=match):
         make()
     assert issubclass(GridError, ValueError)
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: SquareGrid(3, 3).neighbor(0, 99), r"direction=99 is out of range.*\[0, 8\)"),
+        (lambda: HexGrid(3, 3).neighbor(0, 6), r"direction=6 is out of range.*\[0, 6\)"),
+        (lambda: SquareGrid(3, 3).neighbor(0, -1), "direction=-1 is out of range"),
+        (lambda: SquareGrid(3, 3).neighbor(0, 1.0), "direction=1.0 is not an integer"),
+        (lambda: SquareGrid(3, 3).neighbor(0.0, 1), "cell=0.0 is not a flat cell id"),
+        (lambda: SquareGrid(3, 3, connectivity=8.0), "connectivity=8.0 is not supported"),
+        (lambda: SquareGrid(3, 3, connectivity=True), "connectivity=True is not supported"),
+        (lambda: SquareGrid(3, 3, cell_size="2"), "cell_size='2' is not a real number"),
+        (lambda: SquareGrid(3, 3, cell_size=float("inf")), "cell_size=inf must be"),
+        (lambda: SquareGrid(True, 3), "rows=True is not a positive integer"),
+        (lambda: SquareGrid(3, 3).endpoints((0, 0), 0), r"same cell \(0, 0\)"),
+        (lambda: SquareGrid(3, 3).endpoints((0, 0), (3, 3)), r"target=\(3, 3\) is outside"),
+    ],
+)
+def test_grid__bad_arguments_raise_grid_error_naming_them(make, match):
+    with pytest.raises(GridError, match=match):
+        make()
+
+
+def test_grid__neighbor_in_every_direction_matches_the_table():
+    for g in GRIDS:
+        for cell in (0, g.n_cells // 2, g.n_cells - 1):
+            got = [g.neighbor(cell, k) for k in range(g.max_degree)]
+            assert got == g.neighbors[cell].tolist()
+
+
+def test_grid__endpoints_accept_pairs_and_flat_ids_and_raise_the_given_error():
+    g = SquareGrid(3, 4)
+    assert g.endpoints((2, 3), 0) == (11, 0)
+    assert g.endpoints(np.int64(5), (0, 1)) == (5, 1)
+
+    class MissionError(ValueError):
+        pass
+
+    with pytest.raises(MissionError, match="same cell"):
+        g.endpoints(5, (1, 1), error=MissionError)

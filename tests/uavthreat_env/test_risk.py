@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uavthreat_env import RiskMap, RiskMapError, SquareGrid, occupancy_posterior
+from uavthreat_env.risk import check_risk_map
 
 
 def eq1_literal(readings, prior):
@@ -146,3 +149,92 @@ def test_riskmap__from_kill_probability_bad_model_and_values():
         RiskMap.from_kill_probability(SquareGrid(2, 2), 0.1, model="both")
     with pytest.raises(RiskMapError, match=r"p_kill at cell 3 \(row 1, col 1\) is 2.0"):
         RiskMap.from_kill_probability(SquareGrid(2, 2), [0, 0, 0, 2.0])
+
+
+# --------------------------------------------------------------------------- argument checks
+GRID_2x2 = SquareGrid(2, 2)
+
+
+@pytest.mark.parametrize(
+    "cells, match",
+    [
+        ([0, 1.7], "cells has entries of type float64"),
+        (np.array([1.0, 2.0]), "floats are not truncated"),
+        ([True, False], "cells has entries of type bool"),
+        ([0, 4], "cell id 4 outside"),
+        ([-1], "cell id -1 outside"),
+    ],
+)
+def test_riskmap__survival_and_with_p_kill_refuse_bad_cell_ids(cells, match):
+    risk = RiskMap.from_kill_probability(GRID_2x2, [0.1, 0.2, 0.3, 0.4])
+    with pytest.raises(RiskMapError, match=match):
+        risk.survival(cells)
+    with pytest.raises(RiskMapError, match=match):
+        risk.with_p_kill(cells, 0.5)
+
+
+def test_riskmap__survival_accepts_numpy_ints_ranges_and_empty():
+    risk = RiskMap.from_kill_probability(GRID_2x2, [0.1, 0.2, 0.3, 0.4])
+    assert risk.survival(np.array([0, 3], dtype=np.int32)) == pytest.approx(0.9 * 0.6)
+    assert risk.survival(range(2)) == pytest.approx(0.9 * 0.8)
+    assert risk.survival(np.int64(1)) == pytest.approx(0.8)
+    assert risk.survival([]) == 1.0
+
+
+@pytest.mark.parametrize(
+    "p_kill, match",
+    [
+        (0.3 + 0.1j, "p_kill has dtype complex128"),
+        (1.5, "outside"),
+        ([0.1, 0.2, 0.3], "p_kill has shape"),
+        ("x", "p_kill has dtype"),
+    ],
+)
+def test_riskmap__with_p_kill_refuses_bad_values(p_kill, match):
+    risk = RiskMap.from_kill_probability(GRID_2x2, 0.1)
+    with pytest.raises(RiskMapError, match=match):
+        risk.with_p_kill([0, 1], p_kill)
+
+
+def test_riskmap__with_p_kill_sets_one_value_per_cell():
+    risk = RiskMap.from_kill_probability(GRID_2x2, 0.1).with_p_kill([3, 0], [0.4, 0.2])
+    assert risk.p_kill.tolist() == pytest.approx([0.2, 0.1, 0.1, 0.4])
+
+
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        (np.array([0.1, 0.2, 0.3, 0.4], dtype=complex), "p_occupied has dtype complex128"),
+        ([0.1, 0.2j, 0.3, 0.4], "p_occupied has dtype complex128"),
+        (np.array([True, False, True, False]), "p_occupied has dtype bool"),
+        (True, "p_occupied has dtype bool"),
+        ([0.1, None, 0.3, 0.4], r"p_occupied at cell 1 \(row 0, col 1\) is nan"),
+    ],
+)
+def test_riskmap__refuses_complex_and_bool_probabilities(values, match):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # refused outright, not converted with a ComplexWarning
+        with pytest.raises(RiskMapError, match=match):
+            RiskMap(GRID_2x2, values, 1.0, 0.0, 1.0)
+
+
+def test_riskmap__from_kill_probability_and_posterior_refuse_complex():
+    with pytest.raises(RiskMapError, match="p_kill has dtype complex"):
+        RiskMap.from_kill_probability(GRID_2x2, [0.1, 0.2, 0.3, 0.4 + 0j])
+    with pytest.raises(RiskMapError, match="readings has dtype complex"):
+        occupancy_posterior([[0.5 + 0.1j]], prior=0.5)
+    with pytest.raises(RiskMapError, match="prior has dtype complex"):
+        occupancy_posterior([[0.5]], prior=0.5 + 0j)
+
+
+def test_check_risk_map__names_the_argument_and_raises_the_given_error():
+    risk = RiskMap.from_kill_probability(GRID_2x2, 0.1)
+    assert check_risk_map(risk) is risk
+    with pytest.raises(RiskMapError, match=r"belief=3 is not a RiskMap"):
+        check_risk_map(3, "belief")
+
+    class PlanError(ValueError):
+        pass
+
+    with pytest.raises(PlanError, match="risk=None is not a RiskMap"):
+        check_risk_map(None, error=PlanError)

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..risk import RiskMap
 from ..scenario import Scenario, ScenarioError
+from ..validation import check_int, check_probability
 from .common import check_model, make_grid, scenario_rng
 
 __all__ = ["barrier"]
@@ -41,15 +42,17 @@ def barrier(
     ((30, 30), (29, 29), (0, 0), True)
     """
     g = make_grid(grid, rows, cols, 1.0)
-    if (
-        isinstance(band_rows, bool)
-        or not isinstance(band_rows, (int, np.integer))
-        or not 1 <= band_rows <= g.rows - 2
-    ):
-        raise ScenarioError(
-            f"band_rows={band_rows!r} must be an int in [1, rows - 2 = {g.rows - 2}]."
-        )
-    if not 0.0 <= p_low <= p_high < 1.0:
+    band_rows = check_int(
+        "band_rows",
+        band_rows,
+        lo=1,
+        hi=g.rows - 2,
+        hint=f"give the band's height in rows, in [1, rows - 2 = {g.rows - 2}]",
+        error=ScenarioError,
+    )
+    p_low = check_probability("p_low", p_low, error=ScenarioError)
+    p_high = check_probability("p_high", p_high, error=ScenarioError)
+    if not p_low <= p_high < 1.0:
         raise ScenarioError(
             f"p_low={p_low!r}, p_high={p_high!r}: give 0 <= p_low <= p_high < 1 (a band of "
             "P(S) = 1 would be impassable)."

@@ -39,6 +39,7 @@ from ..atomic import atomic_write
 from ..grid import GridError, grid_from_spec
 from ..risk import RiskMap, RiskMapError
 from ..scenario import MapEvent, Scenario, ScenarioError
+from ..validation import is_int
 
 __all__ = [
     "save_scenario",
@@ -186,7 +187,7 @@ def _parse_header(text: str, fail: Callable[[str], ScenarioFileError]) -> dict:
     if missing:
         raise fail(f"header lacks the key(s) {missing}.")
     n_maps = header["n_maps"]
-    if isinstance(n_maps, bool) or not isinstance(n_maps, int) or n_maps < 1:
+    if not is_int(n_maps) or n_maps < 1:
         raise fail(f"n_maps={n_maps!r} must be an int >= 1.")
     if not isinstance(header["events"], list) or not isinstance(header["patrols"], list):
         raise fail("header 'events' and 'patrols' must be lists.")
@@ -223,7 +224,7 @@ def _build_scenario(header: dict, data: dict, fail: Callable[[str], ScenarioFile
             if not isinstance(ev, dict) or not {"step", "uav", "cell", "risk"} <= set(ev):
                 raise fail(f"events[{j}]={ev!r} needs the keys step, uav, cell, risk.")
             k = ev["risk"]
-            if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < len(maps):
+            if not is_int(k) or not 0 <= k < len(maps):
                 raise fail(
                     f"events[{j}] refers to map {k!r}; the file holds maps 0..{len(maps) - 1}."
                 )
@@ -253,8 +254,6 @@ def _pair(value: object, name: str, fail: Callable[[str], ScenarioFileError]) ->
 
 
 def _int_list(value: object, name: str, fail: Callable[[str], ScenarioFileError]) -> list[int]:
-    if not isinstance(value, list) or not all(
-        isinstance(v, int) and not isinstance(v, bool) for v in value
-    ):
+    if not isinstance(value, list) or not all(is_int(v) for v in value):
         raise fail(f"{name} entry {value!r} must be a list of ints.")
     return list(value)

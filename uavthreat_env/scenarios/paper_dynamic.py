@@ -28,6 +28,7 @@ import numpy as np
 
 from ..risk import RiskMap
 from ..scenario import MapEvent, Scenario, ScenarioError
+from ..validation import check_choice, is_int
 from .areas import ThreatArea, paint_areas
 from .common import scenario_rng
 from .paper import paper_section8
@@ -56,11 +57,10 @@ def _report_cell(report_cell: object, rows: int, cols: int) -> tuple[int, int]:
         raise ScenarioError(
             f"report_cell={report_cell!r} is not a (row, col) pair: give 1-based ints, e.g. (23, 22)."
         ) from None
-    for v in (r, c):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise ScenarioError(
-                f"report_cell={report_cell!r} is not a (row, col) pair of ints: give 1-based ints, e.g. (23, 22)."
-            )
+    if not (is_int(r) and is_int(c)):
+        raise ScenarioError(
+            f"report_cell={report_cell!r} is not a (row, col) pair of ints: give 1-based ints, e.g. (23, 22)."
+        )
     if not (1 <= r <= rows and 1 <= c <= cols):
         raise ScenarioError(
             f"report_cell={report_cell!r} is outside the {rows}x{cols} map: rows run 1..{rows} and "
@@ -103,8 +103,7 @@ def paper_dynamic(
     >>> sc.name, sc.events[0].step, paper_dynamic(report_cell=(21, 17)).events[0].step
     ('paper-dynamic', 8, 13)
     """
-    if trigger not in TRIGGERS:
-        raise ScenarioError(f"trigger={trigger!r} is unknown: use one of {TRIGGERS}.")
+    check_choice("trigger", trigger, TRIGGERS, error=ScenarioError)
     rng = scenario_rng(seed)
     base = paper_section8(rng, model=model, n_uavs=n_uavs)  # consumes the prior's draws of rng
     grid = base.grid

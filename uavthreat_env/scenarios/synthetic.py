@@ -10,6 +10,7 @@ import numpy as np
 from ..grid import SquareGrid
 from ..risk import RiskMap
 from ..scenario import Scenario, ScenarioError
+from ..validation import check_choice, check_int, check_real
 from .areas import ThreatArea, paint_areas
 from .common import check_model, make_grid, scenario_rng
 
@@ -63,20 +64,13 @@ def random_areas(
         shared by its cells (smooth areas of constant risk).
     """
     g = make_grid(grid, rows, cols, cell_size)
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
-        raise ScenarioError(f"k={k!r} must be an int >= 0 (the number of threat areas).")
-    try:
-        p_max = float(p_max)
-    except (TypeError, ValueError):
-        raise ScenarioError(
-            f"p_max={p_max!r} is not a number: give a probability in (0, 1]."
-        ) from None
+    k = check_int("k", k, lo=0, hint="give the number of threat areas (>= 0)", error=ScenarioError)
+    p_max = check_real("p_max", p_max, hint="give a probability in (0, 1]", error=ScenarioError)
     if not 0.0 < p_max <= 1.0:
         raise ScenarioError(
             f"p_max={p_max!r} must lie in (0, 1]; use walls=True for impassable areas."
         )
-    if texture not in ("cell", "area"):
-        raise ScenarioError(f"texture={texture!r} is unknown: use 'cell' or 'area'.")
+    check_choice("texture", texture, ("cell", "area"), error=ScenarioError)
     rng = scenario_rng(seed)
     xmin, xmax, ymin, ymax = g.extent
     side = min(xmax - xmin, ymax - ymin)
