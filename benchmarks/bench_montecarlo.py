@@ -1,4 +1,4 @@
-"""Mission evaluation speed (issue 4): exact evaluation and Monte Carlo on the §8 map.
+"""Mission evaluation speed: exact evaluation and Monte Carlo on the §8 map.
 
 Prints markdown tables:
 
@@ -22,7 +22,8 @@ import tracemalloc
 import numpy as np
 
 from planners.strategies import team_paths
-from uavthreat_env.evaluation import exact_outcome, monte_carlo
+from uavthreat_env.evaluation import monte_carlo
+from uavthreat_env.exact import exact_outcome
 from uavthreat_env.scenarios import paper_section8
 
 

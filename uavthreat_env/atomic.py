@@ -1,6 +1,6 @@
 """Atomic file writes: a file is either complete or absent, never half written.
 
-Used by the scenario file format (:mod:`uavthreat_env.scenarios`) and by the CLI's outputs
+Used by the scenario file format (:mod:`uavthreat_env.scenarios.files`) and by the CLI's outputs
 (figures, JSON, CSV). The data go to a temporary file in the destination directory, which
 is flushed, synced and then renamed into place with ``os.replace`` (atomic on POSIX and
 Windows within one file system).
