@@ -52,21 +52,23 @@ def _first_bad(grid: Grid | None, mask: NDArray[np.bool_]) -> str:
 
 
 def _real_array(name: str, value: object) -> NDArray[np.float64]:
-    """``value`` as a float64 array; complex, bool, string and object values are refused.
+    """``value`` as a float64 array; complex, bool and text values are refused.
 
-    A complex probability would otherwise lose its imaginary part with only a warning.
+    A complex probability would otherwise lose its imaginary part with only a warning, and
+    ``"0.5"`` would be parsed as a number.
     """
+    not_numeric = RiskMapError(f"{name}={value!r} is not numeric: give probabilities in [0, 1].")
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError):
-        raw = None
-    if raw is None or raw.dtype.kind in "OSUV":
-        try:  # a list of numpy floats is an object array of numbers: let float64 decide
+        raise not_numeric from None
+    if raw.dtype.kind in "SUV":
+        raise not_numeric
+    if raw.dtype.kind == "O":
+        try:  # e.g. a list mixing numbers and None: let float64 decide (None becomes NaN)
             return np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
-            raise RiskMapError(
-                f"{name}={value!r} is not numeric: give probabilities in [0, 1]."
-            ) from None
+            raise not_numeric from None
     if raw.dtype.kind not in "iuf":
         raise RiskMapError(
             f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1]; complex and "

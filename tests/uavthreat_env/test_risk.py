@@ -209,6 +209,9 @@ def test_riskmap__with_p_kill_sets_one_value_per_cell():
         (np.array([True, False, True, False]), "p_occupied has dtype bool"),
         (True, "p_occupied has dtype bool"),
         ([0.1, None, 0.3, 0.4], r"p_occupied at cell 1 \(row 0, col 1\) is nan"),
+        ("0.5", "p_occupied='0.5' is not numeric"),
+        ([0.1, "0.2", 0.3, 0.4], "is not numeric"),
+        ([0.1, [0.2], 0.3, 0.4], "is not numeric"),
     ],
 )
 def test_riskmap__refuses_complex_and_bool_probabilities(values, match):
