@@ -113,6 +113,10 @@ def test_scenarios__paint_areas_overlap_and_errors():
         paint_areas(g, [ThreatArea((1, 1), (0.0, 1))], rng)
     with pytest.raises(ScenarioError, match="shape='star'"):
         paint_areas(g, [ThreatArea((1, 1), (1, 1), shape="star")], rng)
+    with pytest.raises(ScenarioError, match=r"areas\[0\].p_high=True is not a real number"):
+        paint_areas(g, [ThreatArea((1, 1), (1, 1), p_low=0.0, p_high=True)], rng)
+    with pytest.raises(ScenarioError, match=r"areas\[1\].p_low=-0.1 is out of range"):
+        paint_areas(g, [both[0], ThreatArea((1, 1), (1, 1), p_low=-0.1, p_high=0.2)], rng)
 
 
 # -------------------------------------------------------------------- random areas

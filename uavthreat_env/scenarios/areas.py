@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from ..grid import Grid
 from ..scenario import ScenarioError
+from ..validation import check_probability
 
 __all__ = ["ThreatArea", "paint_areas"]
 
@@ -67,7 +68,9 @@ def paint_areas(
     centers = grid.centers
     below_one = np.nextafter(1.0, 0.0)
     for k, area in enumerate(areas):
-        if not 0.0 <= area.p_low <= area.p_high <= 1.0:
+        check_probability(f"areas[{k}].p_low", area.p_low, error=ScenarioError)
+        check_probability(f"areas[{k}].p_high", area.p_high, error=ScenarioError)
+        if not area.p_low <= area.p_high:
             raise ScenarioError(
                 f"areas[{k}] has p_low={area.p_low!r}, p_high={area.p_high!r}: "
                 "give 0 <= p_low <= p_high <= 1."
