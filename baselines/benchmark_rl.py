@@ -1,24 +1,18 @@
-"""``uavthreat benchmark-rl``: random, reference and trained agents side by side (issue 6).
+"""Random, reference and trained agents side by side on the §8 map and held-out random maps.
 
-``uavthreat benchmark-rl --model DIR [--model DIR ...] --out OUT`` evaluates, on the §8 scenario
-(``paper``, with each model's team size) and on held-out random maps (``random-areas`` with map
-seeds ``--eval-seeds``, disjoint from every model's training seeds), the random policy, the
-Bellman-Ford reference (:class:`baselines.reference.ReferencePolicy`, Eq. 6 / §7) and every
-trained model with a matching team size, all through
-:func:`uavthreat_env.evaluation.evaluate_policy` on the same episode seeds.
-
-Each model is evaluated twice: with its most probable action (deterministic, as SB3 evaluates)
-and sampling its action distribution (``(sampled)``; reproducible, from a seeded generator).
-Reported per (mission, policy): P(at least one arrives) and P(all arrive) with 95 % Wilson
-intervals, the mean steps flown per UAV with a 95 % t interval over ``--batches`` batch means
-(independent batches of episodes, or of maps), and P(>= 1) as a fraction of the reference's.
-Writes ``OUT/benchmark_rl.md`` (the markdown table), ``OUT/benchmark_rl.json`` and
-``OUT/benchmark_rl.png`` (P(>= 1) per mission and policy, with the intervals).
+:func:`benchmark` evaluates, on the §8 scenario (``paper``, with each model's team size) and on
+held-out random maps (``random-areas`` with map seeds disjoint from every model's training
+seeds), the random policy, the Bellman-Ford reference (:class:`baselines.reference.ReferencePolicy`,
+Eq. 6 / §7) and every trained model with a matching team size, all through
+:func:`uavthreat_env.evaluation.evaluate_policy` on the same episode seeds, and returns the rows
+of the table (P(>= 1) and P(all) with 95 % Wilson intervals, mean steps with a 95 % t interval
+over independent batches, P(>= 1) as a fraction of the reference's). The figure is
+:func:`baselines.figures.plot_benchmark_rl`; the command ``uavthreat benchmark-rl`` is
+:mod:`baselines.commands.benchmark_rl`.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import replace
 from typing import Any
@@ -27,9 +21,9 @@ import numpy as np
 
 from uavthreat_env.evaluation import MissionReport
 
-from .cli_common import markdown_table, positive_int, prepare_out_dir, write_json
+from .figures import plot_benchmark_rl
 
-__all__ = ["add_parser", "run", "benchmark", "evaluate_batches", "DEFAULT_EVAL_SEEDS"]
+__all__ = ["benchmark", "evaluate_batches", "figure", "DEFAULT_EVAL_SEEDS"]
 
 #: Held-out random maps (far from the training ranges of bench_rl.py, 0:100000).
 DEFAULT_EVAL_SEEDS = (1_000_000, 1_000_050)
@@ -187,119 +181,5 @@ def benchmark(
     return rows
 
 
-def figure(rows: list[dict[str, Any]], path: Any) -> None:
-    """Grouped bars of P(>= 1) with 95 % intervals, one group per mission."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from uavthreat_env.atomic import atomic_write
-
-    missions = list(dict.fromkeys(r["mission"] for r in rows))
-    policies = list(dict.fromkeys(r["policy"] for r in rows))
-    fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(missions)), 4))
-    width = 0.8 / max(len(policies), 1)
-    for p_i, pol in enumerate(policies):
-        xs, ys, err = [], [], [[], []]
-        for m_i, mis in enumerate(missions):
-            for r in rows:
-                if r["mission"] == mis and r["policy"] == pol:
-                    lo, hi = (float(v) for v in r["P(>=1) 95%"].strip("[]").split(","))
-                    xs.append(m_i + p_i * width)
-                    ys.append(r["P(>=1)"])
-                    err[0].append(max(r["P(>=1)"] - lo, 0.0))
-                    err[1].append(max(hi - r["P(>=1)"], 0.0))
-        ax.bar(xs, ys, width, yerr=err, capsize=3, label=pol)
-    ax.set_xticks([i + 0.4 - width / 2 for i in range(len(missions))])
-    ax.set_xticklabels(missions, fontsize=8)
-    ax.set_ylabel("P(at least one UAV arrives)")
-    ax.set_ylim(0, 1.05)
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=100)
-    plt.close(fig)
-
-
-def _seed_range(text: str) -> tuple[int, int]:
-    from .train import seed_range
-
-    return seed_range(text)
-
-
-def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "benchmark-rl",
-        help="random, reference and trained agents on the §8 map and held-out random maps",
-        description=(
-            "Evaluate the random policy, the Bellman-Ford reference and trained models (from "
-            "'uavthreat train') on the §8 scenario and on held-out random maps; write a "
-            "markdown table, a JSON file and a figure to --out."
-        ),
-    )
-    p.add_argument(
-        "--model",
-        dest="models",
-        action="append",
-        default=[],
-        metavar="DIR",
-        help="a training run (DIR or DIR/model.zip), repeatable",
-    )
-    p.add_argument(
-        "--name",
-        dest="names",
-        action="append",
-        default=[],
-        help="label of each --model in the table (same order)",
-    )
-    p.add_argument("--episodes", type=positive_int, default=200)
-    p.add_argument(
-        "--batches",
-        type=positive_int,
-        default=10,
-        help="independent batches for the interval of the mean steps",
-    )
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--eval-seeds", type=_seed_range, default=DEFAULT_EVAL_SEEDS, metavar="LO:HI")
-    p.add_argument(
-        "--no-sampled",
-        action="store_true",
-        help="only the deterministic evaluation of the models (no sampled rows)",
-    )
-    p.add_argument("--out", required=True)
-
-
-def run(args: argparse.Namespace) -> int:
-    if not args.models:
-        raise ValueError("no --model given: pass at least one training run (DIR/model.zip).")
-    if args.names and len(args.names) != len(args.models):
-        raise ValueError(
-            f"{len(args.names)} --name for {len(args.models)} --model: give one name per model or none."
-        )
-    if args.seed < 0:
-        raise ValueError(f"--seed {args.seed} is negative: give a seed >= 0.")
-    out = prepare_out_dir(args.out)
-    rows = benchmark(
-        args.models,
-        args.episodes,
-        args.batches,
-        args.seed,
-        args.eval_seeds,
-        args.names or None,
-        sampled=not args.no_sampled,
-    )
-    table = markdown_table(rows)
-    from uavthreat_env.atomic import write_text_atomic
-
-    write_text_atomic(out / "benchmark_rl.md", table + "\n")
-    write_json(
-        out / "benchmark_rl.json",
-        [
-            {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
-            for r in rows
-        ],
-    )
-    figure(rows, out / "benchmark_rl.png")
-    print(table)
-    return 0
+#: The benchmark's figure, :func:`baselines.figures.plot_benchmark_rl` (its former name here).
+figure = plot_benchmark_rl

@@ -1,6 +1,6 @@
 """The ``uavthreat`` command line: ``uavthreat <command> [options]``.
 
-Each command lives in its own module exposing ``add_parser(subparsers) -> None`` (which adds
+Each command lives in its own module (:mod:`baselines.commands`) exposing ``add_parser(subparsers) -> None`` (which adds
 one subparser) and ``run(args) -> int`` (the exit code). :data:`COMMANDS` lists those modules
 by import name; adding a command is one line there. Modules are imported when the parser is
 built, so a command module should import heavy dependencies (torch, ...) inside ``run``.
@@ -22,13 +22,13 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: Subcommand modules, in the order ``uavthreat --help`` lists them.
 COMMANDS: list[str] = [
-    "baselines.plan_cmd",
-    "baselines.demo",
-    "baselines.compare",
-    "baselines.sweep",
+    "baselines.commands.plan",
+    "baselines.commands.demo",
+    "baselines.commands.compare",
+    "baselines.commands.sweep",
     "baselines.train",
-    "baselines.evaluate_cmd",
-    "baselines.benchmark_rl",
+    "baselines.commands.evaluate",
+    "baselines.commands.benchmark_rl",
 ]
 
 

@@ -1,6 +1,6 @@
 """Pieces shared by the ``uavthreat`` subcommands: scenario options, argument types, outputs.
 
-Every subcommand module (``plan_cmd``, ``demo``, ``compare``, ...) uses these so that
+Every subcommand module (:mod:`baselines.commands`: ``plan``, ``demo``, ``compare``, ...) uses these so that
 ``--scenario`` means the same everywhere: a registered name (``paper``, ``random-areas``,
 ``tiny``, ...) or the path of a ``.npz`` scenario file, with ``--set KEY=VALUE`` and
 ``--seed`` as factory parameters.

@@ -1,39 +1,41 @@
-"""``uavthreat demo``: the paper's §8 results re-made, as figures and a summary table.
+"""The paper's §8 results re-made, as figures and a summary table (``uavthreat demo``).
 
 The demo is a list of steps, :data:`DEMO_STEPS`. A step is a function
 ``step(out_dir: pathlib.Path, seed: int) -> list[DemoSection]`` that writes its files into
-``out_dir`` and returns sections for the summary; later issues add theirs (the strategy
-comparison, the dynamic Figures 6.7/6.8) with one line each. ``summary.md`` gets one heading
-and table per section, ``summary.csv`` every row with its section's title.
+``out_dir`` and returns sections for the summary: the §8 static examples (here), the strategy
+comparison (:func:`baselines.compare.compare_demo_step`), the dynamic Figures 6.7/6.8
+(:func:`baselines.demo_dynamic.dynamic_demo_step`) and turn-limited flight
+(:func:`baselines.demo_turns.turns_demo_step`). The steps share only
+:mod:`baselines.demo_section`, so this module composes them without an import cycle.
+:func:`run_demo` writes ``summary.md`` (one heading and table per section) and ``summary.csv``
+(every row with its section's title). The command is :mod:`baselines.commands.demo`.
 """
 
 from __future__ import annotations
 
-import argparse
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 
 from uavthreat_env.atomic import write_text_atomic
 from uavthreat_env.scenarios import paper_section8
 
 from .cli_common import markdown_table, prepare_out_dir, write_csv
+from .compare import compare_demo_step
 from .demo_dynamic import dynamic_demo_step
+from .demo_section import FIG65_TIE_BREAK_C, DemoSection
+from .demo_turns import turns_demo_step
 from .figures import plot_plan
-from .plan_cmd import plan_scenario, summary_rows
+from .planning import plan_scenario, summary_rows
 
-__all__ = ["DemoSection", "DEMO_STEPS", "static_examples", "run_demo", "add_parser", "run"]
-
-
-@dataclass(frozen=True)
-class DemoSection:
-    """One part of the demo summary: a title, table rows, files written and a note."""
-
-    title: str
-    rows: list[dict] = field(default_factory=list)
-    files: list[str] = field(default_factory=list)  # names relative to the demo directory
-    notes: str = ""
+__all__ = [
+    "DemoSection",
+    "DEMO_STEPS",
+    "FIG65_TIE_BREAK_C",
+    "TEAM_C",
+    "TEAM_PENALTY",
+    "static_examples",
+    "run_demo",
+]
 
 
 # The §8 static examples. Figure 6.9 gives no c: with c = 0 every zero-risk path ties with
@@ -41,10 +43,7 @@ class DemoSection:
 # makes them the short, distinct routes the figure shows. The penalty is in link-weight units.
 TEAM_C = 0.1
 TEAM_PENALTY = 1.0
-# Figure 6.5 (Eq. 6, c = 0) has the same tie: among the many zero-risk routes the planner's
-# choice is arbitrary (it may hug the map edges). A per-move cost far below any risk weight
-# on the map picks the shortest of the safest routes without changing their risk.
-FIG65_TIE_BREAK_C = 1e-3
+# Figure 6.5 (Eq. 6, c = 0) has the same tie, broken by FIG65_TIE_BREAK_C (demo_section.py).
 
 
 def static_examples(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
@@ -86,15 +85,13 @@ def static_examples(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
     return [DemoSection("§8 static examples (Figures 6.5, 6.6, 6.9)", rows, files, notes)]
 
 
-#: The demo, in order. Later issues append their steps here.
-DEMO_STEPS: list[Callable[[FilePath, int], list[DemoSection]]] = [static_examples]
-DEMO_STEPS.append(
-    __import__("baselines.compare", fromlist=["compare_demo_step"]).compare_demo_step
-)  # issue 4
-DEMO_STEPS.append(dynamic_demo_step)  # issue 5: Figures 6.7, 6.8
-DEMO_STEPS.append(
-    __import__("baselines.demo_turns", fromlist=["turns_demo_step"]).turns_demo_step
-)  # issue 7
+#: The demo, in order: a new step is one more entry.
+DEMO_STEPS: list[Callable[[FilePath, int], list[DemoSection]]] = [
+    static_examples,  # Figures 6.5, 6.6, 6.9
+    compare_demo_step,  # team strategies (§7, §9)
+    dynamic_demo_step,  # Figures 6.7, 6.8
+    turns_demo_step,  # turn-limited flight (§6.2, §9)
+]
 
 
 def run_demo(out: str | FilePath, seed: int = 0, steps: list | None = None) -> list[DemoSection]:
@@ -118,33 +115,3 @@ def run_demo(out: str | FilePath, seed: int = 0, steps: list | None = None) -> l
         [{"section": sec.title, **row} for sec in sections for row in sec.rows],
     )
     return sections
-
-
-# ------------------------------------------------------------------------------ CLI
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "demo",
-        help="re-make the paper's §8 figures and a summary table",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument(
-        "--out", default="runs/demo", metavar="DIR", help="output directory (default runs/demo)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="seed of the §8 map (default 0)")
-
-
-def run(args: argparse.Namespace) -> int:
-    if args.seed < 0:
-        raise ValueError(f"--seed {args.seed} must be >= 0.")
-    t0 = time.perf_counter()
-    sections = run_demo(args.out, args.seed)
-    for sec in sections:
-        print(f"## {sec.title}\n")
-        if sec.rows:
-            print(markdown_table(sec.rows) + "\n")
-    out = FilePath(args.out)
-    print(
-        f"wrote {', '.join(f for sec in sections for f in sec.files)}, summary.md, summary.csv to {out} in {time.perf_counter() - t0:.1f} s"
-    )
-    return 0

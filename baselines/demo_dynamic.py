@@ -21,6 +21,7 @@ from uavthreat_env.env import parallel_env
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios_dynamic import REPORT_CELLS, paper_dynamic
 
+from .demo_section import FIG65_TIE_BREAK_C, DemoSection
 from .figures import plot_plan
 from .reference import ReferencePolicy
 
@@ -98,11 +99,8 @@ def _survival(scenario: Scenario, cells: NDArray[np.int64], step: int | None) ->
     return scenario.risk.survival(cells[: step + 1]) * new.survival(cells[step + 1 :])
 
 
-def dynamic_demo_step(out_dir: FilePath, seed: int = 0) -> list:
+def dynamic_demo_step(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
     """Figures 6.7 and 6.8: ``fig6_7.png``, ``fig6_8.png`` and one summary row per case."""
-    # the demo imports this module: import from it at call time
-    from .demo import FIG65_TIE_BREAK_C, DemoSection
-
     rows: list[dict] = []
     files: list[str] = []
     for stem, paper_cell in REPORT_CELLS.items():

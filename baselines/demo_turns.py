@@ -1,4 +1,4 @@
-"""Demo step: free vs turn-limited paths on the §8 map (issue 7, part 3; paper §6.2, §9).
+"""Demo step: free vs turn-limited paths on the §8 map (turn-limited kinematics; paper §6.2, §9).
 
 Writes ``fig_turns.png`` (both paths and their §6.2 refined curves) and returns one summary
 section: per path its survival (Eq. 3), cost (Eq. 7), refined length [m], number of heading
@@ -17,7 +17,7 @@ from planners.refine import max_r_min, refine_path
 from uavthreat_env.scenarios import paper_section8
 from uavthreat_env.sim import BatchSim, heading_toward, paths_to_actions
 
-from .demo import DemoSection
+from .demo_section import DemoSection
 from .figures import plot_plan
 
 __all__ = ["turns_demo_step", "TURNS_C", "FLOWN_EPISODES"]
@@ -82,4 +82,4 @@ def turns_demo_step(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
         "sharp (not flyable). Survival is Eq. 3 of the plan; 'flown arrival' is the fraction of "
         f"{FLOWN_EPISODES:,} simulated episodes (its own kinematics) that arrived."
     )
-    return [DemoSection("Turn-limited flight (issue 7)", rows, ["fig_turns.png"], notes)]
+    return [DemoSection("Turn-limited flight (§6.2, §9)", rows, ["fig_turns.png"], notes)]

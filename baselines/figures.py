@@ -1,10 +1,13 @@
-"""Figures in the style of the paper's §8 plots (Figures 6.5, 6.6 and 6.9).
+"""Every figure of the project: the paper's §8 plots (Figures 6.5-6.9) and the experiments'.
 
 A grayscale map in which darker cells have a higher P(S_i), the origin and the target
 (marked ``*`` as in the paper), each vehicle's polygonal path (§6.1) and refined curve (§6.2)
 drawn solid, dashed and dotted for vehicles 1, 2 and 3 (Figure 6.9). Hex grids are drawn as
 hexagons. Drawing lives here, in ``baselines``, so that the planners and the environment
-never plot.
+never plot. Besides :func:`plot_plan` (maps with paths, the demo's figures) it holds the
+figures of the experiments: :func:`plot_comparison` (``uavthreat compare``), :func:`plot_sweep`
+(``uavthreat sweep``), :func:`plot_benchmark_rl` (``uavthreat benchmark-rl``) and
+:func:`plot_convergence` (the asynchronous Bellman-Ford of :mod:`planners.distributed`, §5.2).
 
 The figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas: no pyplot
 state, no window, nothing shown; :func:`plot_plan` writes a PNG when given ``out``.
@@ -12,8 +15,10 @@ state, no window, nothing shown; :func:`plot_plan` writes a PNG when given ``out
 
 from __future__ import annotations
 
+import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -21,14 +26,28 @@ from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from planners.distributed import AsyncBellmanFordResult
 from planners.path import Path
 from planners.refine import RefinedPath, polygonal_path
 from uavthreat_env.atomic import atomic_write
+from uavthreat_env.evaluation import wilson_interval
 from uavthreat_env.grid import Grid, HexGrid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.scenario import Scenario
 
-__all__ = ["plot_plan", "save_figure", "LINESTYLES", "COLORS"]
+if TYPE_CHECKING:  # annotations only: strategy_eval does not import figures, nor figures it
+    from .strategy_eval import StrategyResult
+
+__all__ = [
+    "plot_plan",
+    "plot_comparison",
+    "plot_sweep",
+    "plot_benchmark_rl",
+    "plot_convergence",
+    "save_figure",
+    "LINESTYLES",
+    "COLORS",
+]
 
 #: Line style of vehicle k (Figure 6.9: solid, dashed, dotted for vehicles 1, 2, 3).
 LINESTYLES = ("-", "--", ":", "-.")
@@ -248,6 +267,229 @@ def plot_plan(
     if out is not None:
         save_figure(fig, out, dpi=dpi)
     return fig
+
+
+# ------------------------------------------------------------------ experiment figures
+def plot_comparison(
+    scenario: Scenario,
+    results: Sequence[StrategyResult],
+    k: int,
+    out=None,
+    title: str | None = None,
+) -> Figure:
+    """The map with every strategy's paths (left) and the outcome distributions (right).
+
+    Bars: Monte Carlo (with per-bar 95% Wilson intervals), or the exact distribution where no
+    episodes were flown; black ticks: exact (absent on a map that changes during the flight).
+    """
+    ok = [r for r in results if r.paths is not None]
+    fig = Figure(figsize=(12.5, 5.5))
+    FigureCanvasAgg(fig)
+    ax_map, ax_bar = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.0, 1.1]})
+    grid = scenario.grid
+    mappable = _draw_map(ax_map, grid, scenario.risk.p_kill)
+    fig.colorbar(mappable, ax=ax_map, fraction=0.046, pad=0.02, label="P(S)")
+    styles = ("-", "--", ":", "-.")
+    jitter = 0.12 * float(np.min(grid.step_lengths))  # [m] so that shared paths stay visible
+    for i, r in enumerate(ok):
+        colour = COLORS[i % len(COLORS)]
+        offset = (i - (len(ok) - 1) / 2.0) * jitter
+        for u, p in enumerate(r.paths):
+            xy = grid.centers[p.cells] + offset
+            ax_map.plot(
+                xy[:, 0],
+                xy[:, 1],
+                styles[u % len(styles)],
+                color=colour,
+                lw=1.4,
+                label=r.strategy if u == 0 else None,
+            )
+    o, t = grid.centers[scenario.origin_cell], grid.centers[scenario.target_cell]
+    ax_map.plot(*o, "o", color="black", ms=6)
+    ax_map.plot(*t, "*", color="black", ms=12)
+    ax_map.legend(loc="lower right", fontsize=8, framealpha=0.85)
+    ax_map.set_title("paths (line style = UAV)")
+    m = len(ok[0].paths) if ok else 0
+    width = 0.8 / max(len(ok), 1)
+    j = np.arange(m + 1)
+    for i, r in enumerate(ok):
+        rep = r.monte_carlo or r.exact
+        if rep is None:  # a changing map flown with no episodes: nothing to draw
+            continue
+        x = j - 0.4 + width * (i + 0.5)
+        yerr = None
+        if r.monte_carlo is not None:
+            # 95% interval of each P(exactly j) from its own count (Wilson)
+            ci = np.array([wilson_interval(int(c), rep.episodes) for c in rep.counts])
+            yerr = np.abs(ci.T - rep.distribution)
+        ax_bar.bar(
+            x,
+            rep.distribution,
+            width,
+            yerr=yerr,
+            color=COLORS[i % len(COLORS)],
+            label=r.strategy,
+            capsize=2,
+        )
+        if r.exact is not None:
+            ax_bar.plot(x, r.exact.distribution, "k_", ms=8)
+    ax_bar.set_xticks(j)
+    ax_bar.set_xlabel("UAVs that arrive")
+    ax_bar.set_ylabel("probability (bars: Monte Carlo, black ticks: exact)")
+    ax_bar.set_title(f"outcome distribution (mission: at least {k} of {m})")
+    if ax_bar.get_legend_handles_labels()[0]:
+        ax_bar.legend(fontsize=8)
+    fig.suptitle(title or f"{scenario.name}: {m} UAVs, model {scenario.risk.model}")
+    fig.tight_layout()
+    if out is not None:
+        save_figure(fig, out)
+    return fig
+
+
+def plot_sweep(cells: Sequence[Any], records: Mapping[str, Mapping[str, Any]], out=None) -> Figure:
+    """P(>= k) by strategy across maps, with 95% Wilson intervals; one panel per (model, m, k).
+
+    ``cells`` are :class:`baselines.sweep.SweepCell` and ``records`` their results by cell id
+    (:func:`baselines.sweep.run_sweep`). Dots: Monte Carlo with its interval; crosses: exact.
+    Cells without a result (no paths, failed, not run yet) leave a gap.
+    """
+    groups: dict[tuple, list[Any]] = {}
+    for c in cells:
+        groups.setdefault((c.model, c.n_uavs, c.k, c.episodes), []).append(c)
+    n = max(len(groups), 1)
+    ncols = min(n, 2)
+    nrows = math.ceil(n / ncols)
+    fig = Figure(figsize=(6.5 * ncols, 3.8 * nrows))
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    for ax, ((model, m, k, episodes), group) in zip(axes, groups.items(), strict=False):
+        maps = list(dict.fromkeys(c.map_label for c in group))
+        strategies = list(dict.fromkeys(c.strategy for c in group))
+        width = 0.8 / max(len(strategies), 1)
+        for si, strategy in enumerate(strategies):
+            colour = COLORS[si % len(COLORS)]
+            xs, ys, lo, hi, xe, ye = [], [], [], [], [], []
+            for c in group:
+                if c.strategy != strategy:
+                    continue
+                rec = records.get(c.cell_id)
+                if rec is None or rec.get("status") != "ok":
+                    continue
+                x = maps.index(c.map_label) - 0.4 + width * (si + 0.5)
+                mc, ex = rec.get("monte_carlo"), rec.get("exact")
+                if mc:
+                    p = mc["p_at_least"][str(k)]
+                    a, b = mc["interval_95"][str(k)]
+                    xs.append(x)
+                    ys.append(p)
+                    lo.append(max(p - a, 0.0))  # rounding may put p a hair outside
+                    hi.append(max(b - p, 0.0))
+                if ex:
+                    xe.append(x)
+                    ye.append(ex["p_at_least"][str(k)])
+            if xs:
+                ax.errorbar(
+                    xs, ys, yerr=[lo, hi], fmt="o", ms=4, capsize=2, color=colour, label=strategy
+                )
+            if xe:
+                ax.plot(xe, ye, "x", color=colour, ms=6, label=None if xs else strategy)
+        ax.set_xticks(range(len(maps)))
+        ax.set_xticklabels(maps, rotation=30, ha="right", fontsize=7)
+        ax.set_ylabel(f"P(at least {k} of {m} arrive)")
+        ax.set_title(f"{model}, m = {m}, k = {k}, {episodes} episodes", fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:  # empty when no cell of the panel has a result
+            ax.legend(fontsize=7)
+    for ax in axes[len(groups) :]:
+        ax.set_visible(False)
+    fig.suptitle("sweep: dots Monte Carlo with 95% Wilson interval, crosses exact")
+    fig.tight_layout()
+    if out is not None:
+        save_figure(fig, out)
+    return fig
+
+
+def plot_benchmark_rl(rows: Sequence[Mapping[str, Any]], out: str | os.PathLike) -> Figure:
+    """Grouped bars of P(>= 1) with 95% intervals, one group per mission (``uavthreat benchmark-rl``).
+
+    ``rows`` are those of :func:`baselines.benchmark_rl.benchmark`; the PNG goes to ``out``.
+    """
+    missions = list(dict.fromkeys(r["mission"] for r in rows))
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    fig = Figure(figsize=(max(6, 2.2 * len(missions)), 4))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    width = 0.8 / max(len(policies), 1)
+    for p_i, pol in enumerate(policies):
+        xs, ys, err = [], [], [[], []]
+        for m_i, mis in enumerate(missions):
+            for r in rows:
+                if r["mission"] == mis and r["policy"] == pol:
+                    lo, hi = (float(v) for v in r["P(>=1) 95%"].strip("[]").split(","))
+                    xs.append(m_i + p_i * width)
+                    ys.append(r["P(>=1)"])
+                    err[0].append(max(r["P(>=1)"] - lo, 0.0))
+                    err[1].append(max(hi - r["P(>=1)"], 0.0))
+        ax.bar(xs, ys, width, yerr=err, capsize=3, label=pol)
+    ax.set_xticks([i + 0.4 - width / 2 for i in range(len(missions))])
+    ax.set_xticklabels(missions, fontsize=8)
+    ax.set_ylabel("P(at least one UAV arrives)")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    save_figure(fig, out, dpi=100)
+    return fig
+
+
+def plot_convergence(
+    result: AsyncBellmanFordResult, path: str | os.PathLike, title: str | None = None
+) -> str:
+    """Save a PNG of the convergence of an asynchronous Bellman-Ford run (§5.2).
+
+    ``max |D - D*|`` (Eq. 8 labels against the cold labels of the weights in force) and the
+    number of labels not yet exact over simulated time, with the map changes and the
+    convergence time marked.
+
+    Parameters
+    ----------
+    result : planners.distributed.AsyncBellmanFordResult
+    path : str
+        Output file (PNG), written atomically.
+    title : str, optional
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
+    if not isinstance(result, AsyncBellmanFordResult):
+        raise ValueError(
+            f"result={result!r} is not an AsyncBellmanFordResult from simulate_async_bellman_ford."
+        )
+    fig = Figure(figsize=(7.0, 4.0))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    t = result.trace_time
+    err = np.where(result.trace_max_error > 0, result.trace_max_error, np.nan)
+    ax.semilogy(t, err, color="C0", label=r"max $|D_i - D^*_i|$ (finite labels)")
+    ax.set_xlabel("simulated time")
+    ax.set_ylabel(r"max $|D - D^*|$")
+    ax2 = ax.twinx()
+    ax2.plot(t, result.trace_wrong, color="C1", label="labels not yet exact")
+    ax2.set_ylabel("labels not yet exact")
+    for k, tc in enumerate(result.change_times):
+        ax.axvline(tc, color="0.5", ls="--", lw=1, label="map change" if k == 0 else None)
+    ax.axvline(result.converge_time, color="C2", ls=":", lw=1.5, label="converged")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="upper right", fontsize=8)
+    ax.set_title(
+        title
+        or f"Asynchronous Bellman-Ford (§5.2): {result.messages} messages, {result.updates} updates"
+    )
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    return path if isinstance(path, str) else os.fspath(path)
 
 
 def _is_cell(where: object) -> bool:

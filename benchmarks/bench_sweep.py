@@ -1,4 +1,4 @@
-"""Sweep throughput: cells/s and Monte Carlo episodes/s with 1 and 2 local workers (issue 8).
+"""Sweep throughput: cells/s and Monte Carlo episodes/s with 1 and 2 local workers.
 
 Runs one grid (random-areas maps x strategies, 3 UAVs, latent model) through
 :func:`baselines.sweep.run_sweep` with each backend and worker count, every run into a fresh

@@ -21,7 +21,8 @@ The run is an event-driven simulation (a heap of message arrival, wake-up and ch
 compiled with numba, reproducible from a seed, and fast enough for grids of ~100x100 cells.
 It reports the number of messages, the number of label updates and the simulated time to
 converge, and samples ``max_i |D_i - D*_i|`` over time against the cold labels ``D*`` of the
-weights in force (:func:`planners.cost_to_go`), for :func:`plot_convergence`.
+weights in force (:func:`planners.cost_to_go`); planners never plot: the convergence figure
+is ``baselines.figures.plot_convergence``.
 
 Assumptions of §5.2 this relies on
 ----------------------------------
@@ -73,7 +74,7 @@ from uavthreat_env.risk import RiskMap
 from .bellman_ford import cost_to_go
 from .weights import check_c, link_weights
 
-__all__ = ["MapChange", "AsyncBellmanFordResult", "simulate_async_bellman_ford", "plot_convergence"]
+__all__ = ["MapChange", "AsyncBellmanFordResult", "simulate_async_bellman_ford"]
 
 # Event kinds, in the order they are handled at equal times.
 _EV_CHANGE, _EV_MESSAGE, _EV_WAKE = 0, 1, 2
@@ -586,52 +587,3 @@ def simulate_async_bellman_ford(
         trace_max_error=tr_err[:k].copy(),
         trace_wrong=tr_wrong[:k].copy(),
     )
-
-
-def plot_convergence(result: AsyncBellmanFordResult, path: str, title: str | None = None) -> str:
-    """Save a PNG of the convergence of a run: ``max |D - D*|`` and wrong labels over time.
-
-    Parameters
-    ----------
-    result : AsyncBellmanFordResult
-    path : str
-        Output file (PNG).
-    title : str, optional
-
-    Returns
-    -------
-    str
-        ``path``.
-    """
-    if not isinstance(result, AsyncBellmanFordResult):
-        raise ValueError(
-            f"result={result!r} is not an AsyncBellmanFordResult from simulate_async_bellman_ford."
-        )
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only, no display
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.0, 4.0))
-    t = result.trace_time
-    err = np.where(result.trace_max_error > 0, result.trace_max_error, np.nan)
-    ax.semilogy(t, err, color="C0", label=r"max $|D_i - D^*_i|$ (finite labels)")
-    ax.set_xlabel("simulated time")
-    ax.set_ylabel(r"max $|D - D^*|$")
-    ax2 = ax.twinx()
-    ax2.plot(t, result.trace_wrong, color="C1", label="labels not yet exact")
-    ax2.set_ylabel("labels not yet exact")
-    for k, tc in enumerate(result.change_times):
-        ax.axvline(tc, color="0.5", ls="--", lw=1, label="map change" if k == 0 else None)
-    ax.axvline(result.converge_time, color="C2", ls=":", lw=1.5, label="converged")
-    lines = ax.get_legend_handles_labels()
-    lines2 = ax2.get_legend_handles_labels()
-    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="upper right", fontsize=8)
-    ax.set_title(
-        title
-        or f"Asynchronous Bellman-Ford (§5.2): {result.messages} messages, {result.updates} updates"
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path

@@ -1,4 +1,4 @@
-"""The reference policy under turn-limited kinematics (issue 7, part 2): it plans with the
+"""The reference policy under turn-limited kinematics: it plans with the
 heading-aware planner from each UAV's heading and flies relative actions."""
 
 from __future__ import annotations

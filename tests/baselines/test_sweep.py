@@ -435,7 +435,7 @@ def test_sweep__cli_failure_exit_code(tmp_path, capsys, monkeypatch):
     def broken(cell):
         raise RuntimeError("no luck")
 
-    monkeypatch.setattr(sweep, "run_cell", broken)
+    monkeypatch.setattr(sweep.runners, "run_cell", broken)  # the default task of run_sweep
     code = main(
         ["sweep", "--config", str(path), "--local", "--out", str(tmp_path / "o"), "--quiet"]
     )

@@ -15,7 +15,6 @@ from planners import cost_to_go, link_weights
 from planners.distributed import (
     AsyncBellmanFordResult,
     MapChange,
-    plot_convergence,
     simulate_async_bellman_ford,
 )
 from tests.oracles import oracle_cost_to_go
@@ -145,16 +144,6 @@ def test_distributed__long_trace_is_thinned_not_cut():
     assert len(r.trace_time) <= 4096
     assert r.trace_time[-1] >= r.converge_time
     assert np.all(np.diff(r.trace_time) > 0)
-
-
-def test_distributed__plot_is_written(tmp_path):
-    risk = RiskMap.from_kill_probability(SquareGrid(8, 8), 0.1)
-    r = simulate_async_bellman_ford(risk, 0, 0.1, [MapChange(30.0, [9, 10], 0.9)], seed=0)
-    out = plot_convergence(r, str(tmp_path / "conv.png"))
-    data = (tmp_path / "conv.png").read_bytes()
-    assert out.endswith("conv.png") and data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
-    with pytest.raises(ValueError, match="result="):
-        plot_convergence("run", str(tmp_path / "x.png"))
 
 
 def test_distributed__docstring_example_runs():

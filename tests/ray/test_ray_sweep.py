@@ -133,12 +133,12 @@ def test_ray_sweep__failures_after_retries_are_reported(tmp_path, ray_local):
 
 
 def test_ray_sweep__task_error_type_is_unwrapped(ray_local):
-    # _failure reports the task's own exception, not Ray's wrapper around it
+    # failure_record reports the task's own exception, not Ray's wrapper around it
     cell = expand_cells(parse_config(CONFIG))[0]
     try:
         ray.get(ray.remote(max_retries=0)(failing_task).remote(cell.strategy, cell))
     except RayTaskError as exc:
-        fail = sweep._failure(cell, exc, 1)
+        fail = sweep.failure_record(cell, exc, 1)
     assert fail["error"] == "RuntimeError: broken evaluator"
 
 

@@ -1,0 +1,195 @@
+"""The cells of a sweep: one evaluation each, with a stable id and its own Monte Carlo seed.
+
+:func:`expand_cells` lists the grid of a :class:`~baselines.sweep.config.SweepConfig`;
+:func:`run_cell` evaluates one cell with :func:`baselines.strategy_eval.evaluate_strategy` (the
+evaluation ``uavthreat compare`` uses too) and returns its JSON-ready record.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import socket
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from uavthreat_env.scenario import Scenario
+from uavthreat_env.scenarios import make_scenario
+
+from ..strategy_eval import evaluate_strategy, shared_cells
+from .config import SweepConfig, SweepConfigError
+
+__all__ = [
+    "SweepCell",
+    "build_cell_scenario",
+    "derive_seed",
+    "expand_cells",
+    "run_cell",
+    "worker_name",
+]
+
+
+@dataclass(frozen=True)
+class SweepCell:
+    """One evaluation of the grid: a map, a strategy, a team size, a mission and a budget.
+
+    ``mc_seed`` is derived from the config's seed and the cell's map, model, m and episodes
+    (not its strategy), so the strategies of one map share their Monte Carlo stream as in
+    ``uavthreat compare``.
+    """
+
+    scenario: str
+    map_seed: int | None
+    params: tuple[tuple[str, Any], ...]
+    strategy: str
+    n_uavs: int
+    k: int
+    model: str
+    episodes: int
+    c: float
+    mc_seed: int
+    chunk_size: int
+    index: int = field(default=0, compare=False)  # position in the grid (table order)
+
+    def spec(self) -> dict[str, Any]:
+        """The fields that define the result (JSON-ready, without ``index``)."""
+        d = asdict(self)
+        d.pop("index")
+        d["params"] = {k: v for k, v in self.params}
+        return d
+
+    @property
+    def cell_id(self) -> str:
+        """A content hash of :meth:`spec`: the same cell has the same id in every run."""
+        key = json.dumps(self.spec(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+    @property
+    def map_label(self) -> str:
+        """``name`` or ``name:seed``, and the params when there are any."""
+        label = self.scenario if self.map_seed is None else f"{self.scenario}:{self.map_seed}"
+        if self.params:
+            label += "(" + ",".join(f"{k}={v}" for k, v in self.params) + ")"
+        return label
+
+
+def derive_seed(*parts: Any) -> int:
+    """A stable 63-bit seed from JSON-able ``parts`` (the same in every process and run)."""
+    # A stable 63-bit seed from the cell's identity (sha256, not hash(): hash() is salted per process).
+    key = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=str)
+    return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little") >> 1
+
+
+def expand_cells(config: SweepConfig) -> list[SweepCell]:
+    """Every cell of the grid in table order; combinations with k > n_uavs are left out.
+
+    Order: scenario entry, map seed, then model, m, k, episodes and strategy (the strategies
+    of one map side by side).
+    """
+    cells = []
+    for spec in config.scenarios:
+        params_json = {k_: v for k_, v in spec.params}
+        for map_seed in spec.seeds:
+            for model, m, k, episodes, strategy in itertools.product(
+                config.models, config.n_uavs, config.k, config.episodes, config.strategies
+            ):
+                if k > m:
+                    continue
+                mc_seed = derive_seed(
+                    config.seed, spec.name, map_seed, params_json, model, m, episodes
+                )
+                cells.append(
+                    SweepCell(
+                        spec.name,
+                        map_seed,
+                        spec.params,
+                        strategy,
+                        m,
+                        k,
+                        model,
+                        episodes,
+                        config.c,
+                        mc_seed,
+                        config.chunk_size,
+                        index=len(cells),
+                    )
+                )
+    ids = [c.cell_id for c in cells]
+    if len(set(ids)) != len(ids):
+        raise SweepConfigError(
+            "the config lists the same cell twice (a scenario entry repeated): remove the repeat."
+        )
+    return cells
+
+
+def build_cell_scenario(cell: SweepCell) -> Scenario:
+    """The cell's :class:`Scenario` (its factory with ``seed``, ``model`` and its params)."""
+    if cell.scenario.endswith(".npz"):
+        sc = make_scenario(cell.scenario)
+        if sc.risk.model != cell.model:
+            raise ValueError(
+                f"scenario file {cell.scenario!r} has model {sc.risk.model!r}, not "
+                f"{cell.model!r}: list only its model in 'models' for this file."
+            )
+        return sc
+    kwargs = dict(cell.params)
+    kwargs["model"] = cell.model
+    if cell.map_seed is not None:
+        kwargs["seed"] = cell.map_seed
+    return make_scenario(cell.scenario, **kwargs)
+
+
+def run_cell(cell: SweepCell) -> dict[str, Any]:
+    """Evaluate one cell: plan the team's paths, exact where it applies, then Monte Carlo.
+
+    Returns a JSON-ready record: the cell's spec and id, ``status`` (``"ok"``, or
+    ``"no-paths"`` when the strategy has no paths, e.g. too few disjoint routes: a result,
+    not a failure), the exact and Monte Carlo evaluations and the wall time. The exact figure
+    is omitted (``note`` says why) as :func:`baselines.strategy_eval.evaluate_strategy`
+    decides: on a map that changes during the flight, or a team too large for it. Any other
+    error propagates, so that the runner retries the cell and reports it.
+    """
+    t0 = time.perf_counter()
+    sc = build_cell_scenario(cell)
+    record: dict[str, Any] = {
+        "cell_id": cell.cell_id,
+        "index": cell.index,
+        **cell.spec(),
+        "status": "ok",
+        "note": "",
+        "exact": None,
+        "monte_carlo": None,
+    }
+    result = evaluate_strategy(
+        sc,
+        cell.strategy,
+        cell.n_uavs,
+        cell.k,
+        c=cell.c,
+        episodes=cell.episodes,
+        seed=cell.mc_seed,
+        chunk_size=cell.chunk_size,
+        progress=False,
+    )
+    if result.paths is None:
+        record.update(status="no-paths", note=result.error)
+        record.update(seconds=time.perf_counter() - t0, worker=worker_name())
+        return record
+    record["mean_moves"] = result.mean_moves
+    record["shared_cells"] = shared_cells(result.paths)
+    record["paths"] = [p.cells.tolist() for p in result.paths]
+    record["note"] = result.note
+    if result.exact is not None:
+        record["exact"] = result.exact.to_dict()
+    if result.monte_carlo is not None:
+        record["monte_carlo"] = result.monte_carlo.to_dict()
+    record.update(seconds=time.perf_counter() - t0, worker=worker_name())
+    return record
+
+
+def worker_name() -> str:
+    """``host:pid`` of the process evaluating a cell (recorded, never in the table)."""
+    return f"{socket.gethostname()}:{os.getpid()}"
