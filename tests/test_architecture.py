@@ -2,7 +2,8 @@
 
 The graph is built from the syntax trees (``ast``) of every module of ``uavthreat_env``,
 ``planners`` and ``baselines``, with every import statement, also those inside functions
-(a lazy import hides a cycle from the interpreter, not from the design). The rules:
+(a lazy import hides a cycle from the interpreter, not from the design) and calls of
+``__import__`` / ``importlib.import_module`` with a literal module name. The rules:
 
 * no cycles among project modules;
 * ``uavthreat_env`` (the world) imports neither ``planners`` nor ``baselines``;
@@ -46,12 +47,12 @@ def module_files() -> dict[str, Path]:
     return out
 
 
-def _imports(
-    name: str, path: Path, modules: dict[str, Path]
+def imports_of(
+    name: str, source: str, is_package: bool, modules: dict[str, Path]
 ) -> Iterator[tuple[str, int, str | None]]:
-    """``(imported module, line, imported name or None)`` of every import in the file."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    """``(imported module, line, imported name or None)`` of every import in ``source``."""
+    tree = ast.parse(source)
+    package = name if is_package else name.rpartition(".")[0]
 
     def known(mod: str) -> str | None:
         # the longest project module that mod is or lies in
@@ -62,7 +63,21 @@ def _imports(
         return None
 
     for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
+        if (
+            isinstance(node, ast.Call)
+            and (
+                (isinstance(node.func, ast.Name) and node.func.id == "__import__")
+                or (isinstance(node.func, ast.Attribute) and node.func.attr == "import_module")
+            )
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
+            # __import__("pkg.mod") / importlib.import_module("pkg.mod") with a literal name
+            target = known(node.args[0].value)
+            if target:
+                yield target, node.lineno, None
+        elif isinstance(node, ast.Import):
             for alias in node.names:
                 target = known(alias.name)
                 if target:
@@ -91,7 +106,8 @@ def import_graph() -> tuple[dict[str, set[str]], list[tuple[str, int, str, str]]
     graph: dict[str, set[str]] = {m: set() for m in modules}
     imports = []
     for name, path in modules.items():
-        for target, line, imported in _imports(name, path, modules):
+        source = path.read_text(encoding="utf-8")
+        for target, line, imported in imports_of(name, source, path.name == "__init__.py", modules):
             if target != name:
                 graph[name].add(target)
             imports.append((name, line, target, imported or ""))
@@ -179,6 +195,10 @@ def test_architecture__the_graph_sees_function_level_imports():
     assert "baselines.train" in graph["baselines.model_eval"]  # imported inside a function
     assert "baselines.strategy_eval" in graph["baselines.compare"]  # a relative import
     assert "baselines.sweep.config" in graph["baselines.sweep"]  # a package's own submodule
+    src = 'def f():\n    from .b import _hidden\n    return __import__("p.c", fromlist=["X"])\n'
+    mods = {m: ROOT for m in ("p", "p.a", "p.b", "p.c")}
+    got = sorted(imports_of("p.a", src, False, mods), key=str)
+    assert got == [("p.b", 2, "_hidden"), ("p.c", 3, None)]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
