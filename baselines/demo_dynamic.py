@@ -4,7 +4,8 @@ Each case builds the ``paper-dynamic`` scenario (:func:`uavthreat_env.scenarios_
 with the paper's report cell, flies one episode of the PettingZoo environment with
 :class:`baselines.ReferencePolicy` (Eq. 6, "the same weight as in the first example", with the
 zero-risk ties broken by the same tiny per-move cost as the demo's Figure 6.5, so that the
-dashed initial plan is the Figure 6.5 path, as in the paper) and draws, on the map after the change, the initial plan dashed, the path actually flown solid,
+dashed initial plan is the Figure 6.5 path, as in the paper) and draws, on the map after the
+change, the initial plan dashed, the path actually flown solid,
 the UAV's cell when the change was reported (a triangle) and the paper's report cell (a
 diamond; see the scenario's docstring for why the two differ on our map).
 """
@@ -58,9 +59,14 @@ class DynamicRun:
 def fly_dynamic(
     scenario: Scenario, policy: ReferencePolicy | None = None, seed: int = 0
 ) -> DynamicRun:
-    """Fly one episode of ``scenario`` with ``policy`` (default c = 0) and record UAV 0."""
-    policy = ReferencePolicy(c=0.0) if policy is None else policy
+    """Fly one episode of ``scenario`` with ``policy`` (default c = 0) and record UAV 0.
+
+    The policy is bound to the episode's environment (:meth:`ReferencePolicy.bind`), so that
+    it plans on the real map and belief.
+    """
     env = parallel_env(scenario=scenario, observation="grid")
+    policy = ReferencePolicy(c=0.0) if policy is None else policy
+    policy.bind(env)
     obs, infos = env.reset(seed=seed)
     trail = [int(env.sim.position[0, 0])]
     report_step = report_cell = None

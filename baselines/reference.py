@@ -1,4 +1,4 @@
-"""The reference policy: the paper's Bellman-Ford planner flying the environment (§5-§7, issue 5).
+"""The reference policy: the paper's Bellman-Ford planner flying the environment (§5-§7).
 
 :class:`ReferencePolicy` plays :mod:`uavthreat_env` from what the UAVs observe (the ``"grid"``
 observation: belief P(S) channel, own cell, teammates, target). At the start of an episode it
@@ -17,8 +17,17 @@ is a *team* policy (``team_policy = True``): ``predict`` takes the ParallelEnv's
 ``{agent: observation}`` and returns ``({agent: action}, None)``; given one observation (the
 single-UAV Gymnasium env :mod:`uavthreat_env.gym_env`) it returns ``(action, None)``.
 
-Under turn-limited kinematics (``kinematics="turn-limited"``, issue 7; recognised from the
-heading planes of the observation) every UAV is planned with the heading-aware planner,
+The map it plans on. Given the environment it flies (``ReferencePolicy(env=env)`` or
+:meth:`ReferencePolicy.bind`), it plans on the real map: the environment's grid, the
+scenario's :class:`~uavthreat_env.risk.RiskMap` while nothing has changed, and the current
+belief P(S) of the simulation (:meth:`uavthreat_env.sim.BatchSim.belief_p_kill_of`, float64)
+after a report or event; it reads only the UAVs' cells (and headings) from the observations.
+Without an environment (e.g. behind :func:`uavthreat_env.evaluation.evaluate_policy`, which
+passes observations only) the map is decoded from the observation: the grid from its shape and
+action mask, the belief from the float32 P(S) channel.
+
+Under turn-limited kinematics (``kinematics="turn-limited"``; recognised from the heading
+planes of the observation) every UAV is planned with the heading-aware planner,
 ``planners.plan_heading(..., max_turn=1, initial_heading=its heading)``, in the same §7 order
 with the penalties folded into the map, and its next move is sent as a relative action
 (:func:`uavthreat_env.sim.relative_actions`).
@@ -41,7 +50,8 @@ from planners.weights import check_c
 from uavthreat_env.grid import Grid, HexGrid, SquareGrid
 from uavthreat_env.observations import GRID_CHANNELS
 from uavthreat_env.risk import RiskMap
-from uavthreat_env.sim import relative_actions
+from uavthreat_env.sim import BatchSim, relative_actions
+from uavthreat_env.validation import check_choice, check_real
 
 __all__ = ["ReferencePolicy", "REFERENCE_STRATEGIES", "remaining_penalty", "DISJOINT_PENALTY"]
 
@@ -124,6 +134,11 @@ class ReferencePolicy:
     grid : Grid, optional
         The grid. By default it is read off the observation: ``(4, rows, cols)`` and the
         action-mask length D (8: square, oblique moves; 4: square; 6: hex).
+    env : environment, optional
+        The environment to fly (a :func:`uavthreat_env.parallel_env` or the Gymnasium env:
+        anything with a ``sim`` :class:`~uavthreat_env.sim.BatchSim`): the policy then plans on
+        its real map and belief instead of decoding the observation (see the module
+        docstring). Give ``grid`` or ``env``, not both; :meth:`bind` attaches one later.
 
     Attributes
     ----------
@@ -158,19 +173,13 @@ class ReferencePolicy:
         penalty: float = 1.0,
         c: float = 0.0,
         grid: Grid | None = None,
+        *,
+        env: Any = None,
     ) -> None:
-        if strategy not in REFERENCE_STRATEGIES:
-            raise ValueError(
-                f"strategy={strategy!r} is unknown: use one of {REFERENCE_STRATEGIES}."
-            )
-        try:
-            pen = float(penalty)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"penalty={penalty!r} is not a number: give a §7 penalty >= 0 in link-weight units."
-            ) from None
-        if not np.isfinite(pen) or pen < 0.0:
-            raise ValueError(f"penalty={penalty!r} must be finite and >= 0 (link-weight units).")
+        check_choice("strategy", strategy, REFERENCE_STRATEGIES)
+        pen = check_real(
+            "penalty", penalty, lo=0.0, hint="give a §7 penalty >= 0 in link-weight units"
+        )
         if grid is not None and not isinstance(grid, Grid):
             raise ValueError(f"grid={grid!r} is not a SquareGrid or HexGrid: give one or None.")
         self.strategy = strategy
@@ -178,10 +187,44 @@ class ReferencePolicy:
         self.c = check_c(c)
         self._given_grid = grid
         self.grid: Grid | None = grid  # the grid of the episode being flown
+        self.env: Any = None  # the environment whose real map the policy plans on
         # start plans by (belief, origin, target, agents): evaluation replays the same start
         # thousands of times, and the plan is a deterministic function of these
         self._start_cache: dict[tuple, tuple[dict[Any, NDArray[np.int64]], Any]] = {}
         self.reset()
+        if env is not None:
+            if grid is not None:
+                raise ValueError(
+                    "grid= and env= both given: the environment has its grid; give one of them."
+                )
+            self.bind(env)
+
+    def bind(self, env: Any) -> ReferencePolicy:
+        """Plan on ``env``'s real map and belief from now on (see the module docstring).
+
+        ``env`` is anything with a ``sim`` attribute holding a :class:`BatchSim` of one
+        episode (the ParallelEnv, the Gymnasium env). Returns the policy; the next
+        ``predict`` plans from scratch.
+        """
+        sim = getattr(env, "sim", None)
+        if not isinstance(sim, BatchSim):
+            raise ValueError(
+                f"env={env!r} has no 'sim' BatchSim: give the environment the policy flies "
+                "(uavthreat_env.parallel_env(...) or the Gymnasium env)."
+            )
+        if self._given_grid is not None:
+            raise ValueError(
+                "the policy was built with grid=: the environment has its own grid; build it "
+                "without grid= to bind it to an environment."
+            )
+        self.env = env
+        self.grid = None
+        self.reset()
+        return self
+
+    def _sim(self) -> BatchSim | None:
+        # read at every call: an environment may rebuild its simulator (e.g. on a new map)
+        return None if self.env is None else self.env.sim
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -199,12 +242,13 @@ class ReferencePolicy:
     # ------------------------------------------------------------------ parsing
     def _grid_for(self, image: NDArray, n_actions: int | None) -> Grid:
         rows, cols = image.shape[1:]
-        g = self._given_grid
+        sim = self._sim()
+        g = self._given_grid if sim is None else sim.grid
         if g is not None:
             if g.shape != (rows, cols) or (n_actions is not None and n_actions != g.max_degree):
                 raise ValueError(
                     f"observation is a {rows}x{cols} map with {n_actions} moves but grid={g!r}: "
-                    "give the environment's grid."
+                    "give the environment's grid (or bind the policy to the environment flown)."
                 )
             return g
         g = self.grid
@@ -267,7 +311,20 @@ class ReferencePolicy:
         return belief, int(own[0]), int(target[0])
 
     # ------------------------------------------------------------------ planning
-    def _risk(self, belief: NDArray[np.float32]) -> RiskMap:
+    def _planning_belief(self, observed: NDArray[np.float32]) -> NDArray:
+        """The belief P(S) to plan on: the simulation's (float64) when bound, else observed."""
+        sim = self._sim()
+        if sim is None:
+            return observed
+        return np.array(sim.belief_p_kill_of(0), dtype=np.float64)
+
+    def _risk(self, belief: NDArray) -> RiskMap:
+        sim = self._sim()
+        if sim is not None:
+            prior = sim.scenario.risk
+            if prior.grid is self.grid and np.array_equal(prior.p_kill, belief):
+                return prior  # the real map itself while nothing has changed
+            return RiskMap.from_kill_probability(self.grid, belief, prior.model)
         # The planners need only P(S) (Eq. 6/7 weights), so any model with that P(S) will do.
         p = np.asarray(belief, dtype=np.float64).reshape(-1)
         return RiskMap.from_kill_probability(self.grid, p, "latent")
@@ -389,7 +446,7 @@ class ReferencePolicy:
                 "observations of one team."
             )
         target = targets.pop()
-        belief = beliefs[0]
+        belief = self._planning_belief(beliefs[0])
         cells = {a: parsed[a][1] for a in agents}
         if np.any(episode_start) or not self._expected(agents, cells):
             headings = dict(self._headings)

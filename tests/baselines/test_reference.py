@@ -219,6 +219,81 @@ def test_reference__deterministic_evaluation_and_new_episodes_are_detected():
     assert policy.flown == {"uav_0": [sc2.origin_cell]}
 
 
+# --------------------------------------------------------------------------- the real map
+def _two_routes(top: float, bottom: float) -> Scenario:
+    """3x3, 4-connected, a deadly centre: two 4-move routes around it, over the top row (P(S)
+    ``top``) or the bottom row (``bottom``)."""
+    g = SquareGrid(3, 3, connectivity=4)
+    p = np.zeros((3, 3))
+    p[0, :] = top
+    p[2, :] = bottom
+    p[1, 1] = 0.9
+    return Scenario(g, RiskMap.from_kill_probability(g, p), (1, 0), (1, 2), n_uavs=1)
+
+
+@pytest.mark.parametrize("safer", ["top", "bottom"])
+def test_reference__bound_to_the_env_it_plans_on_the_real_map(safer):
+    # the routes differ by 1e-9 in P(S): below float32 resolution, so the observation's
+    # belief channel shows a tie that only the real (float64) map breaks
+    lo, hi = 0.1, 0.1 + 1e-9
+    sc = _two_routes(lo, hi) if safer == "top" else _two_routes(hi, lo)
+    assert np.float32(lo) == np.float32(hi)
+    best = plan_path(sc.risk, sc.origin, sc.target, c=0.1).cells.tolist()
+    env = parallel_env(scenario=sc, observation="grid")
+    policy = ReferencePolicy(c=0.1, env=env)
+    obs, _ = env.reset(seed=0)
+    policy.predict(obs)
+    assert policy.initial_paths["uav_0"].tolist() == best
+    assert policy.grid is env.sim.grid  # the environment's grid, not one rebuilt
+    row = 0 if safer == "top" else 2
+    assert sc.grid.row_col(int(best[2]))[0] == row
+
+
+def test_reference__decoding_the_observation_cannot_see_the_real_map():
+    # the same maps without the environment: one of the two plans is the riskier route,
+    # which is why the bound policy reads the simulation (the test above is not vacuous)
+    lo, hi = 0.1, 0.1 + 1e-9
+    wrong = 0
+    for sc in (_two_routes(lo, hi), _two_routes(hi, lo)):
+        env = parallel_env(scenario=sc, observation="grid")
+        obs, _ = env.reset(seed=0)
+        policy = ReferencePolicy(c=0.1)
+        policy.predict(obs)
+        best = plan_path(sc.risk, sc.origin, sc.target, c=0.1).cells.tolist()
+        wrong += policy.initial_paths["uav_0"].tolist() != best
+    assert wrong == 1
+
+
+def test_reference__bound_policy_replans_on_the_simulation_belief(monkeypatch):
+    sc, wall = _corridor_with_event()
+    env = parallel_env(scenario=sc)
+    policy = ReferencePolicy(c=0.1).bind(env)
+    risks = []
+    real_plan = reference.plan_path
+
+    def spy(risk, *args, **kwargs):
+        risks.append((risk, env.sim.belief_p_kill_of(0).copy()))
+        return real_plan(risk, *args, **kwargs)
+
+    monkeypatch.setattr(reference, "plan_path", spy)
+    trails, last = _fly(env, policy)
+    assert last["uav_0"]["reached"] and not wall & set(trails["uav_0"])
+    assert len(policy.replans) == 1 and risks
+    risk, belief = risks[-1]  # the replan after the event: the simulation's float64 belief
+    assert risk.p_kill.dtype == np.float64 and np.array_equal(risk.p_kill, belief)
+    assert risk.model == sc.risk.model and risk.grid is env.sim.grid
+
+
+def test_reference__bind_errors():
+    env = parallel_env(scenario=tiny())
+    with pytest.raises(ValueError, match="env=.*no 'sim'"):
+        ReferencePolicy(env=object())
+    with pytest.raises(ValueError, match="both given"):
+        ReferencePolicy(grid=env.sim.grid, env=env)
+    with pytest.raises(ValueError, match="built with grid="):
+        ReferencePolicy(grid=env.sim.grid).bind(env)
+
+
 # --------------------------------------------------------------------------- errors
 def test_reference__bad_arguments():
     with pytest.raises(ValueError, match="strategy='optimize'"):
