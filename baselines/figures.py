@@ -34,6 +34,7 @@ from uavthreat_env.evaluation import wilson_interval
 from uavthreat_env.grid import Grid, HexGrid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.scenario import Scenario
+from uavthreat_env.validation import is_int
 
 if TYPE_CHECKING:  # annotations only: strategy_eval does not import figures, nor figures it
     from .strategy_eval import StrategyResult
@@ -73,7 +74,7 @@ def _as_path_list(paths: object) -> list[NDArray[np.int64]]:
     if isinstance(paths, np.ndarray) and paths.ndim == 1 and paths.dtype.kind in "iu":
         return [paths.astype(np.int64)]
     items = list(paths)  # type: ignore[call-overload]
-    if items and all(isinstance(v, (int, np.integer)) for v in items):
+    if items and all(is_int(v) for v in items):
         return [np.asarray(items, dtype=np.int64)]
     out = []
     for k, p in enumerate(items):
@@ -493,9 +494,9 @@ def plot_convergence(
 
 
 def _is_cell(where: object) -> bool:
-    if isinstance(where, (int, np.integer)) and not isinstance(where, bool):
+    if is_int(where):
         return True
-    return isinstance(where, tuple) and all(isinstance(v, (int, np.integer)) for v in where)
+    return isinstance(where, tuple) and all(is_int(v) for v in where)
 
 
 def save_figure(fig: Figure, out: str | os.PathLike, dpi: int = 120) -> None:

@@ -263,6 +263,41 @@ def test_cli__help_and_version(capsys):
     assert "uavthreat" in capsys.readouterr().out
 
 
+def test_cli__one_command_module_each_apart_from_the_library():
+    import importlib
+
+    assert [name.rsplit(".", 1)[1] for name in cli.COMMANDS] == [
+        "plan",
+        "demo",
+        "compare",
+        "sweep",
+        "train",
+        "evaluate",
+        "benchmark_rl",
+    ]
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert list(sub.choices) == [
+        "plan",
+        "demo",
+        "compare",
+        "sweep",
+        "train",
+        "evaluate",
+        "benchmark-rl",
+    ]
+    for name in cli.COMMANDS:
+        if name == "baselines.train":  # the training command keeps its module for now
+            continue
+        assert name.startswith("baselines.commands."), name
+        module = importlib.import_module(name)
+        assert callable(module.add_parser) and callable(module.run)
+        assert module.__all__ == ["add_parser", "run"]  # a command, not a library
+    for library in ("compare", "demo", "sweep", "planning", "model_eval", "benchmark_rl"):
+        module = importlib.import_module(f"baselines.{library}")
+        assert not hasattr(module, "add_parser"), library
+
+
 # ---------------------------------------------------------------------- helpers
 def test_cli__parse_set_and_markdown_table():
     assert parse_set("rows=50") == ("rows", 50)
