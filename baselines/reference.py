@@ -212,6 +212,11 @@ class ReferencePolicy:
                 f"env={env!r} has no 'sim' BatchSim: give the environment the policy flies "
                 "(uavthreat_env.parallel_env(...) or the Gymnasium env)."
             )
+        if sim.n_envs != 1:
+            raise ValueError(
+                f"env={env!r} simulates {sim.n_envs} episodes at once: the policy flies one "
+                "episode; give a ParallelEnv or the Gymnasium env."
+            )
         if self._given_grid is not None:
             raise ValueError(
                 "the policy was built with grid=: the environment has its own grid; build it "

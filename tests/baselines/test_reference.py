@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from uavthreat_env.risk import RiskMap
 from uavthreat_env.scenario import MapEvent, Scenario
 from uavthreat_env.scenarios import random_areas, tiny
 from uavthreat_env.scenarios_extra import barrier
+from uavthreat_env.sim import BatchSim
 
 
 def _within_4_sigma(freq: float, p: float, n: int) -> bool:
@@ -288,6 +290,9 @@ def test_reference__bind_errors():
     env = parallel_env(scenario=tiny())
     with pytest.raises(ValueError, match="env=.*no 'sim'"):
         ReferencePolicy(env=object())
+    vec = types.SimpleNamespace(sim=BatchSim(tiny(), 4, seed=0))
+    with pytest.raises(ValueError, match="4 episodes at once"):
+        ReferencePolicy(env=vec)
     with pytest.raises(ValueError, match="both given"):
         ReferencePolicy(grid=env.sim.grid, env=env)
     with pytest.raises(ValueError, match="built with grid="):
