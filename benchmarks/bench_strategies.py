@@ -1,6 +1,7 @@
 """The §7 claim measured: same path vs diverse paths under the latent and independent models.
 
-Prints markdown tables (exact evaluation, :func:`uavthreat_env.evaluation.exact_outcome`):
+Prints markdown tables (exact evaluation, :func:`uavthreat_env.evaluation.exact_outcome`, through
+:func:`baselines.strategy_eval.evaluate_strategy`, the evaluation of compare and sweep):
 
 1. the §8 map (``paper``, c = 0.1 as for Figure 6.9) and ``barrier`` (a band every route
    crosses): P(none), P(all), P(>= 1), P(>= 2) of 3 UAVs for each strategy and model;
@@ -21,9 +22,8 @@ import time
 
 import numpy as np
 
-from planners import NoPathError
-from planners.strategies import STRATEGIES, team_paths
-from uavthreat_env.evaluation import exact_outcome
+from baselines.strategy_eval import evaluate_strategy
+from planners.strategies import STRATEGIES
 from uavthreat_env.scenarios import make_scenario, random_areas
 
 M = 3
@@ -45,14 +45,11 @@ def table(rows: list[dict]) -> str:
 
 
 def scores(sc, k: int, c: float) -> dict[str, np.ndarray | None]:
+    """Exact distribution of the number of arrivals per strategy (None: no paths)."""
     out = {}
     for s in STRATEGIES:
-        try:
-            out[s] = exact_outcome(
-                sc.risk, team_paths(sc.risk, sc.origin, sc.target, M, s, c=c, k=k)
-            )
-        except NoPathError:
-            out[s] = None
+        r = evaluate_strategy(sc, s, M, k, c=c)  # the evaluation of compare and sweep
+        out[s] = None if r.exact is None else r.exact.distribution
     return out
 
 
