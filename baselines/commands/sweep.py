@@ -13,8 +13,9 @@ Wilson intervals).
 Execution. By default every cell is a Ray task (``ray.init()``: a new local Ray instance,
 or ``--address auto`` / ``--address HOST:PORT`` to join a running cluster); ``--local`` runs
 the cells in this process (``--workers N``: N local processes) and needs no Ray. Ray
-schedules and retries (``--retries``, application errors included); this module only
-submits the cells and collects their results as they complete. Every cell's Monte Carlo
+schedules and retries (``--retries``, application errors included); the sweep
+(:func:`baselines.sweep.run_sweep`) only submits the cells and collects their results as they
+complete. Every cell's Monte Carlo
 seed is derived from the config's ``seed`` and the cell itself (not from the order or the
 machine it runs on), so the same config gives the same table with Ray and with ``--local``.
 
