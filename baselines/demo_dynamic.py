@@ -4,7 +4,8 @@ Each case builds the ``paper-dynamic`` scenario (:func:`uavthreat_env.scenarios.
 with the paper's report cell, flies one episode of the PettingZoo environment with
 :class:`baselines.ReferencePolicy` (Eq. 6, "the same weight as in the first example", with the
 zero-risk ties broken by the same tiny per-move cost as the demo's Figure 6.5, so that the
-dashed initial plan is the Figure 6.5 path, as in the paper) and draws, on the map after the change, the initial plan dashed, the path actually flown solid,
+dashed initial plan is the Figure 6.5 path, as in the paper) and draws, on the map after the
+change, the initial plan dashed, the path actually flown solid,
 the UAV's cell when the change was reported (a triangle) and the paper's report cell (a
 diamond; see the scenario's docstring for why the two differ on our map).
 """
@@ -21,6 +22,7 @@ from uavthreat_env.env import parallel_env
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import REPORT_CELLS, paper_dynamic
 
+from .demo_section import FIG65_TIE_BREAK_C, DemoSection
 from .figures import plot_plan
 from .reference import ReferencePolicy
 
@@ -57,9 +59,14 @@ class DynamicRun:
 def fly_dynamic(
     scenario: Scenario, policy: ReferencePolicy | None = None, seed: int = 0
 ) -> DynamicRun:
-    """Fly one episode of ``scenario`` with ``policy`` (default c = 0) and record UAV 0."""
-    policy = ReferencePolicy(c=0.0) if policy is None else policy
+    """Fly one episode of ``scenario`` with ``policy`` (default c = 0) and record UAV 0.
+
+    The policy is bound to the episode's environment (:meth:`ReferencePolicy.bind`), so that
+    it plans on the real map and belief.
+    """
     env = parallel_env(scenario=scenario, observation="grid")
+    policy = ReferencePolicy(c=0.0) if policy is None else policy
+    policy.bind(env)
     obs, infos = env.reset(seed=seed)
     trail = [int(env.sim.position[0, 0])]
     report_step = report_cell = None
@@ -98,11 +105,8 @@ def _survival(scenario: Scenario, cells: NDArray[np.int64], step: int | None) ->
     return scenario.risk.survival(cells[: step + 1]) * new.survival(cells[step + 1 :])
 
 
-def dynamic_demo_step(out_dir: FilePath, seed: int = 0) -> list:
+def dynamic_demo_step(out_dir: FilePath, seed: int = 0) -> list[DemoSection]:
     """Figures 6.7 and 6.8: ``fig6_7.png``, ``fig6_8.png`` and one summary row per case."""
-    # the demo imports this module: import from it at call time
-    from .demo import FIG65_TIE_BREAK_C, DemoSection
-
     rows: list[dict] = []
     files: list[str] = []
     for stem, paper_cell in REPORT_CELLS.items():
