@@ -31,6 +31,11 @@ PLANNER_WORLD_MODULES = frozenset(
         "uavthreat_env.risk",
         "uavthreat_env.kinematics",
         "uavthreat_env.validation",
+        "uavthreat_env.errors",
+        # the exact outcome DP (strategies score teams with it) and its error/report types:
+        # pure math on a RiskMap, no simulator behind them
+        "uavthreat_env.exact",
+        "uavthreat_env.report",
     }
 )
 

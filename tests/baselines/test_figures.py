@@ -26,7 +26,7 @@ def test_figures__plot_comparison_draws_what_each_strategy_has(tmp_path):
     from baselines.compare import compare_strategies
     from baselines.figures import plot_comparison
     from uavthreat_env.scenario import MapEvent
-    from uavthreat_env.scenarios_extra import barrier
+    from uavthreat_env.scenarios import barrier
 
     sc = barrier(rows=8, cols=8, band_rows=2, seed=0)
     dynamic = replace(sc, events=(MapEvent(sc.risk.with_p_kill([9], 0.9), step=1),))
