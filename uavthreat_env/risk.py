@@ -31,6 +31,7 @@ __all__ = [
     "RISK_MODELS",
     "exposure",
     "survival_probability",
+    "kill_probability",
 ]
 
 RISK_MODELS = ("latent", "independent")
@@ -226,8 +227,16 @@ class RiskMap:
     @cached_property
     def p_kill(self) -> NDArray[np.float64]:
         """P(S_i) of Eq. 2, flat ``(n_cells,)``."""
-        p = self.p_occupied
-        out = np.clip(self.p_kill_if_threat * p + self.p_kill_if_clear * (1.0 - p), 0.0, 1.0)
+        out = np.clip(
+            kill_probability(
+                self.p_occupied,
+                self.p_detect_given_threat,
+                self.p_detect_given_clear,
+                self.p_kill_given_detect,
+            ),
+            0.0,
+            1.0,
+        )
         out.setflags(write=False)
         return out
 
@@ -315,6 +324,18 @@ class RiskMap:
                 )
             )
         )
+
+
+def kill_probability(p_occupied, p_detect_given_threat, p_detect_given_clear, p_kill_given_detect):
+    """Eq. 2, ``P(S) = P(S|D) (P(D|E) p + P(D|~E) (1 - p))``: the kill probability of one entry.
+
+    The one implementation of Eq. 2: works elementwise on floats and numpy arrays, and is
+    compiled inline into the simulator's numba kernels (:mod:`uavthreat_env.kernels`). No
+    clipping (callers clip where rounding could leave [0, 1]).
+    """
+    return p_kill_given_detect * (
+        p_detect_given_threat * p_occupied + p_detect_given_clear * (1.0 - p_occupied)
+    )
 
 
 def survival_probability(p_kill_of_cells: ArrayLike) -> float:

@@ -110,12 +110,12 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import SimError
 from .grid import Grid
+from .kernels import UNDRAWN, reset_kernel, step_kernel
 from .kinematics import (
     KINEMATICS,
     TURN_ACTIONS,
@@ -127,7 +127,7 @@ from .kinematics import (
 )
 from .risk import RiskMap, exposure
 from .scenario import Scenario
-from .threats import _uniform, fuse_report, move_threats, propagate_belief
+from .threats import fuse_report, move_threats, propagate_belief
 
 __all__ = [
     "BatchSim",
@@ -143,7 +143,7 @@ __all__ = [
 ]
 
 REWARD_MODES = ("individual", "team", "at_least_k")
-_UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
+REWARD_TERMS = ("arrival", "step_cost", "progress", "exposure")
 
 
 def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
@@ -184,447 +184,7 @@ class StepResult(NamedTuple):
     report: NDArray[np.bool_]
     stepped: NDArray[np.bool_]
     crashed: NDArray[np.bool_]
-
-
-# =============================================================================== kernels
-# All inputs are validated in Python (BatchSim) before these are called.
-
-
-@numba.njit(cache=True)
-def _patrol_at(c, t, patrol_routes, patrol_len):
-    for p in range(patrol_len.shape[0]):
-        if patrol_routes[p, t % patrol_len[p]] == c:
-            return True
-    return False
-
-
-@numba.njit(cache=True)
-def _exposure_of(ps):
-    """-log(1 - P(S)) (the Eq. 5 term of one entry) [nats]; inf where P(S) = 1."""
-    if ps >= 1.0:
-        return np.inf
-    return -math.log1p(-ps)
-
-
-@numba.njit(cache=True)
-def _dead_end(
-    c, h, t, nb, shared, expo_table, row, belief_occ, mid, pdt, pdc, pks, patrol_routes, patrol_len
-):
-    """Turn-limited kinematics: are all three relative moves from cell ``c`` at heading ``h``
-    masked at time ``t`` (off the grid or into a cell of belief P(S) = 1)?"""
-    d = nb.shape[1]
-    for a in range(3):
-        nxt = nb[c, (h + 1 - a + d) % d]
-        if nxt < 0:
-            continue
-        patrol = patrol_len.shape[0] > 0 and _patrol_at(nxt, t, patrol_routes, patrol_len)
-        if shared and not patrol:
-            if expo_table[row, nxt] < np.inf:
-                return False
-        else:
-            bo = 1.0 if patrol else belief_occ[row, nxt]
-            if pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo)) < 1.0:
-                return False
-    return True
-
-
-# The entry of a UAV into a cell (exposure, lazy presence draw, detection, kill; Eq. 2) is written
-# out in both kernels below rather than called: a numba call that passes ~20 arrays costs
-# ~300 ns of reference counting, more than all the rest of an agent-step.
-
-
-@numba.njit(cache=True)
-def _fire_event(b, new_mid, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs):
-    old = map_id[b]
-    n = pocc.shape[1]
-    for c in range(n):
-        if pocc[old, c] != pocc[new_mid, c]:
-            if lazy:
-                truth[b, c] = -1
-            else:
-                truth[b, c] = 1 if _uniform(rs) < pocc[new_mid, c] else 0
-    map_id[b] = new_mid
-    if shared:
-        belief_row[b] = new_mid
-    else:
-        r = belief_row[b]
-        for c in range(n):
-            belief_occ[r, c] = pocc[new_mid, c]
-
-
-@numba.njit(cache=True)
-def _reset_kernel(
-    mask,
-    origin,
-    lazy,
-    shared,
-    maps,
-    expo_table,
-    belief_occ,
-    truth,
-    patrol_routes,
-    patrol_len,
-    ev,
-    fired,
-    ph,
-    flags,
-    exposure,
-    ep,
-    done,
-    turn_limited,
-    h0,
-    nb,
-    rs,
-):
-    # bundled arguments (fewer to unbox per call): maps = (P(E), P(D|E), P(D|~E), P(S|D)) per map,
-    # ph = (position, heading, flight_time), flags = (active, pending, arrived, neutralised, detected, crashed),
-    # ep = (t, map_id, n_arrived, belief_row)
-    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    position, heading, flight_time = ph[0], ph[1], ph[2]
-    active, pending, arrived, neutralised, detected, crashed = (
-        flags[0],
-        flags[1],
-        flags[2],
-        flags[3],
-        flags[4],
-        flags[5],
-    )
-    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
-    ev_step = ev[0]
-    B, m = position.shape
-    n = pocc.shape[1]
-    for b in range(B):
-        if not mask[b]:
-            continue
-        t[b] = 0
-        done[b] = False
-        n_arrived[b] = 0
-        map_id[b] = 0
-        if shared:
-            belief_row[b] = 0
-        else:
-            r = belief_row[b]
-            for c in range(n):
-                belief_occ[r, c] = pocc[0, c]
-        if lazy:
-            for c in range(n):
-                truth[b, c] = -1
-        else:
-            for c in range(n):
-                truth[b, c] = 1 if _uniform(rs) < pocc[0, c] else 0
-        for e in range(fired.shape[1]):
-            fired[b, e] = False
-        for e in range(ev_step.shape[0]):
-            if ev_step[e] == 0 and not fired[b, e]:
-                fired[b, e] = True
-                _fire_event(b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs)
-        for i in range(m):
-            position[b, i] = origin
-            heading[b, i] = h0
-            active[b, i] = True
-            pending[b, i] = False
-            arrived[b, i] = False
-            neutralised[b, i] = False
-            detected[b, i] = False
-            crashed[b, i] = False
-            exposure[b, i] = 0.0
-            flight_time[b, i] = 0
-        n_patrol = patrol_len.shape[0]
-        mid = map_id[b]
-        c = origin
-        for i in range(m):  # the origin is entered at reset (Eq. 3 includes it)
-            # ---- entry of UAV (b, i) into cell c at time 0 (same block as in _step_kernel)
-            patrol = n_patrol > 0 and _patrol_at(c, 0, patrol_routes, patrol_len)
-            if shared and not patrol:
-                exposure[b, i] += expo_table[belief_row[b], c]
-            else:
-                bo = 1.0 if patrol else belief_occ[belief_row[b], c]
-                exposure[b, i] += _exposure_of(
-                    pks[mid, c] * (pdt[mid, c] * bo + pdc[mid, c] * (1.0 - bo))
-                )
-            st = truth[b, c]
-            if st < 0:
-                st = 1 if _uniform(rs) < pocc[mid, c] else 0
-                truth[b, c] = st
-            pd = pdt[mid, c] if (st > 0 or patrol) else pdc[mid, c]
-            if pd > 0.0:
-                u = _uniform(rs)
-                if u < pd:
-                    detected[b, i] = True
-                    if u < pd * pks[mid, c]:
-                        active[b, i] = False
-                        pending[b, i] = True
-                        neutralised[b, i] = True
-            if (
-                turn_limited
-                and active[b, i]
-                and _dead_end(
-                    c,
-                    h0,
-                    0,
-                    nb,
-                    shared,
-                    expo_table,
-                    belief_row[b],
-                    belief_occ,
-                    mid,
-                    pdt,
-                    pdc,
-                    pks,
-                    patrol_routes,
-                    patrol_len,
-                )
-            ):  # no relative move out of the origin: lost at the start (reported by step 1)
-                active[b, i] = False
-                pending[b, i] = True
-                crashed[b, i] = True
-
-
-@numba.njit(cache=True)
-def _step_kernel(
-    actions,
-    advance,
-    nb,
-    target,
-    max_cycles,
-    lazy,
-    shared,
-    maps,
-    expo_table,
-    belief_occ,
-    truth,
-    patrol_routes,
-    patrol_len,
-    ev,
-    fired,
-    ph,
-    flags,
-    exposure,
-    ep,
-    done,
-    reward_mode,
-    k_arrive,
-    step_cost,
-    turn_limited,
-    scratch,
-    o_reward,
-    o_flags,
-    o_ep,
-    rs,
-):
-    # bundled arguments as in _reset_kernel; o_flags = (terminated, truncated, arrived,
-    # neutralised, detected, invalid_move, crashed) of this step, o_ep = (report, stepped)
-    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    position, heading, flight_time = ph[0], ph[1], ph[2]
-    active, pending, arrived, neutralised, detected, crashed = (
-        flags[0],
-        flags[1],
-        flags[2],
-        flags[3],
-        flags[4],
-        flags[5],
-    )
-    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
-    ev_step = ev[0]
-    ev_uav, ev_cell = ev[1], ev[2]
-    o_term, o_trunc, o_arr, o_neut, o_det, o_invalid, o_crash = (
-        o_flags[0],
-        o_flags[1],
-        o_flags[2],
-        o_flags[3],
-        o_flags[4],
-        o_flags[5],
-        o_flags[6],
-    )
-    o_report, o_stepped = o_ep[0], o_ep[1]
-    B, m = position.shape
-    D = nb.shape[1]
-    n_patrol = patrol_len.shape[0]
-    S = actions.shape[0]
-    entered, finished, arrived_now = scratch[0], scratch[1], scratch[2]
-    for b in range(B):
-        if done[b] or not advance[b]:
-            continue
-        o_stepped[b] = True
-        ab = 0 if actions.shape[1] == 1 else b  # one action table for every episode, or one each
-        for s in range(S):
-            if done[b]:
-                break
-            tb = t[b]
-            mid = map_id[b]
-            new_arrivals = 0
-            for i in range(m):
-                entered[i] = False
-                finished[i] = False
-                arrived_now[i] = False
-                if not active[b, i]:
-                    if pending[b, i]:  # lost at the origin: report it now
-                        pending[b, i] = False
-                        finished[i] = True
-                        o_term[b, i] = True
-                        if crashed[b, i]:
-                            o_crash[b, i] = True
-                        else:
-                            o_neut[b, i] = True
-                    continue
-                c = position[b, i]
-                k = actions[s, ab, i]
-                flight_time[b, i] += 1  # a step flown (a masked move too: time passes in the air)
-                if turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
-                    k = (heading[b, i] + 1 - k + D) % D
-                nxt = nb[c, k]
-                # ---- entry of UAV (b, i) into cell nxt at time tb (same block as in _reset_kernel)
-                patrol = False
-                ex = np.inf
-                if nxt >= 0:
-                    patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
-                    if shared and not patrol:
-                        ex = expo_table[belief_row[b], nxt]
-                    else:
-                        bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
-                        ex = _exposure_of(
-                            pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
-                        )
-                if (
-                    ex == np.inf
-                ):  # masked move (off the grid or into P(S) = 1): stay, re-enter the cell
-                    o_invalid[b, i] = True
-                    if turn_limited:  # ... but a fixed-wing UAV cannot hover: it is lost
-                        o_reward[b, i] -= step_cost
-                        active[b, i] = False
-                        crashed[b, i] = True
-                        finished[i] = True
-                        o_term[b, i] = True
-                        o_crash[b, i] = True
-                        continue
-                    nxt = c
-                    k = heading[b, i]
-                    patrol = n_patrol > 0 and _patrol_at(nxt, tb, patrol_routes, patrol_len)
-                    if shared and not patrol:
-                        ex = expo_table[belief_row[b], nxt]
-                    else:
-                        bo = 1.0 if patrol else belief_occ[belief_row[b], nxt]
-                        ex = _exposure_of(
-                            pks[mid, nxt] * (pdt[mid, nxt] * bo + pdc[mid, nxt] * (1.0 - bo))
-                        )
-                position[b, i] = nxt
-                heading[b, i] = k
-                entered[i] = True
-                o_reward[b, i] -= step_cost
-                exposure[b, i] += ex
-                po = pocc[mid, nxt]
-                if lazy and (po <= 0.0 or po >= 1.0):
-                    st = 1 if po >= 1.0 else 0  # a certain presence needs no draw (nor memory)
-                else:
-                    st = truth[b, nxt]
-                    if (
-                        st < 0
-                    ):  # lazy: the first entry of any UAV of the episode draws the shared presence
-                        st = 1 if _uniform(rs) < po else 0
-                        truth[b, nxt] = st
-                pd = pdt[mid, nxt] if (st > 0 or patrol) else pdc[mid, nxt]
-                det = False
-                killed = False
-                if pd > 0.0:
-                    u = _uniform(
-                        rs
-                    )  # one uniform: detected if u < P(D), neutralised if u < P(D) P(S|D)
-                    if u < pd:
-                        det = True
-                        detected[b, i] = True
-                        killed = u < pd * pks[mid, nxt]
-                if det:
-                    o_det[b, i] = True
-                if killed:
-                    active[b, i] = False
-                    neutralised[b, i] = True
-                    finished[i] = True
-                    o_term[b, i] = True
-                    o_neut[b, i] = True
-                elif nxt == target:
-                    active[b, i] = False
-                    arrived[b, i] = True
-                    finished[i] = True
-                    arrived_now[i] = True
-                    o_term[b, i] = True
-                    o_arr[b, i] = True
-                    new_arrivals += 1
-            t[b] = tb + 1
-            prev = n_arrived[b]
-            n_arrived[b] = prev + new_arrivals
-            # rewards: a UAV "in the episode" this step is active or finished on this step
-            if reward_mode == 0:
-                for i in range(m):
-                    if arrived_now[i]:
-                        o_reward[b, i] += 1.0
-            elif reward_mode == 1:
-                if new_arrivals > 0:
-                    for i in range(m):
-                        if active[b, i] or finished[i]:
-                            o_reward[b, i] += new_arrivals
-            else:
-                if prev < k_arrive <= prev + new_arrivals:
-                    for i in range(m):
-                        if active[b, i] or finished[i]:
-                            o_reward[b, i] += 1.0
-            # scripted events
-            for e in range(ev_step.shape[0]):
-                if fired[b, e]:
-                    continue
-                hit = ev_step[e] >= 0 and t[b] == ev_step[e]
-                if not hit and ev_cell[e] >= 0:
-                    u = ev_uav[e]
-                    hit = u < m and entered[u] and position[b, u] == ev_cell[e]
-                if hit:
-                    fired[b, e] = True
-                    o_report[b] = True
-                    _fire_event(
-                        b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs
-                    )
-            # turn-limited: a UAV that entered a dead end (no relative move is legal) is lost now
-            if turn_limited:
-                for i in range(m):
-                    if entered[i] and active[b, i]:
-                        c = position[b, i]
-                        if _dead_end(
-                            c,
-                            heading[b, i],
-                            t[b],
-                            nb,
-                            shared,
-                            expo_table,
-                            belief_row[b],
-                            belief_occ,
-                            map_id[b],
-                            pdt,
-                            pdc,
-                            pks,
-                            patrol_routes,
-                            patrol_len,
-                        ):
-                            active[b, i] = False
-                            crashed[b, i] = True
-                            finished[i] = True
-                            o_term[b, i] = True
-                            o_crash[b, i] = True
-            # ending
-            any_active = False
-            for i in range(m):
-                if active[b, i] or pending[b, i]:
-                    any_active = True
-            if not any_active:
-                done[b] = True
-            elif t[b] >= max_cycles:
-                for i in range(m):
-                    if active[b, i] or pending[b, i]:
-                        if pending[b, i]:
-                            pending[b, i] = False
-                            o_term[b, i] = True
-                            o_neut[b, i] = True
-                        else:
-                            o_trunc[b, i] = True
-                        active[b, i] = False
-                done[b] = True
+    reward_terms: NDArray[np.float64]
 
 
 # ============================================================================ the simulator
@@ -763,6 +323,7 @@ class BatchSim:
         if not (math.isfinite(self.step_cost) and self.step_cost >= 0.0):
             raise SimError(f"step_cost={step_cost!r} must be a finite cost per step >= 0.")
         self.auto_reset = bool(auto_reset)
+        self.reward_weights = {"arrival": 1.0}
         for e, ev in enumerate(sc.events):
             if ev.cell is not None and ev.uav >= self.n_uavs:
                 raise SimError(
@@ -840,7 +401,7 @@ class BatchSim:
         self._ep = np.zeros((4, B), dtype=np.int64)
         self.t, self.map_id, self._n_arrived, self.belief_row = self._ep
         self.done = np.zeros(B, dtype=bool)
-        self.truth = np.full((B, n), _UNDRAWN, dtype=np.int16)
+        self.truth = np.full((B, n), UNDRAWN, dtype=np.int16)
         self._fired = np.zeros((B, len(sc.events)), dtype=bool)
         if self.shared_belief:
             self.belief_occupancy = self._pocc  # shared rows, never copied per episode
@@ -910,7 +471,7 @@ class BatchSim:
             raise SimError(
                 f"mask has shape {mask.shape} and dtype {mask.dtype}: give a ({self.n_envs},) bool array."
             )
-        _reset_kernel(
+        reset_kernel(
             mask,
             self.origin,
             self.lazy,
@@ -985,11 +546,12 @@ class BatchSim:
     def _kernel(self, table: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
         """Run the step kernel for ``table.shape[0]`` steps per episode (episode by episode)."""
         B, m = self.n_envs, self.n_uavs
-        reward = np.zeros((B, m), dtype=np.float64)
-        # one fresh block per call, handed out as views (fewer allocations at B = 1)
+        # fresh blocks per call, handed out as views (fewer allocations at B = 1):
+        # rew = (reward, then the REWARD_TERMS), out = per-UAV flags, out_ep = per-episode flags
+        rew = np.zeros((1 + len(REWARD_TERMS), B, m), dtype=np.float64)
         out = np.zeros((7, B, m), dtype=bool)
         out_ep = np.zeros((2, B), dtype=bool)
-        _step_kernel(
+        step_kernel(
             table,
             adv,
             self._nb,
@@ -1012,15 +574,16 @@ class BatchSim:
             self.done,
             self._reward_code,
             self.k,
+            self.reward_weights["arrival"],
             self.step_cost,
             self.turn_limited,
             self._scratch_b,
-            reward,
+            rew,
             out,
             out_ep,
             self._rs,
         )
-        return StepResult(reward, *out[:6], *out_ep, out[6])
+        return StepResult(rew[0], *out[:6], *out_ep, out[6], rew[1:])
 
     def run(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
         """Run up to S steps in every episode from an open-loop action table, episode by episode.

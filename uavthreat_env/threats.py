@@ -9,7 +9,7 @@
   rate ``p_detect``, false-alarm rate ``p_false_alarm``) and fuses it into the belief by Eq. 1
   (:func:`~uavthreat_env.risk.occupancy_posterior`).
 
-The numba kernels take the simulator's own xoshiro256+ state (see :func:`_uniform`); their
+The numba kernels take the simulator's own xoshiro256+ state (see :func:`uniform`); their
 inputs are validated by :class:`uavthreat_env.sim.BatchSim` before every call.
 """
 
@@ -21,13 +21,13 @@ from numpy.typing import NDArray
 
 from .risk import occupancy_posterior
 
-__all__ = ["move_threats", "propagate_belief", "fuse_report", "reading_posterior"]
+__all__ = ["move_threats", "propagate_belief", "fuse_report", "reading_posterior", "uniform"]
 
 _EPS = 1e-12  # belief margin used only where a report is certain and the belief says the opposite
 
 
 @numba.njit(cache=True)
-def _uniform(rs):
+def uniform(rs):
     """A uniform double in [0, 1) from the xoshiro256+ state ``rs`` (4,) uint64, advanced in place.
 
     The kernels carry their own small generator because numba unboxes a numpy Generator in
@@ -58,8 +58,8 @@ def move_threats(stepped, truth, valid_nb, deg, speed, scratch, rs):
             scratch[c] = 0
         for c in range(n):
             for _ in range(truth[b, c]):
-                if deg[c] > 0 and _uniform(rs) < speed:
-                    j = int(_uniform(rs) * deg[c])
+                if deg[c] > 0 and uniform(rs) < speed:
+                    j = int(uniform(rs) * deg[c])
                     if j >= deg[c]:
                         j = deg[c] - 1
                     scratch[valid_nb[c, j]] += 1

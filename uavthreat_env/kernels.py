@@ -1,0 +1,523 @@
+"""The numba kernels of the batched simulation core (:class:`uavthreat_env.sim.BatchSim`).
+
+One step of B episodes x m UAVs (:func:`step_kernel`) and the reset of some episodes
+(:func:`reset_kernel`); the model is described in :mod:`uavthreat_env.sim`. A UAV's entry into a
+cell (exposure, lazy presence draw, detection, kill; Eq. 2, 3) is one pair of helpers,
+:func:`entry_exposure` and :func:`entry_outcome`, compiled inline (``inline="always"``) into both
+kernels: a numba call that passes ~20 arrays costs ~300 ns of reference counting, more than all
+the rest of an agent-step, so the helpers must not be real calls.
+
+All inputs are validated in Python (BatchSim) before these are called. Arguments are bundled
+into a few stacked arrays (fewer to unbox per call):
+``maps`` (4, K, n) = (P(E), P(D|E), P(D|~E), P(S|D)) of every map (prior + events);
+``ph`` (3, B, m) int64 = (position, heading, flight_time);
+``flags`` (6, B, m) bool = (active, pending, arrived, neutralised, detected, crashed);
+``ep`` (4, B) int64 = (t, map_id, n_arrived, belief_row);
+``ev`` (3, E) int64 = (step, uav, cell) of every scripted event (-1: no such trigger).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .risk import kill_probability
+from .threats import uniform
+
+__all__ = [
+    "UNDRAWN",
+    "patrol_at",
+    "exposure_of",
+    "entry_exposure",
+    "entry_outcome",
+    "dead_end",
+    "fire_event",
+    "reset_kernel",
+    "step_kernel",
+]
+
+UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
+
+#: Eq. 2 compiled for the kernels (the one implementation is :func:`uavthreat_env.risk.kill_probability`)
+kill_probability_nb = numba.njit(cache=True, inline="always")(kill_probability)
+
+
+@numba.njit(cache=True)
+def patrol_at(c, t, patrol_routes, patrol_len):
+    """Is a patrol unit in cell ``c`` at step ``t`` (patrol p sits at ``route[t % len]``)?"""
+    for p in range(patrol_len.shape[0]):
+        if patrol_routes[p, t % patrol_len[p]] == c:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def exposure_of(ps):
+    """-log(1 - P(S)) (the Eq. 5 term of one entry) [nats]; inf where P(S) = 1."""
+    if ps >= 1.0:
+        return np.inf
+    return -math.log1p(-ps)
+
+
+@numba.njit(cache=True, inline="always")
+def entry_exposure(
+    c, t, row, mid, shared, expo_table, belief_occ, pdt, pdc, pks, patrol_routes, patrol_len
+):
+    """``(patrol, exposure)`` of entering cell ``c`` at step ``t`` under belief row ``row`` and
+    map ``mid``: whether a known patrol unit is there (it counts as present), and the belief
+    -log(1 - P(S)) of the entry (Eq. 2, 3) [nats], inf for a masked cell (P(S) = 1)."""
+    patrol = patrol_len.shape[0] > 0 and patrol_at(c, t, patrol_routes, patrol_len)
+    if shared and not patrol:
+        return patrol, expo_table[row, c]  # one table per map, shared by the episodes
+    bo = 1.0 if patrol else belief_occ[row, c]
+    return patrol, exposure_of(kill_probability_nb(bo, pdt[mid, c], pdc[mid, c], pks[mid, c]))
+
+
+@numba.njit(cache=True, inline="always")
+def entry_outcome(b, c, mid, patrol, lazy, pocc, pdt, pdc, pks, truth, rs):
+    """``(detected, neutralised)`` of one entry of a UAV of episode ``b`` into cell ``c``.
+
+    The presence is the episode's truth; lazily, the first entry of any UAV of the episode draws
+    it (shared afterwards), and a certain presence (P(E) 0 or 1) needs no draw. One uniform
+    decides both outcomes: detected if ``u < P(D)``, neutralised if ``u < P(D) P(S|D)``.
+    """
+    po = pocc[mid, c]
+    if lazy and (po <= 0.0 or po >= 1.0):
+        st = 1 if po >= 1.0 else 0  # a certain presence needs no draw (nor memory)
+    else:
+        st = truth[b, c]
+        if st < 0:
+            st = 1 if uniform(rs) < po else 0
+            truth[b, c] = st
+    pd = pdt[mid, c] if (st > 0 or patrol) else pdc[mid, c]
+    det = False
+    killed = False
+    if pd > 0.0:
+        u = uniform(rs)
+        if u < pd:
+            det = True
+            killed = u < pd * pks[mid, c]
+    return det, killed
+
+
+@numba.njit(cache=True)
+def dead_end(
+    c, h, t, nb, shared, expo_table, row, belief_occ, mid, pdt, pdc, pks, patrol_routes, patrol_len
+):
+    """Turn-limited kinematics: are all three relative moves from cell ``c`` at heading ``h``
+    masked at time ``t`` (off the grid or into a cell of belief P(S) = 1)?"""
+    d = nb.shape[1]
+    for a in range(3):
+        nxt = nb[c, (h + 1 - a + d) % d]
+        if nxt < 0:
+            continue
+        patrol = patrol_len.shape[0] > 0 and patrol_at(nxt, t, patrol_routes, patrol_len)
+        if shared and not patrol:
+            if expo_table[row, nxt] < np.inf:
+                return False
+        else:
+            bo = 1.0 if patrol else belief_occ[row, nxt]
+            if kill_probability_nb(bo, pdt[mid, nxt], pdc[mid, nxt], pks[mid, nxt]) < 1.0:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def fire_event(b, new_mid, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs):
+    """Episode ``b`` switches to map ``new_mid``: the truth of the cells whose P(E) changed is
+    redrawn from it (lazily: forgotten), and the belief becomes the map."""
+    old = map_id[b]
+    n = pocc.shape[1]
+    for c in range(n):
+        if pocc[old, c] != pocc[new_mid, c]:
+            if lazy:
+                truth[b, c] = UNDRAWN
+            else:
+                truth[b, c] = 1 if uniform(rs) < pocc[new_mid, c] else 0
+    map_id[b] = new_mid
+    if shared:
+        belief_row[b] = new_mid
+    else:
+        r = belief_row[b]
+        for c in range(n):
+            belief_occ[r, c] = pocc[new_mid, c]
+
+
+@numba.njit(cache=True)
+def reset_kernel(
+    mask,
+    origin,
+    lazy,
+    shared,
+    maps,
+    expo_table,
+    belief_occ,
+    truth,
+    patrol_routes,
+    patrol_len,
+    ev,
+    fired,
+    ph,
+    flags,
+    exposure,
+    ep,
+    done,
+    turn_limited,
+    h0,
+    nb,
+    rs,
+):
+    """Reset the episodes where ``mask`` (B,) is True; every UAV enters the origin (Eq. 3
+    includes it) and may be neutralised there, or lost there under turn-limited kinematics."""
+    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
+    position, heading, flight_time = ph[0], ph[1], ph[2]
+    active, pending, arrived, neutralised, detected, crashed = (
+        flags[0],
+        flags[1],
+        flags[2],
+        flags[3],
+        flags[4],
+        flags[5],
+    )
+    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
+    ev_step = ev[0]
+    B, m = position.shape
+    n = pocc.shape[1]
+    for b in range(B):
+        if not mask[b]:
+            continue
+        t[b] = 0
+        done[b] = False
+        n_arrived[b] = 0
+        map_id[b] = 0
+        if shared:
+            belief_row[b] = 0
+        else:
+            r = belief_row[b]
+            for c in range(n):
+                belief_occ[r, c] = pocc[0, c]
+        if lazy:
+            for c in range(n):
+                truth[b, c] = UNDRAWN
+        else:
+            for c in range(n):
+                truth[b, c] = 1 if uniform(rs) < pocc[0, c] else 0
+        for e in range(fired.shape[1]):
+            fired[b, e] = False
+        for e in range(ev_step.shape[0]):
+            if ev_step[e] == 0 and not fired[b, e]:
+                fired[b, e] = True
+                fire_event(b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs)
+        for i in range(m):
+            position[b, i] = origin
+            heading[b, i] = h0
+            active[b, i] = True
+            pending[b, i] = False
+            arrived[b, i] = False
+            neutralised[b, i] = False
+            detected[b, i] = False
+            crashed[b, i] = False
+            exposure[b, i] = 0.0
+            flight_time[b, i] = 0
+        mid = map_id[b]
+        row = belief_row[b]
+        c = origin
+        for i in range(m):  # the origin is entered at reset (Eq. 3 includes it)
+            patrol, ex = entry_exposure(
+                c,
+                0,
+                row,
+                mid,
+                shared,
+                expo_table,
+                belief_occ,
+                pdt,
+                pdc,
+                pks,
+                patrol_routes,
+                patrol_len,
+            )
+            exposure[b, i] += ex
+            det, killed = entry_outcome(b, c, mid, patrol, lazy, pocc, pdt, pdc, pks, truth, rs)
+            if det:
+                detected[b, i] = True
+            if killed:  # neutralised at the origin: reported by the first step
+                active[b, i] = False
+                pending[b, i] = True
+                neutralised[b, i] = True
+            if (
+                turn_limited
+                and active[b, i]
+                and dead_end(
+                    c,
+                    h0,
+                    0,
+                    nb,
+                    shared,
+                    expo_table,
+                    row,
+                    belief_occ,
+                    mid,
+                    pdt,
+                    pdc,
+                    pks,
+                    patrol_routes,
+                    patrol_len,
+                )
+            ):  # no relative move out of the origin: lost at the start (reported by step 1)
+                active[b, i] = False
+                pending[b, i] = True
+                crashed[b, i] = True
+
+
+@numba.njit(cache=True)
+def step_kernel(
+    actions,
+    advance,
+    nb,
+    target,
+    max_cycles,
+    lazy,
+    shared,
+    maps,
+    expo_table,
+    belief_occ,
+    truth,
+    patrol_routes,
+    patrol_len,
+    ev,
+    fired,
+    ph,
+    flags,
+    exposure,
+    ep,
+    done,
+    reward_mode,
+    k_arrive,
+    w_arrival,
+    step_cost,
+    turn_limited,
+    scratch,
+    o_rew,
+    o_flags,
+    o_ep,
+    rs,
+):
+    """Up to S = ``actions.shape[0]`` steps of every advancing episode, episode by episode.
+
+    ``actions`` (S, 1 or B, m); outputs: ``o_rew`` (3+, B, m) float = (reward, arrival term,
+    step-cost term, ...) summed over the steps; ``o_flags`` (7, B, m) = (terminated, truncated,
+    arrived, neutralised, detected, invalid_move, crashed) OR-ed over the steps; ``o_ep`` (2, B)
+    = (report, stepped). ``reward_mode`` indexes ``REWARD_MODES``; the arrival credit is scaled
+    by ``w_arrival`` [reward per credited arrival], ``step_cost`` is paid per step flown.
+    """
+    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
+    position, heading, flight_time = ph[0], ph[1], ph[2]
+    active, pending, arrived, neutralised, detected, crashed = (
+        flags[0],
+        flags[1],
+        flags[2],
+        flags[3],
+        flags[4],
+        flags[5],
+    )
+    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
+    ev_step = ev[0]
+    ev_uav, ev_cell = ev[1], ev[2]
+    o_reward, o_arrival, o_step = o_rew[0], o_rew[1], o_rew[2]
+    o_term, o_trunc, o_arr, o_neut, o_det, o_invalid, o_crash = (
+        o_flags[0],
+        o_flags[1],
+        o_flags[2],
+        o_flags[3],
+        o_flags[4],
+        o_flags[5],
+        o_flags[6],
+    )
+    o_report, o_stepped = o_ep[0], o_ep[1]
+    B, m = position.shape
+    D = nb.shape[1]
+    S = actions.shape[0]
+    entered, finished, arrived_now = scratch[0], scratch[1], scratch[2]
+    for b in range(B):
+        if done[b] or not advance[b]:
+            continue
+        o_stepped[b] = True
+        ab = 0 if actions.shape[1] == 1 else b  # one action table for every episode, or one each
+        for s in range(S):
+            if done[b]:
+                break
+            tb = t[b]
+            mid = map_id[b]
+            row = belief_row[b]
+            new_arrivals = 0
+            for i in range(m):
+                entered[i] = False
+                finished[i] = False
+                arrived_now[i] = False
+                if not active[b, i]:
+                    if pending[b, i]:  # lost at the origin: report it now
+                        pending[b, i] = False
+                        finished[i] = True
+                        o_term[b, i] = True
+                        if crashed[b, i]:
+                            o_crash[b, i] = True
+                        else:
+                            o_neut[b, i] = True
+                    continue
+                c = position[b, i]
+                k = actions[s, ab, i]
+                flight_time[b, i] += 1  # a step flown (a masked move too: time passes in the air)
+                if turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
+                    k = (heading[b, i] + 1 - k + D) % D
+                nxt = nb[c, k]
+                patrol = False
+                ex = np.inf
+                if nxt >= 0:
+                    patrol, ex = entry_exposure(
+                        nxt,
+                        tb,
+                        row,
+                        mid,
+                        shared,
+                        expo_table,
+                        belief_occ,
+                        pdt,
+                        pdc,
+                        pks,
+                        patrol_routes,
+                        patrol_len,
+                    )
+                if ex == np.inf:  # masked move (off the grid or into P(S) = 1): stay, re-enter
+                    o_invalid[b, i] = True
+                    if turn_limited:  # ... but a fixed-wing UAV cannot hover: it is lost
+                        o_reward[b, i] -= step_cost
+                        o_step[b, i] -= step_cost
+                        active[b, i] = False
+                        crashed[b, i] = True
+                        finished[i] = True
+                        o_term[b, i] = True
+                        o_crash[b, i] = True
+                        continue
+                    nxt = c
+                    k = heading[b, i]
+                    patrol, ex = entry_exposure(
+                        nxt,
+                        tb,
+                        row,
+                        mid,
+                        shared,
+                        expo_table,
+                        belief_occ,
+                        pdt,
+                        pdc,
+                        pks,
+                        patrol_routes,
+                        patrol_len,
+                    )
+                position[b, i] = nxt
+                heading[b, i] = k
+                entered[i] = True
+                o_reward[b, i] -= step_cost
+                o_step[b, i] -= step_cost
+                exposure[b, i] += ex
+                det, killed = entry_outcome(
+                    b, nxt, mid, patrol, lazy, pocc, pdt, pdc, pks, truth, rs
+                )
+                if det:
+                    detected[b, i] = True
+                    o_det[b, i] = True
+                if killed:
+                    active[b, i] = False
+                    neutralised[b, i] = True
+                    finished[i] = True
+                    o_term[b, i] = True
+                    o_neut[b, i] = True
+                elif nxt == target:
+                    active[b, i] = False
+                    arrived[b, i] = True
+                    finished[i] = True
+                    arrived_now[i] = True
+                    o_term[b, i] = True
+                    o_arr[b, i] = True
+                    new_arrivals += 1
+            t[b] = tb + 1
+            prev = n_arrived[b]
+            n_arrived[b] = prev + new_arrivals
+            # arrival credit: a UAV "in the episode" this step is active or finished on this step
+            if reward_mode == 0:  # individual
+                for i in range(m):
+                    if arrived_now[i]:
+                        o_reward[b, i] += w_arrival
+                        o_arrival[b, i] += w_arrival
+            elif reward_mode == 1:  # team
+                if new_arrivals > 0:
+                    for i in range(m):
+                        if active[b, i] or finished[i]:
+                            o_reward[b, i] += w_arrival * new_arrivals
+                            o_arrival[b, i] += w_arrival * new_arrivals
+            else:  # at_least_k
+                if prev < k_arrive <= prev + new_arrivals:
+                    for i in range(m):
+                        if active[b, i] or finished[i]:
+                            o_reward[b, i] += w_arrival
+                            o_arrival[b, i] += w_arrival
+            # scripted events
+            for e in range(ev_step.shape[0]):
+                if fired[b, e]:
+                    continue
+                hit = ev_step[e] >= 0 and t[b] == ev_step[e]
+                if not hit and ev_cell[e] >= 0:
+                    u = ev_uav[e]
+                    hit = u < m and entered[u] and position[b, u] == ev_cell[e]
+                if hit:
+                    fired[b, e] = True
+                    o_report[b] = True
+                    fire_event(
+                        b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs
+                    )
+            # turn-limited: a UAV that entered a dead end (no relative move is legal) is lost now
+            if turn_limited:
+                for i in range(m):
+                    if entered[i] and active[b, i]:
+                        if dead_end(
+                            position[b, i],
+                            heading[b, i],
+                            t[b],
+                            nb,
+                            shared,
+                            expo_table,
+                            belief_row[b],
+                            belief_occ,
+                            map_id[b],
+                            pdt,
+                            pdc,
+                            pks,
+                            patrol_routes,
+                            patrol_len,
+                        ):
+                            active[b, i] = False
+                            crashed[b, i] = True
+                            finished[i] = True
+                            o_term[b, i] = True
+                            o_crash[b, i] = True
+            # ending
+            any_active = False
+            for i in range(m):
+                if active[b, i] or pending[b, i]:
+                    any_active = True
+            if not any_active:
+                done[b] = True
+            elif t[b] >= max_cycles:
+                for i in range(m):
+                    if active[b, i] or pending[b, i]:
+                        if pending[b, i]:
+                            pending[b, i] = False
+                            o_term[b, i] = True
+                            o_neut[b, i] = True
+                        else:
+                            o_trunc[b, i] = True
+                        active[b, i] = False
+                done[b] = True
