@@ -1,6 +1,8 @@
 """uavthreat_env: the world of the project. Cell grids, threat probability maps (paper §3),
 scenarios and the multi-UAV simulation."""
 
+from .config import REWARD_TERMS, SimConfig
+from .errors import SimError
 from .grid import Grid, GridError, HexGrid, SquareGrid
 from .registration import register_envs
 from .risk import RISK_MODELS, RiskMap, RiskMapError, occupancy_posterior
@@ -38,4 +40,7 @@ __all__ = [
     "parallel_env",
     "env",
     "register_envs",
+    "SimConfig",
+    "SimError",
+    "REWARD_TERMS",
 ]

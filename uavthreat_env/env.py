@@ -1,4 +1,4 @@
-"""The PettingZoo environment: m UAVs on a threat probability map (issue 3).
+"""The PettingZoo environment: m UAVs on a threat probability map.
 
 A thin adapter over the one simulation core, :class:`uavthreat_env.sim.BatchSim` with one
 episode (B = 1): it maps agent names ``uav_0 .. uav_{m-1}`` to UAV indices, validates actions
@@ -18,15 +18,16 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from . import render as _render
+from .config import REWARD_TERMS, SimConfig
 from .observations import (
-    check_observation,
     global_state,
     observation_space,
     observations,
     state_space,
 )
 from .scenario import Scenario
-from .sim import BatchSim, SimError, _check_int, resolve_scenario
+from .sim import BatchSim, SimError, resolve_scenario
+from .validation import check_choice, check_int, is_int
 
 __all__ = ["UAVThreatParallelEnv", "parallel_env", "env", "RENDER_MODES"]
 
@@ -39,7 +40,7 @@ def check_action(agent: str, action: object, n_actions: int) -> int:
         return action
     if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
         action = action.item()
-    if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
+    if not is_int(action):
         raise SimError(
             f"action {action!r} for {agent} has type {type(action).__name__}: give an int action in [0, {n_actions})."
         )
@@ -61,7 +62,7 @@ class UAVThreatParallelEnv(ParallelEnv):
     its cell, exposed again, with ``info["invalid_move"] = True``. An action outside the space,
     of the wrong type, or for an agent that is not in ``env.agents`` raises ``ValueError``.
 
-    ``kinematics="turn-limited"`` (a fixed-wing UAV, issue 7): ``Discrete(3)``, relative to the
+    ``kinematics="turn-limited"`` (a fixed-wing UAV): ``Discrete(3)``, relative to the
     UAV's heading: 0 turn left by one direction step (45° on square-8, 60° on hex, 90° on
     square-4), 1 straight, 2 turn right; no hovering. The heading starts at ``initial_heading``
     (default: the direction nearest the bearing of the target). A masked relative move taken
@@ -78,10 +79,12 @@ class UAVThreatParallelEnv(ParallelEnv):
     channels, or D more ``local`` values) and the mask has 3 entries.
 
     ## Rewards
-    ``reward="individual"``: +1 to a UAV that reaches the target; ``"team"``: every UAV still
-    flying gets the number of the team's arrivals of the step; ``"at_least_k"``: every UAV
-    still flying gets 1 at the step at which the k-th UAV arrives. Every active UAV pays
-    ``step_cost`` per step (terms: arrival, step cost).
+    The sum of the weighted terms of ``SimConfig.reward_weights`` (:mod:`uavthreat_env.config`),
+    by default the mission reward alone: ``reward="individual"``: +1 to a UAV that reaches the
+    target; ``"team"``: every UAV still flying gets the number of the team's arrivals of the
+    step; ``"at_least_k"``: every UAV still flying gets 1 at the step at which the k-th UAV
+    arrives. Every active UAV pays ``step_cost`` per step; ``progress`` and ``exposure`` are
+    shaping terms (0 by default). ``info[agent]["reward_terms"]`` has each term's value.
 
     ## Episode End
     A UAV is terminated when it reaches the target or is neutralised (detected with P(D|E) or
@@ -91,17 +94,20 @@ class UAVThreatParallelEnv(ParallelEnv):
     ``env.agents``. ``info[agent]`` has ``reached``, ``neutralised``, ``detected`` (ever),
     ``exposure`` (-log of the Eq. 3 survival so far under the belief), ``invalid_move``,
     ``crashed`` (turn-limited only: lost), ``heading`` (direction index), ``report`` (a map
-    report or scripted event arrived this step) and ``action_mask``.
+    report or scripted event arrived this step), ``action_mask`` and ``reward_terms`` ({term: value}
+    of this step, summing to the reward).
 
     ## Arguments
     ``scenario`` (Scenario or registered name: ``"paper"``, ``"random-areas"``, ``"tiny"``),
-    ``n_uavs`` (default the scenario's), ``max_cycles`` (default the scenario's time limit),
-    ``render_mode`` (``"human"``, ``"rgb_array"``, ``"ansi"``), ``observation`` (``"grid"`` or
-    ``"local"``), ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``threat_speed``,
-    ``report_every``, ``report_p_detect``, ``report_p_false_alarm`` (see
-    :class:`~uavthreat_env.sim.BatchSim`), ``show_truth`` (draw the true threats in
-    ``rgb_array`` frames), ``kinematics`` (``"free"`` or ``"turn-limited"``),
-    ``initial_heading`` (direction index), ``scenario_kwargs`` (parameters of a named scenario).
+    ``config`` (a :class:`~uavthreat_env.config.SimConfig`), ``render_mode`` (``"human"``,
+    ``"rgb_array"``, ``"ansi"``), ``show_truth`` (draw the true threats in ``rgb_array``
+    frames), ``scenario_kwargs`` (parameters of a named scenario), and as keywords any field of
+    ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
+    (default the scenario's time limit), ``observation`` (``"grid"`` or ``"local"``),
+    ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
+    ``progress_potential``, ``gamma``, ``threat_speed``, ``report_every``,
+    ``report_p_detect``, ``report_p_false_alarm``, ``kinematics`` (``"free"`` or
+    ``"turn-limited"``), ``initial_heading`` (direction index).
     """
 
     metadata = {
@@ -114,48 +120,24 @@ class UAVThreatParallelEnv(ParallelEnv):
     def __init__(
         self,
         scenario: Scenario | str = "paper",
-        n_uavs: int | None = None,
-        max_cycles: int | None = None,
+        *,
+        config: SimConfig | None = None,
         render_mode: str | None = None,
-        observation: str = "grid",
-        local_size: int = 7,
-        reward: str = "individual",
-        k: int = 1,
-        step_cost: float = 0.0,
-        threat_speed: float | None = None,
-        report_every: int | None = None,
-        report_p_detect: float = 0.9,
-        report_p_false_alarm: float = 0.1,
         show_truth: bool = False,
-        kinematics: str = "free",
-        initial_heading: int | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
+        **options: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(
-                f"render_mode={render_mode!r} is unknown: use None or one of {RENDER_MODES}."
-            )
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, RENDER_MODES)
         self.render_mode = render_mode
-        self.observation_kind, self.local_size = check_observation(observation, local_size)
+        cfg = SimConfig.build(config, **options)
+        if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
+            cfg = cfg.replace(draw_all_threats=True)
+        self.config = cfg
+        self.observation_kind, self.local_size = cfg.observation, cfg.local_size
         sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
         self.scenario = sc
-        # show_truth needs the whole field, so draw it at reset (identical in distribution)
-        self._sim = BatchSim(
-            sc,
-            1,
-            n_uavs,
-            max_cycles=max_cycles,
-            threat_speed=threat_speed,
-            report_every=report_every,
-            report_p_detect=report_p_detect,
-            report_p_false_alarm=report_p_false_alarm,
-            reward=reward,
-            k=k,
-            step_cost=step_cost,
-            draw_all_threats=bool(show_truth),
-            kinematics=kinematics,
-            initial_heading=initial_heading,
-        )
+        self._sim = BatchSim(sc, 1, config=cfg)
         self.show_truth = bool(show_truth)
         self.kinematics = self._sim.kinematics
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
@@ -205,7 +187,12 @@ class UAVThreatParallelEnv(ParallelEnv):
         }, mask
 
     def _get_info(
-        self, uavs: NDArray[np.int64], mask: NDArray[np.int8], invalid=None, report: bool = False
+        self,
+        uavs: NDArray[np.int64],
+        mask: NDArray[np.int8],
+        invalid=None,
+        report: bool = False,
+        terms: NDArray[np.float64] | None = None,
     ) -> dict:
         s = self._sim
         names = self.possible_agents
@@ -221,6 +208,8 @@ class UAVThreatParallelEnv(ParallelEnv):
             s.heading[0].tolist(),
         )
         invalid_l = invalid.tolist() if invalid is not None else None
+        # (n_terms, m) values of this step's reward terms (zeros at reset)
+        terms_l = (np.zeros((len(REWARD_TERMS), s.n_uavs)) if terms is None else terms).tolist()
         infos = {}
         for j, u in enumerate(uavs.tolist()):
             infos[names[u]] = {
@@ -233,14 +222,19 @@ class UAVThreatParallelEnv(ParallelEnv):
                 "heading": heading[u],
                 "report": report,
                 "action_mask": mask[j],
+                "reward_terms": {name: terms_l[t][u] for t, name in enumerate(REWARD_TERMS)},
             }
         return infos
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start an episode; ``seed`` seeds the simulator (same seed, same episode)."""
-        self._sim.max_cycles = _check_int(
-            "max_cycles", self.max_cycles, 1, "give the mission time limit in steps"
+        self._sim.max_cycles = check_int(
+            "max_cycles",
+            self.max_cycles,
+            1,
+            hint="give the mission time limit in steps",
+            error=SimError,
         )
         self._sim.reset(seed)
         self.agents = self.possible_agents[:]
@@ -279,14 +273,16 @@ class UAVThreatParallelEnv(ParallelEnv):
                 f"actions has no entry for {missing}: give one action for every agent in env.agents."
             )
         uavs = np.array([names[ag] for ag in live], dtype=np.int64)
-        res = self._sim._step(a, self._advance)  # actions validated above
+        res = self._sim.step_trusted(a, self._advance)  # actions validated above
         if self.render_mode is not None:
             for u in uavs:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
                     self._trails[u].append(int(self._sim.position[0, u]))
         self._last_report = bool(res.report[0])
         obs, mask = self._get_obs(uavs)
-        infos = self._get_info(uavs, mask, res.invalid_move[0], self._last_report)
+        infos = self._get_info(
+            uavs, mask, res.invalid_move[0], self._last_report, res.reward_terms[:, 0]
+        )
         rew = res.reward[0].tolist()
         term = res.terminated[0].tolist()
         trunc = res.truncated[0].tolist()

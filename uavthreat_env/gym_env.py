@@ -1,4 +1,4 @@
-"""Single-UAV Gymnasium environments over the simulation core (issue 3).
+"""Single-UAV Gymnasium environments over the simulation core.
 
 * :class:`UAVThreatEnv` — a ``gymnasium.Env`` with one UAV (one episode of
   :class:`~uavthreat_env.sim.BatchSim`, B = 1, m = 1).
@@ -22,22 +22,35 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from . import render as _render
+from .config import REWARD_TERMS, SimConfig
 from .env import RENDER_MODES, check_action
-from .observations import check_observation, observation_space, observations
+from .observations import observation_space, observations
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
+from .validation import check_choice, check_int, is_int
 
 __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv"]
 
 
 def _make_sim(
-    scenario, n_envs: int, max_cycles, reward_kwargs: dict, scenario_kwargs, draw_all: bool = False
-):
-    # reward_kwargs also carries the sim's rule options (threats, reports, kinematics)
+    scenario: Scenario | str,
+    n_envs: int,
+    config: SimConfig | None,
+    options: dict[str, Any],
+    scenario_kwargs: dict[str, Any] | None,
+    show_truth: bool,
+) -> BatchSim:
+    """The single-UAV simulator of both envs: the scenario resolved once, here."""
+    cfg = SimConfig.build(config, **options)
+    if cfg.n_uavs not in (None, 1):
+        raise SimError(
+            f"n_uavs={cfg.n_uavs!r}: the Gymnasium envs fly one UAV; use uavthreat_env.parallel_env "
+            "for teams."
+        )
+    if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
+        cfg = cfg.replace(draw_all_threats=True)
     sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
-    return BatchSim(
-        sc, n_envs, 1, max_cycles=max_cycles, draw_all_threats=draw_all, **reward_kwargs
-    )
+    return BatchSim(sc, n_envs, 1, config=cfg)
 
 
 class UAVThreatEnv(gym.Env):
@@ -59,21 +72,23 @@ class UAVThreatEnv(gym.Env):
     turn-limited kinematics both also one-hot encode the heading (:mod:`.observations`).
 
     ## Rewards
-    +1 on reaching the target, ``-step_cost`` per step.
+    The weighted terms of ``SimConfig.reward_weights``; by default +1 on reaching the target,
+    ``-step_cost`` per step. ``info["reward_terms"]`` has each term's value.
 
     ## Episode End
     Terminated when the UAV reaches the target or is neutralised (P(S_i) of Eq. 2 per entered
     cell, the origin included; threats drawn once per episode); truncated after ``max_cycles``
     steps. A UAV lost in the origin at reset is reported terminated by the first step.
     ``info`` has ``reached``, ``neutralised``, ``detected``, ``exposure``, ``invalid_move``,
-    ``crashed``, ``heading``, ``report`` and ``action_mask``.
+    ``crashed``, ``heading``, ``report``, ``action_mask`` and ``reward_terms``.
 
     ## Arguments
-    ``scenario`` (Scenario or registered name), ``max_cycles``, ``render_mode``
-    (``"human"``, ``"rgb_array"``, ``"ansi"``), ``observation``, ``local_size``, ``step_cost``,
-    ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
-    ``show_truth``, ``kinematics`` (``"free"`` or ``"turn-limited"``), ``initial_heading``,
-    ``scenario_kwargs``.
+    ``scenario`` (Scenario or registered name), ``config`` (a
+    :class:`~uavthreat_env.config.SimConfig`), ``render_mode`` (``"human"``, ``"rgb_array"``,
+    ``"ansi"``), ``show_truth``, ``scenario_kwargs``, and as keywords any field of ``SimConfig``
+    overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``, ``step_cost``,
+    ``reward_weights``, ``threat_speed``, ``report_every``, ``report_p_detect``,
+    ``report_p_false_alarm``, ``kinematics``, ``initial_heading``, ...; ``n_uavs`` must be 1).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}
@@ -81,38 +96,19 @@ class UAVThreatEnv(gym.Env):
     def __init__(
         self,
         scenario: Scenario | str = "paper",
-        max_cycles: int | None = None,
+        *,
+        config: SimConfig | None = None,
         render_mode: str | None = None,
-        observation: str = "grid",
-        local_size: int = 7,
-        step_cost: float = 0.0,
-        threat_speed: float | None = None,
-        report_every: int | None = None,
-        report_p_detect: float = 0.9,
-        report_p_false_alarm: float = 0.1,
         show_truth: bool = False,
-        kinematics: str = "free",
-        initial_heading: int | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
+        **options: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(
-                f"render_mode={render_mode!r} is unknown: use None or one of {RENDER_MODES}."
-            )
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, RENDER_MODES)
         self.render_mode = render_mode
-        self.observation_kind, self.local_size = check_observation(observation, local_size)
-        kw = dict(
-            threat_speed=threat_speed,
-            report_every=report_every,
-            report_p_detect=report_p_detect,
-            report_p_false_alarm=report_p_false_alarm,
-            step_cost=step_cost,
-            kinematics=kinematics,
-            initial_heading=initial_heading,
-        )
-        self._sim = _make_sim(
-            scenario, 1, max_cycles, kw, scenario_kwargs, draw_all=bool(show_truth)
-        )
+        self._sim = _make_sim(scenario, 1, config, options, scenario_kwargs, bool(show_truth))
+        self.config = self._sim.config
+        self.observation_kind, self.local_size = self.config.observation, self.config.local_size
         self.show_truth = bool(show_truth)
         self.kinematics = self._sim.kinematics
         grid = self._sim.grid
@@ -137,8 +133,11 @@ class UAVThreatEnv(gym.Env):
         self._mask = mask[0]
         return {"observation": obs[0], "action_mask": mask[0]}
 
-    def _get_info(self, invalid: bool = False, report: bool = False) -> dict[str, Any]:
+    def _get_info(
+        self, invalid: bool = False, report: bool = False, terms: NDArray | None = None
+    ) -> dict[str, Any]:
         s = self._sim
+        values = [0.0] * len(REWARD_TERMS) if terms is None else terms[:, 0, 0].tolist()
         return {
             "reached": bool(s.arrived[0, 0]),
             "neutralised": bool(s.neutralised[0, 0]),
@@ -149,6 +148,7 @@ class UAVThreatEnv(gym.Env):
             "heading": int(s.heading[0, 0]),
             "report": report,
             "action_mask": self._mask.copy(),
+            "reward_terms": dict(zip(REWARD_TERMS, values, strict=True)),
         }
 
     def action_masks(self) -> NDArray[np.bool_]:
@@ -173,11 +173,11 @@ class UAVThreatEnv(gym.Env):
         if self._sim.done[0]:
             raise SimError("the episode has ended: call reset() before step().")
         a = check_action("the UAV", action, self.action_space.n)
-        res = self._sim._step(np.full((1, 1), a, dtype=np.int64), self._advance)
+        res = self._sim.step_trusted(np.full((1, 1), a, dtype=np.int64), self._advance)
         if not self._sim.crashed[0, 0]:
             self._trail.append(int(self._sim.position[0, 0]))
         obs = self._get_obs()
-        info = self._get_info(bool(res.invalid_move[0, 0]), bool(res.report[0]))
+        info = self._get_info(bool(res.invalid_move[0, 0]), bool(res.report[0]), res.reward_terms)
         if self.render_mode == "human":
             self.render()
         return (
@@ -222,8 +222,9 @@ class UAVThreatVectorEnv(VectorEnv):
     ``AutoresetMode.NEXT_STEP`` (Gymnasium's default: the step after an episode ends resets it
     and ignores its action) or ``AutoresetMode.SAME_STEP`` (finished episodes are reset in the
     same step; their last observation is in ``infos["final_obs"]`` and their info in
-    ``infos["final_info"]``). ``infos`` holds arrays per key with the boolean ``"_key"`` masks. ``kinematics`` and
-    ``initial_heading`` as in :class:`UAVThreatEnv`.
+    ``infos["final_info"]``). ``infos`` holds arrays per key with the boolean ``"_key"`` masks;
+    ``infos["reward_terms"]`` is ``{term: (num_envs,) array}``. ``config`` and the keyword
+    options as in :class:`UAVThreatEnv`.
     ``render_mode="rgb_array"`` renders every sub-environment (a tuple of frames).
     """
 
@@ -231,20 +232,13 @@ class UAVThreatVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         scenario: Scenario | str = "paper",
-        max_cycles: int | None = None,
+        *,
+        config: SimConfig | None = None,
         render_mode: str | None = None,
-        observation: str = "grid",
-        local_size: int = 7,
-        step_cost: float = 0.0,
-        threat_speed: float | None = None,
-        report_every: int | None = None,
-        report_p_detect: float = 0.9,
-        report_p_false_alarm: float = 0.1,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         scenario_kwargs: dict[str, Any] | None = None,
         show_truth: bool = False,
-        kinematics: str = "free",
-        initial_heading: int | None = None,
+        **options: Any,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(
@@ -263,26 +257,14 @@ class UAVThreatVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": mode}
         self.render_mode = render_mode
-        self.observation_kind, self.local_size = check_observation(observation, local_size)
-        kw = dict(
-            threat_speed=threat_speed,
-            report_every=report_every,
-            report_p_detect=report_p_detect,
-            report_p_false_alarm=report_p_false_alarm,
-            step_cost=step_cost,
-            kinematics=kinematics,
-            initial_heading=initial_heading,
+        self.num_envs = check_int(
+            "num_envs", num_envs, 1, hint="give the number of sub-environments"
         )
-        if (
-            isinstance(num_envs, bool)
-            or not isinstance(num_envs, (int, np.integer))
-            or num_envs < 1
-        ):
-            raise ValueError(f"num_envs={num_envs!r} must be an int >= 1.")
-        self.num_envs = int(num_envs)
         self._sim = _make_sim(
-            scenario, self.num_envs, max_cycles, kw, scenario_kwargs, draw_all=bool(show_truth)
+            scenario, self.num_envs, config, options, scenario_kwargs, bool(show_truth)
         )
+        self.config = self._sim.config
+        self.observation_kind, self.local_size = self.config.observation, self.config.local_size
         self.show_truth = bool(show_truth)
         self.kinematics = self._sim.kinematics
         grid = self._sim.grid
@@ -307,9 +289,11 @@ class UAVThreatVectorEnv(VectorEnv):
         )
         return {"observation": obs, "action_mask": mask}
 
-    def _get_info(self, obs, invalid=None, report=None) -> dict[str, Any]:
+    def _get_info(self, obs, invalid=None, report=None, terms=None) -> dict[str, Any]:
         s = self._sim
         B = self.num_envs
+        if terms is None:
+            terms = np.zeros((len(REWARD_TERMS), B, 1))
         info = {
             "reached": s.arrived[:, 0].copy(),
             "neutralised": s.neutralised[:, 0].copy(),
@@ -320,6 +304,7 @@ class UAVThreatVectorEnv(VectorEnv):
             "heading": s.heading[:, 0].copy(),
             "report": np.zeros(B, dtype=bool) if report is None else report.copy(),
             "action_mask": obs["action_mask"].copy(),
+            "reward_terms": {name: terms[t, :, 0].copy() for t, name in enumerate(REWARD_TERMS)},
         }
         for key in list(info):
             info["_" + key] = np.ones(B, dtype=bool)
@@ -327,7 +312,7 @@ class UAVThreatVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        if seed is not None and not isinstance(seed, (int, np.integer)):
+        if seed is not None and not is_int(seed):
             raise ValueError(
                 f"seed={seed!r}: give one int (the episodes share one simulator stream) or None."
             )
@@ -361,12 +346,12 @@ class UAVThreatVectorEnv(VectorEnv):
                 f"actions[{b}]={int(a[b, 0])} is outside Discrete({sim.n_actions}): give an int in range."
             )
         a = np.where(sim.active, a, 0)
-        res = sim._step(np.ascontiguousarray(a), advance)
+        res = sim.step_trusted(np.ascontiguousarray(a), advance)
         rewards = res.reward[:, 0].copy()
         term = res.terminated[:, 0].copy()
         trunc = res.truncated[:, 0].copy()
         obs = self._get_obs()
-        infos = self._get_info(obs, res.invalid_move[:, 0], res.report)
+        infos = self._get_info(obs, res.invalid_move[:, 0], res.report, res.reward_terms)
         done = term | trunc
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if done.any():
@@ -376,14 +361,19 @@ class UAVThreatVectorEnv(VectorEnv):
                 infos["final_obs"] = final_obs
                 infos["_final_obs"] = done.copy()
                 infos["final_info"] = {
-                    k: v.copy() for k, v in infos.items() if k not in ("final_obs", "_final_obs")
+                    k: ({t: x.copy() for t, x in v.items()} if isinstance(v, dict) else v.copy())
+                    for k, v in infos.items()
+                    if k not in ("final_obs", "_final_obs")
                 }
                 infos["_final_info"] = done.copy()
                 sim.reset_episodes(done)
                 obs = self._get_obs()
                 fresh = self._get_info(obs)
                 for key, value in fresh.items():  # the reset episodes report their reset info
-                    if not key.startswith("_"):
+                    if key == "reward_terms":
+                        for t, x in value.items():
+                            infos[key][t][done] = x[done]
+                    elif not key.startswith("_"):
                         infos[key][done] = value[done]
         else:
             self._autoreset = done

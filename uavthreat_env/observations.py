@@ -1,4 +1,4 @@
-"""What a UAV observes of a :class:`~uavthreat_env.sim.BatchSim` (issue 3).
+"""What a UAV observes of a :class:`~uavthreat_env.sim.BatchSim`.
 
 Two observation kinds, selected by ``observation=`` in the environments:
 
@@ -14,7 +14,7 @@ The action mask (D,) int8 (1 = legal move) goes next to it in the observation di
 ``"action_mask"``. Every call returns freshly allocated arrays (Gymnasium's determinism checks
 are fooled by reused buffers).
 
-Under turn-limited kinematics (``BatchSim(kinematics="turn-limited")``, issue 7) the heading is
+Under turn-limited kinematics (``BatchSim(kinematics="turn-limited")``) the heading is
 part of the UAV's state, so it is observed: ``"grid"`` gets ``D`` more channels after
 :data:`GRID_CHANNELS`, constant planes that one-hot encode the heading (channel ``4 + k`` is 1
 everywhere when the UAV flies direction ``k``; the planes keep the image a CNN input with values
@@ -29,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from .config import OBSERVATIONS, SimConfig
 from .grid import Grid
 from .sim import BatchSim
 
@@ -43,24 +44,15 @@ __all__ = [
     "global_state",
 ]
 
-OBSERVATIONS = ("grid", "local")
+
 GRID_CHANNELS = ("belief_p_kill", "own", "teammates", "target")
 
 
 def check_observation(observation: object, local_size: object) -> tuple[str, int]:
-    """Validate ``observation`` and ``local_size`` (an odd int >= 1); return them."""
-    if observation not in OBSERVATIONS:
-        raise ValueError(f"observation={observation!r} is unknown: use one of {OBSERVATIONS}.")
-    if (
-        isinstance(local_size, bool)
-        or not isinstance(local_size, (int, np.integer))
-        or local_size < 1
-        or local_size % 2 == 0
-    ):
-        raise ValueError(
-            f"local_size={local_size!r} must be an odd int >= 1 (the window is centred on the UAV)."
-        )
-    return str(observation), int(local_size)
+    """Validate ``observation`` and ``local_size`` (an odd int >= 1) as :class:`SimConfig` does;
+    return them."""
+    cfg = SimConfig(observation=observation, local_size=local_size)  # type: ignore[arg-type]
+    return cfg.observation, cfg.local_size
 
 
 def _n_heading(grid: Grid, kinematics: str) -> int:
@@ -110,7 +102,7 @@ def _belief_rows(
     """Belief P(S) rows and the row of each of ``episodes``: while beliefs are shared these are the
     simulator's per-map rows (no per-episode copy), otherwise one row per episode."""
     if sim.shared_belief and not sim.scenario.patrols:
-        return sim._ps_table, sim.belief_row[episodes]
+        return sim.p_kill_table, sim.belief_row[episodes]
     return sim.belief_p_kill(episodes), np.arange(len(episodes))
 
 
@@ -224,7 +216,7 @@ def observations(
         uavs,
         sim.position,
         sim.active,
-        sim._nb,
+        sim.neighbors,
         sim.target,
         grid.cols,
         sim.turn_limited,

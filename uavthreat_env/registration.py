@@ -1,4 +1,4 @@
-"""Registrations of the environments with PettingZoo's and Gymnasium's registries (issue 3).
+"""Registrations of the environments with PettingZoo's and Gymnasium's registries.
 
 Made on ``import uavthreat_env``; entry points are strings, so registering imports neither the
 environments nor numba (Minigrid style: one loop over a table of presets).

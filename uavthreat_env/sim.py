@@ -1,4 +1,4 @@
-"""The batched simulation core: B episodes x m UAVs on a threat map (issue 3, paper §3, §6.3, §7).
+"""The batched simulation core: B episodes x m UAVs on a threat map (paper §3, §6.3, §7).
 
 This is the one copy of the dynamics. The PettingZoo ``ParallelEnv`` (B = 1), the Gymnasium
 vector environment (B = ``num_envs``) and the Monte Carlo evaluator all step a :class:`BatchSim`;
@@ -19,7 +19,7 @@ The model
   both: detected if ``u < P(D)``, neutralised if ``u < P(D) P(S|D)``.
 * **Masked moves.** A move off the grid or into a cell the belief says is impassable (P(S) = 1)
   leaves the UAV in its cell, which it re-enters (exposed again); ``invalid_move`` flags it.
-* **Turn-limited kinematics** (``kinematics="turn-limited"``, issue 7; default ``"free"``). A
+* **Turn-limited kinematics** (``kinematics="turn-limited"``; default ``"free"``). A
   fixed-wing UAV keeps its speed and turns by at most one direction step per move (45° on
   square-8, 60° on hex, 90° on square-4). Its ``heading`` (a direction index) is part of the
   state; it starts at ``initial_heading`` (default :func:`heading_toward` the target: the
@@ -55,17 +55,19 @@ The model
   trigger holds (``step == t`` or UAV ``uav`` enters ``cell``), the belief becomes the event's
   map and the truth of the cells whose P(E) changed is redrawn from it; the event's detection
   and kill probabilities apply from then on. ``report`` flags it.
-* **Rewards** (``reward=``): ``"individual"`` +1 to a UAV that arrives; ``"team"`` every UAV still
-  in the episode gets the number of the team's arrivals of the step; ``"at_least_k"`` every UAV
-  still in the episode gets 1 at the step at which the k-th UAV arrives. In every mode an active
-  UAV pays ``step_cost`` per step.
+* **Rewards**: named, weighted terms (``SimConfig.reward_weights``, see
+  :mod:`uavthreat_env.config`): ``arrival`` credited by the ``reward`` mode (``"individual"``
+  +1 to a UAV that arrives; ``"team"`` every UAV still in the episode gets the number of the
+  team's arrivals of the step; ``"at_least_k"`` every UAV still in the episode gets 1 at the
+  step at which the k-th UAV arrives), ``step_cost`` per step an active UAV flies, and the
+  shaping terms ``progress`` (potential-based) and ``exposure`` (Eq. 6 weight of the entered
+  cell). ``StepResult.reward`` is their sum and ``StepResult.reward_terms`` each of them.
 
 API (shapes: B = ``n_envs`` episodes, m = ``n_uavs``, n = ``grid.n_cells``)
 ------------------------------------------------------------------------------
-``BatchSim(scenario, n_envs, n_uavs=None, *, max_cycles=None, threat_speed=None,
-report_every=None, report_p_detect=0.9, report_p_false_alarm=0.1, reward="individual", k=1,
-step_cost=0.0, auto_reset=False, draw_all_threats=None, kinematics="free", initial_heading=None,
-    seed=None)``
+``BatchSim(scenario, n_envs, n_uavs=None, *, config=None, auto_reset=False, seed=None,
+**options)``  (``options``: fields of :class:`~uavthreat_env.config.SimConfig`, overriding
+``config``'s)
 
 ``reset(seed=None)``                   reset every episode (``seed`` re-seeds the generator)
 ``reset_episodes(mask)``               reset the episodes where ``mask`` (B,) is True
@@ -76,6 +78,7 @@ step_cost=0.0, auto_reset=False, draw_all_threats=None, kinematics="free", initi
 ``run(actions, episodes=None)``       open-loop table (S, m) or (S, B, m): up to S steps per episode,
                                        episode by episode (same kernel; fast fixed paths for
                                        Monte Carlo: ``reset(); run(paths_to_actions(grid, paths))``)
+``step_trusted(actions, advance)``      :meth:`step` without checks, for adapters that validated
 ``action_mask()``                      (B, m, D) bool legal moves ((B, m, 3) when turn-limited)
 ``belief_p_kill(episodes=None)``       (len, n) belief P(S) (Eq. 2) of the given episodes
 ``paths_to_actions(grid, paths)``      open-loop direction table (T, m) for fixed paths
@@ -107,12 +110,12 @@ Examples
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .config import REWARD_MODES, REWARD_TERMS, SimConfig
 from .errors import SimError
 from .grid import Grid
 from .kernels import UNDRAWN, reset_kernel, step_kernel
@@ -120,19 +123,22 @@ from .kinematics import (
     KINEMATICS,
     TURN_ACTIONS,
     check_initial_heading,
-    check_kinematics,
     heading_toward,
     paths_to_actions,
     relative_actions,
 )
-from .risk import RiskMap, exposure
+from .rewards import progress_potential
+from .risk import RiskMap, exposure, kill_probability
 from .scenario import Scenario
 from .threats import fuse_report, move_threats, propagate_belief
+from .validation import as_generator, check_int, check_probability
 
 __all__ = [
     "BatchSim",
     "StepResult",
     "REWARD_MODES",
+    "REWARD_TERMS",
+    "SimConfig",
     "SimError",
     "resolve_scenario",
     "paths_to_actions",
@@ -141,9 +147,6 @@ __all__ = [
     "KINEMATICS",
     "TURN_ACTIONS",
 ]
-
-REWARD_MODES = ("individual", "team", "at_least_k")
-REWARD_TERMS = ("arrival", "step_cost", "progress", "exposure")
 
 
 def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
@@ -188,26 +191,10 @@ class StepResult(NamedTuple):
 
 
 # ============================================================================ the simulator
-def _check_int(name: str, value: object, lo: int, hint: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < lo:
-        raise SimError(f"{name}={value!r} is not an int >= {lo}: {hint}.")
-    return int(value)
-
-
-def _check_prob(name: str, value: object, hint: str = "give a probability in [0, 1]") -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise SimError(f"{name}={value!r} is not a number: {hint}.") from None
-    if not (math.isfinite(v) and 0.0 <= v <= 1.0):
-        raise SimError(f"{name}={value!r} is out of range: {hint}.")
-    return v
-
-
 def _exposure_row(
     risk_occ: NDArray, pdt: NDArray, pdc: NDArray, pks: NDArray
 ) -> NDArray[np.float64]:
-    return exposure(np.clip(pks * (pdt * risk_occ + pdc * (1.0 - risk_occ)), 0.0, 1.0))
+    return exposure(np.clip(kill_probability(risk_occ, pdt, pdc, pks), 0.0, 1.0))
 
 
 class BatchSim:
@@ -216,38 +203,33 @@ class BatchSim:
     Parameters
     ----------
     scenario : Scenario or str
-        A scenario or a registered name (``uavthreat_env.scenarios.make_scenario``).
+        A scenario or a registered name (``uavthreat_env.scenarios.make_scenario``), resolved
+        once here (adapters resolve named scenarios with their parameters and pass the Scenario).
     n_envs : int
         Number of episodes B stepped together.
     n_uavs : int, optional
-        UAVs per episode m (default ``scenario.n_uavs``).
-    max_cycles : int, optional
-        Mission time limit [steps] (default ``scenario.time_limit``, else ``4 (rows + cols)``).
-    threat_speed : float, optional
-        Probability that a threat unit moves per step (default ``scenario.threat_speed``).
-    report_every : int, optional
-        Steps between reports of the true field fused by Eq. 1 (None: no periodic reports).
-    report_p_detect, report_p_false_alarm : float
-        Per-cell detection and false-alarm rates of a report's sensor (detect > false alarm).
-    reward : {"individual", "team", "at_least_k"}
-    k : int
-        Arrivals needed by ``"at_least_k"``.
-    step_cost : float
-        Cost per step of an active UAV (reward term ``-step_cost``).
+        UAVs per episode m (overrides ``config.n_uavs``; default ``scenario.n_uavs``).
+    config : SimConfig, optional
+        The options (:class:`~uavthreat_env.config.SimConfig`); default ``SimConfig()``.
     auto_reset : bool
         Reset every finished episode at the end of :meth:`step` (same-step autoreset).
-    draw_all_threats : bool, optional
-        Draw the whole threat field at reset instead of lazily on first entry (forced on by
-        motion and reports; lazy is identical in distribution for static threats).
-    kinematics : {"free", "turn-limited"}
-        ``"free"``: action k moves in direction k (``Discrete(D)``, masked moves stay).
-        ``"turn-limited"``: actions :data:`TURN_ACTIONS` relative to the heading
-        (``Discrete(3)``, no hovering; see the module doc).
-    initial_heading : int, optional
-        Direction index each UAV flies before its first move (default
-        :func:`heading_toward` the target). Under ``"free"`` kinematics it only initialises
-        :attr:`heading`.
     seed : int or numpy.random.Generator, optional
+    **options
+        Fields of :class:`~uavthreat_env.config.SimConfig` (or its flat aliases such as
+        ``step_cost``), overriding ``config``'s: ``max_cycles`` [steps] (default
+        ``scenario.time_limit``, else ``4 (rows + cols)``), ``threat_speed`` (default
+        ``scenario.threat_speed``), ``report_every``, ``report_p_detect``,
+        ``report_p_false_alarm``, ``reward``, ``k``, ``reward_weights``, ``progress_potential``,
+        ``gamma``, ``draw_all_threats`` (forced on by motion and reports), ``kinematics``
+        (``"free"``: action k moves in direction k, masked moves stay; ``"turn-limited"``:
+        :data:`TURN_ACTIONS` relative to the heading, no hovering), ``initial_heading``
+        (default :func:`heading_toward` the target). ``observation`` and ``local_size`` are
+        carried for the adapters and not used here.
+
+    Resolved attributes (read them): ``config`` (as given), ``n_uavs``, ``max_cycles``,
+    ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
+    ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
+    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
     """
 
     def __init__(
@@ -256,83 +238,26 @@ class BatchSim:
         n_envs: int,
         n_uavs: int | None = None,
         *,
-        max_cycles: int | None = None,
-        threat_speed: float | None = None,
-        report_every: int | None = None,
-        report_p_detect: float = 0.9,
-        report_p_false_alarm: float = 0.1,
-        reward: str = "individual",
-        k: int = 1,
-        step_cost: float = 0.0,
+        config: SimConfig | None = None,
         auto_reset: bool = False,
-        draw_all_threats: bool | None = None,
-        kinematics: str = "free",
-        initial_heading: int | None = None,
         seed: int | np.random.Generator | None = None,
+        **options: Any,
     ) -> None:
-        sc = resolve_scenario(scenario)
-        self.kinematics = check_kinematics(kinematics)
-        self.turn_limited = self.kinematics == "turn-limited"
-        self.initial_heading = check_initial_heading(
-            sc.grid, initial_heading, sc.origin_cell, sc.target_cell
-        )
+        if n_uavs is not None:
+            options["n_uavs"] = n_uavs
+        cfg = SimConfig.build(config, **options)
+        self.config = cfg
+        sc = scenario if isinstance(scenario, Scenario) else resolve_scenario(scenario)
         self.scenario = sc
         self.grid: Grid = sc.grid
-        self.n_envs = _check_int(
-            "n_envs", n_envs, 1, "give the number of episodes to step together"
+        self.n_envs = check_int(
+            "n_envs", n_envs, 1, hint="give the number of episodes to step together", error=SimError
         )
-        self.n_uavs = (
-            sc.n_uavs if n_uavs is None else _check_int("n_uavs", n_uavs, 1, "give the team size")
-        )
-        if max_cycles is None:
-            max_cycles = (
-                sc.time_limit if sc.time_limit is not None else 4 * (sc.grid.rows + sc.grid.cols)
-            )
-        self.max_cycles = _check_int(
-            "max_cycles", max_cycles, 1, "give the mission time limit in steps"
-        )
-        self.threat_speed = _check_prob(
-            "threat_speed",
-            sc.threat_speed if threat_speed is None else threat_speed,
-            "give the probability in [0, 1] that a threat moves per step",
-        )
-        if report_every is not None:
-            report_every = _check_int(
-                "report_every", report_every, 1, "give the steps between reports or None"
-            )
-        self.report_every = report_every
-        self.report_p_detect = _check_prob("report_p_detect", report_p_detect)
-        self.report_p_false_alarm = _check_prob("report_p_false_alarm", report_p_false_alarm)
-        if report_every is not None and not self.report_p_detect > self.report_p_false_alarm:
-            raise SimError(
-                f"report_p_detect={report_p_detect!r} must exceed report_p_false_alarm={report_p_false_alarm!r}: "
-                "a report whose detections are no likelier than its false alarms carries no information."
-            )
-        if reward not in REWARD_MODES:
-            raise SimError(f"reward={reward!r} is unknown: use one of {REWARD_MODES}.")
-        self.reward_mode = reward
-        self.k = _check_int("k", k, 1, "give the number of arrivals needed by reward='at_least_k'")
-        if reward == "at_least_k" and self.k > self.n_uavs:
-            raise SimError(f"k={k} exceeds n_uavs={self.n_uavs}: at_least_k needs k <= n_uavs.")
-        try:
-            self.step_cost = float(step_cost)
-        except (TypeError, ValueError):
-            raise SimError(
-                f"step_cost={step_cost!r} is not a number: give a cost per step >= 0."
-            ) from None
-        if not (math.isfinite(self.step_cost) and self.step_cost >= 0.0):
-            raise SimError(f"step_cost={step_cost!r} must be a finite cost per step >= 0.")
+        self._resolve(cfg, sc)
         self.auto_reset = bool(auto_reset)
-        self.reward_weights = {"arrival": 1.0}
-        for e, ev in enumerate(sc.events):
-            if ev.cell is not None and ev.uav >= self.n_uavs:
-                raise SimError(
-                    f"scenario.events[{e}] is triggered by UAV {ev.uav}, but n_uavs={self.n_uavs}: "
-                    "give more UAVs or an event for an existing UAV."
-                )
 
-        dynamic = self.threat_speed > 0.0 or report_every is not None
-        self.lazy = not dynamic and not bool(draw_all_threats)
+        dynamic = self.threat_speed > 0.0 or self.report_every is not None
+        self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
 
         # maps: row 0 = prior, row e + 1 = event e
@@ -353,7 +278,7 @@ class BatchSim:
         self._pocc, self._pdt, self._pdc, self._pks = self._maps
         self._expo_table = _exposure_row(self._pocc, self._pdt, self._pdc, self._pks)
         self._ps_table = np.clip(
-            self._pks * (self._pdt * self._pocc + self._pdc * (1.0 - self._pocc)), 0.0, 1.0
+            kill_probability(self._pocc, self._pdt, self._pdc, self._pks), 0.0, 1.0
         )
         self._ps_table.setflags(write=False)
         self._blocked = self._ps_table >= 1.0  # (K, n) impassable under each map
@@ -415,20 +340,53 @@ class BatchSim:
         self._seed(seed)
         self.reset_episodes(np.ones(B, dtype=bool))
 
-    # ------------------------------------------------------------------ helpers
-    @staticmethod
-    def _make_rng(seed: object) -> np.random.Generator:
-        if isinstance(seed, np.random.Generator):
-            return seed
-        if seed is None:
-            return np.random.default_rng()
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:
-            raise SimError(f"seed={seed!r} must be None, an int >= 0 or a numpy.random.Generator.")
-        return np.random.default_rng(int(seed))
+    def _resolve(self, cfg: SimConfig, sc: Scenario) -> None:
+        """The options that depend on the scenario, resolved once (the rest is ``cfg``'s)."""
+        self.kinematics = cfg.kinematics
+        self.turn_limited = self.kinematics == "turn-limited"
+        self.initial_heading = check_initial_heading(
+            sc.grid, cfg.initial_heading, sc.origin_cell, sc.target_cell
+        )
+        self.n_uavs = sc.n_uavs if cfg.n_uavs is None else cfg.n_uavs
+        if cfg.max_cycles is not None:
+            self.max_cycles = cfg.max_cycles
+        elif sc.time_limit is not None:
+            self.max_cycles = sc.time_limit
+        else:
+            self.max_cycles = 4 * (sc.grid.rows + sc.grid.cols)
+        self.threat_speed = check_probability(
+            "threat_speed",
+            sc.threat_speed if cfg.threat_speed is None else cfg.threat_speed,
+            "give the probability in [0, 1] that a threat moves per step",
+            error=SimError,
+        )
+        self.report_every = cfg.report_every
+        self.report_p_detect = cfg.report_p_detect
+        self.report_p_false_alarm = cfg.report_p_false_alarm
+        self.reward_mode = cfg.reward
+        self.k = cfg.k
+        if cfg.reward == "at_least_k" and self.k > self.n_uavs:
+            raise SimError(
+                f"k={self.k} exceeds n_uavs={self.n_uavs}: at_least_k needs k <= n_uavs."
+            )
+        self.reward_weights = dict(cfg.reward_weights)
+        self.step_cost = cfg.step_cost
+        self.gamma = cfg.gamma
+        for e, ev in enumerate(sc.events):
+            if ev.cell is not None and ev.uav >= self.n_uavs:
+                raise SimError(
+                    f"scenario.events[{e}] is triggered by UAV {ev.uav}, but n_uavs={self.n_uavs}: "
+                    "give more UAVs or an event for an existing UAV."
+                )
+        self._shaped = cfg.shaped
+        self.potential = None
+        if cfg.progress_reward > 0.0:
+            self.potential = progress_potential(sc, cfg.progress_potential, cfg.progress_reward)
 
+    # ------------------------------------------------------------------ helpers
     def _seed(self, seed: object) -> None:
         # numpy-level draws (reports) use ``rng``; the kernels use the xoshiro256+ state seeded from it
-        self.rng = self._make_rng(seed)
+        self.rng = as_generator(seed, "seed", error=SimError)
         state = self.rng.integers(0, 2**63, size=4, dtype=np.int64).astype(np.uint64) * np.uint64(
             2
         ) + np.uint64(1)
@@ -436,7 +394,19 @@ class BatchSim:
 
     @property
     def max_degree(self) -> int:
+        """Directions per cell D (columns of :attr:`neighbors`)."""
         return int(self._nb.shape[1])
+
+    @property
+    def neighbors(self) -> NDArray[np.int64]:
+        """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only."""
+        return self._nb
+
+    @property
+    def p_kill_table(self) -> NDArray[np.float64]:
+        """(K, n) read-only belief P(S) (Eq. 2) of every map (prior, then events): the rows
+        episodes index by :attr:`belief_row` while beliefs are shared (no motion, no reports)."""
+        return self._ps_table
 
     @property
     def _action_word(self) -> str:
@@ -541,7 +511,7 @@ class BatchSim:
                 raise SimError(
                     f"episodes has shape {adv.shape}: give a ({self.n_envs},) bool mask or None."
                 )
-        return self._step(a, adv)
+        return self.step_trusted(a, adv)
 
     def _kernel(self, table: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
         """Run the step kernel for ``table.shape[0]`` steps per episode (episode by episode)."""
@@ -600,6 +570,11 @@ class BatchSim:
                 "run() needs static threats without reports: use step() when threat_speed > 0 or "
                 "report_every is set."
             )
+        if self._shaped:
+            raise SimError(
+                "run() sums rewards over many steps without the progress and exposure terms: use "
+                "step(), or a config whose reward_weights 'progress' and 'exposure' are 0."
+            )
         a = np.asarray(actions)
         if a.ndim == 2:
             a = a[:, None, :]
@@ -628,9 +603,21 @@ class BatchSim:
                 )
         return self._kernel(np.ascontiguousarray(a, dtype=np.int64), adv)
 
-    def _step(self, a: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
-        """:meth:`step` on validated inputs: ``a`` (B, m) int64 C-contiguous, ``adv`` (B,) bool."""
-        result = self._kernel(a.reshape(1, self.n_envs, self.n_uavs), adv)
+    def step_trusted(self, actions: NDArray[np.int64], advance: NDArray[np.bool_]) -> StepResult:
+        """:meth:`step` without the argument checks, for adapters that validated already.
+
+        ``actions`` must be a (B, m) int64 C-contiguous array whose entries of active UAVs are
+        in ``[0, n_actions)``, ``advance`` a (B,) bool array (the episodes to step). Wrong
+        inputs are not detected (the kernel would read out of bounds): use :meth:`step`.
+        """
+        shaped = self._shaped
+        if shaped:  # the state before the move, for the progress and exposure terms
+            live = (self.active | self._pending) & (advance & ~self.done)[:, None]
+            before = self.position.copy()
+            expo_before = self.exposure.copy()
+        result = self._kernel(actions.reshape(1, self.n_envs, self.n_uavs), advance)
+        if shaped:
+            self._add_shaping(result, live, before, expo_before)
         stepped, report = result.stepped, result.report
         if self.threat_speed > 0.0:
             move_threats(
@@ -659,6 +646,32 @@ class BatchSim:
         if self.auto_reset and self.done.any():
             self.reset_episodes(self.done.copy())
         return result
+
+    def _add_shaping(
+        self,
+        result: StepResult,
+        live: NDArray[np.bool_],
+        before: NDArray[np.int64],
+        expo_before: NDArray[np.float64],
+    ) -> None:
+        """Add the progress and exposure terms (:mod:`uavthreat_env.config`) of the UAVs that
+        were in flight (``live``) to ``result`` in place."""
+        reward, terms = result.reward, result.reward_terms
+        w_exp = self.reward_weights["exposure"]
+        if w_exp > 0.0:
+            # the Eq. 6 link weight -log(1 - P(S)) of the entered cell under the belief [nats];
+            # finite because a masked move is never entered, capped against P(S) near 1
+            cost = w_exp * np.minimum(self.exposure - expo_before, 50.0)
+            reward -= cost
+            terms[3] = -cost
+        phi = self.potential
+        if phi is not None:
+            # gamma Phi(s') - Phi(s), Phi = 0 once terminated: the optimal policies of the
+            # mission reward are unchanged (Ng et al. 1999)
+            after = self.gamma * np.where(result.terminated, 0.0, phi[self.position])
+            reward += np.where(live, after, 0.0)
+            reward -= np.where(live, phi[before], 0.0)
+            terms[2] = np.where(live, after - phi[before], 0.0)
 
     def step_to(self, next_cells: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
         """:meth:`step` with the next cell of every UAV, (B, m) flat ids (ignored for inactive UAVs).

@@ -1,4 +1,4 @@
-"""Threat motion and map reports (issue 3; paper §6.3 "moving threats, changes in the map").
+"""Threat motion and map reports ( paper §6.3 "moving threats, changes in the map").
 
 * :func:`move_threats` moves every present threat unit of the true field to a uniformly chosen
   neighbour with probability ``speed`` per step (stays otherwise).

@@ -1,0 +1,350 @@
+"""One validated configuration of the simulation and its adapters: :class:`SimConfig`.
+
+Every adapter (the PettingZoo ``ParallelEnv``, the Gymnasium env and vector env, the SB3
+``UAVVecEnv``, the RLlib env) and both training configurations carry a :class:`SimConfig` and
+pass it down to :class:`~uavthreat_env.sim.BatchSim`. It is validated once, here; what depends on
+the scenario (default team size, time limit and threat speed, ``k <= n_uavs``, the initial
+heading's range and default) is resolved by ``BatchSim``, where the scenario is known.
+
+Keyword options and a config
+----------------------------
+The public constructors take ``config=SimConfig(...)`` and/or the options as keywords
+(``parallel_env(scenario="paper", reward="team", k=2)``). Given both, **the keywords override
+the config's fields** (as :func:`dataclasses.replace`): ``parallel_env(config=cfg,
+observation="grid")`` is ``cfg`` with a grid observation. :meth:`SimConfig.build` does this.
+The flat names of the SB3 adapter and ``uavthreat train`` are accepted as aliases of reward
+weights (:data:`OPTION_ALIASES`): ``step_cost`` (weight of the step-cost term),
+``progress_reward`` (of the progress term), ``exposure_cost`` (of the exposure term),
+``progress`` (``progress_potential``).
+
+Rewards (HighwayEnv style: named terms, weighted)
+-------------------------------------------------
+The reward of a UAV in a step is the sum of the weighted terms of :data:`REWARD_TERMS`, each
+reported in ``info["reward_terms"]`` by every adapter:
+
+``arrival``    weight x the arrival credit of the ``reward`` mode [reward per arrival]:
+               ``"individual"`` 1 to a UAV that arrives; ``"team"`` every UAV still in the
+               episode gets the number of the team's arrivals of the step; ``"at_least_k"``
+               every UAV still in the episode gets 1 at the step at which the k-th arrives.
+``step_cost``  -weight per step an active UAV flies [reward per step].
+``progress``   potential-based shaping ``gamma Phi(s') - Phi(s)`` (Ng, Harada & Russell 1999:
+               the optimal policies are unchanged), ``Phi = weight (1 - D(cell) / D(origin))``
+               and ``Phi = 0`` once terminated; D is the distance to the target named by
+               ``progress_potential`` (:mod:`uavthreat_env.rewards`).
+``exposure``   -weight x ``-log(1 - P(S_j))`` of the entered cell j under the belief (the Eq. 6
+               link weight) [nats], capped at 50 per step: the return then sums to
+               ``arrival - weight x (-log survival)`` (Eq. 3, 5).
+
+JSON: :meth:`SimConfig.to_dict` / :meth:`SimConfig.from_dict` round-trip (``from_dict`` also
+takes the flat aliases).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import SimError
+from .kinematics import check_kinematics
+from .validation import check_choice, check_int, check_probability, check_real
+
+__all__ = [
+    "SimConfig",
+    "REWARD_MODES",
+    "REWARD_TERMS",
+    "DEFAULT_REWARD_WEIGHTS",
+    "PROGRESS_POTENTIALS",
+    "OBSERVATIONS",
+    "OPTION_ALIASES",
+    "option_names",
+]
+
+REWARD_MODES = ("individual", "team", "at_least_k")
+#: The named reward terms, in the order of ``StepResult.reward_terms``.
+REWARD_TERMS = ("arrival", "step_cost", "progress", "exposure")
+#: The weights of the plain mission reward: +1 per credited arrival, no shaping.
+DEFAULT_REWARD_WEIGHTS: Mapping[str, float] = {
+    "arrival": 1.0,  # [reward per credited arrival]
+    "step_cost": 0.0,  # [reward per step flown]
+    "progress": 0.0,  # [reward from the origin to the target]
+    "exposure": 0.0,  # [reward per nat of exposure]
+}
+#: Distances of the progress potential: ``"hops"`` (moves to the target, ignoring risk) or
+#: ``"risk"`` (the planner's Bellman-Ford cost-to-go; supplied by ``baselines``, see
+#: :mod:`uavthreat_env.rewards`).
+PROGRESS_POTENTIALS = ("hops", "risk")
+OBSERVATIONS = ("grid", "local")
+#: Flat option names accepted by :meth:`SimConfig.build` and :meth:`SimConfig.from_dict`:
+#: alias -> reward-weight term (or, for ``progress``, the field ``progress_potential``).
+OPTION_ALIASES = {
+    "step_cost": "step_cost",
+    "progress_reward": "progress",
+    "exposure_cost": "exposure",
+    "progress": "progress_potential",
+}
+FORMAT = "uavthreat-sim-config"
+VERSION = 1
+
+
+def _default_weights() -> dict[str, float]:
+    return dict(DEFAULT_REWARD_WEIGHTS)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The options of the simulation and its adapters, validated once (module doc).
+
+    Fields (units in brackets; None = resolved from the scenario by ``BatchSim``):
+
+    ``n_uavs`` team size m [UAVs] (None: the scenario's); ``max_cycles`` mission time limit
+    [steps] (None: the scenario's time limit, else ``4 (rows + cols)``); ``reward`` how arrival
+    is credited (:data:`REWARD_MODES`); ``k`` arrivals needed by ``"at_least_k"``;
+    ``reward_weights`` weight of each of :data:`REWARD_TERMS` (missing terms take
+    :data:`DEFAULT_REWARD_WEIGHTS`); ``progress_potential`` distance of the progress term
+    (:data:`PROGRESS_POTENTIALS`); ``gamma`` discount of the progress term (give the learning
+    algorithm's); ``observation`` ``"grid"`` or ``"local"``; ``local_size`` odd side of the
+    local window [cells]; ``kinematics`` ``"free"`` or ``"turn-limited"``; ``initial_heading``
+    direction index (None: toward the target); ``threat_speed`` probability that a threat unit
+    moves per step (None: the scenario's); ``report_every`` steps between map reports (None:
+    none); ``report_p_detect`` / ``report_p_false_alarm`` per-cell rates of a report's sensor;
+    ``draw_all_threats`` draw the whole threat field at reset (None/False: lazily where that
+    is identical in distribution).
+    """
+
+    n_uavs: int | None = None
+    max_cycles: int | None = None
+    reward: str = "individual"
+    k: int = 1
+    reward_weights: Mapping[str, float] = field(default_factory=_default_weights)
+    progress_potential: str = "hops"
+    gamma: float = 0.99
+    observation: str = "grid"
+    local_size: int = 7
+    kinematics: str = "free"
+    initial_heading: int | None = None
+    threat_speed: float | None = None
+    report_every: int | None = None
+    report_p_detect: float = 0.9
+    report_p_false_alarm: float = 0.1
+    draw_all_threats: bool | None = None
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        e = SimError
+        if self.n_uavs is not None:
+            put("n_uavs", check_int("n_uavs", self.n_uavs, 1, hint="give the team size", error=e))
+        if self.max_cycles is not None:
+            put(
+                "max_cycles",
+                check_int(
+                    "max_cycles",
+                    self.max_cycles,
+                    1,
+                    hint="give the mission time limit in steps",
+                    error=e,
+                ),
+            )
+        check_choice("reward", self.reward, REWARD_MODES, error=e)
+        put(
+            "k",
+            check_int(
+                "k",
+                self.k,
+                1,
+                hint="give the number of arrivals needed by reward='at_least_k'",
+                error=e,
+            ),
+        )
+        put("reward_weights", _check_weights(self.reward_weights))
+        check_choice("progress_potential", self.progress_potential, PROGRESS_POTENTIALS, error=e)
+        g = check_real("gamma", self.gamma, 0.0, 1.0, hint="give a discount in (0, 1]", error=e)
+        if g == 0.0:
+            raise SimError(
+                f"gamma={self.gamma!r} is out of range: give the discount of the learning "
+                "algorithm, in (0, 1]."
+            )
+        put("gamma", g)
+        check_choice("observation", self.observation, OBSERVATIONS, error=e)
+        ls = check_int(
+            "local_size", self.local_size, 1, hint="give an odd window side >= 1", error=e
+        )
+        if ls % 2 == 0:
+            raise SimError(
+                f"local_size={ls!r} must be an odd int >= 1 (the window is centred on the UAV)."
+            )
+        put("local_size", ls)
+        put("kinematics", check_kinematics(self.kinematics))
+        if self.initial_heading is not None:
+            put(
+                "initial_heading",
+                check_int(
+                    "initial_heading",
+                    self.initial_heading,
+                    0,
+                    hint="give a direction index k >= 0 or None (toward the target)",
+                    error=e,
+                ),
+            )
+        if self.threat_speed is not None:
+            put(
+                "threat_speed",
+                check_probability(
+                    "threat_speed",
+                    self.threat_speed,
+                    "give the probability in [0, 1] that a threat moves per step",
+                    error=e,
+                ),
+            )
+        if self.report_every is not None:
+            put(
+                "report_every",
+                check_int(
+                    "report_every",
+                    self.report_every,
+                    1,
+                    hint="give the steps between reports or None",
+                    error=e,
+                ),
+            )
+        pd = check_probability("report_p_detect", self.report_p_detect, error=e)
+        pf = check_probability("report_p_false_alarm", self.report_p_false_alarm, error=e)
+        if self.report_every is not None and not pd > pf:
+            raise SimError(
+                f"report_p_detect={self.report_p_detect!r} must exceed report_p_false_alarm="
+                f"{self.report_p_false_alarm!r}: a report whose detections are no likelier than "
+                "its false alarms carries no information."
+            )
+        put("report_p_detect", pd)
+        put("report_p_false_alarm", pf)
+        if self.draw_all_threats is not None:
+            if not isinstance(self.draw_all_threats, bool):
+                raise SimError(
+                    f"draw_all_threats={self.draw_all_threats!r} is not a bool: give True, False "
+                    "or None."
+                )
+
+    # ------------------------------------------------------------------ reading
+    @property
+    def step_cost(self) -> float:
+        """Weight of the ``step_cost`` term [reward per step flown]."""
+        return self.reward_weights["step_cost"]
+
+    @property
+    def progress_reward(self) -> float:
+        """Weight of the ``progress`` term (Phi in the target) [reward]."""
+        return self.reward_weights["progress"]
+
+    @property
+    def exposure_cost(self) -> float:
+        """Weight of the ``exposure`` term [reward per nat]."""
+        return self.reward_weights["exposure"]
+
+    @property
+    def shaped(self) -> bool:
+        """True when a term computed outside the step kernel (progress, exposure) is weighted."""
+        return self.reward_weights["progress"] > 0.0 or self.reward_weights["exposure"] > 0.0
+
+    # ------------------------------------------------------------------ building
+    @classmethod
+    def build(cls, config: SimConfig | None = None, **options: Any) -> SimConfig:
+        """``config`` (default ``SimConfig()``) with ``options`` overriding its fields.
+
+        ``options`` are field names or the flat aliases of :data:`OPTION_ALIASES`; an unknown
+        name raises :class:`SimError`.
+        """
+        if config is not None and not isinstance(config, SimConfig):
+            raise SimError(
+                f"config={config!r} is not a SimConfig: give uavthreat_env.SimConfig(...) or None."
+            )
+        base = config if config is not None else cls()
+        if not options:
+            return base
+        changes = _fields_of(options, base.reward_weights)
+        return dataclasses.replace(base, **changes)
+
+    def replace(self, **options: Any) -> SimConfig:
+        """A copy with ``options`` (fields or aliases) changed, validated again."""
+        return SimConfig.build(self, **options)
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (``from_dict`` reads it back)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["reward_weights"] = dict(self.reward_weights)
+        return {"format": FORMAT, "version": VERSION, **d}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> SimConfig:
+        """The config of :meth:`to_dict` (or a dict of fields and flat aliases)."""
+        if not isinstance(data, Mapping):
+            raise SimError(f"data={data!r} is not a mapping: give the dict of SimConfig.to_dict().")
+        if data.get("format", FORMAT) != FORMAT:
+            raise SimError(f"data has format {data.get('format')!r}: expected {FORMAT!r}.")
+        options = {k: v for k, v in data.items() if k not in ("format", "version")}
+        return cls.build(None, **options)
+
+
+def option_names() -> frozenset[str]:
+    """Every keyword :meth:`SimConfig.build` accepts: the fields and the flat aliases."""
+    return frozenset(f.name for f in dataclasses.fields(SimConfig)) | frozenset(OPTION_ALIASES)
+
+
+def _check_weights(weights: object) -> dict[str, float]:
+    if not isinstance(weights, Mapping):
+        raise SimError(
+            f"reward_weights={weights!r} is not a mapping: give {{term: weight}} for terms of "
+            f"{REWARD_TERMS}."
+        )
+    unknown = sorted(set(weights) - set(REWARD_TERMS))
+    if unknown:
+        raise SimError(f"reward_weights has unknown terms {unknown}: use terms of {REWARD_TERMS}.")
+    out = dict(DEFAULT_REWARD_WEIGHTS)
+    hints = {
+        "arrival": "give the weight of an arrival, a finite number >= 0",
+        "step_cost": "give a cost per step >= 0",
+        "progress": "give a finite weight >= 0 (0: no shaping)",
+        "exposure": "give a finite weight >= 0 (0: no exposure term)",
+    }
+    legacy = {v: k for k, v in OPTION_ALIASES.items() if k != "progress"}
+    for term, w in weights.items():
+        # the message names the flat option users know (step_cost, progress_reward, exposure_cost)
+        name = legacy.get(term, f"reward_weights[{term!r}]")
+        out[term] = check_real(name, w, 0.0, hint=hints[term], error=SimError)
+    return out
+
+
+def _fields_of(options: Mapping[str, Any], weights: Mapping[str, float]) -> dict[str, Any]:
+    """Field changes of ``options`` (fields and aliases); alias weights update ``weights``."""
+    names = option_names()
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise SimError(
+            f"unknown simulation options {unknown}: use fields of SimConfig "
+            f"({sorted(f.name for f in dataclasses.fields(SimConfig))}) or {sorted(OPTION_ALIASES)}."
+        )
+    changes: dict[str, Any] = {}
+    new_weights = dict(options.get("reward_weights", weights))
+    touched = "reward_weights" in options
+    for alias, target in OPTION_ALIASES.items():
+        if alias not in options:
+            continue
+        if target == "progress_potential":
+            if "progress_potential" in options and options["progress_potential"] != options[alias]:
+                raise SimError(
+                    f"progress={options[alias]!r} and progress_potential="
+                    f"{options['progress_potential']!r} disagree: give one of them."
+                )
+            changes["progress_potential"] = options[alias]
+        else:
+            new_weights[target] = options[alias]
+            touched = True
+    for key, value in options.items():
+        if key not in OPTION_ALIASES and key != "reward_weights":
+            changes[key] = value
+    if touched:
+        changes["reward_weights"] = new_weights
+    return changes
