@@ -26,7 +26,7 @@ COMMANDS: list[str] = [
     "baselines.demo",
     "baselines.compare",
     "baselines.sweep",
-    "baselines.train",
+    "baselines.commands.train",
     "baselines.evaluate_cmd",
     "baselines.benchmark_rl",
 ]

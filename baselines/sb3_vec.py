@@ -1,4 +1,4 @@
-"""A stable-baselines3 ``VecEnv`` over the batched simulator, with parameter sharing (issue 6).
+"""A stable-baselines3 ``VecEnv`` over the batched simulator, with parameter sharing.
 
 :class:`UAVVecEnv` presents B episodes x m UAVs of :class:`~uavthreat_env.sim.BatchSim` (the one
 copy of the dynamics) as ``num_envs = B * m`` sub-environments, one per (episode, UAV): slot
@@ -68,23 +68,43 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 from stable_baselines3.common.vec_env.vec_monitor import VecMonitor
 
-from uavthreat_env.observations import check_observation, observation_box, observations
+from uavthreat_env.config import PROGRESS_POTENTIALS, REWARD_TERMS, SimConfig
+from uavthreat_env.observations import observation_box, observations
+from uavthreat_env.rewards import hop_distance, register_distance
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import make_scenario
 from uavthreat_env.sim import BatchSim, SimError, resolve_scenario
+from uavthreat_env.validation import check_int, check_seed, is_int
 
 __all__ = [
     "UAVVecEnv",
     "UAVVecMonitor",
     "check_map_seeds",
     "hop_distance",
+    "risk_distance",
     "PROGRESS_POTENTIALS",
+    "RISK_POTENTIAL_C",
+    "DEFAULT_CONFIG",
 ]
 
-#: Potentials of the shaping term: ``"hops"`` (moves to the target, ignoring risk) or
-#: ``"risk"`` (the planner's Bellman-Ford cost-to-go, Eq. 7 with c = RISK_POTENTIAL_C).
-PROGRESS_POTENTIALS = ("hops", "risk")
+#: c of the Eq. 7 link weights of the ``"risk"`` progress potential (the planner's cost-to-go).
 RISK_POTENTIAL_C = 0.05
+#: The adapter's defaults: the ``local`` observation (an MLP input, the same size on every map).
+DEFAULT_CONFIG = SimConfig(observation="local")
+
+
+def risk_distance(scenario: Scenario) -> NDArray[np.float64]:
+    """The Bellman-Ford cost-to-go to the target on the prior map (Eq. 7, c = RISK_POTENTIAL_C):
+    the distance of ``progress_potential="risk"``, registered with the core on import (the core
+    may not import the planners)."""
+    from planners.bellman_ford import cost_to_go
+    from planners.weights import link_weights
+
+    w = link_weights(scenario.risk, c=RISK_POTENTIAL_C)
+    return np.asarray(cost_to_go(scenario.grid, w, scenario.target_cell).distance, dtype=np.float64)
+
+
+register_distance("risk", risk_distance)
 
 
 def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, int] | None:
@@ -101,7 +121,7 @@ def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, in
         raise ValueError(
             f"{name}={map_seeds!r} is not a seed range: give (lo, hi) with 0 <= lo < hi."
         ) from None
-    ok = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in (lo, hi))
+    ok = all(is_int(v) for v in (lo, hi))
     if not ok or not 0 <= lo < hi:
         raise ValueError(
             f"{name}={map_seeds!r} is not a seed range: give two ints (lo, hi) with 0 <= lo < hi."
@@ -120,38 +140,30 @@ class UAVVecEnv(VecEnv):
         Episodes B stepped together; ``num_envs = B * n_uavs``.
     n_uavs : int, optional
         Team size m (default the scenario's).
-    observation : {"local", "grid"}
-        ``"local"``: a ``local_size``² belief window plus the target vector (an MLP input, the
-        same size on every map); ``"grid"``: the (4, rows, cols) image (a CNN input).
-    reward, k, step_cost, max_cycles, threat_speed, report_every
-        As :class:`~uavthreat_env.sim.BatchSim` (``reward`` in ``individual``, ``team``,
-        ``at_least_k``; ``step_cost`` per step of an active UAV).
+    config : SimConfig, optional
+        The simulation options (default :data:`DEFAULT_CONFIG`, the ``local`` observation).
     map_seeds : (lo, hi), optional
         A fresh map per episode from this seed range (``scenario`` must then be a registered
         name whose factory takes ``seed``, e.g. ``"random-areas"``).
     scenario_kwargs : dict, optional
         Parameters of a named scenario.
-    progress_reward : float
-        Weight w of a potential-based shaping term ``gamma Phi(s') - Phi(s)`` added to the
-        mission reward, ``Phi = w (1 - D(cell) / D(origin))`` and ``Phi = 0`` once the UAV is
-        terminated (Ng, Harada & Russell 1999: the optimal policies are unchanged). 0
-        (default): the mission reward alone.
-    progress : {"hops", "risk"}
-        D of the potential: ``"hops"`` the moves to the target ignoring risk; ``"risk"`` the
-        Bellman-Ford cost-to-go of the belief map (Eq. 7 weights, c = 0.05, §5-6), the
-        planner's own value, computed once per map (a heuristic, not the policy: the agent
-        still acts from its observation alone).
-    exposure_cost : float
-        Weight of a dense cost ``-log(1 - P(S_j))`` per entered cell j (the Eq. 6 link weight on
-        the belief): the return then sums to ``arrival - exposure_cost x (-log survival)``
-        (Eq. 3, 5), so the agent trades path length against risk as the planner does instead of
-        only through the discount. 0 (default): no such term.
-    gamma : float
-        Discount of the shaping term: give the learning algorithm's.
     map_cache : int
         Maps kept built (random maps only).
     seed : int, optional
         Seed of the first :meth:`reset` (later: :meth:`seed`).
+    **options
+        Fields of :class:`~uavthreat_env.config.SimConfig` overriding ``config``'s, and its flat
+        aliases: ``observation`` (``"local"``: a ``local_size``² belief window plus the target
+        vector; ``"grid"``: the (4, rows, cols) image, a CNN input), ``local_size``, ``reward``,
+        ``k``, ``step_cost``, ``max_cycles``, ``threat_speed``, ``report_every``, and the
+        shaping terms of the core: ``progress_reward`` (weight w of the potential-based term
+        ``gamma Phi(s') - Phi(s)``, ``Phi = w (1 - D(cell) / D(origin))``, ``Phi = 0`` once
+        terminated; Ng, Harada & Russell 1999), ``progress`` (D: ``"hops"``, the moves to the
+        target, or ``"risk"``, the planner's Bellman-Ford cost-to-go of the prior map,
+        :func:`risk_distance`), ``exposure_cost`` (weight of ``-log(1 - P(S_j))`` per entered
+        cell j, the Eq. 6 link weight: the return then sums to ``arrival - exposure_cost x
+        (-log survival)``, Eq. 3, 5), ``gamma`` (discount of the shaping term: give the
+        learning algorithm's). ``infos[j]["reward_terms"]`` has each term's value.
     """
 
     def __init__(
@@ -160,36 +172,22 @@ class UAVVecEnv(VecEnv):
         n_episodes: int = 16,
         n_uavs: int | None = None,
         *,
-        observation: str = "local",
-        local_size: int = 7,
-        reward: str = "individual",
-        k: int = 1,
-        step_cost: float = 0.0,
-        max_cycles: int | None = None,
-        threat_speed: float | None = None,
-        report_every: int | None = None,
+        config: SimConfig | None = None,
         map_seeds: tuple[int, int] | range | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
-        progress_reward: float = 0.0,
-        progress: str = "hops",
-        exposure_cost: float = 0.0,
-        gamma: float = 0.99,
         map_cache: int = 512,
         seed: int | None = None,
+        **options: Any,
     ) -> None:
-        self.observation_kind, self.local_size = check_observation(observation, local_size)
-        if (
-            isinstance(n_episodes, bool)
-            or not isinstance(n_episodes, (int, np.integer))
-            or n_episodes < 1
-        ):
-            raise ValueError(
-                f"n_episodes={n_episodes!r} must be an int >= 1 (episodes stepped together)."
-            )
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
-        ):
-            raise ValueError(f"seed={seed!r} must be None or an int >= 0.")
+        if n_uavs is not None:
+            options["n_uavs"] = n_uavs
+        self.config = SimConfig.build(DEFAULT_CONFIG if config is None else config, **options)
+        self.observation_kind = self.config.observation
+        self.local_size = self.config.local_size
+        self.n_episodes = check_int(
+            "n_episodes", n_episodes, 1, hint="give the episodes stepped together"
+        )
+        check_seed("seed", seed)
         self.map_seeds = check_map_seeds(map_seeds)
         self.scenario_kwargs = dict(scenario_kwargs or {})
         if self.map_seeds is not None:
@@ -204,42 +202,11 @@ class UAVVecEnv(VecEnv):
                     "map_seeds; drop one of them."
                 )
         self.scenario_name = scenario if isinstance(scenario, str) else None
-        self.n_episodes = int(n_episodes)
-        self._sim_kwargs = dict(
-            max_cycles=max_cycles,
-            threat_speed=threat_speed,
-            report_every=report_every,
-            reward=reward,
-            k=k,
-            step_cost=step_cost,
-        )
-        try:
-            self.progress_reward = float(progress_reward)
-            self.gamma = float(gamma)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"progress_reward={progress_reward!r} and gamma={gamma!r} must be numbers."
-            ) from None
-        if not (np.isfinite(self.progress_reward) and self.progress_reward >= 0.0):
-            raise ValueError(
-                f"progress_reward={progress_reward!r} must be a finite weight >= 0 (0: no shaping)."
-            )
-        try:
-            self.exposure_cost = float(exposure_cost)
-        except (TypeError, ValueError):
-            raise ValueError(f"exposure_cost={exposure_cost!r} must be a number >= 0.") from None
-        if not (np.isfinite(self.exposure_cost) and self.exposure_cost >= 0.0):
-            raise ValueError(
-                f"exposure_cost={exposure_cost!r} must be a finite weight >= 0 (0: no exposure term)."
-            )
-        if not 0.0 < self.gamma <= 1.0:
-            raise ValueError(
-                f"gamma={gamma!r} must lie in (0, 1]: give the discount of the learning algorithm."
-            )
-        if progress not in PROGRESS_POTENTIALS:
-            raise ValueError(f"progress={progress!r} is unknown: use one of {PROGRESS_POTENTIALS}.")
-        self.progress = progress
-        self._phi_cache: dict[tuple, tuple[Scenario, NDArray[np.float64]]] = {}
+        # the shaping settings, for reading (the core computes the terms)
+        self.progress_reward = self.config.progress_reward
+        self.progress = self.config.progress_potential
+        self.exposure_cost = self.config.exposure_cost
+        self.gamma = self.config.gamma
         self._map_cache: OrderedDict[int, Scenario] = OrderedDict()
         self._map_cache_size = max(int(map_cache), 1)
         self._rng = np.random.default_rng(seed)
@@ -248,11 +215,11 @@ class UAVVecEnv(VecEnv):
         else:
             first = self._map(self.map_seeds[0])
         self.scenario = first
-        probe = BatchSim(first, 1, n_uavs, **self._sim_kwargs)
+        probe = BatchSim(first, 1, config=self.config)
         self.n_uavs = probe.n_uavs
         self.grid = first.grid
         self._box = observation_box(self.observation_kind, self.grid, self.local_size)
-        self._n_actions = int(probe.max_degree)
+        self._n_actions = int(probe.n_actions)
         self.render_mode = None
         N = self.n_episodes * self.n_uavs
         # slot j = b * m + i: episode b, UAV i (ascending within each simulator group)
@@ -290,7 +257,7 @@ class UAVVecEnv(VecEnv):
 
     def _new_sim(self, sc: Scenario, n: int) -> BatchSim:
         child = np.random.default_rng(self._rng.integers(0, 2**63))
-        return BatchSim(sc, n, self.n_uavs, seed=child, **self._sim_kwargs)
+        return BatchSim(sc, n, self.n_uavs, config=self.config, seed=child)
 
     def _build_sims(self) -> None:
         if self.map_seeds is None:
@@ -306,33 +273,6 @@ class UAVVecEnv(VecEnv):
             uavs = np.tile(np.arange(m, dtype=np.int64), B)
             self._groups.append((b0, eps, uavs))
             b0 += B
-
-    def _potential(self, sim: BatchSim) -> NDArray[np.float64]:
-        """Phi per cell: progress_reward * (1 - hops(cell -> target) / hops(origin -> target))."""
-        key = (id(sim.scenario), sim.origin, sim.target)
-        entry = self._phi_cache.get(key)
-        # the scenario is kept with its table, so an id reused after garbage collection misses
-        phi = entry[1] if entry is not None and entry[0] is sim.scenario else None
-        if phi is None:
-            if self.progress == "hops":
-                d = hop_distance(sim.grid.neighbors, sim.target).astype(np.float64)
-                d[d < 0] = np.inf
-            else:
-                from planners.bellman_ford import cost_to_go
-                from planners.weights import link_weights
-
-                w = link_weights(sim.scenario.risk, c=RISK_POTENTIAL_C)
-                d = np.asarray(cost_to_go(sim.grid, w, sim.target).distance, dtype=np.float64)
-            finite = np.isfinite(d)
-            d[~finite] = d[finite].max() if finite.any() else 1.0
-            scale = max(float(d[sim.origin]), 1e-9)
-            # 0 in the origin, progress_reward in the target: dying loses the progress made,
-            # idling near the target costs (1 - gamma) Phi per step (no bonus for loitering)
-            phi = self.progress_reward * (1.0 - d / scale)
-            if len(self._phi_cache) > self._map_cache_size:
-                self._phi_cache.clear()
-            self._phi_cache[key] = (sim.scenario, phi)
-        return phi
 
     @property
     def sims(self) -> list[BatchSim]:
@@ -414,30 +354,22 @@ class UAVVecEnv(VecEnv):
             sl = self._slots(g)
             live = self._live[b0 : b0 + B]  # (B, m) view: UAVs whose end is not reported yet
             was_live = live.copy()
-            before = sim.position.copy()
-            expo_before = sim.exposure.copy()
+            # the reward and its terms (mission, shaping) come from the core
             res = sim.step(np.ascontiguousarray(actions[b0 : b0 + B]))
             o, mask = self._observe(g)
             end = (res.terminated | res.truncated) & was_live
-            r = res.reward
-            if self.exposure_cost > 0.0:
-                # the Eq. 6 link weight -log(1 - P(S)) of the entered cell (belief), finite
-                # because masked moves are never entered
-                r = r - self.exposure_cost * np.minimum(sim.exposure - expo_before, 50.0)
-            if self.progress_reward > 0.0:
-                # potential-based shaping (Ng et al. 1999): gamma Phi(s') - Phi(s), Phi = 0 once
-                # terminated, so the optimal policies of the mission reward are unchanged
-                phi = self._potential(sim)
-                after = np.where(res.terminated, 0.0, phi[sim.position])
-                r = r + self.gamma * after - phi[before]
-            rewards[sl] = np.where(was_live, r, 0.0).reshape(-1)
+            rewards[sl] = np.where(was_live, res.reward, 0.0).reshape(-1)
             dones[sl] = (end | ~was_live).reshape(-1)
             live &= ~end
-            flat_end = end.reshape(-1)
+            flat_live = was_live.reshape(-1)
             j0 = sl.start
+            terms = res.reward_terms.reshape(len(REWARD_TERMS), -1).T.tolist()  # (B m, n_terms)
+            for j in np.flatnonzero(flat_live).tolist():
+                infos[j0 + j] = {"reward_terms": dict(zip(REWARD_TERMS, terms[j], strict=True))}
+            flat_end = end.reshape(-1)
             for j in np.flatnonzero(flat_end):
                 b, i = divmod(int(j), m)
-                infos[j0 + j] = {
+                infos[j0 + j] |= {
                     "terminal_observation": o[j].copy(),
                     "TimeLimit.truncated": bool(res.truncated[b, i] and not res.terminated[b, i]),
                     "is_success": bool(res.arrived[b, i]),
@@ -514,24 +446,6 @@ class UAVVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
-
-
-def hop_distance(neighbors: NDArray[np.int64], target: int) -> NDArray[np.int64]:
-    """Moves from every cell to ``target`` ignoring risk (breadth-first search), -1 if unreachable."""
-    n = neighbors.shape[0]
-    dist = np.full(n, -1, dtype=np.int64)
-    dist[target] = 0
-    frontier = np.array([target], dtype=np.int64)
-    d = 0
-    # the grids' neighbour relation is symmetric, so distances to the target are distances from it
-    while frontier.size:
-        d += 1
-        nb = neighbors[frontier].reshape(-1)
-        nb = np.unique(nb[nb >= 0])
-        nb = nb[dist[nb] < 0]
-        dist[nb] = d
-        frontier = nb
-    return dist
 
 
 class UAVVecMonitor(VecMonitor):

@@ -275,7 +275,7 @@ def test_sb3_vec__risk_potential_follows_the_planner():
 
     env = UAVVecEnv("tiny", n_episodes=1, progress_reward=0.5, progress="risk", seed=0)
     sim = env.sims[0]
-    phi = env._potential(sim)
+    phi = sim.potential
     assert phi[sim.origin] == 0.0
     path = plan_path(sim.scenario.risk, sim.origin, sim.target, c=0.05)
     along = phi[np.asarray(path.cells)]

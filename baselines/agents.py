@@ -1,0 +1,123 @@
+"""Agents and policies flown through :func:`uavthreat_env.evaluation.evaluate_policy`.
+
+:class:`SB3Policy` (a trained stable-baselines3 model, parameter sharing), :class:`RandomPolicy`
+(uniform legal moves), :func:`reference_policy` (the Bellman-Ford planner) and
+:func:`load_agent` (a model and the :class:`~baselines.train_config.TrainConfig` of its run).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from .train_config import CONFIG_NAME, MODEL_NAME, TrainConfig
+
+__all__ = ["SB3Policy", "RandomPolicy", "reference_policy", "load_agent"]
+
+
+class SB3Policy:
+    """A trained SB3 model as a team policy of :func:`evaluate_policy` (parameter sharing).
+
+    ``predict`` takes the ParallelEnv's ``{agent: {"observation", "action_mask"}}`` and returns
+    ``{agent: action}``: one batched forward pass for the whole team. MaskablePPO gets the
+    masks; the other algorithms act on the observation alone (as in training).
+
+    ``deterministic=True`` (SB3's usual evaluation) takes the most probable action;
+    ``deterministic=False`` samples the policy's action distribution (PPO, MaskablePPO) with
+    this object's own ``numpy.random.Generator`` (``seed``), so a stochastic evaluation is
+    reproducible without touching torch's global generator. The policy's own setting wins over
+    the ``deterministic`` keyword that :func:`evaluate_policy` passes.
+    """
+
+    team_policy = True
+
+    def __init__(self, model: Any, deterministic: bool = True, seed: int | None = 0) -> None:
+        self.model = model
+        self.deterministic = bool(deterministic)
+        self.rng = np.random.default_rng(seed)
+        self._masked = type(model).__name__ == "MaskablePPO"
+        self._sampled = not self.deterministic and hasattr(model.policy, "get_distribution")
+
+    def predict(self, observation: Any, deterministic: bool | None = None, **_: Any):
+        single = "observation" in observation
+        obs_dict = {"_": observation} if single else observation
+        agents = list(obs_dict)
+        obs = np.stack([np.asarray(obs_dict[a]["observation"]) for a in agents])
+        masks = None
+        if self._masked:
+            masks = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
+        if self._sampled:
+            import torch
+
+            with torch.no_grad():
+                t = self.model.policy.obs_to_tensor(obs)[0]
+                kw = {"action_masks": masks} if self._masked else {}
+                dist = self.model.policy.get_distribution(t, **kw)
+                probs = dist.distribution.probs.cpu().numpy().astype(np.float64)
+            cum = np.cumsum(probs, axis=1)
+            u = self.rng.random((len(agents), 1)) * cum[:, -1:]
+            actions = np.minimum((cum < u).sum(axis=1), probs.shape[1] - 1)
+        else:
+            kw = {"action_masks": masks} if self._masked else {}
+            actions, _ = self.model.predict(obs, deterministic=True, **kw)
+        out = {a: int(x) for a, x in zip(agents, np.asarray(actions).reshape(-1), strict=True)}
+        return (out["_"] if single else out), None
+
+
+class RandomPolicy:
+    """Uniformly random legal moves (from the observation's ``action_mask``), seeded."""
+
+    def __init__(self, seed: int | None = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, observation: Any, deterministic: bool = True, **_: Any):
+        mask = np.asarray(observation["action_mask"], dtype=bool)
+        legal = np.flatnonzero(mask)
+        if legal.size == 0:
+            return 0, None
+        return int(self.rng.choice(legal)), None
+
+
+def reference_policy():
+    """The Bellman-Ford reference (:class:`baselines.reference.ReferencePolicy`, c = 0, Eq. 6)."""
+    from .reference import ReferencePolicy
+
+    return ReferencePolicy()
+
+
+def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
+    """Load ``DIR/model.zip`` and the ``DIR/config.json`` written next to it by :func:`train`."""
+    path = FilePath(model_path)
+    if path.is_dir():
+        path = path / MODEL_NAME
+    if not path.is_file():
+        raise ValueError(
+            f"--model {os.fspath(model_path)!r} is not a file: give DIR/model.zip of a training run."
+        )
+    cfg_path = path.parent / CONFIG_NAME
+    if not cfg_path.is_file():
+        raise ValueError(
+            f"{os.fspath(cfg_path)!r} is missing: the model needs the config.json that "
+            "'uavthreat train' writes next to it."
+        )
+    try:
+        data = json.loads(cfg_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{os.fspath(cfg_path)!r} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict) or data.get("format") != "uavthreat-train-config":
+        raise ValueError(f"{os.fspath(cfg_path)!r} is not a uavthreat training config.")
+    config = TrainConfig.from_dict(data)
+    import torch
+
+    from .training import algo_class  # lazy: training imports this module
+
+    torch.set_num_threads(1)
+    try:
+        model = algo_class(config.algo).load(path, device="cpu")
+    except Exception as exc:  # a corrupt or foreign zip
+        raise ValueError(f"cannot load the model {os.fspath(path)!r}: {exc}") from None
+    return model, config

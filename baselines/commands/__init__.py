@@ -1,0 +1,1 @@
+"""The ``uavthreat`` subcommands, one module each (``add_parser`` and ``run``)."""

@@ -1,0 +1,224 @@
+"""The settings of a ``uavthreat train`` run: :class:`TrainConfig` and the default hyperparameters.
+
+A :class:`TrainConfig` carries the simulation options as one validated
+:class:`~uavthreat_env.config.SimConfig` (``config.sim``), passed down unchanged to the training
+env (:class:`baselines.sb3_vec.UAVVecEnv`) and, with the shaping terms off, to the evaluation
+env. The flat option names of earlier runs (``n_uavs``, ``observation``, ``local_size``,
+``reward``, ``k``, ``step_cost``, ``progress_reward``, ``progress``, ``exposure_cost``,
+``max_cycles``) are accepted by the constructor and readable as attributes; they read and
+write ``config.sim``. ``config.json`` (:meth:`TrainConfig.to_dict`) stores the SimConfig under
+``"sim"`` (version 2); version 1 files (flat fields, written before the SimConfig) still load.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import MISSING, dataclass, field
+from typing import Any
+
+from uavthreat_env.config import SimConfig, option_names
+from uavthreat_env.validation import check_choice, check_int
+
+from .sb3_vec import check_map_seeds
+
+__all__ = [
+    "ALGOS",
+    "CONFIG_NAME",
+    "MODEL_NAME",
+    "TRAIN_SIM",
+    "TrainConfig",
+    "default_hyperparameters",
+]
+
+ALGOS = ("ppo", "maskable-ppo", "dqn")
+CONFIG_NAME = "config.json"
+MODEL_NAME = "model.zip"
+FORMAT = "uavthreat-train-config"
+VERSION = 2
+
+#: The simulation defaults of ``uavthreat train`` (module doc of :mod:`baselines.train`): one
+#: UAV, the ``local`` observation, progress shaping 0.5 on the hop potential, exposure cost 1.
+TRAIN_SIM = SimConfig(
+    n_uavs=1,
+    observation="local",
+    reward_weights={"arrival": 1.0, "step_cost": 0.0, "progress": 0.5, "exposure": 1.0},
+)
+
+#: The flat names of version-1 configs, read through ``config.sim`` (``progress`` is the potential).
+FLAT_OPTIONS = {
+    "n_uavs": "n_uavs",
+    "observation": "observation",
+    "local_size": "local_size",
+    "reward": "reward",
+    "k": "k",
+    "step_cost": "step_cost",
+    "progress_reward": "progress_reward",
+    "progress": "progress_potential",
+    "exposure_cost": "exposure_cost",
+    "max_cycles": "max_cycles",
+}
+
+
+def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, Any]:
+    """The documented defaults (module doc) of ``algo``, as keyword arguments of the SB3 class."""
+    if algo in ("ppo", "maskable-ppo"):
+        hp: dict[str, Any] = dict(
+            n_steps=32,
+            batch_size=256,
+            n_epochs=10,
+            learning_rate=1e-3,
+            gamma=0.99,
+            gae_lambda=0.95,
+            ent_coef=0.01,
+            clip_range=0.2,
+        )
+    elif algo == "dqn":
+        hp = dict(
+            learning_rate=5e-4,
+            buffer_size=100_000,
+            learning_starts=5_000,
+            batch_size=128,
+            train_freq=1,
+            gradient_steps=1,
+            target_update_interval=2_000,
+            exploration_fraction=0.3,
+            exploration_final_eps=0.05,
+            gamma=0.99,
+        )
+    else:
+        raise ValueError(f"algo={algo!r} is unknown: use one of {ALGOS}.")
+    return hp
+
+
+@dataclass(frozen=True, init=False)
+class TrainConfig:
+    """Everything a training run needs; saved as ``config.json`` next to the model.
+
+    ``scenario`` is a registered name; ``scenario_kwargs`` its parameters. ``sim`` the
+    simulation options (default :data:`TRAIN_SIM`); any SimConfig field or flat alias given as
+    a keyword overrides it (``TrainConfig(n_uavs=3, reward="at_least_k", k=2)``).
+    ``train_seeds`` (lo, hi) flies a fresh map per episode (the scenario's factory takes
+    ``seed``) and ``eval_seeds`` (lo, hi) are the held-out maps of the evaluations (disjoint
+    ranges). ``hyperparameters`` override :func:`default_hyperparameters`.
+    """
+
+    algo: str = "ppo"
+    scenario: str = "paper"
+    scenario_kwargs: dict[str, Any] = field(default_factory=dict)
+    sim: SimConfig = TRAIN_SIM
+    timesteps: int = 300_000
+    seed: int = 0
+    n_episodes: int = 16
+    train_seeds: tuple[int, int] | None = None
+    eval_seeds: tuple[int, int] | None = None
+    eval_every: int = 50_000
+    eval_episodes: int = 100
+    checkpoint_every: int | None = None
+    eval_deterministic: bool = True
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+
+    def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
+        names = option_names()
+        sim_options = {k: kwargs.pop(k) for k in list(kwargs) if k in names}
+        for f in dataclasses.fields(self):
+            if f.name == "sim":
+                continue
+            if f.name in kwargs:
+                value = kwargs.pop(f.name)
+            elif f.default is not MISSING:
+                value = f.default
+            else:
+                value = f.default_factory()  # type: ignore[misc]
+            object.__setattr__(self, f.name, value)
+        if kwargs:
+            raise TypeError(f"TrainConfig got unknown fields {sorted(kwargs)}")
+        object.__setattr__(
+            self, "sim", SimConfig.build(TRAIN_SIM if sim is None else sim, **sim_options)
+        )
+        self.__post_init__()
+
+    def __getattr__(self, name: str) -> Any:
+        # the flat option names of version-1 configs read the SimConfig
+        if name in FLAT_OPTIONS and "sim" in self.__dict__:
+            return getattr(self.__dict__["sim"], FLAT_OPTIONS[name])
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def __post_init__(self) -> None:
+        check_choice("algo", self.algo, ALGOS)
+        if self.sim.n_uavs is None:
+            raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
+        for name in ("timesteps", "n_episodes", "eval_every", "eval_episodes"):
+            check_int(name, getattr(self, name), 1)
+        if self.sim.k > self.sim.n_uavs:
+            raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
+        check_int("seed", self.seed, 0, hint="give a training seed, an int >= 0")
+        tr = check_map_seeds(self.train_seeds, "train_seeds")
+        ev = check_map_seeds(self.eval_seeds, "eval_seeds")
+        object.__setattr__(self, "train_seeds", tr)
+        object.__setattr__(self, "eval_seeds", ev)
+        if (tr is None) != (ev is None):
+            raise ValueError(
+                f"train_seeds={tr} and eval_seeds={ev}: give both (random maps, held-out "
+                "evaluation maps) or neither (one fixed map)."
+            )
+        if tr is not None and ev is not None and tr[0] < ev[1] and ev[0] < tr[1]:
+            raise ValueError(
+                f"train_seeds={tr} and eval_seeds={ev} overlap: held-out maps must not be "
+                "trained on; give disjoint ranges."
+            )
+        if tr is not None and "seed" in self.scenario_kwargs:
+            raise ValueError(
+                "scenario_kwargs has 'seed' and train_seeds is set: the maps' seeds come from "
+                "the seed ranges; drop --set seed=..."
+            )
+        unknown = set(self.hyperparameters) - set(default_hyperparameters(self.algo))
+        extra_ok = {"net_arch", "features_dim", "max_grad_norm", "vf_coef"}
+        if unknown - extra_ok:
+            raise ValueError(
+                f"hyperparameters {sorted(unknown - extra_ok)} are not known for {self.algo}: use "
+                f"{sorted(set(default_hyperparameters(self.algo)) | extra_ok)}."
+            )
+
+    @property
+    def hp(self) -> dict[str, Any]:
+        """Defaults updated by :attr:`hyperparameters`."""
+        return {**default_hyperparameters(self.algo, self.sim.observation), **self.hyperparameters}
+
+    def train_sim(self) -> SimConfig:
+        """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
+        return self.sim.replace(gamma=float(self.hp["gamma"]))
+
+    def eval_sim(self, observation: str | None = None) -> SimConfig:
+        """The SimConfig of the evaluation env: ``sim`` without the shaping terms (they do not
+        change arrivals) and with ``observation`` if given (``"grid"`` for the reference)."""
+        weights = {**self.sim.reward_weights, "progress": 0.0, "exposure": 0.0}
+        return self.sim.replace(
+            reward_weights=weights, observation=observation or self.sim.observation
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["scenario_kwargs"] = dict(self.scenario_kwargs)
+        d["hyperparameters"] = dict(self.hyperparameters)
+        d["sim"] = self.sim.to_dict()
+        d["train_seeds"] = list(self.train_seeds) if self.train_seeds else None
+        d["eval_seeds"] = list(self.eval_seeds) if self.eval_seeds else None
+        return {"format": FORMAT, "version": VERSION, **d}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """A config of :meth:`to_dict`: version 2 (``"sim"``) or version 1 (flat fields)."""
+        data = {k: v for k, v in data.items() if k not in ("format", "version")}
+        for key in ("train_seeds", "eval_seeds"):
+            if data.get(key) is not None:
+                data[key] = tuple(data[key])
+        try:
+            if "sim" in data:
+                data["sim"] = SimConfig.from_dict(data["sim"])
+            return cls(**data)
+        except TypeError as exc:
+            raise ValueError(f"config has unknown or missing fields: {exc}") from None
+
+    def env_kwargs(self, observation: str | None = None) -> dict[str, Any]:
+        """Keyword arguments of ``uavthreat_env.parallel_env`` for the evaluation env."""
+        return {"config": self.eval_sim(observation)}

@@ -1,0 +1,302 @@
+"""Training stable-baselines3 agents on the environment (the library of ``uavthreat train``).
+
+One policy flies every UAV (parameter sharing) through :class:`baselines.sb3_vec.UAVVecEnv`, the
+SB3 vector environment over the batched simulator. During training the agent is evaluated every
+``eval_every`` steps through :func:`uavthreat_env.evaluation.evaluate_policy` (the same code that
+evaluates the reference planner and the random policy), and the run writes to ``--out DIR``:
+
+``config.json``      the :class:`TrainConfig` (``uavthreat evaluate`` rebuilds the env from it)
+``model.zip``        the final model (``PPO.load`` / ``MaskablePPO.load`` / ``DQN.load``)
+``checkpoints/``     ``model_<steps>_steps.zip`` every ``checkpoint_every`` steps
+``progress.csv``     one row per evaluation: steps, wall time, steps/s, P(>= k) of the agent with
+                     its 95 % Wilson interval, P(all), mean steps, the reference's P(>= k)
+``learning_curve.png`` agent vs reference success against training steps
+
+Default hyperparameters (:func:`default_hyperparameters`; chosen on ``tiny`` and the §8 map)
+----------------------------------------------------------------------------------------------
+PPO / MaskablePPO: ``n_steps=32`` per slot (16 episodes x m UAVs -> 512 m transitions per
+rollout: frequent updates matter more than long rollouts on these sparse-reward missions),
+``batch_size=256``, ``n_epochs=10``, ``learning_rate=1e-3``, ``gamma=0.99`` (the mission reward
+is +1 on arrival; a discount close to 1 keeps the agent from trading survival for a shorter
+path: with gamma = 0.99 a path 10 moves shorter is worth 10 % of risk), ``gae_lambda=0.95``,
+``ent_coef=0.01``, ``clip_range=0.2``. DQN: ``learning_rate=5e-4``, ``buffer_size=100_000``,
+``learning_starts=5_000``, ``batch_size=128``, ``train_freq=1`` (vector step),
+``gradient_steps=1``, ``target_update_interval=2_000``, ``exploration_fraction=0.3``,
+``exploration_final_eps=0.05``, same gamma.
+Networks: ``observation="local"`` (default; a 7x7 belief window + target vector, the same size
+on every map) -> an MLP ``[64, 64]``; ``observation="grid"`` (the (4, rows, cols) image) ->
+:class:`GridCNN` (two 3x3 convolutions, the second with stride 2, then a 128-unit layer) and
+the same heads. Reward shaping: ``progress_reward=0.5``, a potential-based term (Ng et al.
+1999, Phi = 0.5 (1 - moves-to-target / moves-from-origin), Phi = 0 once terminated) that
+leaves the optimal policies of the mission reward unchanged and lets the agent find the target
+at all (a random walk reaches it in 0.2 % of the episodes on ``tiny``).
+Risk cost: ``exposure_cost=1.0``, a dense reward ``-log(1 - P(S_j))`` per entered cell j (the
+Eq. 6 link weight on the belief). Without it the agent maximises the *discounted* success
+gamma^L P(arrive) and takes risk for shorter paths (measured on the §8 map: a 30-move path with
+P = 0.86 instead of the 58-move zero-risk detour of the reference, with gamma = 0.99; 37 moves
+and P = 0.92 with gamma = 0.995), while larger discounts (0.999) did not learn at all within
+300k steps (no time pressure: the agent loiters). With the risk cost the return is the
+planner's objective (Eq. 5) plus the arrival bonus, and gamma = 0.99 learns fast.
+
+Evaluation: by default the agent's most probable action (SB3's ``deterministic=True``);
+``--stochastic-eval`` samples its distribution instead (seeded, reproducible). Measured on the
+§8 map with 3 UAVs and ``at_least_k``: team policies that reach the target in nearly every
+training rollout can cycle forever when made deterministic (the UAVs share one observation
+and so one argmax), while their sampled versions arrive (benchmarks/bench_rl.py).
+
+Random maps: ``--scenario random-areas --train-seeds 0:10000 --eval-seeds 100000:100100`` flies
+a fresh map per training episode and evaluates on held-out maps (the ranges must not overlap).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from uavthreat_env.evaluation import MissionReport
+
+from .agent_evaluation import evaluate_agent
+from .agents import SB3Policy, reference_policy
+from .cli_common import prepare_out_dir, write_csv, write_json
+from .sb3_vec import UAVVecEnv, UAVVecMonitor
+from .train_config import ALGOS, CONFIG_NAME, MODEL_NAME, TrainConfig
+
+__all__ = [
+    "TrainResult",
+    "make_vec_env",
+    "make_model",
+    "algo_class",
+    "grid_cnn_class",
+    "train",
+]
+
+
+def make_vec_env(config: TrainConfig, seed: int | None = None) -> UAVVecMonitor:
+    """The training env: :class:`UAVVecMonitor` over :class:`UAVVecEnv` for ``config``
+    (its SimConfig with the learner's discount, :meth:`TrainConfig.train_sim`)."""
+    venv = UAVVecEnv(
+        config.scenario,
+        n_episodes=config.n_episodes,
+        config=config.train_sim(),
+        map_seeds=config.train_seeds,
+        scenario_kwargs=config.scenario_kwargs,
+        seed=config.seed if seed is None else seed,
+    )
+    return UAVVecMonitor(venv)
+
+
+def grid_cnn_class():
+    """The :class:`GridCNN` features extractor class (built lazily: it needs torch)."""
+    import torch
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+    class GridCNN(BaseFeaturesExtractor):
+        """A small CNN for the (4, rows, cols) ``grid`` observation (SB3's NatureCNN needs
+        images of at least 36x36): conv 3x3 (32) -> conv 3x3 stride 2 (64) -> linear."""
+
+        def __init__(self, observation_space, features_dim: int = 128) -> None:
+            super().__init__(observation_space, features_dim)
+            c = observation_space.shape[0]
+            self.cnn = torch.nn.Sequential(
+                torch.nn.Conv2d(c, 32, 3, padding=1),
+                torch.nn.ReLU(),
+                torch.nn.Conv2d(32, 64, 3, stride=2, padding=1),
+                torch.nn.ReLU(),
+                torch.nn.Flatten(),
+            )
+            with torch.no_grad():
+                n = self.cnn(torch.zeros(1, *observation_space.shape)).shape[1]
+            self.linear = torch.nn.Sequential(torch.nn.Linear(n, features_dim), torch.nn.ReLU())
+
+        def forward(self, obs):
+            return self.linear(self.cnn(obs))
+
+    return GridCNN
+
+
+def algo_class(algo: str):
+    """The SB3 class of ``algo`` (one of :data:`ALGOS`)."""
+    if algo == "ppo":
+        from stable_baselines3 import PPO
+
+        return PPO
+    if algo == "maskable-ppo":
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO
+    if algo == "dqn":
+        from stable_baselines3 import DQN
+
+        return DQN
+    raise ValueError(f"algo={algo!r} is unknown: use one of {ALGOS}.")
+
+
+def make_model(config: TrainConfig, env: Any):
+    """A fresh SB3 model of ``config.algo`` on ``env`` with the configured hyperparameters."""
+    hp = config.hp
+    net_arch = hp.pop("net_arch", [64, 64])
+    features_dim = hp.pop("features_dim", 128)
+    policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
+    if config.sim.observation == "grid":
+        policy_kwargs.update(
+            features_extractor_class=grid_cnn_class(),
+            features_extractor_kwargs={"features_dim": features_dim},
+            normalize_images=False,
+        )
+    cls = algo_class(config.algo)
+    return cls(
+        "MlpPolicy",
+        env,
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs=policy_kwargs,
+        **hp,
+    )
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns: the model, the log rows and the measured speed."""
+
+    model: Any
+    log: list[dict[str, Any]]
+    steps_per_second: float
+    out: FilePath | None
+
+
+def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: list, t0: list):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TrainCallback(BaseCallback):
+        """Progress bar, periodic evaluation against the reference, checkpoints, CSV log."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.bar = None
+            self.next_eval = config.eval_every
+            ck = config.checkpoint_every or config.eval_every
+            self.ck_every = ck
+            self.next_ck = ck
+            self.reference: MissionReport | None = None
+            self.train_time = 0.0
+            self.t_last = 0.0
+
+        def _on_training_start(self) -> None:
+            if progress:
+                from tqdm.auto import tqdm
+
+                self.bar = tqdm(total=config.timesteps, desc=f"train {config.algo}", unit="step")
+            self.t_last = time.perf_counter()
+
+        def _evaluate(self) -> None:
+            self.train_time += time.perf_counter() - self.t_last
+            steps = int(self.num_timesteps)
+            k = config.sim.k if config.sim.reward == "at_least_k" else 1
+            policy = SB3Policy(self.model, deterministic=config.eval_deterministic, seed=12345)
+            rep = evaluate_agent(policy, config, config.eval_episodes, seed=12345)
+            if self.reference is None:
+                self.reference = evaluate_agent(
+                    reference_policy(), config, config.eval_episodes, seed=12345, observation="grid"
+                )
+            lo, hi = rep.interval(k)
+            log.append(
+                {
+                    "timesteps": steps,
+                    "train_seconds": round(self.train_time, 3),
+                    "steps_per_second": round(steps / max(self.train_time, 1e-9), 1),
+                    "k": k,
+                    "agent_p_at_least_k": rep.p_at_least(k),
+                    "agent_ci_low": lo,
+                    "agent_ci_high": hi,
+                    "agent_p_all": rep.p_all,
+                    "agent_mean_steps": rep.mean_flight_time,
+                    "reference_p_at_least_k": self.reference.p_at_least(k),
+                    "reference_p_all": self.reference.p_all,
+                    "episodes": rep.episodes,
+                    # success of the UAV episodes of the last rollouts (stochastic policy)
+                    "train_success": (
+                        float(np.mean(self.model.ep_success_buffer))
+                        if len(self.model.ep_success_buffer)
+                        else float("nan")
+                    ),
+                }
+            )
+            if out is not None:
+                write_csv(out / "progress.csv", log)
+            if self.bar is not None:
+                self.bar.set_postfix(
+                    agent=f"{rep.p_at_least(k):.2f}", ref=f"{self.reference.p_at_least(k):.2f}"
+                )
+            self.t_last = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            n = int(self.num_timesteps)
+            if self.bar is not None:
+                self.bar.update(n - self.bar.n)
+            if out is not None and n >= self.next_ck:
+                self.model.save(out / "checkpoints" / f"model_{n}_steps.zip")
+                self.next_ck += self.ck_every
+            if n >= self.next_eval:
+                self._evaluate()
+                self.next_eval += config.eval_every
+            return True
+
+        def _on_training_end(self) -> None:
+            # learn() overshoots to a whole rollout: evaluate again only if none was that recent
+            rollout = self.training_env.num_envs * int(getattr(self.model, "n_steps", 1))
+            if not log or int(self.num_timesteps) - log[-1]["timesteps"] >= rollout:
+                self._evaluate()
+            else:
+                self.train_time += time.perf_counter() - self.t_last
+            t0[0] = self.train_time
+            if self.bar is not None:
+                self.bar.close()
+
+    return TrainCallback()
+
+
+def train(
+    config: TrainConfig, out: str | os.PathLike | None = None, progress: bool = False
+) -> TrainResult:
+    """Train ``config.algo`` on ``config``'s mission; write the run to ``out`` (module doc).
+
+    Returns the model, the evaluation log (one dict per evaluation, as ``progress.csv``) and the
+    training speed [env steps/s] (wall time of ``learn`` without the evaluations).
+    """
+    import torch
+
+    torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
+    out_dir = prepare_out_dir(out) if out is not None else None
+    if out_dir is not None:
+        write_json(out_dir / CONFIG_NAME, config.to_dict())
+        (out_dir / "checkpoints").mkdir(exist_ok=True)
+    env = make_vec_env(config)
+    model = make_model(config, env)
+    log: list[dict[str, Any]] = []
+    t0 = [0.0]
+    model.learn(config.timesteps, callback=_callback(config, out_dir, progress, log, t0))
+    speed = config.timesteps / max(t0[0], 1e-9)
+    if out_dir is not None:
+        model.save(out_dir / MODEL_NAME)
+        write_csv(out_dir / "progress.csv", log)
+        from .figures import learning_curve  # lazy: matplotlib
+
+        learning_curve(log, out_dir / "learning_curve.png", title=_title(config))
+    env.close()
+    return TrainResult(model, log, speed, out_dir)
+
+
+def _title(config: TrainConfig) -> str:
+    sim = config.sim
+    maps = (
+        f"random maps {config.train_seeds[0]}:{config.train_seeds[1]}"
+        if config.train_seeds
+        else config.scenario
+    )
+    return f"{config.algo} on {maps}, {sim.n_uavs} UAV(s), {sim.observation} obs"
