@@ -1,4 +1,4 @@
-"""RLlib engine of ``uavthreat train --engine rllib``: multi-agent PPO with one shared policy (issue 8).
+"""RLlib engine of ``uavthreat train --engine rllib``: multi-agent PPO with one shared policy.
 
 The PettingZoo environment (:mod:`uavthreat_env.env`) reaches RLlib's multi-agent API through
 RLlib's own :class:`ray.rllib.env.wrappers.pettingzoo_env.ParallelPettingZooEnv`, with two thin
@@ -30,6 +30,7 @@ model                           MLP ``hidden`` = (64, 64), tanh, separate value 
                                 driver); one learner in the driver process
 observation / reward            ``"local"`` window (same size on every map), ``individual``
                                 reward (+1 on arrival) with ``step_cost`` 0.01 per step
+                                (:data:`RLLIB_SIM`; the env config is the SimConfig)
 ==============================  =============================================================
 
 Outputs of :func:`run` in ``--out``: ``checkpoint/`` (``Algorithm.save_to_path``; the shared
@@ -45,13 +46,14 @@ and nothing of Ray is imported by the rest of the package.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
 import sys
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path as FilePath
 from typing import Any
@@ -59,6 +61,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+from uavthreat_env.config import SimConfig
+from uavthreat_env.validation import check_int, check_real, is_int
+
+from .sim_options import FlatSimOptions, init_with_sim
 
 __all__ = [
     "RLlibTrainConfig",
@@ -73,6 +80,7 @@ __all__ = [
     "run",
     "ENV_NAME",
     "MODULE_ID",
+    "RLLIB_SIM",
 ]
 
 ENV_NAME = "uavthreat-rllib"  # the name registered with ray.tune.registry.register_env
@@ -91,19 +99,28 @@ def _require_ray() -> None:
 
 
 # ----------------------------------------------------------------------------- config
-@dataclass(frozen=True)
-class RLlibTrainConfig:
-    """Environment and PPO settings of one RLlib training run (see the module docstring)."""
+#: The simulation defaults of the RLlib engine: 2 UAVs, a 5 x 5 local window, step cost 0.01.
+RLLIB_SIM = SimConfig(
+    n_uavs=2,
+    observation="local",
+    local_size=5,
+    max_cycles=30,  # [steps]
+    reward_weights={"step_cost": 0.01},  # [reward per step]
+)
+
+
+@dataclass(frozen=True, init=False)
+class RLlibTrainConfig(FlatSimOptions):
+    """Environment and PPO settings of one RLlib training run (see the module docstring).
+
+    ``sim`` holds the simulation options (default :data:`RLLIB_SIM`); SimConfig fields and flat
+    aliases given as keywords override it (``RLlibTrainConfig(n_uavs=1, max_cycles=None)``)
+    and the flat names read it (``cfg.n_uavs``).
+    """
 
     scenario: str = "tiny"
     scenario_kwargs: Mapping[str, Any] = field(default_factory=dict)
-    n_uavs: int = 2
-    observation: str = "local"
-    local_size: int = 5
-    reward: str = "individual"
-    k: int = 1
-    step_cost: float = 0.01  # [reward per step]
-    max_cycles: int | None = 30  # [steps]
+    sim: SimConfig = RLLIB_SIM
     timesteps: int = 20000  # [agent steps sampled]
     num_env_runners: int = 1
     train_batch_size: int = 2000  # [agent steps per iteration]
@@ -117,48 +134,46 @@ class RLlibTrainConfig:
     hidden: tuple[int, ...] = (64, 64)
     seed: int = 0
 
+    def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
+        init_with_sim(self, RLLIB_SIM, sim, kwargs)
+
     def __post_init__(self) -> None:
-        for name in ("n_uavs", "timesteps", "train_batch_size", "minibatch_size", "num_epochs"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"{name}={v!r} must be an int >= 1.")
-        r = self.num_env_runners
-        if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 0:
-            raise ValueError(
-                f"num_env_runners={r!r} must be an int >= 0 (0 = sample in the driver process)."
-            )
+        if self.sim.n_uavs is None:
+            raise ValueError("n_uavs=None: an RLlib run needs a team size, give an int >= 1.")
+        for name in ("timesteps", "train_batch_size", "minibatch_size", "num_epochs"):
+            check_int(name, getattr(self, name), 1)
+        check_int(
+            "num_env_runners",
+            self.num_env_runners,
+            0,
+            hint="give an int >= 0 (0 = sample in the driver process)",
+        )
         if self.minibatch_size > self.train_batch_size:
             raise ValueError(
                 f"minibatch_size={self.minibatch_size} exceeds train_batch_size="
                 f"{self.train_batch_size}: give a minibatch no larger than the batch."
             )
         for name in ("lr", "gamma", "lambda_", "clip_param"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            v = check_real(name, getattr(self, name), 0.0, hint="give a finite number > 0")
+            if v <= 0.0:
                 raise ValueError(f"{name}={v!r} must be a finite number > 0.")
-        if not all(isinstance(h, int) and h >= 1 for h in self.hidden) or not self.hidden:
+        if not self.hidden or not all(is_int(h) and h >= 1 for h in self.hidden):
             raise ValueError(f"hidden={self.hidden!r} must be a non-empty tuple of ints >= 1.")
-        seed = self.seed
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed={seed!r} must be an int >= 0.")
+        check_int("seed", self.seed, 0, hint="give a training seed, an int >= 0")
 
     def env_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of ``uavthreat_env.parallel_env`` for this run."""
+        """Keyword arguments of ``uavthreat_env.parallel_env`` for this run (the RLlib
+        ``env_config``): the scenario, its parameters and the SimConfig."""
         return {
             "scenario": self.scenario,
             "scenario_kwargs": dict(self.scenario_kwargs) or None,
-            "n_uavs": self.n_uavs,
-            "observation": self.observation,
-            "local_size": self.local_size,
-            "reward": self.reward,
-            "k": self.k,
-            "step_cost": self.step_cost,
-            "max_cycles": self.max_cycles,
+            "config": self.sim,
         }
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["scenario_kwargs"] = dict(self.scenario_kwargs)
+        d["sim"] = self.sim.to_dict()
         d["hidden"] = list(self.hidden)
         return d
 
@@ -241,6 +256,8 @@ def make_rllib_env(env_config: Mapping[str, Any] | None = None):
     import uavthreat_env
 
     kwargs = {k: v for k, v in dict(env_config or {}).items() if v is not None}
+    if isinstance(kwargs.get("config"), Mapping):  # a SimConfig that went through JSON
+        kwargs["config"] = SimConfig.from_dict(kwargs["config"])
     return _rllib_env_class()(FlatObservation(uavthreat_env.parallel_env(**kwargs)))
 
 
@@ -476,12 +493,12 @@ def _config_from_args(args: argparse.Namespace) -> RLlibTrainConfig:
     return RLlibTrainConfig(
         scenario=get("scenario", base.scenario),
         scenario_kwargs=scenario_kwargs,
-        n_uavs=get("n_uavs", base.n_uavs),
-        observation=get("observation", base.observation),
-        local_size=get("local_size", base.local_size),
-        reward=get("reward", base.reward),
-        k=get("k", base.k),
-        step_cost=get("step_cost", base.step_cost),
+        n_uavs=get("n_uavs", base.sim.n_uavs),
+        observation=get("observation", base.sim.observation),
+        local_size=get("local_size", base.sim.local_size),
+        reward=get("reward", base.sim.reward),
+        k=get("k", base.sim.k),
+        step_cost=get("step_cost", base.sim.step_cost),
         max_cycles=getattr(args, "max_cycles", None),  # None: the scenario's time limit
         timesteps=get("timesteps", base.timesteps),
         num_env_runners=get("num_env_runners", base.num_env_runners),
@@ -552,7 +569,7 @@ def run(args: argparse.Namespace) -> int:
     )
     lo, hi = report.interval(1)
     print(
-        f"RLlib PPO on {cfg.scenario} ({cfg.n_uavs} UAVs): {summary['agent_steps']:.0f} agent steps "
+        f"RLlib PPO on {cfg.scenario} ({cfg.sim.n_uavs} UAVs): {summary['agent_steps']:.0f} agent steps "
         f"in {result.seconds:.1f} s; P(>=1) = {report.p_at_least(1):.3f} [{lo:.3f}, {hi:.3f}], "
         f"P(all) = {report.p_all:.3f} over {eval_episodes} episodes; checkpoint {result.checkpoint}"
     )

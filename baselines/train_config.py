@@ -13,13 +13,14 @@ write ``config.sim``. ``config.json`` (:meth:`TrainConfig.to_dict`) stores the S
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import MISSING, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
-from uavthreat_env.config import SimConfig, option_names
+from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import check_choice, check_int
 
 from .sb3_vec import check_map_seeds
+from .sim_options import FlatSimOptions, init_with_sim
 
 __all__ = [
     "ALGOS",
@@ -43,20 +44,6 @@ TRAIN_SIM = SimConfig(
     observation="local",
     reward_weights={"arrival": 1.0, "step_cost": 0.0, "progress": 0.5, "exposure": 1.0},
 )
-
-#: The flat names of version-1 configs, read through ``config.sim`` (``progress`` is the potential).
-FLAT_OPTIONS = {
-    "n_uavs": "n_uavs",
-    "observation": "observation",
-    "local_size": "local_size",
-    "reward": "reward",
-    "k": "k",
-    "step_cost": "step_cost",
-    "progress_reward": "progress_reward",
-    "progress": "progress_potential",
-    "exposure_cost": "exposure_cost",
-    "max_cycles": "max_cycles",
-}
 
 
 def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, Any]:
@@ -91,7 +78,7 @@ def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, 
 
 
 @dataclass(frozen=True, init=False)
-class TrainConfig:
+class TrainConfig(FlatSimOptions):
     """Everything a training run needs; saved as ``config.json`` next to the model.
 
     ``scenario`` is a registered name; ``scenario_kwargs`` its parameters. ``sim`` the
@@ -118,30 +105,7 @@ class TrainConfig:
     hyperparameters: dict[str, Any] = field(default_factory=dict)
 
     def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
-        names = option_names()
-        sim_options = {k: kwargs.pop(k) for k in list(kwargs) if k in names}
-        for f in dataclasses.fields(self):
-            if f.name == "sim":
-                continue
-            if f.name in kwargs:
-                value = kwargs.pop(f.name)
-            elif f.default is not MISSING:
-                value = f.default
-            else:
-                value = f.default_factory()  # type: ignore[misc]
-            object.__setattr__(self, f.name, value)
-        if kwargs:
-            raise TypeError(f"TrainConfig got unknown fields {sorted(kwargs)}")
-        object.__setattr__(
-            self, "sim", SimConfig.build(TRAIN_SIM if sim is None else sim, **sim_options)
-        )
-        self.__post_init__()
-
-    def __getattr__(self, name: str) -> Any:
-        # the flat option names of version-1 configs read the SimConfig
-        if name in FLAT_OPTIONS and "sim" in self.__dict__:
-            return getattr(self.__dict__["sim"], FLAT_OPTIONS[name])
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        init_with_sim(self, TRAIN_SIM, sim, kwargs)
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ALGOS)

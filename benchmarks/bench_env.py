@@ -1,4 +1,4 @@
-"""Throughput of the environments and the batched simulator (issue 3); prints a markdown table.
+"""Throughput of the environments and the batched simulator; prints a markdown table.
 
     .venv/bin/python benchmarks/bench_env.py [--seconds 1.5]
 

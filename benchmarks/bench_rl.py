@@ -1,6 +1,6 @@
-"""RL baselines benchmark (issue 6): trains the agents, then runs ``uavthreat benchmark-rl``.
+"""RL baselines benchmark: trains the agents, then runs ``uavthreat benchmark-rl``.
 
-Runs, with ``--timesteps`` steps each (default 300,000, the issue's budget):
+Runs, with ``--timesteps`` steps each (default 300,000, the benchmark budget):
 
 1. PPO, one UAV on the §8 map (``paper``), individual reward;
 2. MaskablePPO, three UAVs on the §8 map with the ``at_least_k`` (k = 1) team reward (PPO's
@@ -10,7 +10,7 @@ Runs, with ``--timesteps`` steps each (default 300,000, the issue's budget):
 
 and prints: the training speed of each run [env steps/s, wall time of ``learn`` without the
 evaluations], the raw speed of the SB3 adapter under random actions side by side, the
-benchmark table (P(>= 1), P(all), mean steps with 95 % intervals) and the targets of the issue
+benchmark table (P(>= 1), P(all), mean steps with 95 % intervals) and the targets of the RL baselines
 (>= 95 % / 90 % / 80 % of the reference, >= 3,000 steps/s) with what was reached.
 
     .venv/bin/python benchmarks/bench_rl.py --out runs/bench_rl [--timesteps 300000] [--episodes 200]
@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(table)
     print()
-    print("targets (issue 6):")
+    print("targets of the RL baselines:")
     for name in args.runs:
         prefix, need = TARGETS[name]
         for pol in (name, f"{name} (sampled)"):

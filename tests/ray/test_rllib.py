@@ -182,8 +182,8 @@ def test_rllib__train_cli_engine_rllib(ray_local, tmp_path, capsys):
     assert summary["engine"] == "rllib" and summary["evaluation"]["episodes"] == 20
     assert summary["agent_steps"] >= 200
     config = json.loads((out / "rllib_config.json").read_text())
-    assert config["scenario"] == "tiny" and config["n_uavs"] == 1 and config["seed"] == 3
-    assert config["max_cycles"] is None  # the scenario's time limit
+    assert config["scenario"] == "tiny" and config["sim"]["n_uavs"] == 1 and config["seed"] == 3
+    assert config["sim"]["max_cycles"] is None  # the scenario's time limit
     assert (out / "rllib_log.csv").read_text().startswith("iteration,agent_steps")
     assert RLlibPolicy.from_checkpoint(summary["checkpoint"]).predict(
         uavthreat_env.parallel_env(scenario="tiny", observation="local", local_size=7).reset(
