@@ -252,3 +252,83 @@ def test_train__sampled_evaluation_is_reproducible(tiny_run):
     obs = {"observation": np.zeros(51, dtype=np.float32), "action_mask": np.ones(8, np.int8)}
     acts = {pol.predict(obs, deterministic=True)[0] for _ in range(50)}
     assert len(acts) > 1
+
+
+# config.json as `uavthreat train` wrote it before the SimConfig (version 1: flat fields)
+OLD_CONFIG_JSON = """{
+  "format": "uavthreat-train-config",
+  "version": 1,
+  "algo": "ppo",
+  "scenario": "tiny",
+  "scenario_kwargs": {},
+  "n_uavs": 2,
+  "observation": "local",
+  "local_size": 5,
+  "reward": "at_least_k",
+  "k": 2,
+  "step_cost": 0.01,
+  "progress_reward": 0.25,
+  "progress": "risk",
+  "exposure_cost": 0.5,
+  "max_cycles": 40,
+  "timesteps": 30000,
+  "seed": 0,
+  "n_episodes": 16,
+  "train_seeds": null,
+  "eval_seeds": null,
+  "eval_every": 15000,
+  "eval_episodes": 100,
+  "checkpoint_every": null,
+  "eval_deterministic": true,
+  "hyperparameters": {"gamma": 0.98}
+}"""
+
+
+def test_train__old_config_json_still_loads(tiny_run, tmp_path):
+    cfg = TrainConfig.from_dict(json.loads(OLD_CONFIG_JSON))
+    sim = cfg.sim
+    assert (sim.n_uavs, sim.observation, sim.local_size, sim.reward, sim.k) == (
+        2,
+        "local",
+        5,
+        "at_least_k",
+        2,
+    )
+    assert sim.reward_weights == {
+        "arrival": 1.0,
+        "step_cost": 0.01,
+        "progress": 0.25,
+        "exposure": 0.5,
+    }
+    assert sim.progress_potential == "risk" and sim.max_cycles == 40
+    # the flat names still read, and the training env gets the learner's discount
+    assert (cfg.n_uavs, cfg.step_cost, cfg.progress, cfg.exposure_cost) == (2, 0.01, "risk", 0.5)
+    assert cfg.train_sim().gamma == 0.98
+    # version 2 round-trips through JSON
+    again = TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+    assert again == cfg and cfg.to_dict()["version"] == 2
+    # a saved run with an old config.json loads as a whole
+    run = tmp_path / "old_run"
+    run.mkdir()
+    (run / "model.zip").write_bytes((tiny_run / "model.zip").read_bytes())
+    old = json.loads(OLD_CONFIG_JSON)
+    old.update(n_uavs=1, reward="individual", k=1, local_size=7)  # as the tiny run
+    (run / "config.json").write_text(json.dumps(old))
+    model, config = load_agent(run)
+    assert config.sim.n_uavs == 1 and config.sim.progress_reward == 0.25
+    assert evaluate_agent(SB3Policy(model), config, 5, seed=0).episodes == 5
+
+
+def test_train__config_keywords_override_its_sim():
+    from uavthreat_env import SimConfig
+
+    base = SimConfig(n_uavs=3, observation="grid", reward="team")
+    cfg = TrainConfig(sim=base, k=2, scenario="tiny")
+    assert cfg.sim.n_uavs == 3 and cfg.sim.k == 2 and cfg.sim.reward == "team"
+    assert TrainConfig().sim.progress_reward == 0.5 and TrainConfig().sim.exposure_cost == 1.0
+    env_cfg = cfg.env_kwargs("grid")["config"]
+    assert env_cfg.progress_reward == 0.0 and env_cfg.exposure_cost == 0.0 and env_cfg.k == 2
+    with pytest.raises(TypeError, match="unknown fields"):
+        TrainConfig(speed=1)
+    with pytest.raises(ValueError, match="k=4 exceeds"):
+        TrainConfig(n_uavs=3, k=4)
