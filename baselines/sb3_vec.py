@@ -257,7 +257,7 @@ class UAVVecEnv(VecEnv):
 
     def _new_sim(self, sc: Scenario, n: int) -> BatchSim:
         child = np.random.default_rng(self._rng.integers(0, 2**63))
-        return BatchSim(sc, n, self.n_uavs, config=self.config, seed=child)
+        return BatchSim(sc, n, self.n_uavs, config=self.config, reward_terms=True, seed=child)
 
     def _build_sims(self) -> None:
         if self.map_seeds is None:
@@ -411,7 +411,7 @@ class UAVVecEnv(VecEnv):
     def _indices(self, indices: VecEnvIndices) -> Sequence[int]:
         if indices is None:
             return range(self.num_envs)
-        if isinstance(indices, (int, np.integer)):
+        if is_int(indices):
             return [int(indices)]
         return list(indices)  # type: ignore[arg-type]
 

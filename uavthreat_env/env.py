@@ -137,7 +137,7 @@ class UAVThreatParallelEnv(ParallelEnv):
         self.observation_kind, self.local_size = cfg.observation, cfg.local_size
         sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
         self.scenario = sc
-        self._sim = BatchSim(sc, 1, config=cfg)
+        self._sim = BatchSim(sc, 1, config=cfg, reward_terms=True)
         self.show_truth = bool(show_truth)
         self.kinematics = self._sim.kinematics
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset

@@ -50,7 +50,7 @@ def _make_sim(
     if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
         cfg = cfg.replace(draw_all_threats=True)
     sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
-    return BatchSim(sc, n_envs, 1, config=cfg)
+    return BatchSim(sc, n_envs, 1, config=cfg, reward_terms=True)
 
 
 class UAVThreatEnv(gym.Env):

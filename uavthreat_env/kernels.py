@@ -2,10 +2,13 @@
 
 One step of B episodes x m UAVs (:func:`step_kernel`) and the reset of some episodes
 (:func:`reset_kernel`); the model is described in :mod:`uavthreat_env.sim`. A UAV's entry into a
-cell (exposure, lazy presence draw, detection, kill; Eq. 2, 3) is one pair of helpers,
-:func:`entry_exposure` and :func:`entry_outcome`, compiled inline (``inline="always"``) into both
-kernels: a numba call that passes ~20 arrays costs ~300 ns of reference counting, more than all
-the rest of an agent-step, so the helpers must not be real calls.
+cell (exposure, lazy presence draw, detection, kill; Eq. 2, 3) is decided by the helpers
+:func:`belief_exposure`, :func:`entry_presence` and :func:`entry_detection`, compiled inline
+(``inline="always"``) into both kernels; the kernels only draw the uniforms and store the
+results. The helpers take and return scalars only: a numba call (inlined or not) that passes
+arrays, even just the generator state, costs reference counting per array, more than all the
+rest of an agent-step, and keeps LLVM from optimising the kernels' loops (measured: 2-4x
+slower steps and resets).
 
 All inputs are validated in Python (BatchSim) before these are called. Arguments are bundled
 into a few stacked arrays (fewer to unbox per call):
@@ -30,8 +33,9 @@ __all__ = [
     "UNDRAWN",
     "patrol_at",
     "exposure_of",
-    "entry_exposure",
-    "entry_outcome",
+    "belief_exposure",
+    "entry_presence",
+    "entry_detection",
     "dead_end",
     "fire_event",
     "reset_kernel",
@@ -62,44 +66,33 @@ def exposure_of(ps):
 
 
 @numba.njit(cache=True, inline="always")
-def entry_exposure(
-    c, t, row, mid, shared, expo_table, belief_occ, pdt, pdc, pks, patrol_routes, patrol_len
-):
-    """``(patrol, exposure)`` of entering cell ``c`` at step ``t`` under belief row ``row`` and
-    map ``mid``: whether a known patrol unit is there (it counts as present), and the belief
-    -log(1 - P(S)) of the entry (Eq. 2, 3) [nats], inf for a masked cell (P(S) = 1)."""
-    patrol = patrol_len.shape[0] > 0 and patrol_at(c, t, patrol_routes, patrol_len)
-    if shared and not patrol:
-        return patrol, expo_table[row, c]  # one table per map, shared by the episodes
-    bo = 1.0 if patrol else belief_occ[row, c]
-    return patrol, exposure_of(kill_probability_nb(bo, pdt[mid, c], pdc[mid, c], pks[mid, c]))
+def belief_exposure(patrol, bo, pdt, pdc, pks):
+    """Belief -log(1 - P(S)) of one entry (Eq. 2, 3) [nats], inf for a masked cell (P(S) = 1),
+    from the cell's belief P(E) ``bo`` (a known patrol unit counts as present) and its P(D|E),
+    P(D|~E), P(S|D). While beliefs are shared and no patrol is there, the kernels read the
+    per-map exposure table instead (the same values, computed once). Scalars only: array
+    arguments of an inlined helper cost reference counting in the kernels' inner loop."""
+    return exposure_of(kill_probability_nb(1.0 if patrol else bo, pdt, pdc, pks))
 
 
 @numba.njit(cache=True, inline="always")
-def entry_outcome(b, c, mid, patrol, lazy, pocc, pdt, pdc, pks, truth, rs):
-    """``(detected, neutralised)`` of one entry of a UAV of episode ``b`` into cell ``c``.
-
-    The presence is the episode's truth; lazily, the first entry of any UAV of the episode draws
-    it (shared afterwards), and a certain presence (P(E) 0 or 1) needs no draw. One uniform
-    decides both outcomes: detected if ``u < P(D)``, neutralised if ``u < P(D) P(S|D)``.
-    """
-    po = pocc[mid, c]
+def entry_presence(po, lazy):
+    """Presence of a threat in a cell a UAV enters when it needs no memory: lazily, a cell of
+    P(E) ``po`` 0 or 1 is never drawn (returns 0 or 1); otherwise -1, and the caller reads the
+    episode's stored truth, drawing and storing it on the first entry of any UAV of the
+    episode (shared afterwards). Reading the truth (B, n) only when needed keeps the step out
+    of its cache lines for the many certain cells."""
     if lazy and (po <= 0.0 or po >= 1.0):
-        st = 1 if po >= 1.0 else 0  # a certain presence needs no draw (nor memory)
-    else:
-        st = truth[b, c]
-        if st < 0:
-            st = 1 if uniform(rs) < po else 0
-            truth[b, c] = st
-    pd = pdt[mid, c] if (st > 0 or patrol) else pdc[mid, c]
-    det = False
-    killed = False
-    if pd > 0.0:
-        u = uniform(rs)
-        if u < pd:
-            det = True
-            killed = u < pd * pks[mid, c]
-    return det, killed
+        return 1 if po >= 1.0 else 0
+    return -1
+
+
+@numba.njit(cache=True, inline="always")
+def entry_detection(st, patrol, pdt, pdc):
+    """P(D) of one entry: P(D|E) if a threat (or a known patrol unit) is there, else P(D|~E).
+    The caller draws one uniform u when P(D) > 0: detected if ``u < P(D)``, neutralised if
+    ``u < P(D) P(S|D)`` (so the entry kills with P(S) of Eq. 2)."""
+    return pdt if (st > 0 or patrol) else pdc
 
 
 @numba.njit(cache=True)
@@ -185,6 +178,7 @@ def reset_kernel(
     ev_step = ev[0]
     B, m = position.shape
     n = pocc.shape[1]
+    n_patrol = patrol_len.shape[0]
     for b in range(B):
         if not mask[b]:
             continue
@@ -224,23 +218,28 @@ def reset_kernel(
         mid = map_id[b]
         row = belief_row[b]
         c = origin
+        patrol = n_patrol > 0 and patrol_at(c, 0, patrol_routes, patrol_len)
         for i in range(m):  # the origin is entered at reset (Eq. 3 includes it)
-            patrol, ex = entry_exposure(
-                c,
-                0,
-                row,
-                mid,
-                shared,
-                expo_table,
-                belief_occ,
-                pdt,
-                pdc,
-                pks,
-                patrol_routes,
-                patrol_len,
-            )
-            exposure[b, i] += ex
-            det, killed = entry_outcome(b, c, mid, patrol, lazy, pocc, pdt, pdc, pks, truth, rs)
+            if shared and not patrol:  # one exposure table per map, shared by the episodes
+                exposure[b, i] += expo_table[row, c]
+            else:
+                exposure[b, i] += belief_exposure(
+                    patrol, belief_occ[row, c], pdt[mid, c], pdc[mid, c], pks[mid, c]
+                )
+            st = entry_presence(pocc[mid, c], lazy)
+            if st < 0:
+                st = truth[b, c]
+                if st < 0:
+                    st = 1 if uniform(rs) < pocc[mid, c] else 0
+                    truth[b, c] = st
+            pd = entry_detection(st, patrol, pdt[mid, c], pdc[mid, c])
+            det = False
+            killed = False
+            if pd > 0.0:
+                u = uniform(rs)
+                if u < pd:
+                    det = True
+                    killed = u < pd * pks[mid, c]
             if det:
                 detected[b, i] = True
             if killed:  # neutralised at the origin: reported by the first step
@@ -307,8 +306,9 @@ def step_kernel(
 ):
     """Up to S = ``actions.shape[0]`` steps of every advancing episode, episode by episode.
 
-    ``actions`` (S, 1 or B, m); outputs: ``o_rew`` (3+, B, m) float = (reward, arrival term,
-    step-cost term, ...) summed over the steps; ``o_flags`` (7, B, m) = (terminated, truncated,
+    ``actions`` (S, 1 or B, m); outputs (zeroed by the caller): ``o_rew`` (1 or 3+, B, m)
+    float = (reward[, arrival term, step-cost term, ...]) summed over the steps (with one row
+    only the reward is written); ``o_flags`` (7, B, m) = (terminated, truncated,
     arrived, neutralised, detected, invalid_move, crashed) OR-ed over the steps; ``o_ep`` (2, B)
     = (report, stepped). ``reward_mode`` indexes ``REWARD_MODES``; the arrival credit is scaled
     by ``w_arrival`` [reward per credited arrival], ``step_cost`` is paid per step flown.
@@ -326,7 +326,11 @@ def step_kernel(
     t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
     ev_step = ev[0]
     ev_uav, ev_cell = ev[1], ev[2]
-    o_reward, o_arrival, o_step = o_rew[0], o_rew[1], o_rew[2]
+    # rows of o_rew: the reward, then (when the caller wants the terms) arrival and step cost
+    terms = o_rew.shape[0] >= 3
+    o_reward = o_rew[0]
+    o_arrival = o_rew[1] if terms else o_rew[0]
+    o_step = o_rew[2] if terms else o_rew[0]
     o_term, o_trunc, o_arr, o_neut, o_det, o_invalid, o_crash = (
         o_flags[0],
         o_flags[1],
@@ -339,6 +343,7 @@ def step_kernel(
     o_report, o_stepped = o_ep[0], o_ep[1]
     B, m = position.shape
     D = nb.shape[1]
+    n_patrol = patrol_len.shape[0]
     S = actions.shape[0]
     entered, finished, arrived_now = scratch[0], scratch[1], scratch[2]
     for b in range(B):
@@ -376,25 +381,23 @@ def step_kernel(
                 patrol = False
                 ex = np.inf
                 if nxt >= 0:
-                    patrol, ex = entry_exposure(
-                        nxt,
-                        tb,
-                        row,
-                        mid,
-                        shared,
-                        expo_table,
-                        belief_occ,
-                        pdt,
-                        pdc,
-                        pks,
-                        patrol_routes,
-                        patrol_len,
-                    )
+                    patrol = n_patrol > 0 and patrol_at(nxt, tb, patrol_routes, patrol_len)
+                    if shared and not patrol:
+                        ex = expo_table[row, nxt]
+                    else:
+                        ex = belief_exposure(
+                            patrol,
+                            belief_occ[row, nxt],
+                            pdt[mid, nxt],
+                            pdc[mid, nxt],
+                            pks[mid, nxt],
+                        )
                 if ex == np.inf:  # masked move (off the grid or into P(S) = 1): stay, re-enter
                     o_invalid[b, i] = True
                     if turn_limited:  # ... but a fixed-wing UAV cannot hover: it is lost
                         o_reward[b, i] -= step_cost
-                        o_step[b, i] -= step_cost
+                        if terms:
+                            o_step[b, i] -= step_cost
                         active[b, i] = False
                         crashed[b, i] = True
                         finished[i] = True
@@ -403,29 +406,38 @@ def step_kernel(
                         continue
                     nxt = c
                     k = heading[b, i]
-                    patrol, ex = entry_exposure(
-                        nxt,
-                        tb,
-                        row,
-                        mid,
-                        shared,
-                        expo_table,
-                        belief_occ,
-                        pdt,
-                        pdc,
-                        pks,
-                        patrol_routes,
-                        patrol_len,
-                    )
+                    patrol = n_patrol > 0 and patrol_at(nxt, tb, patrol_routes, patrol_len)
+                    if shared and not patrol:
+                        ex = expo_table[row, nxt]
+                    else:
+                        ex = belief_exposure(
+                            patrol,
+                            belief_occ[row, nxt],
+                            pdt[mid, nxt],
+                            pdc[mid, nxt],
+                            pks[mid, nxt],
+                        )
                 position[b, i] = nxt
                 heading[b, i] = k
                 entered[i] = True
                 o_reward[b, i] -= step_cost
-                o_step[b, i] -= step_cost
+                if terms:
+                    o_step[b, i] -= step_cost
                 exposure[b, i] += ex
-                det, killed = entry_outcome(
-                    b, nxt, mid, patrol, lazy, pocc, pdt, pdc, pks, truth, rs
-                )
+                st = entry_presence(pocc[mid, nxt], lazy)
+                if st < 0:
+                    st = truth[b, nxt]
+                    if st < 0:  # the first entry of any UAV of the episode draws it
+                        st = 1 if uniform(rs) < pocc[mid, nxt] else 0
+                        truth[b, nxt] = st
+                pd = entry_detection(st, patrol, pdt[mid, nxt], pdc[mid, nxt])
+                det = False
+                killed = False
+                if pd > 0.0:
+                    u = uniform(rs)
+                    if u < pd:
+                        det = True
+                        killed = u < pd * pks[mid, nxt]
                 if det:
                     detected[b, i] = True
                     o_det[b, i] = True
@@ -451,19 +463,22 @@ def step_kernel(
                 for i in range(m):
                     if arrived_now[i]:
                         o_reward[b, i] += w_arrival
-                        o_arrival[b, i] += w_arrival
+                        if terms:
+                            o_arrival[b, i] += w_arrival
             elif reward_mode == 1:  # team
                 if new_arrivals > 0:
                     for i in range(m):
                         if active[b, i] or finished[i]:
                             o_reward[b, i] += w_arrival * new_arrivals
-                            o_arrival[b, i] += w_arrival * new_arrivals
+                            if terms:
+                                o_arrival[b, i] += w_arrival * new_arrivals
             else:  # at_least_k
                 if prev < k_arrive <= prev + new_arrivals:
                     for i in range(m):
                         if active[b, i] or finished[i]:
                             o_reward[b, i] += w_arrival
-                            o_arrival[b, i] += w_arrival
+                            if terms:
+                                o_arrival[b, i] += w_arrival
             # scripted events
             for e in range(ev_step.shape[0]):
                 if fired[b, e]:

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import SimError
 from .grid import Grid
+from .validation import is_int
 
 __all__ = [
     "KINEMATICS",
@@ -62,11 +63,7 @@ def check_initial_heading(grid: Grid, initial_heading: object, origin: int, targ
     if initial_heading is None:
         return heading_toward(grid, origin, target)
     d = grid.max_degree
-    if (
-        isinstance(initial_heading, bool)
-        or not isinstance(initial_heading, (int, np.integer))
-        or not 0 <= int(initial_heading) < d
-    ):
+    if not is_int(initial_heading) or not 0 <= int(initial_heading) < d:  # type: ignore[call-overload]
         raise SimError(
             f"initial_heading={initial_heading!r} is not a direction index: give an int k in [0, {d}) "
             f"(heading k*{360 // d}° counter-clockwise from east) or None (toward the target)."

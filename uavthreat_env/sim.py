@@ -175,6 +175,9 @@ class StepResult(NamedTuple):
     (B,): ``report`` (a map report or a scripted event arrived) and ``stepped`` (the episode
     advanced). Per (B, m), last: ``crashed`` (turn-limited kinematics only: lost this step
     because it took a masked move or was left without a legal one; see the module doc).
+    ``reward_terms`` (T, B, m) float64: the value of each of ``REWARD_TERMS`` (arrival,
+    step_cost, progress, exposure), summing to ``reward``; None unless the simulator was made
+    with ``reward_terms=True`` (or a shaped config).
     """
 
     reward: NDArray[np.float64]
@@ -187,7 +190,7 @@ class StepResult(NamedTuple):
     report: NDArray[np.bool_]
     stepped: NDArray[np.bool_]
     crashed: NDArray[np.bool_]
-    reward_terms: NDArray[np.float64]
+    reward_terms: NDArray[np.float64] | None
 
 
 # ============================================================================ the simulator
@@ -213,6 +216,10 @@ class BatchSim:
         The options (:class:`~uavthreat_env.config.SimConfig`); default ``SimConfig()``.
     auto_reset : bool
         Reset every finished episode at the end of :meth:`step` (same-step autoreset).
+    reward_terms : bool
+        Fill ``StepResult.reward_terms`` (the adapters do; forced on by shaping terms).
+        Off, it is None and the step writes only the summed reward: materialising four more
+        (B, m) arrays per step costs ~10 % of a large-B step.
     seed : int or numpy.random.Generator, optional
     **options
         Fields of :class:`~uavthreat_env.config.SimConfig` (or its flat aliases such as
@@ -240,6 +247,7 @@ class BatchSim:
         *,
         config: SimConfig | None = None,
         auto_reset: bool = False,
+        reward_terms: bool = False,
         seed: int | np.random.Generator | None = None,
         **options: Any,
     ) -> None:
@@ -255,6 +263,8 @@ class BatchSim:
         )
         self._resolve(cfg, sc)
         self.auto_reset = bool(auto_reset)
+        # the shaping terms are computed into the terms array: a shaped config reports them
+        self.reward_terms = bool(reward_terms) or self._shaped
 
         dynamic = self.threat_speed > 0.0 or self.report_every is not None
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
@@ -518,7 +528,8 @@ class BatchSim:
         B, m = self.n_envs, self.n_uavs
         # fresh blocks per call, handed out as views (fewer allocations at B = 1):
         # rew = (reward, then the REWARD_TERMS), out = per-UAV flags, out_ep = per-episode flags
-        rew = np.zeros((1 + len(REWARD_TERMS), B, m), dtype=np.float64)
+        rows = 1 + len(REWARD_TERMS) if self.reward_terms else 1
+        rew = np.zeros((rows, B, m), dtype=np.float64)
         out = np.zeros((7, B, m), dtype=bool)
         out_ep = np.zeros((2, B), dtype=bool)
         step_kernel(
@@ -553,7 +564,7 @@ class BatchSim:
             out_ep,
             self._rs,
         )
-        return StepResult(rew[0], *out[:6], *out_ep, out[6], rew[1:])
+        return StepResult(rew[0], *out[:6], *out_ep, out[6], rew[1:] if self.reward_terms else None)
 
     def run(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
         """Run up to S steps in every episode from an open-loop action table, episode by episode.

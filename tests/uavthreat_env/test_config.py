@@ -138,6 +138,7 @@ def test_config__parallel_env_takes_a_config_and_keyword_overrides():
 def test_rewards__terms_sum_to_the_reward_in_the_core():
     sc = corridor([0.0, 0.2, 0.1, 0.3, 0.0], n_uavs=2)
     sim = BatchSim(sc, 200, reward="team", reward_weights=SHAPED, seed=1, auto_reset=True)
+    assert sim.reward_terms  # forced on by the shaping terms
     rng = np.random.default_rng(0)
     seen = np.zeros(len(REWARD_TERMS), dtype=bool)
     for _ in range(30):
@@ -172,9 +173,16 @@ def test_rewards__term_values_follow_their_definitions():
 
 def test_rewards__zero_weights_leave_the_mission_reward_and_run_refuses_shaping():
     sc = corridor([0.0, 0.4, 0.0], n_uavs=2)
-    plain = BatchSim(sc, 100, seed=3)
+    plain = BatchSim(sc, 100, seed=3, step_cost=0.5, reward_terms=True)
     res = plain.step(np.zeros((100, 2), dtype=np.int64))
     assert not res.reward_terms[2:].any() and plain.potential is None
+    np.testing.assert_array_equal(res.reward_terms[1], np.full((100, 2), -0.5))
+    np.testing.assert_array_equal(res.reward_terms.sum(axis=0), res.reward)
+    # without the terms, the same stream gives the same rewards
+    bare = BatchSim(sc, 100, seed=3, step_cost=0.5)
+    again = bare.step(np.zeros((100, 2), dtype=np.int64))
+    assert again.reward_terms is None
+    np.testing.assert_array_equal(again.reward, res.reward)
     with pytest.raises(SimError, match="run\\(\\)"):
         BatchSim(sc, 2, exposure_cost=1.0).run(np.zeros((2, 2), dtype=np.int64))
 
