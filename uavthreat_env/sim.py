@@ -1,8 +1,15 @@
 """The batched simulation core: B episodes x m UAVs on a threat map (paper §3, §6.3, §7).
 
-This is the one copy of the dynamics. The PettingZoo ``ParallelEnv`` (B = 1), the Gymnasium
-vector environment (B = ``num_envs``) and the Monte Carlo evaluator all step a :class:`BatchSim`;
-it knows nothing of agents' names, spaces or observations.
+This is the one copy of the dynamics (its numba kernels are in :mod:`uavthreat_env.kernels`,
+its options in :mod:`uavthreat_env.config`). The file is longer than most (~800 lines) because
+it holds the model's description below and the one class :class:`BatchSim`, whose Python side
+(resolving the options against the scenario, the state arrays, stepping, the views) is one unit.
+
+The PettingZoo ``ParallelEnv`` (B = 1), the Gymnasium vector environment (B = ``num_envs``),
+the SB3 ``VecEnv`` and the Monte Carlo evaluator all step a :class:`BatchSim`; it knows nothing
+of agents' names, spaces or observations. Adapters use its public surface only:
+:meth:`BatchSim.step_trusted` (a step on actions they validated), :attr:`BatchSim.neighbors`,
+:attr:`BatchSim.p_kill_table`, the state arrays and the views.
 
 The model
 ---------

@@ -1,4 +1,4 @@
-"""Tests of turn-limited kinematics (issue 7, part 2): relative actions in the one step kernel,
+"""Tests of turn-limited kinematics: relative actions in the one step kernel,
 the heading state and observation, masks, the loss of a UAV that cannot keep flying, the
 environments' spaces, and calibration of a heading-feasible plan flown in the simulator."""
 
