@@ -363,9 +363,19 @@ class UAVVecEnv(VecEnv):
             live &= ~end
             flat_live = was_live.reshape(-1)
             j0 = sl.start
-            terms = res.reward_terms.reshape(len(REWARD_TERMS), -1).T.tolist()  # (B m, n_terms)
+            # one list per term, then literal dicts: this runs for every slot of every step
+            arrival, step_cost, progress, exposure = res.reward_terms.reshape(
+                len(REWARD_TERMS), -1
+            ).tolist()
             for j in np.flatnonzero(flat_live).tolist():
-                infos[j0 + j] = {"reward_terms": dict(zip(REWARD_TERMS, terms[j], strict=True))}
+                infos[j0 + j] = {
+                    "reward_terms": {
+                        "arrival": arrival[j],
+                        "step_cost": step_cost[j],
+                        "progress": progress[j],
+                        "exposure": exposure[j],
+                    }
+                }
             flat_end = end.reshape(-1)
             for j in np.flatnonzero(flat_end):
                 b, i = divmod(int(j), m)
