@@ -227,6 +227,15 @@ class SimConfig:
                     "or None."
                 )
 
+    def __hash__(self) -> int:
+        # the weights are a dict: hash them as sorted pairs (configs are used as cache keys)
+        values = tuple(
+            tuple(sorted(v.items())) if f.name == "reward_weights" else v
+            for f in dataclasses.fields(self)
+            for v in (getattr(self, f.name),)
+        )
+        return hash(values)
+
     # ------------------------------------------------------------------ reading
     @property
     def step_cost(self) -> float:

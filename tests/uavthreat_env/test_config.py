@@ -57,6 +57,7 @@ def test_config__json_round_trip():
     back = SimConfig.from_dict(json.loads(text))
     assert back == cfg
     assert SimConfig.from_dict(SimConfig().to_dict()) == SimConfig()
+    assert hash(back) == hash(cfg) and len({cfg, back, SimConfig()}) == 2
 
 
 def test_config__build_keywords_override_the_config():
