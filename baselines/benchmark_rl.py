@@ -39,7 +39,9 @@ def evaluate_batches(
     makes the policy of batch b (a stochastic policy gets its own seed per batch, so batches
     are independent).
     """
-    from .train import combine_reports, evaluate_agent, evaluation_maps
+    from uavthreat_env.report import combine_reports
+
+    from .agent_evaluation import evaluate_agent, evaluation_maps
 
     batches = max(1, min(batches, episodes))
     reports = []

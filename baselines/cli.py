@@ -26,7 +26,7 @@ COMMANDS: list[str] = [
     "baselines.commands.demo",
     "baselines.commands.compare",
     "baselines.commands.sweep",
-    "baselines.train",
+    "baselines.commands.train",
     "baselines.commands.evaluate",
     "baselines.commands.benchmark_rl",
 ]

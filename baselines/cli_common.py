@@ -33,6 +33,7 @@ __all__ = [
     "write_json",
     "write_csv",
     "markdown_table",
+    "seed_range",
 ]
 
 
@@ -181,3 +182,15 @@ def markdown_table(rows: Iterable[Mapping[str, object]]) -> str:
 
     sep = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
     return "\n".join([line(columns), sep, *(line(r) for r in cells)])
+
+
+def seed_range(text: str) -> tuple[int, int]:
+    """argparse type: ``LO:HI`` (0 <= LO < HI), a half-open range of map seeds."""
+    lo, sep, hi = text.partition(":")
+    try:
+        pair = (int(lo), int(hi))
+    except ValueError:
+        pair = None
+    if not sep or pair is None or not 0 <= pair[0] < pair[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not LO:HI with 0 <= LO < HI (e.g. 0:10000)")
+    return pair

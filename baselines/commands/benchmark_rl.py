@@ -25,17 +25,10 @@ from typing import Any
 from uavthreat_env.atomic import write_text_atomic
 
 from ..benchmark_rl import DEFAULT_EVAL_SEEDS, benchmark
-from ..cli_common import markdown_table, positive_int, prepare_out_dir, write_json
+from ..cli_common import markdown_table, positive_int, prepare_out_dir, seed_range, write_json
 from ..figures import plot_benchmark_rl
 
 __all__ = ["add_parser", "run"]
-
-
-def _seed_range(text: str) -> tuple[int, int]:
-    # baselines.train imports torch: only when the option is given
-    from ..train import seed_range
-
-    return seed_range(text)
 
 
 def add_parser(subparsers: Any) -> None:
@@ -71,7 +64,7 @@ def add_parser(subparsers: Any) -> None:
         help="independent batches for the interval of the mean steps",
     )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--eval-seeds", type=_seed_range, default=DEFAULT_EVAL_SEEDS, metavar="LO:HI")
+    p.add_argument("--eval-seeds", type=seed_range, default=DEFAULT_EVAL_SEEDS, metavar="LO:HI")
     p.add_argument(
         "--no-sampled",
         action="store_true",
