@@ -21,7 +21,9 @@ One ``.npz`` archive (:func:`numpy.savez_compressed`, readable with
 :func:`save_scenario` writes to a temporary file in the destination directory and renames
 it into place (``os.replace``), so the file is either complete or absent.
 :func:`load_scenario` validates everything and raises :class:`ScenarioFileError` (a
-``ValueError``) naming the file and the problem.
+``ValueError``) naming the file, the member and the problem. It checks each member's declared
+sizes and ``.npy`` header against the grid the file declares before it decompresses anything,
+so a forged or hostile file costs bounded memory and time; pickles are never loaded.
 """
 
 from __future__ import annotations
@@ -31,15 +33,16 @@ import os
 import zipfile
 import zlib
 from collections.abc import Callable
+from typing import IO
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..atomic import atomic_write
-from ..grid import GridError, grid_from_spec
+from ..grid import Grid, GridError, grid_from_spec
 from ..risk import RiskMap, RiskMapError
 from ..scenario import MapEvent, Scenario, ScenarioError
-from ..validation import is_int
+from ..validation import check_int, is_int
 
 __all__ = [
     "save_scenario",
@@ -47,6 +50,9 @@ __all__ = [
     "ScenarioFileError",
     "FORMAT_NAME",
     "FORMAT_VERSION",
+    "MAX_FILE_CELLS",
+    "MAX_HEADER_BYTES",
+    "MAX_COMPRESSION_RATIO",
 ]
 
 FORMAT_NAME = "uavthreat-scenario"
@@ -57,6 +63,14 @@ _RISK_FIELDS = (
     "p_detect_given_clear",
     "p_kill_given_detect",
 )
+
+
+# Limits of the loader: a file is checked against them before anything is decompressed.
+MAX_FILE_CELLS = 1 << 24  # cells of the largest grid a file may declare (4096 x 4096)
+MAX_HEADER_BYTES = 1 << 24  # uncompressed size of the 'header' member [bytes]
+# Deflate cannot compress better than about 1032:1, so a member claiming more is forged.
+MAX_COMPRESSION_RATIO = 1100
+_NPY_HEADER_MAX = 1 << 16  # bytes of a .npy header (magic, length, dict) we accept
 
 
 class ScenarioFileError(ScenarioError):
@@ -122,58 +136,214 @@ _HEADER_KEYS = (
 )
 
 
-def load_scenario(path: str | os.PathLike) -> Scenario:
-    """Read a scenario written by :func:`save_scenario`, validating it.
+def load_scenario(path: str | os.PathLike, *, max_cells: int = MAX_FILE_CELLS) -> Scenario:
+    """Read a scenario written by :func:`save_scenario`, validating it in bounded memory and time.
+
+    Nothing is decompressed or allocated before it is checked: the archive's member list, then
+    the JSON header (at most :data:`MAX_HEADER_BYTES`), then the grid it declares (at most
+    ``max_cells`` cells), then each array member's ``.npy`` header (dtype, shape) and its
+    compressed and uncompressed sizes against that grid (and the compression ratio against
+    :data:`MAX_COMPRESSION_RATIO`); only then are exactly the declared bytes read. Pickles are
+    never loaded.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    max_cells : int
+        Largest grid (rows x cols) accepted from a file; the arrays of a map of ``n`` cells take
+        ``32 n`` bytes. Default :data:`MAX_FILE_CELLS` (a 4096 x 4096 grid).
 
     Raises
     ------
     ScenarioFileError
-        The file is missing, not an npz archive, corrupt, of another format or version, lacks
-        keys or arrays, or holds arrays of the wrong shape, invalid probabilities or an
-        inconsistent scenario. The message names the file and the problem.
+        The file is missing, not a zip archive, corrupt or truncated, of another format or
+        version, lacks or has extra members or keys, holds arrays of the wrong dtype, shape or
+        size, invalid probabilities or an inconsistent scenario. The message names the file,
+        the member or key, and the problem.
     """
     where = os.fspath(path)
 
     def fail(problem: str) -> ScenarioFileError:
         return ScenarioFileError(f"scenario file {where!r}: {problem}")
 
+    max_cells = check_int(
+        "max_cells", max_cells, lo=2, hint="give the largest grid to accept", error=ScenarioError
+    )
     if not os.path.isfile(where):
         raise fail("no such file; give the path of a .npz file written by save_scenario.")
     try:
-        with np.load(where, allow_pickle=False) as npz:
-            names = set(npz.files)
-            if "header" not in names:
-                raise fail("has no 'header' entry: it is not a uavthreat scenario file.")
-            header_text = npz["header"]
-            ok = (
-                isinstance(header_text, np.ndarray)
-                and header_text.shape == ()
-                and header_text.dtype.kind == "U"
-            )
-            header_text = str(header_text.item()) if ok else None
-            if header_text is None:
-                raise fail("its 'header' is not a single JSON string.")
-            header = _parse_header(header_text, fail)
-            n_maps = header["n_maps"]
-            data = {}
-            for k in range(n_maps):
-                for f in _RISK_FIELDS:
-                    key = f"risk{k}_{f}"
-                    if key not in names:
-                        raise fail(f"array {key!r} is missing ({n_maps} maps are declared).")
-                    data[key] = npz[key]
+        with zipfile.ZipFile(where) as zf:
+            members = _member_table(zf, fail)
+            header = _parse_header(_read_header_text(zf, members, fail), fail)
+            grid = _declared_grid(header, max_cells, fail)
+            expected = _expected_keys(header["n_maps"], members, fail)
+            data = {key: _read_array(zf, members[key], key, grid, fail) for key in expected}
     except ScenarioFileError:
         raise
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         raise fail(f"is corrupt or not an npz archive ({type(exc).__name__}: {exc}).") from None
-    return _build_scenario(header, data, fail)
+    return _build_scenario(header, grid, data, fail)
+
+
+def _member_table(
+    zf: zipfile.ZipFile, fail: Callable[[str], ScenarioFileError]
+) -> dict[str, zipfile.ZipInfo]:
+    """``{key: ZipInfo}`` of the archive's ``<key>.npy`` members, after cheap checks of each."""
+    table: dict[str, zipfile.ZipInfo] = {}
+    for info in zf.infolist():
+        name = info.filename
+        if not name.endswith(".npy") or info.is_dir():
+            raise fail(
+                f"member {name!r} is not a .npy array: a scenario file holds only .npy members."
+            )
+        key = name[: -len(".npy")]
+        if key in table:
+            raise fail(f"member {name!r} appears twice.")
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+            raise fail(
+                f"member {name!r} uses compression method {info.compress_type}: only stored and "
+                "deflated members (numpy.savez / savez_compressed) are read."
+            )
+        if info.file_size > MAX_COMPRESSION_RATIO * max(info.compress_size, 1):
+            raise fail(
+                f"member {name!r} declares {info.file_size} bytes from {info.compress_size} "
+                f"compressed, a ratio above {MAX_COMPRESSION_RATIO}: it is not a deflate stream "
+                "numpy wrote (a decompression bomb?)."
+            )
+        table[key] = info
+    if "header" not in table:
+        raise fail("has no 'header' entry: it is not a uavthreat scenario file.")
+    return table
+
+
+def _read_npy_header(
+    fh: IO[bytes], key: str, fail: Callable[[str], ScenarioFileError]
+) -> tuple[tuple[int, ...], np.dtype, bool]:
+    """``(shape, dtype, fortran_order)`` of a ``.npy`` stream, refusing object dtypes."""
+    try:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+        else:
+            raise ValueError(f".npy format version {version} is not read")
+    except (ValueError, EOFError, SyntaxError, TypeError, OSError, zlib.error) as exc:
+        raise fail(f"member {key!r} is corrupt: not a .npy array ({exc}).") from None
+    if dtype.hasobject:
+        raise fail(
+            f"array {key!r} has dtype {dtype} (Python objects): refused, pickles are never loaded."
+        )
+    return tuple(shape), dtype, bool(fortran)
+
+
+def _read_exactly(
+    fh: IO[bytes], out: NDArray, key: str, fail: Callable[[str], ScenarioFileError]
+) -> None:
+    """Fill ``out`` from ``fh`` and check that the member ends there (and its CRC)."""
+    view = memoryview(out).cast("B")
+    got = 0
+    while got < len(view):
+        n = fh.readinto(view[got : got + (1 << 22)])  # type: ignore[attr-defined]
+        if not n:
+            raise fail(f"member {key!r} is truncated: {got} of {len(view)} data bytes.")
+        got += n
+    if fh.read(1):
+        raise fail(f"member {key!r} has data after its declared array.")
+
+
+def _read_header_text(
+    zf: zipfile.ZipFile,
+    members: dict[str, zipfile.ZipInfo],
+    fail: Callable[[str], ScenarioFileError],
+) -> str:
+    info = members["header"]
+    if info.file_size > MAX_HEADER_BYTES:
+        raise fail(
+            f"member 'header' declares {info.file_size} bytes, above MAX_HEADER_BYTES="
+            f"{MAX_HEADER_BYTES}: it is not a header save_scenario wrote."
+        )
+    with zf.open(info) as fh:
+        shape, dtype, _ = _read_npy_header(fh, "header", fail)
+        if shape != () or dtype.kind != "U":
+            raise fail("its 'header' is not a single JSON string.")
+        if fh.tell() + dtype.itemsize != info.file_size:  # type: ignore[attr-defined]
+            raise fail(
+                f"member 'header' declares {info.file_size} bytes, but its .npy header says "
+                f"{fh.tell() + dtype.itemsize}: the member is corrupt."  # type: ignore[attr-defined]
+            )
+        out = np.empty((), dtype=dtype)
+        _read_exactly(fh, out, "header", fail)
+    return str(out.item())
+
+
+def _declared_grid(header: dict, max_cells: int, fail: Callable[[str], ScenarioFileError]) -> Grid:
+    try:
+        grid = grid_from_spec(header["grid"])
+    except GridError as exc:
+        raise fail(f"bad grid spec: {exc}") from None
+    if grid.n_cells > max_cells:
+        raise fail(
+            f"grid {grid!r} has {grid.n_cells} cells, above max_cells={max_cells}: pass a "
+            "larger max_cells to load_scenario if the file is trusted."
+        )
+    return grid
+
+
+def _expected_keys(
+    n_maps: int, members: dict[str, zipfile.ZipInfo], fail: Callable[[str], ScenarioFileError]
+) -> list[str]:
+    """The array members of ``n_maps`` maps; every one present and no other member."""
+    expected = []
+    for k in range(n_maps):  # the first missing key is found by k <= len(members) / 4
+        for f in _RISK_FIELDS:
+            key = f"risk{k}_{f}"
+            if key not in members:
+                raise fail(f"array {key!r} is missing ({n_maps} maps are declared).")
+            expected.append(key)
+    extra = sorted(set(members) - set(expected) - {"header"})
+    if extra:
+        raise fail(
+            f"member {extra[0] + '.npy'!r} is not part of the format ({n_maps} maps are "
+            "declared): a scenario file holds only 'header' and the risk arrays."
+        )
+    return expected
+
+
+def _read_array(
+    zf: zipfile.ZipFile,
+    info: zipfile.ZipInfo,
+    key: str,
+    grid: Grid,
+    fail: Callable[[str], ScenarioFileError],
+) -> NDArray:
+    n = grid.n_cells
+    if info.file_size > _NPY_HEADER_MAX + 16 * n:
+        raise fail(
+            f"array {key!r} declares {info.file_size} bytes, more than ({n},) probabilities "
+            f"of the {grid!r} take: the member is forged or belongs to another grid."
+        )
+    with zf.open(info) as fh:
+        shape, dtype, _ = _read_npy_header(fh, key, fail)
+        if shape != (n,):
+            raise fail(f"array {key!r} has shape {shape}, expected ({n},) for the {grid!r}.")
+        if dtype.kind != "f":
+            raise fail(f"array {key!r} has dtype {dtype}, expected float64 probabilities.")
+        if fh.tell() + n * dtype.itemsize != info.file_size:  # type: ignore[attr-defined]
+            raise fail(
+                f"array {key!r}: the member declares {info.file_size} bytes, its .npy header "
+                f"{fh.tell() + n * dtype.itemsize}: the member is corrupt."  # type: ignore[attr-defined]
+            )
+        out = np.empty(n, dtype=dtype)
+        _read_exactly(fh, out, key, fail)
+    return out
 
 
 def _parse_header(text: str, fail: Callable[[str], ScenarioFileError]) -> dict:
     try:
         header = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise fail(f"its header is not valid JSON ({exc}).") from None
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, int digit limit, deep nesting
+        raise fail(f"its header is not valid JSON ({type(exc).__name__}: {exc}).") from None
     if not isinstance(header, dict):
         raise fail("its header is not a JSON object.")
     if header.get("format") != FORMAT_NAME:
@@ -194,26 +364,15 @@ def _parse_header(text: str, fail: Callable[[str], ScenarioFileError]) -> dict:
     return header
 
 
-def _build_scenario(header: dict, data: dict, fail: Callable[[str], ScenarioFileError]) -> Scenario:
-    try:
-        grid = grid_from_spec(header["grid"])
-    except GridError as exc:
-        raise fail(f"bad grid spec: {exc}") from None
+def _build_scenario(
+    header: dict, grid: Grid, data: dict, fail: Callable[[str], ScenarioFileError]
+) -> Scenario:
     maps = []
     for k in range(header["n_maps"]):
         fields = {}
         for f in _RISK_FIELDS:
             key = f"risk{k}_{f}"
-            arr = data[key]
-            if not isinstance(arr, np.ndarray):  # np.load hands back non-.npy members as bytes
-                raise fail(f"entry {key!r} is corrupt: it is not a .npy array.")
-            if arr.shape != (grid.n_cells,):
-                raise fail(
-                    f"array {key!r} has shape {arr.shape}, expected ({grid.n_cells},) for the {grid!r}."
-                )
-            if not np.issubdtype(arr.dtype, np.floating):
-                raise fail(f"array {key!r} has dtype {arr.dtype}, expected float64 probabilities.")
-            fields[f] = arr
+            fields[f] = data[key]  # dtype and shape checked by _read_array
         try:
             maps.append(RiskMap(grid, **fields))
         except RiskMapError as exc:
