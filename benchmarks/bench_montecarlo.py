@@ -7,15 +7,27 @@ Prints markdown tables:
    < 512 MB) for several chunk sizes: seconds, episodes/s, agent-steps/s (moves actually
    flown), peak traced memory of the call and the process's peak RSS.
 
-The paths are the three ``disjoint`` paths with c = 0.1 (Eq. 7) on ``paper_section8(0)``,
+3. ``--memory``: peak RSS of ``monte_carlo`` with its defaults (the memory budget sizes the
+   batches) on ``random_areas(N, N, k=5, seed=0)`` maps, 1 UAV on the diagonal from the origin
+   ``(N-1, N-1)`` to the target ``(0, 0)``, 20,000 episodes, for N = 300, 1000, 2000 (or
+   ``--sizes``). Each run is a fresh subprocess whose peak RSS is read by its parent with
+   ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss``; "before MC" is the worker's own peak
+   after imports and building the scenario and path, so the difference is monte_carlo's.
+
+The paths of 1-2 are the three ``disjoint`` paths with c = 0.1 (Eq. 7) on ``paper_section8(0)``,
 the routes of Figure 6.9's setting, latent model. Run: ``python benchmarks/bench_montecarlo.py
-[--episodes N] [--chunks 8192 32768 ...]``. The machine is shared: compare rows of one run.
+[--episodes N] [--chunks 8192 32768 ...]`` or ``python benchmarks/bench_montecarlo.py --memory
+[--sizes 300 1000 2000]``. The machine is shared: compare rows of one run.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import resource
+import subprocess
+import sys
 import time
 import tracemalloc
 
@@ -44,13 +56,79 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def _memory_worker(n: int, episodes: int) -> None:
+    """One monte_carlo run with the defaults on an n x n map; prints a JSON line."""
+    from uavthreat_env.scenarios import random_areas
+
+    sc = random_areas(n, n, k=5, seed=0)
+    path = [sc.grid.index(n - 1 - i, n - 1 - i) for i in range(n)]  # the diagonal to (0, 0)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t0 = time.perf_counter()
+    rep = monte_carlo(sc, [path], episodes, seed=0, progress=False)
+    dt = time.perf_counter() - t0
+    print(json.dumps({"before": before, "time": dt, "chunk": rep.chunk_size, "p_all": rep.p_all}))
+
+
+def _memory_child(n: int, episodes: int) -> None:
+    """Run the worker as this process's only child and print its peak RSS with its output."""
+    out = subprocess.run(
+        [sys.executable, __file__, "--memory-worker", str(n), "--episodes", str(episodes)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    row = json.loads(out.stdout.strip().splitlines()[-1])
+    row["peak"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # [MB]
+    print(json.dumps(row))
+
+
+def memory_table(sizes: list[int], episodes: int) -> None:
+    rows = []
+    for n in sizes:
+        # one intermediate process per size, so RUSAGE_CHILDREN sees only that size's worker
+        out = subprocess.run(
+            [sys.executable, __file__, "--memory-child", str(n), "--episodes", str(episodes)],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ},
+        )
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        rows.append(
+            {
+                "map": f"{n}x{n}",
+                "cells": f"{n * n:,}",
+                "batch (chunk_size)": r["chunk"],
+                "monte_carlo [s]": f"{r['time']:.1f}",
+                "peak RSS before MC [MB]": f"{r['before']:.0f}",
+                "peak RSS [MB]": f"{r['peak']:.0f}",
+            }
+        )
+        print(" | ".join(str(v) for v in rows[-1].values()), flush=True)
+    print(
+        f"\n## monte_carlo memory, defaults, 1 UAV, {episodes:,} episodes (random-areas, diagonal path)\n"
+    )
+    print(table(rows))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--episodes", type=int, default=1_000_000)
+    ap.add_argument("--episodes", type=int, default=None)
     ap.add_argument("--chunks", type=int, nargs="+", default=[4096, 16384, 32768, 131072])
+    ap.add_argument("--memory", action="store_true", help="the peak-RSS table (item 3)")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000, 2000])
+    ap.add_argument("--memory-worker", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.memory_worker is not None:
+        return _memory_worker(args.memory_worker, args.episodes)
+    if args.memory_child is not None:
+        return _memory_child(args.memory_child, args.episodes)
+    if args.memory:
+        return memory_table(args.sizes, args.episodes or 20_000)
+    args.episodes = args.episodes or 1_000_000
 
     sc = paper_section8(0, model="latent", n_uavs=3)
     paths = team_paths(sc.risk, sc.origin, sc.target, 3, "disjoint", c=0.1)

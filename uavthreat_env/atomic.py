@@ -14,6 +14,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import IO
 
+from .validation import check_path
+
 __all__ = ["atomic_write", "write_text_atomic"]
 
 
@@ -42,7 +44,7 @@ def atomic_write(
     """
     if mode not in ("wb", "w"):
         raise ValueError(f"mode={mode!r} is not supported: use 'wb' (bytes) or 'w' (text).")
-    dest = os.fspath(path)
+    dest = check_path("path", path)
     directory = os.path.dirname(dest) or "."
     fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(dest)}.", suffix=".tmp", dir=directory)
     try:

@@ -36,6 +36,9 @@ from .validation import as_generator, check_int, check_seed
 
 __all__ = [
     "DEFAULT_CHUNK",
+    "DEFAULT_MEMORY_BUDGET",
+    "chunk_for_budget",
+    "episode_state_bytes",
     "Policy",
     "evaluate_policy",
     "monte_carlo",
@@ -52,7 +55,63 @@ __all__ = [
 ]
 
 # --------------------------------------------------------------------------- Monte Carlo
-DEFAULT_CHUNK = 4096  # episodes per batch: ~7 MB of lazy threat state on a 30x30 map; fastest with BatchSim.run in bench_montecarlo
+DEFAULT_CHUNK = 4096  # most episodes per batch: fastest with BatchSim.run in bench_montecarlo
+# Bytes of per-episode simulator state one batch may hold: with the defaults, a map of n cells
+# gets batches of min(4096, 64 MiB / (2 n + ...)) episodes (4096 up to ~8k cells, 8 on a
+# 2000 x 2000 map), so this part of the memory stays at most 64 MiB whatever the map.
+DEFAULT_MEMORY_BUDGET = 64 * 2**20
+
+
+def episode_state_bytes(
+    n_cells: int, n_uavs: int, *, per_episode_beliefs: bool = False, n_events: int = 0
+) -> int:
+    """Estimated bytes :class:`~uavthreat_env.sim.BatchSim` holds per episode (its batch state).
+
+    Per episode: the threat table ``truth`` (``int16`` per cell, 2 bytes x ``n_cells``), a
+    belief row of ``float64`` per cell when beliefs are per episode (moving threats or
+    reports; 8 bytes x ``n_cells``), one flag per scripted event, and per UAV about 64 bytes
+    (position, heading, flight time, exposure, six state flags, the step outputs); plus 64
+    bytes of episode counters. The per-map tables (the maps, exposure and neighbour tables)
+    do not grow with the batch and are not counted.
+    """
+    n = check_int("n_cells", n_cells, lo=1, error=EvaluationError)
+    m = check_int("n_uavs", n_uavs, lo=1, error=EvaluationError)
+    e = check_int("n_events", n_events, lo=0, error=EvaluationError)
+    return 2 * n + (8 * n if per_episode_beliefs else 0) + e + 64 * m + 64
+
+
+def chunk_for_budget(
+    n_cells: int,
+    n_uavs: int,
+    memory_budget: int | None = DEFAULT_MEMORY_BUDGET,
+    *,
+    per_episode_beliefs: bool = False,
+    n_events: int = 0,
+    cap: int = DEFAULT_CHUNK,
+) -> int:
+    """Episodes per batch: the most whose state (:func:`episode_state_bytes`) fits the budget.
+
+    At least 1 and at most ``cap``; ``memory_budget=None`` gives ``cap``.
+
+    Examples
+    --------
+    >>> chunk_for_budget(30 * 30, 3), chunk_for_budget(2000 * 2000, 1)
+    (4096, 8)
+    """
+    cap = check_int("cap", cap, lo=1, error=EvaluationError)
+    if memory_budget is None:
+        return cap
+    budget = check_int(
+        "memory_budget",
+        memory_budget,
+        lo=1,
+        hint="give the bytes of simulator state per batch, or None for no limit",
+        error=EvaluationError,
+    )
+    per = episode_state_bytes(
+        n_cells, n_uavs, per_episode_beliefs=per_episode_beliefs, n_events=n_events
+    )
+    return max(1, min(cap, budget // per))
 
 
 def _check_count(name: str, value: object, hint: str) -> int:
@@ -99,9 +158,10 @@ def monte_carlo(
     paths: Sequence[object],
     episodes: int,
     seed: int | np.random.Generator | None = None,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = None,
     progress: bool | None = None,
     max_cycles: int | None = None,
+    memory_budget: int | None = DEFAULT_MEMORY_BUDGET,
 ) -> MissionReport:
     """Fly fixed paths open loop on the batched simulator and count arrivals (§7, the exact model).
 
@@ -118,26 +178,48 @@ def monte_carlo(
     episodes : int
         Number of episodes (missions).
     seed : int, numpy.random.Generator or None
-        The same seed and the same ``chunk_size`` give the same report; a different
-        chunk size draws the same distribution but other samples (the generator is consumed
-        chunk by chunk).
-    chunk_size : int
-        Episodes simulated together; memory is O(chunk_size x n_cells) whatever ``episodes``.
+        The same seed and the same batch size (the report's ``chunk_size``) give the same
+        report; another batch size draws from the same distribution but other samples (the
+        generator is consumed batch by batch). So a seeded run is reproducible on any machine
+        for given ``chunk_size`` and ``memory_budget`` (or by passing the reported
+        ``chunk_size`` with ``memory_budget=None``).
+    chunk_size : int, optional
+        Most episodes simulated together (default :data:`DEFAULT_CHUNK`).
     progress : bool or None
         A tqdm bar: ``None`` shows it only when stderr is a terminal.
     max_cycles : int, optional
         Time limit [steps]; default: the longest path's number of moves (every UAV can finish).
+    memory_budget : int or None
+        Bytes of per-episode simulator state a batch may hold (default
+        :data:`DEFAULT_MEMORY_BUDGET`, 64 MiB): the batch is
+        ``chunk_for_budget(n_cells, m, memory_budget, cap=chunk_size)`` episodes, so memory
+        stays bounded whatever the map and ``episodes`` (the estimate is
+        :func:`episode_state_bytes`). ``None``: batches of ``chunk_size``. The simulator's
+        per-map tables come on top (they do not grow with the batch).
 
     Returns
     -------
     MissionReport
         ``method = "monte-carlo"``, with the counts, Wilson intervals, mean flight time
-        [steps] and mean exposure (the simulator's ``-log`` survival of the entered cells).
+        [steps] and mean exposure (the simulator's ``-log`` survival of the entered cells);
+        ``chunk_size`` is the batch size used.
     """
     from .sim import BatchSim, paths_to_actions
 
     episodes = _check_count("episodes", episodes, "give the number of simulated missions")
-    chunk_size = _check_count("chunk_size", chunk_size, "give the episodes simulated per batch")
+    chunk_size = _check_count(
+        "chunk_size",
+        DEFAULT_CHUNK if chunk_size is None else chunk_size,
+        "give the most episodes simulated per batch",
+    )
+    if memory_budget is not None:
+        memory_budget = check_int(
+            "memory_budget",
+            memory_budget,
+            lo=1,
+            hint="give the bytes of simulator state per batch, or None for no limit",
+            error=EvaluationError,
+        )
     # one stream of draws for the whole run; a non-negative int seed is kept in the report
     rng = as_generator(seed, "seed", error=EvaluationError)
     seed_value = None if isinstance(seed, np.random.Generator) else check_seed("seed", seed)
@@ -173,26 +255,36 @@ def monte_carlo(
         max_cycles = max(n_moves, 1)
     max_cycles = _check_count("max_cycles", max_cycles, "give the mission time limit in steps")
     table = np.ascontiguousarray(actions[: min(n_moves, max_cycles)])
+    # batch size from the memory budget (BatchSim.run needs static threats: shared beliefs)
+    chunk_size = chunk_for_budget(
+        sc.grid.n_cells,
+        m,
+        memory_budget,
+        per_episode_beliefs=sc.threat_speed > 0.0,
+        n_events=len(sc.events),
+        cap=chunk_size,
+    )
     chunk = min(chunk_size, episodes)
     counts = np.zeros(m + 1, dtype=np.int64)
     moves = 0
     exposure = 0.0
-    sim = None
     bar = _progress_bar(progress, episodes, "monte carlo")
     try:
+        # one simulator for every batch (its per-map tables are built once); the seed's one
+        # stream of draws continues batch after batch
+        sim = BatchSim(sc, n_envs=chunk, n_uavs=m, max_cycles=max_cycles, seed=rng)
         done_eps = 0
         while done_eps < episodes:
             b = min(chunk, episodes - done_eps)
-            if sim is None or sim.n_envs != b:
-                sim = BatchSim(sc, n_envs=b, n_uavs=m, max_cycles=max_cycles, seed=rng)
-            else:
-                sim.reset(seed=rng)  # continue the one stream of ``seed``, chunk after chunk
+            if done_eps:
+                sim.reset(seed=rng)
             # episode by episode in the step kernel (BatchSim.run): the same dynamics as
-            # step(), with each episode's state kept in cache
-            sim.run(table)
-            moves += int(sim.flight_time.sum())
-            counts += np.bincount(sim.arrived.sum(axis=1), minlength=m + 1)
-            exposure += float(sim.exposure.sum())
+            # step(), with each episode's state kept in cache; a last, partial batch runs
+            # its first b episodes only
+            sim.run(table, episodes=None if b == chunk else np.arange(chunk) < b)
+            moves += int(sim.flight_time[:b].sum())
+            counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
+            exposure += float(sim.exposure[:b].sum())
             done_eps += b
             if bar is not None:
                 bar.update(b)

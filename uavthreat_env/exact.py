@@ -72,7 +72,6 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
     if len(paths) == 0:
         raise EvaluationError(f"{name} is empty: give at least one path (one per UAV).")
     out = []
-    nb = grid.neighbors
     for k, p in enumerate(paths):
         raw = p.cells if hasattr(p, "cells") else p
         if is_int(raw):
@@ -103,7 +102,7 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
                 f"{name}[{k}] has cell id {bad}, outside [0, {grid.n_cells}) of the "
                 f"{grid.rows}x{grid.cols} grid."
             )
-        adjacent = (nb[arr[:-1]] == arr[1:, None]).any(axis=1)
+        adjacent = grid.adjacent(arr[:-1], arr[1:])  # no (n_cells, D) table on big maps
         if not adjacent.all():
             i = int(np.flatnonzero(~adjacent)[0])
             raise EvaluationError(

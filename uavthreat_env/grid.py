@@ -19,9 +19,13 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .validation import check_int, check_real, is_int
+from .validation import check_cell_ids, check_int, check_real, is_int
 
-__all__ = ["Grid", "SquareGrid", "HexGrid", "GridError"]
+__all__ = ["Grid", "SquareGrid", "HexGrid", "GridError", "MAX_CELLS"]
+
+# Largest grid: 10**8 cells (10000 x 10000), whose per-cell arrays already take 800 MB each.
+# Larger requests (rows=10**9, ...) are refused before anything is allocated per cell.
+MAX_CELLS = 10**8
 
 
 class GridError(ValueError):
@@ -66,6 +70,11 @@ class Grid:
         if self.rows * self.cols < 2:
             raise GridError(
                 f"a {self.rows}x{self.cols} grid has a single cell: a mission needs at least 2 cells."
+            )
+        if self.rows * self.cols > MAX_CELLS:
+            raise GridError(
+                f"rows={self.rows}, cols={self.cols} make {self.rows * self.cols} cells, above "
+                f"MAX_CELLS={MAX_CELLS}: give a grid of at most {MAX_CELLS} cells."
             )
 
     # ----------------------------------------------------------------- shape and ids
@@ -177,12 +186,18 @@ class Grid:
 
         Column ``k`` is the neighbour in direction ``k`` (see :attr:`direction_angles`).
         """
-        r, c = np.divmod(np.arange(self.n_cells), self.cols)
-        off = self.offsets[r % 2]  # (n, D, 2)
-        nr = r[:, None] + off[:, :, 0]
-        nc = c[:, None] + off[:, :, 1]
-        inside = (nr >= 0) & (nr < self.rows) & (nc >= 0) & (nc < self.cols)
-        table = np.where(inside, nr * self.cols + nc, -1).astype(np.int64)
+        # built row parity by row parity and direction by direction, so the temporaries are
+        # a few (rows/2, cols) blocks rather than several (n, D) tables
+        rows, cols = self.rows, self.cols
+        table = np.empty((rows, cols, self.max_degree), dtype=np.int64)
+        c = np.arange(cols, dtype=np.int64)[None, :]
+        for parity in (0, 1):
+            r = np.arange(parity, rows, 2, dtype=np.int64)[:, None]
+            for k, (dr, dc) in enumerate(self.offsets[parity].tolist()):
+                nr, nc = r + dr, c + dc
+                inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+                table[parity::2, :, k] = np.where(inside, nr * cols + nc, -1)
+        table = table.reshape(self.n_cells, self.max_degree)
         table.setflags(write=False)
         return table
 
@@ -211,14 +226,21 @@ class Grid:
 
     def center_of(self, cells: ArrayLike) -> NDArray[np.float64]:
         """Centres [m] of the given flat cells, shape ``(k, 2)``, without building :attr:`centers`."""
-        idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+        idx = check_cell_ids("cells", cells, self.n_cells, ndim=None, error=GridError).reshape(-1)
         r, c = np.divmod(idx, self.cols)
         return np.stack(self._center_xy(r, c), axis=1).astype(np.float64)
 
     def adjacent(self, a: ArrayLike, b: ArrayLike) -> NDArray[np.bool_]:
         """Elementwise: is cell ``b`` a neighbour of cell ``a``? (no neighbour table needed)."""
-        a = np.asarray(a, dtype=np.int64)
-        b = np.asarray(b, dtype=np.int64)
+        a = check_cell_ids("a", a, self.n_cells, ndim=None, error=GridError)
+        b = check_cell_ids("b", b, self.n_cells, ndim=None, error=GridError)
+        if a.shape != b.shape:
+            try:
+                a, b = np.broadcast_arrays(a, b)
+            except ValueError:
+                raise GridError(
+                    f"a has shape {a.shape} and b {b.shape}: give cell ids of broadcastable shapes."
+                ) from None
         ra, ca = np.divmod(a, self.cols)
         rb, cb = np.divmod(b, self.cols)
         off = self.offsets[ra % 2]  # (..., D, 2)
@@ -234,6 +256,23 @@ class Grid:
     def locate(self, points: ArrayLike) -> NDArray[np.int64]:
         """Flat id of the cell containing each point ``(x, y)`` [m]; ``-1`` outside the region."""
         raise NotImplementedError
+
+    @staticmethod
+    def _points(points: ArrayLike) -> NDArray[np.float64]:
+        """``points`` as a ``(k, 2)`` float64 array; non-finite points are moved outside the region."""
+        try:
+            raw = np.asarray(points)
+        except (TypeError, ValueError):
+            raw = np.asarray(None)
+        if raw.size == 0 and raw.ndim >= 1:
+            return np.zeros((0, 2), dtype=np.float64)
+        if raw.dtype.kind not in "iuf" or raw.ndim == 0 or raw.shape[-1] != 2:
+            raise GridError(
+                f"points has shape {raw.shape} and dtype {raw.dtype}: give real (x, y) "
+                "coordinates [m], shape (2,) or (k, 2)."
+            )
+        p = raw.astype(np.float64).reshape(-1, 2)
+        return np.where(np.isfinite(p).all(axis=1)[:, None], p, -1.0)  # (-1, -1) is off the grid
 
     def cell_polygon(self, cell: int) -> NDArray[np.float64]:
         """Vertices of the cell's boundary [m], shape ``(k, 2)``, counter-clockwise."""
@@ -307,7 +346,7 @@ class SquareGrid(Grid):
         return (c + 0.5) * self.cell_size, (r + 0.5) * self.cell_size
 
     def locate(self, points: ArrayLike) -> NDArray[np.int64]:
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        p = self._points(points)
         c = np.floor(p[:, 0] / self.cell_size)
         r = np.floor(p[:, 1] / self.cell_size)
         inside = (r >= 0) & (r < self.rows) & (c >= 0) & (c < self.cols)
@@ -376,7 +415,7 @@ class HexGrid(Grid):
     def locate(self, points: ArrayLike) -> NDArray[np.int64]:
         # The hexagons are the Voronoi cells of their centres: take the nearest centre among
         # the candidates of the two nearest rows, then reject points outside the outer hexagons.
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        p = self._points(points)
         s = self.cell_size
         row_f = (p[:, 1] - self.circumradius) / (s * _SQRT3 / 2.0)
         best = np.full(len(p), -1, dtype=np.int64)

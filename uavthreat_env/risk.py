@@ -363,7 +363,7 @@ def check_risk_map(
 
 def survival_probability(p_kill_of_cells: ArrayLike) -> float:
     """Eq. 3: ``prod (1 - P(S_i))`` over the given per-entry kill probabilities (0 if any is 1)."""
-    p = np.asarray(p_kill_of_cells, dtype=np.float64)
+    p = check_probabilities("p_kill_of_cells", p_kill_of_cells, error=RiskMapError)
     with np.errstate(divide="ignore"):  # a cell with P(S) = 1 gives survival 0
         return float(np.exp(np.sum(np.log1p(-p)))) if p.size else 1.0
 
@@ -373,6 +373,7 @@ def exposure(p_kill: ArrayLike) -> NDArray[np.float64]:
 
     ``inf`` where P(S) = 1; exactly 0 where P(S) = 0.
     """
+    p = check_probabilities("p_kill", p_kill, error=RiskMapError)
     with np.errstate(divide="ignore"):
-        w = -np.log1p(-np.asarray(p_kill, dtype=np.float64))
+        w = -np.log1p(-p)
     return np.where(w < 0.0, 0.0, w)  # -log1p(-0) is -0.0

@@ -6,6 +6,7 @@ Save / load and the named-scenario registry live in :mod:`uavthreat_env.scenario
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from .grid import Grid
@@ -17,6 +18,13 @@ __all__ = ["Scenario", "MapEvent", "ScenarioError"]
 
 class ScenarioError(ValueError):
     """A scenario argument or file that is not consistent; the message says what to fix."""
+
+
+def _as_tuple(name: str, value: object, what: str) -> tuple:
+    """``value`` (a list, tuple or other non-text, non-mapping iterable) as a tuple."""
+    if isinstance(value, (str, bytes, dict)) or not isinstance(value, Iterable):
+        raise ScenarioError(f"{name}={value!r} is not a sequence: give a tuple of {what}.")
+    return tuple(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,7 +115,9 @@ class Scenario:
                 hint="give None or the mission time limit in steps (>= 1)",
                 error=ScenarioError,
             )
-        events = tuple(self.events)
+        if not isinstance(self.name, str):
+            raise ScenarioError(f"name={self.name!r} is not a string: give the scenario's name.")
+        events = _as_tuple("events", self.events, "MapEvent objects")
         for k, ev in enumerate(events):
             if not isinstance(ev, MapEvent):
                 raise ScenarioError(f"events[{k}]={ev!r} is not a MapEvent.")
@@ -126,7 +136,9 @@ class Scenario:
         n = self.grid.n_cells
         patrols = tuple(
             tuple(check_cell_ids(f"patrols[{k}]", route, n, error=ScenarioError).tolist())
-            for k, route in enumerate(self.patrols)
+            for k, route in enumerate(
+                _as_tuple("patrols", self.patrols, "routes (sequences of flat cell ids)")
+            )
         )
         nb = self.grid.neighbors if patrols else None
         for k, route in enumerate(patrols):

@@ -26,6 +26,7 @@ ValueError: n_uavs=2.0 is not an integer: give an int >= 1.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable
 from typing import Any
 
@@ -37,6 +38,7 @@ __all__ = [
     "check_cell_ids",
     "check_choice",
     "check_int",
+    "check_path",
     "check_probabilities",
     "check_probability",
     "check_real",
@@ -129,6 +131,17 @@ def check_choice(
     if not ok:
         raise error(f"{name}={value!r} is unknown: use one of {', '.join(map(repr, options))}.")
     return value
+
+
+def check_path(name: str, value: object, error: type[ValueError] = ValueError) -> str:
+    """A file path (``str`` or ``os.PathLike``) as ``str``; empty paths and NUL bytes refused."""
+    try:
+        path = os.fspath(value)  # type: ignore[arg-type]
+    except TypeError:
+        path = None
+    if not isinstance(path, str) or not path or "\0" in path:
+        raise error(f"{name}={value!r} is not a file path: give a str or pathlib.Path.")
+    return path
 
 
 def check_seed(name: str, seed: object, error: type[ValueError] = ValueError) -> int | None:

@@ -34,7 +34,9 @@ def walk_to_target(grid, o, t, rng, max_len=25) -> list[int]:
 def assert_within_4_sigma(report, exact):
     n = report.episodes
     sigma = np.sqrt(np.maximum(exact * (1 - exact), 1e-12) / n)
-    assert np.all(np.abs(report.distribution - exact) <= 4 * sigma + 1e-12), (
+    # + 3 episodes: for a probability near 0 (n p << 1) a single count is already many sigmas
+    # (the Poisson regime), and P(count >= 4) at n p = 0.04 is 1e-7
+    assert np.all(np.abs(report.distribution - exact) <= 4 * sigma + 3 / n), (
         report.distribution,
         exact,
     )

@@ -42,7 +42,7 @@ from ..atomic import atomic_write
 from ..grid import Grid, GridError, grid_from_spec
 from ..risk import RiskMap, RiskMapError
 from ..scenario import MapEvent, Scenario, ScenarioError
-from ..validation import check_int, is_int
+from ..validation import check_int, check_path, is_int
 
 __all__ = [
     "save_scenario",
@@ -90,6 +90,7 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
     """
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"scenario={scenario!r} is not a Scenario.")
+    path = check_path("path", path, error=ScenarioError)
     maps = [scenario.risk] + [ev.risk for ev in scenario.events]
     header = {
         "format": FORMAT_NAME,
@@ -161,7 +162,7 @@ def load_scenario(path: str | os.PathLike, *, max_cells: int = MAX_FILE_CELLS) -
         size, invalid probabilities or an inconsistent scenario. The message names the file,
         the member or key, and the problem.
     """
-    where = os.fspath(path)
+    where = check_path("path", path, error=ScenarioFileError)
 
     def fail(problem: str) -> ScenarioFileError:
         return ScenarioFileError(f"scenario file {where!r}: {problem}")

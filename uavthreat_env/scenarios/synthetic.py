@@ -64,13 +64,21 @@ def random_areas(
         shared by its cells (smooth areas of constant risk).
     """
     g = make_grid(grid, rows, cols, cell_size)
-    k = check_int("k", k, lo=0, hint="give the number of threat areas (>= 0)", error=ScenarioError)
+    k = check_int(
+        "k",
+        k,
+        lo=0,
+        hi=g.n_cells,
+        hint=f"give the number of threat areas, in [0, n_cells = {g.n_cells}]",
+        error=ScenarioError,
+    )
     p_max = check_real("p_max", p_max, hint="give a probability in (0, 1]", error=ScenarioError)
     if not 0.0 < p_max <= 1.0:
         raise ScenarioError(
             f"p_max={p_max!r} must lie in (0, 1]; use walls=True for impassable areas."
         )
     check_choice("texture", texture, ("cell", "area"), error=ScenarioError)
+    walls = check_choice("walls", walls, (False, True), error=ScenarioError)
     rng = scenario_rng(seed)
     xmin, xmax, ymin, ymax = g.extent
     side = min(xmax - xmin, ymax - ymin)
@@ -88,13 +96,18 @@ def random_areas(
             )
         )
     p = paint_areas(g, areas, rng)
-    origin = (g.rows - 1, g.cols - 1) if origin is None else tuple(origin)
-    target = (0, 0) if target is None else tuple(target)
-    o, t = g.cell_of("origin", origin), g.cell_of("target", target)
+    o = g.cell_of("origin", (g.rows - 1, g.cols - 1) if origin is None else origin)
+    t = g.cell_of("target", (0, 0) if target is None else target)
     p[[o, t]] = 0.0
     risk = RiskMap.from_kill_probability(g, p, check_model(model))
     return Scenario(
-        g, risk, origin, target, n_uavs=n_uavs, time_limit=g.n_cells, name="random-areas"
+        g,
+        risk,
+        g.row_col(o),
+        g.row_col(t),
+        n_uavs=n_uavs,
+        time_limit=g.n_cells,
+        name="random-areas",
     )
 
 
