@@ -119,6 +119,10 @@ def _check_count(name: str, value: object, hint: str) -> int:
 
 
 def _progress_bar(progress: bool | None, total: int, desc: str):
+    if progress is not None and not isinstance(progress, (bool, np.bool_)):
+        raise EvaluationError(
+            f"progress={progress!r} is not a bool: give True, False or None (bar on a terminal)."
+        )
     show = sys.stderr.isatty() if progress is None else bool(progress)
     if not show:
         return None

@@ -285,7 +285,10 @@ class Grid:
 
     def as_image(self, values: ArrayLike) -> NDArray:
         """Reshape a flat per-cell array to ``(rows, cols)`` (hex grids in their offset layout)."""
-        arr = np.asarray(values)
+        try:
+            arr = np.asarray(values)
+        except (TypeError, ValueError):  # ragged nested lists
+            arr = np.asarray(None)
         if arr.shape[:1] != (self.n_cells,):
             raise GridError(
                 f"values has shape {arr.shape}: expected ({self.n_cells}, ...) per-cell values."
@@ -471,6 +474,8 @@ def grid_from_spec(spec: dict) -> Grid:
     if not isinstance(spec, dict):
         raise GridError(f"grid spec {spec!r} is not a mapping with a 'kind' key.")
     kind = spec.get("kind")
+    if not isinstance(kind, str):
+        raise GridError(f"grid spec kind={kind!r} is not a string: use 'square' or 'hex'.")
     args = {k: v for k, v in spec.items() if k != "kind"}
     try:
         if kind == "square":

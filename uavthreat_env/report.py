@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import check_int, check_real
+from .validation import check_int, check_probabilities, check_real
 
 __all__ = ["EvaluationError", "MissionReport", "combine_reports", "wilson_interval"]
 
@@ -104,16 +104,66 @@ class MissionReport:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        d = np.asarray(self.distribution, dtype=np.float64).copy()
+        d = check_probabilities("distribution", self.distribution, error=EvaluationError).copy()
+        if d.ndim != 1 or d.size < 2:
+            raise EvaluationError(
+                f"distribution has shape {d.shape}: give (m + 1,) probabilities of 0..m arrivals, m >= 1."
+            )
+        if abs(float(d.sum()) - 1.0) > 1e-6:
+            raise EvaluationError(
+                f"distribution sums to {float(d.sum())!r}: give probabilities of 0..m arrivals summing to 1."
+            )
         d.setflags(write=False)
         object.__setattr__(self, "distribution", d)
-        c = (
-            np.zeros(d.size, dtype=np.int64)
-            if self.counts is None
-            else np.asarray(self.counts, dtype=np.int64).copy()
+        episodes = check_int(
+            "episodes",
+            self.episodes,
+            lo=0,
+            hint="give 0 (exact) or the episode count",
+            error=EvaluationError,
         )
+        object.__setattr__(self, "episodes", episodes)
+        if self.counts is None:
+            if episodes:
+                raise EvaluationError(
+                    f"counts is None with episodes={episodes}: give the episodes with 0..m arrivals."
+                )
+            c = np.zeros(d.size, dtype=np.int64)
+        else:
+            c = _counts(self.counts)
+            if c.shape != d.shape:
+                raise EvaluationError(
+                    f"counts has shape {c.shape}: give one episode count per entry of distribution {d.shape}."
+                )
+            if episodes and int(c.sum()) != episodes:
+                raise EvaluationError(
+                    f"counts sum to {int(c.sum())}, not episodes={episodes}: give the episodes with 0..m arrivals."
+                )
         c.setflags(write=False)
         object.__setattr__(self, "counts", c)
+        for name in ("mean_flight_time", "mean_exposure"):
+            raw = getattr(self, name)
+            if isinstance(raw, (float, np.floating)) and math.isnan(raw):
+                object.__setattr__(self, name, float("nan"))  # not measured (the default)
+                continue
+            v = check_real(name, raw, finite=False, error=EvaluationError)
+            if v < 0.0:
+                raise EvaluationError(f"{name}={v!r} is negative: give a mean >= 0 (or NaN).")
+            object.__setattr__(self, name, v)
+        if not isinstance(self.method, str):
+            raise EvaluationError(f"method={self.method!r} is not a string, e.g. 'exact'.")
+        if self.seed is not None:
+            object.__setattr__(
+                self, "seed", check_int("seed", self.seed, lo=0, error=EvaluationError)
+            )
+        if self.chunk_size is not None:
+            object.__setattr__(
+                self,
+                "chunk_size",
+                check_int("chunk_size", self.chunk_size, lo=1, error=EvaluationError),
+            )
+        if not isinstance(self.extra, dict):
+            raise EvaluationError(f"extra={self.extra!r} is not a dict of JSON-ready values.")
 
     @property
     def n_uavs(self) -> int:
@@ -174,14 +224,39 @@ class MissionReport:
         }
 
 
+def _counts(value: object) -> NDArray[np.int64]:
+    """Episode counts: a 1-D array of non-negative ints (floats and bools refused)."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        raw = np.asarray(None)
+    if raw.ndim != 1 or (raw.size and raw.dtype.kind not in "iu"):
+        raise EvaluationError(
+            f"counts={value!r} is not a 1-D array of ints: give the episodes with 0..m arrivals."
+        )
+    c = raw.astype(np.int64)
+    if c.size and c.min() < 0:
+        raise EvaluationError(f"counts has a negative entry {int(c.min())}: counts are >= 0.")
+    return c
+
+
 def _json_float(x: float) -> float | None:
     return None if not math.isfinite(x) else float(x)
 
 
 def combine_reports(reports: list[MissionReport]) -> MissionReport:
     """Pool Monte Carlo / policy reports of the same team size (counts add up)."""
+    if isinstance(reports, (str, bytes, dict)) or not isinstance(reports, (list, tuple)):
+        raise EvaluationError(f"reports={reports!r} is not a list of MissionReport objects.")
     if not reports:
         raise EvaluationError("reports is empty: give at least one MissionReport to combine.")
+    for k, r in enumerate(reports):
+        if not isinstance(r, MissionReport):
+            raise EvaluationError(f"reports[{k}]={r!r} is not a MissionReport.")
+    if any(r.episodes == 0 for r in reports):
+        raise EvaluationError(
+            "reports holds an exact report (episodes=0): combine Monte Carlo or policy reports."
+        )
     m = reports[0].n_uavs
     if any(r.n_uavs != m for r in reports):
         raise EvaluationError("reports have different team sizes: combine reports of one mission.")

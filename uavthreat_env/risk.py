@@ -82,6 +82,8 @@ def as_cell_probabilities(name: str, value: ArrayLike, grid: Grid) -> NDArray[np
 
     Raises :class:`RiskMapError` naming ``name``, the first bad cell and its value.
     """
+    if not isinstance(grid, Grid):
+        raise RiskMapError(f"grid={grid!r} is not a SquareGrid or HexGrid.")
     arr = _real_array(name, value)
     if arr.ndim == 0:
         arr = np.full(grid.n_cells, float(arr))
@@ -150,7 +152,13 @@ def occupancy_posterior(readings: ArrayLike, prior: ArrayLike) -> NDArray[np.flo
             f"readings{[int(i) for i in idx]} is {float(r[idx])!r}: readings must be probabilities in [0, 1]."
         )
     k = r.shape[0]
-    cell_shape = np.broadcast_shapes(r.shape[1:], pr.shape)
+    try:
+        cell_shape = np.broadcast_shapes(r.shape[1:], pr.shape)
+    except ValueError:
+        raise RiskMapError(
+            f"prior has shape {pr.shape} and readings {r.shape}: give a prior broadcastable to "
+            f"the cell shape {r.shape[1:]} of the readings."
+        ) from None
     if k == 0:
         return np.broadcast_to(pr, cell_shape).astype(np.float64)
     ones = (r == 1.0).any(axis=0)

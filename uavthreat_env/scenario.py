@@ -22,9 +22,13 @@ class ScenarioError(ValueError):
 
 def _as_tuple(name: str, value: object, what: str) -> tuple:
     """``value`` (a list, tuple or other non-text, non-mapping iterable) as a tuple."""
+    bad = ScenarioError(f"{name}={value!r} is not a sequence: give a tuple of {what}.")
     if isinstance(value, (str, bytes, dict)) or not isinstance(value, Iterable):
-        raise ScenarioError(f"{name}={value!r} is not a sequence: give a tuple of {what}.")
-    return tuple(value)
+        raise bad
+    try:
+        return tuple(value)
+    except TypeError:  # e.g. a 0-d numpy array
+        raise bad from None
 
 
 @dataclass(frozen=True, eq=False)

@@ -176,6 +176,10 @@ def check_cell_ids(
     keeps any shape.
     """
     if is_int(cells):
+        if not 0 <= int(cells) < n_cells:  # before int64 conversion: 2**63 does not fit
+            raise error(
+                f"{name} has cell id {int(cells)} outside [0, {n_cells}): give flat ids of the grid."
+            )
         arr = np.asarray([cells], dtype=np.int64)
     else:
         try:

@@ -64,7 +64,7 @@ def make_scenario(name: str, **kwargs) -> Scenario:
                 "parameters apply to named scenarios only."
             )
         return load_scenario(name)
-    if name not in _REGISTRY:
+    if not isinstance(name, str) or name not in _REGISTRY:
         raise ScenarioError(
             f"scenario {name!r} is unknown: use one of {scenario_names()} or the path of a .npz scenario file."
         )
