@@ -21,7 +21,11 @@ __all__ = ["atomic_write", "write_text_atomic"]
 
 @contextmanager
 def atomic_write(
-    path: str | os.PathLike, mode: str = "wb", encoding: str | None = None
+    path: str | os.PathLike,
+    mode: str = "wb",
+    encoding: str | None = None,
+    *,
+    error: type[ValueError] = ValueError,
 ) -> Iterator[IO]:
     """Open a temporary file for writing; on success rename it to ``path``, on error delete it.
 
@@ -32,6 +36,9 @@ def atomic_write(
     mode : {"wb", "w"}
     encoding : str, optional
         Text encoding for ``mode="w"`` (default UTF-8).
+    error : type of ValueError
+        Raised (naming ``path``) for a path that is not a string, names a directory or lies in a
+        directory that does not exist; file-system failures while writing stay ``OSError``.
 
     Examples
     --------
@@ -44,8 +51,14 @@ def atomic_write(
     """
     if mode not in ("wb", "w"):
         raise ValueError(f"mode={mode!r} is not supported: use 'wb' (bytes) or 'w' (text).")
-    dest = check_path("path", path)
+    dest = check_path("path", path, error=error)
     directory = os.path.dirname(dest) or "."
+    if dest.endswith(os.sep) or os.path.isdir(dest):
+        raise error(f"path={dest!r} is a directory: give the path of a file.")
+    if not os.path.isdir(directory):
+        raise error(
+            f"path={dest!r} lies in {directory!r}, which is not a directory: create it first."
+        )
     fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(dest)}.", suffix=".tmp", dir=directory)
     try:
         kwargs = {"encoding": encoding or "utf-8", "newline": ""} if mode == "w" else {}

@@ -257,7 +257,15 @@ def monte_carlo(
     n_moves = actions.shape[0]
     if max_cycles is None:
         max_cycles = max(n_moves, 1)
-    max_cycles = _check_count("max_cycles", max_cycles, "give the mission time limit in steps")
+    # the simulator keeps times in int64: refuse what does not fit rather than overflow
+    max_cycles = check_int(
+        "max_cycles",
+        max_cycles,
+        lo=1,
+        hi=2**62,
+        hint="give the mission time limit in steps",
+        error=EvaluationError,
+    )
     table = np.ascontiguousarray(actions[: min(n_moves, max_cycles)])
     # batch size from the memory budget (BatchSim.run needs static threats: shared beliefs)
     chunk_size = chunk_for_budget(

@@ -59,7 +59,7 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
     if (
         isinstance(paths, (str, bytes))
         or not isinstance(paths, Sequence)
-        and not isinstance(paths, np.ndarray)
+        and not (isinstance(paths, np.ndarray) and paths.ndim > 0)
     ):
         if hasattr(paths, "cells"):
             raise EvaluationError(

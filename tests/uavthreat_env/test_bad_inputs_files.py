@@ -26,6 +26,7 @@ from uavthreat_env.scenarios import (
 )
 from uavthreat_env.scenarios import files as scenario_files
 
+from .bad_inputs_cases import COUNTS, summary
 from .scenario_cases import scenarios_equal
 
 MB = 2**20
@@ -340,9 +341,6 @@ def _base_bytes() -> bytes:
     return _FUZZ_BASE["b"]
 
 
-FUZZ_OUTCOMES = {"refused": 0, "loaded": 0}
-
-
 @settings(
     max_examples=150, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
@@ -370,9 +368,9 @@ def test_bad_files__random_corruption_is_refused_or_loads_intact(
     try:
         back = load_scenario(path)
     except ScenarioFileError:
-        FUZZ_OUTCOMES["refused"] += 1
+        COUNTS[("load_scenario (corrupted bytes)", kind, "refused")] += 1
         return
-    FUZZ_OUTCOMES["loaded"] += 1
+    COUNTS[("load_scenario (corrupted bytes)", kind, "accepted")] += 1
     # the CRC of every member is checked: a file that loads holds the saved scenario
     assert scenarios_equal(back, tiny())
 
@@ -474,7 +472,23 @@ def test_atomic__keyboard_interrupt_mid_save_leaves_nothing(tmp_path, monkeypatc
     assert _listing(tmp_path) == []
 
 
-def test_atomic__save_into_missing_directory_is_a_clear_error(tmp_path):
-    with pytest.raises(OSError):
+def test_atomic__save_into_missing_directory_or_onto_a_directory_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="path=.*not a directory: create it first"):
         save_scenario(tiny(), tmp_path / "no" / "such" / "dir.npz")
-    assert _listing(tmp_path) == []
+    (tmp_path / "d").mkdir()
+    with pytest.raises(ValueError, match="path=.*is a directory"):
+        save_scenario(tiny(), tmp_path / "d")
+    with pytest.raises(ValueError, match="path=.*is a directory"):
+        write_text_atomic(str(tmp_path) + os.sep, "x")
+    assert _listing(tmp_path) == ["d"] and _listing(tmp_path / "d") == []
+
+
+# ------------------------------------------------------------------------------ counts
+def test_bad_inputs__zz_counts():  # last test of the bad-input modules (they run in order)
+    """Print what the suite tried (run with -s to see it); the counts go into the report."""
+    print("\n" + summary())
+    path = os.environ.get("UAVTHREAT_BAD_INPUT_COUNTS")
+    if path:
+        with open(path, "w") as fh:
+            fh.write(summary() + "\n")
+    assert COUNTS  # the suite ran

@@ -117,7 +117,7 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
     arrays: dict[str, NDArray] = {"header": np.array(json.dumps(header))}
     for k, risk in enumerate(maps):
         arrays.update(_risk_arrays(k, risk))
-    with atomic_write(path, "wb") as fh:
+    with atomic_write(path, "wb", error=ScenarioError) as fh:
         np.savez_compressed(fh, **arrays)
 
 
