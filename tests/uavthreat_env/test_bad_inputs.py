@@ -28,7 +28,7 @@ from uavthreat_env.scenarios import BUILTIN_SCENARIOS, make_scenario
 
 from .bad_inputs_cases import BAD, HUGE_INTS, outcome
 
-FAST = settings(max_examples=60, deadline=1000)
+FAST = settings(max_examples=100, deadline=1000)
 
 GRIDS = {
     "square8": SquareGrid(3, 4),
@@ -95,7 +95,7 @@ _GRID_METHODS = {
 }
 
 
-@settings(max_examples=150, deadline=1000)
+@settings(max_examples=600, deadline=1000)
 @given(
     grid=st.sampled_from(sorted(GRIDS)),
     method=st.sampled_from(sorted(_GRID_METHODS)),
@@ -295,7 +295,7 @@ def _factory_params() -> list[tuple[str, str]]:
     return out
 
 
-@settings(max_examples=250, deadline=3000)
+@settings(max_examples=500, deadline=3000)
 @given(case=st.sampled_from(_factory_params()), bad=BAD)
 def test_bad_inputs__scenario_factories(case, bad):
     """Every registered scenario, through make_scenario, with one wrong keyword argument."""

@@ -71,7 +71,7 @@ def _is_distribution(d) -> None:
 
 
 # ---------------------------------------------------------------------- exact evaluation
-@settings(max_examples=120, deadline=2000)
+@settings(max_examples=300, deadline=2000)
 @given(
     fn=st.sampled_from(["exact_outcome", "exact_report", "conditional_presence"]),
     arg=st.sampled_from(["risk", "paths", "arrivals"]),
@@ -115,7 +115,7 @@ _MC_ARGS = {
 }
 
 
-@settings(max_examples=150, deadline=3000)
+@settings(max_examples=300, deadline=3000)
 @given(arg=st.sampled_from(sorted(_MC_ARGS)), bad=BAD_PATHS)
 def test_bad_inputs__monte_carlo(arg, bad):
     category, value = bad

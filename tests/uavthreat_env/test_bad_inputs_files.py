@@ -115,7 +115,7 @@ def test_bad_files__huge_declared_grid_is_refused(tmp_path, good):
     )
     path = tmp_path / "huge_grid.npz"
     write_members(path, m)
-    refused(path, "grid", "above max_cells")
+    refused(path, "grid", "above (max_cells|MAX_CELLS)")
 
 
 @pytest.mark.parametrize(
@@ -206,7 +206,7 @@ def test_bad_files__bomb_consistent_with_a_huge_declared_grid_is_refused(tmp_pat
     m["risk0_p_occupied.npy"] = npy_header((n,))  # the data would follow
     path = tmp_path / "bomb_grid.npz"
     write_members(path, m)
-    refused(path, "grid", "above max_cells")
+    refused(path, "grid", "above (max_cells|MAX_CELLS)")
 
 
 def test_bad_files__forged_compression_ratio_is_refused(tmp_path, good):

@@ -196,3 +196,53 @@ def test_evaluate_policy__bad_arguments_raise():
         evaluate_policy(42, FollowPath(grid, [0, 4, 8]), 1)
     with pytest.raises(EvaluationError, match="seed=-1"):
         evaluate_policy(sc, FollowPath(grid, [0, 4, 8]), 1, seed=-1)
+
+
+# ------------------------------------------------------------------ memory-bounded batches
+def test_monte_carlo__batch_size_follows_the_memory_budget():
+    from uavthreat_env.evaluation import DEFAULT_CHUNK, chunk_for_budget, episode_state_bytes
+
+    assert episode_state_bytes(90_000, 1) == 2 * 90_000 + 128
+    assert episode_state_bytes(100, 2, per_episode_beliefs=True, n_events=3) == 1000 + 3 + 192
+    assert chunk_for_budget(900, 3) == DEFAULT_CHUNK  # small maps: the fastest batch
+    assert chunk_for_budget(2000 * 2000, 1) == 64 * 2**20 // (8_000_000 + 128)
+    assert chunk_for_budget(10**8, 1, memory_budget=1) == 1  # never 0
+    assert chunk_for_budget(10**6, 1, memory_budget=None, cap=77) == 77
+    g = SquareGrid(300, 300)
+    risk = RiskMap.from_kill_probability(g, 0.01)
+    path = [[g.index(299 - i, 299 - i) for i in range(300)]]
+    rep = monte_carlo(risk, path, 200, seed=0, memory_budget=4 * 2**20)
+    assert rep.chunk_size == 4 * 2**20 // (2 * 90_000 + 128) == 23
+    assert monte_carlo(risk, path, 200, seed=0, chunk_size=10).chunk_size == 10
+    assert monte_carlo(risk, path, 50, seed=0, memory_budget=None).chunk_size == DEFAULT_CHUNK
+
+
+def test_monte_carlo__peak_memory_is_bounded_by_the_budget():
+    import tracemalloc
+
+    g = SquareGrid(300, 300)
+    risk = RiskMap.from_kill_probability(g, 0.01)
+    path = [[g.index(299 - i, 299 - i) for i in range(300)]]
+    monte_carlo(risk, path, 10, seed=0)  # build the grid's tables outside the measurement
+    tracemalloc.start()
+    monte_carlo(risk, path, 3000, seed=0, memory_budget=8 * 2**20)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    # 8 MiB of batch state + the simulator's per-map tables (~20 MB at 90k cells); the old
+    # fixed batch of 4096 episodes held 4096 x 180 kB = 737 MB of threat tables
+    assert peak < 40 * 2**20, peak / 2**20
+
+
+def test_monte_carlo__reproducible_for_a_given_batch_size_whatever_the_budget():
+    risk = RiskMap.from_kill_probability(SquareGrid(3, 3), np.linspace(0, 0.4, 9))
+    paths = [[0, 4, 8], [0, 1, 5, 8]]
+    a = monte_carlo(risk, paths, 5003, seed=5, chunk_size=100, memory_budget=None)
+    per = 2 * 9 + 64 * 2 + 64
+    b = monte_carlo(risk, paths, 5003, seed=5, memory_budget=100 * per + per - 1)
+    assert b.chunk_size == 100 and a.counts.tolist() == b.counts.tolist()
+    assert a.mean_exposure == b.mean_exposure and a.mean_flight_time == b.mean_flight_time
+    assert a.counts.sum() == 5003  # the last, partial batch counts its 3 episodes only
+    c = monte_carlo(risk, paths, 5003, seed=5, chunk_size=101, memory_budget=None)
+    assert c.counts.tolist() != a.counts.tolist()  # documented: other batches, other samples
+    assert_within_4_sigma(c, exact_outcome(risk, paths))
+    assert_within_4_sigma(a, exact_outcome(risk, paths))
