@@ -5,7 +5,9 @@
 * :func:`evaluate_policy` plays any policy with a ``predict(observation)`` method (the
   :class:`Policy` protocol) through the PettingZoo environment.
 
-Both return a :class:`~uavthreat_env.report.MissionReport` and follow the model of
+Monte Carlo runs in batches whose size comes from a memory budget (:func:`chunk_for_budget`,
+:func:`episode_state_bytes`), so the simulator's per-episode state stays bounded whatever the
+map. Both return a :class:`~uavthreat_env.report.MissionReport` and follow the model of
 :mod:`uavthreat_env.exact` (presences drawn once per episode and shared by the UAVs, one kill
 chance per entry). For users, this module also re-exports the exact evaluation
 (:func:`exact_outcome`, :func:`exact_report`, :func:`conditional_presence`) and the report

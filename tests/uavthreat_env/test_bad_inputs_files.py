@@ -161,21 +161,34 @@ def test_bad_files__truncated_member_is_refused(tmp_path, good, keep):
     refused(path, "risk0_p_kill_given_detect")
 
 
-def test_bad_files__member_shorter_than_its_zip_entry_says(tmp_path, good):
-    # the zip entry claims more bytes than the deflate stream holds: refused by the CRC / EOF
+def test_bad_files__member_with_a_wrong_crc_is_refused(tmp_path, good):
     m = members_of(good)
-    path = tmp_path / "short.npz"
+    path = tmp_path / "crc.npz"
     write_members(path, m)
     raw = bytearray(path.read_bytes())
     with zipfile.ZipFile(path) as zf:
         info = zf.getinfo("risk0_p_occupied.npy")
-    # patch the central directory's and the local header's CRC of that member
+    # patch the CRC of that member in its local header and in the central directory
     crc = info.CRC.to_bytes(4, "little")
     assert raw.count(crc) == 2
     raw = raw.replace(crc, (info.CRC ^ 1).to_bytes(4, "little"))
     path.write_bytes(bytes(raw))
-    with pytest.raises(ScenarioFileError, match="corrupt"):
-        load_scenario(path)
+    refused(path, "risk0_p_occupied", "corrupt")
+
+
+def test_bad_files__broken_deflate_stream_names_the_member(tmp_path, good):
+    m = members_of(good)
+    m["risk0_p_occupied.npy"] = npy_bytes(np.linspace(0, 1, 35))  # not all zeros: real deflate
+    path = tmp_path / "deflate.npz"
+    write_members(path, m)
+    raw = bytearray(path.read_bytes())
+    with zipfile.ZipFile(path) as zf:
+        info = zf.getinfo("risk0_p_occupied.npy")
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+    for i in range(start, start + info.compress_size):  # garble the compressed data
+        raw[i] = 0xFF
+    path.write_bytes(bytes(raw))
+    refused(path, "risk0_p_occupied", "corrupt")
 
 
 def test_bad_files__decompression_bomb_is_refused_without_inflating(tmp_path, good):

@@ -32,7 +32,8 @@ import json
 import os
 import zipfile
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import IO
 
 import numpy as np
@@ -217,6 +218,20 @@ def _member_table(
     return table
 
 
+@contextmanager
+def _open_member(
+    zf: zipfile.ZipFile, info: zipfile.ZipInfo, key: str, fail: Callable[[str], ScenarioFileError]
+) -> Iterator[IO[bytes]]:
+    """Open a member; a read error inside the block (bad deflate data, CRC, EOF) names it."""
+    try:
+        with zf.open(info) as fh:
+            yield fh
+    except ScenarioFileError:
+        raise
+    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise fail(f"member {key!r} is corrupt ({type(exc).__name__}: {exc}).") from None
+
+
 def _read_npy_header(
     fh: IO[bytes], key: str, fail: Callable[[str], ScenarioFileError]
 ) -> tuple[tuple[int, ...], np.dtype, bool]:
@@ -264,7 +279,7 @@ def _read_header_text(
             f"member 'header' declares {info.file_size} bytes, above MAX_HEADER_BYTES="
             f"{MAX_HEADER_BYTES}: it is not a header save_scenario wrote."
         )
-    with zf.open(info) as fh:
+    with _open_member(zf, info, "header", fail) as fh:
         shape, dtype, _ = _read_npy_header(fh, "header", fail)
         if shape != () or dtype.kind != "U":
             raise fail("its 'header' is not a single JSON string.")
@@ -324,7 +339,7 @@ def _read_array(
             f"array {key!r} declares {info.file_size} bytes, more than ({n},) probabilities "
             f"of the {grid!r} take: the member is forged or belongs to another grid."
         )
-    with zf.open(info) as fh:
+    with _open_member(zf, info, key, fail) as fh:
         shape, dtype, _ = _read_npy_header(fh, key, fail)
         if shape != (n,):
             raise fail(f"array {key!r} has shape {shape}, expected ({n},) for the {grid!r}.")
