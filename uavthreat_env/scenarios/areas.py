@@ -65,7 +65,6 @@ def paint_areas(
     and then of the flat cell ids, so a seed fixes the map.
     """
     p = np.zeros(grid.n_cells)
-    centers = grid.centers
     below_one = np.nextafter(1.0, 0.0)
     for k, area in enumerate(areas):
         check_probability(f"areas[{k}].p_low", area.p_low, error=ScenarioError)
@@ -81,13 +80,28 @@ def paint_areas(
             )
         if min(area.radii) <= 0.0:
             raise ScenarioError(f"areas[{k}] has radii={area.radii!r}: give semi-axes > 0 [m].")
-        inside = area.contains(centers)
+        inside = _cells_inside(grid, area)
         if area.p_low == area.p_high:
-            draw = np.full(int(inside.sum()), float(area.p_low))
+            draw = np.full(inside.size, float(area.p_low))
         else:
             # uniform(a, b) may round up to b; keep P(S) < 1 so no accidental wall appears.
-            draw = np.minimum(
-                rng.uniform(area.p_low, area.p_high, size=int(inside.sum())), below_one
-            )
+            draw = np.minimum(rng.uniform(area.p_low, area.p_high, size=inside.size), below_one)
         p[inside] = np.maximum(p[inside], draw)
     return p
+
+
+_BLOCK = 1 << 16  # cells per block of centres: bounded temporaries on big maps
+
+
+def _cells_inside(grid: Grid, area: ThreatArea) -> NDArray[np.int64]:
+    """Flat ids (increasing) of the cells whose centre lies in ``area``, block by block.
+
+    Without the cached ``grid.centers`` table and its (n, 2) temporaries, so painting a
+    2000 x 2000 map costs a few MB beyond the map itself.
+    """
+    n = grid.n_cells
+    found = []
+    for start in range(0, n, _BLOCK):
+        ids = np.arange(start, min(n, start + _BLOCK), dtype=np.int64)
+        found.append(ids[area.contains(grid.center_of(ids))])
+    return np.concatenate(found)
