@@ -394,3 +394,45 @@ def test_bad_inputs__mission_report_methods(method, bad):
     else:
         outcome("combine_reports", category, lambda: combine_reports(value), "reports")
         outcome("combine_reports", category, lambda: combine_reports([rep, value]), "reports")
+
+
+# ------------------------------------------- the defects the suite found, pinned one by one
+def _tiny_report(**changes):
+    return MissionReport(**{**_REPORT_ARGS, **changes})
+
+
+@pytest.mark.parametrize(
+    ("call", "name"),
+    [
+        # (before the fix: the exception it raised)
+        (lambda: GRIDS["hex"].adjacent([2**63], [0]), "a"),  # OverflowError
+        (lambda: RiskMap.from_kill_probability(GRIDS["hex"], 0.1).survival(2**63), "cells"),
+        (lambda: grid_from_spec({"kind": np.zeros(3), "rows": 2, "cols": 2}), "kind"),  # ambiguous
+        (lambda: occupancy_posterior([[0.5, 0.5]], np.empty(0)), "prior"),  # broadcast error
+        (lambda: RiskMap.from_kill_probability(None, 0.1), "grid"),  # AttributeError
+        (lambda: GRIDS["square8"].as_image([[0, 1], [2]]), "values"),  # ragged list
+        (lambda: GRIDS["square8"].center_of([0.5, 1.5]), "cells"),  # truncated silently
+        (lambda: GRIDS["square8"].adjacent([0.0], [1.0]), "a"),  # truncated silently
+        (lambda: GRIDS["square8"].locate("ab"), "points"),  # ValueError without the name
+        (lambda: GRIDS["square8"].locate([1.0, 2.0, 3.0]), "points"),  # reshape error
+        (lambda: Scenario(**{**_SCENARIO_ARGS, "events": np.array(3.5)}), "events"),  # TypeError
+        (lambda: Scenario(**{**_SCENARIO_ARGS, "events": None}), "events"),  # TypeError
+        (lambda: Scenario(**{**_SCENARIO_ARGS, "patrols": 5}), "patrols"),  # TypeError
+        (lambda: Scenario(**{**_SCENARIO_ARGS, "name": None}), "name"),  # accepted
+        (lambda: make_scenario("random-areas", origin=5.5), "origin"),  # TypeError
+        (lambda: make_scenario("random-areas", walls="no"), "walls"),  # truthy: walls drawn
+        (lambda: make_scenario("random-areas", k=10**9), "k"),  # a 10**9-area loop
+        (lambda: make_scenario(["tiny"]), "scenario"),  # TypeError: unhashable
+        (lambda: _tiny_report(distribution="abc"), "distribution"),  # ValueError without name
+        (lambda: _tiny_report(distribution=[0.5, np.nan]), "distribution"),  # accepted
+        (lambda: _tiny_report(counts=None), "counts"),  # accepted, counts 0 for 4 episodes
+        (lambda: _tiny_report(counts=[1.5, 2.5]), "counts"),  # truncated
+        (lambda: _tiny_report(episodes=-3), "episodes"),  # accepted
+        (lambda: combine_reports([_tiny_report(), 3]), "reports"),  # AttributeError
+        (lambda: survival_probability(["a"]), "p_kill_of_cells"),  # ValueError without name
+        (lambda: exposure([1.5]), "p_kill"),  # nan returned
+    ],
+)
+def test_bad_inputs__found_defects_stay_fixed(call, name):
+    with pytest.raises(ValueError, match=name):
+        call()
