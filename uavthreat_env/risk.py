@@ -83,6 +83,8 @@ def as_cell_probabilities(name: str, value: ArrayLike, grid: Grid) -> NDArray[np
 
     Raises :class:`RiskMapError` naming ``name``, the first bad cell and its value.
     """
+    if not isinstance(grid, Grid):
+        raise RiskMapError(f"grid={grid!r} is not a SquareGrid or HexGrid.")
     arr = _real_array(name, value)
     if arr.ndim == 0:
         arr = np.full(grid.n_cells, float(arr))
@@ -151,7 +153,13 @@ def occupancy_posterior(readings: ArrayLike, prior: ArrayLike) -> NDArray[np.flo
             f"readings{[int(i) for i in idx]} is {float(r[idx])!r}: readings must be probabilities in [0, 1]."
         )
     k = r.shape[0]
-    cell_shape = np.broadcast_shapes(r.shape[1:], pr.shape)
+    try:
+        cell_shape = np.broadcast_shapes(r.shape[1:], pr.shape)
+    except ValueError:
+        raise RiskMapError(
+            f"prior has shape {pr.shape} and readings {r.shape}: give a prior broadcastable to "
+            f"the cell shape {r.shape[1:]} of the readings."
+        ) from None
     if k == 0:
         return np.broadcast_to(pr, cell_shape).astype(np.float64)
     ones = (r == 1.0).any(axis=0)
@@ -384,7 +392,7 @@ def kill_probability(p_occupied, p_detect_given_threat, p_detect_given_clear, p_
 
 def survival_probability(p_kill_of_cells: ArrayLike) -> float:
     """Eq. 3: ``prod (1 - P(S_i))`` over the given per-entry kill probabilities (0 if any is 1)."""
-    p = np.asarray(p_kill_of_cells, dtype=np.float64)
+    p = check_probabilities("p_kill_of_cells", p_kill_of_cells, error=RiskMapError)
     with np.errstate(divide="ignore"):  # a cell with P(S) = 1 gives survival 0
         return float(np.exp(np.sum(np.log1p(-p)))) if p.size else 1.0
 
@@ -394,6 +402,7 @@ def exposure(p_kill: ArrayLike) -> NDArray[np.float64]:
 
     ``inf`` where P(S) = 1; exactly 0 where P(S) = 0.
     """
+    p = check_probabilities("p_kill", p_kill, error=RiskMapError)
     with np.errstate(divide="ignore"):
-        w = -np.log1p(-np.asarray(p_kill, dtype=np.float64))
+        w = -np.log1p(-p)
     return np.where(w < 0.0, 0.0, w)  # -log1p(-0) is -0.0

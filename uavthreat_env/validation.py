@@ -26,6 +26,7 @@ ValueError: n_uavs=2.0 is not an integer: give an int >= 1.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable
 from typing import Any
 
@@ -37,6 +38,7 @@ __all__ = [
     "check_cell_ids",
     "check_choice",
     "check_int",
+    "check_path",
     "check_probabilities",
     "check_probability",
     "check_real",
@@ -131,6 +133,17 @@ def check_choice(
     return value
 
 
+def check_path(name: str, value: object, error: type[ValueError] = ValueError) -> str:
+    """A file path (``str`` or ``os.PathLike``) as ``str``; empty paths and NUL bytes refused."""
+    try:
+        path = os.fspath(value)  # type: ignore[arg-type]
+    except TypeError:
+        path = None
+    if not isinstance(path, str) or not path or "\0" in path:
+        raise error(f"{name}={value!r} is not a file path: give a str or pathlib.Path.")
+    return path
+
+
 def check_seed(name: str, seed: object, error: type[ValueError] = ValueError) -> int | None:
     """``None`` or a non-negative ``int`` seed (bool, float, str refused)."""
     if seed is None:
@@ -163,6 +176,10 @@ def check_cell_ids(
     keeps any shape.
     """
     if is_int(cells):
+        if not 0 <= int(cells) < n_cells:  # before int64 conversion: 2**63 does not fit
+            raise error(
+                f"{name} has cell id {int(cells)} outside [0, {n_cells}): give flat ids of the grid."
+            )
         arr = np.asarray([cells], dtype=np.int64)
     else:
         try:
