@@ -29,6 +29,7 @@ COMMANDS: list[str] = [
     "baselines.train",
     "baselines.evaluate_cmd",
     "baselines.benchmark_rl",
+    "baselines.commands.serve",
 ]
 
 
