@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     sock = socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind((args.host, args.port))  # bound here so --port 0 can print the real port
+    sock.listen(128)  # connections made as soon as the URL is printed wait for uvicorn
     port = sock.getsockname()[1]
     shown = f"[{args.host}]" if ":" in args.host else args.host
     print(f"uavthreat serve: http://{shown}:{port}/  (Ctrl+C to stop)", flush=True)
