@@ -21,6 +21,7 @@ const app = {
   mapLayer: null,     // offscreen canvas of the map at the view size
   mapDirty: true,
   seq: 0,
+  replayInterval: 120, // ms per replay step
 };
 window.app = app;
 
@@ -370,9 +371,11 @@ async function replan() {
     if (app.mc && app.mcSeq < seq) app.mc = null;  // Monte Carlo of paths no longer shown
     if (!app.replay) drawPlans();
     drawNumbers();
+    const t = Object.values(res.plans).map((p) => p.ms).filter((x) => x !== undefined);
+    // measured at the next frame, once the drawing has been handed to the compositor
+    await new Promise((r) => requestAnimationFrame(r));
     const ms = performance.now() - started;
     app.latency.push(ms);
-    const t = Object.values(res.plans).map((p) => p.ms).filter((x) => x !== undefined);
     setStatus(`replanned in ${ms.toFixed(0)} ms (planner ${t.map((x) => x.toFixed(1)).join(", ")} ms)`);
   } catch (e) {
     setStatus(e.message, true);
@@ -459,11 +462,14 @@ app.cellToClient = function (cell) {
 
 async function fuseReadings() {
   const readings = $("readings").value.split(",").map((s) => s.trim()).filter((s) => s).map(Number);
+  const seq = (app.fuseSeq = (app.fuseSeq || 0) + 1);  // answers may arrive out of order
   try {
     const res = await api("/api/fuse", {readings, prior: Number($("prior").value), lethality: Number($("lethality").value)});
+    if (seq !== app.fuseSeq) return;
     app.fused = res.p_kill;
     $("fused").textContent = `Eq. 1: P(E | X) = ${res.p_occupied.toFixed(4)}, painted P(S) = ${res.p_kill.toFixed(4)}`;
   } catch (e) {
+    if (seq !== app.fuseSeq) return;
     app.fused = undefined;
     $("fused").textContent = e.message;
   }
@@ -603,7 +609,7 @@ function play() {
   const rp = app.replay;
   if (!rp || rp.timer) return;
   if (rp.index >= rp.frames.length - 1) showFrame(0);
-  rp.timer = setInterval(() => showFrame(rp.index + 1), 120);
+  rp.timer = setInterval(() => showFrame(rp.index + 1), app.replayInterval);
 }
 
 function pause() {
