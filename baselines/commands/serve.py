@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 import sys
 
 __all__ = ["add_parser", "run"]
@@ -53,16 +52,12 @@ def run(args: argparse.Namespace) -> int:
             f"'uavthreat serve' needs the web extra ({exc.name} is missing): "
             "pip install -e '.[web]'"
         ) from None
+    from baselines.web.server import bind, url_of
+
     app = create_app(os.getcwd(), args.scenario)
-    sock = socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind((args.host, args.port))  # bound here so --port 0 can print the real port
-    sock.listen(128)  # connections made as soon as the URL is printed wait for uvicorn
-    port = sock.getsockname()[1]
-    shown = f"[{args.host}]" if ":" in args.host else args.host
-    print(f"uavthreat serve: http://{shown}:{port}/  (Ctrl+C to stop)", flush=True)
-    config = uvicorn.Config(app, log_level="warning")
-    server = uvicorn.Server(config)
+    sock = bind(args.host, args.port)  # bound before printing, so --port 0 shows the real port
+    print(f"uavthreat serve: {url_of(sock)}  (Ctrl+C to stop)", flush=True)
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
     try:
         server.run(sockets=[sock])
     finally:

@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
-import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from baselines.web.app import create_app
+from baselines.web.server import BackgroundServer
 
 
 @pytest.fixture
@@ -31,46 +29,14 @@ def client(root: Path):
         yield c
 
 
-class LiveServer:
-    """uvicorn serving the app on 127.0.0.1 and a free port, in a daemon thread."""
-
-    def __init__(self, root: Path) -> None:
-        import uvicorn
-
-        self.root = root
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
-        self.url = f"http://127.0.0.1:{self.port}"
-        config = uvicorn.Config(create_app(root), log_level="warning", lifespan="off")
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(
-            target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True
-        )
-
-    def start(self) -> LiveServer:
-        self.thread.start()
-        deadline = time.monotonic() + 20.0
-        while not self.server.started:
-            if time.monotonic() > deadline or not self.thread.is_alive():
-                raise RuntimeError("the test server did not start within 20 s")
-            time.sleep(0.02)
-        return self
-
-    def stop(self) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=10.0)
-        self.sock.close()
-
-
 @pytest.fixture(scope="module")
 def live_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("live-root")
 
 
 @pytest.fixture(scope="module")
-def live_server(live_root: Path) -> Iterator[LiveServer]:
-    server = LiveServer(live_root).start()
+def live_server(live_root: Path) -> Iterator[BackgroundServer]:
+    server = BackgroundServer(create_app(live_root)).start()
     try:
         yield server
     finally:
@@ -109,7 +75,7 @@ def page(browser, live_server):
     pg.set_default_timeout(20_000)
     errors: list[str] = []
     pg.on("pageerror", lambda exc: errors.append(str(exc)))
-    pg.goto(live_server.url + "/")
+    pg.goto(live_server.url)
     pg.wait_for_function("document.body.dataset.planned !== undefined")
     yield pg
     context.close()

@@ -589,3 +589,39 @@ def test_serve_command__bad_port_is_a_usage_error(capsys):
 
     assert main(["serve", "--port", "70000"]) == 2
     assert "--port 70000" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_simulate__an_rl_model_trained_by_uavthreat_train_flies(client, root):
+    from baselines.train import SB3Policy, TrainConfig, load_agent, train
+
+    cfg = TrainConfig(
+        scenario="tiny",
+        timesteps=256,
+        n_episodes=2,
+        eval_every=256,
+        eval_episodes=2,
+        hyperparameters={"n_steps": 64, "batch_size": 64},
+    )
+    train(cfg, root / "run")
+    body = {
+        "mission": mission_of("tiny"),
+        "n_uavs": 2,
+        "seed": 4,
+        "pilot": {"kind": "model", "model": "run/model.zip"},
+    }
+    res = client.post("/api/simulate", json=body)
+    assert res.status_code == 200, res.text
+    frames = res.json()["frames"]
+    model, config = load_agent(root / "run" / "model.zip")
+    kwargs = {**config.env_kwargs(), "n_uavs": 2}
+    env = uavthreat_env.parallel_env(scenario="tiny", show_truth=True, **kwargs)
+    policy = SB3Policy(model, deterministic=True, seed=4)
+    obs, _ = env.reset(seed=4)
+    positions = [env.sim.position[0].tolist()]
+    while env.agents:
+        actions, _ = policy.predict({a: obs[a] for a in env.agents})
+        obs, *_ = env.step(actions)
+        positions.append(env.sim.position[0].tolist())
+    assert [f["positions"] for f in frames] == positions
+    assert "plans" not in frames[0]  # an RL pilot has no plan to show
