@@ -15,8 +15,10 @@ access inside the directory the server was started in (:func:`safe_path`).
 
 from __future__ import annotations
 
+import json
 import math
 import os
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path as FilePath
@@ -50,6 +52,8 @@ __all__ = [
 MAX_SIDE = 500
 #: Largest team the page plans, evaluates and flies (the exact evaluator grows with m).
 MAX_UAVS = 8
+_CACHE_SIZE = 8  # grids and rebuilt scenarios kept between requests
+_LOCK = threading.Lock()
 
 #: Parameters of the built-in scenarios with their defaults, shown as hints on the page.
 #: Any keyword the scenario's factory takes is accepted (``make_scenario`` checks them).
@@ -107,6 +111,11 @@ class Mission:
         return self.grid.index(*self.target)
 
 
+# Grids by spec: a grid caches its neighbour table (34 ms to build at 300x300), and every
+# request of an editing session sends the same grid.
+_GRIDS: OrderedDict[str, Grid] = OrderedDict()
+
+
 def _check_grid_spec(spec: object) -> Grid:
     if not isinstance(spec, dict):
         raise WebError(f"mission grid={spec!r} is not an object like {{'kind': 'square', ...}}.")
@@ -120,10 +129,20 @@ def _check_grid_spec(spec: object) -> Grid:
                 hint=f"give 1..{MAX_SIDE} cells: the page refuses larger maps",
                 error=WebError,
             )
-    try:
-        return grid_from_spec(spec)
-    except GridError as exc:
-        raise WebError(str(exc)) from None
+    key = json.dumps(spec, sort_keys=True, default=repr)
+    with _LOCK:
+        grid = _GRIDS.get(key)
+    if grid is None:
+        try:
+            grid = grid_from_spec(spec)
+        except GridError as exc:
+            raise WebError(str(exc)) from None
+    with _LOCK:  # requests run in a thread pool
+        _GRIDS[key] = grid
+        _GRIDS.move_to_end(key)
+        while len(_GRIDS) > _CACHE_SIZE:
+            _GRIDS.popitem(last=False)
+    return grid
 
 
 def _check_cell(grid: Grid, name: str, value: object) -> tuple[int, int]:
@@ -222,7 +241,6 @@ def check_scenario_params(name: object, params: object) -> tuple[str, dict[str, 
 # A few rebuilt scenarios are kept: replay and save need the scenario's events and patrols,
 # which the mission JSON does not carry.
 _CACHE: OrderedDict[str, Scenario] = OrderedDict()
-_CACHE_SIZE = 8
 
 
 def scenario_from_source(source: object, root: FilePath) -> Scenario:
@@ -238,17 +256,20 @@ def scenario_from_source(source: object, root: FilePath) -> Scenario:
         name, params = check_scenario_params(source.get("scenario"), source.get("params"))
         key = f"name:{name}:{sorted(params.items())!r}"
         build = lambda: make_scenario(name, **params)  # noqa: E731
-    if key in _CACHE:
-        _CACHE.move_to_end(key)
-        return _CACHE[key]
+    with _LOCK:
+        cached = _CACHE.get(key)
+    if cached is not None:
+        return cached
     try:
         sc = build()
     except TypeError as exc:  # a parameter of the wrong type reached the factory
         raise WebError(f"scenario parameters are not accepted: {exc}") from None
     _check_size(sc.grid)
-    _CACHE[key] = sc
-    while len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
+    with _LOCK:
+        _CACHE[key] = sc
+        _CACHE.move_to_end(key)
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return sc
 
 

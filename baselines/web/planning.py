@@ -2,7 +2,7 @@
 
 Every number comes from the library: paths from :func:`planners.strategies.team_paths`
 (§5-§7, §9), curves from :func:`planners.refine_path` (§6.2), the distribution of arrivals
-from :func:`uavthreat_env.evaluation.exact_report` (the exact DP of ``exact_outcome``, §7) and
+from :func:`uavthreat_env.evaluation.exact_outcome` (the exact DP, §7, as a ``MissionReport``) and
 :func:`uavthreat_env.evaluation.monte_carlo` (the batched simulator), under both risk models of
 :meth:`RiskMap.from_kill_probability`. Monte Carlo runs in a background :class:`Job`, whose
 progress is the number of (strategy, model) runs finished.
@@ -15,14 +15,15 @@ import time
 import uuid
 from collections import OrderedDict
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Any
 
-import numpy as np
-
 from planners import Path, refine_path
+from planners.refine import ArcSegment
 from planners.strategies import STRATEGIES, team_paths
 from uavthreat_env import RISK_MODELS
-from uavthreat_env.evaluation import exact_report, monte_carlo
+from uavthreat_env.evaluation import MissionReport, exact_outcome, monte_carlo
+from uavthreat_env.grid import Grid
 from uavthreat_env.validation import check_choice, check_int, check_seed
 
 from .mission import Mission, WebError, check_team
@@ -50,23 +51,41 @@ def _strategies(strategy: object) -> tuple[str, ...]:
     return tuple(STRATEGIES) if strategy == ALL else (str(strategy),)
 
 
-def _curve(mission: Mission, path: Path, r_min: float) -> dict[str, Any]:
-    grid = mission.grid
-    if len(path.cells) < 2:
-        return {"points": [], "feasible": True, "length": 0.0, "violations": 0}
-    curve = refine_path(grid, path, r_min, on_violation="flag")
-    pts = curve.sample(spacing=grid.cell_size / 4.0)
+@lru_cache(maxsize=256)
+def _curve_of(grid: Grid, cells: tuple[int, ...], r_min: float) -> dict[str, Any]:
+    # cached: an edit usually changes some of the team's paths, not all of them
+    curve = refine_path(grid, list(cells), r_min, on_violation="flag")
+    segments = []
+    for seg in curve.segments:
+        if isinstance(seg, ArcSegment):
+            cx, cy = seg.center
+            segments.append(
+                {"arc": [cx, cy, seg.radius, seg.start_angle, seg.end_angle, seg.direction]}
+            )
+        else:
+            segments.append({"line": [*seg.start, *seg.end]})
     return {
-        "points": np.round(pts, 4).tolist(),
+        "segments": segments,
         "feasible": bool(curve.feasible),
         "length": float(curve.length),
         "violations": len(curve.violations),
     }
 
 
+def _curve(mission: Mission, path: Path, r_min: float) -> dict[str, Any]:
+    """The §6.2 curve as drawable pieces: ``{"line": [x0, y0, x1, y1]}`` and ``{"arc": [cx,
+    cy, r, start_angle, end_angle, direction]}`` [m, rad] (direction +1 counter-clockwise)."""
+    if len(path.cells) < 2:
+        return {"segments": [], "feasible": True, "length": 0.0, "violations": 0}
+    return _curve_of(mission.grid, tuple(path.cells.tolist()), float(r_min))
+
+
 def evaluate_exact(mission: Mission, paths: Sequence[object]) -> dict[str, Any]:
-    """``{model: MissionReport.to_dict()}`` of the exact evaluation under both risk models."""
-    return {model: exact_report(mission.risk(model), paths).to_dict() for model in RISK_MODELS}
+    """``{model: MissionReport.to_dict()}`` of :func:`exact_outcome` under both risk models."""
+    return {
+        model: MissionReport(exact_outcome(mission.risk(model), paths)).to_dict()
+        for model in RISK_MODELS
+    }
 
 
 def plan_strategies(mission: Mission, team: object) -> dict[str, Any]:

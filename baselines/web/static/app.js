@@ -198,6 +198,25 @@ function polyline(ctx, t, pts, width, colour, dash) {
   ctx.setLineDash([]);
 }
 
+// The §6.2 curve: straight pieces and arcs of radius r_min. The view maps x and y with the
+// same positive scale, so the angles of the library's arcs are the canvas's angles.
+function curve(ctx, t, segments, width, colour) {
+  ctx.beginPath();
+  ctx.lineWidth = width; ctx.strokeStyle = colour;
+  segments.forEach((seg, i) => {
+    if (seg.line) {
+      const [x0, y0, x1, y1] = seg.line;
+      if (i === 0) ctx.moveTo(...toPixel(t, x0, y0));
+      ctx.lineTo(...toPixel(t, x1, y1));
+    } else {
+      const [cx, cy, r, a0, a1, dir] = seg.arc;
+      const [px, py] = toPixel(t, cx, cy);
+      ctx.arc(px, py, r * t.k, a0, a1, dir < 0);
+    }
+  });
+  ctx.stroke();
+}
+
 function marker(ctx, t, cell, fill, label) {
   const [x, y] = center(app.mission.grid, cell);
   const [px, py] = toPixel(t, x, y);
@@ -231,7 +250,7 @@ function drawPlans() {
         const pts = cells.map((c) => center(g, c));
         if (plan.curves) {
           polyline(ctx, t, pts, 1, COLORS[j % COLORS.length], [3, 3]);
-          polyline(ctx, t, plan.curves[j].points, width, COLORS[j % COLORS.length]);
+          curve(ctx, t, plan.curves[j].segments, width, COLORS[j % COLORS.length]);
         } else {
           polyline(ctx, t, pts, width, COLORS[j % COLORS.length]);
         }

@@ -236,8 +236,30 @@ def test_plan__all_strategies_side_by_side_and_refined_curves(client):
             want = refine_path(grid, cells, 0.2, on_violation="flag")
             assert curve["feasible"] == want.feasible
             assert curve["length"] == pytest.approx(want.length)
-            np.testing.assert_allclose(curve["points"][0], grid.centers[cells[0]], atol=1e-4)
-            np.testing.assert_allclose(curve["points"][-1], grid.centers[cells[-1]], atol=1e-4)
+            assert len(curve["segments"]) == len(want.segments)
+            ends = []  # (start, end) of each piece, in order of travel
+            for seg, ref in zip(curve["segments"], want.segments, strict=True):
+                if "arc" in seg:
+                    cx, cy, r, a0, a1, d = seg["arc"]
+                    assert (cx, cy, r, a0, a1, d) == (
+                        *ref.center,
+                        ref.radius,
+                        ref.start_angle,
+                        ref.end_angle,
+                        ref.direction,
+                    )
+                    ends.append(
+                        (
+                            (cx + r * np.cos(a0), cy + r * np.sin(a0)),
+                            (cx + r * np.cos(a1), cy + r * np.sin(a1)),
+                        )
+                    )
+                else:
+                    ends.append((seg["line"][:2], seg["line"][2:]))
+            np.testing.assert_allclose(ends[0][0], grid.centers[cells[0]], atol=1e-9)
+            np.testing.assert_allclose(ends[-1][1], grid.centers[cells[-1]], atol=1e-9)
+            for (_, end), (start, _) in zip(ends[:-1], ends[1:], strict=True):  # continuous
+                np.testing.assert_allclose(end, start, atol=1e-9)
 
 
 def test_plan__penalty_null_sweeps_and_hex_grids_plan(client):
