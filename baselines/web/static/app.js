@@ -24,6 +24,7 @@ const app = {
   replayInterval: 120, // ms per replay step
 };
 window.app = app;
+app.geometry = {center, extent, locate};  // the grid layout, shared with the tests
 
 // ---------------------------------------------------------------------------- helpers
 function setStatus(text, error) {
@@ -378,6 +379,8 @@ async function fly() {
   const body = {mission: missionJSON(), n_uavs: Number($("n_uavs").value), seed: Number($("sim-seed").value), pilot};
   const every = numberOrNull("report-every");
   if (every !== null) body.report_every = every;
+  const speed = numberOrNull("threat-speed");
+  if (speed !== null) body.threat_speed = speed;
   const res = await api("/api/simulate", body);
   // belief and threats are sent when they change: carry them forward frame by frame
   let belief = app.mission.p_kill, threats = [], plans = {};

@@ -46,7 +46,11 @@ export function locate(g, x, y) {
       if (d < bestD) { bestD = d; best = r * g.cols + c; }
     }
   }
-  return bestD <= s / SQRT3 * 1.0001 ? best : -1;
+  if (best < 0) return -1;
+  // a point nearest to a boundary cell's centre may still lie outside its hexagon
+  const [cx, cy] = center(g, best);
+  const rad = s / SQRT3, dx = Math.abs(x - cx), dy = Math.abs(y - cy), eps = 1e-9 * rad;
+  return dx <= rad * SQRT3 / 2 + eps && dx / SQRT3 + dy <= rad + eps ? best : -1;
 }
 
 export function transform(g, canvas) {
@@ -130,7 +134,7 @@ export function curve(ctx, t, segments, width, colour) {
 export function marker(ctx, t, g, cell, fill, label) {
   const [x, y] = center(g, cell);
   const [px, py] = toPixel(t, x, y);
-  const r = Math.max(5, 0.45 * g.cell_size * t.k);
+  const r = Math.min(12, Math.max(5, 0.45 * g.cell_size * t.k));
   ctx.beginPath(); ctx.arc(px, py, r, 0, 2 * Math.PI);
   ctx.fillStyle = fill; ctx.fill(); ctx.lineWidth = 1.5; ctx.strokeStyle = "#000"; ctx.stroke();
   ctx.fillStyle = "#000"; ctx.font = "bold 11px sans-serif"; ctx.fillText(label, px + r + 2, py + 4);

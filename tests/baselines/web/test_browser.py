@@ -258,3 +258,42 @@ def test_page__monte_carlo_check_shows_progress_and_the_library_numbers(page, tm
             value, _ = values[f"sequential-penalty|{model}|monte-carlo|exactly|{j}"]
             assert value == rep.distribution[j]
     page.screenshot(path=tmp_path / "monte-carlo.png", full_page=True)
+
+
+@pytest.mark.parametrize(
+    "params", [{"grid": "hex", "rows": 13, "cols": 17}, {"rows": 8, "cols": 11, "cell_size": 2.5}]
+)
+def test_page__click_geometry_is_the_grid_of_uavthreat_env(page, params):
+    """The page's cell under a point and cell centres are those of ``Grid.locate``/``centers``."""
+    sc = make_scenario("random-areas", **params)
+    grid = sc.grid
+    rng = np.random.default_rng(0)
+    xmin, xmax, ymin, ymax = grid.extent
+    pts = np.column_stack(
+        [rng.uniform(xmin - 1, xmax + 1, 400), rng.uniform(ymin - 1, ymax + 1, 400)]
+    )
+    spec = grid.spec()
+    got = page.evaluate(
+        "([g, pts]) => pts.map(([x, y]) => window.app.geometry.locate(g, x, y))",
+        [spec, pts.tolist()],
+    )
+    np.testing.assert_array_equal(got, grid.locate(pts))
+    centers = page.evaluate(
+        "([g, n]) => Array.from({length: n}, (_, i) => window.app.geometry.center(g, i))",
+        [spec, grid.n_cells],
+    )
+    np.testing.assert_allclose(centers, grid.centers, atol=1e-12)
+    assert page.evaluate("(g) => window.app.geometry.extent(g)", spec) == pytest.approx(
+        list(grid.extent)
+    )
+    # and a click on a cell of the drawn map sets the origin there
+    before = planned(page)
+    page.fill("[data-testid=params]", " ".join(f"{k}={v}" for k, v in params.items()))
+    page.select_option("[data-testid=scenario]", "random-areas")
+    page.click("[data-testid=load]")
+    before = wait_replanned(page, before)
+    page.check("[data-testid=tool-origin]")
+    cell = grid.index(grid.rows // 2, grid.cols // 3)
+    click_cell(page, cell)
+    wait_replanned(page, before)
+    assert page.evaluate("window.app.mission.origin") == list(grid.row_col(cell))
