@@ -44,6 +44,7 @@ __all__ = [
     "scenario_from_source",
     "mission_scenario",
     "check_scenario_params",
+    "check_team",
     "safe_path",
     "require",
 ]

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.reference import REFERENCE_STRATEGIES, ReferencePolicy
+from baselines import ReferencePolicy
 from uavthreat_env.validation import check_choice, check_int, check_real, check_seed
 
 from .mission import MAX_UAVS, Mission, WebError, mission_scenario, safe_path
@@ -38,8 +38,9 @@ def load_model_policy(root: FilePath, model_path: object, seed: int | None):
         from baselines.train import SB3Policy, load_agent  # heavy (torch): only when asked
     except ImportError as exc:
         raise WebError(
-            f"flying an RL model needs the rl extra (stable-baselines3, torch): {exc}. "
-            "Install with pip install -e '.[rl]' or fly the reference policy."
+            f"cannot load RL models: importing load_agent and SB3Policy from baselines.train "
+            f"failed ({exc}). They need the rl extra (pip install -e '.[rl]'); or fly the "
+            "reference policy."
         ) from None
     model, config = load_agent(path)
     kwargs = dict(config.env_kwargs())
@@ -57,12 +58,7 @@ def _check_pilot(obj: object) -> dict[str, Any]:
     )
     out: dict[str, Any] = {"kind": kind}
     if kind == "reference":
-        out["strategy"] = check_choice(
-            "pilot strategy",
-            obj.get("strategy", "sequential-penalty"),
-            REFERENCE_STRATEGIES,
-            WebError,
-        )
+        out["strategy"] = obj.get("strategy", "sequential-penalty")  # ReferencePolicy checks it
         out["penalty"] = check_real(
             "pilot penalty", obj.get("penalty", 1.0), 0.0, 1e6, error=WebError
         )
@@ -87,7 +83,11 @@ def simulate(mission: Mission, request: dict[str, Any], root: FilePath) -> dict[
         "max_steps", request.get("max_steps", MAX_STEPS), 1, MAX_STEPS, error=WebError
     )
     pilot = _check_pilot(request.get("pilot"))
-    env_kw: dict[str, Any] = {"observation": "grid"}
+    if pilot["kind"] == "reference":
+        policy: Any = ReferencePolicy(pilot["strategy"], pilot["penalty"], pilot["c"])
+        env_kw: dict[str, Any] = {"observation": "grid"}  # the planner reads the belief map
+    else:  # the model's own evaluation settings (observation, rewards, time limit)
+        policy, env_kw = load_model_policy(root, pilot["model"], seed)
     if request.get("threat_speed") is not None:
         env_kw["threat_speed"] = check_real(
             "threat_speed", request["threat_speed"], 0.0, 1.0, error=WebError
@@ -96,11 +96,6 @@ def simulate(mission: Mission, request: dict[str, Any], root: FilePath) -> dict[
         env_kw["report_every"] = check_int(
             "report_every", request["report_every"], 1, 100_000, error=WebError
         )
-    if pilot["kind"] == "reference":
-        policy: Any = ReferencePolicy(pilot["strategy"], pilot["penalty"], pilot["c"])
-    else:
-        policy, model_kw = load_model_policy(root, pilot["model"], seed)
-        env_kw.update(model_kw)
     sc = mission_scenario(mission, root, n_uavs=m)
     t0 = time.perf_counter()
     env = uavthreat_env.parallel_env(scenario=sc, n_uavs=m, show_truth=True, **env_kw)

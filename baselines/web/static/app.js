@@ -151,7 +151,10 @@ function drawNumbers() {
   for (const [strategy, plan] of Object.entries(plans)) {
     if (plan.error) {
       const tr = document.createElement("tr");
-      tr.innerHTML = `<td class="label">${strategy}</td><td class="label" colspan="${2 * m + 3}">${plan.error}</td>`;
+      const name = document.createElement("td"), msg = document.createElement("td");
+      name.className = msg.className = "label";
+      name.textContent = strategy; msg.textContent = plan.error; msg.colSpan = 2 * m + 3;
+      tr.append(name, msg);
       body.append(tr);
       continue;
     }

@@ -294,7 +294,7 @@ def test_simulate__sensor_reports_and_moving_threats(client):
     ("extra", "status", "words"),
     [
         ({"pilot": {"kind": "oracle"}}, 400, "pilot kind"),
-        ({"pilot": {"kind": "reference", "strategy": "optimize"}}, 400, "pilot strategy"),
+        ({"pilot": {"kind": "reference", "strategy": "optimize"}}, 400, "strategy='optimize'"),
         ({"pilot": {"kind": "model", "model": "runs/none/model.zip"}}, 404, "model"),
         ({"pilot": {"kind": "model", "model": "../model.zip"}}, 403, ".."),
         ({"pilot": {"kind": "model", "model": None}}, 400, "path"),
