@@ -23,10 +23,13 @@ from uavthreat_env.validation import check_choice, check_int, check_real, check_
 
 from .mission import MAX_UAVS, Mission, WebError, mission_scenario, safe_path
 
-__all__ = ["simulate", "MAX_STEPS", "load_model_policy"]
+__all__ = ["simulate", "MAX_STEPS", "BELIEF_BUDGET", "load_model_policy"]
 
 #: Longest replay [steps]; longer episodes are cut (``summary.cut``).
 MAX_STEPS = 5000
+#: Most belief values sent per replay (frames x cells): with a report every step on a large
+#: map the full belief of every frame would be hundreds of MB; later changes are only flagged.
+BELIEF_BUDGET = 5_000_000
 
 
 def load_model_policy(root: FilePath, model_path: object, seed: int | None):
@@ -105,6 +108,7 @@ def simulate(mission: Mission, request: dict[str, Any], root: FilePath) -> dict[
     last_belief = None
     last_threats: list[int] | None = None
     last_plans: dict[int, list[int]] = {}
+    sent = [0]  # belief values sent so far
     names = env.possible_agents
 
     def record(report: bool) -> None:
@@ -121,7 +125,11 @@ def simulate(mission: Mission, request: dict[str, Any], root: FilePath) -> dict[
         }
         belief = np.asarray(sim.belief_p_kill_of(0), dtype=np.float64)
         if last_belief is None or not np.array_equal(belief, last_belief):
-            frame["belief"] = np.round(belief, 6).tolist()
+            sent[0] += belief.size
+            if sent[0] <= BELIEF_BUDGET:
+                frame["belief"] = np.round(belief, 6).tolist()
+            else:
+                frame["belief_changed"] = True
             last_belief = belief.copy()
         threats = _cells(sim.true_threats(0) > 0)
         if threats != last_threats:
@@ -166,6 +174,7 @@ def simulate(mission: Mission, request: dict[str, Any], root: FilePath) -> dict[
             "replans": len(replans),
             "events": len(sc.events),
             "cut": cut,
+            "belief_truncated": sent[0] > BELIEF_BUDGET,
             "ms": round(1000.0 * (time.perf_counter() - t0), 1),
         },
     }

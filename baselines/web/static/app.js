@@ -443,7 +443,8 @@ function showFrame(i) {
   const dead = f.neutralised.filter(Boolean).length;
   const last = rp.index === rp.frames.length - 1;
   $("frame").value = rp.index;
-  $("replay-info").textContent = `step ${f.t}/${rp.frames.length - 1}: ${flying} flying, ${arrived} arrived, ${dead} neutralised${f.report ? " - report: the map changed" : ""}${f.plans && rp.index > 0 ? " - replanned" : ""}${last ? " (end)" : ""}`;
+  const stale = f.belief_changed ? " (belief not sent: replay too large)" : "";
+  $("replay-info").textContent = `step ${f.t}/${rp.frames.length - 1}: ${flying} flying, ${arrived} arrived, ${dead} neutralised${f.report ? " - report: the map changed" + stale : ""}${f.plans && rp.index > 0 ? " - replanned" : ""}${last ? " (end)" : ""}`;
   view.title.textContent = `replay, step ${f.t}`;
   document.body.dataset.replayFrame = String(rp.index);
   document.body.dataset.replayEnd = String(last);

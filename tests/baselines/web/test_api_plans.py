@@ -282,6 +282,18 @@ def test_simulate__records_the_real_episode_of_the_reference_policy(client):
     assert frames[-1]["active"] == [False, False]
 
 
+def test_simulate__belief_beyond_the_budget_is_flagged_not_sent(client, monkeypatch):
+    import baselines.web.replay as replay
+
+    monkeypatch.setattr(replay, "BELIEF_BUDGET", 35 * 2)  # the tiny map's belief, twice
+    body = {"mission": mission_of("tiny"), "seed": 0, "report_every": 1}
+    out = client.post("/api/simulate", json=body).json()
+    frames = out["frames"]
+    assert sum("belief" in f for f in frames) == 2
+    assert sum("belief_changed" in f for f in frames) >= 1
+    assert out["summary"]["belief_truncated"] is True
+
+
 def test_simulate__sensor_reports_and_moving_threats(client):
     m = mission_of("tiny")
     body = {"mission": m, "n_uavs": 1, "seed": 0, "report_every": 2, "threat_speed": 0.5}
