@@ -12,7 +12,9 @@ both models):
   ``chromium``): the page's own measurement from the pointer event to the next animation
   frame after the plan and the table are drawn (``window.app.latency``).
 
-Run: ``python benchmarks/bench_web.py [--edits 20] [--sizes 30 100 300] [--no-browser]``.
+Run: ``python benchmarks/bench_web.py [--edits 20] [--sizes 30 100 300] [--no-browser]
+[--all-strategies 30 100]`` (the last adds API rows with all four strategies planned and
+evaluated side by side, the page's small multiples).
 """
 
 from __future__ import annotations
@@ -75,21 +77,26 @@ def paint(mission: dict, cell: int, radius: float = 2.0, value: float = 0.8) -> 
     mission["p_kill"] = p.ravel().tolist()
 
 
-def api_latency(url: str, n: int, edits: int, rng: np.random.Generator) -> list[float]:
+def api_latency(
+    url: str, n: int, edits: int, rng: np.random.Generator, team: dict = TEAM
+) -> list[float]:
     mission = mission_of(n)
-    out = post(url + "api/plan", {"mission": mission, "team": TEAM})  # warm-up (numba, caches)
+    out = post(url + "api/plan", {"mission": mission, "team": team})  # warm-up (numba, caches)
     times = []
     for _ in range(edits):
-        path = out["plans"]["sequential-penalty"]["paths"][0]
+        plan = next(p for p in out["plans"].values() if "paths" in p)
+        path = plan["paths"][0]
         cell = int(path[rng.integers(1, len(path) - 1)])
         t0 = time.perf_counter()
         paint(mission, cell)
-        out = post(url + "api/plan", {"mission": mission, "team": TEAM})
+        out = post(url + "api/plan", {"mission": mission, "team": team})
         times.append(1000.0 * (time.perf_counter() - t0))
     return times
 
 
-def browser_latency(url: str, n: int, edits: int, rng: np.random.Generator) -> list[float]:
+def browser_latency(
+    url: str, n: int, edits: int, rng: np.random.Generator, strategy: str = "sequential-penalty"
+) -> list[float]:
     from playwright.sync_api import sync_playwright
 
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -123,6 +130,9 @@ def browser_latency(url: str, n: int, edits: int, rng: np.random.Generator) -> l
         page.fill("#params", f"rows={n} cols={n} seed=0")
         page.click("#load")
         before = wait_after(before)
+        if strategy != "sequential-penalty":
+            page.select_option("#strategy", strategy)
+            before = wait_after(before)
         page.fill("#brush", "2")
         page.check("input[name=tool][value=paint]")
         start = len(page.evaluate("window.app.latency"))
@@ -150,6 +160,14 @@ def main() -> None:
     parser.add_argument("--edits", type=int, default=20)
     parser.add_argument("--sizes", type=int, nargs="+", default=[30, 100, 300])
     parser.add_argument("--no-browser", action="store_true")
+    parser.add_argument(
+        "--all-strategies",
+        type=int,
+        nargs="*",
+        default=[],
+        metavar="N",
+        help="also time the four strategies side by side (API) on these map sizes",
+    )
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     rows = []
@@ -160,6 +178,18 @@ def main() -> None:
             if not args.no_browser:
                 web = browser_latency(server.url, n, args.edits, rng)
                 rows.append((f"{n}x{n}", "browser: pointer event to redraw", web))
+            if n in args.all_strategies:
+                # the page's small multiples: three strategies drawn first, optimize after
+                first = {**TEAM, "strategy": ["same", "sequential-penalty", "disjoint"]}
+                times = api_latency(server.url, n, args.edits, rng, first)
+                rows.append((f"{n}x{n}", "API, side by side: same, sequential, disjoint", times))
+                slow = {**TEAM, "strategy": ["optimize"]}
+                times = api_latency(server.url, n, args.edits, rng, slow)
+                rows.append((f"{n}x{n}", "API, side by side: then optimize", times))
+                if not args.no_browser:
+                    times = browser_latency(server.url, n, args.edits, rng, "all")
+                    what = "browser, side by side: to the first redraw (optimize follows)"
+                    rows.append((f"{n}x{n}", what, times))
     print(f"edits per row: {args.edits}; team: {TEAM}")
     print("| map | measured | median [ms] | p90 [ms] | max [ms] |")
     print("|---|---|---|---|---|")

@@ -47,6 +47,14 @@ _MC_CELL_EPISODES = 20_000_000  # cells x episodes per simulator chunk: ~40 MB o
 
 
 def _strategies(strategy: object) -> tuple[str, ...]:
+    """One strategy, ``"all"``, or a list of strategies (the page asks for the slow
+    ``optimize`` after the others, so an edit is redrawn before the local search ends)."""
+    if isinstance(strategy, list):
+        if not strategy or len(set(map(repr, strategy))) != len(strategy):
+            raise WebError(f"strategy={strategy!r}: give a non-empty list without repeats.")
+        for s in strategy:
+            check_choice("strategy", s, STRATEGIES, error=WebError)
+        return tuple(strategy)
     check_choice("strategy", strategy, (*STRATEGIES, ALL), error=WebError)
     return tuple(STRATEGIES) if strategy == ALL else (str(strategy),)
 
@@ -89,7 +97,7 @@ def evaluate_exact(mission: Mission, paths: Sequence[object]) -> dict[str, Any]:
 
 
 def plan_strategies(mission: Mission, team: object) -> dict[str, Any]:
-    """Plan the team by the requested strategy (or all of them) and evaluate each exactly.
+    """Plan the team by the requested strategy (one, a list, or ``"all"``); evaluate each exactly.
 
     Returns ``{"team": settings, "plans": {strategy: {...}}}`` where each plan has ``paths``
     (flat cell ids, origin first), ``cost``, ``survival``, ``length`` per UAV, ``curves``

@@ -110,10 +110,13 @@ function drawPlans() {
     ctx.drawImage(app.mapLayer, 0, 0);
     const t = transform(app.mission.grid, view.canvas);
     const plan = app.plan && app.plan.plans[view.strategy];
+    view.title.textContent = view.strategy;
     view.div.querySelector(".err")?.remove();
     if (plan && plan.error) {
       const e = document.createElement("div"); e.className = "err"; e.textContent = plan.error;
       view.div.append(e);
+    } else if (!plan && app.plan) {
+      view.title.textContent = `${view.strategy} (planning…)`;
     } else if (plan) {
       const m = plan.paths.length;
       plan.paths.forEach((cells, j) => {
@@ -202,24 +205,37 @@ function edited() {
   replan();
 }
 
+// Side by side, the slow optimize (a local search on the exact evaluator) is asked for after
+// the other three are drawn, and skipped when a newer edit is waiting.
+const PHASES = [["same", "sequential-penalty", "disjoint"], ["optimize"]];
+
 async function replan() {
   if (app.inflight || app.pending === null) return;
   const started = app.pending;
   app.pending = null;
   app.inflight = true;
   const seq = ++app.seq;
+  const settings = team();
+  const phases = settings.strategy === "all" ? PHASES : [settings.strategy];
   try {
-    const res = await api("/api/plan", {mission: missionJSON(), team: team()});
-    app.plan = res;
-    if (app.mc && app.mcSeq < seq) app.mc = null;  // Monte Carlo of paths no longer shown
-    if (!app.replay) drawPlans();
-    drawNumbers();
-    const t = Object.values(res.plans).map((p) => p.ms).filter((x) => x !== undefined);
-    // measured at the next frame, once the drawing has been handed to the compositor
-    await new Promise((r) => requestAnimationFrame(r));
-    const ms = performance.now() - started;
-    app.latency.push(ms);
-    setStatus(`replanned in ${ms.toFixed(0)} ms (planner ${t.map((x) => x.toFixed(1)).join(", ")} ms)`);
+    for (let i = 0; i < phases.length; i++) {
+      const res = await api("/api/plan", {mission: missionJSON(), team: {...settings, strategy: phases[i]}});
+      if (i === 0) app.plan = res;
+      else Object.assign(app.plan.plans, res.plans);
+      if (app.mc && app.mcSeq < seq) app.mc = null;  // Monte Carlo of paths no longer shown
+      if (!app.replay) drawPlans();
+      drawNumbers();
+      const t = Object.values(app.plan.plans).map((p) => p.ms).filter((x) => x !== undefined);
+      if (i === 0) {
+        // measured at the next frame, once the drawing has been handed to the compositor
+        await new Promise((r) => requestAnimationFrame(r));
+        app.latency.push(performance.now() - started);
+      }
+      const ms = performance.now() - started;
+      const more = i + 1 < phases.length ? (app.pending === null ? ", optimizing…" : "") : "";
+      setStatus(`replanned in ${ms.toFixed(0)} ms (planner ${t.map((x) => x.toFixed(1)).join(", ")} ms)${more}`);
+      if (app.pending !== null) break;
+    }
   } catch (e) {
     setStatus(e.message, true);
   } finally {

@@ -84,6 +84,20 @@ def test_plan__all_strategies_side_by_side_and_refined_curves(client):
                 np.testing.assert_allclose(end, start, atol=1e-9)
 
 
+def test_plan__a_list_of_strategies_in_its_order(client):
+    m = mission_of("paper")
+    team = {"n_uavs": 2, "strategy": ["optimize", "same"]}
+    plans = client.post("/api/plan", json={"mission": m, "team": team}).json()["plans"]
+    assert list(plans) == ["optimize", "same"]
+    sc = make_scenario("paper")
+    for s in plans:
+        want = team_paths(sc.risk, sc.origin, sc.target, 2, s)
+        assert plans[s]["paths"] == [p.cells.tolist() for p in want]
+    for bad in ([], ["same", "same"], ["all"], ["same", 3]):
+        res = client.post("/api/plan", json={"mission": m, "team": {"strategy": bad}})
+        assert_refused(res, 400, "strategy")
+
+
 def test_plan__penalty_null_sweeps_and_hex_grids_plan(client):
     m = mission_of("random-areas", rows=15, cols=15, grid="hex", seed=2)
     res = client.post(
