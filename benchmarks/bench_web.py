@@ -179,13 +179,10 @@ def main() -> None:
                 web = browser_latency(server.url, n, args.edits, rng)
                 rows.append((f"{n}x{n}", "browser: pointer event to redraw", web))
             if n in args.all_strategies:
-                # the page's small multiples: three strategies drawn first, optimize after
-                first = {**TEAM, "strategy": ["same", "sequential-penalty", "disjoint"]}
-                times = api_latency(server.url, n, args.edits, rng, first)
-                rows.append((f"{n}x{n}", "API, side by side: same, sequential, disjoint", times))
-                slow = {**TEAM, "strategy": ["optimize"]}
-                times = api_latency(server.url, n, args.edits, rng, slow)
-                rows.append((f"{n}x{n}", "API, side by side: then optimize", times))
+                # the page's small multiples: the fast strategies are drawn first, then the others
+                for phase in (["same", "sequential-penalty"], ["disjoint"], ["optimize"]):
+                    times = api_latency(server.url, n, args.edits, rng, {**TEAM, "strategy": phase})
+                    rows.append((f"{n}x{n}", f"API, side by side: {' + '.join(phase)}", times))
                 if not args.no_browser:
                     times = browser_latency(server.url, n, args.edits, rng, "all")
                     what = "browser, side by side: to the first redraw (optimize follows)"

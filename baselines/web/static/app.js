@@ -205,9 +205,10 @@ function edited() {
   replan();
 }
 
-// Side by side, the slow optimize (a local search on the exact evaluator) is asked for after
-// the other three are drawn, and skipped when a newer edit is waiting.
-const PHASES = [["same", "sequential-penalty", "disjoint"], ["optimize"]];
+// Side by side, the slower strategies (disjoint: a min-cost flow; optimize: a local search on
+// the exact evaluator) are asked for after the fast ones are drawn, and skipped when a newer
+// edit is waiting.
+const PHASES = [["same", "sequential-penalty"], ["disjoint"], ["optimize"]];
 
 async function replan() {
   if (app.inflight || app.pending === null) return;
@@ -232,7 +233,7 @@ async function replan() {
         app.latency.push(performance.now() - started);
       }
       const ms = performance.now() - started;
-      const more = i + 1 < phases.length ? (app.pending === null ? ", optimizing…" : "") : "";
+      const more = i + 1 < phases.length && app.pending === null ? `, planning ${phases[i + 1].join(", ")}…` : "";
       setStatus(`replanned in ${ms.toFixed(0)} ms (planner ${t.map((x) => x.toFixed(1)).join(", ")} ms)${more}`);
       if (app.pending !== null) break;
     }
