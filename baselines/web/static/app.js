@@ -218,9 +218,11 @@ async function replan() {
   const seq = ++app.seq;
   const settings = team();
   const phases = settings.strategy === "all" ? PHASES : [settings.strategy];
+  const missionId = app.missionId;
   try {
     for (let i = 0; i < phases.length; i++) {
       const res = await api("/api/plan", {mission: missionJSON(), team: {...settings, strategy: phases[i]}});
+      if (missionId !== app.missionId) break;  // another map was loaded meanwhile: replan it
       if (i === 0) app.plan = res;
       else Object.assign(app.plan.plans, res.plans);
       if (app.mc && app.mcSeq < seq) app.mc = null;  // Monte Carlo of paths no longer shown
@@ -338,6 +340,7 @@ async function fuseReadings() {
 // ---------------------------------------------------------------------------- missions
 function setMission(data) {
   const m = data.mission;
+  app.missionId = (app.missionId || 0) + 1;
   app.mission = {...m, p_kill: Float64Array.from(m.p_kill)};
   $("model").value = m.model;
   if (data.n_uavs) $("n_uavs").value = Math.min(8, data.n_uavs);
