@@ -22,6 +22,7 @@ event loop keeps answering while a plan or replay is computed.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -69,7 +70,7 @@ from .planning import (
 from .replay import MAX_STEPS, simulate
 from .report import export_html, package_version
 
-__all__ = ["create_app", "STATIC_DIR", "MAX_BODY"]
+__all__ = ["create_app", "STATIC_DIR", "MAX_BODY", "SafeJSONResponse"]
 
 STATIC_DIR = FilePath(__file__).with_name("static")
 #: Largest request body [bytes]: a 500x500 mission is about 5 MB of JSON.
@@ -100,6 +101,27 @@ async def _json(request: Request) -> dict[str, Any]:
     return data
 
 
+def _finite(value: Any) -> Any:
+    """``value`` with NaN and infinities replaced by ``None`` (JSON has no such numbers)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+class SafeJSONResponse(JSONResponse):
+    """JSON with non-finite numbers as ``null`` (e.g. the exposure of a UAV killed for sure)."""
+
+    def render(self, content: Any) -> bytes:
+        try:
+            return super().render(content)
+        except ValueError:  # only then pay for the walk over the content
+            return super().render(_finite(content))
+
+
 def _error(exc: Exception) -> JSONResponse:
     status = exc.status if isinstance(exc, WebError) else 400
     return JSONResponse({"error": str(exc)}, status_code=status)
@@ -116,7 +138,7 @@ def _endpoint(work: Callable[..., Any], *, raw: bool = False):
             return _error(exc if isinstance(exc, ValueError) else WebError(str(exc), 400))
         if isinstance(result, Response):
             return result
-        return JSONResponse(result)
+        return SafeJSONResponse(result)
 
     return endpoint
 

@@ -308,6 +308,20 @@ def test_simulate__belief_beyond_the_budget_is_flagged_not_sent(client, monkeypa
     assert out["summary"]["belief_truncated"] is True
 
 
+def test_a_certain_kill_at_the_origin_is_answered_not_a_500(client):
+    m = mission_of("tiny")
+    m["p_kill"][0] = 1.0  # the origin (0, 0): every UAV dies at reset
+    res = client.post("/api/simulate", json={"mission": m, "n_uavs": 2})
+    assert res.status_code == 200, res.text
+    frames = res.json()["frames"]
+    assert frames[0]["exposure"] == [None, None]  # -log(0), not a JSON number
+    assert frames[-1]["neutralised"] == [True, True]
+    plan = client.post("/api/plan", json={"mission": m, "team": {"n_uavs": 2}}).json()
+    exact = plan["plans"]["sequential-penalty"]["exact"]["latent"]
+    assert exact["distribution"] == [1.0, 0.0, 0.0]
+    assert client.post("/api/export", json={"mission": m}).status_code == 200
+
+
 def test_simulate__sensor_reports_and_moving_threats(client):
     m = mission_of("tiny")
     body = {"mission": m, "n_uavs": 1, "seed": 0, "report_every": 2, "threat_speed": 0.5}
