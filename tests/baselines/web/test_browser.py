@@ -210,6 +210,16 @@ def test_page__save_and_reload_a_painted_map(page, live_root, tmp_path):
         np.array(page.evaluate("Array.from(window.app.mission.p_kill)")), painted
     )
     page.screenshot(path=tmp_path / "reloaded.png")
+    # the same file uploaded from the user's disk, and downloaded back
+    before = planned(page)
+    page.set_input_files("[data-testid=upload]", str(live_root / "maps" / "browser.npz"))
+    wait_replanned(page, before)
+    np.testing.assert_array_equal(
+        np.array(page.evaluate("Array.from(window.app.mission.p_kill)")), painted
+    )
+    with page.expect_download() as info:
+        page.click("[data-testid=download]")
+    np.testing.assert_array_equal(load_scenario(info.value.path()).risk.p_kill, painted)
     with page.expect_download() as info:
         page.click("[data-testid=export]")
     html = Path(info.value.path()).read_text()
