@@ -9,13 +9,13 @@ VENV_RAY  := .venv-ray
 PY_RAY    := $(VENV_RAY)/bin/python
 STAMP_RAY := $(VENV_RAY)/.installed-stamp
 
-.PHONY: install install-ray test test-main test-ray demo lint bench bench-sweep clean
+.PHONY: install install-ray browser test test-main test-ray demo lint bench bench-sweep clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[dev,rl]"
+	$(PY) -m pip install --quiet --disable-pip-version-check -c constraints.txt -e ".[dev,rl,web]"
 	touch $(STAMP)
 
 $(STAMP_RAY): pyproject.toml constraints.txt
@@ -25,10 +25,17 @@ $(STAMP_RAY): pyproject.toml constraints.txt
 
 install-ray: $(STAMP_RAY)
 
+# The web page's browser tests drive the system's Chromium (Playwright cannot download its own
+# browser here): Debian's package, installed once with apt when it is missing.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  SUDO=""; [ "$$(id -u)" -eq 0 ] || SUDO="sudo"; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium; }
+
 test: test-main test-ray
 
 # The main suite in .venv (no Ray there: tests/ray is left out).
-test-main: $(STAMP)
+test-main: $(STAMP) browser
 	$(PY) -m pytest -q --ignore=tests/ray
 
 # Ray sweeps and RLlib, then the environment and evaluation tests again under RLlib's gymnasium.

@@ -29,6 +29,7 @@ COMMANDS: list[str] = [
     "baselines.commands.train",
     "baselines.commands.evaluate",
     "baselines.commands.benchmark_rl",
+    "baselines.commands.serve",
 ]
 
 

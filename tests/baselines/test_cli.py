@@ -274,6 +274,7 @@ def test_cli__one_command_module_each_apart_from_the_library():
         "train",
         "evaluate",
         "benchmark_rl",
+        "serve",
     ]
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
@@ -285,10 +286,9 @@ def test_cli__one_command_module_each_apart_from_the_library():
         "train",
         "evaluate",
         "benchmark-rl",
+        "serve",
     ]
     for name in cli.COMMANDS:
-        if name == "baselines.train":  # the training command keeps its module for now
-            continue
         assert name.startswith("baselines.commands."), name
         module = importlib.import_module(name)
         assert callable(module.add_parser) and callable(module.run)
