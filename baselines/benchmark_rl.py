@@ -22,6 +22,7 @@ import numpy as np
 from uavthreat_env.evaluation import MissionReport
 
 from .figures import plot_benchmark_rl
+from .model_eval import check_model_config
 
 __all__ = ["benchmark", "evaluate_batches", "figure", "DEFAULT_EVAL_SEEDS"]
 
@@ -140,6 +141,8 @@ def benchmark(
     """
     from .train import RandomPolicy, SB3Policy, load_agent, reference_policy
 
+    for d in model_dirs:
+        check_model_config(d)  # a config.json without its mission is refused, naming the key
     agents = [load_agent(d) for d in model_dirs]
     names = names or [f"{c.algo} ({d})" for d, (_, c) in zip(model_dirs, agents, strict=True)]
     for (_, c), d in zip(agents, model_dirs, strict=True):

@@ -5,10 +5,13 @@ one subparser) and ``run(args) -> int`` (the exit code). :data:`COMMANDS` lists 
 by import name; adding a command is one line there. Modules are imported when the parser is
 built, so a command module should import heavy dependencies (torch, ...) inside ``run``.
 
-User errors never end in a traceback: argparse reports bad options, and a ``ValueError``
-raised by a command (bad scenario, bad number, no path, a corrupt file) is printed as
-``uavthreat: error: ...`` with exit code 2. An ``OSError`` (cannot write the output) exits
-with code 1.
+User errors never end in a traceback. Each is ONE line on stderr, ``uavthreat: error: ...``,
+and exit code 2: a bad option (argparse, see :class:`CommandLineParser`), or a ``ValueError``
+raised by a command (bad scenario, bad number, no path, a corrupt or undecodable file, a
+config nested too deeply). The commands turn bad input into a ``ValueError`` where they read
+it (:mod:`baselines.cli_common`, :mod:`baselines.sweep.config`, ...); other exceptions
+(``TypeError``, ``RecursionError``, ...) are bugs and keep their traceback. An ``OSError``
+while writing the outputs (disk full, ...) is one line and exit code 1.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import typing
 from collections.abc import Sequence
 
-__all__ = ["COMMANDS", "build_parser", "main"]
+__all__ = ["COMMANDS", "CommandLineParser", "build_parser", "error_line", "main"]
 
 #: Subcommand modules, in the order ``uavthreat --help`` lists them.
 COMMANDS: list[str] = [
@@ -41,8 +45,27 @@ def _version() -> str:
         return "unknown"
 
 
+def error_line(message: object) -> str:
+    """``uavthreat: error: MESSAGE`` on one line (newlines and runs of blanks collapsed)."""
+    return "uavthreat: error: " + " ".join(str(message).split())
+
+
+class CommandLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line, ``uavthreat: error: <command>: ...``.
+
+    argparse prints the usage and then the message; the usage of a command with many options
+    spans lines, so it is replaced by a pointer to ``--help``.
+    """
+
+    def error(self, message: str) -> typing.NoReturn:
+        command = self.prog.removeprefix("uavthreat").strip()
+        where = f"{command}: " if command else ""
+        hint = f" (see {self.prog} --help)"
+        self.exit(2, error_line(f"{where}{message}") + hint + "\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = CommandLineParser(
         prog="uavthreat",
         description="Minimum-risk UAV path planning on threat probability maps.",
     )
@@ -66,19 +89,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     run = getattr(args, "_run", None)
     if run is None:
-        parser.print_usage(sys.stderr)
         print(
-            "uavthreat: error: give a command, e.g. 'uavthreat demo' (see uavthreat --help)",
+            error_line("give a command, e.g. 'uavthreat demo' (see uavthreat --help)"),
             file=sys.stderr,
         )
         return 2
     try:
         return int(run(args) or 0)
-    except ValueError as exc:
-        print(f"uavthreat: error: {exc}", file=sys.stderr)
+    except ValueError as exc:  # bad input, refused where it was read
+        print(error_line(exc), file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"uavthreat: error: {exc}", file=sys.stderr)
+        print(error_line(exc), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("uavthreat: interrupted", file=sys.stderr)

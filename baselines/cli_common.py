@@ -10,21 +10,30 @@ from __future__ import annotations
 
 import argparse
 import csv
+import inspect
 import io
 import json
 import math
 import os
+import reprlib
+import types
+import typing
 from collections.abc import Iterable, Mapping
 from pathlib import Path as FilePath
+from typing import Any
 
 from uavthreat_env.atomic import write_text_atomic
 from uavthreat_env.scenario import Scenario
-from uavthreat_env.scenarios import make_scenario, scenario_names
+from uavthreat_env.scenarios import BUILTIN_SCENARIOS, make_scenario, scenario_names
+from uavthreat_env.validation import is_int
 
 __all__ = [
     "add_scenario_arguments",
     "add_set_argument",
     "scenario_from_args",
+    "build_scenario",
+    "check_scenario_params",
+    "short_repr",
     "parse_set",
     "non_negative_float",
     "positive_float",
@@ -67,7 +76,7 @@ def positive_int(text: str) -> int:
     """argparse type: an int >= 1."""
     try:
         value = int(text)
-    except ValueError:
+    except ValueError:  # also "1e3", "2.5"; int() refuses digits beyond sys.int_info too
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} is not >= 1")
@@ -83,11 +92,20 @@ def parse_set(text: str) -> tuple[str, object]:
     key, sep, raw = text.partition("=")
     key = key.strip().replace("-", "_")
     if not sep or not key.isidentifier():
-        raise argparse.ArgumentTypeError(f"{text!r} is not KEY=VALUE (e.g. rows=50 or grid=hex)")
+        raise argparse.ArgumentTypeError(
+            f"{short_repr(text, 40)} is not KEY=VALUE (e.g. rows=50 or grid=hex)"
+        )
     try:
         value: object = json.loads(raw)
     except json.JSONDecodeError:
         value = raw
+    except RecursionError:
+        raise argparse.ArgumentTypeError(
+            f"{short_repr(text, 40)}: the value is nested too deeply: give a number, a word or a "
+            "short list"
+        ) from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise argparse.ArgumentTypeError(f"{short_repr(text, 40)}: {exc}") from None
     return key, value
 
 
@@ -128,6 +146,87 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         raise ValueError(
             f"--scenario {name!r} is a file but not a .npz scenario file: give a FILE.npz or a name."
         )
+    return build_scenario(name, params)
+
+
+def short_repr(value: object, limit: int = 80) -> str:
+    """``repr(value)`` cut to about ``limit`` characters, for error messages about user input."""
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = limit
+    r.maxlevel, r.maxlist, r.maxdict, r.maxtuple = 3, 6, 6, 6
+    text = r.repr(value)
+    return text if len(text) <= limit + 20 else text[:limit] + "...'"
+
+
+def _conforms(value: object, hint: Any) -> bool:
+    """Whether a JSON value fits a factory's annotation (int, float, str, bool, tuples, unions)."""
+    if hint is Any or hint is inspect.Parameter.empty:
+        return True
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return is_int(value)
+    if hint is float:
+        return (is_int(value) or isinstance(value, float)) and math.isfinite(value)
+    if hint is str:
+        return isinstance(value, str)
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_conforms(value, arm) for arm in typing.get_args(hint))
+    if origin is tuple:
+        arms = typing.get_args(hint)
+        if not isinstance(value, (list, tuple)):
+            return False
+        if len(arms) == 2 and arms[1] is Ellipsis:
+            return all(_conforms(v, arms[0]) for v in value)
+        return len(value) == len(arms) and all(
+            _conforms(v, a) for v, a in zip(value, arms, strict=True)
+        )
+    return True  # an annotation this check does not know: the factory decides
+
+
+def _hint_words(hint: Any) -> str:
+    words = {int: "an int", float: "a finite number", str: "a string", bool: "true or false"}
+    if hint in words:
+        return words[hint]
+    if hint is type(None):
+        return "null"
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_hint_words(a) for a in typing.get_args(hint))
+    if origin is tuple:
+        arms = typing.get_args(hint)
+        if arms and all(a is int for a in arms):
+            return f"a list of {len(arms)} ints such as {[3, 4, 5, 6][: len(arms)]}"
+    return str(hint)
+
+
+def check_scenario_params(name: str, params: Mapping[str, object], what: str = "--set") -> None:
+    """Refuse parameters of a built-in scenario whose type does not fit its factory's signature.
+
+    The factories check ranges (``rows >= 1``, a probability in ``(0, 1]``, ...); this check
+    turns a value of the wrong kind (``origin=5`` for a ``(row, col)`` pair, ``walls=3`` for a
+    flag, ``p_max=NaN``) into a ``ValueError`` naming the parameter, before the factory sees it.
+    Scenarios registered by users and ``.npz`` files are not checked here.
+    """
+    factory = BUILTIN_SCENARIOS.get(name)
+    if factory is None:
+        return
+    hints = typing.get_type_hints(factory)
+    for key, value in params.items():
+        hint = hints.get(key, Any)
+        if not _conforms(value, hint):
+            raise ValueError(
+                f"{what} {key}={short_repr(value)}: scenario {name!r} takes {key} as "
+                f"{_hint_words(hint)}."
+            )
+
+
+def build_scenario(name: str, params: Mapping[str, object], what: str = "--set") -> Scenario:
+    """:func:`~uavthreat_env.scenarios.make_scenario` after :func:`check_scenario_params`."""
+    check_scenario_params(name, params, what)
     return make_scenario(name, **params)
 
 
@@ -137,7 +236,13 @@ def prepare_out_dir(out: str | os.PathLike) -> FilePath:
     path = FilePath(out)
     if path.exists() and not path.is_dir():
         raise ValueError(f"--out {os.fspath(out)!r} is a file: give a directory for the outputs.")
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent is a file, no permission, a name too long, ...
+        raise ValueError(
+            f"--out {os.fspath(out)!r} cannot be created ({exc.strerror or exc}): give a "
+            "directory that can be written."
+        ) from None
     return path
 
 

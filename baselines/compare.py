@@ -52,13 +52,15 @@ def compare_strategies(
     c: float = DEFAULT_C,
     strategies: tuple[str, ...] | list[str] = STRATEGIES,
     progress: bool | None = None,
+    chunk_size: int | None = None,
 ) -> list[StrategyResult]:
     """Plan and evaluate every strategy on ``scenario``; ``episodes = 0`` skips Monte Carlo.
 
     A strategy that has no paths (``disjoint`` with too few disjoint routes) is kept with
     its ``error`` message instead of failing the comparison. Monte Carlo of every strategy
-    uses the same ``seed``. On a map that changes during the flight the exact figure is
-    omitted (see the module docstring).
+    uses the same ``seed`` (and ``chunk_size``, the episodes simulated together; default:
+    the one of :func:`uavthreat_env.evaluation.monte_carlo`). On a map that changes during
+    the flight the exact figure is omitted (see the module docstring).
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r} is not a Scenario.")
@@ -68,6 +70,8 @@ def compare_strategies(
     episodes = check_int(
         "episodes", episodes, lo=0, hint="give an int >= 0 (0 = exact evaluation only)"
     )
+    if chunk_size is not None:
+        check_int("chunk_size", chunk_size, lo=1, hint="give the Monte Carlo episodes per batch")
     return [
         evaluate_strategy(
             scenario,
@@ -77,6 +81,7 @@ def compare_strategies(
             c=c,
             episodes=episodes,
             seed=seed,
+            chunk_size=chunk_size,
             progress=progress,
         )
         for strategy in strategies

@@ -10,11 +10,76 @@ through :func:`uavthreat_env.evaluation.evaluate_policy` on the same episode see
 
 from __future__ import annotations
 
+import json
+import os
+from pathlib import Path as FilePath
 from typing import Any
 
 from uavthreat_env.evaluation import MissionReport
+from uavthreat_env.validation import is_int
 
-__all__ = ["report_summary", "evaluate_model"]
+from .cli_common import check_scenario_params, short_repr
+
+__all__ = ["MISSION_KEYS", "check_model_config", "report_summary", "evaluate_model"]
+
+#: Keys of a training run's ``config.json`` that define the mission and the model; a config
+#: without one of them is refused rather than evaluated on a default mission.
+MISSION_KEYS = ("algo", "scenario", "scenario_kwargs", "n_uavs", "observation")
+#: The files ``uavthreat train`` writes into a run directory.
+MODEL_FILE = "model.zip"
+CONFIG_FILE = "config.json"
+
+
+def check_model_config(model_path: str | os.PathLike) -> dict[str, Any]:
+    """Read the ``config.json`` next to ``model_path`` and check it names the whole mission.
+
+    Raises ``ValueError`` naming the file for a config that is missing, not UTF-8, not JSON,
+    not a mapping, or lacks one of :data:`MISSION_KEYS` (the loader would otherwise fill it
+    with a default, e.g. evaluate on ``paper`` a model trained elsewhere). Returns the mapping.
+    """
+    path = FilePath(model_path)
+    if path.is_dir():
+        path = path / MODEL_FILE
+    cfg = path.parent / CONFIG_FILE
+    if not path.is_file() or not cfg.is_file():
+        return {}  # the loader names the missing file
+    try:
+        data = json.loads(cfg.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{os.fspath(cfg)!r} is not UTF-8 text ({exc.reason} at byte {exc.start})."
+        ) from None
+    except RecursionError:
+        raise ValueError(
+            f"{os.fspath(cfg)!r} is nested too deeply to be a training config."
+        ) from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{os.fspath(cfg)!r} is not valid JSON: {exc}.") from None
+    if not isinstance(data, dict):
+        raise ValueError(
+            f"{os.fspath(cfg)!r} holds a {type(data).__name__}, not the mapping that "
+            "'uavthreat train' writes."
+        )
+    missing = [k for k in MISSION_KEYS if k not in data]
+    if missing:
+        raise ValueError(
+            f"{os.fspath(cfg)!r} has no key(s) {missing}: it does not say which mission the "
+            "model was trained on; give the config.json that 'uavthreat train' wrote."
+        )
+    kinds = {"algo": str, "scenario": str, "scenario_kwargs": dict, "observation": str}
+    for key, kind in kinds.items():
+        if not isinstance(data[key], kind):
+            raise ValueError(
+                f"{os.fspath(cfg)!r} has {key}={short_repr(data[key])}: give a {kind.__name__}."
+            )
+    if not is_int(data["n_uavs"]) or data["n_uavs"] < 1:
+        raise ValueError(
+            f"{os.fspath(cfg)!r} has n_uavs={short_repr(data['n_uavs'])}: give an int >= 1."
+        )
+    check_scenario_params(
+        data["scenario"], data["scenario_kwargs"], what=f"{os.fspath(cfg)!r} scenario_kwargs"
+    )
+    return data
 
 
 def report_summary(report: MissionReport) -> dict[str, Any]:
@@ -39,6 +104,7 @@ def evaluate_model(
     deterministic: bool = True,
 ) -> dict[str, MissionReport]:
     """Reports of the model, the reference and the random policy on the model's mission."""
+    check_model_config(model_path)
     from .train import RandomPolicy, SB3Policy, evaluate_agent, load_agent, reference_policy
 
     model, config = load_agent(model_path)

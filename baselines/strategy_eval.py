@@ -25,7 +25,6 @@ import numpy as np
 from planners.path import NoPathError, Path
 from planners.strategies import STRATEGIES, team_paths
 from uavthreat_env.evaluation import (
-    DEFAULT_CHUNK,
     EvaluationError,
     MissionReport,
     exact_report,
@@ -101,7 +100,7 @@ def evaluate_strategy(
     penalty: float | None = None,
     episodes: int = 0,
     seed: int | None = 0,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int | None = None,
     progress: bool | None = False,
 ) -> StrategyResult:
     """Plan ``strategy`` for ``n_uavs`` UAVs on ``scenario`` and evaluate it (§7, §9).
@@ -122,8 +121,9 @@ def evaluate_strategy(
         Monte Carlo episodes (0: no Monte Carlo).
     seed : int, optional
         Monte Carlo seed.
-    chunk_size : int
-        Monte Carlo episodes per batch.
+    chunk_size : int, optional
+        Monte Carlo episodes simulated together (memory grows with it); default: the one of
+        :func:`uavthreat_env.evaluation.monte_carlo`.
     progress : bool, optional
         Monte Carlo progress bar (None: when the output is a terminal).
 
@@ -140,6 +140,10 @@ def evaluate_strategy(
     episodes = check_int(
         "episodes", episodes, lo=0, hint="give an int >= 0 (0 = exact evaluation only)"
     )
+    if chunk_size is not None:
+        chunk_size = check_int(
+            "chunk_size", chunk_size, lo=1, hint="give the Monte Carlo episodes per batch, >= 1"
+        )
     # n_uavs, k, c and penalty are checked by team_paths, which names them
     t0 = time.perf_counter()
     try:
@@ -166,7 +170,6 @@ def evaluate_strategy(
             note = f"exact skipped: {exc}"
     mc = None
     if episodes > 0:
-        mc = monte_carlo(
-            scenario, paths, episodes, seed=seed, chunk_size=chunk_size, progress=progress
-        )
+        chunk = {} if chunk_size is None else {"chunk_size": chunk_size}
+        mc = monte_carlo(scenario, paths, episodes, seed=seed, progress=progress, **chunk)
     return StrategyResult(strategy, paths, exact, mc, plan_seconds, note=note)

@@ -81,6 +81,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--mc-seed", type=int, default=None, help="Monte Carlo seed (default: --seed, else 0)"
     )
     p.add_argument(
+        "--chunk-size",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="Monte Carlo episodes simulated together: memory grows with N (default: "
+        "uavthreat_env.evaluation.monte_carlo's)",
+    )
+    p.add_argument(
         "--out",
         default="runs/compare",
         metavar="DIR",
@@ -113,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         c=args.c,
         strategies=args.strategies,
         progress=False if args.no_progress else None,
+        chunk_size=args.chunk_size,
     )
     meta = {
         "scenario": args.scenario,
@@ -123,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         "c": args.c,
         "episodes": args.episodes,
         "mc_seed": mc_seed,
+        "chunk_size": args.chunk_size,
         "interval": "wilson 95%",
     }
     files = write_outputs(out_dir, scenario, results, args.k, meta)

@@ -18,9 +18,7 @@ import argparse
 import json
 from typing import Any
 
-from uavthreat_env.scenarios import make_scenario
-
-from ..cli_common import add_set_argument, positive_int
+from ..cli_common import add_set_argument, build_scenario, positive_int
 from ..model_eval import evaluate_model, report_summary
 
 __all__ = ["add_parser", "run"]
@@ -57,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--seed {args.seed} is negative: give a seed >= 0.")
     if args.scenario_params and args.scenario is None:
         raise ValueError("--set needs --scenario: parameters apply to a named scenario.")
-    scenario = make_scenario(args.scenario, **dict(args.scenario_params)) if args.scenario else None
+    scenario = build_scenario(args.scenario, dict(args.scenario_params)) if args.scenario else None
     reports = evaluate_model(
         args.model, args.episodes, args.seed, scenario, deterministic=not args.stochastic
     )

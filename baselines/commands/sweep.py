@@ -48,6 +48,21 @@ Config (YAML, read with PyYAML from the ``ray`` extra; a ``.json`` file needs no
     c: 0.1                          # Eq. 7 per-move constant (default 0.1, as compare)
     seed: 0                         # base of every cell's Monte Carlo seed
     retries: 2                      # attempts after the first, per cell
+    chunk_size: 4096                # Monte Carlo episodes simulated together (or --chunk-size)
+
+A config that expands to no cells (every k larger than every n_uavs) is refused, as are bad
+keys and values, a file that is not UTF-8 or is nested too deeply, and scenario params that
+the scenario refuses (one map of each entry is built before the sweep starts). A corrupt
+record in ``cells.jsonl`` (not a JSON object with a ``cell_id``, or fields that do not match
+its cell) is refused with the line or cell to delete; only a torn last line, which a crash
+leaves, is dropped and recomputed.
+
+With ``--local --workers N`` a worker process that dies (killed, out of memory) does not end
+the sweep: the pool is rebuilt and the cells it was running are tried again (one at a time,
+so that the one that kills its worker is found and counted as a failed attempt); the workers
+end with the sweep's process, even when it is killed with SIGKILL. With Ray, ``--address
+HOST:PORT`` where nothing listens is refused at once, and a cluster that does not answer
+within ``--connect-timeout`` seconds (default 30) ends the command with an error.
 
 Examples::
 
@@ -68,8 +83,9 @@ import argparse
 import sys
 from dataclasses import replace
 
-from ..cli_common import markdown_table, positive_int
+from ..cli_common import markdown_table, positive_float, positive_int
 from ..sweep import FAILURES, load_config, run_sweep, table_rows
+from ..sweep.runners import DEFAULT_CONNECT_TIMEOUT
 
 __all__ = ["add_parser", "run"]
 
@@ -105,6 +121,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="attempts after the first per cell (default: config, else 2)",
     )
     p.add_argument(
+        "--chunk-size",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="Monte Carlo episodes simulated together, memory grows with N (default: config "
+        "key chunk_size, else the evaluation's); part of each cell's identity",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=positive_float,
+        default=DEFAULT_CONNECT_TIMEOUT,
+        metavar="SECONDS",
+        help=f"Ray: seconds to wait for the cluster to answer (default {DEFAULT_CONNECT_TIMEOUT:g})",
+    )
+    p.add_argument(
         "--out", default="runs/sweep", metavar="DIR", help="output directory (default runs/sweep)"
     )
     p.add_argument("--no-figure", action="store_true", help="do not draw sweep.png")
@@ -117,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
         if args.retries < 0:
             raise ValueError(f"--retries {args.retries} must be >= 0.")
         config = replace(config, retries=args.retries)
+    if args.chunk_size is not None:
+        config = replace(config, chunk_size=args.chunk_size)
     if args.address is not None and args.workers is not None:
         raise ValueError(
             "--workers sets the CPUs of a new local Ray instance; with --address the cluster "
@@ -134,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         progress=None if args.quiet else say,
         figure=not args.no_figure,
+        connect_timeout=args.connect_timeout,
     )
     rows = table_rows(result.cells, result.records)
     brief = [{k: v for k, v in r.items() if k not in ("cell_id", "mc_seed", "note")} for r in rows]

@@ -27,6 +27,8 @@ __all__ = [
     "build_cell_scenario",
     "derive_seed",
     "expand_cells",
+    "check_cell_scenarios",
+    "record_problem",
     "run_cell",
     "worker_name",
 ]
@@ -140,6 +142,70 @@ def build_cell_scenario(cell: SweepCell) -> Scenario:
     if cell.map_seed is not None:
         kwargs["seed"] = cell.map_seed
     return make_scenario(cell.scenario, **kwargs)
+
+
+def check_cell_scenarios(cells: list[SweepCell]) -> None:
+    """Build the first map of every scenario entry, so that bad params fail before the sweep.
+
+    A factory refusing a parameter value (``rows=-3``, an origin outside the grid) raises :class:`SweepConfigError` naming the scenario, instead of failing
+    every cell after its retries. One map per (name, params): the others differ by seed only.
+    """
+    seen = set()
+    for cell in cells:
+        if cell.scenario.endswith(".npz"):
+            continue  # a file takes no params; a missing or foreign file fails its cells
+        key = (cell.scenario, json.dumps(cell.spec()["params"], sort_keys=True))
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            build_cell_scenario(cell)
+        except ValueError as exc:
+            raise SweepConfigError(
+                f"the config's scenario {cell.map_label} cannot be built: {exc}"
+            ) from None
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _report_problem(rep: Any, k: str, what: str, intervals: bool) -> str:
+    if rep is None:
+        return ""
+    if not isinstance(rep, dict):
+        return f"{what} is not an object"
+    p = rep.get("p_at_least")
+    if not isinstance(p, dict) or not _number(p.get(k)):
+        return f"{what} has no p_at_least[{k!r}]"
+    if not all(_number(rep.get(f)) for f in ("p_all", "p_none")):
+        return f"{what} lacks p_all or p_none"
+    if intervals:
+        ci = rep.get("interval_95")
+        pair = ci.get(k) if isinstance(ci, dict) else None
+        if not (isinstance(pair, list) and len(pair) == 2 and all(map(_number, pair))):
+            return f"{what} has no interval_95[{k!r}]"
+    return ""
+
+
+def record_problem(rec: dict[str, Any], cell: SweepCell) -> str:
+    """Why the stored ``rec`` cannot be the finished record of ``cell`` ("" when it can).
+
+    The cell's spec must match field by field (a record edited by hand, or of another version),
+    and the result must have the shape :func:`run_cell` writes and the table reads.
+    """
+    spec = json.loads(json.dumps(cell.spec()))  # as stored: tuples became lists
+    wrong = [key for key, value in spec.items() if rec.get(key) != value]
+    if wrong:
+        return f"its {', '.join(wrong[:4])} differ from the cell's"
+    if rec.get("status") == "no-paths":
+        return "" if isinstance(rec.get("note"), str) else "no 'note' saying why it has no paths"
+    if not isinstance(rec.get("note", ""), str):
+        return "its 'note' is not text"
+    k = str(cell.k)
+    return _report_problem(rec.get("exact"), k, "'exact'", False) or _report_problem(
+        rec.get("monte_carlo"), k, "'monte_carlo'", True
+    )
 
 
 def run_cell(cell: SweepCell) -> dict[str, Any]:

@@ -16,13 +16,13 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from uavthreat_env.validation import check_choice, check_int
+from uavthreat_env.validation import check_choice, check_int, check_real
 
 from ..cli_common import prepare_out_dir, write_csv, write_json
 from ..figures import plot_sweep
-from .cells import SweepCell, expand_cells, run_cell
-from .config import SweepConfig
-from .records import append_record, read_records
+from .cells import SweepCell, check_cell_scenarios, expand_cells, record_problem, run_cell
+from .config import SweepConfig, SweepConfigError
+from .records import SweepRecordError, append_record, read_records
 
 __all__ = [
     "DONE_STATUSES",
@@ -30,8 +30,11 @@ __all__ = [
     "FIGURE",
     "RECORDS",
     "TABLE",
+    "DEFAULT_CONNECT_TIMEOUT",
     "SweepResult",
+    "WorkerDiedError",
     "describe_cell",
+    "exit_with_parent",
     "failure_record",
     "record_summary",
     "run_sweep",
@@ -42,6 +45,8 @@ RECORDS = "cells.jsonl"
 TABLE = "sweep.csv"
 FIGURE = "sweep.png"
 FAILURES = "failures.json"
+#: Seconds to wait for the Ray cluster at ``address`` before giving up (``--connect-timeout``).
+DEFAULT_CONNECT_TIMEOUT = 30.0
 #: Statuses of finished cells (a cell without paths is a result, not a failure).
 DONE_STATUSES = ("ok", "no-paths")
 
@@ -80,6 +85,10 @@ def failure_record(cell: SweepCell, exc: BaseException, attempts: int) -> dict[s
     }
 
 
+class WorkerDiedError(RuntimeError):
+    """The process evaluating a cell died (killed, out of memory, ``os._exit``, a crash)."""
+
+
 def _run_local(cells, task, retries, workers, on_done, on_fail) -> None:
     if workers <= 1:
         for cell in cells:
@@ -93,34 +102,165 @@ def _run_local(cells, task, retries, workers, on_done, on_fail) -> None:
                     on_done(cell, rec)
                     break
         return
+    _run_pool(cells, task, retries, workers, on_done, on_fail)
+
+
+def _run_pool(cells, task, retries, workers, on_done, on_fail) -> None:
+    """The cells on ``workers`` processes; a pool broken by a dying worker is rebuilt.
+
+    At most ``workers`` cells are in flight, so a cell lost with a broken pool was running.
+    When several were, the pool cannot tell which one killed its worker: they are run again
+    one at a time (without counting an attempt), and a cell that breaks the pool while alone
+    has its attempt counted, as for an exception.
+    """
     import multiprocessing
+    from collections import deque
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
     # spawn, not fork: a forked child would inherit the parent's threads (numba, tqdm) mid-state.
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(task, cell): (cell, 1) for cell in cells}
+    queue = deque((cell, 1) for cell in cells)  # (cell, attempt) not yet submitted
+    suspects: deque = deque()  # lost with a broken pool beside others: run alone
+    pending: dict = {}
+
+    def new_pool() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=exit_with_parent,
+            initargs=(os.getpid(),),
+        )
+
+    def retry_or_fail(cell, attempt, exc) -> None:
+        if attempt > retries:
+            on_fail(cell, exc, attempt)
+        else:
+            queue.appendleft((cell, attempt + 1))
+
+    pool = new_pool()
+    try:
+        while queue or suspects or pending:
+            if suspects:  # alone in the pool, until each suspect is cleared or convicted
+                if not pending:
+                    item = suspects.popleft()
+                    pending[pool.submit(task, item[0])] = item
+            else:
+                while queue and len(pending) < workers:
+                    item = queue.popleft()
+                    pending[pool.submit(task, item[0])] = item
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            lost = []
+            for fut in done:
+                cell, attempt = pending.pop(fut)
+                try:
+                    rec = fut.result()
+                except BrokenProcessPool:
+                    lost.append((cell, attempt))
+                except Exception as exc:
+                    retry_or_fail(cell, attempt, exc)
+                else:
+                    on_done(cell, rec)
+            if lost:
+                # every future of a broken pool fails: collect them all, then start a new pool
+                lost += list(pending.values())
+                pending.clear()
+                pool.shutdown(wait=True, cancel_futures=True)
+                pool = new_pool()
+                if len(lost) == 1:
+                    cell, attempt = lost[0]
+                    retry_or_fail(cell, attempt, WorkerDiedError(_DIED))
+                else:
+                    suspects.extend(lost)
+    except BaseException:
+        for fut in pending:
+            fut.cancel()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+_DIED = (
+    "the worker process evaluating the cell died (killed, out of memory, os._exit or a "
+    "crash in native code)"
+)
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """Pool initializer: end this worker when the sweep's process ends, even by ``kill -9``.
+
+    A pool worker blocks on its task pipe, whose other end it holds itself, so it would
+    never see the parent go. On Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` makes the kernel
+    kill it; elsewhere (and as a backstop) a daemon thread polls the parent's pid.
+    """
+    import signal
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux"):
         try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    cell, attempt = pending.pop(fut)
-                    try:
-                        rec = fut.result()
-                    except Exception as exc:
-                        if attempt > retries:
-                            on_fail(cell, exc, attempt)
-                        else:
-                            pending[pool.submit(task, cell)] = (cell, attempt + 1)
-                    else:
-                        on_done(cell, rec)
-        except BaseException:
-            for fut in pending:
-                fut.cancel()
-            raise
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # no libc prctl: the thread below does it
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
-def _run_ray(cells, task, retries, address, num_cpus, on_done, on_fail) -> None:
+def _probe_address(address: str, timeout: float) -> None:
+    """Refuse at once a ``HOST:PORT`` where nothing listens (``ray.init`` would wait minutes)."""
+    import socket
+
+    if address == "auto" or "://" in address:
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"--address {address!r} is not auto or HOST:PORT (e.g. 10.0.0.5:6379).")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(
+            f"cannot reach the Ray cluster at --address {address!r} ({exc.strerror or exc}): "
+            "start it there with 'ray start --head', or run the sweep with --local."
+        ) from None
+
+
+def _init_ray(ray, kwargs: dict[str, Any], timeout: float) -> None:
+    """``ray.init(**kwargs)``, giving up after ``timeout`` seconds with a clear error."""
+    import threading
+
+    outcome: list[BaseException | None] = []
+
+    def connect() -> None:
+        try:
+            ray.init(**kwargs)
+            outcome.append(None)
+        except BaseException as exc:  # handed to the caller's thread
+            outcome.append(exc)
+
+    thread = threading.Thread(target=connect, name="ray-init", daemon=True)
+    thread.start()
+    thread.join(timeout)
+    if not outcome:
+        where = kwargs.get("address", "a new local instance")
+        raise ValueError(
+            f"Ray did not connect to {where!r} within {timeout:g} s (--connect-timeout): "
+            "check the address and that the cluster is up, or raise --connect-timeout."
+        )
+    if outcome[0] is not None:
+        raise outcome[0]
+
+
+def _run_ray(cells, task, retries, address, num_cpus, on_done, on_fail, timeout) -> None:
     try:
         import ray
     except ImportError:
@@ -135,7 +275,9 @@ def _run_ray(cells, task, retries, address, num_cpus, on_done, on_fail) -> None:
             kwargs["address"] = address
         elif num_cpus is not None:
             kwargs["num_cpus"] = num_cpus
-        ray.init(**kwargs)
+        if address is not None:
+            _probe_address(address, timeout)
+        _init_ray(ray, kwargs, timeout)
         started = True
     try:
         # Ray retries a task whose worker died or that raised (retry_exceptions).
@@ -177,6 +319,7 @@ def run_sweep(
     task: Callable[[SweepCell], dict[str, Any]] | None = None,
     progress: Callable[[str], None] | None = None,
     figure: bool = True,
+    connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
 ) -> SweepResult:
     """Run every cell of ``config`` that ``out_dir/cells.jsonl`` does not hold yet.
 
@@ -197,6 +340,10 @@ def run_sweep(
         Called with one line of text per finished or failed cell.
     figure : bool
         Draw ``sweep.png``.
+    connect_timeout : float
+        Ray backend: seconds to wait for the cluster (or a new local instance) to answer
+        before a ``ValueError`` says it did not; ``HOST:PORT`` where nothing listens is
+        refused at once.
 
     Returns
     -------
@@ -208,20 +355,37 @@ def run_sweep(
         check_int("workers", workers, lo=1, hint="give None or an int >= 1")
     if backend == "local" and address is not None:
         raise ValueError(f"address={address!r} applies to the Ray backend only, not to 'local'.")
+    check_real(
+        "connect_timeout", connect_timeout, lo=0.0, hint="give the seconds to wait, a number > 0"
+    )
+    if connect_timeout <= 0:
+        raise ValueError(f"connect_timeout={connect_timeout!r} must be > 0 seconds.")
     task = task or run_cell
     t0 = time.perf_counter()
     out = prepare_out_dir(out_dir)
     records_path = out / RECORDS
     cells = expand_cells(config)
+    if not cells:
+        raise SweepConfigError(
+            "the config has no cells (every k exceeds every n_uavs): give some k <= n_uavs."
+        )
     stored = read_records(records_path)
     records: dict[str, dict[str, Any]] = {}
     todo = []
     for cell in cells:
         rec = stored.get(cell.cell_id)
         if rec is not None and rec.get("status") in DONE_STATUSES:
+            problem = record_problem(rec, cell)
+            if problem:
+                raise SweepRecordError(
+                    f"{records_path} holds a corrupt record of cell {cell.cell_id} ({problem}): "
+                    "delete that line to recompute the cell, or give another --out."
+                )
             records[cell.cell_id] = rec
         else:
             todo.append(cell)
+    if todo and task is run_cell:
+        check_cell_scenarios(todo)  # bad scenario params: one clear error, not failed cells
     reused = list(records)
     computed: list[str] = []
     failures: list[dict[str, Any]] = []
@@ -246,7 +410,16 @@ def run_sweep(
             if backend == "local":
                 _run_local(todo, task, config.retries, workers or 1, on_done, on_fail)
             else:
-                _run_ray(todo, task, config.retries, address, workers, on_done, on_fail)
+                _run_ray(
+                    todo,
+                    task,
+                    config.retries,
+                    address,
+                    workers,
+                    on_done,
+                    on_fail,
+                    connect_timeout,
+                )
     finally:
         # Even after an interrupt: the table and failures of what is known so far.
         known = [c for c in cells if c.cell_id in records]
