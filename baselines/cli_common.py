@@ -203,13 +203,14 @@ def _hint_words(hint: Any) -> str:
     return str(hint)
 
 
-def check_scenario_params(name: str, params: Mapping[str, object], what: str = "--set") -> None:
+def check_scenario_params(name: str, params: Mapping[str, object], prefix: str = "--set ") -> None:
     """Refuse parameters of a built-in scenario whose type does not fit its factory's signature.
 
     The factories check ranges (``rows >= 1``, a probability in ``(0, 1]``, ...); this check
     turns a value of the wrong kind (``origin=5`` for a ``(row, col)`` pair, ``walls=3`` for a
     flag, ``p_max=NaN``) into a ``ValueError`` naming the parameter, before the factory sees it.
-    Scenarios registered by users and ``.npz`` files are not checked here.
+    Scenarios registered by users and ``.npz`` files are not checked here. ``prefix`` starts
+    the name of a parameter in the message (``--set rows=...``, ``scenarios[0].params.rows=...``).
     """
     factory = BUILTIN_SCENARIOS.get(name)
     if factory is None:
@@ -219,14 +220,14 @@ def check_scenario_params(name: str, params: Mapping[str, object], what: str = "
         hint = hints.get(key, Any)
         if not _conforms(value, hint):
             raise ValueError(
-                f"{what} {key}={short_repr(value)}: scenario {name!r} takes {key} as "
+                f"{prefix}{key}={short_repr(value)}: scenario {name!r} takes {key} as "
                 f"{_hint_words(hint)}."
             )
 
 
-def build_scenario(name: str, params: Mapping[str, object], what: str = "--set") -> Scenario:
+def build_scenario(name: str, params: Mapping[str, object], prefix: str = "--set ") -> Scenario:
     """:func:`~uavthreat_env.scenarios.make_scenario` after :func:`check_scenario_params`."""
-    check_scenario_params(name, params, what)
+    check_scenario_params(name, params, prefix)
     return make_scenario(name, **params)
 
 

@@ -77,7 +77,7 @@ def check_model_config(model_path: str | os.PathLike) -> dict[str, Any]:
             f"{os.fspath(cfg)!r} has n_uavs={short_repr(data['n_uavs'])}: give an int >= 1."
         )
     check_scenario_params(
-        data["scenario"], data["scenario_kwargs"], what=f"{os.fspath(cfg)!r} scenario_kwargs"
+        data["scenario"], data["scenario_kwargs"], prefix=f"{os.fspath(cfg)!r} scenario_kwargs."
     )
     return data
 

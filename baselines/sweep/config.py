@@ -159,7 +159,7 @@ def _scenario_spec(k: int, entry: Any) -> ScenarioSpec:
             f"scenarios[{k}] is the file {name!r}: a file takes no seeds or params."
         )
     try:
-        check_scenario_params(name, params, what=f"scenarios[{k}].params:")
+        check_scenario_params(name, params, prefix=f"scenarios[{k}].params.")
     except ValueError as exc:
         raise SweepConfigError(str(exc)) from None
     return ScenarioSpec(name, seeds, tuple(sorted(params.items())))

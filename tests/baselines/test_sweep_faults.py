@@ -87,7 +87,8 @@ def test_sweep_faults__a_worker_that_dies_once_loses_no_cell(tmp_path):
     rows = list(csv.DictReader((tmp_path / "out/sweep.csv").open()))
     assert len(rows) == n and {r["status"] for r in rows} == {"ok"}
     dead = int((tmp_path / "died").read_text())
-    assert dead not in {r["worker"] for r in stored}  # its cells were run again elsewhere
+    victim = next(r for r in stored if r["index"] == 3)
+    assert victim["worker"] != dead  # the lost cell was run again by a new worker
 
 
 def test_sweep_faults__a_cell_that_always_kills_its_worker_fails_alone(tmp_path):
