@@ -140,6 +140,12 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """Build the scenario named by ``args.scenario`` with ``--set`` and ``--seed`` parameters."""
     params = dict(getattr(args, "scenario_params", []) or [])
     if getattr(args, "seed", None) is not None:
+        factory = BUILTIN_SCENARIOS.get(args.scenario)
+        if factory is not None and "seed" not in inspect.signature(factory).parameters:
+            raise ValueError(
+                f"--seed {args.seed}: scenario {args.scenario!r} takes no parameter(s) ['seed'] "
+                "(its map is fixed): drop --seed."
+            )
         params["seed"] = args.seed
     name = args.scenario
     if not name.endswith(".npz") and os.path.isfile(name):
@@ -235,15 +241,21 @@ def build_scenario(name: str, params: Mapping[str, object], prefix: str = "--set
 def prepare_out_dir(out: str | os.PathLike) -> FilePath:
     """Create the output directory (and parents); ``ValueError`` if ``out`` is a file."""
     path = FilePath(out)
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"--out {os.fspath(out)!r} is a file: give a directory for the outputs.")
     try:
+        if path.exists() and not path.is_dir():
+            raise ValueError(
+                f"--out {os.fspath(out)!r} is a file: give a directory for the outputs."
+            )
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # a parent is a file, no permission, a name too long, ...
         raise ValueError(
             f"--out {os.fspath(out)!r} cannot be created ({exc.strerror or exc}): give a "
             "directory that can be written."
         ) from None
+    except ValueError as exc:
+        if "--out" in str(exc):
+            raise
+        raise ValueError(f"--out {os.fspath(out)!r} is not a usable path: {exc}.") from None
     return path
 
 
