@@ -11,7 +11,8 @@ raised by a command (bad scenario, bad number, no path, a corrupt or undecodable
 config nested too deeply). The commands turn bad input into a ``ValueError`` where they read
 it (:mod:`baselines.cli_common`, :mod:`baselines.sweep.config`, ...); other exceptions
 (``TypeError``, ``RecursionError``, ...) are bugs and keep their traceback. An ``OSError``
-while writing the outputs (disk full, ...) is one line and exit code 1.
+while writing the outputs (disk full, ...) and a ``MemoryError`` (a map too large for the
+machine) are one line and exit code 1.
 """
 
 from __future__ import annotations
@@ -101,6 +102,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except OSError as exc:
         print(error_line(exc), file=sys.stderr)
+        return 1
+    except MemoryError as exc:  # a map or batch too large for this machine
+        print(
+            error_line(
+                f"out of memory ({exc or 'MemoryError'}): give a smaller map, fewer UAVs or "
+                "episodes, or a smaller --chunk-size"
+            ),
+            file=sys.stderr,
+        )
         return 1
     except KeyboardInterrupt:
         print("uavthreat: interrupted", file=sys.stderr)

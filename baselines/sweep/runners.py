@@ -10,6 +10,7 @@ complete, appending each record to ``cells.jsonl`` as it arrives.
 from __future__ import annotations
 
 import os
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping
@@ -234,33 +235,61 @@ def _probe_address(address: str, timeout: float) -> None:
         ) from None
 
 
-def _init_ray(ray, kwargs: dict[str, Any], timeout: float) -> None:
-    """``ray.init(**kwargs)``, giving up after ``timeout`` seconds with a clear error."""
-    import threading
+_PROBE = """
+import sys
+import ray
 
-    outcome: list[BaseException | None] = []
+print("imported", flush=True)
+ray.init(address=sys.argv[1], include_dashboard=False, logging_level="ERROR")
+ray.shutdown()
+"""
 
-    def connect() -> None:
+
+def _probe_cluster(address: str, timeout: float) -> None:
+    """Join the cluster at ``address`` from a child process first, for at most ``timeout`` s.
+
+    ``ray.init`` waits without end for a cluster that accepts connections but does not
+    answer, and cannot be interrupted (a thread left inside Ray's core crashes the
+    interpreter at exit): a child process can be killed. Its ``import ray`` is not counted.
+    """
+    import select
+    import subprocess
+
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _PROBE, address],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        if select.select([proc.stdout], [], [], 300)[0]:  # importing ray: generous
+            proc.stdout.readline()
         try:
-            ray.init(**kwargs)
-            outcome.append(None)
-        except BaseException as exc:  # handed to the caller's thread
-            outcome.append(exc)
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise ValueError(
+                f"Ray did not connect to the cluster at --address {address!r} within "
+                f"{timeout:g} s (--connect-timeout): check the address and that the cluster "
+                "is up, or raise --connect-timeout."
+            ) from None
+        if proc.returncode != 0:
+            lines = [x for x in proc.stderr.read().splitlines() if x.strip()]
+            last = lines[-1] if lines else f"exit code {proc.returncode}"
+            raise ValueError(f"cannot join the Ray cluster at --address {address!r}: {last}")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
 
-    thread = threading.Thread(target=connect, name="ray-init", daemon=True)
-    thread.start()
-    thread.join(timeout)
-    if not outcome:
-        where = kwargs.get("address", "a new local instance")
-        raise ValueError(
-            f"Ray did not connect to {where!r} within {timeout:g} s (--connect-timeout): "
-            "check the address and that the cluster is up, or raise --connect-timeout."
-        )
-    if outcome[0] is not None:
-        raise outcome[0]
 
+def _connect_ray(address: str | None, num_cpus: int | None, timeout: float):
+    """Import Ray and join ``address`` (or start a local instance): ``(ray, started)``.
 
-def _run_ray(cells, task, retries, address, num_cpus, on_done, on_fail, timeout) -> None:
+    Done before the sweep writes anything, so that a cluster that cannot be reached leaves
+    no table behind.
+    """
     try:
         import ray
     except ImportError:
@@ -276,9 +305,14 @@ def _run_ray(cells, task, retries, address, num_cpus, on_done, on_fail, timeout)
         elif num_cpus is not None:
             kwargs["num_cpus"] = num_cpus
         if address is not None:
-            _probe_address(address, timeout)
-        _init_ray(ray, kwargs, timeout)
+            _probe_address(address, timeout)  # nothing listens: at once
+            _probe_cluster(address, timeout)  # listens but does not answer: within timeout
+        ray.init(**kwargs)
         started = True
+    return ray, started
+
+
+def _run_ray(ray, started, cells, task, retries, on_done, on_fail) -> None:
     try:
         # Ray retries a task whose worker died or that raised (retry_exceptions).
         remote = ray.remote(max_retries=retries, retry_exceptions=True, num_cpus=1)(_call_task)
@@ -341,9 +375,9 @@ def run_sweep(
     figure : bool
         Draw ``sweep.png``.
     connect_timeout : float
-        Ray backend: seconds to wait for the cluster (or a new local instance) to answer
-        before a ``ValueError`` says it did not; ``HOST:PORT`` where nothing listens is
-        refused at once.
+        Ray backend with ``address``: seconds to wait for the cluster to answer before a
+        ``ValueError`` says it did not (probed from a child process, which can be killed);
+        ``HOST:PORT`` where nothing listens is refused at once.
 
     Returns
     -------
@@ -405,21 +439,15 @@ def run_sweep(
         records[cell.cell_id] = fail
         say(f"[FAILED after {attempts} attempts] {describe_cell(cell)}: {fail['error']}")
 
+    ray = started = None
+    if todo and backend == "ray":
+        ray, started = _connect_ray(address, workers, connect_timeout)
     try:
         if todo:
             if backend == "local":
                 _run_local(todo, task, config.retries, workers or 1, on_done, on_fail)
             else:
-                _run_ray(
-                    todo,
-                    task,
-                    config.retries,
-                    address,
-                    workers,
-                    on_done,
-                    on_fail,
-                    connect_timeout,
-                )
+                _run_ray(ray, started, todo, task, config.retries, on_done, on_fail)
     finally:
         # Even after an interrupt: the table and failures of what is known so far.
         known = [c for c in cells if c.cell_id in records]

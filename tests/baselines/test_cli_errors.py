@@ -204,3 +204,11 @@ def test_cli_errors__evaluate_config_without_scenario_is_refused(tmp_path, capsy
     line = one_error_line(capsys, ["evaluate", "--model", run, "--scenario", "random-areas",
                                    "--set", "origin=5"])  # fmt: skip
     assert "origin=5" in line
+
+
+def test_cli_errors__a_map_too_large_for_memory_is_one_line(tmp_path, capsys):
+    argv = ["plan", "--scenario", "random-areas", "--set", "rows=1000000", "--set", "cols=1000000"]
+    code = cli.main([*argv, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    assert err.startswith("uavthreat: error: out of memory") and len(err.splitlines()) == 1

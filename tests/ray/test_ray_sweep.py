@@ -178,3 +178,131 @@ def test_ray_sweep__package_imports_no_ray():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------------- connection faults
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def run_cli_process(args: list[str], timeout: float) -> tuple[int, str, float]:
+    """``uavthreat ARGS`` in a fresh process (no Ray instance of this session): code, stderr."""
+    import os
+    import subprocess
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "baselines.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env=env,
+    )
+    return proc.returncode, proc.stderr, time.monotonic() - t0
+
+
+def tiny_config(tmp_path) -> str:
+    path = tmp_path / "sweep.json"
+    path.write_text(json.dumps({"scenarios": ["tiny"], "n_uavs": 1, "strategies": ["same"]}))
+    return str(path)
+
+
+def test_ray_sweep__closed_port_is_refused_at_once(tmp_path):
+    import socket
+
+    with socket.socket() as s:  # a loopback port that nothing listens on any more
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    args = ["sweep", "--config", tiny_config(tmp_path), "--address", f"127.0.0.1:{port}"]
+    args += ["--connect-timeout", "2", "--quiet", "--out", str(tmp_path / "o")]
+    code, err, _ = run_cli_process(args, timeout=120)
+    assert code == 2 and "Traceback" not in err
+    assert f"cannot reach the Ray cluster at --address '127.0.0.1:{port}'" in err.splitlines()[-1]
+    assert not (tmp_path / "o" / "sweep.csv").exists()  # nothing written: no empty table
+
+
+def test_ray_sweep__a_cluster_that_does_not_answer_times_out(tmp_path):
+    import socket
+
+    with socket.socket() as silent:  # accepts connections, never speaks Ray's protocol
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(8)
+        port = silent.getsockname()[1]
+        args = ["sweep", "--config", tiny_config(tmp_path), "--address", f"127.0.0.1:{port}"]
+        args += ["--connect-timeout", "3", "--quiet", "--out", str(tmp_path / "o")]
+        code, err, seconds = run_cli_process(args, timeout=150)
+    last = err.strip().splitlines()[-1]
+    assert code == 2 and "Traceback" not in err
+    assert "did not connect" in last and "within 3 s (--connect-timeout)" in last
+    assert seconds < 100  # ray.init alone waits for ever; the probe gives up after 3 s
+    assert not (tmp_path / "o" / "sweep.csv").exists()
+
+
+# --------------------------------------------------------- the YAML config reader
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+YAML_LEAF = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-3, 40),
+    st.integers(min_value=2**64, max_value=2**100),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.dates(),
+    st.binary(max_size=6),
+)
+YAML_VALUE = st.recursive(
+    YAML_LEAF, lambda v: st.one_of(st.lists(v, max_size=3), st.dictionaries(st.text(max_size=5), v, max_size=3)), max_leaves=8
+)  # fmt: skip
+YAML_KEYS = st.sampled_from(
+    ["scenarios", "strategies", "n_uavs", "k", "models", "episodes", "c", "seed", "retries", "zz"]
+)
+YAML_TEXT = st.one_of(
+    st.dictionaries(YAML_KEYS, YAML_VALUE, max_size=5),
+    YAML_VALUE,
+).map(lambda v: __import__("yaml").safe_dump(v, allow_unicode=True))
+BROKEN_YAML = st.one_of(
+    st.text(alphabet="[]{}:,-&*!|>'\"%@` \n\tab1", max_size=40),
+    st.integers(10, 40000).map(lambda d: "scenarios: " + "[" * d),
+    st.integers(10, 40000).map(lambda d: "scenarios: " + "[" * d + "]" * d),
+    st.just("a: &x [*x]\n"),
+    st.just("? [a, b]\n: 1\n"),
+    st.just("scenarios: !!python/object:os.system [ls]\n"),
+)
+
+
+def fake_cell(cell):
+    return {"cell_id": cell.cell_id, "index": cell.index, **cell.spec(), "status": "ok",
+            "note": "", "exact": None, "monte_carlo": None}  # fmt: skip
+
+
+@settings(
+    max_examples=60,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(text=st.one_of(YAML_TEXT, BROKEN_YAML), latin=st.booleans())
+def test_ray_sweep__yaml_config_reader_refuses_bad_input(tmp_path_factory, monkeypatch, capsys, text, latin):  # fmt: skip
+    import tempfile
+
+    monkeypatch.setattr(sweep.runners, "run_cell", fake_cell)
+    tmp = pathlib.Path(tempfile.mkdtemp(dir=tmp_path_factory.getbasetemp()))
+    path = tmp / "sweep.yaml"
+    path.write_bytes(text.encode("utf-8") + (b"\n# caf\xe9\n" if latin else b""))
+    out = tmp / "o"
+    code = main(["sweep", "--config", str(path), "--local", "--quiet", "--no-figure", "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert code in (0, 2), err
+    if code == 2:
+        lines = err.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("uavthreat: error: ")
+        assert str(path) in lines[0] or "config" in lines[0] or "scenario" in lines[0]
+    if latin:
+        assert code == 2 and "not UTF-8" in err
+    if code == 0:
+        assert (out / "sweep.csv").is_file()
