@@ -12,6 +12,11 @@ Example::
 
     uavthreat compare --scenario paper --n-uavs 3 --k 1 --episodes 100000 --model latent
 
+``--chunk-size N`` sets the episodes simulated together (``chunk_size`` of ``monte_carlo``):
+memory grows with N times the map's cells; the same seed and N give the same table. A run
+that is killed leaves each output complete or absent (only a hidden ``.NAME.*.tmp`` of the
+file being written may remain).
+
 The §8 map has a zero-risk detour, so with ``c = 0`` every strategy reaches P = 1; the default
 ``--c 0.1`` (Eq. 7, as for Figure 6.9 in the demo) makes the routes short and risky, where
 the strategies differ. ``--scenario barrier`` has no risk-free route at any ``c``. On a map

@@ -140,16 +140,27 @@ def _run_pool(cells, task, retries, workers, on_done, on_fail) -> None:
             queue.appendleft((cell, attempt + 1))
 
     pool = new_pool()
+
+    def submit(item) -> None:
+        nonlocal pool
+        try:
+            pending[pool.submit(task, item[0])] = item
+        except BrokenProcessPool:  # a worker died while idle
+            if pending:  # the next wait reports them lost; this one is not counted
+                suspects.appendleft(item)
+                return
+            pool.shutdown(wait=True, cancel_futures=True)
+            pool = new_pool()
+            pending[pool.submit(task, item[0])] = item
+
     try:
         while queue or suspects or pending:
             if suspects:  # alone in the pool, until each suspect is cleared or convicted
                 if not pending:
-                    item = suspects.popleft()
-                    pending[pool.submit(task, item[0])] = item
+                    submit(suspects.popleft())
             else:
-                while queue and len(pending) < workers:
-                    item = queue.popleft()
-                    pending[pool.submit(task, item[0])] = item
+                while queue and len(pending) < workers and not suspects:
+                    submit(queue.popleft())
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             lost = []
             for fut in done:
