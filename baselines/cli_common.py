@@ -193,6 +193,12 @@ def _conforms(value: object, hint: Any) -> bool:
     return True  # an annotation this check does not know: the factory decides
 
 
+def _leaves(value: object) -> list:
+    if isinstance(value, (list, tuple)):
+        return [x for v in value for x in _leaves(v)]
+    return [value]
+
+
 def _hint_words(hint: Any) -> str:
     words = {int: "an int", float: "a finite number", str: "a string", bool: "true or false"}
     if hint in words:
@@ -228,6 +234,12 @@ def check_scenario_params(name: str, params: Mapping[str, object], prefix: str =
             raise ValueError(
                 f"{prefix}{key}={short_repr(value)}: scenario {name!r} takes {key} as "
                 f"{_hint_words(hint)}."
+            )
+        # sizes and counts become numpy int64 (a seed may be any size)
+        if key != "seed" and any(is_int(v) and abs(v) >= 2**63 for v in _leaves(value)):
+            raise ValueError(
+                f"{prefix}{key}={short_repr(value)}: scenario {name!r} takes no integer beyond "
+                "64 bits: give a smaller number."
             )
 
 

@@ -109,9 +109,10 @@ def _as_list(key: str, value: Any) -> list:
 def _ints(key: str, value: Any, low: int) -> tuple[int, ...]:
     out = []
     for v in _as_list(key, value):
-        if not is_int(v) or v < low:
+        if not is_int(v) or not low <= v < 2**63:  # numpy int64 downstream
             raise SweepConfigError(
-                f"config key {key!r} has {short_repr(v)}: give an int >= {low} or a list of them."
+                f"config key {key!r} has {short_repr(v)}: give an int >= {low} (and below "
+                "2**63) or a list of them."
             )
         out.append(int(v))
     return tuple(dict.fromkeys(out))  # keep the order, drop repeats

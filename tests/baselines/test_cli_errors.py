@@ -45,6 +45,8 @@ def write(path, data) -> str:
         ("grid=[1]", ["grid", "a string"]),
         ("rows=" + "[" * 50000, ["--set", "nested too deeply"]),
         ("rows=" + "9" * 5000, ["--set", "digits"]),
+        ("rows=9223372036854775808", ["rows=9223372036854775808", "64 bits"]),
+        ("origin=[1, -9223372036854775809]", ["origin", "64 bits"]),
     ],
 )
 def test_cli_errors__set_value_of_the_wrong_type(tmp_path, capsys, value, words):
