@@ -12,6 +12,11 @@ Example::
 
     uavthreat compare --scenario paper --n-uavs 3 --k 1 --episodes 100000 --model latent
 
+``--chunk-size N`` sets the episodes simulated together (``chunk_size`` of ``monte_carlo``):
+memory grows with N times the map's cells; the same seed and N give the same table. A run
+that is killed leaves each output complete or absent (only a hidden ``.NAME.*.tmp`` of the
+file being written may remain).
+
 The §8 map has a zero-risk detour, so with ``c = 0`` every strategy reaches P = 1; the default
 ``--c 0.1`` (Eq. 7, as for Figure 6.9 in the demo) makes the routes short and risky, where
 the strategies differ. ``--scenario barrier`` has no risk-free route at any ``c``. On a map
@@ -81,6 +86,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--mc-seed", type=int, default=None, help="Monte Carlo seed (default: --seed, else 0)"
     )
     p.add_argument(
+        "--chunk-size",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="Monte Carlo episodes simulated together: memory grows with N (default: "
+        "uavthreat_env.evaluation.monte_carlo's)",
+    )
+    p.add_argument(
         "--out",
         default="runs/compare",
         metavar="DIR",
@@ -113,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
         c=args.c,
         strategies=args.strategies,
         progress=False if args.no_progress else None,
+        chunk_size=args.chunk_size,
     )
     meta = {
         "scenario": args.scenario,
@@ -123,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
         "c": args.c,
         "episodes": args.episodes,
         "mc_seed": mc_seed,
+        "chunk_size": args.chunk_size,
         "interval": "wilson 95%",
     }
     files = write_outputs(out_dir, scenario, results, args.k, meta)
