@@ -38,12 +38,22 @@ def _check_positive_int(name: str, value: object) -> int:
     return int(value)
 
 
+#: Largest cell side [m] accepted: 10^9 m, far beyond any mission region.
+MAX_CELL_SIZE = 1e9
+
+
 def _check_cell_size(value: object) -> float:
     size = check_real(
         "cell_size", value, finite=False, hint="give a length in metres > 0", error=GridError
     )
     if not math.isfinite(size) or size <= 0.0:
         raise GridError(f"cell_size={value!r} must be a finite length in metres > 0.")
+    if size > MAX_CELL_SIZE:
+        # coordinates of a large grid would overflow to inf (and area generators with them)
+        raise GridError(
+            f"cell_size={value!r} exceeds {MAX_CELL_SIZE:g} m: give a cell size in metres "
+            "(a region's cells are metres to kilometres across)."
+        )
     return size
 
 

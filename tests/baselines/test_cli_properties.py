@@ -25,7 +25,7 @@ import string
 import tempfile
 
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from baselines import cli
@@ -159,16 +159,6 @@ SET_KEY = st.one_of(
 )
 
 
-def known_elsewhere(key: str, value: str) -> bool:
-    """Inputs that end in a traceback in the world layer (not the CLI's files): reported."""
-    try:
-        number = float(value)
-    except ValueError:
-        return False
-    # random_areas(cell_size=1e308): OverflowError in numpy's integers() (scenarios/synthetic.py)
-    return key == "cell_size" and math.isfinite(number) and abs(number) > 1e15
-
-
 # small maps: a valid value must run in well under LIMIT, so counts stay modest here and
 # "huge" means beyond 64 bits (refused, not run)
 SMALL_MAP = ["--set", "rows=7", "--set", "cols=7", "--set", "k=2"]
@@ -191,7 +181,6 @@ def flag_value():
 @SETTINGS
 @given(key=SET_KEY, value=set_value(), command=st.sampled_from(["plan", "compare"]))
 def test_cli_properties__set_values(capsys, key, value, command):
-    assume(not known_elsewhere(key, value))
     out = fresh_dir() / "o"
     argv = [command, "--scenario", "random-areas", *SMALL_MAP, "--set", f"{key}={value}"]
     if command == "compare":

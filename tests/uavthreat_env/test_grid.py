@@ -130,3 +130,12 @@ def test_grid__endpoints_accept_pairs_and_flat_ids_and_raise_the_given_error():
 
     with pytest.raises(MissionError, match="same cell"):
         g.endpoints(5, (1, 1), error=MissionError)
+
+
+def test_grid__refuses_a_cell_size_whose_coordinates_would_overflow():
+    from uavthreat_env.grid import MAX_CELL_SIZE
+
+    for kind in (SquareGrid, HexGrid):
+        with pytest.raises(GridError, match="cell_size"):
+            kind(3, 3, cell_size=1e308)
+        assert kind(3, 3, cell_size=MAX_CELL_SIZE).cell_size == MAX_CELL_SIZE
