@@ -1,4 +1,4 @@
-"""Heading-aware planning (issue 7, part 4) against the plain planner on the same map.
+"""Heading-aware planning against the plain planner on the same map.
 
 Square-8 1000x1000 with 5 random threat areas (``random_areas``, §8-style uniform P(S_i)),
 origin and target in opposite corners. For each per-move constant ``c`` (Eq. 7), in the same

@@ -172,7 +172,7 @@ def main(argv=None):
         f"Bellman-Ford {first_bf * 1e3:.0f} ms, first Dijkstra {first_dj * 1e3:.0f} ms."
     )
     try:
-        from bench_heading import bench_heading  # issue 7: heading-aware planning
+        from bench_heading import bench_heading  # heading-aware planning
 
         print()
         bench_heading()

@@ -1,4 +1,4 @@
-"""Replanning benchmark (issue 5): D* Lite and warm Bellman-Ford against a cold plan_path.
+"""Replanning benchmark: D* Lite and warm Bellman-Ford against a cold plan_path.
 
 Map: square-8 1000x1000, 5 random threat areas (``uavthreat_env.scenarios.random_areas``),
 origin (999, 999), target (0, 0). The UAV flies the cold plan and stands either at the cell
@@ -21,7 +21,7 @@ For each report, in the same run and interleaved, the replanning time from the U
 Times are medians over ``--repeats``; every repeat starts from fresh planners (built and run
 from the origin and the UAV's cell, untimed), so every repeat replans the same change. Every
 replanned cost is checked against the cold cost. Speed-ups are (faster of the two cold
-planners) / (incremental time); the issue's target is >= 10.
+planners) / (incremental time); the target is >= 10.
 
     python benchmarks/bench_replanning.py [--size 1000] [--repeats 5] [--seed 0] [--c 0.1,0]
 """

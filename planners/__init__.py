@@ -2,7 +2,8 @@
 
 - :func:`plan_path` / :func:`plan_team`: Bellman-Ford (Eq. 8) or Dijkstra on the Eq. 6/7 digraph,
   sequential §7 penalties for teams, heading-aware planning (§9) through ``turn_penalty`` etc.
-- :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius.
+- :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius;
+  :mod:`planners.turns`: which turns a given turn radius allows (Eq. 9-10 per grid kind).
 - :class:`IncrementalBellmanFord`, :class:`DStarLite`: replanning after map changes.
 """
 

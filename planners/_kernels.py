@@ -1,7 +1,8 @@
 """Building blocks of the planners' numba kernels: grid neighbours and an indexed min-heap.
 
 :func:`neighbor` finds the neighbour of a cell on the implicit grid from the offsets table
-(``grid.offsets``), so kernels need no materialised neighbour table.
+(``grid.offsets``), so kernels need no materialised neighbour table; :func:`grid_args` gives a
+grid's shape and offsets in the form the kernels take.
 
 The heap is an indexed binary min-heap of cells with their keys stored inline.
 
@@ -16,6 +17,7 @@ implementation for both.
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True, inline="always")
@@ -76,3 +78,8 @@ def heap_pop(hkey, hnode, pos, size):
         hnode[k] = node
         pos[node] = k
     return u, size
+
+
+def grid_args(grid) -> tuple[int, int, np.ndarray]:
+    """``(rows, cols, offsets)`` of a grid as the kernels take them (offsets C-contiguous int64)."""
+    return grid.rows, grid.cols, np.ascontiguousarray(grid.offsets, dtype=np.int64)

@@ -6,8 +6,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.validation import check_int, check_real
 
 from .bellman_ford import Labels, cost_to_go
+from .checks import check_endpoints, check_risk
 from .dijkstra import dijkstra_cost_to_go
 from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
@@ -15,29 +17,6 @@ from .weights import check_c, link_weights
 __all__ = ["plan_path", "plan_team", "METHODS"]
 
 METHODS = ("bellman-ford", "dijkstra")
-
-
-def _check_risk(risk: object) -> RiskMap:
-    if not isinstance(risk, RiskMap):
-        raise ValueError(
-            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability(grid, p_kill)."
-        )
-    return risk
-
-
-def _endpoints(risk: RiskMap, origin: object, target: object) -> tuple[int, int]:
-    grid = risk.grid
-    o = grid.cell_of("origin", origin)
-    t = grid.cell_of("target", target)
-    if o == t:
-        raise ValueError(
-            f"origin and target are the same cell {grid.row_col(o)}: give two different cells."
-        )
-    if risk.p_kill[t] >= 1.0:
-        raise NoPathError(
-            f"target {grid.row_col(t)} has P(S) = 1, so no UAV can enter it: lower its kill probability or choose another target."
-        )
-    return o, t
 
 
 def plan_path(
@@ -96,7 +75,7 @@ def plan_path(
     >>> p.cells.tolist(), round(p.cost, 3), p.survival
     ([0, 1, 5, 8], 0.3, 1.0)
     """
-    risk = _check_risk(risk)
+    risk = check_risk(risk)
     c = check_c(c)
     if method not in METHODS:
         raise ValueError(f"method={method!r} is unknown: use one of {METHODS}.")
@@ -117,7 +96,7 @@ def plan_path(
             initial_heading=initial_heading,
             r_min=r_min,
         )
-    o, t = _endpoints(risk, origin, target)
+    o, t = check_endpoints(risk, origin, target)
     grid = risk.grid
     w_plain = link_weights(risk, c)
     w = w_plain if penalty is None else link_weights(risk, c, penalty)
@@ -129,12 +108,7 @@ def plan_path(
         lab = dijkstra_cost_to_go(grid, w, t, stop_at=o)
         keep = None
     else:
-        if isinstance(labels, Labels) and (labels.grid != grid or labels.target != t):
-            raise ValueError(
-                f"labels were computed for target {labels.grid.row_col(labels.target)} on {labels.grid!r}: "
-                "warm-start only with labels of the same grid and target."
-            )
-        lab = cost_to_go(grid, w, t, init=labels)
+        lab = cost_to_go(grid, w, t, init=labels)  # refuses labels toward another target
         keep = lab
     if not np.isfinite(lab.distance[o]):
         raise NoPathError(
@@ -169,18 +143,12 @@ def plan_team(
     >>> [p.cells.tolist() for p in plan_team(risk, (1, 0), (1, 3), 2, penalty=1.0)]
     [[4, 5, 2, 7], [4, 9, 6, 7]]
     """
-    risk = _check_risk(risk)
-    if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
-        raise ValueError(f"n_uavs={n_uavs!r} must be an int >= 1.")
-    try:
-        pen = float(penalty)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"penalty={penalty!r} is not a number: give a link-weight penalty >= 0."
-        ) from None
-    if not np.isfinite(pen) or pen < 0:
-        raise ValueError(f"penalty={penalty!r} must be finite and >= 0 (link-weight units).")
-    o, t = _endpoints(risk, origin, target)
+    risk = check_risk(risk)
+    n_uavs = check_int("n_uavs", n_uavs, lo=1, hint="give the team size, an int >= 1")
+    pen = check_real(
+        "penalty", penalty, lo=0.0, hint="give a link-weight penalty, a finite number >= 0"
+    )
+    o, t = check_endpoints(risk, origin, target)
     extra = np.zeros(risk.grid.n_cells)
     paths: list[Path] = []
     labels = None

@@ -41,10 +41,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
+from uavthreat_env.validation import check_cell_ids
 
-from ._kernels import heap_pop, heap_push, neighbor
+from ._kernels import grid_args, heap_pop, heap_push, neighbor
+from .weights import check_weights
 
-__all__ = ["Labels", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
+__all__ = ["Labels", "check_labels_match", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
 
 _INF = np.inf
 # Relative improvement below which a label is not updated. Labels end within about
@@ -369,28 +371,9 @@ def _follow(successor: NDArray[np.int32], origin: int, target: int) -> NDArray[n
 
 
 # --------------------------------------------------------------------------- drivers
-def _grid_args(grid: Grid) -> tuple[int, int, NDArray[np.int64]]:
-    return grid.rows, grid.cols, np.ascontiguousarray(grid.offsets)
-
-
-def _check_weights(grid: Grid, weights: ArrayLike) -> NDArray[np.float64]:
-    w = np.ascontiguousarray(weights, dtype=np.float64)
-    if w.shape != (grid.n_cells,):
-        raise ValueError(
-            f"weights has shape {w.shape}: give one link weight per cell ({grid.n_cells},)."
-        )
-    if np.isnan(w).any() or (w < 0).any():
-        bad = int(np.flatnonzero(np.isnan(w) | (w < 0))[0])
-        raise ValueError(
-            f"weights[{bad}] is {float(w[bad])!r}: link weights must be >= 0 (inf = impassable); "
-            "build them with planners.link_weights."
-        )
-    return w
-
-
 def _solve(w, grid, target, dist, succ, max_sweeps=4):
     """Run sweeps then the queue on prepared arrays; returns (sweeps, relaxations)."""
-    rows, cols, off = _grid_args(grid)
+    rows, cols, off = grid_args(grid)
     n = grid.n_cells
     stamp = np.full(n, -1, dtype=np.int32)
     # Switch to the queue once a sweep changes under 1/4 of the cells: sweeps then mostly
@@ -408,6 +391,20 @@ def _solve(w, grid, target, dist, succ, max_sweeps=4):
     return sweeps, relax
 
 
+def check_labels_match(labels: Labels, grid: Grid, target: int) -> Labels:
+    """``labels`` if they are toward ``target`` (a flat id) on ``grid``; else a ValueError.
+
+    A warm start from labels toward another target would silently answer for that target.
+    """
+    if labels.grid != grid or labels.target != target:
+        raise ValueError(
+            f"the warm-start labels were computed for target {labels.grid.row_col(labels.target)} "
+            f"on {labels.grid!r}, not for target {grid.row_col(target)} on {grid!r}: warm-start "
+            "only with labels of the same grid and target."
+        )
+    return labels
+
+
 def cost_to_go(
     grid: Grid, weights: ArrayLike, target: int, init: ArrayLike | Labels | None = None
 ) -> Labels:
@@ -421,9 +418,10 @@ def cost_to_go(
     target : int
         Flat id of the target cell.
     init : Labels or array, optional
-        Warm start. A :class:`Labels` (e.g. ``path.labels`` of an earlier plan) is repaired
-        locally from the difference between its weights and ``weights``; bare distances are
-        validated against Eq. 8 first. The result is exact either way.
+        Warm start. A :class:`Labels` (e.g. ``path.labels`` of an earlier plan) of the same
+        grid and target is repaired locally from the difference between its weights and
+        ``weights`` (labels toward another target are refused); bare distances are validated
+        against Eq. 8 first. The result is exact either way.
 
     Examples
     --------
@@ -433,9 +431,10 @@ def cost_to_go(
     >>> lab.distance.reshape(3, 3).tolist()
     [[0.0, 1.0, 2.0], [1.0, 2.0, 3.0], [2.0, 3.0, 4.0]]
     """
-    w = _check_weights(grid, weights)
+    w = check_weights(grid, weights)
     target = grid.check_cell("target", target)
     if isinstance(init, Labels):
+        check_labels_match(init, grid, target)
         return repair_labels(init, w)
     n = grid.n_cells
     succ = np.full(n, -1, dtype=np.int32)
@@ -448,7 +447,7 @@ def cost_to_go(
             raise ValueError(f"labels has {dist.size} entries: give one label per cell ({n}).")
         if np.isnan(dist).any():
             raise ValueError("labels contain NaN: give finite labels or inf (unknown).")
-        rows, cols, off = _grid_args(grid)
+        rows, cols, off = grid_args(grid)
         _validate_bare(w, rows, cols, off, target, dist, succ, np.empty(n, dtype=np.int8))
     sweeps, relax = _solve(w, grid, target, dist, succ)
     return Labels(dist, succ, w.copy(), target, grid, sweeps, relax)
@@ -465,7 +464,7 @@ class IncrementalBellmanFord:
     def __init__(
         self, grid: Grid, weights: ArrayLike, target: int, labels: Labels | None = None
     ) -> None:
-        w = _check_weights(grid, weights)
+        w = check_weights(grid, weights)
         target = grid.check_cell("target", target)
         if labels is None:
             labels = cost_to_go(grid, w, target)
@@ -474,7 +473,7 @@ class IncrementalBellmanFord:
                 "labels must be a Labels object of the same grid and target (e.g. path.labels)."
             )
         self.grid = grid
-        self._rows, self._cols, self._off = _grid_args(grid)
+        self._rows, self._cols, self._off = grid_args(grid)
         n = grid.n_cells
         self.target = labels.target
         self.weights = labels.weights.copy()
@@ -492,12 +491,13 @@ class IncrementalBellmanFord:
             self.update(changed, w[changed])
 
     def update(self, cells: ArrayLike, weights: ArrayLike) -> None:
-        """Set ``weights[cells]`` and repair the labels. ``cells`` are flat ids."""
-        idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+        """Set ``weights[cells]`` and repair the labels.
+
+        ``cells`` are integer flat ids (floats are refused, not truncated); ``weights`` a
+        scalar or one weight per cell, >= 0 (inf = impassable).
+        """
+        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
         neww = np.broadcast_to(np.asarray(weights, dtype=np.float64), idx.shape).copy()
-        n = self.grid.n_cells
-        if idx.size and (idx.min() < 0 or idx.max() >= n):
-            raise ValueError(f"cells has ids outside [0, {n}): give flat cell ids of the grid.")
         if np.isnan(neww).any() or (neww < 0).any():
             raise ValueError("weights must be >= 0 (inf = impassable) for every changed cell.")
         # last write wins for duplicated cells, as with numpy fancy assignment

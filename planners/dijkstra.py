@@ -14,8 +14,9 @@ from numpy.typing import ArrayLike
 
 from uavthreat_env.grid import Grid
 
-from ._kernels import heap_pop, heap_push, neighbor
-from .bellman_ford import Labels, _check_weights, _grid_args
+from ._kernels import grid_args, heap_pop, heap_push, neighbor
+from .bellman_ford import Labels
+from .weights import check_weights
 
 __all__ = ["dijkstra_cost_to_go"]
 
@@ -65,10 +66,10 @@ def dijkstra_cost_to_go(
     With ``stop_at`` (a flat id) the search ends once that cell is settled: its label and
     successor chain are exact, labels of cells not yet settled are upper bounds (or inf).
     """
-    w = _check_weights(grid, weights)
+    w = check_weights(grid, weights)
     target = grid.check_cell("target", target)
     stop = -1 if stop_at is None else grid.check_cell("origin", stop_at)
-    rows, cols, off = _grid_args(grid)
+    rows, cols, off = grid_args(grid)
     n = grid.n_cells
     dist = np.full(n, _INF)
     succ = np.full(n, -1, dtype=np.int32)

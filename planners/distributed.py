@@ -69,8 +69,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.validation import as_generator, check_cell_ids, check_int
 
 from .bellman_ford import cost_to_go
+from .checks import check_risk
 from .weights import check_c, link_weights
 
 __all__ = ["MapChange", "AsyncBellmanFordResult", "simulate_async_bellman_ford", "plot_convergence"]
@@ -375,16 +377,7 @@ def _check_changes(risk: RiskMap, changes: object, c: float) -> tuple[list[float
                 f"changes[{k}].time={ch.time!r} must be finite, >= 0 and not before the previous "
                 "change: give the schedule in time order."
             )
-        idx = np.asarray(ch.cells)
-        if idx.size and not np.issubdtype(idx.dtype, np.integer):
-            raise ValueError(
-                f"changes[{k}].cells has dtype {idx.dtype}: give integer flat cell ids."
-            )
-        idx = idx.astype(np.int64).reshape(-1)
-        if idx.size and (idx.min() < 0 or idx.max() >= n):
-            raise ValueError(
-                f"changes[{k}].cells has ids outside [0, {n}): give flat ids of the grid."
-            )
+        idx = check_cell_ids(f"changes[{k}].cells", ch.cells, n, ndim=None).reshape(-1)
         try:
             p = np.broadcast_to(np.asarray(ch.p_kill, dtype=np.float64), idx.shape)
         except (TypeError, ValueError):
@@ -445,10 +438,7 @@ def simulate_async_bellman_ford(
     -------
     AsyncBellmanFordResult
     """
-    if not isinstance(risk, RiskMap):
-        raise ValueError(
-            f"risk={risk!r} is not a RiskMap: build one with RiskMap.from_kill_probability."
-        )
+    risk = check_risk(risk)
     c = check_c(c)
     grid = risk.grid
     t_cell = grid.cell_of("target", target)
@@ -465,18 +455,10 @@ def simulate_async_bellman_ford(
         raise ValueError(f"sample_dt={sample_dt!r} is not a number: give a time > 0.") from None
     if not math.isfinite(dt) or dt <= 0.0:
         raise ValueError(f"sample_dt={sample_dt!r} must be finite and > 0 [simulated time].")
-    if (
-        isinstance(max_events, bool)
-        or not isinstance(max_events, (int, np.integer))
-        or max_events < 1
-    ):
-        raise ValueError(f"max_events={max_events!r} must be an int >= 1.")
-    if isinstance(seed, np.random.Generator):
-        rng = seed
-    elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-        rng = np.random.default_rng(int(seed))
-    else:
-        raise ValueError(f"seed={seed!r} must be an int or a numpy.random.Generator.")
+    max_events = check_int("max_events", max_events, lo=1)
+    if seed is None:  # a run is reproducible from its seed (module docstring)
+        raise ValueError("seed=None: give an int >= 0 or a numpy.random.Generator.")
+    rng = as_generator(seed, "seed")
 
     times, maps = _check_changes(risk, changes, c)
     weights = [link_weights(m, c) for m in maps]

@@ -54,7 +54,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.validation import check_cell_ids
 
+from ._kernels import grid_args, neighbor
+from .checks import check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
 from .weights import check_c, kill_weights, link_weights
 
@@ -88,15 +91,11 @@ def _moves(a, b, cols, kind):
     return (abs(dq) + abs(drr) + abs(dq + drr)) // 2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _neighbor(cell, k, rows, cols, off):
+    """:func:`planners._kernels.neighbor` of a flat cell id."""
     r = cell // cols
-    c = cell % cols
-    nr = r + off[r & 1, k, 0]
-    nc = c + off[r & 1, k, 1]
-    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
-        return -1
-    return nr * cols + nc
+    return neighbor(r, cell - r * cols, k, off, rows, cols)
 
 
 @numba.njit(cache=True)
@@ -463,23 +462,13 @@ class DStarLite:
     """
 
     def __init__(self, risk: RiskMap, target: object, c: float = 0.0) -> None:
-        if not isinstance(risk, RiskMap):
-            raise ValueError(
-                f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or "
-                "RiskMap.from_kill_probability(grid, p_kill)."
-            )
+        risk = check_risk(risk)
         self.c = check_c(c)
         grid = risk.grid
         self.grid = grid
-        self.target = grid.cell_of("target", target)
-        if risk.p_kill[self.target] >= 1.0:
-            raise NoPathError(
-                f"target {grid.row_col(self.target)} has P(S) = 1, so no UAV can enter it: "
-                "lower its kill probability or choose another target."
-            )
+        self.target = check_passable_target(risk, grid.cell_of("target", target))
         self._kind = _metric_kind(grid)
-        self._rows, self._cols = grid.rows, grid.cols
-        self._off = np.ascontiguousarray(grid.offsets, dtype=np.int64)
+        self._rows, self._cols, self._off = grid_args(grid)
         n = grid.n_cells
         self._risk0 = risk
         self._risk: RiskMap | None = risk
@@ -556,22 +545,7 @@ class DStarLite:
         The link weights of the moves into these cells change (Eq. 6/7); the affected labels
         are queued now and repaired by the next :meth:`plan`.
         """
-        try:
-            idx = np.asarray(cells)
-        except (TypeError, ValueError):
-            raise ValueError(f"cells={cells!r} is not an array of flat cell ids.") from None
-        if idx.size and not np.issubdtype(idx.dtype, np.integer):
-            raise ValueError(
-                f"cells has dtype {idx.dtype}: give integer flat cell ids in [0, {self.grid.n_cells})."
-            )
-        idx = idx.astype(np.int64).reshape(-1)
-        n = self.grid.n_cells
-        if idx.size and (idx.min() < 0 or idx.max() >= n):
-            bad = int(idx[(idx < 0) | (idx >= n)][0])
-            raise ValueError(
-                f"cells contains {bad}, outside the {self.grid.rows}x{self.grid.cols} grid: "
-                f"flat ids run from 0 to {n - 1}."
-            )
+        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
         try:
             p = np.asarray(p_kill, dtype=np.float64)
         except (TypeError, ValueError):

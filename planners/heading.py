@@ -1,4 +1,4 @@
-"""Heading-aware minimum-risk planning on the (cell, heading) state graph (paper §9, issue 7).
+"""Heading-aware minimum-risk planning on the (cell, heading) state graph (paper §9).
 
 §9 proposes a penalty on sharp heading changes and fears that the search "tree expands
 exponentially". It does not: the turn cost of a move depends only on the heading the UAV
@@ -16,9 +16,9 @@ where ``w = link_weights(risk, c)`` is the weight of entering ``j`` (Eq. 6/7) an
 and of 60 on hex). The first move is free of turn cost unless ``initial_heading`` is given.
 A hard limit ``max_turn`` forbids heading changes of more than ``max_turn`` direction steps
 (of ``360° / D``: 45° on square-8, 90° on square-4, 60° on hex, the unit of
-:mod:`planners.refine`) at any cell. When ``r_min`` [m] is given instead, the allowed turns
+:mod:`planners.turns`) at any cell. When ``r_min`` [m] is given instead, the allowed turns
 are those the refinement can smooth with arcs of radius ``r_min`` inside the vertex cell
-(§6.2, Eq. 9-10; :func:`planners.refine.allowed_turns`, per pair of directions), so the
+(§6.2, Eq. 9-10; :func:`planners.turns.allowed_turns`, per pair of directions), so the
 refined curve of a plan keeps the refinement's condition.
 
 What is returned: the minimum-cost *walk* of the state graph, with its loops cut wherever
@@ -42,7 +42,6 @@ heading must swing to the bearing of the target). Without the turn bound, zero-r
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
@@ -50,11 +49,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
+from uavthreat_env.kinematics import check_initial_heading
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.validation import check_cell_ids, check_real, is_int
 
 from ._kernels import heap_pop, heap_push
 from .bellman_ford import cost_to_go
+from .checks import check_endpoints, check_risk
 from .path import NoPathError, Path, path_from_cells
+from .turns import allowed_turns, check_grid, check_length
 from .weights import check_c, link_weights
 
 __all__ = [
@@ -74,48 +77,34 @@ _MAX_STATES = 2**31 - 1  # state ids and predecessors are int32 in the kernel
 
 # ----------------------------------------------------------------------- validation
 def _check_turn_penalty(turn_penalty: object) -> float:
-    try:
-        value = float(turn_penalty)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"turn_penalty={turn_penalty!r} is not a number: give the cost of a 45° heading "
-            "change in link-weight units, a float >= 0."
-        ) from None
-    if isinstance(turn_penalty, bool) or not math.isfinite(value) or value < 0.0:
-        raise ValueError(
-            f"turn_penalty={turn_penalty!r} must be a finite float >= 0 (the cost of a 45° heading "
-            "change in link-weight units); a negative penalty would reward zig-zags without bound."
-        )
-    return value
+    return check_real(
+        "turn_penalty",
+        turn_penalty,
+        lo=0.0,
+        hint="give the cost of a 45° heading change in link-weight units, a finite float >= 0 "
+        "(a negative penalty would reward zig-zags without bound)",
+    )
 
 
-def _check_initial_heading(grid: Grid, initial_heading: object) -> int:
-    """Direction index in ``[0, D)``, or ``-1`` for None (no heading before the first move)."""
+def _check_heading(grid: Grid, initial_heading: object) -> int:
+    """Direction index in ``[0, D)``, or ``-1`` for None (no heading before the first move).
+
+    Unlike the simulator, where None means "toward the target", here None leaves the first
+    move free; a given heading is checked by :func:`uavthreat_env.kinematics.check_initial_heading`.
+    """
     if initial_heading is None:
         return -1
-    d = grid.max_degree
-    if (
-        isinstance(initial_heading, bool)
-        or not isinstance(initial_heading, (int, np.integer))
-        or not 0 <= int(initial_heading) < d
-    ):
-        raise ValueError(
-            f"initial_heading={initial_heading!r} is not a direction index of this grid: give an "
-            f"int k in [0, {d}) (heading k*{360 // d}° counter-clockwise from east) or None."
-        )
-    return int(initial_heading)
+    return check_initial_heading(grid, initial_heading, 0, 1)
 
 
 def _turns_for_r_min(grid: Grid, r_min: float) -> NDArray[np.bool_]:
     """``(D, D)`` table of the turns ``k_in -> k_out`` flyable with turn radius ``r_min`` [m].
 
-    The derivation belongs to the refinement (§6.2, Eq. 9-10, :mod:`planners.refine`); this
-    is the one call through which the heading-aware planner reaches it. The per-pair table
-    is finer than :func:`planners.refine.max_turn_for_r_min`: on square-8 a 90° turn between
-    two diagonal moves admits a larger radius than one between two edge moves.
+    The derivation belongs to the turn geometry of the refinement (§6.2, Eq. 9-10,
+    :mod:`planners.turns`). The per-pair table is finer than
+    :func:`planners.turns.max_turn_for_r_min`: on square-8 a 90° turn between two diagonal
+    moves admits a larger radius than one between two edge moves.
     """
-    from .refine import allowed_turns
-
     return np.asarray(allowed_turns(grid, r_min), dtype=np.bool_)
 
 
@@ -155,20 +144,10 @@ def allowed_turn_table(
             "(r_min derives the allowed turns by the refinement's condition of §6.2)."
         )
     if r_min is not None:
-        try:
-            r = float(r_min)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            r = math.nan
-        if isinstance(r_min, bool) or not math.isfinite(r) or r <= 0.0:
-            raise ValueError(f"r_min={r_min!r} is not a turn radius: give a finite length > 0 [m].")
-        return _turns_for_r_min(grid, r)
+        return _turns_for_r_min(grid, check_length("r_min", r_min))
     if max_turn is None:
         return np.ones((d, d), dtype=np.bool_)
-    if (
-        isinstance(max_turn, bool)
-        or not isinstance(max_turn, (int, np.integer))
-        or not 0 <= int(max_turn) <= d // 2
-    ):
+    if not is_int(max_turn) or not 0 <= int(max_turn) <= d // 2:  # type: ignore[call-overload]
         raise ValueError(
             f"max_turn={max_turn!r} is not a number of direction steps: give an int in "
             f"[0, {d // 2}] (one step is {360 // d}° on this grid; e.g. 1 allows {360 // d}° "
@@ -187,11 +166,8 @@ def heading_sequence(grid: Grid, cells: ArrayLike) -> NDArray[np.int64]:
     >>> heading_sequence(SquareGrid(3, 3), [0, 1, 5, 8]).tolist()   # east, north-east, north
     [0, 1, 2]
     """
-    if not isinstance(grid, Grid):
-        raise ValueError(f"grid={grid!r} is not a SquareGrid or HexGrid.")
-    idx = np.asarray(cells, dtype=np.int64).reshape(-1)
-    if idx.size and (idx.min() < 0 or idx.max() >= grid.n_cells):
-        raise ValueError(f"cells has ids outside [0, {grid.n_cells}): {idx.tolist()[:10]}")
+    grid = check_grid(grid)
+    idx = check_cell_ids("cells", cells, grid.n_cells, ndim=None).reshape(-1)
     if idx.size < 2:
         return np.zeros(0, dtype=np.int64)
     # Match each move's (d_row, d_col) against the offsets table of its row parity: no
@@ -221,7 +197,7 @@ def turn_angles(
     grid: Grid, cells: ArrayLike, initial_heading: int | None = None
 ) -> NDArray[np.float64]:
     """Heading change [deg] at each vertex of ``cells`` (and at the origin if ``initial_heading``)."""
-    h0 = _check_initial_heading(grid, initial_heading)
+    h0 = _check_heading(grid, initial_heading)
     steps = _turn_steps(grid, heading_sequence(grid, cells), h0)
     return steps * (360.0 / grid.max_degree)
 
@@ -473,7 +449,7 @@ def plan_heading(
     initial_heading: int | None = None,
     r_min: float | None = None,
 ) -> HeadingPlan:
-    """Minimum of risk + turn cost from ``origin`` to ``target`` (paper §9, issue 7).
+    """Minimum of risk + turn cost from ``origin`` to ``target`` (paper §9).
 
     Parameters
     ----------
@@ -487,7 +463,7 @@ def plan_heading(
         ``turn_penalty * theta / 45°``.
     max_turn : int, optional
         Hard limit on the heading change at a cell, in direction steps of ``360° / D`` (an int
-        in ``[0, D // 2]``, as in :mod:`planners.refine`); see :func:`allowed_turn_table`.
+        in ``[0, D // 2]``, as in :mod:`planners.turns`); see :func:`allowed_turn_table`.
         With ``initial_heading`` it applies to the first move too.
     initial_heading : int, optional
         Direction index the UAV flies before the first move; the first move then pays for
@@ -514,18 +490,13 @@ def plan_heading(
     >>> plan.path.cost, plan.n_turns, plan.turn_cost    # 4 moves, one 90° turn
     (4.0, 1, 1.0)
     """
-    if not isinstance(risk, RiskMap):
-        raise ValueError(
-            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability."
-        )
+    risk = check_risk(risk)
     grid = risk.grid
-    o = grid.cell_of("origin", origin)
-    t = grid.cell_of("target", target)
-    if o == t:
-        raise ValueError(f"origin and target are the same cell {o}: a mission needs T != O (§4).")
+    # an impassable target is reported by the search ("impassable"), as any cut-off target
+    o, t = check_endpoints(risk, origin, target, passable_target=False)
     c = check_c(c)
     tp = _check_turn_penalty(turn_penalty)
-    h0 = _check_initial_heading(grid, initial_heading)
+    h0 = _check_heading(grid, initial_heading)
     allowed = allowed_turn_table(grid, max_turn, r_min)
     d = grid.max_degree
     if grid.n_cells * d > _MAX_STATES:

@@ -71,7 +71,8 @@ hex           120°         (s / 2) / tan(60°) = s / (2 sqrt 3)         0.289 s
 segment; with arcs at both ends of a segment it must be ``s / 2 >= r_min tan(pi / 6)``, and
 it only covers 60° turns.) :func:`max_r_min` gives the largest ``r_min`` for which every turn
 the grid allows (or every turn up to ``max_turn`` direction steps) can be smoothed;
-:func:`max_turn_for_r_min` is its inverse, for turn-limited planning (issue 7).
+:func:`max_turn_for_r_min` is its inverse, for turn-limited planning; both live in
+:mod:`planners.turns` (re-exported here).
 
 Examples
 --------
@@ -97,6 +98,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
+from uavthreat_env.validation import is_int
+
+from .turns import (
+    COLLINEAR,
+    SLACK,
+    allowed_turns,
+    check_grid,
+    check_length,
+    check_max_turn,
+    max_r_min,
+    max_turn_for_r_min,
+)
 
 __all__ = [
     "RefinementError",
@@ -111,11 +124,6 @@ __all__ = [
     "max_turn_for_r_min",
     "allowed_turns",
 ]
-
-# A turn smaller than this is treated as straight (no arc) [rad].
-_COLLINEAR = 1e-9
-# Relative slack on the budget test, so r_min == max_r_min(grid) passes despite rounding.
-_SLACK = 1e-9
 
 
 class RefinementError(ValueError):
@@ -339,36 +347,16 @@ class RefinedPath:
                 f"sample got spacing={spacing!r} and n={n!r}: give exactly one of them."
             )
         if n is not None:
-            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+            if not is_int(n) or n < 2:
                 raise ValueError(f"n={n!r} is not an int >= 2: give the number of points wanted.")
             k = int(n)
         else:
-            step = _check_positive_real("spacing", spacing)
+            step = check_length("spacing", spacing)
             k = int(math.ceil(self.length / step)) + 1
         return self.evaluate(np.linspace(0.0, self.length, k))[0]
 
 
 # --------------------------------------------------------------------------- validation
-def _check_grid(grid: object) -> Grid:
-    if not isinstance(grid, Grid):
-        raise ValueError(f"grid={grid!r} is not a Grid: pass a SquareGrid or HexGrid.")
-    return grid
-
-
-def _check_positive_real(name: str, value: object) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"{name}={value!r} is not a length: give a finite number of metres > 0.")
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name}={value!r} is not a number: give a finite length in metres > 0."
-        ) from None
-    if not math.isfinite(x) or x <= 0.0:
-        raise ValueError(f"{name}={value!r} must be a finite length in metres > 0.")
-    return x
-
-
 def _check_cells(grid: Grid, path_or_cells: object) -> NDArray[np.int64]:
     """The channel as int64 flat ids: >= 2 distinct cells on the grid, consecutive ones adjacent."""
     raw = getattr(path_or_cells, "cells", path_or_cells)
@@ -450,7 +438,7 @@ def polygonal_path(
     >>> polygonal_path(SquareGrid(3, 3), [0, 4, 5]).tolist()
     [[0.5, 0.5], [1.5, 1.5], [2.5, 1.5]]
     """
-    grid = _check_grid(grid)
+    grid = check_grid(grid)
     idx = _check_cells(grid, cells)
     pts = grid.centers[idx].astype(np.float64)  # copy: fancy indexing
     if origin_point is not None:
@@ -542,8 +530,8 @@ def refine_path(
     >>> curve.feasible, len(curve.arcs), round(curve.arcs[0].sweep, 6) == round(np.pi / 3, 6)
     (True, 1, True)
     """
-    grid = _check_grid(grid)
-    r = _check_positive_real("r_min", r_min)
+    grid = check_grid(grid)
+    r = check_length("r_min", r_min)
     if on_violation not in ("raise", "flag"):
         raise ValueError(f"on_violation={on_violation!r} is not supported: use 'raise' or 'flag'.")
     idx = _check_cells(grid, path_or_cells)
@@ -559,12 +547,12 @@ def refine_path(
         cross = u_in[0] * u_out[1] - u_in[1] * u_out[0]
         phi_signed = math.atan2(cross, float(u_in @ u_out))
         phi = abs(phi_signed)
-        if phi < _COLLINEAR:
+        if phi < COLLINEAR:
             continue
         half_tan = math.tan(phi / 2.0)
         d = r * half_tan  # Eq. 9 [m]
         budget = min(b_in[i - 1], b_out[i - 1])  # [m]
-        if d > budget * (1.0 + _SLACK):
+        if d > budget * (1.0 + SLACK):
             violations.append(Violation(i, int(idx[i]), phi, d, budget, budget / half_tan))
             continue
         direction = 1 if phi_signed > 0 else -1
@@ -617,89 +605,19 @@ def _xy(p: NDArray[np.float64]) -> tuple[float, float]:
     return (float(p[0]), float(p[1]))
 
 
-# --------------------------------------------------------------------------- turn limits
-def _turn_limits(grid: Grid) -> NDArray[np.float64]:
-    """``(D, D)`` largest r_min [m] for turning from move ``k_in`` to ``k_out`` at a centre.
-
-    ``inf`` for going straight, ``0`` for a reversal (it would revisit a cell).
-    """
-    ang = grid.direction_angles
-    half = grid.step_lengths / 2.0  # budget a centre-to-centre move gives each end [m]
-    phi = np.abs(np.angle(np.exp(1j * (ang[None, :] - ang[:, None]))))  # deflection [rad]
-    budget = np.minimum(half[:, None], half[None, :])
-    with np.errstate(divide="ignore"):
-        limit = budget / np.tan(phi / 2.0)
-    limit[phi < _COLLINEAR] = np.inf
-    limit[phi > np.pi - _COLLINEAR] = 0.0
-    return limit
-
-
-def allowed_turns(grid: Grid, r_min: float) -> NDArray[np.bool_]:
-    """``(D, D)`` table: can the turn from direction ``k_in`` to ``k_out`` be smoothed?
-
-    Entry ``[k_in, k_out]`` is true when a vertex at a cell centre, entered by a move in
-    direction ``k_in`` and left by a move in ``k_out`` (both between centres), can carry the
-    arc of radius ``r_min`` inside its cell (the condition of the module docstring). Finer than
-    :func:`max_turn_for_r_min` on square-8 grids, where a 90° turn between two diagonal moves
-    allows a larger radius than one between two edge moves.
-    """
-    grid = _check_grid(grid)
-    r = _check_positive_real("r_min", r_min)
-    return r <= _turn_limits(grid) * (1.0 + _SLACK)
-
-
-def _default_max_turn(grid: Grid) -> int:
-    return grid.max_degree // 2 - 1  # every turn but the reversal [direction steps]
-
-
-def _check_max_turn(grid: Grid, max_turn: object) -> int:
-    top = _default_max_turn(grid)
-    if max_turn is None:
-        return top
-    if isinstance(max_turn, bool) or not isinstance(max_turn, (int, np.integer)):
-        raise ValueError(f"max_turn={max_turn!r} is not an int number of direction steps.")
-    if not 1 <= int(max_turn) <= top:
-        raise ValueError(
-            f"max_turn={int(max_turn)} is outside 1..{top}: on this grid a turn is 1 to {top} "
-            f"direction steps of {360 / grid.max_degree:g}° (a reversal revisits a cell)."
-        )
-    return int(max_turn)
-
-
-def max_r_min(grid: Grid, max_turn: int | None = None) -> float:
-    """Largest ``r_min`` [m] for which every turn of up to ``max_turn`` steps can be smoothed.
-
-    A turn of ``k`` direction steps (``k * 360° / D``) between moves of half-lengths ``h_in``
-    and ``h_out`` needs ``r_min <= min(h_in, h_out) / tan(k * 180° / D)`` (module docstring).
-    ``max_turn`` defaults to every turn the grid allows (all but the reversal): square-4
-    ``s / 2``, square-8 ``(sqrt 2 - 1) s / 2`` (the 135° turn), hex ``s / (2 sqrt 3)`` (the
-    120° turn), with ``s = grid.cell_size``.
-
-    >>> from uavthreat_env.grid import HexGrid
-    >>> round(max_r_min(HexGrid(2, 2)), 4), round(max_r_min(HexGrid(2, 2), max_turn=1), 4)
-    (0.2887, 0.866)
-    """
-    grid = _check_grid(grid)
-    k_max = _check_max_turn(grid, max_turn)
-    limit = _turn_limits(grid)
-    d = grid.max_degree
-    k_in, k_out = np.meshgrid(np.arange(d), np.arange(d), indexing="ij")
-    steps = np.minimum((k_out - k_in) % d, (k_in - k_out) % d)
-    return float(np.min(limit[(steps >= 1) & (steps <= k_max)]))
-
-
+# --------------------------------------------------------------------------- r_min check
 def check_r_min(grid: Grid, r_min: float, max_turn: int | None = None) -> float:
-    """Validate ``r_min`` against :func:`max_r_min`; return it as ``float``.
+    """Validate ``r_min`` against :func:`planners.turns.max_r_min`; return it as ``float``.
 
     Raises :class:`RefinementError` when some turn of up to ``max_turn`` steps (default: every
     turn the grid allows) could not be smoothed inside its cell, and ``ValueError`` when
     ``r_min`` is not a finite length > 0.
     """
-    grid = _check_grid(grid)
-    r = _check_positive_real("r_min", r_min)
-    k_max = _check_max_turn(grid, max_turn)
+    grid = check_grid(grid)
+    r = check_length("r_min", r_min)
+    k_max = check_max_turn(grid, max_turn)
     top = max_r_min(grid, k_max)
-    if r > top * (1.0 + _SLACK):
+    if r > top * (1.0 + SLACK):
         allowed = max_turn_for_r_min(grid, r)
         raise RefinementError(
             f"r_min={r:g} m is too large for turns of up to {k_max} steps "
@@ -708,23 +626,3 @@ def check_r_min(grid: Grid, r_min: float, max_turn: int | None = None) -> float:
             f"(max_turn_for_r_min), or use larger cells."
         )
     return r
-
-
-def max_turn_for_r_min(grid: Grid, r_min: float) -> int:
-    """Largest turn, in direction steps, such that every turn up to it can be smoothed.
-
-    Returns ``k`` in ``0 .. D/2 - 1``: every heading change of at most ``k * 360° / D`` between
-    two centre-to-centre moves can carry the arc of radius ``r_min`` inside its cell. ``0``
-    means only straight moves are flyable. The heading-aware planner (issue 7) uses it as its
-    hard turn limit; :func:`allowed_turns` gives the per-pair table.
-
-    >>> from uavthreat_env.grid import SquareGrid
-    >>> [max_turn_for_r_min(SquareGrid(2, 2), r) for r in (0.2, 0.5, 1.0, 1.3)]
-    [3, 2, 1, 0]
-    """
-    grid = _check_grid(grid)
-    r = _check_positive_real("r_min", r_min)
-    for k in range(_default_max_turn(grid), 0, -1):
-        if r <= max_r_min(grid, k) * (1.0 + _SLACK):
-            return k
-    return 0

@@ -34,8 +34,10 @@ from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 from uavthreat_env.evaluation import EvaluationError, conditional_presence, exact_outcome
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.validation import check_choice, check_int
 
 from .api import plan_path, plan_team
+from .checks import check_endpoints, check_passable_target, check_risk
 from .path import NoPathError, Path, path_from_cells
 from .weights import check_c, link_weights
 
@@ -59,38 +61,18 @@ DEFAULT_PENALTIES: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.
 
 
 # --------------------------------------------------------------------------- helpers
-def _check_risk(risk: object) -> RiskMap:
-    if not isinstance(risk, RiskMap):
-        raise ValueError(
-            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or "
-            "RiskMap.from_kill_probability(grid, p_kill, model)."
-        )
-    return risk
-
-
 def _check_n_uavs(n_uavs: object) -> int:
-    if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or int(n_uavs) < 1:
-        raise ValueError(f"n_uavs={n_uavs!r} must be an int >= 1 (the team size).")
-    return int(n_uavs)
+    return check_int("n_uavs", n_uavs, lo=1, hint="give the team size, an int >= 1")
 
 
 def _check_k(k: object, m: int) -> int:
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= int(k) <= m:
-        raise ValueError(
-            f"k={k!r} must be an int in [1, n_uavs={m}]: the mission succeeds when at least k "
-            "UAVs arrive."
-        )
-    return int(k)
-
-
-def _endpoints(risk: RiskMap, origin: object, target: object) -> tuple[int, int]:
-    o = risk.grid.cell_of("origin", origin)
-    t = risk.grid.cell_of("target", target)
-    if o == t:
-        raise ValueError(
-            f"origin and target are the same cell {risk.grid.row_col(o)}: give two different cells."
-        )
-    return o, t
+    return check_int(
+        "k",
+        k,
+        lo=1,
+        hi=m,
+        hint="the mission succeeds when at least k UAVs arrive, 1 <= k <= n_uavs",
+    )
 
 
 def p_at_least(risk: RiskMap, paths: Sequence[Path], k: int) -> float:
@@ -127,7 +109,7 @@ def penalty_sweep(
 
     Ties go to the first (smallest, as listed) penalty.
     """
-    risk = _check_risk(risk)
+    risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
     pens = np.asarray(list(penalties), dtype=np.float64)
@@ -165,17 +147,13 @@ def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
     NoPathError
         Fewer than ``n_uavs`` disjoint paths exist (the message gives how many do).
     """
-    risk = _check_risk(risk)
+    risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
-    o, t = _endpoints(risk, origin, target)
+    o, t = check_endpoints(risk, origin, target, passable_target=False)
     grid = risk.grid
     n = grid.n_cells
     w = link_weights(risk, check_c(c))
-    if not np.isfinite(w[t]):
-        raise NoPathError(
-            f"target {grid.row_col(t)} has P(S) = 1, so no UAV can enter it: lower its kill "
-            "probability or choose another target."
-        )
+    check_passable_target(risk, t)
     # Node ids: in(v) = v, out(v) = n + v. Source out(o), sink in(t).
     nb = grid.neighbors
     u_idx, d_idx = np.nonzero(nb >= 0)
@@ -302,17 +280,12 @@ def optimize_paths(
 
     ``c`` shapes the candidate paths (Eq. 7) but the score is the probability alone.
     """
-    risk = _check_risk(risk)
+    risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
-    o, t = _endpoints(risk, origin, target)
+    o, t = check_endpoints(risk, origin, target, passable_target=False)
     c = check_c(c)
-    if (
-        isinstance(max_rounds, bool)
-        or not isinstance(max_rounds, (int, np.integer))
-        or max_rounds < 0
-    ):
-        raise ValueError(f"max_rounds={max_rounds!r} must be an int >= 0.")
+    max_rounds = check_int("max_rounds", max_rounds, lo=0)
     candidates: dict[str, list[Path]] = {}
     safest = plan_path(risk, o, t, c, method)
     candidates["same"] = [safest] * m
@@ -415,11 +388,10 @@ def team_paths(
     >>> [p.cells.tolist() for p in team_paths(risk, (0, 1), (2, 1), 2, "disjoint")]
     [[1, 3, 7], [1, 4, 7]]
     """
-    risk = _check_risk(risk)
+    risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
-    if strategy not in STRATEGIES:
-        raise ValueError(f"strategy={strategy!r} is unknown: use one of {STRATEGIES}.")
+    check_choice("strategy", strategy, STRATEGIES)
     if penalty is not None and strategy != "sequential-penalty":
         raise ValueError(
             f"penalty={penalty!r} applies to strategy 'sequential-penalty' only, not {strategy!r}."

@@ -14,9 +14,12 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap, exposure
 
-__all__ = ["link_weights", "link_weights_of", "check_c", "kill_weights"]
+from .checks import check_risk
+
+__all__ = ["link_weights", "link_weights_of", "check_c", "check_weights", "kill_weights"]
 
 
 def check_c(c: object) -> float:
@@ -33,6 +36,25 @@ def check_c(c: object) -> float:
             "zero-risk cells negative, and no shortest path exists."
         )
     return value
+
+
+def check_weights(grid: Grid, weights: ArrayLike) -> NDArray[np.float64]:
+    """Link weights given to a planner as a C-contiguous float64 array, one per cell, >= 0.
+
+    ``inf`` (impassable) is allowed; NaN, negative weights and a wrong shape are refused.
+    """
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    if w.shape != (grid.n_cells,):
+        raise ValueError(
+            f"weights has shape {w.shape}: give one link weight per cell ({grid.n_cells},)."
+        )
+    if np.isnan(w).any() or (w < 0).any():
+        bad = int(np.flatnonzero(np.isnan(w) | (w < 0))[0])
+        raise ValueError(
+            f"weights[{bad}] is {float(w[bad])!r}: link weights must be >= 0 (inf = impassable); "
+            "build them with planners.link_weights."
+        )
+    return w
 
 
 def kill_weights(p_kill: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -64,10 +86,7 @@ def link_weights(
     >>> link_weights(risk, c=0.1).round(4).tolist()
     [0.1, 0.7931, inf]
     """
-    if not isinstance(risk, RiskMap):
-        raise ValueError(
-            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or RiskMap.from_kill_probability."
-        )
+    risk = check_risk(risk)
     w = risk.exposure + check_c(c)  # the map's exposure is computed once per RiskMap
     if penalty is not None:
         pen = np.asarray(penalty, dtype=np.float64)

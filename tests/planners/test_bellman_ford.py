@@ -298,3 +298,28 @@ def test_cost_to_go__bad_weights_and_labels():
         inc.update([9], [1.0])
     with pytest.raises(ValueError, match=">= 0"):
         inc.update([1], [float("nan")])
+
+
+def test_cost_to_go__refuses_labels_toward_another_target():
+    """Labels are a warm start for their own target only: another target (or grid) is refused."""
+    grid = SquareGrid(4, 5)
+    w = np.full(grid.n_cells, 0.5)
+    old = cost_to_go(grid, w, target=0)
+    with pytest.raises(ValueError, match=r"computed for target \(0, 0\).*not for target \(3, 4\)"):
+        cost_to_go(grid, w, target=19, init=old)
+    with pytest.raises(ValueError, match="same grid and target"):
+        cost_to_go(SquareGrid(5, 4), w, target=0, init=old)
+    # the matching target still warm-starts exactly
+    again = cost_to_go(grid, w * 2, target=0, init=old)
+    np.testing.assert_allclose(again.distance, cost_to_go(grid, w * 2, 0).distance)
+
+
+@pytest.mark.parametrize("cells", [[3.7], [1.0], np.array([2.0]), [True]])
+def test_incremental_update__refuses_non_integer_cell_ids(cells):
+    grid = SquareGrid(3, 3)
+    inc = IncrementalBellmanFord(grid, np.ones(9), 0)
+    before = inc.distance.copy()
+    with pytest.raises(ValueError, match="cells has entries of type"):
+        inc.update(cells, [5.0])
+    np.testing.assert_array_equal(inc.distance, before)
+    np.testing.assert_array_equal(inc.weights, np.ones(9))

@@ -1,4 +1,4 @@
-"""The asynchronous distributed Bellman-Ford simulation of §5.2 (issue 5, part 4)."""
+"""The asynchronous distributed Bellman-Ford simulation of §5.2."""
 
 from __future__ import annotations
 
@@ -182,7 +182,7 @@ def test_distributed__docstring_example_runs():
             "changes\\[1\\].time=1.0",
         ),
         ({"changes": [MapChange(1.0, [99], 0.5)]}, "outside"),
-        ({"changes": [MapChange(1.0, [0.5], 0.5)]}, "dtype float"),
+        ({"changes": [MapChange(1.0, [0.5], 0.5)]}, "cells has entries of type float64"),
         ({"changes": [MapChange(1.0, [1], 1.5)]}, "p_kill must be"),
         ({"changes": [MapChange(1.0, [1, 2], [0.1, 0.2, 0.3])]}, "does not fit"),
     ],

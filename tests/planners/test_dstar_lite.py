@@ -1,4 +1,4 @@
-"""D* Lite and the warm-started Bellman-Ford against cold planning while the map changes (issue 5)."""
+"""D* Lite and the warm-started Bellman-Ford against cold planning while the map changes."""
 
 from __future__ import annotations
 
@@ -266,9 +266,9 @@ def test_dstar_lite__bad_origin_is_named(small_risk, origin, match):
 @pytest.mark.parametrize(
     ("cells", "p_kill", "match"),
     [
-        ([12], 0.5, "cells contains 12"),
-        ([-1], 0.5, "cells contains -1"),
-        ([0.5], 0.5, "dtype float"),
+        ([12], 0.5, "cells has cell id 12 outside"),
+        ([-1], 0.5, "cells has cell id -1 outside"),
+        ([0.5], 0.5, "cells has entries of type float64"),
         ([1, 2], [0.5, 0.5, 0.5], "3 values for 2 cells"),
         ([1], 1.5, "1.5"),
         ([1], -0.1, "-0.1"),

@@ -1,4 +1,4 @@
-"""Flyable paths (issue 7, part 3): the §6.2 refined curve of a heading-feasible plan keeps the
+"""Flyable paths: the §6.2 refined curve of a heading-feasible plan keeps the
 r_min condition and stays inside its channel, over random maps on square-8, square-4 and hex."""
 
 from __future__ import annotations

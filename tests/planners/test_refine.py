@@ -303,32 +303,6 @@ def test_refine__error_names_vertex_cell_turn_r_min_and_largest_r_min():
 
 
 # ----------------------------------------------------------------------------- Eq. 10 helpers
-@pytest.mark.parametrize("s", [1.0, 2.5])
-def test_max_r_min__closed_forms(s):
-    sq4, sq8, hx = SquareGrid(3, 2, 4, s), SquareGrid(2, 3, 8, s), HexGrid(2, 3, s)
-    assert max_r_min(sq4) == pytest.approx(s / 2)
-    assert max_r_min(sq8, max_turn=1) == pytest.approx((1 + SQ2) * s / 2)  # 45°
-    assert max_r_min(sq8, max_turn=2) == pytest.approx(s / 2)  # 90° between edge moves
-    assert max_r_min(sq8) == pytest.approx((SQ2 - 1) * s / 2)  # 135°
-    assert max_r_min(hx, max_turn=1) == pytest.approx(SQ3 * s / 2)  # 60°
-    assert max_r_min(hx) == pytest.approx(s / (2 * SQ3))  # 120°
-    # The finer table: a 90° turn between two diagonal moves fits up to s / sqrt 2.
-    table = allowed_turns(sq8, 0.6 * s)
-    assert table[1, 3] and not table[0, 2] and table[0, 0] and not table[0, 4]
-
-
-def test_max_turn_for_r_min__is_the_inverse_of_max_r_min():
-    for g in (SquareGrid(2, 2, 4), SquareGrid(2, 2, 8), HexGrid(2, 2), SquareGrid(2, 3, 8, 3.0)):
-        top = g.max_degree // 2 - 1
-        for k in range(1, top + 1):
-            r = max_r_min(g, k)
-            assert max_turn_for_r_min(g, r) >= k
-            assert max_turn_for_r_min(g, r * 1.0001) < k
-        assert max_turn_for_r_min(g, max_r_min(g)) == top
-        assert max_turn_for_r_min(g, 10 * g.cell_size) == 0
-    assert [max_turn_for_r_min(HexGrid(2, 2), r) for r in (0.2, 0.5, 0.9)] == [2, 1, 0]
-
-
 def test_max_turn_for_r_min__turns_it_allows_always_refine():
     rng = np.random.default_rng(7)
     checked = 0

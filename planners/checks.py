@@ -1,0 +1,53 @@
+"""Argument checks shared by the planners: the map and the mission's end cells.
+
+Generic checks (integers, reals, cell ids, probabilities) come from
+:mod:`uavthreat_env.validation`; this module holds the planner-specific ones, so every
+planner names a bad argument the same way.
+"""
+
+from __future__ import annotations
+
+from uavthreat_env.risk import RiskMap
+
+from .path import NoPathError
+
+__all__ = ["check_risk", "check_endpoints", "check_passable_target"]
+
+
+def check_risk(risk: object) -> RiskMap:
+    """``risk`` if it is a :class:`~uavthreat_env.risk.RiskMap`, else a ValueError naming it."""
+    if not isinstance(risk, RiskMap):
+        raise ValueError(
+            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or "
+            "RiskMap.from_kill_probability(grid, p_kill)."
+        )
+    return risk
+
+
+def check_passable_target(risk: RiskMap, target: int) -> int:
+    """``target`` (a flat id) unless its P(S) = 1, which no UAV can enter (NoPathError)."""
+    if risk.p_kill[target] >= 1.0:
+        raise NoPathError(
+            f"target {risk.grid.row_col(target)} has P(S) = 1, so no UAV can enter it: lower its "
+            "kill probability or choose another target."
+        )
+    return target
+
+
+def check_endpoints(
+    risk: RiskMap, origin: object, target: object, *, passable_target: bool = True
+) -> tuple[int, int]:
+    """Flat ids ``(origin, target)`` of a mission: two different cells of the grid (§4).
+
+    With ``passable_target`` (the default) a target of P(S) = 1 raises :class:`NoPathError`.
+    """
+    grid = risk.grid
+    o = grid.cell_of("origin", origin)
+    t = grid.cell_of("target", target)
+    if o == t:
+        raise ValueError(
+            f"origin and target are the same cell {grid.row_col(o)}: give two different cells (§4)."
+        )
+    if passable_target:
+        check_passable_target(risk, t)
+    return o, t
