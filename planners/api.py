@@ -73,7 +73,7 @@ def plan_path(
     >>> risk = RiskMap.from_kill_probability(SquareGrid(3, 3), [[0, 0, 0], [0, 0.9, 0], [0, 0, 0]])
     >>> p = plan_path(risk, (0, 0), (2, 2), c=0.1)   # three moves around the threat
     >>> p.cells.tolist(), round(p.cost, 3), p.survival
-    ([0, 1, 5, 8], 0.3, 1.0)
+    ([0, 3, 7, 8], 0.3, 1.0)
     """
     risk = check_risk(risk)
     c = check_c(c)
@@ -141,7 +141,7 @@ def plan_team(
     >>> from uavthreat_env import SquareGrid, RiskMap
     >>> risk = RiskMap.from_kill_probability(SquareGrid(3, 4), 0.1)
     >>> [p.cells.tolist() for p in plan_team(risk, (1, 0), (1, 3), 2, penalty=1.0)]
-    [[4, 5, 2, 7], [4, 9, 6, 7]]
+    [[4, 5, 6, 7], [4, 9, 10, 7]]
     """
     risk = check_risk(risk)
     n_uavs = check_int("n_uavs", n_uavs, lo=1, hint="give the team size, an int >= 1")

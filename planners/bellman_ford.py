@@ -7,7 +7,13 @@ from cell ``i`` to the target) satisfy Eq. 8, ``D_i = min_j (w[j] + D_j)`` for `
 
 How it is computed
 ------------------
-*Cold start.* Eq. 8 is iterated in place (Gauss–Seidel): each sweep visits every cell and
+*Cold start.* The labels are settled outward from the target with a bucket queue
+(:mod:`planners.buckets`, Dial's algorithm with buckets as wide as the least link weight):
+the label-setting form of the same label-correcting method, which takes each cell about once
+and needs no heap. If the bucket queue gives up (weights spanning many orders of magnitude),
+the sweeps below do the cold start instead.
+
+*Sweeps.* Eq. 8 is iterated in place (Gauss–Seidel): each sweep visits every cell and
 replaces ``D_i`` by ``min(D_i, min_j w[j] + D_j)`` using the labels already updated in this sweep.
 Successive sweeps alternate between four visiting orders (rows up/down x columns left/right),
 so information travels along every direction of the grid within a few sweeps; the iteration
@@ -44,6 +50,7 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.validation import check_cell_ids
 
 from ._kernels import grid_args, heap_pop, heap_push, neighbor
+from .buckets import bucket_cost_to_go
 from .weights import check_weights
 
 __all__ = ["Labels", "check_labels_match", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
@@ -70,9 +77,9 @@ class Labels:
     target : int
         Flat id of the target.
     sweeps : int
-        Gauss–Seidel sweeps of the last computation (0 for a pure queue repair).
+        Gauss–Seidel sweeps of the last computation (0 for the bucket queue or a queue repair).
     relaxations : int
-        Label updates done by the queue phase of the last computation.
+        Label updates done by the queue (bucket or heap) of the last computation.
     """
 
     distance: NDArray[np.float64]
@@ -437,6 +444,11 @@ def cost_to_go(
         check_labels_match(init, grid, target)
         return repair_labels(init, w)
     n = grid.n_cells
+    if init is None:
+        settled = bucket_cost_to_go(grid, w, target)
+        if settled is not None:
+            dist, succ, updates = settled
+            return Labels(dist, succ, w.copy(), target, grid, 0, updates)
     succ = np.full(n, -1, dtype=np.int32)
     if init is None:
         dist = np.full(n, _INF)

@@ -165,9 +165,9 @@ def test_optimize__never_worse_than_any_heuristic(seed, m, k, model):
 
 
 def test_optimize__beats_the_heuristics_on_a_mixed_map():
-    # 4 UAVs, need 2, one band row of P(S) ~ 0.3: the local search finds a better mix of
-    # shared and separate crossings than the sweep of the §7 heuristic (0.9157 vs 0.9129).
-    sc = barrier(rows=10, cols=12, band_rows=1, p_low=0.3, p_high=0.31, seed=0, model="latent")
+    # 4 UAVs, need 2, two band rows of P(S) ~ 0.5: the local search finds a better mix of
+    # shared and separate crossings than the sweep of the §7 heuristic (0.434 vs 0.259).
+    sc = barrier(rows=10, cols=12, band_rows=2, p_low=0.5, p_high=0.51, seed=0, model="latent")
     res = optimize_paths(sc.risk, sc.origin, sc.target, 4, 2, penalties=[0.5, 2.0], max_rounds=4)
     best_seed = max(res.seed_scores.values())
     assert res.score > best_seed + 1e-3

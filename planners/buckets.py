@@ -1,0 +1,262 @@
+"""Cold-start cost-to-go labels (Eq. 8) by a bucket queue (Dial's algorithm), compiled with numba.
+
+The labels ``D_i`` of Eq. 8 (least cost from cell ``i`` to the target, moves weighted by the
+weight of the entered cell, :mod:`planners.weights`) are computed by a label-setting search
+from the target outward whose priority queue is an array of buckets of width ``delta``: a cell
+of label ``D`` sits in bucket ``floor(D / delta)``, and buckets are emptied in increasing order.
+
+Why it is exact
+---------------
+A cell taken from bucket ``b`` offers ``w[u] + D_u`` to its neighbours. When ``delta`` is at
+most the least link weight (Dinitz's choice, which ``c > 0`` of Eq. 7 provides as a floor),
+every offer lands in a later bucket, so no cell of the current bucket can still be lowered:
+the bucket's cells are final in any order, each is taken once, and no heap is needed. With
+lighter links (zero-risk cells when ``c = 0``, or a ``delta`` raised to bound the number of
+buckets) an offer can land in the current bucket; the improved cell is then queued there again
+and the bucket is emptied as a FIFO label-correcting queue (Bellman-Ford-Moore restricted to
+one bucket). Labels in later buckets are at least ``(b + 1) delta``, so they cannot lower the
+current bucket's cells: the result is exact either way, and the number of re-takes is
+counted; if it exceeds a few per cell the caller falls back to :mod:`planners.bellman_ford`'s
+sweeps.
+
+Why it is fast
+--------------
+Buckets are chunked lists (``CHUNK`` cells per contiguous block), so taking and adding cells
+is sequential memory traffic, and the few buckets alive at a time (the wavefront, ``nb``
+slots reused circularly, ``nb * delta`` > the largest finite weight) stay in cache. On a
+1000x1000 map this settles every cell about once at a fraction of a binary heap's cost.
+
+Successors
+----------
+A successor is set on every strict decrease of a label, so the successor graph stays a tree
+rooted at the target on zero-weight plateaus. Among offers that tie (within rounding,
+``_TIE``), a square-8 cell keeps an edge move rather than a diagonal one, which makes
+equal-cost routes over uniform ground straight instead of zigzag (both cost the same under
+Eq. 6/7, but the zigzag is longer to fly); the tie is only taken from a neighbour of lower
+label, so no cycle can form. Every finite label is ``w[succ] + D[succ]`` (up to ``_TIE``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from uavthreat_env.grid import Grid
+
+from ._kernels import grid_args, neighbor
+
+__all__ = ["bucket_cost_to_go", "bucket_width"]
+
+#: Cells per chunk of a bucket list.
+CHUNK = 128
+#: Most bucket slots: ``delta`` is raised to ``max weight / MAX_BUCKETS`` if needed.
+MAX_BUCKETS = 1 << 14
+#: Re-takes allowed per cell before giving up for the sweeps (label correction gone wild).
+MAX_TAKES_PER_CELL = 4
+# Relative gap under which two offers are a tie (the rounding of sums of equal weights taken
+# in another order); a path chosen through ties costs at most about (moves) * _TIE more.
+_TIE = 1e-13
+# Largest bucket index (int32 bookkeeping).
+_MAX_INDEX = 2**31 - 2
+# Status codes of the kernel.
+_OK, _NO_CHUNKS, _TOO_MANY_TAKES, _INDEX_OVERFLOW = 0, 1, 2, 3
+
+
+@numba.njit(cache=True)
+def _weight_range(w):
+    """``(least positive finite weight, largest finite weight)``; ``(inf, 0)`` if none."""
+    low = np.inf
+    high = 0.0
+    for j in range(w.shape[0]):
+        x = w[j]
+        if x < np.inf:
+            if x > high:
+                high = x
+            if 0.0 < x < low:
+                low = x
+    return low, high
+
+
+@numba.njit(cache=True)
+def _bucket_search(
+    w, rows, cols, off, edge, target, delta, nb, max_takes, dist, succ, inb, ccell, cnext, cfill
+):
+    """Labels toward ``target`` by the bucket queue; returns ``(status, updates, takes)``.
+
+    ``edge`` (D,) bool marks the short (edge) moves of a square-8 grid, all False elsewhere:
+    among equal-cost successors an edge move replaces a diagonal one (see the module
+    docstring). ``dist`` (n,) all inf and ``succ`` (n,) all -1 are filled in; ``inb`` (n,) int32 is
+    scratch (the bucket holding a cell's live entry, -1 if none); ``ccell`` (chunks, CHUNK),
+    ``cnext`` and ``cfill`` (chunks,) int32 are the chunk pool. A status other than 0 means
+    the labels are unfinished (out of chunks, too many re-takes, bucket index overflow).
+    """
+    n = rows * cols
+    ndir = off.shape[1]
+    chunk = ccell.shape[1]
+    ccap = ccell.shape[0]
+    flat = np.empty((2, ndir), dtype=np.int64)  # neighbour offsets of interior cells
+    for p in range(2):
+        for k in range(ndir):
+            flat[p, k] = off[p, k, 0] * cols + off[p, k, 1]
+    bhead = np.full(nb, -1, dtype=np.int32)
+    btail = np.full(nb, -1, dtype=np.int32)
+    for i in range(n):
+        inb[i] = -1
+    inv = 1.0 / delta
+    dist[target] = 0.0
+    ccell[0, 0] = target
+    cfill[0] = 1
+    cnext[0] = -1
+    bhead[0] = 0
+    btail[0] = 0
+    inb[target] = 0
+    cfree = -1
+    ctop = 1
+    live = 1  # entries in the buckets, stale ones included
+    cur = 0  # absolute index of the bucket being emptied
+    updates = 0
+    takes = 0
+    while live > 0:
+        s = cur % nb
+        while bhead[s] < 0:
+            cur += 1
+            s = cur % nb
+        ch = bhead[s]
+        idx = 0
+        while ch >= 0:
+            while idx < cfill[ch]:  # re-read: cells may be appended to this very chunk
+                u = ccell[ch, idx]
+                idx += 1
+                live -= 1
+                if inb[u] != cur:
+                    continue  # stale: u was lowered into an earlier bucket and taken there
+                inb[u] = -1
+                takes += 1
+                if takes > max_takes:
+                    return _TOO_MANY_TAKES, updates, takes
+                cand = w[u] + dist[u]
+                if not cand < np.inf:
+                    continue
+                scaled = cand * inv
+                if scaled > _MAX_INDEX:
+                    return _INDEX_OVERFLOW, updates, takes
+                b = np.int32(scaled)
+                s2 = b % nb
+                r = u // cols
+                c = u - r * cols
+                par = r & 1
+                interior = 0 < r < rows - 1 and 0 < c < cols - 1
+                for k in range(ndir):
+                    if interior:
+                        i = u + flat[par, k]
+                    else:
+                        i = neighbor(r, c, k, off, rows, cols)
+                        if i < 0:
+                            continue
+                    di = dist[i]
+                    if not cand < di:
+                        # A tie: prefer an edge move to a diagonal one, so equal-cost routes
+                        # run straight. u's label is lower (w[u] > 0), so the tree stays a tree.
+                        if edge[k] and cand <= di + _TIE * di and dist[u] < di:
+                            d = succ[i] - i
+                            if d != 1 and d != -1 and d != cols and d != -cols:
+                                succ[i] = u
+                        continue
+                    dist[i] = cand
+                    succ[i] = u
+                    updates += 1
+                    if inb[i] == b:
+                        continue  # already queued in that bucket: it reads dist when taken
+                    inb[i] = b
+                    t = btail[s2]
+                    if t < 0 or cfill[t] == chunk:
+                        if cfree >= 0:
+                            t2 = cfree
+                            cfree = cnext[t2]
+                        elif ctop < ccap:
+                            t2 = ctop
+                            ctop += 1
+                        else:
+                            return _NO_CHUNKS, updates, takes
+                        cfill[t2] = 0
+                        cnext[t2] = -1
+                        if t < 0:
+                            bhead[s2] = t2
+                        else:
+                            cnext[t] = t2
+                        btail[s2] = t2
+                        t = t2
+                    ccell[t, cfill[t]] = i
+                    cfill[t] += 1
+                    live += 1
+            nxt = cnext[ch]
+            cnext[ch] = cfree  # the chunk is done: back to the pool
+            cfree = ch
+            ch = nxt
+            idx = 0
+        bhead[s] = -1
+        btail[s] = -1
+        cur += 1
+    return _OK, updates, takes
+
+
+def bucket_width(weights: NDArray[np.float64]) -> tuple[float, int]:
+    """``(delta, nb)``: bucket width and number of bucket slots for these link weights.
+
+    ``delta`` is the least positive finite weight (shrunk by 1e-9 against rounding), raised
+    to ``max weight / MAX_BUCKETS`` when that is larger; ``nb * delta`` exceeds every finite
+    weight, so the live buckets never wrap onto each other.
+    """
+    low, high = _weight_range(weights)
+    if not high > 0.0:
+        return 1.0, 2  # every finite weight is 0: one bucket, a breadth-first search
+    delta = max(low * (1.0 - 1e-9), high / MAX_BUCKETS)
+    return delta, int(math.ceil(high / delta)) + 2
+
+
+def _initial_chunks(n: int, nb: int) -> int:
+    """Chunks for about two entries per cell plus one part-filled chunk per live bucket."""
+    return (2 * n) // CHUNK + min(nb, n) + 64
+
+
+def bucket_cost_to_go(
+    grid: Grid, w: NDArray[np.float64], target: int
+) -> tuple[NDArray[np.float64], NDArray[np.int32], int] | None:
+    """Exact labels ``(distance, successor, updates)`` toward ``target``, or None.
+
+    ``w`` are checked link weights (:func:`planners.weights.check_weights`), ``target`` a
+    flat id. None when the bucket queue gave up (label correction beyond
+    ``MAX_TAKES_PER_CELL`` re-takes per cell, or labels too large for its bucket index):
+    the caller then uses the sweeps, which are exact for any weights.
+    """
+    rows, cols, off = grid_args(grid)
+    n = grid.n_cells
+    delta, nb = bucket_width(w)
+    steps = grid.step_lengths
+    edge = np.ascontiguousarray(steps < steps.max() - 1e-9)  # square-8: the 4 axis moves
+    dist = np.full(n, np.inf)
+    succ = np.full(n, -1, dtype=np.int32)
+    inb = np.empty(n, dtype=np.int32)
+    # Live entries are about one per cell (a few more for stale ones), plus a part-filled
+    # chunk per live bucket; the pool grows (and the search restarts) in the rare case it
+    # runs out.
+    chunks = _initial_chunks(n, nb)
+    max_takes = MAX_TAKES_PER_CELL * n
+    while True:
+        ccell = np.empty((chunks, CHUNK), dtype=np.int32)
+        cnext = np.empty(chunks, dtype=np.int32)
+        cfill = np.empty(chunks, dtype=np.int32)
+        status, updates, _ = _bucket_search(
+            w, rows, cols, off, edge, target, delta, nb, max_takes, dist, succ, inb, ccell, cnext,
+            cfill,
+        )  # fmt: skip
+        if status == _OK:
+            return dist, succ, int(updates)
+        if status != _NO_CHUNKS:
+            return None
+        chunks *= 2
+        dist.fill(np.inf)
+        succ.fill(-1)

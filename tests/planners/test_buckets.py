@@ -1,0 +1,119 @@
+"""The bucket queue of the cold start (planners.buckets) against networkx, on every grid kind."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import planners.buckets as buckets
+from planners import cost_to_go, plan_path
+from planners.buckets import bucket_cost_to_go, bucket_width
+from tests.oracles import oracle_cost_to_go
+from uavthreat_env import HexGrid, RiskMap, SquareGrid
+
+
+def make_grid(kind: str, rows: int, cols: int):
+    if kind == "hex":
+        return HexGrid(rows, cols)
+    return SquareGrid(rows, cols, connectivity=4 if kind == "square4" else 8)
+
+
+@st.composite
+def weighted_grids(draw, max_side: int = 9):
+    """Link weights with zero plateaus, walls (inf), a per-move floor c and a wide spread."""
+    kind = draw(st.sampled_from(["square4", "square8", "hex"]))
+    grid = make_grid(kind, draw(st.integers(1, max_side)), draw(st.integers(2, max_side)))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    scale = draw(st.sampled_from([1e-6, 1.0, 1e3]))
+    w = rng.exponential(scale, grid.n_cells) ** draw(st.sampled_from([1.0, 3.0]))
+    w[rng.random(grid.n_cells) < draw(st.sampled_from([0.0, 0.4, 0.8]))] = 0.0
+    w[rng.random(grid.n_cells) < draw(st.sampled_from([0.0, 0.2]))] = np.inf
+    w += draw(st.sampled_from([0.0, 0.1, 1.0]))  # the Eq. 7 constant: a floor under every weight
+    target = int(rng.integers(grid.n_cells))
+    return grid, w, target
+
+
+def check_labels(grid, w, target, dist, succ):
+    expected = oracle_cost_to_go(grid, w, target)
+    np.testing.assert_array_equal(np.isinf(dist), np.isinf(expected))
+    fin = np.isfinite(expected)
+    np.testing.assert_allclose(dist[fin], expected[fin], rtol=1e-12, atol=1e-12)
+    assert succ[target] == -1
+    for i in np.flatnonzero(fin):
+        # every chain of successors reaches the target along neighbours, without a loop
+        seen, j = 0, int(i)
+        while j != target:
+            nxt = int(succ[j])
+            assert grid.adjacent([j], [nxt]).all()
+            assert dist[j] == pytest.approx(w[nxt] + dist[nxt], rel=1e-12, abs=1e-12)
+            j, seen = nxt, seen + 1
+            assert seen <= grid.n_cells, "successor loop"
+    assert (succ[~fin] == -1).all()
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(weighted_grids())
+def test_bucket_queue__labels_and_successors_match_networkx(case):
+    grid, w, target = case
+    got = bucket_cost_to_go(grid, w, target)
+    assert got is not None
+    check_labels(grid, w, target, got[0], got[1])
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=weighted_grids())
+def test_bucket_queue__wide_buckets_correct_labels_within_a_bucket(case):
+    """Buckets wider than the least weight (three slots): labels are corrected, still exact."""
+    grid, w, target = case
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(buckets, "MAX_BUCKETS", 1)
+        m.setattr(buckets, "MAX_TAKES_PER_CELL", 10_000)  # never give up on these small maps
+        _, nb = bucket_width(w)
+        assert nb <= 3
+        got = bucket_cost_to_go(grid, w, target)
+    assert got is not None
+    check_labels(grid, w, target, got[0], got[1])
+
+
+def test_bucket_queue__restarts_with_a_larger_pool(monkeypatch):
+    grid = SquareGrid(12, 15)
+    w = np.random.default_rng(3).uniform(0.1, 2.0, grid.n_cells)
+    monkeypatch.setattr(buckets, "_initial_chunks", lambda n, nb: 1)
+    dist, succ, _ = bucket_cost_to_go(grid, w, 7)
+    check_labels(grid, w, 7, dist, succ)
+
+
+def test_cost_to_go__falls_back_to_the_sweeps_when_the_buckets_give_up(monkeypatch):
+    grid = HexGrid(9, 11)
+    w = np.random.default_rng(4).uniform(0.0, 2.0, grid.n_cells)
+    monkeypatch.setattr(buckets, "MAX_TAKES_PER_CELL", 0)
+    assert bucket_cost_to_go(grid, w, 5) is None
+    lab = cost_to_go(grid, w, 5)
+    assert lab.sweeps > 0  # the sweeps did the work
+    np.testing.assert_allclose(lab.distance, oracle_cost_to_go(grid, w, 5), rtol=1e-9)
+
+
+def test_bucket_queue__cold_plan_path_uses_it():
+    grid = SquareGrid(20, 20)
+    risk = RiskMap.from_kill_probability(grid, np.random.default_rng(5).uniform(0, 0.5, 400))
+    lab = plan_path(risk, (19, 19), (0, 0), c=0.1).labels
+    assert lab.sweeps == 0 and lab.relaxations >= grid.n_cells - 1
+
+
+@pytest.mark.parametrize(("origin", "target"), [((0, 0), (0, 9)), ((9, 3), (0, 3))])
+def test_bucket_queue__equal_cost_routes_run_straight(origin, target):
+    """On uniform ground every 9-move route costs the same; the planner flies the straight one."""
+    risk = RiskMap.from_kill_probability(SquareGrid(10, 10), 0.0)
+    path = plan_path(risk, origin, target, c=0.1)
+    assert path.n_moves == 9
+    assert path.length == pytest.approx(9.0)
+
+
+def test_bucket_width__floor_and_cap():
+    assert bucket_width(np.array([0.0, np.inf, 0.0])) == (1.0, 2)
+    delta, nb = bucket_width(np.array([0.1, 0.5, np.inf, 2.0]))
+    assert delta == pytest.approx(0.1) and delta <= 0.1 and nb * delta > 2.0
+    delta, nb = bucket_width(np.array([1e-12, 1.0]))
+    assert nb <= buckets.MAX_BUCKETS + 2 and delta == pytest.approx(1.0 / buckets.MAX_BUCKETS)
