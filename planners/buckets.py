@@ -48,7 +48,7 @@ from uavthreat_env.grid import Grid
 
 from ._kernels import grid_args, neighbor
 
-__all__ = ["bucket_cost_to_go", "bucket_width"]
+__all__ = ["bucket_cost_to_go", "bucket_pair_labels", "bucket_width"]
 
 #: Cells per chunk of a bucket list.
 CHUNK = 128
@@ -82,13 +82,17 @@ def _weight_range(w):
 
 @numba.njit(cache=True)
 def _bucket_search(
-    w, rows, cols, off, edge, target, delta, nb, max_takes, dist, succ, inb, ccell, cnext, cfill
-):
+    w, rows, cols, off, edge, lex, target, delta, nb, max_takes, dist, moves, succ, inb, ccell,
+    cnext, cfill,
+):  # fmt: skip
     """Labels toward ``target`` by the bucket queue; returns ``(status, updates, takes)``.
 
     ``edge`` (D,) bool marks the short (edge) moves of a square-8 grid, all False elsewhere:
     among equal-cost successors an edge move replaces a diagonal one (see the module
-    docstring). ``dist`` (n,) all inf and ``succ`` (n,) all -1 are filled in; ``inb`` (n,) int32 is
+    docstring). With ``lex`` the labels are pairs ``(dist, moves)`` compared
+    lexicographically (least cost, then fewest moves; ``moves`` (n,) float64 all inf is filled
+    in), the labels of :mod:`planners.dstar_lite`; without it ``moves`` is not touched.
+    ``dist`` (n,) all inf and ``succ`` (n,) all -1 are filled in; ``inb`` (n,) int32 is
     scratch (the bucket holding a cell's live entry, -1 if none); ``ccell`` (chunks, CHUNK),
     ``cnext`` and ``cfill`` (chunks,) int32 are the chunk pool. A status other than 0 means
     the labels are unfinished (out of chunks, too many re-takes, bucket index overflow).
@@ -107,6 +111,8 @@ def _bucket_search(
         inb[i] = -1
     inv = 1.0 / delta
     dist[target] = 0.0
+    if lex:
+        moves[target] = 0.0
     ccell[0, 0] = target
     cfill[0] = 1
     cnext[0] = -1
@@ -140,6 +146,7 @@ def _bucket_search(
                 cand = w[u] + dist[u]
                 if not cand < np.inf:
                     continue
+                cand_moves = moves[u] + 1.0 if lex else 0.0
                 scaled = cand * inv
                 if scaled > _MAX_INDEX:
                     return _INDEX_OVERFLOW, updates, takes
@@ -158,13 +165,19 @@ def _bucket_search(
                             continue
                     di = dist[i]
                     if not cand < di:
-                        # A tie: prefer an edge move to a diagonal one, so equal-cost routes
-                        # run straight. u's label is lower (w[u] > 0), so the tree stays a tree.
-                        if edge[k] and cand <= di + _TIE * di and dist[u] < di:
-                            d = succ[i] - i
-                            if d != 1 and d != -1 and d != cols and d != -cols:
-                                succ[i] = u
-                        continue
+                        if lex:
+                            if not (cand == di and cand_moves < moves[i]):
+                                continue
+                        else:
+                            # A tie: prefer an edge move to a diagonal one, so equal-cost routes
+                            # run straight. u's label is lower (w[u] > 0): the tree stays a tree.
+                            if edge[k] and cand <= di + _TIE * di and dist[u] < di:
+                                d = succ[i] - i
+                                if d != 1 and d != -1 and d != cols and d != -cols:
+                                    succ[i] = u
+                            continue
+                    if lex:
+                        moves[i] = cand_moves
                     dist[i] = cand
                     succ[i] = u
                     updates += 1
@@ -232,12 +245,31 @@ def bucket_cost_to_go(
     ``MAX_TAKES_PER_CELL`` re-takes per cell, or labels too large for its bucket index):
     the caller then uses the sweeps, which are exact for any weights.
     """
+    out = _solve(grid, w, target, False)
+    return None if out is None else (out[0], out[2], out[3])
+
+
+def bucket_pair_labels(
+    grid: Grid, w: NDArray[np.float64], target: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Exact lexicographic labels ``(cost, moves)`` toward ``target`` (D* Lite's), or None.
+
+    ``cost`` is the least cost to the target (Eq. 8) and ``moves`` the fewest moves among the
+    least-cost paths; ``(inf, inf)`` where the target is unreachable. None as for
+    :func:`bucket_cost_to_go`.
+    """
+    out = _solve(grid, w, target, True)
+    return None if out is None else (out[0], out[1])
+
+
+def _solve(grid: Grid, w: NDArray[np.float64], target: int, lex: bool):
     rows, cols, off = grid_args(grid)
     n = grid.n_cells
     delta, nb = bucket_width(w)
     steps = grid.step_lengths
     edge = np.ascontiguousarray(steps < steps.max() - 1e-9)  # square-8: the 4 axis moves
     dist = np.full(n, np.inf)
+    moves = np.full(n if lex else 1, np.inf)
     succ = np.full(n, -1, dtype=np.int32)
     inb = np.empty(n, dtype=np.int32)
     # Live entries are about one per cell (a few more for stale ones), plus a part-filled
@@ -250,13 +282,14 @@ def bucket_cost_to_go(
         cnext = np.empty(chunks, dtype=np.int32)
         cfill = np.empty(chunks, dtype=np.int32)
         status, updates, _ = _bucket_search(
-            w, rows, cols, off, edge, target, delta, nb, max_takes, dist, succ, inb, ccell, cnext,
-            cfill,
+            w, rows, cols, off, edge, lex, target, delta, nb, max_takes, dist, moves, succ, inb,
+            ccell, cnext, cfill,
         )  # fmt: skip
         if status == _OK:
-            return dist, succ, int(updates)
+            return dist, moves, succ, int(updates)
         if status != _NO_CHUNKS:
             return None
         chunks *= 2
         dist.fill(np.inf)
+        moves.fill(np.inf)
         succ.fill(-1)

@@ -57,6 +57,7 @@ from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids
 
 from ._kernels import grid_args, neighbor
+from .buckets import bucket_pair_labels
 from .checks import check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
 from .weights import check_c, kill_weights, link_weights
@@ -443,11 +444,13 @@ class DStarLite:
     jump between calls: the key modifier ``k_m`` accumulates ``h(s_last, s_start)`` on every
     move. See the module docstring for the heuristic and zero-cost moves.
 
-    Plain D* Lite searches only as far as the UAV's cost; a report that raises that cost makes
-    the next plan extend the search, which with a weak heuristic (``c`` small, UAV far from the
-    target) costs as much as a cold search. :meth:`settle` once after the first plan makes
-    every label exact, and later replans then only repair what the report affects
-    (``benchmarks/bench_replanning.py`` measures both).
+    The first :meth:`plan` labels every cell exactly at once (the bucket queue of
+    :mod:`planners.buckets`, about the cost of one cold :func:`planners.plan_path`) instead of
+    searching only as far as the UAV's cost, as plain D* Lite does. Plain D* Lite would have to
+    extend its search whenever a report raises the UAV's cost, which with a weak heuristic
+    (``c`` small, UAV far from the target) costs as much as a cold search; with every label
+    exact, a replan only repairs what the report affects (``benchmarks/bench_replanning.py``
+    measures it). Updates before the first plan only change the weights.
 
     Examples
     --------
@@ -496,6 +499,9 @@ class DStarLite:
         self._rh[self.target] = 0.0
         _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
         self.expanded = 0
+        # No search has run yet: updates only change the weights, and the first plan() (or
+        # settle()) labels every cell at once with the bucket queue (see the class notes).
+        self._fresh = True
 
     # ----------------------------------------------------------------- helpers
     @staticmethod
@@ -524,8 +530,41 @@ class DStarLite:
         return view
 
     def cost_to_go(self, cell: object) -> float:
-        """``g`` of a cell: its cost to the target if the last :meth:`plan` settled it, else an upper bound or inf."""
+        """``g`` of a cell: its cost to the target if exact (every cell after the first :meth:`plan` or
+        :meth:`settle`, until an update), else an upper bound or inf."""
         return float(self._gc[self.grid.cell_of("cell", cell)])
+
+    def _settle_fresh(self) -> None:
+        """Label every cell exactly (D* Lite's ``(cost, moves)`` pairs) before any search.
+
+        The bucket queue (:mod:`planners.buckets`) settles the whole map in about the time of
+        one cold :func:`planners.plan_path`, far faster than D* Lite's own heap; afterwards
+        every cell is consistent (``g = rhs``) and the queue is empty, a valid D* Lite state
+        from which every later :meth:`plan` only repairs what an :meth:`update` changed. If
+        the bucket queue gives up, D* Lite's own full search does the same job.
+        """
+        self._fresh = False
+        labels = bucket_pair_labels(self.grid, self._w, self.target)
+        if labels is None:
+            self._run(self._s_last, True)
+            return
+        cost, moves = labels
+        self._gc[:] = cost
+        self._gh[:] = moves
+        self._rc[:] = cost
+        self._rh[:] = moves
+        self._pos[self._hc[: self._meta[0]]] = -1  # empty the queue (only the target was in it)
+        self._meta[0] = 0
+        self.expanded = int(np.count_nonzero(np.isfinite(cost)))
+
+    def _run(self, start: int, settle_all: bool) -> None:
+        self.expanded = int(
+            _compute_shortest_path(
+                start, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
+                self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
+                self._off, self._kind, settle_all,
+            )
+        )  # fmt: skip
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
         # from the arrays kept here, so a replan does not pay for building a full RiskMap
@@ -569,6 +608,12 @@ class DStarLite:
         self._p_kill[idx] = p
         self._changed[idx] = True
         self._risk = None
+        if self._fresh:
+            # Nothing searched yet: the first plan() labels the map with these weights.
+            self._w[idx] = new_w  # a repeated cell takes its last value
+            self._w_min = self._least_weight(self._w)
+            self._hscale = self._w_min * _H_SHRINK
+            return
         finite = new_w[np.isfinite(new_w)]
         if finite.size and float(finite.min()) < self._w_min:
             # The heuristic would overestimate: lower w_min and re-key the queue.
@@ -586,23 +631,17 @@ class DStarLite:
         )  # fmt: skip
 
     def settle(self) -> int:
-        """Make every label exact now (a full search from the target); returns the cells expanded.
+        """Make every label exact now; returns the cells expanded (labelled, before any plan).
 
-        D* Lite normally stops as soon as the UAV's label is exact, so its labels are exact
-        only inside the region its searches covered. A report that raises the UAV's cost then
-        makes the next :meth:`plan` extend that region up to the new cost, which costs about
-        as much as a cold search when the UAV is far from the target and the heuristic is
-        weak (``c`` small). After :meth:`settle` a replan only repairs the labels that the
-        change affects and that the UAV's cost depends on; the price is one full search up
-        front (call it again after updates to keep every label exact).
+        Before the first :meth:`plan` this is the labelling that plan would do anyway (no
+        need to call it). Later, replans repair only the labels that the UAV's cost depends
+        on; :meth:`settle` repairs the rest too (D* Lite's search run until its queue is
+        empty), e.g. before reading :meth:`cost_to_go` of cells far from the UAV.
         """
-        self.expanded = int(
-            _compute_shortest_path(
-                self._s_last, self.target, self._gc, self._gh, self._rc, self._rh, self._w,
-                self._hc, self._hk, self._pos, self._meta, self._km, self._hscale, self._rows,
-                self._cols, self._off, self._kind, True,
-            )
-        )  # fmt: skip
+        if self._fresh:
+            self._settle_fresh()
+        else:
+            self._run(self._s_last, True)
         return self.expanded
 
     def plan(self, origin: object) -> Path:
@@ -638,13 +677,10 @@ class DStarLite:
             self._km[0] += self._hscale * mv
             self._km[1] += mv
             self._s_last = o
-        self.expanded = int(
-            _compute_shortest_path(
-                o, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
-                self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
-                self._off, self._kind, False,
-            )
-        )  # fmt: skip
+        if self._fresh:
+            self._settle_fresh()
+        else:
+            self._run(o, False)
         if not math.isfinite(self._gc[o]):
             raise NoPathError(
                 f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import planners.buckets as buckets
 from planners import cost_to_go, plan_path
-from planners.buckets import bucket_cost_to_go, bucket_width
+from planners.buckets import bucket_cost_to_go, bucket_pair_labels, bucket_width
 from tests.oracles import oracle_cost_to_go
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
@@ -117,3 +117,30 @@ def test_bucket_width__floor_and_cap():
     assert delta == pytest.approx(0.1) and delta <= 0.1 and nb * delta > 2.0
     delta, nb = bucket_width(np.array([1e-12, 1.0]))
     assert nb <= buckets.MAX_BUCKETS + 2 and delta == pytest.approx(1.0 / buckets.MAX_BUCKETS)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=weighted_grids())
+def test_bucket_pair_labels__are_d_star_lites_own_labels(case):
+    """(cost, moves) pairs equal those of D* Lite's own full search, bit for bit."""
+    from planners import DStarLite
+
+    grid, w, target = case
+    p_kill = -np.expm1(-np.where(np.isinf(w), np.inf, w))  # weights of c = 0 back to P(S)
+    p_kill[target] = min(p_kill[target], 0.5)
+    risk = RiskMap.from_kill_probability(grid, p_kill)
+    w0 = np.asarray(DStarLite(risk, target).weights)
+    got = bucket_pair_labels(grid, w0, target)
+    assert got is not None
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(buckets, "MAX_TAKES_PER_CELL", 0)  # the bucket queue gives up: D* Lite's search
+        planner = DStarLite(risk, target)
+        planner.settle()
+    np.testing.assert_array_equal(got[0], planner._gc)
+    np.testing.assert_array_equal(got[1], planner._gh)
+    np.testing.assert_allclose(
+        got[0][np.isfinite(got[0])],
+        oracle_cost_to_go(grid, w0, target)[np.isfinite(got[0])],
+        rtol=1e-12,
+        atol=1e-12,
+    )

@@ -292,8 +292,8 @@ def test_dstar_lite__repeated_cell_takes_the_last_value(small_risk):
     assert planner.weights[5] == 0.0
 
 
-def test_dstar_lite__settle_makes_a_rise_far_from_the_target_cheap():
-    """Without settle() a rise that lifts the UAV's cost extends the search; with it, it does not."""
+def test_dstar_lite__a_rise_right_after_the_first_plan_is_cheap():
+    """The first plan labels every cell, so a rise that lifts the UAV's cost is repaired locally."""
     grid = SquareGrid(60, 60)
     risk = RiskMap.from_kill_probability(grid, 0.0)
     uav = grid.index(55, 55)
@@ -303,15 +303,43 @@ def test_dstar_lite__settle_makes_a_rise_far_from_the_target_cheap():
         for dc in range(-3, 4)
         if (dr, dc) != (0, 0)
     ]
-    work = {}
-    for settled in (False, True):
-        planner = DStarLite(risk, (0, 0), c=0.1)
-        planner.plan(uav)
-        if settled:
-            assert planner.settle() > 0
-            assert planner.cost_to_go((59, 0)) == pytest.approx(5.9)  # exact far from any search
-        planner.update(ring, 0.5)
-        got = planner.plan(uav)
-        assert got.cost == pytest.approx(cold_cost(risk.with_p_kill(ring, 0.5), uav, 0, 0.1))
-        work[settled] = planner.expanded
-    assert work[True] * 5 < work[False]
+    planner = DStarLite(risk, (0, 0), c=0.1)
+    planner.plan(uav)
+    assert planner.cost_to_go((59, 0)) == pytest.approx(5.9)  # exact far from the UAV's route
+    planner.update(ring, 0.5)
+    got = planner.plan(uav)
+    assert got.cost == pytest.approx(cold_cost(risk.with_p_kill(ring, 0.5), uav, 0, 0.1))
+    # plain D* Lite would extend its search over most of the map (thousands of cells)
+    assert 0 < planner.expanded < 300
+    assert planner.settle() >= 0  # settle() after updates still runs and keeps the labels exact
+    assert planner.cost_to_go((59, 0)) == pytest.approx(5.9)
+
+
+def test_dstar_lite__updates_before_the_first_plan_set_the_weights():
+    grid = HexGrid(9, 12)
+    rng = np.random.default_rng(8)
+    risk = RiskMap.from_kill_probability(grid, rng.uniform(0, 0.6, grid.n_cells))
+    planner = DStarLite(risk, 3, c=0.05)
+    cells = rng.choice(grid.n_cells, 30, replace=False)
+    planner.update(cells, 0.97)
+    planner.update(cells[:10], 0.0)
+    changed = risk.with_p_kill(cells, 0.97).with_p_kill(cells[:10], 0.0)
+    np.testing.assert_array_equal(planner.weights, link_weights(changed, 0.05))
+    for origin in (100, 50, 7):
+        assert planner.plan(origin).cost == pytest.approx(cold_cost(changed, origin, 3, 0.05))
+
+
+def test_dstar_lite__own_search_when_the_bucket_queue_gives_up(monkeypatch):
+    import planners.buckets as buckets
+
+    grid = SquareGrid(10, 13)
+    rng = np.random.default_rng(9)
+    risk = RiskMap.from_kill_probability(grid, rng.uniform(0, 0.8, grid.n_cells))
+    monkeypatch.setattr(buckets, "MAX_TAKES_PER_CELL", 0)
+    planner = DStarLite(risk, 0, c=0.0)
+    assert planner.plan(129).cost == pytest.approx(cold_cost(risk, 129, 0, 0.0))
+    assert planner.expanded > 0
+    planner.update(np.arange(40, 60), 0.9)
+    assert planner.plan(129).cost == pytest.approx(
+        cold_cost(risk.with_p_kill(np.arange(40, 60), 0.9), 129, 0, 0.0)
+    )
