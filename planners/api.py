@@ -6,12 +6,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavthreat_env.risk import RiskMap
-from uavthreat_env.validation import check_int, check_real
+from uavthreat_env.validation import check_choice, check_int, check_real
 
 from .bellman_ford import Labels, cost_to_go
 from .checks import check_endpoints, check_risk
 from .dijkstra import dijkstra_cost_to_go
 from .path import NoPathError, Path, make_path
+from .queries import TargetPlanner
 from .weights import check_c, link_weights
 
 __all__ = ["plan_path", "plan_team", "METHODS"]
@@ -77,8 +78,7 @@ def plan_path(
     """
     risk = check_risk(risk)
     c = check_c(c)
-    if method not in METHODS:
-        raise ValueError(f"method={method!r} is unknown: use one of {METHODS}.")
+    check_choice("method", method, METHODS)
     if turn_penalty or max_turn is not None or initial_heading is not None or r_min is not None:
         from .heading import plan_heading_path
 
@@ -134,7 +134,9 @@ def plan_team(
     its path, origin and target excepted; iii) plan vehicle 2 on the penalised map; iv)
     repeat. Penalties accumulate: a cell on two earlier paths carries ``2 * penalty``.
     ``penalty = 0`` gives every UAV the same path. Each ``Path.cost`` and ``survival`` is on
-    the plain map. Bellman-Ford reuses each vehicle's labels to warm-start the next.
+    the plain map. With Bellman-Ford the map's weights are built once and each vehicle is a
+    cold bucket-queue solve (:class:`planners.queries.TargetPlanner`): a penalty on a whole
+    path invalidates too many labels for a warm start to pay.
 
     Examples
     --------
@@ -149,12 +151,12 @@ def plan_team(
         "penalty", penalty, lo=0.0, hint="give a link-weight penalty, a finite number >= 0"
     )
     o, t = check_endpoints(risk, origin, target)
+    if method == "bellman-ford":
+        return TargetPlanner(risk, t, c).plan_team(o, n_uavs, pen)
     extra = np.zeros(risk.grid.n_cells)
     paths: list[Path] = []
-    labels = None
     for _ in range(int(n_uavs)):
-        p = plan_path(risk, o, t, c, method, labels=labels, penalty=extra if extra.any() else None)
+        p = plan_path(risk, o, t, c, method, penalty=extra if extra.any() else None)
         paths.append(p)
-        labels = p.labels
         extra[p.cells[1:-1]] += pen
     return paths

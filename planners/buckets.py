@@ -48,7 +48,7 @@ from uavthreat_env.grid import Grid
 
 from ._kernels import grid_args, neighbor
 
-__all__ = ["bucket_cost_to_go", "bucket_pair_labels", "bucket_width"]
+__all__ = ["BucketSolver", "bucket_cost_to_go", "bucket_pair_labels", "bucket_width"]
 
 #: Cells per chunk of a bucket list.
 CHUNK = 128
@@ -235,6 +235,65 @@ def _initial_chunks(n: int, nb: int) -> int:
     return (2 * n) // CHUNK + min(nb, n) + 64
 
 
+class BucketSolver:
+    """The bucket queue of one grid, with its tables and scratch kept for repeated solves.
+
+    Many solves on one grid (the team planners' penalty sweeps, :mod:`planners.queries`) then
+    pay only for the search itself; a single solve is :func:`bucket_cost_to_go`.
+    """
+
+    def __init__(self, grid: Grid) -> None:
+        self.grid = grid
+        self._rows, self._cols, self._off = grid_args(grid)
+        steps = grid.step_lengths
+        self._edge = np.ascontiguousarray(steps < steps.max() - 1e-9)  # square-8: axis moves
+        self._inb = np.empty(grid.n_cells, dtype=np.int32)
+        self._moves1 = np.full(1, np.inf)
+        self._chunks = 0
+        self._pool: tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]] | None = None
+
+    def _pool_of(self, chunks: int):
+        if self._pool is None or self._chunks < chunks:
+            self._chunks = chunks
+            self._pool = (
+                np.empty((chunks, CHUNK), dtype=np.int32),
+                np.empty(chunks, dtype=np.int32),
+                np.empty(chunks, dtype=np.int32),
+            )
+        return self._pool
+
+    def solve(self, w: NDArray[np.float64], target: int, lex: bool = False):
+        """``(distance, moves, successor, updates)`` toward ``target``, or None (gave up).
+
+        ``moves`` is filled only with ``lex`` (D* Lite's pairs); see :func:`bucket_cost_to_go`
+        and :func:`bucket_pair_labels`.
+        """
+        n = self.grid.n_cells
+        delta, nb = bucket_width(w)
+        dist = np.full(n, np.inf)
+        moves = np.full(n, np.inf) if lex else self._moves1
+        succ = np.full(n, -1, dtype=np.int32)
+        # Live entries are about one per cell (a few more for stale ones), plus a part-filled
+        # chunk per live bucket; the pool grows (and the search restarts) in the rare case it
+        # runs out.
+        chunks = _initial_chunks(n, nb)
+        max_takes = MAX_TAKES_PER_CELL * n
+        while True:
+            ccell, cnext, cfill = self._pool_of(chunks)
+            status, updates, _ = _bucket_search(
+                w, self._rows, self._cols, self._off, self._edge, lex, target, delta, nb,
+                max_takes, dist, moves, succ, self._inb, ccell, cnext, cfill,
+            )  # fmt: skip
+            if status == _OK:
+                return dist, moves, succ, int(updates)
+            if status != _NO_CHUNKS:
+                return None
+            chunks = 2 * max(chunks, self._chunks)
+            dist.fill(np.inf)
+            moves.fill(np.inf)
+            succ.fill(-1)
+
+
 def bucket_cost_to_go(
     grid: Grid, w: NDArray[np.float64], target: int
 ) -> tuple[NDArray[np.float64], NDArray[np.int32], int] | None:
@@ -245,7 +304,7 @@ def bucket_cost_to_go(
     ``MAX_TAKES_PER_CELL`` re-takes per cell, or labels too large for its bucket index):
     the caller then uses the sweeps, which are exact for any weights.
     """
-    out = _solve(grid, w, target, False)
+    out = BucketSolver(grid).solve(w, target)
     return None if out is None else (out[0], out[2], out[3])
 
 
@@ -258,38 +317,5 @@ def bucket_pair_labels(
     least-cost paths; ``(inf, inf)`` where the target is unreachable. None as for
     :func:`bucket_cost_to_go`.
     """
-    out = _solve(grid, w, target, True)
+    out = BucketSolver(grid).solve(w, target, lex=True)
     return None if out is None else (out[0], out[1])
-
-
-def _solve(grid: Grid, w: NDArray[np.float64], target: int, lex: bool):
-    rows, cols, off = grid_args(grid)
-    n = grid.n_cells
-    delta, nb = bucket_width(w)
-    steps = grid.step_lengths
-    edge = np.ascontiguousarray(steps < steps.max() - 1e-9)  # square-8: the 4 axis moves
-    dist = np.full(n, np.inf)
-    moves = np.full(n if lex else 1, np.inf)
-    succ = np.full(n, -1, dtype=np.int32)
-    inb = np.empty(n, dtype=np.int32)
-    # Live entries are about one per cell (a few more for stale ones), plus a part-filled
-    # chunk per live bucket; the pool grows (and the search restarts) in the rare case it
-    # runs out.
-    chunks = _initial_chunks(n, nb)
-    max_takes = MAX_TAKES_PER_CELL * n
-    while True:
-        ccell = np.empty((chunks, CHUNK), dtype=np.int32)
-        cnext = np.empty(chunks, dtype=np.int32)
-        cfill = np.empty(chunks, dtype=np.int32)
-        status, updates, _ = _bucket_search(
-            w, rows, cols, off, edge, lex, target, delta, nb, max_takes, dist, moves, succ, inb,
-            ccell, cnext, cfill,
-        )  # fmt: skip
-        if status == _OK:
-            return dist, moves, succ, int(updates)
-        if status != _NO_CHUNKS:
-            return None
-        chunks *= 2
-        dist.fill(np.inf)
-        moves.fill(np.inf)
-        succ.fill(-1)

@@ -96,14 +96,16 @@ def make_path(
     move_weights: NDArray[np.float64],
     cell_p_kill: NDArray[np.float64],
     labels: object | None = None,
+    centers: NDArray[np.float64] | None = None,
 ) -> Path:
     """A :class:`Path` of already-checked ``cells`` with its numbers.
 
     ``move_weights`` are the link weights of entering ``cells[1:]`` (Eq. 6/7), ``cell_p_kill``
     the P(S) of every cell of the path, origin included (Eq. 3). Planners that keep their own
     weight arrays (D* Lite, warm starts) build their paths here, so no full map is rebuilt.
+    ``centers`` (optional) is ``grid.centers``, for callers that build many paths.
     """
-    ctr = grid.center_of(cells)
+    ctr = grid.center_of(cells) if centers is None else centers[cells]
     length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
     return Path(
         cells, float(np.sum(move_weights)), survival_probability(cell_p_kill), length, labels

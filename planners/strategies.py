@@ -36,9 +36,10 @@ from uavthreat_env.evaluation import EvaluationError, conditional_presence, exac
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_choice, check_int
 
-from .api import plan_path, plan_team
+from .api import METHODS, plan_path, plan_team
 from .checks import check_endpoints, check_passable_target, check_risk
-from .path import NoPathError, Path, path_from_cells
+from .path import NoPathError, Path, make_path, path_from_cells
+from .queries import TargetPlanner
 from .weights import check_c, link_weights
 
 __all__ = [
@@ -80,6 +81,35 @@ def p_at_least(risk: RiskMap, paths: Sequence[Path], k: int) -> float:
     return float(min(1.0, exact_outcome(risk, paths)[k:].sum()))
 
 
+class _Scores:
+    """:func:`p_at_least` of one map and k, remembered per (ordered) team of paths.
+
+    A sweep and the local search meet the same teams many times (small penalties give the
+    same paths; a round re-tries the candidates of the last); the exact evaluation is the
+    costly part, and a team in the same order gets the same float, so results are unchanged.
+    """
+
+    def __init__(self, risk: RiskMap, k: int) -> None:
+        self.risk, self.k = risk, k
+        self._memo: dict[tuple[bytes, ...], float] = {}
+
+    def __call__(self, paths: Sequence[Path]) -> float:
+        key = tuple(p.cells.tobytes() for p in paths)
+        score = self._memo.get(key)
+        if score is None:
+            score = self._memo[key] = p_at_least(self.risk, paths, self.k)
+        return score
+
+
+def _planner(risk: RiskMap, o: int, t: int, c: float, method: str):
+    """``plan(penalty=None) -> Path`` from ``o`` to ``t``: plan_path's answer, weights built once."""
+    check_choice("method", method, METHODS)
+    if method == "bellman-ford":
+        target_planner = TargetPlanner(risk, t, c)
+        return target_planner, lambda penalty=None: target_planner.plan(o, penalty)
+    return None, lambda penalty=None: plan_path(risk, o, t, c, method, penalty=penalty)
+
+
 # --------------------------------------------------------------------------- §7 sweep
 @dataclass(frozen=True, eq=False)
 class PenaltySweep:
@@ -112,16 +142,32 @@ def penalty_sweep(
     risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
+    pens = _check_penalties(penalties)
+    o, t = check_endpoints(risk, origin, target)
+    c = check_c(c)
+    target_planner, plan = _planner(risk, o, t, c, method)
+    return _sweep(risk, o, t, m, c, pens, method, target_planner, plan(), _Scores(risk, k))
+
+
+def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
     pens = np.asarray(list(penalties), dtype=np.float64)
     if pens.ndim != 1 or pens.size == 0 or not np.all(np.isfinite(pens)) or np.any(pens < 0):
         raise ValueError(
             f"penalties={list(penalties)!r} must be a non-empty list of finite numbers >= 0."
         )
+    return pens
+
+
+def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score) -> PenaltySweep:
+    """The sweep of :func:`penalty_sweep`; vehicle 1 (``first``) is the same for every penalty."""
     best: tuple[float, float, list[Path]] | None = None
     scores = np.empty(pens.size)
     for i, pen in enumerate(pens):
-        paths = plan_team(risk, origin, target, m, float(pen), c=c, method=method)
-        scores[i] = p_at_least(risk, paths, k)
+        if target_planner is not None:
+            paths = target_planner.plan_team(o, m, float(pen), first=first)
+        else:
+            paths = plan_team(risk, o, t, m, float(pen), c=c, method=method)
+        scores[i] = score(paths)
         if best is None or scores[i] > best[0] + 1e-12:
             best = (float(scores[i]), float(pen), paths)
     assert best is not None
@@ -152,7 +198,8 @@ def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
     o, t = check_endpoints(risk, origin, target, passable_target=False)
     grid = risk.grid
     n = grid.n_cells
-    w = link_weights(risk, check_c(c))
+    c = check_c(c)
+    w = link_weights(risk, c)
     check_passable_target(risk, t)
     # Node ids: in(v) = v, out(v) = n + v. Source out(o), sink in(t).
     nb = grid.neighbors
@@ -213,7 +260,8 @@ def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
         cells = [o, first]
         while cells[-1] != t:
             cells.append(int(succ[cells[-1]]))
-        paths.append(path_from_cells(risk, cells, c))
+        idx = np.asarray(cells, dtype=np.int64)  # moves of the neighbour table: adjacent
+        paths.append(make_path(grid, idx, w[idx[1:]], risk.p_kill[idx]))
     paths.sort(key=lambda p: (p.cost, len(p.cells)))
     return paths
 
@@ -286,12 +334,15 @@ def optimize_paths(
     o, t = check_endpoints(risk, origin, target, passable_target=False)
     c = check_c(c)
     max_rounds = check_int("max_rounds", max_rounds, lo=0)
+    target_planner, plan = _planner(risk, o, t, c, method)
+    score_of = _Scores(risk, k)
     candidates: dict[str, list[Path]] = {}
-    safest = plan_path(risk, o, t, c, method)
+    safest = plan()
     candidates["same"] = [safest] * m
     if m > 1:
-        candidates["sequential-penalty"] = penalty_sweep(
-            risk, o, t, m, k, c=c, penalties=penalties, method=method
+        pens = _check_penalties(penalties)
+        candidates["sequential-penalty"] = _sweep(
+            risk, o, t, m, c, pens, method, target_planner, safest, score_of
         ).paths
         try:
             candidates["disjoint"] = disjoint_paths(risk, o, t, m, c=c)
@@ -299,7 +350,7 @@ def optimize_paths(
             pass
     for i, s in enumerate(seeds):
         candidates[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
-    seed_scores = {name: p_at_least(risk, ps, k) for name, ps in candidates.items()}
+    seed_scores = {name: score_of(ps) for name, ps in candidates.items()}
     best_name = max(seed_scores, key=lambda nm: seed_scores[nm])
     paths = list(candidates[best_name])
     score = seed_scores[best_name]
@@ -329,7 +380,7 @@ def optimize_paths(
                 if pen <= 0:
                     continue
                 try:
-                    p = plan_path(risk, o, t, c, method, penalty=pen * used)
+                    p = plan(pen * used)
                 except NoPathError:
                     continue
                 if p.cells.tobytes() not in seen:
@@ -339,13 +390,15 @@ def optimize_paths(
                 if cand.cells.tobytes() == paths[u].cells.tobytes():
                     continue
                 trial = paths[:u] + [cand] + paths[u + 1 :]
-                s = p_at_least(risk, trial, k)
+                s = score_of(trial)
                 if s > score + 1e-12:
                     paths, score, improved = trial, s, True
         if not improved:
             break
-    # Recompute each Path's numbers on the plain map (conditioned plans carry other costs).
-    paths = [path_from_cells(risk, p.cells, c) for p in paths]
+    # Recompute each Path's numbers on the plain map (conditioned plans carry other costs);
+    # the cells are planned paths, adjacent already.
+    w = target_planner.weights if target_planner is not None else link_weights(risk, c)
+    paths = [make_path(risk.grid, p.cells, w[p.cells[1:]], risk.p_kill[p.cells]) for p in paths]
     return OptimizeResult(paths, score, seed_scores, rounds)
 
 

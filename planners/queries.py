@@ -1,0 +1,154 @@
+"""Many minimum-risk plans toward one target on one map: the inner loop of the team planners.
+
+The §7 sequential planner, its penalty sweep and the §9 local search (:mod:`planners.strategies`)
+plan dozens of paths on the same map, differing only by a per-cell penalty. A
+:class:`TargetPlanner` computes the map's plain link weights (Eq. 6/7) once and answers each
+query with one cold bucket-queue solve (:mod:`planners.buckets`) on ``weights + penalty``:
+exactly the path of ``plan_path(risk, origin, target, c, penalty=penalty)``, without
+re-validating the map or rebuilding its weights.
+
+A cold solve per query, not a warm start from the previous labels: a §7 penalty raises the
+weight of a whole path, which invalidates the labels of every cell whose route crossed it,
+and repairing those costs more than the bucket queue takes to label the map afresh.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uavthreat_env.risk import RiskMap
+
+from .bellman_ford import Labels, cost_to_go
+from .buckets import BucketSolver
+from .checks import check_passable_target, check_risk
+from .path import NoPathError, Path, make_path
+from .weights import check_c, link_weights
+
+__all__ = ["MEMO_CELLS", "TargetPlanner"]
+
+#: Labelled cells a :class:`TargetPlanner` remembers (about 30 bytes each): a few hundred
+#: penalised maps of 30x30, a few of 1000x1000.
+MEMO_CELLS = 1 << 22
+
+
+class TargetPlanner:
+    """Least-cost paths toward one target of one map, under per-query penalties (§5, §7).
+
+    Parameters
+    ----------
+    risk : RiskMap
+    target : (row, col) or int
+        The target cell (0-based, or a flat id); P(S) < 1.
+    c : float
+        Per-move constant of Eq. 7.
+
+    Examples
+    --------
+    >>> from uavthreat_env import SquareGrid, RiskMap
+    >>> planner = TargetPlanner(RiskMap.from_kill_probability(SquareGrid(3, 4), 0.1), (1, 3))
+    >>> first = planner.plan((1, 0))
+    >>> penalty = np.zeros(12)
+    >>> penalty[first.cells[1:-1]] = 1.0
+    >>> first.cells.tolist(), planner.plan((1, 0), penalty).cells.tolist()
+    ([4, 5, 6, 7], [4, 9, 10, 7])
+    """
+
+    def __init__(self, risk: RiskMap, target: object, c: float = 0.0) -> None:
+        self.risk = check_risk(risk)
+        self.c = check_c(c)
+        self.grid = risk.grid
+        self.target = check_passable_target(risk, self.grid.cell_of("target", target))
+        self.weights = link_weights(risk, self.c)  # plain Eq. 6/7 weights; Path.cost uses them
+        self.weights.setflags(write=False)
+        self._p_kill = risk.p_kill
+        self._solver = BucketSolver(self.grid)
+        self._memo: dict[bytes | None, Labels] = {}
+        # centres for the paths' lengths, once (small grids: a (n, 2) table is cheap)
+        self._centers = self.grid.centers if self.grid.n_cells <= 1 << 18 else None
+        self._memo_size = MEMO_CELLS // self.grid.n_cells
+
+    def _penalised(self, penalty: ArrayLike | None) -> NDArray[np.float64]:
+        if penalty is None:
+            return self.weights
+        pen = np.asarray(penalty, dtype=np.float64)
+        pen = np.broadcast_to(pen, self.weights.shape) if pen.ndim == 0 else pen.reshape(-1)
+        if pen.shape != self.weights.shape:
+            raise ValueError(f"penalty has {pen.size} entries: give one per cell ({pen.shape}).")
+        if not np.all(np.isfinite(pen)) or np.any(pen < 0):
+            raise ValueError("penalty must be finite and >= 0 in every cell.")
+        return self.weights + pen  # the same sum as link_weights(risk, c, penalty)
+
+    def _memo_labels(self, w: NDArray[np.float64]) -> Labels:
+        key = None if w is self.weights else w.tobytes()  # the weights, bit for bit
+        lab = self._memo.get(key)
+        if lab is None:
+            lab = self._labels_of(w)
+            if len(self._memo) < self._memo_size:
+                self._memo[key] = lab
+        return lab
+
+    def labels(self, penalty: ArrayLike | None = None) -> Labels:
+        """Cost-to-go labels toward the target on ``weights + penalty`` (Eq. 8)."""
+        return self._labels_of(self._penalised(penalty))
+
+    def _labels_of(self, w: NDArray[np.float64]) -> Labels:
+        # w is valid by construction (checked weights + checked penalty): no re-check here
+        out = self._solver.solve(w, self.target)
+        if out is None:  # the bucket queue gave up: the sweeps are exact for any weights
+            return cost_to_go(self.grid, w, self.target)
+        dist, _, succ, updates = out
+        return Labels(dist, succ, w, self.target, self.grid, 0, updates)
+
+    def plan(self, origin: object, penalty: ArrayLike | None = None) -> Path:
+        """The path of ``plan_path(risk, origin, target, c, penalty=penalty)``.
+
+        ``Path.cost`` and ``survival`` are on the plain map; ``labels`` are those of the
+        penalised weights. Raises :class:`NoPathError` when the target is unreachable.
+        Labels are remembered per penalty (the team strategies ask for the same penalised
+        map many times: the same earlier paths, the same penalty values), up to
+        ``MEMO_CELLS`` labelled cells in all.
+        """
+        grid = self.grid
+        o = grid.cell_of("origin", origin)
+        if o == self.target:
+            raise ValueError(
+                f"origin and target are the same cell {grid.row_col(o)}: give two different cells (§4)."
+            )
+        return self._path(o, self._memo_labels(self._penalised(penalty)))
+
+    def _path(self, o: int, lab: Labels) -> Path:
+        if not np.isfinite(lab.distance[o]):
+            grid = self.grid
+            raise NoPathError(
+                f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
+                "with P(S) = 1 cut them apart. Lower those kill probabilities or move the origin or "
+                "target."
+            )
+        cells = lab.path_from(o)
+        return make_path(
+            self.grid, cells, self.weights[cells[1:]], self._p_kill[cells], lab, self._centers
+        )
+
+    def plan_team(
+        self, origin: object, n_uavs: int, penalty: float, first: Path | None = None
+    ) -> list[Path]:
+        """The §7 sequential plans of :func:`planners.plan_team` (``penalty`` checked by the caller).
+
+        ``first`` may give vehicle 1's path (``self.plan(origin)``), shared by every penalty of
+        a sweep.
+        """
+        o = self.grid.cell_of("origin", origin)
+        if o == self.target:
+            self.plan(o)  # raises plan()'s error
+        extra = np.zeros(self.grid.n_cells)
+        paths: list[Path] = []
+        for u in range(int(n_uavs)):
+            if u == 0 and first is not None:
+                p = first
+            else:  # weights + extra: the sum plan(o, extra) would form, without re-checks
+                w = self.weights + extra if extra.any() else self.weights
+                p = self._path(o, self._memo_labels(w))
+            paths.append(p)
+            extra[p.cells[1:-1]] += penalty
+        return paths
