@@ -9,7 +9,12 @@ grid (``benchmarks/cpp/grid_dijkstra.cpp``, built with g++ -O3 if g++ is present
 the median of ``--repeats`` runs; memory is the tracemalloc peak of one plan_path call per
 cell. Also the first call in a fresh process with a warm numba cache.
 
+Then, on 1000x1000 maps of every kind of the generator (square-8 and hex, "cell" and "area"
+textures, c = 0.1 and c = 0, ``--seeds`` seeds each), the worst and median ratio of the C++
+Dijkstra's time to plan_path's; and the team strategies' many queries on the §8 map.
+
     python benchmarks/bench_planners.py [--repeats 5] [--sizes 30,300,1000] [--no-cpp]
+        [--seeds 8] [--only all|hard|queries]
 """
 
 from __future__ import annotations
@@ -109,6 +114,122 @@ def first_call_seconds():
     return [float(x) for x in out.split()]
 
 
+def hard_maps(exe, seeds, repeats, side=1000):
+    """plan_path against the C++ Dijkstra on every 1000x1000 generator map, per seed.
+
+    For each grid kind, texture and c: the time of plan_path (median of ``repeats``) and of
+    the C++ Dijkstra (its best of ``repeats``) on each seed, run one after the other; the
+    table gives the worst and the median ratio C++ / plan_path over the seeds.
+    """
+    print(
+        f"\n## plan_path against the compiled C++ Dijkstra, {side}x{side}, seeds 0..{seeds - 1}\n"
+    )
+    print(
+        "| grid | texture | c | plan_path median over seeds [ms] | C++ median [ms] "
+        "| C++ / plan_path: worst (seed) | median | same cost |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for kind in ("square8", "hex"):
+        for texture in ("cell", "area"):
+            for c in (0.1, 0.0):
+                ratios, t_bf, t_cpp, ok = [], [], [], True
+                for seed in range(seeds):
+                    sc = random_areas(side, side, k=5, seed=seed, grid=kind, texture=texture)
+                    risk, o, t = sc.risk, sc.origin_cell, sc.target_cell
+                    w = link_weights(risk, c)
+                    plan_path(risk, o, t, c=c)  # warm the caches
+                    times = []
+                    for _ in range(repeats):
+                        t0 = time.perf_counter()
+                        path = plan_path(risk, o, t, c=c)
+                        times.append(time.perf_counter() - t0)
+                    secs, d_cpp = run_cpp(exe, sc.grid, w, o, t, repeats)
+                    ok &= abs(path.cost - d_cpp) <= 1e-9 * max(1.0, d_cpp)
+                    bf = statistics.median(times)
+                    ratios.append((secs / bf, seed))
+                    t_bf.append(bf)
+                    t_cpp.append(secs)
+                worst = min(ratios)
+                med = statistics.median(r for r, _ in ratios)
+                print(
+                    f"| {kind} | {texture} | {c:g} | {statistics.median(t_bf) * 1e3:.1f} "
+                    f"| {statistics.median(t_cpp) * 1e3:.1f} | {worst[0]:.2f} ({worst[1]}) | {med:.2f} "
+                    f"| {'yes' if ok else 'NO'} |",
+                    flush=True,
+                )
+
+
+def many_queries(repeats):
+    """Team strategies on the §8 map: the reuse of one map's work across queries.
+
+    ``penalty_sweep`` over 20 penalties and ``team_paths(..., "optimize")``, against the same
+    answers written out with public calls (a cold ``plan_path`` per vehicle and an exact
+    evaluation per team), which give identical paths and scores.
+    """
+    from planners.strategies import optimize_paths, p_at_least, penalty_sweep
+    from uavthreat_env import RiskMap
+    from uavthreat_env.scenarios import paper_section8
+
+    sc = paper_section8()
+    pens = np.linspace(0.0, 2.0, 20)
+
+    def loop_sweep(risk, m, k, c):
+        best = None
+        for pen in pens:
+            extra, team = np.zeros(sc.grid.n_cells), []
+            for _ in range(m):
+                team.append(
+                    plan_path(risk, sc.origin, sc.target, c, penalty=extra if extra.any() else None)
+                )
+                extra[team[-1].cells[1:-1]] += pen
+            s = p_at_least(risk, team, k)
+            if best is None or s > best[0] + 1e-12:
+                best = (s, team)
+        return best
+
+    def median_time(fn):
+        fn()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times)
+
+    print("\n## Many queries on one map: the §8 map (30x30), 20-penalty sweep and optimize\n")
+    print(
+        "| model | c | m, k | sweep, public calls [ms] | penalty_sweep [ms] | speed-up "
+        "| same result | optimize [ms] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for model in ("latent", "independent"):
+        risk = RiskMap.from_kill_probability(sc.grid, sc.risk.p_kill, model)
+        for c in (0.0, 0.1):
+            for m, k in ((3, 1), (3, 2), (5, 2)):
+                ref = loop_sweep(risk, m, k, c)
+                got = penalty_sweep(risk, sc.origin, sc.target, m, k, c=c, penalties=pens)
+                same = ref[0] == got.scores.max() and all(
+                    a.cells.tolist() == b.cells.tolist()
+                    for a, b in zip(ref[1], got.paths, strict=True)
+                )
+                t_loop = median_time(lambda risk=risk, m=m, k=k, c=c: loop_sweep(risk, m, k, c))
+                t_sweep = median_time(
+                    lambda risk=risk, m=m, k=k, c=c: penalty_sweep(
+                        risk, sc.origin, sc.target, m, k, c=c, penalties=pens
+                    )
+                )
+                t_opt = median_time(
+                    lambda risk=risk, m=m, k=k, c=c: optimize_paths(
+                        risk, sc.origin, sc.target, m, k, c=c
+                    )
+                )
+                print(
+                    f"| {model} | {c:g} | {m}, {k} | {t_loop * 1e3:.1f} | {t_sweep * 1e3:.1f} "
+                    f"| {t_loop / t_sweep:.1f}x | {'yes' if same else 'NO'} | {t_opt * 1e3:.1f} |",
+                    flush=True,
+                )
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -116,14 +237,24 @@ def main(argv=None):
     ap.add_argument("--hex", type=int, default=1000, help="side of the hex map (0 to skip)")
     ap.add_argument("--no-cpp", action="store_true")
     ap.add_argument("--c", type=float, default=0.1)
+    ap.add_argument(
+        "--seeds", type=int, default=8, help="seeds of the 1000x1000 C++ comparison (0 to skip)"
+    )
+    ap.add_argument("--only", choices=("all", "hard", "queries"), default="all")
     args = ap.parse_args(argv)
+    exe = None if args.no_cpp else build_cpp()
+    if args.only != "all":
+        if args.only == "hard" and exe and args.seeds:
+            hard_maps(exe, args.seeds, args.repeats)
+        if args.only == "queries":
+            many_queries(args.repeats)
+        return
 
     cases = [("square-8", int(s), "cell") for s in args.sizes.split(",")]
     big = max(int(s) for s in args.sizes.split(","))
     cases.append(("square-8", big, "area"))
     if args.hex:
         cases += [("hex", args.hex, "cell"), ("hex", args.hex, "area")]
-    exe = None if args.no_cpp else build_cpp()
 
     print(
         "| map | plan_path BF [ms] | plan_path Dijkstra [ms] | scipy build + solve [ms] | C++ Dijkstra [ms] "
@@ -165,6 +296,9 @@ def main(argv=None):
             f"| {kind} {side}x{side} {texture} | {m_bf:.2f} | {m_dj:.2f} | {m_sp:.1f} | {cpp} | {m_sp / m_bf:.1f} | {cpp_ratio} "
             f"| {lab.sweeps} + {lab.relaxations} | {mem:.0f} |"
         )
+    if exe and args.seeds:
+        hard_maps(exe, args.seeds, args.repeats)
+    many_queries(args.repeats)
     imp, first_bf, first_dj = first_call_seconds()
     print()
     print(

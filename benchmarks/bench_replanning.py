@@ -3,7 +3,8 @@
 Map: square-8 1000x1000, 5 random threat areas (``uavthreat_env.scenarios.random_areas``),
 origin (999, 999), target (0, 0). The UAV flies the cold plan and stands either at the cell
 of that path with the most risk within 10 cells (``threat``), a third of the way along it
-(``third``) or 20 cells after the origin (``early``); then a report changes every cell within
+(``third``), 20 cells after the origin (``early``) or 20 cells before the target (``near``);
+then a report changes every cell within
 radius 10 [cells] of the UAV:
 
 * ``rise``: P(S) = max(P(S), 0.5) there (a new threat on top of the UAV);
@@ -13,17 +14,20 @@ For each report, in the same run and interleaved, the replanning time from the U
 
 * cold ``plan_path`` on the new map (Bellman-Ford, and Dijkstra that stops at the UAV);
 * ``DStarLite.update(cells, p_kill)`` + ``plan(uav)``, the planner having planned from the
-  origin and from the UAV's cell before the report ("D* Lite"), and the same after a
-  ``settle()`` that made every label exact before the flight ("settled");
+  origin and from the UAV's cell before the report ("D* Lite"), and one whose only plan
+  before the report was from the UAV's cell (the report right after the first plan);
 * ``IncrementalBellmanFord.update(cells, weights)`` + path from the UAV (+ ``path_from_cells``);
 * ``plan_path(..., labels=previous.labels)`` (the warm start through the public API).
 
 Times are medians over ``--repeats``; every repeat starts from fresh planners (built and run
 from the origin and the UAV's cell, untimed), so every repeat replans the same change. Every
-replanned cost is checked against the cold cost. Speed-ups are (faster of the two cold
-planners) / (incremental time); the target is >= 10.
+replanned cost is checked against the cold cost. Speed-ups are (cold time) / (incremental
+time), against the default cold ``plan_path`` and against the faster of the two cold planners
+(Dijkstra stops at the UAV, which is cheap near the target); the target is >= 10. A summary
+table repeats the D* Lite cases over ``--seeds`` maps (worst and median speed-up).
 
     python benchmarks/bench_replanning.py [--size 1000] [--repeats 5] [--seed 0] [--c 0.1,0]
+        [--seeds 8]
 """
 
 from __future__ import annotations
@@ -40,7 +44,8 @@ from planners.weights import link_weights_of
 from uavthreat_env.scenarios import random_areas
 
 RADIUS = 10  # [cells]
-COLUMNS = ("cold_bf", "cold_dij", "dstar", "dstar_settled", "inc_bf", "warm_api")
+COLUMNS = ("cold_bf", "cold_dij", "dstar", "dstar_first", "inc_bf", "warm_api")
+WHERE = ("threat", "third", "early", "near")
 
 
 def disk(grid, centre: int, radius: int) -> np.ndarray:
@@ -63,7 +68,9 @@ def pick_uav(risk, path) -> int:
     return best
 
 
-def run(size: int, repeats: int, seed: int, c: float, where: str, rows: list) -> None:
+def run(
+    size: int, repeats: int, seed: int, c: float, where: str, rows: list, columns=COLUMNS
+) -> None:
     sc = random_areas(size, size, 5, seed=seed, grid="square8")
     risk = sc.risk
     grid = risk.grid
@@ -71,6 +78,8 @@ def run(size: int, repeats: int, seed: int, c: float, where: str, rows: list) ->
     first = plan_path(risk, origin, target, c)
     if where == "threat":
         uav = pick_uav(risk, first)
+    elif where == "near":
+        uav = int(first.cells[-21])  # 20 moves before the target: the report covers it too
     else:
         uav = int(first.cells[20 if where == "early" else len(first.cells) // 3])
     cells = disk(grid, uav, RADIUS)
@@ -81,31 +90,35 @@ def run(size: int, repeats: int, seed: int, c: float, where: str, rows: list) ->
 
     for kind, new_p in reports.items():
         new_risk = risk.with_p_kill(cells, new_p)
-        times: dict[str, list[float]] = {k: [] for k in COLUMNS}
+        times: dict[str, list[float]] = {k: [] for k in columns}
         costs: dict[str, float] = {}
-        expanded: dict[str, list[int]] = {"dstar": [], "dstar_settled": []}
+        expanded: dict[str, list[int]] = {"dstar": [], "dstar_first": []}
         for _ in range(repeats):
-            # Fresh incremental planners in the state of a UAV that planned at the origin and
-            # flew to `uav` (untimed): a replan after undoing a report would find the region
-            # already searched and be unfairly cheap.
+            # Fresh incremental planners (untimed): "dstar" planned at the origin and again at
+            # `uav` (a UAV that flew there), "dstar_first" planned only at `uav` (the report
+            # comes right after the first plan). A replan after undoing a report would find
+            # the region already repaired and be unfairly cheap.
             planners = {
                 "dstar": DStarLite(risk, target, c),
-                "dstar_settled": DStarLite(risk, target, c),
+                "dstar_first": DStarLite(risk, target, c),
             }
-            for name, dstar in planners.items():
-                dstar.plan(origin)
-                if name == "dstar_settled":
-                    dstar.settle()
-                dstar.plan(uav)
-            inc = IncrementalBellmanFord(grid, link_weights(risk, c), target)
+            planners["dstar"].plan(origin)
+            planners["dstar"].plan(uav)
+            planners["dstar_first"].plan(uav)
+            inc = (
+                IncrementalBellmanFord(grid, link_weights(risk, c), target)
+                if "inc_bf" in columns
+                else None
+            )
             runs = {
                 "cold_bf": lambda: plan_path(new_risk, uav, target, c),  # noqa: B023
                 "cold_dij": lambda: plan_path(new_risk, uav, target, c, method="dijkstra"),  # noqa: B023
                 "dstar": lambda: dstar_replan(planners["dstar"], cells, new_p, uav),  # noqa: B023
-                "dstar_settled": lambda: dstar_replan(planners["dstar_settled"], cells, new_p, uav),  # noqa: B023
+                "dstar_first": lambda: dstar_replan(planners["dstar_first"], cells, new_p, uav),  # noqa: B023
                 "inc_bf": lambda: inc_replan(inc, new_risk, cells, uav, c),  # noqa: B023
                 "warm_api": lambda: plan_path(new_risk, uav, target, c, labels=before_uav.labels),  # noqa: B023
             }
+            runs = {k: v for k, v in runs.items() if k in columns}
             for name, fn in runs.items():
                 t0 = time.perf_counter()
                 path = fn()
@@ -135,6 +148,7 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, default=8, help="seeds of the D* Lite summary (0: skip)")
     ap.add_argument("--c", default="0.1,0", help="comma-separated values of the Eq. 7 constant")
     args = ap.parse_args()
     # compile every kernel once (numba cache) on a small map so no timing includes it
@@ -143,7 +157,7 @@ def main() -> None:
     for c in cs:
         run(40, 1, args.seed, c, "early", [])
     for c in cs:
-        for where in ("threat", "third", "early"):
+        for where in WHERE:
             run(args.size, args.repeats, args.seed, c, where, rows)
     n = args.size
     print(
@@ -151,18 +165,62 @@ def main() -> None:
         f"of the UAV; median of {args.repeats} [ms]; ratio = cold time / incremental time\n"
     )
     print(
-        "| c | UAV | report | UAV cost before -> after | cold BF | cold Dijkstra "
-        "| D* Lite | D* Lite, settled | warm BF (incremental) | plan_path(labels=) "
-        "| speed-up vs best cold: D* Lite / settled / warm BF | D* Lite expansions (settled) | same cost |"
+        "| c | UAV | report | UAV cost before -> after | cold plan_path | cold Dijkstra "
+        "| D* Lite | D* Lite, report right after the first plan | warm BF (incremental) "
+        "| plan_path(labels=) | speed-up vs cold plan_path: D* Lite / after first plan "
+        "| vs best cold: D* Lite / after first plan / warm BF | D* Lite expansions (after first plan) "
+        "| same cost |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for c, where, kind, before, after, m, exp, ok in rows:
         best = min(m["cold_bf"], m["cold_dij"])
         print(
             f"| {c:g} | {where} | {kind} | {before:.2f} -> {after:.2f} | {m['cold_bf']:.1f} | {m['cold_dij']:.1f} "
-            f"| {m['dstar']:.2f} | {m['dstar_settled']:.2f} | {m['inc_bf']:.2f} | {m['warm_api']:.1f} "
-            f"| {best / m['dstar']:.1f}x / {best / m['dstar_settled']:.1f}x / {best / m['inc_bf']:.1f}x "
-            f"| {exp['dstar']} ({exp['dstar_settled']}) | {ok} |"
+            f"| {m['dstar']:.2f} | {m['dstar_first']:.2f} | {m['inc_bf']:.2f} | {m['warm_api']:.1f} "
+            f"| {m['cold_bf'] / m['dstar']:.1f}x / {m['cold_bf'] / m['dstar_first']:.1f}x "
+            f"| {best / m['dstar']:.1f}x / {best / m['dstar_first']:.1f}x / {best / m['inc_bf']:.1f}x "
+            f"| {exp['dstar']} ({exp['dstar_first']}) | {ok} |"
+        )
+    if args.seeds:
+        summary(args, cs)
+
+
+def summary(args, cs) -> None:
+    """D* Lite's speed-up over seeds 0..seeds-1: worst and median for every case."""
+    cols = ("cold_bf", "cold_dij", "dstar", "dstar_first")
+    per_case: dict = {}
+    for seed in range(args.seeds):
+        for c in cs:
+            for where in WHERE:
+                rows: list = []
+                run(args.size, args.repeats, seed, c, where, rows, cols)
+                for c_, where_, kind, _, _, m, _, ok in rows:
+                    per_case.setdefault((c_, where_, kind), []).append((seed, m, ok))
+    print(
+        f"\nD* Lite over seeds 0..{args.seeds - 1} (square-8 {args.size}x{args.size}, median of "
+        f"{args.repeats} per seed); speed-up = cold time / replan time, worst (seed) and median\n"
+    )
+    print(
+        "| c | UAV | report | cold plan_path median [ms] | D* Lite replan median [ms] "
+        "| vs cold plan_path: D* Lite worst / median | after first plan worst / median "
+        "| vs best cold (incl. Dijkstra to the UAV): D* Lite worst / median | all same cost |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (c, where, kind), items in per_case.items():
+
+        def ratios(col, base, items=items):
+            rs = [(base(m) / m[col], seed) for seed, m, _ in items]
+            worst = min(rs)
+            return f"{worst[0]:.1f}x ({worst[1]}) / {statistics.median(r for r, _ in rs):.1f}x"
+
+        cold = statistics.median(m["cold_bf"] for _, m, _ in items)
+        rep = statistics.median(m["dstar"] for _, m, _ in items)
+        same = all(ok == "yes" for _, _, ok in items)
+        print(
+            f"| {c:g} | {where} | {kind} | {cold:.1f} | {rep:.2f} "
+            f"| {ratios('dstar', lambda m: m['cold_bf'])} | {ratios('dstar_first', lambda m: m['cold_bf'])} "
+            f"| {ratios('dstar', lambda m: min(m['cold_bf'], m['cold_dij']))} | {'yes' if same else 'NO'} |",
+            flush=True,
         )
 
 

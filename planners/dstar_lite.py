@@ -265,10 +265,13 @@ def _compute_shortest_path(
     off,
     kind,
     settle_all,
+    max_expanded,
 ):
     """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded.
 
     ``settle_all`` empties the queue instead of stopping once the UAV's label is exact.
+    Returns -1 (the labels left mid-repair, still a valid D* Lite state) once more than
+    ``max_expanded`` cells are expanded.
     """
     degree = off.shape[1]
     expanded = 0
@@ -284,6 +287,8 @@ def _compute_shortest_path(
             _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
             continue
         expanded += 1
+        if expanded > max_expanded:
+            return -1
         if _lt2(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
             gc[u] = rc[u]
             gh[u] = rh[u]
@@ -450,7 +455,9 @@ class DStarLite:
     extend its search whenever a report raises the UAV's cost, which with a weak heuristic
     (``c`` small, UAV far from the target) costs as much as a cold search; with every label
     exact, a replan only repairs what the report affects (``benchmarks/bench_replanning.py``
-    measures it). Updates before the first plan only change the weights.
+    measures it). Updates before the first plan only change the weights. A report that
+    changes the labels of much of the map is not repaired cell by cell: past a bound on the
+    work the planner searches afresh toward the UAV, or relabels the whole map (``_replan``).
 
     Examples
     --------
@@ -490,15 +497,14 @@ class DStarLite:
         self._pos = np.full(n, -1, dtype=np.int64)  # heap position of each cell, -1 if not queued
         self._meta = np.zeros(1, dtype=np.int64)  # [heap size]
         self._trace_path = np.empty(n, dtype=np.int64)
-        # Initialize(): rhs(target) = 0 and the target queued. The UAV's cell is not known
-        # yet, so keys start relative to the target itself; the first plan() adds
-        # h(target, origin) to k_m like any other move of the UAV.
-        self._s_last = self.target
         self._km = np.zeros(2)  # k_m as a (cost, moves) pair
-        self._rc[self.target] = 0.0
-        self._rh[self.target] = 0.0
-        _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
+        self._initialize()
         self.expanded = 0
+        # Work bounds of a replan [expanded cells]: a repair beyond the first is abandoned
+        # for a fresh search toward the UAV, and one beyond the second for a relabelling of
+        # the whole map by the bucket queue (about one cold plan_path).
+        self._repair_budget = max(2000, n // 100)
+        self._search_budget = max(4000, n // 64)
         # No search has run yet: updates only change the weights, and the first plan() (or
         # settle()) labels every cell at once with the bucket queue (see the class notes).
         self._fresh = True
@@ -530,9 +536,36 @@ class DStarLite:
         return view
 
     def cost_to_go(self, cell: object) -> float:
-        """``g`` of a cell: its cost to the target if exact (every cell after the first :meth:`plan` or
-        :meth:`settle`, until an update), else an upper bound or inf."""
+        """``g`` of a cell: its cost to the target where exact (every cell after the first
+        :meth:`plan` or a :meth:`settle`; after updates, the cells the repairs reached), else an
+        upper bound or inf."""
         return float(self._gc[self.grid.cell_of("cell", cell)])
+
+    def _initialize(self) -> None:
+        """D* Lite's Initialize(): every label unknown, rhs(target) = 0 and the target queued.
+
+        The UAV's cell is not known yet, so keys start relative to the target itself; the
+        next plan() adds h(target, origin) to k_m like any other move of the UAV.
+        """
+        self._gc.fill(_INF)
+        self._gh.fill(_INF)
+        self._rc.fill(_INF)
+        self._rh.fill(_INF)
+        self._pos[self._hc[: self._meta[0]]] = -1
+        self._meta[0] = 0
+        self._s_last = self.target
+        self._km[:] = 0.0
+        self._rc[self.target] = 0.0
+        self._rh[self.target] = 0.0
+        _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
+
+    def _move_to(self, o: int) -> None:
+        if o != self._s_last:
+            # k_m += h(s_last, s_start): the queued keys stay lower bounds after the move.
+            mv = int(_moves(self._s_last, o, self._cols, self._kind))
+            self._km[0] += self._hscale * mv
+            self._km[1] += mv
+            self._s_last = o
 
     def _settle_fresh(self) -> None:
         """Label every cell exactly (D* Lite's ``(cost, moves)`` pairs) before any search.
@@ -557,14 +590,36 @@ class DStarLite:
         self._meta[0] = 0
         self.expanded = int(np.count_nonzero(np.isfinite(cost)))
 
-    def _run(self, start: int, settle_all: bool) -> None:
-        self.expanded = int(
+    def _run(self, start: int, settle_all: bool, budget: int = 2**62) -> bool:
+        """D* Lite's search from ``start``; False (work so far in ``expanded``) past ``budget``."""
+        done = int(
             _compute_shortest_path(
                 start, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
                 self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
-                self._off, self._kind, settle_all,
+                self._off, self._kind, settle_all, budget,
             )
         )  # fmt: skip
+        self.expanded = done if done >= 0 else budget
+        return done >= 0
+
+    def _replan(self, o: int) -> None:
+        """Repair toward the UAV at ``o``, within bounds (see ``_repair_budget``).
+
+        A report can change the labels of most of the map (a rise next to the target lifts
+        the cost of every cell behind it), and repairing them all cell by cell costs far more
+        than labelling afresh: past the first bound the labels are dropped and D* Lite searches
+        anew toward the UAV (cheap when the UAV is near the target), and past the second the
+        bucket queue labels the whole map. The answer is exact in every case.
+        """
+        if self._run(o, False, self._repair_budget):
+            return
+        work = self.expanded
+        self._initialize()
+        self._move_to(o)
+        if not self._run(o, False, self._search_budget):
+            work += self.expanded
+            self._settle_fresh()
+        self.expanded += work
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
         # from the arrays kept here, so a replan does not pay for building a full RiskMap
@@ -671,16 +726,11 @@ class DStarLite:
             raise ValueError(
                 f"origin {grid.row_col(o)} is the target: the UAV has arrived, there is nothing to plan."
             )
-        if o != self._s_last:
-            # k_m += h(s_last, s_start): the queued keys stay lower bounds after the move.
-            mv = int(_moves(self._s_last, o, self._cols, self._kind))
-            self._km[0] += self._hscale * mv
-            self._km[1] += mv
-            self._s_last = o
+        self._move_to(o)
         if self._fresh:
             self._settle_fresh()
         else:
-            self._run(o, False)
+            self._replan(o)
         if not math.isfinite(self._gc[o]):
             raise NoPathError(
                 f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "

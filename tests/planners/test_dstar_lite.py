@@ -343,3 +343,23 @@ def test_dstar_lite__own_search_when_the_bucket_queue_gives_up(monkeypatch):
     assert planner.plan(129).cost == pytest.approx(
         cold_cost(risk.with_p_kill(np.arange(40, 60), 0.9), 129, 0, 0.0)
     )
+
+
+@pytest.mark.parametrize("repair_budget, search_budget", [(0, 10**9), (0, 0), (3, 5)])
+def test_dstar_lite__work_bounds_fall_back_to_a_fresh_search_exactly(repair_budget, search_budget):
+    """Past the repair bound: a fresh search toward the UAV, past the next a full relabelling."""
+    grid = SquareGrid(30, 30)
+    rng = np.random.default_rng(11)
+    risk = RiskMap.from_kill_probability(grid, rng.uniform(0, 0.5, grid.n_cells))
+    planner = DStarLite(risk, (0, 0), c=0.0)
+    planner.plan(899)
+    planner._repair_budget, planner._search_budget = repair_budget, search_budget
+    current = risk
+    for step in range(4):
+        cells = rng.choice(grid.n_cells, 25, replace=False)
+        p = rng.uniform(0, 0.95, 25) if step % 2 else np.full(25, 0.0)
+        planner.update(cells, p)
+        current = current.with_p_kill(cells, p)
+        uav = int(rng.integers(1, grid.n_cells))
+        assert planner.plan(uav).cost == pytest.approx(cold_cost(current, uav, 0, 0.0), abs=1e-12)
+        assert planner.expanded > 0 or step == 0
