@@ -117,15 +117,15 @@ def first_call_seconds():
 def hard_maps(exe, seeds, repeats, side=1000):
     """plan_path against the C++ Dijkstra on every 1000x1000 generator map, per seed.
 
-    For each grid kind, texture and c: the time of plan_path (median of ``repeats``) and of
-    the C++ Dijkstra (its best of ``repeats``) on each seed, run one after the other; the
-    table gives the worst and the median ratio C++ / plan_path over the seeds.
+    For each grid kind, texture and c: the best of ``repeats`` times of plan_path and of the
+    C++ Dijkstra (which reports its best of ``repeats``) on each seed, run one after the
+    other; the table gives the worst and the median ratio C++ / plan_path over the seeds.
     """
     print(
         f"\n## plan_path against the compiled C++ Dijkstra, {side}x{side}, seeds 0..{seeds - 1}\n"
     )
     print(
-        "| grid | texture | c | plan_path median over seeds [ms] | C++ median [ms] "
+        "| grid | texture | c | plan_path (best of repeats), median over seeds [ms] | C++ median [ms] "
         "| C++ / plan_path: worst (seed) | median | same cost |"
     )
     print("|---|---|---|---|---|---|---|---|")
@@ -145,7 +145,7 @@ def hard_maps(exe, seeds, repeats, side=1000):
                         times.append(time.perf_counter() - t0)
                     secs, d_cpp = run_cpp(exe, sc.grid, w, o, t, repeats)
                     ok &= abs(path.cost - d_cpp) <= 1e-9 * max(1.0, d_cpp)
-                    bf = statistics.median(times)
+                    bf = min(times)
                     ratios.append((secs / bf, seed))
                     t_bf.append(bf)
                     t_cpp.append(secs)

@@ -535,10 +535,15 @@ class IncrementalBellmanFord:
             )
             self._mark[self._stack[:inval]] = False
             if inval > self.grid.n_cells // 8:
-                # A rise near the target invalidates much of the map: sweeps rebuild a large
-                # region faster than the queue (every remaining label is still an upper bound,
-                # and a sweep visits every cell, fallen ones included).
-                sweeps, self.relaxations = _solve(w, self.grid, self.target, dist, succ)
+                # A rise near the target invalidates much of the map: labelling it afresh with
+                # the bucket queue costs less than rebuilding that region with the heap (or
+                # sweeps, the fallback; every remaining label is still an upper bound, and a
+                # sweep visits every cell, fallen ones included).
+                fresh = bucket_cost_to_go(self.grid, w, self.target)
+                if fresh is not None:
+                    dist[:], succ[:], self.relaxations = fresh
+                else:
+                    _, self.relaxations = _solve(w, self.grid, self.target, dist, succ)
                 self.invalidated = int(inval)
                 return
             size = _reseed(

@@ -323,3 +323,19 @@ def test_incremental_update__refuses_non_integer_cell_ids(cells):
         inc.update(cells, [5.0])
     np.testing.assert_array_equal(inc.distance, before)
     np.testing.assert_array_equal(inc.weights, np.ones(9))
+
+
+def test_incremental_update__a_rise_at_the_target_relabels_the_map_exactly():
+    """A rise next to the target invalidates most labels; the fresh labelling is exact."""
+    grid = HexGrid(15, 17)
+    rng = np.random.default_rng(12)
+    w = rng.uniform(0.05, 1.0, grid.n_cells)
+    inc = IncrementalBellmanFord(grid, w, 0)
+    ring = [j for j in grid.neighbors[0] if j >= 0]
+    inc.update(ring, 5.0)
+    assert inc.invalidated > grid.n_cells // 8
+    w[ring] = 5.0
+    np.testing.assert_allclose(inc.distance, oracle_cost_to_go(grid, w, 0), rtol=1e-12)
+    for i in (grid.n_cells - 1, 100):
+        path = inc.path_from(i)
+        assert path[-1] == 0 and float(w[path[1:]].sum()) == pytest.approx(inc.distance[i])
