@@ -457,7 +457,7 @@ class DStarLite:
     exact, a replan only repairs what the report affects (``benchmarks/bench_replanning.py``
     measures it). Updates before the first plan only change the weights. A report that
     changes the labels of much of the map is not repaired cell by cell: past a bound on the
-    work the planner searches afresh toward the UAV, or relabels the whole map (``_replan``).
+    work the planner relabels the whole map (``_replan``), about one cold plan_path.
 
     Examples
     --------
@@ -500,11 +500,11 @@ class DStarLite:
         self._km = np.zeros(2)  # k_m as a (cost, moves) pair
         self._initialize()
         self.expanded = 0
-        # Work bounds of a replan [expanded cells]: a repair beyond the first is abandoned
-        # for a fresh search toward the UAV, and one beyond the second for a relabelling of
-        # the whole map by the bucket queue (about one cold plan_path).
-        self._repair_budget = max(2000, n // 100)
-        self._search_budget = max(4000, n // 64)
+        # Work bound of a replan [expanded cells]: a repair beyond it is abandoned for a
+        # relabelling of the whole map by the bucket queue (about one cold plan_path); a D*
+        # Lite expansion costs about 40 times a bucket-queue cell, so the bound is a fraction
+        # of a cold solve.
+        self._repair_budget = max(2000, n // 200)
         # No search has run yet: updates only change the weights, and the first plan() (or
         # settle()) labels every cell at once with the bucket queue (see the class notes).
         self._fresh = True
@@ -603,22 +603,18 @@ class DStarLite:
         return done >= 0
 
     def _replan(self, o: int) -> None:
-        """Repair toward the UAV at ``o``, within bounds (see ``_repair_budget``).
+        """Repair toward the UAV at ``o``, within a bound on the work (``_repair_budget``).
 
         A report can change the labels of most of the map (a rise next to the target lifts
-        the cost of every cell behind it), and repairing them all cell by cell costs far more
-        than labelling afresh: past the first bound the labels are dropped and D* Lite searches
-        anew toward the UAV (cheap when the UAV is near the target), and past the second the
-        bucket queue labels the whole map. The answer is exact in every case.
+        the cost of every cell behind it; with ``c = 0`` a rise changes the fewest-moves part
+        of the labels of every cell routed past it), and repairing them cell by cell costs far
+        more than labelling afresh: past the bound the bucket queue labels the whole map
+        again, about the cost of a cold :func:`planners.plan_path`. Exact in either case.
         """
         if self._run(o, False, self._repair_budget):
             return
         work = self.expanded
-        self._initialize()
-        self._move_to(o)
-        if not self._run(o, False, self._search_budget):
-            work += self.expanded
-            self._settle_fresh()
+        self._settle_fresh()
         self.expanded += work
 
     def _path(self, cells: NDArray[np.int64]) -> Path:

@@ -345,15 +345,15 @@ def test_dstar_lite__own_search_when_the_bucket_queue_gives_up(monkeypatch):
     )
 
 
-@pytest.mark.parametrize("repair_budget, search_budget", [(0, 10**9), (0, 0), (3, 5)])
-def test_dstar_lite__work_bounds_fall_back_to_a_fresh_search_exactly(repair_budget, search_budget):
-    """Past the repair bound: a fresh search toward the UAV, past the next a full relabelling."""
+@pytest.mark.parametrize("repair_budget", [0, 3, 40])
+def test_dstar_lite__work_bound_falls_back_to_a_relabelling_exactly(repair_budget):
+    """Past the repair bound the whole map is labelled afresh; every answer stays exact."""
     grid = SquareGrid(30, 30)
     rng = np.random.default_rng(11)
     risk = RiskMap.from_kill_probability(grid, rng.uniform(0, 0.5, grid.n_cells))
     planner = DStarLite(risk, (0, 0), c=0.0)
     planner.plan(899)
-    planner._repair_budget, planner._search_budget = repair_budget, search_budget
+    planner._repair_budget = repair_budget
     current = risk
     for step in range(4):
         cells = rng.choice(grid.n_cells, 25, replace=False)
@@ -362,4 +362,6 @@ def test_dstar_lite__work_bounds_fall_back_to_a_fresh_search_exactly(repair_budg
         current = current.with_p_kill(cells, p)
         uav = int(rng.integers(1, grid.n_cells))
         assert planner.plan(uav).cost == pytest.approx(cold_cost(current, uav, 0, 0.0), abs=1e-12)
-        assert planner.expanded > 0 or step == 0
+        if repair_budget == 0:  # every repair falls back: every label is exact afterwards
+            for cell in (5, 450, 899):
+                assert planner.cost_to_go(cell) == pytest.approx(cold_cost(current, cell, 0, 0.0))
