@@ -5,6 +5,8 @@
 - :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius;
   :mod:`planners.turns`: which turns a given turn radius allows (Eq. 9-10 per grid kind).
 - :class:`IncrementalBellmanFord`, :class:`DStarLite`: replanning after map changes.
+- :mod:`planners.buckets`: the bucket queue behind cold starts; :class:`planners.queries.TargetPlanner`:
+  many plans toward one target of one map (the team strategies' inner loop).
 """
 
 from .api import METHODS, plan_path, plan_team

@@ -44,8 +44,10 @@ def plan_path(
     c : float
         Per-move constant of Eq. 7 (``0`` gives the pure minimum-risk path of Eq. 6).
     method : {"bellman-ford", "dijkstra"}
-        Bellman-Ford (Eq. 8, in-place Gauss–Seidel sweeps with early exit; labels returned
-        in ``path.labels`` for warm starts) or Dijkstra (stops when the origin is settled).
+        Bellman-Ford (the labels of Eq. 8 for every cell, by a bucket queue as wide as the
+        least link weight, :mod:`planners.buckets`; returned in ``path.labels`` for warm
+        starts) or Dijkstra (binary heap; stops when the origin is settled). Among routes of
+        equal cost Bellman-Ford keeps straight moves on square-8 grids.
     labels : Labels or array, optional
         Bellman-Ford warm start, e.g. ``previous_path.labels``; exact after any rise or fall
         of the weights.
