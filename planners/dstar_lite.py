@@ -42,6 +42,9 @@ following the best neighbour, which cannot cycle because every step lowers the p
 
 All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
 decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels.
+
+(One file over 600 lines: the kernels and the driver share the pair arithmetic, the key
+layout and the invariants above, and read best side by side.)
 """
 
 from __future__ import annotations

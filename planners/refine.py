@@ -74,6 +74,9 @@ the grid allows (or every turn up to ``max_turn`` direction steps) can be smooth
 :func:`max_turn_for_r_min` is its inverse, for turn-limited planning; both live in
 :mod:`planners.turns` (re-exported here).
 
+(One file a little over 600 lines: the segments, the §6.1 polygon and the §6.2 smoothing
+are one derivation; the turn tables it implies live in :mod:`planners.turns`.)
+
 Examples
 --------
 >>> from uavthreat_env.grid import SquareGrid
