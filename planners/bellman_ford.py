@@ -534,7 +534,7 @@ class IncrementalBellmanFord:
                 rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark
             )
             self._mark[self._stack[:inval]] = False
-            if inval > self.grid.n_cells // 8:
+            if inval > self.grid.n_cells // 32:
                 # A rise near the target invalidates much of the map: labelling it afresh with
                 # the bucket queue costs less than rebuilding that region with the heap (or
                 # sweeps, the fallback; every remaining label is still an upper bound, and a

@@ -333,7 +333,7 @@ def test_incremental_update__a_rise_at_the_target_relabels_the_map_exactly():
     inc = IncrementalBellmanFord(grid, w, 0)
     ring = [j for j in grid.neighbors[0] if j >= 0]
     inc.update(ring, 5.0)
-    assert inc.invalidated > grid.n_cells // 8
+    assert inc.invalidated > grid.n_cells // 32
     w[ring] = 5.0
     np.testing.assert_allclose(inc.distance, oracle_cost_to_go(grid, w, 0), rtol=1e-12)
     for i in (grid.n_cells - 1, 100):
