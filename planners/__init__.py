@@ -2,8 +2,11 @@
 
 - :func:`plan_path` / :func:`plan_team`: Bellman-Ford (Eq. 8) or Dijkstra on the Eq. 6/7 digraph,
   sequential §7 penalties for teams, heading-aware planning (§9) through ``turn_penalty`` etc.
-- :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius.
+- :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius;
+  :mod:`planners.turns`: which turns a given turn radius allows (Eq. 9-10 per grid kind).
 - :class:`IncrementalBellmanFord`, :class:`DStarLite`: replanning after map changes.
+- :mod:`planners.buckets`: the bucket queue behind cold starts; :class:`planners.queries.TargetPlanner`:
+  many plans toward one target of one map (the team strategies' inner loop).
 """
 
 from .api import METHODS, plan_path, plan_team

@@ -7,7 +7,13 @@ from cell ``i`` to the target) satisfy Eq. 8, ``D_i = min_j (w[j] + D_j)`` for `
 
 How it is computed
 ------------------
-*Cold start.* Eq. 8 is iterated in place (Gauss–Seidel): each sweep visits every cell and
+*Cold start.* The labels are settled outward from the target with a bucket queue
+(:mod:`planners.buckets`, Dial's algorithm with buckets as wide as the least link weight):
+the label-setting form of the same label-correcting method, which takes each cell about once
+and needs no heap. If the bucket queue gives up (weights spanning many orders of magnitude),
+the sweeps below do the cold start instead.
+
+*Sweeps.* Eq. 8 is iterated in place (Gauss–Seidel): each sweep visits every cell and
 replaces ``D_i`` by ``min(D_i, min_j w[j] + D_j)`` using the labels already updated in this sweep.
 Successive sweeps alternate between four visiting orders (rows up/down x columns left/right),
 so information travels along every direction of the grid within a few sweeps; the iteration
@@ -41,10 +47,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
+from uavthreat_env.validation import check_cell_ids
 
-from ._kernels import heap_pop, heap_push, neighbor
+from ._kernels import grid_args, heap_pop, heap_push, neighbor
+from .buckets import bucket_cost_to_go
+from .weights import check_weights
 
-__all__ = ["Labels", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
+__all__ = ["Labels", "check_labels_match", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
 
 _INF = np.inf
 # Relative improvement below which a label is not updated. Labels end within about
@@ -68,9 +77,9 @@ class Labels:
     target : int
         Flat id of the target.
     sweeps : int
-        Gauss–Seidel sweeps of the last computation (0 for a pure queue repair).
+        Gauss–Seidel sweeps of the last computation (0 for the bucket queue or a queue repair).
     relaxations : int
-        Label updates done by the queue phase of the last computation.
+        Label updates done by the queue (bucket or heap) of the last computation.
     """
 
     distance: NDArray[np.float64]
@@ -369,28 +378,9 @@ def _follow(successor: NDArray[np.int32], origin: int, target: int) -> NDArray[n
 
 
 # --------------------------------------------------------------------------- drivers
-def _grid_args(grid: Grid) -> tuple[int, int, NDArray[np.int64]]:
-    return grid.rows, grid.cols, np.ascontiguousarray(grid.offsets)
-
-
-def _check_weights(grid: Grid, weights: ArrayLike) -> NDArray[np.float64]:
-    w = np.ascontiguousarray(weights, dtype=np.float64)
-    if w.shape != (grid.n_cells,):
-        raise ValueError(
-            f"weights has shape {w.shape}: give one link weight per cell ({grid.n_cells},)."
-        )
-    if np.isnan(w).any() or (w < 0).any():
-        bad = int(np.flatnonzero(np.isnan(w) | (w < 0))[0])
-        raise ValueError(
-            f"weights[{bad}] is {float(w[bad])!r}: link weights must be >= 0 (inf = impassable); "
-            "build them with planners.link_weights."
-        )
-    return w
-
-
 def _solve(w, grid, target, dist, succ, max_sweeps=4):
     """Run sweeps then the queue on prepared arrays; returns (sweeps, relaxations)."""
-    rows, cols, off = _grid_args(grid)
+    rows, cols, off = grid_args(grid)
     n = grid.n_cells
     stamp = np.full(n, -1, dtype=np.int32)
     # Switch to the queue once a sweep changes under 1/4 of the cells: sweeps then mostly
@@ -408,6 +398,20 @@ def _solve(w, grid, target, dist, succ, max_sweeps=4):
     return sweeps, relax
 
 
+def check_labels_match(labels: Labels, grid: Grid, target: int) -> Labels:
+    """``labels`` if they are toward ``target`` (a flat id) on ``grid``; else a ValueError.
+
+    A warm start from labels toward another target would silently answer for that target.
+    """
+    if labels.grid != grid or labels.target != target:
+        raise ValueError(
+            f"the warm-start labels were computed for target {labels.grid.row_col(labels.target)} "
+            f"on {labels.grid!r}, not for target {grid.row_col(target)} on {grid!r}: warm-start "
+            "only with labels of the same grid and target."
+        )
+    return labels
+
+
 def cost_to_go(
     grid: Grid, weights: ArrayLike, target: int, init: ArrayLike | Labels | None = None
 ) -> Labels:
@@ -421,9 +425,10 @@ def cost_to_go(
     target : int
         Flat id of the target cell.
     init : Labels or array, optional
-        Warm start. A :class:`Labels` (e.g. ``path.labels`` of an earlier plan) is repaired
-        locally from the difference between its weights and ``weights``; bare distances are
-        validated against Eq. 8 first. The result is exact either way.
+        Warm start. A :class:`Labels` (e.g. ``path.labels`` of an earlier plan) of the same
+        grid and target is repaired locally from the difference between its weights and
+        ``weights`` (labels toward another target are refused); bare distances are validated
+        against Eq. 8 first. The result is exact either way.
 
     Examples
     --------
@@ -433,11 +438,17 @@ def cost_to_go(
     >>> lab.distance.reshape(3, 3).tolist()
     [[0.0, 1.0, 2.0], [1.0, 2.0, 3.0], [2.0, 3.0, 4.0]]
     """
-    w = _check_weights(grid, weights)
+    w = check_weights(grid, weights)
     target = grid.check_cell("target", target)
     if isinstance(init, Labels):
+        check_labels_match(init, grid, target)
         return repair_labels(init, w)
     n = grid.n_cells
+    if init is None:
+        settled = bucket_cost_to_go(grid, w, target)
+        if settled is not None:
+            dist, succ, updates = settled
+            return Labels(dist, succ, w.copy(), target, grid, 0, updates)
     succ = np.full(n, -1, dtype=np.int32)
     if init is None:
         dist = np.full(n, _INF)
@@ -448,7 +459,7 @@ def cost_to_go(
             raise ValueError(f"labels has {dist.size} entries: give one label per cell ({n}).")
         if np.isnan(dist).any():
             raise ValueError("labels contain NaN: give finite labels or inf (unknown).")
-        rows, cols, off = _grid_args(grid)
+        rows, cols, off = grid_args(grid)
         _validate_bare(w, rows, cols, off, target, dist, succ, np.empty(n, dtype=np.int8))
     sweeps, relax = _solve(w, grid, target, dist, succ)
     return Labels(dist, succ, w.copy(), target, grid, sweeps, relax)
@@ -465,7 +476,7 @@ class IncrementalBellmanFord:
     def __init__(
         self, grid: Grid, weights: ArrayLike, target: int, labels: Labels | None = None
     ) -> None:
-        w = _check_weights(grid, weights)
+        w = check_weights(grid, weights)
         target = grid.check_cell("target", target)
         if labels is None:
             labels = cost_to_go(grid, w, target)
@@ -474,7 +485,7 @@ class IncrementalBellmanFord:
                 "labels must be a Labels object of the same grid and target (e.g. path.labels)."
             )
         self.grid = grid
-        self._rows, self._cols, self._off = _grid_args(grid)
+        self._rows, self._cols, self._off = grid_args(grid)
         n = grid.n_cells
         self.target = labels.target
         self.weights = labels.weights.copy()
@@ -492,12 +503,13 @@ class IncrementalBellmanFord:
             self.update(changed, w[changed])
 
     def update(self, cells: ArrayLike, weights: ArrayLike) -> None:
-        """Set ``weights[cells]`` and repair the labels. ``cells`` are flat ids."""
-        idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+        """Set ``weights[cells]`` and repair the labels.
+
+        ``cells`` are integer flat ids (floats are refused, not truncated); ``weights`` a
+        scalar or one weight per cell, >= 0 (inf = impassable).
+        """
+        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
         neww = np.broadcast_to(np.asarray(weights, dtype=np.float64), idx.shape).copy()
-        n = self.grid.n_cells
-        if idx.size and (idx.min() < 0 or idx.max() >= n):
-            raise ValueError(f"cells has ids outside [0, {n}): give flat cell ids of the grid.")
         if np.isnan(neww).any() or (neww < 0).any():
             raise ValueError("weights must be >= 0 (inf = impassable) for every changed cell.")
         # last write wins for duplicated cells, as with numpy fancy assignment
@@ -522,11 +534,16 @@ class IncrementalBellmanFord:
                 rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark
             )
             self._mark[self._stack[:inval]] = False
-            if inval > self.grid.n_cells // 8:
-                # A rise near the target invalidates much of the map: sweeps rebuild a large
-                # region faster than the queue (every remaining label is still an upper bound,
-                # and a sweep visits every cell, fallen ones included).
-                sweeps, self.relaxations = _solve(w, self.grid, self.target, dist, succ)
+            if inval > self.grid.n_cells // 32:
+                # A rise near the target invalidates much of the map: labelling it afresh with
+                # the bucket queue costs less than rebuilding that region with the heap (or
+                # sweeps, the fallback; every remaining label is still an upper bound, and a
+                # sweep visits every cell, fallen ones included).
+                fresh = bucket_cost_to_go(self.grid, w, self.target)
+                if fresh is not None:
+                    dist[:], succ[:], self.relaxations = fresh
+                else:
+                    _, self.relaxations = _solve(w, self.grid, self.target, dist, succ)
                 self.invalidated = int(inval)
                 return
             size = _reseed(

@@ -42,6 +42,9 @@ following the best neighbour, which cannot cycle because every step lowers the p
 
 All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
 decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels.
+
+(One file over 600 lines: the kernels and the driver share the pair arithmetic, the key
+layout and the invariants above, and read best side by side.)
 """
 
 from __future__ import annotations
@@ -54,7 +57,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.validation import check_cell_ids
 
+from ._kernels import grid_args, neighbor
+from .buckets import bucket_pair_labels
+from .checks import check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
 from .weights import check_c, kill_weights, link_weights
 
@@ -88,15 +95,11 @@ def _moves(a, b, cols, kind):
     return (abs(dq) + abs(drr) + abs(dq + drr)) // 2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _neighbor(cell, k, rows, cols, off):
+    """:func:`planners._kernels.neighbor` of a flat cell id."""
     r = cell // cols
-    c = cell % cols
-    nr = r + off[r & 1, k, 0]
-    nc = c + off[r & 1, k, 1]
-    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
-        return -1
-    return nr * cols + nc
+    return neighbor(r, cell - r * cols, k, off, rows, cols)
 
 
 @numba.njit(cache=True)
@@ -265,10 +268,13 @@ def _compute_shortest_path(
     off,
     kind,
     settle_all,
+    max_expanded,
 ):
     """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded.
 
     ``settle_all`` empties the queue instead of stopping once the UAV's label is exact.
+    Returns -1 (the labels left mid-repair, still a valid D* Lite state) once more than
+    ``max_expanded`` cells are expanded.
     """
     degree = off.shape[1]
     expanded = 0
@@ -284,6 +290,8 @@ def _compute_shortest_path(
             _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
             continue
         expanded += 1
+        if expanded > max_expanded:
+            return -1
         if _lt2(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
             gc[u] = rc[u]
             gh[u] = rh[u]
@@ -444,11 +452,15 @@ class DStarLite:
     jump between calls: the key modifier ``k_m`` accumulates ``h(s_last, s_start)`` on every
     move. See the module docstring for the heuristic and zero-cost moves.
 
-    Plain D* Lite searches only as far as the UAV's cost; a report that raises that cost makes
-    the next plan extend the search, which with a weak heuristic (``c`` small, UAV far from the
-    target) costs as much as a cold search. :meth:`settle` once after the first plan makes
-    every label exact, and later replans then only repair what the report affects
-    (``benchmarks/bench_replanning.py`` measures both).
+    The first :meth:`plan` labels every cell exactly at once (the bucket queue of
+    :mod:`planners.buckets`, about the cost of one cold :func:`planners.plan_path`) instead of
+    searching only as far as the UAV's cost, as plain D* Lite does. Plain D* Lite would have to
+    extend its search whenever a report raises the UAV's cost, which with a weak heuristic
+    (``c`` small, UAV far from the target) costs as much as a cold search; with every label
+    exact, a replan only repairs what the report affects (``benchmarks/bench_replanning.py``
+    measures it). Updates before the first plan only change the weights. A report that
+    changes the labels of much of the map is not repaired cell by cell: past a bound on the
+    work the planner relabels the whole map (``_replan``), about one cold plan_path.
 
     Examples
     --------
@@ -463,23 +475,13 @@ class DStarLite:
     """
 
     def __init__(self, risk: RiskMap, target: object, c: float = 0.0) -> None:
-        if not isinstance(risk, RiskMap):
-            raise ValueError(
-                f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or "
-                "RiskMap.from_kill_probability(grid, p_kill)."
-            )
+        risk = check_risk(risk)
         self.c = check_c(c)
         grid = risk.grid
         self.grid = grid
-        self.target = grid.cell_of("target", target)
-        if risk.p_kill[self.target] >= 1.0:
-            raise NoPathError(
-                f"target {grid.row_col(self.target)} has P(S) = 1, so no UAV can enter it: "
-                "lower its kill probability or choose another target."
-            )
+        self.target = check_passable_target(risk, grid.cell_of("target", target))
         self._kind = _metric_kind(grid)
-        self._rows, self._cols = grid.rows, grid.cols
-        self._off = np.ascontiguousarray(grid.offsets, dtype=np.int64)
+        self._rows, self._cols, self._off = grid_args(grid)
         n = grid.n_cells
         self._risk0 = risk
         self._risk: RiskMap | None = risk
@@ -498,15 +500,17 @@ class DStarLite:
         self._pos = np.full(n, -1, dtype=np.int64)  # heap position of each cell, -1 if not queued
         self._meta = np.zeros(1, dtype=np.int64)  # [heap size]
         self._trace_path = np.empty(n, dtype=np.int64)
-        # Initialize(): rhs(target) = 0 and the target queued. The UAV's cell is not known
-        # yet, so keys start relative to the target itself; the first plan() adds
-        # h(target, origin) to k_m like any other move of the UAV.
-        self._s_last = self.target
         self._km = np.zeros(2)  # k_m as a (cost, moves) pair
-        self._rc[self.target] = 0.0
-        self._rh[self.target] = 0.0
-        _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
+        self._initialize()
         self.expanded = 0
+        # Work bound of a replan [expanded cells]: a repair beyond it is abandoned for a
+        # relabelling of the whole map by the bucket queue (about one cold plan_path); a D*
+        # Lite expansion costs about 40 times a bucket-queue cell, so the bound is a fraction
+        # of a cold solve.
+        self._repair_budget = max(2000, n // 200)
+        # No search has run yet: updates only change the weights, and the first plan() (or
+        # settle()) labels every cell at once with the bucket queue (see the class notes).
+        self._fresh = True
 
     # ----------------------------------------------------------------- helpers
     @staticmethod
@@ -535,8 +539,86 @@ class DStarLite:
         return view
 
     def cost_to_go(self, cell: object) -> float:
-        """``g`` of a cell: its cost to the target if the last :meth:`plan` settled it, else an upper bound or inf."""
+        """``g`` of a cell: its cost to the target where exact (every cell after the first
+        :meth:`plan` or a :meth:`settle`; after updates, the cells the repairs reached), else an
+        upper bound or inf."""
         return float(self._gc[self.grid.cell_of("cell", cell)])
+
+    def _initialize(self) -> None:
+        """D* Lite's Initialize(): every label unknown, rhs(target) = 0 and the target queued.
+
+        The UAV's cell is not known yet, so keys start relative to the target itself; the
+        next plan() adds h(target, origin) to k_m like any other move of the UAV.
+        """
+        self._gc.fill(_INF)
+        self._gh.fill(_INF)
+        self._rc.fill(_INF)
+        self._rh.fill(_INF)
+        self._pos[self._hc[: self._meta[0]]] = -1
+        self._meta[0] = 0
+        self._s_last = self.target
+        self._km[:] = 0.0
+        self._rc[self.target] = 0.0
+        self._rh[self.target] = 0.0
+        _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
+
+    def _move_to(self, o: int) -> None:
+        if o != self._s_last:
+            # k_m += h(s_last, s_start): the queued keys stay lower bounds after the move.
+            mv = int(_moves(self._s_last, o, self._cols, self._kind))
+            self._km[0] += self._hscale * mv
+            self._km[1] += mv
+            self._s_last = o
+
+    def _settle_fresh(self) -> None:
+        """Label every cell exactly (D* Lite's ``(cost, moves)`` pairs) before any search.
+
+        The bucket queue (:mod:`planners.buckets`) settles the whole map in about the time of
+        one cold :func:`planners.plan_path`, far faster than D* Lite's own heap; afterwards
+        every cell is consistent (``g = rhs``) and the queue is empty, a valid D* Lite state
+        from which every later :meth:`plan` only repairs what an :meth:`update` changed. If
+        the bucket queue gives up, D* Lite's own full search does the same job.
+        """
+        self._fresh = False
+        labels = bucket_pair_labels(self.grid, self._w, self.target)
+        if labels is None:
+            self._run(self._s_last, True)
+            return
+        cost, moves = labels
+        self._gc[:] = cost
+        self._gh[:] = moves
+        self._rc[:] = cost
+        self._rh[:] = moves
+        self._pos[self._hc[: self._meta[0]]] = -1  # empty the queue (only the target was in it)
+        self._meta[0] = 0
+        self.expanded = int(np.count_nonzero(np.isfinite(cost)))
+
+    def _run(self, start: int, settle_all: bool, budget: int = 2**62) -> bool:
+        """D* Lite's search from ``start``; False (work so far in ``expanded``) past ``budget``."""
+        done = int(
+            _compute_shortest_path(
+                start, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
+                self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
+                self._off, self._kind, settle_all, budget,
+            )
+        )  # fmt: skip
+        self.expanded = done if done >= 0 else budget
+        return done >= 0
+
+    def _replan(self, o: int) -> None:
+        """Repair toward the UAV at ``o``, within a bound on the work (``_repair_budget``).
+
+        A report can change the labels of most of the map (a rise next to the target lifts
+        the cost of every cell behind it; with ``c = 0`` a rise changes the fewest-moves part
+        of the labels of every cell routed past it), and repairing them cell by cell costs far
+        more than labelling afresh: past the bound the bucket queue labels the whole map
+        again, about the cost of a cold :func:`planners.plan_path`. Exact in either case.
+        """
+        if self._run(o, False, self._repair_budget):
+            return
+        work = self.expanded
+        self._settle_fresh()
+        self.expanded += work
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
         # from the arrays kept here, so a replan does not pay for building a full RiskMap
@@ -556,22 +638,7 @@ class DStarLite:
         The link weights of the moves into these cells change (Eq. 6/7); the affected labels
         are queued now and repaired by the next :meth:`plan`.
         """
-        try:
-            idx = np.asarray(cells)
-        except (TypeError, ValueError):
-            raise ValueError(f"cells={cells!r} is not an array of flat cell ids.") from None
-        if idx.size and not np.issubdtype(idx.dtype, np.integer):
-            raise ValueError(
-                f"cells has dtype {idx.dtype}: give integer flat cell ids in [0, {self.grid.n_cells})."
-            )
-        idx = idx.astype(np.int64).reshape(-1)
-        n = self.grid.n_cells
-        if idx.size and (idx.min() < 0 or idx.max() >= n):
-            bad = int(idx[(idx < 0) | (idx >= n)][0])
-            raise ValueError(
-                f"cells contains {bad}, outside the {self.grid.rows}x{self.grid.cols} grid: "
-                f"flat ids run from 0 to {n - 1}."
-            )
+        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
         try:
             p = np.asarray(p_kill, dtype=np.float64)
         except (TypeError, ValueError):
@@ -595,6 +662,12 @@ class DStarLite:
         self._p_kill[idx] = p
         self._changed[idx] = True
         self._risk = None
+        if self._fresh:
+            # Nothing searched yet: the first plan() labels the map with these weights.
+            self._w[idx] = new_w  # a repeated cell takes its last value
+            self._w_min = self._least_weight(self._w)
+            self._hscale = self._w_min * _H_SHRINK
+            return
         finite = new_w[np.isfinite(new_w)]
         if finite.size and float(finite.min()) < self._w_min:
             # The heuristic would overestimate: lower w_min and re-key the queue.
@@ -612,23 +685,17 @@ class DStarLite:
         )  # fmt: skip
 
     def settle(self) -> int:
-        """Make every label exact now (a full search from the target); returns the cells expanded.
+        """Make every label exact now; returns the cells expanded (labelled, before any plan).
 
-        D* Lite normally stops as soon as the UAV's label is exact, so its labels are exact
-        only inside the region its searches covered. A report that raises the UAV's cost then
-        makes the next :meth:`plan` extend that region up to the new cost, which costs about
-        as much as a cold search when the UAV is far from the target and the heuristic is
-        weak (``c`` small). After :meth:`settle` a replan only repairs the labels that the
-        change affects and that the UAV's cost depends on; the price is one full search up
-        front (call it again after updates to keep every label exact).
+        Before the first :meth:`plan` this is the labelling that plan would do anyway (no
+        need to call it). Later, replans repair only the labels that the UAV's cost depends
+        on; :meth:`settle` repairs the rest too (D* Lite's search run until its queue is
+        empty), e.g. before reading :meth:`cost_to_go` of cells far from the UAV.
         """
-        self.expanded = int(
-            _compute_shortest_path(
-                self._s_last, self.target, self._gc, self._gh, self._rc, self._rh, self._w,
-                self._hc, self._hk, self._pos, self._meta, self._km, self._hscale, self._rows,
-                self._cols, self._off, self._kind, True,
-            )
-        )  # fmt: skip
+        if self._fresh:
+            self._settle_fresh()
+        else:
+            self._run(self._s_last, True)
         return self.expanded
 
     def plan(self, origin: object) -> Path:
@@ -658,19 +725,11 @@ class DStarLite:
             raise ValueError(
                 f"origin {grid.row_col(o)} is the target: the UAV has arrived, there is nothing to plan."
             )
-        if o != self._s_last:
-            # k_m += h(s_last, s_start): the queued keys stay lower bounds after the move.
-            mv = int(_moves(self._s_last, o, self._cols, self._kind))
-            self._km[0] += self._hscale * mv
-            self._km[1] += mv
-            self._s_last = o
-        self.expanded = int(
-            _compute_shortest_path(
-                o, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
-                self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
-                self._off, self._kind, False,
-            )
-        )  # fmt: skip
+        self._move_to(o)
+        if self._fresh:
+            self._settle_fresh()
+        else:
+            self._replan(o)
         if not math.isfinite(self._gc[o]):
             raise NoPathError(
                 f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "

@@ -298,3 +298,44 @@ def test_cost_to_go__bad_weights_and_labels():
         inc.update([9], [1.0])
     with pytest.raises(ValueError, match=">= 0"):
         inc.update([1], [float("nan")])
+
+
+def test_cost_to_go__refuses_labels_toward_another_target():
+    """Labels are a warm start for their own target only: another target (or grid) is refused."""
+    grid = SquareGrid(4, 5)
+    w = np.full(grid.n_cells, 0.5)
+    old = cost_to_go(grid, w, target=0)
+    with pytest.raises(ValueError, match=r"computed for target \(0, 0\).*not for target \(3, 4\)"):
+        cost_to_go(grid, w, target=19, init=old)
+    with pytest.raises(ValueError, match="same grid and target"):
+        cost_to_go(SquareGrid(5, 4), w, target=0, init=old)
+    # the matching target still warm-starts exactly
+    again = cost_to_go(grid, w * 2, target=0, init=old)
+    np.testing.assert_allclose(again.distance, cost_to_go(grid, w * 2, 0).distance)
+
+
+@pytest.mark.parametrize("cells", [[3.7], [1.0], np.array([2.0]), [True]])
+def test_incremental_update__refuses_non_integer_cell_ids(cells):
+    grid = SquareGrid(3, 3)
+    inc = IncrementalBellmanFord(grid, np.ones(9), 0)
+    before = inc.distance.copy()
+    with pytest.raises(ValueError, match="cells has entries of type"):
+        inc.update(cells, [5.0])
+    np.testing.assert_array_equal(inc.distance, before)
+    np.testing.assert_array_equal(inc.weights, np.ones(9))
+
+
+def test_incremental_update__a_rise_at_the_target_relabels_the_map_exactly():
+    """A rise next to the target invalidates most labels; the fresh labelling is exact."""
+    grid = HexGrid(15, 17)
+    rng = np.random.default_rng(12)
+    w = rng.uniform(0.05, 1.0, grid.n_cells)
+    inc = IncrementalBellmanFord(grid, w, 0)
+    ring = [j for j in grid.neighbors[0] if j >= 0]
+    inc.update(ring, 5.0)
+    assert inc.invalidated > grid.n_cells // 32
+    w[ring] = 5.0
+    np.testing.assert_allclose(inc.distance, oracle_cost_to_go(grid, w, 0), rtol=1e-12)
+    for i in (grid.n_cells - 1, 100):
+        path = inc.path_from(i)
+        assert path[-1] == 0 and float(w[path[1:]].sum()) == pytest.approx(inc.distance[i])
