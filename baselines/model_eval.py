@@ -22,8 +22,9 @@ from .cli_common import check_scenario_params, short_repr
 
 __all__ = ["MISSION_KEYS", "check_model_config", "report_summary", "evaluate_model"]
 
-#: Keys of a training run's ``config.json`` that define the mission and the model; a config
-#: without one of them is refused rather than evaluated on a default mission.
+#: Keys of a training run's ``config.json`` that define the mission and the model (``n_uavs``
+#: and ``observation`` sit under ``"sim"`` in version 2); a config without one of them is
+#: refused rather than evaluated on a default mission.
 MISSION_KEYS = ("algo", "scenario", "scenario_kwargs", "n_uavs", "observation")
 #: The files ``uavthreat train`` writes into a run directory.
 MODEL_FILE = "model.zip"
@@ -60,6 +61,9 @@ def check_model_config(model_path: str | os.PathLike) -> dict[str, Any]:
             f"{os.fspath(cfg)!r} holds a {type(data).__name__}, not the mapping that "
             "'uavthreat train' writes."
         )
+    if isinstance(data.get("sim"), dict):
+        # version 2 nests the simulation options (team size, observation, ...) under "sim"
+        data = {**data, **{k: v for k, v in data["sim"].items() if k in MISSION_KEYS}}
     missing = [k for k in MISSION_KEYS if k not in data]
     if missing:
         raise ValueError(

@@ -7,21 +7,18 @@ planner names a bad argument the same way.
 
 from __future__ import annotations
 
-from uavthreat_env.risk import RiskMap
+from uavthreat_env.risk import RiskMap, check_risk_map
 
-from .path import NoPathError
+__all__ = ["NoPathError", "check_risk", "check_endpoints", "check_passable_target"]
 
-__all__ = ["check_risk", "check_endpoints", "check_passable_target"]
+
+class NoPathError(ValueError):
+    """No admissible path joins the origin and the target; the message says what to change."""
 
 
 def check_risk(risk: object) -> RiskMap:
     """``risk`` if it is a :class:`~uavthreat_env.risk.RiskMap`, else a ValueError naming it."""
-    if not isinstance(risk, RiskMap):
-        raise ValueError(
-            f"risk={risk!r} is not a RiskMap: build one with RiskMap(...) or "
-            "RiskMap.from_kill_probability(grid, p_kill)."
-        )
-    return risk
+    return check_risk_map(risk, "risk", error=ValueError)
 
 
 def check_passable_target(risk: RiskMap, target: int) -> int:

@@ -10,11 +10,9 @@ from numpy.typing import NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap, survival_probability
 
+from .checks import NoPathError
+
 __all__ = ["Path", "NoPathError", "path_from_cells", "make_path"]
-
-
-class NoPathError(ValueError):
-    """No admissible path joins the origin and the target; the message says what to change."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -194,6 +194,12 @@ def test_cli_errors__evaluate_config_without_scenario_is_refused(tmp_path, capsy
     (run / "config.json").write_text(json.dumps({k: v for k, v in full.items() if k != "scenario"}))
     line = one_error_line(capsys, ["evaluate", "--model", run / "model.zip"])
     assert str(run / "config.json") in line and "['scenario']" in line
+    # version 2 keeps the team size and observation under "sim": found there, missing elsewhere
+    v2 = {"format": "uavthreat-train-config", "version": 2, "algo": "ppo", "scenario": "tiny",
+          "scenario_kwargs": {}, "sim": {"n_uavs": 1}}  # fmt: skip
+    (run / "config.json").write_text(json.dumps(v2))
+    line = one_error_line(capsys, ["evaluate", "--model", run / "model.zip"])
+    assert "['observation']" in line
     (run / "config.json").write_bytes(b'{"scenario": "caf\xe9"}')
     assert "not UTF-8" in one_error_line(capsys, ["evaluate", "--model", run])
     (run / "config.json").write_text(
@@ -208,9 +214,10 @@ def test_cli_errors__evaluate_config_without_scenario_is_refused(tmp_path, capsy
     assert "origin=5" in line
 
 
-def test_cli_errors__a_map_too_large_for_memory_is_one_line(tmp_path, capsys):
+def test_cli_errors__a_map_too_large_for_memory_is_refused_in_one_line(tmp_path, capsys):
     argv = ["plan", "--scenario", "random-areas", "--set", "rows=1000000", "--set", "cols=1000000"]
     code = cli.main([*argv, "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
-    assert code == 1 and "Traceback" not in err
-    assert err.startswith("uavthreat: error: out of memory") and len(err.splitlines()) == 1
+    # refused before anything is allocated (the grid's cell limit), not by running out of memory
+    assert code == 2 and "Traceback" not in err and len(err.splitlines()) == 1
+    assert err.startswith("uavthreat: error: rows=1000000, cols=1000000") and "MAX_CELLS" in err

@@ -64,12 +64,13 @@ def random_areas(
         shared by its cells (smooth areas of constant risk).
     """
     g = make_grid(grid, rows, cols, cell_size)
+    k_max = max(g.n_cells, 1000)  # areas may overlap; the bound keeps the painting finite
     k = check_int(
         "k",
         k,
         lo=0,
-        hi=g.n_cells,
-        hint=f"give the number of threat areas, in [0, n_cells = {g.n_cells}]",
+        hi=k_max,
+        hint=f"give the number of threat areas, in [0, max(n_cells, 1000) = {k_max}]",
         error=ScenarioError,
     )
     p_max = check_real("p_max", p_max, hint="give a probability in (0, 1]", error=ScenarioError)
