@@ -1,0 +1,288 @@
+"""Policies with a map-wide receptive field for the ``grid`` observation (SB3 feature extractors).
+
+The ``grid`` observation of one UAV is a ``(C, rows, cols)`` float32 image whose channels are
+``uavthreat_env.observations.GRID_CHANNELS``: 0 the belief P(S) (Eq. 2), 1 the UAV's own cell,
+2 its active teammates, 3 the target. A small CNN sees a few cells around each pixel; the
+planner's decision depends on the whole map. Two networks that can compute it:
+
+:class:`PlannerVIN`  the planner's own structure. A learned per-cell cost ``w_j`` from P(S_j)
+                     (1x1 convolutions on ``[P(S), -log(1 - P(S))]``, Eq. 6/7 being one such
+                     cost), then K rounds of Bellman-Ford (Eq. 8) on the image,
+                     ``V_i <- min_{j in N(i)} (w_j + V_j)``, ``V_target = 0``, as a 3x3 min-pool
+                     (8-neighbour square grid; cross-shaped for 4-neighbour), and a read-out at
+                     the UAV's cell: ``Q_k = w_j + V_j`` of the neighbour j in direction k. With
+                     hand-set weights it *is* Bellman-Ford (``tests/baselines/test_networks.py``).
+:class:`StandardVIN` a Value Iteration Network (Tamar et al. 2016): a reward map from a 3x3
+                     convolution, K rounds of ``Q = conv3x3([r, V])``, ``V = max_a Q``, and the
+                     Q channels at the UAV's cell as features.
+
+Both are :class:`BaseFeaturesExtractor` s; :class:`PlannerPolicy` is an ``ActorCriticPolicy``
+whose action logits start as ``-Q / temperature`` (the Q read-out in the grid's direction
+order), so a PPO model built with ``PPO(PlannerPolicy, env, policy_kwargs=...)`` (see
+:func:`planner_policy_kwargs`) can load the weights of a cloned policy and fine-tune them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from uavthreat_env.validation import check_choice, check_int, check_real
+
+__all__ = [
+    "BIG",
+    "SQUARE8_OFFSETS",
+    "SQUARE4_OFFSETS",
+    "direction_offsets",
+    "PlannerVIN",
+    "StandardVIN",
+    "PlannerPolicy",
+    "planner_policy_kwargs",
+    "vin_policy_kwargs",
+    "count_parameters",
+]
+
+BIG = 1e4  # stands for an infinite cost-to-go: finite, so gradients never meet inf - inf
+# (d_row, d_col) of the directions of SquareGrid (uavthreat_env.grid), in its order
+SQUARE8_OFFSETS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
+SQUARE4_OFFSETS = ((0, 1), (1, 0), (0, -1), (-1, 0))
+BELIEF, OWN, TEAMMATES, TARGET = 0, 1, 2, 3  # channels of the grid observation
+
+
+def direction_offsets(connectivity: int) -> tuple[tuple[int, int], ...]:
+    """The (d_row, d_col) of each action of a square grid of ``connectivity`` 4 or 8."""
+    check_choice("connectivity", connectivity, (4, 8))
+    return SQUARE8_OFFSETS if connectivity == 8 else SQUARE4_OFFSETS
+
+
+def _check_box(observation_space: spaces.Space) -> tuple[int, int, int]:
+    shape = getattr(observation_space, "shape", None)
+    if not isinstance(observation_space, spaces.Box) or shape is None or len(shape) != 3:
+        raise ValueError(
+            f"observation_space={observation_space!r} is not a (C, rows, cols) Box: use the "
+            "'grid' observation (observation='grid')."
+        )
+    if shape[0] < 4:
+        raise ValueError(
+            f"observation_space has {shape[0]} channels: the grid observation has at least 4 "
+            "(belief P(S), own cell, teammates, target)."
+        )
+    return int(shape[0]), int(shape[1]), int(shape[2])
+
+
+def _neighbour_stack(x: torch.Tensor, offsets, fill: float) -> torch.Tensor:
+    """(N, D, H, W): ``x`` (N, H, W) of the neighbour in each direction (``fill`` off the grid)."""
+    H, W = x.shape[-2:]
+    p = F.pad(x, (1, 1, 1, 1), value=fill)
+    return torch.stack([p[:, 1 + dr : 1 + dr + H, 1 + dc : 1 + dc + W] for dr, dc in offsets], 1)
+
+
+def _min_over_neighbours(x: torch.Tensor, connectivity: int, soft_tau: float) -> torch.Tensor:
+    """min over the neighbours j of x_j, (N, H, W); the cell itself is included on square-8
+    (harmless: with costs > 0 the cell's own ``w_i + V_i`` never beats its neighbours)."""
+    if soft_tau > 0.0:
+        nb = _neighbour_stack(x, direction_offsets(connectivity), BIG)
+        return -soft_tau * torch.logsumexp(-nb / soft_tau, dim=1)
+    if connectivity == 8:  # one C++ kernel: min-pool = -maxpool(-x), padding reads +inf
+        return -F.max_pool2d(-x.unsqueeze(1), 3, stride=1, padding=1).squeeze(1)
+    return _neighbour_stack(x, SQUARE4_OFFSETS, BIG).amin(dim=1)
+
+
+class PlannerVIN(BaseFeaturesExtractor):
+    """Learned per-cell cost + K rounds of Bellman-Ford min + Q read-out at the UAV's cell.
+
+    Features (``D + 1`` values): ``Q_k - min_k Q_k`` for the D directions (clipped to
+    ``[0, q_clip]``; the shift leaves a softmax over ``-Q`` unchanged) and the UAV's own
+    cost-to-go ``V`` (clipped), for the critic.
+
+    Parameters
+    ----------
+    observation_space : Box (C, rows, cols)
+    n_rounds : int, optional
+        Bellman-Ford rounds K (default ``2 (rows + cols)``, at least the moves of any path the
+        planner flies on these maps; the prototype used 60 on 30x30).
+    hidden : int
+        Width of the 1x1-convolution cost network.
+    connectivity : {8, 4}
+        Square-grid neighbourhood of the actions.
+    min_cost : float
+        Floor of the learned cost (the c of Eq. 7: keeps every move's cost > 0).
+    soft_tau : float
+        0 (default): hard min; > 0: soft-min ``-tau logsumexp(-x / tau)`` (smoother gradients).
+    q_clip : float
+        Clip of the features (values above are as good as impassable).
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        n_rounds: int | None = None,
+        hidden: int = 32,
+        connectivity: int = 8,
+        min_cost: float = 0.01,
+        soft_tau: float = 0.0,
+        q_clip: float = 30.0,
+    ) -> None:
+        _, rows, cols = _check_box(observation_space)
+        self.connectivity = check_choice("connectivity", connectivity, (4, 8))
+        self.offsets = direction_offsets(self.connectivity)
+        super().__init__(observation_space, len(self.offsets) + 1)
+        self.n_rounds = (
+            2 * (rows + cols)
+            if n_rounds is None
+            else check_int("n_rounds", n_rounds, 1, hint="give the Bellman-Ford rounds K")
+        )
+        hidden = check_int("hidden", hidden, 1, hint="give the cost network's width")
+        self.min_cost = check_real("min_cost", min_cost, 0.0, hint="give the cost floor >= 0")
+        self.soft_tau = check_real("soft_tau", soft_tau, 0.0, hint="give 0 (hard min) or > 0")
+        self.q_clip = check_real("q_clip", q_clip, 0.0, hint="give the feature clip > 0")
+        self.cost_net = nn.Sequential(nn.Conv2d(2, hidden, 1), nn.ReLU(), nn.Conv2d(hidden, 1, 1))
+        with torch.no_grad():  # start near the Eq. 7 cost: w = -log(1 - P) + c
+            self.cost_net[2].bias.fill_(0.05)
+
+    # ------------------------------------------------------------------ pieces
+    def cost(self, obs: torch.Tensor) -> torch.Tensor:
+        """(N, H, W) learned cost of entering each cell (BIG where P(S) = 1: impassable)."""
+        p = obs[:, BELIEF].clamp(0.0, 1.0)
+        f = torch.stack([p, -torch.log1p(-p.clamp(max=1.0 - 1e-6))], 1)
+        w = F.relu(self.cost_net(f).squeeze(1)) + self.min_cost
+        return torch.where(p >= 1.0, torch.full_like(w, BIG), w)
+
+    def value(self, cost: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """(N, H, W) cost-to-go after K rounds of ``V_i = min_j (w_j + V_j)``, V = 0 at the target."""
+        keep = 1.0 - target
+        v = BIG * keep
+        for _ in range(self.n_rounds):
+            v = torch.clamp(
+                _min_over_neighbours(cost + v, self.connectivity, self.soft_tau), max=BIG
+            )
+            v = v * keep
+        return v
+
+    def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(N, D) ``Q_k = w_j + V_j`` of the neighbour in each direction and (N,) own V."""
+        w = self.cost(obs)
+        v = self.value(w, obs[:, TARGET])
+        own = obs[:, OWN].flatten(1)  # one-hot of the UAV's cell
+        nb = _neighbour_stack(w + v, self.offsets, BIG).flatten(2)  # (N, D, HW)
+        q = (nb * own.unsqueeze(1)).sum(-1)
+        v_own = (v.flatten(1) * own).sum(-1)
+        return q, v_own
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        q, v_own = self.q_values(obs)
+        rel = (q - q.min(dim=1, keepdim=True).values).clamp(max=self.q_clip)
+        return torch.cat([rel, v_own.clamp(max=self.q_clip).unsqueeze(1)], 1)
+
+
+class StandardVIN(BaseFeaturesExtractor):
+    """A Value Iteration Network (Tamar et al. 2016) on the grid observation.
+
+    ``h = conv3x3(obs)`` (``hidden`` channels, ReLU), reward ``r = conv1x1(h)``, then K rounds
+    of ``Q = conv3x3([r, V])`` (``n_q`` channels), ``V = max_a Q``; the features are the
+    ``n_q`` Q channels at the UAV's cell (attention on the own-cell channel).
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        n_rounds: int | None = None,
+        hidden: int = 16,
+        n_q: int = 10,
+    ) -> None:
+        c, rows, cols = _check_box(observation_space)
+        n_q = check_int("n_q", n_q, 1, hint="give the number of Q channels")
+        super().__init__(observation_space, n_q)
+        self.n_rounds = (
+            2 * (rows + cols)
+            if n_rounds is None
+            else check_int("n_rounds", n_rounds, 1, hint="give the value-iteration rounds K")
+        )
+        hidden = check_int("hidden", hidden, 1, hint="give the hidden channels")
+        self.h = nn.Conv2d(c, hidden, 3, padding=1)
+        self.r = nn.Conv2d(hidden, 1, 1)
+        self.q_r = nn.Conv2d(1, n_q, 3, padding=1, bias=False)
+        self.q_v = nn.Conv2d(1, n_q, 3, padding=1, bias=False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        r = self.r(F.relu(self.h(obs)))
+        qr = self.q_r(r)  # the reward part of Q is the same every round
+        q = qr
+        for _ in range(self.n_rounds):
+            v = q.amax(dim=1, keepdim=True)
+            q = qr + self.q_v(v)
+        own = obs[:, OWN].flatten(1).unsqueeze(1)  # (N, 1, HW)
+        return (q.flatten(2) * own).sum(-1)
+
+
+class PlannerPolicy(ActorCriticPolicy):
+    """``ActorCriticPolicy`` over :class:`PlannerVIN` whose logits start as ``-Q / temperature``.
+
+    Use it with ``net_arch=dict(pi=[], vf=[...])`` (:func:`planner_policy_kwargs`): the action
+    head then reads the features directly, and is initialised to ``-I / temperature`` on the Q
+    features (0 on the value feature), so an untrained policy already flies towards the lowest
+    ``Q`` of its current cost estimate. Masked PPO and plain PPO both accept it.
+    """
+
+    def __init__(self, *args: Any, temperature: float = 0.05, **kwargs: Any) -> None:
+        self.temperature = check_real(
+            "temperature", temperature, 1e-6, hint="give the softmax temperature on -Q (> 0)"
+        )
+        kwargs.setdefault("ortho_init", False)
+        super().__init__(*args, **kwargs)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        head = self.action_net
+        n_act = head.out_features
+        if head.in_features >= n_act:  # features start with the D Q values
+            with torch.no_grad():
+                head.weight.zero_()
+                head.weight[:, :n_act] = -torch.eye(n_act) / self.temperature
+                head.bias.zero_()
+        # the optimizer was built over the parameters before re-initialising: same tensors
+
+
+def planner_policy_kwargs(
+    n_rounds: int | None = None,
+    hidden: int = 32,
+    connectivity: int = 8,
+    temperature: float = 0.05,
+    soft_tau: float = 0.0,
+    vf: tuple[int, ...] = (64,),
+) -> dict[str, Any]:
+    """``policy_kwargs`` of :class:`PlannerPolicy` (``PPO(PlannerPolicy, env, policy_kwargs=...)``)."""
+    return dict(
+        features_extractor_class=PlannerVIN,
+        features_extractor_kwargs=dict(
+            n_rounds=n_rounds, hidden=hidden, connectivity=connectivity, soft_tau=soft_tau
+        ),
+        net_arch=dict(pi=[], vf=list(vf)),
+        normalize_images=False,
+        share_features_extractor=True,
+        temperature=temperature,
+    )
+
+
+def vin_policy_kwargs(
+    n_rounds: int | None = None, hidden: int = 16, n_q: int = 10, pi: tuple[int, ...] = ()
+) -> dict[str, Any]:
+    """``policy_kwargs`` of an ``ActorCriticPolicy`` over :class:`StandardVIN`."""
+    return dict(
+        features_extractor_class=StandardVIN,
+        features_extractor_kwargs=dict(n_rounds=n_rounds, hidden=hidden, n_q=n_q),
+        net_arch=dict(pi=list(pi), vf=[64]),
+        normalize_images=False,
+    )
+
+
+def count_parameters(module: nn.Module) -> int:
+    """Number of trainable parameters (the networks here have a few thousand)."""
+    return int(sum(np.prod(p.shape) for p in module.parameters() if p.requires_grad))
