@@ -152,7 +152,8 @@ class PlannerVIN(BaseFeaturesExtractor):
         """(N, H, W) learned cost of entering each cell (BIG where P(S) = 1: impassable)."""
         p = obs[:, BELIEF].clamp(0.0, 1.0)
         f = torch.stack([p, -torch.log1p(-p.clamp(max=1.0 - 1e-6))], 1)
-        w = F.relu(self.cost_net(f).squeeze(1)) + self.min_cost
+        # |.|: a cost >= min_cost whose gradient never dies (a ReLU here can stick at 0)
+        w = self.cost_net(f).squeeze(1).abs() + self.min_cost
         return torch.where(p >= 1.0, torch.full_like(w, BIG), w)
 
     def value(self, cost: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
