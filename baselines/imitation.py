@@ -75,17 +75,28 @@ class Dataset:
         self._mask: list[NDArray[np.bool_]] = []
         self._w: list[NDArray[np.float32]] = []
         self._n_bases = 0
+        self._base_keys: dict[bytes, int] = {}
         self._packed: tuple | None = None
 
     def __len__(self) -> int:
         return int(sum(len(o) for o in self._opt))
 
     def add_bases(self, obs: NDArray[np.float32]) -> NDArray[np.int64]:
-        """Register base observations (K, *obs_shape); return their ids."""
+        """Register base observations (K, *obs_shape); return their ids. Identical rows (the
+        first observations of the episodes of one map) share one id: a base is a map's group."""
         flat = np.ascontiguousarray(obs, dtype=np.float32).reshape(len(obs), -1)
-        self._bases.append(flat)
-        ids = np.arange(self._n_bases, self._n_bases + len(flat), dtype=np.int64)
-        self._n_bases += len(flat)
+        ids = np.empty(len(flat), dtype=np.int64)
+        new = []
+        for j, row in enumerate(flat):
+            key = row.tobytes()
+            got = self._base_keys.get(key)
+            if got is None:
+                got = self._base_keys[key] = self._n_bases + len(new)
+                new.append(row)
+            ids[j] = got
+        if new:
+            self._bases.append(np.stack(new))
+            self._n_bases += len(new)
         self._packed = None
         return ids
 
@@ -153,6 +164,11 @@ class Dataset:
             )
             x[which, idx[pos]] = val[pos]
         return x.reshape(len(rows), *self.obs_shape)
+
+    @property
+    def groups(self) -> NDArray[np.int64]:
+        """(N,) base id of every state (states of one map's episodes share it)."""
+        return self._pack()[0]
 
     @property
     def optimal(self) -> NDArray[np.bool_]:
@@ -343,6 +359,7 @@ def behaviour_cloning(
     batch_size: int = 256,
     learning_rate: float = 3e-3,
     use_masks: bool = False,
+    grouped: bool = True,
     seed: int = 0,
 ) -> BCResult:
     """Behaviour cloning of an SB3 actor-critic ``policy`` (trained in place).
@@ -350,15 +367,20 @@ def behaviour_cloning(
     ``states`` is an (N, *obs) array or a :class:`Dataset` (which carries optimal sets, masks and
     weights). The loss is the cross-entropy on ``expert_actions`` (N,), or, given ``optimal``
     (N, D) bool, ``-log`` of the probability of the optimal set. ``use_masks`` applies the
-    masks to the logits (for policies that act masked, as MaskablePPO does).
+    masks to the logits (for policies that act masked, as MaskablePPO does). With a Dataset
+    and ``grouped``, minibatches take the states of a few maps at a time (maps in random
+    order, states shuffled within), so the map-wide networks of :mod:`baselines.networks` run
+    one value iteration per map of the batch, not one per state.
     """
     epochs = check_int("epochs", epochs, 1, hint="give the passes over the data")
     batch_size = check_int("batch_size", batch_size, 1, hint="give the minibatch size")
     learning_rate = check_real("learning_rate", learning_rate, 0.0, hint="give a step size > 0")
+    groups = None
     if isinstance(states, Dataset):
         n = len(states)
         get = states.observations
         optimal, masks, weights = states.optimal, states.masks, states.weights
+        groups = states.groups if grouped else None
     else:
         n = len(states)
         arr = np.asarray(states, dtype=np.float32)
@@ -385,6 +407,9 @@ def behaviour_cloning(
     losses = []
     for _ in range(epochs):
         order = rng.permutation(n)
+        if groups is not None:  # maps in random order, states shuffled within each map
+            rank = rng.permutation(int(groups.max()) + 1)[groups[order]]
+            order = order[np.argsort(rank, kind="stable")]
         total, count = 0.0, 0.0
         for s in range(0, n, batch_size):
             rows = np.sort(order[s : s + batch_size])

@@ -16,6 +16,10 @@ planner's decision depends on the whole map. Two networks that can compute it:
                      convolution, K rounds of ``Q = conv3x3([r, V])``, ``V = max_a Q``, and the
                      Q channels at the UAV's cell as features.
 
+Both read the map (belief and target channels) and the UAV's own cell; the teammates channel
+is ignored (the planner flies one UAV). Value iteration runs once per distinct map of a batch,
+so a batch of many states of a few maps costs a few value iterations.
+
 Both are :class:`BaseFeaturesExtractor` s; :class:`PlannerPolicy` is an ``ActorCriticPolicy``
 whose action logits start as ``-Q / temperature`` (the Q read-out in the grid's direction
 order), so a PPO model built with ``PPO(PlannerPolicy, env, policy_kwargs=...)`` (see
@@ -95,6 +99,27 @@ def _min_over_neighbours(x: torch.Tensor, connectivity: int, soft_tau: float) ->
     return _neighbour_stack(x, SQUARE4_OFFSETS, BIG).amin(dim=1)
 
 
+class _FrameDedup(nn.Module):
+    """Finds the distinct maps (belief + target channels) of a batch, so value iteration runs
+    once per map however many UAV states of it the batch holds (the read-outs differ only in
+    the own cell). Distinct frames are told apart by a fixed random projection (float64: a
+    collision needs two maps whose projections agree to 1e-16)."""
+
+    def __init__(self, n_features: int) -> None:
+        super().__init__()
+        g = torch.Generator().manual_seed(12345)
+        probe = torch.rand(n_features, generator=g, dtype=torch.float64) + 0.5
+        self.register_buffer("probe", probe, persistent=False)  # not in the state_dict
+
+    def forward(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(U, ...) distinct frames of ``frames`` (N, ...) and the (N,) index of each row's."""
+        key = frames.flatten(1).double() @ self.probe
+        uniq, inv = torch.unique(key, return_inverse=True)
+        rep = torch.zeros(len(uniq), dtype=torch.long, device=frames.device)
+        rep.scatter_(0, inv, torch.arange(len(key), device=frames.device))
+        return frames[rep], inv
+
+
 class PlannerVIN(BaseFeaturesExtractor):
     """Learned per-cell cost + K rounds of Bellman-Ford min + Q read-out at the UAV's cell.
 
@@ -146,10 +171,12 @@ class PlannerVIN(BaseFeaturesExtractor):
         self.cost_net = nn.Sequential(nn.Conv2d(2, hidden, 1), nn.ReLU(), nn.Conv2d(hidden, 1, 1))
         with torch.no_grad():  # start near the Eq. 7 cost: w = -log(1 - P) + c
             self.cost_net[2].bias.fill_(0.05)
+        self.dedup = _FrameDedup(2 * rows * cols)
 
     # ------------------------------------------------------------------ pieces
     def cost(self, obs: torch.Tensor) -> torch.Tensor:
-        """(N, H, W) learned cost of entering each cell (BIG where P(S) = 1: impassable)."""
+        """(N, H, W) learned cost of entering each cell (BIG where P(S) = 1: impassable);
+        ``obs`` has the belief P(S) in channel 0."""
         p = obs[:, BELIEF].clamp(0.0, 1.0)
         f = torch.stack([p, -torch.log1p(-p.clamp(max=1.0 - 1e-6))], 1)
         # |.|: a cost >= min_cost whose gradient never dies (a ReLU here can stick at 0)
@@ -169,12 +196,13 @@ class PlannerVIN(BaseFeaturesExtractor):
 
     def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(N, D) ``Q_k = w_j + V_j`` of the neighbour in each direction and (N,) own V."""
-        w = self.cost(obs)
-        v = self.value(w, obs[:, TARGET])
+        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])  # the value depends on these only
+        w = self.cost(maps[:, :1])
+        v = self.value(w, maps[:, 1])
         own = obs[:, OWN].flatten(1)  # one-hot of the UAV's cell
-        nb = _neighbour_stack(w + v, self.offsets, BIG).flatten(2)  # (N, D, HW)
-        q = (nb * own.unsqueeze(1)).sum(-1)
-        v_own = (v.flatten(1) * own).sum(-1)
+        wv = _neighbour_stack(w + v, self.offsets, BIG).flatten(2)[inv]  # (N, D, HW)
+        q = (wv * own.unsqueeze(1)).sum(-1)
+        v_own = (v.flatten(1)[inv] * own).sum(-1)
         return q, v_own
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -186,7 +214,8 @@ class PlannerVIN(BaseFeaturesExtractor):
 class StandardVIN(BaseFeaturesExtractor):
     """A Value Iteration Network (Tamar et al. 2016) on the grid observation.
 
-    ``h = conv3x3(obs)`` (``hidden`` channels, ReLU), reward ``r = conv1x1(h)``, then K rounds
+    ``h = conv3x3([P(S), target])`` (``hidden`` channels, ReLU; the map, as in Tamar et al.,
+    with the UAV's position used only by the attention read-out), reward ``r = conv1x1(h)``, then K rounds
     of ``Q = conv3x3([r, V])`` (``n_q`` channels), ``V = max_a Q``; the features are the
     ``n_q`` Q channels at the UAV's cell (attention on the own-cell channel).
     """
@@ -207,20 +236,22 @@ class StandardVIN(BaseFeaturesExtractor):
             else check_int("n_rounds", n_rounds, 1, hint="give the value-iteration rounds K")
         )
         hidden = check_int("hidden", hidden, 1, hint="give the hidden channels")
-        self.h = nn.Conv2d(c, hidden, 3, padding=1)
+        self.h = nn.Conv2d(2, hidden, 3, padding=1)  # the map: belief P(S) and target
+        self.dedup = _FrameDedup(2 * rows * cols)
         self.r = nn.Conv2d(hidden, 1, 1)
         self.q_r = nn.Conv2d(1, n_q, 3, padding=1, bias=False)
         self.q_v = nn.Conv2d(1, n_q, 3, padding=1, bias=False)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        r = self.r(F.relu(self.h(obs)))
+        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])
+        r = self.r(F.relu(self.h(maps)))
         qr = self.q_r(r)  # the reward part of Q is the same every round
         q = qr
         for _ in range(self.n_rounds):
             v = q.amax(dim=1, keepdim=True)
             q = qr + self.q_v(v)
         own = obs[:, OWN].flatten(1).unsqueeze(1)  # (N, 1, HW)
-        return (q.flatten(2) * own).sum(-1)
+        return (q.flatten(2)[inv] * own).sum(-1)
 
 
 class PlannerPolicy(ActorCriticPolicy):
@@ -273,9 +304,11 @@ def planner_policy_kwargs(
 
 
 def vin_policy_kwargs(
-    n_rounds: int | None = None, hidden: int = 16, n_q: int = 10, pi: tuple[int, ...] = ()
+    n_rounds: int | None = None, hidden: int = 16, n_q: int = 10, pi: tuple[int, ...] = (64,)
 ) -> dict[str, Any]:
-    """``policy_kwargs`` of an ``ActorCriticPolicy`` over :class:`StandardVIN`."""
+    """``policy_kwargs`` of an ``ActorCriticPolicy`` over :class:`StandardVIN` (one hidden
+    layer of 64 on the read-out: a linear head reached 0.69-0.80 held-out agreement on
+    ``tiny``, the hidden layer 0.97)."""
     return dict(
         features_extractor_class=StandardVIN,
         features_extractor_kwargs=dict(n_rounds=n_rounds, hidden=hidden, n_q=n_q),

@@ -159,3 +159,24 @@ def test_networks__refuse_non_grid_observations():
         PlannerVIN(gymnasium.spaces.Box(0, 1, (51,), np.float32))
     with pytest.raises(ValueError, match="connectivity"):
         PlannerVIN(observation_box("grid", tiny().grid), connectivity=6)
+
+
+@pytest.mark.parametrize("cls", [PlannerVIN, StandardVIN])
+def test_networks__batches_of_several_maps_equal_one_map_at_a_time(cls):
+    # value iteration runs once per distinct map: mixing maps and repeats changes nothing
+    scs = [random_areas(8, 8, k=3, seed=s) for s in (0, 1)]
+    box = observation_box("grid", scs[0].grid)
+    torch.manual_seed(0)
+    net = cls(box, n_rounds=16)
+    parts = []
+    for sc in scs:
+        sim = BatchSim(sc, n_envs=3, seed=0)
+        rng = np.random.default_rng(0)
+        for _ in range(3):
+            sim.step(rng.integers(0, 8, (3, 1)))
+        parts.append(_grid_obs(sim))
+    mixed = torch.cat([parts[0][:2], parts[1], parts[0][2:]])
+    with torch.no_grad():
+        alone = torch.cat([net(parts[0][:2]), net(parts[1]), net(parts[0][2:])])
+        together = net(mixed)
+    torch.testing.assert_close(together, alone)
