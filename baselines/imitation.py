@@ -269,12 +269,13 @@ def rollout(
     cycle_weight: float = 4.0,
     seed: int | np.random.Generator | None = 0,
 ) -> RolloutStats:
-    """Fly every episode of ``sim`` (after ``sim.reset``) to its end; label and record states.
+    """Reset ``sim``, fly every episode to its end; label the visited states and record them.
 
     Each step, every active UAV takes the expert's move with probability ``beta`` (1: the expert
     flies), else ``act(obs, mask)`` (``None``: the expert); then with probability ``noise`` a
     uniformly random legal move. With ``guard_cycles``, a move back into the cell the UAV left
-    on its previous step is replaced by the expert's move (the state gets ``cycle_weight``).
+    on its previous step (and not among the optimal moves) is replaced by the expert's move
+    and the state gets ``cycle_weight``; a rollout's success then counts the guarded flights.
     States go to ``dataset`` (if given) with the expert's optimal-move sets.
     """
     beta = check_probability("beta", beta)
