@@ -28,15 +28,14 @@ its episode (the ``grid`` image of a UAV differs from the episode's first one in
 so 300k grid states of a 30x30 map take megabytes, not gigabytes.
 
 Measured (2-core machine shared with other jobs; ``random-areas`` 30x30, 1 UAV,
-:class:`baselines.networks.PlannerPolicy`, K = 60: a 129-parameter cost network, 914
-parameters with the heads): DAgger with 4 rounds of
-50 training maps (round 0: the expert with 20 % random moves, 8 episodes per map; later
-rounds: the policy, 3 episodes per map), 2 epochs per round, about 29k-30k transitions and
-2.5-3.5 minutes of training, flew held-out maps ``100000-100199`` with a mean survival of 0.878
-and 0.879 (two training seeds) against 0.884 for the c = 0 Bellman-Ford path: 0.994 of the
-reference, every map reached, no cycles. The same policy after round 0 alone (plain behaviour
-cloning on the expert's states) reached 0.882 and 0.940 of the reference, with 2 maps lost to
-a 2-cycle in one seed.
+:class:`baselines.networks.PlannerPolicy`, K = 60: a 129-parameter cost network, 914 parameters
+with the heads): DAgger with 4 rounds of 50 training maps (round 0: the expert with 20 % random
+moves, 8 episodes per map; later rounds: the policy, 3 episodes per map), 2 epochs per round,
+about 29k-30k transitions and 2.5-3.5 minutes of training, flew held-out maps ``100000-100199``
+with a mean survival of 0.878 and 0.879 (two training seeds) against 0.884 for the c = 0
+Bellman-Ford path: 0.994 of the reference, every map reached, no cycles. The same policy after
+round 0 alone (plain behaviour cloning on the expert's states) reached 0.882 and 0.940 of the
+reference, with 2 maps lost to a 2-cycle in one seed.
 """
 
 from __future__ import annotations
