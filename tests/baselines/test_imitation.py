@@ -25,6 +25,15 @@ from uavthreat_env.sim import BatchSim
 EXPERT = PlannerExpert()
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Small networks on a shared 2-core machine: threads cost more than they give."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def _policy(kind: str, grid, net: str = "mlp"):
     torch.manual_seed(0)
     box = observation_box(kind, grid)

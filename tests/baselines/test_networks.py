@@ -22,6 +22,15 @@ from uavthreat_env.scenarios import random_areas, tiny
 from uavthreat_env.sim import BatchSim
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Small networks on a shared 2-core machine: threads cost more than they give."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def _grid_obs(sim: BatchSim) -> torch.Tensor:
     eps = np.repeat(np.arange(sim.n_envs), sim.n_uavs)
     uavs = np.tile(np.arange(sim.n_uavs), sim.n_envs)
