@@ -15,12 +15,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from . import render as _render
 from .config import REWARD_TERMS, SimConfig
 from .observations import (
     global_state,
+    observation_box,
     observation_space,
     observations,
     state_space,
@@ -29,9 +31,32 @@ from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
 from .validation import check_choice, check_int, is_int
 
-__all__ = ["UAVThreatParallelEnv", "parallel_env", "env", "RENDER_MODES"]
+__all__ = [
+    "UAVThreatParallelEnv",
+    "UAVThreatAECEnv",
+    "parallel_env",
+    "env",
+    "RENDER_MODES",
+    "FINISHED_AGENTS",
+    "ACTION_MASKS",
+    "check_action",
+    "check_interop_options",
+]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
+#: ``finished_agents=``: ``"remove"`` (finished UAVs leave ``env.agents``) or ``"pad"`` (the
+#: agent set is fixed for the episode; finished UAVs observe zeros until it ends).
+FINISHED_AGENTS = ("remove", "pad")
+#: ``action_mask=``: ``"obs"`` (in the Dict observation) or ``"info"`` (plain Box observation,
+#: mask in ``info["action_mask"]``).
+ACTION_MASKS = ("obs", "info")
+
+
+def check_interop_options(finished_agents: object, action_mask: object) -> tuple[str, str]:
+    """Validate the adapters' ``finished_agents`` and ``action_mask`` options; return them."""
+    check_choice("finished_agents", finished_agents, FINISHED_AGENTS, error=SimError)
+    check_choice("action_mask", action_mask, ACTION_MASKS, error=SimError)
+    return str(finished_agents), str(action_mask)
 
 
 def check_action(agent: str, action: object, n_actions: int) -> int:
@@ -59,8 +84,10 @@ class UAVThreatParallelEnv(ParallelEnv):
     moves, 4 or 6 otherwise): action k moves to ``grid.neighbors[cell, k]``, direction k at
     heading ``k * 360° / D`` counter-clockwise from east. Moves off the grid or into a cell of
     belief P(S) = 1 are masked (``"action_mask"``); a masked move taken anyway leaves the UAV in
-    its cell, exposed again, with ``info["invalid_move"] = True``. An action outside the space,
-    of the wrong type, or for an agent that is not in ``env.agents`` raises ``ValueError``.
+    its cell, exposed again, with ``info["invalid_move"] = True``. An action outside the space
+    or of the wrong type raises ``ValueError``. Actions for agents that are not in
+    ``env.agents`` (finished) are ignored, as PettingZoo's conversions do, so libraries that send
+    one action per agent every step work (``strict_actions=True`` raises instead).
 
     ``kinematics="turn-limited"`` (a fixed-wing UAV): ``Discrete(3)``, relative to the
     UAV's heading: 0 turn left by one direction step (45° on square-8, 60° on hex, 90° on
@@ -70,7 +97,10 @@ class UAVThreatParallelEnv(ParallelEnv):
     (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`.
 
     ## Observation Space
-    ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``. ``observation="grid"``:
+    ``action_mask="obs"`` (default, as PettingZoo's classic envs, TorchRL and Tianshou read it):
+    ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``; ``action_mask="info"``
+    (as SB3, SuperSuit and AgileRL read it): the plain ``Box`` and the mask in
+    ``info[agent]["action_mask"]``. The mask is in one place only. ``observation="grid"``:
     a (4, rows, cols) float32 image of the belief P(S), own cell, active teammates, target;
     ``observation="local"``: a k x k window of the belief P(S) around the UAV (off-grid = 1) and
     the relative target vector, ``k * k + 2`` float32 (see :mod:`uavthreat_env.observations`).
@@ -90,18 +120,26 @@ class UAVThreatParallelEnv(ParallelEnv):
     A UAV is terminated when it reaches the target or is neutralised (detected with P(D|E) or
     P(D|~E) on entering a cell, then neutralised with P(S|D): P(S_i) of Eq. 2 per entry, the
     origin included; threat presence is drawn once per episode and shared by all UAVs). All
-    UAVs still flying are truncated after ``max_cycles`` steps. Finished agents leave
-    ``env.agents``. ``info[agent]`` has ``reached``, ``neutralised``, ``detected`` (ever),
-    ``exposure`` (-log of the Eq. 3 survival so far under the belief), ``invalid_move``,
-    ``crashed`` (turn-limited only: lost), ``heading`` (direction index), ``report`` (a map
-    report or scripted event arrived this step), ``action_mask`` and ``reward_terms`` ({term: value}
-    of this step, summing to the reward).
+    UAVs still flying are truncated after ``max_cycles`` steps. ``finished_agents="remove"``
+    (default): finished agents leave ``env.agents`` at the step that reports their end.
+    ``finished_agents="pad"`` (fixed agent set, as SuperSuit's vector env, TorchRL and Tianshou
+    need): every agent stays in ``env.agents`` until the episode ends; a finished UAV observes
+    zeros, gets reward 0, its mask allows exactly action 0, which is ignored, and the
+    terminations or truncations of all agents are raised together at the episode's last step
+    (each agent gets the one that ended its own flight). ``info[agent]`` has ``active`` (still
+    flying), ``reached``, ``neutralised``, ``detected`` (ever), ``exposure`` (-log of the Eq. 3
+    survival so far under the belief), ``invalid_move``, ``crashed`` (turn-limited only: lost),
+    ``heading`` (direction index), ``report`` (a map report or scripted event arrived this
+    step), ``reward_terms`` ({term: value} of this step, summing to the reward) and, with
+    ``action_mask="info"``, ``action_mask``.
 
     ## Arguments
     ``scenario`` (Scenario or registered name: ``"paper"``, ``"random-areas"``, ``"tiny"``),
     ``config`` (a :class:`~uavthreat_env.config.SimConfig`), ``render_mode`` (``"human"``,
     ``"rgb_array"``, ``"ansi"``), ``show_truth`` (draw the true threats in ``rgb_array``
-    frames), ``scenario_kwargs`` (parameters of a named scenario), and as keywords any field of
+    frames), ``scenario_kwargs`` (parameters of a named scenario), ``finished_agents``
+    (``"remove"`` or ``"pad"``), ``action_mask`` (``"obs"`` or ``"info"``), ``strict_actions``
+    (raise on actions for agents not in ``env.agents``), and as keywords any field of
     ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
     (default the scenario's time limit), ``observation`` (``"grid"`` or ``"local"``),
     ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
@@ -125,11 +163,19 @@ class UAVThreatParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         show_truth: bool = False,
         scenario_kwargs: dict[str, Any] | None = None,
+        finished_agents: str = "remove",
+        action_mask: str = "obs",
+        strict_actions: bool = False,
         **options: Any,
     ) -> None:
         if render_mode is not None:
             check_choice("render_mode", render_mode, RENDER_MODES)
         self.render_mode = render_mode
+        self.finished_agents, self.action_mask = check_interop_options(finished_agents, action_mask)
+        if not isinstance(strict_actions, bool):
+            raise SimError(f"strict_actions={strict_actions!r} is not a bool: give True or False.")
+        self.strict_actions = strict_actions
+        self._pad = self.finished_agents == "pad"
         cfg = SimConfig.build(config, **options)
         if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
             cfg = cfg.replace(draw_all_threats=True)
@@ -147,8 +193,9 @@ class UAVThreatParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         grid = sc.grid
         # one space object per agent, returned by every call (PettingZoo's API test checks identity)
+        space_of = observation_space if self.action_mask == "obs" else observation_box
         self._obs_spaces = {
-            a: observation_space(self.observation_kind, grid, self.local_size, self.kinematics)
+            a: space_of(self.observation_kind, grid, self.local_size, self.kinematics)
             for a in self.possible_agents
         }
         from gymnasium.spaces import Discrete
@@ -159,6 +206,14 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._window: _render.HumanWindow | None = None
         self._last_report = False
         self._advance = np.ones(1, dtype=bool)
+        self._has_reset = False
+        # UAVs whose end the env has reported, and how each ended (pad mode reports them late)
+        self._finished = np.zeros(m, dtype=bool)
+        self._ended_term = np.zeros(m, dtype=bool)
+        self._ended_trunc = np.zeros(m, dtype=bool)
+        self._all_uavs = np.arange(m, dtype=np.int64)
+        self._pad_mask = np.zeros(self._sim.n_actions, dtype=np.int8)
+        self._pad_mask[0] = 1  # a finished UAV's one allowed (and ignored) action
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str):
@@ -173,7 +228,7 @@ class UAVThreatParallelEnv(ParallelEnv):
         return self._sim
 
     # ------------------------------------------------------------------ helpers
-    def _get_obs(self, uavs: NDArray[np.int64]) -> tuple[dict[str, dict], NDArray[np.int8]]:
+    def _get_obs(self, uavs: NDArray[np.int64]) -> tuple[dict[str, Any], NDArray[np.int8]]:
         obs, mask = observations(
             self._sim,
             np.zeros(len(uavs), dtype=np.int64),
@@ -181,7 +236,14 @@ class UAVThreatParallelEnv(ParallelEnv):
             self.observation_kind,
             self.local_size,
         )
+        if self._pad:  # finished UAVs observe zeros and may take only action 0
+            gone = self._finished[uavs]
+            if gone.any():
+                obs[gone] = 0.0
+                mask[gone] = self._pad_mask
         names = self.possible_agents
+        if self.action_mask == "info":
+            return {names[u]: obs[j] for j, u in enumerate(uavs)}, mask
         return {
             names[u]: {"observation": obs[j], "action_mask": mask[j]} for j, u in enumerate(uavs)
         }, mask
@@ -210,9 +272,12 @@ class UAVThreatParallelEnv(ParallelEnv):
         invalid_l = invalid.tolist() if invalid is not None else None
         # (n_terms, m) values of this step's reward terms (zeros at reset)
         terms_l = (np.zeros((len(REWARD_TERMS), s.n_uavs)) if terms is None else terms).tolist()
+        active = s.active[0].tolist()
+        with_mask = self.action_mask == "info"
         infos = {}
         for j, u in enumerate(uavs.tolist()):
-            infos[names[u]] = {
+            infos[names[u]] = info = {
+                "active": active[u],
                 "reached": arrived[u],
                 "neutralised": neutralised[u],
                 "detected": detected[u],
@@ -221,9 +286,10 @@ class UAVThreatParallelEnv(ParallelEnv):
                 "crashed": crashed[u],
                 "heading": heading[u],
                 "report": report,
-                "action_mask": mask[j],
                 "reward_terms": {name: terms_l[t][u] for t, name in enumerate(REWARD_TERMS)},
             }
+            if with_mask:
+                info["action_mask"] = mask[j]
         return infos
 
     # ------------------------------------------------------------------ API
@@ -237,8 +303,12 @@ class UAVThreatParallelEnv(ParallelEnv):
             error=SimError,
         )
         self._sim.reset(seed)
+        self._has_reset = True
         self.agents = self.possible_agents[:]
-        uavs = np.arange(self._sim.n_uavs)
+        self._finished[:] = False
+        self._ended_term[:] = False
+        self._ended_trunc[:] = False
+        uavs = self._all_uavs
         self._trails = [[int(c)] for c in self._sim.position[0]]
         self._last_report = bool(self._sim.map_id[0] != 0)
         obs, mask = self._get_obs(uavs)
@@ -248,48 +318,74 @@ class UAVThreatParallelEnv(ParallelEnv):
         return obs, infos
 
     def step(self, actions: dict[str, Any]):
-        """Move every agent in ``env.agents`` by its action (a dict with one entry per agent)."""
+        """Move every agent in ``env.agents`` by its action (a dict with one entry per agent).
+
+        Entries for agents not in ``env.agents`` are ignored (``strict_actions=True``: raise).
+        """
         names = self.agent_name_mapping
         live = self.agents
         if not isinstance(actions, dict):
             raise SimError(
                 f"actions={actions!r} is not a dict: give {{agent: int direction}} for {live}."
             )
+        if not self._has_reset:
+            raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
         n_act = self._sim.n_actions
         a = np.zeros((1, self._sim.n_uavs), dtype=np.int64)
+        n_given = 0
         for agent, action in actions.items():
-            if agent not in names:
+            u = names.get(agent)
+            if u is None:
                 raise SimError(
                     f"actions has an unknown agent {agent!r}: agents are {self.possible_agents}."
                 )
-            if agent not in live:
+            if agent in live:
+                a[0, u] = check_action(agent, action, n_act)
+                n_given += 1
+            elif self.strict_actions:
                 raise SimError(
                     f"{agent} is not active (finished or not reset): give actions only for env.agents={live}."
                 )
-            a[0, names[agent]] = check_action(agent, action, n_act)
-        missing = [ag for ag in live if ag not in actions]
-        if missing:
+        if n_given < len(live):
+            missing = [ag for ag in live if ag not in actions]
             raise SimError(
                 f"actions has no entry for {missing}: give one action for every agent in env.agents."
             )
-        uavs = np.array([names[ag] for ag in live], dtype=np.int64)
+        uavs = (
+            self._all_uavs
+            if len(live) == len(names)
+            else np.array([names[ag] for ag in live], dtype=np.int64)
+        )
+        if self._pad:
+            a[0, self._finished] = 0  # a finished UAV's action is ignored
         res = self._sim.step_trusted(a, self._advance)  # actions validated above
         if self.render_mode is not None:
             for u in uavs:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
                     self._trails[u].append(int(self._sim.position[0, u]))
         self._last_report = bool(res.report[0])
+        term_now, trunc_now = res.terminated[0], res.truncated[0]
+        rew_now = res.reward[0]
+        if self._pad:
+            rew_now = np.where(self._finished, 0.0, rew_now)  # no reward after the end
+            self._ended_term |= term_now & ~self._finished
+            self._ended_trunc |= trunc_now & ~self._finished
+            self._finished |= term_now | trunc_now
         obs, mask = self._get_obs(uavs)
         infos = self._get_info(
             uavs, mask, res.invalid_move[0], self._last_report, res.reward_terms[:, 0]
         )
-        rew = res.reward[0].tolist()
-        term = res.terminated[0].tolist()
-        trunc = res.truncated[0].tolist()
+        if self._pad:
+            over = bool(self._sim.done[0])  # every flag is raised together at the episode end
+            term_l = (self._ended_term if over else np.zeros_like(self._ended_term)).tolist()
+            trunc_l = (self._ended_trunc if over else np.zeros_like(self._ended_trunc)).tolist()
+        else:
+            term_l, trunc_l = term_now.tolist(), trunc_now.tolist()
+        rew = rew_now.tolist()
         ids = uavs.tolist()
         rewards = {ag: rew[u] for ag, u in zip(live, ids, strict=True)}
-        terminations = {ag: term[u] for ag, u in zip(live, ids, strict=True)}
-        truncations = {ag: trunc[u] for ag, u in zip(live, ids, strict=True)}
+        terminations = {ag: term_l[u] for ag, u in zip(live, ids, strict=True)}
+        truncations = {ag: trunc_l[u] for ag, u in zip(live, ids, strict=True)}
         self.agents = [ag for ag in live if not (terminations[ag] or truncations[ag])]
         if self.render_mode == "human":
             self.render()
@@ -338,9 +434,56 @@ def parallel_env(**kwargs: Any) -> UAVThreatParallelEnv:
     return UAVThreatParallelEnv(**kwargs)
 
 
+class UAVThreatAECEnv(parallel_to_aec_wrapper):
+    """The AEC version of :class:`UAVThreatParallelEnv` (PettingZoo's ``parallel_to_aec``
+    conversion) that checks each action at the ``step`` that receives it.
+
+    The conversion only stores actions until the last agent of the cycle has acted, so a bad
+    action would surface at another agent's step; here ``step`` raises a ``ValueError`` naming
+    the agent for an action outside the space or of the wrong type, for ``None`` given to a live
+    agent, and for a non-None action given to a finished one (which must get ``None``).
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if self.terminations[agent] or self.truncations[agent]:
+            if action is not None:
+                raise SimError(
+                    f"action {action!r} for {agent}, which is finished: give None (PettingZoo's "
+                    "dead step)."
+                )
+        else:
+            if action is None:
+                raise SimError(
+                    f"action None for {agent}, which is still flying: give an int in "
+                    f"[0, {self.env.sim.n_actions}) (None is only for finished agents)."
+                )
+            action = check_action(agent, action, self.env.sim.n_actions)
+        super().step(action)
+
+
+class _OrderedAEC(OrderEnforcingWrapper):
+    """PettingZoo's order checks, with a ``ValueError`` (not a bare assertion) for a step
+    before reset."""
+
+    def __init__(self, env_: UAVThreatAECEnv) -> None:
+        super().__init__(env_)
+        self.reset_called = False
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        super().reset(seed=seed, options=options)
+        self.reset_called = True
+
+    def step(self, action: Any) -> None:
+        if not self.reset_called:
+            raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
+        super().step(action)
+
+
 def env(**kwargs: Any):
-    """The AEC version of :func:`parallel_env` (through PettingZoo's ``parallel_to_aec``)."""
-    return parallel_to_aec(parallel_env(**kwargs))
+    """The AEC version of :func:`parallel_env`: :class:`UAVThreatAECEnv` in PettingZoo's
+    ``OrderEnforcingWrapper`` (as ``parallel_to_aec`` builds it; ``aec_to_parallel`` unwraps it)."""
+    return _OrderedAEC(UAVThreatAECEnv(parallel_env(**kwargs)))
 
 
 class _CallableModule(types.ModuleType):

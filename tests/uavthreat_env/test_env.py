@@ -120,7 +120,8 @@ def test_env__agents_leave_when_done_and_spaces_are_stable():
     assert space is e.observation_space("uav_0") and e.action_space("uav_1") is e.action_space(
         "uav_1"
     )
-    assert set(infos["uav_0"]) >= {"reached", "neutralised", "detected", "exposure", "action_mask"}
+    assert set(infos["uav_0"]) >= {"active", "reached", "neutralised", "detected", "exposure"}
+    assert "action_mask" not in infos["uav_0"]  # the mask is in the observation only
     # fly uav_0 straight north-east to the target; the others wait (west off the grid = masked)
     ne = 7  # direction 7 = (-1, +1): up a row, right a column
     for _ in range(4):
@@ -130,8 +131,17 @@ def test_env__agents_leave_when_done_and_spaces_are_stable():
     assert term["uav_0"] and infos["uav_0"]["reached"] and rew["uav_0"] == 1.0
     assert "uav_0" not in e.agents and e.agents == ["uav_1", "uav_2"]
     assert space.contains(obs["uav_1"])
+    # an action for the finished uav_0 is ignored (as PettingZoo's conversions do)
+    before = e.sim.position[0].copy()
+    _, rew, *_ = e.step({"uav_0": 0, "uav_1": 6, "uav_2": 6})
+    assert set(rew) == {"uav_1", "uav_2"} and e.sim.position[0, 0] == before[0]
+    strict = make(scenario=small_scenario(risky=0.0), max_cycles=60, strict_actions=True)
+    strict.reset(seed=0)
+    for _ in range(4):
+        strict.step({a: (ne if a == "uav_0" else 4) for a in strict.agents})
+    strict.step({a: (0 if a == "uav_0" else 4) for a in strict.agents})
     with pytest.raises(SimError, match="uav_0 is not active"):
-        e.step({"uav_0": 0, "uav_1": 0, "uav_2": 0})
+        strict.step({"uav_0": 0, "uav_1": 0, "uav_2": 0})
 
 
 def test_env__observations_are_fresh_and_show_the_map():
@@ -167,14 +177,24 @@ def test_env__local_observation_window_and_target_vector():
     np.testing.assert_allclose(o[9:], [(0 - 4) / 4, (5 - 0) / 5])
 
 
-def test_env__action_mask_in_observation_and_info():
+def test_env__action_mask_in_one_place():
     e = make()
     obs, infos = e.reset(seed=0)
     m = obs["uav_0"]["action_mask"]
     assert m.dtype == np.int8 and m.shape == (8,)
-    np.testing.assert_array_equal(m, infos["uav_0"]["action_mask"])
+    assert "action_mask" not in infos["uav_0"]
     # at the bottom-left corner only east, north-east and north are on the grid
     assert np.flatnonzero(m).tolist() == [0, 6, 7]
+    # action_mask="info": the observation is the plain Box, the mask is in the info
+    b = make(action_mask="info")
+    bobs, binfos = b.reset(seed=0)
+    assert isinstance(bobs["uav_0"], np.ndarray) and b.observation_space("uav_0").contains(
+        bobs["uav_0"]
+    )
+    np.testing.assert_array_equal(bobs["uav_0"], obs["uav_0"]["observation"])
+    np.testing.assert_array_equal(binfos["uav_0"]["action_mask"], m)
+    bobs, _, _, _, binfos = b.step({a: 6 for a in b.agents})  # north
+    assert np.flatnonzero(binfos["uav_0"]["action_mask"]).tolist() == [0, 1, 2, 6, 7]
 
 
 @pytest.mark.parametrize(
