@@ -113,7 +113,7 @@ def test_env_interop__pad_holds_the_agent_set_and_raises_all_flags_at_the_end():
     e = parallel_env(scenario=sc, max_cycles=7, finished_agents="pad")
     obs, _ = e.reset(seed=0)
     ne = 7  # up a row, right a column: uav_0 reaches the target (0, 5) in 5 moves
-    for t in range(4):
+    for _ in range(4):
         obs, rew, term, trunc, info = e.step({a: (ne if a == "uav_0" else 4) for a in e.agents})
         assert e.agents == ["uav_0", "uav_1", "uav_2"] and not any(term.values())
     obs, rew, term, trunc, info = e.step({a: (0 if a == "uav_0" else 4) for a in e.agents})
