@@ -23,13 +23,22 @@ from numpy.typing import NDArray
 
 from . import render as _render
 from .config import REWARD_TERMS, SimConfig
-from .env import RENDER_MODES, check_action
-from .observations import observation_space, observations
+from .env import RENDER_MODES, check_action, check_interop_options
+from .observations import observation_box, observation_space, observations
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
 from .validation import check_choice, check_int, is_int
 
-__all__ = ["UAVThreatEnv", "UAVThreatVectorEnv"]
+__all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
+
+#: The autoreset modes of :class:`UAVThreatVectorEnv` (all three of Gymnasium's).
+AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
+
+
+def _spaces(sim: BatchSim, kind: str, local_size: int, action_mask: str) -> spaces.Space:
+    """One UAV's observation space: the Dict with the mask, or (``action_mask="info"``) the Box."""
+    make = observation_space if action_mask == "obs" else observation_box
+    return make(kind, sim.grid, local_size, sim.kinematics)
 
 
 def _make_sim(
@@ -66,7 +75,9 @@ class UAVThreatEnv(gym.Env):
     UAV (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`.
 
     ## Observation Space
-    ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``; ``observation="grid"``
+    ``action_mask="obs"`` (default): ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,),
+    int8)})``; ``action_mask="info"``: the plain ``Box`` (what ``FlattenObservation`` and SB3's
+    MLP policies take) and the mask in ``info["action_mask"]``. ``observation="grid"``
     is a (4, rows, cols) float32 image (belief P(S), own cell, teammates (none), target),
     ``observation="local"`` a k x k belief window plus the relative target vector; under
     turn-limited kinematics both also one-hot encode the heading (:mod:`.observations`).
@@ -80,12 +91,14 @@ class UAVThreatEnv(gym.Env):
     cell, the origin included; threats drawn once per episode); truncated after ``max_cycles``
     steps. A UAV lost in the origin at reset is reported terminated by the first step.
     ``info`` has ``reached``, ``neutralised``, ``detected``, ``exposure``, ``invalid_move``,
-    ``crashed``, ``heading``, ``report``, ``action_mask`` and ``reward_terms``.
+    ``crashed``, ``heading``, ``report``, ``reward_terms`` and, with ``action_mask="info"``,
+    ``action_mask``.
 
     ## Arguments
     ``scenario`` (Scenario or registered name), ``config`` (a
     :class:`~uavthreat_env.config.SimConfig`), ``render_mode`` (``"human"``, ``"rgb_array"``,
-    ``"ansi"``), ``show_truth``, ``scenario_kwargs``, and as keywords any field of ``SimConfig``
+    ``"ansi"``), ``show_truth``, ``scenario_kwargs``, ``action_mask`` (``"obs"`` or ``"info"``),
+    and as keywords any field of ``SimConfig``
     overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``, ``step_cost``,
     ``reward_weights``, ``threat_speed``, ``report_every``, ``report_p_detect``,
     ``report_p_false_alarm``, ``kinematics``, ``initial_heading``, ...; ``n_uavs`` must be 1).
@@ -101,19 +114,20 @@ class UAVThreatEnv(gym.Env):
         render_mode: str | None = None,
         show_truth: bool = False,
         scenario_kwargs: dict[str, Any] | None = None,
+        action_mask: str = "obs",
         **options: Any,
     ) -> None:
         if render_mode is not None:
             check_choice("render_mode", render_mode, RENDER_MODES)
         self.render_mode = render_mode
+        _, self.action_mask = check_interop_options("remove", action_mask)
         self._sim = _make_sim(scenario, 1, config, options, scenario_kwargs, bool(show_truth))
         self.config = self._sim.config
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size
         self.show_truth = bool(show_truth)
         self.kinematics = self._sim.kinematics
-        grid = self._sim.grid
-        self.observation_space = observation_space(
-            self.observation_kind, grid, self.local_size, self.kinematics
+        self.observation_space = _spaces(
+            self._sim, self.observation_kind, self.local_size, self.action_mask
         )
         self.action_space = spaces.Discrete(self._sim.n_actions)
         self._one = np.zeros(1, dtype=np.int64)
@@ -126,11 +140,13 @@ class UAVThreatEnv(gym.Env):
     def sim(self) -> BatchSim:
         return self._sim
 
-    def _get_obs(self) -> dict[str, NDArray]:
+    def _get_obs(self) -> dict[str, NDArray] | NDArray:
         obs, mask = observations(
             self._sim, self._one, self._one, self.observation_kind, self.local_size
         )
         self._mask = mask[0]
+        if self.action_mask == "info":
+            return obs[0]
         return {"observation": obs[0], "action_mask": mask[0]}
 
     def _get_info(
@@ -138,7 +154,7 @@ class UAVThreatEnv(gym.Env):
     ) -> dict[str, Any]:
         s = self._sim
         values = [0.0] * len(REWARD_TERMS) if terms is None else terms[:, 0, 0].tolist()
-        return {
+        info = {
             "reached": bool(s.arrived[0, 0]),
             "neutralised": bool(s.neutralised[0, 0]),
             "detected": bool(s.detected[0, 0]),
@@ -147,9 +163,11 @@ class UAVThreatEnv(gym.Env):
             "crashed": bool(s.crashed[0, 0]),
             "heading": int(s.heading[0, 0]),
             "report": report,
-            "action_mask": self._mask.copy(),
             "reward_terms": dict(zip(REWARD_TERMS, values, strict=True)),
         }
+        if self.action_mask == "info":
+            info["action_mask"] = self._mask.copy()
+        return info
 
     def action_masks(self) -> NDArray[np.bool_]:
         """Legal moves now, (D,) bool (the interface of sb3-contrib's MaskablePPO)."""
@@ -218,14 +236,24 @@ class UAVThreatEnv(gym.Env):
 class UAVThreatVectorEnv(VectorEnv):
     """``num_envs`` single-UAV episodes stepped together by one :class:`BatchSim` (B = num_envs).
 
-    Same spaces, rewards and endings as :class:`UAVThreatEnv`. ``autoreset_mode`` is
-    ``AutoresetMode.NEXT_STEP`` (Gymnasium's default: the step after an episode ends resets it
-    and ignores its action) or ``AutoresetMode.SAME_STEP`` (finished episodes are reset in the
-    same step; their last observation is in ``infos["final_obs"]`` and their info in
-    ``infos["final_info"]``). ``infos`` holds arrays per key with the boolean ``"_key"`` masks;
+    Same spaces, rewards and endings as :class:`UAVThreatEnv` (``action_mask="obs"`` or
+    ``"info"`` as there). ``autoreset_mode`` (declared in ``metadata["autoreset_mode"]``, all of
+    Gymnasium's :class:`~gymnasium.vector.AutoresetMode`):
+
+    * ``NEXT_STEP`` (Gymnasium's default): the step after an episode ends resets it and ignores
+      its action (reward 0, not terminated, the reset observation);
+    * ``SAME_STEP``: finished episodes are reset in the same step; their last observation is in
+      ``infos["final_obs"]`` and their info in ``infos["final_info"]`` (TorchRL's ``GymWrapper``
+      reads them);
+    * ``DISABLED``: nothing resets by itself; ``reset(options={"reset_mask": m})`` resets the
+      sub-environments where the (num_envs,) bool ``m`` is True (a finished episode stepped
+      before then holds still: reward 0, no flags).
+
+    ``reset_mask`` works in every mode. ``infos`` holds arrays per key with the boolean
+    ``"_key"`` masks (after a masked reset, True only for the reset sub-environments);
     ``infos["reward_terms"]`` is ``{term: (num_envs,) array}``. ``config`` and the keyword
-    options as in :class:`UAVThreatEnv`.
-    ``render_mode="rgb_array"`` renders every sub-environment (a tuple of frames).
+    options as in :class:`UAVThreatEnv`. ``render_mode="rgb_array"`` renders every
+    sub-environment (a tuple of frames).
     """
 
     def __init__(
@@ -238,6 +266,7 @@ class UAVThreatVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         scenario_kwargs: dict[str, Any] | None = None,
         show_truth: bool = False,
+        action_mask: str = "obs",
         **options: Any,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -248,15 +277,13 @@ class UAVThreatVectorEnv(VectorEnv):
             mode = AutoresetMode(autoreset_mode)
         except ValueError:
             raise ValueError(
-                f"autoreset_mode={autoreset_mode!r} is not supported: use AutoresetMode.NEXT_STEP or SAME_STEP."
+                f"autoreset_mode={autoreset_mode!r} is not supported: use AutoresetMode.NEXT_STEP, "
+                "SAME_STEP or DISABLED."
             ) from None
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(
-                f"autoreset_mode={mode} is not supported: use AutoresetMode.NEXT_STEP or SAME_STEP."
-            )
         self.autoreset_mode = mode
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": mode}
         self.render_mode = render_mode
+        _, self.action_mask = check_interop_options("remove", action_mask)
         self.num_envs = check_int(
             "num_envs", num_envs, 1, hint="give the number of sub-environments"
         )
@@ -267,9 +294,8 @@ class UAVThreatVectorEnv(VectorEnv):
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size
         self.show_truth = bool(show_truth)
         self.kinematics = self._sim.kinematics
-        grid = self._sim.grid
-        self.single_observation_space = observation_space(
-            self.observation_kind, grid, self.local_size, self.kinematics
+        self.single_observation_space = _spaces(
+            self._sim, self.observation_kind, self.local_size, self.action_mask
         )
         self.single_action_space = spaces.Discrete(self._sim.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -278,18 +304,23 @@ class UAVThreatVectorEnv(VectorEnv):
         self._uavs = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._all = np.ones(self.num_envs, dtype=bool)
+        self._mask = np.ones((self.num_envs, self._sim.n_actions), dtype=np.int8)
 
     @property
     def sim(self) -> BatchSim:
         return self._sim
 
-    def _get_obs(self) -> dict[str, NDArray]:
+    def _get_obs(self) -> dict[str, NDArray] | NDArray:
         obs, mask = observations(
             self._sim, self._episodes, self._uavs, self.observation_kind, self.local_size
         )
+        self._mask = mask
+        if self.action_mask == "info":
+            return obs
         return {"observation": obs, "action_mask": mask}
 
-    def _get_info(self, obs, invalid=None, report=None, terms=None) -> dict[str, Any]:
+    def _get_info(self, invalid=None, report=None, terms=None, which=None) -> dict[str, Any]:
+        """The info arrays; ``which`` (B,) bool: the sub-environments they are for (default all)."""
         s = self._sim
         B = self.num_envs
         if terms is None:
@@ -303,26 +334,52 @@ class UAVThreatVectorEnv(VectorEnv):
             "crashed": s.crashed[:, 0].copy(),
             "heading": s.heading[:, 0].copy(),
             "report": np.zeros(B, dtype=bool) if report is None else report.copy(),
-            "action_mask": obs["action_mask"].copy(),
             "reward_terms": {name: terms[t, :, 0].copy() for t, name in enumerate(REWARD_TERMS)},
         }
+        if self.action_mask == "info":
+            info["action_mask"] = self._mask.copy()
+        present = np.ones(B, dtype=bool) if which is None else which
         for key in list(info):
-            info["_" + key] = np.ones(B, dtype=bool)
+            info["_" + key] = present.copy()
         return info
 
+    def action_masks(self) -> NDArray[np.bool_]:
+        """Legal moves now, (num_envs, D) bool (the interface of sb3-contrib's MaskablePPO)."""
+        return self._mask.astype(bool)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Reset every sub-environment, or with ``options={"reset_mask": m}`` those where the
+        (num_envs,) bool array ``m`` is True (the others keep their state and observation)."""
+        mask = None
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+                raise ValueError(
+                    f"options['reset_mask'] has shape {mask.shape} and dtype {mask.dtype}: give a "
+                    f"({self.num_envs},) bool numpy array."
+                )
+            if seed is not None:
+                raise ValueError(
+                    f"seed={seed!r} with options['reset_mask']: the sub-environments share one "
+                    "simulator stream; seed a full reset (no reset_mask) instead."
+                )
         super().reset(seed=seed)
         if seed is not None and not is_int(seed):
             raise ValueError(
                 f"seed={seed!r}: give one int (the episodes share one simulator stream) or None."
             )
+        if mask is not None:
+            self._sim.reset_episodes(mask.copy())
+            self._autoreset[mask] = False
+            obs = self._get_obs()
+            return obs, self._get_info(report=self._sim.map_id != 0, which=mask.copy())
         self._sim.reset(
             self.np_random if seed is not None or not hasattr(self, "_seeded") else None
         )
         self._seeded = True
         self._autoreset[:] = False
         obs = self._get_obs()
-        return obs, self._get_info(obs, report=self._sim.map_id != 0)
+        return obs, self._get_info(report=self._sim.map_id != 0)
 
     def step(self, actions):
         a = np.asarray(actions)
@@ -351,31 +408,42 @@ class UAVThreatVectorEnv(VectorEnv):
         term = res.terminated[:, 0].copy()
         trunc = res.truncated[:, 0].copy()
         obs = self._get_obs()
-        infos = self._get_info(obs, res.invalid_move[:, 0], res.report, res.reward_terms)
+        infos = self._get_info(res.invalid_move[:, 0], res.report, res.reward_terms)
         done = term | trunc
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if done.any():
                 final_obs = np.full(self.num_envs, None, dtype=object)
                 for b in np.flatnonzero(done):
-                    final_obs[b] = {k: v[b].copy() for k, v in obs.items()}
+                    final_obs[b] = (
+                        obs[b].copy()
+                        if isinstance(obs, np.ndarray)
+                        else {k: v[b].copy() for k, v in obs.items()}
+                    )
                 infos["final_obs"] = final_obs
                 infos["_final_obs"] = done.copy()
+                # as Gymnasium's SyncVectorEnv: final_info's "_key" masks mark the ended ones
                 infos["final_info"] = {
-                    k: ({t: x.copy() for t, x in v.items()} if isinstance(v, dict) else v.copy())
+                    k: (
+                        done.copy()
+                        if k.startswith("_")
+                        else {t: x.copy() for t, x in v.items()}
+                        if isinstance(v, dict)
+                        else v.copy()
+                    )
                     for k, v in infos.items()
                     if k not in ("final_obs", "_final_obs")
                 }
                 infos["_final_info"] = done.copy()
                 sim.reset_episodes(done)
                 obs = self._get_obs()
-                fresh = self._get_info(obs)
+                fresh = self._get_info()
                 for key, value in fresh.items():  # the reset episodes report their reset info
                     if key == "reward_terms":
                         for t, x in value.items():
                             infos[key][t][done] = x[done]
                     elif not key.startswith("_"):
                         infos[key][done] = value[done]
-        else:
+        elif self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done
         return obs, rewards, term, trunc, infos
 

@@ -49,7 +49,8 @@ def test_gym_env__sb3_check_env(observation):
 def test_gym_env__episode_rules_and_info():
     e = UAVThreatEnv(scenario=corridor())
     obs, info = e.reset(seed=0)
-    assert set(info) >= {"reached", "neutralised", "detected", "exposure", "action_mask"}
+    assert set(info) >= {"reached", "neutralised", "detected", "exposure"}
+    assert "action_mask" not in info  # the mask is in the observation only
     assert e.action_masks().tolist() == [True, False, False, False, False, False, False, False]
     obs, r, term, trunc, info = e.step(4)  # west: masked, stays
     assert info["invalid_move"] and not term and r == 0.0
@@ -135,8 +136,8 @@ def test_gym_env__vector_same_step_autoreset_gives_final_obs():
 
 
 def test_gym_env__vector_errors():
-    with pytest.raises(ValueError, match="autoreset_mode"):
-        UAVThreatVectorEnv(2, scenario=corridor(), autoreset_mode="Disabled")
+    with pytest.raises(ValueError, match="autoreset_mode='Sometimes'"):
+        UAVThreatVectorEnv(2, scenario=corridor(), autoreset_mode="Sometimes")
     with pytest.raises(ValueError, match="num_envs=0"):
         UAVThreatVectorEnv(0, scenario=corridor())
     with pytest.raises(ValueError, match="render_mode"):
