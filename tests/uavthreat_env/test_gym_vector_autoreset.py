@@ -107,7 +107,7 @@ def trajectory(mode: AutoresetMode, seed: int, steps: int = 60):
     v = UAVThreatVectorEnv(6, scenario=risky(), observation="local", autoreset_mode=mode)
     obs, _ = v.reset(seed=seed)
     rng = np.random.default_rng(0)
-    out = [observation_of(obs).copy()]
+    out = [(observation_of(obs).copy(),)]
     for _ in range(steps):
         legal = obs["action_mask"].astype(bool)
         a = np.array([rng.choice(np.flatnonzero(m)) for m in legal])
@@ -122,7 +122,7 @@ def trajectory(mode: AutoresetMode, seed: int, steps: int = 60):
 def test_gym_vector__same_seed_same_trajectory_in_each_mode(mode):
     a, b = trajectory(mode, 3), trajectory(mode, 3)
     for x, y in zip(a, b, strict=True):
-        for dx, dy in zip(x if isinstance(x, tuple) else (x,), y if isinstance(y, tuple) else (y,)):
+        for dx, dy in zip(x, y, strict=True):
             np.testing.assert_array_equal(dx, dy)
     c = trajectory(mode, 4)
     assert any(
