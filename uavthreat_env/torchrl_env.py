@@ -1,0 +1,282 @@
+"""A native TorchRL environment: B batched episodes of m UAVs over one :class:`BatchSim`.
+
+Optional (the ``interop`` extra: ``torchrl``, ``tensordict``); imported only when used, never by
+``import uavthreat_env``. Where TorchRL's generic ``PettingZooWrapper`` steps one episode and
+converts dicts per agent (tens of microseconds of Python per agent-step), this env steps all B
+episodes with the simulator's kernels and hands TorchRL the numpy arrays as tensors without
+copying them.
+
+Data (one agent group ``"uav"``, the layout of ``PettingZooWrapper(..., use_mask=True)``, so
+TorchRL's multi-agent modules and losses take it as they take a wrapped PettingZoo env):
+
+=============================  ===============  =================================================
+key                            shape            meaning
+=============================  ===============  =================================================
+``("uav", "observation")``     (B, m, *obs)     float32, the ``observation`` of
+                                                :mod:`uavthreat_env.observations` (zeros once the
+                                                UAV's flight has ended)
+``("uav", "action_mask")``     (B, m, A)        bool legal actions (a finished UAV: only 0)
+``("uav", "mask")``            (B, m)           bool, the UAV is still flying
+``("uav", "action")``          (B, m)           int64 in [0, A) (Categorical; the spec's mask is
+                                                kept up to date, so ``rand_action`` is legal)
+``("uav", "reward")``          (B, m, 1)        float32, the simulator's reward (0 once finished)
+``("uav", "done" | ...)``      (B, m, 1)        per-UAV ``terminated`` / ``truncated`` / ``done``,
+                                                raised at the step that ends its flight and kept
+                                                until the episode's reset
+``"done" | "terminated" ...``  (B, 1)           the episode ended (every UAV finished, or the time
+                                                limit); ``terminated`` when no UAV was truncated
+``"state"``                    (B, 2+m, r, c)   float32 global image for centralised critics
+                                                (:func:`batched_state`); ``with_state=False``
+                                                leaves it out
+=============================  ===============  =================================================
+
+Episodes that end are reset by TorchRL's ``"_reset"`` mask (``step_and_maybe_reset``, the
+collectors), one by one: the others go on. Free kinematics accept any action (a masked move
+stays); turn-limited kinematics lose a UAV that takes a masked move (see :mod:`.sim`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from .config import SimConfig
+from .observations import observation_box, observations
+from .scenario import Scenario
+from .sim import BatchSim, SimError, resolve_scenario
+from .validation import check_int
+
+__all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP"]
+
+GROUP = "uav"  #: the name of the agent group
+
+
+def batched_state(sim: BatchSim, episodes: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
+    """(len, 2 + m, rows, cols) global state of the given episodes (default all): belief P(S),
+    target, then one plane per UAV marking its cell while it flies (the batch of
+    :func:`uavthreat_env.observations.global_state`)."""
+    idx = np.arange(sim.n_envs) if episodes is None else episodes
+    N, m, n = len(idx), sim.n_uavs, sim.grid.n_cells
+    out = np.zeros((N, 2 + m, n), dtype=np.float32)
+    if sim.shared_belief and not sim.scenario.patrols:
+        out[:, 0] = sim.p_kill_table[sim.belief_row[idx]]  # per-map rows: no per-episode copy
+    else:
+        out[:, 0] = sim.belief_p_kill(idx)
+    out[:, 1, sim.target] = 1.0
+    j, i = np.nonzero(sim.active[idx])
+    out[j, 2 + i, sim.position[idx[j], i]] = 1.0
+    return out.reshape(N, 2 + m, sim.grid.rows, sim.grid.cols)
+
+
+class UAVThreatTorchRLEnv(EnvBase):
+    """B episodes x m UAVs as one batched TorchRL ``EnvBase`` (module doc for the data).
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A scenario or a registered name (``"paper"``, ``"random-areas"``, ``"tiny"``).
+    num_envs : int
+        Episodes stepped together, the batch size B.
+    config : SimConfig, optional
+        Simulation options; keyword ``options`` (any field of :class:`SimConfig`) override it
+        (``n_uavs``, ``observation``, ``max_cycles``, ``reward``, ``kinematics``, ...).
+    scenario_kwargs : dict, optional
+        Parameters of a named scenario.
+    with_state : bool
+        Emit the ``"state"`` entry (costs (2 + m) rows x cols floats per episode and step).
+    seed : int, optional
+        Seed of the simulator (also settable with ``env.set_seed``).
+    device : str or torch.device
+        ``"cpu"`` (the simulator runs there; other devices get a copy each step).
+    """
+
+    batch_locked = True
+
+    def __init__(
+        self,
+        scenario: Scenario | str = "paper",
+        num_envs: int = 1,
+        *,
+        config: SimConfig | None = None,
+        scenario_kwargs: dict[str, Any] | None = None,
+        with_state: bool = True,
+        seed: int | None = None,
+        device: str | torch.device = "cpu",
+        **options: Any,
+    ) -> None:
+        B = check_int("num_envs", num_envs, 1, hint="give the batch size B", error=SimError)
+        super().__init__(device=device, batch_size=torch.Size([B]))
+        if not isinstance(with_state, bool):
+            raise SimError(f"with_state={with_state!r} is not a bool: give True or False.")
+        cfg = SimConfig.build(config, **options)
+        sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
+        self.sim = BatchSim(sc, B, config=cfg, seed=seed)
+        self.config = cfg
+        self.with_state = with_state
+        s = self.sim
+        m, A = s.n_uavs, s.n_actions
+        self.n_agents, self.n_actions = m, A
+        self._episodes = np.repeat(np.arange(B, dtype=np.int64), m)
+        self._uavs = np.tile(np.arange(m, dtype=np.int64), B)
+        self._term = np.zeros((B, m), dtype=bool)  # per-UAV flags, kept until the reset
+        self._trunc = np.zeros((B, m), dtype=bool)
+        self._all = np.ones(B, dtype=bool)
+        self._pad_mask = np.zeros(A, dtype=np.int8)
+        self._pad_mask[0] = 1
+        # the legal actions now (the action spec's mask reads it; never handed out)
+        self._mask_now = np.ones((B, m, A), dtype=bool)
+        self._make_specs()
+        self._action_leaf = self.full_action_spec[GROUP, "action"]
+
+    # ------------------------------------------------------------------ specs
+    def _make_specs(self) -> None:
+        s, B, m, A = self.sim, self.batch_size[0], self.n_agents, self.n_actions
+        box = observation_box(s.config.observation, s.grid, s.config.local_size, s.kinematics)
+        low = torch.as_tensor(box.low).expand(B, m, *box.shape).clone()
+        high = torch.as_tensor(box.high).expand(B, m, *box.shape).clone()
+        dev = self.device
+        group_obs = Composite(
+            observation=Bounded(low, high, shape=(B, m, *box.shape), dtype=torch.float32),
+            action_mask=Categorical(2, shape=(B, m, A), dtype=torch.bool),
+            mask=Categorical(2, shape=(B, m), dtype=torch.bool),
+            shape=(B, m),
+        )
+        obs = {GROUP: group_obs}
+        if self.with_state:
+            g = s.grid
+            obs["state"] = Bounded(0.0, 1.0, shape=(B, 2 + m, g.rows, g.cols), dtype=torch.float32)
+        self.full_observation_spec = Composite(obs, shape=(B,), device=dev)
+        self.full_action_spec = Composite(
+            {GROUP: Composite(action=Categorical(A, shape=(B, m)), shape=(B, m))},
+            shape=(B,),
+            device=dev,
+        )
+        self.full_reward_spec = Composite(
+            {GROUP: Composite(reward=Unbounded(shape=(B, m, 1)), shape=(B, m))},
+            shape=(B,),
+            device=dev,
+        )
+        flags = ("done", "terminated", "truncated")
+        self.full_done_spec = Composite(
+            {
+                **{f: Categorical(2, shape=(B, 1), dtype=torch.bool) for f in flags},
+                GROUP: Composite(
+                    {f: Categorical(2, shape=(B, m, 1), dtype=torch.bool) for f in flags},
+                    shape=(B, m),
+                ),
+            },
+            shape=(B,),
+            device=dev,
+        )
+
+    # ------------------------------------------------------------------ data
+    def _tensor(self, a: NDArray) -> torch.Tensor:
+        t = torch.from_numpy(a)  # shares the fresh numpy array: no copy on the CPU
+        return t if self.device.type == "cpu" else t.to(self.device)
+
+    def _observe(
+        self, episodes: NDArray[np.int64] | None
+    ) -> tuple[NDArray, NDArray, NDArray | None]:
+        """Observations (N, m, *obs), masks (N, m, A) bool and states of ``episodes`` (all)."""
+        s, m = self.sim, self.n_agents
+        if episodes is None:
+            eps, uavs = self._episodes, self._uavs
+        else:
+            eps, uavs = np.repeat(episodes, m), np.tile(np.arange(m, dtype=np.int64), len(episodes))
+        obs, mask = observations(s, eps, uavs, s.config.observation, s.config.local_size)
+        finished = (self._term | self._trunc)[eps, uavs]
+        if finished.any():  # finished UAVs observe zeros and may take only action 0
+            obs[finished] = 0.0
+            mask[finished] = self._pad_mask
+        N = len(eps) // m
+        state = batched_state(s, episodes) if self.with_state else None
+        return obs.reshape(N, m, *obs.shape[1:]), mask.reshape(N, m, -1).astype(bool), state
+
+    def _output(self, reward: NDArray[np.float64] | None, reset=None) -> TensorDict:
+        """The TensorDict of every episode, or after a partial reset (``reset`` (B,) bool) one
+        whose observations are filled for the reset episodes only: TorchRL's ``reset`` keeps the
+        other episodes' entries of its input (``_update_during_reset``), never these."""
+        s = self.sim
+        B, m = self.batch_size[0], self.n_agents
+        if reset is None:
+            obs, mask_b, state = self._observe(None)
+            self._mask_now[:] = mask_b
+        else:
+            idx = np.flatnonzero(reset)
+            o, mk, st = self._observe(idx)
+            obs = np.zeros((B, *o.shape[1:]), dtype=o.dtype)
+            obs[idx] = o
+            mask_b = np.zeros((B, *mk.shape[1:]), dtype=bool)
+            mask_b[idx] = mk
+            self._mask_now[idx] = mk
+            state = None
+            if st is not None:
+                state = np.zeros((B, *st.shape[1:]), dtype=st.dtype)
+                state[idx] = st
+        self._action_leaf.update_mask(torch.from_numpy(self._mask_now.copy()))
+        group = {
+            "observation": self._tensor(obs),
+            "action_mask": self._tensor(mask_b),
+            "mask": self._tensor(s.active.copy()),
+            "terminated": self._tensor(self._term[..., None].copy()),
+            "truncated": self._tensor(self._trunc[..., None].copy()),
+            "done": self._tensor((self._term | self._trunc)[..., None]),
+        }
+        if reward is not None:
+            group["reward"] = self._tensor(reward.astype(np.float32)[..., None])
+        done = s.done.copy()
+        term = done & self._term.all(axis=1)
+        out: dict[str, Any] = {
+            GROUP: TensorDict(group, batch_size=(B, m), device=self.device),
+            "done": self._tensor(done[:, None]),
+            "terminated": self._tensor(term[:, None]),
+            "truncated": self._tensor((done & ~term)[:, None]),
+        }
+        if state is not None:
+            out["state"] = self._tensor(state)
+        return TensorDict(out, batch_size=(B,), device=self.device)
+
+    # ------------------------------------------------------------------ EnvBase
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDict:
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        if reset is None:
+            which = self._all
+        else:
+            which = reset.reshape(self.batch_size[0]).cpu().numpy().astype(bool)
+        self.sim.reset_episodes(which.copy())
+        self._term[which] = False
+        self._trunc[which] = False
+        return self._output(None, None if reset is None else which)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDict:
+        s = self.sim
+        a = tensordict.get((GROUP, "action"))
+        if a.shape[-1] == self.n_actions and a.dim() == 3:  # one-hot actions
+            a = a.argmax(-1)
+        a = a.reshape(self.batch_size[0], self.n_agents).cpu().numpy()
+        if a.dtype != np.int64:
+            a = a.astype(np.int64)
+        if a.min() < 0 or a.max() >= self.n_actions:
+            bad = s.active & ((a < 0) | (a >= self.n_actions))
+            if bad.any():
+                b, i = map(int, np.argwhere(bad)[0])
+                raise SimError(
+                    f"action {int(a[b, i])} for UAV {i} of episode {b} is outside "
+                    f"Discrete({self.n_actions}): give ints in [0, {self.n_actions})."
+                )
+        a = np.ascontiguousarray(np.where(s.active, a, 0))
+        res = s.step_trusted(a, self._all)
+        self._term |= res.terminated
+        self._trunc |= res.truncated
+        return self._output(res.reward)
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.sim.reset(seed)
+        self._term[:] = False
+        self._trunc[:] = False
