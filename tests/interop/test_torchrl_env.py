@@ -1,0 +1,147 @@
+"""The native TorchRL environment (uavthreat_env.torchrl_env): specs, per-agent flags, partial
+resets, the centralised state, determinism and errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from uavthreat_env import RiskMap, Scenario, SquareGrid
+from uavthreat_env.observations import global_state
+from uavthreat_env.sim import SimError
+from uavthreat_env.torchrl_env import UAVThreatTorchRLEnv, batched_state
+
+
+def small(n_uavs: int = 3, risky: float = 0.3, time_limit: int = 12) -> Scenario:
+    g = SquareGrid(4, 5)
+    p = np.zeros((4, 5))
+    p[1:3, 2:4] = risky
+    return Scenario(
+        g, RiskMap.from_kill_probability(g, p), (3, 0), (0, 4), n_uavs=n_uavs, time_limit=time_limit
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"observation": "local"},
+        {"observation": "grid"},
+        {"observation": "local", "kinematics": "turn-limited"},
+        {"observation": "grid", "with_state": False},
+    ],
+)
+def test_torchrl_env__check_env_specs(kwargs):
+    env = UAVThreatTorchRLEnv(small(), 4, seed=0, **kwargs)
+    check_env_specs(env)
+    td = env.reset()
+    assert td["uav", "observation"].shape[:2] == (4, 3)
+    assert ("state" in td.keys()) == kwargs.get("with_state", True)
+
+
+def rollout(seed: int, steps: int = 80, B: int = 6):
+    env = UAVThreatTorchRLEnv(small(), B, observation="local", seed=seed)
+    gen = torch.Generator().manual_seed(0)
+    td = env.reset()
+    out = []
+    for _ in range(steps):
+        legal = td["uav", "action_mask"].float()
+        td["uav", "action"] = torch.multinomial(
+            legal.reshape(-1, legal.shape[-1]), 1, generator=gen
+        ).reshape(B, 3)
+        full, td = env.step_and_maybe_reset(td)
+        out.append(full.clone())
+    return env, out
+
+
+def test_torchrl_env__per_agent_flags_and_partial_resets():
+    env, steps = rollout(seed=1)
+    ended = 0
+    for full in steps:
+        nxt = full["next"]
+        agent_done = nxt["uav", "done"][..., 0]
+        before = full["uav", "done"][..., 0]
+        # a UAV's done is sticky within the episode and set for the rest of it
+        assert (agent_done | ~before).all()
+        # a UAV that had finished gets no reward, observes zeros and may take only action 0
+        assert (nxt["uav", "reward"][..., 0][before] == 0).all()
+        assert (nxt["uav", "observation"][before] == 0).all()
+        assert (nxt["uav", "action_mask"][before].long().sum(-1) == 1).all()
+        assert nxt["uav", "action_mask"][before][:, 0].all()
+        # the episode is done exactly when every UAV is
+        np.testing.assert_array_equal(nxt["done"][:, 0], agent_done.all(-1))
+        np.testing.assert_array_equal(nxt["done"], nxt["terminated"] | nxt["truncated"])
+        assert not (nxt["terminated"] & nxt["truncated"]).any()
+        # the still-flying mask is the complement of done
+        np.testing.assert_array_equal(nxt["uav", "mask"], ~agent_done)
+        ended += int(nxt["done"].sum())
+    assert ended >= 6
+    # after step_and_maybe_reset the finished episodes start again, the others go on
+    last = steps[-1]
+    done = last["next", "done"][:, 0]
+    assert not env.sim.done.any()
+    t = torch.as_tensor(env.sim.t)
+    assert (t[done] == 0).all()
+
+
+def test_torchrl_env__reset_keeps_the_running_episodes():
+    env = UAVThreatTorchRLEnv(small(), 4, observation="local", seed=0)
+    td = env.reset()
+    td["uav", "action"] = torch.zeros(4, 3, dtype=torch.int64)  # east
+    td = env.step(td)["next"]
+    before = td["uav", "observation"].clone()
+    t_before = env.sim.t.copy()
+    td["_reset"] = torch.tensor([[True], [False], [False], [True]])
+    out = env.reset(td)
+    assert env.sim.t.tolist() == [0, int(t_before[1]), int(t_before[2]), 0]
+    torch.testing.assert_close(out["uav", "observation"][1:3], before[1:3])
+    fresh = env.reset()  # a full reset: every episode at its origin
+    torch.testing.assert_close(out["uav", "observation"][0], fresh["uav", "observation"][0])
+
+
+def test_torchrl_env__state_is_the_global_state_of_each_episode():
+    env, _ = rollout(seed=2, steps=7)
+    st = batched_state(env.sim)
+    for b in range(env.sim.n_envs):
+        np.testing.assert_array_equal(st[b], global_state(env.sim, b))
+    td = env.reset()
+    np.testing.assert_array_equal(td["state"].numpy(), batched_state(env.sim))
+
+
+def test_torchrl_env__arrival_terminates_one_uav_and_pays_it():
+    env = UAVThreatTorchRLEnv(small(n_uavs=2, risky=0.0, time_limit=30), 1, observation="local")
+    td = env.reset()
+    ne, west = 7, 4  # direction 7: up a row, right a column (uav 0); west is off the grid (uav 1)
+    for k in range(4):
+        a = ne if k < 3 else 0
+        td["uav", "action"] = torch.tensor([[a, west]])
+        td = env.step(td)["next"]
+    # (3, 0) -> (0, 3) in three moves, then east into the target (0, 4)
+    assert td["uav", "terminated"][0, :, 0].tolist() == [True, False]
+    assert td["uav", "reward"][0, :, 0].tolist() == [1.0, 0.0]
+    assert not td["done"].any()
+
+
+def test_torchrl_env__same_seed_same_rollout():
+    _, a = rollout(seed=5, steps=30)
+    _, b = rollout(seed=5, steps=30)
+    for x, y in zip(a, b, strict=True):
+        torch.testing.assert_close(x, y)
+    _, c = rollout(seed=6, steps=30)
+    assert any(
+        not torch.equal(x["next", "uav", "observation"], y["next", "uav", "observation"])
+        for x, y in zip(a, c, strict=True)
+    )
+
+
+def test_torchrl_env__bad_actions_and_arguments_raise():
+    env = UAVThreatTorchRLEnv(small(), 2, observation="local", seed=0)
+    td = env.reset()
+    td["uav", "action"] = torch.tensor([[0, 0, 0], [0, 9, 0]])
+    with pytest.raises(SimError, match="action 9 for UAV 1 of episode 1"):
+        env.step(td)
+    with pytest.raises(ValueError, match="num_envs=0"):
+        UAVThreatTorchRLEnv(small(), 0)
+    with pytest.raises(ValueError, match="with_state=1"):
+        UAVThreatTorchRLEnv(small(), 1, with_state=1)
