@@ -130,7 +130,9 @@ class UAVThreatParallelEnv(ParallelEnv):
     flying), ``reached``, ``neutralised``, ``detected`` (ever), ``exposure`` (-log of the Eq. 3
     survival so far under the belief), ``invalid_move``, ``crashed`` (turn-limited only: lost),
     ``heading`` (direction index), ``report`` (a map report or scripted event arrived this
-    step), ``reward_terms`` ({term: value} of this step, summing to the reward) and, with
+    step), ``reward_terms`` ({term: value} of this step, summing to the reward; with
+    ``reward_terms_info="flat"`` the floats ``reward_arrival``, ``reward_step_cost``, ... instead,
+    since TorchRL's ``PettingZooWrapper`` takes only arrays as info values) and, with
     ``action_mask="info"``, ``action_mask``.
 
     ## Arguments
@@ -139,7 +141,8 @@ class UAVThreatParallelEnv(ParallelEnv):
     ``"rgb_array"``, ``"ansi"``), ``show_truth`` (draw the true threats in ``rgb_array``
     frames), ``scenario_kwargs`` (parameters of a named scenario), ``finished_agents``
     (``"remove"`` or ``"pad"``), ``action_mask`` (``"obs"`` or ``"info"``), ``strict_actions``
-    (raise on actions for agents not in ``env.agents``), and as keywords any field of
+    (raise on actions for agents not in ``env.agents``), ``reward_terms_info`` (``"dict"`` or
+    ``"flat"``), and as keywords any field of
     ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
     (default the scenario's time limit), ``observation`` (``"grid"`` or ``"local"``),
     ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
@@ -166,6 +169,7 @@ class UAVThreatParallelEnv(ParallelEnv):
         finished_agents: str = "remove",
         action_mask: str = "obs",
         strict_actions: bool = False,
+        reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
         if render_mode is not None:
@@ -175,6 +179,9 @@ class UAVThreatParallelEnv(ParallelEnv):
         if not isinstance(strict_actions, bool):
             raise SimError(f"strict_actions={strict_actions!r} is not a bool: give True or False.")
         self.strict_actions = strict_actions
+        self.reward_terms_info = check_choice(
+            "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
+        )
         self._pad = self.finished_agents == "pad"
         cfg = SimConfig.build(config, **options)
         if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
@@ -274,6 +281,7 @@ class UAVThreatParallelEnv(ParallelEnv):
         terms_l = (np.zeros((len(REWARD_TERMS), s.n_uavs)) if terms is None else terms).tolist()
         active = s.active[0].tolist()
         with_mask = self.action_mask == "info"
+        flat_terms = self.reward_terms_info == "flat"
         infos = {}
         for j, u in enumerate(uavs.tolist()):
             infos[names[u]] = info = {
@@ -286,8 +294,12 @@ class UAVThreatParallelEnv(ParallelEnv):
                 "crashed": crashed[u],
                 "heading": heading[u],
                 "report": report,
-                "reward_terms": {name: terms_l[t][u] for t, name in enumerate(REWARD_TERMS)},
             }
+            if flat_terms:
+                for t, name in enumerate(REWARD_TERMS):
+                    info["reward_" + name] = terms_l[t][u]
+            else:
+                info["reward_terms"] = {name: terms_l[t][u] for t, name in enumerate(REWARD_TERMS)}
             if with_mask:
                 info["action_mask"] = mask[j]
         return infos
