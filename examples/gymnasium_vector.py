@@ -1,0 +1,68 @@
+"""Gymnasium: the batched vector env in each autoreset mode, with Gymnasium's standard wrappers.
+
+    python examples/gymnasium_vector.py [--smoke]
+
+``gymnasium.make_vec("uavthreat/UAVThreat-Tiny-v0", num_envs=N, autoreset_mode=...)`` returns the
+batched :class:`~uavthreat_env.gym_env.UAVThreatVectorEnv` (one simulator for all N episodes).
+``action_mask="info"`` gives the plain Box observation that ``FlattenObservation``,
+``NormalizeObservation`` and MLP policies take, and puts the mask in ``info["action_mask"]``
+(Gymnasium's observation wrappers accept NEXT_STEP and DISABLED autoreset only,
+``NormalizeObservation`` NEXT_STEP only).
+A random legal policy flies; episode returns come from ``RecordEpisodeStatistics``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+import uavthreat_env  # noqa: F401  (registers the environments)
+
+
+def run(mode: AutoresetMode, num_envs: int, steps: int, seed: int = 0) -> list[float]:
+    env = gym.make_vec(
+        "uavthreat/UAVThreat-Tiny-v0",
+        num_envs=num_envs,
+        observation="grid",  # a (4, rows, cols) image: FlattenObservation makes it a vector
+        action_mask="info",
+        autoreset_mode=mode,
+    )
+    env = stats = gym.wrappers.vector.RecordEpisodeStatistics(env)
+    if mode != AutoresetMode.SAME_STEP:
+        # Gymnasium's observation wrappers refuse same-step autoreset (they would have to
+        # transform info["final_obs"] too): with SAME_STEP, flatten in the policy instead
+        env = gym.wrappers.vector.FlattenObservation(env)
+    if mode == AutoresetMode.NEXT_STEP:  # its running statistics assume next-step autoreset
+        env = gym.wrappers.vector.NormalizeObservation(env)
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed)
+    assert obs.reshape(num_envs, -1).shape == (num_envs, 4 * 5 * 7)
+    for _ in range(steps):
+        legal = info["action_mask"].astype(bool)
+        actions = np.array([rng.choice(np.flatnonzero(m)) for m in legal])
+        obs, reward, terminated, truncated, info = env.step(actions)
+        done = terminated | truncated
+        if mode == AutoresetMode.DISABLED and done.any():
+            obs, reset_info = env.reset(options={"reset_mask": done})
+            info["action_mask"][done] = reset_info["action_mask"][done]
+    returns = [float(r) for r in stats.return_queue]
+    env.close()
+    return returns
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--smoke", action="store_true", help="a few steps only (the test suite)")
+    args = ap.parse_args()
+    num_envs, steps = (4, 60) if args.smoke else (64, 2000)
+    for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
+        returns = run(mode, num_envs, steps)
+        assert returns, f"no episode ended in {mode}"
+        print(f"{mode.name:10s} episodes {len(returns):5d}  mean return {np.mean(returns):.3f}")
+
+
+if __name__ == "__main__":
+    main()
