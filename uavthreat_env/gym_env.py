@@ -35,6 +35,17 @@ __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 
 
+def _put_terms(info: dict[str, Any], terms: dict[str, Any], how: str) -> None:
+    """Reward terms into ``info``: ``info["reward_terms"] = {term: value}`` (``how="dict"``) or
+    the flat entries ``info["reward_<term>"]`` (``"flat"``: TorchRL's ``GymWrapper`` reads
+    only flat info, the same-step ``final_info`` included)."""
+    if how == "flat":
+        for name, value in terms.items():
+            info["reward_" + name] = value
+    else:
+        info["reward_terms"] = terms
+
+
 def _spaces(sim: BatchSim, kind: str, local_size: int, action_mask: str) -> spaces.Space:
     """One UAV's observation space: the Dict with the mask, or (``action_mask="info"``) the Box."""
     make = observation_space if action_mask == "obs" else observation_box
@@ -91,13 +102,15 @@ class UAVThreatEnv(gym.Env):
     cell, the origin included; threats drawn once per episode); truncated after ``max_cycles``
     steps. A UAV lost in the origin at reset is reported terminated by the first step.
     ``info`` has ``reached``, ``neutralised``, ``detected``, ``exposure``, ``invalid_move``,
-    ``crashed``, ``heading``, ``report``, ``reward_terms`` and, with ``action_mask="info"``,
+    ``crashed``, ``heading``, ``report``, ``reward_terms`` (``reward_terms_info="flat"``: the
+    entries ``reward_arrival``, ``reward_step_cost``, ... instead) and, with ``action_mask="info"``,
     ``action_mask``.
 
     ## Arguments
     ``scenario`` (Scenario or registered name), ``config`` (a
     :class:`~uavthreat_env.config.SimConfig`), ``render_mode`` (``"human"``, ``"rgb_array"``,
     ``"ansi"``), ``show_truth``, ``scenario_kwargs``, ``action_mask`` (``"obs"`` or ``"info"``),
+    ``reward_terms_info`` (``"dict"`` or ``"flat"``),
     and as keywords any field of ``SimConfig``
     overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``, ``step_cost``,
     ``reward_weights``, ``threat_speed``, ``report_every``, ``report_p_detect``,
@@ -115,12 +128,16 @@ class UAVThreatEnv(gym.Env):
         show_truth: bool = False,
         scenario_kwargs: dict[str, Any] | None = None,
         action_mask: str = "obs",
+        reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
         if render_mode is not None:
             check_choice("render_mode", render_mode, RENDER_MODES)
         self.render_mode = render_mode
         _, self.action_mask = check_interop_options("remove", action_mask)
+        self.reward_terms_info = check_choice(
+            "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
+        )
         self._sim = _make_sim(scenario, 1, config, options, scenario_kwargs, bool(show_truth))
         self.config = self._sim.config
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size
@@ -163,8 +180,8 @@ class UAVThreatEnv(gym.Env):
             "crashed": bool(s.crashed[0, 0]),
             "heading": int(s.heading[0, 0]),
             "report": report,
-            "reward_terms": dict(zip(REWARD_TERMS, values, strict=True)),
         }
+        _put_terms(info, dict(zip(REWARD_TERMS, values, strict=True)), self.reward_terms_info)
         if self.action_mask == "info":
             info["action_mask"] = self._mask.copy()
         return info
@@ -251,7 +268,8 @@ class UAVThreatVectorEnv(VectorEnv):
 
     ``reset_mask`` works in every mode. ``infos`` holds arrays per key with the boolean
     ``"_key"`` masks (after a masked reset, True only for the reset sub-environments);
-    ``infos["reward_terms"]`` is ``{term: (num_envs,) array}``. ``config`` and the keyword
+    ``infos["reward_terms"]`` is ``{term: (num_envs,) array}`` (``reward_terms_info="flat"``:
+    ``infos["reward_<term>"]`` arrays, which TorchRL's ``GymWrapper`` reads). ``config`` and the keyword
     options as in :class:`UAVThreatEnv`. ``render_mode="rgb_array"`` renders every
     sub-environment (a tuple of frames).
     """
@@ -267,6 +285,7 @@ class UAVThreatVectorEnv(VectorEnv):
         scenario_kwargs: dict[str, Any] | None = None,
         show_truth: bool = False,
         action_mask: str = "obs",
+        reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -284,6 +303,9 @@ class UAVThreatVectorEnv(VectorEnv):
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": mode}
         self.render_mode = render_mode
         _, self.action_mask = check_interop_options("remove", action_mask)
+        self.reward_terms_info = check_choice(
+            "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
+        )
         self.num_envs = check_int(
             "num_envs", num_envs, 1, hint="give the number of sub-environments"
         )
@@ -334,8 +356,12 @@ class UAVThreatVectorEnv(VectorEnv):
             "crashed": s.crashed[:, 0].copy(),
             "heading": s.heading[:, 0].copy(),
             "report": np.zeros(B, dtype=bool) if report is None else report.copy(),
-            "reward_terms": {name: terms[t, :, 0].copy() for t, name in enumerate(REWARD_TERMS)},
         }
+        _put_terms(
+            info,
+            {name: terms[t, :, 0].copy() for t, name in enumerate(REWARD_TERMS)},
+            self.reward_terms_info,
+        )
         if self.action_mask == "info":
             info["action_mask"] = self._mask.copy()
         present = np.ones(B, dtype=bool) if which is None else which

@@ -197,3 +197,24 @@ def test_gym_vector__single_env_checks_with_the_mask_in_info(observation):
     obs, info = e.reset(seed=0)
     assert isinstance(obs, np.ndarray) and info["action_mask"].dtype == np.int8
     np.testing.assert_array_equal(e.action_masks(), info["action_mask"].astype(bool))
+
+
+def test_gym_vector__flat_reward_terms_in_info():
+    kw = {"scenario": risky(), "observation": "local", "step_cost": 0.5}
+    flat = UAVThreatVectorEnv(2, reward_terms_info="flat", **kw)
+    nested = UAVThreatVectorEnv(2, **kw)
+    flat.reset(seed=0)
+    nested.reset(seed=0)
+    a = np.zeros(2, dtype=np.int64)
+    *_, fi = flat.step(a)
+    *_, ni = nested.step(a)
+    assert "reward_terms" not in fi and fi["_reward_step_cost"].all()
+    for term, value in ni["reward_terms"].items():
+        np.testing.assert_array_equal(fi["reward_" + term], value)
+    np.testing.assert_array_equal(fi["reward_step_cost"], [-0.5, -0.5])
+    single = UAVThreatEnv(scenario=risky(), reward_terms_info="flat", step_cost=0.5)
+    single.reset(seed=0)
+    *_, info = single.step(0)
+    assert info["reward_step_cost"] == -0.5 and "reward_terms" not in info
+    with pytest.raises(ValueError, match="reward_terms_info='nested'"):
+        UAVThreatEnv(scenario=risky(), reward_terms_info="nested")
