@@ -190,7 +190,8 @@ class UAVThreatTorchRLEnv(EnvBase):
         else:
             eps, uavs = np.repeat(episodes, m), np.tile(np.arange(m, dtype=np.int64), len(episodes))
         obs, mask = observations(s, eps, uavs, s.config.observation, s.config.local_size)
-        finished = (self._term | self._trunc)[eps, uavs]
+        ended = self._term | self._trunc
+        finished = ended.reshape(-1) if episodes is None else ended[eps, uavs]
         if finished.any():  # finished UAVs observe zeros and may take only action 0
             obs[finished] = 0.0
             mask[finished] = self._pad_mask
