@@ -257,3 +257,17 @@ def test_env_interop__flat_reward_terms_in_info():
     }
     with pytest.raises(ValueError, match="reward_terms_info='nested'"):
         parallel_env(scenario=small_scenario(), reward_terms_info="nested")
+
+
+def test_env_interop__registry_passes_the_options():
+    import pettingzoo
+
+    par = pettingzoo.make(
+        "parallel", "uavthreat/Tiny-v0", finished_agents="pad", action_mask="info"
+    )
+    obs, info = par.reset(seed=0)
+    assert par.finished_agents == "pad" and isinstance(obs["uav_0"], np.ndarray)
+    assert "action_mask" in info["uav_0"]
+    aec = pettingzoo.make("aec", "uavthreat/Tiny-v0", finished_agents="pad")
+    aec.reset(seed=0)
+    assert aec.unwrapped.finished_agents == "pad"
