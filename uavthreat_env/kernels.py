@@ -12,7 +12,18 @@ slower steps and resets).
 
 All inputs are validated in Python (BatchSim) before these are called. Arguments are bundled
 into a few stacked arrays (fewer to unbox per call):
-``maps`` (4, K, n) = (P(E), P(D|E), P(D|~E), P(S|D)) of every map (prior + events);
+``pocc, pdt, pdc, pks`` four read-only (K, n) float64 arrays = (P(E), P(D|E), P(D|~E), P(S|D))
+of every map (prior + events), four arguments rather than one tuple (a tuple of arrays made the
+step ~10 % slower, measured): with one map they are views of the scenario's
+:class:`~uavthreat_env.risk.RiskMap` fields, never copies (they are the largest tables on a big
+map); ``expo_table`` (K, n) likewise views ``RiskMap.exposure``;
+``belief_occ`` (R, n) per-episode belief rows, or a (1, 1) placeholder while beliefs are
+shared (the kernels then read the maps and ``expo_table`` only);
+``nb_code`` (n,) int32 and ``nb_delta`` (2, D) int64, the neighbour table in compact form
+(:func:`encode_neighbors`): bit k of ``nb_code[c]`` says whether direction k stays on the grid,
+the bits from :data:`PARITY_BIT` up give the row parity, and the neighbour is
+``c + nb_delta[parity, k]``: 4 bytes per cell where an (n, D) int64 table takes 8 D (64 on
+square-8, 256 MB on a 2000 x 2000 map), and no slower to read;
 ``ph`` (3, B, m) int64 = (position, heading, flight_time);
 ``flags`` (6, B, m) bool = (active, pending, arrived, neutralised, detected, crashed);
 ``ep`` (4, B) int64 = (t, map_id, n_arrived, belief_row);
@@ -25,12 +36,17 @@ import math
 
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
+from .grid import Grid
 from .risk import kill_probability
 from .threats import uniform
 
 __all__ = [
     "UNDRAWN",
+    "PARITY_BIT",
+    "encode_neighbors",
+    "decode_neighbors",
     "patrol_at",
     "exposure_of",
     "belief_exposure",
@@ -43,6 +59,46 @@ __all__ = [
 ]
 
 UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
+PARITY_BIT = 8  # nb_code[c] >> PARITY_BIT is the row parity of c (bits 0..D-1: valid directions)
+
+
+def encode_neighbors(grid: Grid) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
+    """The compact neighbour table of ``grid`` the kernels read: ``(nb_code, nb_delta)``.
+
+    ``nb_code`` (n,) int32: bit k is set where direction k of the cell stays on the grid, and
+    ``nb_code >> PARITY_BIT`` is the cell's row parity; ``nb_delta`` (2, D) int64: the flat-id
+    offset ``d_row * cols + d_col`` of direction k by row parity. Built from
+    :attr:`Grid.offsets` row block by row block, without :attr:`Grid.neighbors` (an (n, D)
+    int64 table) and with temporaries of a few (rows / 2, cols) blocks. The same neighbours as
+    ``grid.neighbors`` (:func:`decode_neighbors` gives that table back).
+    """
+    rows, cols = grid.rows, grid.cols
+    off = np.asarray(grid.offsets, dtype=np.int64)  # (2, D, 2) = (d_row, d_col) by parity
+    d = off.shape[1]
+    if d > PARITY_BIT:
+        raise ValueError(f"grid has {d} directions: the compact neighbour table holds at most 8.")
+    code = np.empty((rows, cols), dtype=np.int32)
+    c = np.arange(cols, dtype=np.int64)[None, :]
+    for parity in (0, 1):
+        r = np.arange(parity, rows, 2, dtype=np.int64)[:, None]
+        block = np.full((r.shape[0], cols), parity << PARITY_BIT, dtype=np.int32)
+        for k, (dr, dc) in enumerate(off[parity].tolist()):
+            inside = (r + dr >= 0) & (r + dr < rows) & (c + dc >= 0) & (c + dc < cols)
+            block |= inside.astype(np.int32) << k
+        code[parity::2] = block
+    delta = off[:, :, 0] * cols + off[:, :, 1]
+    return code.reshape(-1), np.ascontiguousarray(delta)
+
+
+def decode_neighbors(
+    nb_code: NDArray[np.int32], nb_delta: NDArray[np.int64], cells: NDArray[np.integer]
+) -> NDArray[np.int64]:
+    """``grid.neighbors[cells]`` from the compact table, shape ``cells.shape + (D,)`` (-1 off the grid)."""
+    w = nb_code[cells][..., None]
+    k = np.arange(nb_delta.shape[1])
+    nxt = np.asarray(cells, dtype=np.int64)[..., None] + nb_delta[w >> PARITY_BIT, k]
+    return np.where((w >> k) & 1, nxt, -1)
+
 
 #: Eq. 2 compiled for the kernels (the one implementation is :func:`uavthreat_env.risk.kill_probability`)
 kill_probability_nb = numba.njit(cache=True, inline="always")(kill_probability)
@@ -97,15 +153,31 @@ def entry_detection(st, patrol, pdt, pdc):
 
 @numba.njit(cache=True)
 def dead_end(
-    c, h, t, nb, shared, expo_table, row, belief_occ, mid, pdt, pdc, pks, patrol_routes, patrol_len
+    c,
+    h,
+    t,
+    nb_code,
+    nb_delta,
+    shared,
+    expo_table,
+    row,
+    belief_occ,
+    mid,
+    pdt,
+    pdc,
+    pks,
+    patrol_routes,
+    patrol_len,
 ):
     """Turn-limited kinematics: are all three relative moves from cell ``c`` at heading ``h``
     masked at time ``t`` (off the grid or into a cell of belief P(S) = 1)?"""
-    d = nb.shape[1]
+    d = nb_delta.shape[1]
+    w = nb_code[c]
     for a in range(3):
-        nxt = nb[c, (h + 1 - a + d) % d]
-        if nxt < 0:
+        k = (h + 1 - a + d) % d
+        if not (w >> k) & 1:  # off the grid
             continue
+        nxt = c + nb_delta[w >> PARITY_BIT, k]
         patrol = patrol_len.shape[0] > 0 and patrol_at(nxt, t, patrol_routes, patrol_len)
         if shared and not patrol:
             if expo_table[row, nxt] < np.inf:
@@ -144,7 +216,10 @@ def reset_kernel(
     origin,
     lazy,
     shared,
-    maps,
+    pocc,
+    pdt,
+    pdc,
+    pks,
     expo_table,
     belief_occ,
     truth,
@@ -159,12 +234,12 @@ def reset_kernel(
     done,
     turn_limited,
     h0,
-    nb,
+    nb_code,
+    nb_delta,
     rs,
 ):
     """Reset the episodes where ``mask`` (B,) is True; every UAV enters the origin (Eq. 3
     includes it) and may be neutralised there, or lost there under turn-limited kinematics."""
-    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
     position, heading, flight_time = ph[0], ph[1], ph[2]
     active, pending, arrived, neutralised, detected, crashed = (
         flags[0],
@@ -223,9 +298,9 @@ def reset_kernel(
             if shared and not patrol:  # one exposure table per map, shared by the episodes
                 exposure[b, i] += expo_table[row, c]
             else:
-                exposure[b, i] += belief_exposure(
-                    patrol, belief_occ[row, c], pdt[mid, c], pdc[mid, c], pks[mid, c]
-                )
+                # shared beliefs pass no belief rows: a patrol cell's P(E) is 1 anyway
+                bo = 1.0 if patrol or shared else belief_occ[row, c]
+                exposure[b, i] += belief_exposure(patrol, bo, pdt[mid, c], pdc[mid, c], pks[mid, c])
             st = entry_presence(pocc[mid, c], lazy)
             if st < 0:
                 st = truth[b, c]
@@ -253,7 +328,8 @@ def reset_kernel(
                     c,
                     h0,
                     0,
-                    nb,
+                    nb_code,
+                    nb_delta,
                     shared,
                     expo_table,
                     row,
@@ -275,12 +351,16 @@ def reset_kernel(
 def step_kernel(
     actions,
     advance,
-    nb,
+    nb_code,
+    nb_delta,
     target,
     max_cycles,
     lazy,
     shared,
-    maps,
+    pocc,
+    pdt,
+    pdc,
+    pks,
     expo_table,
     belief_occ,
     truth,
@@ -313,7 +393,6 @@ def step_kernel(
     = (report, stepped). ``reward_mode`` indexes ``REWARD_MODES``; the arrival credit is scaled
     by ``w_arrival`` [reward per credited arrival], ``step_cost`` is paid per step flown.
     """
-    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
     position, heading, flight_time = ph[0], ph[1], ph[2]
     active, pending, arrived, neutralised, detected, crashed = (
         flags[0],
@@ -342,7 +421,7 @@ def step_kernel(
     )
     o_report, o_stepped = o_ep[0], o_ep[1]
     B, m = position.shape
-    D = nb.shape[1]
+    D = nb_delta.shape[1]
     n_patrol = patrol_len.shape[0]
     S = actions.shape[0]
     entered, finished, arrived_now = scratch[0], scratch[1], scratch[2]
@@ -377,7 +456,8 @@ def step_kernel(
                 flight_time[b, i] += 1  # a step flown (a masked move too: time passes in the air)
                 if turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
                     k = (heading[b, i] + 1 - k + D) % D
-                nxt = nb[c, k]
+                w = nb_code[c]
+                nxt = c + nb_delta[w >> PARITY_BIT, k] if (w >> k) & 1 else -1
                 patrol = False
                 ex = np.inf
                 if nxt >= 0:
@@ -385,12 +465,9 @@ def step_kernel(
                     if shared and not patrol:
                         ex = expo_table[row, nxt]
                     else:
+                        bo = 1.0 if patrol or shared else belief_occ[row, nxt]
                         ex = belief_exposure(
-                            patrol,
-                            belief_occ[row, nxt],
-                            pdt[mid, nxt],
-                            pdc[mid, nxt],
-                            pks[mid, nxt],
+                            patrol, bo, pdt[mid, nxt], pdc[mid, nxt], pks[mid, nxt]
                         )
                 if ex == np.inf:  # masked move (off the grid or into P(S) = 1): stay, re-enter
                     o_invalid[b, i] = True
@@ -410,12 +487,9 @@ def step_kernel(
                     if shared and not patrol:
                         ex = expo_table[row, nxt]
                     else:
+                        bo = 1.0 if patrol or shared else belief_occ[row, nxt]
                         ex = belief_exposure(
-                            patrol,
-                            belief_occ[row, nxt],
-                            pdt[mid, nxt],
-                            pdc[mid, nxt],
-                            pks[mid, nxt],
+                            patrol, bo, pdt[mid, nxt], pdc[mid, nxt], pks[mid, nxt]
                         )
                 position[b, i] = nxt
                 heading[b, i] = k
@@ -501,7 +575,8 @@ def step_kernel(
                             position[b, i],
                             heading[b, i],
                             t[b],
-                            nb,
+                            nb_code,
+                            nb_delta,
                             shared,
                             expo_table,
                             belief_row[b],

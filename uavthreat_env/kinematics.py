@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import SimError
 from .grid import Grid
-from .validation import is_int
+from .validation import check_cell_ids, is_int
 
 __all__ = [
     "KINEMATICS",
@@ -25,6 +25,7 @@ __all__ = [
     "check_initial_heading",
     "check_kinematics",
     "heading_toward",
+    "move_directions",
     "paths_to_actions",
     "relative_actions",
 ]
@@ -71,6 +72,49 @@ def check_initial_heading(grid: Grid, initial_heading: object, origin: int, targ
     return int(initial_heading)
 
 
+def move_directions(grid: Grid, cells: NDArray[np.int64], name: str = "cells") -> NDArray[np.int64]:
+    """Direction index of each move of a walk of flat ids ``cells`` (validated ids), ``(len - 1,)``.
+
+    Computed from the grid's row/column offsets (:attr:`Grid.offsets`), not from the (n, D)
+    :attr:`Grid.neighbors` table, which a path of a large map would otherwise build
+    (256 MB on a 2000 x 2000 square grid). Moves between cells that are not adjacent raise
+    :class:`SimError` naming ``name``, the step and the cells.
+    """
+    r, c = np.divmod(cells, grid.cols)
+    dr, dc = np.diff(r), np.diff(c)
+    off = np.asarray(grid.offsets)[r[:-1] % 2]  # (s, D, 2) by the row parity of each start
+    hit = (off[..., 0] == dr[:, None]) & (off[..., 1] == dc[:, None])
+    ok = hit.any(axis=1)
+    if not ok.all():
+        s = int(np.flatnonzero(~ok)[0])
+        raise SimError(
+            f"{name} moves from cell {int(cells[s])} to {int(cells[s + 1])} at step {s}, which are "
+            "not adjacent: give a path of adjacent cells."
+        )
+    return hit.argmax(axis=1).astype(np.int64)
+
+
+def _path_cells(grid: Grid, paths: object) -> list[NDArray[np.int64]]:
+    """``paths`` as a non-empty list of non-empty int64 walks of valid flat ids (SimError)."""
+    if isinstance(paths, np.ndarray) and paths.ndim == 2:  # one row per UAV
+        paths = list(paths)
+    if not isinstance(paths, (list, tuple)):
+        raise SimError(
+            f"paths={paths!r} is not a list of paths: give one sequence of flat cell ids per UAV."
+        )
+    if len(paths) == 0:
+        raise SimError("paths is empty: give one sequence of cells per UAV.")
+    out = []
+    for u, p in enumerate(paths):
+        c = check_cell_ids(
+            f"paths[{u}]", getattr(p, "cells", p), grid.n_cells, ndim=None, error=SimError
+        ).reshape(-1)
+        if c.size == 0:
+            raise SimError(f"paths[{u}] is empty: give the cells of the path, origin first.")
+        out.append(c)
+    return out
+
+
 def relative_actions(grid: Grid, cells: ArrayLike, initial_heading: int) -> NDArray[np.int64]:
     """The turn-limited actions (:data:`TURN_ACTIONS`) that fly ``cells`` from ``initial_heading``.
 
@@ -87,23 +131,15 @@ def relative_actions(grid: Grid, cells: ArrayLike, initial_heading: int) -> NDAr
     >>> relative_actions(g, [0, 1, 5, 8], initial_heading=0).tolist()  # E, NE, N from east
     [1, 0, 0]
     """
-    idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+    idx = check_cell_ids("cells", cells, grid.n_cells, ndim=None, error=SimError).reshape(-1)
     d = grid.max_degree
     if initial_heading is None:
         raise SimError("initial_heading=None: give the direction index the UAV flies now.")
     h = check_initial_heading(grid, initial_heading, 0, 1)
-    if idx.size and (idx.min() < 0 or idx.max() >= grid.n_cells):
-        raise SimError(f"cells has ids outside [0, {grid.n_cells}): give flat ids of the grid.")
-    nb = grid.neighbors
     out = np.zeros(max(idx.size - 1, 0), dtype=np.int64)
-    for s in range(idx.size - 1):
-        hit = np.flatnonzero(nb[idx[s]] == idx[s + 1])
-        if hit.size == 0:
-            raise SimError(
-                f"cells moves from {int(idx[s])} to {int(idx[s + 1])} at step {s}, which are not "
-                "adjacent: give a walk of adjacent cells."
-            )
-        k = int(hit[0])
+    if idx.size < 2:
+        return out
+    for s, k in enumerate(move_directions(grid, idx).tolist()):
         a = (h + 1 - k) % d
         if a > 2:
             raise SimError(
@@ -131,43 +167,19 @@ def paths_to_actions(
     the simulator's default).
     """
     check_kinematics(kinematics)
+    cells = _path_cells(grid, paths)
     if kinematics == "turn-limited":
-        if len(paths) == 0:
-            raise SimError("paths is empty: give one sequence of cells per UAV.")
         rel = []
-        for p in paths:
-            c = np.asarray(p, dtype=np.int64).reshape(-1)
-            if c.size == 0 or c.min() < 0 or c.max() >= grid.n_cells:
-                raise SimError(
-                    f"paths has cell ids outside [0, {grid.n_cells}): give flat ids of the grid."
-                )
+        for c in cells:
             h0 = (
                 heading_toward(grid, int(c[0]), int(c[-1]))
                 if initial_heading is None and c.size > 1 and c[0] != c[-1]
                 else initial_heading
             )
             rel.append(relative_actions(grid, c, 0 if h0 is None else h0))
-        out = np.zeros((max(len(r) for r in rel), len(rel)), dtype=np.int64)
-        for u, r in enumerate(rel):
-            out[: len(r), u] = r
-        return out
-    if len(paths) == 0:
-        raise SimError("paths is empty: give one sequence of cells per UAV.")
-    cells = [np.asarray(p, dtype=np.int64).reshape(-1) for p in paths]
-    n_moves = max(len(c) - 1 for c in cells)
-    out = np.zeros((max(n_moves, 0), len(cells)), dtype=np.int64)
-    nb = grid.neighbors
-    for u, c in enumerate(cells):
-        if c.size == 0 or c.min() < 0 or c.max() >= grid.n_cells:
-            raise SimError(
-                f"paths[{u}] has cell ids outside [0, {grid.n_cells}): give flat ids of the grid."
-            )
-        for s in range(len(c) - 1):
-            hit = np.flatnonzero(nb[c[s]] == c[s + 1])
-            if hit.size == 0:
-                raise SimError(
-                    f"paths[{u}] moves from cell {int(c[s])} to {int(c[s + 1])} at step {s}, which are not "
-                    "adjacent: give a path of adjacent cells."
-                )
-            out[s, u] = hit[0]
+    else:
+        rel = [move_directions(grid, c, f"paths[{u}]") for u, c in enumerate(cells)]
+    out = np.zeros((max(len(r) for r in rel), len(rel)), dtype=np.int64)
+    for u, r in enumerate(rel):
+        out[: len(r), u] = r
     return out

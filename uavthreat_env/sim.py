@@ -117,6 +117,7 @@ Examples
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -125,7 +126,7 @@ from numpy.typing import ArrayLike, NDArray
 from .config import REWARD_MODES, REWARD_TERMS, SimConfig
 from .errors import SimError
 from .grid import Grid
-from .kernels import UNDRAWN, reset_kernel, step_kernel
+from .kernels import UNDRAWN, decode_neighbors, encode_neighbors, reset_kernel, step_kernel
 from .kinematics import (
     KINEMATICS,
     TURN_ACTIONS,
@@ -135,7 +136,7 @@ from .kinematics import (
     relative_actions,
 )
 from .rewards import progress_potential
-from .risk import RiskMap, exposure, kill_probability
+from .risk import RiskMap
 from .scenario import Scenario
 from .threats import fuse_report, move_threats, propagate_belief
 from .validation import as_generator, check_int, check_probability
@@ -201,10 +202,29 @@ class StepResult(NamedTuple):
 
 
 # ============================================================================ the simulator
-def _exposure_row(
-    risk_occ: NDArray, pdt: NDArray, pdc: NDArray, pks: NDArray
-) -> NDArray[np.float64]:
-    return exposure(np.clip(kill_probability(risk_occ, pdt, pdc, pks), 0.0, 1.0))
+def _map_rows(rows: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """A read-only C-contiguous (K, n) float64 table of per-map rows: a view of the one row
+    when K = 1 (the kernels only read it, and a copy would double the map's memory)."""
+    if len(rows) == 1:
+        out = np.ascontiguousarray(rows[0], dtype=np.float64)[None, :]
+    else:
+        out = np.stack(rows).astype(np.float64, copy=False)
+    out = out.view()  # never flip the flags of the RiskMap's own array
+    out.setflags(write=False)  # one numba signature: the kernels get read-only maps always
+    return out
+
+
+def _motion_tables(
+    nb_code: NDArray[np.int32], nb_delta: NDArray[np.int64], threat_speed: float
+) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """(n, D) valid neighbours first (-1 padded) and (n,) degrees, for moving threats only
+    (:func:`~uavthreat_env.threats.move_threats`); empty tables when threats are static."""
+    if threat_speed <= 0.0:
+        return np.full((1, 1), -1, dtype=np.int32), np.zeros(1, dtype=np.int32)
+    nb = decode_neighbors(nb_code, nb_delta, np.arange(nb_code.shape[0]))
+    order = np.argsort(nb < 0, axis=1, kind="stable")  # valid ones first, in direction order
+    valid = np.ascontiguousarray(np.take_along_axis(nb, order, axis=1), dtype=np.int32)
+    return valid, (nb >= 0).sum(axis=1).astype(np.int32)
 
 
 class BatchSim:
@@ -277,28 +297,25 @@ class BatchSim:
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
 
-        # maps: row 0 = prior, row e + 1 = event e
+        # maps: row 0 = prior, row e + 1 = event e. The per-map tables are read-only views of
+        # the RiskMaps' own arrays when there is one map (no copy: on a 2000 x 2000 map each
+        # table is 32 MB) and stacks of them with events (see "Memory" in the class doc)
         maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
         self.maps = maps
-        self._maps = np.array(
-            [
-                [getattr(mp, f) for mp in maps]
-                for f in (
-                    "p_occupied",
-                    "p_detect_given_threat",
-                    "p_detect_given_clear",
-                    "p_kill_given_detect",
-                )
-            ],
-            dtype=np.float64,
-        )  # (4, K, n)
+        self._maps = tuple(
+            _map_rows([getattr(mp, f) for mp in maps])
+            for f in (
+                "p_occupied",
+                "p_detect_given_threat",
+                "p_detect_given_clear",
+                "p_kill_given_detect",
+            )
+        )  # 4 x (K, n)
         self._pocc, self._pdt, self._pdc, self._pks = self._maps
-        self._expo_table = _exposure_row(self._pocc, self._pdt, self._pdc, self._pks)
-        self._ps_table = np.clip(
-            kill_probability(self._pocc, self._pdt, self._pdc, self._pks), 0.0, 1.0
-        )
-        self._ps_table.setflags(write=False)
-        self._blocked = self._ps_table >= 1.0  # (K, n) impassable under each map
+        # Eq. 2 and -log(1 - P(S)) per map: the RiskMap's cached p_kill and exposure (identical
+        # to clipping Eq. 2 here, and shared with the planners and monte_carlo's path checks)
+        self._ps_table = _map_rows([mp.p_kill for mp in maps])
+        self._expo_table = _map_rows([mp.exposure for mp in maps])
         self._ev = np.array(
             [
                 [-1 if ev.step is None else ev.step for ev in sc.events],
@@ -315,14 +332,10 @@ class BatchSim:
             self._patrol_routes[p, : len(r)] = r
         self._patrol_len = np.array([len(r) for r in routes], dtype=np.int64)
 
-        nb = np.ascontiguousarray(self.grid.neighbors, dtype=np.int64)
-        self._nb = nb
-        self._deg = (nb >= 0).sum(axis=1).astype(np.int64)
-        valid = np.full_like(nb, -1)
-        for c in range(nb.shape[0]):
-            v = nb[c][nb[c] >= 0]
-            valid[c, : len(v)] = v
-        self._valid_nb = valid
+        # the compact neighbour table (4 bytes per cell, see kernels.encode_neighbors); the
+        # (n, D) tables of valid neighbours and degrees only where threats move
+        self._nb_code, self._nb_delta = encode_neighbors(self.grid)
+        self._valid_nb, self._deg = _motion_tables(self._nb_code, self._nb_delta, self.threat_speed)
         self.origin = sc.origin_cell
         self.target = sc.target_cell
 
@@ -347,8 +360,11 @@ class BatchSim:
         self._fired = np.zeros((B, len(sc.events)), dtype=bool)
         if self.shared_belief:
             self.belief_occupancy = self._pocc  # shared rows, never copied per episode
+            # the kernels read the shared maps; they get a placeholder for the per-episode rows
+            self._belief_rows = np.zeros((1, 1), dtype=np.float64)
         else:
             self.belief_occupancy = np.repeat(self._pocc[:1], B, axis=0)
+            self._belief_rows = self.belief_occupancy
             self.belief_row[:] = np.arange(B)
         self._scratch_b = np.zeros((3, m), dtype=bool)  # per-UAV flags of the step in the kernel
         self._scratch_i = np.zeros(n, dtype=np.int16)
@@ -412,12 +428,24 @@ class BatchSim:
     @property
     def max_degree(self) -> int:
         """Directions per cell D (columns of :attr:`neighbors`)."""
-        return int(self._nb.shape[1])
+        return int(self._nb_delta.shape[1])
 
     @property
     def neighbors(self) -> NDArray[np.int64]:
-        """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only."""
-        return self._nb
+        """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only.
+
+        The grid's own table (:attr:`Grid.neighbors`, built on first use: 8 D bytes per cell);
+        the simulator itself steps with a compact one and never builds it."""
+        return self.grid.neighbors
+
+    def neighbors_of(self, cells: NDArray[np.integer]) -> NDArray[np.int64]:
+        """``neighbors[cells]`` (shape ``cells.shape + (D,)``) without the full table."""
+        return decode_neighbors(self._nb_code, self._nb_delta, cells)
+
+    @cached_property
+    def _blocked(self) -> NDArray[np.bool_]:
+        """(K, n) cells impassable under each map (belief P(S) = 1), built on first use."""
+        return self._ps_table >= 1.0
 
     @property
     def p_kill_table(self) -> NDArray[np.float64]:
@@ -463,9 +491,12 @@ class BatchSim:
             self.origin,
             self.lazy,
             self.shared_belief,
-            self._maps,
+            self._pocc,
+            self._pdt,
+            self._pdc,
+            self._pks,
             self._expo_table,
-            self.belief_occupancy,
+            self._belief_rows,
             self.truth,
             self._patrol_routes,
             self._patrol_len,
@@ -478,7 +509,8 @@ class BatchSim:
             self.done,
             self.turn_limited,
             self.initial_heading,
-            self._nb,
+            self._nb_code,
+            self._nb_delta,
             self._rs,
         )
 
@@ -542,14 +574,18 @@ class BatchSim:
         step_kernel(
             table,
             adv,
-            self._nb,
+            self._nb_code,
+            self._nb_delta,
             self.target,
             self.max_cycles,
             self.lazy,
             self.shared_belief,
-            self._maps,
+            self._pocc,
+            self._pdt,
+            self._pdc,
+            self._pks,
             self._expo_table,
-            self.belief_occupancy,
+            self._belief_rows,
             self.truth,
             self._patrol_routes,
             self._patrol_len,
@@ -702,7 +738,7 @@ class BatchSim:
                 f"next_cells has shape {nxt.shape} and dtype {nxt.dtype}: give a ({self.n_envs}, {self.n_uavs}) "
                 "int array of flat cell ids."
             )
-        hit = self._nb[self.position] == nxt[..., None]  # (B, m, D)
+        hit = self.neighbors_of(self.position) == nxt[..., None]  # (B, m, D)
         ok = hit.any(axis=-1)
         bad = self.active & ~ok
         if bad.any():
@@ -759,7 +795,7 @@ class BatchSim:
 
     def _direction_mask(self, idx: NDArray[np.int64]) -> NDArray[np.bool_]:
         """(N, m, D) legal moves by absolute direction of the episodes ``idx``."""
-        nb = self._nb[self.position[idx]]  # (N, m, D)
+        nb = self.neighbors_of(self.position[idx])  # (N, m, D)
         ok = nb >= 0
         safe_nb = np.where(ok, nb, 0)
         if self.shared_belief and not self._patrol_len.size:
