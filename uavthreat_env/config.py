@@ -46,6 +46,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from .errors import SimError
 from .kinematics import check_kinematics
 from .validation import check_choice, check_int, check_probability, check_real
@@ -221,11 +223,12 @@ class SimConfig:
         put("report_p_detect", pd)
         put("report_p_false_alarm", pf)
         if self.draw_all_threats is not None:
-            if not isinstance(self.draw_all_threats, bool):
+            if not isinstance(self.draw_all_threats, (bool, np.bool_)):
                 raise SimError(
                     f"draw_all_threats={self.draw_all_threats!r} is not a bool: give True, False "
                     "or None."
                 )
+            put("draw_all_threats", bool(self.draw_all_threats))
 
     def __hash__(self) -> int:
         # the weights are a dict: hash them as sorted pairs (configs are used as cache keys)

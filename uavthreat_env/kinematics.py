@@ -170,7 +170,8 @@ def paths_to_actions(
     cells = _path_cells(grid, paths)
     if kinematics == "turn-limited":
         rel = []
-        for c in cells:
+        for u, c in enumerate(cells):
+            move_directions(grid, c, f"paths[{u}]")  # a non-adjacent move names the path
             h0 = (
                 heading_toward(grid, int(c[0]), int(c[-1]))
                 if initial_heading is None and c.size > 1 and c[0] != c[-1]

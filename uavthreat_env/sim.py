@@ -139,7 +139,7 @@ from .rewards import progress_potential
 from .risk import RiskMap
 from .scenario import Scenario
 from .threats import fuse_report, move_threats, propagate_belief
-from .validation import as_generator, check_int, check_probability
+from .validation import as_generator, check_int, check_probability, is_int
 
 __all__ = [
     "BatchSim",
@@ -149,6 +149,8 @@ __all__ = [
     "SimConfig",
     "SimError",
     "resolve_scenario",
+    "MAX_STATE_BYTES",
+    "state_bytes",
     "paths_to_actions",
     "relative_actions",
     "heading_toward",
@@ -202,6 +204,35 @@ class StepResult(NamedTuple):
 
 
 # ============================================================================ the simulator
+#: Most bytes of per-episode state a :class:`BatchSim` may allocate (:func:`state_bytes`): 8 GiB,
+#: a third of the 24 GB machines the project targets. Sizes above it are refused with a
+#: SimError before anything is allocated; change this module constant on a bigger machine.
+MAX_STATE_BYTES = 8 * 2**30
+
+
+def state_bytes(
+    n_envs: int, n_uavs: int, n_cells: int, *, per_episode_beliefs: bool = False, n_events: int = 0
+) -> int:
+    """Estimated bytes of the state a :class:`BatchSim` of this size allocates (upper bound).
+
+    Per episode: the threat table ``truth`` (int16 per cell), a float64 belief row per cell
+    when beliefs are per episode (moving threats or reports), one flag per event, ~48 bytes of
+    counters; per UAV and episode ~128 bytes (position, heading, flight time, exposure, six
+    flags, the step's outputs with every reward term, the shaping terms' copies). The per-map
+    tables (views of the scenario's maps, 4 bytes per cell of neighbour codes) do not grow
+    with the batch and are left out.
+    """
+    per_episode = 2 * n_cells + (8 * n_cells if per_episode_beliefs else 0) + n_events + 48
+    return n_envs * (per_episode + 128 * n_uavs)
+
+
+def _check_flag(name: str, value: object) -> bool:
+    """A bool option; ``"no"``, 0 or None would otherwise be read as true or false silently."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise SimError(f"{name}={value!r} is not a bool: give True or False.")
+    return bool(value)
+
+
 def _map_rows(rows: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     """A read-only C-contiguous (K, n) float64 table of per-map rows: a view of the one row
     when K = 1 (the kernels only read it, and a copy would double the map's memory)."""
@@ -289,9 +320,25 @@ class BatchSim:
             "n_envs", n_envs, 1, hint="give the number of episodes to step together", error=SimError
         )
         self._resolve(cfg, sc)
-        self.auto_reset = bool(auto_reset)
+        # refuse before allocating: numpy would raise MemoryError for some sizes and, for others,
+        # commit pages until the OS kills the process
+        need = state_bytes(
+            self.n_envs,
+            self.n_uavs,
+            self.grid.n_cells,
+            per_episode_beliefs=self.threat_speed > 0.0 or self.report_every is not None,
+            n_events=len(sc.events),
+        )
+        if need > MAX_STATE_BYTES:
+            raise SimError(
+                f"n_envs={self.n_envs} x n_uavs={self.n_uavs} on {self.grid.n_cells} cells needs "
+                f"~{need / 2**30:.1f} GiB of simulator state, above MAX_STATE_BYTES="
+                f"{MAX_STATE_BYTES / 2**30:.0f} GiB: give fewer episodes or UAVs (or step them "
+                "in batches, as monte_carlo does)."
+            )
+        self.auto_reset = _check_flag("auto_reset", auto_reset)
         # the shaping terms are computed into the terms array: a shaped config reports them
-        self.reward_terms = bool(reward_terms) or self._shaped
+        self.reward_terms = _check_flag("reward_terms", reward_terms) or self._shaped
 
         dynamic = self.threat_speed > 0.0 or self.report_every is not None
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
@@ -777,15 +824,46 @@ class BatchSim:
         )
 
     # ------------------------------------------------------------------ views
+    def _episode(self, name: str, b: object) -> int:
+        """One episode index in ``[0, n_envs)`` (SimError naming ``name`` otherwise)."""
+        return check_int(
+            name,
+            b,
+            0,
+            self.n_envs - 1,
+            hint=f"give an episode index in [0, {self.n_envs})",
+            error=SimError,
+        )
+
+    def _episode_ids(self, episodes: object) -> NDArray[np.int64]:
+        """Episode indices (an int, a sequence of ints, or None for all) as an int64 array."""
+        if episodes is None:
+            return np.arange(self.n_envs)
+        if is_int(episodes):
+            return np.array([self._episode("episodes", episodes)], dtype=np.int64)
+        try:
+            idx = np.asarray(episodes)
+        except (TypeError, ValueError):
+            idx = np.asarray(None)
+        if idx.size and idx.dtype.kind not in "iu":
+            raise SimError(
+                f"episodes={episodes!r} is not a sequence of episode indices: give ints in "
+                f"[0, {self.n_envs}) or None (every episode)."
+            )
+        idx = idx.astype(np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n_envs):
+            bad = int(idx[(idx < 0) | (idx >= self.n_envs)][0])
+            raise SimError(
+                f"episodes has index {bad} outside [0, {self.n_envs}): give episode indices of "
+                "this simulator."
+            )
+        return idx
+
     def action_mask(self, episodes: ArrayLike | None = None) -> NDArray[np.bool_]:
         """(len, m, A) legal actions of the given episodes (indices; default all): moves on the
         grid and into a cell whose belief P(S) < 1 (the cells :attr:`RiskMap.impassable` would
         block). A = D directions (free) or the 3 relative actions (turn-limited)."""
-        idx = (
-            np.arange(self.n_envs)
-            if episodes is None
-            else np.asarray(episodes, dtype=np.int64).reshape(-1)
-        )
+        idx = self._episode_ids(episodes)
         full = self._direction_mask(idx)
         if not self.turn_limited:
             return full
@@ -812,11 +890,7 @@ class BatchSim:
 
         Known patrol units count as present. In shared mode rows are read from one table per map.
         """
-        idx = (
-            np.arange(self.n_envs)
-            if episodes is None
-            else np.asarray(episodes, dtype=np.int64).reshape(-1)
-        )
+        idx = self._episode_ids(episodes)
         mid = self.map_id[idx]
         if self.shared_belief:
             ps = self._ps_table[self.belief_row[idx]]
@@ -836,12 +910,14 @@ class BatchSim:
 
     def belief_p_kill_of(self, b: int) -> NDArray[np.float64]:
         """Belief P(S) of episode ``b``, shape (n,) (a read-only shared row when possible)."""
+        b = self._episode("b", b)
         if self.shared_belief and not self._patrol_len.size:
             return self._ps_table[self.belief_row[b]]
         return self.belief_p_kill([b])[0]
 
     def patrol_cells(self, b: int = 0) -> NDArray[np.int64]:
         """Cells of the patrol units of episode ``b`` now, shape (n_patrols,)."""
+        b = self._episode("b", b)
         if not self._patrol_len.size:
             return np.zeros(0, dtype=np.int64)
         P = np.arange(self._patrol_len.size)
@@ -849,6 +925,7 @@ class BatchSim:
 
     def true_threats(self, b: int = 0) -> NDArray[np.int16]:
         """Threat units per cell of episode ``b`` (n,), patrols included; -1 = not drawn (lazy mode)."""
+        b = self._episode("b", b)
         out = self.truth[b].copy()
         for c in self.patrol_cells(b):
             out[c] = max(out[c], 0) + 1
