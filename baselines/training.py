@@ -44,12 +44,21 @@ Evaluation: by default the agent's most probable action (SB3's ``deterministic=T
 training rollout can cycle forever when made deterministic (the UAVs share one observation
 and so one argmax), while their sampled versions arrive (benchmarks/bench_rl.py).
 
+Crash safety: ``model.zip`` and every checkpoint are written to a temporary file in the same
+directory and renamed over the target (:func:`save_model`), so a full disk or a killed run
+leaves the previous complete file, never a truncated zip. ``train(..., resume=True)``
+(``uavthreat train ... --resume``) continues a run killed mid-way from its newest checkpoint
+that loads (:func:`latest_checkpoint`), for the remaining timesteps, with the same
+``config.json`` (a different config is refused, naming the fields that differ).
+
 Random maps: ``--scenario random-areas --train-seeds 0:10000 --eval-seeds 100000:100100`` flies
 a fresh map per training episode and evaluates on held-out maps (the ranges must not overlap).
 """
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import time
 from dataclasses import dataclass
@@ -58,6 +67,7 @@ from typing import Any
 
 import numpy as np
 
+from uavthreat_env.atomic import atomic_write
 from uavthreat_env.evaluation import MissionReport
 
 from .agent_evaluation import evaluate_agent
@@ -72,8 +82,64 @@ __all__ = [
     "make_model",
     "algo_class",
     "grid_cnn_class",
+    "latest_checkpoint",
+    "save_model",
     "train",
 ]
+
+CHECKPOINT_DIR = "checkpoints"
+
+
+def save_model(model: Any, path: str | os.PathLike) -> None:
+    """``model.save`` atomically: into a temporary file of the same directory, then renamed
+    over ``path``; on any error (a full disk) the old file is kept and the temporary removed."""
+    with atomic_write(path, "wb") as f:
+        model.save(f)
+
+
+def _checkpoint_steps(path: FilePath) -> int | None:
+    stem = path.name
+    if not (stem.startswith("model_") and stem.endswith("_steps.zip")):
+        return None
+    digits = stem[len("model_") : -len("_steps.zip")]
+    return int(digits) if digits.isdigit() else None
+
+
+def latest_checkpoint(out: str | os.PathLike, algo: str) -> tuple[FilePath, int, Any] | None:
+    """The newest checkpoint of run ``out`` that loads: ``(path, steps, model)``, or None.
+
+    Checkpoints are tried newest first; one that does not load (a foreign or damaged file) is
+    skipped, so a run killed at any moment resumes from its last complete checkpoint.
+    """
+    ck = FilePath(out) / CHECKPOINT_DIR
+    found = sorted(
+        ((n, p) for p in ck.glob("model_*_steps.zip") if (n := _checkpoint_steps(p)) is not None),
+        reverse=True,
+    )
+    for n, path in found:
+        try:
+            model = algo_class(algo).load(path, device="cpu")
+        except Exception:  # a damaged file: the previous checkpoint is complete
+            continue
+        return path, n, model
+    return None
+
+
+def _read_log(path: FilePath) -> list[dict[str, Any]]:
+    """The rows of a run's ``progress.csv`` (numbers parsed), up to a resumed checkpoint."""
+    if not path.is_file():
+        return []
+    rows = []
+    with path.open(newline="") as f:
+        for row in csv.DictReader(f):
+            parsed: dict[str, Any] = {}
+            for k, v in row.items():
+                try:
+                    parsed[k] = json.loads(v)
+                except (json.JSONDecodeError, TypeError):
+                    parsed[k] = float("nan") if v == "nan" else v
+            rows.append(parsed)
+    return rows
 
 
 def make_vec_env(config: TrainConfig, seed: int | None = None) -> UAVVecMonitor:
@@ -153,7 +219,14 @@ class TrainResult:
     out: FilePath | None
 
 
-def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: list, t0: list):
+def _callback(
+    config: TrainConfig,
+    out: FilePath | None,
+    progress: bool,
+    log: list,
+    t0: list,
+    start: int = 0,
+):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class TrainCallback(BaseCallback):
@@ -162,10 +235,11 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
         def __init__(self) -> None:
             super().__init__()
             self.bar = None
-            self.next_eval = config.eval_every
+            # a resumed run continues the schedules from its checkpoint's step count
+            self.next_eval = (start // config.eval_every + 1) * config.eval_every
             ck = config.checkpoint_every or config.eval_every
             self.ck_every = ck
-            self.next_ck = ck
+            self.next_ck = (start // ck + 1) * ck
             self.reference: MissionReport | None = None
             self.train_time = 0.0
             self.t_last = 0.0
@@ -223,7 +297,7 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
             if self.bar is not None:
                 self.bar.update(n - self.bar.n)
             if out is not None and n >= self.next_ck:
-                self.model.save(out / "checkpoints" / f"model_{n}_steps.zip")
+                save_model(self.model, out / CHECKPOINT_DIR / f"model_{n}_steps.zip")
                 self.next_ck += self.ck_every
             if n >= self.next_eval:
                 self._evaluate()
@@ -244,29 +318,74 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
     return TrainCallback()
 
 
+def _check_resume(config: TrainConfig, out: FilePath) -> None:
+    """Refuse to resume ``out`` with a config other than the one its run was started with."""
+    path = out / CONFIG_NAME
+    if not path.is_file():
+        raise ValueError(
+            f"--resume: {os.fspath(path)!r} is missing: give the --out directory of a run "
+            "started by 'uavthreat train' (or drop --resume to start one)."
+        )
+    try:
+        old = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--resume: {os.fspath(path)!r} is not valid JSON: {exc}") from None
+    new = json.loads(json.dumps(config.to_dict()))  # the JSON form, as written
+    if old != new:
+        keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        diff = ", ".join(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in keys)
+        raise ValueError(
+            f"--resume: the run in {os.fspath(out)!r} was started with another config ({diff}): "
+            "resume with the same arguments, or train into a new --out directory."
+        )
+
+
 def train(
-    config: TrainConfig, out: str | os.PathLike | None = None, progress: bool = False
+    config: TrainConfig,
+    out: str | os.PathLike | None = None,
+    progress: bool = False,
+    resume: bool = False,
 ) -> TrainResult:
     """Train ``config.algo`` on ``config``'s mission; write the run to ``out`` (module doc).
 
+    ``resume=True`` continues the run in ``out`` (same config) from its newest complete
+    checkpoint for the remaining ``config.timesteps - steps`` (from scratch if it has none).
     Returns the model, the evaluation log (one dict per evaluation, as ``progress.csv``) and the
     training speed [env steps/s] (wall time of ``learn`` without the evaluations).
     """
     import torch
 
     torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
+    if resume and out is None:
+        raise ValueError("resume=True needs out: give the directory of the run to continue.")
     out_dir = prepare_out_dir(out) if out is not None else None
+    if resume:
+        _check_resume(config, out_dir)
     if out_dir is not None:
         write_json(out_dir / CONFIG_NAME, config.to_dict())
-        (out_dir / "checkpoints").mkdir(exist_ok=True)
+        (out_dir / CHECKPOINT_DIR).mkdir(exist_ok=True)
     env = make_vec_env(config)
-    model = make_model(config, env)
+    found = latest_checkpoint(out_dir, config.algo) if resume else None
     log: list[dict[str, Any]] = []
+    start = 0
+    if found is None:
+        model = make_model(config, env)
+    else:
+        _, start, model = found
+        model.set_env(env)
+        # the evaluations up to the checkpoint; later ones are made again
+        log = [r for r in _read_log(out_dir / "progress.csv") if r["timesteps"] <= start]
     t0 = [0.0]
-    model.learn(config.timesteps, callback=_callback(config, out_dir, progress, log, t0))
-    speed = config.timesteps / max(t0[0], 1e-9)
+    remaining = max(config.timesteps - start, 0)
+    if remaining > 0:
+        model.learn(
+            remaining,
+            callback=_callback(config, out_dir, progress, log, t0, start),
+            reset_num_timesteps=found is None,
+        )
+    speed = remaining / max(t0[0], 1e-9)
     if out_dir is not None:
-        model.save(out_dir / MODEL_NAME)
+        save_model(model, out_dir / MODEL_NAME)
         write_csv(out_dir / "progress.csv", log)
         from .figures import learning_curve  # lazy: matplotlib
 

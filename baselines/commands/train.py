@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -19,7 +20,36 @@ from ..cli_common import add_set_argument, parse_set, positive_int, seed_range
 from ..train_config import ALGOS, MODEL_NAME, TrainConfig
 from ..training import train
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "parse_hyperparameter", "run"]
+
+#: Hyperparameters of the SB3 algorithms that are numbers (what ``--hp`` checks early; others
+#: such as ``policy_kwargs`` are passed on as given).
+NUMERIC_HYPERPARAMETERS = frozenset(
+    {
+        "gamma", "learning_rate", "n_steps", "batch_size", "n_epochs", "gae_lambda",
+        "ent_coef", "vf_coef", "clip_range", "max_grad_norm", "buffer_size",
+        "learning_starts", "train_freq", "gradient_steps", "target_update_interval",
+        "exploration_fraction", "exploration_initial_eps", "exploration_final_eps", "tau",
+    }
+)  # fmt: skip
+
+
+def parse_hyperparameter(text: str) -> tuple[str, object]:
+    """argparse type of ``--hp KEY=VALUE``: VALUE read as JSON; a numeric hyperparameter
+    (:data:`NUMERIC_HYPERPARAMETERS`) must be a number, named with the value in the error."""
+    key, value = parse_set(text)
+    if key in NUMERIC_HYPERPARAMETERS and (
+        isinstance(value, bool) or not isinstance(value, (int, float))
+    ):
+        raw = text.partition("=")[2]
+        raise argparse.ArgumentTypeError(
+            f"--hp {key}={raw!r}: hyperparameter {key!r} is a number, got {raw!r}; give e.g. "
+            f"--hp {key}={_HP_EXAMPLES.get(key, 0.5)}"
+        )
+    return key, value
+
+
+_HP_EXAMPLES = {"gamma": 0.99, "learning_rate": 0.001, "n_steps": 32, "batch_size": 256}
 
 
 def add_parser(subparsers: Any) -> None:
@@ -100,10 +130,15 @@ def add_parser(subparsers: Any) -> None:
         "--hp",
         dest="hyperparameters",
         action="append",
-        type=parse_set,
+        type=parse_hyperparameter,
         default=[],
         metavar="KEY=VALUE",
         help="hyperparameter override, repeatable (e.g. --hp gamma=0.99)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its newest complete checkpoint (same arguments)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -156,7 +191,13 @@ def run(args: argparse.Namespace) -> int:
     if config.train_seeds is not None:
         params["seed"] = config.train_seeds[0]
     resolve_scenario(config.scenario, **params)  # a bad name or parameter fails before training
-    result = train(config, args.out, progress=not args.no_progress)
+    try:
+        result = train(config, args.out, progress=not args.no_progress, resume=args.resume)
+    except ValueError as exc:
+        if not str(exc).startswith("--resume"):
+            raise
+        print(f"uavthreat train: error: {exc}", file=sys.stderr)
+        return 2
     last = result.log[-1]
     print(
         f"trained {config.algo} for {config.timesteps} steps ({result.steps_per_second:.0f} steps/s): "
