@@ -1,7 +1,7 @@
 """The batched simulation core: B episodes x m UAVs on a threat map (paper §3, §6.3, §7).
 
 This is the one copy of the dynamics (its numba kernels are in :mod:`uavthreat_env.kernels`,
-its options in :mod:`uavthreat_env.config`). The file is longer than most (~800 lines) because
+its options in :mod:`uavthreat_env.config`). The file is longer than most (~950 lines) because
 it holds the model's description below and the one class :class:`BatchSim`, whose Python side
 (resolving the options against the scenario, the state arrays, stepping, the views) is one unit.
 
@@ -290,6 +290,20 @@ class BatchSim:
         :data:`TURN_ACTIONS` relative to the heading, no hovering), ``initial_heading``
         (default :func:`heading_toward` the target). ``observation`` and ``local_size`` are
         carried for the adapters and not used here.
+
+    Memory
+    ------
+    The state grows with the batch: :func:`state_bytes` (about 2 bytes per cell and episode for
+    the threat table, 8 more with per-episode beliefs, ~128 bytes per UAV and episode); a size
+    above :data:`MAX_STATE_BYTES` (8 GiB) raises :class:`SimError` before anything is
+    allocated. The per-map tables do not grow with it and are not copied: with one map, P(E),
+    P(D|E), P(D|~E), P(S|D), P(S) and the exposure table are read-only views of the scenario's
+    :class:`RiskMap` arrays (its cached ``p_kill`` and ``exposure``); with events they are
+    stacked (K, n). Neighbours are a compact int32 code per cell
+    (:func:`~uavthreat_env.kernels.encode_neighbors`); the (n, D) ``Grid.neighbors`` table is
+    built only if an adapter asks for :attr:`neighbors`, and the valid-neighbour and degree
+    tables only for moving threats. So ``monte_carlo`` on a 2000 x 2000 map holds ~200 MB
+    on top of the scenario instead of ~900 MB.
 
     Resolved attributes (read them): ``config`` (as given), ``n_uavs``, ``max_cycles``,
     ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
