@@ -12,18 +12,21 @@ slower steps and resets).
 
 All inputs are validated in Python (BatchSim) before these are called. Arguments are bundled
 into a few stacked arrays (fewer to unbox per call):
-``pocc, pdt, pdc, pks`` four read-only (K, n) float64 arrays = (P(E), P(D|E), P(D|~E), P(S|D))
-of every map (prior + events), four arguments rather than one tuple (a tuple of arrays made the
-step ~10 % slower, measured): with one map they are views of the scenario's
+``maps`` = (P(E), P(D|E), P(D|~E), P(S|D)) of every map (prior + events), each (K, n) float64,
+in one of two forms (the kernels compile once for each): on maps of up to
+``sim.MAP_COPY_BYTES`` one writable (4, K, n) array (a copy: fastest, measured ~10 % faster
+steps than the other form, whose read-only arrays also cost more to pass); on larger maps a
+tuple of four read-only (K, n) arrays, which with one map are views of the scenario's
 :class:`~uavthreat_env.risk.RiskMap` fields, never copies (they are the largest tables on a big
-map); ``expo_table`` (K, n) likewise views ``RiskMap.exposure``;
+map); ``expo_table`` (K, n) likewise: a writable copy, or a read-only view of
+``RiskMap.exposure``;
 ``belief_occ`` (R, n) per-episode belief rows, or a (1, 1) placeholder while beliefs are
 shared (the kernels then read the maps and ``expo_table`` only);
 ``nb_code`` (n,) int32 and ``nb_delta`` (2, D) int64, the neighbour table in compact form
 (:func:`encode_neighbors`): bit k of ``nb_code[c]`` says whether direction k stays on the grid,
 the bits from :data:`PARITY_BIT` up give the row parity, and the neighbour is
 ``c + nb_delta[parity, k]``: 4 bytes per cell where an (n, D) int64 table takes 8 D (64 on
-square-8, 256 MB on a 2000 x 2000 map), and no slower to read;
+square-8, 256 MB on a 2000 x 2000 map);
 ``ph`` (3, B, m) int64 = (position, heading, flight_time);
 ``flags`` (6, B, m) bool = (active, pending, arrived, neutralised, detected, crashed);
 ``ep`` (4, B) int64 = (t, map_id, n_arrived, belief_row);
@@ -216,10 +219,7 @@ def reset_kernel(
     origin,
     lazy,
     shared,
-    pocc,
-    pdt,
-    pdc,
-    pks,
+    maps,
     expo_table,
     belief_occ,
     truth,
@@ -240,6 +240,7 @@ def reset_kernel(
 ):
     """Reset the episodes where ``mask`` (B,) is True; every UAV enters the origin (Eq. 3
     includes it) and may be neutralised there, or lost there under turn-limited kinematics."""
+    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
     position, heading, flight_time = ph[0], ph[1], ph[2]
     active, pending, arrived, neutralised, detected, crashed = (
         flags[0],
@@ -357,10 +358,7 @@ def step_kernel(
     max_cycles,
     lazy,
     shared,
-    pocc,
-    pdt,
-    pdc,
-    pks,
+    maps,
     expo_table,
     belief_occ,
     truth,
@@ -393,6 +391,7 @@ def step_kernel(
     = (report, stepped). ``reward_mode`` indexes ``REWARD_MODES``; the arrival credit is scaled
     by ``w_arrival`` [reward per credited arrival], ``step_cost`` is paid per step flown.
     """
+    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
     position, heading, flight_time = ph[0], ph[1], ph[2]
     active, pending, arrived, neutralised, detected, crashed = (
         flags[0],

@@ -208,6 +208,9 @@ class StepResult(NamedTuple):
 #: a third of the 24 GB machines the project targets. Sizes above it are refused with a
 #: SimError before anything is allocated; change this module constant on a bigger machine.
 MAX_STATE_BYTES = 8 * 2**30
+#: Per-map tables up to this size (4 x K x n x 8 bytes: 16 MiB, maps of up to ~500k cells)
+#: are copied into one block, the kernels' fastest form; larger ones are views (no copy).
+MAP_COPY_BYTES = 16 * 2**20
 
 
 def state_bytes(
@@ -296,10 +299,11 @@ class BatchSim:
     The state grows with the batch: :func:`state_bytes` (about 2 bytes per cell and episode for
     the threat table, 8 more with per-episode beliefs, ~128 bytes per UAV and episode); a size
     above :data:`MAX_STATE_BYTES` (8 GiB) raises :class:`SimError` before anything is
-    allocated. The per-map tables do not grow with it and are not copied: with one map, P(E),
+    allocated. The per-map tables do not grow with it and, on maps above
+    :data:`MAP_COPY_BYTES` (~500k cells), are not copied: with one map, P(E),
     P(D|E), P(D|~E), P(S|D), P(S) and the exposure table are read-only views of the scenario's
     :class:`RiskMap` arrays (its cached ``p_kill`` and ``exposure``); with events they are
-    stacked (K, n). Neighbours are a compact int32 code per cell
+    stacked (K, n). (Smaller maps get one writable copy, the kernels' fastest form.) Neighbours are a compact int32 code per cell
     (:func:`~uavthreat_env.kernels.encode_neighbors`); the (n, D) ``Grid.neighbors`` table is
     built only if an adapter asks for :attr:`neighbors`, and the valid-neighbour and degree
     tables only for moving threats. So ``monte_carlo`` on a 2000 x 2000 map holds ~200 MB
@@ -363,7 +367,7 @@ class BatchSim:
         # table is 32 MB) and stacks of them with events (see "Memory" in the class doc)
         maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
         self.maps = maps
-        self._maps = tuple(
+        fields = [
             _map_rows([getattr(mp, f) for mp in maps])
             for f in (
                 "p_occupied",
@@ -371,12 +375,20 @@ class BatchSim:
                 "p_detect_given_clear",
                 "p_kill_given_detect",
             )
-        )  # 4 x (K, n)
-        self._pocc, self._pdt, self._pdc, self._pks = self._maps
+        ]  # 4 x (K, n) read-only views (K = 1) or stacks
         # Eq. 2 and -log(1 - P(S)) per map: the RiskMap's cached p_kill and exposure (identical
         # to clipping Eq. 2 here, and shared with the planners and monte_carlo's path checks)
         self._ps_table = _map_rows([mp.p_kill for mp in maps])
-        self._expo_table = _map_rows([mp.exposure for mp in maps])
+        expo = _map_rows([mp.exposure for mp in maps])
+        if 4 * fields[0].nbytes <= MAP_COPY_BYTES:
+            # small maps: one writable (4, K, n) block, the kernels' fastest form (module doc
+            # of uavthreat_env.kernels); big maps: the views, no copy
+            self._maps: Any = np.stack(fields)
+            expo = expo.copy()
+        else:
+            self._maps = tuple(fields)
+        self._pocc, self._pdt, self._pdc, self._pks = self._maps
+        self._expo_table = expo
         self._ev = np.array(
             [
                 [-1 if ev.step is None else ev.step for ev in sc.events],
@@ -552,10 +564,7 @@ class BatchSim:
             self.origin,
             self.lazy,
             self.shared_belief,
-            self._pocc,
-            self._pdt,
-            self._pdc,
-            self._pks,
+            self._maps,
             self._expo_table,
             self._belief_rows,
             self.truth,
@@ -641,10 +650,7 @@ class BatchSim:
             self.max_cycles,
             self.lazy,
             self.shared_belief,
-            self._pocc,
-            self._pdt,
-            self._pdc,
-            self._pks,
+            self._maps,
             self._expo_table,
             self._belief_rows,
             self.truth,

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from uavthreat_env import HexGrid, RiskMap, Scenario, SquareGrid
+from uavthreat_env import sim as sim_module
 from uavthreat_env.kernels import decode_neighbors, encode_neighbors
 from uavthreat_env.scenarios import make_scenario
 from uavthreat_env.sim import (
@@ -157,19 +158,31 @@ def test_kernels__compact_neighbour_table_decodes_to_the_grids(grid):
     np.testing.assert_array_equal(got, grid.neighbors)
 
 
-def test_sim__per_map_tables_are_views_of_the_scenario_and_no_neighbour_table_is_built():
+def _fly(sim: BatchSim, grid) -> tuple:
+    sim.reset(seed=3)
+    res = sim.run(paths_to_actions(grid, [[0, 1, 2, 53, 104], [0, 51, 102, 103, 104]]))
+    return res.arrived.copy(), res.neutralised.copy(), sim.exposure.copy(), sim.truth.copy()
+
+
+def test_sim__per_map_tables_are_views_of_the_scenario_and_no_neighbour_table_is_built(
+    monkeypatch,
+):
     g = SquareGrid(40, 50)
     p = np.random.default_rng(0).uniform(0.0, 0.5, g.n_cells)
-    sc = Scenario(g, RiskMap.from_kill_probability(g, p), 0, g.n_cells - 1)
-    sim = BatchSim(sc, 4, seed=0)
+    sc = Scenario(g, RiskMap.from_kill_probability(g, p), 0, 104, n_uavs=2)
+    copied = BatchSim(sc, 64, seed=0)  # a small map: one writable block (the fast form)
+    assert not np.shares_memory(copied.belief_occupancy, sc.risk.p_occupied)
+    monkeypatch.setattr(sim_module, "MAP_COPY_BYTES", 0)  # as on a big map: views only
+    sim = BatchSim(sc, 64, seed=0)
     assert "neighbors" not in vars(g)  # the (n, D) int64 table is never built by the core
     for table, field in [
         (sim.belief_occupancy, sc.risk.p_occupied),
         (sim.p_kill_table, sc.risk.p_kill),
     ]:
         assert np.shares_memory(table, field)
-    res = sim.run(paths_to_actions(g, [[0, 1, 2]]))
-    assert res.stepped.all()
+    # both forms: the same draws and outcomes
+    for a, b in zip(_fly(sim, g), _fly(copied, g), strict=True):
+        np.testing.assert_array_equal(a, b)
     assert "neighbors" not in vars(g)
     np.testing.assert_array_equal(sim.neighbors, g.neighbors)  # on demand, the grid's table
     assert sc.risk.p_occupied.flags.writeable is False  # the scenario's arrays are untouched
