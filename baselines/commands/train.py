@@ -20,7 +20,7 @@ from ..cli_common import add_set_argument, parse_set, positive_int, seed_range
 from ..train_config import ALGOS, MODEL_NAME, TrainConfig
 from ..training import train
 
-__all__ = ["add_parser", "parse_hyperparameter", "run"]
+__all__ = ["add_parser", "run"]
 
 #: Hyperparameters of the SB3 algorithms that are numbers (what ``--hp`` checks early; others
 #: such as ``policy_kwargs`` are passed on as given).
