@@ -1,7 +1,7 @@
 """The batched simulation core: B episodes x m UAVs on a threat map (paper §3, §6.3, §7).
 
 This is the one copy of the dynamics (its numba kernels are in :mod:`uavthreat_env.kernels`,
-its options in :mod:`uavthreat_env.config`). The file is longer than most (~800 lines) because
+its options in :mod:`uavthreat_env.config`). The file is longer than most (~950 lines) because
 it holds the model's description below and the one class :class:`BatchSim`, whose Python side
 (resolving the options against the scenario, the state arrays, stepping, the views) is one unit.
 
@@ -117,6 +117,7 @@ Examples
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -125,7 +126,7 @@ from numpy.typing import ArrayLike, NDArray
 from .config import REWARD_MODES, REWARD_TERMS, SimConfig
 from .errors import SimError
 from .grid import Grid
-from .kernels import UNDRAWN, reset_kernel, step_kernel
+from .kernels import UNDRAWN, decode_neighbors, encode_neighbors, reset_kernel, step_kernel
 from .kinematics import (
     KINEMATICS,
     TURN_ACTIONS,
@@ -135,10 +136,10 @@ from .kinematics import (
     relative_actions,
 )
 from .rewards import progress_potential
-from .risk import RiskMap, exposure, kill_probability
+from .risk import RiskMap
 from .scenario import Scenario
 from .threats import fuse_report, move_threats, propagate_belief
-from .validation import as_generator, check_int, check_probability
+from .validation import as_generator, check_int, check_probability, is_int
 
 __all__ = [
     "BatchSim",
@@ -148,6 +149,8 @@ __all__ = [
     "SimConfig",
     "SimError",
     "resolve_scenario",
+    "MAX_STATE_BYTES",
+    "state_bytes",
     "paths_to_actions",
     "relative_actions",
     "heading_toward",
@@ -201,10 +204,61 @@ class StepResult(NamedTuple):
 
 
 # ============================================================================ the simulator
-def _exposure_row(
-    risk_occ: NDArray, pdt: NDArray, pdc: NDArray, pks: NDArray
-) -> NDArray[np.float64]:
-    return exposure(np.clip(kill_probability(risk_occ, pdt, pdc, pks), 0.0, 1.0))
+#: Most bytes of per-episode state a :class:`BatchSim` may allocate (:func:`state_bytes`): 8 GiB,
+#: a third of the 24 GB machines the project targets. Sizes above it are refused with a
+#: SimError before anything is allocated; change this module constant on a bigger machine.
+MAX_STATE_BYTES = 8 * 2**30
+#: Per-map tables up to this size (4 x K x n x 8 bytes: 16 MiB, maps of up to ~500k cells)
+#: are copied into one block, the kernels' fastest form; larger ones are views (no copy).
+MAP_COPY_BYTES = 16 * 2**20
+
+
+def state_bytes(
+    n_envs: int, n_uavs: int, n_cells: int, *, per_episode_beliefs: bool = False, n_events: int = 0
+) -> int:
+    """Estimated bytes of the state a :class:`BatchSim` of this size allocates (upper bound).
+
+    Per episode: the threat table ``truth`` (int16 per cell), a float64 belief row per cell
+    when beliefs are per episode (moving threats or reports), one flag per event, ~48 bytes of
+    counters; per UAV and episode ~128 bytes (position, heading, flight time, exposure, six
+    flags, the step's outputs with every reward term, the shaping terms' copies). The per-map
+    tables (views of the scenario's maps, 4 bytes per cell of neighbour codes) do not grow
+    with the batch and are left out.
+    """
+    per_episode = 2 * n_cells + (8 * n_cells if per_episode_beliefs else 0) + n_events + 48
+    return n_envs * (per_episode + 128 * n_uavs)
+
+
+def _check_flag(name: str, value: object) -> bool:
+    """A bool option; ``"no"``, 0 or None would otherwise be read as true or false silently."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise SimError(f"{name}={value!r} is not a bool: give True or False.")
+    return bool(value)
+
+
+def _map_rows(rows: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """A read-only C-contiguous (K, n) float64 table of per-map rows: a view of the one row
+    when K = 1 (the kernels only read it, and a copy would double the map's memory)."""
+    if len(rows) == 1:
+        out = np.ascontiguousarray(rows[0], dtype=np.float64)[None, :]
+    else:
+        out = np.stack(rows).astype(np.float64, copy=False)
+    out = out.view()  # never flip the flags of the RiskMap's own array
+    out.setflags(write=False)  # one numba signature: the kernels get read-only maps always
+    return out
+
+
+def _motion_tables(
+    nb_code: NDArray[np.int32], nb_delta: NDArray[np.int64], threat_speed: float
+) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+    """(n, D) valid neighbours first (-1 padded) and (n,) degrees, for moving threats only
+    (:func:`~uavthreat_env.threats.move_threats`); empty tables when threats are static."""
+    if threat_speed <= 0.0:
+        return np.full((1, 1), -1, dtype=np.int32), np.zeros(1, dtype=np.int32)
+    nb = decode_neighbors(nb_code, nb_delta, np.arange(nb_code.shape[0]))
+    order = np.argsort(nb < 0, axis=1, kind="stable")  # valid ones first, in direction order
+    valid = np.ascontiguousarray(np.take_along_axis(nb, order, axis=1), dtype=np.int32)
+    return valid, (nb >= 0).sum(axis=1).astype(np.int32)
 
 
 class BatchSim:
@@ -240,6 +294,21 @@ class BatchSim:
         (default :func:`heading_toward` the target). ``observation`` and ``local_size`` are
         carried for the adapters and not used here.
 
+    Memory
+    ------
+    The state grows with the batch: :func:`state_bytes` (about 2 bytes per cell and episode for
+    the threat table, 8 more with per-episode beliefs, ~128 bytes per UAV and episode); a size
+    above :data:`MAX_STATE_BYTES` (8 GiB) raises :class:`SimError` before anything is
+    allocated. The per-map tables do not grow with it and, on maps above
+    :data:`MAP_COPY_BYTES` (~500k cells), are not copied: with one map, P(E),
+    P(D|E), P(D|~E), P(S|D), P(S) and the exposure table are read-only views of the scenario's
+    :class:`RiskMap` arrays (its cached ``p_kill`` and ``exposure``); with events they are
+    stacked (K, n). (Smaller maps get one writable copy, the kernels' fastest form.) Neighbours are a compact int32 code per cell
+    (:func:`~uavthreat_env.kernels.encode_neighbors`); the (n, D) ``Grid.neighbors`` table is
+    built only if an adapter asks for :attr:`neighbors`, and the valid-neighbour and degree
+    tables only for moving threats. So ``monte_carlo`` on a 2000 x 2000 map holds ~200 MB
+    on top of the scenario instead of ~900 MB.
+
     Resolved attributes (read them): ``config`` (as given), ``n_uavs``, ``max_cycles``,
     ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
     ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
@@ -269,36 +338,57 @@ class BatchSim:
             "n_envs", n_envs, 1, hint="give the number of episodes to step together", error=SimError
         )
         self._resolve(cfg, sc)
-        self.auto_reset = bool(auto_reset)
+        # refuse before allocating: numpy would raise MemoryError for some sizes and, for others,
+        # commit pages until the OS kills the process
+        need = state_bytes(
+            self.n_envs,
+            self.n_uavs,
+            self.grid.n_cells,
+            per_episode_beliefs=self.threat_speed > 0.0 or self.report_every is not None,
+            n_events=len(sc.events),
+        )
+        if need > MAX_STATE_BYTES:
+            raise SimError(
+                f"n_envs={self.n_envs} x n_uavs={self.n_uavs} on {self.grid.n_cells} cells needs "
+                f"~{need / 2**30:.1f} GiB of simulator state, above MAX_STATE_BYTES="
+                f"{MAX_STATE_BYTES / 2**30:.0f} GiB: give fewer episodes or UAVs (or step them "
+                "in batches, as monte_carlo does)."
+            )
+        self.auto_reset = _check_flag("auto_reset", auto_reset)
         # the shaping terms are computed into the terms array: a shaped config reports them
-        self.reward_terms = bool(reward_terms) or self._shaped
+        self.reward_terms = _check_flag("reward_terms", reward_terms) or self._shaped
 
         dynamic = self.threat_speed > 0.0 or self.report_every is not None
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
 
-        # maps: row 0 = prior, row e + 1 = event e
+        # maps: row 0 = prior, row e + 1 = event e. The per-map tables are read-only views of
+        # the RiskMaps' own arrays when there is one map (no copy: on a 2000 x 2000 map each
+        # table is 32 MB) and stacks of them with events (see "Memory" in the class doc)
         maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
         self.maps = maps
-        self._maps = np.array(
-            [
-                [getattr(mp, f) for mp in maps]
-                for f in (
-                    "p_occupied",
-                    "p_detect_given_threat",
-                    "p_detect_given_clear",
-                    "p_kill_given_detect",
-                )
-            ],
-            dtype=np.float64,
-        )  # (4, K, n)
+        fields = [
+            _map_rows([getattr(mp, f) for mp in maps])
+            for f in (
+                "p_occupied",
+                "p_detect_given_threat",
+                "p_detect_given_clear",
+                "p_kill_given_detect",
+            )
+        ]  # 4 x (K, n) read-only views (K = 1) or stacks
+        # Eq. 2 and -log(1 - P(S)) per map: the RiskMap's cached p_kill and exposure (identical
+        # to clipping Eq. 2 here, and shared with the planners and monte_carlo's path checks)
+        self._ps_table = _map_rows([mp.p_kill for mp in maps])
+        expo = _map_rows([mp.exposure for mp in maps])
+        if 4 * fields[0].nbytes <= MAP_COPY_BYTES:
+            # small maps: one writable (4, K, n) block, the kernels' fastest form (module doc
+            # of uavthreat_env.kernels); big maps: the views, no copy
+            self._maps: Any = np.stack(fields)
+            expo = expo.copy()
+        else:
+            self._maps = tuple(fields)
         self._pocc, self._pdt, self._pdc, self._pks = self._maps
-        self._expo_table = _exposure_row(self._pocc, self._pdt, self._pdc, self._pks)
-        self._ps_table = np.clip(
-            kill_probability(self._pocc, self._pdt, self._pdc, self._pks), 0.0, 1.0
-        )
-        self._ps_table.setflags(write=False)
-        self._blocked = self._ps_table >= 1.0  # (K, n) impassable under each map
+        self._expo_table = expo
         self._ev = np.array(
             [
                 [-1 if ev.step is None else ev.step for ev in sc.events],
@@ -315,14 +405,10 @@ class BatchSim:
             self._patrol_routes[p, : len(r)] = r
         self._patrol_len = np.array([len(r) for r in routes], dtype=np.int64)
 
-        nb = np.ascontiguousarray(self.grid.neighbors, dtype=np.int64)
-        self._nb = nb
-        self._deg = (nb >= 0).sum(axis=1).astype(np.int64)
-        valid = np.full_like(nb, -1)
-        for c in range(nb.shape[0]):
-            v = nb[c][nb[c] >= 0]
-            valid[c, : len(v)] = v
-        self._valid_nb = valid
+        # the compact neighbour table (4 bytes per cell, see kernels.encode_neighbors); the
+        # (n, D) tables of valid neighbours and degrees only where threats move
+        self._nb_code, self._nb_delta = encode_neighbors(self.grid)
+        self._valid_nb, self._deg = _motion_tables(self._nb_code, self._nb_delta, self.threat_speed)
         self.origin = sc.origin_cell
         self.target = sc.target_cell
 
@@ -347,8 +433,11 @@ class BatchSim:
         self._fired = np.zeros((B, len(sc.events)), dtype=bool)
         if self.shared_belief:
             self.belief_occupancy = self._pocc  # shared rows, never copied per episode
+            # the kernels read the shared maps; they get a placeholder for the per-episode rows
+            self._belief_rows = np.zeros((1, 1), dtype=np.float64)
         else:
             self.belief_occupancy = np.repeat(self._pocc[:1], B, axis=0)
+            self._belief_rows = self.belief_occupancy
             self.belief_row[:] = np.arange(B)
         self._scratch_b = np.zeros((3, m), dtype=bool)  # per-UAV flags of the step in the kernel
         self._scratch_i = np.zeros(n, dtype=np.int16)
@@ -412,12 +501,24 @@ class BatchSim:
     @property
     def max_degree(self) -> int:
         """Directions per cell D (columns of :attr:`neighbors`)."""
-        return int(self._nb.shape[1])
+        return int(self._nb_delta.shape[1])
 
     @property
     def neighbors(self) -> NDArray[np.int64]:
-        """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only."""
-        return self._nb
+        """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only.
+
+        The grid's own table (:attr:`Grid.neighbors`, built on first use: 8 D bytes per cell);
+        the simulator itself steps with a compact one and never builds it."""
+        return self.grid.neighbors
+
+    def neighbors_of(self, cells: NDArray[np.integer]) -> NDArray[np.int64]:
+        """``neighbors[cells]`` (shape ``cells.shape + (D,)``) without the full table."""
+        return decode_neighbors(self._nb_code, self._nb_delta, cells)
+
+    @cached_property
+    def _blocked(self) -> NDArray[np.bool_]:
+        """(K, n) cells impassable under each map (belief P(S) = 1), built on first use."""
+        return self._ps_table >= 1.0
 
     @property
     def p_kill_table(self) -> NDArray[np.float64]:
@@ -465,7 +566,7 @@ class BatchSim:
             self.shared_belief,
             self._maps,
             self._expo_table,
-            self.belief_occupancy,
+            self._belief_rows,
             self.truth,
             self._patrol_routes,
             self._patrol_len,
@@ -478,7 +579,8 @@ class BatchSim:
             self.done,
             self.turn_limited,
             self.initial_heading,
-            self._nb,
+            self._nb_code,
+            self._nb_delta,
             self._rs,
         )
 
@@ -542,14 +644,15 @@ class BatchSim:
         step_kernel(
             table,
             adv,
-            self._nb,
+            self._nb_code,
+            self._nb_delta,
             self.target,
             self.max_cycles,
             self.lazy,
             self.shared_belief,
             self._maps,
             self._expo_table,
-            self.belief_occupancy,
+            self._belief_rows,
             self.truth,
             self._patrol_routes,
             self._patrol_len,
@@ -702,7 +805,7 @@ class BatchSim:
                 f"next_cells has shape {nxt.shape} and dtype {nxt.dtype}: give a ({self.n_envs}, {self.n_uavs}) "
                 "int array of flat cell ids."
             )
-        hit = self._nb[self.position] == nxt[..., None]  # (B, m, D)
+        hit = self.neighbors_of(self.position) == nxt[..., None]  # (B, m, D)
         ok = hit.any(axis=-1)
         bad = self.active & ~ok
         if bad.any():
@@ -741,15 +844,46 @@ class BatchSim:
         )
 
     # ------------------------------------------------------------------ views
+    def _episode(self, name: str, b: object) -> int:
+        """One episode index in ``[0, n_envs)`` (SimError naming ``name`` otherwise)."""
+        return check_int(
+            name,
+            b,
+            0,
+            self.n_envs - 1,
+            hint=f"give an episode index in [0, {self.n_envs})",
+            error=SimError,
+        )
+
+    def _episode_ids(self, episodes: object) -> NDArray[np.int64]:
+        """Episode indices (an int, a sequence of ints, or None for all) as an int64 array."""
+        if episodes is None:
+            return np.arange(self.n_envs)
+        if is_int(episodes):
+            return np.array([self._episode("episodes", episodes)], dtype=np.int64)
+        try:
+            idx = np.asarray(episodes)
+        except (TypeError, ValueError):
+            idx = np.asarray(None)
+        if idx.size and idx.dtype.kind not in "iu":
+            raise SimError(
+                f"episodes={episodes!r} is not a sequence of episode indices: give ints in "
+                f"[0, {self.n_envs}) or None (every episode)."
+            )
+        idx = idx.astype(np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n_envs):
+            bad = int(idx[(idx < 0) | (idx >= self.n_envs)][0])
+            raise SimError(
+                f"episodes has index {bad} outside [0, {self.n_envs}): give episode indices of "
+                "this simulator."
+            )
+        return idx
+
     def action_mask(self, episodes: ArrayLike | None = None) -> NDArray[np.bool_]:
         """(len, m, A) legal actions of the given episodes (indices; default all): moves on the
         grid and into a cell whose belief P(S) < 1 (the cells :attr:`RiskMap.impassable` would
         block). A = D directions (free) or the 3 relative actions (turn-limited)."""
-        idx = (
-            np.arange(self.n_envs)
-            if episodes is None
-            else np.asarray(episodes, dtype=np.int64).reshape(-1)
-        )
+        idx = self._episode_ids(episodes)
         full = self._direction_mask(idx)
         if not self.turn_limited:
             return full
@@ -759,7 +893,7 @@ class BatchSim:
 
     def _direction_mask(self, idx: NDArray[np.int64]) -> NDArray[np.bool_]:
         """(N, m, D) legal moves by absolute direction of the episodes ``idx``."""
-        nb = self._nb[self.position[idx]]  # (N, m, D)
+        nb = self.neighbors_of(self.position[idx])  # (N, m, D)
         ok = nb >= 0
         safe_nb = np.where(ok, nb, 0)
         if self.shared_belief and not self._patrol_len.size:
@@ -776,11 +910,7 @@ class BatchSim:
 
         Known patrol units count as present. In shared mode rows are read from one table per map.
         """
-        idx = (
-            np.arange(self.n_envs)
-            if episodes is None
-            else np.asarray(episodes, dtype=np.int64).reshape(-1)
-        )
+        idx = self._episode_ids(episodes)
         mid = self.map_id[idx]
         if self.shared_belief:
             ps = self._ps_table[self.belief_row[idx]]
@@ -800,12 +930,14 @@ class BatchSim:
 
     def belief_p_kill_of(self, b: int) -> NDArray[np.float64]:
         """Belief P(S) of episode ``b``, shape (n,) (a read-only shared row when possible)."""
+        b = self._episode("b", b)
         if self.shared_belief and not self._patrol_len.size:
             return self._ps_table[self.belief_row[b]]
         return self.belief_p_kill([b])[0]
 
     def patrol_cells(self, b: int = 0) -> NDArray[np.int64]:
         """Cells of the patrol units of episode ``b`` now, shape (n_patrols,)."""
+        b = self._episode("b", b)
         if not self._patrol_len.size:
             return np.zeros(0, dtype=np.int64)
         P = np.arange(self._patrol_len.size)
@@ -813,6 +945,7 @@ class BatchSim:
 
     def true_threats(self, b: int = 0) -> NDArray[np.int16]:
         """Threat units per cell of episode ``b`` (n,), patrols included; -1 = not drawn (lazy mode)."""
+        b = self._episode("b", b)
         out = self.truth[b].copy()
         for c in self.patrol_cells(b):
             out[c] = max(out[c], 0) + 1
