@@ -8,7 +8,8 @@ cell (exposure, lazy presence draw, detection, kill; Eq. 2, 3) is decided by the
 results. The helpers take and return scalars only: a numba call (inlined or not) that passes
 arrays, even just the generator state, costs reference counting per array, more than all the
 rest of an agent-step, and keeps LLVM from optimising the kernels' loops (measured: 2-4x
-slower steps and resets).
+slower steps and resets). (About 600 lines: the two kernels and the helpers they inline are one
+unit, read and changed together.)
 
 All inputs are validated in Python (BatchSim) before these are called. Arguments are bundled
 into a few stacked arrays (fewer to unbox per call):
