@@ -28,11 +28,43 @@ __all__ = [
     "CONFIG_NAME",
     "MODEL_NAME",
     "TRAIN_SIM",
+    "POLICIES",
+    "GRID_POLICIES",
+    "IMITATION_DEFAULTS",
+    "RANDOM_MAP_SCENARIOS",
+    "DEFAULT_TRAIN_SEEDS",
+    "DEFAULT_EVAL_SEEDS",
     "TrainConfig",
     "default_hyperparameters",
 ]
 
-ALGOS = ("ppo", "maskable-ppo", "dqn")
+ALGOS = ("ppo", "maskable-ppo", "dqn", "bc", "dagger", "bc+ppo")
+#: ``--policy`` names (:mod:`baselines.learners`); the map-wide ones need ``observation="grid"``.
+POLICIES = ("mlp", "cnn", "planner-vin", "vin")
+GRID_POLICIES = ("cnn", "planner-vin", "vin")
+#: Scenarios whose factory draws a random map from ``seed``: their defaults train on a seed
+#: range and evaluate on disjoint held-out maps (:func:`random_map_defaults`).
+RANDOM_MAP_SCENARIOS = ("random-areas",)
+#: The default seed ranges of random-map runs: training maps and held-out evaluation maps.
+DEFAULT_TRAIN_SEEDS = (0, 100_000)
+DEFAULT_EVAL_SEEDS = (1_000_000, 1_000_200)
+#: Imitation settings (``--hp``) of ``bc``, ``dagger`` and ``bc+ppo`` (module doc of
+#: :mod:`baselines.commands.train`): DAgger rounds, maps flown per round, episodes per map in
+#: round 0 (the expert, ``expert_noise`` random moves) and later rounds (the policy), BC
+#: epochs / step size / minibatch per round, the expert's per-move constant c (Eq. 7), and
+#: the share of the budget that ``bc+ppo`` gives to cloning.
+IMITATION_DEFAULTS: dict[str, Any] = dict(
+    rounds=4,
+    maps_per_round=50,
+    episodes_first=8,
+    episodes_later=3,
+    expert_noise=0.2,
+    bc_epochs=2,
+    bc_learning_rate=3e-3,
+    bc_batch_size=256,
+    expert_c=0.05,
+    imitation_fraction=0.5,
+)
 CONFIG_NAME = "config.json"
 MODEL_NAME = "model.zip"
 FORMAT = "uavthreat-train-config"
@@ -48,7 +80,10 @@ TRAIN_SIM = SimConfig(
 
 
 def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, Any]:
-    """The documented defaults (module doc) of ``algo``, as keyword arguments of the SB3 class."""
+    """The documented defaults (module doc) of ``algo``: keyword arguments of the SB3 class,
+    plus :data:`IMITATION_DEFAULTS` for the imitation algorithms (their model is a PPO)."""
+    if algo in ("bc", "dagger", "bc+ppo"):
+        return {**default_hyperparameters("ppo", observation), **IMITATION_DEFAULTS}
     if algo in ("ppo", "maskable-ppo"):
         hp: dict[str, Any] = dict(
             n_steps=32,
@@ -104,12 +139,28 @@ class TrainConfig(FlatSimOptions):
     checkpoint_every: int | None = None
     eval_deterministic: bool = True
     hyperparameters: dict[str, Any] = field(default_factory=dict)
+    policy: str = "auto"
+    init_from: str | None = None
 
     def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
         init_with_sim(self, TRAIN_SIM, sim, kwargs)
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ALGOS)
+        check_choice("policy", self.policy, ("auto", *POLICIES))
+        if self.policy == "auto":  # stored resolved, so config.json names the network
+            auto = "cnn" if self.sim.observation == "grid" else "mlp"
+            object.__setattr__(self, "policy", auto)
+        if self.policy in GRID_POLICIES and self.sim.observation != "grid":
+            raise ValueError(
+                f"policy={self.policy!r} reads the whole map and needs observation='grid', not "
+                f"{self.sim.observation!r}: give --observation grid (or leave it out)."
+            )
+        if self.policy in ("planner-vin", "vin") and self.algo in ("dqn", "maskable-ppo"):
+            raise ValueError(
+                f"policy={self.policy!r} is an actor-critic policy: use --algo ppo, bc, dagger "
+                f"or bc+ppo, not {self.algo!r}."
+            )
         if self.sim.n_uavs is None:
             raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
         for name in ("timesteps", "n_episodes", "eval_every", "eval_episodes"):
@@ -138,6 +189,11 @@ class TrainConfig(FlatSimOptions):
             )
         unknown = set(self.hyperparameters) - set(default_hyperparameters(self.algo))
         extra_ok = {"net_arch", "features_dim", "max_grad_norm", "vf_coef"}
+        if self.init_from is not None and self.algo not in ("ppo", "maskable-ppo"):
+            raise ValueError(
+                f"init_from={self.init_from!r} starts PPO from a run's weights: use --algo ppo "
+                f"or maskable-ppo, not {self.algo!r}."
+            )
         if unknown - extra_ok:
             raise ValueError(
                 f"hyperparameters {sorted(unknown - extra_ok)} are not known for {self.algo}: use "
@@ -190,8 +246,8 @@ class TrainConfig(FlatSimOptions):
 
 
 def algo_class(algo: str):
-    """The SB3 class of ``algo`` (one of :data:`ALGOS`)."""
-    if algo == "ppo":
+    """The SB3 class of ``algo`` (one of :data:`ALGOS`; the imitation algorithms save a PPO)."""
+    if algo in ("ppo", "bc", "dagger", "bc+ppo"):
         from stable_baselines3 import PPO
 
         return PPO

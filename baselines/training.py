@@ -64,7 +64,7 @@ from .agent_evaluation import evaluate_agent
 from .agents import SB3Policy, reference_policy
 from .cli_common import prepare_out_dir, write_csv, write_json
 from .sb3_vec import UAVVecEnv, UAVVecMonitor
-from .train_config import CONFIG_NAME, MODEL_NAME, TrainConfig, algo_class
+from .train_config import CONFIG_NAME, IMITATION_DEFAULTS, MODEL_NAME, TrainConfig, algo_class
 
 __all__ = [
     "TrainResult",
@@ -120,20 +120,19 @@ def grid_cnn_class():
 
 
 def make_model(config: TrainConfig, env: Any):
-    """A fresh SB3 model of ``config.algo`` on ``env`` with the configured hyperparameters."""
-    hp = config.hp
-    net_arch = hp.pop("net_arch", [64, 64])
-    features_dim = hp.pop("features_dim", 128)
-    policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
-    if config.sim.observation == "grid":
-        policy_kwargs.update(
-            features_extractor_class=grid_cnn_class(),
-            features_extractor_kwargs={"features_dim": features_dim},
-            normalize_images=False,
-        )
+    """A fresh SB3 model of ``config.algo`` on ``env`` with the configured hyperparameters and
+    the network of ``config.policy`` (:func:`baselines.learners.policy_spec`); the imitation
+    algorithms get a PPO model. With ``config.init_from`` the policy starts from that run's
+    weights (the same network is required)."""
+    from .learners import policy_spec
+
+    hp = {k: v for k, v in config.hp.items() if k not in IMITATION_DEFAULTS}
+    hp.pop("net_arch", None)
+    hp.pop("features_dim", None)
+    policy, policy_kwargs = policy_spec(config)
     cls = algo_class(config.algo)
-    return cls(
-        "MlpPolicy",
+    model = cls(
+        policy,
         env,
         seed=config.seed,
         device="cpu",
@@ -141,6 +140,18 @@ def make_model(config: TrainConfig, env: Any):
         policy_kwargs=policy_kwargs,
         **hp,
     )
+    if config.init_from is not None:
+        from .agents import load_agent
+
+        src, _ = load_agent(config.init_from)
+        try:
+            model.policy.load_state_dict(src.policy.state_dict())
+        except RuntimeError as exc:
+            raise ValueError(
+                f"init_from={config.init_from!r} has another network than policy="
+                f"{config.policy!r}: give the run's --policy and --observation ({exc})"
+            ) from None
+    return model
 
 
 @dataclass
@@ -153,7 +164,9 @@ class TrainResult:
     out: FilePath | None
 
 
-def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: list, t0: list):
+def _callback(
+    config: TrainConfig, out: FilePath | None, progress: bool, log: list, t0: list, offset: int = 0
+):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class TrainCallback(BaseCallback):
@@ -179,7 +192,7 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
 
         def _evaluate(self) -> None:
             self.train_time += time.perf_counter() - self.t_last
-            steps = int(self.num_timesteps)
+            steps = int(self.num_timesteps) + offset  # + the transitions of imitation
             k = config.sim.k if config.sim.reward == "at_least_k" else 1
             policy = SB3Policy(self.model, deterministic=config.eval_deterministic, seed=12345)
             rep = evaluate_agent(policy, config, config.eval_episodes, seed=12345)
@@ -205,7 +218,7 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
                     # success of the UAV episodes of the last rollouts (stochastic policy)
                     "train_success": (
                         float(np.mean(self.model.ep_success_buffer))
-                        if len(self.model.ep_success_buffer)
+                        if getattr(self.model, "ep_success_buffer", None)
                         else float("nan")
                     ),
                 }
@@ -233,7 +246,7 @@ def _callback(config: TrainConfig, out: FilePath | None, progress: bool, log: li
         def _on_training_end(self) -> None:
             # learn() overshoots to a whole rollout: evaluate again only if none was that recent
             rollout = self.training_env.num_envs * int(getattr(self.model, "n_steps", 1))
-            if not log or int(self.num_timesteps) - log[-1]["timesteps"] >= rollout:
+            if not log or int(self.num_timesteps) + offset - log[-1]["timesteps"] >= rollout:
                 self._evaluate()
             else:
                 self.train_time += time.perf_counter() - self.t_last
@@ -263,8 +276,28 @@ def train(
     model = make_model(config, env)
     log: list[dict[str, Any]] = []
     t0 = [0.0]
-    model.learn(config.timesteps, callback=_callback(config, out_dir, progress, log, t0))
-    speed = config.timesteps / max(t0[0], 1e-9)
+    used, imitation_time = 0, 0.0
+    if config.algo in ("bc", "dagger", "bc+ppo"):
+        from .learners import imitate
+
+        frac = float(config.hp["imitation_fraction"]) if config.algo == "bc+ppo" else 1.0
+        t_im = time.perf_counter()
+        used = imitate(model, config, max(1, int(frac * config.timesteps)))["transitions"]
+        imitation_time = time.perf_counter() - t_im
+    ppo_steps = config.timesteps - used if config.algo == "bc+ppo" else 0
+    if config.algo not in ("bc", "dagger") and (config.algo != "bc+ppo" or ppo_steps > 0):
+        cb = _callback(config, out_dir, progress, log, t0, offset=used)
+        model.learn(ppo_steps or config.timesteps, callback=cb)
+    else:  # imitation only: one evaluation of the cloned policy
+        cb = _callback(config, out_dir, False, log, t0, offset=used)
+        cb.init_callback(model)
+        cb.num_timesteps = 0
+        cb.t_last = time.perf_counter()
+        cb._evaluate()
+        t0[0] = 0.0
+    t0[0] += imitation_time
+    flown = used + (ppo_steps or (0 if config.algo in ("bc", "dagger") else config.timesteps))
+    speed = flown / max(t0[0], 1e-9)
     if out_dir is not None:
         model.save(out_dir / MODEL_NAME)
         write_csv(out_dir / "progress.csv", log)

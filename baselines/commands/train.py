@@ -3,6 +3,26 @@
 The command: its arguments (:func:`add_parser`), the :class:`~baselines.train_config.TrainConfig`
 they make (:func:`config_from_args`) and :func:`run`. The library is :mod:`baselines.training`
 (what the run writes, the default hyperparameters and shaping: see its module doc).
+
+Algorithms: ``ppo``, ``maskable-ppo``, ``dqn`` (reinforcement learning), ``bc`` (behaviour
+cloning of the planner's flights), ``dagger`` (DAgger: the policy flies, the planner labels every
+visited state) and ``bc+ppo`` (cloning on ``imitation_fraction`` of the budget, then PPO on the
+rest). The expert is :class:`baselines.expert.PlannerExpert`; every UAV-step flown, imitation
+included, counts against ``--timesteps``. Imitation stops after its rounds (``--hp rounds=4
+--hp maps_per_round=50``: about 30k transitions on 30x30 maps) or at the budget, whichever
+comes first. ``--policy`` picks the network: ``mlp``, ``cnn``, ``planner-vin`` (a learned
+Bellman-Ford, :class:`baselines.networks.PlannerPolicy`), ``vin`` (a Value Iteration Network);
+the last three read the whole map and so use ``--observation grid`` (chosen for them when
+``--observation`` is not given; ``--observation local`` with them is refused).
+``--init-from RUN`` starts PPO from the weights of the run ``RUN`` (same policy and observation).
+
+Defaults for random-map scenarios (``random-areas``): with no ``--algo``, ``--policy``,
+``--observation`` and seed ranges, ``uavthreat train --scenario random-areas --timesteps N
+--seed S --out DIR`` runs the recipe that generalises to unseen maps: ``--algo dagger --policy
+planner-vin --observation grid --train-seeds 0:100000 --eval-seeds 1000000:1000200`` (a fresh
+training map per flown map, drawn from the training seed; 200 disjoint held-out maps). Measured
+(benchmarks/bench_learning.py): see docs/benchmarks.md. Other scenarios default to ``--algo ppo
+--policy mlp --observation local`` on their one map.
 """
 
 from __future__ import annotations
@@ -16,7 +36,16 @@ from uavthreat_env.config import REWARD_MODES
 from uavthreat_env.sim import resolve_scenario
 
 from ..cli_common import add_set_argument, parse_set, positive_int, seed_range
-from ..train_config import ALGOS, MODEL_NAME, TrainConfig
+from ..train_config import (
+    ALGOS,
+    DEFAULT_EVAL_SEEDS,
+    DEFAULT_TRAIN_SEEDS,
+    GRID_POLICIES,
+    MODEL_NAME,
+    POLICIES,
+    RANDOM_MAP_SCENARIOS,
+    TrainConfig,
+)
 from ..training import train
 
 __all__ = ["add_parser", "run"]
@@ -32,14 +61,37 @@ def add_parser(subparsers: Any) -> None:
             "checkpoints/, progress.csv and learning_curve.png to --out."
         ),
     )
-    p.add_argument("--algo", choices=ALGOS, default="ppo")
+    p.add_argument(
+        "--algo",
+        choices=ALGOS,
+        default=None,
+        help="default: dagger on random-map scenarios (random-areas), ppo otherwise",
+    )
+    p.add_argument(
+        "--policy",
+        choices=POLICIES,
+        default=None,
+        help="network (default: planner-vin for imitation on random maps, else mlp for the local "
+        "observation and cnn for grid); cnn, planner-vin and vin need --observation grid",
+    )
+    p.add_argument(
+        "--init-from",
+        default=None,
+        metavar="RUN",
+        help="start PPO from the weights of a run (its directory or model.zip)",
+    )
     p.add_argument("--scenario", default="paper", help="registered scenario name (default: paper)")
     add_set_argument(p, "scenario parameter, repeatable (e.g. --set rows=20)")
     p.add_argument("--n-uavs", type=positive_int, default=1)
     p.add_argument("--timesteps", type=positive_int, default=300_000)
     p.add_argument("--seed", type=int, default=0, help="training seed (model and environment)")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--observation", choices=("local", "grid"), default="local")
+    p.add_argument(
+        "--observation",
+        choices=("local", "grid"),
+        default=None,
+        help="default: grid for the map-wide policies, local otherwise",
+    )
     p.add_argument("--local-size", type=positive_int, default=7)
     p.add_argument(
         "--reward",
@@ -79,14 +131,15 @@ def add_parser(subparsers: Any) -> None:
         type=seed_range,
         default=None,
         metavar="LO:HI",
-        help="a fresh map per episode from these seeds (random-areas)",
+        help="a fresh map per episode from these seeds (default for random-areas: 0:100000)",
     )
     p.add_argument(
         "--eval-seeds",
         type=seed_range,
         default=None,
         metavar="LO:HI",
-        help="held-out evaluation maps (disjoint from --train-seeds)",
+        help="held-out evaluation maps, disjoint from --train-seeds (default for random-areas: "
+        "1000000:1000200)",
     )
     p.add_argument("--eval-every", type=positive_int, default=50_000)
     p.add_argument("--eval-episodes", type=positive_int, default=100)
@@ -117,14 +170,39 @@ def add_parser(subparsers: Any) -> None:
     rllib_train.add_arguments(p)
 
 
+def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
+    """``algo``, ``policy``, ``observation``, ``train_seeds``, ``eval_seeds`` of the command
+    line with the defaults of the module doc filled in (random-map recipe or single-map PPO)."""
+    random_maps = args.scenario in RANDOM_MAP_SCENARIOS and "seed" not in dict(args.scenario_params)
+    algo = args.algo or ("dagger" if random_maps else "ppo")
+    policy = args.policy
+    if policy is None:
+        imitation = algo in ("bc", "dagger", "bc+ppo")
+        policy = "planner-vin" if imitation and random_maps and args.observation != "local" else "auto"
+    observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
+    train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
+    if random_maps and train_seeds is None and eval_seeds is None:
+        train_seeds, eval_seeds = DEFAULT_TRAIN_SEEDS, DEFAULT_EVAL_SEEDS
+    return dict(
+        algo=algo,
+        policy=policy,
+        observation=observation,
+        train_seeds=train_seeds,
+        eval_seeds=eval_seeds,
+    )
+
+
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     reward = args.reward or ("at_least_k" if args.n_uavs > 1 else "individual")
+    d = resolve_defaults(args)
     return TrainConfig(
-        algo=args.algo,
+        algo=d["algo"],
+        policy=d["policy"],
+        init_from=getattr(args, "init_from", None),
         scenario=args.scenario,
         scenario_kwargs=dict(args.scenario_params),
         n_uavs=args.n_uavs,
-        observation=args.observation,
+        observation=d["observation"],
         local_size=args.local_size,
         reward=reward,
         k=args.k,
@@ -136,8 +214,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         timesteps=args.timesteps,
         seed=args.seed,
         n_episodes=args.n_episodes,
-        train_seeds=args.train_seeds,
-        eval_seeds=args.eval_seeds,
+        train_seeds=d["train_seeds"],
+        eval_seeds=d["eval_seeds"],
         eval_every=min(args.eval_every, args.timesteps),
         eval_episodes=args.eval_episodes,
         checkpoint_every=args.checkpoint_every,

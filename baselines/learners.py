@@ -1,0 +1,107 @@
+"""Policy networks by name and the imitation learners of ``uavthreat train``.
+
+:data:`POLICIES` names the networks of ``--policy``: ``mlp`` (SB3's MLP ``[64, 64]``, any
+observation), ``cnn`` (:class:`baselines.training.grid_cnn_class`, ``grid`` only),
+``planner-vin`` (:class:`baselines.networks.PlannerPolicy` over the learned Bellman-Ford of
+:class:`~baselines.networks.PlannerVIN`, ``grid`` only) and ``vin`` (a Value Iteration Network,
+:class:`~baselines.networks.StandardVIN`, ``grid`` only). :func:`policy_spec` gives the SB3
+policy class and ``policy_kwargs`` of a name; the classes are importable, so ``PPO.load``
+rebuilds them from ``model.zip``.
+
+:func:`imitate` runs ``--algo bc`` (behaviour cloning on the planner's flights, Ross et al.
+2011 round 0) or ``--algo dagger`` (DAgger, :func:`baselines.imitation.dagger`) on the policy
+of an SB3 PPO model, labelled by :class:`baselines.expert.PlannerExpert`; ``bc+ppo`` is
+behaviour cloning then PPO (:func:`baselines.training.train`). Every UAV-step flown counts
+against the run's ``timesteps`` budget.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from uavthreat_env.sim import BatchSim, resolve_scenario
+
+from .train_config import GRID_POLICIES, POLICIES, TrainConfig
+
+__all__ = [
+    "POLICIES",
+    "GRID_POLICIES",
+    "IMITATION_ALGOS",
+    "policy_spec",
+    "make_imitation_sim",
+    "imitate",
+]
+
+IMITATION_ALGOS = ("bc", "dagger", "bc+ppo")
+
+
+def policy_spec(config: TrainConfig) -> tuple[Any, dict[str, Any]]:
+    """``(policy class or name, policy_kwargs)`` of ``config.policy`` for the SB3 constructor."""
+    hp = config.hp
+    name = config.policy
+    if name == "planner-vin":
+        from .networks import PlannerPolicy, planner_policy_kwargs
+
+        return PlannerPolicy, planner_policy_kwargs()
+    if name == "vin":
+        from .networks import vin_policy_kwargs
+
+        return "MlpPolicy", vin_policy_kwargs()
+    kwargs: dict[str, Any] = {"net_arch": hp.get("net_arch", [64, 64])}
+    if name == "cnn":
+        from .training import grid_cnn_class
+
+        kwargs.update(
+            features_extractor_class=grid_cnn_class(),
+            features_extractor_kwargs={"features_dim": hp.get("features_dim", 128)},
+            normalize_images=False,
+        )
+    return "MlpPolicy", kwargs
+
+
+def make_imitation_sim(config: TrainConfig, i: int, n_envs: int) -> BatchSim:
+    """The ``i``-th map of an imitation run: a training-range map drawn from ``(seed, i)``
+    (random maps) or the fixed map; ``n_envs`` episodes of ``config``'s mission."""
+    params = dict(config.scenario_kwargs)
+    if config.train_seeds is not None:
+        lo, hi = config.train_seeds
+        params["seed"] = int(np.random.default_rng([config.seed, i]).integers(lo, hi))
+    sc = resolve_scenario(config.scenario, **params)
+    return BatchSim(sc, n_envs, config=config.eval_sim(), seed=config.seed * 1_000_003 + i)
+
+
+def imitate(model: Any, config: TrainConfig, budget: int, algo: str | None = None) -> dict[str, Any]:
+    """Train ``model.policy`` in place by BC or DAgger of the planner within ``budget`` UAV-steps.
+
+    Returns ``{"transitions": used, "history": [row per round]}``.
+    """
+    from .expert import PlannerExpert
+    from .imitation import dagger
+
+    algo = algo or config.algo
+    hp = config.hp
+    rounds = 1 if algo in ("bc", "bc+ppo") else int(hp["rounds"])
+    per_round = int(hp["maps_per_round"]) * (int(hp["rounds"]) if rounds == 1 else 1)
+    first, later = int(hp["episodes_first"]), int(hp["episodes_later"])
+
+    def make_sim(i: int) -> BatchSim:
+        return make_imitation_sim(config, i, first if i < per_round else later)
+
+    res = dagger(
+        model.policy,
+        make_sim,
+        PlannerExpert(c=float(hp["expert_c"])),
+        rounds=rounds,
+        kind=config.sim.observation,
+        local_size=config.sim.local_size,
+        sims_per_round=per_round,
+        expert_noise=float(hp["expert_noise"]),
+        epochs=int(hp["bc_epochs"]),
+        batch_size=int(hp["bc_batch_size"]),
+        learning_rate=float(hp["bc_learning_rate"]),
+        budget=int(budget),
+        seed=config.seed,
+    )
+    return {"transitions": res.transitions, "history": res.history}
