@@ -14,7 +14,7 @@ from uavthreat_env.sim import resolve_scenario
 
 from .train_config import TrainConfig
 
-__all__ = ["evaluation_maps", "evaluate_agent"]
+__all__ = ["evaluation_maps", "range_maps", "evaluate_agent"]
 
 
 def evaluation_maps(config: TrainConfig, episodes: int) -> list[tuple[int | None, int]]:
@@ -22,7 +22,13 @@ def evaluation_maps(config: TrainConfig, episodes: int) -> list[tuple[int | None
     held-out maps from ``config.eval_seeds`` with the episodes spread evenly over them."""
     if config.eval_seeds is None:
         return [(None, episodes)]
-    lo, hi = config.eval_seeds
+    return range_maps(config.eval_seeds, episodes)
+
+
+def range_maps(seeds: tuple[int, int], episodes: int) -> list[tuple[int | None, int]]:
+    """``(map seed, episodes)`` pairs: up to ``episodes`` maps of ``seeds`` (lo, hi), the
+    episodes spread evenly over them."""
+    lo, hi = seeds
     n_maps = min(episodes, hi - lo)
     base, extra = divmod(episodes, n_maps)
     return [(lo + i, base + (1 if i < extra else 0)) for i in range(n_maps)]

@@ -72,7 +72,9 @@ def make_imitation_sim(config: TrainConfig, i: int, n_envs: int) -> BatchSim:
     return BatchSim(sc, n_envs, config=config.eval_sim(), seed=config.seed * 1_000_003 + i)
 
 
-def imitate(model: Any, config: TrainConfig, budget: int, algo: str | None = None) -> dict[str, Any]:
+def imitate(
+    model: Any, config: TrainConfig, budget: int, algo: str | None = None
+) -> dict[str, Any]:
     """Train ``model.policy`` in place by BC or DAgger of the planner within ``budget`` UAV-steps.
 
     Returns ``{"transitions": used, "history": [row per round]}``.

@@ -106,22 +106,43 @@ def evaluate_model(
     seed: int = 0,
     scenario: Any = None,
     deterministic: bool = True,
+    eval_seeds: tuple[int, int] | None = None,
 ) -> dict[str, MissionReport]:
-    """Reports of the model, the reference and the random policy on the model's mission."""
+    """Reports of the model, the reference and the random policy on the model's mission.
+
+    ``eval_seeds`` (lo, hi) evaluates on those random maps of the training scenario instead
+    (``episodes`` spread over them); a range overlapping the run's ``train_seeds`` (or the
+    seed of its one training map) is refused: those maps are not held out.
+    """
     check_model_config(model_path)
+    from .agent_evaluation import range_maps
     from .train import RandomPolicy, SB3Policy, evaluate_agent, load_agent, reference_policy
 
     model, config = load_agent(model_path)
+    maps = None
+    if eval_seeds is not None:
+        if scenario is not None:
+            raise ValueError("--eval-seeds and --scenario: give one (held-out maps or a mission).")
+        lo, hi = eval_seeds
+        tr = config.train_seeds
+        fixed = config.scenario_kwargs.get("seed")
+        if tr is not None and lo < tr[1] and tr[0] < hi:
+            raise ValueError(
+                f"--eval-seeds {lo}:{hi} overlaps the run's train_seeds {tr[0]}:{tr[1]}: those "
+                "maps were trained on; give a disjoint range."
+            )
+        if tr is None and is_int(fixed) and lo <= fixed < hi:
+            raise ValueError(
+                f"--eval-seeds {lo}:{hi} contains the run's training map seed={fixed}: give a "
+                "range without it."
+            )
+        maps = range_maps(eval_seeds, episodes)
+
+    def ev(policy: Any, **kw: Any) -> MissionReport:
+        return evaluate_agent(policy, config, episodes, seed, scenario=scenario, maps=maps, **kw)
+
     return {
-        "model": evaluate_agent(
-            SB3Policy(model, deterministic=deterministic, seed=seed),
-            config,
-            episodes,
-            seed,
-            scenario=scenario,
-        ),
-        "reference": evaluate_agent(
-            reference_policy(), config, episodes, seed, scenario=scenario, observation="grid"
-        ),
-        "random": evaluate_agent(RandomPolicy(seed), config, episodes, seed, scenario=scenario),
+        "model": ev(SB3Policy(model, deterministic=deterministic, seed=seed)),
+        "reference": ev(reference_policy(), observation="grid"),
+        "random": ev(RandomPolicy(seed)),
     }

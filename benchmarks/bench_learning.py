@@ -113,7 +113,9 @@ def main() -> None:
     for seed in range(lo, hi):
         rows.append(run_seed(a.scenario, seed, steps, a.episodes, out))
         print(json.dumps(rows[-1]), flush=True)
-        (out / f"{a.scenario}.json").write_text(json.dumps({"command": cmd, "rows": rows}, indent=1))
+        (out / f"{a.scenario}.json").write_text(
+            json.dumps({"command": cmd, "rows": rows}, indent=1)
+        )
         (out / f"{a.scenario}.md").write_text(table(a.scenario, rows, cmd))
     print(table(a.scenario, rows, cmd))
 

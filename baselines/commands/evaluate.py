@@ -5,7 +5,9 @@ the model and the ``config.json`` that ``uavthreat train`` wrote next to it, reb
 mission (the training scenario, or its held-out maps for a random-maps run, or ``--scenario``)
 and plays three policies through :func:`uavthreat_env.evaluation.evaluate_policy` with the same
 episode seeds: the model, the Bellman-Ford reference (on the ``grid`` observation it needs; the
-dynamics are the same) and uniformly random legal moves.
+dynamics are the same) and uniformly random legal moves. ``--eval-seeds LO:HI`` flies held-out
+random maps of the training scenario (one episode per map, or the episodes spread over them);
+ranges overlapping the run's ``train_seeds`` are refused.
 
 With ``--json`` it prints ONE JSON object ``{"model": {...}, "reference": {...}, "random":
 {...}}``; each entry has ``p_at_least_1``, ``p_all``, ``mean_steps`` and ``episodes`` (plus the
@@ -18,7 +20,7 @@ import argparse
 import json
 from typing import Any
 
-from ..cli_common import add_set_argument, build_scenario, positive_int
+from ..cli_common import add_set_argument, build_scenario, positive_int, seed_range
 from ..model_eval import evaluate_model, report_summary
 
 __all__ = ["add_parser", "run"]
@@ -41,6 +43,14 @@ def add_parser(subparsers: Any) -> None:
     )
     add_set_argument(p, "parameter of --scenario, repeatable")
     p.add_argument("--episodes", type=positive_int, default=100)
+    p.add_argument(
+        "--eval-seeds",
+        type=seed_range,
+        default=None,
+        metavar="LO:HI",
+        help="evaluate on these random maps of the training scenario (held out: a range "
+        "overlapping the run's train_seeds is refused)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     p.add_argument(
         "--stochastic",
@@ -57,7 +67,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--set needs --scenario: parameters apply to a named scenario.")
     scenario = build_scenario(args.scenario, dict(args.scenario_params)) if args.scenario else None
     reports = evaluate_model(
-        args.model, args.episodes, args.seed, scenario, deterministic=not args.stochastic
+        args.model,
+        args.episodes,
+        args.seed,
+        scenario,
+        deterministic=not args.stochastic,
+        eval_seeds=args.eval_seeds,
     )
     summary = {name: report_summary(rep) for name, rep in reports.items()}
     if args.json:

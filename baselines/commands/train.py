@@ -178,7 +178,9 @@ def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
     policy = args.policy
     if policy is None:
         imitation = algo in ("bc", "dagger", "bc+ppo")
-        policy = "planner-vin" if imitation and random_maps and args.observation != "local" else "auto"
+        policy = (
+            "planner-vin" if imitation and random_maps and args.observation != "local" else "auto"
+        )
     observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
     train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
     if random_maps and train_seeds is None and eval_seeds is None:
