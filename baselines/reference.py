@@ -286,6 +286,8 @@ class ReferencePolicy:
             observation = observation["observation"]
         image = np.asarray(observation)
         n_ch = len(GRID_CHANNELS)
+        if image.ndim == 3 and image.shape[0] - n_ch in (1, 5, 7, 9):
+            image = image[:-1]  # the agent-identity channel comes last (observations module doc)
         if image.ndim == 3 and image.shape[0] in (n_ch + 4, n_ch + 6, n_ch + 8):
             # turn-limited: D one-hot heading planes follow, and the mask has 3 relative actions
             planes = image[n_ch:].reshape(image.shape[0] - n_ch, -1)[:, 0]

@@ -20,6 +20,12 @@ part of the UAV's state, so it is observed: ``"grid"`` gets ``D`` more channels 
 everywhere when the UAV flies direction ``k``; the planes keep the image a CNN input with values
 in [0, 1]), and ``"local"`` gets the ``D`` one-hot values appended (``k * k + 2 + D`` values).
 The mask then has the 3 entries of the relative actions (left, straight, right).
+
+Agent identity: the observation ends with the UAV's index ``i`` in a team of ``m``, so one
+shared policy (parameter sharing) can send teammates different ways. ``"local"`` appends the
+``m`` one-hot values (1 at ``i``); ``"grid"`` appends one constant channel of value
+``(i + 1) / m`` (in (0, 1], an image channel like the others). A single UAV gets the constant
+``[1.0]`` / a plane of ones, so its policy is unchanged in what it can express.
 """
 
 from __future__ import annotations
@@ -60,32 +66,39 @@ def _n_heading(grid: Grid, kinematics: str) -> int:
     return grid.max_degree if kinematics == "turn-limited" else 0
 
 
+def _n_identity(kind: str, n_uavs: int) -> int:
+    """Entries of the agent identity: ``m`` one-hot values (local) or one channel (grid)."""
+    return 1 if kind == "grid" else int(n_uavs)
+
+
 def observation_box(
-    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
+    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free", n_uavs: int = 1
 ) -> spaces.Box:
-    """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``)."""
+    """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``, team size)."""
     nh = _n_heading(grid, kinematics)
+    ni = _n_identity(kind, n_uavs)
     if kind == "grid":
         return spaces.Box(
-            0.0, 1.0, shape=(len(GRID_CHANNELS) + nh, grid.rows, grid.cols), dtype=np.float32
+            0.0, 1.0, shape=(len(GRID_CHANNELS) + nh + ni, grid.rows, grid.cols), dtype=np.float32
         )
     k2 = local_size * local_size
-    low = np.concatenate([np.zeros(k2), [-1.0, -1.0], np.zeros(nh)]).astype(np.float32)
-    high = np.ones(k2 + 2 + nh, dtype=np.float32)
+    low = np.concatenate([np.zeros(k2), [-1.0, -1.0], np.zeros(nh + ni)]).astype(np.float32)
+    high = np.ones(k2 + 2 + nh + ni, dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 
 def observation_space(
-    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
+    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free", n_uavs: int = 1
 ) -> spaces.Dict:
-    """``Dict({"observation": Box, "action_mask": Box(0, 1, (A,), int8)})`` of one UAV.
+    """``Dict({"observation": Box, "action_mask": Box(0, 1, (A,), int8)})`` of one UAV of a team
+    of ``n_uavs`` (the agent identity's size, module doc).
 
     ``A`` is ``grid.max_degree`` (free kinematics) or 3 (turn-limited: left, straight, right).
     """
     n_actions = 3 if kinematics == "turn-limited" else grid.max_degree
     return spaces.Dict(
         {
-            "observation": observation_box(kind, grid, local_size, kinematics),
+            "observation": observation_box(kind, grid, local_size, kinematics, n_uavs),
             "action_mask": spaces.Box(0, 1, shape=(n_actions,), dtype=np.int8),
         }
     )
@@ -188,9 +201,9 @@ def observations(
 ) -> tuple[NDArray[np.float32], NDArray[np.int8]]:
     """Observations of UAV ``uavs[j]`` of episode ``episodes[j]`` for every j (fresh arrays).
 
-    Returns ``(obs, mask)``: ``obs`` is (N, 4, rows, cols) for ``"grid"`` and (N, k*k + 2) for
-    ``"local"`` (plus the D heading one-hot entries under turn-limited kinematics, see the
-    module doc); ``mask`` is the (N, A) int8 action mask (1 where the move stays on the grid and
+    Returns ``(obs, mask)``: ``obs`` is (N, 5, rows, cols) for ``"grid"`` and (N, k*k + 2 + m)
+    for ``"local"`` (the last channel / ``m`` values: the agent identity; plus the D heading
+    one-hot entries under turn-limited kinematics before it, see the module doc); ``mask`` is the (N, A) int8 action mask (1 where the move stays on the grid and
     enters a cell of belief P(S) < 1, the simulator's rule; A = D, or 3 relative actions).
     """
     grid = sim.grid
@@ -201,11 +214,15 @@ def observations(
     pos = sim.position[episodes, uavs]
     hdg = sim.heading[episodes, uavs]
     nh = _n_heading(grid, sim.kinematics)
+    m = sim.n_uavs
+    ni = _n_identity(kind, m)
     mask = np.empty((N, sim.n_actions), dtype=np.int8)
     if kind == "grid":
-        out = np.zeros((N, (len(GRID_CHANNELS) + nh) * grid.n_cells), dtype=np.float32)
+        n_ch = len(GRID_CHANNELS) + nh + ni
+        out = np.zeros((N, n_ch * grid.n_cells), dtype=np.float32)
     else:
-        out = np.empty((N, local_size * local_size + 2 + nh), dtype=np.float32)
+        width = local_size * local_size + 2 + nh
+        out = np.empty((N, width + ni), dtype=np.float32)
     _obs_kernel(
         kind == "grid",
         local_size,
@@ -224,8 +241,13 @@ def observations(
         out,
         mask,
     )
+    # the agent identity (module doc), after what the kernel wrote
     if kind == "grid":
-        out = out.reshape(N, len(GRID_CHANNELS) + nh, grid.rows, grid.cols)
+        out = out.reshape(N, n_ch, grid.rows, grid.cols)
+        out[:, -1] = ((uavs + 1) / m).astype(np.float32)[:, None, None]
+    else:
+        out[:, width:] = 0.0
+        out[np.arange(N), width + uavs] = 1.0
     return out, mask
 
 

@@ -37,7 +37,7 @@ def test_sb3_vec__reset_and_step_shapes():
 def test_sb3_vec__grid_observation_matches_space():
     env = UAVVecEnv("tiny", n_episodes=2, observation="grid", seed=0)
     obs = env.reset()
-    assert obs.shape == (2, 4, 5, 7)
+    assert obs.shape == (2, 5, 5, 7)  # 4 channels + agent identity
     assert env.observation_space.contains(obs[1])
 
 
@@ -60,7 +60,7 @@ def test_sb3_vec__terminal_observation_and_autoreset():
         assert infos[j]["TimeLimit.truncated"] is False
         term = infos[j]["terminal_observation"]
         assert term.shape == env.observation_space.shape
-        assert np.allclose(term[-2:], 0.0)  # in the target: relative target vector 0
+        assert np.allclose(term[-3:-1], 0.0)  # in the target: relative target vector 0
     np.testing.assert_array_equal(obs, first)  # fresh episodes start in the origin again
     np.testing.assert_array_equal(rew, [1.0, 1.0])  # no shaping by default
 
@@ -282,3 +282,19 @@ def test_sb3_vec__risk_potential_follows_the_planner():
     assert np.all(np.diff(along) > 0) and along[-1] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="progress"):
         UAVVecEnv("tiny", progress="distance")
+
+
+def test_sb3_vec__agent_identity_differs_between_teammates():
+    """Slot j = b * m + i is UAV i: its observation ends with the one-hot of i, so one shared
+    policy can tell teammates in the same cell apart."""
+    env = UAVVecEnv("tiny", n_episodes=2, n_uavs=3, seed=0)
+    obs = env.reset()
+    assert obs.shape == (6, 7 * 7 + 2 + 3)
+    for j in range(6):
+        np.testing.assert_array_equal(obs[j, -3:], np.eye(3)[j % 3])
+        assert env.observation_space.contains(obs[j])
+    np.testing.assert_array_equal(obs[0, :-3], obs[1, :-3])  # same state otherwise
+    assert not np.array_equal(obs[0], obs[1])
+    grid = UAVVecEnv("tiny", n_episodes=1, n_uavs=2, observation="grid", seed=0).reset()
+    np.testing.assert_array_equal(grid[0, -1], 0.5)
+    np.testing.assert_array_equal(grid[1, -1], 1.0)

@@ -139,7 +139,7 @@ def test_env__observations_are_fresh_and_show_the_map():
     e = make(scenario=sc)
     obs, _ = e.reset(seed=1)
     o = obs["uav_0"]["observation"]
-    assert o.shape == (len(GRID_CHANNELS), 5, 6) and o.dtype == np.float32
+    assert o.shape == (len(GRID_CHANNELS) + 1, 5, 6) and o.dtype == np.float32
     np.testing.assert_allclose(o[0].reshape(-1), sc.risk.p_kill.astype(np.float32))
     assert o[1, 4, 0] == 1.0 and o[1].sum() == 1.0  # own cell
     assert o[2, 4, 0] == 1.0  # teammates share the origin
@@ -158,13 +158,13 @@ def test_env__local_observation_window_and_target_vector():
     e = make(scenario=sc, observation="local", local_size=3)
     obs, _ = e.reset(seed=0)
     o = obs["uav_0"]["observation"]
-    assert o.shape == (3 * 3 + 2,)
+    assert o.shape == (3 * 3 + 2 + 3,)  # + the one-hot agent identity of 3 UAVs
     win = o[:9].reshape(3, 3)
     # origin (4, 0) is the bottom-left corner: the row below and the column left are off the grid
     np.testing.assert_array_equal(win[2], 1.0)
     np.testing.assert_array_equal(win[:, 0], 1.0)
     assert win[1, 1] == pytest.approx(sc.risk.p_kill[sc.origin_cell])
-    np.testing.assert_allclose(o[9:], [(0 - 4) / 4, (5 - 0) / 5])
+    np.testing.assert_allclose(o[9:11], [(0 - 4) / 4, (5 - 0) / 5])
 
 
 def test_env__action_mask_in_observation_and_info():
@@ -298,3 +298,24 @@ def test_env__package_level_factories():
     e = uavthreat_env.parallel_env(scenario=small_scenario())
     assert isinstance(e, UAVThreatParallelEnv)
     assert uavthreat_env.env(scenario=small_scenario()).unwrapped.__class__ is UAVThreatParallelEnv
+
+
+@pytest.mark.parametrize("kind", ["grid", "local"])
+def test_env__agent_identity_differs_between_teammates(kind):
+    """The last channel (grid) / the last m values (local) say which UAV observes: teammates in
+    the same state (the shared origin) get different observations."""
+    e = make(scenario=small_scenario(), observation=kind, local_size=3)
+    obs, _ = e.reset(seed=0)
+    o = {a: obs[a]["observation"] for a in e.agents}
+    m = len(e.agents)
+    assert m == 3
+    for i, a in enumerate(e.agents):
+        assert e.observation_space(a)["observation"].contains(o[a])
+        if kind == "grid":
+            np.testing.assert_array_equal(o[a][-1], np.float32((i + 1) / m))
+            np.testing.assert_array_equal(o[a][:-1], o[e.agents[0]][:-1])  # the rest is shared
+        else:
+            np.testing.assert_array_equal(o[a][-m:], np.eye(m)[i])
+            np.testing.assert_array_equal(o[a][:-m], o[e.agents[0]][:-m])
+    assert not np.array_equal(o["uav_0"], o["uav_1"])
+    assert not np.array_equal(o["uav_1"], o["uav_2"])

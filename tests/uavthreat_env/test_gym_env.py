@@ -157,7 +157,7 @@ def test_gym_env__registered_make_and_make_vec(env_id):
     v = gym.make_vec(env_id, num_envs=3, observation="local")
     assert isinstance(v, UAVThreatVectorEnv)
     obs, _ = v.reset(seed=0)
-    assert obs["observation"].shape == (3, 7 * 7 + 2)
+    assert obs["observation"].shape == (3, 7 * 7 + 2 + 1)  # + agent identity
 
 
 def test_gym_env__render():
@@ -173,3 +173,17 @@ def test_gym_env__render():
     v.reset(seed=0)
     frames = v.render()
     assert len(frames) == 2 and frames[0].shape == frame.shape
+
+
+@pytest.mark.parametrize("kind", ["grid", "local"])
+def test_gym_env__single_uav_agent_identity_is_constant(kind):
+    e = gym.make("uavthreat/UAVThreat-Tiny-v0", observation=kind)
+    obs, _ = e.reset(seed=0)
+    first = np.asarray(obs["observation"])
+    for _ in range(3):
+        obs, *_ = e.step(int(np.flatnonzero(obs["action_mask"])[0]))
+        o = np.asarray(obs["observation"])
+        if kind == "grid":
+            np.testing.assert_array_equal(o[-1], 1.0)  # one UAV: a plane of ones
+        else:
+            assert o[-1] == 1.0 and o.shape == first.shape  # one-hot of length 1

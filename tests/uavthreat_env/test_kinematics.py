@@ -195,14 +195,14 @@ def test_kinematics__observation_one_hot_encodes_the_heading(kind):
     for b in range(2):
         h = int(sim.heading[b, 0])
         if kind == "grid":
-            assert obs.shape == (2, len(GRID_CHANNELS) + 6, 5, 6)
-            planes = obs[b, len(GRID_CHANNELS) :]
+            assert obs.shape == (2, len(GRID_CHANNELS) + 6 + 1, 5, 6)  # + agent identity
+            planes = obs[b, len(GRID_CHANNELS) : -1]
             assert (planes[h] == 1).all() and planes.sum() == g.n_cells
         else:
-            assert obs.shape == (2, 9 + 2 + 6)
-            np.testing.assert_array_equal(obs[b, 11:], np.eye(6)[h])
+            assert obs.shape == (2, 9 + 2 + 6 + 1)  # + agent identity
+            np.testing.assert_array_equal(obs[b, 11:17], np.eye(6)[h])
     free_obs, _ = observations(BatchSim(sc, 1, seed=0), np.array([0]), np.array([0]), kind, 3)
-    assert free_obs.shape[1:] == ((len(GRID_CHANNELS), 5, 6) if kind == "grid" else (11,))
+    assert free_obs.shape[1:] == ((len(GRID_CHANNELS) + 1, 5, 6) if kind == "grid" else (12,))
 
 
 def small_tl_scenario(n_uavs: int = 2) -> Scenario:
@@ -217,7 +217,7 @@ def small_tl_scenario(n_uavs: int = 2) -> Scenario:
 def test_kinematics__parallel_env_api_and_spaces():
     env = parallel_env(scenario=small_tl_scenario(), kinematics="turn-limited")
     assert env.action_space("uav_0").n == 3
-    assert env.observation_space("uav_0")["observation"].shape == (4 + 8, 6, 6)
+    assert env.observation_space("uav_0")["observation"].shape == (4 + 8 + 1, 6, 6)  # + identity
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         parallel_api_test(env, num_cycles=60)
