@@ -16,13 +16,20 @@ the last three read the whole map and so use ``--observation grid`` (chosen for 
 ``--observation`` is not given; ``--observation local`` with them is refused).
 ``--init-from RUN`` starts PPO from the weights of the run ``RUN`` (same policy and observation).
 
-Defaults for random-map scenarios (``random-areas``): with no ``--algo``, ``--policy``,
-``--observation`` and seed ranges, ``uavthreat train --scenario random-areas --timesteps N
---seed S --out DIR`` runs the recipe that generalises to unseen maps: ``--algo dagger --policy
-planner-vin --observation grid --train-seeds 0:100000 --eval-seeds 1000000:1000200`` (a fresh
-training map per flown map, drawn from the training seed; 200 disjoint held-out maps). Measured
-(benchmarks/bench_learning.py): see docs/benchmarks.md. Other scenarios default to ``--algo ppo
---policy mlp --observation local`` on their one map.
+Defaults: with no ``--algo``, ``--policy`` and ``--observation`` every scenario trains
+``--algo dagger --policy planner-vin --observation grid`` (``--init-from`` alone implies
+``--algo ppo``). For random-map scenarios (``random-areas``) with no seed ranges,
+``uavthreat train --scenario random-areas --timesteps N --seed S --out DIR`` also adds
+``--train-seeds 0:100000 --eval-seeds 1000000:1000200`` (a fresh training map per flown map,
+drawn from the training seed; 200 disjoint held-out maps): the recipe that generalises to unseen
+maps. Why imitation by default: under PPO the agent has to find the arrival reward by
+exploration, which a random walk does not (0 of 256 episodes arrive on ``tiny``); hovering
+costs nothing while moving costs exposure, so the former default (PPO, 20k steps) loitered on
+``tiny`` on all of seeds 0..9 (benchmarks/bench_learning.py), while the planner's labels show
+the way from the first round. The PPO reward defaults (``--progress-reward 0.5`` on the hop
+potential, ``--exposure-cost 1``, arrival +1, the scenario's time limit or ``--max-cycles``)
+are those of :mod:`baselines.training`; they apply to ``ppo``, ``maskable-ppo``, ``dqn`` and
+the PPO phase of ``bc+ppo``; imitation ignores the reward.
 """
 
 from __future__ import annotations
@@ -65,14 +72,14 @@ def add_parser(subparsers: Any) -> None:
         "--algo",
         choices=ALGOS,
         default=None,
-        help="default: dagger on random-map scenarios (random-areas), ppo otherwise",
+        help="default: dagger (imitation of the planner; ppo with --init-from)",
     )
     p.add_argument(
         "--policy",
         choices=POLICIES,
         default=None,
-        help="network (default: planner-vin for imitation on random maps, else mlp for the local "
-        "observation and cnn for grid); cnn, planner-vin and vin need --observation grid",
+        help="network (default: planner-vin for imitation, else mlp for the local observation "
+        "and cnn for grid); cnn, planner-vin and vin need --observation grid",
     )
     p.add_argument(
         "--init-from",
@@ -172,15 +179,13 @@ def add_parser(subparsers: Any) -> None:
 
 def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
     """``algo``, ``policy``, ``observation``, ``train_seeds``, ``eval_seeds`` of the command
-    line with the defaults of the module doc filled in (random-map recipe or single-map PPO)."""
+    line with the defaults of the module doc filled in (imitation; seed ranges on random maps)."""
     random_maps = args.scenario in RANDOM_MAP_SCENARIOS and "seed" not in dict(args.scenario_params)
-    algo = args.algo or ("dagger" if random_maps else "ppo")
+    algo = args.algo or ("ppo" if getattr(args, "init_from", None) else "dagger")
     policy = args.policy
     if policy is None:
         imitation = algo in ("bc", "dagger", "bc+ppo")
-        policy = (
-            "planner-vin" if imitation and random_maps and args.observation != "local" else "auto"
-        )
+        policy = "planner-vin" if imitation and args.observation != "local" else "auto"
     observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
     train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
     if random_maps and train_seeds is None and eval_seeds is None:

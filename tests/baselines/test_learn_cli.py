@@ -41,13 +41,16 @@ def test_random_map_defaults_are_the_imitation_recipe_on_disjoint_maps():
     )
     lo, hi = DEFAULT_TRAIN_SEEDS
     assert hi <= DEFAULT_EVAL_SEEDS[0] or DEFAULT_EVAL_SEEDS[1] <= lo
-    tiny = config_from_args(_args("--scenario", "tiny"))
+    tiny = config_from_args(_args("--scenario", "tiny"))  # one map: imitation, no seed ranges
     assert (tiny.algo, tiny.policy, tiny.sim.observation, tiny.train_seeds) == (
-        "ppo",
-        "mlp",
-        "local",
+        "dagger",
+        "planner-vin",
+        "grid",
         None,
     )
+    ppo = config_from_args(_args("--scenario", "tiny", "--algo", "ppo"))
+    assert (ppo.policy, ppo.sim.observation) == ("mlp", "local")
+    assert resolve_defaults(_args("--scenario", "tiny", "--init-from", "RUN"))["algo"] == "ppo"
     # a map-wide policy picks the grid observation by itself
     cfg = config_from_args(_args("--scenario", "tiny", "--policy", "vin"))
     assert cfg.sim.observation == "grid"
@@ -127,6 +130,8 @@ def test_init_from_starts_ppo_from_the_run_weights(tmp_path):
                 "train",
                 "--scenario",
                 "tiny",
+                "--algo",
+                "ppo",
                 "--timesteps",
                 "512",
                 "--out",
