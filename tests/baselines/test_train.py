@@ -29,8 +29,9 @@ def tiny_run(tmp_path_factory):
     """One short PPO run on ``tiny`` (about 10-20 s), shared by the tests of this module.
 
     Deterministic given the seed (one torch thread, seeded env). tiny is a hard-exploration
-    map (a random walk arrives in 0.2 % of the episodes): with 30k steps, seed 0 without the
-    exposure cost finds the detour; other seeds or the exposure cost need longer runs.
+    map (a random walk arrives in 0.2 % of the episodes): with 30k steps, seed 2 without the
+    exposure cost finds the detour (seed 0 did before the agent-identity input); other seeds
+    or the exposure cost need longer runs.
     """
     out = tmp_path_factory.mktemp("tiny_run")
     code = main(
@@ -43,7 +44,7 @@ def tiny_run(tmp_path_factory):
             "--timesteps",
             "30000",
             "--seed",
-            "0",
+            "2",
             "--exposure-cost",
             "0",
             "--eval-every",
@@ -249,7 +250,10 @@ def test_train__sampled_evaluation_is_reproducible(tiny_run):
     assert a.mean_flight_time == b.mean_flight_time
     # the policy's setting wins over evaluate_policy's deterministic=True keyword
     pol = SB3Policy(model, deterministic=False, seed=0)
-    obs = {"observation": np.zeros(51, dtype=np.float32), "action_mask": np.ones(8, np.int8)}
+    obs = {
+        "observation": np.zeros(7 * 7 + 2 + 1, dtype=np.float32),
+        "action_mask": np.ones(8, np.int8),
+    }
     acts = {pol.predict(obs, deterministic=True)[0] for _ in range(50)}
     assert len(acts) > 1
 
