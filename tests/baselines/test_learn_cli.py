@@ -159,3 +159,19 @@ def test_init_from_starts_ppo_from_the_run_weights(tmp_path):
     bad = TrainConfig(scenario="tiny", observation="grid", init_from=str(out))
     with pytest.raises(ValueError, match="another network"):
         make_model(bad, make_vec_env(bad))
+
+
+@pytest.mark.parametrize(
+    ("algo", "policy", "extractor"),
+    [("bc", "mlp", "FlattenExtractor"), ("bc", "cnn", "GridCNN"), ("ppo", "vin", "StandardVIN")],
+)
+def test_every_policy_trains_saves_and_reloads(tmp_path, algo, policy, extractor):
+    out = tmp_path / policy
+    argv = ["train", "--scenario", "tiny", "--algo", algo, "--policy", policy]
+    argv += ["--timesteps", "600", "--out", str(out), "--no-progress", "--eval-episodes", "2"]
+    assert main([*argv, "--hp", "maps_per_round=1"] if algo == "bc" else argv) == 0
+    model, config = load_agent(out)
+    assert config.policy == policy
+    assert type(model.policy.features_extractor).__name__ == extractor
+    expected = "local" if policy == "mlp" else "grid"  # map-wide policies pick grid themselves
+    assert config.sim.observation == expected
