@@ -61,11 +61,15 @@ __all__ = ["add_parser", "run"]
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "train",
-        help="train a stable-baselines3 agent (PPO, MaskablePPO, DQN) on a scenario",
+        help="train an agent (DAgger/BC imitation of the planner, PPO, MaskablePPO, DQN) on a scenario",
         description=(
             "Train one shared policy for every UAV on the batched simulator; evaluate it against "
             "the Bellman-Ford reference every --eval-every steps; write config.json, model.zip, "
-            "checkpoints/, progress.csv and learning_curve.png to --out."
+            "checkpoints/, progress.csv and learning_curve.png to --out. Defaults: DAgger imitation "
+            "of the planner with the planner-vin network on the grid observation (every UAV-step "
+            "flown counts against --timesteps); on random-map scenarios (random-areas) also "
+            "--train-seeds 0:100000 --eval-seeds 1000000:1000200, the recipe that generalises to "
+            "held-out maps. --algo ppo restores reinforcement learning."
         ),
     )
     p.add_argument(
