@@ -46,6 +46,13 @@ and so one argmax), while their sampled versions arrive (benchmarks/bench_rl.py)
 
 Random maps: ``--scenario random-areas --train-seeds 0:10000 --eval-seeds 100000:100100`` flies
 a fresh map per training episode and evaluates on held-out maps (the ranges must not overlap).
+
+Imitation (``algo`` ``bc``, ``dagger``, ``bc+ppo``; :mod:`baselines.learners`): the model is a
+PPO whose policy is trained by behaviour cloning / DAgger of :class:`baselines.expert.
+PlannerExpert` before (``bc+ppo``) or instead of PPO; the UAV-steps flown for imitation count
+against ``timesteps`` and are the ``timesteps`` of the log rows. ``config.policy`` names the
+network (:func:`baselines.learners.policy_spec`), ``config.init_from`` a run whose weights the
+policy starts from.
 """
 
 from __future__ import annotations
