@@ -1,7 +1,7 @@
 """Policy networks by name and the imitation learners of ``uavthreat train``.
 
 :data:`POLICIES` names the networks of ``--policy``: ``mlp`` (SB3's MLP ``[64, 64]``, any
-observation), ``cnn`` (:class:`baselines.training.grid_cnn_class`, ``grid`` only),
+observation), ``cnn`` (:func:`grid_cnn_class`, ``grid`` only),
 ``planner-vin`` (:class:`baselines.networks.PlannerPolicy` over the learned Bellman-Ford of
 :class:`~baselines.networks.PlannerVIN`, ``grid`` only) and ``vin`` (a Value Iteration Network,
 :class:`~baselines.networks.StandardVIN`, ``grid`` only). :func:`policy_spec` gives the SB3
@@ -29,6 +29,7 @@ __all__ = [
     "POLICIES",
     "GRID_POLICIES",
     "IMITATION_ALGOS",
+    "grid_cnn_class",
     "policy_spec",
     "make_imitation_sim",
     "imitate",
@@ -51,14 +52,41 @@ def policy_spec(config: TrainConfig) -> tuple[Any, dict[str, Any]]:
         return "MlpPolicy", vin_policy_kwargs()
     kwargs: dict[str, Any] = {"net_arch": hp.get("net_arch", [64, 64])}
     if name == "cnn":
-        from .training import grid_cnn_class
-
         kwargs.update(
             features_extractor_class=grid_cnn_class(),
             features_extractor_kwargs={"features_dim": hp.get("features_dim", 128)},
             normalize_images=False,
         )
     return "MlpPolicy", kwargs
+
+
+def grid_cnn_class():
+    """The :class:`GridCNN` features extractor class (built lazily: it needs torch)."""
+    import torch
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+    class GridCNN(BaseFeaturesExtractor):
+        """A small CNN for the (4, rows, cols) ``grid`` observation (SB3's NatureCNN needs
+        images of at least 36x36): conv 3x3 (32) -> conv 3x3 stride 2 (64) -> linear."""
+
+        def __init__(self, observation_space, features_dim: int = 128) -> None:
+            super().__init__(observation_space, features_dim)
+            c = observation_space.shape[0]
+            self.cnn = torch.nn.Sequential(
+                torch.nn.Conv2d(c, 32, 3, padding=1),
+                torch.nn.ReLU(),
+                torch.nn.Conv2d(32, 64, 3, stride=2, padding=1),
+                torch.nn.ReLU(),
+                torch.nn.Flatten(),
+            )
+            with torch.no_grad():
+                n = self.cnn(torch.zeros(1, *observation_space.shape)).shape[1]
+            self.linear = torch.nn.Sequential(torch.nn.Linear(n, features_dim), torch.nn.ReLU())
+
+        def forward(self, obs):
+            return self.linear(self.cnn(obs))
+
+    return GridCNN
 
 
 def make_imitation_sim(config: TrainConfig, i: int, n_envs: int) -> BatchSim:

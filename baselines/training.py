@@ -70,6 +70,7 @@ from uavthreat_env.evaluation import MissionReport
 from .agent_evaluation import evaluate_agent
 from .agents import SB3Policy, reference_policy
 from .cli_common import prepare_out_dir, write_csv, write_json
+from .learners import grid_cnn_class, imitate, policy_spec
 from .sb3_vec import UAVVecEnv, UAVVecMonitor
 from .train_config import CONFIG_NAME, IMITATION_DEFAULTS, MODEL_NAME, TrainConfig, algo_class
 
@@ -97,42 +98,11 @@ def make_vec_env(config: TrainConfig, seed: int | None = None) -> UAVVecMonitor:
     return UAVVecMonitor(venv)
 
 
-def grid_cnn_class():
-    """The :class:`GridCNN` features extractor class (built lazily: it needs torch)."""
-    import torch
-    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-
-    class GridCNN(BaseFeaturesExtractor):
-        """A small CNN for the (4, rows, cols) ``grid`` observation (SB3's NatureCNN needs
-        images of at least 36x36): conv 3x3 (32) -> conv 3x3 stride 2 (64) -> linear."""
-
-        def __init__(self, observation_space, features_dim: int = 128) -> None:
-            super().__init__(observation_space, features_dim)
-            c = observation_space.shape[0]
-            self.cnn = torch.nn.Sequential(
-                torch.nn.Conv2d(c, 32, 3, padding=1),
-                torch.nn.ReLU(),
-                torch.nn.Conv2d(32, 64, 3, stride=2, padding=1),
-                torch.nn.ReLU(),
-                torch.nn.Flatten(),
-            )
-            with torch.no_grad():
-                n = self.cnn(torch.zeros(1, *observation_space.shape)).shape[1]
-            self.linear = torch.nn.Sequential(torch.nn.Linear(n, features_dim), torch.nn.ReLU())
-
-        def forward(self, obs):
-            return self.linear(self.cnn(obs))
-
-    return GridCNN
-
-
 def make_model(config: TrainConfig, env: Any):
     """A fresh SB3 model of ``config.algo`` on ``env`` with the configured hyperparameters and
     the network of ``config.policy`` (:func:`baselines.learners.policy_spec`); the imitation
     algorithms get a PPO model. With ``config.init_from`` the policy starts from that run's
     weights (the same network is required)."""
-    from .learners import policy_spec
-
     hp = {k: v for k, v in config.hp.items() if k not in IMITATION_DEFAULTS}
     hp.pop("net_arch", None)
     hp.pop("features_dim", None)
@@ -285,8 +255,6 @@ def train(
     t0 = [0.0]
     used, imitation_time = 0, 0.0
     if config.algo in ("bc", "dagger", "bc+ppo"):
-        from .learners import imitate
-
         frac = float(config.hp["imitation_fraction"]) if config.algo == "bc+ppo" else 1.0
         t_im = time.perf_counter()
         used = imitate(model, config, max(1, int(frac * config.timesteps)))["transitions"]
