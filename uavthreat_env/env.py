@@ -148,7 +148,7 @@ class UAVThreatParallelEnv(ParallelEnv):
         grid = sc.grid
         # one space object per agent, returned by every call (PettingZoo's API test checks identity)
         self._obs_spaces = {
-            a: observation_space(self.observation_kind, grid, self.local_size, self.kinematics, m)
+            a: observation_space(self.observation_kind, grid, self.local_size, self.kinematics)
             for a in self.possible_agents
         }
         from gymnasium.spaces import Discrete

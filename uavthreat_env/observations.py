@@ -22,10 +22,11 @@ in [0, 1]), and ``"local"`` gets the ``D`` one-hot values appended (``k * k + 2 
 The mask then has the 3 entries of the relative actions (left, straight, right).
 
 Agent identity: the observation ends with the UAV's index ``i`` in a team of ``m``, so one
-shared policy (parameter sharing) can send teammates different ways. ``"local"`` appends the
-``m`` one-hot values (1 at ``i``); ``"grid"`` appends one constant channel of value
-``(i + 1) / m`` (in (0, 1], an image channel like the others). A single UAV gets the constant
-``[1.0]`` / a plane of ones, so its policy is unchanged in what it can express.
+shared policy (parameter sharing) can send teammates different ways: the value
+``(i + 1) / m`` in (0, 1], appended to ``"local"`` as one more value and to ``"grid"`` as one
+more constant channel. One entry whatever the team size (not a one-hot of length ``m``), so a
+policy trained on one team size still takes the observations of another (the web simulator
+flies trained models on any team). A single UAV gets the constant 1.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from .sim import BatchSim
 __all__ = [
     "OBSERVATIONS",
     "GRID_CHANNELS",
+    "N_IDENTITY",
     "check_observation",
     "observation_box",
     "observation_space",
@@ -52,6 +54,8 @@ __all__ = [
 
 
 GRID_CHANNELS = ("belief_p_kill", "own", "teammates", "target")
+#: Entries of the agent identity (module doc): one value / channel, whatever the team size.
+N_IDENTITY = 1
 
 
 def check_observation(observation: object, local_size: object) -> tuple[str, int]:
@@ -66,17 +70,12 @@ def _n_heading(grid: Grid, kinematics: str) -> int:
     return grid.max_degree if kinematics == "turn-limited" else 0
 
 
-def _n_identity(kind: str, n_uavs: int) -> int:
-    """Entries of the agent identity: ``m`` one-hot values (local) or one channel (grid)."""
-    return 1 if kind == "grid" else int(n_uavs)
-
-
 def observation_box(
-    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free", n_uavs: int = 1
+    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
 ) -> spaces.Box:
-    """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``, team size)."""
+    """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``)."""
     nh = _n_heading(grid, kinematics)
-    ni = _n_identity(kind, n_uavs)
+    ni = N_IDENTITY
     if kind == "grid":
         return spaces.Box(
             0.0, 1.0, shape=(len(GRID_CHANNELS) + nh + ni, grid.rows, grid.cols), dtype=np.float32
@@ -88,17 +87,16 @@ def observation_box(
 
 
 def observation_space(
-    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free", n_uavs: int = 1
+    kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
 ) -> spaces.Dict:
-    """``Dict({"observation": Box, "action_mask": Box(0, 1, (A,), int8)})`` of one UAV of a team
-    of ``n_uavs`` (the agent identity's size, module doc).
+    """``Dict({"observation": Box, "action_mask": Box(0, 1, (A,), int8)})`` of one UAV.
 
     ``A`` is ``grid.max_degree`` (free kinematics) or 3 (turn-limited: left, straight, right).
     """
     n_actions = 3 if kinematics == "turn-limited" else grid.max_degree
     return spaces.Dict(
         {
-            "observation": observation_box(kind, grid, local_size, kinematics, n_uavs),
+            "observation": observation_box(kind, grid, local_size, kinematics),
             "action_mask": spaces.Box(0, 1, shape=(n_actions,), dtype=np.int8),
         }
     )
@@ -201,8 +199,8 @@ def observations(
 ) -> tuple[NDArray[np.float32], NDArray[np.int8]]:
     """Observations of UAV ``uavs[j]`` of episode ``episodes[j]`` for every j (fresh arrays).
 
-    Returns ``(obs, mask)``: ``obs`` is (N, 5, rows, cols) for ``"grid"`` and (N, k*k + 2 + m)
-    for ``"local"`` (the last channel / ``m`` values: the agent identity; plus the D heading
+    Returns ``(obs, mask)``: ``obs`` is (N, 5, rows, cols) for ``"grid"`` and (N, k*k + 3)
+    for ``"local"`` (the last channel / value: the agent identity; plus the D heading
     one-hot entries under turn-limited kinematics before it, see the module doc); ``mask`` is the (N, A) int8 action mask (1 where the move stays on the grid and
     enters a cell of belief P(S) < 1, the simulator's rule; A = D, or 3 relative actions).
     """
@@ -215,7 +213,7 @@ def observations(
     hdg = sim.heading[episodes, uavs]
     nh = _n_heading(grid, sim.kinematics)
     m = sim.n_uavs
-    ni = _n_identity(kind, m)
+    ni = N_IDENTITY
     mask = np.empty((N, sim.n_actions), dtype=np.int8)
     if kind == "grid":
         n_ch = len(GRID_CHANNELS) + nh + ni
@@ -246,8 +244,7 @@ def observations(
         out = out.reshape(N, n_ch, grid.rows, grid.cols)
         out[:, -1] = ((uavs + 1) / m).astype(np.float32)[:, None, None]
     else:
-        out[:, width:] = 0.0
-        out[np.arange(N), width + uavs] = 1.0
+        out[:, width] = ((uavs + 1) / m).astype(np.float32)
     return out, mask
 
 

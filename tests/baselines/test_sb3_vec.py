@@ -285,15 +285,15 @@ def test_sb3_vec__risk_potential_follows_the_planner():
 
 
 def test_sb3_vec__agent_identity_differs_between_teammates():
-    """Slot j = b * m + i is UAV i: its observation ends with the one-hot of i, so one shared
-    policy can tell teammates in the same cell apart."""
+    """Slot j = b * m + i is UAV i: its observation ends with (i + 1) / m, so one shared
+    policy can tell teammates in the same cell apart; the size does not depend on m."""
     env = UAVVecEnv("tiny", n_episodes=2, n_uavs=3, seed=0)
     obs = env.reset()
-    assert obs.shape == (6, 7 * 7 + 2 + 3)
+    assert obs.shape == (6, 7 * 7 + 2 + 1)
     for j in range(6):
-        np.testing.assert_array_equal(obs[j, -3:], np.eye(3)[j % 3])
+        assert obs[j, -1] == np.float32((j % 3 + 1) / 3)
         assert env.observation_space.contains(obs[j])
-    np.testing.assert_array_equal(obs[0, :-3], obs[1, :-3])  # same state otherwise
+    np.testing.assert_array_equal(obs[0, :-1], obs[1, :-1])  # same state otherwise
     assert not np.array_equal(obs[0], obs[1])
     grid = UAVVecEnv("tiny", n_episodes=1, n_uavs=2, observation="grid", seed=0).reset()
     np.testing.assert_array_equal(grid[0, -1], 0.5)

@@ -158,7 +158,7 @@ def test_env__local_observation_window_and_target_vector():
     e = make(scenario=sc, observation="local", local_size=3)
     obs, _ = e.reset(seed=0)
     o = obs["uav_0"]["observation"]
-    assert o.shape == (3 * 3 + 2 + 3,)  # + the one-hot agent identity of 3 UAVs
+    assert o.shape == (3 * 3 + 2 + 1,)  # + the agent identity
     win = o[:9].reshape(3, 3)
     # origin (4, 0) is the bottom-left corner: the row below and the column left are off the grid
     np.testing.assert_array_equal(win[2], 1.0)
@@ -302,7 +302,7 @@ def test_env__package_level_factories():
 
 @pytest.mark.parametrize("kind", ["grid", "local"])
 def test_env__agent_identity_differs_between_teammates(kind):
-    """The last channel (grid) / the last m values (local) say which UAV observes: teammates in
+    """The last channel (grid) / the last value (local) say which UAV observes: teammates in
     the same state (the shared origin) get different observations."""
     e = make(scenario=small_scenario(), observation=kind, local_size=3)
     obs, _ = e.reset(seed=0)
@@ -315,7 +315,7 @@ def test_env__agent_identity_differs_between_teammates(kind):
             np.testing.assert_array_equal(o[a][-1], np.float32((i + 1) / m))
             np.testing.assert_array_equal(o[a][:-1], o[e.agents[0]][:-1])  # the rest is shared
         else:
-            np.testing.assert_array_equal(o[a][-m:], np.eye(m)[i])
-            np.testing.assert_array_equal(o[a][:-m], o[e.agents[0]][:-m])
+            assert o[a][-1] == np.float32((i + 1) / m)
+            np.testing.assert_array_equal(o[a][:-1], o[e.agents[0]][:-1])
     assert not np.array_equal(o["uav_0"], o["uav_1"])
     assert not np.array_equal(o["uav_1"], o["uav_2"])

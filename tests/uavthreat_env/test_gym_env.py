@@ -186,4 +186,4 @@ def test_gym_env__single_uav_agent_identity_is_constant(kind):
         if kind == "grid":
             np.testing.assert_array_equal(o[-1], 1.0)  # one UAV: a plane of ones
         else:
-            assert o[-1] == 1.0 and o.shape == first.shape  # one-hot of length 1
+            assert o[-1] == 1.0 and o.shape == first.shape  # (0 + 1) / 1
