@@ -53,6 +53,13 @@ that loads (:func:`latest_checkpoint`), for the remaining timesteps, with the sa
 
 Random maps: ``--scenario random-areas --train-seeds 0:10000 --eval-seeds 100000:100100`` flies
 a fresh map per training episode and evaluates on held-out maps (the ranges must not overlap).
+
+Imitation (``algo`` ``bc``, ``dagger``, ``bc+ppo``; :mod:`baselines.learners`): the model is a
+PPO whose policy is trained by behaviour cloning / DAgger of :class:`baselines.expert.
+PlannerExpert` before (``bc+ppo``) or instead of PPO; the UAV-steps flown for imitation count
+against ``timesteps`` and are the ``timesteps`` of the log rows. ``config.policy`` names the
+network (:func:`baselines.learners.policy_spec`), ``config.init_from`` a run whose weights the
+policy starts from.
 """
 
 from __future__ import annotations
@@ -73,8 +80,12 @@ from uavthreat_env.evaluation import MissionReport
 from .agent_evaluation import evaluate_agent
 from .agents import SB3Policy, reference_policy
 from .cli_common import prepare_out_dir, write_csv, write_json
+from .learners import grid_cnn_class, imitate, policy_spec
 from .sb3_vec import UAVVecEnv, UAVVecMonitor
-from .train_config import CONFIG_NAME, MODEL_NAME, TrainConfig, algo_class
+from .train_config import CONFIG_NAME, IMITATION_DEFAULTS, MODEL_NAME, TrainConfig, algo_class
+
+#: Algorithms that imitate the planner (no checkpoints during imitation, so no --resume).
+IMITATION_ALGOS = ("bc", "dagger", "bc+ppo")
 
 __all__ = [
     "TrainResult",
@@ -156,50 +167,18 @@ def make_vec_env(config: TrainConfig, seed: int | None = None) -> UAVVecMonitor:
     return UAVVecMonitor(venv)
 
 
-def grid_cnn_class():
-    """The :class:`GridCNN` features extractor class (built lazily: it needs torch)."""
-    import torch
-    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-
-    class GridCNN(BaseFeaturesExtractor):
-        """A small CNN for the (4, rows, cols) ``grid`` observation (SB3's NatureCNN needs
-        images of at least 36x36): conv 3x3 (32) -> conv 3x3 stride 2 (64) -> linear."""
-
-        def __init__(self, observation_space, features_dim: int = 128) -> None:
-            super().__init__(observation_space, features_dim)
-            c = observation_space.shape[0]
-            self.cnn = torch.nn.Sequential(
-                torch.nn.Conv2d(c, 32, 3, padding=1),
-                torch.nn.ReLU(),
-                torch.nn.Conv2d(32, 64, 3, stride=2, padding=1),
-                torch.nn.ReLU(),
-                torch.nn.Flatten(),
-            )
-            with torch.no_grad():
-                n = self.cnn(torch.zeros(1, *observation_space.shape)).shape[1]
-            self.linear = torch.nn.Sequential(torch.nn.Linear(n, features_dim), torch.nn.ReLU())
-
-        def forward(self, obs):
-            return self.linear(self.cnn(obs))
-
-    return GridCNN
-
-
 def make_model(config: TrainConfig, env: Any):
-    """A fresh SB3 model of ``config.algo`` on ``env`` with the configured hyperparameters."""
-    hp = config.hp
-    net_arch = hp.pop("net_arch", [64, 64])
-    features_dim = hp.pop("features_dim", 128)
-    policy_kwargs: dict[str, Any] = {"net_arch": net_arch}
-    if config.sim.observation == "grid":
-        policy_kwargs.update(
-            features_extractor_class=grid_cnn_class(),
-            features_extractor_kwargs={"features_dim": features_dim},
-            normalize_images=False,
-        )
+    """A fresh SB3 model of ``config.algo`` on ``env`` with the configured hyperparameters and
+    the network of ``config.policy`` (:func:`baselines.learners.policy_spec`); the imitation
+    algorithms get a PPO model. With ``config.init_from`` the policy starts from that run's
+    weights (the same network is required)."""
+    hp = {k: v for k, v in config.hp.items() if k not in IMITATION_DEFAULTS}
+    hp.pop("net_arch", None)
+    hp.pop("features_dim", None)
+    policy, policy_kwargs = policy_spec(config)
     cls = algo_class(config.algo)
-    return cls(
-        "MlpPolicy",
+    model = cls(
+        policy,
         env,
         seed=config.seed,
         device="cpu",
@@ -207,6 +186,18 @@ def make_model(config: TrainConfig, env: Any):
         policy_kwargs=policy_kwargs,
         **hp,
     )
+    if config.init_from is not None:
+        from .agents import load_agent
+
+        src, _ = load_agent(config.init_from)
+        try:
+            model.policy.load_state_dict(src.policy.state_dict())
+        except RuntimeError as exc:
+            raise ValueError(
+                f"init_from={config.init_from!r} has another network than policy="
+                f"{config.policy!r}: give the run's --policy and --observation ({exc})"
+            ) from None
+    return model
 
 
 @dataclass
@@ -226,6 +217,7 @@ def _callback(
     log: list,
     t0: list,
     start: int = 0,
+    offset: int = 0,
 ):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -253,7 +245,7 @@ def _callback(
 
         def _evaluate(self) -> None:
             self.train_time += time.perf_counter() - self.t_last
-            steps = int(self.num_timesteps)
+            steps = int(self.num_timesteps) + offset  # + the transitions of imitation
             k = config.sim.k if config.sim.reward == "at_least_k" else 1
             policy = SB3Policy(self.model, deterministic=config.eval_deterministic, seed=12345)
             rep = evaluate_agent(policy, config, config.eval_episodes, seed=12345)
@@ -279,7 +271,7 @@ def _callback(
                     # success of the UAV episodes of the last rollouts (stochastic policy)
                     "train_success": (
                         float(np.mean(self.model.ep_success_buffer))
-                        if len(self.model.ep_success_buffer)
+                        if getattr(self.model, "ep_success_buffer", None)
                         else float("nan")
                     ),
                 }
@@ -307,7 +299,7 @@ def _callback(
         def _on_training_end(self) -> None:
             # learn() overshoots to a whole rollout: evaluate again only if none was that recent
             rollout = self.training_env.num_envs * int(getattr(self.model, "n_steps", 1))
-            if not log or int(self.num_timesteps) - log[-1]["timesteps"] >= rollout:
+            if not log or int(self.num_timesteps) + offset - log[-1]["timesteps"] >= rollout:
                 self._evaluate()
             else:
                 self.train_time += time.perf_counter() - self.t_last
@@ -359,6 +351,11 @@ def train(
     if resume and out is None:
         raise ValueError("resume=True needs out: give the directory of the run to continue.")
     out_dir = prepare_out_dir(out) if out is not None else None
+    if resume and config.algo in IMITATION_ALGOS:
+        raise ValueError(
+            f"--resume continues PPO, MaskablePPO and DQN runs from their checkpoints; algo="
+            f"{config.algo!r} imitates the planner in one pass (minutes): train it again into --out."
+        )
     if resume:
         _check_resume(config, out_dir)
     if out_dir is not None:
@@ -376,14 +373,30 @@ def train(
         # the evaluations up to the checkpoint; later ones are made again
         log = [r for r in _read_log(out_dir / "progress.csv") if r["timesteps"] <= start]
     t0 = [0.0]
-    remaining = max(config.timesteps - start, 0)
-    if remaining > 0:
-        model.learn(
-            remaining,
-            callback=_callback(config, out_dir, progress, log, t0, start),
-            reset_num_timesteps=found is None,
-        )
-    speed = remaining / max(t0[0], 1e-9)
+    used, imitation_time = 0, 0.0
+    if config.algo in IMITATION_ALGOS:
+        frac = float(config.hp["imitation_fraction"]) if config.algo == "bc+ppo" else 1.0
+        t_im = time.perf_counter()
+        used = imitate(model, config, max(1, int(frac * config.timesteps)))["transitions"]
+        imitation_time = time.perf_counter() - t_im
+    ppo_steps = config.timesteps - used if config.algo == "bc+ppo" else 0
+    if config.algo not in ("bc", "dagger") and (config.algo != "bc+ppo" or ppo_steps > 0):
+        # a resumed (PPO) run trains only what its checkpoint has not flown yet
+        remaining = max((ppo_steps or config.timesteps) - start, 0)
+        if remaining > 0:
+            cb = _callback(config, out_dir, progress, log, t0, start, offset=used)
+            model.learn(remaining, callback=cb, reset_num_timesteps=found is None)
+        flown = used + remaining
+    else:  # imitation only: one evaluation of the cloned policy
+        cb = _callback(config, out_dir, False, log, t0, offset=used)
+        cb.init_callback(model)
+        cb.num_timesteps = 0
+        cb.t_last = time.perf_counter()
+        cb._evaluate()
+        t0[0] = 0.0
+        flown = used
+    t0[0] += imitation_time
+    speed = flown / max(t0[0], 1e-9)
     if out_dir is not None:
         save_model(model, out_dir / MODEL_NAME)
         write_csv(out_dir / "progress.csv", log)

@@ -20,6 +20,13 @@ part of the UAV's state, so it is observed: ``"grid"`` gets ``D`` more channels 
 everywhere when the UAV flies direction ``k``; the planes keep the image a CNN input with values
 in [0, 1]), and ``"local"`` gets the ``D`` one-hot values appended (``k * k + 2 + D`` values).
 The mask then has the 3 entries of the relative actions (left, straight, right).
+
+Agent identity: the observation ends with the UAV's index ``i`` in a team of ``m``, so one
+shared policy (parameter sharing) can send teammates different ways: the value
+``(i + 1) / m`` in (0, 1], appended to ``"local"`` as one more value and to ``"grid"`` as one
+more constant channel. One entry whatever the team size (not a one-hot of length ``m``), so a
+policy trained on one team size still takes the observations of another (the web simulator
+flies trained models on any team). A single UAV gets the constant 1.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from .sim import BatchSim
 __all__ = [
     "OBSERVATIONS",
     "GRID_CHANNELS",
+    "N_IDENTITY",
     "check_observation",
     "observation_box",
     "observation_space",
@@ -46,6 +54,8 @@ __all__ = [
 
 
 GRID_CHANNELS = ("belief_p_kill", "own", "teammates", "target")
+#: Entries of the agent identity (module doc): one value / channel, whatever the team size.
+N_IDENTITY = 1
 
 
 def check_observation(observation: object, local_size: object) -> tuple[str, int]:
@@ -65,13 +75,14 @@ def observation_box(
 ) -> spaces.Box:
     """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``)."""
     nh = _n_heading(grid, kinematics)
+    ni = N_IDENTITY
     if kind == "grid":
         return spaces.Box(
-            0.0, 1.0, shape=(len(GRID_CHANNELS) + nh, grid.rows, grid.cols), dtype=np.float32
+            0.0, 1.0, shape=(len(GRID_CHANNELS) + nh + ni, grid.rows, grid.cols), dtype=np.float32
         )
     k2 = local_size * local_size
-    low = np.concatenate([np.zeros(k2), [-1.0, -1.0], np.zeros(nh)]).astype(np.float32)
-    high = np.ones(k2 + 2 + nh, dtype=np.float32)
+    low = np.concatenate([np.zeros(k2), [-1.0, -1.0], np.zeros(nh + ni)]).astype(np.float32)
+    high = np.ones(k2 + 2 + nh + ni, dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 
@@ -188,9 +199,9 @@ def observations(
 ) -> tuple[NDArray[np.float32], NDArray[np.int8]]:
     """Observations of UAV ``uavs[j]`` of episode ``episodes[j]`` for every j (fresh arrays).
 
-    Returns ``(obs, mask)``: ``obs`` is (N, 4, rows, cols) for ``"grid"`` and (N, k*k + 2) for
-    ``"local"`` (plus the D heading one-hot entries under turn-limited kinematics, see the
-    module doc); ``mask`` is the (N, A) int8 action mask (1 where the move stays on the grid and
+    Returns ``(obs, mask)``: ``obs`` is (N, 5, rows, cols) for ``"grid"`` and (N, k*k + 3)
+    for ``"local"`` (the last channel / value: the agent identity; plus the D heading
+    one-hot entries under turn-limited kinematics before it, see the module doc); ``mask`` is the (N, A) int8 action mask (1 where the move stays on the grid and
     enters a cell of belief P(S) < 1, the simulator's rule; A = D, or 3 relative actions).
     """
     grid = sim.grid
@@ -201,11 +212,15 @@ def observations(
     pos = sim.position[episodes, uavs]
     hdg = sim.heading[episodes, uavs]
     nh = _n_heading(grid, sim.kinematics)
+    m = sim.n_uavs
+    ni = N_IDENTITY
     mask = np.empty((N, sim.n_actions), dtype=np.int8)
     if kind == "grid":
-        out = np.zeros((N, (len(GRID_CHANNELS) + nh) * grid.n_cells), dtype=np.float32)
+        n_ch = len(GRID_CHANNELS) + nh + ni
+        out = np.zeros((N, n_ch * grid.n_cells), dtype=np.float32)
     else:
-        out = np.empty((N, local_size * local_size + 2 + nh), dtype=np.float32)
+        width = local_size * local_size + 2 + nh
+        out = np.empty((N, width + ni), dtype=np.float32)
     _obs_kernel(
         kind == "grid",
         local_size,
@@ -224,8 +239,12 @@ def observations(
         out,
         mask,
     )
+    # the agent identity (module doc), after what the kernel wrote
     if kind == "grid":
-        out = out.reshape(N, len(GRID_CHANNELS) + nh, grid.rows, grid.cols)
+        out = out.reshape(N, n_ch, grid.rows, grid.cols)
+        out[:, -1] = ((uavs + 1) / m).astype(np.float32)[:, None, None]
+    else:
+        out[:, width] = ((uavs + 1) / m).astype(np.float32)
     return out, mask
 
 

@@ -25,8 +25,10 @@ from baselines.training import latest_checkpoint, save_model  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TIMESTEPS = 20_000
-ARGS = [
+ARGS = [  # PPO: the algorithm that writes checkpoints (the default imitates in one pass)
     "train",
+    "--algo",
+    "ppo",
     "--scenario",
     "tiny",
     "--timesteps",
