@@ -10,6 +10,7 @@ from torchrl.envs import GymWrapper
 from torchrl.envs.utils import check_env_specs
 
 from uavthreat_env.gym_env import UAVThreatVectorEnv
+from uavthreat_env.observations import N_IDENTITY  # the agent-identity value
 
 
 def vector(mode: AutoresetMode) -> UAVThreatVectorEnv:
@@ -31,7 +32,7 @@ def test_torchrl_gym_wrapper__specs_and_rollout(mode):
     td = env.rollout(80, break_when_any_done=False)
     assert td.batch_size == (4, 80)
     assert td["next", "done"].any()  # episodes ended and went on (reset by TorchRL or in place)
-    assert td["observation"].shape == (4, 80, 7 * 7 + 2)
+    assert td["observation"].shape == (4, 80, 7 * 7 + 2 + N_IDENTITY)
     if mode == AutoresetMode.SAME_STEP:  # the info reader found the flat entries
         assert "reward_arrival" in td.keys() and "reached" in td.keys()
 

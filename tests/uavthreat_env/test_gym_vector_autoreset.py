@@ -18,6 +18,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import uavthreat_env  # noqa: F401  (registers the environments)
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.gym_env import AUTORESET_MODES, UAVThreatEnv, UAVThreatVectorEnv
+from uavthreat_env.observations import N_IDENTITY  # the agent-identity value
 
 N = 5
 INFO_KEYS = ("reached", "neutralised", "detected", "exposure", "invalid_move", "crashed")
@@ -167,7 +168,7 @@ def test_gym_vector__plain_box_with_the_mask_in_info():
     v = UAVThreatVectorEnv(3, scenario=risky(), observation="local", action_mask="info")
     obs, info = v.reset(seed=0)
     assert isinstance(v.single_observation_space, gym.spaces.Box)
-    assert obs.shape == (3, 7 * 7 + 2) and v.observation_space.contains(obs)
+    assert obs.shape == (3, 7 * 7 + 2 + N_IDENTITY) and v.observation_space.contains(obs)
     assert info["action_mask"].shape == (3, 8) and info["_action_mask"].all()
     np.testing.assert_array_equal(v.action_masks(), info["action_mask"].astype(bool))
     # FlattenObservation of the Dict would put the mask first; the Box is already flat
