@@ -6,10 +6,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from uavthreat_env.risk import RiskMap
-from uavthreat_env.validation import check_choice, check_int, check_real
+from uavthreat_env.validation import check_choice, check_real
 
 from .bellman_ford import Labels, cost_to_go
-from .checks import check_endpoints, check_risk
+from .checks import check_endpoints, check_n_uavs, check_risk
 from .dijkstra import dijkstra_cost_to_go
 from .path import NoPathError, Path, make_path
 from .queries import TargetPlanner
@@ -148,7 +148,8 @@ def plan_team(
     [[4, 5, 6, 7], [4, 9, 10, 7]]
     """
     risk = check_risk(risk)
-    n_uavs = check_int("n_uavs", n_uavs, lo=1, hint="give the team size, an int >= 1")
+    check_choice("method", method, METHODS)
+    n_uavs = check_n_uavs(n_uavs)
     pen = check_real(
         "penalty", penalty, lo=0.0, hint="give a link-weight penalty, a finite number >= 0"
     )

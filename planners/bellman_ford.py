@@ -51,7 +51,7 @@ from uavthreat_env.validation import check_cell_ids
 
 from ._kernels import grid_args, heap_pop, heap_push, neighbor
 from .buckets import bucket_cost_to_go
-from .weights import check_weights
+from .weights import as_reals, check_weights
 
 __all__ = ["Labels", "check_labels_match", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
 
@@ -412,6 +412,25 @@ def check_labels_match(labels: Labels, grid: Grid, target: int) -> Labels:
     return labels
 
 
+def _bare_labels(init: object, n: int) -> NDArray[np.float64]:
+    """Warm-start distances ``init`` as a float64 copy of ``n`` entries, or a ValueError."""
+    try:
+        raw = np.asarray(init)
+    except (TypeError, ValueError):
+        raw = None
+    if raw is None or raw.dtype.kind not in "iuf":
+        raise ValueError(
+            f"init (warm-start labels)={init!r} is not an array of reals: give a Labels object "
+            f"or one float label per cell ({n}), inf for unknown."
+        )
+    dist = raw.astype(np.float64).reshape(-1)
+    if dist.shape != (n,):
+        raise ValueError(
+            f"init (the warm start): labels has {dist.size} entries: give one label per cell ({n})."
+        )
+    return dist
+
+
 def cost_to_go(
     grid: Grid, weights: ArrayLike, target: int, init: ArrayLike | Labels | None = None
 ) -> Labels:
@@ -454,11 +473,9 @@ def cost_to_go(
         dist = np.full(n, _INF)
         dist[target] = 0.0
     else:
-        dist = np.array(init, dtype=np.float64).reshape(-1)
-        if dist.shape != (n,):
-            raise ValueError(f"labels has {dist.size} entries: give one label per cell ({n}).")
+        dist = _bare_labels(init, n)
         if np.isnan(dist).any():
-            raise ValueError("labels contain NaN: give finite labels or inf (unknown).")
+            raise ValueError("init (warm-start labels) contain NaN: give finite labels or inf.")
         rows, cols, off = grid_args(grid)
         _validate_bare(w, rows, cols, off, target, dist, succ, np.empty(n, dtype=np.int8))
     sweeps, relax = _solve(w, grid, target, dist, succ)
@@ -509,7 +526,15 @@ class IncrementalBellmanFord:
         scalar or one weight per cell, >= 0 (inf = impassable).
         """
         idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
-        neww = np.broadcast_to(np.asarray(weights, dtype=np.float64), idx.shape).copy()
+        try:
+            neww = np.broadcast_to(as_reals("weights", weights), idx.shape).copy()
+        except ValueError as exc:
+            if "weights=" in str(exc):
+                raise
+            raise ValueError(
+                f"weights has shape {np.shape(weights)}: give a scalar or one weight per cell "
+                f"of cells {idx.shape}."
+            ) from None
         if np.isnan(neww).any() or (neww < 0).any():
             raise ValueError("weights must be >= 0 (inf = impassable) for every changed cell.")
         # last write wins for duplicated cells, as with numpy fancy assignment

@@ -8,12 +8,31 @@ planner names a bad argument the same way.
 from __future__ import annotations
 
 from uavthreat_env.risk import RiskMap, check_risk_map
+from uavthreat_env.validation import check_int
 
-__all__ = ["NoPathError", "check_risk", "check_endpoints", "check_passable_target"]
+__all__ = [
+    "MAX_TEAM",
+    "NoPathError",
+    "check_risk",
+    "check_endpoints",
+    "check_n_uavs",
+    "check_passable_target",
+]
+
+#: Largest team the planners accept: each UAV is one full plan, so a huge ``n_uavs`` is a
+#: hang and a list that fills the memory, not a mission.
+MAX_TEAM = 10_000
 
 
 class NoPathError(ValueError):
     """No admissible path joins the origin and the target; the message says what to change."""
+
+
+def check_n_uavs(n_uavs: object) -> int:
+    """The team size ``n_uavs`` as an int in ``[1, MAX_TEAM]``, else a ValueError naming it."""
+    return check_int(
+        "n_uavs", n_uavs, lo=1, hi=MAX_TEAM, hint=f"give the team size, an int in [1, {MAX_TEAM}]"
+    )
 
 
 def check_risk(risk: object) -> RiskMap:

@@ -68,7 +68,7 @@ def dijkstra_cost_to_go(
     """
     w = check_weights(grid, weights)
     target = grid.check_cell("target", target)
-    stop = -1 if stop_at is None else grid.check_cell("origin", stop_at)
+    stop = -1 if stop_at is None else grid.check_cell("stop_at", stop_at)
     rows, cols, off = grid_args(grid)
     n = grid.n_cells
     dist = np.full(n, _INF)

@@ -76,7 +76,13 @@ from .bellman_ford import cost_to_go
 from .checks import check_risk
 from .weights import check_c, link_weights
 
-__all__ = ["MapChange", "AsyncBellmanFordResult", "simulate_async_bellman_ford"]
+__all__ = ["MapChange", "AsyncBellmanFordResult", "NotSettledError", "simulate_async_bellman_ford"]
+
+
+class NotSettledError(RuntimeError, ValueError):
+    """The run did not settle within ``max_events``: a RuntimeError, and a ValueError naming
+    ``max_events`` (the argument to raise)."""
+
 
 # Event kinds, in the order they are handled at equal times.
 _EV_CHANGE, _EV_MESSAGE, _EV_WAKE = 0, 1, 2
@@ -460,6 +466,8 @@ def simulate_async_bellman_ford(
     if seed is None:  # a run is reproducible from its seed (module docstring)
         raise ValueError("seed=None: give an int >= 0 or a numpy.random.Generator.")
     rng = as_generator(seed, "seed")
+    if not isinstance(strict, (bool, np.bool_)):
+        raise ValueError(f"strict={strict!r} is not a bool: give True or False.")
 
     times, maps = _check_changes(risk, changes, c)
     weights = [link_weights(m, c) for m in maps]
@@ -537,7 +545,7 @@ def simulate_async_bellman_ford(
         if status == _DONE:
             break
         if status == _MAX_EVENTS:
-            raise RuntimeError(
+            raise NotSettledError(
                 f"the simulation did not settle within max_events={max_events} events; raise it or "
                 "check that the schedule keeps every cell connected with c > 0."
             )

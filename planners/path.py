@@ -9,8 +9,9 @@ from numpy.typing import NDArray
 
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap, survival_probability
+from uavthreat_env.validation import check_cell_ids
 
-from .checks import NoPathError
+from .checks import NoPathError, check_risk
 
 __all__ = ["Path", "NoPathError", "path_from_cells", "make_path"]
 
@@ -70,8 +71,8 @@ def path_from_cells(risk: RiskMap, cells, c: float = 0.0, labels: object | None 
     """Build a :class:`Path` from a sequence of cells, checking adjacency, and compute its numbers."""
     from .weights import link_weights_of
 
-    grid = risk.grid
-    idx = np.asarray(cells, dtype=np.int64).reshape(-1)
+    grid = check_risk(risk).grid
+    idx = check_cell_ids("cells", cells, grid.n_cells, ndim=None).reshape(-1)
     if idx.size < 2:
         raise ValueError(
             f"cells={idx.tolist()} has fewer than 2 cells: a path runs from origin to target."

@@ -18,12 +18,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.risk import RiskMap
+from uavthreat_env.validation import check_real
 
 from .bellman_ford import Labels, cost_to_go
 from .buckets import BucketSolver
-from .checks import check_passable_target, check_risk
+from .checks import check_n_uavs, check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
-from .weights import check_c, link_weights
+from .weights import check_c, check_penalty, link_weights
 
 __all__ = ["MEMO_CELLS", "TargetPlanner"]
 
@@ -71,13 +72,9 @@ class TargetPlanner:
     def _penalised(self, penalty: ArrayLike | None) -> NDArray[np.float64]:
         if penalty is None:
             return self.weights
-        pen = np.asarray(penalty, dtype=np.float64)
-        pen = np.broadcast_to(pen, self.weights.shape) if pen.ndim == 0 else pen.reshape(-1)
-        if pen.shape != self.weights.shape:
-            raise ValueError(f"penalty has {pen.size} entries: give one per cell ({pen.shape}).")
-        if not np.all(np.isfinite(pen)) or np.any(pen < 0):
-            raise ValueError("penalty must be finite and >= 0 in every cell.")
-        return self.weights + pen  # the same sum as link_weights(risk, c, penalty)
+        return self.weights + check_penalty(
+            penalty, self.weights.size
+        )  # the same sum as link_weights(risk, c, penalty)
 
     def _memo_labels(self, w: NDArray[np.float64]) -> Labels:
         key = None if w is self.weights else w.tobytes()  # the weights, bit for bit
@@ -133,17 +130,23 @@ class TargetPlanner:
     def plan_team(
         self, origin: object, n_uavs: int, penalty: float, first: Path | None = None
     ) -> list[Path]:
-        """The §7 sequential plans of :func:`planners.plan_team` (``penalty`` checked by the caller).
+        """The §7 sequential plans of :func:`planners.plan_team` (``n_uavs``, ``penalty`` checked).
 
         ``first`` may give vehicle 1's path (``self.plan(origin)``), shared by every penalty of
         a sweep.
         """
+        n_uavs = check_n_uavs(n_uavs)
+        penalty = check_real(
+            "penalty", penalty, lo=0.0, hint="give a link-weight penalty, a finite number >= 0"
+        )
+        if first is not None and not isinstance(first, Path):
+            raise ValueError(f"first={first!r} is not a Path: give self.plan(origin) or None.")
         o = self.grid.cell_of("origin", origin)
         if o == self.target:
             self.plan(o)  # raises plan()'s error
         extra = np.zeros(self.grid.n_cells)
         paths: list[Path] = []
-        for u in range(int(n_uavs)):
+        for u in range(n_uavs):
             if u == 0 and first is not None:
                 p = first
             else:  # weights + extra: the sum plan(o, extra) would form, without re-checks

@@ -363,7 +363,10 @@ class RefinedPath:
 def _check_cells(grid: Grid, path_or_cells: object) -> NDArray[np.int64]:
     """The channel as int64 flat ids: >= 2 distinct cells on the grid, consecutive ones adjacent."""
     raw = getattr(path_or_cells, "cells", path_or_cells)
-    arr = np.asarray(raw)
+    try:
+        arr = np.asarray(raw)
+    except (TypeError, ValueError):  # ragged nesting
+        raise ValueError(f"cells={raw!r} is not a flat sequence of cell ids (or a Path).") from None
     if arr.ndim != 1 or arr.size < 2:
         raise ValueError(
             f"cells={arr.tolist()!r} is not a sequence of at least 2 flat cell ids: "

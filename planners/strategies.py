@@ -37,10 +37,10 @@ from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_choice, check_int
 
 from .api import METHODS, plan_path, plan_team
-from .checks import check_endpoints, check_passable_target, check_risk
+from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
 from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner
-from .weights import check_c, link_weights
+from .weights import as_reals, check_c, link_weights
 
 __all__ = [
     "STRATEGIES",
@@ -63,7 +63,7 @@ DEFAULT_PENALTIES: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.
 
 # --------------------------------------------------------------------------- helpers
 def _check_n_uavs(n_uavs: object) -> int:
-    return check_int("n_uavs", n_uavs, lo=1, hint="give the team size, an int >= 1")
+    return check_n_uavs(n_uavs)
 
 
 def _check_k(k: object, m: int) -> int:
@@ -150,11 +150,12 @@ def penalty_sweep(
 
 
 def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
-    pens = np.asarray(list(penalties), dtype=np.float64)
+    want = "a non-empty list of finite numbers >= 0"
+    if isinstance(penalties, (str, bytes, dict)) or not hasattr(penalties, "__iter__"):
+        raise ValueError(f"penalties={penalties!r} is not a list: give {want}.")
+    pens = as_reals("penalties", list(penalties))
     if pens.ndim != 1 or pens.size == 0 or not np.all(np.isfinite(pens)) or np.any(pens < 0):
-        raise ValueError(
-            f"penalties={list(penalties)!r} must be a non-empty list of finite numbers >= 0."
-        )
+        raise ValueError(f"penalties={list(penalties)!r} must be {want}.")
     return pens
 
 
@@ -334,13 +335,13 @@ def optimize_paths(
     o, t = check_endpoints(risk, origin, target, passable_target=False)
     c = check_c(c)
     max_rounds = check_int("max_rounds", max_rounds, lo=0)
+    pens = _check_penalties(penalties)
     target_planner, plan = _planner(risk, o, t, c, method)
     score_of = _Scores(risk, k)
     candidates: dict[str, list[Path]] = {}
     safest = plan()
     candidates["same"] = [safest] * m
     if m > 1:
-        pens = _check_penalties(penalties)
         candidates["sequential-penalty"] = _sweep(
             risk, o, t, m, c, pens, method, target_planner, safest, score_of
         ).paths
@@ -376,7 +377,7 @@ def optimize_paths(
             used = np.zeros(risk.grid.n_cells)
             for p in others:
                 used[p.cells[1:-1]] = 1.0
-            for pen in penalties:
+            for pen in pens:
                 if pen <= 0:
                     continue
                 try:

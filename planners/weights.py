@@ -18,6 +18,7 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap, exposure
 
 from .checks import check_risk
+from .turns import check_grid
 
 __all__ = ["link_weights", "link_weights_of", "check_c", "check_weights", "kill_weights"]
 
@@ -38,12 +39,42 @@ def check_c(c: object) -> float:
     return value
 
 
+def as_reals(name: str, values: object) -> NDArray[np.float64]:
+    """``values`` as a C-contiguous float64 array; text, bytes, complex, bool, object refused.
+
+    ``np.asarray(x, dtype=float)`` would raise TypeError on objects and parse strings; the
+    planners refuse them by name instead.
+    """
+    try:
+        raw = np.asarray(values)
+    except (TypeError, ValueError):
+        raw = None
+    if raw is None or raw.dtype.kind not in "iuf":
+        kind = "ragged" if raw is None else str(raw.dtype)
+        raise ValueError(
+            f"{name}={values!r} is not an array of real numbers ({kind}): give floats."
+        )
+    return np.asarray(raw, dtype=np.float64, order="C")  # 0-d stays 0-d
+
+
+def check_penalty(penalty: object, n_cells: int) -> NDArray[np.float64]:
+    """A per-cell penalty (scalar or one per cell), finite and >= 0, as float64 ``(n_cells,)``."""
+    pen = as_reals("penalty", penalty)
+    pen = np.broadcast_to(pen, (n_cells,)) if pen.ndim == 0 else pen.reshape(-1)
+    if pen.shape != (n_cells,):
+        raise ValueError(f"penalty has {pen.size} entries: give one per cell ({n_cells}).")
+    if not np.all(np.isfinite(pen)) or np.any(pen < 0):
+        raise ValueError("penalty must be finite and >= 0 in every cell.")
+    return pen
+
+
 def check_weights(grid: Grid, weights: ArrayLike) -> NDArray[np.float64]:
     """Link weights given to a planner as a C-contiguous float64 array, one per cell, >= 0.
 
     ``inf`` (impassable) is allowed; NaN, negative weights and a wrong shape are refused.
     """
-    w = np.ascontiguousarray(weights, dtype=np.float64)
+    check_grid(grid)
+    w = as_reals("weights", weights)
     if w.shape != (grid.n_cells,):
         raise ValueError(
             f"weights has shape {w.shape}: give one link weight per cell ({grid.n_cells},)."
@@ -89,13 +120,7 @@ def link_weights(
     risk = check_risk(risk)
     w = risk.exposure + check_c(c)  # the map's exposure is computed once per RiskMap
     if penalty is not None:
-        pen = np.asarray(penalty, dtype=np.float64)
-        pen = np.broadcast_to(pen, w.shape) if pen.ndim == 0 else pen.reshape(-1)
-        if pen.shape != w.shape:
-            raise ValueError(f"penalty has {pen.size} entries: give one per cell ({w.size}).")
-        if not np.all(np.isfinite(pen)) or np.any(pen < 0):
-            raise ValueError("penalty must be finite and >= 0 in every cell.")
-        w = w + pen
+        w = w + check_penalty(penalty, w.size)
     return np.ascontiguousarray(w)
 
 
