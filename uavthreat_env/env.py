@@ -59,6 +59,28 @@ def check_interop_options(finished_agents: object, action_mask: object) -> tuple
     return str(finished_agents), str(action_mask)
 
 
+class UnknownAgentError(SimError, KeyError):
+    """An agent name that is not one of ``possible_agents``: a ValueError and a KeyError
+    (PettingZoo code catches KeyError for a missing agent)."""
+
+    def __str__(self) -> str:  # KeyError would print the repr of the message
+        return str(self.args[0]) if self.args else ""
+
+
+def check_scenario_kwargs(scenario_kwargs: object) -> dict[str, Any]:
+    """``scenario_kwargs`` as a dict (``None`` -> ``{}``), else a SimError naming it."""
+    if scenario_kwargs is None:
+        return {}
+    if not isinstance(scenario_kwargs, dict) or not all(
+        isinstance(k, str) for k in scenario_kwargs
+    ):
+        raise SimError(
+            f"scenario_kwargs={scenario_kwargs!r} is not a dict of keyword arguments: give "
+            "{name: value} parameters of the named scenario, or None."
+        )
+    return scenario_kwargs
+
+
 def check_action(agent: str, action: object, n_actions: int) -> int:
     """An action as an int in [0, n_actions); :class:`SimError` naming the agent otherwise."""
     if type(action) is int and 0 <= action < n_actions:  # the common case, checked first
@@ -188,7 +210,7 @@ class UAVThreatParallelEnv(ParallelEnv):
             cfg = cfg.replace(draw_all_threats=True)
         self.config = cfg
         self.observation_kind, self.local_size = cfg.observation, cfg.local_size
-        sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
+        sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
         self.scenario = sc
         self._sim = BatchSim(sc, 1, config=cfg, reward_terms=True)
         self.show_truth = bool(show_truth)
@@ -224,10 +246,17 @@ class UAVThreatParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str):
-        return self._obs_spaces[agent]
+        return self._obs_spaces[self._known_agent(agent)]
 
     def action_space(self, agent: str):
-        return self._act_spaces[agent]
+        return self._act_spaces[self._known_agent(agent)]
+
+    def _known_agent(self, agent: object) -> str:
+        if not isinstance(agent, str) or agent not in self._act_spaces:
+            raise UnknownAgentError(
+                f"agent={agent!r} is not one of possible_agents {self.possible_agents}."
+            )
+        return agent
 
     @property
     def sim(self) -> BatchSim:

@@ -23,11 +23,11 @@ from numpy.typing import NDArray
 
 from . import render as _render
 from .config import REWARD_TERMS, SimConfig
-from .env import RENDER_MODES, check_action, check_interop_options
+from .env import RENDER_MODES, check_action, check_interop_options, check_scenario_kwargs
 from .observations import observation_box, observation_space, observations
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
-from .validation import check_choice, check_int, is_int
+from .validation import check_choice, check_int, check_seed, is_int
 
 __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
 
@@ -69,8 +69,11 @@ def _make_sim(
         )
     if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
         cfg = cfg.replace(draw_all_threats=True)
-    sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
-    return BatchSim(sc, n_envs, 1, config=cfg, reward_terms=True)
+    sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
+    try:
+        return BatchSim(sc, n_envs, 1, config=cfg, reward_terms=True)
+    except SimError as exc:  # the user's argument is num_envs, the simulator's n_envs
+        raise SimError(str(exc).replace("n_envs=", "num_envs=", 1)) from None
 
 
 class UAVThreatEnv(gym.Env):
@@ -191,6 +194,7 @@ class UAVThreatEnv(gym.Env):
         return self._mask.astype(bool)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_seed("seed", seed, error=SimError)  # gymnasium's own check raises a plain Error
         super().reset(seed=seed)
         # the simulator draws from its own generator, seeded from the env's np_random
         self._sim.reset(

@@ -47,6 +47,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from .config import SimConfig
+from .env import check_scenario_kwargs
 from .observations import observation_box, observations
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
@@ -115,8 +116,11 @@ class UAVThreatTorchRLEnv(EnvBase):
         if not isinstance(with_state, bool):
             raise SimError(f"with_state={with_state!r} is not a bool: give True or False.")
         cfg = SimConfig.build(config, **options)
-        sc = resolve_scenario(scenario, **(scenario_kwargs or {}))
-        self.sim = BatchSim(sc, B, config=cfg, seed=seed)
+        sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
+        try:
+            self.sim = BatchSim(sc, B, config=cfg, seed=seed)
+        except SimError as exc:  # the user's argument is num_envs, the simulator's n_envs
+            raise SimError(str(exc).replace("n_envs=", "num_envs=", 1)) from None
         self.config = cfg
         self.with_state = with_state
         s = self.sim
