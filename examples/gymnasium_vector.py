@@ -26,10 +26,11 @@ def run(mode: AutoresetMode, num_envs: int, steps: int, seed: int = 0) -> list[f
     env = gym.make_vec(
         "uavthreat/UAVThreat-Tiny-v0",
         num_envs=num_envs,
-        observation="grid",  # a (4, rows, cols) image: FlattenObservation makes it a vector
+        observation="grid",  # a (C, rows, cols) image: FlattenObservation makes it a vector
         action_mask="info",
         autoreset_mode=mode,
     )
+    n_features = int(np.prod(env.single_observation_space.shape))  # C x 5 x 7 on tiny
     env = stats = gym.wrappers.vector.RecordEpisodeStatistics(env)
     if mode != AutoresetMode.SAME_STEP:
         # Gymnasium's observation wrappers refuse same-step autoreset (they would have to
@@ -39,7 +40,7 @@ def run(mode: AutoresetMode, num_envs: int, steps: int, seed: int = 0) -> list[f
         env = gym.wrappers.vector.NormalizeObservation(env)
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed)
-    assert obs.reshape(num_envs, -1).shape == (num_envs, 4 * 5 * 7)
+    assert obs.reshape(num_envs, -1).shape == (num_envs, n_features)
     for _ in range(steps):
         legal = info["action_mask"].astype(bool)
         actions = np.array([rng.choice(np.flatnonzero(m)) for m in legal])
