@@ -29,7 +29,7 @@ from .observations import (
 )
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
-from .validation import check_choice, check_int, is_int
+from .validation import check_bool, check_choice, check_int, is_int
 
 __all__ = [
     "UAVThreatParallelEnv",
@@ -198,9 +198,8 @@ class UAVThreatParallelEnv(ParallelEnv):
             check_choice("render_mode", render_mode, RENDER_MODES)
         self.render_mode = render_mode
         self.finished_agents, self.action_mask = check_interop_options(finished_agents, action_mask)
-        if not isinstance(strict_actions, bool):
-            raise SimError(f"strict_actions={strict_actions!r} is not a bool: give True or False.")
-        self.strict_actions = strict_actions
+        self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
+        show_truth = check_bool("show_truth", show_truth, error=SimError)
         self.reward_terms_info = check_choice(
             "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
         )

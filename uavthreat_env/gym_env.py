@@ -27,7 +27,7 @@ from .env import RENDER_MODES, check_action, check_interop_options, check_scenar
 from .observations import observation_box, observation_space, observations
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
-from .validation import check_choice, check_int, check_seed, is_int
+from .validation import check_bool, check_choice, check_int, check_seed, is_int
 
 __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
 
@@ -61,6 +61,7 @@ def _make_sim(
     show_truth: bool,
 ) -> BatchSim:
     """The single-UAV simulator of both envs: the scenario resolved once, here."""
+    show_truth = check_bool("show_truth", show_truth, error=SimError)
     cfg = SimConfig.build(config, **options)
     if cfg.n_uavs not in (None, 1):
         raise SimError(
@@ -141,10 +142,10 @@ class UAVThreatEnv(gym.Env):
         self.reward_terms_info = check_choice(
             "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
         )
-        self._sim = _make_sim(scenario, 1, config, options, scenario_kwargs, bool(show_truth))
+        self._sim = _make_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
         self.config = self._sim.config
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size
-        self.show_truth = bool(show_truth)
+        self.show_truth = show_truth
         self.kinematics = self._sim.kinematics
         self.observation_space = _spaces(
             self._sim, self.observation_kind, self.local_size, self.action_mask
@@ -313,12 +314,10 @@ class UAVThreatVectorEnv(VectorEnv):
         self.num_envs = check_int(
             "num_envs", num_envs, 1, hint="give the number of sub-environments"
         )
-        self._sim = _make_sim(
-            scenario, self.num_envs, config, options, scenario_kwargs, bool(show_truth)
-        )
+        self._sim = _make_sim(scenario, self.num_envs, config, options, scenario_kwargs, show_truth)
         self.config = self._sim.config
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size
-        self.show_truth = bool(show_truth)
+        self.show_truth = show_truth
         self.kinematics = self._sim.kinematics
         self.single_observation_space = _spaces(
             self._sim, self.observation_kind, self.local_size, self.action_mask

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 __all__ = [
     "as_generator",
+    "check_bool",
     "check_cell_ids",
     "check_choice",
     "check_int",
@@ -117,6 +118,13 @@ def check_probability(
     return check_real(
         name, value, 0.0, 1.0, hint=hint or "give a probability in [0, 1]", error=error
     )
+
+
+def check_bool(name: str, value: object, error: type[ValueError] = ValueError) -> bool:
+    """``value`` as a ``bool``: ``True``/``False`` or a numpy bool (no truthiness of other types)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise error(f"{name}={value!r} is not a bool: give True or False.")
+    return bool(value)
 
 
 def check_choice(

@@ -79,7 +79,8 @@ def make_scenario(name: str, **kwargs) -> Scenario:
         unknown = sorted(set(kwargs) - set(params))
         if unknown and not takes_any:
             raise ScenarioError(
-                f"scenario {name!r} takes no parameter(s) {unknown}: it accepts {sorted(params) or 'none'}."
+                f"scenario {name!r} takes no parameter(s) {unknown} (scenario parameters, "
+                f"scenario_kwargs / --set): it accepts {sorted(params) or 'none'}."
             )
     scenario = factory(**kwargs)
     if not isinstance(scenario, Scenario):
