@@ -36,6 +36,9 @@ Given bare labels (without successors and the weights they were computed for), t
 are first checked against Eq. 8 on the new weights: every cell whose chain of best neighbours
 meets a label that is too low, or loops, is invalidated, so any initial labels give the
 exact answer.
+
+(A little over 600 lines: the sweep kernels, the warm-start repair and the label checks share
+the Eq. 8 right-hand side and the invalidation of risen subtrees, and are read together.)
 """
 
 from __future__ import annotations
