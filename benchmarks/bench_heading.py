@@ -15,7 +15,7 @@ the (cell, heading) states the turn cost does not exclude.
 
 runs the random-risk map of ``--seed`` and a map of impassable areas (seed + 2).
 
-The lead's ``benchmarks/bench_planners.py`` calls :func:`bench_heading`.
+``benchmarks/bench_planners.py`` calls :func:`bench_heading` too.
 """
 
 from __future__ import annotations
