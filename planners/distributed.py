@@ -462,7 +462,7 @@ def simulate_async_bellman_ford(
         raise ValueError(f"sample_dt={sample_dt!r} is not a number: give a time > 0.") from None
     if not math.isfinite(dt) or dt <= 0.0:
         raise ValueError(f"sample_dt={sample_dt!r} must be finite and > 0 [simulated time].")
-    max_events = check_int("max_events", max_events, lo=1)
+    max_events = check_int("max_events", max_events, lo=1, hi=2**62)  # an int64 in the kernel
     if seed is None:  # a run is reproducible from its seed (module docstring)
         raise ValueError("seed=None: give an int >= 0 or a numpy.random.Generator.")
     rng = as_generator(seed, "seed")

@@ -101,7 +101,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
-from uavthreat_env.validation import is_int
+from uavthreat_env.validation import check_choice, is_int
 
 from .turns import (
     COLLINEAR,
@@ -538,8 +538,7 @@ def refine_path(
     """
     grid = check_grid(grid)
     r = check_length("r_min", r_min)
-    if on_violation not in ("raise", "flag"):
-        raise ValueError(f"on_violation={on_violation!r} is not supported: use 'raise' or 'flag'.")
+    check_choice("on_violation", on_violation, ("raise", "flag"))
     idx = _check_cells(grid, path_or_cells)
     pts = polygonal_path(grid, idx, origin_point, target_point)
     n = len(pts)
