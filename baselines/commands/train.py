@@ -274,6 +274,8 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "engine", "sb3") == "rllib":
         from ..rllib_train import run as run_rllib
 
+        if args.algo is None:  # the imitation default is an SB3 recipe; RLlib trains PPO
+            args.algo = "ppo"
         return run_rllib(args)
     config = config_from_args(args)
     params = dict(config.scenario_kwargs)

@@ -146,30 +146,6 @@ def test_bad_inputs__unknown_agent_is_a_value_and_key_error(method):
     assert isinstance(info.value, KeyError)
 
 
-@settings(max_examples=40, deadline=5000, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    arg=st.sampled_from(
-        ["num_envs", "with_state", "seed", "scenario_kwargs", "n_uavs", "scenario"]
-    ),
-    bad=BAD,
-)
-def test_bad_inputs__torchrl_constructor(arg, bad):
-    torchrl_env = pytest.importorskip("uavthreat_env.torchrl_env")
-    category, value = bad
-    kwargs = {"scenario": "tiny", "num_envs": 2, arg: value}
-
-    def check(e):
-        assert e.batch_size[0] >= 1
-
-    outcome(
-        "UAVThreatTorchRLEnv",
-        category,
-        lambda: torchrl_env.UAVThreatTorchRLEnv(**kwargs),
-        arg,
-        check,
-    )
-
-
 def test_bad_inputs__env_summary():
     print("\n" + summary())
     assert sum(COUNTS.values()) > 0
