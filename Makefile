@@ -3,13 +3,13 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-# A second venv for Ray (issue 8): ray[rllib] 2.60 pins gymnasium == 1.2.2, while .venv keeps
+# A second venv for Ray: ray[rllib] 2.60 pins gymnasium == 1.2.2, while .venv keeps
 # the newest gymnasium; torch stays on the CPU build through constraints.txt in both.
 VENV_RAY  := .venv-ray
 PY_RAY    := $(VENV_RAY)/bin/python
 STAMP_RAY := $(VENV_RAY)/.installed-stamp
 
-.PHONY: install install-ray browser test test-main test-ray demo lint bench bench-sweep clean
+.PHONY: install install-ray browser test test-main test-ray fuzz demo lint bench bench-sweep clean
 
 install: $(STAMP)
 
@@ -42,6 +42,11 @@ test-main: $(STAMP) browser
 test-ray: $(STAMP_RAY)
 	$(PY_RAY) -c "import gymnasium, ray; print('.venv-ray: ray', ray.__version__, 'gymnasium', gymnasium.__version__)"
 	$(PY_RAY) -m pytest -q tests/ray tests/uavthreat_env
+
+# The property-based bad-input suites with fresh random examples, many more of them than
+# make test's fixed set: run it to look for new failures (each one prints its reproduce blob).
+fuzz: $(STAMP)
+	$(PY) -m pytest -q --hypothesis-profile=explore -k "bad_inputs or properties"
 
 demo: $(STAMP)
 	$(VENV)/bin/uavthreat demo --out runs/demo

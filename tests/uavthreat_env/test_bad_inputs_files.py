@@ -4,6 +4,7 @@ and writers leave no partial or temporary file behind when a write fails."""
 
 from __future__ import annotations
 
+import collections
 import io
 import json
 import os
@@ -386,6 +387,31 @@ def test_bad_files__random_corruption_is_refused_or_loads_intact(
     COUNTS[("load_scenario (corrupted bytes)", kind, "accepted")] += 1
     # the CRC of every member is checked: a file that loads holds the saved scenario
     assert scenarios_equal(back, tiny())
+
+
+def test_bad_files__every_single_bit_flip_is_refused_or_loads_intact(tmp_path):
+    """Every bit of a saved file flipped in turn: local headers (flags, version, sizes), the
+    deflate streams and the central directory. Each result is a ScenarioFileError or the
+    saved scenario itself, never another exception."""
+    raw0 = bytes(_base_bytes())
+    path = tmp_path / "flip.npz"
+    outcomes = collections.Counter()
+    for i in range(len(raw0)):
+        for bit in range(8):
+            raw = bytearray(raw0)
+            raw[i] ^= 1 << bit
+            path.write_bytes(bytes(raw))
+            try:
+                back = load_scenario(path)
+            except ScenarioFileError:
+                outcomes["refused"] += 1
+                continue
+            assert scenarios_equal(back, tiny()), f"byte {i} bit {bit} loaded a different scenario"
+            outcomes["accepted"] += 1
+    COUNTS[("load_scenario (every bit flipped)", "flip", "refused")] += outcomes["refused"]
+    COUNTS[("load_scenario (every bit flipped)", "flip", "accepted")] += outcomes["accepted"]
+    # about three in four flips hit a checked byte (CRC-covered data, sizes, names, flags)
+    assert outcomes["refused"] > 0.6 * 8 * len(raw0)
 
 
 # ------------------------------------------------------------------------ atomic writes

@@ -71,6 +71,8 @@ MAX_FILE_CELLS = 1 << 24  # cells of the largest grid a file may declare (4096 x
 MAX_HEADER_BYTES = 1 << 24  # uncompressed size of the 'header' member [bytes]
 # Deflate cannot compress better than about 1032:1, so a member claiming more is forged.
 MAX_COMPRESSION_RATIO = 1100
+#: General-purpose flag bits numpy never sets: encrypted (0), patched data (5), strong encryption (6).
+_UNSUPPORTED_FLAGS = 0x1 | 0x20 | 0x40
 _NPY_HEADER_MAX = 1 << 16  # bytes of a .npy header (magic, length, dict) we accept
 
 
@@ -182,7 +184,16 @@ def load_scenario(path: str | os.PathLike, *, max_cells: int = MAX_FILE_CELLS) -
             data = {key: _read_array(zf, members[key], key, grid, fail) for key in expected}
     except ScenarioFileError:
         raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+    except (
+        OSError,
+        ValueError,
+        EOFError,
+        KeyError,
+        zipfile.BadZipFile,
+        zlib.error,
+        NotImplementedError,
+        RuntimeError,  # zipfile: unknown version, encryption flags
+    ) as exc:
         raise fail(f"is corrupt or not an npz archive ({type(exc).__name__}: {exc}).") from None
     return _build_scenario(header, grid, data, fail)
 
@@ -206,6 +217,11 @@ def _member_table(
                 f"member {name!r} uses compression method {info.compress_type}: only stored and "
                 "deflated members (numpy.savez / savez_compressed) are read."
             )
+        if info.flag_bits & _UNSUPPORTED_FLAGS:
+            raise fail(
+                f"member {name!r} has general-purpose flags {info.flag_bits:#06x} (encrypted or "
+                "patched data), which numpy never writes: the file is corrupt or forged."
+            )
         if info.file_size > MAX_COMPRESSION_RATIO * max(info.compress_size, 1):
             raise fail(
                 f"member {name!r} declares {info.file_size} bytes from {info.compress_size} "
@@ -228,7 +244,16 @@ def _open_member(
             yield fh
     except ScenarioFileError:
         raise
-    except (OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+    except (
+        OSError,
+        EOFError,
+        zipfile.BadZipFile,
+        zlib.error,
+        NotImplementedError,
+        RuntimeError,
+    ) as exc:
+        # zipfile raises NotImplementedError / RuntimeError for member features a
+        # corrupt local header can switch on (encryption, patched data).
         raise fail(f"member {key!r} is corrupt ({type(exc).__name__}: {exc}).") from None
 
 
