@@ -49,7 +49,14 @@ def test_scenarios_package__submodules_form_no_import_cycle():
 
 
 def test_scenarios_package__every_builtin_is_registered_from_the_catalog():
-    assert set(BUILTIN_SCENARIOS) == {"paper", "paper-dynamic", "random-areas", "tiny", "barrier"}
+    assert set(BUILTIN_SCENARIOS) == {
+        "paper",
+        "paper-dynamic",
+        "random-areas",
+        "tiny",
+        "barrier",
+        "closed-loop",
+    }
     assert set(BUILTIN_SCENARIOS) <= set(scenario_names())
     for name, factory in BUILTIN_SCENARIOS.items():
         assert scenarios.registry.make_scenario is make_scenario

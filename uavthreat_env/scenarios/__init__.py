@@ -7,6 +7,7 @@ Scenarios (registered in :mod:`~uavthreat_env.scenarios.catalog`)
 ``random-areas``   :func:`random_areas`, k random threat areas on any grid kind and size.
 ``tiny``           :func:`tiny`, a 5x7 map with a risky direct route and a zero-risk detour.
 ``barrier``        :func:`barrier`, a threat band across the region that every route crosses.
+``closed-loop``    :func:`closed_loop`, a mission where reacting to a teammate's loss pays.
 
 :func:`make_scenario` builds a scenario by name, or loads it when given the path of a ``.npz``
 scenario file; :func:`register_scenario` adds one. The file format is described in
@@ -14,13 +15,14 @@ scenario file; :func:`register_scenario` adds one. The file format is described 
 
 Modules: ``registry`` (the registry), ``files`` (file format), ``areas`` (threat areas),
 ``common`` (helpers of the generators), the generators ``paper``, ``paper_dynamic``,
-``synthetic`` and ``barrier``, and ``catalog`` (the registrations).
+``synthetic``, ``barrier`` and ``closed_loop``, and ``catalog`` (the registrations).
 """
 
 from ..scenario import MapEvent, Scenario, ScenarioError
 from .areas import ThreatArea, paint_areas
 from .barrier import barrier
 from .catalog import BUILTIN_SCENARIOS, register_builtin_scenarios
+from .closed_loop import ClosedLoopScenario, closed_loop
 from .common import GRID_KINDS
 from .files import FORMAT_NAME, FORMAT_VERSION, ScenarioFileError, load_scenario, save_scenario
 from .paper import paper_section8
@@ -38,6 +40,8 @@ __all__ = [
     "random_areas",
     "tiny",
     "barrier",
+    "closed_loop",
+    "ClosedLoopScenario",
     "register_scenario",
     "unregister_scenario",
     "make_scenario",

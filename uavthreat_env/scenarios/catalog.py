@@ -6,6 +6,8 @@
 ``random-areas``   :func:`~uavthreat_env.scenarios.synthetic.random_areas`, k random threat areas.
 ``tiny``           :func:`~uavthreat_env.scenarios.synthetic.tiny`, a 5x7 map for tests.
 ``barrier``        :func:`~uavthreat_env.scenarios.barrier.barrier`, a band every route crosses.
+``closed-loop``    :func:`~uavthreat_env.scenarios.closed_loop.closed_loop`, a mission where
+                   reacting to a teammate's loss beats the open-loop plan.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from collections.abc import Callable
 
 from ..scenario import Scenario
 from .barrier import barrier
+from .closed_loop import closed_loop
 from .paper import paper_section8
 from .paper_dynamic import paper_dynamic
 from .registry import register_scenario
@@ -27,6 +30,7 @@ BUILTIN_SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "random-areas": random_areas,
     "tiny": tiny,
     "barrier": barrier,
+    "closed-loop": closed_loop,
 }
 
 
