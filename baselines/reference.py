@@ -484,7 +484,8 @@ class ReferencePolicy:
         else:
             for a in agents:
                 self.flown[a].append(cells[a])
-                self._index[a] += 1
+                if cells[a] != int(self.paths[a][self._index[a]]):
+                    self._index[a] += 1  # a UAV waiting to take off stays on its plan's start
             if not np.array_equal(belief, self._belief):
                 # a report or event changed the map (§8 dynamic case): replan everyone
                 self._belief = belief.copy()
@@ -503,13 +504,15 @@ class ReferencePolicy:
         return {a: actions[a] for a in obs}, None
 
     def _expected(self, agents: list, cells: dict) -> bool:
-        """Whether every agent is in the cell its plan took it to (else a new episode)."""
+        """Whether every agent is in the cell its plan took it to, or still in the cell it
+        was in (waiting to take off, ``launch_interval``); else a new episode."""
         if not self.paths:
             return False
         for a in agents:
             if a not in self.paths:
                 return False
             path, k = self.paths[a], self._index[a]
-            if k + 1 >= len(path) or int(path[k + 1]) != cells[a]:
+            stayed = int(path[k]) == cells[a]  # staggered launch: still waiting in the origin
+            if not stayed and (k + 1 >= len(path) or int(path[k + 1]) != cells[a]):
                 return False
         return True

@@ -50,7 +50,7 @@ import numpy as np
 
 from .errors import SimError
 from .kinematics import check_kinematics
-from .validation import check_choice, check_int, check_probability, check_real
+from .validation import check_bool, check_choice, check_int, check_probability, check_real
 
 __all__ = [
     "SimConfig",
@@ -112,7 +112,11 @@ class SimConfig:
     moves per step (None: the scenario's); ``report_every`` steps between map reports (None:
     none); ``report_p_detect`` / ``report_p_false_alarm`` per-cell rates of a report's sensor;
     ``draw_all_threats`` draw the whole threat field at reset (None/False: lazily where that
-    is identical in distribution).
+    is identical in distribution); ``launch_interval`` steps between take-offs [steps]: UAV i
+    takes off at step ``i * launch_interval`` and waits in the origin until then (None: the
+    scenario's, else 0, all at once); ``loss_evidence`` fuse every loss into the belief as a
+    detection report on the loss cell (Eq. 1; None: the scenario's, else False). Both are the
+    closed-loop mission's options (:mod:`uavthreat_env.scenarios.closed_loop`).
     """
 
     n_uavs: int | None = None
@@ -131,6 +135,8 @@ class SimConfig:
     report_p_detect: float = 0.9
     report_p_false_alarm: float = 0.1
     draw_all_threats: bool | None = None
+    launch_interval: int | None = None
+    loss_evidence: bool | None = None
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -229,6 +235,21 @@ class SimConfig:
                     "or None."
                 )
             put("draw_all_threats", bool(self.draw_all_threats))
+        if self.launch_interval is not None:
+            put(
+                "launch_interval",
+                check_int(
+                    "launch_interval",
+                    self.launch_interval,
+                    0,
+                    2**40,
+                    hint="give the steps between take-offs (0: all at once) or None (the "
+                    "scenario's)",
+                    error=e,
+                ),
+            )
+        if self.loss_evidence is not None:
+            put("loss_evidence", check_bool("loss_evidence", self.loss_evidence, error=e))
 
     def __hash__(self) -> int:
         # the weights are a dict: hash them as sorted pairs (configs are used as cache keys)

@@ -377,6 +377,7 @@ def step_kernel(
     w_arrival,
     step_cost,
     turn_limited,
+    launch_interval,
     scratch,
     o_rew,
     o_flags,
@@ -391,6 +392,8 @@ def step_kernel(
     arrived, neutralised, detected, invalid_move, crashed) OR-ed over the steps; ``o_ep`` (2, B)
     = (report, stepped). ``reward_mode`` indexes ``REWARD_MODES``; the arrival credit is scaled
     by ``w_arrival`` [reward per credited arrival], ``step_cost`` is paid per step flown.
+    ``launch_interval`` [steps]: UAV i waits in the origin (no move, no exposure, no step
+    cost, its action ignored) while the episode's step count is below ``i * launch_interval``.
     """
     pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
     position, heading, flight_time = ph[0], ph[1], ph[2]
@@ -450,6 +453,8 @@ def step_kernel(
                             o_crash[b, i] = True
                         else:
                             o_neut[b, i] = True
+                    continue
+                if tb < i * launch_interval:  # staggered launch: still waiting in the origin
                     continue
                 c = position[b, i]
                 k = actions[s, ab, i]

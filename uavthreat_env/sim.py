@@ -1,7 +1,7 @@
 """The batched simulation core: B episodes x m UAVs on a threat map (paper §3, §6.3, §7).
 
 This is the one copy of the dynamics (its numba kernels are in :mod:`uavthreat_env.kernels`,
-its options in :mod:`uavthreat_env.config`). The file is longer than most (~950 lines) because
+its options in :mod:`uavthreat_env.config`). The file is longer than most (~1050 lines) because
 it holds the model's description below and the one class :class:`BatchSim`, whose Python side
 (resolving the options against the scenario, the state arrays, stepping, the views) is one unit.
 
@@ -58,6 +58,16 @@ The model
   ``report_p_false_alarm``) fused by Eq. 1 (:func:`~uavthreat_env.risk.occupancy_posterior`).
   UAVs observe the belief (P(S) through Eq. 2); outcomes follow the truth. With no motion and
   no reports the belief is the prior and stays it.
+* **Staggered launch** (``launch_interval`` L, default the scenario's, else 0): UAV i takes off
+  at step ``i L``; until then it waits in the origin: it is active, but does not move, is not
+  exposed again, pays no step cost and its actions are ignored.
+* **Loss evidence** (``loss_evidence``, default the scenario's, else off): a UAV lost in cell j
+  is a detection report on j, fused into its episode's belief P(E_j) by Eq. 1 with the kill
+  model's likelihoods P(loss | E_j) = P(S|D) P(D|E) and P(loss | ~E_j) = P(S|D) P(D|~E)
+  (:func:`loss_posterior`), right after the step and before the threats move; ``report``
+  flags it. Survivals are not fused (the commanders learn of losses only). Under the latent
+  model (P(D|E) = P(S|D) = 1, P(D|~E) = 0) a loss makes P(E_j) = 1: the cell becomes
+  impassable to the teammates. Beliefs are then per episode and the field is drawn at reset.
 * **Scripted events** (``scenario.events``, §8 Figures 6.7/6.8): at the first step at which its
   trigger holds (``step == t`` or UAV ``uav`` enters ``cell``), the belief becomes the event's
   map and the truth of the cells whose P(E) changed is redrawn from it; the event's detection
@@ -136,7 +146,7 @@ from .kinematics import (
     relative_actions,
 )
 from .rewards import progress_potential
-from .risk import RiskMap
+from .risk import RiskMap, occupancy_posterior
 from .scenario import Scenario
 from .threats import fuse_report, move_threats, propagate_belief
 from .validation import as_generator, check_int, check_probability, is_int
@@ -144,6 +154,7 @@ from .validation import as_generator, check_int, check_probability, is_int
 __all__ = [
     "BatchSim",
     "StepResult",
+    "loss_posterior",
     "REWARD_MODES",
     "REWARD_TERMS",
     "SimConfig",
@@ -261,6 +272,37 @@ def _motion_tables(
     return valid, (nb >= 0).sum(axis=1).astype(np.int32)
 
 
+def loss_posterior(p_occupied: float, p_loss_if_threat: float, p_loss_if_clear: float) -> float:
+    """P(E_j | a UAV was lost in j): the belief after one loss, fused by Eq. 1.
+
+    The loss is a reading X of cell j whose likelihoods are those of the kill model,
+    ``P(X | E_j) = p_loss_if_threat`` (P(S|D) P(D|E)) and ``P(X | ~E_j) = p_loss_if_clear``
+    (P(S|D) P(D|~E)). Alone, under the reference prior 1/2, it gives
+    ``P(E_j | X) = a / (a + c)``, which Eq. 1
+    (:func:`~uavthreat_env.risk.occupancy_posterior` with ``prior=0.5``) fuses with the
+    current belief: the result is Bayes' rule, ``p a / (p a + (1 - p) c)``. A loss that the
+    model makes impossible (``a = c = 0``) or a belief of 0 or 1 that the loss cannot move
+    leaves the belief as it is; a certain reading against a certain belief (``c = 0`` where
+    ``p = 0``) lets the truth win (``p`` becomes 1).
+
+    Examples
+    --------
+    >>> round(loss_posterior(0.4, 0.81, 0.045), 4)   # 0.4 * 0.81 / (0.324 + 0.6 * 0.045)
+    0.9231
+    >>> loss_posterior(0.4, 1.0, 0.0)                 # the latent model: the threat is there
+    1.0
+    """
+    a, c, p = float(p_loss_if_threat), float(p_loss_if_clear), float(p_occupied)
+    if a + c <= 0.0:
+        return p
+    reading = a / (a + c)  # reading_posterior of a detection with rates a and c
+    if reading == 1.0 and p == 0.0:
+        return 1.0  # the loss happened, so the cell was not clear: the truth wins
+    if p in (0.0, 1.0):  # a certain belief: Eq. 1 cannot move it
+        return p
+    return float(occupancy_posterior(np.array([[p], [reading]]), prior=0.5)[0])
+
+
 class BatchSim:
     """B episodes x m UAVs on a scenario's threat map, stepped with numpy arrays (see the module doc).
 
@@ -288,7 +330,10 @@ class BatchSim:
         ``scenario.time_limit``, else ``4 (rows + cols)``), ``threat_speed`` (default
         ``scenario.threat_speed``), ``report_every``, ``report_p_detect``,
         ``report_p_false_alarm``, ``reward``, ``k``, ``reward_weights``, ``progress_potential``,
-        ``gamma``, ``draw_all_threats`` (forced on by motion and reports), ``kinematics``
+        ``gamma``, ``draw_all_threats`` (forced on by motion, reports and loss evidence),
+        ``launch_interval``, ``loss_evidence`` (defaults: the scenario's attributes of these
+        names, as :class:`~uavthreat_env.scenarios.ClosedLoopScenario` has, else 0 and
+        False), ``kinematics``
         (``"free"``: action k moves in direction k, masked moves stay; ``"turn-limited"``:
         :data:`TURN_ACTIONS` relative to the heading, no hovering), ``initial_heading``
         (default :func:`heading_toward` the target). ``observation`` and ``local_size`` are
@@ -311,8 +356,8 @@ class BatchSim:
 
     Resolved attributes (read them): ``config`` (as given), ``n_uavs``, ``max_cycles``,
     ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
-    ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
-    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
+    ``launch_interval``, ``loss_evidence``, ``reward_mode``, ``k``, ``reward_weights``,
+    ``step_cost``, ``gamma``, ``kinematics``, ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
     """
 
     def __init__(
@@ -344,7 +389,7 @@ class BatchSim:
             self.n_envs,
             self.n_uavs,
             self.grid.n_cells,
-            per_episode_beliefs=self.threat_speed > 0.0 or self.report_every is not None,
+            per_episode_beliefs=self._dynamic_belief,
             n_events=len(sc.events),
         )
         if need > MAX_STATE_BYTES:
@@ -358,7 +403,7 @@ class BatchSim:
         # the shaping terms are computed into the terms array: a shaped config reports them
         self.reward_terms = _check_flag("reward_terms", reward_terms) or self._shaped
 
-        dynamic = self.threat_speed > 0.0 or self.report_every is not None
+        dynamic = self._dynamic_belief
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
 
@@ -467,6 +512,17 @@ class BatchSim:
             error=SimError,
         )
         self.report_every = cfg.report_every
+        # the closed-loop options: the config's, else the scenario's (ClosedLoopScenario)
+        self.launch_interval = (
+            int(getattr(sc, "launch_interval", 0))
+            if cfg.launch_interval is None
+            else cfg.launch_interval
+        )
+        self.loss_evidence = (
+            bool(getattr(sc, "loss_evidence", False))
+            if cfg.loss_evidence is None
+            else cfg.loss_evidence
+        )
         self.report_p_detect = cfg.report_p_detect
         self.report_p_false_alarm = cfg.report_p_false_alarm
         self.reward_mode = cfg.reward
@@ -490,6 +546,12 @@ class BatchSim:
             self.potential = progress_potential(sc, cfg.progress_potential, cfg.progress_reward)
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def _dynamic_belief(self) -> bool:
+        """Whether beliefs change in flight (motion, reports, loss evidence): then every
+        episode has its own belief row and the whole threat field is drawn at reset."""
+        return self.threat_speed > 0.0 or self.report_every is not None or self.loss_evidence
+
     def _seed(self, seed: object) -> None:
         # numpy-level draws (reports) use ``rng``; the kernels use the xoshiro256+ state seeded from it
         self.rng = as_generator(seed, "seed", error=SimError)
@@ -668,6 +730,7 @@ class BatchSim:
             self.reward_weights["arrival"],
             self.step_cost,
             self.turn_limited,
+            self.launch_interval,
             self._scratch_b,
             rew,
             out,
@@ -686,10 +749,10 @@ class BatchSim:
         over the steps. Only for static threats without reports (motion and reports act between
         steps); ``auto_reset`` does not apply.
         """
-        if self.threat_speed > 0.0 or self.report_every is not None:
+        if self._dynamic_belief:
             raise SimError(
-                "run() needs static threats without reports: use step() when threat_speed > 0 or "
-                "report_every is set."
+                "run() needs static threats without reports or loss evidence: use step() when "
+                "threat_speed > 0, report_every is set or loss_evidence is on."
             )
         if self._shaped:
             raise SimError(
@@ -736,10 +799,15 @@ class BatchSim:
             live = (self.active | self._pending) & (advance & ~self.done)[:, None]
             before = self.position.copy()
             expo_before = self.exposure.copy()
+        if self.loss_evidence:  # the map and time of the entries (an event may fire in the step)
+            map_before, t_before = self.map_id.copy(), self.t.copy()
         result = self._kernel(actions.reshape(1, self.n_envs, self.n_uavs), advance)
         if shaped:
             self._add_shaping(result, live, before, expo_before)
         stepped, report = result.stepped, result.report
+        if self.loss_evidence and result.neutralised.any():
+            # before the threats move: a loss is evidence about the field the UAV entered
+            report |= self._fuse_losses(result.neutralised, map_before, t_before)
         if self.threat_speed > 0.0:
             move_threats(
                 stepped,
@@ -827,6 +895,41 @@ class BatchSim:
                     "the cell ahead or the one ahead to the left or right."
                 )
         return self.step(np.where(self.active, k, 0), episodes)
+
+    def _fuse_losses(
+        self,
+        lost: NDArray[np.bool_],
+        map_before: NDArray[np.int64],
+        t_before: NDArray[np.int64],
+    ) -> NDArray[np.bool_]:
+        """Fuse this step's losses ``lost`` (B, m) into the beliefs (Eq. 1, :func:`loss_posterior`).
+
+        A UAV lost in cell j is a detection report on j with the likelihoods of the kill model
+        of the map the entry was made under: P(loss | E_j) = P(S|D) P(D|E), P(loss | ~E_j) =
+        P(S|D) P(D|~E). Several losses in one cell are independent reports (each entry draws
+        its own detection given E_j). A cell holding a known patrol unit at the entry learns
+        nothing (the patrol explains the loss). Returns the (B,) episodes whose belief changed.
+        """
+        changed = np.zeros(self.n_envs, dtype=bool)
+        for b, i in np.argwhere(lost):
+            j = int(self.position[b, i])
+            mid = int(map_before[b])
+            if self._patrol_len.size:
+                t = int(t_before[b])
+                if np.any(
+                    self._patrol_routes[np.arange(self._patrol_len.size), t % self._patrol_len] == j
+                ):
+                    continue
+            kill = float(self._pks[mid, j])
+            r = int(self.belief_row[b])
+            old = float(self.belief_occupancy[r, j])
+            new = loss_posterior(
+                old, kill * float(self._pdt[mid, j]), kill * float(self._pdc[mid, j])
+            )
+            if new != old:
+                self.belief_occupancy[r, j] = new
+                changed[b] = True
+        return changed
 
     def _report(self, rows: NDArray[np.int64]) -> None:
         """Fuse a simulated reading of every cell of the true field into the belief (Eq. 1)."""
