@@ -286,7 +286,17 @@ def monte_carlo(
     try:
         # one simulator for every batch (its per-map tables are built once); the seed's one
         # stream of draws continues batch after batch
-        sim = BatchSim(sc, n_envs=chunk, n_uavs=m, max_cycles=max_cycles, seed=rng)
+        # fixed paths are open loop: every UAV takes off at once and no loss is fused (with
+        # static threats neither changes what a fixed path meets)
+        sim = BatchSim(
+            sc,
+            n_envs=chunk,
+            n_uavs=m,
+            max_cycles=max_cycles,
+            seed=rng,
+            launch_interval=0,
+            loss_evidence=False,
+        )
         done_eps = 0
         while done_eps < episodes:
             b = min(chunk, episodes - done_eps)
