@@ -154,7 +154,8 @@ class UAVVecEnv(VecEnv):
     **options
         Fields of :class:`~uavthreat_env.config.SimConfig` overriding ``config``'s, and its flat
         aliases: ``observation`` (``"local"``: a ``local_size``² belief window plus the target
-        vector; ``"grid"``: the (4, rows, cols) image, a CNN input), ``local_size``, ``reward``,
+        vector; ``"grid"``: the (4, rows, cols) image, a CNN input; ``"egocentric"``: the map
+        re-centred on the UAV, :mod:`uavthreat_env.observations`), ``local_size``, ``reward``,
         ``k``, ``step_cost``, ``max_cycles``, ``threat_speed``, ``report_every``, and the
         shaping terms of the core: ``progress_reward`` (weight w of the potential-based term
         ``gamma Phi(s') - Phi(s)``, ``Phi = w (1 - D(cell) / D(origin))``, ``Phi = 0`` once

@@ -77,7 +77,7 @@ DEFAULT_REWARD_WEIGHTS: Mapping[str, float] = {
 #: ``"risk"`` (the planner's Bellman-Ford cost-to-go; supplied by ``baselines``, see
 #: :mod:`uavthreat_env.rewards`).
 PROGRESS_POTENTIALS = ("hops", "risk")
-OBSERVATIONS = ("grid", "local")
+OBSERVATIONS = ("grid", "local", "egocentric")
 #: Flat option names accepted by :meth:`SimConfig.build` and :meth:`SimConfig.from_dict`:
 #: alias -> reward-weight term (or, for ``progress``, the field ``progress_potential``).
 OPTION_ALIASES = {
@@ -106,7 +106,8 @@ class SimConfig:
     ``reward_weights`` weight of each of :data:`REWARD_TERMS` (missing terms take
     :data:`DEFAULT_REWARD_WEIGHTS`); ``progress_potential`` distance of the progress term
     (:data:`PROGRESS_POTENTIALS`); ``gamma`` discount of the progress term (give the learning
-    algorithm's); ``observation`` ``"grid"`` or ``"local"``; ``local_size`` odd side of the
+    algorithm's); ``observation`` ``"grid"``, ``"local"`` or ``"egocentric"``
+    (:mod:`uavthreat_env.observations`); ``local_size`` odd side of the
     local window [cells]; ``kinematics`` ``"free"`` or ``"turn-limited"``; ``initial_heading``
     direction index (None: toward the target); ``threat_speed`` probability that a threat unit
     moves per step (None: the scenario's); ``report_every`` steps between map reports (None:

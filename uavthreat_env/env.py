@@ -125,7 +125,10 @@ class UAVThreatParallelEnv(ParallelEnv):
     ``info[agent]["action_mask"]``. The mask is in one place only. ``observation="grid"``:
     a (4, rows, cols) float32 image of the belief P(S), own cell, active teammates, target;
     ``observation="local"``: a k x k window of the belief P(S) around the UAV (off-grid = 1) and
-    the relative target vector, ``k * k + 2`` float32 (see :mod:`uavthreat_env.observations`).
+    the relative target vector, ``k * k + 2`` float32; ``observation="egocentric"``: the whole
+    map re-centred on the UAV, a (6, 2 rows - 1, 2 cols - 1) image (hex: 2 cols columns) whose
+    centre is the UAV's cell and whose ``outside`` channel marks the padding (see
+    :mod:`uavthreat_env.observations`).
     ``state()`` is a (2 + m, rows, cols) global image for centralised training. Under
     turn-limited kinematics the observation also one-hot encodes the heading (D more ``grid``
     channels, or D more ``local`` values) and the mask has 3 entries.
@@ -166,7 +169,7 @@ class UAVThreatParallelEnv(ParallelEnv):
     (raise on actions for agents not in ``env.agents``), ``reward_terms_info`` (``"dict"`` or
     ``"flat"``), and as keywords any field of
     ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
-    (default the scenario's time limit), ``observation`` (``"grid"`` or ``"local"``),
+    (default the scenario's time limit), ``observation`` (``"grid"``, ``"local"`` or ``"egocentric"``),
     ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
     ``progress_potential``, ``gamma``, ``threat_speed``, ``report_every``,
     ``report_p_detect``, ``report_p_false_alarm``, ``kinematics`` (``"free"`` or

@@ -94,8 +94,10 @@ class UAVThreatEnv(gym.Env):
     int8)})``; ``action_mask="info"``: the plain ``Box`` (what ``FlattenObservation`` and SB3's
     MLP policies take) and the mask in ``info["action_mask"]``. ``observation="grid"``
     is a (4, rows, cols) float32 image (belief P(S), own cell, teammates (none), target),
-    ``observation="local"`` a k x k belief window plus the relative target vector; under
-    turn-limited kinematics both also one-hot encode the heading (:mod:`.observations`).
+    ``observation="local"`` a k x k belief window plus the relative target vector,
+    ``observation="egocentric"`` the whole map re-centred on the UAV, a (6, 2 rows - 1,
+    2 cols - 1) image with an ``outside`` channel marking the padding; under turn-limited
+    kinematics all three also one-hot encode the heading (:mod:`.observations`).
 
     ## Rewards
     The weighted terms of ``SimConfig.reward_weights``; by default +1 on reaching the target,

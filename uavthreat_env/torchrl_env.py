@@ -26,7 +26,7 @@ key                            shape            meaning
 ``"done" | "terminated" ...``  (B, 1)           the episode ended (every UAV finished, or the time
                                                 limit); ``terminated`` when no UAV was truncated
 ``"state"``                    (B, 2+m, r, c)   float32 global image for centralised critics
-                                                (:func:`batched_state`); ``with_state=False``
+                                                (:func:`~.observations.batched_state`); ``with_state=False``
                                                 leaves it out
 =============================  ===============  =================================================
 
@@ -48,7 +48,8 @@ from torchrl.envs import EnvBase
 
 from .config import SimConfig
 from .env import check_scenario_kwargs
-from .observations import observation_box, observations
+# batched_state lives with the other observations (one implementation); re-exported here
+from .observations import batched_state, observation_box, observations
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
 from .validation import check_int
@@ -56,23 +57,6 @@ from .validation import check_int
 __all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP"]
 
 GROUP = "uav"  #: the name of the agent group
-
-
-def batched_state(sim: BatchSim, episodes: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
-    """(len, 2 + m, rows, cols) global state of the given episodes (default all): belief P(S),
-    target, then one plane per UAV marking its cell while it flies (the batch of
-    :func:`uavthreat_env.observations.global_state`)."""
-    idx = np.arange(sim.n_envs) if episodes is None else episodes
-    N, m, n = len(idx), sim.n_uavs, sim.grid.n_cells
-    out = np.zeros((N, 2 + m, n), dtype=np.float32)
-    if sim.shared_belief and not sim.scenario.patrols:
-        out[:, 0] = sim.p_kill_table[sim.belief_row[idx]]  # per-map rows: no per-episode copy
-    else:
-        out[:, 0] = sim.belief_p_kill(idx)
-    out[:, 1, sim.target] = 1.0
-    j, i = np.nonzero(sim.active[idx])
-    out[j, 2 + i, sim.position[idx[j], i]] = 1.0
-    return out.reshape(N, 2 + m, sim.grid.rows, sim.grid.cols)
 
 
 class UAVThreatTorchRLEnv(EnvBase):
