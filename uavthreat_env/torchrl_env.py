@@ -48,6 +48,7 @@ from torchrl.envs import EnvBase
 
 from .config import SimConfig
 from .env import check_scenario_kwargs
+
 # batched_state lives with the other observations (one implementation); re-exported here
 from .observations import batched_state, observation_box, observations
 from .scenario import Scenario

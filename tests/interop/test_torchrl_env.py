@@ -30,6 +30,8 @@ def small(n_uavs: int = 3, risky: float = 0.3, time_limit: int = 12) -> Scenario
         {"observation": "grid"},
         {"observation": "local", "kinematics": "turn-limited"},
         {"observation": "grid", "with_state": False},
+        {"observation": "egocentric"},
+        {"observation": "egocentric", "kinematics": "turn-limited"},
     ],
 )
 def test_torchrl_env__check_env_specs(kwargs):
@@ -98,6 +100,13 @@ def test_torchrl_env__reset_keeps_the_running_episodes():
     torch.testing.assert_close(out["uav", "observation"][1:3], before[1:3])
     fresh = env.reset()  # a full reset: every episode at its origin
     torch.testing.assert_close(out["uav", "observation"][0], fresh["uav", "observation"][0])
+
+
+def test_torchrl_env__batched_state_is_the_observations_module_one():
+    """One implementation of the global state: the TorchRL module re-exports it."""
+    from uavthreat_env import observations
+
+    assert batched_state is observations.batched_state
 
 
 def test_torchrl_env__state_is_the_global_state_of_each_episode():

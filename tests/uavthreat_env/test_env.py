@@ -46,7 +46,7 @@ def random_actions(env_, obs, rng):
 # ------------------------------------------------------------------------------ PettingZoo tests
 
 
-@pytest.mark.parametrize("observation", ["grid", "local"])
+@pytest.mark.parametrize("observation", ["grid", "local", "egocentric"])
 def test_env__parallel_api_test(observation):
     parallel_api_test(make(observation=observation), num_cycles=100)
 
@@ -320,7 +320,7 @@ def test_env__package_level_factories():
     assert uavthreat_env.env(scenario=small_scenario()).unwrapped.__class__ is UAVThreatParallelEnv
 
 
-@pytest.mark.parametrize("kind", ["grid", "local"])
+@pytest.mark.parametrize("kind", ["grid", "local", "egocentric"])
 def test_env__agent_identity_differs_between_teammates(kind):
     """The last channel (grid) / the last value (local) say which UAV observes: teammates in
     the same state (the shared origin) get different observations."""
@@ -331,7 +331,7 @@ def test_env__agent_identity_differs_between_teammates(kind):
     assert m == 3
     for i, a in enumerate(e.agents):
         assert e.observation_space(a)["observation"].contains(o[a])
-        if kind == "grid":
+        if kind != "local":  # an image: the identity is its last channel
             np.testing.assert_array_equal(o[a][-1], np.float32((i + 1) / m))
             np.testing.assert_array_equal(o[a][:-1], o[e.agents[0]][:-1])  # the rest is shared
         else:

@@ -32,14 +32,14 @@ def small() -> Scenario:
     return Scenario(g, RiskMap.from_kill_probability(g, p), (3, 0), (0, 4), time_limit=30)
 
 
-@pytest.mark.parametrize("observation", ["grid", "local"])
+@pytest.mark.parametrize("observation", ["grid", "local", "egocentric"])
 def test_gym_env__gymnasium_check_env(observation):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # "no spec: cannot test alternative render modes"
         check_env(UAVThreatEnv(scenario=small(), observation=observation))
 
 
-@pytest.mark.parametrize("observation", ["grid", "local"])
+@pytest.mark.parametrize("observation", ["grid", "local", "egocentric"])
 def test_gym_env__sb3_check_env(observation):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the grid image is float32, which SB3 only warns about

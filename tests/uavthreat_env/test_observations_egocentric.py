@@ -3,16 +3,11 @@ the UAV, checked against the grids' geometry (cell centres), and the same data i
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 
 from uavthreat_env import RiskMap, Scenario, SquareGrid
-from uavthreat_env.env import env as aec_env
-from uavthreat_env.env import parallel_env
 from uavthreat_env.grid import HexGrid
-from uavthreat_env.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 from uavthreat_env.observations import (
     EGOCENTRIC_CHANNELS,
     egocentric_centre,
