@@ -1,10 +1,11 @@
 """Policy networks by name and the imitation learners of ``uavthreat train``.
 
 :data:`POLICIES` names the networks of ``--policy``: ``mlp`` (SB3's MLP ``[64, 64]``, any
-observation), ``cnn`` (:func:`grid_cnn_class`, ``grid`` only),
+observation), ``cnn`` (:func:`grid_cnn_class`),
 ``planner-vin`` (:class:`baselines.networks.PlannerPolicy` over the learned Bellman-Ford of
-:class:`~baselines.networks.PlannerVIN`, ``grid`` only) and ``vin`` (a Value Iteration Network,
-:class:`~baselines.networks.StandardVIN`, ``grid`` only). :func:`policy_spec` gives the SB3
+:class:`~baselines.networks.PlannerVIN`) and ``vin`` (a Value Iteration Network,
+:class:`~baselines.networks.StandardVIN`); the last three read an image, ``grid`` or
+``egocentric``. :func:`policy_spec` gives the SB3
 policy class and ``policy_kwargs`` of a name; the classes are importable, so ``PPO.load``
 rebuilds them from ``model.zip``.
 
@@ -45,11 +46,11 @@ def policy_spec(config: TrainConfig) -> tuple[Any, dict[str, Any]]:
     if name == "planner-vin":
         from .networks import PlannerPolicy, planner_policy_kwargs
 
-        return PlannerPolicy, planner_policy_kwargs()
+        return PlannerPolicy, planner_policy_kwargs(observation=config.sim.observation)
     if name == "vin":
         from .networks import vin_policy_kwargs
 
-        return "MlpPolicy", vin_policy_kwargs()
+        return "MlpPolicy", vin_policy_kwargs(observation=config.sim.observation)
     kwargs: dict[str, Any] = {"net_arch": hp.get("net_arch", [64, 64])}
     if name == "cnn":
         kwargs.update(

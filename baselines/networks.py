@@ -1,4 +1,5 @@
-"""Policies with a map-wide receptive field for the ``grid`` observation (SB3 feature extractors).
+"""Policies with a map-wide receptive field for the ``grid`` and ``egocentric`` observations
+(SB3 feature extractors).
 
 The ``grid`` observation of one UAV is a ``(C, rows, cols)`` float32 image whose channels are
 ``uavthreat_env.observations.GRID_CHANNELS``: 0 the belief P(S) (Eq. 2), 1 the UAV's own cell,
@@ -19,6 +20,14 @@ planner's decision depends on the whole map. Two networks that can compute it:
 Both read the map (belief and target channels) and the UAV's own cell; the teammates channel
 is ignored (the planner flies one UAV). Value iteration runs once per distinct map of a batch,
 so a batch of many states of a few maps costs a few value iterations.
+
+Both also take the ``egocentric`` observation (``observation="egocentric"``: the map re-centred
+on the UAV, :mod:`uavthreat_env.observations`): its first four channels are the grid's, its
+padding reads P(S) = 1, which the learned cost makes impassable, so value iteration on the
+padded image computes the same cost-to-go on the map cells (translation equivariance; checked
+against Bellman-Ford in ``tests/baselines/test_networks.py``). The default K is then taken from
+the map's size, not the padded image's. Value iteration there runs once per *state* (every
+move shifts the image), so a batch costs more than on the ``grid`` observation.
 
 Both are :class:`BaseFeaturesExtractor` s; :class:`PlannerPolicy` is an ``ActorCriticPolicy``
 whose action logits start as ``-Q / temperature`` (the Q read-out in the grid's direction
@@ -42,6 +51,7 @@ from uavthreat_env.validation import check_choice, check_int, check_real
 
 __all__ = [
     "BIG",
+    "MAP_OBSERVATIONS",
     "SQUARE8_OFFSETS",
     "SQUARE4_OFFSETS",
     "direction_offsets",
@@ -57,7 +67,9 @@ BIG = 1e4  # stands for an infinite cost-to-go: finite, so gradients never meet 
 # (d_row, d_col) of the directions of SquareGrid (uavthreat_env.grid), in its order
 SQUARE8_OFFSETS = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
 SQUARE4_OFFSETS = ((0, 1), (1, 0), (0, -1), (-1, 0))
-BELIEF, OWN, TEAMMATES, TARGET = 0, 1, 2, 3  # channels of the grid observation
+BELIEF, OWN, TEAMMATES, TARGET = 0, 1, 2, 3  # channels of the grid (and egocentric) observation
+#: The observations the networks here read: both images with the grid's first four channels.
+MAP_OBSERVATIONS = ("grid", "egocentric")
 
 
 def direction_offsets(connectivity: int) -> tuple[tuple[int, int], ...]:
@@ -66,19 +78,26 @@ def direction_offsets(connectivity: int) -> tuple[tuple[int, int], ...]:
     return SQUARE8_OFFSETS if connectivity == 8 else SQUARE4_OFFSETS
 
 
-def _check_box(observation_space: spaces.Space) -> tuple[int, int, int]:
+def _check_box(
+    observation_space: spaces.Space, observation: str = "grid"
+) -> tuple[int, int, int, int]:
+    """``(C, H, W, default K)`` of an image observation space; K = 2 (rows + cols) of the map
+    (the egocentric image of an r x c map is (2r - 1) x (2c - 1), hex 2c columns)."""
+    check_choice("observation", observation, MAP_OBSERVATIONS)
     shape = getattr(observation_space, "shape", None)
     if not isinstance(observation_space, spaces.Box) or shape is None or len(shape) != 3:
         raise ValueError(
             f"observation_space={observation_space!r} is not a (C, rows, cols) Box: use the "
-            "'grid' observation (observation='grid')."
+            "'grid' or 'egocentric' observation (observation='grid')."
         )
     if shape[0] < 4:
         raise ValueError(
             f"observation_space has {shape[0]} channels: the grid observation has at least 4 "
             "(belief P(S), own cell, teammates, target)."
         )
-    return int(shape[0]), int(shape[1]), int(shape[2])
+    c, h, w = (int(x) for x in shape)
+    rows, cols = (h, w) if observation == "grid" else ((h + 1) // 2, (w + 1) // 2)
+    return c, h, w, 2 * (rows + cols)
 
 
 def _neighbour_stack(x: torch.Tensor, offsets, fill: float) -> torch.Tensor:
@@ -143,6 +162,8 @@ class PlannerVIN(BaseFeaturesExtractor):
         0 (default): hard min; > 0: soft-min ``-tau logsumexp(-x / tau)`` (smoother gradients).
     q_clip : float
         Clip of the features (values above are as good as impassable).
+    observation : {"grid", "egocentric"}
+        The observation kind of ``observation_space`` (module doc); sets the default K.
     """
 
     def __init__(
@@ -154,13 +175,14 @@ class PlannerVIN(BaseFeaturesExtractor):
         min_cost: float = 0.01,
         soft_tau: float = 0.0,
         q_clip: float = 30.0,
+        observation: str = "grid",
     ) -> None:
-        _, rows, cols = _check_box(observation_space)
+        _, rows, cols, default_rounds = _check_box(observation_space, observation)
         self.connectivity = check_choice("connectivity", connectivity, (4, 8))
         self.offsets = direction_offsets(self.connectivity)
         super().__init__(observation_space, len(self.offsets) + 1)
         self.n_rounds = (
-            2 * (rows + cols)
+            default_rounds
             if n_rounds is None
             else check_int("n_rounds", n_rounds, 1, hint="give the Bellman-Ford rounds K")
         )
@@ -217,7 +239,8 @@ class StandardVIN(BaseFeaturesExtractor):
     ``h = conv3x3([P(S), target])`` (``hidden`` channels, ReLU; the map, as in Tamar et al.,
     with the UAV's position used only by the attention read-out), reward ``r = conv1x1(h)``, then K rounds
     of ``Q = conv3x3([r, V])`` (``n_q`` channels), ``V = max_a Q``; the features are the
-    ``n_q`` Q channels at the UAV's cell (attention on the own-cell channel).
+    ``n_q`` Q channels at the UAV's cell (attention on the own-cell channel). ``observation``
+    (``"grid"`` or ``"egocentric"``) sets the default K, as for :class:`PlannerVIN`.
     """
 
     def __init__(
@@ -226,12 +249,13 @@ class StandardVIN(BaseFeaturesExtractor):
         n_rounds: int | None = None,
         hidden: int = 16,
         n_q: int = 10,
+        observation: str = "grid",
     ) -> None:
-        c, rows, cols = _check_box(observation_space)
+        c, rows, cols, default_rounds = _check_box(observation_space, observation)
         n_q = check_int("n_q", n_q, 1, hint="give the number of Q channels")
         super().__init__(observation_space, n_q)
         self.n_rounds = (
-            2 * (rows + cols)
+            default_rounds
             if n_rounds is None
             else check_int("n_rounds", n_rounds, 1, hint="give the value-iteration rounds K")
         )
@@ -289,12 +313,19 @@ def planner_policy_kwargs(
     temperature: float = 0.05,
     soft_tau: float = 0.0,
     vf: tuple[int, ...] = (64,),
+    observation: str = "grid",
 ) -> dict[str, Any]:
-    """``policy_kwargs`` of :class:`PlannerPolicy` (``PPO(PlannerPolicy, env, policy_kwargs=...)``)."""
+    """``policy_kwargs`` of :class:`PlannerPolicy` (``PPO(PlannerPolicy, env, policy_kwargs=...)``)
+    on the ``observation`` kind (``"grid"`` or ``"egocentric"``)."""
+    check_choice("observation", observation, MAP_OBSERVATIONS)
     return dict(
         features_extractor_class=PlannerVIN,
         features_extractor_kwargs=dict(
-            n_rounds=n_rounds, hidden=hidden, connectivity=connectivity, soft_tau=soft_tau
+            n_rounds=n_rounds,
+            hidden=hidden,
+            connectivity=connectivity,
+            soft_tau=soft_tau,
+            observation=observation,
         ),
         net_arch=dict(pi=[], vf=list(vf)),
         normalize_images=False,
@@ -304,14 +335,21 @@ def planner_policy_kwargs(
 
 
 def vin_policy_kwargs(
-    n_rounds: int | None = None, hidden: int = 16, n_q: int = 10, pi: tuple[int, ...] = (64,)
+    n_rounds: int | None = None,
+    hidden: int = 16,
+    n_q: int = 10,
+    pi: tuple[int, ...] = (64,),
+    observation: str = "grid",
 ) -> dict[str, Any]:
     """``policy_kwargs`` of an ``ActorCriticPolicy`` over :class:`StandardVIN` (one hidden
     layer of 64 on the read-out: a linear head reached 0.69-0.80 held-out agreement on
-    ``tiny``, the hidden layer 0.97)."""
+    ``tiny``, the hidden layer 0.97) on the ``observation`` kind."""
+    check_choice("observation", observation, MAP_OBSERVATIONS)
     return dict(
         features_extractor_class=StandardVIN,
-        features_extractor_kwargs=dict(n_rounds=n_rounds, hidden=hidden, n_q=n_q),
+        features_extractor_kwargs=dict(
+            n_rounds=n_rounds, hidden=hidden, n_q=n_q, observation=observation
+        ),
         net_arch=dict(pi=list(pi), vf=[64]),
         normalize_images=False,
     )

@@ -30,6 +30,7 @@ __all__ = [
     "TRAIN_SIM",
     "POLICIES",
     "GRID_POLICIES",
+    "IMAGE_OBSERVATIONS",
     "IMITATION_DEFAULTS",
     "RANDOM_MAP_SCENARIOS",
     "DEFAULT_TRAIN_SEEDS",
@@ -39,9 +40,11 @@ __all__ = [
 ]
 
 ALGOS = ("ppo", "maskable-ppo", "dqn", "bc", "dagger", "bc+ppo")
-#: ``--policy`` names (:mod:`baselines.learners`); the map-wide ones need ``observation="grid"``.
+#: ``--policy`` names (:mod:`baselines.learners`); the map-wide ones read an image observation,
+#: one of :data:`IMAGE_OBSERVATIONS`.
 POLICIES = ("mlp", "cnn", "planner-vin", "vin")
 GRID_POLICIES = ("cnn", "planner-vin", "vin")
+IMAGE_OBSERVATIONS = ("grid", "egocentric")
 #: Scenarios whose factory draws a random map from ``seed``: their defaults train on a seed
 #: range and evaluate on disjoint held-out maps (:func:`random_map_defaults`).
 RANDOM_MAP_SCENARIOS = ("random-areas",)
@@ -149,12 +152,13 @@ class TrainConfig(FlatSimOptions):
         check_choice("algo", self.algo, ALGOS)
         check_choice("policy", self.policy, ("auto", *POLICIES))
         if self.policy == "auto":  # stored resolved, so config.json names the network
-            auto = "cnn" if self.sim.observation == "grid" else "mlp"
+            auto = "cnn" if self.sim.observation in IMAGE_OBSERVATIONS else "mlp"
             object.__setattr__(self, "policy", auto)
-        if self.policy in GRID_POLICIES and self.sim.observation != "grid":
+        if self.policy in GRID_POLICIES and self.sim.observation not in IMAGE_OBSERVATIONS:
             raise ValueError(
-                f"policy={self.policy!r} reads the whole map and needs observation='grid', not "
-                f"{self.sim.observation!r}: give --observation grid (or leave it out)."
+                f"policy={self.policy!r} reads the whole map and needs observation='grid' or "
+                f"'egocentric', not {self.sim.observation!r}: give --observation grid or "
+                "egocentric (or leave it out)."
             )
         if self.policy in ("planner-vin", "vin") and self.algo in ("dqn", "maskable-ppo"):
             raise ValueError(

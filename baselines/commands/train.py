@@ -13,7 +13,8 @@ included, counts against ``--timesteps``. Imitation stops after its rounds (``--
 comes first. ``--policy`` picks the network: ``mlp``, ``cnn``, ``planner-vin`` (a learned
 Bellman-Ford, :class:`baselines.networks.PlannerPolicy`), ``vin`` (a Value Iteration Network);
 the last three read the whole map and so use ``--observation grid`` (chosen for them when
-``--observation`` is not given; ``--observation local`` with them is refused).
+``--observation`` is not given) or ``egocentric`` (the map re-centred on the UAV);
+``--observation local`` with them is refused.
 ``--init-from RUN`` starts PPO from the weights of the run ``RUN`` (same policy and observation).
 
 Defaults: with no ``--algo``, ``--policy`` and ``--observation`` every scenario trains
@@ -113,7 +114,7 @@ def add_parser(subparsers: Any) -> None:
         choices=POLICIES,
         default=None,
         help="network (default: planner-vin for imitation, else mlp for the local observation "
-        "and cnn for grid); cnn, planner-vin and vin need --observation grid",
+        "and cnn for grid); cnn, planner-vin and vin need --observation grid or egocentric",
     )
     p.add_argument(
         "--init-from",
@@ -129,9 +130,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument(
         "--observation",
-        choices=("local", "grid"),
+        choices=("local", "grid", "egocentric"),
         default=None,
-        help="default: grid for the map-wide policies, local otherwise",
+        help="default: grid for the map-wide policies, local otherwise (egocentric: the whole "
+        "map re-centred on the UAV, for cnn, planner-vin, vin)",
     )
     p.add_argument("--local-size", type=positive_int, default=7)
     p.add_argument(

@@ -189,3 +189,65 @@ def test_networks__batches_of_several_maps_equal_one_map_at_a_time(cls):
         alone = torch.cat([net(parts[0][:2]), net(parts[1]), net(parts[0][2:])])
         together = net(mixed)
     torch.testing.assert_close(together, alone)
+
+
+# ------------------------------------------------------------------ the egocentric observation
+def _ego_obs_at(sim: BatchSim, cells) -> torch.Tensor:
+    """Egocentric observations of one UAV put in each of ``cells`` (episode 0)."""
+    out = []
+    for cell in cells:
+        sim.position[0, 0] = cell
+        obs, _ = observations(sim, np.zeros(1, np.int64), np.zeros(1, np.int64), "egocentric")
+        out.append(obs[0])
+    return torch.as_tensor(np.stack(out))
+
+
+@pytest.mark.parametrize("connectivity", [8, 4])
+def test_planner_vin__egocentric_reproduces_bellman_ford_at_every_cell(connectivity):
+    """On the egocentric image (padding reads P(S) = 1: impassable) the hand-set network's Q
+    read-out at the centre is the expert's Q row of the UAV's cell, wherever the UAV is."""
+    grid_kind = "square8" if connectivity == 8 else "square4"
+    sc = random_areas(6, 7, k=3, seed=3, grid=grid_kind)
+    sim = BatchSim(sc, n_envs=1, seed=0)
+    sim.reset(0)
+    box = observation_box("egocentric", sc.grid)
+    net = PlannerVIN(
+        box, n_rounds=sc.grid.n_cells, connectivity=connectivity, observation="egocentric"
+    )
+    _hand_set(net, 0.05)
+    cells = np.arange(sc.grid.n_cells)
+    with torch.no_grad():
+        q, v_own = net.q_values(_ego_obs_at(sim, cells))
+    tab = expert_table(sc.grid, sc.risk.p_kill, sc.target_cell, c=0.05)
+    expect = cost_to_go(sc.grid, link_weights(sc.risk, c=0.05), sc.target_cell).distance
+    for cell in cells:
+        qe = tab.q[cell]
+        finite = np.isfinite(qe)
+        np.testing.assert_allclose(q[cell].numpy()[finite], qe[finite], rtol=1e-4, atol=1e-4)
+        assert (q[cell].numpy()[~finite] >= BIG).all()  # off the map: the padding
+        assert v_own[cell].item() == pytest.approx(expect[cell], rel=1e-4, abs=1e-4)
+
+
+def test_networks__egocentric_default_rounds_follow_the_map_not_the_image():
+    sc = random_areas(6, 7, k=3, seed=0)
+    ego = observation_box("egocentric", sc.grid)
+    assert ego.shape[1:] == (11, 13)
+    assert PlannerVIN(ego, observation="egocentric").n_rounds == 2 * (6 + 7)
+    assert StandardVIN(ego, observation="egocentric").n_rounds == 2 * (6 + 7)
+    assert PlannerVIN(ego).n_rounds == 2 * (11 + 13)  # read as a grid image: the image's size
+    with pytest.raises(ValueError, match="observation"):
+        PlannerVIN(ego, observation="local")
+    with pytest.raises(ValueError, match="observation"):
+        planner_policy_kwargs(observation="local")
+
+
+@pytest.mark.parametrize("cls", [PlannerVIN, StandardVIN])
+def test_networks__egocentric_shapes_and_gradients(cls):
+    sc = random_areas(6, 6, k=3, seed=0)
+    sim = BatchSim(sc, n_envs=1, seed=0)
+    sim.reset(0)
+    net = cls(observation_box("egocentric", sc.grid), observation="egocentric")
+    out = net(_ego_obs_at(sim, [0, 7, 20, 35]))
+    assert out.shape == (4, net.features_dim) and torch.isfinite(out).all()
+    out.sum().backward()
+    assert sum(float(p.grad.abs().sum()) for p in net.parameters()) > 0
