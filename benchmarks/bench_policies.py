@@ -1,10 +1,10 @@
 """Which network flies held-out maps best under one imitation recipe? (policies x observations)
 
-``python benchmarks/bench_policies.py --seeds 0:5 --rows 12 --cols 12 --timesteps 10000
+``python benchmarks/bench_policies.py --seeds 0:5 --rows 12 --cols 12 --timesteps 6000
 --episodes 100 --out /tmp/obs`` trains, for each variant and training seed S,
 
     uavthreat train --scenario random-areas --set rows=R --set cols=C --n-uavs 1 --algo dagger
-        --policy P --observation O --timesteps N --seed S --hp rounds=8 --hp maps_per_round=20
+        --policy P --observation O --timesteps N --seed S --hp rounds=8 --hp maps_per_round=35
 
 (DAgger imitation of the planner, :func:`baselines.learners.imitate`; every UAV-step flown
 counts against the same budget N) with the variants
@@ -130,9 +130,9 @@ def main() -> None:
     p.add_argument("--seeds", default="0:5")
     p.add_argument("--rows", type=int, default=12)
     p.add_argument("--cols", type=int, default=12)
-    p.add_argument("--timesteps", type=int, default=10_000)
+    p.add_argument("--timesteps", type=int, default=6_000)
     p.add_argument("--rounds", type=int, default=8)
-    p.add_argument("--maps-per-round", type=int, default=20)
+    p.add_argument("--maps-per-round", type=int, default=35)
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--variants", default=",".join(v[1] + ":" + v[2] for v in VARIANTS))
     p.add_argument("--out", default="/tmp/obs")
