@@ -296,6 +296,16 @@ class PlannerPolicy(ActorCriticPolicy):
 
     def _build(self, lr_schedule) -> None:
         super()._build(lr_schedule)
+        fx = self.features_extractor
+        n = getattr(self.action_space, "n", None)
+        if isinstance(fx, PlannerVIN) and n != len(fx.offsets):
+            # the Q read-out is in the square grid's direction order: any other action set
+            # (hex: 6 moves; square-4 under connectivity=8; turn-limited: 3) would be misread
+            raise ValueError(
+                f"PlannerPolicy reads {len(fx.offsets)} moves of a square grid of connectivity "
+                f"{fx.connectivity} but the action space is {self.action_space}: use a square "
+                "grid with free kinematics and matching connectivity, or policy cnn / vin."
+            )
         head = self.action_net
         n_act = head.out_features
         if head.in_features >= n_act:  # features start with the D Q values

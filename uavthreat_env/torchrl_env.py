@@ -53,7 +53,7 @@ from .env import check_scenario_kwargs
 from .observations import batched_state, observation_box, observations
 from .scenario import Scenario
 from .sim import BatchSim, SimError, resolve_scenario
-from .validation import check_int
+from .validation import check_bool, check_int
 
 __all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP"]
 
@@ -98,8 +98,7 @@ class UAVThreatTorchRLEnv(EnvBase):
     ) -> None:
         B = check_int("num_envs", num_envs, 1, hint="give the batch size B", error=SimError)
         super().__init__(device=device, batch_size=torch.Size([B]))
-        if not isinstance(with_state, bool):
-            raise SimError(f"with_state={with_state!r} is not a bool: give True or False.")
+        with_state = check_bool("with_state", with_state, error=SimError)
         cfg = SimConfig.build(config, **options)
         sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
         try:

@@ -251,3 +251,17 @@ def test_networks__egocentric_shapes_and_gradients(cls):
     assert out.shape == (4, net.features_dim) and torch.isfinite(out).all()
     out.sum().backward()
     assert sum(float(p.grad.abs().sum()) for p in net.parameters()) > 0
+
+
+@pytest.mark.parametrize("n_actions", [6, 4, 3])  # hex, square-4 under connectivity 8, turns
+def test_planner_policy__refuses_an_action_set_it_would_misread(n_actions):
+    import gymnasium
+
+    box = observation_box("grid", tiny().grid)
+    with pytest.raises(ValueError, match="PlannerPolicy reads 8 moves"):
+        PlannerPolicy(
+            box,
+            gymnasium.spaces.Discrete(n_actions),
+            lambda _: 1e-3,
+            **planner_policy_kwargs(n_rounds=4),
+        )
