@@ -10,13 +10,14 @@ Three observation kinds, selected by ``observation=`` in the environments:
             ``(d_row / rows, d_col / cols)`` in [-1, 1]: ``k * k + 2`` float32 values, the same
             size on every map, so one policy can fly maps of any size.
 ``"egocentric"`` the whole map re-centred on the UAV: a ``(5, 2 rows - 1, 2 cols - 1)`` float32
-            image (hex: ``2 cols`` columns, below) whose centre cell
-            (:func:`egocentric_centre`) is the UAV's, so every cell of the map is in view from
+            image (hex: ``2 cols`` columns, below; plus the identity channel and the heading
+            planes of the paragraphs below, so ``(6, ...)`` under free kinematics) whose centre
+            cell (:func:`egocentric_centre`) is the UAV's, so every cell of the map is in view from
             anywhere; channels :data:`EGOCENTRIC_CHANNELS`: those of ``"grid"`` (the own-cell
             channel is 1 at the centre only) and ``outside``, 1 on the padding (the image cells
             that show no map cell). The padding is marked twice, for two readers: its belief
             P(S) reads 1 (impassable, as in ``"local"``), so a planner-like network
-            (:class:`baselines.networks.PlannerVIN`) routes around it with no special case; and
+            (the learned Bellman-Ford of ``baselines.networks``) routes around it with no special case; and
             ``outside`` tells it apart from a map cell whose belief is 1, which a CNN needs to
             find the map's border. A move is the same shift of the image wherever the UAV is
             (translation equivariance), which a CNN's convolutions exploit.
@@ -44,9 +45,9 @@ in [0, 1]), and ``"local"`` gets the ``D`` one-hot values appended (``k * k + 2 
 
 Agent identity: the observation ends with the UAV's index ``i`` in a team of ``m``, so one
 shared policy (parameter sharing) can send teammates different ways: the value
-``(i + 1) / m`` in (0, 1], appended to ``"local"`` as one more value and to ``"grid"`` as one
-more constant channel (``"grid"``, ``"egocentric"``). One entry whatever the team size (not a one-hot of length ``m``), so a
-policy trained on one team size still takes the observations of another (the web simulator
+``(i + 1) / m`` in (0, 1], appended to ``"local"`` as one more value and to ``"grid"`` and
+``"egocentric"`` as one more constant channel. One entry whatever the team size (not a one-hot
+of length ``m``), so a policy trained on one team size still takes the observations of another (the web simulator
 flies trained models on any team). A single UAV gets the constant 1.
 """
 
