@@ -47,8 +47,8 @@ Agent identity: the observation ends with the UAV's index ``i`` in a team of ``m
 shared policy (parameter sharing) can send teammates different ways: the value
 ``(i + 1) / m`` in (0, 1], appended to ``"local"`` as one more value and to ``"grid"`` and
 ``"egocentric"`` as one more constant channel. One entry whatever the team size (not a one-hot
-of length ``m``), so a policy trained on one team size still takes the observations of another (the web simulator
-flies trained models on any team). A single UAV gets the constant 1.
+of length ``m``), so a policy trained on one team size still takes the observations of another
+(the web simulator flies trained models on any team). A single UAV gets the constant 1.
 """
 
 from __future__ import annotations
