@@ -62,6 +62,8 @@ def command(a: argparse.Namespace, policy: str, observation: str, seed: int | st
     argv += ["--policy", policy, "--observation", observation, "--timesteps", str(a.timesteps)]
     argv += ["--seed", str(seed), "--hp", f"rounds={a.rounds}"]
     argv += ["--hp", f"maps_per_round={a.maps_per_round}"]
+    for kv in a.hp:  # extra imitation settings, the same for every variant
+        argv += ["--hp", kv]
     return argv
 
 
@@ -134,6 +136,13 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=8)
     p.add_argument("--maps-per-round", type=int, default=35)
     p.add_argument("--episodes", type=int, default=100)
+    p.add_argument(
+        "--hp",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="more --hp settings of uavthreat train, for every variant",
+    )
     p.add_argument("--variants", default=",".join(v[1] + ":" + v[2] for v in VARIANTS))
     p.add_argument("--out", default="/tmp/obs")
     a = p.parse_args()
