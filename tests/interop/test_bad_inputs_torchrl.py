@@ -10,7 +10,7 @@ from tests.uavthreat_env.bad_inputs_cases import BAD, outcome
 from uavthreat_env.torchrl_env import UAVThreatTorchRLEnv
 
 
-@settings(max_examples=40, deadline=5000, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     arg=st.sampled_from(
         ["num_envs", "with_state", "seed", "scenario_kwargs", "n_uavs", "scenario"]

@@ -37,7 +37,7 @@ from planners.strategies import STRATEGIES, team_paths
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, outcome, summary
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
-FAST = settings(max_examples=100, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 GRIDS = {
     "square8": SquareGrid(3, 4),

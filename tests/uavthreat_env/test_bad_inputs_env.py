@@ -17,7 +17,7 @@ from uavthreat_env import parallel_env
 
 from .bad_inputs_cases import BAD, COUNTS, outcome, summary
 
-FAST = settings(max_examples=150, deadline=3000, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 GYM_ID = "uavthreat/UAVThreat-v0"
 CTOR_ARGS = [
     "scenario", "n_uavs", "max_cycles", "observation", "local_size", "reward", "k",

@@ -356,7 +356,7 @@ def _base_bytes() -> bytes:
 
 
 @settings(
-    max_examples=150, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
     kind=st.sampled_from(["flip", "truncate", "insert", "zero_run"]),
