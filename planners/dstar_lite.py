@@ -413,6 +413,127 @@ def _trace(start, target, gc, gh, w, rows, cols, off, path):
     return k
 
 
+@numba.njit(cache=True)
+def _best_succ(s, wref, gc, gh, rows, cols, off):
+    """The best neighbour of ``s`` on the labelled map (least ``(wref, 1) + g``), or -1."""
+    bc = np.inf
+    bh = np.inf
+    best = -1
+    for d in range(off.shape[1]):
+        v = _neighbor(s, d, rows, cols, off)
+        if v >= 0:
+            cc, ch = _link(wref[v], gc[v], gh[v])
+            if _lt2(cc, ch, bc, bh):
+                bc, bh, best = cc, ch, v
+    return best
+
+
+@numba.njit(cache=True)
+def _clean(u, target, w, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
+    """Whether the labelled route from ``u`` (best neighbours of the labelled map) enters no
+    changed cell, i.e. whether ``g(u)`` is also exact on the current weights ``w``.
+
+    Verdicts are remembered for the query ``qid`` (``verdict[s]`` 1 clean, 2 not, valid where
+    ``vstamp[s] == qid``), so the walks of one query share their tails.
+    """
+    k = 0
+    s = u
+    found = 1
+    while s != target:
+        if vstamp[s] == qid:
+            found = verdict[s]
+            break
+        stack[k] = s
+        k += 1
+        v = _best_succ(s, wref, gc, gh, rows, cols, off)
+        if v < 0 or w[v] != wref[v]:
+            found = 2
+            break
+        s = v
+    for i in range(k):
+        verdict[stack[i]] = found
+        vstamp[stack[i]] = qid
+    return found == 1
+
+
+@numba.njit(cache=True)
+def _guided_query(
+    start, target, w, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
+    vstamp, qid, stack, hc, hk, pos, meta, max_expanded,
+):  # fmt: skip
+    """A* from ``start`` on weights ``w`` guided by labels ``(gc, gh)`` exact for ``wref <= w``.
+
+    The labels of a map with lower weights are a consistent heuristic (of the ``(cost, moves)``
+    pairs) on the current map, and where a cell's labelled route enters no changed cell its
+    label is exact: the search ends at the first such cell it takes from the queue (or the
+    target), whose ``(g from start) + label`` is then the least pair. Returns ``(meet,
+    expanded)``: ``meet`` is that cell, -1 if the target is unreachable, -2 past
+    ``max_expanded``. Scratch is valid per query: ``ac, ah, pred`` where ``seen == qid``,
+    settled where ``closed == qid`` (so nothing is reset between queries). The queue is left
+    empty.
+    """
+    degree = off.shape[1]
+    ac[start] = 0.0
+    ah[start] = 0.0
+    seen[start] = qid
+    _heap_set(hc, hk, pos, meta, start, gc[start], gh[start], 0.0, 0.0)
+    expanded = 0
+    meet = -1
+    while meta[0] > 0:
+        u = hc[0]
+        _heap_remove(hc, hk, pos, meta, u)
+        closed[u] = qid
+        expanded += 1
+        if _clean(u, target, w, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
+            meet = u
+            break
+        if expanded > max_expanded:
+            meet = -2
+            break
+        for k in range(degree):
+            v = _neighbor(u, k, rows, cols, off)
+            if v < 0 or closed[v] == qid or not gc[v] < np.inf:
+                continue  # off the grid, settled, or cut off from the target on the lower map
+            cost, moves = _link(w[v], ac[u], ah[u])
+            if not cost < np.inf:
+                continue
+            if seen[v] != qid or _lt2(cost, moves, ac[v], ah[v]):
+                seen[v] = qid
+                ac[v] = cost
+                ah[v] = moves
+                pred[v] = u
+                _heap_set(hc, hk, pos, meta, v, cost + gc[v], moves + gh[v], 0.0, 0.0)
+    for i in range(meta[0]):
+        pos[hc[i]] = -1
+    meta[0] = 0
+    return meet, expanded
+
+
+@numba.njit(cache=True)
+def _guided_path(start, meet, target, pred, wref, gc, gh, rows, cols, off, path):
+    """Cells from ``start`` to ``meet`` (the query's predecessors) then the labelled route on to
+    the target; returns the length (0 on a broken chain, a bug)."""
+    k = 0
+    s = meet
+    while s != start:
+        path[k] = s
+        k += 1
+        s = pred[s]
+        if s < 0 or k >= path.shape[0]:
+            return 0
+    path[k] = start
+    k += 1
+    path[:k] = path[:k][::-1].copy()
+    s = meet
+    while s != target:
+        s = _best_succ(s, wref, gc, gh, rows, cols, off)
+        if s < 0 or k >= path.shape[0]:
+            return 0
+        path[k] = s
+        k += 1
+    return k
+
+
 # --------------------------------------------------------------------------- driver
 def _metric_kind(grid: Grid) -> int:
     if grid.kind == "hex":
@@ -487,7 +608,13 @@ class DStarLite:
         self._risk: RiskMap | None = risk
         self._p_kill = np.array(risk.p_kill, dtype=np.float64)
         self._changed = np.zeros(n, dtype=np.bool_)
+        # The weights the labels are for (D* Lite's map) and the current ones: they differ only
+        # by rises left to the guided query (see the class notes), so _w <= _w_now.
         self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
+        self._w_now = self._w.copy()
+        self._pending: list[NDArray[np.int64]] = []  # cells that rose since the labels
+        self._scratch: tuple | None = None  # the guided query's per-cell arrays, made once
+        self._qid = 0  # number of guided queries (their scratch stamps)
         self._w_min = self._least_weight(self._w)
         self._hscale = self._w_min * _H_SHRINK
         # g and rhs as (cost, moves) pairs, see the kernels.
@@ -508,6 +635,10 @@ class DStarLite:
         # Lite expansion costs about 40 times a bucket-queue cell, so the bound is a fraction
         # of a cold solve.
         self._repair_budget = max(2000, n // 200)
+        # Work bound of a guided query [expanded cells]: past it the risen cells are folded
+        # into a relabelling of the whole map (about one cold plan_path), and the next queries
+        # start from exact labels again.
+        self._query_budget = max(2000, n // 64)
         # No search has run yet: updates only change the weights, and the first plan() (or
         # settle()) labels every cell at once with the bucket queue (see the class notes).
         self._fresh = True
@@ -534,15 +665,24 @@ class DStarLite:
     @property
     def weights(self) -> NDArray[np.float64]:
         """Current link weights (weight of entering each cell, Eq. 6/7); read-only view."""
-        view = self._w.view()
+        view = self._w_now.view()
         view.setflags(write=False)
         return view
 
     def cost_to_go(self, cell: object) -> float:
         """``g`` of a cell: its cost to the target where exact (every cell after the first
-        :meth:`plan` or a :meth:`settle`; after updates, the cells the repairs reached), else an
-        upper bound or inf."""
-        return float(self._gc[self.grid.cell_of("cell", cell)])
+        :meth:`plan` or a :meth:`settle`; after rises alone, every cell, by a guided query;
+        after other updates, the cells the repairs reached), else an upper bound or inf."""
+        i = self.grid.cell_of("cell", cell)
+        if self._pending and i != self.target:
+            try:
+                found = self._query(i)
+            except NoPathError:
+                return math.inf
+            if found is not None:
+                return found[1]
+            self._relabel()
+        return float(self._gc[i])
 
     def _initialize(self) -> None:
         """D* Lite's Initialize(): every label unknown, rhs(target) = 0 and the target queued.
@@ -580,6 +720,8 @@ class DStarLite:
         the bucket queue gives up, D* Lite's own full search does the same job.
         """
         self._fresh = False
+        if self._scratch is None:
+            self._make_scratch()
         labels = bucket_pair_labels(self.grid, self._w, self.target)
         if labels is None:
             self._run(self._s_last, True)
@@ -622,7 +764,70 @@ class DStarLite:
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
         # from the arrays kept here, so a replan does not pay for building a full RiskMap
-        return make_path(self.grid, cells, self._w[cells[1:]], self._p_kill[cells])
+        return make_path(self.grid, cells, self._w_now[cells[1:]], self._p_kill[cells])
+
+    def _fold(self) -> None:
+        """Hand the rises left to the guided query to D* Lite (its edge-cost update loop)."""
+        if not self._pending:
+            return
+        cells = np.unique(np.concatenate(self._pending))
+        self._pending = []
+        cells = cells[self._w_now[cells] != self._w[cells]]
+        if cells.size:
+            _apply_changes(
+                cells, self._w_now[cells], self.target, self._gc, self._gh, self._rc, self._rh,
+                self._w, self._hc, self._hk, self._pos, self._meta, self._s_last, self._km,
+                self._hscale, self._rows, self._cols, self._off, self._kind,
+            )  # fmt: skip
+
+    def _relabel(self) -> None:
+        """Exact labels of the current map for every cell (the rises folded in first, so the
+        D* Lite state stays valid if the bucket queue gives up)."""
+        work = self.expanded
+        self._fold()
+        self._settle_fresh()
+        self.expanded += work
+
+    def _make_scratch(self) -> None:
+        """The guided query's per-cell arrays; made with the first labelling (a cold cost), so
+        a replan does not pay for allocating and zeroing them."""
+        n = self.grid.n_cells
+        self._scratch = (
+            np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
+            np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),  # stamps: no query yet
+            np.empty(n, dtype=np.int8), np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+        )  # fmt: skip
+
+    def _query(self, o: int) -> tuple[NDArray[np.int64], float] | None:
+        """The guided query from ``o`` while rises are pending: ``(cells, cost)``, or None
+        past the work bound. Raises NoPathError when the target is unreachable."""
+        if self._scratch is None:
+            self._make_scratch()
+        ac, ah, pred, seen, closed, verdict, vstamp, stack = self._scratch
+        self._qid += 1
+        meet, expanded = _guided_query(
+            o, self.target, self._w_now, self._w, self._gc, self._gh, self._rows, self._cols,
+            self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, self._hc,
+            self._hk, self._pos, self._meta, self._query_budget,
+        )  # fmt: skip
+        self.expanded = int(expanded)
+        if meet == -1:
+            grid = self.grid
+            raise NoPathError(
+                f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
+                "with P(S) = 1 cut them apart. Lower those kill probabilities or move the UAV."
+            )
+        if meet < 0:
+            return None
+        k = int(
+            _guided_path(
+                o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows, self._cols,
+                self._off, self._trace_path,
+            )
+        )  # fmt: skip
+        if k == 0:  # pragma: no cover - would be a bug in the kernels
+            raise RuntimeError("D* Lite's guided query left a broken chain of cells")
+        return self._trace_path[:k].copy(), float(ac[meet] + self._gc[meet])
 
     # ----------------------------------------------------------------- public API
     def update(self, cells: ArrayLike, p_kill: ArrayLike) -> None:
@@ -658,16 +863,32 @@ class DStarLite:
             )
         if idx.size == 0:
             return
+        # a repeated cell takes its last value
+        _, last = np.unique(idx[::-1], return_index=True)
+        keep = idx.size - 1 - last
+        idx, p = idx[keep], p[keep]
         new_w = np.ascontiguousarray(kill_weights(p) + self.c)  # Eq. 6/7, as link_weights
         self._p_kill[idx] = p
         self._changed[idx] = True
         self._risk = None
+        moved = new_w != self._w_now[idx]
+        if not moved.all():  # unchanged weights need no repair
+            idx, new_w = idx[moved], new_w[moved]
+            if idx.size == 0:
+                return
+        self._w_now[idx] = new_w
         if self._fresh:
             # Nothing searched yet: the first plan() labels the map with these weights.
-            self._w[idx] = new_w  # a repeated cell takes its last value
+            self._w[idx] = new_w
             self._w_min = self._least_weight(self._w)
             self._hscale = self._w_min * _H_SHRINK
             return
+        if self._meta[0] == 0 and not np.any(new_w < self._w[idx]):
+            # Rises alone on exact labels (D* Lite's queue is empty): the labels stay exact for
+            # a map of lower weights, and the next plan() is the guided query (class notes).
+            self._pending.append(idx)
+            return
+        self._fold()
         finite = new_w[np.isfinite(new_w)]
         if finite.size and float(finite.min()) < self._w_min:
             # The heuristic would overestimate: lower w_min and re-key the queue.
@@ -694,6 +915,8 @@ class DStarLite:
         """
         if self._fresh:
             self._settle_fresh()
+        elif self._pending:
+            self._relabel()
         else:
             self._run(self._s_last, True)
         return self.expanded
@@ -728,6 +951,11 @@ class DStarLite:
         self._move_to(o)
         if self._fresh:
             self._settle_fresh()
+        elif self._pending:
+            found = self._query(o)
+            if found is not None:
+                return self._path(found[0])
+            self._relabel()  # past the work bound: exact labels again, then the trace below
         else:
             self._replan(o)
         if not math.isfinite(self._gc[o]):

@@ -365,3 +365,91 @@ def test_dstar_lite__work_bound_falls_back_to_a_relabelling_exactly(repair_budge
         if repair_budget == 0:  # every repair falls back: every label is exact afterwards
             for cell in (5, 450, 899):
                 assert planner.cost_to_go(cell) == pytest.approx(cold_cost(current, cell, 0, 0.0))
+
+
+@st.composite
+def rising_scenarios(draw, max_side: int = 9):
+    """A small map with zero-risk plateaus and walls, and a script of reports that only raise
+    P(S) (to walls too), each followed by a move of the UAV or a jump."""
+    kind = draw(st.sampled_from(GRID_KINDS))
+    rows = draw(st.integers(2, max_side))
+    cols = draw(st.integers(2, max_side))
+    grid = make_grid(kind, rows, cols)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = grid.n_cells
+    p = rng.uniform(0.0, 0.6, n)
+    p[rng.random(n) < draw(st.sampled_from([0.0, 0.5, 0.9]))] = 0.0
+    p[rng.random(n) < draw(st.sampled_from([0.0, 0.15]))] = 1.0
+    origin, target = (int(x) for x in rng.choice(n, size=2, replace=False))
+    p[target] = min(p[target], 0.5)
+    c = draw(st.sampled_from([0.0, 0.1]))
+    steps = []
+    for _ in range(draw(st.integers(1, 6))):
+        cells = rng.integers(0, n, int(rng.integers(1, max(2, n // 4))))
+        steps.append((cells, rng.choice([0.3, 0.6, 0.9, 1.0], cells.size), int(rng.integers(n))))
+    return RiskMap.from_kill_probability(grid, p), origin, target, c, steps
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(rising_scenarios(), st.sampled_from([0, 5, 10**9]))
+def test_dstar_lite__rises_alone_are_exact_by_the_guided_query(case, budget):
+    """Reports that only raise P(S) are answered by the query guided by the old labels (or,
+    past its work bound, by a relabelling): every plan and every cost_to_go is exact."""
+    risk, uav, target, c, steps = case
+    planner = DStarLite(risk, target, c)
+    planner._query_budget = budget
+    current = risk
+    if uav != target and math.isfinite(cold_cost(risk, uav, target, c)):
+        planner.plan(uav)
+    else:
+        planner.settle()
+    for cells, newp, jump in steps:
+        newp = np.maximum(newp, current.p_kill[cells])  # a rise (or no change) everywhere
+        newp[cells == target] = np.minimum(newp[cells == target], 0.5)
+        newp = np.maximum(newp, current.p_kill[cells])
+        planner.update(cells, newp)
+        current = current.with_p_kill(cells, newp)
+        w = link_weights(current, c)
+        for origin in {uav, jump} - {target}:
+            want = oracle_cost(current.grid, w, origin, target)
+            if math.isinf(want):
+                with pytest.raises(NoPathError):
+                    planner.plan(origin)
+                continue
+            got = planner.plan(origin)
+            check_path(current, got, origin, target, c)
+            assert got.cost == pytest.approx(want, rel=1e-9, abs=1e-12)
+        cell = int(jump)
+        want = oracle_cost_to_go(current.grid, w, target)[cell]
+        assert planner.cost_to_go(cell) == pytest.approx(want, rel=1e-9, abs=1e-12)
+        uav = jump
+    planner.settle()  # folds the rises: every label exact
+    np.testing.assert_allclose(
+        [planner.cost_to_go(i) for i in range(current.grid.n_cells)],
+        oracle_cost_to_go(current.grid, link_weights(current, c), target),
+        rtol=1e-9,
+        atol=1e-12,
+    )
+
+
+def test_dstar_lite__a_rise_on_the_route_near_the_target_is_a_small_query():
+    """c = 0 and a rise around the UAV near the target: the labels of most of the map change
+    (every route passes there), but the replan only searches around the UAV."""
+    grid = SquareGrid(80, 80)
+    rng = np.random.default_rng(5)
+    p = np.where(rng.random(grid.n_cells) < 0.5, rng.uniform(0, 0.6, grid.n_cells), 0.0)
+    risk = RiskMap.from_kill_probability(grid, p)
+    planner = DStarLite(risk, (0, 0), c=0.0)
+    uav = grid.index(4, 4)
+    planner.plan(uav)
+    ring = [grid.index(r, c) for r in range(0, 9) for c in range(0, 9) if (r, c) != (0, 0)]
+    newp = np.maximum(risk.p_kill[ring], 0.5)
+    planner.update(ring, newp)
+    current = risk.with_p_kill(ring, newp)
+    got = planner.plan(uav)
+    assert got.cost == pytest.approx(cold_cost(current, uav, 0, 0.0), rel=1e-9)
+    assert 0 < planner.expanded < 200
+    # a fall after the rises hands them to D* Lite's own repair: still exact
+    planner.update([grid.index(2, 2)], 0.0)
+    current = current.with_p_kill([grid.index(2, 2)], 0.0)
+    assert planner.plan(uav).cost == pytest.approx(cold_cost(current, uav, 0, 0.0), rel=1e-9)
