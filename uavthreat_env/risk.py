@@ -58,18 +58,20 @@ def _real_array(name: str, value: object) -> NDArray[np.float64]:
     A complex probability would otherwise lose its imaginary part with only a warning, and
     ``"0.5"`` would be parsed as a number.
     """
-    not_numeric = RiskMapError(f"{name}={value!r} is not numeric: give probabilities in [0, 1].")
+    def not_numeric() -> RiskMapError:  # built on failure only: repr of a big map is slow
+        return RiskMapError(f"{name}={value!r} is not numeric: give probabilities in [0, 1].")
+
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError):
-        raise not_numeric from None
+        raise not_numeric() from None
     if raw.dtype.kind in "SUV":
-        raise not_numeric
+        raise not_numeric()
     if raw.dtype.kind == "O":
         try:  # e.g. a list mixing numbers and None: let float64 decide (None becomes NaN)
             return np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
-            raise not_numeric from None
+            raise not_numeric() from None
     if raw.dtype.kind not in "iuf":
         raise RiskMapError(
             f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1]; complex and "
