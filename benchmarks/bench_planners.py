@@ -14,7 +14,7 @@ textures, c = 0.1 and c = 0, ``--seeds`` seeds each), the worst and median ratio
 Dijkstra's time to plan_path's; and the team strategies' many queries on the §8 map.
 
     python benchmarks/bench_planners.py [--repeats 5] [--sizes 30,300,1000] [--no-cpp]
-        [--seeds 8] [--only all|hard|queries]
+        [--seeds 8] [--only all|hard|queries] [--before DIR]
 """
 
 from __future__ import annotations
@@ -159,19 +159,31 @@ def hard_maps(exe, seeds, repeats, side=1000):
                 )
 
 
-def many_queries(repeats):
-    """Team strategies on the §8 map: the reuse of one map's work across queries.
+QUERY_ROWS = [
+    (model, c, m, k)
+    for model in ("latent", "independent")
+    for c in (0.0, 0.1)
+    for m, k in ((3, 1), (3, 2), (5, 2))
+]
 
-    ``penalty_sweep`` over 20 penalties and ``team_paths(..., "optimize")``, against the same
-    answers written out with public calls (a cold ``plan_path`` per vehicle and an exact
-    evaluation per team), which give identical paths and scores.
+
+def query_times(repeats: int) -> list[dict]:
+    """Times and results of the many-queries rows for the code on ``sys.path`` (any version).
+
+    For each row: the 20-penalty ``penalty_sweep`` and ``optimize_paths`` on the §8 map, each
+    as a first call on a fresh map object (nothing kept from earlier calls) and repeated on the
+    same map (what the kept work of :mod:`planners.strategies` gives a user who evaluates
+    strategies call after call), and the same sweep written with public calls (a cold
+    ``plan_path`` per vehicle and one exact evaluation per team).
     """
+    from planners import strategies
     from planners.strategies import optimize_paths, p_at_least, penalty_sweep
     from uavthreat_env import RiskMap
     from uavthreat_env.scenarios import paper_section8
 
     sc = paper_section8()
     pens = np.linspace(0.0, 2.0, 20)
+    clear = getattr(strategies, "clear_map_cache", lambda: None)
 
     def loop_sweep(risk, m, k, c):
         best = None
@@ -187,47 +199,132 @@ def many_queries(repeats):
                 best = (s, team)
         return best
 
-    def median_time(fn):
-        fn()
+    def fresh_map(model):
+        return RiskMap.from_kill_probability(sc.grid, sc.risk.p_kill, model)
+
+    def first_call(fn, model):
+        """Median over repeats of fn on a new map object, nothing kept from earlier calls."""
+        times = []
+        for _ in range(repeats):
+            clear()
+            risk = fresh_map(model)
+            t0 = time.perf_counter()
+            out = fn(risk)
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times), out
+
+    def repeated(fn, model):
+        risk = fresh_map(model)
+        fn(risk)
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            fn()
+            fn(risk)
             times.append(time.perf_counter() - t0)
         return statistics.median(times)
 
+    rows = []
+    for model, c, m, k in QUERY_ROWS:
+
+        def sweep(risk, m=m, k=k, c=c):
+            return penalty_sweep(risk, sc.origin, sc.target, m, k, c=c, penalties=pens)
+
+        def optimize(risk, m=m, k=k, c=c):
+            return optimize_paths(risk, sc.origin, sc.target, m, k, c=c)
+
+        ref = loop_sweep(fresh_map(model), m, k, c)
+        t_loop = statistics.median(
+            _timed(lambda model=model, m=m, k=k, c=c: loop_sweep(fresh_map(model), m, k, c))
+            for _ in range(repeats)
+        )
+        t_sweep, got = first_call(sweep, model)
+        t_opt, opt = first_call(optimize, model)
+        rows.append(
+            {
+                "row": [model, c, m, k],
+                "loop": t_loop,
+                "sweep_first": t_sweep,
+                "sweep_repeat": repeated(sweep, model),
+                "opt_first": t_opt,
+                "opt_repeat": repeated(optimize, model),
+                "loop_same": bool(
+                    ref[0] == got.scores.max()
+                    and [p.cells.tolist() for p in ref[1]] == [p.cells.tolist() for p in got.paths]
+                ),
+                "sweep_paths": [p.cells.tolist() for p in got.paths],
+                "sweep_scores": got.scores.tolist(),
+                "opt_paths": [p.cells.tolist() for p in opt.paths],
+                "opt_score": float(opt.score),
+            }
+        )
+    return rows
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def many_queries(repeats: int, before: str | None = None) -> None:
+    """Team strategies on the §8 map: the reuse of one map's work within and across calls.
+
+    ``before`` is a source tree of earlier code (e.g. ``git archive <commit> | tar -x -C
+    DIR``); its rows are timed in a subprocess right before this code's, for the speed-up.
+    """
+    import json
+
+    old = None
+    if before:
+        out = subprocess.run(
+            [sys.executable, __file__, "--queries-json", "--repeats", str(repeats)],
+            env=dict(os.environ, PYTHONPATH=before),
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        old = json.loads(out.stdout.strip().splitlines()[-1])
+    rows = query_times(repeats)
     print("\n## Many queries on one map: the §8 map (30x30), 20-penalty sweep and optimize\n")
     print(
-        "| model | c | m, k | sweep, public calls [ms] | penalty_sweep [ms] | speed-up "
-        "| same result | optimize [ms] |"
+        "| model | c | m, k | sweep, public calls [ms] | penalty_sweep first / repeated [ms] "
+        "| optimize first / repeated [ms] | same as public calls |"
+        + (" before: sweep / optimize [ms] | same as before |" if old else "")
     )
-    print("|---|---|---|---|---|---|---|---|")
-    for model in ("latent", "independent"):
-        risk = RiskMap.from_kill_probability(sc.grid, sc.risk.p_kill, model)
-        for c in (0.0, 0.1):
-            for m, k in ((3, 1), (3, 2), (5, 2)):
-                ref = loop_sweep(risk, m, k, c)
-                got = penalty_sweep(risk, sc.origin, sc.target, m, k, c=c, penalties=pens)
-                same = ref[0] == got.scores.max() and all(
-                    a.cells.tolist() == b.cells.tolist()
-                    for a, b in zip(ref[1], got.paths, strict=True)
-                )
-                t_loop = median_time(lambda risk=risk, m=m, k=k, c=c: loop_sweep(risk, m, k, c))
-                t_sweep = median_time(
-                    lambda risk=risk, m=m, k=k, c=c: penalty_sweep(
-                        risk, sc.origin, sc.target, m, k, c=c, penalties=pens
-                    )
-                )
-                t_opt = median_time(
-                    lambda risk=risk, m=m, k=k, c=c: optimize_paths(
-                        risk, sc.origin, sc.target, m, k, c=c
-                    )
-                )
-                print(
-                    f"| {model} | {c:g} | {m}, {k} | {t_loop * 1e3:.1f} | {t_sweep * 1e3:.1f} "
-                    f"| {t_loop / t_sweep:.1f}x | {'yes' if same else 'NO'} | {t_opt * 1e3:.1f} |",
-                    flush=True,
-                )
+    print("|---|---|---|---|---|---|---|" + ("---|---|" if old else ""))
+    sums = dict.fromkeys(("loop", "sweep_first", "sweep_repeat", "opt_first", "opt_repeat"), 0.0)
+    sums.update(before_sweep=0.0, before_opt=0.0)
+    for i, r in enumerate(rows):
+        model, c, m, k = r["row"]
+        for key in ("loop", "sweep_first", "sweep_repeat", "opt_first", "opt_repeat"):
+            sums[key] += r[key]
+        line = (
+            f"| {model} | {c:g} | {m}, {k} | {r['loop'] * 1e3:.1f} "
+            f"| {r['sweep_first'] * 1e3:.1f} / {r['sweep_repeat'] * 1e3:.2f} "
+            f"| {r['opt_first'] * 1e3:.1f} / {r['opt_repeat'] * 1e3:.2f} "
+            f"| {'yes' if r['loop_same'] else 'NO'} |"
+        )
+        if old:
+            o = old[i]
+            sums["before_sweep"] += o["sweep_first"]
+            sums["before_opt"] += o["opt_first"]
+            same = all(o[key] == r[key] for key in ("sweep_paths", "sweep_scores", "opt_paths"))
+            same = same and o["opt_score"] == r["opt_score"]
+            line += f" {o['sweep_first'] * 1e3:.1f} / {o['opt_first'] * 1e3:.1f} | {'yes' if same else 'NO'} |"
+        print(line, flush=True)
+    ms = {key: v * 1e3 for key, v in sums.items()}
+    print(
+        f"\nSummed over the rows [ms]: public calls {ms['loop']:.0f}; penalty_sweep first call "
+        f"{ms['sweep_first']:.0f}, repeated {ms['sweep_repeat']:.1f}; optimize first call "
+        f"{ms['opt_first']:.0f}, repeated {ms['opt_repeat']:.1f}."
+    )
+    if old:
+        print(
+            f"Before: penalty_sweep {ms['before_sweep']:.0f}, optimize {ms['before_opt']:.0f}; "
+            f"speed-up first call / repeated: sweep {ms['before_sweep'] / ms['sweep_first']:.1f}x"
+            f" / {ms['before_sweep'] / ms['sweep_repeat']:.0f}x, optimize "
+            f"{ms['before_opt'] / ms['opt_first']:.1f}x / {ms['before_opt'] / ms['opt_repeat']:.0f}x."
+        )
 
 
 def main(argv=None):
@@ -241,13 +338,24 @@ def main(argv=None):
         "--seeds", type=int, default=8, help="seeds of the 1000x1000 C++ comparison (0 to skip)"
     )
     ap.add_argument("--only", choices=("all", "hard", "queries"), default="all")
+    ap.add_argument(
+        "--before",
+        default=None,
+        help="source tree of earlier code whose many-queries rows are timed for comparison",
+    )
+    ap.add_argument("--queries-json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.queries_json:  # the worker of --before: this tree's rows as JSON
+        import json
+
+        print(json.dumps(query_times(args.repeats)))
+        return
     exe = None if args.no_cpp else build_cpp()
     if args.only != "all":
         if args.only == "hard" and exe and args.seeds:
             hard_maps(exe, args.seeds, args.repeats)
         if args.only == "queries":
-            many_queries(args.repeats)
+            many_queries(args.repeats, args.before)
         return
 
     cases = [("square-8", int(s), "cell") for s in args.sizes.split(",")]
@@ -298,7 +406,7 @@ def main(argv=None):
         )
     if exe and args.seeds:
         hard_maps(exe, args.seeds, args.repeats)
-    many_queries(args.repeats)
+    many_queries(args.repeats, args.before)
     imp, first_bf, first_dj = first_call_seconds()
     print()
     print(

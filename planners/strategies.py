@@ -24,8 +24,10 @@ the safest path for each UAV is the best for every k.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -52,6 +54,8 @@ __all__ = [
     "optimize_paths",
     "OptimizeResult",
     "p_at_least",
+    "MAP_CACHE_MAPS",
+    "clear_map_cache",
 ]
 
 STRATEGIES = ("same", "sequential-penalty", "disjoint", "optimize")
@@ -81,6 +85,41 @@ def p_at_least(risk: RiskMap, paths: Sequence[Path], k: int) -> float:
     return float(min(1.0, exact_outcome(risk, paths)[k:].sum()))
 
 
+#: Maps whose work (planners with their labels, team scores, disjoint and conditioned paths)
+#: is kept between calls, most recent first: users evaluate strategies by calling
+#: :func:`team_paths`, :func:`penalty_sweep` and :func:`optimize_paths` many times on one map.
+MAP_CACHE_MAPS = 2
+
+_MAP_CACHE: OrderedDict[int, tuple[RiskMap, dict[Any, Any]]] = OrderedDict()
+
+
+def _map_cache(risk: RiskMap) -> dict[Any, Any]:
+    """The kept work of ``risk`` (by identity: a RiskMap is immutable), the last
+    ``MAP_CACHE_MAPS`` maps only. Every entry is a deterministic function of the map and its
+    key, so a result from the cache is the one a fresh computation would give."""
+    entry = _MAP_CACHE.get(id(risk))
+    if entry is None or entry[0] is not risk:
+        entry = (risk, {})
+        _MAP_CACHE[id(risk)] = entry
+        while len(_MAP_CACHE) > MAP_CACHE_MAPS:
+            _MAP_CACHE.popitem(last=False)
+    _MAP_CACHE.move_to_end(id(risk))
+    return entry[1]
+
+
+def clear_map_cache() -> None:
+    """Forget the work kept between calls (see :data:`MAP_CACHE_MAPS`)."""
+    _MAP_CACHE.clear()
+
+
+def _scores_of(risk: RiskMap, k: int) -> _Scores:
+    cache = _map_cache(risk)
+    score = cache.get(("scores", k))
+    if score is None:
+        score = cache[("scores", k)] = _Scores(risk, k)
+    return score
+
+
 class _Scores:
     """:func:`p_at_least` of one map and k, remembered per (ordered) team of paths.
 
@@ -105,7 +144,10 @@ def _planner(risk: RiskMap, o: int, t: int, c: float, method: str):
     """``plan(penalty=None) -> Path`` from ``o`` to ``t``: plan_path's answer, weights built once."""
     check_choice("method", method, METHODS)
     if method == "bellman-ford":
-        target_planner = TargetPlanner(risk, t, c)
+        cache = _map_cache(risk)
+        target_planner = cache.get(("planner", t, c))
+        if target_planner is None:
+            target_planner = cache[("planner", t, c)] = TargetPlanner(risk, t, c)
         return target_planner, lambda penalty=None: target_planner.plan(o, penalty)
     return None, lambda penalty=None: plan_path(risk, o, t, c, method, penalty=penalty)
 
@@ -146,7 +188,7 @@ def penalty_sweep(
     o, t = check_endpoints(risk, origin, target)
     c = check_c(c)
     target_planner, plan = _planner(risk, o, t, c, method)
-    return _sweep(risk, o, t, m, c, pens, method, target_planner, plan(), _Scores(risk, k))
+    return _sweep(risk, o, t, m, c, pens, method, target_planner, plan(), _scores_of(risk, k))
 
 
 def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
@@ -337,7 +379,8 @@ def optimize_paths(
     max_rounds = check_int("max_rounds", max_rounds, lo=0)
     pens = _check_penalties(penalties)
     target_planner, plan = _planner(risk, o, t, c, method)
-    score_of = _Scores(risk, k)
+    score_of = _scores_of(risk, k)
+    cache = _map_cache(risk)
     candidates: dict[str, list[Path]] = {}
     safest = plan()
     candidates["same"] = [safest] * m
@@ -345,10 +388,14 @@ def optimize_paths(
         candidates["sequential-penalty"] = _sweep(
             risk, o, t, m, c, pens, method, target_planner, safest, score_of
         ).paths
-        try:
-            candidates["disjoint"] = disjoint_paths(risk, o, t, m, c=c)
-        except NoPathError:
-            pass
+        key = ("disjoint", o, t, m, c)
+        if key not in cache:
+            try:
+                cache[key] = disjoint_paths(risk, o, t, m, c=c)
+            except NoPathError:
+                cache[key] = None
+        if cache[key] is not None:
+            candidates["disjoint"] = list(cache[key])
     for i, s in enumerate(seeds):
         candidates[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
     seed_scores = {name: score_of(ps) for name, ps in candidates.items()}
@@ -364,11 +411,15 @@ def optimize_paths(
         for u in range(m):
             others = paths[:u] + paths[u + 1 :]
             pool: list[Path] = []
-            try:
-                post = conditional_presence(risk, others, k - 1)
-                pool.append(plan_path(risk.replace(p_occupied=post), o, t, c, method))
-            except (EvaluationError, NoPathError):
-                pass  # the others never give exactly k - 1 arrivals: no conditioning
+            key = ("conditioned", o, t, c, k, method, tuple(p.cells.tobytes() for p in others))
+            if key not in cache:
+                try:
+                    post = conditional_presence(risk, others, k - 1)
+                    cache[key] = plan_path(risk.replace(p_occupied=post), o, t, c, method)
+                except (EvaluationError, NoPathError):
+                    cache[key] = None  # the others never give exactly k - 1 arrivals
+            if cache[key] is not None:
+                pool.append(cache[key])
             seen = {p.cells.tobytes() for p in pool}
             for p in others:
                 if p.cells.tobytes() not in seen:
@@ -399,7 +450,10 @@ def optimize_paths(
     # Recompute each Path's numbers on the plain map (conditioned plans carry other costs);
     # the cells are planned paths, adjacent already.
     w = target_planner.weights if target_planner is not None else link_weights(risk, c)
-    paths = [make_path(risk.grid, p.cells, w[p.cells[1:]], risk.p_kill[p.cells]) for p in paths]
+    # (fresh cell arrays: the candidates may be kept in the map cache)
+    paths = [
+        make_path(risk.grid, p.cells.copy(), w[p.cells[1:]], risk.p_kill[p.cells]) for p in paths
+    ]
     return OptimizeResult(paths, score, seed_scores, rounds)
 
 
