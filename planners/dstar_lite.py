@@ -60,10 +60,11 @@ from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids
 
 from ._kernels import grid_args, neighbor
+from .bellman_ford import cost_to_go
 from .buckets import bucket_pair_labels
 from .checks import check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
-from .weights import check_c, kill_weights, link_weights
+from .weights import check_c, check_penalty, kill_weights, link_weights
 
 __all__ = ["DStarLite"]
 
@@ -429,9 +430,9 @@ def _best_succ(s, wref, gc, gh, rows, cols, off):
 
 
 @numba.njit(cache=True)
-def _clean(u, target, w, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
+def _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
     """Whether the labelled route from ``u`` (best neighbours of the labelled map) enters no
-    changed cell, i.e. whether ``g(u)`` is also exact on the current weights ``w``.
+    changed cell, i.e. whether ``g(u)`` is also exact on the queried weights ``w + pen``.
 
     Verdicts are remembered for the query ``qid`` (``verdict[s]`` 1 clean, 2 not, valid where
     ``vstamp[s] == qid``), so the walks of one query share their tails.
@@ -446,7 +447,7 @@ def _clean(u, target, w, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, st
         stack[k] = s
         k += 1
         v = _best_succ(s, wref, gc, gh, rows, cols, off)
-        if v < 0 or w[v] != wref[v]:
+        if v < 0 or w[v] + pen[v] != wref[v]:
             found = 2
             break
         s = v
@@ -458,10 +459,11 @@ def _clean(u, target, w, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, st
 
 @numba.njit(cache=True)
 def _guided_query(
-    start, target, w, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
+    start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, max_expanded,
 ):  # fmt: skip
-    """A* from ``start`` on weights ``w`` guided by labels ``(gc, gh)`` exact for ``wref <= w``.
+    """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
+    ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
 
     The labels of a map with lower weights are a consistent heuristic (of the ``(cost, moves)``
     pairs) on the current map, and where a cell's labelled route enters no changed cell its
@@ -484,7 +486,7 @@ def _guided_query(
         _heap_remove(hc, hk, pos, meta, u)
         closed[u] = qid
         expanded += 1
-        if _clean(u, target, w, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
+        if _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
             meet = u
             break
         if expanded > max_expanded:
@@ -494,7 +496,7 @@ def _guided_query(
             v = _neighbor(u, k, rows, cols, off)
             if v < 0 or closed[v] == qid or not gc[v] < np.inf:
                 continue  # off the grid, settled, or cut off from the target on the lower map
-            cost, moves = _link(w[v], ac[u], ah[u])
+            cost, moves = _link(w[v] + pen[v], ac[u], ah[u])
             if not cost < np.inf:
                 continue
             if seen[v] != qid or _lt2(cost, moves, ac[v], ah[v]):
@@ -792,21 +794,27 @@ class DStarLite:
         """The guided query's per-cell arrays; made with the first labelling (a cold cost), so
         a replan does not pay for allocating and zeroing them."""
         n = self.grid.n_cells
+        self._no_penalty = np.zeros(n)
         self._scratch = (
             np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
             np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),  # stamps: no query yet
             np.empty(n, dtype=np.int8), np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64),
         )  # fmt: skip
 
-    def _query(self, o: int) -> tuple[NDArray[np.int64], float] | None:
-        """The guided query from ``o`` while rises are pending: ``(cells, cost)``, or None
-        past the work bound. Raises NoPathError when the target is unreachable."""
+    def _query(
+        self, o: int, pen: NDArray[np.float64] | None = None
+    ) -> tuple[NDArray[np.int64], float] | None:
+        """The guided query from ``o`` on the current weights (``+ pen``) while the labels are
+        exact for lower ones: ``(cells, cost)``, or None past the work bound. Raises
+        NoPathError when the target is unreachable."""
         if self._scratch is None:
             self._make_scratch()
         ac, ah, pred, seen, closed, verdict, vstamp, stack = self._scratch
         self._qid += 1
+        if pen is None:
+            pen = self._no_penalty
         meet, expanded = _guided_query(
-            o, self.target, self._w_now, self._w, self._gc, self._gh, self._rows, self._cols,
+            o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, self._hc,
             self._hk, self._pos, self._meta, self._query_budget,
         )  # fmt: skip
@@ -828,6 +836,26 @@ class DStarLite:
         if k == 0:  # pragma: no cover - would be a bug in the kernels
             raise RuntimeError("D* Lite's guided query left a broken chain of cells")
         return self._trace_path[:k].copy(), float(ac[meet] + self._gc[meet])
+
+    def _plan_penalised(self, o: int, pen: NDArray[np.float64]) -> Path:
+        """``plan(o, penalty)``: the guided query on ``weights + pen`` from exact labels."""
+        if self._fresh:
+            self._settle_fresh()
+        elif self._meta[0] > 0:  # D* Lite stopped at the UAV: finish its repair (bounded)
+            work = self.expanded
+            if not self._run(self._s_last, True, self._repair_budget):
+                self._settle_fresh()
+            self.expanded += work
+        found = self._query(o, pen)
+        if found is None:  # past the work bound: a cold solve of the penalised map
+            lab = cost_to_go(self.grid, self._w_now + pen, self.target)
+            if not math.isfinite(lab.distance[o]):
+                raise NoPathError(
+                    f"no path from origin {self.grid.row_col(o)} to target "
+                    f"{self.grid.row_col(self.target)}: cells with P(S) = 1 cut them apart."
+                )
+            return self._path(lab.path_from(o))
+        return self._path(found[0])
 
     # ----------------------------------------------------------------- public API
     def update(self, cells: ArrayLike, p_kill: ArrayLike) -> None:
@@ -921,13 +949,18 @@ class DStarLite:
             self._run(self._s_last, True)
         return self.expanded
 
-    def plan(self, origin: object) -> Path:
+    def plan(self, origin: object, penalty: ArrayLike | None = None) -> Path:
         """Least-cost path from the UAV's current cell to the target on the current map.
 
         Parameters
         ----------
         origin : (row, col) or int
             The UAV's current cell (0-based, or a flat id).
+        penalty : array, optional
+            Extra per-cell weight >= 0 for this plan only (the §7 team penalty, as
+            :func:`planners.plan_path`'s ``penalty``); ``Path.cost`` stays the plain Eq. 6/7
+            cost. The labels of the unpenalised map guide the search (a penalty only raises
+            weights), so a team replanned after one report shares one labelling.
 
         Returns
         -------
@@ -949,6 +982,10 @@ class DStarLite:
                 f"origin {grid.row_col(o)} is the target: the UAV has arrived, there is nothing to plan."
             )
         self._move_to(o)
+        if penalty is not None:
+            pen = np.ascontiguousarray(check_penalty(penalty, grid.n_cells))
+            if pen.any():
+                return self._plan_penalised(o, pen)
         if self._fresh:
             self._settle_fresh()
         elif self._pending:

@@ -453,3 +453,44 @@ def test_dstar_lite__a_rise_on_the_route_near_the_target_is_a_small_query():
     planner.update([grid.index(2, 2)], 0.0)
     current = current.with_p_kill([grid.index(2, 2)], 0.0)
     assert planner.plan(uav).cost == pytest.approx(cold_cost(current, uav, 0, 0.0), rel=1e-9)
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 4, 10**9]))
+def test_dstar_lite__penalised_plans_match_plan_path_with_the_penalty(case, seed, budget):
+    """plan(origin, penalty) after any reports costs what plan_path(..., penalty=) does on the
+    current map (Path.cost on the plain map), within the work bound or past it."""
+    risk, uav, target, c, steps = case
+    rng = np.random.default_rng(seed)
+    planner = DStarLite(risk, target, c)
+    planner._query_budget = budget
+    current = risk
+    n = risk.grid.n_cells
+    for cells, newp, _, jump in steps:
+        pen = np.where(rng.random(n) < 0.4, rng.choice([0.0, 0.3, 2.0, 50.0], n), 0.0)
+        for origin in {uav, jump} - {target}:
+            try:
+                want = plan_path(current, origin, target, c, penalty=pen)
+            except NoPathError:
+                with pytest.raises(NoPathError):
+                    planner.plan(origin, penalty=pen)
+                continue
+            got = planner.plan(origin, penalty=pen)
+            check_path(current, got, origin, target, c)
+            penalised = got.cost + pen[got.cells[1:]].sum()
+            assert penalised == pytest.approx(
+                want.cost + pen[want.cells[1:]].sum(), rel=1e-9, abs=1e-12
+            )
+            plain = planner.plan(origin)  # and the plain plan after it is still exact
+            assert plain.cost == pytest.approx(cold_cost(current, origin, target, c), rel=1e-9)
+        planner.update(cells, newp)
+        current = current.with_p_kill(cells, newp)
+        uav = jump
+
+
+def test_dstar_lite__bad_penalty_is_named(small_risk):
+    planner = DStarLite(small_risk, (0, 0))
+    with pytest.raises(ValueError, match="penalty has 3 entries"):
+        planner.plan((2, 3), penalty=[1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="penalty must be finite and >= 0"):
+        planner.plan((2, 3), penalty=np.full(12, -1.0))
