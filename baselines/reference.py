@@ -7,8 +7,11 @@ plans the team on the belief with the §7 strategy (sequential penalties by defa
 (seen as a change of the observed belief) it replans every UAV from its current cell, one after
 another as in §7, with the penalties kept only on the cells the other UAVs have still to fly
 (§7, last paragraph: "removing penalties in the links that the vehicles have ... passed";
-:func:`remaining_penalty`). Replans are warm-started Bellman-Ford: the labels of the last plan
-(``Path.labels``) are repaired, not recomputed (§5.2, :func:`planners.cost_to_go`).
+:func:`remaining_penalty`). Replans are incremental: one :class:`planners.DStarLite` per target
+keeps exact cost-to-go labels of the map (labelled once, when the policy first plans toward
+that target), a report updates only the cells it changed, and every UAV of the team is then
+planned from those labels, its §7 penalty included (``DStarLite.plan(cell, penalty=...)``), so a
+team replan costs a fraction of one cold plan, not one per UAV.
 
 It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
 stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` compares it with
@@ -42,7 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planners.api import plan_path
+from planners.dstar_lite import DStarLite
 from planners.heading import plan_heading
 from planners.path import NoPathError
 from planners.strategies import disjoint_paths, team_paths
@@ -190,7 +193,12 @@ class ReferencePolicy:
         self.env: Any = None  # the environment whose real map the policy plans on
         # start plans by (belief, origin, target, agents): evaluation replays the same start
         # thousands of times, and the plan is a deterministic function of these
-        self._start_cache: dict[tuple, tuple[dict[Any, NDArray[np.int64]], Any]] = {}
+        self._start_cache: dict[tuple, dict[Any, NDArray[np.int64]]] = {}
+        # the replanner (kept across episodes: a new episode's reports update it like any
+        # other), its grid and target, and the P(S) it holds
+        self._replanner: DStarLite | None = None
+        self._replanner_key: tuple | None = None
+        self._replanner_p: NDArray[np.float64] | None = None
         self.reset()
         if env is not None:
             if grid is not None:
@@ -240,7 +248,6 @@ class ReferencePolicy:
         self.replans: list[dict] = []
         self._index: dict[Any, int] = {}  # agent -> position of its cell in paths[agent]
         self._belief: NDArray[np.float32] | None = None
-        self._labels = None  # Bellman-Ford labels of the last plan (warm start)
         self._calls = 0
         self._headings: dict[Any, int] = {}  # turn-limited kinematics: agent -> heading now
 
@@ -336,6 +343,22 @@ class ReferencePolicy:
         p = np.asarray(belief, dtype=np.float64).reshape(-1)
         return RiskMap.from_kill_probability(self.grid, p, "latent")
 
+    def _replanner_for(self, risk: RiskMap, target: int) -> DStarLite:
+        """The incremental planner toward ``target`` holding ``risk``'s P(S): built (and every
+        cell labelled at its first plan) on first use, else updated with the changed cells."""
+        key = (risk.grid, target)
+        p = np.asarray(risk.p_kill, dtype=np.float64)
+        if self._replanner is None or self._replanner_key != key:
+            self._replanner = DStarLite(risk, target, self.c)
+            self._replanner_key = key
+            self._replanner_p = p.copy()
+        else:
+            changed = np.flatnonzero(self._replanner_p != p)
+            if changed.size:
+                self._replanner.update(changed, p[changed])
+                self._replanner_p[changed] = p[changed]
+        return self._replanner
+
     def _plan_one(
         self, risk: RiskMap, start: int, target: int, extra=None, heading: int | None = None
     ) -> NDArray[np.int64]:
@@ -346,19 +369,9 @@ class ReferencePolicy:
                 risk = RiskMap.from_kill_probability(risk.grid, p, "latent")
             plan = plan_heading(risk, start, target, self.c, max_turn=1, initial_heading=heading)
             return np.asarray(plan.path.cells, dtype=np.int64)
-        lab = self._labels
-        if lab is not None and (lab.target != target or lab.grid != risk.grid):
-            lab = None  # labels are cost-to-go to one target on one grid
-        path = plan_path(
-            risk,
-            start,
-            target,
-            self.c,
-            labels=lab,
-            penalty=extra if extra is not None and extra.any() else None,
-        )
-        self._labels = path.labels  # warm start of the next plan (same target)
-        return np.asarray(path.cells, dtype=np.int64)
+        planner = self._replanner_for(risk, target)
+        penalty = extra if extra is not None and extra.any() else None
+        return np.asarray(planner.plan(start, penalty=penalty).cells, dtype=np.int64)
 
     def _plan_start(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Plan the team from one common origin (the start of an episode)."""
@@ -375,10 +388,13 @@ class ReferencePolicy:
             paths = team_paths(risk, origin, target, m, "same", c=self.c)
         else:
             paths = team_paths(risk, origin, target, m, "disjoint", c=self.c)
-        self._labels = next((p.labels for p in paths if p.labels is not None), self._labels)
         for a, p in zip(agents, paths, strict=True):
             self.paths[a] = np.asarray(p.cells, dtype=np.int64)
             self._index[a] = 0
+        if self._replanner is None or self._replanner_key != (risk.grid, target):
+            # label the map now (one cold solve, once per target), so that the replans after
+            # a report only repair what it changed
+            self._replanner_for(risk, target).plan(origin)
 
     def _replan(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Replan every agent from its current cell, in §7 order, penalising only what the
@@ -465,10 +481,7 @@ class ReferencePolicy:
             key += tuple(self._headings.get(a, -1) for a in agents)
             cached = self._start_cache.get(key)
             if cached is not None:
-                # the labels too: replans warm-start from them, and ties between equal-cost
-                # paths are broken by the labels a repair starts from
-                self.paths = {a: p.copy() for a, p in cached[0].items()}
-                self._labels = cached[1]
+                self.paths = {a: p.copy() for a, p in cached.items()}
                 self._index = dict.fromkeys(agents, 0)
             else:
                 risk = self._risk(belief)
@@ -478,7 +491,7 @@ class ReferencePolicy:
                     self._replan(risk, agents, cells, target)
                 if len(self._start_cache) >= 64:
                     self._start_cache.clear()
-                self._start_cache[key] = ({a: self.paths[a].copy() for a in agents}, self._labels)
+                self._start_cache[key] = {a: self.paths[a].copy() for a in agents}
             self.initial_paths = {a: self.paths[a].copy() for a in agents}
             self.flown = {a: [cells[a]] for a in agents}
         else:

@@ -26,8 +26,17 @@ time), against the default cold ``plan_path`` and against the faster of the two 
 (Dijkstra stops at the UAV, which is cheap near the target); the target is >= 10. A summary
 table repeats the D* Lite cases over ``--seeds`` maps (worst and median speed-up).
 
+A third table measures ``ReferencePolicy``'s replan of a whole team (``--team`` UAVs, the §7
+sequential penalty 1.0): a fresh policy is started mid-mission with each UAV at the same point
+(``WHERE``) of its own start plan (which labels the map, untimed), and the next
+``predict`` brings the report (within radius 10 of UAV 0) and replans every UAV in §7 order.
+Against it: a cold ``plan_path`` for each UAV with the same §7 penalty the policy gave it
+(the remaining cells of the UAVs replanned before it). ``predict`` times include the policy's
+own work (reading the observations, building the penalty maps); "replan" subtracts the
+``predict`` of the following step (no report), which does all of that but the planning.
+
     python benchmarks/bench_replanning.py [--size 1000] [--repeats 5] [--seed 0] [--c 0.1,0]
-        [--seeds 8]
+        [--seeds 8] [--team 3] [--only all|single|team]
 """
 
 from __future__ import annotations
@@ -39,8 +48,10 @@ import time
 
 import numpy as np
 
+from baselines.reference import ReferencePolicy, remaining_penalty
 from planners import DStarLite, IncrementalBellmanFord, link_weights, path_from_cells, plan_path
 from planners.weights import link_weights_of
+from uavthreat_env import RiskMap
 from uavthreat_env.scenarios import random_areas
 
 RADIUS = 10  # [cells]
@@ -143,6 +154,128 @@ def inc_replan(inc: IncrementalBellmanFord, new_risk, cells, uav: int, c: float)
     return path_from_cells(new_risk, inc.path_from(uav), c)
 
 
+def team_observations(grid, belief: np.ndarray, cells: dict, target: int) -> dict:
+    """The ``"grid"`` observations of a team (belief, own cell, teammates, target)."""
+    base = np.zeros((4, grid.n_cells), dtype=np.float32)
+    base[0] = belief
+    base[3, target] = 1.0
+    obs = {}
+    for a, cell in cells.items():
+        img = base.copy()
+        img[1, cell] = 1.0
+        for b, other in cells.items():
+            if b != a:
+                img[2, other] = 1.0
+        obs[a] = {
+            "observation": img.reshape(4, grid.rows, grid.cols),
+            "action_mask": np.ones(grid.max_degree, dtype=np.int8),
+        }
+    return obs
+
+
+def team_case(size: int, repeats: int, seed: int, c: float, where: str, m: int) -> list:
+    """Rows ``(kind, cold [ms], predict [ms], replan [ms], same cost)`` of one team case."""
+    sc = random_areas(size, size, 5, seed=seed, grid="square8")
+    grid = sc.grid
+    belief = sc.risk.p_kill.astype(np.float32)  # what the unbound policy plans on
+    risk = RiskMap.from_kill_probability(grid, belief.astype(np.float64))
+    origin, target = sc.origin_cell, sc.target_cell
+    agents = [f"uav_{i}" for i in range(m)]
+    start = ReferencePolicy(c=c, grid=grid)
+    start.predict(team_observations(grid, belief, dict.fromkeys(agents, origin), target))
+    plans = start.initial_paths
+    if where == "threat":
+        at = {a: pick_uav(risk, _as_path(risk, plans[a], c)) for a in agents}
+    else:
+        at = {}
+        for a in agents:
+            cells_a = plans[a]
+            k = {"third": len(cells_a) // 3, "early": 20, "near": len(cells_a) - 21}[where]
+            at[a] = int(cells_a[k])
+    disk_cells = disk(grid, at[agents[0]], RADIUS)
+    old_p = belief[disk_cells].astype(np.float64)
+    out = []
+    for kind, new_p in (("rise", np.maximum(old_p, 0.5)), ("fall", np.zeros_like(old_p))):
+        new_belief = belief.copy()
+        new_belief[disk_cells] = new_p
+        new_risk = RiskMap.from_kill_probability(grid, new_belief.astype(np.float64))
+        t_cold, t_pred, t_next, same = [], [], [], True
+        for _ in range(repeats):
+            policy = ReferencePolicy(c=c, grid=grid)
+            policy.predict(team_observations(grid, belief, at, target))  # labels (untimed)
+            nxt = {a: int(policy.paths[a][1]) for a in agents}
+            obs = team_observations(grid, new_belief, nxt, target)
+            t0 = time.perf_counter()
+            policy.predict(obs)
+            t_pred.append(time.perf_counter() - t0)
+            replanned = {a: policy.paths[a].copy() for a in agents}
+            after = {a: int(replanned[a][1]) for a in agents}
+            obs2 = team_observations(grid, new_belief, after, target)
+            t0 = time.perf_counter()
+            policy.predict(obs2)  # no report: the policy's own work without planning
+            t_next.append(time.perf_counter() - t0)
+            # cold: each UAV from its cell with the penalty the policy gave it (§7 order)
+            pens = [
+                remaining_penalty(grid.n_cells, [replanned[b][1:] for b in agents[:u]], 1.0, target)
+                for u in range(m)
+            ]
+            t0 = time.perf_counter()
+            cold = [
+                plan_path(new_risk, nxt[a], target, c, penalty=pens[u] if pens[u].any() else None)
+                for u, a in enumerate(agents)
+            ]
+            t_cold.append(time.perf_counter() - t0)
+            for u, a in enumerate(agents):
+                got = path_from_cells(new_risk, replanned[a], c)
+                mine = got.cost + pens[u][got.cells[1:]].sum()
+                ref = cold[u].cost + pens[u][cold[u].cells[1:]].sum()
+                same = same and math.isclose(mine, ref, rel_tol=1e-9, abs_tol=1e-12)
+        med = [statistics.median(v) * 1e3 for v in (t_cold, t_pred, t_next)]
+        out.append((kind, med[0], med[1], max(med[1] - med[2], 1e-3), same))
+    return out
+
+
+def _as_path(risk, cells, c):
+    return path_from_cells(risk, cells, c)
+
+
+def team_table(args, cs) -> None:
+    """ReferencePolicy's team replans over seeds: worst and median speed-up per case."""
+    per_case: dict = {}
+    for seed in range(max(args.seeds, 1)):
+        for c in cs:
+            for where in WHERE:
+                for kind, cold, pred, rep, same in team_case(
+                    args.size, args.repeats, seed, c, where, args.team
+                ):
+                    per_case.setdefault((c, where, kind), []).append((seed, cold, pred, rep, same))
+    print(
+        f"\nReferencePolicy, {args.team} UAVs (§7 penalty 1.0), square-8 {args.size}x{args.size}, "
+        f"seeds 0..{max(args.seeds, 1) - 1}, median of {args.repeats} per seed; speed-up = cold "
+        "planning of every UAV / the policy's replan, worst (seed) and median\n"
+    )
+    print(
+        "| c | UAVs at | report | cold plan_path x UAVs median [ms] | predict() median [ms] "
+        "| replan median [ms] | vs predict(): worst / median | vs replan: worst / median "
+        "| all same cost |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for (c, where, kind), items in per_case.items():
+
+        def ratio(col, items=items):
+            rs = [(it[1] / it[col], it[0]) for it in items]
+            worst = min(rs)
+            return f"{worst[0]:.1f}x ({worst[1]}) / {statistics.median(r for r, _ in rs):.1f}x"
+
+        print(
+            f"| {c:g} | {where} | {kind} | {statistics.median(it[1] for it in items):.1f} "
+            f"| {statistics.median(it[2] for it in items):.2f} "
+            f"| {statistics.median(it[3] for it in items):.2f} | {ratio(2)} | {ratio(3)} "
+            f"| {'yes' if all(it[4] for it in items) else 'NO'} |",
+            flush=True,
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", type=int, default=1000)
@@ -150,12 +283,18 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--seeds", type=int, default=8, help="seeds of the D* Lite summary (0: skip)")
     ap.add_argument("--c", default="0.1,0", help="comma-separated values of the Eq. 7 constant")
+    ap.add_argument("--team", type=int, default=3, help="UAVs of the team-replan table")
+    ap.add_argument("--only", choices=("all", "single", "team"), default="all")
     args = ap.parse_args()
     # compile every kernel once (numba cache) on a small map so no timing includes it
     rows: list = []
     cs = [float(x) for x in args.c.split(",")]
     for c in cs:
         run(40, 1, args.seed, c, "early", [])
+        team_case(40, 1, args.seed, c, "early", args.team)
+    if args.only == "team":
+        team_table(args, cs)
+        return
     for c in cs:
         for where in WHERE:
             run(args.size, args.repeats, args.seed, c, where, rows)
@@ -183,6 +322,8 @@ def main() -> None:
         )
     if args.seeds:
         summary(args, cs)
+    if args.only == "all":
+        team_table(args, cs)
 
 
 def summary(args, cs) -> None:

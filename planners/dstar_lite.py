@@ -512,6 +512,20 @@ def _guided_query(
 
 
 @numba.njit(cache=True)
+def _penalty_status(pen):
+    """0: a valid penalty with a positive entry, 1: all zeros, 2: a NaN, inf or negative
+    entry (one pass over the map, where numpy would make three)."""
+    status = 1
+    for i in range(pen.shape[0]):
+        x = pen[i]
+        if not (0.0 <= x < np.inf):
+            return 2
+        if x > 0.0:
+            status = 0
+    return status
+
+
+@numba.njit(cache=True)
 def _guided_path(start, meet, target, pred, wref, gc, gh, rows, cols, off, path):
     """Cells from ``start`` to ``meet`` (the query's predecessors) then the labelled route on to
     the target; returns the length (0 on a broken chain, a bug)."""
@@ -983,8 +997,14 @@ class DStarLite:
             )
         self._move_to(o)
         if penalty is not None:
-            pen = np.ascontiguousarray(check_penalty(penalty, grid.n_cells))
-            if pen.any():
+            pen = np.asarray(penalty)
+            if pen.dtype != np.float64 or pen.shape != (grid.n_cells,):
+                pen = check_penalty(penalty, grid.n_cells)
+            pen = np.ascontiguousarray(pen)
+            status = _penalty_status(pen)
+            if status == 2:
+                check_penalty(pen, grid.n_cells)  # raises, naming the problem
+            if status == 0:
                 return self._plan_penalised(o, pen)
         if self._fresh:
             self._settle_fresh()

@@ -270,18 +270,21 @@ def test_reference__bound_policy_replans_on_the_simulation_belief(monkeypatch):
     env = parallel_env(scenario=sc)
     policy = ReferencePolicy(c=0.1).bind(env)
     risks = []
-    real_plan = reference.plan_path
+    real = reference.ReferencePolicy._replanner_for
 
-    def spy(risk, *args, **kwargs):
-        risks.append((risk, env.sim.belief_p_kill_of(0).copy()))
-        return real_plan(risk, *args, **kwargs)
+    def spy(self, risk, target):
+        # the map each plan of the replanner is made on, and the planner's own P(S) after it
+        planner = real(self, risk, target)
+        risks.append((risk, env.sim.belief_p_kill_of(0).copy(), planner.risk.p_kill.copy()))
+        return planner
 
-    monkeypatch.setattr(reference, "plan_path", spy)
+    monkeypatch.setattr(reference.ReferencePolicy, "_replanner_for", spy)
     trails, last = _fly(env, policy)
     assert last["uav_0"]["reached"] and not wall & set(trails["uav_0"])
-    assert len(policy.replans) == 1 and risks
-    risk, belief = risks[-1]  # the replan after the event: the simulation's float64 belief
+    assert len(policy.replans) == 1 and len(risks) == 2  # the labelling at the start, the replan
+    risk, belief, held = risks[-1]  # the replan after the event: the simulation's float64 belief
     assert risk.p_kill.dtype == np.float64 and np.array_equal(risk.p_kill, belief)
+    assert np.array_equal(held, belief)  # the replanner was updated to it
     assert risk.model == sc.risk.model and risk.grid is env.sim.grid
 
 
