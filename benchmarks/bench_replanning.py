@@ -19,7 +19,7 @@ For each report, in the same run and interleaved, the replanning time from the U
 * ``IncrementalBellmanFord.update(cells, weights)`` + path from the UAV (+ ``path_from_cells``);
 * ``plan_path(..., labels=previous.labels)`` (the warm start through the public API).
 
-Times are medians over ``--repeats``; every repeat starts from fresh planners (built and run
+Times are the best of ``--repeats`` (on a shared machine the least disturbed run); every repeat starts from fresh planners (built and run
 from the origin and the UAV's cell, untimed), so every repeat replans the same change. Every
 replanned cost is checked against the cold cost. Speed-ups are (cold time) / (incremental
 time), against the default cold ``plan_path`` and against the faster of the two cold planners
@@ -139,7 +139,7 @@ def run(
                     expanded[name].append(planners[name].expanded)
         ref = costs["cold_bf"]
         ok = all(math.isclose(v, ref, rel_tol=1e-9, abs_tol=1e-12) for v in costs.values())
-        med = {k: statistics.median(v) * 1e3 for k, v in times.items()}  # [ms]
+        med = {k: min(v) * 1e3 for k, v in times.items()}  # best of the repeats [ms]
         n_exp = {k: int(statistics.median(v)) for k, v in expanded.items()}
         rows.append((c, where, kind, before_uav.cost, ref, med, n_exp, "yes" if ok else "NO"))
 
@@ -198,6 +198,8 @@ def team_case(size: int, repeats: int, seed: int, c: float, where: str, m: int) 
     for kind, new_p in (("rise", np.maximum(old_p, 0.5)), ("fall", np.zeros_like(old_p))):
         new_belief = belief.copy()
         new_belief[disk_cells] = new_p
+        if np.array_equal(new_belief, belief):
+            continue  # the report changes nothing (zero-risk cells): no replan to time
         new_risk = RiskMap.from_kill_probability(grid, new_belief.astype(np.float64))
         t_cold, t_pred, t_next, same = [], [], [], True
         for _ in range(repeats):
@@ -230,7 +232,7 @@ def team_case(size: int, repeats: int, seed: int, c: float, where: str, m: int) 
                 mine = got.cost + pens[u][got.cells[1:]].sum()
                 ref = cold[u].cost + pens[u][cold[u].cells[1:]].sum()
                 same = same and math.isclose(mine, ref, rel_tol=1e-9, abs_tol=1e-12)
-        med = [statistics.median(v) * 1e3 for v in (t_cold, t_pred, t_next)]
+        med = [min(v) * 1e3 for v in (t_cold, t_pred, t_next)]  # best of the repeats
         out.append((kind, med[0], med[1], max(med[1] - med[2], 1e-3), same))
     return out
 
@@ -251,8 +253,9 @@ def team_table(args, cs) -> None:
                     per_case.setdefault((c, where, kind), []).append((seed, cold, pred, rep, same))
     print(
         f"\nReferencePolicy, {args.team} UAVs (§7 penalty 1.0), square-8 {args.size}x{args.size}, "
-        f"seeds 0..{max(args.seeds, 1) - 1}, median of {args.repeats} per seed; speed-up = cold "
-        "planning of every UAV / the policy's replan, worst (seed) and median\n"
+        f"seeds 0..{max(args.seeds, 1) - 1}, best of {args.repeats} per seed; speed-up = cold "
+        "planning of every UAV / the policy's replan, worst (seed) and median over the seeds "
+        "where the report changes the map\n"
     )
     print(
         "| c | UAVs at | report | cold plan_path x UAVs median [ms] | predict() median [ms] "
@@ -262,7 +265,7 @@ def team_table(args, cs) -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     for (c, where, kind), items in per_case.items():
 
-        def ratio(col, items=items):
+        def ratio(col, items=items):  # seeds where the report changed nothing are left out
             rs = [(it[1] / it[col], it[0]) for it in items]
             worst = min(rs)
             return f"{worst[0]:.1f}x ({worst[1]}) / {statistics.median(r for r, _ in rs):.1f}x"
@@ -301,7 +304,7 @@ def main() -> None:
     n = args.size
     print(
         f"square-8 {n}x{n}, 5 random threat areas (seed {args.seed}), report within radius {RADIUS} "
-        f"of the UAV; median of {args.repeats} [ms]; ratio = cold time / incremental time\n"
+        f"of the UAV; best of {args.repeats} [ms]; ratio = cold time / incremental time\n"
     )
     print(
         "| c | UAV | report | UAV cost before -> after | cold plan_path | cold Dijkstra "
@@ -338,7 +341,7 @@ def summary(args, cs) -> None:
                 for c_, where_, kind, _, _, m, _, ok in rows:
                     per_case.setdefault((c_, where_, kind), []).append((seed, m, ok))
     print(
-        f"\nD* Lite over seeds 0..{args.seeds - 1} (square-8 {args.size}x{args.size}, median of "
+        f"\nD* Lite over seeds 0..{args.seeds - 1} (square-8 {args.size}x{args.size}, best of "
         f"{args.repeats} per seed); speed-up = cold time / replan time, worst (seed) and median\n"
     )
     print(
