@@ -40,11 +40,27 @@ proofs apply. Its optimum is a least-cost path (Eq. 5), and among those one with
 the heuristic gets the matching second part ``moves(a, b)``. The path is read off by
 following the best neighbour, which cannot cycle because every step lowers the pair.
 
-All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
-decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels.
+Rises and penalties: the guided query
+-------------------------------------
+With ``c = 0`` a report that raises P(S) on the route near the target lifts the fewest-moves
+part of the labels of every cell routed past it (and a rise on a bottleneck lifts the cost of
+most of the map), so repairing the target-rooted labels costs about a cold solve whatever the
+stop criterion. When an update only raises weights and the labels are exact (D* Lite's queue
+is empty), the labels are left as they are, exact for the lower weights, and the next plans are
+answered by the guided query of :mod:`planners.guided`: an A* from the UAV whose heuristic is
+those labels, which stops at the first cell whose labelled route avoids every changed cell.
+Its work is the cells around the UAV and the report, not the labels the report lifts. The §7
+planning penalty (``plan(origin, penalty=...)``) is answered the same way. Any update that
+lowers a weight hands the pending rises to D* Lite's own repair first; a guided query past a
+work bound relabels the map (about one cold plan_path).
 
-(One file over 600 lines: the kernels and the driver share the pair arithmetic, the key
-layout and the invariants above, and read best side by side.)
+All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
+decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels
+(the pair arithmetic and the heap in :mod:`planners.pair_kernels`).
+
+(One file over 600 lines: D* Lite's kernels and the driver share the key layout and the
+invariants above, and the driver's states (fresh, exact, rises pending, mid-repair) are read
+best side by side.)
 """
 
 from __future__ import annotations
@@ -59,168 +75,42 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids
 
-from ._kernels import grid_args, neighbor
+from ._kernels import grid_args
 from .bellman_ford import cost_to_go
 from .buckets import bucket_pair_labels
 from .checks import check_passable_target, check_risk
+from .guided import guided_path, guided_query, penalty_status
+from .pair_kernels import (
+    HEX,
+    SQUARE4,
+    SQUARE8,
+    cell_neighbor,
+    key_heap_remove,
+    key_heap_set,
+    key_lt,
+    link_pair,
+    moves,
+    pair_lt,
+    sift_down,
+)
 from .path import NoPathError, Path, make_path
 from .weights import check_c, check_penalty, kill_weights, link_weights
 
 __all__ = ["DStarLite"]
 
 _INF = np.inf
-# Kinds of move metric for the heuristic.
-_SQUARE4, _SQUARE8, _HEX = 0, 1, 2
 # Shrink of w_min: a safety margin against rounding (see the module docstring).
 _H_SHRINK = 1.0 - 1e-6
-
-
-# --------------------------------------------------------------------------- kernels
-# A cost is a pair (risk cost, moves) compared lexicographically; every link costs
-# (w[j], 1). Unreachable is (inf, inf): _add keeps the moves inf whenever the cost is.
-@numba.njit(cache=True)
-def _moves(a, b, cols, kind):
-    """Least number of moves between cells ``a`` and ``b`` on the unbounded grid."""
-    ra, ca = a // cols, a % cols
-    rb, cb = b // cols, b % cols
-    dr = abs(ra - rb)
-    if kind == _SQUARE4:
-        return dr + abs(ca - cb)
-    if kind == _SQUARE8:
-        return max(dr, abs(ca - cb))
-    # odd-r offset -> axial coordinates (q, r); hex distance = (|dq| + |dr| + |dq + dr|) / 2
-    qa = ca - (ra - (ra & 1)) // 2
-    qb = cb - (rb - (rb & 1)) // 2
-    dq = qa - qb
-    drr = ra - rb
-    return (abs(dq) + abs(drr) + abs(dq + drr)) // 2
-
-
-@numba.njit(cache=True, inline="always")
-def _neighbor(cell, k, rows, cols, off):
-    """:func:`planners._kernels.neighbor` of a flat cell id."""
-    r = cell // cols
-    return neighbor(r, cell - r * cols, k, off, rows, cols)
-
-
-@numba.njit(cache=True)
-def _lt2(a1, a2, b1, b2):
-    return a1 < b1 or (a1 == b1 and a2 < b2)
-
-
-@numba.njit(cache=True)
-def _lt4(a0, a1, a2, a3, b0, b1, b2, b3):
-    """Lexicographic ``a < b`` of two keys of 4 floats."""
-    if a0 != b0:
-        return a0 < b0
-    if a1 != b1:
-        return a1 < b1
-    if a2 != b2:
-        return a2 < b2
-    return a3 < b3
-
-
-@numba.njit(cache=True)
-def _lt_row(hk, i, j):
-    return _lt4(hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3], hk[j, 0], hk[j, 1], hk[j, 2], hk[j, 3])
-
-
-@numba.njit(cache=True)
-def _link(wv, gcv, ghv):
-    """Cost ``(w[v], 1) + g(v)`` of reaching the target through neighbour ``v``."""
-    cost = wv + gcv
-    return cost, (np.inf if cost == np.inf else ghv + 1.0)
-
-
-@numba.njit(cache=True)
-def _move_row(hc, hk, pos, dst, src):
-    hc[dst] = hc[src]
-    for q in range(4):
-        hk[dst, q] = hk[src, q]
-    pos[hc[dst]] = dst
-
-
-@numba.njit(cache=True)
-def _sift_up(hc, hk, pos, i):
-    cell = hc[i]
-    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
-    while i > 0:
-        parent = (i - 1) >> 1
-        if _lt4(k0, k1, k2, k3, hk[parent, 0], hk[parent, 1], hk[parent, 2], hk[parent, 3]):
-            _move_row(hc, hk, pos, i, parent)
-            i = parent
-        else:
-            break
-    hc[i] = cell
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    pos[cell] = i
-
-
-@numba.njit(cache=True)
-def _sift_down(hc, hk, pos, size, i):
-    cell = hc[i]
-    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        right = child + 1
-        if right < size and _lt_row(hk, right, child):
-            child = right
-        if _lt4(hk[child, 0], hk[child, 1], hk[child, 2], hk[child, 3], k0, k1, k2, k3):
-            _move_row(hc, hk, pos, i, child)
-            i = child
-        else:
-            break
-    hc[i] = cell
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    pos[cell] = i
-
-
-@numba.njit(cache=True)
-def _heap_set(hc, hk, pos, meta, cell, k0, k1, k2, k3):
-    """Insert ``cell`` with key ``(k0, k1, k2, k3)``, or change its key if it is queued."""
-    i = pos[cell]
-    if i < 0:
-        i = meta[0]
-        meta[0] = i + 1
-        hc[i] = cell
-        pos[cell] = i
-        up = True
-    else:
-        up = _lt4(k0, k1, k2, k3, hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3])
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    if up:
-        _sift_up(hc, hk, pos, i)
-    else:
-        _sift_down(hc, hk, pos, meta[0], i)
-
-
-@numba.njit(cache=True)
-def _heap_remove(hc, hk, pos, meta, cell):
-    i = pos[cell]
-    if i < 0:
-        return
-    pos[cell] = -1
-    last = meta[0] - 1
-    meta[0] = last
-    if i == last:
-        return
-    _move_row(hc, hk, pos, i, last)
-    if i > 0 and _lt_row(hk, i, (i - 1) >> 1):
-        _sift_up(hc, hk, pos, i)
-    else:
-        _sift_down(hc, hk, pos, meta[0], i)
 
 
 @numba.njit(cache=True)
 def _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind):
     """CalculateKey(u) = [min(g, rhs) + h(s_start, u) + k_m; min(g, rhs)] as 4 floats."""
-    if _lt2(rc[u], rh[u], gc[u], gh[u]):
+    if pair_lt(rc[u], rh[u], gc[u], gh[u]):
         mc, mh = rc[u], rh[u]
     else:
         mc, mh = gc[u], gh[u]
-    mv = _moves(start, u, cols, kind)
+    mv = moves(start, u, cols, kind)
     return mc + hscale * mv + km[0], mh + mv + km[1], mc, mh
 
 
@@ -229,9 +119,9 @@ def _update_vertex(u, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols
     """UpdateVertex of D* Lite: ``u`` is queued with CalculateKey(u) iff it is inconsistent."""
     if gc[u] != rc[u] or gh[u] != rh[u]:
         k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
-        _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
+        key_heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
     elif pos[u] >= 0:
-        _heap_remove(hc, hk, pos, meta, u)
+        key_heap_remove(hc, hk, pos, meta, u)
 
 
 @numba.njit(cache=True)
@@ -240,10 +130,10 @@ def _set_best_rhs(u, gc, gh, rc, rh, w, rows, cols, off):
     bc = np.inf
     bh = np.inf
     for k in range(off.shape[1]):
-        v = _neighbor(u, k, rows, cols, off)
+        v = cell_neighbor(u, k, rows, cols, off)
         if v >= 0:
-            cc, ch = _link(w[v], gc[v], gh[v])
-            if _lt2(cc, ch, bc, bh):
+            cc, ch = link_pair(w[v], gc[v], gh[v])
+            if pair_lt(cc, ch, bc, bh):
                 bc, bh = cc, ch
     rc[u] = bc
     rh[u] = bh
@@ -281,37 +171,37 @@ def _compute_shortest_path(
     expanded = 0
     while meta[0] > 0:
         s0, s1, s2, s3 = _calc_key(start, gc, gh, rc, rh, start, km, hscale, cols, kind)
-        top_lt = _lt4(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
+        top_lt = key_lt(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
         if not (settle_all or top_lt or gc[start] != rc[start] or gh[start] != rh[start]):
             break
         u = hc[0]
         k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
-        if _lt4(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], k0, k1, k2, k3):
+        if key_lt(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], k0, k1, k2, k3):
             # k_old < k_new: the UAV moved since u was queued
-            _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
+            key_heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
             continue
         expanded += 1
         if expanded > max_expanded:
             return -1
-        if _lt2(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
+        if pair_lt(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
             gc[u] = rc[u]
             gh[u] = rh[u]
-            _heap_remove(hc, hk, pos, meta, u)
-            vc, vh = _link(w[u], gc[u], gh[u])
+            key_heap_remove(hc, hk, pos, meta, u)
+            vc, vh = link_pair(w[u], gc[u], gh[u])
             for k in range(degree):
-                s = _neighbor(u, k, rows, cols, off)
+                s = cell_neighbor(u, k, rows, cols, off)
                 if s < 0:
                     continue
-                if s != target and _lt2(vc, vh, rc[s], rh[s]):
+                if s != target and pair_lt(vc, vh, rc[s], rh[s]):
                     rc[s] = vc
                     rh[s] = vh
                 _update_vertex(s, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind)
         else:  # underconsistent: raise g to inf and re-derive what depended on it
-            oc, oh = _link(w[u], gc[u], gh[u])
+            oc, oh = link_pair(w[u], gc[u], gh[u])
             gc[u] = np.inf
             gh[u] = np.inf
             for k in range(degree + 1):
-                s = u if k == degree else _neighbor(u, k, rows, cols, off)
+                s = u if k == degree else cell_neighbor(u, k, rows, cols, off)
                 if s < 0:
                     continue
                 if s != target and (s == u or (rc[s] == oc and rh[s] == oh)):
@@ -354,16 +244,16 @@ def _apply_changes(
         c_new = new_w[i]
         if c_old == c_new:
             continue
-        oc, oh = _link(c_old, gc[j], gh[j])
+        oc, oh = link_pair(c_old, gc[j], gh[j])
         w[j] = c_new
-        nc, nh = _link(c_new, gc[j], gh[j])
+        nc, nh = link_pair(c_new, gc[j], gh[j])
         for k in range(degree):
-            u = _neighbor(j, k, rows, cols, off)
+            u = cell_neighbor(j, k, rows, cols, off)
             if u < 0:
                 continue
             if u != target:
                 if c_old > c_new:
-                    if _lt2(nc, nh, rc[u], rh[u]):
+                    if pair_lt(nc, nh, rc[u], rh[u]):
                         rc[u] = nc
                         rh[u] = nh
                 elif rc[u] == oc and rh[u] == oh:
@@ -380,7 +270,7 @@ def _rekey(gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
             hc[i], gc, gh, rc, rh, start, km, hscale, cols, kind
         )
     for i in range(size // 2 - 1, -1, -1):
-        _sift_down(hc, hk, pos, size, i)
+        sift_down(hc, hk, pos, size, i)
 
 
 @numba.njit(cache=True)
@@ -401,10 +291,10 @@ def _trace(start, target, gc, gh, w, rows, cols, off, path):
         bh = np.inf
         best = -1
         for d in range(off.shape[1]):
-            v = _neighbor(s, d, rows, cols, off)
+            v = cell_neighbor(s, d, rows, cols, off)
             if v >= 0:
-                cc, ch = _link(w[v], gc[v], gh[v])
-                if _lt2(cc, ch, bc, bh):
+                cc, ch = link_pair(w[v], gc[v], gh[v])
+                if pair_lt(cc, ch, bc, bh):
                     bc, bh, best = cc, ch, v
         if best < 0:
             return 0
@@ -414,148 +304,12 @@ def _trace(start, target, gc, gh, w, rows, cols, off, path):
     return k
 
 
-@numba.njit(cache=True)
-def _best_succ(s, wref, gc, gh, rows, cols, off):
-    """The best neighbour of ``s`` on the labelled map (least ``(wref, 1) + g``), or -1."""
-    bc = np.inf
-    bh = np.inf
-    best = -1
-    for d in range(off.shape[1]):
-        v = _neighbor(s, d, rows, cols, off)
-        if v >= 0:
-            cc, ch = _link(wref[v], gc[v], gh[v])
-            if _lt2(cc, ch, bc, bh):
-                bc, bh, best = cc, ch, v
-    return best
-
-
-@numba.njit(cache=True)
-def _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
-    """Whether the labelled route from ``u`` (best neighbours of the labelled map) enters no
-    changed cell, i.e. whether ``g(u)`` is also exact on the queried weights ``w + pen``.
-
-    Verdicts are remembered for the query ``qid`` (``verdict[s]`` 1 clean, 2 not, valid where
-    ``vstamp[s] == qid``), so the walks of one query share their tails.
-    """
-    k = 0
-    s = u
-    found = 1
-    while s != target:
-        if vstamp[s] == qid:
-            found = verdict[s]
-            break
-        stack[k] = s
-        k += 1
-        v = _best_succ(s, wref, gc, gh, rows, cols, off)
-        if v < 0 or w[v] + pen[v] != wref[v]:
-            found = 2
-            break
-        s = v
-    for i in range(k):
-        verdict[stack[i]] = found
-        vstamp[stack[i]] = qid
-    return found == 1
-
-
-@numba.njit(cache=True)
-def _guided_query(
-    start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
-    vstamp, qid, stack, hc, hk, pos, meta, max_expanded,
-):  # fmt: skip
-    """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
-    ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
-
-    The labels of a map with lower weights are a consistent heuristic (of the ``(cost, moves)``
-    pairs) on the current map, and where a cell's labelled route enters no changed cell its
-    label is exact: the search ends at the first such cell it takes from the queue (or the
-    target), whose ``(g from start) + label`` is then the least pair. Returns ``(meet,
-    expanded)``: ``meet`` is that cell, -1 if the target is unreachable, -2 past
-    ``max_expanded``. Scratch is valid per query: ``ac, ah, pred`` where ``seen == qid``,
-    settled where ``closed == qid`` (so nothing is reset between queries). The queue is left
-    empty.
-    """
-    degree = off.shape[1]
-    ac[start] = 0.0
-    ah[start] = 0.0
-    seen[start] = qid
-    _heap_set(hc, hk, pos, meta, start, gc[start], gh[start], 0.0, 0.0)
-    expanded = 0
-    meet = -1
-    while meta[0] > 0:
-        u = hc[0]
-        _heap_remove(hc, hk, pos, meta, u)
-        closed[u] = qid
-        expanded += 1
-        if _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
-            meet = u
-            break
-        if expanded > max_expanded:
-            meet = -2
-            break
-        for k in range(degree):
-            v = _neighbor(u, k, rows, cols, off)
-            if v < 0 or closed[v] == qid or not gc[v] < np.inf:
-                continue  # off the grid, settled, or cut off from the target on the lower map
-            cost, moves = _link(w[v] + pen[v], ac[u], ah[u])
-            if not cost < np.inf:
-                continue
-            if seen[v] != qid or _lt2(cost, moves, ac[v], ah[v]):
-                seen[v] = qid
-                ac[v] = cost
-                ah[v] = moves
-                pred[v] = u
-                _heap_set(hc, hk, pos, meta, v, cost + gc[v], moves + gh[v], 0.0, 0.0)
-    for i in range(meta[0]):
-        pos[hc[i]] = -1
-    meta[0] = 0
-    return meet, expanded
-
-
-@numba.njit(cache=True)
-def _penalty_status(pen):
-    """0: a valid penalty with a positive entry, 1: all zeros, 2: a NaN, inf or negative
-    entry (one pass over the map, where numpy would make three)."""
-    status = 1
-    for i in range(pen.shape[0]):
-        x = pen[i]
-        if not (0.0 <= x < np.inf):
-            return 2
-        if x > 0.0:
-            status = 0
-    return status
-
-
-@numba.njit(cache=True)
-def _guided_path(start, meet, target, pred, wref, gc, gh, rows, cols, off, path):
-    """Cells from ``start`` to ``meet`` (the query's predecessors) then the labelled route on to
-    the target; returns the length (0 on a broken chain, a bug)."""
-    k = 0
-    s = meet
-    while s != start:
-        path[k] = s
-        k += 1
-        s = pred[s]
-        if s < 0 or k >= path.shape[0]:
-            return 0
-    path[k] = start
-    k += 1
-    path[:k] = path[:k][::-1].copy()
-    s = meet
-    while s != target:
-        s = _best_succ(s, wref, gc, gh, rows, cols, off)
-        if s < 0 or k >= path.shape[0]:
-            return 0
-        path[k] = s
-        k += 1
-    return k
-
-
 # --------------------------------------------------------------------------- driver
 def _metric_kind(grid: Grid) -> int:
     if grid.kind == "hex":
-        return _HEX
+        return HEX
     if grid.kind == "square":
-        return _SQUARE8 if grid.max_degree == 8 else _SQUARE4
+        return SQUARE8 if grid.max_degree == 8 else SQUARE4
     raise ValueError(
         f"grid={grid!r} has kind {grid.kind!r}: D* Lite supports square and hex grids."
     )
@@ -595,9 +349,11 @@ class DStarLite:
     extend its search whenever a report raises the UAV's cost, which with a weak heuristic
     (``c`` small, UAV far from the target) costs as much as a cold search; with every label
     exact, a replan only repairs what the report affects (``benchmarks/bench_replanning.py``
-    measures it). Updates before the first plan only change the weights. A report that
-    changes the labels of much of the map is not repaired cell by cell: past a bound on the
-    work the planner relabels the whole map (``_replan``), about one cold plan_path.
+    measures it). Updates before the first plan only change the weights. Reports that only
+    raise P(S) are answered by the guided query (module docstring), with no repair of the
+    labels. A report that changes the labels of much of the map is not repaired cell by cell:
+    past a bound on the work the planner relabels the whole map (``_replan``), about one cold
+    plan_path.
 
     Examples
     --------
@@ -716,12 +472,12 @@ class DStarLite:
         self._km[:] = 0.0
         self._rc[self.target] = 0.0
         self._rh[self.target] = 0.0
-        _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
+        key_heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
 
     def _move_to(self, o: int) -> None:
         if o != self._s_last:
             # k_m += h(s_last, s_start): the queued keys stay lower bounds after the move.
-            mv = int(_moves(self._s_last, o, self._cols, self._kind))
+            mv = int(moves(self._s_last, o, self._cols, self._kind))
             self._km[0] += self._hscale * mv
             self._km[1] += mv
             self._s_last = o
@@ -742,11 +498,11 @@ class DStarLite:
         if labels is None:
             self._run(self._s_last, True)
             return
-        cost, moves = labels
+        cost, n_moves = labels
         self._gc[:] = cost
-        self._gh[:] = moves
+        self._gh[:] = n_moves
         self._rc[:] = cost
-        self._rh[:] = moves
+        self._rh[:] = n_moves
         self._pos[self._hc[: self._meta[0]]] = -1  # empty the queue (only the target was in it)
         self._meta[0] = 0
         self.expanded = int(np.count_nonzero(np.isfinite(cost)))
@@ -827,7 +583,7 @@ class DStarLite:
         self._qid += 1
         if pen is None:
             pen = self._no_penalty
-        meet, expanded = _guided_query(
+        meet, expanded = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, self._hc,
             self._hk, self._pos, self._meta, self._query_budget,
@@ -842,7 +598,7 @@ class DStarLite:
         if meet < 0:
             return None
         k = int(
-            _guided_path(
+            guided_path(
                 o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows, self._cols,
                 self._off, self._trace_path,
             )
@@ -1001,7 +757,7 @@ class DStarLite:
             if pen.dtype != np.float64 or pen.shape != (grid.n_cells,):
                 pen = check_penalty(penalty, grid.n_cells)
             pen = np.ascontiguousarray(pen)
-            status = _penalty_status(pen)
+            status = penalty_status(pen)
             if status == 2:
                 check_penalty(pen, grid.n_cells)  # raises, naming the problem
             if status == 0:

@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import planners.dstar_lite as dstar_module
+import planners.pair_kernels as pair_kernels
 from planners import (
     DStarLite,
     IncrementalBellmanFord,
@@ -137,7 +138,7 @@ def test_dstar_lite__heuristic_moves_is_the_hop_distance(kind):
     code = dstar_module._metric_kind(grid)
     for a in range(grid.n_cells):
         for b in range(grid.n_cells):
-            assert dstar_module._moves(a, b, grid.cols, code) == hops[a][b], (a, b)
+            assert pair_kernels.moves(a, b, grid.cols, code) == hops[a][b], (a, b)
 
 
 @pytest.mark.parametrize("kind", GRID_KINDS)

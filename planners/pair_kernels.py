@@ -1,0 +1,165 @@
+"""Lexicographic ``(cost, moves)`` pairs, the move metric and an indexed min-heap of 4-float keys.
+
+The kernels :mod:`planners.dstar_lite` and its guided query (:mod:`planners.guided`) share. A
+cost is a pair (risk cost, moves) compared lexicographically (first the Eq. 6/7 cost, then the
+number of moves); every link costs ``(w[j], 1)``, and unreachable is ``(inf, inf)``:
+:func:`link_pair` keeps the moves inf whenever the cost is. Keys are 4 floats compared
+lexicographically (D* Lite's two-part key, each part a pair).
+
+The heap keeps ``hc[:size]`` (cells) and ``hk[:size]`` (their keys, inline for contiguous
+sifting) in heap order, ``pos[cell]`` the slot of a queued cell (-1 if not queued) and
+``meta[0]`` the size; :func:`key_heap_set` inserts or changes a key, :func:`key_heap_remove`
+takes any cell out.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ._kernels import neighbor
+
+__all__ = [
+    "HEX", "SQUARE4", "SQUARE8", "cell_neighbor", "key_heap_remove", "key_heap_set", "key_lt",
+    "key_lt_rows", "link_pair", "moves", "pair_lt", "sift_down",
+]  # fmt: skip
+
+# Kinds of move metric for :func:`moves`.
+SQUARE4, SQUARE8, HEX = 0, 1, 2
+
+
+# A cost is a pair (risk cost, moves) compared lexicographically; every link costs
+# (w[j], 1). Unreachable is (inf, inf): _add keeps the moves inf whenever the cost is.
+@numba.njit(cache=True)
+def moves(a, b, cols, kind):
+    """Least number of moves between cells ``a`` and ``b`` on the unbounded grid."""
+    ra, ca = a // cols, a % cols
+    rb, cb = b // cols, b % cols
+    dr = abs(ra - rb)
+    if kind == SQUARE4:
+        return dr + abs(ca - cb)
+    if kind == SQUARE8:
+        return max(dr, abs(ca - cb))
+    # odd-r offset -> axial coordinates (q, r); hex distance = (|dq| + |dr| + |dq + dr|) / 2
+    qa = ca - (ra - (ra & 1)) // 2
+    qb = cb - (rb - (rb & 1)) // 2
+    dq = qa - qb
+    drr = ra - rb
+    return (abs(dq) + abs(drr) + abs(dq + drr)) // 2
+
+
+@numba.njit(cache=True, inline="always")
+def cell_neighbor(cell, k, rows, cols, off):
+    """:func:`planners._kernels.neighbor` of a flat cell id."""
+    r = cell // cols
+    return neighbor(r, cell - r * cols, k, off, rows, cols)
+
+
+@numba.njit(cache=True)
+def pair_lt(a1, a2, b1, b2):
+    return a1 < b1 or (a1 == b1 and a2 < b2)
+
+
+@numba.njit(cache=True)
+def key_lt(a0, a1, a2, a3, b0, b1, b2, b3):
+    """Lexicographic ``a < b`` of two keys of 4 floats."""
+    if a0 != b0:
+        return a0 < b0
+    if a1 != b1:
+        return a1 < b1
+    if a2 != b2:
+        return a2 < b2
+    return a3 < b3
+
+
+@numba.njit(cache=True)
+def key_lt_rows(hk, i, j):
+    return key_lt(hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3], hk[j, 0], hk[j, 1], hk[j, 2], hk[j, 3])
+
+
+@numba.njit(cache=True)
+def link_pair(wv, gcv, ghv):
+    """Cost ``(w[v], 1) + g(v)`` of reaching the target through neighbour ``v``."""
+    cost = wv + gcv
+    return cost, (np.inf if cost == np.inf else ghv + 1.0)
+
+
+@numba.njit(cache=True)
+def _move_row(hc, hk, pos, dst, src):
+    hc[dst] = hc[src]
+    for q in range(4):
+        hk[dst, q] = hk[src, q]
+    pos[hc[dst]] = dst
+
+
+@numba.njit(cache=True)
+def _sift_up(hc, hk, pos, i):
+    cell = hc[i]
+    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
+    while i > 0:
+        parent = (i - 1) >> 1
+        if key_lt(k0, k1, k2, k3, hk[parent, 0], hk[parent, 1], hk[parent, 2], hk[parent, 3]):
+            _move_row(hc, hk, pos, i, parent)
+            i = parent
+        else:
+            break
+    hc[i] = cell
+    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
+    pos[cell] = i
+
+
+@numba.njit(cache=True)
+def sift_down(hc, hk, pos, size, i):
+    cell = hc[i]
+    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
+    while True:
+        child = 2 * i + 1
+        if child >= size:
+            break
+        right = child + 1
+        if right < size and key_lt_rows(hk, right, child):
+            child = right
+        if key_lt(hk[child, 0], hk[child, 1], hk[child, 2], hk[child, 3], k0, k1, k2, k3):
+            _move_row(hc, hk, pos, i, child)
+            i = child
+        else:
+            break
+    hc[i] = cell
+    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
+    pos[cell] = i
+
+
+@numba.njit(cache=True)
+def key_heap_set(hc, hk, pos, meta, cell, k0, k1, k2, k3):
+    """Insert ``cell`` with key ``(k0, k1, k2, k3)``, or change its key if it is queued."""
+    i = pos[cell]
+    if i < 0:
+        i = meta[0]
+        meta[0] = i + 1
+        hc[i] = cell
+        pos[cell] = i
+        up = True
+    else:
+        up = key_lt(k0, k1, k2, k3, hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3])
+    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
+    if up:
+        _sift_up(hc, hk, pos, i)
+    else:
+        sift_down(hc, hk, pos, meta[0], i)
+
+
+@numba.njit(cache=True)
+def key_heap_remove(hc, hk, pos, meta, cell):
+    i = pos[cell]
+    if i < 0:
+        return
+    pos[cell] = -1
+    last = meta[0] - 1
+    meta[0] = last
+    if i == last:
+        return
+    _move_row(hc, hk, pos, i, last)
+    if i > 0 and key_lt_rows(hk, i, (i - 1) >> 1):
+        _sift_up(hc, hk, pos, i)
+    else:
+        sift_down(hc, hk, pos, meta[0], i)
