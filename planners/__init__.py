@@ -4,7 +4,8 @@
   sequential §7 penalties for teams, heading-aware planning (§9) through ``turn_penalty`` etc.
 - :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius;
   :mod:`planners.turns`: which turns a given turn radius allows (Eq. 9-10 per grid kind).
-- :class:`IncrementalBellmanFord`, :class:`DStarLite`: replanning after map changes.
+- :class:`IncrementalBellmanFord`, :class:`DStarLite`: replanning after map changes (D* Lite
+  answers rises and §7 penalties with the guided query of :mod:`planners.guided`).
 - :mod:`planners.buckets`: the bucket queue behind cold starts; :class:`planners.queries.TargetPlanner`:
   many plans toward one target of one map (the team strategies' inner loop).
 """
