@@ -411,6 +411,10 @@ class DStarLite:
         # into a relabelling of the whole map (about one cold plan_path), and the next queries
         # start from exact labels again.
         self._query_budget = max(2000, n // 64)
+        # The same for a penalised plan, smaller: a §7 penalty on a teammate's whole route
+        # often forces a long detour, and the cold solve it then falls back to does not reuse
+        # the work of the query.
+        self._penalty_budget = max(2000, n // 512)
         # No search has run yet: updates only change the weights, and the first plan() (or
         # settle()) labels every cell at once with the bucket queue (see the class notes).
         self._fresh = True
@@ -572,7 +576,7 @@ class DStarLite:
         )  # fmt: skip
 
     def _query(
-        self, o: int, pen: NDArray[np.float64] | None = None
+        self, o: int, pen: NDArray[np.float64] | None = None, budget: int | None = None
     ) -> tuple[NDArray[np.int64], float] | None:
         """The guided query from ``o`` on the current weights (``+ pen``) while the labels are
         exact for lower ones: ``(cells, cost)``, or None past the work bound. Raises
@@ -586,7 +590,8 @@ class DStarLite:
         meet, expanded = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, self._hc,
-            self._hk, self._pos, self._meta, self._query_budget,
+            self._hk, self._pos, self._meta,
+            self._query_budget if budget is None else budget,
         )  # fmt: skip
         self.expanded = int(expanded)
         if meet == -1:
@@ -616,7 +621,7 @@ class DStarLite:
             if not self._run(self._s_last, True, self._repair_budget):
                 self._settle_fresh()
             self.expanded += work
-        found = self._query(o, pen)
+        found = self._query(o, pen, self._penalty_budget)
         if found is None:  # past the work bound: a cold solve of the penalised map
             lab = cost_to_go(self.grid, self._w_now + pen, self.target)
             if not math.isfinite(lab.distance[o]):

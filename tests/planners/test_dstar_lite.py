@@ -464,7 +464,7 @@ def test_dstar_lite__penalised_plans_match_plan_path_with_the_penalty(case, seed
     risk, uav, target, c, steps = case
     rng = np.random.default_rng(seed)
     planner = DStarLite(risk, target, c)
-    planner._query_budget = budget
+    planner._query_budget = planner._penalty_budget = budget
     current = risk
     n = risk.grid.n_cells
     for cells, newp, _, jump in steps:
