@@ -58,6 +58,7 @@ def _real_array(name: str, value: object) -> NDArray[np.float64]:
     A complex probability would otherwise lose its imaginary part with only a warning, and
     ``"0.5"`` would be parsed as a number.
     """
+
     def not_numeric() -> RiskMapError:  # built on failure only: repr of a big map is slow
         return RiskMapError(f"{name}={value!r} is not numeric: give probabilities in [0, 1].")
 
