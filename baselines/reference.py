@@ -10,8 +10,10 @@ another as in §7, with the penalties kept only on the cells the other UAVs have
 :func:`remaining_penalty`). Replans are incremental: one :class:`planners.DStarLite` per target
 keeps exact cost-to-go labels of the map (labelled once, when the policy first plans toward
 that target), a report updates only the cells it changed, and every UAV of the team is then
-planned from those labels, its §7 penalty included (``DStarLite.plan(cell, penalty=...)``), so a
-team replan costs a fraction of one cold plan, not one per UAV.
+planned from those labels, its §7 penalty included (``DStarLite.plan(cell, penalty=...)``). The
+first UAV's replan then repairs only what the report changed; a teammate's penalty often forces
+a detour beyond the guided query's work bound, and that UAV costs a cold solve
+(``benchmarks/bench_replanning.py`` measures the team replans).
 
 It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
 stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` compares it with
