@@ -40,11 +40,27 @@ proofs apply. Its optimum is a least-cost path (Eq. 5), and among those one with
 the heuristic gets the matching second part ``moves(a, b)``. The path is read off by
 following the best neighbour, which cannot cycle because every step lowers the pair.
 
-All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
-decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels.
+Rises and penalties: the guided query
+-------------------------------------
+With ``c = 0`` a report that raises P(S) on the route near the target lifts the fewest-moves
+part of the labels of every cell routed past it (and a rise on a bottleneck lifts the cost of
+most of the map), so repairing the target-rooted labels costs about a cold solve whatever the
+stop criterion. When an update only raises weights and the labels are exact (D* Lite's queue
+is empty), the labels are left as they are, exact for the lower weights, and the next plans are
+answered by the guided query of :mod:`planners.guided`: an A* from the UAV whose heuristic is
+those labels, which stops at the first cell whose labelled route avoids every changed cell.
+Its work is the cells around the UAV and the report, not the labels the report lifts. The §7
+planning penalty (``plan(origin, penalty=...)``) is answered the same way. Any update that
+lowers a weight hands the pending rises to D* Lite's own repair first; a guided query past a
+work bound relabels the map (about one cold plan_path).
 
-(One file over 600 lines: the kernels and the driver share the pair arithmetic, the key
-layout and the invariants above, and read best side by side.)
+All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
+decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels
+(the pair arithmetic and the heap in :mod:`planners.pair_kernels`).
+
+(One file over 600 lines: D* Lite's kernels and the driver share the key layout and the
+invariants above, and the driver's states (fresh, exact, rises pending, mid-repair) are read
+best side by side.)
 """
 
 from __future__ import annotations
@@ -59,167 +75,42 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids
 
-from ._kernels import grid_args, neighbor
+from ._kernels import grid_args
+from .bellman_ford import cost_to_go
 from .buckets import bucket_pair_labels
 from .checks import check_passable_target, check_risk
+from .guided import guided_path, guided_query, penalty_status
+from .pair_kernels import (
+    HEX,
+    SQUARE4,
+    SQUARE8,
+    cell_neighbor,
+    key_heap_remove,
+    key_heap_set,
+    key_lt,
+    link_pair,
+    moves,
+    pair_lt,
+    sift_down,
+)
 from .path import NoPathError, Path, make_path
-from .weights import check_c, kill_weights, link_weights
+from .weights import check_c, check_penalty, kill_weights, link_weights
 
 __all__ = ["DStarLite"]
 
 _INF = np.inf
-# Kinds of move metric for the heuristic.
-_SQUARE4, _SQUARE8, _HEX = 0, 1, 2
 # Shrink of w_min: a safety margin against rounding (see the module docstring).
 _H_SHRINK = 1.0 - 1e-6
-
-
-# --------------------------------------------------------------------------- kernels
-# A cost is a pair (risk cost, moves) compared lexicographically; every link costs
-# (w[j], 1). Unreachable is (inf, inf): _add keeps the moves inf whenever the cost is.
-@numba.njit(cache=True)
-def _moves(a, b, cols, kind):
-    """Least number of moves between cells ``a`` and ``b`` on the unbounded grid."""
-    ra, ca = a // cols, a % cols
-    rb, cb = b // cols, b % cols
-    dr = abs(ra - rb)
-    if kind == _SQUARE4:
-        return dr + abs(ca - cb)
-    if kind == _SQUARE8:
-        return max(dr, abs(ca - cb))
-    # odd-r offset -> axial coordinates (q, r); hex distance = (|dq| + |dr| + |dq + dr|) / 2
-    qa = ca - (ra - (ra & 1)) // 2
-    qb = cb - (rb - (rb & 1)) // 2
-    dq = qa - qb
-    drr = ra - rb
-    return (abs(dq) + abs(drr) + abs(dq + drr)) // 2
-
-
-@numba.njit(cache=True, inline="always")
-def _neighbor(cell, k, rows, cols, off):
-    """:func:`planners._kernels.neighbor` of a flat cell id."""
-    r = cell // cols
-    return neighbor(r, cell - r * cols, k, off, rows, cols)
-
-
-@numba.njit(cache=True)
-def _lt2(a1, a2, b1, b2):
-    return a1 < b1 or (a1 == b1 and a2 < b2)
-
-
-@numba.njit(cache=True)
-def _lt4(a0, a1, a2, a3, b0, b1, b2, b3):
-    """Lexicographic ``a < b`` of two keys of 4 floats."""
-    if a0 != b0:
-        return a0 < b0
-    if a1 != b1:
-        return a1 < b1
-    if a2 != b2:
-        return a2 < b2
-    return a3 < b3
-
-
-@numba.njit(cache=True)
-def _lt_row(hk, i, j):
-    return _lt4(hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3], hk[j, 0], hk[j, 1], hk[j, 2], hk[j, 3])
-
-
-@numba.njit(cache=True)
-def _link(wv, gcv, ghv):
-    """Cost ``(w[v], 1) + g(v)`` of reaching the target through neighbour ``v``."""
-    cost = wv + gcv
-    return cost, (np.inf if cost == np.inf else ghv + 1.0)
-
-
-@numba.njit(cache=True)
-def _move_row(hc, hk, pos, dst, src):
-    hc[dst] = hc[src]
-    for q in range(4):
-        hk[dst, q] = hk[src, q]
-    pos[hc[dst]] = dst
-
-
-@numba.njit(cache=True)
-def _sift_up(hc, hk, pos, i):
-    cell = hc[i]
-    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
-    while i > 0:
-        parent = (i - 1) >> 1
-        if _lt4(k0, k1, k2, k3, hk[parent, 0], hk[parent, 1], hk[parent, 2], hk[parent, 3]):
-            _move_row(hc, hk, pos, i, parent)
-            i = parent
-        else:
-            break
-    hc[i] = cell
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    pos[cell] = i
-
-
-@numba.njit(cache=True)
-def _sift_down(hc, hk, pos, size, i):
-    cell = hc[i]
-    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
-    while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        right = child + 1
-        if right < size and _lt_row(hk, right, child):
-            child = right
-        if _lt4(hk[child, 0], hk[child, 1], hk[child, 2], hk[child, 3], k0, k1, k2, k3):
-            _move_row(hc, hk, pos, i, child)
-            i = child
-        else:
-            break
-    hc[i] = cell
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    pos[cell] = i
-
-
-@numba.njit(cache=True)
-def _heap_set(hc, hk, pos, meta, cell, k0, k1, k2, k3):
-    """Insert ``cell`` with key ``(k0, k1, k2, k3)``, or change its key if it is queued."""
-    i = pos[cell]
-    if i < 0:
-        i = meta[0]
-        meta[0] = i + 1
-        hc[i] = cell
-        pos[cell] = i
-        up = True
-    else:
-        up = _lt4(k0, k1, k2, k3, hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3])
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    if up:
-        _sift_up(hc, hk, pos, i)
-    else:
-        _sift_down(hc, hk, pos, meta[0], i)
-
-
-@numba.njit(cache=True)
-def _heap_remove(hc, hk, pos, meta, cell):
-    i = pos[cell]
-    if i < 0:
-        return
-    pos[cell] = -1
-    last = meta[0] - 1
-    meta[0] = last
-    if i == last:
-        return
-    _move_row(hc, hk, pos, i, last)
-    if i > 0 and _lt_row(hk, i, (i - 1) >> 1):
-        _sift_up(hc, hk, pos, i)
-    else:
-        _sift_down(hc, hk, pos, meta[0], i)
 
 
 @numba.njit(cache=True)
 def _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind):
     """CalculateKey(u) = [min(g, rhs) + h(s_start, u) + k_m; min(g, rhs)] as 4 floats."""
-    if _lt2(rc[u], rh[u], gc[u], gh[u]):
+    if pair_lt(rc[u], rh[u], gc[u], gh[u]):
         mc, mh = rc[u], rh[u]
     else:
         mc, mh = gc[u], gh[u]
-    mv = _moves(start, u, cols, kind)
+    mv = moves(start, u, cols, kind)
     return mc + hscale * mv + km[0], mh + mv + km[1], mc, mh
 
 
@@ -228,9 +119,9 @@ def _update_vertex(u, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols
     """UpdateVertex of D* Lite: ``u`` is queued with CalculateKey(u) iff it is inconsistent."""
     if gc[u] != rc[u] or gh[u] != rh[u]:
         k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
-        _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
+        key_heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
     elif pos[u] >= 0:
-        _heap_remove(hc, hk, pos, meta, u)
+        key_heap_remove(hc, hk, pos, meta, u)
 
 
 @numba.njit(cache=True)
@@ -239,10 +130,10 @@ def _set_best_rhs(u, gc, gh, rc, rh, w, rows, cols, off):
     bc = np.inf
     bh = np.inf
     for k in range(off.shape[1]):
-        v = _neighbor(u, k, rows, cols, off)
+        v = cell_neighbor(u, k, rows, cols, off)
         if v >= 0:
-            cc, ch = _link(w[v], gc[v], gh[v])
-            if _lt2(cc, ch, bc, bh):
+            cc, ch = link_pair(w[v], gc[v], gh[v])
+            if pair_lt(cc, ch, bc, bh):
                 bc, bh = cc, ch
     rc[u] = bc
     rh[u] = bh
@@ -280,37 +171,37 @@ def _compute_shortest_path(
     expanded = 0
     while meta[0] > 0:
         s0, s1, s2, s3 = _calc_key(start, gc, gh, rc, rh, start, km, hscale, cols, kind)
-        top_lt = _lt4(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
+        top_lt = key_lt(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
         if not (settle_all or top_lt or gc[start] != rc[start] or gh[start] != rh[start]):
             break
         u = hc[0]
         k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
-        if _lt4(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], k0, k1, k2, k3):
+        if key_lt(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], k0, k1, k2, k3):
             # k_old < k_new: the UAV moved since u was queued
-            _heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
+            key_heap_set(hc, hk, pos, meta, u, k0, k1, k2, k3)
             continue
         expanded += 1
         if expanded > max_expanded:
             return -1
-        if _lt2(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
+        if pair_lt(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
             gc[u] = rc[u]
             gh[u] = rh[u]
-            _heap_remove(hc, hk, pos, meta, u)
-            vc, vh = _link(w[u], gc[u], gh[u])
+            key_heap_remove(hc, hk, pos, meta, u)
+            vc, vh = link_pair(w[u], gc[u], gh[u])
             for k in range(degree):
-                s = _neighbor(u, k, rows, cols, off)
+                s = cell_neighbor(u, k, rows, cols, off)
                 if s < 0:
                     continue
-                if s != target and _lt2(vc, vh, rc[s], rh[s]):
+                if s != target and pair_lt(vc, vh, rc[s], rh[s]):
                     rc[s] = vc
                     rh[s] = vh
                 _update_vertex(s, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind)
         else:  # underconsistent: raise g to inf and re-derive what depended on it
-            oc, oh = _link(w[u], gc[u], gh[u])
+            oc, oh = link_pair(w[u], gc[u], gh[u])
             gc[u] = np.inf
             gh[u] = np.inf
             for k in range(degree + 1):
-                s = u if k == degree else _neighbor(u, k, rows, cols, off)
+                s = u if k == degree else cell_neighbor(u, k, rows, cols, off)
                 if s < 0:
                     continue
                 if s != target and (s == u or (rc[s] == oc and rh[s] == oh)):
@@ -353,16 +244,16 @@ def _apply_changes(
         c_new = new_w[i]
         if c_old == c_new:
             continue
-        oc, oh = _link(c_old, gc[j], gh[j])
+        oc, oh = link_pair(c_old, gc[j], gh[j])
         w[j] = c_new
-        nc, nh = _link(c_new, gc[j], gh[j])
+        nc, nh = link_pair(c_new, gc[j], gh[j])
         for k in range(degree):
-            u = _neighbor(j, k, rows, cols, off)
+            u = cell_neighbor(j, k, rows, cols, off)
             if u < 0:
                 continue
             if u != target:
                 if c_old > c_new:
-                    if _lt2(nc, nh, rc[u], rh[u]):
+                    if pair_lt(nc, nh, rc[u], rh[u]):
                         rc[u] = nc
                         rh[u] = nh
                 elif rc[u] == oc and rh[u] == oh:
@@ -379,7 +270,7 @@ def _rekey(gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
             hc[i], gc, gh, rc, rh, start, km, hscale, cols, kind
         )
     for i in range(size // 2 - 1, -1, -1):
-        _sift_down(hc, hk, pos, size, i)
+        sift_down(hc, hk, pos, size, i)
 
 
 @numba.njit(cache=True)
@@ -400,10 +291,10 @@ def _trace(start, target, gc, gh, w, rows, cols, off, path):
         bh = np.inf
         best = -1
         for d in range(off.shape[1]):
-            v = _neighbor(s, d, rows, cols, off)
+            v = cell_neighbor(s, d, rows, cols, off)
             if v >= 0:
-                cc, ch = _link(w[v], gc[v], gh[v])
-                if _lt2(cc, ch, bc, bh):
+                cc, ch = link_pair(w[v], gc[v], gh[v])
+                if pair_lt(cc, ch, bc, bh):
                     bc, bh, best = cc, ch, v
         if best < 0:
             return 0
@@ -416,9 +307,9 @@ def _trace(start, target, gc, gh, w, rows, cols, off, path):
 # --------------------------------------------------------------------------- driver
 def _metric_kind(grid: Grid) -> int:
     if grid.kind == "hex":
-        return _HEX
+        return HEX
     if grid.kind == "square":
-        return _SQUARE8 if grid.max_degree == 8 else _SQUARE4
+        return SQUARE8 if grid.max_degree == 8 else SQUARE4
     raise ValueError(
         f"grid={grid!r} has kind {grid.kind!r}: D* Lite supports square and hex grids."
     )
@@ -458,9 +349,11 @@ class DStarLite:
     extend its search whenever a report raises the UAV's cost, which with a weak heuristic
     (``c`` small, UAV far from the target) costs as much as a cold search; with every label
     exact, a replan only repairs what the report affects (``benchmarks/bench_replanning.py``
-    measures it). Updates before the first plan only change the weights. A report that
-    changes the labels of much of the map is not repaired cell by cell: past a bound on the
-    work the planner relabels the whole map (``_replan``), about one cold plan_path.
+    measures it). Updates before the first plan only change the weights. Reports that only
+    raise P(S) are answered by the guided query (module docstring), with no repair of the
+    labels. A report that changes the labels of much of the map is not repaired cell by cell:
+    past a bound on the work the planner relabels the whole map (``_replan``), about one cold
+    plan_path.
 
     Examples
     --------
@@ -487,7 +380,13 @@ class DStarLite:
         self._risk: RiskMap | None = risk
         self._p_kill = np.array(risk.p_kill, dtype=np.float64)
         self._changed = np.zeros(n, dtype=np.bool_)
+        # The weights the labels are for (D* Lite's map) and the current ones: they differ only
+        # by rises left to the guided query (see the class notes), so _w <= _w_now.
         self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
+        self._w_now = self._w.copy()
+        self._pending: list[NDArray[np.int64]] = []  # cells that rose since the labels
+        self._scratch: tuple | None = None  # the guided query's per-cell arrays, made once
+        self._qid = 0  # number of guided queries (their scratch stamps)
         self._w_min = self._least_weight(self._w)
         self._hscale = self._w_min * _H_SHRINK
         # g and rhs as (cost, moves) pairs, see the kernels.
@@ -508,6 +407,14 @@ class DStarLite:
         # Lite expansion costs about 40 times a bucket-queue cell, so the bound is a fraction
         # of a cold solve.
         self._repair_budget = max(2000, n // 200)
+        # Work bound of a guided query [expanded cells]: past it the risen cells are folded
+        # into a relabelling of the whole map (about one cold plan_path), and the next queries
+        # start from exact labels again.
+        self._query_budget = max(2000, n // 64)
+        # The same for a penalised plan, smaller: a §7 penalty on a teammate's whole route
+        # often forces a long detour, and the cold solve it then falls back to does not reuse
+        # the work of the query.
+        self._penalty_budget = max(2000, n // 512)
         # No search has run yet: updates only change the weights, and the first plan() (or
         # settle()) labels every cell at once with the bucket queue (see the class notes).
         self._fresh = True
@@ -534,15 +441,24 @@ class DStarLite:
     @property
     def weights(self) -> NDArray[np.float64]:
         """Current link weights (weight of entering each cell, Eq. 6/7); read-only view."""
-        view = self._w.view()
+        view = self._w_now.view()
         view.setflags(write=False)
         return view
 
     def cost_to_go(self, cell: object) -> float:
         """``g`` of a cell: its cost to the target where exact (every cell after the first
-        :meth:`plan` or a :meth:`settle`; after updates, the cells the repairs reached), else an
-        upper bound or inf."""
-        return float(self._gc[self.grid.cell_of("cell", cell)])
+        :meth:`plan` or a :meth:`settle`; after rises alone, every cell, by a guided query;
+        after other updates, the cells the repairs reached), else an upper bound or inf."""
+        i = self.grid.cell_of("cell", cell)
+        if self._pending and i != self.target:
+            try:
+                found = self._query(i)
+            except NoPathError:
+                return math.inf
+            if found is not None:
+                return found[1]
+            self._relabel()
+        return float(self._gc[i])
 
     def _initialize(self) -> None:
         """D* Lite's Initialize(): every label unknown, rhs(target) = 0 and the target queued.
@@ -560,12 +476,12 @@ class DStarLite:
         self._km[:] = 0.0
         self._rc[self.target] = 0.0
         self._rh[self.target] = 0.0
-        _heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
+        key_heap_set(self._hc, self._hk, self._pos, self._meta, self.target, 0.0, 0.0, 0.0, 0.0)
 
     def _move_to(self, o: int) -> None:
         if o != self._s_last:
             # k_m += h(s_last, s_start): the queued keys stay lower bounds after the move.
-            mv = int(_moves(self._s_last, o, self._cols, self._kind))
+            mv = int(moves(self._s_last, o, self._cols, self._kind))
             self._km[0] += self._hscale * mv
             self._km[1] += mv
             self._s_last = o
@@ -580,15 +496,17 @@ class DStarLite:
         the bucket queue gives up, D* Lite's own full search does the same job.
         """
         self._fresh = False
+        if self._scratch is None:
+            self._make_scratch()
         labels = bucket_pair_labels(self.grid, self._w, self.target)
         if labels is None:
             self._run(self._s_last, True)
             return
-        cost, moves = labels
+        cost, n_moves = labels
         self._gc[:] = cost
-        self._gh[:] = moves
+        self._gh[:] = n_moves
         self._rc[:] = cost
-        self._rh[:] = moves
+        self._rh[:] = n_moves
         self._pos[self._hc[: self._meta[0]]] = -1  # empty the queue (only the target was in it)
         self._meta[0] = 0
         self.expanded = int(np.count_nonzero(np.isfinite(cost)))
@@ -622,7 +540,97 @@ class DStarLite:
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
         # from the arrays kept here, so a replan does not pay for building a full RiskMap
-        return make_path(self.grid, cells, self._w[cells[1:]], self._p_kill[cells])
+        return make_path(self.grid, cells, self._w_now[cells[1:]], self._p_kill[cells])
+
+    def _fold(self) -> None:
+        """Hand the rises left to the guided query to D* Lite (its edge-cost update loop)."""
+        if not self._pending:
+            return
+        cells = np.unique(np.concatenate(self._pending))
+        self._pending = []
+        cells = cells[self._w_now[cells] != self._w[cells]]
+        if cells.size:
+            _apply_changes(
+                cells, self._w_now[cells], self.target, self._gc, self._gh, self._rc, self._rh,
+                self._w, self._hc, self._hk, self._pos, self._meta, self._s_last, self._km,
+                self._hscale, self._rows, self._cols, self._off, self._kind,
+            )  # fmt: skip
+
+    def _relabel(self) -> None:
+        """Exact labels of the current map for every cell (the rises folded in first, so the
+        D* Lite state stays valid if the bucket queue gives up)."""
+        work = self.expanded
+        self._fold()
+        self._settle_fresh()
+        self.expanded += work
+
+    def _make_scratch(self) -> None:
+        """The guided query's per-cell arrays; made with the first labelling (a cold cost), so
+        a replan does not pay for allocating and zeroing them."""
+        n = self.grid.n_cells
+        self._no_penalty = np.zeros(n)
+        self._scratch = (
+            np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
+            np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),  # stamps: no query yet
+            np.empty(n, dtype=np.int8), np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+        )  # fmt: skip
+
+    def _query(
+        self, o: int, pen: NDArray[np.float64] | None = None, budget: int | None = None
+    ) -> tuple[NDArray[np.int64], float] | None:
+        """The guided query from ``o`` on the current weights (``+ pen``) while the labels are
+        exact for lower ones: ``(cells, cost)``, or None past the work bound. Raises
+        NoPathError when the target is unreachable."""
+        if self._scratch is None:
+            self._make_scratch()
+        ac, ah, pred, seen, closed, verdict, vstamp, stack = self._scratch
+        self._qid += 1
+        if pen is None:
+            pen = self._no_penalty
+        meet, expanded = guided_query(
+            o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
+            self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, self._hc,
+            self._hk, self._pos, self._meta,
+            self._query_budget if budget is None else budget,
+        )  # fmt: skip
+        self.expanded = int(expanded)
+        if meet == -1:
+            grid = self.grid
+            raise NoPathError(
+                f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
+                "with P(S) = 1 cut them apart. Lower those kill probabilities or move the UAV."
+            )
+        if meet < 0:
+            return None
+        k = int(
+            guided_path(
+                o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows, self._cols,
+                self._off, self._trace_path,
+            )
+        )  # fmt: skip
+        if k == 0:  # pragma: no cover - would be a bug in the kernels
+            raise RuntimeError("D* Lite's guided query left a broken chain of cells")
+        return self._trace_path[:k].copy(), float(ac[meet] + self._gc[meet])
+
+    def _plan_penalised(self, o: int, pen: NDArray[np.float64]) -> Path:
+        """``plan(o, penalty)``: the guided query on ``weights + pen`` from exact labels."""
+        if self._fresh:
+            self._settle_fresh()
+        elif self._meta[0] > 0:  # D* Lite stopped at the UAV: finish its repair (bounded)
+            work = self.expanded
+            if not self._run(self._s_last, True, self._repair_budget):
+                self._settle_fresh()
+            self.expanded += work
+        found = self._query(o, pen, self._penalty_budget)
+        if found is None:  # past the work bound: a cold solve of the penalised map
+            lab = cost_to_go(self.grid, self._w_now + pen, self.target)
+            if not math.isfinite(lab.distance[o]):
+                raise NoPathError(
+                    f"no path from origin {self.grid.row_col(o)} to target "
+                    f"{self.grid.row_col(self.target)}: cells with P(S) = 1 cut them apart."
+                )
+            return self._path(lab.path_from(o))
+        return self._path(found[0])
 
     # ----------------------------------------------------------------- public API
     def update(self, cells: ArrayLike, p_kill: ArrayLike) -> None:
@@ -658,16 +666,32 @@ class DStarLite:
             )
         if idx.size == 0:
             return
+        # a repeated cell takes its last value
+        _, last = np.unique(idx[::-1], return_index=True)
+        keep = idx.size - 1 - last
+        idx, p = idx[keep], p[keep]
         new_w = np.ascontiguousarray(kill_weights(p) + self.c)  # Eq. 6/7, as link_weights
         self._p_kill[idx] = p
         self._changed[idx] = True
         self._risk = None
+        moved = new_w != self._w_now[idx]
+        if not moved.all():  # unchanged weights need no repair
+            idx, new_w = idx[moved], new_w[moved]
+            if idx.size == 0:
+                return
+        self._w_now[idx] = new_w
         if self._fresh:
             # Nothing searched yet: the first plan() labels the map with these weights.
-            self._w[idx] = new_w  # a repeated cell takes its last value
+            self._w[idx] = new_w
             self._w_min = self._least_weight(self._w)
             self._hscale = self._w_min * _H_SHRINK
             return
+        if self._meta[0] == 0 and not np.any(new_w < self._w[idx]):
+            # Rises alone on exact labels (D* Lite's queue is empty): the labels stay exact for
+            # a map of lower weights, and the next plan() is the guided query (class notes).
+            self._pending.append(idx)
+            return
+        self._fold()
         finite = new_w[np.isfinite(new_w)]
         if finite.size and float(finite.min()) < self._w_min:
             # The heuristic would overestimate: lower w_min and re-key the queue.
@@ -694,17 +718,24 @@ class DStarLite:
         """
         if self._fresh:
             self._settle_fresh()
+        elif self._pending:
+            self._relabel()
         else:
             self._run(self._s_last, True)
         return self.expanded
 
-    def plan(self, origin: object) -> Path:
+    def plan(self, origin: object, penalty: ArrayLike | None = None) -> Path:
         """Least-cost path from the UAV's current cell to the target on the current map.
 
         Parameters
         ----------
         origin : (row, col) or int
             The UAV's current cell (0-based, or a flat id).
+        penalty : array, optional
+            Extra per-cell weight >= 0 for this plan only (the §7 team penalty, as
+            :func:`planners.plan_path`'s ``penalty``); ``Path.cost`` stays the plain Eq. 6/7
+            cost. The labels of the unpenalised map guide the search (a penalty only raises
+            weights), so a team replanned after one report shares one labelling.
 
         Returns
         -------
@@ -726,8 +757,23 @@ class DStarLite:
                 f"origin {grid.row_col(o)} is the target: the UAV has arrived, there is nothing to plan."
             )
         self._move_to(o)
+        if penalty is not None:
+            pen = np.asarray(penalty)
+            if pen.dtype != np.float64 or pen.shape != (grid.n_cells,):
+                pen = check_penalty(penalty, grid.n_cells)
+            pen = np.ascontiguousarray(pen)
+            status = penalty_status(pen)
+            if status == 2:
+                check_penalty(pen, grid.n_cells)  # raises, naming the problem
+            if status == 0:
+                return self._plan_penalised(o, pen)
         if self._fresh:
             self._settle_fresh()
+        elif self._pending:
+            found = self._query(o)
+            if found is not None:
+                return self._path(found[0])
+            self._relabel()  # past the work bound: exact labels again, then the trace below
         else:
             self._replan(o)
         if not math.isfinite(self._gc[o]):

@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import planners.dstar_lite as dstar_module
+import planners.pair_kernels as pair_kernels
 from planners import (
     DStarLite,
     IncrementalBellmanFord,
@@ -137,7 +138,7 @@ def test_dstar_lite__heuristic_moves_is_the_hop_distance(kind):
     code = dstar_module._metric_kind(grid)
     for a in range(grid.n_cells):
         for b in range(grid.n_cells):
-            assert dstar_module._moves(a, b, grid.cols, code) == hops[a][b], (a, b)
+            assert pair_kernels.moves(a, b, grid.cols, code) == hops[a][b], (a, b)
 
 
 @pytest.mark.parametrize("kind", GRID_KINDS)
@@ -365,3 +366,132 @@ def test_dstar_lite__work_bound_falls_back_to_a_relabelling_exactly(repair_budge
         if repair_budget == 0:  # every repair falls back: every label is exact afterwards
             for cell in (5, 450, 899):
                 assert planner.cost_to_go(cell) == pytest.approx(cold_cost(current, cell, 0, 0.0))
+
+
+@st.composite
+def rising_scenarios(draw, max_side: int = 9):
+    """A small map with zero-risk plateaus and walls, and a script of reports that only raise
+    P(S) (to walls too), each followed by a move of the UAV or a jump."""
+    kind = draw(st.sampled_from(GRID_KINDS))
+    rows = draw(st.integers(2, max_side))
+    cols = draw(st.integers(2, max_side))
+    grid = make_grid(kind, rows, cols)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = grid.n_cells
+    p = rng.uniform(0.0, 0.6, n)
+    p[rng.random(n) < draw(st.sampled_from([0.0, 0.5, 0.9]))] = 0.0
+    p[rng.random(n) < draw(st.sampled_from([0.0, 0.15]))] = 1.0
+    origin, target = (int(x) for x in rng.choice(n, size=2, replace=False))
+    p[target] = min(p[target], 0.5)
+    c = draw(st.sampled_from([0.0, 0.1]))
+    steps = []
+    for _ in range(draw(st.integers(1, 6))):
+        cells = rng.integers(0, n, int(rng.integers(1, max(2, n // 4))))
+        steps.append((cells, rng.choice([0.3, 0.6, 0.9, 1.0], cells.size), int(rng.integers(n))))
+    return RiskMap.from_kill_probability(grid, p), origin, target, c, steps
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(rising_scenarios(), st.sampled_from([0, 5, 10**9]))
+def test_dstar_lite__rises_alone_are_exact_by_the_guided_query(case, budget):
+    """Reports that only raise P(S) are answered by the query guided by the old labels (or,
+    past its work bound, by a relabelling): every plan and every cost_to_go is exact."""
+    risk, uav, target, c, steps = case
+    planner = DStarLite(risk, target, c)
+    planner._query_budget = budget
+    current = risk
+    if uav != target and math.isfinite(cold_cost(risk, uav, target, c)):
+        planner.plan(uav)
+    else:
+        planner.settle()
+    for cells, newp, jump in steps:
+        newp = np.maximum(newp, current.p_kill[cells])  # a rise (or no change) everywhere
+        newp[cells == target] = np.minimum(newp[cells == target], 0.5)
+        newp = np.maximum(newp, current.p_kill[cells])
+        planner.update(cells, newp)
+        current = current.with_p_kill(cells, newp)
+        w = link_weights(current, c)
+        for origin in {uav, jump} - {target}:
+            want = oracle_cost(current.grid, w, origin, target)
+            if math.isinf(want):
+                with pytest.raises(NoPathError):
+                    planner.plan(origin)
+                continue
+            got = planner.plan(origin)
+            check_path(current, got, origin, target, c)
+            assert got.cost == pytest.approx(want, rel=1e-9, abs=1e-12)
+        cell = int(jump)
+        want = oracle_cost_to_go(current.grid, w, target)[cell]
+        assert planner.cost_to_go(cell) == pytest.approx(want, rel=1e-9, abs=1e-12)
+        uav = jump
+    planner.settle()  # folds the rises: every label exact
+    np.testing.assert_allclose(
+        [planner.cost_to_go(i) for i in range(current.grid.n_cells)],
+        oracle_cost_to_go(current.grid, link_weights(current, c), target),
+        rtol=1e-9,
+        atol=1e-12,
+    )
+
+
+def test_dstar_lite__a_rise_on_the_route_near_the_target_is_a_small_query():
+    """c = 0 and a rise around the UAV near the target: the labels of most of the map change
+    (every route passes there), but the replan only searches around the UAV."""
+    grid = SquareGrid(80, 80)
+    rng = np.random.default_rng(5)
+    p = np.where(rng.random(grid.n_cells) < 0.5, rng.uniform(0, 0.6, grid.n_cells), 0.0)
+    risk = RiskMap.from_kill_probability(grid, p)
+    planner = DStarLite(risk, (0, 0), c=0.0)
+    uav = grid.index(4, 4)
+    planner.plan(uav)
+    ring = [grid.index(r, c) for r in range(0, 9) for c in range(0, 9) if (r, c) != (0, 0)]
+    newp = np.maximum(risk.p_kill[ring], 0.5)
+    planner.update(ring, newp)
+    current = risk.with_p_kill(ring, newp)
+    got = planner.plan(uav)
+    assert got.cost == pytest.approx(cold_cost(current, uav, 0, 0.0), rel=1e-9)
+    assert 0 < planner.expanded < 200
+    # a fall after the rises hands them to D* Lite's own repair: still exact
+    planner.update([grid.index(2, 2)], 0.0)
+    current = current.with_p_kill([grid.index(2, 2)], 0.0)
+    assert planner.plan(uav).cost == pytest.approx(cold_cost(current, uav, 0, 0.0), rel=1e-9)
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 4, 10**9]))
+def test_dstar_lite__penalised_plans_match_plan_path_with_the_penalty(case, seed, budget):
+    """plan(origin, penalty) after any reports costs what plan_path(..., penalty=) does on the
+    current map (Path.cost on the plain map), within the work bound or past it."""
+    risk, uav, target, c, steps = case
+    rng = np.random.default_rng(seed)
+    planner = DStarLite(risk, target, c)
+    planner._query_budget = planner._penalty_budget = budget
+    current = risk
+    n = risk.grid.n_cells
+    for cells, newp, _, jump in steps:
+        pen = np.where(rng.random(n) < 0.4, rng.choice([0.0, 0.3, 2.0, 50.0], n), 0.0)
+        for origin in {uav, jump} - {target}:
+            try:
+                want = plan_path(current, origin, target, c, penalty=pen)
+            except NoPathError:
+                with pytest.raises(NoPathError):
+                    planner.plan(origin, penalty=pen)
+                continue
+            got = planner.plan(origin, penalty=pen)
+            check_path(current, got, origin, target, c)
+            penalised = got.cost + pen[got.cells[1:]].sum()
+            assert penalised == pytest.approx(
+                want.cost + pen[want.cells[1:]].sum(), rel=1e-9, abs=1e-12
+            )
+            plain = planner.plan(origin)  # and the plain plan after it is still exact
+            assert plain.cost == pytest.approx(cold_cost(current, origin, target, c), rel=1e-9)
+        planner.update(cells, newp)
+        current = current.with_p_kill(cells, newp)
+        uav = jump
+
+
+def test_dstar_lite__bad_penalty_is_named(small_risk):
+    planner = DStarLite(small_risk, (0, 0))
+    with pytest.raises(ValueError, match="penalty has 3 entries"):
+        planner.plan((2, 3), penalty=[1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="penalty must be finite and >= 0"):
+        planner.plan((2, 3), penalty=np.full(12, -1.0))
