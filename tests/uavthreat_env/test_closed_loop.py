@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.config import SimConfig
@@ -15,6 +17,8 @@ from uavthreat_env.errors import SimError
 from uavthreat_env.report import wilson_interval
 from uavthreat_env.risk import occupancy_posterior
 from uavthreat_env.sim import BatchSim, loss_posterior
+
+from .bad_inputs_cases import BAD, outcome
 
 EAST = 0  # square-8 direction 0 is (0, +1)
 
@@ -229,3 +233,34 @@ def test_closed_loop__monte_carlo_of_a_closed_loop_rule_matches_the_exact_outcom
     # open loop (UAV 1 always on A) it arrives with P(it survives G) = 1 - L: worse
     lo, hi = wilson_interval(int(sim.arrived[:, 1].sum()), B, 0.999)
     assert 1.0 - loss < lo and lo <= exact[2] + only_uav1 <= hi
+
+
+# ------------------------------------------------------------------ adapters and bad inputs
+def test_closed_loop__every_adapter_passes_the_options_through_simconfig():
+    import uavthreat_env
+    from uavthreat_env.gym_env import UAVThreatEnv, UAVThreatVectorEnv
+
+    par = uavthreat_env.parallel_env(scenario="closed-loop")
+    assert (par.sim.launch_interval, par.sim.loss_evidence) == (4, True)
+    par = uavthreat_env.parallel_env(scenario="closed-loop", launch_interval=1, loss_evidence=False)
+    assert (par.sim.launch_interval, par.sim.loss_evidence) == (1, False)
+    cfg = SimConfig(n_uavs=1, loss_evidence=True, launch_interval=2)
+    gym = UAVThreatEnv("tiny", config=cfg)
+    assert (gym.sim.launch_interval, gym.sim.loss_evidence) == (2, True)
+    vec = UAVThreatVectorEnv(3, "tiny", config=cfg)
+    assert (vec.sim.launch_interval, vec.sim.loss_evidence) == (2, True)
+    assert vec.sim.n_envs == 3 and not vec.sim.shared_belief
+
+
+@settings(max_examples=120, deadline=3000)
+@given(arg=st.sampled_from(["launch_interval", "loss_evidence"]), bad=BAD)
+def test_closed_loop__bad_option_values_through_the_environment(arg, bad):
+    import uavthreat_env
+
+    category, value = bad
+    outcome(
+        "parallel_env(closed-loop options)",
+        category,
+        lambda: uavthreat_env.parallel_env(scenario="closed-loop", **{arg: value}),
+        [arg],
+    )
