@@ -10,15 +10,19 @@ apart, a loss fused into the belief by Eq. 1) this prints
   (the default recipe: DAgger of the planner, planner-vin network, grid observation) for each
   seed, one after another (nice, one torch thread);
 * ``agents``: every trained model with deterministic and sampled actions, and the mean over
-  seeds with a 95% t interval and the worst seed.
+  seeds with a 95% t interval and the worst seed;
+* ``paired``: the references on the agents' episodes (same count and seed, so the same threat
+  fields: a paired comparison), and the first seed's agent with ``loss_evidence=False`` (what
+  it does without the evidence).
 
 Expected arrivals (of 3) with 95% intervals, P(>= 1 arrives) with Wilson intervals. Commands::
 
     python benchmarks/bench_closed_loop.py references --episodes 2000
     python benchmarks/bench_closed_loop.py train --seeds 0 1 2 3 4 --out /tmp/closedloop
     python benchmarks/bench_closed_loop.py agents --out /tmp/closedloop --seeds 0 1 2 3 4
+    python benchmarks/bench_closed_loop.py paired --out /tmp/closedloop --seeds 0 --episodes 250
 
-(``all`` runs the three.) Results are also written to ``OUT/results.json``.
+(``all`` runs the first three.) Results are also written to ``OUT/results.json``.
 """
 
 from __future__ import annotations
@@ -122,9 +126,33 @@ def agents(seeds: list[int], out: Path, episodes: int, seed: int) -> dict:
     return results
 
 
+def paired(seeds: list[int], out: Path, episodes: int, seed: int) -> dict:
+    import torch
+
+    from uavthreat_env.scenarios import closed_loop
+
+    torch.set_num_threads(1)
+    print("| policy | expected arrivals (of 3) [95%] | P(>= 1 arrives) [95%] | episodes |")
+    print("|---|---|---|---|")
+    results = {}
+    reps = reference_reports(MISSION, episodes, seed, strategy="same")
+    for name, rep in reps.items():
+        text, results[f"same/{name}"] = _row(f"reference (same), {name}", rep)
+        print(text, flush=True)
+    no_evidence = closed_loop(loss_evidence=False)
+    for mode, rep in agent_reports(
+        str(out / f"seed{seeds[0]}"), episodes, seed, no_evidence
+    ).items():
+        text, results[f"agent-no-evidence/{mode}"] = _row(
+            f"agent seed {seeds[0]}, {mode}, loss_evidence=False", rep
+        )
+        print(text, flush=True)
+    return results
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("part", choices=("references", "train", "agents", "all"))
+    ap.add_argument("part", choices=("references", "train", "agents", "paired", "all"))
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0, help="evaluation seed")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="training seeds")
@@ -140,6 +168,8 @@ def main() -> None:
         train(args.seeds, args.out, args.train_args)
     if args.part in ("agents", "all"):
         results["agents"] = agents(args.seeds, args.out, args.episodes, args.seed)
+    if args.part == "paired":
+        results["paired"] = paired(args.seeds, args.out, args.episodes, args.seed)
     path.write_text(json.dumps(results, indent=1))
 
 
