@@ -264,3 +264,14 @@ def test_closed_loop__bad_option_values_through_the_environment(arg, bad):
         lambda: uavthreat_env.parallel_env(scenario="closed-loop", **{arg: value}),
         [arg],
     )
+
+
+def test_closed_loop__a_loss_to_a_known_patrol_teaches_nothing():
+    g = SquareGrid(1, 3)
+    # a patrol always in cell 1, which kills half the UAVs that enter (P(S|D) = 0.5)
+    risk = RiskMap(g, [0.0, 0.3, 0.0], 1.0, 0.0, [1.0, 0.5, 1.0])
+    sc = Scenario(g, risk, (0, 0), (0, 2), patrols=((1,),))
+    sim = BatchSim(sc, n_envs=200, seed=0, loss_evidence=True)
+    res = sim.step(np.zeros((200, 1), dtype=np.int64))
+    assert 0 < res.neutralised.sum() < 200 and not res.report.any()
+    assert np.all(sim.belief_occupancy[sim.belief_row, 1] == 0.3)
