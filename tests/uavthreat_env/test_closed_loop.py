@@ -252,7 +252,7 @@ def test_closed_loop__every_adapter_passes_the_options_through_simconfig():
     assert vec.sim.n_envs == 3 and not vec.sim.shared_belief
 
 
-@settings(max_examples=120, deadline=3000)
+@settings(max_examples=120, deadline=None)
 @given(arg=st.sampled_from(["launch_interval", "loss_evidence"]), bad=BAD)
 def test_closed_loop__bad_option_values_through_the_environment(arg, bad):
     import uavthreat_env

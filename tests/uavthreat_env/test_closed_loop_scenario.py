@@ -82,3 +82,44 @@ def test_closed_loop_scenario__layout():
 def test_closed_loop_scenario__bad_parameters(kwargs, match):
     with pytest.raises(ScenarioError, match=match):
         make_scenario("closed-loop", **kwargs)
+
+
+def test_closed_loop_scenario__save_and_load_keeps_its_options(tmp_path):
+    from uavthreat_env.scenarios.closed_loop import ClosedLoopScenario
+    from uavthreat_env.scenarios.files import load_scenario, save_scenario
+
+    for li, le in [(4, True), (0, False), (7, False)]:
+        sc = closed_loop(launch_interval=li, loss_evidence=le)
+        save_scenario(sc, tmp_path / "cl.npz")
+        back = load_scenario(tmp_path / "cl.npz")
+        assert isinstance(back, ClosedLoopScenario)
+        assert (back.launch_interval, back.loss_evidence) == (li, le)
+        np.testing.assert_array_equal(back.risk.p_kill, sc.risk.p_kill)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"launch_interval": -1, "loss_evidence": True},
+        {"launch_interval": 2},
+        [4, True],
+        {"launch_interval": 1.5, "loss_evidence": True},
+        {"launch_interval": 1, "loss_evidence": 1},
+    ],
+)
+def test_closed_loop_scenario__bad_closed_loop_header_is_refused(tmp_path, bad):
+    import json
+    import zipfile
+
+    from uavthreat_env.scenarios.files import ScenarioFileError, load_scenario, save_scenario
+
+    save_scenario(closed_loop(), tmp_path / "cl.npz")
+    with np.load(tmp_path / "cl.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    header = json.loads(str(arrays["header"]))
+    header["closed_loop"] = bad
+    arrays["header"] = np.array(json.dumps(header))
+    np.savez_compressed(tmp_path / "bad.npz", **arrays)
+    assert zipfile.is_zipfile(tmp_path / "bad.npz")
+    with pytest.raises(ScenarioFileError, match="closed_loop|launch_interval|loss_evidence"):
+        load_scenario(tmp_path / "bad.npz")

@@ -72,8 +72,8 @@ class ClosedLoopScenario(Scenario):
 
     :class:`~uavthreat_env.sim.BatchSim` reads ``launch_interval`` [steps] and
     ``loss_evidence`` from its scenario when the :class:`~uavthreat_env.config.SimConfig`
-    leaves them ``None``. (The scenario file format does not store them: a saved and
-    reloaded closed-loop scenario is a plain :class:`Scenario` with both options off.)
+    leaves them ``None``. The scenario file format stores them (header key ``closed_loop``),
+    so a saved closed-loop scenario loads back as one.
     """
 
     launch_interval: int = 0

@@ -13,7 +13,9 @@ One ``.npz`` archive (:func:`numpy.savez_compressed`, readable with
     ``origin`` and ``target`` (``[row, col]``, 0-based), ``n_uavs``, ``time_limit``
     (int or null), ``threat_speed``, ``patrols`` (list of lists of flat cell ids),
     ``events`` (list of ``{"step": int|null, "uav": int, "cell": int|null, "risk": k}``,
-    where ``k`` indexes the map arrays) and ``n_maps`` (number of risk maps stored).
+    where ``k`` indexes the map arrays) and ``n_maps`` (number of risk maps stored); and,
+    only for a :class:`~uavthreat_env.scenarios.closed_loop.ClosedLoopScenario`, the optional
+    ``closed_loop`` (``{"launch_interval": int, "loss_evidence": bool}``), loaded back as one.
 ``risk{k}_p_occupied``, ``risk{k}_p_detect_given_threat``, ``risk{k}_p_detect_given_clear``, ``risk{k}_p_kill_given_detect``
     The four per-cell probability arrays of :class:`RiskMap` ``k``, float64 of shape
     ``(n_cells,)``. Map 0 is the scenario's prior map; maps 1.. belong to the events.
@@ -44,6 +46,7 @@ from ..grid import Grid, GridError, grid_from_spec
 from ..risk import RiskMap, RiskMapError
 from ..scenario import MapEvent, Scenario, ScenarioError
 from ..validation import check_int, check_path, is_int
+from .closed_loop import ClosedLoopScenario
 
 __all__ = [
     "save_scenario",
@@ -117,6 +120,11 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
         ],
         "n_maps": len(maps),
     }
+    if isinstance(scenario, ClosedLoopScenario):
+        header["closed_loop"] = {
+            "launch_interval": int(scenario.launch_interval),
+            "loss_evidence": bool(scenario.loss_evidence),
+        }
     arrays: dict[str, NDArray] = {"header": np.array(json.dumps(header))}
     for k, risk in enumerate(maps):
         arrays.update(_risk_arrays(k, risk))
@@ -429,7 +437,17 @@ def _build_scenario(
                     f"events[{j}] refers to map {k!r}; the file holds maps 0..{len(maps) - 1}."
                 )
             events.append(MapEvent(maps[k], step=ev["step"], uav=ev["uav"], cell=ev["cell"]))
-        return Scenario(
+        closed = header.get("closed_loop")
+        extra: dict = {}
+        if closed is not None:
+            if not isinstance(closed, dict) or set(closed) != {"launch_interval", "loss_evidence"}:
+                raise fail(
+                    f"closed_loop={closed!r} must be {{'launch_interval': int, "
+                    "'loss_evidence': bool}."
+                )
+            extra = closed  # checked by ClosedLoopScenario (a ScenarioError is caught below)
+        cls = ClosedLoopScenario if closed is not None else Scenario
+        return cls(
             grid,
             maps[0],
             _pair(header["origin"], "origin", fail),
@@ -440,6 +458,7 @@ def _build_scenario(
             events=tuple(events),
             threat_speed=header["threat_speed"],
             patrols=tuple(tuple(_int_list(r, "patrols", fail)) for r in header["patrols"]),
+            **extra,
         )
     except ScenarioFileError:
         raise
