@@ -1,0 +1,360 @@
+"""Frozen, versioned benchmark suites: :class:`Task`, :class:`Suite`, :data:`SUITES`.
+
+A task is a scenario generator with its parameters, the team (size m, reward, k), the options
+of the simulation, disjoint **train** and **test** map seeds (plus validation seeds for the
+learning curves, disjoint from both), a training budget [UAV-steps] and the evaluation episodes
+per test map. A task carries the checksum of its generated test maps (:func:`maps_checksum`:
+sha256 of the arrays of every test scenario); :func:`verify_suite` recomputes it before a
+benchmark and refuses, naming the task, the suite and its version, maps that differ: a change
+of a generator that alters the maps needs a new suite version, with the new checksums printed
+by :func:`suite_checksums` (``uavthreat benchmark-rl --suite NAME --print-checksums``).
+
+``tiny`` has no seed (one 5x7 map): train and test fly the same map and only the episode seeds
+(the threat draws) are held out; every other task draws its maps from seeds.
+
+The success of a task is P(at least k of m arrive), k = 1 unless the reward is ``at_least_k``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uavthreat_env.scenario import Scenario
+from uavthreat_env.sim import resolve_scenario
+from uavthreat_env.validation import check_choice
+
+__all__ = [
+    "Task",
+    "Suite",
+    "SUITES",
+    "SuiteChecksumError",
+    "get_suite",
+    "test_maps",
+    "scenario_digest",
+    "maps_checksum",
+    "verify_suite",
+    "suite_checksums",
+    "EPISODE_SEED_BASE",
+]
+
+#: Root of the episode seeds of the test episodes: test map i is flown with
+#: ``evaluate_policy(..., seed=EPISODE_SEED_BASE + i)`` by every agent (the same episodes).
+EPISODE_SEED_BASE = 7_000_000
+
+
+class SuiteChecksumError(ValueError):
+    """The generated test maps of a task differ from those the suite froze."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One task of a suite (module doc).
+
+    ``train_seeds``, ``val_seeds`` and ``test_seeds`` are map-seed ranges ``(lo, hi)`` of the
+    generator's ``seed`` parameter; None for a generator without one (the fixed map).
+    ``sim`` holds further :class:`~uavthreat_env.config.SimConfig` fields (kinematics,
+    threat speed, reports). ``budget`` is the training budget [UAV-steps];
+    ``episodes_per_map`` the test episodes flown on each test map.
+    """
+
+    name: str
+    scenario: str
+    scenario_kwargs: dict[str, Any] = field(default_factory=dict)
+    n_uavs: int = 1
+    reward: str = "individual"
+    k: int = 1
+    sim: dict[str, Any] = field(default_factory=dict)
+    train_seeds: tuple[int, int] | None = None
+    val_seeds: tuple[int, int] | None = None
+    test_seeds: tuple[int, int] | None = None
+    episodes_per_map: int = 10
+    budget: int = 20_000
+    checksum: str = ""
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        ranges = [r for r in (self.train_seeds, self.val_seeds, self.test_seeds) if r]
+        if ranges and len(ranges) != 3:
+            raise ValueError(
+                f"task {self.name!r}: give train_seeds, val_seeds and test_seeds, or none."
+            )
+        for i, a in enumerate(ranges):
+            for b in ranges[i + 1 :]:
+                if a[0] < b[1] and b[0] < a[1]:
+                    raise ValueError(f"task {self.name!r}: seed ranges {a} and {b} overlap.")
+
+    @property
+    def success_k(self) -> int:
+        """The k of the task's success P(>= k)."""
+        return self.k if self.reward == "at_least_k" else 1
+
+    def sim_options(self) -> dict[str, Any]:
+        """The SimConfig fields of the task (team, reward, further options)."""
+        return {"n_uavs": self.n_uavs, "reward": self.reward, "k": self.k, **self.sim}
+
+    def test_map_seeds(self) -> list[int | None]:
+        """The map seed of every test map (``[None]``: the fixed map)."""
+        if self.test_seeds is None:
+            return [None]
+        return list(range(*self.test_seeds))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "scenario": self.scenario,
+            "scenario_kwargs": dict(self.scenario_kwargs),
+            "n_uavs": self.n_uavs,
+            "reward": self.reward,
+            "k": self.k,
+            "sim": dict(self.sim),
+            "train_seeds": list(self.train_seeds) if self.train_seeds else None,
+            "val_seeds": list(self.val_seeds) if self.val_seeds else None,
+            "test_seeds": list(self.test_seeds) if self.test_seeds else None,
+            "episodes_per_map": self.episodes_per_map,
+            "budget": self.budget,
+            "checksum": self.checksum,
+            "description": self.description,
+        }
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named, versioned set of tasks."""
+
+    name: str
+    version: int
+    tasks: tuple[Task, ...]
+    description: str = ""
+
+    def task(self, name: str) -> Task:
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        raise ValueError(
+            f"task {name!r} is not in suite {self.name!r}: it has {[t.name for t in self.tasks]}."
+        )
+
+
+# Held-out map seeds lie far from the training range, as in the RL baselines of bench_rl.py.
+_TRAIN = (0, 100_000)
+_VAL = (500_000, 500_010)
+
+
+def _test(n: int) -> tuple[int, int]:
+    return (1_000_000, 1_000_000 + n)
+
+
+_SMOKE = (
+    Task(
+        "tiny",
+        "tiny",
+        episodes_per_map=20,
+        budget=2_048,
+        checksum="7c53824e58d2381204168513da0ea5fe1d1aecccbff37ed190733c7e5e5586f3",
+        description="the 5x7 test map, 1 UAV",
+    ),
+    Task(
+        "random-8x8",
+        "random-areas",
+        {"rows": 8, "cols": 8, "k": 3},
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(4),
+        episodes_per_map=5,
+        budget=2_048,
+        checksum="3731f83ce83d82d3e8238eb7533a7e2588de69d50548dc077c32f9e890430bbf",
+        description="held-out 8x8 random-areas maps, 1 UAV",
+    ),
+)
+
+_V1 = (
+    Task(
+        "tiny",
+        "tiny",
+        episodes_per_map=40,
+        budget=20_000,
+        checksum="7c53824e58d2381204168513da0ea5fe1d1aecccbff37ed190733c7e5e5586f3",
+        description="the 5x7 test map, 1 UAV",
+    ),
+    Task(
+        "paper-1uav",
+        "paper",
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(10),
+        episodes_per_map=4,
+        budget=20_000,
+        checksum="91ea02dd31a193e1ec853ff117ba2803f9263b2642fdcf9602b9e9ec16f9ba8c",
+        description="the §8 map (its areas, held-out draws of P(S)), 1 UAV",
+    ),
+    Task(
+        "random15-1uav",
+        "random-areas",
+        {"rows": 15, "cols": 15},
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(20),
+        episodes_per_map=2,
+        budget=20_000,
+        checksum="68d2621068d668018cd4df4ddd9a202703b6cdab81585ee7337651fdec3f8d7f",
+        description="held-out 15x15 random-areas maps, 1 UAV",
+    ),
+    Task(
+        "random30-1uav",
+        "random-areas",
+        {"rows": 30, "cols": 30},
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(20),
+        episodes_per_map=2,
+        budget=20_000,
+        checksum="e99782d0a8147e0f8838895988020bb20b91f3cbd6b8452d4e11e98d45709e84",
+        description="held-out 30x30 random-areas maps, 1 UAV",
+    ),
+    Task(
+        "random30-3uav-k2",
+        "random-areas",
+        {"rows": 30, "cols": 30},
+        n_uavs=3,
+        reward="at_least_k",
+        k=2,
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(20),
+        episodes_per_map=2,
+        budget=20_000,
+        checksum="e99782d0a8147e0f8838895988020bb20b91f3cbd6b8452d4e11e98d45709e84",
+        description="held-out 30x30 maps, 3 UAVs, success: at least 2 arrive (at_least_k)",
+    ),
+    Task(
+        "paper-dynamic",
+        "paper-dynamic",
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(10),
+        episodes_per_map=4,
+        budget=20_000,
+        checksum="3ef92d376e02ebfbcfc46a030933a1c8b9dc9ff13e0c589e0123ce186edef45f",
+        description="the §8 map with a map change reported in flight (Figures 6.7, 6.8), 1 UAV",
+    ),
+    Task(
+        "moving-reports",
+        "random-areas",
+        {"rows": 15, "cols": 15},
+        sim={"threat_speed": 0.2, "report_every": 5},
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(20),
+        episodes_per_map=2,
+        budget=20_000,
+        checksum="68d2621068d668018cd4df4ddd9a202703b6cdab81585ee7337651fdec3f8d7f",
+        description="15x15 maps, threats move (speed 0.2), a map report every 5 steps, 1 UAV",
+    ),
+    Task(
+        "turn-limited",
+        "random-areas",
+        {"rows": 15, "cols": 15},
+        sim={"kinematics": "turn-limited"},
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(20),
+        episodes_per_map=2,
+        budget=20_000,
+        checksum="68d2621068d668018cd4df4ddd9a202703b6cdab81585ee7337651fdec3f8d7f",
+        description="15x15 maps, turn-limited kinematics (45 degrees per move), 1 UAV",
+    ),
+)
+
+#: The suites by name.
+SUITES: dict[str, Suite] = {
+    "smoke": Suite("smoke", 1, _SMOKE, "two tiny tasks for tests (under 2 minutes)"),
+    "v1": Suite("v1", 1, _V1, "the RL benchmark"),
+}
+
+
+def get_suite(name: str) -> Suite:
+    """The suite ``name`` of :data:`SUITES`."""
+    check_choice("suite", name, tuple(SUITES))
+    return SUITES[name]
+
+
+def test_maps(task: Task) -> list[tuple[int | None, Scenario]]:
+    """``(map seed, scenario)`` of every test map of ``task``."""
+    out = []
+    for s in task.test_map_seeds():
+        params = dict(task.scenario_kwargs)
+        if s is not None:
+            params["seed"] = s
+        out.append((s, resolve_scenario(task.scenario, **params)))
+    return out
+
+
+def _risk_arrays(risk: Any) -> list[np.ndarray]:
+    return [
+        np.ascontiguousarray(getattr(risk, name), dtype=np.float64)
+        for name in (
+            "p_occupied",
+            "p_detect_given_threat",
+            "p_detect_given_clear",
+            "p_kill_given_detect",
+        )
+    ]
+
+
+def scenario_digest(scenario: Scenario) -> str:
+    """sha256 of a scenario's generated arrays: grid, risk, endpoints, team, events, threats."""
+    h = hashlib.sha256()
+    meta = {
+        "grid": scenario.grid.spec(),
+        "origin": list(scenario.origin),
+        "target": list(scenario.target),
+        "n_uavs": scenario.n_uavs,
+        "time_limit": scenario.time_limit,
+        "threat_speed": float(scenario.threat_speed),
+        "patrols": [list(map(int, p)) for p in scenario.patrols],
+        "events": [[e.step, e.uav, e.cell] for e in scenario.events],
+    }
+    h.update(json.dumps(meta, sort_keys=True).encode())
+    arrays = _risk_arrays(scenario.risk)
+    for e in scenario.events:
+        arrays += _risk_arrays(e.risk)
+    for a in arrays:
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def maps_checksum(task: Task) -> str:
+    """sha256 over the digests of every test map of ``task``, in order."""
+    h = hashlib.sha256()
+    for seed, sc in test_maps(task):
+        h.update(f"{seed}:{scenario_digest(sc)};".encode())
+    return h.hexdigest()
+
+
+def suite_checksums(suite: str | Suite) -> dict[str, str]:
+    """``{task: checksum}`` of the test maps as the generators make them now."""
+    s = get_suite(suite) if isinstance(suite, str) else suite
+    return {t.name: maps_checksum(t) for t in s.tasks}
+
+
+def verify_suite(suite: Suite, tasks: list[str] | None = None) -> None:
+    """Recompute the test-map checksums of ``suite`` (or of its ``tasks``) and compare them
+    with the frozen ones; :class:`SuiteChecksumError` names the first task that differs."""
+    for t in suite.tasks:
+        if tasks is not None and t.name not in tasks:
+            continue
+        got = maps_checksum(t)
+        if got != t.checksum:
+            raise SuiteChecksumError(
+                f"task {t.name!r} of suite {suite.name!r} version {suite.version}: the test maps "
+                f"generated now have checksum {got[:16]}... but the suite froze "
+                f"{(t.checksum or '(none)')[:16]}...: the generator of scenario {t.scenario!r} "
+                "has changed; results would not be comparable. Restore the generator, or "
+                "define a new suite version with the checksums of "
+                f"'uavthreat benchmark-rl --suite {suite.name} --print-checksums'."
+            )
