@@ -193,9 +193,12 @@ def run_benchmark(
     if not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"--seeds {seeds!r} must be an int >= 1.")
     chosen = [t for t in s.tasks if tasks is None or t.name in tasks]
-    if tasks is not None:
-        for name in tasks:
-            s.task(name)  # an unknown task: refused, naming the suite's tasks
+    for name in tasks or []:
+        if name not in [t.name for t in s.tasks]:
+            raise ValueError(
+                f"--tasks: {name!r} is not a task of suite {s.name!r}: it has "
+                f"{[t.name for t in s.tasks]}."
+            )
     user = []
     for name, spec in policies or []:
         user.append((check_agent_name(name), load_policy(spec), spec))
