@@ -563,7 +563,16 @@ def plot_rl_aggregates(
             g = results["agents"][a]["aggregate"]
             ci = stats["median_ci"][a] if key == "median" else g[f"{key}_ci"]
             colour = COLORS[i % len(COLORS)]
-            ax.barh(i, ci[1] - ci[0], left=ci[0], height=0.6, color=colour, alpha=0.6)
+            # a zero-width interval (every run alike) still shows as a thin bar
+            width = max(ci[1] - ci[0], 0.008)
+            ax.barh(
+                i,
+                width,
+                left=ci[0] - (width - (ci[1] - ci[0])) / 2,
+                height=0.6,
+                color=colour,
+                alpha=0.6,
+            )
             ax.plot([g[key]] * 2, [i - 0.3, i + 0.3], color="k", lw=1.5)
         ax.set_yticks(range(len(agents)))
         ax.set_yticklabels(agents if p == 0 else [""] * len(agents), fontsize=8)

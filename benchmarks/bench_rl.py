@@ -14,6 +14,14 @@ benchmark table (P(>= 1), P(all), mean steps with 95 % intervals) and the target
 (>= 95 % / 90 % / 80 % of the reference, >= 3,000 steps/s) with what was reached.
 
     .venv/bin/python benchmarks/bench_rl.py --out runs/bench_rl [--timesteps 300000] [--episodes 200]
+
+With ``--suite``, the benchmark protocol instead (``uavthreat benchmark-rl --suite``,
+:mod:`baselines.rlbench`), timed, and its leaderboard put into ``docs/leaderboard.md``
+between the markers ``<!-- leaderboard:begin -->`` and ``<!-- leaderboard:end -->``::
+
+    nice -n 5 .venv/bin/python benchmarks/bench_rl.py --suite v1 \
+        --agents random,greedy,reference,ppo,dagger --seeds 5 --out /tmp/rlbench/v1 \
+        --leaderboard docs/leaderboard.md
 """
 
 from __future__ import annotations
@@ -69,8 +77,56 @@ def adapter_speed(scenario: str, n_episodes: int = 16, steps: int = 2000, **kw) 
     return steps * env.num_envs / (time.perf_counter() - t)
 
 
+BEGIN, END = "<!-- leaderboard:begin -->", "<!-- leaderboard:end -->"
+
+
+def protocol(args: argparse.Namespace) -> int:
+    """The benchmark protocol of ``--suite``, timed; its leaderboard into ``--leaderboard``."""
+    import platform
+
+    import torch
+
+    from baselines.rlbench import get_suite, run_benchmark
+
+    torch.set_num_threads(1)
+    agents = [a for a in args.agents.split(",") if a]
+    t0 = time.perf_counter()
+    result = run_benchmark(
+        args.suite, agents, args.seeds, args.out, progress=lambda s: print(s, flush=True)
+    )
+    wall = time.perf_counter() - t0
+    suite = get_suite(args.suite)
+    budgets = sorted({t.budget for t in suite.tasks})
+    note = (
+        f"Made by `uavthreat benchmark-rl --suite {args.suite} --agents {','.join(agents)} "
+        f"--seeds {args.seeds}` (through `benchmarks/bench_rl.py`): {result.ran} runs in "
+        f"{wall / 60:.1f} min wall ({result.skipped} runs reused from an interrupted start), "
+        f"training budget {', '.join(f'{b:,}' for b in budgets)} UAV-steps per run, one torch "
+        f"thread, `nice -n 5`, on a 2-core machine shared with other jobs "
+        f"({platform.python_version()}, torch {torch.__version__})."
+    )
+    board = (Path(args.out) / "leaderboard.md").read_text()
+    board = board.replace("\n## ", "\n### ").replace("# Leaderboard", "## Leaderboard", 1)
+    block = f"{BEGIN}\n{note}\n\n{board}{END}"
+    print(note)
+    if args.leaderboard:
+        path = Path(args.leaderboard)
+        text = path.read_text() if path.is_file() else f"{BEGIN}\n{END}\n"
+        if BEGIN not in text or END not in text:
+            raise SystemExit(f"{path} has no {BEGIN} ... {END} markers")
+        head, rest = text.split(BEGIN, 1)
+        tail = rest.split(END, 1)[1]
+        path.write_text(head + block + tail)
+        print(f"wrote {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--suite", help="run the benchmark protocol on this suite (module doc)")
+    ap.add_argument("--agents", default="random,greedy,reference,ppo,dagger")
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--leaderboard", help="the markdown file to put the leaderboard into")
     ap.add_argument("--out", default="runs/bench_rl")
     ap.add_argument("--timesteps", type=int, default=300_000)
     ap.add_argument("--episodes", type=int, default=100)
@@ -80,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         "--reuse", action="store_true", help="skip the training of runs whose model.zip exists"
     )
     args = ap.parse_args(argv)
+    if args.suite:
+        return protocol(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 

@@ -107,6 +107,7 @@ def _user_run(
         "version": suite.version,
         "task": task.name,
         "checksum": task.checksum,
+        "task_fingerprint": task.fingerprint(),
         "agent": name,
         "seed": int(seed),
         "budget": None,

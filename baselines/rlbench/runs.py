@@ -192,6 +192,7 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
         "version": suite.version,
         "task": task.name,
         "checksum": task.checksum,
+        "task_fingerprint": task.fingerprint(),
         "agent": agent,
         "seed": int(seed),
         "budget": 0 if agent in BASELINE_AGENTS else task.budget,
@@ -248,4 +249,5 @@ def run_matches(record: dict[str, Any] | None, suite: Suite, task: Task) -> bool
         and record.get("version") == suite.version
         and record.get("task") == task.name
         and record.get("checksum") == task.checksum
+        and record.get("task_fingerprint") == task.fingerprint()
     )

@@ -17,6 +17,7 @@ The success of a task is P(at least k of m arrive), k = 1 unless the reward is `
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -103,6 +104,12 @@ class Task:
             return [None]
         return list(range(*self.test_seeds))
 
+    def fingerprint(self) -> str:
+        """sha256 of the task's definition (all but its description): a run of another
+        definition (another budget, other episodes) is not a run of this task."""
+        d = {k: v for k, v in self.to_dict().items() if k != "description"}
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "name": self.name,
@@ -155,7 +162,7 @@ _SMOKE = (
         "tiny",
         episodes_per_map=20,
         budget=1_024,
-        checksum="7c53824e58d2381204168513da0ea5fe1d1aecccbff37ed190733c7e5e5586f3",
+        checksum="160c6478345251f38dddf8b63bfc802f61dc95c8041e673e3a67dad448724cca",
         description="the 5x7 test map, 1 UAV",
     ),
     Task(
@@ -168,7 +175,7 @@ _SMOKE = (
         test_seeds=_test(4),
         episodes_per_map=5,
         budget=1_024,
-        checksum="3731f83ce83d82d3e8238eb7533a7e2588de69d50548dc077c32f9e890430bbf",
+        checksum="35174b8c56d5cea5a7e5b09d8b7e1264a554e3af84c33e7381e1c352c7f635ad",
         description="held-out 8x8 random-areas maps, 1 UAV",
     ),
 )
@@ -179,7 +186,7 @@ _V1 = (
         "tiny",
         episodes_per_map=40,
         budget=10_000,
-        checksum="7c53824e58d2381204168513da0ea5fe1d1aecccbff37ed190733c7e5e5586f3",
+        checksum="160c6478345251f38dddf8b63bfc802f61dc95c8041e673e3a67dad448724cca",
         description="the 5x7 test map, 1 UAV",
     ),
     Task(
@@ -191,7 +198,7 @@ _V1 = (
         test_seeds=_test(10),
         episodes_per_map=4,
         budget=10_000,
-        checksum="91ea02dd31a193e1ec853ff117ba2803f9263b2642fdcf9602b9e9ec16f9ba8c",
+        checksum="70a1e1783f90179dad41337d3719ec7a67c0da0db96104c2715b6b6800baf358",
         description="the §8 map (its areas, held-out draws of P(S)), 1 UAV",
     ),
     Task(
@@ -204,7 +211,7 @@ _V1 = (
         test_seeds=_test(20),
         episodes_per_map=2,
         budget=10_000,
-        checksum="68d2621068d668018cd4df4ddd9a202703b6cdab81585ee7337651fdec3f8d7f",
+        checksum="0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
         description="held-out 15x15 random-areas maps, 1 UAV",
     ),
     Task(
@@ -217,7 +224,7 @@ _V1 = (
         test_seeds=_test(20),
         episodes_per_map=2,
         budget=10_000,
-        checksum="e99782d0a8147e0f8838895988020bb20b91f3cbd6b8452d4e11e98d45709e84",
+        checksum="6c8c2eacb0d1215f1f9b321f6461000e03e059d6b7f7f6e5abbfc2da5d578a56",
         description="held-out 30x30 random-areas maps, 1 UAV",
     ),
     Task(
@@ -233,7 +240,7 @@ _V1 = (
         test_seeds=_test(20),
         episodes_per_map=2,
         budget=10_000,
-        checksum="e99782d0a8147e0f8838895988020bb20b91f3cbd6b8452d4e11e98d45709e84",
+        checksum="6c8c2eacb0d1215f1f9b321f6461000e03e059d6b7f7f6e5abbfc2da5d578a56",
         description="held-out 30x30 maps, 3 UAVs, success: at least 2 arrive (at_least_k)",
     ),
     Task(
@@ -245,7 +252,7 @@ _V1 = (
         test_seeds=_test(10),
         episodes_per_map=4,
         budget=10_000,
-        checksum="3ef92d376e02ebfbcfc46a030933a1c8b9dc9ff13e0c589e0123ce186edef45f",
+        checksum="9679c5307f2063c4c9ad8a19f2501263b46b287e2fa7d6799439a58679c47c14",
         description="the §8 map with a map change reported in flight (Figures 6.7, 6.8), 1 UAV",
     ),
     Task(
@@ -258,7 +265,7 @@ _V1 = (
         test_seeds=_test(20),
         episodes_per_map=2,
         budget=10_000,
-        checksum="68d2621068d668018cd4df4ddd9a202703b6cdab81585ee7337651fdec3f8d7f",
+        checksum="0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
         description="15x15 maps, threats move (speed 0.2), a map report every 5 steps, 1 UAV",
     ),
     Task(
@@ -271,7 +278,7 @@ _V1 = (
         test_seeds=_test(20),
         episodes_per_map=2,
         budget=10_000,
-        checksum="68d2621068d668018cd4df4ddd9a202703b6cdab81585ee7337651fdec3f8d7f",
+        checksum="0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
         description="15x15 maps, turn-limited kinematics (45 degrees per move), 1 UAV",
     ),
 )
@@ -324,6 +331,12 @@ def scenario_digest(scenario: Scenario) -> str:
         "threat_speed": float(scenario.threat_speed),
         "patrols": [list(map(int, p)) for p in scenario.patrols],
         "events": [[e.step, e.uav, e.cell] for e in scenario.events],
+        # the plain fields of a Scenario subclass (e.g. a mission's launch options)
+        "fields": {
+            f.name: getattr(scenario, f.name)
+            for f in dataclasses.fields(scenario)
+            if isinstance(getattr(scenario, f.name), (bool, int, float, str, type(None)))
+        },
     }
     h.update(json.dumps(meta, sort_keys=True).encode())
     arrays = _risk_arrays(scenario.risk)
