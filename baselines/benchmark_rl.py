@@ -7,8 +7,9 @@ Eq. 6 / §7) and every trained model with a matching team size, all through
 :func:`uavthreat_env.evaluation.evaluate_policy` on the same episode seeds, and returns the rows
 of the table (P(>= 1) and P(all) with 95 % Wilson intervals, mean steps with a 95 % t interval
 over independent batches, P(>= 1) as a fraction of the reference's). The figure is
-:func:`baselines.figures.plot_benchmark_rl`; the command ``uavthreat benchmark-rl`` is
-:mod:`baselines.commands.benchmark_rl`.
+:func:`baselines.figures.plot_benchmark_rl`; the command ``uavthreat benchmark-rl --model`` is
+:mod:`baselines.commands.benchmark_rl`. The benchmark protocol (frozen suites, many seeds,
+aggregate scores with intervals, ``uavthreat benchmark-rl --suite``) is :mod:`baselines.rlbench`.
 """
 
 from __future__ import annotations
