@@ -236,10 +236,15 @@ def run_benchmark(
             f"({record['train_seconds'] + record['eval_seconds']:.1f} s)"
         )
 
-    if address is not None and todo:
-        _run_on_ray(address, todo, on_done)
+    # The reference is deterministic (a planner on the same episodes): each of its runs is
+    # its one evaluation of the task, the normaliser, under the run's seed.
+    for job in [j for j in todo if j[2] == "reference"]:
+        on_done(job, {**read_run(reference_path(out_dir, job[1].name)), "seed": job[3]})
+    todo_trained = [j for j in todo if j[2] != "reference"]
+    if address is not None and todo_trained:
+        _run_on_ray(address, todo_trained, on_done)
     else:
-        for job in todo:
+        for job in todo_trained:
             on_done(job, run_one(*job[:4]))
     ran = len(todo)
     for name, fn, spec in user:

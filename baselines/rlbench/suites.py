@@ -281,6 +281,21 @@ _V1 = (
         checksum="0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
         description="15x15 maps, turn-limited kinematics (45 degrees per move), 1 UAV",
     ),
+    Task(
+        "closed-loop",
+        "closed-loop",
+        n_uavs=3,
+        reward="at_least_k",
+        k=2,
+        train_seeds=_TRAIN,
+        val_seeds=_VAL,
+        test_seeds=_test(10),
+        episodes_per_map=6,
+        budget=10_000,
+        checksum="2078229d3004697e5b90b959d00cd854a71fe657c47774e3288aeb5076aa1628",
+        description="the closed-loop mission (staggered launch, a loss is evidence), 3 UAVs, "
+        "success: at least 2 arrive (at_least_k)",
+    ),
 )
 
 #: The suites by name.
