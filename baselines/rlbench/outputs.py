@@ -243,7 +243,6 @@ def leaderboard_markdown(
         "|---|---|---|---|---|---|---|",
     ]
     for t in task_names:
-        ref_p = stats["reference_p_success"].get(t)
         for a, d in agents.items():
             if t not in d["tasks"]:
                 continue
@@ -254,7 +253,6 @@ def leaderboard_markdown(
                 f"| {t} | {a} | {d['tasks'][t]['p_success']:.3f} | {d['tasks'][t]['p_all']:.3f} "
                 f"| {steps:.1f} | {expo:.3f} | {len(runs)} |"
             )
-        del ref_p
     poi = stats["probability_of_improvement"]
     if poi:
         names = list(poi)
@@ -270,13 +268,17 @@ def leaderboard_markdown(
                 )
             lines.append(f"| {a} | " + " | ".join(cells) + " |")
     lines += ["", "## Tasks and test-map checksums", ""]
-    lines += ["| task | description | budget [steps] | test maps x episodes | sha256 |"]
-    lines += ["|---|---|---|---|---|"]
+    lines += [
+        "| task | description | budget [steps] | test maps x episodes | reference P(>=k) "
+        "| sha256 (first 16) |"
+    ]
+    lines += ["|---|---|---|---|---|---|"]
     for t in suite.tasks:
         if t.name in task_names:
             lines.append(
                 f"| {t.name} | {t.description} | {t.budget} | "
-                f"{len(t.test_map_seeds())} x {t.episodes_per_map} | `{t.checksum[:16]}` |"
+                f"{len(t.test_map_seeds())} x {t.episodes_per_map} | "
+                f"{stats['reference_p_success'][t.name]:.3f} | `{t.checksum[:16]}` |"
             )
     if figures:
         lines += ["", "## Figures", ""]

@@ -214,6 +214,11 @@ def run_benchmark(
         path = reference_path(out_dir, t.name)
         if not run_matches(read_run(path), s, t):
             write_run(path, run_one(s, t, "reference", 0))
+        if read_run(path)["p_success"] <= 0:
+            raise ValueError(
+                f"task {t.name!r} of suite {s.name!r}: the reference never succeeds on its test "
+                "episodes, so no score can be normalised by it: the task needs other maps."
+            )
     todo = []
     skipped = 0
     for a in agents:
