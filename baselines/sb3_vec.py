@@ -218,7 +218,9 @@ class UAVVecEnv(VecEnv):
         probe = BatchSim(first, 1, config=self.config)
         self.n_uavs = probe.n_uavs
         self.grid = first.grid
-        self._box = observation_box(self.observation_kind, self.grid, self.local_size)
+        self._box = observation_box(
+            self.observation_kind, self.grid, self.local_size, self.config.kinematics
+        )
         self._n_actions = int(probe.n_actions)
         self.render_mode = None
         N = self.n_episodes * self.n_uavs

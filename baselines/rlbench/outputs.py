@@ -112,7 +112,11 @@ def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[st
                 "p_success": float(np.mean([r["p_success"] for r in recs])),
                 "p_all": float(np.mean([r["p_all"] for r in recs])),
                 "runs": [
-                    {**{k: r.get(k) for k in RUN_KEYS if k != "normalised"}, "normalised": n}
+                    {
+                        **{k: r.get(k) for k in RUN_KEYS if k != "normalised"},
+                        "normalised": n,
+                        **({"unsupported": r["unsupported"]} if r.get("unsupported") else {}),
+                    }
                     for r, n in zip(recs, norm, strict=True)
                 ],
             }
@@ -247,8 +251,12 @@ def leaderboard_markdown(
             if t not in d["tasks"]:
                 continue
             runs = d["tasks"][t]["runs"]
-            steps = np.mean([r["mean_steps"] for r in runs])
-            expo = np.mean([r["exposure"] for r in runs])
+            flown = [r for r in runs if r["mean_steps"] is not None]
+            if not flown:  # a recipe that cannot train on the task: scored 0
+                lines.append(f"| {t} | {a} | 0 (cannot train here) | 0 | n/a | n/a | {len(runs)} |")
+                continue
+            steps = np.mean([r["mean_steps"] for r in flown])
+            expo = np.mean([r["exposure"] for r in flown])
             lines.append(
                 f"| {t} | {a} | {d['tasks'][t]['p_success']:.3f} | {d['tasks'][t]['p_all']:.3f} "
                 f"| {steps:.1f} | {expo:.3f} | {len(runs)} |"

@@ -171,7 +171,10 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
         from ..agents import SB3Policy
         from ..training import train
 
-        result = train(train_config(agent, task, seed))
+        try:
+            result = train(train_config(agent, task, seed))
+        except ValueError as exc:  # the recipe cannot train on this task (e.g. its expert)
+            return _unsupported(suite, task, agent, seed, str(exc))
         train_seconds = time.perf_counter() - t0
         model = result.model
         make = lambda i, sc: SB3Policy(model, deterministic=True)  # noqa: E731
@@ -201,6 +204,33 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
         "eval_seconds": round(time.perf_counter() - t1, 3),
         # [timesteps, P(>= k) on the validation maps, the reference's there]
         "learning_curve": curve,
+    }
+
+
+def _unsupported(suite: Suite, task: Task, agent: str, seed: int, why: str) -> dict[str, Any]:
+    """The record of a recipe that cannot fly ``task``: it scores 0 (it does not arrive)."""
+    return {
+        "format": RUN_FORMAT,
+        "suite": suite.name,
+        "version": suite.version,
+        "task": task.name,
+        "checksum": task.checksum,
+        "task_fingerprint": task.fingerprint(),
+        "agent": agent,
+        "seed": int(seed),
+        "budget": task.budget,
+        "unsupported": why,
+        "k": task.success_k,
+        "p_success": 0.0,
+        "p_all": 0.0,
+        "mean_steps": None,
+        "exposure": None,
+        "episodes": 0,
+        "counts": [],
+        "trajectory": None,
+        "train_seconds": 0.0,
+        "eval_seconds": 0.0,
+        "learning_curve": [],
     }
 
 
