@@ -211,3 +211,18 @@ def test_rlbench__print_checksums(capsys):
     lines = capsys.readouterr().out.split()
     suite = get_suite("smoke")
     assert lines == [x for t in suite.tasks for x in (t.name, t.checksum)]
+
+
+def test_rlbench__turn_limited_recipes():
+    from baselines.rlbench.runs import run_one
+    from baselines.rlbench.suites import Suite, Task
+
+    task = Task("tl", "tiny", sim={"kinematics": "turn-limited"}, episodes_per_map=2, budget=512)
+    suite = Suite("test", 1, (task,))
+    # PPO trains on the turn-limited local observation (the heading is part of it)
+    ppo = run_one(suite, task, "ppo", 0)
+    assert ppo["episodes"] == 2 and ppo["learning_curve"] and "unsupported" not in ppo
+    # the planner expert labels free moves only: the imitation recipe cannot train, scores 0
+    dagger = run_one(suite, task, "dagger", 0)
+    assert "turn-limited" in dagger["unsupported"]
+    assert dagger["p_success"] == 0.0 and dagger["episodes"] == 0
