@@ -627,7 +627,12 @@ def plot_rl_learning_curves(stats: Mapping[str, Any], out: str | os.PathLike) ->
                 continue
             colour = COLORS[i % len(COLORS)]
             ax.plot(band["steps"], band["mean"], "o-", ms=3, color=colour, label=a)
-            ax.fill_between(band["steps"], band["lo"], band["hi"], color=colour, alpha=0.2)
+            if len(band["steps"]) > 1:
+                ax.fill_between(band["steps"], band["lo"], band["hi"], color=colour, alpha=0.2)
+            else:  # one evaluation (imitation): the band is an error bar
+                m = band["mean"][0]
+                err = [[max(m - band["lo"][0], 0.0)], [max(band["hi"][0] - m, 0.0)]]
+                ax.errorbar(band["steps"], band["mean"], yerr=err, color=colour, capsize=3)
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
         ax.set_title(t, fontsize=9)
         ax.set_xlabel("training steps", fontsize=8)

@@ -140,18 +140,22 @@ def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[st
 
 
 def _band(curves: list[list[list[float]]]) -> dict[str, list] | None:
-    """Mean normalised validation success over seeds per step, with a bootstrap band."""
-    rows: dict[int, list[float]] = {}
+    """Mean normalised validation success over seeds at each evaluation, with a bootstrap band.
+
+    The i-th evaluations of the seeds are taken together (their step counts differ a little
+    where imitation overshoots the budget), at their mean step count.
+    """
+    rows: dict[int, list[tuple[float, float]]] = {}
     for curve in curves:
-        for steps, p, ref in curve:
+        for i, (steps, p, ref) in enumerate(curve):
             if ref is not None and ref > 0 and p is not None:
-                rows.setdefault(int(steps), []).append(p / ref)
+                rows.setdefault(i, []).append((float(steps), p / ref))
     if not rows:
         return None
-    steps = sorted(rows)
-    mean, lo, hi = [], [], []
-    for s in steps:
-        m, ci = bootstrap_mean_interval(rows[s])
+    steps, mean, lo, hi = [], [], [], []
+    for i in sorted(rows):
+        m, ci = bootstrap_mean_interval([v for _, v in rows[i]])
+        steps.append(float(np.mean([s for s, _ in rows[i]])))
         mean.append(m)
         lo.append(ci[0])
         hi.append(ci[1])
