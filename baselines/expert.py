@@ -13,8 +13,18 @@ and the labels are ambiguous to imitate. Moves within ``rtol`` of the minimum fo
 optimal moves (ties, about 2-3 per cell on square-8 plateaus), which set-valued behaviour
 cloning (:mod:`baselines.imitation`) uses.
 
-Tables are cached per belief map (keyed by the map's bytes), so labelling a batch of B x m UAVs
-is one fancy-indexing lookup: millions of labels per second (``benchmarks/bench_expert.py``).
+Teams (paper §7): with ``strategy="sequential-penalty"`` (the default) UAV i of a team of m
+is labelled by its own table: the §7 sequential plan of the belief from the team's origin
+(:func:`planners.plan_team`, penalty ``penalty`` on the cells of earlier UAVs' paths) gives
+the paths of UAVs 0..i-1, and UAV i's table is the cost-to-go on the link weights penalised
+by them (:func:`planners.link_weights` with ``penalty``), ``Q_i(x, k) = w'_j + D'_j``. A team
+imitating these labels spreads out as :class:`baselines.reference.ReferencePolicy` does; with
+``strategy="same"`` every UAV gets the 1-UAV table (one route for the whole team). For m = 1
+both are the 1-UAV table.
+
+Tables are cached per belief map and team size (keyed by the map's bytes), so labelling a batch
+of B x m UAVs is one fancy-indexing lookup: millions of labels per second
+(``benchmarks/bench_expert.py``).
 
 Examples
 --------
@@ -38,14 +48,28 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planners import cost_to_go, link_weights
+from planners import NoPathError, cost_to_go, link_weights, plan_team
 from uavthreat_env import Grid, RiskMap
 from uavthreat_env.sim import BatchSim
-from uavthreat_env.validation import check_int, check_real
+from uavthreat_env.validation import check_choice, check_int, check_real
 
-__all__ = ["ExpertTable", "expert_table", "PlannerExpert", "INACTIVE"]
+from .reference import remaining_penalty
+
+__all__ = [
+    "ExpertTable",
+    "expert_table",
+    "team_expert_tables",
+    "PlannerExpert",
+    "INACTIVE",
+    "EXPERT_STRATEGIES",
+    "TEAM_PENALTY",
+]
 
 INACTIVE = -1  # label of a UAV that is no longer flying (the simulator ignores its entry)
+#: Team labelling: ``sequential-penalty`` (§7, one table per UAV index) or ``same`` (one table).
+EXPERT_STRATEGIES = ("sequential-penalty", "same")
+#: The §7 penalty [link-weight units] of the team expert: ReferencePolicy's default.
+TEAM_PENALTY = 1.0
 
 
 @dataclass(frozen=True)
@@ -74,11 +98,18 @@ class ExpertTable:
 
 
 def expert_table(
-    grid: Grid, p_kill: ArrayLike, target: int, c: float = 0.05, rtol: float = 1e-9
+    grid: Grid,
+    p_kill: ArrayLike,
+    target: int,
+    c: float = 0.05,
+    rtol: float = 1e-9,
+    penalty: ArrayLike | None = None,
 ) -> ExpertTable:
     """The :class:`ExpertTable` of a belief map ``p_kill`` (P(S) per cell, Eq. 2) and ``target``.
 
-    One Bellman-Ford (Eq. 8) on the Eq. 7 weights with per-move constant ``c``.
+    One Bellman-Ford (Eq. 8) on the Eq. 7 weights with per-move constant ``c``, plus the
+    per-cell ``penalty`` if given (the §7 team penalty: ``q`` and ``distance`` are then on the
+    penalised weights, :func:`planners.link_weights`).
     """
     c = check_real("c", c, 0.0, hint="give the Eq. 7 per-move cost, a float >= 0 (e.g. 0.05)")
     rtol = check_real("rtol", rtol, 0.0, hint="give the relative tie tolerance, e.g. 1e-9")
@@ -87,7 +118,7 @@ def expert_table(
         raise ValueError(f"p_kill has {p.size} entries: give one P(S) per cell ({grid.n_cells}).")
     target = grid.check_cell("target", target)
     risk = RiskMap.from_kill_probability(grid, p)
-    w = link_weights(risk, c=c)
+    w = link_weights(risk, c=c, penalty=penalty)
     labels = cost_to_go(grid, w, target)
     dist = np.asarray(labels.distance, dtype=np.float64)
     nb = np.asarray(grid.neighbors, dtype=np.int64)
@@ -112,6 +143,45 @@ def expert_table(
     return ExpertTable(q, best, optimal, dist)
 
 
+def team_expert_tables(
+    grid: Grid,
+    p_kill: ArrayLike,
+    origin: int,
+    target: int,
+    n_uavs: int,
+    c: float = 0.05,
+    penalty: float = TEAM_PENALTY,
+    rtol: float = 1e-9,
+) -> tuple[ExpertTable, ...]:
+    """One :class:`ExpertTable` per UAV index of a team (§7 sequential penalties).
+
+    The paths of :func:`planners.plan_team` (from ``origin``, per-move constant ``c``,
+    ``penalty``) fix the penalty of each UAV: UAV i's table is :func:`expert_table` with the
+    penalty map of paths 0..i-1 (``penalty`` on each of their cells but the origin and the
+    target, accumulated as plan_team does; :func:`baselines.reference.remaining_penalty`).
+    UAV 0's table is the 1-UAV table. Where no path joins origin and target (walls) every UAV
+    gets the 1-UAV table.
+    """
+    m = check_int("n_uavs", n_uavs, 1, hint="give the team size, an int >= 1")
+    penalty = check_real("penalty", penalty, 0.0, hint="give a §7 penalty >= 0 (e.g. 1.0)")
+    p = np.asarray(p_kill, dtype=np.float64).reshape(-1)
+    first = expert_table(grid, p, target, c, rtol)
+    if m == 1 or penalty == 0.0:
+        return (first,) * m
+    origin = grid.check_cell("origin", origin)
+    try:
+        risk = RiskMap.from_kill_probability(grid, p)
+        paths = plan_team(risk, origin, target, m, penalty, c=c)
+    except NoPathError:
+        return (first,) * m
+    tabs = [first]
+    for i in range(1, m):
+        # the cells UAVs 0..i-1 fly after leaving the origin (the target is never penalised)
+        extra = remaining_penalty(grid.n_cells, [q.cells[1:] for q in paths[:i]], penalty, target)
+        tabs.append(expert_table(grid, p, target, c, rtol, penalty=extra))
+    return tuple(tabs)
+
+
 class PlannerExpert:
     """The planner's action for each active UAV of a :class:`BatchSim` (any B, m).
 
@@ -123,57 +193,98 @@ class PlannerExpert:
         Relative tolerance of the optimal set.
     cache_size : int
         Belief maps whose tables are kept (least recently used are dropped).
+    strategy : {"sequential-penalty", "same"}
+        Teams: UAV i's labels from the §7 sequential plan (:func:`team_expert_tables`), or the
+        1-UAV labels for every UAV. Identical for one UAV.
+    penalty : float
+        The §7 penalty of ``sequential-penalty`` [link-weight units].
 
     Only free kinematics (actions are directions); turn-limited UAVs need the heading-aware
     planner and are refused.
     """
 
-    def __init__(self, c: float = 0.05, rtol: float = 1e-9, cache_size: int = 4096) -> None:
+    def __init__(
+        self,
+        c: float = 0.05,
+        rtol: float = 1e-9,
+        cache_size: int = 4096,
+        strategy: str = "sequential-penalty",
+        penalty: float = TEAM_PENALTY,
+    ) -> None:
         self.c = check_real("c", c, 0.0, hint="give the Eq. 7 per-move cost (e.g. 0.05)")
         self.rtol = check_real("rtol", rtol, 0.0, hint="give the relative tie tolerance")
         self.cache_size = check_int("cache_size", cache_size, 1, hint="give the maps to cache")
-        self._tables: OrderedDict[bytes, ExpertTable] = OrderedDict()
-        self.bellman_ford_calls = 0  # tables computed (cache misses), for tests and benchmarks
+        self.strategy = check_choice("strategy", strategy, EXPERT_STRATEGIES)
+        self.penalty = check_real("penalty", penalty, 0.0, hint="give a §7 penalty >= 0")
+        self._tables: OrderedDict[bytes, tuple[ExpertTable, ...]] = OrderedDict()
+        self.bellman_ford_calls = 0  # maps whose tables were computed (cache misses)
 
     # ------------------------------------------------------------------ tables
     def table(self, grid: Grid, p_kill: NDArray[np.float64], target: int) -> ExpertTable:
-        """The cached :class:`ExpertTable` of one belief map."""
+        """The cached 1-UAV :class:`ExpertTable` of one belief map."""
+        return self.team_tables(grid, p_kill, -1, target, 1)[0]
+
+    def team_tables(
+        self, grid: Grid, p_kill: NDArray[np.float64], origin: int, target: int, n_uavs: int
+    ) -> tuple[ExpertTable, ...]:
+        """The cached tables of one belief map, one per UAV index (:func:`team_expert_tables`;
+        ``strategy="same"`` or one UAV: the 1-UAV table for every index; ``origin`` unused)."""
+        team = self.strategy == "sequential-penalty" and n_uavs > 1 and self.penalty > 0.0
         p = np.ascontiguousarray(p_kill, dtype=np.float64)
         h = hashlib.blake2b(p.tobytes(), digest_size=16)
-        h.update(np.array([grid.rows, grid.cols, grid.max_degree, target], np.int64).tobytes())
+        key_ints = [grid.rows, grid.cols, grid.max_degree, target, origin if team else -1]
+        h.update(np.array(key_ints + [n_uavs if team else 1], np.int64).tobytes())
         h.update(grid.kind.encode())
         key = h.digest()
-        tab = self._tables.get(key)
-        if tab is None:
-            tab = expert_table(grid, p, target, self.c, self.rtol)
+        tabs = self._tables.get(key)
+        if tabs is None:
+            if team:
+                tabs = team_expert_tables(
+                    grid, p, origin, target, n_uavs, self.c, self.penalty, self.rtol
+                )
+            else:
+                tabs = (expert_table(grid, p, target, self.c, self.rtol),)
             self.bellman_ford_calls += 1
-            self._tables[key] = tab
+            self._tables[key] = tabs
             if len(self._tables) > self.cache_size:
                 self._tables.popitem(last=False)
         else:
             self._tables.move_to_end(key)
-        return tab
+        if len(tabs) != n_uavs:
+            tabs = tabs[:1] * n_uavs
+        return tabs
 
-    def _episode_tables(self, sim: BatchSim) -> tuple[list[ExpertTable], NDArray[np.int64]]:
-        """One table per distinct belief of the batch and the table index of every episode."""
-        B = sim.n_envs
+    def _episode_tables(
+        self, sim: BatchSim
+    ) -> tuple[list[tuple[ExpertTable, ...]], NDArray[np.int64]]:
+        """One team of tables per distinct belief of the batch and the index of every episode."""
+        B, m = sim.n_envs, sim.n_uavs
         row = getattr(sim, "belief_row", None)
         shared = bool(getattr(sim, "shared_belief", False)) and not sim.scenario.patrols
+
+        def tables(p):
+            return self.team_tables(sim.grid, p, sim.origin, sim.target, m)
+
         if shared and row is not None:
             # beliefs shared per map: one representative episode per belief row
             rows, first, inv = np.unique(np.asarray(row), return_index=True, return_inverse=True)
             ps = sim.belief_p_kill(first)
-            tabs = [self.table(sim.grid, ps[u], sim.target) for u in range(len(rows))]
+            tabs = [tables(ps[u]) for u in range(len(rows))]
             return tabs, inv.reshape(-1).astype(np.int64)
         ps = sim.belief_p_kill(np.arange(B))
         tabs, index, seen = [], np.empty(B, np.int64), {}
         for b in range(B):
-            t = self.table(sim.grid, ps[b], sim.target)
-            j = seen.setdefault(id(t), len(tabs))
+            t = tables(ps[b])
+            j = seen.setdefault(id(t[0]), len(tabs))
             if j == len(tabs):
                 tabs.append(t)
             index[b] = j
         return tabs, index
+
+    @staticmethod
+    def _stack(tabs: list[tuple[ExpertTable, ...]], name: str) -> NDArray:
+        """(U, m, n, ...) of one field of every team of tables."""
+        return np.stack([np.stack([getattr(t, name) for t in team]) for team in tabs])
 
     # ------------------------------------------------------------------ labels
     def labels(
@@ -192,16 +303,16 @@ class PlannerExpert:
         tabs, index = self._episode_tables(sim)
         pos = np.asarray(sim.position)
         active = np.asarray(sim.active)
+        uav = np.arange(sim.n_uavs)[None, :]
         if len(tabs) == 1:
-            act = tabs[0].best[pos]
-            opt = tabs[0].optimal[pos] if return_optimal else None
+            best = np.stack([t.best for t in tabs[0]])  # (m, n)
+            act = best[uav, pos]
+            opt = np.stack([t.optimal for t in tabs[0]])[uav, pos] if return_optimal else None
         else:
-            best = np.stack([t.best for t in tabs])  # (U, n)
-            act = best[index[:, None], pos]
+            act = self._stack(tabs, "best")[index[:, None], uav, pos]
             opt = None
             if return_optimal:
-                optimal = np.stack([t.optimal for t in tabs])  # (U, n, D)
-                opt = optimal[index[:, None], pos]
+                opt = self._stack(tabs, "optimal")[index[:, None], uav, pos]
         act = np.where(active, act, INACTIVE).astype(np.int64)
         if not return_optimal:
             return act
@@ -209,10 +320,11 @@ class PlannerExpert:
         return act, opt
 
     def q_values(self, sim: BatchSim) -> NDArray[np.float64]:
-        """(B, m, D) ``Q = w_j + D_j`` of every move of every UAV (inf where illegal)."""
+        """(B, m, D) ``Q = w_j + D_j`` of every move of every UAV (inf where illegal; on UAV
+        i's penalised weights under ``sequential-penalty``)."""
         tabs, index = self._episode_tables(sim)
-        q = np.stack([t.q for t in tabs])
-        return q[index[:, None], np.asarray(sim.position)]
+        q = self._stack(tabs, "q")
+        return q[index[:, None], np.arange(sim.n_uavs)[None, :], np.asarray(sim.position)]
 
     def __call__(self, sim: BatchSim) -> NDArray[np.int64]:
         return self.labels(sim)  # type: ignore[return-value]

@@ -27,7 +27,7 @@ def test_expert__labels_are_optimal_against_plan_path(seed):
     sc = random_areas(12, 12, k=4, seed=seed)
     sim = BatchSim(sc, n_envs=16, n_uavs=2, seed=seed)
     _spread(sim, 6, seed)
-    expert = PlannerExpert(c=C)
+    expert = PlannerExpert(c=C, strategy="same")  # every UAV on the 1-UAV table
     act, opt = expert.labels(sim, return_optimal=True)
     nb = sc.grid.neighbors
     checked = 0
@@ -67,7 +67,7 @@ def test_expert__never_chooses_masked_moves():
 
 def test_expert__inactive_uavs_get_no_label_and_episodes_finish():
     sim = BatchSim(tiny(), n_envs=8, n_uavs=2, seed=0)
-    expert = PlannerExpert()
+    expert = PlannerExpert(strategy="same")
     for _ in range(sim.max_cycles):
         if sim.done.all():
             break
