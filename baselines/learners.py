@@ -3,8 +3,10 @@
 :data:`POLICIES` names the networks of ``--policy``: ``mlp`` (SB3's MLP ``[64, 64]``, any
 observation), ``cnn`` (:func:`grid_cnn_class`, ``grid`` only),
 ``planner-vin`` (:class:`baselines.networks.PlannerPolicy` over the learned Bellman-Ford of
-:class:`~baselines.networks.PlannerVIN`, ``grid`` only) and ``vin`` (a Value Iteration Network,
-:class:`~baselines.networks.StandardVIN`, ``grid`` only). :func:`policy_spec` gives the SB3
+:class:`~baselines.networks.PlannerVIN`, ``grid`` only), ``vin`` (a Value Iteration Network,
+:class:`~baselines.networks.StandardVIN`, ``grid`` only) and ``team-planner-vin`` (the same
+policy over :class:`baselines.team_networks.TeamPlannerVIN`: the §7 sequential penalties of the
+UAVs before this one, read from the identity channel; ``grid`` only; the default of teams). :func:`policy_spec` gives the SB3
 policy class and ``policy_kwargs`` of a name; the classes are importable, so ``PPO.load``
 rebuilds them from ``model.zip``.
 
@@ -32,6 +34,7 @@ __all__ = [
     "grid_cnn_class",
     "policy_spec",
     "make_imitation_sim",
+    "mission_scenario",
     "imitate",
 ]
 
@@ -46,6 +49,13 @@ def policy_spec(config: TrainConfig) -> tuple[Any, dict[str, Any]]:
         from .networks import PlannerPolicy, planner_policy_kwargs
 
         return PlannerPolicy, planner_policy_kwargs()
+    if name == "team-planner-vin":
+        from .networks import PlannerPolicy
+        from .team_networks import team_policy_kwargs
+
+        sc = mission_scenario(config)
+        pen = max(float(hp.get("expert_penalty", 1.0)), 1e-3)  # start at the expert's penalty
+        return PlannerPolicy, team_policy_kwargs(sc.origin, config.sim.n_uavs, pen)
     if name == "vin":
         from .networks import vin_policy_kwargs
 
@@ -89,6 +99,15 @@ def grid_cnn_class():
     return GridCNN
 
 
+def mission_scenario(config: TrainConfig):
+    """The scenario of ``config`` (the first training map for random maps): its origin and
+    target are those of every map of the run."""
+    params = dict(config.scenario_kwargs)
+    if config.train_seeds is not None:
+        params["seed"] = config.train_seeds[0]
+    return resolve_scenario(config.scenario, **params)
+
+
 def make_imitation_sim(config: TrainConfig, i: int, n_envs: int) -> BatchSim:
     """The ``i``-th map of an imitation run: a training-range map drawn from ``(seed, i)``
     (random maps) or the fixed map; ``n_envs`` episodes of ``config``'s mission."""
@@ -122,7 +141,7 @@ def imitate(
     res = dagger(
         model.policy,
         make_sim,
-        PlannerExpert(c=float(hp["expert_c"])),
+        PlannerExpert(c=float(hp["expert_c"]), penalty=float(hp["expert_penalty"])),
         rounds=rounds,
         kind=config.sim.observation,
         local_size=config.sim.local_size,

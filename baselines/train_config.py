@@ -40,8 +40,8 @@ __all__ = [
 
 ALGOS = ("ppo", "maskable-ppo", "dqn", "bc", "dagger", "bc+ppo")
 #: ``--policy`` names (:mod:`baselines.learners`); the map-wide ones need ``observation="grid"``.
-POLICIES = ("mlp", "cnn", "planner-vin", "vin")
-GRID_POLICIES = ("cnn", "planner-vin", "vin")
+POLICIES = ("mlp", "cnn", "planner-vin", "vin", "team-planner-vin")
+GRID_POLICIES = ("cnn", "planner-vin", "vin", "team-planner-vin")
 #: Scenarios whose factory draws a random map from ``seed``: their defaults train on a seed
 #: range and evaluate on disjoint held-out maps (:func:`random_map_defaults`).
 RANDOM_MAP_SCENARIOS = ("random-areas",)
@@ -51,8 +51,9 @@ DEFAULT_EVAL_SEEDS = (1_000_000, 1_000_200)
 #: Imitation settings (``--hp``) of ``bc``, ``dagger`` and ``bc+ppo`` (module doc of
 #: :mod:`baselines.commands.train`): DAgger rounds, maps flown per round, episodes per map in
 #: round 0 (the expert, ``expert_noise`` random moves) and later rounds (the policy), BC
-#: epochs / step size / minibatch per round, the expert's per-move constant c (Eq. 7), and
-#: the share of the budget that ``bc+ppo`` gives to cloning.
+#: epochs / step size / minibatch per round, the expert's per-move constant c (Eq. 7), the
+#: team expert's §7 penalty on earlier UAVs' paths (0: every UAV on one route; ignored for
+#: one UAV) and the share of the budget that ``bc+ppo`` gives to cloning.
 IMITATION_DEFAULTS: dict[str, Any] = dict(
     rounds=4,
     maps_per_round=50,
@@ -63,6 +64,7 @@ IMITATION_DEFAULTS: dict[str, Any] = dict(
     bc_learning_rate=3e-3,
     bc_batch_size=256,
     expert_c=0.05,
+    expert_penalty=1.0,
     imitation_fraction=0.5,
 )
 CONFIG_NAME = "config.json"
@@ -156,7 +158,10 @@ class TrainConfig(FlatSimOptions):
                 f"policy={self.policy!r} reads the whole map and needs observation='grid', not "
                 f"{self.sim.observation!r}: give --observation grid (or leave it out)."
             )
-        if self.policy in ("planner-vin", "vin") and self.algo in ("dqn", "maskable-ppo"):
+        if self.policy in ("planner-vin", "vin", "team-planner-vin") and self.algo in (
+            "dqn",
+            "maskable-ppo",
+        ):
             raise ValueError(
                 f"policy={self.policy!r} is an actor-critic policy: use --algo ppo, bc, dagger "
                 f"or bc+ppo, not {self.algo!r}."

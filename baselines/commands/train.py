@@ -16,8 +16,19 @@ the last three read the whole map and so use ``--observation grid`` (chosen for 
 ``--observation`` is not given; ``--observation local`` with them is refused).
 ``--init-from RUN`` starts PPO from the weights of the run ``RUN`` (same policy and observation).
 
+Teams: with ``--n-uavs m`` (m > 1) and no ``--reward``, the reward is ``at_least_k`` with ``--k``
+(default k = 1: the mission succeeds when one UAV arrives); with no ``--policy`` the imitation
+recipe trains ``team-planner-vin`` (:class:`baselines.team_networks.TeamPlannerVIN`): one policy
+shared by every UAV (parameter sharing), told apart by the identity value ``(i + 1) / m`` of the
+observation, imitating the team expert (:class:`baselines.expert.PlannerExpert`, strategy
+``sequential-penalty``): UAV i's labels are the cost-to-go on the link weights penalised by the
+§7 sequential plans of UAVs 0..i-1 (``--hp expert_penalty=1.0``; 0 labels every UAV with one
+route), so the team spreads out as :class:`baselines.reference.ReferencePolicy` does. So
+``uavthreat train --scenario random-areas --n-uavs 3 --timesteps 300000 --seed S --out DIR``
+is the team recipe.
+
 Defaults: with no ``--algo``, ``--policy`` and ``--observation`` every scenario trains
-``--algo dagger --policy planner-vin --observation grid`` (``--init-from`` alone implies
+``--algo dagger --policy planner-vin --observation grid`` (``team-planner-vin`` with ``--n-uavs`` > 1; ``--init-from`` alone implies
 ``--algo ppo``). For random-map scenarios (``random-areas``) with no seed ranges,
 ``uavthreat train --scenario random-areas --timesteps N --seed S --out DIR`` also adds
 ``--train-seeds 0:100000 --eval-seeds 1000000:1000200`` (a fresh training map per flown map,
@@ -99,7 +110,10 @@ def add_parser(subparsers: Any) -> None:
             "of the planner with the planner-vin network on the grid observation (every UAV-step "
             "flown counts against --timesteps); on random-map scenarios (random-areas) also "
             "--train-seeds 0:100000 --eval-seeds 1000000:1000200, the recipe that generalises to "
-            "held-out maps. --algo ppo restores reinforcement learning."
+            "held-out maps. --algo ppo restores reinforcement learning. Teams (--n-uavs > 1): "
+            "reward at_least_k with --k 1 unless --reward is given, and the team-planner-vin "
+            "network imitating the team expert (UAV i avoids the §7 sequential plans of UAVs "
+            "0..i-1; one shared policy, the UAV's identity in the observation)."
         ),
     )
     p.add_argument(
@@ -112,8 +126,9 @@ def add_parser(subparsers: Any) -> None:
         "--policy",
         choices=POLICIES,
         default=None,
-        help="network (default: planner-vin for imitation, else mlp for the local observation "
-        "and cnn for grid); cnn, planner-vin and vin need --observation grid",
+        help="network (default: planner-vin for imitation, team-planner-vin for imitation with "
+        "--n-uavs > 1, else mlp for the local observation and cnn for grid); cnn, planner-vin, "
+        "vin and team-planner-vin need --observation grid",
     )
     p.add_argument(
         "--init-from",
@@ -138,7 +153,7 @@ def add_parser(subparsers: Any) -> None:
         "--reward",
         choices=REWARD_MODES,
         default=None,
-        help="default: individual, at_least_k for teams",
+        help="default: individual; at_least_k (with --k, default 1) for --n-uavs > 1",
     )
     p.add_argument("--k", type=positive_int, default=1, help="arrivals needed by at_least_k")
     p.add_argument("--step-cost", type=float, default=0.0)
@@ -224,7 +239,8 @@ def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
     policy = args.policy
     if policy is None:
         imitation = algo in ("bc", "dagger", "bc+ppo")
-        policy = "planner-vin" if imitation and args.observation != "local" else "auto"
+        vin = "team-planner-vin" if getattr(args, "n_uavs", 1) > 1 else "planner-vin"
+        policy = vin if imitation and args.observation != "local" else "auto"
     observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
     train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
     if random_maps and train_seeds is None and eval_seeds is None:

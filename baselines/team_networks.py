@@ -1,0 +1,159 @@
+"""A team policy network for the ``grid`` observation: the §7 sequential planner, learned.
+
+:class:`TeamPlannerVIN` is :class:`baselines.networks.PlannerVIN` (a learned per-cell cost
+``w``, K rounds of Bellman-Ford, the Q read-out at the UAV's cell) flown by the team expert's
+structure (:func:`baselines.expert.team_expert_tables`, paper §7): UAV 0 reads out the
+cost-to-go ``V_0`` of the learned cost; the network then follows UAV 0's greedy path from the
+team's origin on ``w + V_0``, adds a learned penalty ``pi > 0`` (initialised to the expert's
+1.0) to its cells (origin and target excepted), runs Bellman-Ford again for UAV 1, and so on:
+UAV i reads out ``Q_i = w_i + V_i`` with ``w_i = w + pi * (cells of paths 0..i-1)``. With the
+cost network equal to Eq. 7 it labels every UAV as the team expert does, so one set of
+shared weights can fly teammates different ways, which one cost map cannot.
+
+The UAV's index comes from the observation's identity channel (the last one,
+``(i + 1) / m``: :mod:`uavthreat_env.observations`), the team size ``n_uavs`` and the origin
+from the mission (:func:`team_policy_kwargs`): the scenario fixes the origin (the random
+maps of ``random-areas`` all start in the last cell). The features are those of PlannerVIN
+(``D`` relative Q values and the own V), so :class:`baselines.networks.PlannerPolicy` heads
+it unchanged; with one UAV it is PlannerVIN.
+
+Cost: one value iteration per distinct map and UAV index of a batch (PlannerVIN: one per map),
+plus the greedy walks (a few dozen gathers).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from uavthreat_env.grid import SquareGrid
+from uavthreat_env.validation import check_int, check_real
+
+from .networks import BELIEF, BIG, OWN, TARGET, PlannerVIN, planner_policy_kwargs
+
+__all__ = ["TeamPlannerVIN", "team_policy_kwargs"]
+
+
+class TeamPlannerVIN(PlannerVIN):
+    """:class:`PlannerVIN` with the §7 sequential penalties of the UAVs before this one.
+
+    Parameters
+    ----------
+    observation_space : Box (C, rows, cols)
+        The grid observation; its last channel is the agent identity ``(i + 1) / m``.
+    origin : (row, col)
+        The team's origin (every UAV starts there).
+    n_uavs : int
+        Team size m (decodes the identity value into the index i).
+    penalty : float
+        Initial §7 penalty [cost units] on earlier UAVs' cells (learned, kept > 0).
+    n_rounds, hidden, connectivity, min_cost, soft_tau, q_clip
+        As :class:`PlannerVIN`.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        origin: tuple[int, int] = (0, 0),
+        n_uavs: int = 1,
+        penalty: float = 1.0,
+        n_rounds: int | None = None,
+        hidden: int = 32,
+        connectivity: int = 8,
+        min_cost: float = 0.01,
+        soft_tau: float = 0.0,
+        q_clip: float = 30.0,
+    ) -> None:
+        super().__init__(
+            observation_space, n_rounds, hidden, connectivity, min_cost, soft_tau, q_clip
+        )
+        _, rows, cols = observation_space.shape
+        self.n_uavs = check_int("n_uavs", n_uavs, 1, hint="give the team size, an int >= 1")
+        grid = SquareGrid(int(rows), int(cols), connectivity=self.connectivity)
+        self.origin = int(grid.cell_of("origin", tuple(int(x) for x in origin)))
+        penalty = check_real("penalty", penalty, 1e-6, hint="give the initial §7 penalty > 0")
+        self.log_penalty = nn.Parameter(torch.tensor(float(penalty)).log())
+        n = grid.n_cells
+        # the env's own neighbour table (directions in action order); off the grid -> slot n
+        nb = torch.tensor(grid.neighbors, dtype=torch.long)
+        self.register_buffer(
+            "nb", torch.where(nb < 0, torch.full_like(nb, n), nb), persistent=False
+        )
+        self.max_moves = n  # a greedy walk on a converged V reaches the target within n moves
+
+    @property
+    def penalty(self) -> torch.Tensor:
+        """The learned §7 penalty (> 0)."""
+        return self.log_penalty.exp()
+
+    def uav_index(self, obs: torch.Tensor) -> torch.Tensor:
+        """(N,) index i of each row's UAV from the identity channel ``(i + 1) / m``."""
+        if obs.shape[1] <= 4:  # no identity channel: every UAV is the first
+            return torch.zeros(len(obs), dtype=torch.long, device=obs.device)
+        ident = obs[:, -1].flatten(1)[:, 0]
+        return (ident * self.n_uavs).round().long().clamp(1, self.n_uavs).sub(1)
+
+    def _padded(self, x: torch.Tensor) -> torch.Tensor:
+        """(U, n + 1): ``x`` (U, H, W) flattened with BIG in the off-grid slot."""
+        return torch.cat([x.flatten(1), x.new_full((len(x), 1), BIG)], 1)
+
+    @torch.no_grad()
+    def greedy_cells(self, wv: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """(U, n) 0/1 cells of the greedy walk from the origin on ``wv = w + V`` (U, n + 1),
+        origin and target excluded; ``target`` (U,) flat ids."""
+        U = len(wv)
+        x = torch.full((U,), self.origin, dtype=torch.long, device=wv.device)
+        cells = wv.new_zeros((U, wv.shape[1]))
+        rows = torch.arange(U, device=wv.device)
+        for _ in range(self.max_moves):
+            live = x != target
+            if not bool(live.any()):
+                break
+            cand = self.nb[x]  # (U, D)
+            nxt = cand.gather(1, wv.gather(1, cand).argmin(1, keepdim=True)).squeeze(1)
+            x = torch.where(live, nxt, x)
+            cells[rows, x] = torch.maximum(cells[rows, x], (live & (x != target)).to(wv.dtype))
+        return cells[:, :-1]
+
+    def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(N, D) ``Q_k = w_i,j + V_i,j`` on the penalised cost of the row's UAV i, (N,) own V."""
+        maps, inv = self.dedup(
+            obs[:, [BELIEF, TARGET]]
+        )  # belief and target: the value depends on these
+        w = self.cost(maps[:, :1])
+        tgt = maps[:, 1]
+        target = tgt.flatten(1).argmax(1)
+        idx = self.uav_index(obs)
+        wv_all, v_all = [], []
+        extra = torch.zeros_like(w.flatten(1))
+        for u in range(int(idx.max()) + 1):
+            wu = w + self.penalty * extra.view_as(w) if u else w
+            vu = self.value(wu, tgt)
+            wv = self._padded(wu + vu)
+            wv_all.append(wv)
+            v_all.append(vu.flatten(1))
+            if u < int(idx.max()):
+                extra = extra + self.greedy_cells(wv.detach(), target)
+        WV, V = torch.stack(wv_all), torch.stack(v_all)  # (u, U, n + 1), (u, U, n)
+        own = obs[:, OWN].flatten(1).argmax(1)
+        q = WV[idx[:, None], inv[:, None], self.nb[own]]
+        return q, V[idx, inv, own]
+
+
+def team_policy_kwargs(
+    origin: tuple[int, int], n_uavs: int, penalty: float = 1.0, **kwargs: Any
+) -> dict[str, Any]:
+    """``policy_kwargs`` of :class:`baselines.networks.PlannerPolicy` over
+    :class:`TeamPlannerVIN` (``kwargs`` as :func:`baselines.networks.planner_policy_kwargs`)."""
+    pk = planner_policy_kwargs(**kwargs)
+    pk["features_extractor_class"] = TeamPlannerVIN
+    pk["features_extractor_kwargs"] = dict(
+        pk["features_extractor_kwargs"],
+        origin=(int(origin[0]), int(origin[1])),
+        n_uavs=int(n_uavs),
+        penalty=float(penalty),
+    )
+    return pk
