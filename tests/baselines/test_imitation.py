@@ -189,3 +189,40 @@ def test_load_into_ppo__keeps_the_cloned_policy():
     model.learn(64)  # and PPO fine-tunes it
     with pytest.raises(ValueError, match="algo"):
         load_into_ppo(policy, env, algo="a2c")
+
+
+def test_dagger__beats_behaviour_cloning_at_the_same_budget():
+    # the expert flown without noise: cloning sees only the expert's own states, so a policy
+    # that strays meets states it was never shown (distribution shift); DAgger labels those
+    R = 10
+
+    def make_sim(i):
+        return BatchSim(random_areas(R, R, k=4, seed=i), 16, seed=i)
+
+    grid = random_areas(R, R).grid
+    kw = dict(kind="local", epochs=8, use_masks=True, expert_noise=0.0)
+    dg = _policy("local", grid)
+    res_dg = dagger(dg, make_sim, EXPERT, rounds=4, sims_per_round=8, **kw)
+    bc = _policy("local", grid)  # the same budget of transitions, all flown by the expert
+    res_bc = dagger(
+        bc, make_sim, EXPERT, rounds=1, sims_per_round=200, budget=res_dg.transitions, **kw
+    )
+    assert res_dg.transitions <= res_bc.transitions <= res_dg.transitions + 16 * 4 * R
+    s_bc, s_dg = _held_out_success(bc, R), _held_out_success(dg, R)
+    assert s_dg >= s_bc
+    # agreement with the expert on the states each policy visits itself (held-out maps)
+    agree = {}
+    for name, pol in (("bc", bc), ("dagger", dg)):
+        st = [
+            rollout(
+                BatchSim(random_areas(R, R, k=4, seed=2000 + j), 8, seed=j),
+                lambda o, m, p=pol: policy_actions(p, o, m),
+                EXPERT,
+                kind="local",
+                guard_cycles=False,
+                seed=j,
+            )
+            for j in range(20)
+        ]
+        agree[name] = sum(s.agree for s in st) / sum(s.decisions for s in st)
+    assert agree["dagger"] >= agree["bc"]
