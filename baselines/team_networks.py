@@ -18,7 +18,11 @@ maps of ``random-areas`` all start in the last cell). The features are those of 
 it unchanged; with one UAV it is PlannerVIN.
 
 Cost: one value iteration per distinct map and UAV index of a batch (PlannerVIN: one per map),
-plus the greedy walks (a few dozen gathers).
+plus the greedy walks (a few dozen gathers). Without gradients (rollouts, evaluation) the
+penalised values of each map are kept (:attr:`TeamPlannerVIN.cache_size` maps, keyed by the
+map and the parameters' versions, dropped when training starts), so a UAV's step costs a
+read-out, not m value iterations: the flights of DAgger and of the evaluations call the policy
+on the same few maps every step.
 """
 
 from __future__ import annotations
@@ -83,6 +87,12 @@ class TeamPlannerVIN(PlannerVIN):
             "nb", torch.where(nb < 0, torch.full_like(nb, n), nb), persistent=False
         )
         self.max_moves = n  # a greedy walk on a converged V reaches the target within n moves
+        self.cache_size = 512
+        self._cache: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}
+
+    def train(self, mode: bool = True) -> TeamPlannerVIN:
+        self._cache.clear()  # the weights are about to change
+        return super().train(mode)
 
     @property
     def penalty(self) -> torch.Tensor:
@@ -118,26 +128,49 @@ class TeamPlannerVIN(PlannerVIN):
             cells[rows, x] = torch.maximum(cells[rows, x], (live & (x != target)).to(wv.dtype))
         return cells[:, :-1]
 
-    def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(N, D) ``Q_k = w_i,j + V_i,j`` on the penalised cost of the row's UAV i, (N,) own V."""
-        maps, inv = self.dedup(
-            obs[:, [BELIEF, TARGET]]
-        )  # belief and target: the value depends on these
+    def _team_values(self, maps: torch.Tensor, n_idx: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(n_idx, U, n + 1) ``w_i + V_i`` (padded) and (n_idx, U, n) ``V_i`` of UAV indices
+        0..n_idx-1 on the distinct ``maps`` (U, 2, H, W) (belief, target)."""
         w = self.cost(maps[:, :1])
         tgt = maps[:, 1]
         target = tgt.flatten(1).argmax(1)
-        idx = self.uav_index(obs)
         wv_all, v_all = [], []
         extra = torch.zeros_like(w.flatten(1))
-        for u in range(int(idx.max()) + 1):
+        for u in range(n_idx):
             wu = w + self.penalty * extra.view_as(w) if u else w
             vu = self.value(wu, tgt)
             wv = self._padded(wu + vu)
             wv_all.append(wv)
             v_all.append(vu.flatten(1))
-            if u < int(idx.max()):
+            if u < n_idx - 1:
                 extra = extra + self.greedy_cells(wv.detach(), target)
-        WV, V = torch.stack(wv_all), torch.stack(v_all)  # (u, U, n + 1), (u, U, n)
+        return torch.stack(wv_all), torch.stack(v_all)
+
+    def _cached_values(self, maps: torch.Tensor, n_idx: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`_team_values` for all m indices, remembered per map (no-gradient calls)."""
+        version = tuple(p._version for p in self.parameters())
+        keys = [(version, m.numpy().tobytes()) for m in maps]
+        missing = [j for j, k in enumerate(keys) if k not in self._cache]
+        if missing:
+            if len(self._cache) + len(missing) > self.cache_size:
+                self._cache.clear()
+            wv, v = self._team_values(maps[missing], self.n_uavs)
+            for r, j in enumerate(missing):
+                self._cache[keys[j]] = (wv[:, r], v[:, r])
+        got = [self._cache[k] for k in keys]
+        wv = torch.stack([g[0] for g in got], 1)[:n_idx]
+        v = torch.stack([g[1] for g in got], 1)[:n_idx]
+        return wv, v
+
+    def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(N, D) ``Q_k = w_i,j + V_i,j`` on the penalised cost of the row's UAV i, (N,) own V."""
+        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])  # the value depends on these only
+        idx = self.uav_index(obs)
+        n_idx = int(idx.max()) + 1
+        if torch.is_grad_enabled() or obs.device.type != "cpu":
+            WV, V = self._team_values(maps, n_idx)  # (n_idx, U, n + 1), (n_idx, U, n)
+        else:
+            WV, V = self._cached_values(maps, n_idx)
         own = obs[:, OWN].flatten(1).argmax(1)
         q = WV[idx[:, None], inv[:, None], self.nb[own]]
         return q, V[idx, inv, own]

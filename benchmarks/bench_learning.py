@@ -9,7 +9,17 @@ against the Bellman-Ford reference (:class:`baselines.reference.ReferencePolicy`
 same maps and episode seeds. ``tiny`` does the same for ``uavthreat train --scenario tiny
 --timesteps N`` (one map). Seeds run one after another with one torch thread. Writes
 ``OUT/<scenario>.json`` (after every seed) and ``OUT/<scenario>.md`` (per seed, mean with a 95 %
-t interval over seeds, worst seed).
+t interval over seeds, worst seed). Every row also gives the training throughput: environment
+transitions (UAV-steps flown, imitation included) per second of the whole ``train`` call.
+
+``team`` trains the team recipe (``uavthreat train --scenario random-areas --n-uavs 3
+--timesteps N --seed S``: DAgger of the team expert with ``team-planner-vin``, reward
+``at_least_k`` with k = 1) and evaluates it on the same 200 held-out maps against
+:class:`baselines.reference.ReferencePolicy` (``sequential-penalty``, penalty 1, c = 0) on the
+same maps and episode seeds: P(>= 1 arrives) deterministic and sampled, the ratio to the
+reference, and the spread of the team: the mean number of cells (origin and target excepted)
+on the flown paths of two or more UAVs, and P(none arrives), for the learned team and for
+ReferencePolicy ``same`` (one route for the team) and ``sequential-penalty``.
 """
 
 from __future__ import annotations
@@ -22,11 +32,14 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.agent_evaluation import evaluate_agent
+from baselines.agent_evaluation import evaluate_agent, evaluation_maps
 from baselines.agents import SB3Policy, reference_policy
 from baselines.cli import build_parser
 from baselines.commands.train import config_from_args
+from baselines.reference import ReferencePolicy
 from baselines.training import train
+from uavthreat_env import parallel_env
+from uavthreat_env.sim import resolve_scenario
 
 T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
 
@@ -41,8 +54,9 @@ def mean_ci(xs: list[float]) -> tuple[float, float, float]:
     return m, m - h, m + h
 
 
-def run_seed(scenario: str, seed: int, timesteps: int, episodes: int, out: Path) -> dict:
-    argv = ["train", "--scenario", scenario, "--n-uavs", "1", "--timesteps", str(timesteps)]
+def _train(scenario: str, n_uavs: int, seed: int, timesteps: int, out: Path):
+    sc_name = "random-areas" if scenario == "team" else scenario
+    argv = ["train", "--scenario", sc_name, "--n-uavs", str(n_uavs), "--timesteps", str(timesteps)]
     argv += ["--seed", str(seed), "--out", str(out / f"{scenario}-{seed}"), "--no-progress"]
     args = build_parser().parse_args(argv)
     config = config_from_args(args)
@@ -51,18 +65,92 @@ def run_seed(scenario: str, seed: int, timesteps: int, episodes: int, out: Path)
     train_s = time.perf_counter() - t
     flown = int(res.log[-1]["timesteps"]) if res.log else timesteps
     row = {"seed": seed, "transitions": flown, "train_seconds": round(train_s, 1)}
+    row["transitions_per_second"] = round(flown / train_s, 1)
     row["algo"], row["policy"], row["observation"] = (
         config.algo,
         config.policy,
         config.sim.observation,
     )
+    row["reward"], row["k"] = config.sim.reward, config.sim.k
     row["train_seeds"], row["eval_seeds"] = config.train_seeds, config.eval_seeds
+    return res, config, row
+
+
+def run_seed(scenario: str, seed: int, timesteps: int, episodes: int, out: Path) -> dict:
+    res, config, row = _train(scenario, 1, seed, timesteps, out)
     ref = evaluate_agent(reference_policy(), config, episodes, seed=0, observation="grid")
     row["reference"] = ref.p_at_least(1)
     for name, det in (("deterministic", True), ("sampled", False)):
         rep = evaluate_agent(SB3Policy(res.model, deterministic=det, seed=0), config, episodes, 0)
         row[name] = rep.p_at_least(1)
         row[name + "_ratio"] = rep.p_at_least(1) / max(ref.p_at_least(1), 1e-12)
+    return row
+
+
+def play(env, policy, episode_seed: int) -> tuple[int, list[set[int]]]:
+    """One episode as :func:`uavthreat_env.evaluation.evaluate_policy` plays it: the arrivals
+    and the set of cells each UAV flew through."""
+    team = bool(getattr(policy, "team_policy", False))
+    obs, infos = env.reset(seed=episode_seed)
+    last = dict(infos)
+    cells = [{int(c)} for c in env.sim.position[0]]
+    while env.agents:
+        if team:
+            actions = policy.predict({a: obs[a] for a in env.agents})[0]
+        else:
+            actions = {a: policy.predict(obs[a])[0] for a in env.agents}
+        obs, _, _, _, infos = env.step(actions)
+        last.update(infos)
+        for i, c in enumerate(env.sim.position[0]):
+            cells[i].add(int(c))
+    return sum(bool(last[a]["reached"]) for a in env.possible_agents), cells
+
+
+def spread(policy, config, episodes: int, seed: int = 0, observation: str | None = None) -> dict:
+    """Mean cells shared by >= 2 UAVs' flown paths (origin, target excepted), P(none), P(>= 1)
+    on the maps and episode seeds of :func:`evaluate_agent` (``episodes`` maps, one each)."""
+    shared, none, some, n = 0.0, 0, 0, 0
+    for i, (map_seed, k) in enumerate(evaluation_maps(config, episodes)):
+        params = dict(config.scenario_kwargs)
+        if map_seed is not None:
+            params["seed"] = map_seed
+        sc = resolve_scenario(config.scenario, **params)
+        env = parallel_env(scenario=sc, **config.env_kwargs(observation))
+        if hasattr(policy, "reset"):
+            policy.reset()
+        ends = {sc.origin_cell, sc.target_cell}
+        for ep_seed in np.random.SeedSequence(seed + i).generate_state(k, dtype=np.uint32):
+            arrived, cells = play(env, policy, int(ep_seed))
+            count: dict[int, int] = {}
+            for cs in cells:
+                for c in cs - ends:
+                    count[c] = count.get(c, 0) + 1
+            shared += sum(1 for v in count.values() if v >= 2)
+            none += arrived == 0
+            some += arrived >= 1
+            n += 1
+    return {"shared_cells": shared / n, "p_none": none / n, "p_at_least_1": some / n}
+
+
+def run_team_seed(seed: int, timesteps: int, episodes: int, out: Path, refs: dict) -> dict:
+    res, config, row = _train("team", 3, seed, timesteps, out)
+    if not refs:  # the references fly the same maps for every seed: measured once
+        for name in ("sequential-penalty", "same"):
+            pol = ReferencePolicy(strategy=name)
+            rep = evaluate_agent(pol, config, episodes, seed=0, observation="grid")
+            refs[name] = {"p_at_least_1": rep.p_at_least(1), "p_none": float(rep.distribution[0])}
+            refs[name]["spread"] = spread(pol, config, episodes, 0, "grid")
+    ref = refs["sequential-penalty"]["p_at_least_1"]
+    row["reference"] = ref
+    for name, det in (("deterministic", True), ("sampled", False)):
+        pol = SB3Policy(res.model, deterministic=det, seed=0)
+        rep = evaluate_agent(pol, config, episodes, 0)
+        row[name] = rep.p_at_least(1)
+        row[name + "_ratio"] = rep.p_at_least(1) / max(ref, 1e-12)
+        row[name + "_p_none"] = float(rep.distribution[0])
+        row[name + "_spread"] = spread(
+            SB3Policy(res.model, deterministic=det, seed=0), config, episodes
+        )
     return row
 
 
@@ -81,6 +169,8 @@ def table(scenario: str, rows: list[dict], cmd: str) -> str:
             f"| {r['reference']:.3f} |"
         )
     for label, agg in (("mean [95% t CI]", mean_ci), ("worst seed", None)):
+        if not rows:
+            break
         cells = []
         for key in ("deterministic", "deterministic_ratio", "sampled", "sampled_ratio"):
             xs = [r[key] for r in rows]
@@ -90,6 +180,44 @@ def table(scenario: str, rows: list[dict], cmd: str) -> str:
                 m, lo, hi = agg(xs)
                 cells.append(f"{m:.3f} [{lo:.3f}, {hi:.3f}]")
         lines.append(f"| {label} | | | " + " | ".join(cells) + " | |")
+    speed = [r["transitions_per_second"] for r in rows if "transitions_per_second" in r]
+    if speed:
+        m, lo, hi = mean_ci(speed)
+        lines += [
+            "",
+            f"Training throughput: {m:.0f} [{lo:.0f}, {hi:.0f}] transitions/s "
+            f"(worst seed {min(speed):.0f}; UAV-steps flown, imitation included, per second "
+            "of the whole train call).",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def team_table(rows: list[dict], refs: dict, cmd: str) -> str:
+    lines = [table("team (3 UAVs, at_least_k, k = 1)", rows, cmd).rstrip("\n"), ""]
+    lines += [
+        "Spread of the team (held-out maps, one episode each): cells on the flown paths of >= 2 "
+        "UAVs (origin and target excepted) and P(none arrives).",
+        "",
+        "| team | shared cells | P(none) | P(>= 1) |",
+        "|---|---|---|---|",
+    ]
+    for name in ("same", "sequential-penalty"):
+        if name in refs:
+            sp = refs[name]["spread"]
+            lines.append(
+                f"| ReferencePolicy({name}) | {sp['shared_cells']:.2f} | {sp['p_none']:.3f} "
+                f"| {sp['p_at_least_1']:.3f} |"
+            )
+    for det in ("deterministic", "sampled"):
+        xs = [r[det + "_spread"] for r in rows]
+        if xs:
+            cells = []
+            for key in ("shared_cells", "p_none", "p_at_least_1"):
+                m, lo, hi = mean_ci([x[key] for x in xs])
+                cells.append(f"{m:.3f} [{lo:.3f}, {hi:.3f}]")
+            lines.append(
+                f"| learned, {det} (mean over seeds [95% t CI]) | " + " | ".join(cells) + " |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -98,26 +226,35 @@ def main() -> None:
 
     torch.set_num_threads(1)
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("scenario", choices=("random-areas", "tiny"))
+    p.add_argument("scenario", choices=("random-areas", "tiny", "team"))
     p.add_argument("--seeds", default="0:5")
     p.add_argument("--timesteps", type=int, default=None)
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--out", default="/tmp/learn")
     a = p.parse_args()
     lo, hi = (int(x) for x in a.seeds.split(":"))
-    steps = a.timesteps or (300_000 if a.scenario == "random-areas" else 20_000)
+    steps = a.timesteps or (20_000 if a.scenario == "tiny" else 300_000)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    cmd = f"uavthreat train --scenario {a.scenario} --n-uavs 1 --timesteps {steps} --seed S"
-    rows = []
+    if a.scenario == "team":
+        cmd = f"uavthreat train --scenario random-areas --n-uavs 3 --timesteps {steps} --seed S"
+    else:
+        cmd = f"uavthreat train --scenario {a.scenario} --n-uavs 1 --timesteps {steps} --seed S"
+    rows: list[dict] = []
+    refs: dict = {}
     for seed in range(lo, hi):
-        rows.append(run_seed(a.scenario, seed, steps, a.episodes, out))
+        if a.scenario == "team":
+            rows.append(run_team_seed(seed, steps, a.episodes, out, refs))
+            text = team_table(rows, refs, cmd)
+        else:
+            rows.append(run_seed(a.scenario, seed, steps, a.episodes, out))
+            text = table(a.scenario, rows, cmd)
         print(json.dumps(rows[-1]), flush=True)
         (out / f"{a.scenario}.json").write_text(
-            json.dumps({"command": cmd, "rows": rows}, indent=1)
+            json.dumps({"command": cmd, "rows": rows, "references": refs}, indent=1)
         )
-        (out / f"{a.scenario}.md").write_text(table(a.scenario, rows, cmd))
-    print(table(a.scenario, rows, cmd))
+        (out / f"{a.scenario}.md").write_text(text)
+    print(text)
 
 
 if __name__ == "__main__":
