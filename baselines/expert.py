@@ -117,7 +117,14 @@ def expert_table(
     if p.shape != (grid.n_cells,):
         raise ValueError(f"p_kill has {p.size} entries: give one P(S) per cell ({grid.n_cells}).")
     target = grid.check_cell("target", target)
-    risk = RiskMap.from_kill_probability(grid, p)
+    return _table_of(RiskMap.from_kill_probability(grid, p), target, c, rtol, penalty)
+
+
+def _table_of(
+    risk: RiskMap, target: int, c: float, rtol: float, penalty: ArrayLike | None
+) -> ExpertTable:
+    """:func:`expert_table` of a checked RiskMap and target (one RiskMap for a team's tables)."""
+    grid = risk.grid
     w = link_weights(risk, c=c, penalty=penalty)
     labels = cost_to_go(grid, w, target)
     dist = np.asarray(labels.distance, dtype=np.float64)
@@ -164,13 +171,18 @@ def team_expert_tables(
     """
     m = check_int("n_uavs", n_uavs, 1, hint="give the team size, an int >= 1")
     penalty = check_real("penalty", penalty, 0.0, hint="give a §7 penalty >= 0 (e.g. 1.0)")
+    c = check_real("c", c, 0.0, hint="give the Eq. 7 per-move cost, a float >= 0 (e.g. 0.05)")
+    rtol = check_real("rtol", rtol, 0.0, hint="give the relative tie tolerance, e.g. 1e-9")
     p = np.asarray(p_kill, dtype=np.float64).reshape(-1)
-    first = expert_table(grid, p, target, c, rtol)
+    if p.shape != (grid.n_cells,):
+        raise ValueError(f"p_kill has {p.size} entries: give one P(S) per cell ({grid.n_cells}).")
+    target = grid.check_cell("target", target)
+    risk = RiskMap.from_kill_probability(grid, p)
+    first = _table_of(risk, target, c, rtol, None)
     if m == 1 or penalty == 0.0:
         return (first,) * m
     origin = grid.check_cell("origin", origin)
     try:
-        risk = RiskMap.from_kill_probability(grid, p)
         paths = plan_team(risk, origin, target, m, penalty, c=c)
     except NoPathError:
         return (first,) * m
@@ -178,7 +190,7 @@ def team_expert_tables(
     for i in range(1, m):
         # the cells UAVs 0..i-1 fly after leaving the origin (the target is never penalised)
         extra = remaining_penalty(grid.n_cells, [q.cells[1:] for q in paths[:i]], penalty, target)
-        tabs.append(expert_table(grid, p, target, c, rtol, penalty=extra))
+        tabs.append(_table_of(risk, target, c, rtol, extra))
     return tuple(tabs)
 
 
