@@ -188,10 +188,13 @@ class PlannerVIN(BaseFeaturesExtractor):
         keep = 1.0 - target
         v = BIG * keep
         for _ in range(self.n_rounds):
-            v = torch.clamp(
+            nv = torch.clamp(
                 _min_over_neighbours(cost + v, self.connectivity, self.soft_tau), max=BIG
             )
-            v = v * keep
+            nv = nv * keep
+            if torch.equal(nv, v):  # a fixed point: later rounds change neither V nor its gradient
+                break
+            v = nv
         return v
 
     def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
