@@ -164,7 +164,7 @@ class Dataset:
         """The observations (len(rows), *obs_shape) of the given states."""
         base_of, idx, val, off = self._pack()[:4]
         rows = np.asarray(rows, dtype=np.int64)
-        x = self._base_rows(base_of[rows]).copy()
+        x = self._base_rows(base_of[rows])  # fancy indexing: already a fresh array
         start, lens = off[rows], off[rows + 1] - off[rows]
         total = int(lens.sum())
         if total:
