@@ -59,7 +59,10 @@ PPO whose policy is trained by behaviour cloning / DAgger of :class:`baselines.e
 PlannerExpert` before (``bc+ppo``) or instead of PPO; the UAV-steps flown for imitation count
 against ``timesteps`` and are the ``timesteps`` of the log rows. ``config.policy`` names the
 network (:func:`baselines.learners.policy_spec`), ``config.init_from`` a run whose weights the
-policy starts from.
+policy starts from. Teams (``n_uavs > 1``): the expert labels UAV i with the §7 sequential plan
+(strategy ``sequential-penalty``, ``hp["expert_penalty"]``), and the default network of
+``uavthreat train`` is ``team-planner-vin`` (:mod:`baselines.team_networks`), so one shared
+policy sends the UAVs different ways.
 """
 
 from __future__ import annotations
