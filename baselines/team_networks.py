@@ -91,7 +91,8 @@ class TeamPlannerVIN(PlannerVIN):
         self._cache: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}
 
     def train(self, mode: bool = True) -> TeamPlannerVIN:
-        self._cache.clear()  # the weights are about to change
+        if mode:  # the weights are about to change (SB3 calls train(False) on every predict)
+            self._cache.clear()
         return super().train(mode)
 
     @property

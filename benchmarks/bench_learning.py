@@ -133,24 +133,20 @@ def spread(policy, config, episodes: int, seed: int = 0, observation: str | None
 
 
 def run_team_seed(seed: int, timesteps: int, episodes: int, out: Path, refs: dict) -> dict:
+    """One training seed of the team recipe; P(>= 1), P(none) and the shared cells all come
+    from :func:`spread` (the maps and episode seeds of :func:`evaluate_agent`, whose
+    P(>= 1) it reproduces: its episode loop is evaluate_policy's)."""
     res, config, row = _train("team", 3, seed, timesteps, out)
     if not refs:  # the references fly the same maps for every seed: measured once
         for name in ("sequential-penalty", "same"):
-            pol = ReferencePolicy(strategy=name)
-            rep = evaluate_agent(pol, config, episodes, seed=0, observation="grid")
-            refs[name] = {"p_at_least_1": rep.p_at_least(1), "p_none": float(rep.distribution[0])}
-            refs[name]["spread"] = spread(pol, config, episodes, 0, "grid")
+            refs[name] = spread(ReferencePolicy(strategy=name), config, episodes, 0, "grid")
     ref = refs["sequential-penalty"]["p_at_least_1"]
     row["reference"] = ref
     for name, det in (("deterministic", True), ("sampled", False)):
-        pol = SB3Policy(res.model, deterministic=det, seed=0)
-        rep = evaluate_agent(pol, config, episodes, 0)
-        row[name] = rep.p_at_least(1)
-        row[name + "_ratio"] = rep.p_at_least(1) / max(ref, 1e-12)
-        row[name + "_p_none"] = float(rep.distribution[0])
-        row[name + "_spread"] = spread(
-            SB3Policy(res.model, deterministic=det, seed=0), config, episodes
-        )
+        sp = spread(SB3Policy(res.model, deterministic=det, seed=0), config, episodes)
+        row[name] = sp["p_at_least_1"]
+        row[name + "_ratio"] = sp["p_at_least_1"] / max(ref, 1e-12)
+        row[name + "_spread"] = sp
     return row
 
 
@@ -203,7 +199,7 @@ def team_table(rows: list[dict], refs: dict, cmd: str) -> str:
     ]
     for name in ("same", "sequential-penalty"):
         if name in refs:
-            sp = refs[name]["spread"]
+            sp = refs[name]
             lines.append(
                 f"| ReferencePolicy({name}) | {sp['shared_cells']:.2f} | {sp['p_none']:.3f} "
                 f"| {sp['p_at_least_1']:.3f} |"
