@@ -4,8 +4,8 @@
 ``w``, K rounds of Bellman-Ford, the Q read-out at the UAV's cell) flown by the team expert's
 structure (:func:`baselines.expert.team_expert_tables`, paper §7): UAV 0 reads out the
 cost-to-go ``V_0`` of the learned cost; the network then follows UAV 0's greedy path from the
-team's origin on ``w + V_0``, adds a learned penalty ``pi > 0`` (initialised to the expert's
-1.0) to its cells (origin and target excepted), runs Bellman-Ford again for UAV 1, and so on:
+team's origin on ``w + V_0``, adds the §7 penalty ``pi > 0`` (the expert's
+1.0; fixed unless ``learn_penalty``) to its cells (origin and target excepted), runs Bellman-Ford again for UAV 1, and so on:
 UAV i reads out ``Q_i = w_i + V_i`` with ``w_i = w + pi * (cells of paths 0..i-1)``. With the
 cost network equal to Eq. 7 it labels every UAV as the team expert does, so one set of
 shared weights can fly teammates different ways, which one cost map cannot.
@@ -53,7 +53,12 @@ class TeamPlannerVIN(PlannerVIN):
     n_uavs : int
         Team size m (decodes the identity value into the index i).
     penalty : float
-        Initial §7 penalty [cost units] on earlier UAVs' cells (learned, kept > 0).
+        The §7 penalty [cost units] on earlier UAVs' cells.
+    learn_penalty : bool
+        Train the penalty too (kept > 0). Off by default: the network's greedy walk and the
+        expert's plan break the ties of zero-risk plateaus differently, and cloning then shrinks
+        a learned penalty (1.0 -> 0.14 on random-areas) and the team spreads out less
+        (docs/benchmarks.md, Learning).
     n_rounds, hidden, connectivity, min_cost, soft_tau, q_clip
         As :class:`PlannerVIN`.
     """
@@ -64,6 +69,7 @@ class TeamPlannerVIN(PlannerVIN):
         origin: tuple[int, int] = (0, 0),
         n_uavs: int = 1,
         penalty: float = 1.0,
+        learn_penalty: bool = False,
         n_rounds: int | None = None,
         hidden: int = 32,
         connectivity: int = 8,
@@ -79,7 +85,9 @@ class TeamPlannerVIN(PlannerVIN):
         grid = SquareGrid(int(rows), int(cols), connectivity=self.connectivity)
         self.origin = int(grid.cell_of("origin", tuple(int(x) for x in origin)))
         penalty = check_real("penalty", penalty, 1e-6, hint="give the initial §7 penalty > 0")
-        self.log_penalty = nn.Parameter(torch.tensor(float(penalty)).log())
+        self.log_penalty = nn.Parameter(
+            torch.tensor(float(penalty)).log(), requires_grad=bool(learn_penalty)
+        )
         n = grid.n_cells
         # the env's own neighbour table (directions in action order); off the grid -> slot n
         nb = torch.tensor(grid.neighbors, dtype=torch.long)
