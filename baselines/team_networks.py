@@ -4,9 +4,9 @@
 ``w``, K rounds of Bellman-Ford, the Q read-out at the UAV's cell) flown by the team expert's
 structure (:func:`baselines.expert.team_expert_tables`, paper §7): UAV 0 reads out the
 cost-to-go ``V_0`` of the learned cost; the network then follows UAV 0's greedy path from the
-team's origin on ``w + V_0``, adds the §7 penalty ``pi > 0`` (the expert's
-1.0; fixed unless ``learn_penalty``) to its cells (origin and target excepted), runs Bellman-Ford again for UAV 1, and so on:
-UAV i reads out ``Q_i = w_i + V_i`` with ``w_i = w + pi * (cells of paths 0..i-1)``. With the
+team's origin on ``w + V_0``, adds the §7 penalty ``pi > 0`` (the expert's 1.0; fixed unless
+``learn_penalty``) to its cells (origin and target excepted), runs Bellman-Ford again for UAV 1,
+and so on: UAV i reads out ``Q_i = w_i + V_i`` with ``w_i = w + pi * (cells of paths 0..i-1)``. With the
 cost network equal to Eq. 7 it labels every UAV as the team expert does, so one set of
 shared weights can fly teammates different ways, which one cost map cannot.
 
