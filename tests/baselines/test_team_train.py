@@ -121,3 +121,24 @@ def test_team_recipe__tiny_team_policy_flies_more_than_one_route(tmp_path):
         sim.step(full)
     assert len({tuple(s) for s in moves}) > 1  # not one move sequence for the whole team
     assert res.log[-1]["agent_p_at_least_k"] >= 0.9  # and the team still arrives
+
+
+def test_team_recipe__egocentric_view_picks_planner_vin_and_team_net_needs_grid():
+    from baselines.train_config import TrainConfig
+
+    cfg = config_from_args(
+        _args("--scenario", "tiny", "--n-uavs", "3", "--observation", "egocentric")
+    )
+    assert (cfg.policy, cfg.sim.observation, cfg.sim.reward) == (
+        "planner-vin",
+        "egocentric",
+        "at_least_k",
+    )
+    with pytest.raises(ValueError, match="team-planner-vin.*needs observation='grid'"):
+        TrainConfig(
+            algo="dagger",
+            policy="team-planner-vin",
+            scenario="tiny",
+            n_uavs=3,
+            observation="egocentric",
+        )

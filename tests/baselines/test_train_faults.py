@@ -103,7 +103,9 @@ def test_save_model__a_full_disk_on_a_first_save_leaves_no_file(tmp_path):
 def test_train__killed_run_keeps_a_loadable_checkpoint_and_resumes(tmp_path):
     out = tmp_path / "run"
     proc = _cli(out)
-    deadline = time.monotonic() + 50
+    deadline = (
+        time.monotonic() + 240
+    )  # a hang guard: a loaded machine or a first numba compile is slow
     while not _checkpoints(out) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
     assert proc.poll() is None, "the run ended before its first checkpoint"
