@@ -196,11 +196,11 @@ class ReferencePolicy:
         # start plans by (belief, origin, target, agents): evaluation replays the same start
         # thousands of times, and the plan is a deterministic function of these
         self._start_cache: dict[tuple, dict[Any, NDArray[np.int64]]] = {}
-        # the replanner (kept across episodes: a new episode's reports update it like any
-        # other), its grid and target, and the P(S) it holds
-        self._replanner: DStarLite | None = None
+        # the replanners by §7 slot (kept across episodes: a new episode's reports update them
+        # like any other), their grid and target, and the P(S) each holds
+        self._replanners: dict[int, DStarLite] = {}
         self._replanner_key: tuple | None = None
-        self._replanner_p: NDArray[np.float64] | None = None
+        self._replanner_p: dict[int, NDArray[np.float64]] = {}
         self.reset()
         if env is not None:
             if grid is not None:
@@ -345,25 +345,44 @@ class ReferencePolicy:
         p = np.asarray(belief, dtype=np.float64).reshape(-1)
         return RiskMap.from_kill_probability(self.grid, p, "latent")
 
-    def _replanner_for(self, risk: RiskMap, target: int) -> DStarLite:
-        """The incremental planner toward ``target`` holding ``risk``'s P(S): built (and every
-        cell labelled at its first plan) on first use, else updated with the changed cells."""
+    def _replanner_for(self, risk: RiskMap, target: int, slot: int = 0) -> DStarLite:
+        """The incremental planner of §7 slot ``slot`` toward ``target`` holding ``risk``'s
+        P(S): built (and every cell labelled at its first plan) on first use, else updated
+        with the changed cells.
+
+        Slot 0 (the first UAV, and every UAV of an unpenalised strategy) plans on the plain
+        map; slot ``u > 0`` keeps UAV ``u``'s §7 penalty on its map (``DStarLite.set_penalty``),
+        so that its replans repair only what the report and its teammates' new routes changed
+        instead of searching the penalty's detours from unpenalised labels.
+        """
         key = (risk.grid, target)
         p = np.asarray(risk.p_kill, dtype=np.float64)
-        if self._replanner is None or self._replanner_key != key:
-            self._replanner = DStarLite(risk, target, self.c)
+        if self._replanner_key != key:
+            self._replanners = {}
+            self._replanner_p = {}
             self._replanner_key = key
-            self._replanner_p = p.copy()
+        planner = self._replanners.get(slot)
+        if planner is None:
+            planner = self._replanners[slot] = DStarLite(risk, target, self.c)
+            self._replanner_p[slot] = p.copy()
         else:
-            changed = np.flatnonzero(self._replanner_p != p)
+            held = self._replanner_p[slot]
+            changed = np.flatnonzero(held != p)
             if changed.size:
-                self._replanner.update(changed, p[changed])
-                self._replanner_p[changed] = p[changed]
-        return self._replanner
+                planner.update(changed, p[changed])
+                held[changed] = p[changed]
+        return planner
 
     def _plan_one(
-        self, risk: RiskMap, start: int, target: int, extra=None, heading: int | None = None
+        self,
+        risk: RiskMap,
+        start: int,
+        target: int,
+        extra=None,
+        heading: int | None = None,
+        slot: int = 0,
     ) -> NDArray[np.int64]:
+        """One UAV's plan; ``slot``: the replanner that keeps its penalty (``_replanner_for``)."""
         if heading is not None:  # turn-limited: turns of one direction step from the heading
             if extra is not None and extra.any():
                 # a penalty x on entering j is the weight of P(S_j)' = 1 - (1 - P(S_j)) e^-x
@@ -371,9 +390,13 @@ class ReferencePolicy:
                 risk = RiskMap.from_kill_probability(risk.grid, p, "latent")
             plan = plan_heading(risk, start, target, self.c, max_turn=1, initial_heading=heading)
             return np.asarray(plan.path.cells, dtype=np.int64)
-        planner = self._replanner_for(risk, target)
-        penalty = extra if extra is not None and extra.any() else None
-        return np.asarray(planner.plan(start, penalty=penalty).cells, dtype=np.int64)
+        if slot == 0:
+            planner = self._replanner_for(risk, target)
+            penalty = extra if extra is not None and extra.any() else None
+            return np.asarray(planner.plan(start, penalty=penalty).cells, dtype=np.int64)
+        planner = self._replanner_for(risk, target, slot)
+        planner.set_penalty(extra)  # only the cells whose penalty changed are updated
+        return np.asarray(planner.plan(start).cells, dtype=np.int64)
 
     def _plan_start(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Plan the team from one common origin (the start of an episode)."""
@@ -393,10 +416,28 @@ class ReferencePolicy:
         for a, p in zip(agents, paths, strict=True):
             self.paths[a] = np.asarray(p.cells, dtype=np.int64)
             self._index[a] = 0
-        if self._replanner is None or self._replanner_key != (risk.grid, target):
+        if self._replanner_key != (risk.grid, target):
+            self._replanners = {}
+        if 0 not in self._replanners:
             # label the map now (one cold solve, once per target), so that the replans after
             # a report only repair what it changed
             self._replanner_for(risk, target).plan(origin)
+        per_uav = self._per_uav()
+        for u in range(1, m if per_uav > 0.0 else 1):
+            if u not in self._replanners:
+                # the same for each penalised UAV, on its map with its §7 penalty of the start
+                remaining = [self.paths[b][1:] for b in agents[:u]]
+                planner = self._replanner_for(risk, target, u)
+                planner.set_penalty(
+                    remaining_penalty(self.grid.n_cells, remaining, per_uav, target)
+                )
+                planner.plan(origin)
+
+    def _per_uav(self) -> float:
+        """The penalty [link-weight units] a replan puts on each cell another UAV still flies."""
+        return {"sequential-penalty": self.penalty, "same": 0.0, "disjoint": DISJOINT_PENALTY}[
+            self.strategy
+        ]
 
     def _replan(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Replan every agent from its current cell, in §7 order, penalising only what the
@@ -416,9 +457,7 @@ class ReferencePolicy:
                     self.paths[a] = np.asarray(p.cells, dtype=np.int64)
                     self._index[a] = 0
                 return
-        per_uav = {"sequential-penalty": self.penalty, "same": 0.0, "disjoint": DISJOINT_PENALTY}[
-            self.strategy
-        ]
+        per_uav = self._per_uav()
         n = self.grid.n_cells
         for u, a in enumerate(agents):
             extra = None
@@ -428,7 +467,10 @@ class ReferencePolicy:
                 # penalty from later ones).
                 remaining = [self.paths[b][self._index[b] + 1 :] for b in agents[:u]]
                 extra = remaining_penalty(n, remaining, per_uav, target)
-            self.paths[a] = self._plan_one(risk, cells[a], target, extra, self._headings.get(a))
+            slot = u if per_uav > 0.0 else 0  # a UAV with a penalty keeps it on its own map
+            self.paths[a] = self._plan_one(
+                risk, cells[a], target, extra, self._headings.get(a), slot
+            )
             self._index[a] = 0
 
     # ------------------------------------------------------------------ API

@@ -384,6 +384,10 @@ class DStarLite:
         # by rises left to the guided query (see the class notes), so _w <= _w_now.
         self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
         self._w_now = self._w.copy()
+        # A standing penalty (set_penalty): its values and the plain weights (Path.cost),
+        # made at its first use; _w and _w_now then include it.
+        self._pen: NDArray[np.float64] | None = None
+        self._w_base: NDArray[np.float64] | None = None
         self._pending: list[NDArray[np.int64]] = []  # cells that rose since the labels
         self._scratch: tuple | None = None  # the guided query's per-cell arrays, made once
         self._qid = 0  # number of guided queries (their scratch stamps)
@@ -440,8 +444,9 @@ class DStarLite:
 
     @property
     def weights(self) -> NDArray[np.float64]:
-        """Current link weights (weight of entering each cell, Eq. 6/7); read-only view."""
-        view = self._w_now.view()
+        """Current link weights (weight of entering each cell, Eq. 6/7; without a standing
+        :meth:`set_penalty`); read-only view."""
+        view = (self._w_now if self._w_base is None else self._w_base).view()
         view.setflags(write=False)
         return view
 
@@ -540,7 +545,8 @@ class DStarLite:
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
         # from the arrays kept here, so a replan does not pay for building a full RiskMap
-        return make_path(self.grid, cells, self._w_now[cells[1:]], self._p_kill[cells])
+        w = self._w_now if self._w_base is None else self._w_base  # Path.cost: no penalty
+        return make_path(self.grid, cells, w[cells[1:]], self._p_kill[cells])
 
     def _fold(self) -> None:
         """Hand the rises left to the guided query to D* Lite (its edge-cost update loop)."""
@@ -674,6 +680,42 @@ class DStarLite:
         self._p_kill[idx] = p
         self._changed[idx] = True
         self._risk = None
+        if self._w_base is not None:  # a standing penalty: it rides on the new weights
+            self._w_base[idx] = new_w
+            new_w = new_w + self._pen[idx]
+        self._change_weights(idx, new_w)
+
+    def set_penalty(self, penalty: ArrayLike | None) -> None:
+        """Keep a planning penalty on the map: every later :meth:`plan` is on weights + penalty.
+
+        Parameters
+        ----------
+        penalty : array of shape ``(n_cells,)``, or None
+            Extra weight >= 0 of entering each cell (the §7 team penalty of one UAV, kept by
+            that UAV's own planner); None removes it. ``Path.cost`` stays the plain Eq. 6/7
+            cost; :meth:`cost_to_go` and the labels are those of the penalised map.
+
+        Only the cells whose penalty changes are updated, like the cells of a report (a
+        penalty that rises only is answered by the guided query, one that falls by D* Lite's
+        repair), so a team replanned after a report keeps one exact labelling per UAV and
+        repairs only what the report and the teammates' new routes changed.
+        """
+        n = self.grid.n_cells
+        pen = np.zeros(n) if penalty is None else check_penalty(penalty, n)
+        if self._w_base is None:
+            if not pen.any():
+                return
+            self._w_base = self._w_now.copy()  # the plain weights, for Path.cost
+            self._pen = np.zeros(n)
+        idx = np.flatnonzero(pen != self._pen)
+        if idx.size == 0:
+            return
+        self._pen[idx] = pen[idx]
+        self._change_weights(idx, np.ascontiguousarray(self._w_base[idx] + pen[idx]))
+
+    def _change_weights(self, idx: NDArray[np.int64], new_w: NDArray[np.float64]) -> None:
+        """New link weights of distinct cells ``idx``: queued for repair, or left to the
+        guided query when they only rise (see the class notes)."""
         moved = new_w != self._w_now[idx]
         if not moved.all():  # unchanged weights need no repair
             idx, new_w = idx[moved], new_w[moved]

@@ -162,12 +162,14 @@ def test_reference__replan_penalises_the_remaining_cells_of_earlier_uavs(monkeyp
     policy = ReferencePolicy(penalty=0.7, c=0.1)
     trails, _ = _fly(parallel_env(scenario=sc), policy)
     assert len(policy.replans) == 1
-    # uav_0 is replanned first with no penalty; uav_1 then gets 0.7 on uav_0's new plan
-    # after its current cell, and on none of the cells uav_0 has already flown
-    assert [s[0] for s in seen] == [[], [policy.paths["uav_0"][1:].tolist()]]
+    # at the start uav_1's replanner is labelled with 0.7 on uav_0's start plan; at the
+    # replan uav_0 is replanned first with no penalty, and uav_1 then gets 0.7 on uav_0's new
+    # plan after its current cell, and on none of the cells uav_0 has already flown
+    start = [policy.initial_paths["uav_0"][1:].tolist()]
+    assert [s[0] for s in seen] == [start, [], [policy.paths["uav_0"][1:].tolist()]]
     assert all(s[1] == 0.7 for s in seen)
     flown0 = set(trails["uav_0"][:3])
-    assert not flown0 & set(seen[1][0][0])
+    assert not flown0 & set(seen[2][0][0])
     # and the replanned UAVs take different routes round the wall
     assert policy.paths["uav_0"].tolist() != policy.paths["uav_1"].tolist()
 
