@@ -495,3 +495,49 @@ def test_dstar_lite__bad_penalty_is_named(small_risk):
         planner.plan((2, 3), penalty=[1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="penalty must be finite and >= 0"):
         planner.plan((2, 3), penalty=np.full(12, -1.0))
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 4, 10**9]))
+def test_dstar_lite__standing_penalty_matches_plan_path_with_the_penalty(case, seed, budget):
+    """set_penalty(pen) then reports and new penalties (rises and falls of both, as a team's
+    replans make them): every plan costs what plan_path(..., penalty=pen) does on the current
+    map, Path.cost and weights stay plain, within the work bounds or past them."""
+    risk, uav, target, c, steps = case
+    rng = np.random.default_rng(seed)
+    planner = DStarLite(risk, target, c)
+    planner._repair_budget = planner._query_budget = planner._penalty_budget = budget
+    current = risk
+    n = risk.grid.n_cells
+    pen = np.zeros(n)
+    for cells, newp, _, jump in steps:
+        # a new penalty: some cells keep theirs, some lose it, some gain one
+        keep = rng.random(n) < 0.5
+        pen = np.where(
+            keep, pen, np.where(rng.random(n) < 0.4, rng.choice([0.3, 2.0, 50.0], n), 0.0)
+        )
+        planner.set_penalty(pen if pen.any() or rng.random() < 0.5 else None)
+        assert np.array_equal(planner.weights, link_weights(current, c))
+        for origin in {uav, jump} - {target}:
+            try:
+                want = plan_path(current, origin, target, c, penalty=pen if pen.any() else None)
+            except NoPathError:
+                with pytest.raises(NoPathError):
+                    planner.plan(origin)
+                continue
+            got = planner.plan(origin)
+            check_path(current, got, origin, target, c)
+            assert got.cost + pen[got.cells[1:]].sum() == pytest.approx(
+                want.cost + pen[want.cells[1:]].sum(), rel=1e-9, abs=1e-12
+            )
+        planner.update(cells, newp)
+        current = current.with_p_kill(cells, newp)
+        uav = jump
+
+
+def test_dstar_lite__bad_standing_penalty_is_named(small_risk):
+    planner = DStarLite(small_risk, (0, 0))
+    with pytest.raises(ValueError, match="penalty has 3 entries"):
+        planner.set_penalty([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="penalty must be finite and >= 0"):
+        planner.set_penalty(np.full(12, -1.0))
