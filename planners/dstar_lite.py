@@ -160,10 +160,13 @@ def _compute_shortest_path(
     kind,
     settle_all,
     max_expanded,
+    stop_cost,
 ):
     """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded.
 
-    ``settle_all`` empties the queue instead of stopping once the UAV's label is exact.
+    ``settle_all`` empties the queue instead of stopping once the UAV's label is exact;
+    ``stop_cost`` also goes on while the least queued key's cost part is ``<= stop_cost``
+    (``-inf``: D* Lite's own stop), so that every label whose key is below it is exact.
     Returns -1 (the labels left mid-repair, still a valid D* Lite state) once more than
     ``max_expanded`` cells are expanded.
     """
@@ -172,7 +175,13 @@ def _compute_shortest_path(
     while meta[0] > 0:
         s0, s1, s2, s3 = _calc_key(start, gc, gh, rc, rh, start, km, hscale, cols, kind)
         top_lt = key_lt(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
-        if not (settle_all or top_lt or gc[start] != rc[start] or gh[start] != rh[start]):
+        if not (
+            settle_all
+            or top_lt
+            or gc[start] != rc[start]
+            or gh[start] != rh[start]
+            or hk[0, 0] <= stop_cost
+        ):
             break
         u = hc[0]
         k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
@@ -455,6 +464,12 @@ class DStarLite:
         :meth:`plan` or a :meth:`settle`; after rises alone, every cell, by a guided query;
         after other updates, the cells the repairs reached), else an upper bound or inf."""
         i = self.grid.cell_of("cell", cell)
+        if self._pending and self._meta[0] > 0:
+            # falls mid-repair: every label exact before the query of a far cell
+            work = self.expanded
+            if not self._run(self._s_last, True, self._repair_budget):
+                self._relabel()
+            self.expanded += work
         if self._pending and i != self.target:
             try:
                 found = self._query(i)
@@ -516,13 +531,16 @@ class DStarLite:
         self._meta[0] = 0
         self.expanded = int(np.count_nonzero(np.isfinite(cost)))
 
-    def _run(self, start: int, settle_all: bool, budget: int = 2**62) -> bool:
-        """D* Lite's search from ``start``; False (work so far in ``expanded``) past ``budget``."""
+    def _run(
+        self, start: int, settle_all: bool, budget: int = 2**62, stop_cost: float = -_INF
+    ) -> bool:
+        """D* Lite's search from ``start`` (on past keys of cost ``<= stop_cost`` too); False
+        (work so far in ``expanded``) past ``budget``."""
         done = int(
             _compute_shortest_path(
                 start, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
                 self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
-                self._off, self._kind, settle_all, budget,
+                self._off, self._kind, settle_all, budget, stop_cost,
             )
         )  # fmt: skip
         self.expanded = done if done >= 0 else budget
@@ -562,6 +580,48 @@ class DStarLite:
                 self._hscale, self._rows, self._cols, self._off, self._kind,
             )  # fmt: skip
 
+    def _guided(self, o: int) -> tuple[NDArray[np.int64], float] | None:
+        """The guided query from ``o`` while falls may be mid-repair in D* Lite's queue.
+
+        The query is exact when every label it can meet is exact for the labels' weights: a
+        cell whose true ``(cost from o) + (cost to go)`` is at most the query's answer ``C``
+        has a D* Lite key of cost part ``<= C + k_m``, so once no queued key is that low
+        (D* Lite run on to that key) the labels of every such cell are exact, the others are
+        upper bounds that the query never settles before ``C``. An answer found before that
+        point is checked, and the query rerun on the repaired labels (at most a few times);
+        None past the work bounds.
+        """
+        work = 0
+        for _ in range(8):
+            try:
+                found = self._query(o)
+            except NoPathError:
+                if self._meta[0] == 0:
+                    raise
+                found = None  # a cell cut off before a fall may be open now: repair first
+                work += self.expanded
+                if not self._run(o, True, self._repair_budget):
+                    break
+                work += self.expanded
+                continue
+            work += self.expanded
+            if found is None:
+                break
+            if self._meta[0] == 0:
+                self.expanded = work
+                return found
+            cost = found[1]
+            stop = cost + self._km[0] + 1e-9 * abs(cost) + 1e-12  # rounding margin
+            if self._hk[0, 0] > stop:
+                self.expanded = work
+                return found
+            ok = self._run(o, False, self._repair_budget, stop)
+            work += self.expanded
+            if not ok:
+                break
+        self.expanded = work
+        return None
+
     def _relabel(self) -> None:
         """Exact labels of the current map for every cell (the rises folded in first, so the
         D* Lite state stays valid if the bucket queue gives up)."""
@@ -579,6 +639,9 @@ class DStarLite:
             np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
             np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),  # stamps: no query yet
             np.empty(n, dtype=np.int8), np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+            # the query's own heap: D* Lite's may hold a repair in progress
+            np.empty(n, dtype=np.int64), np.empty((n, 4)), np.full(n, -1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
         )  # fmt: skip
 
     def _query(
@@ -589,14 +652,14 @@ class DStarLite:
         NoPathError when the target is unreachable."""
         if self._scratch is None:
             self._make_scratch()
-        ac, ah, pred, seen, closed, verdict, vstamp, stack = self._scratch
+        ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = self._scratch
         self._qid += 1
         if pen is None:
             pen = self._no_penalty
         meet, expanded = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
-            self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, self._hc,
-            self._hk, self._pos, self._meta,
+            self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, qc, qk, qpos,
+            qmeta,
             self._query_budget if budget is None else budget,
         )  # fmt: skip
         self.expanded = int(expanded)
@@ -728,12 +791,15 @@ class DStarLite:
             self._w_min = self._least_weight(self._w)
             self._hscale = self._w_min * _H_SHRINK
             return
-        if self._meta[0] == 0 and not np.any(new_w < self._w[idx]):
-            # Rises alone on exact labels (D* Lite's queue is empty): the labels stay exact for
-            # a map of lower weights, and the next plan() is the guided query (class notes).
-            self._pending.append(idx)
-            return
-        self._fold()
+        falls = new_w < self._w[idx]
+        if not falls.all():
+            # Rises (against the weights the labels are for) are left to the guided query: the
+            # labels stay exact for a map of lower weights (class notes); falls go to D* Lite's
+            # repair, which the query then runs as far as its answer needs (``_guided``).
+            self._pending.append(idx[~falls])
+            if not falls.any():
+                return
+            idx, new_w = idx[falls], new_w[falls]
         finite = new_w[np.isfinite(new_w)]
         if finite.size and float(finite.min()) < self._w_min:
             # The heuristic would overestimate: lower w_min and re-key the queue.
@@ -812,7 +878,7 @@ class DStarLite:
         if self._fresh:
             self._settle_fresh()
         elif self._pending:
-            found = self._query(o)
+            found = self._guided(o)
             if found is not None:
                 return self._path(found[0])
             self._relabel()  # past the work bound: exact labels again, then the trace below
