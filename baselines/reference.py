@@ -107,6 +107,32 @@ def remaining_penalty(
     return extra
 
 
+class _LazyRisk:
+    """The belief to replan on: its P(S) (all the replanners read) and its RiskMap, built only
+    when a planner needs one (a new replanner, the heading-aware planner, disjoint paths); on
+    1000x1000 building the map costs about as much as a cold plan_path."""
+
+    def __init__(self, grid: Grid, p_kill: NDArray[np.float64], build: Any) -> None:
+        self.grid = grid
+        self.p_kill = p_kill
+        self._build = build
+        self._risk: RiskMap | None = None
+
+    @property
+    def risk(self) -> RiskMap:
+        if self._risk is None:
+            self._risk = self._build()
+        return self._risk
+
+    @property
+    def model(self) -> str | None:
+        return self.risk.model
+
+
+def _as_risk(risk: RiskMap | _LazyRisk) -> RiskMap:
+    return risk.risk if isinstance(risk, _LazyRisk) else risk
+
+
 def _agent_order(names: list[Any]) -> list[Any]:
     """Agents in the order of their index (``uav_0, uav_1, ...``): the §7 planning order."""
 
@@ -345,7 +371,13 @@ class ReferencePolicy:
         p = np.asarray(belief, dtype=np.float64).reshape(-1)
         return RiskMap.from_kill_probability(self.grid, p, "latent")
 
-    def _replanner_for(self, risk: RiskMap, target: int, slot: int = 0) -> DStarLite:
+    def _lazy_risk(self, belief: NDArray) -> _LazyRisk:
+        """``_risk(belief)`` built only on demand; its P(S) is the belief's (float64, flat), as
+        the built map's is."""
+        p = np.asarray(belief, dtype=np.float64).reshape(-1)
+        return _LazyRisk(self.grid, p, lambda: self._risk(belief))
+
+    def _replanner_for(self, risk: RiskMap | _LazyRisk, target: int, slot: int = 0) -> DStarLite:
         """The incremental planner of §7 slot ``slot`` toward ``target`` holding ``risk``'s
         P(S): built (and every cell labelled at its first plan) on first use, else updated
         with the changed cells.
@@ -363,7 +395,7 @@ class ReferencePolicy:
             self._replanner_key = key
         planner = self._replanners.get(slot)
         if planner is None:
-            planner = self._replanners[slot] = DStarLite(risk, target, self.c)
+            planner = self._replanners[slot] = DStarLite(_as_risk(risk), target, self.c)
             self._replanner_p[slot] = p.copy()
         else:
             held = self._replanner_p[slot]
@@ -375,7 +407,7 @@ class ReferencePolicy:
 
     def _plan_one(
         self,
-        risk: RiskMap,
+        risk: RiskMap | _LazyRisk,
         start: int,
         target: int,
         extra=None,
@@ -384,6 +416,7 @@ class ReferencePolicy:
     ) -> NDArray[np.int64]:
         """One UAV's plan; ``slot``: the replanner that keeps its penalty (``_replanner_for``)."""
         if heading is not None:  # turn-limited: turns of one direction step from the heading
+            risk = _as_risk(risk)
             if extra is not None and extra.any():
                 # a penalty x on entering j is the weight of P(S_j)' = 1 - (1 - P(S_j)) e^-x
                 p = 1.0 - (1.0 - risk.p_kill) * np.exp(-extra)
@@ -439,7 +472,7 @@ class ReferencePolicy:
             self.strategy
         ]
 
-    def _replan(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
+    def _replan(self, risk: RiskMap | _LazyRisk, agents: list, cells: dict, target: int) -> None:
         """Replan every agent from its current cell, in §7 order, penalising only what the
         others have still to fly (their old plans until replanned, then their new ones)."""
         if (
@@ -449,7 +482,9 @@ class ReferencePolicy:
             and len({cells[a] for a in agents}) == 1
         ):
             try:
-                paths = disjoint_paths(risk, cells[agents[0]], target, len(agents), c=self.c)
+                paths = disjoint_paths(
+                    _as_risk(risk), cells[agents[0]], target, len(agents), c=self.c
+                )
             except NoPathError:
                 paths = None
             if paths is not None:
@@ -546,7 +581,7 @@ class ReferencePolicy:
             if not np.array_equal(belief, self._belief):
                 # a report or event changed the map (§8 dynamic case): replan everyone
                 self._belief = belief.copy()
-                self._replan(self._risk(belief), agents, cells, target)
+                self._replan(self._lazy_risk(belief), agents, cells, target)
                 self.replans.append({"step": self._calls, "cells": dict(cells)})
         self._calls += 1
         actions = {}
