@@ -643,6 +643,14 @@ class DStarLite:
             np.empty(n, dtype=np.int64), np.empty((n, 4)), np.full(n, -1, dtype=np.int64),
             np.zeros(1, dtype=np.int64),
         )  # fmt: skip
+        # Write every page now: np.zeros / np.empty only reserve them, and a query's walks
+        # along the labelled routes touch a page per row of the map, whose first-touch faults
+        # would cost a replan more than the query (tens of ms on 1000x1000).
+        # (Zeros are a valid start for every array but the heap positions, made full of -1.)
+        self._no_penalty.fill(0.0)
+        for i, a in enumerate(self._scratch):
+            if i != 10:
+                a.fill(0)
 
     def _query(
         self, o: int, pen: NDArray[np.float64] | None = None, budget: int | None = None
@@ -770,6 +778,7 @@ class DStarLite:
                 return
             self._w_base = self._w_now.copy()  # the plain weights, for Path.cost
             self._pen = np.zeros(n)
+            self._pen.fill(0.0)  # write its pages now (see _make_scratch)
         idx = np.flatnonzero(pen != self._pen)
         if idx.size == 0:
             return
