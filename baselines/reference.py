@@ -226,7 +226,10 @@ class ReferencePolicy:
         # like any other), their grid and target, and the P(S) each holds
         self._replanners: dict[int, DStarLite] = {}
         self._replanner_key: tuple | None = None
-        self._replanner_p: dict[int, NDArray[np.float64]] = {}
+        self._replanner_p: NDArray[np.float64] | None = None  # the latest P(S) seen
+        # per slot, the cells whose P(S) changed since that replanner was last updated
+        self._backlog: dict[int, list[NDArray[np.int64]]] = {}
+        self._replanner_src: NDArray[np.float64] | None = None  # the array it was read from
         self.reset()
         if env is not None:
             if grid is not None:
@@ -391,18 +394,28 @@ class ReferencePolicy:
         p = np.asarray(risk.p_kill, dtype=np.float64)
         if self._replanner_key != key:
             self._replanners = {}
-            self._replanner_p = {}
+            self._backlog = {}
+            self._replanner_p = p.copy()
             self._replanner_key = key
+        elif p is not self._replanner_src:
+            # the belief's changes are found once and queued for every replanner
+            held = self._replanner_p
+            changed = np.flatnonzero(held != p)
+            if changed.size:
+                held[changed] = p[changed]
+                for cells in self._backlog.values():
+                    cells.append(changed)
+        self._replanner_src = p  # the slots of one replan share the belief: compared once
         planner = self._replanners.get(slot)
         if planner is None:
             planner = self._replanners[slot] = DStarLite(_as_risk(risk), target, self.c)
-            self._replanner_p[slot] = p.copy()
+            self._backlog[slot] = []
         else:
-            held = self._replanner_p[slot]
-            changed = np.flatnonzero(held != p)
-            if changed.size:
-                planner.update(changed, p[changed])
-                held[changed] = p[changed]
+            backlog = self._backlog[slot]
+            if backlog:
+                cells = np.unique(np.concatenate(backlog))
+                backlog.clear()
+                planner.update(cells, self._replanner_p[cells])
         return planner
 
     def _plan_one(

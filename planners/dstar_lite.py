@@ -772,7 +772,12 @@ class DStarLite:
         repairs only what the report and the teammates' new routes changed.
         """
         n = self.grid.n_cells
-        pen = np.zeros(n) if penalty is None else check_penalty(penalty, n)
+        if penalty is None:
+            pen = np.zeros(n)
+        else:
+            pen = np.asarray(penalty)
+            if pen.dtype != np.float64 or pen.shape != (n,) or penalty_status(pen) == 2:
+                pen = check_penalty(penalty, n)  # converts, or raises naming the problem
         if self._w_base is None:
             if not pen.any():
                 return
