@@ -7,13 +7,17 @@ plans the team on the belief with the §7 strategy (sequential penalties by defa
 (seen as a change of the observed belief) it replans every UAV from its current cell, one after
 another as in §7, with the penalties kept only on the cells the other UAVs have still to fly
 (§7, last paragraph: "removing penalties in the links that the vehicles have ... passed";
-:func:`remaining_penalty`). Replans are incremental: one :class:`planners.DStarLite` per target
-keeps exact cost-to-go labels of the map (labelled once, when the policy first plans toward
-that target), a report updates only the cells it changed, and every UAV of the team is then
-planned from those labels, its §7 penalty included (``DStarLite.plan(cell, penalty=...)``). The
-first UAV's replan then repairs only what the report changed; a teammate's penalty often forces
-a detour beyond the guided query's work bound, and that UAV costs a cold solve
-(``benchmarks/bench_replanning.py`` measures the team replans).
+:func:`remaining_penalty`). Replans are incremental and exact: one :class:`planners.DStarLite`
+per §7 slot keeps exact cost-to-go labels of its own map, slot 0 (the first UAV) the plain
+belief and slot ``u`` the belief with UAV ``u``'s §7 penalty (``DStarLite.set_penalty``), each
+labelled once, when the policy first plans toward the target. A report then updates every slot
+with the cells it changed, and a slot's penalty changes only on the cells its teammates passed
+since the last plan or left or took up in their new plans, so each UAV's replan repairs only
+what those changes affect (a rise is a guided query, a fall D* Lite's own repair); where a
+teammate's new route differs from its old one along most of its length (equal-cost routes on
+open ground), the later slots relabel their maps, about one cold solve each
+(``benchmarks/bench_replanning.py`` measures the team replans). Memory: about 230 MB per slot on
+a 1000x1000 map (16 more with a penalty).
 
 It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
 stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` compares it with

@@ -50,9 +50,18 @@ is empty), the labels are left as they are, exact for the lower weights, and the
 answered by the guided query of :mod:`planners.guided`: an A* from the UAV whose heuristic is
 those labels, which stops at the first cell whose labelled route avoids every changed cell.
 Its work is the cells around the UAV and the report, not the labels the report lifts. The §7
-planning penalty (``plan(origin, penalty=...)``) is answered the same way. Any update that
-lowers a weight hands the pending rises to D* Lite's own repair first; a guided query past a
-work bound relabels the map (about one cold plan_path).
+planning penalty (``plan(origin, penalty=...)``) is answered the same way. An update that lowers
+some weights and raises others is split: the falls go to D* Lite's edge-cost update (their
+repair stops at the UAV, as usual), the rises wait for the guided query. The query then needs
+exact labels only where it can meet them: a cell whose true ``(cost from the UAV) + (cost to
+go)`` is at most the query's answer ``C`` has a D* Lite key of cost part at most ``C + k_m``, so
+the repair is run on until no queued key is that low, and the query rerun if the repair changed
+the labels (``DStarLite._guided``). A guided query or a repair past its work bound relabels the
+map (about one cold plan_path).
+
+A standing penalty (:meth:`DStarLite.set_penalty`: one UAV of a team keeping its §7 penalty on
+its own planner) is part of the weights the labels are for; changing it is an update of the
+cells whose penalty changed, like a report.
 
 All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
 decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels
