@@ -28,7 +28,8 @@ table repeats the D* Lite cases over ``--seeds`` maps (worst and median speed-up
 
 A third table measures ``ReferencePolicy``'s replan of a whole team (``--team`` UAVs, the §7
 sequential penalty 1.0): a fresh policy is started mid-mission with each UAV at the same point
-(``WHERE``) of its own start plan (which labels the map, untimed), and the next
+(``WHERE``) of its own start plan (which labels the map of every UAV's replanner, its §7
+penalty included, untimed), and the next
 ``predict`` brings the report (within radius 10 of UAV 0) and replans every UAV in §7 order.
 Against it: a cold ``plan_path`` for each UAV with the same §7 penalty the policy gave it
 (the remaining cells of the UAVs replanned before it). ``predict`` times include the policy's
