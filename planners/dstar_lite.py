@@ -866,7 +866,7 @@ class DStarLite:
             Extra per-cell weight >= 0 for this plan only (the §7 team penalty, as
             :func:`planners.plan_path`'s ``penalty``); ``Path.cost`` stays the plain Eq. 6/7
             cost. The labels of the unpenalised map guide the search (a penalty only raises
-            weights), so a team replanned after one report shares one labelling.
+            weights); a penalty kept over many plans is :meth:`set_penalty`'s.
 
         Returns
         -------
