@@ -7,13 +7,17 @@ plans the team on the belief with the §7 strategy (sequential penalties by defa
 (seen as a change of the observed belief) it replans every UAV from its current cell, one after
 another as in §7, with the penalties kept only on the cells the other UAVs have still to fly
 (§7, last paragraph: "removing penalties in the links that the vehicles have ... passed";
-:func:`remaining_penalty`). Replans are incremental: one :class:`planners.DStarLite` per target
-keeps exact cost-to-go labels of the map (labelled once, when the policy first plans toward
-that target), a report updates only the cells it changed, and every UAV of the team is then
-planned from those labels, its §7 penalty included (``DStarLite.plan(cell, penalty=...)``). The
-first UAV's replan then repairs only what the report changed; a teammate's penalty often forces
-a detour beyond the guided query's work bound, and that UAV costs a cold solve
-(``benchmarks/bench_replanning.py`` measures the team replans).
+:func:`remaining_penalty`). Replans are incremental and exact: one :class:`planners.DStarLite`
+per §7 slot keeps exact cost-to-go labels of its own map, slot 0 (the first UAV) the plain
+belief and slot ``u`` the belief with UAV ``u``'s §7 penalty (``DStarLite.set_penalty``), each
+labelled once, when the policy first plans toward the target. A report then updates every slot
+with the cells it changed, and a slot's penalty changes only on the cells its teammates passed
+since the last plan or left or took up in their new plans, so each UAV's replan repairs only
+what those changes affect (a rise is a guided query, a fall D* Lite's own repair); where a
+teammate's new route differs from its old one along most of its length (equal-cost routes on
+open ground), the later slots relabel their maps, about one cold solve each
+(``benchmarks/bench_replanning.py`` measures the team replans). Memory: about 230 MB per slot on
+a 1000x1000 map (16 more with a penalty).
 
 It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
 stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` compares it with
@@ -107,6 +111,32 @@ def remaining_penalty(
     return extra
 
 
+class _LazyRisk:
+    """The belief to replan on: its P(S) (all the replanners read) and its RiskMap, built only
+    when a planner needs one (a new replanner, the heading-aware planner, disjoint paths); on
+    1000x1000 building the map costs about as much as a cold plan_path."""
+
+    def __init__(self, grid: Grid, p_kill: NDArray[np.float64], build: Any) -> None:
+        self.grid = grid
+        self.p_kill = p_kill
+        self._build = build
+        self._risk: RiskMap | None = None
+
+    @property
+    def risk(self) -> RiskMap:
+        if self._risk is None:
+            self._risk = self._build()
+        return self._risk
+
+    @property
+    def model(self) -> str | None:
+        return self.risk.model
+
+
+def _as_risk(risk: RiskMap | _LazyRisk) -> RiskMap:
+    return risk.risk if isinstance(risk, _LazyRisk) else risk
+
+
 def _agent_order(names: list[Any]) -> list[Any]:
     """Agents in the order of their index (``uav_0, uav_1, ...``): the §7 planning order."""
 
@@ -196,11 +226,14 @@ class ReferencePolicy:
         # start plans by (belief, origin, target, agents): evaluation replays the same start
         # thousands of times, and the plan is a deterministic function of these
         self._start_cache: dict[tuple, dict[Any, NDArray[np.int64]]] = {}
-        # the replanner (kept across episodes: a new episode's reports update it like any
-        # other), its grid and target, and the P(S) it holds
-        self._replanner: DStarLite | None = None
+        # the replanners by §7 slot (kept across episodes: a new episode's reports update them
+        # like any other), their grid and target, and the P(S) each holds
+        self._replanners: dict[int, DStarLite] = {}
         self._replanner_key: tuple | None = None
-        self._replanner_p: NDArray[np.float64] | None = None
+        self._replanner_p: NDArray[np.float64] | None = None  # the latest P(S) seen
+        # per slot, the cells whose P(S) changed since that replanner was last updated
+        self._backlog: dict[int, list[NDArray[np.int64]]] = {}
+        self._replanner_src: NDArray[np.float64] | None = None  # the array it was read from
         self.reset()
         if env is not None:
             if grid is not None:
@@ -345,35 +378,75 @@ class ReferencePolicy:
         p = np.asarray(belief, dtype=np.float64).reshape(-1)
         return RiskMap.from_kill_probability(self.grid, p, "latent")
 
-    def _replanner_for(self, risk: RiskMap, target: int) -> DStarLite:
-        """The incremental planner toward ``target`` holding ``risk``'s P(S): built (and every
-        cell labelled at its first plan) on first use, else updated with the changed cells."""
+    def _lazy_risk(self, belief: NDArray) -> _LazyRisk:
+        """``_risk(belief)`` built only on demand; its P(S) is the belief's (float64, flat), as
+        the built map's is."""
+        p = np.asarray(belief, dtype=np.float64).reshape(-1)
+        return _LazyRisk(self.grid, p, lambda: self._risk(belief))
+
+    def _replanner_for(self, risk: RiskMap | _LazyRisk, target: int, slot: int = 0) -> DStarLite:
+        """The incremental planner of §7 slot ``slot`` toward ``target`` holding ``risk``'s
+        P(S): built (and every cell labelled at its first plan) on first use, else updated
+        with the changed cells.
+
+        Slot 0 (the first UAV, and every UAV of an unpenalised strategy) plans on the plain
+        map; slot ``u > 0`` keeps UAV ``u``'s §7 penalty on its map (``DStarLite.set_penalty``),
+        so that its replans repair only what the report and its teammates' new routes changed
+        instead of searching the penalty's detours from unpenalised labels.
+        """
         key = (risk.grid, target)
         p = np.asarray(risk.p_kill, dtype=np.float64)
-        if self._replanner is None or self._replanner_key != key:
-            self._replanner = DStarLite(risk, target, self.c)
-            self._replanner_key = key
+        if self._replanner_key != key:
+            self._replanners = {}
+            self._backlog = {}
             self._replanner_p = p.copy()
-        else:
-            changed = np.flatnonzero(self._replanner_p != p)
+            self._replanner_key = key
+        elif p is not self._replanner_src:
+            # the belief's changes are found once and queued for every replanner
+            held = self._replanner_p
+            changed = np.flatnonzero(held != p)
             if changed.size:
-                self._replanner.update(changed, p[changed])
-                self._replanner_p[changed] = p[changed]
-        return self._replanner
+                held[changed] = p[changed]
+                for cells in self._backlog.values():
+                    cells.append(changed)
+        self._replanner_src = p  # the slots of one replan share the belief: compared once
+        planner = self._replanners.get(slot)
+        if planner is None:
+            planner = self._replanners[slot] = DStarLite(_as_risk(risk), target, self.c)
+            self._backlog[slot] = []
+        else:
+            backlog = self._backlog[slot]
+            if backlog:
+                cells = np.unique(np.concatenate(backlog))
+                backlog.clear()
+                planner.update(cells, self._replanner_p[cells])
+        return planner
 
     def _plan_one(
-        self, risk: RiskMap, start: int, target: int, extra=None, heading: int | None = None
+        self,
+        risk: RiskMap | _LazyRisk,
+        start: int,
+        target: int,
+        extra=None,
+        heading: int | None = None,
+        slot: int = 0,
     ) -> NDArray[np.int64]:
+        """One UAV's plan; ``slot``: the replanner that keeps its penalty (``_replanner_for``)."""
         if heading is not None:  # turn-limited: turns of one direction step from the heading
+            risk = _as_risk(risk)
             if extra is not None and extra.any():
                 # a penalty x on entering j is the weight of P(S_j)' = 1 - (1 - P(S_j)) e^-x
                 p = 1.0 - (1.0 - risk.p_kill) * np.exp(-extra)
                 risk = RiskMap.from_kill_probability(risk.grid, p, "latent")
             plan = plan_heading(risk, start, target, self.c, max_turn=1, initial_heading=heading)
             return np.asarray(plan.path.cells, dtype=np.int64)
-        planner = self._replanner_for(risk, target)
-        penalty = extra if extra is not None and extra.any() else None
-        return np.asarray(planner.plan(start, penalty=penalty).cells, dtype=np.int64)
+        if slot == 0:
+            planner = self._replanner_for(risk, target)
+            penalty = extra if extra is not None and extra.any() else None
+            return np.asarray(planner.plan(start, penalty=penalty).cells, dtype=np.int64)
+        planner = self._replanner_for(risk, target, slot)
+        planner.set_penalty(extra)  # only the cells whose penalty changed are updated
+        return np.asarray(planner.plan(start).cells, dtype=np.int64)
 
     def _plan_start(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Plan the team from one common origin (the start of an episode)."""
@@ -393,12 +466,30 @@ class ReferencePolicy:
         for a, p in zip(agents, paths, strict=True):
             self.paths[a] = np.asarray(p.cells, dtype=np.int64)
             self._index[a] = 0
-        if self._replanner is None or self._replanner_key != (risk.grid, target):
+        if self._replanner_key != (risk.grid, target):
+            self._replanners = {}
+        if 0 not in self._replanners:
             # label the map now (one cold solve, once per target), so that the replans after
             # a report only repair what it changed
             self._replanner_for(risk, target).plan(origin)
+        per_uav = self._per_uav()
+        for u in range(1, m if per_uav > 0.0 else 1):
+            if u not in self._replanners:
+                # the same for each penalised UAV, on its map with its §7 penalty of the start
+                remaining = [self.paths[b][1:] for b in agents[:u]]
+                planner = self._replanner_for(risk, target, u)
+                planner.set_penalty(
+                    remaining_penalty(self.grid.n_cells, remaining, per_uav, target)
+                )
+                planner.plan(origin)
 
-    def _replan(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
+    def _per_uav(self) -> float:
+        """The penalty [link-weight units] a replan puts on each cell another UAV still flies."""
+        return {"sequential-penalty": self.penalty, "same": 0.0, "disjoint": DISJOINT_PENALTY}[
+            self.strategy
+        ]
+
+    def _replan(self, risk: RiskMap | _LazyRisk, agents: list, cells: dict, target: int) -> None:
         """Replan every agent from its current cell, in §7 order, penalising only what the
         others have still to fly (their old plans until replanned, then their new ones)."""
         if (
@@ -408,7 +499,9 @@ class ReferencePolicy:
             and len({cells[a] for a in agents}) == 1
         ):
             try:
-                paths = disjoint_paths(risk, cells[agents[0]], target, len(agents), c=self.c)
+                paths = disjoint_paths(
+                    _as_risk(risk), cells[agents[0]], target, len(agents), c=self.c
+                )
             except NoPathError:
                 paths = None
             if paths is not None:
@@ -416,9 +509,7 @@ class ReferencePolicy:
                     self.paths[a] = np.asarray(p.cells, dtype=np.int64)
                     self._index[a] = 0
                 return
-        per_uav = {"sequential-penalty": self.penalty, "same": 0.0, "disjoint": DISJOINT_PENALTY}[
-            self.strategy
-        ]
+        per_uav = self._per_uav()
         n = self.grid.n_cells
         for u, a in enumerate(agents):
             extra = None
@@ -428,7 +519,10 @@ class ReferencePolicy:
                 # penalty from later ones).
                 remaining = [self.paths[b][self._index[b] + 1 :] for b in agents[:u]]
                 extra = remaining_penalty(n, remaining, per_uav, target)
-            self.paths[a] = self._plan_one(risk, cells[a], target, extra, self._headings.get(a))
+            slot = u if per_uav > 0.0 else 0  # a UAV with a penalty keeps it on its own map
+            self.paths[a] = self._plan_one(
+                risk, cells[a], target, extra, self._headings.get(a), slot
+            )
             self._index[a] = 0
 
     # ------------------------------------------------------------------ API
@@ -504,7 +598,7 @@ class ReferencePolicy:
             if not np.array_equal(belief, self._belief):
                 # a report or event changed the map (§8 dynamic case): replan everyone
                 self._belief = belief.copy()
-                self._replan(self._risk(belief), agents, cells, target)
+                self._replan(self._lazy_risk(belief), agents, cells, target)
                 self.replans.append({"step": self._calls, "cells": dict(cells)})
         self._calls += 1
         actions = {}

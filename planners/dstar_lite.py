@@ -50,9 +50,18 @@ is empty), the labels are left as they are, exact for the lower weights, and the
 answered by the guided query of :mod:`planners.guided`: an A* from the UAV whose heuristic is
 those labels, which stops at the first cell whose labelled route avoids every changed cell.
 Its work is the cells around the UAV and the report, not the labels the report lifts. The §7
-planning penalty (``plan(origin, penalty=...)``) is answered the same way. Any update that
-lowers a weight hands the pending rises to D* Lite's own repair first; a guided query past a
-work bound relabels the map (about one cold plan_path).
+planning penalty (``plan(origin, penalty=...)``) is answered the same way. An update that lowers
+some weights and raises others is split: the falls go to D* Lite's edge-cost update (their
+repair stops at the UAV, as usual), the rises wait for the guided query. The query then needs
+exact labels only where it can meet them: a cell whose true ``(cost from the UAV) + (cost to
+go)`` is at most the query's answer ``C`` has a D* Lite key of cost part at most ``C + k_m``, so
+the repair is run on until no queued key is that low, and the query rerun if the repair changed
+the labels (``DStarLite._guided``). A guided query or a repair past its work bound relabels the
+map (about one cold plan_path).
+
+A standing penalty (:meth:`DStarLite.set_penalty`: one UAV of a team keeping its §7 penalty on
+its own planner) is part of the weights the labels are for; changing it is an update of the
+cells whose penalty changed, like a report.
 
 All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
 decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels
@@ -160,10 +169,13 @@ def _compute_shortest_path(
     kind,
     settle_all,
     max_expanded,
+    stop_cost,
 ):
     """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded.
 
-    ``settle_all`` empties the queue instead of stopping once the UAV's label is exact.
+    ``settle_all`` empties the queue instead of stopping once the UAV's label is exact;
+    ``stop_cost`` also goes on while the least queued key's cost part is ``<= stop_cost``
+    (``-inf``: D* Lite's own stop), so that every label whose key is below it is exact.
     Returns -1 (the labels left mid-repair, still a valid D* Lite state) once more than
     ``max_expanded`` cells are expanded.
     """
@@ -172,7 +184,13 @@ def _compute_shortest_path(
     while meta[0] > 0:
         s0, s1, s2, s3 = _calc_key(start, gc, gh, rc, rh, start, km, hscale, cols, kind)
         top_lt = key_lt(hk[0, 0], hk[0, 1], hk[0, 2], hk[0, 3], s0, s1, s2, s3)
-        if not (settle_all or top_lt or gc[start] != rc[start] or gh[start] != rh[start]):
+        if not (
+            settle_all
+            or top_lt
+            or gc[start] != rc[start]
+            or gh[start] != rh[start]
+            or hk[0, 0] <= stop_cost
+        ):
             break
         u = hc[0]
         k0, k1, k2, k3 = _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind)
@@ -384,6 +402,10 @@ class DStarLite:
         # by rises left to the guided query (see the class notes), so _w <= _w_now.
         self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
         self._w_now = self._w.copy()
+        # A standing penalty (set_penalty): its values and the plain weights (Path.cost),
+        # made at its first use; _w and _w_now then include it.
+        self._pen: NDArray[np.float64] | None = None
+        self._w_base: NDArray[np.float64] | None = None
         self._pending: list[NDArray[np.int64]] = []  # cells that rose since the labels
         self._scratch: tuple | None = None  # the guided query's per-cell arrays, made once
         self._qid = 0  # number of guided queries (their scratch stamps)
@@ -440,8 +462,9 @@ class DStarLite:
 
     @property
     def weights(self) -> NDArray[np.float64]:
-        """Current link weights (weight of entering each cell, Eq. 6/7); read-only view."""
-        view = self._w_now.view()
+        """Current link weights (weight of entering each cell, Eq. 6/7; without a standing
+        :meth:`set_penalty`); read-only view."""
+        view = (self._w_now if self._w_base is None else self._w_base).view()
         view.setflags(write=False)
         return view
 
@@ -450,6 +473,12 @@ class DStarLite:
         :meth:`plan` or a :meth:`settle`; after rises alone, every cell, by a guided query;
         after other updates, the cells the repairs reached), else an upper bound or inf."""
         i = self.grid.cell_of("cell", cell)
+        if self._pending and self._meta[0] > 0:
+            # falls mid-repair: every label exact before the query of a far cell
+            work = self.expanded
+            if not self._run(self._s_last, True, self._repair_budget):
+                self._relabel()
+            self.expanded += work
         if self._pending and i != self.target:
             try:
                 found = self._query(i)
@@ -511,13 +540,16 @@ class DStarLite:
         self._meta[0] = 0
         self.expanded = int(np.count_nonzero(np.isfinite(cost)))
 
-    def _run(self, start: int, settle_all: bool, budget: int = 2**62) -> bool:
-        """D* Lite's search from ``start``; False (work so far in ``expanded``) past ``budget``."""
+    def _run(
+        self, start: int, settle_all: bool, budget: int = 2**62, stop_cost: float = -_INF
+    ) -> bool:
+        """D* Lite's search from ``start`` (on past keys of cost ``<= stop_cost`` too); False
+        (work so far in ``expanded``) past ``budget``."""
         done = int(
             _compute_shortest_path(
                 start, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
                 self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
-                self._off, self._kind, settle_all, budget,
+                self._off, self._kind, settle_all, budget, stop_cost,
             )
         )  # fmt: skip
         self.expanded = done if done >= 0 else budget
@@ -540,7 +572,8 @@ class DStarLite:
 
     def _path(self, cells: NDArray[np.int64]) -> Path:
         # from the arrays kept here, so a replan does not pay for building a full RiskMap
-        return make_path(self.grid, cells, self._w_now[cells[1:]], self._p_kill[cells])
+        w = self._w_now if self._w_base is None else self._w_base  # Path.cost: no penalty
+        return make_path(self.grid, cells, w[cells[1:]], self._p_kill[cells])
 
     def _fold(self) -> None:
         """Hand the rises left to the guided query to D* Lite (its edge-cost update loop)."""
@@ -555,6 +588,48 @@ class DStarLite:
                 self._w, self._hc, self._hk, self._pos, self._meta, self._s_last, self._km,
                 self._hscale, self._rows, self._cols, self._off, self._kind,
             )  # fmt: skip
+
+    def _guided(self, o: int) -> tuple[NDArray[np.int64], float] | None:
+        """The guided query from ``o`` while falls may be mid-repair in D* Lite's queue.
+
+        The query is exact when every label it can meet is exact for the labels' weights: a
+        cell whose true ``(cost from o) + (cost to go)`` is at most the query's answer ``C``
+        has a D* Lite key of cost part ``<= C + k_m``, so once no queued key is that low
+        (D* Lite run on to that key) the labels of every such cell are exact, the others are
+        upper bounds that the query never settles before ``C``. An answer found before that
+        point is checked, and the query rerun on the repaired labels (at most a few times);
+        None past the work bounds.
+        """
+        work = 0
+        for _ in range(8):
+            try:
+                found = self._query(o)
+            except NoPathError:
+                if self._meta[0] == 0:
+                    raise
+                found = None  # a cell cut off before a fall may be open now: repair first
+                work += self.expanded
+                if not self._run(o, True, self._repair_budget):
+                    break
+                work += self.expanded
+                continue
+            work += self.expanded
+            if found is None:
+                break
+            if self._meta[0] == 0:
+                self.expanded = work
+                return found
+            cost = found[1]
+            stop = cost + self._km[0] + 1e-9 * abs(cost) + 1e-12  # rounding margin
+            if self._hk[0, 0] > stop:
+                self.expanded = work
+                return found
+            ok = self._run(o, False, self._repair_budget, stop)
+            work += self.expanded
+            if not ok:
+                break
+        self.expanded = work
+        return None
 
     def _relabel(self) -> None:
         """Exact labels of the current map for every cell (the rises folded in first, so the
@@ -573,7 +648,18 @@ class DStarLite:
             np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
             np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),  # stamps: no query yet
             np.empty(n, dtype=np.int8), np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+            # the query's own heap: D* Lite's may hold a repair in progress
+            np.empty(n, dtype=np.int64), np.empty((n, 4)), np.full(n, -1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
         )  # fmt: skip
+        # Write every page now: np.zeros / np.empty only reserve them, and a query's walks
+        # along the labelled routes touch a page per row of the map, whose first-touch faults
+        # would cost a replan more than the query (tens of ms on 1000x1000).
+        # (Zeros are a valid start for every array but the heap positions, made full of -1.)
+        self._no_penalty.fill(0.0)
+        for i, a in enumerate(self._scratch):
+            if i != 10:
+                a.fill(0)
 
     def _query(
         self, o: int, pen: NDArray[np.float64] | None = None, budget: int | None = None
@@ -583,14 +669,14 @@ class DStarLite:
         NoPathError when the target is unreachable."""
         if self._scratch is None:
             self._make_scratch()
-        ac, ah, pred, seen, closed, verdict, vstamp, stack = self._scratch
+        ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = self._scratch
         self._qid += 1
         if pen is None:
             pen = self._no_penalty
         meet, expanded = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
-            self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, self._hc,
-            self._hk, self._pos, self._meta,
+            self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, qc, qk, qpos,
+            qmeta,
             self._query_budget if budget is None else budget,
         )  # fmt: skip
         self.expanded = int(expanded)
@@ -674,6 +760,48 @@ class DStarLite:
         self._p_kill[idx] = p
         self._changed[idx] = True
         self._risk = None
+        if self._w_base is not None:  # a standing penalty: it rides on the new weights
+            self._w_base[idx] = new_w
+            new_w = new_w + self._pen[idx]
+        self._change_weights(idx, new_w)
+
+    def set_penalty(self, penalty: ArrayLike | None) -> None:
+        """Keep a planning penalty on the map: every later :meth:`plan` is on weights + penalty.
+
+        Parameters
+        ----------
+        penalty : array of shape ``(n_cells,)``, or None
+            Extra weight >= 0 of entering each cell (the §7 team penalty of one UAV, kept by
+            that UAV's own planner); None removes it. ``Path.cost`` stays the plain Eq. 6/7
+            cost; :meth:`cost_to_go` and the labels are those of the penalised map.
+
+        Only the cells whose penalty changes are updated, like the cells of a report (a
+        penalty that rises only is answered by the guided query, one that falls by D* Lite's
+        repair), so a team replanned after a report keeps one exact labelling per UAV and
+        repairs only what the report and the teammates' new routes changed.
+        """
+        n = self.grid.n_cells
+        if penalty is None:
+            pen = np.zeros(n)
+        else:
+            pen = np.asarray(penalty)
+            if pen.dtype != np.float64 or pen.shape != (n,) or penalty_status(pen) == 2:
+                pen = check_penalty(penalty, n)  # converts, or raises naming the problem
+        if self._w_base is None:
+            if not pen.any():
+                return
+            self._w_base = self._w_now.copy()  # the plain weights, for Path.cost
+            self._pen = np.zeros(n)
+            self._pen.fill(0.0)  # write its pages now (see _make_scratch)
+        idx = np.flatnonzero(pen != self._pen)
+        if idx.size == 0:
+            return
+        self._pen[idx] = pen[idx]
+        self._change_weights(idx, np.ascontiguousarray(self._w_base[idx] + pen[idx]))
+
+    def _change_weights(self, idx: NDArray[np.int64], new_w: NDArray[np.float64]) -> None:
+        """New link weights of distinct cells ``idx``: queued for repair, or left to the
+        guided query when they only rise (see the class notes)."""
         moved = new_w != self._w_now[idx]
         if not moved.all():  # unchanged weights need no repair
             idx, new_w = idx[moved], new_w[moved]
@@ -686,12 +814,15 @@ class DStarLite:
             self._w_min = self._least_weight(self._w)
             self._hscale = self._w_min * _H_SHRINK
             return
-        if self._meta[0] == 0 and not np.any(new_w < self._w[idx]):
-            # Rises alone on exact labels (D* Lite's queue is empty): the labels stay exact for
-            # a map of lower weights, and the next plan() is the guided query (class notes).
-            self._pending.append(idx)
-            return
-        self._fold()
+        falls = new_w < self._w[idx]
+        if not falls.all():
+            # Rises (against the weights the labels are for) are left to the guided query: the
+            # labels stay exact for a map of lower weights (class notes); falls go to D* Lite's
+            # repair, which the query then runs as far as its answer needs (``_guided``).
+            self._pending.append(idx[~falls])
+            if not falls.any():
+                return
+            idx, new_w = idx[falls], new_w[falls]
         finite = new_w[np.isfinite(new_w)]
         if finite.size and float(finite.min()) < self._w_min:
             # The heuristic would overestimate: lower w_min and re-key the queue.
@@ -735,7 +866,7 @@ class DStarLite:
             Extra per-cell weight >= 0 for this plan only (the §7 team penalty, as
             :func:`planners.plan_path`'s ``penalty``); ``Path.cost`` stays the plain Eq. 6/7
             cost. The labels of the unpenalised map guide the search (a penalty only raises
-            weights), so a team replanned after one report shares one labelling.
+            weights); a penalty kept over many plans is :meth:`set_penalty`'s.
 
         Returns
         -------
@@ -770,7 +901,7 @@ class DStarLite:
         if self._fresh:
             self._settle_fresh()
         elif self._pending:
-            found = self._query(o)
+            found = self._guided(o)
             if found is not None:
                 return self._path(found[0])
             self._relabel()  # past the work bound: exact labels again, then the trace below
