@@ -139,10 +139,17 @@ def imitate(
     def make_sim(i: int) -> BatchSim:
         return make_imitation_sim(config, i, first if i < per_round else later)
 
+    # planner-vin reads the belief, own-cell and target channels only, not the identity: it
+    # cannot tell teammates apart, so its labels are every UAV's own minimum-risk move ("same");
+    # the other networks see the identity and learn the §7 team expert's labels.
+    strategy = "same" if config.policy == "planner-vin" else "sequential-penalty"
+    expert = PlannerExpert(
+        c=float(hp["expert_c"]), penalty=float(hp["expert_penalty"]), strategy=strategy
+    )
     res = dagger(
         model.policy,
         make_sim,
-        PlannerExpert(c=float(hp["expert_c"]), penalty=float(hp["expert_penalty"])),
+        expert,
         rounds=rounds,
         kind=config.sim.observation,
         local_size=config.sim.local_size,

@@ -61,6 +61,8 @@ class TeamPlannerVIN(PlannerVIN):
         (docs/benchmarks.md, Learning).
     n_rounds, hidden, connectivity, min_cost, soft_tau, q_clip
         As :class:`PlannerVIN`.
+    observation : str
+        ``"grid"`` (the only kind: the penalties sit on the map's own cells).
     """
 
     def __init__(
@@ -76,9 +78,22 @@ class TeamPlannerVIN(PlannerVIN):
         min_cost: float = 0.01,
         soft_tau: float = 0.0,
         q_clip: float = 30.0,
+        observation: str = "grid",
     ) -> None:
+        if observation != "grid":  # the §7 penalties sit on the map's own cells
+            raise ValueError(
+                f"observation={observation!r}: TeamPlannerVIN reads the 'grid' observation "
+                "only; use PlannerVIN for 'egocentric'."
+            )
         super().__init__(
-            observation_space, n_rounds, hidden, connectivity, min_cost, soft_tau, q_clip
+            observation_space,
+            n_rounds,
+            hidden,
+            connectivity,
+            min_cost,
+            soft_tau,
+            q_clip,
+            observation,
         )
         _, rows, cols = observation_space.shape
         self.n_uavs = check_int("n_uavs", n_uavs, 1, hint="give the team size, an int >= 1")

@@ -142,3 +142,46 @@ def test_team_recipe__egocentric_view_picks_planner_vin_and_team_net_needs_grid(
             n_uavs=3,
             observation="egocentric",
         )
+
+
+@pytest.mark.parametrize(
+    "policy, strategy",
+    [
+        ("planner-vin", "same"),
+        ("team-planner-vin", "sequential-penalty"),
+        ("mlp", "sequential-penalty"),
+    ],
+)
+def test_team_recipe__expert_strategy_follows_what_the_network_can_read(
+    monkeypatch, policy, strategy
+):
+    """planner-vin cannot read the identity, so its team labels are one route per UAV's own plan;
+    networks that read the identity imitate the §7 team expert."""
+    import types
+
+    import baselines.imitation as imitation
+    from baselines.learners import imitate
+    from baselines.train_config import TrainConfig
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake_dagger(policy_, make_sim, expert, **kw):
+        seen["strategy"] = expert.strategy
+        raise Stop
+
+    monkeypatch.setattr(imitation, "dagger", fake_dagger)
+    obs = "local" if policy == "mlp" else "grid"
+    cfg = TrainConfig(
+        algo="dagger",
+        policy=policy,
+        scenario="tiny",
+        n_uavs=3,
+        observation=obs,
+        reward="at_least_k",
+    )
+    with pytest.raises(Stop):
+        imitate(types.SimpleNamespace(policy=None), cfg, 1000)
+    assert seen["strategy"] == strategy
