@@ -88,7 +88,7 @@ from ._kernels import grid_args
 from .bellman_ford import cost_to_go
 from .buckets import bucket_pair_labels
 from .checks import check_passable_target, check_risk
-from .guided import guided_path, guided_query, penalty_status
+from .guided import best_successor, guided_path, guided_query, penalty_status
 from .pair_kernels import (
     HEX,
     SQUARE4,
@@ -305,15 +305,7 @@ def _trace(start, target, gc, gh, w, rows, cols, off, path):
     while s != target:
         if k >= n:
             return 0
-        bc = np.inf
-        bh = np.inf
-        best = -1
-        for d in range(off.shape[1]):
-            v = cell_neighbor(s, d, rows, cols, off)
-            if v >= 0:
-                cc, ch = link_pair(w[v], gc[v], gh[v])
-                if pair_lt(cc, ch, bc, bh):
-                    bc, bh, best = cc, ch, v
+        best = best_successor(s, w, gc, gh, rows, cols, off)
         if best < 0:
             return 0
         s = best

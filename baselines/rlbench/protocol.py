@@ -25,10 +25,10 @@ from typing import Any
 from ..cli_common import prepare_out_dir, write_json
 from .recipes import AGENTS
 from .runs import (
-    RUN_FORMAT,
     evaluate_on_task,
     read_run,
     reference_path,
+    run_header,
     run_matches,
     run_one,
     run_path,
@@ -102,14 +102,7 @@ def _user_run(
     t0 = time.perf_counter()
     scores = evaluate_on_task(task, lambda i, sc: policy, observation)
     return {
-        "format": RUN_FORMAT,
-        "suite": suite.name,
-        "version": suite.version,
-        "task": task.name,
-        "checksum": task.checksum,
-        "task_fingerprint": task.fingerprint(),
-        "agent": name,
-        "seed": int(seed),
+        **run_header(suite, task, name, seed),
         "budget": None,
         "policy": spec,
         **scores,

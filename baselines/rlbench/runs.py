@@ -31,6 +31,7 @@ from .suites import EPISODE_SEED_BASE, Suite, Task, test_maps
 
 __all__ = [
     "RUN_FORMAT",
+    "run_header",
     "eval_sim",
     "evaluate_on_task",
     "fly_episode",
@@ -190,14 +191,7 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     t1 = time.perf_counter()
     scores = evaluate_on_task(task, make, agent_observation(agent))
     return {
-        "format": RUN_FORMAT,
-        "suite": suite.name,
-        "version": suite.version,
-        "task": task.name,
-        "checksum": task.checksum,
-        "task_fingerprint": task.fingerprint(),
-        "agent": agent,
-        "seed": int(seed),
+        **run_header(suite, task, agent, seed),
         "budget": 0 if agent in BASELINE_AGENTS else task.budget,
         **scores,
         "train_seconds": round(train_seconds, 3),
@@ -207,8 +201,9 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     }
 
 
-def _unsupported(suite: Suite, task: Task, agent: str, seed: int, why: str) -> dict[str, Any]:
-    """The record of a recipe that cannot fly ``task``: it scores 0 (it does not arrive)."""
+def run_header(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
+    """The fields that name a run record: format, suite, version, task and its checksum and
+    fingerprint, agent, seed (what resuming matches on)."""
     return {
         "format": RUN_FORMAT,
         "suite": suite.name,
@@ -218,6 +213,13 @@ def _unsupported(suite: Suite, task: Task, agent: str, seed: int, why: str) -> d
         "task_fingerprint": task.fingerprint(),
         "agent": agent,
         "seed": int(seed),
+    }
+
+
+def _unsupported(suite: Suite, task: Task, agent: str, seed: int, why: str) -> dict[str, Any]:
+    """The record of a recipe that cannot fly ``task``: it scores 0 (it does not arrive)."""
+    return {
+        **run_header(suite, task, agent, seed),
         "budget": task.budget,
         "unsupported": why,
         "k": task.success_k,
