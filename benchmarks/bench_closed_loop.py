@@ -6,8 +6,9 @@ apart, a loss fused into the belief by Eq. 1) this prints
 * ``references``: the adaptive :class:`~baselines.reference.ReferencePolicy` (replans on every
   loss) and the open-loop one (the same plan, ``loss_evidence=False``), for the ``same`` and
   ``sequential-penalty`` team strategies, with the open-loop plan's exact outcome;
-* ``train``: ``uavthreat train --scenario closed-loop --n-uavs 3 --seed S --out OUT/seedS``
-  (the default recipe: DAgger of the planner, planner-vin network, grid observation) for each
+* ``train``: ``uavthreat train --scenario closed-loop --n-uavs 3 --policy planner-vin --seed S
+  --out OUT/seedS`` (DAgger of the planner, planner-vin network, grid observation; planner-vin
+  does not read the identity, so every UAV learns its own minimum-risk move on the belief) for each
   seed, one after another (nice, one torch thread);
 * ``agents``: every trained model with deterministic and sampled actions, and the mean over
   seeds with a 95% t interval and the worst seed;
@@ -84,7 +85,7 @@ def train(seeds: list[int], out: Path, extra: list[str]) -> None:
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONPATH=str(ROOT))
     for s in seeds:
         cmd = ["nice", "-n", "5", sys.executable, "-m", "baselines.cli", "train"]
-        cmd += ["--scenario", MISSION, "--n-uavs", "3", "--seed", str(s)]
+        cmd += ["--scenario", MISSION, "--n-uavs", "3", "--policy", "planner-vin", "--seed", str(s)]
         cmd += ["--out", str(out / f"seed{s}"), "--no-progress", *extra]
         t0 = time.perf_counter()
         print("$", " ".join(cmd[3:]), flush=True)
