@@ -10,7 +10,12 @@ figures of the experiments: :func:`plot_comparison` (``uavthreat compare``), :fu
 :func:`plot_convergence` (the asynchronous Bellman-Ford of :mod:`planners.distributed`, §5.2).
 
 The figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas: no pyplot
-state, no window, nothing shown; :func:`plot_plan` writes a PNG when given ``out``.
+state, no window, nothing shown; :func:`plot_plan` writes a PNG when given ``out``. The RL
+benchmark's figures (:func:`plot_rl_aggregates`, :func:`plot_rl_profiles`,
+:func:`plot_rl_learning_curves`) are here too.
+
+(A little over 600 lines: every plot of the project lives in this one module, so that one
+place imports matplotlib and keeps the figures' style.)
 """
 
 from __future__ import annotations

@@ -40,6 +40,9 @@ planes of the observation) every UAV is planned with the heading-aware planner,
 ``planners.plan_heading(..., max_turn=1, initial_heading=its heading)``, in the same §7 order
 with the penalties folded into the map, and its next move is sent as a relative action
 (:func:`uavthreat_env.sim.relative_actions`).
+
+(A little over 600 lines: the start plan, the replanning through one D* Lite per §7 slot and
+the observation decoding share the policy's per-episode state, so they stay in one class.)
 """
 
 from __future__ import annotations
