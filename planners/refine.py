@@ -400,7 +400,10 @@ def _check_cells(grid: Grid, path_or_cells: object) -> NDArray[np.int64]:
 
 def _check_point(grid: Grid, name: str, point: object, cell: int) -> NDArray[np.float64]:
     try:
-        p = np.asarray(point, dtype=np.float64).reshape(-1)
+        raw = np.asarray(point)
+        if raw.dtype.kind not in "iuf":  # complex, bool, text, objects: never a silent cast
+            raise TypeError
+        p = raw.astype(np.float64).reshape(-1)
     except (TypeError, ValueError):
         raise ValueError(f"{name}={point!r} is not an (x, y) point in metres.") from None
     if p.shape != (2,) or not np.all(np.isfinite(p)):

@@ -104,6 +104,17 @@ def test_polygonal_path__waypoints_are_end_points_and_centres():
     np.testing.assert_allclose(pts, [[0.2, 1.9], [3, 3], [5, 3], [7.5, 4.1]])
 
 
+@pytest.mark.parametrize(
+    "bad", [(0.2 + 1j, 1.9), np.array([0.2, 1.9], dtype=complex), (True, False), ("0.2", "1.9")]
+)
+def test_polygonal_path__end_point_that_is_not_real_metres_is_refused(bad):
+    """A complex point is not cast (dropping its imaginary part); bool and text are refused."""
+    g = SquareGrid(3, 4, connectivity=8, cell_size=2.0)
+    cells = [g.index(0, 0), g.index(1, 1)]
+    with pytest.raises(ValueError, match="origin_point=.*is not an \\(x, y\\) point"):
+        polygonal_path(g, cells, origin_point=bad)
+
+
 def test_polygonal_path__accepts_a_path_object():
     g = HexGrid(2, 3)
     p = Path(np.array([0, 1, 4]), cost=0.0, survival=1.0, length=2.0)
