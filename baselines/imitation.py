@@ -40,13 +40,15 @@ reference, with 2 maps lost to a 2-cycle in one seed.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 import torch
 from numpy.typing import NDArray
+from stable_baselines3.common.distributions import CategoricalDistribution
 
 from uavthreat_env.observations import observations
 from uavthreat_env.sim import BatchSim
@@ -69,6 +71,18 @@ __all__ = [
 
 
 # ================================================================================ dataset
+@numba.njit(cache=True)
+def _materialise(bases, base_of, idx, val, off, rows):
+    """(len(rows), F) observations: each row's base with its stored differences written in."""
+    out = np.empty((len(rows), bases.shape[1]), dtype=np.float32)
+    for k in range(len(rows)):
+        r = rows[k]
+        out[k] = bases[base_of[r]]
+        for p in range(off[r], off[r + 1]):
+            out[k, idx[p]] = val[p]
+    return out
+
+
 class Dataset:
     """Labelled states: observations (stored as sparse differences to per-episode bases), the
     expert's optimal-move sets (N, D), action masks (N, D) and sample weights (N,)."""
@@ -163,16 +177,10 @@ class Dataset:
     def observations(self, rows: NDArray[np.int64]) -> NDArray[np.float32]:
         """The observations (len(rows), *obs_shape) of the given states."""
         base_of, idx, val, off = self._pack()[:4]
-        rows = np.asarray(rows, dtype=np.int64)
-        x = self._base_rows(base_of[rows])  # fancy indexing: already a fresh array
-        start, lens = off[rows], off[rows + 1] - off[rows]
-        total = int(lens.sum())
-        if total:
-            which = np.repeat(np.arange(len(rows)), lens)
-            pos = (
-                np.arange(total) - np.repeat(np.cumsum(lens) - lens, lens) + np.repeat(start, lens)
-            )
-            x[which, idx[pos]] = val[pos]
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        if len(rows) and (rows.min() < 0 or rows.max() >= len(base_of)):
+            raise IndexError(f"rows must lie in [0, {len(base_of)}): the states of the dataset.")
+        x = _materialise(self._all_bases(), base_of, idx, val, off, rows)
         return x.reshape(len(rows), *self.obs_shape)
 
     @property
@@ -204,7 +212,13 @@ class Dataset:
 def policy_logits(policy: Any, obs: NDArray[np.float32] | torch.Tensor) -> torch.Tensor:
     """(N, D) action logits of an SB3 actor-critic policy (normalised log-probabilities)."""
     t = obs if isinstance(obs, torch.Tensor) else torch.as_tensor(obs, device=policy.device)
-    return policy.get_distribution(t).distribution.logits
+    if not isinstance(getattr(policy, "action_dist", None), CategoricalDistribution):
+        return policy.get_distribution(t).distribution.logits
+    # the path of get_distribution without building a torch Categorical (whose argument
+    # checks cost as much as the small networks here); the same normalisation as Categorical
+    features = policy.extract_features(t, policy.pi_features_extractor)
+    logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+    return logits - logits.logsumexp(dim=-1, keepdim=True)
 
 
 def _masked(logits: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
@@ -266,7 +280,7 @@ class RolloutStats:
 
 
 def rollout(
-    sim: BatchSim,
+    sim: BatchSim | Sequence[BatchSim],
     act: Callable[[NDArray[np.float32], NDArray[np.bool_]], NDArray[np.int64]] | None,
     expert: PlannerExpert,
     *,
@@ -281,65 +295,88 @@ def rollout(
 ) -> RolloutStats:
     """Reset ``sim``, fly every episode to its end; label the visited states and record them.
 
-    Each step, every active UAV takes the expert's move with probability ``beta`` (1: the expert
-    flies), else ``act(obs, mask)`` (``None``: the expert); then with probability ``noise`` a
-    uniformly random legal move. With ``guard_cycles``, a move back into the cell the UAV left
-    on its previous step (and not among the optimal moves) is replaced by the expert's move
-    and the state gets ``cycle_weight``; a rollout's success then counts the guarded flights.
-    States go to ``dataset`` (if given) with the expert's optimal-move sets.
+    ``sim`` is one :class:`BatchSim` or several, flown in lockstep: each step asks ``act`` once
+    for the active UAVs of all of them (a map-wide network then runs one batched call per step,
+    not one per map). Each step, every active UAV takes the expert's move with probability
+    ``beta`` (1: the expert flies), else ``act(obs, mask)`` (``None``: the expert); then with
+    probability ``noise`` a uniformly random legal move. With ``guard_cycles``, a move back into
+    the cell the UAV left on its previous step (and not among the optimal moves) is replaced by
+    the expert's move and the state gets ``cycle_weight``; a rollout's success then counts the
+    guarded flights. States go to ``dataset`` (if given) with the expert's optimal-move sets.
+    The random draws go sim by sim in the given order, so one sim flies as it does alone.
     """
     beta = check_probability("beta", beta)
     noise = check_probability("noise", noise)
     cycle_weight = check_real("cycle_weight", cycle_weight, 0.0, hint="give a weight >= 0")
     rng = as_generator(seed)
-    sim.reset(np.random.default_rng(rng.integers(0, 2**63)))
-    B, m = sim.n_envs, sim.n_uavs
-    nb = np.asarray(sim.grid.neighbors)
-    prev = np.full((B, m), -1, dtype=np.int64)  # cell each UAV left on its last step
-    stats = RolloutStats(uavs=B * m)
-    base_ids = None
-    for _ in range(sim.max_cycles + 1):
-        if sim.done.all():
+    sims = [sim] if isinstance(sim, BatchSim) else list(sim)
+    if not sims or not all(isinstance(x, BatchSim) for x in sims):
+        raise ValueError(f"sim={sim!r}: give a BatchSim or a non-empty list of them.")
+    stats = RolloutStats()
+    flights = []
+    for x in sims:
+        x.reset(np.random.default_rng(rng.integers(0, 2**63)))
+        B, m = x.n_envs, x.n_uavs
+        stats.uavs += B * m
+        # (sim, neighbour table, cell each UAV left on its last step, dataset base ids)
+        flights.append([x, np.asarray(x.grid.neighbors), np.full((B, m), -1, np.int64), None])
+    for _ in range(max(x.max_cycles for x in sims) + 1):
+        live = []
+        for f in flights:
+            x = f[0]
+            if x.done.all():
+                continue
+            eps, uavs = np.nonzero(x.active)
+            if len(eps) == 0:
+                continue
+            obs, mask8 = observations(x, eps, uavs, kind, local_size)
+            labels, optimal = expert.labels(x, return_optimal=True)
+            live.append(
+                (f, eps, uavs, obs, mask8.astype(bool), labels[eps, uavs], optimal[eps, uavs])
+            )
+        if not live:
             break
-        eps, uavs = np.nonzero(sim.active)
-        if len(eps) == 0:
-            break
-        obs, mask8 = observations(sim, eps, uavs, kind, local_size)
-        mask = mask8.astype(bool)
-        labels, optimal = expert.labels(sim, return_optimal=True)
-        exp_a, opt = labels[eps, uavs], optimal[eps, uavs]
-        if act is None or beta >= 1.0:
-            a = exp_a.copy()
-            mine = np.zeros(len(a), bool)
-        else:
-            a = np.asarray(act(obs, mask), dtype=np.int64).reshape(-1)
-            mine = rng.random(len(a)) >= beta
-            stats.agree += int(opt[np.arange(len(a)), a][mine].sum())
-            stats.decisions += int(mine.sum())
-            a = np.where(mine, a, exp_a)
-        weight = np.ones(len(a), np.float32)
-        if guard_cycles:
-            pos = sim.position[eps, uavs]
-            back = (nb[pos, a] == prev[eps, uavs]) & (prev[eps, uavs] >= 0)
-            back &= ~opt[np.arange(len(a)), a]  # going back is fine when it is optimal
-            stats.cycles += int(back.sum())
-            a = np.where(back, exp_a, a)
-            weight[back] = cycle_weight
-        if noise > 0.0:
-            u = rng.random(mask.shape) * mask
-            flip = rng.random(len(a)) < noise
-            a = np.where(flip & mask.any(1), u.argmax(1), a)
-        if dataset is not None:
-            if base_ids is None:  # the first observation of each UAV is its base
-                base_ids = np.full((B, m), -1, dtype=np.int64)
-                base_ids[eps, uavs] = dataset.add_bases(obs)
-            dataset.add(obs, base_ids[eps, uavs], opt, mask, weight)
-        full = np.zeros((B, m), dtype=np.int64)
-        full[eps, uavs] = np.where(a == INACTIVE, 0, a)
-        prev[eps, uavs] = sim.position[eps, uavs]
-        stats.transitions += len(eps)
-        sim.step(full)
-    stats.arrived = int(np.asarray(sim.arrived).sum())
+        flown = None
+        if act is not None and beta < 1.0:
+            all_obs = live[0][3] if len(live) == 1 else np.concatenate([e[3] for e in live])
+            all_mask = live[0][4] if len(live) == 1 else np.concatenate([e[4] for e in live])
+            flown = np.asarray(act(all_obs, all_mask), dtype=np.int64).reshape(-1)
+        start = 0
+        for f, eps, uavs, obs, mask, exp_a, opt in live:
+            x, nb, prev, base_ids = f
+            n = len(eps)
+            if flown is None:
+                a = exp_a.copy()
+            else:
+                a = flown[start : start + n]
+                mine = rng.random(n) >= beta
+                stats.agree += int(opt[np.arange(n), a][mine].sum())
+                stats.decisions += int(mine.sum())
+                a = np.where(mine, a, exp_a)
+            start += n
+            weight = np.ones(n, np.float32)
+            if guard_cycles:
+                pos = x.position[eps, uavs]
+                back = (nb[pos, a] == prev[eps, uavs]) & (prev[eps, uavs] >= 0)
+                back &= ~opt[np.arange(n), a]  # going back is fine when it is optimal
+                stats.cycles += int(back.sum())
+                a = np.where(back, exp_a, a)
+                weight[back] = cycle_weight
+            if noise > 0.0:
+                u = rng.random(mask.shape) * mask
+                flip = rng.random(n) < noise
+                a = np.where(flip & mask.any(1), u.argmax(1), a)
+            if dataset is not None:
+                if base_ids is None:  # the first observation of each UAV is its base
+                    base_ids = f[3] = np.full((x.n_envs, x.n_uavs), -1, dtype=np.int64)
+                    base_ids[eps, uavs] = dataset.add_bases(obs)
+                dataset.add(obs, base_ids[eps, uavs], opt, mask, weight)
+            full = np.zeros((x.n_envs, x.n_uavs), dtype=np.int64)
+            full[eps, uavs] = np.where(a == INACTIVE, 0, a)
+            prev[eps, uavs] = x.position[eps, uavs]
+            stats.transitions += n
+            x.step(full)
+    stats.arrived = int(sum(int(np.asarray(x.arrived).sum()) for x in sims))
     return stats
 
 
@@ -482,6 +519,7 @@ def dagger(
     budget: int | None = None,
     seed: int = 0,
     callback: Callable[[int, dict[str, float]], None] | None = None,
+    lockstep: int = 64,
 ) -> DAggerResult:
     """DAgger: round 0 flies the expert (``beta0`` = 1, with ``expert_noise`` random moves),
     later rounds the current policy (its most probable legal move; guarded against 2-cycles);
@@ -489,37 +527,47 @@ def dagger(
     :func:`behaviour_cloning` (set loss) after every round.
 
     ``make_sim(i)`` returns the i-th fresh :class:`BatchSim` (e.g. a new random map each call);
-    ``sims_per_round`` of them are flown per round. ``budget`` stops collecting once that many
-    transitions were used.
+    ``sims_per_round`` of them are flown per round, up to ``lockstep`` at a time
+    (:func:`rollout` flies them in lockstep). ``budget`` stops collecting once that many
+    transitions were used; near it, fewer maps are flown at once, so it is passed by at most
+    about one map's flights.
     """
     rounds = check_int("rounds", rounds, 1, hint="give the DAgger rounds")
     sims_per_round = check_int("sims_per_round", sims_per_round, 1, hint="give sims per round")
+    lockstep = check_int("lockstep", lockstep, 1, hint="give the maps flown at once, >= 1")
     expert = expert or PlannerExpert()
     rng = np.random.default_rng(seed)
     data: Dataset | None = None
     result: DAggerResult | None = None
     k = 0
     used = 0
+    per_sim = 0  # the most transitions of one map so far (its average over a group, rounded up)
     for r in range(rounds):
         stats = RolloutStats()
-        for _ in range(sims_per_round):
-            if budget is not None and used >= budget:
-                break
-            sim = make_sim(k)
-            k += 1
+        left = sims_per_round
+        while left > 0 and (budget is None or used < budget):
+            # fly up to `lockstep` maps at once; near the budget, only as many as it still
+            # covers at the largest number of transitions one map took so far (1 at first)
+            group = min(left, lockstep)
+            if budget is not None:
+                group = min(group, max(1, (budget - used) // per_sim) if per_sim else 1)
+            sims = [make_sim(k + j) for j in range(group)]
+            k += group
+            left -= group
             if data is None:
                 shape = observations(
-                    sim, np.zeros(1, np.int64), np.zeros(1, np.int64), kind, local_size
+                    sims[0], np.zeros(1, np.int64), np.zeros(1, np.int64), kind, local_size
                 )[0].shape[1:]
-                data = Dataset(shape, sim.n_actions)
+                data = Dataset(shape, sims[0].n_actions)
                 result = DAggerResult(data)
             first = r == 0 and beta0 >= 1.0
 
             def act(obs, mask):
                 return policy_actions(policy, obs, mask if use_masks else None)
 
+            before = len(data)
             s = rollout(
-                sim,
+                sims,
                 None if first else act,
                 expert,
                 kind=kind,
@@ -531,6 +579,7 @@ def dagger(
                 cycle_weight=cycle_weight,
                 seed=rng,
             )
+            per_sim = max(per_sim, -(-(len(data) - before) // group))
             used += s.transitions
             for f in ("transitions", "uavs", "arrived", "agree", "decisions", "cycles"):
                 setattr(stats, f, getattr(stats, f) + getattr(s, f))

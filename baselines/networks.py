@@ -49,6 +49,8 @@ from torch import nn
 
 from uavthreat_env.validation import check_choice, check_int, check_real
 
+from .value_kernels import MinPlusValue, value_rounds
+
 __all__ = [
     "BIG",
     "MAP_OBSERVATIONS",
@@ -118,6 +120,17 @@ def _min_over_neighbours(x: torch.Tensor, connectivity: int, soft_tau: float) ->
     return _neighbour_stack(x, SQUARE4_OFFSETS, BIG).amin(dim=1)
 
 
+def _image_neighbours(h: int, w: int, offsets) -> torch.Tensor:
+    """(h * w, D) flat index of each pixel's neighbour in each direction, h * w off the image."""
+    r, c = np.divmod(np.arange(h * w), w)
+    out = np.empty((h * w, len(offsets)), dtype=np.int64)
+    for d, (dr, dc) in enumerate(offsets):
+        rr, cc = r + dr, c + dc
+        inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+        out[:, d] = np.where(inside, rr * w + cc, h * w)
+    return torch.from_numpy(out)
+
+
 class _FrameDedup(nn.Module):
     """Finds the distinct maps (belief + target channels) of a batch, so value iteration runs
     once per map however many UAV states of it the batch holds (the read-outs differ only in
@@ -177,7 +190,7 @@ class PlannerVIN(BaseFeaturesExtractor):
         q_clip: float = 30.0,
         observation: str = "grid",
     ) -> None:
-        _, rows, cols, default_rounds = _check_box(observation_space, observation)
+        _, h, w, default_rounds = _check_box(observation_space, observation)
         self.connectivity = check_choice("connectivity", connectivity, (4, 8))
         self.offsets = direction_offsets(self.connectivity)
         super().__init__(observation_space, len(self.offsets) + 1)
@@ -193,7 +206,11 @@ class PlannerVIN(BaseFeaturesExtractor):
         self.cost_net = nn.Sequential(nn.Conv2d(2, hidden, 1), nn.ReLU(), nn.Conv2d(hidden, 1, 1))
         with torch.no_grad():  # start near the Eq. 7 cost: w = -log(1 - P) + c
             self.cost_net[2].bias.fill_(0.05)
-        self.dedup = _FrameDedup(2 * rows * cols)
+        self.dedup = _FrameDedup(2 * h * w)
+        self.register_buffer("nb", _image_neighbours(h, w, self.offsets), persistent=False)
+        self.n_slots = 1  # §7 slots of value maps (TeamPlannerVIN: one per UAV)
+        self.cache_size = 512  # maps whose values calls without gradients keep
+        self._cache: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}
 
     # ------------------------------------------------------------------ pieces
     def cost(self, obs: torch.Tensor) -> torch.Tensor:
@@ -206,8 +223,28 @@ class PlannerVIN(BaseFeaturesExtractor):
         return torch.where(p >= 1.0, torch.full_like(w, BIG), w)
 
     def value(self, cost: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """(N, H, W) cost-to-go after K rounds of ``V_i = min_j (w_j + V_j)``, V = 0 at the target."""
+        """(N, H, W) cost-to-go after K rounds of ``V_i = min_j (w_j + V_j)``, V = 0 at the target.
+
+        With the hard min on the CPU the rounds run compiled (:mod:`baselines.value_kernels`:
+        the same values bit for bit, and the gradient of the fixed point in one pass over the
+        cells); a batch that has not reached its fixed point within K rounds, or the soft min,
+        takes the unrolled torch loop, whose gradient runs through every round.
+        """
         keep = 1.0 - target
+        fast = self.soft_tau == 0.0 and cost.device.type == "cpu" and cost.dtype == torch.float32
+        if fast:
+            v_np, rounds = value_rounds(
+                cost.detach().contiguous().numpy(),
+                keep.detach().contiguous().numpy(),
+                self.n_rounds,
+                self.connectivity == 8,
+                BIG,
+            )
+            v = torch.from_numpy(v_np)
+            if not (torch.is_grad_enabled() and cost.requires_grad):
+                return v
+            if bool((rounds >= 0).all()):
+                return MinPlusValue.apply(cost, keep.detach(), v, self.connectivity == 8, BIG)
         v = BIG * keep
         for _ in range(self.n_rounds):
             nv = torch.clamp(
@@ -219,16 +256,61 @@ class PlannerVIN(BaseFeaturesExtractor):
             v = nv
         return v
 
-    def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(N, D) ``Q_k = w_j + V_j`` of the neighbour in each direction and (N,) own V."""
-        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])  # the value depends on these only
+    # ------------------------------------------------------------------ read-out
+    def uav_index(self, obs: torch.Tensor) -> torch.Tensor:
+        """(N,) the §7 slot whose values each row reads (one UAV here: 0)."""
+        return torch.zeros(len(obs), dtype=torch.long, device=obs.device)
+
+    def slot_values(self, maps: torch.Tensor, n_idx: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(n_idx, U, n + 1) ``w + V`` flattened, with BIG in the off-image slot n, and
+        (n_idx, U, n) ``V``, of slots 0..n_idx-1 on the distinct ``maps`` (U, 2, H, W) (belief,
+        target). One slot here; :class:`baselines.team_networks.TeamPlannerVIN` adds the §7
+        penalties of the UAVs before each slot."""
         w = self.cost(maps[:, :1])
         v = self.value(w, maps[:, 1])
-        own = obs[:, OWN].flatten(1)  # one-hot of the UAV's cell
-        wv = _neighbour_stack(w + v, self.offsets, BIG).flatten(2)[inv]  # (N, D, HW)
-        q = (wv * own.unsqueeze(1)).sum(-1)
-        v_own = (v.flatten(1)[inv] * own).sum(-1)
-        return q, v_own
+        return self._padded(w + v)[None], v.flatten(1)[None]
+
+    @staticmethod
+    def _padded(x: torch.Tensor) -> torch.Tensor:
+        """(U, n + 1): ``x`` (U, H, W) flattened with BIG in the off-image slot."""
+        return torch.cat([x.flatten(1), x.new_full((len(x), 1), BIG)], 1)
+
+    def train(self, mode: bool = True):
+        if mode:  # the weights are about to change (SB3 calls train(False) on every predict)
+            self._cache.clear()
+        return super().train(mode)
+
+    def _cached_values(self, maps: torch.Tensor, n_idx: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`slot_values` of every slot, remembered per map for calls without gradients."""
+        version = tuple(p._version for p in self.parameters())
+        keys = [(version, m.numpy().tobytes()) for m in maps]
+        missing = [j for j, k in enumerate(keys) if k not in self._cache]
+        if missing:
+            if len(self._cache) + len(missing) > self.cache_size:
+                self._cache.clear()
+            wv, v = self.slot_values(maps[missing], self.n_slots)
+            for r, j in enumerate(missing):
+                self._cache[keys[j]] = (wv[:, r], v[:, r])
+        got = [self._cache[k] for k in keys]
+        wv = torch.stack([g[0] for g in got], 1)[:n_idx]
+        v = torch.stack([g[1] for g in got], 1)[:n_idx]
+        return wv, v
+
+    def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(N, D) ``Q_k = w_j + V_j`` of the neighbour in each direction and (N,) own V
+        (0 for a row without an own cell)."""
+        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])  # the value depends on these only
+        idx = self.uav_index(obs)
+        n_idx = int(idx.max()) + 1
+        if torch.is_grad_enabled() or obs.device.type != "cpu":
+            WV, V = self.slot_values(maps, n_idx)  # (n_idx, U, n + 1), (n_idx, U, n)
+        else:  # rollouts and evaluations ask about the same few maps step after step
+            WV, V = self._cached_values(maps, n_idx)
+        own = obs[:, OWN].flatten(1)
+        cell = own.argmax(1)
+        hit = own.gather(1, cell[:, None])  # 1 at the UAV's cell (0: no own cell)
+        q = WV[idx[:, None], inv[:, None], self.nb[cell]] * hit
+        return q, V[idx, inv, cell] * hit[:, 0]
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         q, v_own = self.q_values(obs)

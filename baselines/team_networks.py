@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch
 from gymnasium import spaces
 from torch import nn
@@ -36,7 +37,8 @@ from torch import nn
 from uavthreat_env.grid import SquareGrid
 from uavthreat_env.validation import check_int, check_real
 
-from .networks import BELIEF, BIG, OWN, TARGET, PlannerVIN, planner_policy_kwargs
+from .networks import PlannerVIN, planner_policy_kwargs
+from .value_kernels import greedy_walk
 
 __all__ = ["TeamPlannerVIN", "team_policy_kwargs"]
 
@@ -103,20 +105,8 @@ class TeamPlannerVIN(PlannerVIN):
         self.log_penalty = nn.Parameter(
             torch.tensor(float(penalty)).log(), requires_grad=bool(learn_penalty)
         )
-        n = grid.n_cells
-        # the env's own neighbour table (directions in action order); off the grid -> slot n
-        nb = torch.tensor(grid.neighbors, dtype=torch.long)
-        self.register_buffer(
-            "nb", torch.where(nb < 0, torch.full_like(nb, n), nb), persistent=False
-        )
-        self.max_moves = n  # a greedy walk on a converged V reaches the target within n moves
-        self.cache_size = 512
-        self._cache: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}
-
-    def train(self, mode: bool = True) -> TeamPlannerVIN:
-        if mode:  # the weights are about to change (SB3 calls train(False) on every predict)
-            self._cache.clear()
-        return super().train(mode)
+        self.n_slots = self.n_uavs
+        self.max_moves = grid.n_cells  # a greedy walk on a converged V reaches the target
 
     @property
     def penalty(self) -> torch.Tensor:
@@ -130,29 +120,20 @@ class TeamPlannerVIN(PlannerVIN):
         ident = obs[:, -1].flatten(1)[:, 0]
         return (ident * self.n_uavs).round().long().clamp(1, self.n_uavs).sub(1)
 
-    def _padded(self, x: torch.Tensor) -> torch.Tensor:
-        """(U, n + 1): ``x`` (U, H, W) flattened with BIG in the off-grid slot."""
-        return torch.cat([x.flatten(1), x.new_full((len(x), 1), BIG)], 1)
-
     @torch.no_grad()
     def greedy_cells(self, wv: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         """(U, n) 0/1 cells of the greedy walk from the origin on ``wv = w + V`` (U, n + 1),
         origin and target excluded; ``target`` (U,) flat ids."""
-        U = len(wv)
-        x = torch.full((U,), self.origin, dtype=torch.long, device=wv.device)
-        cells = wv.new_zeros((U, wv.shape[1]))
-        rows = torch.arange(U, device=wv.device)
-        for _ in range(self.max_moves):
-            live = x != target
-            if not bool(live.any()):
-                break
-            cand = self.nb[x]  # (U, D)
-            nxt = cand.gather(1, wv.gather(1, cand).argmin(1, keepdim=True)).squeeze(1)
-            x = torch.where(live, nxt, x)
-            cells[rows, x] = torch.maximum(cells[rows, x], (live & (x != target)).to(wv.dtype))
-        return cells[:, :-1]
+        cells = greedy_walk(
+            wv.detach().to(torch.float32).contiguous().numpy(),
+            self.nb.numpy(),
+            self.origin,
+            target.numpy().astype(np.int64),
+            self.max_moves,
+        )
+        return torch.from_numpy(cells).to(wv.dtype)
 
-    def _team_values(self, maps: torch.Tensor, n_idx: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def slot_values(self, maps: torch.Tensor, n_idx: int) -> tuple[torch.Tensor, torch.Tensor]:
         """(n_idx, U, n + 1) ``w_i + V_i`` (padded) and (n_idx, U, n) ``V_i`` of UAV indices
         0..n_idx-1 on the distinct ``maps`` (U, 2, H, W) (belief, target)."""
         w = self.cost(maps[:, :1])
@@ -169,35 +150,6 @@ class TeamPlannerVIN(PlannerVIN):
             if u < n_idx - 1:
                 extra = extra + self.greedy_cells(wv.detach(), target)
         return torch.stack(wv_all), torch.stack(v_all)
-
-    def _cached_values(self, maps: torch.Tensor, n_idx: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`_team_values` for all m indices, remembered per map (no-gradient calls)."""
-        version = tuple(p._version for p in self.parameters())
-        keys = [(version, m.numpy().tobytes()) for m in maps]
-        missing = [j for j, k in enumerate(keys) if k not in self._cache]
-        if missing:
-            if len(self._cache) + len(missing) > self.cache_size:
-                self._cache.clear()
-            wv, v = self._team_values(maps[missing], self.n_uavs)
-            for r, j in enumerate(missing):
-                self._cache[keys[j]] = (wv[:, r], v[:, r])
-        got = [self._cache[k] for k in keys]
-        wv = torch.stack([g[0] for g in got], 1)[:n_idx]
-        v = torch.stack([g[1] for g in got], 1)[:n_idx]
-        return wv, v
-
-    def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(N, D) ``Q_k = w_i,j + V_i,j`` on the penalised cost of the row's UAV i, (N,) own V."""
-        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])  # the value depends on these only
-        idx = self.uav_index(obs)
-        n_idx = int(idx.max()) + 1
-        if torch.is_grad_enabled() or obs.device.type != "cpu":
-            WV, V = self._team_values(maps, n_idx)  # (n_idx, U, n + 1), (n_idx, U, n)
-        else:
-            WV, V = self._cached_values(maps, n_idx)
-        own = obs[:, OWN].flatten(1).argmax(1)
-        q = WV[idx[:, None], inv[:, None], self.nb[own]]
-        return q, V[idx, inv, own]
 
 
 def team_policy_kwargs(

@@ -211,6 +211,9 @@ class TrainResult:
     log: list[dict[str, Any]]
     steps_per_second: float
     out: FilePath | None
+    #: environment transitions flown (UAV-steps, imitation included; an imitation run stops
+    #: when its DAgger rounds are done, often well within ``config.timesteps``)
+    transitions: int = 0
 
 
 def _callback(
@@ -221,6 +224,7 @@ def _callback(
     t0: list,
     start: int = 0,
     offset: int = 0,
+    train_time: float = 0.0,
 ):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -236,7 +240,7 @@ def _callback(
             self.ck_every = ck
             self.next_ck = (start // ck + 1) * ck
             self.reference: MissionReport | None = None
-            self.train_time = 0.0
+            self.train_time = train_time  # seconds of training so far (imitation before PPO)
             self.t_last = 0.0
 
         def _on_training_start(self) -> None:
@@ -387,18 +391,21 @@ def train(
         # a resumed (PPO) run trains only what its checkpoint has not flown yet
         remaining = max((ppo_steps or config.timesteps) - start, 0)
         if remaining > 0:
-            cb = _callback(config, out_dir, progress, log, t0, start, offset=used)
+            cb = _callback(
+                config, out_dir, progress, log, t0, start, offset=used, train_time=imitation_time
+            )
             model.learn(remaining, callback=cb, reset_num_timesteps=found is None)
+        else:
+            t0[0] = imitation_time
         flown = used + remaining
     else:  # imitation only: one evaluation of the cloned policy
-        cb = _callback(config, out_dir, False, log, t0, offset=used)
+        cb = _callback(config, out_dir, False, log, t0, offset=used, train_time=imitation_time)
         cb.init_callback(model)
         cb.num_timesteps = 0
         cb.t_last = time.perf_counter()
         cb._evaluate()
-        t0[0] = 0.0
+        t0[0] = imitation_time
         flown = used
-    t0[0] += imitation_time
     speed = flown / max(t0[0], 1e-9)
     if out_dir is not None:
         save_model(model, out_dir / MODEL_NAME)
@@ -407,7 +414,7 @@ def train(
 
         learning_curve(log, out_dir / "learning_curve.png", title=_title(config))
     env.close()
-    return TrainResult(model, log, speed, out_dir)
+    return TrainResult(model, log, speed, out_dir, int(flown))
 
 
 def _title(config: TrainConfig) -> str:

@@ -310,7 +310,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     last = result.log[-1]
     print(
-        f"trained {config.algo} for {config.timesteps} steps ({result.steps_per_second:.0f} steps/s): "
+        f"trained {config.algo}: {result.transitions} transitions of a {config.timesteps} budget "
+        f"({result.steps_per_second:.0f} transitions/s): "
         f"P(>= {last['k']}) agent {last['agent_p_at_least_k']:.3f} "
         f"[{last['agent_ci_low']:.3f}, {last['agent_ci_high']:.3f}], "
         f"reference {last['reference_p_at_least_k']:.3f}; model in "
