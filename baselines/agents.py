@@ -16,7 +16,30 @@ import numpy as np
 
 from .train_config import CONFIG_NAME, MODEL_NAME, TrainConfig, algo_class
 
-__all__ = ["SB3Policy", "RandomPolicy", "reference_policy", "load_agent"]
+__all__ = ["SB3Policy", "RandomPolicy", "policy_logits", "reference_policy", "load_agent"]
+
+
+def _categorical(policy: Any) -> bool:
+    """Whether ``policy`` is an SB3 actor-critic with a Categorical action distribution."""
+    from stable_baselines3.common.distributions import CategoricalDistribution
+
+    return isinstance(getattr(policy, "action_dist", None), CategoricalDistribution) and hasattr(
+        policy, "mlp_extractor"
+    )
+
+
+def policy_logits(policy: Any, obs: Any):
+    """(N, D) action logits of an SB3 actor-critic policy (normalised log-probabilities)."""
+    import torch
+
+    t = obs if isinstance(obs, torch.Tensor) else torch.as_tensor(obs, device=policy.device)
+    if not _categorical(policy):
+        return policy.get_distribution(t).distribution.logits
+    # the path of get_distribution without building a torch Categorical (whose argument
+    # checks cost as much as the small networks here); the same normalisation as Categorical
+    features = policy.extract_features(t, policy.pi_features_extractor)
+    logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+    return logits - logits.logsumexp(dim=-1, keepdim=True)
 
 
 class SB3Policy:
@@ -41,6 +64,7 @@ class SB3Policy:
         self.rng = np.random.default_rng(seed)
         self._masked = type(model).__name__ == "MaskablePPO"
         self._sampled = not self.deterministic and hasattr(model.policy, "get_distribution")
+        self._fast = not self._masked and _categorical(model.policy)
 
     def predict(self, observation: Any, deterministic: bool | None = None, **_: Any):
         single = "observation" in observation
@@ -50,20 +74,33 @@ class SB3Policy:
         masks = None
         if self._masked:
             masks = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
-        if self._sampled:
+        kw = {"action_masks": masks} if self._masked else {}
+        if self._fast:
+            # SB3's predict / get_distribution without building a torch Categorical: the same
+            # probabilities (softmax of the normalised logits) and the same argmax
+            import torch
+
+            policy = self.model.policy
+            policy.set_training_mode(False)
+            with torch.no_grad():
+                probs_t = torch.softmax(policy_logits(policy, obs), dim=-1)
+            if self._sampled:
+                probs = probs_t.cpu().numpy().astype(np.float64)
+            else:
+                actions = probs_t.argmax(dim=1).cpu().numpy()
+        elif self._sampled:
             import torch
 
             with torch.no_grad():
                 t = self.model.policy.obs_to_tensor(obs)[0]
-                kw = {"action_masks": masks} if self._masked else {}
                 dist = self.model.policy.get_distribution(t, **kw)
                 probs = dist.distribution.probs.cpu().numpy().astype(np.float64)
+        else:
+            actions, _ = self.model.predict(obs, deterministic=True, **kw)
+        if self._sampled:
             cum = np.cumsum(probs, axis=1)
             u = self.rng.random((len(agents), 1)) * cum[:, -1:]
             actions = np.minimum((cum < u).sum(axis=1), probs.shape[1] - 1)
-        else:
-            kw = {"action_masks": masks} if self._masked else {}
-            actions, _ = self.model.predict(obs, deterministic=True, **kw)
         out = {a: int(x) for a, x in zip(agents, np.asarray(actions).reshape(-1), strict=True)}
         return (out["_"] if single else out), None
 

@@ -48,12 +48,12 @@ import numba
 import numpy as np
 import torch
 from numpy.typing import NDArray
-from stable_baselines3.common.distributions import CategoricalDistribution
 
 from uavthreat_env.observations import observations
 from uavthreat_env.sim import BatchSim
 from uavthreat_env.validation import as_generator, check_int, check_probability, check_real
 
+from .agents import policy_logits
 from .expert import INACTIVE, PlannerExpert
 
 __all__ = [
@@ -209,18 +209,6 @@ class Dataset:
 
 
 # ================================================================================ policies
-def policy_logits(policy: Any, obs: NDArray[np.float32] | torch.Tensor) -> torch.Tensor:
-    """(N, D) action logits of an SB3 actor-critic policy (normalised log-probabilities)."""
-    t = obs if isinstance(obs, torch.Tensor) else torch.as_tensor(obs, device=policy.device)
-    if not isinstance(getattr(policy, "action_dist", None), CategoricalDistribution):
-        return policy.get_distribution(t).distribution.logits
-    # the path of get_distribution without building a torch Categorical (whose argument
-    # checks cost as much as the small networks here); the same normalisation as Categorical
-    features = policy.extract_features(t, policy.pi_features_extractor)
-    logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
-    return logits - logits.logsumexp(dim=-1, keepdim=True)
-
-
 def _masked(logits: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     if mask is None:
         return logits

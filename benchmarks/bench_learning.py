@@ -10,7 +10,9 @@ same maps and episode seeds. ``tiny`` does the same for ``uavthreat train --scen
 --timesteps N`` (one map). Seeds run one after another with one torch thread. Writes
 ``OUT/<scenario>.json`` (after every seed) and ``OUT/<scenario>.md`` (per seed, mean with a 95 %
 t interval over seeds, worst seed). Every row also gives the training throughput: environment
-transitions (UAV-steps flown, imitation included) per second of the whole ``train`` call.
+transitions (UAV-steps flown, imitation included) per second of training (the flights, the
+expert's labels and the gradient steps), and per second of the whole ``train`` call with its
+end-of-run evaluation (100 episodes of the agent and of the reference), with the load average.
 
 ``team`` trains the team recipe (``uavthreat train --scenario random-areas --n-uavs 3
 --timesteps N --seed S``: DAgger of the team expert with ``team-planner-vin``, reward
@@ -27,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -63,9 +66,13 @@ def _train(scenario: str, n_uavs: int, seed: int, timesteps: int, out: Path):
     t = time.perf_counter()
     res = train(config, args.out)
     train_s = time.perf_counter() - t
-    flown = int(res.log[-1]["timesteps"]) if res.log else timesteps
+    flown = res.transitions
     row = {"seed": seed, "transitions": flown, "train_seconds": round(train_s, 1)}
+    # the whole call (with its end-of-run evaluation of 100 episodes, agent and reference) and
+    # training alone (imitation's flights, labels and gradient steps; PPO's learn())
     row["transitions_per_second"] = round(flown / train_s, 1)
+    row["training_transitions_per_second"] = round(res.steps_per_second, 1)
+    row["load_average"] = round(os.getloadavg()[0], 2)
     row["algo"], row["policy"], row["observation"] = (
         config.algo,
         config.policy,
@@ -177,13 +184,25 @@ def table(scenario: str, rows: list[dict], cmd: str) -> str:
                 cells.append(f"{m:.3f} [{lo:.3f}, {hi:.3f}]")
         lines.append(f"| {label} | | | " + " | ".join(cells) + " | |")
     speed = [r["transitions_per_second"] for r in rows if "transitions_per_second" in r]
+    fast = [
+        r["training_transitions_per_second"] for r in rows if "training_transitions_per_second" in r
+    ]
+    if fast:
+        m, lo, hi = mean_ci(fast)
+        loads = [r["load_average"] for r in rows if "load_average" in r]
+        lines += [
+            "",
+            f"Training throughput: {m:.0f} [{lo:.0f}, {hi:.0f}] transitions/s (worst seed "
+            f"{min(fast):.0f}; UAV-steps flown, imitation included, per second of training: "
+            "flights, expert labels and gradient steps)"
+            + (f"; 1-minute load average {min(loads):.1f}-{max(loads):.1f}." if loads else "."),
+        ]
     if speed:
         m, lo, hi = mean_ci(speed)
         lines += [
             "",
-            f"Training throughput: {m:.0f} [{lo:.0f}, {hi:.0f}] transitions/s "
-            f"(worst seed {min(speed):.0f}; UAV-steps flown, imitation included, per second "
-            "of the whole train call).",
+            f"Whole `train` call, its end-of-run evaluation included: {m:.0f} [{lo:.0f}, {hi:.0f}] "
+            f"transitions/s (worst seed {min(speed):.0f}).",
         ]
     return "\n".join(lines) + "\n"
 
