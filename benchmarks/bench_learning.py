@@ -13,6 +13,8 @@ t interval over seeds, worst seed). Every row also gives the training throughput
 transitions (UAV-steps flown, imitation included) per second of training (the flights, the
 expert's labels and the gradient steps), and per second of the whole ``train`` call with its
 end-of-run evaluation (100 episodes of the agent and of the reference), with the load average.
+A short untimed run first warms the process up (imports, compiled kernels, torch's lazy set-up;
+about 5-10 s that a single ``uavthreat train`` pays once at start); ``--no-warmup`` skips it.
 
 ``team`` trains the team recipe (``uavthreat train --scenario random-areas --n-uavs 3
 --timesteps N --seed S``: DAgger of the team expert with ``team-planner-vin``, reward
@@ -246,6 +248,12 @@ def main() -> None:
     p.add_argument("--timesteps", type=int, default=None)
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--out", default="/tmp/learn")
+    p.add_argument(
+        "--no-warmup",
+        dest="warmup",
+        action="store_false",
+        help="time the first seed cold (with the process's one-time imports and compiled-kernel loads)",
+    )
     a = p.parse_args()
     lo, hi = (int(x) for x in a.seeds.split(":"))
     steps = a.timesteps or (20_000 if a.scenario == "tiny" else 300_000)
@@ -257,6 +265,9 @@ def main() -> None:
         cmd = f"uavthreat train --scenario {a.scenario} --n-uavs 1 --timesteps {steps} --seed S"
     rows: list[dict] = []
     refs: dict = {}
+    if a.warmup:  # one short untimed run: imports, numba caches and torch's lazy set-up
+        n_uavs = 3 if a.scenario == "team" else 1
+        _train(a.scenario, n_uavs, 999, 2000, out / "warmup")
     for seed in range(lo, hi):
         if a.scenario == "team":
             rows.append(run_team_seed(seed, steps, a.episodes, out, refs))
