@@ -49,7 +49,7 @@ from torch import nn
 
 from uavthreat_env.validation import check_choice, check_int, check_real
 
-from .value_kernels import MinPlusValue, value_rounds
+from .value_kernels import MinPlusValue, frame_index, value_fixed_point
 
 __all__ = [
     "BIG",
@@ -63,6 +63,7 @@ __all__ = [
     "planner_policy_kwargs",
     "vin_policy_kwargs",
     "count_parameters",
+    "distinct_maps",
 ]
 
 BIG = 1e4  # stands for an infinite cost-to-go: finite, so gradients never meet inf - inf
@@ -131,25 +132,21 @@ def _image_neighbours(h: int, w: int, offsets) -> torch.Tensor:
     return torch.from_numpy(out)
 
 
-class _FrameDedup(nn.Module):
-    """Finds the distinct maps (belief + target channels) of a batch, so value iteration runs
-    once per map however many UAV states of it the batch holds (the read-outs differ only in
-    the own cell). Distinct frames are told apart by a fixed random projection (float64: a
-    collision needs two maps whose projections agree to 1e-16)."""
+_MAP_CHANNELS = np.array([BELIEF, TARGET], dtype=np.int64)
 
-    def __init__(self, n_features: int) -> None:
-        super().__init__()
-        g = torch.Generator().manual_seed(12345)
-        probe = torch.rand(n_features, generator=g, dtype=torch.float64) + 0.5
-        self.register_buffer("probe", probe, persistent=False)  # not in the state_dict
 
-    def forward(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(U, ...) distinct frames of ``frames`` (N, ...) and the (N,) index of each row's."""
-        key = frames.flatten(1).double() @ self.probe
-        uniq, inv = torch.unique(key, return_inverse=True)
-        rep = torch.zeros(len(uniq), dtype=torch.long, device=frames.device)
-        rep.scatter_(0, inv, torch.arange(len(key), device=frames.device))
-        return frames[rep], inv
+def distinct_maps(obs: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """``(maps (U, 2, H, W), inv (N,), cell (N,), hit (N,))`` of a batch of image observations:
+    the distinct maps (belief and target channels: what the value depends on), each row's map,
+    its own cell (the first non-zero pixel of the own-cell channel; 0 if none) and the value
+    there (1, or 0 for a row without an own cell). Value iteration then runs once per map
+    however many UAV states of it the batch holds; maps are compared exactly
+    (:func:`baselines.value_kernels.frame_index`)."""
+    x = obs.detach().to("cpu", torch.float32).contiguous().numpy()
+    rep, inv, cell, hit = (
+        torch.from_numpy(a).to(obs.device) for a in frame_index(x, _MAP_CHANNELS, OWN)
+    )
+    return obs[rep][:, [BELIEF, TARGET]], inv, cell, hit
 
 
 class PlannerVIN(BaseFeaturesExtractor):
@@ -206,7 +203,6 @@ class PlannerVIN(BaseFeaturesExtractor):
         self.cost_net = nn.Sequential(nn.Conv2d(2, hidden, 1), nn.ReLU(), nn.Conv2d(hidden, 1, 1))
         with torch.no_grad():  # start near the Eq. 7 cost: w = -log(1 - P) + c
             self.cost_net[2].bias.fill_(0.05)
-        self.dedup = _FrameDedup(2 * h * w)
         self.register_buffer("nb", _image_neighbours(h, w, self.offsets), persistent=False)
         self.n_slots = 1  # §7 slots of value maps (TeamPlannerVIN: one per UAV)
         self.cache_size = 512  # maps whose values calls without gradients keep
@@ -233,7 +229,7 @@ class PlannerVIN(BaseFeaturesExtractor):
         keep = 1.0 - target
         fast = self.soft_tau == 0.0 and cost.device.type == "cpu" and cost.dtype == torch.float32
         if fast:
-            v_np, rounds = value_rounds(
+            v_np, rounds = value_fixed_point(
                 cost.detach().contiguous().numpy(),
                 keep.detach().contiguous().numpy(),
                 self.n_rounds,
@@ -299,18 +295,16 @@ class PlannerVIN(BaseFeaturesExtractor):
     def q_values(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(N, D) ``Q_k = w_j + V_j`` of the neighbour in each direction and (N,) own V
         (0 for a row without an own cell)."""
-        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])  # the value depends on these only
+        maps, inv, cell, hit = distinct_maps(obs)
         idx = self.uav_index(obs)
         n_idx = int(idx.max()) + 1
         if torch.is_grad_enabled() or obs.device.type != "cpu":
             WV, V = self.slot_values(maps, n_idx)  # (n_idx, U, n + 1), (n_idx, U, n)
         else:  # rollouts and evaluations ask about the same few maps step after step
             WV, V = self._cached_values(maps, n_idx)
-        own = obs[:, OWN].flatten(1)
-        cell = own.argmax(1)
-        hit = own.gather(1, cell[:, None])  # 1 at the UAV's cell (0: no own cell)
-        q = WV[idx[:, None], inv[:, None], self.nb[cell]] * hit
-        return q, V[idx, inv, cell] * hit[:, 0]
+        hit = hit.to(WV.dtype)  # 1 at the UAV's cell (0: no own cell)
+        q = WV[idx[:, None], inv[:, None], self.nb[cell]] * hit[:, None]
+        return q, V[idx, inv, cell] * hit
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         q, v_own = self.q_values(obs)
@@ -346,13 +340,12 @@ class StandardVIN(BaseFeaturesExtractor):
         )
         hidden = check_int("hidden", hidden, 1, hint="give the hidden channels")
         self.h = nn.Conv2d(2, hidden, 3, padding=1)  # the map: belief P(S) and target
-        self.dedup = _FrameDedup(2 * rows * cols)
         self.r = nn.Conv2d(hidden, 1, 1)
         self.q_r = nn.Conv2d(1, n_q, 3, padding=1, bias=False)
         self.q_v = nn.Conv2d(1, n_q, 3, padding=1, bias=False)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        maps, inv = self.dedup(obs[:, [BELIEF, TARGET]])
+        maps, inv, _, _ = distinct_maps(obs)
         r = self.r(F.relu(self.h(maps)))
         qr = self.q_r(r)  # the reward part of Q is the same every round
         q = qr

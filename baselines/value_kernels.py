@@ -8,6 +8,9 @@ backward, dominated imitation training. Here the same rounds run in one numba lo
 :func:`value_rounds`    the rounds exactly as the torch code does them, in float32 (the same
                         additions and minima in the same precision, so the values are bit for
                         bit those of the unrolled torch loop), stopping at the fixed point.
+:func:`value_fixed_point` the same values by a label-setting search (Dijkstra), which is
+                        what the networks call: the fixed point is unique, so the search
+                        gives it bit for bit, and it tracks the rounds the sweeps would take.
 :func:`value_backward`  the gradient of a fixed point with respect to the costs. At the fixed
                         point every reachable cell's value is ``w_s + V_s`` of its best
                         neighbour ``s`` (the first minimum in the window's row-major order,
@@ -23,7 +26,10 @@ backward, dominated imitation training. Here the same rounds run in one numba lo
 :func:`greedy_walk` is the walk of :class:`baselines.team_networks.TeamPlannerVIN` that marks
 a UAV's cells for the §7 penalties of the next.
 
-:class:`MinPlusValue` is the torch autograd function over the first two. Both kernels take a batch
+:func:`frame_index` finds the distinct maps of a batch of observations (value iteration runs
+once per map) and each row's own cell, in one pass.
+
+:class:`MinPlusValue` is the torch autograd function over the fixed point and its gradient. Both kernels take a batch
 of maps ``(U, H, W)``; ``eight`` selects the 3x3 window (square-8, the cell itself included, as
 the min-pool does; cells off the image are ignored) or the 4-neighbour cross (cells off the
 image read ``big``).
@@ -36,7 +42,14 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-__all__ = ["value_rounds", "value_backward", "greedy_walk", "MinPlusValue"]
+__all__ = [
+    "value_rounds",
+    "value_fixed_point",
+    "value_backward",
+    "greedy_walk",
+    "frame_index",
+    "MinPlusValue",
+]
 
 
 @numba.njit(cache=True, inline="always")
@@ -101,6 +114,136 @@ def value_rounds(
                 break
             v, nv = nv, v
         out[u] = v
+    return out, rounds
+
+
+@numba.njit(cache=True)
+def _heap_push(hv, hi, n, value, index):
+    """Push (value, index) on the binary min-heap hv/hi of n entries; returns n + 1."""
+    k = n
+    hv[k], hi[k] = value, index
+    while k > 0:
+        parent = (k - 1) >> 1
+        if hv[parent] <= hv[k]:
+            break
+        hv[parent], hv[k] = hv[k], hv[parent]
+        hi[parent], hi[k] = hi[k], hi[parent]
+        k = parent
+    return n + 1
+
+
+@numba.njit(cache=True)
+def _heap_pop(hv, hi, n):
+    """Pop the least entry of the heap of n entries: (value, index, n - 1)."""
+    value, index = hv[0], hi[0]
+    n -= 1
+    hv[0], hi[0] = hv[n], hi[n]
+    k = 0
+    while True:
+        left = 2 * k + 1
+        if left >= n:
+            break
+        c = left
+        if left + 1 < n and hv[left + 1] < hv[left]:
+            c = left + 1
+        if hv[k] <= hv[c]:
+            break
+        hv[k], hv[c] = hv[c], hv[k]
+        hi[k], hi[c] = hi[c], hi[k]
+        k = c
+    return value, index, n
+
+
+@numba.njit(cache=True)
+def value_fixed_point(
+    cost: NDArray[np.float32],
+    keep: NDArray[np.float32],
+    n_rounds: int,
+    eight: bool,
+    big: float,
+) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+    """:func:`value_rounds` by a label-setting search (Dijkstra) where that gives the same
+    result, which is far fewer operations than K sweeps of the image.
+
+    With costs > 0 the rounds' fixed point is unique, and a cell i's value is
+    ``fl(w_j + V_j)`` of its best neighbour j, which a search settles before i: the search
+    computes the same float32 sums and minima, so the same values bit for bit. The rounds reach
+    the fixed point after ``h = max_i h_i`` rounds, h_i being the fewest moves of an optimal
+    route from cell i (tracked by the search), and detect it one round later. A map with
+    ``h >= n_rounds`` (not at its fixed point, or not seen to be, after K rounds), a map with a
+    cost <= 0 (or one that float32 loses next to a value) and a target mask other than 0/1 are
+    left to :func:`value_rounds`.
+    """
+    U, H, W = cost.shape
+    n = H * W
+    bigf = np.float32(big)
+    out = np.empty((U, H, W), dtype=np.float32)
+    rounds = np.empty(U, dtype=np.int64)
+    hv = np.empty(8 * n + 8, dtype=np.float32)
+    hi = np.empty(8 * n + 8, dtype=np.int64)
+    for u in range(U):
+        c_u = cost[u].ravel()
+        k_u = keep[u].ravel()
+        simple = True  # costs > 0 and a 0/1 target mask: the search applies
+        for i in range(n):
+            if not c_u[i] > 0.0 or (k_u[i] != 0.0 and k_u[i] != 1.0):
+                simple = False
+                break
+        if not simple:
+            v1, r1 = value_rounds(cost[u : u + 1], keep[u : u + 1], n_rounds, eight, big)
+            out[u] = v1[0]
+            rounds[u] = r1[0]
+            continue
+        v = np.full(n, bigf, dtype=np.float32)
+        hops = np.zeros(n, dtype=np.int64)
+        done = np.zeros(n, dtype=np.bool_)
+        m = 0
+        for i in range(n):
+            if k_u[i] == 0.0:  # the targets: V = 0 (keep multiplies every value by 0)
+                v[i] = np.float32(0.0)
+                m = _heap_push(hv, hi, m, v[i], i)
+        worst = 0
+        while m > 0:
+            val, j, m = _heap_pop(hv, hi, m)
+            if done[j] or val != v[j]:
+                continue
+            done[j] = True
+            if hops[j] > worst:
+                worst = hops[j]
+            offer = c_u[j] + v[j]  # what j offers every cell of whose window it is part
+            if not offer < bigf:
+                continue
+            if not offer > v[j]:  # a cost below float32's resolution at this value
+                worst = n_rounds  # the search's order argument fails: use the rounds
+                break
+            r, c = j // W, j % W
+            for dr in range(-1, 2):
+                rr = r + dr
+                if rr < 0 or rr >= H:
+                    continue
+                for dc in range(-1, 2):
+                    if (dr == 0 and dc == 0) or (not eight and dr != 0 and dc != 0):
+                        continue
+                    cc = c + dc
+                    if cc < 0 or cc >= W:
+                        continue
+                    i = rr * W + cc
+                    if done[i] or k_u[i] == 0.0:
+                        continue
+                    if offer < v[i]:
+                        v[i] = offer
+                        hops[i] = hops[j] + 1
+                        m = _heap_push(hv, hi, m, offer, i)
+                    elif offer == v[i] and hops[j] + 1 < hops[i]:
+                        hops[i] = hops[j] + 1
+        if worst >= n_rounds:  # the rounds stop short of the fixed point, or do not see it
+            v1, r1 = value_rounds(cost[u : u + 1], keep[u : u + 1], n_rounds, eight, big)
+            out[u] = v1[0]
+            rounds[u] = r1[0]
+            continue
+        for i in range(n):
+            out[u, i // W, i % W] = v[i]
+        rounds[u] = worst
     return out, rounds
 
 
@@ -178,6 +321,81 @@ def greedy_walk(
             if x != target[u] and x < n1 - 1:
                 cells[u, x] = 1.0
     return cells
+
+
+@numba.njit(cache=True, inline="always")
+def _same_frame(x, n, m, channels):
+    """Whether rows n and m of x (N, C, P) agree exactly on ``channels``."""
+    for a in range(len(channels)):
+        ra, rb = x[n, channels[a]], x[m, channels[a]]
+        for p in range(len(ra)):
+            if ra[p] != rb[p]:
+                return False
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _own_cell(row, n, cell, hit):
+    """The first non-zero pixel of ``row`` and its value into cell[n], hit[n]."""
+    for p in range(len(row)):
+        if row[p] != 0.0:
+            cell[n] = p
+            hit[n] = row[p]
+            return
+
+
+@numba.njit(cache=True)
+def frame_index(
+    obs: NDArray[np.float32], channels: NDArray[np.int64], own: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float32]]:
+    """``(rep (U,), inv (N,), cell (N,), hit (N,))`` of a batch of image observations
+    ``obs`` (N, C, H, W): the rows ``rep`` hold the U distinct frames of ``channels`` (the map:
+    belief and target), ``inv[n]`` is row n's frame, ``cell[n]`` the first pixel of channel
+    ``own`` that is not 0 (the UAV's cell; 0 if none) and ``hit[n]`` its value. Frames are
+    compared exactly, after a hash that finds the candidates."""
+    N = obs.shape[0]
+    n_pix = obs.shape[2] * obs.shape[3]
+    x = obs.reshape(N, obs.shape[1], n_pix)
+    n_ch = len(channels)
+    weights = np.empty((n_ch, n_pix), dtype=np.float64)  # fixed weights of the hash
+    k = 0
+    for a in range(n_ch):
+        for p in range(n_pix):
+            k += 1
+            weights[a, p] = ((k * 2654435761) % 4294967296) / 4294967296.0 + 0.5
+    keys = np.empty(N, dtype=np.float64)
+    rep = np.empty(N, dtype=np.int64)
+    inv = np.empty(N, dtype=np.int64)
+    cell = np.zeros(N, dtype=np.int64)
+    hit = np.zeros(N, dtype=np.float32)
+    U = 0
+    for n in range(N):
+        if n > 0 and _same_frame(x, n, n - 1, channels):  # batches come map by map
+            inv[n] = inv[n - 1]
+            keys[n] = keys[n - 1]
+            _own_cell(x[n, own], n, cell, hit)
+            continue
+        h = 0.0
+        for a in range(n_ch):
+            row = x[n, channels[a]]
+            wa = weights[a]
+            for p in range(n_pix):
+                h += row[p] * wa[p]
+        keys[n] = h
+        found = -1
+        for u in range(U - 1, -1, -1):  # the latest frames first: batches come map by map
+            if keys[rep[u]] != h:
+                continue
+            if _same_frame(x, n, rep[u], channels):
+                found = u
+                break
+        if found < 0:
+            rep[U] = n
+            found = U
+            U += 1
+        inv[n] = found
+        _own_cell(x[n, own], n, cell, hit)
+    return rep[:U].copy(), inv, cell, hit
 
 
 class MinPlusValue(torch.autograd.Function):

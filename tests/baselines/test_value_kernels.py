@@ -13,7 +13,7 @@ from baselines.imitation import Dataset, dagger, policy_actions, rollout
 from baselines.networks import BIG, PlannerPolicy, PlannerVIN, planner_policy_kwargs
 from baselines.networks import _min_over_neighbours as min_over_neighbours
 from baselines.team_networks import TeamPlannerVIN
-from baselines.value_kernels import greedy_walk, value_rounds
+from baselines.value_kernels import greedy_walk, value_fixed_point, value_rounds
 from uavthreat_env.grid import SquareGrid
 from uavthreat_env.observations import observation_box, observations
 from uavthreat_env.scenarios import random_areas
@@ -243,3 +243,56 @@ def test_dagger_lockstep_stays_near_its_budget():
     # the group shrinks near the budget: at most about one map's flights past it
     per_map = max(4 * 2 * 10 * 10, 1)  # 4 episodes, generously 2 n moves each
     assert budget <= res.transitions < budget + per_map
+
+
+@pytest.mark.parametrize("conn", [8, 4])
+@pytest.mark.parametrize("seed", range(6))
+def test_the_search_gives_the_rounds_values_and_round_counts(conn, seed):
+    rng = np.random.default_rng(seed)
+    U, H, W = 3, 9, 12
+    cost = (rng.random((U, H, W)) * 2 + 0.01).astype(np.float32)
+    if seed % 2:  # plateaus of equal costs: float ties everywhere
+        cost = np.where(rng.random((U, H, W)) < 0.6, np.float32(0.05), cost).astype(np.float32)
+    cost[0, 4, :10] = BIG  # a wall: long detours
+    keep = np.ones((U, H, W), np.float32)
+    keep[np.arange(U), rng.integers(0, H, U), rng.integers(0, W, U)] = 0.0
+    keep[2, 0, 0] = 0.0  # two targets on one map
+    for rounds in (4, 12, 40, 200):  # too few, about enough, plenty
+        want_v, want_r = value_rounds(cost, keep, rounds, conn == 8, BIG)
+        got_v, got_r = value_fixed_point(cost, keep, rounds, conn == 8, BIG)
+        assert np.array_equal(got_v, want_v), rounds
+        assert np.array_equal(got_r, want_r), rounds
+
+
+def test_the_search_leaves_zero_costs_and_soft_targets_to_the_rounds():
+    rng = np.random.default_rng(0)
+    cost = (rng.random((2, 6, 6)) + 0.1).astype(np.float32)
+    cost[0, 2, 2] = 0.0
+    keep = np.ones((2, 6, 6), np.float32)
+    keep[:, 0, 0] = 0.0
+    keep[1, 5, 5] = 0.5
+    want = value_rounds(cost, keep, 50, True, BIG)
+    got = value_fixed_point(cost, keep, 50, True, BIG)
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
+def test_distinct_maps_are_exact_and_find_the_own_cell():
+    from baselines.networks import distinct_maps
+
+    rng = np.random.default_rng(0)
+    base = rng.random((4, 5, 6, 7)).astype(np.float32)  # 4 maps
+    which = rng.integers(0, 4, 40)
+    obs = base[which].copy()
+    obs[:, 1] = 0.0
+    cells = rng.integers(0, 42, 40)
+    obs[np.arange(40), 1, cells // 7, cells % 7] = 1.0
+    obs[5, 1] = 0.0  # a row without an own cell
+    obs[7, 0, 2, 3] += 1e-7  # a fifth map, one float step away from another
+    maps, inv, cell, hit = distinct_maps(torch.as_tensor(obs))
+    frames = obs[:, [0, 3]].reshape(40, -1)
+    assert len(maps) == len(np.unique(frames, axis=0)) == 5
+    assert np.array_equal(maps.numpy()[inv.numpy()].reshape(40, -1), frames)
+    want = cells.copy()
+    want[5] = 0
+    assert np.array_equal(cell.numpy(), want)
+    assert hit.numpy()[5] == 0.0 and np.all(np.delete(hit.numpy(), 5) == 1.0)
