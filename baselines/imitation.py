@@ -83,6 +83,30 @@ def _materialise(bases, base_of, idx, val, off, rows):
     return out
 
 
+@numba.njit(cache=True)
+def _differences(flat, bases, base_ids):
+    """``(idx, val, lens)``: the positions and values where each row of ``flat`` differs from
+    its base row, row after row, and the count of each row."""
+    n, F = flat.shape
+    lens = np.zeros(n, dtype=np.int64)
+    for k in range(n):
+        b = bases[base_ids[k]]
+        for j in range(F):
+            if flat[k, j] != b[j]:
+                lens[k] += 1
+    idx = np.empty(lens.sum(), dtype=np.int32)
+    val = np.empty(lens.sum(), dtype=np.float32)
+    p = 0
+    for k in range(n):
+        b = bases[base_ids[k]]
+        for j in range(F):
+            if flat[k, j] != b[j]:
+                idx[p] = j
+                val[p] = flat[k, j]
+                p += 1
+    return idx, val, lens
+
+
 class Dataset:
     """Labelled states: observations (stored as sparse differences to per-episode bases), the
     expert's optimal-move sets (N, D), action masks (N, D) and sample weights (N,)."""
@@ -138,13 +162,14 @@ class Dataset:
         if n == 0:
             return
         flat = np.ascontiguousarray(obs, dtype=np.float32).reshape(n, -1)
-        base = self._base_rows(base_ids)
-        diff = flat != base
-        rows, cols = np.nonzero(diff)
-        self._base_of.append(np.asarray(base_ids, dtype=np.int64))
-        self._idx.append(cols.astype(np.int32))
-        self._val.append(flat[rows, cols])
-        self._len.append(np.bincount(rows, minlength=n).astype(np.int64))
+        base_ids = np.asarray(base_ids, dtype=np.int64).reshape(n)
+        if n and (base_ids.min() < 0 or base_ids.max() >= self._n_bases):
+            raise IndexError(f"base_ids must lie in [0, {self._n_bases}): ids from add_bases.")
+        idx, val, lens = _differences(flat, self._all_bases(), base_ids)
+        self._base_of.append(base_ids)
+        self._idx.append(idx)
+        self._val.append(val)
+        self._len.append(lens)
         self._opt.append(np.asarray(optimal, dtype=bool).reshape(n, self.n_actions))
         self._mask.append(np.asarray(mask, dtype=bool).reshape(n, self.n_actions))
         w = np.ones(n, np.float32) if weight is None else np.asarray(weight, np.float32)
@@ -155,9 +180,6 @@ class Dataset:
         if len(self._bases) > 1:
             self._bases = [np.concatenate(self._bases)]
         return self._bases[0]
-
-    def _base_rows(self, ids: NDArray[np.int64]) -> NDArray[np.float32]:
-        return self._all_bases()[np.asarray(ids, dtype=np.int64)]
 
     def _pack(self) -> tuple:
         if self._packed is None:
