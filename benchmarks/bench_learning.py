@@ -59,9 +59,12 @@ def mean_ci(xs: list[float]) -> tuple[float, float, float]:
     return m, m - h, m + h
 
 
-def _train(scenario: str, n_uavs: int, seed: int, timesteps: int, out: Path):
+def _train(
+    scenario: str, n_uavs: int, seed: int, timesteps: int, out: Path, algo: str | None = None
+):
     sc_name = "random-areas" if scenario == "team" else scenario
     argv = ["train", "--scenario", sc_name, "--n-uavs", str(n_uavs), "--timesteps", str(timesteps)]
+    argv += ["--algo", algo] if algo else []
     argv += ["--seed", str(seed), "--out", str(out / f"{scenario}-{seed}"), "--no-progress"]
     args = build_parser().parse_args(argv)
     config = config_from_args(args)
@@ -85,8 +88,10 @@ def _train(scenario: str, n_uavs: int, seed: int, timesteps: int, out: Path):
     return res, config, row
 
 
-def run_seed(scenario: str, seed: int, timesteps: int, episodes: int, out: Path) -> dict:
-    res, config, row = _train(scenario, 1, seed, timesteps, out)
+def run_seed(
+    scenario: str, seed: int, timesteps: int, episodes: int, out: Path, algo: str | None = None
+) -> dict:
+    res, config, row = _train(scenario, 1, seed, timesteps, out, algo)
     ref = evaluate_agent(reference_policy(), config, episodes, seed=0, observation="grid")
     row["reference"] = ref.p_at_least(1)
     for name, det in (("deterministic", True), ("sampled", False)):
@@ -249,6 +254,12 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--out", default="/tmp/learn")
     p.add_argument(
+        "--algo",
+        default=None,
+        help="another --algo of uavthreat train for the 1-UAV runs (e.g. bc+ppo: PPO fine-tuning "
+        "of the cloned policy); default: the default recipe",
+    )
+    p.add_argument(
         "--no-warmup",
         dest="warmup",
         action="store_false",
@@ -263,17 +274,18 @@ def main() -> None:
         cmd = f"uavthreat train --scenario random-areas --n-uavs 3 --timesteps {steps} --seed S"
     else:
         cmd = f"uavthreat train --scenario {a.scenario} --n-uavs 1 --timesteps {steps} --seed S"
+        cmd += f" --algo {a.algo}" if a.algo else ""
     rows: list[dict] = []
     refs: dict = {}
     if a.warmup:  # one short untimed run: imports, numba caches and torch's lazy set-up
         n_uavs = 3 if a.scenario == "team" else 1
-        _train(a.scenario, n_uavs, 999, 2000, out / "warmup")
+        _train(a.scenario, n_uavs, 999, 2000, out / "warmup", None if n_uavs > 1 else a.algo)
     for seed in range(lo, hi):
         if a.scenario == "team":
             rows.append(run_team_seed(seed, steps, a.episodes, out, refs))
             text = team_table(rows, refs, cmd)
         else:
-            rows.append(run_seed(a.scenario, seed, steps, a.episodes, out))
+            rows.append(run_seed(a.scenario, seed, steps, a.episodes, out, a.algo))
             text = table(a.scenario, rows, cmd)
         print(json.dumps(rows[-1]), flush=True)
         (out / f"{a.scenario}.json").write_text(
