@@ -48,7 +48,15 @@ from uavthreat_env.grid import Grid
 
 from ._kernels import grid_args, neighbor
 
-__all__ = ["BucketSolver", "bucket_cost_to_go", "bucket_pair_labels", "bucket_width"]
+__all__ = [
+    "BucketSolver",
+    "bucket_cost_to_go",
+    "bucket_pair_labels",
+    "bucket_width",
+    "plan_cells",
+    "pool_chunks",
+    "NO_PATH",
+]
 
 #: Cells per chunk of a bucket list.
 CHUNK = 128
@@ -223,7 +231,14 @@ def bucket_width(weights: NDArray[np.float64]) -> tuple[float, int]:
     to ``max weight / MAX_BUCKETS`` when that is larger; ``nb * delta`` exceeds every finite
     weight, so the live buckets never wrap onto each other.
     """
-    low, high = _weight_range(weights)
+    delta, nb = _width(weights)
+    return float(delta), int(nb)
+
+
+@numba.njit(cache=True)
+def _width(w):
+    """:func:`bucket_width`, compiled (the team kernels size each solve with it)."""
+    low, high = _weight_range(w)
     if not high > 0.0:
         return 1.0, 2  # every finite weight is 0: one bucket, a breadth-first search
     delta = max(low * (1.0 - 1e-9), high / MAX_BUCKETS)
@@ -233,6 +248,12 @@ def bucket_width(weights: NDArray[np.float64]) -> tuple[float, int]:
 def _initial_chunks(n: int, nb: int) -> int:
     """Chunks for about two entries per cell plus one part-filled chunk per live bucket."""
     return (2 * n) // CHUNK + min(nb, n) + 64
+
+
+def pool_chunks(n: int) -> int:
+    """Chunks enough for the first try of a solve of any weights on ``n`` cells (the most
+    bucket slots), for compiled loops that run many solves on one pool."""
+    return _initial_chunks(n, MAX_BUCKETS + 2)
 
 
 class BucketSolver:
@@ -251,6 +272,11 @@ class BucketSolver:
         self._moves1 = np.full(1, np.inf)
         self._chunks = 0
         self._pool: tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]] | None = None
+
+    def kernel_args(self, chunks: int) -> tuple:
+        """``(rows, cols, off, edge, inb, ccell, cnext, cfill)`` for :func:`plan_cells`, with a
+        pool of at least ``chunks`` chunks (:func:`pool_chunks`)."""
+        return (self._rows, self._cols, self._off, self._edge, self._inb, *self._pool_of(chunks))
 
     def _pool_of(self, chunks: int):
         if self._pool is None or self._chunks < chunks:
@@ -292,6 +318,44 @@ class BucketSolver:
             dist.fill(np.inf)
             moves.fill(np.inf)
             succ.fill(-1)
+
+
+#: Status of :func:`plan_cells` when the origin cannot reach the target.
+NO_PATH = 4
+
+
+@numba.njit(cache=True)
+def plan_cells(w, rows, cols, off, edge, target, origin, inb, ccell, cnext, cfill, dist, succ, out):  # fmt: skip
+    """One cold plan inside a compiled loop: the labels of :meth:`BucketSolver.solve` on ``w``
+    and the successor chain from ``origin``, written to ``out``; returns ``(status, length)``.
+
+    The same search, bucket width and re-take budget as :meth:`BucketSolver.solve`, so the
+    cells are those of ``plan_path``'s Bellman-Ford. ``status`` 0 is done, :data:`NO_PATH` an
+    unreachable target, anything else a search the caller must redo through
+    :meth:`BucketSolver.solve` and its fallback (out of chunks, too many re-takes).
+    ``dist`` and ``succ`` (n,) are scratch, ``out`` (n,) int64.
+    """
+    n = rows * cols
+    delta, nb = _width(w)
+    dist[:] = np.inf
+    succ[:] = -1
+    moves = np.empty(1)  # unused without lex
+    status, _, _ = _bucket_search(
+        w, rows, cols, off, edge, False, target, delta, nb, MAX_TAKES_PER_CELL * n, dist,
+        moves, succ, inb, ccell, cnext, cfill,
+    )  # fmt: skip
+    if status != _OK:
+        return status, 0
+    if not dist[origin] < np.inf:
+        return NO_PATH, 0
+    i = origin
+    k = 0
+    out[0] = i
+    while i != target:  # succ is a tree rooted at the target: the chain ends there
+        i = succ[i]
+        k += 1
+        out[k] = i
+    return _OK, k + 1
 
 
 def bucket_cost_to_go(

@@ -21,9 +21,10 @@ from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_real
 
 from .bellman_ford import Labels, cost_to_go
-from .buckets import BucketSolver
+from .buckets import BucketSolver, pool_chunks
 from .checks import check_n_uavs, check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
+from .team_search import OK, avoiding_paths, sweep_teams
 from .weights import check_c, check_penalty, link_weights
 
 __all__ = ["MEMO_CELLS", "TargetPlanner"]
@@ -68,6 +69,13 @@ class TargetPlanner:
         # centres for the paths' lengths, once (small grids: a (n, 2) table is cheap)
         self._centers = self.grid.centers if self.grid.n_cells <= 1 << 18 else None
         self._memo_size = MEMO_CELLS // self.grid.n_cells
+        self._kernel_args: tuple | None = None
+
+    def kernel_args(self) -> tuple:
+        """The grid and bucket-queue arguments of the compiled team loops (:mod:`planners.team_search`)."""
+        if self._kernel_args is None:
+            self._kernel_args = self._solver.kernel_args(pool_chunks(self.grid.n_cells))
+        return self._kernel_args
 
     def _penalised(self, penalty: ArrayLike | None) -> NDArray[np.float64]:
         if penalty is None:
@@ -155,3 +163,50 @@ class TargetPlanner:
             paths.append(p)
             extra[p.cells[1:-1]] += penalty
         return paths
+
+    def sweep_cells(
+        self,
+        origin: int,
+        n_uavs: int,
+        penalties: NDArray[np.float64],
+        first: NDArray[np.int64],
+        tables: tuple,
+        max_states: int,
+        k: int,
+    ) -> tuple[list[list[NDArray[np.int64]]], NDArray[np.float64]] | None:
+        """The cells of :meth:`plan_team` for each penalty and each team's exact P(>= ``k``).
+
+        ``origin`` a flat id, ``penalties`` checked, ``first`` the cells of ``plan(origin)``,
+        ``tables`` :func:`uavthreat_env.exact.entry_survival` of the map. Compiled in one loop
+        (:func:`planners.team_search.sweep_teams`); None when a step needs the public calls
+        (see :mod:`planners.team_search`), which the caller then makes.
+        """
+        st, flat, bounds, scores = sweep_teams(
+            self.weights, self.kernel_args(), self.target, origin, n_uavs, penalties,
+            np.array(first, dtype=np.int64), tables, max_states, k,
+        )  # fmt: skip
+        if st != OK:
+            return None
+        paths = np.split(flat, bounds[1:-1])
+        teams = [paths[i * n_uavs : (i + 1) * n_uavs] for i in range(penalties.size)]
+        return teams, scores
+
+    def avoiding_cells(
+        self, origin: int, avoid: NDArray[np.float64], penalties: NDArray[np.float64]
+    ) -> list[NDArray[np.int64]]:
+        """The cells of ``plan(origin, pen * avoid)`` for each ``pen > 0`` of ``penalties``
+        (checked), skipping those that leave the target unreachable; ``avoid`` (n,) >= 0."""
+        st, flat, bounds = avoiding_paths(
+            self.weights, self.kernel_args(), self.target, origin, avoid, penalties
+        )
+        if st == OK:
+            return np.split(flat, bounds[1:-1]) if bounds.size > 1 else []
+        out = []
+        for pen in penalties:  # a search the kernel hands back: the public calls
+            if pen <= 0:
+                continue
+            try:
+                out.append(self.plan(origin, pen * avoid).cells)
+            except NoPathError:
+                continue
+        return out

@@ -34,7 +34,15 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
-from uavthreat_env.exact import EvaluationError, conditional_presence, exact_outcome
+from uavthreat_env.exact import (
+    MAX_EXACT_STATES,
+    EvaluationError,
+    at_least,
+    conditional_presence,
+    entry_survival,
+    exact_outcome,
+    team_outcome,
+)
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_choice, check_int
 
@@ -42,6 +50,7 @@ from .api import METHODS, plan_path, plan_team
 from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
 from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner
+from .team_search import OK, greedy_replace
 from .weights import as_reals, check_c, link_weights
 
 __all__ = [
@@ -123,21 +132,49 @@ def _scores_of(risk: RiskMap, k: int) -> _Scores:
 class _Scores:
     """:func:`p_at_least` of one map and k, remembered per (ordered) team of paths.
 
-    A sweep and the local search meet the same teams many times (small penalties give the
-    same paths; a round re-tries the candidates of the last); the exact evaluation is the
-    costly part, and a team in the same order gets the same float, so results are unchanged.
+    Teams are lists of ``Path`` or of cell arrays. Scored by the compiled exact DP on the
+    map's per-cell tables (:func:`uavthreat_env.exact.team_outcome`, the floats of
+    :func:`p_at_least`), or by :func:`p_at_least` itself for a path that enters a cell
+    twice (and for too many joint states, which it refuses by name). A sweep and the local
+    search meet the same teams many times; a team in the same order gets the same float.
     """
 
     def __init__(self, risk: RiskMap, k: int) -> None:
         self.risk, self.k = risk, k
+        self.tables = _tables_of(risk)
         self._memo: dict[tuple[bytes, ...], float] = {}
+        self._out = np.empty(0)
 
-    def __call__(self, paths: Sequence[Path]) -> float:
-        key = tuple(p.cells.tobytes() for p in paths)
+    def __call__(self, paths: Sequence[Path] | Sequence[NDArray[np.int64]]) -> float:
+        cells = [np.asarray(getattr(p, "cells", p), dtype=np.int64) for p in paths]
+        key = tuple(c.tobytes() for c in cells)
         score = self._memo.get(key)
         if score is None:
-            score = self._memo[key] = p_at_least(self.risk, paths, self.k)
+            score = self._memo[key] = self._score(cells)
         return score
+
+    def _score(self, cells: list[NDArray[np.int64]]) -> float:
+        flat, bounds = _flatten(cells)
+        out = np.empty(len(cells) + 1)
+        st = team_outcome(flat, bounds, *self.tables, MAX_EXACT_STATES, out)
+        if st != 0:
+            return p_at_least(self.risk, cells, self.k)
+        return float(at_least(out, self.k))
+
+
+def _flatten(cells: Sequence[NDArray[np.int64]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Ragged paths as ``(flat, bounds)`` (:mod:`planners.team_search`)."""
+    bounds = np.zeros(len(cells) + 1, dtype=np.int64)
+    np.cumsum([c.size for c in cells], out=bounds[1:])
+    return np.concatenate(cells).astype(np.int64, copy=False), bounds
+
+
+def _tables_of(risk: RiskMap) -> tuple:
+    cache = _map_cache(risk)
+    tables = cache.get("tables")
+    if tables is None:
+        tables = cache["tables"] = entry_survival(risk)
+    return tables
 
 
 def _planner(risk: RiskMap, o: int, t: int, c: float, method: str):
@@ -188,7 +225,15 @@ def penalty_sweep(
     o, t = check_endpoints(risk, origin, target)
     c = check_c(c)
     target_planner, plan = _planner(risk, o, t, c, method)
-    return _sweep(risk, o, t, m, c, pens, method, target_planner, plan(), _scores_of(risk, k))
+    first = plan()
+    scores, best, teams = _sweep(
+        risk, o, t, m, c, pens, method, target_planner, first, _scores_of(risk, k)
+    )
+    if target_planner is not None:  # the Path objects of the best team only
+        paths = target_planner.plan_team(o, m, float(pens[best]), first=first)
+    else:
+        paths = teams[best]
+    return PenaltySweep(float(pens[best]), paths, pens, scores)
 
 
 def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
@@ -201,20 +246,41 @@ def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
     return pens
 
 
-def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score) -> PenaltySweep:
-    """The sweep of :func:`penalty_sweep`; vehicle 1 (``first``) is the same for every penalty."""
-    best: tuple[float, float, list[Path]] | None = None
-    scores = np.empty(pens.size)
-    for i, pen in enumerate(pens):
-        if target_planner is not None:
-            paths = target_planner.plan_team(o, m, float(pen), first=first)
-        else:
-            paths = plan_team(risk, o, t, m, float(pen), c=c, method=method)
-        scores[i] = score(paths)
-        if best is None or scores[i] > best[0] + 1e-12:
-            best = (float(scores[i]), float(pen), paths)
-    assert best is not None
-    return PenaltySweep(best[1], best[2], pens, scores)
+def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
+    """``(scores, best index, teams)`` of the sweep of :func:`penalty_sweep`.
+
+    Vehicle 1 (``first``) is the same for every penalty. With Bellman-Ford the teams are the
+    cells of the compiled loop (:meth:`TargetPlanner.sweep_cells`, kept per map), else lists of
+    ``Path``. The best is the first penalty whose score beats every earlier one by 1e-12.
+    """
+    teams = None
+    if target_planner is not None:
+        key = ("sweep", o, t, c, m, score.k, pens.tobytes())
+        cache = _map_cache(risk)
+        got = cache.get(key)
+        if got is None:
+            got = target_planner.sweep_cells(
+                o, m, pens, first.cells, score.tables, MAX_EXACT_STATES, score.k
+            )
+            if got is not None:
+                cache[key] = got
+        if got is not None:
+            teams, scores = got
+            scores = scores.copy()
+    if teams is None:  # Dijkstra, or a step the compiled loop hands back
+        teams, scores = [], np.empty(pens.size)
+        for i, pen in enumerate(pens):
+            if target_planner is not None:
+                paths = target_planner.plan_team(o, m, float(pen), first=first)
+            else:
+                paths = plan_team(risk, o, t, m, float(pen), c=c, method=method)
+            teams.append(paths)
+            scores[i] = score(paths)
+    best = 0
+    for i in range(1, pens.size):
+        if scores[i] > scores[best] + 1e-12:
+            best = i
+    return scores, best, teams
 
 
 # --------------------------------------------------------------------------- disjoint
@@ -381,13 +447,13 @@ def optimize_paths(
     target_planner, plan = _planner(risk, o, t, c, method)
     score_of = _scores_of(risk, k)
     cache = _map_cache(risk)
-    candidates: dict[str, list[Path]] = {}
+    # Teams are lists of cell arrays; Path objects are built for the result only.
+    candidates: dict[str, list[NDArray[np.int64]]] = {}
     safest = plan()
-    candidates["same"] = [safest] * m
+    candidates["same"] = [safest.cells] * m
     if m > 1:
-        candidates["sequential-penalty"] = _sweep(
-            risk, o, t, m, c, pens, method, target_planner, safest, score_of
-        ).paths
+        _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, safest, score_of)
+        candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
         key = ("disjoint", o, t, m, c)
         if key not in cache:
             try:
@@ -395,66 +461,105 @@ def optimize_paths(
             except NoPathError:
                 cache[key] = None
         if cache[key] is not None:
-            candidates["disjoint"] = list(cache[key])
+            candidates["disjoint"] = [p.cells for p in cache[key]]
+    given = {"same": [safest]}
     for i, s in enumerate(seeds):
-        candidates[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
+        given[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
+        candidates[f"given-{i}"] = [p.cells for p in given[f"given-{i}"]]
     seed_scores = {name: score_of(ps) for name, ps in candidates.items()}
     best_name = max(seed_scores, key=lambda nm: seed_scores[nm])
-    paths = list(candidates[best_name])
+    team = [np.asarray(p, dtype=np.int64) for p in candidates[best_name]]
     score = seed_scores[best_name]
     rounds = 0
     if m == 1:
         # One UAV: the minimum-risk path maximises Eq. 3 (exactly, for c = 0).
-        return OptimizeResult(paths, score, seed_scores, 0)
+        return OptimizeResult(list(given[best_name]), score, seed_scores, 0)
+    pens_key = pens.tobytes()
     for rounds in range(1, max_rounds + 1):  # noqa: B007 - reported
         improved = False
         for u in range(m):
-            others = paths[:u] + paths[u + 1 :]
-            pool: list[Path] = []
-            key = ("conditioned", o, t, c, k, method, tuple(p.cells.tobytes() for p in others))
+            others = team[:u] + team[u + 1 :]
+            okey = tuple(p.tobytes() for p in others)
+            pool: list[NDArray[np.int64]] = []
+            key = ("conditioned", o, t, c, k, method, okey)
             if key not in cache:
                 try:
                     post = conditional_presence(risk, others, k - 1)
-                    cache[key] = plan_path(risk.replace(p_occupied=post), o, t, c, method)
+                    cache[key] = plan_path(risk.replace(p_occupied=post), o, t, c, method).cells
                 except (EvaluationError, NoPathError):
                     cache[key] = None  # the others never give exactly k - 1 arrivals
             if cache[key] is not None:
                 pool.append(cache[key])
-            seen = {p.cells.tobytes() for p in pool}
+            seen = {p.tobytes() for p in pool}
             for p in others:
-                if p.cells.tobytes() not in seen:
-                    seen.add(p.cells.tobytes())
+                if p.tobytes() not in seen:
+                    seen.add(p.tobytes())
                     pool.append(p)
-            used = np.zeros(risk.grid.n_cells)
-            for p in others:
-                used[p.cells[1:-1]] = 1.0
-            for pen in pens:
-                if pen <= 0:
-                    continue
-                try:
-                    p = plan(pen * used)
-                except NoPathError:
-                    continue
-                if p.cells.tobytes() not in seen:
-                    seen.add(p.cells.tobytes())
+            key = ("avoiding", o, t, c, method, pens_key, okey)
+            if key not in cache:
+                cache[key] = _avoiding(risk, o, others, pens, target_planner, plan)
+            for p in cache[key]:
+                if p.tobytes() not in seen:
+                    seen.add(p.tobytes())
                     pool.append(p)
-            for cand in pool:
-                if cand.cells.tobytes() == paths[u].cells.tobytes():
-                    continue
-                trial = paths[:u] + [cand] + paths[u + 1 :]
-                s = score_of(trial)
-                if s > score + 1e-12:
-                    paths, score, improved = trial, s, True
+            team, score, better = _replace_vehicle(team, u, pool, score, score_of)
+            improved |= better
         if not improved:
             break
-    # Recompute each Path's numbers on the plain map (conditioned plans carry other costs);
-    # the cells are planned paths, adjacent already.
+    return OptimizeResult(_final_paths(risk, c, target_planner, team), score, seed_scores, rounds)
+
+
+def _avoiding(risk, o, others, pens, target_planner, plan) -> list[NDArray[np.int64]]:
+    """The safest paths that avoid the inner cells of ``others`` with each penalty > 0."""
+    used = np.zeros(risk.grid.n_cells)
+    for p in others:
+        used[p[1:-1]] = 1.0
+    if target_planner is not None:
+        return target_planner.avoiding_cells(o, used, pens)
+    out = []
+    for pen in pens:
+        if pen <= 0:
+            continue
+        try:
+            out.append(plan(pen * used).cells)
+        except NoPathError:
+            continue
+    return out
+
+
+def _replace_vehicle(team, u, pool, score, score_of):
+    """Try each pool path for vehicle ``u`` (coordinate ascent, strict gains of > 1e-12).
+
+    Compiled (:func:`planners.team_search.greedy_replace`); a team it hands back (a path
+    entering a cell twice, too many joint states) is scored by :func:`p_at_least` here.
+    """
+    flat, bounds = _flatten(team)
+    pool_flat, pool_bounds = (
+        _flatten(pool) if pool else (np.zeros(0, np.int64), np.zeros(1, np.int64))
+    )
+    st, flat, bounds, new_score, better = greedy_replace(
+        flat, bounds, u, pool_flat, pool_bounds, score, score_of.tables, MAX_EXACT_STATES,
+        score_of.k,
+    )  # fmt: skip
+    if st == OK:
+        return np.split(flat, bounds[1:-1]), float(new_score), bool(better)
+    better = False
+    for cand in pool:
+        if cand.tobytes() == team[u].tobytes():
+            continue
+        trial = team[:u] + [cand] + team[u + 1 :]
+        s = score_of(trial)
+        if s > score + 1e-12:
+            team, score, better = trial, s, True
+    return team, score, better
+
+
+def _final_paths(risk, c, target_planner, team) -> list[Path]:
+    """Each path's numbers on the plain map (conditioned plans carry other costs); the
+    cells are planned or checked paths, adjacent already (fresh arrays: the candidates may
+    be kept in the map cache)."""
     w = target_planner.weights if target_planner is not None else link_weights(risk, c)
-    # (fresh cell arrays: the candidates may be kept in the map cache)
-    paths = [
-        make_path(risk.grid, p.cells.copy(), w[p.cells[1:]], risk.p_kill[p.cells]) for p in paths
-    ]
-    return OptimizeResult(paths, score, seed_scores, rounds)
+    return [make_path(risk.grid, p.copy(), w[p[1:]], risk.p_kill[p]) for p in team]
 
 
 # --------------------------------------------------------------------------- entry point

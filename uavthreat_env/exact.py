@@ -42,6 +42,10 @@ __all__ = [
     "conditional_presence",
     "as_path_cells",
     "MAX_EXACT_STATES",
+    "entry_survival",
+    "team_outcome",
+    "at_least",
+    "pairwise_sum",
 ]
 
 # Largest joint state space of the exact DP (product over groups of identical paths of
@@ -323,15 +327,175 @@ def conditional_presence(
             "nothing to condition on; choose another count."
         )
     post = np.array(risk.p_occupied, dtype=np.float64)
-    forced = prob.p.copy()
-    for c in range(prob.cells.size):
-        pc = prob.p[c]
+    post[prob.cells] = _conditioned_kernel(
+        prob.radix, prob.stride, prob.n_states, prob.p, prob.s1, prob.s0, prob.digit_sum,
+        arrivals, base,
+    )  # fmt: skip
+    return post
+
+
+@numba.njit(cache=True)
+def _conditioned_kernel(
+    radix, stride, n_states, p, s1, s0, digit_sum, arrivals, base
+):  # pragma: no cover - compiled
+    """P(E_c | the outcome) for each visited cell c: Bayes' rule with E_c forced present.
+
+    ``P(outcome | E_c) P(E_c) / P(outcome)``; the outcome's probability is summed over the
+    states in index order, as ``np.bincount`` sums them in :func:`_solve`.
+    """
+    post = p.copy()
+    forced = p.copy()
+    for c in range(p.size):
+        pc = p[c]
         if pc <= 0.0 or pc >= 1.0:
             continue
         forced[c] = 1.0
-        post[prob.cells[c]] = min(1.0, pc * _solve(prob, forced)[arrivals] / base)
+        d = _outcome_kernel(radix, stride, n_states, forced, s1, s0)
+        x = 0.0
+        for i in range(n_states):
+            if digit_sum[i] == arrivals:
+                x += d[i]
+        post[c] = min(1.0, pc * x / base)
         forced[c] = pc
     return post
+
+
+# --------------------------------------------------------------------------- many teams
+def entry_survival(
+    risk: RiskMap,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Per-cell tables of :func:`team_outcome`: ``(P(E_i), 1 - q1_i, 1 - q0_i)`` for one entry.
+
+    The survivals are the values the exact DP of :func:`exact_outcome` uses for a cell that a
+    path enters once (computed by the same numpy expressions, cell by cell), so a team scored
+    from these tables gets the same floats.
+    """
+    with np.errstate(divide="ignore"):
+        log1 = np.log1p(-np.minimum(risk.p_kill_if_threat, 1.0))
+        log0 = np.log1p(-np.minimum(risk.p_kill_if_clear, 1.0))
+    once = np.ones(log1.size, dtype=np.int64)  # entries per cell: one
+    with np.errstate(invalid="ignore"):
+        s1 = np.exp(log1 * once)
+        s0 = np.exp(log0 * once)
+    return np.ascontiguousarray(risk.p_occupied, dtype=np.float64), s1, s0
+
+
+@numba.njit(cache=True)
+def team_outcome(flat, bounds, p_cell, s1_cell, s0_cell, max_states, out):  # pragma: no cover
+    """:func:`exact_outcome` of a team of simple paths, compiled, from :func:`entry_survival`.
+
+    Path ``u`` is ``flat[bounds[u]:bounds[u + 1]]`` (checked flat ids, origin first);
+    ``out`` (m + 1,) receives P(exactly j arrive). Returns 0, or 1 when a path enters a cell
+    twice (its survival is not in the tables: use :func:`exact_outcome`), or 2 when the joint
+    states exceed ``max_states`` (:data:`MAX_EXACT_STATES`). The reduction is the one of
+    :func:`exact_outcome` (groups of identical paths in order of first appearance, visited
+    cells ascending) and the DP the same kernel, so the floats are the same.
+    """
+    m = bounds.size - 1
+    srt = np.empty(flat.size, dtype=np.int64)
+    rep = np.empty(m, dtype=np.int64)  # first path of each group
+    sizes = np.zeros(m, dtype=np.int64)
+    n_groups = 0
+    total = 0
+    for u in range(m):
+        a, b = bounds[u], bounds[u + 1]
+        srt[a:b] = np.sort(flat[a:b])
+        for j in range(a + 1, b):
+            if srt[j] == srt[j - 1]:
+                return 1
+        g = -1
+        for h in range(n_groups):
+            ra, rb = bounds[rep[h]], bounds[rep[h] + 1]
+            if rb - ra == b - a:
+                same = True
+                for j in range(b - a):
+                    if srt[ra + j] != srt[a + j]:
+                        same = False
+                        break
+                if same:
+                    g = h
+                    break
+        if g < 0:
+            g = n_groups
+            rep[g] = u
+            n_groups += 1
+            total += b - a
+        sizes[g] += 1
+    states = 1.0
+    for g in range(n_groups):
+        states *= sizes[g] + 1.0
+    if states > max_states:
+        return 2
+    n_states = np.int64(states)
+    radix = sizes[:n_groups] + 1
+    stride = np.ones(n_groups, dtype=np.int64)
+    for g in range(1, n_groups):
+        stride[g] = stride[g - 1] * radix[g - 1]
+    every = np.empty(total, dtype=np.int64)
+    k = 0
+    for g in range(n_groups):
+        a, b = bounds[rep[g]], bounds[rep[g] + 1]
+        every[k : k + b - a] = srt[a:b]
+        k += b - a
+    every.sort()
+    cells = np.empty(total, dtype=np.int64)
+    n_cells = 0
+    for j in range(total):
+        if n_cells == 0 or every[j] != cells[n_cells - 1]:
+            cells[n_cells] = every[j]
+            n_cells += 1
+    cells = cells[:n_cells]
+    s1 = np.ones((n_cells, n_groups))
+    s0 = np.ones((n_cells, n_groups))
+    for g in range(n_groups):
+        a, b = bounds[rep[g]], bounds[rep[g] + 1]
+        for j in range(a, b):
+            i = np.searchsorted(cells, flat[j])
+            s1[i, g] = s1_cell[flat[j]]
+            s0[i, g] = s0_cell[flat[j]]
+    p = np.empty(n_cells)
+    for i in range(n_cells):
+        p[i] = p_cell[cells[i]]
+    d = _outcome_kernel(radix, stride, n_states, p, s1, s0)
+    out[:] = 0.0
+    for i in range(n_states):  # np.bincount's order: states ascending
+        alive = 0
+        for g in range(n_groups):
+            alive += (i // stride[g]) % radix[g]
+        out[alive] += d[i]
+    return 0
+
+
+@numba.njit(cache=True)
+def pairwise_sum(x):  # pragma: no cover - compiled
+    """``x.sum()`` of a contiguous float64 vector, bit for bit: numpy's pairwise summation
+    (a plain loop under 8 terms, 8 interleaved partial sums up to 128, halves beyond)."""
+    n = x.size
+    if n < 8:
+        res = -0.0
+        for i in range(n):
+            res += x[i]
+        return res
+    if n <= 128:
+        r = x[:8].copy()
+        top = n - n % 8
+        for i in range(8, top, 8):
+            for j in range(8):
+                r[j] += x[i + j]
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        for i in range(top, n):
+            res += x[i]
+        return res
+    half = n // 2
+    half -= half % 8
+    return pairwise_sum(x[:half]) + pairwise_sum(x[half:])
+
+
+@numba.njit(cache=True)
+def at_least(dist, k):  # pragma: no cover - compiled
+    """``min(1, P(at least k arrive))`` from :func:`team_outcome`'s ``dist``, as
+    ``float(min(1.0, dist[k:].sum()))`` gives it."""
+    return min(1.0, pairwise_sum(dist[k:]))
 
 
 # --------------------------------------------------------------------------- report
