@@ -21,7 +21,7 @@ from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_real
 
 from .bellman_ford import Labels, cost_to_go
-from .buckets import BucketSolver, pool_chunks
+from .buckets import NO_PATH, BucketSolver, plan_cells, pool_chunks
 from .checks import check_n_uavs, check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
 from .team_search import OK, avoiding_paths, sweep_teams
@@ -210,3 +210,20 @@ class TargetPlanner:
             except NoPathError:
                 continue
         return out
+
+    def cells_on(self, origin: int, weights: NDArray[np.float64]) -> NDArray[np.int64] | None:
+        """The cells of ``plan_path``'s Bellman-Ford path from ``origin`` on other checked
+        ``weights`` of this grid and target (a conditioned map), or None if unreachable."""
+        rows, cols, off, edge, inb, ccell, cnext, cfill = self.kernel_args()
+        n = self.grid.n_cells
+        out = np.empty(n, dtype=np.int64)
+        st, length = plan_cells(
+            weights, rows, cols, off, edge, self.target, origin, inb, ccell, cnext, cfill,
+            np.empty(n), np.empty(n, dtype=np.int32), out,
+        )  # fmt: skip
+        if st == OK:
+            return out[:length]
+        if st == NO_PATH:
+            return None
+        lab = self._labels_of(weights)  # the search hands back: the solver and its fallback
+        return lab.path_from(origin) if np.isfinite(lab.distance[origin]) else None

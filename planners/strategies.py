@@ -30,9 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 from uavthreat_env.exact import (
     MAX_EXACT_STATES,
@@ -41,13 +39,15 @@ from uavthreat_env.exact import (
     conditional_presence,
     entry_survival,
     exact_outcome,
+    team_conditioned,
     team_outcome,
 )
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_choice, check_int
 
 from .api import METHODS, plan_path, plan_team
-from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
+from .checks import check_endpoints, check_n_uavs, check_risk
+from .disjoint import disjoint_paths
 from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner
 from .team_search import OK, greedy_replace
@@ -283,98 +283,6 @@ def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
     return scores, best, teams
 
 
-# --------------------------------------------------------------------------- disjoint
-def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0) -> list[Path]:
-    """``n_uavs`` node-disjoint paths (origin and target excepted) of minimum total cost.
-
-    The cost of a path is the sum of its Eq. 6/7 link weights (``Path.cost``), so for
-    ``c = 0`` the paths minimise ``-sum log`` of the single-UAV survivals (Eq. 5) jointly.
-    Solved as a min-cost flow of value m on the node-split digraph (every cell v becomes
-    ``in(v) -> out(v)`` with capacity 1 and cost ``w_v``; every move ``out(u) -> in(v)`` has
-    capacity 1): successive shortest paths with Johnson potentials, each a Dijkstra of
-    :mod:`scipy.sparse.csgraph` on the residual graph. Moves are edges of capacity 1, so if
-    origin and target are adjacent the direct move is used by at most one path.
-
-    Paths are returned cheapest first.
-
-    Raises
-    ------
-    NoPathError
-        Fewer than ``n_uavs`` disjoint paths exist (the message gives how many do).
-    """
-    risk = check_risk(risk)
-    m = _check_n_uavs(n_uavs)
-    o, t = check_endpoints(risk, origin, target, passable_target=False)
-    grid = risk.grid
-    n = grid.n_cells
-    c = check_c(c)
-    w = link_weights(risk, c)
-    check_passable_target(risk, t)
-    # Node ids: in(v) = v, out(v) = n + v. Source out(o), sink in(t).
-    nb = grid.neighbors
-    u_idx, d_idx = np.nonzero(nb >= 0)
-    v_idx = nb[u_idx, d_idx]
-    ok = np.isfinite(w[v_idx]) & (v_idx != o) & (u_idx != t)
-    mu, mv = u_idx[ok], v_idx[ok]
-    split = np.flatnonzero(np.isfinite(w))
-    split = split[(split != o) & (split != t)]
-    tail = np.concatenate([split, n + mu])
-    head = np.concatenate([n + split, mv])
-    cost = np.concatenate([w[split], np.zeros(mu.size)])
-    n_nodes = 2 * n
-    src, snk = n + o, t
-    flow = np.zeros(tail.size, dtype=bool)
-    pot = np.zeros(n_nodes)
-    fkey = tail * n_nodes + head
-    order = np.argsort(fkey)
-    skey = fkey[order]
-    for found in range(m):
-        fw = ~flow
-        rt = np.concatenate([tail[fw], head[flow]])
-        rh = np.concatenate([head[fw], tail[flow]])
-        rc = np.concatenate([cost[fw], -cost[flow]]) + pot[rt] - pot[rh]
-        # Reduced costs are >= 0 in exact arithmetic; clip the rounding error for Dijkstra.
-        rc = np.maximum(rc, 0.0)
-        g = sp.csr_matrix((rc, (rt, rh)), shape=(n_nodes, n_nodes))
-        dist, pred = _csgraph_dijkstra(g, directed=True, indices=src, return_predecessors=True)
-        if not np.isfinite(dist[snk]):
-            raise NoPathError(
-                f"only {found} node-disjoint paths join origin {grid.row_col(o)} and target "
-                f"{grid.row_col(t)}, not n_uavs={m}: use fewer UAVs or another strategy "
-                "('sequential-penalty' or 'optimize' allow shared cells)."
-            )
-        pot += np.minimum(dist, dist[snk])
-        v = snk
-        while v != src:
-            u = int(pred[v])
-            key = u * n_nodes + v
-            pos = np.searchsorted(skey, key)
-            if pos < skey.size and skey[pos] == key:  # forward edge: push flow
-                flow[order[pos]] = True
-            else:  # backward edge: cancel the flow of the edge v -> u
-                back = np.searchsorted(skey, v * n_nodes + u)
-                flow[order[back]] = False
-            v = u
-    # Decompose the flow into m paths: node capacities make every inner cell's successor unique.
-    mv_flow = flow[split.size :]
-    succ = np.full(n, -1, dtype=np.int64)
-    starts = []
-    for a, b in zip(mu[mv_flow], mv[mv_flow], strict=True):
-        if a == o:
-            starts.append(int(b))
-        else:
-            succ[a] = b
-    paths = []
-    for first in starts:
-        cells = [o, first]
-        while cells[-1] != t:
-            cells.append(int(succ[cells[-1]]))
-        idx = np.asarray(cells, dtype=np.int64)  # moves of the neighbour table: adjacent
-        paths.append(make_path(grid, idx, w[idx[1:]], risk.p_kill[idx]))
-    paths.sort(key=lambda p: (p.cost, len(p.cells)))
-    return paths
-
-
 # --------------------------------------------------------------------------- optimize
 @dataclass(frozen=True, eq=False)
 class OptimizeResult:
@@ -483,11 +391,7 @@ def optimize_paths(
             pool: list[NDArray[np.int64]] = []
             key = ("conditioned", o, t, c, k, method, okey)
             if key not in cache:
-                try:
-                    post = conditional_presence(risk, others, k - 1)
-                    cache[key] = plan_path(risk.replace(p_occupied=post), o, t, c, method).cells
-                except (EvaluationError, NoPathError):
-                    cache[key] = None  # the others never give exactly k - 1 arrivals
+                cache[key] = _conditioned_best(risk, o, t, c, k, method, others, target_planner)
             if cache[key] is not None:
                 pool.append(cache[key])
             seen = {p.tobytes() for p in pool}
@@ -507,6 +411,25 @@ def optimize_paths(
         if not improved:
             break
     return OptimizeResult(_final_paths(risk, c, target_planner, team), score, seed_scores, rounds)
+
+
+def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
+    """The safest path on the belief conditioned on exactly k - 1 of ``others`` arriving
+    (cells), or None when that outcome is impossible or the target unreachable."""
+    flat, bounds = _flatten(others)
+    post = np.array(risk.p_occupied, dtype=np.float64)
+    st = team_conditioned(flat, bounds, *_tables_of(risk), MAX_EXACT_STATES, k - 1, post)
+    if st == 3:
+        return None  # the others never give exactly k - 1 arrivals
+    try:
+        if st != 0:  # a path entering a cell twice, too many states: the public call
+            post = conditional_presence(risk, others, k - 1)
+        cond = risk.replace(p_occupied=post)
+        if target_planner is None:
+            return plan_path(cond, o, t, c, method).cells
+    except (EvaluationError, NoPathError):
+        return None
+    return target_planner.cells_on(o, link_weights(cond, c))
 
 
 def _avoiding(risk, o, others, pens, target_planner, plan) -> list[NDArray[np.int64]]:

@@ -44,6 +44,7 @@ __all__ = [
     "MAX_EXACT_STATES",
     "entry_survival",
     "team_outcome",
+    "team_conditioned",
     "at_least",
     "pairwise_sum",
 ]
@@ -191,9 +192,11 @@ def _reduce(risk: RiskMap, cell_paths: list[NDArray[np.int64]]) -> _Problem:
 
 
 @numba.njit(cache=True)
-def _thin(x, tmp, radix, stride, s):  # pragma: no cover - compiled
+def _thin(x, tmp, radix, stride, s, pmf):  # pragma: no cover - compiled
     # Binomial thinning along each group axis: given a alive members that each survive with
     # probability s independently, b survive with probability C(a, b) s^b (1-s)^(a-b).
+    # ``pmf`` is (max radix, max radix) scratch (allocating it per cell and group was most of
+    # the cost of small problems).
     n = x.size
     for g in range(radix.size):
         sg = s[g]
@@ -201,7 +204,7 @@ def _thin(x, tmp, radix, stride, s):  # pragma: no cover - compiled
             continue
         r = radix[g]
         st = stride[g]
-        pmf = np.zeros((r, r))
+        pmf[:r, :r] = 0.0
         pmf[0, 0] = 1.0
         for a in range(1, r):
             pmf[a, 0] = pmf[a - 1, 0] * (1.0 - sg)
@@ -225,7 +228,9 @@ def _outcome_kernel(radix, stride, n_states, p, s1, s0):  # pragma: no cover - c
     d[n_states - 1] = 1.0  # every UAV alive in the origin before its exposure there
     a = np.empty(n_states)
     b = np.empty(n_states)
-    tmp = np.empty(radix.max())
+    r = radix.max()
+    tmp = np.empty(r)
+    pmf = np.empty((r, r))
     for c in range(p.size):
         pc = p[c]
         act1 = False
@@ -237,16 +242,16 @@ def _outcome_kernel(radix, stride, n_states, p, s1, s0):  # pragma: no cover - c
                 act0 = True
         if pc <= 0.0:
             if act0:
-                _thin(d, tmp, radix, stride, s0[c])
+                _thin(d, tmp, radix, stride, s0[c], pmf)
         elif pc >= 1.0:
             if act1:
-                _thin(d, tmp, radix, stride, s1[c])
+                _thin(d, tmp, radix, stride, s1[c], pmf)
         elif act1 or act0:
             # Condition on the shared presence E_c: the mixture of the two thinned states.
             a[:] = d
             b[:] = d
-            _thin(a, tmp, radix, stride, s1[c])
-            _thin(b, tmp, radix, stride, s0[c])
+            _thin(a, tmp, radix, stride, s1[c], pmf)
+            _thin(b, tmp, radix, stride, s0[c], pmf)
             for i in range(n_states):
                 d[i] = pc * a[i] + (1.0 - pc) * b[i]
     return d
@@ -381,15 +386,11 @@ def entry_survival(
 
 
 @numba.njit(cache=True)
-def team_outcome(flat, bounds, p_cell, s1_cell, s0_cell, max_states, out):  # pragma: no cover
-    """:func:`exact_outcome` of a team of simple paths, compiled, from :func:`entry_survival`.
+def _reduce_simple(flat, bounds, p_cell, s1_cell, s0_cell, max_states):  # pragma: no cover
+    """:func:`_reduce` of a team of simple paths from the per-cell tables, compiled.
 
-    Path ``u`` is ``flat[bounds[u]:bounds[u + 1]]`` (checked flat ids, origin first);
-    ``out`` (m + 1,) receives P(exactly j arrive). Returns 0, or 1 when a path enters a cell
-    twice (its survival is not in the tables: use :func:`exact_outcome`), or 2 when the joint
-    states exceed ``max_states`` (:data:`MAX_EXACT_STATES`). The reduction is the one of
-    :func:`exact_outcome` (groups of identical paths in order of first appearance, visited
-    cells ascending) and the DP the same kernel, so the floats are the same.
+    Returns ``(status, radix, stride, n_states, cells, p, s1, s0, digit_sum)``; status 1
+    when a path enters a cell twice, 2 when the joint states exceed ``max_states``.
     """
     m = bounds.size - 1
     srt = np.empty(flat.size, dtype=np.int64)
@@ -397,12 +398,13 @@ def team_outcome(flat, bounds, p_cell, s1_cell, s0_cell, max_states, out):  # pr
     sizes = np.zeros(m, dtype=np.int64)
     n_groups = 0
     total = 0
+    status = 0
     for u in range(m):
         a, b = bounds[u], bounds[u + 1]
         srt[a:b] = np.sort(flat[a:b])
         for j in range(a + 1, b):
             if srt[j] == srt[j - 1]:
-                return 1
+                status = 1
         g = -1
         for h in range(n_groups):
             ra, rb = bounds[rep[h]], bounds[rep[h] + 1]
@@ -424,8 +426,10 @@ def team_outcome(flat, bounds, p_cell, s1_cell, s0_cell, max_states, out):  # pr
     states = 1.0
     for g in range(n_groups):
         states *= sizes[g] + 1.0
-    if states > max_states:
-        return 2
+    if status == 0 and states > max_states:
+        status = 2
+    if status != 0:
+        states = 1.0
     n_states = np.int64(states)
     radix = sizes[:n_groups] + 1
     stride = np.ones(n_groups, dtype=np.int64)
@@ -456,13 +460,60 @@ def team_outcome(flat, bounds, p_cell, s1_cell, s0_cell, max_states, out):  # pr
     p = np.empty(n_cells)
     for i in range(n_cells):
         p[i] = p_cell[cells[i]]
+    digit_sum = np.zeros(n_states, dtype=np.int64)
+    for i in range(n_states):
+        for g in range(n_groups):
+            digit_sum[i] += (i // stride[g]) % radix[g]
+    return status, radix, stride, n_states, cells, p, s1, s0, digit_sum
+
+
+@numba.njit(cache=True)
+def team_outcome(flat, bounds, p_cell, s1_cell, s0_cell, max_states, out):  # pragma: no cover
+    """:func:`exact_outcome` of a team of simple paths, compiled, from :func:`entry_survival`.
+
+    Path ``u`` is ``flat[bounds[u]:bounds[u + 1]]`` (checked flat ids, origin first);
+    ``out`` (m + 1,) receives P(exactly j arrive). Returns 0, or 1 when a path enters a cell
+    twice (its survival is not in the tables: use :func:`exact_outcome`), or 2 when the joint
+    states exceed ``max_states`` (:data:`MAX_EXACT_STATES`). The reduction is the one of
+    :func:`exact_outcome` (groups of identical paths in order of first appearance, visited
+    cells ascending) and the DP the same kernel, so the floats are the same.
+    """
+    status, radix, stride, n_states, cells, p, s1, s0, digit_sum = _reduce_simple(
+        flat, bounds, p_cell, s1_cell, s0_cell, max_states
+    )
+    if status != 0:
+        return status
     d = _outcome_kernel(radix, stride, n_states, p, s1, s0)
     out[:] = 0.0
     for i in range(n_states):  # np.bincount's order: states ascending
-        alive = 0
-        for g in range(n_groups):
-            alive += (i // stride[g]) % radix[g]
-        out[alive] += d[i]
+        out[digit_sum[i]] += d[i]
+    return 0
+
+
+@numba.njit(cache=True)
+def team_conditioned(
+    flat, bounds, p_cell, s1_cell, s0_cell, max_states, arrivals, post
+):  # pragma: no cover
+    """:func:`conditional_presence` of a team of simple paths, compiled, into ``post``.
+
+    ``post`` (n,) holds the prior ``p_occupied`` and receives the posterior of the visited
+    cells. Returns :func:`team_outcome`'s status, or 3 when the outcome has probability 0.
+    """
+    status, radix, stride, n_states, cells, p, s1, s0, digit_sum = _reduce_simple(
+        flat, bounds, p_cell, s1_cell, s0_cell, max_states
+    )
+    if status != 0:
+        return status
+    d = _outcome_kernel(radix, stride, n_states, p, s1, s0)
+    base = 0.0
+    for i in range(n_states):
+        if digit_sum[i] == arrivals:
+            base += d[i]
+    if base <= 0.0:
+        return 3
+    got = _conditioned_kernel(radix, stride, n_states, p, s1, s0, digit_sum, arrivals, base)
+    for i in range(cells.size):
+        post[cells[i]] = got[i]
     return 0
 
 
