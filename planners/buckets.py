@@ -231,17 +231,17 @@ def bucket_width(weights: NDArray[np.float64]) -> tuple[float, int]:
     to ``max weight / MAX_BUCKETS`` when that is larger; ``nb * delta`` exceeds every finite
     weight, so the live buckets never wrap onto each other.
     """
-    delta, nb = _width(weights)
+    delta, nb = _width(weights, float(MAX_BUCKETS))
     return float(delta), int(nb)
 
 
 @numba.njit(cache=True)
-def _width(w):
+def _width(w, max_buckets):
     """:func:`bucket_width`, compiled (the team kernels size each solve with it)."""
     low, high = _weight_range(w)
     if not high > 0.0:
         return 1.0, 2  # every finite weight is 0: one bucket, a breadth-first search
-    delta = max(low * (1.0 - 1e-9), high / MAX_BUCKETS)
+    delta = max(low * (1.0 - 1e-9), high / max_buckets)
     return delta, int(math.ceil(high / delta)) + 2
 
 
@@ -274,9 +274,14 @@ class BucketSolver:
         self._pool: tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]] | None = None
 
     def kernel_args(self, chunks: int) -> tuple:
-        """``(rows, cols, off, edge, inb, ccell, cnext, cfill)`` for :func:`plan_cells`, with a
-        pool of at least ``chunks`` chunks (:func:`pool_chunks`)."""
-        return (self._rows, self._cols, self._off, self._edge, self._inb, *self._pool_of(chunks))
+        """``(rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets)`` for
+        :func:`plan_cells`: a pool of at least ``chunks`` chunks (:func:`pool_chunks`), the
+        re-take budget and the bucket count of :meth:`solve` (read now, as :meth:`solve` does)."""
+        max_takes = MAX_TAKES_PER_CELL * self.grid.n_cells
+        return (
+            self._rows, self._cols, self._off, self._edge, self._inb, *self._pool_of(chunks),
+            max_takes, float(MAX_BUCKETS),
+        )  # fmt: skip
 
     def _pool_of(self, chunks: int):
         if self._pool is None or self._chunks < chunks:
@@ -325,7 +330,7 @@ NO_PATH = 4
 
 
 @numba.njit(cache=True)
-def plan_cells(w, rows, cols, off, edge, target, origin, inb, ccell, cnext, cfill, dist, succ, out):  # fmt: skip
+def plan_cells(w, grid_args, target, origin, dist, succ, out):  # pragma: no cover - compiled
     """One cold plan inside a compiled loop: the labels of :meth:`BucketSolver.solve` on ``w``
     and the successor chain from ``origin``, written to ``out``; returns ``(status, length)``.
 
@@ -333,16 +338,17 @@ def plan_cells(w, rows, cols, off, edge, target, origin, inb, ccell, cnext, cfil
     cells are those of ``plan_path``'s Bellman-Ford. ``status`` 0 is done, :data:`NO_PATH` an
     unreachable target, anything else a search the caller must redo through
     :meth:`BucketSolver.solve` and its fallback (out of chunks, too many re-takes).
-    ``dist`` and ``succ`` (n,) are scratch, ``out`` (n,) int64.
+    ``grid_args`` is :meth:`BucketSolver.kernel_args`; ``dist`` and ``succ`` (n,) are
+    scratch, ``out`` (n,) int64.
     """
-    n = rows * cols
-    delta, nb = _width(w)
+    rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets = grid_args
+    delta, nb = _width(w, max_buckets)
     dist[:] = np.inf
     succ[:] = -1
     moves = np.empty(1)  # unused without lex
     status, _, _ = _bucket_search(
-        w, rows, cols, off, edge, False, target, delta, nb, MAX_TAKES_PER_CELL * n, dist,
-        moves, succ, inb, ccell, cnext, cfill,
+        w, rows, cols, off, edge, False, target, delta, nb, max_takes, dist, moves, succ, inb,
+        ccell, cnext, cfill,
     )  # fmt: skip
     if status != _OK:
         return status, 0

@@ -214,12 +214,11 @@ class TargetPlanner:
     def cells_on(self, origin: int, weights: NDArray[np.float64]) -> NDArray[np.int64] | None:
         """The cells of ``plan_path``'s Bellman-Ford path from ``origin`` on other checked
         ``weights`` of this grid and target (a conditioned map), or None if unreachable."""
-        rows, cols, off, edge, inb, ccell, cnext, cfill = self.kernel_args()
         n = self.grid.n_cells
         out = np.empty(n, dtype=np.int64)
         st, length = plan_cells(
-            weights, rows, cols, off, edge, self.target, origin, inb, ccell, cnext, cfill,
-            np.empty(n), np.empty(n, dtype=np.int32), out,
+            weights, self.kernel_args(), self.target, origin, np.empty(n),
+            np.empty(n, dtype=np.int32), out,
         )  # fmt: skip
         if st == OK:
             return out[:length]

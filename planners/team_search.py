@@ -73,8 +73,7 @@ def sweep_teams(
     Returns ``(status, flat, bounds, scores)``: team i is paths ``i m .. i m + m - 1`` and
     ``scores[i]`` its ``p_at_least(risk, team, k)``.
     """
-    rows, cols, off, edge, inb, ccell, cnext, cfill = grid_args
-    n = rows * cols
+    n = grid_args[0] * grid_args[1]
     n_pens = pens.size
     dist = np.empty(n)
     succ = np.empty(n, dtype=np.int32)
@@ -97,10 +96,7 @@ def sweep_teams(
             else:
                 for j in range(n):
                     wp[j] = w[j] + extra[j]
-                st, length = plan_cells(
-                    wp, rows, cols, off, edge, target, origin, inb, ccell, cnext, cfill, dist,
-                    succ, buf,
-                )  # fmt: skip
+                st, length = plan_cells(wp, grid_args, target, origin, dist, succ, buf)
                 if st != OK:
                     return st, flat[:top], bounds, scores
                 flat = _append(flat, top, buf, length)
@@ -124,8 +120,7 @@ def avoiding_paths(w, grid_args, target, origin, used, pens):  # pragma: no cove
     Penalties that leave the target unreachable are skipped (``plan`` raises
     ``NoPathError`` for them). Returns ``(status, flat, bounds)``.
     """
-    rows, cols, off, edge, inb, ccell, cnext, cfill = grid_args
-    n = rows * cols
+    n = grid_args[0] * grid_args[1]
     dist = np.empty(n)
     succ = np.empty(n, dtype=np.int32)
     buf = np.empty(n, dtype=np.int64)
@@ -140,9 +135,7 @@ def avoiding_paths(w, grid_args, target, origin, used, pens):  # pragma: no cove
             continue
         for j in range(n):
             wp[j] = w[j] + pen * used[j]
-        st, length = plan_cells(
-            wp, rows, cols, off, edge, target, origin, inb, ccell, cnext, cfill, dist, succ, buf
-        )
+        st, length = plan_cells(wp, grid_args, target, origin, dist, succ, buf)
         if st == NO_PATH:
             continue
         if st != OK:
