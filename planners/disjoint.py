@@ -177,6 +177,29 @@ def _push(pred, src, snk, skey, order, n_nodes, flow):  # pragma: no cover
         v = u
 
 
+@numba.njit(cache=True)
+def _prepare(nb, w, o, t, want):  # pragma: no cover - compiled
+    """:func:`_split_digraph` and :func:`_count_paths` in one call (one cache load)."""
+    tail, head, cost, n_split, order, out_ptr, by_head, in_ptr = _split_digraph(nb, w, o, t)
+    n = nb.shape[0]
+    found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, 2 * n, n + o, t, want)
+    return tail, head, cost, n_split, order, found
+
+
+@numba.njit(cache=True)
+def _advance(
+    tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step
+):  # pragma: no cover
+    """After a Dijkstra (``step``): potentials ``pot += min(dist, dist[snk])`` and the flow
+    pushed along ``pred``; then the residual CSR for the next one (:func:`_residual_csr`)."""
+    if step:
+        cap = dist[snk]
+        for i in range(n_nodes):
+            pot[i] += min(dist[i], cap)
+        _push(pred, src, snk, skey, order, n_nodes, flow)
+    return _residual_csr(tail, head, cost, flow, pot, n_nodes)
+
+
 def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0) -> list[Path]:
     """``n_uavs`` node-disjoint paths (origin and target excepted) of minimum total cost.
 
@@ -204,28 +227,29 @@ def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
     w = link_weights(risk, c)
     check_passable_target(risk, t)
     # Node ids: in(v) = v, out(v) = n + v. Source out(o), sink in(t).
-    tail, head, cost, n_split, order, out_ptr, by_head, in_ptr = _split_digraph(
-        np.ascontiguousarray(grid.neighbors, dtype=np.int64), w, o, t
+    tail, head, cost, n_split, order, found = _prepare(
+        np.ascontiguousarray(grid.neighbors, dtype=np.int64), w, o, t, m
     )
     n_nodes = 2 * n
     src, snk = n + o, t
-    skey = tail[order] * n_nodes + head[order]
-    found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, n_nodes, src, snk, m)
     if found < m:
         raise NoPathError(
             f"only {found} node-disjoint paths join origin {grid.row_col(o)} and target "
             f"{grid.row_col(t)}, not n_uavs={m}: use fewer UAVs or another strategy "
             "('sequential-penalty' or 'optimize' allow shared cells)."
         )
+    skey = tail[order] * n_nodes + head[order]
     flow = np.zeros(tail.size, dtype=bool)
     pot = np.zeros(n_nodes)
-    for _ in range(m):
-        g = sp.csr_matrix(
-            _residual_csr(tail, head, cost, flow, pot, n_nodes), shape=(n_nodes, n_nodes)
+    dist, pred = np.zeros(0), np.zeros(0, dtype=np.int32)
+    for step in range(m + 1):
+        csr = _advance(
+            tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step > 0
         )
+        if step == m:
+            break
+        g = sp.csr_matrix(csr, shape=(n_nodes, n_nodes))
         dist, pred = _csgraph_dijkstra(g, directed=True, indices=src, return_predecessors=True)
-        pot += np.minimum(dist, dist[snk])
-        _push(pred, src, snk, skey, order, n_nodes, flow)
     # Decompose the flow into m paths: node capacities make every inner cell's successor unique.
     mv_flow = flow[n_split:]
     mu, mv = tail[n_split:] - n, head[n_split:]

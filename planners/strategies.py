@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 from uavthreat_env.exact import (
     MAX_EXACT_STATES,
     EvaluationError,
-    at_least,
     conditional_presence,
     entry_survival,
     exact_outcome,
@@ -159,7 +158,7 @@ class _Scores:
         st = team_outcome(flat, bounds, *self.tables, MAX_EXACT_STATES, out)
         if st != 0:
             return p_at_least(self.risk, cells, self.k)
-        return float(at_least(out, self.k))
+        return float(min(1.0, out[self.k :].sum()))  # as p_at_least sums it
 
 
 def _flatten(cells: Sequence[NDArray[np.int64]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
