@@ -14,6 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 from uavthreat_env.risk import RiskMap
@@ -22,7 +23,7 @@ from .checks import check_endpoints, check_n_uavs, check_passable_target, check_
 from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
 
-__all__ = ["disjoint_paths"]
+__all__ = ["disjoint_paths", "disjoint_cells"]
 
 
 @numba.njit(cache=True)
@@ -218,6 +219,15 @@ def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
     NoPathError
         Fewer than ``n_uavs`` disjoint paths exist (the message gives how many do).
     """
+    cells, w = disjoint_cells(risk, origin, target, n_uavs, c=c)
+    return [make_path(risk.grid, idx, w[idx[1:]], risk.p_kill[idx]) for idx in cells]
+
+
+def disjoint_cells(
+    risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
+) -> tuple[list[NDArray[np.int64]], NDArray[np.float64]]:
+    """The cells of :func:`disjoint_paths` (same order) and the link weights, without
+    ``Path`` objects (the ``optimize`` strategy scores them as cells)."""
     risk = check_risk(risk)
     m = check_n_uavs(n_uavs)
     o, t = check_endpoints(risk, origin, target, passable_target=False)
@@ -265,7 +275,6 @@ def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
         cells = [o, first]
         while cells[-1] != t:
             cells.append(int(succ[cells[-1]]))
-        idx = np.asarray(cells, dtype=np.int64)  # moves of the neighbour table: adjacent
-        paths.append(make_path(grid, idx, w[idx[1:]], risk.p_kill[idx]))
-    paths.sort(key=lambda p: (p.cost, len(p.cells)))
-    return paths
+        paths.append(np.asarray(cells, dtype=np.int64))  # moves of the neighbour table: adjacent
+    paths.sort(key=lambda idx: (float(np.sum(w[idx[1:]])), len(idx)))  # Path.cost, length
+    return paths, w

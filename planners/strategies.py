@@ -46,7 +46,7 @@ from uavthreat_env.validation import check_choice, check_int
 
 from .api import METHODS, plan_path, plan_team
 from .checks import check_endpoints, check_n_uavs, check_risk
-from .disjoint import disjoint_paths
+from .disjoint import disjoint_cells, disjoint_paths
 from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner
 from .team_search import OK, greedy_replace
@@ -364,11 +364,11 @@ def optimize_paths(
         key = ("disjoint", o, t, m, c)
         if key not in cache:
             try:
-                cache[key] = disjoint_paths(risk, o, t, m, c=c)
+                cache[key] = disjoint_cells(risk, o, t, m, c=c)[0]
             except NoPathError:
                 cache[key] = None
         if cache[key] is not None:
-            candidates["disjoint"] = [p.cells for p in cache[key]]
+            candidates["disjoint"] = list(cache[key])
     given = {"same": [safest]}
     for i, s in enumerate(seeds):
         given[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
