@@ -289,9 +289,15 @@ def many_queries(repeats: int, before: str | None = None) -> None:
     print(
         "| model | c | m, k | sweep, public calls [ms] | penalty_sweep first / repeated [ms] "
         "| optimize first / repeated [ms] | same as public calls |"
-        + (" before: sweep / optimize [ms] | same as before |" if old else "")
+        + (
+            " before: sweep / optimize [ms] | first-call speed-up: sweep / optimize "
+            "| same as before |"
+            if old
+            else ""
+        )
     )
-    print("|---|---|---|---|---|---|---|" + ("---|---|" if old else ""))
+    print("|---|---|---|---|---|---|---|" + ("---|---|---|" if old else ""))
+    worst = {"sweep": (np.inf, ""), "optimize": (np.inf, "")}
     sums = dict.fromkeys(("loop", "sweep_first", "sweep_repeat", "opt_first", "opt_repeat"), 0.0)
     sums.update(before_sweep=0.0, before_opt=0.0)
     for i, r in enumerate(rows):
@@ -310,7 +316,14 @@ def many_queries(repeats: int, before: str | None = None) -> None:
             sums["before_opt"] += o["opt_first"]
             same = all(o[key] == r[key] for key in ("sweep_paths", "sweep_scores", "opt_paths"))
             same = same and o["opt_score"] == r["opt_score"]
-            line += f" {o['sweep_first'] * 1e3:.1f} / {o['opt_first'] * 1e3:.1f} | {'yes' if same else 'NO'} |"
+            up_s, up_o = o["sweep_first"] / r["sweep_first"], o["opt_first"] / r["opt_first"]
+            name = f"{model} c={c:g} m={m} k={k}"
+            worst["sweep"] = min(worst["sweep"], (up_s, name))
+            worst["optimize"] = min(worst["optimize"], (up_o, name))
+            line += (
+                f" {o['sweep_first'] * 1e3:.1f} / {o['opt_first'] * 1e3:.1f} "
+                f"| {up_s:.1f}x / {up_o:.1f}x | {'yes' if same else 'NO'} |"
+            )
         print(line, flush=True)
     ms = {key: v * 1e3 for key, v in sums.items()}
     print(
@@ -325,6 +338,40 @@ def many_queries(repeats: int, before: str | None = None) -> None:
             f" / {ms['before_sweep'] / ms['sweep_repeat']:.0f}x, optimize "
             f"{ms['before_opt'] / ms['opt_first']:.1f}x / {ms['before_opt'] / ms['opt_repeat']:.0f}x."
         )
+        print(
+            f"Worst row, first call: sweep {worst['sweep'][0]:.1f}x ({worst['sweep'][1]}), "
+            f"optimize {worst['optimize'][0]:.1f}x ({worst['optimize'][1]})."
+        )
+    fresh = {"this code": strategies_fresh_process(None)}
+    if before:
+        fresh["before"] = strategies_fresh_process(before)
+    for name, (imp, sweep, opt) in fresh.items():
+        print(
+            f"Fresh process, warm numba cache ({name}): imports + §8 map {imp * 1e3:.0f} ms, "
+            f"first penalty_sweep {sweep * 1e3:.0f} ms, then first optimize_paths "
+            f"{opt * 1e3:.0f} ms (latent, c = 0.1, m = 3, k = 1)."
+        )
+
+
+def strategies_fresh_process(src: str | None) -> list[float]:
+    """Seconds of imports, a first ``penalty_sweep`` and then a first ``optimize_paths`` in a
+    new process whose numba cache is warm (the second of two runs), for the code on
+    ``sys.path`` or the source tree ``src``."""
+    code = (
+        "import time; t0 = time.perf_counter(); import numpy as np;"
+        "from planners.strategies import optimize_paths, penalty_sweep;"
+        "from uavthreat_env.scenarios import paper_section8;"
+        "s = paper_section8(); t1 = time.perf_counter();"
+        "penalty_sweep(s.risk, s.origin, s.target, 3, 1, c=0.1, penalties=np.linspace(0, 2, 20));"
+        "t2 = time.perf_counter(); optimize_paths(s.risk, s.origin, s.target, 3, 1, c=0.1);"
+        "t3 = time.perf_counter(); print(t1 - t0, t2 - t1, t3 - t2)"
+    )
+    env = dict(os.environ, PYTHONPATH=src) if src else None
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, env=env)
+    out = subprocess.run(
+        [sys.executable, "-c", code], check=True, capture_output=True, text=True, env=env
+    ).stdout
+    return [float(x) for x in out.split()]
 
 
 def main(argv=None):

@@ -180,25 +180,38 @@ def _push(pred, src, snk, skey, order, n_nodes, flow):  # pragma: no cover
 
 @numba.njit(cache=True)
 def _prepare(nb, w, o, t, want):  # pragma: no cover - compiled
-    """:func:`_split_digraph` and :func:`_count_paths` in one call (one cache load)."""
+    """:func:`_split_digraph` and :func:`_count_paths` (up to ``want``, if > 0) in one call."""
     tail, head, cost, n_split, order, out_ptr, by_head, in_ptr = _split_digraph(nb, w, o, t)
     n = nb.shape[0]
-    found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, 2 * n, n + o, t, want)
+    found = want  # want = 0: not counted
+    if want > 0:
+        found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, 2 * n, n + o, t, want)
     return tail, head, cost, n_split, order, found
 
 
 @numba.njit(cache=True)
 def _advance(
-    tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step
+    tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step, residual
 ):  # pragma: no cover
     """After a Dijkstra (``step``): potentials ``pot += min(dist, dist[snk])`` and the flow
-    pushed along ``pred``; then the residual CSR for the next one (:func:`_residual_csr`)."""
+    pushed along ``pred``; then (``residual``) the residual CSR for the next one
+    (:func:`_residual_csr`)."""
     if step:
         cap = dist[snk]
         for i in range(n_nodes):
             pot[i] += min(dist[i], cap)
         _push(pred, src, snk, skey, order, n_nodes, flow)
+    if not residual:
+        return np.zeros(0), np.zeros(0, dtype=np.int32), np.zeros(1, dtype=np.int32)
     return _residual_csr(tail, head, cost, flow, pot, n_nodes)
+
+
+def _too_few(grid, o: int, t: int, found: int, m: int) -> NoPathError:
+    return NoPathError(
+        f"only {found} node-disjoint paths join origin {grid.row_col(o)} and target "
+        f"{grid.row_col(t)}, not n_uavs={m}: use fewer UAVs or another strategy "
+        "('sequential-penalty' or 'optimize' allow shared cells)."
+    )
 
 
 def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0) -> list[Path]:
@@ -237,29 +250,32 @@ def disjoint_cells(
     w = link_weights(risk, c)
     check_passable_target(risk, t)
     # Node ids: in(v) = v, out(v) = n + v. Source out(o), sink in(t).
-    tail, head, cost, n_split, order, found = _prepare(
-        np.ascontiguousarray(grid.neighbors, dtype=np.int64), w, o, t, m
-    )
+    nb = np.ascontiguousarray(grid.neighbors, dtype=np.int64)
+    # Each path leaves the origin and enters the target by its own move: when the passable
+    # moves allow m paths, the search finds out (and the count) itself; else count first.
+    leave = np.count_nonzero((nb[o] >= 0) & np.isfinite(w[nb[o]]))
+    enter = np.count_nonzero((nb[t] >= 0) & (np.isfinite(w[nb[t]]) | (nb[t] == o)))
+    count = m if m > min(leave, enter) else 0
+    tail, head, cost, n_split, order, found = _prepare(nb, w, o, t, count)
     n_nodes = 2 * n
     src, snk = n + o, t
-    if found < m:
-        raise NoPathError(
-            f"only {found} node-disjoint paths join origin {grid.row_col(o)} and target "
-            f"{grid.row_col(t)}, not n_uavs={m}: use fewer UAVs or another strategy "
-            "('sequential-penalty' or 'optimize' allow shared cells)."
-        )
+    if count and found < m:
+        raise _too_few(grid, o, t, found, m)
     skey = tail[order] * n_nodes + head[order]
     flow = np.zeros(tail.size, dtype=bool)
     pot = np.zeros(n_nodes)
     dist, pred = np.zeros(0), np.zeros(0, dtype=np.int32)
     for step in range(m + 1):
         csr = _advance(
-            tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step > 0
-        )
+            tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step > 0,
+            step < m,
+        )  # fmt: skip
         if step == m:
             break
         g = sp.csr_matrix(csr, shape=(n_nodes, n_nodes))
         dist, pred = _csgraph_dijkstra(g, directed=True, indices=src, return_predecessors=True)
+        if not np.isfinite(dist[snk]):
+            raise _too_few(grid, o, t, step, m)
     # Decompose the flow into m paths: node capacities make every inner cell's successor unique.
     mv_flow = flow[n_split:]
     mu, mv = tail[n_split:] - n, head[n_split:]

@@ -248,7 +248,8 @@ def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
 def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
     """``(scores, best index, teams)`` of the sweep of :func:`penalty_sweep`.
 
-    Vehicle 1 (``first``) is the same for every penalty. With Bellman-Ford the teams are the
+    Vehicle 1 (``first``, a Path or its cells) is the same for every penalty. With
+    Bellman-Ford the teams are the
     cells of the compiled loop (:meth:`TargetPlanner.sweep_cells`, kept per map), else lists of
     ``Path``. The best is the first penalty whose score beats every earlier one by 1e-12.
     """
@@ -259,8 +260,9 @@ def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
         got = cache.get(key)
         if got is None:
             got = target_planner.sweep_cells(
-                o, m, pens, first.cells, score.tables, MAX_EXACT_STATES, score.k
-            )
+                o, m, pens, getattr(first, "cells", first), score.tables, MAX_EXACT_STATES,
+                score.k,
+            )  # fmt: skip
             if got is not None:
                 cache[key] = got
         if got is not None:
@@ -270,7 +272,8 @@ def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
         teams, scores = [], np.empty(pens.size)
         for i, pen in enumerate(pens):
             if target_planner is not None:
-                paths = target_planner.plan_team(o, m, float(pen), first=first)
+                vehicle_1 = first if isinstance(first, Path) else None  # else planned again
+                paths = target_planner.plan_team(o, m, float(pen), first=vehicle_1)
             else:
                 paths = plan_team(risk, o, t, m, float(pen), c=c, method=method)
             teams.append(paths)
@@ -356,11 +359,29 @@ def optimize_paths(
     cache = _map_cache(risk)
     # Teams are lists of cell arrays; Path objects are built for the result only.
     candidates: dict[str, list[NDArray[np.int64]]] = {}
-    safest = plan()
-    candidates["same"] = [safest.cells] * m
+    safest = None  # the Path, needed as the result of a single UAV only
+    if m == 1 or target_planner is None:
+        safest = plan()
+        safest_cells = safest.cells
+    else:
+        safest_cells = target_planner.cells_on(o, target_planner.weights)
+        if safest_cells is None:
+            plan()  # raises plan's NoPathError
+    candidates["same"] = [safest_cells] * m
+    reuse: dict[bytes, list[NDArray[np.int64]]] = {}
     if m > 1:
-        _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, safest, score_of)
+        first = safest if safest is not None else safest_cells
+        _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, first, score_of)
         candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
+        # Vehicle 2 of the sweep is the safest path avoiding vehicle 1's inner cells with each
+        # penalty: the avoiding candidates of any others whose inner cells are those.
+        used = np.zeros(risk.grid.n_cells)
+        used[safest_cells[1:-1]] = 1.0
+        reuse[used.tobytes()] = [
+            np.asarray(getattr(team[1], "cells", team[1]), dtype=np.int64)
+            for team, pen in zip(teams, pens, strict=True)
+            if pen > 0
+        ]
         key = ("disjoint", o, t, m, c)
         if key not in cache:
             try:
@@ -400,7 +421,7 @@ def optimize_paths(
                     pool.append(p)
             key = ("avoiding", o, t, c, method, pens_key, okey)
             if key not in cache:
-                cache[key] = _avoiding(risk, o, others, pens, target_planner, plan)
+                cache[key] = _avoiding(risk, o, others, pens, target_planner, plan, reuse)
             for p in cache[key]:
                 if p.tobytes() not in seen:
                     seen.add(p.tobytes())
@@ -431,11 +452,14 @@ def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
     return target_planner.cells_on(o, link_weights(cond, c))
 
 
-def _avoiding(risk, o, others, pens, target_planner, plan) -> list[NDArray[np.int64]]:
-    """The safest paths that avoid the inner cells of ``others`` with each penalty > 0."""
+def _avoiding(risk, o, others, pens, target_planner, plan, reuse) -> list[NDArray[np.int64]]:
+    """The safest paths that avoid the inner cells of ``others`` with each penalty > 0
+    (``reuse``: those already planned, by the avoided cells)."""
     used = np.zeros(risk.grid.n_cells)
     for p in others:
         used[p[1:-1]] = 1.0
+    if used.tobytes() in reuse:  # the same penalised weights, bit for bit
+        return reuse[used.tobytes()]
     if target_planner is not None:
         return target_planner.avoiding_cells(o, used, pens)
     out = []
