@@ -327,6 +327,7 @@ class BucketSolver:
 
 #: Status of :func:`plan_cells` when the origin cannot reach the target.
 NO_PATH = 4
+_BROKEN_CHAIN = 5
 
 
 @numba.njit(cache=True)
@@ -357,9 +358,12 @@ def plan_cells(w, grid_args, target, origin, dist, succ, out):  # pragma: no cov
     i = origin
     k = 0
     out[0] = i
+    n = rows * cols
     while i != target:  # succ is a tree rooted at the target: the chain ends there
         i = succ[i]
         k += 1
+        if i < 0 or k >= n:
+            return _BROKEN_CHAIN, 0  # never for finished labels; the caller's checks say why
         out[k] = i
     return _OK, k + 1
 

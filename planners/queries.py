@@ -7,6 +7,10 @@ query with one cold bucket-queue solve (:mod:`planners.buckets`) on ``weights + 
 exactly the path of ``plan_path(risk, origin, target, c, penalty=penalty)``, without
 re-validating the map or rebuilding its weights.
 
+The strategies' loops over many penalties and candidates (:meth:`TargetPlanner.sweep_cells`,
+:meth:`TargetPlanner.avoiding_cells`, :meth:`TargetPlanner.cells_on`) run compiled
+(:mod:`planners.team_search`) on the same search, and return cells, not ``Path`` objects.
+
 A cold solve per query, not a warm start from the previous labels: a §7 penalty raises the
 weight of a whole path, which invalidates the labels of every cell whose route crossed it,
 and repairing those costs more than the bucket queue takes to label the map afresh.
@@ -221,7 +225,7 @@ class TargetPlanner:
             np.empty(n, dtype=np.int32), out,
         )  # fmt: skip
         if st == OK:
-            return out[:length]
+            return out[:length].copy()
         if st == NO_PATH:
             return None
         lab = self._labels_of(weights)  # the search hands back: the solver and its fallback

@@ -18,6 +18,10 @@ joint states) returns a non-zero status and the caller redoes that step with the
 calls, which also raise their usual errors.
 
 Teams and candidate lists are ragged: the cells of path ``j`` are ``flat[bounds[j]:bounds[j + 1]]``.
+
+numba's on-disk cache is checked against this file only: after changing the search of
+:mod:`planners.buckets` or the DP of :mod:`uavthreat_env.exact`, delete the cached kernels
+(``planners/__pycache__/team_search.*.nb*``) so they are compiled again with it.
 """
 
 from __future__ import annotations
