@@ -275,12 +275,18 @@ class BucketSolver:
 
     def kernel_args(self, chunks: int) -> tuple:
         """``(rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets)`` for
-        :func:`plan_cells`: a pool of at least ``chunks`` chunks (:func:`pool_chunks`), the
-        re-take budget and the bucket count of :meth:`solve` (read now, as :meth:`solve` does)."""
+        :func:`plan_cells`: a pool of its own of ``chunks`` chunks (:func:`pool_chunks`; it does
+        not grow, a search that runs out is handed back), the re-take budget and the bucket
+        count of :meth:`solve` (read now, as :meth:`solve` reads them)."""
         max_takes = MAX_TAKES_PER_CELL * self.grid.n_cells
+        pool = (
+            np.empty((chunks, CHUNK), dtype=np.int32),
+            np.empty(chunks, dtype=np.int32),
+            np.empty(chunks, dtype=np.int32),
+        )
         return (
-            self._rows, self._cols, self._off, self._edge, self._inb, *self._pool_of(chunks),
-            max_takes, float(MAX_BUCKETS),
+            self._rows, self._cols, self._off, self._edge, self._inb, *pool, max_takes,
+            float(MAX_BUCKETS),
         )  # fmt: skip
 
     def _pool_of(self, chunks: int):
