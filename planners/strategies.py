@@ -142,7 +142,6 @@ class _Scores:
         self.risk, self.k = risk, k
         self.tables = _tables_of(risk)
         self._memo: dict[tuple[bytes, ...], float] = {}
-        self._out = np.empty(0)
 
     def __call__(self, paths: Sequence[Path] | Sequence[NDArray[np.int64]]) -> float:
         cells = [np.asarray(getattr(p, "cells", p), dtype=np.int64) for p in paths]
@@ -249,9 +248,9 @@ def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
     """``(scores, best index, teams)`` of the sweep of :func:`penalty_sweep`.
 
     Vehicle 1 (``first``, a Path or its cells) is the same for every penalty. With
-    Bellman-Ford the teams are the
-    cells of the compiled loop (:meth:`TargetPlanner.sweep_cells`, kept per map), else lists of
-    ``Path``. The best is the first penalty whose score beats every earlier one by 1e-12.
+    Bellman-Ford the teams are the cells of the compiled loop
+    (:meth:`TargetPlanner.sweep_cells`, kept per map), else lists of ``Path``. The best is the
+    first penalty whose score beats every earlier one by 1e-12.
     """
     teams = None
     if target_planner is not None:
