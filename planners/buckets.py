@@ -48,7 +48,15 @@ from uavthreat_env.grid import Grid
 
 from ._kernels import grid_args, neighbor
 
-__all__ = ["BucketSolver", "bucket_cost_to_go", "bucket_pair_labels", "bucket_width"]
+__all__ = [
+    "BucketSolver",
+    "bucket_cost_to_go",
+    "bucket_pair_labels",
+    "bucket_width",
+    "plan_cells",
+    "pool_chunks",
+    "NO_PATH",
+]
 
 #: Cells per chunk of a bucket list.
 CHUNK = 128
@@ -223,16 +231,29 @@ def bucket_width(weights: NDArray[np.float64]) -> tuple[float, int]:
     to ``max weight / MAX_BUCKETS`` when that is larger; ``nb * delta`` exceeds every finite
     weight, so the live buckets never wrap onto each other.
     """
-    low, high = _weight_range(weights)
+    delta, nb = _width(weights, float(MAX_BUCKETS))
+    return float(delta), int(nb)
+
+
+@numba.njit(cache=True)
+def _width(w, max_buckets):
+    """:func:`bucket_width`, compiled (the team kernels size each solve with it)."""
+    low, high = _weight_range(w)
     if not high > 0.0:
         return 1.0, 2  # every finite weight is 0: one bucket, a breadth-first search
-    delta = max(low * (1.0 - 1e-9), high / MAX_BUCKETS)
+    delta = max(low * (1.0 - 1e-9), high / max_buckets)
     return delta, int(math.ceil(high / delta)) + 2
 
 
 def _initial_chunks(n: int, nb: int) -> int:
     """Chunks for about two entries per cell plus one part-filled chunk per live bucket."""
     return (2 * n) // CHUNK + min(nb, n) + 64
+
+
+def pool_chunks(n: int) -> int:
+    """Chunks enough for the first try of a solve of any weights on ``n`` cells (the most
+    bucket slots), for compiled loops that run many solves on one pool."""
+    return _initial_chunks(n, MAX_BUCKETS + 2)
 
 
 class BucketSolver:
@@ -251,6 +272,22 @@ class BucketSolver:
         self._moves1 = np.full(1, np.inf)
         self._chunks = 0
         self._pool: tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]] | None = None
+
+    def kernel_args(self, chunks: int) -> tuple:
+        """``(rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets)`` for
+        :func:`plan_cells`: a pool of its own of ``chunks`` chunks (:func:`pool_chunks`; it does
+        not grow, a search that runs out is handed back), the re-take budget and the bucket
+        count of :meth:`solve` (read now, as :meth:`solve` reads them)."""
+        max_takes = MAX_TAKES_PER_CELL * self.grid.n_cells
+        pool = (
+            np.empty((chunks, CHUNK), dtype=np.int32),
+            np.empty(chunks, dtype=np.int32),
+            np.empty(chunks, dtype=np.int32),
+        )
+        return (
+            self._rows, self._cols, self._off, self._edge, self._inb, *pool, max_takes,
+            float(MAX_BUCKETS),
+        )  # fmt: skip
 
     def _pool_of(self, chunks: int):
         if self._pool is None or self._chunks < chunks:
@@ -292,6 +329,49 @@ class BucketSolver:
             dist.fill(np.inf)
             moves.fill(np.inf)
             succ.fill(-1)
+
+
+#: Status of :func:`plan_cells` when the origin cannot reach the target.
+NO_PATH = 4
+_BROKEN_CHAIN = 5
+
+
+@numba.njit(cache=True)
+def plan_cells(w, grid_args, target, origin, dist, succ, out):  # pragma: no cover - compiled
+    """One cold plan inside a compiled loop: the labels of :meth:`BucketSolver.solve` on ``w``
+    and the successor chain from ``origin``, written to ``out``; returns ``(status, length)``.
+
+    The same search, bucket width and re-take budget as :meth:`BucketSolver.solve`, so the
+    cells are those of ``plan_path``'s Bellman-Ford. ``status`` 0 is done, :data:`NO_PATH` an
+    unreachable target, anything else a search the caller must redo through
+    :meth:`BucketSolver.solve` and its fallback (out of chunks, too many re-takes).
+    ``grid_args`` is :meth:`BucketSolver.kernel_args`; ``dist`` and ``succ`` (n,) are
+    scratch, ``out`` (n,) int64.
+    """
+    rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets = grid_args
+    delta, nb = _width(w, max_buckets)
+    dist[:] = np.inf
+    succ[:] = -1
+    moves = np.empty(1)  # unused without lex
+    status, _, _ = _bucket_search(
+        w, rows, cols, off, edge, False, target, delta, nb, max_takes, dist, moves, succ, inb,
+        ccell, cnext, cfill,
+    )  # fmt: skip
+    if status != _OK:
+        return status, 0
+    if not dist[origin] < np.inf:
+        return NO_PATH, 0
+    i = origin
+    k = 0
+    out[0] = i
+    n = rows * cols
+    while i != target:  # succ is a tree rooted at the target: the chain ends there
+        i = succ[i]
+        k += 1
+        if i < 0 or k >= n:
+            return _BROKEN_CHAIN, 0  # never for finished labels; the caller's checks say why
+        out[k] = i
+    return _OK, k + 1
 
 
 def bucket_cost_to_go(

@@ -30,18 +30,26 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
-from uavthreat_env.exact import EvaluationError, conditional_presence, exact_outcome
+from uavthreat_env.exact import (
+    MAX_EXACT_STATES,
+    EvaluationError,
+    conditional_presence,
+    entry_survival,
+    exact_outcome,
+    team_conditioned,
+    team_outcome,
+)
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_choice, check_int
 
 from .api import METHODS, plan_path, plan_team
-from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
+from .checks import check_endpoints, check_n_uavs, check_risk
+from .disjoint import disjoint_cells, disjoint_paths
 from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner
+from .team_search import OK, greedy_replace
 from .weights import as_reals, check_c, link_weights
 
 __all__ = [
@@ -123,21 +131,48 @@ def _scores_of(risk: RiskMap, k: int) -> _Scores:
 class _Scores:
     """:func:`p_at_least` of one map and k, remembered per (ordered) team of paths.
 
-    A sweep and the local search meet the same teams many times (small penalties give the
-    same paths; a round re-tries the candidates of the last); the exact evaluation is the
-    costly part, and a team in the same order gets the same float, so results are unchanged.
+    Teams are lists of ``Path`` or of cell arrays. Scored by the compiled exact DP on the
+    map's per-cell tables (:func:`uavthreat_env.exact.team_outcome`, the floats of
+    :func:`p_at_least`), or by :func:`p_at_least` itself for a path that enters a cell
+    twice (and for too many joint states, which it refuses by name). A sweep and the local
+    search meet the same teams many times; a team in the same order gets the same float.
     """
 
     def __init__(self, risk: RiskMap, k: int) -> None:
         self.risk, self.k = risk, k
+        self.tables = _tables_of(risk)
         self._memo: dict[tuple[bytes, ...], float] = {}
 
-    def __call__(self, paths: Sequence[Path]) -> float:
-        key = tuple(p.cells.tobytes() for p in paths)
+    def __call__(self, paths: Sequence[Path] | Sequence[NDArray[np.int64]]) -> float:
+        cells = [np.asarray(getattr(p, "cells", p), dtype=np.int64) for p in paths]
+        key = tuple(c.tobytes() for c in cells)
         score = self._memo.get(key)
         if score is None:
-            score = self._memo[key] = p_at_least(self.risk, paths, self.k)
+            score = self._memo[key] = self._score(cells)
         return score
+
+    def _score(self, cells: list[NDArray[np.int64]]) -> float:
+        flat, bounds = _flatten(cells)
+        out = np.empty(len(cells) + 1)
+        st = team_outcome(flat, bounds, *self.tables, MAX_EXACT_STATES, out)
+        if st != 0:
+            return p_at_least(self.risk, cells, self.k)
+        return float(min(1.0, out[self.k :].sum()))  # as p_at_least sums it
+
+
+def _flatten(cells: Sequence[NDArray[np.int64]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Ragged paths as ``(flat, bounds)`` (:mod:`planners.team_search`)."""
+    bounds = np.zeros(len(cells) + 1, dtype=np.int64)
+    np.cumsum([c.size for c in cells], out=bounds[1:])
+    return np.concatenate(cells).astype(np.int64, copy=False), bounds
+
+
+def _tables_of(risk: RiskMap) -> tuple:
+    cache = _map_cache(risk)
+    tables = cache.get("tables")
+    if tables is None:
+        tables = cache["tables"] = entry_survival(risk)
+    return tables
 
 
 def _planner(risk: RiskMap, o: int, t: int, c: float, method: str):
@@ -188,7 +223,15 @@ def penalty_sweep(
     o, t = check_endpoints(risk, origin, target)
     c = check_c(c)
     target_planner, plan = _planner(risk, o, t, c, method)
-    return _sweep(risk, o, t, m, c, pens, method, target_planner, plan(), _scores_of(risk, k))
+    first = plan()
+    scores, best, teams = _sweep(
+        risk, o, t, m, c, pens, method, target_planner, first, _scores_of(risk, k)
+    )
+    if target_planner is not None:  # the Path objects of the best team only
+        paths = target_planner.plan_team(o, m, float(pens[best]), first=first)
+    else:
+        paths = teams[best]
+    return PenaltySweep(float(pens[best]), paths, pens, scores)
 
 
 def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
@@ -201,112 +244,44 @@ def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
     return pens
 
 
-def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score) -> PenaltySweep:
-    """The sweep of :func:`penalty_sweep`; vehicle 1 (``first``) is the same for every penalty."""
-    best: tuple[float, float, list[Path]] | None = None
-    scores = np.empty(pens.size)
-    for i, pen in enumerate(pens):
-        if target_planner is not None:
-            paths = target_planner.plan_team(o, m, float(pen), first=first)
-        else:
-            paths = plan_team(risk, o, t, m, float(pen), c=c, method=method)
-        scores[i] = score(paths)
-        if best is None or scores[i] > best[0] + 1e-12:
-            best = (float(scores[i]), float(pen), paths)
-    assert best is not None
-    return PenaltySweep(best[1], best[2], pens, scores)
+def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
+    """``(scores, best index, teams)`` of the sweep of :func:`penalty_sweep`.
 
-
-# --------------------------------------------------------------------------- disjoint
-def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0) -> list[Path]:
-    """``n_uavs`` node-disjoint paths (origin and target excepted) of minimum total cost.
-
-    The cost of a path is the sum of its Eq. 6/7 link weights (``Path.cost``), so for
-    ``c = 0`` the paths minimise ``-sum log`` of the single-UAV survivals (Eq. 5) jointly.
-    Solved as a min-cost flow of value m on the node-split digraph (every cell v becomes
-    ``in(v) -> out(v)`` with capacity 1 and cost ``w_v``; every move ``out(u) -> in(v)`` has
-    capacity 1): successive shortest paths with Johnson potentials, each a Dijkstra of
-    :mod:`scipy.sparse.csgraph` on the residual graph. Moves are edges of capacity 1, so if
-    origin and target are adjacent the direct move is used by at most one path.
-
-    Paths are returned cheapest first.
-
-    Raises
-    ------
-    NoPathError
-        Fewer than ``n_uavs`` disjoint paths exist (the message gives how many do).
+    Vehicle 1 (``first``, a Path or its cells) is the same for every penalty. With
+    Bellman-Ford the teams are the cells of the compiled loop
+    (:meth:`TargetPlanner.sweep_cells`, kept per map), else lists of ``Path``. The best is the
+    first penalty whose score beats every earlier one by 1e-12.
     """
-    risk = check_risk(risk)
-    m = _check_n_uavs(n_uavs)
-    o, t = check_endpoints(risk, origin, target, passable_target=False)
-    grid = risk.grid
-    n = grid.n_cells
-    c = check_c(c)
-    w = link_weights(risk, c)
-    check_passable_target(risk, t)
-    # Node ids: in(v) = v, out(v) = n + v. Source out(o), sink in(t).
-    nb = grid.neighbors
-    u_idx, d_idx = np.nonzero(nb >= 0)
-    v_idx = nb[u_idx, d_idx]
-    ok = np.isfinite(w[v_idx]) & (v_idx != o) & (u_idx != t)
-    mu, mv = u_idx[ok], v_idx[ok]
-    split = np.flatnonzero(np.isfinite(w))
-    split = split[(split != o) & (split != t)]
-    tail = np.concatenate([split, n + mu])
-    head = np.concatenate([n + split, mv])
-    cost = np.concatenate([w[split], np.zeros(mu.size)])
-    n_nodes = 2 * n
-    src, snk = n + o, t
-    flow = np.zeros(tail.size, dtype=bool)
-    pot = np.zeros(n_nodes)
-    fkey = tail * n_nodes + head
-    order = np.argsort(fkey)
-    skey = fkey[order]
-    for found in range(m):
-        fw = ~flow
-        rt = np.concatenate([tail[fw], head[flow]])
-        rh = np.concatenate([head[fw], tail[flow]])
-        rc = np.concatenate([cost[fw], -cost[flow]]) + pot[rt] - pot[rh]
-        # Reduced costs are >= 0 in exact arithmetic; clip the rounding error for Dijkstra.
-        rc = np.maximum(rc, 0.0)
-        g = sp.csr_matrix((rc, (rt, rh)), shape=(n_nodes, n_nodes))
-        dist, pred = _csgraph_dijkstra(g, directed=True, indices=src, return_predecessors=True)
-        if not np.isfinite(dist[snk]):
-            raise NoPathError(
-                f"only {found} node-disjoint paths join origin {grid.row_col(o)} and target "
-                f"{grid.row_col(t)}, not n_uavs={m}: use fewer UAVs or another strategy "
-                "('sequential-penalty' or 'optimize' allow shared cells)."
-            )
-        pot += np.minimum(dist, dist[snk])
-        v = snk
-        while v != src:
-            u = int(pred[v])
-            key = u * n_nodes + v
-            pos = np.searchsorted(skey, key)
-            if pos < skey.size and skey[pos] == key:  # forward edge: push flow
-                flow[order[pos]] = True
-            else:  # backward edge: cancel the flow of the edge v -> u
-                back = np.searchsorted(skey, v * n_nodes + u)
-                flow[order[back]] = False
-            v = u
-    # Decompose the flow into m paths: node capacities make every inner cell's successor unique.
-    mv_flow = flow[split.size :]
-    succ = np.full(n, -1, dtype=np.int64)
-    starts = []
-    for a, b in zip(mu[mv_flow], mv[mv_flow], strict=True):
-        if a == o:
-            starts.append(int(b))
-        else:
-            succ[a] = b
-    paths = []
-    for first in starts:
-        cells = [o, first]
-        while cells[-1] != t:
-            cells.append(int(succ[cells[-1]]))
-        idx = np.asarray(cells, dtype=np.int64)  # moves of the neighbour table: adjacent
-        paths.append(make_path(grid, idx, w[idx[1:]], risk.p_kill[idx]))
-    paths.sort(key=lambda p: (p.cost, len(p.cells)))
-    return paths
+    teams = None
+    if target_planner is not None:
+        key = ("sweep", o, t, c, m, score.k, pens.tobytes())
+        cache = _map_cache(risk)
+        got = cache.get(key)
+        if got is None:
+            got = target_planner.sweep_cells(
+                o, m, pens, getattr(first, "cells", first), score.tables, MAX_EXACT_STATES,
+                score.k,
+            )  # fmt: skip
+            if got is not None:
+                cache[key] = got
+        if got is not None:
+            teams, scores = got
+            scores = scores.copy()
+    if teams is None:  # Dijkstra, or a step the compiled loop hands back
+        teams, scores = [], np.empty(pens.size)
+        for i, pen in enumerate(pens):
+            if target_planner is not None:
+                vehicle_1 = first if isinstance(first, Path) else None  # else planned again
+                paths = target_planner.plan_team(o, m, float(pen), first=vehicle_1)
+            else:
+                paths = plan_team(risk, o, t, m, float(pen), c=c, method=method)
+            teams.append(paths)
+            scores[i] = score(paths)
+    best = 0
+    for i in range(1, pens.size):
+        if scores[i] > scores[best] + 1e-12:
+            best = i
+    return scores, best, teams
 
 
 # --------------------------------------------------------------------------- optimize
@@ -381,80 +356,155 @@ def optimize_paths(
     target_planner, plan = _planner(risk, o, t, c, method)
     score_of = _scores_of(risk, k)
     cache = _map_cache(risk)
-    candidates: dict[str, list[Path]] = {}
-    safest = plan()
-    candidates["same"] = [safest] * m
+    # Teams are lists of cell arrays; Path objects are built for the result only.
+    candidates: dict[str, list[NDArray[np.int64]]] = {}
+    safest = None  # the Path, needed as the result of a single UAV only
+    if m == 1 or target_planner is None:
+        safest = plan()
+        safest_cells = safest.cells
+    else:
+        safest_cells = target_planner.cells_on(o, target_planner.weights)
+        if safest_cells is None:
+            plan()  # raises plan's NoPathError
+    candidates["same"] = [safest_cells] * m
+    reuse: dict[bytes, list[NDArray[np.int64]]] = {}
     if m > 1:
-        candidates["sequential-penalty"] = _sweep(
-            risk, o, t, m, c, pens, method, target_planner, safest, score_of
-        ).paths
+        first = safest if safest is not None else safest_cells
+        _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, first, score_of)
+        candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
+        # Vehicle 2 of the sweep is the safest path avoiding vehicle 1's inner cells with each
+        # penalty: the avoiding candidates of any others whose inner cells are those.
+        used = np.zeros(risk.grid.n_cells)
+        used[safest_cells[1:-1]] = 1.0
+        reuse[used.tobytes()] = [
+            np.asarray(getattr(team[1], "cells", team[1]), dtype=np.int64)
+            for team, pen in zip(teams, pens, strict=True)
+            if pen > 0
+        ]
         key = ("disjoint", o, t, m, c)
         if key not in cache:
             try:
-                cache[key] = disjoint_paths(risk, o, t, m, c=c)
+                cache[key] = disjoint_cells(risk, o, t, m, c=c)[0]
             except NoPathError:
                 cache[key] = None
         if cache[key] is not None:
             candidates["disjoint"] = list(cache[key])
+    given = {"same": [safest]}
     for i, s in enumerate(seeds):
-        candidates[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
+        given[f"given-{i}"] = _as_paths(risk, s, c, m, f"seeds[{i}]")
+        candidates[f"given-{i}"] = [p.cells for p in given[f"given-{i}"]]
     seed_scores = {name: score_of(ps) for name, ps in candidates.items()}
     best_name = max(seed_scores, key=lambda nm: seed_scores[nm])
-    paths = list(candidates[best_name])
+    team = [np.asarray(p, dtype=np.int64) for p in candidates[best_name]]
     score = seed_scores[best_name]
     rounds = 0
     if m == 1:
         # One UAV: the minimum-risk path maximises Eq. 3 (exactly, for c = 0).
-        return OptimizeResult(paths, score, seed_scores, 0)
+        return OptimizeResult(list(given[best_name]), score, seed_scores, 0)
+    pens_key = pens.tobytes()
     for rounds in range(1, max_rounds + 1):  # noqa: B007 - reported
         improved = False
         for u in range(m):
-            others = paths[:u] + paths[u + 1 :]
-            pool: list[Path] = []
-            key = ("conditioned", o, t, c, k, method, tuple(p.cells.tobytes() for p in others))
+            others = team[:u] + team[u + 1 :]
+            okey = tuple(p.tobytes() for p in others)
+            pool: list[NDArray[np.int64]] = []
+            key = ("conditioned", o, t, c, k, method, okey)
             if key not in cache:
-                try:
-                    post = conditional_presence(risk, others, k - 1)
-                    cache[key] = plan_path(risk.replace(p_occupied=post), o, t, c, method)
-                except (EvaluationError, NoPathError):
-                    cache[key] = None  # the others never give exactly k - 1 arrivals
+                cache[key] = _conditioned_best(risk, o, t, c, k, method, others, target_planner)
             if cache[key] is not None:
                 pool.append(cache[key])
-            seen = {p.cells.tobytes() for p in pool}
+            seen = {p.tobytes() for p in pool}
             for p in others:
-                if p.cells.tobytes() not in seen:
-                    seen.add(p.cells.tobytes())
+                if p.tobytes() not in seen:
+                    seen.add(p.tobytes())
                     pool.append(p)
-            used = np.zeros(risk.grid.n_cells)
-            for p in others:
-                used[p.cells[1:-1]] = 1.0
-            for pen in pens:
-                if pen <= 0:
-                    continue
-                try:
-                    p = plan(pen * used)
-                except NoPathError:
-                    continue
-                if p.cells.tobytes() not in seen:
-                    seen.add(p.cells.tobytes())
+            key = ("avoiding", o, t, c, method, pens_key, okey)
+            if key not in cache:
+                cache[key] = _avoiding(risk, o, others, pens, target_planner, plan, reuse)
+            for p in cache[key]:
+                if p.tobytes() not in seen:
+                    seen.add(p.tobytes())
                     pool.append(p)
-            for cand in pool:
-                if cand.cells.tobytes() == paths[u].cells.tobytes():
-                    continue
-                trial = paths[:u] + [cand] + paths[u + 1 :]
-                s = score_of(trial)
-                if s > score + 1e-12:
-                    paths, score, improved = trial, s, True
+            team, score, better = _replace_vehicle(team, u, pool, score, score_of)
+            improved |= better
         if not improved:
             break
-    # Recompute each Path's numbers on the plain map (conditioned plans carry other costs);
-    # the cells are planned paths, adjacent already.
+    return OptimizeResult(_final_paths(risk, c, target_planner, team), score, seed_scores, rounds)
+
+
+def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
+    """The safest path on the belief conditioned on exactly k - 1 of ``others`` arriving
+    (cells), or None when that outcome is impossible or the target unreachable."""
+    flat, bounds = _flatten(others)
+    post = np.array(risk.p_occupied, dtype=np.float64)
+    st = team_conditioned(flat, bounds, *_tables_of(risk), MAX_EXACT_STATES, k - 1, post)
+    if st == 3:
+        return None  # the others never give exactly k - 1 arrivals
+    try:
+        if st != 0:  # a path entering a cell twice, too many states: the public call
+            post = conditional_presence(risk, others, k - 1)
+        cond = risk.replace(p_occupied=post)
+        if target_planner is None:
+            return plan_path(cond, o, t, c, method).cells
+    except (EvaluationError, NoPathError):
+        return None
+    return target_planner.cells_on(o, link_weights(cond, c))
+
+
+def _avoiding(risk, o, others, pens, target_planner, plan, reuse) -> list[NDArray[np.int64]]:
+    """The safest paths that avoid the inner cells of ``others`` with each penalty > 0
+    (``reuse``: those already planned, by the avoided cells)."""
+    used = np.zeros(risk.grid.n_cells)
+    for p in others:
+        used[p[1:-1]] = 1.0
+    if used.tobytes() in reuse:  # the same penalised weights, bit for bit
+        return reuse[used.tobytes()]
+    if target_planner is not None:
+        return target_planner.avoiding_cells(o, used, pens)
+    out = []
+    for pen in pens:
+        if pen <= 0:
+            continue
+        try:
+            out.append(plan(pen * used).cells)
+        except NoPathError:
+            continue
+    return out
+
+
+def _replace_vehicle(team, u, pool, score, score_of):
+    """Try each pool path for vehicle ``u`` (coordinate ascent, strict gains of > 1e-12).
+
+    Compiled (:func:`planners.team_search.greedy_replace`); a team it hands back (a path
+    entering a cell twice, too many joint states) is scored by :func:`p_at_least` here.
+    """
+    flat, bounds = _flatten(team)
+    pool_flat, pool_bounds = (
+        _flatten(pool) if pool else (np.zeros(0, np.int64), np.zeros(1, np.int64))
+    )
+    st, flat, bounds, new_score, better = greedy_replace(
+        flat, bounds, u, pool_flat, pool_bounds, score, score_of.tables, MAX_EXACT_STATES,
+        score_of.k,
+    )  # fmt: skip
+    if st == OK:
+        return np.split(flat, bounds[1:-1]), float(new_score), bool(better)
+    better = False
+    for cand in pool:
+        if cand.tobytes() == team[u].tobytes():
+            continue
+        trial = team[:u] + [cand] + team[u + 1 :]
+        s = score_of(trial)
+        if s > score + 1e-12:
+            team, score, better = trial, s, True
+    return team, score, better
+
+
+def _final_paths(risk, c, target_planner, team) -> list[Path]:
+    """Each path's numbers on the plain map (conditioned plans carry other costs); the
+    cells are planned or checked paths, adjacent already (fresh arrays: the candidates may
+    be kept in the map cache)."""
     w = target_planner.weights if target_planner is not None else link_weights(risk, c)
-    # (fresh cell arrays: the candidates may be kept in the map cache)
-    paths = [
-        make_path(risk.grid, p.cells.copy(), w[p.cells[1:]], risk.p_kill[p.cells]) for p in paths
-    ]
-    return OptimizeResult(paths, score, seed_scores, rounds)
+    return [make_path(risk.grid, p.copy(), w[p[1:]], risk.p_kill[p]) for p in team]
 
 
 # --------------------------------------------------------------------------- entry point
