@@ -76,6 +76,7 @@ REFERENCE_STRATEGIES = ("sequential-penalty", "same", "disjoint")
 DISJOINT_PENALTY = 50.0
 
 _AGENT_INDEX = re.compile(r"(\d+)$")
+_NO_CELLS = np.zeros(0, dtype=np.int64)
 
 
 def remaining_penalty(
@@ -115,15 +116,39 @@ def remaining_penalty(
 
 
 class _LazyRisk:
-    """The belief to replan on: its P(S) (all the replanners read) and its RiskMap, built only
-    when a planner needs one (a new replanner, the heading-aware planner, disjoint paths); on
-    1000x1000 building the map costs about as much as a cold plan_path."""
+    """The belief to replan on, made only as far as the planners need it: the P(S) of the
+    cells that changed since the previous belief (``changed``, all the replanners read after a
+    report), the whole P(S) as float64 (``p_kill``, e.g. for a replanner that holds another
+    map) and the RiskMap (a new replanner, the heading-aware planner, disjoint paths); on
+    1000x1000 converting the belief takes a few ms and building the map about as much as a
+    cold plan_path."""
 
-    def __init__(self, grid: Grid, p_kill: NDArray[np.float64], build: Any) -> None:
+    def __init__(
+        self,
+        grid: Grid,
+        belief: NDArray,
+        build: Any,
+        changed: NDArray[np.int64] | None = None,
+        base_version: int = -1,
+    ) -> None:
         self.grid = grid
-        self.p_kill = p_kill
+        self._belief = belief
         self._build = build
         self._risk: RiskMap | None = None
+        self._p_kill: NDArray[np.float64] | None = None
+        #: cells whose P(S) differs from the belief of version ``base_version``
+        self.changed = changed
+        self.base_version = base_version
+
+    @property
+    def p_kill(self) -> NDArray[np.float64]:
+        if self._p_kill is None:
+            self._p_kill = np.asarray(self._belief, dtype=np.float64).reshape(-1)
+        return self._p_kill
+
+    def p_kill_of(self, cells: NDArray[np.int64]) -> NDArray[np.float64]:
+        """P(S) of some cells (float64), without converting the whole belief."""
+        return np.asarray(self._belief.reshape(-1)[cells], dtype=np.float64)
 
     @property
     def risk(self) -> RiskMap:
@@ -236,7 +261,12 @@ class ReferencePolicy:
         self._replanner_p: NDArray[np.float64] | None = None  # the latest P(S) seen
         # per slot, the cells whose P(S) changed since that replanner was last updated
         self._backlog: dict[int, list[NDArray[np.int64]]] = {}
-        self._replanner_src: NDArray[np.float64] | None = None  # the array it was read from
+        # per penalised slot, the cells its penalty is on, once per UAV that still flies them
+        self._slot_cells: dict[int, NDArray[np.int64]] = {}
+        # versions of the episode's belief (one more at every change of self._belief) and the
+        # one the replanners hold: a replan then passes them only the cells that changed
+        self._belief_version = 0
+        self._held_version = -1
         self.reset()
         if env is not None:
             if grid is not None:
@@ -286,6 +316,7 @@ class ReferencePolicy:
         self.replans: list[dict] = []
         self._index: dict[Any, int] = {}  # agent -> position of its cell in paths[agent]
         self._belief: NDArray[np.float32] | None = None
+        self._belief_version += 1
         self._calls = 0
         self._headings: dict[Any, int] = {}  # turn-limited kinematics: agent -> heading now
 
@@ -381,16 +412,24 @@ class ReferencePolicy:
         p = np.asarray(belief, dtype=np.float64).reshape(-1)
         return RiskMap.from_kill_probability(self.grid, p, "latent")
 
-    def _lazy_risk(self, belief: NDArray) -> _LazyRisk:
+    def _lazy_risk(
+        self, belief: NDArray, changed: NDArray[np.int64] | None = None, base_version: int = -1
+    ) -> _LazyRisk:
         """``_risk(belief)`` built only on demand; its P(S) is the belief's (float64, flat), as
-        the built map's is."""
-        p = np.asarray(belief, dtype=np.float64).reshape(-1)
-        return _LazyRisk(self.grid, p, lambda: self._risk(belief))
+        the built map's is; ``changed``: the cells that differ from belief ``base_version``."""
+        return _LazyRisk(self.grid, belief, lambda: self._risk(belief), changed, base_version)
+
+    def _drop_replanners(self) -> None:
+        self._replanners = {}
+        self._backlog = {}
+        self._slot_cells = {}
+        self._replanner_key = None
+        self._held_version = -1
 
     def _replanner_for(self, risk: RiskMap | _LazyRisk, target: int, slot: int = 0) -> DStarLite:
         """The incremental planner of §7 slot ``slot`` toward ``target`` holding ``risk``'s
-        P(S): built (and every cell labelled at its first plan) on first use, else updated
-        with the changed cells.
+        P(S) (the belief of the current version): built (and every cell labelled at its first
+        plan) on first use, else updated with the changed cells.
 
         Slot 0 (the first UAV, and every UAV of an unpenalised strategy) plans on the plain
         map; slot ``u > 0`` keeps UAV ``u``'s §7 penalty on its map (``DStarLite.set_penalty``),
@@ -398,21 +437,29 @@ class ReferencePolicy:
         instead of searching the penalty's detours from unpenalised labels.
         """
         key = (risk.grid, target)
-        p = np.asarray(risk.p_kill, dtype=np.float64)
         if self._replanner_key != key:
-            self._replanners = {}
-            self._backlog = {}
-            self._replanner_p = p.copy()
+            self._drop_replanners()
+            self._replanner_p = np.array(risk.p_kill, dtype=np.float64)
             self._replanner_key = key
-        elif p is not self._replanner_src:
+        elif self._held_version != self._belief_version:
             # the belief's changes are found once and queued for every replanner
             held = self._replanner_p
-            changed = np.flatnonzero(held != p)
+            if (
+                isinstance(risk, _LazyRisk)
+                and risk.changed is not None
+                and risk.base_version == self._held_version
+            ):
+                changed = risk.changed  # a report: only its cells (no pass over the map)
+                p_changed = risk.p_kill_of(changed)
+            else:
+                p = np.asarray(risk.p_kill, dtype=np.float64)
+                changed = np.flatnonzero(held != p)
+                p_changed = p[changed]
             if changed.size:
-                held[changed] = p[changed]
+                held[changed] = p_changed
                 for cells in self._backlog.values():
                     cells.append(changed)
-        self._replanner_src = p  # the slots of one replan share the belief: compared once
+        self._held_version = self._belief_version  # the slots of one replan share the belief
         planner = self._replanners.get(slot)
         if planner is None:
             planner = self._replanners[slot] = DStarLite(_as_risk(risk), target, self.c)
@@ -425,18 +472,45 @@ class ReferencePolicy:
                 planner.update(cells, self._replanner_p[cells])
         return planner
 
+    def _set_slot_penalty(
+        self, planner: DStarLite, slot: int, remaining: Sequence[NDArray[np.int64]], target: int
+    ) -> None:
+        """Give slot ``slot``'s planner the §7 penalty on ``remaining`` (the cells its
+        teammates still fly, as :func:`remaining_penalty`), changing only the cells whose
+        penalty changed (``DStarLite.update_penalty``: no pass over the map)."""
+        new = np.concatenate([np.asarray(r, dtype=np.int64) for r in remaining] or [_NO_CELLS])
+        new = new[new != target]
+        old = self._slot_cells.get(slot, _NO_CELLS)
+        self._slot_cells[slot] = new
+        if old.size == new.size and np.array_equal(old, new):
+            return
+        cells, inverse = np.unique(np.concatenate([old, new]), return_inverse=True)
+        before = np.bincount(inverse[: old.size], minlength=cells.size)
+        after = np.bincount(inverse[old.size :], minlength=cells.size)
+        moved = before != after
+        if moved.any():
+            # per UAV that still flies the cell, as remaining_penalty adds it
+            planner.update_penalty(cells[moved], self._per_uav() * after[moved])
+
     def _plan_one(
         self,
         risk: RiskMap | _LazyRisk,
         start: int,
         target: int,
-        extra=None,
+        remaining: Sequence[NDArray[np.int64]] = (),
         heading: int | None = None,
         slot: int = 0,
+        prefer: NDArray[np.int64] | None = None,
     ) -> NDArray[np.int64]:
-        """One UAV's plan; ``slot``: the replanner that keeps its penalty (``_replanner_for``)."""
+        """One UAV's plan, with the §7 penalty on ``remaining`` (the cells its teammates still
+        fly); ``slot``: the replanner that keeps its penalty (``_replanner_for``); ``prefer``:
+        its previous route, kept among equal-cost routes (``DStarLite.plan``)."""
+        per_uav = self._per_uav()
         if heading is not None:  # turn-limited: turns of one direction step from the heading
             risk = _as_risk(risk)
+            extra = None
+            if remaining and per_uav > 0.0:
+                extra = remaining_penalty(self.grid.n_cells, remaining, per_uav, target)
             if extra is not None and extra.any():
                 # a penalty x on entering j is the weight of P(S_j)' = 1 - (1 - P(S_j)) e^-x
                 p = 1.0 - (1.0 - risk.p_kill) * np.exp(-extra)
@@ -445,11 +519,15 @@ class ReferencePolicy:
             return np.asarray(plan.path.cells, dtype=np.int64)
         if slot == 0:
             planner = self._replanner_for(risk, target)
-            penalty = extra if extra is not None and extra.any() else None
-            return np.asarray(planner.plan(start, penalty=penalty).cells, dtype=np.int64)
+            penalty = None
+            if remaining and per_uav > 0.0:
+                penalty = remaining_penalty(self.grid.n_cells, remaining, per_uav, target)
+                penalty = penalty if penalty.any() else None
+            plan = planner.plan(start, penalty=penalty, prefer=prefer)
+            return np.asarray(plan.cells, dtype=np.int64)
         planner = self._replanner_for(risk, target, slot)
-        planner.set_penalty(extra)  # only the cells whose penalty changed are updated
-        return np.asarray(planner.plan(start).cells, dtype=np.int64)
+        self._set_slot_penalty(planner, slot, remaining, target)
+        return np.asarray(planner.plan(start, prefer=prefer).cells, dtype=np.int64)
 
     def _plan_start(self, risk: RiskMap, agents: list, cells: dict, target: int) -> None:
         """Plan the team from one common origin (the start of an episode)."""
@@ -470,7 +548,7 @@ class ReferencePolicy:
             self.paths[a] = np.asarray(p.cells, dtype=np.int64)
             self._index[a] = 0
         if self._replanner_key != (risk.grid, target):
-            self._replanners = {}
+            self._drop_replanners()
         if 0 not in self._replanners:
             # label the map now (one cold solve, once per target), so that the replans after
             # a report only repair what it changed
@@ -481,9 +559,7 @@ class ReferencePolicy:
                 # the same for each penalised UAV, on its map with its §7 penalty of the start
                 remaining = [self.paths[b][1:] for b in agents[:u]]
                 planner = self._replanner_for(risk, target, u)
-                planner.set_penalty(
-                    remaining_penalty(self.grid.n_cells, remaining, per_uav, target)
-                )
+                self._set_slot_penalty(planner, u, remaining, target)
                 planner.plan(origin)
 
     def _per_uav(self) -> float:
@@ -513,18 +589,20 @@ class ReferencePolicy:
                     self._index[a] = 0
                 return
         per_uav = self._per_uav()
-        n = self.grid.n_cells
         for u, a in enumerate(agents):
-            extra = None
+            remaining = []
             if per_uav > 0.0:
                 # §7 order: UAVs before u have their new plans, which u must avoid; the later
                 # ones are planned after u and avoid u (as in plan_team, earlier UAVs see no
                 # penalty from later ones).
                 remaining = [self.paths[b][self._index[b] + 1 :] for b in agents[:u]]
-                extra = remaining_penalty(n, remaining, per_uav, target)
             slot = u if per_uav > 0.0 else 0  # a UAV with a penalty keeps it on its own map
+            prefer = None
+            old = self.paths.get(a)
+            if old is not None and int(old[-1]) == target and int(old[self._index[a]]) == cells[a]:
+                prefer = old[self._index[a] :]  # the rest of its plan, from where it is
             self.paths[a] = self._plan_one(
-                risk, cells[a], target, extra, self._headings.get(a), slot
+                risk, cells[a], target, remaining, self._headings.get(a), slot, prefer
             )
             self._index[a] = 0
 
@@ -575,6 +653,7 @@ class ReferencePolicy:
             self.reset()
             self._headings = headings
             self._belief = belief.copy()
+            self._belief_version += 1
             key = (belief.tobytes(), belief.shape, self.grid.max_degree, target, tuple(agents))
             key += tuple(cells[a] for a in agents)
             key += tuple(self._headings.get(a, -1) for a in agents)
@@ -598,10 +677,16 @@ class ReferencePolicy:
                 self.flown[a].append(cells[a])
                 if cells[a] != int(self.paths[a][self._index[a]]):
                     self._index[a] += 1  # a UAV waiting to take off stays on its plan's start
-            if not np.array_equal(belief, self._belief):
+            changed = self._changed_cells(belief)
+            if changed is None or changed.size:
                 # a report or event changed the map (§8 dynamic case): replan everyone
-                self._belief = belief.copy()
-                self._replan(self._lazy_risk(belief), agents, cells, target)
+                base = self._belief_version
+                if changed is None:
+                    self._belief = belief.copy()
+                else:
+                    self._belief.reshape(-1)[changed] = belief.reshape(-1)[changed]
+                self._belief_version += 1
+                self._replan(self._lazy_risk(belief, changed, base), agents, cells, target)
                 self.replans.append({"step": self._calls, "cells": dict(cells)})
         self._calls += 1
         actions = {}
@@ -614,6 +699,14 @@ class ReferencePolicy:
         if single:
             return actions["uav_0"], None
         return {a: actions[a] for a in obs}, None
+
+    def _changed_cells(self, belief: NDArray) -> NDArray[np.int64] | None:
+        """Flat cells where ``belief`` differs from the episode's last one (None: not
+        comparable cell by cell)."""
+        held = self._belief
+        if held is None or held.shape != belief.shape or held.dtype != belief.dtype:
+            return None
+        return np.flatnonzero(belief != held)
 
     def _expected(self, agents: list, cells: dict) -> bool:
         """Whether every agent is in the cell its plan took it to, or still in the cell it

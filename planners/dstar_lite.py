@@ -88,7 +88,14 @@ from ._kernels import grid_args
 from .bellman_ford import cost_to_go
 from .buckets import bucket_pair_labels
 from .checks import check_passable_target, check_risk
-from .guided import best_successor, guided_path, guided_query, penalty_status
+from .guided import (
+    ROUTE_TOL,
+    guided_path,
+    guided_query,
+    labelled_walk,
+    penalty_status,
+    route_suffix,
+)
 from .pair_kernels import (
     HEX,
     SQUARE4,
@@ -110,6 +117,10 @@ __all__ = ["DStarLite"]
 _INF = np.inf
 # Shrink of w_min: a safety margin against rounding (see the module docstring).
 _H_SHRINK = 1.0 - 1e-6
+# Cells a guided query goes on searching, past a clean cell off the previous route, for one of
+# the route of the same key (planners.guided): bounded so that a route that no least-cost
+# path meets again costs little.
+_ROUTE_EXTRA = 1024
 
 
 @numba.njit(cache=True)
@@ -169,13 +180,17 @@ def _compute_shortest_path(
     kind,
     settle_all,
     max_expanded,
-    stop_cost,
+    stop_lo,
+    stop_hi,
+    stop_moves,
 ):
     """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded.
 
-    ``settle_all`` empties the queue instead of stopping once the UAV's label is exact;
-    ``stop_cost`` also goes on while the least queued key's cost part is ``<= stop_cost``
-    (``-inf``: D* Lite's own stop), so that every label whose key is below it is exact.
+    ``settle_all`` empties the queue instead of stopping once the UAV's label is exact; it
+    also goes on while the least queued key's first pair is at most ``(stop, stop_moves)``,
+    the cost ``stop`` known within ``[stop_lo, stop_hi]`` (rounding): cost part ``< stop_lo``,
+    or ``<= stop_hi`` with moves part ``<= stop_moves`` (``stop_lo = stop_hi = -inf``: D* Lite's
+    own stop), so that every label whose key is below that pair is exact.
     Returns -1 (the labels left mid-repair, still a valid D* Lite state) once more than
     ``max_expanded`` cells are expanded.
     """
@@ -189,7 +204,8 @@ def _compute_shortest_path(
             or top_lt
             or gc[start] != rc[start]
             or gh[start] != rh[start]
-            or hk[0, 0] <= stop_cost
+            or hk[0, 0] < stop_lo
+            or (hk[0, 0] <= stop_hi and hk[0, 1] <= stop_moves)
         ):
             break
         u = hc[0]
@@ -292,26 +308,18 @@ def _rekey(gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
 
 
 @numba.njit(cache=True)
-def _trace(start, target, gc, gh, w, rows, cols, off, path):
-    """Follow the best neighbour (least ``(w, 1) + g``) from ``start``; returns the path length.
+def _trace(start, target, gc, gh, w, rows, cols, off, path, rstamp, rid, rsc, rsh, rnext):
+    """Follow the best neighbour (least ``(w, 1) + g``) from ``start``, switching to the
+    previous route ``rid`` where that is least-cost (:func:`planners.guided.labelled_walk`);
+    returns the path length.
 
     Costs are pairs that fall by at least one move at every step, so the walk cannot cycle
     even on zero-cost plateaus. Returns 0 if it does not reach the target (a bug).
     """
-    n = path.shape[0]
-    s = start
-    path[0] = s
-    k = 1
-    while s != target:
-        if k >= n:
-            return 0
-        best = best_successor(s, w, gc, gh, rows, cols, off)
-        if best < 0:
-            return 0
-        s = best
-        path[k] = s
-        k += 1
-    return k
+    path[0] = start
+    return labelled_walk(
+        start, target, w, gc, gh, rows, cols, off, rstamp, rid, rsc, rsh, rnext, path, 1
+    )
 
 
 # --------------------------------------------------------------------------- driver
@@ -401,6 +409,7 @@ class DStarLite:
         self._pending: list[NDArray[np.int64]] = []  # cells that rose since the labels
         self._scratch: tuple | None = None  # the guided query's per-cell arrays, made once
         self._qid = 0  # number of guided queries (their scratch stamps)
+        self._rid = 0  # number of previous routes stamped (plan(prefer=...))
         self._w_min = self._least_weight(self._w)
         self._hscale = self._w_min * _H_SHRINK
         # g and rhs as (cost, moves) pairs, see the kernels.
@@ -457,6 +466,16 @@ class DStarLite:
         """Current link weights (weight of entering each cell, Eq. 6/7; without a standing
         :meth:`set_penalty`); read-only view."""
         view = (self._w_now if self._w_base is None else self._w_base).view()
+        view.setflags(write=False)
+        return view
+
+    @property
+    def penalty(self) -> NDArray[np.float64] | None:
+        """The standing penalty (:meth:`set_penalty`, :meth:`update_penalty`) per cell, None if
+        none was ever set; read-only view."""
+        if self._pen is None:
+            return None
+        view = self._pen.view()
         view.setflags(write=False)
         return view
 
@@ -533,15 +552,19 @@ class DStarLite:
         self.expanded = int(np.count_nonzero(np.isfinite(cost)))
 
     def _run(
-        self, start: int, settle_all: bool, budget: int = 2**62, stop_cost: float = -_INF
+        self,
+        start: int,
+        settle_all: bool,
+        budget: int = 2**62,
+        stop: tuple[float, float, float] = (-_INF, -_INF, -_INF),
     ) -> bool:
-        """D* Lite's search from ``start`` (on past keys of cost ``<= stop_cost`` too); False
-        (work so far in ``expanded``) past ``budget``."""
+        """D* Lite's search from ``start`` (on past keys up to ``stop = (cost_lo, cost_hi,
+        moves)`` too, see the kernel); False (work so far in ``expanded``) past ``budget``."""
         done = int(
             _compute_shortest_path(
                 start, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
                 self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
-                self._off, self._kind, settle_all, budget, stop_cost,
+                self._off, self._kind, settle_all, budget, stop[0], stop[1], stop[2],
             )
         )  # fmt: skip
         self.expanded = done if done >= 0 else budget
@@ -581,21 +604,23 @@ class DStarLite:
                 self._hscale, self._rows, self._cols, self._off, self._kind,
             )  # fmt: skip
 
-    def _guided(self, o: int) -> tuple[NDArray[np.int64], float] | None:
+    def _guided(self, o: int, rid: int = -1) -> tuple[NDArray[np.int64], float] | None:
         """The guided query from ``o`` while falls may be mid-repair in D* Lite's queue.
 
         The query is exact when every label it can meet is exact for the labels' weights: a
-        cell whose true ``(cost from o) + (cost to go)`` is at most the query's answer ``C``
-        has a D* Lite key of cost part ``<= C + k_m``, so once no queued key is that low
-        (D* Lite run on to that key) the labels of every such cell are exact, the others are
-        upper bounds that the query never settles before ``C``. An answer found before that
-        point is checked, and the query rerun on the repaired labels (at most a few times);
-        None past the work bounds.
+        cell whose true ``(cost from o) + (cost to go)`` is at most the query's answer
+        ``(C, M)`` (a pair) has a D* Lite key whose first pair is ``<= (C, M) + k_m``, so once
+        no queued key is that low (D* Lite run on to that key) the labels of every such cell
+        are exact, the others are upper bounds that the query never settles before ``C``. (The
+        moves part matters with ``c = 0``: a plateau of zero-risk cells shares one cost, and
+        only the cells near the line from the UAV to the target are within ``M`` moves.) An
+        answer found before that point is checked, and the query rerun on the repaired labels
+        (at most a few times); None past the work bounds. ``rid``: the previous route.
         """
         work = 0
         for _ in range(8):
             try:
-                found = self._query(o)
+                found = self._query(o, rid=rid)
             except NoPathError:
                 if self._meta[0] == 0:
                     raise
@@ -611,12 +636,15 @@ class DStarLite:
             if self._meta[0] == 0:
                 self.expanded = work
                 return found
-            cost = found[1]
-            stop = cost + self._km[0] + 1e-9 * abs(cost) + 1e-12  # rounding margin
-            if self._hk[0, 0] > stop:
+            cost = found[1] + self._km[0]
+            moves = len(found[0]) - 1 + self._km[1]
+            lo = cost - 1e-12 * (1.0 + abs(cost))  # rounding margins
+            hi = cost + 1e-9 * abs(cost) + 1e-12
+            top = self._hk[0]
+            if top[0] > hi or (top[0] >= lo and top[1] > moves):
                 self.expanded = work
                 return found
-            ok = self._run(o, False, self._repair_budget, stop)
+            ok = self._run(o, False, self._repair_budget, (lo, hi, moves))
             work += self.expanded
             if not ok:
                 break
@@ -643,6 +671,8 @@ class DStarLite:
             # the query's own heap: D* Lite's may hold a repair in progress
             np.empty(n, dtype=np.int64), np.empty((n, 4)), np.full(n, -1, dtype=np.int64),
             np.zeros(1, dtype=np.int64),
+            # the previous route (route_suffix): stamps, next cell, suffix cost and moves
+            np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n), np.empty(n),
         )  # fmt: skip
         # Write every page now: np.zeros / np.empty only reserve them, and a query's walks
         # along the labelled routes touch a page per row of the map, whose first-touch faults
@@ -653,23 +683,60 @@ class DStarLite:
             if i != 10:
                 a.fill(0)
 
+    def _set_route(self, prefer: ArrayLike | None, pen: NDArray[np.float64] | None) -> int:
+        """Stamp the previous route ``prefer`` for the next searches (costs on the current
+        weights ``+ pen``); returns its id, -1 for none."""
+        if prefer is None:
+            return -1
+        route = check_cell_ids("prefer", prefer, self.grid.n_cells, ndim=1)
+        if self._scratch is None:
+            self._make_scratch()
+        rstamp, rnext, rsc, rsh = self._scratch[12:]
+        self._rid += 1
+        status = int(
+            route_suffix(
+                route, self._w_now, self._no_penalty if pen is None else pen, self._rows,
+                self._cols, self._off, self.target, rstamp, self._rid, rnext, rsc, rsh,
+            )
+        )  # fmt: skip
+        if status:
+            self._rid += 1  # drop the partial stamps
+            why = {
+                1: "two consecutive cells are not adjacent",
+                2: "a cell repeats",
+                3: f"it does not end at the target {self.grid.row_col(self.target)}",
+            }[status]
+            raise ValueError(
+                f"prefer={route.tolist()[:8]}{'...' if route.size > 8 else ''} is not a route "
+                f"to the target: {why}. Give the cells of a previous plan (Path.cells) from "
+                "any of its cells on, or None."
+            )
+        return self._rid
+
     def _query(
-        self, o: int, pen: NDArray[np.float64] | None = None, budget: int | None = None
+        self,
+        o: int,
+        pen: NDArray[np.float64] | None = None,
+        budget: int | None = None,
+        rid: int = -1,
     ) -> tuple[NDArray[np.int64], float] | None:
         """The guided query from ``o`` on the current weights (``+ pen``) while the labels are
         exact for lower ones: ``(cells, cost)``, or None past the work bound. Raises
-        NoPathError when the target is unreachable."""
+        NoPathError when the target is unreachable. ``rid``: the previous route to keep to
+        among equal-cost routes (:mod:`planners.guided`), -1 for none."""
         if self._scratch is None:
             self._make_scratch()
-        ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = self._scratch
+        ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = self._scratch[:12]
+        rstamp, rnext, rsc, rsh = self._scratch[12:]
         self._qid += 1
         if pen is None:
             pen = self._no_penalty
-        meet, expanded = guided_query(
+        meet, expanded, on_route = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, qc, qk, qpos,
             qmeta,
             self._query_budget if budget is None else budget,
+            rstamp, rid, rsc, rsh, _ROUTE_EXTRA,
         )  # fmt: skip
         self.expanded = int(expanded)
         if meet == -1:
@@ -683,14 +750,19 @@ class DStarLite:
         k = int(
             guided_path(
                 o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows, self._cols,
-                self._off, self._trace_path,
+                self._off, self._trace_path, rstamp, rid, rsc, rsh, rnext, on_route,
             )
         )  # fmt: skip
         if k == 0:  # pragma: no cover - would be a bug in the kernels
             raise RuntimeError("D* Lite's guided query left a broken chain of cells")
-        return self._trace_path[:k].copy(), float(ac[meet] + self._gc[meet])
+        cells = self._trace_path[:k].copy()
+        if rid < 0:
+            return cells, float(ac[meet] + self._gc[meet])
+        if np.unique(cells).size != k:  # pragma: no cover - ties within rounding made a loop
+            return self._query(o, pen, budget)
+        return cells, float((self._w_now[cells[1:]] + pen[cells[1:]]).sum())
 
-    def _plan_penalised(self, o: int, pen: NDArray[np.float64]) -> Path:
+    def _plan_penalised(self, o: int, pen: NDArray[np.float64], prefer: ArrayLike | None) -> Path:
         """``plan(o, penalty)``: the guided query on ``weights + pen`` from exact labels."""
         if self._fresh:
             self._settle_fresh()
@@ -699,16 +771,35 @@ class DStarLite:
             if not self._run(self._s_last, True, self._repair_budget):
                 self._settle_fresh()
             self.expanded += work
-        found = self._query(o, pen, self._penalty_budget)
+        rid = self._set_route(prefer, pen)
+        found = self._query(o, pen, self._penalty_budget, rid)
         if found is None:  # past the work bound: a cold solve of the penalised map
             lab = cost_to_go(self.grid, self._w_now + pen, self.target)
-            if not math.isfinite(lab.distance[o]):
+            best = float(lab.distance[o])
+            if not math.isfinite(best):
                 raise NoPathError(
                     f"no path from origin {self.grid.row_col(o)} to target "
                     f"{self.grid.row_col(self.target)}: cells with P(S) = 1 cut them apart."
                 )
-            return self._path(lab.path_from(o))
+            cells = lab.path_from(o)
+            if rid >= 0:
+                route = self._route_from(o, rid)
+                if route is not None and route.size <= cells.size:
+                    cost = float((self._w_now[route[1:]] + pen[route[1:]]).sum())
+                    if cost <= best + ROUTE_TOL * (1.0 + abs(best)):
+                        cells = route  # the previous route is still least-cost: keep it
+            return self._path(cells)
         return self._path(found[0])
+
+    def _route_from(self, o: int, rid: int) -> NDArray[np.int64] | None:
+        """The previous route ``rid`` from ``o`` on, or None if ``o`` is not on it."""
+        rstamp, rnext = self._scratch[12], self._scratch[13]
+        if rstamp[o] != rid:
+            return None
+        cells = [o]
+        while cells[-1] != self.target:
+            cells.append(int(rnext[cells[-1]]))
+        return np.array(cells, dtype=np.int64)
 
     # ----------------------------------------------------------------- public API
     def update(self, cells: ArrayLike, p_kill: ArrayLike) -> None:
@@ -724,30 +815,9 @@ class DStarLite:
         The link weights of the moves into these cells change (Eq. 6/7); the affected labels
         are queued now and repaired by the next :meth:`plan`.
         """
-        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
-        try:
-            p = np.asarray(p_kill, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"p_kill={p_kill!r} is not numeric: give probabilities in [0, 1]."
-            ) from None
-        if p.ndim > 0 and p.size != idx.size:
-            raise ValueError(
-                f"p_kill has {p.size} values for {idx.size} cells: give one P(S) per cell or a scalar."
-            )
-        p = np.broadcast_to(p.reshape(-1) if p.ndim else p, idx.shape).copy()
-        bad = ~np.isfinite(p) | (p < 0.0) | (p > 1.0)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            raise ValueError(
-                f"p_kill for cell {int(idx[k])} is {p[k]!r}: kill probabilities must be finite and in [0, 1]."
-            )
+        idx, p = self._cell_values(cells, p_kill, "p_kill", 1.0)
         if idx.size == 0:
             return
-        # a repeated cell takes its last value
-        _, last = np.unique(idx[::-1], return_index=True)
-        keep = idx.size - 1 - last
-        idx, p = idx[keep], p[keep]
         new_w = np.ascontiguousarray(kill_weights(p) + self.c)  # Eq. 6/7, as link_weights
         self._p_kill[idx] = p
         self._changed[idx] = True
@@ -756,6 +826,68 @@ class DStarLite:
             self._w_base[idx] = new_w
             new_w = new_w + self._pen[idx]
         self._change_weights(idx, new_w)
+
+    def _cell_values(
+        self, cells: ArrayLike, values: ArrayLike, name: str, hi: float
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Distinct cells and their values (a repeated cell takes its last value), checked:
+        finite, in ``[0, hi]``."""
+        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
+        what = "probabilities in [0, 1]" if hi == 1.0 else "penalties >= 0"
+        try:
+            p = np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}={values!r} is not numeric: give {what}.") from None
+        if p.ndim > 0 and p.size != idx.size:
+            raise ValueError(
+                f"{name} has {p.size} values for {idx.size} cells: give one {'P(S)' if hi == 1.0 else 'penalty'} per cell or a scalar."
+            )
+        p = np.broadcast_to(p.reshape(-1) if p.ndim else p, idx.shape).copy()
+        bad = ~np.isfinite(p) | (p < 0.0) | (p > hi)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            kind = "kill probabilities must be finite and in [0, 1]" if hi == 1.0 else (
+                "penalties must be finite and >= 0"
+            )  # fmt: skip
+            raise ValueError(f"{name} for cell {int(idx[k])} is {p[k]!r}: {kind}.")
+        if idx.size > 1:
+            _, last = np.unique(idx[::-1], return_index=True)
+            keep = idx.size - 1 - last
+            idx, p = idx[keep], p[keep]
+        return idx, p
+
+    def update_penalty(self, cells: ArrayLike, penalty: ArrayLike) -> None:
+        """Change the standing penalty (:meth:`set_penalty`) on some cells only.
+
+        Parameters
+        ----------
+        cells : array_like of int
+            Flat cell ids; a repeated cell takes its last value.
+        penalty : float or array_like
+            Their new penalty (broadcast to ``cells``), finite and >= 0.
+
+        The same as :meth:`set_penalty` of the whole map with these cells changed, in time
+        proportional to the cells given (no pass over the map): a team's replan knows which
+        cells its teammates' routes left or took up.
+        """
+        idx, pen = self._cell_values(cells, penalty, "penalty", math.inf)
+        if idx.size == 0:
+            return
+        if self._w_base is None:
+            if not pen.any():
+                return
+            self._start_penalty()
+        moved = pen != self._pen[idx]
+        idx, pen = idx[moved], pen[moved]
+        if idx.size == 0:
+            return
+        self._pen[idx] = pen
+        self._change_weights(idx, np.ascontiguousarray(self._w_base[idx] + pen))
+
+    def _start_penalty(self) -> None:
+        self._w_base = self._w_now.copy()  # the plain weights, for Path.cost
+        self._pen = np.zeros(self.grid.n_cells)
+        self._pen.fill(0.0)  # write its pages now (see _make_scratch)
 
     def set_penalty(self, penalty: ArrayLike | None) -> None:
         """Keep a planning penalty on the map: every later :meth:`plan` is on weights + penalty.
@@ -782,9 +914,7 @@ class DStarLite:
         if self._w_base is None:
             if not pen.any():
                 return
-            self._w_base = self._w_now.copy()  # the plain weights, for Path.cost
-            self._pen = np.zeros(n)
-            self._pen.fill(0.0)  # write its pages now (see _make_scratch)
+            self._start_penalty()
         idx = np.flatnonzero(pen != self._pen)
         if idx.size == 0:
             return
@@ -847,7 +977,9 @@ class DStarLite:
             self._run(self._s_last, True)
         return self.expanded
 
-    def plan(self, origin: object, penalty: ArrayLike | None = None) -> Path:
+    def plan(
+        self, origin: object, penalty: ArrayLike | None = None, *, prefer: ArrayLike | None = None
+    ) -> Path:
         """Least-cost path from the UAV's current cell to the target on the current map.
 
         Parameters
@@ -859,6 +991,14 @@ class DStarLite:
             :func:`planners.plan_path`'s ``penalty``); ``Path.cost`` stays the plain Eq. 6/7
             cost. The labels of the unpenalised map guide the search (a penalty only raises
             weights); a penalty kept over many plans is :meth:`set_penalty`'s.
+        prefer : array of int, optional
+            The UAV's previous route (flat cells ending at the target, e.g. the rest of its last
+            plan). The cost is the same least cost; among the least-cost paths (equal within a
+            relative 1e-12, the rounding of sums) the plan keeps to this route: it returns the
+            route itself when it is still least-cost, and otherwise rejoins it at a cell from
+            which following it is least-cost, where the search meets such a cell (rules in
+            :mod:`planners.guided`). Deterministic. A team replanned after a report then moves
+            its §7 penalties only where the routes really change.
 
         Returns
         -------
@@ -889,11 +1029,12 @@ class DStarLite:
             if status == 2:
                 check_penalty(pen, grid.n_cells)  # raises, naming the problem
             if status == 0:
-                return self._plan_penalised(o, pen)
+                return self._plan_penalised(o, pen, prefer)
+        rid = self._set_route(prefer, None)
         if self._fresh:
             self._settle_fresh()
         elif self._pending:
-            found = self._guided(o)
+            found = self._guided(o, rid)
             if found is not None:
                 return self._path(found[0])
             self._relabel()  # past the work bound: exact labels again, then the trace below
@@ -904,14 +1045,28 @@ class DStarLite:
                 f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
                 "with P(S) = 1 cut them apart. Lower those kill probabilities or move the UAV."
             )
+        rstamp, rnext, rsc, rsh = self._scratch[12:]
         k = int(
             _trace(
                 o, self.target, self._gc, self._gh, self._w, self._rows, self._cols, self._off,
-                self._trace_path,
+                self._trace_path, rstamp, rid, rsc, rsh, rnext,
             )
         )  # fmt: skip
         if k == 0:  # pragma: no cover - would be a bug in the kernels
             raise RuntimeError(
                 "D* Lite labels are inconsistent: the best-neighbour walk does not reach the target"
             )
-        return self._path(self._trace_path[:k].copy())
+        cells = self._trace_path[:k].copy()
+        if rid >= 0:
+            # D* Lite stops once the UAV's label is exact; the walk's switch to the route relies
+            # on the labels of the cells it passes: check the result against the UAV's label.
+            cost, best = float(self._w[cells[1:]].sum()), float(self._gc[o])
+            if k - 1 > self._gh[o] or cost > best + 1e-9 * (1.0 + abs(best)):
+                k = int(
+                    _trace(
+                        o, self.target, self._gc, self._gh, self._w, self._rows, self._cols,
+                        self._off, self._trace_path, rstamp, -1, rsc, rsh, rnext,
+                    )
+                )  # fmt: skip
+                cells = self._trace_path[:k].copy()
+        return self._path(cells)

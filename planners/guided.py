@@ -13,6 +13,24 @@ label is the least pair of any route. The work is the cells whose ``f`` is below
 optimum, around the UAV and the changed cells, not the labels the change lifts (with
 ``c = 0`` and a rise near the target those are most of the map).
 
+The previous route
+------------------
+On open ground many routes tie, and which one a replan returns decides how much of a team's
+§7 penalties change (a teammate switching to a parallel route of the same cost moves its
+penalty onto a whole new band of cells). A replan may therefore be given the UAV's previous
+route ``R`` (:func:`route_suffix` stamps it with its pair cost to the target on the queried
+weights, cell by cell). A cell ``s`` of ``R`` whose suffix pair on ``R`` is at most its label
+(within a relative ``1e-12``, the rounding of sums of weights) is *route-optimal*: the label
+is a lower bound, so following ``R`` from ``s`` is a least-cost route (fewest moves among
+them). Three rules then keep ``R`` wherever an equal-cost route allows it, all deterministic:
+
+* the query ends at a route-optimal cell as at a clean one, and among queued cells of equal
+  key those of ``R`` are taken first; when it first finds a clean cell off ``R`` it goes on,
+  for at most ``extra`` more cells of that same key, looking for a route-optimal one;
+* a walk along the labels (after the query's meeting cell, or the whole trace of exact labels)
+  switches to ``R`` at its first route-optimal cell;
+* among equally good neighbours (exactly equal pairs) the walk takes a cell of ``R``.
+
 Scratch arrays are stamped with a query id, so nothing is reset between queries.
 """
 
@@ -23,28 +41,110 @@ import numpy as np
 
 from .pair_kernels import cell_neighbor, key_heap_remove, key_heap_set, link_pair, pair_lt
 
-__all__ = ["best_successor", "guided_path", "guided_query", "penalty_status"]
+__all__ = [
+    "ROUTE_TOL", "best_successor", "guided_path", "guided_query", "labelled_walk",
+    "penalty_status", "route_suffix",
+]  # fmt: skip
+
+#: Relative tolerance of "equal cost" between a previous route and a label (rounding of sums).
+ROUTE_TOL = 1e-12
 
 
 @numba.njit(cache=True)
-def best_successor(s, wref, gc, gh, rows, cols, off):
-    """The best neighbour of ``s`` on the labelled map (least ``(wref, 1) + g``), or -1."""
+def best_successor(s, wref, gc, gh, rows, cols, off, rstamp, rid):
+    """The best neighbour of ``s`` on the labelled map (least ``(wref, 1) + g``; on an exact
+    tie a cell of the previous route, ``rstamp == rid``), or -1."""
     bc = np.inf
     bh = np.inf
     best = -1
+    on_route = False
     for d in range(off.shape[1]):
         v = cell_neighbor(s, d, rows, cols, off)
         if v >= 0:
             cc, ch = link_pair(wref[v], gc[v], gh[v])
             if pair_lt(cc, ch, bc, bh):
                 bc, bh, best = cc, ch, v
+                on_route = rstamp[v] == rid
+            elif not on_route and best >= 0 and cc == bc and ch == bh and rstamp[v] == rid:
+                best = v
+                on_route = True
     return best
 
 
 @numba.njit(cache=True)
-def _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
-    """Whether the labelled route from ``u`` (best neighbours of the labelled map) enters no
-    changed cell, i.e. whether ``g(u)`` is also exact on the queried weights ``w + pen``.
+def route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
+    """Whether ``s`` is on the previous route and following it from ``s`` is least-cost."""
+    return (
+        rstamp[s] == rid
+        and rsc[s] < np.inf
+        and rsc[s] <= gc[s] + ROUTE_TOL * (1.0 + abs(gc[s]))
+        and rsh[s] <= gh[s]
+    )
+
+
+@numba.njit(cache=True)
+def route_suffix(route, w, pen, rows, cols, off, target, rstamp, rid, rnext, rsc, rsh):
+    """Stamp ``route`` (cells ending at the target) with ``rid``: for each of its cells the next
+    one and the pair (cost on ``w + pen``, moves) of the rest of the route. Returns 0, or 1
+    when two consecutive cells are not adjacent, 2 when a cell repeats, 3 when it does not end
+    at the target (the stamps are then partial: the caller drops ``rid``)."""
+    n = route.shape[0]
+    if n == 0 or route[n - 1] != target:
+        return 3
+    for i in range(n - 1):
+        ok = False
+        for d in range(off.shape[1]):
+            if cell_neighbor(route[i], d, rows, cols, off) == route[i + 1]:
+                ok = True
+                break
+        if not ok:
+            return 1
+    cost = 0.0
+    mv = 0.0
+    for i in range(n - 1, -1, -1):
+        s = route[i]
+        if rstamp[s] == rid:
+            return 2
+        rstamp[s] = rid
+        rsc[s] = cost
+        rsh[s] = mv
+        rnext[s] = route[i + 1] if i + 1 < n else -1
+        cost = (w[s] + pen[s]) + cost  # the order of link_pair: weight of the move + the rest
+        mv += 1.0
+    return 0
+
+
+@numba.njit(cache=True)
+def labelled_walk(s, target, wref, gc, gh, rows, cols, off, rstamp, rid, rsc, rsh, rnext, path, k):
+    """Append the route from ``s`` (already at ``path[k - 1]``) to the target: best neighbours
+    of the labels, switching to the previous route at its first route-optimal cell. Returns
+    the new length, 0 on a broken chain (a bug)."""
+    n = path.shape[0]
+    while s != target:
+        if route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
+            while s != target:
+                s = rnext[s]
+                if s < 0 or k >= n:
+                    return 0
+                path[k] = s
+                k += 1
+            return k
+        s = best_successor(s, wref, gc, gh, rows, cols, off, rstamp, rid)
+        if s < 0 or k >= n:
+            return 0
+        path[k] = s
+        k += 1
+    return k
+
+
+@numba.njit(cache=True)
+def _clean(
+    u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack, rstamp, rid,
+    rsc, rsh,
+):  # fmt: skip
+    """Whether the route :func:`labelled_walk` takes from ``u`` enters no changed cell before
+    the target or a route-optimal cell, i.e. whether ``g(u)`` is also exact on the queried
+    weights ``w + pen``.
 
     Verdicts are remembered for the query ``qid`` (``verdict[s]`` 1 clean, 2 not, valid where
     ``vstamp[s] == qid``), so the walks of one query share their tails.
@@ -58,7 +158,9 @@ def _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qi
             break
         stack[k] = s
         k += 1
-        v = best_successor(s, wref, gc, gh, rows, cols, off)
+        if route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
+            break
+        v = best_successor(s, wref, gc, gh, rows, cols, off, rstamp, rid)
         if v < 0 or w[v] + pen[v] != wref[v]:
             found = 2
             break
@@ -72,7 +174,7 @@ def _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qi
 @numba.njit(cache=True)
 def guided_query(
     start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
-    vstamp, qid, stack, hc, hk, pos, meta, max_expanded,
+    vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, extra,
 ):  # fmt: skip
     """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
     ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
@@ -80,9 +182,15 @@ def guided_query(
     The labels of a map with lower weights are a consistent heuristic (of the ``(cost, moves)``
     pairs) on the current map, and where a cell's labelled route enters no changed cell its
     label is exact: the search ends at the first such cell it takes from the queue (or the
-    target), whose ``(g from start) + label`` is then the least pair. Returns ``(meet,
-    expanded)``: ``meet`` is that cell, -1 if the target is unreachable, -2 past
-    ``max_expanded``. Scratch is valid per query: ``ac, ah, pred`` where ``seen == qid``,
+    target), whose ``(g from start) + label`` is then the least pair; among equal keys the
+    deepest cell is taken first (any order is exact). With a previous route
+    (``rid >= 0``, stamped by :func:`route_suffix`) it ends at a route-optimal cell too, takes
+    route cells first among equal keys, and past a clean cell off the route goes on for up to
+    ``extra`` cells of the same key to meet the route (module docstring); and once no queued
+    key is below the pair of the route from ``start`` itself, that route is least-cost.
+    Returns ``(meet, expanded, on_route)``: ``meet`` is that cell (``start`` when the whole
+    route is kept), -1 if the target is unreachable, -2 past ``max_expanded``; ``on_route``
+    is 1 when the path goes on along the route from ``meet``. Scratch is valid per query: ``ac, ah, pred`` where ``seen == qid``,
     settled where ``closed == qid`` (so nothing is reset between queries). The queue is left
     empty.
     """
@@ -90,20 +198,59 @@ def guided_query(
     ac[start] = 0.0
     ah[start] = 0.0
     seen[start] = qid
+    pred[start] = -1
     key_heap_set(hc, hk, pos, meta, start, gc[start], gh[start], 0.0, 0.0)
     expanded = 0
     meet = -1
+    on_route = 0
+    # the previous route from start, if it starts there: its pair (cost, moves) to the target
+    if rid >= 0 and rstamp[start] == rid and rsc[start] < np.inf:
+        r0c = rsc[start]
+        r0h = rsh[start]
+    else:
+        r0c = np.inf  # no route from start: never kept whole
+        r0h = np.inf
+    fallback = -1  # a clean cell off the previous route, while looking on for the route
+    fc = np.inf
+    fh = np.inf
+    limit = 0
     while meta[0] > 0:
+        if fallback >= 0 and (
+            expanded >= limit
+            or not (hk[0, 0] <= fc + ROUTE_TOL * (1.0 + abs(fc)) and hk[0, 1] <= fh)
+        ):
+            break
         u = hc[0]
+        uc = hk[0, 0]
+        uh = hk[0, 1]
+        if r0c < np.inf and r0c <= uc + ROUTE_TOL * (1.0 + abs(uc)) and r0h <= uh:
+            # every route left costs at least the least key: the previous one is least-cost
+            meet = start
+            on_route = 1
+            fallback = -1
+            break
         key_heap_remove(hc, hk, pos, meta, u)
         closed[u] = qid
         expanded += 1
-        if _clean(u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack):
+        if rid >= 0 and route_optimal(u, gc, gh, rstamp, rid, rsc, rsh):
             meet = u
+            on_route = 1
             break
-        if expanded > max_expanded:
+        if fallback < 0 and _clean(
+            u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack,
+            rstamp, rid, rsc, rsh,
+        ):  # fmt: skip
+            if rid < 0 or extra <= 0:
+                meet = u
+                break
+            fallback = u
+            fc = uc
+            fh = uh
+            limit = expanded + extra
+        if expanded > max_expanded and fallback < 0:
             meet = -2
             break
+        u_route = rstamp[u] == rid
         for k in range(degree):
             v = cell_neighbor(u, k, rows, cols, off)
             if v < 0 or closed[v] == qid or not gc[v] < np.inf:
@@ -116,11 +263,25 @@ def guided_query(
                 ac[v] = cost
                 ah[v] = moves
                 pred[v] = u
-                key_heap_set(hc, hk, pos, meta, v, cost + gc[v], moves + gh[v], 0.0, 0.0)
+                # among equal keys: cells of the previous route first, then the deepest (most
+                # moves from start; on a plateau of ties, as with c = 0 on zero-risk ground,
+                # the search then runs ahead to a clean cell instead of filling the plateau)
+                tie = 0.0 if rstamp[v] == rid else 1.0
+                key_heap_set(hc, hk, pos, meta, v, cost + gc[v], moves + gh[v], tie, -moves)
+            elif (
+                u_route
+                and cost == ac[v]
+                and moves == ah[v]
+                and pred[v] >= 0
+                and rstamp[pred[v]] != rid
+            ):
+                pred[v] = u  # an equally good step from the route: keep to the route
+    if meet < 0 and fallback >= 0:
+        meet = fallback
     for i in range(meta[0]):
         pos[hc[i]] = -1
     meta[0] = 0
-    return meet, expanded
+    return meet, expanded, on_route
 
 
 @numba.njit(cache=True)
@@ -138,9 +299,13 @@ def penalty_status(pen):
 
 
 @numba.njit(cache=True)
-def guided_path(start, meet, target, pred, wref, gc, gh, rows, cols, off, path):
-    """Cells from ``start`` to ``meet`` (the query's predecessors) then the labelled route on to
-    the target; returns the length (0 on a broken chain, a bug)."""
+def guided_path(
+    start, meet, target, pred, wref, gc, gh, rows, cols, off, path, rstamp, rid, rsc, rsh, rnext,
+    on_route,
+):  # fmt: skip
+    """Cells from ``start`` to ``meet`` (the query's predecessors) then the previous route
+    (``on_route``) or :func:`labelled_walk` on to the target; returns the length (0 on a
+    broken chain, a bug)."""
     k = 0
     s = meet
     while s != start:
@@ -152,11 +317,15 @@ def guided_path(start, meet, target, pred, wref, gc, gh, rows, cols, off, path):
     path[k] = start
     k += 1
     path[:k] = path[:k][::-1].copy()
-    s = meet
-    while s != target:
-        s = best_successor(s, wref, gc, gh, rows, cols, off)
-        if s < 0 or k >= path.shape[0]:
-            return 0
-        path[k] = s
-        k += 1
-    return k
+    if on_route:
+        s = meet
+        while s != target:
+            s = rnext[s]
+            if s < 0 or k >= path.shape[0]:
+                return 0
+            path[k] = s
+            k += 1
+        return k
+    return labelled_walk(
+        meet, target, wref, gc, gh, rows, cols, off, rstamp, rid, rsc, rsh, rnext, path, k
+    )

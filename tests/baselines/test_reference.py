@@ -152,13 +152,15 @@ def test_remaining_penalty__only_cells_still_to_fly_count():
 def test_reference__replan_penalises_the_remaining_cells_of_earlier_uavs(monkeypatch):
     sc, _ = _corridor_with_event(n_uavs=2)
     seen = []
-    real = reference.remaining_penalty
+    real = reference.ReferencePolicy._set_slot_penalty
 
-    def spy(n_cells, remaining, penalty, target):
-        seen.append(([r.tolist() for r in remaining], penalty))
-        return real(n_cells, remaining, penalty, target)
+    def spy(self, planner, slot, remaining, target):
+        real(self, planner, slot, remaining, target)
+        # the penalty the slot's replanner now holds: remaining_penalty of those cells
+        want = remaining_penalty(planner.grid.n_cells, remaining, 0.7, target)
+        seen.append(([r.tolist() for r in remaining], slot, planner.penalty.copy(), want))
 
-    monkeypatch.setattr(reference, "remaining_penalty", spy)
+    monkeypatch.setattr(reference.ReferencePolicy, "_set_slot_penalty", spy)
     policy = ReferencePolicy(penalty=0.7, c=0.1)
     trails, _ = _fly(parallel_env(scenario=sc), policy)
     assert len(policy.replans) == 1
@@ -166,10 +168,14 @@ def test_reference__replan_penalises_the_remaining_cells_of_earlier_uavs(monkeyp
     # replan uav_0 is replanned first with no penalty, and uav_1 then gets 0.7 on uav_0's new
     # plan after its current cell, and on none of the cells uav_0 has already flown
     start = [policy.initial_paths["uav_0"][1:].tolist()]
-    assert [s[0] for s in seen] == [start, [], [policy.paths["uav_0"][1:].tolist()]]
-    assert all(s[1] == 0.7 for s in seen)
+    assert [s[0] for s in seen] == [start, [policy.paths["uav_0"][1:].tolist()]]
+    assert [s[1] for s in seen] == [1, 1]
+    for _, _, held, want in seen:
+        np.testing.assert_array_equal(held, want)
+        assert held.max() == 0.7
     flown0 = set(trails["uav_0"][:3])
-    assert not flown0 & set(seen[2][0][0])
+    assert not flown0 & set(seen[1][0][0])
+    assert not seen[1][2][sorted(flown0)].any()
     # and the replanned UAVs take different routes round the wall
     assert policy.paths["uav_0"].tolist() != policy.paths["uav_1"].tolist()
 
