@@ -849,7 +849,7 @@ class DStarLite:
             kind = "kill probabilities must be finite and in [0, 1]" if hi == 1.0 else (
                 "penalties must be finite and >= 0"
             )  # fmt: skip
-            raise ValueError(f"{name} for cell {int(idx[k])} is {p[k]!r}: {kind}.")
+            raise ValueError(f"{name} for cell {int(idx[k])} is {float(p[k])!r}: {kind}.")
         if idx.size > 1:
             _, last = np.unique(idx[::-1], return_index=True)
             keep = idx.size - 1 - last

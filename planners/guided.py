@@ -25,8 +25,9 @@ is a lower bound, so following ``R`` from ``s`` is a least-cost route (fewest mo
 them). Three rules then keep ``R`` wherever an equal-cost route allows it, all deterministic:
 
 * the query ends at a route-optimal cell as at a clean one, and among queued cells of equal
-  key those of ``R`` are taken first; when it first finds a clean cell off ``R`` it goes on,
-  for at most ``extra`` more cells of that same key, looking for a route-optimal one;
+  key those of ``R`` are taken first, then those next to ``R``; when it first finds a clean
+  cell off ``R`` it goes on, for at most ``extra`` more cells of that same key, looking for a
+  route-optimal one;
 * a walk along the labels (after the query's meeting cell, or the whole trace of exact labels)
   switches to ``R`` at its first route-optimal cell;
 * among equally good neighbours (exactly equal pairs) the walk takes a cell of ``R``.
@@ -263,10 +264,21 @@ def guided_query(
                 ac[v] = cost
                 ah[v] = moves
                 pred[v] = u
-                # among equal keys: cells of the previous route first, then the deepest (most
-                # moves from start; on a plateau of ties, as with c = 0 on zero-risk ground,
-                # the search then runs ahead to a clean cell instead of filling the plateau)
-                tie = 0.0 if rstamp[v] == rid else 1.0
+                # among equal keys: cells of the previous route first, then those next to it
+                # (the search hugs the route, to meet it again after a detour), then the
+                # deepest (most moves from start; on a plateau of ties, as with c = 0 on
+                # zero-risk ground, the search then runs ahead to a clean cell instead of
+                # filling the plateau)
+                tie = 1.0
+                if rid >= 0:
+                    if rstamp[v] == rid:
+                        tie = 0.0
+                    else:
+                        for d in range(degree):
+                            x = cell_neighbor(v, d, rows, cols, off)
+                            if x >= 0 and rstamp[x] == rid:
+                                tie = 0.5
+                                break
                 key_heap_set(hc, hk, pos, meta, v, cost + gc[v], moves + gh[v], tie, -moves)
             elif (
                 u_route
