@@ -180,6 +180,63 @@ def test_reference__replan_penalises_the_remaining_cells_of_earlier_uavs(monkeyp
     assert policy.paths["uav_0"].tolist() != policy.paths["uav_1"].tolist()
 
 
+def _open_ground_with_events(n_uavs: int = 3):
+    """A 14x14 map, zero risk but for a few threats; a report far from every route at step 2
+    and a new threat on the routes at step 4."""
+    g = SquareGrid(14, 14)
+    p = np.zeros(g.n_cells)
+    p[[g.index(3, 9), g.index(4, 9), g.index(9, 3)]] = 0.6
+    prior = RiskMap.from_kill_probability(g, p)
+    far = prior.with_p_kill([g.index(13, 13), g.index(12, 13)], 0.7)
+    ahead = far.with_p_kill([g.index(r, c) for r in range(5, 8) for c in range(1, 5)], 0.5)
+    events = (MapEvent(far, step=2), MapEvent(ahead, step=4))
+    return Scenario(g, prior, (13, 6), (0, 0), n_uavs=n_uavs, time_limit=60, events=events)
+
+
+def test_reference__team_replan_keeps_routes_that_are_still_least_cost():
+    """A report off every route: each UAV's replan is the rest of its own plan, not another of
+    the many equal-cost routes of open ground (D* Lite's plan(prefer=)), so the penalties of
+    the later UAVs do not move."""
+    sc = _open_ground_with_events()
+    policy = ReferencePolicy(c=0.1)
+    env = parallel_env(scenario=sc)
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):  # the report comes with the observation after the second step
+        before = {a: p[policy._index[a] :].copy() for a, p in policy.paths.items()}
+        actions, _ = policy.predict(obs)
+        obs, *_ = env.step(actions)
+    assert len(policy.replans) == 1
+    for a in env.possible_agents:
+        assert policy.paths[a].tolist() == before[a][1:].tolist()  # one move on, same route
+
+
+def test_reference__replans_from_the_changed_cells_as_from_the_whole_map(monkeypatch):
+    """The replans read only the cells a report changed (never the whole belief as float64),
+    and fly exactly as a policy that compares the whole map."""
+    sc = _open_ground_with_events()
+    converted = []
+    real = reference._LazyRisk.p_kill
+
+    def spy(self):
+        converted.append(self)
+        return real.fget(self)
+
+    monkeypatch.setattr(reference._LazyRisk, "p_kill", property(spy))
+    sparse = ReferencePolicy(c=0.1)
+    trails, _ = _fly(parallel_env(scenario=sc), sparse)
+    assert len(sparse.replans) == 2 and not converted
+    lazy = reference.ReferencePolicy._lazy_risk
+    monkeypatch.setattr(  # the changed cells are not passed on: the replanners compare the map
+        reference.ReferencePolicy, "_lazy_risk", lambda self, belief, *_: lazy(self, belief)
+    )
+    full = ReferencePolicy(c=0.1)
+    assert _fly(parallel_env(scenario=sc), full)[0] == trails
+    assert len(converted) == 2  # the whole-map path was taken at both replans
+    assert {a: p.tolist() for a, p in full.paths.items()} == {
+        a: p.tolist() for a, p in sparse.paths.items()
+    }
+
+
 # --------------------------------------------------------------------------- strategies
 def test_reference__same_and_disjoint_strategies():
     sc = barrier(rows=8, cols=8, band_rows=2, p_low=0.1, p_high=0.3, seed=1, n_uavs=3)
