@@ -12,12 +12,15 @@ per §7 slot keeps exact cost-to-go labels of its own map, slot 0 (the first UAV
 belief and slot ``u`` the belief with UAV ``u``'s §7 penalty (``DStarLite.set_penalty``), each
 labelled once, when the policy first plans toward the target. A report then updates every slot
 with the cells it changed, and a slot's penalty changes only on the cells its teammates passed
-since the last plan or left or took up in their new plans, so each UAV's replan repairs only
-what those changes affect (a rise is a guided query, a fall D* Lite's own repair); where a
-teammate's new route differs from its old one along most of its length (equal-cost routes on
-open ground), the later slots relabel their maps, about one cold solve each
-(``benchmarks/bench_replanning.py`` measures the team replans). Memory: about 230 MB per slot on
-a 1000x1000 map (16 more with a penalty).
+since the last plan or left or took up in their new plans (``DStarLite.update_penalty``), so
+each UAV's replan repairs only what those changes affect (a rise is a guided query, a fall D*
+Lite's own repair). Every UAV is replanned with the rest of its plan as the route to keep
+(``DStarLite.plan(prefer=)``): among equal-cost routes (many on open ground) it keeps its own,
+so a teammate's penalty moves only where its route really changes. A replan's own work is
+proportional to the cells that changed: the changed cells are found in the comparison of the
+belief with the last one (which every step makes), and no map-sized array is built.
+(``benchmarks/bench_replanning.py`` measures the team replans.) Memory: about 230 MB per slot
+on a 1000x1000 map (16 more with a penalty).
 
 It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
 stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` compares it with

@@ -61,7 +61,23 @@ map (about one cold plan_path).
 
 A standing penalty (:meth:`DStarLite.set_penalty`: one UAV of a team keeping its §7 penalty on
 its own planner) is part of the weights the labels are for; changing it is an update of the
-cells whose penalty changed, like a report.
+cells whose penalty changed, like a report (:meth:`DStarLite.update_penalty` takes just those
+cells, so a team's replan makes no pass over the map).
+
+Equal-cost routes: the previous route
+-------------------------------------
+On open ground many routes tie. ``plan(origin, prefer=route)`` returns a least-cost path (the
+same cost as without it, within a relative ``1e-12``, the rounding of sums of weights) that
+keeps to the UAV's previous route: the route itself if it is still least-cost (and has the
+fewest moves among least-cost paths), else the path the search finds that rejoins it where
+following it is least-cost, with ties taken on the route and next to it (the rules are in
+:mod:`planners.guided`). The choice is deterministic. Without ``prefer`` the path is the one
+the labels give (best neighbour, ties in the grid's direction order), as before.
+
+The guided query's stop on the moves part: with ``c = 0`` the heuristic is 0 (``w_min = 0``)
+and the repair run for a query goes on to the query's answer as a pair ``(cost, moves)``, not
+only its cost (a plateau of zero-risk cells shares one cost; only the cells within the
+answer's moves of the UAV and the target need exact labels).
 
 All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
 decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels
@@ -432,8 +448,11 @@ class DStarLite:
         self._repair_budget = max(2000, n // 200)
         # Work bound of a guided query [expanded cells]: past it the risen cells are folded
         # into a relabelling of the whole map (about one cold plan_path), and the next queries
-        # start from exact labels again.
-        self._query_budget = max(2000, n // 64)
+        # start from exact labels again. A query expansion costs about 8 times a bucket-queue
+        # cell, so a query within the bound costs under a relabelling; a large one is a rise
+        # far ahead on the route with c = 0, where every zero-risk cell within the rise's cost
+        # of the best route must be searched (tens of thousands of cells on 1000x1000).
+        self._query_budget = max(2000, n // 16)
         # The same for a penalised plan, smaller: a §7 penalty on a teammate's whole route
         # often forces a long detour, and the cold solve it then falls back to does not reuse
         # the work of the query.

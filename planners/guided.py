@@ -30,7 +30,9 @@ them). Three rules then keep ``R`` wherever an equal-cost route allows it, all d
   route-optimal one;
 * a walk along the labels (after the query's meeting cell, or the whole trace of exact labels)
   switches to ``R`` at its first route-optimal cell;
-* among equally good neighbours (exactly equal pairs) the walk takes a cell of ``R``.
+* among equally good neighbours (exactly equal pairs) the walk takes a cell of ``R``;
+* once no queued key is below the pair of ``R`` from the UAV, ``R`` itself is least-cost and
+  returned.
 
 Scratch arrays are stamped with a query id, so nothing is reset between queries.
 """
