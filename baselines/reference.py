@@ -19,7 +19,7 @@ Lite's own repair). Every UAV is replanned with the rest of its plan as the rout
 so a teammate's penalty moves only where its route really changes. A replan's own work is
 proportional to the cells that changed: the changed cells are found in the comparison of the
 belief with the last one (which every step makes), and no map-sized array is built.
-(``benchmarks/bench_replanning.py`` measures the team replans.) Memory: about 230 MB per slot
+(``benchmarks/bench_replanning.py`` measures the team replans.) Memory: about 260 MB per slot
 on a 1000x1000 map (16 more with a penalty).
 
 It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
