@@ -655,6 +655,13 @@ class DStarLite:
             if self._meta[0] == 0:
                 self.expanded = work
                 return found
+            if not math.isfinite(found[1]):
+                # met a cell whose label is still unknown mid-repair (cut off before a fall):
+                # finish the repair first, as for a cut-off UAV
+                if not self._run(o, True, self._repair_budget):
+                    break
+                work += self.expanded
+                continue
             cost = found[1] + self._km[0]
             moves = len(found[0]) - 1 + self._km[1]
             lo = cost - 1e-12 * (1.0 + abs(cost))  # rounding margins
