@@ -44,8 +44,9 @@ planes of the observation) every UAV is planned with the heading-aware planner,
 with the penalties folded into the map, and its next move is sent as a relative action
 (:func:`uavthreat_env.sim.relative_actions`).
 
-(A little over 600 lines: the start plan, the replanning through one D* Lite per §7 slot and
-the observation decoding share the policy's per-episode state, so they stay in one class.)
+(Over 600 lines: the start plan, the replanning through one D* Lite per §7 slot with its
+bookkeeping of changed cells and penalties, and the observation decoding share the policy's
+per-episode state, so they stay in one class.)
 """
 
 from __future__ import annotations
