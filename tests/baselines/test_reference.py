@@ -152,13 +152,15 @@ def test_remaining_penalty__only_cells_still_to_fly_count():
 def test_reference__replan_penalises_the_remaining_cells_of_earlier_uavs(monkeypatch):
     sc, _ = _corridor_with_event(n_uavs=2)
     seen = []
-    real = reference.remaining_penalty
+    real = reference.ReferencePolicy._set_slot_penalty
 
-    def spy(n_cells, remaining, penalty, target):
-        seen.append(([r.tolist() for r in remaining], penalty))
-        return real(n_cells, remaining, penalty, target)
+    def spy(self, planner, slot, remaining, target):
+        real(self, planner, slot, remaining, target)
+        # the penalty the slot's replanner now holds: remaining_penalty of those cells
+        want = remaining_penalty(planner.grid.n_cells, remaining, 0.7, target)
+        seen.append(([r.tolist() for r in remaining], slot, planner.penalty.copy(), want))
 
-    monkeypatch.setattr(reference, "remaining_penalty", spy)
+    monkeypatch.setattr(reference.ReferencePolicy, "_set_slot_penalty", spy)
     policy = ReferencePolicy(penalty=0.7, c=0.1)
     trails, _ = _fly(parallel_env(scenario=sc), policy)
     assert len(policy.replans) == 1
@@ -166,12 +168,73 @@ def test_reference__replan_penalises_the_remaining_cells_of_earlier_uavs(monkeyp
     # replan uav_0 is replanned first with no penalty, and uav_1 then gets 0.7 on uav_0's new
     # plan after its current cell, and on none of the cells uav_0 has already flown
     start = [policy.initial_paths["uav_0"][1:].tolist()]
-    assert [s[0] for s in seen] == [start, [], [policy.paths["uav_0"][1:].tolist()]]
-    assert all(s[1] == 0.7 for s in seen)
+    assert [s[0] for s in seen] == [start, [policy.paths["uav_0"][1:].tolist()]]
+    assert [s[1] for s in seen] == [1, 1]
+    for _, _, held, want in seen:
+        np.testing.assert_array_equal(held, want)
+        assert held.max() == 0.7
     flown0 = set(trails["uav_0"][:3])
-    assert not flown0 & set(seen[2][0][0])
+    assert not flown0 & set(seen[1][0][0])
+    assert not seen[1][2][sorted(flown0)].any()
     # and the replanned UAVs take different routes round the wall
     assert policy.paths["uav_0"].tolist() != policy.paths["uav_1"].tolist()
+
+
+def _open_ground_with_events(n_uavs: int = 3):
+    """A 14x14 map, zero risk but for a few threats; a report far from every route at step 2
+    and a new threat on the routes at step 4."""
+    g = SquareGrid(14, 14)
+    p = np.zeros(g.n_cells)
+    p[[g.index(3, 9), g.index(4, 9), g.index(9, 3)]] = 0.6
+    prior = RiskMap.from_kill_probability(g, p)
+    far = prior.with_p_kill([g.index(13, 13), g.index(12, 13)], 0.7)
+    ahead = far.with_p_kill([g.index(r, c) for r in range(5, 8) for c in range(1, 5)], 0.5)
+    events = (MapEvent(far, step=2), MapEvent(ahead, step=4))
+    return Scenario(g, prior, (13, 6), (0, 0), n_uavs=n_uavs, time_limit=60, events=events)
+
+
+def test_reference__team_replan_keeps_routes_that_are_still_least_cost():
+    """A report off every route: each UAV's replan is the rest of its own plan, not another of
+    the many equal-cost routes of open ground (D* Lite's plan(prefer=)), so the penalties of
+    the later UAVs do not move."""
+    sc = _open_ground_with_events()
+    policy = ReferencePolicy(c=0.1)
+    env = parallel_env(scenario=sc)
+    obs, _ = env.reset(seed=0)
+    for _ in range(3):  # the report comes with the observation after the second step
+        before = {a: p[policy._index[a] :].copy() for a, p in policy.paths.items()}
+        actions, _ = policy.predict(obs)
+        obs, *_ = env.step(actions)
+    assert len(policy.replans) == 1
+    for a in env.possible_agents:
+        assert policy.paths[a].tolist() == before[a][1:].tolist()  # one move on, same route
+
+
+def test_reference__replans_from_the_changed_cells_as_from_the_whole_map(monkeypatch):
+    """The replans read only the cells a report changed (never the whole belief as float64),
+    and fly exactly as a policy that compares the whole map."""
+    sc = _open_ground_with_events()
+    converted = []
+    real = reference._LazyRisk.p_kill
+
+    def spy(self):
+        converted.append(self)
+        return real.fget(self)
+
+    monkeypatch.setattr(reference._LazyRisk, "p_kill", property(spy))
+    sparse = ReferencePolicy(c=0.1)
+    trails, _ = _fly(parallel_env(scenario=sc), sparse)
+    assert len(sparse.replans) == 2 and not converted
+    lazy = reference.ReferencePolicy._lazy_risk
+    monkeypatch.setattr(  # the changed cells are not passed on: the replanners compare the map
+        reference.ReferencePolicy, "_lazy_risk", lambda self, belief, *_: lazy(self, belief)
+    )
+    full = ReferencePolicy(c=0.1)
+    assert _fly(parallel_env(scenario=sc), full)[0] == trails
+    assert len(converted) == 2  # the whole-map path was taken at both replans
+    assert {a: p.tolist() for a, p in full.paths.items()} == {
+        a: p.tolist() for a, p in sparse.paths.items()
+    }
 
 
 # --------------------------------------------------------------------------- strategies
