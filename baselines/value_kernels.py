@@ -42,6 +42,8 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from planners.kernels import heap_pop, heap_push
+
 __all__ = [
     "value_rounds",
     "value_fixed_point",
@@ -118,43 +120,6 @@ def value_rounds(
 
 
 @numba.njit(cache=True)
-def _heap_push(hv, hi, n, value, index):
-    """Push (value, index) on the binary min-heap hv/hi of n entries; returns n + 1."""
-    k = n
-    hv[k], hi[k] = value, index
-    while k > 0:
-        parent = (k - 1) >> 1
-        if hv[parent] <= hv[k]:
-            break
-        hv[parent], hv[k] = hv[k], hv[parent]
-        hi[parent], hi[k] = hi[k], hi[parent]
-        k = parent
-    return n + 1
-
-
-@numba.njit(cache=True)
-def _heap_pop(hv, hi, n):
-    """Pop the least entry of the heap of n entries: (value, index, n - 1)."""
-    value, index = hv[0], hi[0]
-    n -= 1
-    hv[0], hi[0] = hv[n], hi[n]
-    k = 0
-    while True:
-        left = 2 * k + 1
-        if left >= n:
-            break
-        c = left
-        if left + 1 < n and hv[left + 1] < hv[left]:
-            c = left + 1
-        if hv[k] <= hv[c]:
-            break
-        hv[k], hv[c] = hv[c], hv[k]
-        hi[k], hi[c] = hi[c], hi[k]
-        k = c
-    return value, index, n
-
-
-@numba.njit(cache=True)
 def value_fixed_point(
     cost: NDArray[np.float32],
     keep: NDArray[np.float32],
@@ -179,8 +144,9 @@ def value_fixed_point(
     bigf = np.float32(big)
     out = np.empty((U, H, W), dtype=np.float32)
     rounds = np.empty(U, dtype=np.int64)
-    hv = np.empty(8 * n + 8, dtype=np.float32)
-    hi = np.empty(8 * n + 8, dtype=np.int64)
+    hkey = np.empty(n, dtype=np.float32)  # the planners' indexed heap: one entry per cell
+    hnode = np.empty(n, dtype=np.int64)
+    pos = np.empty(n, dtype=np.int64)
     for u in range(U):
         c_u = cost[u].ravel()
         k_u = keep[u].ravel()
@@ -197,16 +163,15 @@ def value_fixed_point(
         v = np.full(n, bigf, dtype=np.float32)
         hops = np.zeros(n, dtype=np.int64)
         done = np.zeros(n, dtype=np.bool_)
+        pos[:] = -1
         m = 0
         for i in range(n):
             if k_u[i] == 0.0:  # the targets: V = 0 (keep multiplies every value by 0)
                 v[i] = np.float32(0.0)
-                m = _heap_push(hv, hi, m, v[i], i)
+                m = heap_push(hkey, hnode, pos, m, i, v[i])
         worst = 0
         while m > 0:
-            val, j, m = _heap_pop(hv, hi, m)
-            if done[j] or val != v[j]:
-                continue
+            j, m = heap_pop(hkey, hnode, pos, m)
             done[j] = True
             if hops[j] > worst:
                 worst = hops[j]
@@ -233,7 +198,7 @@ def value_fixed_point(
                     if offer < v[i]:
                         v[i] = offer
                         hops[i] = hops[j] + 1
-                        m = _heap_push(hv, hi, m, offer, i)
+                        m = heap_push(hkey, hnode, pos, m, i, offer)  # or lower its key
                     elif offer == v[i] and hops[j] + 1 < hops[i]:
                         hops[i] = hops[j] + 1
         if worst >= n_rounds:  # the rounds stop short of the fixed point, or do not see it

@@ -52,8 +52,8 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.validation import check_cell_ids
 
-from ._kernels import grid_args, heap_pop, heap_push, neighbor
 from .buckets import bucket_cost_to_go
+from .kernels import grid_args, heap_pop, heap_push, neighbor
 from .weights import as_reals, check_weights
 
 __all__ = ["Labels", "check_labels_match", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]

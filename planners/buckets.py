@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 from uavthreat_env.grid import Grid
 
-from ._kernels import grid_args, neighbor
+from .kernels import grid_args, neighbor
 
 __all__ = [
     "BucketSolver",

@@ -14,8 +14,8 @@ from numpy.typing import ArrayLike
 
 from uavthreat_env.grid import Grid
 
-from ._kernels import grid_args, heap_pop, heap_push, neighbor
 from .bellman_ford import Labels
+from .kernels import grid_args, heap_pop, heap_push, neighbor
 from .weights import check_weights
 
 __all__ = ["dijkstra_cost_to_go"]

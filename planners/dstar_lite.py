@@ -100,7 +100,6 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids
 
-from ._kernels import grid_args
 from .bellman_ford import cost_to_go
 from .buckets import bucket_pair_labels
 from .checks import check_passable_target, check_risk
@@ -112,6 +111,7 @@ from .guided import (
     penalty_status,
     route_suffix,
 )
+from .kernels import grid_args
 from .pair_kernels import (
     HEX,
     SQUARE4,

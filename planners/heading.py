@@ -53,9 +53,9 @@ from uavthreat_env.kinematics import check_initial_heading
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids, check_real, is_int
 
-from ._kernels import heap_pop, heap_push
 from .bellman_ford import cost_to_go
 from .checks import check_endpoints, check_risk
+from .kernels import heap_pop, heap_push
 from .path import NoPathError, Path, path_from_cells
 from .turns import allowed_turns, check_grid, check_length
 from .weights import check_c, link_weights
@@ -284,7 +284,7 @@ def _heading_search(
                 succ_dir[k, n_succ[k]] = k2
                 n_succ[k] += 1
 
-    # The indexed heap shared with Dijkstra and Bellman-Ford (planners._kernels): decrease-key
+    # The indexed heap shared with Dijkstra and Bellman-Ford (planners.kernels): decrease-key
     # in place, so no stale entries.
     hkey = np.empty(n_states, dtype=np.float64)
     hnode = np.empty(n_states, dtype=np.int32)

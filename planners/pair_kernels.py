@@ -17,7 +17,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._kernels import neighbor
+from .kernels import neighbor
 
 __all__ = [
     "HEX", "SQUARE4", "SQUARE8", "cell_neighbor", "key_heap_remove", "key_heap_set", "key_lt",
@@ -50,7 +50,7 @@ def moves(a, b, cols, kind):
 
 @numba.njit(cache=True, inline="always")
 def cell_neighbor(cell, k, rows, cols, off):
-    """:func:`planners._kernels.neighbor` of a flat cell id."""
+    """:func:`planners.kernels.neighbor` of a flat cell id."""
     r = cell // cols
     return neighbor(r, cell - r * cols, k, off, rows, cols)
 
