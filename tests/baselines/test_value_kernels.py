@@ -296,3 +296,23 @@ def test_distinct_maps_are_exact_and_find_the_own_cell():
     want[5] = 0
     assert np.array_equal(cell.numpy(), want)
     assert hit.numpy()[5] == 0.0 and np.all(np.delete(hit.numpy(), 5) == 1.0)
+
+
+def test_dagger_refuses_a_lockstep_below_one():
+    sc = random_areas(6, 6, k=2, seed=0)
+    with pytest.raises(ValueError, match="lockstep"):
+        dagger(_policy(sc.grid), lambda i: BatchSim(sc, 2, seed=i), PlannerExpert(), lockstep=0)
+
+
+def test_dataset_add_refuses_base_ids_it_does_not_hold():
+    sc = random_areas(6, 6, k=2, seed=0)
+    data = Dataset(observation_box("grid", sc.grid).shape, sc.grid.max_degree)
+    sim = BatchSim(sc, 2, seed=0)
+    sim.reset(seed=0)
+    obs, mask = observations(sim, np.array([0, 1]), np.array([0, 0]), "grid")
+    ids = data.add_bases(obs)
+    opt = np.zeros((2, sc.grid.max_degree), bool)
+    with pytest.raises(IndexError, match="base_ids"):
+        data.add(obs, ids + 5, opt, mask.astype(bool))
+    data.add(obs, ids, opt, mask.astype(bool))
+    assert np.array_equal(data.observations(np.arange(2)), obs)  # stored exactly
