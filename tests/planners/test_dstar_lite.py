@@ -52,6 +52,23 @@ def check_path(risk: RiskMap, path, origin: int, target: int, c: float) -> None:
     assert path.length == pytest.approx(ref.length, rel=1e-12)
 
 
+def check_penalised_plans(planner, risk, origins, target: int, c: float, pen) -> None:
+    """``planner.plan(origin)`` for each origin costs what a cold ``plan_path`` with the standing
+    penalty ``pen`` costs (penalty included), or both find no path."""
+    for origin in origins:
+        try:
+            want = plan_path(risk, origin, target, c, penalty=pen if pen.any() else None)
+        except NoPathError:
+            with pytest.raises(NoPathError):
+                planner.plan(origin)
+            continue
+        got = planner.plan(origin)
+        check_path(risk, got, origin, target, c)
+        assert got.cost + pen[got.cells[1:]].sum() == pytest.approx(
+            want.cost + pen[want.cells[1:]].sum(), rel=1e-9, abs=1e-12
+        )
+
+
 @st.composite
 def scenarios(draw, max_side: int = 8):
     """A small map of any grid kind and shape, zero-risk plateaus, walls, and a change script.
@@ -518,18 +535,7 @@ def test_dstar_lite__standing_penalty_matches_plan_path_with_the_penalty(case, s
         )
         planner.set_penalty(pen if pen.any() or rng.random() < 0.5 else None)
         assert np.array_equal(planner.weights, link_weights(current, c))
-        for origin in {uav, jump} - {target}:
-            try:
-                want = plan_path(current, origin, target, c, penalty=pen if pen.any() else None)
-            except NoPathError:
-                with pytest.raises(NoPathError):
-                    planner.plan(origin)
-                continue
-            got = planner.plan(origin)
-            check_path(current, got, origin, target, c)
-            assert got.cost + pen[got.cells[1:]].sum() == pytest.approx(
-                want.cost + pen[want.cells[1:]].sum(), rel=1e-9, abs=1e-12
-            )
+        check_penalised_plans(planner, current, {uav, jump} - {target}, target, c, pen)
         planner.update(cells, newp)
         current = current.with_p_kill(cells, newp)
         uav = jump

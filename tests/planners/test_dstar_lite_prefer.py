@@ -11,7 +11,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from planners import DStarLite, NoPathError, path_from_cells, plan_path
-from tests.planners.test_dstar_lite import check_path, cold_cost, scenarios
+from tests.planners.test_dstar_lite import (
+    check_path,
+    check_penalised_plans,
+    cold_cost,
+    scenarios,
+)
 from uavthreat_env import RiskMap, SquareGrid
 
 
@@ -155,18 +160,7 @@ def test_dstar_lite__update_penalty_is_set_penalty_of_the_changed_cells(case, se
             pen[i] = v  # a repeated cell takes its last value
         held = planner.penalty
         assert (held is None and not pen.any()) or np.array_equal(held, pen)
-        for origin in {uav, jump} - {target}:
-            try:
-                want = plan_path(current, origin, target, c, penalty=pen if pen.any() else None)
-            except NoPathError:
-                with pytest.raises(NoPathError):
-                    planner.plan(origin)
-                continue
-            got = planner.plan(origin)
-            check_path(current, got, origin, target, c)
-            assert got.cost + pen[got.cells[1:]].sum() == pytest.approx(
-                want.cost + pen[want.cells[1:]].sum(), rel=1e-9, abs=1e-12
-            )
+        check_penalised_plans(planner, current, {uav, jump} - {target}, target, c, pen)
         planner.update(cells, newp)
         current = current.with_p_kill(cells, newp)
         uav = jump
