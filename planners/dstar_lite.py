@@ -108,6 +108,7 @@ from .guided import (
     guided_path,
     guided_query,
     labelled_walk,
+    labels_read,
     penalty_status,
     route_suffix,
 )
@@ -199,6 +200,8 @@ def _compute_shortest_path(
     stop_lo,
     stop_hi,
     stop_moves,
+    log,
+    log_meta,
 ):
     """ComputeShortestPath (optimised D* Lite); returns the number of cells expanded.
 
@@ -209,6 +212,10 @@ def _compute_shortest_path(
     own stop), so that every label whose key is below that pair is exact.
     Returns -1 (the labels left mid-repair, still a valid D* Lite state) once more than
     ``max_expanded`` cells are expanded.
+
+    Every expanded cell (the only cells whose ``g`` changes) is written to ``log`` while it has
+    room, ``log_meta = [cells written, 1 if some did not fit]``: the guided query then knows
+    whether the labels it read were repaired.
     """
     degree = off.shape[1]
     expanded = 0
@@ -233,6 +240,11 @@ def _compute_shortest_path(
         expanded += 1
         if expanded > max_expanded:
             return -1
+        if log_meta[0] < log.shape[0]:
+            log[log_meta[0]] = u
+            log_meta[0] += 1
+        else:
+            log_meta[1] = 1
         if pair_lt(rc[u], rh[u], gc[u], gh[u]):  # overconsistent: settle g = rhs
             gc[u] = rc[u]
             gh[u] = rh[u]
@@ -446,6 +458,9 @@ class DStarLite:
         # Lite expansion costs about 40 times a bucket-queue cell, so the bound is a fraction
         # of a cold solve.
         self._repair_budget = max(2000, n // 200)
+        # The cells a repair expanded (its labels changed nowhere else), up to the bound.
+        self._log = np.empty(min(n, self._repair_budget + 1), dtype=np.int64)
+        self._log_meta = np.zeros(2, dtype=np.int64)
         # Work bound of a guided query [expanded cells]: past it the risen cells are folded
         # into a relabelling of the whole map (about one cold plan_path), and the next queries
         # start from exact labels again. A query expansion costs about 8 times a bucket-queue
@@ -579,11 +594,13 @@ class DStarLite:
     ) -> bool:
         """D* Lite's search from ``start`` (on past keys up to ``stop = (cost_lo, cost_hi,
         moves)`` too, see the kernel); False (work so far in ``expanded``) past ``budget``."""
+        self._log_meta[:] = 0
         done = int(
             _compute_shortest_path(
                 start, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
                 self._hk, self._pos, self._meta, self._km, self._hscale, self._rows, self._cols,
                 self._off, self._kind, settle_all, budget, stop[0], stop[1], stop[2],
+                self._log, self._log_meta,
             )
         )  # fmt: skip
         self.expanded = done if done >= 0 else budget
@@ -674,8 +691,22 @@ class DStarLite:
             work += self.expanded
             if not ok:
                 break
+            if self._log_meta[1] == 0 and not self._read_by_query(self._log[: self._log_meta[0]]):
+                # The repair changed no label the query read (its cells, their neighbours and
+                # the walks of its clean-route checks), so rerun on the repaired labels it
+                # would do the same steps to the same answer; and no queued key is now below
+                # that answer (the repair's stop), so it is exact.
+                self.expanded = work
+                return found
         self.expanded = work
         return None
+
+    def _read_by_query(self, cells: NDArray[np.int64]) -> bool:
+        """Whether the last guided query read the label of any of ``cells``."""
+        _, _, _, seen, closed, _, vstamp = self._scratch[:7]
+        return bool(
+            labels_read(cells, seen, closed, vstamp, self._qid, self._rows, self._cols, self._off)
+        )
 
     def _relabel(self) -> None:
         """Exact labels of the current map for every cell (the rises folded in first, so the
@@ -697,8 +728,10 @@ class DStarLite:
             # the query's own heap: D* Lite's may hold a repair in progress
             np.empty(n, dtype=np.int64), np.empty((n, 4)), np.full(n, -1, dtype=np.int64),
             np.zeros(1, dtype=np.int64),
-            # the previous route (route_suffix): stamps, next cell, suffix cost and moves
+            # the previous route (route_suffix): stamps, next cell, suffix cost and moves, and
+            # the stamps of the cells next to it
             np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n), np.empty(n),
+            np.zeros(n, dtype=np.int64),
         )  # fmt: skip
         # Write every page now: np.zeros / np.empty only reserve them, and a query's walks
         # along the labelled routes touch a page per row of the map, whose first-touch faults
@@ -717,12 +750,12 @@ class DStarLite:
         route = check_cell_ids("prefer", prefer, self.grid.n_cells, ndim=1)
         if self._scratch is None:
             self._make_scratch()
-        rstamp, rnext, rsc, rsh = self._scratch[12:]
+        rstamp, rnext, rsc, rsh, rnear = self._scratch[12:]
         self._rid += 1
         status = int(
             route_suffix(
                 route, self._w_now, self._no_penalty if pen is None else pen, self._rows,
-                self._cols, self._off, self.target, rstamp, self._rid, rnext, rsc, rsh,
+                self._cols, self._off, self.target, rstamp, self._rid, rnext, rsc, rsh, rnear,
             )
         )  # fmt: skip
         if status:
@@ -753,7 +786,7 @@ class DStarLite:
         if self._scratch is None:
             self._make_scratch()
         ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = self._scratch[:12]
-        rstamp, rnext, rsc, rsh = self._scratch[12:]
+        rstamp, rnext, rsc, rsh, rnear = self._scratch[12:]
         self._qid += 1
         if pen is None:
             pen = self._no_penalty
@@ -762,7 +795,7 @@ class DStarLite:
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, qc, qk, qpos,
             qmeta,
             self._query_budget if budget is None else budget,
-            rstamp, rid, rsc, rsh, _ROUTE_EXTRA,
+            rstamp, rid, rsc, rsh, rnear, _ROUTE_EXTRA,
         )  # fmt: skip
         self.expanded = int(expanded)
         if meet == -1:
@@ -1071,7 +1104,7 @@ class DStarLite:
                 f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
                 "with P(S) = 1 cut them apart. Lower those kill probabilities or move the UAV."
             )
-        rstamp, rnext, rsc, rsh = self._scratch[12:]
+        rstamp, rnext, rsc, rsh, rnear = self._scratch[12:]
         k = int(
             _trace(
                 o, self.target, self._gc, self._gh, self._w, self._rows, self._cols, self._off,

@@ -46,7 +46,7 @@ from .pair_kernels import cell_neighbor, key_heap_remove, key_heap_set, link_pai
 
 __all__ = [
     "ROUTE_TOL", "best_successor", "guided_path", "guided_query", "labelled_walk",
-    "penalty_status", "route_suffix",
+    "labels_read", "penalty_status", "route_suffix",
 ]  # fmt: skip
 
 #: Relative tolerance of "equal cost" between a previous route and a label (rounding of sums).
@@ -86,9 +86,10 @@ def route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
 
 
 @numba.njit(cache=True)
-def route_suffix(route, w, pen, rows, cols, off, target, rstamp, rid, rnext, rsc, rsh):
+def route_suffix(route, w, pen, rows, cols, off, target, rstamp, rid, rnext, rsc, rsh, rnear):
     """Stamp ``route`` (cells ending at the target) with ``rid``: for each of its cells the next
-    one and the pair (cost on ``w + pen``, moves) of the rest of the route. Returns 0, or 1
+    one and the pair (cost on ``w + pen``, moves) of the rest of the route, and its neighbours
+    in ``rnear`` (cells next to the route, for the query's ties). Returns 0, or 1
     when two consecutive cells are not adjacent, 2 when a cell repeats, 3 when it does not end
     at the target (the stamps are then partial: the caller drops ``rid``)."""
     n = route.shape[0]
@@ -114,6 +115,11 @@ def route_suffix(route, w, pen, rows, cols, off, target, rstamp, rid, rnext, rsc
         rnext[s] = route[i + 1] if i + 1 < n else -1
         cost = (w[s] + pen[s]) + cost  # the order of link_pair: weight of the move + the rest
         mv += 1.0
+    for i in range(n):
+        for d in range(off.shape[1]):
+            x = cell_neighbor(route[i], d, rows, cols, off)
+            if x >= 0:
+                rnear[x] = rid
     return 0
 
 
@@ -177,7 +183,7 @@ def _clean(
 @numba.njit(cache=True)
 def guided_query(
     start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
-    vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, extra,
+    vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, rnear, extra,
 ):  # fmt: skip
     """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
     ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
@@ -275,12 +281,8 @@ def guided_query(
                 if rid >= 0:
                     if rstamp[v] == rid:
                         tie = 0.0
-                    else:
-                        for d in range(degree):
-                            x = cell_neighbor(v, d, rows, cols, off)
-                            if x >= 0 and rstamp[x] == rid:
-                                tie = 0.5
-                                break
+                    elif rnear[v] == rid:
+                        tie = 0.5
                 key_heap_set(hc, hk, pos, meta, v, cost + gc[v], moves + gh[v], tie, -moves)
             elif (
                 u_route
@@ -296,6 +298,25 @@ def guided_query(
         pos[hc[i]] = -1
     meta[0] = 0
     return meet, expanded, on_route
+
+
+@numba.njit(cache=True)
+def labels_read(cells, seen, closed, vstamp, qid, rows, cols, off):
+    """Whether the query ``qid`` read the label ``(gc, gh)`` of any of ``cells``.
+
+    It reads the labels of the cells it queued (``seen``), settled (``closed``) or walked in a
+    clean-route check (``vstamp``: the walks after its meeting cell are among them), and of
+    the neighbours of settled and walked cells (the skip of cut-off cells, best successors).
+    """
+    for i in range(cells.shape[0]):
+        u = cells[i]
+        if seen[u] == qid or closed[u] == qid or vstamp[u] == qid:
+            return True
+        for d in range(off.shape[1]):
+            x = cell_neighbor(u, d, rows, cols, off)
+            if x >= 0 and (closed[x] == qid or vstamp[x] == qid):
+                return True
+    return False
 
 
 @numba.njit(cache=True)

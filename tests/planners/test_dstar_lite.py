@@ -473,6 +473,45 @@ def test_dstar_lite__a_rise_on_the_route_near_the_target_is_a_small_query():
     assert planner.plan(uav).cost == pytest.approx(cold_cost(current, uav, 0, 0.0), rel=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("fall_at", "queries"),
+    [
+        ((2, 0), 1),  # lowers the labels left of the wall only: the query read none of them
+        ((2, 30), 2),  # lowers the UAV's own label: the query is run again on the repair
+    ],
+)
+def test_dstar_lite__a_query_is_rerun_only_if_the_repair_changed_labels_it_read(
+    monkeypatch, fall_at, queries
+):
+    """A rise on the UAV's route and a fall elsewhere in one report (c = 0): the guided query
+    answers, the fall's repair runs as far as that answer needs (its keys are below it), and
+    the query is run again only when the repair changed labels the query read. Exact either
+    way, and the labels stay valid for later plans."""
+    grid = SquareGrid(40, 40)
+    p = np.zeros((40, 40))
+    p[2, :] = 0.3  # every route crosses this band
+    p[3:, 18:23] = 1.0  # a wall parts the map below the band
+    risk = RiskMap.from_kill_probability(grid, p.ravel())
+    planner = DStarLite(risk, (0, 0), 0.0)
+    uav = grid.index(39, 39)
+    route = planner.plan(uav).cells
+    calls = []
+    query = planner._query
+    monkeypatch.setattr(planner, "_query", lambda *a, **k: calls.append(1) or query(*a, **k))
+    cells = [int(x) for x in route[2:5]] + [grid.index(*fall_at)]
+    newp = [0.9, 0.9, 0.9, 0.2]
+    planner.update(cells, newp)
+    current = risk.with_p_kill(cells, newp)
+    got = planner.plan(uav)
+    check_path(current, got, uav, 0, 0.0)
+    assert got.cost == pytest.approx(cold_cost(current, uav, 0, 0.0), rel=1e-12)
+    assert len(calls) == queries
+    for origin in (uav, grid.index(30, 5), grid.index(10, 30)):
+        assert planner.plan(origin).cost == pytest.approx(
+            cold_cost(current, origin, 0, 0.0), rel=1e-12
+        )
+
+
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 4, 10**9]))
 def test_dstar_lite__penalised_plans_match_plan_path_with_the_penalty(case, seed, budget):
