@@ -59,6 +59,17 @@ the repair is run on until no queued key is that low, and the query rerun if the
 the labels (``DStarLite._guided``). A guided query or a repair past its work bound relabels the
 map (about one cold plan_path).
 
+A few falls (at most eight cells since the labels were exact, e.g. a teammate leaving a cell
+drops its §7 penalty there) are left out of the labels too, when no route through them can
+cost less than the UAV's label: the guided query then lowers its heuristic where a route
+through a fallen cell could be cheaper (:func:`planners.guided.lower_label`, a consistent
+lower bound) and ends only at a cell whose bound is its label. With ``c = 0`` the repair of
+such a fall often changes the moves part of most of the map's labels (a relabelling); the
+query only searches near the UAV. More falls, a fall that may lower the UAV's own label (with
+``c = 0`` the bound would then lower a whole zero-risk plateau), or a bounded query past its
+small work bound go to D* Lite's repair as above. When that repair, run for a query's answer,
+changes no label the query read, the answer stands without a second query.
+
 A standing penalty (:meth:`DStarLite.set_penalty`: one UAV of a team keeping its §7 penalty on
 its own planner) is part of the weights the labels are for; changing it is an update of the
 cells whose penalty changed, like a report (:meth:`DStarLite.update_penalty` takes just those
@@ -138,6 +149,11 @@ _H_SHRINK = 1.0 - 1e-6
 # the route of the same key (planners.guided): bounded so that a route that no least-cost
 # path meets again costs little.
 _ROUTE_EXTRA = 1024
+# Falls of at most this many cells (in all, since the labels were exact) are left out of the
+# labels and bounded in the guided query (``planners.guided.lower_label``), as a teammate
+# leaving a cell drops its §7 penalty there; more go to D* Lite's repair.
+_MAX_DEFERRED_FALLS = 8
+_NO_FALLS = np.zeros(0, dtype=np.int64)
 
 
 @numba.njit(cache=True)
@@ -472,6 +488,11 @@ class DStarLite:
         # often forces a long detour, and the cold solve it then falls back to does not reuse
         # the work of the query.
         self._penalty_budget = max(2000, n // 512)
+        # The same for a query that bounds a few falls left out of the labels (``_guided``):
+        # past it they go to D* Lite's repair. Small: on open ground with c = 0 the bound of a
+        # fall lowers the keys of many cells that the repaired labels would not.
+        self._fall_budget = max(1000, n // 1000)
+        self._falls = _NO_FALLS  # cells whose fall is left to the guided query
         # No search has run yet: updates only change the weights, and the first plan() (or
         # settle()) labels every cell at once with the bucket queue (see the class notes).
         self._fresh = True
@@ -627,18 +648,49 @@ class DStarLite:
         return make_path(self.grid, cells, w[cells[1:]], self._p_kill[cells])
 
     def _fold(self) -> None:
-        """Hand the rises left to the guided query to D* Lite (its edge-cost update loop)."""
+        """Hand the changes left to the guided query (rises, and a few falls) to D* Lite."""
+        self._falls = _NO_FALLS
         if not self._pending:
             return
         cells = np.unique(np.concatenate(self._pending))
         self._pending = []
         cells = cells[self._w_now[cells] != self._w[cells]]
         if cells.size:
-            _apply_changes(
-                cells, self._w_now[cells], self.target, self._gc, self._gh, self._rc, self._rh,
-                self._w, self._hc, self._hk, self._pos, self._meta, self._s_last, self._km,
-                self._hscale, self._rows, self._cols, self._off, self._kind,
+            self._repair_weights(cells, self._w_now[cells])
+
+    def _repair_weights(self, idx: NDArray[np.int64], new_w: NDArray[np.float64]) -> None:
+        """D* Lite's edge-cost update of distinct cells ``idx`` to ``new_w``: the affected
+        labels are queued (a fall below the least weight first lowers the heuristic)."""
+        finite = new_w[np.isfinite(new_w)]
+        if finite.size and float(finite.min()) < self._w_min:
+            # The heuristic would overestimate: lower w_min and re-key the queue.
+            self._w_min = float(finite.min())
+            self._hscale = self._w_min * _H_SHRINK
+            self._km[:] = 0.0
+            _rekey(
+                self._gc, self._gh, self._rc, self._rh, self._hc, self._hk, self._pos, self._meta,
+                self._s_last, self._km, self._hscale, self._cols, self._kind,
             )  # fmt: skip
+        _apply_changes(
+            idx, new_w, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
+            self._hk, self._pos, self._meta, self._s_last, self._km, self._hscale, self._rows,
+            self._cols, self._off, self._kind,
+        )  # fmt: skip
+
+    def _deferred_falls(self, pen: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
+        """The deferred falls still below the labels' weights (``+ pen``)."""
+        f = self._falls
+        if f.size == 0:
+            return f
+        w = self._w_now[f] if pen is None else self._w_now[f] + pen[f]
+        return f[w < self._w[f]]
+
+    def _flush_falls(self) -> None:
+        """Hand the deferred falls to D* Lite's repair."""
+        f = self._deferred_falls()
+        self._falls = _NO_FALLS
+        if f.size:
+            self._repair_weights(f, self._w_now[f])
 
     def _guided(self, o: int, rid: int = -1) -> tuple[NDArray[np.int64], float] | None:
         """The guided query from ``o`` while falls may be mid-repair in D* Lite's queue.
@@ -654,6 +706,24 @@ class DStarLite:
         (at most a few times); None past the work bounds. ``rid``: the previous route.
         """
         work = 0
+        fell = self._deferred_falls()
+        if fell.size:
+            # A few falls left out of the labels. If none of them can make a route cheaper
+            # than the UAV's label (the least a route through a fallen cell costs, ``w + g``
+            # there, is at least it: e.g. a teammate leaving a cell next to the UAV), a small
+            # query bounds them (with c = 0 their repair would often reach the moves of most of
+            # the map); past its bound, or when a fall may lower the UAV's own label (with
+            # c = 0 on open ground the bound would then lower a whole plateau, while D* Lite's
+            # repair stops at the UAV), they go to the repair and the loop below runs as for
+            # any fall.
+            least = float((self._w_now[fell] + self._gc[fell]).min())
+            label = float(self._gc[o])
+            if least >= label - 1e-12 * (1.0 + abs(label)):
+                found = self._query(o, budget=self._fall_budget, rid=rid)
+                work += self.expanded
+                if found is not None:
+                    return found
+            self._flush_falls()
         for _ in range(8):
             try:
                 found = self._query(o, rid=rid)
@@ -788,14 +858,17 @@ class DStarLite:
         ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = self._scratch[:12]
         rstamp, rnext, rsc, rsh, rnear = self._scratch[12:]
         self._qid += 1
+        fc = self._deferred_falls(pen)
         if pen is None:
             pen = self._no_penalty
+        fcost = self._w_now[fc] + pen[fc] + self._gc[fc]
+        fmov = self._gh[fc]
         meet, expanded, on_route = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, qc, qk, qpos,
             qmeta,
             self._query_budget if budget is None else budget,
-            rstamp, rid, rsc, rsh, rnear, _ROUTE_EXTRA,
+            rstamp, rid, rsc, rsh, rnear, _ROUTE_EXTRA, fc, fcost, fmov, self._kind,
         )  # fmt: skip
         self.expanded = int(expanded)
         if meet == -1:
@@ -1004,21 +1077,23 @@ class DStarLite:
             if not falls.any():
                 return
             idx, new_w = idx[falls], new_w[falls]
-        finite = new_w[np.isfinite(new_w)]
-        if finite.size and float(finite.min()) < self._w_min:
-            # The heuristic would overestimate: lower w_min and re-key the queue.
-            self._w_min = float(finite.min())
-            self._hscale = self._w_min * _H_SHRINK
-            self._km[:] = 0.0
-            _rekey(
-                self._gc, self._gh, self._rc, self._rh, self._hc, self._hk, self._pos, self._meta,
-                self._s_last, self._km, self._hscale, self._cols, self._kind,
-            )  # fmt: skip
-        _apply_changes(
-            idx, new_w, self.target, self._gc, self._gh, self._rc, self._rh, self._w, self._hc,
-            self._hk, self._pos, self._meta, self._s_last, self._km, self._hscale, self._rows,
-            self._cols, self._off, self._kind,
-        )  # fmt: skip
+        if self._meta[0] == 0:
+            # A few falls while the labels are exact are left out of them too: the guided query
+            # bounds what they can lower (``planners.guided.lower_label``), where their repair
+            # (with c = 0 often the moves of most of the map) would cost a relabelling.
+            merged = np.union1d(self._deferred_falls(), idx)
+            if merged.size <= _MAX_DEFERRED_FALLS:
+                self._falls = merged
+                self._pending.append(idx)
+                return
+        # Too many: every fall, the deferred ones too, goes to D* Lite's repair.
+        f = self._deferred_falls()
+        self._falls = _NO_FALLS
+        if f.size:
+            f = np.setdiff1d(f, idx, assume_unique=True)
+            idx = np.concatenate([idx, f])
+            new_w = np.concatenate([new_w, self._w_now[f]])
+        self._repair_weights(idx, new_w)
 
     def settle(self) -> int:
         """Make every label exact now; returns the cells expanded (labelled, before any plan).

@@ -34,6 +34,14 @@ them). Three rules then keep ``R`` wherever an equal-cost route allows it, all d
 * once no queued key is below the pair of ``R`` from the UAV, ``R`` itself is least-cost and
   returned.
 
+A few fallen cells
+------------------
+A fall (a weight now below the labels' one) breaks the lower bound only for routes through the
+fallen cell. With a few such cells left out of the labels, the heuristic is the least of the
+label and, per fallen cell ``f``, the least pair a route through ``f`` can have
+(:func:`lower_label`); it stays consistent, and a cell whose bound is below its label is
+expanded but never ends the search.
+
 Scratch arrays are stamped with a query id, so nothing is reset between queries.
 """
 
@@ -43,10 +51,11 @@ import numba
 import numpy as np
 
 from .pair_kernels import cell_neighbor, key_heap_remove, key_heap_set, link_pair, pair_lt
+from .pair_kernels import moves as metric_moves
 
 __all__ = [
     "ROUTE_TOL", "best_successor", "guided_path", "guided_query", "labelled_walk",
-    "labels_read", "penalty_status", "route_suffix",
+    "labels_read", "lower_label", "penalty_status", "route_suffix",
 ]  # fmt: skip
 
 #: Relative tolerance of "equal cost" between a previous route and a label (rounding of sums).
@@ -181,9 +190,34 @@ def _clean(
 
 
 @numba.njit(cache=True)
+def lower_label(v, gc, gh, fc, fcost, fmov, cols, kind):
+    """The query's heuristic at ``v``: its label, or less where a fallen cell may lower it.
+
+    ``fc`` are cells whose weight fell below the labels' one (``fcost[i]``: their weight now
+    plus their label's cost, ``fmov[i]``: their label's moves). A route from ``v`` that enters
+    no fallen cell costs at least ``g(v)`` (its weights are at least the labels' ones); one
+    whose last fallen cell is ``f`` costs at least ``(w(f) + g_c(f), moves(v, f) + g_h(f))``
+    (entering ``f`` costs at least ``w(f)`` and takes at least the metric's moves, and the rest
+    enters no fallen cell). The least of these is a lower bound, and consistent (each part is:
+    the metric moves by 1 per move).
+    """
+    bc = gc[v]
+    bh = gh[v]
+    for i in range(fc.shape[0]):
+        cc = fcost[i]
+        if cc <= bc:
+            ch = fmov[i] + metric_moves(v, fc[i], cols, kind)
+            if pair_lt(cc, ch, bc, bh):
+                bc = cc
+                bh = ch
+    return bc, bh
+
+
+@numba.njit(cache=True)
 def guided_query(
     start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, rnear, extra,
+    fall, fcost, fmov, kind,
 ):  # fmt: skip
     """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
     ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
@@ -199,16 +233,23 @@ def guided_query(
     key is below the pair of the route from ``start`` itself, that route is least-cost.
     Returns ``(meet, expanded, on_route)``: ``meet`` is that cell (``start`` when the whole
     route is kept), -1 if the target is unreachable, -2 past ``max_expanded``; ``on_route``
-    is 1 when the path goes on along the route from ``meet``. Scratch is valid per query: ``ac, ah, pred`` where ``seen == qid``,
-    settled where ``closed == qid`` (so nothing is reset between queries). The queue is left
-    empty.
+    is 1 when the path goes on along the route from ``meet``. Scratch is valid per query:
+    ``ac, ah, pred`` where ``seen == qid``, settled where ``closed == qid`` (so nothing is
+    reset between queries). The queue is left empty.
+
+    ``fall, fcost, fmov``: cells whose weight fell below the labels' one (a few, left out of the
+    labels; :func:`lower_label`, ``kind`` the move metric). The heuristic is then the lower
+    bound :func:`lower_label` gives, and a cell ends the search only where that bound is its
+    label (a clean route from it then costs its label, the least any route from it can).
     """
     degree = off.shape[1]
     ac[start] = 0.0
     ah[start] = 0.0
     seen[start] = qid
     pred[start] = -1
-    key_heap_set(hc, hk, pos, meta, start, gc[start], gh[start], 0.0, 0.0)
+    h0c, h0h = lower_label(start, gc, gh, fall, fcost, fmov, cols, kind)
+    key_heap_set(hc, hk, pos, meta, start, h0c, h0h, 0.0, 0.0)
+    lowered = fall.shape[0] > 0
     expanded = 0
     meet = -1
     on_route = 0
@@ -241,11 +282,15 @@ def guided_query(
         key_heap_remove(hc, hk, pos, meta, u)
         closed[u] = qid
         expanded += 1
-        if rid >= 0 and route_optimal(u, gc, gh, rstamp, rid, rsc, rsh):
+        exact = True  # the heuristic at u is its label (no fallen cell may lower it)
+        if lowered:
+            lc, lh = lower_label(u, gc, gh, fall, fcost, fmov, cols, kind)
+            exact = lc == gc[u] and lh == gh[u]
+        if exact and rid >= 0 and route_optimal(u, gc, gh, rstamp, rid, rsc, rsh):
             meet = u
             on_route = 1
             break
-        if fallback < 0 and _clean(
+        if exact and fallback < 0 and _clean(
             u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack,
             rstamp, rid, rsc, rsh,
         ):  # fmt: skip
@@ -262,8 +307,13 @@ def guided_query(
         u_route = rstamp[u] == rid
         for k in range(degree):
             v = cell_neighbor(u, k, rows, cols, off)
-            if v < 0 or closed[v] == qid or not gc[v] < np.inf:
-                continue  # off the grid, settled, or cut off from the target on the lower map
+            if v < 0 or closed[v] == qid:
+                continue  # off the grid, or settled
+            hc_v, hh_v = gc[v], gh[v]
+            if lowered:
+                hc_v, hh_v = lower_label(v, gc, gh, fall, fcost, fmov, cols, kind)
+            if not hc_v < np.inf:
+                continue  # cut off from the target
             cost, moves = link_pair(w[v] + pen[v], ac[u], ah[u])
             if not cost < np.inf:
                 continue
@@ -283,7 +333,7 @@ def guided_query(
                         tie = 0.0
                     elif rnear[v] == rid:
                         tie = 0.5
-                key_heap_set(hc, hk, pos, meta, v, cost + gc[v], moves + gh[v], tie, -moves)
+                key_heap_set(hc, hk, pos, meta, v, cost + hc_v, moves + hh_v, tie, -moves)
             elif (
                 u_route
                 and cost == ac[v]

@@ -474,19 +474,20 @@ def test_dstar_lite__a_rise_on_the_route_near_the_target_is_a_small_query():
 
 
 @pytest.mark.parametrize(
-    ("fall_at", "queries"),
+    ("fall_cols", "queries"),
     [
-        ((2, 0), 1),  # lowers the labels left of the wall only: the query read none of them
-        ((2, 30), 2),  # lowers the UAV's own label: the query is run again on the repair
+        (range(0, 9), 1),  # lowers the labels left of the wall only: the query read none
+        (range(24, 33), 2),  # lowers the UAV's own label: the query is run again on the repair
     ],
 )
 def test_dstar_lite__a_query_is_rerun_only_if_the_repair_changed_labels_it_read(
-    monkeypatch, fall_at, queries
+    monkeypatch, fall_cols, queries
 ):
     """A rise on the UAV's route and a fall elsewhere in one report (c = 0): the guided query
     answers, the fall's repair runs as far as that answer needs (its keys are below it), and
     the query is run again only when the repair changed labels the query read. Exact either
-    way, and the labels stay valid for later plans."""
+    way, and the labels stay valid for later plans. (Nine fallen cells: more than the query
+    bounds itself, so they go to D* Lite's repair.)"""
     grid = SquareGrid(40, 40)
     p = np.zeros((40, 40))
     p[2, :] = 0.3  # every route crosses this band
@@ -498,8 +499,10 @@ def test_dstar_lite__a_query_is_rerun_only_if_the_repair_changed_labels_it_read(
     calls = []
     query = planner._query
     monkeypatch.setattr(planner, "_query", lambda *a, **k: calls.append(1) or query(*a, **k))
-    cells = [int(x) for x in route[2:5]] + [grid.index(*fall_at)]
-    newp = [0.9, 0.9, 0.9, 0.2]
+    fall = [grid.index(2, col) for col in fall_cols]
+    assert len(fall) > dstar_module._MAX_DEFERRED_FALLS
+    cells = [int(x) for x in route[2:5]] + fall
+    newp = [0.9, 0.9, 0.9] + [0.2] * len(fall)
     planner.update(cells, newp)
     current = risk.with_p_kill(cells, newp)
     got = planner.plan(uav)
