@@ -1,42 +1,78 @@
 """Node-disjoint team paths of minimum total cost (the ``disjoint`` strategy, paper §7).
 
 A min-cost flow of value m on the node-split digraph, by successive shortest paths with
-Johnson potentials; each shortest path is a Dijkstra of :mod:`scipy.sparse.csgraph` on the
-residual graph. The residual graph of each step is written straight into canonical CSR
-arrays (rows ascending, columns ascending within a row: what ``scipy.sparse.csr_matrix``
-makes of the edge list), and the flow is pushed along each shortest path by a compiled walk,
-so a step costs about one Dijkstra. How many disjoint paths exist is counted first (unit
-augmenting paths, breadth-first), so a team larger than that fails at once, with the count.
+Johnson potentials; each shortest path is a compiled Dijkstra (:func:`residual_dijkstra`) on
+the residual graph, read straight from the edge arrays (no sparse matrix is built), and the
+whole flow is one compiled call. How many disjoint paths exist is counted first (unit
+augmenting paths, breadth-first) when the origin's or the target's moves cannot carry the
+team, so a team larger than that fails at once, with the count.
+
+Ties. Equal-cost paths are common here (reduced costs are 0 along every shortest path of the
+previous step), so which one a Dijkstra returns is part of the result. :func:`residual_dijkstra`
+settles nodes by least distance, the highest node id first among equal distances
+(:func:`planners.kernels.tie_heap_pop`), and keeps a node's first predecessor of least
+distance: the order of ``scipy.sparse.csgraph.dijkstra`` (scipy >= 1.16, a priority queue of
+``(-distance, node)`` pairs) on the residual matrices this module built before, so the paths
+are those it gave.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import dijkstra as _csgraph_dijkstra
 
 from uavthreat_env.risk import RiskMap
 
 from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
+from .kernels import tie_heap_pop, tie_heap_push
 from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
 
-__all__ = ["disjoint_paths", "disjoint_cells"]
+__all__ = ["disjoint_paths", "disjoint_cells", "edge_adjacency", "residual_dijkstra"]
+
+#: ``residual_dijkstra``'s predecessor of the source and of nodes not reached (scipy's).
+NO_PRED = -9999
+
+
+@numba.njit(cache=True)
+def edge_adjacency(tail, head, n_nodes):  # pragma: no cover - compiled
+    """``(order, out_ptr, by_head, in_ptr)`` of the edge list ``tail -> head``.
+
+    ``order[out_ptr[x]:out_ptr[x + 1]]`` are the edges leaving x and
+    ``by_head[in_ptr[x]:in_ptr[x + 1]]`` those entering x, each in edge order. (The order
+    within a node does not change any result: no two edges join the same pair of nodes in
+    one direction, so a Dijkstra's predecessors and a count of paths do not depend on it.)
+    """
+    e = tail.size
+    out_ptr = np.zeros(n_nodes + 1, dtype=np.int64)
+    in_ptr = np.zeros(n_nodes + 1, dtype=np.int64)
+    for q in range(e):
+        out_ptr[tail[q] + 1] += 1
+        in_ptr[head[q] + 1] += 1
+    for i in range(n_nodes):
+        out_ptr[i + 1] += out_ptr[i]
+        in_ptr[i + 1] += in_ptr[i]
+    order = np.empty(e, dtype=np.int64)
+    by_head = np.empty(e, dtype=np.int64)
+    fo = out_ptr[:-1].copy()
+    fi = in_ptr[:-1].copy()
+    for q in range(e):
+        order[fo[tail[q]]] = q
+        fo[tail[q]] += 1
+        by_head[fi[head[q]]] = q
+        fi[head[q]] += 1
+    return order, out_ptr, by_head, in_ptr
 
 
 @numba.njit(cache=True)
 def _split_digraph(nb, w, o, t):  # pragma: no cover - compiled
-    """The node-split digraph's edges ``(tail, head, cost, n_split)`` and its adjacency.
+    """The node-split digraph's edges ``(tail, head, cost, n_split)``.
 
     Split edges ``in(v) -> out(v)`` (cost ``w_v``) of passable cells other than ``o`` and
     ``t``, ascending, then moves ``out(u) -> in(v)`` (cost 0) in neighbour-table order.
-    Also ``order`` (edges by ``(tail, head)``), ``out_ptr`` (its row starts), ``by_head``
-    (edges by head, stably) and ``in_ptr``.
     """
     n, ndir = nb.shape
-    n_nodes = 2 * n
     cap = n + n * ndir
     tail = np.empty(cap, dtype=np.int64)
     head = np.empty(cap, dtype=np.int64)
@@ -55,29 +91,7 @@ def _split_digraph(nb, w, o, t):  # pragma: no cover - compiled
             if v >= 0 and w[v] < np.inf and v != o:
                 tail[e], head[e] = n + u, v
                 e += 1
-    tail, head, cost = tail[:e], head[:e], cost[:e]
-    out_ptr = np.zeros(n_nodes + 1, dtype=np.int64)
-    in_ptr = np.zeros(n_nodes + 1, dtype=np.int64)
-    for q in range(e):
-        out_ptr[tail[q] + 1] += 1
-        in_ptr[head[q] + 1] += 1
-    for i in range(n_nodes):
-        out_ptr[i + 1] += out_ptr[i]
-        in_ptr[i + 1] += in_ptr[i]
-    order = np.empty(e, dtype=np.int64)
-    by_head = np.empty(e, dtype=np.int64)
-    fo = out_ptr[:-1].copy()
-    fi = in_ptr[:-1].copy()
-    for q in range(e):
-        j = fo[tail[q]]
-        fo[tail[q]] += 1
-        while j > out_ptr[tail[q]] and head[order[j - 1]] > head[q]:  # heads ascending
-            order[j] = order[j - 1]
-            j -= 1
-        order[j] = q
-        by_head[fi[head[q]]] = q
-        fi[head[q]] += 1
-    return tail, head, cost, n_split, order, out_ptr, by_head, in_ptr
+    return tail[:e], head[:e], cost[:e], n_split
 
 
 @numba.njit(cache=True)
@@ -129,81 +143,108 @@ def _count_paths(
 
 
 @numba.njit(cache=True)
-def _residual_csr(tail, head, cost, flow, pot, n_nodes):  # pragma: no cover
-    """CSR ``(data, indices, indptr)`` of the residual graph with reduced costs.
+def residual_dijkstra(
+    tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, dist, pred, via, hkey,
+    hnode, pos,
+):  # pragma: no cover - compiled  # fmt: skip
+    """Least reduced costs from ``src`` on the residual graph of ``flow`` (one Dijkstra).
 
-    Unused edges forward at ``cost + pot[tail] - pot[head]``, used ones backward at
-    ``-cost + pot[head] - pot[tail]``, clipped at 0 (the rounding of exact zeros); the same
-    sums, in the same order, as the edge list they replace.
+    The residual graph has each unused edge forward at ``cost + pot[tail] - pot[head]`` and
+    each used one (``flow[e]``) backward at ``-cost + pot[head] - pot[tail]``, both clipped at
+    0 (the rounding of exact zeros). Nodes are settled by least distance, the highest id first
+    among equal ones (see the module docstring); a node's predecessor changes only on a strict
+    decrease of its distance. Fills ``dist`` (inf where not reached), ``pred`` (the node
+    before, :data:`NO_PRED` for ``src`` and nodes not reached) and ``via`` (the edge used:
+    ``e`` forward, ``-1 - e`` backward). ``order, out_ptr, by_head, in_ptr`` are
+    :func:`edge_adjacency`; ``hkey`` (n_nodes,) float64, ``hnode`` and ``pos`` (n_nodes,)
+    int64 are scratch.
     """
-    n_edges = tail.size
-    indptr = np.zeros(n_nodes + 1, dtype=np.int32)
-    for e in range(n_edges):
-        indptr[(head[e] if flow[e] else tail[e]) + 1] += 1
+    n_nodes = dist.size
     for i in range(n_nodes):
-        indptr[i + 1] += indptr[i]
-    fill = indptr[:-1].copy()
-    indices = np.empty(n_edges, dtype=np.int32)
-    data = np.empty(n_edges)
-    for e in range(n_edges):
-        if flow[e]:
-            r, col, val = head[e], tail[e], (-cost[e] + pot[head[e]]) - pot[tail[e]]
-        else:
-            r, col, val = tail[e], head[e], (cost[e] + pot[tail[e]]) - pot[head[e]]
-        if val < 0.0:
-            val = 0.0
-        j = fill[r]
-        fill[r] += 1
-        while j > indptr[r] and indices[j - 1] > col:  # insertion: rows have a few edges
-            indices[j] = indices[j - 1]
-            data[j] = data[j - 1]
-            j -= 1
-        indices[j] = col
-        data[j] = val
-    return data, indices, indptr
+        dist[i] = np.inf
+        pred[i] = NO_PRED
+        pos[i] = -1
+    dist[src] = 0.0
+    size = tie_heap_push(hkey, hnode, pos, 0, src, 0.0)
+    while size > 0:
+        x, size = tie_heap_pop(hkey, hnode, pos, size)
+        d = dist[x]
+        for q in range(out_ptr[x], out_ptr[x + 1]):
+            e = order[q]
+            if flow[e]:
+                continue
+            y = head[e]
+            val = (cost[e] + pot[x]) - pot[y]
+            if val < 0.0:
+                val = 0.0
+            cand = d + val
+            if dist[y] > cand:
+                dist[y] = cand
+                pred[y] = x
+                via[y] = e
+                size = tie_heap_push(hkey, hnode, pos, size, y, cand)
+        for q in range(in_ptr[x], in_ptr[x + 1]):
+            e = by_head[q]
+            if not flow[e]:
+                continue
+            y = tail[e]
+            val = (-cost[e] + pot[x]) - pot[y]
+            if val < 0.0:
+                val = 0.0
+            cand = d + val
+            if dist[y] > cand:
+                dist[y] = cand
+                pred[y] = x
+                via[y] = -1 - e
+                size = tie_heap_push(hkey, hnode, pos, size, y, cand)
 
 
 @numba.njit(cache=True)
-def _push(pred, src, snk, skey, order, n_nodes, flow):  # pragma: no cover
-    """Push one unit along the predecessor chain ``snk -> src``: forward edges gain the flow,
-    backward ones cancel the flow of the edge they reverse."""
-    v = snk
-    while v != src:
-        u = pred[v]
-        pos = np.searchsorted(skey, u * n_nodes + v)
-        if pos < skey.size and skey[pos] == u * n_nodes + v:
-            flow[order[pos]] = True
-        else:
-            flow[order[np.searchsorted(skey, v * n_nodes + u)]] = False
-        v = u
+def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
+    """The flow of value ``m`` from out(o) to in(t): ``(steps, tail, head, n_split, flow)``.
 
-
-@numba.njit(cache=True)
-def _prepare(nb, w, o, t, want):  # pragma: no cover - compiled
-    """:func:`_split_digraph` and :func:`_count_paths` (up to ``want``, if > 0) in one call."""
-    tail, head, cost, n_split, order, out_ptr, by_head, in_ptr = _split_digraph(nb, w, o, t)
+    ``steps`` < m when only that many disjoint paths exist: counted first (up to m, when
+    ``count``), or met as an unreachable sink. Each step is a :func:`residual_dijkstra`, then
+    the potentials ``pot += min(dist, dist[sink])`` (Johnson's, so reduced costs stay >= 0)
+    and one unit pushed back along the predecessors (forward edges gain the flow, backward
+    ones cancel the flow of the edge they reverse).
+    """
+    tail, head, cost, n_split = _split_digraph(nb, w, o, t)
     n = nb.shape[0]
-    found = want  # want = 0: not counted
-    if want > 0:
-        found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, 2 * n, n + o, t, want)
-    return tail, head, cost, n_split, order, found
-
-
-@numba.njit(cache=True)
-def _advance(
-    tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step, residual
-):  # pragma: no cover
-    """After a Dijkstra (``step``): potentials ``pot += min(dist, dist[snk])`` and the flow
-    pushed along ``pred``; then (``residual``) the residual CSR for the next one
-    (:func:`_residual_csr`)."""
-    if step:
+    n_nodes = 2 * n
+    src, snk = n + o, t
+    order, out_ptr, by_head, in_ptr = edge_adjacency(tail, head, n_nodes)
+    flow = np.zeros(tail.size, dtype=np.bool_)
+    if count:
+        found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, n_nodes, src, snk, m)
+        if found < m:
+            return found, tail, head, n_split, flow
+    pot = np.zeros(n_nodes)
+    dist = np.empty(n_nodes)
+    pred = np.empty(n_nodes, dtype=np.int64)
+    via = np.empty(n_nodes, dtype=np.int64)
+    hkey = np.empty(n_nodes)
+    hnode = np.empty(n_nodes, dtype=np.int64)
+    pos = np.empty(n_nodes, dtype=np.int64)
+    for step in range(m):
+        residual_dijkstra(
+            tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, dist, pred, via,
+            hkey, hnode, pos,
+        )  # fmt: skip
         cap = dist[snk]
+        if not cap < np.inf:
+            return step, tail, head, n_split, flow
         for i in range(n_nodes):
             pot[i] += min(dist[i], cap)
-        _push(pred, src, snk, skey, order, n_nodes, flow)
-    if not residual:
-        return np.zeros(0), np.zeros(0, dtype=np.int32), np.zeros(1, dtype=np.int32)
-    return _residual_csr(tail, head, cost, flow, pot, n_nodes)
+        v = snk
+        while v != src:
+            e = via[v]
+            if e >= 0:
+                flow[e] = True
+            else:
+                flow[-1 - e] = False
+            v = pred[v]
+    return m, tail, head, n_split, flow
 
 
 def _too_few(grid, o: int, t: int, found: int, m: int) -> NoPathError:
@@ -221,8 +262,8 @@ def disjoint_paths(risk: RiskMap, origin, target, n_uavs: int, *, c: float = 0.0
     ``c = 0`` the paths minimise ``-sum log`` of the single-UAV survivals (Eq. 5) jointly.
     Solved as a min-cost flow of value m on the node-split digraph (every cell v becomes
     ``in(v) -> out(v)`` with capacity 1 and cost ``w_v``; every move ``out(u) -> in(v)`` has
-    capacity 1): successive shortest paths with Johnson potentials, each a Dijkstra of
-    :mod:`scipy.sparse.csgraph` on the residual graph. Moves are edges of capacity 1, so if
+    capacity 1): successive shortest paths with Johnson potentials, each a Dijkstra
+    (:func:`residual_dijkstra`) on the residual graph. Moves are edges of capacity 1, so if
     origin and target are adjacent the direct move is used by at most one path.
 
     Paths are returned cheapest first.
@@ -255,27 +296,10 @@ def disjoint_cells(
     # moves allow m paths, the search finds out (and the count) itself; else count first.
     leave = np.count_nonzero((nb[o] >= 0) & np.isfinite(w[nb[o]]))
     enter = np.count_nonzero((nb[t] >= 0) & (np.isfinite(w[nb[t]]) | (nb[t] == o)))
-    count = m if m > min(leave, enter) else 0
-    tail, head, cost, n_split, order, found = _prepare(nb, w, o, t, count)
-    n_nodes = 2 * n
-    src, snk = n + o, t
-    if count and found < m:
-        raise _too_few(grid, o, t, found, m)
-    skey = tail[order] * n_nodes + head[order]
-    flow = np.zeros(tail.size, dtype=bool)
-    pot = np.zeros(n_nodes)
-    dist, pred = np.zeros(0), np.zeros(0, dtype=np.int32)
-    for step in range(m + 1):
-        csr = _advance(
-            tail, head, cost, flow, pot, n_nodes, dist, pred, src, snk, skey, order, step > 0,
-            step < m,
-        )  # fmt: skip
-        if step == m:
-            break
-        g = sp.csr_matrix(csr, shape=(n_nodes, n_nodes))
-        dist, pred = _csgraph_dijkstra(g, directed=True, indices=src, return_predecessors=True)
-        if not np.isfinite(dist[snk]):
-            raise _too_few(grid, o, t, step, m)
+    count = m > min(leave, enter)
+    steps, tail, head, n_split, flow = _min_cost_flow(nb, w, o, t, m, count)
+    if steps < m:
+        raise _too_few(grid, o, t, steps, m)
     # Decompose the flow into m paths: node capacities make every inner cell's successor unique.
     mv_flow = flow[n_split:]
     mu, mv = tail[n_split:] - n, head[n_split:]
