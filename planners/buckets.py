@@ -55,6 +55,8 @@ __all__ = [
     "bucket_width",
     "plan_cells",
     "pool_chunks",
+    "settles_once",
+    "stable_chain",
     "NO_PATH",
 ]
 
@@ -239,6 +241,12 @@ def bucket_width(weights: NDArray[np.float64]) -> tuple[float, int]:
 def _width(w, max_buckets):
     """:func:`bucket_width`, compiled (the team kernels size each solve with it)."""
     low, high = _weight_range(w)
+    return _width_of(low, high, max_buckets)
+
+
+@numba.njit(cache=True)
+def _width_of(low, high, max_buckets):
+    """:func:`_width` from :func:`_weight_range`'s ``(low, high)``."""
     if not high > 0.0:
         return 1.0, 2  # every finite weight is 0: one bucket, a breadth-first search
     delta = max(low * (1.0 - 1e-9), high / max_buckets)
@@ -372,6 +380,84 @@ def plan_cells(w, grid_args, target, origin, dist, succ, out):  # pragma: no cov
             return _BROKEN_CHAIN, 0  # never for finished labels; the caller's checks say why
         out[k] = i
     return _OK, k + 1
+
+
+#: Largest label / bucket width for which :func:`settles_once` vouches for the bucket
+#: indices (the rounding of ``label / delta`` stays far below the 1e-9 shrink of ``delta``).
+_SAFE_SPAN = 1e6
+
+
+@numba.njit(cache=True)
+def settles_once(w, grid_args):  # pragma: no cover - compiled
+    """True when :func:`plan_cells` on ``w`` provably finishes (never hands back).
+
+    It does when the search is label-setting: every finite weight is > 0 and the bucket
+    width is the least weight (shrunk by 1e-9), not raised by ``MAX_BUCKETS``, so every offer
+    lands in a later bucket (the sum of the finite weights, which bounds every label, is
+    under ``_SAFE_SPAN`` widths, so rounding cannot move an offer back into the current
+    bucket, nor overflow the index); then each cell is taken once (``n`` takes, within the
+    re-take budget) and makes at most one offer per direction, so the entries fit in the pool
+    (at most ``(1 + n D) / CHUNK`` full chunks plus one part-filled chunk per bucket slot).
+    """
+    rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets = grid_args
+    n = rows * cols
+    total = 0.0
+    low = np.inf
+    high = 0.0
+    for j in range(n):  # _weight_range's (low, high), the sum, and no zero weight, in one pass
+        x = w[j]
+        if x < np.inf:
+            if not x > 0.0:
+                return False  # a zero weight: offers into the current bucket, re-takes
+            total += x
+            if x > high:
+                high = x
+            if x < low:
+                low = x
+    if not low < np.inf or high / max_buckets > low * (1.0 - 1e-9):
+        return False
+    delta, nb = _width_of(low, high, max_buckets)
+    if total / delta > _SAFE_SPAN or max_takes < n:
+        return False
+    return (1 + n * off.shape[1]) // ccell.shape[1] + 1 + nb <= ccell.shape[0]
+
+
+@numba.njit(cache=True)
+def stable_chain(w, grid_args, dist, chain, length):  # pragma: no cover - compiled
+    """True when the successor chain ``chain[:length]`` of labels ``dist`` on ``w`` is the one
+    every search of :func:`plan_cells` that finishes picks on any weights ``w2 >= w`` equal to
+    ``w`` on the cells the chain enters (the same path for a larger penalty elsewhere).
+
+    Such a search's labels are least path costs (see the module docstring): ``>= dist``
+    everywhere, and equal to ``dist`` on the chain, whose cost is unchanged, when each cell's
+    label is exactly its successor's offer ``w[s] + dist[s]`` (checked). A successor is set by
+    the first offer of the least label and then changes only by the edge-move tie rule, and
+    offers only rise. So the chain is kept when, at each of its cells, every other neighbour's
+    offer is above the tie tolerance of the label (four times ``_TIE``, for margin), or is a
+    diagonal one while the successor is an edge move (which the tie rule prefers, whichever
+    comes first). Offers to a cell come from its neighbours: grid moves are symmetric.
+    """
+    rows, cols, off, edge = grid_args[0], grid_args[1], grid_args[2], grid_args[3]
+    for j in range(length - 1):
+        x = chain[j]
+        s = chain[j + 1]
+        d = dist[x]
+        if w[s] + dist[s] != d:
+            return False  # chosen by a tie: the label is another neighbour's offer
+        limit = d + 4.0 * _TIE * d
+        r = x // cols
+        c = x - r * cols
+        s_edge = False
+        for k in range(off.shape[1]):
+            if neighbor(r, c, k, off, rows, cols) == s:
+                s_edge = edge[k]
+        for k in range(off.shape[1]):
+            u = neighbor(r, c, k, off, rows, cols)
+            if u < 0 or u == s:
+                continue
+            if not w[u] + dist[u] > limit and not (s_edge and not edge[k]):
+                return False
+    return True
 
 
 def bucket_cost_to_go(

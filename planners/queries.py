@@ -28,7 +28,7 @@ from .bellman_ford import Labels, cost_to_go
 from .buckets import NO_PATH, BucketSolver, plan_cells, pool_chunks
 from .checks import check_n_uavs, check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
-from .team_search import OK, avoiding_paths, sweep_teams
+from .team_search import OK, avoiding_paths, split_paths, sweep_teams
 from .weights import check_c, check_penalty, link_weights
 
 __all__ = ["MEMO_CELLS", "TargetPlanner"]
@@ -191,7 +191,7 @@ class TargetPlanner:
         )  # fmt: skip
         if st != OK:
             return None
-        paths = np.split(flat, bounds[1:-1])
+        paths = split_paths(flat, bounds)
         teams = [paths[i * n_uavs : (i + 1) * n_uavs] for i in range(penalties.size)]
         return teams, scores
 
@@ -204,7 +204,7 @@ class TargetPlanner:
             self.weights, self.kernel_args(), self.target, origin, avoid, penalties
         )
         if st == OK:
-            return np.split(flat, bounds[1:-1]) if bounds.size > 1 else []
+            return split_paths(flat, bounds)
         out = []
         for pen in penalties:  # a search the kernel hands back: the public calls
             if pen <= 0:

@@ -41,7 +41,7 @@ from uavthreat_env.exact import (
     team_conditioned,
     team_outcome,
 )
-from uavthreat_env.risk import RiskMap
+from uavthreat_env.risk import RiskMap, exposure, kill_probability
 from uavthreat_env.validation import check_choice, check_int
 
 from .api import METHODS, plan_path, plan_team
@@ -49,7 +49,7 @@ from .checks import check_endpoints, check_n_uavs, check_risk
 from .disjoint import disjoint_cells, disjoint_paths
 from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner
-from .team_search import OK, greedy_replace
+from .team_search import OK, greedy_replace, join_paths, split_paths
 from .weights import as_reals, check_c, link_weights
 
 __all__ = [
@@ -152,19 +152,12 @@ class _Scores:
         return score
 
     def _score(self, cells: list[NDArray[np.int64]]) -> float:
-        flat, bounds = _flatten(cells)
+        flat, bounds = join_paths(cells)
         out = np.empty(len(cells) + 1)
         st = team_outcome(flat, bounds, *self.tables, MAX_EXACT_STATES, out)
         if st != 0:
             return p_at_least(self.risk, cells, self.k)
         return float(min(1.0, out[self.k :].sum()))  # as p_at_least sums it
-
-
-def _flatten(cells: Sequence[NDArray[np.int64]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Ragged paths as ``(flat, bounds)`` (:mod:`planners.team_search`)."""
-    bounds = np.zeros(len(cells) + 1, dtype=np.int64)
-    np.cumsum([c.size for c in cells], out=bounds[1:])
-    return np.concatenate(cells).astype(np.int64, copy=False), bounds
 
 
 def _tables_of(risk: RiskMap) -> tuple:
@@ -435,7 +428,7 @@ def optimize_paths(
 def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
     """The safest path on the belief conditioned on exactly k - 1 of ``others`` arriving
     (cells), or None when that outcome is impossible or the target unreachable."""
-    flat, bounds = _flatten(others)
+    flat, bounds = join_paths(others)
     post = np.array(risk.p_occupied, dtype=np.float64)
     st = team_conditioned(flat, bounds, *_tables_of(risk), MAX_EXACT_STATES, k - 1, post)
     if st == 3:
@@ -443,12 +436,23 @@ def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
     try:
         if st != 0:  # a path entering a cell twice, too many states: the public call
             post = conditional_presence(risk, others, k - 1)
-        cond = risk.replace(p_occupied=post)
+        if target_planner is not None and np.all((post >= 0.0) & (post <= 1.0)):
+            return target_planner.cells_on(o, _conditioned_weights(risk, post, c))
+        cond = risk.replace(p_occupied=post)  # checks post as it always did
         if target_planner is None:
             return plan_path(cond, o, t, c, method).cells
     except (EvaluationError, NoPathError):
         return None
     return target_planner.cells_on(o, link_weights(cond, c))
+
+
+def _conditioned_weights(risk: RiskMap, post: NDArray[np.float64], c: float) -> NDArray[np.float64]:
+    """``link_weights(risk.replace(p_occupied=post), c)`` for a ``post`` in [0, 1], without
+    building (and checking again) the map: the same Eq. 2 and exposure calls, the same floats."""
+    p_kill = kill_probability(
+        post, risk.p_detect_given_threat, risk.p_detect_given_clear, risk.p_kill_given_detect
+    )
+    return np.ascontiguousarray(exposure(np.clip(p_kill, 0.0, 1.0)) + c)
 
 
 def _avoiding(risk, o, others, pens, target_planner, plan, reuse) -> list[NDArray[np.int64]]:
@@ -478,16 +482,16 @@ def _replace_vehicle(team, u, pool, score, score_of):
     Compiled (:func:`planners.team_search.greedy_replace`); a team it hands back (a path
     entering a cell twice, too many joint states) is scored by :func:`p_at_least` here.
     """
-    flat, bounds = _flatten(team)
+    flat, bounds = join_paths(team)
     pool_flat, pool_bounds = (
-        _flatten(pool) if pool else (np.zeros(0, np.int64), np.zeros(1, np.int64))
+        join_paths(pool) if pool else (np.zeros(0, np.int64), np.zeros(1, np.int64))
     )
     st, flat, bounds, new_score, better = greedy_replace(
         flat, bounds, u, pool_flat, pool_bounds, score, score_of.tables, MAX_EXACT_STATES,
         score_of.k,
     )  # fmt: skip
     if st == OK:
-        return np.split(flat, bounds[1:-1]), float(new_score), bool(better)
+        return split_paths(flat, bounds), float(new_score), bool(better)
     better = False
     for cand in pool:
         if cand.tobytes() == team[u].tobytes():

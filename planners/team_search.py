@@ -17,6 +17,13 @@ needs the sweeps' fallback, an unreachable target, a path entering a cell twice,
 joint states) returns a non-zero status and the caller redoes that step with the public
 calls, which also raise their usual errors.
 
+Plans not made. The sweep and the avoiding candidates plan on ``w`` plus a penalty ``pen``
+on fixed cells, for many ``pen``. Once the plan at some ``pen`` enters none of the penalised
+cells and no tie could turn it elsewhere (:func:`planners.buckets.stable_chain`), the plan
+at any larger penalty is that same path (the weights only rise, and not on it), as long as
+that search would finish (:func:`planners.buckets.settles_once`): then it is copied, not
+searched. In a sweep, a vehicle is copied when the vehicles before it are those of the plan it copies; a\nteam equal to the one before gets its score.
+
 Teams and candidate lists are ragged: the cells of path ``j`` are ``flat[bounds[j]:bounds[j + 1]]``.
 
 numba's on-disk cache is checked against this file only: after changing the search of
@@ -26,19 +33,43 @@ numba's on-disk cache is checked against this file only: after changing the sear
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from itertools import accumulate
+
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 from uavthreat_env.exact import at_least, team_outcome
 
-from .buckets import NO_PATH, plan_cells
+from .buckets import NO_PATH, plan_cells, settles_once, stable_chain
 
-__all__ = ["sweep_teams", "avoiding_paths", "greedy_replace", "OK", "NO_PATH"]
+__all__ = [
+    "sweep_teams",
+    "avoiding_paths",
+    "greedy_replace",
+    "join_paths",
+    "split_paths",
+    "OK",
+    "NO_PATH",
+]
 
 #: Status of a kernel that finished.
 OK = 0
 # Status offset of a team the exact kernel declined (1: a cell entered twice, 2: too many states).
 _SCORE = 10
+
+
+def join_paths(cells: Sequence[NDArray[np.int64]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Paths (int64 cell arrays) as the ragged ``(flat, bounds)`` of the kernels."""
+    bounds = np.fromiter(accumulate((c.size for c in cells), initial=0), np.int64, len(cells) + 1)
+    return np.concatenate(cells).astype(np.int64, copy=False), bounds
+
+
+def split_paths(flat: NDArray[np.int64], bounds: NDArray[np.int64]) -> list[NDArray[np.int64]]:
+    """The paths of a ragged ``(flat, bounds)`` (views of ``flat``)."""
+    b = bounds.tolist()
+    return [flat[b[j] : b[j + 1]] for j in range(len(b) - 1)]
 
 
 @numba.njit(cache=True)
@@ -66,6 +97,26 @@ def _score(flat, bounds, lo, m, tables, max_states, k, out):
 
 
 @numba.njit(cache=True)
+def _free_of(cells, length, penalty):
+    """No cell the path ``cells[:length]`` enters is penalised."""
+    for j in range(1, length):
+        if penalty[cells[j]] != 0.0:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _same_paths(flat, bounds, a, b, count):
+    """Paths ``a .. a + count - 1`` of ``flat`` are paths ``b .. b + count - 1``."""
+    for j in range(count):
+        if not _same(
+            flat, bounds[a + j], bounds[a + j + 1], flat, bounds[b + j], bounds[b + j + 1]
+        ):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
 def sweep_teams(
     w, grid_args, target, origin, m, pens, first, tables, max_states, k
 ):  # pragma: no cover
@@ -75,7 +126,9 @@ def sweep_teams(
     ``pens[i]`` on each inner cell of vehicles 1..u (accumulating), as ``plan_team`` does.
     ``grid_args`` is :meth:`BucketSolver.kernel_args`, ``tables`` :func:`entry_survival`.
     Returns ``(status, flat, bounds, scores)``: team i is paths ``i m .. i m + m - 1`` and
-    ``scores[i]`` its ``p_at_least(risk, team, k)``.
+    ``scores[i]`` its ``p_at_least(risk, team, k)``. A vehicle whose plan at a smaller
+    penalty, after the same earlier vehicles, is known to hold for this one is copied (see
+    the module docstring), and a team equal to the one before gets its score.
     """
     n = grid_args[0] * grid_args[1]
     n_pens = pens.size
@@ -89,6 +142,8 @@ def sweep_teams(
     scores = np.empty(n_pens)
     out = np.empty(m + 1)
     top = 0
+    # held[u]: a team whose vehicle u holds for larger penalties after its vehicles 1..u - 1
+    held = np.full(m, -1, dtype=np.int64)
     for i in range(n_pens):
         pen = pens[i]
         extra[:] = 0.0
@@ -100,16 +155,36 @@ def sweep_teams(
             else:
                 for j in range(n):
                     wp[j] = w[j] + extra[j]
-                st, length = plan_cells(wp, grid_args, target, origin, dist, succ, buf)
-                if st != OK:
-                    return st, flat[:top], bounds, scores
-                flat = _append(flat, top, buf, length)
+                h = held[u]
+                if (
+                    h >= 0
+                    and pen >= pens[h]
+                    and _same_paths(flat, bounds, i * m, h * m, u)
+                    and settles_once(wp, grid_args)
+                ):
+                    a = bounds[h * m + u]
+                    length = bounds[h * m + u + 1] - a
+                    flat = _append(flat, top, flat[a : a + length], length)
+                else:
+                    st, length = plan_cells(wp, grid_args, target, origin, dist, succ, buf)
+                    if st != OK:
+                        return st, flat[:top], bounds, scores
+                    if (
+                        (h < 0 or pen < pens[h])
+                        and _free_of(buf, length, extra)
+                        and stable_chain(wp, grid_args, dist, buf, length)
+                    ):
+                        held[u] = i
+                    flat = _append(flat, top, buf, length)
             for j in range(top + 1, top + length - 1):
                 extra[flat[j]] += pen
             if pen != 0.0 and length > 2:
                 penalised = True
             top += length
             bounds[i * m + u + 1] = top
+        if i > 0 and _same_paths(flat, bounds, i * m, (i - 1) * m, m):
+            scores[i] = scores[i - 1]
+            continue
         st, s = _score(flat, bounds, i * m, m, tables, max_states, k, out)
         if st != OK:
             return st, flat[:top], bounds, scores
@@ -122,7 +197,8 @@ def avoiding_paths(w, grid_args, target, origin, used, pens):  # pragma: no cove
     """The safest path on ``w + pen * used`` for each ``pen > 0`` of ``pens``, in order.
 
     Penalties that leave the target unreachable are skipped (``plan`` raises
-    ``NoPathError`` for them). Returns ``(status, flat, bounds)``.
+    ``NoPathError`` for them). A plan known to hold from a smaller penalty is copied (see the
+    module docstring). Returns ``(status, flat, bounds)``.
     """
     n = grid_args[0] * grid_args[1]
     dist = np.empty(n)
@@ -133,18 +209,31 @@ def avoiding_paths(w, grid_args, target, origin, used, pens):  # pragma: no cove
     bounds = np.zeros(pens.size + 1, dtype=np.int64)
     count = 0
     top = 0
+    held = -1  # the plan (its index in the output) that holds for penalties >= held_pen
+    held_pen = np.inf
     for i in range(pens.size):
         pen = pens[i]
         if pen <= 0.0:
             continue
         for j in range(n):
             wp[j] = w[j] + pen * used[j]
-        st, length = plan_cells(wp, grid_args, target, origin, dist, succ, buf)
-        if st == NO_PATH:
-            continue
-        if st != OK:
-            return st, flat[:top], bounds[: count + 1]
-        flat = _append(flat, top, buf, length)
+        if pen >= held_pen and settles_once(wp, grid_args):
+            a = bounds[held]
+            length = bounds[held + 1] - a
+            flat = _append(flat, top, flat[a : a + length], length)
+        else:
+            st, length = plan_cells(wp, grid_args, target, origin, dist, succ, buf)
+            if st == NO_PATH:
+                continue
+            if st != OK:
+                return st, flat[:top], bounds[: count + 1]
+            if (
+                pen < held_pen
+                and _free_of(buf, length, used)
+                and stable_chain(wp, grid_args, dist, buf, length)
+            ):
+                held, held_pen = count, pen
+            flat = _append(flat, top, buf, length)
         top += length
         count += 1
         bounds[count] = top
