@@ -144,8 +144,8 @@ def _count_paths(
 
 @numba.njit(cache=True)
 def residual_dijkstra(
-    tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, dist, pred, via, hkey,
-    hnode, pos,
+    tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, stop, dist, pred, via,
+    hkey, hnode, pos,
 ):  # pragma: no cover - compiled  # fmt: skip
     """Least reduced costs from ``src`` on the residual graph of ``flow`` (one Dijkstra).
 
@@ -155,7 +155,10 @@ def residual_dijkstra(
     among equal ones (see the module docstring); a node's predecessor changes only on a strict
     decrease of its distance. Fills ``dist`` (inf where not reached), ``pred`` (the node
     before, :data:`NO_PRED` for ``src`` and nodes not reached) and ``via`` (the edge used:
-    ``e`` forward, ``-1 - e`` backward). ``order, out_ptr, by_head, in_ptr`` are
+    ``e`` forward, ``-1 - e`` backward). With ``stop >= 0`` the search ends once node
+    ``stop`` is settled: the nodes settled so far (its predecessors among them) have their
+    final values, and every other node's ``dist`` (an upper bound) and final distance are
+    both ``>= dist[stop]``, as nodes are settled in order of distance. ``order, out_ptr, by_head, in_ptr`` are
     :func:`edge_adjacency`; ``hkey`` (n_nodes,) float64, ``hnode`` and ``pos`` (n_nodes,)
     int64 are scratch.
     """
@@ -168,6 +171,8 @@ def residual_dijkstra(
     size = tie_heap_push(hkey, hnode, pos, 0, src, 0.0)
     while size > 0:
         x, size = tie_heap_pop(hkey, hnode, pos, size)
+        if x == stop:
+            return
         d = dist[x]
         for q in range(out_ptr[x], out_ptr[x + 1]):
             e = order[q]
@@ -205,8 +210,9 @@ def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
 
     ``steps`` < m when only that many disjoint paths exist: counted first (up to m, when
     ``count``), or met as an unreachable sink. Each step is a :func:`residual_dijkstra`, then
-    the potentials ``pot += min(dist, dist[sink])`` (Johnson's, so reduced costs stay >= 0)
-    and one unit pushed back along the predecessors (forward edges gain the flow, backward
+    the potentials ``pot += min(dist, dist[sink])`` (Johnson's, so reduced costs stay >= 0;
+    the search stops at the sink, which leaves these the same) and one unit pushed back along
+    the predecessors (forward edges gain the flow, backward
     ones cancel the flow of the edge they reverse).
     """
     tail, head, cost, n_split = _split_digraph(nb, w, o, t)
@@ -228,8 +234,8 @@ def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
     pos = np.empty(n_nodes, dtype=np.int64)
     for step in range(m):
         residual_dijkstra(
-            tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, dist, pred, via,
-            hkey, hnode, pos,
+            tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, snk, dist, pred,
+            via, hkey, hnode, pos,
         )  # fmt: skip
         cap = dist[snk]
         if not cap < np.inf:

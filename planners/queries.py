@@ -28,7 +28,7 @@ from .bellman_ford import Labels, cost_to_go
 from .buckets import NO_PATH, BucketSolver, plan_cells, pool_chunks
 from .checks import check_n_uavs, check_passable_target, check_risk
 from .path import NoPathError, Path, make_path
-from .team_search import OK, avoiding_paths, split_paths, sweep_teams
+from .team_search import OK, avoiding_paths, join_paths, split_paths, sweep_teams
 from .weights import check_c, check_penalty, link_weights
 
 __all__ = ["MEMO_CELLS", "TargetPlanner"]
@@ -196,18 +196,33 @@ class TargetPlanner:
         return teams, scores
 
     def avoiding_cells(
-        self, origin: int, avoid: NDArray[np.float64], penalties: NDArray[np.float64]
+        self,
+        origin: int,
+        avoid: NDArray[np.float64],
+        penalties: NDArray[np.float64],
+        known: dict[int, NDArray[np.int64]] | None = None,
     ) -> list[NDArray[np.int64]]:
         """The cells of ``plan(origin, pen * avoid)`` for each ``pen > 0`` of ``penalties``
-        (checked), skipping those that leave the target unreachable; ``avoid`` (n,) >= 0."""
-        st, flat, bounds = avoiding_paths(
-            self.weights, self.kernel_args(), self.target, origin, avoid, penalties
+        (checked), skipping those that leave the target unreachable; ``avoid`` (n,) >= 0.
+        ``known`` gives some of them already (by the penalty's index), not planned again."""
+        known = known or {}
+        mask = np.array([i in known for i in range(penalties.size)], dtype=np.bool_)
+        given = [known.get(i, np.zeros(0, np.int64)) for i in range(penalties.size)]
+        known_flat, known_bounds = (
+            join_paths(given) if given else (np.zeros(0, np.int64), np.zeros(1, np.int64))
         )
+        st, flat, bounds = avoiding_paths(
+            self.weights, self.kernel_args(), self.target, origin, avoid, penalties, mask,
+            known_flat, known_bounds,
+        )  # fmt: skip
         if st == OK:
             return split_paths(flat, bounds)
         out = []
-        for pen in penalties:  # a search the kernel hands back: the public calls
+        for i, pen in enumerate(penalties):  # a search the kernel hands back: the public calls
             if pen <= 0:
+                continue
+            if i in known:
+                out.append(known[i])
                 continue
             try:
                 out.append(self.plan(origin, pen * avoid).cells)

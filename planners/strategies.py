@@ -360,20 +360,12 @@ def optimize_paths(
         if safest_cells is None:
             plan()  # raises plan's NoPathError
     candidates["same"] = [safest_cells] * m
-    reuse: dict[bytes, list[NDArray[np.int64]]] = {}
+    reuse: dict[bytes, dict[int, NDArray[np.int64]]] = {}
     if m > 1:
         first = safest if safest is not None else safest_cells
         _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, first, score_of)
         candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
-        # Vehicle 2 of the sweep is the safest path avoiding vehicle 1's inner cells with each
-        # penalty: the avoiding candidates of any others whose inner cells are those.
-        used = np.zeros(risk.grid.n_cells)
-        used[safest_cells[1:-1]] = 1.0
-        reuse[used.tobytes()] = [
-            np.asarray(getattr(team[1], "cells", team[1]), dtype=np.int64)
-            for team, pen in zip(teams, pens, strict=True)
-            if pen > 0
-        ]
+        reuse = _sweep_plans(risk.grid.n_cells, teams, pens, target_planner is not None)
         key = ("disjoint", o, t, m, c)
         if key not in cache:
             try:
@@ -455,19 +447,48 @@ def _conditioned_weights(risk: RiskMap, post: NDArray[np.float64], c: float) -> 
     return np.ascontiguousarray(exposure(np.clip(p_kill, 0.0, 1.0)) + c)
 
 
+def _sweep_plans(n: int, teams, pens, all_vehicles: bool) -> dict[bytes, dict[int, NDArray]]:
+    """The sweep's plans as avoiding candidates: ``{avoided cells (bytes): {i: cells}}``.
+
+    Vehicle 2 of team i is the safest path on ``w + pens[i]`` on vehicle 1's inner cells: the
+    avoiding candidate, with that penalty, of any others whose inner cells are those. So is
+    vehicle m with vehicles 1..m-1's inner cells (``all_vehicles``, the compiled sweep),
+    when those do not overlap: its penalty is then ``pens[i]`` once on each, bit for bit.
+    """
+    out: dict[bytes, dict[int, NDArray]] = {}
+    last = len(teams[0]) - 1 if all_vehicles else 1
+    for i, (team, pen) in enumerate(zip(teams, pens, strict=True)):
+        if pen <= 0:
+            continue
+        used = np.zeros(n)
+        for j in range(1, last + 1):
+            inner = getattr(team[j - 1], "cells", team[j - 1])[1:-1]
+            if used[inner].any():
+                break  # overlapping earlier vehicles: their penalties add up
+            used[inner] = 1.0
+            if j == 1 or j == last:
+                cells = np.asarray(getattr(team[j], "cells", team[j]), dtype=np.int64)
+                out.setdefault(used.tobytes(), {})[i] = cells
+    return out
+
+
 def _avoiding(risk, o, others, pens, target_planner, plan, reuse) -> list[NDArray[np.int64]]:
     """The safest paths that avoid the inner cells of ``others`` with each penalty > 0
-    (``reuse``: those already planned, by the avoided cells)."""
+    (``reuse``: those already planned, by the avoided cells and the penalty's index)."""
     used = np.zeros(risk.grid.n_cells)
     for p in others:
         used[p[1:-1]] = 1.0
-    if used.tobytes() in reuse:  # the same penalised weights, bit for bit
-        return reuse[used.tobytes()]
+    known = reuse.get(used.tobytes(), {})  # the same penalised weights, bit for bit
+    if all(i in known for i, pen in enumerate(pens) if pen > 0):
+        return [known[i] for i, pen in enumerate(pens) if pen > 0]
     if target_planner is not None:
-        return target_planner.avoiding_cells(o, used, pens)
+        return target_planner.avoiding_cells(o, used, pens, known)
     out = []
-    for pen in pens:
+    for i, pen in enumerate(pens):
         if pen <= 0:
+            continue
+        if i in known:
+            out.append(known[i])
             continue
         try:
             out.append(plan(pen * used).cells)

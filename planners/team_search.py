@@ -193,12 +193,16 @@ def sweep_teams(
 
 
 @numba.njit(cache=True)
-def avoiding_paths(w, grid_args, target, origin, used, pens):  # pragma: no cover
+def avoiding_paths(
+    w, grid_args, target, origin, used, pens, known, known_flat, known_bounds
+):  # pragma: no cover
     """The safest path on ``w + pen * used`` for each ``pen > 0`` of ``pens``, in order.
 
     Penalties that leave the target unreachable are skipped (``plan`` raises
-    ``NoPathError`` for them). A plan known to hold from a smaller penalty is copied (see the
-    module docstring). Returns ``(status, flat, bounds)``.
+    ``NoPathError`` for them). Where ``known[i]``, the path of ``pens[i]`` is given (path i of
+    ``known_flat, known_bounds``, planned elsewhere on the same weights); a plan known to hold
+    from a smaller penalty is copied (see the module docstring). Returns
+    ``(status, flat, bounds)``.
     """
     n = grid_args[0] * grid_args[1]
     dist = np.empty(n)
@@ -214,6 +218,14 @@ def avoiding_paths(w, grid_args, target, origin, used, pens):  # pragma: no cove
     for i in range(pens.size):
         pen = pens[i]
         if pen <= 0.0:
+            continue
+        if known[i]:
+            a = known_bounds[i]
+            length = known_bounds[i + 1] - a
+            flat = _append(flat, top, known_flat[a : a + length], length)
+            top += length
+            count += 1
+            bounds[count] = top
             continue
         for j in range(n):
             wp[j] = w[j] + pen * used[j]

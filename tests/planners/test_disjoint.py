@@ -54,15 +54,15 @@ def residual_arcs(tail, head, cost, flow, pot):
     return arcs
 
 
-def run(tail, head, cost, flow, pot, n_nodes, src):
+def run(tail, head, cost, flow, pot, n_nodes, src, stop=-1):
     order, out_ptr, by_head, in_ptr = edge_adjacency(tail, head, n_nodes)
     dist = np.empty(n_nodes)
     pred = np.empty(n_nodes, dtype=np.int64)
     via = np.empty(n_nodes, dtype=np.int64)
     scratch = np.empty(n_nodes), np.empty(n_nodes, np.int64), np.empty(n_nodes, np.int64)
     residual_dijkstra(
-        tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, dist, pred, via,
-        *scratch,
+        tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, stop, dist, pred,
+        via, *scratch,
     )  # fmt: skip
     return dist, pred, via
 
@@ -142,3 +142,21 @@ def test_residual_dijkstra__the_tie_rule_on_a_diamond():
     cost = np.array([1.0, 1.0, 0.0, 0.0])
     dist, pred, _ = run(tail, head, cost, np.zeros(4, bool), np.zeros(4), 4, 0)
     assert dist.tolist() == [0.0, 1.0, 1.0, 1.0] and pred.tolist() == [NO_PRED, 0, 0, 2]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), ties=st.booleans())
+def test_residual_dijkstra__stopped_at_a_node_gives_the_same_potentials_and_path(seed, ties):
+    # The flow's step stops at the sink: the potentials min(dist, dist[sink]) and the sink's
+    # chain of predecessors must be those of the full search.
+    tail, head, cost, flow, pot, n_nodes = random_residual(seed, ties)
+    rng = np.random.default_rng(seed + 2)
+    src, stop = (int(x) for x in rng.integers(n_nodes, size=2))
+    dist, pred, via = run(tail, head, cost, flow, pot, n_nodes, src)
+    got, got_pred, got_via = run(tail, head, cost, flow, pot, n_nodes, src, stop)
+    cap = dist[stop]
+    assert np.minimum(got, cap).tolist() == np.minimum(dist, cap).tolist()
+    v = stop
+    while np.isfinite(cap) and v != src:
+        assert (got_pred[v], got_via[v]) == (pred[v], via[v])
+        v = int(pred[v])
