@@ -206,10 +206,12 @@ def residual_dijkstra(
 
 @numba.njit(cache=True)
 def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
-    """The flow of value ``m`` from out(o) to in(t): ``(steps, tail, head, n_split, flow)``.
+    """The flow of value ``m`` from out(o) to in(t) as paths: ``(steps, flat, bounds)``.
 
     ``steps`` < m when only that many disjoint paths exist: counted first (up to m, when
-    ``count``), or met as an unreachable sink. Each step is a :func:`residual_dijkstra`, then
+    ``count``), or met as an unreachable sink. Else the flow is cut into its m paths, in the
+    order of their first moves (node capacities make every inner cell's successor unique);
+    path j is ``flat[bounds[j]:bounds[j + 1]]``. Each step is a :func:`residual_dijkstra`, then
     the potentials ``pot += min(dist, dist[sink])`` (Johnson's, so reduced costs stay >= 0;
     the search stops at the sink, which leaves these the same) and one unit pushed back along
     the predecessors (forward edges gain the flow, backward
@@ -224,7 +226,7 @@ def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
     if count:
         found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, n_nodes, src, snk, m)
         if found < m:
-            return found, tail, head, n_split, flow
+            return found, np.zeros(0, np.int64), np.zeros(1, np.int64)
     pot = np.zeros(n_nodes)
     dist = np.empty(n_nodes)
     pred = np.empty(n_nodes, dtype=np.int64)
@@ -239,7 +241,7 @@ def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
         )  # fmt: skip
         cap = dist[snk]
         if not cap < np.inf:
-            return step, tail, head, n_split, flow
+            return step, np.zeros(0, np.int64), np.zeros(1, np.int64)
         for i in range(n_nodes):
             pot[i] += min(dist[i], cap)
         v = snk
@@ -250,7 +252,32 @@ def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
             else:
                 flow[-1 - e] = False
             v = pred[v]
-    return m, tail, head, n_split, flow
+    succ = np.full(n, -1, dtype=np.int64)
+    starts = np.empty(m, dtype=np.int64)
+    n_starts = 0
+    for e in range(n_split, tail.size):  # moves out(a) -> in(b) carrying the flow
+        if flow[e]:
+            a, b = tail[e] - n, head[e]
+            if a == o:
+                starts[n_starts] = b
+                n_starts += 1
+            else:
+                succ[a] = b
+    flat = np.empty(n_starts * (n + 1), dtype=np.int64)
+    bounds = np.zeros(n_starts + 1, dtype=np.int64)
+    top = 0
+    for j in range(n_starts):
+        flat[top] = o
+        v = starts[j]
+        top += 1
+        while True:  # moves of the neighbour table: adjacent cells
+            flat[top] = v
+            top += 1
+            if v == t:
+                break
+            v = succ[v]
+        bounds[j + 1] = top
+    return m, flat[:top], bounds
 
 
 def _too_few(grid, o: int, t: int, found: int, m: int) -> NoPathError:
@@ -292,7 +319,6 @@ def disjoint_cells(
     m = check_n_uavs(n_uavs)
     o, t = check_endpoints(risk, origin, target, passable_target=False)
     grid = risk.grid
-    n = grid.n_cells
     c = check_c(c)
     w = link_weights(risk, c)
     check_passable_target(risk, t)
@@ -303,24 +329,10 @@ def disjoint_cells(
     leave = np.count_nonzero((nb[o] >= 0) & np.isfinite(w[nb[o]]))
     enter = np.count_nonzero((nb[t] >= 0) & (np.isfinite(w[nb[t]]) | (nb[t] == o)))
     count = m > min(leave, enter)
-    steps, tail, head, n_split, flow = _min_cost_flow(nb, w, o, t, m, count)
+    steps, flat, bounds = _min_cost_flow(nb, w, o, t, m, count)
     if steps < m:
         raise _too_few(grid, o, t, steps, m)
-    # Decompose the flow into m paths: node capacities make every inner cell's successor unique.
-    mv_flow = flow[n_split:]
-    mu, mv = tail[n_split:] - n, head[n_split:]
-    succ = np.full(n, -1, dtype=np.int64)
-    starts = []
-    for a, b in zip(mu[mv_flow], mv[mv_flow], strict=True):
-        if a == o:
-            starts.append(int(b))
-        else:
-            succ[a] = b
-    paths = []
-    for first in starts:
-        cells = [o, first]
-        while cells[-1] != t:
-            cells.append(int(succ[cells[-1]]))
-        paths.append(np.asarray(cells, dtype=np.int64))  # moves of the neighbour table: adjacent
+    b = bounds.tolist()
+    paths = [flat[b[j] : b[j + 1]] for j in range(len(b) - 1)]
     paths.sort(key=lambda idx: (float(np.sum(w[idx[1:]])), len(idx)))  # Path.cost, length
     return paths, w

@@ -365,7 +365,10 @@ def optimize_paths(
         first = safest if safest is not None else safest_cells
         _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, first, score_of)
         candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
-        reuse = _sweep_plans(risk.grid.n_cells, teams, pens, target_planner is not None)
+        key = ("sweep plans", o, t, c, m, method, pens.tobytes())
+        if key not in cache:
+            cache[key] = _sweep_plans(risk.grid.n_cells, teams, pens, target_planner is not None)
+        reuse = cache[key]
         key = ("disjoint", o, t, m, c)
         if key not in cache:
             try:
@@ -529,7 +532,9 @@ def _final_paths(risk, c, target_planner, team) -> list[Path]:
     cells are planned or checked paths, adjacent already (fresh arrays: the candidates may
     be kept in the map cache)."""
     w = target_planner.weights if target_planner is not None else link_weights(risk, c)
-    return [make_path(risk.grid, p.copy(), w[p[1:]], risk.p_kill[p]) for p in team]
+    grid = risk.grid
+    centers = grid.centers if grid.n_cells <= 1 << 18 else None  # as TargetPlanner's paths
+    return [make_path(grid, p.copy(), w[p[1:]], risk.p_kill[p], None, centers) for p in team]
 
 
 # --------------------------------------------------------------------------- entry point

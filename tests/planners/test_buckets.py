@@ -144,3 +144,89 @@ def test_bucket_pair_labels__are_d_star_lites_own_labels(case):
         rtol=1e-12,
         atol=1e-12,
     )
+
+
+# --------------------------------------------------------------------------- copied plans
+def kernel_args(grid):
+    return buckets.BucketSolver(grid).kernel_args(buckets.pool_chunks(grid.n_cells))
+
+
+def plan_of(w, args, target, origin):
+    n = w.size
+    out = np.empty(n, dtype=np.int64)
+    dist = np.empty(n)
+    st_, length = buckets.plan_cells(w, args, target, origin, dist, np.empty(n, np.int32), out)
+    return st_, out[:length].copy(), dist
+
+
+def test_stable_chain__a_larger_penalty_elsewhere_gives_the_same_path():
+    # The premise of the plans the team loops copy (planners.team_search): a plan that enters
+    # no penalised cell and whose chain is stable is the plan of every larger penalty on the
+    # same cells, whenever settles_once vouches that search finishes. Maps with uniform
+    # patches (exact ties of every kind) on every grid kind.
+    certified = 0
+    for seed in range(240):
+        rng = np.random.default_rng(seed)
+        grid = make_grid(("square8", "square4", "hex")[seed % 3], 4 + seed % 7, 5 + seed % 5)
+        n = grid.n_cells
+        w = 0.1 + rng.choice([0.0, 0.0, 0.0, 0.05, 0.2, 0.7], n)
+        w[rng.random(n) < 0.05] = np.inf
+        origin, target = (int(x) for x in rng.choice(n, 2, replace=False))
+        w[[origin, target]] = 0.1
+        args = kernel_args(grid)
+        st_, other, _ = plan_of(w + rng.uniform(0, 0.3, n), args, target, origin)
+        if st_ != 0:
+            continue
+        used = np.zeros(n)
+        used[other[1:-1]] = 1.0
+        used[rng.random(n) < 0.1] = rng.choice([1.0, 2.0])
+        pen = float(rng.choice([0.01, 0.1, 0.5]))
+        st_, chain, dist = plan_of(w + pen * used, args, target, origin)
+        if st_ != 0 or used[chain[1:]].any():
+            continue
+        if not buckets.stable_chain(w + pen * used, args, dist, chain, chain.size):
+            continue
+        for more in (1.0, 1.5, 10.0, 1e3):
+            w2 = w + pen * more * used
+            if buckets.settles_once(w2, args):
+                st2, chain2, _ = plan_of(w2, args, target, origin)
+                assert st2 == 0 and chain2.tolist() == chain.tolist(), (seed, more)
+                certified += 1
+    assert certified >= 100  # the premise is met often enough for the test to mean something
+
+
+def test_stable_chain__a_tie_between_two_diagonal_moves_is_not_stable():
+    # From (0, 1) to (2, 1) around a costly (1, 1): (1, 0) and (1, 2) offer the same cost by
+    # two diagonal moves, and which one the search meets first decides.
+    grid = SquareGrid(3, 3)
+    w = np.full(9, 0.1)
+    w[4] = 5.0
+    args = kernel_args(grid)
+    st_, chain, dist = plan_of(w, args, 7, 1)
+    assert st_ == 0 and chain.tolist() in ([1, 3, 7], [1, 5, 7])
+    assert not buckets.stable_chain(w, args, dist, chain, chain.size)
+    w[5] = 0.2  # now (1, 0) is the only least-cost route
+    st_, chain, dist = plan_of(w, args, 7, 1)
+    assert chain.tolist() == [1, 3, 7] and buckets.stable_chain(w, args, dist, chain, chain.size)
+
+
+def test_settles_once__refuses_searches_that_could_hand_back(monkeypatch):
+    grid = SquareGrid(6, 7)
+    rng = np.random.default_rng(3)
+    w = 0.1 + rng.random(grid.n_cells)
+    args = kernel_args(grid)
+    assert buckets.settles_once(w, args)
+    for bad in (0.0, 1e-9):  # a zero weight re-takes; a tiny one raises delta to max / MAX_BUCKETS
+        w2 = w.copy()
+        w2[5] = bad
+        assert not buckets.settles_once(w2, args)
+    wide = SquareGrid(20, 20)  # labels up to 400 / 1e-4 bucket widths, over _SAFE_SPAN
+    w_wide = np.ones(wide.n_cells)
+    w_wide[7] = 1e-4
+    assert not buckets.settles_once(w_wide, kernel_args(wide))
+    w_wide[7] = 1e-2
+    assert buckets.settles_once(w_wide, kernel_args(wide))
+    small = buckets.BucketSolver(grid).kernel_args(1)  # a pool of one chunk
+    assert not buckets.settles_once(w, small)
+    monkeypatch.setattr(buckets, "MAX_TAKES_PER_CELL", 0)
+    assert not buckets.settles_once(w, kernel_args(grid))  # no take allowed

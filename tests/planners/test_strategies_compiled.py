@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from planners import NoPathError, buckets, plan_path
 from planners.strategies import (
+    DEFAULT_PENALTIES,
     clear_map_cache,
     disjoint_paths,
     optimize_paths,
@@ -36,6 +37,7 @@ from uavthreat_env.exact import (
     team_conditioned,
     team_outcome,
 )
+from uavthreat_env.scenarios import paper_section8
 
 GRIDS = [lambda: SquareGrid(8, 9), lambda: SquareGrid(7, 7, connectivity=4), lambda: HexGrid(7, 8)]
 
@@ -289,3 +291,26 @@ def test_optimize__a_seed_that_revisits_a_cell_is_scored_by_the_public_evaluator
     res = optimize_paths(risk, 0, n - 1, 2, 1, seeds=[[loop, safest]], penalties=[0.5])
     assert res.seed_scores["given-0"] == p_at_least(risk, [np.array(loop), np.array(safest)], 1)
     assert res.score == p_at_least(risk, res.paths, 1) >= max(res.seed_scores.values())
+
+
+@pytest.mark.parametrize(
+    ("model", "c", "m", "k"),
+    [("latent", 0.1, 3, 1), ("latent", 0.1, 3, 2), ("latent", 0.1, 5, 2),
+     ("independent", 0.1, 3, 2), ("latent", 0.0, 3, 2)],
+)  # fmt: skip
+def test_strategies__the_section8_rows_are_the_public_calls(model, c, m, k):
+    # The benchmark's map, where the compiled loops copy plans of larger penalties and take
+    # the sweep's last vehicles as avoiding candidates: still the public calls' answers.
+    sc = paper_section8()
+    risk = RiskMap.from_kill_probability(sc.grid, sc.risk.p_kill, model)
+    o, t = sc.grid.cell_of("origin", sc.origin), sc.grid.cell_of("target", sc.target)
+    pens = list(DEFAULT_PENALTIES)
+    clear_map_cache()
+    want_paths, want_scores, want_pen = public_sweep(risk, o, t, m, k, c, pens)
+    got = penalty_sweep(risk, o, t, m, k, c=c)
+    assert cells(got.paths) == cells(want_paths)
+    assert got.scores.tolist() == want_scores and got.best_penalty == want_pen
+    clear_map_cache()
+    want = public_optimize(risk, o, t, m, k, c, pens, 10)
+    got = optimize_paths(risk, o, t, m, k, c=c)
+    assert (cells(got.paths), got.score, got.seed_scores, got.rounds) == want
