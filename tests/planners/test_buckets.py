@@ -162,14 +162,15 @@ def plan_of(w, args, target, origin):
 def test_stable_chain__a_larger_penalty_elsewhere_gives_the_same_path():
     # The premise of the plans the team loops copy (planners.team_search): a plan that enters
     # no penalised cell and whose chain is stable is the plan of every larger penalty on the
-    # same cells, whenever settles_once vouches that search finishes. Maps with uniform
-    # patches (exact ties of every kind) on every grid kind.
-    certified = 0
-    for seed in range(240):
+    # same cells, whenever settles_once vouches that search finishes. Maps of uniform ground
+    # or patches (exact ties of every kind), every grid kind; among them a few where the
+    # larger penalty does turn the path (an order-dependent tie), which must not be stable.
+    certified = turned = 0
+    for seed in range(2200):
         rng = np.random.default_rng(seed)
         grid = make_grid(("square8", "square4", "hex")[seed % 3], 4 + seed % 7, 5 + seed % 5)
         n = grid.n_cells
-        w = 0.1 + rng.choice([0.0, 0.0, 0.0, 0.05, 0.2, 0.7], n)
+        w = 0.1 + (rng.choice([0.0, 0.0, 0.0, 0.05, 0.2, 0.7], n) if seed % 2 else np.zeros(n))
         w[rng.random(n) < 0.05] = np.inf
         origin, target = (int(x) for x in rng.choice(n, 2, replace=False))
         w[[origin, target]] = 0.1
@@ -179,20 +180,23 @@ def test_stable_chain__a_larger_penalty_elsewhere_gives_the_same_path():
             continue
         used = np.zeros(n)
         used[other[1:-1]] = 1.0
-        used[rng.random(n) < 0.1] = rng.choice([1.0, 2.0])
+        used[rng.random(n) < 0.1] = 1.0
         pen = float(rng.choice([0.01, 0.1, 0.5]))
         st_, chain, dist = plan_of(w + pen * used, args, target, origin)
         if st_ != 0 or used[chain[1:]].any():
             continue
-        if not buckets.stable_chain(w + pen * used, args, dist, chain, chain.size):
-            continue
-        for more in (1.0, 1.5, 10.0, 1e3):
+        stable = buckets.stable_chain(w + pen * used, args, dist, chain, chain.size)
+        for more in (1.5, 10.0, 1e3):
             w2 = w + pen * more * used
             if buckets.settles_once(w2, args):
                 st2, chain2, _ = plan_of(w2, args, target, origin)
-                assert st2 == 0 and chain2.tolist() == chain.tolist(), (seed, more)
-                certified += 1
-    assert certified >= 100  # the premise is met often enough for the test to mean something
+                assert st2 == 0
+                if chain2.tolist() != chain.tolist():
+                    assert not stable, (seed, more)
+                    turned += 1
+                elif stable:
+                    certified += 1
+    assert certified >= 300 and turned >= 2  # both sides of the premise are met
 
 
 def test_stable_chain__a_tie_between_two_diagonal_moves_is_not_stable():
