@@ -14,6 +14,9 @@ settles nodes by least distance, the highest node id first among equal distances
 distance: the order of ``scipy.sparse.csgraph.dijkstra`` (scipy >= 1.16, a priority queue of
 ``(-distance, node)`` pairs) on the residual matrices this module built before, so the paths
 are those it gave.
+
+numba's on-disk cache is checked against this file only: after changing the tie heap of
+:mod:`planners.kernels`, delete ``planners/__pycache__/disjoint.*.nb*`` so it is compiled again.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from .kernels import tie_heap_pop, tie_heap_push
 from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
 
-__all__ = ["disjoint_paths", "disjoint_cells", "edge_adjacency", "residual_dijkstra"]
+__all__ = ["disjoint_paths", "disjoint_cells", "edge_adjacency", "residual_dijkstra", "NO_PRED"]
 
 #: ``residual_dijkstra``'s predecessor of the source and of nodes not reached (scipy's).
 NO_PRED = -9999
