@@ -22,7 +22,9 @@ on fixed cells, for many ``pen``. Once the plan at some ``pen`` enters none of t
 cells and no tie could turn it elsewhere (:func:`planners.buckets.stable_chain`), the plan
 at any larger penalty is that same path (the weights only rise, and not on it), as long as
 that search would finish (:func:`planners.buckets.settles_once`): then it is copied, not
-searched. In a sweep, a vehicle is copied when the vehicles before it are those of the plan it copies; a\nteam equal to the one before gets its score.
+searched. In a sweep, a vehicle is copied when the vehicles before it are those of the team
+it copies from, and a team equal to the one before gets its score. ``optimize`` also hands
+``avoiding_paths`` the plans the sweep already made on the same weights.
 
 Teams and candidate lists are ragged: the cells of path ``j`` are ``flat[bounds[j]:bounds[j + 1]]``.
 
