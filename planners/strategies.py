@@ -41,7 +41,7 @@ from uavthreat_env.exact import (
     team_conditioned,
     team_outcome,
 )
-from uavthreat_env.risk import RiskMap
+from uavthreat_env.risk import RiskMap, exposure, kill_probability
 from uavthreat_env.validation import check_choice, check_int
 
 from .api import METHODS, plan_path, plan_team
@@ -49,7 +49,7 @@ from .checks import check_endpoints, check_n_uavs, check_risk
 from .disjoint import disjoint_cells, disjoint_paths
 from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner
-from .team_search import OK, greedy_replace
+from .team_search import OK, greedy_replace, join_paths, split_paths
 from .weights import as_reals, check_c, link_weights
 
 __all__ = [
@@ -152,19 +152,12 @@ class _Scores:
         return score
 
     def _score(self, cells: list[NDArray[np.int64]]) -> float:
-        flat, bounds = _flatten(cells)
+        flat, bounds = join_paths(cells)
         out = np.empty(len(cells) + 1)
         st = team_outcome(flat, bounds, *self.tables, MAX_EXACT_STATES, out)
         if st != 0:
             return p_at_least(self.risk, cells, self.k)
         return float(min(1.0, out[self.k :].sum()))  # as p_at_least sums it
-
-
-def _flatten(cells: Sequence[NDArray[np.int64]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Ragged paths as ``(flat, bounds)`` (:mod:`planners.team_search`)."""
-    bounds = np.zeros(len(cells) + 1, dtype=np.int64)
-    np.cumsum([c.size for c in cells], out=bounds[1:])
-    return np.concatenate(cells).astype(np.int64, copy=False), bounds
 
 
 def _tables_of(risk: RiskMap) -> tuple:
@@ -367,20 +360,15 @@ def optimize_paths(
         if safest_cells is None:
             plan()  # raises plan's NoPathError
     candidates["same"] = [safest_cells] * m
-    reuse: dict[bytes, list[NDArray[np.int64]]] = {}
+    reuse: dict[bytes, dict[int, NDArray[np.int64]]] = {}
     if m > 1:
         first = safest if safest is not None else safest_cells
         _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, first, score_of)
         candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
-        # Vehicle 2 of the sweep is the safest path avoiding vehicle 1's inner cells with each
-        # penalty: the avoiding candidates of any others whose inner cells are those.
-        used = np.zeros(risk.grid.n_cells)
-        used[safest_cells[1:-1]] = 1.0
-        reuse[used.tobytes()] = [
-            np.asarray(getattr(team[1], "cells", team[1]), dtype=np.int64)
-            for team, pen in zip(teams, pens, strict=True)
-            if pen > 0
-        ]
+        key = ("sweep plans", o, t, c, m, method, pens.tobytes())
+        if key not in cache:
+            cache[key] = _sweep_plans(risk.grid.n_cells, teams, pens, target_planner is not None)
+        reuse = cache[key]
         key = ("disjoint", o, t, m, c)
         if key not in cache:
             try:
@@ -435,7 +423,7 @@ def optimize_paths(
 def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
     """The safest path on the belief conditioned on exactly k - 1 of ``others`` arriving
     (cells), or None when that outcome is impossible or the target unreachable."""
-    flat, bounds = _flatten(others)
+    flat, bounds = join_paths(others)
     post = np.array(risk.p_occupied, dtype=np.float64)
     st = team_conditioned(flat, bounds, *_tables_of(risk), MAX_EXACT_STATES, k - 1, post)
     if st == 3:
@@ -443,7 +431,9 @@ def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
     try:
         if st != 0:  # a path entering a cell twice, too many states: the public call
             post = conditional_presence(risk, others, k - 1)
-        cond = risk.replace(p_occupied=post)
+        if target_planner is not None and np.all((post >= 0.0) & (post <= 1.0)):
+            return target_planner.cells_on(o, _conditioned_weights(risk, post, c))
+        cond = risk.replace(p_occupied=post)  # checks post as it always did
         if target_planner is None:
             return plan_path(cond, o, t, c, method).cells
     except (EvaluationError, NoPathError):
@@ -451,19 +441,57 @@ def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
     return target_planner.cells_on(o, link_weights(cond, c))
 
 
+def _conditioned_weights(risk: RiskMap, post: NDArray[np.float64], c: float) -> NDArray[np.float64]:
+    """``link_weights(risk.replace(p_occupied=post), c)`` for a ``post`` in [0, 1], without
+    building (and checking again) the map: the same Eq. 2 and exposure calls, the same floats."""
+    p_kill = kill_probability(
+        post, risk.p_detect_given_threat, risk.p_detect_given_clear, risk.p_kill_given_detect
+    )
+    return np.ascontiguousarray(exposure(np.clip(p_kill, 0.0, 1.0)) + c)
+
+
+def _sweep_plans(n: int, teams, pens, all_vehicles: bool) -> dict[bytes, dict[int, NDArray]]:
+    """The sweep's plans as avoiding candidates: ``{avoided cells (bytes): {i: cells}}``.
+
+    Vehicle 2 of team i is the safest path on ``w + pens[i]`` on vehicle 1's inner cells: the
+    avoiding candidate, with that penalty, of any others whose inner cells are those. So is
+    vehicle m with vehicles 1..m-1's inner cells (``all_vehicles``, the compiled sweep),
+    when those do not overlap: its penalty is then ``pens[i]`` once on each, bit for bit.
+    """
+    out: dict[bytes, dict[int, NDArray]] = {}
+    last = len(teams[0]) - 1 if all_vehicles else 1
+    for i, (team, pen) in enumerate(zip(teams, pens, strict=True)):
+        if pen <= 0:
+            continue
+        used = np.zeros(n)
+        for j in range(1, last + 1):
+            inner = getattr(team[j - 1], "cells", team[j - 1])[1:-1]
+            if used[inner].any():
+                break  # overlapping earlier vehicles: their penalties add up
+            used[inner] = 1.0
+            if j == 1 or j == last:
+                cells = np.asarray(getattr(team[j], "cells", team[j]), dtype=np.int64)
+                out.setdefault(used.tobytes(), {})[i] = cells
+    return out
+
+
 def _avoiding(risk, o, others, pens, target_planner, plan, reuse) -> list[NDArray[np.int64]]:
     """The safest paths that avoid the inner cells of ``others`` with each penalty > 0
-    (``reuse``: those already planned, by the avoided cells)."""
+    (``reuse``: those already planned, by the avoided cells and the penalty's index)."""
     used = np.zeros(risk.grid.n_cells)
     for p in others:
         used[p[1:-1]] = 1.0
-    if used.tobytes() in reuse:  # the same penalised weights, bit for bit
-        return reuse[used.tobytes()]
+    known = reuse.get(used.tobytes(), {})  # the same penalised weights, bit for bit
+    if all(i in known for i, pen in enumerate(pens) if pen > 0):
+        return [known[i] for i, pen in enumerate(pens) if pen > 0]
     if target_planner is not None:
-        return target_planner.avoiding_cells(o, used, pens)
+        return target_planner.avoiding_cells(o, used, pens, known)
     out = []
-    for pen in pens:
+    for i, pen in enumerate(pens):
         if pen <= 0:
+            continue
+        if i in known:
+            out.append(known[i])
             continue
         try:
             out.append(plan(pen * used).cells)
@@ -478,16 +506,16 @@ def _replace_vehicle(team, u, pool, score, score_of):
     Compiled (:func:`planners.team_search.greedy_replace`); a team it hands back (a path
     entering a cell twice, too many joint states) is scored by :func:`p_at_least` here.
     """
-    flat, bounds = _flatten(team)
+    flat, bounds = join_paths(team)
     pool_flat, pool_bounds = (
-        _flatten(pool) if pool else (np.zeros(0, np.int64), np.zeros(1, np.int64))
+        join_paths(pool) if pool else (np.zeros(0, np.int64), np.zeros(1, np.int64))
     )
     st, flat, bounds, new_score, better = greedy_replace(
         flat, bounds, u, pool_flat, pool_bounds, score, score_of.tables, MAX_EXACT_STATES,
         score_of.k,
     )  # fmt: skip
     if st == OK:
-        return np.split(flat, bounds[1:-1]), float(new_score), bool(better)
+        return split_paths(flat, bounds), float(new_score), bool(better)
     better = False
     for cand in pool:
         if cand.tobytes() == team[u].tobytes():
@@ -504,7 +532,9 @@ def _final_paths(risk, c, target_planner, team) -> list[Path]:
     cells are planned or checked paths, adjacent already (fresh arrays: the candidates may
     be kept in the map cache)."""
     w = target_planner.weights if target_planner is not None else link_weights(risk, c)
-    return [make_path(risk.grid, p.copy(), w[p[1:]], risk.p_kill[p]) for p in team]
+    grid = risk.grid
+    centers = grid.centers if grid.n_cells <= 1 << 18 else None  # as TargetPlanner's paths
+    return [make_path(grid, p.copy(), w[p[1:]], risk.p_kill[p], None, centers) for p in team]
 
 
 # --------------------------------------------------------------------------- entry point
