@@ -45,6 +45,21 @@ def corridor():
     return grid, risk, grid.index(29, 29), 0, 0.1
 
 
+def corridor_report(fall_at: tuple[int, int]):
+    """The corridor map planned from the UAV, then one report: P(S) 0.9 around (27, 27) on the
+    route ahead, and 0 at ``fall_at``. Returns the planner, the map after the report and the
+    fallen cell."""
+    grid, risk, uav, target, c = corridor()
+    planner = DStarLite(risk, target, c)
+    planner.plan(uav)
+    rise = disc(grid, 27, 27, 1)
+    fall = grid.index(*fall_at)
+    cells = rise + [fall]
+    newp = [0.9] * len(rise) + [0.0]
+    planner.update(cells, newp)
+    return planner, risk.with_p_kill(cells, newp), fall
+
+
 def disc(grid, r0, c0, radius):
     return [
         grid.index(r, c)
@@ -81,19 +96,12 @@ def test_lower_label_bounds_routes_through_a_fallen_cell():
 def test_a_fall_next_to_the_uav_is_bounded_by_the_query_and_can_carry_the_route():
     """A rise ahead on the route and a fall next to the UAV that the detour can use: the fall
     is left out of the labels, the query finds the route through it, exactly."""
-    grid, risk, uav, target, c = corridor()
-    planner = DStarLite(risk, target, c)
-    planner.plan(uav)
-    rise = disc(grid, 27, 27, 1)
-    fall = [grid.index(29, 27)]
-    cells = rise + fall
-    newp = [0.9] * len(rise) + [0.0]
-    planner.update(cells, newp)
-    assert planner._falls.tolist() == fall  # left out of the labels
-    current = risk.with_p_kill(cells, newp)
+    grid, _, uav, target, c = corridor()
+    planner, current, fall = corridor_report((29, 27))
+    assert planner._falls.tolist() == [fall]  # left out of the labels
     got = check_exact(planner, current, uav, target, c)
-    assert fall[0] in got.cells.tolist()  # the detour takes the cheaper cell
-    assert planner._falls.tolist() == fall  # answered by the query, no repair
+    assert fall in got.cells.tolist()  # the detour takes the cheaper cell
+    assert planner._falls.tolist() == [fall]  # answered by the query, no repair
     assert planner._meta[0] == 0
     # later plans from elsewhere, and settle(), stay exact
     for origin in (grid.index(29, 26), grid.index(15, 20), grid.index(28, 29)):
@@ -141,30 +149,18 @@ def test_a_fall_deep_in_a_side_corridor_lowers_the_bound_of_the_cells_before_it(
 def test_a_fall_that_may_lower_the_uav_label_goes_to_the_repair():
     """A fall on the route ahead (a cheaper cell the UAV will fly through): a route through it
     can cost less than the UAV's label, so the fall goes to D* Lite's repair."""
-    grid, risk, uav, target, c = corridor()
-    planner = DStarLite(risk, target, c)
-    planner.plan(uav)
-    rise = disc(grid, 27, 27, 1)
-    fall = [grid.index(10, 10)]
-    cells = rise + fall
-    newp = [0.9] * len(rise) + [0.0]
-    planner.update(cells, newp)
-    assert planner._falls.tolist() == fall
-    current = risk.with_p_kill(cells, newp)
+    _, _, uav, target, c = corridor()
+    planner, current, fall = corridor_report((10, 10))
+    assert planner._falls.tolist() == [fall]
     got = check_exact(planner, current, uav, target, c)
-    assert fall[0] in got.cells.tolist()
+    assert fall in got.cells.tolist()
     assert planner._falls.size == 0  # handed to the repair
 
 
-def test_a_fall_bounded_past_the_query_budget_goes_to_the_repair(monkeypatch):
-    grid, risk, uav, target, c = corridor()
-    planner = DStarLite(risk, target, c)
-    planner.plan(uav)
+def test_a_fall_bounded_past_the_query_budget_goes_to_the_repair():
+    _, _, uav, target, c = corridor()
+    planner, current, _ = corridor_report((29, 27))
     planner._fall_budget = 0  # every bounded query gives way at once
-    rise = disc(grid, 27, 27, 1)
-    fall = [grid.index(29, 27)]
-    planner.update(rise + fall, [0.9] * len(rise) + [0.0])
-    current = risk.with_p_kill(rise + fall, [0.9] * len(rise) + [0.0])
     check_exact(planner, current, uav, target, c)
     assert planner._falls.size == 0
 
