@@ -145,6 +145,23 @@ def _count_paths(
     return found
 
 
+@numba.njit(cache=True, inline="always")
+def _offer(x, y, d, c, e, pot, dist, pred, via, hkey, hnode, pos, size):
+    """Offer ``y`` the distance through ``x`` (at ``d``) along a residual edge of cost ``c``
+    (reduced by the potentials, clamped at 0 against rounding); ``e``: the edge, ``-1 - e``
+    for a reverse one. Returns the heap's new size."""
+    val = (c + pot[x]) - pot[y]
+    if val < 0.0:
+        val = 0.0
+    cand = d + val
+    if dist[y] > cand:
+        dist[y] = cand
+        pred[y] = x
+        via[y] = e
+        size = tie_heap_push(hkey, hnode, pos, size, y, cand)
+    return size
+
+
 @numba.njit(cache=True)
 def residual_dijkstra(
     tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, stop, dist, pred, via,
@@ -182,29 +199,13 @@ def residual_dijkstra(
             if flow[e]:
                 continue
             y = head[e]
-            val = (cost[e] + pot[x]) - pot[y]
-            if val < 0.0:
-                val = 0.0
-            cand = d + val
-            if dist[y] > cand:
-                dist[y] = cand
-                pred[y] = x
-                via[y] = e
-                size = tie_heap_push(hkey, hnode, pos, size, y, cand)
+            size = _offer(x, y, d, cost[e], e, pot, dist, pred, via, hkey, hnode, pos, size)
         for q in range(in_ptr[x], in_ptr[x + 1]):
             e = by_head[q]
             if not flow[e]:
                 continue
             y = tail[e]
-            val = (-cost[e] + pot[x]) - pot[y]
-            if val < 0.0:
-                val = 0.0
-            cand = d + val
-            if dist[y] > cand:
-                dist[y] = cand
-                pred[y] = x
-                via[y] = -1 - e
-                size = tie_heap_push(hkey, hnode, pos, size, y, cand)
+            size = _offer(x, y, d, -cost[e], -1 - e, pot, dist, pred, via, hkey, hnode, pos, size)
 
 
 @numba.njit(cache=True)
