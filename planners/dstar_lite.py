@@ -123,7 +123,7 @@ from .guided import (
     penalty_status,
     route_suffix,
 )
-from .kernels import grid_args
+from .kernels import NO_NRT, grid_args
 from .pair_kernels import (
     HEX,
     SQUARE4,
@@ -156,7 +156,7 @@ _MAX_DEFERRED_FALLS = 8
 _NO_FALLS = np.zeros(0, dtype=np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind):
     """CalculateKey(u) = [min(g, rhs) + h(s_start, u) + k_m; min(g, rhs)] as 4 floats."""
     if pair_lt(rc[u], rh[u], gc[u], gh[u]):
@@ -167,7 +167,7 @@ def _calc_key(u, gc, gh, rc, rh, start, km, hscale, cols, kind):
     return mc + hscale * mv + km[0], mh + mv + km[1], mc, mh
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _update_vertex(u, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
     """UpdateVertex of D* Lite: ``u`` is queued with CalculateKey(u) iff it is inconsistent."""
     if gc[u] != rc[u] or gh[u] != rh[u]:
@@ -177,7 +177,7 @@ def _update_vertex(u, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols
         key_heap_remove(hc, hk, pos, meta, u)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _set_best_rhs(u, gc, gh, rc, rh, w, rows, cols, off):
     """rhs(u) = min over successors s' of ((w[s'], 1) + g(s')), its definition."""
     bc = np.inf
@@ -192,7 +192,7 @@ def _set_best_rhs(u, gc, gh, rc, rh, w, rows, cols, off):
     rh[u] = bh
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _compute_shortest_path(
     start,
     target,
@@ -288,7 +288,7 @@ def _compute_shortest_path(
     return expanded
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _apply_changes(
     cells,
     new_w,
@@ -339,7 +339,7 @@ def _apply_changes(
             _update_vertex(u, gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _rekey(gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
     """Recompute every queued key (after ``w_min`` was lowered) and re-heapify."""
     size = meta[0]
@@ -351,7 +351,7 @@ def _rekey(gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
         sift_down(hc, hk, pos, size, i)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _trace(start, target, gc, gh, w, rows, cols, off, path, rstamp, rid, rsc, rsh, rnext):
     """Follow the best neighbour (least ``(w, 1) + g``) from ``start``, switching to the
     previous route ``rid`` where that is least-cost (:func:`planners.guided.labelled_walk`);

@@ -50,6 +50,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .kernels import NO_NRT
 from .pair_kernels import cell_neighbor, key_heap_remove, key_heap_set, link_pair, pair_lt
 from .pair_kernels import moves as metric_moves
 
@@ -62,7 +63,7 @@ __all__ = [
 ROUTE_TOL = 1e-12
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT, inline="always")
 def best_successor(s, wref, gc, gh, rows, cols, off, rstamp, rid):
     """The best neighbour of ``s`` on the labelled map (least ``(wref, 1) + g``; on an exact
     tie a cell of the previous route, ``rstamp == rid``), or -1."""
@@ -83,7 +84,7 @@ def best_successor(s, wref, gc, gh, rows, cols, off, rstamp, rid):
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT, inline="always")
 def route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
     """Whether ``s`` is on the previous route and following it from ``s`` is least-cost."""
     return (
@@ -94,7 +95,7 @@ def route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def route_suffix(route, w, pen, rows, cols, off, target, rstamp, rid, rnext, rsc, rsh, rnear):
     """Stamp ``route`` (cells ending at the target) with ``rid``: for each of its cells the next
     one and the pair (cost on ``w + pen``, moves) of the rest of the route, and its neighbours
@@ -132,7 +133,7 @@ def route_suffix(route, w, pen, rows, cols, off, target, rstamp, rid, rnext, rsc
     return 0
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def labelled_walk(s, target, wref, gc, gh, rows, cols, off, rstamp, rid, rsc, rsh, rnext, path, k):
     """Append the route from ``s`` (already at ``path[k - 1]``) to the target: best neighbours
     of the labels, switching to the previous route at its first route-optimal cell. Returns
@@ -155,7 +156,7 @@ def labelled_walk(s, target, wref, gc, gh, rows, cols, off, rstamp, rid, rsc, rs
     return k
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT, inline="always")
 def _clean(
     u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack, rstamp, rid,
     rsc, rsh,
@@ -189,7 +190,7 @@ def _clean(
     return found == 1
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT, inline="always")
 def lower_label(v, gc, gh, fc, fcost, fmov, cols, kind):
     """The query's heuristic at ``v``: its label, or less where a fallen cell may lower it.
 
@@ -213,7 +214,7 @@ def lower_label(v, gc, gh, fc, fcost, fmov, cols, kind):
     return bc, bh
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def guided_query(
     start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, rnear, extra,
@@ -350,7 +351,7 @@ def guided_query(
     return meet, expanded, on_route
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def labels_read(cells, seen, closed, vstamp, qid, rows, cols, off):
     """Whether the query ``qid`` read the label ``(gc, gh)`` of any of ``cells``.
 
@@ -369,7 +370,7 @@ def labels_read(cells, seen, closed, vstamp, qid, rows, cols, off):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def penalty_status(pen):
     """0: a valid penalty with a positive entry, 1: all zeros, 2: a NaN, inf or negative
     entry (one pass over the map, where numpy would make three)."""

@@ -26,6 +26,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+#: ``numba.njit`` options of kernels that allocate no arrays. Compiled without numba's runtime
+#: (NRT), they pass their array arguments on without reference counting: in the guided query's
+#: loop (helper calls per cell and neighbour) the counting was an atomic increment and decrement
+#: per array and call, about half of its time. An allocation in such a kernel fails to compile.
+NO_NRT = {"cache": True, "_nrt": False}
+
 
 @numba.njit(cache=True, inline="always")
 def neighbor(r, c, k, off, rows, cols):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .kernels import neighbor
+from .kernels import NO_NRT, neighbor
 
 __all__ = [
     "HEX", "SQUARE4", "SQUARE8", "cell_neighbor", "key_heap_remove", "key_heap_set", "key_lt",
@@ -30,7 +30,7 @@ SQUARE4, SQUARE8, HEX = 0, 1, 2
 
 # A cost is a pair (risk cost, moves) compared lexicographically; every link costs
 # (w[j], 1). Unreachable is (inf, inf): _add keeps the moves inf whenever the cost is.
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def moves(a, b, cols, kind):
     """Least number of moves between cells ``a`` and ``b`` on the unbounded grid."""
     ra, ca = a // cols, a % cols
@@ -48,19 +48,19 @@ def moves(a, b, cols, kind):
     return (abs(dq) + abs(drr) + abs(dq + drr)) // 2
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(**NO_NRT, inline="always")
 def cell_neighbor(cell, k, rows, cols, off):
     """:func:`planners.kernels.neighbor` of a flat cell id."""
     r = cell // cols
     return neighbor(r, cell - r * cols, k, off, rows, cols)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def pair_lt(a1, a2, b1, b2):
     return a1 < b1 or (a1 == b1 and a2 < b2)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def key_lt(a0, a1, a2, a3, b0, b1, b2, b3):
     """Lexicographic ``a < b`` of two keys of 4 floats."""
     if a0 != b0:
@@ -72,19 +72,19 @@ def key_lt(a0, a1, a2, a3, b0, b1, b2, b3):
     return a3 < b3
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def key_lt_rows(hk, i, j):
     return key_lt(hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3], hk[j, 0], hk[j, 1], hk[j, 2], hk[j, 3])
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def link_pair(wv, gcv, ghv):
     """Cost ``(w[v], 1) + g(v)`` of reaching the target through neighbour ``v``."""
     cost = wv + gcv
     return cost, (np.inf if cost == np.inf else ghv + 1.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _move_row(hc, hk, pos, dst, src):
     hc[dst] = hc[src]
     for q in range(4):
@@ -92,7 +92,7 @@ def _move_row(hc, hk, pos, dst, src):
     pos[hc[dst]] = dst
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def _sift_up(hc, hk, pos, i):
     cell = hc[i]
     k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
@@ -108,7 +108,7 @@ def _sift_up(hc, hk, pos, i):
     pos[cell] = i
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def sift_down(hc, hk, pos, size, i):
     cell = hc[i]
     k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
@@ -129,7 +129,7 @@ def sift_down(hc, hk, pos, size, i):
     pos[cell] = i
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def key_heap_set(hc, hk, pos, meta, cell, k0, k1, k2, k3):
     """Insert ``cell`` with key ``(k0, k1, k2, k3)``, or change its key if it is queued."""
     i = pos[cell]
@@ -148,7 +148,7 @@ def key_heap_set(hc, hk, pos, meta, cell, k0, k1, k2, k3):
         sift_down(hc, hk, pos, meta[0], i)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def key_heap_remove(hc, hk, pos, meta, cell):
     i = pos[cell]
     if i < 0:
