@@ -10,7 +10,7 @@ team, so a team larger than that fails at once, with the count.
 Ties. Equal-cost paths are common here (reduced costs are 0 along every shortest path of the
 previous step), so which one a Dijkstra returns is part of the result. :func:`residual_dijkstra`
 settles nodes by least distance, the highest node id first among equal distances
-(:func:`planners.kernels.tie_heap_pop`), and keeps a node's first predecessor of least
+(:func:`planners.kernels.heap_pop` with ``by_node``), and keeps a node's first predecessor of least
 distance: the order of ``scipy.sparse.csgraph.dijkstra`` (scipy >= 1.16, a priority queue of
 ``(-distance, node)`` pairs) on the residual matrices this module built before, so the paths
 are those it gave.
@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from uavthreat_env.risk import RiskMap
 
 from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
-from .kernels import tie_heap_pop, tie_heap_push
+from .kernels import heap_pop, heap_push
 from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
 
@@ -158,7 +158,7 @@ def _offer(x, y, d, c, e, pot, dist, pred, via, hkey, hnode, pos, size):
         dist[y] = cand
         pred[y] = x
         via[y] = e
-        size = tie_heap_push(hkey, hnode, pos, size, y, cand)
+        size = heap_push(hkey, hnode, pos, size, y, cand, True)
     return size
 
 
@@ -188,9 +188,9 @@ def residual_dijkstra(
         pred[i] = NO_PRED
         pos[i] = -1
     dist[src] = 0.0
-    size = tie_heap_push(hkey, hnode, pos, 0, src, 0.0)
+    size = heap_push(hkey, hnode, pos, 0, src, 0.0, True)
     while size > 0:
-        x, size = tie_heap_pop(hkey, hnode, pos, size)
+        x, size = heap_pop(hkey, hnode, pos, size, True)
         if x == stop:
             return
         d = dist[x]

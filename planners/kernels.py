@@ -10,11 +10,11 @@ The heap is an indexed binary min-heap of cells with their keys stored inline.
 the cell's slot, or -1 when it is not queued. Keeping the keys inline (rather than reading
 them from the label array through the cell id) makes sifting touch contiguous memory,
 about 1.6x faster on 10^6 cells. :func:`heap_push` of a queued cell with a smaller key is a
-decrease-key. Used by Dijkstra and by the label-ordered phase of Bellman-Ford; one
-implementation for both.
+decrease-key. Used by Dijkstra, the label-ordered phase of Bellman-Ford, the heading planner
+and the disjoint strategy's Dijkstra; one implementation for all.
 
-:func:`tie_heap_push` / :func:`tie_heap_pop` are the same heap ordered by ``(key, -node)``:
-among equal keys the highest node id leaves first. That order is total, so the order nodes
+With ``by_node=True`` the heap is ordered by ``(key, -node)``: among equal keys the highest
+node id leaves first. That order is total, so the order nodes
 leave the heap does not depend on the order they came in; the disjoint strategy's Dijkstra
 (:mod:`planners.disjoint`) settles nodes in it, which is the order of
 ``scipy.sparse.csgraph.dijkstra`` (a priority queue of ``(-distance, node)`` pairs) that the
@@ -45,15 +45,23 @@ def neighbor(r, c, k, off, rows, cols):
 
 
 @numba.njit(cache=True, inline="always")
-def heap_push(hkey, hnode, pos, size, node, key):
-    """Insert ``node`` with ``key``, or lower its key if queued; returns the new size."""
+def _first(key_a, node_a, key_b, node_b, by_node):
+    """Whether ``(key_a, node_a)`` leaves the heap before ``(key_b, node_b)``: the smaller key,
+    and with ``by_node`` among equal keys the higher node (``(key, -node)`` order)."""
+    return key_a < key_b or (by_node and key_a == key_b and node_a > node_b)
+
+
+@numba.njit(cache=True, inline="always")
+def heap_push(hkey, hnode, pos, size, node, key, by_node=False):
+    """Insert ``node`` with ``key``, or lower its key if queued; returns the new size.
+    ``by_node``: equal keys leave highest node first (else in no set order)."""
     p = pos[node]
     if p < 0:
         p = size
         size += 1
     while p > 0:
         parent = (p - 1) >> 1
-        if hkey[parent] <= key:
+        if not _first(key, node, hkey[parent], hnode[parent], by_node):
             break
         hkey[p] = hkey[parent]
         hnode[p] = hnode[parent]
@@ -66,63 +74,9 @@ def heap_push(hkey, hnode, pos, size, node, key):
 
 
 @numba.njit(cache=True, inline="always")
-def heap_pop(hkey, hnode, pos, size):
-    """Remove the cell of least key; returns ``(cell, new size)``; ``pos[cell]`` becomes -1."""
-    u = hnode[0]
-    pos[u] = -1
-    size -= 1
-    if size > 0:
-        key = hkey[size]
-        node = hnode[size]
-        k = 0
-        while True:
-            child = 2 * k + 1
-            if child >= size:
-                break
-            if child + 1 < size and hkey[child + 1] < hkey[child]:
-                child += 1
-            if hkey[child] >= key:
-                break
-            hkey[k] = hkey[child]
-            hnode[k] = hnode[child]
-            pos[hnode[k]] = k
-            k = child
-        hkey[k] = key
-        hnode[k] = node
-        pos[node] = k
-    return u, size
-
-
-@numba.njit(cache=True, inline="always")
-def _first(key_a, node_a, key_b, node_b):
-    """``(key_a, node_a)`` leaves the tie heap before ``(key_b, node_b)``."""
-    return key_a < key_b or (key_a == key_b and node_a > node_b)
-
-
-@numba.njit(cache=True, inline="always")
-def tie_heap_push(hkey, hnode, pos, size, node, key):
-    """:func:`heap_push` for the ``(key, -node)`` order."""
-    p = pos[node]
-    if p < 0:
-        p = size
-        size += 1
-    while p > 0:
-        parent = (p - 1) >> 1
-        if not _first(key, node, hkey[parent], hnode[parent]):
-            break
-        hkey[p] = hkey[parent]
-        hnode[p] = hnode[parent]
-        pos[hnode[p]] = p
-        p = parent
-    hkey[p] = key
-    hnode[p] = node
-    pos[node] = p
-    return size
-
-
-@numba.njit(cache=True, inline="always")
-def tie_heap_pop(hkey, hnode, pos, size):
-    """:func:`heap_pop` for the ``(key, -node)`` order."""
+def heap_pop(hkey, hnode, pos, size, by_node=False):
+    """Remove the cell of least key; returns ``(cell, new size)``; ``pos[cell]`` becomes -1.
+    ``by_node``: as :func:`heap_push`."""
     u = hnode[0]
     pos[u] = -1
     size -= 1
@@ -135,10 +89,10 @@ def tie_heap_pop(hkey, hnode, pos, size):
             if child >= size:
                 break
             if child + 1 < size and _first(
-                hkey[child + 1], hnode[child + 1], hkey[child], hnode[child]
+                hkey[child + 1], hnode[child + 1], hkey[child], hnode[child], by_node
             ):
                 child += 1
-            if not _first(hkey[child], hnode[child], key, node):
+            if not _first(hkey[child], hnode[child], key, node, by_node):
                 break
             hkey[k] = hkey[child]
             hnode[k] = hnode[child]
