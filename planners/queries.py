@@ -31,7 +31,7 @@ from .path import NoPathError, Path, make_path
 from .team_search import OK, avoiding_paths, join_paths, split_paths, sweep_teams
 from .weights import check_c, check_penalty, link_weights
 
-__all__ = ["MEMO_CELLS", "TargetPlanner"]
+__all__ = ["MEMO_CELLS", "TargetPlanner", "avoiding_by_plans"]
 
 #: Labelled cells a :class:`TargetPlanner` remembers (about 30 bytes each): a few hundred
 #: penalised maps of 30x30, a few of 1000x1000.
@@ -217,18 +217,8 @@ class TargetPlanner:
         )  # fmt: skip
         if st == OK:
             return split_paths(flat, bounds)
-        out = []
-        for i, pen in enumerate(penalties):  # a search the kernel hands back: the public calls
-            if pen <= 0:
-                continue
-            if i in known:
-                out.append(known[i])
-                continue
-            try:
-                out.append(self.plan(origin, pen * avoid).cells)
-            except NoPathError:
-                continue
-        return out
+        # a search the kernel hands back: the public calls
+        return avoiding_by_plans(lambda pen: self.plan(origin, pen), avoid, penalties, known)
 
     def cells_on(self, origin: int, weights: NDArray[np.float64]) -> NDArray[np.int64] | None:
         """The cells of ``plan_path``'s Bellman-Ford path from ``origin`` on other checked
@@ -245,3 +235,23 @@ class TargetPlanner:
             return None
         lab = self._labels_of(weights)  # the search hands back: the solver and its fallback
         return lab.path_from(origin) if np.isfinite(lab.distance[origin]) else None
+
+
+def avoiding_by_plans(
+    plan, avoid: NDArray[np.float64], penalties, known: dict[int, NDArray[np.int64]]
+) -> list[NDArray[np.int64]]:
+    """The avoiding candidates by public calls: the cells of ``plan(pen * avoid)`` (``plan``
+    takes the penalty map) for each ``pen > 0`` of ``penalties``, ``known[i]`` where given,
+    skipping the penalties that leave the target unreachable."""
+    out = []
+    for i, pen in enumerate(penalties):
+        if pen <= 0:
+            continue
+        if i in known:
+            out.append(known[i])
+            continue
+        try:
+            out.append(plan(pen * avoid).cells)
+        except NoPathError:
+            continue
+    return out

@@ -48,7 +48,7 @@ from .api import METHODS, plan_path, plan_team
 from .checks import check_endpoints, check_n_uavs, check_risk
 from .disjoint import disjoint_cells, disjoint_paths
 from .path import NoPathError, Path, make_path, path_from_cells
-from .queries import TargetPlanner
+from .queries import TargetPlanner, avoiding_by_plans
 from .team_search import OK, greedy_replace, join_paths, split_paths
 from .weights import as_reals, check_c, link_weights
 
@@ -486,18 +486,7 @@ def _avoiding(risk, o, others, pens, target_planner, plan, reuse) -> list[NDArra
         return [known[i] for i, pen in enumerate(pens) if pen > 0]
     if target_planner is not None:
         return target_planner.avoiding_cells(o, used, pens, known)
-    out = []
-    for i, pen in enumerate(pens):
-        if pen <= 0:
-            continue
-        if i in known:
-            out.append(known[i])
-            continue
-        try:
-            out.append(plan(pen * used).cells)
-        except NoPathError:
-            continue
-    return out
+    return avoiding_by_plans(plan, used, pens, known)
 
 
 def _replace_vehicle(team, u, pool, score, score_of):
