@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from uavthreat_env.risk import RiskMap
 
 from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
-from .kernels import heap_pop, heap_push
+from .kernels import NO_NRT, heap_pop, heap_push
 from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
 
@@ -145,7 +145,7 @@ def _count_paths(
     return found
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(**NO_NRT, inline="always")
 def _offer(x, y, d, c, e, pot, dist, pred, via, hkey, hnode, pos, size):
     """Offer ``y`` the distance through ``x`` (at ``d``) along a residual edge of cost ``c``
     (reduced by the potentials, clamped at 0 against rounding); ``e``: the edge, ``-1 - e``
@@ -162,7 +162,7 @@ def _offer(x, y, d, c, e, pot, dist, pred, via, hkey, hnode, pos, size):
     return size
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def residual_dijkstra(
     tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, stop, dist, pred, via,
     hkey, hnode, pos,
