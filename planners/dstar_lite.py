@@ -122,6 +122,7 @@ from .guided import (
     labels_read,
     penalty_status,
     route_suffix,
+    unflood,
 )
 from .kernels import NO_NRT, grid_args
 from .pair_kernels import (
@@ -154,6 +155,25 @@ _ROUTE_EXTRA = 1024
 # leaving a cell drops its §7 penalty there; more go to D* Lite's repair.
 _MAX_DEFERRED_FALLS = 8
 _NO_FALLS = np.zeros(0, dtype=np.int64)
+# The guided query's flood of a plateau of free moves (weight 0: zero-risk cells with c = 0;
+# planners.guided). With c = 0, a report that cuts a zero-risk plateau off its cheapest way out
+# lifts the cost of all of it, and the A* has to settle every cell of it, one expansion each; a
+# breadth-first flood settles them for a small fraction of that. A query floods the plateau
+# around the UAV once it has expanded, at cost 0 from the UAV and without an answer:
+# * as many cells as 1/_FLOOD_RATIO of the free cells (at least _FLOOD_LEAST), the cost of
+#   flooding all of them (an expansion costs about _FLOOD_RATIO flooded cells), so that it
+#   never spends much more than twice what the better of the two would;
+# * or _FLOOD_AFTER cells with keys _FLOOD_AHEAD moves above its first: their cost part stays
+#   on the plateau, so moves growing past the labelled route's mean ever longer detours, the
+#   search filling the plateau (keys that stay at the first one's moves are equal-cost routes
+#   along the labelled one, which the A* follows far more cheaply than a flood).
+# At _FLOOD_CHECK cells, twice, four times... as many, the flood looks for a clean labelled
+# route (the answer is then near) and is dropped if it finds one.
+_FLOOD_RATIO = 16
+_FLOOD_LEAST = 64
+_FLOOD_AFTER = 4096
+_FLOOD_AHEAD = 64
+_FLOOD_CHECK = 8192
 
 
 @numba.njit(**NO_NRT)
@@ -446,6 +466,10 @@ class DStarLite:
         # by rises left to the guided query (see the class notes), so _w <= _w_now.
         self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
         self._w_now = self._w.copy()
+        # Free moves of the current weights (1 where _w_now is 0: zero-risk cells with c = 0),
+        # kept with _w_now for the guided query's flood (planners.guided).
+        self._free = (self._w_now == 0.0).astype(np.uint8)
+        self._n_free = int(np.count_nonzero(self._free))
         # A standing penalty (set_penalty): its values and the plain weights (Path.cost),
         # made at its first use; _w and _w_now then include it.
         self._pen: NDArray[np.float64] | None = None
@@ -791,6 +815,9 @@ class DStarLite:
         a replan does not pay for allocating and zeroing them."""
         n = self.grid.n_cells
         self._no_penalty = np.zeros(n)
+        # a flood's cells (and the moves out of it, from the top) and their levels
+        self._fq = np.zeros(n, dtype=np.int64)
+        self._flev = np.zeros(n, dtype=np.int32)
         self._scratch = (
             np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
             np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),  # stamps: no query yet
@@ -808,6 +835,8 @@ class DStarLite:
         # would cost a replan more than the query (tens of ms on 1000x1000).
         # (Zeros are a valid start for every array but the heap positions, made full of -1.)
         self._no_penalty.fill(0.0)
+        self._fq.fill(0)
+        self._flev.fill(0)
         for i, a in enumerate(self._scratch):
             if i != 10:
                 a.fill(0)
@@ -863,28 +892,42 @@ class DStarLite:
             pen = self._no_penalty
         fcost = self._w_now[fc] + pen[fc] + self._gc[fc]
         fmov = self._gh[fc]
-        meet, expanded, on_route = guided_query(
+        # A plateau of free moves (weight 0: zero-risk ground with c = 0) is flooded when the
+        # search fills it (planners.guided); ``free`` is for the planner's own weights, so not
+        # with a penalty of this plan only.
+        flood_most = 0
+        if self._n_free and pen is self._no_penalty:
+            flood_most = max(_FLOOD_LEAST, self._n_free // _FLOOD_RATIO)
+        meet, expanded, on_route, flooded = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, qc, qk, qpos,
             qmeta,
             self._query_budget if budget is None else budget,
             rstamp, rid, rsc, rsh, rnear, _ROUTE_EXTRA, fc, fcost, fmov, self._kind,
+            self._free, self._fq, self._flev, _FLOOD_AFTER, _FLOOD_AHEAD, flood_most,
+            _FLOOD_CHECK,
         )  # fmt: skip
         self.expanded = int(expanded)
-        if meet == -1:
-            grid = self.grid
-            raise NoPathError(
-                f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
-                "with P(S) = 1 cut them apart. Lower those kill probabilities or move the UAV."
-            )
-        if meet < 0:
-            return None
-        k = int(
-            guided_path(
-                o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows, self._cols,
-                self._off, self._trace_path, rstamp, rid, rsc, rsh, rnext, on_route,
-            )
-        )  # fmt: skip
+        try:
+            if meet == -1:
+                grid = self.grid
+                raise NoPathError(
+                    f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: "
+                    "cells with P(S) = 1 cut them apart. Lower those kill probabilities or move the "
+                    "UAV."
+                )
+            if meet < 0:
+                return None
+            k = int(
+                guided_path(
+                    o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows,
+                    self._cols, self._off, self._trace_path, rstamp, rid, rsc, rsh, rnext,
+                    on_route, self._free, self._flev,
+                )
+            )  # fmt: skip
+        finally:
+            if flooded:
+                unflood(self._free, self._fq, flooded)
         if k == 0:  # pragma: no cover - would be a bug in the kernels
             raise RuntimeError("D* Lite's guided query left a broken chain of cells")
         cells = self._trace_path[:k].copy()
@@ -1062,6 +1105,9 @@ class DStarLite:
             if idx.size == 0:
                 return
         self._w_now[idx] = new_w
+        self._n_free -= int(np.count_nonzero(self._free[idx]))
+        self._free[idx] = new_w == 0.0
+        self._n_free += int(np.count_nonzero(self._free[idx]))
         if self._fresh:
             # Nothing searched yet: the first plan() labels the map with these weights.
             self._w[idx] = new_w

@@ -56,7 +56,7 @@ from .pair_kernels import moves as metric_moves
 
 __all__ = [
     "ROUTE_TOL", "best_successor", "guided_path", "guided_query", "labelled_walk",
-    "labels_read", "lower_label", "penalty_status", "route_suffix",
+    "labels_read", "lower_label", "penalty_status", "route_suffix", "unflood",
 ]  # fmt: skip
 
 #: Relative tolerance of "equal cost" between a previous route and a label (rounding of sums).
@@ -159,7 +159,7 @@ def labelled_walk(s, target, wref, gc, gh, rows, cols, off, rstamp, rid, rsc, rs
 @numba.njit(**NO_NRT, inline="always")
 def _clean(
     u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack, rstamp, rid,
-    rsc, rsh,
+    rsc, rsh, free, flooded,
 ):  # fmt: skip
     """Whether the route :func:`labelled_walk` takes from ``u`` enters no changed cell before
     the target or a route-optimal cell, i.e. whether ``g(u)`` is also exact on the queried
@@ -167,6 +167,13 @@ def _clean(
 
     Verdicts are remembered for the query ``qid`` (``verdict[s]`` 1 clean, 2 not, valid where
     ``vstamp[s] == qid``), so the walks of one query share their tails.
+
+    ``flooded``: after a complete flood (:func:`_flood`), a walk that enters a flooded cell
+    (``free == 2``) is taken as not clean without walking on. ``u`` is then at a cost ``> 0``
+    from the UAV (every cell at cost 0 is flooded), and were the labelled route from a flooded
+    cell clean, the cell where it last leaves the flood would be clean with a key below
+    ``u``'s and would have ended the search. A wrong "not clean" (rounding) can only make the
+    search go on: it ends only at a cell whose route is clean.
     """
     k = 0
     s = u
@@ -180,7 +187,7 @@ def _clean(
         if route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
             break
         v = best_successor(s, wref, gc, gh, rows, cols, off, rstamp, rid)
-        if v < 0 or w[v] + pen[v] != wref[v]:
+        if v < 0 or w[v] + pen[v] != wref[v] or (flooded and free[v] == 2):
             found = 2
             break
         s = v
@@ -214,11 +221,134 @@ def lower_label(v, gc, gh, fc, fcost, fmov, cols, kind):
     return bc, bh
 
 
+@numba.njit(**NO_NRT, inline="always")
+def _offer(
+    u, v, uc, uh, u_route, w, pen, gc, gh, ac, ah, pred, seen, qid, hc, hk, pos, meta, rstamp,
+    rid, rnear, fall, fcost, fmov, cols, kind, lowered,
+):  # fmt: skip
+    """Offer the move from the settled cell ``u`` (pair ``(uc, uh)`` from the start) into its
+    unsettled neighbour ``v``: queued with key ``(pair from start) + heuristic`` and the
+    tie-breaks of :func:`guided_query`."""
+    hc_v, hh_v = gc[v], gh[v]
+    if lowered:
+        hc_v, hh_v = lower_label(v, gc, gh, fall, fcost, fmov, cols, kind)
+    if not hc_v < np.inf:
+        return  # cut off from the target
+    cost, moves = link_pair(w[v] + pen[v], uc, uh)
+    if not cost < np.inf:
+        return
+    if seen[v] != qid or pair_lt(cost, moves, ac[v], ah[v]):
+        seen[v] = qid
+        ac[v] = cost
+        ah[v] = moves
+        pred[v] = u
+        # among equal keys: cells of the previous route first, then those next to it (the
+        # search hugs the route, to meet it again after a detour), then the deepest (most moves
+        # from start; on a plateau of ties, as with c = 0 on zero-risk ground, the search then
+        # runs ahead to a clean cell instead of filling the plateau)
+        tie = 1.0
+        if rid >= 0:
+            if rstamp[v] == rid:
+                tie = 0.0
+            elif rnear[v] == rid:
+                tie = 0.5
+        key_heap_set(hc, hk, pos, meta, v, cost + hc_v, moves + hh_v, tie, -moves)
+    elif u_route and cost == ac[v] and moves == ah[v] and pred[v] >= 0 and rstamp[pred[v]] != rid:
+        pred[v] = u  # an equally good step from the route: keep to the route
+
+
+@numba.njit(**NO_NRT)
+def _flood(
+    start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
+    vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh, rnear, fall, fcost, fmov,
+    kind, lowered, free, fq, flev, check,
+):  # fmt: skip
+    """Flood the plateau of free moves around ``start``: breadth first, every cell it reaches
+    by moves into free cells (``free == 1``, weight 0), each at its least pair from ``start``,
+    ``(0, flev)`` (no move costs less than 0; breadth first counts the fewest moves). Flooded
+    cells are marked ``free = 2`` and listed in ``fq`` in that order (``start`` first).
+
+    When it has reached ``check``, twice, four times... as many cells, it tests whether the cell
+    just reached has a clean labelled route (:func:`_clean`): then a route of the UAV's label
+    cost is at hand and the A* should find its answer nearby, so the flood is dropped (its marks undone) and ``-tail`` returned; so it is
+    when the flood reaches the target, and when the moves out of the flood do not fit in the
+    top of ``fq``. A complete flood offers those moves (:func:`_offer`, in breadth-first order,
+    into cells the A* has not settled) and returns the number of cells flooded.
+    """
+    n = fq.shape[0]
+    degree = off.shape[1]
+    fq[0] = start
+    flev[start] = 0
+    if free[start] == 1:
+        free[start] = 2
+    head = 0
+    tail = 1
+    ob = n  # moves out of the flood, packed u * n + v, from the top of fq down
+    ok = True
+    while head < tail:
+        u = fq[head]
+        head += 1
+        lv = flev[u] + 1
+        r = u // cols
+        c = u - r * cols
+        par = r & 1
+        for k in range(degree):
+            nr = r + off[par, k, 0]
+            nc = c + off[par, k, 1]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            v = nr * cols + nc
+            f = free[v]
+            if f == 1:
+                free[v] = 2
+                flev[v] = lv
+                fq[tail] = v
+                tail += 1
+                if v == target:
+                    ok = False
+                elif tail == check and _clean(
+                    v, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack,
+                    rstamp, rid, rsc, rsh, free, False,
+                ):  # fmt: skip
+                    ok = False
+                if tail == check:
+                    check *= 2
+            elif f == 0 and v != start and closed[v] != qid:
+                ob -= 1
+                fq[ob] = u * n + v
+            if tail >= ob:
+                ok = False
+            if not ok:
+                break
+        if not ok:
+            break
+    if not ok:
+        unflood(free, fq, tail)
+        return -tail
+    for i in range(n - 1, ob - 1, -1):
+        x = fq[i]
+        u = x // n
+        v = x - u * n
+        _offer(
+            u, v, 0.0, float(flev[u]), rstamp[u] == rid, w, pen, gc, gh, ac, ah, pred, seen, qid,
+            hc, hk, pos, meta, rstamp, rid, rnear, fall, fcost, fmov, cols, kind, lowered,
+        )  # fmt: skip
+    return tail
+
+
+@numba.njit(**NO_NRT)
+def unflood(free, fq, flooded):
+    """Undo a flood's marks (``free`` back to 1 on the ``flooded`` cells listed in ``fq``)."""
+    for i in range(flooded):
+        if free[fq[i]] == 2:
+            free[fq[i]] = 1
+
+
 @numba.njit(**NO_NRT)
 def guided_query(
     start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, rnear, extra,
-    fall, fcost, fmov, kind,
+    fall, fcost, fmov, kind, free, fq, flev, flood_after, flood_ahead, flood_most, flood_check,
 ):  # fmt: skip
     """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
     ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
@@ -242,6 +372,22 @@ def guided_query(
     labels; :func:`lower_label`, ``kind`` the move metric). The heuristic is then the lower
     bound :func:`lower_label` gives, and a cell ends the search only where that bound is its
     label (a clean route from it then costs its label, the least any route from it can).
+
+    Free moves (``free``: 1 where ``w + pen`` is 0, zero-risk ground with ``c = 0``; else 0):
+    the search may flood the plateau of free moves around ``start`` breadth first
+    (:func:`_flood`, a small fraction of an expansion per cell; from ``flood_check`` cells on
+    it looks for a clean route, which drops the flood), once it has expanded, at cost 0 from
+    ``start`` and without an answer, either ``flood_most`` cells (about what flooding every
+    free cell costs, so the search never spends much more than twice the better of the two),
+    or ``flood_after`` cells with the key taken ``flood_ahead`` moves or more above the first
+    key (the cost part cannot grow on the plateau: the search is no longer following equal-cost
+    routes along the labelled one but filling the plateau with ever longer detours).
+    ``flood_most <= 0``: no flood. The
+    flooded cells are settled at their least pairs and never end the search (every route to
+    the target leaves the flood, so the least queued key stays a lower bound of every route);
+    they do not count toward ``max_expanded``. Returns ``(meet, expanded, on_route,
+    flooded)``; the flood's marks (``free == 2`` on ``fq[:flooded]``, levels in ``flev``) stay
+    for :func:`guided_path`, and the caller undoes them (:func:`unflood`).
     """
     degree = off.shape[1]
     ac[start] = 0.0
@@ -252,6 +398,10 @@ def guided_query(
     key_heap_set(hc, hk, pos, meta, start, h0c, h0h, 0.0, 0.0)
     lowered = fall.shape[0] > 0
     expanded = 0
+    flooded = 0  # cells of a complete flood
+    at_zero = 0
+    if flood_most <= 0:
+        at_zero = -1  # no flood
     meet = -1
     on_route = 0
     # the previous route from start, if it starts there: its pair (cost, moves) to the target
@@ -272,6 +422,9 @@ def guided_query(
         ):
             break
         u = hc[0]
+        if free[u] == 2:  # settled by the flood since it was queued
+            key_heap_remove(hc, hk, pos, meta, u)
+            continue
         uc = hk[0, 0]
         uh = hk[0, 1]
         if r0c < np.inf and r0c <= uc + ROUTE_TOL * (1.0 + abs(uc)) and r0h <= uh:
@@ -283,6 +436,19 @@ def guided_query(
         key_heap_remove(hc, hk, pos, meta, u)
         closed[u] = qid
         expanded += 1
+        if at_zero >= 0 and ac[u] == 0.0 and fallback < 0:
+            at_zero += 1
+            if at_zero >= flood_most or (at_zero >= flood_after and uh >= h0h + flood_ahead):
+                at_zero = -1  # one flood at most
+                got = _flood(
+                    start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen,
+                    closed, verdict, vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh,
+                    rnear, fall, fcost, fmov, kind, lowered, free, fq, flev, flood_check,
+                )  # fmt: skip
+                if got > 0:
+                    flooded = got
+                    expanded += got
+                    continue  # u is flooded: settled, its moves offered
         exact = True  # the heuristic at u is its label (no fallen cell may lower it)
         if lowered:
             lc, lh = lower_label(u, gc, gh, fall, fcost, fmov, cols, kind)
@@ -293,7 +459,7 @@ def guided_query(
             break
         if exact and fallback < 0 and _clean(
             u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack,
-            rstamp, rid, rsc, rsh,
+            rstamp, rid, rsc, rsh, free, flooded > 0,
         ):  # fmt: skip
             if rid < 0 or extra <= 0:
                 meet = u
@@ -302,53 +468,26 @@ def guided_query(
             fc = uc
             fh = uh
             limit = expanded + extra
-        if expanded > max_expanded and fallback < 0:
+        if expanded - flooded > max_expanded and fallback < 0:
             meet = -2
             break
         u_route = rstamp[u] == rid
+        uc = ac[u]
+        uh = ah[u]
         for k in range(degree):
             v = cell_neighbor(u, k, rows, cols, off)
-            if v < 0 or closed[v] == qid:
+            if v < 0 or closed[v] == qid or free[v] == 2:
                 continue  # off the grid, or settled
-            hc_v, hh_v = gc[v], gh[v]
-            if lowered:
-                hc_v, hh_v = lower_label(v, gc, gh, fall, fcost, fmov, cols, kind)
-            if not hc_v < np.inf:
-                continue  # cut off from the target
-            cost, moves = link_pair(w[v] + pen[v], ac[u], ah[u])
-            if not cost < np.inf:
-                continue
-            if seen[v] != qid or pair_lt(cost, moves, ac[v], ah[v]):
-                seen[v] = qid
-                ac[v] = cost
-                ah[v] = moves
-                pred[v] = u
-                # among equal keys: cells of the previous route first, then those next to it
-                # (the search hugs the route, to meet it again after a detour), then the
-                # deepest (most moves from start; on a plateau of ties, as with c = 0 on
-                # zero-risk ground, the search then runs ahead to a clean cell instead of
-                # filling the plateau)
-                tie = 1.0
-                if rid >= 0:
-                    if rstamp[v] == rid:
-                        tie = 0.0
-                    elif rnear[v] == rid:
-                        tie = 0.5
-                key_heap_set(hc, hk, pos, meta, v, cost + hc_v, moves + hh_v, tie, -moves)
-            elif (
-                u_route
-                and cost == ac[v]
-                and moves == ah[v]
-                and pred[v] >= 0
-                and rstamp[pred[v]] != rid
-            ):
-                pred[v] = u  # an equally good step from the route: keep to the route
+            _offer(
+                u, v, uc, uh, u_route, w, pen, gc, gh, ac, ah, pred, seen, qid, hc, hk, pos, meta,
+                rstamp, rid, rnear, fall, fcost, fmov, cols, kind, lowered,
+            )  # fmt: skip
     if meet < 0 and fallback >= 0:
         meet = fallback
     for i in range(meta[0]):
         pos[hc[i]] = -1
     meta[0] = 0
-    return meet, expanded, on_route
+    return meet, expanded, on_route, flooded
 
 
 @numba.njit(**NO_NRT)
@@ -384,20 +523,44 @@ def penalty_status(pen):
     return status
 
 
+@numba.njit(**NO_NRT)
+def _flood_step(s, start, free, flev, rows, cols, off, rstamp, rid):
+    """A neighbour of the flooded cell ``s`` one level nearer ``start`` (``start`` itself at
+    level 1), a cell of the previous route if one is; -1 if none (a bug)."""
+    best = -1
+    want = flev[s] - 1
+    for d in range(off.shape[1]):
+        v = cell_neighbor(s, d, rows, cols, off)
+        if v < 0:
+            continue
+        if v == start:
+            return v
+        if free[v] == 2 and flev[v] == want:
+            if rstamp[v] == rid:
+                return v
+            if best < 0:
+                best = v
+    return best
+
+
 @numba.njit(cache=True)
 def guided_path(
     start, meet, target, pred, wref, gc, gh, rows, cols, off, path, rstamp, rid, rsc, rsh, rnext,
-    on_route,
+    on_route, free, flev,
 ):  # fmt: skip
-    """Cells from ``start`` to ``meet`` (the query's predecessors) then the previous route
-    (``on_route``) or :func:`labelled_walk` on to the target; returns the length (0 on a
-    broken chain, a bug)."""
+    """Cells from ``start`` to ``meet`` (the query's predecessors; through a flood, a
+    neighbour one level nearer ``start``, a cell of the previous route first) then the
+    previous route (``on_route``) or :func:`labelled_walk` on to the target; returns the length
+    (0 on a broken chain, a bug)."""
     k = 0
     s = meet
     while s != start:
         path[k] = s
         k += 1
-        s = pred[s]
+        if free[s] == 2:
+            s = _flood_step(s, start, free, flev, rows, cols, off, rstamp, rid)
+        else:
+            s = pred[s]
         if s < 0 or k >= path.shape[0]:
             return 0
     path[k] = start

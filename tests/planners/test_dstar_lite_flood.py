@@ -1,0 +1,340 @@
+"""D* Lite: the guided query's flood of a plateau of free moves (weight 0, c = 0).
+
+With ``c = 0`` the zero-risk cells are free moves. When a report cuts a plateau of them off its
+cheapest way out, every cell of the plateau has a heuristic (its old label) below the new
+optimum, and the guided A* must settle all of them; it floods the plateau breadth first
+instead (``planners.guided._flood``). These tests check plans made through floods against cold
+solves (cost) and against a planner labelled afresh (fewest moves), on square-8, square-4 and
+hex grids, with previous routes and standing penalties, and on the flood's other exits: a flood
+dropped at a clean route, one that reaches the target, and one whose moves out do not fit.
+"""
+
+from __future__ import annotations
+
+from unittest import mock
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import planners.dstar_lite as dstar_module
+import planners.guided as guided_module
+from planners import DStarLite, NoPathError, link_weights, plan_path
+from uavthreat_env import HexGrid, RiskMap, SquareGrid
+
+# Flood at the first cell at cost 0 (the UAV's own), with no clean-route checks.
+FORCE = {"_FLOOD_AFTER": 1, "_FLOOD_AHEAD": 0, "_FLOOD_LEAST": 1, "_FLOOD_CHECK": 1 << 40}
+
+
+class FloodSpy:
+    """Records the number of cells each guided query flooded."""
+
+    def __init__(self):
+        self.flooded: list[int] = []
+        self._real = dstar_module.guided_query
+
+    def __call__(self, *args):
+        out = self._real(*args)
+        self.flooded.append(int(out[3]))
+        return out
+
+
+def spying():
+    spy = FloodSpy()
+    return spy, mock.patch.object(dstar_module, "guided_query", spy)
+
+
+def fresh_moves(risk: RiskMap, origin: int, target: int, c: float, pen=None) -> int:
+    """Moves of the plan of a planner labelled afresh (exact pair labels: fewest moves among
+    the least-cost paths)."""
+    planner = DStarLite(risk, target, c)
+    if pen is not None:
+        planner.set_penalty(pen)
+    return len(planner.plan(origin).cells) - 1
+
+
+def penalised_cost(risk: RiskMap, cells, c: float, pen) -> float:
+    lw = link_weights(risk, c)
+    steps = np.asarray(cells[1:])
+    return float((lw[steps] + (0.0 if pen is None else pen[steps])).sum())
+
+
+def check_exact(planner, risk, origin, target, c, pen=None, prefer=None):
+    """The replan costs what a cold plan_path does (with the penalty), with the fewest moves
+    among such paths, and is a walk of adjacent cells from the origin to the target."""
+    got = planner.plan(origin, prefer=prefer)
+    want = plan_path(risk, origin, target, c, penalty=pen)
+    mine = penalised_cost(risk, got.cells, c, pen)
+    ref = penalised_cost(risk, want.cells, c, pen)
+    assert mine == pytest.approx(ref, rel=1e-9, abs=1e-12)
+    assert len(got.cells) - 1 == fresh_moves(risk, origin, target, c, pen)
+    grid = risk.grid
+    assert got.cells[0] == origin and got.cells[-1] == target
+    for a, b in zip(got.cells[:-1], got.cells[1:], strict=True):
+        assert int(b) in set(grid.neighbors[int(a)].tolist())
+    assert np.unique(got.cells).size == len(got.cells)
+    # the free-move marks are undone after every query
+    np.testing.assert_array_equal(planner._free, planner._w_now == 0.0)
+    return got
+
+
+def sealed_plateau(rows: int, cols: int):
+    """Zero risk everywhere but a wall of P(S) = 0.3 across the middle row, open at its two
+    last columns: the UAV's plateau (below the wall) leaves it through that gap at no cost.
+    Returns the grid, the map, the UAV, the target and the gap's cells."""
+    grid = SquareGrid(rows, cols)
+    p = np.zeros((rows, cols))
+    wall = rows // 2
+    p[wall, : cols - 2] = 0.3
+    risk = RiskMap.from_kill_probability(grid, p)
+    gap = [grid.index(wall, cols - 2), grid.index(wall, cols - 1)]
+    return grid, risk, grid.index(rows - 2, 2), 0, gap
+
+
+def test_a_plateau_cut_off_its_way_out_is_flooded_and_the_plan_is_exact():
+    """The gap rises above the wall's cost: the whole plateau below the wall must be settled.
+    With the default thresholds, on a plateau larger than the flood's trigger, the query
+    floods it, and the plan crosses the wall at its least cost with the fewest moves."""
+    grid, risk, uav, target, gap = sealed_plateau(300, 300)
+    planner = DStarLite(risk, target, 0.0)
+    first = planner.plan(uav)
+    assert set(gap) & set(first.cells.tolist())  # through the gap, at no cost
+    assert first.cost == 0.0
+    planner.update(gap, 0.9)
+    spy, patch = spying()
+    with patch:
+        got = check_exact(planner, risk.with_p_kill(gap, [0.9, 0.9]), uav, target, 0.0)
+    plateau = 149 * 300  # rows below the wall
+    assert max(spy.flooded) >= plateau - 300
+    assert got.cost == pytest.approx(-np.log(0.7))
+
+
+def test_without_the_flood_the_same_replan_gives_way_to_a_relabelling():
+    """The flood is what keeps the replan local: with it turned off the query expands the
+    plateau one cell at a time, passes its work bound and the planner relabels the map."""
+    grid, risk, uav, target, gap = sealed_plateau(300, 300)
+    after = risk.with_p_kill(gap, [0.9, 0.9])
+    seen = {}
+    for name in ("flood", "none"):
+        planner = DStarLite(risk, target, 0.0)
+        planner.plan(uav)
+        planner.update(gap, 0.9)
+        relabel = mock.patch.object(planner, "_settle_fresh", wraps=planner._settle_fresh)
+        # no flood: both of its triggers out of reach
+        after_n = 4096 if name == "flood" else 10**12
+        with mock.patch.object(dstar_module, "_FLOOD_AFTER", after_n):
+            if name == "none":
+                planner._n_free = 10**15
+            spy, patch = spying()
+            with patch, relabel as relabelled:
+                check_exact(planner, after, uav, target, 0.0)
+        seen[name] = (max(spy.flooded), relabelled.call_count)
+    assert seen["flood"][0] > 40000 and seen["flood"][1] == 0
+    assert seen["none"] == (0, 1)
+
+
+def test_keys_that_stay_on_equal_cost_routes_do_not_flood():
+    """A rise on the plateau itself that equal-cost routes walk around: the query's keys stay
+    at the labelled route's moves, so it follows them instead of flooding (the flood would
+    settle all of the plateau)."""
+    grid = SquareGrid(150, 150)
+    risk = RiskMap.from_kill_probability(grid, np.zeros(grid.n_cells))
+    uav, target = grid.index(149, 75), grid.index(0, 75)
+    planner = DStarLite(risk, target, 0.0)
+    planner.plan(uav)
+    block = [grid.index(140, c) for c in range(70, 81)]
+    planner.update(block, 0.5)
+    spy, patch = spying()
+    with patch:
+        check_exact(planner, risk.with_p_kill(block, 0.5), uav, target, 0.0)
+    assert spy.flooded and max(spy.flooded) == 0
+
+
+def run_flood(planner: DStarLite, origin: int, check: int = 1 << 40):
+    """``planners.guided._flood`` from ``origin`` on a planner's arrays (a fresh query id);
+    returns its result and the planner's scratch (the heap left as the flood filled it)."""
+    planner._qid += 1
+    sc = planner._scratch
+    ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = sc[:12]
+    rstamp, rnext, rsc, rsh, rnear = sc[12:]
+    none = np.zeros(0, dtype=np.int64)
+    got = guided_module._flood(
+        origin, planner.target, planner._w_now, planner._no_penalty, planner._w, planner._gc,
+        planner._gh, planner._rows, planner._cols, planner._off, ac, ah, pred, seen, closed,
+        verdict, vstamp, planner._qid, stack, qc, qk, qpos, qmeta, rstamp, -1, rsc, rsh, rnear,
+        none, np.zeros(0), np.zeros(0), planner._kind, False, planner._free, planner._fq,
+        planner._flev, check,
+    )  # fmt: skip
+    return int(got), sc
+
+
+def free_distances(grid, free, origin):
+    """Fewest moves from ``origin`` to each cell it reaches through free cells (networkx)."""
+    g = nx.Graph()
+    for u in range(grid.n_cells):
+        for v in grid.neighbors[u]:
+            if v >= 0 and (free[u] or u == origin) and (free[v] or v == origin):
+                g.add_edge(u, int(v))
+    g.add_node(origin)
+    return nx.single_source_shortest_path_length(g, origin)
+
+
+def test_a_complete_flood_settles_the_plateau_breadth_first_and_offers_its_way_out():
+    """Levels are the fewest moves through free cells (networkx), every plateau cell is
+    flooded once, the cells next to it are queued at (their weight, level + 1) with a
+    flooded predecessor, and the marks are undone by unflood."""
+    grid, risk, uav, target, gap = sealed_plateau(24, 24)
+    planner = DStarLite(risk, target, 0.0)
+    planner.plan(uav)
+    planner.update(gap, 0.9)
+    free = planner._free.copy()
+    want = free_distances(grid, free, uav)
+    got, sc = run_flood(planner, uav)
+    assert got == len(want)
+    cells = planner._fq[:got]
+    assert sorted(cells.tolist()) == sorted(want)
+    assert all(planner._flev[c] == want[int(c)] for c in cells)
+    assert (np.diff(planner._flev[cells]) >= 0).all()  # breadth-first order
+    assert (planner._free[cells[1:]] == 2).all()
+    ac, ah, pred, qc, qmeta = sc[0], sc[1], sc[2], sc[8], sc[11]
+    queued = qc[: qmeta[0]]
+    wall = grid.rows // 2
+    assert set(queued.tolist()) == {grid.index(wall, c) for c in range(grid.cols)}
+    for v in queued:
+        level = min(want[int(u)] for u in grid.neighbors[v] if u >= 0 and int(u) in want)
+        assert (ac[v], ah[v]) == (planner._w_now[v], level + 1)
+        assert int(pred[v]) in want and planner._flev[pred[v]] == level
+    guided_module.unflood(planner._free, planner._fq, got)
+    np.testing.assert_array_equal(planner._free, free)
+    qpos = sc[10]
+    qpos[queued] = -1
+    qmeta[0] = 0
+
+
+def test_a_flood_that_reaches_the_target_is_dropped():
+    """The target on the flooded plateau: the flood is dropped (-cells) with its marks undone,
+    and nothing is queued; the A* then finds the target itself."""
+    grid, risk, uav, target, gap = sealed_plateau(20, 20)
+    planner = DStarLite(risk, target, 0.0)
+    planner.plan(uav)
+    free = planner._free.copy()
+    got, sc = run_flood(planner, grid.index(3, 17))
+    assert got < 0
+    np.testing.assert_array_equal(planner._free, free)
+    assert sc[11][0] == 0
+    planner.update([grid.index(1, 15)], 0.5)
+    with mock.patch.multiple(dstar_module, **FORCE):
+        check_exact(
+            planner, risk.with_p_kill([grid.index(1, 15)], 0.5), grid.index(3, 17), target, 0.0
+        )
+
+
+def test_a_flood_whose_moves_out_do_not_fit_is_dropped():
+    """A checkerboard of free cells (joined by diagonal moves) has more moves out of the flood
+    than the top of its cell list holds: the flood is dropped, the plan stays exact."""
+    grid = SquareGrid(16, 16)
+    r, c = np.indices((16, 16))
+    p = np.where((r + c) % 2 == 0, 0.0, 0.2)
+    risk = RiskMap.from_kill_probability(grid, p.ravel())
+    uav, target = grid.index(14, 14), 0
+    planner = DStarLite(risk, target, 0.0)
+    planner.plan(uav)
+    cells = [grid.index(1, 1), grid.index(2, 2)]
+    planner.update(cells, 0.9)
+    free = planner._free.copy()
+    got, sc = run_flood(planner, uav)
+    assert got < 0 and -got < (free == 1).sum()
+    np.testing.assert_array_equal(planner._free, free)
+    assert sc[11][0] == 0
+    with mock.patch.multiple(dstar_module, **FORCE):
+        check_exact(planner, risk.with_p_kill(cells, 0.9), uav, target, 0.0)
+
+
+def test_a_flood_that_finds_a_clean_route_is_dropped():
+    """A second way out of the plateau, far from the risen gap: the flood's first check meets a
+    cell whose labelled route is clean, drops the flood, and the A* plans exactly."""
+    grid, risk, uav, target, gap = sealed_plateau(30, 30)
+    p = risk.p_kill.copy()
+    p[grid.index(15, 0)] = 0.0  # a second gap, at the far end of the wall
+    risk = RiskMap.from_kill_probability(grid, p)
+    planner = DStarLite(risk, target, 0.0)
+    planner.plan(uav)
+    planner.update(gap, 0.9)
+    free = planner._free.copy()
+    got, sc = run_flood(planner, uav, check=2)
+    assert got == -2
+    np.testing.assert_array_equal(planner._free, free)
+    assert sc[11][0] == 0
+    with mock.patch.multiple(
+        dstar_module, _FLOOD_AFTER=1, _FLOOD_AHEAD=0, _FLOOD_LEAST=1, _FLOOD_CHECK=2
+    ):
+        check_exact(planner, risk.with_p_kill(gap, [0.9, 0.9]), uav, target, 0.0)
+
+
+@st.composite
+def plateau_scripts(draw):
+    kind = draw(st.sampled_from(["square8", "square4", "hex"]))
+    rows = draw(st.integers(5, 11))
+    cols = draw(st.integers(5, 11))
+    grid = (
+        HexGrid(rows, cols)
+        if kind == "hex"
+        else SquareGrid(rows, cols, 8 if kind == "square8" else 4)
+    )
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    p = np.where(rng.random(grid.n_cells) < 0.65, 0.0, rng.choice([0.1, 0.3, 0.6], grid.n_cells))
+    risk = RiskMap.from_kill_probability(grid, p)
+    target = draw(st.integers(0, grid.n_cells - 1))
+    uav = draw(st.integers(0, grid.n_cells - 1))
+    steps = draw(st.integers(1, 4))
+    check = draw(st.sampled_from([2, 4, 1 << 40]))
+    return risk, target, uav, seed, steps, check
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(plateau_scripts())
+def test_replans_through_floods_are_exact(case):
+    """Random plateaus (c = 0), reports that raise cells on the route and around it, standing
+    penalties that rise and fall, previous routes kept: every replan, made through a flood
+    wherever one applies, is exact."""
+    risk, target, uav, seed, steps, check = case
+    grid = risk.grid
+    rng = np.random.default_rng(seed + 1)
+    planner = DStarLite(risk, target, 0.0)
+    current = risk
+    pen = None
+    prefer = None
+    with mock.patch.multiple(
+        dstar_module, _FLOOD_AFTER=1, _FLOOD_AHEAD=0, _FLOOD_LEAST=1, _FLOOD_CHECK=check
+    ):
+        for _ in range(steps):
+            if uav == target:
+                break
+            try:
+                plan_path(current, uav, target, 0.0, penalty=pen)
+            except NoPathError:
+                with pytest.raises(NoPathError):
+                    planner.plan(uav)
+                break
+            got = check_exact(planner, current, uav, target, 0.0, pen, prefer)
+            route = got.cells
+            # a report: rises on the route ahead and on random cells
+            ahead = route[1:][rng.random(route.size - 1) < 0.4]
+            extra = rng.integers(0, grid.n_cells, size=int(rng.integers(0, 4)))
+            cells = np.unique(np.concatenate([ahead, extra]).astype(np.int64))
+            cells = cells[cells != target]
+            if cells.size:
+                newp = np.maximum(current.p_kill[cells], rng.choice([0.2, 0.5, 1.0], cells.size))
+                planner.update(cells, newp)
+                current = current.with_p_kill(cells, newp)
+            if rng.random() < 0.4:  # a standing penalty on a few cells (a teammate's route)
+                pen = np.zeros(grid.n_cells) if pen is None else pen.copy()
+                on = rng.integers(0, grid.n_cells, size=int(rng.integers(1, 6)))
+                pen[on] = rng.choice([0.0, 0.5, 1.0], on.size)
+                pen[target] = 0.0
+                planner.set_penalty(pen)
+            uav = int(route[1]) if route.size > 1 else uav
+            prefer = route[1:] if rng.random() < 0.5 else None
