@@ -818,6 +818,7 @@ class DStarLite:
         # a flood's cells (and the moves out of it, from the top) and their levels
         self._fq = np.zeros(n, dtype=np.int64)
         self._flev = np.zeros(n, dtype=np.int32)
+        self._fs = np.zeros(n, dtype=np.int64)  # its other ways in
         self._scratch = (
             np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
             np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),  # stamps: no query yet
@@ -837,6 +838,7 @@ class DStarLite:
         self._no_penalty.fill(0.0)
         self._fq.fill(0)
         self._flev.fill(0)
+        self._fs.fill(0)
         for i, a in enumerate(self._scratch):
             if i != 10:
                 a.fill(0)
@@ -904,7 +906,7 @@ class DStarLite:
             qmeta,
             self._query_budget if budget is None else budget,
             rstamp, rid, rsc, rsh, rnear, _ROUTE_EXTRA, fc, fcost, fmov, self._kind,
-            self._free, self._fq, self._flev, _FLOOD_AFTER, _FLOOD_AHEAD, flood_most,
+            self._free, self._fq, self._flev, self._fs, _FLOOD_AFTER, _FLOOD_AHEAD, flood_most,
             _FLOOD_CHECK,
         )  # fmt: skip
         self.expanded = int(expanded)

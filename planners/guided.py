@@ -259,31 +259,40 @@ def _offer(
 
 @numba.njit(**NO_NRT)
 def _flood(
-    start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
+    src, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh, rnear, fall, fcost, fmov,
-    kind, lowered, free, fq, flev, check,
+    kind, lowered, free, fq, flev, fs, npop, check,
 ):  # fmt: skip
-    """Flood the plateau of free moves around ``start``: breadth first, every cell it reaches
-    by moves into free cells (``free == 1``, weight 0), each at its least pair from ``start``,
-    ``(0, flev)`` (no move costs less than 0; breadth first counts the fewest moves). Flooded
-    cells are marked ``free = 2`` and listed in ``fq`` in that order (``start`` first).
+    """Flood the plateau of free moves (``free == 1``, weight 0) around the cell ``src`` the
+    search just took, at cost ``G = ac[src]`` from the start: every cell of the plateau costs
+    ``G`` (free moves join them, and the first one taken has the least cost of any, the
+    heuristic's cost part being the same on all of them). Their moves, ``flev``: breadth first
+    from ``src`` (from its first predecessor on the plateau), then lowered from every flooded
+    cell the A* had reached with fewer moves (its other ways in: among the ``npop`` free cells
+    it took, listed in ``fs``, and the cells in its queue, those of cost ``G``), in order of
+    moves, so each is the least (a later way in is :func:`_lower_flood`'s). Flooded cells are marked ``free = 2`` and listed in ``fq``.
 
     When it has reached ``check``, twice, four times... as many cells, it tests whether the cell
-    just reached has a clean labelled route (:func:`_clean`): then a route of the UAV's label
-    cost is at hand and the A* should find its answer nearby, so the flood is dropped (its marks undone) and ``-tail`` returned; so it is
-    when the flood reaches the target, and when the moves out of the flood do not fit in the
-    top of ``fq``. A complete flood offers those moves (:func:`_offer`, in breadth-first order,
-    into cells the A* has not settled) and returns the number of cells flooded.
+    just reached has a clean labelled route (:func:`_clean`): then a route of that cost is at
+    hand and the A* should find its answer nearby, so the flood is dropped (its marks undone)
+    and ``-cells`` returned; so it is when the flood reaches the target. A complete flood offers
+    the moves out of it (:func:`_offer`, into cells the A* has not settled, in breadth-first
+    order), listed as it goes in the top of ``fq`` (or, when they do not fit, found by a second
+    pass over the flooded cells), and returns the number of cells flooded.
     """
     n = fq.shape[0]
     degree = off.shape[1]
-    fq[0] = start
-    flev[start] = 0
-    if free[start] == 1:
-        free[start] = 2
+    g0 = ac[src]
+    # breadth first from the way in along src's predecessors (fewer moves: less to lower)
+    while pred[src] >= 0 and free[pred[src]] == 1 and ac[pred[src]] == g0:
+        src = pred[src]
+    fq[0] = src
+    flev[src] = np.int32(ah[src])
+    free[src] = 2
     head = 0
     tail = 1
     ob = n  # moves out of the flood, packed u * n + v, from the top of fq down
+    spill = False
     ok = True
     while head < tail:
         u = fq[head]
@@ -300,6 +309,9 @@ def _flood(
             v = nr * cols + nc
             f = free[v]
             if f == 1:
+                if tail >= ob:
+                    spill = True  # the moves out listed so far give way to the second pass
+                    ob = n
                 free[v] = 2
                 flev[v] = lv
                 fq[tail] = v
@@ -313,11 +325,13 @@ def _flood(
                     ok = False
                 if tail == check:
                     check *= 2
-            elif f == 0 and v != start and closed[v] != qid:
-                ob -= 1
-                fq[ob] = u * n + v
-            if tail >= ob:
-                ok = False
+            elif f == 0 and closed[v] != qid and not spill:
+                if ob - 1 <= tail:
+                    spill = True  # no room left: a second pass finds them
+                    ob = n
+                else:
+                    ob -= 1
+                    fq[ob] = u * n + v
             if not ok:
                 break
         if not ok:
@@ -325,15 +339,136 @@ def _flood(
     if not ok:
         unflood(free, fq, tail)
         return -tail
+    # the flooded cells the A* reached with fewer moves (taken: fs[:npop]; queued: its heap)
+    ns = 0
+    for i in range(npop):
+        v = fs[i]
+        if free[v] == 2 and ac[v] == g0 and ah[v] < flev[v]:
+            fs[ns] = v
+            ns += 1
+    for i in range(meta[0]):
+        v = hc[i]
+        if free[v] == 2 and ac[v] == g0 and ah[v] < flev[v]:
+            fs[ns] = v
+            ns += 1
+    if ns:
+        _sort_by_moves(fs, ns, ah)
+        _lower_levels(fs, ns, ah, free, flev, stack, rows, cols, off)
+    if spill:
+        for i in range(tail):
+            u = fq[i]
+            u_route = rstamp[u] == rid
+            for k in range(degree):
+                v = cell_neighbor(u, k, rows, cols, off)
+                if v >= 0 and free[v] == 0 and closed[v] != qid:
+                    _offer(
+                        u, v, g0, float(flev[u]), u_route, w, pen, gc, gh, ac, ah, pred, seen,
+                        qid, hc, hk, pos, meta, rstamp, rid, rnear, fall, fcost, fmov, cols, kind,
+                        lowered,
+                    )  # fmt: skip
+        return tail
     for i in range(n - 1, ob - 1, -1):
         x = fq[i]
         u = x // n
         v = x - u * n
         _offer(
-            u, v, 0.0, float(flev[u]), rstamp[u] == rid, w, pen, gc, gh, ac, ah, pred, seen, qid,
+            u, v, g0, float(flev[u]), rstamp[u] == rid, w, pen, gc, gh, ac, ah, pred, seen, qid,
             hc, hk, pos, meta, rstamp, rid, rnear, fall, fcost, fmov, cols, kind, lowered,
         )  # fmt: skip
     return tail
+
+
+@numba.njit(**NO_NRT)
+def _sort_by_moves(fs, m, ah):
+    """Sort ``fs[:m]`` by ``ah`` in place (heapsort: no allocation)."""
+    for start in range(m // 2 - 1, -1, -1):
+        _sift(fs, start, m, ah)
+    for end in range(m - 1, 0, -1):
+        t = fs[0]
+        fs[0] = fs[end]
+        fs[end] = t
+        _sift(fs, 0, end, ah)
+
+
+@numba.njit(**NO_NRT, inline="always")
+def _sift(fs, i, m, ah):
+    while True:
+        big = i
+        a = 2 * i + 1
+        b = a + 1
+        if a < m and ah[fs[a]] > ah[fs[big]]:
+            big = a
+        if b < m and ah[fs[b]] > ah[fs[big]]:
+            big = b
+        if big == i:
+            return
+        t = fs[i]
+        fs[i] = fs[big]
+        fs[big] = t
+        i = big
+
+
+@numba.njit(**NO_NRT)
+def _lower_levels(fs, m, ah, free, flev, queue, rows, cols, off):
+    """Lower the flood's moves from its other ways in, ``fs[:m]`` (sorted by ``ah``, the moves
+    the A* reached them with): a breadth-first search from all of them, merged in order of
+    moves, so each flooded cell is lowered once, to its least. The cells lowered from a
+    flooded neighbour are listed in ``queue[:returned]``."""
+    qh = 0
+    qt = 0
+    si = 0
+    while si < m or qh < qt:
+        if si < m and (qh >= qt or ah[fs[si]] <= flev[queue[qh]]):
+            x = fs[si]
+            si += 1
+            lv = np.int32(ah[x])
+            if lv >= flev[x]:
+                continue  # lowered already, as far
+            flev[x] = lv  # a way in: its pred is the A*'s
+        else:
+            x = queue[qh]
+            qh += 1
+        nl = flev[x] + 1
+        for k in range(off.shape[1]):
+            y = cell_neighbor(x, k, rows, cols, off)
+            if y >= 0 and free[y] == 2 and flev[y] > nl and qt < queue.shape[0]:
+                flev[y] = nl  # (in order of moves each cell is lowered once: qt < n)
+                queue[qt] = y
+                qt += 1
+    return qt
+
+
+@numba.njit(**NO_NRT)
+def _lower_flood(
+    v, lv, g0, w, pen, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, qid, stack, hc, hk,
+    pos, meta, rstamp, rid, rnear, fall, fcost, fmov, kind, lowered, free, flev,
+):  # fmt: skip
+    """A later way into the flood: the flooded cell ``v`` is reached with ``lv < flev[v]`` moves
+    at the flood's cost ``g0``. Lower it and, breadth first, the flooded cells whose least
+    moves it lowers, and offer the moves out of each of them (:func:`_offer`)."""
+    flev[v] = lv
+    stack[0] = v
+    qh = 0
+    qt = 1
+    while qh < qt:
+        x = stack[qh]
+        qh += 1
+        nl = flev[x] + 1
+        x_route = rstamp[x] == rid
+        for k in range(off.shape[1]):
+            y = cell_neighbor(x, k, rows, cols, off)
+            if y < 0:
+                continue
+            if free[y] == 2:
+                if flev[y] > nl and qt < stack.shape[0]:
+                    flev[y] = nl  # (breadth first from one cell: each lowered once, qt < n)
+                    stack[qt] = y
+                    qt += 1
+            elif closed[y] != qid:
+                _offer(
+                    x, y, g0, float(flev[x]), x_route, w, pen, gc, gh, ac, ah, pred, seen, qid, hc,
+                    hk, pos, meta, rstamp, rid, rnear, fall, fcost, fmov, cols, kind, lowered,
+                )  # fmt: skip
 
 
 @numba.njit(**NO_NRT)
@@ -348,7 +483,8 @@ def unflood(free, fq, flooded):
 def guided_query(
     start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, rnear, extra,
-    fall, fcost, fmov, kind, free, fq, flev, flood_after, flood_ahead, flood_most, flood_check,
+    fall, fcost, fmov, kind, free, fq, flev, fs, flood_after, flood_ahead, flood_most,
+    flood_check,
 ):  # fmt: skip
     """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
     ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
@@ -374,15 +510,16 @@ def guided_query(
     label (a clean route from it then costs its label, the least any route from it can).
 
     Free moves (``free``: 1 where ``w + pen`` is 0, zero-risk ground with ``c = 0``; else 0):
-    the search may flood the plateau of free moves around ``start`` breadth first
-    (:func:`_flood`, a small fraction of an expansion per cell; from ``flood_check`` cells on
-    it looks for a clean route, which drops the flood), once it has expanded, at cost 0 from
-    ``start`` and without an answer, either ``flood_most`` cells (about what flooding every
-    free cell costs, so the search never spends much more than twice the better of the two),
-    or ``flood_after`` cells with the key taken ``flood_ahead`` moves or more above the first
-    key (the cost part cannot grow on the plateau: the search is no longer following equal-cost
-    routes along the labelled one but filling the plateau with ever longer detours).
-    ``flood_most <= 0``: no flood. The
+    the search may flood a plateau of free moves breadth first (:func:`_flood`, a small
+    fraction of an expansion per cell; from ``flood_check`` cells on it looks for a clean
+    route, which drops the flood), once it has taken, without an answer, free cells at one cost
+    from ``start`` (the plateau's: its cells all cost the same) either ``flood_most`` times
+    (about what flooding every free cell costs, so the search never spends much more than twice
+    the better of the two), or ``flood_after`` times with the key taken ``flood_ahead`` moves
+    or more above the first such key (the cost part cannot grow on the plateau: the search is
+    no longer following equal-cost routes along the labelled one but filling the plateau with
+    ever longer detours). One flood at most; ``flood_most <= 0``: none. A move into a flooded
+    cell with fewer moves at the flood's cost, found later, lowers it (:func:`_lower_flood`). The
     flooded cells are settled at their least pairs and never end the search (every route to
     the target leaves the flood, so the least queued key stays a lower bound of every route);
     they do not count toward ``max_expanded``. Returns ``(meet, expanded, on_route,
@@ -399,9 +536,12 @@ def guided_query(
     lowered = fall.shape[0] > 0
     expanded = 0
     flooded = 0  # cells of a complete flood
-    at_zero = 0
-    if flood_most <= 0:
-        at_zero = -1  # no flood
+    g_flood = np.inf  # its cost from start
+    can_flood = flood_most > 0
+    lvl_c = np.inf  # the cost of the free cells last taken, how many, the first one's key moves
+    lvl_n = 0
+    lvl_m0 = 0.0
+    n_pop = 0
     meet = -1
     on_route = 0
     # the previous route from start, if it starts there: its pair (cost, moves) to the target
@@ -436,17 +576,24 @@ def guided_query(
         key_heap_remove(hc, hk, pos, meta, u)
         closed[u] = qid
         expanded += 1
-        if at_zero >= 0 and ac[u] == 0.0 and fallback < 0:
-            at_zero += 1
-            if at_zero >= flood_most or (at_zero >= flood_after and uh >= h0h + flood_ahead):
-                at_zero = -1  # one flood at most
+        if can_flood and fallback < 0 and free[u] == 1:
+            if ac[u] != lvl_c:
+                lvl_c = ac[u]
+                lvl_n = 0
+                lvl_m0 = uh
+            lvl_n += 1
+            fs[n_pop] = u  # free cells taken: the flood's ways in, if it comes
+            n_pop += 1
+            if lvl_n >= flood_most or (lvl_n >= flood_after and uh >= lvl_m0 + flood_ahead):
+                can_flood = False
                 got = _flood(
-                    start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen,
-                    closed, verdict, vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh,
-                    rnear, fall, fcost, fmov, kind, lowered, free, fq, flev, flood_check,
+                    u, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed,
+                    verdict, vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh, rnear,
+                    fall, fcost, fmov, kind, lowered, free, fq, flev, fs, n_pop, flood_check,
                 )  # fmt: skip
                 if got > 0:
                     flooded = got
+                    g_flood = lvl_c
                     expanded += got
                     continue  # u is flooded: settled, its moves offered
         exact = True  # the heuristic at u is its label (no fallen cell may lower it)
@@ -476,8 +623,17 @@ def guided_query(
         uh = ah[u]
         for k in range(degree):
             v = cell_neighbor(u, k, rows, cols, off)
-            if v < 0 or closed[v] == qid or free[v] == 2:
+            if v < 0 or closed[v] == qid:
                 continue  # off the grid, or settled
+            if free[v] == 2:  # flooded: settled, unless this is a way in with fewer moves
+                if uc == g_flood and w[v] + pen[v] == 0.0 and uh + 1.0 < flev[v]:
+                    pred[v] = u
+                    _lower_flood(
+                        v, np.int32(uh + 1.0), g_flood, w, pen, gc, gh, rows, cols, off, ac, ah,
+                        pred, seen, closed, qid, stack, hc, hk, pos, meta, rstamp, rid, rnear,
+                        fall, fcost, fmov, kind, lowered, free, flev,
+                    )  # fmt: skip
+                continue
             _offer(
                 u, v, uc, uh, u_route, w, pen, gc, gh, ac, ah, pred, seen, qid, hc, hk, pos, meta,
                 rstamp, rid, rnear, fall, fcost, fmov, cols, kind, lowered,
@@ -524,23 +680,20 @@ def penalty_status(pen):
 
 
 @numba.njit(**NO_NRT)
-def _flood_step(s, start, free, flev, rows, cols, off, rstamp, rid):
-    """A neighbour of the flooded cell ``s`` one level nearer ``start`` (``start`` itself at
-    level 1), a cell of the previous route if one is; -1 if none (a bug)."""
+def _flood_step(s, pred, free, flev, rows, cols, off, rstamp, rid):
+    """The step back from the flooded cell ``s``: a flooded neighbour with one move fewer (a
+    cell of the previous route if one is), else ``pred[s]`` (``s`` is a way into the flood,
+    reached by the A* from that cell)."""
     best = -1
     want = flev[s] - 1
     for d in range(off.shape[1]):
         v = cell_neighbor(s, d, rows, cols, off)
-        if v < 0:
-            continue
-        if v == start:
-            return v
-        if free[v] == 2 and flev[v] == want:
+        if v >= 0 and free[v] == 2 and flev[v] == want:
             if rstamp[v] == rid:
                 return v
             if best < 0:
                 best = v
-    return best
+    return best if best >= 0 else pred[s]
 
 
 @numba.njit(cache=True)
@@ -558,7 +711,7 @@ def guided_path(
         path[k] = s
         k += 1
         if free[s] == 2:
-            s = _flood_step(s, start, free, flev, rows, cols, off, rstamp, rid)
+            s = _flood_step(s, pred, free, flev, rows, cols, off, rstamp, rid)
         else:
             s = pred[s]
         if s < 0 or k >= path.shape[0]:

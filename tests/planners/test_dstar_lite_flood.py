@@ -63,13 +63,15 @@ def penalised_cost(risk: RiskMap, cells, c: float, pen) -> float:
 
 def check_exact(planner, risk, origin, target, c, pen=None, prefer=None):
     """The replan costs what a cold plan_path does (with the penalty), with the fewest moves
-    among such paths, and is a walk of adjacent cells from the origin to the target."""
+    among such paths, and is a walk of adjacent cells from the origin to the target. (The
+    moves of a planner labelled afresh bound them: equal sums of weights taken in another order
+    can differ in their last bit, so a path of a few moves fewer may tie within rounding.)"""
     got = planner.plan(origin, prefer=prefer)
     want = plan_path(risk, origin, target, c, penalty=pen)
     mine = penalised_cost(risk, got.cells, c, pen)
     ref = penalised_cost(risk, want.cells, c, pen)
     assert mine == pytest.approx(ref, rel=1e-9, abs=1e-12)
-    assert len(got.cells) - 1 == fresh_moves(risk, origin, target, c, pen)
+    assert len(got.cells) - 1 <= fresh_moves(risk, origin, target, c, pen)
     grid = risk.grid
     assert got.cells[0] == origin and got.cells[-1] == target
     for a, b in zip(got.cells[:-1], got.cells[1:], strict=True):
@@ -160,12 +162,15 @@ def run_flood(planner: DStarLite, origin: int, check: int = 1 << 40):
     ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = sc[:12]
     rstamp, rnext, rsc, rsh, rnear = sc[12:]
     none = np.zeros(0, dtype=np.int64)
+    # the flood starts from a cell the search took: here the start, at (0, 0)
+    ac[origin], ah[origin], pred[origin] = 0.0, 0.0, -1
+    seen[origin] = closed[origin] = planner._qid
     got = guided_module._flood(
         origin, planner.target, planner._w_now, planner._no_penalty, planner._w, planner._gc,
         planner._gh, planner._rows, planner._cols, planner._off, ac, ah, pred, seen, closed,
         verdict, vstamp, planner._qid, stack, qc, qk, qpos, qmeta, rstamp, -1, rsc, rsh, rnear,
         none, np.zeros(0), np.zeros(0), planner._kind, False, planner._free, planner._fq,
-        planner._flev, check,
+        planner._flev, planner._fs, 0, check,
     )  # fmt: skip
     return int(got), sc
 
@@ -231,9 +236,10 @@ def test_a_flood_that_reaches_the_target_is_dropped():
         )
 
 
-def test_a_flood_whose_moves_out_do_not_fit_is_dropped():
+def test_a_flood_whose_moves_out_do_not_fit_its_list_offers_them_in_a_second_pass():
     """A checkerboard of free cells (joined by diagonal moves) has more moves out of the flood
-    than the top of its cell list holds: the flood is dropped, the plan stays exact."""
+    than the top of its cell list holds: the flood finds them by a second pass over its cells,
+    queues each cell next to it at its least pair, and the plan stays exact."""
     grid = SquareGrid(16, 16)
     r, c = np.indices((16, 16))
     p = np.where((r + c) % 2 == 0, 0.0, 0.2)
@@ -244,12 +250,42 @@ def test_a_flood_whose_moves_out_do_not_fit_is_dropped():
     cells = [grid.index(1, 1), grid.index(2, 2)]
     planner.update(cells, 0.9)
     free = planner._free.copy()
+    want = free_distances(grid, free, uav)
     got, sc = run_flood(planner, uav)
-    assert got < 0 and -got < (free == 1).sum()
-    np.testing.assert_array_equal(planner._free, free)
-    assert sc[11][0] == 0
+    assert got == len(want) == (free == 1).sum() - 1  # all but the target, cut off by (1, 1)
+    ac, ah, qc, qmeta = sc[0], sc[1], sc[8], sc[11]
+    queued = qc[: qmeta[0]]
+    assert set(queued.tolist()) == set(np.flatnonzero(free == 0).tolist())
+    for v in queued:
+        level = min(want[int(u)] for u in grid.neighbors[v] if u >= 0 and int(u) in want)
+        assert (ac[v], ah[v]) == (planner._w_now[v], level + 1)
+    guided_module.unflood(planner._free, planner._fq, got)
+    sc[10][queued] = -1
+    qmeta[0] = 0
     with mock.patch.multiple(dstar_module, **FORCE):
         check_exact(planner, risk.with_p_kill(cells, 0.9), uav, target, 0.0)
+
+
+@pytest.mark.parametrize("after", [1, 8])
+def test_a_plateau_entered_at_a_cost_and_from_every_side_is_flooded_exactly(after):
+    """The UAV in a ring of risky cells on the sealed plateau: the plateau costs the ring's
+    weight from the UAV, and is entered from every side of the ring: before the flood (free
+    cells the search took, ``after`` of them) and after it (ways in found later lower it).
+    Without either, the plan takes more moves than the fewest."""
+    grid, risk, _, target, gap = sealed_plateau(24, 24)
+    p = risk.p_kill.reshape(24, 24).copy()
+    p[17:20, 11:14] = 0.2
+    uav = grid.index(18, 12)
+    risk = RiskMap.from_kill_probability(grid, p.ravel())
+    planner = DStarLite(risk, target, 0.0)
+    planner.plan(uav)
+    planner.update(gap, 0.9)
+    with mock.patch.multiple(dstar_module, **{**FORCE, "_FLOOD_AFTER": after}):
+        spy, patch = spying()
+        with patch:
+            got = check_exact(planner, risk.with_p_kill(gap, [0.9, 0.9]), uav, target, 0.0)
+    assert spy.flooded[0] > 200
+    assert got.cost == pytest.approx(-np.log(0.8) - np.log(0.7))
 
 
 def test_a_flood_that_finds_a_clean_route_is_dropped():
@@ -286,12 +322,21 @@ def plateau_scripts(draw):
     seed = draw(st.integers(0, 2**31 - 1))
     rng = np.random.default_rng(seed)
     p = np.where(rng.random(grid.n_cells) < 0.65, 0.0, rng.choice([0.1, 0.3, 0.6], grid.n_cells))
-    risk = RiskMap.from_kill_probability(grid, p)
     target = draw(st.integers(0, grid.n_cells - 1))
     uav = draw(st.integers(0, grid.n_cells - 1))
+    if draw(st.booleans()):
+        # risky rings around the UAV and the target: the UAV's plateau is then entered at a
+        # cost > 0, from every side of its ring (ways into a flood found after it), and the
+        # target is off it
+        for cell, ring in ((uav, 0.2), (target, 0.3)):
+            p[cell] = ring
+            p[grid.neighbors[cell][grid.neighbors[cell] >= 0]] = ring
+        p[target] = 0.0
+    risk = RiskMap.from_kill_probability(grid, p)
     steps = draw(st.integers(1, 4))
     check = draw(st.sampled_from([2, 4, 1 << 40]))
-    return risk, target, uav, seed, steps, check
+    after = draw(st.sampled_from([1, 2, 8]))  # free cells taken before the flood: its ways in
+    return risk, target, uav, seed, steps, check, after
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -300,7 +345,7 @@ def test_replans_through_floods_are_exact(case):
     """Random plateaus (c = 0), reports that raise cells on the route and around it, standing
     penalties that rise and fall, previous routes kept: every replan, made through a flood
     wherever one applies, is exact."""
-    risk, target, uav, seed, steps, check = case
+    risk, target, uav, seed, steps, check, after = case
     grid = risk.grid
     rng = np.random.default_rng(seed + 1)
     planner = DStarLite(risk, target, 0.0)
@@ -308,7 +353,7 @@ def test_replans_through_floods_are_exact(case):
     pen = None
     prefer = None
     with mock.patch.multiple(
-        dstar_module, _FLOOD_AFTER=1, _FLOOD_AHEAD=0, _FLOOD_LEAST=1, _FLOOD_CHECK=check
+        dstar_module, _FLOOD_AFTER=after, _FLOOD_AHEAD=0, _FLOOD_LEAST=1, _FLOOD_CHECK=check
     ):
         for _ in range(steps):
             if uav == target:
