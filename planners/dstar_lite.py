@@ -171,8 +171,8 @@ _NO_FALLS = np.zeros(0, dtype=np.int64)
 # route (the answer is then near) and is dropped if it finds one.
 _FLOOD_RATIO = 16
 _FLOOD_LEAST = 64
-_FLOOD_AFTER = 4096
-_FLOOD_AHEAD = 64
+_FLOOD_AFTER = 1024
+_FLOOD_AHEAD = 32
 _FLOOD_CHECK = 8192
 
 

@@ -258,6 +258,37 @@ def _offer(
 
 
 @numba.njit(**NO_NRT)
+def _clean_call(
+    u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack, rstamp, rid,
+    rsc, rsh, free,
+):  # fmt: skip
+    """:func:`_clean` as a call, before any flood is complete (kept out of the flood's loop,
+    which it would slow down)."""
+    return _clean(
+        u,
+        target,
+        w,
+        pen,
+        wref,
+        gc,
+        gh,
+        rows,
+        cols,
+        off,
+        verdict,
+        vstamp,
+        qid,
+        stack,
+        rstamp,
+        rid,
+        rsc,
+        rsh,
+        free,
+        False,
+    )
+
+
+@numba.njit(**NO_NRT)
 def _flood(
     src, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh, rnear, fall, fcost, fmov,
@@ -272,8 +303,8 @@ def _flood(
     it took, listed in ``fs``, and the cells in its queue, those of cost ``G``), in order of
     moves, so each is the least (a later way in is :func:`_lower_flood`'s). Flooded cells are marked ``free = 2`` and listed in ``fq``.
 
-    When it has reached ``check``, twice, four times... as many cells, it tests whether the cell
-    just reached has a clean labelled route (:func:`_clean`): then a route of that cost is at
+    When it has reached ``check``, twice, four times... as many cells, it tests whether the last
+    cell reached has a clean labelled route (:func:`_clean`): then a route of that cost is at
     hand and the A* should find its answer nearby, so the flood is dropped (its marks undone)
     and ``-cells`` returned; so it is when the flood reaches the target. A complete flood offers
     the moves out of it (:func:`_offer`, into cells the A* has not settled, in breadth-first
@@ -318,13 +349,6 @@ def _flood(
                 tail += 1
                 if v == target:
                     ok = False
-                elif tail == check and _clean(
-                    v, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack,
-                    rstamp, rid, rsc, rsh, free, False,
-                ):  # fmt: skip
-                    ok = False
-                if tail == check:
-                    check *= 2
             elif f == 0 and closed[v] != qid and not spill:
                 if ob - 1 <= tail:
                     spill = True  # no room left: a second pass finds them
@@ -334,6 +358,12 @@ def _flood(
                     fq[ob] = u * n + v
             if not ok:
                 break
+        if ok and tail >= check:
+            check *= 2
+            ok = not _clean_call(
+                fq[tail - 1], target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid,
+                stack, rstamp, rid, rsc, rsh, free,
+            )  # fmt: skip
         if not ok:
             break
     if not ok:
