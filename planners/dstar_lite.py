@@ -70,6 +70,12 @@ query only searches near the UAV. More falls, a fall that may lower the UAV's ow
 small work bound go to D* Lite's repair as above. When that repair, run for a query's answer,
 changes no label the query read, the answer stands without a second query.
 
+With ``c = 0`` a report can also cut a zero-risk plateau off its cheapest way out (a rise where
+a UAV crossed a teammate's penalised route, or on a corridor), which lifts the cost of every
+cell of the plateau: the guided query then floods the plateau breadth first instead of
+expanding it cell by cell (:mod:`planners.guided`, "A plateau of free moves"). The planner keeps
+the free cells of its weights (``_free``) for it, updated with them.
+
 A standing penalty (:meth:`DStarLite.set_penalty`: one UAV of a team keeping its §7 penalty on
 its own planner) is part of the weights the labels are for; changing it is an update of the
 cells whose penalty changed, like a report (:meth:`DStarLite.update_penalty` takes just those
@@ -122,7 +128,6 @@ from .guided import (
     labels_read,
     penalty_status,
     route_suffix,
-    unflood,
 )
 from .kernels import NO_NRT, grid_args
 from .pair_kernels import (
@@ -466,10 +471,12 @@ class DStarLite:
         # by rises left to the guided query (see the class notes), so _w <= _w_now.
         self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
         self._w_now = self._w.copy()
-        # Free moves of the current weights (1 where _w_now is 0: zero-risk cells with c = 0),
-        # kept with _w_now for the guided query's flood (planners.guided).
+        # Free moves of the current weights (not 0 where _w_now is 0: zero-risk cells with
+        # c = 0), kept with _w_now for the guided query's flood (planners.guided), which marks
+        # the cells it floods with the query's own value (_fep).
         self._free = (self._w_now == 0.0).astype(np.uint8)
         self._n_free = int(np.count_nonzero(self._free))
+        self._fep = 1  # the last guided query's flood mark (2..255; 1: free, never a mark)
         # A standing penalty (set_penalty): its values and the plain weights (Path.cost),
         # made at its first use; _w and _w_now then include it.
         self._pen: NDArray[np.float64] | None = None
@@ -900,36 +907,37 @@ class DStarLite:
         flood_most = 0
         if self._n_free and pen is self._no_penalty:
             flood_most = max(_FLOOD_LEAST, self._n_free // _FLOOD_RATIO)
+        # this query's flood mark: the marks of earlier ones (older values) are stale
+        self._fep += 1
+        if self._fep > 255:
+            self._free[self._free != 0] = 1
+            self._fep = 2
         meet, expanded, on_route, flooded = guided_query(
             o, self.target, self._w_now, pen, self._w, self._gc, self._gh, self._rows, self._cols,
             self._off, ac, ah, pred, seen, closed, verdict, vstamp, self._qid, stack, qc, qk, qpos,
             qmeta,
             self._query_budget if budget is None else budget,
             rstamp, rid, rsc, rsh, rnear, _ROUTE_EXTRA, fc, fcost, fmov, self._kind,
-            self._free, self._fq, self._flev, self._fs, _FLOOD_AFTER, _FLOOD_AHEAD, flood_most,
+            self._free, self._fep, self._fq, self._flev, self._fs, _FLOOD_AFTER, _FLOOD_AHEAD,
+            flood_most,
             _FLOOD_CHECK,
         )  # fmt: skip
         self.expanded = int(expanded)
-        try:
-            if meet == -1:
-                grid = self.grid
-                raise NoPathError(
-                    f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: "
-                    "cells with P(S) = 1 cut them apart. Lower those kill probabilities or move the "
-                    "UAV."
-                )
-            if meet < 0:
-                return None
-            k = int(
-                guided_path(
-                    o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows,
-                    self._cols, self._off, self._trace_path, rstamp, rid, rsc, rsh, rnext,
-                    on_route, self._free, self._flev,
-                )
-            )  # fmt: skip
-        finally:
-            if flooded:
-                unflood(self._free, self._fq, flooded)
+        if meet == -1:
+            grid = self.grid
+            raise NoPathError(
+                f"no path from origin {grid.row_col(o)} to target {grid.row_col(self.target)}: cells "
+                "with P(S) = 1 cut them apart. Lower those kill probabilities or move the UAV."
+            )
+        if meet < 0:
+            return None
+        k = int(
+            guided_path(
+                o, meet, self.target, pred, self._w, self._gc, self._gh, self._rows, self._cols,
+                self._off, self._trace_path, rstamp, rid, rsc, rsh, rnext, on_route, self._free,
+                self._fep, self._flev,
+            )
+        )  # fmt: skip
         if k == 0:  # pragma: no cover - would be a bug in the kernels
             raise RuntimeError("D* Lite's guided query left a broken chain of cells")
         cells = self._trace_path[:k].copy()
@@ -1108,7 +1116,7 @@ class DStarLite:
                 return
         self._w_now[idx] = new_w
         self._n_free -= int(np.count_nonzero(self._free[idx]))
-        self._free[idx] = new_w == 0.0
+        self._free[idx] = new_w == 0.0  # 1 for free (never a flood mark)
         self._n_free += int(np.count_nonzero(self._free[idx]))
         if self._fresh:
             # Nothing searched yet: the first plan() labels the map with these weights.

@@ -42,7 +42,31 @@ label and, per fallen cell ``f``, the least pair a route through ``f`` can have
 (:func:`lower_label`); it stays consistent, and a cell whose bound is below its label is
 expanded but never ends the search.
 
+A plateau of free moves
+-----------------------
+With ``c = 0`` the zero-risk cells are free moves (weight 0), and a report that cuts a plateau
+of them off its cheapest way out (a rise on a corridor, or on the cell where a UAV crossed a
+teammate's penalised route) lifts the cost of every cell of the plateau above its label: the
+A* must then settle all of them, hundreds of thousands on 1000x1000, one heap expansion each.
+It floods the plateau instead (:func:`_flood`): every cell of a plateau costs the same from
+the UAV (free moves join them, and the first one the search takes has the least cost of any,
+the heuristic's cost part being the same on all of them), and their fewest moves are a
+breadth-first search, from the plateau's ways in (the cells the A* reached, lowered in order of
+moves, and ways in found later). The flood costs a small fraction of an expansion per cell;
+the flooded cells are settled and never end the search (every route to the target leaves the
+plateau, so the least queued key stays a lower bound of every route), and a clean-route check
+that walks into the flood stops there (a clean route out of the flood would have ended the
+search already). It starts when the search has taken many free cells of one cost without an
+answer, either with keys growing in moves (it is filling the plateau with ever longer detours,
+not following equal-cost routes along the labelled one) or as many as flooding every free cell
+would cost; it is dropped when it reaches the target or meets a cell whose labelled route is
+clean (the answer is then near).
+
 Scratch arrays are stamped with a query id, so nothing is reset between queries.
+
+(One file over 600 lines: the query's kernels share its invariants (the key order, the scratch
+stamps, the clean-route verdicts, the previous route's rules and the flood's marks), which are
+read best side by side.)
 """
 
 from __future__ import annotations
@@ -56,7 +80,7 @@ from .pair_kernels import moves as metric_moves
 
 __all__ = [
     "ROUTE_TOL", "best_successor", "guided_path", "guided_query", "labelled_walk",
-    "labels_read", "lower_label", "penalty_status", "route_suffix", "unflood",
+    "labels_read", "lower_label", "penalty_status", "route_suffix",
 ]  # fmt: skip
 
 #: Relative tolerance of "equal cost" between a previous route and a label (rounding of sums).
@@ -159,7 +183,7 @@ def labelled_walk(s, target, wref, gc, gh, rows, cols, off, rstamp, rid, rsc, rs
 @numba.njit(**NO_NRT, inline="always")
 def _clean(
     u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack, rstamp, rid,
-    rsc, rsh, free, flooded,
+    rsc, rsh, free, fep, flooded,
 ):  # fmt: skip
     """Whether the route :func:`labelled_walk` takes from ``u`` enters no changed cell before
     the target or a route-optimal cell, i.e. whether ``g(u)`` is also exact on the queried
@@ -169,7 +193,7 @@ def _clean(
     ``vstamp[s] == qid``), so the walks of one query share their tails.
 
     ``flooded``: after a complete flood (:func:`_flood`), a walk that enters a flooded cell
-    (``free == 2``) is taken as not clean without walking on. ``u`` is then at a cost ``> 0``
+    (``free == fep``) is taken as not clean without walking on. ``u`` is then at a cost ``> 0``
     from the UAV (every cell at cost 0 is flooded), and were the labelled route from a flooded
     cell clean, the cell where it last leaves the flood would be clean with a key below
     ``u``'s and would have ended the search. A wrong "not clean" (rounding) can only make the
@@ -187,7 +211,7 @@ def _clean(
         if route_optimal(s, gc, gh, rstamp, rid, rsc, rsh):
             break
         v = best_successor(s, wref, gc, gh, rows, cols, off, rstamp, rid)
-        if v < 0 or w[v] + pen[v] != wref[v] or (flooded and free[v] == 2):
+        if v < 0 or w[v] + pen[v] != wref[v] or (flooded and free[v] == fep):
             found = 2
             break
         s = v
@@ -260,7 +284,7 @@ def _offer(
 @numba.njit(**NO_NRT)
 def _clean_call(
     u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack, rstamp, rid,
-    rsc, rsh, free,
+    rsc, rsh, free, fep,
 ):  # fmt: skip
     """:func:`_clean` as a call, before any flood is complete (kept out of the flood's loop,
     which it would slow down)."""
@@ -284,24 +308,26 @@ def _clean_call(
         rsc,
         rsh,
         free,
+        fep,
         False,
-    )
+    )  # fmt: skip
 
 
 @numba.njit(**NO_NRT)
 def _flood(
     src, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh, rnear, fall, fcost, fmov,
-    kind, lowered, free, fq, flev, fs, npop, check,
+    kind, lowered, free, fep, fq, flev, fs, npop, check,
 ):  # fmt: skip
-    """Flood the plateau of free moves (``free == 1``, weight 0) around the cell ``src`` the
+    """Flood the plateau of free moves (``free != 0``, weight 0) around the cell ``src`` the
     search just took, at cost ``G = ac[src]`` from the start: every cell of the plateau costs
     ``G`` (free moves join them, and the first one taken has the least cost of any, the
     heuristic's cost part being the same on all of them). Their moves, ``flev``: breadth first
     from ``src`` (from its first predecessor on the plateau), then lowered from every flooded
     cell the A* had reached with fewer moves (its other ways in: among the ``npop`` free cells
     it took, listed in ``fs``, and the cells in its queue, those of cost ``G``), in order of
-    moves, so each is the least (a later way in is :func:`_lower_flood`'s). Flooded cells are marked ``free = 2`` and listed in ``fq``.
+    moves, so each is the least (a later way in is :func:`_lower_flood`'s). Flooded cells are
+    marked ``free = fep`` (the query's flood mark) and listed in ``fq``.
 
     When it has reached ``check``, twice, four times... as many cells, it tests whether the last
     cell reached has a clean labelled route (:func:`_clean`): then a route of that cost is at
@@ -315,11 +341,11 @@ def _flood(
     degree = off.shape[1]
     g0 = ac[src]
     # breadth first from the way in along src's predecessors (fewer moves: less to lower)
-    while pred[src] >= 0 and free[pred[src]] == 1 and ac[pred[src]] == g0:
+    while pred[src] >= 0 and free[pred[src]] != 0 and ac[pred[src]] == g0:
         src = pred[src]
     fq[0] = src
     flev[src] = np.int32(ah[src])
-    free[src] = 2
+    free[src] = fep
     head = 0
     tail = 1
     ob = n  # moves out of the flood, packed u * n + v, from the top of fq down
@@ -339,11 +365,11 @@ def _flood(
                 continue
             v = nr * cols + nc
             f = free[v]
-            if f == 1:
+            if f != 0 and f != fep:
                 if tail >= ob:
                     spill = True  # the moves out listed so far give way to the second pass
                     ob = n
-                free[v] = 2
+                free[v] = fep
                 flev[v] = lv
                 fq[tail] = v
                 tail += 1
@@ -362,28 +388,28 @@ def _flood(
             check *= 2
             ok = not _clean_call(
                 fq[tail - 1], target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid,
-                stack, rstamp, rid, rsc, rsh, free,
+                stack, rstamp, rid, rsc, rsh, free, fep,
             )  # fmt: skip
         if not ok:
             break
     if not ok:
-        unflood(free, fq, tail)
+        unflood(free, fep, fq, tail)
         return -tail
     # the flooded cells the A* reached with fewer moves (taken: fs[:npop]; queued: its heap)
     ns = 0
     for i in range(npop):
         v = fs[i]
-        if free[v] == 2 and ac[v] == g0 and ah[v] < flev[v]:
+        if free[v] == fep and ac[v] == g0 and ah[v] < flev[v]:
             fs[ns] = v
             ns += 1
     for i in range(meta[0]):
         v = hc[i]
-        if free[v] == 2 and ac[v] == g0 and ah[v] < flev[v]:
+        if free[v] == fep and ac[v] == g0 and ah[v] < flev[v]:
             fs[ns] = v
             ns += 1
     if ns:
         _sort_by_moves(fs, ns, ah)
-        _lower_levels(fs, ns, ah, free, flev, stack, rows, cols, off)
+        _lower_levels(fs, ns, ah, free, fep, flev, stack, rows, cols, off)
     if spill:
         for i in range(tail):
             u = fq[i]
@@ -439,7 +465,7 @@ def _sift(fs, i, m, ah):
 
 
 @numba.njit(**NO_NRT)
-def _lower_levels(fs, m, ah, free, flev, queue, rows, cols, off):
+def _lower_levels(fs, m, ah, free, fep, flev, queue, rows, cols, off):
     """Lower the flood's moves from its other ways in, ``fs[:m]`` (sorted by ``ah``, the moves
     the A* reached them with): a breadth-first search from all of them, merged in order of
     moves, so each flooded cell is lowered once, to its least. The cells lowered from a
@@ -461,7 +487,7 @@ def _lower_levels(fs, m, ah, free, flev, queue, rows, cols, off):
         nl = flev[x] + 1
         for k in range(off.shape[1]):
             y = cell_neighbor(x, k, rows, cols, off)
-            if y >= 0 and free[y] == 2 and flev[y] > nl and qt < queue.shape[0]:
+            if y >= 0 and free[y] == fep and flev[y] > nl and qt < queue.shape[0]:
                 flev[y] = nl  # (in order of moves each cell is lowered once: qt < n)
                 queue[qt] = y
                 qt += 1
@@ -471,7 +497,7 @@ def _lower_levels(fs, m, ah, free, flev, queue, rows, cols, off):
 @numba.njit(**NO_NRT)
 def _lower_flood(
     v, lv, g0, w, pen, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, qid, stack, hc, hk,
-    pos, meta, rstamp, rid, rnear, fall, fcost, fmov, kind, lowered, free, flev,
+    pos, meta, rstamp, rid, rnear, fall, fcost, fmov, kind, lowered, free, fep, flev,
 ):  # fmt: skip
     """A later way into the flood: the flooded cell ``v`` is reached with ``lv < flev[v]`` moves
     at the flood's cost ``g0``. Lower it and, breadth first, the flooded cells whose least
@@ -489,7 +515,7 @@ def _lower_flood(
             y = cell_neighbor(x, k, rows, cols, off)
             if y < 0:
                 continue
-            if free[y] == 2:
+            if free[y] == fep:
                 if flev[y] > nl and qt < stack.shape[0]:
                     flev[y] = nl  # (breadth first from one cell: each lowered once, qt < n)
                     stack[qt] = y
@@ -502,10 +528,10 @@ def _lower_flood(
 
 
 @numba.njit(**NO_NRT)
-def unflood(free, fq, flooded):
-    """Undo a flood's marks (``free`` back to 1 on the ``flooded`` cells listed in ``fq``)."""
+def unflood(free, fep, fq, flooded):
+    """Undo a dropped flood's marks (``free`` back to 1 on the ``flooded`` cells of ``fq``)."""
     for i in range(flooded):
-        if free[fq[i]] == 2:
+        if free[fq[i]] == fep:
             free[fq[i]] = 1
 
 
@@ -513,7 +539,7 @@ def unflood(free, fq, flooded):
 def guided_query(
     start, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, verdict,
     vstamp, qid, stack, hc, hk, pos, meta, max_expanded, rstamp, rid, rsc, rsh, rnear, extra,
-    fall, fcost, fmov, kind, free, fq, flev, fs, flood_after, flood_ahead, flood_most,
+    fall, fcost, fmov, kind, free, fep, fq, flev, fs, flood_after, flood_ahead, flood_most,
     flood_check,
 ):  # fmt: skip
     """A* from ``start`` on weights ``w + pen`` guided by labels ``(gc, gh)`` exact for
@@ -539,7 +565,8 @@ def guided_query(
     bound :func:`lower_label` gives, and a cell ends the search only where that bound is its
     label (a clean route from it then costs its label, the least any route from it can).
 
-    Free moves (``free``: 1 where ``w + pen`` is 0, zero-risk ground with ``c = 0``; else 0):
+    Free moves (``free``: 0 where ``w + pen`` is not 0, else a mark other than ``fep``, the
+    flood mark of this query; zero-risk ground with ``c = 0``):
     the search may flood a plateau of free moves breadth first (:func:`_flood`, a small
     fraction of an expansion per cell; from ``flood_check`` cells on it looks for a clean
     route, which drops the flood), once it has taken, without an answer, free cells at one cost
@@ -553,8 +580,8 @@ def guided_query(
     flooded cells are settled at their least pairs and never end the search (every route to
     the target leaves the flood, so the least queued key stays a lower bound of every route);
     they do not count toward ``max_expanded``. Returns ``(meet, expanded, on_route,
-    flooded)``; the flood's marks (``free == 2`` on ``fq[:flooded]``, levels in ``flev``) stay
-    for :func:`guided_path`, and the caller undoes them (:func:`unflood`).
+    flooded)``; the flood's marks (``free == fep`` on ``fq[:flooded]``, levels in ``flev``) stay
+    for :func:`guided_path`, and the next query's mark makes them stale (no pass to undo them).
     """
     degree = off.shape[1]
     ac[start] = 0.0
@@ -592,7 +619,7 @@ def guided_query(
         ):
             break
         u = hc[0]
-        if free[u] == 2:  # settled by the flood since it was queued
+        if free[u] == fep:  # settled by the flood since it was queued
             key_heap_remove(hc, hk, pos, meta, u)
             continue
         uc = hk[0, 0]
@@ -606,7 +633,7 @@ def guided_query(
         key_heap_remove(hc, hk, pos, meta, u)
         closed[u] = qid
         expanded += 1
-        if can_flood and fallback < 0 and free[u] == 1:
+        if can_flood and fallback < 0 and free[u] != 0:
             if ac[u] != lvl_c:
                 lvl_c = ac[u]
                 lvl_n = 0
@@ -619,7 +646,7 @@ def guided_query(
                 got = _flood(
                     u, target, w, pen, wref, gc, gh, rows, cols, off, ac, ah, pred, seen, closed,
                     verdict, vstamp, qid, stack, hc, hk, pos, meta, rstamp, rid, rsc, rsh, rnear,
-                    fall, fcost, fmov, kind, lowered, free, fq, flev, fs, n_pop, flood_check,
+                    fall, fcost, fmov, kind, lowered, free, fep, fq, flev, fs, n_pop, flood_check,
                 )  # fmt: skip
                 if got > 0:
                     flooded = got
@@ -636,7 +663,7 @@ def guided_query(
             break
         if exact and fallback < 0 and _clean(
             u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack,
-            rstamp, rid, rsc, rsh, free, flooded > 0,
+            rstamp, rid, rsc, rsh, free, fep, flooded > 0,
         ):  # fmt: skip
             if rid < 0 or extra <= 0:
                 meet = u
@@ -655,13 +682,13 @@ def guided_query(
             v = cell_neighbor(u, k, rows, cols, off)
             if v < 0 or closed[v] == qid:
                 continue  # off the grid, or settled
-            if free[v] == 2:  # flooded: settled, unless this is a way in with fewer moves
+            if free[v] == fep:  # flooded: settled, unless this is a way in with fewer moves
                 if uc == g_flood and w[v] + pen[v] == 0.0 and uh + 1.0 < flev[v]:
                     pred[v] = u
                     _lower_flood(
                         v, np.int32(uh + 1.0), g_flood, w, pen, gc, gh, rows, cols, off, ac, ah,
                         pred, seen, closed, qid, stack, hc, hk, pos, meta, rstamp, rid, rnear,
-                        fall, fcost, fmov, kind, lowered, free, flev,
+                        fall, fcost, fmov, kind, lowered, free, fep, flev,
                     )  # fmt: skip
                 continue
             _offer(
@@ -710,7 +737,7 @@ def penalty_status(pen):
 
 
 @numba.njit(**NO_NRT)
-def _flood_step(s, pred, free, flev, rows, cols, off, rstamp, rid):
+def _flood_step(s, pred, free, fep, flev, rows, cols, off, rstamp, rid):
     """The step back from the flooded cell ``s``: a flooded neighbour with one move fewer (a
     cell of the previous route if one is), else ``pred[s]`` (``s`` is a way into the flood,
     reached by the A* from that cell)."""
@@ -718,7 +745,7 @@ def _flood_step(s, pred, free, flev, rows, cols, off, rstamp, rid):
     want = flev[s] - 1
     for d in range(off.shape[1]):
         v = cell_neighbor(s, d, rows, cols, off)
-        if v >= 0 and free[v] == 2 and flev[v] == want:
+        if v >= 0 and free[v] == fep and flev[v] == want:
             if rstamp[v] == rid:
                 return v
             if best < 0:
@@ -729,7 +756,7 @@ def _flood_step(s, pred, free, flev, rows, cols, off, rstamp, rid):
 @numba.njit(cache=True)
 def guided_path(
     start, meet, target, pred, wref, gc, gh, rows, cols, off, path, rstamp, rid, rsc, rsh, rnext,
-    on_route, free, flev,
+    on_route, free, fep, flev,
 ):  # fmt: skip
     """Cells from ``start`` to ``meet`` (the query's predecessors; through a flood, a
     neighbour one level nearer ``start``, a cell of the previous route first) then the
@@ -740,8 +767,8 @@ def guided_path(
     while s != start:
         path[k] = s
         k += 1
-        if free[s] == 2:
-            s = _flood_step(s, pred, free, flev, rows, cols, off, rstamp, rid)
+        if free[s] == fep:
+            s = _flood_step(s, pred, free, fep, flev, rows, cols, off, rstamp, rid)
         else:
             s = pred[s]
         if s < 0 or k >= path.shape[0]:

@@ -77,8 +77,8 @@ def check_exact(planner, risk, origin, target, c, pen=None, prefer=None):
     for a, b in zip(got.cells[:-1], got.cells[1:], strict=True):
         assert int(b) in set(grid.neighbors[int(a)].tolist())
     assert np.unique(got.cells).size == len(got.cells)
-    # the free-move marks are undone after every query
-    np.testing.assert_array_equal(planner._free, planner._w_now == 0.0)
+    # the free moves are kept with the weights (a flood's marks are other non-zero values)
+    np.testing.assert_array_equal(planner._free != 0, planner._w_now == 0.0)
     return got
 
 
@@ -155,9 +155,11 @@ def test_keys_that_stay_on_equal_cost_routes_do_not_flood():
 
 
 def run_flood(planner: DStarLite, origin: int, check: int = 1 << 40):
-    """``planners.guided._flood`` from ``origin`` on a planner's arrays (a fresh query id);
-    returns its result and the planner's scratch (the heap left as the flood filled it)."""
+    """``planners.guided._flood`` from ``origin`` on a planner's arrays (a fresh query id and
+    flood mark, ``planner._fep``); returns its result and the planner's scratch (the heap left
+    as the flood filled it)."""
     planner._qid += 1
+    planner._fep += 1
     sc = planner._scratch
     ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = sc[:12]
     rstamp, rnext, rsc, rsh, rnear = sc[12:]
@@ -169,8 +171,8 @@ def run_flood(planner: DStarLite, origin: int, check: int = 1 << 40):
         origin, planner.target, planner._w_now, planner._no_penalty, planner._w, planner._gc,
         planner._gh, planner._rows, planner._cols, planner._off, ac, ah, pred, seen, closed,
         verdict, vstamp, planner._qid, stack, qc, qk, qpos, qmeta, rstamp, -1, rsc, rsh, rnear,
-        none, np.zeros(0), np.zeros(0), planner._kind, False, planner._free, planner._fq,
-        planner._flev, planner._fs, 0, check,
+        none, np.zeros(0), np.zeros(0), planner._kind, False, planner._free, planner._fep,
+        planner._fq, planner._flev, planner._fs, 0, check,
     )  # fmt: skip
     return int(got), sc
 
@@ -202,7 +204,7 @@ def test_a_complete_flood_settles_the_plateau_breadth_first_and_offers_its_way_o
     assert sorted(cells.tolist()) == sorted(want)
     assert all(planner._flev[c] == want[int(c)] for c in cells)
     assert (np.diff(planner._flev[cells]) >= 0).all()  # breadth-first order
-    assert (planner._free[cells[1:]] == 2).all()
+    assert (planner._free[cells] == planner._fep).all()
     ac, ah, pred, qc, qmeta = sc[0], sc[1], sc[2], sc[8], sc[11]
     queued = qc[: qmeta[0]]
     wall = grid.rows // 2
@@ -211,7 +213,7 @@ def test_a_complete_flood_settles_the_plateau_breadth_first_and_offers_its_way_o
         level = min(want[int(u)] for u in grid.neighbors[v] if u >= 0 and int(u) in want)
         assert (ac[v], ah[v]) == (planner._w_now[v], level + 1)
         assert int(pred[v]) in want and planner._flev[pred[v]] == level
-    guided_module.unflood(planner._free, planner._fq, got)
+    guided_module.unflood(planner._free, planner._fep, planner._fq, got)
     np.testing.assert_array_equal(planner._free, free)
     qpos = sc[10]
     qpos[queued] = -1
@@ -259,7 +261,7 @@ def test_a_flood_whose_moves_out_do_not_fit_its_list_offers_them_in_a_second_pas
     for v in queued:
         level = min(want[int(u)] for u in grid.neighbors[v] if u >= 0 and int(u) in want)
         assert (ac[v], ah[v]) == (planner._w_now[v], level + 1)
-    guided_module.unflood(planner._free, planner._fq, got)
+    guided_module.unflood(planner._free, planner._fep, planner._fq, got)
     sc[10][queued] = -1
     qmeta[0] = 0
     with mock.patch.multiple(dstar_module, **FORCE):
@@ -383,3 +385,30 @@ def test_replans_through_floods_are_exact(case):
                 planner.set_penalty(pen)
             uav = int(route[1]) if route.size > 1 else uav
             prefer = route[1:] if rng.random() < 0.5 else None
+
+
+def test_flood_marks_stay_exact_across_their_wrap():
+    """Each query marks its flood with its own value (2..255), so no pass undoes a flood; when
+    the values run out, every free cell is reset to 1 and they start again: replans on either
+    side of the wrap are exact."""
+    grid, risk, _, target, gap = sealed_plateau(24, 24)
+    p = risk.p_kill.reshape(24, 24).copy()
+    p[17:20, 11:14] = 0.2
+    risk = RiskMap.from_kill_probability(grid, p.ravel())
+    planner = DStarLite(risk, target, 0.0)
+    uav = grid.index(18, 12)
+    planner.plan(uav)
+    planner._fep = 252
+    current = risk
+    rng = np.random.default_rng(5)
+    with mock.patch.multiple(dstar_module, **FORCE):
+        for step in range(6):
+            cells = gap if step == 0 else rng.integers(0, grid.n_cells, 3)
+            cells = [int(x) for x in cells if x != target]
+            planner.update(cells, 0.9)
+            current = current.with_p_kill(cells, [0.9] * len(cells))
+            spy, patch = spying()
+            with patch:
+                check_exact(planner, current, uav, target, 0.0)
+            assert max(spy.flooded) > 0
+    assert 2 <= planner._fep < 10  # wrapped
