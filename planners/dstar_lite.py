@@ -163,15 +163,16 @@ _NO_FALLS = np.zeros(0, dtype=np.int64)
 # The guided query's flood of a plateau of free moves (weight 0: zero-risk cells with c = 0;
 # planners.guided). With c = 0, a report that cuts a zero-risk plateau off its cheapest way out
 # lifts the cost of all of it, and the A* has to settle every cell of it, one expansion each; a
-# breadth-first flood settles them for a small fraction of that. A query floods the plateau
-# around the UAV once it has expanded, at cost 0 from the UAV and without an answer:
-# * as many cells as 1/_FLOOD_RATIO of the free cells (at least _FLOOD_LEAST), the cost of
-#   flooding all of them (an expansion costs about _FLOOD_RATIO flooded cells), so that it
-#   never spends much more than twice what the better of the two would;
-# * or _FLOOD_AFTER cells with keys _FLOOD_AHEAD moves above its first: their cost part stays
-#   on the plateau, so moves growing past the labelled route's mean ever longer detours, the
-#   search filling the plateau (keys that stay at the first one's moves are equal-cost routes
-#   along the labelled one, which the A* follows far more cheaply than a flood).
+# breadth-first flood settles them for a small fraction of that. A query floods the plateau of
+# the free cell it takes once it has taken, without an answer, free cells of one cost from the
+# UAV (a plateau's cells all cost the same):
+# * as many as 1/_FLOOD_RATIO of the free cells (at least _FLOOD_LEAST), the cost of flooding
+#   all of them (an expansion costs about _FLOOD_RATIO flooded cells), so that it never spends
+#   much more than twice what the better of the two would;
+# * or _FLOOD_AFTER of them with keys _FLOOD_AHEAD moves above the first one's: their cost part
+#   stays on the plateau, so moves growing past the labelled route's mean ever longer detours,
+#   the search filling the plateau (keys that stay at the first one's moves are equal-cost
+#   routes along the labelled one, which the A* follows far more cheaply than a flood).
 # At _FLOOD_CHECK cells, twice, four times... as many, the flood looks for a clean labelled
 # route (the answer is then near) and is dropped if it finds one.
 _FLOOD_RATIO = 16

@@ -193,11 +193,12 @@ def _clean(
     ``vstamp[s] == qid``), so the walks of one query share their tails.
 
     ``flooded``: after a complete flood (:func:`_flood`), a walk that enters a flooded cell
-    (``free == fep``) is taken as not clean without walking on. ``u`` is then at a cost ``> 0``
-    from the UAV (every cell at cost 0 is flooded), and were the labelled route from a flooded
-    cell clean, the cell where it last leaves the flood would be clean with a key below
-    ``u``'s and would have ended the search. A wrong "not clean" (rounding) can only make the
-    search go on: it ends only at a cell whose route is clean.
+    (``free == fep``) is taken as not clean without walking on. Were the labelled route from a
+    flooded cell ``z`` clean, the cell where it last leaves the flood would be clean with a key
+    at most ``z``'s, below ``u``'s when ``u`` costs more from the UAV than the flood's cells (its
+    label is at least ``z``'s): it would have ended the search already. Otherwise (and with
+    rounding) a wrong "not clean" can only make the search go on: it ends only at a cell whose
+    route is clean.
     """
     k = 0
     s = u
@@ -289,27 +290,8 @@ def _clean_call(
     """:func:`_clean` as a call, before any flood is complete (kept out of the flood's loop,
     which it would slow down)."""
     return _clean(
-        u,
-        target,
-        w,
-        pen,
-        wref,
-        gc,
-        gh,
-        rows,
-        cols,
-        off,
-        verdict,
-        vstamp,
-        qid,
-        stack,
-        rstamp,
-        rid,
-        rsc,
-        rsh,
-        free,
-        fep,
-        False,
+        u, target, w, pen, wref, gc, gh, rows, cols, off, verdict, vstamp, qid, stack, rstamp,
+        rid, rsc, rsh, free, fep, False,
     )  # fmt: skip
 
 
