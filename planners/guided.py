@@ -479,30 +479,21 @@ def _lower_levels(fs, m, ah, free, fep, flev, queue, rows, cols, off):
 @numba.njit(**NO_NRT)
 def _lower_flood(
     v, lv, g0, w, pen, gc, gh, rows, cols, off, ac, ah, pred, seen, closed, qid, stack, hc, hk,
-    pos, meta, rstamp, rid, rnear, fall, fcost, fmov, kind, lowered, free, fep, flev,
+    pos, meta, rstamp, rid, rnear, fall, fcost, fmov, kind, lowered, free, fep, flev, fs,
 ):  # fmt: skip
     """A later way into the flood: the flooded cell ``v`` is reached with ``lv < flev[v]`` moves
-    at the flood's cost ``g0``. Lower it and, breadth first, the flooded cells whose least
-    moves it lowers, and offer the moves out of each of them (:func:`_offer`)."""
-    flev[v] = lv
-    stack[0] = v
-    qh = 0
-    qt = 1
-    while qh < qt:
-        x = stack[qh]
-        qh += 1
-        nl = flev[x] + 1
+    at the flood's cost ``g0``. Lower it and the flooded cells whose least moves it lowers
+    (:func:`_lower_levels`, from ``v`` alone), and offer the moves out of each of them
+    (:func:`_offer`)."""
+    ah[v] = lv  # (a flooded cell's pair is read nowhere else)
+    fs[0] = v
+    k = _lower_levels(fs, 1, ah, free, fep, flev, stack, rows, cols, off)
+    for i in range(k + 1):
+        x = v if i == k else stack[i]
         x_route = rstamp[x] == rid
-        for k in range(off.shape[1]):
-            y = cell_neighbor(x, k, rows, cols, off)
-            if y < 0:
-                continue
-            if free[y] == fep:
-                if flev[y] > nl and qt < stack.shape[0]:
-                    flev[y] = nl  # (breadth first from one cell: each lowered once, qt < n)
-                    stack[qt] = y
-                    qt += 1
-            elif closed[y] != qid:
+        for d in range(off.shape[1]):
+            y = cell_neighbor(x, d, rows, cols, off)
+            if y >= 0 and free[y] != fep and closed[y] != qid:
                 _offer(
                     x, y, g0, float(flev[x]), x_route, w, pen, gc, gh, ac, ah, pred, seen, qid, hc,
                     hk, pos, meta, rstamp, rid, rnear, fall, fcost, fmov, cols, kind, lowered,
@@ -670,7 +661,7 @@ def guided_query(
                     _lower_flood(
                         v, np.int32(uh + 1.0), g_flood, w, pen, gc, gh, rows, cols, off, ac, ah,
                         pred, seen, closed, qid, stack, hc, hk, pos, meta, rstamp, rid, rnear,
-                        fall, fcost, fmov, kind, lowered, free, fep, flev,
+                        fall, fcost, fmov, kind, lowered, free, fep, flev, fs,
                     )  # fmt: skip
                 continue
             _offer(
