@@ -1,6 +1,6 @@
 """Team routing strategies for m UAVs compared on one map, exact and Monte Carlo (paper §7, §9).
 
-For each strategy of :mod:`planners.strategies` (``same``, ``sequential-penalty``,
+For each strategy of :mod:`planners.team.strategies` (``same``, ``sequential-penalty``,
 ``disjoint``, ``optimize``) :func:`compare_strategies` plans the team's paths on the scenario
 and evaluates them with :func:`baselines.strategy_eval.evaluate_strategy`: exactly
 (:func:`uavthreat_env.evaluation.exact_report`) and flown ``episodes`` times on the batched
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from pathlib import Path as FilePath
 
-from planners.strategies import STRATEGIES
+from planners.team.strategies import STRATEGIES
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import paper_section8
 from uavthreat_env.validation import check_int

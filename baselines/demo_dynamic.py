@@ -18,7 +18,7 @@ from pathlib import Path as FilePath
 import numpy as np
 from numpy.typing import NDArray
 
-from uavthreat_env.env import parallel_env
+from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import REPORT_CELLS, paper_dynamic
 

@@ -3,7 +3,7 @@
 :class:`ReferencePolicy` plays :mod:`uavthreat_env` from what the UAVs observe (the ``"grid"``
 observation: belief P(S) channel, own cell, teammates, target). At the start of an episode it
 plans the team on the belief with the §7 strategy (sequential penalties by default, through
-:func:`planners.strategies.team_paths`); whenever a report or a scripted event changes the map
+:func:`planners.team.strategies.team_paths`); whenever a report or a scripted event changes the map
 (seen as a change of the observed belief) it replans every UAV from its current cell, one after
 another as in §7, with the penalties kept only on the cells the other UAVs have still to fly
 (§7, last paragraph: "removing penalties in the links that the vehicles have ... passed";
@@ -27,7 +27,7 @@ stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` com
 trained agents. The observations carry no agent identity and the team is planned jointly, so it
 is a *team* policy (``team_policy = True``): ``predict`` takes the ParallelEnv's dict
 ``{agent: observation}`` and returns ``({agent: action}, None)``; given one observation (the
-single-UAV Gymnasium env :mod:`uavthreat_env.gym_env`) it returns ``(action, None)``.
+single-UAV Gymnasium env :mod:`uavthreat_env.envs.gym_env`) it returns ``(action, None)``.
 
 The map it plans on. Given the environment it flies (``ReferencePolicy(env=env)`` or
 :meth:`ReferencePolicy.bind`), it plans on the real map: the environment's grid, the
@@ -61,7 +61,7 @@ from numpy.typing import NDArray
 from planners.dstar_lite import DStarLite
 from planners.heading import plan_heading
 from planners.path import NoPathError
-from planners.strategies import disjoint_paths, team_paths
+from planners.team.strategies import disjoint_paths, team_paths
 from planners.weights import check_c
 from uavthreat_env.grid import Grid, HexGrid, SquareGrid
 from uavthreat_env.observations import GRID_CHANNELS
@@ -71,7 +71,7 @@ from uavthreat_env.validation import check_choice, check_real
 
 __all__ = ["ReferencePolicy", "REFERENCE_STRATEGIES", "remaining_penalty", "DISJOINT_PENALTY"]
 
-#: Team strategies of the reference policy (the planning ones of :mod:`planners.strategies`).
+#: Team strategies of the reference policy (the planning ones of :mod:`planners.team.strategies`).
 REFERENCE_STRATEGIES = ("sequential-penalty", "same", "disjoint")
 
 #: Penalty [link-weight units] on the cells of the others when ``disjoint`` replans from cells
@@ -190,7 +190,7 @@ class ReferencePolicy:
     Parameters
     ----------
     strategy : {"sequential-penalty", "same", "disjoint"}
-        Team paths at the start (§7, :func:`planners.strategies.team_paths`). ``same``: every
+        Team paths at the start (§7, :func:`planners.team.strategies.team_paths`). ``same``: every
         UAV on the minimum-risk path; ``disjoint``: node-disjoint paths (min-cost flow) at the
         start, and at replans each UAV avoids the others' remaining cells with
         :data:`DISJOINT_PENALTY`.

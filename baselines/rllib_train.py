@@ -1,6 +1,6 @@
 """RLlib engine of ``uavthreat train --engine rllib``: multi-agent PPO with one shared policy.
 
-The PettingZoo environment (:mod:`uavthreat_env.env`) reaches RLlib's multi-agent API through
+The PettingZoo environment (:mod:`uavthreat_env.envs.pettingzoo_env`) reaches RLlib's multi-agent API through
 RLlib's own :class:`ray.rllib.env.wrappers.pettingzoo_env.ParallelPettingZooEnv`, with two thin
 layers and no second copy of the dynamics:
 

@@ -2,7 +2,7 @@
 
 :func:`evaluate_strategy` is the single implementation behind ``uavthreat compare`` (every
 strategy of one map) and ``uavthreat sweep`` (one cell of the grid): it plans the team's paths
-with :func:`planners.strategies.team_paths`, evaluates them exactly
+with :func:`planners.team.strategies.team_paths`, evaluates them exactly
 (:func:`uavthreat_env.evaluation.exact_report`, the §7 probabilities of Eq. 3 on one static
 map) where that applies, and flies them ``episodes`` times on the batched simulator
 (:func:`uavthreat_env.evaluation.monte_carlo`, 95% Wilson intervals).
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planners.path import NoPathError, Path
-from planners.strategies import STRATEGIES, team_paths
+from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat_env.evaluation import (
     EvaluationError,
     MissionReport,
@@ -109,7 +109,7 @@ def evaluate_strategy(
     ----------
     scenario : Scenario
     strategy : str
-        One of :data:`planners.strategies.STRATEGIES`.
+        One of :data:`planners.team.strategies.STRATEGIES`.
     n_uavs, k : int
         Team size m and mission threshold (at least k of m arrive; ``optimize`` maximises
         P(>= k)).

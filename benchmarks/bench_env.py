@@ -24,7 +24,7 @@ import tracemalloc
 
 import numpy as np
 
-from uavthreat_env.env import parallel_env
+from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.scenarios import make_scenario
 from uavthreat_env.sim import BatchSim, paths_to_actions
 

@@ -23,8 +23,8 @@ import time
 
 import torch
 
-from uavthreat_env.env import parallel_env
-from uavthreat_env.torchrl_env import UAVThreatTorchRLEnv
+from uavthreat_env.envs.pettingzoo_env import parallel_env
+from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv
 
 M = 3
 

@@ -33,7 +33,7 @@ import tracemalloc
 
 import numpy as np
 
-from planners.strategies import team_paths
+from planners.team.strategies import team_paths
 from uavthreat_env.evaluation import monte_carlo
 from uavthreat_env.exact import exact_outcome
 from uavthreat_env.scenarios import paper_section8

@@ -172,12 +172,12 @@ def query_times(repeats: int) -> list[dict]:
 
     For each row: the 20-penalty ``penalty_sweep`` and ``optimize_paths`` on the §8 map, each
     as a first call on a fresh map object (nothing kept from earlier calls) and repeated on the
-    same map (what the kept work of :mod:`planners.strategies` gives a user who evaluates
+    same map (what the kept work of :mod:`planners.team.strategies` gives a user who evaluates
     strategies call after call), and the same sweep written with public calls (a cold
     ``plan_path`` per vehicle and one exact evaluation per team).
     """
     from planners import strategies
-    from planners.strategies import optimize_paths, p_at_least, penalty_sweep
+    from planners.team.strategies import optimize_paths, p_at_least, penalty_sweep
     from uavthreat_env import RiskMap
     from uavthreat_env.scenarios import paper_section8
 
@@ -359,7 +359,7 @@ def strategies_fresh_process(src: str | None) -> list[float]:
     ``sys.path`` or the source tree ``src``."""
     code = (
         "import time; t0 = time.perf_counter(); import numpy as np;"
-        "from planners.strategies import optimize_paths, penalty_sweep;"
+        "from planners.team.strategies import optimize_paths, penalty_sweep;"
         "from uavthreat_env.scenarios import paper_section8;"
         "s = paper_section8(); t1 = time.perf_counter();"
         "penalty_sweep(s.risk, s.origin, s.target, 3, 1, c=0.1, penalties=np.linspace(0, 2, 20));"

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from baselines.strategy_eval import evaluate_strategy
-from planners.strategies import STRATEGIES
+from planners.team.strategies import STRATEGIES
 from uavthreat_env.scenarios import make_scenario, random_areas
 
 M = 3

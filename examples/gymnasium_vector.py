@@ -3,7 +3,7 @@
     python examples/gymnasium_vector.py [--smoke]
 
 ``gymnasium.make_vec("uavthreat/UAVThreat-Tiny-v0", num_envs=N, autoreset_mode=...)`` returns the
-batched :class:`~uavthreat_env.gym_env.UAVThreatVectorEnv` (one simulator for all N episodes).
+batched :class:`~uavthreat_env.envs.gym_env.UAVThreatVectorEnv` (one simulator for all N episodes).
 ``action_mask="info"`` gives the plain Box observation that ``FlattenObservation``,
 ``NormalizeObservation`` and MLP policies take, and puts the mask in ``info["action_mask"]``
 (Gymnasium's observation wrappers accept NEXT_STEP and DISABLED autoreset only,

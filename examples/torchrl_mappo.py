@@ -2,7 +2,7 @@
 
     python examples/torchrl_mappo.py [--env native|pettingzoo] [--smoke]
 
-``--env native`` (default): :class:`uavthreat_env.torchrl_env.UAVThreatTorchRLEnv`, B episodes
+``--env native`` (default): :class:`uavthreat_env.envs.torchrl_env.UAVThreatTorchRLEnv`, B episodes
 batched in one simulator. ``--env pettingzoo``: TorchRL's own ``PettingZooWrapper`` around
 ``parallel_env(finished_agents="pad", reward_terms_info="flat")`` (the mask is in the Dict
 observation, ``action_mask="obs"``; ``"pad"`` keeps the agent set fixed, so the wrapper's
@@ -26,7 +26,7 @@ from torchrl.modules import MaskedCategorical, MultiAgentMLP, ProbabilisticActor
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from uavthreat_env import parallel_env
-from uavthreat_env.torchrl_env import UAVThreatTorchRLEnv
+from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv
 
 M = 3  # UAVs
 

@@ -267,7 +267,7 @@ def pool_chunks(n: int) -> int:
 class BucketSolver:
     """The bucket queue of one grid, with its tables and scratch kept for repeated solves.
 
-    Many solves on one grid (the team planners' penalty sweeps, :mod:`planners.queries`) then
+    Many solves on one grid (the team planners' penalty sweeps, :mod:`planners.team.queries`) then
     pay only for the search itself; a single solve is :func:`bucket_cost_to_go`.
     """
 

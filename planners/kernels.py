@@ -16,7 +16,7 @@ and the disjoint strategy's Dijkstra; one implementation for all.
 With ``by_node=True`` the heap is ordered by ``(key, -node)``: among equal keys the highest
 node id leaves first. That order is total, so the order nodes
 leave the heap does not depend on the order they came in; the disjoint strategy's Dijkstra
-(:mod:`planners.disjoint`) settles nodes in it, which is the order of
+(:mod:`planners.team.disjoint`) settles nodes in it, which is the order of
 ``scipy.sparse.csgraph.dijkstra`` (a priority queue of ``(-distance, node)`` pairs) that the
 strategy used before, so its paths among equal-cost ones stay the same.
 """

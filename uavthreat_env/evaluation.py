@@ -368,7 +368,7 @@ def evaluate_policy(
     Parameters
     ----------
     env_or_scenario : ParallelEnv, Scenario or str
-        An environment of :mod:`uavthreat_env.env` (or anything with the ParallelEnv API and
+        An environment of :mod:`uavthreat_env.envs.pettingzoo_env` (or anything with the ParallelEnv API and
         its ``info`` keys ``reached`` and ``exposure``), or a scenario / registered name, for
         which ``uavthreat_env.parallel_env(scenario=..., **env_kwargs)`` is built.
     policy : Policy
@@ -394,7 +394,7 @@ def evaluate_policy(
             "the reference policy or any object with predict()."
         )
     if isinstance(env_or_scenario, (Scenario, str)):
-        from .env import parallel_env
+        from .envs.pettingzoo_env import parallel_env
 
         env = parallel_env(scenario=env_or_scenario, **env_kwargs)
     else:

@@ -1,6 +1,6 @@
 """``uavthreat compare``: routing strategies for m UAVs, exact and Monte Carlo (paper §7, §9).
 
-For each strategy of :mod:`planners.strategies` (``same``, ``sequential-penalty``,
+For each strategy of :mod:`planners.team.strategies` (``same``, ``sequential-penalty``,
 ``disjoint``, ``optimize``) the team's paths are planned on the scenario, evaluated exactly
 (:func:`uavthreat_env.evaluation.exact_outcome`) and flown ``--episodes`` times on the
 batched simulator (:func:`uavthreat_env.evaluation.monte_carlo`, 95% Wilson intervals).
@@ -29,7 +29,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from planners.strategies import STRATEGIES
+from planners.team.strategies import STRATEGIES
 
 from ..cli_common import (
     add_scenario_arguments,

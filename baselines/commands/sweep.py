@@ -1,11 +1,11 @@
 """``uavthreat sweep``: a grid of mission evaluations run as Ray tasks (paper §7, §9).
 
 A sweep is the product of scenarios (registered names with generator seeds, or ``.npz``
-files), routing strategies (:mod:`planners.strategies`), team sizes m, mission thresholds k,
+files), routing strategies (:mod:`planners.team.strategies`), team sizes m, mission thresholds k,
 risk models and Monte Carlo episode counts. Each combination is one **cell**, evaluated by
 :func:`baselines.sweep.run_cell` with the evaluation of ``uavthreat compare``
 (:func:`baselines.strategy_eval.evaluate_strategy`): the team's paths by
-:func:`planners.strategies.team_paths`, then :func:`uavthreat_env.evaluation.exact_report`
+:func:`planners.team.strategies.team_paths`, then :func:`uavthreat_env.evaluation.exact_report`
 where it applies (a static map: no events, no moving threats, no patrols; the joint state
 space within ``MAX_EXACT_STATES``) and :func:`uavthreat_env.evaluation.monte_carlo` (95%
 Wilson intervals).

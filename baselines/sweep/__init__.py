@@ -1,7 +1,7 @@
 """Sweeps: a grid of mission evaluations run as Ray tasks or local processes (paper §7, §9).
 
 A sweep is the product of scenarios (registered names with generator seeds, or ``.npz``
-files), routing strategies (:mod:`planners.strategies`), team sizes m, mission thresholds k,
+files), routing strategies (:mod:`planners.team.strategies`), team sizes m, mission thresholds k,
 risk models and Monte Carlo episode counts. Each combination is one **cell**, evaluated by
 :func:`run_cell` with :func:`baselines.strategy_eval.evaluate_strategy` (the evaluation of
 ``uavthreat compare``). Every cell's Monte Carlo seed is derived from the config's ``seed``

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
-from planners.strategies import STRATEGIES
+from planners.team.strategies import STRATEGIES
 from uavthreat_env.evaluation import DEFAULT_CHUNK
 from uavthreat_env.risk import RISK_MODELS
 from uavthreat_env.scenarios import scenario_names

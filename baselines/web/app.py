@@ -36,7 +36,7 @@ from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Respon
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
-from planners.strategies import STRATEGIES
+from planners.team.strategies import STRATEGIES
 from uavthreat_env import RISK_MODELS, Scenario, occupancy_posterior
 from uavthreat_env.scenarios import load_scenario, save_scenario, scenario_names
 from uavthreat_env.validation import check_probabilities, check_probability

@@ -1,6 +1,6 @@
 """Plans and numbers of the planning page: team paths, refined curves, exact and Monte Carlo.
 
-Every number comes from the library: paths from :func:`planners.strategies.team_paths`
+Every number comes from the library: paths from :func:`planners.team.strategies.team_paths`
 (§5-§7, §9), curves from :func:`planners.refine_path` (§6.2), the distribution of arrivals
 from :func:`uavthreat_env.evaluation.exact_outcome` (the exact DP, §7, as a ``MissionReport``) and
 :func:`uavthreat_env.evaluation.monte_carlo` (the batched simulator), under both risk models of
@@ -20,7 +20,7 @@ from typing import Any
 
 from planners import Path, refine_path
 from planners.refine import ArcSegment
-from planners.strategies import STRATEGIES, team_paths
+from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat_env import RISK_MODELS
 from uavthreat_env.evaluation import MissionReport, exact_outcome, monte_carlo
 from uavthreat_env.grid import Grid

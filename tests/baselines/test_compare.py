@@ -14,7 +14,7 @@ from baselines.cli import main
 from baselines.compare import compare_strategies, result_rows
 from baselines.strategy_eval import DYNAMIC_MAP_NOTE, exact_applies
 from baselines.sweep import expand_cells, parse_config, run_cell
-from planners.strategies import STRATEGIES
+from planners.team.strategies import STRATEGIES
 from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.evaluation import exact_report
 from uavthreat_env.scenario import MapEvent, Scenario

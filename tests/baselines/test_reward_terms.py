@@ -10,7 +10,7 @@ import uavthreat_env
 from baselines.sb3_vec import UAVVecEnv
 from uavthreat_env import RiskMap, Scenario, SimConfig, SquareGrid
 from uavthreat_env.config import REWARD_TERMS
-from uavthreat_env.gym_env import UAVThreatEnv, UAVThreatVectorEnv
+from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 
 # a 3 x 6 map with a little risk on the way (P(S) = 1e-4: exposure > 0, a kill is improbable
 # and the runs are seeded), flown east from (1, 0) to (1, 5) after one detour north-east

@@ -24,7 +24,7 @@ from baselines.sweep import (
     run_cell,
     run_sweep,
 )
-from planners.strategies import team_paths
+from planners.team.strategies import team_paths
 from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.evaluation import exact_outcome, monte_carlo
 from uavthreat_env.scenario import Scenario

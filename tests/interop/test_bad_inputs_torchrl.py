@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.uavthreat_env.bad_inputs_cases import BAD, outcome
-from uavthreat_env.torchrl_env import UAVThreatTorchRLEnv
+from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -10,9 +10,9 @@ import warnings
 import numpy as np
 import pytest
 
-from uavthreat_env.env import env as aec_env
-from uavthreat_env.env import parallel_env
-from uavthreat_env.gym_env import UAVThreatEnv, UAVThreatVectorEnv
+from uavthreat_env.envs.pettingzoo_env import env as aec_env
+from uavthreat_env.envs.pettingzoo_env import parallel_env
+from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 from uavthreat_env.observations import egocentric_centre
 
 from ..uavthreat_env.test_observations_egocentric import OWN, TARGET, scenario, where_in_image
@@ -98,7 +98,7 @@ def run_sb3(sc, actions):
 def run_torchrl(sc, actions):
     torch = pytest.importorskip("torch")
     pytest.importorskip("torchrl")
-    from uavthreat_env.torchrl_env import UAVThreatTorchRLEnv
+    from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv
 
     e = UAVThreatTorchRLEnv(sc, 1, seed=0, observation="egocentric", n_uavs=1)
     td = e.reset()

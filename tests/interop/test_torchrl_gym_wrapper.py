@@ -9,7 +9,7 @@ from gymnasium.vector import AutoresetMode
 from torchrl.envs import GymWrapper
 from torchrl.envs.utils import check_env_specs
 
-from uavthreat_env.gym_env import UAVThreatVectorEnv
+from uavthreat_env.envs.gym_env import UAVThreatVectorEnv
 from uavthreat_env.observations import N_IDENTITY  # the agent-identity value
 
 

@@ -32,8 +32,8 @@ from planners import (
     repair_labels,
 )
 from planners.distributed import MapChange, simulate_async_bellman_ford
-from planners.queries import TargetPlanner
-from planners.strategies import STRATEGIES, team_paths
+from planners.team.queries import TargetPlanner
+from planners.team.strategies import STRATEGIES, team_paths
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, outcome, summary
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 

@@ -160,7 +160,7 @@ def plan_of(w, args, target, origin):
 
 
 def test_stable_chain__a_larger_penalty_elsewhere_gives_the_same_path():
-    # The premise of the plans the team loops copy (planners.team_search): a plan that enters
+    # The premise of the plans the team loops copy (planners.team.search): a plan that enters
     # no penalised cell and whose chain is stable is the plan of every larger penalty on the
     # same cells, whenever settles_once vouches that search finishes. Maps of uniform ground
     # or patches (exact ties of every kind), every grid kind; among them a few where the

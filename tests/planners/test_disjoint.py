@@ -1,4 +1,4 @@
-"""The disjoint strategy's compiled Dijkstra (planners.disjoint.residual_dijkstra).
+"""The disjoint strategy's compiled Dijkstra (planners.team.disjoint.residual_dijkstra).
 
 Distances against scipy's and networkx's Dijkstras; the order among equal distances (which
 picks the paths among equal-cost ones) against a plain heapq Dijkstra keyed by
@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra as scipy_dijkstra
 
-from planners.disjoint import NO_PRED, edge_adjacency, residual_dijkstra
+from planners.team.disjoint import NO_PRED, edge_adjacency, residual_dijkstra
 
 
 def random_residual(seed: int, ties: bool):

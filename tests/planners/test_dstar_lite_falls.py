@@ -3,7 +3,7 @@
 A teammate leaving a cell drops its §7 penalty there: a fall of one cell, next to the UAV,
 at every step. Such falls (at most ``_MAX_DEFERRED_FALLS`` cells since the labels were exact)
 are not repaired; the guided query's heuristic is lowered where a route through a fallen cell
-could be cheaper (``planners.guided.lower_label``). These tests check the plans against cold
+could be cheaper (``planners.dstar_lite.guided.lower_label``). These tests check the plans against cold
 solves (cost) and against a planner labelled afresh (moves), on every path the driver takes:
 the fall bounded by the query, handed to D* Lite's repair when it may lower the UAV's own
 label, and when more falls arrive than the query bounds.
@@ -16,9 +16,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import planners.dstar_lite as dstar_module
+import planners.dstar_lite.planner as dstar_module
 from planners import DStarLite, NoPathError, link_weights, plan_path
-from planners.guided import lower_label
+from planners.dstar_lite.guided import lower_label
 from tests.oracles import oracle_cost_to_go
 from uavthreat_env import RiskMap, SquareGrid
 

@@ -3,7 +3,7 @@
 With ``c = 0`` the zero-risk cells are free moves. When a report cuts a plateau of them off its
 cheapest way out, every cell of the plateau has a heuristic (its old label) below the new
 optimum, and the guided A* must settle all of them; it floods the plateau breadth first
-instead (``planners.guided._flood``). These tests check plans made through floods against cold
+instead (``planners.dstar_lite.guided._flood``). These tests check plans made through floods against cold
 solves (cost) and against a planner labelled afresh (fewest moves), on square-8, square-4 and
 hex grids, with previous routes and standing penalties, and on the flood's other exits: a flood
 dropped at a clean route, one that reaches the target, and one whose moves out do not fit.
@@ -19,8 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import planners.dstar_lite as dstar_module
-import planners.guided as guided_module
+import planners.dstar_lite.planner as dstar_module
+import planners.dstar_lite.guided as guided_module
 from planners import DStarLite, NoPathError, link_weights, plan_path
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
@@ -155,7 +155,7 @@ def test_keys_that_stay_on_equal_cost_routes_do_not_flood():
 
 
 def run_flood(planner: DStarLite, origin: int, check: int = 1 << 40):
-    """``planners.guided._flood`` from ``origin`` on a planner's arrays (a fresh query id and
+    """``planners.dstar_lite.guided._flood`` from ``origin`` on a planner's arrays (a fresh query id and
     flood mark, ``planner._fep``); returns its result and the planner's scratch (the heap left
     as the flood filled it)."""
     planner._qid += 1

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from planners import NoPathError, plan_path, plan_team
-from planners.queries import TargetPlanner
-from planners.strategies import p_at_least, penalty_sweep
+from planners.team.queries import TargetPlanner
+from planners.team.strategies import p_at_least, penalty_sweep
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 

@@ -1,4 +1,4 @@
-"""Tests of planners.strategies: same, sequential-penalty, disjoint (vs networkx), optimize."""
+"""Tests of planners.team.strategies: same, sequential-penalty, disjoint (vs networkx), optimize."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners import NoPathError, plan_path, plan_team
-from planners.strategies import (
+from planners.team.strategies import (
     STRATEGIES,
     disjoint_paths,
     optimize_paths,

@@ -1,7 +1,7 @@
 """The compiled team loops give the public calls' answers bit for bit.
 
 ``penalty_sweep`` and ``optimize_paths`` plan and score teams in compiled loops
-(:mod:`planners.team_search`, :func:`uavthreat_env.exact.team_outcome`). Their results must be
+(:mod:`planners.team.search`, :func:`uavthreat_env.exact.team_outcome`). Their results must be
 what a user gets by writing the same algorithm with the public calls (a cold ``plan_path``
 per vehicle, ``p_at_least`` per team, ``conditional_presence`` and ``disjoint_paths``), and a
 first call on a map must equal a repeated one (the map cache).
@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners import NoPathError, buckets, plan_path
-from planners.strategies import (
+from planners.team.strategies import (
     DEFAULT_PENALTIES,
     clear_map_cache,
     disjoint_paths,

@@ -238,7 +238,7 @@ def test_closed_loop__monte_carlo_of_a_closed_loop_rule_matches_the_exact_outcom
 # ------------------------------------------------------------------ adapters and bad inputs
 def test_closed_loop__every_adapter_passes_the_options_through_simconfig():
     import uavthreat_env
-    from uavthreat_env.gym_env import UAVThreatEnv, UAVThreatVectorEnv
+    from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 
     par = uavthreat_env.parallel_env(scenario="closed-loop")
     assert (par.sim.launch_interval, par.sim.loss_evidence) == (4, True)

@@ -1,4 +1,4 @@
-"""Tests of the PettingZoo environment (uavthreat_env.env), its observations, rendering and
+"""Tests of the PettingZoo environment (uavthreat_env.envs.pettingzoo_env), its observations, rendering and
 registrations: PettingZoo's API tests, a multi-step determinism test, action errors."""
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, render
 
 import uavthreat_env
 from uavthreat_env import RiskMap, Scenario, SquareGrid
-from uavthreat_env.env import UAVThreatParallelEnv, env, parallel_env
+from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
 from uavthreat_env.observations import GRID_CHANNELS
-from uavthreat_env.registration import PETTINGZOO_IDS
+from uavthreat_env.envs.registration import PETTINGZOO_IDS
 from uavthreat_env.sim import SimError
 
 

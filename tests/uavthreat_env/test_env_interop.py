@@ -11,7 +11,7 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, seed_test
 from pettingzoo.utils.conversions import aec_to_parallel
 
-from uavthreat_env.env import UAVThreatParallelEnv, env, parallel_env
+from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
 from uavthreat_env.sim import SimError
 
 from .test_env import small_scenario

@@ -13,8 +13,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import uavthreat_env  # noqa: F401  (registers the environments)
 from uavthreat_env import RiskMap, Scenario, SquareGrid
-from uavthreat_env.gym_env import UAVThreatEnv, UAVThreatVectorEnv
-from uavthreat_env.registration import GYMNASIUM_IDS
+from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
+from uavthreat_env.envs.registration import GYMNASIUM_IDS
 from uavthreat_env.sim import SimError
 
 

@@ -17,7 +17,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import uavthreat_env  # noqa: F401  (registers the environments)
 from uavthreat_env import RiskMap, Scenario, SquareGrid
-from uavthreat_env.gym_env import AUTORESET_MODES, UAVThreatEnv, UAVThreatVectorEnv
+from uavthreat_env.envs.gym_env import AUTORESET_MODES, UAVThreatEnv, UAVThreatVectorEnv
 from uavthreat_env.observations import N_IDENTITY  # the agent-identity value
 
 N = 5

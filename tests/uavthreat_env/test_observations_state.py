@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavthreat_env.env import parallel_env
+from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.observations import batched_state, global_state, state_space
 from uavthreat_env.sim import BatchSim, SimError
 

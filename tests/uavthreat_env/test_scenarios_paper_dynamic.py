@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from planners import plan_path
-from uavthreat_env.env import parallel_env
+from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.scenario import ScenarioError
 from uavthreat_env.scenarios import (
     REPORT_CELLS,

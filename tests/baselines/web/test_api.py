@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planners.strategies import STRATEGIES
+from planners.team.strategies import STRATEGIES
 from uavthreat_env import occupancy_posterior
 from uavthreat_env.scenarios import load_scenario, make_scenario, save_scenario
 

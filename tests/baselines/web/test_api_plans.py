@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 import uavthreat_env
 from baselines import ReferencePolicy
 from planners import refine_path
-from planners.strategies import STRATEGIES, team_paths
+from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.evaluation import exact_outcome, monte_carlo
 from uavthreat_env.scenarios import make_scenario

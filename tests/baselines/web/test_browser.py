@@ -15,7 +15,7 @@ import pytest
 
 import uavthreat_env
 from baselines import ReferencePolicy
-from planners.strategies import STRATEGIES, team_paths
+from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat_env import RiskMap
 from uavthreat_env.evaluation import exact_outcome
 from uavthreat_env.scenarios import load_scenario, make_scenario

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .grid import Grid
+from ..grid import Grid
 
 __all__ = ["rgb_frame", "ansi_frame", "HumanWindow", "UAV_COLORS"]
 

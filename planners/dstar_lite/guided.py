@@ -1,7 +1,7 @@
 """The guided query: a UAV-rooted A* on the current weights from exact labels of lower ones.
 
 D* Lite (:mod:`planners.dstar_lite`) keeps cost-to-go labels ``(gc, gh)`` (``(cost, moves)``
-pairs, :mod:`planners.pair_kernels`) that are exact for weights ``wref``. When the weights to
+pairs, :mod:`planners.dstar_lite.pair_kernels`) that are exact for weights ``wref``. When the weights to
 plan on, ``w + pen``, are nowhere lower (reports that only raise P(S), and the §7 planning
 penalty, which is >= 0), those labels are a lower bound of the true cost-to-go and a
 *consistent* heuristic for pairs: ``g(u) <= (wref[v], 1) + g(v) <= (w[v] + pen[v], 1) + g(v)``
@@ -74,7 +74,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .kernels import NO_NRT
+from ..kernels import NO_NRT
 from .pair_kernels import cell_neighbor, key_heap_remove, key_heap_set, link_pair, pair_lt
 from .pair_kernels import moves as metric_moves
 

@@ -41,8 +41,8 @@ def register_envs() -> None:
         if gid not in gymnasium.registry:
             gymnasium.register(
                 id=gid,
-                entry_point="uavthreat_env.gym_env:UAVThreatEnv",
-                vector_entry_point="uavthreat_env.gym_env:UAVThreatVectorEnv",
+                entry_point="uavthreat_env.envs.gym_env:UAVThreatEnv",
+                vector_entry_point="uavthreat_env.envs.gym_env:UAVThreatVectorEnv",
                 kwargs=dict(kwargs),
             )
     try:
@@ -55,11 +55,14 @@ def register_envs() -> None:
                 pettingzoo.register(
                     "parallel",
                     pid,
-                    entry_point="uavthreat_env.env:parallel_env",
+                    entry_point="uavthreat_env.envs.pettingzoo_env:parallel_env",
                     kwargs=dict(kwargs),
                 )
             if pid not in pettingzoo.aec_registry:
                 pettingzoo.register(
-                    "aec", pid, entry_point="uavthreat_env.env:env", kwargs=dict(kwargs)
+                    "aec",
+                    pid,
+                    entry_point="uavthreat_env.envs.pettingzoo_env:env",
+                    kwargs=dict(kwargs),
                 )
     _done = True

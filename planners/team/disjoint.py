@@ -27,10 +27,10 @@ from numpy.typing import NDArray
 
 from uavthreat_env.risk import RiskMap
 
-from .checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
-from .kernels import NO_NRT, heap_pop, heap_push
-from .path import NoPathError, Path, make_path
-from .weights import check_c, link_weights
+from ..checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
+from ..kernels import NO_NRT, heap_pop, heap_push
+from ..path import NoPathError, Path, make_path
+from ..weights import check_c, link_weights
 
 __all__ = ["disjoint_paths", "disjoint_cells", "edge_adjacency", "residual_dijkstra", "NO_PRED"]
 

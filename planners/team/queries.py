@@ -1,6 +1,6 @@
 """Many minimum-risk plans toward one target on one map: the inner loop of the team planners.
 
-The §7 sequential planner, its penalty sweep and the §9 local search (:mod:`planners.strategies`)
+The §7 sequential planner, its penalty sweep and the §9 local search (:mod:`planners.team.strategies`)
 plan dozens of paths on the same map, differing only by a per-cell penalty. A
 :class:`TargetPlanner` computes the map's plain link weights (Eq. 6/7) once and answers each
 query with one cold bucket-queue solve (:mod:`planners.buckets`) on ``weights + penalty``:
@@ -9,7 +9,7 @@ re-validating the map or rebuilding its weights.
 
 The strategies' loops over many penalties and candidates (:meth:`TargetPlanner.sweep_cells`,
 :meth:`TargetPlanner.avoiding_cells`, :meth:`TargetPlanner.cells_on`) run compiled
-(:mod:`planners.team_search`) on the same search, and return cells, not ``Path`` objects.
+(:mod:`planners.team.search`) on the same search, and return cells, not ``Path`` objects.
 
 A cold solve per query, not a warm start from the previous labels: a §7 penalty raises the
 weight of a whole path, which invalidates the labels of every cell whose route crossed it,
@@ -24,12 +24,12 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_real
 
-from .bellman_ford import Labels, cost_to_go
-from .buckets import NO_PATH, BucketSolver, plan_cells, pool_chunks
-from .checks import check_n_uavs, check_passable_target, check_risk
-from .path import NoPathError, Path, make_path
-from .team_search import OK, avoiding_paths, join_paths, split_paths, sweep_teams
-from .weights import check_c, check_penalty, link_weights
+from ..bellman_ford import Labels, cost_to_go
+from ..buckets import NO_PATH, BucketSolver, plan_cells, pool_chunks
+from ..checks import check_n_uavs, check_passable_target, check_risk
+from ..path import NoPathError, Path, make_path
+from ..weights import check_c, check_penalty, link_weights
+from .search import OK, avoiding_paths, join_paths, split_paths, sweep_teams
 
 __all__ = ["MEMO_CELLS", "TargetPlanner", "avoiding_by_plans"]
 
@@ -76,7 +76,7 @@ class TargetPlanner:
         self._kernel_args: tuple | None = None
 
     def kernel_args(self) -> tuple:
-        """The grid and bucket-queue arguments of the compiled team loops (:mod:`planners.team_search`)."""
+        """The grid and bucket-queue arguments of the compiled team loops (:mod:`planners.team.search`)."""
         if self._kernel_args is None:
             self._kernel_args = self._solver.kernel_args(pool_chunks(self.grid.n_cells))
         return self._kernel_args
@@ -182,8 +182,8 @@ class TargetPlanner:
 
         ``origin`` a flat id, ``penalties`` checked, ``first`` the cells of ``plan(origin)``,
         ``tables`` :func:`uavthreat_env.exact.entry_survival` of the map. Compiled in one loop
-        (:func:`planners.team_search.sweep_teams`); None when a step needs the public calls
-        (see :mod:`planners.team_search`), which the caller then makes.
+        (:func:`planners.team.search.sweep_teams`); None when a step needs the public calls
+        (see :mod:`planners.team.search`), which the caller then makes.
         """
         st, flat, bounds, scores = sweep_teams(
             self.weights, self.kernel_args(), self.target, origin, n_uavs, penalties,

@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 
 from uavthreat_env.exact import at_least, team_outcome
 
-from .buckets import NO_PATH, plan_cells, settles_once, stable_chain
+from ..buckets import NO_PATH, plan_cells, settles_once, stable_chain
 
 __all__ = [
     "sweep_teams",

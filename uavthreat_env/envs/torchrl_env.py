@@ -46,14 +46,14 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from .config import SimConfig
-from .env import check_scenario_kwargs
+from ..config import SimConfig
 
 # batched_state lives with the other observations (one implementation); re-exported here
-from .observations import batched_state, observation_box, observations
-from .scenario import Scenario
-from .sim import BatchSim, SimError, resolve_scenario
-from .validation import check_bool, check_int
+from ..observations import batched_state, observation_box, observations
+from ..scenario import Scenario
+from ..sim import BatchSim, SimError, resolve_scenario
+from ..validation import check_bool, check_int
+from .adapter import check_scenario_kwargs
 
 __all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP"]
 

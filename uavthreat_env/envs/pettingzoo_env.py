@@ -8,8 +8,6 @@ and fills the PettingZoo dicts. The dynamics, rewards and endings are the simula
 
 from __future__ import annotations
 
-import sys
-import types
 from typing import Any
 
 import numpy as np
@@ -18,84 +16,32 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from . import render as _render
-from .config import REWARD_TERMS, SimConfig
-from .observations import (
+from ..config import REWARD_TERMS, SimConfig
+from ..observations import (
     global_state,
     observation_box,
     observation_space,
     observations,
     state_space,
 )
-from .scenario import Scenario
-from .sim import BatchSim, SimError, resolve_scenario
-from .validation import check_bool, check_choice, check_int, is_int
+from ..scenario import Scenario
+from ..sim import BatchSim, SimError, resolve_scenario
+from ..validation import check_bool, check_choice, check_int
+from .adapter import (
+    RENDER_MODES,
+    EpisodeRenderer,
+    UnknownAgentError,
+    check_action,
+    check_interop_options,
+    check_scenario_kwargs,
+)
 
 __all__ = [
     "UAVThreatParallelEnv",
     "UAVThreatAECEnv",
     "parallel_env",
     "env",
-    "RENDER_MODES",
-    "FINISHED_AGENTS",
-    "ACTION_MASKS",
-    "check_action",
-    "check_interop_options",
 ]
-
-RENDER_MODES = ("human", "rgb_array", "ansi")
-#: ``finished_agents=``: ``"remove"`` (finished UAVs leave ``env.agents``) or ``"pad"`` (the
-#: agent set is fixed for the episode; finished UAVs observe zeros until it ends).
-FINISHED_AGENTS = ("remove", "pad")
-#: ``action_mask=``: ``"obs"`` (in the Dict observation) or ``"info"`` (plain Box observation,
-#: mask in ``info["action_mask"]``).
-ACTION_MASKS = ("obs", "info")
-
-
-def check_interop_options(finished_agents: object, action_mask: object) -> tuple[str, str]:
-    """Validate the adapters' ``finished_agents`` and ``action_mask`` options; return them."""
-    check_choice("finished_agents", finished_agents, FINISHED_AGENTS, error=SimError)
-    check_choice("action_mask", action_mask, ACTION_MASKS, error=SimError)
-    return str(finished_agents), str(action_mask)
-
-
-class UnknownAgentError(SimError, KeyError):
-    """An agent name that is not one of ``possible_agents``: a ValueError and a KeyError
-    (PettingZoo code catches KeyError for a missing agent)."""
-
-    def __str__(self) -> str:  # KeyError would print the repr of the message
-        return str(self.args[0]) if self.args else ""
-
-
-def check_scenario_kwargs(scenario_kwargs: object) -> dict[str, Any]:
-    """``scenario_kwargs`` as a dict (``None`` -> ``{}``), else a SimError naming it."""
-    if scenario_kwargs is None:
-        return {}
-    if not isinstance(scenario_kwargs, dict) or not all(
-        isinstance(k, str) for k in scenario_kwargs
-    ):
-        raise SimError(
-            f"scenario_kwargs={scenario_kwargs!r} is not a dict of keyword arguments: give "
-            "{name: value} parameters of the named scenario, or None."
-        )
-    return scenario_kwargs
-
-
-def check_action(agent: str, action: object, n_actions: int) -> int:
-    """An action as an int in [0, n_actions); :class:`SimError` naming the agent otherwise."""
-    if type(action) is int and 0 <= action < n_actions:  # the common case, checked first
-        return action
-    if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
-        action = action.item()
-    if not is_int(action):
-        raise SimError(
-            f"action {action!r} for {agent} has type {type(action).__name__}: give an int action in [0, {n_actions})."
-        )
-    if not 0 <= int(action) < n_actions:
-        raise SimError(
-            f"action {int(action)} for {agent} is outside Discrete({n_actions}): give an int in [0, {n_actions})."
-        )
-    return int(action)
 
 
 class UAVThreatParallelEnv(ParallelEnv):
@@ -234,7 +180,7 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._act_spaces = {a: Discrete(self._sim.n_actions) for a in self.possible_agents}
         self.state_space = state_space(grid, m)
         self._trails: list[list[int]] = [[] for _ in range(m)]
-        self._window: _render.HumanWindow | None = None
+        self._renderer = EpisodeRenderer(render_mode, self.metadata["render_fps"], self.show_truth)
         self._last_report = False
         self._advance = np.ones(1, dtype=bool)
         self._has_reset = False
@@ -439,34 +385,10 @@ class UAVThreatParallelEnv(ParallelEnv):
 
     def render(self):
         """``rgb_array``: uint8 (H, W, 3); ``ansi``: a string; ``human``: a matplotlib window."""
-        if self.render_mode is None:
-            import gymnasium
-
-            gymnasium.logger.warn(
-                "render() called without a render_mode: pass render_mode= to the constructor."
-            )
-            return None
-        s = self._sim
-        ps = s.belief_p_kill_of(0)
-        if self.render_mode == "ansi":
-            return _render.ansi_frame(s.grid, ps, s.position[0], s.active[0], s.target, s.origin)
-        threats = None
-        if self.show_truth:
-            threats = s.true_threats(0)
-        frame = _render.rgb_frame(
-            s.grid, ps, s.position[0], s.active[0], s.target, s.origin, self._trails, threats
-        )
-        if self.render_mode == "rgb_array":
-            return frame
-        if self._window is None:
-            self._window = _render.HumanWindow(fps=self.metadata["render_fps"])
-        self._window.show(frame)
-        return None
+        return self._renderer.frame(self._sim, 0, self._trails)
 
     def close(self) -> None:
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._renderer.close()
 
     def __str__(self) -> str:
         return f"UAVThreatParallelEnv({self.scenario.name}, n_uavs={self._sim.n_uavs})"
@@ -527,16 +449,3 @@ def env(**kwargs: Any):
     """The AEC version of :func:`parallel_env`: :class:`UAVThreatAECEnv` in PettingZoo's
     ``OrderEnforcingWrapper`` (as ``parallel_to_aec`` builds it; ``aec_to_parallel`` unwraps it)."""
     return _OrderedAEC(UAVThreatAECEnv(parallel_env(**kwargs)))
-
-
-class _CallableModule(types.ModuleType):
-    """``import uavthreat_env.env`` rebinds the package attribute ``env`` to this module, which
-    would shadow the package-level factory ``uavthreat_env.env(...)`` (PettingZoo's convention);
-    calling the module calls :func:`env`, so both spellings keep working without importing the
-    environment (and numba) eagerly in ``uavthreat_env/__init__.py``."""
-
-    def __call__(self, **kwargs: Any):
-        return env(**kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule

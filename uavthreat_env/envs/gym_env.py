@@ -7,7 +7,7 @@
   so ``gymnasium.make_vec("uavthreat/UAVThreat-v0", num_envs=N)`` runs the batched simulator.
 
 Both share the spaces, observations and rules of the PettingZoo environment
-(:class:`uavthreat_env.env.UAVThreatParallelEnv`); the dynamics are the simulator's.
+(:class:`uavthreat_env.envs.pettingzoo_env.UAVThreatParallelEnv`); the dynamics are the simulator's.
 """
 
 from __future__ import annotations
@@ -21,13 +21,19 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from ..config import REWARD_TERMS, SimConfig
+from ..observations import observation_box, observation_space, observations
+from ..scenario import Scenario
+from ..sim import BatchSim, SimError, resolve_scenario
+from ..validation import check_bool, check_choice, check_int, check_seed, is_int
 from . import render as _render
-from .config import REWARD_TERMS, SimConfig
-from .env import RENDER_MODES, check_action, check_interop_options, check_scenario_kwargs
-from .observations import observation_box, observation_space, observations
-from .scenario import Scenario
-from .sim import BatchSim, SimError, resolve_scenario
-from .validation import check_bool, check_choice, check_int, check_seed, is_int
+from .adapter import (
+    RENDER_MODES,
+    EpisodeRenderer,
+    check_action,
+    check_interop_options,
+    check_scenario_kwargs,
+)
 
 __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
 
@@ -156,7 +162,7 @@ class UAVThreatEnv(gym.Env):
         self._one = np.zeros(1, dtype=np.int64)
         self._advance = np.ones(1, dtype=bool)
         self._trail: list[int] = []
-        self._window: _render.HumanWindow | None = None
+        self._renderer = EpisodeRenderer(render_mode, self.metadata["render_fps"], self.show_truth)
         self._mask = np.ones(self._sim.n_actions, dtype=np.int8)
 
     @property
@@ -231,30 +237,10 @@ class UAVThreatEnv(gym.Env):
         )
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode: pass render_mode= to the constructor."
-            )
-            return None
-        s = self._sim
-        ps = s.belief_p_kill_of(0)
-        if self.render_mode == "ansi":
-            return _render.ansi_frame(s.grid, ps, s.position[0], s.active[0], s.target, s.origin)
-        threats = s.true_threats(0) if self.show_truth else None
-        frame = _render.rgb_frame(
-            s.grid, ps, s.position[0], s.active[0], s.target, s.origin, [self._trail], threats
-        )
-        if self.render_mode == "rgb_array":
-            return frame
-        if self._window is None:
-            self._window = _render.HumanWindow(fps=self.metadata["render_fps"])
-        self._window.show(frame)
-        return None
+        return self._renderer.frame(self._sim, 0, [self._trail])
 
     def close(self) -> None:
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._renderer.close()
 
 
 class UAVThreatVectorEnv(VectorEnv):

@@ -1,6 +1,6 @@
 """Lexicographic ``(cost, moves)`` pairs, the move metric and an indexed min-heap of 4-float keys.
 
-The kernels :mod:`planners.dstar_lite` and its guided query (:mod:`planners.guided`) share. A
+The kernels :mod:`planners.dstar_lite` and its guided query (:mod:`planners.dstar_lite.guided`) share. A
 cost is a pair (risk cost, moves) compared lexicographically (first the Eq. 6/7 cost, then the
 number of moves); every link costs ``(w[j], 1)``, and unreachable is ``(inf, inf)``:
 :func:`link_pair` keeps the moves inf whenever the cost is. Keys are 4 floats compared
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .kernels import NO_NRT, neighbor
+from ..kernels import NO_NRT, neighbor
 
 __all__ = [
     "HEX", "SQUARE4", "SQUARE8", "cell_neighbor", "key_heap_remove", "key_heap_set", "key_lt",

@@ -47,7 +47,7 @@ part of the labels of every cell routed past it (and a rise on a bottleneck lift
 most of the map), so repairing the target-rooted labels costs about a cold solve whatever the
 stop criterion. When an update only raises weights and the labels are exact (D* Lite's queue
 is empty), the labels are left as they are, exact for the lower weights, and the next plans are
-answered by the guided query of :mod:`planners.guided`: an A* from the UAV whose heuristic is
+answered by the guided query of :mod:`planners.dstar_lite.guided`: an A* from the UAV whose heuristic is
 those labels, which stops at the first cell whose labelled route avoids every changed cell.
 Its work is the cells around the UAV and the report, not the labels the report lifts. The §7
 planning penalty (``plan(origin, penalty=...)``) is answered the same way. An update that lowers
@@ -62,7 +62,7 @@ map (about one cold plan_path).
 A few falls (at most eight cells since the labels were exact, e.g. a teammate leaving a cell
 drops its §7 penalty there) are left out of the labels too, when no route through them can
 cost less than the UAV's label: the guided query then lowers its heuristic where a route
-through a fallen cell could be cheaper (:func:`planners.guided.lower_label`, a consistent
+through a fallen cell could be cheaper (:func:`planners.dstar_lite.guided.lower_label`, a consistent
 lower bound) and ends only at a cell whose bound is its label. With ``c = 0`` the repair of
 such a fall often changes the moves part of most of the map's labels (a relabelling); the
 query only searches near the UAV. More falls, a fall that may lower the UAV's own label (with
@@ -73,7 +73,7 @@ changes no label the query read, the answer stands without a second query.
 With ``c = 0`` a report can also cut a zero-risk plateau off its cheapest way out (a rise where
 a UAV crossed a teammate's penalised route, or on a corridor), which lifts the cost of every
 cell of the plateau: the guided query then floods the plateau breadth first instead of
-expanding it cell by cell (:mod:`planners.guided`, "A plateau of free moves"). The planner keeps
+expanding it cell by cell (:mod:`planners.dstar_lite.guided`, "A plateau of free moves"). The planner keeps
 the free cells of its weights (``_free``) for it, updated with them.
 
 A standing penalty (:meth:`DStarLite.set_penalty`: one UAV of a team keeping its §7 penalty on
@@ -88,7 +88,7 @@ same cost as without it, within a relative ``1e-12``, the rounding of sums of we
 keeps to the UAV's previous route: the route itself if it is still least-cost (and has the
 fewest moves among least-cost paths), else the path the search finds that rejoins it where
 following it is least-cost, with ties taken on the route and next to it (the rules are in
-:mod:`planners.guided`). The choice is deterministic. Without ``prefer`` the path is the one
+:mod:`planners.dstar_lite.guided`). The choice is deterministic. Without ``prefer`` the path is the one
 the labels give (best neighbour, ties in the grid's direction order), as before.
 
 The guided query's stop on the moves part: with ``c = 0`` the heuristic is 0 (``w_min = 0``)
@@ -98,7 +98,7 @@ answer's moves of the UAV and the target need exact labels).
 
 All per-cell state (``g``, ``rhs``, a binary heap of queued cells with a position index for
 decrease-key and removal) lives in numpy arrays of size ``n_cells``, driven by numba kernels
-(the pair arithmetic and the heap in :mod:`planners.pair_kernels`).
+(the pair arithmetic and the heap in :mod:`planners.dstar_lite.pair_kernels`).
 
 (One file over 600 lines: D* Lite's kernels and the driver share the key layout and the
 invariants above, and the driver's states (fresh, exact, rises pending, mid-repair) are read
@@ -117,9 +117,12 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids
 
-from .bellman_ford import cost_to_go
-from .buckets import bucket_pair_labels
-from .checks import check_passable_target, check_risk
+from ..bellman_ford import cost_to_go
+from ..buckets import bucket_pair_labels
+from ..checks import check_passable_target, check_risk
+from ..kernels import NO_NRT, grid_args
+from ..path import NoPathError, Path, make_path
+from ..weights import check_c, check_penalty, kill_weights, link_weights
 from .guided import (
     ROUTE_TOL,
     guided_path,
@@ -129,7 +132,6 @@ from .guided import (
     penalty_status,
     route_suffix,
 )
-from .kernels import NO_NRT, grid_args
 from .pair_kernels import (
     HEX,
     SQUARE4,
@@ -143,8 +145,6 @@ from .pair_kernels import (
     pair_lt,
     sift_down,
 )
-from .path import NoPathError, Path, make_path
-from .weights import check_c, check_penalty, kill_weights, link_weights
 
 __all__ = ["DStarLite"]
 
@@ -152,16 +152,16 @@ _INF = np.inf
 # Shrink of w_min: a safety margin against rounding (see the module docstring).
 _H_SHRINK = 1.0 - 1e-6
 # Cells a guided query goes on searching, past a clean cell off the previous route, for one of
-# the route of the same key (planners.guided): bounded so that a route that no least-cost
+# the route of the same key (planners.dstar_lite.guided): bounded so that a route that no least-cost
 # path meets again costs little.
 _ROUTE_EXTRA = 1024
 # Falls of at most this many cells (in all, since the labels were exact) are left out of the
-# labels and bounded in the guided query (``planners.guided.lower_label``), as a teammate
+# labels and bounded in the guided query (``planners.dstar_lite.guided.lower_label``), as a teammate
 # leaving a cell drops its §7 penalty there; more go to D* Lite's repair.
 _MAX_DEFERRED_FALLS = 8
 _NO_FALLS = np.zeros(0, dtype=np.int64)
 # The guided query's flood of a plateau of free moves (weight 0: zero-risk cells with c = 0;
-# planners.guided). With c = 0, a report that cuts a zero-risk plateau off its cheapest way out
+# planners.dstar_lite.guided). With c = 0, a report that cuts a zero-risk plateau off its cheapest way out
 # lifts the cost of all of it, and the A* has to settle every cell of it, one expansion each; a
 # breadth-first flood settles them for a small fraction of that. A query floods the plateau of
 # the free cell it takes once it has taken, without an answer, free cells of one cost from the
@@ -380,7 +380,7 @@ def _rekey(gc, gh, rc, rh, hc, hk, pos, meta, start, km, hscale, cols, kind):
 @numba.njit(**NO_NRT)
 def _trace(start, target, gc, gh, w, rows, cols, off, path, rstamp, rid, rsc, rsh, rnext):
     """Follow the best neighbour (least ``(w, 1) + g``) from ``start``, switching to the
-    previous route ``rid`` where that is least-cost (:func:`planners.guided.labelled_walk`);
+    previous route ``rid`` where that is least-cost (:func:`planners.dstar_lite.guided.labelled_walk`);
     returns the path length.
 
     Costs are pairs that fall by at least one move at every step, so the walk cannot cycle
@@ -473,7 +473,7 @@ class DStarLite:
         self._w = np.ascontiguousarray(link_weights(risk, self.c), dtype=np.float64)
         self._w_now = self._w.copy()
         # Free moves of the current weights (not 0 where _w_now is 0: zero-risk cells with
-        # c = 0), kept with _w_now for the guided query's flood (planners.guided), which marks
+        # c = 0), kept with _w_now for the guided query's flood (planners.dstar_lite.guided), which marks
         # the cells it floods with the query's own value (_fep).
         self._free = (self._w_now == 0.0).astype(np.uint8)
         self._n_free = int(np.count_nonzero(self._free))
@@ -891,7 +891,7 @@ class DStarLite:
         """The guided query from ``o`` on the current weights (``+ pen``) while the labels are
         exact for lower ones: ``(cells, cost)``, or None past the work bound. Raises
         NoPathError when the target is unreachable. ``rid``: the previous route to keep to
-        among equal-cost routes (:mod:`planners.guided`), -1 for none."""
+        among equal-cost routes (:mod:`planners.dstar_lite.guided`), -1 for none."""
         if self._scratch is None:
             self._make_scratch()
         ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = self._scratch[:12]
@@ -903,7 +903,7 @@ class DStarLite:
         fcost = self._w_now[fc] + pen[fc] + self._gc[fc]
         fmov = self._gh[fc]
         # A plateau of free moves (weight 0: zero-risk ground with c = 0) is flooded when the
-        # search fills it (planners.guided); ``free`` is for the planner's own weights, so not
+        # search fills it (planners.dstar_lite.guided); ``free`` is for the planner's own weights, so not
         # with a penalty of this plan only.
         flood_most = 0
         if self._n_free and pen is self._no_penalty:
@@ -1136,7 +1136,7 @@ class DStarLite:
             idx, new_w = idx[falls], new_w[falls]
         if self._meta[0] == 0:
             # A few falls while the labels are exact are left out of them too: the guided query
-            # bounds what they can lower (``planners.guided.lower_label``), where their repair
+            # bounds what they can lower (``planners.dstar_lite.guided.lower_label``), where their repair
             # (with c = 0 often the moves of most of the map) would cost a relabelling.
             merged = np.union1d(self._deferred_falls(), idx)
             if merged.size <= _MAX_DEFERRED_FALLS:
@@ -1188,7 +1188,7 @@ class DStarLite:
             relative 1e-12, the rounding of sums) the plan keeps to this route: it returns the
             route itself when it is still least-cost, and otherwise rejoins it at a cell from
             which following it is least-cost, where the search meets such a cell (rules in
-            :mod:`planners.guided`). Deterministic. A team replanned after a report then moves
+            :mod:`planners.dstar_lite.guided`). Deterministic. A team replanned after a report then moves
             its §7 penalties only where the routes really change.
 
         Returns

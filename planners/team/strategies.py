@@ -44,13 +44,14 @@ from uavthreat_env.exact import (
 from uavthreat_env.risk import RiskMap, exposure, kill_probability
 from uavthreat_env.validation import check_choice, check_int
 
-from .api import METHODS, plan_path, plan_team
-from .checks import check_endpoints, check_n_uavs, check_risk
+from ..api import METHODS, plan_path
+from ..checks import check_endpoints, check_n_uavs, check_risk
+from ..path import NoPathError, Path, make_path, path_from_cells
+from ..weights import as_reals, check_c, link_weights
 from .disjoint import disjoint_cells, disjoint_paths
-from .path import NoPathError, Path, make_path, path_from_cells
 from .queries import TargetPlanner, avoiding_by_plans
-from .team_search import OK, greedy_replace, join_paths, split_paths
-from .weights import as_reals, check_c, link_weights
+from .search import OK, greedy_replace, join_paths, split_paths
+from .sequential import plan_team
 
 __all__ = [
     "STRATEGIES",
@@ -492,7 +493,7 @@ def _avoiding(risk, o, others, pens, target_planner, plan, reuse) -> list[NDArra
 def _replace_vehicle(team, u, pool, score, score_of):
     """Try each pool path for vehicle ``u`` (coordinate ascent, strict gains of > 1e-12).
 
-    Compiled (:func:`planners.team_search.greedy_replace`); a team it hands back (a path
+    Compiled (:func:`planners.team.search.greedy_replace`); a team it hands back (a path
     entering a cell twice, too many joint states) is scored by :func:`p_at_least` here.
     """
     flat, bounds = join_paths(team)
