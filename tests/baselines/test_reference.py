@@ -13,10 +13,10 @@ from baselines import ReferencePolicy
 from baselines.reference import DISJOINT_PENALTY, remaining_penalty
 from planners import plan_path
 from planners.team.strategies import team_paths
+from uavthreat_env.envs.gym_env import UAVThreatEnv
 from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.evaluation import evaluate_policy, exact_outcome
 from uavthreat_env.grid import SquareGrid
-from uavthreat_env.envs.gym_env import UAVThreatEnv
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.scenario import MapEvent, Scenario
 from uavthreat_env.scenarios import barrier, random_areas, tiny

@@ -9,8 +9,8 @@ import pytest
 from baselines.reference import ReferencePolicy
 from planners.heading import heading_sequence, turn_steps_table
 from uavthreat_env import HexGrid, RiskMap, Scenario, SquareGrid
-from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.envs.gym_env import UAVThreatEnv
+from uavthreat_env.envs.pettingzoo_env import parallel_env
 
 
 def scenario(grid, n_uavs=2) -> Scenario:

@@ -10,9 +10,9 @@ import warnings
 import numpy as np
 import pytest
 
+from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 from uavthreat_env.envs.pettingzoo_env import env as aec_env
 from uavthreat_env.envs.pettingzoo_env import parallel_env
-from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 from uavthreat_env.observations import egocentric_centre
 
 from ..uavthreat_env.test_observations_egocentric import OWN, TARGET, scenario, where_in_image

@@ -9,9 +9,9 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from uavthreat_env import RiskMap, Scenario, SquareGrid
+from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv, batched_state
 from uavthreat_env.observations import global_state
 from uavthreat_env.sim import SimError
-from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv, batched_state
 
 
 def small(n_uavs: int = 3, risky: float = 0.3, time_limit: int = 12) -> Scenario:

@@ -11,8 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import planners.dstar_lite.planner as dstar_module
 import planners.dstar_lite.pair_kernels as pair_kernels
+import planners.dstar_lite.planner as dstar_module
 from planners import (
     DStarLite,
     IncrementalBellmanFord,

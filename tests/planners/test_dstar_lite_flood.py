@@ -19,8 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import planners.dstar_lite.planner as dstar_module
 import planners.dstar_lite.guided as guided_module
+import planners.dstar_lite.planner as dstar_module
 from planners import DStarLite, NoPathError, link_weights, plan_path
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 

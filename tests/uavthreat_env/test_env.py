@@ -19,8 +19,8 @@ from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, render
 import uavthreat_env
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
-from uavthreat_env.observations import GRID_CHANNELS
 from uavthreat_env.envs.registration import PETTINGZOO_IDS
+from uavthreat_env.observations import GRID_CHANNELS
 from uavthreat_env.sim import SimError
 
 

@@ -15,8 +15,8 @@ from pettingzoo.test import parallel_api_test
 
 from planners import plan_heading
 from uavthreat_env import HexGrid, RiskMap, Scenario, SquareGrid
-from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
+from uavthreat_env.envs.pettingzoo_env import parallel_env
 from uavthreat_env.observations import GRID_CHANNELS, observations
 from uavthreat_env.sim import (
     BatchSim,
