@@ -1,4 +1,4 @@
-"""Evaluating an agent on the mission of a :class:`~baselines.train_config.TrainConfig`.
+"""Evaluating an agent on the mission of a :class:`~baselines.training.train_config.TrainConfig`.
 
 :func:`evaluation_maps` (the fixed map, or held-out random maps) and :func:`evaluate_agent`
 (:func:`uavthreat_env.evaluation.evaluate_policy` on each, pooled), used during training, by
@@ -9,10 +9,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from baselines.training.train_config import TrainConfig
 from uavthreat_env.evaluation import MissionReport, combine_reports, evaluate_policy
 from uavthreat_env.sim import resolve_scenario
-
-from .train_config import TrainConfig
 
 __all__ = ["evaluation_maps", "range_maps", "evaluate_agent"]
 

@@ -2,7 +2,7 @@
 
 :class:`SB3Policy` (a trained stable-baselines3 model, parameter sharing), :class:`RandomPolicy`
 (uniform legal moves), :func:`reference_policy` (the Bellman-Ford planner) and
-:func:`load_agent` (a model and the :class:`~baselines.train_config.TrainConfig` of its run).
+:func:`load_agent` (a model and the :class:`~baselines.training.train_config.TrainConfig` of its run).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .train_config import CONFIG_NAME, MODEL_NAME, TrainConfig, algo_class
+from baselines.training.train_config import CONFIG_NAME, MODEL_NAME, TrainConfig, algo_class
 
 __all__ = ["SB3Policy", "RandomPolicy", "policy_logits", "reference_policy", "load_agent"]
 
@@ -121,7 +121,7 @@ class RandomPolicy:
 
 def reference_policy():
     """The Bellman-Ford reference (:class:`baselines.reference.ReferencePolicy`, c = 0, Eq. 6)."""
-    from .reference import ReferencePolicy
+    from baselines.reference import ReferencePolicy
 
     return ReferencePolicy()
 

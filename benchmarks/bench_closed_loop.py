@@ -39,7 +39,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from baselines.closed_loop import (  # noqa: E402
+from uavthreat.experiments.closed_loop_study import (  # noqa: E402
     MISSION,
     agent_reports,
     mean_arrivals,
@@ -84,7 +84,7 @@ def references(episodes: int, seed: int) -> dict:
 def train(seeds: list[int], out: Path, extra: list[str]) -> None:
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONPATH=str(ROOT))
     for s in seeds:
-        cmd = ["nice", "-n", "5", sys.executable, "-m", "baselines.cli", "train"]
+        cmd = ["nice", "-n", "5", sys.executable, "-m", "uavthreat.cli.parser", "train"]
         cmd += ["--scenario", MISSION, "--n-uavs", "3", "--policy", "planner-vin", "--seed", str(s)]
         cmd += ["--out", str(out / f"seed{s}"), "--no-progress", *extra]
         t0 = time.perf_counter()

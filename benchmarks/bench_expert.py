@@ -1,4 +1,4 @@
-"""Throughput of the batched expert labels (:class:`baselines.expert.PlannerExpert`).
+"""Throughput of the batched expert labels (:class:`baselines.imitation.expert.PlannerExpert`).
 
     .venv/bin/python benchmarks/bench_expert.py [--seconds 1.0]
 
@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from baselines.expert import PlannerExpert, expert_table
+from baselines.imitation.expert import PlannerExpert, expert_table
 from uavthreat_env.scenarios import make_scenario
 from uavthreat_env.sim import BatchSim
 

@@ -2,7 +2,7 @@
 
 ``python benchmarks/bench_learning.py random-areas --seeds 0:5 --timesteps 300000`` trains the
 default random-map recipe (``uavthreat train --scenario random-areas --n-uavs 1 --timesteps N
---seed S``: DAgger + planner-vin, see :mod:`baselines.commands.train`) for each seed and
+--seed S``: DAgger + planner-vin, see :mod:`uavthreat.cli.train`) for each seed and
 evaluates it on the run's held-out maps (``eval_seeds``, disjoint from ``train_seeds``, one
 episode per map), with the most probable action (deterministic) and with sampled actions,
 against the Bellman-Ford reference (:class:`baselines.reference.ReferencePolicy`, c = 0) on the
@@ -39,10 +39,10 @@ import numpy as np
 
 from baselines.agent_evaluation import evaluate_agent, evaluation_maps
 from baselines.agents import SB3Policy, reference_policy
-from baselines.cli import build_parser
-from baselines.commands.train import config_from_args
 from baselines.reference import ReferencePolicy
-from baselines.training import train
+from baselines.training.trainer import train
+from uavthreat.cli.parser import build_parser
+from uavthreat.cli.train import config_from_args
 from uavthreat_env import parallel_env
 from uavthreat_env.sim import resolve_scenario
 

@@ -6,7 +6,7 @@
     uavthreat train --scenario random-areas --set rows=R --set cols=C --n-uavs 1 --algo dagger
         --policy P --observation O --timesteps N --seed S --hp rounds=8 --hp maps_per_round=35
 
-(DAgger imitation of the planner, :func:`baselines.learners.imitate`; every UAV-step flown
+(DAgger imitation of the planner, :func:`baselines.training.learners.imitate`; every UAV-step flown
 counts against the same budget N) with the variants
 
 =================  ============  ===============  =============================================
@@ -41,9 +41,9 @@ from bench_learning import mean_ci  # benchmarks/ runs as a script directory
 
 from baselines.agent_evaluation import evaluate_agent
 from baselines.agents import SB3Policy, reference_policy
-from baselines.cli import build_parser
-from baselines.commands.train import config_from_args
-from baselines.training import train
+from baselines.training.trainer import train
+from uavthreat.cli.parser import build_parser
+from uavthreat.cli.train import config_from_args
 
 #: (label, --policy, --observation) of the compared variants, in table order.
 VARIANTS = (

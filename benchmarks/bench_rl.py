@@ -16,7 +16,7 @@ benchmark table (P(>= 1), P(all), mean steps with 95 % intervals) and the target
     .venv/bin/python benchmarks/bench_rl.py --out runs/bench_rl [--timesteps 300000] [--episodes 200]
 
 With ``--suite``, the benchmark protocol instead (``uavthreat benchmark-rl --suite``,
-:mod:`baselines.rlbench`), timed, and its leaderboard put into ``docs/leaderboard.md``
+:mod:`uavthreat.rlbench`), timed, and its leaderboard put into ``docs/leaderboard.md``
 between the markers ``<!-- leaderboard:begin -->`` and ``<!-- leaderboard:end -->``::
 
     nice -n 5 .venv/bin/python benchmarks/bench_rl.py --suite v1 \
@@ -33,10 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.benchmark_rl import DEFAULT_EVAL_SEEDS, benchmark, figure
-from baselines.cli_common import markdown_table
-from baselines.sb3_vec import UAVVecEnv
-from baselines.train import TrainConfig, train
+from baselines.training.train_config import TrainConfig
+from baselines.training.trainer import train
+from baselines.training.vec_env import UAVVecEnv
+from uavthreat.experiments.tables import markdown_table
+from uavthreat.rlbench.models import DEFAULT_EVAL_SEEDS, benchmark, figure
 
 RUNS = {
     "ppo-paper-1uav": dict(scenario="paper", n_uavs=1, reward="individual", step_cost=0.002),
@@ -86,7 +87,7 @@ def protocol(args: argparse.Namespace) -> int:
 
     import torch
 
-    from baselines.rlbench import get_suite, run_benchmark
+    from uavthreat.rlbench import get_suite, run_benchmark
 
     torch.set_num_threads(1)
     agents = [a for a in args.agents.split(",") if a]

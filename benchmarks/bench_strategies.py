@@ -1,7 +1,7 @@
 """The §7 claim measured: same path vs diverse paths under the latent and independent models.
 
 Prints markdown tables (exact evaluation, :func:`uavthreat_env.evaluation.exact_outcome`, through
-:func:`baselines.strategy_eval.evaluate_strategy`, the evaluation of compare and sweep):
+:func:`uavthreat.experiments.strategy_eval.evaluate_strategy`, the evaluation of compare and sweep):
 
 1. the §8 map (``paper``, c = 0.1 as for Figure 6.9) and ``barrier`` (a band every route
    crosses): P(none), P(all), P(>= 1), P(>= 2) of 3 UAVs for each strategy and model;
@@ -22,8 +22,8 @@ import time
 
 import numpy as np
 
-from baselines.strategy_eval import evaluate_strategy
 from planners.team.strategies import STRATEGIES
+from uavthreat.experiments.strategy_eval import evaluate_strategy
 from uavthreat_env.scenarios import make_scenario, random_areas
 
 M = 3

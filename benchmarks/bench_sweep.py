@@ -1,7 +1,7 @@
 """Sweep throughput: cells/s and Monte Carlo episodes/s with 1 and 2 local workers.
 
 Runs one grid (random-areas maps x strategies, 3 UAVs, latent model) through
-:func:`baselines.sweep.run_sweep` with each backend and worker count, every run into a fresh
+:func:`uavthreat.experiments.sweeps.run_sweep` with each backend and worker count, every run into a fresh
 output directory (nothing reused), and prints a markdown table with the speed-up of 2 workers
 over 1 measured side by side in this run. Backends: ``local`` (``--local --workers N``: N
 processes) and, when Ray is installed, ``ray`` (a new local Ray instance with ``num_cpus=N``;
@@ -20,8 +20,8 @@ import os
 import tempfile
 import time
 
-from baselines.cli_common import markdown_table
-from baselines.sweep import expand_cells, parse_config, run_cell, run_sweep
+from uavthreat.experiments.sweeps import expand_cells, parse_config, run_cell, run_sweep
+from uavthreat.experiments.tables import markdown_table
 
 
 def grid(maps: int, episodes: int, size: int) -> dict:

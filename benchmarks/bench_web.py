@@ -28,8 +28,8 @@ import urllib.request
 
 import numpy as np
 
-from baselines.web.app import create_app
-from baselines.web.server import BackgroundServer
+from uavthreat.web.app import create_app
+from uavthreat.web.server import BackgroundServer
 from uavthreat_env.scenarios import make_scenario
 
 TEAM = {

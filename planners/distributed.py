@@ -22,7 +22,7 @@ compiled with numba, reproducible from a seed, and fast enough for grids of ~100
 It reports the number of messages, the number of label updates and the simulated time to
 converge, and samples ``max_i |D_i - D*_i|`` over time against the cold labels ``D*`` of the
 weights in force (:func:`planners.cost_to_go`); planners never plot: the convergence figure
-is ``baselines.figures.plot_convergence``.
+is ``uavthreat.experiments.figures.plot_convergence``.
 
 Assumptions of §5.2 this relies on
 ----------------------------------

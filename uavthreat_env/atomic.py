@@ -1,22 +1,27 @@
 """Atomic file writes: a file is either complete or absent, never half written.
 
-Used by the scenario file format (:mod:`uavthreat_env.scenarios.files`) and by the CLI's outputs
-(figures, JSON, CSV). The data go to a temporary file in the destination directory, which
+Used by the scenario file format (:mod:`uavthreat_env.scenarios.files`) and by every output of
+the training runs, experiments and commands (figures, JSON, CSV: :func:`write_json`,
+:func:`write_csv`, in a directory made by :func:`prepare_out_dir`). The data go to a temporary file in the destination directory, which
 is flushed, synced and then renamed into place with ``os.replace`` (atomic on POSIX and
 Windows within one file system).
 """
 
 from __future__ import annotations
 
+import csv
+import io
+import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
+from pathlib import Path as FilePath
 from typing import IO
 
 from .validation import check_path
 
-__all__ = ["atomic_write", "write_text_atomic"]
+__all__ = ["atomic_write", "write_text_atomic", "write_json", "write_csv", "prepare_out_dir"]
 
 
 @contextmanager
@@ -83,3 +88,42 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     with atomic_write(path, "w") as fh:
         fh.write(text)
+
+
+def prepare_out_dir(out: str | os.PathLike) -> FilePath:
+    """Create the output directory (and parents); ``ValueError`` if ``out`` is a file."""
+    path = FilePath(out)
+    try:
+        if path.exists() and not path.is_dir():
+            raise ValueError(
+                f"--out {os.fspath(out)!r} is a file: give a directory for the outputs."
+            )
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent is a file, no permission, a name too long, ...
+        raise ValueError(
+            f"--out {os.fspath(out)!r} cannot be created ({exc.strerror or exc}): give a "
+            "directory that can be written."
+        ) from None
+    except ValueError as exc:
+        if "--out" in str(exc):
+            raise
+        raise ValueError(f"--out {os.fspath(out)!r} is not a usable path: {exc}.") from None
+    return path
+
+
+def write_json(path: str | os.PathLike, data: object) -> None:
+    """Write ``data`` as indented JSON, atomically."""
+    write_text_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
+
+
+def write_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, object]]) -> None:
+    """Write dict rows as CSV (columns in order of first appearance), atomically."""
+    rows = list(rows)
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text_atomic(path, buf.getvalue())

@@ -17,7 +17,7 @@ Three observation kinds, selected by ``observation=`` in the environments:
             channel is 1 at the centre only) and ``outside``, 1 on the padding (the image cells
             that show no map cell). The padding is marked twice, for two readers: its belief
             P(S) reads 1 (impassable, as in ``"local"``), so a planner-like network
-            (the learned Bellman-Ford of ``baselines.networks``) routes around it with no special case; and
+            (the learned Bellman-Ford of ``baselines.networks.planner_vin``) routes around it with no special case; and
             ``outside`` tells it apart from a map cell whose belief is 1, which a CNN needs to
             find the map's border. A move is the same shift of the image wherever the UAV is
             (translation equivariance), which a CNN's convolutions exploit.

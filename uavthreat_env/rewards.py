@@ -10,7 +10,7 @@ once the UAV is terminated. D is a distance to the target per cell, named by
 
 Layering: ``uavthreat_env`` never imports ``planners``, so the core cannot compute the risk
 distance itself. It keeps a registry of distance functions instead (:func:`register_distance`);
-``baselines.sb3_vec`` (which may import planners) registers ``"risk"`` on import. Asking for an
+``baselines.training.vec_env`` (which may import planners) registers ``"risk"`` on import. Asking for an
 unregistered distance raises :class:`SimError` saying what to import. Potentials are cached per
 scenario object (a distance costs more than an episode of steps on random maps).
 """
@@ -94,7 +94,7 @@ def progress_potential(scenario: Scenario, name: str, weight: float) -> NDArray[
     if fn is None:
         raise SimError(
             f"progress_potential={name!r} has no distance registered: the risk cost-to-go comes "
-            "from the planners; import baselines.sb3_vec (it registers it) or use 'hops'."
+            "from the planners; import baselines.training.vec_env (it registers it) or use 'hops'."
         )
     key = (id(scenario), name)
     entry = _REGISTRY.cache.get(key)

@@ -8,13 +8,13 @@ import torch
 from stable_baselines3 import PPO
 
 from baselines.agents import SB3Policy, policy_logits
-from baselines.networks import PlannerPolicy, planner_policy_kwargs
+from baselines.networks.planner_vin import PlannerPolicy, planner_policy_kwargs
 from uavthreat_env import parallel_env
 from uavthreat_env.scenarios import random_areas
 
 
 def _model(policy: str):
-    from baselines.sb3_vec import UAVVecEnv
+    from baselines.training.vec_env import UAVVecEnv
 
     sc = random_areas(10, 10, k=3, seed=0)
     env = UAVVecEnv(sc, n_episodes=2, observation="grid", seed=0)

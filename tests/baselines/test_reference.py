@@ -130,7 +130,7 @@ def test_reference__replans_after_a_scripted_event_and_avoids_the_new_threat():
 
 
 def test_reference__replans_on_paper_dynamic():
-    from baselines.demo_dynamic import fly_dynamic
+    from uavthreat.experiments.paper_demo.dynamic import fly_dynamic
     from uavthreat_env.scenarios import paper_dynamic
 
     sc = paper_dynamic(report_cell=(21, 17))

@@ -83,7 +83,7 @@ def run_gym_vector(sc, actions):
 
 
 def run_sb3(sc, actions):
-    from baselines.sb3_vec import UAVVecEnv
+    from baselines.training.vec_env import UAVVecEnv
 
     e = UAVVecEnv(sc, n_episodes=1, n_uavs=1, observation="egocentric", seed=0)
     obs = e.reset()

@@ -1,4 +1,4 @@
-"""Tests of the Ray backend of baselines.sweep on a local Ray instance (2 CPUs)."""
+"""Tests of the Ray backend of uavthreat.experiments.sweeps on a local Ray instance (2 CPUs)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import sys
 import ray.cloudpickle
 from ray.exceptions import RayTaskError
 
-from baselines import sweep
-from baselines.cli import main
-from baselines.sweep import expand_cells, parse_config, run_cell, run_sweep
+from uavthreat.cli.parser import main
+from uavthreat.experiments import sweeps as sweep
+from uavthreat.experiments.sweeps import expand_cells, parse_config, run_cell, run_sweep
 
 # The tasks below run in Ray workers: ship them by value, whatever the workers' sys.path.
 ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -171,8 +171,8 @@ def test_ray_sweep__package_imports_no_ray():
     import subprocess
 
     code = (
-        "import sys, uavthreat_env, planners, baselines, baselines.sweep, baselines.rllib_train\n"
-        "from baselines.cli import build_parser\n"
+        "import sys, uavthreat_env, planners, baselines, uavthreat.experiments.sweeps, baselines.training.rllib_engine\n"
+        "from uavthreat.cli.parser import build_parser\n"
         "build_parser()\n"
         "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))\n"
     )
@@ -193,7 +193,7 @@ def run_cli_process(args: list[str], timeout: float) -> tuple[int, str, float]:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     t0 = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-m", "baselines.cli", *args],
+        [sys.executable, "-m", "uavthreat", *args],
         capture_output=True,
         text=True,
         timeout=timeout,

@@ -1,10 +1,10 @@
-"""The RL benchmark protocol with its runs as Ray tasks (baselines.rlbench, --address)."""
+"""The RL benchmark protocol with its runs as Ray tasks (uavthreat.rlbench, --address)."""
 
 from __future__ import annotations
 
 import json
 
-from baselines.rlbench import run_benchmark
+from uavthreat.rlbench import run_benchmark
 
 AGENTS = ["random", "greedy", "reference"]
 

@@ -1,4 +1,4 @@
-"""Tests of baselines.rllib_train: the RLlib env wrapper, a short PPO training, the predict adapter."""
+"""Tests of baselines.training.rllib_engine: the RLlib env wrapper, a short PPO training, the predict adapter."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 import torch
 
 import uavthreat_env
-from baselines.rllib_train import (
+from baselines.training.rllib_engine import (
     FlatObservation,
     RLlibPolicy,
     RLlibTrainConfig,
@@ -174,7 +174,7 @@ def test_rllib__checkpoint_round_trip(trained):
 
 
 def test_rllib__train_cli_engine_rllib(ray_local, tmp_path, capsys):
-    from baselines.cli import main
+    from uavthreat.cli.parser import main
 
     torch.set_num_threads(1)
     out = tmp_path / "run"

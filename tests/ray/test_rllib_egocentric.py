@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 import uavthreat_env
-from baselines.rllib_train import make_rllib_env
+from baselines.training.rllib_engine import make_rllib_env
 from uavthreat_env.observations import egocentric_shape
 
 

@@ -1,0 +1,276 @@
+"""The settings of a ``uavthreat train`` run: :class:`TrainConfig` and the default hyperparameters.
+
+A :class:`TrainConfig` carries the simulation options as one validated
+:class:`~uavthreat_env.config.SimConfig` (``config.sim``), passed down unchanged to the training
+env (:class:`baselines.training.vec_env.UAVVecEnv`) and, with the shaping terms off, to the evaluation
+env. The flat option names of earlier runs (``n_uavs``, ``observation``, ``local_size``,
+``reward``, ``k``, ``step_cost``, ``progress_reward``, ``progress``, ``exposure_cost``,
+``max_cycles``) are accepted by the constructor and readable as attributes; they read and
+write ``config.sim``. ``config.json`` (:meth:`TrainConfig.to_dict`) stores the SimConfig under
+``"sim"`` (version 2); version 1 files (flat fields, written before the SimConfig) still load.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from baselines.training.sim_options import FlatSimOptions, init_with_sim
+from baselines.training.vec_env import check_map_seeds
+from uavthreat_env.config import SimConfig
+from uavthreat_env.validation import check_choice, check_int
+
+__all__ = [
+    "ALGOS",
+    "algo_class",
+    "CONFIG_NAME",
+    "MODEL_NAME",
+    "TRAIN_SIM",
+    "POLICIES",
+    "GRID_POLICIES",
+    "IMAGE_OBSERVATIONS",
+    "IMITATION_DEFAULTS",
+    "RANDOM_MAP_SCENARIOS",
+    "DEFAULT_TRAIN_SEEDS",
+    "DEFAULT_EVAL_SEEDS",
+    "TrainConfig",
+    "default_hyperparameters",
+]
+
+ALGOS = ("ppo", "maskable-ppo", "dqn", "bc", "dagger", "bc+ppo")
+#: ``--policy`` names (:mod:`baselines.training.learners`); the map-wide ones read an image observation,
+#: one of :data:`IMAGE_OBSERVATIONS` (``team-planner-vin``: ``grid`` only).
+POLICIES = ("mlp", "cnn", "planner-vin", "vin", "team-planner-vin")
+GRID_POLICIES = ("cnn", "planner-vin", "vin", "team-planner-vin")
+IMAGE_OBSERVATIONS = ("grid", "egocentric")
+#: Scenarios whose factory draws a random map from ``seed``: their defaults train on a seed
+#: range and evaluate on disjoint held-out maps (:func:`random_map_defaults`).
+RANDOM_MAP_SCENARIOS = ("random-areas",)
+#: The default seed ranges of random-map runs: training maps and held-out evaluation maps.
+DEFAULT_TRAIN_SEEDS = (0, 100_000)
+DEFAULT_EVAL_SEEDS = (1_000_000, 1_000_200)
+#: Imitation settings (``--hp``) of ``bc``, ``dagger`` and ``bc+ppo`` (module doc of
+#: :mod:`uavthreat.cli.train`): DAgger rounds, maps flown per round, episodes per map in
+#: round 0 (the expert, ``expert_noise`` random moves) and later rounds (the policy), BC
+#: epochs / step size / minibatch per round, the expert's per-move constant c (Eq. 7), the
+#: team expert's §7 penalty on earlier UAVs' paths (0: every UAV on one route; ignored for
+#: one UAV) and the share of the budget that ``bc+ppo`` gives to cloning.
+IMITATION_DEFAULTS: dict[str, Any] = dict(
+    rounds=4,
+    maps_per_round=50,
+    episodes_first=8,
+    episodes_later=3,
+    expert_noise=0.2,
+    bc_epochs=2,
+    bc_learning_rate=3e-3,
+    bc_batch_size=256,
+    expert_c=0.05,
+    expert_penalty=1.0,
+    imitation_fraction=0.5,
+)
+CONFIG_NAME = "config.json"
+MODEL_NAME = "model.zip"
+FORMAT = "uavthreat-train-config"
+VERSION = 2
+
+#: The simulation defaults of ``uavthreat train`` (module doc of :mod:`baselines.train`): one
+#: UAV, the ``local`` observation, progress shaping 0.5 on the hop potential, exposure cost 1.
+TRAIN_SIM = SimConfig(
+    n_uavs=1,
+    observation="local",
+    reward_weights={"arrival": 1.0, "step_cost": 0.0, "progress": 0.5, "exposure": 1.0},
+)
+
+
+def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, Any]:
+    """The documented defaults (module doc) of ``algo``: keyword arguments of the SB3 class,
+    plus :data:`IMITATION_DEFAULTS` for the imitation algorithms (their model is a PPO)."""
+    if algo in ("bc", "dagger", "bc+ppo"):
+        return {**default_hyperparameters("ppo", observation), **IMITATION_DEFAULTS}
+    if algo in ("ppo", "maskable-ppo"):
+        hp: dict[str, Any] = dict(
+            n_steps=32,
+            batch_size=256,
+            n_epochs=10,
+            learning_rate=1e-3,
+            gamma=0.99,
+            gae_lambda=0.95,
+            ent_coef=0.01,
+            clip_range=0.2,
+        )
+    elif algo == "dqn":
+        hp = dict(
+            learning_rate=5e-4,
+            buffer_size=100_000,
+            learning_starts=5_000,
+            batch_size=128,
+            train_freq=1,
+            gradient_steps=1,
+            target_update_interval=2_000,
+            exploration_fraction=0.3,
+            exploration_final_eps=0.05,
+            gamma=0.99,
+        )
+    else:
+        raise ValueError(f"algo={algo!r} is unknown: use one of {ALGOS}.")
+    return hp
+
+
+@dataclass(frozen=True, init=False)
+class TrainConfig(FlatSimOptions):
+    """Everything a training run needs; saved as ``config.json`` next to the model.
+
+    ``scenario`` is a registered name; ``scenario_kwargs`` its parameters. ``sim`` the
+    simulation options (default :data:`TRAIN_SIM`); any SimConfig field or flat alias given as
+    a keyword overrides it (``TrainConfig(n_uavs=3, reward="at_least_k", k=2)``).
+    ``train_seeds`` (lo, hi) flies a fresh map per episode (the scenario's factory takes
+    ``seed``) and ``eval_seeds`` (lo, hi) are the held-out maps of the evaluations (disjoint
+    ranges). ``hyperparameters`` override :func:`default_hyperparameters`.
+    """
+
+    algo: str = "ppo"
+    scenario: str = "paper"
+    scenario_kwargs: dict[str, Any] = field(default_factory=dict)
+    sim: SimConfig = TRAIN_SIM
+    timesteps: int = 300_000
+    seed: int = 0
+    n_episodes: int = 16
+    train_seeds: tuple[int, int] | None = None
+    eval_seeds: tuple[int, int] | None = None
+    eval_every: int = 50_000
+    eval_episodes: int = 100
+    checkpoint_every: int | None = None
+    eval_deterministic: bool = True
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    policy: str = "auto"
+    init_from: str | None = None
+
+    def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
+        init_with_sim(self, TRAIN_SIM, sim, kwargs)
+
+    def __post_init__(self) -> None:
+        check_choice("algo", self.algo, ALGOS)
+        check_choice("policy", self.policy, ("auto", *POLICIES))
+        if self.policy == "auto":  # stored resolved, so config.json names the network
+            auto = "cnn" if self.sim.observation in IMAGE_OBSERVATIONS else "mlp"
+            object.__setattr__(self, "policy", auto)
+        if self.policy in GRID_POLICIES and self.sim.observation not in IMAGE_OBSERVATIONS:
+            raise ValueError(
+                f"policy={self.policy!r} reads the whole map and needs observation='grid' or "
+                f"'egocentric', not {self.sim.observation!r}: give --observation grid or "
+                "egocentric (or leave it out)."
+            )
+        if self.policy == "team-planner-vin" and self.sim.observation != "grid":
+            raise ValueError(
+                f"policy='team-planner-vin' places the team's §7 penalties on the map's own "
+                f"cells and needs observation='grid', not {self.sim.observation!r}: give "
+                "--observation grid (or leave it out)."
+            )
+        if self.policy in ("planner-vin", "vin", "team-planner-vin") and self.algo in (
+            "dqn",
+            "maskable-ppo",
+        ):
+            raise ValueError(
+                f"policy={self.policy!r} is an actor-critic policy: use --algo ppo, bc, dagger "
+                f"or bc+ppo, not {self.algo!r}."
+            )
+        if self.sim.n_uavs is None:
+            raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
+        for name in ("timesteps", "n_episodes", "eval_every", "eval_episodes"):
+            check_int(name, getattr(self, name), 1)
+        if self.sim.k > self.sim.n_uavs:
+            raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
+        check_int("seed", self.seed, 0, hint="give a training seed, an int >= 0")
+        tr = check_map_seeds(self.train_seeds, "train_seeds")
+        ev = check_map_seeds(self.eval_seeds, "eval_seeds")
+        object.__setattr__(self, "train_seeds", tr)
+        object.__setattr__(self, "eval_seeds", ev)
+        if (tr is None) != (ev is None):
+            raise ValueError(
+                f"train_seeds={tr} and eval_seeds={ev}: give both (random maps, held-out "
+                "evaluation maps) or neither (one fixed map)."
+            )
+        if tr is not None and ev is not None and tr[0] < ev[1] and ev[0] < tr[1]:
+            raise ValueError(
+                f"train_seeds={tr} and eval_seeds={ev} overlap: held-out maps must not be "
+                "trained on; give disjoint ranges."
+            )
+        if tr is not None and "seed" in self.scenario_kwargs:
+            raise ValueError(
+                "scenario_kwargs has 'seed' and train_seeds is set: the maps' seeds come from "
+                "the seed ranges; drop --set seed=..."
+            )
+        unknown = set(self.hyperparameters) - set(default_hyperparameters(self.algo))
+        extra_ok = {"net_arch", "features_dim", "max_grad_norm", "vf_coef"}
+        if self.init_from is not None and self.algo not in ("ppo", "maskable-ppo"):
+            raise ValueError(
+                f"init_from={self.init_from!r} starts PPO from a run's weights: use --algo ppo "
+                f"or maskable-ppo, not {self.algo!r}."
+            )
+        if unknown - extra_ok:
+            raise ValueError(
+                f"hyperparameters {sorted(unknown - extra_ok)} are not known for {self.algo}: use "
+                f"{sorted(set(default_hyperparameters(self.algo)) | extra_ok)}."
+            )
+
+    @property
+    def hp(self) -> dict[str, Any]:
+        """Defaults updated by :attr:`hyperparameters`."""
+        return {**default_hyperparameters(self.algo, self.sim.observation), **self.hyperparameters}
+
+    def train_sim(self) -> SimConfig:
+        """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
+        return self.sim.replace(gamma=float(self.hp["gamma"]))
+
+    def eval_sim(self, observation: str | None = None) -> SimConfig:
+        """The SimConfig of the evaluation env: ``sim`` without the shaping terms (they do not
+        change arrivals) and with ``observation`` if given (``"grid"`` for the reference)."""
+        weights = {**self.sim.reward_weights, "progress": 0.0, "exposure": 0.0}
+        return self.sim.replace(
+            reward_weights=weights, observation=observation or self.sim.observation
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["scenario_kwargs"] = dict(self.scenario_kwargs)
+        d["hyperparameters"] = dict(self.hyperparameters)
+        d["sim"] = self.sim.to_dict()
+        d["train_seeds"] = list(self.train_seeds) if self.train_seeds else None
+        d["eval_seeds"] = list(self.eval_seeds) if self.eval_seeds else None
+        return {"format": FORMAT, "version": VERSION, **d}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """A config of :meth:`to_dict`: version 2 (``"sim"``) or version 1 (flat fields)."""
+        data = {k: v for k, v in data.items() if k not in ("format", "version")}
+        for key in ("train_seeds", "eval_seeds"):
+            if data.get(key) is not None:
+                data[key] = tuple(data[key])
+        try:
+            if "sim" in data:
+                data["sim"] = SimConfig.from_dict(data["sim"])
+            return cls(**data)
+        except TypeError as exc:
+            raise ValueError(f"config has unknown or missing fields: {exc}") from None
+
+    def env_kwargs(self, observation: str | None = None) -> dict[str, Any]:
+        """Keyword arguments of ``uavthreat_env.parallel_env`` for the evaluation env."""
+        return {"config": self.eval_sim(observation)}
+
+
+def algo_class(algo: str):
+    """The SB3 class of ``algo`` (one of :data:`ALGOS`; the imitation algorithms save a PPO)."""
+    if algo in ("ppo", "bc", "dagger", "bc+ppo"):
+        from stable_baselines3 import PPO
+
+        return PPO
+    if algo == "maskable-ppo":
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO
+    if algo == "dqn":
+        from stable_baselines3 import DQN
+
+        return DQN
+    raise ValueError(f"algo={algo!r} is unknown: use one of {ALGOS}.")

@@ -1,0 +1,217 @@
+"""The JSON API of ``uavthreat serve``: info, load, save, upload, download, Eq. 1 and the command;
+bad input gets a 4xx naming the problem, never a 500."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planners.team.strategies import STRATEGIES
+from uavthreat_env import occupancy_posterior
+from uavthreat_env.scenarios import load_scenario, make_scenario, save_scenario
+
+from .helpers import assert_refused, mission_of
+
+
+# ------------------------------------------------------------------------------ info, load
+def test_info__lists_scenarios_limits_and_the_paper_mission(client):
+    info = client.get("/api/info").json()
+    assert "paper" in info["scenarios"] and "paper-dynamic" in info["scenarios"]
+    assert info["strategies"] == [*STRATEGIES, "all"]
+    assert info["limits"]["max_side"] == 500
+    sc = make_scenario("paper")
+    assert info["mission"]["p_kill"] == sc.risk.p_kill.tolist()
+    assert info["mission"]["origin"] == [29, 29] and info["mission"]["target"] == [2, 4]
+
+
+def test_page_and_static_files_are_served(client):
+    page = client.get("/")
+    assert page.status_code == 200 and "/static/app.js" in page.text
+    for name in ("app.js", "style.css"):
+        assert client.get(f"/static/{name}").status_code == 200
+    assert "https://" not in page.text and "http://" not in page.text  # nothing from a CDN
+
+
+def test_load__named_scenario_with_parameters(client):
+    res = client.post(
+        "/api/load", json={"scenario": "random-areas", "params": {"rows": 12, "cols": 9, "seed": 4}}
+    )
+    assert res.status_code == 200, res.text
+    sc = make_scenario("random-areas", rows=12, cols=9, seed=4)
+    m = res.json()["mission"]
+    assert m["grid"] == sc.grid.spec() and m["p_kill"] == sc.risk.p_kill.tolist()
+    assert m["source"] == {"scenario": "random-areas", "params": {"rows": 12, "cols": 9, "seed": 4}}
+
+
+def test_load__hex_and_dynamic_scenarios_report_their_extras(client):
+    res = client.post("/api/load", json={"scenario": "random-areas", "params": {"grid": "hex"}})
+    assert res.json()["mission"]["grid"]["kind"] == "hex"
+    res = client.post("/api/load", json={"scenario": "paper-dynamic"}).json()
+    assert res["events"] == 1
+
+
+@pytest.mark.parametrize(
+    ("body", "status", "words"),
+    [
+        ({"scenario": "nope"}, 400, "scenario='nope' is unknown"),
+        ({"scenario": "random-areas", "params": {"rows": 501}}, 400, "rows=501"),
+        ({"scenario": "random-areas", "params": {"rows": 2.5}}, 400, "rows=2.5"),
+        ({"scenario": "random-areas", "params": {"k": 10**9}}, 400, "k="),
+        ({"scenario": "random-areas", "params": {"seed": "x"}}, 400, ""),
+        ({"scenario": "random-areas", "params": {"colour": 1}}, 400, "colour"),
+        ({"scenario": "paper", "params": [1, 2]}, 400, "params"),
+        ({"file": "missing.npz"}, 404, "not a file"),
+        ({"file": "../x.npz"}, 403, ".."),
+        ({"file": "/etc/passwd.npz"}, 403, "outside"),
+        ({"file": "notes.txt"}, 400, ".npz"),
+        ({}, 400, "scenario"),
+    ],
+)
+def test_load__bad_input_is_refused(client, body, status, words):
+    assert_refused(client.post("/api/load", json=body), status, words)
+
+
+def test_load__refuses_a_symlink_leading_out(client, root, tmp_path):
+    outside = tmp_path / "outside.npz"
+    save_scenario(make_scenario("tiny"), outside)
+    (root / "link.npz").symlink_to(outside)
+    assert_refused(client.post("/api/load", json={"file": "link.npz"}), 403, "outside")
+
+
+def test_body__not_json_not_an_object_or_too_large(client, monkeypatch):
+    assert_refused(client.post("/api/plan", content=b"{nope"), 400, "not JSON")
+    assert_refused(client.post("/api/plan", json=[1, 2]), 400, "not an object")
+    import uavthreat.web.app as web_app
+
+    monkeypatch.setattr(web_app, "MAX_BODY", 1000)
+    assert_refused(client.post("/api/plan", json={"mission": mission_of()}), 413, "limit")
+
+
+# ------------------------------------------------------------------------------ save, upload
+def test_save_and_load__round_trip_of_an_edited_map(client, root):
+    m = mission_of("paper")
+    p = np.array(m["p_kill"])
+    p[100:140] = 0.75
+    m["p_kill"] = p.tolist()
+    res = client.post("/api/save", json={"mission": m, "path": "maps/edited.npz", "n_uavs": 3})
+    assert res.status_code == 200, res.text
+    assert res.json()["path"] == os.path.join("maps", "edited.npz")
+    sc = load_scenario(root / "maps" / "edited.npz")
+    np.testing.assert_array_equal(sc.risk.p_kill, p)
+    assert sc.origin == (29, 29) and sc.target == (2, 4) and sc.n_uavs == 3
+    back = client.post("/api/load", json={"file": "maps/edited.npz"}).json()["mission"]
+    assert back["p_kill"] == p.tolist()
+
+
+def test_save__keeps_the_events_of_the_source_scenario(client, root):
+    m = mission_of("paper-dynamic")
+    assert client.post("/api/save", json={"mission": m, "path": "dyn.npz"}).status_code == 200
+    sc, ref = load_scenario(root / "dyn.npz"), make_scenario("paper-dynamic")
+    assert len(sc.events) == 1 and sc.events[0].step == ref.events[0].step
+    np.testing.assert_array_equal(sc.events[0].risk.p_kill, ref.events[0].risk.p_kill)
+
+
+@pytest.mark.parametrize(
+    ("path", "status", "words"),
+    [
+        ("../escape.npz", 403, ".."),
+        ("maps/../../escape.npz", 403, ".."),
+        ("/tmp/escape.npz", 403, "outside"),
+        ("mission.txt", 400, ".npz"),
+        ("", 400, "path"),
+        (7, 400, "path"),
+    ],
+)
+def test_save__never_writes_outside_the_root(client, root, path, status, words):
+    assert_refused(
+        client.post("/api/save", json={"mission": mission_of(), "path": path}), status, words
+    )
+    assert not list(root.rglob("*.npz"))
+
+
+def test_save__refuses_a_symlinked_directory_leading_out(client, root, tmp_path):
+    out = tmp_path / "elsewhere"
+    out.mkdir()
+    (root / "out").symlink_to(out, target_is_directory=True)
+    res = client.post("/api/save", json={"mission": mission_of(), "path": "out/x.npz"})
+    assert_refused(res, 403, "outside")
+    assert not list(out.iterdir())
+
+
+def test_upload_and_download(client, tmp_path):
+    path = tmp_path / "tiny.npz"
+    save_scenario(make_scenario("tiny"), path)
+    res = client.post("/api/upload", content=path.read_bytes())
+    assert res.status_code == 200, res.text
+    m = res.json()["mission"]
+    assert m["p_kill"] == make_scenario("tiny").risk.p_kill.tolist()
+    got = client.post("/api/download", json={"mission": m})
+    assert got.status_code == 200
+    back = tmp_path / "back.npz"
+    back.write_bytes(got.content)
+    np.testing.assert_array_equal(
+        load_scenario(back).risk.p_kill, make_scenario("tiny").risk.p_kill
+    )
+    assert_refused(client.post("/api/upload", content=b"not a zip"), 400, "corrupt")
+    assert_refused(client.post("/api/upload", content=b""), 400, "empty")
+
+
+# ------------------------------------------------------------------------------ Eq. 1
+def test_fuse__is_eq1_occupancy_posterior(client):
+    res = client.post(
+        "/api/fuse", json={"readings": [0.8, 0.7, 0.4], "prior": 0.3, "lethality": 0.9}
+    )
+    assert res.status_code == 200
+    post = float(occupancy_posterior([[0.8], [0.7], [0.4]], 0.3)[0])
+    assert res.json()["p_occupied"] == pytest.approx(post, abs=1e-15)
+    assert res.json()["p_kill"] == pytest.approx(0.9 * post, abs=1e-15)
+    assert_refused(client.post("/api/fuse", json={"readings": [0.5], "prior": 0.0}), 400, "prior")
+    assert_refused(client.post("/api/fuse", json={"readings": [1.5]}), 400, "readings")
+    assert_refused(client.post("/api/fuse", json={"readings": "x"}), 400, "readings")
+
+
+# ------------------------------------------------------------------------------ the command
+def test_serve_command__binds_localhost_prints_the_url_and_serves(tmp_path: Path):
+    import subprocess
+    import sys
+    import urllib.request
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uavthreat",
+            "serve",
+            "--port",
+            "0",
+            "--scenario",
+            "tiny",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("uavthreat serve: http://127.0.0.1:"), line + proc.stderr.read()
+        url = line.split()[2]
+        with urllib.request.urlopen(url + "api/info", timeout=30) as r:
+            info = json.loads(r.read())
+        assert info["mission"]["name"] == "tiny" and info["root"] == str(tmp_path.resolve())
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_serve_command__bad_port_is_a_usage_error(capsys):
+    from uavthreat.cli.parser import main
+
+    assert main(["serve", "--port", "70000"]) == 2
+    assert "--port 70000" in capsys.readouterr().err

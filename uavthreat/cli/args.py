@@ -1,0 +1,151 @@
+"""Argument types and shared options of the ``uavthreat`` subcommands.
+
+Every subcommand uses these so that ``--scenario`` means the same everywhere: a registered
+name (``paper``, ``random-areas``, ``tiny``, ...) or the path of a ``.npz`` scenario file, with
+``--set KEY=VALUE`` and ``--seed`` as factory parameters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import math
+import os
+
+from uavthreat.experiments.scenario_params import build_scenario, short_repr
+from uavthreat_env.scenario import Scenario
+from uavthreat_env.scenarios import BUILTIN_SCENARIOS, scenario_names
+
+__all__ = [
+    "add_scenario_arguments",
+    "add_set_argument",
+    "scenario_from_args",
+    "parse_set",
+    "non_negative_float",
+    "positive_float",
+    "positive_int",
+    "seed_range",
+]
+
+
+# --------------------------------------------------------------------------- types
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite float >= 0."""
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative: give a number >= 0")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    value = _number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not > 0: give a positive number")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int >= 1."""
+    try:
+        value = int(text)
+    except ValueError:  # also "1e3", "2.5"; int() refuses digits beyond sys.int_info too
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not >= 1")
+    return value
+
+
+def parse_set(text: str) -> tuple[str, object]:
+    """argparse type for ``--set KEY=VALUE``; VALUE is read as JSON, else kept as a string.
+
+    ``rows=50`` gives ``("rows", 50)``, ``grid=hex`` gives ``("grid", "hex")``, ``origin=[3,4]``
+    a list. Dashes in KEY become underscores (``p-max`` = ``p_max``).
+    """
+    key, sep, raw = text.partition("=")
+    key = key.strip().replace("-", "_")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(
+            f"{short_repr(text, 40)} is not KEY=VALUE (e.g. rows=50 or grid=hex)"
+        )
+    try:
+        value: object = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    except RecursionError:
+        raise argparse.ArgumentTypeError(
+            f"{short_repr(text, 40)}: the value is nested too deeply: give a number, a word or a "
+            "short list"
+        ) from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise argparse.ArgumentTypeError(f"{short_repr(text, 40)}: {exc}") from None
+    return key, value
+
+
+# ----------------------------------------------------------------------- scenarios
+def add_set_argument(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """Add the repeatable ``--set KEY=VALUE`` scenario parameter (into ``scenario_params``)."""
+    parser.add_argument(
+        "--set",
+        dest="scenario_params",
+        action="append",
+        type=parse_set,
+        default=[],
+        metavar="KEY=VALUE",
+        help=help
+        or "scenario parameter, repeatable (e.g. --set rows=60 --set grid=hex for random-areas)",
+    )
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "paper") -> None:
+    """Add ``--scenario``, ``--set`` and ``--seed`` to a subcommand's parser."""
+    parser.add_argument(
+        "--scenario",
+        default=default,
+        metavar="NAME|FILE.npz",
+        help=f"a registered scenario ({', '.join(scenario_names())}) or a .npz scenario file (default: {default})",
+    )
+    add_set_argument(parser)
+    parser.add_argument("--seed", type=int, default=None, help="seed of the scenario's random map")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """Build the scenario named by ``args.scenario`` with ``--set`` and ``--seed`` parameters."""
+    params = dict(getattr(args, "scenario_params", []) or [])
+    if getattr(args, "seed", None) is not None:
+        factory = BUILTIN_SCENARIOS.get(args.scenario)
+        if factory is not None and "seed" not in inspect.signature(factory).parameters:
+            raise ValueError(
+                f"--seed {args.seed}: scenario {args.scenario!r} takes no parameter(s) ['seed'] "
+                "(its map is fixed): drop --seed."
+            )
+        params["seed"] = args.seed
+    name = args.scenario
+    if not name.endswith(".npz") and os.path.isfile(name):
+        raise ValueError(
+            f"--scenario {name!r} is a file but not a .npz scenario file: give a FILE.npz or a name."
+        )
+    return build_scenario(name, params)
+
+
+def seed_range(text: str) -> tuple[int, int]:
+    """argparse type: ``LO:HI`` (0 <= LO < HI), a half-open range of map seeds."""
+    lo, sep, hi = text.partition(":")
+    try:
+        pair = (int(lo), int(hi))
+    except ValueError:
+        pair = None
+    if not sep or pair is None or not 0 <= pair[0] < pair[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not LO:HI with 0 <= LO < HI (e.g. 0:10000)")
+    return pair

@@ -1,0 +1,47 @@
+"""``uavthreat demo``: the paper's §8 results re-made, as figures and a summary table.
+
+Runs every step of :data:`uavthreat.experiments.paper_demo.run.DEMO_STEPS` into ``--out``: the §8 static examples
+(Figures 6.5, 6.6, 6.9), the team strategy comparison, the dynamic examples (Figures 6.7,
+6.8) and turn-limited flight; writes their figures, ``summary.md`` (one heading and table per
+section) and ``summary.csv`` (every row with its section's title).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path as FilePath
+
+from uavthreat.experiments.paper_demo.run import run_demo
+from uavthreat.experiments.tables import markdown_table
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "demo",
+        help="re-make the paper's §8 figures and a summary table",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--out", default="runs/demo", metavar="DIR", help="output directory (default runs/demo)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the §8 map (default 0)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed} must be >= 0.")
+    t0 = time.perf_counter()
+    sections = run_demo(args.out, args.seed)
+    for sec in sections:
+        print(f"## {sec.title}\n")
+        if sec.rows:
+            print(markdown_table(sec.rows) + "\n")
+    out = FilePath(args.out)
+    print(
+        f"wrote {', '.join(f for sec in sections for f in sec.files)}, summary.md, summary.csv to {out} in {time.perf_counter() - t0:.1f} s"
+    )
+    return 0

@@ -1,0 +1,88 @@
+"""``uavthreat plan``: plan one or several UAVs on a scenario, refine, write a figure and JSON.
+
+Paper §5-§7: the minimum-risk path (Eq. 6/7 weights, Bellman-Ford or Dijkstra), for ``M > 1``
+UAVs the §7 sequential penalties, each path refined by arcs of radius ``r_min`` (§6.2).
+Outputs in ``--out``: ``plan.png`` (the map with the paths, Figures 6.5/6.6/6.9 style) and
+``plan.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from planners import METHODS
+from uavthreat.cli.args import (
+    add_scenario_arguments,
+    non_negative_float,
+    positive_float,
+    positive_int,
+    scenario_from_args,
+)
+from uavthreat.experiments.figures import plot_plan
+from uavthreat.experiments.planning import plan_record, plan_scenario, plan_title, summary_rows
+from uavthreat.experiments.tables import markdown_table
+from uavthreat_env.atomic import prepare_out_dir, write_json
+from uavthreat_env.scenarios import save_scenario
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "plan",
+        help="plan minimum-risk paths on a scenario; write plan.png and plan.json",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_scenario_arguments(p)
+    p.add_argument(
+        "--c",
+        type=non_negative_float,
+        default=0.0,
+        help="per-move cost of Eq. 7 (default 0: Eq. 6)",
+    )
+    p.add_argument(
+        "--n-uavs", type=positive_int, default=None, help="team size (default: the scenario's)"
+    )
+    p.add_argument(
+        "--penalty",
+        type=non_negative_float,
+        default=1.0,
+        help="§7 penalty on earlier UAVs' cells, link-weight units (default 1)",
+    )
+    p.add_argument(
+        "--r-min",
+        type=positive_float,
+        default=None,
+        help="minimum turn radius [m] for refinement (default: the grid's largest safe one)",
+    )
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="bellman-ford",
+        help="shortest-path algorithm (default bellman-ford)",
+    )
+    p.add_argument(
+        "--save-scenario", action="store_true", help="also write the scenario as scenario.npz"
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = scenario_from_args(args)
+    result = plan_scenario(scenario, args.c, args.n_uavs, args.penalty, args.method, args.r_min)
+    out = prepare_out_dir(args.out)
+    plot_plan(
+        scenario, result.paths, result.refined, title=plan_title(result), out=out / "plan.png"
+    )
+    write_json(out / "plan.json", plan_record(result))
+    if args.save_scenario:
+        save_scenario(scenario, out / "scenario.npz")
+    print(markdown_table(summary_rows(scenario.name, result)))
+    infeasible = [k + 1 for k, r in enumerate(result.refined) if not r.feasible]
+    if infeasible:
+        print(
+            f"note: r_min={result.r_min:g} m cannot smooth every turn of UAV(s) {infeasible}; see plan.json 'violations'."
+        )
+    print(f"wrote {out / 'plan.png'} and {out / 'plan.json'}")
+    return 0

@@ -1,0 +1,66 @@
+"""``uavthreat serve``: the mission-planning page on a local web server.
+
+``uavthreat serve [--scenario NAME|FILE.npz] [--port P] [--host H]`` binds to 127.0.0.1
+unless ``--host`` is given, prints the URL and serves until interrupted. The server reads and
+writes files only inside the directory it was started in. Needs the ``web`` extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "serve",
+        help="the mission-planning page on a local web server",
+        description=(
+            "Serve the mission-planning page: paint threat maps, plan teams, compare strategies "
+            "with exact and Monte Carlo numbers, replay episodes, export HTML reports. "
+            "Files are read and written only inside the current directory."
+        ),
+    )
+    p.add_argument(
+        "--scenario",
+        default="paper",
+        metavar="NAME|FILE.npz",
+        help="the mission shown first: a registered scenario or a .npz file (default: paper)",
+    )
+    p.add_argument(
+        "--port", type=int, default=8000, help="TCP port (default 8000; 0 = any free port)"
+    )
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="interface to bind (default 127.0.0.1, this machine only; 0.0.0.0 exposes the page)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port {args.port} is not a TCP port: give 0..65535.")
+    try:
+        import uvicorn
+
+        from uavthreat.web.app import create_app
+    except ImportError as exc:
+        raise ValueError(
+            f"'uavthreat serve' needs the web extra ({exc.name} is missing): "
+            "pip install -e '.[web]'"
+        ) from None
+    from uavthreat.web.server import bind, url_of
+
+    app = create_app(os.getcwd(), args.scenario)
+    sock = bind(args.host, args.port)  # bound before printing, so --port 0 shows the real port
+    print(f"uavthreat serve: {url_of(sock)}  (Ctrl+C to stop)", flush=True)
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
+    print("uavthreat serve: stopped", file=sys.stderr)
+    return 0

@@ -1,0 +1,321 @@
+"""``uavthreat train``: train a stable-baselines3 agent (or, ``--engine rllib``, RLlib PPO).
+
+The command: its arguments (:func:`add_parser`), the :class:`~baselines.training.train_config.TrainConfig`
+they make (:func:`config_from_args`) and :func:`run`. The library is :mod:`baselines.training.trainer`
+(what the run writes, the default hyperparameters and shaping: see its module doc).
+
+Algorithms: ``ppo``, ``maskable-ppo``, ``dqn`` (reinforcement learning), ``bc`` (behaviour
+cloning of the planner's flights), ``dagger`` (DAgger: the policy flies, the planner labels every
+visited state) and ``bc+ppo`` (cloning on ``imitation_fraction`` of the budget, then PPO on the
+rest). The expert is :class:`baselines.imitation.expert.PlannerExpert`; every UAV-step flown, imitation
+included, counts against ``--timesteps``. Imitation stops after its rounds (``--hp rounds=4
+--hp maps_per_round=50``: about 30k transitions on 30x30 maps) or at the budget, whichever
+comes first. ``--policy`` picks the network: ``mlp``, ``cnn``, ``planner-vin`` (a learned
+Bellman-Ford, :class:`baselines.networks.planner_vin.PlannerPolicy`), ``vin`` (a Value Iteration Network);
+the last three read the whole map and so use ``--observation grid`` (chosen for them when
+``--observation`` is not given) or ``egocentric`` (the map re-centred on the UAV);
+``--observation local`` with them is refused.
+``--init-from RUN`` starts PPO from the weights of the run ``RUN`` (same policy and observation).
+
+Teams: with ``--n-uavs m`` (m > 1) and no ``--reward``, the reward is ``at_least_k`` with ``--k``
+(default k = 1: the mission succeeds when one UAV arrives); with no ``--policy`` the imitation
+recipe trains ``team-planner-vin`` (:class:`baselines.networks.team_vin.TeamPlannerVIN`): one policy
+shared by every UAV (parameter sharing), told apart by the identity value ``(i + 1) / m`` of the
+observation, imitating the team expert (:class:`baselines.imitation.expert.PlannerExpert`, strategy
+``sequential-penalty``): UAV i's labels are the cost-to-go on the link weights penalised by the
+§7 sequential plans of UAVs 0..i-1 (``--hp expert_penalty=1.0``; 0 labels every UAV with one
+route), so the team spreads out as :class:`baselines.reference.ReferencePolicy` does. So
+``uavthreat train --scenario random-areas --n-uavs 3 --timesteps 300000 --seed S --out DIR``
+is the team recipe.
+
+Defaults: with no ``--algo``, ``--policy`` and ``--observation`` every scenario trains
+``--algo dagger --policy planner-vin --observation grid`` (``team-planner-vin`` with ``--n-uavs`` > 1; ``--init-from`` alone implies
+``--algo ppo``). For random-map scenarios (``random-areas``) with no seed ranges,
+``uavthreat train --scenario random-areas --timesteps N --seed S --out DIR`` also adds
+``--train-seeds 0:100000 --eval-seeds 1000000:1000200`` (a fresh training map per flown map,
+drawn from the training seed; 200 disjoint held-out maps): the recipe that generalises to unseen
+maps. Why imitation by default: under PPO the agent has to find the arrival reward by
+exploration, which a random walk does not (0 of 256 episodes arrive on ``tiny``); hovering
+costs nothing while moving costs exposure, so the former default (PPO, 20k steps) loitered on
+``tiny`` on all of seeds 0..9 (benchmarks/bench_learning.py), while the planner's labels show
+the way from the first round. The PPO reward defaults (``--progress-reward 0.5`` on the hop
+potential, ``--exposure-cost 1``, arrival +1, the scenario's time limit or ``--max-cycles``)
+are those of :mod:`baselines.training.trainer`; they apply to ``ppo``, ``maskable-ppo``, ``dqn`` and
+the PPO phase of ``bc+ppo``; imitation ignores the reward.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path as FilePath
+from typing import Any
+
+from baselines.training.train_config import (
+    ALGOS,
+    DEFAULT_EVAL_SEEDS,
+    DEFAULT_TRAIN_SEEDS,
+    GRID_POLICIES,
+    MODEL_NAME,
+    POLICIES,
+    RANDOM_MAP_SCENARIOS,
+    TrainConfig,
+)
+from baselines.training.trainer import train
+from uavthreat.cli.args import add_set_argument, parse_set, positive_int, seed_range
+from uavthreat_env.config import REWARD_MODES
+from uavthreat_env.sim import resolve_scenario
+
+__all__ = ["add_parser", "run"]
+
+#: Hyperparameters of the SB3 algorithms that are numbers (what ``--hp`` checks early; others
+#: such as ``policy_kwargs`` are passed on as given).
+NUMERIC_HYPERPARAMETERS = frozenset(
+    {
+        "gamma", "learning_rate", "n_steps", "batch_size", "n_epochs", "gae_lambda",
+        "ent_coef", "vf_coef", "clip_range", "max_grad_norm", "buffer_size",
+        "learning_starts", "train_freq", "gradient_steps", "target_update_interval",
+        "exploration_fraction", "exploration_initial_eps", "exploration_final_eps", "tau",
+    }
+)  # fmt: skip
+
+
+def parse_hyperparameter(text: str) -> tuple[str, object]:
+    """argparse type of ``--hp KEY=VALUE``: VALUE read as JSON; a numeric hyperparameter
+    (:data:`NUMERIC_HYPERPARAMETERS`) must be a number, named with the value in the error."""
+    key, value = parse_set(text)
+    if key in NUMERIC_HYPERPARAMETERS and (
+        isinstance(value, bool) or not isinstance(value, (int, float))
+    ):
+        raw = text.partition("=")[2]
+        raise argparse.ArgumentTypeError(
+            f"--hp {key}={raw!r}: hyperparameter {key!r} is a number, got {raw!r}; give e.g. "
+            f"--hp {key}={_HP_EXAMPLES.get(key, 0.5)}"
+        )
+    return key, value
+
+
+_HP_EXAMPLES = {"gamma": 0.99, "learning_rate": 0.001, "n_steps": 32, "batch_size": 256}
+
+
+def add_parser(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train an agent (DAgger/BC imitation of the planner, PPO, MaskablePPO, DQN) on a scenario",
+        description=(
+            "Train one shared policy for every UAV on the batched simulator; evaluate it against "
+            "the Bellman-Ford reference every --eval-every steps; write config.json, model.zip, "
+            "checkpoints/, progress.csv and learning_curve.png to --out. Defaults: DAgger imitation "
+            "of the planner with the planner-vin network on the grid observation (every UAV-step "
+            "flown counts against --timesteps); on random-map scenarios (random-areas) also "
+            "--train-seeds 0:100000 --eval-seeds 1000000:1000200, the recipe that generalises to "
+            "held-out maps. --algo ppo restores reinforcement learning. Teams (--n-uavs > 1): "
+            "reward at_least_k with --k 1 unless --reward is given, and the team-planner-vin "
+            "network imitating the team expert (UAV i avoids the §7 sequential plans of UAVs "
+            "0..i-1; one shared policy, the UAV's identity in the observation)."
+        ),
+    )
+    p.add_argument(
+        "--algo",
+        choices=ALGOS,
+        default=None,
+        help="default: dagger (imitation of the planner; ppo with --init-from)",
+    )
+    p.add_argument(
+        "--policy",
+        choices=POLICIES,
+        default=None,
+        help="network (default: planner-vin for imitation, team-planner-vin for imitation with "
+        "--n-uavs > 1, else mlp for the local observation and cnn for grid); cnn, planner-vin "
+        "and vin need --observation grid or egocentric, team-planner-vin needs grid",
+    )
+    p.add_argument(
+        "--init-from",
+        default=None,
+        metavar="RUN",
+        help="start PPO from the weights of a run (its directory or model.zip)",
+    )
+    p.add_argument("--scenario", default="paper", help="registered scenario name (default: paper)")
+    add_set_argument(p, "scenario parameter, repeatable (e.g. --set rows=20)")
+    p.add_argument("--n-uavs", type=positive_int, default=1)
+    p.add_argument("--timesteps", type=positive_int, default=300_000)
+    p.add_argument("--seed", type=int, default=0, help="training seed (model and environment)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument(
+        "--observation",
+        choices=("local", "grid", "egocentric"),
+        default=None,
+        help="default: grid for the map-wide policies, local otherwise (egocentric: the whole "
+        "map re-centred on the UAV, for cnn, planner-vin, vin)",
+    )
+    p.add_argument("--local-size", type=positive_int, default=7)
+    p.add_argument(
+        "--reward",
+        choices=REWARD_MODES,
+        default=None,
+        help="default: individual; at_least_k (with --k, default 1) for --n-uavs > 1",
+    )
+    p.add_argument("--k", type=positive_int, default=1, help="arrivals needed by at_least_k")
+    p.add_argument("--step-cost", type=float, default=0.0)
+    p.add_argument(
+        "--progress-reward",
+        type=float,
+        default=0.5,
+        help="weight of the potential-based shaping term (0: none)",
+    )
+    p.add_argument(
+        "--progress",
+        choices=("hops", "risk"),
+        default="hops",
+        help="potential of the shaping term: planner cost-to-go (risk) or moves (hops)",
+    )
+    p.add_argument(
+        "--exposure-cost",
+        type=float,
+        default=1.0,
+        help="weight of the dense Eq. 6 risk cost -log(1 - P(S)) per entered cell (0: none)",
+    )
+    p.add_argument("--max-cycles", type=positive_int, default=None)
+    p.add_argument(
+        "--n-episodes",
+        type=positive_int,
+        default=16,
+        help="episodes stepped together (sub-envs = episodes x UAVs)",
+    )
+    p.add_argument(
+        "--train-seeds",
+        type=seed_range,
+        default=None,
+        metavar="LO:HI",
+        help="a fresh map per episode from these seeds (default for random-areas: 0:100000)",
+    )
+    p.add_argument(
+        "--eval-seeds",
+        type=seed_range,
+        default=None,
+        metavar="LO:HI",
+        help="held-out evaluation maps, disjoint from --train-seeds (default for random-areas: "
+        "1000000:1000200)",
+    )
+    p.add_argument("--eval-every", type=positive_int, default=50_000)
+    p.add_argument("--eval-episodes", type=positive_int, default=100)
+    p.add_argument("--checkpoint-every", type=positive_int, default=None)
+    p.add_argument(
+        "--stochastic-eval",
+        action="store_true",
+        help="evaluate by sampling the policy's actions (default: most probable action)",
+    )
+    p.add_argument(
+        "--hp",
+        dest="hyperparameters",
+        action="append",
+        type=parse_hyperparameter,
+        default=[],
+        metavar="KEY=VALUE",
+        help="hyperparameter override, repeatable (e.g. --hp gamma=0.99)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out from its newest complete checkpoint (same arguments)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--engine",
+        choices=("sb3", "rllib"),
+        default="sb3",
+        help="sb3: stable-baselines3 here (default); rllib: Ray RLlib PPO (baselines.training.rllib_engine)",
+    )
+    from baselines.training import (
+        rllib_engine as rllib_train,  # imports no Ray: it is needed only by rllib_train.run
+    )
+
+    rllib_train.add_arguments(p)
+
+
+def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
+    """``algo``, ``policy``, ``observation``, ``train_seeds``, ``eval_seeds`` of the command
+    line with the defaults of the module doc filled in (imitation; seed ranges on random maps)."""
+    random_maps = args.scenario in RANDOM_MAP_SCENARIOS and "seed" not in dict(args.scenario_params)
+    algo = args.algo or ("ppo" if getattr(args, "init_from", None) else "dagger")
+    policy = args.policy
+    if policy is None:
+        imitation = algo in ("bc", "dagger", "bc+ppo")
+        team = getattr(args, "n_uavs", 1) > 1 and args.observation in (None, "grid")
+        vin = "team-planner-vin" if team else "planner-vin"  # team-planner-vin reads grid only
+        policy = vin if imitation and args.observation != "local" else "auto"
+    observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
+    train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
+    if random_maps and train_seeds is None and eval_seeds is None:
+        train_seeds, eval_seeds = DEFAULT_TRAIN_SEEDS, DEFAULT_EVAL_SEEDS
+    return dict(
+        algo=algo,
+        policy=policy,
+        observation=observation,
+        train_seeds=train_seeds,
+        eval_seeds=eval_seeds,
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    reward = args.reward or ("at_least_k" if args.n_uavs > 1 else "individual")
+    d = resolve_defaults(args)
+    return TrainConfig(
+        algo=d["algo"],
+        policy=d["policy"],
+        init_from=getattr(args, "init_from", None),
+        scenario=args.scenario,
+        scenario_kwargs=dict(args.scenario_params),
+        n_uavs=args.n_uavs,
+        observation=d["observation"],
+        local_size=args.local_size,
+        reward=reward,
+        k=args.k,
+        step_cost=args.step_cost,
+        progress_reward=args.progress_reward,
+        progress=args.progress,
+        exposure_cost=args.exposure_cost,
+        max_cycles=args.max_cycles,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_episodes=args.n_episodes,
+        train_seeds=d["train_seeds"],
+        eval_seeds=d["eval_seeds"],
+        eval_every=min(args.eval_every, args.timesteps),
+        eval_episodes=args.eval_episodes,
+        checkpoint_every=args.checkpoint_every,
+        eval_deterministic=not args.stochastic_eval,
+        hyperparameters=dict(args.hyperparameters),
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "engine", "sb3") == "rllib":
+        from baselines.training.rllib_engine import run as run_rllib
+
+        if args.algo is None:  # the imitation default is an SB3 recipe; RLlib trains PPO
+            args.algo = "ppo"
+        return run_rllib(args)
+    config = config_from_args(args)
+    params = dict(config.scenario_kwargs)
+    if config.train_seeds is not None:
+        params["seed"] = config.train_seeds[0]
+    resolve_scenario(config.scenario, **params)  # a bad name or parameter fails before training
+    try:
+        result = train(config, args.out, progress=not args.no_progress, resume=args.resume)
+    except ValueError as exc:
+        if not str(exc).startswith("--resume"):
+            raise
+        print(f"uavthreat train: error: {exc}", file=sys.stderr)
+        return 2
+    last = result.log[-1]
+    print(
+        f"trained {config.algo}: {result.transitions} transitions of a {config.timesteps} budget "
+        f"({result.steps_per_second:.0f} transitions/s): "
+        f"P(>= {last['k']}) agent {last['agent_p_at_least_k']:.3f} "
+        f"[{last['agent_ci_low']:.3f}, {last['agent_ci_high']:.3f}], "
+        f"reference {last['reference_p_at_least_k']:.3f}; model in "
+        f"{os.fspath(FilePath(args.out) / MODEL_NAME)}"
+    )
+    return 0

@@ -1,0 +1,325 @@
+"""The outputs of a benchmark directory, written atomically from its run files.
+
+:func:`collect` reads ``OUT/runs/*/*/seed_*.json`` and ``OUT/reference/*.json`` of one suite
+version; :func:`results_document` builds ``results.json`` (the schema of
+``docs/leaderboard.md``); :func:`statistics_document` the further statistics (median interval,
+probability of improvement, performance profiles, learning curves) of ``statistics.json``;
+:func:`leaderboard_markdown` the ``leaderboard.md``; :func:`write_outputs` writes them with the
+figures (:mod:`baselines.figures`) and an animation per task (:mod:`.animation`).
+
+The score of a run is its normalised success: its P(>= k) divided by the reference's P(>= k)
+on the same test episodes (``OUT/reference/TASK.json``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from uavthreat.rlbench.recipes import AGENTS
+from uavthreat.rlbench.runs import read_run, reference_path, run_matches
+from uavthreat.rlbench.scores import (
+    aggregate,
+    bootstrap_mean_interval,
+    median,
+    performance_profile,
+    probability_of_improvement,
+    stratified_bootstrap,
+)
+from uavthreat.rlbench.suites import Suite
+from uavthreat_env.atomic import write_json, write_text_atomic
+
+__all__ = [
+    "collect",
+    "results_document",
+    "statistics_document",
+    "leaderboard_markdown",
+    "write_outputs",
+    "RUN_KEYS",
+    "PROFILE_TAUS",
+]
+
+#: The keys of a run in ``results.json`` (``agents.NAME.tasks.TASK.runs[i]``).
+RUN_KEYS = (
+    "seed",
+    "normalised",
+    "p_success",
+    "p_all",
+    "mean_steps",
+    "exposure",
+    "episodes",
+    "budget",
+    "train_seconds",
+    "eval_seconds",
+)
+#: Thresholds tau of the performance profiles (normalised score).
+PROFILE_TAUS = np.linspace(0.0, 1.2, 61)
+
+
+def _agent_order(names: list[str]) -> list[str]:
+    known = [a for a in AGENTS if a in names]
+    return known + sorted(n for n in names if n not in AGENTS)
+
+
+def collect(out: str | os.PathLike, suite: Suite) -> tuple[dict[str, float], dict]:
+    """``(reference P(>= k) per task, {agent: {task: [run records by seed]}})`` of ``out``."""
+    out = FilePath(out)
+    ref: dict[str, float] = {}
+    for t in suite.tasks:
+        rec = read_run(reference_path(out, t.name))
+        if run_matches(rec, suite, t):
+            ref[t.name] = float(rec["p_success"])
+    runs: dict[str, dict[str, list]] = {}
+    root = out / "runs"
+    for agent_dir in sorted(p for p in root.glob("*") if p.is_dir()):
+        for t in suite.tasks:
+            if t.name not in ref:
+                continue
+            recs = []
+            for f in sorted((agent_dir / t.name).glob("seed_*.json")):
+                rec = read_run(f)
+                if run_matches(rec, suite, t):
+                    recs.append(rec)
+            if recs:
+                recs.sort(key=lambda r: r["seed"])
+                runs.setdefault(agent_dir.name, {})[t.name] = recs
+    return ref, {a: runs[a] for a in _agent_order(list(runs))}
+
+
+def _normalised(rec: dict[str, Any], ref_p: float) -> float:
+    return float(rec["p_success"]) / ref_p if ref_p > 0 else float("nan")
+
+
+def _scores(ref: dict[str, float], per_task: dict[str, list]) -> list[list[float]]:
+    return [[_normalised(r, ref[t]) for r in recs] for t, recs in per_task.items()]
+
+
+def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[str, Any]:
+    """``results.json`` (schema in ``docs/leaderboard.md``)."""
+    agents: dict[str, Any] = {}
+    for agent, per_task in runs.items():
+        tasks: dict[str, Any] = {}
+        for t, recs in per_task.items():
+            norm = [_normalised(r, ref[t]) for r in recs]
+            m, ci = bootstrap_mean_interval(norm)
+            tasks[t] = {
+                "normalised": {"mean": m, "ci": [ci[0], ci[1]]},
+                "p_success": float(np.mean([r["p_success"] for r in recs])),
+                "p_all": float(np.mean([r["p_all"] for r in recs])),
+                "runs": [
+                    {
+                        **{k: r.get(k) for k in RUN_KEYS if k != "normalised"},
+                        "normalised": n,
+                        **({"unsupported": r["unsupported"]} if r.get("unsupported") else {}),
+                    }
+                    for r, n in zip(recs, norm, strict=True)
+                ],
+            }
+        agg = aggregate(_scores(ref, per_task))
+        agents[agent] = {
+            "tasks": tasks,
+            "aggregate": {
+                k: agg[k]
+                for k in (
+                    "iqm",
+                    "iqm_ci",
+                    "mean",
+                    "mean_ci",
+                    "median",
+                    "optimality_gap",
+                    "optimality_gap_ci",
+                )
+            },
+        }
+    return {"suite": suite.name, "version": suite.version, "agents": agents}
+
+
+def _band(curves: list[list[list[float]]]) -> dict[str, list] | None:
+    """Mean normalised validation success over seeds at each evaluation, with a bootstrap band.
+
+    The i-th evaluations of the seeds are taken together (their step counts differ a little
+    where imitation overshoots the budget), at their mean step count.
+    """
+    rows: dict[int, list[tuple[float, float]]] = {}
+    for curve in curves:
+        for i, (steps, p, ref) in enumerate(curve):
+            if ref is not None and ref > 0 and p is not None:
+                rows.setdefault(i, []).append((float(steps), p / ref))
+    if not rows:
+        return None
+    steps, mean, lo, hi = [], [], [], []
+    for i in sorted(rows):
+        m, ci = bootstrap_mean_interval([v for _, v in rows[i]])
+        steps.append(float(np.mean([s for s, _ in rows[i]])))
+        mean.append(m)
+        lo.append(ci[0])
+        hi.append(ci[1])
+    return {"steps": steps, "mean": mean, "lo": lo, "hi": hi}
+
+
+def statistics_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[str, Any]:
+    """The statistics beyond ``results.json``: median interval, probability of improvement
+    (agents with runs on the same tasks), performance profiles and learning curves."""
+    scores = {a: _scores(ref, per_task) for a, per_task in runs.items()}
+    tasks_of = {a: list(per_task) for a, per_task in runs.items()}
+    doc: dict[str, Any] = {
+        "suite": suite.name,
+        "version": suite.version,
+        "reference_p_success": ref,
+        "median_ci": {},
+        "probability_of_improvement": {},
+        "performance_profiles": {"taus": PROFILE_TAUS.tolist()},
+        "learning_curves": {},
+    }
+    for a, sc in scores.items():
+        doc["median_ci"][a] = list(stratified_bootstrap(sc, median)[1])
+        prof, lo, hi = performance_profile(sc, PROFILE_TAUS)
+        doc["performance_profiles"][a] = {
+            "profile": prof.tolist(),
+            "lo": lo.tolist(),
+            "hi": hi.tolist(),
+        }
+        for b, sb in scores.items():
+            if a != b and tasks_of[a] == tasks_of[b]:
+                p, ci = probability_of_improvement(sc, sb)
+                doc["probability_of_improvement"].setdefault(a, {})[b] = {
+                    "p": p,
+                    "ci": [ci[0], ci[1]],
+                }
+        curves = {}
+        for t, recs in runs[a].items():
+            band = _band([r.get("learning_curve") or [] for r in recs])
+            if band is not None:
+                curves[t] = band
+        if curves:
+            doc["learning_curves"][a] = curves
+    return doc
+
+
+def _ci(value: float, ci: list[float]) -> str:
+    return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
+
+
+def leaderboard_markdown(
+    suite: Suite, results: dict[str, Any], stats: dict[str, Any], figures: list[str]
+) -> str:
+    """The leaderboard: aggregates, per-task scores, raw measures, improvement, checksums."""
+    agents = results["agents"]
+    lines = [
+        f"# Leaderboard: suite `{suite.name}` version {suite.version}",
+        "",
+        "Normalised success = the agent's P(>= k) / the Bellman-Ford reference's on the same "
+        "test episodes; aggregates over tasks and seeds with 95% stratified-bootstrap "
+        "intervals (Agarwal et al. 2021).",
+        "",
+        "## Aggregates",
+        "",
+        "| agent | IQM | mean | median | optimality gap | tasks | runs |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for a, d in agents.items():
+        g = d["aggregate"]
+        n_runs = sum(len(t["runs"]) for t in d["tasks"].values())
+        lines.append(
+            f"| {a} | {_ci(g['iqm'], g['iqm_ci'])} | {_ci(g['mean'], g['mean_ci'])} | "
+            f"{_ci(g['median'], stats['median_ci'][a])} | "
+            f"{_ci(g['optimality_gap'], g['optimality_gap_ci'])} | {len(d['tasks'])} | {n_runs} |"
+        )
+    task_names = [t.name for t in suite.tasks if any(t.name in d["tasks"] for d in agents.values())]
+    lines += ["", "## Normalised success per task (mean over seeds, 95% bootstrap interval)", ""]
+    lines.append("| agent | " + " | ".join(task_names) + " |")
+    lines.append("|---" * (len(task_names) + 1) + "|")
+    for a, d in agents.items():
+        cells = []
+        for t in task_names:
+            if t in d["tasks"]:
+                n = d["tasks"][t]["normalised"]
+                cells.append(f"{n['mean']:.2f} [{n['ci'][0]:.2f}, {n['ci'][1]:.2f}]")
+            else:
+                cells.append("-")
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Raw measures per task (means over seeds)",
+        "",
+        "| task | agent | P(>=k) | P(all) | mean steps | exposure [nats] | runs |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for t in task_names:
+        for a, d in agents.items():
+            if t not in d["tasks"]:
+                continue
+            runs = d["tasks"][t]["runs"]
+            flown = [r for r in runs if r["mean_steps"] is not None]
+            if not flown:  # a recipe that cannot train on the task: scored 0
+                lines.append(f"| {t} | {a} | 0 (cannot train here) | 0 | n/a | n/a | {len(runs)} |")
+                continue
+            steps = np.mean([r["mean_steps"] for r in flown])
+            expo = np.mean([r["exposure"] for r in flown])
+            lines.append(
+                f"| {t} | {a} | {d['tasks'][t]['p_success']:.3f} | {d['tasks'][t]['p_all']:.3f} "
+                f"| {steps:.1f} | {expo:.3f} | {len(runs)} |"
+            )
+    poi = stats["probability_of_improvement"]
+    if poi:
+        names = list(poi)
+        lines += ["", "## Probability of improvement P(row > column)", ""]
+        lines.append("| | " + " | ".join(names) + " |")
+        lines.append("|---" * (len(names) + 1) + "|")
+        for a in names:
+            cells = []
+            for b in names:
+                v = poi[a].get(b)
+                cells.append(
+                    "-" if v is None else f"{v['p']:.2f} [{v['ci'][0]:.2f}, {v['ci'][1]:.2f}]"
+                )
+            lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    lines += ["", "## Tasks and test-map checksums", ""]
+    lines += [
+        "| task | description | budget [steps] | test maps x episodes | reference P(>=k) "
+        "| sha256 (first 16) |"
+    ]
+    lines += ["|---|---|---|---|---|---|"]
+    for t in suite.tasks:
+        if t.name in task_names:
+            lines.append(
+                f"| {t.name} | {t.description} | {t.budget} | "
+                f"{len(t.test_map_seeds())} x {t.episodes_per_map} | "
+                f"{stats['reference_p_success'][t.name]:.3f} | `{t.checksum[:16]}` |"
+            )
+    if figures:
+        lines += ["", "## Figures", ""]
+        lines += [f"- `{f}`" for f in figures]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(out: str | os.PathLike, suite: Suite, figures: bool = True) -> dict[str, Any]:
+    """Write ``results.json``, ``statistics.json``, ``leaderboard.md``, the figures and the
+    animations of ``out`` (every file atomically); return the results document."""
+    out = FilePath(out)
+    ref, runs = collect(out, suite)
+    results = results_document(suite, ref, runs)
+    stats = statistics_document(suite, ref, runs)
+    write_json(out / "results.json", results)
+    write_json(out / "statistics.json", stats)
+    made: list[str] = []
+    if figures and runs:
+        from uavthreat.rlbench.animation import write_task_animations
+        from uavthreat.rlbench.figures import (
+            plot_rl_aggregates,
+            plot_rl_learning_curves,
+            plot_rl_profiles,
+        )
+
+        plot_rl_aggregates(results, stats, out / "aggregates.png")
+        plot_rl_profiles(stats, out / "profiles.png")
+        made += ["aggregates.png", "profiles.png"]
+        if stats["learning_curves"]:
+            plot_rl_learning_curves(stats, out / "learning_curves.png")
+            made.append("learning_curves.png")
+        made += write_task_animations(out, suite, results, runs)
+    write_text_atomic(out / "leaderboard.md", leaderboard_markdown(suite, results, stats, made))
+    return results
