@@ -40,21 +40,23 @@ from uavthreat.experiments.tables import markdown_table
 from uavthreat.rlbench.models import DEFAULT_EVAL_SEEDS, benchmark, figure
 
 RUNS = {
-    "ppo-paper-1uav": dict(scenario="paper", n_uavs=1, reward="individual", step_cost=0.002),
+    "ppo-paper-1uav": dict(
+        scenario="paper", n_uavs=1, reward="individual", reward_weights={"step_cost": 0.002}
+    ),
     "maskable-ppo-paper-3uav-atleast1": dict(
         algo="maskable-ppo",
         scenario="paper",
         n_uavs=3,
         reward="at_least_k",
         k=1,
-        step_cost=0.002,
+        reward_weights={"step_cost": 0.002},
         eval_deterministic=False,
     ),
     "ppo-random-maps-1uav": dict(
         scenario="random-areas",
         n_uavs=1,
         reward="individual",
-        step_cost=0.002,
+        reward_weights={"step_cost": 0.002},
         train_seeds=(0, 100_000),
         eval_seeds=DEFAULT_EVAL_SEEDS,
     ),

@@ -12,10 +12,12 @@ The public constructors take ``config=SimConfig(...)`` and/or the options as key
 (``parallel_env(scenario="paper", reward="team", k=2)``). Given both, **the keywords override
 the config's fields** (as :func:`dataclasses.replace`): ``parallel_env(config=cfg,
 observation="grid")`` is ``cfg`` with a grid observation. :meth:`SimConfig.build` does this.
-The flat names of the SB3 adapter and ``uavthreat train`` are accepted as aliases of reward
-weights (:data:`OPTION_ALIASES`): ``step_cost`` (weight of the step-cost term),
-``progress_reward`` (of the progress term), ``exposure_cost`` (of the exposure term),
-``progress`` (``progress_potential``).
+Each setting has one name, its field's: the weight of a reward term is an entry of
+``reward_weights`` (``reward_weights={"step_cost": 0.01}``), the kind of the progress
+potential is ``progress_potential``. An unknown keyword raises :class:`UnknownOptionError`, a
+``TypeError`` worded as Python's own (``got an unexpected keyword argument 'x'``), so that
+wrappers that retry without an option they pass (TorchRL's ``GymEnv`` with ``frameskip``)
+work, and a ``ValueError`` like every other bad input.
 
 Rewards (HighwayEnv style: named terms, weighted)
 -------------------------------------------------
@@ -35,14 +37,16 @@ reported in ``info["reward_terms"]`` by every adapter:
                link weight) [nats], capped at 50 per step: the return then sums to
                ``arrival - weight x (-log survival)`` (Eq. 3, 5).
 
-JSON: :meth:`SimConfig.to_dict` / :meth:`SimConfig.from_dict` round-trip (``from_dict`` also
-takes the flat aliases).
+``reward_weights`` is stored as a read-only :class:`RewardWeights` mapping with every term,
+each weight a finite number in [0, :data:`MAX_REWARD_WEIGHT`].
+
+JSON: :meth:`SimConfig.to_dict` / :meth:`SimConfig.from_dict` round-trip.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -59,8 +63,12 @@ __all__ = [
     "DEFAULT_REWARD_WEIGHTS",
     "PROGRESS_POTENTIALS",
     "OBSERVATIONS",
-    "OPTION_ALIASES",
+    "MAX_REWARD_WEIGHT",
+    "MAX_STEPS",
+    "RewardWeights",
+    "UnknownOptionError",
     "option_names",
+    "check_options",
 ]
 
 REWARD_MODES = ("individual", "team", "at_least_k")
@@ -78,20 +86,58 @@ DEFAULT_REWARD_WEIGHTS: Mapping[str, float] = {
 #: :mod:`uavthreat_env.rewards`).
 PROGRESS_POTENTIALS = ("hops", "risk")
 OBSERVATIONS = ("grid", "local", "egocentric")
-#: Flat option names accepted by :meth:`SimConfig.build` and :meth:`SimConfig.from_dict`:
-#: alias -> reward-weight term (or, for ``progress``, the field ``progress_potential``).
-OPTION_ALIASES = {
-    "step_cost": "step_cost",
-    "progress_reward": "progress",
-    "exposure_cost": "exposure",
-    "progress": "progress_potential",
-}
+#: The largest weight of a reward term: a return stays far from overflow over any mission.
+MAX_REWARD_WEIGHT = 1e6
+#: The largest step count (time limits, report periods, launch intervals) [steps]: the
+#: simulator counts steps in 32-bit integers.
+MAX_STEPS = 2**31 - 1
 FORMAT = "uavthreat-sim-config"
 VERSION = 1
 
 
-def _default_weights() -> dict[str, float]:
-    return dict(DEFAULT_REWARD_WEIGHTS)
+class UnknownOptionError(SimError, TypeError):
+    """An unknown keyword option: a ``ValueError`` (as every bad input) and a ``TypeError``
+    worded as Python's own, which wrappers such as TorchRL's ``GymEnv`` recognise."""
+
+
+class RewardWeights(Mapping[str, float]):
+    """The weights of the reward terms, read-only and hashable (a :class:`SimConfig` is frozen,
+    and used as a cache key)."""
+
+    __slots__ = ("_items",)
+
+    def __init__(self, weights: Mapping[str, float]) -> None:
+        self._items = tuple((t, float(weights[t])) for t in REWARD_TERMS)
+
+    def __getitem__(self, term: str) -> float:
+        for t, w in self._items:
+            if t == term:
+                return w
+        raise KeyError(term)
+
+    def __iter__(self) -> Iterator[str]:
+        return (t for t, _ in self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(self._items)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Mapping):
+            return dict(self._items) == dict(other)
+        return NotImplemented
+
+    def __repr__(self) -> str:
+        return repr(dict(self._items))
+
+    def __reduce__(self):
+        return (RewardWeights, (dict(self._items),))
+
+
+def _default_weights() -> RewardWeights:
+    return RewardWeights(DEFAULT_REWARD_WEIGHTS)
 
 
 @dataclass(frozen=True)
@@ -145,7 +191,10 @@ class SimConfig:
 
         e = SimError
         if self.n_uavs is not None:
-            put("n_uavs", check_int("n_uavs", self.n_uavs, 1, hint="give the team size", error=e))
+            put(
+                "n_uavs",
+                check_int("n_uavs", self.n_uavs, 1, MAX_STEPS, hint="give the team size", error=e),
+            )
         if self.max_cycles is not None:
             put(
                 "max_cycles",
@@ -153,6 +202,7 @@ class SimConfig:
                     "max_cycles",
                     self.max_cycles,
                     1,
+                    MAX_STEPS,
                     hint="give the mission time limit in steps",
                     error=e,
                 ),
@@ -164,6 +214,7 @@ class SimConfig:
                 "k",
                 self.k,
                 1,
+                MAX_STEPS,
                 hint="give the number of arrivals needed by reward='at_least_k'",
                 error=e,
             ),
@@ -194,6 +245,7 @@ class SimConfig:
                     "initial_heading",
                     self.initial_heading,
                     0,
+                    MAX_STEPS,
                     hint="give a direction index k >= 0 or None (toward the target)",
                     error=e,
                 ),
@@ -215,6 +267,7 @@ class SimConfig:
                     "report_every",
                     self.report_every,
                     1,
+                    MAX_STEPS,
                     hint="give the steps between reports or None",
                     error=e,
                 ),
@@ -243,7 +296,7 @@ class SimConfig:
                     "launch_interval",
                     self.launch_interval,
                     0,
-                    2**40,
+                    MAX_STEPS,
                     hint="give the steps between take-offs (0: all at once) or None (the "
                     "scenario's)",
                     error=e,
@@ -252,31 +305,10 @@ class SimConfig:
         if self.loss_evidence is not None:
             put("loss_evidence", check_bool("loss_evidence", self.loss_evidence, error=e))
 
-    def __hash__(self) -> int:
-        # the weights are a dict: hash them as sorted pairs (configs are used as cache keys)
-        values = tuple(
-            tuple(sorted(v.items())) if f.name == "reward_weights" else v
-            for f in dataclasses.fields(self)
-            for v in (getattr(self, f.name),)
-        )
-        return hash(values)
+    def __hash__(self) -> int:  # reward_weights is a RewardWeights, hashable
+        return hash(tuple(getattr(self, f.name) for f in dataclasses.fields(self)))
 
     # ------------------------------------------------------------------ reading
-    @property
-    def step_cost(self) -> float:
-        """Weight of the ``step_cost`` term [reward per step flown]."""
-        return self.reward_weights["step_cost"]
-
-    @property
-    def progress_reward(self) -> float:
-        """Weight of the ``progress`` term (Phi in the target) [reward]."""
-        return self.reward_weights["progress"]
-
-    @property
-    def exposure_cost(self) -> float:
-        """Weight of the ``exposure`` term [reward per nat]."""
-        return self.reward_weights["exposure"]
-
     @property
     def shaped(self) -> bool:
         """True when a term computed outside the step kernel (progress, exposure) is weighted."""
@@ -287,8 +319,8 @@ class SimConfig:
     def build(cls, config: SimConfig | None = None, **options: Any) -> SimConfig:
         """``config`` (default ``SimConfig()``) with ``options`` overriding its fields.
 
-        ``options`` are field names or the flat aliases of :data:`OPTION_ALIASES`; an unknown
-        name raises :class:`SimError`.
+        ``options`` are field names; an unknown name raises :class:`UnknownOptionError`.
+        ``reward_weights`` given here updates the config's weights term by term.
         """
         if config is not None and not isinstance(config, SimConfig):
             raise SimError(
@@ -297,11 +329,15 @@ class SimConfig:
         base = config if config is not None else cls()
         if not options:
             return base
-        changes = _fields_of(options, base.reward_weights)
-        return dataclasses.replace(base, **changes)
+        check_options(options, option_names(), "SimConfig")
+        if "reward_weights" in options:
+            weights = options["reward_weights"]
+            if isinstance(weights, Mapping):  # term by term; a non-mapping is refused later
+                options = {**options, "reward_weights": {**base.reward_weights, **weights}}
+        return dataclasses.replace(base, **options)
 
     def replace(self, **options: Any) -> SimConfig:
-        """A copy with ``options`` (fields or aliases) changed, validated again."""
+        """A copy with ``options`` (fields) changed, validated again."""
         return SimConfig.build(self, **options)
 
     # ------------------------------------------------------------------ JSON
@@ -313,72 +349,60 @@ class SimConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SimConfig:
-        """The config of :meth:`to_dict` (or a dict of fields and flat aliases)."""
+        """The config of :meth:`to_dict` (``format`` and ``version`` may be left out)."""
         if not isinstance(data, Mapping):
             raise SimError(f"data={data!r} is not a mapping: give the dict of SimConfig.to_dict().")
         if data.get("format", FORMAT) != FORMAT:
             raise SimError(f"data has format {data.get('format')!r}: expected {FORMAT!r}.")
+        version = data.get("version", VERSION)
+        if type(version) is not int or version != VERSION:
+            raise SimError(
+                f"data has version {version!r}: this release reads SimConfig version {VERSION}."
+            )
         options = {k: v for k, v in data.items() if k not in ("format", "version")}
+        if not all(isinstance(k, str) for k in options):
+            raise SimError(f"data has keys {sorted(map(repr, options))}: give option names.")
+        if "reward_weights" in options and not isinstance(options["reward_weights"], Mapping):
+            raise SimError(
+                f"reward_weights={options['reward_weights']!r} is not a mapping: give "
+                f"{{term: weight}} for terms of {REWARD_TERMS}."
+            )
         return cls.build(None, **options)
 
 
 def option_names() -> frozenset[str]:
-    """Every keyword :meth:`SimConfig.build` accepts: the fields and the flat aliases."""
-    return frozenset(f.name for f in dataclasses.fields(SimConfig)) | frozenset(OPTION_ALIASES)
+    """Every keyword :meth:`SimConfig.build` accepts: the fields of :class:`SimConfig`."""
+    return frozenset(f.name for f in dataclasses.fields(SimConfig))
 
 
-def _check_weights(weights: object) -> dict[str, float]:
+def check_options(options: Mapping[str, Any], known: frozenset[str] | set[str], owner: str) -> None:
+    """:class:`UnknownOptionError` for the options of ``options`` not in ``known``."""
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise UnknownOptionError(
+            f"{owner}() got an unexpected keyword argument {unknown[0]!r}"
+            + (f" (and {unknown[1:]})" if len(unknown) > 1 else "")
+            + f": the options are {sorted(known)}."
+        )
+
+
+def _check_weights(weights: object) -> RewardWeights:
     if not isinstance(weights, Mapping):
         raise SimError(
             f"reward_weights={weights!r} is not a mapping: give {{term: weight}} for terms of "
             f"{REWARD_TERMS}."
         )
-    unknown = sorted(set(weights) - set(REWARD_TERMS))
+    unknown = sorted(map(repr, set(weights) - set(REWARD_TERMS)))
     if unknown:
         raise SimError(f"reward_weights has unknown terms {unknown}: use terms of {REWARD_TERMS}.")
     out = dict(DEFAULT_REWARD_WEIGHTS)
-    hints = {
-        "arrival": "give the weight of an arrival, a finite number >= 0",
-        "step_cost": "give a cost per step >= 0",
-        "progress": "give a finite weight >= 0 (0: no shaping)",
-        "exposure": "give a finite weight >= 0 (0: no exposure term)",
-    }
-    legacy = {v: k for k, v in OPTION_ALIASES.items() if k != "progress"}
     for term, w in weights.items():
-        # the message names the flat option users know (step_cost, progress_reward, exposure_cost)
-        name = legacy.get(term, f"reward_weights[{term!r}]")
-        out[term] = check_real(name, w, 0.0, hint=hints[term], error=SimError)
-    return out
-
-
-def _fields_of(options: Mapping[str, Any], weights: Mapping[str, float]) -> dict[str, Any]:
-    """Field changes of ``options`` (fields and aliases); alias weights update ``weights``."""
-    names = option_names()
-    unknown = sorted(set(options) - names)
-    if unknown:
-        raise SimError(
-            f"unknown simulation options {unknown}: use fields of SimConfig "
-            f"({sorted(f.name for f in dataclasses.fields(SimConfig))}) or {sorted(OPTION_ALIASES)}."
+        out[term] = check_real(
+            f"reward_weights[{term!r}]",
+            w,
+            0.0,
+            MAX_REWARD_WEIGHT,
+            hint=f"give a finite weight in [0, {MAX_REWARD_WEIGHT:g}] (0: the term is off)",
+            error=SimError,
         )
-    changes: dict[str, Any] = {}
-    new_weights = dict(options.get("reward_weights", weights))
-    touched = "reward_weights" in options
-    for alias, target in OPTION_ALIASES.items():
-        if alias not in options:
-            continue
-        if target == "progress_potential":
-            if "progress_potential" in options and options["progress_potential"] != options[alias]:
-                raise SimError(
-                    f"progress={options[alias]!r} and progress_potential="
-                    f"{options['progress_potential']!r} disagree: give one of them."
-                )
-            changes["progress_potential"] = options[alias]
-        else:
-            new_weights[target] = options[alias]
-            touched = True
-    for key, value in options.items():
-        if key not in OPTION_ALIASES and key != "reward_weights":
-            changes[key] = value
-    if touched:
-        changes["reward_weights"] = new_weights
-    return changes
+    return RewardWeights(out)

@@ -532,7 +532,7 @@ class BatchSim:
                 f"k={self.k} exceeds n_uavs={self.n_uavs}: at_least_k needs k <= n_uavs."
             )
         self.reward_weights = dict(cfg.reward_weights)
-        self.step_cost = cfg.step_cost
+        self.step_cost = cfg.reward_weights["step_cost"]
         self.gamma = cfg.gamma
         for e, ev in enumerate(sc.events):
             if ev.cell is not None and ev.uav >= self.n_uavs:
@@ -542,8 +542,10 @@ class BatchSim:
                 )
         self._shaped = cfg.shaped
         self.potential = None
-        if cfg.progress_reward > 0.0:
-            self.potential = progress_potential(sc, cfg.progress_potential, cfg.progress_reward)
+        if cfg.reward_weights["progress"] > 0.0:
+            self.potential = progress_potential(
+                sc, cfg.progress_potential, cfg.reward_weights["progress"]
+            )
 
     # ------------------------------------------------------------------ helpers
     @property

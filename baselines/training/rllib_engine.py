@@ -45,12 +45,9 @@ and nothing of Ray is imported by the rest of the package.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import math
 import os
-import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -62,7 +59,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from baselines.training.sim_options import FlatSimOptions, init_with_sim
+from baselines.training.sim_options import init_with_sim
 from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import check_int, check_real, is_int
 
@@ -75,8 +72,7 @@ __all__ = [
     "make_rllib_env",
     "ppo_config",
     "train_rllib",
-    "add_arguments",
-    "run",
+    "train_and_evaluate",
     "ENV_NAME",
     "MODULE_ID",
     "RLLIB_SIM",
@@ -109,12 +105,11 @@ RLLIB_SIM = SimConfig(
 
 
 @dataclass(frozen=True, init=False)
-class RLlibTrainConfig(FlatSimOptions):
+class RLlibTrainConfig:
     """Environment and PPO settings of one RLlib training run (see the module docstring).
 
-    ``sim`` holds the simulation options (default :data:`RLLIB_SIM`); SimConfig fields and flat
-    aliases given as keywords override it (``RLlibTrainConfig(n_uavs=1, max_cycles=None)``)
-    and the flat names read it (``cfg.n_uavs``).
+    ``sim`` holds the simulation options (default :data:`RLLIB_SIM`), read as ``cfg.sim.n_uavs``;
+    SimConfig fields given as keywords override it (``RLlibTrainConfig(n_uavs=1, max_cycles=None)``).
     """
 
     scenario: str = "tiny"
@@ -464,71 +459,28 @@ def train_rllib(
     return RLlibTrainResult(algo, history, checkpoint, time.perf_counter() - t0)
 
 
-# -------------------------------------------------------------------------------- CLI
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The RLlib-only options of ``uavthreat train`` (the SB3 parser has the common ones)."""
-    parser.add_argument(
-        "--num-env-runners",
-        type=int,
-        default=1,
-        metavar="N",
-        help="--engine rllib: sampling actors (0 = sample in the driver; default 1)",
-    )
-    parser.add_argument(
-        "--address",
-        default=None,
-        metavar="auto|HOST:PORT",
-        help="--engine rllib: join this Ray cluster (default: a new local Ray instance)",
-    )
-
-
-def _config_from_args(args: argparse.Namespace) -> RLlibTrainConfig:
-    # The train command's namespace (owned by baselines/train.py): read what is there.
-    get = lambda name, default: (  # noqa: E731
-        getattr(args, name) if getattr(args, name, None) is not None else default
-    )
-    base = RLlibTrainConfig()
-    scenario_kwargs = dict(get("scenario_params", []) or [])
-    return RLlibTrainConfig(
-        scenario=get("scenario", base.scenario),
-        scenario_kwargs=scenario_kwargs,
-        n_uavs=get("n_uavs", base.sim.n_uavs),
-        observation=get("observation", base.sim.observation),
-        local_size=get("local_size", base.sim.local_size),
-        reward=get("reward", base.sim.reward),
-        k=get("k", base.sim.k),
-        step_cost=get("step_cost", base.sim.step_cost),
-        max_cycles=getattr(args, "max_cycles", None),  # None: the scenario's time limit
-        timesteps=get("timesteps", base.timesteps),
-        num_env_runners=get("num_env_runners", base.num_env_runners),
-        seed=get("train_seed", get("seed", base.seed)),
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    """``uavthreat train --engine rllib ...``: train, checkpoint, evaluate; return the exit code."""
+# ---------------------------------------------------------------------------- a whole run
+def train_and_evaluate(
+    cfg: RLlibTrainConfig,
+    out: str | os.PathLike,
+    *,
+    eval_episodes: int = 200,
+    address: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[dict[str, Any], Any]:
+    """Train ``cfg`` (in a new local Ray instance, or on the cluster at ``address``), write
+    ``rllib_config.json``, ``rllib_log.csv`` and ``rllib_eval.json`` into ``out``, evaluate the
+    policy on ``eval_episodes`` episodes apart from the training ones; return the summary and
+    the :class:`~uavthreat_env.report.MissionReport`."""
     _require_ray()
     import ray
 
-    from uavthreat_env.atomic import prepare_out_dir, write_csv, write_json, write_text_atomic
+    from uavthreat_env.atomic import prepare_out_dir, write_csv, write_json
     from uavthreat_env.evaluation import evaluate_policy
 
-    algo = getattr(args, "algo", "ppo")
-    if algo != "ppo":
-        raise ValueError(
-            f"--algo {algo} with --engine rllib: the RLlib engine trains PPO; give --algo ppo."
-        )
-    cfg = _config_from_args(args)
-    out = prepare_out_dir(getattr(args, "out", None) or "runs/train-rllib")
-    eval_episodes = int(getattr(args, "eval_episodes", None) or 200)
-    write_json(out / "rllib_config.json", {"engine": "rllib", **cfg.to_dict()})
-    quiet = bool(getattr(args, "quiet", False) or getattr(args, "no_progress", False))
-
-    def say(line: str) -> None:
-        if not quiet:
-            print(line, file=sys.stderr, flush=True)
-
-    address = getattr(args, "address", None)
+    out_dir = prepare_out_dir(out)
+    check_int("eval_episodes", eval_episodes, 1)
+    write_json(out_dir / "rllib_config.json", {"engine": "rllib", **cfg.to_dict()})
     started = not ray.is_initialized()
     if started:
         kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": "WARNING"}
@@ -536,9 +488,9 @@ def run(args: argparse.Namespace) -> int:
             kwargs["address"] = address
         ray.init(**kwargs)
     try:
-        result = train_rllib(cfg, out_dir=out, progress=say)
+        result = train_rllib(cfg, out_dir=out_dir, progress=progress)
         try:
-            write_csv(out / "rllib_log.csv", result.history)
+            write_csv(out_dir / "rllib_log.csv", result.history)
             env_kwargs = {k: v for k, v in cfg.env_kwargs().items() if v is not None}
             report = evaluate_policy(
                 env_kwargs.pop("scenario"),
@@ -561,13 +513,5 @@ def run(args: argparse.Namespace) -> int:
         "train_seconds": result.seconds,
         "evaluation": report.to_dict(),
     }
-    write_text_atomic(
-        out / "rllib_eval.json", json.dumps(summary, indent=2, allow_nan=False) + "\n"
-    )
-    lo, hi = report.interval(1)
-    print(
-        f"RLlib PPO on {cfg.scenario} ({cfg.sim.n_uavs} UAVs): {summary['agent_steps']:.0f} agent steps "
-        f"in {result.seconds:.1f} s; P(>=1) = {report.p_at_least(1):.3f} [{lo:.3f}, {hi:.3f}], "
-        f"P(all) = {report.p_all:.3f} over {eval_episodes} episodes; checkpoint {result.checkpoint}"
-    )
-    return 0
+    write_json(out_dir / "rllib_eval.json", summary)
+    return summary, report

@@ -16,7 +16,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.training.sim_options import FlatSimOptions, init_with_sim
+from baselines.training.sim_options import init_with_sim
 from baselines.training.vec_env import check_map_seeds
 from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import check_choice, check_int
@@ -118,12 +118,13 @@ def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, 
 
 
 @dataclass(frozen=True, init=False)
-class TrainConfig(FlatSimOptions):
+class TrainConfig:
     """Everything a training run needs; saved as ``config.json`` next to the model.
 
     ``scenario`` is a registered name; ``scenario_kwargs`` its parameters. ``sim`` the
-    simulation options (default :data:`TRAIN_SIM`); any SimConfig field or flat alias given as
-    a keyword overrides it (``TrainConfig(n_uavs=3, reward="at_least_k", k=2)``).
+    simulation options (default :data:`TRAIN_SIM`), read as ``config.sim.n_uavs``; any
+    SimConfig field given as a keyword overrides it
+    (``TrainConfig(n_uavs=3, reward="at_least_k", k=2)``).
     ``train_seeds`` (lo, hi) flies a fresh map per episode (the scenario's factory takes
     ``seed``) and ``eval_seeds`` (lo, hi) are the held-out maps of the evaluations (disjoint
     ranges). ``hyperparameters`` override :func:`default_hyperparameters`.
@@ -241,11 +242,32 @@ class TrainConfig(FlatSimOptions):
         return {"format": FORMAT, "version": VERSION, **d}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        """A config of :meth:`to_dict`: version 2 (``"sim"``) or version 1 (flat fields)."""
+    def from_dict(cls, data: object) -> TrainConfig:
+        """A config of :meth:`to_dict`: version 2 (``"sim"``) or version 1 (flat fields).
+
+        Version 1 files keep the simulation options at the top level under their names of
+        then (``step_cost``, ``progress_reward``, ``progress``, ``exposure_cost``, ...); they
+        are read into ``sim``. Anything else raises ``ValueError`` naming the problem.
+        """
+        if not isinstance(data, dict):
+            raise ValueError(
+                f"config is {type(data).__name__} {short(data)}, not a JSON object: give the "
+                "config.json that uavthreat train wrote."
+            )
+        if data.get("format", FORMAT) != FORMAT:
+            raise ValueError(f"config has format {data.get('format')!r}: expected {FORMAT!r}.")
+        version = data.get("version", 1)
+        if type(version) is not int or version not in (1, VERSION):
+            raise ValueError(
+                f"config has version {short(version)}: this release reads versions 1 and {VERSION}."
+            )
         data = {k: v for k, v in data.items() if k not in ("format", "version")}
+        if version == 1:
+            data = _from_version_1(data)
         for key in ("train_seeds", "eval_seeds"):
             if data.get(key) is not None:
+                if not isinstance(data[key], list | tuple):
+                    raise ValueError(f"config has {key}={short(data[key])}: give [lo, hi] or null.")
                 data[key] = tuple(data[key])
         try:
             if "sim" in data:
@@ -274,3 +296,36 @@ def algo_class(algo: str):
 
         return DQN
     raise ValueError(f"algo={algo!r} is unknown: use one of {ALGOS}.")
+
+
+def short(value: object) -> str:
+    """A repr of ``value`` cut to 60 characters (errors quote what a file held)."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+#: Version-1 config keys of the simulation: key -> SimConfig field (a reward term's weight
+#: for the ``reward_weights`` ones).
+_V1_SIM_FIELDS = {
+    "n_uavs": "n_uavs",
+    "observation": "observation",
+    "local_size": "local_size",
+    "reward": "reward",
+    "k": "k",
+    "max_cycles": "max_cycles",
+    "progress": "progress_potential",
+}
+_V1_WEIGHTS = {"step_cost": "step_cost", "progress_reward": "progress", "exposure_cost": "exposure"}
+
+
+def _from_version_1(data: dict[str, Any]) -> dict[str, Any]:
+    """A version-1 config (simulation options at the top level) as version-2 fields."""
+    out = {k: v for k, v in data.items() if k not in _V1_SIM_FIELDS and k not in _V1_WEIGHTS}
+    sim = {_V1_SIM_FIELDS[k]: v for k, v in data.items() if k in _V1_SIM_FIELDS}
+    weights = {_V1_WEIGHTS[k]: v for k, v in data.items() if k in _V1_WEIGHTS}
+    base = TRAIN_SIM.to_dict()
+    base.update(sim)
+    if weights:
+        base["reward_weights"] = {**TRAIN_SIM.reward_weights, **weights}
+    out["sim"] = base
+    return out

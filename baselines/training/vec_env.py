@@ -204,9 +204,9 @@ class UAVVecEnv(VecEnv):
                 )
         self.scenario_name = scenario if isinstance(scenario, str) else None
         # the shaping settings, for reading (the core computes the terms)
-        self.progress_reward = self.config.progress_reward
-        self.progress = self.config.progress_potential
-        self.exposure_cost = self.config.exposure_cost
+        self.progress_reward = self.config.reward_weights["progress"]
+        self.progress_potential = self.config.progress_potential
+        self.exposure_cost = self.config.reward_weights["exposure"]
         self.gamma = self.config.gamma
         self._map_cache: OrderedDict[int, Scenario] = OrderedDict()
         self._map_cache_size = max(int(map_cache), 1)

@@ -7,6 +7,8 @@ scenario's arrays and the compact neighbour table decodes to the grid's.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -54,8 +56,8 @@ def test_sim__state_estimate_bounds_a_large_batch(tiny):
 @pytest.mark.parametrize(
     "option, value",
     [
-        ("step_cost", "1"),
-        ("step_cost", True),
+        ("reward_weights", {"step_cost": "1"}),
+        ("reward_weights", {"step_cost": True}),
         ("threat_speed", True),
         ("threat_speed", "0.5"),
         ("auto_reset", "no"),
@@ -67,7 +69,12 @@ def test_sim__state_estimate_bounds_a_large_batch(tiny):
     ],
 )
 def test_sim__options_of_the_wrong_type_are_refused(tiny, option, value):
-    with pytest.raises(SimError, match=rf"{option}={value!r}"):
+    if option == "reward_weights":  # the message names the term: reward_weights['step_cost']='1'
+        term, bad = next(iter(value.items()))
+        want = re.escape(f"reward_weights[{term!r}]={bad!r}")
+    else:
+        want = re.escape(f"{option}={value!r}")
+    with pytest.raises(SimError, match=want):
         BatchSim(tiny, 1, **{option: value})
 
 

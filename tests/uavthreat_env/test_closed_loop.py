@@ -102,7 +102,7 @@ def test_closed_loop__latent_loss_makes_the_cell_impassable():
 def test_closed_loop__launch_interval_holds_uavs_in_the_origin():
     g = SquareGrid(1, 5)
     sc = Scenario(g, RiskMap.from_kill_probability(g, np.zeros(5)), (0, 0), (0, 4), n_uavs=3)
-    sim = BatchSim(sc, n_envs=2, seed=0, launch_interval=2, step_cost=0.5)
+    sim = BatchSim(sc, n_envs=2, seed=0, launch_interval=2, reward_weights={"step_cost": 0.5})
     east = np.zeros((2, 3), dtype=np.int64)
     cols = []
     for _ in range(6):
@@ -117,7 +117,9 @@ def test_closed_loop__launch_interval_holds_uavs_in_the_origin():
 def test_closed_loop__waiting_uav_pays_no_step_cost_and_is_not_exposed_again():
     g = SquareGrid(1, 3)
     sc = Scenario(g, RiskMap.from_kill_probability(g, [0.2, 0.0, 0.0]), (0, 0), (0, 2))
-    sim = BatchSim(sc, n_envs=1, n_uavs=2, seed=1, launch_interval=3, step_cost=0.5)
+    sim = BatchSim(
+        sc, n_envs=1, n_uavs=2, seed=1, launch_interval=3, reward_weights={"step_cost": 0.5}
+    )
     assert sim.active.all()  # nobody lost in the origin at reset (this seed)
     expo0 = sim.exposure.copy()
     res = sim.step(np.zeros((1, 2), dtype=np.int64))

@@ -9,7 +9,12 @@ import pytest
 
 import uavthreat_env
 from uavthreat_env import RiskMap, Scenario, SimConfig, SquareGrid
-from uavthreat_env.config import DEFAULT_REWARD_WEIGHTS, REWARD_TERMS, option_names
+from uavthreat_env.config import (
+    DEFAULT_REWARD_WEIGHTS,
+    REWARD_TERMS,
+    UnknownOptionError,
+    option_names,
+)
 from uavthreat_env.rewards import hop_distance, progress_potential
 from uavthreat_env.sim import BatchSim, SimError
 
@@ -31,7 +36,23 @@ def test_config__defaults_and_partial_weights():
     assert dict(cfg.reward_weights) == dict(DEFAULT_REWARD_WEIGHTS)
     part = SimConfig(reward_weights={"progress": 0.5})
     assert part.reward_weights == {**DEFAULT_REWARD_WEIGHTS, "progress": 0.5}
-    assert part.progress_reward == 0.5 and part.step_cost == 0.0 and part.shaped
+    assert part.reward_weights["progress"] == 0.5 and part.reward_weights["step_cost"] == 0.0
+    assert part.shaped
+
+
+def test_config__reward_weights_are_read_only_and_bounded():
+    cfg = SimConfig(reward_weights={"arrival": 2.0})
+    with pytest.raises(TypeError):
+        cfg.reward_weights["arrival"] = float("nan")  # type: ignore[index]
+    with pytest.raises(TypeError):
+        cfg.reward_weights["speed"] = 1.0  # type: ignore[index]
+    assert cfg.reward_weights["arrival"] == 2.0 and set(cfg.reward_weights) == set(REWARD_TERMS)
+    with pytest.raises(SimError, match=r"reward_weights\['step_cost'\]=1e\+308.*1e\+06"):
+        SimConfig(reward_weights={"step_cost": 1e308})
+    assert SimConfig(reward_weights={"step_cost": 1e6}).reward_weights["step_cost"] == 1e6
+    import pickle
+
+    assert pickle.loads(pickle.dumps(cfg)) == cfg  # sweeps and Ray ship configs to workers
 
 
 def test_config__json_round_trip():
@@ -62,20 +83,24 @@ def test_config__json_round_trip():
 
 def test_config__build_keywords_override_the_config():
     base = SimConfig(reward="team", k=2, observation="local", reward_weights={"step_cost": 0.3})
-    cfg = SimConfig.build(base, observation="grid", progress_reward=0.5, progress="risk")
+    cfg = SimConfig.build(
+        base, observation="grid", reward_weights={"progress": 0.5}, progress_potential="risk"
+    )
     assert cfg.observation == "grid" and cfg.reward == "team" and cfg.k == 2
     assert cfg.reward_weights == {**DEFAULT_REWARD_WEIGHTS, "step_cost": 0.3, "progress": 0.5}
     assert cfg.progress_potential == "risk"
     assert SimConfig.build(base) is base
-    assert base.replace(step_cost=0.0).step_cost == 0.0 and base.step_cost == 0.3
-    assert {"step_cost", "exposure_cost", "progress_reward", "progress"} <= option_names()
+    zero = base.replace(reward_weights={"step_cost": 0.0})
+    assert zero.reward_weights["step_cost"] == 0.0 and base.reward_weights["step_cost"] == 0.3
+    # one name per setting: the fields, no flat aliases of the weights or the potential
+    assert not {"step_cost", "exposure_cost", "progress_reward", "progress"} & option_names()
 
 
 @pytest.mark.parametrize(
     "kwargs, match",
     [
         ({"reward_weights": {"speed": 1.0}}, "unknown terms"),
-        ({"reward_weights": {"progress": -0.5}}, "progress_reward=-0.5"),
+        ({"reward_weights": {"progress": -0.5}}, r"reward_weights\['progress'\]=-0.5"),
         ({"reward_weights": {"arrival": float("nan")}}, "arrival"),
         ({"reward_weights": [1.0]}, "reward_weights"),
         ({"gamma": 0.0}, "gamma=0.0"),
@@ -96,21 +121,29 @@ def test_config__bad_values_raise(kwargs, match):
 
 
 def test_config__bad_option_names_raise():
-    with pytest.raises(SimError, match="unknown simulation options"):
+    # Python's own wording, as a TypeError (TorchRL's GymEnv retries without frameskip on it)
+    with pytest.raises(TypeError, match="got an unexpected keyword argument 'speed'"):
         SimConfig.build(speed=3)
-    with pytest.raises(SimError, match="disagree"):
-        SimConfig.build(progress="hops", progress_potential="risk")
+    with pytest.raises(UnknownOptionError, match="'progress'"):
+        SimConfig.build(progress="hops")
+    with pytest.raises(SimError, match="unexpected keyword argument 'step_cost'"):
+        SimConfig.build(step_cost=0.1)
     with pytest.raises(SimError, match="not a SimConfig"):
         SimConfig.build({"reward": "team"})  # type: ignore[arg-type]
     with pytest.raises(SimError, match="format"):
         SimConfig.from_dict({"format": "something-else"})
+    for version in (True, 2, "1", None):
+        with pytest.raises(SimError, match="version"):
+            SimConfig.from_dict({**SimConfig().to_dict(), "version": version})
+    with pytest.raises(SimError, match="reward_weights=\\[1, 2\\] is not a mapping"):
+        SimConfig.from_dict({"reward_weights": [1, 2]})
 
 
 def test_config__batchsim_with_config_equals_keywords():
     sc = corridor([0.0, 0.3, 0.2, 0.0], n_uavs=2)
     cfg = SimConfig(reward="team", reward_weights={"step_cost": 0.25}, max_cycles=6)
     a = BatchSim(sc, 50, config=cfg, seed=4)
-    b = BatchSim(sc, 50, reward="team", step_cost=0.25, max_cycles=6, seed=4)
+    b = BatchSim(sc, 50, reward="team", reward_weights={"step_cost": 0.25}, max_cycles=6, seed=4)
     assert a.config == b.config and a.max_cycles == 6 and a.n_uavs == 2
     east = np.zeros((50, 2), dtype=np.int64)
     for _ in range(4):
@@ -129,7 +162,7 @@ def test_config__parallel_env_takes_a_config_and_keyword_overrides():
     assert env.observation_kind == "local" and env.sim.max_cycles == 5
     env = uavthreat_env.parallel_env(scenario=sc, config=cfg, observation="grid", max_cycles=7)
     assert env.observation_kind == "grid" and env.sim.max_cycles == 7 and env.local_size == 3
-    with pytest.raises(SimError, match="unknown simulation options"):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
         uavthreat_env.parallel_env(scenario=sc, bogus=1)
 
 
@@ -174,18 +207,18 @@ def test_rewards__term_values_follow_their_definitions():
 
 def test_rewards__zero_weights_leave_the_mission_reward_and_run_refuses_shaping():
     sc = corridor([0.0, 0.4, 0.0], n_uavs=2)
-    plain = BatchSim(sc, 100, seed=3, step_cost=0.5, reward_terms=True)
+    plain = BatchSim(sc, 100, seed=3, reward_weights={"step_cost": 0.5}, reward_terms=True)
     res = plain.step(np.zeros((100, 2), dtype=np.int64))
     assert not res.reward_terms[2:].any() and plain.potential is None
     np.testing.assert_array_equal(res.reward_terms[1], np.full((100, 2), -0.5))
     np.testing.assert_array_equal(res.reward_terms.sum(axis=0), res.reward)
     # without the terms, the same stream gives the same rewards
-    bare = BatchSim(sc, 100, seed=3, step_cost=0.5)
+    bare = BatchSim(sc, 100, seed=3, reward_weights={"step_cost": 0.5})
     again = bare.step(np.zeros((100, 2), dtype=np.int64))
     assert again.reward_terms is None
     np.testing.assert_array_equal(again.reward, res.reward)
     with pytest.raises(SimError, match="run\\(\\)"):
-        BatchSim(sc, 2, exposure_cost=1.0).run(np.zeros((2, 2), dtype=np.int64))
+        BatchSim(sc, 2, reward_weights={"exposure": 1.0}).run(np.zeros((2, 2), dtype=np.int64))
 
 
 def test_rewards__unknown_progress_distance_raises():

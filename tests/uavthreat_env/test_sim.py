@@ -207,7 +207,7 @@ def test_sim__rewards_individual_team_and_at_least_k():
     short = [g.index(1, c) for c in range(5)]  # 4 moves
     paths = [short, UPPER(g), short]  # UPPER is also 4 moves; all arrive at step 4
     for mode, expect in [("individual", [1, 1, 1]), ("team", [3, 3, 3]), ("at_least_k", [1, 1, 1])]:
-        sim = BatchSim(sc, 2, reward=mode, k=2, step_cost=0.25, seed=0)
+        sim = BatchSim(sc, 2, reward=mode, k=2, reward_weights={"step_cost": 0.25}, seed=0)
         total = np.zeros((2, 3))
         for row in paths_to_actions(g, paths):
             total += sim.step(np.broadcast_to(row, (2, 3)).copy()).reward
@@ -427,8 +427,8 @@ def test_sim__resolve_scenario_by_name():
         ({"n_envs": 2, "reward": "best"}, "reward='best'"),
         ({"n_envs": 2, "k": 0}, "k=0"),
         ({"n_envs": 2, "reward": "at_least_k", "k": 3}, "k=3 exceeds"),
-        ({"n_envs": 2, "step_cost": -1.0}, "step_cost=-1.0"),
-        ({"n_envs": 2, "step_cost": "x"}, "step_cost='x'"),
+        ({"n_envs": 2, "reward_weights": {"step_cost": -1.0}}, r"\[.step_cost.\]=-1.0"),
+        ({"n_envs": 2, "reward_weights": {"step_cost": "x"}}, r"\[.step_cost.\]=.x."),
         ({"n_envs": 2, "seed": -3}, "seed=-3"),
     ],
 )
@@ -485,8 +485,8 @@ def test_sim__run_equals_step_on_a_risk_free_map():
     g = SquareGrid(3, 5)
     sc = box_scenario(risk=RiskMap.from_kill_probability(g, 0.0), n_uavs=2)
     table = paths_to_actions(g, [UPPER(g), [g.index(1, c) for c in range(5)]])
-    a = BatchSim(sc, 7, seed=0, step_cost=0.5)
-    b = BatchSim(sc, 7, seed=0, step_cost=0.5)
+    a = BatchSim(sc, 7, seed=0, reward_weights={"step_cost": 0.5})
+    b = BatchSim(sc, 7, seed=0, reward_weights={"step_cost": 0.5})
     total = np.zeros((7, 2))
     for row in table:
         total += a.step(np.broadcast_to(row, (7, 2)).copy()).reward

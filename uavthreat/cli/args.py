@@ -26,6 +26,8 @@ __all__ = [
     "positive_float",
     "positive_int",
     "seed_range",
+    "add_sim_argument",
+    "sim_options",
 ]
 
 
@@ -106,6 +108,44 @@ def add_set_argument(parser: argparse.ArgumentParser, help: str | None = None) -
         help=help
         or "scenario parameter, repeatable (e.g. --set rows=60 --set grid=hex for random-areas)",
     )
+
+
+def add_sim_argument(parser: argparse.ArgumentParser) -> None:
+    """Add the repeatable ``--sim KEY=VALUE``: any field of :class:`~uavthreat_env.SimConfig`
+    (``--sim kinematics=turn-limited``), validated as the Python API validates it."""
+    parser.add_argument(
+        "--sim",
+        dest="sim_params",
+        action="append",
+        type=parse_set,
+        default=[],
+        metavar="KEY=VALUE",
+        help="simulation option, repeatable: any SimConfig field (e.g. --sim kinematics=turn-limited "
+        "--sim threat_speed=0.1); VALUE is read as JSON, else as a string",
+    )
+
+
+def sim_options(args: argparse.Namespace, flags: dict[str, str]) -> dict[str, object]:
+    """The ``--sim`` options of ``args`` as SimConfig fields. A field with an option of its
+    own (``flags``: field -> option, e.g. ``n_uavs`` -> ``--n-uavs``) is refused there, so that
+    each setting has one name on the command line; an unknown field is refused naming the
+    fields."""
+    from uavthreat_env.config import option_names
+
+    out: dict[str, object] = {}
+    known = option_names()
+    for key, value in getattr(args, "sim_params", []) or []:
+        if key not in known:
+            raise ValueError(
+                f"--sim {key}={value!r}: {key!r} is not a simulation option; give one of "
+                f"{sorted(known)}."
+            )
+        if key in flags:
+            raise ValueError(f"--sim {key}={value!r}: give it as {flags[key]} instead.")
+        if key in out:
+            raise ValueError(f"--sim {key} is given twice: give each option once.")
+        out[key] = value
+    return out
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "paper") -> None:

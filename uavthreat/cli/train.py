@@ -39,7 +39,7 @@ exploration, which a random walk does not (0 of 256 episodes arrive on ``tiny``)
 costs nothing while moving costs exposure, so the former default (PPO, 20k steps) loitered on
 ``tiny`` on all of seeds 0..9 (benchmarks/bench_learning.py), while the planner's labels show
 the way from the first round. The PPO reward defaults (``--progress-reward 0.5`` on the hop
-potential, ``--exposure-cost 1``, arrival +1, the scenario's time limit or ``--max-cycles``)
+potential (``--progress-potential hops``), ``--exposure-cost 1``, arrival +1, the scenario's time limit or ``--max-cycles``)
 are those of :mod:`baselines.training.trainer`; they apply to ``ppo``, ``maskable-ppo``, ``dqn`` and
 the PPO phase of ``bc+ppo``; imitation ignores the reward.
 """
@@ -60,11 +60,20 @@ from baselines.training.train_config import (
     MODEL_NAME,
     POLICIES,
     RANDOM_MAP_SCENARIOS,
+    TRAIN_SIM,
     TrainConfig,
 )
 from baselines.training.trainer import train
-from uavthreat.cli.args import add_set_argument, parse_set, positive_int, seed_range
-from uavthreat_env.config import REWARD_MODES
+from uavthreat.cli.args import (
+    add_set_argument,
+    add_sim_argument,
+    non_negative_float,
+    parse_set,
+    positive_int,
+    seed_range,
+    sim_options,
+)
+from uavthreat_env.config import PROGRESS_POTENTIALS, REWARD_MODES, SimConfig
 from uavthreat_env.sim import resolve_scenario
 
 __all__ = ["add_parser", "run"]
@@ -157,26 +166,36 @@ def add_parser(subparsers: Any) -> None:
         help="default: individual; at_least_k (with --k, default 1) for --n-uavs > 1",
     )
     p.add_argument("--k", type=positive_int, default=1, help="arrivals needed by at_least_k")
-    p.add_argument("--step-cost", type=float, default=0.0)
     p.add_argument(
-        "--progress-reward",
-        type=float,
-        default=0.5,
-        help="weight of the potential-based shaping term (0: none)",
+        "--step-cost",
+        type=non_negative_float,
+        default=None,
+        help="weight of the step-cost term, reward_weights['step_cost'] (default: the engine's, "
+        "0 for sb3, 0.01 for rllib)",
     )
     p.add_argument(
-        "--progress",
-        choices=("hops", "risk"),
-        default="hops",
-        help="potential of the shaping term: planner cost-to-go (risk) or moves (hops)",
+        "--progress-reward",
+        type=non_negative_float,
+        default=None,
+        help="weight of the potential-based shaping term, reward_weights['progress'] (0: none; "
+        "default: the engine's, 0.5 for sb3, 0 for rllib)",
+    )
+    p.add_argument(
+        "--progress-potential",
+        choices=PROGRESS_POTENTIALS,
+        default=None,
+        help="kind of the shaping term's potential: planner cost-to-go (risk) or moves (hops, "
+        "the default)",
     )
     p.add_argument(
         "--exposure-cost",
-        type=float,
-        default=1.0,
-        help="weight of the dense Eq. 6 risk cost -log(1 - P(S)) per entered cell (0: none)",
+        type=non_negative_float,
+        default=None,
+        help="weight of the dense Eq. 6 risk cost -log(1 - P(S)) per entered cell, "
+        "reward_weights['exposure'] (0: none; default: the engine's, 1 for sb3, 0 for rllib)",
     )
     p.add_argument("--max-cycles", type=positive_int, default=None)
+    add_sim_argument(p)
     p.add_argument(
         "--n-episodes",
         type=positive_int,
@@ -227,11 +246,19 @@ def add_parser(subparsers: Any) -> None:
         default="sb3",
         help="sb3: stable-baselines3 here (default); rllib: Ray RLlib PPO (baselines.training.rllib_engine)",
     )
-    from baselines.training import (
-        rllib_engine as rllib_train,  # imports no Ray: it is needed only by rllib_train.run
+    p.add_argument(
+        "--num-env-runners",
+        type=int,
+        default=1,
+        metavar="N",
+        help="--engine rllib: sampling actors (0 = sample in the driver; default 1)",
     )
-
-    rllib_train.add_arguments(p)
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="auto|HOST:PORT",
+        help="--engine rllib: join this Ray cluster (default: a new local Ray instance)",
+    )
 
 
 def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
@@ -258,8 +285,62 @@ def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
     )
 
 
+#: SimConfig fields that have an option of their own (``--sim`` refuses them).
+SIM_FLAGS = {
+    "n_uavs": "--n-uavs",
+    "observation": "--observation",
+    "local_size": "--local-size",
+    "reward": "--reward",
+    "k": "--k",
+    "max_cycles": "--max-cycles",
+    "progress_potential": "--progress-potential",
+}
+#: Reward terms whose weights have an option of their own.
+WEIGHT_FLAGS = {
+    "step_cost": "step_cost",
+    "progress": "progress_reward",
+    "exposure": "exposure_cost",
+}
+
+
+def sim_from_args(args: argparse.Namespace, base: SimConfig, observation: str) -> SimConfig:
+    """The SimConfig of a run: ``base`` (the engine's defaults) with the command line's options.
+
+    One mapping from options to fields for both engines; an option left out keeps ``base``'s
+    value, except the team reward (``at_least_k`` for ``--n-uavs`` > 1) and the time limit
+    (the scenario's, or ``--max-cycles``).
+    """
+    extra = sim_options(args, SIM_FLAGS)
+    weights = dict(base.reward_weights)
+    given = extra.pop("reward_weights", None)
+    if given is not None:
+        if not isinstance(given, dict):
+            raise ValueError(
+                f"--sim reward_weights={given!r}: give a JSON object {{term: weight}}."
+            )
+        for term in set(given) & set(WEIGHT_FLAGS):
+            flag = "--" + WEIGHT_FLAGS[term].replace("_", "-")
+            raise ValueError(f"--sim reward_weights: give the {term!r} weight as {flag} instead.")
+        weights.update(given)
+    for term, dest in WEIGHT_FLAGS.items():
+        if getattr(args, dest, None) is not None:
+            weights[term] = getattr(args, dest)
+    n_uavs = args.n_uavs
+    return SimConfig.build(
+        base,
+        n_uavs=n_uavs,
+        observation=observation,
+        local_size=args.local_size,
+        reward=args.reward or ("at_least_k" if n_uavs > 1 else "individual"),
+        k=args.k,
+        max_cycles=args.max_cycles,
+        progress_potential=args.progress_potential or base.progress_potential,
+        reward_weights=weights,
+        **extra,
+    )
+
+
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    reward = args.reward or ("at_least_k" if args.n_uavs > 1 else "individual")
     d = resolve_defaults(args)
     return TrainConfig(
         algo=d["algo"],
@@ -267,16 +348,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         init_from=getattr(args, "init_from", None),
         scenario=args.scenario,
         scenario_kwargs=dict(args.scenario_params),
-        n_uavs=args.n_uavs,
-        observation=d["observation"],
-        local_size=args.local_size,
-        reward=reward,
-        k=args.k,
-        step_cost=args.step_cost,
-        progress_reward=args.progress_reward,
-        progress=args.progress,
-        exposure_cost=args.exposure_cost,
-        max_cycles=args.max_cycles,
+        sim=sim_from_args(args, TRAIN_SIM, d["observation"]),
         timesteps=args.timesteps,
         seed=args.seed,
         n_episodes=args.n_episodes,
@@ -290,12 +362,51 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    if getattr(args, "engine", "sb3") == "rllib":
-        from baselines.training.rllib_engine import run as run_rllib
+def rllib_config_from_args(args: argparse.Namespace):
+    """The :class:`~baselines.training.rllib_engine.RLlibTrainConfig` of ``--engine rllib``."""
+    from baselines.training.rllib_engine import RLLIB_SIM, RLlibTrainConfig
 
-        if args.algo is None:  # the imitation default is an SB3 recipe; RLlib trains PPO
-            args.algo = "ppo"
+    return RLlibTrainConfig(
+        scenario=args.scenario,
+        scenario_kwargs=dict(args.scenario_params),
+        sim=sim_from_args(args, RLLIB_SIM, args.observation or RLLIB_SIM.observation),
+        timesteps=args.timesteps,
+        num_env_runners=args.num_env_runners,
+        seed=args.seed,
+    )
+
+
+def run_rllib(args: argparse.Namespace) -> int:
+    """``uavthreat train --engine rllib ...``: train, checkpoint, evaluate; print the result."""
+    from baselines.training.rllib_engine import train_and_evaluate
+
+    algo = args.algo or "ppo"  # the imitation default is an SB3 recipe; RLlib trains PPO
+    if algo != "ppo":
+        raise ValueError(
+            f"--algo {algo} with --engine rllib: the RLlib engine trains PPO; give --algo ppo."
+        )
+    cfg = rllib_config_from_args(args)
+    quiet = bool(args.no_progress)
+
+    def say(line: str) -> None:
+        if not quiet:
+            print(line, file=sys.stderr, flush=True)
+
+    summary, report = train_and_evaluate(
+        cfg, args.out, eval_episodes=args.eval_episodes, address=args.address, progress=say
+    )
+    lo, hi = report.interval(1)
+    print(
+        f"RLlib PPO on {cfg.scenario} ({cfg.sim.n_uavs} UAVs): {summary['agent_steps']:.0f} "
+        f"agent steps in {summary['train_seconds']:.1f} s; P(>=1) = {report.p_at_least(1):.3f} "
+        f"[{lo:.3f}, {hi:.3f}], P(all) = {report.p_all:.3f} over {report.episodes} episodes; "
+        f"checkpoint {summary['checkpoint']}"
+    )
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.engine == "rllib":
         return run_rllib(args)
     config = config_from_args(args)
     params = dict(config.scenario_kwargs)

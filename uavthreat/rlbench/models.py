@@ -85,7 +85,7 @@ def _missions(configs: list[Any], eval_seeds: tuple[int, int]) -> list[tuple[str
     from baselines.training.train_config import TrainConfig
 
     out = []
-    for m, reward, k in sorted({(c.n_uavs, c.reward, c.k) for c in configs}):
+    for m, reward, k in sorted({(c.sim.n_uavs, c.sim.reward, c.sim.k) for c in configs}):
         base = TrainConfig(scenario="paper", n_uavs=m, reward=reward, k=k)
         out.append((f"paper (§8), {m} UAV", base))
         lo, hi = eval_seeds
@@ -168,7 +168,8 @@ def benchmark(
         rows.append(_row(label, "random", rand, rand_means, p_ref))
         rows.append(_row(label, "reference (Bellman-Ford)", ref, ref_means, p_ref))
         for name, (model, cfg) in zip(names, agents, strict=True):
-            if (cfg.n_uavs, cfg.reward, cfg.k) != (mission.n_uavs, mission.reward, mission.k):
+            team = (mission.sim.n_uavs, mission.sim.reward, mission.sim.k)
+            if (cfg.sim.n_uavs, cfg.sim.reward, cfg.sim.k) != team:
                 continue
             mcfg = _for_mission(cfg, mission)
             for det in (True, False) if sampled else (True,):

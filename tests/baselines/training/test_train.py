@@ -300,8 +300,10 @@ def test_train__old_config_json_still_loads(tiny_run, tmp_path):
         "exposure": 0.5,
     }
     assert sim.progress_potential == "risk" and sim.max_cycles == 40
-    # the flat names still read, and the training env gets the learner's discount
-    assert (cfg.n_uavs, cfg.step_cost, cfg.progress, cfg.exposure_cost) == (2, 0.01, "risk", 0.5)
+    # one name per setting: the flat names are not read any more
+    for flat in ("n_uavs", "step_cost", "progress", "exposure_cost"):
+        assert not hasattr(cfg, flat)
+    # the training env gets the learner's discount
     assert cfg.train_sim().gamma == 0.98
     # version 2 round-trips through JSON
     again = TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
@@ -314,8 +316,24 @@ def test_train__old_config_json_still_loads(tiny_run, tmp_path):
     old.update(n_uavs=1, reward="individual", k=1, local_size=7)  # as the tiny run
     (run / "config.json").write_text(json.dumps(old))
     model, config = load_agent(run)
-    assert config.sim.n_uavs == 1 and config.sim.progress_reward == 0.25
+    assert config.sim.n_uavs == 1 and config.sim.reward_weights["progress"] == 0.25
     assert evaluate_agent(SB3Policy(model), config, 5, seed=0).episodes == 5
+
+
+@pytest.mark.parametrize(
+    "data, match",
+    [
+        ([1, 2], "list"),
+        (None, "NoneType"),
+        ({"version": True}, "version True"),
+        ({"version": 3}, "version 3"),
+        ({"version": 2, "sim": [1]}, "not a mapping"),
+        ({"version": 2, "train_seeds": 5}, "train_seeds=5"),
+    ],
+)
+def test_train__damaged_config_json_is_refused(data, match):
+    with pytest.raises(ValueError, match=match):
+        TrainConfig.from_dict(data)
 
 
 def test_train__config_keywords_override_its_sim():
@@ -324,10 +342,14 @@ def test_train__config_keywords_override_its_sim():
     base = SimConfig(n_uavs=3, observation="grid", reward="team")
     cfg = TrainConfig(sim=base, k=2, scenario="tiny")
     assert cfg.sim.n_uavs == 3 and cfg.sim.k == 2 and cfg.sim.reward == "team"
-    assert TrainConfig().sim.progress_reward == 0.5 and TrainConfig().sim.exposure_cost == 1.0
+    weights = TrainConfig().sim.reward_weights
+    assert weights["progress"] == 0.5 and weights["exposure"] == 1.0
     env_cfg = cfg.env_kwargs("grid")["config"]
-    assert env_cfg.progress_reward == 0.0 and env_cfg.exposure_cost == 0.0 and env_cfg.k == 2
-    with pytest.raises(TypeError, match="unknown fields"):
+    assert env_cfg.reward_weights["progress"] == 0.0 and env_cfg.reward_weights["exposure"] == 0.0
+    assert env_cfg.k == 2
+    with pytest.raises(TypeError, match="unexpected keyword argument 'speed'"):
         TrainConfig(speed=1)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'progress_reward'"):
+        TrainConfig(progress_reward=0.5)  # the weight is reward_weights["progress"]
     with pytest.raises(ValueError, match="k=4 exceeds"):
         TrainConfig(n_uavs=3, k=4)

@@ -202,7 +202,7 @@ def test_sb3_vec__random_maps_fresh_map_per_episode():
 
 def test_sb3_vec__progress_reward_is_potential_based():
     """With shaping, the undiscounted sum over the detour is 1 + sum (gamma - 1) Phi(s')."""
-    env = UAVVecEnv("tiny", n_episodes=1, progress_reward=0.5, gamma=1.0, seed=0)
+    env = UAVVecEnv("tiny", n_episodes=1, reward_weights={"progress": 0.5}, gamma=1.0, seed=0)
     g = env.grid
     env.reset()
     cells = [g.index(r, 0) for r in range(5)] + [g.index(4, c) for c in range(1, 7)]
@@ -227,7 +227,8 @@ def test_sb3_vec__hop_distance_on_square8():
         ({"n_episodes": 0}, "n_episodes"),
         ({"observation": "pixels"}, "observation"),
         ({"map_seeds": (5, 5)}, "map_seeds"),
-        ({"progress_reward": -1.0}, "progress_reward"),
+        ({"reward_weights": {"progress": -1.0}}, "progress"),
+        ({"progress_reward": 0.5}, "unexpected keyword argument 'progress_reward'"),
         ({"gamma": 0.0}, "gamma"),
         ({"seed": -1}, "seed"),
     ],
@@ -259,7 +260,7 @@ def test_sb3_vec__bad_actions():
 
 def test_sb3_vec__exposure_cost_is_the_eq6_weight():
     """Entering a P(S) = 0.6 cell of tiny costs exposure_cost x -log(1 - 0.6) (if survived)."""
-    env = UAVVecEnv("tiny", n_episodes=200, exposure_cost=2.0, seed=0)
+    env = UAVVecEnv("tiny", n_episodes=200, reward_weights={"exposure": 2.0}, seed=0)
     env.reset()
     east = 0  # (0, 0) -> (0, 1): zero risk
     _, r, d, _ = env.step(np.full(200, east))
@@ -273,7 +274,9 @@ def test_sb3_vec__risk_potential_follows_the_planner():
     """progress='risk': Phi rises along the Bellman-Ford path and is 0 in the origin."""
     from planners.api import plan_path
 
-    env = UAVVecEnv("tiny", n_episodes=1, progress_reward=0.5, progress="risk", seed=0)
+    env = UAVVecEnv(
+        "tiny", n_episodes=1, reward_weights={"progress": 0.5}, progress_potential="risk", seed=0
+    )
     sim = env.sims[0]
     phi = sim.potential
     assert phi[sim.origin] == 0.0
@@ -281,7 +284,7 @@ def test_sb3_vec__risk_potential_follows_the_planner():
     along = phi[np.asarray(path.cells)]
     assert np.all(np.diff(along) > 0) and along[-1] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="progress"):
-        UAVVecEnv("tiny", progress="distance")
+        UAVVecEnv("tiny", progress_potential="distance")
 
 
 def test_sb3_vec__agent_identity_differs_between_teammates():

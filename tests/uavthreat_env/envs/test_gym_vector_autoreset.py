@@ -201,7 +201,7 @@ def test_gym_vector__single_env_checks_with_the_mask_in_info(observation):
 
 
 def test_gym_vector__flat_reward_terms_in_info():
-    kw = {"scenario": risky(), "observation": "local", "step_cost": 0.5}
+    kw = {"scenario": risky(), "observation": "local", "reward_weights": {"step_cost": 0.5}}
     flat = UAVThreatVectorEnv(2, reward_terms_info="flat", **kw)
     nested = UAVThreatVectorEnv(2, **kw)
     flat.reset(seed=0)
@@ -213,7 +213,9 @@ def test_gym_vector__flat_reward_terms_in_info():
     for term, value in ni["reward_terms"].items():
         np.testing.assert_array_equal(fi["reward_" + term], value)
     np.testing.assert_array_equal(fi["reward_step_cost"], [-0.5, -0.5])
-    single = UAVThreatEnv(scenario=risky(), reward_terms_info="flat", step_cost=0.5)
+    single = UAVThreatEnv(
+        scenario=risky(), reward_terms_info="flat", reward_weights={"step_cost": 0.5}
+    )
     single.reset(seed=0)
     *_, info = single.step(0)
     assert info["reward_step_cost"] == -0.5 and "reward_terms" not in info

@@ -243,13 +243,15 @@ def test_env_interop__bad_options_raise(kwargs, match):
 
 def test_env_interop__flat_reward_terms_in_info():
     """TorchRL's PettingZooWrapper makes a tensor of every info value: no nested dicts."""
-    e = parallel_env(scenario=small_scenario(), reward_terms_info="flat", step_cost=0.25)
+    e = parallel_env(
+        scenario=small_scenario(), reward_terms_info="flat", reward_weights={"step_cost": 0.25}
+    )
     e.reset(seed=0)
     _, rew, _, _, info = e.step({a: 6 for a in e.agents})
     i = info["uav_0"]
     assert "reward_terms" not in i and i["reward_step_cost"] == -0.25
     assert all(np.asarray(v).dtype != object for v in i.values())
-    d = parallel_env(scenario=small_scenario(), step_cost=0.25)
+    d = parallel_env(scenario=small_scenario(), reward_weights={"step_cost": 0.25})
     d.reset(seed=0)
     _, _, _, _, dinfo = d.step({a: 6 for a in d.agents})
     assert {"reward_" + k: v for k, v in dinfo["uav_0"]["reward_terms"].items()} == {
