@@ -44,27 +44,25 @@ planes of the observation) every UAV is planned with the heading-aware planner,
 with the penalties folded into the map, and its next move is sent as a relative action
 (:func:`uavthreat_env.sim.relative_actions`).
 
-(Over 600 lines: the start plan, the replanning through one D* Lite per §7 slot with its
-bookkeeping of changed cells and penalties, and the observation decoding share the policy's
-per-episode state, so they stay in one class.)
+Decoding the observation and the lazily built belief are :mod:`baselines.observed`.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines import observed
+from baselines.observed import LazyRisk, as_risk
 from planners.dstar_lite import DStarLite
 from planners.heading import plan_heading
 from planners.path import NoPathError
 from planners.team.strategies import disjoint_paths, team_paths
 from planners.weights import check_c
-from uavthreat_env.grid import Grid, HexGrid, SquareGrid
-from uavthreat_env.observations import GRID_CHANNELS
+from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.sim import BatchSim, relative_actions
 from uavthreat_env.validation import check_choice, check_real
@@ -79,7 +77,6 @@ REFERENCE_STRATEGIES = ("sequential-penalty", "same", "disjoint")
 #: costs more than this (survival below exp(-50), i.e. never in practice).
 DISJOINT_PENALTY = 50.0
 
-_AGENT_INDEX = re.compile(r"(\d+)$")
 _NO_CELLS = np.zeros(0, dtype=np.int64)
 
 
@@ -117,66 +114,6 @@ def remaining_penalty(
         cells = np.asarray(cells, dtype=np.int64)
         np.add.at(extra, cells[cells != target], penalty)
     return extra
-
-
-class _LazyRisk:
-    """The belief to replan on, made only as far as the planners need it: the P(S) of the
-    cells that changed since the previous belief (``changed``, all the replanners read after a
-    report), the whole P(S) as float64 (``p_kill``, e.g. for a replanner that holds another
-    map) and the RiskMap (a new replanner, the heading-aware planner, disjoint paths); on
-    1000x1000 converting the belief takes a few ms and building the map about as much as a
-    cold plan_path."""
-
-    def __init__(
-        self,
-        grid: Grid,
-        belief: NDArray,
-        build: Any,
-        changed: NDArray[np.int64] | None = None,
-        base_version: int = -1,
-    ) -> None:
-        self.grid = grid
-        self._belief = belief
-        self._build = build
-        self._risk: RiskMap | None = None
-        self._p_kill: NDArray[np.float64] | None = None
-        #: cells whose P(S) differs from the belief of version ``base_version``
-        self.changed = changed
-        self.base_version = base_version
-
-    @property
-    def p_kill(self) -> NDArray[np.float64]:
-        if self._p_kill is None:
-            self._p_kill = np.asarray(self._belief, dtype=np.float64).reshape(-1)
-        return self._p_kill
-
-    def p_kill_of(self, cells: NDArray[np.int64]) -> NDArray[np.float64]:
-        """P(S) of some cells (float64), without converting the whole belief."""
-        return np.asarray(self._belief.reshape(-1)[cells], dtype=np.float64)
-
-    @property
-    def risk(self) -> RiskMap:
-        if self._risk is None:
-            self._risk = self._build()
-        return self._risk
-
-    @property
-    def model(self) -> str | None:
-        return self.risk.model
-
-
-def _as_risk(risk: RiskMap | _LazyRisk) -> RiskMap:
-    return risk.risk if isinstance(risk, _LazyRisk) else risk
-
-
-def _agent_order(names: list[Any]) -> list[Any]:
-    """Agents in the order of their index (``uav_0, uav_1, ...``): the §7 planning order."""
-
-    def key(a: Any) -> tuple[int, int, str]:
-        m = _AGENT_INDEX.search(str(a))
-        return (0, int(m.group(1)), str(a)) if m else (1, 0, str(a))
-
-    return sorted(names, key=key)
 
 
 class ReferencePolicy:
@@ -325,77 +262,18 @@ class ReferencePolicy:
         self._headings: dict[Any, int] = {}  # turn-limited kinematics: agent -> heading now
 
     # ------------------------------------------------------------------ parsing
-    def _grid_for(self, image: NDArray, n_actions: int | None) -> Grid:
-        rows, cols = image.shape[1:]
-        sim = self._sim()
-        g = self._given_grid if sim is None else sim.grid
-        if g is not None:
-            if g.shape != (rows, cols) or (n_actions is not None and n_actions != g.max_degree):
-                raise ValueError(
-                    f"observation is a {rows}x{cols} map with {n_actions} moves but grid={g!r}: "
-                    "give the environment's grid (or bind the policy to the environment flown)."
-                )
-            return g
-        g = self.grid
-        if g is not None and g.shape == (rows, cols) and n_actions in (None, g.max_degree):
-            return g
-        if n_actions == 8 or n_actions is None:
-            g = SquareGrid(rows, cols, connectivity=8)
-        elif n_actions == 4:
-            g = SquareGrid(rows, cols, connectivity=4)
-        elif n_actions == 6:
-            g = HexGrid(rows, cols)
-        else:
-            raise ValueError(
-                f"action_mask has {n_actions} entries: a grid has 4, 6 or 8 moves; pass grid=."
-            )
-        self.grid = g
-        return g
-
     def _parse(self, agent: Any, observation: object) -> tuple[NDArray[np.float32], int, int]:
         """``(belief image, own cell, target cell)`` of one agent's observation (and, under
         turn-limited kinematics, its heading into ``self._headings``)."""
-        mask = None
-        if isinstance(observation, Mapping):
-            if "observation" not in observation:
-                raise ValueError(
-                    f"observation of {agent!r} is a dict without an 'observation' entry: give the "
-                    "environment's observation dict (or the ParallelEnv's {agent: observation})."
-                )
-            mask = observation.get("action_mask")
-            observation = observation["observation"]
-        image = np.asarray(observation)
-        n_ch = len(GRID_CHANNELS)
-        if image.ndim == 3 and image.shape[0] - n_ch in (1, 5, 7, 9):
-            image = image[:-1]  # the agent-identity channel comes last (observations module doc)
-        if image.ndim == 3 and image.shape[0] in (n_ch + 4, n_ch + 6, n_ch + 8):
-            # turn-limited: D one-hot heading planes follow, and the mask has 3 relative actions
-            planes = image[n_ch:].reshape(image.shape[0] - n_ch, -1)[:, 0]
-            self._headings[agent] = int(np.argmax(planes))
-            mask = np.zeros(image.shape[0] - n_ch)  # the grid has D moves
-            image = image[:n_ch]
-        else:
+        seen = observed.parse_grid_observation(agent, observation)
+        if seen.heading is None:
             self._headings.pop(agent, None)
-        if image.ndim != 3 or image.shape[0] != n_ch:
-            raise ValueError(
-                f"observation of {agent!r} has shape {image.shape}: ReferencePolicy needs the "
-                f"{len(GRID_CHANNELS)}-channel map of observation='grid' "
-                f"({', '.join(GRID_CHANNELS)}); build the environment with observation='grid'."
-            )
-        self.grid = self._grid_for(image, None if mask is None else int(np.asarray(mask).size))
-        own = np.flatnonzero(image[1].reshape(-1) > 0.5)
-        target = np.flatnonzero(image[3].reshape(-1) > 0.5)
-        if own.size != 1 or target.size != 1:
-            raise ValueError(
-                f"observation of {agent!r} marks {own.size} own cell(s) and {target.size} target "
-                "cell(s): a 'grid' observation marks exactly one of each."
-            )
-        belief = image[0]
-        if not np.all((belief >= 0.0) & (belief <= 1.0)):
-            raise ValueError(
-                f"observation of {agent!r} has belief values outside [0, 1]: channel 0 is P(S)."
-            )
-        return belief, int(own[0]), int(target[0])
+        else:
+            self._headings[agent] = seen.heading
+        sim = self._sim()
+        bound = self._given_grid if sim is None else sim.grid
+        self.grid = observed.grid_of(seen.belief.shape, seen.n_moves, bound, self.grid)
+        return seen.belief, seen.own, seen.target
 
     # ------------------------------------------------------------------ planning
     def _planning_belief(self, observed: NDArray[np.float32]) -> NDArray:
@@ -418,10 +296,10 @@ class ReferencePolicy:
 
     def _lazy_risk(
         self, belief: NDArray, changed: NDArray[np.int64] | None = None, base_version: int = -1
-    ) -> _LazyRisk:
+    ) -> LazyRisk:
         """``_risk(belief)`` built only on demand; its P(S) is the belief's (float64, flat), as
         the built map's is; ``changed``: the cells that differ from belief ``base_version``."""
-        return _LazyRisk(self.grid, belief, lambda: self._risk(belief), changed, base_version)
+        return LazyRisk(self.grid, belief, lambda: self._risk(belief), changed, base_version)
 
     def _drop_replanners(self) -> None:
         self._replanners = {}
@@ -430,7 +308,7 @@ class ReferencePolicy:
         self._replanner_key = None
         self._held_version = -1
 
-    def _replanner_for(self, risk: RiskMap | _LazyRisk, target: int, slot: int = 0) -> DStarLite:
+    def _replanner_for(self, risk: RiskMap | LazyRisk, target: int, slot: int = 0) -> DStarLite:
         """The incremental planner of §7 slot ``slot`` toward ``target`` holding ``risk``'s
         P(S) (the belief of the current version): built (and every cell labelled at its first
         plan) on first use, else updated with the changed cells.
@@ -449,7 +327,7 @@ class ReferencePolicy:
             # the belief's changes are found once and queued for every replanner
             held = self._replanner_p
             if (
-                isinstance(risk, _LazyRisk)
+                isinstance(risk, LazyRisk)
                 and risk.changed is not None
                 and risk.base_version == self._held_version
             ):
@@ -466,7 +344,7 @@ class ReferencePolicy:
         self._held_version = self._belief_version  # the slots of one replan share the belief
         planner = self._replanners.get(slot)
         if planner is None:
-            planner = self._replanners[slot] = DStarLite(_as_risk(risk), target, self.c)
+            planner = self._replanners[slot] = DStarLite(as_risk(risk), target, self.c)
             self._backlog[slot] = []
         else:
             backlog = self._backlog[slot]
@@ -498,7 +376,7 @@ class ReferencePolicy:
 
     def _plan_one(
         self,
-        risk: RiskMap | _LazyRisk,
+        risk: RiskMap | LazyRisk,
         start: int,
         target: int,
         remaining: Sequence[NDArray[np.int64]] = (),
@@ -511,7 +389,7 @@ class ReferencePolicy:
         its previous route, kept among equal-cost routes (``DStarLite.plan``)."""
         per_uav = self._per_uav()
         if heading is not None:  # turn-limited: turns of one direction step from the heading
-            risk = _as_risk(risk)
+            risk = as_risk(risk)
             extra = None
             if remaining and per_uav > 0.0:
                 extra = remaining_penalty(self.grid.n_cells, remaining, per_uav, target)
@@ -572,7 +450,7 @@ class ReferencePolicy:
             self.strategy
         ]
 
-    def _replan(self, risk: RiskMap | _LazyRisk, agents: list, cells: dict, target: int) -> None:
+    def _replan(self, risk: RiskMap | LazyRisk, agents: list, cells: dict, target: int) -> None:
         """Replan every agent from its current cell, in §7 order, penalising only what the
         others have still to fly (their old plans until replanned, then their new ones)."""
         if (
@@ -583,7 +461,7 @@ class ReferencePolicy:
         ):
             try:
                 paths = disjoint_paths(
-                    _as_risk(risk), cells[agents[0]], target, len(agents), c=self.c
+                    as_risk(risk), cells[agents[0]], target, len(agents), c=self.c
                 )
             except NoPathError:
                 paths = None
@@ -641,7 +519,7 @@ class ReferencePolicy:
                 "observation is an empty dict: give {agent: observation} for the agents to move."
             )
         parsed = {a: self._parse(a, o) for a, o in obs.items()}
-        agents = _agent_order(list(parsed))
+        agents = observed.agent_order(list(parsed))
         beliefs = [parsed[a][0] for a in agents]
         targets = {parsed[a][2] for a in agents}
         if len(targets) != 1:
@@ -681,7 +559,7 @@ class ReferencePolicy:
                 self.flown[a].append(cells[a])
                 if cells[a] != int(self.paths[a][self._index[a]]):
                     self._index[a] += 1  # a UAV waiting to take off stays on its plan's start
-            changed = self._changed_cells(belief)
+            changed = observed.changed_cells(self._belief, belief)
             if changed is None or changed.size:
                 # a report or event changed the map (§8 dynamic case): replan everyone
                 base = self._belief_version
@@ -703,14 +581,6 @@ class ReferencePolicy:
         if single:
             return actions["uav_0"], None
         return {a: actions[a] for a in obs}, None
-
-    def _changed_cells(self, belief: NDArray) -> NDArray[np.int64] | None:
-        """Flat cells where ``belief`` differs from the episode's last one (None: not
-        comparable cell by cell)."""
-        held = self._belief
-        if held is None or held.shape != belief.shape or held.dtype != belief.dtype:
-            return None
-        return np.flatnonzero(belief != held)
 
     def _expected(self, agents: list, cells: dict) -> bool:
         """Whether every agent is in the cell its plan took it to, or still in the cell it

@@ -1,6 +1,6 @@
 """The closed-loop mission: adaptive vs open-loop reference, and imitation agents over seeds.
 
-On ``closed-loop`` (:mod:`uavthreat_env.scenarios.closed_loop`: 3 UAVs taking off 4 steps
+On ``closed-loop`` (:mod:`uavthreat_env.scenarios.closed_loop_mission`: 3 UAVs taking off 4 steps
 apart, a loss fused into the belief by Eq. 1) this prints
 
 * ``references``: the adaptive :class:`~baselines.reference.ReferencePolicy` (replans on every

@@ -163,7 +163,7 @@ class SimConfig:
     takes off at step ``i * launch_interval`` and waits in the origin until then (None: the
     scenario's, else 0, all at once); ``loss_evidence`` fuse every loss into the belief as a
     detection report on the loss cell (Eq. 1; None: the scenario's, else False). Both are the
-    closed-loop mission's options (:mod:`uavthreat_env.scenarios.closed_loop`).
+    closed-loop mission's options (:mod:`uavthreat_env.scenarios.closed_loop_mission`).
     """
 
     n_uavs: int | None = None

@@ -10,6 +10,7 @@ import pytest
 
 import baselines.reference as reference
 from baselines import ReferencePolicy
+from baselines.observed import LazyRisk
 from baselines.reference import DISJOINT_PENALTY, remaining_penalty
 from planners import plan_path
 from planners.team.strategies import team_paths
@@ -215,13 +216,13 @@ def test_reference__replans_from_the_changed_cells_as_from_the_whole_map(monkeyp
     and fly exactly as a policy that compares the whole map."""
     sc = _open_ground_with_events()
     converted = []
-    real = reference._LazyRisk.p_kill
+    real = LazyRisk.p_kill
 
     def spy(self):
         converted.append(self)
         return real.fget(self)
 
-    monkeypatch.setattr(reference._LazyRisk, "p_kill", property(spy))
+    monkeypatch.setattr(LazyRisk, "p_kill", property(spy))
     sparse = ReferencePolicy(c=0.1)
     trails, _ = _fly(parallel_env(scenario=sc), sparse)
     assert len(sparse.replans) == 2 and not converted

@@ -15,7 +15,7 @@ from uavthreat_env.scenarios import (
     make_scenario,
     scenario_names,
 )
-from uavthreat_env.scenarios.closed_loop import GATE_A, GATE_B, UNCERTAIN_THREAT
+from uavthreat_env.scenarios.closed_loop_mission import GATE_A, GATE_B, UNCERTAIN_THREAT
 
 
 def test_closed_loop_scenario__registered_with_its_defaults():
@@ -85,7 +85,7 @@ def test_closed_loop_scenario__bad_parameters(kwargs, match):
 
 
 def test_closed_loop_scenario__save_and_load_keeps_its_options(tmp_path):
-    from uavthreat_env.scenarios.closed_loop import ClosedLoopScenario
+    from uavthreat_env.scenarios.closed_loop_mission import ClosedLoopScenario
     from uavthreat_env.scenarios.files import load_scenario, save_scenario
 
     for li, le in [(4, True), (0, False), (7, False)]:

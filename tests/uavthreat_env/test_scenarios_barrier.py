@@ -1,4 +1,4 @@
-"""Tests of uavthreat_env.scenarios.barrier: the ``barrier`` scenario."""
+"""Tests of uavthreat_env.scenarios.threat_band: the ``barrier`` scenario."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of uavthreat_env.scenarios.paper_dynamic: the ``paper-dynamic`` scenario (§8, Figs 6.7/6.8)."""
+"""Tests of uavthreat_env.scenarios.paper: the ``paper-dynamic`` scenario (§8, Figs 6.7/6.8)."""
 
 from __future__ import annotations
 

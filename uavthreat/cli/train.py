@@ -151,51 +151,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--timesteps", type=positive_int, default=300_000)
     p.add_argument("--seed", type=int, default=0, help="training seed (model and environment)")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument(
-        "--observation",
-        choices=("local", "grid", "egocentric"),
-        default=None,
-        help="default: grid for the map-wide policies, local otherwise (egocentric: the whole "
-        "map re-centred on the UAV, for cnn, planner-vin, vin)",
-    )
-    p.add_argument("--local-size", type=positive_int, default=7)
-    p.add_argument(
-        "--reward",
-        choices=REWARD_MODES,
-        default=None,
-        help="default: individual; at_least_k (with --k, default 1) for --n-uavs > 1",
-    )
-    p.add_argument("--k", type=positive_int, default=1, help="arrivals needed by at_least_k")
-    p.add_argument(
-        "--step-cost",
-        type=non_negative_float,
-        default=None,
-        help="weight of the step-cost term, reward_weights['step_cost'] (default: the engine's, "
-        "0 for sb3, 0.01 for rllib)",
-    )
-    p.add_argument(
-        "--progress-reward",
-        type=non_negative_float,
-        default=None,
-        help="weight of the potential-based shaping term, reward_weights['progress'] (0: none; "
-        "default: the engine's, 0.5 for sb3, 0 for rllib)",
-    )
-    p.add_argument(
-        "--progress-potential",
-        choices=PROGRESS_POTENTIALS,
-        default=None,
-        help="kind of the shaping term's potential: planner cost-to-go (risk) or moves (hops, "
-        "the default)",
-    )
-    p.add_argument(
-        "--exposure-cost",
-        type=non_negative_float,
-        default=None,
-        help="weight of the dense Eq. 6 risk cost -log(1 - P(S)) per entered cell, "
-        "reward_weights['exposure'] (0: none; default: the engine's, 1 for sb3, 0 for rllib)",
-    )
-    p.add_argument("--max-cycles", type=positive_int, default=None)
-    add_sim_argument(p)
+    add_simulation_options(p)
     p.add_argument(
         "--n-episodes",
         type=positive_int,
@@ -259,6 +215,55 @@ def add_parser(subparsers: Any) -> None:
         metavar="auto|HOST:PORT",
         help="--engine rllib: join this Ray cluster (default: a new local Ray instance)",
     )
+
+
+def add_simulation_options(p: argparse.ArgumentParser) -> None:
+    """The options of the run's SimConfig (one name per setting; ``--sim`` for the rest)."""
+    p.add_argument(
+        "--observation",
+        choices=("local", "grid", "egocentric"),
+        default=None,
+        help="default: grid for the map-wide policies, local otherwise (egocentric: the whole "
+        "map re-centred on the UAV, for cnn, planner-vin, vin)",
+    )
+    p.add_argument("--local-size", type=positive_int, default=7)
+    p.add_argument(
+        "--reward",
+        choices=REWARD_MODES,
+        default=None,
+        help="default: individual; at_least_k (with --k, default 1) for --n-uavs > 1",
+    )
+    p.add_argument("--k", type=positive_int, default=1, help="arrivals needed by at_least_k")
+    p.add_argument(
+        "--step-cost",
+        type=non_negative_float,
+        default=None,
+        help="weight of the step-cost term, reward_weights['step_cost'] (default: the engine's, "
+        "0 for sb3, 0.01 for rllib)",
+    )
+    p.add_argument(
+        "--progress-reward",
+        type=non_negative_float,
+        default=None,
+        help="weight of the potential-based shaping term, reward_weights['progress'] (0: none; "
+        "default: the engine's, 0.5 for sb3, 0 for rllib)",
+    )
+    p.add_argument(
+        "--progress-potential",
+        choices=PROGRESS_POTENTIALS,
+        default=None,
+        help="kind of the shaping term's potential: planner cost-to-go (risk) or moves (hops, "
+        "the default)",
+    )
+    p.add_argument(
+        "--exposure-cost",
+        type=non_negative_float,
+        default=None,
+        help="weight of the dense Eq. 6 risk cost -log(1 - P(S)) per entered cell, "
+        "reward_weights['exposure'] (0: none; default: the engine's, 1 for sb3, 0 for rllib)",
+    )
+    p.add_argument("--max-cycles", type=positive_int, default=None)
+    add_sim_argument(p)
 
 
 def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 """The closed-loop mission's measurements: the adaptive and the open-loop reference, agents.
 
-On the ``closed-loop`` scenario (:mod:`uavthreat_env.scenarios.closed_loop`) the commanders'
+On the ``closed-loop`` scenario (:mod:`uavthreat_env.scenarios.closed_loop_mission`) the commanders'
 belief takes in every loss (``loss_evidence``, Eq. 1) and the UAVs take off one after another
 (``launch_interval``). Two references fly it:
 

@@ -14,21 +14,21 @@ scenario file; :func:`register_scenario` adds one. The file format is described 
 :mod:`~uavthreat_env.scenarios.files` (:func:`save_scenario`, :func:`load_scenario`).
 
 Modules: ``registry`` (the registry), ``files`` (file format), ``areas`` (threat areas),
-``common`` (helpers of the generators), the generators ``paper``, ``paper_dynamic``,
-``synthetic``, ``barrier`` and ``closed_loop``, and ``catalog`` (the registrations).
+``common`` (helpers of the generators), the generators ``paper`` (the §8 map and its dynamic
+variant), ``synthetic``, ``threat_band`` and ``closed_loop_mission``, and ``catalog`` (the
+registrations).
 """
 
 from ..scenario import MapEvent, Scenario, ScenarioError
 from .areas import ThreatArea, paint_areas
-from .barrier import barrier
 from .catalog import BUILTIN_SCENARIOS, register_builtin_scenarios
-from .closed_loop import ClosedLoopScenario, closed_loop
+from .closed_loop_mission import ClosedLoopScenario, closed_loop
 from .common import GRID_KINDS
 from .files import FORMAT_NAME, FORMAT_VERSION, ScenarioFileError, load_scenario, save_scenario
-from .paper import paper_section8
-from .paper_dynamic import DYNAMIC_AREAS, REPORT_CELLS, TRIGGERS, paper_dynamic
+from .paper import DYNAMIC_AREAS, REPORT_CELLS, TRIGGERS, paper_dynamic, paper_section8
 from .registry import make_scenario, register_scenario, scenario_names, unregister_scenario
 from .synthetic import random_areas, tiny
+from .threat_band import barrier
 
 register_builtin_scenarios()
 

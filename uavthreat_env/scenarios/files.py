@@ -14,7 +14,7 @@ One ``.npz`` archive (:func:`numpy.savez_compressed`, readable with
     (int or null), ``threat_speed``, ``patrols`` (list of lists of flat cell ids),
     ``events`` (list of ``{"step": int|null, "uav": int, "cell": int|null, "risk": k}``,
     where ``k`` indexes the map arrays) and ``n_maps`` (number of risk maps stored); and,
-    only for a :class:`~uavthreat_env.scenarios.closed_loop.ClosedLoopScenario`, the optional
+    only for a :class:`~uavthreat_env.scenarios.closed_loop_mission.ClosedLoopScenario`, the optional
     ``closed_loop`` (``{"launch_interval": int, "loss_evidence": bool}``), loaded back as one.
 ``risk{k}_p_occupied``, ``risk{k}_p_detect_given_threat``, ``risk{k}_p_detect_given_clear``, ``risk{k}_p_kill_given_detect``
     The four per-cell probability arrays of :class:`RiskMap` ``k``, float64 of shape
@@ -46,7 +46,7 @@ from ..grid import Grid, GridError, grid_from_spec
 from ..risk import RiskMap, RiskMapError
 from ..scenario import MapEvent, Scenario, ScenarioError
 from ..validation import check_int, check_path, is_int
-from .closed_loop import ClosedLoopScenario
+from .closed_loop_mission import ClosedLoopScenario
 
 __all__ = [
     "save_scenario",

@@ -1,6 +1,6 @@
 """Demo step: the §8 dynamic examples (Figures 6.7 and 6.8) flown by the reference policy.
 
-Each case builds the ``paper-dynamic`` scenario (:func:`uavthreat_env.scenarios.paper_dynamic`)
+Each case builds the ``paper-dynamic`` scenario (:func:`uavthreat_env.scenarios.paper`)
 with the paper's report cell, flies one episode of the PettingZoo environment with
 :class:`baselines.ReferencePolicy` (Eq. 6, "the same weight as in the first example", with the
 zero-risk ties broken by the same tiny per-move cost as the demo's Figure 6.5, so that the
