@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "check_map_seeds",
     "as_generator",
     "check_bool",
     "check_cell_ids",
@@ -244,3 +245,25 @@ def check_probabilities(
             v = arr[bad].reshape(-1)[0]
             raise error(f"{name} has entry {v!r} outside [0, 1]: give probabilities in [0, 1].")
     return arr
+
+
+def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, int] | None:
+    """``None`` or a seed range ``(lo, hi)`` with ``0 <= lo < hi`` (``range`` accepted)."""
+    if map_seeds is None:
+        return None
+    if isinstance(map_seeds, range):
+        if map_seeds.step != 1:
+            raise ValueError(f"{name}={map_seeds!r} must be a contiguous range (step 1).")
+        map_seeds = (map_seeds.start, map_seeds.stop)
+    try:
+        lo, hi = map_seeds  # type: ignore[misc]
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name}={map_seeds!r} is not a seed range: give (lo, hi) with 0 <= lo < hi."
+        ) from None
+    ok = all(is_int(v) for v in (lo, hi))
+    if not ok or not 0 <= lo < hi:
+        raise ValueError(
+            f"{name}={map_seeds!r} is not a seed range: give two ints (lo, hi) with 0 <= lo < hi."
+        )
+    return int(lo), int(hi)

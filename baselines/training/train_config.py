@@ -17,9 +17,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from baselines.training.sim_options import init_with_sim
-from baselines.training.vec_env import check_map_seeds
 from uavthreat_env.config import SimConfig
-from uavthreat_env.validation import check_choice, check_int
+from uavthreat_env.validation import check_choice, check_int, check_map_seeds
 
 __all__ = [
     "ALGOS",

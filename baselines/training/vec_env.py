@@ -74,12 +74,11 @@ from uavthreat_env.rewards import hop_distance, register_distance
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import make_scenario
 from uavthreat_env.sim import BatchSim, SimError, resolve_scenario
-from uavthreat_env.validation import check_int, check_seed, is_int
+from uavthreat_env.validation import check_int, check_map_seeds, check_seed, is_int
 
 __all__ = [
     "UAVVecEnv",
     "UAVVecMonitor",
-    "check_map_seeds",
     "hop_distance",
     "risk_distance",
     "PROGRESS_POTENTIALS",
@@ -105,28 +104,6 @@ def risk_distance(scenario: Scenario) -> NDArray[np.float64]:
 
 
 register_distance("risk", risk_distance)
-
-
-def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, int] | None:
-    """``None`` or a seed range ``(lo, hi)`` with ``0 <= lo < hi`` (``range`` accepted)."""
-    if map_seeds is None:
-        return None
-    if isinstance(map_seeds, range):
-        if map_seeds.step != 1:
-            raise ValueError(f"{name}={map_seeds!r} must be a contiguous range (step 1).")
-        map_seeds = (map_seeds.start, map_seeds.stop)
-    try:
-        lo, hi = map_seeds  # type: ignore[misc]
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name}={map_seeds!r} is not a seed range: give (lo, hi) with 0 <= lo < hi."
-        ) from None
-    ok = all(is_int(v) for v in (lo, hi))
-    if not ok or not 0 <= lo < hi:
-        raise ValueError(
-            f"{name}={map_seeds!r} is not a seed range: give two ints (lo, hi) with 0 <= lo < hi."
-        )
-    return int(lo), int(hi)
 
 
 class UAVVecEnv(VecEnv):

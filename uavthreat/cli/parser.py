@@ -23,7 +23,22 @@ import sys
 import typing
 from collections.abc import Sequence
 
-__all__ = ["COMMANDS", "CommandLineParser", "build_parser", "error_line", "main"]
+__all__ = ["COMMANDS", "EXTRAS", "CommandLineParser", "build_parser", "error_line", "main"]
+
+#: The optional dependencies and the extra of ``pyproject.toml`` that installs each: a command
+#: that needs a missing one says which extra to install. Command modules import them inside
+#: ``run``, so that ``uavthreat --help`` and every other command work without them.
+EXTRAS = {
+    "stable_baselines3": "rl",
+    "sb3_contrib": "rl",
+    "torch": "rl",
+    "starlette": "web",
+    "uvicorn": "web",
+    "torchrl": "torchrl",
+    "tensordict": "torchrl",
+    "ray": "ray",
+    "yaml": "ray",
+}
 
 #: Subcommand modules, in the order ``uavthreat --help`` lists them.
 COMMANDS: list[str] = [
@@ -98,6 +113,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(run(args) or 0)
+    except ModuleNotFoundError as exc:  # an optional dependency of this command
+        extra = EXTRAS.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(
+            error_line(
+                f"uavthreat {args.command} needs the {extra!r} extra ({exc}): install it with "
+                f"pip install -c constraints.txt -e '.[{extra}]'"
+            ),
+            file=sys.stderr,
+        )
+        return 2
     except ValueError as exc:  # bad input, refused where it was read
         print(error_line(exc), file=sys.stderr)
         return 2

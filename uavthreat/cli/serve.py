@@ -43,15 +43,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise ValueError(f"--port {args.port} is not a TCP port: give 0..65535.")
-    try:
-        import uvicorn
+    import uvicorn  # the 'web' extra: the parser names it when it is missing
 
-        from uavthreat.web.app import create_app
-    except ImportError as exc:
-        raise ValueError(
-            f"'uavthreat serve' needs the web extra ({exc.name} is missing): "
-            "pip install -e '.[web]'"
-        ) from None
+    from uavthreat.web.app import create_app
     from uavthreat.web.server import bind, url_of
 
     app = create_app(os.getcwd(), args.scenario)

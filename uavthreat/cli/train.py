@@ -63,7 +63,6 @@ from baselines.training.train_config import (
     TRAIN_SIM,
     TrainConfig,
 )
-from baselines.training.trainer import train
 from uavthreat.cli.args import (
     add_set_argument,
     add_sim_argument,
@@ -414,6 +413,8 @@ def run(args: argparse.Namespace) -> int:
     if args.engine == "rllib":
         return run_rllib(args)
     config = config_from_args(args)
+    from baselines.training.trainer import train  # stable-baselines3 and torch: the 'rl' extra
+
     params = dict(config.scenario_kwargs)
     if config.train_seeds is not None:
         params["seed"] = config.train_seeds[0]

@@ -40,8 +40,8 @@ def load_model_policy(root: FilePath, model_path: object, seed: int | None):
         from baselines.agents import SB3Policy, load_agent  # heavy (torch): only when asked
     except ImportError as exc:
         raise WebError(
-            f"cannot load RL models: importing load_agent and SB3Policy from baselines.train "
-            f"failed ({exc}). They need the rl extra (pip install -e '.[rl]'); or fly the "
+            f"an RL pilot needs the 'rl' extra, which is not installed here ({exc.name or exc} "
+            "is missing): install it with pip install -c constraints.txt -e '.[rl]', or fly the "
             "reference policy."
         ) from None
     model, config = load_agent(path)

@@ -8,9 +8,10 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
-from baselines.training.vec_env import UAVVecEnv, UAVVecMonitor, check_map_seeds, hop_distance
+from baselines.training.vec_env import UAVVecEnv, UAVVecMonitor, hop_distance
 from uavthreat_env.grid import SquareGrid
 from uavthreat_env.sim import SimError, paths_to_actions
+from uavthreat_env.validation import check_map_seeds
 
 torch.set_num_threads(1)
 
