@@ -2,7 +2,9 @@
 
 ``uavthreat serve [--scenario NAME|FILE.npz] [--port P] [--host H]`` binds to 127.0.0.1
 unless ``--host`` is given, prints the URL and serves until interrupted. The server reads and
-writes files only inside the directory it was started in. Needs the ``web`` extra.
+writes files only inside the directory it was started in, answers only requests addressed to
+its own names (``uavthreat.web.guard``) and compiles its kernels in the background as it
+starts. Needs the ``web`` extra.
 """
 
 from __future__ import annotations
@@ -46,10 +48,15 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn  # the 'web' extra: the parser names it when it is missing
 
     from uavthreat.web.app import create_app
+    from uavthreat.web.guard import allowed_hosts
     from uavthreat.web.server import bind, url_of
 
-    app = create_app(os.getcwd(), args.scenario)
     sock = bind(args.host, args.port)  # bound before printing, so --port 0 shows the real port
+    try:
+        app = create_app(os.getcwd(), args.scenario, allowed_hosts=allowed_hosts(args.host))
+    except BaseException:
+        sock.close()
+        raise
     print(f"uavthreat serve: {url_of(sock)}  (Ctrl+C to stop)", flush=True)
     server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
     try:

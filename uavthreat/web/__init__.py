@@ -5,9 +5,14 @@ their exact and Monte Carlo numbers, fly a simulated episode and export an HTML 
 Needs the ``web`` extra (``pip install -e '.[web]'``: starlette, uvicorn). Modules:
 
 - :mod:`uavthreat.web.mission`: the mission JSON, size limits, paths kept inside the root;
+- :mod:`uavthreat.web.uploads`: scenario files read in bounded memory;
+- :mod:`uavthreat.web.provenance`: the hashes tying every number to its mission and plan;
 - :mod:`uavthreat.web.plans`: plans, refined curves, exact and Monte Carlo numbers;
+- :mod:`uavthreat.web.jobs`: Monte Carlo, slow plans and replays off the request path;
 - :mod:`uavthreat.web.replay`: one recorded episode on the simulator;
 - :mod:`uavthreat.web.export`: the self-contained HTML report;
+- :mod:`uavthreat.web.warmup`: the kernels compiled (or loaded) as the server starts;
+- :mod:`uavthreat.web.guard`: who may talk to the server (Host, Origin, token);
 - :mod:`uavthreat.web.app`: the Starlette routes (docs/web.md lists them with their schemas).
 """
 

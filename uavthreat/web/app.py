@@ -1,43 +1,62 @@
 """The JSON API and the page of ``uavthreat serve`` (Starlette; docs/web.md has the schemas).
 
-==========================  ==============================================================
-``GET  /``                  the planning page (``static/index.html``; JS and CSS in ``static/``)
-``GET  /api/info``          version, limits, strategies, models, scenario names, first mission
-``POST /api/load``          a named scenario with parameters, or a ``.npz`` file -> mission
-``POST /api/upload``        the bytes of a ``.npz`` scenario file (request body) -> mission
-``POST /api/save``          write the mission as ``.npz`` inside the server's directory
-``POST /api/download``      the mission as ``.npz`` bytes
-``POST /api/fuse``          sensor readings through Eq. 1 (``occupancy_posterior``)
-``POST /api/plan``          team paths per strategy, refined curves, exact numbers
-``POST /api/evaluate``      exact numbers (and a Monte Carlo run) of given paths
-``POST /api/montecarlo``    start a Monte Carlo job of the plans; ``GET /api/jobs/{id}`` polls
-``POST /api/simulate``      fly one episode (reference policy or RL model) -> recorded frames
-``POST /api/export``        the self-contained HTML report
-==========================  ==============================================================
+===============================  ===========================================================
+``GET  /``                       the planning page (``static/index.html``, with its token)
+``GET  /api/info``               version, limits, strategies, models, scenarios, first mission,
+                                 the token, the warm-up state
+``GET  /api/health``             the warm-up state and the jobs queued or running
+``POST /api/load``               a named scenario with parameters, or a ``.npz`` file -> mission
+``POST /api/upload``             the bytes of a ``.npz`` scenario file (request body) -> mission
+``POST /api/save``               write the mission as ``.npz`` inside the server's directory
+``POST /api/download``           the mission as ``.npz`` bytes
+``POST /api/fuse``               sensor readings through Eq. 1 (``occupancy_posterior``)
+``POST /api/plan``               team paths per strategy, refined curves, exact numbers
+``POST /api/evaluate``           exact numbers (and a Monte Carlo run) of given paths
+``POST /api/montecarlo``         start a Monte Carlo job of the plans
+``GET  /api/jobs/{id}``          a job's state, progress and (when done) result
+``POST /api/jobs/{id}/cancel``   stop a job at its next step
+``POST /api/simulate``           fly one episode (reference policy or RL model) -> frames
+``POST /api/export``             the self-contained HTML report
+===============================  ===========================================================
 
-Bad input gets a 4xx with ``{"error": message}``; the work runs in a thread pool so the
-event loop keeps answering while a plan or replay is computed.
+Every request passes :class:`uavthreat.web.guard.Guard` (Host, Origin, token, body type).
+Bad input gets a 4xx with ``{"error": message}`` naming the field, without internals (no
+numpy reprs, no paths outside the server's directory); a 500 is a bug and is logged with its
+traceback. Bodies are at most :data:`MAX_BODY` bytes and :data:`MAX_DEPTH` levels deep.
+
+Work: at most :data:`ADMITTED` POST requests are read and parsed at once, the fast plans of
+edits run on :data:`FAST_WORKERS` threads, and Monte Carlo, ``optimize``, replays, reports
+and Monte Carlo checks of given paths run as jobs (:mod:`uavthreat.web.jobs`), so the event
+loop keeps answering ``/api/info`` and job polls while the machine computes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import math
 import os
+import re
 import tempfile
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
+from functools import partial
 from pathlib import Path as FilePath
 from typing import Any
 
+import anyio
 from starlette.applications import Starlette
-from starlette.concurrency import run_in_threadpool
-from starlette.requests import Request
-from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from starlette.exceptions import HTTPException
+from starlette.middleware import Middleware
+from starlette.requests import ClientDisconnect, Request
+from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from planners.team.strategies import STRATEGIES
-from uavthreat.web.export import export_html, package_version
+from uavthreat.web.export import export_html, package_version, verify_monte_carlo
+from uavthreat.web.guard import LOOPBACK_NAMES, TOKEN_HEADER, Guard, new_token
+from uavthreat.web.jobs import INTERNAL_ERROR, Job, JobBoard
 from uavthreat.web.mission import (
     MAX_SIDE,
     MAX_UAVS,
@@ -45,6 +64,7 @@ from uavthreat.web.mission import (
     Mission,
     WebError,
     check_scenario_params,
+    check_team,
     mission_from_scenario,
     mission_json,
     mission_scenario,
@@ -56,26 +76,41 @@ from uavthreat.web.mission import (
 from uavthreat.web.plans import (
     ALL,
     MAX_EPISODES,
-    Job,
-    JobBoard,
+    MAX_SEED,
+    SLOW_STRATEGIES,
+    MonteCarloStore,
     check_mc,
     check_paths,
     evaluate_exact,
     evaluate_monte_carlo,
+    monte_carlo_work,
     plan_strategies,
+    strategies_of,
 )
+from uavthreat.web.provenance import mission_hash, plan_hash
 from uavthreat.web.replay import MAX_STEPS, simulate
+from uavthreat.web.uploads import read_scenario_file, scenario_file_error
+from uavthreat.web.warmup import WarmUp
 from uavthreat_env import RISK_MODELS, Scenario, occupancy_posterior
-from uavthreat_env.scenarios import load_scenario, save_scenario, scenario_names
-from uavthreat_env.validation import check_probabilities, check_probability
+from uavthreat_env.scenarios import ScenarioFileError, save_scenario, scenario_names
+from uavthreat_env.validation import check_int, check_probabilities, check_probability
 
-__all__ = ["create_app", "STATIC_DIR", "MAX_BODY", "SafeJSONResponse"]
+__all__ = ["create_app", "STATIC_DIR", "MAX_BODY", "MAX_DEPTH", "SafeJSONResponse"]
 
 STATIC_DIR = FilePath(__file__).with_name("static")
 #: Largest request body [bytes]: a 500x500 mission is about 5 MB of JSON.
 MAX_BODY = 32 * 1024 * 1024
+#: Deepest nesting of a JSON body (a mission needs 4 levels, a Monte Carlo result 5).
+MAX_DEPTH = 32
+#: POST requests read, parsed and computed at once (the others wait before their body is read).
+ADMITTED = 8
+#: Threads for the fast work of requests (plans of the edits, loads, saves).
+FAST_WORKERS = 2
+_TOKEN_SLOT = "__UAVTHREAT_TOKEN__"
+_log = logging.getLogger("uavthreat.web")
 
 
+# ------------------------------------------------------------------------------ bodies
 async def _body(request: Request) -> bytes:
     size = request.headers.get("content-length")
     if size is not None and size.isdigit() and int(size) > MAX_BODY:
@@ -89,14 +124,30 @@ async def _body(request: Request) -> bytes:
     return b"".join(chunks)
 
 
-async def _json(request: Request) -> dict[str, Any]:
-    raw = await _body(request)
+def _check_depth(data: Any) -> None:
+    """:class:`WebError` if ``data`` nests deeper than :data:`MAX_DEPTH` (walked iteratively)."""
+    stack = [(data, 1)]
+    while stack:
+        obj, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise WebError(f"the request body nests deeper than {MAX_DEPTH} levels.")
+        items = obj.values() if isinstance(obj, dict) else obj
+        kinds = set(map(type, items))  # one pass in C over a long list of numbers
+        if list in kinds or dict in kinds:
+            stack.extend((v, depth + 1) for v in items if isinstance(v, (list, dict)))
+
+
+def _parse_json(raw: bytes) -> dict[str, Any]:
     try:
         data = json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise WebError(f"the request body is not JSON: {exc}.") from None
+    except RecursionError:
+        raise WebError(f"the request body nests deeper than {MAX_DEPTH} levels.") from None
     if not isinstance(data, dict):
         raise WebError(f"the request body is a JSON {type(data).__name__}, not an object.")
+    if raw.count(b"[") + raw.count(b"{") > MAX_DEPTH:  # else it cannot nest deeper
+        _check_depth(data)
     return data
 
 
@@ -121,36 +172,61 @@ class SafeJSONResponse(JSONResponse):
             return super().render(_finite(content))
 
 
-def _error(exc: Exception) -> JSONResponse:
-    status = exc.status if isinstance(exc, WebError) else 400
-    return JSONResponse({"error": str(exc)}, status_code=status)
+_NUMPY_REPR = re.compile(r"np\.(?:float|int|uint|bool|str)_?\d*\(([^()]*)\)")
+_TEMP_PATH = re.compile(re.escape(tempfile.gettempdir()) + r"/[^\s'\"]+")
 
 
-def _endpoint(work: Callable[..., Any], *, raw: bool = False):
-    """A POST endpoint running ``work(body)`` in the thread pool; errors become 4xx JSON."""
-
-    async def endpoint(request: Request) -> Response:
-        try:
-            body = await (_body(request) if raw else _json(request))
-            result = await run_in_threadpool(work, body)
-        except (ValueError, OSError) as exc:  # library errors are ValueErrors naming the input
-            return _error(exc if isinstance(exc, ValueError) else WebError(str(exc), 400))
-        if isinstance(result, Response):
-            return result
-        return SafeJSONResponse(result)
-
-    return endpoint
+def public_message(text: str, root: FilePath) -> str:
+    """An error message fit for the page: numpy reprs as plain numbers, paths relative to the
+    server's directory, temporary paths hidden, at most 600 characters."""
+    text = _NUMPY_REPR.sub(r"\1", text)
+    base = os.fspath(root)
+    text = text.replace(base + os.sep, "").replace(base, ".")
+    text = _TEMP_PATH.sub("a temporary file", text)
+    return text if len(text) <= 600 else text[:597] + "..."
 
 
+class Pending:
+    """A request answered by a job's result (awaited on the event loop, no thread held)."""
+
+    def __init__(self, job: Job, respond: Callable[[Any], Any] | None = None) -> None:
+        self.job = job
+        self.respond = respond or (lambda value: value)
+
+
+# ------------------------------------------------------------------------------ the state
 class WebApp:
-    """The server's state: its directory, the first mission and the Monte Carlo jobs."""
+    """The server's state: its directory, the first mission, the jobs and their reports."""
 
-    def __init__(self, root: FilePath, first: Mission) -> None:
+    def __init__(self, root: FilePath, first: Mission, *, warmup: bool = True) -> None:
         self.root = root
         self.first = first
-        self.jobs = JobBoard()
+        self.first_json = mission_json(first)
+        self.first_hash = mission_hash(first)
+        self.token = new_token()
+        self.jobs = JobBoard(sanitize=lambda text: public_message(text, root))
+        self.mc_store = MonteCarloStore()
+        self.admission = anyio.CapacityLimiter(ADMITTED)
+        self.fast = anyio.CapacityLimiter(FAST_WORKERS)
+        self.warmup = WarmUp(root).start() if warmup else None
 
-    # ------------------------------------------------------------------ missions
+    def error(self, exc: Exception) -> JSONResponse:
+        status = exc.status if isinstance(exc, WebError) else 400
+        return JSONResponse({"error": public_message(str(exc), self.root)}, status_code=status)
+
+    # ------------------------------------------------------------------ info
+    def warmup_status(self) -> dict[str, Any]:
+        if self.warmup is None:
+            return {
+                "state": "ready",
+                "step": "",
+                "done": 0,
+                "total": 0,
+                "elapsed": 0.0,
+                "error": None,
+            }
+        return self.warmup.status()
+
     def info(self) -> dict[str, Any]:
         return {
             "version": package_version(),
@@ -161,23 +237,41 @@ class WebApp:
                 "max_episodes": MAX_EPISODES,
                 "max_steps": MAX_STEPS,
                 "max_body": MAX_BODY,
+                "max_depth": MAX_DEPTH,
+                "max_seed": MAX_SEED,
             },
             "strategies": [*STRATEGIES, ALL],
             "models": list(RISK_MODELS),
             "scenarios": scenario_names(),
             "parameter_hints": PARAMETER_HINTS,
-            "mission": mission_json(self.first),
+            "mission": self.first_json,
+            "mission_hash": self.first_hash,
+            "token": self.token,
+            "token_header": TOKEN_HEADER,
+            "warmup": self.warmup_status(),
         }
 
+    def health(self) -> dict[str, Any]:
+        return {"warmup": self.warmup_status(), "jobs": self.jobs.counts()}
+
+    # ------------------------------------------------------------------ missions
     def load(self, body: dict) -> dict[str, Any]:
         if "file" in body:
             path = safe_path(self.root, body["file"], suffix=".npz", must_exist=True)
-            source = {"file": os.fspath(path.relative_to(self.root))}
+            rel = os.fspath(path.relative_to(self.root))
+            source = {"file": rel}
+            try:
+                sc = scenario_from_source(source, self.root)
+            except ScenarioFileError as exc:
+                raise scenario_file_error(exc, path, repr(rel)) from None
+            given = "file"
         else:
             name, params = check_scenario_params(require(body, "scenario"), body.get("params"))
             source = {"scenario": name, "params": params}
-        sc = scenario_from_source(source, self.root)
-        return {"mission": mission_json(mission_from_scenario(sc, source)), **_extras(sc)}
+            sc = scenario_from_source(source, self.root)
+            given = "params" if "n_uavs" in params else "default"
+        out = {"mission": mission_json(mission_from_scenario(sc, source)), **_extras(sc)}
+        return {**out, "n_uavs_source": given}
 
     def upload(self, raw: bytes) -> dict[str, Any]:
         if not raw:
@@ -185,13 +279,16 @@ class WebApp:
         with tempfile.TemporaryDirectory() as tmp:
             path = FilePath(tmp) / "upload.npz"
             path.write_bytes(raw)
-            sc = load_scenario(path)
-        return {"mission": mission_json(mission_from_scenario(sc, None)), **_extras(sc)}
+            sc = read_scenario_file(path, "the uploaded file")
+        out = {"mission": mission_json(mission_from_scenario(sc, None)), **_extras(sc)}
+        return {**out, "n_uavs_source": "file"}
 
     def _scenario(self, body: dict) -> Scenario:
         mission = parse_mission(require(body, "mission"))
         m = body.get("n_uavs")
-        return mission_scenario(mission, self.root, n_uavs=m if isinstance(m, int) else None)
+        if m is not None:
+            m = check_int("n_uavs", m, 1, MAX_UAVS, error=WebError)
+        return mission_scenario(mission, self.root, n_uavs=m)
 
     def save(self, body: dict) -> dict[str, Any]:
         path = safe_path(self.root, require(body, "path"), suffix=".npz")
@@ -226,44 +323,102 @@ class WebApp:
         return {"p_occupied": post, "p_kill": post * lethality}
 
     # ------------------------------------------------------------------ plans and numbers
-    def plan(self, body: dict) -> dict[str, Any]:
+    def plan(self, body: dict) -> Any:
         mission = parse_mission(require(body, "mission"))
-        return plan_strategies(mission, body.get("team"))
+        team = body.get("team")
+        settings = check_team(team)
+        names = strategies_of(settings["strategy"])
+        digest = mission_hash(mission)
+        background = _flag(body, "background")
+        if not background and not SLOW_STRATEGIES.intersection(names):
+            return plan_strategies(mission, team, digest=digest)
+        job = Job(
+            "plan",
+            lambda job: plan_strategies(mission, team, job=job, digest=digest),
+            total=len(names),
+            settings=settings,
+            meta={"mission_hash": digest},
+        )
+        self.jobs.submit(job)
+        return job.to_dict() if background else Pending(job)
 
-    def evaluate(self, body: dict) -> dict[str, Any]:
+    def evaluate(self, body: dict) -> Any:
         mission = parse_mission(require(body, "mission"))
         paths = check_paths(mission, require(body, "paths"))
-        out: dict[str, Any] = {"exact": evaluate_exact(mission, paths)}
-        if body.get("monte_carlo") is not None:
-            settings = check_mc(body["monte_carlo"], mission)
-            out["monte_carlo"] = {
-                model: evaluate_monte_carlo(mission, paths, settings, model)
-                for model in RISK_MODELS
-            }
-        return out
+        digest = mission_hash(mission)
+        hashes = {"mission_hash": digest, "plan_hash": plan_hash(digest, paths)}
+        out: dict[str, Any] = {"exact": evaluate_exact(mission, paths), **hashes}
+        if body.get("monte_carlo") is None:
+            return out
+        settings = check_mc(body["monte_carlo"], mission)
+
+        def work(job: Job) -> dict[str, Any]:
+            reports = {}
+            for model in RISK_MODELS:
+                reports[model] = evaluate_monte_carlo(mission, paths, settings, model)
+                self.mc_store.add(hashes["plan_hash"], model, reports[model])
+                job.step()
+            return {**out, "monte_carlo": reports}
+
+        job = Job("montecarlo", work, total=len(RISK_MODELS), settings=settings, meta=hashes)
+        self.jobs.submit(job)
+        return Pending(job)
 
     def montecarlo(self, body: dict) -> dict[str, Any]:
         mission = parse_mission(require(body, "mission"))
         settings = check_mc(body.get("monte_carlo", {}), mission)
-        planned = plan_strategies(mission, body.get("team"))
-        plans = {s: p["paths"] for s, p in planned["plans"].items() if "paths" in p}
-        if not plans:
-            raise WebError("no strategy found a plan: there is nothing to simulate.")
-        return self.jobs.submit(Job(mission, plans, settings)).to_dict()
+        team = body.get("team")
+        check_team(team)
+        work = monte_carlo_work(mission, team, settings, self.mc_store)
+        job = Job(
+            "montecarlo", work, settings=settings, meta={"mission_hash": mission_hash(mission)}
+        )
+        return self.jobs.submit(job, supersede=True).to_dict()
 
-    def simulate(self, body: dict) -> dict[str, Any]:
+    def simulate(self, body: dict) -> Any:
         mission = parse_mission(require(body, "mission"))
-        return simulate(mission, body, self.root)
+        digest = mission_hash(mission)
+        job = Job(
+            "simulate",
+            lambda job: simulate(mission, body, self.root, job=job, digest=digest),
+            meta={"mission_hash": digest},
+        )
+        self.jobs.submit(job)
+        return job.to_dict() if _flag(body, "background") else Pending(job)
 
-    def export(self, body: dict) -> Response:
+    def export(self, body: dict) -> Pending:
         mission = parse_mission(require(body, "mission"))
-        planned = plan_strategies(mission, body.get("team"))
-        mc = body.get("monte_carlo_result")
-        if mc is not None and not isinstance(mc, dict):
+        team = body.get("team")
+        check_team(team)
+        submitted = body.get("monte_carlo_result")
+        if body.get("monte_carlo_job") is not None:
+            job_id = body["monte_carlo_job"]
+            done = self.jobs.get(job_id) if isinstance(job_id, str) else None
+            if done is None or done.kind != "montecarlo" or done.status != "done":
+                raise WebError("monte_carlo_job must name a finished Monte Carlo job.", 409)
+            submitted = done.result
+        if submitted is not None and not isinstance(submitted, dict):
             raise WebError("monte_carlo_result must be the 'result' of a finished job or null.")
         seed = body.get("seed")
-        seed = seed if isinstance(seed, int) and not isinstance(seed, bool) else None
-        return HTMLResponse(export_html(mission, planned, mc, seed))
+        if seed is not None:
+            seed = check_int("seed", seed, 0, MAX_SEED, hint="the replay seed", error=WebError)
+        digest = mission_hash(mission)
+
+        def work(job: Job) -> str:
+            planned = plan_strategies(mission, team, job=job, digest=digest)
+            verified = verify_monte_carlo(planned, submitted, self.mc_store)
+            return export_html(mission, planned, verified, replay_seed=seed)
+
+        job = Job("plan", work, total=len(strategies_of(check_team(team)["strategy"])))
+        self.jobs.submit(job)
+        return Pending(job, HTMLResponse)
+
+
+def _flag(body: dict, key: str) -> bool:
+    value = body.get(key, False)
+    if not isinstance(value, bool):
+        raise WebError(f"{key}={value!r} must be true or false.")
+    return value
 
 
 def _extras(sc: Scenario) -> dict[str, Any]:
@@ -277,7 +432,56 @@ def _extras(sc: Scenario) -> dict[str, Any]:
     }
 
 
-def create_app(root: str | os.PathLike | None = None, scenario: str = "paper") -> Starlette:
+# ------------------------------------------------------------------------------ routes
+def _run(work: Callable[..., Any], raw: bytes, as_bytes: bool) -> Any:
+    return work(raw if as_bytes else _parse_json(raw))
+
+
+def _endpoint(state: WebApp, work: Callable[..., Any], *, raw: bool = False):
+    """A POST endpoint: admitted, read, parsed and run on the fast threads; a :class:`Pending`
+    result is awaited; errors become JSON 4xx (a 500 is a bug, logged)."""
+
+    async def endpoint(request: Request) -> Response:
+        try:
+            async with state.admission:
+                body = await _body(request)
+                result = await anyio.to_thread.run_sync(
+                    partial(_run, work, body, raw), limiter=state.fast
+                )
+            if isinstance(result, Pending):
+                result = result.respond(await state.jobs.wait(result.job))
+        except ClientDisconnect:  # the client left mid-request: nobody reads an answer
+            return Response(status_code=400)
+        except (ValueError, OSError) as exc:  # library errors are ValueErrors naming the input
+            return state.error(exc)
+        except Exception:
+            _log.exception("POST %s failed", request.url.path)
+            return JSONResponse({"error": INTERNAL_ERROR}, status_code=500)
+        if isinstance(result, Response):
+            return result
+        return SafeJSONResponse(result)
+
+    return endpoint
+
+
+async def _http_error(request: Request, exc: Exception) -> Response:
+    status = exc.status_code if isinstance(exc, HTTPException) else 500
+    if status == 405:
+        message = f"{request.method} {request.url.path} is not allowed: see docs/web.md."
+    elif status == 404:
+        message = f"there is no {request.url.path}: see docs/web.md for the endpoints."
+    else:
+        message = str(getattr(exc, "detail", "")) or "request refused"
+    return JSONResponse({"error": message}, status_code=status)
+
+
+def create_app(
+    root: str | os.PathLike | None = None,
+    scenario: str = "paper",
+    *,
+    allowed_hosts: frozenset[str] | set[str] | None = None,
+    warmup: bool = True,
+) -> Starlette:
     """The Starlette app serving the page and the API.
 
     Parameters
@@ -287,6 +491,11 @@ def create_app(root: str | os.PathLike | None = None, scenario: str = "paper") -
     scenario : str
         The mission shown when the page opens: a registered scenario name (default the §8
         ``paper``) or the path of a ``.npz`` scenario file (read once, wherever it is).
+    allowed_hosts : set of str, optional
+        ``Host`` names the server answers (:func:`uavthreat.web.guard.allowed_hosts`);
+        default this machine's loopback names.
+    warmup : bool
+        Compile (or load) the numba kernels in a background thread at once (default).
     """
     base = FilePath(os.getcwd() if root is None else root).resolve()
     if not base.is_dir():
@@ -294,43 +503,62 @@ def create_app(root: str | os.PathLike | None = None, scenario: str = "paper") -
     if isinstance(scenario, str) and scenario.endswith(".npz"):
         path = FilePath(scenario).resolve()
         source = {"file": os.fspath(path.relative_to(base))} if path.is_relative_to(base) else None
-        first_mission = mission_from_scenario(load_scenario(path), source)
+        first_mission = mission_from_scenario(read_scenario_file(path, repr(scenario)), source)
     else:
         source = {"scenario": scenario, "params": {}}
         first_mission = mission_from_scenario(scenario_from_source(source, base), source)
-    app_state = WebApp(base, first_mission)
+    state = WebApp(base, first_mission, warmup=warmup)
+    page = (STATIC_DIR / "index.html").read_text(encoding="utf-8").replace(_TOKEN_SLOT, state.token)
 
     async def index(request: Request) -> Response:
-        return FileResponse(STATIC_DIR / "index.html")
+        return HTMLResponse(page, headers={"cache-control": "no-store"})
 
     async def info(request: Request) -> Response:
-        return JSONResponse(await run_in_threadpool(app_state.info))
+        return JSONResponse(state.info(), headers={"cache-control": "no-store"})
+
+    async def health(request: Request) -> Response:
+        return JSONResponse(state.health(), headers={"cache-control": "no-store"})
 
     async def job(request: Request) -> Response:
         try:
-            return JSONResponse(app_state.jobs.get(request.path_params["job_id"]).to_dict())
+            found = state.jobs.get(request.path_params["job_id"])
+            if request.method == "POST":
+                found.cancel()
+            return SafeJSONResponse(found.to_dict())
         except WebError as exc:
-            return _error(exc)
+            return state.error(exc)
 
     routes = [
         Route("/", index),
         Route("/api/info", info),
+        Route("/api/health", health),
         Route("/api/jobs/{job_id}", job),
+        Route("/api/jobs/{job_id}/cancel", job, methods=["POST"]),
         Mount("/static", app=StaticFiles(directory=STATIC_DIR), name="static"),
     ]
-    for name in (
-        "load",
-        "save",
-        "download",
-        "fuse",
-        "plan",
-        "evaluate",
-        "montecarlo",
-        "simulate",
-        "export",
-    ):
-        routes.append(Route(f"/api/{name}", _endpoint(getattr(app_state, name)), methods=["POST"]))
-    routes.append(Route("/api/upload", _endpoint(app_state.upload, raw=True), methods=["POST"]))
-    app = Starlette(routes=routes)
-    app.state.web = app_state
+    for name in ("load", "save", "download", "fuse", "plan", "evaluate", "montecarlo"):
+        routes.append(
+            Route(f"/api/{name}", _endpoint(state, getattr(state, name)), methods=["POST"])
+        )
+    for name in ("simulate", "export"):
+        routes.append(
+            Route(f"/api/{name}", _endpoint(state, getattr(state, name)), methods=["POST"])
+        )
+    routes.append(Route("/api/upload", _endpoint(state, state.upload, raw=True), methods=["POST"]))
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        try:
+            yield
+        finally:  # a running job stops at its next step instead of holding the exit
+            state.jobs.shutdown()
+
+    hosts = LOOPBACK_NAMES if allowed_hosts is None else allowed_hosts
+    app = Starlette(
+        routes=routes,
+        middleware=[Middleware(Guard, hosts=hosts, token=state.token)],
+        exception_handlers={404: _http_error, 405: _http_error},
+        lifespan=lifespan,
+    )
+    app.state.web = state
     return app

@@ -252,7 +252,8 @@ def scenario_from_source(source: object, root: FilePath) -> Scenario:
     if "file" in source:
         path = safe_path(root, source["file"], suffix=".npz", must_exist=True)
         key = f"file:{path}:{path.stat().st_mtime_ns}"
-        build = lambda: load_scenario(path)  # noqa: E731
+        # the grid a file declares is checked before anything is decompressed
+        build = lambda: load_scenario(path, max_cells=MAX_SIDE * MAX_SIDE)  # noqa: E731
     else:
         name, params = check_scenario_params(source.get("scenario"), source.get("params"))
         key = f"name:{name}:{sorted(params.items())!r}"

@@ -4,48 +4,76 @@ Every number comes from the library: paths from :func:`planners.team.strategies.
 (§5-§7, §9), curves from :func:`planners.refine_path` (§6.2), the distribution of arrivals
 from :func:`uavthreat_env.evaluation.exact_outcome` (the exact DP, §7, as a ``MissionReport``) and
 :func:`uavthreat_env.evaluation.monte_carlo` (the batched simulator), under both risk models of
-:meth:`RiskMap.from_kill_probability`. Monte Carlo runs in a background :class:`Job`, whose
-progress is the number of (strategy, model) runs finished.
+:meth:`RiskMap.from_kill_probability`. Each plan carries the hash of its mission and paths
+(:mod:`uavthreat.web.provenance`).
+
+Plans are kept by mission hash and team settings (:data:`PLAN_CACHE_SIZE`), so an undo, a
+report or a Monte Carlo job of the plan on screen is not planned again; planning is
+deterministic, so a kept plan is the plan. A Monte Carlo job (:func:`monte_carlo_work`)
+reports progress per simulator batch and stops within one batch of a cancel; its reports are
+kept by plan (:class:`MonteCarloStore`) so that the report can verify what the page sends.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import threading
 import time
-import uuid
 from collections import OrderedDict
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
 
+import numpy as np
+
 from planners import Path, refine_path
 from planners.refine import ArcSegment
 from planners.team.strategies import STRATEGIES, team_paths
+from uavthreat.web.jobs import Job
 from uavthreat.web.mission import Mission, WebError, check_team
+from uavthreat.web.provenance import mission_hash, plan_hash
 from uavthreat_env import RISK_MODELS
-from uavthreat_env.evaluation import MissionReport, exact_outcome, monte_carlo
+from uavthreat_env.evaluation import (
+    DEFAULT_MEMORY_BUDGET,
+    MissionReport,
+    chunk_for_budget,
+    exact_outcome,
+    monte_carlo,
+)
 from uavthreat_env.grid import Grid
-from uavthreat_env.validation import check_choice, check_int, check_seed
+from uavthreat_env.validation import check_choice, check_int
 
 __all__ = [
     "ALL",
+    "SLOW_STRATEGIES",
+    "MAX_EPISODES",
+    "MAX_SEED",
+    "PLAN_CACHE_SIZE",
+    "MonteCarloStore",
     "plan_strategies",
+    "strategies_of",
     "evaluate_exact",
     "evaluate_monte_carlo",
+    "monte_carlo_work",
     "check_paths",
-    "Job",
-    "JobBoard",
-    "MAX_EPISODES",
+    "check_mc",
 ]
 
 #: The strategy value that plans every strategy side by side (small multiples on the page).
 ALL = "all"
+#: Strategies whose plans run as background jobs (a local search on the exact evaluator).
+SLOW_STRATEGIES = frozenset({"optimize"})
 #: Largest Monte Carlo request (episodes per strategy and model).
 MAX_EPISODES = 1_000_000
+#: Largest seed the page takes: its numbers are JavaScript doubles, exact up to 2**53.
+MAX_SEED = 2**53 - 1
+#: Plans kept by (mission hash, team settings, strategy).
+PLAN_CACHE_SIZE = 64
 _MC_CELL_EPISODES = 20_000_000  # cells x episodes per simulator chunk: ~40 MB of threat state
 
 
-def _strategies(strategy: object) -> tuple[str, ...]:
+def strategies_of(strategy: object) -> tuple[str, ...]:
     """One strategy, ``"all"``, or a list of strategies (the page asks for the slow
     ``optimize`` after the others, so an edit is redrawn before the local search ends)."""
     if isinstance(strategy, list):
@@ -95,48 +123,75 @@ def evaluate_exact(mission: Mission, paths: Sequence[object]) -> dict[str, Any]:
     }
 
 
-def plan_strategies(mission: Mission, team: object) -> dict[str, Any]:
+_PLANS: OrderedDict[tuple[str, str, str], dict[str, Any]] = OrderedDict()
+_PLANS_LOCK = threading.Lock()
+
+
+def _plan_one(mission: Mission, settings: dict[str, Any], strategy: str, digest: str) -> dict:
+    key = (digest, strategy, json.dumps({**settings, "strategy": None}, sort_keys=True))
+    with _PLANS_LOCK:
+        hit = _PLANS.get(key)
+        if hit is not None:
+            _PLANS.move_to_end(key)
+            return {**hit, "cached": True}
+    t0 = time.perf_counter()
+    penalty = settings["penalty"] if strategy == "sequential-penalty" else None
+    try:
+        paths = team_paths(
+            mission.risk(),
+            mission.origin,
+            mission.target,
+            settings["n_uavs"],
+            strategy,
+            c=settings["c"],
+            penalty=penalty,
+            k=settings["k"],
+        )
+    except ValueError as exc:  # NoPathError, no disjoint paths, ...
+        return {"error": str(exc)}
+    planned = time.perf_counter()
+    curves = None
+    if settings["r_min"] is not None:
+        curves = [_curve(mission, p, settings["r_min"]) for p in paths]
+    cells = [p.cells.tolist() for p in paths]
+    plan = {
+        "paths": cells,
+        "cost": [float(p.cost) for p in paths],
+        "survival": [float(p.survival) for p in paths],
+        "length": [float(p.length) for p in paths],
+        "curves": curves,
+        "exact": evaluate_exact(mission, paths),
+        "ms": round(1000.0 * (planned - t0), 3),
+        "plan_hash": plan_hash(digest, cells),
+    }
+    with _PLANS_LOCK:
+        _PLANS[key] = plan
+        while len(_PLANS) > PLAN_CACHE_SIZE:
+            _PLANS.popitem(last=False)
+    return plan
+
+
+def plan_strategies(
+    mission: Mission, team: object, *, job: Job | None = None, digest: str | None = None
+) -> dict[str, Any]:
     """Plan the team by the requested strategy (one, a list, or ``"all"``); evaluate each exactly.
 
-    Returns ``{"team": settings, "plans": {strategy: {...}}}`` where each plan has ``paths``
-    (flat cell ids, origin first), ``cost``, ``survival``, ``length`` per UAV, ``curves``
-    (refined with ``r_min``, or null), ``exact`` (both models) and ``ms`` (planning time).
-    A strategy that fails (e.g. no ``m`` disjoint paths exist) gets ``{"error": message}``.
+    Returns ``{"team": settings, "mission_hash", "plans": {strategy: {...}}}`` where each plan
+    has ``paths`` (flat cell ids, origin first), ``cost``, ``survival``, ``length`` per UAV,
+    ``curves`` (refined with ``r_min``, or null), ``exact`` (both models), ``ms`` (planning
+    time) and ``plan_hash``. A strategy that fails (e.g. no ``m`` disjoint paths exist) gets
+    ``{"error": message}``. Inside a ``job``, each strategy is a step (a cancel stops between
+    strategies).
     """
     settings = check_team(team)
-    risk = mission.risk()
+    names = strategies_of(settings["strategy"])
+    digest = digest or mission_hash(mission)
     out: dict[str, Any] = {}
-    for strategy in _strategies(settings["strategy"]):
-        t0 = time.perf_counter()
-        penalty = settings["penalty"] if strategy == "sequential-penalty" else None
-        try:
-            paths = team_paths(
-                risk,
-                mission.origin,
-                mission.target,
-                settings["n_uavs"],
-                strategy,
-                c=settings["c"],
-                penalty=penalty,
-                k=settings["k"],
-            )
-        except ValueError as exc:  # NoPathError, no disjoint paths, ...
-            out[strategy] = {"error": str(exc)}
-            continue
-        planned = time.perf_counter()
-        curves = None
-        if settings["r_min"] is not None:
-            curves = [_curve(mission, p, settings["r_min"]) for p in paths]
-        out[strategy] = {
-            "paths": [p.cells.tolist() for p in paths],
-            "cost": [float(p.cost) for p in paths],
-            "survival": [float(p.survival) for p in paths],
-            "length": [float(p.length) for p in paths],
-            "curves": curves,
-            "exact": evaluate_exact(mission, paths),
-            "ms": round(1000.0 * (planned - t0), 3),
-        }
-    return {"team": settings, "plans": out}
+    for strategy in names:
+        out[strategy] = _plan_one(mission, settings, strategy, digest)
+        if job is not None:
+            job.step()
+    return {"team": settings, "mission_hash": digest, "plans": out}
 
 
 def check_paths(mission: Mission, paths: object) -> list[list[int]]:
@@ -148,6 +203,8 @@ def check_paths(mission: Mission, paths: object) -> list[list[int]]:
     for j, cells in enumerate(paths):
         if not isinstance(cells, list) or not cells:
             raise WebError(f"paths[{j}] must be a non-empty list of flat cell ids.")
+        if len(cells) > 4 * n:
+            raise WebError(f"paths[{j}] has {len(cells)} cells: a path visits at most {4 * n}.")
         out.append([check_int(f"paths[{j}] cell", c, 0, n - 1, error=WebError) for c in cells])
     return out
 
@@ -161,100 +218,127 @@ def check_mc(obj: object, mission: Mission) -> dict[str, Any]:
     if not isinstance(obj, dict):
         raise WebError("monte_carlo must be an object {'episodes': N, 'seed': S}.")
     episodes = check_int("episodes", obj.get("episodes", 10_000), 1, MAX_EPISODES, error=WebError)
-    seed = check_seed("seed", obj.get("seed", 0), error=WebError)
+    seed = check_int(
+        "seed",
+        obj.get("seed", 0),
+        0,
+        MAX_SEED,
+        hint="give a non-negative int below 2**53 (the page's numbers are doubles)",
+        error=WebError,
+    )
     chunk = obj.get("chunk_size")
     chunk = _chunk(mission, episodes) if chunk is None else chunk
     chunk = check_int("chunk_size", chunk, 1, 65536, error=WebError)
     return {"episodes": episodes, "seed": seed, "chunk_size": chunk}
 
 
+class _BatchClock(np.random.Generator):
+    """The seed's generator, which counts the simulator's batches and stops a cancelled job.
+
+    :func:`monte_carlo` consumes its generator batch by batch: one draw seeds each batch's
+    simulator. Drawing through this subclass changes no number (the same bit generator, the
+    same values), and lets the job report a step per batch and raise :class:`JobCancelled`
+    between two batches.
+    """
+
+    def __init__(self, seed: int, job: Job) -> None:
+        super().__init__(np.random.PCG64(seed))  # as numpy.random.default_rng(seed)
+        self._job = job
+        self._first = True
+
+    def integers(self, *args: Any, **kwargs: Any) -> Any:
+        if self._first:
+            self._first = False
+            self._job.check()
+        else:
+            self._job.step()  # the batch before this draw is done
+        return super().integers(*args, **kwargs)
+
+
+def _batches(mission: Mission, m: int, settings: dict[str, Any]) -> int:
+    """Simulator batches of one :func:`evaluate_monte_carlo` run (for the progress bar)."""
+    cap = chunk_for_budget(
+        mission.grid.n_cells, m, DEFAULT_MEMORY_BUDGET, cap=settings["chunk_size"]
+    )
+    return math.ceil(settings["episodes"] / min(cap, settings["episodes"]))
+
+
 def evaluate_monte_carlo(
-    mission: Mission, paths: Sequence[object], settings: dict[str, Any], model: str
+    mission: Mission,
+    paths: Sequence[object],
+    settings: dict[str, Any],
+    model: str,
+    job: Job | None = None,
 ) -> dict[str, Any]:
-    """:func:`monte_carlo` of fixed paths on the mission's map under ``model`` (95% Wilson)."""
+    """:func:`monte_carlo` of fixed paths on the mission's map under ``model`` (95% Wilson);
+    inside a ``job``, a step per simulator batch."""
+    seed: Any = settings["seed"] if job is None else _BatchClock(settings["seed"], job)
     report = monte_carlo(
         mission.risk(model),
         paths,
         settings["episodes"],
-        seed=settings["seed"],
+        seed=seed,
         chunk_size=settings["chunk_size"],
         progress=False,
-    )
-    return report.to_dict()
+    ).to_dict()
+    if job is not None:
+        job.step()  # the last batch
+        report["seed"] = settings["seed"]  # the generator stands for this seed
+    return report
 
 
-class Job:
-    """A background Monte Carlo check: one :func:`monte_carlo` run per (strategy, model)."""
+class MonteCarloStore:
+    """Finished Monte Carlo reports by plan hash, model and settings (the last ``keep``).
 
-    def __init__(self, mission: Mission, plans: dict[str, list[list[int]]], settings: dict) -> None:
-        self.id = uuid.uuid4().hex
-        self.settings = settings
-        self.runs = [(s, m) for s in plans for m in RISK_MODELS]
-        self.done = 0
-        self.status = "running"
-        self.error: str | None = None
-        self.result: dict[str, dict[str, Any]] = {s: {} for s in plans}
-        self.started = time.time()
-        self._mission, self._plans = mission, plans
-        self._cancel = threading.Event()
-        self._thread = threading.Thread(target=self._run, name=f"mc-{self.id[:8]}", daemon=True)
+    The report export takes Monte Carlo numbers only from here: what the page sends names the
+    report, the server writes its own copy.
+    """
 
-    def start(self) -> Job:
-        self._thread.start()
-        return self
-
-    def cancel(self) -> None:
-        self._cancel.set()
-
-    def _run(self) -> None:
-        try:
-            for strategy, model in self.runs:
-                if self._cancel.is_set():
-                    self.status = "cancelled"
-                    return
-                self.result[strategy][model] = evaluate_monte_carlo(
-                    self._mission, self._plans[strategy], self.settings, model
-                )
-                self.done += 1
-            self.status = "done"
-        except ValueError as exc:
-            self.status, self.error = "error", str(exc)
-        except Exception as exc:  # reported to the page, never lost in a thread
-            self.status, self.error = "error", f"{type(exc).__name__}: {exc}"
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "job": self.id,
-            "status": self.status,
-            "done": self.done,
-            "total": len(self.runs),
-            "elapsed": round(time.time() - self.started, 3),
-            "settings": self.settings,
-            "error": self.error,
-            "result": self.result if self.status == "done" else None,
-        }
-
-
-class JobBoard:
-    """The server's Monte Carlo jobs; a new job cancels the running ones (one core each)."""
-
-    def __init__(self, keep: int = 16) -> None:
-        self._jobs: OrderedDict[str, Job] = OrderedDict()
+    def __init__(self, keep: int = 512) -> None:
+        self._reports: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
         self._keep = keep
         self._lock = threading.Lock()
 
-    def submit(self, job: Job) -> Job:
-        with self._lock:
-            for old in self._jobs.values():
-                old.cancel()
-            self._jobs[job.id] = job
-            while len(self._jobs) > self._keep:
-                self._jobs.popitem(last=False)
-        return job.start()
+    @staticmethod
+    def key(plan_digest: str, model: str, report: dict[str, Any]) -> tuple:
+        return (plan_digest, model, report["episodes"], report["seed"], report["chunk_size"])
 
-    def get(self, job_id: str) -> Job:
+    def add(self, plan_digest: str, model: str, report: dict[str, Any]) -> None:
         with self._lock:
-            job = self._jobs.get(job_id)
-        if job is None:
-            raise WebError(f"job {job_id!r} is unknown (finished long ago or never started).", 404)
-        return job
+            key = self.key(plan_digest, model, report)
+            self._reports[key] = report
+            self._reports.move_to_end(key)
+            while len(self._reports) > self._keep:
+                self._reports.popitem(last=False)
+
+    def get(self, key: tuple) -> dict[str, Any] | None:
+        with self._lock:
+            return self._reports.get(key)
+
+
+def monte_carlo_work(
+    mission: Mission, team: object, settings: dict[str, Any], store: MonteCarloStore
+):
+    """The work of a Monte Carlo job: plan the team (kept plans are reused), then one
+    :func:`evaluate_monte_carlo` per (strategy, model). The job's ``meta`` gets the mission
+    and plan hashes; ``partial`` holds the reports finished so far."""
+
+    def work(job: Job) -> dict[str, dict[str, Any]]:
+        planned = plan_strategies(mission, team)
+        plans = {s: p for s, p in planned["plans"].items() if "paths" in p}
+        if not plans:
+            raise WebError("no strategy found a plan: there is nothing to simulate.")
+        job.meta["mission_hash"] = planned["mission_hash"]
+        job.meta["plan_hashes"] = {s: p["plan_hash"] for s, p in plans.items()}
+        m = planned["team"]["n_uavs"]
+        job.total = len(plans) * len(RISK_MODELS) * _batches(mission, m, settings)
+        result: dict[str, dict[str, Any]] = {s: {} for s in plans}
+        for strategy, plan in plans.items():
+            for model in RISK_MODELS:
+                report = evaluate_monte_carlo(mission, plan["paths"], settings, model, job)
+                store.add(plan["plan_hash"], model, report)
+                result[strategy][model] = report
+                job.partial = {s: dict(r) for s, r in result.items()}  # a copy: polled meanwhile
+        return result
+
+    return work

@@ -46,7 +46,7 @@ class BackgroundServer:
 
         self.sock = bind(host, port)
         self.url = url_of(self.sock)
-        config = uvicorn.Config(app, log_level="warning", lifespan="off")
+        config = uvicorn.Config(app, log_level="warning", lifespan="on")
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(
             target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True

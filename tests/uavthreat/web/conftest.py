@@ -12,6 +12,9 @@ import pytest
 from uavthreat.web.app import create_app
 from uavthreat.web.server import BackgroundServer
 
+#: The address the test client sends (a name the server answers, as a browser would).
+BASE_URL = "http://127.0.0.1:8000"
+
 
 @pytest.fixture
 def root(tmp_path: Path) -> Path:
@@ -21,11 +24,19 @@ def root(tmp_path: Path) -> Path:
     return d
 
 
-@pytest.fixture
-def client(root: Path):
+def api_client(app):
+    """Starlette's test client as the page: the server's address and its token."""
     from starlette.testclient import TestClient
 
-    with TestClient(create_app(root), raise_server_exceptions=False) as c:
+    token = app.state.web.token
+    return TestClient(
+        app, base_url=BASE_URL, raise_server_exceptions=False, headers={"x-uavthreat-token": token}
+    )
+
+
+@pytest.fixture
+def client(root: Path):
+    with api_client(create_app(root, warmup=False)) as c:
         yield c
 
 
@@ -60,7 +71,13 @@ def browser():
 
     with sync_playwright() as p:
         b = p.chromium.launch(
-            executable_path=chromium_path(), args=["--no-sandbox", "--disable-gpu"]
+            executable_path=chromium_path(),
+            # evil.example resolves to this machine: a DNS-rebinding page, as an attacker's
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--host-resolver-rules=MAP evil.example 127.0.0.1",
+            ],
         )
         try:
             yield b
@@ -68,15 +85,28 @@ def browser():
             b.close()
 
 
-@pytest.fixture
-def page(browser, live_server):
-    context = browser.new_context(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
+def open_page(browser, url: str, viewport=(1400, 1000), **options):
+    """A page of the planning page; Playwright's waits evaluate strings, which the page's
+    Content-Security-Policy forbids, so the tests' contexts bypass it (one test does not)."""
+    width, height = viewport
+    context = browser.new_context(
+        viewport={"width": width, "height": height},
+        accept_downloads=True,
+        bypass_csp=True,
+        **options,
+    )
     pg = context.new_page()
-    pg.set_default_timeout(20_000)
+    pg.set_default_timeout(30_000)
     errors: list[str] = []
     pg.on("pageerror", lambda exc: errors.append(str(exc)))
-    pg.goto(live_server.url)
+    pg.goto(url)
     pg.wait_for_function("document.body.dataset.planned !== undefined")
+    return context, pg, errors
+
+
+@pytest.fixture
+def page(browser, live_server):
+    context, pg, errors = open_page(browser, live_server.url)
     yield pg
     context.close()
     assert not errors, f"JavaScript errors on the page: {errors}"

@@ -5,6 +5,9 @@ from __future__ import annotations
 from uavthreat_env.scenarios import make_scenario
 
 MODELS = ("latent", "independent")
+#: Body types of the API's POSTs (raw bodies need them spelled out).
+JSON = {"content-type": "application/json"}
+BYTES = {"content-type": "application/octet-stream"}
 
 
 def mission_of(name: str = "paper", **params) -> dict:
@@ -24,3 +27,32 @@ def assert_refused(res, status: int = 400, words: str = "") -> None:
     assert res.status_code == status, (res.status_code, res.text)
     msg = res.json()["error"]
     assert msg and words.lower() in msg.lower(), msg
+
+
+def beliefs_of(frames: list[dict], n: int) -> list:
+    """The belief of every frame of a replay, rebuilt from what was sent (maps or changes)."""
+    import numpy as np
+
+    belief = np.full(n, np.nan)
+    out = []
+    for f in frames:
+        if "belief" in f:
+            belief = np.array(f["belief"], dtype=float)
+        elif "belief_changes" in f:
+            belief = belief.copy()
+            belief[f["belief_changes"]["cells"]] = f["belief_changes"]["values"]
+        out.append(belief)
+    return out
+
+
+def wait_job(client, job_id: str, timeout: float = 120.0) -> dict:
+    """Poll a job until it ends."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while True:
+        state = client.get(f"/api/jobs/{job_id}").json()
+        assert 0 <= state["done"] <= state["total"], state
+        if state["status"] not in ("queued", "running") or time.monotonic() > deadline:
+            return state
+        time.sleep(0.05)

@@ -14,7 +14,7 @@ from planners.team.strategies import STRATEGIES
 from uavthreat_env import occupancy_posterior
 from uavthreat_env.scenarios import load_scenario, make_scenario, save_scenario
 
-from .helpers import assert_refused, mission_of
+from .helpers import BYTES, JSON, assert_refused, mission_of
 
 
 # ------------------------------------------------------------------------------ info, load
@@ -83,7 +83,7 @@ def test_load__refuses_a_symlink_leading_out(client, root, tmp_path):
 
 
 def test_body__not_json_not_an_object_or_too_large(client, monkeypatch):
-    assert_refused(client.post("/api/plan", content=b"{nope"), 400, "not JSON")
+    assert_refused(client.post("/api/plan", content=b"{nope", headers=JSON), 400, "not JSON")
     assert_refused(client.post("/api/plan", json=[1, 2]), 400, "not an object")
     import uavthreat.web.app as web_app
 
@@ -145,7 +145,7 @@ def test_save__refuses_a_symlinked_directory_leading_out(client, root, tmp_path)
 def test_upload_and_download(client, tmp_path):
     path = tmp_path / "tiny.npz"
     save_scenario(make_scenario("tiny"), path)
-    res = client.post("/api/upload", content=path.read_bytes())
+    res = client.post("/api/upload", content=path.read_bytes(), headers=BYTES)
     assert res.status_code == 200, res.text
     m = res.json()["mission"]
     assert m["p_kill"] == make_scenario("tiny").risk.p_kill.tolist()
@@ -156,8 +156,8 @@ def test_upload_and_download(client, tmp_path):
     np.testing.assert_array_equal(
         load_scenario(back).risk.p_kill, make_scenario("tiny").risk.p_kill
     )
-    assert_refused(client.post("/api/upload", content=b"not a zip"), 400, "corrupt")
-    assert_refused(client.post("/api/upload", content=b""), 400, "empty")
+    assert_refused(client.post("/api/upload", content=b"not a zip", headers=BYTES), 400, "corrupt")
+    assert_refused(client.post("/api/upload", content=b"", headers=BYTES), 400, "empty")
 
 
 # ------------------------------------------------------------------------------ Eq. 1
@@ -215,3 +215,58 @@ def test_serve_command__bad_port_is_a_usage_error(capsys):
 
     assert main(["serve", "--port", "70000"]) == 2
     assert "--port 70000" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------ bounds
+@pytest.mark.parametrize("endpoint", ["save", "download"])
+@pytest.mark.parametrize("n_uavs", [10**12, 0, 9, 2.5, True, "3"])
+def test_save_and_download__n_uavs_is_bounded_by_the_page_limit(client, root, endpoint, n_uavs):
+    body = {"mission": mission_of("tiny"), "path": "big.npz", "n_uavs": n_uavs}
+    assert_refused(client.post(f"/api/{endpoint}", json=body), 400, "n_uavs")
+    assert not (root / "big.npz").exists()
+
+
+def test_load__says_whether_the_team_size_came_from_the_analyst(client, root):
+    paper = client.post("/api/load", json={"scenario": "paper"}).json()
+    assert paper["n_uavs"] == 1 and paper["n_uavs_source"] == "default"
+    asked = client.post("/api/load", json={"scenario": "paper", "params": {"n_uavs": 3}}).json()
+    assert asked["n_uavs"] == 3 and asked["n_uavs_source"] == "params"
+    save_scenario(make_scenario("paper", n_uavs=5), root / "five.npz")
+    got = client.post("/api/load", json={"file": "five.npz"}).json()
+    assert got["n_uavs"] == 5 and got["n_uavs_source"] == "file"
+
+
+def _huge_file(path: Path, side: int = 2048) -> int:
+    """A scenario file of a ``side`` x ``side`` map of zeros: small compressed, huge inflated."""
+    save_scenario(make_scenario("random-areas", rows=side, cols=side, k=0), path)
+    return path.stat().st_size
+
+
+def test_upload__a_huge_declared_map_is_refused_before_decompression(client, tmp_path):
+    import tracemalloc
+
+    path = tmp_path / "huge.npz"
+    size = _huge_file(path)
+    assert size < 2_000_000  # a few hundred kB that would inflate to 4 x 32 MB
+    tracemalloc.start()
+    try:
+        res = client.post("/api/upload", content=path.read_bytes(), headers=BYTES)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert_refused(res, 413, "4194304 cells")
+    assert "500x500" in res.json()["error"] and "tmp" not in res.json()["error"]
+    assert peak < 6 * size + 20_000_000, peak  # the body and its copies, never the maps
+
+
+def test_load__a_huge_file_in_the_directory_is_refused_before_decompression(client, root):
+    _huge_file(root / "huge.npz")
+    res = client.post("/api/load", json={"file": "huge.npz"})
+    assert_refused(res, 413, "'huge.npz' declares a map of 4194304 cells")
+    assert str(root) not in res.json()["error"]
+
+
+def test_upload__a_corrupt_file_is_named_as_the_upload_never_by_a_temporary_path(client):
+    res = client.post("/api/upload", content=b"PK\x03\x04 truncated", headers=BYTES)
+    assert_refused(res, 400, "the uploaded file")
+    assert "/tmp" not in res.json()["error"] and "upload.npz" not in res.json()["error"]

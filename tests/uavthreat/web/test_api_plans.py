@@ -4,7 +4,6 @@ replays against the simulator, the report, and fuzzed input (never a 500)."""
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.evaluation import exact_outcome, monte_carlo
 from uavthreat_env.scenarios import make_scenario
 
-from .helpers import MODELS, assert_refused, mission_of
+from .helpers import JSON, MODELS, assert_refused, beliefs_of, mission_of, wait_job
 
 
 # ------------------------------------------------------------------------------ plans
@@ -148,7 +147,7 @@ def _with(m: dict, **changes) -> dict:
 def test_plan__bad_mission_is_refused(client, change, status, words):
     m = _with(mission_of(), **change)
     body = json.dumps({"mission": m})  # NaN as the JSON extension 'NaN', as browsers never send
-    assert_refused(client.post("/api/plan", content=body), status, words)
+    assert_refused(client.post("/api/plan", content=body, headers=JSON), status, words)
 
 
 def test_plan__a_map_above_the_limit_is_refused(client):
@@ -238,17 +237,13 @@ def test_montecarlo_job__progress_and_the_same_numbers_as_monte_carlo(client):
         "monte_carlo": {"episodes": 1500, "seed": 5},
     }
     job = client.post("/api/montecarlo", json=body).json()
-    assert job["status"] == "running" and job["total"] == 2 * len(STRATEGIES)
-    deadline = time.monotonic() + 120
-    while True:
-        state = client.get(f"/api/jobs/{job['job']}").json()
-        assert 0 <= state["done"] <= state["total"]
-        if state["status"] != "running" or time.monotonic() > deadline:
-            break
-        time.sleep(0.1)
+    assert job["status"] in ("queued", "running") and job["kind"] == "montecarlo"
+    state = wait_job(client, job["job"])
     assert state["status"] == "done", state
-    assert state["done"] == state["total"]
+    # progress per simulator batch: 1500 episodes in batches of 1500 (one per run)
+    assert state["done"] == state["total"] == 2 * len(STRATEGIES)
     plans = client.post("/api/plan", json=body).json()["plans"]
+    assert state["plan_hashes"] == {s: plans[s]["plan_hash"] for s in STRATEGIES}
     sc = make_scenario("paper")
     for strategy in STRATEGIES:
         for model in MODELS:
@@ -284,28 +279,67 @@ def test_simulate__records_the_real_episode_of_the_reference_policy(client):
     assert out["summary"]["arrived"] == int(env.sim.arrived[0].sum())
     assert out["summary"]["replans"] == len(policy.replans) >= 1
     event_step = make_scenario("paper-dynamic").events[0].step
-    changed = [f["t"] for f in frames if "belief" in f]
+    changed = [f["t"] for f in frames if "belief" in f or "belief_changes" in f]
     assert changed == [0, event_step]  # the prior, then the report of the scripted event
     assert frames[event_step]["report"] is True
     assert "plans" in frames[event_step]  # the reference replanned on the new map
+    beliefs = beliefs_of(frames, 30 * 30)
     np.testing.assert_allclose(
-        frames[event_step]["belief"],
-        make_scenario("paper-dynamic").events[0].risk.p_kill,
-        atol=1e-6,
+        beliefs[event_step], make_scenario("paper-dynamic").events[0].risk.p_kill, atol=1e-6
+    )
+    assert (
+        out["summary"]["mission_hash"]
+        == client.post("/api/plan", json={"mission": m}).json()["mission_hash"]
     )
     assert frames[-1]["active"] == [False, False]
 
 
-def test_simulate__belief_beyond_the_budget_is_flagged_not_sent(client, monkeypatch):
+def test_simulate__belief_beyond_the_budget_is_thinned_evenly(client, monkeypatch):
     import uavthreat.web.replay as replay
 
-    monkeypatch.setattr(replay, "BELIEF_BUDGET", 35 * 2)  # the tiny map's belief, twice
-    body = {"mission": mission_of("tiny"), "seed": 0, "report_every": 1}
+    body = {"mission": mission_of("tiny"), "seed": 0, "report_every": 1, "n_uavs": 2}
+    full = client.post("/api/simulate", json=body).json()
+    every = beliefs_of(full["frames"], 35)
+    changes = [i for i, f in enumerate(full["frames"]) if "belief" in f or "belief_changes" in f]
+    assert len(changes) >= 4 and not full["summary"]["belief_truncated"]
+    cost = sum(
+        2 * len(f["belief_changes"]["cells"]) for f in full["frames"] if "belief_changes" in f
+    )
+    monkeypatch.setattr(replay, "BELIEF_BUDGET", 35 + cost // 3)  # the prior and a few changes
     out = client.post("/api/simulate", json=body).json()
     frames = out["frames"]
-    assert sum("belief" in f for f in frames) == 2
-    assert sum("belief_changed" in f for f in frames) >= 1
-    assert out["summary"]["belief_truncated"] is True
+    sent = [i for i, f in enumerate(frames) if "belief" in f or "belief_changes" in f]
+    flagged = [i for i, f in enumerate(frames) if f.get("belief_changed")]
+    assert out["summary"]["belief_truncated"] is True and out["summary"]["belief_stride"] > 1
+    assert sent[0] == 0 and set(sent) | set(flagged) == set(changes) and flagged
+    assert sent[-1] > changes[len(changes) // 2]  # spread over the episode, not only its start
+    thinned = beliefs_of(frames, 35)
+    for i in sent:  # every belief sent is the true one of its frame
+        np.testing.assert_array_equal(thinned[i], every[i])
+
+
+def test_simulate__moving_threats_are_sent_as_changes(client):
+    body = {"mission": mission_of("paper"), "seed": 1, "threat_speed": 0.5, "n_uavs": 1}
+    frames = client.post("/api/simulate", json=body).json()["frames"]
+    assert "threats" in frames[0]
+    assert any("threat_changes" in f for f in frames)
+    env = uavthreat_env.parallel_env(
+        scenario="paper", n_uavs=1, show_truth=True, observation="grid", threat_speed=0.5
+    )
+    policy = ReferencePolicy("sequential-penalty", 1.0, 0.0)
+    obs, _ = env.reset(seed=1)
+    truth = [np.flatnonzero(env.sim.true_threats(0) > 0)]
+    while env.agents:
+        actions, _ = policy.predict({a: obs[a] for a in env.agents})
+        obs, *_ = env.step(actions)
+        truth.append(np.flatnonzero(env.sim.true_threats(0) > 0))
+    state = set()
+    for f, want in zip(frames, truth, strict=True):
+        if "threats" in f:
+            state = set(f["threats"])
+        elif "threat_changes" in f:
+            state = (state | set(f["threat_changes"]["add"])) - set(f["threat_changes"]["remove"])
+        assert state == set(want.tolist())
 
 
 def test_a_certain_kill_at_the_origin_is_answered_not_a_500(client):
@@ -335,6 +369,8 @@ def test_simulate__sensor_reports_and_moving_threats(client):
     [
         ({"pilot": {"kind": "oracle"}}, 400, "pilot kind"),
         ({"pilot": {"kind": "reference", "strategy": "optimize"}}, 400, "strategy='optimize'"),
+        ({"seed": 2**53}, 400, "seed"),
+        ({"background": "yes"}, 400, "background"),
         ({"pilot": {"kind": "model", "model": "runs/none/model.zip"}}, 404, "model"),
         ({"pilot": {"kind": "model", "model": "../model.zip"}}, 403, ".."),
         ({"pilot": {"kind": "model", "model": None}}, 400, "path"),
@@ -370,7 +406,12 @@ def test_export__a_self_contained_report_with_the_numbers(client):
     paths = team_paths(sc.risk, sc.origin, sc.target, 2, "disjoint")
     for p in exact_outcome(sc.risk, paths):
         assert f"{p:.6f}" in html
-    assert "<td>seed</td><td>42</td>" in html and "uavthreat version" in html
+    assert (
+        "<td>replay seed (the page&#x27;s replay; no number here depends on it)</td><td>42</td>"
+        in html
+    )
+    assert "<td>plan seed</td><td>none: planning is deterministic</td>" in html
+    assert "uavthreat version" in html and "<svg" in html
 
 
 def test_export__bad_input_is_refused(client):
@@ -431,7 +472,7 @@ def test_fuzz__a_field_replaced_by_any_json_is_never_a_500(client, endpoint, key
     if "mission" in body:
         body["mission"] = _TINY
     body[key] = value
-    res = client.post(f"/api/{endpoint}", content=json.dumps(body))  # inf as 'Infinity'
+    res = client.post(f"/api/{endpoint}", content=json.dumps(body), headers=JSON)  # inf: 'Infinity'
 
     assert res.status_code < 500, (endpoint, key, value, res.text)
     if res.status_code >= 400:
