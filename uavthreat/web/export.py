@@ -119,37 +119,26 @@ def map_png(mission: Mission, plan: dict[str, Any] | None = None, title: str = "
     else:
         polys = [grid.cell_polygon(c) for c in range(grid.n_cells)]
         ax.add_collection(PolyCollection(polys, facecolors=rgb / 255.0, edgecolors="none"))
-    halo = [
-        patheffects.withStroke(linewidth=5.5, foreground="#000000", alpha=0.55),
-        patheffects.withStroke(linewidth=4.0, foreground="#ffffff"),
-    ]
+
+    def halo(lw: float) -> list:  # the page's halo: a white band with a thin dark rim
+        return [
+            patheffects.withStroke(linewidth=lw + 3.0, foreground="#000000", alpha=0.55),
+            patheffects.withStroke(linewidth=lw + 1.8, foreground="#ffffff"),
+        ]
+
     centers = grid.centers
     paths = (plan or {}).get("paths") or []
     curves = (plan or {}).get("curves")
     for j, cells in enumerate(paths):
         colour = UAV_COLORS[j % len(UAV_COLORS)]
         xy = centers[np.asarray(cells, dtype=np.int64)]
-        width = 1.0 + 1.2 * (len(paths) - 1 - j)  # identical paths overlap: the first widest
+        lw = 2.0 + 1.2 * (len(paths) - 1 - j)  # identical paths overlap: the first widest
         if curves:
             ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.0, ls=(0, (3, 2)))
-            pts = _curve_points(curves[j]["segments"])
-            ax.plot(
-                pts[:, 0],
-                pts[:, 1],
-                color=colour,
-                lw=1.8 + width,
-                label=f"UAV {j}",
-                path_effects=halo,
-            )
-        else:
-            ax.plot(
-                xy[:, 0],
-                xy[:, 1],
-                color=colour,
-                lw=1.8 + width,
-                label=f"UAV {j}",
-                path_effects=halo,
-            )
+            xy = _curve_points(curves[j]["segments"])
+        ax.plot(
+            xy[:, 0], xy[:, 1], color=colour, lw=lw, label=f"UAV {j + 1}", path_effects=halo(lw)
+        )
     for cell, fill, label in (
         (mission.origin_cell, "#ffd400", "O"),
         (mission.target_cell, "#7fdc7f", "T"),
@@ -359,7 +348,7 @@ def _section(mission: Mission, strategy: str, plan: dict[str, Any], mc_plan: dic
     )
     uav_rows = []
     for j, cells in enumerate(plan["paths"]):
-        row = [j, len(cells) - 1, f"{plan['cost'][j]:.6f}", f"{plan['survival'][j]:.6f}"]
+        row = [j + 1, len(cells) - 1, f"{plan['cost'][j]:.6f}", f"{plan['survival'][j]:.6f}"]
         if plan.get("curves"):
             curve = plan["curves"][j]
             row += [

@@ -40,12 +40,12 @@ def client(root: Path):
         yield c
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def live_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("live-root")
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def live_server(live_root: Path) -> Iterator[BackgroundServer]:
     server = BackgroundServer(create_app(live_root)).start()
     try:
@@ -65,7 +65,7 @@ def chromium_path() -> str:
     )
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def browser():
     from playwright.sync_api import sync_playwright
 
@@ -101,7 +101,13 @@ def open_page(browser, url: str, viewport=(1400, 1000), **options):
     pg.on("pageerror", lambda exc: errors.append(str(exc)))
     pg.goto(url)
     pg.wait_for_function("document.body.dataset.planned !== undefined")
+    settle(pg)
     return context, pg, errors
+
+
+def settle(pg) -> None:
+    """Wait until the views have their final size (they follow the table's width)."""
+    pg.wait_for_function("!app.layoutPending && performance.now() - app.layoutAt > 150")
 
 
 @pytest.fixture

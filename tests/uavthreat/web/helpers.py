@@ -56,3 +56,18 @@ def wait_job(client, job_id: str, timeout: float = 120.0) -> dict:
         if state["status"] not in ("queued", "running") or time.monotonic() > deadline:
             return state
         time.sleep(0.05)
+
+
+def shot(page, tmp_path, name: str, **options) -> None:
+    """A screenshot of the page's state into the test's tmp dir (and $UAVTHREAT_SCREENSHOTS)."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    name = name if name.endswith(".png") else f"{name}.png"
+    path = Path(tmp_path) / name
+    page.screenshot(path=path, **options)
+    extra = os.environ.get("UAVTHREAT_SCREENSHOTS")
+    if extra:
+        Path(extra).mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, Path(extra) / name)

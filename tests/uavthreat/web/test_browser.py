@@ -1,8 +1,8 @@
 """The planning page in a real browser: Playwright driving headless Chromium (Debian's package).
 
-Each test takes a screenshot of the state it checks (into its tmp dir). With
-``UAVTHREAT_UPDATE_SCREENSHOT=1`` the side-by-side view of the §8 map is also written to
-``docs/web.png`` (the README's picture).
+Each test takes a screenshot of the state it checks (into its tmp dir, and into
+``$UAVTHREAT_SCREENSHOTS`` when set). With ``UAVTHREAT_UPDATE_SCREENSHOT=1`` the side-by-side
+view of the §8 map is also written to ``docs/web.png`` (the README's picture).
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat_env import RiskMap
 from uavthreat_env.evaluation import exact_outcome
 from uavthreat_env.scenarios import load_scenario, make_scenario
+
+from .helpers import shot
 
 DOCS_PNG = Path(__file__).resolve().parents[3] / "docs" / "web.png"
 MODELS = ("latent", "independent")
@@ -95,14 +97,14 @@ def test_page__paper_table_equals_exact_outcome(page, tmp_path):
         for s in STRATEGIES
     }
     check_table(page, sc.risk.p_kill, sc.grid, ["sequential-penalty"], plans, 3)
-    page.screenshot(path=tmp_path / "paper.png")
+    shot(page, tmp_path, "paper.png")
     before = planned(page)
     page.select_option("[data-testid=strategy]", "all")
     wait_replanned(page, before)
     assert page.locator("canvas[data-strategy]").count() == len(STRATEGIES)
     check_table(page, sc.risk.p_kill, sc.grid, STRATEGIES, plans, 3)
     assert page.locator("#chart svg rect").count() == len(STRATEGIES) * 2 * 3
-    page.screenshot(path=tmp_path / "paper-all.png", full_page=True)
+    shot(page, tmp_path, "paper-all.png", full_page=True)
     if os.environ.get("UAVTHREAT_UPDATE_SCREENSHOT"):
         page.screenshot(path=DOCS_PNG)
 
@@ -127,7 +129,7 @@ def test_page__painting_a_threat_across_the_path_moves_the_plan(page, tmp_path):
     changed = np.flatnonzero(p != sc.risk.p_kill)
     assert cell in changed and np.all(p[changed] == 0.95)
     check_table(page, p, sc.grid, ["sequential-penalty"], {"sequential-penalty": [new]}, 1)
-    page.screenshot(path=tmp_path / "painted.png")
+    shot(page, tmp_path, "painted.png")
 
 
 def test_page__origin_and_target_are_set_by_clicking(page, tmp_path):
@@ -143,7 +145,7 @@ def test_page__origin_and_target_are_set_by_clicking(page, tmp_path):
     assert page.evaluate("window.app.mission.target") == [25, 3]
     for path in page.evaluate("window.app.plan.plans['sequential-penalty'].paths"):
         assert path[0] == 5 * cols + 25 and path[-1] == 25 * cols + 3
-    page.screenshot(path=tmp_path / "endpoints.png")
+    shot(page, tmp_path, "endpoints.png")
 
 
 def test_page__replay_of_the_dynamic_scenario_runs_to_the_end(page, tmp_path):
@@ -163,7 +165,7 @@ def test_page__replay_of_the_dynamic_scenario_runs_to_the_end(page, tmp_path):
     page.wait_for_function("document.body.dataset.replayEnd === 'true'")
     assert "(end)" in page.inner_text("[data-testid=replay-info]")
     frames = page.evaluate(
-        "window.app.replay.frames.map(f => ({p: f.positions, b: !!f.belief, r: f.report}))"
+        "window.app.replay.frames.map(f => ({p: f.positions, b: !!(f.belief || f.belief_changes), r: f.report}))"
     )
     # the same episode on the library (the pilot takes the page's c = 0.1 and penalty 1):
     # the page shows the simulator's real steps
@@ -178,11 +180,11 @@ def test_page__replay_of_the_dynamic_scenario_runs_to_the_end(page, tmp_path):
     assert [f["p"] for f in frames] == positions
     step = make_scenario("paper-dynamic").events[0].step
     assert frames[step]["b"] and frames[step]["r"]
-    page.screenshot(path=tmp_path / "replay-end.png")
+    shot(page, tmp_path, "replay-end.png")
     page.fill("[data-testid=frame]", str(step))
     page.dispatch_event("[data-testid=frame]", "input")
     assert "report: the map changed" in page.inner_text("[data-testid=replay-info]")
-    page.screenshot(path=tmp_path / "replay-event.png")
+    shot(page, tmp_path, "replay-event.png")
 
 
 def test_page__save_and_reload_a_painted_map(page, live_root, tmp_path):
@@ -209,7 +211,7 @@ def test_page__save_and_reload_a_painted_map(page, live_root, tmp_path):
     np.testing.assert_array_equal(
         np.array(page.evaluate("Array.from(window.app.mission.p_kill)")), painted
     )
-    page.screenshot(path=tmp_path / "reloaded.png")
+    shot(page, tmp_path, "reloaded.png")
     # the same file uploaded from the user's disk, and downloaded back
     before = planned(page)
     page.set_input_files("[data-testid=upload]", str(live_root / "maps" / "browser.npz"))
@@ -244,7 +246,7 @@ def test_page__readings_go_through_eq1_and_bad_input_is_shown(page, tmp_path):
     page.click("[data-testid=load]")
     page.wait_for_function("document.getElementById('status').classList.contains('error')")
     assert "rows=900" in page.inner_text("[data-testid=status]")
-    page.screenshot(path=tmp_path / "error.png")
+    shot(page, tmp_path, "error.png")
 
 
 def test_page__monte_carlo_check_shows_progress_and_the_library_numbers(page, tmp_path):
@@ -255,8 +257,10 @@ def test_page__monte_carlo_check_shows_progress_and_the_library_numbers(page, tm
     page.click("[data-testid=mc]")
     page.wait_for_function("!document.getElementById('mc-progress').hidden")
     page.wait_for_function("window.app.mc !== null")
+    # progress per simulator batch: 3000 episodes are one batch per model here
     assert page.evaluate("document.getElementById('mc-progress').value") == 2
-    assert "done: 2/2 runs" in page.inner_text("[data-testid=mc-text]")
+    assert page.evaluate("document.getElementById('mc-progress').max") == 2
+    assert "done: 3000 episodes per strategy and model" in page.inner_text("[data-testid=mc-text]")
     paths = page.evaluate("window.app.plan.plans['sequential-penalty'].paths")
     chunk = page.evaluate("window.app.mcSettings.chunk_size")
     sc = make_scenario("paper")
@@ -267,7 +271,7 @@ def test_page__monte_carlo_check_shows_progress_and_the_library_numbers(page, tm
         for j in range(4):
             value, _ = values[f"sequential-penalty|{model}|monte-carlo|exactly|{j}"]
             assert value == rep.distribution[j]
-    page.screenshot(path=tmp_path / "monte-carlo.png", full_page=True)
+    shot(page, tmp_path, "monte-carlo.png", full_page=True)
 
 
 @pytest.mark.parametrize(

@@ -1,30 +1,43 @@
-// uavthreat serve: the mission-planning page. Plain JS, no build step, nothing fetched from
-// outside the server. The page holds the mission (map, origin, target) and sends it with
-// every request (docs/web.md); the server plans and evaluates with the library.
+// uavthreat serve: the mission-planning page. Plain JS modules, no build step, nothing fetched
+// from outside the server. The page holds the mission (map, origin, target) and sends it with
+// every request (docs/web.md); the server plans and evaluates with the library. Every result
+// carries the hash of the mission and plan it belongs to, and is shown only beside that plan.
 import {
-  COLORS, MODELS, SQRT3, center, curve, drawChart, drawLegend, extent, locate, marker,
-  polyline, renderMapLayer, toPixel, transform,
+  COLORS, CellLayer, SQRT3, center, color, contrast, cursorCell, curvePoints, drawRamp,
+  drawThreats, extent, haloContrast, haloPaths, hexRGB, locate, marker, pathOffsets, toPixel,
+  transform, uavDisc, uavSwatch, cellPixels,
 } from "./draw.js";
+import {drawNumbers} from "./numbers.js";
+import {Replay} from "./replay.js";
+import {Views} from "./view.js";
 
 const $ = (id) => document.getElementById(id);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+const HISTORY = 200;  // undo steps kept
 
 const app = {
   info: null,
+  token: document.querySelector("meta[name=uavthreat-token]")?.content || "",
   mission: null,      // {name, grid, p_kill (Float64Array), origin, target, model, source}
-  plan: null,         // last /api/plan response
-  mc: null,           // last finished Monte Carlo job result
-  replay: null,       // {frames, summary, index, timer, beliefs}
-  latency: [],        // ms from edit to redraw, one entry per served edit
+  plan: null,         // last plan answer ({team, mission_hash, plans}) and `rev`, the edit it is for
+  rev: 0,             // edits so far: a plan or result of an older rev is stale
+  mc: null,           // last finished Monte Carlo job {result, plan_hashes, settings}
+  mcJob: null,        // the running Monte Carlo job {id, mission_hash}
+  replay: null,       // Replay (replay.js) while one is shown
+  replayJob: null,
+  latency: [],        // ms from the pointer event of an edit to its redrawn plan
   inflight: false,
   pending: null,      // time of the first edit not yet sent
-  views: [],          // [{canvas, strategy}]
-  mapLayer: null,     // offscreen canvas of the map at the view size
-  mapDirty: true,
   seq: 0,
+  history: {undo: [], redo: []},
+  stroke: null,       // Map cell -> P(S) before the brush stroke under way
+  layers: {belief: true, threats: true, paths: true, curves: true},
   replayInterval: 120, // ms per replay step
+  wake: null,         // resolves the wait of a background plan when an edit comes
 };
 window.app = app;
 app.geometry = {center, extent, locate};  // the grid layout, shared with the tests
+app.colours = {COLORS, color, contrast, hexRGB, haloContrast};
 
 // ---------------------------------------------------------------------------- helpers
 function setStatus(text, error) {
@@ -36,7 +49,7 @@ function setStatus(text, error) {
 async function api(path, body, raw) {
   const opts = body === undefined ? {} : {
     method: "POST",
-    headers: {"content-type": raw ? "application/octet-stream" : "application/json"},
+    headers: {"content-type": raw ? "application/octet-stream" : "application/json", "x-uavthreat-token": app.token},
     body: raw ? body : JSON.stringify(body),
   };
   const res = await fetch(path, opts);
@@ -44,7 +57,8 @@ async function api(path, body, raw) {
   if (!res.ok) {
     let msg = res.statusText;
     if (type.includes("json")) msg = (await res.json()).error || msg;
-    throw new Error(msg);
+    const err = new Error(msg); err.status = res.status;
+    throw err;
   }
   if (type.includes("json")) return res.json();
   return res;
@@ -68,175 +82,190 @@ function team() {
   };
 }
 
+const grid = () => app.mission.grid;
+const cellOf = (rc) => rc[0] * grid().cols + rc[1];
+const rcOf = (cell) => [Math.floor(cell / grid().cols), cell % grid().cols];
+function tool() { return document.querySelector("input[name=tool]:checked").value; }
+
+// ---------------------------------------------------------------------------- layers
+function paintLayer(cells) {
+  const p = app.replay ? app.replay.beliefAt() : app.mission.p_kill;
+  app.layer.fill((i) => color(p[i]), cells);
+}
+
+function paintThreats() {
+  const mask = app.replay.threatMaskAt();
+  app.threatLayer.fill((i) => (mask[i] ? [59, 0, 87, 170] : [0, 0, 0, 0]));
+}
+
 // ---------------------------------------------------------------------------- drawing
+function renderView(view, ctx, t) {
+  const g = grid();
+  if (app.layers.belief) app.layer.draw(ctx, t);
+  else { ctx.strokeStyle = "#bbb"; const [x0, y0] = toPixel(t, 0, 0), [, x1, , y1] = extent(g); ctx.strokeRect(x0, y0, x1 * t.k, y1 * t.k); }
+  if (app.replay) drawReplay(ctx, t);
+  else drawPlan(view, ctx, t);
+  const drag = app.views.drag;
+  for (const [kind, fill, label] of [["origin", "#ffd400", "O"], ["target", "#7fdc7f", "T"]]) {
+    const cell = cellOf(app.mission[kind]);
+    if (drag && drag.kind === kind) { marker(ctx, t, g, cell, fill, label, true); marker(ctx, t, g, drag.cell, fill, label); }
+    else marker(ctx, t, g, cell, fill, label);
+  }
+  if (document.activeElement === view.canvas && app.views.cursor >= 0) cursorCell(ctx, t, g, app.views.cursor);
+}
+
+function drawPlan(view, ctx, t) {
+  const g = grid();
+  const plan = app.plan && app.plan.plans[view.name];
+  view.title.textContent = view.name;
+  view.div.querySelector(".err")?.remove();
+  view.div.classList.toggle("stale", !!app.plan && app.plan.rev !== app.rev);
+  if (plan && plan.error) {
+    const e = document.createElement("div"); e.className = "err"; e.textContent = plan.error;
+    view.div.append(e);
+    return;
+  }
+  if (!plan) { if (app.plan) view.title.textContent = `${view.name} (planning…)`; return; }
+  const m = plan.paths.length, px = cellPixels(g, t);
+  const offsets = pathOffsets(m, px, 2.5);
+  const cells = [], curves = [];
+  plan.paths.forEach((path, j) => {
+    const colour = COLORS[j % COLORS.length];
+    const pts = path.map((c) => center(g, c));
+    const refined = plan.curves && app.layers.curves;
+    if (app.layers.paths) cells.push({pts, width: refined ? 1.2 : 2.5, colour, dash: refined ? [4, 3] : null, offset: offsets[j]});
+    if (refined) curves.push({pts: curvePoints(plan.curves[j].segments, 0.5 / t.k), width: 2.5, colour, offset: offsets[j]});
+  });
+  haloPaths(ctx, t, cells);
+  haloPaths(ctx, t, curves);
+}
+
+function drawReplay(ctx, t) {
+  const rp = app.replay, g = grid(), f = rp.frame();
+  if (app.layers.threats) drawThreats(ctx, t, g, app.threatLayer, rp.threatCellsAt());
+  const m = f.positions.length, offsets = pathOffsets(m, cellPixels(g, t), 2.5);
+  const plans = [], trails = [];
+  for (let u = 0; u < m; u++) {
+    const colour = COLORS[u % COLORS.length];
+    const plan = f._plans[String(u)];
+    if (plan && f.active[u] && app.layers.paths) plans.push({pts: plan.map((c) => center(g, c)), width: 1.5, colour, dash: [4, 3], offset: offsets[u]});
+    const trail = [];
+    for (let i = 0; i <= rp.index; i++) trail.push(center(g, rp.frames[i].positions[u]));
+    trails.push({pts: trail, width: 2.5, colour, offset: offsets[u]});
+  }
+  haloPaths(ctx, t, plans);
+  haloPaths(ctx, t, trails);
+  for (let u = 0; u < m; u++) uavDisc(ctx, t, g, f.positions[u], COLORS[u % COLORS.length], f.neutralised[u]);
+}
+
+let renderQueued = false;
+function requestRender() {
+  if (renderQueued) return;
+  renderQueued = true;
+  requestAnimationFrame(() => { renderQueued = false; app.views.render(); });
+}
+
+function mcOf(strategy, model) {
+  const p = app.plan && app.plan.plans[strategy];
+  if (!app.mc || !p || !p.plan_hash || app.plan.rev !== app.rev) return null;
+  if (app.mc.plan_hashes[strategy] !== p.plan_hash) return null;
+  return (app.mc.result[strategy] || {})[model] || null;
+}
+
+function showNumbers() {
+  drawNumbers($("table"), $("chart"), app.plan, mcOf, app.plan && app.plan.rev !== app.rev);
+  document.body.dataset.stale = String(!!app.plan && app.plan.rev !== app.rev);
+}
+
+function drawKey() {
+  const box = $("uav-key");
+  box.innerHTML = "";
+  const m = app.replay ? app.replay.summary.n_uavs : (app.plan ? app.plan.team.n_uavs : Number($("n_uavs").value));
+  for (let j = 0; j < m; j++) {
+    const key = document.createElement("span");
+    key.className = "key"; key.dataset.uav = String(j);
+    key.append(uavSwatch(COLORS[j % COLORS.length]), document.createTextNode(`UAV ${j + 1}`));
+    box.append(key);
+  }
+}
+
+// ---------------------------------------------------------------------------- layout
 function layoutViews() {
-  const box = $("canvases");
   const all = $("strategy").value === "all" && !app.replay;
-  const names = all ? app.info.strategies.filter((s) => s !== "all") : [all ? "all" : $("strategy").value];
-  box.classList.toggle("multiples", all);
-  box.innerHTML = "";
-  app.views = [];
-  const g = app.mission.grid;
-  const [x0, x1, y0, y1] = extent(g);
-  const width = Math.max(260, Math.floor((box.clientWidth || 800) / (all ? 2 : 1)) - 12);
-  const height = Math.min(all ? 420 : 760, Math.round(width * (y1 - y0) / (x1 - x0)) + 8);
-  for (const name of names) {
-    const div = document.createElement("div");
-    div.className = "view";
-    const canvas = document.createElement("canvas");
-    canvas.width = width; canvas.height = height;
-    canvas.dataset.strategy = app.replay ? "replay" : name;
-    canvas.dataset.testid = "view";
-    const h = document.createElement("h3");
-    h.textContent = app.replay ? "replay" : name;
-    div.append(canvas, h);
-    box.append(div);
-    attachPointer(canvas);
-    app.views.push({canvas, strategy: name, title: h, div});
-  }
-  app.mapDirty = true;
-}
-
-function cellIndex(rc) { return rc[0] * app.mission.grid.cols + rc[1]; }
-
-function drawPlans() {
-  const g = app.mission.grid;
-  if (app.mapDirty || !app.mapLayer || app.mapLayer.width !== app.views[0].canvas.width) {
-    app.mapLayer = renderMapLayer(app.mission.grid, app.views[0].canvas, app.mission.p_kill);
-    app.mapDirty = false;
-  }
-  for (const view of app.views) {
-    const ctx = view.canvas.getContext("2d");
-    ctx.drawImage(app.mapLayer, 0, 0);
-    const t = transform(app.mission.grid, view.canvas);
-    const plan = app.plan && app.plan.plans[view.strategy];
-    view.title.textContent = view.strategy;
-    view.div.querySelector(".err")?.remove();
-    if (plan && plan.error) {
-      const e = document.createElement("div"); e.className = "err"; e.textContent = plan.error;
-      view.div.append(e);
-    } else if (!plan && app.plan) {
-      view.title.textContent = `${view.strategy} (planning…)`;
-    } else if (plan) {
-      const m = plan.paths.length;
-      plan.paths.forEach((cells, j) => {
-        const width = 2 + 1.5 * (m - 1 - j);  // identical paths overlap: the first drawn widest
-        const pts = cells.map((c) => center(g, c));
-        if (plan.curves) {
-          polyline(ctx, t, pts, 1, COLORS[j % COLORS.length], [3, 3]);
-          curve(ctx, t, plan.curves[j].segments, width, COLORS[j % COLORS.length]);
-        } else {
-          polyline(ctx, t, pts, width, COLORS[j % COLORS.length]);
-        }
-      });
-    }
-    marker(ctx, t, app.mission.grid, cellIndex(app.mission.origin), "#ffd400", "O");
-    marker(ctx, t, app.mission.grid, cellIndex(app.mission.target), "#7fdc7f", "T");
-  }
-}
-
-// ---------------------------------------------------------------------------- numbers
-function fmt(x) { return x.toFixed(6); }
-
-function drawNumbers() {
-  const box = $("table");
-  box.innerHTML = "";
-  if (!app.plan) return;
-  const plans = app.plan.plans;
-  const m = app.plan.team.n_uavs;
-  const table = document.createElement("table");
-  table.className = "numbers";
-  let head = "<tr><th>strategy</th><th>model</th><th>method</th>";
-  for (let j = 0; j <= m; j++) head += `<th>P(exactly ${j})</th>`;
-  for (let k = 1; k <= m; k++) head += `<th>P(at least ${k})</th>`;
-  table.innerHTML = `<thead>${head}</tr></thead>`;
-  const body = document.createElement("tbody");
-  for (const [strategy, plan] of Object.entries(plans)) {
-    if (plan.error) {
-      const tr = document.createElement("tr");
-      const name = document.createElement("td"), msg = document.createElement("td");
-      name.className = msg.className = "label";
-      name.textContent = strategy; msg.textContent = plan.error; msg.colSpan = 2 * m + 3;
-      tr.append(name, msg);
-      body.append(tr);
-      continue;
-    }
-    for (const model of MODELS) {
-      const rep = plan.exact[model];
-      const tr = document.createElement("tr");
-      tr.dataset.strategy = strategy; tr.dataset.model = model; tr.dataset.method = "exact";
-      let html = `<td class="label">${strategy}</td><td class="label">${model}</td><td class="label">exact</td>`;
-      rep.distribution.forEach((p, j) => { html += `<td data-kind="exactly" data-j="${j}" data-value="${p}">${fmt(p)}</td>`; });
-      for (let k = 1; k <= m; k++) {
-        const p = rep.p_at_least[String(k)];
-        html += `<td data-kind="at-least" data-j="${k}" data-value="${p}">${fmt(p)}</td>`;
-      }
-      tr.innerHTML = html;
-      body.append(tr);
-      const mc = app.mc && app.mc[strategy] && app.mc[strategy][model];
-      if (mc && mc.n_uavs === m) {
-        const row = document.createElement("tr");
-        row.className = "mc";
-        row.dataset.strategy = strategy; row.dataset.model = model; row.dataset.method = "monte-carlo";
-        let h = `<td class="label">${strategy}</td><td class="label">${model}</td><td class="label">MC ${mc.episodes}, seed ${mc.seed}</td>`;
-        mc.distribution.forEach((p, j) => { h += `<td data-kind="exactly" data-j="${j}" data-value="${p}">${fmt(p)}</td>`; });
-        for (let k = 1; k <= m; k++) {
-          const p = mc.p_at_least[String(k)], [lo, hi] = mc.interval_95[String(k)];
-          h += `<td data-kind="at-least" data-j="${k}" data-value="${p}" title="95% Wilson interval">${fmt(p)} [${lo.toFixed(4)}, ${hi.toFixed(4)}]</td>`;
-        }
-        row.innerHTML = h;
-        body.append(row);
-      }
-    }
-  }
-  table.append(body);
-  box.append(table);
-  drawChart($("chart"), plans, m);
+  const names = app.replay ? ["replay"] : (all ? app.info.strategies.filter((s) => s !== "all") : [$("strategy").value]);
+  const titles = app.replay ? ["replay"] : names;
+  const panes = $("panes"), wide = getComputedStyle(panes).gridTemplateColumns.split(" ").length > 1;
+  const chrome = $("map-toolbar").offsetHeight + $("map-footer").offsetHeight + 12;
+  const limit = wide ? $("map-panel").clientHeight - chrome : Math.max(260, Math.min(window.innerHeight * 0.62, window.innerHeight - 300));
+  app.views.layout(names, titles, all, limit);
+  app.layoutPending = false;
+  app.layoutAt = performance.now();
+  requestRender();
 }
 
 // ---------------------------------------------------------------------------- planning loop
 // An edit sets `pending`; one request is in flight at a time, and edits made meanwhile are
 // sent together when it returns, so a drag of the brush never queues stale replans.
-function edited() {
-  if (app.pending === null) app.pending = performance.now();
-  app.mapDirty = true;
+function edited(time) {
+  app.rev++;
+  if (app.pending === null) app.pending = time ?? performance.now();
   if (app.replay) stopReplay();
-  drawPlans();
+  showNumbers();  // marked stale until the new plan arrives
+  requestRender();
+  if (app.wake) app.wake();
   replan();
 }
 
 // Side by side, the slower strategies (disjoint: a min-cost flow; optimize: a local search on
-// the exact evaluator) are asked for after the fast ones are drawn, and skipped when a newer
-// edit is waiting.
+// the exact evaluator, run as a background job) are asked for after the fast ones are drawn,
+// and dropped when a newer edit comes.
 const PHASES = [["same", "sequential-penalty"], ["disjoint"], ["optimize"]];
+const SLOW = new Set(["optimize"]);
+
+async function planInBackground(body, settings, rev) {
+  const job = await api("/api/plan", {mission: body, team: settings, background: true});
+  if (job.plans) return job;  // the server kept this plan
+  try {
+    for (;;) {
+      await Promise.race([sleep(150), new Promise((r) => { app.wake = r; })]);
+      if (app.rev !== rev) return null;
+      const s = await api(`/api/jobs/${job.job}`);
+      if (s.status === "done") return s.result;
+      if (s.status !== "queued" && s.status !== "running") throw new Error(s.error || s.status);
+    }
+  } finally {
+    app.wake = null;
+    if (app.rev !== rev) api(`/api/jobs/${job.job}/cancel`, {}).catch(() => {});
+  }
+}
 
 async function replan() {
   if (app.inflight || app.pending === null) return;
   const started = app.pending;
   app.pending = null;
   app.inflight = true;
-  const seq = ++app.seq;
-  const settings = team();
-  const phases = settings.strategy === "all" ? PHASES : [settings.strategy];
-  const missionId = app.missionId;
+  const seq = ++app.seq, rev = app.rev, settings = team(), missionId = app.missionId;
+  const all = settings.strategy === "all";
+  const phases = all ? PHASES : [[settings.strategy]];
   try {
+    const body = missionJSON();
     for (let i = 0; i < phases.length; i++) {
-      const res = await api("/api/plan", {mission: missionJSON(), team: {...settings, strategy: phases[i]}});
-      if (missionId !== app.missionId) break;  // another map was loaded meanwhile: replan it
-      if (i === 0) app.plan = res;
+      const strategy = all ? phases[i] : phases[i][0];
+      const res = phases[i].some((s) => SLOW.has(s))
+        ? await planInBackground(body, {...settings, strategy}, rev)
+        : await api("/api/plan", {mission: body, team: {...settings, strategy}});
+      if (!res || missionId !== app.missionId) break;  // a newer edit, or another map loaded
+      if (i === 0) app.plan = {...res, plans: {...res.plans}, rev};
       else Object.assign(app.plan.plans, res.plans);
-      if (app.mc && app.mcSeq < seq) app.mc = null;  // Monte Carlo of paths no longer shown
-      if (!app.replay) drawPlans();
-      drawNumbers();
-      const t = Object.values(app.plan.plans).map((p) => p.ms).filter((x) => x !== undefined);
+      planArrived();
       if (i === 0) {
         // measured at the next frame, once the drawing has been handed to the compositor
         await new Promise((r) => requestAnimationFrame(r));
         app.latency.push(performance.now() - started);
       }
-      const ms = performance.now() - started;
+      const t = Object.values(app.plan.plans).map((p) => p.ms).filter((x) => x !== undefined);
       const more = i + 1 < phases.length && app.pending === null ? `, planning ${phases[i + 1].join(", ")}…` : "";
-      setStatus(`replanned in ${ms.toFixed(0)} ms (planner ${t.map((x) => x.toFixed(1)).join(", ")} ms)${more}`);
+      setStatus(`replanned in ${(performance.now() - started).toFixed(0)} ms (planner ${t.map((x) => x.toFixed(1)).join(", ")} ms)${more}`);
       if (app.pending !== null) break;
     }
   } catch (e) {
@@ -248,15 +277,24 @@ async function replan() {
   }
 }
 
-// ---------------------------------------------------------------------------- editing
-function tool() { return document.querySelector("input[name=tool]:checked").value; }
+function planArrived() {
+  // a Monte Carlo job of another map can never be shown beside this plan: stop it
+  if (app.mcJob && app.plan.rev === app.rev && app.mcJob.mission_hash !== app.plan.mission_hash) {
+    cancelMonteCarlo("cancelled: the map changed while it ran");
+  }
+  if (!app.replay) app.views.render();
+  showNumbers();
+  drawKey();
+}
 
-function paintAt(x, y) {
-  const g = app.mission.grid, s = g.cell_size;
-  const kind = tool();
+// ---------------------------------------------------------------------------- editing
+function paintAt(x, y, time, toolName) {
+  const g = grid(), s = g.cell_size;
+  const kind = toolName || tool();
+  if (kind === "origin" || kind === "target" || kind === "pan") return false;
   let value = kind === "erase" ? 0 : Number($("pvalue").value);
   if (kind === "readings") {
-    if (app.fused === undefined) return false;
+    if (app.fused === undefined) { setStatus("the readings are not valid: see Occupancy readings", true); return false; }
     value = app.fused;
   }
   if (!(value >= 0 && value <= 1)) { setStatus("P(S) must be in [0, 1]", true); return false; }
@@ -265,62 +303,123 @@ function paintAt(x, y) {
   const rowH = g.kind === "square" ? s : s * SQRT3 / 2;
   const r0 = Math.max(0, Math.floor((y - radius) / rowH) - 1), r1 = Math.min(g.rows - 1, Math.ceil((y + radius) / rowH) + 1);
   const c0 = Math.max(0, Math.floor((x - radius) / s) - 1), c1 = Math.min(g.cols - 1, Math.ceil((x + radius) / s) + 1);
-  let changed = false;
+  const o = cellOf(app.mission.origin), tg = cellOf(app.mission.target), p = app.mission.p_kill;
+  const changed = [];
+  if (!app.stroke) app.stroke = new Map();
   for (let r = r0; r <= r1; r++) {
     for (let c = c0; c <= c1; c++) {
       const cell = r * g.cols + c;
       const [cx, cy] = center(g, cell);
       if (cell !== hit && Math.hypot(cx - x, cy - y) > radius) continue;
-      if (cell === cellIndex(app.mission.origin) || cell === cellIndex(app.mission.target)) continue;
-      if (app.mission.p_kill[cell] !== value) { app.mission.p_kill[cell] = value; changed = true; }
+      if (cell === o || cell === tg || p[cell] === value) continue;
+      if (!app.stroke.has(cell)) app.stroke.set(cell, p[cell]);
+      p[cell] = value; changed.push(cell);
     }
   }
-  return changed;
+  if (!changed.length) return false;
+  if (!app.replay) paintLayer(changed);
+  edited(time);
+  return true;
 }
 
-function pointerXY(canvas, ev) {
-  const rect = canvas.getBoundingClientRect();
-  const t = transform(app.mission.grid, canvas);
-  const px = (ev.clientX - rect.left) * canvas.width / rect.width;
-  const py = (ev.clientY - rect.top) * canvas.height / rect.height;
-  return [(px - t.ox) / t.k, (py - t.oy) / t.k];
+function strokeEnd() {
+  const stroke = app.stroke;
+  app.stroke = null;
+  if (!stroke || !stroke.size) return;
+  const cells = [...stroke.keys()];
+  record({type: "cells", cells, before: cells.map((c) => stroke.get(c)), after: cells.map((c) => app.mission.p_kill[c])});
 }
 
-function attachPointer(canvas) {
-  let down = false;
-  const act = (ev) => {
-    const [x, y] = pointerXY(canvas, ev);
-    const kind = tool();
-    if (kind === "origin" || kind === "target") {
-      const cell = locate(app.mission.grid, x, y);
-      if (cell < 0) return;
-      const rc = [Math.floor(cell / app.mission.grid.cols), cell % app.mission.grid.cols];
-      const other = kind === "origin" ? app.mission.target : app.mission.origin;
-      if (rc[0] === other[0] && rc[1] === other[1]) { setStatus("origin and target must differ", true); return; }
-      app.mission[kind] = rc;
-      edited();
-      return;
-    }
-    if (paintAt(x, y)) edited();
-  };
-  canvas.addEventListener("pointerdown", (ev) => { down = true; canvas.setPointerCapture(ev.pointerId); act(ev); });
-  canvas.addEventListener("pointermove", (ev) => {
-    if (down && tool() !== "origin" && tool() !== "target") act(ev);
-  });
-  const up = () => { down = false; };
-  canvas.addEventListener("pointerup", up);
-  canvas.addEventListener("pointercancel", up);
+function setEndpoint(kind, cell, time) {
+  const rc = rcOf(cell), other = app.mission[kind === "origin" ? "target" : "origin"];
+  if (rc[0] === other[0] && rc[1] === other[1]) { setStatus("origin and target must differ", true); return false; }
+  const before = app.mission[kind];
+  if (before[0] === rc[0] && before[1] === rc[1]) return false;
+  record({type: "endpoint", kind, before, after: rc});
+  app.mission[kind] = rc;
+  syncFields();
+  edited(time);
+  return true;
 }
 
-// Client coordinates of a cell's centre in the first view (used by the browser tests).
-app.cellToClient = function (cell) {
-  const canvas = app.views[0].canvas;
-  const rect = canvas.getBoundingClientRect();
-  const t = transform(app.mission.grid, canvas);
-  const [x, y] = center(app.mission.grid, cell);
-  const [px, py] = toPixel(t, x, y);
-  return [rect.left + px * rect.width / canvas.width, rect.top + py * rect.height / canvas.height];
-};
+function record(entry) {
+  app.history.undo.push(entry);
+  if (app.history.undo.length > HISTORY) app.history.undo.shift();
+  app.history.redo = [];
+  syncHistory();
+}
+
+function applyEntry(entry, forward) {
+  if (entry.type === "cells") {
+    const values = forward ? entry.after : entry.before;
+    entry.cells.forEach((c, i) => { app.mission.p_kill[c] = values[i]; });
+    if (!app.replay) paintLayer(entry.cells);
+  } else {
+    app.mission[entry.kind] = forward ? entry.after : entry.before;
+    syncFields();
+  }
+  edited();
+}
+
+function undo() {
+  const e = app.history.undo.pop();
+  if (!e) return;
+  applyEntry(e, false);
+  app.history.redo.push(e);
+  syncHistory();
+  setStatus("undone");
+}
+
+function redo() {
+  const e = app.history.redo.pop();
+  if (!e) return;
+  applyEntry(e, true);
+  app.history.undo.push(e);
+  syncHistory();
+  setStatus("redone");
+}
+
+function syncHistory() {
+  $("undo").disabled = !app.history.undo.length;
+  $("redo").disabled = !app.history.redo.length;
+}
+
+function syncFields() {
+  const g = grid();
+  for (const kind of ["origin", "target"]) {
+    $(`${kind}-row`).value = app.mission[kind][0]; $(`${kind}-row`).max = g.rows - 1;
+    $(`${kind}-col`).value = app.mission[kind][1]; $(`${kind}-col`).max = g.cols - 1;
+  }
+}
+
+function fieldEndpoint(kind) {
+  const g = grid(), r = Number($(`${kind}-row`).value), c = Number($(`${kind}-col`).value);
+  if (!Number.isInteger(r) || !Number.isInteger(c) || r < 0 || c < 0 || r >= g.rows || c >= g.cols) {
+    setStatus(`${kind} must be a cell: row 0..${g.rows - 1}, col 0..${g.cols - 1}`, true);
+    syncFields();
+    return;
+  }
+  if (!setEndpoint(kind, r * g.cols + c)) syncFields();
+}
+
+function describe(cell) {
+  if (cell < 0) return "";
+  const [r, c] = rcOf(cell), [x, y] = center(grid(), cell);
+  const p = app.mission.p_kill[cell];
+  let text = `row ${r}, col ${c} · P(S) ${p.toFixed(6)}${p >= 1 ? " (impassable)" : ""} · x ${x.toFixed(2)} m, y ${y.toFixed(2)} m`;
+  if (cellOf(app.mission.origin) === cell) text += " · origin";
+  if (cellOf(app.mission.target) === cell) text += " · target";
+  if (app.replay) {
+    text += ` · belief ${app.replay.beliefAt()[cell].toFixed(6)}`;
+    if (app.replay.threatMaskAt()[cell]) text += " · true threat here";
+  }
+  return text;
+}
+
+function hover(cell) {
+  $("readout").textContent = describe(cell) || "point at the map for a cell's row, column and P(S)";
+  document.body.dataset.hover = String(cell);
+}
 
 async function fuseReadings() {
   const readings = $("readings").value.split(",").map((s) => s.trim()).filter((s) => s).map(Number);
@@ -341,14 +440,25 @@ async function fuseReadings() {
 function setMission(data) {
   const m = data.mission;
   app.missionId = (app.missionId || 0) + 1;
+  if (app.replay) stopReplay(true);
   app.mission = {...m, p_kill: Float64Array.from(m.p_kill)};
   $("model").value = m.model;
-  if (data.n_uavs) $("n_uavs").value = Math.min(8, data.n_uavs);
+  // the team size is the analyst's: a file sets it, a scenario only when asked (n_uavs=...)
+  if (data.n_uavs && data.n_uavs_source && data.n_uavs_source !== "default") {
+    $("n_uavs").value = Math.max(1, Math.min(app.info.limits.max_uavs, data.n_uavs));
+  }
   const g = m.grid;
   const extra = data.events ? `, ${data.events} scripted event(s)` : "";
   $("map-info").textContent = `${m.name}: ${g.kind} ${g.rows}x${g.cols}${g.connectivity ? ` (${g.connectivity}-connected)` : ""}, cell ${g.cell_size} m${extra}`;
-  app.plan = null; app.mc = null;
-  if (app.replay) stopReplay();
+  app.plan = null;
+  app.history = {undo: [], redo: []};
+  syncHistory();
+  app.layer = new CellLayer(g);
+  app.threatLayer = new CellLayer(g);
+  paintLayer();
+  app.views.viewport = null;
+  app.views.cursor = -1;
+  syncFields();
   layoutViews();
   edited();
 }
@@ -370,102 +480,117 @@ async function guarded(label, fn) {
   try { setStatus(`${label}…`); await fn(); } catch (e) { setStatus(`${label}: ${e.message}`, true); }
 }
 
+// ---------------------------------------------------------------------------- jobs
+async function pollJob(id, onState) {
+  for (;;) {
+    const s = await api(`/api/jobs/${id}`);
+    if (onState(s) === false) return s;
+    if (s.status !== "queued" && s.status !== "running") return s;
+    await sleep(200);
+  }
+}
+
 // ---------------------------------------------------------------------------- Monte Carlo
 async function runMonteCarlo() {
   const bar = $("mc-progress");
   const job = await api("/api/montecarlo", {mission: missionJSON(), team: team(),
     monte_carlo: {episodes: Number($("episodes").value), seed: Number($("mc-seed").value)}});
-  bar.hidden = false; bar.max = job.total; bar.value = 0;
-  const seq = app.seq;
-  for (;;) {
-    const s = await api(`/api/jobs/${job.job}`);
-    bar.value = s.done;
-    $("mc-text").textContent = `${s.status}: ${s.done}/${s.total} runs, ${s.elapsed.toFixed(1)} s`;
-    if (s.status === "done") {
-      app.mc = s.result; app.mcSeq = seq;
-      app.mcSettings = s.settings;
-      drawNumbers();
-      setStatus(`Monte Carlo done: ${s.settings.episodes} episodes per strategy and model`);
-      break;
-    }
-    if (s.status !== "running") throw new Error(s.error || s.status);
-    await new Promise((r) => setTimeout(r, 200));
+  app.mcJob = {id: job.job, mission_hash: job.mission_hash};
+  bar.hidden = false; bar.max = 1; bar.value = 0;
+  $("mc-cancel").disabled = false;
+  const s = await pollJob(job.job, (st) => {
+    if (!app.mcJob || app.mcJob.id !== job.job) return false;  // cancelled or replaced
+    bar.max = Math.max(1, st.total); bar.value = st.done;
+    $("mc-text").textContent = `${st.status}: ${st.done}/${st.total} batches, ${st.elapsed.toFixed(1)} s`;
+    return true;
+  });
+  if (!app.mcJob || app.mcJob.id !== job.job) {
+    if (s.status !== "done") return;  // cancelled by the page (which said why) or replaced
+  } else { app.mcJob = null; $("mc-cancel").disabled = true; }
+  if (s.status === "done") {
+    app.mc = {result: s.result, plan_hashes: s.plan_hashes, settings: s.settings, mission_hash: s.mission_hash};
+    app.mcSettings = s.settings;
+    showNumbers();
+    const shown = Object.keys(s.result).some((st) => mcOf(st, "latent"));
+    $("mc-text").textContent = shown
+      ? `done: ${s.settings.episodes} episodes per strategy and model (${s.elapsed.toFixed(1)} s)`
+      : "done, but the plan changed while it ran: not shown beside the new plan (run it again)";
+    setStatus(shown ? `Monte Carlo done: ${s.settings.episodes} episodes per strategy and model` : "Monte Carlo result dropped: it is for another plan");
+    document.body.dataset.mc = shown ? "shown" : "dropped";
+  } else if (s.status === "error") {
+    throw new Error(s.error || "Monte Carlo failed");
+  } else {
+    document.body.dataset.mc = s.status;
   }
+}
+
+function cancelMonteCarlo(why) {
+  const job = app.mcJob;
+  if (!job) return;
+  app.mcJob = null;
+  $("mc-cancel").disabled = true;
+  $("mc-text").textContent = why || "cancelled";
+  document.body.dataset.mc = "cancelled";
+  api(`/api/jobs/${job.id}/cancel`, {}).catch(() => {});
 }
 
 // ---------------------------------------------------------------------------- replay
 async function fly() {
+  const strategy = $("strategy").value;
   const pilot = $("pilot").value === "model"
     ? {kind: "model", model: $("model-path").value}
-    : {kind: "reference", strategy: $("strategy").value === "same" ? "same" : ($("strategy").value === "disjoint" ? "disjoint" : "sequential-penalty"),
+    : {kind: "reference", strategy: ["same", "disjoint"].includes(strategy) ? strategy : "sequential-penalty",
        penalty: numberOrNull("penalty") ?? 1, c: Number($("c").value)};
-  const body = {mission: missionJSON(), n_uavs: Number($("n_uavs").value), seed: Number($("sim-seed").value), pilot};
+  const body = {mission: missionJSON(), n_uavs: Number($("n_uavs").value), seed: Number($("sim-seed").value), pilot, background: true};
   const every = numberOrNull("report-every");
   if (every !== null) body.report_every = every;
   const speed = numberOrNull("threat-speed");
   if (speed !== null) body.threat_speed = speed;
-  const res = await api("/api/simulate", body);
-  // belief and threats are sent when they change: carry them forward frame by frame
-  let belief = app.mission.p_kill, threats = [], plans = {};
-  for (const f of res.frames) {
-    if (f.belief) belief = Float64Array.from(f.belief);
-    if (f.threats) threats = f.threats;
-    if (f.plans) plans = {...plans, ...f.plans};
-    f._belief = belief; f._threats = threats; f._plans = plans;
+  const rev = app.rev;
+  const job = await api("/api/simulate", body);
+  app.replayJob = job.job;
+  $("fly-cancel").disabled = false;
+  const s = await pollJob(job.job, (st) => {
+    if (app.replayJob !== job.job) return false;
+    $("replay-info").textContent = `flying: step ${st.done}, ${st.elapsed.toFixed(1)} s`;
+    return true;
+  });
+  if (app.replayJob === job.job) { app.replayJob = null; $("fly-cancel").disabled = true; }
+  if (s.status !== "done") {
+    if (s.status === "error") throw new Error(s.error);
+    $("replay-info").textContent = "replay cancelled";
+    return;
   }
-  stopReplay();
-  app.replay = {frames: res.frames, summary: res.summary, index: 0, timer: null, layer: null, layerFor: null};
+  if (app.rev !== rev) { $("replay-info").textContent = "the map changed while the episode was flown: fly again"; return; }
+  const res = s.result;
+  stopReplay(true);
+  app.replay = new Replay(res, app.mission.p_kill);
+  $("layer-threats").disabled = false;
   layoutViews();
   for (const id of ["play", "pause", "step", "stop-replay", "frame"]) $(id).disabled = false;
   $("frame").max = res.frames.length - 1;
   showFrame(0);
+  drawKey();
   setStatus(`episode flown: ${res.summary.steps} steps, ${res.summary.arrived} arrived, ${res.summary.neutralised} neutralised, ${res.summary.replans} replan(s)`);
 }
 
 function showFrame(i) {
   const rp = app.replay;
   if (!rp) return;
-  rp.index = Math.max(0, Math.min(rp.frames.length - 1, i));
-  const f = rp.frames[rp.index];
-  const view = app.views[0];
-  if (rp.layerFor !== f._belief) {
-    rp.layer = renderMapLayer(app.mission.grid, view.canvas, f._belief);
-    rp.layerFor = f._belief;
-  }
-  const ctx = view.canvas.getContext("2d");
-  ctx.drawImage(rp.layer, 0, 0);
-  const t = transform(app.mission.grid, view.canvas);
-  const g = app.mission.grid;
-  // true threats: small dark crosses
-  ctx.strokeStyle = "#600"; ctx.lineWidth = 1.5;
-  const d = Math.max(2, 0.25 * g.cell_size * t.k);
-  for (const cell of f._threats) {
-    const [px, py] = toPixel(t, ...center(g, cell));
-    ctx.beginPath(); ctx.moveTo(px - d, py - d); ctx.lineTo(px + d, py + d); ctx.moveTo(px + d, py - d); ctx.lineTo(px - d, py + d); ctx.stroke();
-  }
-  const m = f.positions.length;
-  for (let u = 0; u < m; u++) {
-    const plan = f._plans[String(u)];
-    if (plan && f.active[u]) polyline(ctx, t, plan.map((c) => center(g, c)), 1.5, COLORS[u % COLORS.length], [4, 3]);
-    const trail = rp.frames.slice(0, rp.index + 1).map((fr) => center(g, fr.positions[u]));
-    polyline(ctx, t, trail, 2.5, COLORS[u % COLORS.length]);
-  }
-  marker(ctx, t, app.mission.grid, cellIndex(app.mission.origin), "#ffd400", "O");
-  marker(ctx, t, app.mission.grid, cellIndex(app.mission.target), "#7fdc7f", "T");
-  for (let u = 0; u < m; u++) {
-    const [px, py] = toPixel(t, ...center(g, f.positions[u]));
-    const r = Math.max(4, 0.4 * g.cell_size * t.k);
-    ctx.beginPath(); ctx.arc(px, py, r, 0, 2 * Math.PI);
-    ctx.fillStyle = f.neutralised[u] ? "#000" : COLORS[u % COLORS.length];
-    ctx.fill(); ctx.strokeStyle = "#fff"; ctx.lineWidth = 1.5; ctx.stroke();
-  }
+  const before = [rp.belief.owner[rp.index], rp.threats.owner[rp.index]];
+  rp.index = Math.max(0, Math.min(rp.length - 1, i));
+  const f = rp.frame();
+  if (before[0] !== rp.belief.owner[rp.index] || !rp.drawn) paintLayer();
+  if (before[1] !== rp.threats.owner[rp.index] || !rp.drawn) paintThreats();
+  rp.drawn = true;
+  requestRender();
   const flying = f.active.filter(Boolean).length, arrived = f.arrived.filter(Boolean).length;
   const dead = f.neutralised.filter(Boolean).length;
-  const last = rp.index === rp.frames.length - 1;
+  const last = rp.index === rp.length - 1;
   $("frame").value = rp.index;
-  const stale = f.belief_changed ? " (belief not sent: replay too large)" : "";
-  $("replay-info").textContent = `step ${f.t}/${rp.frames.length - 1}: ${flying} flying, ${arrived} arrived, ${dead} neutralised${f.report ? " - report: the map changed" + stale : ""}${f.plans && rp.index > 0 ? " - replanned" : ""}${last ? " (end)" : ""}`;
-  view.title.textContent = `replay, step ${f.t}`;
+  const thinned = rp.beliefStale() ? ` (belief shown every ${rp.summary.belief_stride} changes: large replay)` : "";
+  $("replay-info").textContent = `step ${f.t}/${rp.length - 1}: ${flying} flying, ${arrived} arrived, ${dead} neutralised${f.report ? " - report: the map changed" : ""}${thinned}${f.plans && rp.index > 0 ? " - replanned" : ""}${last ? " (end)" : ""}`;
+  if (app.views.list[0]) app.views.list[0].title.textContent = `replay, step ${f.t}`;
   document.body.dataset.replayFrame = String(rp.index);
   document.body.dataset.replayEnd = String(last);
   if (last) pause();
@@ -474,7 +599,7 @@ function showFrame(i) {
 function play() {
   const rp = app.replay;
   if (!rp || rp.timer) return;
-  if (rp.index >= rp.frames.length - 1) showFrame(0);
+  if (rp.index >= rp.length - 1) showFrame(0);
   rp.timer = setInterval(() => showFrame(rp.index + 1), app.replayInterval);
 }
 
@@ -482,18 +607,32 @@ function pause() {
   if (app.replay && app.replay.timer) { clearInterval(app.replay.timer); app.replay.timer = null; }
 }
 
-function stopReplay() {
+function stopReplay(quiet) {
   pause();
+  const was = !!app.replay;
   app.replay = null;
   for (const id of ["play", "pause", "step", "stop-replay", "frame"]) $(id).disabled = true;
+  $("layer-threats").disabled = true;
   document.body.dataset.replayEnd = "false";
-  if (app.mission) { layoutViews(); drawPlans(); }
+  if (was && app.mission && !quiet) { paintLayer(); layoutViews(); drawKey(); }
 }
 
 // ---------------------------------------------------------------------------- export
+function shownMonteCarlo() {
+  if (!app.plan || !app.mc) return null;
+  const out = {};
+  for (const s of Object.keys(app.plan.plans)) {
+    for (const model of ["latent", "independent"]) {
+      const rep = mcOf(s, model);
+      if (rep) (out[s] = out[s] || {})[model] = rep;
+    }
+  }
+  return Object.keys(out).length ? out : null;
+}
+
 async function exportReport() {
   const res = await api("/api/export", {mission: missionJSON(), team: team(),
-    seed: Number($("sim-seed").value), monte_carlo_result: app.mc || null});
+    seed: Number($("sim-seed").value), monte_carlo_result: shownMonteCarlo()});
   const blob = await res.blob();
   const a = $("export-link");
   if (a.href) URL.revokeObjectURL(a.href);
@@ -504,20 +643,34 @@ async function exportReport() {
   setStatus(`report exported (${(blob.size / 1024).toFixed(0)} kB)`);
 }
 
-// ---------------------------------------------------------------------------- start
-async function start() {
-  app.info = await api("/api/info");
-  const sel = $("scenario");
-  for (const name of app.info.scenarios) {
-    const o = document.createElement("option"); o.textContent = name; sel.append(o);
+// ---------------------------------------------------------------------------- warm-up
+async function watchWarmup() {
+  const box = $("warmup");
+  for (;;) {
+    let w;
+    try { w = (await api("/api/health")).warmup; } catch (e) { await sleep(1000); continue; }
+    box.dataset.state = w.state;
+    if (w.state === "running") {
+      box.textContent = `warming up: compiling or loading kernels (${w.done}/${w.total}${w.step ? `, ${w.step}` : ""})…`;
+      await sleep(500);
+      continue;
+    }
+    box.textContent = w.state === "ready" ? `ready (kernels loaded in ${w.elapsed.toFixed(1)} s)` : `warm-up failed: ${w.error}; the first requests compile`;
+    document.body.dataset.ready = "true";
+    return;
   }
-  const src = app.info.mission.source;
-  if (src && src.scenario) sel.value = src.scenario;
-  const hint = () => { $("params").placeholder = app.info.parameter_hints[sel.value] || "key=value …"; };
-  sel.addEventListener("change", hint); hint();
-  drawLegend($("legend"));
-  setMission({mission: app.info.mission});
+}
 
+// ---------------------------------------------------------------------------- start
+function toggleControls(show) {
+  const hidden = show === undefined ? !document.body.classList.contains("controls-hidden") : !show;
+  document.body.classList.toggle("controls-hidden", hidden);
+  $("toggle-controls").setAttribute("aria-expanded", String(!hidden));
+  setTimeout(layoutViews, 0);
+}
+
+function wire() {
+  const sel = $("scenario");
   $("load").onclick = () => guarded("load", async () => {
     setMission(await api("/api/load", {scenario: sel.value, params: parseParams($("params").value)}));
   });
@@ -540,19 +693,84 @@ async function start() {
     if (f) setMission(await api("/api/upload", await f.arrayBuffer(), true));
   });
   $("model").onchange = () => { app.mission.model = $("model").value; edited(); };
-  for (const id of ["n_uavs", "c", "penalty", "k", "r_min"]) $(id).addEventListener("change", edited);
+  for (const id of ["n_uavs", "c", "penalty", "k", "r_min"]) $(id).addEventListener("change", () => { drawKey(); edited(); });
   $("strategy").onchange = () => { layoutViews(); edited(); };
   for (const id of ["readings", "prior", "lethality"]) $(id).addEventListener("change", fuseReadings);
-  fuseReadings();
+  for (const kind of ["origin", "target"]) for (const part of ["row", "col"]) $(`${kind}-${part}`).addEventListener("change", () => fieldEndpoint(kind));
   $("mc").onclick = () => guarded("Monte Carlo", runMonteCarlo);
+  $("mc-cancel").onclick = () => cancelMonteCarlo("cancelled");
   $("fly").onclick = () => guarded("replay", fly);
+  $("fly-cancel").onclick = () => { const id = app.replayJob; app.replayJob = null; $("fly-cancel").disabled = true; if (id) api(`/api/jobs/${id}/cancel`, {}).catch(() => {}); $("replay-info").textContent = "replay cancelled"; };
   $("play").onclick = play;
   $("pause").onclick = pause;
   $("step").onclick = () => { pause(); showFrame(app.replay.index + 1); };
-  $("stop-replay").onclick = stopReplay;
+  $("stop-replay").onclick = () => stopReplay();
   $("frame").oninput = () => { pause(); showFrame(Number($("frame").value)); };
   $("export").onclick = () => guarded("export", exportReport);
-  window.addEventListener("resize", () => { if (app.replay) { app.replay.layerFor = null; layoutViews(); showFrame(app.replay.index); } else { layoutViews(); drawPlans(); } });
+  $("undo").onclick = undo;
+  $("redo").onclick = redo;
+  $("zoom-in").onclick = () => { const v = app.views.list[0]; app.views.zoomAt(v, 1.5, v.w / 2, v.h / 2); };
+  $("zoom-out").onclick = () => { const v = app.views.list[0]; app.views.zoomAt(v, 1 / 1.5, v.w / 2, v.h / 2); };
+  $("zoom-fit").onclick = () => app.views.fit();
+  for (const name of Object.keys(app.layers)) {
+    $(`layer-${name}`).addEventListener("change", () => { app.layers[name] = $(`layer-${name}`).checked; requestRender(); });
+  }
+  $("toggle-controls").onclick = () => toggleControls();
+  window.addEventListener("keydown", (ev) => {
+    const typing = ev.target.matches && ev.target.matches("input:not([type=radio]):not([type=checkbox]):not([type=range]), select, textarea");
+    if (typing || !(ev.ctrlKey || ev.metaKey)) return;
+    const k = ev.key.toLowerCase();
+    if (k === "z" && !ev.shiftKey) { undo(); ev.preventDefault(); }
+    else if (k === "y" || (k === "z" && ev.shiftKey)) { redo(); ev.preventDefault(); }
+  });
+  // the views follow the size of the workspace and of the map's column (which shrinks when
+  // the table grows, e.g. with more UAVs)
+  let resizeTimer = null, lastSize = "";
+  const observer = new ResizeObserver(() => {
+    const size = `${$("workspace").clientWidth}x${$("workspace").clientHeight}x${$("map-panel").clientWidth}`;
+    if (size === lastSize) return;
+    lastSize = size;
+    app.layoutPending = true;
+    clearTimeout(resizeTimer); resizeTimer = setTimeout(layoutViews, 60);
+  });
+  observer.observe($("workspace"));
+  observer.observe($("map-panel"));
 }
+
+async function start() {
+  app.info = await api("/api/info");
+  if (!app.token) app.token = app.info.token;
+  if (window.innerWidth < 1000) toggleControls(false);
+  const sel = $("scenario");
+  for (const name of app.info.scenarios) {
+    const o = document.createElement("option"); o.textContent = name; sel.append(o);
+  }
+  const src = app.info.mission.source;
+  if (src && src.scenario) sel.value = src.scenario;
+  const hint = () => { $("params").placeholder = app.info.parameter_hints[sel.value] || "key=value …"; };
+  sel.addEventListener("change", hint); hint();
+  drawRamp($("ramp"));
+  app.views = new Views($("canvases"), {
+    grid, cellOf, tool, paintAt, setEndpoint, strokeEnd, hover,
+    origin: () => app.mission.origin, target: () => app.mission.target,
+    render: renderView, viewChanged: requestRender, readOnly: () => false,
+    announce: (cell) => { $("cursor-live").textContent = describe(cell); },
+  });
+  wire();
+  watchWarmup();
+  setMission({mission: app.info.mission});
+  fuseReadings();
+}
+
+// Client coordinates of a cell's centre in the first view (used by the browser tests).
+app.cellToClient = function (cell, viewIndex = 0) {
+  const view = app.views.list[viewIndex];
+  const rect = view.canvas.getBoundingClientRect();
+  const t = transform(grid(), view.w, view.h, app.views.viewport);
+  const [px, py] = toPixel(t, ...center(grid(), cell));
+  return [rect.left + px * rect.width / view.w, rect.top + py * rect.height / view.h];
+};
+app.undo = undo;
+app.redo = redo;
 
 start().catch((e) => setStatus(`cannot start: ${e.message}`, true));

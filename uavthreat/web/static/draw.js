@@ -1,16 +1,43 @@
 // Drawing for the planning page: the grid geometry of uavthreat_env.grid, the P(S) colour
-// ramp, map layers, paths and §6.2 curves, the legend and the bar chart. No page state here.
+// ramp, the map and threat layers, haloed paths and §6.2 curves, markers, the legend and the
+// bar chart. No page state here: every function takes what it draws.
 "use strict";
 
 export const SQRT3 = Math.sqrt(3);
-export const COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#17becf", "#e377c2", "#8c564b", "#bcbd22"];
+// UAV colours: dark enough to read on the white halo (contrast >= 4.5:1 against white); the
+// report uses the same (uavthreat/web/export.py UAV_COLORS).
+export const COLORS = ["#1f4e9c", "#b34700", "#1b7a34", "#6a1b9a", "#00707a", "#a3144e", "#5d4037", "#37474f"];
+// Strategy colours of the chart: light tints, unlike any UAV colour (export.py STRATEGY_COLORS).
+export const STRATEGY_COLORS = {
+  "same": "#8c8c8c", "sequential-penalty": "#e5a82e", "disjoint": "#5fb3d9", "optimize": "#b08fd6",
+};
 export const MODELS = ["latent", "independent"];
+export const HALO = "#ffffff";
+export const RIM = [0, 0, 0, 0.55];  // rgba of the thin dark edge around the halo
 
 // Eq. 2 P(S) in [0, 1] -> colour: white, through reds, to black at 1 (impassable).
 export function color(p) {
   if (p >= 1) return [0, 0, 0];
   const t = Math.max(0, Math.min(1, p));
   return [255 - 70 * t, 255 - 240 * t, 255 - 230 * t].map(Math.round);
+}
+
+// WCAG contrast of two sRGB colours ([r, g, b] 0..255).
+export function luminance([r, g, b]) {
+  const f = (v) => { v /= 255; return v <= 0.04045 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; };
+  return 0.2126 * f(r) + 0.7152 * f(g) + 0.0722 * f(b);
+}
+export function contrast(a, b) {
+  const [hi, lo] = [luminance(a), luminance(b)].sort((x, y) => y - x);
+  return (hi + 0.05) / (lo + 0.05);
+}
+export function hexRGB(hex) { return [1, 3, 5].map((i) => parseInt(hex.slice(i, i + 2), 16)); }
+// The best contrast a haloed path has against the map at P(S) = p: its white halo or its
+// dark rim (drawn over the map colour with alpha RIM[3]).
+export function haloContrast(p) {
+  const bg = color(p), a = RIM[3];
+  const rim = bg.map((v, i) => (1 - a) * v + a * RIM[i]);
+  return Math.max(contrast(hexRGB(HALO), bg), contrast(rim, bg));
 }
 
 // ---------------------------------------------------------------------------- geometry
@@ -53,138 +80,301 @@ export function locate(g, x, y) {
   return dx <= rad * SQRT3 / 2 + eps && dx / SQRT3 + dy <= rad + eps ? best : -1;
 }
 
-export function transform(g, canvas) {
+// World -> canvas (CSS pixels): the map fitted into w x h, then zoomed by viewport.zoom
+// around the world point (viewport.cx, viewport.cy) placed at the canvas centre.
+export function transform(g, w, h, viewport) {
   const [x0, x1, y0, y1] = extent(g);
-  const pad = 4;
-  const k = Math.min((canvas.width - 2 * pad) / (x1 - x0), (canvas.height - 2 * pad) / (y1 - y0));
-  return {k, ox: pad - x0 * k, oy: pad - y0 * k};
+  const pad = 14;  // room for the origin and target markers at the map's edge
+  const k0 = Math.min((w - 2 * pad) / (x1 - x0), (h - 2 * pad) / (y1 - y0));
+  const vp = viewport || {zoom: 1, cx: (x0 + x1) / 2, cy: (y0 + y1) / 2};
+  const k = k0 * vp.zoom;
+  return {k, k0, ox: w / 2 - vp.cx * k, oy: h / 2 - vp.cy * k, w, h};
 }
 
 export function toPixel(t, x, y) { return [t.ox + x * t.k, t.oy + y * t.k]; }
+export function toWorld(t, px, py) { return [(px - t.ox) / t.k, (py - t.oy) / t.k]; }
+export function cellPixels(g, t) { return g.cell_size * t.k; }
 
-// ---------------------------------------------------------------------------- drawing
-export function renderMapLayer(g, canvas, pKill) {
-  const layer = document.createElement("canvas");
-  layer.width = canvas.width; layer.height = canvas.height;
-  const ctx = layer.getContext("2d");
-  ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, layer.width, layer.height);
-  const t = transform(g, canvas);
-  if (g.kind === "square") {
-    const img = new ImageData(g.cols, g.rows);
-    for (let i = 0; i < g.rows * g.cols; i++) {
-      const [r, gg, b] = color(pKill[i]);
-      img.data[4 * i] = r; img.data[4 * i + 1] = gg; img.data[4 * i + 2] = b; img.data[4 * i + 3] = 255;
+// ---------------------------------------------------------------------------- map layers
+// A raster of per-cell colours: one pixel per cell for square grids (drawn scaled without
+// smoothing, updated cell by cell after an edit), hexagons re-rendered for the current view.
+export class CellLayer {
+  constructor(g) {
+    this.g = g;
+    this.n = g.rows * g.cols;
+    if (g.kind === "square") {
+      this.small = document.createElement("canvas");
+      this.small.width = g.cols; this.small.height = g.rows;
+      this.ctx = this.small.getContext("2d");
+      this.img = this.ctx.createImageData(g.cols, g.rows);
     }
-    const small = document.createElement("canvas");
-    small.width = g.cols; small.height = g.rows;
-    small.getContext("2d").putImageData(img, 0, 0);
-    ctx.imageSmoothingEnabled = false;
-    const [px, py] = toPixel(t, 0, 0);
-    ctx.drawImage(small, px, py, g.cols * g.cell_size * t.k, g.rows * g.cell_size * t.k);
-  } else {
-    const rad = g.cell_size / SQRT3;
-    const ang = [0, 1, 2, 3, 4, 5].map((i) => Math.PI / 180 * (30 + 60 * i));
-    for (let i = 0; i < g.rows * g.cols; i++) {
-      const [cx, cy] = center(g, i);
-      const [r, gg, b] = color(pKill[i]);
-      ctx.fillStyle = `rgb(${r},${gg},${b})`;
-      ctx.beginPath();
-      for (let j = 0; j < 6; j++) {
-        const [px, py] = toPixel(t, cx + rad * Math.cos(ang[j]), cy + rad * Math.sin(ang[j]));
-        if (j === 0) ctx.moveTo(px, py); else ctx.lineTo(px, py);
+    this.rgba = new Uint8ClampedArray(4 * this.n);
+    this.version = 0;
+    this.cache = null;  // hex: {key, canvas}
+  }
+
+  // paint(i) -> [r, g, b, a] for every cell (or only `cells`)
+  fill(paint, cells) {
+    const d = this.rgba;
+    const each = (i) => { const c = paint(i); d[4 * i] = c[0]; d[4 * i + 1] = c[1]; d[4 * i + 2] = c[2]; d[4 * i + 3] = c.length > 3 ? c[3] : 255; };
+    if (cells) for (const i of cells) each(i); else for (let i = 0; i < this.n; i++) each(i);
+    if (this.small) {
+      if (cells && cells.length < this.n / 8) {
+        const g = this.g;
+        let r0 = g.rows, r1 = -1, c0 = g.cols, c1 = -1;
+        for (const i of cells) {
+          const r = Math.floor(i / g.cols), c = i % g.cols;
+          r0 = Math.min(r0, r); r1 = Math.max(r1, r); c0 = Math.min(c0, c); c1 = Math.max(c1, c);
+        }
+        if (r1 >= 0) {
+          this.img.data.set(d);
+          this.ctx.putImageData(this.img, 0, 0, c0, r0, c1 - c0 + 1, r1 - r0 + 1);
+        }
+      } else {
+        this.img.data.set(d);
+        this.ctx.putImageData(this.img, 0, 0);
       }
+    }
+    this.version++;
+  }
+
+  draw(ctx, t) {
+    const g = this.g;
+    if (this.small) {
+      ctx.imageSmoothingEnabled = false;
+      const [px, py] = toPixel(t, 0, 0);
+      ctx.drawImage(this.small, px, py, g.cols * g.cell_size * t.k, g.rows * g.cell_size * t.k);
+      return;
+    }
+    const key = `${this.version}|${t.k}|${t.ox}|${t.oy}|${t.w}|${t.h}`;
+    if (!this.cache || this.cache.key !== key) this.cache = {key, canvas: this.renderHex(t)};
+    ctx.drawImage(this.cache.canvas, 0, 0, t.w, t.h);
+  }
+
+  renderHex(t) {
+    const g = this.g, dpr = window.devicePixelRatio || 1;
+    const canvas = document.createElement("canvas");
+    canvas.width = Math.ceil(t.w * dpr); canvas.height = Math.ceil(t.h * dpr);
+    const ctx = canvas.getContext("2d");
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    const rad = g.cell_size / SQRT3, d = this.rgba;
+    const ang = [0, 1, 2, 3, 4, 5].map((i) => Math.PI / 180 * (30 + 60 * i));
+    const off = ang.map((a) => [rad * Math.cos(a) * t.k, rad * Math.sin(a) * t.k]);
+    const margin = rad * t.k + 1;
+    for (let i = 0; i < this.n; i++) {
+      if (d[4 * i + 3] === 0) continue;
+      const [cx, cy] = toPixel(t, ...center(g, i));
+      if (cx < -margin || cy < -margin || cx > t.w + margin || cy > t.h + margin) continue;
+      ctx.fillStyle = `rgba(${d[4 * i]},${d[4 * i + 1]},${d[4 * i + 2]},${d[4 * i + 3] / 255})`;
+      ctx.beginPath();
+      ctx.moveTo(cx + off[0][0], cy + off[0][1]);
+      for (let j = 1; j < 6; j++) ctx.lineTo(cx + off[j][0], cy + off[j][1]);
       ctx.closePath(); ctx.fill();
     }
+    return canvas;
   }
-  return layer;
 }
 
-export function polyline(ctx, t, pts, width, colour, dash) {
-  if (pts.length < 2) return;
+// True threats of a replay frame: a translucent raster on small cells, crosses on large ones.
+export function drawThreats(ctx, t, g, layer, cells) {
+  const px = cellPixels(g, t);
+  if (px < 7 || cells.length > 4000) { layer.draw(ctx, t); return; }
+  ctx.strokeStyle = "#3b0057"; ctx.lineWidth = 1.5;
+  const d = Math.max(2, 0.25 * px);
+  ctx.beginPath();
+  for (const cell of cells) {
+    const [x, y] = toPixel(t, ...center(g, cell));
+    if (x < -d || y < -d || x > t.w + d || y > t.h + d) continue;
+    ctx.moveTo(x - d, y - d); ctx.lineTo(x + d, y + d); ctx.moveTo(x + d, y - d); ctx.lineTo(x - d, y + d);
+  }
+  ctx.stroke();
+}
+
+// ---------------------------------------------------------------------------- paths
+// Points of a §6.2 curve (lines and arcs of radius r_min) in world coordinates; the view maps
+// x and y with the same positive scale, so the library's angles are the canvas's angles.
+export function curvePoints(segments, step) {
+  const pts = [];
+  for (const seg of segments) {
+    if (seg.line) {
+      const [x0, y0, x1, y1] = seg.line;
+      if (!pts.length) pts.push([x0, y0]);
+      pts.push([x1, y1]);
+    } else {
+      const [cx, cy, r, a0, a1raw, dir] = seg.arc;
+      let a1 = a1raw;
+      if (dir > 0 && a1 < a0) a1 += 2 * Math.PI;
+      if (dir < 0 && a1 > a0) a1 -= 2 * Math.PI;
+      const n = Math.max(2, Math.ceil(Math.abs(a1 - a0) * r / step) + 1);
+      for (let i = pts.length ? 1 : 0; i < n; i++) {
+        const a = a0 + (a1 - a0) * i / (n - 1);
+        pts.push([cx + r * Math.cos(a), cy + r * Math.sin(a)]);
+      }
+    }
+  }
+  return pts;
+}
+
+// A pixel polyline moved sideways by `d` pixels (mitred joins, limited at sharp turns), so
+// the paths of a team that share cells are drawn side by side instead of on top of each other.
+export function offsetPolyline(px, d) {
+  if (!d || px.length < 2) return px;
+  const out = [];
+  const normal = (a, b) => {
+    const dx = b[0] - a[0], dy = b[1] - a[1], L = Math.hypot(dx, dy) || 1;
+    return [-dy / L, dx / L];
+  };
+  for (let i = 0; i < px.length; i++) {
+    const n0 = i > 0 ? normal(px[i - 1], px[i]) : null, n1 = i < px.length - 1 ? normal(px[i], px[i + 1]) : null;
+    let nx, ny, s = 1;
+    if (n0 && n1) {
+      nx = n0[0] + n1[0]; ny = n0[1] + n1[1];
+      const L = Math.hypot(nx, ny);
+      if (L < 1e-6) { nx = n1[0]; ny = n1[1]; } else { nx /= L; ny /= L; s = Math.min(2, 1 / Math.max(0.5, nx * n1[0] + ny * n1[1])); }
+    } else { [nx, ny] = n0 || n1; }
+    out.push([px[i][0] + nx * d * s, px[i][1] + ny * d * s]);
+  }
+  return out;
+}
+
+function strokePx(ctx, px, width, colour, dash) {
+  if (px.length < 2) return;
   ctx.beginPath();
   ctx.setLineDash(dash || []);
   ctx.lineWidth = width; ctx.strokeStyle = colour;
-  pts.forEach(([x, y], i) => {
-    const [px, py] = toPixel(t, x, y);
-    if (i === 0) ctx.moveTo(px, py); else ctx.lineTo(px, py);
-  });
+  ctx.moveTo(px[0][0], px[0][1]);
+  for (let i = 1; i < px.length; i++) ctx.lineTo(px[i][0], px[i][1]);
   ctx.stroke();
   ctx.setLineDash([]);
 }
 
-// The §6.2 curve: straight pieces and arcs of radius r_min. The view maps x and y with the
-// same positive scale, so the angles of the library's arcs are the canvas's angles.
-export function curve(ctx, t, segments, width, colour) {
-  ctx.beginPath();
-  ctx.lineWidth = width; ctx.strokeStyle = colour;
-  segments.forEach((seg, i) => {
-    if (seg.line) {
-      const [x0, y0, x1, y1] = seg.line;
-      if (i === 0) ctx.moveTo(...toPixel(t, x0, y0));
-      ctx.lineTo(...toPixel(t, x1, y1));
-    } else {
-      const [cx, cy, r, a0, a1, dir] = seg.arc;
-      const [px, py] = toPixel(t, cx, cy);
-      ctx.arc(px, py, r * t.k, a0, a1, dir < 0);
-    }
-  });
-  ctx.stroke();
+// Paths drawn as coloured cores on a white halo with a thin dark rim, readable on every P(S)
+// colour (haloContrast). items: [{pts (world), width, colour, dash, offset (pixels)}]. All
+// rims, then all halos, then all cores: paths side by side keep every core visible.
+export function haloPaths(ctx, t, items) {
+  const px = items.map((it) => offsetPolyline(it.pts.map(([x, y]) => toPixel(t, x, y)), it.offset || 0));
+  ctx.lineJoin = "round"; ctx.lineCap = "round";
+  items.forEach((it, i) => strokePx(ctx, px[i], it.width + 4, `rgba(${RIM.join(",")})`, it.dash));
+  items.forEach((it, i) => strokePx(ctx, px[i], it.width + 2.5, HALO, it.dash));
+  items.forEach((it, i) => strokePx(ctx, px[i], it.width, it.colour, it.dash));
 }
 
-export function marker(ctx, t, g, cell, fill, label) {
+// Sideways offsets [px] of m paths, so that shared stretches show every UAV's colour.
+export function pathOffsets(m, cellPx, width) {
+  const spacing = Math.max(1.5, Math.min(width + 1, 0.8 * cellPx / Math.max(1, m)));
+  return Array.from({length: m}, (_, j) => (j - (m - 1) / 2) * spacing);
+}
+
+export function marker(ctx, t, g, cell, fill, label, ghost) {
   const [x, y] = center(g, cell);
   const [px, py] = toPixel(t, x, y);
-  const r = Math.min(12, Math.max(5, 0.45 * g.cell_size * t.k));
+  const r = markerRadius(g, t);
+  ctx.globalAlpha = ghost ? 0.6 : 1;
   ctx.beginPath(); ctx.arc(px, py, r, 0, 2 * Math.PI);
-  ctx.fillStyle = fill; ctx.fill(); ctx.lineWidth = 1.5; ctx.strokeStyle = "#000"; ctx.stroke();
-  ctx.fillStyle = "#000"; ctx.font = "bold 11px sans-serif"; ctx.fillText(label, px + r + 2, py + 4);
+  ctx.fillStyle = fill; ctx.fill(); ctx.lineWidth = 2; ctx.strokeStyle = "#000"; ctx.stroke();
+  ctx.font = "bold 11px sans-serif";
+  const lx = px + r + 10 > t.w ? px - r - 10 : px + r + 2;  // inside the view
+  ctx.lineWidth = 3; ctx.strokeStyle = "#fff"; ctx.strokeText(label, lx, py + 4);
+  ctx.fillStyle = "#000"; ctx.fillText(label, lx, py + 4);
+  ctx.globalAlpha = 1;
+}
+export function markerRadius(g, t) { return Math.min(12, Math.max(6, 0.45 * cellPixels(g, t))); }
+
+// The keyboard cursor: the cell's outline, dashed black on white.
+export function cursorCell(ctx, t, g, cell) {
+  const [x, y] = toPixel(t, ...center(g, cell));
+  const h = Math.max(5, cellPixels(g, t) / 2);
+  ctx.lineWidth = 3; ctx.strokeStyle = "#fff"; ctx.strokeRect(x - h, y - h, 2 * h, 2 * h);
+  ctx.setLineDash([3, 2]); ctx.lineWidth = 1.5; ctx.strokeStyle = "#000"; ctx.strokeRect(x - h, y - h, 2 * h, 2 * h);
+  ctx.setLineDash([]);
 }
 
-export function drawLegend(box) {
-  box.innerHTML = "";
-  const c = document.createElement("canvas");
-  c.width = 200; c.height = 12;
-  const ctx = c.getContext("2d");
-  for (let x = 0; x < 200; x++) {
-    const [r, g, b] = color(x / 199);
-    ctx.fillStyle = `rgb(${r},${g},${b})`; ctx.fillRect(x, 0, 1, 12);
+export function uavDisc(ctx, t, g, cell, colour, dead) {
+  const [px, py] = toPixel(t, ...center(g, cell));
+  const r = Math.max(4, Math.min(9, 0.4 * cellPixels(g, t)));
+  ctx.beginPath(); ctx.arc(px, py, r, 0, 2 * Math.PI);
+  ctx.fillStyle = dead ? "#000" : colour; ctx.fill();
+  ctx.strokeStyle = "#fff"; ctx.lineWidth = 2; ctx.stroke();
+}
+
+// ---------------------------------------------------------------------------- legends
+export function drawRamp(canvas) {
+  const w = canvas.width, h = canvas.height, ctx = canvas.getContext("2d");
+  for (let x = 0; x < w; x++) {
+    const [r, g, b] = color(x / (w - 1) * 0.999);
+    ctx.fillStyle = `rgb(${r},${g},${b})`; ctx.fillRect(x, 0, 1, h);
   }
-  const a = document.createElement("span"); a.textContent = "P(S) 0";
-  const b = document.createElement("span"); b.textContent = "1 (black: impassable)";
-  const keys = document.createElement("span");
-  keys.className = "note";
-  keys.textContent = "  O origin, T target; plans: solid refined curve (r_min), dashed cell path; replay: dashed current plans, crosses true threats, black discs neutralised";
-  box.append(a, c, b, keys);
 }
 
-// Bars of P(at least k) per strategy, both models side by side (latent solid, independent light).
-export function drawChart(box, plans, m) {
-  const names = Object.keys(plans).filter((s) => !plans[s].error);
-  const groupW = 26 * names.length * 2 + 20, W = groupW * m + 60 + 240, H = 170;
+// A small canvas with a haloed line sample in a UAV's colour (the UAV key).
+export function uavSwatch(colour) {
+  const c = document.createElement("canvas");
+  c.width = 26; c.height = 12;
+  const ctx = c.getContext("2d");
+  ctx.fillStyle = "rgb(213,111,117)"; ctx.fillRect(0, 0, 26, 12);  // P(S) = 0.6 behind it
+  haloPaths(ctx, {k: 1, ox: 0, oy: 0}, [{pts: [[3, 6], [23, 6]], width: 2.5, colour}]);
+  return c;
+}
+
+// ---------------------------------------------------------------------------- chart
+// Bars of P(at least k) per strategy (its colour) and model (latent solid, independent
+// light), with each Monte Carlo estimate and its 95% Wilson interval as an error bar.
+// `mc(strategy, model)` gives the Monte Carlo report shown beside the plan, or null.
+export function drawChart(box, plans, m, mc) {
+  const names = Object.keys(plans).filter((s) => !plans[s].error && plans[s].exact);
+  box.innerHTML = "";
+  if (!names.length) return;
+  const bar = names.length <= 2 ? 20 : 14, gap = 12, group = bar * 2 * names.length + gap;
+  const W = 46 + group * m, H = 150, top = 10, base = 124;
+  const y = (p) => base - (base - top) * p;
   const ns = "http://www.w3.org/2000/svg";
   const svg = document.createElementNS(ns, "svg");
+  svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
   svg.setAttribute("width", W); svg.setAttribute("height", H);
-  const add = (tag, attrs, text) => {
+  svg.setAttribute("role", "img");
+  svg.setAttribute("aria-label", "P(at least k arrive) per strategy and model");
+  const add = (tag, attrs, text, parent) => {
     const e = document.createElementNS(ns, tag);
     for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
     if (text !== undefined) e.textContent = text;
-    svg.append(e); return e;
+    (parent || svg).append(e); return e;
   };
-  const y = (p) => 140 - 120 * p;
-  add("line", {x1: 40, y1: y(0), x2: W - 240, y2: y(0), stroke: "#444"});
-  for (const p of [0, 0.5, 1]) add("text", {x: 8, y: y(p) + 4, "font-size": 10}, p.toFixed(1));
+  for (const p of [0, 0.5, 1]) {
+    add("line", {x1: 34, y1: y(p), x2: W, y2: y(p), stroke: "#ddd"});
+    add("text", {x: 4, y: y(p) + 4, "font-size": 10}, p.toFixed(1));
+  }
   for (let k = 1; k <= m; k++) {
-    const gx = 44 + (k - 1) * groupW;
-    add("text", {x: gx, y: 158, "font-size": 11}, `at least ${k}`);
+    const gx = 40 + (k - 1) * group;
+    add("text", {x: gx, y: base + 16, "font-size": 10}, `≥ ${k}`);
     names.forEach((s, i) => MODELS.forEach((model, mi) => {
       const p = plans[s].exact[model].p_at_least[String(k)];
-      const x = gx + (2 * i + mi) * 26;
-      const r = add("rect", {x, y: y(p), width: 22, height: 120 * p, fill: COLORS[i % COLORS.length],
-        "fill-opacity": mi === 0 ? 1 : 0.45});
-      const tip = document.createElementNS(ns, "title");
-      tip.textContent = `${s}, ${model}: ${p.toFixed(6)}`; r.append(tip);
+      const x = gx + (2 * i + mi) * bar, colour = STRATEGY_COLORS[s] || "#999";
+      const r = add("rect", {x, y: y(p), width: bar - 2, height: (base - top) * p, fill: colour,
+        "fill-opacity": mi === 0 ? 1 : 0.4, stroke: colour, "data-strategy": s, "data-model": model, "data-k": k});
+      add("title", {}, `${s}, ${model}: exact ${p.toFixed(6)}`, r);
+      const rep = mc(s, model);
+      if (rep) {
+        const [lo, hi] = rep.interval_95[String(k)], est = rep.p_at_least[String(k)];
+        const cx = x + (bar - 2) / 2;
+        const gbar = add("g", {class: "errorbar", "data-strategy": s, "data-model": model, "data-k": k});
+        add("line", {x1: cx, x2: cx, y1: y(lo), y2: y(hi), stroke: "#000", "stroke-width": 1.5}, undefined, gbar);
+        for (const v of [lo, hi]) add("line", {x1: cx - 3.5, x2: cx + 3.5, y1: y(v), y2: y(v), stroke: "#000"}, undefined, gbar);
+        const dot = add("circle", {cx, cy: y(est), r: 2.2, fill: "#000"}, undefined, gbar);
+        add("title", {}, `${s}, ${model}: Monte Carlo ${est.toFixed(6)} [${lo.toFixed(6)}, ${hi.toFixed(6)}]`, dot);
+      }
     }));
   }
-  names.forEach((s, i) => add("text", {x: W - 230, y: 14 + 12 * i, "font-size": 10, fill: COLORS[i % COLORS.length]}, `${s} (solid latent, light independent)`));
-  box.innerHTML = ""; box.append(svg);
+  const legend = document.createElement("div");
+  legend.className = "chart-legend";
+  for (const s of names) {
+    const key = document.createElement("span"), sw = document.createElement("span");
+    key.className = "key"; sw.className = "swatch"; sw.style.background = STRATEGY_COLORS[s] || "#999";
+    key.append(sw, document.createTextNode(s));
+    legend.append(key);
+  }
+  const note = document.createElement("span");
+  note.className = "key note";
+  note.textContent = "solid latent, light independent; black: Monte Carlo with 95% interval";
+  legend.append(note);
+  box.append(svg, legend);
 }
