@@ -1,36 +1,52 @@
-"""Edit-to-redraw latency of the planning page (``uavthreat serve``) on 30x30, 100x100, 300x300.
+"""The planning page (``uavthreat serve``) under an analyst's hands: edit-to-redraw latency,
+the server under load, and its cold start.
 
-Two measurements per map size (``random-areas``, square-8, seed 0, the page's default team:
-3 UAVs, sequential-penalty, penalty 1, c = 0.1, r_min = 0.2 refined curves, exact numbers under
-both models):
+**Latency** (default), per map size (``random-areas``, square-8, seed 0, origin and target in
+opposite corners; the page's default team: 3 UAVs, sequential-penalty, penalty 1, c = 0.1,
+r_min = 0.2 refined curves, exact numbers under both models):
 
 * **API**: a paint edit (a disk of radius 2 cells set to P(S) = 0.8 at a random cell of the
   current first path) applied to the mission, then ``POST /api/plan`` with the whole mission
   over real HTTP to a uvicorn server on 127.0.0.1: JSON encoding, transfer, validation,
   planning, refinement, exact evaluation and decoding of the answer.
-* **browser**: the same kind of edit (P(S) drawn in [0.7, 0.9]) made with the mouse in headless Chromium (Playwright, Debian's
-  ``chromium``): the page's own measurement from the pointer event to the next animation
-  frame after the plan and the table are drawn (``window.app.latency``).
+* **browser**: the same kind of edit (P(S) drawn in [0.7, 0.9]) made with the mouse in
+  headless Chromium (Playwright, Debian's ``chromium``): the page's own measurement from the
+  pointer event (its timestamp) to the next animation frame after the plan and the table are
+  drawn (``window.app.latency``).
+
+**Load** (``--load``): a server process (``uavthreat serve``) on the §8 map; 50 threads send
+200 plan requests (3 UAVs, all four strategies, so ``optimize`` runs as a job) while one thread
+times ``GET /api/info`` every 50 ms; then 3 concurrent uploads of a small file declaring a
+4096x4096 map. Every plan answer is checked against the first; the server's resident memory
+is sampled from ``/proc``.
+
+**Cold start** (``--cold``): a server process with an empty numba cache: the time until the
+page says "ready", then the time of a first request of each kind.
 
 Run: ``python benchmarks/bench_web.py [--edits 20] [--sizes 30 100 300] [--no-browser]
-[--all-strategies 30 100]`` (the last adds API rows with all four strategies planned and
-evaluated side by side, the page's small multiples).
+[--all-strategies 100] [--load] [--cold]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
+import subprocess
+import sys
 import tempfile
+import threading
 import time
+import urllib.error
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 
 from uavthreat.web.app import create_app
 from uavthreat.web.server import BackgroundServer
-from uavthreat_env.scenarios import make_scenario
+from uavthreat_env.scenarios import make_scenario, save_scenario
 
 TEAM = {
     "n_uavs": 3,
@@ -40,18 +56,34 @@ TEAM = {
     "k": 1,
     "r_min": 0.2,
 }
+_TOKEN: dict[str, str] = {}
+
+
+def request(url: str, body: dict | bytes | None = None, timeout: float = 300.0):
+    """GET (``body`` None) or POST JSON / bytes with the page's token; the decoded answer."""
+    headers = {"x-uavthreat-token": _TOKEN.get("token", "")}
+    data = None
+    if isinstance(body, bytes):
+        data, headers["content-type"] = body, "application/octet-stream"
+    elif body is not None:
+        data, headers["content-type"] = json.dumps(body).encode(), "application/json"
+    req = urllib.request.Request(url, data=data, headers=headers)
+    try:
+        with urllib.request.urlopen(req, timeout=timeout) as res:
+            return res.status, json.loads(res.read())
+    except urllib.error.HTTPError as exc:
+        return exc.code, json.loads(exc.read() or b"{}")
 
 
 def post(url: str, body: dict) -> dict:
-    req = urllib.request.Request(
-        url, data=json.dumps(body).encode(), headers={"content-type": "application/json"}
-    )
-    with urllib.request.urlopen(req, timeout=120) as res:
-        return json.loads(res.read())
+    status, out = request(url, body)
+    if status != 200:
+        raise RuntimeError(f"{url}: {status} {out}")
+    return out
 
 
 def mission_of(n: int) -> dict:
-    sc = make_scenario("random-areas", rows=n, cols=n, seed=0)
+    sc = make_scenario("random-areas", rows=n, cols=n, seed=0, origin=[n - 1, n - 1])
     return {
         "name": sc.name,
         "grid": sc.grid.spec(),
@@ -59,7 +91,10 @@ def mission_of(n: int) -> dict:
         "origin": list(sc.origin),
         "target": list(sc.target),
         "model": "latent",
-        "source": {"scenario": "random-areas", "params": {"rows": n, "cols": n, "seed": 0}},
+        "source": {
+            "scenario": "random-areas",
+            "params": {"rows": n, "cols": n, "seed": 0, "origin": [n - 1, n - 1]},
+        },
     }
 
 
@@ -77,18 +112,19 @@ def paint(mission: dict, cell: int, radius: float = 2.0, value: float = 0.8) -> 
     mission["p_kill"] = p.ravel().tolist()
 
 
+# ------------------------------------------------------------------------------ latency
 def api_latency(
     url: str, n: int, edits: int, rng: np.random.Generator, team: dict = TEAM
 ) -> list[float]:
     mission = mission_of(n)
-    out = post(url + "api/plan", {"mission": mission, "team": team})  # warm-up (numba, caches)
+    out = post(url + "api/plan", {"mission": mission, "team": team})  # warm-up (caches)
     times = []
     for _ in range(edits):
         plan = next(p for p in out["plans"].values() if "paths" in p)
         path = plan["paths"][0]
         cell = int(path[rng.integers(1, len(path) - 1)])
         t0 = time.perf_counter()
-        paint(mission, cell)
+        paint(mission, cell, value=float(rng.uniform(0.7, 0.9)))
         out = post(url + "api/plan", {"mission": mission, "team": team})
         times.append(1000.0 * (time.perf_counter() - t0))
     return times
@@ -104,35 +140,29 @@ def browser_latency(
         raise SystemExit("no chromium: apt-get install -y chromium, or pass --no-browser")
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=exe, args=["--no-sandbox", "--disable-gpu"])
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        page.set_default_timeout(60_000)
+        # Playwright's waits evaluate strings, which the page's CSP forbids
+        page = browser.new_page(viewport={"width": 1400, "height": 1000}, bypass_csp=True)
+        page.set_default_timeout(120_000)
         page.goto(url)
         page.wait_for_function("document.body.dataset.planned !== undefined")
+        page.wait_for_function("document.body.dataset.ready === 'true'")
 
         def wait_after(before: int) -> int:
-            try:
-                page.wait_for_function(
-                    f"Number(document.body.dataset.planned) > {before} && !window.app.inflight "
-                    "&& window.app.pending === null"
-                )
-            except Exception:
-                print(
-                    before,
-                    page.evaluate(
-                        "[document.body.dataset.planned, window.app.inflight, window.app.pending, document.getElementById('status').textContent]"
-                    ),
-                )
-                raise
+            page.wait_for_function(
+                f"Number(document.body.dataset.planned) > {before} && !window.app.inflight "
+                "&& window.app.pending === null && !window.app.layoutPending"
+            )
             return int(page.evaluate("document.body.dataset.planned"))
 
         before = int(page.evaluate("document.body.dataset.planned"))
         page.select_option("#scenario", "random-areas")
-        page.fill("#params", f"rows={n} cols={n} seed=0")
+        page.fill("#params", f"rows={n} cols={n} seed=0 origin=[{n - 1},{n - 1}]")
         page.click("#load")
         before = wait_after(before)
         if strategy != "sequential-penalty":
             page.select_option("#strategy", strategy)
             before = wait_after(before)
+        page.wait_for_timeout(300)
         page.fill("#brush", "2")
         page.check("input[name=tool][value=paint]")
         start = len(page.evaluate("window.app.latency"))
@@ -155,6 +185,211 @@ def summary(times: list[float]) -> str:
     return f"{q[0]:.0f} | {q[1]:.0f} | {max(times):.0f}"
 
 
+def latency_table(args: argparse.Namespace) -> None:
+    rng = np.random.default_rng(0)
+    rows = []
+    with tempfile.TemporaryDirectory() as root:
+        app = create_app(root)
+        _TOKEN["token"] = app.state.web.token
+        app.state.web.warmup.join()
+        with BackgroundServer(app) as server:
+            for n in args.sizes:
+                api = api_latency(server.url, n, args.edits, rng)
+                rows.append((f"{n}x{n}", "API: paint + POST /api/plan", api))
+                if not args.no_browser:
+                    web = browser_latency(server.url, n, args.edits, rng)
+                    rows.append((f"{n}x{n}", "browser: pointer event to redraw", web))
+                if n in args.all_strategies:
+                    # small multiples: the fast strategies are drawn first, then the others
+                    for phase in (["same", "sequential-penalty"], ["disjoint"], ["optimize"]):
+                        times = api_latency(
+                            server.url, n, args.edits, rng, {**TEAM, "strategy": phase}
+                        )
+                        rows.append((f"{n}x{n}", f"API, side by side: {' + '.join(phase)}", times))
+                    if not args.no_browser:
+                        times = browser_latency(server.url, n, args.edits, rng, "all")
+                        what = "browser, side by side: to the first redraw (optimize follows)"
+                        rows.append((f"{n}x{n}", what, times))
+    print(f"edits per row: {args.edits}; team: {TEAM}")
+    print("| map | measured | median [ms] | p90 [ms] | max [ms] |")
+    print("|---|---|---|---|---|")
+    for size, what, times in rows:
+        print(f"| {size} | {what} | {summary(times)} |")
+    print("(one row per map size and measurement; warm caches: the first plan is not counted)")
+
+
+# ------------------------------------------------------------------------------ a server process
+class ServerProcess:
+    """``uavthreat serve --port 0`` in a temporary directory, its URL, token and memory."""
+
+    def __init__(self, env: dict[str, str] | None = None) -> None:
+        self.dir = tempfile.TemporaryDirectory()
+        repo = Path(__file__).resolve().parents[1]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "uavthreat", "serve", "--port", "0"],
+            cwd=self.dir.name,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(repo), **(env or {})},
+        )
+        line = self.proc.stdout.readline()
+        if not line.startswith("uavthreat serve: "):
+            raise RuntimeError(line + self.proc.stderr.read())
+        self.url = line.split()[2]
+        self.started = time.monotonic()
+        _TOKEN["token"] = request(self.url + "api/info")[1]["token"]
+        self.samples: list[int] = []
+        self._stop = threading.Event()
+        self._sampler = threading.Thread(target=self._sample, daemon=True)
+        self._sampler.start()
+
+    def rss(self) -> int:
+        """Resident memory [bytes]."""
+        with open(f"/proc/{self.proc.pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) * 1024
+        return 0
+
+    def _sample(self) -> None:
+        while not self._stop.is_set():
+            self.samples.append(self.rss())
+            time.sleep(0.05)
+
+    def wait_ready(self, timeout: float = 900.0) -> float:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            warm = request(self.url + "api/health")[1]["warmup"]
+            if warm["state"] != "running":
+                return time.monotonic() - self.started
+            time.sleep(0.2)
+        raise RuntimeError("the server did not get ready")
+
+    def close(self) -> None:
+        self._stop.set()
+        self.proc.terminate()
+        self.proc.wait(timeout=60)
+        self.dir.cleanup()
+
+
+def _mb(n: float) -> str:
+    return f"{n / 2**20:.0f} MB"
+
+
+def load_test(args: argparse.Namespace) -> None:
+    server = ServerProcess()
+    try:
+        server.wait_ready()
+        mission = request(server.url + "api/info")[1]["mission"]
+        team = {**TEAM, "strategy": "all"}
+        want = post(server.url + "api/plan", {"mission": mission, "team": team})["plans"]
+        rest = server.rss()
+        server.samples.clear()
+        info_ms: list[float] = []
+        wrong: list[str] = []
+        done = threading.Event()
+
+        def poll_info() -> None:
+            while not done.is_set():
+                t0 = time.perf_counter()
+                request(server.url + "api/info")
+                info_ms.append(1000 * (time.perf_counter() - t0))
+                time.sleep(0.05)
+
+        def planner(k: int) -> None:
+            for _ in range(4):
+                status, out = request(server.url + "api/plan", {"mission": mission, "team": team})
+                if status != 200:
+                    wrong.append(f"{status}: {out.get('error')}")
+                elif any(out["plans"][s]["paths"] != want[s]["paths"] for s in want):
+                    wrong.append("different paths")
+
+        watcher = threading.Thread(target=poll_info)
+        watcher.start()
+        t0 = time.perf_counter()
+        threads = [threading.Thread(target=planner, args=(k,)) for k in range(50)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        elapsed = time.perf_counter() - t0
+        done.set()
+        watcher.join()
+        peak_plans = max(server.samples)
+        q = np.percentile(info_ms, [50, 90, 100])
+        print(f"server at rest after warm-up: {_mb(rest)}")
+        print(
+            f"50 threads x 4 plan requests (all strategies, 3 UAVs, §8 map): {elapsed:.1f} s, "
+            f"{200 - len(wrong)}/200 right ({set(wrong) or 'no errors'})"
+        )
+        print(
+            f"GET /api/info meanwhile ({len(info_ms)} requests): median {q[0]:.0f} ms, "
+            f"p90 {q[1]:.0f} ms, max {q[2]:.0f} ms; server memory peak {_mb(peak_plans)}"
+        )
+        # three uploads declaring 4096 x 4096 maps at once
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "huge.npz"
+            save_scenario(make_scenario("random-areas", rows=4096, cols=4096, k=0), path)
+            raw = path.read_bytes()
+        server.samples.clear()
+        answers: list[tuple[int, str]] = []
+
+        def upload() -> None:
+            status, out = request(server.url + "api/upload", raw)
+            answers.append((status, out.get("error", "")[:60]))
+
+        ups = [threading.Thread(target=upload) for _ in range(3)]
+        for t in ups:
+            t.start()
+        for t in ups:
+            t.join()
+        time.sleep(1.0)
+        print(
+            f"3 concurrent uploads of a {len(raw) / 1e6:.1f} MB file declaring 4096x4096: "
+            f"{[a[0] for a in answers]}, memory peak {_mb(max(server.samples))}, "
+            f"after {_mb(server.rss())}"
+        )
+    finally:
+        server.close()
+
+
+def cold_start(args: argparse.Namespace) -> None:
+    with tempfile.TemporaryDirectory() as cache:
+        server = ServerProcess(env={"NUMBA_CACHE_DIR": cache})
+        try:
+            t_page = time.monotonic() - server.started
+            ready = server.wait_ready()
+            mission = request(server.url + "api/info")[1]["mission"]
+            print(
+                f"empty numba cache: the page answers after {t_page:.1f} s, ready after {ready:.1f} s"
+            )
+            team = {**TEAM, "strategy": "all"}
+            for what, body, path in (
+                ("first plan", {"mission": mission, "team": TEAM}, "api/plan"),
+                ("first side-by-side view", {"mission": mission, "team": team}, "api/plan"),
+                ("first replay", {"mission": mission, "n_uavs": 3, "seed": 0}, "api/simulate"),
+            ):
+                t0 = time.perf_counter()
+                status, _ = request(server.url + path, body)
+                print(f"{what} after ready: {1000 * (time.perf_counter() - t0):.0f} ms ({status})")
+            t0 = time.perf_counter()
+            job = post(
+                server.url + "api/montecarlo",
+                {"mission": mission, "team": TEAM, "monte_carlo": {"episodes": 20000}},
+            )
+            while request(server.url + f"api/jobs/{job['job']}")[1]["status"] in (
+                "queued",
+                "running",
+            ):
+                time.sleep(0.05)
+            print(
+                f"first Monte Carlo (20,000 episodes) after ready: {1000 * (time.perf_counter() - t0):.0f} ms"
+            )
+        finally:
+            server.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--edits", type=int, default=20)
@@ -166,33 +401,17 @@ def main() -> None:
         nargs="*",
         default=[],
         metavar="N",
-        help="also time the four strategies side by side (API) on these map sizes",
+        help="also time the four strategies side by side on these map sizes",
     )
+    parser.add_argument("--load", action="store_true", help="the load test instead")
+    parser.add_argument("--cold", action="store_true", help="the cold start instead")
     args = parser.parse_args()
-    rng = np.random.default_rng(0)
-    rows = []
-    with tempfile.TemporaryDirectory() as root, BackgroundServer(create_app(root)) as server:
-        for n in args.sizes:
-            api = api_latency(server.url, n, args.edits, rng)
-            rows.append((f"{n}x{n}", "API: paint + POST /api/plan", api))
-            if not args.no_browser:
-                web = browser_latency(server.url, n, args.edits, rng)
-                rows.append((f"{n}x{n}", "browser: pointer event to redraw", web))
-            if n in args.all_strategies:
-                # the page's small multiples: the fast strategies are drawn first, then the others
-                for phase in (["same", "sequential-penalty"], ["disjoint"], ["optimize"]):
-                    times = api_latency(server.url, n, args.edits, rng, {**TEAM, "strategy": phase})
-                    rows.append((f"{n}x{n}", f"API, side by side: {' + '.join(phase)}", times))
-                if not args.no_browser:
-                    times = browser_latency(server.url, n, args.edits, rng, "all")
-                    what = "browser, side by side: to the first redraw (optimize follows)"
-                    rows.append((f"{n}x{n}", what, times))
-    print(f"edits per row: {args.edits}; team: {TEAM}")
-    print("| map | measured | median [ms] | p90 [ms] | max [ms] |")
-    print("|---|---|---|---|---|")
-    for size, what, times in rows:
-        print(f"| {size} | {what} | {summary(times)} |")
-    print("(one row per map size and measurement; warm caches: the first plan is not counted)")
+    if args.load:
+        load_test(args)
+    elif args.cold:
+        cold_start(args)
+    else:
+        latency_table(args)
 
 
 if __name__ == "__main__":

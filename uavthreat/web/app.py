@@ -54,6 +54,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from planners.team.strategies import STRATEGIES
+from uavthreat.web.edits import PKillStore
 from uavthreat.web.export import export_html, package_version, verify_monte_carlo
 from uavthreat.web.guard import LOOPBACK_NAMES, TOKEN_HEADER, Guard, new_token
 from uavthreat.web.jobs import INTERNAL_ERROR, Job, JobBoard
@@ -206,6 +207,7 @@ class WebApp:
         self.token = new_token()
         self.jobs = JobBoard(sanitize=lambda text: public_message(text, root))
         self.mc_store = MonteCarloStore()
+        self.p_kill_store = PKillStore()
         self.admission = anyio.CapacityLimiter(ADMITTED)
         self.fast = anyio.CapacityLimiter(FAST_WORKERS)
         self.warmup = WarmUp(root).start() if warmup else None
@@ -213,6 +215,10 @@ class WebApp:
     def error(self, exc: Exception) -> JSONResponse:
         status = exc.status if isinstance(exc, WebError) else 400
         return JSONResponse({"error": public_message(str(exc), self.root)}, status_code=status)
+
+    def mission(self, body: dict) -> Mission:
+        """The request's mission (its P(S) possibly sent as changes, :mod:`uavthreat.web.edits`)."""
+        return parse_mission(self.p_kill_store.expand(require(body, "mission")))
 
     # ------------------------------------------------------------------ info
     def warmup_status(self) -> dict[str, Any]:
@@ -284,7 +290,7 @@ class WebApp:
         return {**out, "n_uavs_source": "file"}
 
     def _scenario(self, body: dict) -> Scenario:
-        mission = parse_mission(require(body, "mission"))
+        mission = self.mission(body)
         m = body.get("n_uavs")
         if m is not None:
             m = check_int("n_uavs", m, 1, MAX_UAVS, error=WebError)
@@ -324,14 +330,15 @@ class WebApp:
 
     # ------------------------------------------------------------------ plans and numbers
     def plan(self, body: dict) -> Any:
-        mission = parse_mission(require(body, "mission"))
+        mission = self.mission(body)
         team = body.get("team")
         settings = check_team(team)
         names = strategies_of(settings["strategy"])
         digest = mission_hash(mission)
         background = _flag(body, "background")
+        p_digest = self.p_kill_store.add(mission.p_kill)  # the base of the next edit
         if not background and not SLOW_STRATEGIES.intersection(names):
-            return plan_strategies(mission, team, digest=digest)
+            return {**plan_strategies(mission, team, digest=digest), "p_kill_hash": p_digest}
         job = Job(
             "plan",
             lambda job: plan_strategies(mission, team, job=job, digest=digest),
@@ -343,7 +350,7 @@ class WebApp:
         return job.to_dict() if background else Pending(job)
 
     def evaluate(self, body: dict) -> Any:
-        mission = parse_mission(require(body, "mission"))
+        mission = self.mission(body)
         paths = check_paths(mission, require(body, "paths"))
         digest = mission_hash(mission)
         hashes = {"mission_hash": digest, "plan_hash": plan_hash(digest, paths)}
@@ -365,7 +372,7 @@ class WebApp:
         return Pending(job)
 
     def montecarlo(self, body: dict) -> dict[str, Any]:
-        mission = parse_mission(require(body, "mission"))
+        mission = self.mission(body)
         settings = check_mc(body.get("monte_carlo", {}), mission)
         team = body.get("team")
         check_team(team)
@@ -376,7 +383,7 @@ class WebApp:
         return self.jobs.submit(job, supersede=True).to_dict()
 
     def simulate(self, body: dict) -> Any:
-        mission = parse_mission(require(body, "mission"))
+        mission = self.mission(body)
         digest = mission_hash(mission)
         job = Job(
             "simulate",
@@ -387,7 +394,7 @@ class WebApp:
         return job.to_dict() if _flag(body, "background") else Pending(job)
 
     def export(self, body: dict) -> Pending:
-        mission = parse_mission(require(body, "mission"))
+        mission = self.mission(body)
         team = body.get("team")
         check_team(team)
         submitted = body.get("monte_carlo_result")

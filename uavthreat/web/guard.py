@@ -26,6 +26,7 @@ from __future__ import annotations
 import ipaddress
 import secrets
 import socket
+import time
 from collections.abc import Iterable
 
 from starlette.datastructures import Headers
@@ -141,9 +142,14 @@ class Guard:
 
     @staticmethod
     def _with_headers(send: Send) -> Send:
+        t0 = time.perf_counter()
+
         async def send_with_headers(message: Message) -> None:
             if message["type"] == "http.response.start":
-                message = {**message, "headers": [*message.get("headers", []), *_HEADERS]}
+                # the server's time for the request, for the page's own latency accounting
+                took = f"app;dur={1000.0 * (time.perf_counter() - t0):.1f}".encode()
+                extra = [*_HEADERS, (b"server-timing", took)]
+                message = {**message, "headers": [*message.get("headers", []), *extra]}
             await send(message)
 
         return send_with_headers

@@ -8,6 +8,8 @@ every request, so the server keeps no per-user state (docs/web.md gives the JSON
      "cell_size": 1.0}, "p_kill": [900 numbers], "origin": [29, 29], "target": [2, 4],
      "model": "latent", "source": {"scenario": "paper", "params": {"seed": 0}}}
 
+(``p_kill_b64``, base64 of the little-endian float64 values, may stand for ``p_kill``.)
+
 This module turns such JSON into library values (:class:`Mission`, :class:`RiskMap`,
 :class:`Scenario`) and back, refuses maps above :data:`MAX_SIDE` cells a side, and keeps file
 access inside the directory the server was started in (:func:`safe_path`).
@@ -15,6 +17,8 @@ access inside the directory the server was started in (:func:`safe_path`).
 
 from __future__ import annotations
 
+import base64
+import binascii
 import json
 import math
 import os
@@ -154,16 +158,34 @@ def _check_cell(grid: Grid, name: str, value: object) -> tuple[int, int]:
     return r, c
 
 
+def _decode_p_kill(text: object, n_cells: int) -> NDArray[np.float64]:
+    """``p_kill_b64``: P(S) as base64 of little-endian float64s (the page's compact form of
+    ``p_kill``: the same numbers, bit for bit, at a tenth of the parsing time)."""
+    try:
+        data = base64.b64decode(text, validate=True) if isinstance(text, str) else None
+    except (binascii.Error, ValueError):
+        data = None
+    if data is None or len(data) != 8 * n_cells:
+        raise WebError(
+            f"mission p_kill_b64 must be base64 of {n_cells} little-endian float64 P(S) "
+            "values (8 bytes each), or send p_kill as a list."
+        )
+    return np.frombuffer(data, dtype="<f8")
+
+
 def parse_mission(obj: object) -> Mission:
     """A :class:`Mission` from its JSON form; :class:`WebError` naming the bad field."""
     grid = _check_grid_spec(require(obj, "grid", "mission"))
-    raw = require(obj, "p_kill", "mission")
-    if not isinstance(raw, list) or len(raw) != grid.n_cells:
-        size = len(raw) if isinstance(raw, list) else type(raw).__name__
-        raise WebError(
-            f"mission p_kill has {size} entries: give a list of {grid.n_cells} P(S) values, "
-            "one per cell in row-major order."
-        )
+    if isinstance(obj, dict) and "p_kill_b64" in obj:
+        raw = _decode_p_kill(obj["p_kill_b64"], grid.n_cells)
+    else:
+        raw = require(obj, "p_kill", "mission")  # a JSON list (or the server's own array)
+        if not isinstance(raw, (list, np.ndarray)) or len(raw) != grid.n_cells:
+            size = len(raw) if isinstance(raw, (list, np.ndarray)) else type(raw).__name__
+            raise WebError(
+                f"mission p_kill has {size} entries: give a list of {grid.n_cells} P(S) "
+                "values, one per cell in row-major order."
+            )
     p = check_probabilities("mission p_kill", raw, (grid.n_cells,), error=WebError)
     origin = _check_cell(grid, "origin", require(obj, "origin", "mission"))
     target = _check_cell(grid, "target", require(obj, "target", "mission"))

@@ -8,6 +8,8 @@ result only beside the plan it belongs to, and the report refuses results of ano
   exact float64 bits), origin, target and the planning model (not the name or the source).
 * :func:`plan_hash` covers the mission hash and the paths: the exact and Monte Carlo numbers
   of a plan are functions of the map and the paths alone.
+* :func:`p_kill_hash` covers P(S) alone: the page sends an edit as the cells it changed on a
+  map the server has seen (``p_kill_base``), named by this hash.
 
 >>> from uavthreat_env import SquareGrid
 >>> from uavthreat.web.mission import Mission
@@ -29,7 +31,7 @@ import numpy as np
 
 from uavthreat.web.mission import Mission
 
-__all__ = ["mission_hash", "plan_hash"]
+__all__ = ["mission_hash", "plan_hash", "p_kill_hash"]
 
 
 def mission_hash(mission: Mission) -> str:
@@ -46,4 +48,11 @@ def plan_hash(mission_digest: str, paths: Sequence[Sequence[int]]) -> str:
     h = hashlib.blake2b(b"uavthreat-plan-v1", digest_size=16)
     h.update(mission_digest.encode())
     h.update(json.dumps([[int(c) for c in p] for p in paths], separators=(",", ":")).encode())
+    return h.hexdigest()
+
+
+def p_kill_hash(p_kill: np.ndarray) -> str:
+    """32 hex digits of BLAKE2b over the float64 bits of P(S)."""
+    h = hashlib.blake2b(b"uavthreat-p-kill-v1", digest_size=16)
+    h.update(np.ascontiguousarray(p_kill, dtype="<f8").tobytes())
     return h.hexdigest()

@@ -16,8 +16,14 @@ __all__ = ["bind", "url_of", "BackgroundServer"]
 
 
 def bind(host: str = "127.0.0.1", port: int = 0) -> socket.socket:
-    """A listening TCP socket on ``host:port`` (0 = a free port)."""
-    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
+    """A listening TCP socket on ``host:port`` (0 = a free port).
+
+    The socket names its protocol (``IPPROTO_TCP``): asyncio sets ``TCP_NODELAY`` only on
+    connections of such sockets, and without it a keep-alive answer written in two parts
+    waits for the browser's delayed ACK (40 ms a request).
+    """
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind((host, port))

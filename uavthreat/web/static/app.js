@@ -26,6 +26,7 @@ const app = {
   replay: null,       // Replay (replay.js) while one is shown
   replayJob: null,
   latency: [],        // ms from the pointer event of an edit to its redrawn plan
+  timing: [],         // per measured edit: times of the edit, request, answer, drawing, frame
   inflight: false,
   pending: null,      // time of the first edit not yet sent
   seq: 0,
@@ -60,13 +61,23 @@ async function api(path, body, raw) {
     const err = new Error(msg); err.status = res.status;
     throw err;
   }
+  app.serverMs = Number((res.headers.get("server-timing") || "").split("dur=")[1]);
   if (type.includes("json")) return res.json();
   return res;
 }
 
+// P(S) as base64 of its float64 bytes (little-endian, as every browser's typed arrays): the
+// same numbers as a JSON list, bit for bit, and much faster to write and to parse.
+function base64Of(f64) {
+  const bytes = new Uint8Array(f64.buffer, f64.byteOffset, f64.byteLength);
+  let text = "";
+  for (let i = 0; i < bytes.length; i += 0x8000) text += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
+  return btoa(text);
+}
+
 function missionJSON() {
   const m = app.mission;
-  return {name: m.name, grid: m.grid, p_kill: Array.from(m.p_kill), origin: m.origin,
+  return {name: m.name, grid: m.grid, p_kill_b64: base64Of(m.p_kill), origin: m.origin,
           target: m.target, model: m.model, source: m.source};
 }
 
@@ -181,6 +192,7 @@ function drawKey() {
   const box = $("uav-key");
   box.innerHTML = "";
   const m = app.replay ? app.replay.summary.n_uavs : (app.plan ? app.plan.team.n_uavs : Number($("n_uavs").value));
+  app.keyFor = m;
   for (let j = 0; j < m; j++) {
     const key = document.createElement("span");
     key.className = "key"; key.dataset.uav = String(j);
@@ -210,10 +222,19 @@ function edited(time) {
   app.rev++;
   if (app.pending === null) app.pending = time ?? performance.now();
   if (app.replay) stopReplay();
-  showNumbers();  // marked stale until the new plan arrives
-  requestRender();
   if (app.wake) app.wake();
   replan();
+  markStale();  // until the new plan arrives
+  requestRender();
+}
+
+// the numbers on screen are not the edited mission's: grey them and hide Monte Carlo rows
+function markStale() {
+  const stale = !!app.plan && app.plan.rev !== app.rev;
+  document.body.dataset.stale = String(stale);
+  const table = document.querySelector("#table table");
+  if (table) table.classList.toggle("stale", stale);
+  if (stale) for (const el of document.querySelectorAll("#table tr.mc, #chart g.errorbar")) el.remove();
 }
 
 // Side by side, the slower strategies (disjoint: a min-cost flow; optimize: a local search on
@@ -239,6 +260,38 @@ async function planInBackground(body, settings, rev) {
   }
 }
 
+// The mission of a plan request: P(S) as the cells changed since the last map the server
+// planned on (uavthreat/web/edits.py), or the whole map when there is no such map or most
+// cells changed. `snapshot` is the P(S) sent, the next request's base once it is answered.
+function planMission() {
+  const p = app.mission.p_kill, base = app.sentBase;
+  const snapshot = p.slice();
+  const full = {mission: missionJSON(), snapshot};
+  if (!base || base.values.length !== p.length || base.grid !== app.mission.grid) return full;
+  const cells = [], values = [];
+  for (let i = 0; i < p.length; i++) {
+    if (p[i] !== base.values[i]) {  // painted values are never -0 (paintAt), so !== sees every change
+      cells.push(i); values.push(p[i]);
+      if (cells.length > p.length / 4) return full;
+    }
+  }
+  const m = app.mission;
+  return {mission: {name: m.name, grid: m.grid, p_kill_base: base.hash, p_kill_changes: {cells, values},
+                    origin: m.origin, target: m.target, model: m.model, source: m.source},
+          snapshot, full: () => full.mission};
+}
+
+async function planRequest(sent, team) {
+  try {
+    return await api("/api/plan", {mission: sent.mission, team});
+  } catch (e) {
+    if (e.status !== 409 || !sent.full) throw e;
+    app.sentBase = null;  // the server forgot the base: the whole map once more
+    sent.mission = sent.full(); sent.full = null;
+    return api("/api/plan", {mission: sent.mission, team});
+  }
+}
+
 async function replan() {
   if (app.inflight || app.pending === null) return;
   const started = app.pending;
@@ -248,20 +301,26 @@ async function replan() {
   const all = settings.strategy === "all";
   const phases = all ? PHASES : [[settings.strategy]];
   try {
-    const body = missionJSON();
+    const request = planMission();
     for (let i = 0; i < phases.length; i++) {
       const strategy = all ? phases[i] : phases[i][0];
+      const sent = performance.now();
       const res = phases[i].some((s) => SLOW.has(s))
-        ? await planInBackground(body, {...settings, strategy}, rev)
-        : await api("/api/plan", {mission: body, team: {...settings, strategy}});
+        ? await planInBackground(request.full ? request.full() : request.mission, {...settings, strategy}, rev)
+        : await planRequest(request, {...settings, strategy});
+      const answered = performance.now();
       if (!res || missionId !== app.missionId) break;  // a newer edit, or another map loaded
+      if (res.p_kill_hash) app.sentBase = {hash: res.p_kill_hash, values: request.snapshot, grid: app.mission.grid};
       if (i === 0) app.plan = {...res, plans: {...res.plans}, rev};
       else Object.assign(app.plan.plans, res.plans);
       planArrived();
       if (i === 0) {
         // measured at the next frame, once the drawing has been handed to the compositor
+        const drawn = performance.now();
         await new Promise((r) => requestAnimationFrame(r));
-        app.latency.push(performance.now() - started);
+        const frame = performance.now();
+        app.latency.push(frame - started);
+        app.timing.push({edit: started, sent, answered, drawn, frame, server: app.serverMs});  // where the time goes
       }
       const t = Object.values(app.plan.plans).map((p) => p.ms).filter((x) => x !== undefined);
       const more = i + 1 < phases.length && app.pending === null ? `, planning ${phases[i + 1].join(", ")}…` : "";
@@ -284,7 +343,7 @@ function planArrived() {
   }
   if (!app.replay) app.views.render();
   showNumbers();
-  drawKey();
+  if (app.keyFor !== app.plan.team.n_uavs) drawKey();
 }
 
 // ---------------------------------------------------------------------------- editing
@@ -298,6 +357,7 @@ function paintAt(x, y, time, toolName) {
     value = app.fused;
   }
   if (!(value >= 0 && value <= 1)) { setStatus("P(S) must be in [0, 1]", true); return false; }
+  value += 0;  // -0 (typed as P(S)) is 0: the same bits as the server's zeros
   const radius = Math.max(0, Number($("brush").value)) * s;
   const hit = locate(g, x, y);
   const rowH = g.kind === "square" ? s : s * SQRT3 / 2;
@@ -451,6 +511,7 @@ function setMission(data) {
   const extra = data.events ? `, ${data.events} scripted event(s)` : "";
   $("map-info").textContent = `${m.name}: ${g.kind} ${g.rows}x${g.cols}${g.connectivity ? ` (${g.connectivity}-connected)` : ""}, cell ${g.cell_size} m${extra}`;
   app.plan = null;
+  app.sentBase = null;
   app.history = {undo: [], redo: []};
   syncHistory();
   app.layer = new CellLayer(g);

@@ -136,7 +136,7 @@ export class Views {
   }
 
   endpointAt(view, px, py) {
-    const g = this.hooks.grid(), t = this.transformOf(view), r = markerRadius(g, t) + 3;
+    const g = this.hooks.grid(), t = this.transformOf(view), r = markerRadius(g, t) + 1;
     for (const kind of ["origin", "target"]) {
       const [x, y] = toPixel(t, ...center(g, this.hooks.cellOf(this.hooks[kind]())));
       if (Math.hypot(px - x, py - y) <= r) return kind;
@@ -146,7 +146,7 @@ export class Views {
 
   attach(view) {
     const c = view.canvas;
-    let mode = null, last = null;
+    let mode = null, last = null, pressed = null;
     c.addEventListener("contextmenu", (ev) => ev.preventDefault());
     c.addEventListener("pointerdown", (ev) => {
       c.focus({preventScroll: true});
@@ -157,20 +157,20 @@ export class Views {
       if (ev.button === 1 || ev.button === 2 || tool === "pan") { mode = "pan"; c.classList.add("panning"); return; }
       if (ev.button !== 0 || this.hooks.readOnly()) { mode = null; return; }
       const end = this.endpointAt(view, px, py);
-      if (end) { mode = "drag"; this.drag = {kind: end, cell: this.hooks.cellOf(this.hooks[end]())}; this.hooks.viewChanged(); return; }
-      if (tool === "origin" || tool === "target") {
-        const cell = locate(this.hooks.grid(), x, y);
-        if (cell >= 0) this.hooks.setEndpoint(tool, cell, ev.timeStamp);
-        mode = null; return;
-      }
-      mode = "paint";
-      this.hooks.paintAt(x, y, ev.timeStamp);
+      // on a marker: a drag once the pointer moves, else a click of the tool
+      if (end) { mode = "press"; pressed = {end, x, y, px, py}; return; }
+      this.apply(tool, x, y, ev.timeStamp);
+      mode = tool === "origin" || tool === "target" ? null : "paint";
     });
     c.addEventListener("pointermove", (ev) => {
       const [px, py, x, y] = this.eventXY(view, ev);
       const cell = locate(this.hooks.grid(), x, y);
       if (cell !== this.hoverCell) { this.hoverCell = cell; this.hooks.hover(cell); }
       if (mode === "pan") { this.panBy(view, px - last[0], py - last[1]); last = [px, py]; return; }
+      if (mode === "press" && Math.hypot(px - pressed.px, py - pressed.py) >= 3) {
+        mode = "drag";
+        this.drag = {kind: pressed.end, cell: this.hooks.cellOf(this.hooks[pressed.end]())};
+      }
       if (mode === "drag") {
         if (cell >= 0 && cell !== this.drag.cell) { this.drag.cell = cell; this.hooks.viewChanged(); }
         return;
@@ -185,7 +185,8 @@ export class Views {
         if (cell !== this.hooks.cellOf(this.hooks[kind]())) this.hooks.setEndpoint(kind, cell, ev.timeStamp);
         this.hooks.viewChanged();
       }
-      if (mode === "paint") this.hooks.strokeEnd();
+      if (mode === "press") this.apply(this.hooks.tool(), pressed.x, pressed.y, ev.timeStamp);
+      if (mode === "paint" || mode === "press") this.hooks.strokeEnd();
       mode = null;
       c.classList.remove("panning");
     };
@@ -204,6 +205,16 @@ export class Views {
       this.hooks.viewChanged();
     });
     c.addEventListener("blur", () => this.hooks.viewChanged());
+  }
+
+  // the tool at world point (x, y): paint, erase, readings, or set the origin or target
+  apply(tool, x, y, time) {
+    if (tool === "origin" || tool === "target") {
+      const cell = locate(this.hooks.grid(), x, y);
+      if (cell >= 0) this.hooks.setEndpoint(tool, cell, time);
+    } else if (tool !== "pan") {
+      this.hooks.paintAt(x, y, time);
+    }
   }
 
   // ------------------------------------------------------------------ keyboard
