@@ -14,11 +14,12 @@ r_min = 0.2 refined curves, exact numbers under both models):
   pointer event (its timestamp) to the next animation frame after the plan and the table are
   drawn (``window.app.latency``).
 
-**Load** (``--load``): a server process (``uavthreat serve``) on the §8 map; 50 threads send
-200 plan requests (3 UAVs, all four strategies, so ``optimize`` runs as a job) while one thread
-times ``GET /api/info`` every 50 ms; then 3 concurrent uploads of a small file declaring a
-4096x4096 map. Every plan answer is checked against the first; the server's resident memory
-is sampled from ``/proc``.
+**Load** (``--load``): a server process (``uavthreat serve``); 50 threads send 200 plan
+requests for 200 distinct variants of the §8 map, then of a 100x100 map (3 UAVs; once the
+page's strategy, once all four, so ``optimize`` runs as jobs) while one thread times ``GET /api/info`` every 50 ms; then
+3 concurrent uploads of a small file declaring a 4096x4096 map. Every answer is checked
+against the library's ``team_paths`` (``optimize`` on 10 of them); the server's resident
+memory is sampled from ``/proc``.
 
 **Cold start** (``--cold``): a server process with an empty numba cache: the time until the
 page says "ready", then the time of a first request of each kind.
@@ -277,56 +278,107 @@ def _mb(n: float) -> str:
     return f"{n / 2**20:.0f} MB"
 
 
+def _load_missions(mission: dict, count: int) -> list[dict]:
+    """``count`` distinct maps: ``mission`` with one more cell painted each (no plan is kept)."""
+    rng = np.random.default_rng(7)
+    cols = mission["grid"]["cols"]
+    ends = [r * cols + c for r, c in (mission["origin"], mission["target"])]
+    out = []
+    for _ in range(count):
+        p = np.array(mission["p_kill"])
+        p[rng.integers(0, p.size)] = float(rng.uniform(0.3, 0.9))
+        p[ends] = 0.0  # origin and target stay free
+        out.append({**mission, "p_kill": p.tolist()})
+    return out
+
+
+def _wrong(missions: list[dict], answers: list[dict], team: dict, check_optimize: int) -> list[str]:
+    """Answers that differ from the library's team_paths (optimize checked on a sample)."""
+    from planners.team.strategies import team_paths
+    from uavthreat.web.mission import parse_mission
+
+    bad = []
+    for i, (m, out) in enumerate(zip(missions, answers, strict=True)):
+        risk = parse_mission(m).risk()
+        for s, plan in out["plans"].items():
+            if s == "optimize" and i >= check_optimize:
+                continue
+            penalty = team["penalty"] if s == "sequential-penalty" else None
+            want = team_paths(
+                risk,
+                tuple(m["origin"]),
+                tuple(m["target"]),
+                team["n_uavs"],
+                s,
+                c=team["c"],
+                penalty=penalty,
+                k=team["k"],
+            )
+            if plan.get("paths") != [p.cells.tolist() for p in want]:
+                bad.append(f"{s} of map {i}")
+    return bad
+
+
+def _plan_load(server: ServerProcess, mission: dict, team: dict) -> None:
+    missions = _load_missions(mission, 200)
+    answers: list[dict | None] = [None] * 200
+    errors: list[str] = []
+    info_ms: list[float] = []
+    done = threading.Event()
+
+    def poll_info() -> None:
+        while not done.is_set():
+            t0 = time.perf_counter()
+            request(server.url + "api/info")
+            info_ms.append(1000 * (time.perf_counter() - t0))
+            time.sleep(0.05)
+
+    def planner(k: int) -> None:
+        for i in range(k * 4, k * 4 + 4):
+            status, out = request(server.url + "api/plan", {"mission": missions[i], "team": team})
+            if status == 200:
+                answers[i] = out
+            else:
+                errors.append(f"{status}: {out.get('error')}")
+
+    server.samples.clear()
+    watcher = threading.Thread(target=poll_info)
+    watcher.start()
+    t0 = time.perf_counter()
+    threads = [threading.Thread(target=planner, args=(k,)) for k in range(50)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    elapsed = time.perf_counter() - t0
+    done.set()
+    watcher.join()
+    got = [(m, a) for m, a in zip(missions, answers, strict=True) if a is not None]
+    wrong = _wrong([m for m, _ in got], [a for _, a in got], team, check_optimize=10)
+    q = np.percentile(info_ms, [50, 90, 100])
+    g = mission["grid"]
+    print(
+        f"50 threads x 4 plan requests, strategy {team['strategy']!r}, 200 distinct "
+        f"{g['rows']}x{g['cols']} maps: "
+        f"{elapsed:.1f} s; {len(got)}/200 answered, {len(got) - len(wrong)} right "
+        f"({errors[:2] or 'no errors'}{'; wrong: ' + ', '.join(wrong[:3]) if wrong else ''})"
+    )
+    print(
+        f"  GET /api/info meanwhile ({len(info_ms)} requests): median {q[0]:.0f} ms, "
+        f"p90 {q[1]:.0f} ms, max {q[2]:.0f} ms; server memory peak {_mb(max(server.samples))}"
+    )
+
+
 def load_test(args: argparse.Namespace) -> None:
     server = ServerProcess()
     try:
         server.wait_ready()
         mission = request(server.url + "api/info")[1]["mission"]
-        team = {**TEAM, "strategy": "all"}
-        want = post(server.url + "api/plan", {"mission": mission, "team": team})["plans"]
-        rest = server.rss()
-        server.samples.clear()
-        info_ms: list[float] = []
-        wrong: list[str] = []
-        done = threading.Event()
-
-        def poll_info() -> None:
-            while not done.is_set():
-                t0 = time.perf_counter()
-                request(server.url + "api/info")
-                info_ms.append(1000 * (time.perf_counter() - t0))
-                time.sleep(0.05)
-
-        def planner(k: int) -> None:
-            for _ in range(4):
-                status, out = request(server.url + "api/plan", {"mission": mission, "team": team})
-                if status != 200:
-                    wrong.append(f"{status}: {out.get('error')}")
-                elif any(out["plans"][s]["paths"] != want[s]["paths"] for s in want):
-                    wrong.append("different paths")
-
-        watcher = threading.Thread(target=poll_info)
-        watcher.start()
-        t0 = time.perf_counter()
-        threads = [threading.Thread(target=planner, args=(k,)) for k in range(50)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        elapsed = time.perf_counter() - t0
-        done.set()
-        watcher.join()
-        peak_plans = max(server.samples)
-        q = np.percentile(info_ms, [50, 90, 100])
-        print(f"server at rest after warm-up: {_mb(rest)}")
-        print(
-            f"50 threads x 4 plan requests (all strategies, 3 UAVs, §8 map): {elapsed:.1f} s, "
-            f"{200 - len(wrong)}/200 right ({set(wrong) or 'no errors'})"
-        )
-        print(
-            f"GET /api/info meanwhile ({len(info_ms)} requests): median {q[0]:.0f} ms, "
-            f"p90 {q[1]:.0f} ms, max {q[2]:.0f} ms; server memory peak {_mb(peak_plans)}"
-        )
+        post(server.url + "api/plan", {"mission": mission, "team": TEAM})
+        print(f"server at rest after warm-up: {_mb(server.rss())}")
+        for m in (mission, mission_of(100)):
+            _plan_load(server, m, TEAM)
+            _plan_load(server, m, {**TEAM, "strategy": "all"})
         # three uploads declaring 4096 x 4096 maps at once
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "huge.npz"

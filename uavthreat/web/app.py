@@ -188,7 +188,8 @@ def public_message(text: str, root: FilePath) -> str:
 
 
 class Pending:
-    """A request answered by a job's result (awaited on the event loop, no thread held)."""
+    """A request answered by a job's result: the endpoint queues the job and awaits it on the
+    event loop (:meth:`JobBoard.run`)."""
 
     def __init__(self, job: Job, respond: Callable[[Any], Any] | None = None) -> None:
         self.job = job
@@ -346,8 +347,7 @@ class WebApp:
             settings=settings,
             meta={"mission_hash": digest},
         )
-        self.jobs.submit(job)
-        return job.to_dict() if background else Pending(job)
+        return self.jobs.submit(job).to_dict() if background else Pending(job)
 
     def evaluate(self, body: dict) -> Any:
         mission = self.mission(body)
@@ -367,9 +367,9 @@ class WebApp:
                 job.step()
             return {**out, "monte_carlo": reports}
 
-        job = Job("montecarlo", work, total=len(RISK_MODELS), settings=settings, meta=hashes)
-        self.jobs.submit(job)
-        return Pending(job)
+        return Pending(
+            Job("montecarlo", work, total=len(RISK_MODELS), settings=settings, meta=hashes)
+        )
 
     def montecarlo(self, body: dict) -> dict[str, Any]:
         mission = self.mission(body)
@@ -390,8 +390,7 @@ class WebApp:
             lambda job: simulate(mission, body, self.root, job=job, digest=digest),
             meta={"mission_hash": digest},
         )
-        self.jobs.submit(job)
-        return job.to_dict() if _flag(body, "background") else Pending(job)
+        return self.jobs.submit(job).to_dict() if _flag(body, "background") else Pending(job)
 
     def export(self, body: dict) -> Pending:
         mission = self.mission(body)
@@ -417,7 +416,6 @@ class WebApp:
             return export_html(mission, planned, verified, replay_seed=seed)
 
         job = Job("plan", work, total=len(strategies_of(check_team(team)["strategy"])))
-        self.jobs.submit(job)
         return Pending(job, HTMLResponse)
 
 
@@ -456,7 +454,7 @@ def _endpoint(state: WebApp, work: Callable[..., Any], *, raw: bool = False):
                     partial(_run, work, body, raw), limiter=state.fast
                 )
             if isinstance(result, Pending):
-                result = result.respond(await state.jobs.wait(result.job))
+                result = result.respond(await state.jobs.run(result.job))
         except ClientDisconnect:  # the client left mid-request: nobody reads an answer
             return Response(status_code=400)
         except (ValueError, OSError) as exc:  # library errors are ValueErrors naming the input

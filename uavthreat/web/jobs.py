@@ -9,8 +9,8 @@ strategies, replay steps) and stops at its next step once cancelled, raising
 :class:`JobCancelled` from :meth:`Job.step` inside the work.
 
 The page polls ``GET /api/jobs/{id}`` and cancels with ``POST /api/jobs/{id}/cancel``; an
-endpoint that answers synchronously awaits the job without holding a thread
-(:meth:`JobBoard.wait`).
+endpoint that answers synchronously waits for a place in the queue and then for the job,
+without holding a thread (:meth:`JobBoard.run`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
+
+import anyio
 
 from uavthreat.web.mission import WebError
 
@@ -170,13 +172,24 @@ class JobBoard:
             kind: ThreadPoolExecutor(max_workers=n, thread_name_prefix=f"uavthreat-{kind}")
             for kind, n in (workers or WORKERS).items()
         }
+        # places in each kind's queue for requests that wait for their job's answer
+        self._places = {kind: anyio.Semaphore(max_queued) for kind in self._pools}
         self._jobs: OrderedDict[str, Job] = OrderedDict()
         self._keep = keep
         self._max_queued = max_queued
         self._lock = threading.Lock()
 
-    def submit(self, job: Job, *, supersede: bool = False) -> Job:
-        """Queue ``job`` on its kind's workers; ``supersede`` cancels the kind's other jobs."""
+    async def run(self, job: Job) -> Any:
+        """Queue ``job`` once its kind has a free place (waiting on the event loop, so a crowd
+        of requests waits in line instead of being refused) and await its result."""
+        async with self._places[job.kind]:
+            self.submit(job, waiting=True)
+            return await self.wait(job)
+
+    def submit(self, job: Job, *, supersede: bool = False, waiting: bool = False) -> Job:
+        """Queue ``job`` on its kind's workers; ``supersede`` cancels the kind's other jobs.
+        A kind with :data:`MAX_QUEUED` jobs refuses more (503) unless the submitter holds a
+        place (``waiting``, from :meth:`run`)."""
         pool = self._pools.get(job.kind)
         if pool is None:
             raise WebError(f"job kind {job.kind!r} is unknown.", 500)
@@ -189,7 +202,7 @@ class JobBoard:
             if supersede:
                 for old in active:
                     old.cancel()
-            elif len(active) >= self._max_queued:
+            elif len(active) >= self._max_queued and not waiting:
                 raise WebError(
                     f"the server is busy: {len(active)} {job.kind} jobs are waiting or running; "
                     "try again when one has finished, or cancel one.",
