@@ -77,7 +77,9 @@ def _steps(root: FilePath) -> list[tuple[str, Callable[[], Any]]]:
         export_html(tiny, plan_strategies(tiny, {**_TEAM, "strategy": "same"}))
 
     return [
-        # the §8 map: optimize's local search reaches its avoiding-path kernel there
+        # first what an edit needs (the page's default plan), then the slower strategies: on
+        # the §8 map, where optimize's local search reaches its avoiding-path kernel
+        ("the page's plan", lambda: plans(_mission("paper"), strategy="sequential-penalty")),
         ("plans on a square map", lambda: plans(_mission("paper"))),
         ("the penalty sweep", lambda: plans(_mission("tiny"), penalty=None, k=1)),
         ("plans on a hex map", lambda: plans(_mission("random-areas", rows=6, cols=7, grid="hex"))),

@@ -313,3 +313,43 @@ def test_numbers__the_team_size_survives_loading_a_scenario(page):
     assert page.evaluate("app.plan.plans['sequential-penalty'].paths") == [
         p.cells.tolist() for p in want
     ]
+
+
+def test_replay__a_large_replay_keeps_updating_its_belief(page, tmp_path, monkeypatch):
+    import uavthreat.web.replay as replay
+
+    n = 80 * 80
+    monkeypatch.setattr(replay, "BELIEF_BUDGET", n + 8000)  # the live server is in this process
+    b = planned(page)
+    page.select_option("[data-testid=scenario]", "random-areas")
+    page.fill("[data-testid=params]", "rows=80 cols=80 seed=2 origin=[79,79]")
+    page.click("[data-testid=load]")
+    b = wait_replanned(page, b)
+    set_value(page, "n_uavs", 1)
+    wait_replanned(page, b)
+    page.fill("[data-testid=report-every]", "1")
+    page.click("[data-testid=fly]")
+    page.wait_for_function("window.app.replay !== null", timeout=120_000)
+    summary = page.evaluate("app.replay.summary")
+    assert summary["belief_truncated"] and summary["belief_stride"] > 1
+    sent = page.evaluate(
+        "app.replay.frames.map((f, i) => (f.belief || f.belief_changes) ? i : -1).filter(i => i >= 0)"
+    )
+    flagged = page.evaluate(
+        "app.replay.frames.map((f, i) => f.belief_changed ? i : -1).filter(i => i >= 0)"
+    )
+    changes = sorted(sent + flagged)
+    length = page.evaluate("app.replay.length")
+    assert sent[0] == 0 and flagged  # thinned, and spread over every change, not the first few
+    assert sent[-1] >= changes[int(0.6 * len(changes))]
+    last = length - 1
+    page.fill("[data-testid=frame]", str(last))
+    page.dispatch_event("[data-testid=frame]", "input")
+    changed = page.evaluate(
+        "(() => { const a = app.replay.beliefAt(), p = app.mission.p_kill; let k = 0; for (let i = 0; i < p.length; i++) if (a[i] !== p[i]) k++; return k; })()"
+    )
+    assert changed > 0
+    page.fill("[data-testid=frame]", str(flagged[0]))
+    page.dispatch_event("[data-testid=frame]", "input")
+    assert "belief shown every" in page.inner_text("[data-testid=replay-info]")
+    shot(page, tmp_path, "replay-large")

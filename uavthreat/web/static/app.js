@@ -106,7 +106,7 @@ function paintLayer(cells) {
 
 function paintThreats() {
   const mask = app.replay.threatMaskAt();
-  app.threatLayer.fill((i) => (mask[i] ? [59, 0, 87, 170] : [0, 0, 0, 0]));
+  app.threatLayer.fill((i) => (mask[i] ? [40, 0, 110, 120] : [0, 0, 0, 0]));  // the belief shows through
 }
 
 // ---------------------------------------------------------------------------- drawing

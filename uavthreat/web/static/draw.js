@@ -96,82 +96,88 @@ export function toWorld(t, px, py) { return [(px - t.ox) / t.k, (py - t.oy) / t.
 export function cellPixels(g, t) { return g.cell_size * t.k; }
 
 // ---------------------------------------------------------------------------- map layers
-// A raster of per-cell colours: one pixel per cell for square grids (drawn scaled without
-// smoothing, updated cell by cell after an edit), hexagons re-rendered for the current view.
+// A raster of per-cell colours, drawn scaled without smoothing and updated cell by cell after
+// an edit: one pixel per cell for square grids; for hexagons two pixels per cell, each row
+// shifted by one (the "brick" layout of odd-r hexagons), and the exact hexagons of the cells
+// in view once they are large enough on screen to show their shape.
+const HEX_EXACT_PX = 12;
+
 export class CellLayer {
   constructor(g) {
     this.g = g;
     this.n = g.rows * g.cols;
-    if (g.kind === "square") {
-      this.small = document.createElement("canvas");
-      this.small.width = g.cols; this.small.height = g.rows;
-      this.ctx = this.small.getContext("2d");
-      this.img = this.ctx.createImageData(g.cols, g.rows);
-    }
+    this.hex = g.kind !== "square";
+    this.small = document.createElement("canvas");
+    this.small.width = this.hex ? 2 * g.cols + 1 : g.cols; this.small.height = g.rows;
+    this.ctx = this.small.getContext("2d");
+    this.img = this.ctx.createImageData(this.small.width, this.small.height);
     this.rgba = new Uint8ClampedArray(4 * this.n);
     this.version = 0;
-    this.cache = null;  // hex: {key, canvas}
   }
 
   // paint(i) -> [r, g, b, a] for every cell (or only `cells`)
   fill(paint, cells) {
-    const d = this.rgba;
-    const each = (i) => { const c = paint(i); d[4 * i] = c[0]; d[4 * i + 1] = c[1]; d[4 * i + 2] = c[2]; d[4 * i + 3] = c.length > 3 ? c[3] : 255; };
-    if (cells) for (const i of cells) each(i); else for (let i = 0; i < this.n; i++) each(i);
-    if (this.small) {
-      if (cells && cells.length < this.n / 8) {
-        const g = this.g;
-        let r0 = g.rows, r1 = -1, c0 = g.cols, c1 = -1;
-        for (const i of cells) {
-          const r = Math.floor(i / g.cols), c = i % g.cols;
-          r0 = Math.min(r0, r); r1 = Math.max(r1, r); c0 = Math.min(c0, c); c1 = Math.max(c1, c);
-        }
-        if (r1 >= 0) {
-          this.img.data.set(d);
-          this.ctx.putImageData(this.img, 0, 0, c0, r0, c1 - c0 + 1, r1 - r0 + 1);
-        }
-      } else {
-        this.img.data.set(d);
-        this.ctx.putImageData(this.img, 0, 0);
+    const d = this.rgba, px = this.img.data, g = this.g, W = this.small.width;
+    const each = (i) => {
+      const c = paint(i), a = c.length > 3 ? c[3] : 255;
+      d[4 * i] = c[0]; d[4 * i + 1] = c[1]; d[4 * i + 2] = c[2]; d[4 * i + 3] = a;
+      const r = Math.floor(i / g.cols), col = i % g.cols;
+      const first = this.hex ? r * W + 2 * col + (r % 2) : i;
+      for (let k = 0; k < (this.hex ? 2 : 1); k++) {
+        const o = 4 * (first + k);
+        px[o] = c[0]; px[o + 1] = c[1]; px[o + 2] = c[2]; px[o + 3] = a;
       }
+    };
+    if (cells) for (const i of cells) each(i); else for (let i = 0; i < this.n; i++) each(i);
+    if (cells && cells.length < this.n / 8) {
+      let r0 = g.rows, r1 = -1, c0 = W, c1 = -1;
+      for (const i of cells) {
+        const r = Math.floor(i / g.cols), c = this.hex ? 2 * (i % g.cols) + (r % 2) : i % g.cols;
+        r0 = Math.min(r0, r); r1 = Math.max(r1, r); c0 = Math.min(c0, c); c1 = Math.max(c1, c + (this.hex ? 1 : 0));
+      }
+      if (r1 >= 0) this.ctx.putImageData(this.img, 0, 0, c0, r0, c1 - c0 + 1, r1 - r0 + 1);
+    } else {
+      this.ctx.putImageData(this.img, 0, 0);
     }
     this.version++;
   }
 
   draw(ctx, t) {
-    const g = this.g;
-    if (this.small) {
-      ctx.imageSmoothingEnabled = false;
+    const g = this.g, s = g.cell_size;
+    ctx.imageSmoothingEnabled = false;
+    if (!this.hex) {
       const [px, py] = toPixel(t, 0, 0);
-      ctx.drawImage(this.small, px, py, g.cols * g.cell_size * t.k, g.rows * g.cell_size * t.k);
+      ctx.drawImage(this.small, px, py, g.cols * s * t.k, g.rows * s * t.k);
       return;
     }
-    const key = `${this.version}|${t.k}|${t.ox}|${t.oy}|${t.w}|${t.h}`;
-    if (!this.cache || this.cache.key !== key) this.cache = {key, canvas: this.renderHex(t)};
-    ctx.drawImage(this.cache.canvas, 0, 0, t.w, t.h);
+    if (cellPixels(g, t) >= HEX_EXACT_PX) { this.drawHexagons(ctx, t); return; }
+    const rad = s / SQRT3, [px, py] = toPixel(t, 0, 0.25 * rad);
+    ctx.drawImage(this.small, px, py, this.small.width * s / 2 * t.k, g.rows * 1.5 * rad * t.k);
   }
 
-  renderHex(t) {
-    const g = this.g, dpr = window.devicePixelRatio || 1;
-    const canvas = document.createElement("canvas");
-    canvas.width = Math.ceil(t.w * dpr); canvas.height = Math.ceil(t.h * dpr);
-    const ctx = canvas.getContext("2d");
-    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    const rad = g.cell_size / SQRT3, d = this.rgba;
-    const ang = [0, 1, 2, 3, 4, 5].map((i) => Math.PI / 180 * (30 + 60 * i));
-    const off = ang.map((a) => [rad * Math.cos(a) * t.k, rad * Math.sin(a) * t.k]);
-    const margin = rad * t.k + 1;
-    for (let i = 0; i < this.n; i++) {
-      if (d[4 * i + 3] === 0) continue;
-      const [cx, cy] = toPixel(t, ...center(g, i));
-      if (cx < -margin || cy < -margin || cx > t.w + margin || cy > t.h + margin) continue;
-      ctx.fillStyle = `rgba(${d[4 * i]},${d[4 * i + 1]},${d[4 * i + 2]},${d[4 * i + 3] / 255})`;
-      ctx.beginPath();
-      ctx.moveTo(cx + off[0][0], cy + off[0][1]);
-      for (let j = 1; j < 6; j++) ctx.lineTo(cx + off[j][0], cy + off[j][1]);
-      ctx.closePath(); ctx.fill();
+  drawHexagons(ctx, t) {
+    const g = this.g, rad = g.cell_size / SQRT3, d = this.rgba;
+    const off = [0, 1, 2, 3, 4, 5].map((i) => {
+      const a = Math.PI / 180 * (30 + 60 * i);
+      return [rad * Math.cos(a) * t.k, rad * Math.sin(a) * t.k];
+    });
+    // only the rows and columns in view
+    const [wx0, wy0] = toWorld(t, 0, 0), [wx1, wy1] = toWorld(t, t.w, t.h);
+    const rowH = g.cell_size * SQRT3 / 2;
+    const r0 = Math.max(0, Math.floor((wy0 - 2 * rad) / rowH)), r1 = Math.min(g.rows - 1, Math.ceil(wy1 / rowH));
+    const c0 = Math.max(0, Math.floor(wx0 / g.cell_size) - 1), c1 = Math.min(g.cols - 1, Math.ceil(wx1 / g.cell_size));
+    for (let r = r0; r <= r1; r++) {
+      for (let c = c0; c <= c1; c++) {
+        const i = r * g.cols + c;
+        if (d[4 * i + 3] === 0) continue;
+        const [cx, cy] = toPixel(t, ...center(g, i));
+        ctx.fillStyle = `rgba(${d[4 * i]},${d[4 * i + 1]},${d[4 * i + 2]},${d[4 * i + 3] / 255})`;
+        ctx.beginPath();
+        ctx.moveTo(cx + off[0][0], cy + off[0][1]);
+        for (let j = 1; j < 6; j++) ctx.lineTo(cx + off[j][0], cy + off[j][1]);
+        ctx.closePath(); ctx.fill();
+      }
     }
-    return canvas;
   }
 }
 
