@@ -5,10 +5,11 @@ the server under load, and its cold start.
 opposite corners; the page's default team: 3 UAVs, sequential-penalty, penalty 1, c = 0.1,
 r_min = 0.2 refined curves, exact numbers under both models):
 
-* **API**: a paint edit (a disk of radius 2 cells set to P(S) = 0.8 at a random cell of the
-  current first path) applied to the mission, then ``POST /api/plan`` with the whole mission
-  over real HTTP to a uvicorn server on 127.0.0.1: JSON encoding, transfer, validation,
-  planning, refinement, exact evaluation and decoding of the answer.
+* **API**: a paint edit (a disk of radius 2 cells set to P(S) in [0.7, 0.9] at a random cell
+  of the current first path) applied to the mission, then ``POST /api/plan`` with the whole
+  mission as a JSON list over real HTTP to the server (uvicorn on 127.0.0.1, in a thread): JSON
+  encoding, transfer, validation, planning, refinement, exact evaluation and decoding of the
+  answer (the page itself sends only the changed cells).
 * **browser**: the same kind of edit (P(S) drawn in [0.7, 0.9]) made with the mouse in
   headless Chromium (Playwright, Debian's ``chromium``): the page's own measurement from the
   pointer event (its timestamp) to the next animation frame after the plan and the table are
@@ -58,6 +59,8 @@ TEAM = {
     "r_min": 0.2,
 }
 _TOKEN: dict[str, str] = {}
+#: Where the browser's time went, per row: (map, strategy, medians of the steps)
+BREAKDOWN: list[tuple[str, str, np.ndarray]] = []
 
 
 def request(url: str, body: dict | bytes | None = None, timeout: float = 300.0):
@@ -177,7 +180,21 @@ def browser_latency(
             page.mouse.click(x, y)
             before = wait_after(before)
         times = page.evaluate("window.app.latency")[start:]
+        parts = page.evaluate("window.app.timing")[-len(times) :]
         browser.close()
+    steps = np.array(
+        [
+            [
+                t["sent"] - t["edit"],
+                t["server"],
+                t["answered"] - t["sent"],
+                t["drawn"] - t["answered"],
+                t["frame"] - t["drawn"],
+            ]
+            for t in parts
+        ]
+    )
+    BREAKDOWN.append((f"{n}x{n}", strategy, np.median(steps, axis=0)))
     return times
 
 
@@ -189,34 +206,42 @@ def summary(times: list[float]) -> str:
 def latency_table(args: argparse.Namespace) -> None:
     rng = np.random.default_rng(0)
     rows = []
-    with tempfile.TemporaryDirectory() as root:
-        app = create_app(root)
-        _TOKEN["token"] = app.state.web.token
-        app.state.web.warmup.join()
-        with BackgroundServer(app) as server:
-            for n in args.sizes:
-                api = api_latency(server.url, n, args.edits, rng)
-                rows.append((f"{n}x{n}", "API: paint + POST /api/plan", api))
+    root = tempfile.TemporaryDirectory()
+    app = create_app(root.name)  # in this process, as the tests' live server
+    _TOKEN["token"] = app.state.web.token
+    app.state.web.warmup.join()
+    server = BackgroundServer(app).start()
+    try:
+        for n in args.sizes:
+            api = api_latency(server.url, n, args.edits, rng)
+            rows.append((f"{n}x{n}", "API: paint + POST /api/plan", api))
+            if not args.no_browser:
+                web = browser_latency(server.url, n, args.edits, rng)
+                rows.append((f"{n}x{n}", "browser: pointer event to redraw", web))
+            if n in args.all_strategies:
+                # small multiples: the fast strategies are drawn first, then the others
+                for phase in (["same", "sequential-penalty"], ["disjoint"], ["optimize"]):
+                    times = api_latency(server.url, n, args.edits, rng, {**TEAM, "strategy": phase})
+                    rows.append((f"{n}x{n}", f"API, side by side: {' + '.join(phase)}", times))
                 if not args.no_browser:
-                    web = browser_latency(server.url, n, args.edits, rng)
-                    rows.append((f"{n}x{n}", "browser: pointer event to redraw", web))
-                if n in args.all_strategies:
-                    # small multiples: the fast strategies are drawn first, then the others
-                    for phase in (["same", "sequential-penalty"], ["disjoint"], ["optimize"]):
-                        times = api_latency(
-                            server.url, n, args.edits, rng, {**TEAM, "strategy": phase}
-                        )
-                        rows.append((f"{n}x{n}", f"API, side by side: {' + '.join(phase)}", times))
-                    if not args.no_browser:
-                        times = browser_latency(server.url, n, args.edits, rng, "all")
-                        what = "browser, side by side: to the first redraw (optimize follows)"
-                        rows.append((f"{n}x{n}", what, times))
+                    times = browser_latency(server.url, n, args.edits, rng, "all")
+                    what = "browser, side by side: to the first redraw (optimize follows)"
+                    rows.append((f"{n}x{n}", what, times))
+    finally:
+        server.stop()
+        root.cleanup()
     print(f"edits per row: {args.edits}; team: {TEAM}")
     print("| map | measured | median [ms] | p90 [ms] | max [ms] |")
     print("|---|---|---|---|---|")
     for size, what, times in rows:
         print(f"| {size} | {what} | {summary(times)} |")
     print("(one row per map size and measurement; warm caches: the first plan is not counted)")
+    if BREAKDOWN:
+        print(
+            "\nbrowser rows, medians [ms]: edit to request | server | request to answer | answer to drawn | drawn to next frame"
+        )
+        for size, strategy, m in BREAKDOWN:
+            print(f"  {size} {strategy}: " + " | ".join(f"{x:.0f}" for x in m))
 
 
 # ------------------------------------------------------------------------------ a server process
@@ -226,17 +251,19 @@ class ServerProcess:
     def __init__(self, env: dict[str, str] | None = None) -> None:
         self.dir = tempfile.TemporaryDirectory()
         repo = Path(__file__).resolve().parents[1]
+        self.log = open(Path(self.dir.name) / "server.log", "w+")  # noqa: SIM115
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "uavthreat", "serve", "--port", "0"],
             cwd=self.dir.name,
             stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stderr=self.log,
             text=True,
             env={**os.environ, "PYTHONPATH": str(repo), **(env or {})},
         )
         line = self.proc.stdout.readline()
         if not line.startswith("uavthreat serve: "):
-            raise RuntimeError(line + self.proc.stderr.read())
+            self.log.seek(0)
+            raise RuntimeError(line + self.log.read())
         self.url = line.split()[2]
         self.started = time.monotonic()
         _TOKEN["token"] = request(self.url + "api/info")[1]["token"]
@@ -271,6 +298,7 @@ class ServerProcess:
         self._stop.set()
         self.proc.terminate()
         self.proc.wait(timeout=60)
+        self.log.close()
         self.dir.cleanup()
 
 
@@ -458,12 +486,14 @@ def main() -> None:
     parser.add_argument("--load", action="store_true", help="the load test instead")
     parser.add_argument("--cold", action="store_true", help="the cold start instead")
     args = parser.parse_args()
+    print("load average before: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
     if args.load:
         load_test(args)
     elif args.cold:
         cold_start(args)
     else:
         latency_table(args)
+    print("load average after: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
 
 
 if __name__ == "__main__":

@@ -25,7 +25,8 @@ numpy reprs, no paths outside the server's directory); a 500 is a bug and is log
 traceback. Bodies are at most :data:`MAX_BODY` bytes and :data:`MAX_DEPTH` levels deep.
 
 Work: at most :data:`ADMITTED` POST requests are read and parsed at once, the fast plans of
-edits run on :data:`FAST_WORKERS` threads, and Monte Carlo, ``optimize``, replays, reports
+edits run on :data:`FAST_WORKERS` threads (small ones on the event loop), and Monte Carlo,
+``optimize``, replays, reports
 and Monte Carlo checks of given paths run as jobs (:mod:`uavthreat.web.jobs`), so the event
 loop keeps answering ``/api/info`` and job polls while the machine computes.
 """
@@ -33,11 +34,8 @@ loop keeps answering ``/api/info`` and job polls while the machine computes.
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
-import math
 import os
-import re
 import tempfile
 from collections.abc import AsyncIterator, Callable
 from functools import partial
@@ -54,6 +52,14 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from planners.team.strategies import STRATEGIES
+from uavthreat.web.bodies import (
+    MAX_BODY,
+    MAX_DEPTH,
+    SafeJSONResponse,
+    parse_json,
+    public_message,
+    read_body,
+)
 from uavthreat.web.edits import PKillStore
 from uavthreat.web.export import export_html, package_version, verify_monte_carlo
 from uavthreat.web.guard import LOOPBACK_NAMES, TOKEN_HEADER, Guard, new_token
@@ -96,95 +102,20 @@ from uavthreat_env import RISK_MODELS, Scenario, occupancy_posterior
 from uavthreat_env.scenarios import ScenarioFileError, save_scenario, scenario_names
 from uavthreat_env.validation import check_int, check_probabilities, check_probability
 
-__all__ = ["create_app", "STATIC_DIR", "MAX_BODY", "MAX_DEPTH", "SafeJSONResponse"]
+__all__ = ["create_app", "STATIC_DIR"]
 
 STATIC_DIR = FilePath(__file__).with_name("static")
-#: Largest request body [bytes]: a 500x500 mission is about 5 MB of JSON.
-MAX_BODY = 32 * 1024 * 1024
-#: Deepest nesting of a JSON body (a mission needs 4 levels, a Monte Carlo result 5).
-MAX_DEPTH = 32
 #: POST requests read, parsed and computed at once (the others wait before their body is read).
 ADMITTED = 8
 #: Threads for the fast work of requests (plans of the edits, loads, saves).
 FAST_WORKERS = 2
+#: A plan request of at most this many bytes and map cells runs on the event loop itself: the
+#: kernels hold the GIL anyway, and on a busy machine the two thread hops cost more than such
+#: a plan (a 200x200 map plans in a few ms; an edit sends only its changed cells).
+INLINE_BODY = 256 * 1024
+INLINE_CELLS = 200 * 200
 _TOKEN_SLOT = "__UAVTHREAT_TOKEN__"
 _log = logging.getLogger("uavthreat.web")
-
-
-# ------------------------------------------------------------------------------ bodies
-async def _body(request: Request) -> bytes:
-    size = request.headers.get("content-length")
-    if size is not None and size.isdigit() and int(size) > MAX_BODY:
-        raise WebError(f"the request body has {size} bytes: the limit is {MAX_BODY}.", 413)
-    chunks, total = [], 0
-    async for chunk in request.stream():
-        total += len(chunk)
-        if total > MAX_BODY:
-            raise WebError(f"the request body exceeds {MAX_BODY} bytes.", 413)
-        chunks.append(chunk)
-    return b"".join(chunks)
-
-
-def _check_depth(data: Any) -> None:
-    """:class:`WebError` if ``data`` nests deeper than :data:`MAX_DEPTH` (walked iteratively)."""
-    stack = [(data, 1)]
-    while stack:
-        obj, depth = stack.pop()
-        if depth > MAX_DEPTH:
-            raise WebError(f"the request body nests deeper than {MAX_DEPTH} levels.")
-        items = obj.values() if isinstance(obj, dict) else obj
-        kinds = set(map(type, items))  # one pass in C over a long list of numbers
-        if list in kinds or dict in kinds:
-            stack.extend((v, depth + 1) for v in items if isinstance(v, (list, dict)))
-
-
-def _parse_json(raw: bytes) -> dict[str, Any]:
-    try:
-        data = json.loads(raw)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise WebError(f"the request body is not JSON: {exc}.") from None
-    except RecursionError:
-        raise WebError(f"the request body nests deeper than {MAX_DEPTH} levels.") from None
-    if not isinstance(data, dict):
-        raise WebError(f"the request body is a JSON {type(data).__name__}, not an object.")
-    if raw.count(b"[") + raw.count(b"{") > MAX_DEPTH:  # else it cannot nest deeper
-        _check_depth(data)
-    return data
-
-
-def _finite(value: Any) -> Any:
-    """``value`` with NaN and infinities replaced by ``None`` (JSON has no such numbers)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    return value
-
-
-class SafeJSONResponse(JSONResponse):
-    """JSON with non-finite numbers as ``null`` (e.g. the exposure of a UAV killed for sure)."""
-
-    def render(self, content: Any) -> bytes:
-        try:
-            return super().render(content)
-        except ValueError:  # only then pay for the walk over the content
-            return super().render(_finite(content))
-
-
-_NUMPY_REPR = re.compile(r"np\.(?:float|int|uint|bool|str)_?\d*\(([^()]*)\)")
-_TEMP_PATH = re.compile(re.escape(tempfile.gettempdir()) + r"/[^\s'\"]+")
-
-
-def public_message(text: str, root: FilePath) -> str:
-    """An error message fit for the page: numpy reprs as plain numbers, paths relative to the
-    server's directory, temporary paths hidden, at most 600 characters."""
-    text = _NUMPY_REPR.sub(r"\1", text)
-    base = os.fspath(root)
-    text = text.replace(base + os.sep, "").replace(base, ".")
-    text = _TEMP_PATH.sub("a temporary file", text)
-    return text if len(text) <= 600 else text[:597] + "..."
 
 
 class Pending:
@@ -439,20 +370,44 @@ def _extras(sc: Scenario) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------ routes
 def _run(work: Callable[..., Any], raw: bytes, as_bytes: bool) -> Any:
-    return work(raw if as_bytes else _parse_json(raw))
+    return work(raw if as_bytes else parse_json(raw))
 
 
-def _endpoint(state: WebApp, work: Callable[..., Any], *, raw: bool = False):
-    """A POST endpoint: admitted, read, parsed and run on the fast threads; a :class:`Pending`
-    result is awaited; errors become JSON 4xx (a 500 is a bug, logged)."""
+def _small_map(data: dict[str, Any]) -> bool:
+    """A request whose mission has at most :data:`INLINE_CELLS` cells (or no mission)."""
+    mission = data.get("mission")
+    grid = mission.get("grid") if isinstance(mission, dict) else None
+    if not isinstance(grid, dict):
+        return True  # refused at once, or no map to plan
+    rows, cols = grid.get("rows", 1), grid.get("cols", 1)
+    return type(rows) is int and type(cols) is int and rows * cols <= INLINE_CELLS
+
+
+def _endpoint(
+    state: WebApp,
+    work: Callable[..., Any],
+    *,
+    raw: bool = False,
+    inline: Callable[[dict[str, Any]], bool] | None = None,
+):
+    """A POST endpoint: admitted, read, parsed and run on the fast threads (on the event loop
+    itself when ``inline`` says the work is small); a :class:`Pending` result is awaited;
+    errors become JSON 4xx (a 500 is a bug, logged)."""
 
     async def endpoint(request: Request) -> Response:
         try:
             async with state.admission:
-                body = await _body(request)
-                result = await anyio.to_thread.run_sync(
-                    partial(_run, work, body, raw), limiter=state.fast
-                )
+                body = await read_body(request)
+                if inline is not None and len(body) <= INLINE_BODY:
+                    data = parse_json(body)
+                    if inline(data):
+                        result = work(data)
+                    else:
+                        result = await anyio.to_thread.run_sync(work, data, limiter=state.fast)
+                else:
+                    result = await anyio.to_thread.run_sync(
+                        partial(_run, work, body, raw), limiter=state.fast
+                    )
             if isinstance(result, Pending):
                 result = result.respond(await state.jobs.run(result.job))
         except ClientDisconnect:  # the client left mid-request: nobody reads an answer
@@ -541,10 +496,12 @@ def create_app(
         Route("/api/jobs/{job_id}/cancel", job, methods=["POST"]),
         Mount("/static", app=StaticFiles(directory=STATIC_DIR), name="static"),
     ]
-    for name in ("load", "save", "download", "fuse", "plan", "evaluate", "montecarlo"):
+    for name in ("load", "save", "download", "fuse", "evaluate", "montecarlo"):
         routes.append(
             Route(f"/api/{name}", _endpoint(state, getattr(state, name)), methods=["POST"])
         )
+    plan = _endpoint(state, state.plan, inline=_small_map)  # the edits' path
+    routes.append(Route("/api/plan", plan, methods=["POST"]))
     for name in ("simulate", "export"):
         routes.append(
             Route(f"/api/{name}", _endpoint(state, getattr(state, name)), methods=["POST"])

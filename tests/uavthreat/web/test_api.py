@@ -85,9 +85,9 @@ def test_load__refuses_a_symlink_leading_out(client, root, tmp_path):
 def test_body__not_json_not_an_object_or_too_large(client, monkeypatch):
     assert_refused(client.post("/api/plan", content=b"{nope", headers=JSON), 400, "not JSON")
     assert_refused(client.post("/api/plan", json=[1, 2]), 400, "not an object")
-    import uavthreat.web.app as web_app
+    import uavthreat.web.bodies as bodies
 
-    monkeypatch.setattr(web_app, "MAX_BODY", 1000)
+    monkeypatch.setattr(bodies, "MAX_BODY", 1000)
     assert_refused(client.post("/api/plan", json={"mission": mission_of()}), 413, "limit")
 
 

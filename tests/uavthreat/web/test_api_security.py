@@ -11,7 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from uavthreat.web.app import create_app, public_message
+from uavthreat.web.app import create_app
+from uavthreat.web.bodies import public_message
 from uavthreat.web.guard import allowed_hosts
 from uavthreat.web.server import BackgroundServer
 

@@ -223,9 +223,12 @@ function edited(time) {
   if (app.pending === null) app.pending = time ?? performance.now();
   if (app.replay) stopReplay();
   if (app.wake) app.wake();
+  const sent = !app.inflight;
   replan();
   markStale();  // until the new plan arrives
-  requestRender();
+  // the plan on its way redraws the map with the edit; a stroke made while a request is in
+  // flight (folded into the next one) is drawn at once
+  if (!sent) requestRender();
 }
 
 // the numbers on screen are not the edited mission's: grey them and hide Monte Carlo rows
