@@ -6,6 +6,7 @@ Needs the ``web`` extra (``pip install -e '.[web]'``: starlette, uvicorn). Modul
 
 - :mod:`uavthreat.web.mission`: the mission JSON, size limits, paths kept inside the root;
 - :mod:`uavthreat.web.uploads`: scenario files read in bounded memory;
+- :mod:`uavthreat.web.edits`: a mission's P(S) sent as the cells an edit changed;
 - :mod:`uavthreat.web.provenance`: the hashes tying every number to its mission and plan;
 - :mod:`uavthreat.web.plans`: plans, refined curves, exact and Monte Carlo numbers;
 - :mod:`uavthreat.web.jobs`: Monte Carlo, slow plans and replays off the request path;
@@ -13,6 +14,7 @@ Needs the ``web`` extra (``pip install -e '.[web]'``: starlette, uvicorn). Modul
 - :mod:`uavthreat.web.export`: the self-contained HTML report;
 - :mod:`uavthreat.web.warmup`: the kernels compiled (or loaded) as the server starts;
 - :mod:`uavthreat.web.guard`: who may talk to the server (Host, Origin, token);
+- :mod:`uavthreat.web.bodies`: request bodies (size, depth), JSON answers, public messages;
 - :mod:`uavthreat.web.app`: the Starlette routes (docs/web.md lists them with their schemas).
 """
 

@@ -332,6 +332,7 @@ async function replan() {
     }
   } catch (e) {
     setStatus(e.message, true);
+    requestRender();  // the edit itself is still drawn
   } finally {
     app.inflight = false;
     if (app.pending !== null) replan();

@@ -28,6 +28,7 @@ export class Views {
   // ------------------------------------------------------------------ layout
   layout(names, titles, multiples, heightLimit) {
     const g = this.hooks.grid();
+    const focused = this.list.findIndex((v) => v.canvas === document.activeElement);
     this.box.innerHTML = "";
     this.box.classList.toggle("multiples", multiples);
     this.list = [];
@@ -64,6 +65,7 @@ export class Views {
       this.list.push(view);
     });
     if (!this.viewport || this.viewport.grid !== g) this.fit();
+    if (focused >= 0 && this.list[focused]) this.list[focused].canvas.focus({preventScroll: true});  // a keyboard user stays on the map
   }
 
   fit() {
