@@ -29,10 +29,12 @@ import anyio
 
 from uavthreat.web.mission import WebError
 
-__all__ = ["Job", "JobBoard", "JobCancelled", "WORKERS", "MAX_QUEUED", "INTERNAL_ERROR"]
+__all__ = ["Job", "JobBoard", "JobCancelled", "WORKERS", "KEEP", "MAX_QUEUED", "INTERNAL_ERROR"]
 
 #: Worker threads per kind of job.
 WORKERS = {"montecarlo": 1, "plan": 1, "simulate": 1}
+#: Finished jobs remembered per kind for polling (a replay's frames can be tens of MB).
+KEEP = {"montecarlo": 32, "plan": 16, "simulate": 2}
 #: Most jobs of one kind queued or running at once.
 MAX_QUEUED = 8
 #: The message of a job that failed by a bug (its traceback is in the server's log).
@@ -156,15 +158,15 @@ class JobBoard:
         Threads per kind (default :data:`WORKERS`).
     max_queued : int
         Most jobs of one kind queued or running.
-    keep : int
-        Finished jobs remembered for polling.
+    keep : dict, optional
+        Finished jobs remembered per kind (default :data:`KEEP`).
     """
 
     def __init__(
         self,
         workers: dict[str, int] | None = None,
         max_queued: int = MAX_QUEUED,
-        keep: int = 64,
+        keep: dict[str, int] | None = None,
         sanitize: Callable[[str], str] = str,
     ) -> None:
         self._sanitize = sanitize
@@ -175,7 +177,7 @@ class JobBoard:
         # places in each kind's queue for requests that wait for their job's answer
         self._places = {kind: anyio.Semaphore(max_queued) for kind in self._pools}
         self._jobs: OrderedDict[str, Job] = OrderedDict()
-        self._keep = keep
+        self._keep = keep or KEEP
         self._max_queued = max_queued
         self._lock = threading.Lock()
 
@@ -209,9 +211,9 @@ class JobBoard:
                     503,
                 )
             self._jobs[job.id] = job
-            finished = [k for k, j in self._jobs.items() if j.finished is not None]
-            for k in finished[: max(0, len(self._jobs) - self._keep)]:
-                del self._jobs[k]
+            done = [k for k, j in self._jobs.items() if j.kind == job.kind and j.finished]
+            for k in done[: max(0, len(done) - self._keep.get(job.kind, 16))]:
+                del self._jobs[k]  # the oldest finished jobs of this kind
         job.sanitize = self._sanitize
         job.future = pool.submit(job.run)
         return job
