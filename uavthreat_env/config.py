@@ -54,7 +54,14 @@ import numpy as np
 
 from .errors import SimError
 from .kinematics import check_kinematics
-from .validation import check_bool, check_choice, check_int, check_probability, check_real
+from .validation import (
+    MAX_STEPS,
+    check_bool,
+    check_choice,
+    check_int,
+    check_probability,
+    check_real,
+)
 
 __all__ = [
     "SimConfig",
@@ -64,7 +71,6 @@ __all__ = [
     "PROGRESS_POTENTIALS",
     "OBSERVATIONS",
     "MAX_REWARD_WEIGHT",
-    "MAX_STEPS",
     "RewardWeights",
     "UnknownOptionError",
     "option_names",
@@ -88,9 +94,6 @@ PROGRESS_POTENTIALS = ("hops", "risk")
 OBSERVATIONS = ("grid", "local", "egocentric")
 #: The largest weight of a reward term: a return stays far from overflow over any mission.
 MAX_REWARD_WEIGHT = 1e6
-#: The largest step count (time limits, report periods, launch intervals) [steps]: the
-#: simulator counts steps in 32-bit integers.
-MAX_STEPS = 2**31 - 1
 FORMAT = "uavthreat-sim-config"
 VERSION = 1
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from .grid import Grid
 from .risk import RiskMap
-from .validation import check_cell_ids, check_int, check_probability
+from .validation import MAX_STEPS, check_cell_ids, check_int, check_name, check_probability
 
 __all__ = ["Scenario", "MapEvent", "ScenarioError"]
 
@@ -55,11 +55,23 @@ class MapEvent:
             )
         if self.step is not None:
             check_int(
-                "MapEvent step", self.step, lo=0, hint="give a step count >= 0", error=ScenarioError
+                "MapEvent step",
+                self.step,
+                lo=0,
+                hi=MAX_STEPS,
+                hint="give a step count >= 0",
+                error=ScenarioError,
             )
         if self.cell is not None:
             self.risk.grid.check_cell("MapEvent cell", self.cell)
-        check_int("MapEvent uav", self.uav, lo=0, hint="give a UAV index >= 0", error=ScenarioError)
+        check_int(
+            "MapEvent uav",
+            self.uav,
+            lo=0,
+            hi=MAX_STEPS,
+            hint="give a UAV index >= 0",
+            error=ScenarioError,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,17 +122,24 @@ class Scenario:
         o, t = self.grid.endpoints(self.origin, self.target, error=ScenarioError)
         object.__setattr__(self, "origin", self.grid.row_col(o))
         object.__setattr__(self, "target", self.grid.row_col(t))
-        check_int("n_uavs", self.n_uavs, lo=1, hint="give the team size", error=ScenarioError)
+        check_int(
+            "n_uavs",
+            self.n_uavs,
+            lo=1,
+            hi=MAX_STEPS,
+            hint="give the team size",
+            error=ScenarioError,
+        )
         if self.time_limit is not None:
             check_int(
                 "time_limit",
                 self.time_limit,
                 lo=1,
+                hi=MAX_STEPS,
                 hint="give None or the mission time limit in steps (>= 1)",
                 error=ScenarioError,
             )
-        if not isinstance(self.name, str):
-            raise ScenarioError(f"name={self.name!r} is not a string: give the scenario's name.")
+        check_name("name", self.name, error=ScenarioError)
         events = _as_tuple("events", self.events, "MapEvent objects")
         for k, ev in enumerate(events):
             if not isinstance(ev, MapEvent):

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import os
+import unicodedata
 from collections.abc import Iterable
 from typing import Any
 
@@ -34,6 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "MAX_STEPS",
+    "check_name",
     "check_map_seeds",
     "as_generator",
     "check_bool",
@@ -47,6 +50,12 @@ __all__ = [
     "check_seed",
     "is_int",
 ]
+
+#: The largest step count (time limits, event steps, report periods, launch intervals) and team
+#: size: the simulator counts them in 32-bit integers.
+MAX_STEPS = 2**31 - 1
+#: The longest scenario or mission name [characters].
+MAX_NAME_LENGTH = 256
 
 
 def is_int(value: object) -> bool:
@@ -267,3 +276,21 @@ def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, in
             f"{name}={map_seeds!r} is not a seed range: give two ints (lo, hi) with 0 <= lo < hi."
         )
     return int(lo), int(hi)
+
+
+def check_name(name: str, value: object, *, error: type[ValueError] = ValueError) -> str:
+    """A printable name: a ``str`` of at most :data:`MAX_NAME_LENGTH` characters with no control
+    characters (a name is printed to terminals and pages: an escape code could rewrite them)."""
+    if not isinstance(value, str):
+        raise error(f"{name}={value!r} is not a string: give a name.")
+    if len(value) > MAX_NAME_LENGTH:
+        raise error(
+            f"{name} has {len(value)} characters: give a name of at most {MAX_NAME_LENGTH}."
+        )
+    bad = [ch for ch in value if unicodedata.category(ch) == "Cc"]
+    if bad:
+        raise error(
+            f"{name}={value!r} holds control characters ({sorted(set(map(ord, bad)))}): give a "
+            "name of printable characters."
+        )
+    return value

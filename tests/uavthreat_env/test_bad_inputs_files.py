@@ -531,3 +531,32 @@ def test_bad_inputs__zz_counts():  # last test of the bad-input modules (they ru
         with open(path, "w") as fh:
             fh.write(summary() + "\n")
     assert COUNTS  # the suite ran
+
+
+# ------------------------------------------------------------------- header values, second round
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        ({"version": True}, "version True"),  # True == 1 in Python: refused as not an int
+        ({"version": 1.0}, "version 1.0"),
+        ({"colour": "red"}, "unknown key"),  # a key save_scenario never writes
+        ({"time_limit": 10**30}, "time_limit"),  # once a numba TypingError at reset
+        ({"n_uavs": 10**30}, "n_uavs"),
+        ({"name": "\x1b[2J\x1b[H"}, "control characters"),  # would clear the terminal of `plan`
+        ({"name": "x" * 100_000}, "characters"),
+    ],
+)
+def test_bad_files__header_values_are_refused(tmp_path, good, changes, match):
+    path = tmp_path / "tampered.npz"
+    write_members(path, with_header(members_of(good), **changes))
+    with pytest.raises(ScenarioFileError, match=match) as err:
+        load_scenario(path)
+    assert str(path) in str(err.value)
+
+
+def test_bad_files__an_event_step_out_of_reach_is_refused(tmp_path, good):
+    path = tmp_path / "event.npz"
+    event = {"step": 10**30, "uav": 0, "cell": None, "risk": 0}  # once an OverflowError in the env
+    write_members(path, with_header(members_of(good), events=[event]))
+    with pytest.raises(ScenarioFileError, match="MapEvent step"):
+        load_scenario(path)

@@ -75,3 +75,28 @@ def test_map_event__cell_is_checked_by_the_grid():
         MapEvent(RISK, cell=3.0)
     with pytest.raises(GridError, match="MapEvent cell=9 is outside"):
         MapEvent(RISK, cell=9)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"name": "a\nb"}, "control characters"),
+        ({"name": "\x1b]0;pwned\x07"}, "control characters"),
+        ({"name": 5}, "not a string"),
+        ({"time_limit": 10**30}, "time_limit"),
+        ({"n_uavs": 2**31}, "n_uavs"),
+    ],
+)
+def test_scenario__names_and_counts_out_of_reach_are_refused(kwargs, match):
+    grid = SquareGrid(3, 3)
+    risk = RiskMap.from_kill_probability(grid, 0.1)
+    with pytest.raises(ScenarioError, match=match):
+        Scenario(grid, risk, (0, 0), (2, 2), **kwargs)
+    assert Scenario(grid, risk, (0, 0), (2, 2), name="§8 map, 3 UAVs").name == "§8 map, 3 UAVs"
+
+
+def test_scenario__event_step_out_of_reach_is_refused():
+    grid = SquareGrid(3, 3)
+    risk = RiskMap.from_kill_probability(grid, 0.1)
+    with pytest.raises(ScenarioError, match="MapEvent step"):
+        MapEvent(risk, step=10**30)

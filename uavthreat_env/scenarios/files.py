@@ -146,6 +146,13 @@ _HEADER_KEYS = (
     "events",
     "n_maps",
 )
+#: Header keys that only some scenarios carry.
+_OPTIONAL_HEADER_KEYS = ("closed_loop",)
+
+
+def short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def load_scenario(path: str | os.PathLike, *, max_cells: int = MAX_FILE_CELLS) -> Scenario:
@@ -397,7 +404,7 @@ def _parse_header(text: str, fail: Callable[[str], ScenarioFileError]) -> dict:
         raise fail("its header is not a JSON object.")
     if header.get("format") != FORMAT_NAME:
         raise fail(f"format is {header.get('format')!r}, expected {FORMAT_NAME!r}.")
-    if header.get("version") != FORMAT_VERSION:
+    if type(header.get("version")) is not int or header["version"] != FORMAT_VERSION:
         raise fail(
             f"format version {header.get('version')!r} is not supported: this uavthreat reads "
             f"version {FORMAT_VERSION}; re-save the scenario with a matching version."
@@ -405,6 +412,12 @@ def _parse_header(text: str, fail: Callable[[str], ScenarioFileError]) -> dict:
     missing = [k for k in _HEADER_KEYS if k not in header]
     if missing:
         raise fail(f"header lacks the key(s) {missing}.")
+    unknown = sorted(set(header) - set(_HEADER_KEYS) - set(_OPTIONAL_HEADER_KEYS))
+    if unknown:
+        raise fail(
+            f"header has unknown key(s) {[short(k) for k in unknown[:5]]}: it was not written by "
+            "save_scenario of this version."
+        )
     n_maps = header["n_maps"]
     if not is_int(n_maps) or n_maps < 1:
         raise fail(f"n_maps={n_maps!r} must be an int >= 1.")
