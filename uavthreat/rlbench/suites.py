@@ -150,153 +150,112 @@ class Suite:
 # Held-out map seeds lie far from the training range, as in the RL baselines of bench_rl.py.
 _TRAIN = (0, 100_000)
 _VAL = (500_000, 500_010)
+_TEST_FROM = 1_000_000  # test map i has seed _TEST_FROM + i
 
 
-def _test(n: int) -> tuple[int, int]:
-    return (1_000_000, 1_000_000 + n)
-
-
-_SMOKE = (
-    Task(
-        "tiny",
-        "tiny",
-        episodes_per_map=20,
-        budget=1_024,
-        checksum="160c6478345251f38dddf8b63bfc802f61dc95c8041e673e3a67dad448724cca",
-        description="the 5x7 test map, 1 UAV",
+#: The test maps the tasks fly, by name: scenario, its parameters, the number of held-out test
+#: maps (None: the one fixed map, no seeds) and the frozen checksum of those maps
+#: (:func:`maps_checksum`); tasks that fly the same maps share it.
+_MAPS: dict[str, tuple[str, dict[str, Any], int | None, str]] = {
+    "tiny": ("tiny", {}, None, "160c6478345251f38dddf8b63bfc802f61dc95c8041e673e3a67dad448724cca"),
+    "paper": ("paper", {}, 10, "70a1e1783f90179dad41337d3719ec7a67c0da0db96104c2715b6b6800baf358"),
+    "paper-dynamic": (
+        "paper-dynamic",
+        {},
+        10,
+        "9679c5307f2063c4c9ad8a19f2501263b46b287e2fa7d6799439a58679c47c14",
     ),
-    Task(
-        "random-8x8",
+    "closed-loop": (
+        "closed-loop",
+        {},
+        10,
+        "2078229d3004697e5b90b959d00cd854a71fe657c47774e3288aeb5076aa1628",
+    ),
+    "random-8x8": (
         "random-areas",
         {"rows": 8, "cols": 8, "k": 3},
-        sim={"max_cycles": 32},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(4),
-        episodes_per_map=5,
-        budget=1_024,
-        checksum="35174b8c56d5cea5a7e5b09d8b7e1264a554e3af84c33e7381e1c352c7f635ad",
-        description="held-out 8x8 random-areas maps, 1 UAV",
+        4,
+        "35174b8c56d5cea5a7e5b09d8b7e1264a554e3af84c33e7381e1c352c7f635ad",
     ),
-)
+    "random-15x15": (
+        "random-areas",
+        {"rows": 15, "cols": 15},
+        20,
+        "0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
+    ),
+    "random-30x30": (
+        "random-areas",
+        {"rows": 30, "cols": 30},
+        20,
+        "6c8c2eacb0d1215f1f9b321f6461000e03e059d6b7f7f6e5abbfc2da5d578a56",
+    ),
+}
 
-_V1 = (
-    Task(
-        "tiny",
-        "tiny",
-        episodes_per_map=40,
-        budget=10_000,
-        checksum="160c6478345251f38dddf8b63bfc802f61dc95c8041e673e3a67dad448724cca",
-        description="the 5x7 test map, 1 UAV",
-    ),
-    Task(
-        "paper-1uav",
-        "paper",
-        sim={"max_cycles": 120},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(10),
-        episodes_per_map=4,
-        budget=10_000,
-        checksum="70a1e1783f90179dad41337d3719ec7a67c0da0db96104c2715b6b6800baf358",
-        description="the §8 map (its areas, held-out draws of P(S)), 1 UAV",
-    ),
-    Task(
-        "random15-1uav",
-        "random-areas",
-        {"rows": 15, "cols": 15},
-        sim={"max_cycles": 60},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(20),
-        episodes_per_map=2,
-        budget=10_000,
-        checksum="0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
-        description="held-out 15x15 random-areas maps, 1 UAV",
-    ),
-    Task(
-        "random30-1uav",
-        "random-areas",
-        {"rows": 30, "cols": 30},
-        sim={"max_cycles": 120},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(20),
-        episodes_per_map=2,
-        budget=10_000,
-        checksum="6c8c2eacb0d1215f1f9b321f6461000e03e059d6b7f7f6e5abbfc2da5d578a56",
-        description="held-out 30x30 random-areas maps, 1 UAV",
-    ),
-    Task(
-        "random30-3uav-k2",
-        "random-areas",
-        {"rows": 30, "cols": 30},
-        n_uavs=3,
-        reward="at_least_k",
-        k=2,
-        sim={"max_cycles": 120},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(20),
-        episodes_per_map=2,
-        budget=10_000,
-        checksum="6c8c2eacb0d1215f1f9b321f6461000e03e059d6b7f7f6e5abbfc2da5d578a56",
-        description="held-out 30x30 maps, 3 UAVs, success: at least 2 arrive (at_least_k)",
-    ),
-    Task(
-        "paper-dynamic",
-        "paper-dynamic",
-        sim={"max_cycles": 120},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(10),
-        episodes_per_map=4,
-        budget=10_000,
-        checksum="9679c5307f2063c4c9ad8a19f2501263b46b287e2fa7d6799439a58679c47c14",
-        description="the §8 map with a map change reported in flight (Figures 6.7, 6.8), 1 UAV",
-    ),
-    Task(
-        "moving-reports",
-        "random-areas",
-        {"rows": 15, "cols": 15},
-        sim={"threat_speed": 0.2, "report_every": 5, "max_cycles": 60},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(20),
-        episodes_per_map=2,
-        budget=10_000,
-        checksum="0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
-        description="15x15 maps, threats move (speed 0.2), a map report every 5 steps, 1 UAV",
-    ),
-    Task(
-        "turn-limited",
-        "random-areas",
-        {"rows": 15, "cols": 15},
-        sim={"kinematics": "turn-limited", "max_cycles": 60},
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(20),
-        episodes_per_map=2,
-        budget=10_000,
-        checksum="0b63c4cb24fb76f7aeb012a5175f524d155255d1cf183722c97ebda072561d75",
-        description="15x15 maps, turn-limited kinematics (45 degrees per move), 1 UAV",
-    ),
-    Task(
-        "closed-loop",
-        "closed-loop",
-        n_uavs=3,
-        reward="at_least_k",
-        k=2,
-        train_seeds=_TRAIN,
-        val_seeds=_VAL,
-        test_seeds=_test(10),
-        episodes_per_map=6,
-        budget=10_000,
-        checksum="2078229d3004697e5b90b959d00cd854a71fe657c47774e3288aeb5076aa1628",
-        description="the closed-loop mission (staggered launch, a loss is evidence), 3 UAVs, "
-        "success: at least 2 arrive (at_least_k)",
-    ),
+#: A team of three that succeeds when at least two arrive.
+_TWO_OF_THREE = {"n_uavs": 3, "reward": "at_least_k", "k": 2}
+
+# The tasks of each suite, in order, one per row: name, test maps (_MAPS), team (default: one
+# UAV, reward individual), further simulation options, episodes per test map; then the
+# description.
+# fmt: off
+_SMOKE_ROWS = (
+    ("tiny",             "tiny",          {},            {},                    20,
+     "the 5x7 test map, 1 UAV"),
+    ("random-8x8",       "random-8x8",    {},            {"max_cycles": 32},    5,
+     "held-out 8x8 random-areas maps, 1 UAV"),
 )
+_V1_ROWS = (
+    ("tiny",             "tiny",          {},            {},                    40,
+     "the 5x7 test map, 1 UAV"),
+    ("paper-1uav",       "paper",         {},            {"max_cycles": 120},   4,
+     "the §8 map (its areas, held-out draws of P(S)), 1 UAV"),
+    ("random15-1uav",    "random-15x15",  {},            {"max_cycles": 60},    2,
+     "held-out 15x15 random-areas maps, 1 UAV"),
+    ("random30-1uav",    "random-30x30",  {},            {"max_cycles": 120},   2,
+     "held-out 30x30 random-areas maps, 1 UAV"),
+    ("random30-3uav-k2", "random-30x30",  _TWO_OF_THREE, {"max_cycles": 120},   2,
+     "held-out 30x30 maps, 3 UAVs, success: at least 2 arrive (at_least_k)"),
+    ("paper-dynamic",    "paper-dynamic", {},            {"max_cycles": 120},   4,
+     "the §8 map with a map change reported in flight (Figures 6.7, 6.8), 1 UAV"),
+    ("moving-reports",   "random-15x15",  {},
+     {"threat_speed": 0.2, "report_every": 5, "max_cycles": 60},                2,
+     "15x15 maps, threats move (speed 0.2), a map report every 5 steps, 1 UAV"),
+    ("turn-limited",     "random-15x15",  {},
+     {"kinematics": "turn-limited", "max_cycles": 60},                          2,
+     "15x15 maps, turn-limited kinematics (45 degrees per move), 1 UAV"),
+    ("closed-loop",      "closed-loop",   _TWO_OF_THREE, {},                    6,
+     "the closed-loop mission (staggered launch, a loss is evidence), 3 UAVs, "
+     "success: at least 2 arrive (at_least_k)"),
+)
+# fmt: on
+
+
+def _tasks(rows: tuple[tuple[Any, ...], ...], budget: int) -> tuple[Task, ...]:
+    """The tasks of a suite's rows (above), each trained for ``budget`` UAV-steps."""
+    tasks = []
+    for name, maps, team, sim, episodes_per_map, description in rows:
+        scenario, params, n_test, checksum = _MAPS[maps]
+        seeds = (None,) * 3 if n_test is None else (_TRAIN, _VAL, (_TEST_FROM, _TEST_FROM + n_test))
+        task = Task(
+            name,
+            scenario,
+            dict(params),
+            **team,
+            sim=dict(sim),
+            train_seeds=seeds[0],
+            val_seeds=seeds[1],
+            test_seeds=seeds[2],
+            episodes_per_map=episodes_per_map,
+            budget=budget,
+            checksum=checksum,
+            description=description,
+        )
+        tasks.append(task)
+    return tuple(tasks)
+
+
+_SMOKE = _tasks(_SMOKE_ROWS, budget=1_024)
+_V1 = _tasks(_V1_ROWS, budget=10_000)
 
 #: The suites by name.
 SUITES: dict[str, Suite] = {
