@@ -12,12 +12,15 @@ import inspect
 import json
 import math
 import os
+from typing import Any
 
 from uavthreat.experiments.scenario_params import build_scenario, short_repr
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import BUILTIN_SCENARIOS, scenario_names
 
 __all__ = [
+    "add_command",
+    "add_out_argument",
     "add_scenario_arguments",
     "add_set_argument",
     "scenario_from_args",
@@ -93,6 +96,29 @@ def parse_set(text: str) -> tuple[str, object]:
     except ValueError as exc:  # e.g. an integer of more digits than Python converts
         raise argparse.ArgumentTypeError(f"{short_repr(text, 40)}: {exc}") from None
     return key, value
+
+
+# ------------------------------------------------------------------------ commands
+def add_command(
+    subparsers: Any, name: str, help: str, description: str, *, verbatim: bool = False
+) -> argparse.ArgumentParser:
+    """Add the subcommand ``name`` (its ``help`` line in ``uavthreat --help``) and return its
+    parser. ``verbatim``: the description is the command module's docstring, printed with its
+    line breaks and literal blocks; otherwise argparse wraps it."""
+    formatter = argparse.RawDescriptionHelpFormatter if verbatim else argparse.HelpFormatter
+    return subparsers.add_parser(
+        name, help=help, description=description, formatter_class=formatter
+    )
+
+
+def add_out_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """Add ``--out DIR``, the output directory: ``default``, or required when None."""
+    if default is None:
+        parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    else:
+        parser.add_argument(
+            "--out", default=default, metavar="DIR", help=f"output directory (default {default})"
+        )
 
 
 # ----------------------------------------------------------------------- scenarios

@@ -40,7 +40,7 @@ import argparse
 import math
 from typing import Any
 
-from uavthreat.cli.args import positive_int, seed_range
+from uavthreat.cli.args import add_command, positive_int, seed_range
 from uavthreat.experiments.tables import markdown_table
 from uavthreat.rlbench.figures import plot_benchmark_rl
 from uavthreat.rlbench.models import DEFAULT_EVAL_SEEDS, benchmark
@@ -65,16 +65,15 @@ def _name_list(text: str) -> list[str]:
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "benchmark-rl",
-        help="the RL benchmark protocol (--suite), or trained models on the §8 and held-out maps",
-        description=(
-            "With --suite: train every (agent, task, seed) of a frozen suite, fly it on the "
-            "suite's test maps and write results.json, a leaderboard, figures and animations to "
-            "--out (resumable). Without: evaluate the random policy, the Bellman-Ford reference "
-            "and trained models (--model, from 'uavthreat train') on the §8 scenario and on "
-            "held-out random maps; write a markdown table, a JSON file and a figure to --out."
-        ),
+        "the RL benchmark protocol (--suite), or trained models on the §8 and held-out maps",
+        "With --suite: train every (agent, task, seed) of a frozen suite, fly it on the "
+        "suite's test maps and write results.json, a leaderboard, figures and animations to "
+        "--out (resumable). Without: evaluate the random policy, the Bellman-Ford reference "
+        "and trained models (--model, from 'uavthreat train') on the §8 scenario and on "
+        "held-out random maps; write a markdown table, a JSON file and a figure to --out.",
     )
     g = p.add_argument_group("the benchmark protocol")
     g.add_argument("--suite", help="a frozen suite: smoke or v1")

@@ -31,6 +31,8 @@ import time
 
 from planners.team.strategies import STRATEGIES
 from uavthreat.cli.args import (
+    add_command,
+    add_out_argument,
     add_scenario_arguments,
     non_negative_float,
     positive_int,
@@ -49,11 +51,12 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "compare",
-        help="compare team routing strategies: exact and Monte Carlo P(at least k of m arrive)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "compare team routing strategies: exact and Monte Carlo P(at least k of m arrive)",
+        __doc__,
+        verbatim=True,
     )
     add_scenario_arguments(p)
     p.add_argument("--n-uavs", type=positive_int, default=3, help="team size m (default 3)")
@@ -97,12 +100,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="Monte Carlo episodes simulated together: memory grows with N (default: "
         "uavthreat_env.evaluation.monte_carlo's)",
     )
-    p.add_argument(
-        "--out",
-        default="runs/compare",
-        metavar="DIR",
-        help="output directory (default runs/compare)",
-    )
+    add_out_argument(p, "runs/compare")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

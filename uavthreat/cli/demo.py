@@ -12,6 +12,7 @@ import argparse
 import time
 from pathlib import Path as FilePath
 
+from uavthreat.cli.args import add_command, add_out_argument
 from uavthreat.experiments.paper_demo.run import run_demo
 from uavthreat.experiments.tables import markdown_table
 
@@ -19,15 +20,14 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "demo",
-        help="re-make the paper's §8 figures and a summary table",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "re-make the paper's §8 figures and a summary table",
+        __doc__,
+        verbatim=True,
     )
-    p.add_argument(
-        "--out", default="runs/demo", metavar="DIR", help="output directory (default runs/demo)"
-    )
+    add_out_argument(p, "runs/demo")
     p.add_argument("--seed", type=int, default=0, help="seed of the §8 map (default 0)")
 
 

@@ -20,7 +20,7 @@ import argparse
 import json
 from typing import Any
 
-from uavthreat.cli.args import add_set_argument, positive_int, seed_range
+from uavthreat.cli.args import add_command, add_set_argument, positive_int, seed_range
 from uavthreat.experiments.model_eval import evaluate_model, report_summary
 from uavthreat.experiments.scenario_params import build_scenario
 
@@ -28,13 +28,12 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "evaluate",
-        help="evaluate a trained model against the reference and the random policy",
-        description=(
-            "Reload DIR/model.zip (and DIR/config.json) and print the success of the model, of "
-            "the Bellman-Ford reference and of the random policy on the same episodes."
-        ),
+        "evaluate a trained model against the reference and the random policy",
+        "Reload DIR/model.zip (and DIR/config.json) and print the success of the model, of the "
+        "Bellman-Ford reference and of the random policy on the same episodes.",
     )
     p.add_argument("--model", required=True, help="DIR/model.zip written by 'uavthreat train'")
     p.add_argument(

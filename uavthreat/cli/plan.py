@@ -12,6 +12,8 @@ import argparse
 
 from planners import METHODS
 from uavthreat.cli.args import (
+    add_command,
+    add_out_argument,
     add_scenario_arguments,
     non_negative_float,
     positive_float,
@@ -28,11 +30,12 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "plan",
-        help="plan minimum-risk paths on a scenario; write plan.png and plan.json",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "plan minimum-risk paths on a scenario; write plan.png and plan.json",
+        __doc__,
+        verbatim=True,
     )
     add_scenario_arguments(p)
     p.add_argument(
@@ -65,7 +68,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--save-scenario", action="store_true", help="also write the scenario as scenario.npz"
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    add_out_argument(p)
 
 
 def run(args: argparse.Namespace) -> int:

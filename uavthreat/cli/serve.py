@@ -11,18 +11,19 @@ import argparse
 import os
 import sys
 
+from uavthreat.cli.args import add_command
+
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "serve",
-        help="the mission-planning page on a local web server",
-        description=(
-            "Serve the mission-planning page: paint threat maps, plan teams, compare strategies "
-            "with exact and Monte Carlo numbers, replay episodes, export HTML reports. "
-            "Files are read and written only inside the current directory."
-        ),
+        "the mission-planning page on a local web server",
+        "Serve the mission-planning page: paint threat maps, plan teams, compare strategies "
+        "with exact and Monte Carlo numbers, replay episodes, export HTML reports. "
+        "Files are read and written only inside the current directory.",
     )
     p.add_argument(
         "--scenario",

@@ -83,7 +83,7 @@ import argparse
 import sys
 from dataclasses import replace
 
-from uavthreat.cli.args import positive_float, positive_int
+from uavthreat.cli.args import add_command, add_out_argument, positive_float, positive_int
 from uavthreat.experiments.sweeps import FAILURES, load_config, run_sweep, table_rows
 from uavthreat.experiments.sweeps.runners import DEFAULT_CONNECT_TIMEOUT
 from uavthreat.experiments.tables import markdown_table
@@ -92,11 +92,12 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "sweep",
-        help="run a grid of strategy evaluations (maps x strategies x m x k x models) on Ray",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "run a grid of strategy evaluations (maps x strategies x m x k x models) on Ray",
+        __doc__,
+        verbatim=True,
     )
     p.add_argument("--config", required=True, metavar="SWEEP.yaml", help="the sweep config")
     where = p.add_mutually_exclusive_group()
@@ -136,9 +137,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         metavar="SECONDS",
         help=f"Ray: seconds to wait for the cluster to answer (default {DEFAULT_CONNECT_TIMEOUT:g})",
     )
-    p.add_argument(
-        "--out", default="runs/sweep", metavar="DIR", help="output directory (default runs/sweep)"
-    )
+    add_out_argument(p, "runs/sweep")
     p.add_argument("--no-figure", action="store_true", help="do not draw sweep.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 

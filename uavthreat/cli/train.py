@@ -65,6 +65,7 @@ from baselines.training.train_config import (
 )
 from baselines.training.trainer import train
 from uavthreat.cli.args import (
+    add_command,
     add_set_argument,
     add_sim_argument,
     non_negative_float,
@@ -109,21 +110,20 @@ _HP_EXAMPLES = {"gamma": 0.99, "learning_rate": 0.001, "n_steps": 32, "batch_siz
 
 
 def add_parser(subparsers: Any) -> None:
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "train",
-        help="train an agent (DAgger/BC imitation of the planner, PPO, MaskablePPO, DQN) on a scenario",
-        description=(
-            "Train one shared policy for every UAV on the batched simulator; evaluate it against "
-            "the Bellman-Ford reference every --eval-every steps; write config.json, model.zip, "
-            "checkpoints/, progress.csv and learning_curve.png to --out. Defaults: DAgger imitation "
-            "of the planner with the planner-vin network on the grid observation (every UAV-step "
-            "flown counts against --timesteps); on random-map scenarios (random-areas) also "
-            "--train-seeds 0:100000 --eval-seeds 1000000:1000200, the recipe that generalises to "
-            "held-out maps. --algo ppo restores reinforcement learning. Teams (--n-uavs > 1): "
-            "reward at_least_k with --k 1 unless --reward is given, and the team-planner-vin "
-            "network imitating the team expert (UAV i avoids the §7 sequential plans of UAVs "
-            "0..i-1; one shared policy, the UAV's identity in the observation)."
-        ),
+        "train an agent (DAgger/BC imitation of the planner, PPO, MaskablePPO, DQN) on a scenario",
+        "Train one shared policy for every UAV on the batched simulator; evaluate it against "
+        "the Bellman-Ford reference every --eval-every steps; write config.json, model.zip, "
+        "checkpoints/, progress.csv and learning_curve.png to --out. Defaults: DAgger imitation "
+        "of the planner with the planner-vin network on the grid observation (every UAV-step "
+        "flown counts against --timesteps); on random-map scenarios (random-areas) also "
+        "--train-seeds 0:100000 --eval-seeds 1000000:1000200, the recipe that generalises to "
+        "held-out maps. --algo ppo restores reinforcement learning. Teams (--n-uavs > 1): "
+        "reward at_least_k with --k 1 unless --reward is given, and the team-planner-vin "
+        "network imitating the team expert (UAV i avoids the §7 sequential plans of UAVs "
+        "0..i-1; one shared policy, the UAV's identity in the observation).",
     )
     p.add_argument(
         "--algo",
