@@ -1,21 +1,8 @@
-"""The sweep config: its file format, parsing and validation (``uavthreat sweep``; paper §7, §9).
+"""The sweep config: parsing and validation of its file (``uavthreat sweep``; paper §7, §9).
 
-A config (YAML, read with PyYAML from the ``ray`` extra; a ``.json`` file needs nothing)::
-
-    # sweep.yaml
-    scenarios:                      # names, or mappings with seeds and factory params
-      - {name: random-areas, seeds: [0, 1, 2, 3], params: {rows: 30, cols: 30}}
-      - {name: paper, seeds: [0]}
-      - tiny                        # a scenario without a generator seed
-    strategies: [same, sequential-penalty, disjoint]   # default: all
-    n_uavs: [2, 3]
-    k: [1, 2]                       # combinations with k > n_uavs are left out
-    models: [latent, independent]   # default: [latent]
-    episodes: 100000                # Monte Carlo episodes per cell (0 = exact only)
-    c: 0.1                          # Eq. 7 per-move constant (default 0.1, as compare)
-    seed: 0                         # base of every cell's Monte Carlo seed
-    retries: 2                      # attempts after the first, per cell
-    chunk_size: 4096                # Monte Carlo episodes simulated together (memory)
+A config is YAML (read with PyYAML from the ``ray`` extra) or JSON; its keys
+(:data:`CONFIG_KEYS`) and an example are documented once, in :mod:`uavthreat.cli.sweep`
+(``uavthreat sweep --help``).
 
 Every error is a :class:`SweepConfigError` (a ``ValueError``) naming the file or the key and
 the bad value: a file that is not UTF-8, not valid JSON/YAML or nested too deeply, a key of
