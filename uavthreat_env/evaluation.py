@@ -18,7 +18,8 @@ types (:class:`MissionReport`, :func:`wilson_interval`, :class:`EvaluationError`
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -120,17 +121,41 @@ def _check_count(name: str, value: object, hint: str) -> int:
     return check_int(name, value, lo=1, hint=hint, error=EvaluationError)
 
 
-def _progress_bar(progress: bool | None, total: int, desc: str):
+@contextmanager
+def _progress_bar(progress: bool | None, total: int, desc: str) -> Iterator[Callable[[int], Any]]:
+    """``advance(n)``, which moves a bar of ``total`` episodes on by n episodes (a no-op without
+    a bar: ``progress`` False, or None and stderr not a terminal); the bar closes on exit."""
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
         raise EvaluationError(
             f"progress={progress!r} is not a bool: give True, False or None (bar on a terminal)."
         )
     show = sys.stderr.isatty() if progress is None else bool(progress)
     if not show:
-        return None
+        yield lambda n: None
+        return
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=desc, unit="ep", unit_scale=True, leave=False)
+    bar = tqdm(total=total, desc=desc, unit="ep", unit_scale=True, leave=False)
+    try:
+        yield bar.update
+    finally:
+        bar.close()
+
+
+def _counted_report(
+    counts: NDArray[np.int64], episodes: int, flight_time: float, exposure: float, **fields: Any
+) -> MissionReport:
+    """The report of ``episodes`` flown episodes, ``counts[j]`` of them with j arrivals, from
+    the totals of flight time [steps] and exposure over every UAV of every episode."""
+    m = len(counts) - 1
+    return MissionReport(
+        counts / episodes,
+        episodes=episodes,
+        counts=counts,
+        mean_flight_time=flight_time / (episodes * m),
+        mean_exposure=exposure / (episodes * m),
+        **fields,
+    )
 
 
 def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int64]] | None):
@@ -157,6 +182,29 @@ def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int6
         f"risk_or_scenario={risk_or_scenario!r} is not a RiskMap, a Scenario or a registered "
         "scenario name: give one of those."
     )
+
+
+def _check_flyable(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> None:
+    """Refuse a path that the simulator would not fly as given (:func:`monte_carlo`)."""
+    o, t = sc.origin_cell, sc.target_cell
+    p_kill = sc.risk.p_kill
+    for k, cells in enumerate(cell_paths):
+        if cells[0] != o or cells[-1] != t:
+            raise EvaluationError(
+                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
+                f"at the origin {o} and end at the target {t} of the mission."
+            )
+        if np.any(cells[:-1] == t):
+            raise EvaluationError(
+                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
+                "there; cut the path at its first visit of the target."
+            )
+        if np.any(p_kill[cells[1:]] >= 1.0):
+            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
+            raise EvaluationError(
+                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
+                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
+            )
 
 
 def monte_carlo(
@@ -235,25 +283,7 @@ def monte_carlo(
     else:
         sc = _mission_scenario(risk_or_scenario, None)
         cell_paths = as_path_cells(sc.grid, paths)
-    o, t = sc.origin_cell, sc.target_cell
-    p_kill = sc.risk.p_kill
-    for k, cells in enumerate(cell_paths):
-        if cells[0] != o or cells[-1] != t:
-            raise EvaluationError(
-                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
-                f"at the origin {o} and end at the target {t} of the mission."
-            )
-        if np.any(cells[:-1] == t):
-            raise EvaluationError(
-                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
-                "there; cut the path at its first visit of the target."
-            )
-        if np.any(p_kill[cells[1:]] >= 1.0):
-            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
-            raise EvaluationError(
-                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
-                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
-            )
+    _check_flyable(sc, cell_paths)
     m = len(cell_paths)
     actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
     n_moves = actions.shape[0]
@@ -282,8 +312,7 @@ def monte_carlo(
     counts = np.zeros(m + 1, dtype=np.int64)
     moves = 0
     exposure = 0.0
-    bar = _progress_bar(progress, episodes, "monte carlo")
-    try:
+    with _progress_bar(progress, episodes, "monte carlo") as advance:
         # one simulator for every batch (its per-map tables are built once); the seed's one
         # stream of draws continues batch after batch
         # fixed paths are open loop: every UAV takes off at once and no loss is fused (with
@@ -310,17 +339,12 @@ def monte_carlo(
             counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
             exposure += float(sim.exposure[:b].sum())
             done_eps += b
-            if bar is not None:
-                bar.update(b)
-    finally:
-        if bar is not None:
-            bar.close()
-    return MissionReport(
-        counts / episodes,
-        episodes=episodes,
-        counts=counts,
-        mean_flight_time=moves / (episodes * m),
-        mean_exposure=exposure / (episodes * m),
+            advance(b)
+    return _counted_report(
+        counts,
+        episodes,
+        moves,
+        exposure,
         method="monte-carlo",
         seed=seed_value,
         chunk_size=chunk_size,
@@ -419,8 +443,7 @@ def evaluate_policy(
     exposure = 0.0
     use_kw = [True]
     team = bool(getattr(policy, "team_policy", False))
-    bar = _progress_bar(progress, episodes, "policy")
-    try:
+    with _progress_bar(progress, episodes, "policy") as advance:
         for e in range(episodes):
             obs, infos = env.reset(seed=None if seeds is None else int(seeds[e]))
             last = dict(infos)
@@ -439,17 +462,7 @@ def evaluate_policy(
                 last.update(infos)
             counts[sum(bool(last[a]["reached"]) for a in env.possible_agents)] += 1
             exposure += sum(float(last[a]["exposure"]) for a in env.possible_agents)
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
-    return MissionReport(
-        counts / episodes,
-        episodes=episodes,
-        counts=counts,
-        mean_flight_time=steps / (episodes * m),
-        mean_exposure=exposure / (episodes * m),
-        method="policy",
-        seed=None if seed is None else int(seed),
+            advance(1)
+    return _counted_report(
+        counts, episodes, steps, exposure, method="policy", seed=None if seed is None else int(seed)
     )
