@@ -7,14 +7,19 @@
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
 
-from baselines.training.train_config import CONFIG_NAME, MODEL_NAME, TrainConfig, algo_class
+from baselines.training.train_config import (
+    CONFIG_NAME,
+    MODEL_NAME,
+    TrainConfig,
+    algo_class,
+    read_config_json,
+)
 
 __all__ = ["SB3Policy", "RandomPolicy", "policy_logits", "reference_policy", "load_agent"]
 
@@ -136,15 +141,9 @@ def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
             f"--model {os.fspath(model_path)!r} is not a file: give DIR/model.zip of a training run."
         )
     cfg_path = path.parent / CONFIG_NAME
-    if not cfg_path.is_file():
-        raise ValueError(
-            f"{os.fspath(cfg_path)!r} is missing: the model needs the config.json that "
-            "'uavthreat train' writes next to it."
-        )
-    try:
-        data = json.loads(cfg_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{os.fspath(cfg_path)!r} is not valid JSON: {exc}") from None
+    data = read_config_json(
+        cfg_path, "the model needs the config.json that 'uavthreat train' writes next to it."
+    )
     if not isinstance(data, dict) or data.get("format") != "uavthreat-train-config":
         raise ValueError(f"{os.fspath(cfg_path)!r} is not a uavthreat training config.")
     config = TrainConfig.from_dict(data)

@@ -13,7 +13,10 @@ write ``config.sim``. ``config.json`` (:meth:`TrainConfig.to_dict`) stores the S
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from dataclasses import dataclass, field
+from pathlib import Path as FilePath
 from typing import Any
 
 from baselines.training.sim_options import init_with_sim
@@ -36,6 +39,7 @@ __all__ = [
     "DEFAULT_EVAL_SEEDS",
     "TrainConfig",
     "default_hyperparameters",
+    "read_config_json",
 ]
 
 ALGOS = ("ppo", "maskable-ppo", "dqn", "bc", "dagger", "bc+ppo")
@@ -115,6 +119,18 @@ def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, 
     else:
         raise ValueError(f"algo={algo!r} is unknown: use one of {ALGOS}.")
     return hp
+
+
+def read_config_json(path: FilePath, missing: str, context: str = "") -> Any:
+    """The JSON of a run's ``config.json`` at ``path``. ``ValueError`` (its message begins
+    with ``context``, e.g. ``"--resume: "``) when the file is missing (``missing`` says what to
+    give instead) or is not valid JSON."""
+    if not path.is_file():
+        raise ValueError(f"{context}{os.fspath(path)!r} is missing: {missing}")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{context}{os.fspath(path)!r} is not valid JSON: {exc}") from None
 
 
 @dataclass(frozen=True, init=False)

@@ -86,6 +86,7 @@ from baselines.training.train_config import (
     MODEL_NAME,
     TrainConfig,
     algo_class,
+    read_config_json,
 )
 from baselines.training.vec_env import UAVVecEnv, UAVVecMonitor
 from uavthreat_env.atomic import atomic_write, prepare_out_dir, write_csv, write_json
@@ -323,16 +324,12 @@ def _callback(
 
 def _check_resume(config: TrainConfig, out: FilePath) -> None:
     """Refuse to resume ``out`` with a config other than the one its run was started with."""
-    path = out / CONFIG_NAME
-    if not path.is_file():
-        raise ValueError(
-            f"--resume: {os.fspath(path)!r} is missing: give the --out directory of a run "
-            "started by 'uavthreat train' (or drop --resume to start one)."
-        )
-    try:
-        old = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--resume: {os.fspath(path)!r} is not valid JSON: {exc}") from None
+    old = read_config_json(
+        out / CONFIG_NAME,
+        "give the --out directory of a run started by 'uavthreat train' (or drop --resume to "
+        "start one).",
+        context="--resume: ",
+    )
     new = json.loads(json.dumps(config.to_dict()))  # the JSON form, as written
     if old != new:
         keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
