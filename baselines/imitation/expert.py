@@ -110,13 +110,21 @@ def expert_table(
     per-cell ``penalty`` if given (the §7 team penalty: ``q`` and ``distance`` are then on the
     penalised weights, :func:`planners.link_weights`).
     """
+    risk, target, c, rtol = _checked(grid, p_kill, target, c, rtol)
+    return _table_of(risk, target, c, rtol, penalty)
+
+
+def _checked(
+    grid: Grid, p_kill: ArrayLike, target: int, c: float, rtol: float
+) -> tuple[RiskMap, int, float, float]:
+    """The arguments that every expert table takes, checked: ``(risk, target, c, rtol)``."""
     c = check_real("c", c, 0.0, hint="give the Eq. 7 per-move cost, a float >= 0 (e.g. 0.05)")
     rtol = check_real("rtol", rtol, 0.0, hint="give the relative tie tolerance, e.g. 1e-9")
     p = np.asarray(p_kill, dtype=np.float64).reshape(-1)
     if p.shape != (grid.n_cells,):
         raise ValueError(f"p_kill has {p.size} entries: give one P(S) per cell ({grid.n_cells}).")
     target = grid.check_cell("target", target)
-    return _table_of(RiskMap.from_kill_probability(grid, p), target, c, rtol, penalty)
+    return RiskMap.from_kill_probability(grid, p), target, c, rtol
 
 
 def _table_of(
@@ -170,13 +178,7 @@ def team_expert_tables(
     """
     m = check_int("n_uavs", n_uavs, 1, hint="give the team size, an int >= 1")
     penalty = check_real("penalty", penalty, 0.0, hint="give a §7 penalty >= 0 (e.g. 1.0)")
-    c = check_real("c", c, 0.0, hint="give the Eq. 7 per-move cost, a float >= 0 (e.g. 0.05)")
-    rtol = check_real("rtol", rtol, 0.0, hint="give the relative tie tolerance, e.g. 1e-9")
-    p = np.asarray(p_kill, dtype=np.float64).reshape(-1)
-    if p.shape != (grid.n_cells,):
-        raise ValueError(f"p_kill has {p.size} entries: give one P(S) per cell ({grid.n_cells}).")
-    target = grid.check_cell("target", target)
-    risk = RiskMap.from_kill_probability(grid, p)
+    risk, target, c, rtol = _checked(grid, p_kill, target, c, rtol)
     first = _table_of(risk, target, c, rtol, None)
     if m == 1 or penalty == 0.0:
         return (first,) * m
