@@ -186,27 +186,19 @@ class SimConfig:
     loss_evidence: bool | None = None
 
     def __post_init__(self) -> None:
+        e = SimError
+
         def put(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
-        e = SimError
-        if self.n_uavs is not None:
-            put(
-                "n_uavs",
-                check_int("n_uavs", self.n_uavs, 1, MAX_STEPS, hint="give the team size", error=e),
-            )
-        if self.max_cycles is not None:
-            put(
-                "max_cycles",
-                check_int(
-                    "max_cycles",
-                    self.max_cycles,
-                    1,
-                    MAX_STEPS,
-                    hint="give the mission time limit in steps",
-                    error=e,
-                ),
-            )
+        def put_optional_int(name: str, lo: int, hint: str) -> None:
+            # a count or index in [lo, MAX_STEPS]; None (resolved by BatchSim) stays None
+            value = getattr(self, name)
+            if value is not None:
+                put(name, check_int(name, value, lo, MAX_STEPS, hint=hint, error=e))
+
+        put_optional_int("n_uavs", 1, "give the team size")
+        put_optional_int("max_cycles", 1, "give the mission time limit in steps")
         check_choice("reward", self.reward, REWARD_MODES, error=e)
         put(
             "k",
@@ -238,18 +230,9 @@ class SimConfig:
             )
         put("local_size", ls)
         put("kinematics", check_kinematics(self.kinematics))
-        if self.initial_heading is not None:
-            put(
-                "initial_heading",
-                check_int(
-                    "initial_heading",
-                    self.initial_heading,
-                    0,
-                    MAX_STEPS,
-                    hint="give a direction index k >= 0 or None (toward the target)",
-                    error=e,
-                ),
-            )
+        put_optional_int(
+            "initial_heading", 0, "give a direction index k >= 0 or None (toward the target)"
+        )
         if self.threat_speed is not None:
             put(
                 "threat_speed",
@@ -260,18 +243,7 @@ class SimConfig:
                     error=e,
                 ),
             )
-        if self.report_every is not None:
-            put(
-                "report_every",
-                check_int(
-                    "report_every",
-                    self.report_every,
-                    1,
-                    MAX_STEPS,
-                    hint="give the steps between reports or None",
-                    error=e,
-                ),
-            )
+        put_optional_int("report_every", 1, "give the steps between reports or None")
         pd = check_probability("report_p_detect", self.report_p_detect, error=e)
         pf = check_probability("report_p_false_alarm", self.report_p_false_alarm, error=e)
         if self.report_every is not None and not pd > pf:
@@ -289,19 +261,11 @@ class SimConfig:
                     "or None."
                 )
             put("draw_all_threats", bool(self.draw_all_threats))
-        if self.launch_interval is not None:
-            put(
-                "launch_interval",
-                check_int(
-                    "launch_interval",
-                    self.launch_interval,
-                    0,
-                    MAX_STEPS,
-                    hint="give the steps between take-offs (0: all at once) or None (the "
-                    "scenario's)",
-                    error=e,
-                ),
-            )
+        put_optional_int(
+            "launch_interval",
+            0,
+            "give the steps between take-offs (0: all at once) or None (the scenario's)",
+        )
         if self.loss_evidence is not None:
             put("loss_evidence", check_bool("loss_evidence", self.loss_evidence, error=e))
 
