@@ -208,31 +208,15 @@ def plot_plan(
     )
 
     for k, cells in enumerate(cell_paths):
-        color, style = COLORS[k % len(COLORS)], styles[k % len(styles)]
+        line = {"color": COLORS[k % len(COLORS)], "linestyle": styles[k % len(styles)]}
         label = labels[k] if labels is not None else f"UAV {k + 1}"
         poly = polygonal_path(grid, cells)
         curve = _curve_points(refined[k], k) if refined is not None else None
         if curve is None:
-            ax.plot(poly[:, 0], poly[:, 1], linestyle=style, color=color, lw=2.0, label=label)
-        else:
-            ax.plot(
-                poly[:, 0],
-                poly[:, 1],
-                linestyle=style,
-                color=color,
-                lw=0.8,
-                alpha=0.55,
-                marker=".",
-                ms=3,
-            )
-            ax.plot(
-                curve[:, 0],
-                curve[:, 1],
-                linestyle=style,
-                color=color,
-                lw=2.0,
-                label=f"{label} (refined)",
-            )
+            ax.plot(poly[:, 0], poly[:, 1], lw=2.0, label=label, **line)
+        else:  # the polygon thin and faint under its refined curve
+            ax.plot(poly[:, 0], poly[:, 1], lw=0.8, alpha=0.55, marker=".", ms=3, **line)
+            ax.plot(curve[:, 0], curve[:, 1], lw=2.0, label=f"{label} (refined)", **line)
 
     for where, marker, label in marks:
         xy = (
