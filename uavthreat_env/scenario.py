@@ -13,7 +13,7 @@ from .grid import Grid
 from .risk import RiskMap
 from .validation import check_cell_ids, check_int, check_probability
 
-__all__ = ["Scenario", "MapEvent", "ScenarioError"]
+__all__ = ["Scenario", "MapEvent", "ScenarioError", "EndpointCells"]
 
 
 class ScenarioError(ValueError):
@@ -62,8 +62,26 @@ class MapEvent:
         check_int("MapEvent uav", self.uav, lo=0, hint="give a UAV index >= 0", error=ScenarioError)
 
 
+class EndpointCells:
+    """``origin_cell`` and ``target_cell``: the flat ids of ``origin`` and ``target`` (row, col)
+    on ``grid``, for a mission value that has those three fields (:class:`Scenario`, the web
+    page's mission)."""
+
+    grid: Grid
+    origin: tuple[int, int]
+    target: tuple[int, int]
+
+    @property
+    def origin_cell(self) -> int:
+        return self.grid.index(*self.origin)
+
+    @property
+    def target_cell(self) -> int:
+        return self.grid.index(*self.target)
+
+
 @dataclass(frozen=True, eq=False)
-class Scenario:
+class Scenario(EndpointCells):
     """A mission: region, threat map, origin and target cells, team size and time limit.
 
     Parameters
@@ -154,14 +172,6 @@ class Scenario:
                         f"patrols[{k}] moves from cell {a} to {b}, which are not adjacent."
                     )
         object.__setattr__(self, "patrols", patrols)
-
-    @property
-    def origin_cell(self) -> int:
-        return self.grid.index(*self.origin)
-
-    @property
-    def target_cell(self) -> int:
-        return self.grid.index(*self.target)
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again)."""

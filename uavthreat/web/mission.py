@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from uavthreat_env import RISK_MODELS, RiskMap, Scenario
 from uavthreat_env.grid import Grid, GridError, grid_from_spec
+from uavthreat_env.scenario import EndpointCells
 from uavthreat_env.scenarios import load_scenario, make_scenario, scenario_names
 from uavthreat_env.validation import check_choice, check_int, check_probabilities, check_real
 
@@ -88,7 +89,7 @@ def require(obj: object, key: str, where: str = "request") -> Any:
 
 
 @dataclass(frozen=True, eq=False)
-class Mission:
+class Mission(EndpointCells):
     """A validated mission (module docstring): the map and the mission's end points."""
 
     grid: Grid
@@ -102,14 +103,6 @@ class Mission:
     def risk(self, model: str | None = None) -> RiskMap:
         """The :class:`RiskMap` of this P(S) under ``model`` (default the mission's)."""
         return RiskMap.from_kill_probability(self.grid, self.p_kill, model or self.model)
-
-    @property
-    def origin_cell(self) -> int:
-        return self.grid.index(*self.origin)
-
-    @property
-    def target_cell(self) -> int:
-        return self.grid.index(*self.target)
 
 
 # Grids by spec: a grid caches its neighbour table (34 ms to build at 300x300), and every
