@@ -207,6 +207,8 @@ def _check_flyable(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> None:
             )
 
 
+# A signature with a numpy docstring, alike in shape to the planners' (plan_path, plan_heading)
+# only.
 def monte_carlo(
     risk_or_scenario: RiskMap | Scenario | str,
     paths: Sequence[object],

@@ -84,6 +84,7 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
                 f"{name}[{k}]={raw!r} is a single cell id: {name} looks like one path; "
                 f"wrap it in a list ([{name}]) to evaluate one UAV."
             )
+        # alike in shape to validation.check_cell_ids, whose errors speak of one path: kept apart
         try:
             arr = np.asarray(raw)
         except (TypeError, ValueError):

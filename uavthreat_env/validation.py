@@ -85,6 +85,7 @@ def check_int(
     return v
 
 
+# Alike in shape to other signatures (planners.refine.polygonal_path) only.
 def check_real(
     name: str,
     value: object,

@@ -150,6 +150,7 @@ class Dataset:
         x = _materialise(self._all_bases(), base_of, idx, val, off, rows)
         return x.reshape(len(rows), *self.obs_shape)
 
+    # The packed arrays, one typed property each: alike in shape by nature.
     @property
     def groups(self) -> NDArray[np.int64]:
         """(N,) base id of every state (states of one map's episodes share it)."""

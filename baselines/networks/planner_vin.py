@@ -175,6 +175,8 @@ class PlannerVIN(BaseFeaturesExtractor):
         The observation kind of ``observation_space`` (module doc); sets the default K.
     """
 
+    # TeamPlannerVIN repeats these parameters so that they stay its own keywords and positions;
+    # StandardVIN's and the scenario factories' lists are alike in shape only: kept apart.
     def __init__(
         self,
         observation_space: spaces.Box,

@@ -119,6 +119,8 @@ def value_rounds(
     return out, rounds
 
 
+# The signature of value_rounds on purpose: a drop-in for it (value_backward's is alike in
+# shape only).
 @numba.njit(cache=True)
 def value_fixed_point(
     cost: NDArray[np.float32],

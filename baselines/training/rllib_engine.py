@@ -357,6 +357,7 @@ class RLlibPolicy:
             out = self.module.forward_inference({"obs": torch.from_numpy(flat[None, :])})
         return out["action_dist_inputs"][0].detach().cpu().numpy().astype(np.float64)
 
+    # SB3's predict signature, as ReferencePolicy.predict has it: the Policy protocol.
     def predict(
         self,
         observation: Any,

@@ -92,6 +92,8 @@ def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, 
     plus :data:`IMITATION_DEFAULTS` for the imitation algorithms (their model is a PPO)."""
     if algo in ("bc", "dagger", "bc+ppo"):
         return {**default_hyperparameters("ppo", observation), **IMITATION_DEFAULTS}
+    # The PPO and DQN tables and IMITATION_DEFAULTS are alike in shape only (name=value
+    # settings of different algorithms): kept apart.
     if algo in ("ppo", "maskable-ppo"):
         hp: dict[str, Any] = dict(
             n_steps=32,

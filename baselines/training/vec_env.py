@@ -115,6 +115,7 @@ def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, in
         if map_seeds.step != 1:
             raise ValueError(f"{name}={map_seeds!r} must be a contiguous range (step 1).")
         map_seeds = (map_seeds.start, map_seeds.stop)
+    # alike in shape to the report cell's check (scenarios.paper), other errors: kept apart
     try:
         lo, hi = map_seeds  # type: ignore[misc]
     except (TypeError, ValueError):

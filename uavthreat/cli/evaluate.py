@@ -42,6 +42,7 @@ def add_parser(subparsers: Any) -> None:
         help="registered scenario (default: the training mission, or its held-out maps)",
     )
     add_set_argument(p, "parameter of --scenario, repeatable")
+    # options alike in shape to train's (--local-size, --reward), other options: kept apart
     p.add_argument("--episodes", type=positive_int, default=100)
     p.add_argument(
         "--eval-seeds",

@@ -29,6 +29,8 @@ from uavthreat_env.scenarios import save_scenario
 __all__ = ["add_parser", "run"]
 
 
+# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
+# options are argparse calls alike in shape to other commands'.
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(
         subparsers,

@@ -16,6 +16,8 @@ from uavthreat.cli.args import add_command
 __all__ = ["add_parser", "run"]
 
 
+# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
+# options are argparse calls alike in shape to other commands'.
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(
         subparsers,

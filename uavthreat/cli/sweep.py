@@ -91,6 +91,8 @@ from uavthreat.experiments.tables import markdown_table
 __all__ = ["add_parser", "run"]
 
 
+# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
+# options are argparse calls alike in shape to other commands'.
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = add_command(
         subparsers,

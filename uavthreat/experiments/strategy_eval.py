@@ -90,6 +90,8 @@ def shared_cells(paths: list[Path]) -> int:
     return int((counts > 1).sum())
 
 
+# A signature with a numpy docstring, alike in shape to evaluate_agent's and the planners'
+# only.
 def evaluate_strategy(
     scenario: Scenario,
     strategy: str,

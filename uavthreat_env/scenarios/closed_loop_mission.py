@@ -81,6 +81,7 @@ class ClosedLoopScenario(Scenario):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        # alike in shape to Scenario's check of threat_speed, another field: kept apart
         li = check_int(
             "launch_interval",
             self.launch_interval,
@@ -94,6 +95,7 @@ class ClosedLoopScenario(Scenario):
         )
 
 
+# A factory's parameters and numpy docstring: alike in shape to other functions' only.
 def closed_loop(
     seed: int = 0,
     n_uavs: int = 3,

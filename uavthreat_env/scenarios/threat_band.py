@@ -17,6 +17,8 @@ from .common import check_model, make_grid, scenario_rng
 __all__ = ["barrier"]
 
 
+# The parameters every factory shares (rows, cols, seed, grid, model, n_uavs) make this list
+# alike in shape to others (random_areas, the networks'); they mean different things here.
 def barrier(
     rows: int = 30,
     cols: int = 30,
@@ -42,6 +44,7 @@ def barrier(
     ((30, 30), (29, 29), (0, 0), True)
     """
     g = make_grid(grid, rows, cols, 1.0)
+    # alike in shape to Grid.neighbor's check of its direction, another check: kept apart
     band_rows = check_int(
         "band_rows",
         band_rows,
