@@ -13,7 +13,7 @@ from .grid import Grid
 from .risk import RiskMap
 from .validation import MAX_STEPS, check_cell_ids, check_int, check_name, check_probability
 
-__all__ = ["Scenario", "MapEvent", "ScenarioError"]
+__all__ = ["Scenario", "MapEvent", "ScenarioError", "EndpointCells"]
 
 
 class ScenarioError(ValueError):
@@ -74,8 +74,26 @@ class MapEvent:
         )
 
 
+class EndpointCells:
+    """``origin_cell`` and ``target_cell``: the flat ids of ``origin`` and ``target`` (row, col)
+    on ``grid``, for a mission value that has those three fields (:class:`Scenario`, the web
+    page's mission)."""
+
+    grid: Grid
+    origin: tuple[int, int]
+    target: tuple[int, int]
+
+    @property
+    def origin_cell(self) -> int:
+        return self.grid.index(*self.origin)
+
+    @property
+    def target_cell(self) -> int:
+        return self.grid.index(*self.target)
+
+
 @dataclass(frozen=True, eq=False)
-class Scenario:
+class Scenario(EndpointCells):
     """A mission: region, threat map, origin and target cells, team size and time limit.
 
     Parameters
@@ -173,14 +191,6 @@ class Scenario:
                         f"patrols[{k}] moves from cell {a} to {b}, which are not adjacent."
                     )
         object.__setattr__(self, "patrols", patrols)
-
-    @property
-    def origin_cell(self) -> int:
-        return self.grid.index(*self.origin)
-
-    @property
-    def target_cell(self) -> int:
-        return self.grid.index(*self.target)
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again)."""

@@ -95,6 +95,7 @@ def check_int(
     return v
 
 
+# Alike in shape to other signatures (planners.refine.polygonal_path) only.
 def check_real(
     name: str,
     value: object,
@@ -264,6 +265,7 @@ def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, in
         if map_seeds.step != 1:
             raise ValueError(f"{name}={map_seeds!r} must be a contiguous range (step 1).")
         map_seeds = (map_seeds.start, map_seeds.stop)
+    # alike in shape to the report cell's check (scenarios.paper), other errors: kept apart
     try:
         lo, hi = map_seeds  # type: ignore[misc]
     except (TypeError, ValueError):
