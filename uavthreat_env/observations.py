@@ -53,6 +53,9 @@ of length ``m``), so a policy trained on one team size still takes the observati
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import numba
 import numpy as np
 from gymnasium import spaces
@@ -76,6 +79,9 @@ __all__ = [
     "observation_space",
     "state_space",
     "observations",
+    "ObservationBuilder",
+    "ObsLayout",
+    "ObsInputs",
     "global_state",
     "batched_state",
 ]
@@ -114,23 +120,27 @@ def egocentric_centre(grid: Grid) -> tuple[int, int]:
     return grid.rows - 1, w - grid.cols
 
 
+def _obs_shape(kind: str, grid: Grid, local_size: int, kinematics: str) -> tuple[int, ...]:
+    """Shape of one UAV's observation (module doc)."""
+    extra = _n_heading(grid, kinematics) + N_IDENTITY  # heading one-hot, then the identity
+    if kind == "grid":
+        return (len(GRID_CHANNELS) + extra, grid.rows, grid.cols)
+    if kind == "egocentric":
+        return (len(EGOCENTRIC_CHANNELS) + extra, *egocentric_shape(grid))
+    return (local_size * local_size + 2 + extra,)
+
+
 def observation_box(
     kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
 ) -> spaces.Box:
     """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``)."""
-    nh = _n_heading(grid, kinematics)
-    ni = N_IDENTITY
-    if kind == "grid":
-        return spaces.Box(
-            0.0, 1.0, shape=(len(GRID_CHANNELS) + nh + ni, grid.rows, grid.cols), dtype=np.float32
-        )
-    if kind == "egocentric":
-        shape = (len(EGOCENTRIC_CHANNELS) + nh + ni, *egocentric_shape(grid))
+    shape = _obs_shape(kind, grid, local_size, kinematics)
+    if kind != "local":
         return spaces.Box(0.0, 1.0, shape=shape, dtype=np.float32)
     k2 = local_size * local_size
-    low = np.concatenate([np.zeros(k2), [-1.0, -1.0], np.zeros(nh + ni)]).astype(np.float32)
-    high = np.ones(k2 + 2 + nh + ni, dtype=np.float32)
-    return spaces.Box(low, high, dtype=np.float32)
+    low = np.zeros(shape, dtype=np.float32)
+    low[k2 : k2 + 2] = -1.0  # the relative target vector
+    return spaces.Box(low, np.ones(shape, dtype=np.float32), dtype=np.float32)
 
 
 def observation_space(
@@ -159,16 +169,58 @@ def _belief_rows(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Belief P(S) rows and the row of each of ``episodes``: while beliefs are shared these are the
     simulator's per-map rows (no per-episode copy), otherwise one row per episode."""
-    if sim.shared_belief and not sim.scenario.patrols:
+    if _shared_rows(sim):
         return sim.p_kill_table, sim.belief_row[episodes]
     return sim.belief_p_kill(episodes), np.arange(len(episodes))
 
+
+def _shared_rows(sim: BatchSim) -> bool:
+    """Whether every episode reads its belief from the per-map table (no motion, reports or
+    patrols): then nothing is copied per episode."""
+    return bool(sim.shared_belief and not sim.scenario.patrols)
+
+
+#: Options of the observation kernels: compiled without numba's runtime (NRT), they pass their
+#: arrays and views on without reference counting (an atomic increment and decrement per array
+#: and helper call: half as much time again for three "grid" observations of the §8 map); they
+#: allocate nothing.
+_NO_NRT = {"cache": True, "_nrt": False}
 
 #: Codes of the observation kinds in the kernel.
 _KIND_CODE = {"grid": 0, "local": 1, "egocentric": 2}
 
 
-@numba.njit(cache=True)
+class ObsLayout(NamedTuple):
+    """The scalars of the observation kernel: the map, the kind, the team (fixed per builder)."""
+
+    kind: int  # _KIND_CODE: 0 grid, 1 local, 2 egocentric
+    local_size: int  # k of "local" [cells]
+    rows: int  # [cells]
+    cols: int  # [cells]
+    hexg: bool  # hex grid (odd-r layout, module doc)
+    turn_limited: bool  # relative actions; the heading is observed
+    ego_h: int  # egocentric image height [cells]
+    ego_w: int  # egocentric image width [cells]
+    target: int  # flat id of the target cell
+    n_uavs: int  # m, for the identity value (i + 1) / m
+    rows_per_query: bool  # ObsInputs.ps has one row per query j (else one per map)
+
+
+class ObsInputs(NamedTuple):
+    """The arrays the observation kernel reads: N queries (episode ``episodes[j]``, UAV
+    ``uavs[j]``) of a simulator of B episodes x m UAVs on n cells, D directions."""
+
+    ps: NDArray[np.float64]  # (R, n) belief P(S): the maps' rows (R = K), or per query (R = N)
+    belief_row: NDArray[np.int64]  # (B,) row of ps of each episode (unused if rows_per_query)
+    position: NDArray[np.int64]  # (B, m) cell of each UAV
+    heading: NDArray[np.int64]  # (B, m) direction index of each UAV
+    active: NDArray[np.bool_]  # (B, m) the UAV flies
+    neighbors: NDArray[np.int64]  # (n, D) neighbour per direction, -1 off the grid
+    episodes: NDArray[np.int64]  # (N,) episode of query j
+    uavs: NDArray[np.int64]  # (N,) UAV of query j
+
+
+@numba.njit(**_NO_NRT)
 def _ego_index(cell, cr, cc, odd_u, hexg, cols, cr0, cc0, ew):
     """Flat index in the egocentric image of map ``cell`` seen from the UAV at ``(cr, cc)``
     (module doc: hex rows keep the layout of a UAV on an even row)."""
@@ -178,107 +230,208 @@ def _ego_index(cell, cr, cc, odd_u, hexg, cols, cr0, cc0, ew):
     return (rr - cr + cr0) * ew + (c2 - cc + cc0 - shift)
 
 
-@numba.njit(cache=True)
-def _obs_kernel(
-    kind,
-    local_size,
-    ps,
-    row_of,
-    pos,
-    episodes,
-    uavs,
-    position,
-    active,
-    nb,
-    target,
-    cols,
-    turn_limited,
-    hdg,
-    hexg,
-    ego_h,
-    ego_w,
-    out,
-    mask,
-):
-    N = pos.shape[0]
-    m = position.shape[1]
+@numba.njit(**_NO_NRT)
+def _mask_row(lay, inp, r, c, h, mask_j):
+    """The action mask of a UAV in cell ``c`` with heading ``h`` reading belief row ``r``."""
+    nb, ps = inp.neighbors, inp.ps
     D = nb.shape[1]
+    if lay.turn_limited:  # relative actions: 0 = left (+1 step), 1 = straight, 2 = right
+        for a in range(3):
+            nxt = nb[c, (h + 1 - a + D) % D]
+            mask_j[a] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
+    else:
+        for k in range(D):
+            nxt = nb[c, k]
+            mask_j[k] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
+
+
+@numba.njit(**_NO_NRT)
+def _grid_row(lay, inp, j, r, c, h, ident, o):
+    """The "grid" image of query j, flattened into ``o`` (every value written; slice
+    assignments, which compile to vector stores)."""
+    ps = inp.ps
     n = ps.shape[1]
-    rows = n // cols
+    nh = inp.neighbors.shape[1] if lay.turn_limited else 0
+    base = len(GRID_CHANNELS) * n
+    for x in range(n):
+        o[x] = ps[r, x]
+    o[n:base] = 0.0
+    o[n + c] = 1.0
+    e, u = inp.episodes[j], inp.uavs[j]
+    for i in range(lay.n_uavs):
+        if i != u and inp.active[e, i]:
+            o[2 * n + inp.position[e, i]] = 1.0
+    o[3 * n + lay.target] = 1.0
+    o[base : base + nh * n] = 0.0  # constant one-hot planes of the heading
+    if nh:
+        o[base + h * n : base + (h + 1) * n] = 1.0
+    o[base + nh * n :] = ident
+
+
+@numba.njit(**_NO_NRT)
+def _egocentric_row(lay, inp, j, r, c, h, ident, o):
+    """The "egocentric" image of query j, flattened into ``o`` (every value written)."""
+    ps = inp.ps
+    n = ps.shape[1]
+    nh = inp.neighbors.shape[1] if lay.turn_limited else 0
+    cols, ew = lay.cols, lay.ego_w
+    ne = lay.ego_h * ew
+    cr0 = lay.rows - 1  # the UAV's cell in the egocentric image
+    cc0 = ew - cols
+    cr = c // cols
+    cc = c - cr * cols
+    odd_u = (cr & 1) == 1
     n_ch = len(GRID_CHANNELS)
-    ne = ego_h * ego_w
-    cr0 = rows - 1  # the UAV's cell in the egocentric image
-    cc0 = ego_w - cols
-    for j in range(N):
-        r = row_of[j]
-        c = pos[j]
-        if turn_limited:  # relative actions: 0 = left (+1 step), 1 = straight, 2 = right
-            h = hdg[j]
-            for a in range(3):
-                nxt = nb[c, (h + 1 - a + D) % D]
-                mask[j, a] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
+    out_base = n_ch * ne  # the "outside" channel
+    o[:ne] = 1.0  # padding: belief 1 (impassable) and outside 1
+    o[ne:out_base] = 0.0
+    o[out_base : out_base + ne] = 1.0
+    for x in range(n):
+        y = _ego_index(x, cr, cc, odd_u, lay.hexg, cols, cr0, cc0, ew)
+        o[y] = ps[r, x]
+        o[out_base + y] = 0.0
+    o[ne + cr0 * ew + cc0] = 1.0
+    e, u = inp.episodes[j], inp.uavs[j]
+    for i in range(lay.n_uavs):
+        if i != u and inp.active[e, i]:
+            y = _ego_index(inp.position[e, i], cr, cc, odd_u, lay.hexg, cols, cr0, cc0, ew)
+            o[2 * ne + y] = 1.0
+    y = _ego_index(lay.target, cr, cc, odd_u, lay.hexg, cols, cr0, cc0, ew)
+    o[3 * ne + y] = 1.0
+    base = (n_ch + 1) * ne
+    o[base : base + nh * ne] = 0.0  # the heading planes
+    if nh:
+        o[base + h * ne : base + (h + 1) * ne] = 1.0
+    o[base + nh * ne :] = ident
+
+
+@numba.njit(**_NO_NRT)
+def _local_row(lay, inp, r, c, h, ident, o):
+    """The "local" window, target vector, heading one-hot and identity, into ``o``."""
+    ps = inp.ps
+    rows, cols = lay.rows, lay.cols
+    half = lay.local_size // 2
+    cr = c // cols
+    cc = c - cr * cols
+    x = 0
+    for dr in range(-half, half + 1):
+        for dc in range(-half, half + 1):
+            rr = cr + dr
+            c2 = cc + dc
+            if 0 <= rr < rows and 0 <= c2 < cols:
+                o[x] = ps[r, rr * cols + c2]
+            else:
+                o[x] = 1.0  # off the grid reads as impassable
+            x += 1
+    tr = lay.target // cols
+    tc = lay.target - tr * cols
+    o[x] = (tr - cr) / max(rows - 1, 1)
+    o[x + 1] = (tc - cc) / max(cols - 1, 1)
+    x += 2
+    if lay.turn_limited:
+        for k in range(inp.neighbors.shape[1]):
+            o[x] = 1.0 if k == h else 0.0
+            x += 1
+    o[x] = ident
+
+
+@numba.njit(**_NO_NRT)
+def _obs_kernel(lay, inp, out, mask):
+    """Write the observation ``out[j]`` (every value) and the action mask ``mask[j]`` of every
+    query j of ``inp`` (:class:`ObsInputs`) under ``lay`` (:class:`ObsLayout`); ``out`` is
+    (N, F) float32 (F: the flat size of one observation), ``mask`` (N, A) int8."""
+    for j in range(out.shape[0]):
+        e, u = inp.episodes[j], inp.uavs[j]
+        r = j if lay.rows_per_query else inp.belief_row[e]
+        c = inp.position[e, u]
+        h = inp.heading[e, u]
+        ident = (u + 1) / lay.n_uavs  # the agent identity (module doc)
+        _mask_row(lay, inp, r, c, h, mask[j])
+        if lay.kind == 0:
+            _grid_row(lay, inp, j, r, c, h, ident, out[j])
+        elif lay.kind == 2:
+            _egocentric_row(lay, inp, j, r, c, h, ident, out[j])
         else:
-            for k in range(D):
-                nxt = nb[c, k]
-                mask[j, k] = 1 if (nxt >= 0 and ps[r, nxt] < 1.0) else 0
-        if kind == 0:
-            for x in range(n):
-                out[j, x] = ps[r, x]
-            out[j, n + c] = 1.0
-            e = episodes[j]
-            for i in range(m):
-                if i != uavs[j] and active[e, i]:
-                    out[j, 2 * n + position[e, i]] = 1.0
-            out[j, 3 * n + target] = 1.0
-            if turn_limited:  # a constant one-hot plane of the heading
-                base = (n_ch + hdg[j]) * n
-                for x in range(n):
-                    out[j, base + x] = 1.0
-        elif kind == 2:
-            cr = c // cols
-            cc = c - cr * cols
-            odd_u = (cr & 1) == 1
-            out_base = n_ch * ne  # the "outside" channel
-            for y in range(ne):  # padding: belief 1 (impassable) and outside 1
-                out[j, y] = 1.0
-                out[j, out_base + y] = 1.0
-            for x in range(n):
-                y = _ego_index(x, cr, cc, odd_u, hexg, cols, cr0, cc0, ego_w)
-                out[j, y] = ps[r, x]
-                out[j, out_base + y] = 0.0
-            out[j, ne + cr0 * ego_w + cc0] = 1.0
-            e = episodes[j]
-            for i in range(m):
-                if i != uavs[j] and active[e, i]:
-                    y = _ego_index(position[e, i], cr, cc, odd_u, hexg, cols, cr0, cc0, ego_w)
-                    out[j, 2 * ne + y] = 1.0
-            y = _ego_index(target, cr, cc, odd_u, hexg, cols, cr0, cc0, ego_w)
-            out[j, 3 * ne + y] = 1.0
-            if turn_limited:
-                base = (n_ch + 1 + hdg[j]) * ne
-                for y in range(ne):
-                    out[j, base + y] = 1.0
-        else:
-            half = local_size // 2
-            cr = c // cols
-            cc = c - cr * cols
-            x = 0
-            for dr in range(-half, half + 1):
-                for dc in range(-half, half + 1):
-                    rr = cr + dr
-                    c2 = cc + dc
-                    if 0 <= rr < rows and 0 <= c2 < cols:
-                        out[j, x] = ps[r, rr * cols + c2]
-                    else:
-                        out[j, x] = 1.0  # off the grid reads as impassable
-                    x += 1
-            tr = target // cols
-            tc = target - tr * cols
-            out[j, x] = (tr - cr) / max(rows - 1, 1)
-            out[j, x + 1] = (tc - cc) / max(cols - 1, 1)
-            if turn_limited:
-                for k in range(D):
-                    out[j, x + 2 + k] = 1.0 if k == hdg[j] else 0.0
+            _local_row(lay, inp, r, c, h, ident, out[j])
+
+
+@numba.njit(**_NO_NRT)
+def _obs_entry(lay, inp, out, mask):
+    """:func:`_obs_kernel` called with the fields of its NamedTuples as plain tuples: numba
+    types a plain tuple argument in about a third of the time of a NamedTuple (0.20 against
+    0.63 us for the 11 layout fields), and the two together were a tenth of a ParallelEnv step."""
+    _obs_kernel(ObsLayout(*lay), ObsInputs(*inp), out, mask)
+
+
+class ObservationBuilder:
+    """Observations of the UAVs of one :class:`BatchSim` for one observation kind.
+
+    What does not change between steps (the kind's layout, shapes, the neighbour table) is
+    resolved once here, so a call costs one compiled kernel run over all the queries and the
+    allocation of the two fresh result arrays: the adapters keep one builder per simulator.
+
+    Parameters
+    ----------
+    sim : BatchSim
+    kind : {"grid", "local", "egocentric"}
+    local_size : int
+        Odd window size k of ``"local"``.
+    """
+
+    def __init__(self, sim: BatchSim, kind: str = "grid", local_size: int = 7) -> None:
+        if kind not in _KIND_CODE or not (
+            type(local_size) is int and local_size >= 1 and local_size % 2 == 1
+        ):
+            kind, local_size = check_observation(kind, local_size)  # raises, naming the value
+        self.sim = sim
+        self.kind, self.local_size = kind, local_size
+        grid = sim.grid
+        #: Shape of one UAV's observation (the Box of :func:`observation_box`).
+        self.shape: tuple[int, ...] = _obs_shape(kind, grid, local_size, sim.kinematics)
+        self._size = math.prod(self.shape)
+        self._n_actions = sim.n_actions
+        self._shared = _shared_rows(sim)
+        ego_h, ego_w = egocentric_shape(grid)
+        self._layout = tuple(
+            ObsLayout(  # a plain tuple for the kernel (see _obs_entry)
+                _KIND_CODE[kind],
+                local_size,
+                grid.rows,
+                grid.cols,
+                grid.kind == "hex",
+                bool(sim.turn_limited),
+                ego_h,
+                ego_w,
+                int(sim.target),
+                sim.n_uavs,
+                not self._shared,
+            )
+        )
+        self._neighbors = sim.neighbors
+
+    def __call__(
+        self, episodes: NDArray[np.int64], uavs: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float32], NDArray[np.int8]]:
+        """``(obs, mask)`` of UAV ``uavs[j]`` of episode ``episodes[j]`` (int64 C-contiguous
+        arrays of one length N) for every j, freshly allocated (see :func:`observations`)."""
+        sim = self.sim
+        N = len(episodes)
+        ps = sim.p_kill_table if self._shared else sim.belief_p_kill(episodes)
+        obs = np.empty((N, *self.shape), dtype=np.float32)
+        mask = np.empty((N, self._n_actions), dtype=np.int8)
+        # the fields of ObsInputs, in its order (see _obs_entry)
+        inputs = (
+            ps,
+            sim.belief_row,
+            sim.position,
+            sim.heading,
+            sim.active,
+            self._neighbors,
+            episodes,
+            uavs,
+        )
+        _obs_entry(self._layout, inputs, obs.reshape(N, self._size), mask)
+        return obs, mask
 
 
 def observations(
@@ -295,59 +448,23 @@ def observations(
     channel / value: the agent identity; plus the D heading one-hot entries under turn-limited
     kinematics before it, see the module doc); ``mask`` is the (N, A) int8 action mask (1 where
     the move stays on the grid and enters a cell of belief P(S) < 1, the simulator's rule;
-    A = D, or 3 relative actions).
+    A = D, or 3 relative actions). Code that observes the same simulator every step keeps an
+    :class:`ObservationBuilder` instead (this makes one per call).
     """
-    grid = sim.grid
-    code = _KIND_CODE.get(kind)
-    if code is None:
-        check_observation(kind, local_size)  # raises, naming the kind
+    build = ObservationBuilder(sim, kind, local_size)
     episodes = np.ascontiguousarray(episodes, dtype=np.int64)
     uavs = np.ascontiguousarray(uavs, dtype=np.int64)
-    N = len(episodes)
-    ps, row_of = _belief_rows(sim, episodes)
-    pos = sim.position[episodes, uavs]
-    hdg = sim.heading[episodes, uavs]
-    nh = _n_heading(grid, sim.kinematics)
-    m = sim.n_uavs
-    ni = N_IDENTITY
-    mask = np.empty((N, sim.n_actions), dtype=np.int8)
-    ego_h, ego_w = egocentric_shape(grid)
-    if kind == "local":
-        width = local_size * local_size + 2 + nh
-        out = np.empty((N, width + ni), dtype=np.float32)
-    else:
-        channels = GRID_CHANNELS if kind == "grid" else EGOCENTRIC_CHANNELS
-        hw = (grid.rows, grid.cols) if kind == "grid" else (ego_h, ego_w)
-        image = (len(channels) + nh + ni, *hw)
-        out = np.zeros((N, int(np.prod(image))), dtype=np.float32)
-    _obs_kernel(
-        code,
-        local_size,
-        ps,
-        row_of,
-        pos,
-        episodes,
-        uavs,
-        sim.position,
-        sim.active,
-        sim.neighbors,
-        sim.target,
-        grid.cols,
-        sim.turn_limited,
-        hdg,
-        grid.kind == "hex",
-        ego_h,
-        ego_w,
-        out,
-        mask,
-    )
-    # the agent identity (module doc), after what the kernel wrote
-    if kind == "local":
-        out[:, width] = ((uavs + 1) / m).astype(np.float32)
-    else:
-        out = out.reshape(N, *image)
-        out[:, -1] = ((uavs + 1) / m).astype(np.float32)[:, None, None]
-    return out, mask
+    if episodes.ndim != 1 or uavs.shape != episodes.shape:
+        raise SimError(
+            f"episodes and uavs have shapes {episodes.shape} and {uavs.shape}: give two 1-D "
+            "arrays of one length (query j observes UAV uavs[j] of episode episodes[j])."
+        )
+    for name, index, size in (("episodes", episodes, sim.n_envs), ("uavs", uavs, sim.n_uavs)):
+        if index.size and not (-size <= index.min() and index.max() < size):
+            raise SimError(
+                f"{name} has values in [{index.min()}, {index.max()}]: give indices in [0, {size})."
+            )
+    return build(episodes, uavs)
 
 
 def batched_state(sim: BatchSim, episodes: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
