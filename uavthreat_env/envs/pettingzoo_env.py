@@ -18,10 +18,10 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from ..config import REWARD_TERMS, SimConfig
 from ..observations import (
+    ObservationBuilder,
     global_state,
     observation_box,
     observation_space,
-    observations,
     state_space,
 )
 from ..scenario import Scenario
@@ -188,8 +188,17 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._finished = np.zeros(m, dtype=bool)
         self._ended_term = np.zeros(m, dtype=bool)
         self._ended_trunc = np.zeros(m, dtype=bool)
+        # what every step reuses: the observation kernel's layout, the query arrays, the keys
+        self._observe = ObservationBuilder(self._sim, self.observation_kind, self.local_size)
+        self._m = m
+        self._n_actions = self._sim.n_actions
         self._all_uavs = np.arange(m, dtype=np.int64)
-        self._pad_mask = np.zeros(self._sim.n_actions, dtype=np.int8)
+        self._all_ids = list(range(m))
+        self._episode_zeros = [np.zeros(n, dtype=np.int64) for n in range(m + 1)]
+        self._no_actions = np.zeros((1, m), dtype=np.int64)
+        self._no_terms = [[0.0] * len(REWARD_TERMS) for _ in range(m)]
+        self._flat_keys = tuple("reward_" + name for name in REWARD_TERMS)
+        self._pad_mask = np.zeros(self._n_actions, dtype=np.int8)
         self._pad_mask[0] = 1  # a finished UAV's one allowed (and ignored) action
 
     # ------------------------------------------------------------------ spaces
@@ -212,74 +221,100 @@ class UAVThreatParallelEnv(ParallelEnv):
         return self._sim
 
     # ------------------------------------------------------------------ helpers
-    def _get_obs(self, uavs: NDArray[np.int64]) -> tuple[dict[str, Any], NDArray[np.int8]]:
-        obs, mask = observations(
-            self._sim,
-            np.zeros(len(uavs), dtype=np.int64),
-            uavs,
-            self.observation_kind,
-            self.local_size,
-        )
+    def _get_obs(
+        self, ids: list[int], uavs: NDArray[np.int64]
+    ) -> tuple[dict[str, Any], NDArray[np.int8]]:
+        """The observation dict of UAVs ``ids`` (the int64 array ``uavs``), and their masks."""
+        obs, mask = self._observe(self._episode_zeros[len(ids)], uavs)
         if self._pad:  # finished UAVs observe zeros and may take only action 0
             gone = self._finished[uavs]
             if gone.any():
                 obs[gone] = 0.0
                 mask[gone] = self._pad_mask
         names = self.possible_agents
+        out = {}
         if self.action_mask == "info":
-            return {names[u]: obs[j] for j, u in enumerate(uavs)}, mask
-        return {
-            names[u]: {"observation": obs[j], "action_mask": mask[j]} for j, u in enumerate(uavs)
-        }, mask
+            for j, u in enumerate(ids):
+                out[names[u]] = obs[j]
+        else:
+            for j, u in enumerate(ids):
+                out[names[u]] = {"observation": obs[j], "action_mask": mask[j]}
+        return out, mask
 
     def _get_info(
         self,
-        uavs: NDArray[np.int64],
+        ids: list[int],
         mask: NDArray[np.int8],
-        invalid=None,
+        invalid: NDArray[np.bool_] | None = None,
         report: bool = False,
         terms: NDArray[np.float64] | None = None,
     ) -> dict:
+        """The info dicts of UAVs ``ids``; ``terms`` (T, 1, m) this step's reward terms (zeros
+        at reset)."""
         s = self._sim
         names = self.possible_agents
-        # one conversion per array, not per agent and key (this runs every step)
-        arrived, neutralised, detected = (
-            s.arrived[0].tolist(),
-            s.neutralised[0].tolist(),
-            s.detected[0].tolist(),
-        )
-        exposure, crashed, heading = (
-            s.exposure[0].tolist(),
-            s.crashed[0].tolist(),
-            s.heading[0].tolist(),
-        )
-        invalid_l = invalid.tolist() if invalid is not None else None
-        # (n_terms, m) values of this step's reward terms (zeros at reset)
-        terms_l = (np.zeros((len(REWARD_TERMS), s.n_uavs)) if terms is None else terms).tolist()
-        active = s.active[0].tolist()
-        with_mask = self.action_mask == "info"
+        # one conversion per array, not per agent and key (this runs every step); B = 1
+        active, arrived = s.active.tolist()[0], s.arrived.tolist()[0]
+        neutralised, detected = s.neutralised.tolist()[0], s.detected.tolist()[0]
+        exposure, crashed = s.exposure.tolist()[0], s.crashed.tolist()[0]
+        heading = s.heading.tolist()[0]
+        invalid_l = invalid.tolist()[0] if invalid is not None else [False] * self._m
+        terms_l = self._no_terms if terms is None else terms[:, 0].T.tolist()  # (m, T)
         flat_terms = self.reward_terms_info == "flat"
         infos = {}
-        for j, u in enumerate(uavs.tolist()):
+        for u in ids:
             infos[names[u]] = info = {
                 "active": active[u],
                 "reached": arrived[u],
                 "neutralised": neutralised[u],
                 "detected": detected[u],
                 "exposure": exposure[u],
-                "invalid_move": invalid_l[u] if invalid_l is not None else False,
+                "invalid_move": invalid_l[u],
                 "crashed": crashed[u],
                 "heading": heading[u],
                 "report": report,
             }
             if flat_terms:
-                for t, name in enumerate(REWARD_TERMS):
-                    info["reward_" + name] = terms_l[t][u]
+                info.update(zip(self._flat_keys, terms_l[u], strict=True))
             else:
-                info["reward_terms"] = {name: terms_l[t][u] for t, name in enumerate(REWARD_TERMS)}
-            if with_mask:
-                info["action_mask"] = mask[j]
+                info["reward_terms"] = dict(zip(REWARD_TERMS, terms_l[u], strict=True))
+        if self.action_mask == "info":
+            for j, u in enumerate(ids):
+                infos[names[u]]["action_mask"] = mask[j]
         return infos
+
+    def _actions(self, actions: dict[str, Any], live: list[str]) -> NDArray[np.int64]:
+        """The (1, m) int64 actions of ``actions``, checked; finished UAVs get 0."""
+        names = self.agent_name_mapping
+        n_act = self._n_actions
+        a = self._no_actions.copy()
+        row = a[0]
+        # every known agent is live unless some finished (live is then a strict subset)
+        live_set = None if len(live) == self._m else set(live)
+        n_given = 0
+        for agent, action in actions.items():
+            u = names.get(agent)
+            if u is None:
+                raise SimError(
+                    f"actions has an unknown agent {agent!r}: agents are {self.possible_agents}."
+                )
+            if live_set is None or agent in live_set:
+                if type(action) is not int or not 0 <= action < n_act:
+                    action = check_action(agent, action, n_act)
+                row[u] = action
+                n_given += 1
+            elif self.strict_actions:
+                raise SimError(
+                    f"{agent} is not active (finished or not reset): give actions only for env.agents={live}."
+                )
+        if n_given < len(live):
+            missing = [ag for ag in live if ag not in actions]
+            raise SimError(
+                f"actions has no entry for {missing}: give one action for every agent in env.agents."
+            )
+        if self._pad:
+            row[self._finished] = 0  # a finished UAV's action is ignored
+        return a
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -297,11 +332,10 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._finished[:] = False
         self._ended_term[:] = False
         self._ended_trunc[:] = False
-        uavs = self._all_uavs
         self._trails = [[int(c)] for c in self._sim.position[0]]
         self._last_report = bool(self._sim.map_id[0] != 0)
-        obs, mask = self._get_obs(uavs)
-        infos = self._get_info(uavs, mask, report=self._last_report)
+        obs, mask = self._get_obs(self._all_ids, self._all_uavs)
+        infos = self._get_info(self._all_ids, mask, report=self._last_report)
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -311,7 +345,6 @@ class UAVThreatParallelEnv(ParallelEnv):
 
         Entries for agents not in ``env.agents`` are ignored (``strict_actions=True``: raise).
         """
-        names = self.agent_name_mapping
         live = self.agents
         if not isinstance(actions, dict):
             raise SimError(
@@ -319,66 +352,49 @@ class UAVThreatParallelEnv(ParallelEnv):
             )
         if not self._has_reset:
             raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
-        n_act = self._sim.n_actions
-        a = np.zeros((1, self._sim.n_uavs), dtype=np.int64)
-        n_given = 0
-        for agent, action in actions.items():
-            u = names.get(agent)
-            if u is None:
-                raise SimError(
-                    f"actions has an unknown agent {agent!r}: agents are {self.possible_agents}."
-                )
-            if agent in live:
-                a[0, u] = check_action(agent, action, n_act)
-                n_given += 1
-            elif self.strict_actions:
-                raise SimError(
-                    f"{agent} is not active (finished or not reset): give actions only for env.agents={live}."
-                )
-        if n_given < len(live):
-            missing = [ag for ag in live if ag not in actions]
-            raise SimError(
-                f"actions has no entry for {missing}: give one action for every agent in env.agents."
-            )
-        uavs = (
-            self._all_uavs
-            if len(live) == len(names)
-            else np.array([names[ag] for ag in live], dtype=np.int64)
-        )
-        if self._pad:
-            a[0, self._finished] = 0  # a finished UAV's action is ignored
-        res = self._sim.step_trusted(a, self._advance)  # actions validated above
+        res = self._sim.step_trusted(self._actions(actions, live), self._advance)
+        if len(live) == self._m:
+            ids, uavs = self._all_ids, self._all_uavs
+        else:
+            names = self.agent_name_mapping
+            ids = [names[ag] for ag in live]
+            uavs = np.array(ids, dtype=np.int64)
         if self.render_mode is not None:
-            for u in uavs:
+            for u in ids:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
                     self._trails[u].append(int(self._sim.position[0, u]))
         self._last_report = bool(res.report[0])
-        term_now, trunc_now = res.terminated[0], res.truncated[0]
-        rew_now = res.reward[0]
         if self._pad:
-            rew_now = np.where(self._finished, 0.0, rew_now)  # no reward after the end
-            self._ended_term |= term_now & ~self._finished
-            self._ended_trunc |= trunc_now & ~self._finished
-            self._finished |= term_now | trunc_now
-        obs, mask = self._get_obs(uavs)
-        infos = self._get_info(
-            uavs, mask, res.invalid_move[0], self._last_report, res.reward_terms[:, 0]
-        )
-        if self._pad:
-            over = bool(self._sim.done[0])  # every flag is raised together at the episode end
-            term_l = (self._ended_term if over else np.zeros_like(self._ended_term)).tolist()
-            trunc_l = (self._ended_trunc if over else np.zeros_like(self._ended_trunc)).tolist()
+            rew_now, term_now, trunc_now = self._pad_flags(res)
         else:
-            term_l, trunc_l = term_now.tolist(), trunc_now.tolist()
-        rew = rew_now.tolist()
-        ids = uavs.tolist()
-        rewards = {ag: rew[u] for ag, u in zip(live, ids, strict=True)}
-        terminations = {ag: term_l[u] for ag, u in zip(live, ids, strict=True)}
-        truncations = {ag: trunc_l[u] for ag, u in zip(live, ids, strict=True)}
-        self.agents = [ag for ag in live if not (terminations[ag] or truncations[ag])]
+            rew_now, term_now, trunc_now = res.reward, res.terminated, res.truncated
+        obs, mask = self._get_obs(ids, uavs)
+        infos = self._get_info(ids, mask, res.invalid_move, self._last_report, res.reward_terms)
+        rew, term, trunc = rew_now.tolist()[0], term_now.tolist()[0], trunc_now.tolist()[0]
+        rewards, terminations, truncations = {}, {}, {}
+        for ag, u in zip(live, ids, strict=True):
+            rewards[ag], terminations[ag], truncations[ag] = rew[u], term[u], trunc[u]
+        if True in term or True in trunc:
+            self.agents = [ag for ag, u in zip(live, ids, strict=True) if not (term[u] or trunc[u])]
+        else:
+            self.agents = live[:]
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def _pad_flags(self, res) -> tuple[NDArray, NDArray, NDArray]:
+        """Pad mode's (1, m) rewards, terminations and truncations of a step: no reward after a
+        UAV's end, and every flag raised together at the episode's last step (each agent gets
+        the one that ended its own flight)."""
+        finished = self._finished
+        rew = np.where(finished, 0.0, res.reward)
+        self._ended_term |= res.terminated[0] & ~finished
+        self._ended_trunc |= res.truncated[0] & ~finished
+        finished |= res.terminated[0] | res.truncated[0]
+        if self._sim.done[0]:
+            return rew, self._ended_term[None], self._ended_trunc[None]
+        none = np.zeros((1, self._m), dtype=bool)
+        return rew, none, none
 
     def state(self) -> NDArray[np.float32]:
         return global_state(self._sim, 0)
