@@ -5,7 +5,8 @@
 - :mod:`~uavthreat_env.envs.gym_env`: the single-UAV Gymnasium env and the batched vector env;
 - :mod:`~uavthreat_env.envs.torchrl_env`: the native TorchRL env (needs the ``torchrl`` extra);
 - :mod:`~uavthreat_env.envs.adapter`: what the adapters share (option and action checks,
-  the interop options, rendering of one episode);
+  the set-up of the simulator and its observation builder, the info dicts of one episode's
+  UAVs, rendering of one episode);
 - :mod:`~uavthreat_env.envs.registration`: the environment ids; :mod:`~uavthreat_env.envs.render`:
   RGB and ANSI frames and the human window.
 

@@ -1,5 +1,6 @@
 """What every adapter of :class:`~uavthreat_env.sim.BatchSim` shares: option and action checks,
-the interop options, and rendering of one episode.
+the interop options, the set-up of the simulator and the observation builder
+(:class:`SimAdapter`), the info dicts of one episode's UAVs, and rendering of one episode.
 
 The PettingZoo, Gymnasium and TorchRL adapters import this module and never each other, so the
 Gymnasium env does not pull in PettingZoo.
@@ -11,19 +12,27 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..sim import BatchSim, SimError
-from ..validation import check_choice, is_int
+from ..config import REWARD_TERMS, SimConfig
+from ..observations import ObservationBuilder, observation_box, observation_space
+from ..scenario import Scenario
+from ..sim import BatchSim, SimError, resolve_scenario
+from ..validation import check_bool, check_choice, is_int
 from . import render
 
 __all__ = [
     "RENDER_MODES",
     "FINISHED_AGENTS",
     "ACTION_MASKS",
+    "REWARD_TERMS_INFO",
+    "FLAT_TERM_KEYS",
     "UnknownAgentError",
-    "check_interop_options",
     "check_scenario_kwargs",
     "check_action",
+    "make_adapter_sim",
+    "SimAdapter",
+    "uav_infos",
     "EpisodeRenderer",
 ]
 
@@ -34,13 +43,11 @@ FINISHED_AGENTS = ("remove", "pad")
 #: ``action_mask=``: ``"obs"`` (in the Dict observation) or ``"info"`` (plain Box observation,
 #: mask in ``info["action_mask"]``).
 ACTION_MASKS = ("obs", "info")
-
-
-def check_interop_options(finished_agents: object, action_mask: object) -> tuple[str, str]:
-    """Validate the adapters' ``finished_agents`` and ``action_mask`` options; return them."""
-    check_choice("finished_agents", finished_agents, FINISHED_AGENTS, error=SimError)
-    check_choice("action_mask", action_mask, ACTION_MASKS, error=SimError)
-    return str(finished_agents), str(action_mask)
+#: ``reward_terms_info=``: ``"dict"`` (``info["reward_terms"] = {term: value}``) or ``"flat"``
+#: (the entries :data:`FLAT_TERM_KEYS`: TorchRL's wrappers take only arrays as info values).
+REWARD_TERMS_INFO = ("dict", "flat")
+#: The info keys of the reward terms under ``reward_terms_info="flat"``, in REWARD_TERMS order.
+FLAT_TERM_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
 
 
 class UnknownAgentError(SimError, KeyError):
@@ -80,6 +87,137 @@ def check_action(agent: str, action: object, n_actions: int) -> int:
             f"action {int(action)} for {agent} is outside Discrete({n_actions}): give an int in [0, {n_actions})."
         )
     return int(action)
+
+
+def make_adapter_sim(
+    scenario: Scenario | str,
+    n_envs: int,
+    config: SimConfig | None,
+    options: dict[str, Any],
+    scenario_kwargs: dict[str, Any] | None,
+    show_truth: object = False,
+    *,
+    n_uavs: int | None = None,
+    reward_terms: bool = True,
+    seed: int | None = None,
+    size_name: str = "n_envs",
+) -> BatchSim:
+    """The simulator under an adapter, the scenario resolved once, here.
+
+    ``config`` with the keyword ``options`` (fields of :class:`SimConfig`) over it;
+    ``show_truth`` (a bool) draws the whole threat field at reset (the same distribution), so
+    frames can show it; ``n_uavs=1`` refuses a team (the single-UAV Gymnasium envs); a SimError
+    about the batch size names it ``size_name``, the adapter's own argument (e.g. ``num_envs``).
+    """
+    show_truth = check_bool("show_truth", show_truth, error=SimError)
+    cfg = SimConfig.build(config, **options)
+    if n_uavs is not None and cfg.n_uavs not in (None, n_uavs):
+        raise SimError(
+            f"n_uavs={cfg.n_uavs!r}: the Gymnasium envs fly one UAV; use "
+            "uavthreat_env.parallel_env for teams."
+        )
+    if show_truth:
+        cfg = cfg.replace(draw_all_threats=True)
+    sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
+    try:
+        return BatchSim(sc, n_envs, n_uavs, config=cfg, reward_terms=reward_terms, seed=seed)
+    except SimError as exc:
+        if size_name == "n_envs":
+            raise
+        raise SimError(str(exc).replace("n_envs=", f"{size_name}=", 1)) from None
+
+
+class SimAdapter:
+    """The set-up the Gymnasium and PettingZoo adapters share (a mixin): the simulator of
+    :func:`make_adapter_sim`, the checked options ``show_truth``, ``action_mask``,
+    ``reward_terms_info`` and ``render_mode``, the attributes read from the simulator's
+    configuration (``config``, ``scenario``, ``observation_kind``, ``local_size``,
+    ``kinematics``), the :class:`~uavthreat_env.observations.ObservationBuilder` of its UAVs and
+    the renderer."""
+
+    _sim: BatchSim
+
+    def _setup(
+        self, sim: BatchSim, show_truth: object, action_mask: object, reward_terms_info: object
+    ) -> None:
+        self._sim = sim
+        self.show_truth = bool(show_truth)  # checked by make_adapter_sim
+        self.action_mask = str(
+            check_choice("action_mask", action_mask, ACTION_MASKS, error=SimError)
+        )
+        self.reward_terms_info = str(
+            check_choice("reward_terms_info", reward_terms_info, REWARD_TERMS_INFO, error=SimError)
+        )
+        self.config = sim.config
+        self.scenario = sim.scenario
+        self.observation_kind, self.local_size = self.config.observation, self.config.local_size
+        self.kinematics = sim.kinematics
+        self._observe = ObservationBuilder(sim, self.observation_kind, self.local_size)
+
+    def _setup_renderer(self, render_mode: str | None, fps: int) -> None:
+        """``render_mode`` (None or one of :data:`RENDER_MODES`) and the episode renderer."""
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, RENDER_MODES)
+        self.render_mode = render_mode
+        self._renderer = EpisodeRenderer(render_mode, fps, self.show_truth)
+
+    def _uav_space(self):
+        """One UAV's observation space: the Dict with the mask, or (``action_mask="info"``)
+        the Box."""
+        make = observation_space if self.action_mask == "obs" else observation_box
+        return make(self.observation_kind, self._sim.grid, self.local_size, self.kinematics)
+
+    @property
+    def sim(self) -> BatchSim:
+        """The simulator under the environment."""
+        return self._sim
+
+
+def uav_infos(
+    sim: BatchSim,
+    ids: Sequence[int],
+    invalid: NDArray[np.bool_] | None = None,
+    report: bool = False,
+    terms: NDArray[np.float64] | None = None,
+    flat_terms: bool = False,
+) -> list[dict[str, Any]]:
+    """The info dict of each UAV ``ids[j]`` of episode 0 (the adapters of one episode).
+
+    Keys ``active``, ``reached``, ``neutralised``, ``detected``, ``exposure``,
+    ``invalid_move`` (``invalid`` (1, m), the step's; default none), ``crashed``, ``heading``,
+    ``report``, then the reward terms of ``terms`` (T, 1, m) (default zeros, at reset):
+    ``reward_terms`` ``{term: value}``, or with ``flat_terms`` the :data:`FLAT_TERM_KEYS`.
+    """
+    m = sim.n_uavs
+    # one conversion per array, not per UAV and key (this runs every step)
+    active, arrived = sim.active.tolist()[0], sim.arrived.tolist()[0]
+    neutralised, detected = sim.neutralised.tolist()[0], sim.detected.tolist()[0]
+    exposure, crashed = sim.exposure.tolist()[0], sim.crashed.tolist()[0]
+    heading = sim.heading.tolist()[0]
+    invalid_l = [False] * m if invalid is None else invalid.tolist()[0]
+    if terms is None:
+        terms_l = [[0.0] * len(REWARD_TERMS)] * m  # read only
+    else:
+        terms_l = terms[:, 0].T.tolist()  # (m, T)
+    infos = []
+    for u in ids:
+        info = {
+            "active": active[u],
+            "reached": arrived[u],
+            "neutralised": neutralised[u],
+            "detected": detected[u],
+            "exposure": exposure[u],
+            "invalid_move": invalid_l[u],
+            "crashed": crashed[u],
+            "heading": heading[u],
+            "report": report,
+        }
+        if flat_terms:
+            info.update(zip(FLAT_TERM_KEYS, terms_l[u], strict=True))
+        else:
+            info["reward_terms"] = dict(zip(REWARD_TERMS, terms_l[u], strict=True))
+        infos.append(info)
+    return infos
 
 
 class EpisodeRenderer:

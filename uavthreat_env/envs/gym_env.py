@@ -22,17 +22,17 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ..config import REWARD_TERMS, SimConfig
-from ..observations import observation_box, observation_space, observations
 from ..scenario import Scenario
-from ..sim import BatchSim, SimError, resolve_scenario
-from ..validation import check_bool, check_choice, check_int, check_seed, is_int
+from ..sim import SimError
+from ..validation import check_int, check_seed, is_int
 from . import render as _render
 from .adapter import (
+    FLAT_TERM_KEYS,
     RENDER_MODES,
-    EpisodeRenderer,
+    SimAdapter,
     check_action,
-    check_interop_options,
-    check_scenario_kwargs,
+    make_adapter_sim,
+    uav_infos,
 )
 
 __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
@@ -41,49 +41,14 @@ __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 
 
-def _put_terms(info: dict[str, Any], terms: dict[str, Any], how: str) -> None:
-    """Reward terms into ``info``: ``info["reward_terms"] = {term: value}`` (``how="dict"``) or
-    the flat entries ``info["reward_<term>"]`` (``"flat"``: TorchRL's ``GymWrapper`` reads
-    only flat info, the same-step ``final_info`` included)."""
-    if how == "flat":
-        for name, value in terms.items():
-            info["reward_" + name] = value
-    else:
-        info["reward_terms"] = terms
+def _reset_sim(env: gym.Env | VectorEnv, seed: int | None) -> None:
+    """Reset the simulator of ``env`` after ``super().reset(seed=seed)``: it draws from its own
+    generator, seeded from the env's ``np_random`` at the first reset and at every seeded one."""
+    env.sim.reset(env.np_random if seed is not None or not hasattr(env, "_seeded") else None)
+    env._seeded = True
 
 
-def _spaces(sim: BatchSim, kind: str, local_size: int, action_mask: str) -> spaces.Space:
-    """One UAV's observation space: the Dict with the mask, or (``action_mask="info"``) the Box."""
-    make = observation_space if action_mask == "obs" else observation_box
-    return make(kind, sim.grid, local_size, sim.kinematics)
-
-
-def _make_sim(
-    scenario: Scenario | str,
-    n_envs: int,
-    config: SimConfig | None,
-    options: dict[str, Any],
-    scenario_kwargs: dict[str, Any] | None,
-    show_truth: bool,
-) -> BatchSim:
-    """The single-UAV simulator of both envs: the scenario resolved once, here."""
-    show_truth = check_bool("show_truth", show_truth, error=SimError)
-    cfg = SimConfig.build(config, **options)
-    if cfg.n_uavs not in (None, 1):
-        raise SimError(
-            f"n_uavs={cfg.n_uavs!r}: the Gymnasium envs fly one UAV; use uavthreat_env.parallel_env "
-            "for teams."
-        )
-    if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
-        cfg = cfg.replace(draw_all_threats=True)
-    sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
-    try:
-        return BatchSim(sc, n_envs, 1, config=cfg, reward_terms=True)
-    except SimError as exc:  # the user's argument is num_envs, the simulator's n_envs
-        raise SimError(str(exc).replace("n_envs=", "num_envs=", 1)) from None
-
-
-class UAVThreatEnv(gym.Env):
+class UAVThreatEnv(SimAdapter, gym.Env):
     """One UAV flies from the origin to the target across a map of latent threats (paper §3, §8).
 
     ## Action Space
@@ -143,57 +108,29 @@ class UAVThreatEnv(gym.Env):
         reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
-        if render_mode is not None:
-            check_choice("render_mode", render_mode, RENDER_MODES)
-        self.render_mode = render_mode
-        _, self.action_mask = check_interop_options("remove", action_mask)
-        self.reward_terms_info = check_choice(
-            "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
-        )
-        self._sim = _make_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
-        self.config = self._sim.config
-        self.observation_kind, self.local_size = self.config.observation, self.config.local_size
-        self.show_truth = show_truth
-        self.kinematics = self._sim.kinematics
-        self.observation_space = _spaces(
-            self._sim, self.observation_kind, self.local_size, self.action_mask
-        )
+        sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth, n_uavs=1)
+        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self._setup_renderer(render_mode, self.metadata["render_fps"])
+        self.observation_space = self._uav_space()
         self.action_space = spaces.Discrete(self._sim.n_actions)
         self._one = np.zeros(1, dtype=np.int64)
         self._advance = np.ones(1, dtype=bool)
         self._trail: list[int] = []
-        self._renderer = EpisodeRenderer(render_mode, self.metadata["render_fps"], self.show_truth)
         self._mask = np.ones(self._sim.n_actions, dtype=np.int8)
 
-    @property
-    def sim(self) -> BatchSim:
-        return self._sim
-
     def _get_obs(self) -> dict[str, NDArray] | NDArray:
-        obs, mask = observations(
-            self._sim, self._one, self._one, self.observation_kind, self.local_size
-        )
+        obs, mask = self._observe(self._one, self._one)
         self._mask = mask[0]
         if self.action_mask == "info":
             return obs[0]
         return {"observation": obs[0], "action_mask": mask[0]}
 
     def _get_info(
-        self, invalid: bool = False, report: bool = False, terms: NDArray | None = None
+        self, invalid: NDArray | None = None, report: bool = False, terms: NDArray | None = None
     ) -> dict[str, Any]:
-        s = self._sim
-        values = [0.0] * len(REWARD_TERMS) if terms is None else terms[:, 0, 0].tolist()
-        info = {
-            "reached": bool(s.arrived[0, 0]),
-            "neutralised": bool(s.neutralised[0, 0]),
-            "detected": bool(s.detected[0, 0]),
-            "exposure": float(s.exposure[0, 0]),
-            "invalid_move": invalid,
-            "crashed": bool(s.crashed[0, 0]),
-            "heading": int(s.heading[0, 0]),
-            "report": report,
-        }
-        _put_terms(info, dict(zip(REWARD_TERMS, values, strict=True)), self.reward_terms_info)
+        flat = self.reward_terms_info == "flat"
+        info = uav_infos(self._sim, [0], invalid, report, terms, flat)[0]
+        del info["active"]  # one UAV: the episode's end says when it stops flying
         if self.action_mask == "info":
             info["action_mask"] = self._mask.copy()
         return info
@@ -205,11 +142,7 @@ class UAVThreatEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         check_seed("seed", seed, error=SimError)  # gymnasium's own check raises a plain Error
         super().reset(seed=seed)
-        # the simulator draws from its own generator, seeded from the env's np_random
-        self._sim.reset(
-            self.np_random if seed is not None or not hasattr(self, "_seeded") else None
-        )
-        self._seeded = True
+        _reset_sim(self, seed)
         self._trail = [int(self._sim.position[0, 0])]
         obs = self._get_obs()
         info = self._get_info(report=bool(self._sim.map_id[0] != 0))
@@ -225,7 +158,7 @@ class UAVThreatEnv(gym.Env):
         if not self._sim.crashed[0, 0]:
             self._trail.append(int(self._sim.position[0, 0]))
         obs = self._get_obs()
-        info = self._get_info(bool(res.invalid_move[0, 0]), bool(res.report[0]), res.reward_terms)
+        info = self._get_info(res.invalid_move, bool(res.report[0]), res.reward_terms)
         if self.render_mode == "human":
             self.render()
         return (
@@ -243,7 +176,7 @@ class UAVThreatEnv(gym.Env):
         self._renderer.close()
 
 
-class UAVThreatVectorEnv(VectorEnv):
+class UAVThreatVectorEnv(SimAdapter, VectorEnv):
     """``num_envs`` single-UAV episodes stepped together by one :class:`BatchSim` (B = num_envs).
 
     Same spaces, rewards and endings as :class:`UAVThreatEnv` (``action_mask="obs"`` or
@@ -295,21 +228,15 @@ class UAVThreatVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 4, "autoreset_mode": mode}
         self.render_mode = render_mode
-        _, self.action_mask = check_interop_options("remove", action_mask)
-        self.reward_terms_info = check_choice(
-            "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
-        )
         self.num_envs = check_int(
             "num_envs", num_envs, 1, hint="give the number of sub-environments"
         )
-        self._sim = _make_sim(scenario, self.num_envs, config, options, scenario_kwargs, show_truth)
-        self.config = self._sim.config
-        self.observation_kind, self.local_size = self.config.observation, self.config.local_size
-        self.show_truth = show_truth
-        self.kinematics = self._sim.kinematics
-        self.single_observation_space = _spaces(
-            self._sim, self.observation_kind, self.local_size, self.action_mask
-        )
+        sim = make_adapter_sim(
+            scenario, self.num_envs, config, options, scenario_kwargs, show_truth,
+            n_uavs=1, size_name="num_envs",
+        )  # fmt: skip
+        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self.single_observation_space = self._uav_space()
         self.single_action_space = spaces.Discrete(self._sim.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -319,14 +246,8 @@ class UAVThreatVectorEnv(VectorEnv):
         self._all = np.ones(self.num_envs, dtype=bool)
         self._mask = np.ones((self.num_envs, self._sim.n_actions), dtype=np.int8)
 
-    @property
-    def sim(self) -> BatchSim:
-        return self._sim
-
     def _get_obs(self) -> dict[str, NDArray] | NDArray:
-        obs, mask = observations(
-            self._sim, self._episodes, self._uavs, self.observation_kind, self.local_size
-        )
+        obs, mask = self._observe(self._episodes, self._uavs)
         self._mask = mask
         if self.action_mask == "info":
             return obs
@@ -348,11 +269,12 @@ class UAVThreatVectorEnv(VectorEnv):
             "heading": s.heading[:, 0].copy(),
             "report": np.zeros(B, dtype=bool) if report is None else report.copy(),
         }
-        _put_terms(
-            info,
-            {name: terms[t, :, 0].copy() for t, name in enumerate(REWARD_TERMS)},
-            self.reward_terms_info,
-        )
+        if self.reward_terms_info == "flat":
+            info.update((key, terms[t, :, 0].copy()) for t, key in enumerate(FLAT_TERM_KEYS))
+        else:
+            info["reward_terms"] = {
+                name: terms[t, :, 0].copy() for t, name in enumerate(REWARD_TERMS)
+            }
         if self.action_mask == "info":
             info["action_mask"] = self._mask.copy()
         present = np.ones(B, dtype=bool) if which is None else which
@@ -390,10 +312,7 @@ class UAVThreatVectorEnv(VectorEnv):
             self._autoreset[mask] = False
             obs = self._get_obs()
             return obs, self._get_info(report=self._sim.map_id != 0, which=mask.copy())
-        self._sim.reset(
-            self.np_random if seed is not None or not hasattr(self, "_seeded") else None
-        )
-        self._seeded = True
+        _reset_sim(self, seed)
         self._autoreset[:] = False
         obs = self._get_obs()
         return obs, self._get_info(report=self._sim.map_id != 0)

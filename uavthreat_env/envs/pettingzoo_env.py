@@ -11,29 +11,25 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.spaces import Discrete
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from ..config import REWARD_TERMS, SimConfig
-from ..observations import (
-    ObservationBuilder,
-    global_state,
-    observation_box,
-    observation_space,
-    state_space,
-)
+from ..config import SimConfig
+from ..observations import global_state, state_space
 from ..scenario import Scenario
-from ..sim import BatchSim, SimError, resolve_scenario
+from ..sim import SimError
 from ..validation import check_bool, check_choice, check_int
 from .adapter import (
+    FINISHED_AGENTS,
     RENDER_MODES,
-    EpisodeRenderer,
+    SimAdapter,
     UnknownAgentError,
     check_action,
-    check_interop_options,
-    check_scenario_kwargs,
+    make_adapter_sim,
+    uav_infos,
 )
 
 __all__ = [
@@ -44,7 +40,7 @@ __all__ = [
 ]
 
 
-class UAVThreatParallelEnv(ParallelEnv):
+class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     """UAVs fly from the origin to the target across a map of latent threats (paper §3, §7, §8).
 
     ## Action Space
@@ -143,44 +139,24 @@ class UAVThreatParallelEnv(ParallelEnv):
         reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
-        if render_mode is not None:
-            check_choice("render_mode", render_mode, RENDER_MODES)
-        self.render_mode = render_mode
-        self.finished_agents, self.action_mask = check_interop_options(finished_agents, action_mask)
-        self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
-        show_truth = check_bool("show_truth", show_truth, error=SimError)
-        self.reward_terms_info = check_choice(
-            "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
+        self.finished_agents = str(
+            check_choice("finished_agents", finished_agents, FINISHED_AGENTS, error=SimError)
         )
         self._pad = self.finished_agents == "pad"
-        cfg = SimConfig.build(config, **options)
-        if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
-            cfg = cfg.replace(draw_all_threats=True)
-        self.config = cfg
-        self.observation_kind, self.local_size = cfg.observation, cfg.local_size
-        sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
-        self.scenario = sc
-        self._sim = BatchSim(sc, 1, config=cfg, reward_terms=True)
-        self.show_truth = bool(show_truth)
-        self.kinematics = self._sim.kinematics
+        self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
+        sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
+        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
         m = self._sim.n_uavs
         self.possible_agents = [f"uav_{i}" for i in range(m)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
-        grid = sc.grid
         # one space object per agent, returned by every call (PettingZoo's API test checks identity)
-        space_of = observation_space if self.action_mask == "obs" else observation_box
-        self._obs_spaces = {
-            a: space_of(self.observation_kind, grid, self.local_size, self.kinematics)
-            for a in self.possible_agents
-        }
-        from gymnasium.spaces import Discrete
-
+        self._obs_spaces = {a: self._uav_space() for a in self.possible_agents}
         self._act_spaces = {a: Discrete(self._sim.n_actions) for a in self.possible_agents}
-        self.state_space = state_space(grid, m)
+        self.state_space = state_space(self.scenario.grid, m)
         self._trails: list[list[int]] = [[] for _ in range(m)]
-        self._renderer = EpisodeRenderer(render_mode, self.metadata["render_fps"], self.show_truth)
         self._last_report = False
         self._advance = np.ones(1, dtype=bool)
         self._has_reset = False
@@ -188,16 +164,13 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._finished = np.zeros(m, dtype=bool)
         self._ended_term = np.zeros(m, dtype=bool)
         self._ended_trunc = np.zeros(m, dtype=bool)
-        # what every step reuses: the observation kernel's layout, the query arrays, the keys
-        self._observe = ObservationBuilder(self._sim, self.observation_kind, self.local_size)
+        # what every step reuses: the query arrays, the agent lists, the action block
         self._m = m
         self._n_actions = self._sim.n_actions
         self._all_uavs = np.arange(m, dtype=np.int64)
         self._all_ids = list(range(m))
         self._episode_zeros = [np.zeros(n, dtype=np.int64) for n in range(m + 1)]
         self._no_actions = np.zeros((1, m), dtype=np.int64)
-        self._no_terms = [[0.0] * len(REWARD_TERMS) for _ in range(m)]
-        self._flat_keys = tuple("reward_" + name for name in REWARD_TERMS)
         self._pad_mask = np.zeros(self._n_actions, dtype=np.int8)
         self._pad_mask[0] = 1  # a finished UAV's one allowed (and ignored) action
 
@@ -215,72 +188,46 @@ class UAVThreatParallelEnv(ParallelEnv):
             )
         return agent
 
-    @property
-    def sim(self) -> BatchSim:
-        """The simulator (B = 1) under the environment."""
-        return self._sim
-
     # ------------------------------------------------------------------ helpers
     def _get_obs(
-        self, ids: list[int], uavs: NDArray[np.int64]
+        self, agents: list[str], uavs: NDArray[np.int64]
     ) -> tuple[dict[str, Any], NDArray[np.int8]]:
-        """The observation dict of UAVs ``ids`` (the int64 array ``uavs``), and their masks."""
-        obs, mask = self._observe(self._episode_zeros[len(ids)], uavs)
+        """The observations of ``agents`` (their UAVs ``uavs``), and their masks."""
+        obs, mask = self._observe(self._episode_zeros[len(agents)], uavs)
         if self._pad:  # finished UAVs observe zeros and may take only action 0
             gone = self._finished[uavs]
             if gone.any():
                 obs[gone] = 0.0
                 mask[gone] = self._pad_mask
-        names = self.possible_agents
         out = {}
         if self.action_mask == "info":
-            for j, u in enumerate(ids):
-                out[names[u]] = obs[j]
+            for j, agent in enumerate(agents):
+                out[agent] = obs[j]
         else:
-            for j, u in enumerate(ids):
-                out[names[u]] = {"observation": obs[j], "action_mask": mask[j]}
+            for j, agent in enumerate(agents):
+                out[agent] = {"observation": obs[j], "action_mask": mask[j]}
         return out, mask
 
     def _get_info(
         self,
+        agents: list[str],
         ids: list[int],
         mask: NDArray[np.int8],
         invalid: NDArray[np.bool_] | None = None,
         report: bool = False,
         terms: NDArray[np.float64] | None = None,
-    ) -> dict:
-        """The info dicts of UAVs ``ids``; ``terms`` (T, 1, m) this step's reward terms (zeros
-        at reset)."""
-        s = self._sim
-        names = self.possible_agents
-        # one conversion per array, not per agent and key (this runs every step); B = 1
-        active, arrived = s.active.tolist()[0], s.arrived.tolist()[0]
-        neutralised, detected = s.neutralised.tolist()[0], s.detected.tolist()[0]
-        exposure, crashed = s.exposure.tolist()[0], s.crashed.tolist()[0]
-        heading = s.heading.tolist()[0]
-        invalid_l = invalid.tolist()[0] if invalid is not None else [False] * self._m
-        terms_l = self._no_terms if terms is None else terms[:, 0].T.tolist()  # (m, T)
-        flat_terms = self.reward_terms_info == "flat"
-        infos = {}
-        for u in ids:
-            infos[names[u]] = info = {
-                "active": active[u],
-                "reached": arrived[u],
-                "neutralised": neutralised[u],
-                "detected": detected[u],
-                "exposure": exposure[u],
-                "invalid_move": invalid_l[u],
-                "crashed": crashed[u],
-                "heading": heading[u],
-                "report": report,
-            }
-            if flat_terms:
-                info.update(zip(self._flat_keys, terms_l[u], strict=True))
-            else:
-                info["reward_terms"] = dict(zip(REWARD_TERMS, terms_l[u], strict=True))
+    ) -> dict[str, dict[str, Any]]:
+        """The infos of ``agents`` (UAVs ``ids``); ``terms``: the step's reward terms."""
+        infos = dict(
+            zip(
+                agents,
+                uav_infos(self._sim, ids, invalid, report, terms, self.reward_terms_info == "flat"),
+                strict=True,
+            )
+        )
         if self.action_mask == "info":
-            for j, u in enumerate(ids):
-                infos[names[u]]["action_mask"] = mask[j]
+            for j, agent in enumerate(agents):
+                infos[agent]["action_mask"] = mask[j]
         return infos
 
     def _actions(self, actions: dict[str, Any], live: list[str]) -> NDArray[np.int64]:
@@ -334,8 +281,8 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._ended_trunc[:] = False
         self._trails = [[int(c)] for c in self._sim.position[0]]
         self._last_report = bool(self._sim.map_id[0] != 0)
-        obs, mask = self._get_obs(self._all_ids, self._all_uavs)
-        infos = self._get_info(self._all_ids, mask, report=self._last_report)
+        obs, mask = self._get_obs(self.agents, self._all_uavs)
+        infos = self._get_info(self.agents, self._all_ids, mask, report=self._last_report)
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -368,8 +315,10 @@ class UAVThreatParallelEnv(ParallelEnv):
             rew_now, term_now, trunc_now = self._pad_flags(res)
         else:
             rew_now, term_now, trunc_now = res.reward, res.terminated, res.truncated
-        obs, mask = self._get_obs(ids, uavs)
-        infos = self._get_info(ids, mask, res.invalid_move, self._last_report, res.reward_terms)
+        obs, mask = self._get_obs(live, uavs)
+        infos = self._get_info(
+            live, ids, mask, res.invalid_move, self._last_report, res.reward_terms
+        )
         rew, term, trunc = rew_now.tolist()[0], term_now.tolist()[0], trunc_now.tolist()[0]
         rewards, terminations, truncations = {}, {}, {}
         for ag, u in zip(live, ids, strict=True):

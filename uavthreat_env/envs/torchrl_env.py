@@ -49,11 +49,11 @@ from torchrl.envs import EnvBase
 from ..config import SimConfig
 
 # batched_state lives with the other observations (one implementation); re-exported here
-from ..observations import batched_state, observation_box, observations
+from ..observations import ObservationBuilder, batched_state, observation_box
 from ..scenario import Scenario
-from ..sim import BatchSim, SimError, resolve_scenario
+from ..sim import SimError
 from ..validation import check_bool, check_int
-from .adapter import check_scenario_kwargs
+from .adapter import make_adapter_sim
 
 __all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP"]
 
@@ -99,13 +99,11 @@ class UAVThreatTorchRLEnv(EnvBase):
         B = check_int("num_envs", num_envs, 1, hint="give the batch size B", error=SimError)
         super().__init__(device=device, batch_size=torch.Size([B]))
         with_state = check_bool("with_state", with_state, error=SimError)
-        cfg = SimConfig.build(config, **options)
-        sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
-        try:
-            self.sim = BatchSim(sc, B, config=cfg, seed=seed)
-        except SimError as exc:  # the user's argument is num_envs, the simulator's n_envs
-            raise SimError(str(exc).replace("n_envs=", "num_envs=", 1)) from None
-        self.config = cfg
+        self.sim = make_adapter_sim(
+            scenario, B, config, options, scenario_kwargs,
+            reward_terms=False, seed=seed, size_name="num_envs",
+        )  # fmt: skip
+        self.config = self.sim.config
         self.with_state = with_state
         s = self.sim
         m, A = s.n_uavs, s.n_actions
@@ -121,6 +119,7 @@ class UAVThreatTorchRLEnv(EnvBase):
         self._mask_now = np.ones((B, m, A), dtype=bool)
         self._make_specs()
         self._action_leaf = self.full_action_spec[GROUP, "action"]
+        self._build_obs = ObservationBuilder(s, s.config.observation, s.config.local_size)
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
@@ -177,7 +176,7 @@ class UAVThreatTorchRLEnv(EnvBase):
             eps, uavs = self._episodes, self._uavs
         else:
             eps, uavs = np.repeat(episodes, m), np.tile(np.arange(m, dtype=np.int64), len(episodes))
-        obs, mask = observations(s, eps, uavs, s.config.observation, s.config.local_size)
+        obs, mask = self._build_obs(eps, uavs)
         ended = self._term | self._trunc
         finished = ended.reshape(-1) if episodes is None else ended[eps, uavs]
         if finished.any():  # finished UAVs observe zeros and may take only action 0
