@@ -4,8 +4,12 @@ registrations: PettingZoo's API tests, a multi-step determinism test, action err
 from __future__ import annotations
 
 import functools
+import os
+import subprocess
+import sys
 import types
 import warnings
+from pathlib import Path
 
 import matplotlib
 
@@ -312,6 +316,35 @@ def test_env__registered_in_pettingzoo(env_id):
     aec = pettingzoo.make("aec", env_id, max_cycles=3)
     aec.reset(seed=0)
     assert aec.unwrapped.max_cycles == 3
+
+
+def _fresh_python(code: str) -> str:
+    """stdout of ``code`` in a new interpreter that imports this checkout."""
+    root = Path(uavthreat_env.__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
+    return out.stdout.strip()
+
+
+def test_env__the_gymnasium_envs_do_not_import_pettingzoo():
+    code = (
+        "import sys, gymnasium, uavthreat_env.envs.gym_env\n"
+        "e = gymnasium.make('uavthreat/UAVThreat-Tiny-v0'); e.reset(seed=0)\n"
+        "print('pettingzoo' in sys.modules)"
+    )
+    assert _fresh_python(code) == "False"
+
+
+def test_env__pettingzoo_imported_after_the_package_has_the_ids():
+    code = (
+        "import uavthreat_env, pettingzoo\n"
+        "e = pettingzoo.make('parallel', 'uavthreat/Tiny-v0', n_uavs=2)\n"
+        "a = pettingzoo.make('aec', 'uavthreat/Paper-v0')\n"
+        "print(sorted(e.reset(seed=0)[0]), type(a.unwrapped).__name__)"
+    )
+    assert _fresh_python(code) == "['uav_0', 'uav_1'] UAVThreatParallelEnv"
 
 
 def test_env__package_level_factories():

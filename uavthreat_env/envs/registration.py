@@ -1,7 +1,8 @@
 """Registrations of the environments with PettingZoo's and Gymnasium's registries.
 
 Made on ``import uavthreat_env``; entry points are strings, so registering imports neither the
-environments nor numba (Minigrid style: one loop over a table of presets).
+environments nor numba (Minigrid style: one loop over a table of presets), nor PettingZoo: its
+ids are registered when PettingZoo is imported (:func:`register_envs`).
 
 PettingZoo (``pettingzoo.make("parallel" | "aec", id)``), m UAVs:
 ``uavthreat/Paper-v0`` (§8 map), ``uavthreat/RandomAreas-v0``, ``uavthreat/Tiny-v0``.
@@ -12,6 +13,13 @@ vector version on the batched simulator: ``uavthreat/UAVThreat-v0`` (§8 map),
 """
 
 from __future__ import annotations
+
+import importlib.abc
+import importlib.util
+import sys
+from importlib.machinery import ModuleSpec
+from types import ModuleType
+from typing import Any
 
 __all__ = ["PRESETS", "PETTINGZOO_IDS", "GYMNASIUM_IDS", "register_envs"]
 
@@ -31,7 +39,9 @@ _done = False
 
 
 def register_envs() -> None:
-    """Register every preset once (idempotent)."""
+    """Register every preset once (idempotent): the Gymnasium ids now; the PettingZoo ids now if
+    PettingZoo is imported already, else as soon as it is imported (:class:`_AfterImport`), so
+    that importing ``uavthreat_env`` or its Gymnasium envs never imports PettingZoo."""
     global _done
     if _done:
         return
@@ -45,24 +55,53 @@ def register_envs() -> None:
                 vector_entry_point="uavthreat_env.envs.gym_env:UAVThreatVectorEnv",
                 kwargs=dict(kwargs),
             )
-    try:
-        import pettingzoo
-    except ImportError:  # pragma: no cover - pettingzoo is a dependency; keep the core importable
-        pettingzoo = None
-    if pettingzoo is not None and hasattr(pettingzoo, "register"):  # registry since PettingZoo 1.27
-        for pid, kwargs in zip(PETTINGZOO_IDS, PRESETS.values(), strict=True):
-            if pid not in pettingzoo.parallel_registry:
-                pettingzoo.register(
-                    "parallel",
-                    pid,
-                    entry_point="uavthreat_env.envs.pettingzoo_env:parallel_env",
-                    kwargs=dict(kwargs),
-                )
-            if pid not in pettingzoo.aec_registry:
-                pettingzoo.register(
-                    "aec",
-                    pid,
-                    entry_point="uavthreat_env.envs.pettingzoo_env:env",
-                    kwargs=dict(kwargs),
-                )
+    if "pettingzoo" in sys.modules:
+        _register_pettingzoo(sys.modules["pettingzoo"])
+    elif not any(isinstance(f, _AfterImport) for f in sys.meta_path):
+        sys.meta_path.insert(0, _AfterImport())
     _done = True
+
+
+def _register_pettingzoo(pettingzoo: ModuleType) -> None:
+    if not hasattr(pettingzoo, "register"):  # pragma: no cover - a registry since PettingZoo 1.27
+        return
+    for pid, kwargs in zip(PETTINGZOO_IDS, PRESETS.values(), strict=True):
+        if pid not in pettingzoo.parallel_registry:
+            pettingzoo.register(
+                "parallel",
+                pid,
+                entry_point="uavthreat_env.envs.pettingzoo_env:parallel_env",
+                kwargs=dict(kwargs),
+            )
+        if pid not in pettingzoo.aec_registry:
+            pettingzoo.register(
+                "aec",
+                pid,
+                entry_point="uavthreat_env.envs.pettingzoo_env:env",
+                kwargs=dict(kwargs),
+            )
+
+
+class _AfterImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Registers the PettingZoo ids right after ``pettingzoo`` is imported (a post-import hook;
+    PettingZoo's registry loads no entry points of other packages): finds ``pettingzoo`` with the
+    other finders, runs its loader, registers, and takes itself off ``sys.meta_path``."""
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
+        if fullname != "pettingzoo":
+            return None
+        sys.meta_path.remove(self)  # also keeps find_spec below from coming back here
+        spec = importlib.util.find_spec(fullname)
+        if spec is None or spec.loader is None:
+            return spec  # not installed: the import fails as it would without us
+        self._loader = spec.loader
+        spec.loader = self
+        return spec
+
+    def create_module(self, spec: ModuleSpec) -> ModuleType | None:
+        return self._loader.create_module(spec)
+
+    def exec_module(self, module: ModuleType) -> None:
+        module.__loader__ = module.__spec__.loader = self._loader  # as if never wrapped
+        self._loader.exec_module(module)
+        _register_pettingzoo(module)
