@@ -165,6 +165,14 @@ def test_scenarios__random_areas_options():
     assert not np.array_equal(random_areas(seed=1).risk.p_kill, random_areas(seed=2).risk.p_kill)
 
 
+def test_scenarios__random_areas_takes_its_options_by_keyword():
+    by_position = random_areas(9, 8, 3, seed=4)  # rows, cols, k may be positional
+    by_name = random_areas(rows=9, cols=8, k=3, seed=4)
+    assert np.array_equal(by_position.risk.p_kill, by_name.risk.p_kill)
+    with pytest.raises(TypeError):
+        random_areas(9, 8, 3, 4)  # the seed and the other options only by keyword
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

@@ -21,6 +21,7 @@ def random_areas(
     rows: int = 30,
     cols: int = 30,
     k: int = 5,
+    *,
     seed: int = 0,
     grid: str = "square8",
     model: str = "latent",
@@ -47,6 +48,7 @@ def random_areas(
     k : int
         Number of threat areas (>= 0).
     seed : int or numpy.random.Generator
+        This and the options below are keyword-only.
     grid : {"square8", "square4", "hex"}
     model : {"latent", "independent"}
     p_max : float
