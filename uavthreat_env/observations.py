@@ -33,7 +33,9 @@ Three observation kinds, selected by ``observation=`` in the environments:
 
 The action mask (D,) int8 (1 = legal move) goes next to it in the observation dict under
 ``"action_mask"``. Every call returns freshly allocated arrays (Gymnasium's determinism checks
-are fooled by reused buffers).
+are fooled by reused buffers). :func:`observations` builds them for any episodes and UAVs; an
+adapter that observes one simulator every step keeps an :class:`ObservationBuilder`, which
+resolves the layout once and fills all its queries in one compiled call.
 
 Under turn-limited kinematics (``BatchSim(kinematics="turn-limited")``) the heading is
 part of the UAV's state, so it is observed: ``"grid"`` gets ``D`` more channels after

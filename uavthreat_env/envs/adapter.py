@@ -175,18 +175,22 @@ class SimAdapter:
 
 def uav_infos(
     sim: BatchSim,
+    keys: Sequence[Any],
     ids: Sequence[int],
     invalid: NDArray[np.bool_] | None = None,
     report: bool = False,
     terms: NDArray[np.float64] | None = None,
     flat_terms: bool = False,
-) -> list[dict[str, Any]]:
-    """The info dict of each UAV ``ids[j]`` of episode 0 (the adapters of one episode).
+    masks: NDArray[np.int8] | None = None,
+) -> dict[Any, dict[str, Any]]:
+    """``{keys[j]: info}``: the info dict of UAV ``ids[j]`` of episode 0 (the adapters of one
+    episode) for every j.
 
     Keys ``active``, ``reached``, ``neutralised``, ``detected``, ``exposure``,
     ``invalid_move`` (``invalid`` (1, m), the step's; default none), ``crashed``, ``heading``,
     ``report``, then the reward terms of ``terms`` (T, 1, m) (default zeros, at reset):
-    ``reward_terms`` ``{term: value}``, or with ``flat_terms`` the :data:`FLAT_TERM_KEYS`.
+    ``reward_terms`` ``{term: value}``, or with ``flat_terms`` the :data:`FLAT_TERM_KEYS`; and
+    ``action_mask`` ``masks[j]`` if ``masks`` (N, A) is given.
     """
     m = sim.n_uavs
     # one conversion per array, not per UAV and key (this runs every step)
@@ -199,9 +203,9 @@ def uav_infos(
         terms_l = [[0.0] * len(REWARD_TERMS)] * m  # read only
     else:
         terms_l = terms[:, 0].T.tolist()  # (m, T)
-    infos = []
-    for u in ids:
-        info = {
+    infos = {}
+    for j, u in enumerate(ids):
+        infos[keys[j]] = info = {
             "active": active[u],
             "reached": arrived[u],
             "neutralised": neutralised[u],
@@ -216,7 +220,8 @@ def uav_infos(
             info.update(zip(FLAT_TERM_KEYS, terms_l[u], strict=True))
         else:
             info["reward_terms"] = dict(zip(REWARD_TERMS, terms_l[u], strict=True))
-        infos.append(info)
+        if masks is not None:
+            info["action_mask"] = masks[j]
     return infos
 
 

@@ -129,10 +129,9 @@ class UAVThreatEnv(SimAdapter, gym.Env):
         self, invalid: NDArray | None = None, report: bool = False, terms: NDArray | None = None
     ) -> dict[str, Any]:
         flat = self.reward_terms_info == "flat"
-        info = uav_infos(self._sim, [0], invalid, report, terms, flat)[0]
+        masks = self._mask[None].copy() if self.action_mask == "info" else None
+        info = uav_infos(self._sim, [0], [0], invalid, report, terms, flat, masks)[0]
         del info["active"]  # one UAV: the episode's end says when it stops flying
-        if self.action_mask == "info":
-            info["action_mask"] = self._mask.copy()
         return info
 
     def action_masks(self) -> NDArray[np.bool_]:

@@ -218,17 +218,9 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         terms: NDArray[np.float64] | None = None,
     ) -> dict[str, dict[str, Any]]:
         """The infos of ``agents`` (UAVs ``ids``); ``terms``: the step's reward terms."""
-        infos = dict(
-            zip(
-                agents,
-                uav_infos(self._sim, ids, invalid, report, terms, self.reward_terms_info == "flat"),
-                strict=True,
-            )
-        )
-        if self.action_mask == "info":
-            for j, agent in enumerate(agents):
-                infos[agent]["action_mask"] = mask[j]
-        return infos
+        flat = self.reward_terms_info == "flat"
+        masks = mask if self.action_mask == "info" else None
+        return uav_infos(self._sim, agents, ids, invalid, report, terms, flat, masks)
 
     def _actions(self, actions: dict[str, Any], live: list[str]) -> NDArray[np.int64]:
         """The (1, m) int64 actions of ``actions``, checked; finished UAVs get 0."""
