@@ -169,6 +169,9 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         self._n_actions = self._sim.n_actions
         self._all_uavs = np.arange(m, dtype=np.int64)
         self._all_ids = list(range(m))
+        # the agents of the last step, their UAV ids (list and array) and set: they change only
+        # when a UAV finishes
+        self._live = (list(self.possible_agents), self._all_ids, self._all_uavs, None)
         self._episode_zeros = [np.zeros(n, dtype=np.int64) for n in range(m + 1)]
         self._no_actions = np.zeros((1, m), dtype=np.int64)
         self._pad_mask = np.zeros(self._n_actions, dtype=np.int8)
@@ -222,14 +225,25 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         masks = mask if self.action_mask == "info" else None
         return uav_infos(self._sim, agents, ids, invalid, report, terms, flat, masks)
 
-    def _actions(self, actions: dict[str, Any], live: list[str]) -> NDArray[np.int64]:
-        """The (1, m) int64 actions of ``actions``, checked; finished UAVs get 0."""
+    def _live_uavs(self, live: list[str]) -> tuple[list[int], NDArray[np.int64], set[str] | None]:
+        """The UAV ids of the agents ``live`` (a list and an array) and their set (None: all)."""
+        if live != self._live[0]:
+            names = self.agent_name_mapping
+            ids = [names[ag] for ag in live]
+            every = len(ids) == self._m
+            uavs = self._all_uavs if every else np.array(ids, dtype=np.int64)
+            self._live = (live[:], ids, uavs, None if every else set(live))
+        return self._live[1:]
+
+    def _actions(
+        self, actions: dict[str, Any], live: list[str], live_set: set[str] | None
+    ) -> NDArray[np.int64]:
+        """The (1, m) int64 actions of ``actions`` for the agents ``live`` (``live_set``: their
+        set, None when every agent is live), checked; finished UAVs get 0."""
         names = self.agent_name_mapping
         n_act = self._n_actions
         a = self._no_actions.copy()
         row = a[0]
-        # every known agent is live unless some finished (live is then a strict subset)
-        live_set = None if len(live) == self._m else set(live)
         n_given = 0
         for agent, action in actions.items():
             u = names.get(agent)
@@ -291,13 +305,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
             )
         if not self._has_reset:
             raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
-        res = self._sim.step_trusted(self._actions(actions, live), self._advance)
-        if len(live) == self._m:
-            ids, uavs = self._all_ids, self._all_uavs
-        else:
-            names = self.agent_name_mapping
-            ids = [names[ag] for ag in live]
-            uavs = np.array(ids, dtype=np.int64)
+        ids, uavs, live_set = self._live_uavs(live)
+        res = self._sim.step_trusted(self._actions(actions, live, live_set), self._advance)
         if self.render_mode is not None:
             for u in ids:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
