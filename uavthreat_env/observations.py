@@ -419,8 +419,8 @@ class ObservationBuilder:
         sim = self.sim
         N = len(episodes)
         ps = sim.p_kill_table if self._shared else sim.belief_p_kill(episodes)
-        obs = np.empty((N, *self.shape), dtype=np.float32)
-        mask = np.empty((N, self._n_actions), dtype=np.int8)
+        obs = np.empty((N, *self.shape), np.float32)
+        mask = np.empty((N, self._n_actions), np.int8)
         # the fields of ObsInputs, in its order (see _obs_entry)
         inputs = (
             ps,

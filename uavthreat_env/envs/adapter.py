@@ -203,9 +203,11 @@ def uav_infos(
         terms_l = [[0.0] * len(REWARD_TERMS)] * m  # read only
     else:
         terms_l = terms[:, 0].T.tolist()  # (m, T)
+    # zip without strict=: a keyword argument makes each zip() call take twice as long, and
+    # the terms' rows have len(REWARD_TERMS) values by construction
     infos = {}
     for j, u in enumerate(ids):
-        infos[keys[j]] = info = {
+        infos[keys[j]] = {
             "active": active[u],
             "reached": arrived[u],
             "neutralised": neutralised[u],
@@ -215,13 +217,14 @@ def uav_infos(
             "crashed": crashed[u],
             "heading": heading[u],
             "report": report,
+            "reward_terms": dict(zip(REWARD_TERMS, terms_l[u])),  # noqa: B905
         }
-        if flat_terms:
-            info.update(zip(FLAT_TERM_KEYS, terms_l[u], strict=True))
-        else:
-            info["reward_terms"] = dict(zip(REWARD_TERMS, terms_l[u], strict=True))
-        if masks is not None:
-            info["action_mask"] = masks[j]
+    if flat_terms:
+        for info in infos.values():
+            info.update(zip(FLAT_TERM_KEYS, info.pop("reward_terms").values()))  # noqa: B905
+    if masks is not None:
+        for j, key in enumerate(keys):
+            infos[key]["action_mask"] = masks[j]
     return infos
 
 

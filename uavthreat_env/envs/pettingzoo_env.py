@@ -322,7 +322,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         )
         rew, term, trunc = rew_now.tolist()[0], term_now.tolist()[0], trunc_now.tolist()[0]
         rewards, terminations, truncations = {}, {}, {}
-        for ag, u in zip(live, ids, strict=True):
+        for ag, u in zip(live, ids):  # noqa: B905 - one id per agent (strict= slows zip)
             rewards[ag], terminations[ag], truncations[ag] = rew[u], term[u], trunc[u]
         if True in term or True in trunc:
             self.agents = [ag for ag, u in zip(live, ids, strict=True) if not (term[u] or trunc[u])]
