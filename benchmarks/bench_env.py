@@ -64,7 +64,8 @@ def _make_parallel_env():
 
 
 class ParallelEnvWorkload:
-    """Random legal moves of 3 UAVs on the §8 map, reset when every UAV is done."""
+    """Random legal moves of 3 UAVs on the §8 map, reset when every UAV is done: each agent
+    draws uniformly from the moves its observation's action mask allows."""
 
     def __init__(self) -> None:
         self.env = _make_parallel_env()
@@ -82,7 +83,9 @@ class ParallelEnvWorkload:
                 obs, _ = env.reset()
             actions = {}
             for a in env.agents:
-                legal = np.flatnonzero(obs[a]["action_mask"])
+                # the mask's nonzero() directly: np.flatnonzero (ravel, then the same nonzero)
+                # costs 0.7 us a call against 0.1 us, time the environment does not spend
+                legal = obs[a]["action_mask"].nonzero()[0]
                 actions[a] = int(legal[int(rng.random() * len(legal))])
             obs, *_ = env.step(actions)
             n += len(actions)
