@@ -24,7 +24,7 @@ import uavthreat_env
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
 from uavthreat_env.envs.registration import PETTINGZOO_IDS
-from uavthreat_env.observations import GRID_CHANNELS
+from uavthreat_env.observations import GRID_CHANNELS, observations
 from uavthreat_env.sim import SimError
 
 
@@ -165,6 +165,32 @@ def test_env__observations_are_fresh_and_show_the_map():
     )
     np.testing.assert_array_equal(o, o_before)  # the old observation was not overwritten
     assert e.state().shape == (2 + 3, 5, 6)
+
+
+@pytest.mark.parametrize("observation", ["grid", "local"])
+def test_env__every_step_reports_the_simulator_of_the_live_agents(observation):
+    # the step keeps the live agents' ids between steps: check them as agents finish
+    e = make(observation=observation, scenario=small_scenario(risky=0.6), step_cost=0.01)
+    rng = np.random.default_rng(3)
+    for episode in range(6):
+        obs, infos = e.reset(seed=episode)
+        while e.agents:
+            live = list(e.agents)
+            obs, rew, term, trunc, infos = e.step(random_actions(e, obs, rng))
+            assert set(obs) == set(infos) == set(rew) == set(live)
+            s = e.sim
+            for a in live:
+                u = e.agent_name_mapping[a]
+                expected, mask = observations(s, [0], [u], observation)
+                np.testing.assert_array_equal(obs[a]["observation"], expected[0])
+                np.testing.assert_array_equal(obs[a]["action_mask"], mask[0])
+                i = infos[a]
+                assert (i["active"], i["reached"], i["neutralised"]) == (
+                    bool(s.active[0, u]), bool(s.arrived[0, u]), bool(s.neutralised[0, u])
+                )  # fmt: skip
+                assert i["exposure"] == s.exposure[0, u] and i["heading"] == s.heading[0, u]
+                assert sum(i["reward_terms"].values()) == pytest.approx(rew[a])
+                assert (term[a] or trunc[a]) == (a not in e.agents)
 
 
 def test_env__local_observation_window_and_target_vector():
