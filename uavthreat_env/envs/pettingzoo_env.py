@@ -225,15 +225,15 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         masks = mask if self.action_mask == "info" else None
         return uav_infos(self._sim, agents, ids, invalid, report, terms, flat, masks)
 
-    def _live_uavs(self, live: list[str]) -> tuple[list[int], NDArray[np.int64], set[str] | None]:
-        """The UAV ids of the agents ``live`` (a list and an array) and their set (None: all)."""
-        if live != self._live[0]:
-            names = self.agent_name_mapping
-            ids = [names[ag] for ag in live]
-            every = len(ids) == self._m
-            uavs = self._all_uavs if every else np.array(ids, dtype=np.int64)
-            self._live = (live[:], ids, uavs, None if every else set(live))
-        return self._live[1:]
+    def _cache_live(self, live: list[str]) -> tuple:
+        """``(live, ids, uavs, live_set)``: the agents ``live``, their UAV ids as a list and an
+        array and their set (None: every agent), kept for the steps until a UAV finishes."""
+        names = self.agent_name_mapping
+        ids = [names[ag] for ag in live]
+        every = len(ids) == self._m
+        uavs = self._all_uavs if every else np.array(ids, dtype=np.int64)
+        self._live = (live[:], ids, uavs, None if every else set(live))
+        return self._live
 
     def _actions(
         self, actions: dict[str, Any], live: list[str], live_set: set[str] | None
@@ -305,13 +305,16 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
             )
         if not self._has_reset:
             raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
-        ids, uavs, live_set = self._live_uavs(live)
+        cached = self._live
+        if live != cached[0]:
+            cached = self._cache_live(live)
+        _, ids, uavs, live_set = cached
         res = self._sim.step_trusted(self._actions(actions, live, live_set), self._advance)
         if self.render_mode is not None:
             for u in ids:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
                     self._trails[u].append(int(self._sim.position[0, u]))
-        self._last_report = bool(res.report[0])
+        self._last_report = res.report.tolist()[0]
         if self._pad:
             rew_now, term_now, trunc_now = self._pad_flags(res)
         else:
