@@ -164,12 +164,14 @@ class CheckoutWorker:
 
 
 def _commit(root: Path) -> str:
+    """The checkout's commit, ``-dirty`` if it has changes (read only: no index refresh)."""
     try:
         out = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            ["git", "-C", str(root), "describe", "--always", "--dirty"],
             capture_output=True,
             text=True,
             check=True,
+            env=dict(os.environ, GIT_OPTIONAL_LOCKS="0"),
         )
     except (OSError, subprocess.CalledProcessError):
         return "not a git checkout"
