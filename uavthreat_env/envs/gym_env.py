@@ -64,8 +64,9 @@ class UAVThreatEnv(SimAdapter, gym.Env):
     ``action_mask="obs"`` (default): ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,),
     int8)})``; ``action_mask="info"``: the plain ``Box`` (what ``FlattenObservation`` and SB3's
     MLP policies take) and the mask in ``info["action_mask"]``. ``observation="grid"``
-    is a (4, rows, cols) float32 image (belief P(S), own cell, teammates (none), target),
-    ``observation="local"`` a k x k belief window plus the relative target vector,
+    is a (5, rows, cols) float32 image (belief P(S), own cell, teammates (none), target, the
+    identity: a plane of ones), ``observation="local"`` a k x k belief window plus the relative
+    target vector and the identity,
     ``observation="egocentric"`` the whole map re-centred on the UAV, a (6, 2 rows - 1,
     2 cols - 1) image with an ``outside`` channel marking the padding; under turn-limited
     kinematics all three also one-hot encode the heading (:mod:`.observations`).

@@ -65,9 +65,10 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``; ``action_mask="info"``
     (as SB3, SuperSuit and AgileRL read it): the plain ``Box`` and the mask in
     ``info[agent]["action_mask"]``. The mask is in one place only. ``observation="grid"``:
-    a (4, rows, cols) float32 image of the belief P(S), own cell, active teammates, target;
-    ``observation="local"``: a k x k window of the belief P(S) around the UAV (off-grid = 1) and
-    the relative target vector, ``k * k + 2`` float32; ``observation="egocentric"``: the whole
+    a (5, rows, cols) float32 image of the belief P(S), own cell, active teammates, target and
+    the agent identity ``(i + 1) / m``; ``observation="local"``: a k x k window of the belief
+    P(S) around the UAV (off-grid = 1), the relative target vector and the identity,
+    ``k * k + 3`` float32; ``observation="egocentric"``: the whole
     map re-centred on the UAV, a (6, 2 rows - 1, 2 cols - 1) image (hex: 2 cols columns) whose
     centre is the UAV's cell and whose ``outside`` channel marks the padding (see
     :mod:`uavthreat_env.observations`).
