@@ -65,21 +65,19 @@ def register_envs() -> None:
 def _register_pettingzoo(pettingzoo: ModuleType) -> None:
     if not hasattr(pettingzoo, "register"):  # pragma: no cover - a registry since PettingZoo 1.27
         return
-    for pid, kwargs in zip(PETTINGZOO_IDS, PRESETS.values(), strict=True):
-        if pid not in pettingzoo.parallel_registry:
-            pettingzoo.register(
-                "parallel",
-                pid,
-                entry_point="uavthreat_env.envs.pettingzoo_env:parallel_env",
-                kwargs=dict(kwargs),
-            )
-        if pid not in pettingzoo.aec_registry:
-            pettingzoo.register(
-                "aec",
-                pid,
-                entry_point="uavthreat_env.envs.pettingzoo_env:env",
-                kwargs=dict(kwargs),
-            )
+    entries = (
+        ("parallel", pettingzoo.parallel_registry, "parallel_env"),
+        ("aec", pettingzoo.aec_registry, "env"),
+    )
+    for env_type, registry, factory in entries:
+        for pid, kwargs in zip(PETTINGZOO_IDS, PRESETS.values(), strict=True):
+            if pid not in registry:
+                pettingzoo.register(
+                    env_type,
+                    pid,
+                    entry_point=f"uavthreat_env.envs.pettingzoo_env:{factory}",
+                    kwargs=dict(kwargs),
+                )
 
 
 class _AfterImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
