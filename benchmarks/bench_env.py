@@ -6,12 +6,14 @@ Tables:
 * ParallelEnv side by side: 3 UAVs on the §8 map (``scenario="paper"``), default ``"grid"``
   observation, random legal actions (sampled from the action mask), reset when every UAV is
   done. ``--compare-with PATH`` (repeatable) runs the same workload (this file's code) on the
-  checkout at PATH (e.g. an older commit) in a worker process that has PATH first on
-  ``sys.path`` and as its working directory; it writes no bytecode or numba cache into PATH. MiniGrid's
+  checkout at PATH in a worker process that has PATH first on ``sys.path`` and as its working
+  directory, and writes no bytecode or numba cache into PATH; e.g. the commit the speed target
+  names: ``git worktree add ../old 1e47297`` and ``--compare-with ../old``. MiniGrid's
   ``MiniGrid-Empty-8x8-v0`` (``gymnasium.make``, uniformly random actions, reset at the end of
   each episode) is the reference pure-Python environment; it needs the ``bench`` extra
   (``pip install -c constraints.txt -e '.[bench]'``). The rows run in turns, ``--rounds``
-  times for ``--seconds`` each, and the table gives the medians and their ratios.
+  times for ``--seconds`` each; the table gives the medians, the ratios of this tree's median
+  to theirs and the range of the ratios within a round.
 * BatchSim at B = 1, 64, 1024, 8192 episodes x 3 UAVs on the §8 map, uniformly random
   directions (masked moves stay), same-step autoreset.
 * Open-loop fixed paths (the Monte Carlo workload): 3 UAVs fly a fixed path each, episodes in
@@ -320,7 +322,7 @@ def bench_fixed_paths(n_episodes: int, chunk: int = 1024) -> tuple[float, float,
 def _print_side_by_side(rows: list, seconds: float, rounds: int) -> None:
     print(f"ParallelEnv side by side ({rounds} rounds of {seconds:g} s in turns, medians):")
     print()
-    print("| workload | agent-steps/s | this tree's ParallelEnv / it | per round |")
+    print("| workload | agent-steps/s | this tree's ParallelEnv / it | range over the rounds |")
     print("|---|---:|---:|---:|")
     for label, rate, ratio, spread in rows:
         if ratio is None:
