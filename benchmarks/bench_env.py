@@ -1,6 +1,6 @@
 """Throughput of the environments and the batched simulator; prints markdown tables.
 
-    .venv/bin/python benchmarks/bench_env.py [--seconds 1.5] [--rounds 5] [--compare-with PATH ...]
+    .venv/bin/python benchmarks/bench_env.py [--seconds 1.5] [--rounds 9] [--compare-with PATH ...]
 
 Tables:
 * ParallelEnv side by side: 3 UAVs on the §8 map (``scenario="paper"``), default ``"grid"``
@@ -335,7 +335,7 @@ def _print_side_by_side(rows: list, seconds: float, rounds: int) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1.5, help="timing budget per row [s]")
-    ap.add_argument("--rounds", type=int, default=5, help="turns of the side-by-side rows")
+    ap.add_argument("--rounds", type=int, default=9, help="turns of the side-by-side rows")
     ap.add_argument(
         "--compare-with",
         metavar="PATH",
