@@ -11,29 +11,25 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.spaces import Discrete
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from ..config import REWARD_TERMS, SimConfig
-from ..observations import (
-    global_state,
-    observation_box,
-    observation_space,
-    observations,
-    state_space,
-)
+from ..config import SimConfig
+from ..observations import global_state, state_space
 from ..scenario import Scenario
-from ..sim import BatchSim, SimError, resolve_scenario
+from ..sim import SimError
 from ..validation import check_bool, check_choice, check_int
 from .adapter import (
+    FINISHED_AGENTS,
     RENDER_MODES,
-    EpisodeRenderer,
+    SimAdapter,
     UnknownAgentError,
     check_action,
-    check_interop_options,
-    check_scenario_kwargs,
+    make_adapter_sim,
+    uav_infos,
 )
 
 __all__ = [
@@ -44,7 +40,7 @@ __all__ = [
 ]
 
 
-class UAVThreatParallelEnv(ParallelEnv):
+class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     """UAVs fly from the origin to the target across a map of latent threats (paper §3, §7, §8).
 
     ## Action Space
@@ -69,9 +65,10 @@ class UAVThreatParallelEnv(ParallelEnv):
     ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,), int8)})``; ``action_mask="info"``
     (as SB3, SuperSuit and AgileRL read it): the plain ``Box`` and the mask in
     ``info[agent]["action_mask"]``. The mask is in one place only. ``observation="grid"``:
-    a (4, rows, cols) float32 image of the belief P(S), own cell, active teammates, target;
-    ``observation="local"``: a k x k window of the belief P(S) around the UAV (off-grid = 1) and
-    the relative target vector, ``k * k + 2`` float32; ``observation="egocentric"``: the whole
+    a (5, rows, cols) float32 image of the belief P(S), own cell, active teammates, target and
+    the agent identity ``(i + 1) / m``; ``observation="local"``: a k x k window of the belief
+    P(S) around the UAV (off-grid = 1), the relative target vector and the identity,
+    ``k * k + 3`` float32; ``observation="egocentric"``: the whole
     map re-centred on the UAV, a (6, 2 rows - 1, 2 cols - 1) image (hex: 2 cols columns) whose
     centre is the UAV's cell and whose ``outside`` channel marks the padding (see
     :mod:`uavthreat_env.observations`).
@@ -143,44 +140,24 @@ class UAVThreatParallelEnv(ParallelEnv):
         reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
-        if render_mode is not None:
-            check_choice("render_mode", render_mode, RENDER_MODES)
-        self.render_mode = render_mode
-        self.finished_agents, self.action_mask = check_interop_options(finished_agents, action_mask)
-        self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
-        show_truth = check_bool("show_truth", show_truth, error=SimError)
-        self.reward_terms_info = check_choice(
-            "reward_terms_info", reward_terms_info, ("dict", "flat"), error=SimError
+        self.finished_agents = str(
+            check_choice("finished_agents", finished_agents, FINISHED_AGENTS, error=SimError)
         )
         self._pad = self.finished_agents == "pad"
-        cfg = SimConfig.build(config, **options)
-        if show_truth:  # show_truth needs the whole field: draw it at reset (same distribution)
-            cfg = cfg.replace(draw_all_threats=True)
-        self.config = cfg
-        self.observation_kind, self.local_size = cfg.observation, cfg.local_size
-        sc = resolve_scenario(scenario, **check_scenario_kwargs(scenario_kwargs))
-        self.scenario = sc
-        self._sim = BatchSim(sc, 1, config=cfg, reward_terms=True)
-        self.show_truth = bool(show_truth)
-        self.kinematics = self._sim.kinematics
+        self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
+        sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
+        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
         m = self._sim.n_uavs
         self.possible_agents = [f"uav_{i}" for i in range(m)]
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
-        grid = sc.grid
         # one space object per agent, returned by every call (PettingZoo's API test checks identity)
-        space_of = observation_space if self.action_mask == "obs" else observation_box
-        self._obs_spaces = {
-            a: space_of(self.observation_kind, grid, self.local_size, self.kinematics)
-            for a in self.possible_agents
-        }
-        from gymnasium.spaces import Discrete
-
+        self._obs_spaces = {a: self._uav_space() for a in self.possible_agents}
         self._act_spaces = {a: Discrete(self._sim.n_actions) for a in self.possible_agents}
-        self.state_space = state_space(grid, m)
+        self.state_space = state_space(self.scenario.grid, m)
         self._trails: list[list[int]] = [[] for _ in range(m)]
-        self._renderer = EpisodeRenderer(render_mode, self.metadata["render_fps"], self.show_truth)
         self._last_report = False
         self._advance = np.ones(1, dtype=bool)
         self._has_reset = False
@@ -188,8 +165,17 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._finished = np.zeros(m, dtype=bool)
         self._ended_term = np.zeros(m, dtype=bool)
         self._ended_trunc = np.zeros(m, dtype=bool)
+        # what every step reuses: the query arrays, the agent lists, the action block
+        self._m = m
+        self._n_actions = self._sim.n_actions
         self._all_uavs = np.arange(m, dtype=np.int64)
-        self._pad_mask = np.zeros(self._sim.n_actions, dtype=np.int8)
+        self._all_ids = list(range(m))
+        # the agents of the last step, their UAV ids (list and array) and set: they change only
+        # when a UAV finishes
+        self._live = (list(self.possible_agents), self._all_ids, self._all_uavs, None)
+        self._episode_zeros = [np.zeros(n, dtype=np.int64) for n in range(m + 1)]
+        self._no_actions = np.zeros((1, m), dtype=np.int64)
+        self._pad_mask = np.zeros(self._n_actions, dtype=np.int8)
         self._pad_mask[0] = 1  # a finished UAV's one allowed (and ignored) action
 
     # ------------------------------------------------------------------ spaces
@@ -206,80 +192,83 @@ class UAVThreatParallelEnv(ParallelEnv):
             )
         return agent
 
-    @property
-    def sim(self) -> BatchSim:
-        """The simulator (B = 1) under the environment."""
-        return self._sim
-
     # ------------------------------------------------------------------ helpers
-    def _get_obs(self, uavs: NDArray[np.int64]) -> tuple[dict[str, Any], NDArray[np.int8]]:
-        obs, mask = observations(
-            self._sim,
-            np.zeros(len(uavs), dtype=np.int64),
-            uavs,
-            self.observation_kind,
-            self.local_size,
-        )
+    def _get_obs(
+        self, agents: list[str], uavs: NDArray[np.int64]
+    ) -> tuple[dict[str, Any], NDArray[np.int8]]:
+        """The observations of ``agents`` (their UAVs ``uavs``), and their masks."""
+        obs, mask = self._observe(self._episode_zeros[len(agents)], uavs)
         if self._pad:  # finished UAVs observe zeros and may take only action 0
             gone = self._finished[uavs]
             if gone.any():
                 obs[gone] = 0.0
                 mask[gone] = self._pad_mask
-        names = self.possible_agents
+        out = {}
         if self.action_mask == "info":
-            return {names[u]: obs[j] for j, u in enumerate(uavs)}, mask
-        return {
-            names[u]: {"observation": obs[j], "action_mask": mask[j]} for j, u in enumerate(uavs)
-        }, mask
+            for j, agent in enumerate(agents):
+                out[agent] = obs[j]
+        else:
+            for j, agent in enumerate(agents):
+                out[agent] = {"observation": obs[j], "action_mask": mask[j]}
+        return out, mask
 
     def _get_info(
         self,
-        uavs: NDArray[np.int64],
+        agents: list[str],
+        ids: list[int],
         mask: NDArray[np.int8],
-        invalid=None,
+        invalid: NDArray[np.bool_] | None = None,
         report: bool = False,
         terms: NDArray[np.float64] | None = None,
-    ) -> dict:
-        s = self._sim
-        names = self.possible_agents
-        # one conversion per array, not per agent and key (this runs every step)
-        arrived, neutralised, detected = (
-            s.arrived[0].tolist(),
-            s.neutralised[0].tolist(),
-            s.detected[0].tolist(),
-        )
-        exposure, crashed, heading = (
-            s.exposure[0].tolist(),
-            s.crashed[0].tolist(),
-            s.heading[0].tolist(),
-        )
-        invalid_l = invalid.tolist() if invalid is not None else None
-        # (n_terms, m) values of this step's reward terms (zeros at reset)
-        terms_l = (np.zeros((len(REWARD_TERMS), s.n_uavs)) if terms is None else terms).tolist()
-        active = s.active[0].tolist()
-        with_mask = self.action_mask == "info"
-        flat_terms = self.reward_terms_info == "flat"
-        infos = {}
-        for j, u in enumerate(uavs.tolist()):
-            infos[names[u]] = info = {
-                "active": active[u],
-                "reached": arrived[u],
-                "neutralised": neutralised[u],
-                "detected": detected[u],
-                "exposure": exposure[u],
-                "invalid_move": invalid_l[u] if invalid_l is not None else False,
-                "crashed": crashed[u],
-                "heading": heading[u],
-                "report": report,
-            }
-            if flat_terms:
-                for t, name in enumerate(REWARD_TERMS):
-                    info["reward_" + name] = terms_l[t][u]
-            else:
-                info["reward_terms"] = {name: terms_l[t][u] for t, name in enumerate(REWARD_TERMS)}
-            if with_mask:
-                info["action_mask"] = mask[j]
-        return infos
+    ) -> dict[str, dict[str, Any]]:
+        """The infos of ``agents`` (UAVs ``ids``); ``terms``: the step's reward terms."""
+        flat = self.reward_terms_info == "flat"
+        masks = mask if self.action_mask == "info" else None
+        return uav_infos(self._sim, agents, ids, invalid, report, terms, flat, masks)
+
+    def _cache_live(self, live: list[str]) -> tuple:
+        """``(live, ids, uavs, live_set)``: the agents ``live``, their UAV ids as a list and an
+        array and their set (None: every agent), kept for the steps until a UAV finishes."""
+        names = self.agent_name_mapping
+        ids = [names[ag] for ag in live]
+        every = len(ids) == self._m
+        uavs = self._all_uavs if every else np.array(ids, dtype=np.int64)
+        self._live = (live[:], ids, uavs, None if every else set(live))
+        return self._live
+
+    def _actions(
+        self, actions: dict[str, Any], live: list[str], live_set: set[str] | None
+    ) -> NDArray[np.int64]:
+        """The (1, m) int64 actions of ``actions`` for the agents ``live`` (``live_set``: their
+        set, None when every agent is live), checked; finished UAVs get 0."""
+        names = self.agent_name_mapping
+        n_act = self._n_actions
+        a = self._no_actions.copy()
+        row = a[0]
+        n_given = 0
+        for agent, action in actions.items():
+            u = names.get(agent)
+            if u is None:
+                raise SimError(
+                    f"actions has an unknown agent {agent!r}: agents are {self.possible_agents}."
+                )
+            if live_set is None or agent in live_set:
+                if type(action) is not int or not 0 <= action < n_act:
+                    action = check_action(agent, action, n_act)
+                row[u] = action
+                n_given += 1
+            elif self.strict_actions:
+                raise SimError(
+                    f"{agent} is not active (finished or not reset): give actions only for env.agents={live}."
+                )
+        if n_given < len(live):
+            missing = [ag for ag in live if ag not in actions]
+            raise SimError(
+                f"actions has no entry for {missing}: give one action for every agent in env.agents."
+            )
+        if self._pad:
+            row[self._finished] = 0  # a finished UAV's action is ignored
+        return a
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -297,11 +286,10 @@ class UAVThreatParallelEnv(ParallelEnv):
         self._finished[:] = False
         self._ended_term[:] = False
         self._ended_trunc[:] = False
-        uavs = self._all_uavs
         self._trails = [[int(c)] for c in self._sim.position[0]]
         self._last_report = bool(self._sim.map_id[0] != 0)
-        obs, mask = self._get_obs(uavs)
-        infos = self._get_info(uavs, mask, report=self._last_report)
+        obs, mask = self._get_obs(self.agents, self._all_uavs)
+        infos = self._get_info(self.agents, self._all_ids, mask, report=self._last_report)
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -311,7 +299,6 @@ class UAVThreatParallelEnv(ParallelEnv):
 
         Entries for agents not in ``env.agents`` are ignored (``strict_actions=True``: raise).
         """
-        names = self.agent_name_mapping
         live = self.agents
         if not isinstance(actions, dict):
             raise SimError(
@@ -319,66 +306,49 @@ class UAVThreatParallelEnv(ParallelEnv):
             )
         if not self._has_reset:
             raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
-        n_act = self._sim.n_actions
-        a = np.zeros((1, self._sim.n_uavs), dtype=np.int64)
-        n_given = 0
-        for agent, action in actions.items():
-            u = names.get(agent)
-            if u is None:
-                raise SimError(
-                    f"actions has an unknown agent {agent!r}: agents are {self.possible_agents}."
-                )
-            if agent in live:
-                a[0, u] = check_action(agent, action, n_act)
-                n_given += 1
-            elif self.strict_actions:
-                raise SimError(
-                    f"{agent} is not active (finished or not reset): give actions only for env.agents={live}."
-                )
-        if n_given < len(live):
-            missing = [ag for ag in live if ag not in actions]
-            raise SimError(
-                f"actions has no entry for {missing}: give one action for every agent in env.agents."
-            )
-        uavs = (
-            self._all_uavs
-            if len(live) == len(names)
-            else np.array([names[ag] for ag in live], dtype=np.int64)
-        )
-        if self._pad:
-            a[0, self._finished] = 0  # a finished UAV's action is ignored
-        res = self._sim.step_trusted(a, self._advance)  # actions validated above
+        cached = self._live
+        if live != cached[0]:
+            cached = self._cache_live(live)
+        _, ids, uavs, live_set = cached
+        res = self._sim.step_trusted(self._actions(actions, live, live_set), self._advance)
         if self.render_mode is not None:
-            for u in uavs:
+            for u in ids:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
                     self._trails[u].append(int(self._sim.position[0, u]))
-        self._last_report = bool(res.report[0])
-        term_now, trunc_now = res.terminated[0], res.truncated[0]
-        rew_now = res.reward[0]
+        self._last_report = res.report.tolist()[0]
         if self._pad:
-            rew_now = np.where(self._finished, 0.0, rew_now)  # no reward after the end
-            self._ended_term |= term_now & ~self._finished
-            self._ended_trunc |= trunc_now & ~self._finished
-            self._finished |= term_now | trunc_now
-        obs, mask = self._get_obs(uavs)
-        infos = self._get_info(
-            uavs, mask, res.invalid_move[0], self._last_report, res.reward_terms[:, 0]
-        )
-        if self._pad:
-            over = bool(self._sim.done[0])  # every flag is raised together at the episode end
-            term_l = (self._ended_term if over else np.zeros_like(self._ended_term)).tolist()
-            trunc_l = (self._ended_trunc if over else np.zeros_like(self._ended_trunc)).tolist()
+            rew_now, term_now, trunc_now = self._pad_flags(res)
         else:
-            term_l, trunc_l = term_now.tolist(), trunc_now.tolist()
-        rew = rew_now.tolist()
-        ids = uavs.tolist()
-        rewards = {ag: rew[u] for ag, u in zip(live, ids, strict=True)}
-        terminations = {ag: term_l[u] for ag, u in zip(live, ids, strict=True)}
-        truncations = {ag: trunc_l[u] for ag, u in zip(live, ids, strict=True)}
-        self.agents = [ag for ag in live if not (terminations[ag] or truncations[ag])]
+            rew_now, term_now, trunc_now = res.reward, res.terminated, res.truncated
+        obs, mask = self._get_obs(live, uavs)
+        infos = self._get_info(
+            live, ids, mask, res.invalid_move, self._last_report, res.reward_terms
+        )
+        rew, term, trunc = rew_now.tolist()[0], term_now.tolist()[0], trunc_now.tolist()[0]
+        rewards, terminations, truncations = {}, {}, {}
+        for ag, u in zip(live, ids):  # noqa: B905 - one id per agent (strict= slows zip)
+            rewards[ag], terminations[ag], truncations[ag] = rew[u], term[u], trunc[u]
+        if True in term or True in trunc:
+            self.agents = [ag for ag, u in zip(live, ids, strict=True) if not (term[u] or trunc[u])]
+        else:
+            self.agents = live[:]
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def _pad_flags(self, res) -> tuple[NDArray, NDArray, NDArray]:
+        """Pad mode's (1, m) rewards, terminations and truncations of a step: no reward after a
+        UAV's end, and every flag raised together at the episode's last step (each agent gets
+        the one that ended its own flight)."""
+        finished = self._finished
+        rew = np.where(finished, 0.0, res.reward)
+        self._ended_term |= res.terminated[0] & ~finished
+        self._ended_trunc |= res.truncated[0] & ~finished
+        finished |= res.terminated[0] | res.truncated[0]
+        if self._sim.done[0]:
+            return rew, self._ended_term[None], self._ended_trunc[None]
+        none = np.zeros((1, self._m), dtype=bool)
+        return rew, none, none
 
     def state(self) -> NDArray[np.float32]:
         return global_state(self._sim, 0)
