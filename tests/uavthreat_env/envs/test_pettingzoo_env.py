@@ -170,7 +170,11 @@ def test_env__observations_are_fresh_and_show_the_map():
 @pytest.mark.parametrize("observation", ["grid", "local"])
 def test_env__every_step_reports_the_simulator_of_the_live_agents(observation):
     # the step keeps the live agents' ids between steps: check them as agents finish
-    e = make(observation=observation, scenario=small_scenario(risky=0.6), step_cost=0.01)
+    e = make(
+        observation=observation,
+        scenario=small_scenario(risky=0.6),
+        reward_weights={"step_cost": 0.01},
+    )
     rng = np.random.default_rng(3)
     for episode in range(6):
         obs, infos = e.reset(seed=episode)
