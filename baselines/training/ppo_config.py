@@ -1,0 +1,260 @@
+"""The settings of a batched PPO / IPPO / MAPPO run: :class:`PPOConfig` and the recipe's defaults.
+
+A :class:`PPOConfig` carries the simulation options as one validated
+:class:`~uavthreat_env.config.SimConfig` (``config.sim``), like
+:class:`~baselines.training.train_config.TrainConfig`; the other fields are the trainer's
+hyperparameters, with their units below. ``config.json`` of a run is :meth:`PPOConfig.to_dict`
+(format ``uavthreat-ppo-config``), read back by :meth:`PPOConfig.from_dict`, which validates every
+field (a bad value is a ``ValueError`` naming the field).
+
+Hyperparameters (defaults: the recipe of ``docs/benchmarks.md``, "Batched PPO")
+-----------------------------------------------------------------------------
+``n_episodes``    B, episodes stepped together [episodes]; one rollout is B m ``n_steps``
+                  agent slots, of which the flying ones are trained on
+``n_steps``       T, steps per episode slot and rollout [steps]
+``n_epochs``      passes over a rollout per update
+``batch_size``    minibatch [agent-steps]
+``learning_rate`` Adam step size (eps 1e-5, as SB3)
+``gamma``         discount per step; ``gae_lambda`` the GAE lambda
+``clip_range``    PPO ratio clip epsilon
+``ent_coef``      weight of the entropy bonus [loss per nat]; ``vf_coef`` weight of the value
+                  loss (mean squared error); ``max_grad_norm`` global gradient-norm clip
+``normalize_advantage`` advantages normalised per minibatch (as SB3)
+``mask_actions``  illegal moves (the observation's ``action_mask``) get logit -inf: never sampled
+``policy``        ``"mlp"`` (``local`` observation) or ``"cnn"`` (``grid`` / ``egocentric``);
+                  ``"auto"`` picks by observation; ``net_arch`` MLP widths; ``features_dim``
+                  width of the CNN's dense layer
+``loss_impl``     ``"native"`` (this module's clipped loss and GAE in plain torch) or
+                  ``"torchrl"`` (TorchRL's ``ClipPPOLoss`` and ``vec_generalized_advantage_estimate``)
+``episodes_per_map``, ``map_steps`` random maps: episodes sharing a map, steps a map is kept
+                  (:mod:`baselines.training.rollouts`)
+``torch_threads`` torch intra-op threads (None: 1; two threads on two cores that other processes share ran 30x slower, measured)
+
+``algo``: ``"ppo"`` and ``"ippo"`` are one algorithm (a shared actor, a critic on the UAV's own
+observation: IPPO with parameter sharing, PPO for one UAV); ``"mappo"`` keeps the actor and gives
+the critic the global ``state`` and the UAV's index.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from baselines.training.sim_options import init_with_sim
+from uavthreat_env.config import SimConfig
+from uavthreat_env.validation import check_bool, check_choice, check_int, check_map_seeds, check_real
+
+__all__ = ["PPO_ALGOS", "PPO_SIM", "PPOConfig", "FORMAT", "WEIGHTS_NAME", "CONFIG_NAME"]
+
+PPO_ALGOS = ("ppo", "ippo", "mappo")
+FORMAT = "uavthreat-ppo-config"
+VERSION = 1
+CONFIG_NAME = "config.json"
+#: The weights of a run: a plain ``state_dict`` of tensors (``torch.load(weights_only=True)``).
+WEIGHTS_NAME = "model.pt"
+
+#: The recipe's reward (docs/benchmarks.md, "Batched PPO"): arrival +1; a step cost of 0.01 so
+#: that loitering is never free; the potential-based progress term on the planner's cost-to-go
+#: (``"risk"``: it points along the zero-risk detour, where the hop distance points into the
+#: threats); the Eq. 6 exposure cost, so that the return is the planner's objective (Eq. 5) plus
+#: the arrival bonus.
+PPO_SIM = SimConfig(
+    n_uavs=1,
+    observation="local",
+    reward_weights={"arrival": 1.0, "step_cost": 0.01, "progress": 1.0, "exposure": 0.0},
+    progress_potential="risk",
+)
+
+_INTS = {
+    "timesteps": 1,
+    "seed": 0,
+    "n_episodes": 1,
+    "n_steps": 1,
+    "n_epochs": 1,
+    "batch_size": 1,
+    "features_dim": 1,
+    "episodes_per_map": 1,
+    "eval_every": 1,
+    "eval_episodes": 1,
+}
+_REALS = {
+    "learning_rate": (0.0, 10.0),
+    "gamma": (0.0, 1.0),
+    "gae_lambda": (0.0, 1.0),
+    "clip_range": (0.0, 10.0),
+    "ent_coef": (0.0, 100.0),
+    "vf_coef": (0.0, 100.0),
+    "max_grad_norm": (0.0, 1e6),
+}
+
+
+@dataclass(frozen=True, init=False)
+class PPOConfig:
+    """Everything a batched PPO run needs (module doc); saved as ``config.json``.
+
+    SimConfig fields given as keywords override ``sim`` (``PPOConfig(n_uavs=3, reward=
+    "at_least_k")``). ``train_seeds`` (lo, hi) flies random maps and ``eval_seeds`` (lo, hi) are
+    the disjoint held-out maps of the evaluations.
+    """
+
+    algo: str = "ppo"
+    scenario: str = "tiny"
+    scenario_kwargs: dict[str, Any] = field(default_factory=dict)
+    sim: SimConfig = PPO_SIM
+    timesteps: int = 1_000_000
+    seed: int = 0
+    n_episodes: int = 1024
+    n_steps: int = 16
+    n_epochs: int = 4
+    batch_size: int = 4096
+    learning_rate: float = 1e-3
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    normalize_advantage: bool = True
+    mask_actions: bool = True
+    policy: str = "auto"
+    net_arch: tuple[int, ...] = (64, 64)
+    features_dim: int = 128
+    loss_impl: str = "native"
+    train_seeds: tuple[int, int] | None = None
+    eval_seeds: tuple[int, int] | None = None
+    episodes_per_map: int = 16
+    map_steps: int | None = None
+    eval_every: int = 250_000
+    eval_episodes: int = 200
+    eval_deterministic: bool = True
+    torch_threads: int | None = None
+
+    def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
+        init_with_sim(self, PPO_SIM, sim, kwargs)
+
+    def __post_init__(self) -> None:
+        put = object.__setattr__
+        check_choice("algo", self.algo, PPO_ALGOS)
+        if not isinstance(self.scenario, str):
+            raise ValueError(f"scenario={self.scenario!r}: give a registered scenario name.")
+        if not isinstance(self.scenario_kwargs, dict):
+            raise ValueError(f"scenario_kwargs={self.scenario_kwargs!r}: give a dict.")
+        for name, lo in _INTS.items():
+            put(self, name, check_int(name, getattr(self, name), lo))
+        for name, (lo, hi) in _REALS.items():
+            put(self, name, float(check_real(name, getattr(self, name), lo, hi)))
+        if self.learning_rate <= 0 or self.gamma <= 0:
+            raise ValueError(
+                f"learning_rate={self.learning_rate} and gamma={self.gamma} must be > 0."
+            )
+        for name in ("normalize_advantage", "mask_actions", "eval_deterministic"):
+            put(self, name, check_bool(name, getattr(self, name)))
+        check_choice("loss_impl", self.loss_impl, ("native", "torchrl"))
+        check_choice("policy", self.policy, ("auto", "mlp", "cnn"))
+        image = self.sim.observation in ("grid", "egocentric")
+        if self.policy == "auto":
+            put(self, "policy", "cnn" if image else "mlp")
+        if (self.policy == "cnn") != image:
+            raise ValueError(
+                f"policy={self.policy!r} does not read observation={self.sim.observation!r}: "
+                "use policy='mlp' with 'local' and 'cnn' with 'grid' or 'egocentric'."
+            )
+        arch = self.net_arch
+        if not isinstance(arch, (list, tuple)) or not all(
+            isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in arch
+        ):
+            raise ValueError(f"net_arch={arch!r}: give a list of layer widths, ints >= 1.")
+        put(self, "net_arch", tuple(arch))
+        if self.map_steps is not None:
+            put(self, "map_steps", check_int("map_steps", self.map_steps, 1))
+        if self.torch_threads is not None:
+            put(self, "torch_threads", check_int("torch_threads", self.torch_threads, 1))
+        if self.sim.n_uavs is None:
+            raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
+        if self.sim.k > self.sim.n_uavs:
+            raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
+        tr = check_map_seeds(self.train_seeds, "train_seeds")
+        ev = check_map_seeds(self.eval_seeds, "eval_seeds")
+        put(self, "train_seeds", tr)
+        put(self, "eval_seeds", ev)
+        if (tr is None) != (ev is None):
+            raise ValueError(
+                f"train_seeds={tr} and eval_seeds={ev}: give both (random maps, held-out maps) "
+                "or neither (one fixed map)."
+            )
+        if tr is not None and ev is not None and tr[0] < ev[1] and ev[0] < tr[1]:
+            raise ValueError(
+                f"train_seeds={tr} and eval_seeds={ev} overlap: held-out maps must not be "
+                "trained on; give disjoint ranges."
+            )
+        if tr is not None and "seed" in self.scenario_kwargs:
+            raise ValueError(
+                "scenario_kwargs has 'seed' and train_seeds is set: the maps' seeds come from "
+                "the seed ranges; drop it."
+            )
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def centralised(self) -> bool:
+        """The critic reads the global state (MAPPO)."""
+        return self.algo == "mappo"
+
+    @property
+    def rollout_slots(self) -> int:
+        """Agent slots of one rollout, B m T (the flying ones are trained on)."""
+        return self.n_episodes * int(self.sim.n_uavs or 1) * self.n_steps
+
+    def hyperparameters(self) -> dict[str, Any]:
+        """The fields other than the mission and the evaluation (for logs)."""
+        skip = {"algo", "scenario", "scenario_kwargs", "sim", "train_seeds", "eval_seeds"}
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
+
+    def train_sim(self) -> SimConfig:
+        """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
+        return self.sim.replace(gamma=self.gamma)
+
+    def eval_sim(self, observation: str | None = None) -> SimConfig:
+        """The evaluation env's SimConfig: ``sim`` without the shaping terms."""
+        weights = {**self.sim.reward_weights, "progress": 0.0, "exposure": 0.0}
+        return self.sim.replace(
+            reward_weights=weights, observation=observation or self.sim.observation
+        )
+
+    def env_kwargs(self, observation: str | None = None) -> dict[str, Any]:
+        """Keyword arguments of ``uavthreat_env.parallel_env`` for the evaluation env (the
+        interface :func:`baselines.agent_evaluation.evaluate_agent` reads)."""
+        return {"config": self.eval_sim(observation)}
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["scenario_kwargs"] = dict(self.scenario_kwargs)
+        d["sim"] = self.sim.to_dict()
+        d["net_arch"] = list(self.net_arch)
+        for key in ("train_seeds", "eval_seeds"):
+            d[key] = list(d[key]) if d[key] is not None else None
+        return {"format": FORMAT, "version": VERSION, **d}
+
+    @classmethod
+    def from_dict(cls, data: object) -> PPOConfig:
+        """The config of :meth:`to_dict`; anything else raises ``ValueError`` naming it."""
+        if not isinstance(data, dict):
+            raise ValueError(f"config is a {type(data).__name__}, not a JSON object.")
+        if data.get("format") != FORMAT:
+            raise ValueError(f"config has format {data.get('format')!r}: expected {FORMAT!r}.")
+        if data.get("version") != VERSION:
+            raise ValueError(f"config has version {data.get('version')!r}: expected {VERSION}.")
+        data = {k: v for k, v in data.items() if k not in ("format", "version")}
+        for key in ("train_seeds", "eval_seeds"):
+            if data.get(key) is not None:
+                if not isinstance(data[key], (list, tuple)):
+                    raise ValueError(f"config has {key}={data[key]!r}: give [lo, hi] or null.")
+                data[key] = tuple(data[key])
+        if "sim" not in data or not isinstance(data["sim"], dict):
+            raise ValueError("config has no 'sim' object: give the config.json a run wrote.")
+        data["sim"] = SimConfig.from_dict(data["sim"])
+        try:
+            return cls(**data)
+        except TypeError as exc:
+            raise ValueError(f"config has unknown or missing fields: {exc}") from None

@@ -1,0 +1,162 @@
+"""The actor-critic networks of :mod:`baselines.training.batched_ppo` (plain torch modules).
+
+One actor flies every UAV (parameter sharing; the observation ends with the UAV's identity
+``(i + 1) / m``, :mod:`uavthreat_env.observations`). The critic is either decentralised (IPPO,
+PPO: it reads the UAV's own observation) or centralised (MAPPO: it reads the episode's global
+``state`` of :func:`~uavthreat_env.observations.batched_state` and a one-hot of the UAV's index).
+
+``policy="mlp"`` (the ``local`` observation) is SB3's ``MlpPolicy`` layer for layer: separate
+actor and critic MLPs of ``net_arch`` (default 64, 64) with tanh, orthogonal initialisation
+(gain sqrt 2 for hidden layers, 0.01 for the action head, 1 for the value head), so a run of
+:mod:`~baselines.training.batched_ppo` and one of SB3 PPO start from the same family of
+networks (the parity benchmark, ``benchmarks/bench_ppo_parity.py``).
+
+``policy="cnn"`` (the ``grid`` or ``egocentric`` image) is a small strided CNN shared by actor
+and critic: conv 3x3 stride 2 (16) -> conv 3x3 stride 2 (32) -> linear ``features_dim`` (ReLU),
+then the two heads. Two stride-2 layers cut a 30 x 30 map to 8 x 8 before the dense layer, which
+keeps a 30 x 30 training step within the speed target on two CPU cores (the speed benchmark,
+``benchmarks/bench_training.py``); its receptive field (7 x 7 cells per feature) is what limits
+it: the dense layer has to relate distant cells.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+__all__ = ["ActorCritic", "mlp", "grid_cnn"]
+
+
+def _init(layer: nn.Module, gain: float) -> nn.Module:
+    if isinstance(layer, (nn.Linear, nn.Conv2d)):
+        nn.init.orthogonal_(layer.weight, gain=gain)
+        nn.init.zeros_(layer.bias)
+    return layer
+
+
+def mlp(n_in: int, net_arch: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
+    """Linear layers of ``net_arch`` widths with ``activation``, orthogonally initialised."""
+    layers: list[nn.Module] = []
+    for width in net_arch:
+        layers += [_init(nn.Linear(n_in, width), math.sqrt(2)), activation()]
+        n_in = width
+    return nn.Sequential(*layers)
+
+
+def grid_cnn(shape: Sequence[int], features_dim: int) -> nn.Sequential:
+    """The strided CNN of ``policy="cnn"`` for (C, rows, cols) images -> ``features_dim``."""
+    c, rows, cols = shape
+    conv = nn.Sequential(
+        _init(nn.Conv2d(c, 16, 3, stride=2, padding=1), math.sqrt(2)),
+        nn.ReLU(),
+        _init(nn.Conv2d(16, 32, 3, stride=2, padding=1), math.sqrt(2)),
+        nn.ReLU(),
+        nn.Flatten(),
+    )
+    with torch.no_grad():
+        n = conv(torch.zeros(1, c, rows, cols)).shape[1]
+    return nn.Sequential(conv, _init(nn.Linear(n, features_dim), math.sqrt(2)), nn.ReLU())
+
+
+class ActorCritic(nn.Module):
+    """Shared actor and a decentralised or centralised critic (module doc).
+
+    Parameters
+    ----------
+    obs_shape : tuple
+        Shape of one UAV's observation: (D,) for ``mlp``, (C, rows, cols) for ``cnn``.
+    n_actions : int
+    policy : {"mlp", "cnn"}
+    critic : {"local", "state"}
+        ``"local"``: V(own observation) (PPO, IPPO); ``"state"``: V(global state, UAV index)
+        (MAPPO).
+    state_shape : tuple, optional
+        (2 + m, rows, cols), needed by ``critic="state"``.
+    n_uavs : int
+        m, the length of the one-hot index of the centralised critic.
+    net_arch : widths of the MLPs; ``features_dim``: width of the CNN's dense layer.
+    """
+
+    def __init__(
+        self,
+        obs_shape: Sequence[int],
+        n_actions: int,
+        *,
+        policy: str = "mlp",
+        critic: str = "local",
+        state_shape: Sequence[int] | None = None,
+        n_uavs: int = 1,
+        net_arch: Sequence[int] = (64, 64),
+        features_dim: int = 128,
+    ) -> None:
+        super().__init__()
+        self.policy_kind, self.critic_kind, self.n_uavs = policy, critic, int(n_uavs)
+        net_arch = [int(w) for w in net_arch]
+        if policy == "mlp":
+            n_in = int(math.prod(obs_shape))
+            self.pi_body: nn.Module = nn.Sequential(nn.Flatten(), mlp(n_in, net_arch))
+            self.vf_body: nn.Module | None = nn.Sequential(nn.Flatten(), mlp(n_in, net_arch))
+            width = net_arch[-1] if net_arch else n_in
+        elif policy == "cnn":
+            self.pi_body = grid_cnn(obs_shape, features_dim)  # shared by both heads
+            self.vf_body = None
+            width = features_dim
+        else:
+            raise ValueError(f"policy={policy!r} is unknown: give 'mlp' or 'cnn'.")
+        self.pi_head = _init(nn.Linear(width, n_actions), 0.01)
+        if critic == "local":
+            self.vf_head = _init(nn.Linear(width, 1), 1.0)
+        elif critic == "state":
+            if state_shape is None:
+                raise ValueError("critic='state' needs state_shape=(2 + m, rows, cols).")
+            if policy == "cnn":
+                self.state_body: nn.Module = grid_cnn(state_shape, features_dim)
+                sw = features_dim
+            else:
+                self.state_body = nn.Flatten()
+                sw = int(math.prod(state_shape))
+            self.state_mlp = mlp(sw + self.n_uavs, net_arch)
+            self.vf_head = _init(nn.Linear(net_arch[-1] if net_arch else sw + n_uavs, 1), 1.0)
+        else:
+            raise ValueError(f"critic={critic!r} is unknown: give 'local' or 'state'.")
+
+    def logits(self, obs: torch.Tensor) -> torch.Tensor:
+        """(N, A) unnormalised action logits."""
+        return self.pi_head(self.pi_body(obs))
+
+    def forward(
+        self,
+        obs: torch.Tensor,
+        state: torch.Tensor | None = None,
+        uav: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(logits (N, A), value (N,)); ``state`` (N, *state) and ``uav`` (N,) for MAPPO."""
+        h = self.pi_body(obs)
+        logits = self.pi_head(h)
+        if self.critic_kind == "local":
+            hv = h if self.vf_body is None else self.vf_body(obs)
+            return logits, self.vf_head(hv).squeeze(-1)
+        return logits, self.state_value(state, uav)
+
+    def value(
+        self,
+        obs: torch.Tensor,
+        state: torch.Tensor | None = None,
+        uav: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """(N,) state values."""
+        if self.critic_kind == "state":
+            return self.state_value(state, uav)
+        h = self.pi_body(obs) if self.vf_body is None else self.vf_body(obs)
+        return self.vf_head(h).squeeze(-1)
+
+    def state_value(self, state: torch.Tensor | None, uav: torch.Tensor | None) -> torch.Tensor:
+        """(N,) centralised values from the global ``state`` and the UAV index ``uav``."""
+        if state is None or uav is None:
+            raise ValueError("the centralised critic needs state and uav")
+        onehot = nn.functional.one_hot(uav, self.n_uavs).to(state.dtype)
+        z = torch.cat([self.state_body(state), onehot], dim=-1)
+        return self.vf_head(self.state_mlp(z)).squeeze(-1)
