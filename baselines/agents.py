@@ -2,7 +2,10 @@
 
 :class:`SB3Policy` (a trained stable-baselines3 model, parameter sharing), :class:`RandomPolicy`
 (uniform legal moves), :func:`reference_policy` (the Bellman-Ford planner) and
-:func:`load_agent` (a model and the :class:`~baselines.training.train_config.TrainConfig` of its run).
+:func:`load_agent` (a model and the config of its run: an SB3 ``model.zip`` with its
+:class:`~baselines.training.train_config.TrainConfig`, or a batched-PPO ``model.pt`` with its
+:class:`~baselines.training.ppo_config.PPOConfig`) and :func:`agent_policy` (the evaluation policy
+of either).
 """
 
 from __future__ import annotations
@@ -16,7 +19,14 @@ import numpy as np
 
 from baselines.training.train_config import CONFIG_NAME, MODEL_NAME, TrainConfig, algo_class
 
-__all__ = ["SB3Policy", "RandomPolicy", "policy_logits", "reference_policy", "load_agent"]
+__all__ = [
+    "SB3Policy",
+    "RandomPolicy",
+    "policy_logits",
+    "reference_policy",
+    "load_agent",
+    "agent_policy",
+]
 
 
 def _categorical(policy: Any) -> bool:
@@ -127,8 +137,16 @@ def reference_policy():
 
 
 def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
-    """Load ``DIR/model.zip`` and the ``DIR/config.json`` written next to it by :func:`train`."""
+    """Load ``DIR/model.zip`` and the ``DIR/config.json`` written next to it by :func:`train`,
+    or a batched-PPO run (``DIR`` or ``DIR/model.pt``; :func:`baselines.training.ppo_policy.
+    load_run`: the network and its :class:`~baselines.training.ppo_config.PPOConfig`)."""
+    from baselines.training.ppo_config import WEIGHTS_NAME
+
     path = FilePath(model_path)
+    if path.suffix == ".pt" or (path.is_dir() and (path / WEIGHTS_NAME).is_file()):
+        from baselines.training.ppo_policy import load_run
+
+        return load_run(path)
     if path.is_dir():
         path = path / MODEL_NAME
     if not path.is_file():
@@ -156,3 +174,16 @@ def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
     except Exception as exc:  # a corrupt or foreign zip
         raise ValueError(f"cannot load the model {os.fspath(path)!r}: {exc}") from None
     return model, config
+
+
+def agent_policy(model: Any, config: Any, deterministic: bool = True, seed: int | None = 0):
+    """The :func:`evaluate_policy` policy of a model of :func:`load_agent`: an
+    :class:`SB3Policy`, or a :class:`~baselines.training.ppo_policy.BatchedPPOPolicy` for a
+    batched-PPO network."""
+    from baselines.training.ppo_config import PPOConfig
+
+    if isinstance(config, PPOConfig):
+        from baselines.training.ppo_policy import BatchedPPOPolicy
+
+        return BatchedPPOPolicy(model, config, deterministic=deterministic, seed=seed)
+    return SB3Policy(model, deterministic=deterministic, seed=seed)

@@ -91,8 +91,8 @@ def network_for(config: PPOConfig) -> torch.nn.Module:
     if config.train_seeds is not None:
         params["seed"] = config.train_seeds[0]
     sc = resolve_scenario(config.scenario, **params)
-    probe = BatchSim(sc, 1, config=config.sim)
-    sim = config.sim
+    sim = config.eval_sim()  # no shaping terms: the shapes only
+    probe = BatchSim(sc, 1, config=sim)
     box = observation_box(sim.observation, sc.grid, sim.local_size, sim.kinematics)
     m = probe.n_uavs
     state_shape = (2 + m, sc.grid.rows, sc.grid.cols)

@@ -1,4 +1,20 @@
-"""``uavthreat train``: train a stable-baselines3 agent (or, ``--engine rllib``, RLlib PPO).
+"""``uavthreat train``: train an agent: batched PPO / IPPO / MAPPO, stable-baselines3, or RLlib PPO.
+
+Engines (``--engine``): ``batched`` (:mod:`baselines.training.batched_ppo`: PPO on B = 1024
+in-process episodes of the batched simulator, 10x and more the speed of the SB3 engine, with
+the reward recipe that learns ``tiny`` and 8x8 random maps; ``--algo ppo|ippo|mappo``, the last
+with a centralised critic on the global state), ``sb3`` (stable-baselines3 on the SB3 vector env:
+every ``--algo`` but ``ippo``/``mappo``, checkpoints, ``--resume``, ``--init-from``, the VIN
+policies) and ``rllib``. The default, ``auto``, is ``batched`` for ``--algo ppo``, ``ippo`` and
+``mappo`` unless an option only the SB3 engine has is given (``--resume``,
+``--checkpoint-every``, ``--init-from``, ``--policy`` other than ``mlp``/``cnn``), and ``sb3``
+otherwise. ``--log-dir DIR`` (batched engine) writes a TensorBoard event file and ``train.csv``
+per run under ``DIR/<algo>-<scenario>-seed<S>/``. The batched engine's run directory holds
+``config.json`` and ``model.pt`` (a ``state_dict``; ``uavthreat evaluate --model DIR`` reads it),
+its hyperparameters are ``--hp`` keys named as :class:`~baselines.training.ppo_config.PPOConfig`'s
+fields (``n_steps``, ``batch_size``, ``n_epochs``, ``learning_rate``, ``ent_coef``, ...), and its
+reward defaults are :data:`~baselines.training.ppo_config.PPO_SIM` (arrival 1, step cost 0.01,
+progress 1 on the ``risk`` potential, no exposure cost).
 
 The command: its arguments (:func:`add_parser`), the :class:`~baselines.training.train_config.TrainConfig`
 they make (:func:`config_from_args`) and :func:`run`. The library is :mod:`baselines.training.trainer`
@@ -107,6 +123,11 @@ def parse_hyperparameter(text: str) -> tuple[str, object]:
 _HP_EXAMPLES = {"gamma": 0.99, "learning_rate": 0.001, "n_steps": 32, "batch_size": 256}
 
 
+#: The algorithms of the batched engine.
+BATCHED_ALGOS = ("ppo", "ippo", "mappo")
+ENGINES = ("auto", "batched", "sb3", "rllib")
+
+
 def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "train",
@@ -126,9 +147,10 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument(
         "--algo",
-        choices=ALGOS,
+        choices=tuple(dict.fromkeys((*ALGOS, *BATCHED_ALGOS))),
         default=None,
-        help="default: dagger (imitation of the planner; ppo with --init-from)",
+        help="default: dagger (imitation of the planner; ppo with --init-from); ippo and mappo "
+        "train on the batched engine",
     )
     p.add_argument(
         "--policy",
@@ -154,8 +176,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument(
         "--n-episodes",
         type=positive_int,
-        default=16,
-        help="episodes stepped together (sub-envs = episodes x UAVs)",
+        default=None,
+        help="episodes stepped together (sub-envs = episodes x UAVs; default 16 for sb3, 1024 "
+        "for batched)",
     )
     p.add_argument(
         "--train-seeds",
@@ -172,8 +195,18 @@ def add_parser(subparsers: Any) -> None:
         help="held-out evaluation maps, disjoint from --train-seeds (default for random-areas: "
         "1000000:1000200)",
     )
-    p.add_argument("--eval-every", type=positive_int, default=50_000)
-    p.add_argument("--eval-episodes", type=positive_int, default=100)
+    p.add_argument(
+        "--eval-every",
+        type=positive_int,
+        default=None,
+        help="agent-steps between evaluations (default 50000 for sb3, 250000 for batched)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=positive_int,
+        default=None,
+        help="episodes per evaluation (default 100 for sb3, 200 for batched)",
+    )
     p.add_argument("--checkpoint-every", type=positive_int, default=None)
     p.add_argument(
         "--stochastic-eval",
@@ -197,9 +230,17 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--engine",
-        choices=("sb3", "rllib"),
-        default="sb3",
-        help="sb3: stable-baselines3 here (default); rllib: Ray RLlib PPO (baselines.training.rllib_engine)",
+        choices=ENGINES,
+        default="auto",
+        help="batched: PPO/IPPO/MAPPO on B=1024 in-process episodes (the default for --algo "
+        "ppo, ippo, mappo); sb3: stable-baselines3 (every other --algo, checkpoints, --resume, "
+        "--init-from); rllib: Ray RLlib PPO",
+    )
+    p.add_argument(
+        "--log-dir",
+        default=None,
+        metavar="DIR",
+        help="--engine batched: TensorBoard events and train.csv per run under DIR",
     )
     p.add_argument(
         "--num-env-runners",
@@ -355,11 +396,11 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         sim=sim_from_args(args, TRAIN_SIM, d["observation"]),
         timesteps=args.timesteps,
         seed=args.seed,
-        n_episodes=args.n_episodes,
+        n_episodes=args.n_episodes or 16,
         train_seeds=d["train_seeds"],
         eval_seeds=d["eval_seeds"],
-        eval_every=min(args.eval_every, args.timesteps),
-        eval_episodes=args.eval_episodes,
+        eval_every=min(args.eval_every or 50_000, args.timesteps),
+        eval_episodes=args.eval_episodes or 100,
         checkpoint_every=args.checkpoint_every,
         eval_deterministic=not args.stochastic_eval,
         hyperparameters=dict(args.hyperparameters),
@@ -397,7 +438,7 @@ def run_rllib(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr, flush=True)
 
     summary, report = train_and_evaluate(
-        cfg, args.out, eval_episodes=args.eval_episodes, address=args.address, progress=say
+        cfg, args.out, eval_episodes=args.eval_episodes or 100, address=args.address, progress=say
     )
     lo, hi = report.interval(1)
     print(
@@ -409,9 +450,99 @@ def run_rllib(args: argparse.Namespace) -> int:
     return 0
 
 
+def resolve_engine(args: argparse.Namespace) -> str:
+    """The engine of the command line: ``--engine``, or for ``auto`` the rule of the module doc."""
+    algo = args.algo or ("ppo" if getattr(args, "init_from", None) else "dagger")
+    if args.engine != "auto":
+        if args.engine != "batched" and algo in ("ippo", "mappo"):
+            raise ValueError(f"--algo {algo} trains on the batched engine: give --engine batched.")
+        if args.engine == "batched" and algo not in BATCHED_ALGOS:
+            raise ValueError(
+                f"--algo {algo} with --engine batched: the batched engine trains ppo, ippo and "
+                "mappo; give --engine sb3 for the others."
+            )
+        return args.engine
+    sb3_only = (
+        args.resume
+        or args.checkpoint_every is not None
+        or getattr(args, "init_from", None) is not None
+        or args.policy not in (None, "mlp", "cnn")
+    )
+    if algo in ("ippo", "mappo") and sb3_only:
+        raise ValueError(
+            f"--algo {algo}: --resume, --checkpoint-every, --init-from and the VIN policies are "
+            "options of the sb3 engine; drop them."
+        )
+    return "batched" if algo in BATCHED_ALGOS and not sb3_only else "sb3"
+
+
+def ppo_config_from_args(args: argparse.Namespace):
+    """The :class:`~baselines.training.ppo_config.PPOConfig` of ``--engine batched``."""
+    from baselines.training.ppo_config import PPO_SIM, PPOConfig
+
+    d = resolve_defaults(args)
+    observation = args.observation or ("grid" if args.policy == "cnn" else "local")
+    hp = dict(args.hyperparameters)
+    fields = set(PPOConfig.__dataclass_fields__) - {"algo", "scenario", "scenario_kwargs", "sim"}
+    unknown = sorted(set(hp) - fields)
+    if unknown:
+        raise ValueError(
+            f"--hp {unknown[0]}: not a hyperparameter of the batched engine; use one of "
+            f"{sorted(fields - {'timesteps', 'seed', 'train_seeds', 'eval_seeds'})}."
+        )
+    if "net_arch" in hp and isinstance(hp["net_arch"], list):
+        hp["net_arch"] = tuple(hp["net_arch"])
+    options: dict[str, Any] = {
+        "n_episodes": args.n_episodes,
+        "eval_every": args.eval_every,
+        "eval_episodes": args.eval_episodes,
+    }
+    return PPOConfig(
+        algo=args.algo or "ppo",
+        scenario=args.scenario,
+        scenario_kwargs=dict(args.scenario_params),
+        sim=sim_from_args(args, PPO_SIM, observation),
+        timesteps=args.timesteps,
+        seed=args.seed,
+        train_seeds=d["train_seeds"],
+        eval_seeds=d["eval_seeds"],
+        policy=args.policy or "auto",
+        eval_deterministic=not args.stochastic_eval,
+        **{k: v for k, v in options.items() if v is not None},
+        **hp,
+    )
+
+
+def run_batched(args: argparse.Namespace) -> int:
+    """``uavthreat train --engine batched ...``: train, evaluate, save; print the result."""
+    config = ppo_config_from_args(args)
+    from baselines.training.ppo_run import train_ppo  # torch: the 'rl' extra
+
+    params = dict(config.scenario_kwargs)
+    if config.train_seeds is not None:
+        params["seed"] = config.train_seeds[0]
+    resolve_scenario(config.scenario, **params)  # a bad name or parameter fails before training
+    result = train_ppo(config, args.out, log_dir=args.log_dir, progress=not args.no_progress)
+    last = result.log[-1]
+    print(
+        f"trained {config.algo} (batched): {result.agent_steps} agent-steps of a "
+        f"{config.timesteps} budget ({result.steps_per_second:.0f} agent-steps/s): "
+        f"P(>= {last['k']}) agent {last['eval_success']:.3f} "
+        f"[{last['eval_ci_low']:.3f}, {last['eval_ci_high']:.3f}], reference "
+        f"{last['reference_success']:.3f}; model in {os.fspath(FilePath(args.out) / 'model.pt')}"
+        + (f"; logs in {os.fspath(result.log_dir)}" if result.log_dir else "")
+    )
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.engine == "rllib":
+    engine = resolve_engine(args)
+    if args.log_dir is not None and engine != "batched":
+        raise ValueError(f"--log-dir is an option of the batched engine, not of {engine}.")
+    if engine == "rllib":
         return run_rllib(args)
+    if engine == "batched":
+        return run_batched(args)
     config = config_from_args(args)
     from baselines.training.trainer import train  # stable-baselines3 and torch: the 'rl' extra
 

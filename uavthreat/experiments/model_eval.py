@@ -115,7 +115,7 @@ def evaluate_model(
     """
     check_model_config(model_path)
     from baselines.agent_evaluation import evaluate_agent, range_maps
-    from baselines.agents import RandomPolicy, SB3Policy, load_agent, reference_policy
+    from baselines.agents import RandomPolicy, agent_policy, load_agent, reference_policy
 
     model, config = load_agent(model_path)
     maps = None
@@ -141,7 +141,7 @@ def evaluate_model(
         return evaluate_agent(policy, config, episodes, seed, scenario=scenario, maps=maps, **kw)
 
     return {
-        "model": ev(SB3Policy(model, deterministic=deterministic, seed=seed)),
+        "model": ev(agent_policy(model, config, deterministic=deterministic, seed=seed)),
         "reference": ev(reference_policy(), observation="grid"),
         "random": ev(RandomPolicy(seed)),
     }
