@@ -55,14 +55,17 @@ CONFIG_NAME = "config.json"
 WEIGHTS_NAME = "model.pt"
 
 #: The recipe's reward (docs/benchmarks.md, "Batched PPO"): arrival +1; a step cost of 0.01 so
-#: that loitering is never free; the potential-based progress term on the planner's cost-to-go
-#: (``"risk"``: it points along the zero-risk detour, where the hop distance points into the
-#: threats); the Eq. 6 exposure cost, so that the return is the planner's objective (Eq. 5) plus
-#: the arrival bonus.
+#: that loitering is never free; the potential-based progress term (weight 1) on the planner's
+#: cost-to-go (``"risk"``: it points along the zero-risk detour of ``tiny``, where the hop distance
+#: points into the threats); and the Eq. 6 exposure cost at weight 0.2. Measured on ``tiny``
+#: (1M agent-steps): exposure 0 let 3 of 5 seeds settle on the risky direct route (success
+#: 0.068: a loss where the potential is negative is no loss to the shaped return), exposure 0.3
+#: and 1.0 kept success at 0 (moving near the threats cost more than the agent found by
+#: exploring), 0.1 and 0.2 learned the detour on every seed tried.
 PPO_SIM = SimConfig(
     n_uavs=1,
     observation="local",
-    reward_weights={"arrival": 1.0, "step_cost": 0.01, "progress": 1.0, "exposure": 0.0},
+    reward_weights={"arrival": 1.0, "step_cost": 0.01, "progress": 1.0, "exposure": 0.2},
     progress_potential="risk",
 )
 

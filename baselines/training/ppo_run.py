@@ -143,6 +143,8 @@ def train_ppo(
             "seconds": round(now - t0, 3),
             **{k: float(v) for k, v in tr.stats.items()},
         }
+        if evaluate:  # the same columns in every row; NaN where no evaluation ran
+            row.update(eval_success=math.nan, eval_ci_low=math.nan, eval_ci_high=math.nan)
         if evaluate and (tr.agent_steps >= next_eval or tr.agent_steps >= config.timesteps):
             ev = _eval_row(tr, config, reference)
             ev["seconds"] = round(now - t0, 3)

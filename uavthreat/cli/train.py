@@ -14,7 +14,7 @@ per run under ``DIR/<algo>-<scenario>-seed<S>/``. The batched engine's run direc
 its hyperparameters are ``--hp`` keys named as :class:`~baselines.training.ppo_config.PPOConfig`'s
 fields (``n_steps``, ``batch_size``, ``n_epochs``, ``learning_rate``, ``ent_coef``, ...), and its
 reward defaults are :data:`~baselines.training.ppo_config.PPO_SIM` (arrival 1, step cost 0.01,
-progress 1 on the ``risk`` potential, no exposure cost).
+progress 1 on the ``risk`` potential, exposure cost 0.2).
 
 The command: its arguments (:func:`add_parser`), the :class:`~baselines.training.train_config.TrainConfig`
 they make (:func:`config_from_args`) and :func:`run`. The library is :mod:`baselines.training.trainer`
