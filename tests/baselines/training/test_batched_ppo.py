@@ -321,3 +321,20 @@ def test_train_ppo__writes_tensorboard_and_csv_logs(tmp_path):
     assert (tmp_path / "run" / "model.pt").is_file() and (tmp_path / "run" / "progress.csv").is_file()
     again = train_ppo(cfg, None, log_dir=tmp_path / "logs", evaluate=False)
     assert again.log_dir.name.endswith("-2")  # one directory per run
+
+
+@pytest.mark.parametrize("algo", ["ppo", "mappo"])
+def test_batched_ppo__torchrl_loss_and_gae_make_the_same_update(algo):
+    pytest.importorskip("torchrl")
+    team = {"n_uavs": 2, "reward": "at_least_k"} if algo == "mappo" else {}
+    nets = []
+    for impl in ("native", "torchrl"):
+        tr = BatchedPPO(PPOConfig(**SMALL, **team, algo=algo, loss_impl=impl))
+        tr.collect()
+        if nets:
+            adv, _ = tr.advantages()
+            np.testing.assert_allclose(adv.numpy(), nets[0][1].numpy(), rtol=1e-5, atol=1e-6)
+        nets.append((tr, tr.advantages()[0]))
+        tr.update()
+    a, b = (torch.cat([p.detach().reshape(-1) for p in t.model.parameters()]) for t, _ in nets)
+    assert float((a - b).abs().max()) < 1e-4
