@@ -110,8 +110,10 @@ def main() -> None:
     a = p.parse_args()
     lo, hi = (int(x) for x in a.seeds.split(":"))
     results = [run_task(t, algo, range(lo, hi), a) for t in a.tasks for algo in a.algos]
-    print(f"\n{a.timesteps} agent-steps per seed, seeds {a.seeds}, {a.episodes} evaluation "
-          f"episodes, n_uavs={a.n_uavs}" + (f", at_least_k k={a.k}" if a.n_uavs > 1 else ""))
+    print(
+        f"\n{a.timesteps} agent-steps per seed, seeds {a.seeds}, {a.episodes} evaluation "
+        f"episodes, n_uavs={a.n_uavs}" + (f", at_least_k k={a.k}" if a.n_uavs > 1 else "")
+    )
     print(table(results))
 
 

@@ -33,9 +33,7 @@ import torch
 from baselines.training.batched_ppo import BatchedPPO
 from baselines.training.ppo_config import PPOConfig
 
-TASK = dict(
-    scenario="random-areas", train_seeds=(0, 100_000), eval_seeds=(1_000_000, 1_000_200)
-)
+TASK = dict(scenario="random-areas", train_seeds=(0, 100_000), eval_seeds=(1_000_000, 1_000_200))
 
 
 def bench_sb3(n_episodes: int, hp: dict, steps: int) -> dict:

@@ -36,18 +36,10 @@ from typing import Any
 import torch
 
 from baselines.training.ppo_config import PPOConfig
-from baselines.training.ppo_networks import ActorCritic
+from baselines.training.ppo_networks import make_network, masked_logits
 from baselines.training.rollouts import RolloutEnv
 
-__all__ = ["BatchedPPO", "gae", "masked_logits", "make_network", "make_rollout_env", "NEG"]
-
-#: The logit of a masked action (finite, so that 0 x logit stays 0 in the entropy).
-NEG = -1e9
-
-
-def masked_logits(logits: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-    """``logits`` with the entries where ``mask`` is False set to :data:`NEG`."""
-    return logits if mask is None else logits.masked_fill(~mask, NEG)
+__all__ = ["BatchedPPO", "gae", "make_rollout_env"]
 
 
 def gae(
@@ -88,20 +80,6 @@ def make_rollout_env(config: PPOConfig, n_episodes: int | None = None, seed: int
         map_steps=config.map_steps,
         with_state=config.centralised,
         seed=config.seed if seed is None else seed,
-    )
-
-
-def make_network(config: PPOConfig, obs_shape, n_actions: int, state_shape, n_uavs: int):
-    """The :class:`ActorCritic` of ``config`` (the same for training and for loading)."""
-    return ActorCritic(
-        obs_shape,
-        n_actions,
-        policy=config.policy,
-        critic="state" if config.centralised else "local",
-        state_shape=state_shape,
-        n_uavs=n_uavs,
-        net_arch=config.net_arch,
-        features_dim=config.features_dim,
     )
 
 
@@ -326,4 +304,3 @@ class BatchedPPO:
         from baselines.training.ppo_policy import BatchedPPOPolicy
 
         return BatchedPPOPolicy(self.model, self.config, deterministic=deterministic, seed=seed)
-

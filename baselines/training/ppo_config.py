@@ -43,7 +43,13 @@ from typing import Any
 
 from baselines.training.sim_options import init_with_sim
 from uavthreat_env.config import SimConfig
-from uavthreat_env.validation import check_bool, check_choice, check_int, check_map_seeds, check_real
+from uavthreat_env.validation import (
+    check_bool,
+    check_choice,
+    check_int,
+    check_map_seeds,
+    check_real,
+)
 
 __all__ = ["PPO_ALGOS", "PPO_SIM", "PPOConfig", "FORMAT", "WEIGHTS_NAME", "CONFIG_NAME"]
 
@@ -211,7 +217,9 @@ class PPOConfig:
     def hyperparameters(self) -> dict[str, Any]:
         """The fields other than the mission and the evaluation (for logs)."""
         skip = {"algo", "scenario", "scenario_kwargs", "sim", "train_seeds", "eval_seeds"}
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
+        return {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip
+        }
 
     def train_sim(self) -> SimConfig:
         """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""

@@ -27,7 +27,15 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["ActorCritic", "mlp", "grid_cnn"]
+__all__ = ["ActorCritic", "mlp", "grid_cnn", "masked_logits", "make_network", "NEG"]
+
+#: The logit of a masked action (finite, so that 0 x logit stays 0 in the entropy).
+NEG = -1e9
+
+
+def masked_logits(logits: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """``logits`` with the entries where ``mask`` is False set to :data:`NEG`."""
+    return logits if mask is None else logits.masked_fill(~mask, NEG)
 
 
 def _init(layer: nn.Module, gain: float) -> nn.Module:
@@ -160,3 +168,18 @@ class ActorCritic(nn.Module):
         onehot = nn.functional.one_hot(uav, self.n_uavs).to(state.dtype)
         z = torch.cat([self.state_body(state), onehot], dim=-1)
         return self.vf_head(self.state_mlp(z)).squeeze(-1)
+
+
+def make_network(config, obs_shape, n_actions: int, state_shape, n_uavs: int) -> ActorCritic:
+    """The :class:`ActorCritic` of a :class:`~baselines.training.ppo_config.PPOConfig` (the
+    same for training and for loading a run)."""
+    return ActorCritic(
+        obs_shape,
+        n_actions,
+        policy=config.policy,
+        critic="state" if config.centralised else "local",
+        state_shape=state_shape,
+        n_uavs=n_uavs,
+        net_arch=config.net_arch,
+        features_dim=config.features_dim,
+    )

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.training.batched_ppo import make_network, masked_logits
 from baselines.training.ppo_config import CONFIG_NAME, WEIGHTS_NAME, PPOConfig
+from baselines.training.ppo_networks import make_network, masked_logits
 from uavthreat_env.atomic import atomic_write, write_json
 from uavthreat_env.observations import observation_box
 from uavthreat_env.sim import BatchSim, resolve_scenario

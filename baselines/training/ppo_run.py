@@ -126,7 +126,9 @@ def train_ppo(
     reference = None
     if evaluate:
         k = config.sim.k if config.sim.reward == "at_least_k" else 1
-        ref = evaluate_agent(reference_policy(), config, config.eval_episodes, 0, observation="grid")
+        ref = evaluate_agent(
+            reference_policy(), config, config.eval_episodes, 0, observation="grid"
+        )
         reference = ref.p_at_least(k)
     next_eval = min(config.eval_every, config.timesteps)
     t0 = time.perf_counter()

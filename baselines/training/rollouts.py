@@ -261,9 +261,7 @@ class RolloutEnv:
             truncated=trunc,
             truncated_slots=np.concatenate(trunc_slots) if K else np.zeros(0, dtype=np.int64),
             final_obs=(
-                np.concatenate(final_obs)
-                if K
-                else np.zeros((0, *self.obs_shape), dtype=np.float32)
+                np.concatenate(final_obs) if K else np.zeros((0, *self.obs_shape), dtype=np.float32)
             ),
             final_state=(np.concatenate(final_state) if K and self.state is not None else None),
             arrived=arrived,

@@ -73,6 +73,7 @@ class TorchRLPPOLoss:
 
     def advantages(self, b: dict[str, torch.Tensor], gamma: float, lam: float):
         """(advantages, returns) (T, N) of the buffered rollout."""
+
         def tn1(x: torch.Tensor) -> torch.Tensor:  # (T, N) -> (N, T, 1): time on dim -2
             return x.transpose(0, 1)[..., None]
 

@@ -117,7 +117,7 @@ def _shared_start(cfg: PPOConfig):
 
 
 def _weights_gap(tr: BatchedPPO, model) -> float:
-    from baselines.training.batched_ppo import make_network
+    from baselines.training.ppo_networks import make_network
 
     e = tr.env
     ref = make_network(tr.config, e.obs_shape, e.n_actions, e.state_shape, e.m)
@@ -179,7 +179,7 @@ def test_rollouts__truncated_slots_keep_their_final_observation():
     cfg = PPOConfig(scenario="tiny", max_cycles=3)
     env = make_rollout_env(cfg, n_episodes=8)
     first = env.obs.copy()
-    for t in range(3):
+    for _t in range(3):
         out = env.step(np.zeros(8, dtype=np.int64))  # east, into the threats or along row 0
     trunc = out.truncated_slots
     assert len(trunc) > 0 and bool(out.truncated[trunc].all())
@@ -287,7 +287,9 @@ def test_save_load__round_trip_rebuilds_the_network(tmp_path, algo):
         assert torch.equal(model.state_dict()[k], v)
     model2, cfg2 = load_agent(tmp_path / "model.pt")
     obs = tr.env.obs[: cfg.sim.n_uavs]
-    agents = {f"uav_{i}": {"observation": obs[i], "action_mask": tr.env.mask[i]} for i in range(len(obs))}
+    agents = {
+        f"uav_{i}": {"observation": obs[i], "action_mask": tr.env.mask[i]} for i in range(len(obs))
+    }
     a1, _ = agent_policy(model2, cfg2).predict(agents)
     a2, _ = tr.policy().predict(agents)
     assert a1 == a2
@@ -318,7 +320,9 @@ def test_train_ppo__writes_tensorboard_and_csv_logs(tmp_path):
     acc.Reload()
     assert "value_loss" in acc.Tags()["scalars"]
     assert len(acc.Scalars("entropy")) == res.trainer.updates
-    assert (tmp_path / "run" / "model.pt").is_file() and (tmp_path / "run" / "progress.csv").is_file()
+    assert (tmp_path / "run" / "model.pt").is_file() and (
+        tmp_path / "run" / "progress.csv"
+    ).is_file()
     again = train_ppo(cfg, None, log_dir=tmp_path / "logs", evaluate=False)
     assert again.log_dir.name.endswith("-2")  # one directory per run
 

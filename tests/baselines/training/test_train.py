@@ -32,6 +32,8 @@ def tiny_run(tmp_path_factory):
     code = main(
         [
             "train",
+            "--engine",
+            "sb3",
             "--algo",
             "ppo",
             "--scenario",

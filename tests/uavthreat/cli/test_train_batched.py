@@ -1,0 +1,69 @@
+"""``uavthreat train --engine batched``: the engine rule, IPPO/MAPPO runs, logs, evaluate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+from uavthreat.cli.parser import build_parser, main  # noqa: E402
+from uavthreat.cli.train import ppo_config_from_args, resolve_engine  # noqa: E402
+
+
+def _args(*argv: str):
+    return build_parser().parse_args(["train", *argv, "--out", "unused"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "engine"),
+    [
+        (["--algo", "ppo"], "batched"),
+        (["--algo", "mappo"], "batched"),
+        (["--algo", "ppo", "--resume"], "sb3"),
+        (["--algo", "ppo", "--checkpoint-every", "100"], "sb3"),
+        (["--algo", "ppo", "--engine", "sb3"], "sb3"),
+        (["--algo", "dqn"], "sb3"),
+        ([], "sb3"),  # the imitation default
+    ],
+)
+def test_train__engine_rule(argv, engine):
+    assert resolve_engine(_args(*argv)) == engine
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--algo", "mappo", "--engine", "sb3"], "--engine batched"),
+        (["--algo", "dqn", "--engine", "batched"], "ppo, ippo and mappo"),
+        (["--algo", "ippo", "--resume"], "sb3 engine"),
+    ],
+)
+def test_train__engine_refusals_name_the_fix(argv, match):
+    with pytest.raises(ValueError, match=match):
+        resolve_engine(_args(*argv))
+
+
+def test_train__hp_keys_of_the_batched_engine():
+    cfg = ppo_config_from_args(_args("--algo", "ppo", "--hp", "n_steps=8", "--hp", "ent_coef=0.02"))
+    assert (cfg.n_steps, cfg.ent_coef, cfg.n_episodes) == (8, 0.02, 1024)
+    with pytest.raises(ValueError, match="momentum"):
+        ppo_config_from_args(_args("--algo", "ppo", "--hp", "momentum=0.9"))
+
+
+def test_train__mappo_run_logs_and_evaluates(tmp_path, capsys):
+    out, logs = tmp_path / "run", tmp_path / "logs"
+    argv = ["train", "--algo", "mappo", "--scenario", "tiny", "--n-uavs", "2", "--timesteps",
+            "600", "--n-episodes", "16", "--hp", "n_steps=8", "--hp", "batch_size=128",
+            "--eval-episodes", "4", "--out", str(out), "--log-dir", str(logs), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    assert "trained mappo (batched)" in capsys.readouterr().out
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["algo"] == "mappo" and cfg["sim"]["n_uavs"] == 2
+    run = logs / "mappo-tiny-seed0"
+    assert (run / "train.csv").is_file() and any(run.glob("events.out.tfevents.*"))
+    assert main(["evaluate", "--model", str(out), "--episodes", "4", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["model"]["episodes"] == 4 and summary["model"]["n_uavs"] == 2
