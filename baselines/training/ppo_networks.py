@@ -12,11 +12,11 @@ actor and critic MLPs of ``net_arch`` (default 64, 64) with tanh, orthogonal ini
 networks (the parity benchmark, ``benchmarks/bench_ppo_parity.py``).
 
 ``policy="cnn"`` (the ``grid`` or ``egocentric`` image) is a small strided CNN shared by actor
-and critic: conv 3x3 stride 2 (16) -> conv 3x3 stride 2 (32) -> linear ``features_dim`` (ReLU),
-then the two heads. Two stride-2 layers cut a 30 x 30 map to 8 x 8 before the dense layer, which
-keeps a 30 x 30 training step within the speed target on two CPU cores (the speed benchmark,
-``benchmarks/bench_training.py``); its receptive field (7 x 7 cells per feature) is what limits
-it: the dense layer has to relate distant cells.
+and critic (:class:`GridCNN`): a 5 x 5 patch layer on a 30 x 30 map, a 3 x 3 convolution over the
+6 x 6 patches, a dense layer of ``features_dim``, then the two heads. What limits it: speed on
+two CPU cores asks for few activations (``benchmarks/bench_training.py``), so cells are seen
+through 5 x 5 patches and distant cells are related by the dense layer only; a planner-like
+network (``baselines.networks``) is the map-wide policy to use for quality.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["ActorCritic", "mlp", "grid_cnn", "masked_logits", "make_network", "NEG"]
+__all__ = ["ActorCritic", "GridCNN", "mlp", "grid_cnn", "masked_logits", "make_network", "NEG"]
 
 #: The logit of a masked action (finite, so that 0 x logit stays 0 in the entropy).
 NEG = -1e9
@@ -54,19 +54,42 @@ def mlp(n_in: int, net_arch: Sequence[int], activation: type[nn.Module] = nn.Tan
     return nn.Sequential(*layers)
 
 
-def grid_cnn(shape: Sequence[int], features_dim: int) -> nn.Sequential:
-    """The strided CNN of ``policy="cnn"`` for (C, rows, cols) images -> ``features_dim``."""
-    c, rows, cols = shape
-    conv = nn.Sequential(
-        _init(nn.Conv2d(c, 16, 3, stride=2, padding=1), math.sqrt(2)),
-        nn.ReLU(),
-        _init(nn.Conv2d(16, 32, 3, stride=2, padding=1), math.sqrt(2)),
-        nn.ReLU(),
-        nn.Flatten(),
-    )
-    with torch.no_grad():
-        n = conv(torch.zeros(1, c, rows, cols)).shape[1]
-    return nn.Sequential(conv, _init(nn.Linear(n, features_dim), math.sqrt(2)), nn.ReLU())
+class GridCNN(nn.Module):
+    """The strided CNN of ``policy="cnn"`` for (C, rows, cols) images -> ``features_dim``.
+
+    A patch layer (kernel = stride = p, 16 channels; p = rows // 6, so a 30 x 30 map becomes a
+    6 x 6 grid of 5 x 5 patches and maps under 12 rows keep every cell), a 3 x 3 convolution over
+    the patch grid (16 channels, padding 1), a dense layer; ReLU after each; channels-last
+    memory. Measured on one thread, fwd + bwd of 4096 30 x 30 images: the 3x3 stride-2 pair of
+    the SB3 engine's GridCNN at 16/32 channels 3.1k images/s (4.9k channels-last), this network
+    34k: convolutions at full resolution move tens of MB per minibatch.
+    """
+
+    def __init__(self, shape: Sequence[int], features_dim: int) -> None:
+        super().__init__()
+        c, rows, cols = (int(x) for x in shape)
+        p = max(1, min(rows, cols) // 6)
+        self.pad = (0, (-cols) % p, 0, (-rows) % p)  # zero cells to a multiple of the patch
+        self.conv = nn.Sequential(
+            _init(nn.Conv2d(c, 16, p, stride=p), math.sqrt(2)),
+            nn.ReLU(),
+            _init(nn.Conv2d(16, 16, 3, padding=1), math.sqrt(2)),
+            nn.ReLU(),
+        )
+        self.to(memory_format=torch.channels_last)
+        n = 16 * ((rows + p - 1) // p) * ((cols + p - 1) // p)
+        self.dense = nn.Sequential(_init(nn.Linear(n, features_dim), math.sqrt(2)), nn.ReLU())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if any(self.pad):
+            x = nn.functional.pad(x, self.pad)
+        x = x.contiguous(memory_format=torch.channels_last)
+        return self.dense(self.conv(x).flatten(1))
+
+
+def grid_cnn(shape: Sequence[int], features_dim: int) -> GridCNN:
+    """The :class:`GridCNN` of ``policy="cnn"``."""
+    return GridCNN(shape, features_dim)
 
 
 class ActorCritic(nn.Module):

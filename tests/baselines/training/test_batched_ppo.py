@@ -342,3 +342,52 @@ def test_batched_ppo__torchrl_loss_and_gae_make_the_same_update(algo):
         tr.update()
     a, b = (torch.cat([p.detach().reshape(-1) for p in t.model.parameters()]) for t, _ in nets)
     assert float((a - b).abs().max()) < 1e-4
+
+
+# ------------------------------------------------------------------ networks and random maps
+def test_grid_cnn__patches_a_30x30_map_and_keeps_small_maps_whole():
+    from baselines.training.ppo_networks import GridCNN
+
+    big = GridCNN((5, 30, 30), 64)
+    assert big.conv[0].stride == (5, 5) and big(torch.zeros(3, 5, 30, 30)).shape == (3, 64)
+    small = GridCNN((5, 5, 7), 32)
+    assert small.conv[0].stride == (1, 1) and small(torch.zeros(2, 5, 5, 7)).shape == (2, 32)
+    odd = GridCNN((4, 13, 17), 16)  # rows and cols not multiples of the patch: zero-padded
+    assert odd(torch.zeros(1, 4, 13, 17)).shape == (1, 16)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "mappo"])
+def test_batched_ppo__cnn_on_the_grid_observation_trains_and_reloads(tmp_path, algo):
+    team = {"n_uavs": 2, "reward": "at_least_k"} if algo == "mappo" else {}
+    cfg = PPOConfig(**SMALL, **team, algo=algo, observation="grid", timesteps=200)
+    assert cfg.policy == "cnn"
+    tr = BatchedPPO(cfg).learn(cfg.timesteps)
+    assert tr.stats["value_loss"] >= 0
+    save_run(tmp_path, cfg, tr.model)
+    model, _ = load_run(tmp_path)
+    obs = torch.from_numpy(tr.env.obs[:4])
+    assert torch.equal(model.logits(obs), tr.model.logits(obs))
+
+
+def test_rollouts__random_map_groups_drain_then_move_to_a_fresh_map():
+    cfg = PPOConfig(
+        scenario="random-areas",
+        scenario_kwargs={"rows": 6, "cols": 6},
+        train_seeds=(0, 1000),
+        eval_seeds=(5000, 5010),
+        episodes_per_map=4,
+        map_steps=3,
+    )
+    env = make_rollout_env(cfg, n_episodes=8)
+    maps0 = [g.sim.scenario for g in env.groups]
+    assert len(env.groups) == 2 and maps0[0] is not maps0[1]
+    held_seen = False
+    for _ in range(60):
+        env.step(np.random.default_rng(0).integers(0, 8, size=8))
+        for g in env.groups:
+            if g.held is not None and g.held.any():
+                held_seen = True
+                slots = np.flatnonzero(np.repeat(g.held, env.m)) + g.b0 * env.m
+                assert not env.flying[slots].any()  # waiting episodes fly no steps
+    assert held_seen
+    assert all(g.sim.scenario is not m for g, m in zip(env.groups, maps0, strict=True))
