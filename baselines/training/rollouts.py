@@ -30,7 +30,9 @@ With ``map_seeds=(lo, hi)`` the B episodes are split into groups of ``episodes_p
 :class:`BatchSim` on one map ``make_scenario(scenario, seed=s)`` with ``s`` drawn uniformly from
 the range. A group resets its finished episodes on its map until it has run ``map_steps`` steps;
 then it lets its running episodes finish (its finished ones wait, not flying, and count no
-steps) and moves, all at once, to a fresh map. ``episodes_per_map=1, map_steps=1`` is a fresh map
+steps) and moves, all at once, to a fresh map; flights still running ``map_steps`` steps into
+that wait are cut short (reported ``truncated``, so the trainer bootstraps them, as at a time
+limit). ``map_steps`` defaults to ``min(max_cycles, 64)``. ``episodes_per_map=1, map_steps=1`` is a fresh map
 for every episode, as in :class:`~baselines.training.vec_env.UAVVecEnv`; larger groups cost less
 Python per step (one kernel call per group) at the price of maps shared by a few episodes.
 """
@@ -99,7 +101,7 @@ class RolloutEnv:
         Parameters of a named scenario.
     episodes_per_map, map_steps : int
         Random maps only: episodes per map group and the steps a group keeps its map
-        (default ``max_cycles``).
+        (default ``min(max_cycles, 64)``).
     with_state : bool
         Fill ``env.state`` (B, 2 + m, rows, cols), the global state of
         :func:`~uavthreat_env.observations.batched_state`, for a centralised critic.
@@ -151,7 +153,7 @@ class RolloutEnv:
         self.n_actions = int(probe.n_actions)
         self.grid = first.grid
         self.map_steps = check_int(
-            "map_steps", self.max_cycles if map_steps is None else map_steps, 1
+            "map_steps", min(self.max_cycles, 64) if map_steps is None else map_steps, 1
         )
         box = observation_box(config.observation, self.grid, config.local_size, config.kinematics)
         self.obs_shape: tuple[int, ...] = tuple(box.shape)
@@ -235,13 +237,15 @@ class RolloutEnv:
             fly_g = flying[sl].reshape(Bg, m)
             res = sim.step_trusted(a[g.b0 : g.b0 + Bg], advance)
             g.age += 1
+            # a group that has drained for map_steps more steps cuts its last flights short
+            force = self.map_seeds is not None and g.age >= 2 * self.map_steps
             reward[sl] = np.where(fly_g, res.reward, 0.0).reshape(-1)
             te = res.terminated & fly_g
-            tr = res.truncated & fly_g & ~te
+            tr = (res.truncated | force) & fly_g & ~te & (sim.active | res.truncated)
             term[sl] = te.reshape(-1)
             trunc[sl] = tr.reshape(-1)
             arrived[sl] = (res.arrived & fly_g).reshape(-1)
-            ended = sim.done & advance  # episodes that ended this step
+            ended = (sim.done | force) & advance  # episodes that ended this step
             if tr.any():
                 be, ie = np.nonzero(tr)
                 o, _ = observations(sim, be, ie, self.config.observation, self.config.local_size)
@@ -275,6 +279,8 @@ class RolloutEnv:
         sim = g.sim
         if self.map_seeds is not None and g.age >= self.map_steps:
             held = ended if g.held is None else (g.held | ended)
+            if g.age >= 2 * self.map_steps:
+                held[:] = True  # cut short in step(): truncated, bootstrapped
             if held.all():  # drained: every episode of the group starts on a fresh map
                 g.sim = self._new_sim(self._draw_map(), sim.n_envs)
                 g.age, g.held = 0, None

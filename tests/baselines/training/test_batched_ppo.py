@@ -391,3 +391,23 @@ def test_rollouts__random_map_groups_drain_then_move_to_a_fresh_map():
                 assert not env.flying[slots].any()  # waiting episodes fly no steps
     assert held_seen
     assert all(g.sim.scenario is not m for g, m in zip(env.groups, maps0, strict=True))
+
+
+def test_rollouts__a_group_that_waits_too_long_cuts_its_flights_short():
+    cfg = PPOConfig(
+        scenario="random-areas",
+        scenario_kwargs={"rows": 6, "cols": 6},
+        train_seeds=(0, 1000),
+        eval_seeds=(5000, 5010),
+        episodes_per_map=4,
+        map_steps=2,
+    )
+    env = make_rollout_env(cfg, n_episodes=4)
+    assert env.max_cycles == 36
+    first = env.groups[0].sim
+    cut = []
+    for t in range(4):  # loiter: east, west, east, ... never arrives
+        out = env.step(np.full(4, 0 if t % 2 else 4, dtype=np.int64))
+        cut.append(len(out.truncated_slots))
+    assert cut[:3] == [0, 0, 0] and cut[3] > 0  # cut at 2 map_steps, long before max_cycles
+    assert env.groups[0].sim is not first and env.flying.all()
