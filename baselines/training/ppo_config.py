@@ -27,8 +27,11 @@ Hyperparameters (defaults: the recipe of ``docs/benchmarks.md``, "Batched PPO")
 ``loss_impl``     ``"native"`` (this module's clipped loss and GAE in plain torch) or
                   ``"torchrl"`` (TorchRL's ``ClipPPOLoss`` and ``vec_generalized_advantage_estimate``)
 ``episodes_per_map``, ``map_steps`` random maps: episodes sharing a map, steps a map is kept
-                  (:mod:`baselines.training.rollouts`)
+                  (default ``min(max_cycles, 64)``; :mod:`baselines.training.rollouts`)
 ``torch_threads`` torch intra-op threads (None: 1; two threads on two cores that other processes share ran 30x slower, measured)
+
+The CNN (``observation="grid"``) costs about 8x the MLP per sample (``benchmarks/
+bench_training.py``): :data:`CNN_PRESET` (2 epochs) is what reaches 10k agent-steps/s on 30 x 30.
 
 ``algo``: ``"ppo"`` and ``"ippo"`` are one algorithm (a shared actor, a critic on the UAV's own
 observation: IPPO with parameter sharing, PPO for one UAV); ``"mappo"`` keeps the actor and gives
@@ -51,7 +54,15 @@ from uavthreat_env.validation import (
     check_real,
 )
 
-__all__ = ["PPO_ALGOS", "PPO_SIM", "PPOConfig", "FORMAT", "WEIGHTS_NAME", "CONFIG_NAME"]
+__all__ = [
+    "PPO_ALGOS",
+    "PPO_SIM",
+    "CNN_PRESET",
+    "PPOConfig",
+    "FORMAT",
+    "WEIGHTS_NAME",
+    "CONFIG_NAME",
+]
 
 PPO_ALGOS = ("ppo", "ippo", "mappo")
 FORMAT = "uavthreat-ppo-config"
@@ -74,6 +85,9 @@ PPO_SIM = SimConfig(
     reward_weights={"arrival": 1.0, "step_cost": 0.01, "progress": 1.0, "exposure": 0.2},
     progress_potential="risk",
 )
+
+#: Hyperparameters of the map-wide CNN for speed (``--hp n_epochs=2``; module doc).
+CNN_PRESET: dict[str, Any] = {"n_epochs": 2}
 
 _INTS = {
     "timesteps": 1,

@@ -197,6 +197,11 @@ def make_model(config: TrainConfig, env: Any):
         from baselines.agents import load_agent
 
         src, _ = load_agent(config.init_from)
+        if not hasattr(src, "policy"):
+            raise ValueError(
+                f"init_from={config.init_from!r} is a batched-PPO run: --init-from starts an SB3 "
+                "model from an SB3 run (uavthreat train --engine sb3)."
+            )
         try:
             model.policy.load_state_dict(src.policy.state_dict())
         except RuntimeError as exc:

@@ -129,6 +129,8 @@ def test_init_from_starts_ppo_from_the_run_weights(tmp_path):
         main(
             [
                 "train",
+                "--engine",
+                "sb3",
                 "--scenario",
                 "tiny",
                 "--algo",
