@@ -279,28 +279,29 @@ def add_simulation_options(p: argparse.ArgumentParser) -> None:
         type=non_negative_float,
         default=None,
         help="weight of the step-cost term, reward_weights['step_cost'] (default: the engine's, "
-        "0 for sb3, 0.01 for rllib)",
+        "0 for sb3, 0.01 for batched and rllib)",
     )
     p.add_argument(
         "--progress-reward",
         type=non_negative_float,
         default=None,
         help="weight of the potential-based shaping term, reward_weights['progress'] (0: none; "
-        "default: the engine's, 0.5 for sb3, 0 for rllib)",
+        "default: the engine's, 0.5 for sb3, 1 for batched, 0 for rllib)",
     )
     p.add_argument(
         "--progress-potential",
         choices=PROGRESS_POTENTIALS,
         default=None,
-        help="kind of the shaping term's potential: planner cost-to-go (risk) or moves (hops, "
-        "the default)",
+        help="kind of the shaping term's potential: planner cost-to-go (risk, the batched "
+        "engine's default) or moves (hops, the other engines')",
     )
     p.add_argument(
         "--exposure-cost",
         type=non_negative_float,
         default=None,
         help="weight of the dense Eq. 6 risk cost -log(1 - P(S)) per entered cell, "
-        "reward_weights['exposure'] (0: none; default: the engine's, 1 for sb3, 0 for rllib)",
+        "reward_weights['exposure'] (0: none; default: the engine's, 1 for sb3, 0.2 for batched, "
+        "0 for rllib)",
     )
     p.add_argument("--max-cycles", type=positive_int, default=None)
     add_sim_argument(p)

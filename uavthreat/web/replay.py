@@ -4,7 +4,7 @@ The episode runs on the PettingZoo ParallelEnv (``uavthreat_env.parallel_env``, 
 :class:`~uavthreat_env.sim.BatchSim` episode) with ``show_truth=True`` so the true threats can
 be drawn. The pilot is :class:`baselines.ReferencePolicy` (the Bellman-Ford planner, which
 replans when a report or scripted event changes the belief) or an RL model trained with
-``uavthreat train`` (``baselines.agents.load_agent`` and ``SB3Policy``, imported only when a
+``uavthreat train`` (``baselines.agents.load_agent`` and ``agent_policy``, imported only when a
 model is asked for). Every step records the simulator's state: UAV cells, who is flying,
 arrived or neutralised, the belief P(S) when it changed, the cells holding a threat when they
 changed, and the reference's plans when it replanned. Nothing is interpolated.
@@ -37,7 +37,7 @@ def load_model_policy(root: FilePath, model_path: object, seed: int | None):
     if not path.exists():
         raise WebError(f"model {model_path!r} is not in the server's directory.", 404)
     try:
-        from baselines.agents import SB3Policy, load_agent  # heavy (torch): only when asked
+        from baselines.agents import agent_policy, load_agent  # heavy (torch): only when asked
     except ImportError as exc:
         raise WebError(
             f"an RL pilot needs the 'rl' extra, which is not installed here ({exc.name or exc} "
@@ -47,7 +47,7 @@ def load_model_policy(root: FilePath, model_path: object, seed: int | None):
     model, config = load_agent(path)
     kwargs = dict(config.env_kwargs())
     kwargs.pop("n_uavs", None)
-    return SB3Policy(model, deterministic=True, seed=seed), kwargs
+    return agent_policy(model, config, deterministic=True, seed=seed), kwargs
 
 
 def _check_pilot(obj: object) -> dict[str, Any]:
