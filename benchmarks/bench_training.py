@@ -12,7 +12,8 @@ the time covers rollouts and updates (``learn``), not building the trainer. Cand
 * ``batched``: :class:`~baselines.training.batched_ppo.BatchedPPO` at its defaults (B = 1024,
   T = 16, minibatch 4096, 4 epochs), with the plain-torch loss (``native``) and with TorchRL's
   ``ClipPPOLoss`` and GAE (``torchrl``); the local-window MLP and the map-wide CNN on the
-  ``grid`` observation; MAPPO on a team of 3.
+  ``grid`` observation (at the default 4 epochs and at ``CNN_PRESET``, 2 epochs); IPPO and
+  MAPPO with 3 UAVs on 8x8 random maps (the team task of ``bench_ppo_learning.py``).
 
 Prints a markdown table with agent-steps/s, the ratio to ``sb3 default``, and where the time goes
 (rollout and update shares). ``torch.set_num_threads(1)``: the machine has 2 cores, often shared.
@@ -31,9 +32,11 @@ import time
 import torch
 
 from baselines.training.batched_ppo import BatchedPPO
-from baselines.training.ppo_config import PPOConfig
+from baselines.training.ppo_config import CNN_PRESET, PPOConfig
 
 TASK = dict(scenario="random-areas", train_seeds=(0, 100_000), eval_seeds=(1_000_000, 1_000_200))
+#: The team rows: 3 UAVs on 8x8 random maps (the MAPPO vs IPPO task of bench_ppo_learning.py).
+TEAM8 = dict(scenario_kwargs={"rows": 8, "cols": 8}, n_uavs=3, reward="at_least_k", k=2)
 
 
 def bench_sb3(n_episodes: int, hp: dict, steps: int) -> dict:
@@ -94,10 +97,12 @@ def main() -> None:
          lambda: bench_batched(16_384 * 2 * q, loss_impl="torchrl")),
         ("batched, native", "CNN grid 30x30",
          lambda: bench_batched(16_384 * q, observation="grid")),
-        ("batched, native, 1 epoch", "CNN grid 30x30",
-         lambda: bench_batched(16_384 * q, observation="grid", n_epochs=1)),
-        ("batched MAPPO, 3 UAVs (at_least_k)", "MLP local + state MLP",
-         lambda: bench_batched(16_384 * 2 * q, algo="mappo", n_uavs=3, reward="at_least_k")),
+        ("batched, native, CNN_PRESET (2 epochs)", "CNN grid 30x30",
+         lambda: bench_batched(16_384 * q, observation="grid", **CNN_PRESET)),
+        ("batched IPPO, 3 UAVs, 8x8 maps", "MLP local",
+         lambda: bench_batched(16_384 * 2 * q, algo="ippo", **TEAM8)),
+        ("batched MAPPO, 3 UAVs, 8x8 maps", "MLP local + state MLP",
+         lambda: bench_batched(16_384 * 2 * q, algo="mappo", **TEAM8)),
     ]  # fmt: skip
     rows = []
     for name, policy, fn in runs:

@@ -110,7 +110,10 @@ class BatchedPPO:
             self._torchrl = TorchRLPPOLoss(self.model, c)
         T, N = c.n_steps, e.N
         self.buf = {
-            "obs": torch.zeros((T, N, *e.obs_shape)),
+            # images are kept channels-last, (H, W, C) per slot: a minibatch gathered from them is
+            # a channels-last NCHW view (permute, no copy), the CNN's fast layout; converting
+            # NCHW minibatches cost more than the convolutions (benchmarks/bench_training.py)
+            "obs": torch.zeros((T, N, *self._layout(e.obs_shape))),
             "mask": torch.ones((T, N, e.n_actions), dtype=torch.bool),
             "action": torch.zeros((T, N), dtype=torch.int64),
             "logp": torch.zeros((T, N)),
@@ -123,6 +126,19 @@ class BatchedPPO:
         }
         if c.centralised:
             self.buf["state"] = torch.zeros((T, e.B, *e.state_shape))
+
+    # ------------------------------------------------------------------ layout
+    @staticmethod
+    def _layout(shape: tuple[int, ...]) -> tuple[int, ...]:
+        return (*shape[1:], shape[0]) if len(shape) == 3 else shape
+
+    @staticmethod
+    def _to_layout(x: torch.Tensor) -> torch.Tensor:
+        return x.permute(0, 2, 3, 1) if x.dim() == 4 else x
+
+    @staticmethod
+    def _as_nchw(x: torch.Tensor) -> torch.Tensor:
+        return x.permute(0, 3, 1, 2) if x.dim() == 4 else x
 
     # ------------------------------------------------------------------ acting
     def _state_per_slot(self, state: torch.Tensor | None) -> torch.Tensor | None:
@@ -141,13 +157,13 @@ class BatchedPPO:
         """One rollout of T steps of every slot into the buffers."""
         c, e, b = self.config, self.env, self.buf
         for t in range(c.n_steps):
-            b["obs"][t].copy_(torch.from_numpy(e.obs))
+            b["obs"][t].copy_(self._to_layout(torch.from_numpy(e.obs)))
             b["mask"][t].copy_(torch.from_numpy(e.mask))
             state = None
             if e.state is not None:
                 b["state"][t].copy_(torch.from_numpy(e.state))
                 state = b["state"][t]
-            action, logp, value = self._act(b["obs"][t], b["mask"][t], state)
+            action, logp, value = self._act(self._as_nchw(b["obs"][t]), b["mask"][t], state)
             b["action"][t], b["logp"][t], b["value"][t] = action, logp, value
             out = e.step(action.numpy())
             b["reward"][t].copy_(torch.from_numpy(out.reward))
@@ -226,7 +242,7 @@ class BatchedPPO:
             return {}
         N = self.env.N
         data = {
-            "obs": b["obs"].reshape(-1, *b["obs"].shape[2:]),
+            "obs": b["obs"].reshape(-1, *b["obs"].shape[2:]),  # NCHW views made per minibatch
             "mask": b["mask"].reshape(-1, b["mask"].shape[-1]),
             "action": b["action"].reshape(-1),
             "logp": b["logp"].reshape(-1),
@@ -241,7 +257,8 @@ class BatchedPPO:
             perm = flat[torch.randperm(K, generator=self.generator)]
             for start in range(0, K, c.batch_size):
                 idx = perm[start : start + c.batch_size]
-                mb = {k: v[idx] for k, v in data.items()}
+                mb = {k: v.index_select(0, idx) for k, v in data.items()}
+                mb["obs"] = self._as_nchw(mb["obs"])
                 mb["uav"] = self.uav[idx % N]
                 if "state" in b:
                     t, slot = idx // N, idx % N

@@ -38,6 +38,30 @@ def masked_logits(logits: torch.Tensor, mask: torch.Tensor | None) -> torch.Tens
     return logits if mask is None else logits.masked_fill(~mask, NEG)
 
 
+class _TanhFunction(torch.autograd.Function):
+    """tanh(x) = 2 sigmoid(2x) - 1, with the derivative 1 - tanh^2 from the saved output."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        y = torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:  # type: ignore[override]
+        (y,) = ctx.saved_tensors
+        return grad * (1.0 - y * y)
+
+
+class Tanh(nn.Module):
+    """``nn.Tanh`` computed as 2 sigmoid(2x) - 1 (equal to 2e-7): torch's CPU tanh ran 4.5x
+    slower than its sigmoid here (1.5 ms against 0.33 ms on 4096 x 64, one thread), the largest
+    single cost of an MLP update."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return _TanhFunction.apply(x)
+
+
 def _init(layer: nn.Module, gain: float) -> nn.Module:
     if isinstance(layer, (nn.Linear, nn.Conv2d)):
         nn.init.orthogonal_(layer.weight, gain=gain)
@@ -45,7 +69,7 @@ def _init(layer: nn.Module, gain: float) -> nn.Module:
     return layer
 
 
-def mlp(n_in: int, net_arch: Sequence[int], activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
+def mlp(n_in: int, net_arch: Sequence[int], activation: type[nn.Module] = Tanh) -> nn.Sequential:
     """Linear layers of ``net_arch`` widths with ``activation``, orthogonally initialised."""
     layers: list[nn.Module] = []
     for width in net_arch:

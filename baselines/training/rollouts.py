@@ -130,6 +130,7 @@ class RolloutEnv:
         self.with_state = bool(with_state)
         self._rng = np.random.default_rng(seed)
         self._cache: OrderedDict[int, Scenario] = OrderedDict()
+        self._index_cache: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
         if config.progress_potential == "risk" and config.reward_weights["progress"] > 0:
             # the planner's cost-to-go is registered with the core by the SB3 adapter's module
             import baselines.training.vec_env  # noqa: F401
@@ -171,7 +172,7 @@ class RolloutEnv:
         self.state = np.zeros((self.B, *self.state_shape), dtype=np.float32) if with_state else None
         self.uav_index = np.tile(np.arange(self.m, dtype=np.int64), self.B)  # (N,)
         for g in self.groups:
-            self._observe(g, None)
+            self._observe(g)
 
     # ------------------------------------------------------------------ maps, simulators
     def _draw_map(self) -> Scenario:
@@ -195,27 +196,31 @@ class RolloutEnv:
         return BatchSim(sc, n, config=self.config, seed=child)
 
     # ------------------------------------------------------------------ observations
-    def _observe(self, g: _Group, episodes: NDArray[np.int64] | None) -> None:
-        """Write ``obs``, ``mask``, ``flying`` (and ``state``) of the group's ``episodes``
-        (local indices; None: all)."""
+    def _indices(self, n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(episode, UAV) of the n m slots of a group of n episodes (cached per size)."""
+        idx = self._index_cache.get(n)
+        if idx is None:
+            m = self.m
+            idx = (np.repeat(np.arange(n, dtype=np.int64), m), np.tile(np.arange(m), n))
+            self._index_cache[n] = idx
+        return idx
+
+    def _observe(self, g: _Group) -> None:
+        """Write ``obs``, ``mask``, ``flying`` (and ``state``) of the group's slots."""
         sim, m = g.sim, self.m
-        local = np.arange(sim.n_envs, dtype=np.int64) if episodes is None else episodes
-        if len(local) == 0:
-            return
-        eps = np.repeat(local, m)
-        uavs = np.tile(np.arange(m, dtype=np.int64), len(local))
+        eps, uavs = self._indices(sim.n_envs)
         o, mk = observations(sim, eps, uavs, self.config.observation, self.config.local_size)
-        mk = mk.astype(bool)
+        mk = mk.view(bool) if mk.dtype.itemsize == 1 else mk.astype(bool)
         mk[~mk.any(axis=1)] = True  # no legal move: any action (the UAV stays or is lost)
-        slots = (g.b0 + eps) * m + uavs
-        self.obs[slots] = o
-        self.mask[slots] = mk
-        fly = sim.active[eps, uavs]
+        sl = slice(g.b0 * m, (g.b0 + sim.n_envs) * m)
+        self.obs[sl] = o
+        self.mask[sl] = mk
+        fly = sim.active.reshape(-1)
         if g.held is not None:
-            fly &= ~g.held[eps]
-        self.flying[slots] = fly
+            fly = fly & ~np.repeat(g.held, m)
+        self.flying[sl] = fly
         if self.state is not None:
-            self.state[g.b0 + local] = batched_state(sim, local)
+            self.state[g.b0 : g.b0 + sim.n_envs] = batched_state(sim)
 
     # ------------------------------------------------------------------ stepping
     def step(self, actions: NDArray[np.int64]) -> RolloutStep:
@@ -284,14 +289,14 @@ class RolloutEnv:
             if held.all():  # drained: every episode of the group starts on a fresh map
                 g.sim = self._new_sim(self._draw_map(), sim.n_envs)
                 g.age, g.held = 0, None
-                self._observe(g, None)
+                self._observe(g)
                 return
             g.held = held
-            self._observe(g, None)
+            self._observe(g)
             return
         if ended.any():
             sim.reset_episodes(ended)
-        self._observe(g, None)
+        self._observe(g)
 
     def reset(self) -> None:
         """Reset every episode (the maps of a random-map env are kept)."""
@@ -299,4 +304,4 @@ class RolloutEnv:
             g.sim.reset_episodes(np.ones(g.sim.n_envs, dtype=bool))
             g.held = None
             g.age = 0
-            self._observe(g, None)
+            self._observe(g)
