@@ -15,8 +15,10 @@ the time covers rollouts and updates (``learn``), not building the trainer. Cand
   ``grid`` observation (at the default 4 epochs and at ``CNN_PRESET``, 2 epochs); IPPO and
   MAPPO with 3 UAVs on 8x8 random maps (the team task of ``bench_ppo_learning.py``).
 
-Prints a markdown table with agent-steps/s, the ratio to ``sb3 default``, and where the time goes
-(rollout and update shares). ``torch.set_num_threads(1)``: the machine has 2 cores, often shared.
+Prints a markdown table with agent-steps/s of wall-clock time and per CPU-second of the process
+(one torch thread, so what one core does when other jobs take the machine's other core and
+more: wall-clock rates here moved 3x with the load while CPU-second rates held), the ratios to
+``sb3 default``, and where the time goes (rollout and update shares).
 
     python benchmarks/bench_training.py            # about 3 minutes
     python benchmarks/bench_training.py --quick    # fewer steps
@@ -47,10 +49,11 @@ def bench_sb3(n_episodes: int, hp: dict, steps: int) -> dict:
     model = make_model(cfg, make_vec_env(cfg))
     warm = n_episodes * hp["n_steps"]
     model.learn(warm)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     model.learn(steps, reset_num_timesteps=False)
-    dt = time.perf_counter() - t
-    return {"agent_steps_per_s": (model.num_timesteps - warm) / dt, "rollout": None}
+    dt, dc = time.perf_counter() - t, time.process_time() - c
+    n = model.num_timesteps - warm
+    return {"agent_steps_per_s": n / dt, "per_cpu_s": n / dc, "rollout": None}
 
 
 def bench_batched(steps: int, **kwargs) -> dict:
@@ -65,10 +68,11 @@ def bench_batched(steps: int, **kwargs) -> dict:
         roll += t.stats["rollout_seconds"]
         upd += t.stats["update_seconds"]
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     tr.learn(start + steps, tally)
-    dt = time.perf_counter() - t0
-    return {"agent_steps_per_s": (tr.agent_steps - start) / dt, "rollout": roll / (roll + upd)}
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
+    n = tr.agent_steps - start
+    return {"agent_steps_per_s": n / dt, "per_cpu_s": n / dc, "rollout": roll / (roll + upd)}
 
 
 def pufferlib_status() -> str:
@@ -110,16 +114,21 @@ def main() -> None:
         rows.append((name, policy, r))
         print(f"{name} [{policy}]: {r['agent_steps_per_s']:,.0f} agent-steps/s", flush=True)
     base = rows[0][2]["agent_steps_per_s"]
+    base_cpu = rows[0][2]["per_cpu_s"]
     print(f"\nrandom-areas 30x30, load average {os.getloadavg()[0]:.2f}, torch threads 1")
-    print("| trainer | policy | agent-steps/s | x sb3 default | rollout share |")
-    print("|---|---|---|---|---|")
+    print(
+        "| trainer | policy | agent-steps/s (wall) | x sb3 default | agent-steps per CPU-s | "
+        "x sb3 default | rollout share |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for name, policy, r in rows:
         share = "" if r["rollout"] is None else f"{r['rollout']:.0%}"
         print(
             f"| {name} | {policy} | {r['agent_steps_per_s']:,.0f} | "
-            f"{r['agent_steps_per_s'] / base:.1f} | {share} |"
+            f"{r['agent_steps_per_s'] / base:.1f} | {r['per_cpu_s']:,.0f} | "
+            f"{r['per_cpu_s'] / base_cpu:.1f} | {share} |"
         )
-    print(f"| PufferLib | - | {pufferlib_status()} | | |")
+    print(f"| PufferLib | - | {pufferlib_status()} | | | | |")
 
 
 if __name__ == "__main__":

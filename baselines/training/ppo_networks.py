@@ -12,8 +12,8 @@ actor and critic MLPs of ``net_arch`` (default 64, 64) with tanh, orthogonal ini
 networks (the parity benchmark, ``benchmarks/bench_ppo_parity.py``).
 
 ``policy="cnn"`` (the ``grid`` or ``egocentric`` image) is a small strided CNN shared by actor
-and critic (:class:`GridCNN`): a 5 x 5 patch layer on a 30 x 30 map, a 3 x 3 convolution over the
-6 x 6 patches, a dense layer of ``features_dim``, then the two heads. What limits it: speed on
+and critic (:class:`GridCNN`): a 5 x 5 patch layer on a 30 x 30 map (a strided convolution),
+a dense layer of ``features_dim`` over the 6 x 6 patches, then the two heads. What limits it: speed on
 two CPU cores asks for few activations (``benchmarks/bench_training.py``), so cells are seen
 through 5 x 5 patches and distant cells are related by the dense layer only; a planner-like
 network (``baselines.networks``) is the map-wide policy to use for quality.
@@ -81,12 +81,14 @@ def mlp(n_in: int, net_arch: Sequence[int], activation: type[nn.Module] = Tanh) 
 class GridCNN(nn.Module):
     """The strided CNN of ``policy="cnn"`` for (C, rows, cols) images -> ``features_dim``.
 
-    A patch layer (kernel = stride = p, 16 channels; p = rows // 6, so a 30 x 30 map becomes a
-    6 x 6 grid of 5 x 5 patches and maps under 12 rows keep every cell), a 3 x 3 convolution over
-    the patch grid (16 channels, padding 1), a dense layer; ReLU after each; channels-last
-    memory. Measured on one thread, fwd + bwd of 4096 30 x 30 images: the 3x3 stride-2 pair of
-    the SB3 engine's GridCNN at 16/32 channels 3.1k images/s (4.9k channels-last), this network
-    34k: convolutions at full resolution move tens of MB per minibatch.
+    A patch layer (a convolution with kernel = stride = p, 16 channels; p = rows // 6, so a
+    30 x 30 map becomes a 6 x 6 grid of 5 x 5 patches, and maps under 12 rows keep every cell),
+    then a dense layer over all patches (what makes it map-wide); ReLU after each; channels-last
+    memory. Measured on one thread, fwd + bwd of 4096 30 x 30 images: the 3 x 3 stride-2 pair
+    of the SB3 engine's GridCNN at 16/32 channels 3.1k images/s (4.9k channels-last), this
+    network's patch layer with a 3 x 3 convolution over the patches 34k, without it about 55k:
+    full-resolution convolutions move tens of MB per minibatch on a machine whose memory
+    bandwidth other jobs share.
     """
 
     def __init__(self, shape: Sequence[int], features_dim: int) -> None:
@@ -94,12 +96,7 @@ class GridCNN(nn.Module):
         c, rows, cols = (int(x) for x in shape)
         p = max(1, min(rows, cols) // 6)
         self.pad = (0, (-cols) % p, 0, (-rows) % p)  # zero cells to a multiple of the patch
-        self.conv = nn.Sequential(
-            _init(nn.Conv2d(c, 16, p, stride=p), math.sqrt(2)),
-            nn.ReLU(),
-            _init(nn.Conv2d(16, 16, 3, padding=1), math.sqrt(2)),
-            nn.ReLU(),
-        )
+        self.conv = nn.Sequential(_init(nn.Conv2d(c, 16, p, stride=p), math.sqrt(2)), nn.ReLU())
         self.to(memory_format=torch.channels_last)
         n = 16 * ((rows + p - 1) // p) * ((cols + p - 1) // p)
         self.dense = nn.Sequential(_init(nn.Linear(n, features_dim), math.sqrt(2)), nn.ReLU())
