@@ -295,6 +295,7 @@ def test_save_load__round_trip_rebuilds_the_network(tmp_path, algo):
     assert a1 == a2
 
 
+@pytest.mark.filterwarnings("ignore:Detected pickle protocol")
 def test_save_load__refuses_anything_but_tensors(tmp_path):
     cfg = PPOConfig(**SMALL)
     save_run(tmp_path, cfg, BatchedPPO(cfg).model)
