@@ -4,8 +4,12 @@ registrations: PettingZoo's API tests, a multi-step determinism test, action err
 from __future__ import annotations
 
 import functools
+import os
+import subprocess
+import sys
 import types
 import warnings
+from pathlib import Path
 
 import matplotlib
 
@@ -20,7 +24,7 @@ import uavthreat_env
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
 from uavthreat_env.envs.registration import PETTINGZOO_IDS
-from uavthreat_env.observations import GRID_CHANNELS
+from uavthreat_env.observations import GRID_CHANNELS, observations
 from uavthreat_env.sim import SimError
 
 
@@ -161,6 +165,36 @@ def test_env__observations_are_fresh_and_show_the_map():
     )
     np.testing.assert_array_equal(o, o_before)  # the old observation was not overwritten
     assert e.state().shape == (2 + 3, 5, 6)
+
+
+@pytest.mark.parametrize("observation", ["grid", "local"])
+def test_env__every_step_reports_the_simulator_of_the_live_agents(observation):
+    # the step keeps the live agents' ids between steps: check them as agents finish
+    e = make(
+        observation=observation,
+        scenario=small_scenario(risky=0.6),
+        reward_weights={"step_cost": 0.01},
+    )
+    rng = np.random.default_rng(3)
+    for episode in range(6):
+        obs, infos = e.reset(seed=episode)
+        while e.agents:
+            live = list(e.agents)
+            obs, rew, term, trunc, infos = e.step(random_actions(e, obs, rng))
+            assert set(obs) == set(infos) == set(rew) == set(live)
+            s = e.sim
+            for a in live:
+                u = e.agent_name_mapping[a]
+                expected, mask = observations(s, [0], [u], observation)
+                np.testing.assert_array_equal(obs[a]["observation"], expected[0])
+                np.testing.assert_array_equal(obs[a]["action_mask"], mask[0])
+                i = infos[a]
+                assert (i["active"], i["reached"], i["neutralised"]) == (
+                    bool(s.active[0, u]), bool(s.arrived[0, u]), bool(s.neutralised[0, u])
+                )  # fmt: skip
+                assert i["exposure"] == s.exposure[0, u] and i["heading"] == s.heading[0, u]
+                assert sum(i["reward_terms"].values()) == pytest.approx(rew[a])
+                assert (term[a] or trunc[a]) == (a not in e.agents)
 
 
 def test_env__local_observation_window_and_target_vector():
@@ -312,6 +346,35 @@ def test_env__registered_in_pettingzoo(env_id):
     aec = pettingzoo.make("aec", env_id, max_cycles=3)
     aec.reset(seed=0)
     assert aec.unwrapped.max_cycles == 3
+
+
+def _fresh_python(code: str) -> str:
+    """stdout of ``code`` in a new interpreter that imports this checkout."""
+    root = Path(uavthreat_env.__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
+    return out.stdout.strip()
+
+
+def test_env__the_gymnasium_envs_do_not_import_pettingzoo():
+    code = (
+        "import sys, gymnasium, uavthreat_env.envs.gym_env\n"
+        "e = gymnasium.make('uavthreat/UAVThreat-Tiny-v0'); e.reset(seed=0)\n"
+        "print('pettingzoo' in sys.modules)"
+    )
+    assert _fresh_python(code) == "False"
+
+
+def test_env__pettingzoo_imported_after_the_package_has_the_ids():
+    code = (
+        "import uavthreat_env, pettingzoo\n"
+        "e = pettingzoo.make('parallel', 'uavthreat/Tiny-v0', n_uavs=2)\n"
+        "a = pettingzoo.make('aec', 'uavthreat/Paper-v0')\n"
+        "print(sorted(e.reset(seed=0)[0]), type(a.unwrapped).__name__)"
+    )
+    assert _fresh_python(code) == "['uav_0', 'uav_1'] UAVThreatParallelEnv"
 
 
 def test_env__package_level_factories():
