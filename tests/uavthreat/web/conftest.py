@@ -107,12 +107,31 @@ def open_page(browser, url: str, viewport=(1400, 1000), **options):
 
 def settle(pg) -> None:
     """Wait until the views have their final size (they follow the table's width)."""
-    pg.wait_for_function("!app.layoutPending && performance.now() - app.layoutAt > 150")
+    pg.wait_for_function("!app.layoutPending && performance.now() - app.layoutAt > 100")
+
+
+@pytest.fixture(scope="session")
+def shared_page(browser, live_server):
+    """One page of the planning page for the tests, and its JavaScript errors (loading a page
+    costs seconds on a busy machine; each test starts from ``app.reset()`` instead)."""
+    context, pg, errors = open_page(browser, live_server.url)
+    yield pg, errors
+    context.close()
 
 
 @pytest.fixture
-def page(browser, live_server):
-    context, pg, errors = open_page(browser, live_server.url)
+def page(shared_page):
+    """The planning page on the §8 map with every control at its default."""
+    pg, errors = shared_page
+    errors.clear()
+    pg.keyboard.press("Escape")
+    pg.mouse.move(0, 0)
+    before = int(pg.evaluate("document.body.dataset.planned || 0"))
+    pg.evaluate("app.reset()")
+    pg.wait_for_function(
+        f"Number(document.body.dataset.planned) > {before} && !app.inflight && app.pending === null"
+    )
+    settle(pg)
+    pg.evaluate("document.activeElement && document.activeElement.blur()")
     yield pg
-    context.close()
     assert not errors, f"JavaScript errors on the page: {errors}"

@@ -103,7 +103,7 @@ def test_layout__map_and_numbers_in_view_without_scrolling(
     assert not errors
 
 
-def test_layout__a_key_from_colour_to_uav_and_distinct_strategy_colours(page, tmp_path):
+def test_layout__colours_a_uav_key_distinct_strategies_and_contrast_on_every_p_s(page, tmp_path):
     keys = page.evaluate(
         "Array.from(document.querySelectorAll('#uav-key .key')).map(k => k.textContent)"
     )
@@ -118,9 +118,7 @@ def test_layout__a_key_from_colour_to_uav_and_distinct_strategy_colours(page, tm
     assert fills and not set(fills) & set(colours)
     assert set(fills) <= set(STRATEGY_COLORS.values())
     shot(page, tmp_path, "uav-key")
-
-
-def test_layout__paths_have_contrast_on_every_p_s_and_the_report_shares_the_colours(page):
+    # paths have contrast on every P(S), and the report uses the page's colour scale
     ps = np.linspace(0, 1, 101).tolist()
     got = page.evaluate(
         "(ps) => ps.map(p => [app.colours.color(p), app.colours.haloContrast(p)])", ps

@@ -34,6 +34,16 @@ def pixel(page, cell: int) -> list[int]:
 
 
 def test_map__wheel_zooms_about_the_pointer_and_right_drag_pans(page, tmp_path):
+    # the readout names the cell under the pointer, its P(S), and the end points
+    sc = make_scenario("paper")
+    cell = 7 * COLS + 9
+    x, y = page.evaluate(f"app.cellToClient({cell})")
+    page.mouse.move(x, y)
+    text = page.inner_text("[data-testid=readout]")
+    assert text.startswith(f"row 7, col 9 · P(S) {sc.risk.p_kill[cell]:.6f}")
+    ox, oy = page.evaluate(f"app.cellToClient({sc.origin_cell})")
+    page.mouse.move(ox, oy)
+    assert "origin" in page.inner_text("[data-testid=readout]")
     cell = 12 * COLS + 17
     x, y = page.evaluate(f"app.cellToClient({cell})")
     page.mouse.move(x, y)
@@ -66,18 +76,6 @@ def test_map__wheel_zooms_about_the_pointer_and_right_drag_pans(page, tmp_path):
     page.click("[data-testid=zoom-in]")
     assert viewport(page)["zoom"] == pytest.approx(1.5)
     shot(page, tmp_path, "panned")
-
-
-def test_map__hover_readout_names_the_cell_and_its_p_s(page):
-    sc = make_scenario("paper")
-    cell = 7 * COLS + 9
-    x, y = page.evaluate(f"app.cellToClient({cell})")
-    page.mouse.move(x, y)
-    text = page.inner_text("[data-testid=readout]")
-    assert text.startswith(f"row 7, col 9 · P(S) {sc.risk.p_kill[cell]:.6f}")
-    ox, oy = page.evaluate(f"app.cellToClient({sc.origin_cell})")
-    page.mouse.move(ox, oy)
-    assert "origin" in page.inner_text("[data-testid=readout]")
 
 
 def test_map__origin_and_target_are_dragged_and_undone(page, tmp_path):
@@ -120,6 +118,12 @@ def test_map__origin_and_target_are_dragged_and_undone(page, tmp_path):
 def test_map__undo_and_redo_of_a_brush_stroke_give_back_the_exact_numbers(page, tmp_path):
     sc = make_scenario("paper")
     first = table_values(page)
+    # the numbers are marked stale from the edit until the edit's plan arrives
+    page.evaluate(
+        "window.__stale = []; new MutationObserver(() => window.__stale.push("
+        "document.body.dataset.stale)).observe(document.body, {attributes: true, "
+        "attributeFilter: ['data-stale']})"
+    )
     path = page.evaluate("app.plan.plans['sequential-penalty'].paths[0]")
     b = planned(page)
     page.fill("[data-testid=pvalue]", "0.95")
@@ -130,6 +134,8 @@ def test_map__undo_and_redo_of_a_brush_stroke_give_back_the_exact_numbers(page, 
     page.mouse.move(*z, steps=5)
     page.mouse.up()
     b = wait_replanned(page, b)
+    seen = page.evaluate("window.__stale")
+    assert seen[0] == "true" and seen[-1] == "false"
     painted = np.array(page.evaluate("Array.from(app.mission.p_kill)"))
     assert (painted == 0.95).sum() > 10
     assert page.evaluate("app.history.undo.length") == 1  # one stroke, one step
@@ -281,19 +287,6 @@ def test_numbers__monte_carlo_rows_follow_their_plan_through_undo(page, tmp_path
     with page.expect_download() as info:
         page.click("[data-testid=export]")
     assert "Monte Carlo (2000 episodes, seed 0" in open(info.value.path()).read()
-
-
-def test_numbers__an_edit_marks_the_numbers_stale_until_the_new_plan(page):
-    # the page's own flag, set at the edit and cleared by the plan of that edit
-    page.evaluate(
-        "window.__stale = []; new MutationObserver(() => window.__stale.push(document.body.dataset.stale)).observe(document.body, {attributes: true, attributeFilter: ['data-stale']})"
-    )
-    b = planned(page)
-    path = page.evaluate("app.plan.plans['sequential-penalty'].paths[0]")
-    click_cell(page, path[5])
-    wait_replanned(page, b)
-    seen = page.evaluate("window.__stale")
-    assert seen[0] == "true" and seen[-1] == "false"
 
 
 def test_numbers__the_team_size_survives_loading_a_scenario(page):

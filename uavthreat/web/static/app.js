@@ -838,4 +838,30 @@ app.cellToClient = function (cell, viewIndex = 0) {
 app.undo = undo;
 app.redo = redo;
 
+// Back to the page as it opened: the first mission, every control at its default, no Monte
+// Carlo, replay or history (the browser tests reuse one page through this).
+app.reset = function () {
+  if (app.replay) stopReplay(true);
+  cancelMonteCarlo("");
+  app.replayJob = null;
+  for (const el of document.querySelectorAll("#controls input, #controls select, #map-toolbar input")) {
+    if (el.type === "file") el.value = "";
+    else if (el.type === "checkbox" || el.type === "radio") el.checked = el.defaultChecked;
+    else if (el.tagName === "SELECT") { for (const o of el.options) o.selected = o.defaultSelected; }
+    else el.value = el.defaultValue;
+  }
+  const src = app.info.mission.source;
+  if (src && src.scenario) $("scenario").value = src.scenario;
+  $("params").placeholder = app.info.parameter_hints[$("scenario").value] || "key=value …";
+  for (const name of Object.keys(app.layers)) app.layers[name] = true;
+  app.mc = null;
+  $("mc-progress").hidden = true; $("mc-text").textContent = ""; $("replay-info").textContent = "";
+  $("export-link").hidden = true;
+  for (const key of ["mc", "saved", "hover", "replayFrame"]) delete document.body.dataset[key];
+  document.body.dataset.replayEnd = "false";
+  setStatus("reset");
+  setMission({mission: app.info.mission});
+  fuseReadings();
+};
+
 start().catch((e) => setStatus(`cannot start: ${e.message}`, true));
