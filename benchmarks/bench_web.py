@@ -152,9 +152,20 @@ def browser_latency(
         page.wait_for_function("document.body.dataset.ready === 'true'")
 
         def wait_after(before: int) -> int:
-            page.wait_for_function(
-                f"Number(document.body.dataset.planned) > {before} && !window.app.inflight "
-                "&& window.app.pending === null && !window.app.layoutPending"
+            # a promise the page resolves when it has planned (a MutationObserver): Playwright's
+            # wait_for_function would run its check at every animation frame, keeping the
+            # renderer busy on a machine with no core to spare
+            page.evaluate(
+                """(before) => new Promise((resolve) => {
+                  const done = () => Number(document.body.dataset.planned) > before
+                    && !app.inflight && app.pending === null && !app.layoutPending;
+                  const check = () => { if (done()) { observer.disconnect(); clearInterval(t); resolve(); } };
+                  const observer = new MutationObserver(check);
+                  observer.observe(document.body, {attributes: true});
+                  const t = setInterval(check, 250);  // layoutPending is no attribute
+                  check();
+                })""",
+                before,
             )
             return int(page.evaluate("document.body.dataset.planned"))
 
