@@ -358,19 +358,25 @@ def _wrong(missions: list[dict], answers: list[dict], team: dict, check_optimize
     return bad
 
 
+# GET the URL every 50 ms until a line arrives on stdin; print the times [ms] as JSON
+_INFO_POLLER = """
+import json, sys, threading, time, urllib.request
+stop = threading.Event()
+threading.Thread(target=lambda: (sys.stdin.readline(), stop.set()), daemon=True).start()
+out = []
+while not stop.is_set():
+    t0 = time.perf_counter()
+    urllib.request.urlopen(sys.argv[1], timeout=60).read()
+    out.append(1000 * (time.perf_counter() - t0))
+    time.sleep(0.05)
+print(json.dumps(out))
+"""
+
+
 def _plan_load(server: ServerProcess, mission: dict, team: dict) -> None:
     missions = _load_missions(mission, 200)
     answers: list[dict | None] = [None] * 200
     errors: list[str] = []
-    info_ms: list[float] = []
-    done = threading.Event()
-
-    def poll_info() -> None:
-        while not done.is_set():
-            t0 = time.perf_counter()
-            request(server.url + "api/info")
-            info_ms.append(1000 * (time.perf_counter() - t0))
-            time.sleep(0.05)
 
     def planner(k: int) -> None:
         for i in range(k * 4, k * 4 + 4):
@@ -381,8 +387,14 @@ def _plan_load(server: ServerProcess, mission: dict, team: dict) -> None:
                 errors.append(f"{status}: {out.get('error')}")
 
     server.samples.clear()
-    watcher = threading.Thread(target=poll_info)
-    watcher.start()
+    # GET /api/info is timed from another process: 50 client threads share this one's GIL
+    watcher = subprocess.Popen(
+        [sys.executable, "-c", _INFO_POLLER, server.url + "api/info"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(0.3)
     t0 = time.perf_counter()
     threads = [threading.Thread(target=planner, args=(k,)) for k in range(50)]
     for t in threads:
@@ -390,8 +402,7 @@ def _plan_load(server: ServerProcess, mission: dict, team: dict) -> None:
     for t in threads:
         t.join()
     elapsed = time.perf_counter() - t0
-    done.set()
-    watcher.join()
+    info_ms = json.loads(watcher.communicate("stop\n")[0])
     got = [(m, a) for m, a in zip(missions, answers, strict=True) if a is not None]
     wrong = _wrong([m for m, _ in got], [a for _, a in got], team, check_optimize=10)
     q = np.percentile(info_ms, [50, 90, 100])

@@ -109,9 +109,11 @@ STATIC_DIR = FilePath(__file__).with_name("static")
 ADMITTED = 8
 #: Threads for the fast work of requests (plans of the edits, loads, saves).
 FAST_WORKERS = 2
-#: A plan request of at most this many bytes and map cells runs on the event loop itself: the
-#: kernels hold the GIL anyway, and on a busy machine the two thread hops cost more than such
-#: a plan (a 200x200 map plans in a few ms; an edit sends only its changed cells).
+#: A plan request of at most this many bytes and map cells, when no other request is in work,
+#: runs on the event loop itself: the kernels hold the GIL anyway, and on a busy machine the
+#: two thread hops cost more than such a plan (a 200x200 map plans in a few ms; an edit sends
+#: only its changed cells). With other requests in work it goes to the threads, so the loop
+#: keeps answering (GET /api/info) between their kernels.
 INLINE_BODY = 256 * 1024
 INLINE_CELLS = 200 * 200
 _TOKEN_SLOT = "__UAVTHREAT_TOKEN__"
@@ -398,7 +400,8 @@ def _endpoint(
         try:
             async with state.admission:
                 body = await read_body(request)
-                if inline is not None and len(body) <= INLINE_BODY:
+                alone = state.admission.borrowed_tokens == 1  # no other request in work
+                if inline is not None and alone and len(body) <= INLINE_BODY:
                     data = parse_json(body)
                     if inline(data):
                         result = work(data)

@@ -7,10 +7,13 @@ missions parsed from JSON as requests are, each strategy with refined curves on 
 (8- and 4-connected) and hex grids, the penalty sweep, Monte Carlo inside a job, replays with
 reports, moving threats and a scripted event, the observations an RL pilot reads, and a
 report. The page shows its progress; once it says "ready", no request waits for a compile.
+At the end the objects the warm-up leaves (numba's types and caches) are frozen out of the
+cyclic garbage collector, whose full collections would otherwise walk them and stall requests.
 """
 
 from __future__ import annotations
 
+import gc
 import logging
 import threading
 import time
@@ -124,6 +127,12 @@ class WarmUp:
                 self.step = name
                 run()
                 self.done += 1
+            # numba's types and caches, and the modules now loaded (some 180,000 objects), stay
+            # for the server's life: out of the cyclic collector's sight, its full collections
+            # no longer walk them (140 ms each, and close to a second on a busy machine, with
+            # every request waiting)
+            gc.collect()
+            gc.freeze()
             self.state = "ready"
         except Exception as exc:  # the page still works, requests just compile on first use
             _log.exception("warm-up failed at %s", self.step)
