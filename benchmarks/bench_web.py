@@ -59,6 +59,8 @@ TEAM = {
     "r_min": 0.2,
 }
 _TOKEN: dict[str, str] = {}
+#: Edits made in the browser before the measured ones (not counted).
+WARM_EDITS = 5
 #: Where the browser's time went, per row: (map, strategy, medians of the steps)
 BREAKDOWN: list[tuple[str, str, np.ndarray]] = []
 
@@ -180,8 +182,8 @@ def browser_latency(
         page.wait_for_timeout(300)
         page.fill("#brush", "2")
         page.check("input[name=tool][value=paint]")
-        start = len(page.evaluate("window.app.latency"))
-        for _ in range(edits):
+        start = len(page.evaluate("window.app.latency")) + WARM_EDITS
+        for _ in range(WARM_EDITS + edits):  # the first ones warm V8's JIT and the browser
             # a fresh value each time, so the edit changes the map even where the new path
             # runs through an earlier brush stroke
             page.fill("#pvalue", f"{rng.uniform(0.7, 0.9):.6f}")
@@ -246,7 +248,10 @@ def latency_table(args: argparse.Namespace) -> None:
     print("|---|---|---|---|---|")
     for size, what, times in rows:
         print(f"| {size} | {what} | {summary(times)} |")
-    print("(one row per map size and measurement; warm caches: the first plan is not counted)")
+    print(
+        "(one row per map size and measurement; warm caches: the first plan, and in the "
+        f"browser the first {WARM_EDITS} edits, are not counted)"
+    )
     if BREAKDOWN:
         print(
             "\nbrowser rows, medians [ms]: edit to request | server | request to answer | answer to drawn | drawn to next frame"
