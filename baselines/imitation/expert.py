@@ -56,6 +56,7 @@ from uavthreat_env.validation import check_choice, check_int, check_real
 
 __all__ = [
     "ExpertTable",
+    "check_table_args",
     "expert_table",
     "team_expert_tables",
     "PlannerExpert",
@@ -110,11 +111,11 @@ def expert_table(
     per-cell ``penalty`` if given (the §7 team penalty: ``q`` and ``distance`` are then on the
     penalised weights, :func:`planners.link_weights`).
     """
-    risk, target, c, rtol = _checked(grid, p_kill, target, c, rtol)
+    risk, target, c, rtol = check_table_args(grid, p_kill, target, c, rtol)
     return _table_of(risk, target, c, rtol, penalty)
 
 
-def _checked(
+def check_table_args(
     grid: Grid, p_kill: ArrayLike, target: int, c: float, rtol: float
 ) -> tuple[RiskMap, int, float, float]:
     """The arguments that every expert table takes, checked: ``(risk, target, c, rtol)``."""
@@ -178,7 +179,7 @@ def team_expert_tables(
     """
     m = check_int("n_uavs", n_uavs, 1, hint="give the team size, an int >= 1")
     penalty = check_real("penalty", penalty, 0.0, hint="give a §7 penalty >= 0 (e.g. 1.0)")
-    risk, target, c, rtol = _checked(grid, p_kill, target, c, rtol)
+    risk, target, c, rtol = check_table_args(grid, p_kill, target, c, rtol)
     first = _table_of(risk, target, c, rtol, None)
     if m == 1 or penalty == 0.0:
         return (first,) * m
@@ -212,8 +213,8 @@ class PlannerExpert:
     penalty : float
         The §7 penalty of ``sequential-penalty`` [link-weight units].
 
-    Only free kinematics (actions are directions); turn-limited UAVs need the heading-aware
-    planner and are refused.
+    Only free kinematics (actions are directions); turn-limited UAVs are labelled by
+    :class:`baselines.imitation.heading_expert.HeadingPlannerExpert`.
     """
 
     def __init__(
@@ -251,12 +252,7 @@ class PlannerExpert:
         key = h.digest()
         tabs = self._tables.get(key)
         if tabs is None:
-            if team:
-                tabs = team_expert_tables(
-                    grid, p, origin, target, n_uavs, self.c, self.penalty, self.rtol
-                )
-            else:
-                tabs = (expert_table(grid, p, target, self.c, self.rtol),)
+            tabs = self._compute_tables(grid, p, origin, target, n_uavs, team)
             self.bellman_ford_calls += 1
             self._tables[key] = tabs
             if len(self._tables) > self.cache_size:
@@ -266,6 +262,22 @@ class PlannerExpert:
         if len(tabs) != n_uavs:
             tabs = tabs[:1] * n_uavs
         return tabs
+
+    def _compute_tables(
+        self,
+        grid: Grid,
+        p_kill: NDArray[np.float64],
+        origin: int,
+        target: int,
+        n_uavs: int,
+        team: bool,
+    ) -> tuple[ExpertTable, ...]:
+        """The tables of one belief map (a cache miss of :meth:`team_tables`)."""
+        if team:
+            return team_expert_tables(
+                grid, p_kill, origin, target, n_uavs, self.c, self.penalty, self.rtol
+            )
+        return (expert_table(grid, p_kill, target, self.c, self.rtol),)
 
     def _episode_tables(
         self, sim: BatchSim
@@ -311,7 +323,8 @@ class PlannerExpert:
         if getattr(sim, "turn_limited", False):
             raise ValueError(
                 "sim has turn-limited kinematics: PlannerExpert labels free-kinematics "
-                "directions only; use BatchSim(kinematics='free')."
+                "directions only; label them with baselines.imitation.heading_expert."
+                "HeadingPlannerExpert (or use BatchSim(kinematics='free'))."
             )
         tabs, index = self._episode_tables(sim)
         pos = np.asarray(sim.position)
