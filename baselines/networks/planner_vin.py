@@ -59,6 +59,8 @@ __all__ = [
     "PlannerVIN",
     "StandardVIN",
     "PlannerPolicy",
+    "QHead",
+    "PLANNER_HEADS",
     "planner_policy_kwargs",
     "vin_policy_kwargs",
     "count_parameters",
@@ -209,6 +211,11 @@ class PlannerVIN(BaseFeaturesExtractor):
         self.cache_size = 512  # maps whose values calls without gradients keep
         self._cache: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}
 
+    @property
+    def n_moves(self) -> int:
+        """Actions the Q read-out gives (the grid's directions, in its order)."""
+        return len(self.offsets)
+
     # ------------------------------------------------------------------ pieces
     def cost(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, H, W) learned cost of entering each cell (BIG where P(S) = 1: impassable);
@@ -357,19 +364,47 @@ class StandardVIN(BaseFeaturesExtractor):
         return (q.flatten(2)[inv] * own).sum(-1)
 
 
+class QHead(nn.Module):
+    """Action logits ``-(Q_k - min Q) / T`` from the first ``n_actions`` features (the relative
+    Q values of :class:`PlannerVIN`), with one learned temperature ``T > 0`` and nothing else:
+    the planner's own decision rule, softened."""
+
+    def __init__(self, n_actions: int, temperature: float) -> None:
+        super().__init__()
+        self.n_actions = int(n_actions)
+        self.out_features = self.n_actions
+        self.log_temperature = nn.Parameter(torch.tensor(float(temperature)).log())
+
+    def forward(self, latent: torch.Tensor) -> torch.Tensor:
+        return -latent[..., : self.n_actions] / self.log_temperature.exp()
+
+
+#: The action heads of :class:`PlannerPolicy`.
+PLANNER_HEADS = ("linear", "q")
+
+
 class PlannerPolicy(ActorCriticPolicy):
     """``ActorCriticPolicy`` over :class:`PlannerVIN` whose logits start as ``-Q / temperature``.
 
     Use it with ``net_arch=dict(pi=[], vf=[...])`` (:func:`planner_policy_kwargs`): the action
-    head then reads the features directly, and is initialised to ``-I / temperature`` on the Q
-    features (0 on the value feature), so an untrained policy already flies towards the lowest
-    ``Q`` of its current cost estimate. Masked PPO and plain PPO both accept it.
+    head then reads the features directly. ``head="linear"`` (the constructor's default, that
+    of models saved before the choice existed): SB3's linear layer over all ``D + 1`` features,
+    initialised to ``-I / temperature`` on the Q features (0 on the value feature and the bias),
+    so an untrained policy already flies towards the lowest ``Q`` of its current cost estimate;
+    training may then give weight to the own cost-to-go ``V`` and a bias per direction.
+    ``head="q"`` (:class:`QHead`, what :func:`planner_policy_kwargs` gives new runs): the logits
+    are ``-(Q - min Q) / T`` with a learned temperature alone, so the decision depends on
+    differences of Q only, which keep their scale on maps of any size, where ``V`` grows with
+    the routes (docs/benchmarks.md, Generalisation). Masked PPO and plain PPO accept both.
     """
 
-    def __init__(self, *args: Any, temperature: float = 0.05, **kwargs: Any) -> None:
+    def __init__(
+        self, *args: Any, temperature: float = 0.05, head: str = "linear", **kwargs: Any
+    ) -> None:
         self.temperature = check_real(
             "temperature", temperature, 1e-6, hint="give the softmax temperature on -Q (> 0)"
         )
+        self.head = check_choice("head", head, PLANNER_HEADS)
         kwargs.setdefault("ortho_init", False)
         super().__init__(*args, **kwargs)
 
@@ -377,16 +412,30 @@ class PlannerPolicy(ActorCriticPolicy):
         super()._build(lr_schedule)
         fx = self.features_extractor
         n = getattr(self.action_space, "n", None)
-        if isinstance(fx, PlannerVIN) and n != len(fx.offsets):
-            # the Q read-out is in the square grid's direction order: any other action set
-            # (hex: 6 moves; square-4 under connectivity=8; turn-limited: 3) would be misread
+        if isinstance(fx, PlannerVIN) and n != fx.n_moves:
+            # the Q read-out is in the square grid's direction order (or the 3 relative turns
+            # of HeadingPlannerVIN): any other action set (hex: 6 moves; square-4 under
+            # connectivity=8; turn-limited under PlannerVIN: 3) would be misread
             raise ValueError(
-                f"PlannerPolicy reads {len(fx.offsets)} moves of a square grid of connectivity "
-                f"{fx.connectivity} but the action space is {self.action_space}: use a square "
-                "grid with free kinematics and matching connectivity, or policy cnn / vin."
+                f"PlannerPolicy reads {fx.n_moves} moves ({type(fx).__name__} on a square grid "
+                f"of connectivity {fx.connectivity}) but the action space is "
+                f"{self.action_space}: use a square grid with matching connectivity (free "
+                "kinematics: PlannerVIN; turn-limited: HeadingPlannerVIN), or policy cnn / vin."
             )
         head = self.action_net
         n_act = head.out_features
+        if self.head == "q":
+            if head.in_features < n_act:
+                raise ValueError(
+                    f"head='q' reads {n_act} Q values but the features have "
+                    f"{head.in_features}: use it over PlannerVIN (net_arch pi=[])."
+                )
+            self.action_net = QHead(n_act, self.temperature)
+            # a new parameter: the optimizer is built again over the policy's parameters
+            self.optimizer = self.optimizer_class(
+                self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+            )
+            return
         if head.in_features >= n_act:  # features start with the D Q values
             with torch.no_grad():
                 head.weight.zero_()
@@ -403,10 +452,13 @@ def planner_policy_kwargs(
     soft_tau: float = 0.0,
     vf: tuple[int, ...] = (64,),
     observation: str = "grid",
+    head: str = "q",
 ) -> dict[str, Any]:
     """``policy_kwargs`` of :class:`PlannerPolicy` (``PPO(PlannerPolicy, env, policy_kwargs=...)``)
-    on the ``observation`` kind (``"grid"`` or ``"egocentric"``)."""
+    on the ``observation`` kind (``"grid"`` or ``"egocentric"``), with the action ``head``
+    (default ``"q"``: :class:`QHead`)."""
     check_choice("observation", observation, MAP_OBSERVATIONS)
+    check_choice("head", head, PLANNER_HEADS)
     return dict(
         features_extractor_class=PlannerVIN,
         features_extractor_kwargs=dict(
@@ -420,6 +472,7 @@ def planner_policy_kwargs(
         normalize_images=False,
         share_features_extractor=True,
         temperature=temperature,
+        head=head,
     )
 
 

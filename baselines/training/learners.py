@@ -3,7 +3,9 @@
 :data:`POLICIES` names the networks of ``--policy``: ``mlp`` (SB3's MLP ``[64, 64]``, any
 observation), ``cnn`` (:func:`grid_cnn_class`),
 ``planner-vin`` (:class:`baselines.networks.planner_vin.PlannerPolicy` over the learned Bellman-Ford of
-:class:`~baselines.networks.planner_vin.PlannerVIN`), ``vin`` (a Value Iteration Network,
+:class:`~baselines.networks.planner_vin.PlannerVIN`; under turn-limited kinematics over
+:class:`~baselines.networks.heading_vin.HeadingPlannerVIN`, the same learned cost on the
+(cell, heading) state graph, ``grid`` observation only), ``vin`` (a Value Iteration Network,
 :class:`~baselines.networks.planner_vin.StandardVIN`) and ``team-planner-vin`` (the same policy over
 :class:`baselines.networks.team_vin.TeamPlannerVIN`: the §7 sequential penalties of the UAVs before
 this one, read from the identity channel; the default of teams); they read an image, ``grid`` or
@@ -13,7 +15,9 @@ rebuilds them from ``model.zip``.
 
 :func:`imitate` runs ``--algo bc`` (behaviour cloning on the planner's flights, Ross et al.
 2011 round 0) or ``--algo dagger`` (DAgger, :func:`baselines.imitation.dagger`) on the policy
-of an SB3 PPO model, labelled by :class:`baselines.imitation.expert.PlannerExpert`; ``bc+ppo`` is
+of an SB3 PPO model, labelled by :class:`baselines.imitation.expert.PlannerExpert` (under
+turn-limited kinematics by :class:`baselines.imitation.heading_expert.HeadingPlannerExpert`, the
+heading-aware planner's relative actions; every UAV its own route); ``bc+ppo`` is
 behaviour cloning then PPO (:func:`baselines.training.trainer.train`). Every UAV-step flown counts
 against the run's ``timesteps`` budget.
 """
@@ -45,17 +49,25 @@ def policy_spec(config: TrainConfig) -> tuple[Any, dict[str, Any]]:
     """``(policy class or name, policy_kwargs)`` of ``config.policy`` for the SB3 constructor."""
     hp = config.hp
     name = config.policy
+    head = str(hp.get("planner_head", "q"))  # the imitation recipes' --hp planner_head
+    if name == "planner-vin" and config.sim.kinematics == "turn-limited":
+        from baselines.networks.heading_vin import heading_policy_kwargs
+        from baselines.networks.planner_vin import PlannerPolicy
+
+        return PlannerPolicy, heading_policy_kwargs(head=head)
     if name == "planner-vin":
         from baselines.networks.planner_vin import PlannerPolicy, planner_policy_kwargs
 
-        return PlannerPolicy, planner_policy_kwargs(observation=config.sim.observation)
+        return PlannerPolicy, planner_policy_kwargs(observation=config.sim.observation, head=head)
     if name == "team-planner-vin":
         from baselines.networks.planner_vin import PlannerPolicy
         from baselines.networks.team_vin import team_policy_kwargs
 
         sc = mission_scenario(config)
         pen = max(float(hp.get("expert_penalty", 1.0)), 1e-3)  # start at the expert's penalty
-        return PlannerPolicy, team_policy_kwargs(sc.origin, config.sim.n_uavs, pen)
+        # the team recipe was measured with the linear head: it keeps it unless asked
+        team_head = str(config.hyperparameters.get("planner_head", "linear"))
+        return PlannerPolicy, team_policy_kwargs(sc.origin, config.sim.n_uavs, pen, head=team_head)
     if name == "vin":
         from baselines.networks.planner_vin import vin_policy_kwargs
 
@@ -128,6 +140,7 @@ def imitate(
     """
     from baselines.imitation.dagger import dagger
     from baselines.imitation.expert import PlannerExpert
+    from baselines.imitation.heading_expert import HeadingPlannerExpert
 
     algo = algo or config.algo
     hp = config.hp
@@ -142,9 +155,12 @@ def imitate(
     # cannot tell teammates apart, so its labels are every UAV's own minimum-risk move ("same");
     # the other networks see the identity and learn the §7 team expert's labels.
     strategy = "same" if config.policy == "planner-vin" else "sequential-penalty"
-    expert = PlannerExpert(
-        c=float(hp["expert_c"]), penalty=float(hp["expert_penalty"]), strategy=strategy
-    )
+    if config.sim.kinematics == "turn-limited":  # relative actions: the heading-aware planner
+        expert: PlannerExpert = HeadingPlannerExpert(c=float(hp["expert_c"]))
+    else:
+        expert = PlannerExpert(
+            c=float(hp["expert_c"]), penalty=float(hp["expert_penalty"]), strategy=strategy
+        )
     res = dagger(
         model.policy,
         make_sim,

@@ -58,7 +58,10 @@ DEFAULT_EVAL_SEEDS = (1_000_000, 1_000_200)
 #: round 0 (the expert, ``expert_noise`` random moves) and later rounds (the policy), BC
 #: epochs / step size / minibatch per round, the expert's per-move constant c (Eq. 7), the
 #: team expert's §7 penalty on earlier UAVs' paths (0: every UAV on one route; ignored for
-#: one UAV) and the share of the budget that ``bc+ppo`` gives to cloning.
+#: one UAV), the share of the budget that ``bc+ppo`` gives to cloning and the action head of
+#: ``planner-vin`` (``"q"``: ``-(Q - min Q) / T``, the same on maps of any size; ``"linear"``:
+#: the head of earlier runs, :class:`~baselines.networks.planner_vin.PlannerPolicy`;
+#: ``team-planner-vin`` keeps ``"linear"`` unless the option is given).
 IMITATION_DEFAULTS: dict[str, Any] = dict(
     rounds=4,
     maps_per_round=50,
@@ -71,6 +74,7 @@ IMITATION_DEFAULTS: dict[str, Any] = dict(
     expert_c=0.05,
     expert_penalty=1.0,
     imitation_fraction=0.5,
+    planner_head="q",
 )
 CONFIG_NAME = "config.json"
 MODEL_NAME = "model.zip"
@@ -184,6 +188,16 @@ class TrainConfig:
                 f"policy='team-planner-vin' places the team's §7 penalties on the map's own "
                 f"cells and needs observation='grid', not {self.sim.observation!r}: give "
                 "--observation grid (or leave it out)."
+            )
+        if self.sim.kinematics == "turn-limited" and (
+            self.policy == "team-planner-vin"
+            or (self.policy == "planner-vin" and self.sim.observation != "grid")
+        ):
+            raise ValueError(
+                f"policy={self.policy!r} with observation={self.sim.observation!r} under "
+                "kinematics='turn-limited': the heading-aware network (planner-vin on the "
+                "(cell, heading) states) reads the 'grid' observation and plans each UAV on its "
+                "own; give --policy planner-vin --observation grid (or leave them out)."
             )
         if self.policy in ("planner-vin", "vin", "team-planner-vin") and self.algo in (
             "dqn",

@@ -315,8 +315,13 @@ def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
     policy = args.policy
     if policy is None:
         imitation = algo in ("bc", "dagger", "bc+ppo")
+        turn_limited = dict(getattr(args, "sim_params", []) or []).get("kinematics") == (
+            "turn-limited"
+        )
         team = getattr(args, "n_uavs", 1) > 1 and args.observation in (None, "grid")
-        vin = "team-planner-vin" if team else "planner-vin"  # team-planner-vin reads grid only
+        # team-planner-vin reads grid only, and plans free moves: turn-limited UAVs each fly
+        # the heading-aware planner-vin
+        vin = "team-planner-vin" if team and not turn_limited else "planner-vin"
         policy = vin if imitation and args.observation != "local" else "auto"
     observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
     train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
