@@ -106,20 +106,52 @@ def evaluate_model(
     scenario: Any = None,
     deterministic: bool = True,
     eval_seeds: tuple[int, int] | None = None,
+    *,
+    scenario_params: dict[str, Any] | None = None,
+    sim_options: dict[str, Any] | None = None,
+    map_set: str | None = None,
+    rounds: int | str | None = None,
 ) -> dict[str, MissionReport]:
     """Reports of the model, the reference and the random policy on the model's mission.
 
     ``eval_seeds`` (lo, hi) evaluates on those random maps of the training scenario instead
-    (``episodes`` spread over them); a range overlapping the run's ``train_seeds`` (or the
-    seed of its one training map) is refused: those maps are not held out.
+    (``episodes`` spread over them), with its generator parameters updated by
+    ``scenario_params`` (e.g. ``{"rows": 120, "cols": 120}``: maps unlike the training maps);
+    a range overlapping the run's ``train_seeds`` (or the seed of its one training map) is
+    refused: those maps are not held out. ``map_set`` names a held-out set of
+    :data:`uavthreat.experiments.generalisation.MAP_SETS` instead (one episode per map).
+    ``sim_options`` override fields of the run's evaluation
+    :class:`~uavthreat_env.config.SimConfig` (validated as it validates them; the kinematics and
+    the observation stay the model's). A map-wide network meets maps of another size rebuilt
+    for them (:func:`baselines.resize.resize_policy`, ``rounds`` its value-iteration rounds K:
+    None the network's default for the map, ``"train"``, ``"fixed-point"`` or an int).
     """
     check_model_config(model_path)
     from baselines.agent_evaluation import evaluate_agent, range_maps
     from baselines.agents import RandomPolicy, agent_policy, load_agent, reference_policy
+    from uavthreat.experiments.generalisation import (
+        check_held_out,
+        eval_config,
+        get_map_set,
+        model_for_maps,
+    )
+    from uavthreat_env.sim import resolve_scenario
 
     model, config = load_agent(model_path)
+    params = dict(scenario_params or {})
     maps = None
-    if eval_seeds is not None:
+    if map_set is not None:
+        if scenario is not None or eval_seeds is not None or params:
+            raise ValueError(
+                "--map-set with --scenario, --eval-seeds or --set: a map set is its own maps; "
+                "give one of them."
+            )
+        ms = get_map_set(map_set)
+        check_held_out(ms, config)
+        params = dict(ms.scenario_kwargs)
+        episodes = ms.n_maps
+        maps = [(s, 1) for s in range(*ms.seeds)]
+    elif eval_seeds is not None:
         if scenario is not None:
             raise ValueError("--eval-seeds and --scenario: give one (held-out maps or a mission).")
         lo, hi = eval_seeds
@@ -136,6 +168,21 @@ def evaluate_model(
                 "range without it."
             )
         maps = range_maps(eval_seeds, episodes)
+    elif params:
+        raise ValueError(
+            "scenario_params (--set) without --eval-seeds: they change the generator of the "
+            "held-out maps; give --eval-seeds LO:HI (or --scenario NAME --set ...)."
+        )
+    config = eval_config(config, params, sim_options)
+    if scenario is not None:
+        first = scenario
+    else:
+        kwargs = dict(config.scenario_kwargs)
+        map_seed = maps[0][0] if maps else (config.eval_seeds or (None,))[0]
+        if map_seed is not None:
+            kwargs["seed"] = map_seed
+        first = resolve_scenario(config.scenario, **kwargs)
+    model = model_for_maps(model, config, first, rounds)
 
     def ev(policy: Any, **kw: Any) -> MissionReport:
         return evaluate_agent(policy, config, episodes, seed, scenario=scenario, maps=maps, **kw)
