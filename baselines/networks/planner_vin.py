@@ -216,6 +216,11 @@ class PlannerVIN(BaseFeaturesExtractor):
         """Actions the Q read-out gives (the grid's directions, in its order)."""
         return len(self.offsets)
 
+    @property
+    def grid_kind(self) -> str:
+        """The grid kind the value iteration plans on: ``"square8"`` or ``"square4"``."""
+        return "square8" if self.connectivity == 8 else "square4"
+
     # ------------------------------------------------------------------ pieces
     def cost(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, H, W) learned cost of entering each cell (BIG where P(S) = 1: impassable);

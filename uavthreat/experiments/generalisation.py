@@ -224,12 +224,21 @@ def model_for_maps(model: Any, config: Any, scenario: Scenario, rounds: Any = No
         len(TURN_ACTIONS) if config.sim.kinematics == "turn-limited" else scenario.grid.max_degree
     )
     have = getattr(getattr(model, "action_space", None), "n", n_act)
-    if have != n_act:
-        raise ValueError(
-            f"the model acts with {have} actions but these maps take {n_act} "
-            f"({scenario.grid.kind} grid, {config.sim.kinematics} kinematics): a policy trained "
-            "on square-8 maps cannot fly them."
-        )
+    fx = getattr(getattr(model, "policy", None), "features_extractor", None)
+    kind = _grid_kind(scenario.grid)
+    if have != n_act or getattr(fx, "grid_kind", "square8") != kind:
+        if config.sim.observation != "grid" or not hasattr(model, "policy_kwargs"):
+            raise ValueError(
+                f"the model acts with {have} actions but these maps take {n_act} "
+                f"({scenario.grid.kind} grid, {config.sim.kinematics} kinematics): a policy "
+                "trained on square-8 maps cannot fly them (planner-vin with the q head can)."
+            )
+        from gymnasium import spaces
+
+        from baselines.networks.grid_vin import regrid_policy
+
+        space = observation_space_of(config, scenario)
+        return regrid_policy(model, space, spaces.Discrete(n_act), kind)
     if config.sim.observation == "local" or not hasattr(model, "policy_kwargs"):
         return model
     space = observation_space_of(config, scenario)
@@ -238,6 +247,13 @@ def model_for_maps(model: Any, config: Any, scenario: Scenario, rounds: Any = No
     if fx_cls is not None and fx_cls.__name__ == "TeamPlannerVIN":
         extra = {"origin": tuple(int(x) for x in scenario.origin)}
     return resize_policy(model, space, rounds=rounds, extractor_kwargs=extra)
+
+
+def _grid_kind(grid: Any) -> str:
+    """``"hex"``, ``"square4"`` or ``"square8"`` of a grid."""
+    if grid.kind == "hex":
+        return "hex"
+    return "square4" if grid.max_degree == 4 else "square8"
 
 
 def _pairs(map_set: MapSet) -> list[tuple[int | None, int]]:

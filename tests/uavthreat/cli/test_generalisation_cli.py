@@ -111,13 +111,26 @@ def test_evaluate__set_with_eval_seeds_changes_the_generator_and_rebuilds_the_ne
         (["--sim", "threat_speed=-1"], "threat_speed"),
         (["--eval-seeds", "3000000:3000002", "--set", "seed=4"], "seed"),
         (["--map-set", "in-distribution", "--eval-seeds", "3000000:3000002"], "map set"),
-        (["--eval-seeds", "3000000:3000002", "--set", "grid=hex"], "cannot fly"),
     ],
 )
 def test_evaluate__bad_generalisation_options_fail_in_one_line(free_run, capsys, argv, message):
     capsys.readouterr()
     assert main(["evaluate", "--model", str(free_run), "--episodes", "2", *argv]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_evaluate__a_square8_policy_flies_hex_maps_with_the_q_head_only(free_run, tmp_path, capsys):
+    capsys.readouterr()
+    hex_maps = ["--eval-seeds", "3000000:3000003", "--episodes", "3", "--set", "grid=hex"]
+    assert main(["evaluate", "--model", str(free_run), *hex_maps, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["model"]["episodes"] == 3
+    out = tmp_path / "linear"
+    argv = ["train", "--scenario", "random-areas", *SMALL, "--timesteps", "800", "--seed", "2"]
+    assert main(argv + ["--out", str(out), *QUICK, "--hp", "planner_head=linear"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", "--model", str(out), *hex_maps]) == 2
+    assert "linear action head" in capsys.readouterr().err
 
 
 def test_evaluate__vin_rounds_is_train_fixed_point_or_a_count(capsys):
