@@ -126,7 +126,7 @@ def trained(
         "train_seconds": round(time.perf_counter() - t, 1),
         "load_average": round(os.getloadavg()[0], 2),
         "command": "uavthreat "
-        + " ".join(recipe_argv(recipe, seed, timesteps, Path("DIR"), n_maps)),
+        + " ".join(recipe_argv(recipe, seed, timesteps, Path("DIR"), n_maps, hp)),
     }
     if n_maps is not None:
         row["n_maps"] = n_maps
