@@ -39,7 +39,6 @@ import argparse
 import json
 import math
 import os
-import resource
 import time
 from pathlib import Path
 from typing import Any
@@ -47,6 +46,8 @@ from typing import Any
 import numpy as np
 
 from baselines.agents import load_agent
+from baselines.networks.planner_vin import BIG
+from baselines.networks.value_kernels import value_fixed_point
 from baselines.training.trainer import train
 from uavthreat.cli.parser import build_parser
 from uavthreat.cli.train import config_from_args
@@ -294,14 +295,25 @@ def value_iteration_cost(model: Any, config: Any, ms: MapSet, rounds: Any) -> di
     sim.reset(np.random.default_rng(0))
     obs, _ = observations(sim, np.zeros(1, np.int64), np.zeros(1, np.int64), "grid")
     fx = m.policy.features_extractor
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    t = time.perf_counter()
-    with torch.no_grad():
-        o = torch.as_tensor(obs)
-        fx.value(fx.cost(o), o[:, 3])
-    seconds = time.perf_counter() - t
-    grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
-    return {"K": int(getattr(fx, "n_rounds", 0)), "seconds": seconds, "peak_mb": grown / 1024}
+    o = torch.as_tensor(obs)
+    times = []
+    for _ in range(3):
+        t = time.perf_counter()
+        with torch.no_grad():
+            _, rounds_taken = value_fixed_point(
+                fx.cost(o).numpy(), (1.0 - o[:, 3]).numpy(), fx.n_rounds, True, BIG
+            )
+        times.append(time.perf_counter() - t)
+    # the compiled search holds O(rows x cols) arrays whatever K; the unrolled torch rounds
+    # (a map not at its fixed point within K, or training with the soft min) keep K images
+    # per map for autograd: K x rows x cols x 4 bytes
+    n = int(o.shape[-1] * o.shape[-2])
+    return {
+        "K": int(fx.n_rounds),
+        "seconds": min(times),
+        "rounds_to_fixed_point": int(rounds_taken[0]),
+        "unrolled_mb_per_map": fx.n_rounds * n * 4 / 2**20,
+    }
 
 
 def run_rounds(a: argparse.Namespace, out: Path) -> str:
@@ -333,8 +345,9 @@ def _rounds_text(rows: list[dict], cmd: str) -> str:
         f"### `{cmd}`",
         "",
         "| map set, K | K | reference | P det mean [95% CI] | ratio mean [95% CI] | ratio worst "
-        "seed | mean steps | value iteration s | peak MB |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "seed | mean steps | value iteration s | rounds the map needs (-1: more than K) | "
+        "unrolled rounds MB per map |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key in dict.fromkeys(r["group"] for r in rows):
         g = [r for r in rows if r["group"] == key]
@@ -343,7 +356,8 @@ def _rounds_text(rows: list[dict], cmd: str) -> str:
         lines.append(
             f"| {key} | {g[0]['K']} | {ref:.3f} | {_fmt([r['deterministic'] for r in g])} | "
             f"{_fmt(ratios)} | {min(ratios):.3f} | {np.mean([r['steps'] for r in g]):.0f} | "
-            f"{np.median([r['seconds'] for r in g]):.3f} | {max(r['peak_mb'] for r in g):.1f} |"
+            f"{np.median([r['seconds'] for r in g]):.4f} | {g[0]['rounds_to_fixed_point']} | "
+            f"{g[0]['unrolled_mb_per_map']:.1f} |"
         )
     return "\n".join(lines) + "\n"
 

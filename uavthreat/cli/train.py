@@ -44,6 +44,16 @@ route), so the team spreads out as :class:`baselines.reference.ReferencePolicy` 
 ``uavthreat train --scenario random-areas --n-uavs 3 --timesteps 300000 --seed S --out DIR``
 is the team recipe.
 
+Turn-limited kinematics (``--sim kinematics=turn-limited``: left / straight / right relative to
+the heading, no hovering): the imitation recipe labels from the heading-aware planner
+(:class:`baselines.imitation.heading_expert.HeadingPlannerExpert`: the argmin over the three
+turns of link weight plus the cost-to-go of (next cell, new heading), on the (cell, heading)
+state graph) and ``planner-vin`` is the heading-aware network
+(:class:`baselines.networks.heading_vin.HeadingPlannerVIN`, reading the heading planes of the
+``grid`` observation); teams fly it too, every UAV on its own route. So ``uavthreat train
+--scenario random-areas --sim kinematics=turn-limited --timesteps 300000 --seed S --out DIR``
+is the turn-limited recipe.
+
 Defaults: with no ``--algo``, ``--policy`` and ``--observation`` every scenario trains
 ``--algo dagger --policy planner-vin --observation grid`` (``team-planner-vin`` with ``--n-uavs`` > 1; ``--init-from`` alone implies
 ``--algo ppo``). For random-map scenarios (``random-areas``) with no seed ranges,

@@ -222,7 +222,7 @@ def test_rlbench__turn_limited_recipes():
     # PPO trains on the turn-limited local observation (the heading is part of it)
     ppo = run_one(suite, task, "ppo", 0)
     assert ppo["episodes"] == 2 and ppo["learning_curve"] and "unsupported" not in ppo
-    # the planner expert labels free moves only: the imitation recipe cannot train, scores 0
-    dagger = run_one(suite, task, "dagger", 0)
-    assert "turn-limited" in dagger["unsupported"]
-    assert dagger["p_success"] == 0.0 and dagger["episodes"] == 0
+    # the imitation recipes label from the heading-aware planner: they train and fly here
+    for agent in ("dagger", "dagger-vin"):
+        rec = run_one(suite, task, agent, 0)
+        assert "unsupported" not in rec and rec["episodes"] == 2, rec
