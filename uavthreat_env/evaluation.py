@@ -35,7 +35,7 @@ from .exact import (
 from .report import EvaluationError, MissionReport, combine_reports, wilson_interval
 from .risk import RiskMap
 from .scenario import Scenario
-from .validation import as_generator, check_int, check_seed
+from .validation import as_generator, check_int, check_seed, is_int
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -374,9 +374,20 @@ def _predict(policy: Any, observation: Any, deterministic: bool, use_kw: list[bo
         out = policy.predict(observation)
     if isinstance(out, tuple) and len(out) == 2:  # SB3: (action, recurrent state)
         out = out[0]
-    if isinstance(out, np.ndarray) and out.size == 1:
-        out = out.reshape(()).astype(np.int64)
     return out
+
+
+def _as_action(agent: Any, action: Any) -> int:
+    """The int action of ``agent`` from what ``predict`` returned: an int, or an integer array
+    of one element (SB3's); a float, bool, complex or NaN action is refused, never truncated."""
+    if isinstance(action, (np.ndarray, np.generic)) and action.size == 1:
+        action = action.reshape(()).item()
+    if not is_int(action):
+        raise EvaluationError(
+            f"policy.predict returned action {action!r} for {agent}: give an int action "
+            "(a float, bool or complex one is not rounded to a move)."
+        )
+    return int(action)
 
 
 def evaluate_policy(
@@ -456,9 +467,12 @@ def evaluate_policy(
                     actions = _predict(
                         policy, {a: obs[a] for a in env.agents}, deterministic, use_kw
                     )
+                    if isinstance(actions, dict):  # anything else: env.step says what to give
+                        actions = {a: _as_action(a, x) for a, x in actions.items()}
                 else:
                     actions = {
-                        a: _predict(policy, obs[a], deterministic, use_kw) for a in env.agents
+                        a: _as_action(a, _predict(policy, obs[a], deterministic, use_kw))
+                        for a in env.agents
                     }
                 obs, _, _, _, infos = env.step(actions)
                 last.update(infos)
