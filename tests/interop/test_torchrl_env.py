@@ -154,3 +154,95 @@ def test_torchrl_env__bad_actions_and_arguments_raise():
         UAVThreatTorchRLEnv(small(), 0)
     with pytest.raises(ValueError, match="with_state=1"):
         UAVThreatTorchRLEnv(small(), 1, with_state=1)
+
+
+# ------------------------------------------------------------------ bad actions, resets, devices
+@pytest.mark.parametrize(
+    "action, shown",
+    [
+        (torch.full((2, 3), 1.7), "1.7"),
+        (torch.full((2, 3), float("nan")), "nan"),
+        (torch.ones(2, 3, dtype=torch.bool), "True"),
+        (torch.ones(2, 3, dtype=torch.complex64), "(1+0j)"),
+        (torch.ones(2, 3, dtype=torch.float64), "1.0"),
+    ],
+)
+def test_torchrl_env__non_integer_actions_are_refused_not_truncated(action, shown):
+    env = UAVThreatTorchRLEnv(small(), 2, observation="local", seed=0)
+    td = env.reset()
+    td["uav", "action"] = action
+    with pytest.raises(SimError, match="UAV 0 of episode 0") as err:
+        env.step(td)
+    assert shown in str(err.value) and "dtype" in str(err.value)
+    assert "-9223372036854775808" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "action, match",
+    [
+        (torch.zeros(2, 3, 8, dtype=torch.long), "one-hot"),  # no 1 in a row
+        (torch.ones(2, 3, 8, dtype=torch.long), "one-hot"),  # eight of them
+        (torch.zeros(2, 3, 2, dtype=torch.long), r"shape \(2, 3, 2\)"),
+    ],
+)
+def test_torchrl_env__bad_one_hot_and_shapes_are_refused(action, match):
+    env = UAVThreatTorchRLEnv(small(), 2, observation="local", seed=0)
+    td = env.reset()
+    td["uav", "action"] = action
+    with pytest.raises(SimError, match=match):
+        env.step(td)
+
+
+def test_torchrl_env__one_hot_and_trailing_one_actions_fly_as_indices():
+    runs = []
+    for form in ("index", "one-hot", "trailing"):
+        env = UAVThreatTorchRLEnv(small(), 2, observation="local", seed=0)
+        td = env.reset()
+        a = torch.tensor([[0, 7, 4], [1, 0, 6]])
+        if form == "one-hot":
+            a = torch.nn.functional.one_hot(a, 8).bool()
+        elif form == "trailing":
+            a = a[..., None]
+        td["uav", "action"] = a
+        runs.append(env.step(td)["next", "uav", "observation"])
+    torch.testing.assert_close(runs[0], runs[1])
+    torch.testing.assert_close(runs[0], runs[2])
+
+
+def test_torchrl_env__step_without_an_action_names_the_key():
+    env = UAVThreatTorchRLEnv(small(), 2, observation="local", seed=0)
+    td = env.reset()
+    with pytest.raises(SimError, match=r"\('uav', 'action'\)"):
+        env.step(td.exclude(("uav", "action")))
+
+
+def test_torchrl_env__all_false_reset_resets_nothing():
+    env = UAVThreatTorchRLEnv(small(), 3, observation="local", seed=0)
+    td = env.reset()
+    td["uav", "action"] = torch.zeros(3, 3, dtype=torch.int64)
+    td = env.step(td)["next"]
+    t = env.sim.t.copy()
+    td["_reset"] = torch.zeros(3, 1, dtype=torch.bool)
+    out = env.reset(td)
+    assert env.sim.t.tolist() == t.tolist()
+    torch.testing.assert_close(out["uav", "observation"], td["uav", "observation"])
+
+
+@pytest.mark.parametrize(
+    "reset",
+    [torch.zeros(3, 2, dtype=torch.bool), torch.ones(3, 1), torch.ones(3, 1, dtype=torch.long)],
+)
+def test_torchrl_env__bad_reset_masks_are_refused(reset):
+    env = UAVThreatTorchRLEnv(small(n_uavs=2), 3, observation="local", seed=0)
+    td = env.reset()
+    td["_reset"] = reset
+    with pytest.raises(SimError, match="_reset has shape"):
+        env.reset(td)
+
+
+@pytest.mark.parametrize("device", ["cuda", "meta", "no-such-device", 5])
+def test_torchrl_env__unusable_devices_are_refused(device):
+    if device == "cuda" and torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    with pytest.raises(SimError, match="device="):
+        UAVThreatTorchRLEnv(small(), 1, device=device)

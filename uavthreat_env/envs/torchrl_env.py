@@ -18,7 +18,9 @@ key                            shape            meaning
 ``("uav", "action_mask")``     (B, m, A)        bool legal actions (a finished UAV: only 0)
 ``("uav", "mask")``            (B, m)           bool, the UAV is still flying
 ``("uav", "action")``          (B, m)           int64 in [0, A) (Categorical; the spec's mask is
-                                                kept up to date, so ``rand_action`` is legal)
+                                                kept up to date, so ``rand_action`` is legal);
+                                                (B, m, 1) and one-hot (B, m, A) are read too;
+                                                float, bool or complex actions are refused
 ``("uav", "reward")``          (B, m, 1)        float32, the simulator's reward (0 once finished)
 ``("uav", "done" | ...)``      (B, m, 1)        per-UAV ``terminated`` / ``truncated`` / ``done``,
                                                 raised at the step that ends its flight and kept
@@ -97,7 +99,7 @@ class UAVThreatTorchRLEnv(EnvBase):
         **options: Any,
     ) -> None:
         B = check_int("num_envs", num_envs, 1, hint="give the batch size B", error=SimError)
-        super().__init__(device=device, batch_size=torch.Size([B]))
+        super().__init__(device=_check_device(device), batch_size=torch.Size([B]))
         with_state = check_bool("with_state", with_state, error=SimError)
         self.sim = make_adapter_sim(
             scenario, B, config, options, scenario_kwargs,
@@ -197,16 +199,17 @@ class UAVThreatTorchRLEnv(EnvBase):
             self._mask_now[:] = mask_b
         else:
             idx = np.flatnonzero(reset)
-            o, mk, st = self._observe(idx)
-            obs = np.zeros((B, *o.shape[1:]), dtype=o.dtype)
-            obs[idx] = o
-            mask_b = np.zeros((B, *mk.shape[1:]), dtype=bool)
-            mask_b[idx] = mk
-            self._mask_now[idx] = mk
-            state = None
-            if st is not None:
-                state = np.zeros((B, *st.shape[1:]), dtype=st.dtype)
-                state[idx] = st
+            obs = np.zeros((B, m, *self._build_obs.shape), dtype=np.float32)
+            mask_b = np.zeros((B, m, self.n_actions), dtype=bool)
+            g = s.grid
+            state = np.zeros((B, 2 + m, g.rows, g.cols), np.float32) if self.with_state else None
+            if idx.size:  # an all-False _reset resets nothing
+                o, mk, st = self._observe(idx)
+                obs[idx] = o
+                mask_b[idx] = mk
+                self._mask_now[idx] = mk
+                if state is not None:
+                    state[idx] = st
         self._action_leaf.update_mask(torch.from_numpy(self._mask_now.copy()))
         group = {
             "observation": self._tensor(obs),
@@ -232,22 +235,63 @@ class UAVThreatTorchRLEnv(EnvBase):
 
     # ------------------------------------------------------------------ EnvBase
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDict:
+        B = self.batch_size[0]
         reset = None if tensordict is None else tensordict.get("_reset", None)
         if reset is None:
             which = self._all
         else:
-            which = reset.reshape(self.batch_size[0]).cpu().numpy().astype(bool)
+            if (
+                not isinstance(reset, torch.Tensor)
+                or reset.dtype != torch.bool
+                or tuple(reset.shape) not in ((B,), (B, 1))
+            ):
+                shape, dtype = getattr(reset, "shape", ()), getattr(reset, "dtype", type(reset))
+                raise SimError(
+                    f"_reset has shape {tuple(shape)} and dtype {dtype}: give a ({B}, 1) bool "
+                    "tensor, True for the episodes to reset."
+                )
+            which = reset.reshape(B).cpu().numpy()
         self.sim.reset_episodes(which.copy())
         self._term[which] = False
         self._trunc[which] = False
         return self._output(None, None if reset is None else which)
 
+    def _actions(self, tensordict: TensorDictBase) -> NDArray:
+        """The (B, m) integer actions of ``tensordict``: indices (B, m) or (B, m, 1), or one-hot
+        (B, m, A) rows with a single 1; a missing entry, another shape or a float, bool or
+        complex index is refused (never truncated)."""
+        B, m, A = self.batch_size[0], self.n_agents, self.n_actions
+        key = (GROUP, "action")
+        want = f"give ({B}, {m}) int64 actions in [0, {A}) or one-hot ({B}, {m}, {A}) rows"
+        a = tensordict.get(key, None)
+        if not isinstance(a, torch.Tensor):
+            raise SimError(f"tensordict has no {key!r} tensor (got {type(a).__name__}): {want}.")
+        shape = tuple(a.shape)
+        if shape == (B, m, A):
+            hot = a.detach().cpu()
+            if hot.is_complex():
+                bad = torch.ones(B, m, dtype=torch.bool)
+            else:
+                bad = ~(((hot == 0) | (hot == 1)).all(-1) & (hot.sum(-1) == 1))
+            if bad.any():
+                b, i = map(int, torch.nonzero(bad)[0])
+                raise SimError(
+                    f"action {hot[b, i].tolist()} for UAV {i} of episode {b} is not one-hot "
+                    f"(one 1, the rest 0): {want}."
+                )
+            return hot.to(torch.int8).argmax(-1).numpy()
+        if shape not in ((B, m), (B, m, 1)):
+            raise SimError(f"tensordict[{key!r}] has shape {shape}: {want}.")
+        if a.dtype == torch.bool or a.is_floating_point() or a.is_complex():
+            raise SimError(
+                f"action {a.reshape(B, m)[0, 0].item()!r} for UAV 0 of episode 0 has dtype "
+                f"{a.dtype}: {want} (a float, bool or complex action is not rounded to a move)."
+            )
+        return a.reshape(B, m).cpu().numpy()
+
     def _step(self, tensordict: TensorDictBase) -> TensorDict:
         s = self.sim
-        a = tensordict.get((GROUP, "action"))
-        if a.shape[-1] == self.n_actions and a.dim() == 3:  # one-hot actions
-            a = a.argmax(-1)
-        a = a.reshape(self.batch_size[0], self.n_agents).cpu().numpy()
+        a = self._actions(tensordict)
         if a.dtype != np.int64:
             a = a.astype(np.int64)
         if a.min() < 0 or a.max() >= self.n_actions:
@@ -268,3 +312,16 @@ class UAVThreatTorchRLEnv(EnvBase):
         self.sim.reset(seed)
         self._term[:] = False
         self._trunc[:] = False
+
+
+def _check_device(device: object) -> torch.device:
+    """``device`` as a ``torch.device`` this machine can hold data on; else a SimError."""
+    hint = "give 'cpu' (the simulator runs there) or a device this machine has"
+    try:
+        dev = torch.device(device)  # type: ignore[arg-type]
+        torch.empty(0, device=dev)
+    except (RuntimeError, AssertionError, TypeError) as exc:  # no CUDA build, no such device
+        raise SimError(f"device={device!r} is not usable here ({exc}): {hint}.") from None
+    if dev.type == "meta":
+        raise SimError(f"device={device!r} holds no data: {hint}.")
+    return dev
