@@ -12,6 +12,8 @@ Both share the spaces, observations and rules of the PettingZoo environment
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -24,7 +26,7 @@ from numpy.typing import NDArray
 from ..config import REWARD_TERMS, SimConfig
 from ..scenario import Scenario
 from ..sim import SimError
-from ..validation import check_int, check_seed, is_int
+from ..validation import check_int, check_seed
 from . import render as _render
 from .adapter import (
     FLAT_TERM_KEYS,
@@ -41,14 +43,77 @@ __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 
 
-def _reset_sim(env: gym.Env | VectorEnv, seed: int | None) -> None:
-    """Reset the simulator of ``env`` after ``super().reset(seed=seed)``: it draws from its own
+def _check_options(options: object) -> Mapping[str, Any]:
+    """``options`` of ``reset`` as a mapping (None -> empty), else a SimError naming it."""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise SimError(
+            f"options={options!r} is not a dict: give None or a dict (the vector env reads "
+            "{'reset_mask': (num_envs,) bool array})."
+        )
+    return options
+
+
+def _check_gym_seed(seed: object, num_envs: int | None = None) -> int | np.random.Generator | None:
+    """``seed`` of ``reset`` as Gymnasium takes it (a Python int), a Generator, or None.
+
+    numpy ints are ints and a ``numpy.random.Generator`` is used as it is (as the PettingZoo env
+    and the simulator take them); the vector env (``num_envs``) also takes one seed per
+    sub-environment, as Gymnasium's vector envs do: the list seeds the one simulator stream they
+    share (same list, same episodes), so all must be ints (or all None: no seed)."""
+    if seed is None or isinstance(seed, np.random.Generator):
+        return seed
+    if num_envs is not None and isinstance(seed, (list, tuple, np.ndarray)):
+        seeds = seed.tolist() if isinstance(seed, np.ndarray) else list(seed)
+        if not isinstance(seeds, list) or len(seeds) != num_envs:
+            raise SimError(
+                f"seed={seed!r} is not one seed per sub-environment: give a list of {num_envs} "
+                "ints, one int, a numpy Generator or None."
+            )
+        if all(x is None for x in seeds):
+            return None
+        for i, x in enumerate(seeds):
+            if x is None:
+                raise SimError(
+                    f"seed[{i}]=None among ints ({seed!r}): the sub-environments share one "
+                    "simulator stream; give an int for every one, or seed=None."
+                )
+            check_seed(f"seed[{i}]", x, error=SimError)
+        return np.random.default_rng(np.random.SeedSequence([int(x) for x in seeds]))
+    return check_seed("seed", seed, error=SimError)
+
+
+def _reset_sim(env: gym.Env | VectorEnv, seed: int | np.random.Generator | None) -> None:
+    """Reset the simulator of ``env`` after ``super().reset(seed=...)`` with the int ``seed``
+    (else None; a Generator becomes the env's ``np_random`` here): it draws from its own
     generator, seeded from the env's ``np_random`` at the first reset and at every seeded one."""
+    if isinstance(seed, np.random.Generator):
+        env.np_random = seed
     env.sim.reset(env.np_random if seed is not None or not hasattr(env, "_seeded") else None)
     env._seeded = True
 
 
-class UAVThreatEnv(SimAdapter, gym.Env):
+class _TimeLimitSpec:
+    """``spec.max_episode_steps`` set to the env's own time limit (``max_cycles``): the env
+    truncates itself, so ``gymnasium.make`` gives it a spec without one and adds no
+    ``TimeLimit`` wrapper; libraries that read the episode length from the spec find it."""
+
+    _sim: Any
+    _spec = None
+
+    @property
+    def spec(self):
+        return self._spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=int(self._sim.max_cycles))
+        self._spec = value
+
+
+class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     """One UAV flies from the origin to the target across a map of latent threats (paper §3, §8).
 
     ## Action Space
@@ -78,7 +143,9 @@ class UAVThreatEnv(SimAdapter, gym.Env):
     ## Episode End
     Terminated when the UAV reaches the target or is neutralised (P(S_i) of Eq. 2 per entered
     cell, the origin included; threats drawn once per episode); truncated after ``max_cycles``
-    steps. A UAV lost in the origin at reset is reported terminated by the first step.
+    steps (``spec.max_episode_steps``). A UAV lost in the origin at reset is reported terminated
+    by the first step. ``step`` after the end warns, as Gymnasium's envs do, and changes nothing
+    (reward 0, the same flags); ``step`` before ``reset`` raises.
     ``info`` has ``reached``, ``neutralised``, ``detected``, ``exposure``, ``invalid_move``,
     ``crashed``, ``heading``, ``report``, ``reward_terms`` (``reward_terms_info="flat"``: the
     entries ``reward_arrival``, ``reward_step_cost``, ... instead) and, with ``action_mask="info"``,
@@ -118,6 +185,9 @@ class UAVThreatEnv(SimAdapter, gym.Env):
         self._advance = np.ones(1, dtype=bool)
         self._trail: list[int] = []
         self._mask = np.ones(self._sim.n_actions, dtype=np.int8)
+        self._has_reset = False
+        self._end = (False, False)  # (terminated, truncated) of the step that ended the episode
+        self._warned_after_end = False
 
     def _get_obs(self) -> dict[str, NDArray] | NDArray:
         obs, mask = self._observe(self._one, self._one)
@@ -140,9 +210,12 @@ class UAVThreatEnv(SimAdapter, gym.Env):
         return self._mask.astype(bool)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        check_seed("seed", seed, error=SimError)  # gymnasium's own check raises a plain Error
-        super().reset(seed=seed)
+        _check_options(options)
+        seed = _check_gym_seed(seed)  # gymnasium's own check raises a plain Error
+        super().reset(seed=seed if isinstance(seed, int) else None)
         _reset_sim(self, seed)
+        self._has_reset = True
+        self._warned_after_end = False
         self._trail = [int(self._sim.position[0, 0])]
         obs = self._get_obs()
         info = self._get_info(report=bool(self._sim.map_id[0] != 0))
@@ -151,9 +224,11 @@ class UAVThreatEnv(SimAdapter, gym.Env):
         return obs, info
 
     def step(self, action):
-        if self._sim.done[0]:
-            raise SimError("the episode has ended: call reset() before step().")
+        if not self._has_reset:
+            raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
         a = check_action("the UAV", action, self.action_space.n)
+        if self._sim.done[0]:
+            return self._step_after_end()
         res = self._sim.step_trusted(np.full((1, 1), a, dtype=np.int64), self._advance)
         if not self._sim.crashed[0, 0]:
             self._trail.append(int(self._sim.position[0, 0]))
@@ -161,13 +236,23 @@ class UAVThreatEnv(SimAdapter, gym.Env):
         info = self._get_info(res.invalid_move, bool(res.report[0]), res.reward_terms)
         if self.render_mode == "human":
             self.render()
-        return (
-            obs,
-            float(res.reward[0, 0]),
-            bool(res.terminated[0, 0]),
-            bool(res.truncated[0, 0]),
-            info,
-        )
+        term, trunc = bool(res.terminated[0, 0]), bool(res.truncated[0, 0])
+        if term or trunc:
+            self._end = (term, trunc)
+        return obs, float(res.reward[0, 0]), term, trunc, info
+
+    def _step_after_end(self):
+        """A step after the episode ended, as Gymnasium's own envs take it (CartPole): a
+        warning (once per episode), then nothing changes: the same observation and flags,
+        reward 0."""
+        if not self._warned_after_end:
+            gym.logger.warn(
+                "You are calling 'step()' even though this environment has already returned "
+                "terminated = True or truncated = True: call 'reset()' first; the step changes "
+                "nothing (reward 0)."
+            )
+            self._warned_after_end = True
+        return self._get_obs(), 0.0, self._end[0], self._end[1], self._get_info()
 
     def render(self):
         return self._renderer.frame(self._sim, 0, [self._trail])
@@ -176,7 +261,7 @@ class UAVThreatEnv(SimAdapter, gym.Env):
         self._renderer.close()
 
 
-class UAVThreatVectorEnv(SimAdapter, VectorEnv):
+class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
     """``num_envs`` single-UAV episodes stepped together by one :class:`BatchSim` (B = num_envs).
 
     Same spaces, rewards and endings as :class:`UAVThreatEnv` (``action_mask="obs"`` or
@@ -192,7 +277,11 @@ class UAVThreatVectorEnv(SimAdapter, VectorEnv):
       sub-environments where the (num_envs,) bool ``m`` is True (a finished episode stepped
       before then holds still: reward 0, no flags).
 
-    ``reset_mask`` works in every mode. ``infos`` holds arrays per key with the boolean
+    ``reset_mask`` works in every mode. ``reset(seed=...)`` takes an int, a numpy Generator or,
+    as Gymnasium's vector envs, a list of ``num_envs`` ints; the sub-environments share one
+    simulator stream, which the list seeds as a whole (same list, same episodes).
+    ``max_episode_steps`` (Gymnasium's keyword, which ``make_vec`` passes) is ``max_cycles``.
+    ``infos`` holds arrays per key with the boolean
     ``"_key"`` masks (after a masked reset, True only for the reset sub-environments);
     ``infos["reward_terms"]`` is ``{term: (num_envs,) array}`` (``reward_terms_info="flat"``:
     ``infos["reward_<term>"]`` arrays, which TorchRL's ``GymWrapper`` reads). ``config`` and the keyword
@@ -212,8 +301,17 @@ class UAVThreatVectorEnv(SimAdapter, VectorEnv):
         show_truth: bool = False,
         action_mask: str = "obs",
         reward_terms_info: str = "dict",
+        max_episode_steps: int | None = None,
         **options: Any,
     ) -> None:
+        if max_episode_steps is not None:  # Gymnasium's name, passed by make_vec(spec)
+            steps = check_int("max_episode_steps", max_episode_steps, 1, error=SimError)
+            if options.get("max_cycles", steps) != steps:
+                raise SimError(
+                    f"max_episode_steps={max_episode_steps!r} and max_cycles="
+                    f"{options['max_cycles']!r} differ: give one time limit."
+                )
+            options["max_cycles"] = steps
         if render_mode not in (None, "rgb_array"):
             raise ValueError(
                 f"render_mode={render_mode!r} is not supported by the vector env: use None or 'rgb_array'."
@@ -245,6 +343,7 @@ class UAVThreatVectorEnv(SimAdapter, VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._all = np.ones(self.num_envs, dtype=bool)
         self._mask = np.ones((self.num_envs, self._sim.n_actions), dtype=np.int8)
+        self._has_reset = False
 
     def _get_obs(self) -> dict[str, NDArray] | NDArray:
         obs, mask = self._observe(self._episodes, self._uavs)
@@ -289,35 +388,41 @@ class UAVThreatVectorEnv(SimAdapter, VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Reset every sub-environment, or with ``options={"reset_mask": m}`` those where the
         (num_envs,) bool array ``m`` is True (the others keep their state and observation)."""
+        options = _check_options(options)
+        seed = _check_gym_seed(seed, self.num_envs)
         mask = None
-        if options is not None and "reset_mask" in options:
+        if "reset_mask" in options:
             mask = np.asarray(options["reset_mask"])
             if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
-                raise ValueError(
+                raise SimError(
                     f"options['reset_mask'] has shape {mask.shape} and dtype {mask.dtype}: give a "
                     f"({self.num_envs},) bool numpy array."
                 )
             if seed is not None:
-                raise ValueError(
+                raise SimError(
                     f"seed={seed!r} with options['reset_mask']: the sub-environments share one "
                     "simulator stream; seed a full reset (no reset_mask) instead."
                 )
-        super().reset(seed=seed)
-        if seed is not None and not is_int(seed):
-            raise ValueError(
-                f"seed={seed!r}: give one int (the episodes share one simulator stream) or None."
-            )
+            if not self._has_reset:
+                raise SimError(
+                    "reset(options={'reset_mask': ...}) before the first full reset(): call "
+                    "env.reset(seed=...) first."
+                )
+        super().reset(seed=seed if isinstance(seed, int) else None)
         if mask is not None:
             self._sim.reset_episodes(mask.copy())
             self._autoreset[mask] = False
             obs = self._get_obs()
             return obs, self._get_info(report=self._sim.map_id != 0, which=mask.copy())
         _reset_sim(self, seed)
+        self._has_reset = True
         self._autoreset[:] = False
         obs = self._get_obs()
         return obs, self._get_info(report=self._sim.map_id != 0)
 
     def step(self, actions):
+        if not self._has_reset:
+            raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
         a = np.asarray(actions)
         if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
             raise SimError(

@@ -58,8 +58,8 @@ def test_gym_env__episode_rules_and_info():
         obs, r, term, trunc, info = e.step(0)
     obs, r, term, trunc, info = e.step(0)
     assert term and info["reached"] and r == 1.0
-    with pytest.raises(SimError, match="reset"):
-        e.step(0)
+    with pytest.warns(UserWarning, match="reset"):  # as Gymnasium's envs: warn, change nothing
+        assert e.step(0)[1:4] == (0.0, True, False)
 
 
 @pytest.mark.parametrize(
