@@ -86,6 +86,9 @@ __all__ = [
     "ObsInputs",
     "global_state",
     "batched_state",
+    "MAX_OBSERVATION_BYTES",
+    "observation_bytes",
+    "check_observation_memory",
 ]
 
 
@@ -132,10 +135,73 @@ def _obs_shape(kind: str, grid: Grid, local_size: int, kinematics: str) -> tuple
     return (local_size * local_size + 2 + extra,)
 
 
+#: Most bytes the observations of one step and their spaces may take (3 x the step's
+#: observations: each is built every step, and the spaces' ``low`` and ``high`` are arrays of
+#: its size; plus the global states): 2 GiB. Sizes above it are refused with a SimError before
+#: anything is allocated (as the simulator's state is, ``sim.MAX_STATE_BYTES``): an
+#: ``"egocentric"`` image grows with the map (96 MB per UAV on 1000 x 1000), a ``"local"``
+#: window with ``local_size`` squared. Change this module constant on a bigger machine.
+MAX_OBSERVATION_BYTES = 2 * 2**30
+
+
+def observation_bytes(kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free") -> int:
+    """Bytes of one UAV's observation (float32, the shape of :func:`observation_box`)."""
+    return 4 * math.prod(_obs_shape(kind, grid, local_size, kinematics))
+
+
+def check_observation_memory(
+    kind: str,
+    grid: Grid,
+    local_size: int,
+    kinematics: str,
+    n_envs: int,
+    n_uavs: int,
+    *,
+    states: int = 0,
+    state_hint: str = "",
+    copies: int = 3,
+) -> None:
+    """SimError unless ``copies`` x (the observations of ``n_envs`` x ``n_uavs`` UAVs and
+    ``states`` global states, :func:`batched_state`) fit in :data:`MAX_OBSERVATION_BYTES`.
+
+    ``copies=3``: an adapter builds every observation each step, and its spaces hold a ``low``
+    and a ``high`` array of the same size. The message names the size and what to do
+    (``state_hint``: how to leave the states out).
+    """
+    one = observation_bytes(kind, grid, local_size, kinematics)
+    n = n_envs * n_uavs
+    one_state = 4 * (2 + n_uavs) * grid.n_cells
+    need = copies * (n * one + states * one_state)
+    if need <= MAX_OBSERVATION_BYTES:
+        return
+    what = f"observation={kind!r}"
+    if kind == "local":
+        what += f" with local_size={local_size}"
+    fix = ""
+    if 2 * n * one >= states * one_state:  # the observations matter: a smaller one helps
+        fix = (
+            "a smaller local_size (the window's side), "
+            if kind == "local"
+            else "observation='local' (a k x k window, the same size on any map), "
+        )
+    extra = ""
+    if 2 * states * one_state >= n * one:  # worth naming
+        extra = f" and {states} global state(s) of {one_state / 2**20:.1f} MiB{state_hint}"
+    teams = f"{n_uavs} UAV{'s' * (n_uavs != 1)} x {n_envs} episode{'s' * (n_envs != 1)}"
+    raise SimError(
+        f"{what} on the {grid.rows} x {grid.cols} grid is {one / 2**20:.1f} MiB per UAV: "
+        f"{teams}{extra}, with their spaces, need ~{need / 2**30:.1f} "
+        f"GiB, above MAX_OBSERVATION_BYTES={MAX_OBSERVATION_BYTES / 2**30:g} GiB: give {fix}"
+        "fewer UAVs or episodes (num_envs), or a smaller map."
+    )
+
+
 def observation_box(
     kind: str, grid: Grid, local_size: int = 7, kinematics: str = "free"
 ) -> spaces.Box:
-    """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``)."""
+    """The Box of the ``"observation"`` entry for ``kind`` (and ``kinematics``); a size whose
+    ``low`` and ``high`` arrays exceed :data:`MAX_OBSERVATION_BYTES` raises SimError."""
+    check_observation_memory(kind, grid, local_size, kinematics, 1, 1, copies=2)
     shape = _obs_shape(kind, grid, local_size, kinematics)
     if kind != "local":
         return spaces.Box(0.0, 1.0, shape=shape, dtype=np.float32)
@@ -378,13 +444,38 @@ class ObservationBuilder:
     kind : {"grid", "local", "egocentric"}
     local_size : int
         Odd window size k of ``"local"``.
+    states : int
+        Global states (:func:`batched_state`) the adapter also builds per step;
+        ``state_hint`` says in an error how to leave them out.
+
+    Raises SimError (:func:`check_observation_memory`) when the observations of every UAV of
+    ``sim``, the spaces an adapter makes for them and ``states`` exceed
+    :data:`MAX_OBSERVATION_BYTES`: adapters build their builder before their spaces.
     """
 
-    def __init__(self, sim: BatchSim, kind: str = "grid", local_size: int = 7) -> None:
+    def __init__(
+        self,
+        sim: BatchSim,
+        kind: str = "grid",
+        local_size: int = 7,
+        *,
+        states: int = 0,
+        state_hint: str = "",
+    ) -> None:
         if kind not in _KIND_CODE or not (
             type(local_size) is int and local_size >= 1 and local_size % 2 == 1
         ):
             kind, local_size = check_observation(kind, local_size)  # raises, naming the value
+        check_observation_memory(
+            kind,
+            sim.grid,
+            local_size,
+            sim.kinematics,
+            sim.n_envs,
+            sim.n_uavs,
+            states=states,
+            state_hint=state_hint,
+        )
         self.sim = sim
         self.kind, self.local_size = kind, local_size
         grid = sim.grid

@@ -138,8 +138,15 @@ class SimAdapter:
     _sim: BatchSim
 
     def _setup(
-        self, sim: BatchSim, show_truth: object, action_mask: object, reward_terms_info: object
+        self,
+        sim: BatchSim,
+        show_truth: object,
+        action_mask: object,
+        reward_terms_info: object,
+        states: int = 0,
     ) -> None:
+        """``states``: global states the adapter builds (its state space; checked with the
+        observations against ``MAX_OBSERVATION_BYTES`` before any space is made)."""
         self._sim = sim
         self.show_truth = bool(show_truth)  # checked by make_adapter_sim
         self.action_mask = str(
@@ -152,7 +159,9 @@ class SimAdapter:
         self.scenario = sim.scenario
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size
         self.kinematics = sim.kinematics
-        self._observe = ObservationBuilder(sim, self.observation_kind, self.local_size)
+        self._observe = ObservationBuilder(
+            sim, self.observation_kind, self.local_size, states=states
+        )
 
     def _setup_renderer(self, render_mode: str | None, fps: int) -> None:
         """``render_mode`` (None or one of :data:`RENDER_MODES`) and the episode renderer."""

@@ -146,7 +146,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         self._pad = self.finished_agents == "pad"
         self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
         sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
-        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self._setup(sim, show_truth, action_mask, reward_terms_info, states=1)
         self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
         m = self._sim.n_uavs

@@ -119,9 +119,16 @@ class UAVThreatTorchRLEnv(EnvBase):
         self._pad_mask[0] = 1
         # the legal actions now (the action spec's mask reads it; never handed out)
         self._mask_now = np.ones((B, m, A), dtype=bool)
+        # before the specs, whose bounds are observation-sized: refuses sizes out of reach
+        self._build_obs = ObservationBuilder(
+            s,
+            s.config.observation,
+            s.config.local_size,
+            states=B if with_state else 0,
+            state_hint=" (with_state=False leaves them out)",
+        )
         self._make_specs()
         self._action_leaf = self.full_action_spec[GROUP, "action"]
-        self._build_obs = ObservationBuilder(s, s.config.observation, s.config.local_size)
 
     # ------------------------------------------------------------------ specs
     def _make_specs(self) -> None:
