@@ -7,8 +7,8 @@ they end):
 * native ``UAVThreatTorchRLEnv`` at B = ``--envs`` on ``"tiny"`` (5 x 7) and on a 30 x 30
   ``"random-areas"`` map, with and without the ``"state"`` entry, stepped with
   ``step_and_maybe_reset`` (what TorchRL's collectors call): partial resets included;
-* TorchRL's stock ``PettingZooWrapper(parallel_env(..., finished_agents="pad",
-  reward_terms_info="flat"), use_mask=True)`` on ``"tiny"``, one episode, ``rollout``.
+* TorchRL's stock ``PettingZooWrapper(parallel_env(..., finished_agents="pad"),
+  use_mask=True)`` on ``"tiny"``, one episode, ``rollout``.
 
 Agent-steps/s counts every agent of every episode per step (the native env's batch entries).
 "wall" is elapsed time; "CPU" is this process's CPU time, which is what a loaded shared machine
@@ -62,7 +62,6 @@ def bench_wrapper(seconds: float):
         n_uavs=M,
         observation="local",
         finished_agents="pad",
-        reward_terms_info="flat",
     )
     env = PettingZooWrapper(pz, use_mask=True, categorical_actions=True, seed=0)
     env.rollout(5, break_when_any_done=False)

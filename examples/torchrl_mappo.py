@@ -4,10 +4,10 @@
 
 ``--env native`` (default): :class:`uavthreat_env.envs.torchrl_env.UAVThreatTorchRLEnv`, B episodes
 batched in one simulator. ``--env pettingzoo``: TorchRL's own ``PettingZooWrapper`` around
-``parallel_env(finished_agents="pad", reward_terms_info="flat")`` (the mask is in the Dict
-observation, ``action_mask="obs"``; ``"pad"`` keeps the agent set fixed, so the wrapper's
-default ``done_on_any`` resets only when the whole team is done; ``"flat"`` reward terms because
-the wrapper makes a tensor of every info value). Both give the group ``"uav"`` with
+``parallel_env(finished_agents="pad")`` (the mask is in the Dict observation,
+``action_mask="obs"``; ``"pad"`` keeps the agent set fixed, so the wrapper's default
+``done_on_any`` resets only when the whole team is done, and ``("uav", "info", "active")`` says
+which UAVs still fly, since ``("uav", "mask")`` is then always True). Both give the group ``"uav"`` with
 ``action_mask`` and per-agent ``done``; the loss is TorchRL's ``ClipPPOLoss`` with GAE on the
 per-agent rewards and dones, as in TorchRL's multi-agent PPO tutorial.
 """
@@ -41,7 +41,6 @@ def make_env(kind: str, num_envs: int, seed: int = 0):
         n_uavs=M,
         observation="local",
         finished_agents="pad",
-        reward_terms_info="flat",
     )
     env = PettingZooWrapper(pz, use_mask=True, categorical_actions=True, seed=seed)
     return env, ("uav", "observation", "observation")  # the Dict's "observation" entry

@@ -77,8 +77,8 @@ def test_rllib__env_wrapper_episodes_end_when_no_uav_flies():
             obs, rew, term, trunc, infos = env.step(actions)
             assert all(space.contains(o) for o in obs.values())
             for agent, r in rew.items():  # the core's reward terms reach RLlib's infos
-                terms = infos[agent]["reward_terms"]
-                assert terms["step_cost"] in (0.0, -EASY.step_cost)  # 0: lost at the origin
+                terms = {t: v for t, v in infos[agent].items() if t.startswith("reward_")}
+                assert terms["reward_step_cost"] in (0.0, -EASY.step_cost)  # 0: lost at the origin
                 assert sum(terms.values()) == pytest.approx(r)
             done = term["__all__"] or trunc["__all__"]
             assert done == (not env.par_env.agents)  # ends exactly when no UAV is left

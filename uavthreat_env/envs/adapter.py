@@ -25,8 +25,7 @@ __all__ = [
     "RENDER_MODES",
     "FINISHED_AGENTS",
     "ACTION_MASKS",
-    "REWARD_TERMS_INFO",
-    "FLAT_TERM_KEYS",
+    "REWARD_TERM_KEYS",
     "UnknownAgentError",
     "check_scenario_kwargs",
     "check_action",
@@ -43,11 +42,9 @@ FINISHED_AGENTS = ("remove", "pad")
 #: ``action_mask=``: ``"obs"`` (in the Dict observation) or ``"info"`` (plain Box observation,
 #: mask in ``info["action_mask"]``).
 ACTION_MASKS = ("obs", "info")
-#: ``reward_terms_info=``: ``"dict"`` (``info["reward_terms"] = {term: value}``) or ``"flat"``
-#: (the entries :data:`FLAT_TERM_KEYS`: TorchRL's wrappers take only arrays as info values).
-REWARD_TERMS_INFO = ("dict", "flat")
-#: The info keys of the reward terms under ``reward_terms_info="flat"``, in REWARD_TERMS order.
-FLAT_TERM_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
+#: The info keys of the reward terms, in REWARD_TERMS order: one number each (not a nested
+#: dict), which every library takes as an info value (TorchRL makes a tensor of each).
+REWARD_TERM_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
 
 
 class UnknownAgentError(SimError, KeyError):
@@ -129,8 +126,8 @@ def make_adapter_sim(
 
 class SimAdapter:
     """The set-up the Gymnasium and PettingZoo adapters share (a mixin): the simulator of
-    :func:`make_adapter_sim`, the checked options ``show_truth``, ``action_mask``,
-    ``reward_terms_info`` and ``render_mode``, the attributes read from the simulator's
+    :func:`make_adapter_sim`, the checked options ``show_truth``, ``action_mask`` and
+    ``render_mode``, the attributes read from the simulator's
     configuration (``config``, ``scenario``, ``observation_kind``, ``local_size``,
     ``kinematics``), the :class:`~uavthreat_env.observations.ObservationBuilder` of its UAVs and
     the renderer."""
@@ -142,7 +139,6 @@ class SimAdapter:
         sim: BatchSim,
         show_truth: object,
         action_mask: object,
-        reward_terms_info: object,
         states: int = 0,
     ) -> None:
         """``states``: global states the adapter builds (its state space; checked with the
@@ -151,9 +147,6 @@ class SimAdapter:
         self.show_truth = bool(show_truth)  # checked by make_adapter_sim
         self.action_mask = str(
             check_choice("action_mask", action_mask, ACTION_MASKS, error=SimError)
-        )
-        self.reward_terms_info = str(
-            check_choice("reward_terms_info", reward_terms_info, REWARD_TERMS_INFO, error=SimError)
         )
         self.config = sim.config
         self.scenario = sim.scenario
@@ -189,7 +182,6 @@ def uav_infos(
     invalid: NDArray[np.bool_] | None = None,
     report: bool = False,
     terms: NDArray[np.float64] | None = None,
-    flat_terms: bool = False,
     masks: NDArray[np.int8] | None = None,
 ) -> dict[Any, dict[str, Any]]:
     """``{keys[j]: info}``: the info dict of UAV ``ids[j]`` of episode 0 (the adapters of one
@@ -198,7 +190,7 @@ def uav_infos(
     Keys ``active``, ``reached``, ``neutralised``, ``detected``, ``exposure``,
     ``invalid_move`` (``invalid`` (1, m), the step's; default none), ``crashed``, ``heading``,
     ``report``, then the reward terms of ``terms`` (T, 1, m) (default zeros, at reset):
-    ``reward_terms`` ``{term: value}``, or with ``flat_terms`` the :data:`FLAT_TERM_KEYS`; and
+    :data:`REWARD_TERM_KEYS` (``reward_arrival``, ...); and
     ``action_mask`` ``masks[j]`` if ``masks`` (N, A) is given.
     """
     m = sim.n_uavs
@@ -216,7 +208,7 @@ def uav_infos(
     # the terms' rows have len(REWARD_TERMS) values by construction
     infos = {}
     for j, u in enumerate(ids):
-        infos[keys[j]] = {
+        infos[keys[j]] = info = {
             "active": active[u],
             "reached": arrived[u],
             "neutralised": neutralised[u],
@@ -226,11 +218,8 @@ def uav_infos(
             "crashed": crashed[u],
             "heading": heading[u],
             "report": report,
-            "reward_terms": dict(zip(REWARD_TERMS, terms_l[u])),  # noqa: B905
         }
-    if flat_terms:
-        for info in infos.values():
-            info.update(zip(FLAT_TERM_KEYS, info.pop("reward_terms").values()))  # noqa: B905
+        info.update(zip(REWARD_TERM_KEYS, terms_l[u]))  # noqa: B905
     if masks is not None:
         for j, key in enumerate(keys):
             infos[key]["action_mask"] = masks[j]

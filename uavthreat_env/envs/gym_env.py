@@ -29,8 +29,8 @@ from ..sim import SimError
 from ..validation import check_int, check_seed
 from . import render as _render
 from .adapter import (
-    FLAT_TERM_KEYS,
     RENDER_MODES,
+    REWARD_TERM_KEYS,
     SimAdapter,
     check_action,
     make_adapter_sim,
@@ -138,7 +138,7 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
 
     ## Rewards
     The weighted terms of ``SimConfig.reward_weights``; by default +1 on reaching the target,
-    ``-step_cost`` per step. ``info["reward_terms"]`` has each term's value.
+    ``-step_cost`` per step. ``info["reward_<term>"]`` has each term's value.
 
     ## Episode End
     Terminated when the UAV reaches the target or is neutralised (P(S_i) of Eq. 2 per entered
@@ -147,15 +147,14 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     by the first step. ``step`` after the end warns, as Gymnasium's envs do, and changes nothing
     (reward 0, the same flags); ``step`` before ``reset`` raises.
     ``info`` has ``reached``, ``neutralised``, ``detected``, ``exposure``, ``invalid_move``,
-    ``crashed``, ``heading``, ``report``, ``reward_terms`` (``reward_terms_info="flat"``: the
-    entries ``reward_arrival``, ``reward_step_cost``, ... instead) and, with ``action_mask="info"``,
+    ``crashed``, ``heading``, ``report``, the reward terms ``reward_arrival``,
+    ``reward_step_cost``, ``reward_progress``, ``reward_exposure`` and, with ``action_mask="info"``,
     ``action_mask``.
 
     ## Arguments
     ``scenario`` (Scenario or registered name), ``config`` (a
     :class:`~uavthreat_env.config.SimConfig`), ``render_mode`` (``"human"``, ``"rgb_array"``,
     ``"ansi"``), ``show_truth``, ``scenario_kwargs``, ``action_mask`` (``"obs"`` or ``"info"``),
-    ``reward_terms_info`` (``"dict"`` or ``"flat"``),
     and as keywords any field of ``SimConfig``
     overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``, ``step_cost``,
     ``reward_weights``, ``threat_speed``, ``report_every``, ``report_p_detect``,
@@ -173,11 +172,10 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
         show_truth: bool = False,
         scenario_kwargs: dict[str, Any] | None = None,
         action_mask: str = "obs",
-        reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
         sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth, n_uavs=1)
-        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self._setup(sim, show_truth, action_mask)
         self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.observation_space = self._uav_space()
         self.action_space = spaces.Discrete(self._sim.n_actions)
@@ -199,9 +197,8 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     def _get_info(
         self, invalid: NDArray | None = None, report: bool = False, terms: NDArray | None = None
     ) -> dict[str, Any]:
-        flat = self.reward_terms_info == "flat"
         masks = self._mask[None].copy() if self.action_mask == "info" else None
-        info = uav_infos(self._sim, [0], [0], invalid, report, terms, flat, masks)[0]
+        info = uav_infos(self._sim, [0], [0], invalid, report, terms, masks)[0]
         del info["active"]  # one UAV: the episode's end says when it stops flying
         return info
 
@@ -283,8 +280,9 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
     ``max_episode_steps`` (Gymnasium's keyword, which ``make_vec`` passes) is ``max_cycles``.
     ``infos`` holds arrays per key with the boolean
     ``"_key"`` masks (after a masked reset, True only for the reset sub-environments);
-    ``infos["reward_terms"]`` is ``{term: (num_envs,) array}`` (``reward_terms_info="flat"``:
-    ``infos["reward_<term>"]`` arrays, which TorchRL's ``GymWrapper`` reads). ``config`` and the keyword
+    the reward terms are ``infos["reward_<term>"]`` (num_envs,) arrays with their masks, as
+    Gymnasium's ``SyncVectorEnv`` gives the single env's (and TorchRL's ``GymWrapper`` reads
+    them). ``config`` and the keyword
     options as in :class:`UAVThreatEnv`. ``render_mode="rgb_array"`` renders every
     sub-environment (a tuple of frames).
     """
@@ -300,7 +298,6 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         scenario_kwargs: dict[str, Any] | None = None,
         show_truth: bool = False,
         action_mask: str = "obs",
-        reward_terms_info: str = "dict",
         max_episode_steps: int | None = None,
         **options: Any,
     ) -> None:
@@ -333,7 +330,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
             scenario, self.num_envs, config, options, scenario_kwargs, show_truth,
             n_uavs=1, size_name="num_envs",
         )  # fmt: skip
-        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self._setup(sim, show_truth, action_mask)
         self.single_observation_space = self._uav_space()
         self.single_action_space = spaces.Discrete(self._sim.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -368,12 +365,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
             "heading": s.heading[:, 0].copy(),
             "report": np.zeros(B, dtype=bool) if report is None else report.copy(),
         }
-        if self.reward_terms_info == "flat":
-            info.update((key, terms[t, :, 0].copy()) for t, key in enumerate(FLAT_TERM_KEYS))
-        else:
-            info["reward_terms"] = {
-                name: terms[t, :, 0].copy() for t, name in enumerate(REWARD_TERMS)
-            }
+        info.update((key, terms[t, :, 0].copy()) for t, key in enumerate(REWARD_TERM_KEYS))
         if self.action_mask == "info":
             info["action_mask"] = self._mask.copy()
         present = np.ones(B, dtype=bool) if which is None else which
@@ -464,13 +456,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
                 infos["_final_obs"] = done.copy()
                 # as Gymnasium's SyncVectorEnv: final_info's "_key" masks mark the ended ones
                 infos["final_info"] = {
-                    k: (
-                        done.copy()
-                        if k.startswith("_")
-                        else {t: x.copy() for t, x in v.items()}
-                        if isinstance(v, dict)
-                        else v.copy()
-                    )
+                    k: done.copy() if k.startswith("_") else v.copy()
                     for k, v in infos.items()
                     if k not in ("final_obs", "_final_obs")
                 }
@@ -479,10 +465,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
                 obs = self._get_obs()
                 fresh = self._get_info()
                 for key, value in fresh.items():  # the reset episodes report their reset info
-                    if key == "reward_terms":
-                        for t, x in value.items():
-                            infos[key][t][done] = x[done]
-                    elif not key.startswith("_"):
+                    if not key.startswith("_"):
                         infos[key][done] = value[done]
         elif self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._autoreset = done

@@ -82,7 +82,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     target; ``"team"``: every UAV still flying gets the number of the team's arrivals of the
     step; ``"at_least_k"``: every UAV still flying gets 1 at the step at which the k-th UAV
     arrives. Every active UAV pays ``step_cost`` per step; ``progress`` and ``exposure`` are
-    shaping terms (0 by default). ``info[agent]["reward_terms"]`` has each term's value.
+    shaping terms (0 by default). ``info[agent]["reward_<term>"]`` has each term's value.
 
     ## Episode End
     A UAV is terminated when it reaches the target or is neutralised (detected with P(D|E) or
@@ -98,9 +98,9 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     flying), ``reached``, ``neutralised``, ``detected`` (ever), ``exposure`` (-log of the Eq. 3
     survival so far under the belief), ``invalid_move``, ``crashed`` (turn-limited only: lost),
     ``heading`` (direction index), ``report`` (a map report or scripted event arrived this
-    step), ``reward_terms`` ({term: value} of this step, summing to the reward; with
-    ``reward_terms_info="flat"`` the floats ``reward_arrival``, ``reward_step_cost``, ... instead,
-    since TorchRL's ``PettingZooWrapper`` takes only arrays as info values) and, with
+    step), ``reward_arrival``, ``reward_step_cost``, ``reward_progress``, ``reward_exposure``
+    (the terms of this step, floats summing to the reward: one number per key, which every
+    library takes as an info value) and, with
     ``action_mask="info"``, ``action_mask``.
 
     ## Arguments
@@ -109,8 +109,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     ``"rgb_array"``, ``"ansi"``), ``show_truth`` (draw the true threats in ``rgb_array``
     frames), ``scenario_kwargs`` (parameters of a named scenario), ``finished_agents``
     (``"remove"`` or ``"pad"``), ``action_mask`` (``"obs"`` or ``"info"``), ``strict_actions``
-    (raise on actions for agents not in ``env.agents``), ``reward_terms_info`` (``"dict"`` or
-    ``"flat"``), and as keywords any field of
+    (raise on actions for agents not in ``env.agents``), and as keywords any field of
     ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
     (default the scenario's time limit), ``observation`` (``"grid"``, ``"local"`` or ``"egocentric"``),
     ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
@@ -137,7 +136,6 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         finished_agents: str = "remove",
         action_mask: str = "obs",
         strict_actions: bool = False,
-        reward_terms_info: str = "dict",
         **options: Any,
     ) -> None:
         self.finished_agents = str(
@@ -146,7 +144,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         self._pad = self.finished_agents == "pad"
         self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
         sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
-        self._setup(sim, show_truth, action_mask, reward_terms_info, states=1)
+        self._setup(sim, show_truth, action_mask, states=1)
         self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
         m = self._sim.n_uavs
@@ -222,9 +220,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         terms: NDArray[np.float64] | None = None,
     ) -> dict[str, dict[str, Any]]:
         """The infos of ``agents`` (UAVs ``ids``); ``terms``: the step's reward terms."""
-        flat = self.reward_terms_info == "flat"
         masks = mask if self.action_mask == "info" else None
-        return uav_infos(self._sim, agents, ids, invalid, report, terms, flat, masks)
+        return uav_infos(self._sim, agents, ids, invalid, report, terms, masks)
 
     def _cache_live(self, live: list[str]) -> tuple:
         """``(live, ids, uavs, live_set)``: the agents ``live``, their UAV ids as a list and an

@@ -29,13 +29,18 @@ CONFIG = SimConfig(
 )
 
 
+def terms_of(info):
+    """The reward terms of an env's info: its ``reward_<term>`` entries."""
+    return {t: info["reward_" + t] for t in REWARD_TERMS}
+
+
 def _parallel():
     env = uavthreat_env.parallel_env(scenario=SCENARIO, config=CONFIG)
     env.reset(seed=0)
     out = []
     for a in ACTIONS:
         _, rew, term, trunc, info = env.step({"uav_0": a})
-        out.append((rew["uav_0"], info["uav_0"]["reward_terms"]))
+        out.append((rew["uav_0"], terms_of(info["uav_0"])))
         if term["uav_0"] or trunc["uav_0"]:
             break
     return out
@@ -47,7 +52,7 @@ def _gym():
     out = []
     for a in ACTIONS:
         _, rew, term, trunc, info = env.step(a)
-        out.append((rew, info["reward_terms"]))
+        out.append((rew, terms_of(info)))
         if term or trunc:
             break
     return out
@@ -59,7 +64,7 @@ def _vector():
     out = []
     for a in ACTIONS:
         _, rew, term, trunc, info = env.step(np.array([a]))
-        out.append((float(rew[0]), {t: float(v[0]) for t, v in info["reward_terms"].items()}))
+        out.append((float(rew[0]), {t: float(v[0]) for t, v in terms_of(info).items()}))
         if term[0] or trunc[0]:
             break
     return out
@@ -99,5 +104,5 @@ def test_reward_terms__default_configs_keep_the_mission_reward():
     env = uavthreat_env.parallel_env(scenario=SCENARIO)
     env.reset(seed=0)
     _, rew, *_, info = env.step({"uav_0": 0})
-    assert info["uav_0"]["reward_terms"] == {t: 0.0 for t in REWARD_TERMS}
+    assert terms_of(info["uav_0"]) == {t: 0.0 for t in REWARD_TERMS}
     assert rew["uav_0"] == 0.0

@@ -22,7 +22,7 @@ GYM_ID = "uavthreat/UAVThreat-v0"
 CTOR_ARGS = [
     "scenario", "n_uavs", "max_cycles", "observation", "local_size", "reward", "k",
     "step_cost", "threat_speed", "render_mode", "show_truth", "finished_agents",
-    "action_mask", "strict_actions", "reward_terms_info", "scenario_kwargs", "config",
+    "action_mask", "strict_actions", "scenario_kwargs", "config",
     "kinematics", "initial_heading", "gamma", "report_every",
 ]  # fmt: skip
 
@@ -47,8 +47,7 @@ def test_bad_inputs__env_constructors(maker, arg, bad):
     if maker == "gymnasium.make":
         # ParallelEnv-only options; and gymnasium.make itself calls render_mode.endswith(...)
         # before the env exists (an AttributeError inside gymnasium, not ours)
-        if arg in ("finished_agents", "action_mask", "strict_actions", "reward_terms_info",
-                   "render_mode"):  # fmt: skip
+        if arg in ("finished_agents", "strict_actions", "render_mode"):
             arg = "n_uavs"
             kwargs = {"scenario": "tiny", arg: value}
         fn = lambda: gymnasium.make(GYM_ID, **kwargs)  # noqa: E731

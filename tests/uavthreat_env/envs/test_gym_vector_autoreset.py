@@ -200,24 +200,31 @@ def test_gym_vector__single_env_checks_with_the_mask_in_info(observation):
     np.testing.assert_array_equal(e.action_masks(), info["action_mask"].astype(bool))
 
 
-def test_gym_vector__flat_reward_terms_in_info():
-    kw = {"scenario": risky(), "observation": "local", "reward_weights": {"step_cost": 0.5}}
-    flat = UAVThreatVectorEnv(2, reward_terms_info="flat", **kw)
-    nested = UAVThreatVectorEnv(2, **kw)
-    flat.reset(seed=0)
-    nested.reset(seed=0)
-    a = np.zeros(2, dtype=np.int64)
-    *_, fi = flat.step(a)
-    *_, ni = nested.step(a)
-    assert "reward_terms" not in fi and fi["_reward_step_cost"].all()
-    for term, value in ni["reward_terms"].items():
-        np.testing.assert_array_equal(fi["reward_" + term], value)
-    np.testing.assert_array_equal(fi["reward_step_cost"], [-0.5, -0.5])
-    single = UAVThreatEnv(
-        scenario=risky(), reward_terms_info="flat", reward_weights={"step_cost": 0.5}
-    )
-    single.reset(seed=0)
-    *_, info = single.step(0)
-    assert info["reward_step_cost"] == -0.5 and "reward_terms" not in info
-    with pytest.raises(ValueError, match="reward_terms_info='nested'"):
-        UAVThreatEnv(scenario=risky(), reward_terms_info="nested")
+@pytest.mark.parametrize("mode", AUTORESET_MODES)
+def test_gym_vector__infos_have_the_structure_of_sync_vector_envs(mode):
+    """The reward terms are flat ``reward_<term>`` arrays with their ``_`` masks, as Gymnasium's
+    SyncVectorEnv gives the single env's infos: the same keys, the same values."""
+    kw = {"scenario": safe_box(), "observation": "local", "reward_weights": {"step_cost": 0.5}}
+    ours = UAVThreatVectorEnv(2, autoreset_mode=mode, **kw)
+    ref = SyncVectorEnv([lambda: UAVThreatEnv(**kw) for _ in range(2)], autoreset_mode=mode)
+    i1, i2 = ours.reset(seed=0)[1], ref.reset(seed=0)[1]
+    assert set(i1) == set(i2)
+    for _ in range(4):
+        a = np.array([7, 4])  # sub-env 0 flies to the target (2 moves), 1 bumps into the edge
+        _, _, t1, u1, i1 = ours.step(a)
+        *_, i2 = ref.step(a)
+        if mode == AutoresetMode.DISABLED and (t1 | u1).any():
+            done = t1 | u1
+            r1, r2 = (
+                ours.reset(options={"reset_mask": done})[1],
+                ref.reset(options={"reset_mask": done.copy()})[1],
+            )
+            assert set(r1) == set(r2)
+        assert set(i1) == set(i2)
+        if "final_info" in i2:
+            assert set(i1["final_info"]) == set(i2["final_info"])
+        for key in i2:
+            if key not in ("final_obs", "final_info"):
+                assert not isinstance(i1[key], dict), key
+                np.testing.assert_array_equal(i1[key], i2[key], err_msg=key)
+    assert i1["reward_step_cost"][1] == -0.5 and i1["_reward_step_cost"][1]

@@ -22,6 +22,7 @@ from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, render
 
 import uavthreat_env
 from uavthreat_env import RiskMap, Scenario, SquareGrid
+from uavthreat_env.config import REWARD_TERMS
 from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
 from uavthreat_env.envs.registration import PETTINGZOO_IDS
 from uavthreat_env.observations import GRID_CHANNELS, observations
@@ -193,7 +194,7 @@ def test_env__every_step_reports_the_simulator_of_the_live_agents(observation):
                     bool(s.active[0, u]), bool(s.arrived[0, u]), bool(s.neutralised[0, u])
                 )  # fmt: skip
                 assert i["exposure"] == s.exposure[0, u] and i["heading"] == s.heading[0, u]
-                assert sum(i["reward_terms"].values()) == pytest.approx(rew[a])
+                assert sum(i["reward_" + t] for t in REWARD_TERMS) == pytest.approx(rew[a])
                 assert (term[a] or trunc[a]) == (a not in e.agents)
 
 

@@ -11,6 +11,7 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, seed_test
 from pettingzoo.utils.conversions import aec_to_parallel
 
+from uavthreat_env.config import REWARD_TERMS
 from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
 from uavthreat_env.sim import SimError
 
@@ -241,24 +242,27 @@ def test_env_interop__bad_options_raise(kwargs, match):
         parallel_env(scenario=small_scenario(), **kwargs)
 
 
-def test_env_interop__flat_reward_terms_in_info():
-    """TorchRL's PettingZooWrapper makes a tensor of every info value: no nested dicts."""
+@pytest.mark.parametrize("mask", ["obs", "info"])
+def test_env_interop__reward_terms_are_flat_numbers_in_info(mask):
+    """Every info value is a number or an array (TorchRL's PettingZooWrapper makes a tensor of
+    each): the reward terms are ``reward_<term>`` entries, by default, with no option."""
     e = parallel_env(
-        scenario=small_scenario(), reward_terms_info="flat", reward_weights={"step_cost": 0.25}
+        scenario=small_scenario(), action_mask=mask, reward_weights={"step_cost": 0.25}
     )
-    e.reset(seed=0)
+    _, info = e.reset(seed=0)
+    assert all(info["uav_0"]["reward_" + t] == 0.0 for t in REWARD_TERMS)
     _, rew, _, _, info = e.step({a: 6 for a in e.agents})
-    i = info["uav_0"]
-    assert "reward_terms" not in i and i["reward_step_cost"] == -0.25
-    assert all(np.asarray(v).dtype != object for v in i.values())
-    d = parallel_env(scenario=small_scenario(), reward_weights={"step_cost": 0.25})
-    d.reset(seed=0)
-    _, _, _, _, dinfo = d.step({a: 6 for a in d.agents})
-    assert {"reward_" + k: v for k, v in dinfo["uav_0"]["reward_terms"].items()} == {
-        k: v for k, v in i.items() if k.startswith("reward_")
-    }
-    with pytest.raises(ValueError, match="reward_terms_info='nested'"):
-        parallel_env(scenario=small_scenario(), reward_terms_info="nested")
+    for i in info.values():
+        assert "reward_terms" not in i and i["reward_step_cost"] == -0.25
+        assert not any(isinstance(v, dict) for v in i.values())
+        assert all(np.asarray(v).dtype != object for v in i.values())
+    assert sum(info["uav_0"]["reward_" + t] for t in REWARD_TERMS) == rew["uav_0"]
+
+
+def test_env_interop__the_removed_nested_option_is_an_unknown_keyword():
+    with pytest.raises(TypeError, match="unexpected keyword argument 'reward_terms_info'") as err:
+        parallel_env(scenario=small_scenario(), reward_terms_info="dict")
+    assert isinstance(err.value, ValueError)
 
 
 def test_env_interop__registry_passes_the_options():
