@@ -38,7 +38,7 @@ TURN_ACTIONS = ("left", "straight", "right")
 
 def check_kinematics(kinematics: object) -> str:
     """Validate ``kinematics`` (one of :data:`KINEMATICS`)."""
-    if kinematics not in KINEMATICS:
+    if not isinstance(kinematics, str) or kinematics not in KINEMATICS:  # an array: no ==-test
         raise SimError(
             f"kinematics={kinematics!r} is unknown: use 'free' (any neighbour, hovering allowed) or "
             "'turn-limited' (left / straight / right relative to the heading, no hovering)."

@@ -7,6 +7,7 @@ raises a ``ValueError`` (subclasses allowed) naming the argument, within the dea
 from __future__ import annotations
 
 import gymnasium
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -148,3 +149,9 @@ def test_bad_inputs__unknown_agent_is_a_value_and_key_error(method):
 def test_bad_inputs__env_summary():
     print("\n" + summary())
     assert sum(COUNTS.values()) > 0
+
+
+def test_bad_inputs__kinematics_array_is_refused_naming_it():
+    """``kinematics in KINEMATICS`` with an array raised numpy's truth-value error."""
+    with pytest.raises(ValueError, match="kinematics="):
+        parallel_env(scenario="tiny", kinematics=np.zeros((2, 2)))
