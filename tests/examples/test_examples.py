@@ -28,6 +28,13 @@ def test_examples__tianshou_collector():
     assert m and int(m.group(1)) >= 4, out
 
 
+def test_examples__torchrl_gym_env_and_action_mask():
+    out = run_example("torchrl_gym_env.py")
+    for name, batch in (("GymEnv + ActionMask", "()"), ("GymEnv(num_envs=2)", "(2,)")):
+        m = re.search(rf"{re.escape(name)}.*batch {re.escape(batch)}.*episodes ended (\d+)", out)
+        assert m and int(m.group(1)) > 0, out
+
+
 @pytest.mark.parametrize("env", ["native", "pettingzoo"])
 def test_examples__torchrl_mappo(env):
     out = run_example("torchrl_mappo.py", "--env", env)
