@@ -25,10 +25,12 @@ __all__ = [
     "RENDER_MODES",
     "FINISHED_AGENTS",
     "ACTION_MASKS",
+    "MASKED_TURNS",
     "REWARD_TERM_KEYS",
     "UnknownAgentError",
     "check_scenario_kwargs",
     "check_action",
+    "replace_masked_turns",
     "make_adapter_sim",
     "SimAdapter",
     "uav_infos",
@@ -42,6 +44,12 @@ FINISHED_AGENTS = ("remove", "pad")
 #: ``action_mask=``: ``"obs"`` (in the Dict observation) or ``"info"`` (plain Box observation,
 #: mask in ``info["action_mask"]``).
 ACTION_MASKS = ("obs", "info")
+#: ``masked_turns=`` (turn-limited kinematics): ``"crash"`` (the simulator's rule: a masked
+#: relative move loses the UAV) or ``"replace"`` (the adapter flies a legal move instead,
+#: :func:`replace_masked_turns`, and flags ``invalid_move``), for policies that ignore the mask.
+MASKED_TURNS = ("crash", "replace")
+#: The legal moves that replace a masked one under ``masked_turns="replace"``, in order.
+TURN_PREFERENCE = (1, 0, 2)  # straight, left, right
 #: The info keys of the reward terms, in REWARD_TERMS order: one number each (not a nested
 #: dict), which every library takes as an info value (TorchRL makes a tensor of each).
 REWARD_TERM_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
@@ -86,6 +94,29 @@ def check_action(agent: str, action: object, n_actions: int) -> int:
     return int(action)
 
 
+def replace_masked_turns(
+    actions: NDArray[np.int64], masks: NDArray, active: NDArray[np.bool_]
+) -> NDArray[np.bool_]:
+    """Replace, in place, the masked relative moves of active UAVs by the first legal one of
+    :data:`TURN_PREFERENCE` (``masked_turns="replace"``); return where that happened.
+
+    ``actions`` (any shape, C-contiguous, values in range), ``masks`` (``actions.shape`` + (3,),
+    nonzero = legal), ``active`` (``actions.shape``). A UAV with no legal move keeps its action:
+    the simulator loses it, as it does a UAV in a dead end.
+    """
+    flat = actions.reshape(-1)  # a view: written in place
+    legal = masks.reshape(flat.size, -1)
+    replaced = (legal[np.arange(flat.size), flat] == 0) & active.reshape(-1)
+    for j in np.flatnonzero(replaced):
+        for k in TURN_PREFERENCE:
+            if legal[j, k]:
+                flat[j] = k
+                break
+        else:
+            replaced[j] = False
+    return replaced.reshape(actions.shape)
+
+
 def make_adapter_sim(
     scenario: Scenario | str,
     n_envs: int,
@@ -126,8 +157,8 @@ def make_adapter_sim(
 
 class SimAdapter:
     """The set-up the Gymnasium and PettingZoo adapters share (a mixin): the simulator of
-    :func:`make_adapter_sim`, the checked options ``show_truth``, ``action_mask`` and
-    ``render_mode``, the attributes read from the simulator's
+    :func:`make_adapter_sim`, the checked options ``show_truth``, ``action_mask``,
+    ``masked_turns`` and ``render_mode``, the attributes read from the simulator's
     configuration (``config``, ``scenario``, ``observation_kind``, ``local_size``,
     ``kinematics``), the :class:`~uavthreat_env.observations.ObservationBuilder` of its UAVs and
     the renderer."""
@@ -139,6 +170,7 @@ class SimAdapter:
         sim: BatchSim,
         show_truth: object,
         action_mask: object,
+        masked_turns: object = "crash",
         states: int = 0,
     ) -> None:
         """``states``: global states the adapter builds (its state space; checked with the
@@ -148,6 +180,12 @@ class SimAdapter:
         self.action_mask = str(
             check_choice("action_mask", action_mask, ACTION_MASKS, error=SimError)
         )
+        self.masked_turns = str(
+            check_choice("masked_turns", masked_turns, MASKED_TURNS, error=SimError)
+        )
+        #: whether actions go through :func:`replace_masked_turns` (turn-limited only: free
+        #: kinematics keep a UAV whose move is masked in its cell)
+        self._replace_turns = self.masked_turns == "replace" and sim.turn_limited
         self.config = sim.config
         self.scenario = sim.scenario
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size

@@ -34,6 +34,7 @@ from .adapter import (
     SimAdapter,
     check_action,
     make_adapter_sim,
+    replace_masked_turns,
     uav_infos,
 )
 
@@ -123,7 +124,9 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     ``info["invalid_move"] = True``. An action outside the space or of the wrong type raises.
     ``kinematics="turn-limited"``: ``Discrete(3)`` relative to the heading (0 left by one
     direction step, 1 straight, 2 right), no hovering; a masked move or a dead end loses the
-    UAV (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`.
+    UAV (``info["crashed"]``, terminated), unless ``masked_turns="replace"``, which flies a
+    legal move instead (straight, else left, else right) and sets ``info["invalid_move"]``; see
+    :mod:`uavthreat_env.sim`.
 
     ## Observation Space
     ``action_mask="obs"`` (default): ``Dict({"observation": Box, "action_mask": Box(0, 1, (D,),
@@ -155,6 +158,7 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     ``scenario`` (Scenario or registered name), ``config`` (a
     :class:`~uavthreat_env.config.SimConfig`), ``render_mode`` (``"human"``, ``"rgb_array"``,
     ``"ansi"``), ``show_truth``, ``scenario_kwargs``, ``action_mask`` (``"obs"`` or ``"info"``),
+    ``masked_turns`` (``"crash"`` or ``"replace"``),
     and as keywords any field of ``SimConfig``
     overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``, ``step_cost``,
     ``reward_weights``, ``threat_speed``, ``report_every``, ``report_p_detect``,
@@ -172,10 +176,11 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
         show_truth: bool = False,
         scenario_kwargs: dict[str, Any] | None = None,
         action_mask: str = "obs",
+        masked_turns: str = "crash",
         **options: Any,
     ) -> None:
         sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth, n_uavs=1)
-        self._setup(sim, show_truth, action_mask)
+        self._setup(sim, show_truth, action_mask, masked_turns)
         self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.observation_space = self._uav_space()
         self.action_space = spaces.Discrete(self._sim.n_actions)
@@ -226,11 +231,17 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
         a = check_action("the UAV", action, self.action_space.n)
         if self._sim.done[0]:
             return self._step_after_end()
-        res = self._sim.step_trusted(np.full((1, 1), a, dtype=np.int64), self._advance)
+        acts = np.full((1, 1), a, dtype=np.int64)
+        if self._replace_turns:
+            replaced = replace_masked_turns(acts, self._mask[None, None], self._sim.active)
+        res = self._sim.step_trusted(acts, self._advance)
+        invalid = res.invalid_move
+        if self._replace_turns and replaced.any():
+            invalid = invalid | replaced
         if not self._sim.crashed[0, 0]:
             self._trail.append(int(self._sim.position[0, 0]))
         obs = self._get_obs()
-        info = self._get_info(res.invalid_move, bool(res.report[0]), res.reward_terms)
+        info = self._get_info(invalid, bool(res.report[0]), res.reward_terms)
         if self.render_mode == "human":
             self.render()
         term, trunc = bool(res.terminated[0, 0]), bool(res.truncated[0, 0])
@@ -298,6 +309,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         scenario_kwargs: dict[str, Any] | None = None,
         show_truth: bool = False,
         action_mask: str = "obs",
+        masked_turns: str = "crash",
         max_episode_steps: int | None = None,
         **options: Any,
     ) -> None:
@@ -330,7 +342,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
             scenario, self.num_envs, config, options, scenario_kwargs, show_truth,
             n_uavs=1, size_name="num_envs",
         )  # fmt: skip
-        self._setup(sim, show_truth, action_mask)
+        self._setup(sim, show_truth, action_mask, masked_turns)
         self.single_observation_space = self._uav_space()
         self.single_action_space = spaces.Discrete(self._sim.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -435,13 +447,18 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
             raise SimError(
                 f"actions[{b}]={int(a[b, 0])} is outside Discrete({sim.n_actions}): give an int in range."
             )
-        a = np.where(sim.active, a, 0)
-        res = sim.step_trusted(np.ascontiguousarray(a), advance)
+        a = np.ascontiguousarray(np.where(sim.active, a, 0))
+        if self._replace_turns:
+            replaced = replace_masked_turns(a, self._mask[:, None], sim.active & advance[:, None])
+        res = sim.step_trusted(a, advance)
+        invalid = res.invalid_move[:, 0]
+        if self._replace_turns and replaced.any():
+            invalid = invalid | replaced[:, 0]
         rewards = res.reward[:, 0].copy()
         term = res.terminated[:, 0].copy()
         trunc = res.truncated[:, 0].copy()
         obs = self._get_obs()
-        infos = self._get_info(res.invalid_move[:, 0], res.report, res.reward_terms)
+        infos = self._get_info(invalid, res.report, res.reward_terms)
         done = term | trunc
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             if done.any():

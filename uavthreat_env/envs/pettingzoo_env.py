@@ -29,6 +29,7 @@ from .adapter import (
     UnknownAgentError,
     check_action,
     make_adapter_sim,
+    replace_masked_turns,
     uav_infos,
 )
 
@@ -58,7 +59,10 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     square-4), 1 straight, 2 turn right; no hovering. The heading starts at ``initial_heading``
     (default: the direction nearest the bearing of the target). A masked relative move taken
     anyway, or entering a cell from which no relative move is legal, loses the UAV
-    (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`.
+    (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`. ``masked_turns="replace"``
+    (for policies that ignore the mask, such as PettingZoo's ``max_cycles_test``) flies a legal
+    move instead of a masked one (straight, else left, else right) and sets
+    ``info["invalid_move"]``; the UAV is then lost only in a dead end.
 
     ## Observation Space
     ``action_mask="obs"`` (default, as PettingZoo's classic envs, TorchRL and Tianshou read it):
@@ -109,7 +113,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     ``"rgb_array"``, ``"ansi"``), ``show_truth`` (draw the true threats in ``rgb_array``
     frames), ``scenario_kwargs`` (parameters of a named scenario), ``finished_agents``
     (``"remove"`` or ``"pad"``), ``action_mask`` (``"obs"`` or ``"info"``), ``strict_actions``
-    (raise on actions for agents not in ``env.agents``), and as keywords any field of
+    (raise on actions for agents not in ``env.agents``), ``masked_turns`` (``"crash"``, default,
+    or ``"replace"``: turn-limited kinematics), and as keywords any field of
     ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
     (default the scenario's time limit), ``observation`` (``"grid"``, ``"local"`` or ``"egocentric"``),
     ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
@@ -136,6 +141,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         finished_agents: str = "remove",
         action_mask: str = "obs",
         strict_actions: bool = False,
+        masked_turns: str = "crash",
         **options: Any,
     ) -> None:
         self.finished_agents = str(
@@ -144,7 +150,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         self._pad = self.finished_agents == "pad"
         self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
         sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
-        self._setup(sim, show_truth, action_mask, states=1)
+        self._setup(sim, show_truth, action_mask, masked_turns, states=1)
         self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
         m = self._sim.n_uavs
@@ -175,6 +181,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         self._no_actions = np.zeros((1, m), dtype=np.int64)
         self._pad_mask = np.zeros(self._n_actions, dtype=np.int8)
         self._pad_mask[0] = 1  # a finished UAV's one allowed (and ignored) action
+        self._mask_of = np.ones((m, self._n_actions), dtype=np.int8)  # masked_turns="replace"
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str):
@@ -196,6 +203,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     ) -> tuple[dict[str, Any], NDArray[np.int8]]:
         """The observations of ``agents`` (their UAVs ``uavs``), and their masks."""
         obs, mask = self._observe(self._episode_zeros[len(agents)], uavs)
+        if self._replace_turns:
+            self._mask_of[uavs] = mask
         if self._pad:  # finished UAVs observe zeros and may take only action 0
             gone = self._finished[uavs]
             if gone.any():
@@ -307,7 +316,13 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         if live != cached[0]:
             cached = self._cache_live(live)
         _, ids, uavs, live_set = cached
-        res = self._sim.step_trusted(self._actions(actions, live, live_set), self._advance)
+        acts = self._actions(actions, live, live_set)
+        if self._replace_turns:
+            replaced = replace_masked_turns(acts[0], self._mask_of, self._sim.active[0])
+        res = self._sim.step_trusted(acts, self._advance)
+        invalid = res.invalid_move
+        if self._replace_turns and replaced.any():
+            invalid = invalid | replaced
         if self.render_mode is not None:
             for u in ids:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
@@ -318,9 +333,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         else:
             rew_now, term_now, trunc_now = res.reward, res.terminated, res.truncated
         obs, mask = self._get_obs(live, uavs)
-        infos = self._get_info(
-            live, ids, mask, res.invalid_move, self._last_report, res.reward_terms
-        )
+        infos = self._get_info(live, ids, mask, invalid, self._last_report, res.reward_terms)
         rew, term, trunc = rew_now.tolist()[0], term_now.tolist()[0], trunc_now.tolist()[0]
         rewards, terminations, truncations = {}, {}, {}
         for ag, u in zip(live, ids):  # noqa: B905 - one id per agent (strict= slows zip)

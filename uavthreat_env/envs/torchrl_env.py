@@ -54,8 +54,8 @@ from ..config import SimConfig
 from ..observations import ObservationBuilder, batched_state, observation_box
 from ..scenario import Scenario
 from ..sim import SimError
-from ..validation import check_bool, check_int
-from .adapter import make_adapter_sim
+from ..validation import check_bool, check_choice, check_int
+from .adapter import MASKED_TURNS, make_adapter_sim, replace_masked_turns
 
 __all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP"]
 
@@ -82,6 +82,10 @@ class UAVThreatTorchRLEnv(EnvBase):
         Seed of the simulator (also settable with ``env.set_seed``).
     device : str or torch.device
         ``"cpu"`` (the simulator runs there; other devices get a copy each step).
+    masked_turns : {"crash", "replace"}
+        Turn-limited kinematics: a masked relative move loses the UAV (``"crash"``, the
+        simulator's rule), or is replaced by a legal one (``"replace"``: straight, else left,
+        else right), for policies that ignore the mask (``RandomPolicy``, ``rand_step``).
     """
 
     batch_locked = True
@@ -96,11 +100,15 @@ class UAVThreatTorchRLEnv(EnvBase):
         with_state: bool = True,
         seed: int | None = None,
         device: str | torch.device = "cpu",
+        masked_turns: str = "crash",
         **options: Any,
     ) -> None:
         B = check_int("num_envs", num_envs, 1, hint="give the batch size B", error=SimError)
         super().__init__(device=_check_device(device), batch_size=torch.Size([B]))
         with_state = check_bool("with_state", with_state, error=SimError)
+        self.masked_turns = str(
+            check_choice("masked_turns", masked_turns, MASKED_TURNS, error=SimError)
+        )
         self.sim = make_adapter_sim(
             scenario, B, config, options, scenario_kwargs,
             reward_terms=False, seed=seed, size_name="num_envs",
@@ -108,6 +116,7 @@ class UAVThreatTorchRLEnv(EnvBase):
         self.config = self.sim.config
         self.with_state = with_state
         s = self.sim
+        self._replace_turns = self.masked_turns == "replace" and s.turn_limited
         m, A = s.n_uavs, s.n_actions
         self.n_agents, self.n_actions = m, A
         self._episodes = np.repeat(np.arange(B, dtype=np.int64), m)
@@ -310,6 +319,8 @@ class UAVThreatTorchRLEnv(EnvBase):
                     f"Discrete({self.n_actions}): give ints in [0, {self.n_actions})."
                 )
         a = np.ascontiguousarray(np.where(s.active, a, 0))
+        if self._replace_turns:
+            replace_masked_turns(a, self._mask_now, s.active)
         res = s.step_trusted(a, self._all)
         self._term |= res.terminated
         self._trunc |= res.truncated

@@ -23,7 +23,7 @@ GYM_ID = "uavthreat/UAVThreat-v0"
 CTOR_ARGS = [
     "scenario", "n_uavs", "max_cycles", "observation", "local_size", "reward", "k",
     "step_cost", "threat_speed", "render_mode", "show_truth", "finished_agents",
-    "action_mask", "strict_actions", "scenario_kwargs", "config",
+    "action_mask", "strict_actions", "masked_turns", "scenario_kwargs", "config",
     "kinematics", "initial_heading", "gamma", "report_every",
 ]  # fmt: skip
 
