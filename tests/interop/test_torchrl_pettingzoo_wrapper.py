@@ -34,15 +34,16 @@ def test_torchrl_pettingzoo_wrapper__pad_mode_active_is_the_flying_mask():
         done_on_any=False,
     )
     td = env.reset(seed=0)
+    gen = torch.Generator().manual_seed(0)
     seen_finished = False
     for _ in range(200):
         mask = td["uav", "action_mask"]
-        td["uav", "action"] = torch.multinomial(mask.float(), 1)[:, 0]  # legal moves
+        td["uav", "action"] = torch.multinomial(mask.float(), 1, generator=gen)[:, 0]  # legal
         td = env.step(td)["next"]
         info = td["uav", "info"]
         ended = info["reached"].bool() | info["neutralised"].bool() | info["crashed"].bool()
-        assert (info["active"].bool() == ~ended).all()
-        if not td["done"].any():
+        if not td["done"].any():  # (at the time limit every UAV stops flying)
+            assert (info["active"].bool() == ~ended).all()
             # pad mode: every agent stays in env.agents (mask True) and no UAV is done until
             # the episode ends; "active" says which still fly
             assert td["uav", "mask"].all() and not td["uav", "done"].any()
@@ -50,3 +51,18 @@ def test_torchrl_pettingzoo_wrapper__pad_mode_active_is_the_flying_mask():
         else:
             td = env.reset()
     assert seen_finished
+
+
+def test_torchrl_pettingzoo_wrapper__aec_env_in_pad_mode():
+    """TorchRL's AEC path (one agent per step) over the AEC env with a fixed agent set. (In
+    "remove" mode it reads ``infos`` of every possible agent, but PettingZoo's dead step takes a
+    finished agent out of them: a KeyError in TorchRL.)"""
+    from uavthreat_env import env as aec_env
+
+    env = PettingZooWrapper(
+        aec_env(scenario="tiny", n_uavs=3, finished_agents="pad"), use_mask=True
+    )
+    check_env_specs(env)
+    torch.manual_seed(0)
+    td = env.rollout(240, break_when_any_done=False)  # 3 agents a cycle, 35 cycles an episode
+    assert td.shape == (240,) and td["next", "done"].any()

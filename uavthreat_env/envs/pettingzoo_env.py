@@ -385,18 +385,21 @@ class UAVThreatAECEnv(parallel_to_aec_wrapper):
 
     The conversion only stores actions until the last agent of the cycle has acted, so a bad
     action would surface at another agent's step; here ``step`` raises a ``ValueError`` naming
-    the agent for an action outside the space or of the wrong type, for ``None`` given to a live
-    agent, and for a non-None action given to a finished one (which must get ``None``).
+    the agent for an action outside the space or of the wrong type and for ``None`` given to a
+    live agent. A finished agent's dead step takes ``None`` (PettingZoo's convention) or any
+    action, which is ignored (TorchRL's AEC wrapper sends an int), as the ParallelEnv ignores
+    actions for finished agents; with ``strict_actions=True`` only ``None``.
     """
 
     def step(self, action: Any) -> None:
         agent = self.agent_selection
         if self.terminations[agent] or self.truncations[agent]:
-            if action is not None:
+            if action is not None and self.env.strict_actions:
                 raise SimError(
                     f"action {action!r} for {agent}, which is finished: give None (PettingZoo's "
-                    "dead step)."
+                    "dead step; strict_actions=True refuses any other)."
                 )
+            action = None
         else:
             if action is None:
                 raise SimError(

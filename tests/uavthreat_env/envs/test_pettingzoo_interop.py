@@ -202,24 +202,35 @@ def test_env_interop__aec_checks_the_action_at_its_own_step(action, match):
     assert e.agent_selection == "uav_1"
 
 
-def test_env_interop__aec_non_none_action_for_a_finished_agent_raises():
-    e = env(scenario=small_scenario(risky=0.0), max_cycles=60)
+def finish_uav_0(e):
+    """Fly uav_0 of the AEC env ``e`` into the target; stop at its dead step."""
     e.reset(seed=0)
-    plan = {"uav_0": [7, 7, 7, 7, 0]}
-    t = {"uav_0": 0}
+    plan = iter([7, 7, 7, 7, 0])
     while True:
         agent = e.agent_selection
         _, _, term, trunc, _ = e.last()
         if term or trunc:
             break
-        if agent == "uav_0":
-            e.step(plan["uav_0"][t["uav_0"]])
-            t["uav_0"] += 1
-        else:
-            e.step(4)
+        e.step(next(plan) if agent == "uav_0" else 4)
     assert e.agent_selection == "uav_0"
+
+
+@pytest.mark.parametrize("action", [None, 0, 3, np.int64(0)])
+def test_env_interop__aec_finished_agent_takes_none_or_an_ignored_action(action):
+    """PettingZoo's AEC envs take None at the dead step; TorchRL's AEC wrapper sends an int:
+    both are accepted (an action is ignored, as the ParallelEnv ignores them)."""
+    e = env(scenario=small_scenario(risky=0.0), max_cycles=60)
+    finish_uav_0(e)
+    e.step(action)
+    assert e.agent_selection == "uav_1" and "uav_0" not in e.agents
+
+
+@pytest.mark.parametrize("action", [0, 9, "a"])
+def test_env_interop__aec_strict_actions_refuses_an_action_for_a_finished_agent(action):
+    e = env(scenario=small_scenario(risky=0.0), max_cycles=60, strict_actions=True)
+    finish_uav_0(e)
     with pytest.raises(SimError, match="uav_0, which is finished: give None"):
-        e.step(0)
+        e.step(action)
     e.step(None)
     assert e.agent_selection == "uav_1"
 
