@@ -17,6 +17,14 @@ def test_examples__gymnasium_vector_every_autoreset_mode():
         assert m and int(m.group(1)) > 0, out
 
 
+def test_examples__gymnasium_vector_counts_every_episode():
+    """More than RecordEpisodeStatistics' 100 returns: the count is the episodes' own."""
+    out = run_example("gymnasium_vector.py", "--num-envs", "32", "--steps", "150")
+    for mode in ("NEXT_STEP", "SAME_STEP", "DISABLED"):
+        m = re.search(rf"{mode}\s+episodes\s+(\d+)\s+mean return of the last (\d+)", out)
+        assert m and int(m.group(1)) > 100 and int(m.group(2)) == 100, out
+
+
 def test_examples__supersuit_sb3_ppo():
     out = run_example("supersuit_sb3_ppo.py")
     assert "slots 6" in out  # 2 copies x 3 UAVs, each UAV one SB3 slot
