@@ -319,7 +319,8 @@ class SimConfig:
         """The config of :meth:`to_dict` (``format`` and ``version`` may be left out)."""
         if not isinstance(data, Mapping):
             raise SimError(f"data={data!r} is not a mapping: give the dict of SimConfig.to_dict().")
-        if data.get("format", FORMAT) != FORMAT:
+        fmt = data.get("format", FORMAT)
+        if not isinstance(fmt, str) or fmt != FORMAT:  # an array: no ==-test
             raise SimError(f"data has format {data.get('format')!r}: expected {FORMAT!r}.")
         version = data.get("version", VERSION)
         if type(version) is not int or version != VERSION:

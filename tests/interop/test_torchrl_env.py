@@ -240,7 +240,7 @@ def test_torchrl_env__bad_reset_masks_are_refused(reset):
         env.reset(td)
 
 
-@pytest.mark.parametrize("device", ["cuda", "meta", "no-such-device", 5])
+@pytest.mark.parametrize("device", ["cuda", "meta", "no-such-device", 5, 2**63])
 def test_torchrl_env__unusable_devices_are_refused(device):
     if device == "cuda" and torch.cuda.is_available():
         pytest.skip("this machine has CUDA")

@@ -95,6 +95,14 @@ def _reset_sim(env: gym.Env | VectorEnv, seed: int | np.random.Generator | None)
     env._seeded = True
 
 
+def _as_array(value: object) -> NDArray | None:
+    """``numpy.asarray(value)``, or None for what numpy cannot make an array of (ragged)."""
+    try:
+        return np.asarray(value)
+    except (ValueError, TypeError):
+        return None
+
+
 class _TimeLimitSpec:
     """``spec.max_episode_steps`` set to the env's own time limit (``max_cycles``): the env
     truncates itself, so ``gymnasium.make`` gives it a spec without one and adds no
@@ -396,11 +404,12 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         seed = _check_gym_seed(seed, self.num_envs)
         mask = None
         if "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+            mask = _as_array(options["reset_mask"])
+            if mask is None or mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
                 raise SimError(
-                    f"options['reset_mask'] has shape {mask.shape} and dtype {mask.dtype}: give a "
-                    f"({self.num_envs},) bool numpy array."
+                    f"options['reset_mask']={options['reset_mask']!r} is not a "
+                    f"({self.num_envs},) bool numpy array: give one (True: reset that "
+                    "sub-environment)."
                 )
             if seed is not None:
                 raise SimError(
@@ -427,10 +436,11 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
     def step(self, actions):
         if not self._has_reset:
             raise SimError("step() was called before reset(): call env.reset(seed=...) first.")
-        a = np.asarray(actions)
-        if a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
+        a = _as_array(actions)
+        if a is None or a.shape != (self.num_envs,) or a.dtype.kind not in "iu":
+            what = "a ragged sequence" if a is None else f"shape {a.shape} and dtype {a.dtype}"
             raise SimError(
-                f"actions has shape {a.shape} and dtype {a.dtype}: give ({self.num_envs},) int actions "
+                f"actions has {what}: give ({self.num_envs},) int actions "
                 f"in [0, {self.single_action_space.n})."
             )
         a = a.astype(np.int64).reshape(self.num_envs, 1)

@@ -338,7 +338,7 @@ def _check_device(device: object) -> torch.device:
     try:
         dev = torch.device(device)  # type: ignore[arg-type]
         torch.empty(0, device=dev)
-    except (RuntimeError, AssertionError, TypeError) as exc:  # no CUDA build, no such device
+    except (RuntimeError, AssertionError, TypeError, ValueError) as exc:  # no CUDA, no device
         raise SimError(f"device={device!r} is not usable here ({exc}): {hint}.") from None
     if dev.type == "meta":
         raise SimError(f"device={device!r} holds no data: {hint}.")

@@ -159,3 +159,12 @@ def test_gym_vector__autoreset_modes_still_reset_after_a_list_seed():
     for _ in range(12):
         v.step(np.zeros(2, dtype=np.int64))
     assert (v.sim.t <= 9).all()
+
+
+def test_gym_vector__ragged_reset_masks_and_actions_are_refused_naming_them():
+    v = vector(2)
+    v.reset(seed=0)
+    with pytest.raises(ValueError, match="reset_mask"):
+        v.reset(options={"reset_mask": [[True, False], [True]]})
+    with pytest.raises(ValueError, match="actions has a ragged sequence"):
+        v.step([[0, 1], [2]])
