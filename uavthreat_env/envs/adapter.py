@@ -45,8 +45,9 @@ FINISHED_AGENTS = ("remove", "pad")
 #: mask in ``info["action_mask"]``).
 ACTION_MASKS = ("obs", "info")
 #: ``masked_turns=`` (turn-limited kinematics): ``"crash"`` (the simulator's rule: a masked
-#: relative move loses the UAV) or ``"replace"`` (the adapter flies a legal move instead,
-#: :func:`replace_masked_turns`, and flags ``invalid_move``), for policies that ignore the mask.
+#: relative move loses the UAV) or ``"replace"`` (the adapter flies a legal move instead, one
+#: that does not enter a dead end if it can, :func:`replace_masked_turns`, and flags
+#: ``invalid_move``), for policies that ignore the mask.
 MASKED_TURNS = ("crash", "replace")
 #: The legal moves that replace a masked one under ``masked_turns="replace"``, in order.
 TURN_PREFERENCE = (1, 0, 2)  # straight, left, right
@@ -95,26 +96,42 @@ def check_action(agent: str, action: object, n_actions: int) -> int:
 
 
 def replace_masked_turns(
-    actions: NDArray[np.int64], masks: NDArray, active: NDArray[np.bool_]
+    sim: BatchSim, actions: NDArray[np.int64], masks: NDArray, active: NDArray[np.bool_]
 ) -> NDArray[np.bool_]:
-    """Replace, in place, the masked relative moves of active UAVs by the first legal one of
-    :data:`TURN_PREFERENCE` (``masked_turns="replace"``); return where that happened.
+    """Replace, in place, the masked relative moves of the active UAVs (``masked_turns=
+    "replace"``); return where that happened.
 
-    ``actions`` (any shape, C-contiguous, values in range), ``masks`` (``actions.shape`` + (3,),
-    nonzero = legal), ``active`` (``actions.shape``). A UAV with no legal move keeps its action:
-    the simulator loses it, as it does a UAV in a dead end.
+    ``actions`` (B, m) relative actions in range, C-contiguous; ``masks`` (B, m, 3), nonzero =
+    legal; ``active`` (B, m). The replacement is the first legal move of
+    :data:`TURN_PREFERENCE` that does not enter a dead end (a cell with no legal move on, which
+    the simulator loses the UAV in), else the first legal one; a UAV with no legal move keeps
+    its action, and the simulator loses it.
     """
-    flat = actions.reshape(-1)  # a view: written in place
-    legal = masks.reshape(flat.size, -1)
-    replaced = (legal[np.arange(flat.size), flat] == 0) & active.reshape(-1)
-    for j in np.flatnonzero(replaced):
+    legal = masks != 0
+    todo = active & ~np.take_along_axis(legal, actions[..., None], -1)[..., 0]
+    replaced = np.zeros(actions.shape, dtype=bool)
+    if not todo.any():
+        return replaced
+    nb = sim.neighbors
+    D = nb.shape[1]
+    for b, u in np.argwhere(todo):
+        ps = sim.belief_p_kill_of(int(b))
+        cell, heading = sim.position[b, u], sim.heading[b, u]
+        choice = None
         for k in TURN_PREFERENCE:
-            if legal[j, k]:
-                flat[j] = k
+            if not legal[b, u, k]:
+                continue
+            if choice is None:
+                choice = k  # legal, if perhaps into a dead end
+            h = (heading + 1 - k) % D
+            onward = nb[nb[cell, h], [(h + 1) % D, h, (h - 1) % D]]  # its moves from there
+            if ((onward >= 0) & (ps[onward] < 1.0)).any():  # (ps[-1] is masked out)
+                choice = k
                 break
-        else:
-            replaced[j] = False
-    return replaced.reshape(actions.shape)
+        if choice is not None:
+            actions[b, u] = choice
+            replaced[b, u] = True
+    return replaced
 
 
 def make_adapter_sim(

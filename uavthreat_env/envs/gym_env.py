@@ -133,7 +133,8 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     ``kinematics="turn-limited"``: ``Discrete(3)`` relative to the heading (0 left by one
     direction step, 1 straight, 2 right), no hovering; a masked move or a dead end loses the
     UAV (``info["crashed"]``, terminated), unless ``masked_turns="replace"``, which flies a
-    legal move instead (straight, else left, else right) and sets ``info["invalid_move"]``; see
+    legal move instead (straight, else left, else right; not into a dead end if it can) and
+    sets ``info["invalid_move"]``; see
     :mod:`uavthreat_env.sim`.
 
     ## Observation Space
@@ -241,7 +242,9 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
             return self._step_after_end()
         acts = np.full((1, 1), a, dtype=np.int64)
         if self._replace_turns:
-            replaced = replace_masked_turns(acts, self._mask[None, None], self._sim.active)
+            replaced = replace_masked_turns(
+                self._sim, acts, self._mask[None, None], self._sim.active
+            )
         res = self._sim.step_trusted(acts, self._advance)
         invalid = res.invalid_move
         if self._replace_turns and replaced.any():
@@ -459,7 +462,9 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
             )
         a = np.ascontiguousarray(np.where(sim.active, a, 0))
         if self._replace_turns:
-            replaced = replace_masked_turns(a, self._mask[:, None], sim.active & advance[:, None])
+            replaced = replace_masked_turns(
+                sim, a, self._mask[:, None], sim.active & advance[:, None]
+            )
         res = sim.step_trusted(a, advance)
         invalid = res.invalid_move[:, 0]
         if self._replace_turns and replaced.any():

@@ -61,8 +61,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     anyway, or entering a cell from which no relative move is legal, loses the UAV
     (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`. ``masked_turns="replace"``
     (for policies that ignore the mask, such as PettingZoo's ``max_cycles_test``) flies a legal
-    move instead of a masked one (straight, else left, else right) and sets
-    ``info["invalid_move"]``; the UAV is then lost only in a dead end.
+    move instead of a masked one (straight, else left, else right, avoiding a move into a dead
+    end when another legal one does not enter one) and sets ``info["invalid_move"]``.
 
     ## Observation Space
     ``action_mask="obs"`` (default, as PettingZoo's classic envs, TorchRL and Tianshou read it):
@@ -318,7 +318,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         _, ids, uavs, live_set = cached
         acts = self._actions(actions, live, live_set)
         if self._replace_turns:
-            replaced = replace_masked_turns(acts[0], self._mask_of, self._sim.active[0])
+            replaced = replace_masked_turns(self._sim, acts, self._mask_of[None], self._sim.active)
         res = self._sim.step_trusted(acts, self._advance)
         invalid = res.invalid_move
         if self._replace_turns and replaced.any():

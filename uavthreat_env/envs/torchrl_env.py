@@ -85,7 +85,8 @@ class UAVThreatTorchRLEnv(EnvBase):
     masked_turns : {"crash", "replace"}
         Turn-limited kinematics: a masked relative move loses the UAV (``"crash"``, the
         simulator's rule), or is replaced by a legal one (``"replace"``: straight, else left,
-        else right), for policies that ignore the mask (``RandomPolicy``, ``rand_step``).
+        else right, not into a dead end if it can), for policies that ignore the mask
+        (TorchRL's ``RandomPolicy``, the random steps of its batched envs).
     """
 
     batch_locked = True
@@ -320,7 +321,7 @@ class UAVThreatTorchRLEnv(EnvBase):
                 )
         a = np.ascontiguousarray(np.where(s.active, a, 0))
         if self._replace_turns:
-            replace_masked_turns(a, self._mask_now, s.active)
+            replace_masked_turns(s, a, self._mask_now, s.active)
         res = s.step_trusted(a, self._all)
         self._term |= res.terminated
         self._trunc |= res.truncated

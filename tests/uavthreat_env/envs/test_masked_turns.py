@@ -1,5 +1,6 @@
 """``masked_turns="replace"`` (turn-limited kinematics): a masked relative move is replaced by a
-legal one (straight, else left, else right) and flagged ``info["invalid_move"]``, instead of
+legal one (straight, else left, else right; not into a dead end if another legal move is not)
+and flagged ``info["invalid_move"]``, instead of
 losing the UAV (``"crash"``, the simulator's rule and the default). With it PettingZoo's
 ``max_cycles_test``, which flies unmasked random actions, passes; the same rule in every env."""
 
@@ -108,3 +109,49 @@ def test_masked_turns__free_kinematics_and_bad_values():
     for make in (parallel_env, UAVThreatEnv):
         with pytest.raises(ValueError, match="masked_turns='hover'"):
             make(scenario=top_row(), masked_turns="hover", **TL)
+
+
+def test_masked_turns__torchrl_random_policy_that_ignores_the_mask():
+    """TorchRL's RandomPolicy (a Collector with policy=None) samples unmasked actions: with
+    "crash" every masked one loses its UAV; with "replace" only those whose every legal move
+    also loses it (a two-move trap: the one legal move enters a dead end)."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("torchrl")
+    from torchrl.collectors import Collector
+
+    from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv
+
+    lost_after_masked = {}
+    for mode in ("crash", "replace"):
+        env = UAVThreatTorchRLEnv(
+            open_map(), 4, observation="local", seed=0, masked_turns=mode, **TL
+        )
+        torch.manual_seed(0)
+        collector = Collector(env, None, frames_per_batch=400, total_frames=400)
+        data = next(iter(collector))
+        collector.shutdown()
+        flying = data["uav", "mask"]
+        taken = data["uav", "action_mask"].gather(-1, data["uav", "action"][..., None])[..., 0]
+        masked = flying & ~taken
+        nxt = data["next", "uav"]
+        lost = nxt["terminated"][..., 0] & (nxt["reward"][..., 0] == 0)  # no risk: crashed
+        assert masked.sum() > 50  # the policy ignores the mask
+        lost_after_masked[mode] = int((masked & lost).sum()) / int(masked.sum())
+    assert lost_after_masked["crash"] == 1.0
+    assert lost_after_masked["replace"] < 0.1
+
+
+def test_masked_turns__the_replacement_avoids_a_dead_end():
+    """At (0, 4) heading east on 3 x 6, right is masked; straight on enters (0, 5) heading east,
+    a dead end (every move from there leaves the map): the replacement turns left instead."""
+    g = SquareGrid(3, 6)
+    sc = Scenario(g, RiskMap.from_kill_probability(g, 0.0), (0, 4), (2, 0))
+    e = parallel_env(scenario=sc, masked_turns="replace", **TL)
+    obs, _ = e.reset(seed=0)
+    assert obs["uav_0"]["action_mask"].tolist() == [1, 1, 0]
+    _, _, term, _, info = e.step({"uav_0": RIGHT})
+    assert not term["uav_0"] and info["uav_0"]["invalid_move"]
+    assert g.row_col(int(e.sim.position[0, 0])) == (1, 5)
+    crash = parallel_env(scenario=sc, **TL)  # straight on, as a policy might: lost there
+    crash.reset(seed=0)
+    assert crash.step({"uav_0": STRAIGHT})[4]["uav_0"]["crashed"]
