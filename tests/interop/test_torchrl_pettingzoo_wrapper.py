@@ -14,11 +14,18 @@ from uavthreat_env import parallel_env
 from uavthreat_env.config import REWARD_TERMS
 
 
-@pytest.mark.parametrize("use_mask", [False, True])
+WRAPPER_OPTIONS = [
+    {},  # bare defaults
+    {"use_mask": True},
+    {"use_mask": True, "categorical_actions": True},  # the README row
+]
+
+
+@pytest.mark.parametrize("options", WRAPPER_OPTIONS)
 @pytest.mark.parametrize("finished", ["remove", "pad"])
-def test_torchrl_pettingzoo_wrapper__bare_defaults(finished, use_mask):
+def test_torchrl_pettingzoo_wrapper__bare_defaults_and_the_readme_row(finished, options):
     env = PettingZooWrapper(
-        parallel_env(scenario="tiny", n_uavs=3, finished_agents=finished), use_mask=use_mask
+        parallel_env(scenario="tiny", n_uavs=3, finished_agents=finished), **options
     )
     check_env_specs(env)
     td = env.rollout(30, break_when_any_done=False)
