@@ -22,7 +22,7 @@ work, and a ``ValueError`` like every other bad input.
 Rewards (HighwayEnv style: named terms, weighted)
 -------------------------------------------------
 The reward of a UAV in a step is the sum of the weighted terms of :data:`REWARD_TERMS`, each
-reported in ``info["reward_terms"]`` by every adapter:
+reported by the environments as the info entry ``info["reward_<term>"]``:
 
 ``arrival``    weight x the arrival credit of the ``reward`` mode [reward per arrival]:
                ``"individual"`` 1 to a UAV that arrives; ``"team"`` every UAV still in the
