@@ -1,37 +1,29 @@
 """The numba kernels of the batched simulation core (:class:`uavthreat_env.sim.BatchSim`).
 
 One step of B episodes x m UAVs (:func:`step_kernel`) and the reset of some episodes
-(:func:`reset_kernel`); the model is described in :mod:`uavthreat_env.sim`. A UAV's entry into a
-cell (exposure, lazy presence draw, detection, kill; Eq. 2, 3) is decided by the helpers
-:func:`belief_exposure`, :func:`entry_presence` and :func:`entry_detection`, compiled inline
-(``inline="always"``) into both kernels; the kernels only draw the uniforms and store the
-results. The helpers take and return scalars only: a numba call (inlined or not) that passes
-arrays, even just the generator state, costs reference counting per array, more than all the
-rest of an agent-step, and keeps LLVM from optimising the kernels' loops (measured: 2-4x
-slower steps and resets). (About 600 lines: the two kernels and the helpers they inline are one
-unit, read and changed together.)
+(:func:`reset_kernel`); the model is described in :mod:`uavthreat_env.sim`, the state types in
+:mod:`uavthreat_env.sim_state`. A UAV's entry into a cell (exposure, lazy presence draw,
+detection, kill; Eq. 2, 3) is decided by :func:`entry_exposure` and :func:`draw_entry`, which
+both kernels use, over the scalar helpers :func:`belief_exposure`, :func:`entry_presence` and
+:func:`entry_detection`.
 
-All inputs are validated in Python (BatchSim) before these are called. Arguments are bundled
-into a few stacked arrays (fewer to unbox per call):
-``maps`` = (P(E), P(D|E), P(D|~E), P(S|D)) of every map (prior + events), each (K, n) float64,
-in one of two forms (the kernels compile once for each): on maps of up to
-``sim.MAP_COPY_BYTES`` one writable (4, K, n) array (a copy: fastest, measured ~10 % faster
-steps than the other form, whose read-only arrays also cost more to pass); on larger maps a
-tuple of four read-only (K, n) arrays, which with one map are views of the scenario's
-:class:`~uavthreat_env.risk.RiskMap` fields, never copies (they are the largest tables on a big
-map); ``expo_table`` (K, n) likewise: a writable copy, or a read-only view of
-``RiskMap.exposure``;
-``belief_occ`` (R, n) per-episode belief rows, or a (1, 1) placeholder while beliefs are
-shared (the kernels then read the maps and ``expo_table`` only);
-``nb_code`` (n,) int32 and ``nb_delta`` (2, D) int64, the neighbour table in compact form
-(:func:`encode_neighbors`): bit k of ``nb_code[c]`` says whether direction k stays on the grid,
-the bits from :data:`PARITY_BIT` up give the row parity, and the neighbour is
+The kernels and their helpers take the NamedTuples of :mod:`uavthreat_env.sim_state`
+(``rules``, ``tables``, ``state``, ``out``, ``scratch``). From Python each comes as a plain
+tuple of its fields (see that module for why) and is rebuilt first thing. Everything here is
+compiled without numba's runtime (:data:`NO_NRT`, as the planners' kernels are): with it,
+every compiled call that passes arrays, inlined or not, a NamedTuple of them too, counts
+references per array and call, an atomic increment and decrement each (measured 3-9 ns an
+array; a UAV's whole step in Monte Carlo takes ~8 ns), which is why the kernels used to be
+two long functions over scalar-only helpers; without it arrays pass as plain pointers and the
+helpers cost what the same code written in the loop would (measured: turn-limited steps at
+B = 1024 ran 3x faster once :func:`dead_end` lost its reference counting). The price: no
+function here may allocate an array (it would not compile).
+
+All inputs are validated in Python (BatchSim) before these are called. The neighbour table is
+compact (:func:`encode_neighbors`): bit k of ``nb_code[c]`` says whether direction k stays on
+the grid, the bits from :data:`PARITY_BIT` up give the row parity, and the neighbour is
 ``c + nb_delta[parity, k]``: 4 bytes per cell where an (n, D) int64 table takes 8 D (64 on
-square-8, 256 MB on a 2000 x 2000 map);
-``ph`` (3, B, m) int64 = (position, heading, flight_time);
-``flags`` (6, B, m) bool = (active, pending, arrived, neutralised, detected, crashed);
-``ep`` (4, B) int64 = (t, map_id, n_arrived, belief_row);
-``ev`` (3, E) int64 = (step, uav, cell) of every scripted event (-1: no such trigger).
+square-8, 256 MB on a 2000 x 2000 map).
 """
 
 from __future__ import annotations
@@ -44,10 +36,11 @@ from numpy.typing import NDArray
 
 from .grid import Grid
 from .risk import kill_probability
+from .sim_state import UNDRAWN, EpisodeState, MapTables, Rules, StepOutput, StepScratch
 from .threats import uniform
 
 __all__ = [
-    "UNDRAWN",
+    "NO_NRT",
     "PARITY_BIT",
     "encode_neighbors",
     "decode_neighbors",
@@ -56,13 +49,18 @@ __all__ = [
     "belief_exposure",
     "entry_presence",
     "entry_detection",
+    "entry_exposure",
+    "draw_entry",
     "dead_end",
     "fire_event",
     "reset_kernel",
     "step_kernel",
 ]
 
-UNDRAWN = -1  # truth value of a cell whose presence is not drawn yet (lazy mode)
+#: ``numba.njit`` options of the kernels and their helpers: cached, compiled without numba's
+#: runtime (NRT), so array arguments pass without reference counting (module doc). The same
+#: options as ``planners.kernels.NO_NRT``.
+NO_NRT = {"cache": True, "_nrt": False}
 PARITY_BIT = 8  # nb_code[c] >> PARITY_BIT is the row parity of c (bits 0..D-1: valid directions)
 
 
@@ -108,7 +106,7 @@ def decode_neighbors(
 kill_probability_nb = numba.njit(cache=True, inline="always")(kill_probability)
 
 
-@numba.njit(cache=True)
+@numba.njit(**NO_NRT)
 def patrol_at(c, t, patrol_routes, patrol_len):
     """Is a patrol unit in cell ``c`` at step ``t`` (patrol p sits at ``route[t % len]``)?"""
     for p in range(patrol_len.shape[0]):
@@ -129,9 +127,7 @@ def exposure_of(ps):
 def belief_exposure(patrol, bo, pdt, pdc, pks):
     """Belief -log(1 - P(S)) of one entry (Eq. 2, 3) [nats], inf for a masked cell (P(S) = 1),
     from the cell's belief P(E) ``bo`` (a known patrol unit counts as present) and its P(D|E),
-    P(D|~E), P(S|D). While beliefs are shared and no patrol is there, the kernels read the
-    per-map exposure table instead (the same values, computed once). Scalars only: array
-    arguments of an inlined helper cost reference counting in the kernels' inner loop."""
+    P(D|~E), P(S|D)."""
     return exposure_of(kill_probability_nb(1.0 if patrol else bo, pdt, pdc, pks))
 
 
@@ -155,464 +151,391 @@ def entry_detection(st, patrol, pdt, pdc):
     return pdt if (st > 0 or patrol) else pdc
 
 
-@numba.njit(cache=True)
-def dead_end(
-    c,
-    h,
-    t,
-    nb_code,
-    nb_delta,
-    shared,
-    expo_table,
-    row,
-    belief_occ,
-    mid,
-    pdt,
-    pdc,
-    pks,
-    patrol_routes,
-    patrol_len,
-):
+@numba.njit(**NO_NRT, inline="always")
+def entry_exposure(c, t, row, mid, shared, tables, belief_occ):
+    """``(patrol, exposure)`` of entering cell ``c`` at step ``t``: whether a known patrol unit
+    is there, and the belief -log(1 - P(S)) of the entry (Eq. 2, 3) [nats], inf where the cell
+    is masked (P(S) = 1), under belief row ``row`` and map ``mid``."""
+    tb = tables
+    patrol = tb.patrol_len.shape[0] > 0 and patrol_at(c, t, tb.patrol_routes, tb.patrol_len)
+    if shared and not patrol:  # one exposure table per map, shared by the episodes
+        return patrol, tb.exposure[row, c]
+    # shared beliefs pass no belief rows: a patrol cell's P(E) is 1 anyway
+    bo = 1.0 if patrol or shared else belief_occ[row, c]
+    pdt, pdc, pks = tb.p_detect_threat[mid, c], tb.p_detect_clear[mid, c], tb.p_kill_detect[mid, c]
+    return patrol, belief_exposure(patrol, bo, pdt, pdc, pks)
+
+
+@numba.njit(**NO_NRT, inline="always")
+def draw_entry(b, c, mid, patrol, lazy, tables, truth, rs):
+    """``(detected, killed)`` of one entry into cell ``c`` of episode ``b`` under map ``mid``
+    (Eq. 2): the presence (stored in ``truth`` on the episode's first draw of the cell), then,
+    when P(D) > 0, one uniform u: detected if ``u < P(D)``, killed if ``u < P(D) P(S|D)``."""
+    po = tables.p_occupied[mid, c]
+    present = entry_presence(po, lazy)
+    if present < 0:
+        present = truth[b, c]
+        if present < 0:  # the first entry of any UAV of the episode draws it
+            present = 1 if uniform(rs) < po else 0
+            truth[b, c] = present
+    pd = entry_detection(
+        present, patrol, tables.p_detect_threat[mid, c], tables.p_detect_clear[mid, c]
+    )
+    if pd > 0.0:
+        u = uniform(rs)
+        if u < pd:
+            return True, u < pd * tables.p_kill_detect[mid, c]
+    return False, False
+
+
+@numba.njit(**NO_NRT, inline="always")
+def dead_end(c, h, t, row, mid, shared, tables, belief_occ):
     """Turn-limited kinematics: are all three relative moves from cell ``c`` at heading ``h``
     masked at time ``t`` (off the grid or into a cell of belief P(S) = 1)?"""
-    d = nb_delta.shape[1]
-    w = nb_code[c]
+    d = tables.nb_delta.shape[1]
+    w = tables.nb_code[c]
     for a in range(3):
         k = (h + 1 - a + d) % d
-        if not (w >> k) & 1:  # off the grid
-            continue
-        nxt = c + nb_delta[w >> PARITY_BIT, k]
-        patrol = patrol_len.shape[0] > 0 and patrol_at(nxt, t, patrol_routes, patrol_len)
-        if shared and not patrol:
-            if expo_table[row, nxt] < np.inf:
-                return False
-        else:
-            bo = 1.0 if patrol else belief_occ[row, nxt]
-            if kill_probability_nb(bo, pdt[mid, nxt], pdc[mid, nxt], pks[mid, nxt]) < 1.0:
+        if (w >> k) & 1:  # on the grid
+            nxt = c + tables.nb_delta[w >> PARITY_BIT, k]
+            if entry_exposure(nxt, t, row, mid, shared, tables, belief_occ)[1] < np.inf:
                 return False
     return True
 
 
-@numba.njit(cache=True)
-def fire_event(b, new_mid, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs):
+@numba.njit(**NO_NRT)
+def fire_event(b, new_mid, rules, tables, state, rs):
     """Episode ``b`` switches to map ``new_mid``: the truth of the cells whose P(E) changed is
     redrawn from it (lazily: forgotten), and the belief becomes the map."""
-    old = map_id[b]
+    pocc, st = tables.p_occupied, state
+    old = st.map_id[b]
     n = pocc.shape[1]
     for c in range(n):
         if pocc[old, c] != pocc[new_mid, c]:
-            if lazy:
-                truth[b, c] = UNDRAWN
+            if rules.lazy:
+                st.truth[b, c] = UNDRAWN
             else:
-                truth[b, c] = 1 if uniform(rs) < pocc[new_mid, c] else 0
-    map_id[b] = new_mid
-    if shared:
-        belief_row[b] = new_mid
+                st.truth[b, c] = 1 if uniform(rs) < pocc[new_mid, c] else 0
+    st.map_id[b] = new_mid
+    if rules.shared:
+        st.belief_row[b] = new_mid
     else:
-        r = belief_row[b]
+        r = st.belief_row[b]
         for c in range(n):
-            belief_occ[r, c] = pocc[new_mid, c]
+            st.belief_occ[r, c] = pocc[new_mid, c]
 
 
-@numba.njit(cache=True)
-def reset_kernel(
-    mask,
-    origin,
-    lazy,
-    shared,
-    maps,
-    expo_table,
-    belief_occ,
-    truth,
-    patrol_routes,
-    patrol_len,
-    ev,
-    fired,
-    ph,
-    flags,
-    exposure,
-    ep,
-    done,
-    turn_limited,
-    h0,
-    nb_code,
-    nb_delta,
-    rs,
-):
-    """Reset the episodes where ``mask`` (B,) is True; every UAV enters the origin (Eq. 3
-    includes it) and may be neutralised there, or lost there under turn-limited kinematics."""
-    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    position, heading, flight_time = ph[0], ph[1], ph[2]
-    active, pending, arrived, neutralised, detected, crashed = (
-        flags[0],
-        flags[1],
-        flags[2],
-        flags[3],
-        flags[4],
-        flags[5],
-    )
-    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
-    ev_step = ev[0]
-    B, m = position.shape
+@numba.njit(**NO_NRT, inline="always")
+def clear_episode(b, rules, tables, state, rs):
+    """Episode ``b`` back to step 0 under the prior: counters, belief, truth (drawn unless
+    lazy), events (those of step 0 fire) and every UAV in the origin at ``initial_heading``."""
+    rl, st, pocc = rules, state, tables.p_occupied
     n = pocc.shape[1]
-    n_patrol = patrol_len.shape[0]
-    for b in range(B):
+    st.t[b] = 0
+    st.done[b] = False
+    st.n_arrived[b] = 0
+    st.map_id[b] = 0
+    if rl.shared:
+        st.belief_row[b] = 0
+    else:
+        r = st.belief_row[b]
+        for c in range(n):
+            st.belief_occ[r, c] = pocc[0, c]
+    if rl.lazy:
+        for c in range(n):
+            st.truth[b, c] = UNDRAWN
+    else:
+        for c in range(n):
+            st.truth[b, c] = 1 if uniform(rs) < pocc[0, c] else 0
+    for e in range(st.fired.shape[1]):
+        st.fired[b, e] = False
+    for e in range(tables.ev_step.shape[0]):
+        if tables.ev_step[e] == 0 and not st.fired[b, e]:
+            st.fired[b, e] = True
+            fire_event(b, e + 1, rl, tables, st, rs)
+    for i in range(st.position.shape[1]):
+        st.position[b, i] = rl.origin
+        st.heading[b, i] = rl.initial_heading
+        st.active[b, i] = True
+        st.pending[b, i] = False
+        st.arrived[b, i] = False
+        st.neutralised[b, i] = False
+        st.detected[b, i] = False
+        st.crashed[b, i] = False
+        st.exposure[b, i] = 0.0
+        st.flight_time[b, i] = 0
+
+
+@numba.njit(**NO_NRT)
+def reset_kernel(mask, rules, tables, state, rs):
+    """Reset the episodes where ``mask`` (B,) is True; every UAV enters the origin (Eq. 3
+    includes it) and may be neutralised there, or lost there under turn-limited kinematics.
+
+    ``rules``, ``tables``, ``state``: plain tuples of the fields of :class:`Rules`,
+    :class:`MapTables` and :class:`EpisodeState`; ``rs`` (4,) uint64 the generator state.
+    """
+    rl, tb, st = Rules(*rules), MapTables(*tables), EpisodeState(*state)
+    c = rl.origin
+    for b in range(st.position.shape[0]):
         if not mask[b]:
             continue
-        t[b] = 0
-        done[b] = False
-        n_arrived[b] = 0
-        map_id[b] = 0
-        if shared:
-            belief_row[b] = 0
-        else:
-            r = belief_row[b]
-            for c in range(n):
-                belief_occ[r, c] = pocc[0, c]
-        if lazy:
-            for c in range(n):
-                truth[b, c] = UNDRAWN
-        else:
-            for c in range(n):
-                truth[b, c] = 1 if uniform(rs) < pocc[0, c] else 0
-        for e in range(fired.shape[1]):
-            fired[b, e] = False
-        for e in range(ev_step.shape[0]):
-            if ev_step[e] == 0 and not fired[b, e]:
-                fired[b, e] = True
-                fire_event(b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs)
-        for i in range(m):
-            position[b, i] = origin
-            heading[b, i] = h0
-            active[b, i] = True
-            pending[b, i] = False
-            arrived[b, i] = False
-            neutralised[b, i] = False
-            detected[b, i] = False
-            crashed[b, i] = False
-            exposure[b, i] = 0.0
-            flight_time[b, i] = 0
-        mid = map_id[b]
-        row = belief_row[b]
-        c = origin
-        patrol = n_patrol > 0 and patrol_at(c, 0, patrol_routes, patrol_len)
-        for i in range(m):  # the origin is entered at reset (Eq. 3 includes it)
-            if shared and not patrol:  # one exposure table per map, shared by the episodes
-                exposure[b, i] += expo_table[row, c]
-            else:
-                # shared beliefs pass no belief rows: a patrol cell's P(E) is 1 anyway
-                bo = 1.0 if patrol or shared else belief_occ[row, c]
-                exposure[b, i] += belief_exposure(patrol, bo, pdt[mid, c], pdc[mid, c], pks[mid, c])
-            st = entry_presence(pocc[mid, c], lazy)
-            if st < 0:
-                st = truth[b, c]
-                if st < 0:
-                    st = 1 if uniform(rs) < pocc[mid, c] else 0
-                    truth[b, c] = st
-            pd = entry_detection(st, patrol, pdt[mid, c], pdc[mid, c])
-            det = False
-            killed = False
-            if pd > 0.0:
-                u = uniform(rs)
-                if u < pd:
-                    det = True
-                    killed = u < pd * pks[mid, c]
+        clear_episode(b, rl, tb, st, rs)
+        mid = st.map_id[b]
+        row = st.belief_row[b]
+        patrol, ex = entry_exposure(c, 0, row, mid, rl.shared, tb, st.belief_occ)
+        for i in range(st.position.shape[1]):  # the origin is entered at reset (Eq. 3)
+            st.exposure[b, i] += ex
+            det, killed = draw_entry(b, c, mid, patrol, rl.lazy, tb, st.truth, rs)
             if det:
-                detected[b, i] = True
+                st.detected[b, i] = True
             if killed:  # neutralised at the origin: reported by the first step
-                active[b, i] = False
-                pending[b, i] = True
-                neutralised[b, i] = True
+                st.active[b, i] = False
+                st.pending[b, i] = True
+                st.neutralised[b, i] = True
             if (
-                turn_limited
-                and active[b, i]
-                and dead_end(
-                    c,
-                    h0,
-                    0,
-                    nb_code,
-                    nb_delta,
-                    shared,
-                    expo_table,
-                    row,
-                    belief_occ,
-                    mid,
-                    pdt,
-                    pdc,
-                    pks,
-                    patrol_routes,
-                    patrol_len,
-                )
+                rl.turn_limited
+                and st.active[b, i]
+                and dead_end(c, rl.initial_heading, 0, row, mid, rl.shared, tb, st.belief_occ)
             ):  # no relative move out of the origin: lost at the start (reported by step 1)
-                active[b, i] = False
-                pending[b, i] = True
-                crashed[b, i] = True
+                st.active[b, i] = False
+                st.pending[b, i] = True
+                st.crashed[b, i] = True
 
 
-@numba.njit(cache=True)
-def step_kernel(
-    actions,
-    advance,
-    nb_code,
-    nb_delta,
-    target,
-    max_cycles,
-    lazy,
-    shared,
-    maps,
-    expo_table,
-    belief_occ,
-    truth,
-    patrol_routes,
-    patrol_len,
-    ev,
-    fired,
-    ph,
-    flags,
-    exposure,
-    ep,
-    done,
-    reward_mode,
-    k_arrive,
-    w_arrival,
-    step_cost,
-    turn_limited,
-    launch_interval,
-    scratch,
-    o_rew,
-    o_flags,
-    o_ep,
-    rs,
-):
-    """Up to S = ``actions.shape[0]`` steps of every advancing episode, episode by episode.
-
-    ``actions`` (S, 1 or B, m); outputs (zeroed by the caller): ``o_rew`` (1 or 3+, B, m)
-    float = (reward[, arrival term, step-cost term, ...]) summed over the steps (with one row
-    only the reward is written); ``o_flags`` (7, B, m) = (terminated, truncated,
-    arrived, neutralised, detected, invalid_move, crashed) OR-ed over the steps; ``o_ep`` (2, B)
-    = (report, stepped). ``reward_mode`` indexes ``REWARD_MODES``; the arrival credit is scaled
-    by ``w_arrival`` [reward per credited arrival], ``step_cost`` is paid per step flown.
-    ``launch_interval`` [steps]: UAV i waits in the origin (no move, no exposure, no step
-    cost, its action ignored) while the episode's step count is below ``i * launch_interval``.
-    """
-    pocc, pdt, pdc, pks = maps[0], maps[1], maps[2], maps[3]
-    position, heading, flight_time = ph[0], ph[1], ph[2]
-    active, pending, arrived, neutralised, detected, crashed = (
+@numba.njit(**NO_NRT, inline="always")
+def step_output(out):
+    """The :class:`StepOutput` views of the blocks ``out`` of
+    :func:`~uavthreat_env.sim_state.new_step_output`."""
+    reward_rows, flags, episode_flags = out
+    terms = reward_rows.shape[0] >= 3  # rows: the reward, then (when wanted) each term
+    return StepOutput(
+        reward_rows[0],
+        reward_rows[1] if terms else reward_rows[0],
+        reward_rows[2] if terms else reward_rows[0],
+        terms,
         flags[0],
         flags[1],
         flags[2],
         flags[3],
         flags[4],
         flags[5],
+        flags[6],
+        episode_flags[0],
+        episode_flags[1],
     )
-    t, map_id, n_arrived, belief_row = ep[0], ep[1], ep[2], ep[3]
-    ev_step = ev[0]
-    ev_uav, ev_cell = ev[1], ev[2]
-    # rows of o_rew: the reward, then (when the caller wants the terms) arrival and step cost
-    terms = o_rew.shape[0] >= 3
-    o_reward = o_rew[0]
-    o_arrival = o_rew[1] if terms else o_rew[0]
-    o_step = o_rew[2] if terms else o_rew[0]
-    o_term, o_trunc, o_arr, o_neut, o_det, o_invalid, o_crash = (
-        o_flags[0],
-        o_flags[1],
-        o_flags[2],
-        o_flags[3],
-        o_flags[4],
-        o_flags[5],
-        o_flags[6],
-    )
-    o_report, o_stepped = o_ep[0], o_ep[1]
-    B, m = position.shape
-    D = nb_delta.shape[1]
-    n_patrol = patrol_len.shape[0]
-    S = actions.shape[0]
-    entered, finished, arrived_now = scratch[0], scratch[1], scratch[2]
-    for b in range(B):
-        if done[b] or not advance[b]:
+
+
+@numba.njit(**NO_NRT, inline="always")
+def pay_step(b, i, rules, out):
+    """UAV ``i`` of episode ``b`` pays the step cost of one step flown."""
+    out.reward[b, i] -= rules.step_cost
+    if out.terms:
+        out.step_cost[b, i] -= rules.step_cost
+
+
+@numba.njit(**NO_NRT, inline="always")
+def move_uav(b, i, k, t, rules, tables, state, out, scratch, rs):
+    """UAV ``i`` of episode ``b`` (active, launched) takes action ``k`` at step ``t``: moves to
+    the neighbour (a masked move stays and re-enters the cell; turn-limited: is lost), is
+    exposed, may be detected and neutralised, or arrives. Returns whether it arrived."""
+    rl, tb, st = rules, tables, state
+    mid, row = st.map_id[b], st.belief_row[b]
+    c = st.position[b, i]
+    st.flight_time[b, i] += 1  # a step flown (a masked move too: time passes in the air)
+    if rl.turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
+        d = tb.nb_delta.shape[1]
+        k = (st.heading[b, i] + 1 - k + d) % d
+    w = tb.nb_code[c]
+    nxt = c + tb.nb_delta[w >> PARITY_BIT, k] if (w >> k) & 1 else -1
+    patrol = False
+    ex = np.inf
+    if nxt >= 0:
+        patrol, ex = entry_exposure(nxt, t, row, mid, rl.shared, tb, st.belief_occ)
+    if ex == np.inf:  # masked move (off the grid or into P(S) = 1): stay, re-enter
+        out.invalid_move[b, i] = True
+        if rl.turn_limited:  # ... but a fixed-wing UAV cannot hover: it is lost
+            pay_step(b, i, rl, out)
+            st.active[b, i] = False
+            st.crashed[b, i] = True
+            scratch.finished[i] = True
+            out.terminated[b, i] = True
+            out.crashed[b, i] = True
+            return False
+        nxt = c
+        k = st.heading[b, i]
+        patrol, ex = entry_exposure(nxt, t, row, mid, rl.shared, tb, st.belief_occ)
+    st.position[b, i] = nxt
+    st.heading[b, i] = k
+    scratch.entered[i] = True
+    pay_step(b, i, rl, out)
+    st.exposure[b, i] += ex
+    det, killed = draw_entry(b, nxt, mid, patrol, rl.lazy, tb, st.truth, rs)
+    if det:
+        st.detected[b, i] = True
+        out.detected[b, i] = True
+    if killed:
+        st.active[b, i] = False
+        st.neutralised[b, i] = True
+        scratch.finished[i] = True
+        out.terminated[b, i] = True
+        out.neutralised[b, i] = True
+    elif nxt == rl.target:
+        st.active[b, i] = False
+        st.arrived[b, i] = True
+        scratch.finished[i] = True
+        scratch.arrived_now[i] = True
+        out.terminated[b, i] = True
+        out.arrived[b, i] = True
+        return True
+    return False
+
+
+@numba.njit(**NO_NRT, inline="always")
+def report_origin_loss(b, i, state, out, scratch):
+    """UAV ``i`` of episode ``b`` was lost in the origin at reset: its first step reports it."""
+    state.pending[b, i] = False
+    scratch.finished[i] = True
+    out.terminated[b, i] = True
+    if state.crashed[b, i]:
+        out.crashed[b, i] = True
+    else:
+        out.neutralised[b, i] = True
+
+
+@numba.njit(**NO_NRT, inline="always")
+def credit_arrivals(b, prev, new_arrivals, rules, state, out, scratch):
+    """The arrival term of the step of episode ``b`` (``new_arrivals`` after ``prev``) by
+    ``reward_mode``: a UAV "in the episode" this step is active or finished on this step."""
+    rl, st = rules, state
+    m = st.position.shape[1]
+    if rl.reward_mode == 0:  # individual
+        for i in range(m):
+            if scratch.arrived_now[i]:
+                out.reward[b, i] += rl.w_arrival
+                if out.terms:
+                    out.arrival[b, i] += rl.w_arrival
+    elif rl.reward_mode == 1:  # team
+        if new_arrivals > 0:
+            for i in range(m):
+                if st.active[b, i] or scratch.finished[i]:
+                    out.reward[b, i] += rl.w_arrival * new_arrivals
+                    if out.terms:
+                        out.arrival[b, i] += rl.w_arrival * new_arrivals
+    else:  # at_least_k
+        if prev < rl.k_arrive <= prev + new_arrivals:
+            for i in range(m):
+                if st.active[b, i] or scratch.finished[i]:
+                    out.reward[b, i] += rl.w_arrival
+                    if out.terms:
+                        out.arrival[b, i] += rl.w_arrival
+
+
+@numba.njit(**NO_NRT, inline="always")
+def fire_due_events(b, rules, tables, state, out, scratch, rs):
+    """Fire the scripted events of episode ``b`` whose trigger holds after this step (its
+    step count, or their UAV entering their cell)."""
+    tb, st = tables, state
+    m = st.position.shape[1]
+    for e in range(tb.ev_step.shape[0]):
+        if st.fired[b, e]:
             continue
-        o_stepped[b] = True
-        ab = 0 if actions.shape[1] == 1 else b  # one action table for every episode, or one each
-        for s in range(S):
-            if done[b]:
+        hit = tb.ev_step[e] >= 0 and st.t[b] == tb.ev_step[e]
+        if not hit and tb.ev_cell[e] >= 0:
+            u = tb.ev_uav[e]
+            hit = u < m and scratch.entered[u] and st.position[b, u] == tb.ev_cell[e]
+        if hit:
+            st.fired[b, e] = True
+            out.report[b] = True
+            fire_event(b, e + 1, rules, tb, st, rs)
+
+
+@numba.njit(**NO_NRT, inline="always")
+def lose_in_dead_ends(b, rules, tables, state, out, scratch):
+    """Turn-limited: a UAV that entered a dead end (no relative move is legal) is lost now."""
+    st = state
+    for i in range(st.position.shape[1]):
+        if scratch.entered[i] and st.active[b, i]:
+            c, h, t = st.position[b, i], st.heading[b, i], st.t[b]
+            row, mid = st.belief_row[b], st.map_id[b]
+            if dead_end(c, h, t, row, mid, rules.shared, tables, st.belief_occ):
+                st.active[b, i] = False
+                st.crashed[b, i] = True
+                scratch.finished[i] = True
+                out.terminated[b, i] = True
+                out.crashed[b, i] = True
+
+
+@numba.njit(**NO_NRT, inline="always")
+def end_episode_step(b, rules, state, out):
+    """The episode ends when no UAV is active (or pending), or at ``max_cycles`` steps, where
+    the active UAVs are truncated (a pending loss is reported as a termination)."""
+    st = state
+    m = st.position.shape[1]
+    any_active = False
+    for i in range(m):
+        if st.active[b, i] or st.pending[b, i]:
+            any_active = True
+    if not any_active:
+        st.done[b] = True
+    elif st.t[b] >= rules.max_cycles:
+        for i in range(m):
+            if st.active[b, i] or st.pending[b, i]:
+                if st.pending[b, i]:
+                    st.pending[b, i] = False
+                    out.terminated[b, i] = True
+                    out.neutralised[b, i] = True
+                else:
+                    out.truncated[b, i] = True
+                st.active[b, i] = False
+        st.done[b] = True
+
+
+@numba.njit(**NO_NRT)
+def step_kernel(actions, advance, rules, tables, state, out, scratch, rs):
+    """Up to S = ``actions.shape[0]`` steps of every advancing episode, episode by episode.
+
+    ``actions`` (S, 1 or B, m) int64 (one table for every episode, or one each); ``advance``
+    (B,) bool, the episodes to step; ``rules``, ``tables``, ``state``: plain tuples of the
+    fields of :class:`Rules`, :class:`MapTables` and :class:`EpisodeState`; ``out``: the
+    zeroed blocks of :func:`~uavthreat_env.sim_state.new_step_output` (viewed as a
+    :class:`StepOutput`), summed and OR-ed over the steps; ``scratch`` (3, m) bool, working
+    memory; ``rs`` (4,) uint64, the generator state.
+
+    A step of an episode: every launched active UAV moves (:func:`move_uav`; UAV i waits in
+    the origin, its action ignored, while the step count is below ``i * launch_interval``),
+    then the arrivals are credited, due events fire, turn-limited UAVs in a dead end are lost
+    and the episode may end.
+    """
+    rl, tb, st = Rules(*rules), MapTables(*tables), EpisodeState(*state)
+    o = step_output(out)
+    work = StepScratch(scratch[0], scratch[1], scratch[2])
+    for b in range(st.position.shape[0]):
+        if st.done[b] or not advance[b]:
+            continue
+        o.stepped[b] = True
+        ab = 0 if actions.shape[1] == 1 else b
+        for s in range(actions.shape[0]):
+            if st.done[b]:
                 break
-            tb = t[b]
-            mid = map_id[b]
-            row = belief_row[b]
+            t = st.t[b]
             new_arrivals = 0
-            for i in range(m):
-                entered[i] = False
-                finished[i] = False
-                arrived_now[i] = False
-                if not active[b, i]:
-                    if pending[b, i]:  # lost at the origin: report it now
-                        pending[b, i] = False
-                        finished[i] = True
-                        o_term[b, i] = True
-                        if crashed[b, i]:
-                            o_crash[b, i] = True
-                        else:
-                            o_neut[b, i] = True
+            for i in range(st.position.shape[1]):
+                work.entered[i] = False
+                work.finished[i] = False
+                work.arrived_now[i] = False
+                if not st.active[b, i]:
+                    if st.pending[b, i]:  # lost at the origin: report it now
+                        report_origin_loss(b, i, st, o, work)
                     continue
-                if tb < i * launch_interval:  # staggered launch: still waiting in the origin
+                if t < i * rl.launch_interval:  # staggered launch: still waiting in the origin
                     continue
-                c = position[b, i]
-                k = actions[s, ab, i]
-                flight_time[b, i] += 1  # a step flown (a masked move too: time passes in the air)
-                if turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
-                    k = (heading[b, i] + 1 - k + D) % D
-                w = nb_code[c]
-                nxt = c + nb_delta[w >> PARITY_BIT, k] if (w >> k) & 1 else -1
-                patrol = False
-                ex = np.inf
-                if nxt >= 0:
-                    patrol = n_patrol > 0 and patrol_at(nxt, tb, patrol_routes, patrol_len)
-                    if shared and not patrol:
-                        ex = expo_table[row, nxt]
-                    else:
-                        bo = 1.0 if patrol or shared else belief_occ[row, nxt]
-                        ex = belief_exposure(
-                            patrol, bo, pdt[mid, nxt], pdc[mid, nxt], pks[mid, nxt]
-                        )
-                if ex == np.inf:  # masked move (off the grid or into P(S) = 1): stay, re-enter
-                    o_invalid[b, i] = True
-                    if turn_limited:  # ... but a fixed-wing UAV cannot hover: it is lost
-                        o_reward[b, i] -= step_cost
-                        if terms:
-                            o_step[b, i] -= step_cost
-                        active[b, i] = False
-                        crashed[b, i] = True
-                        finished[i] = True
-                        o_term[b, i] = True
-                        o_crash[b, i] = True
-                        continue
-                    nxt = c
-                    k = heading[b, i]
-                    patrol = n_patrol > 0 and patrol_at(nxt, tb, patrol_routes, patrol_len)
-                    if shared and not patrol:
-                        ex = expo_table[row, nxt]
-                    else:
-                        bo = 1.0 if patrol or shared else belief_occ[row, nxt]
-                        ex = belief_exposure(
-                            patrol, bo, pdt[mid, nxt], pdc[mid, nxt], pks[mid, nxt]
-                        )
-                position[b, i] = nxt
-                heading[b, i] = k
-                entered[i] = True
-                o_reward[b, i] -= step_cost
-                if terms:
-                    o_step[b, i] -= step_cost
-                exposure[b, i] += ex
-                st = entry_presence(pocc[mid, nxt], lazy)
-                if st < 0:
-                    st = truth[b, nxt]
-                    if st < 0:  # the first entry of any UAV of the episode draws it
-                        st = 1 if uniform(rs) < pocc[mid, nxt] else 0
-                        truth[b, nxt] = st
-                pd = entry_detection(st, patrol, pdt[mid, nxt], pdc[mid, nxt])
-                det = False
-                killed = False
-                if pd > 0.0:
-                    u = uniform(rs)
-                    if u < pd:
-                        det = True
-                        killed = u < pd * pks[mid, nxt]
-                if det:
-                    detected[b, i] = True
-                    o_det[b, i] = True
-                if killed:
-                    active[b, i] = False
-                    neutralised[b, i] = True
-                    finished[i] = True
-                    o_term[b, i] = True
-                    o_neut[b, i] = True
-                elif nxt == target:
-                    active[b, i] = False
-                    arrived[b, i] = True
-                    finished[i] = True
-                    arrived_now[i] = True
-                    o_term[b, i] = True
-                    o_arr[b, i] = True
+                if move_uav(b, i, actions[s, ab, i], t, rl, tb, st, o, work, rs):
                     new_arrivals += 1
-            t[b] = tb + 1
-            prev = n_arrived[b]
-            n_arrived[b] = prev + new_arrivals
-            # arrival credit: a UAV "in the episode" this step is active or finished on this step
-            if reward_mode == 0:  # individual
-                for i in range(m):
-                    if arrived_now[i]:
-                        o_reward[b, i] += w_arrival
-                        if terms:
-                            o_arrival[b, i] += w_arrival
-            elif reward_mode == 1:  # team
-                if new_arrivals > 0:
-                    for i in range(m):
-                        if active[b, i] or finished[i]:
-                            o_reward[b, i] += w_arrival * new_arrivals
-                            if terms:
-                                o_arrival[b, i] += w_arrival * new_arrivals
-            else:  # at_least_k
-                if prev < k_arrive <= prev + new_arrivals:
-                    for i in range(m):
-                        if active[b, i] or finished[i]:
-                            o_reward[b, i] += w_arrival
-                            if terms:
-                                o_arrival[b, i] += w_arrival
-            # scripted events
-            for e in range(ev_step.shape[0]):
-                if fired[b, e]:
-                    continue
-                hit = ev_step[e] >= 0 and t[b] == ev_step[e]
-                if not hit and ev_cell[e] >= 0:
-                    u = ev_uav[e]
-                    hit = u < m and entered[u] and position[b, u] == ev_cell[e]
-                if hit:
-                    fired[b, e] = True
-                    o_report[b] = True
-                    fire_event(
-                        b, e + 1, lazy, shared, pocc, map_id, truth, belief_occ, belief_row, rs
-                    )
-            # turn-limited: a UAV that entered a dead end (no relative move is legal) is lost now
-            if turn_limited:
-                for i in range(m):
-                    if entered[i] and active[b, i]:
-                        if dead_end(
-                            position[b, i],
-                            heading[b, i],
-                            t[b],
-                            nb_code,
-                            nb_delta,
-                            shared,
-                            expo_table,
-                            belief_row[b],
-                            belief_occ,
-                            map_id[b],
-                            pdt,
-                            pdc,
-                            pks,
-                            patrol_routes,
-                            patrol_len,
-                        ):
-                            active[b, i] = False
-                            crashed[b, i] = True
-                            finished[i] = True
-                            o_term[b, i] = True
-                            o_crash[b, i] = True
-            # ending
-            any_active = False
-            for i in range(m):
-                if active[b, i] or pending[b, i]:
-                    any_active = True
-            if not any_active:
-                done[b] = True
-            elif t[b] >= max_cycles:
-                for i in range(m):
-                    if active[b, i] or pending[b, i]:
-                        if pending[b, i]:
-                            pending[b, i] = False
-                            o_term[b, i] = True
-                            o_neut[b, i] = True
-                        else:
-                            o_trunc[b, i] = True
-                        active[b, i] = False
-                done[b] = True
+            st.t[b] = t + 1
+            prev = st.n_arrived[b]
+            st.n_arrived[b] = prev + new_arrivals
+            credit_arrivals(b, prev, new_arrivals, rl, st, o, work)
+            fire_due_events(b, rl, tb, st, o, work, rs)
+            if rl.turn_limited:
+                lose_in_dead_ends(b, rl, tb, st, o, work)
+            end_episode_step(b, rl, st, o)

@@ -1,9 +1,8 @@
 """The batched simulation core: B episodes x m UAVs on a threat map (paper §3, §6.3, §7).
 
 This is the one copy of the dynamics (its numba kernels are in :mod:`uavthreat_env.kernels`,
-its options in :mod:`uavthreat_env.config`). The file is longer than most (~1050 lines) because
-it holds the model's description below and the one class :class:`BatchSim`, whose Python side
-(resolving the options against the scenario, the state arrays, stepping, the views) is one unit.
+the typed state they share in :mod:`uavthreat_env.sim_state`, its options in
+:mod:`uavthreat_env.config`).
 
 The PettingZoo ``ParallelEnv`` (B = 1), the Gymnasium vector environment (B = ``num_envs``),
 the SB3 ``VecEnv`` and the Monte Carlo evaluator all step a :class:`BatchSim`; it knows nothing
@@ -128,7 +127,7 @@ Examples
 from __future__ import annotations
 
 from functools import cached_property
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -136,7 +135,7 @@ from numpy.typing import ArrayLike, NDArray
 from .config import REWARD_MODES, REWARD_TERMS, SimConfig
 from .errors import SimError
 from .grid import Grid
-from .kernels import UNDRAWN, decode_neighbors, encode_neighbors, reset_kernel, step_kernel
+from .kernels import decode_neighbors, encode_neighbors, reset_kernel, step_kernel
 from .kinematics import (
     KINEMATICS,
     TURN_ACTIONS,
@@ -148,6 +147,14 @@ from .kinematics import (
 from .rewards import progress_potential
 from .risk import RiskMap, occupancy_posterior
 from .scenario import Scenario
+from .sim_state import (
+    MapTables,
+    StepResult,
+    new_episode_state,
+    new_step_output,
+    state_bytes,
+    step_result,
+)
 from .threats import fuse_report, move_threats, propagate_belief
 from .validation import as_generator, check_int, check_probability, is_int
 
@@ -186,34 +193,6 @@ def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
     )
 
 
-class StepResult(NamedTuple):
-    """What happened in one :meth:`BatchSim.step` (fresh arrays every step).
-
-    Per (B, m): ``reward`` float64; ``terminated`` (arrived or neutralised this step, including a
-    loss at the origin reported by the first step); ``truncated`` (time limit this step);
-    ``arrived``; ``neutralised``; ``detected`` (detected on this step's entry); ``invalid_move``
-    (a masked move was taken; the UAV stayed, or under turn-limited kinematics was lost). Per
-    (B,): ``report`` (a map report or a scripted event arrived) and ``stepped`` (the episode
-    advanced). Per (B, m), last: ``crashed`` (turn-limited kinematics only: lost this step
-    because it took a masked move or was left without a legal one; see the module doc).
-    ``reward_terms`` (T, B, m) float64: the value of each of ``REWARD_TERMS`` (arrival,
-    step_cost, progress, exposure), summing to ``reward``; None unless the simulator was made
-    with ``reward_terms=True`` (or a shaped config).
-    """
-
-    reward: NDArray[np.float64]
-    terminated: NDArray[np.bool_]
-    truncated: NDArray[np.bool_]
-    arrived: NDArray[np.bool_]
-    neutralised: NDArray[np.bool_]
-    detected: NDArray[np.bool_]
-    invalid_move: NDArray[np.bool_]
-    report: NDArray[np.bool_]
-    stepped: NDArray[np.bool_]
-    crashed: NDArray[np.bool_]
-    reward_terms: NDArray[np.float64] | None
-
-
 # ============================================================================ the simulator
 #: Most bytes of per-episode state a :class:`BatchSim` may allocate (:func:`state_bytes`): 8 GiB,
 #: a third of the 24 GB machines the project targets. Sizes above it are refused with a
@@ -222,22 +201,6 @@ MAX_STATE_BYTES = 8 * 2**30
 #: Per-map tables up to this size (4 x K x n x 8 bytes: 16 MiB, maps of up to ~500k cells)
 #: are copied into one block, the kernels' fastest form; larger ones are views (no copy).
 MAP_COPY_BYTES = 16 * 2**20
-
-
-def state_bytes(
-    n_envs: int, n_uavs: int, n_cells: int, *, per_episode_beliefs: bool = False, n_events: int = 0
-) -> int:
-    """Estimated bytes of the state a :class:`BatchSim` of this size allocates (upper bound).
-
-    Per episode: the threat table ``truth`` (int16 per cell), a float64 belief row per cell
-    when beliefs are per episode (moving threats or reports), one flag per event, ~48 bytes of
-    counters; per UAV and episode ~128 bytes (position, heading, flight time, exposure, six
-    flags, the step's outputs with every reward term, the shaping terms' copies). The per-map
-    tables (views of the scenario's maps, 4 bytes per cell of neighbour codes) do not grow
-    with the batch and are left out.
-    """
-    per_episode = 2 * n_cells + (8 * n_cells if per_episode_beliefs else 0) + n_events + 48
-    return n_envs * (per_episode + 128 * n_uavs)
 
 
 def _check_flag(name: str, value: object) -> bool:
@@ -426,15 +389,12 @@ class BatchSim:
         self._ps_table = _map_rows([mp.p_kill for mp in maps])
         expo = _map_rows([mp.exposure for mp in maps])
         if 4 * fields[0].nbytes <= MAP_COPY_BYTES:
-            # small maps: one writable (4, K, n) block, the kernels' fastest form (module doc
-            # of uavthreat_env.kernels); big maps: the views, no copy
-            self._maps: Any = np.stack(fields)
+            # small maps: one writable (4, K, n) block, the kernels' fastest form (MapTables in
+            # uavthreat_env.sim_state); big maps: the views, no copy
+            fields = list(np.stack(fields))
             expo = expo.copy()
-        else:
-            self._maps = tuple(fields)
-        self._pocc, self._pdt, self._pdc, self._pks = self._maps
-        self._expo_table = expo
-        self._ev = np.array(
+        self._pocc, self._pdt, self._pdc, self._pks = fields
+        ev = np.array(
             [
                 [-1 if ev.step is None else ev.step for ev in sc.events],
                 [ev.uav for ev in sc.events],
@@ -456,34 +416,37 @@ class BatchSim:
         self._valid_nb, self._deg = _motion_tables(self._nb_code, self._nb_delta, self.threat_speed)
         self.origin = sc.origin_cell
         self.target = sc.target_cell
+        self._tables = MapTables(
+            *fields,
+            exposure=expo,
+            nb_code=self._nb_code,
+            nb_delta=self._nb_delta,
+            patrol_routes=self._patrol_routes,
+            patrol_len=self._patrol_len,
+            ev_step=ev[0],
+            ev_uav=ev[1],
+            ev_cell=ev[2],
+        )
+        self._tables_args = tuple(self._tables)  # the kernels take plain tuples
 
         B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
-        # state blocks (one kernel argument each) and their named views
-        self._ph = np.zeros((3, B, m), dtype=np.int64)
-        self.position, self.heading, self.flight_time = self._ph
-        self._flags = np.zeros((6, B, m), dtype=bool)
-        (
-            self.active,
-            self._pending,
-            self.arrived,
-            self.neutralised,
-            self.detected,
-            self.crashed,
-        ) = self._flags
-        self.exposure = np.zeros((B, m), dtype=np.float64)
-        self._ep = np.zeros((4, B), dtype=np.int64)
-        self.t, self.map_id, self._n_arrived, self.belief_row = self._ep
-        self.done = np.zeros(B, dtype=bool)
-        self.truth = np.full((B, n), UNDRAWN, dtype=np.int16)
-        self._fired = np.zeros((B, len(sc.events)), dtype=bool)
         if self.shared_belief:
-            self.belief_occupancy = self._pocc  # shared rows, never copied per episode
             # the kernels read the shared maps; they get a placeholder for the per-episode rows
-            self._belief_rows = np.zeros((1, 1), dtype=np.float64)
+            self.belief_occupancy = self._pocc  # shared rows, never copied per episode
+            rows = np.zeros((1, 1), dtype=np.float64)
         else:
-            self.belief_occupancy = np.repeat(self._pocc[:1], B, axis=0)
-            self._belief_rows = self.belief_occupancy
-            self.belief_row[:] = np.arange(B)
+            rows = self.belief_occupancy = np.repeat(self._pocc[:1], B, axis=0)
+        st = self._state = new_episode_state(B, m, n, len(sc.events), rows)
+        self._state_args = tuple(st)  # the arrays never change: one tuple for every call
+        if not self.shared_belief:
+            st.belief_row[:] = np.arange(B)
+        # the state's arrays, by name (the kernels write them in place)
+        self.position, self.heading, self.flight_time = st.position, st.heading, st.flight_time
+        self.active, self.arrived, self.neutralised = st.active, st.arrived, st.neutralised
+        self.detected, self.crashed, self.exposure = st.detected, st.crashed, st.exposure
+        self.t, self.map_id, self.belief_row = st.t, st.map_id, st.belief_row
+        self.done, self.truth = st.done, st.truth
+        self._pending = st.pending
         self._scratch_b = np.zeros((3, m), dtype=bool)  # per-UAV flags of the step in the kernel
         self._scratch_i = np.zeros(n, dtype=np.int16)
         self._scratch_f = np.zeros(n, dtype=np.float64)
@@ -599,9 +562,23 @@ class BatchSim:
         """Size of the action space: ``max_degree`` (free) or 3 (turn-limited)."""
         return len(TURN_ACTIONS) if self.turn_limited else self.max_degree
 
-    @property
-    def _reward_code(self) -> int:
-        return REWARD_MODES.index(self.reward_mode)
+    def _rules(self) -> tuple:
+        """The fields of :class:`~uavthreat_env.sim_state.Rules`, in order, as the plain tuple the
+        kernels take; read every call (an adapter may change ``max_cycles`` between episodes)."""
+        return (
+            self.origin,
+            self.target,
+            self.max_cycles,
+            self.initial_heading,
+            self.lazy,
+            self.shared_belief,
+            self.turn_limited,
+            self.launch_interval,
+            REWARD_MODES.index(self.reward_mode),
+            self.k,
+            self.reward_weights["arrival"],
+            self.step_cost,
+        )
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | np.random.Generator | None = None) -> None:
@@ -621,30 +598,7 @@ class BatchSim:
             raise SimError(
                 f"mask has shape {mask.shape} and dtype {mask.dtype}: give a ({self.n_envs},) bool array."
             )
-        reset_kernel(
-            mask,
-            self.origin,
-            self.lazy,
-            self.shared_belief,
-            self._maps,
-            self._expo_table,
-            self._belief_rows,
-            self.truth,
-            self._patrol_routes,
-            self._patrol_len,
-            self._ev,
-            self._fired,
-            self._ph,
-            self._flags,
-            self.exposure,
-            self._ep,
-            self.done,
-            self.turn_limited,
-            self.initial_heading,
-            self._nb_code,
-            self._nb_delta,
-            self._rs,
-        )
+        reset_kernel(mask, self._rules(), self._tables_args, self._state_args, self._rs)
 
     # ------------------------------------------------------------------ step
     def _check_actions(self, actions: ArrayLike) -> NDArray[np.int64]:
@@ -696,48 +650,21 @@ class BatchSim:
 
     def _kernel(self, table: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
         """Run the step kernel for ``table.shape[0]`` steps per episode (episode by episode)."""
-        B, m = self.n_envs, self.n_uavs
-        # fresh blocks per call, handed out as views (fewer allocations at B = 1):
-        # rew = (reward, then the REWARD_TERMS), out = per-UAV flags, out_ep = per-episode flags
+        # fresh blocks per call, handed out as views (fewer allocations at B = 1): the reward,
+        # then the REWARD_TERMS; the per-UAV flags; the per-episode flags
         rows = 1 + len(REWARD_TERMS) if self.reward_terms else 1
-        rew = np.zeros((rows, B, m), dtype=np.float64)
-        out = np.zeros((7, B, m), dtype=bool)
-        out_ep = np.zeros((2, B), dtype=bool)
+        out = new_step_output(rows, self.n_envs, self.n_uavs)
         step_kernel(
             table,
             adv,
-            self._nb_code,
-            self._nb_delta,
-            self.target,
-            self.max_cycles,
-            self.lazy,
-            self.shared_belief,
-            self._maps,
-            self._expo_table,
-            self._belief_rows,
-            self.truth,
-            self._patrol_routes,
-            self._patrol_len,
-            self._ev,
-            self._fired,
-            self._ph,
-            self._flags,
-            self.exposure,
-            self._ep,
-            self.done,
-            self._reward_code,
-            self.k,
-            self.reward_weights["arrival"],
-            self.step_cost,
-            self.turn_limited,
-            self.launch_interval,
-            self._scratch_b,
-            rew,
+            self._rules(),
+            self._tables_args,
+            self._state_args,
             out,
-            out_ep,
+            self._scratch_b,
             self._rs,
         )
-        return StepResult(rew[0], *out[:6], *out_ep, out[6], rew[1:] if self.reward_terms else None)
+        return step_result(out, self.reward_terms)
 
     def run(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
         """Run up to S steps in every episode from an open-loop action table, episode by episode.
