@@ -2,7 +2,7 @@
 
 This is the one copy of the dynamics (its numba kernels are in :mod:`uavthreat_env.kernels`,
 the typed state they share in :mod:`uavthreat_env.sim_state`, its options in
-:mod:`uavthreat_env.config`).
+:mod:`uavthreat_env.config`, resolved against the scenario by :mod:`uavthreat_env.sim_setup`).
 
 The PettingZoo ``ParallelEnv`` (B = 1), the Gymnasium vector environment (B = ``num_envs``),
 the SB3 ``VecEnv`` and the Monte Carlo evaluator all step a :class:`BatchSim`; it knows nothing
@@ -135,20 +135,18 @@ from numpy.typing import ArrayLike, NDArray
 from .config import REWARD_MODES, REWARD_TERMS, SimConfig
 from .errors import SimError
 from .grid import Grid
-from .kernels import decode_neighbors, encode_neighbors, reset_kernel, step_kernel
+from .kernels import decode_neighbors, reset_kernel, step_kernel
 from .kinematics import (
     KINEMATICS,
     TURN_ACTIONS,
-    check_initial_heading,
     heading_toward,
     paths_to_actions,
     relative_actions,
 )
-from .rewards import progress_potential
 from .risk import RiskMap, occupancy_posterior
 from .scenario import Scenario
+from .sim_setup import check_flag, map_tables, motion_tables, resolve_options, resolve_scenario
 from .sim_state import (
-    MapTables,
     StepResult,
     new_episode_state,
     new_step_output,
@@ -156,7 +154,7 @@ from .sim_state import (
     step_result,
 )
 from .threats import fuse_report, move_threats, propagate_belief
-from .validation import as_generator, check_int, check_probability, is_int
+from .validation import as_generator, check_int, is_int
 
 __all__ = [
     "BatchSim",
@@ -168,6 +166,7 @@ __all__ = [
     "SimError",
     "resolve_scenario",
     "MAX_STATE_BYTES",
+    "MAP_COPY_BYTES",
     "state_bytes",
     "paths_to_actions",
     "relative_actions",
@@ -175,22 +174,6 @@ __all__ = [
     "KINEMATICS",
     "TURN_ACTIONS",
 ]
-
-
-def resolve_scenario(scenario: Scenario | str, **kwargs: Any) -> Scenario:
-    """A :class:`Scenario`, or the registered scenario of that name (``uavthreat_env.scenarios``)."""
-    if isinstance(scenario, Scenario):
-        if kwargs:
-            raise SimError(f"scenario parameters {sorted(kwargs)} apply to named scenarios only.")
-        return scenario
-    if isinstance(scenario, str):
-        from .scenarios import make_scenario  # lazy: the registry imports more than the core
-
-        return make_scenario(scenario, **kwargs)
-    raise SimError(
-        f"scenario={scenario!r} is not a Scenario or a registered scenario name: "
-        "give a Scenario object or a name such as 'paper', 'random-areas' or 'tiny'."
-    )
 
 
 # ============================================================================ the simulator
@@ -201,38 +184,6 @@ MAX_STATE_BYTES = 8 * 2**30
 #: Per-map tables up to this size (4 x K x n x 8 bytes: 16 MiB, maps of up to ~500k cells)
 #: are copied into one block, the kernels' fastest form; larger ones are views (no copy).
 MAP_COPY_BYTES = 16 * 2**20
-
-
-def _check_flag(name: str, value: object) -> bool:
-    """A bool option; ``"no"``, 0 or None would otherwise be read as true or false silently."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise SimError(f"{name}={value!r} is not a bool: give True or False.")
-    return bool(value)
-
-
-def _map_rows(rows: list[NDArray[np.float64]]) -> NDArray[np.float64]:
-    """A read-only C-contiguous (K, n) float64 table of per-map rows: a view of the one row
-    when K = 1 (the kernels only read it, and a copy would double the map's memory)."""
-    if len(rows) == 1:
-        out = np.ascontiguousarray(rows[0], dtype=np.float64)[None, :]
-    else:
-        out = np.stack(rows).astype(np.float64, copy=False)
-    out = out.view()  # never flip the flags of the RiskMap's own array
-    out.setflags(write=False)  # one numba signature: the kernels get read-only maps always
-    return out
-
-
-def _motion_tables(
-    nb_code: NDArray[np.int32], nb_delta: NDArray[np.int64], threat_speed: float
-) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
-    """(n, D) valid neighbours first (-1 padded) and (n,) degrees, for moving threats only
-    (:func:`~uavthreat_env.threats.move_threats`); empty tables when threats are static."""
-    if threat_speed <= 0.0:
-        return np.full((1, 1), -1, dtype=np.int32), np.zeros(1, dtype=np.int32)
-    nb = decode_neighbors(nb_code, nb_delta, np.arange(nb_code.shape[0]))
-    order = np.argsort(nb < 0, axis=1, kind="stable")  # valid ones first, in direction order
-    valid = np.ascontiguousarray(np.take_along_axis(nb, order, axis=1), dtype=np.int32)
-    return valid, (nb >= 0).sum(axis=1).astype(np.int32)
 
 
 def loss_posterior(p_occupied: float, p_loss_if_threat: float, p_loss_if_clear: float) -> float:
@@ -317,7 +268,8 @@ class BatchSim:
     tables only for moving threats. So ``monte_carlo`` on a 2000 x 2000 map holds ~200 MB
     on top of the scenario instead of ~900 MB.
 
-    Resolved attributes (read them): ``config`` (as given), ``n_uavs``, ``max_cycles``,
+    Resolved attributes (read them; :class:`~uavthreat_env.sim_setup.SimOptions`): ``config``
+    (as given), ``n_uavs``, ``max_cycles``,
     ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
     ``launch_interval``, ``loss_evidence``, ``reward_mode``, ``k``, ``reward_weights``,
     ``step_cost``, ``gamma``, ``kinematics``, ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
@@ -345,7 +297,8 @@ class BatchSim:
         self.n_envs = check_int(
             "n_envs", n_envs, 1, hint="give the number of episodes to step together", error=SimError
         )
-        self._resolve(cfg, sc)
+        # the options resolved against the scenario, as attributes of the same names
+        vars(self).update(vars(resolve_options(cfg, sc)))
         # refuse before allocating: numpy would raise MemoryError for some sizes and, for others,
         # commit pages until the OS kills the process
         need = state_bytes(
@@ -362,72 +315,25 @@ class BatchSim:
                 f"{MAX_STATE_BYTES / 2**30:.0f} GiB: give fewer episodes or UAVs (or step them "
                 "in batches, as monte_carlo does)."
             )
-        self.auto_reset = _check_flag("auto_reset", auto_reset)
+        self.auto_reset = check_flag("auto_reset", auto_reset)
         # the shaping terms are computed into the terms array: a shaped config reports them
-        self.reward_terms = _check_flag("reward_terms", reward_terms) or self._shaped
+        self.reward_terms = check_flag("reward_terms", reward_terms) or self.shaped
 
         dynamic = self._dynamic_belief
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
 
-        # maps: row 0 = prior, row e + 1 = event e. The per-map tables are read-only views of
-        # the RiskMaps' own arrays when there is one map (no copy: on a 2000 x 2000 map each
-        # table is 32 MB) and stacks of them with events (see "Memory" in the class doc)
-        maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
-        self.maps = maps
-        fields = [
-            _map_rows([getattr(mp, f) for mp in maps])
-            for f in (
-                "p_occupied",
-                "p_detect_given_threat",
-                "p_detect_given_clear",
-                "p_kill_given_detect",
-            )
-        ]  # 4 x (K, n) read-only views (K = 1) or stacks
-        # Eq. 2 and -log(1 - P(S)) per map: the RiskMap's cached p_kill and exposure (identical
-        # to clipping Eq. 2 here, and shared with the planners and monte_carlo's path checks)
-        self._ps_table = _map_rows([mp.p_kill for mp in maps])
-        expo = _map_rows([mp.exposure for mp in maps])
-        if 4 * fields[0].nbytes <= MAP_COPY_BYTES:
-            # small maps: one writable (4, K, n) block, the kernels' fastest form (MapTables in
-            # uavthreat_env.sim_state); big maps: the views, no copy
-            fields = list(np.stack(fields))
-            expo = expo.copy()
-        self._pocc, self._pdt, self._pdc, self._pks = fields
-        ev = np.array(
-            [
-                [-1 if ev.step is None else ev.step for ev in sc.events],
-                [ev.uav for ev in sc.events],
-                [-1 if ev.cell is None else ev.cell for ev in sc.events],
-            ],
-            dtype=np.int64,
-        ).reshape(3, len(sc.events))  # (step, uav, cell) per event
-
-        routes = sc.patrols
-        lmax = max((len(r) for r in routes), default=1)
-        self._patrol_routes = np.zeros((len(routes), lmax), dtype=np.int64)
-        for p, r in enumerate(routes):
-            self._patrol_routes[p, : len(r)] = r
-        self._patrol_len = np.array([len(r) for r in routes], dtype=np.int64)
-
-        # the compact neighbour table (4 bytes per cell, see kernels.encode_neighbors); the
-        # (n, D) tables of valid neighbours and degrees only where threats move
-        self._nb_code, self._nb_delta = encode_neighbors(self.grid)
-        self._valid_nb, self._deg = _motion_tables(self._nb_code, self._nb_delta, self.threat_speed)
         self.origin = sc.origin_cell
         self.target = sc.target_cell
-        self._tables = MapTables(
-            *fields,
-            exposure=expo,
-            nb_code=self._nb_code,
-            nb_delta=self._nb_delta,
-            patrol_routes=self._patrol_routes,
-            patrol_len=self._patrol_len,
-            ev_step=ev[0],
-            ev_uav=ev[1],
-            ev_cell=ev[2],
-        )
-        self._tables_args = tuple(self._tables)  # the kernels take plain tuples
+        # maps: row 0 = prior, row e + 1 = event e (see "Memory" above)
+        self.maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
+        tb, self._ps_table = map_tables(sc, self.maps, MAP_COPY_BYTES)
+        self._tables, self._tables_args = tb, tuple(tb)  # the kernels take plain tuples
+        self._pocc, self._pdt, self._pdc, self._pks = tb[:4]
+        self._patrol_routes, self._patrol_len = tb.patrol_routes, tb.patrol_len
+        self._nb_code, self._nb_delta = tb.nb_code, tb.nb_delta
+        # the (n, D) valid-neighbour and degree tables only where threats move
+        self._valid_nb, self._deg = motion_tables(tb.nb_code, tb.nb_delta, self.threat_speed)
 
         B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
         if self.shared_belief:
@@ -453,60 +359,6 @@ class BatchSim:
         self._rs = np.zeros(4, dtype=np.uint64)
         self._seed(seed)
         self.reset_episodes(np.ones(B, dtype=bool))
-
-    def _resolve(self, cfg: SimConfig, sc: Scenario) -> None:
-        """The options that depend on the scenario, resolved once (the rest is ``cfg``'s)."""
-        self.kinematics = cfg.kinematics
-        self.turn_limited = self.kinematics == "turn-limited"
-        self.initial_heading = check_initial_heading(
-            sc.grid, cfg.initial_heading, sc.origin_cell, sc.target_cell
-        )
-        self.n_uavs = sc.n_uavs if cfg.n_uavs is None else cfg.n_uavs
-        if cfg.max_cycles is not None:
-            self.max_cycles = cfg.max_cycles
-        elif sc.time_limit is not None:
-            self.max_cycles = sc.time_limit
-        else:
-            self.max_cycles = 4 * (sc.grid.rows + sc.grid.cols)
-        self.threat_speed = check_probability(
-            "threat_speed",
-            sc.threat_speed if cfg.threat_speed is None else cfg.threat_speed,
-            "give the probability in [0, 1] that a threat moves per step",
-            error=SimError,
-        )
-        self.report_every = cfg.report_every
-        # the closed-loop options: the config's, else the scenario's (ClosedLoopScenario)
-        self.launch_interval = (
-            int(getattr(sc, "launch_interval", 0))
-            if cfg.launch_interval is None
-            else cfg.launch_interval
-        )
-        self.loss_evidence = (
-            bool(getattr(sc, "loss_evidence", False))
-            if cfg.loss_evidence is None
-            else cfg.loss_evidence
-        )
-        self.report_p_detect = cfg.report_p_detect
-        self.report_p_false_alarm = cfg.report_p_false_alarm
-        self.reward_mode = cfg.reward
-        self.k = cfg.k
-        if cfg.reward == "at_least_k" and self.k > self.n_uavs:
-            raise SimError(
-                f"k={self.k} exceeds n_uavs={self.n_uavs}: at_least_k needs k <= n_uavs."
-            )
-        self.reward_weights = dict(cfg.reward_weights)
-        self.step_cost = cfg.step_cost
-        self.gamma = cfg.gamma
-        for e, ev in enumerate(sc.events):
-            if ev.cell is not None and ev.uav >= self.n_uavs:
-                raise SimError(
-                    f"scenario.events[{e}] is triggered by UAV {ev.uav}, but n_uavs={self.n_uavs}: "
-                    "give more UAVs or an event for an existing UAV."
-                )
-        self._shaped = cfg.shaped
-        self.potential = None
-        if cfg.progress_reward > 0.0:
-            self.potential = progress_potential(sc, cfg.progress_potential, cfg.progress_reward)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -681,7 +533,7 @@ class BatchSim:
                 "run() needs static threats without reports or loss evidence: use step() when "
                 "threat_speed > 0, report_every is set or loss_evidence is on."
             )
-        if self._shaped:
+        if self.shaped:
             raise SimError(
                 "run() sums rewards over many steps without the progress and exposure terms: use "
                 "step(), or a config whose reward_weights 'progress' and 'exposure' are 0."
@@ -721,7 +573,7 @@ class BatchSim:
         in ``[0, n_actions)``, ``advance`` a (B,) bool array (the episodes to step). Wrong
         inputs are not detected (the kernel would read out of bounds): use :meth:`step`.
         """
-        shaped = self._shaped
+        shaped = self.shaped
         if shaped:  # the state before the move, for the progress and exposure terms
             live = (self.active | self._pending) & (advance & ~self.done)[:, None]
             before = self.position.copy()
