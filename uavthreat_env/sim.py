@@ -1,8 +1,11 @@
 """The batched simulation core: B episodes x m UAVs on a threat map (paper §3, §6.3, §7).
 
-This is the one copy of the dynamics (its numba kernels are in :mod:`uavthreat_env.kernels`,
-the typed state they share in :mod:`uavthreat_env.sim_state`, its options in
-:mod:`uavthreat_env.config`, resolved against the scenario by :mod:`uavthreat_env.sim_setup`).
+This is the one copy of the dynamics: :class:`BatchSim` makes, resets and steps the episodes
+over the numba kernels (:mod:`uavthreat_env.kernels`) and the typed state they share
+(:mod:`uavthreat_env.sim_state`). Its options are in :mod:`uavthreat_env.config`, resolved
+against the scenario by :mod:`uavthreat_env.sim_setup`; its views read the state through
+:mod:`uavthreat_env.sim_views`, and what is learnt in flight is fused by
+:mod:`uavthreat_env.sim_evidence`.
 
 The PettingZoo ``ParallelEnv`` (B = 1), the Gymnasium vector environment (B = ``num_envs``),
 the SB3 ``VecEnv`` and the Monte Carlo evaluator all step a :class:`BatchSim`; it knows nothing
@@ -143,8 +146,10 @@ from .kinematics import (
     paths_to_actions,
     relative_actions,
 )
-from .risk import RiskMap, occupancy_posterior
+from .risk import RiskMap
 from .scenario import Scenario
+from .sim_checks import check_action_table, check_actions, check_episodes, moves_to
+from .sim_evidence import fuse_losses, fuse_map_report, loss_posterior
 from .sim_setup import check_flag, map_tables, motion_tables, resolve_options, resolve_scenario
 from .sim_state import (
     StepResult,
@@ -153,8 +158,17 @@ from .sim_state import (
     state_bytes,
     step_result,
 )
-from .threats import fuse_report, move_threats, propagate_belief
-from .validation import as_generator, check_int, is_int
+from .sim_views import (
+    belief_p_kill,
+    direction_mask,
+    episode_ids,
+    episode_index,
+    patrol_cells,
+    relative_mask,
+    true_threats,
+)
+from .threats import move_threats, propagate_belief
+from .validation import as_generator, check_int
 
 __all__ = [
     "BatchSim",
@@ -175,8 +189,6 @@ __all__ = [
     "TURN_ACTIONS",
 ]
 
-
-# ============================================================================ the simulator
 #: Most bytes of per-episode state a :class:`BatchSim` may allocate (:func:`state_bytes`): 8 GiB,
 #: a third of the 24 GB machines the project targets. Sizes above it are refused with a
 #: SimError before anything is allocated; change this module constant on a bigger machine.
@@ -184,37 +196,6 @@ MAX_STATE_BYTES = 8 * 2**30
 #: Per-map tables up to this size (4 x K x n x 8 bytes: 16 MiB, maps of up to ~500k cells)
 #: are copied into one block, the kernels' fastest form; larger ones are views (no copy).
 MAP_COPY_BYTES = 16 * 2**20
-
-
-def loss_posterior(p_occupied: float, p_loss_if_threat: float, p_loss_if_clear: float) -> float:
-    """P(E_j | a UAV was lost in j): the belief after one loss, fused by Eq. 1.
-
-    The loss is a reading X of cell j whose likelihoods are those of the kill model,
-    ``P(X | E_j) = p_loss_if_threat`` (P(S|D) P(D|E)) and ``P(X | ~E_j) = p_loss_if_clear``
-    (P(S|D) P(D|~E)). Alone, under the reference prior 1/2, it gives
-    ``P(E_j | X) = a / (a + c)``, which Eq. 1
-    (:func:`~uavthreat_env.risk.occupancy_posterior` with ``prior=0.5``) fuses with the
-    current belief: the result is Bayes' rule, ``p a / (p a + (1 - p) c)``. A loss that the
-    model makes impossible (``a = c = 0``) or a belief of 0 or 1 that the loss cannot move
-    leaves the belief as it is; a certain reading against a certain belief (``c = 0`` where
-    ``p = 0``) lets the truth win (``p`` becomes 1).
-
-    Examples
-    --------
-    >>> round(loss_posterior(0.4, 0.81, 0.045), 4)   # 0.4 * 0.81 / (0.324 + 0.6 * 0.045)
-    0.9231
-    >>> loss_posterior(0.4, 1.0, 0.0)                 # the latent model: the threat is there
-    1.0
-    """
-    a, c, p = float(p_loss_if_threat), float(p_loss_if_clear), float(p_occupied)
-    if a + c <= 0.0:
-        return p
-    reading = a / (a + c)  # reading_posterior of a detection with rates a and c
-    if reading == 1.0 and p == 0.0:
-        return 1.0  # the loss happened, so the cell was not clear: the truth wins
-    if p in (0.0, 1.0):  # a certain belief: Eq. 1 cannot move it
-        return p
-    return float(occupancy_posterior(np.array([[p], [reading]]), prior=0.5)[0])
 
 
 class BatchSim:
@@ -262,17 +243,17 @@ class BatchSim:
     :data:`MAP_COPY_BYTES` (~500k cells), are not copied: with one map, P(E),
     P(D|E), P(D|~E), P(S|D), P(S) and the exposure table are read-only views of the scenario's
     :class:`RiskMap` arrays (its cached ``p_kill`` and ``exposure``); with events they are
-    stacked (K, n). (Smaller maps get one writable copy, the kernels' fastest form.) Neighbours are a compact int32 code per cell
-    (:func:`~uavthreat_env.kernels.encode_neighbors`); the (n, D) ``Grid.neighbors`` table is
-    built only if an adapter asks for :attr:`neighbors`, and the valid-neighbour and degree
-    tables only for moving threats. So ``monte_carlo`` on a 2000 x 2000 map holds ~200 MB
-    on top of the scenario instead of ~900 MB.
+    stacked (K, n). (Smaller maps get one writable copy, the kernels' fastest form.) Neighbours
+    are a compact int32 code per cell (:func:`~uavthreat_env.kernels.encode_neighbors`); the
+    (n, D) ``Grid.neighbors`` table is built only if an adapter asks for :attr:`neighbors`,
+    and the valid-neighbour and degree tables only for moving threats. So ``monte_carlo`` on a
+    2000 x 2000 map holds ~200 MB on top of the scenario instead of ~900 MB.
 
     Resolved attributes (read them; :class:`~uavthreat_env.sim_setup.SimOptions`): ``config``
-    (as given), ``n_uavs``, ``max_cycles``,
-    ``threat_speed``, ``report_every``, ``report_p_detect``, ``report_p_false_alarm``,
-    ``launch_interval``, ``loss_evidence``, ``reward_mode``, ``k``, ``reward_weights``,
-    ``step_cost``, ``gamma``, ``kinematics``, ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
+    (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``,
+    ``report_p_detect``, ``report_p_false_alarm``, ``launch_interval``, ``loss_evidence``,
+    ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
+    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
     """
 
     def __init__(
@@ -299,43 +280,33 @@ class BatchSim:
         )
         # the options resolved against the scenario, as attributes of the same names
         vars(self).update(vars(resolve_options(cfg, sc)))
+        dynamic = self._dynamic_belief
         # refuse before allocating: numpy would raise MemoryError for some sizes and, for others,
         # commit pages until the OS kills the process
-        need = state_bytes(
-            self.n_envs,
-            self.n_uavs,
-            self.grid.n_cells,
-            per_episode_beliefs=self._dynamic_belief,
-            n_events=len(sc.events),
-        )
+        B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
+        need = state_bytes(B, m, n, per_episode_beliefs=dynamic, n_events=len(sc.events))
         if need > MAX_STATE_BYTES:
             raise SimError(
-                f"n_envs={self.n_envs} x n_uavs={self.n_uavs} on {self.grid.n_cells} cells needs "
-                f"~{need / 2**30:.1f} GiB of simulator state, above MAX_STATE_BYTES="
-                f"{MAX_STATE_BYTES / 2**30:.0f} GiB: give fewer episodes or UAVs (or step them "
-                "in batches, as monte_carlo does)."
+                f"n_envs={B} x n_uavs={m} on {n} cells needs ~{need / 2**30:.1f} GiB of "
+                f"simulator state, above MAX_STATE_BYTES={MAX_STATE_BYTES / 2**30:.0f} GiB: give "
+                "fewer episodes or UAVs (or step them in batches, as monte_carlo does)."
             )
         self.auto_reset = check_flag("auto_reset", auto_reset)
         # the shaping terms are computed into the terms array: a shaped config reports them
         self.reward_terms = check_flag("reward_terms", reward_terms) or self.shaped
-
-        dynamic = self._dynamic_belief
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
-
         self.origin = sc.origin_cell
         self.target = sc.target_cell
+
         # maps: row 0 = prior, row e + 1 = event e (see "Memory" above)
         self.maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
         tb, self._ps_table = map_tables(sc, self.maps, MAP_COPY_BYTES)
         self._tables, self._tables_args = tb, tuple(tb)  # the kernels take plain tuples
-        self._pocc, self._pdt, self._pdc, self._pks = tb[:4]
-        self._patrol_routes, self._patrol_len = tb.patrol_routes, tb.patrol_len
-        self._nb_code, self._nb_delta = tb.nb_code, tb.nb_delta
+        self._pocc = tb.p_occupied
         # the (n, D) valid-neighbour and degree tables only where threats move
         self._valid_nb, self._deg = motion_tables(tb.nb_code, tb.nb_delta, self.threat_speed)
 
-        B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
         if self.shared_belief:
             # the kernels read the shared maps; they get a placeholder for the per-episode rows
             self.belief_occupancy = self._pocc  # shared rows, never copied per episode
@@ -375,45 +346,6 @@ class BatchSim:
         ) + np.uint64(1)
         self._rs[:] = state
 
-    @property
-    def max_degree(self) -> int:
-        """Directions per cell D (columns of :attr:`neighbors`)."""
-        return int(self._nb_delta.shape[1])
-
-    @property
-    def neighbors(self) -> NDArray[np.int64]:
-        """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only.
-
-        The grid's own table (:attr:`Grid.neighbors`, built on first use: 8 D bytes per cell);
-        the simulator itself steps with a compact one and never builds it."""
-        return self.grid.neighbors
-
-    def neighbors_of(self, cells: NDArray[np.integer]) -> NDArray[np.int64]:
-        """``neighbors[cells]`` (shape ``cells.shape + (D,)``) without the full table."""
-        return decode_neighbors(self._nb_code, self._nb_delta, cells)
-
-    @cached_property
-    def _blocked(self) -> NDArray[np.bool_]:
-        """(K, n) cells impassable under each map (belief P(S) = 1), built on first use."""
-        return self._ps_table >= 1.0
-
-    @property
-    def p_kill_table(self) -> NDArray[np.float64]:
-        """(K, n) read-only belief P(S) (Eq. 2) of every map (prior, then events): the rows
-        episodes index by :attr:`belief_row` while beliefs are shared (no motion, no reports)."""
-        return self._ps_table
-
-    @property
-    def _action_word(self) -> str:
-        return (
-            "relative actions (0 left, 1 straight, 2 right)" if self.turn_limited else "directions"
-        )
-
-    @property
-    def n_actions(self) -> int:
-        """Size of the action space: ``max_degree`` (free) or 3 (turn-limited)."""
-        return len(TURN_ACTIONS) if self.turn_limited else self.max_degree
-
     def _rules(self) -> tuple:
         """The fields of :class:`~uavthreat_env.sim_state.Rules`, in order, as the plain tuple the
         kernels take; read every call (an adapter may change ``max_cycles`` between episodes)."""
@@ -431,6 +363,39 @@ class BatchSim:
             self.reward_weights["arrival"],
             self.step_cost,
         )
+
+    @property
+    def max_degree(self) -> int:
+        """Directions per cell D (columns of :attr:`neighbors`)."""
+        return int(self._tables.nb_delta.shape[1])
+
+    @property
+    def neighbors(self) -> NDArray[np.int64]:
+        """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only.
+
+        The grid's own table (:attr:`Grid.neighbors`, built on first use: 8 D bytes per cell);
+        the simulator itself steps with a compact one and never builds it."""
+        return self.grid.neighbors
+
+    def neighbors_of(self, cells: NDArray[np.integer]) -> NDArray[np.int64]:
+        """``neighbors[cells]`` (shape ``cells.shape + (D,)``) without the full table."""
+        return decode_neighbors(self._tables.nb_code, self._tables.nb_delta, cells)
+
+    @cached_property
+    def _blocked(self) -> NDArray[np.bool_]:
+        """(K, n) cells impassable under each map (belief P(S) = 1), built on first use."""
+        return self._ps_table >= 1.0
+
+    @property
+    def p_kill_table(self) -> NDArray[np.float64]:
+        """(K, n) read-only belief P(S) (Eq. 2) of every map (prior, then events): the rows
+        episodes index by :attr:`belief_row` while beliefs are shared (no motion, no reports)."""
+        return self._ps_table
+
+    @property
+    def n_actions(self) -> int:
+        """Size of the action space: ``max_degree`` (free) or 3 (turn-limited)."""
+        return len(TURN_ACTIONS) if self.turn_limited else self.max_degree
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | np.random.Generator | None = None) -> None:
@@ -453,35 +418,6 @@ class BatchSim:
         reset_kernel(mask, self._rules(), self._tables_args, self._state_args, self._rs)
 
     # ------------------------------------------------------------------ step
-    def _check_actions(self, actions: ArrayLike) -> NDArray[np.int64]:
-        a = np.asarray(actions)
-        if a.shape != (self.n_envs, self.n_uavs):
-            raise SimError(
-                f"actions has shape {a.shape}: give a ({self.n_envs}, {self.n_uavs}) array of directions."
-            )
-        na = self.n_actions
-        if a.dtype != np.int64:
-            if a.dtype.kind not in "iu":
-                raise SimError(
-                    f"actions has dtype {a.dtype}: give integer {self._action_word} in [0, {na})."
-                )
-            a = a.astype(np.int64)
-        if a.min() < 0 or a.max() >= na:
-            # out-of-range entries are an error only for active UAVs; the others are ignored
-            bad = self.active & ((a < 0) | (a >= na))
-            if bad.any():
-                b, i = map(int, np.argwhere(bad)[0])
-                what = (
-                    "a relative action (0 left, 1 straight, 2 right)"
-                    if self.turn_limited
-                    else "a direction"
-                )
-                raise SimError(
-                    f"actions[{b}, {i}]={int(a[b, i])} is not {what}: give an int in [0, {na})."
-                )
-            a = np.where(self.active, a, 0)
-        return np.ascontiguousarray(a)
-
     def step(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
         """Advance the episodes by one step: every active UAV moves in direction ``actions[b, i]``.
 
@@ -489,16 +425,8 @@ class BatchSim:
         restricts the step to some episodes (the others hold still). Finished episodes do not
         advance; with ``auto_reset`` they are reset at the end of the step.
         """
-        a = self._check_actions(actions)
-        if episodes is None:
-            adv = np.ones(self.n_envs, dtype=bool)
-        else:
-            adv = np.asarray(episodes)
-            if adv.shape != (self.n_envs,) or adv.dtype != np.bool_:
-                raise SimError(
-                    f"episodes has shape {adv.shape}: give a ({self.n_envs},) bool mask or None."
-                )
-        return self.step_trusted(a, adv)
+        a = check_actions(actions, self.active, self.n_actions, self.turn_limited)
+        return self.step_trusted(a, check_episodes(episodes, self.n_envs))
 
     def _kernel(self, table: NDArray[np.int64], adv: NDArray[np.bool_]) -> StepResult:
         """Run the step kernel for ``table.shape[0]`` steps per episode (episode by episode)."""
@@ -538,33 +466,10 @@ class BatchSim:
                 "run() sums rewards over many steps without the progress and exposure terms: use "
                 "step(), or a config whose reward_weights 'progress' and 'exposure' are 0."
             )
-        a = np.asarray(actions)
-        if a.ndim == 2:
-            a = a[:, None, :]
-        if a.ndim != 3 or a.shape[1] not in (1, self.n_envs) or a.shape[2] != self.n_uavs:
-            raise SimError(
-                f"actions has shape {np.shape(actions)}: give (S, {self.n_uavs}) or (S, {self.n_envs}, "
-                f"{self.n_uavs}) directions."
-            )
-        na = self.n_actions
-        if a.dtype.kind not in "iu":
-            raise SimError(
-                f"actions has dtype {a.dtype}: give integer {self._action_word} in [0, {na})."
-            )
-        if a.size and (a.min() < 0 or a.max() >= na):
-            raise SimError(
-                f"actions has values in [{int(a.min())}, {int(a.max())}]: give {self._action_word} in [0, {na}) "
-                "(pad finished UAVs with 0)."
-            )
-        if episodes is None:
-            adv = np.ones(self.n_envs, dtype=bool)
-        else:
-            adv = np.asarray(episodes)
-            if adv.shape != (self.n_envs,) or adv.dtype != np.bool_:
-                raise SimError(
-                    f"episodes has shape {adv.shape}: give a ({self.n_envs},) bool mask or None."
-                )
-        return self._kernel(np.ascontiguousarray(a, dtype=np.int64), adv)
+        table = check_action_table(
+            actions, self.n_envs, self.n_uavs, self.n_actions, self.turn_limited
+        )
+        return self._kernel(table, check_episodes(episodes, self.n_envs))
 
     def step_trusted(self, actions: NDArray[np.int64], advance: NDArray[np.bool_]) -> StepResult:
         """:meth:`step` without the argument checks, for adapters that validated already.
@@ -586,30 +491,20 @@ class BatchSim:
         stepped, report = result.stepped, result.report
         if self.loss_evidence and result.neutralised.any():
             # before the threats move: a loss is evidence about the field the UAV entered
-            report |= self._fuse_losses(result.neutralised, map_before, t_before)
+            lost = result.neutralised
+            report |= fuse_losses(lost, map_before, t_before, self._tables, self._state)
         if self.threat_speed > 0.0:
-            move_threats(
-                stepped,
-                self.truth,
-                self._valid_nb,
-                self._deg,
-                self.threat_speed,
-                self._scratch_i,
-                self._rs,
-            )
+            speed = self.threat_speed
+            nb, deg = self._valid_nb, self._deg
+            move_threats(stepped, self.truth, nb, deg, speed, self._scratch_i, self._rs)
             propagate_belief(
-                stepped,
-                self.belief_occupancy,
-                self.belief_row,
-                self._valid_nb,
-                self._deg,
-                self.threat_speed,
-                self._scratch_f,
+                stepped, self.belief_occupancy, self.belief_row, nb, deg, speed, self._scratch_f
             )
         if self.report_every is not None:
             due = stepped & (self.t % self.report_every == 0)
             if due.any():
-                self._report(np.flatnonzero(due))
+                pd, pf = self.report_p_detect, self.report_p_false_alarm
+                fuse_map_report(np.flatnonzero(due), self._tables, self._state, pd, pf, self.rng)
                 report |= due
         if self.auto_reset and self.done.any():
             self.reset_episodes(self.done.copy())
@@ -646,189 +541,43 @@ class BatchSim:
 
         A next cell that is not adjacent to an active UAV's cell raises :class:`SimError`.
         """
-        nxt = np.asarray(next_cells)
-        if nxt.shape != (self.n_envs, self.n_uavs) or nxt.dtype.kind not in "iu":
-            raise SimError(
-                f"next_cells has shape {nxt.shape} and dtype {nxt.dtype}: give a ({self.n_envs}, {self.n_uavs}) "
-                "int array of flat cell ids."
-            )
-        hit = self.neighbors_of(self.position) == nxt[..., None]  # (B, m, D)
-        ok = hit.any(axis=-1)
-        bad = self.active & ~ok
-        if bad.any():
-            b, i = map(int, np.argwhere(bad)[0])
-            raise SimError(
-                f"next_cells[{b}, {i}]={int(nxt[b, i])} is not adjacent to UAV {i}'s cell "
-                f"{int(self.position[b, i])}: give a neighbour cell."
-            )
-        k = hit.argmax(axis=-1)
-        if self.turn_limited:
-            d = self.max_degree
-            k = (self.heading + 1 - k) % d  # the relative action that flies there
-            bad = self.active & (k > 2)
-            if bad.any():
-                b, i = map(int, np.argwhere(bad)[0])
-                raise SimError(
-                    f"next_cells[{b}, {i}]={int(nxt[b, i])} needs a turn of more than one direction step "
-                    f"from UAV {i}'s heading {int(self.heading[b, i])} (turn-limited kinematics): give "
-                    "the cell ahead or the one ahead to the left or right."
-                )
-        return self.step(np.where(self.active, k, 0), episodes)
-
-    def _fuse_losses(
-        self,
-        lost: NDArray[np.bool_],
-        map_before: NDArray[np.int64],
-        t_before: NDArray[np.int64],
-    ) -> NDArray[np.bool_]:
-        """Fuse this step's losses ``lost`` (B, m) into the beliefs (Eq. 1, :func:`loss_posterior`).
-
-        A UAV lost in cell j is a detection report on j with the likelihoods of the kill model
-        of the map the entry was made under: P(loss | E_j) = P(S|D) P(D|E), P(loss | ~E_j) =
-        P(S|D) P(D|~E). Several losses in one cell are independent reports (each entry draws
-        its own detection given E_j). A cell holding a known patrol unit at the entry learns
-        nothing (the patrol explains the loss). Returns the (B,) episodes whose belief changed.
-        """
-        changed = np.zeros(self.n_envs, dtype=bool)
-        for b, i in np.argwhere(lost):
-            j = int(self.position[b, i])
-            mid = int(map_before[b])
-            if self._patrol_len.size:
-                t = int(t_before[b])
-                if np.any(
-                    self._patrol_routes[np.arange(self._patrol_len.size), t % self._patrol_len] == j
-                ):
-                    continue
-            kill = float(self._pks[mid, j])
-            r = int(self.belief_row[b])
-            old = float(self.belief_occupancy[r, j])
-            new = loss_posterior(
-                old, kill * float(self._pdt[mid, j]), kill * float(self._pdc[mid, j])
-            )
-            if new != old:
-                self.belief_occupancy[r, j] = new
-                changed[b] = True
-        return changed
-
-    def _report(self, rows: NDArray[np.int64]) -> None:
-        """Fuse a simulated reading of every cell of the true field into the belief (Eq. 1)."""
-        known = np.zeros((len(rows), self.grid.n_cells), dtype=bool)
-        for k, b in enumerate(rows):  # known patrol cells: the report adds nothing there
-            known[k, self.patrol_cells(int(b))] = True
-        br = self.belief_row[rows]
-        self.belief_occupancy[br] = fuse_report(
-            self.belief_occupancy[br],
-            self.truth[rows] > 0,
-            self.report_p_detect,
-            self.report_p_false_alarm,
-            self.rng,
-            known=known,
-        )
+        nb = self.neighbors_of(self.position)
+        a = moves_to(next_cells, self.position, self.heading, self.active, nb, self.turn_limited)
+        return self.step(a, episodes)
 
     # ------------------------------------------------------------------ views
-    def _episode(self, name: str, b: object) -> int:
-        """One episode index in ``[0, n_envs)`` (SimError naming ``name`` otherwise)."""
-        return check_int(
-            name,
-            b,
-            0,
-            self.n_envs - 1,
-            hint=f"give an episode index in [0, {self.n_envs})",
-            error=SimError,
-        )
-
-    def _episode_ids(self, episodes: object) -> NDArray[np.int64]:
-        """Episode indices (an int, a sequence of ints, or None for all) as an int64 array."""
-        if episodes is None:
-            return np.arange(self.n_envs)
-        if is_int(episodes):
-            return np.array([self._episode("episodes", episodes)], dtype=np.int64)
-        try:
-            idx = np.asarray(episodes)
-        except (TypeError, ValueError):
-            idx = np.asarray(None)
-        if idx.size and idx.dtype.kind not in "iu":
-            raise SimError(
-                f"episodes={episodes!r} is not a sequence of episode indices: give ints in "
-                f"[0, {self.n_envs}) or None (every episode)."
-            )
-        idx = idx.astype(np.int64).reshape(-1)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.n_envs):
-            bad = int(idx[(idx < 0) | (idx >= self.n_envs)][0])
-            raise SimError(
-                f"episodes has index {bad} outside [0, {self.n_envs}): give episode indices of "
-                "this simulator."
-            )
-        return idx
-
     def action_mask(self, episodes: ArrayLike | None = None) -> NDArray[np.bool_]:
         """(len, m, A) legal actions of the given episodes (indices; default all): moves on the
         grid and into a cell whose belief P(S) < 1 (the cells :attr:`RiskMap.impassable` would
         block). A = D directions (free) or the 3 relative actions (turn-limited)."""
-        idx = self._episode_ids(episodes)
-        full = self._direction_mask(idx)
+        idx = episode_ids(episodes, self.n_envs)
+        full = direction_mask(
+            self._tables, self._ps_table, self._blocked, self._state, idx, self.shared_belief
+        )
         if not self.turn_limited:
             return full
-        # relative action a flies direction heading + 1 - a (left, straight, right)
-        k = (self.heading[idx][..., None] + 1 - np.arange(3)) % self.max_degree  # (N, m, 3)
-        return np.take_along_axis(full, k, axis=-1)
-
-    def _direction_mask(self, idx: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """(N, m, D) legal moves by absolute direction of the episodes ``idx``."""
-        nb = self.neighbors_of(self.position[idx])  # (N, m, D)
-        ok = nb >= 0
-        safe_nb = np.where(ok, nb, 0)
-        if self.shared_belief and not self._patrol_len.size:
-            # one blocked-cell table per map, shared by all episodes: no per-episode copy
-            rows = self.belief_row[idx][:, None, None]
-            return ok & ~self._blocked[rows, safe_nb]
-        ps = self.belief_p_kill(idx)  # (N, n)
-        return ok & (
-            np.take_along_axis(ps, safe_nb.reshape(len(idx), -1), axis=1).reshape(nb.shape) < 1.0
-        )
+        return relative_mask(full, self.heading[idx], self.max_degree)
 
     def belief_p_kill(self, episodes: ArrayLike | None = None) -> NDArray[np.float64]:
         """Belief P(S) (Eq. 2) of the given episodes (indices; default all), shape (len, n).
 
         Known patrol units count as present. In shared mode rows are read from one table per map.
         """
-        idx = self._episode_ids(episodes)
-        mid = self.map_id[idx]
-        if self.shared_belief:
-            ps = self._ps_table[self.belief_row[idx]]
-        else:
-            bo = self.belief_occupancy[self.belief_row[idx]]
-            ps = np.clip(
-                self._pks[mid] * (self._pdt[mid] * bo + self._pdc[mid] * (1.0 - bo)), 0.0, 1.0
-            )
-        if self._patrol_len.size:
-            ps = np.array(ps)
-            P = np.arange(self._patrol_len.size)
-            for row, b in enumerate(idx):
-                cells = self._patrol_routes[P, int(self.t[b]) % self._patrol_len]
-                mb = mid[row]
-                ps[row, cells] = np.clip(self._pks[mb, cells] * self._pdt[mb, cells], 0.0, 1.0)
-        return ps
+        idx = episode_ids(episodes, self.n_envs)
+        return belief_p_kill(self._tables, self._ps_table, self._state, idx, self.shared_belief)
 
     def belief_p_kill_of(self, b: int) -> NDArray[np.float64]:
         """Belief P(S) of episode ``b``, shape (n,) (a read-only shared row when possible)."""
-        b = self._episode("b", b)
-        if self.shared_belief and not self._patrol_len.size:
+        b = episode_index("b", b, self.n_envs)
+        if self.shared_belief and not self._tables.patrol_len.size:
             return self._ps_table[self.belief_row[b]]
         return self.belief_p_kill([b])[0]
 
     def patrol_cells(self, b: int = 0) -> NDArray[np.int64]:
         """Cells of the patrol units of episode ``b`` now, shape (n_patrols,)."""
-        b = self._episode("b", b)
-        if not self._patrol_len.size:
-            return np.zeros(0, dtype=np.int64)
-        P = np.arange(self._patrol_len.size)
-        return self._patrol_routes[P, int(self.t[b]) % self._patrol_len]
+        b = episode_index("b", b, self.n_envs)
+        return patrol_cells(self._tables, int(self.t[b]))
 
     def true_threats(self, b: int = 0) -> NDArray[np.int16]:
         """Threat units per cell of episode ``b`` (n,), patrols included; -1 = not drawn (lazy mode)."""
-        b = self._episode("b", b)
-        out = self.truth[b].copy()
-        for c in self.patrol_cells(b):
-            out[c] = max(out[c], 0) + 1
-        return out
+        return true_threats(self._tables, self._state, episode_index("b", b, self.n_envs))

@@ -1,0 +1,122 @@
+"""The argument checks of :class:`~uavthreat_env.sim.BatchSim`'s stepping API.
+
+Each returns the argument in the form the kernels take or raises
+:class:`~uavthreat_env.errors.SimError` naming it, its bad value and what to give instead.
+Actions are directions under free kinematics and relative actions (0 left, 1 straight,
+2 right) under turn-limited kinematics; ``n_actions`` is their number.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import SimError
+
+__all__ = ["action_word", "check_actions", "check_action_table", "check_episodes", "moves_to"]
+
+
+def action_word(turn_limited: bool) -> str:
+    """What an action is, for error messages."""
+    return "relative actions (0 left, 1 straight, 2 right)" if turn_limited else "directions"
+
+
+def check_actions(
+    actions: ArrayLike, active: NDArray[np.bool_], n_actions: int, turn_limited: bool
+) -> NDArray[np.int64]:
+    """(B, m) int64 C-contiguous actions; out-of-range entries are an error only for the active
+    UAVs (``active`` (B, m)), and are replaced by 0 for the others."""
+    a = np.asarray(actions)
+    if a.shape != active.shape:
+        raise SimError(f"actions has shape {a.shape}: give a {active.shape} array of directions.")
+    na = n_actions
+    if a.dtype != np.int64:
+        if a.dtype.kind not in "iu":
+            raise SimError(
+                f"actions has dtype {a.dtype}: give integer {action_word(turn_limited)} in [0, {na})."
+            )
+        a = a.astype(np.int64)
+    if a.min() < 0 or a.max() >= na:
+        # out-of-range entries are an error only for active UAVs; the others are ignored
+        bad = active & ((a < 0) | (a >= na))
+        if bad.any():
+            b, i = map(int, np.argwhere(bad)[0])
+            what = (
+                "a relative action (0 left, 1 straight, 2 right)" if turn_limited else "a direction"
+            )
+            raise SimError(
+                f"actions[{b}, {i}]={int(a[b, i])} is not {what}: give an int in [0, {na})."
+            )
+        a = np.where(active, a, 0)
+    return np.ascontiguousarray(a)
+
+
+def check_action_table(
+    actions: ArrayLike, n_envs: int, n_uavs: int, n_actions: int, turn_limited: bool
+) -> NDArray[np.int64]:
+    """An open-loop table, (S, m) or (S, B, m), as (S, 1 or B, m) int64 C-contiguous."""
+    a = np.asarray(actions)
+    if a.ndim == 2:
+        a = a[:, None, :]
+    if a.ndim != 3 or a.shape[1] not in (1, n_envs) or a.shape[2] != n_uavs:
+        raise SimError(
+            f"actions has shape {np.shape(actions)}: give (S, {n_uavs}) or (S, {n_envs}, "
+            f"{n_uavs}) directions."
+        )
+    na, word = n_actions, action_word(turn_limited)
+    if a.dtype.kind not in "iu":
+        raise SimError(f"actions has dtype {a.dtype}: give integer {word} in [0, {na}).")
+    if a.size and (a.min() < 0 or a.max() >= na):
+        raise SimError(
+            f"actions has values in [{int(a.min())}, {int(a.max())}]: give {word} in [0, {na}) "
+            "(pad finished UAVs with 0)."
+        )
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+def check_episodes(episodes: ArrayLike | None, n_envs: int) -> NDArray[np.bool_]:
+    """The (B,) bool mask of the episodes to advance (None: all)."""
+    if episodes is None:
+        return np.ones(n_envs, dtype=bool)
+    adv = np.asarray(episodes)
+    if adv.shape != (n_envs,) or adv.dtype != np.bool_:
+        raise SimError(f"episodes has shape {adv.shape}: give a ({n_envs},) bool mask or None.")
+    return adv
+
+
+def moves_to(
+    next_cells: ArrayLike,
+    position: NDArray[np.int64],
+    heading: NDArray[np.int64],
+    active: NDArray[np.bool_],
+    neighbors: NDArray[np.int64],
+    turn_limited: bool,
+) -> NDArray[np.int64]:
+    """The (B, m) actions that fly every active UAV from ``position`` to ``next_cells`` (0 for
+    the others); ``neighbors`` (B, m, D) are the neighbours of ``position``."""
+    nxt = np.asarray(next_cells)
+    if nxt.shape != position.shape or nxt.dtype.kind not in "iu":
+        raise SimError(
+            f"next_cells has shape {nxt.shape} and dtype {nxt.dtype}: give a {position.shape} "
+            "int array of flat cell ids."
+        )
+    hit = neighbors == nxt[..., None]  # (B, m, D)
+    bad = active & ~hit.any(axis=-1)
+    if bad.any():
+        b, i = map(int, np.argwhere(bad)[0])
+        raise SimError(
+            f"next_cells[{b}, {i}]={int(nxt[b, i])} is not adjacent to UAV {i}'s cell "
+            f"{int(position[b, i])}: give a neighbour cell."
+        )
+    k = hit.argmax(axis=-1)
+    if turn_limited:
+        k = (heading + 1 - k) % neighbors.shape[-1]  # the relative action that flies there
+        bad = active & (k > 2)
+        if bad.any():
+            b, i = map(int, np.argwhere(bad)[0])
+            raise SimError(
+                f"next_cells[{b}, {i}]={int(nxt[b, i])} needs a turn of more than one direction "
+                f"step from UAV {i}'s heading {int(heading[b, i])} (turn-limited kinematics): "
+                "give the cell ahead or the one ahead to the left or right."
+            )
+    return np.where(active, k, 0)
