@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +35,9 @@ from .report import EvaluationError, MissionReport, combine_reports, wilson_inte
 from .risk import RiskMap
 from .scenario import Scenario
 from .validation import as_generator, check_int, check_seed
+
+if TYPE_CHECKING:
+    from .sim import BatchSim
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -159,6 +162,67 @@ def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int6
     )
 
 
+def _mission(
+    risk_or_scenario: RiskMap | Scenario | str, paths: Sequence[object]
+) -> tuple[Scenario, list[NDArray[np.int64]]]:
+    """The scenario and the flat cells of ``paths`` of a Monte Carlo run, the paths checked:
+    each runs from the origin to the target, does not visit the target before its end and
+    enters no cell with P(S) = 1 (the simulator masks such a move)."""
+    if isinstance(risk_or_scenario, RiskMap):
+        cell_paths = as_path_cells(risk_or_scenario.grid, paths)
+        sc = _mission_scenario(risk_or_scenario, cell_paths)
+    else:
+        sc = _mission_scenario(risk_or_scenario, None)
+        cell_paths = as_path_cells(sc.grid, paths)
+    o, t = sc.origin_cell, sc.target_cell
+    p_kill = sc.risk.p_kill
+    for k, cells in enumerate(cell_paths):
+        if cells[0] != o or cells[-1] != t:
+            raise EvaluationError(
+                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
+                f"at the origin {o} and end at the target {t} of the mission."
+            )
+        if np.any(cells[:-1] == t):
+            raise EvaluationError(
+                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
+                "there; cut the path at its first visit of the target."
+            )
+        if np.any(p_kill[cells[1:]] >= 1.0):
+            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
+            raise EvaluationError(
+                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
+                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
+            )
+    return sc, cell_paths
+
+
+def _fly_batches(
+    sim: BatchSim, table: NDArray[np.int64], episodes: int, rng: np.random.Generator, bar: Any
+) -> tuple[NDArray[np.int64], int, float]:
+    """Fly ``episodes`` episodes of the open-loop ``table`` on ``sim``, batch
+    after batch: (counts of j arrivals (m + 1,), moves flown, summed exposure [nats])."""
+    chunk, m = sim.n_envs, sim.n_uavs
+    counts = np.zeros(m + 1, dtype=np.int64)
+    moves = 0
+    exposure = 0.0
+    done_eps = 0
+    while done_eps < episodes:
+        b = min(chunk, episodes - done_eps)
+        if done_eps:
+            sim.reset(seed=rng)
+        # episode by episode in the step kernel (BatchSim.run): the same dynamics as
+        # step(), with each episode's state kept in cache; a last, partial batch runs
+        # its first b episodes only
+        sim.run(table, episodes=None if b == chunk else np.arange(chunk) < b)
+        moves += int(sim.flight_time[:b].sum())
+        counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
+        exposure += float(sim.exposure[:b].sum())
+        done_eps += b
+        if bar is not None:
+            bar.update(b)
+    return counts, moves, exposure
+
+
 def monte_carlo(
     risk_or_scenario: RiskMap | Scenario | str,
     paths: Sequence[object],
@@ -229,31 +293,7 @@ def monte_carlo(
     # one stream of draws for the whole run; a non-negative int seed is kept in the report
     rng = as_generator(seed, "seed", error=EvaluationError)
     seed_value = None if isinstance(seed, np.random.Generator) else check_seed("seed", seed)
-    if isinstance(risk_or_scenario, RiskMap):
-        cell_paths = as_path_cells(risk_or_scenario.grid, paths)
-        sc = _mission_scenario(risk_or_scenario, cell_paths)
-    else:
-        sc = _mission_scenario(risk_or_scenario, None)
-        cell_paths = as_path_cells(sc.grid, paths)
-    o, t = sc.origin_cell, sc.target_cell
-    p_kill = sc.risk.p_kill
-    for k, cells in enumerate(cell_paths):
-        if cells[0] != o or cells[-1] != t:
-            raise EvaluationError(
-                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
-                f"at the origin {o} and end at the target {t} of the mission."
-            )
-        if np.any(cells[:-1] == t):
-            raise EvaluationError(
-                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
-                "there; cut the path at its first visit of the target."
-            )
-        if np.any(p_kill[cells[1:]] >= 1.0):
-            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
-            raise EvaluationError(
-                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
-                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
-            )
+    sc, cell_paths = _mission(risk_or_scenario, paths)
     m = len(cell_paths)
     actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
     n_moves = actions.shape[0]
@@ -279,9 +319,6 @@ def monte_carlo(
         cap=chunk_size,
     )
     chunk = min(chunk_size, episodes)
-    counts = np.zeros(m + 1, dtype=np.int64)
-    moves = 0
-    exposure = 0.0
     bar = _progress_bar(progress, episodes, "monte carlo")
     try:
         # one simulator for every batch (its per-map tables are built once); the seed's one
@@ -297,21 +334,7 @@ def monte_carlo(
             launch_interval=0,
             loss_evidence=False,
         )
-        done_eps = 0
-        while done_eps < episodes:
-            b = min(chunk, episodes - done_eps)
-            if done_eps:
-                sim.reset(seed=rng)
-            # episode by episode in the step kernel (BatchSim.run): the same dynamics as
-            # step(), with each episode's state kept in cache; a last, partial batch runs
-            # its first b episodes only
-            sim.run(table, episodes=None if b == chunk else np.arange(chunk) < b)
-            moves += int(sim.flight_time[:b].sum())
-            counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
-            exposure += float(sim.exposure[:b].sum())
-            done_eps += b
-            if bar is not None:
-                bar.update(b)
+        counts, moves, exposure = _fly_batches(sim, table, episodes, rng, bar)
     finally:
         if bar is not None:
             bar.close()
