@@ -334,12 +334,15 @@ def pay_step(b, i, rules, out):
 
 
 @numba.njit(**NO_NRT, inline="always")
-def move_uav(b, i, k, t, rules, tables, state, out, scratch, rs):
+def move_uav(b, i, k, t, mid, row, rules, tables, state, out, scratch, rs):
     """UAV ``i`` of episode ``b`` (active, launched) takes action ``k`` at step ``t``: moves to
     the neighbour (a masked move stays and re-enters the cell; turn-limited: is lost), is
-    exposed, may be detected and neutralised, or arrives. Returns whether it arrived."""
+    exposed, may be detected and neutralised, or arrives. Returns whether it arrived.
+
+    ``mid`` and ``row``, the episode's map and belief row, are read once per step by the
+    caller: read here, after the stores to the state, the compiler cannot keep them in
+    registers (measured 17 % more instructions in Monte Carlo runs)."""
     rl, tb, st = rules, tables, state
-    mid, row = st.map_id[b], st.belief_row[b]
     c = st.position[b, i]
     st.flight_time[b, i] += 1  # a step flown (a masked move too: time passes in the air)
     if rl.turn_limited:  # 0 = left (+1 step, counter-clockwise), 1 = straight, 2 = right
@@ -517,7 +520,7 @@ def step_kernel(actions, advance, rules, tables, state, out, scratch, rs):
         for s in range(actions.shape[0]):
             if st.done[b]:
                 break
-            t = st.t[b]
+            t, mid, row = st.t[b], st.map_id[b], st.belief_row[b]
             new_arrivals = 0
             for i in range(st.position.shape[1]):
                 work.entered[i] = False
@@ -529,7 +532,7 @@ def step_kernel(actions, advance, rules, tables, state, out, scratch, rs):
                     continue
                 if t < i * rl.launch_interval:  # staggered launch: still waiting in the origin
                     continue
-                if move_uav(b, i, actions[s, ab, i], t, rl, tb, st, o, work, rs):
+                if move_uav(b, i, actions[s, ab, i], t, mid, row, rl, tb, st, o, work, rs):
                     new_arrivals += 1
             st.t[b] = t + 1
             prev = st.n_arrived[b]
