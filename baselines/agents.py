@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.logits import is_categorical, policy_logits
 from baselines.training.train_config import (
     CONFIG_NAME,
     MODEL_NAME,
@@ -22,29 +23,6 @@ from baselines.training.train_config import (
 )
 
 __all__ = ["SB3Policy", "RandomPolicy", "policy_logits", "reference_policy", "load_agent"]
-
-
-def _categorical(policy: Any) -> bool:
-    """Whether ``policy`` is an SB3 actor-critic with a Categorical action distribution."""
-    from stable_baselines3.common.distributions import CategoricalDistribution
-
-    return isinstance(getattr(policy, "action_dist", None), CategoricalDistribution) and hasattr(
-        policy, "mlp_extractor"
-    )
-
-
-def policy_logits(policy: Any, obs: Any):
-    """(N, D) action logits of an SB3 actor-critic policy (normalised log-probabilities)."""
-    import torch
-
-    t = obs if isinstance(obs, torch.Tensor) else torch.as_tensor(obs, device=policy.device)
-    if not _categorical(policy):
-        return policy.get_distribution(t).distribution.logits
-    # the path of get_distribution without building a torch Categorical (whose argument
-    # checks cost as much as the small networks here); the same normalisation as Categorical
-    features = policy.extract_features(t, policy.pi_features_extractor)
-    logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
-    return logits - logits.logsumexp(dim=-1, keepdim=True)
 
 
 class SB3Policy:
@@ -69,7 +47,7 @@ class SB3Policy:
         self.rng = np.random.default_rng(seed)
         self._masked = type(model).__name__ == "MaskablePPO"
         self._sampled = not self.deterministic and hasattr(model.policy, "get_distribution")
-        self._fast = not self._masked and _categorical(model.policy)
+        self._fast = not self._masked and is_categorical(model.policy)
 
     def predict(self, observation: Any, deterministic: bool | None = None, **_: Any):
         single = "observation" in observation

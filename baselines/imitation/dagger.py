@@ -47,9 +47,9 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from baselines.agents import policy_logits
 from baselines.imitation.dataset import Dataset
 from baselines.imitation.expert import INACTIVE, PlannerExpert
+from baselines.logits import policy_logits
 from uavthreat_env.observations import observations
 from uavthreat_env.sim import BatchSim
 from uavthreat_env.validation import as_generator, check_int, check_probability, check_real
