@@ -8,19 +8,12 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
 
 from baselines.logits import is_categorical, policy_logits
-from baselines.training.train_config import (
-    CONFIG_NAME,
-    MODEL_NAME,
-    TrainConfig,
-    algo_class,
-    read_config_json,
-)
+from baselines.training.train_config import TrainConfig
 
 __all__ = ["SB3Policy", "RandomPolicy", "policy_logits", "reference_policy", "load_agent"]
 
@@ -110,26 +103,22 @@ def reference_policy():
 
 
 def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
-    """Load ``DIR/model.zip`` and the ``DIR/config.json`` written next to it by :func:`train`."""
-    path = FilePath(model_path)
-    if path.is_dir():
-        path = path / MODEL_NAME
-    if not path.is_file():
-        raise ValueError(
-            f"--model {os.fspath(model_path)!r} is not a file: give DIR/model.zip of a training run."
-        )
-    cfg_path = path.parent / CONFIG_NAME
-    data = read_config_json(
-        cfg_path, "the model needs the config.json that 'uavthreat train' writes next to it."
-    )
-    if not isinstance(data, dict) or data.get("format") != "uavthreat-train-config":
-        raise ValueError(f"{os.fspath(cfg_path)!r} is not a uavthreat training config.")
-    config = TrainConfig.from_dict(data)
+    """Load ``DIR/model.zip`` and the ``DIR/config.json`` written next to it by :func:`train`.
+
+    Nothing in the file is unpickled: the model is rebuilt from the validated config and only
+    its weights are read (:func:`baselines.training.model_io.load_model`); a file that needs
+    more, or holds another network, is refused with a ``ValueError`` naming it.
+    """
+    from baselines.training import model_io
+
+    path, config = model_io.run_config(model_path)
     import torch
 
     torch.set_num_threads(1)
-    try:
-        model = algo_class(config.algo).load(path, device="cpu")
-    except Exception as exc:  # a corrupt or foreign zip
-        raise ValueError(f"cannot load the model {os.fspath(path)!r}: {exc}") from None
+    data = model_io.read_regular_file(path, model_io.MAX_MODEL_BYTES, "--model")
+    model = model_io.load_model(path, config, data=data)
+    try:  # the steps trained, from the run's own record of this file (if it has one)
+        model.num_timesteps = model_io.read_record(path, data, config)["num_timesteps"]
+    except (ValueError, OSError):
+        pass
     return model, config

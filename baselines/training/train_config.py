@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 from typing import Any
 
+from baselines.files import read_regular_file
 from baselines.training.sim_options import init_with_sim
 from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import check_choice, check_int, check_map_seeds
@@ -122,16 +123,33 @@ def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, 
     return hp
 
 
+#: Largest ``config.json`` read [bytes] (one is about 1 kB).
+MAX_CONFIG_BYTES = 1 << 20
+
+
 def read_config_json(path: FilePath, missing: str, context: str = "") -> Any:
     """The JSON of a run's ``config.json`` at ``path``. ``ValueError`` (its message begins
-    with ``context``, e.g. ``"--resume: "``) when the file is missing (``missing`` says what to
-    give instead) or is not valid JSON."""
-    if not path.is_file():
-        raise ValueError(f"{context}{os.fspath(path)!r} is missing: {missing}")
+    with ``context``, e.g. ``"--resume: "``, and names the file) when the file is missing
+    (``missing`` says what to give instead), is not a regular file (a FIFO is not opened, so
+    it cannot hang), is larger than :data:`MAX_CONFIG_BYTES`, is not UTF-8, or is not valid
+    JSON (nested too deeply, a number of too many digits)."""
+    name = os.fspath(path)
+    if not os.path.lexists(name):
+        raise ValueError(f"{context}{name!r} is missing: {missing}")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{context}{os.fspath(path)!r} is not valid JSON: {exc}") from None
+        raw = read_regular_file(path, MAX_CONFIG_BYTES)
+    except ValueError as exc:
+        raise ValueError(f"{context}{' '.join(str(exc).split()).rstrip('.')}: {missing}") from None
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{context}{name!r} is not UTF-8 text ({exc.reason} at byte {exc.start}): {missing}"
+        ) from None
+    except RecursionError:
+        raise ValueError(f"{context}{name!r} is nested too deeply to be a config.") from None
+    except ValueError as exc:  # JSONDecodeError, or an integer of too many digits
+        raise ValueError(f"{context}{name!r} is not valid JSON: {exc}") from None
 
 
 @dataclass(frozen=True, init=False)

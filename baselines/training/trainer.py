@@ -6,8 +6,11 @@ SB3 vector environment over the batched simulator. During training the agent is 
 evaluates the reference planner and the random policy), and the run writes to ``--out DIR``:
 
 ``config.json``      the :class:`TrainConfig` (``uavthreat evaluate`` rebuilds the env from it)
-``model.zip``        the final model (``PPO.load`` / ``MaskablePPO.load`` / ``DQN.load``)
-``checkpoints/``     ``model_<steps>_steps.zip`` every ``checkpoint_every`` steps
+``model.zip``        the final model, an SB3 zip (read back by :func:`baselines.agents.load_agent`,
+                     weights only: ``PPO.load`` would unpickle what the file holds)
+``model.json``       its record: steps, sha256 of the zip and of the config, ``finished``
+``checkpoints/``     ``model_<steps>_steps.zip`` every ``checkpoint_every`` steps, each with its
+                     record ``model_<steps>_steps.json`` (:mod:`baselines.training.model_io`)
 ``progress.csv``     one row per evaluation: steps, wall time, steps/s, P(>= k) of the agent with
                      its 95 % Wilson interval, P(all), mean steps, the reference's P(>= k)
 ``learning_curve.png`` agent vs reference success against training steps
@@ -46,10 +49,18 @@ and so one argmax), while their sampled versions arrive (benchmarks/bench_rl.py)
 
 Crash safety: ``model.zip`` and every checkpoint are written to a temporary file in the same
 directory and renamed over the target (:func:`save_model`), so a full disk or a killed run
-leaves the previous complete file, never a truncated zip. ``train(..., resume=True)``
-(``uavthreat train ... --resume``) continues a run killed mid-way from its newest checkpoint
-that loads (:func:`latest_checkpoint`), for the remaining timesteps, with the same
-``config.json`` (a different config is refused, naming the fields that differ).
+leaves the previous complete file, never a truncated zip; each one's record is written just
+before it. ``train(..., resume=True)`` (``uavthreat train ... --resume``) continues a run
+killed mid-way from its newest checkpoint that loads (:func:`latest_checkpoint`), for the
+remaining timesteps, with the same ``config.json`` (a different config, or one that is not a
+config, is refused, naming the fields that differ). The step count of a checkpoint comes from
+its record, which names the sha256 of its zip, never from its file name; a checkpoint without
+a valid record, not a regular file, or of another network is skipped with a line naming it.
+Nothing is unpickled: the model is rebuilt from ``config.json`` and only the weights and the
+optimizer's state are read (``torch.load(weights_only=True)``). A finished run (``model.zip``
+with its final record) is not trained again and its files are left byte for byte as they are
+(``uavthreat train --resume`` says so and exits 0); a ``model.zip`` without that record is
+refused rather than overwritten.
 
 Random maps: ``--scenario random-areas --train-seeds 0:10000 --eval-seeds 100000:100100`` flies
 a fresh map per training episode and evaluates on held-out maps (the ranges must not overlap).
@@ -68,9 +79,11 @@ policy sends the UAVs different ways.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
@@ -79,17 +92,28 @@ import numpy as np
 
 from baselines.agent_evaluation import evaluate_agent
 from baselines.agents import SB3Policy, reference_policy
-from baselines.training.learners import grid_cnn_class, imitate, policy_spec
+from baselines.training.learners import grid_cnn_class, imitate
+from baselines.training.model_io import (
+    MAX_MODEL_BYTES,
+    ModelFileError,
+    config_digest,
+    load_model,
+    make_model,
+    make_vec_env,
+    read_record,
+    read_regular_file,
+    record_path,
+    save_model,
+)
 from baselines.training.train_config import (
     CONFIG_NAME,
-    IMITATION_DEFAULTS,
     MODEL_NAME,
     TrainConfig,
     algo_class,
     read_config_json,
+    short,
 )
-from baselines.training.vec_env import UAVVecEnv, UAVVecMonitor
-from uavthreat_env.atomic import atomic_write, prepare_out_dir, write_csv, write_json
+from uavthreat_env.atomic import prepare_out_dir, write_csv, write_json
 from uavthreat_env.evaluation import MissionReport
 
 #: Algorithms that imitate the planner (no checkpoints during imitation, so no --resume).
@@ -107,105 +131,91 @@ __all__ = [
 ]
 
 CHECKPOINT_DIR = "checkpoints"
+#: Largest ``progress.csv`` read back on ``--resume`` [bytes] (a row is about 200 bytes).
+MAX_LOG_BYTES = 64 << 20
 
 
-def save_model(model: Any, path: str | os.PathLike) -> None:
-    """``model.save`` atomically: into a temporary file of the same directory, then renamed
-    over ``path``; on any error (a full disk) the old file is kept and the temporary removed."""
-    with atomic_write(path, "wb") as f:
-        model.save(f)
+def _say_nothing(line: str) -> None:
+    pass
 
 
-def _checkpoint_steps(path: FilePath) -> int | None:
-    stem = path.name
-    if not (stem.startswith("model_") and stem.endswith("_steps.zip")):
-        return None
-    digits = stem[len("model_") : -len("_steps.zip")]
-    return int(digits) if digits.isdigit() else None
-
-
-def latest_checkpoint(out: str | os.PathLike, algo: str) -> tuple[FilePath, int, Any] | None:
+def latest_checkpoint(
+    out: str | os.PathLike,
+    config: TrainConfig,
+    env: Any = None,
+    say: Callable[[str], None] = _say_nothing,
+) -> tuple[FilePath, int, Any] | None:
     """The newest checkpoint of run ``out`` that loads: ``(path, steps, model)``, or None.
 
-    Checkpoints are tried newest first; one that does not load (a foreign or damaged file) is
-    skipped, so a run killed at any moment resumes from its last complete checkpoint.
+    A checkpoint's steps come from its record (:func:`baselines.training.model_io.read_record`:
+    the sha256 of the zip and of ``config``), never from its name. Checkpoints are tried by
+    recorded steps, newest first; one without a valid record, one that is not a regular file,
+    or one whose weights do not fit ``config``'s network (another observation) is skipped
+    with a line to ``say`` naming it, so a run killed at any moment resumes from its last
+    complete checkpoint. The model is rebuilt on ``env`` with the optimizer's state and its
+    ``num_timesteps``.
     """
     ck = FilePath(out) / CHECKPOINT_DIR
-    found = sorted(
-        ((n, p) for p in ck.glob("model_*_steps.zip") if (n := _checkpoint_steps(p)) is not None),
-        reverse=True,
-    )
-    for n, path in found:
+    claims = []
+    for path in sorted(ck.glob("model_*_steps.zip")):
         try:
-            model = algo_class(algo).load(path, device="cpu")
-        except Exception:  # a damaged file: the previous checkpoint is complete
+            claims.append((read_record(path, None, config)["num_timesteps"], path))
+        except (ModelFileError, OSError) as exc:
+            say(f"--resume: skipped {os.fspath(path)!r}: {_reason(exc)}")
+    for steps, path in sorted(claims, key=lambda c: c[0], reverse=True):
+        try:
+            data = read_regular_file(path, MAX_MODEL_BYTES, "the checkpoint")
+            read_record(path, data, config)  # these bytes are the ones recorded
+            model = load_model(path, config, env, data=data, optimizer=True)
+        except (ModelFileError, OSError) as exc:
+            say(f"--resume: skipped {os.fspath(path)!r}: {_reason(exc)}")
             continue
-        return path, n, model
+        model.num_timesteps = steps
+        if hasattr(model, "_n_calls"):  # DQN's count of vector steps (target updates)
+            model._n_calls = steps // max(int(model.n_envs), 1)
+        return path, steps, model
     return None
 
 
+def _reason(exc: BaseException) -> str:
+    return str(exc).rstrip(".") or type(exc).__name__
+
+
 def _read_log(path: FilePath) -> list[dict[str, Any]]:
-    """The rows of a run's ``progress.csv`` (numbers parsed), up to a resumed checkpoint."""
-    if not path.is_file():
+    """The rows of a run's ``progress.csv`` (numbers parsed), to continue its log.
+
+    ``ValueError`` naming the file (and row) for one that is not a regular file, not UTF-8,
+    not CSV, or has a row without a whole-number ``timesteps``.
+    """
+    if not os.path.lexists(path):
         return []
+    name = os.fspath(path)
+    hint = "mend or delete it to resume (its evaluations are then left out of the log)."
+    try:
+        text = read_regular_file(path, MAX_LOG_BYTES, "--resume: the log").decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"--resume: {name!r} is not UTF-8 text ({exc.reason} at byte {exc.start}): {hint}"
+        ) from None
     rows = []
-    with path.open(newline="") as f:
-        for row in csv.DictReader(f):
+    try:
+        for i, row in enumerate(csv.DictReader(io.StringIO(text, newline="")), start=2):
             parsed: dict[str, Any] = {}
             for k, v in row.items():
                 try:
                     parsed[k] = json.loads(v)
-                except (json.JSONDecodeError, TypeError):
+                except (ValueError, TypeError, RecursionError):
                     parsed[k] = float("nan") if v == "nan" else v
+            steps = parsed.get("timesteps")
+            if type(steps) is not int or steps < 0:
+                raise ValueError(
+                    f"--resume: {name!r} line {i} has timesteps={short(row.get('timesteps'))}, "
+                    f"not a whole number >= 0: {hint}"
+                )
             rows.append(parsed)
+    except csv.Error as exc:
+        raise ValueError(f"--resume: {name!r} is not CSV ({exc}): {hint}") from None
     return rows
-
-
-def make_vec_env(config: TrainConfig, seed: int | None = None) -> UAVVecMonitor:
-    """The training env: :class:`UAVVecMonitor` over :class:`UAVVecEnv` for ``config``
-    (its SimConfig with the learner's discount, :meth:`TrainConfig.train_sim`)."""
-    venv = UAVVecEnv(
-        config.scenario,
-        n_episodes=config.n_episodes,
-        config=config.train_sim(),
-        map_seeds=config.train_seeds,
-        scenario_kwargs=config.scenario_kwargs,
-        seed=config.seed if seed is None else seed,
-    )
-    return UAVVecMonitor(venv)
-
-
-def make_model(config: TrainConfig, env: Any):
-    """A fresh SB3 model of ``config.algo`` on ``env`` with the configured hyperparameters and
-    the network of ``config.policy`` (:func:`baselines.training.learners.policy_spec`); the imitation
-    algorithms get a PPO model. With ``config.init_from`` the policy starts from that run's
-    weights (the same network is required)."""
-    hp = {k: v for k, v in config.hp.items() if k not in IMITATION_DEFAULTS}
-    hp.pop("net_arch", None)
-    hp.pop("features_dim", None)
-    policy, policy_kwargs = policy_spec(config)
-    cls = algo_class(config.algo)
-    model = cls(
-        policy,
-        env,
-        seed=config.seed,
-        device="cpu",
-        verbose=0,
-        policy_kwargs=policy_kwargs,
-        **hp,
-    )
-    if config.init_from is not None:
-        from baselines.agents import load_agent
-
-        src, _ = load_agent(config.init_from)
-        try:
-            model.policy.load_state_dict(src.policy.state_dict())
-        except RuntimeError as exc:
-            raise ValueError(
-                f"init_from={config.init_from!r} has another network than policy="
-                f"{config.policy!r}: give the run's --policy and --observation ({exc})"
-            ) from None
-    return model
 
 
 @dataclass
@@ -219,6 +229,8 @@ class TrainResult:
     #: environment transitions flown (UAV-steps, imitation included; an imitation run stops
     #: when its DAgger rounds are done, often well within ``config.timesteps``)
     transitions: int = 0
+    #: ``resume=True`` found the run finished: nothing was trained or written
+    already_finished: bool = False
 
 
 def _callback(
@@ -232,6 +244,8 @@ def _callback(
     train_time: float = 0.0,
 ):
     from stable_baselines3.common.callbacks import BaseCallback
+
+    digest = config_digest(config)
 
     class TrainCallback(BaseCallback):
         """Progress bar, periodic evaluation against the reference, checkpoints, CSV log."""
@@ -301,7 +315,8 @@ def _callback(
             if self.bar is not None:
                 self.bar.update(n - self.bar.n)
             if out is not None and n >= self.next_ck:
-                save_model(self.model, out / CHECKPOINT_DIR / f"model_{n}_steps.zip")
+                record = {"num_timesteps": n, "config_sha256": digest, "finished": False}
+                save_model(self.model, out / CHECKPOINT_DIR / f"model_{n}_steps.zip", record)
                 self.next_ck += self.ck_every
             if n >= self.next_eval:
                 self._evaluate()
@@ -324,20 +339,67 @@ def _callback(
 
 def _check_resume(config: TrainConfig, out: FilePath) -> None:
     """Refuse to resume ``out`` with a config other than the one its run was started with."""
+    path = out / CONFIG_NAME
     old = read_config_json(
-        out / CONFIG_NAME,
+        path,
         "give the --out directory of a run started by 'uavthreat train' (or drop --resume to "
         "start one).",
         context="--resume: ",
     )
+    if not isinstance(old, dict) or old.get("format") != "uavthreat-train-config":
+        raise ValueError(
+            f"--resume: {os.fspath(path)!r} holds {type(old).__name__} {short(old)}, not the "
+            "config of a training run: give the --out directory of a run started by "
+            "'uavthreat train', or train into a new --out directory."
+        )
     new = json.loads(json.dumps(config.to_dict()))  # the JSON form, as written
     if old != new:
         keys = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-        diff = ", ".join(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in keys)
+        diff = ", ".join(f"{k}: {short(old.get(k))} -> {short(new.get(k))}" for k in keys)
         raise ValueError(
             f"--resume: the run in {os.fspath(out)!r} was started with another config ({diff}): "
             "resume with the same arguments, or train into a new --out directory."
         )
+
+
+def _finished_run(config: TrainConfig, out: FilePath) -> TrainResult | None:
+    """The run in ``out`` if its ``model.zip`` is the recorded final model of ``config``.
+
+    None when there is no ``model.zip`` (the run did not finish). A ``model.zip`` without a
+    valid final record (a run of an earlier version, a foreign or replaced file) is refused:
+    resuming would overwrite it.
+    """
+    path = out / MODEL_NAME
+    if not os.path.lexists(path):
+        return None
+    try:
+        data = read_regular_file(path, MAX_MODEL_BYTES, "--resume: the final model")
+        record = read_record(path, data, config)
+        if not record.get("finished"):
+            raise ModelFileError(f"its record {os.fspath(record_path(path))!r} is not final")
+        model = load_model(path, config, data=data)
+    except ModelFileError as exc:
+        raise ValueError(
+            f"--resume: {os.fspath(path)!r} exists, but {_reason(exc).removeprefix('--resume: ')}"
+            ": it is not this run's recorded final model, and resuming would replace it; "
+            "evaluate it with 'uavthreat evaluate', or move it away to continue the run from "
+            "its checkpoints."
+        ) from None
+    model.num_timesteps = record["num_timesteps"]
+    flown = record.get("transitions")
+    flown = flown if type(flown) is int and flown >= 0 else record["num_timesteps"]
+    log = _read_log(out / "progress.csv")
+    return TrainResult(model, log, float("nan"), out, flown, already_finished=True)
+
+
+def _evaluate_once(config, out_dir, log, t0, model, used, train_time) -> None:
+    """One evaluation of ``model`` as it is (imitation alone, or a resume with nothing left)."""
+    cb = _callback(config, out_dir, False, log, t0, offset=used, train_time=train_time)
+    cb.init_callback(model)
+    cb.num_timesteps = int(model.num_timesteps)
+    cb.t_last = time.perf_counter()
+    cb._evaluate()
+    t0[0] = train_time
 
 
 def train(
@@ -345,13 +407,17 @@ def train(
     out: str | os.PathLike | None = None,
     progress: bool = False,
     resume: bool = False,
+    say: Callable[[str], None] = _say_nothing,
 ) -> TrainResult:
     """Train ``config.algo`` on ``config``'s mission; write the run to ``out`` (module doc).
 
     ``resume=True`` continues the run in ``out`` (same config) from its newest complete
-    checkpoint for the remaining ``config.timesteps - steps`` (from scratch if it has none).
-    Returns the model, the evaluation log (one dict per evaluation, as ``progress.csv``) and the
-    training speed [env steps/s] (wall time of ``learn`` without the evaluations).
+    checkpoint (:func:`latest_checkpoint`) for the remaining ``config.timesteps - steps``
+    (from scratch if it has none), telling ``say`` which checkpoint it took and which it
+    skipped. A finished run (its ``model.zip`` with a valid final record) is left as it is:
+    the result has ``already_finished`` and its recorded model and log. Returns the model,
+    the evaluation log (one dict per evaluation, as ``progress.csv``) and the training speed
+    [env steps/s] (wall time of ``learn`` without the evaluations).
     """
     import torch
 
@@ -364,22 +430,31 @@ def train(
             f"--resume continues PPO, MaskablePPO and DQN runs from their checkpoints; algo="
             f"{config.algo!r} imitates the planner in one pass (minutes): train it again into --out."
         )
+    old_log: list[dict[str, Any]] = []
     if resume:
         _check_resume(config, out_dir)
+        finished = _finished_run(config, out_dir)
+        if finished is not None:
+            return finished
+        old_log = _read_log(out_dir / "progress.csv")  # a damaged log fails before training
     if out_dir is not None:
         write_json(out_dir / CONFIG_NAME, config.to_dict())
         (out_dir / CHECKPOINT_DIR).mkdir(exist_ok=True)
     env = make_vec_env(config)
-    found = latest_checkpoint(out_dir, config.algo) if resume else None
+    found = latest_checkpoint(out_dir, config, env, say) if resume else None
     log: list[dict[str, Any]] = []
     start = 0
     if found is None:
+        if resume:
+            say(
+                f"--resume: no usable checkpoint in {os.fspath(out_dir)!r}: training from the start"
+            )
         model = make_model(config, env)
     else:
-        _, start, model = found
-        model.set_env(env)
+        path, start, model = found
+        say(f"--resume: continuing from {os.fspath(path)!r} ({start} of {config.timesteps} steps)")
         # the evaluations up to the checkpoint; later ones are made again
-        log = [r for r in _read_log(out_dir / "progress.csv") if r["timesteps"] <= start]
+        log = [r for r in old_log if r["timesteps"] <= start]
     t0 = [0.0]
     used, imitation_time = 0, 0.0
     if config.algo in IMITATION_ALGOS:
@@ -396,20 +471,23 @@ def train(
                 config, out_dir, progress, log, t0, start, offset=used, train_time=imitation_time
             )
             model.learn(remaining, callback=cb, reset_num_timesteps=found is None)
+        elif not log:  # a checkpoint at the budget, killed before its evaluation
+            _evaluate_once(config, out_dir, log, t0, model, used, imitation_time)
         else:
             t0[0] = imitation_time
         flown = used + remaining
     else:  # imitation only: one evaluation of the cloned policy
-        cb = _callback(config, out_dir, False, log, t0, offset=used, train_time=imitation_time)
-        cb.init_callback(model)
-        cb.num_timesteps = 0
-        cb.t_last = time.perf_counter()
-        cb._evaluate()
-        t0[0] = imitation_time
+        _evaluate_once(config, out_dir, log, t0, model, used, imitation_time)
         flown = used
     speed = flown / max(t0[0], 1e-9)
     if out_dir is not None:
-        save_model(model, out_dir / MODEL_NAME)
+        record = {
+            "num_timesteps": int(model.num_timesteps),
+            "transitions": used + int(model.num_timesteps),  # of the whole run
+            "config_sha256": config_digest(config),
+            "finished": True,
+        }
+        save_model(model, out_dir / MODEL_NAME, record)
         write_csv(out_dir / "progress.csv", log)
         from baselines.training.curves import learning_curve  # lazy: matplotlib
 

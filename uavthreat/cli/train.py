@@ -192,7 +192,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument(
         "--resume",
         action="store_true",
-        help="continue the run in --out from its newest complete checkpoint (same arguments)",
+        help="continue the run in --out from its newest complete checkpoint (same arguments; "
+        "checkpoints without a valid record are skipped, named); a finished run is left as it "
+        "is (exit 0)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -419,13 +421,18 @@ def run(args: argparse.Namespace) -> int:
     if config.train_seeds is not None:
         params["seed"] = config.train_seeds[0]
     resolve_scenario(config.scenario, **params)  # a bad name or parameter fails before training
-    try:
-        result = train(config, args.out, progress=not args.no_progress, resume=args.resume)
-    except ValueError as exc:
-        if not str(exc).startswith("--resume"):
-            raise
-        print(f"uavthreat train: error: {exc}", file=sys.stderr)
-        return 2
+
+    def say(line: str) -> None:  # --resume: the checkpoint taken, those skipped and why
+        print(f"uavthreat train: {line}", file=sys.stderr, flush=True)
+
+    result = train(config, args.out, progress=not args.no_progress, resume=args.resume, say=say)
+    if result.already_finished:  # exit 0: the run is done, as a resume until done wants
+        print(
+            f"uavthreat train: --resume: the run in {os.fspath(args.out)!r} is finished "
+            f"({result.transitions} transitions of a {config.timesteps} budget): "
+            f"{MODEL_NAME} is left as it is; train into a new --out to train again."
+        )
+        return 0
     last = result.log[-1]
     print(
         f"trained {config.algo}: {result.transitions} transitions of a {config.timesteps} budget "

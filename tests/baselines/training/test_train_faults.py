@@ -7,6 +7,7 @@ as its first checkpoint exists; every test stays well under a minute.
 from __future__ import annotations
 
 import errno
+import json
 import os
 import signal
 import subprocess
@@ -20,6 +21,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from baselines.agents import load_agent  # noqa: E402
+from baselines.training.model_io import read_weights  # noqa: E402
+from baselines.training.train_config import TrainConfig  # noqa: E402
 from baselines.training.trainer import latest_checkpoint, save_model  # noqa: E402
 from uavthreat.cli.train import parse_hyperparameter  # noqa: E402
 
@@ -73,9 +76,6 @@ class _FullDisk:
 
 # ------------------------------------------------------------------------------ atomic saves
 def test_save_model__a_full_disk_keeps_the_previous_complete_file(tmp_path):
-    from stable_baselines3 import PPO
-
-    from baselines.training.train_config import TrainConfig
     from baselines.training.trainer import make_model, make_vec_env
 
     config = TrainConfig(algo="ppo", scenario="tiny", timesteps=64, eval_every=64)
@@ -89,7 +89,7 @@ def test_save_model__a_full_disk_keeps_the_previous_complete_file(tmp_path):
         save_model(_FullDisk(), path)
     assert path.read_bytes() == before  # not truncated, not replaced
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip"]  # no temporary left
-    PPO.load(path, device="cpu")
+    assert read_weights(path)["policy.pth"]  # the previous file still loads
     env.close()
 
 
@@ -115,16 +115,23 @@ def test_train__killed_run_keeps_a_loadable_checkpoint_and_resumes(tmp_path):
     assert not (out / "model.zip").exists()  # killed before the end
     ck = _checkpoints(out)
     assert ck and all(zipfile.is_zipfile(p) for p in ck)  # complete files only
-    found = latest_checkpoint(out, "ppo")
+    config = TrainConfig.from_dict(json.loads((out / "config.json").read_text()))
+    found = latest_checkpoint(out, config)
     assert found is not None
     path, steps, model = found
     assert 0 < steps < TIMESTEPS and model.num_timesteps == steps
 
-    # a damaged newer checkpoint (a disk fault) is skipped: the last complete one is used
+    # a damaged newer checkpoint (a disk fault) is skipped, and said so: the last complete one
+    # is used; its record names other bytes
     damaged = out / "checkpoints" / f"model_{steps + 1}_steps.zip"
     damaged.write_bytes(path.read_bytes()[:100])
-    assert latest_checkpoint(out, "ppo")[1] == steps
+    record = json.loads(path.with_suffix(".json").read_text())
+    damaged.with_suffix(".json").write_text(json.dumps({**record, "num_timesteps": steps + 1}))
+    lines: list[str] = []
+    assert latest_checkpoint(out, config, say=lines.append)[1] == steps
+    assert len(lines) == 1 and damaged.name in lines[0] and "other bytes" in lines[0]
     damaged.unlink()
+    damaged.with_suffix(".json").unlink()
     before = {p.name: p.stat().st_mtime_ns for p in _checkpoints(out)}
 
     resumed = _cli(out, "--resume")
