@@ -10,7 +10,13 @@ after checking their checksums; a run whose result file ``DIR/runs/AGENT/TASK/se
 there is skipped (an interrupted benchmark resumes). With ``--address`` the runs are Ray
 tasks on that cluster. ``--policy module:callable --name X`` (repeatable) evaluates the object
 that the callable returns (anything with ``predict(observation)``) on the same test maps, with
-no training, and adds it to the leaderboard. ``--tasks A,B`` limits the run to some tasks;
+no training, and adds it to the leaderboard; each of its runs is made in a child process, so a
+policy that raises (``SystemExit`` included), dies or runs longer than ``--run-timeout``
+seconds (default one hour) gives a failed run: reported (``FAILED ...`` lines and
+``DIR/failures.json``), left out of the scores, run again by the next command, and the exit
+code is 1. A module that cannot be imported is refused before any run. ``--seeds`` is at most
+1000. A run file whose content no longer matches its sha256 (edited, damaged) is named and run
+again. ``--tasks A,B`` limits the run to some tasks;
 ``--print-checksums`` prints the test-map checksums the generators make now (for a new suite
 version) and exits. Writes ``DIR/results.json``, ``DIR/statistics.json``,
 ``DIR/leaderboard.md``, ``DIR/aggregates.png``, ``DIR/profiles.png``,
@@ -38,12 +44,15 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
-from uavthreat.cli.args import add_command, positive_int, seed_range
+from uavthreat.cli.args import add_command, positive_float, positive_int, seed_range
 from uavthreat.experiments.tables import markdown_table
 from uavthreat.rlbench.figures import plot_benchmark_rl
 from uavthreat.rlbench.models import DEFAULT_EVAL_SEEDS, benchmark
+from uavthreat.rlbench.policy_worker import DEFAULT_RUN_TIMEOUT
+from uavthreat.rlbench.protocol import FAILURES, MAX_SEEDS
 from uavthreat_env.atomic import prepare_out_dir, write_json, write_text_atomic
 
 __all__ = ["add_parser", "run"]
@@ -84,7 +93,12 @@ def add_parser(subparsers: Any) -> None:
         help="named agents: random, greedy, reference, ppo, maskable-ppo, dqn, bc, dagger, "
         "bc+ppo, dagger-vin",
     )
-    g.add_argument("--seeds", type=positive_int, default=5, help="runs per (agent, task) [5]")
+    g.add_argument(
+        "--seeds",
+        type=positive_int,
+        default=5,
+        help=f"runs per (agent, task) [5, at most {MAX_SEEDS}]",
+    )
     g.add_argument("--address", help="a Ray cluster (auto or HOST:PORT): the runs go to it")
     g.add_argument(
         "--policy",
@@ -94,6 +108,14 @@ def add_parser(subparsers: Any) -> None:
         metavar="MODULE:CALLABLE",
         help="your agent: the callable returns an object with predict(observation); with "
         "--name, repeatable",
+    )
+    g.add_argument(
+        "--run-timeout",
+        type=positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="seconds one run of a --policy may take; a longer run fails (its process is "
+        f"ended) [{DEFAULT_RUN_TIMEOUT:g}]",
     )
     g.add_argument("--tasks", type=_name_list, metavar="A,B,...", help="only these tasks")
     g.add_argument(
@@ -159,7 +181,7 @@ def _run_suite(args: argparse.Namespace) -> int:
             f"{len(args.names)} --name for {len(args.policies)} --policy: give one --name per "
             "--policy."
         )
-    run_benchmark(
+    result = run_benchmark(
         suite,
         list(args.agents or []),
         args.seeds,
@@ -169,8 +191,21 @@ def _run_suite(args: argparse.Namespace) -> int:
         tasks=args.tasks,
         progress=print,
         figures=not args.no_figures,
+        run_timeout=DEFAULT_RUN_TIMEOUT if args.run_timeout is None else args.run_timeout,
     )
     print(f"leaderboard: {args.out}/leaderboard.md")
+    if result.failed:  # as a sweep's failed cells: reported, kept out of the scores, retried
+        for f in result.failed:
+            print(
+                f"FAILED {f['agent']} on {f['task']}, seed {f['seed']}: {f['error']}",
+                file=sys.stderr,
+            )
+        print(
+            f"uavthreat: {len(result.failed)} run(s) of --policy failed (see {args.out}/"
+            f"{FAILURES}); run the same command again to retry them.",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -195,6 +230,10 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"{flag} applies to the benchmark protocol: give --suite NAME.")
     if args.policies:
         raise ValueError("--policy applies to the benchmark protocol: give --suite NAME.")
+    if args.run_timeout is not None:
+        raise ValueError(
+            "--run-timeout applies to the --policy runs of --suite: give --suite NAME."
+        )
     if args.print_checksums:
         raise ValueError("--print-checksums needs --suite NAME.")
     if not args.models:

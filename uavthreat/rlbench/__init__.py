@@ -8,6 +8,7 @@ The package, by job:
   configs of the recipes;
 * :mod:`.runs`: one (agent, task, seed) run and its result file;
 * :mod:`.protocol`: :func:`run_benchmark` (resume, Ray with ``address``, user policies);
+* :mod:`.policy_worker`: a user policy's runs in a child process (failures, timeouts);
 * :mod:`.scores`: IQM, optimality gap, stratified bootstrap, probability of improvement,
   performance profiles (a numpy implementation of rliable's algorithms);
 * :mod:`.outputs`: ``results.json``, ``statistics.json``, ``leaderboard.md``, figures;
@@ -17,7 +18,8 @@ The command is ``uavthreat benchmark-rl --suite NAME`` (:mod:`uavthreat.cli.benc
 the documents and the committed leaderboard are described in ``docs/leaderboard.md``.
 """
 
-from uavthreat.rlbench.protocol import BenchmarkResult, load_policy, run_benchmark
+from uavthreat.rlbench.policy_worker import load_policy
+from uavthreat.rlbench.protocol import BenchmarkResult, run_benchmark
 from uavthreat.rlbench.recipes import AGENTS, BASELINE_AGENTS, TRAINED_AGENTS, GreedyPolicy
 from uavthreat.rlbench.scores import (
     aggregate,

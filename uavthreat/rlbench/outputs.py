@@ -1,9 +1,10 @@
 """The outputs of a benchmark directory, written atomically from its run files.
 
 :func:`collect` reads ``OUT/runs/*/*/seed_*.json`` and ``OUT/reference/*.json`` of one suite
-version; :func:`results_document` builds ``results.json`` (the schema of
-``docs/leaderboard.md``); :func:`statistics_document` the further statistics (median interval,
-probability of improvement, performance profiles, learning curves) of ``statistics.json``;
+version (records that match their sha256 only, failed runs left out);
+:func:`results_document` builds ``results.json`` (the schema of ``docs/leaderboard.md``);
+:func:`statistics_document` the further statistics (median interval, probability of
+improvement, performance profiles, learning curves) of ``statistics.json``;
 :func:`leaderboard_markdown` the ``leaderboard.md``; :func:`write_outputs` writes them with the
 figures (:mod:`baselines.figures`) and an animation per task (:mod:`.animation`).
 
@@ -81,7 +82,7 @@ def collect(out: str | os.PathLike, suite: Suite) -> tuple[dict[str, float], dic
             recs = []
             for f in sorted((agent_dir / t.name).glob("seed_*.json")):
                 rec = read_run(f)
-                if run_matches(rec, suite, t):
+                if run_matches(rec, suite, t) and not rec.get("failed"):  # a crash is no score
                     recs.append(rec)
             if recs:
                 recs.sort(key=lambda r: r["seed"])

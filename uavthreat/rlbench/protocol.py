@@ -3,31 +3,37 @@
 :func:`run_benchmark` checks the suite's test-map checksums (:func:`~uavthreat.rlbench.suites.
 verify_suite`), evaluates the reference once per task (the normaliser, ``OUT/reference/``),
 runs every (agent, task, seed) whose result file ``OUT/runs/AGENT/TASK/seed_S.json`` is not
-there yet (so an interrupted benchmark resumes), locally one after another or, with
-``address``, as Ray tasks (one CPU each, as sweeps do), evaluates the user policies of
-``policies`` (``module:callable`` objects with ``predict(observation)``, no training) on the
-same test maps, and writes the outputs (:mod:`uavthreat.rlbench.outputs`).
+there yet (so an interrupted benchmark resumes; a record whose content no longer matches its
+sha256 is named and run again), locally one after another or, with ``address``, as Ray tasks
+(one CPU each, as sweeps do), evaluates the user policies of ``policies``
+(``module:callable`` objects with ``predict(observation)``, no training) on the same test
+maps, each run in a child process with a timeout (:mod:`uavthreat.rlbench.policy_worker`: a
+policy that raises, exits or hangs makes a failed run, recorded in ``OUT/failures.json`` and
+run again next time, not a crash), and writes the outputs (:mod:`uavthreat.rlbench.outputs`).
+``seeds`` is at most :data:`MAX_SEEDS`.
 """
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
-import inspect
+import math
 import os
 import re
-import sys
 import time
 from collections.abc import Callable
-from pathlib import Path as FilePath
 from typing import Any
 
+from uavthreat.rlbench.policy_worker import (
+    DEFAULT_RUN_TIMEOUT,
+    PolicyWorker,
+    RunFailed,
+    check_policy_spec,
+)
 from uavthreat.rlbench.recipes import AGENTS
 from uavthreat.rlbench.runs import (
-    evaluate_on_task,
+    check_run,
+    failed_record,
     read_run,
     reference_path,
-    run_header,
     run_matches,
     run_one,
     run_path,
@@ -36,7 +42,20 @@ from uavthreat.rlbench.runs import (
 from uavthreat.rlbench.suites import Suite, Task, get_suite, verify_suite
 from uavthreat_env.atomic import prepare_out_dir, write_json
 
-__all__ = ["run_benchmark", "load_policy", "check_agent_name", "BenchmarkResult"]
+__all__ = [
+    "run_benchmark",
+    "check_agent_name",
+    "BenchmarkResult",
+    "MAX_SEEDS",
+    "FAILURES",
+    "DEFAULT_RUN_TIMEOUT",
+]
+
+#: Most runs per (agent, task) (``--seeds``): far beyond what any study runs (a trained
+#: recipe takes minutes per run), and the run list stays small.
+MAX_SEEDS = 1000
+#: The failed runs of user policies of the last benchmark, ``OUT/failures.json``.
+FAILURES = "failures.json"
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$")
 
@@ -53,70 +72,13 @@ def check_agent_name(name: str, flag: str = "--name") -> str:
     return name
 
 
-def load_policy(spec: str) -> Callable[..., Any]:
-    """The callable of ``module:callable`` (or ``path/to/file.py:callable``)."""
-    module_name, sep, attr = str(spec).rpartition(":")
-    if not sep or not module_name or not attr:
-        raise ValueError(
-            f"--policy {spec!r} is not module:callable: give e.g. my_agents:make_policy."
-        )
-    try:
-        if module_name.endswith(".py"):
-            path = FilePath(module_name)
-            if not path.is_file():
-                raise ValueError(f"--policy {spec!r}: the file {module_name!r} does not exist.")
-            mod_spec = importlib.util.spec_from_file_location(path.stem, path)
-            module = importlib.util.module_from_spec(mod_spec)  # type: ignore[arg-type]
-            mod_spec.loader.exec_module(module)  # type: ignore[union-attr]
-        else:
-            if "" not in sys.path and os.getcwd() not in sys.path:
-                sys.path.insert(0, os.getcwd())  # modules of the working directory
-            module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"--policy {spec!r}: cannot import {module_name!r} ({exc}).") from None
-    fn = getattr(module, attr, None)
-    if not callable(fn):
-        raise ValueError(f"--policy {spec!r}: {module_name!r} has no callable {attr!r}.")
-    return fn
-
-
-def _make_user_policy(fn: Callable[..., Any], seed: int, spec: str) -> Any:
-    try:
-        takes_seed = "seed" in inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        takes_seed = False
-    policy = fn(seed=seed) if takes_seed else fn()
-    if not callable(getattr(policy, "predict", None)):
-        raise ValueError(
-            f"--policy {spec!r} returned {type(policy).__name__}, which has no "
-            "predict(observation): return an object with predict()."
-        )
-    return policy
-
-
-def _user_run(
-    suite: Suite, task: Task, name: str, fn: Callable[..., Any], spec: str, seed: int
-) -> dict[str, Any]:
-    policy = _make_user_policy(fn, seed, spec)
-    observation = getattr(policy, "observation", "grid")
-    t0 = time.perf_counter()
-    scores = evaluate_on_task(task, lambda i, sc: policy, observation)
-    return {
-        **run_header(suite, task, name, seed),
-        "budget": None,
-        "policy": spec,
-        **scores,
-        "train_seconds": 0.0,
-        "eval_seconds": round(time.perf_counter() - t0, 3),
-        "learning_curve": [],
-    }
-
-
 class BenchmarkResult(dict):
-    """The ``results.json`` document (a dict), with ``ran`` and ``skipped`` run counts."""
+    """The ``results.json`` document (a dict), with ``ran`` and ``skipped`` run counts and
+    the ``failed`` runs (``{"agent", "task", "seed", "policy", "error"}``, as ``failures.json``)."""
 
     ran: int = 0
     skipped: int = 0
+    failed: tuple | list[dict[str, Any]] = ()
 
 
 def _ray_run(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
@@ -149,6 +111,61 @@ def _run_on_ray(address: str, todo: list, on_done: Callable) -> None:
             ray.shutdown()
 
 
+def _usable(path: Any, suite: Suite, task: Task, say: Callable[[str], None]) -> dict | None:
+    """The finished record in ``path`` of ``task``, or None (saying why, if it is there)."""
+    rec, why = check_run(path)
+    if rec is not None and not run_matches(rec, suite, task):
+        rec, why = None, "a run of another suite version or other test maps"
+    if rec is not None and rec.get("failed"):
+        rec, why = None, "a failed run"
+    if why:
+        say(f"benchmark-rl: {os.fspath(path)}: {why}: running it again")
+    return rec
+
+
+def _user_runs(
+    suite: Suite,
+    chosen: list[Task],
+    seeds: int,
+    out_dir: Any,
+    user: list[tuple[str, str, PolicyWorker]],
+    say: Callable[[str], None],
+) -> tuple[int, int, list[dict[str, Any]]]:
+    """Every (user policy, task, seed) not done yet, each in the policy's worker:
+    ``(ran, skipped, failures)``."""
+    ran = skipped = 0
+    failures: list[dict[str, Any]] = []
+    for name, spec, worker in user:
+        for t in chosen:
+            for seed in range(seeds):
+                path = run_path(out_dir, name, t.name, seed)
+                rec = _usable(path, suite, t, say)
+                if rec is not None and rec.get("policy") == spec:
+                    skipped += 1
+                    continue
+                try:
+                    rec = worker.run((suite, t, name, seed))
+                except RunFailed as exc:
+                    rec = failed_record(suite, t, name, seed, spec, str(exc))
+                    failures.append(
+                        {
+                            "agent": name,
+                            "task": t.name,
+                            "seed": seed,
+                            "policy": spec,
+                            "error": str(exc),
+                        }
+                    )
+                    say(f"{name} on {t.name}, seed {seed}: FAILED: {exc}")
+                else:
+                    say(
+                        f"{name} on {t.name}, seed {seed}: P(>={rec['k']}) = {rec['p_success']:.3f}"
+                    )
+                write_run(path, rec)
+                ran += 1
+    return ran, skipped, failures
+
+
 def run_benchmark(
     suite: str | Suite,
     agents: list[str],
@@ -160,6 +177,7 @@ def run_benchmark(
     tasks: list[str] | None = None,
     progress: Callable[[str], None] | None = None,
     figures: bool = True,
+    run_timeout: float = DEFAULT_RUN_TIMEOUT,
 ) -> BenchmarkResult:
     """Run the protocol (module doc) and write its outputs to ``out``.
 
@@ -168,7 +186,7 @@ def run_benchmark(
     suite : name or Suite
     agents : list of recipe names (:data:`~uavthreat.rlbench.recipes.AGENTS`)
     seeds : int
-        Runs per (agent, task): seeds ``0 .. seeds-1``.
+        Runs per (agent, task): seeds ``0 .. seeds-1``, at most :data:`MAX_SEEDS`.
     out : directory
     address : str, optional
         A Ray cluster (``auto`` or ``HOST:PORT``): the runs go to it as Ray tasks.
@@ -176,6 +194,9 @@ def run_benchmark(
         User policies evaluated without training, one run per seed.
     tasks : list of task names, optional
         Only these tasks of the suite (default: all).
+    run_timeout : float
+        Seconds one run of a user policy may take (:data:`DEFAULT_RUN_TIMEOUT`); a run that
+        takes longer is a failed run.
     """
     s = get_suite(suite) if isinstance(suite, str) else suite
     say = progress or (lambda line: None)
@@ -184,8 +205,14 @@ def run_benchmark(
             raise ValueError(f"--agents: {a!r} is not a known agent: use some of {list(AGENTS)}.")
     if len(set(agents)) != len(agents):
         raise ValueError(f"--agents {','.join(agents)} names an agent twice: name each once.")
-    if not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(f"--seeds {seeds!r} must be an int >= 1.")
+    if type(seeds) is not int or not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError(
+            f"--seeds {seeds!r} must be an int from 1 to {MAX_SEEDS} (runs per agent and task)."
+        )
+    if isinstance(run_timeout, bool) or not isinstance(run_timeout, int | float):
+        raise ValueError(f"--run-timeout {run_timeout!r} is not a number of seconds.")
+    if not (math.isfinite(run_timeout) and run_timeout > 0):
+        raise ValueError(f"--run-timeout {run_timeout!r} must be a finite number of seconds > 0.")
     chosen = [t for t in s.tasks if tasks is None or t.name in tasks]
     for name in tasks or []:
         if name not in [t.name for t in s.tasks]:
@@ -193,10 +220,25 @@ def run_benchmark(
                 f"--tasks: {name!r} is not a task of suite {s.name!r}: it has "
                 f"{[t.name for t in s.tasks]}."
             )
-    user = []
-    for name, spec in policies or []:
-        user.append((check_agent_name(name), load_policy(spec), spec))
+    names = [check_agent_name(name) for name, _ in policies or []]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--name {','.join(names)} names a policy twice: name each once.")
+    for _, spec in policies or []:
+        check_policy_spec(spec)
     verify_suite(s, [t.name for t in chosen])
+    workers = [PolicyWorker(spec, run_timeout) for _, spec in policies or []]
+    try:
+        for w in workers:  # the modules are imported there: refused before anything is written
+            w.start()
+        user = [(n, w.spec, w) for n, w in zip(names, workers, strict=True)]
+        return _run(s, chosen, agents, seeds, out, address, user, say, figures)
+    finally:
+        for w in workers:
+            w.close()
+
+
+def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> BenchmarkResult:
+    """:func:`run_benchmark` after its checks: the runs, then the outputs."""
     out_dir = prepare_out_dir(out)
     write_json(
         out_dir / "suite.json",
@@ -205,7 +247,7 @@ def run_benchmark(
     t_start = time.perf_counter()
     for t in chosen:  # the normaliser: the reference on the test maps, once per task
         path = reference_path(out_dir, t.name)
-        if not run_matches(read_run(path), s, t):
+        if _usable(path, s, t, say) is None:
             write_run(path, run_one(s, t, "reference", 0))
         if read_run(path)["p_success"] <= 0:
             raise ValueError(
@@ -218,7 +260,7 @@ def run_benchmark(
         for t in chosen:
             for seed in range(seeds):
                 path = run_path(out_dir, a, t.name, seed)
-                if run_matches(read_run(path), s, t):
+                if _usable(path, s, t, say) is not None:
                     skipped += 1
                 else:
                     todo.append((s, t, a, seed, path))
@@ -244,23 +286,13 @@ def run_benchmark(
     else:
         for job in todo_trained:
             on_done(job, run_one(*job[:4]))
-    ran = len(todo)
-    for name, fn, spec in user:
-        for t in chosen:
-            for seed in range(seeds):
-                path = run_path(out_dir, name, t.name, seed)
-                rec = read_run(path)
-                if run_matches(rec, s, t) and rec.get("policy") == spec:
-                    skipped += 1
-                    continue
-                rec = _user_run(s, t, name, fn, spec, seed)
-                write_run(path, rec)
-                ran += 1
-                say(f"{name} on {t.name}, seed {seed}: P(>={rec['k']}) = {rec['p_success']:.3f}")
+    ran, user_skipped, failures = _user_runs(s, chosen, seeds, out_dir, user, say)
     from uavthreat.rlbench.outputs import write_outputs
 
+    write_json(out_dir / FAILURES, failures)
     result = BenchmarkResult(write_outputs(out_dir, s, figures=figures))
-    result.ran = ran
-    result.skipped = skipped
+    result.ran = len(todo) + ran
+    result.skipped = skipped + user_skipped
+    result.failed = failures
     say(f"benchmark-rl: wrote {out_dir} in {time.perf_counter() - t_start:.0f} s")
     return result

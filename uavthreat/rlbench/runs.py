@@ -6,12 +6,14 @@
 episodes), and pools the reports. :func:`fly_episode` records one episode of the first test map
 (cells of every UAV per step) for the animations. :func:`run_one` is the unit of work of the
 protocol (a Ray task with ``--address``); :func:`run_path`, :func:`write_run` and
-:func:`read_run` keep one JSON file per run, written atomically, so that an interrupted
-benchmark resumes.
+:func:`read_run` keep one JSON file per run, written atomically with the sha256 of its
+content (:func:`check_run` refuses a record edited or damaged since), so that an interrupted
+benchmark resumes from runs that are what they were.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
@@ -21,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.files import read_regular_file
 from uavthreat.rlbench.recipes import BASELINE_AGENTS, GreedyPolicy, agent_observation, train_config
 from uavthreat.rlbench.suites import EPISODE_SEED_BASE, Suite, Task, test_maps
 from uavthreat_env.atomic import write_json
@@ -40,10 +43,18 @@ __all__ = [
     "reference_path",
     "write_run",
     "read_run",
+    "check_run",
+    "record_digest",
+    "failed_record",
     "run_matches",
+    "RECORD_HASH",
 ]
 
 RUN_FORMAT = "uavthreat-rlbench-run"
+#: The field of a run record holding the sha256 of the rest (:func:`record_digest`).
+RECORD_HASH = "record_sha256"
+#: Largest run record read [bytes] (one holds a trajectory of the first test map: < 1 MB).
+MAX_RECORD_BYTES = 64 << 20
 
 
 def eval_sim(task: Task, observation: str) -> SimConfig:
@@ -235,6 +246,26 @@ def _unsupported(suite: Suite, task: Task, agent: str, seed: int, why: str) -> d
     }
 
 
+def failed_record(
+    suite: Suite, task: Task, agent: str, seed: int, policy: str, why: str
+) -> dict[str, Any]:
+    """The record of a user policy's run that failed (``why``): kept, reported, never scored,
+    and run again by the next benchmark."""
+    return {
+        **run_header(suite, task, agent, seed),
+        "budget": None,
+        "policy": policy,
+        "failed": why,
+        "k": task.success_k,
+        "p_success": None,
+        "p_all": None,
+        "trajectory": None,
+        "train_seconds": 0.0,
+        "eval_seconds": 0.0,
+        "learning_curve": [],
+    }
+
+
 def run_path(out: str | os.PathLike, agent: str, task: str, seed: int) -> FilePath:
     """``OUT/runs/AGENT/TASK/seed_S.json``: the result file of one run."""
     return FilePath(out) / "runs" / agent / task / f"seed_{int(seed)}.json"
@@ -255,21 +286,52 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def record_digest(record: dict[str, Any]) -> str:
+    """sha256 of a run record's canonical JSON, without its :data:`RECORD_HASH` field."""
+    body = {k: v for k, v in record.items() if k != RECORD_HASH}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def write_run(path: str | os.PathLike, record: dict[str, Any]) -> None:
-    """Write a run record atomically (complete or absent), NaN as null."""
+    """Write a run record atomically (complete or absent), NaN as null, with the sha256 of
+    its content (:data:`RECORD_HASH`), checked when it is read back."""
     FilePath(path).parent.mkdir(parents=True, exist_ok=True)
-    write_json(path, _clean(record))
+    clean = _clean({k: v for k, v in record.items() if k != RECORD_HASH})
+    write_json(path, {**clean, RECORD_HASH: record_digest(clean)})
+
+
+def check_run(path: str | os.PathLike) -> tuple[dict[str, Any] | None, str]:
+    """``(record, "")`` of the run file ``path``, or ``(None, why it cannot be used)``.
+
+    ``why`` is ``""`` for a missing file; otherwise it says what is wrong: not a regular file
+    (a FIFO is not waited for), not a JSON run record, or content that does not match its
+    :data:`RECORD_HASH` (edited by hand, or damaged): such a run is run again. The record
+    returned is without its hash.
+    """
+    if not os.path.lexists(path):
+        return None, ""
+    try:
+        raw = read_regular_file(path, MAX_RECORD_BYTES)
+        data = json.loads(raw.decode("utf-8"))
+    except ValueError as exc:  # not regular, too large, not UTF-8, not JSON
+        return None, f"not a run record ({' '.join(str(exc).split())[:120]})"
+    except (OSError, RecursionError) as exc:
+        return None, f"not readable ({type(exc).__name__})"
+    if not isinstance(data, dict) or data.get("format") != RUN_FORMAT:
+        return None, "not a run record of the benchmark"
+    stored = data.pop(RECORD_HASH, None)
+    if stored is None:
+        return None, f"it has no {RECORD_HASH} (written by an earlier version, or edited)"
+    if stored != record_digest(data):
+        return None, f"its content does not match its {RECORD_HASH} (edited, or damaged)"
+    return data, ""
 
 
 def read_run(path: str | os.PathLike) -> dict[str, Any] | None:
-    """The record in ``path``, or None when it is missing or not a run record."""
-    try:
-        data = json.loads(FilePath(path).read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    if not isinstance(data, dict) or data.get("format") != RUN_FORMAT:
-        return None
-    return data
+    """The record in ``path``, or None when it is missing, not a run record or does not
+    match its hash (:func:`check_run`)."""
+    return check_run(path)[0]
 
 
 def run_matches(record: dict[str, Any] | None, suite: Suite, task: Task) -> bool:
