@@ -58,9 +58,12 @@ its cell) is refused with the line or cell to delete; only a torn last line, whi
 leaves, is dropped and recomputed.
 
 With ``--local --workers N`` a worker process that dies (killed, out of memory) does not end
-the sweep: the pool is rebuilt and the cells it was running are tried again (one at a time,
-so that the one that kills its worker is found and counted as a failed attempt); the workers
-end with the sweep's process, even when it is killed with SIGKILL. With Ray, ``--address
+the sweep: it is one progress line, the pool is rebuilt and the cells it was running are tried
+again (one at a time, so that the one that kills its worker is found and counted as a failed
+attempt); the workers end with the sweep's process, even when it is killed with SIGKILL, and
+take SIGINT (Ctrl-C) as a kill, without a traceback. Every scenario file (``.npz``) of the
+config is loaded before any cell runs: one that is missing, does not load or has another risk
+model than ``models`` is refused, naming it. With Ray, ``--address
 HOST:PORT`` where nothing listens is refused at once, and a cluster that does not answer
 within ``--connect-timeout`` seconds (default 30) ends the command with an error.
 

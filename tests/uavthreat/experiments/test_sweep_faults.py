@@ -70,6 +70,30 @@ def sleepy_task(pid_dir: str, cell: sweep.SweepCell) -> dict:
     return fake_record(cell)
 
 
+def interrupts_the_idle_worker(state_dir: str, cell: sweep.SweepCell) -> dict:
+    """Cell 0 ends once cell 1 runs (so two workers); cell 1 then sends SIGINT to cell 0's
+    worker, idle by then, as Ctrl-C or ``kill -INT`` would."""
+    state = pathlib.Path(state_dir)
+    deadline = time.monotonic() + 60
+    if cell.index == 0:
+        (state / "pid0").write_text(str(os.getpid()))
+        while not (state / "started1").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return fake_record(cell)
+    (state / "started1").write_text("")
+    while not (state / "pid0").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    pid = int((state / "pid0").read_text())
+    time.sleep(1.5)  # cell 0 has returned: its worker waits for work
+    if pid != os.getpid():
+        try:
+            os.kill(pid, signal.SIGINT)
+        except ProcessLookupError:  # this cell's second attempt: that worker is gone
+            pass
+    time.sleep(1.0)
+    return fake_record(cell)
+
+
 # -------------------------------------------------------------------- dying workers
 def test_sweep_faults__a_worker_that_dies_once_loses_no_cell(tmp_path):
     cfg = parse_config(CONFIG)
@@ -82,6 +106,8 @@ def test_sweep_faults__a_worker_that_dies_once_loses_no_cell(tmp_path):
     )  # fmt: skip
     assert (tmp_path / "died").exists()  # the fault was injected
     assert res.failures == [] and len(res.computed) == n
+    died = [x for x in lines if "a worker process died" in x]
+    assert len(died) == 1 and "run again" in died[0]  # one line says so
     stored = [json.loads(x) for x in (tmp_path / "out/cells.jsonl").read_text().splitlines()]
     assert sorted(r["index"] for r in stored) == list(range(n))  # every cell, once
     rows = list(csv.DictReader((tmp_path / "out/sweep.csv").open()))
@@ -104,6 +130,32 @@ def test_sweep_faults__a_cell_that_always_kills_its_worker_fails_alone(tmp_path)
     assert WorkerDiedError.__name__ in res.failures[0]["error"]
     assert len(res.computed) == n - 1
     assert json.loads((tmp_path / "out/failures.json").read_text()) == res.failures
+
+
+def test_sweep_faults__a_worker_interrupted_while_idle_leaves_one_line_no_traceback(tmp_path):
+    script = (
+        "import functools, sys\n"
+        "from uavthreat.experiments.sweeps import parse_config, run_sweep\n"
+        "from tests.uavthreat.experiments.test_sweep_faults import interrupts_the_idle_worker\n"
+        "cfg = parse_config({'scenarios': ['tiny'], 'strategies': ['same', 'disjoint'],\n"
+        "                    'n_uavs': 1, 'episodes': 0, 'retries': 1})\n"
+        "res = run_sweep(cfg, sys.argv[1], backend='local', workers=2, figure=False,\n"
+        "                task=functools.partial(interrupts_the_idle_worker, sys.argv[2]),\n"
+        "                progress=lambda line: print(line, file=sys.stderr))\n"
+        "print(len(res.computed), len(res.failures))\n"
+    )
+    state = tmp_path / "state"
+    state.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(
+        [sys.executable, "-c", script, str(tmp_path / "out"), str(state)],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["2", "0"]  # both cells, none failed
+    assert "Traceback" not in proc.stderr and "KeyboardInterrupt" not in proc.stderr, proc.stderr
+    died = [x for x in proc.stderr.splitlines() if "a worker process died" in x]
+    assert len(died) == 1, proc.stderr
 
 
 def _alive(pid: int) -> bool:

@@ -241,7 +241,7 @@ def test_sweep__no_paths_is_a_result_not_a_failure(tmp_path, corridor_file):
     assert len(computed(log)) == 2  # nothing recomputed, the no-paths cell included
 
 
-def test_sweep__npz_model_mismatch_fails_the_cell(tmp_path, corridor_file):
+def test_sweep__npz_model_mismatch_is_refused_before_the_sweep(tmp_path, corridor_file):
     cfg = parse_config(
         {
             "scenarios": [corridor_file],
@@ -252,8 +252,30 @@ def test_sweep__npz_model_mismatch_fails_the_cell(tmp_path, corridor_file):
             "retries": 0,
         }
     )
-    res = run_sweep(cfg, tmp_path / "out", backend="local", figure=False)
-    assert len(res.failures) == 1 and "model 'latent'" in res.failures[0]["error"]
+    with pytest.raises(SweepConfigError, match=r"scenario file .*corridor.*model 'latent'"):
+        run_sweep(cfg, tmp_path / "out", backend="local", figure=False)
+    assert not (tmp_path / "out" / "cells.jsonl").exists()
+
+
+@pytest.mark.parametrize("kind", ["missing", "garbage", "directory"])
+def test_sweep__a_scenario_file_that_does_not_load_is_refused_before_any_cell(
+    tmp_path, capsys, corridor_file, kind
+):
+    bad = tmp_path / f"{kind}.npz"
+    if kind == "garbage":
+        bad.write_bytes(b"PK\x03\x04 not a scenario")
+    elif kind == "directory":
+        bad.mkdir()
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"scenarios": [corridor_file, str(bad)], "n_uavs": 1,
+                                "strategies": ["same"], "episodes": 10, "retries": 2}))  # fmt: skip
+    out = tmp_path / "out"
+    code = main(["sweep", "--config", str(path), "--local", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("uavthreat: error: ") and err.count("\n") == 1, err
+    assert f"scenario file {bad}" in err
+    assert not (out / "cells.jsonl").exists() and not (out / "sweep.csv").exists()
 
 
 # ---------------------------------------------------------------- execution, resume

@@ -144,24 +144,25 @@ def build_cell_scenario(cell: SweepCell) -> Scenario:
 
 
 def check_cell_scenarios(cells: list[SweepCell]) -> None:
-    """Build the first map of every scenario entry, so that bad params fail before the sweep.
+    """Build the first map of every scenario entry, so that bad inputs fail before the sweep.
 
-    A factory refusing a parameter value (``rows=-3``, an origin outside the grid) raises :class:`SweepConfigError` naming the scenario, instead of failing
-    every cell after its retries. One map per (name, params): the others differ by seed only.
+    A factory refusing a parameter value (``rows=-3``, an origin outside the grid), or a
+    scenario file that is missing, does not load or has another risk model than the cell's,
+    raises :class:`SweepConfigError` naming the scenario, instead of failing every cell after
+    its retries. One map per (name, params, model): the others differ by seed only.
     """
     seen = set()
     for cell in cells:
-        if cell.scenario.endswith(".npz"):
-            continue  # a file takes no params; a missing or foreign file fails its cells
-        key = (cell.scenario, json.dumps(cell.spec()["params"], sort_keys=True))
+        key = (cell.scenario, json.dumps(cell.spec()["params"], sort_keys=True), cell.model)
         if key in seen:
             continue
         seen.add(key)
         try:
             build_cell_scenario(cell)
         except ValueError as exc:
+            what = "scenario file" if cell.scenario.endswith(".npz") else "scenario"
             raise SweepConfigError(
-                f"the config's scenario {cell.map_label} cannot be built: {exc}"
+                f"the config's {what} {cell.map_label} cannot be built: {exc}"
             ) from None
 
 

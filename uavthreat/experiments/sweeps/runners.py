@@ -95,7 +95,7 @@ class WorkerDiedError(RuntimeError):
     """The process evaluating a cell died (killed, out of memory, ``os._exit``, a crash)."""
 
 
-def _run_local(cells, task, retries, workers, on_done, on_fail) -> None:
+def _run_local(cells, task, retries, workers, on_done, on_fail, say=None) -> None:
     if workers <= 1:
         for cell in cells:
             for attempt in range(1, retries + 2):
@@ -108,16 +108,18 @@ def _run_local(cells, task, retries, workers, on_done, on_fail) -> None:
                     on_done(cell, rec)
                     break
         return
-    _run_pool(cells, task, retries, workers, on_done, on_fail)
+    _run_pool(cells, task, retries, workers, on_done, on_fail, say or (lambda line: None))
 
 
-def _run_pool(cells, task, retries, workers, on_done, on_fail) -> None:
+def _run_pool(cells, task, retries, workers, on_done, on_fail, say) -> None:
     """The cells on ``workers`` processes; a pool broken by a dying worker is rebuilt.
 
     At most ``workers`` cells are in flight, so a cell lost with a broken pool was running.
     When several were, the pool cannot tell which one killed its worker: they are run again
     one at a time (without counting an attempt), and a cell that breaks the pool while alone
-    has its attempt counted, as for an exception.
+    has its attempt counted, as for an exception. Each death is one line to ``say``; the
+    workers take SIGINT as the kill it is (:func:`_start_worker`), so neither Ctrl-C nor a
+    signal to one worker leaves a traceback of multiprocessing's.
     """
     import multiprocessing
     from collections import deque
@@ -134,7 +136,7 @@ def _run_pool(cells, task, retries, workers, on_done, on_fail) -> None:
         return ProcessPoolExecutor(
             max_workers=workers,
             mp_context=ctx,
-            initializer=exit_with_parent,
+            initializer=_start_worker,
             initargs=(os.getpid(),),
         )
 
@@ -182,6 +184,9 @@ def _run_pool(cells, task, retries, workers, on_done, on_fail) -> None:
                 # every future of a broken pool fails: collect them all, then start a new pool
                 lost += list(pending.values())
                 pending.clear()
+                again = "it runs again" if len(lost) == 1 else "they run again, one at a time"
+                cells_lost = ", ".join(describe_cell(c) for c, _ in lost)
+                say(f"sweep: a worker process died ({_CAUSES}); in flight: {cells_lost}: {again}")
                 pool.shutdown(wait=True, cancel_futures=True)
                 pool = new_pool()
                 if len(lost) == 1:
@@ -197,10 +202,22 @@ def _run_pool(cells, task, retries, workers, on_done, on_fail) -> None:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-_DIED = (
-    "the worker process evaluating the cell died (killed, out of memory, os._exit or a "
-    "crash in native code)"
-)
+_CAUSES = "killed, out of memory, os._exit or a crash in native code"
+_DIED = f"the worker process evaluating the cell died ({_CAUSES})"
+
+
+def _start_worker(parent_pid: int) -> None:
+    """Pool initializer: :func:`exit_with_parent`, and SIGINT back to its default action.
+
+    A worker that Ctrl-C (or ``kill -INT``) reaches while it waits for a cell would otherwise
+    raise KeyboardInterrupt inside multiprocessing and print its traceback; with the default
+    action it ends at once and quietly, even inside compiled code. The sweep's own process
+    handles the interrupt (or, for one worker, sees it die and runs its cells again).
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    exit_with_parent(parent_pid)
 
 
 def exit_with_parent(parent_pid: int) -> None:
@@ -461,7 +478,7 @@ def run_sweep(
     try:
         if todo:
             if backend == "local":
-                _run_local(todo, task, config.retries, workers or 1, on_done, on_fail)
+                _run_local(todo, task, config.retries, workers or 1, on_done, on_fail, say)
             else:
                 _run_ray(ray, started, todo, task, config.retries, on_done, on_fail)
     finally:
