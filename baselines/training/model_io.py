@@ -314,6 +314,11 @@ def read_record(
         raise ModelFileError(f"its record {os.fspath(rec_path)!r} is not JSON ({exc}).") from None
     if not isinstance(doc, dict) or doc.get("format") != RECORD_FORMAT:
         raise ModelFileError(f"{os.fspath(rec_path)!r} is not a model record: {short(doc)}.")
+    if type(doc.get("version")) is not int or doc["version"] != 1:
+        raise ModelFileError(
+            f"{os.fspath(rec_path)!r} has version {short(doc.get('version'))}: this release "
+            "reads version 1."
+        )
     if data is not None and doc.get("sha256") != hashlib.sha256(data).hexdigest():
         raise ModelFileError(
             f"its record {os.fspath(rec_path)!r} was written for other bytes (the zip was "
