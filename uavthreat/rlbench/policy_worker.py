@@ -7,8 +7,8 @@ the end of the benchmark: an exception or ``SystemExit`` (any code) in the calla
 ``predict``, a child that dies (``os._exit``, a crash in native code, killed) or a run that does
 not finish within the run timeout (the child is killed and a new one started for the next
 run). A module that cannot be imported, or has no such callable, is refused before any run
-(:class:`ValueError` naming ``--policy``). The child ignores SIGINT (Ctrl-C ends the benchmark
-in the parent, which then ends the child) and dies with the parent, even on ``kill -9``.
+(:class:`ValueError` naming ``--policy``). The child takes SIGINT as a kill (Ctrl-C ends it at
+once and quietly; the parent ends the benchmark) and dies with the parent, even on ``kill -9``.
 """
 
 from __future__ import annotations
@@ -131,7 +131,7 @@ def _serve(conn: Any, spec: str, parent_pid: int) -> None:
     from uavthreat.experiments.sweeps.runners import exit_with_parent
 
     exit_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends it at once, with no traceback
     try:
         fn = load_policy(spec)
     except ValueError as exc:
@@ -172,9 +172,10 @@ class PolicyWorker:
         self._ctx = multiprocessing.get_context("spawn")
         self._proc: Any = None
         self._conn: Any = None
+        self._ready = False
 
-    def start(self) -> None:
-        """Start the child and import the policy: ``ValueError`` if it cannot be used."""
+    def launch(self) -> None:
+        """Start the child, which imports the policy (:meth:`start` waits for it)."""
         if self._proc is not None:
             return
         parent, child = self._ctx.Pipe()
@@ -185,22 +186,33 @@ class PolicyWorker:
         proc.start()
         child.close()
         self._proc, self._conn = proc, parent
+        self._ready = False
+
+    def start(self) -> None:
+        """Start the child and import the policy: ``ValueError`` if it cannot be used."""
+        self.launch()
+        if self._ready:
+            return
         status, payload = self._answer(self.run_timeout + STARTUP_TIMEOUT, starting=True)
         if status != "ready":
             self.close()
             raise ValueError(
                 payload if status == "refused" else f"--policy {self.spec!r}: {payload}."
             )
+        self._ready = True
 
     def run(self, job: tuple) -> dict[str, Any]:
         """The record of one run, or :class:`RunFailed` (the child is replaced if it is lost)."""
-        self.start()
         try:
-            self._conn.send(job)
-        except OSError:  # the child is gone since its last run
-            self._kill()
-            self.start()
-            self._conn.send(job)
+            self.start()  # a new child after a run that ended the last one
+            try:
+                self._conn.send(job)
+            except OSError:  # the child is gone since its last run
+                self._kill()
+                self.start()
+                self._conn.send(job)
+        except (ValueError, OSError) as exc:  # the policy no longer imports, or no pipe
+            raise RunFailed(f"its process could not be started again ({exc})") from None
         status, payload = self._answer(self.run_timeout)
         if status != "ok":
             raise RunFailed(payload)
@@ -237,14 +249,19 @@ class PolicyWorker:
         proc.join(10)
         return proc.exitcode
 
-    def close(self) -> None:
-        """End the child (a polite stop first, then a kill)."""
+    def stop(self) -> None:
+        """Ask the child to end (without waiting: :meth:`close` waits)."""
         if self._proc is not None and self._conn is not None:
             try:
                 self._conn.send(None)
-                self._proc.join(5)
             except OSError:
                 pass
+
+    def close(self) -> None:
+        """End the child: :meth:`stop`, a few seconds to end, then a kill."""
+        self.stop()
+        if self._proc is not None:
+            self._proc.join(5)
         self._kill()
 
     def __enter__(self) -> PolicyWorker:

@@ -228,11 +228,15 @@ def run_benchmark(
     verify_suite(s, [t.name for t in chosen])
     workers = [PolicyWorker(spec, run_timeout) for _, spec in policies or []]
     try:
-        for w in workers:  # the modules are imported there: refused before anything is written
+        for w in workers:  # the modules are imported there, side by side ...
+            w.launch()
+        for w in workers:  # ... and refused before anything is written
             w.start()
         user = [(n, w.spec, w) for n, w in zip(names, workers, strict=True)]
         return _run(s, chosen, agents, seeds, out, address, user, say, figures)
     finally:
+        for w in workers:  # all asked to end, then each waited for
+            w.stop()
         for w in workers:
             w.close()
 

@@ -315,7 +315,8 @@ def check_run(path: str | os.PathLike) -> tuple[dict[str, Any] | None, str]:
         raw = read_regular_file(path, MAX_RECORD_BYTES)
         data = json.loads(raw.decode("utf-8"))
     except ValueError as exc:  # not regular, too large, not UTF-8, not JSON
-        return None, f"not a run record ({' '.join(str(exc).split())[:120]})"
+        why = " ".join(str(exc).split()).removeprefix(f"{os.fspath(path)!r} ")
+        return None, f"not a run record ({why[:160].rstrip('.')})"
     except (OSError, RecursionError) as exc:
         return None, f"not readable ({type(exc).__name__})"
     if not isinstance(data, dict) or data.get("format") != RUN_FORMAT:
@@ -323,7 +324,11 @@ def check_run(path: str | os.PathLike) -> tuple[dict[str, Any] | None, str]:
     stored = data.pop(RECORD_HASH, None)
     if stored is None:
         return None, f"it has no {RECORD_HASH} (written by an earlier version, or edited)"
-    if stored != record_digest(data):
+    try:
+        digest = record_digest(data)
+    except (ValueError, RecursionError):  # NaN or infinity, which write_run never writes
+        digest = None
+    if stored != digest:
         return None, f"its content does not match its {RECORD_HASH} (edited, or damaged)"
     return data, ""
 

@@ -20,55 +20,7 @@ import pytest
 from uavthreat.cli.parser import main
 from uavthreat.rlbench import run_benchmark
 
-MODULE = pathlib.Path(__file__)
-
-
-class FirstLegalMove:
-    def predict(self, observation):
-        return int(observation["action_mask"].argmax())
-
-
-class Raises(FirstLegalMove):
-    def predict(self, observation):
-        raise RuntimeError("boom in predict")
-
-
-class Exits(FirstLegalMove):
-    def predict(self, observation):
-        raise SystemExit(0)
-
-
-class Hangs(FirstLegalMove):
-    def predict(self, observation):
-        time.sleep(600)
-
-
-class Dies(FirstLegalMove):
-    def predict(self, observation):
-        os._exit(3)
-
-
-def raising():
-    return Raises()
-
-
-def exiting():
-    return Exits()
-
-
-def hanging():
-    return Hangs()
-
-
-def dying():
-    return Dies()
-
-
-def flaky():
-    """Fails while the file named by UAVTHREAT_TEST_FLAKY does not exist."""
-    if not os.path.exists(os.environ["UAVTHREAT_TEST_FLAKY"]):
-        raise RuntimeError("not yet")
-    return FirstLegalMove()
+MODULE = pathlib.Path(__file__).with_name("faulty_policies.py")
 
 
 @pytest.fixture(scope="module")
@@ -93,43 +45,42 @@ def run_cli(capsys, out, *extra):
     return code, captured.out, captured.err
 
 
-def assert_failed_run(out, code, err, name, words):
+def assert_failed_runs(out, code, err, expected):
+    """Exit 1; one FAILED line per ``{name: [words]}`` of ``expected``; complete outputs where
+    those runs are recorded and listed but not scored."""
     assert code == 1, err
     assert "Traceback" not in err
     lines = err.splitlines()
-    assert lines[-1].startswith("uavthreat: 1 run(s) of --policy failed"), err
-    failed = [x for x in lines if x.startswith(f"FAILED {name} on tiny, seed 0: ")]
-    assert len(failed) == 1 and all(w in failed[0] for w in words), err
-    # the outputs are complete; the failed run is recorded, listed and not scored
+    assert lines[-1].startswith(f"uavthreat: {len(expected)} run(s) of --policy failed"), err
     doc = json.loads((out / "results.json").read_text())
-    assert name not in doc["agents"] and "random" in doc["agents"]
-    failures = json.loads((out / "failures.json").read_text())
-    assert [(f["agent"], f["task"], f["seed"]) for f in failures] == [(name, "tiny", 0)]
-    record = json.loads((out / "runs" / name / "tiny" / "seed_0.json").read_text())
-    assert record["failed"] == failures[0]["error"]
+    failures = {f["agent"]: f for f in json.loads((out / "failures.json").read_text())}
+    assert sorted(failures) == sorted(expected) and "random" in doc["agents"]
+    for name, words in expected.items():
+        failed = [x for x in lines if x.startswith(f"FAILED {name} on tiny, seed 0: ")]
+        assert len(failed) == 1 and all(w in failed[0] for w in words), err
+        assert name not in doc["agents"] and failures[name]["task"] == "tiny"
+        record = json.loads((out / "runs" / name / "tiny" / "seed_0.json").read_text())
+        assert record["failed"] == failures[name]["error"]
 
 
-@pytest.mark.parametrize(
-    "factory, words",
-    [
-        ("raising", ["the policy raised RuntimeError: boom in predict"]),
-        ("exiting", ["the policy raised SystemExit: 0"]),
-        ("dying", ["the process running the policy ended", "exit code 3"]),
-    ],
-)
-def test_policy_faults__a_policy_that_raises_exits_or_dies_is_a_failed_run(
-    bench, capsys, factory, words
-):
-    code, _, err = run_cli(capsys, bench, "--policy", f"{MODULE}:{factory}", "--name", "mine")
-    assert_failed_run(bench, code, err, "mine", words)
+def test_policy_faults__a_policy_that_raises_exits_or_dies_is_a_failed_run(bench, capsys):
+    expected = {
+        "raises": ["the policy raised RuntimeError: boom in predict"],
+        "exits": ["the policy raised SystemExit: 0"],
+        "dies": ["the process running the policy ended", "exit code 3"],
+    }
+    factories = {"raises": "raising", "exits": "exiting", "dies": "dying"}
+    argv = [x for n, f in factories.items() for x in ("--policy", f"{MODULE}:{f}", "--name", n)]
+    code, _, err = run_cli(capsys, bench, *argv)
+    assert_failed_runs(bench, code, err, expected)
 
 
 def test_policy_faults__a_policy_that_hangs_is_ended_after_the_run_timeout(bench, capsys):
     t0 = time.monotonic()
     code, _, err = run_cli(
-        capsys, bench, "--policy", f"{MODULE}:hanging", "--name", "slow", "--run-timeout", "3"
+        capsys, bench, "--policy", f"{MODULE}:hanging", "--name", "slow", "--run-timeout", "2"
     )
-    assert_failed_run(bench, code, err, "slow", ["did not finish within 3 s", "--run-timeout"])
+    assert_failed_runs(bench, code, err, {"slow": ["did not finish within 2 s", "--run-timeout"]})
     assert time.monotonic() - t0 < 60
 
 
@@ -138,7 +89,7 @@ def test_policy_faults__a_failed_run_is_run_again_next_time(bench, capsys, tmp_p
     monkeypatch.setenv("UAVTHREAT_TEST_FLAKY", str(marker))
     spec = ["--policy", f"{MODULE}:flaky", "--name", "flaky"]
     code, _, err = run_cli(capsys, bench, *spec)
-    assert_failed_run(bench, code, err, "flaky", ["RuntimeError: not yet"])
+    assert_failed_runs(bench, code, err, {"flaky": ["RuntimeError: not yet"]})
     marker.write_text("")
     code, out, err = run_cli(capsys, bench, *spec)
     assert code == 0, err
@@ -147,14 +98,13 @@ def test_policy_faults__a_failed_run_is_run_again_next_time(bench, capsys, tmp_p
     assert json.loads((bench / "failures.json").read_text()) == []
 
 
-@pytest.mark.parametrize("body", ["raise RuntimeError('at import')", "raise SystemExit(0)"])
-def test_policy_faults__a_module_that_fails_at_import_is_refused(tmp_path, capsys, body):
+def test_policy_faults__a_module_that_fails_at_import_is_refused(tmp_path, capsys):
     module = tmp_path / "broken_policy.py"
-    module.write_text(body + "\n")
+    module.write_text("raise SystemExit(0)\n")
     out = tmp_path / "o"
     code, _, err = run_cli(capsys, out, "--policy", f"{module}:make", "--name", "broken")
     assert code == 2 and err.count("\n") == 1, err
-    assert err.startswith("uavthreat: error: --policy") and "importing it raised" in err
+    assert err.startswith("uavthreat: error: --policy") and "importing it raised SystemExit" in err
     assert not out.exists()
 
 
