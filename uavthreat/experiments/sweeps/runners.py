@@ -156,6 +156,7 @@ def _run_pool(cells, task, retries, workers, on_done, on_fail, say) -> None:
             if pending:  # the next wait reports them lost; this one is not counted
                 suspects.appendleft(item)
                 return
+            say(f"sweep: a worker process died ({_CAUSES}) while idle: a new pool is started")
             pool.shutdown(wait=True, cancel_futures=True)
             pool = new_pool()
             pending[pool.submit(task, item[0])] = item
