@@ -193,6 +193,8 @@ def _read_log(path: FilePath) -> list[dict[str, Any]]:
     hint = "mend or delete it to resume (its evaluations are then left out of the log)."
     try:
         text = read_regular_file(path, MAX_LOG_BYTES, "--resume: the log").decode("utf-8")
+    except ModelFileError as exc:  # not a regular file, or too large
+        raise ValueError(f"{str(exc).rstrip('.')}: {hint}") from None
     except UnicodeDecodeError as exc:
         raise ValueError(
             f"--resume: {name!r} is not UTF-8 text ({exc.reason} at byte {exc.start}): {hint}"
@@ -242,6 +244,7 @@ def _callback(
     start: int = 0,
     offset: int = 0,
     train_time: float = 0.0,
+    say: Callable[[str], None] = _say_nothing,
 ):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -316,7 +319,11 @@ def _callback(
                 self.bar.update(n - self.bar.n)
             if out is not None and n >= self.next_ck:
                 record = {"num_timesteps": n, "config_sha256": digest, "finished": False}
-                save_model(self.model, out / CHECKPOINT_DIR / f"model_{n}_steps.zip", record)
+                path = out / CHECKPOINT_DIR / f"model_{n}_steps.zip"
+                try:
+                    save_model(self.model, path, record)
+                except ValueError as exc:  # a directory in its place: the run goes on
+                    say(f"checkpoint {os.fspath(path)!r} not written: {exc}")
                 self.next_ck += self.ck_every
             if n >= self.next_eval:
                 self._evaluate()
@@ -392,6 +399,24 @@ def _finished_run(config: TrainConfig, out: FilePath) -> TrainResult | None:
     return TrainResult(model, log, float("nan"), out, flown, already_finished=True)
 
 
+def _check_outputs(out: FilePath) -> None:
+    """Refuse a run directory where a file of the run cannot be written (a directory in the
+    place of ``model.zip``, ``model.json``, ..., or a file in the place of ``checkpoints/``)."""
+    names = (CONFIG_NAME, MODEL_NAME, record_path(MODEL_NAME).name, "progress.csv")
+    for name in (*names, "learning_curve.png"):
+        if (out / name).is_dir():
+            raise ValueError(
+                f"--out: {os.fspath(out / name)!r} is a directory, where the run writes a file: "
+                "move it away, or train into a new --out directory."
+            )
+    ck = out / CHECKPOINT_DIR
+    if os.path.lexists(ck) and not ck.is_dir():
+        raise ValueError(
+            f"--out: {os.fspath(ck)!r} is not a directory, where the run writes its "
+            "checkpoints: move it away, or train into a new --out directory."
+        )
+
+
 def _evaluate_once(config, out_dir, log, t0, model, used, train_time) -> None:
     """One evaluation of ``model`` as it is (imitation alone, or a resume with nothing left)."""
     cb = _callback(config, out_dir, False, log, t0, offset=used, train_time=train_time)
@@ -438,6 +463,7 @@ def train(
             return finished
         old_log = _read_log(out_dir / "progress.csv")  # a damaged log fails before training
     if out_dir is not None:
+        _check_outputs(out_dir)  # before training, not after it
         write_json(out_dir / CONFIG_NAME, config.to_dict())
         (out_dir / CHECKPOINT_DIR).mkdir(exist_ok=True)
     env = make_vec_env(config)
@@ -468,7 +494,15 @@ def train(
         remaining = max((ppo_steps or config.timesteps) - start, 0)
         if remaining > 0:
             cb = _callback(
-                config, out_dir, progress, log, t0, start, offset=used, train_time=imitation_time
+                config,
+                out_dir,
+                progress,
+                log,
+                t0,
+                start,
+                offset=used,
+                train_time=imitation_time,
+                say=say,
             )
             model.learn(remaining, callback=cb, reset_num_timesteps=found is None)
         elif not log:  # a checkpoint at the budget, killed before its evaluation

@@ -291,3 +291,18 @@ def test_resume__a_checkpoint_of_another_observation_is_skipped_with_a_message(r
     assert "model_2048_steps.zip" in err and "another config" in err
     assert "model_4096_steps.zip" in err and "another network" in err
     assert "continuing from" in err and "model_512_steps.zip" in err
+
+
+@pytest.mark.parametrize("name", ["model.json", "progress.csv", "learning_curve.png"])
+def test_resume__a_directory_in_place_of_an_output_is_refused_before_training(run, capsys, name):
+    killed(run)
+    target = run / name
+    if target.exists():
+        target.unlink()
+    target.mkdir()
+    before = sorted(p.name for p in (run / "checkpoints").iterdir())
+    code, _, err = cli(capsys, *ARGS, "--out", run, "--resume")
+    assert code == 2 and err.count("\n") == 1 and name in err, err
+    assert "is a directory" in err or "not a regular file" in err, err
+    assert not (run / "model.zip").exists()  # refused before training, not after it
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == before

@@ -205,11 +205,13 @@ def test_cli_properties__train_resume_damaged_runs(capfd, finished_run, data, fi
     assert code in (0, 2), (labels, code, err)
     leftovers = [p for p in run.rglob(".*") if p.name.endswith(".tmp")]
     assert not leftovers, leftovers
-    if code == 2:
+    if code == 2:  # the error is one line, after the lines saying what --resume skipped
         lines = err.splitlines()
-        assert len(lines) == 1 and lines[0].startswith("uavthreat: error: "), (labels, err)
+        errors = [ln for ln in lines if ln.startswith("uavthreat: error: ")]
+        assert len(errors) == 1 and lines[-1] == errors[0], (labels, err)
+        assert all(ln.startswith("uavthreat train: ") for ln in lines[:-1]), (labels, err)
         names = ["--resume", "config.json", "progress.csv", "model.zip", "model.json", "--out"]
-        assert any(n in lines[0] for n in names), (labels, lines[0])
+        assert any(n in errors[0] for n in names), (labels, errors[0])
         assert snapshot(run) == before  # refused: nothing of the run changed
     elif "is finished" in out:
         assert snapshot(run) == before  # finished: left byte for byte
