@@ -65,10 +65,11 @@ def test_train__success_rises_clearly_above_random(tiny_run):
 
 
 def test_train__writes_the_run(tiny_run):
-    for name in ("config.json", "model.zip", "progress.csv", "learning_curve.png"):
+    for name in ("config.json", "model.zip", "model.json", "progress.csv", "learning_curve.png"):
         assert (tiny_run / name).is_file(), name
-    ckpts = sorted((tiny_run / "checkpoints").iterdir())
+    ckpts = sorted((tiny_run / "checkpoints").glob("*.zip"))
     assert len(ckpts) == 2 and all(p.name.startswith("model_") for p in ckpts)
+    assert all(p.with_suffix(".json").is_file() for p in ckpts)  # each with its record
     rows = (tiny_run / "progress.csv").read_text().splitlines()
     assert rows[0].startswith("timesteps,") and len(rows) == 3  # header + 2 evaluations
     assert (tiny_run / "learning_curve.png").read_bytes()[:4] == b"\x89PNG"
