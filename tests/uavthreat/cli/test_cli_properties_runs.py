@@ -300,7 +300,7 @@ def normalised(tmp_path_factory) -> Path:
     return out
 
 
-@settings(SETTINGS, max_examples=max(1, EXAMPLES // 6))
+@settings(SETTINGS, max_examples=max(1, EXAMPLES // 10))  # a child process each: ~3 s
 @given(policy=policy_source())
 def test_cli_properties__benchmark_policies(capfd, normalised, policy):
     where, body, source = policy

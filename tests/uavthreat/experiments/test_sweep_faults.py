@@ -80,17 +80,17 @@ def interrupts_the_idle_worker(state_dir: str, cell: sweep.SweepCell) -> dict:
         while not (state / "started1").exists() and time.monotonic() < deadline:
             time.sleep(0.05)
         return fake_record(cell)
+    if (state / "sent").exists():  # this cell's second attempt, in a new pool
+        return fake_record(cell)
     (state / "started1").write_text("")
     while not (state / "pid0").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     pid = int((state / "pid0").read_text())
-    time.sleep(1.5)  # cell 0 has returned: its worker waits for work
+    time.sleep(0.8)  # cell 0 has returned: its worker waits for work
     if pid != os.getpid():
-        try:
-            os.kill(pid, signal.SIGINT)
-        except ProcessLookupError:  # this cell's second attempt: that worker is gone
-            pass
-    time.sleep(1.0)
+        os.kill(pid, signal.SIGINT)
+        (state / "sent").write_text("")
+    time.sleep(1.0)  # the pool sees its worker gone while this cell runs
     return fake_record(cell)
 
 
@@ -132,30 +132,22 @@ def test_sweep_faults__a_cell_that_always_kills_its_worker_fails_alone(tmp_path)
     assert json.loads((tmp_path / "out/failures.json").read_text()) == res.failures
 
 
-def test_sweep_faults__a_worker_interrupted_while_idle_leaves_one_line_no_traceback(tmp_path):
-    script = (
-        "import functools, sys\n"
-        "from uavthreat.experiments.sweeps import parse_config, run_sweep\n"
-        "from tests.uavthreat.experiments.test_sweep_faults import interrupts_the_idle_worker\n"
-        "cfg = parse_config({'scenarios': ['tiny'], 'strategies': ['same', 'disjoint'],\n"
-        "                    'n_uavs': 1, 'episodes': 0, 'retries': 1})\n"
-        "res = run_sweep(cfg, sys.argv[1], backend='local', workers=2, figure=False,\n"
-        "                task=functools.partial(interrupts_the_idle_worker, sys.argv[2]),\n"
-        "                progress=lambda line: print(line, file=sys.stderr))\n"
-        "print(len(res.computed), len(res.failures))\n"
-    )
+def test_sweep_faults__a_worker_interrupted_while_idle_leaves_one_line_no_traceback(
+    tmp_path, capfd
+):
+    cfg = parse_config({"scenarios": ["tiny"], "strategies": ["same", "disjoint"], "n_uavs": 1,
+                        "episodes": 0, "retries": 1})  # fmt: skip
     state = tmp_path / "state"
     state.mkdir()
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run(
-        [sys.executable, "-c", script, str(tmp_path / "out"), str(state)],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=180,
+    lines: list[str] = []
+    res = run_sweep(
+        cfg, tmp_path / "out", backend="local", workers=2, figure=False, progress=lines.append,
+        task=functools.partial(interrupts_the_idle_worker, str(state)),
     )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == ["2", "0"]  # both cells, none failed
-    assert "Traceback" not in proc.stderr and "KeyboardInterrupt" not in proc.stderr, proc.stderr
-    died = [x for x in proc.stderr.splitlines() if "a worker process died" in x]
-    assert len(died) == 1, proc.stderr
+    err = capfd.readouterr().err  # the workers' own output too: they write to this fd 2
+    assert len(res.computed) == 2 and res.failures == []
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert len([x for x in lines if "a worker process died" in x]) == 1, lines
 
 
 def _alive(pid: int) -> bool:
