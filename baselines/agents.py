@@ -16,13 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.training.train_config import (
-    CONFIG_NAME,
-    MODEL_NAME,
-    TrainConfig,
-    algo_class,
-    read_config_json,
-)
+from baselines.logits import is_categorical, policy_logits
+from baselines.training.train_config import TrainConfig
 
 __all__ = [
     "SB3Policy",
@@ -32,29 +27,6 @@ __all__ = [
     "load_agent",
     "agent_policy",
 ]
-
-
-def _categorical(policy: Any) -> bool:
-    """Whether ``policy`` is an SB3 actor-critic with a Categorical action distribution."""
-    from stable_baselines3.common.distributions import CategoricalDistribution
-
-    return isinstance(getattr(policy, "action_dist", None), CategoricalDistribution) and hasattr(
-        policy, "mlp_extractor"
-    )
-
-
-def policy_logits(policy: Any, obs: Any):
-    """(N, D) action logits of an SB3 actor-critic policy (normalised log-probabilities)."""
-    import torch
-
-    t = obs if isinstance(obs, torch.Tensor) else torch.as_tensor(obs, device=policy.device)
-    if not _categorical(policy):
-        return policy.get_distribution(t).distribution.logits
-    # the path of get_distribution without building a torch Categorical (whose argument
-    # checks cost as much as the small networks here); the same normalisation as Categorical
-    features = policy.extract_features(t, policy.pi_features_extractor)
-    logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
-    return logits - logits.logsumexp(dim=-1, keepdim=True)
 
 
 class SB3Policy:
@@ -79,7 +51,7 @@ class SB3Policy:
         self.rng = np.random.default_rng(seed)
         self._masked = type(model).__name__ == "MaskablePPO"
         self._sampled = not self.deterministic and hasattr(model.policy, "get_distribution")
-        self._fast = not self._masked and _categorical(model.policy)
+        self._fast = not self._masked and is_categorical(model.policy)
 
     def predict(self, observation: Any, deterministic: bool | None = None, **_: Any):
         single = "observation" in observation
@@ -144,7 +116,14 @@ def reference_policy():
 def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
     """Load ``DIR/model.zip`` and the ``DIR/config.json`` written next to it by :func:`train`,
     or a batched-PPO run (``DIR`` or ``DIR/model.pt``; :func:`baselines.training.ppo_policy.
-    load_run`: the network and its :class:`~baselines.training.ppo_config.PPOConfig`)."""
+    load_run`: the network and its :class:`~baselines.training.ppo_config.PPOConfig`).
+
+    Nothing in the file is unpickled: the model is rebuilt from the validated config and only
+    its weights are read (:func:`baselines.training.model_io.load_model`, ``torch.load`` with
+    ``weights_only=True`` for both kinds of run); a file that needs more, or holds another
+    network, is refused with a ``ValueError`` naming it.
+    """
+    from baselines.training import model_io
     from baselines.training.ppo_config import WEIGHTS_NAME
 
     path = FilePath(model_path)
@@ -152,26 +131,16 @@ def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
         from baselines.training.ppo_policy import load_run
 
         return load_run(path)
-    if path.is_dir():
-        path = path / MODEL_NAME
-    if not path.is_file():
-        raise ValueError(
-            f"--model {os.fspath(model_path)!r} is not a file: give DIR/model.zip of a training run."
-        )
-    cfg_path = path.parent / CONFIG_NAME
-    data = read_config_json(
-        cfg_path, "the model needs the config.json that 'uavthreat train' writes next to it."
-    )
-    if not isinstance(data, dict) or data.get("format") != "uavthreat-train-config":
-        raise ValueError(f"{os.fspath(cfg_path)!r} is not a uavthreat training config.")
-    config = TrainConfig.from_dict(data)
+    path, config = model_io.run_config(model_path)
     import torch
 
     torch.set_num_threads(1)
-    try:
-        model = algo_class(config.algo).load(path, device="cpu")
-    except Exception as exc:  # a corrupt or foreign zip
-        raise ValueError(f"cannot load the model {os.fspath(path)!r}: {exc}") from None
+    data = model_io.read_regular_file(path, model_io.MAX_MODEL_BYTES, "--model")
+    model = model_io.load_model(path, config, data=data)
+    try:  # the steps trained, from the run's own record of this file (if it has one)
+        model.num_timesteps = model_io.read_record(path, data, config)["num_timesteps"]
+    except (ValueError, OSError):
+        pass
     return model, config
 
 
