@@ -2,7 +2,7 @@
 
 :func:`neighbor` finds the neighbour of a cell on the implicit grid from the offsets table
 (``grid.offsets``), so kernels need no materialised neighbour table; :func:`grid_args` gives a
-grid's shape and offsets in the form the kernels take.
+grid's shape and offsets in the form the kernels take (:class:`GridArgs`).
 
 The heap is an indexed binary min-heap of cells with their keys stored inline.
 
@@ -23,8 +23,11 @@ strategy used before, so its paths among equal-cost ones stay the same.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 #: ``numba.njit`` options of kernels that allocate no arrays. Compiled without numba's runtime
 #: (NRT), they pass their array arguments on without reference counting: in the guided query's
@@ -104,6 +107,15 @@ def heap_pop(hkey, hnode, pos, size, by_node=False):
     return u, size
 
 
-def grid_args(grid) -> tuple[int, int, np.ndarray]:
-    """``(rows, cols, offsets)`` of a grid as the kernels take them (offsets C-contiguous int64)."""
-    return grid.rows, grid.cols, np.ascontiguousarray(grid.offsets, dtype=np.int64)
+class GridArgs(NamedTuple):
+    """A grid as the kernels see it (flat cell id ``r * cols + c``); unpacks as
+    ``rows, cols, off``."""
+
+    rows: int
+    cols: int
+    off: NDArray[np.int64]  # (2, D, 2): (row, col) step of direction k from a row of parity p
+
+
+def grid_args(grid) -> GridArgs:
+    """The :class:`GridArgs` of a grid (offsets C-contiguous int64)."""
+    return GridArgs(grid.rows, grid.cols, np.ascontiguousarray(grid.offsets, dtype=np.int64))
