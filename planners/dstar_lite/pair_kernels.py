@@ -1,15 +1,15 @@
 """Lexicographic ``(cost, moves)`` pairs, the move metric and an indexed min-heap of 4-float keys.
 
-The kernels :mod:`planners.dstar_lite` and its guided query (:mod:`planners.dstar_lite.guided`) share. A
-cost is a pair (risk cost, moves) compared lexicographically (first the Eq. 6/7 cost, then the
-number of moves); every link costs ``(w[j], 1)``, and unreachable is ``(inf, inf)``:
-:func:`link_pair` keeps the moves inf whenever the cost is. Keys are 4 floats compared
-lexicographically (D* Lite's two-part key, each part a pair).
+The kernels of D* Lite (:mod:`planners.dstar_lite.labelling`) and of its guided query
+(:mod:`planners.dstar_lite.query`) share these. A cost is a pair (risk cost, moves) compared
+lexicographically (first the Eq. 6/7 cost, then the number of moves); every link costs
+``(w[j], 1)``, and unreachable is ``(inf, inf)``: :func:`link_pair` keeps the moves inf whenever
+the cost is. Keys are 4 floats compared lexicographically (D* Lite's two-part key, each part a
+pair).
 
-The heap keeps ``hc[:size]`` (cells) and ``hk[:size]`` (their keys, inline for contiguous
-sifting) in heap order, ``pos[cell]`` the slot of a queued cell (-1 if not queued) and
-``meta[0]`` the size; :func:`key_heap_set` inserts or changes a key, :func:`key_heap_remove`
-takes any cell out.
+The heap is a :class:`~planners.dstar_lite.state.KeyHeap`: cells and their keys (inline, for
+contiguous sifting) in heap order, each cell's slot (-1 if not queued) and the size;
+:func:`key_heap_set` inserts or changes a key, :func:`key_heap_remove` takes any cell out.
 """
 
 from __future__ import annotations
@@ -17,15 +17,28 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from uavthreat_env.grid import Grid
+
 from ..kernels import NO_NRT, neighbor
 
 __all__ = [
     "HEX", "SQUARE4", "SQUARE8", "cell_neighbor", "key_heap_remove", "key_heap_set", "key_lt",
-    "key_lt_rows", "link_pair", "moves", "pair_lt", "sift_down",
+    "key_lt_rows", "link_pair", "metric_kind", "moves", "pair_lt", "sift_down",
 ]  # fmt: skip
 
 # Kinds of move metric for :func:`moves`.
 SQUARE4, SQUARE8, HEX = 0, 1, 2
+
+
+def metric_kind(grid: Grid) -> int:
+    """The move metric of a grid (:func:`moves`), or a ValueError for a kind D* Lite lacks."""
+    if grid.kind == "hex":
+        return HEX
+    if grid.kind == "square":
+        return SQUARE8 if grid.max_degree == 8 else SQUARE4
+    raise ValueError(
+        f"grid={grid!r} has kind {grid.kind!r}: D* Lite supports square and hex grids."
+    )
 
 
 # A cost is a pair (risk cost, moves) compared lexicographically; every link costs
@@ -49,10 +62,11 @@ def moves(a, b, cols, kind):
 
 
 @numba.njit(**NO_NRT, inline="always")
-def cell_neighbor(cell, k, rows, cols, off):
-    """:func:`planners.kernels.neighbor` of a flat cell id."""
+def cell_neighbor(cell, k, grid):
+    """:func:`planners.kernels.neighbor` of a flat cell id on ``grid`` (a ``GridArgs``)."""
+    cols = grid.cols
     r = cell // cols
-    return neighbor(r, cell - r * cols, k, off, rows, cols)
+    return neighbor(r, cell - r * cols, k, grid.off, grid.rows, cols)
 
 
 @numba.njit(**NO_NRT)
@@ -74,6 +88,7 @@ def key_lt(a0, a1, a2, a3, b0, b1, b2, b3):
 
 @numba.njit(**NO_NRT)
 def key_lt_rows(hk, i, j):
+    """Whether row ``i`` of the keys ``hk`` is below row ``j``."""
     return key_lt(hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3], hk[j, 0], hk[j, 1], hk[j, 2], hk[j, 3])
 
 
@@ -85,21 +100,23 @@ def link_pair(wv, gcv, ghv):
 
 
 @numba.njit(**NO_NRT)
-def _move_row(hc, hk, pos, dst, src):
+def _move_row(heap, dst, src):
+    hc, hk = heap.cells, heap.keys
     hc[dst] = hc[src]
     for q in range(4):
         hk[dst, q] = hk[src, q]
-    pos[hc[dst]] = dst
+    heap.slot[hc[dst]] = dst
 
 
 @numba.njit(**NO_NRT)
-def _sift_up(hc, hk, pos, i):
+def _sift_up(heap, i):
+    hc, hk, pos = heap.cells, heap.keys, heap.slot
     cell = hc[i]
     k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
     while i > 0:
         parent = (i - 1) >> 1
         if key_lt(k0, k1, k2, k3, hk[parent, 0], hk[parent, 1], hk[parent, 2], hk[parent, 3]):
-            _move_row(hc, hk, pos, i, parent)
+            _move_row(heap, i, parent)
             i = parent
         else:
             break
@@ -109,7 +126,9 @@ def _sift_up(hc, hk, pos, i):
 
 
 @numba.njit(**NO_NRT)
-def sift_down(hc, hk, pos, size, i):
+def sift_down(heap, size, i):
+    """Sift slot ``i`` down among the first ``size`` slots."""
+    hc, hk, pos = heap.cells, heap.keys, heap.slot
     cell = hc[i]
     k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
     while True:
@@ -120,7 +139,7 @@ def sift_down(hc, hk, pos, size, i):
         if right < size and key_lt_rows(hk, right, child):
             child = right
         if key_lt(hk[child, 0], hk[child, 1], hk[child, 2], hk[child, 3], k0, k1, k2, k3):
-            _move_row(hc, hk, pos, i, child)
+            _move_row(heap, i, child)
             i = child
         else:
             break
@@ -130,26 +149,29 @@ def sift_down(hc, hk, pos, size, i):
 
 
 @numba.njit(**NO_NRT)
-def key_heap_set(hc, hk, pos, meta, cell, k0, k1, k2, k3):
+def key_heap_set(heap, cell, k0, k1, k2, k3):
     """Insert ``cell`` with key ``(k0, k1, k2, k3)``, or change its key if it is queued."""
+    hk, pos, meta = heap.keys, heap.slot, heap.size
     i = pos[cell]
     if i < 0:
         i = meta[0]
         meta[0] = i + 1
-        hc[i] = cell
+        heap.cells[i] = cell
         pos[cell] = i
         up = True
     else:
         up = key_lt(k0, k1, k2, k3, hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3])
     hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
     if up:
-        _sift_up(hc, hk, pos, i)
+        _sift_up(heap, i)
     else:
-        sift_down(hc, hk, pos, meta[0], i)
+        sift_down(heap, meta[0], i)
 
 
 @numba.njit(**NO_NRT)
-def key_heap_remove(hc, hk, pos, meta, cell):
+def key_heap_remove(heap, cell):
+    """Take ``cell`` out of the heap if it is queued."""
+    pos, meta = heap.slot, heap.size
     i = pos[cell]
     if i < 0:
         return
@@ -158,8 +180,8 @@ def key_heap_remove(hc, hk, pos, meta, cell):
     meta[0] = last
     if i == last:
         return
-    _move_row(hc, hk, pos, i, last)
-    if i > 0 and key_lt_rows(hk, i, (i - 1) >> 1):
-        _sift_up(hc, hk, pos, i)
+    _move_row(heap, i, last)
+    if i > 0 and key_lt_rows(heap.keys, i, (i - 1) >> 1):
+        _sift_up(heap, i)
     else:
-        sift_down(hc, hk, pos, meta[0], i)
+        sift_down(heap, meta[0], i)

@@ -136,8 +136,8 @@ def test_bucket_pair_labels__are_d_star_lites_own_labels(case):
         m.setattr(buckets, "MAX_TAKES_PER_CELL", 0)  # the bucket queue gives up: D* Lite's search
         planner = DStarLite(risk, target)
         planner.settle()
-    np.testing.assert_array_equal(got[0], planner._gc)
-    np.testing.assert_array_equal(got[1], planner._gh)
+    np.testing.assert_array_equal(got[0], planner._dstar.labels.gc)
+    np.testing.assert_array_equal(got[1], planner._dstar.labels.gh)
     np.testing.assert_allclose(
         got[0][np.isfinite(got[0])],
         oracle_cost_to_go(grid, w0, target)[np.isfinite(got[0])],

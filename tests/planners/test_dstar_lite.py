@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 import planners.dstar_lite.pair_kernels as pair_kernels
 import planners.dstar_lite.planner as dstar_module
+import planners.dstar_lite.tuning as tuning
 from planners import (
     DStarLite,
     IncrementalBellmanFord,
@@ -152,7 +153,7 @@ def test_dstar_lite__heuristic_moves_is_the_hop_distance(kind):
     grid = make_grid(kind, 6, 7)
     graph = nx.DiGraph(geometric_adjacency(grid))
     hops = dict(nx.all_pairs_shortest_path_length(graph))
-    code = dstar_module._metric_kind(grid)
+    code = pair_kernels.metric_kind(grid)
     for a in range(grid.n_cells):
         for b in range(grid.n_cells):
             assert pair_kernels.moves(a, b, grid.cols, code) == hops[a][b], (a, b)
@@ -202,10 +203,10 @@ def test_dstar_lite__lowering_the_least_weight_rekeys_the_queue():
     risk = RiskMap.from_kill_probability(grid, 0.3)
     planner = DStarLite(risk, (0, 0), c=0.1)
     planner.plan((11, 11))
-    hscale = planner._hscale
+    hscale = planner._dstar.hscale
     cells = [grid.index(r, 11 - r) for r in range(12)]  # a free diagonal band
     planner.update(cells, 0.0)
-    assert planner._hscale < hscale
+    assert planner._dstar.hscale < hscale
     current = risk.with_p_kill(cells, 0.0)
     for uav in [(11, 11), (5, 5), (11, 0)]:
         got = planner.plan(uav)
@@ -500,7 +501,7 @@ def test_dstar_lite__a_query_is_rerun_only_if_the_repair_changed_labels_it_read(
     query = planner._query
     monkeypatch.setattr(planner, "_query", lambda *a, **k: calls.append(1) or query(*a, **k))
     fall = [grid.index(2, col) for col in fall_cols]
-    assert len(fall) > dstar_module._MAX_DEFERRED_FALLS
+    assert len(fall) > tuning.MAX_DEFERRED_FALLS
     cells = [int(x) for x in route[2:5]] + fall
     newp = [0.9, 0.9, 0.9] + [0.2] * len(fall)
     planner.update(cells, newp)

@@ -1,9 +1,9 @@
 """D* Lite: a few falls left out of the labels and bounded in the guided query.
 
 A teammate leaving a cell drops its §7 penalty there: a fall of one cell, next to the UAV,
-at every step. Such falls (at most ``_MAX_DEFERRED_FALLS`` cells since the labels were exact)
+at every step. Such falls (at most ``tuning.MAX_DEFERRED_FALLS`` cells since the labels were exact)
 are not repaired; the guided query's heuristic is lowered where a route through a fallen cell
-could be cheaper (``planners.dstar_lite.guided.lower_label``). These tests check the plans against cold
+could be cheaper (``planners.dstar_lite.frontier.lower_label``). These tests check the plans against cold
 solves (cost) and against a planner labelled afresh (moves), on every path the driver takes:
 the fall bounded by the query, handed to D* Lite's repair when it may lower the UAV's own
 label, and when more falls arrive than the query bounds.
@@ -16,9 +16,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import planners.dstar_lite.planner as dstar_module
+import planners.dstar_lite.tuning as tuning
 from planners import DStarLite, NoPathError, link_weights, plan_path
-from planners.dstar_lite.guided import lower_label
+from planners.dstar_lite.frontier import lower_label
+from planners.dstar_lite.pair_kernels import metric_kind
+from planners.dstar_lite.state import PairLabels, QueryWeights
 from tests.oracles import oracle_cost_to_go
 from uavthreat_env import RiskMap, SquareGrid
 
@@ -75,21 +77,21 @@ def test_lower_label_bounds_routes_through_a_fallen_cell():
     gc = np.arange(25, dtype=np.float64)
     gh = np.arange(25, dtype=np.float64) + 0.5
     rows, cols = grid.rows, grid.cols
-    kind = dstar_module._metric_kind(grid)
+    kind = metric_kind(grid)
+    lab = PairLabels(gc, gh, gc, gh)
+    w = np.zeros(25)
+
+    def falls(cells, cost, moves):
+        return QueryWeights(w, w, w, cells, np.array(cost, dtype=float), np.array(moves, float))
+
     none = np.zeros(0, dtype=np.int64)
-    assert lower_label(12, gc, gh, none, np.zeros(0), np.zeros(0), cols, kind) == (12.0, 12.5)
+    assert lower_label(12, lab, falls(none, [], []), cols, kind) == (12.0, 12.5)
     fc = np.array([grid.index(0, 4)])
     # (cost 3.0, moves 1.0 + Chebyshev distance from (2, 2) to (0, 4) = 2)
-    assert lower_label(12, gc, gh, fc, np.array([3.0]), np.array([1.0]), cols, kind) == (3.0, 3.0)
+    assert lower_label(12, lab, falls(fc, [3.0], [1.0]), cols, kind) == (3.0, 3.0)
     # a bound above the label changes nothing; an equal cost with more moves neither
-    assert lower_label(12, gc, gh, fc, np.array([13.0]), np.array([0.0]), cols, kind) == (
-        12.0,
-        12.5,
-    )
-    assert lower_label(12, gc, gh, fc, np.array([12.0]), np.array([20.0]), cols, kind) == (
-        12.0,
-        12.5,
-    )
+    assert lower_label(12, lab, falls(fc, [13.0], [0.0]), cols, kind) == (12.0, 12.5)
+    assert lower_label(12, lab, falls(fc, [12.0], [20.0]), cols, kind) == (12.0, 12.5)
     assert rows == 5
 
 
@@ -102,7 +104,7 @@ def test_a_fall_next_to_the_uav_is_bounded_by_the_query_and_can_carry_the_route(
     got = check_exact(planner, current, uav, target, c)
     assert fall in got.cells.tolist()  # the detour takes the cheaper cell
     assert planner._falls.tolist() == [fall]  # answered by the query, no repair
-    assert planner._meta[0] == 0
+    assert planner._dstar.queued == 0
     # later plans from elsewhere, and settle(), stay exact
     for origin in (grid.index(29, 26), grid.index(15, 20), grid.index(28, 29)):
         check_exact(planner, current, origin, target, c)
@@ -173,7 +175,7 @@ def test_more_falls_than_the_query_bounds_go_to_the_repair_together():
     planner = DStarLite(risk, target, c)
     planner.plan(uav)
     current = risk
-    limit = dstar_module._MAX_DEFERRED_FALLS
+    limit = tuning.MAX_DEFERRED_FALLS
     for k in range(limit + 1):
         cell = [grid.index(29, 20 - k)]
         planner.update(cell, 0.05)

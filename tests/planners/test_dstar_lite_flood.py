@@ -3,7 +3,7 @@
 With ``c = 0`` the zero-risk cells are free moves. When a report cuts a plateau of them off its
 cheapest way out, every cell of the plateau has a heuristic (its old label) below the new
 optimum, and the guided A* must settle all of them; it floods the plateau breadth first
-instead (``planners.dstar_lite.guided._flood``). These tests check plans made through floods against cold
+instead (``planners.dstar_lite.flood.flood_plateau``). These tests check plans made through floods against cold
 solves (cost) and against a planner labelled afresh (fewest moves), on square-8, square-4 and
 hex grids, with previous routes and standing penalties, and on the flood's other exits: a flood
 dropped at a clean route, one that reaches the target, and one whose moves out do not fit.
@@ -19,13 +19,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import planners.dstar_lite.guided as guided_module
-import planners.dstar_lite.planner as dstar_module
+import planners.dstar_lite.flood as flood_module
+import planners.dstar_lite.query as query_module
+import planners.dstar_lite.tuning as tuning
 from planners import DStarLite, NoPathError, link_weights, plan_path
+from planners.dstar_lite.state import Query, QueryWeights
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 # Flood at the first cell at cost 0 (the UAV's own), with no clean-route checks.
-FORCE = {"_FLOOD_AFTER": 1, "_FLOOD_AHEAD": 0, "_FLOOD_LEAST": 1, "_FLOOD_CHECK": 1 << 40}
+FORCE = {"FLOOD_AFTER": 1, "FLOOD_AHEAD": 0, "FLOOD_LEAST": 1, "FLOOD_CHECK": 1 << 40}
 
 
 class FloodSpy:
@@ -33,7 +35,7 @@ class FloodSpy:
 
     def __init__(self):
         self.flooded: list[int] = []
-        self._real = dstar_module.guided_query
+        self._real = query_module.guided_query
 
     def __call__(self, *args):
         out = self._real(*args)
@@ -43,7 +45,7 @@ class FloodSpy:
 
 def spying():
     spy = FloodSpy()
-    return spy, mock.patch.object(dstar_module, "guided_query", spy)
+    return spy, mock.patch.object(query_module, "guided_query", spy)
 
 
 def fresh_moves(risk: RiskMap, origin: int, target: int, c: float, pen=None) -> int:
@@ -78,7 +80,7 @@ def check_exact(planner, risk, origin, target, c, pen=None, prefer=None):
         assert int(b) in set(grid.neighbors[int(a)].tolist())
     assert np.unique(got.cells).size == len(got.cells)
     # the free moves are kept with the weights (a flood's marks are other non-zero values)
-    np.testing.assert_array_equal(planner._free != 0, planner._w_now == 0.0)
+    np.testing.assert_array_equal(planner._queries.free != 0, planner._map.w_now == 0.0)
     return got
 
 
@@ -126,9 +128,9 @@ def test_without_the_flood_the_same_replan_gives_way_to_a_relabelling():
         relabel = mock.patch.object(planner, "_settle_fresh", wraps=planner._settle_fresh)
         # no flood: both of its triggers out of reach
         after_n = 4096 if name == "flood" else 10**12
-        with mock.patch.object(dstar_module, "_FLOOD_AFTER", after_n):
+        with mock.patch.object(tuning, "FLOOD_AFTER", after_n):
             if name == "none":
-                planner._n_free = 10**15
+                planner._queries.n_free = 10**15
             spy, patch = spying()
             with patch, relabel as relabelled:
                 check_exact(planner, after, uav, target, 0.0)
@@ -155,26 +157,27 @@ def test_keys_that_stay_on_equal_cost_routes_do_not_flood():
 
 
 def run_flood(planner: DStarLite, origin: int, check: int = 1 << 40):
-    """``planners.dstar_lite.guided._flood`` from ``origin`` on a planner's arrays (a fresh query id and
-    flood mark, ``planner._fep``); returns its result and the planner's scratch (the heap left
-    as the flood filled it)."""
-    planner._qid += 1
-    planner._fep += 1
-    sc = planner._scratch
-    ac, ah, pred, seen, closed, verdict, vstamp, stack, qc, qk, qpos, qmeta = sc[:12]
-    rstamp, rnext, rsc, rsh, rnear = sc[12:]
+    """``planners.dstar_lite.flood.flood_plateau`` from ``origin`` on a planner's arrays (a fresh
+    query id and flood mark, ``planner._queries.fep``); returns its result, the query's scratch
+    and its heap (left as the flood filled it)."""
+    queries = planner._queries
+    queries.qid += 1
+    queries.fep += 1
+    scratch, heap, route, flood = queries.arrays
     none = np.zeros(0, dtype=np.int64)
     # the flood starts from a cell the search took: here the start, at (0, 0)
-    ac[origin], ah[origin], pred[origin] = 0.0, 0.0, -1
-    seen[origin] = closed[origin] = planner._qid
-    got = guided_module._flood(
-        origin, planner.target, planner._w_now, planner._no_penalty, planner._w, planner._gc,
-        planner._gh, planner._rows, planner._cols, planner._off, ac, ah, pred, seen, closed,
-        verdict, vstamp, planner._qid, stack, qc, qk, qpos, qmeta, rstamp, -1, rsc, rsh, rnear,
-        none, np.zeros(0), np.zeros(0), planner._kind, False, planner._free, planner._fep,
-        planner._fq, planner._flev, planner._fs, 0, check,
-    )  # fmt: skip
-    return int(got), sc
+    scratch.ac[origin], scratch.ah[origin], scratch.pred[origin] = 0.0, 0.0, -1
+    scratch.seen[origin] = scratch.closed[origin] = queries.qid
+    q = Query(
+        origin, planner.target, queries.qid, -1, queries.fep, queries.metric, 0, 0, 0, 0, 0, check
+    )
+    wts = QueryWeights(
+        planner._map.w_now, queries.no_penalty, planner._dstar.w, none, np.zeros(0), np.zeros(0)
+    )
+    got = flood_module.flood_plateau(
+        origin, 0, q, wts, planner._dstar.labels, queries.grid_args, scratch, heap, route, flood
+    )
+    return int(got), scratch, heap
 
 
 def free_distances(grid, free, origin):
@@ -196,27 +199,27 @@ def test_a_complete_flood_settles_the_plateau_breadth_first_and_offers_its_way_o
     planner = DStarLite(risk, target, 0.0)
     planner.plan(uav)
     planner.update(gap, 0.9)
-    free = planner._free.copy()
+    free = planner._queries.free.copy()
     want = free_distances(grid, free, uav)
-    got, sc = run_flood(planner, uav)
+    got, scratch, heap = run_flood(planner, uav)
+    flood = planner._queries.arrays[3]
     assert got == len(want)
-    cells = planner._fq[:got]
+    cells = flood.cells[:got]
     assert sorted(cells.tolist()) == sorted(want)
-    assert all(planner._flev[c] == want[int(c)] for c in cells)
-    assert (np.diff(planner._flev[cells]) >= 0).all()  # breadth-first order
-    assert (planner._free[cells] == planner._fep).all()
-    ac, ah, pred, qc, qmeta = sc[0], sc[1], sc[2], sc[8], sc[11]
+    assert all(flood.level[c] == want[int(c)] for c in cells)
+    assert (np.diff(flood.level[cells]) >= 0).all()  # breadth-first order
+    assert (planner._queries.free[cells] == planner._queries.fep).all()
+    ac, ah, pred, qc, qmeta = scratch.ac, scratch.ah, scratch.pred, heap.cells, heap.size
     queued = qc[: qmeta[0]]
     wall = grid.rows // 2
     assert set(queued.tolist()) == {grid.index(wall, c) for c in range(grid.cols)}
     for v in queued:
         level = min(want[int(u)] for u in grid.neighbors[v] if u >= 0 and int(u) in want)
-        assert (ac[v], ah[v]) == (planner._w_now[v], level + 1)
-        assert int(pred[v]) in want and planner._flev[pred[v]] == level
-    guided_module.unflood(planner._free, planner._fep, planner._fq, got)
-    np.testing.assert_array_equal(planner._free, free)
-    qpos = sc[10]
-    qpos[queued] = -1
+        assert (ac[v], ah[v]) == (planner._map.w_now[v], level + 1)
+        assert int(pred[v]) in want and flood.level[pred[v]] == level
+    flood_module.unflood(flood, planner._queries.fep, got)
+    np.testing.assert_array_equal(planner._queries.free, free)
+    heap.slot[queued] = -1
     qmeta[0] = 0
 
 
@@ -226,13 +229,13 @@ def test_a_flood_that_reaches_the_target_is_dropped():
     grid, risk, uav, target, gap = sealed_plateau(20, 20)
     planner = DStarLite(risk, target, 0.0)
     planner.plan(uav)
-    free = planner._free.copy()
-    got, sc = run_flood(planner, grid.index(3, 17))
+    free = planner._queries.free.copy()
+    got, scratch, heap = run_flood(planner, grid.index(3, 17))
     assert got < 0
-    np.testing.assert_array_equal(planner._free, free)
-    assert sc[11][0] == 0
+    np.testing.assert_array_equal(planner._queries.free, free)
+    assert heap.size[0] == 0
     planner.update([grid.index(1, 15)], 0.5)
-    with mock.patch.multiple(dstar_module, **FORCE):
+    with mock.patch.multiple(tuning, **FORCE):
         check_exact(
             planner, risk.with_p_kill([grid.index(1, 15)], 0.5), grid.index(3, 17), target, 0.0
         )
@@ -251,20 +254,21 @@ def test_a_flood_whose_moves_out_do_not_fit_its_list_offers_them_in_a_second_pas
     planner.plan(uav)
     cells = [grid.index(1, 1), grid.index(2, 2)]
     planner.update(cells, 0.9)
-    free = planner._free.copy()
+    free = planner._queries.free.copy()
     want = free_distances(grid, free, uav)
-    got, sc = run_flood(planner, uav)
+    got, scratch, heap = run_flood(planner, uav)
+    flood = planner._queries.arrays[3]
     assert got == len(want) == (free == 1).sum() - 1  # all but the target, cut off by (1, 1)
-    ac, ah, qc, qmeta = sc[0], sc[1], sc[8], sc[11]
+    ac, ah, qc, qmeta = scratch.ac, scratch.ah, heap.cells, heap.size
     queued = qc[: qmeta[0]]
     assert set(queued.tolist()) == set(np.flatnonzero(free == 0).tolist())
     for v in queued:
         level = min(want[int(u)] for u in grid.neighbors[v] if u >= 0 and int(u) in want)
-        assert (ac[v], ah[v]) == (planner._w_now[v], level + 1)
-    guided_module.unflood(planner._free, planner._fep, planner._fq, got)
-    sc[10][queued] = -1
+        assert (ac[v], ah[v]) == (planner._map.w_now[v], level + 1)
+    flood_module.unflood(flood, planner._queries.fep, got)
+    heap.slot[queued] = -1
     qmeta[0] = 0
-    with mock.patch.multiple(dstar_module, **FORCE):
+    with mock.patch.multiple(tuning, **FORCE):
         check_exact(planner, risk.with_p_kill(cells, 0.9), uav, target, 0.0)
 
 
@@ -282,7 +286,7 @@ def test_a_plateau_entered_at_a_cost_and_from_every_side_is_flooded_exactly(afte
     planner = DStarLite(risk, target, 0.0)
     planner.plan(uav)
     planner.update(gap, 0.9)
-    with mock.patch.multiple(dstar_module, **{**FORCE, "_FLOOD_AFTER": after}):
+    with mock.patch.multiple(tuning, **{**FORCE, "FLOOD_AFTER": after}):
         spy, patch = spying()
         with patch:
             got = check_exact(planner, risk.with_p_kill(gap, [0.9, 0.9]), uav, target, 0.0)
@@ -300,14 +304,12 @@ def test_a_flood_that_finds_a_clean_route_is_dropped():
     planner = DStarLite(risk, target, 0.0)
     planner.plan(uav)
     planner.update(gap, 0.9)
-    free = planner._free.copy()
-    got, sc = run_flood(planner, uav, check=2)
+    free = planner._queries.free.copy()
+    got, scratch, heap = run_flood(planner, uav, check=2)
     assert 0 < -got <= 1 + grid.max_degree  # dropped at its first check
-    np.testing.assert_array_equal(planner._free, free)
-    assert sc[11][0] == 0
-    with mock.patch.multiple(
-        dstar_module, _FLOOD_AFTER=1, _FLOOD_AHEAD=0, _FLOOD_LEAST=1, _FLOOD_CHECK=2
-    ):
+    np.testing.assert_array_equal(planner._queries.free, free)
+    assert heap.size[0] == 0
+    with mock.patch.multiple(tuning, FLOOD_AFTER=1, FLOOD_AHEAD=0, FLOOD_LEAST=1, FLOOD_CHECK=2):
         check_exact(planner, risk.with_p_kill(gap, [0.9, 0.9]), uav, target, 0.0)
 
 
@@ -355,7 +357,7 @@ def test_replans_through_floods_are_exact(case):
     pen = None
     prefer = None
     with mock.patch.multiple(
-        dstar_module, _FLOOD_AFTER=after, _FLOOD_AHEAD=0, _FLOOD_LEAST=1, _FLOOD_CHECK=check
+        tuning, FLOOD_AFTER=after, FLOOD_AHEAD=0, FLOOD_LEAST=1, FLOOD_CHECK=check
     ):
         for _ in range(steps):
             if uav == target:
@@ -398,10 +400,10 @@ def test_flood_marks_stay_exact_across_their_wrap():
     planner = DStarLite(risk, target, 0.0)
     uav = grid.index(18, 12)
     planner.plan(uav)
-    planner._fep = 252
+    planner._queries.fep = 252
     current = risk
     rng = np.random.default_rng(5)
-    with mock.patch.multiple(dstar_module, **FORCE):
+    with mock.patch.multiple(tuning, **FORCE):
         for step in range(6):
             cells = gap if step == 0 else rng.integers(0, grid.n_cells, 3)
             cells = [int(x) for x in cells if x != target]
@@ -411,4 +413,4 @@ def test_flood_marks_stay_exact_across_their_wrap():
             with patch:
                 check_exact(planner, current, uav, target, 0.0)
             assert max(spy.flooded) > 0
-    assert 2 <= planner._fep < 10  # wrapped
+    assert 2 <= planner._queries.fep < 10  # wrapped
