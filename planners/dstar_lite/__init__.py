@@ -13,6 +13,10 @@
 - :mod:`~planners.dstar_lite.pair_kernels`: the (cost, moves) pair arithmetic and the keyed
   heap; :mod:`~planners.dstar_lite.state`: the typed state of the kernels;
   :mod:`~planners.dstar_lite.tuning`: the tuning constants and work bounds.
+
+numba's on-disk cache is checked against each kernel's own file only: after changing a kernel
+that others call or inline (``pair_kernels``, ``route``, ``frontier``, ``flood``), delete
+``planners/dstar_lite/__pycache__/*.nb*`` so its callers are compiled again with it.
 """
 
 from .planner import DStarLite

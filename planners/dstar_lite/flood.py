@@ -52,13 +52,13 @@ def flood_plateau(src, npop, q, wts, lab, grid, scratch, heap, route, flood):
     and listed in ``flood.cells``.
 
     When it has reached ``q.flood_check``, twice, four times... as many cells, it tests whether
-    the last cell reached has a clean labelled route (:func:`~planners.dstar_lite.frontier.clean`):
-    then a route of that cost is at hand and the A* should find its answer nearby, so the flood
-    is dropped (its marks undone) and ``-cells`` returned; so it is when the flood reaches the
-    target. A complete flood offers the moves out of it (:func:`~planners.dstar_lite.frontier.offer`,
-    into cells the A* has not settled, in breadth-first order), listed as it goes in the top of
-    ``flood.cells`` (or, when they do not fit, found by a second pass over the flooded cells),
-    and returns the number of cells flooded.
+    the last cell reached has a clean labelled route (``frontier.clean``): then a route of that
+    cost is at hand and the A* should find its answer nearby, so the flood is dropped (its marks
+    undone) and ``-cells`` returned; so it is when the flood reaches the target. A complete
+    flood offers the moves out of it (``frontier.offer``, into cells the A* has not settled, in
+    breadth-first order), listed as it goes in the top of ``flood.cells`` (or, when they do not
+    fit, found by a second pass over the flooded cells), and returns the number of cells
+    flooded.
     """
     ac, ah, pred, closed = scratch.ac, scratch.ah, scratch.pred, scratch.closed
     free, fq, flev = flood.free, flood.cells, flood.level
