@@ -7,8 +7,9 @@ grid's shape and offsets in the form the kernels take (:class:`GridArgs`).
 The heap is an indexed binary min-heap of cells with their keys stored inline.
 
 ``hkey[:size]`` / ``hnode[:size]`` hold the keys and cell ids in heap order; ``pos[cell]`` is
-the cell's slot, or -1 when it is not queued. Keeping the keys inline (rather than reading
-them from the label array through the cell id) makes sifting touch contiguous memory,
+the cell's slot, or -1 when it is not queued (the three travel together as a
+:class:`HeapArrays`; the size is the kernels' own variable). Keeping the keys inline (rather
+than reading them from the label array through the cell id) makes sifting touch contiguous memory,
 about 1.6x faster on 10^6 cells. :func:`heap_push` of a queued cell with a smaller key is a
 decrease-key. Used by Dijkstra, the label-ordered phase of Bellman-Ford, the heading planner
 and the disjoint strategy's Dijkstra; one implementation for all.
@@ -105,6 +106,15 @@ def heap_pop(hkey, hnode, pos, size, by_node=False):
         hnode[k] = node
         pos[node] = k
     return u, size
+
+
+class HeapArrays(NamedTuple):
+    """The arrays of an indexed min-heap of :func:`heap_push` / :func:`heap_pop` (its size is
+    kept by the kernel that uses it)."""
+
+    key: NDArray[np.float64]  # (n,) keys in heap order, [:size]
+    node: NDArray[np.integer]  # (n,) [node] their nodes or cells (int64, or int32)
+    pos: NDArray[np.integer]  # (n,) slot of each node, -1 if not queued (as node)
 
 
 class GridArgs(NamedTuple):

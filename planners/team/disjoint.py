@@ -16,10 +16,13 @@ distance: the order of ``scipy.sparse.csgraph.dijkstra`` (scipy >= 1.16, a prior
 are those it gave.
 
 numba's on-disk cache is checked against this file only: after changing the tie heap of
-:mod:`planners.kernels`, delete ``planners/__pycache__/disjoint.*.nb*`` so it is compiled again.
+:mod:`planners.kernels`, delete ``planners/team/__pycache__/disjoint.*.nb*`` so it is compiled
+again.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -28,14 +31,47 @@ from numpy.typing import NDArray
 from uavthreat_env.risk import RiskMap
 
 from ..checks import check_endpoints, check_n_uavs, check_passable_target, check_risk
-from ..kernels import NO_NRT, heap_pop, heap_push
+from ..kernels import NO_NRT, HeapArrays, heap_pop, heap_push
 from ..path import NoPathError, Path, make_path
 from ..weights import check_c, link_weights
 
-__all__ = ["disjoint_paths", "disjoint_cells", "edge_adjacency", "residual_dijkstra", "NO_PRED"]
+__all__ = [
+    "EdgeGraph",
+    "SearchTree",
+    "disjoint_paths",
+    "disjoint_cells",
+    "edge_adjacency",
+    "residual_dijkstra",
+    "NO_PRED",
+]
 
 #: ``residual_dijkstra``'s predecessor of the source and of nodes not reached (scipy's).
 NO_PRED = -9999
+
+
+class EdgeGraph(NamedTuple):
+    """A digraph's edge list ``tail -> head`` with its costs, indexed by tail and by head
+    (:func:`edge_adjacency`)."""
+
+    tail: NDArray[np.int64]  # (e,) [node]
+    head: NDArray[np.int64]  # (e,) [node]
+    cost: NDArray[np.float64]  # (e,) [cost] Eq. 6/7 weight of a split edge, 0 for a move
+    order: NDArray[np.int64]  # (e,) edges by tail: those leaving x at out_ptr[x]:out_ptr[x + 1]
+    out_ptr: NDArray[np.int64]  # (n_nodes + 1,)
+    by_head: NDArray[np.int64]  # (e,) edges by head: those entering x at in_ptr[x]:in_ptr[x + 1]
+    in_ptr: NDArray[np.int64]  # (n_nodes + 1,)
+
+
+class SearchTree(NamedTuple):
+    """A :func:`residual_dijkstra`'s result: distances and the tree of least reduced costs."""
+
+    dist: NDArray[
+        np.float64
+    ]  # (n_nodes,) [cost] least reduced cost from the source, inf not reached
+    pred: NDArray[
+        np.int64
+    ]  # (n_nodes,) [node] the node before, NO_PRED at the source or not reached
+    via: NDArray[np.int64]  # (n_nodes,) the edge used: e forward, -1 - e backward
 
 
 @numba.njit(cache=True)
@@ -146,7 +182,7 @@ def _count_paths(
 
 
 @numba.njit(**NO_NRT, inline="always")
-def _offer(x, y, d, c, e, pot, dist, pred, via, hkey, hnode, pos, size):
+def _offer(x, y, d, c, e, pot, tree, heap, size):
     """Offer ``y`` the distance through ``x`` (at ``d``) along a residual edge of cost ``c``
     (reduced by the potentials, clamped at 0 against rounding); ``e``: the edge, ``-1 - e``
     for a reverse one. Returns the heap's new size."""
@@ -154,43 +190,40 @@ def _offer(x, y, d, c, e, pot, dist, pred, via, hkey, hnode, pos, size):
     if val < 0.0:
         val = 0.0
     cand = d + val
-    if dist[y] > cand:
-        dist[y] = cand
-        pred[y] = x
-        via[y] = e
-        size = heap_push(hkey, hnode, pos, size, y, cand, True)
+    if tree.dist[y] > cand:
+        tree.dist[y] = cand
+        tree.pred[y] = x
+        tree.via[y] = e
+        size = heap_push(heap.key, heap.node, heap.pos, size, y, cand, True)
     return size
 
 
 @numba.njit(**NO_NRT)
-def residual_dijkstra(
-    tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, stop, dist, pred, via,
-    hkey, hnode, pos,
-):  # pragma: no cover - compiled  # fmt: skip
+def residual_dijkstra(graph, flow, pot, src, stop, tree, heap):  # pragma: no cover - compiled
     """Least reduced costs from ``src`` on the residual graph of ``flow`` (one Dijkstra).
 
-    The residual graph has each unused edge forward at ``cost + pot[tail] - pot[head]`` and
-    each used one (``flow[e]``) backward at ``-cost + pot[head] - pot[tail]``, both clipped at
-    0 (the rounding of exact zeros). Nodes are settled by least distance, the highest id first
-    among equal ones (see the module docstring); a node's predecessor changes only on a strict
-    decrease of its distance. Fills ``dist`` (inf where not reached), ``pred`` (the node
-    before, :data:`NO_PRED` for ``src`` and nodes not reached) and ``via`` (the edge used:
-    ``e`` forward, ``-1 - e`` backward). With ``stop >= 0`` the search ends once node
-    ``stop`` is settled: the nodes settled so far (its predecessors among them) have their
-    final values, and every other node's ``dist`` (an upper bound) and final distance are
-    both ``>= dist[stop]``, as nodes are settled in order of distance. ``order, out_ptr, by_head, in_ptr`` are
-    :func:`edge_adjacency`; ``hkey`` (n_nodes,) float64, ``hnode`` and ``pos`` (n_nodes,)
-    int64 are scratch.
+    The residual graph of the :class:`EdgeGraph` ``graph`` has each unused edge forward at
+    ``cost + pot[tail] - pot[head]`` and each used one (``flow[e]``) backward at ``-cost +
+    pot[head] - pot[tail]``, both clipped at 0 (the rounding of exact zeros). Nodes are
+    settled by least distance, the highest id first among equal ones (see the module
+    docstring); a node's predecessor changes only on a strict decrease of its distance. Fills
+    the :class:`SearchTree` ``tree``. With ``stop >= 0`` the search ends once node ``stop`` is
+    settled: the nodes settled so far (its predecessors among them) have their final values,
+    and every other node's ``dist`` (an upper bound) and final distance are both
+    ``>= dist[stop]``, as nodes are settled in order of distance. ``heap`` (n_nodes entries,
+    int64 nodes) is scratch.
     """
+    tail, head, cost, order, out_ptr, by_head, in_ptr = graph
+    dist, pos = tree.dist, heap.pos
     n_nodes = dist.size
     for i in range(n_nodes):
         dist[i] = np.inf
-        pred[i] = NO_PRED
+        tree.pred[i] = NO_PRED
         pos[i] = -1
     dist[src] = 0.0
-    size = heap_push(hkey, hnode, pos, 0, src, 0.0, True)
+    size = heap_push(heap.key, heap.node, pos, 0, src, 0.0, True)
     while size > 0:
-        x, size = heap_pop(hkey, hnode, pos, size, True)
+        x, size = heap_pop(heap.key, heap.node, pos, size, True)
         if x == stop:
             return
         d = dist[x]
@@ -199,13 +232,13 @@ def residual_dijkstra(
             if flow[e]:
                 continue
             y = head[e]
-            size = _offer(x, y, d, cost[e], e, pot, dist, pred, via, hkey, hnode, pos, size)
+            size = _offer(x, y, d, cost[e], e, pot, tree, heap, size)
         for q in range(in_ptr[x], in_ptr[x + 1]):
             e = by_head[q]
             if not flow[e]:
                 continue
             y = tail[e]
-            size = _offer(x, y, d, -cost[e], -1 - e, pot, dist, pred, via, hkey, hnode, pos, size)
+            size = _offer(x, y, d, -cost[e], -1 - e, pot, tree, heap, size)
 
 
 @numba.njit(cache=True)
@@ -226,23 +259,22 @@ def _min_cost_flow(nb, w, o, t, m, count):  # pragma: no cover - compiled
     n_nodes = 2 * n
     src, snk = n + o, t
     order, out_ptr, by_head, in_ptr = edge_adjacency(tail, head, n_nodes)
+    graph = EdgeGraph(tail, head, cost, order, out_ptr, by_head, in_ptr)
     flow = np.zeros(tail.size, dtype=np.bool_)
     if count:
         found = _count_paths(tail, head, out_ptr, order, in_ptr, by_head, n_nodes, src, snk, m)
         if found < m:
             return found, np.zeros(0, np.int64), np.zeros(1, np.int64)
     pot = np.zeros(n_nodes)
-    dist = np.empty(n_nodes)
-    pred = np.empty(n_nodes, dtype=np.int64)
-    via = np.empty(n_nodes, dtype=np.int64)
-    hkey = np.empty(n_nodes)
-    hnode = np.empty(n_nodes, dtype=np.int64)
-    pos = np.empty(n_nodes, dtype=np.int64)
+    tree = SearchTree(
+        np.empty(n_nodes), np.empty(n_nodes, dtype=np.int64), np.empty(n_nodes, dtype=np.int64)
+    )
+    dist, pred, via = tree
+    heap = HeapArrays(
+        np.empty(n_nodes), np.empty(n_nodes, dtype=np.int64), np.empty(n_nodes, dtype=np.int64)
+    )
     for step in range(m):
-        residual_dijkstra(
-            tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, snk, dist, pred,
-            via, hkey, hnode, pos,
-        )  # fmt: skip
+        residual_dijkstra(graph, flow, pot, src, snk, tree, heap)
         cap = dist[snk]
         if not cap < np.inf:
             return step, np.zeros(0, np.int64), np.zeros(1, np.int64)

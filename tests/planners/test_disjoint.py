@@ -17,7 +17,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra as scipy_dijkstra
 
-from planners.team.disjoint import NO_PRED, edge_adjacency, residual_dijkstra
+from planners.kernels import HeapArrays
+from planners.team.disjoint import (
+    NO_PRED,
+    EdgeGraph,
+    SearchTree,
+    edge_adjacency,
+    residual_dijkstra,
+)
 
 
 def random_residual(seed: int, ties: bool):
@@ -55,15 +62,14 @@ def residual_arcs(tail, head, cost, flow, pot):
 
 
 def run(tail, head, cost, flow, pot, n_nodes, src, stop=-1):
-    order, out_ptr, by_head, in_ptr = edge_adjacency(tail, head, n_nodes)
+    graph = EdgeGraph(tail, head, cost, *edge_adjacency(tail, head, n_nodes))
     dist = np.empty(n_nodes)
     pred = np.empty(n_nodes, dtype=np.int64)
     via = np.empty(n_nodes, dtype=np.int64)
-    scratch = np.empty(n_nodes), np.empty(n_nodes, np.int64), np.empty(n_nodes, np.int64)
-    residual_dijkstra(
-        tail, head, cost, flow, pot, order, out_ptr, by_head, in_ptr, src, stop, dist, pred,
-        via, *scratch,
-    )  # fmt: skip
+    scratch = HeapArrays(
+        np.empty(n_nodes), np.empty(n_nodes, np.int64), np.empty(n_nodes, np.int64)
+    )
+    residual_dijkstra(graph, flow, pot, src, stop, SearchTree(dist, pred, via), scratch)
     return dist, pred, via
 
 
