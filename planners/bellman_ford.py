@@ -53,7 +53,7 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.validation import check_cell_ids
 
 from .buckets import bucket_cost_to_go
-from .kernels import grid_args, heap_pop, heap_push, neighbor
+from .kernels import HeapArrays, grid_args, heap_pop, heap_push, neighbor
 from .weights import as_reals, check_weights
 
 __all__ = ["Labels", "check_labels_match", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
@@ -117,8 +117,8 @@ def _best_offer(r, c, bound, w, dist, off, rows, cols):
 
 
 @numba.njit(cache=True)
-def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_ratio):
-    """Gauss–Seidel sweeps of Eq. 8 in place.
+def _sweeps(w, grid, target, dist, succ, stamp, max_sweeps, stall_ratio):
+    """Gauss–Seidel sweeps of Eq. 8 in place on ``grid`` (a ``GridArgs``).
 
     Returns ``(sweeps, pending)``: the number of sweeps done and the number of cells of the
     last sweep stamped ``stamp[j] == sweeps - 1`` because they changed *after* a neighbour
@@ -129,6 +129,7 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_rat
     stalled, as on maps whose least-cost routes zigzag through per-cell noise) or after
     ``max_sweeps``; the caller then finishes from the stamped cells with the label-ordered queue.
     """
+    rows, cols, off = grid
     ndir = off.shape[1]
     # flat offsets of the neighbours of an interior cell, which need no bounds checks
     flat = np.empty((2, ndir), dtype=np.int64)
@@ -199,14 +200,16 @@ def _sweeps(w, rows, cols, off, target, dist, succ, stamp, max_sweeps, stall_rat
 
 
 @numba.njit(cache=True)
-def _ordered_relax(w, rows, cols, off, target, dist, succ, hkey, hnode, pos, size):
-    """Label-correcting relaxation from the queued cells, least label first.
+def _ordered_relax(w, grid, target, dist, succ, heap, size):
+    """Label-correcting relaxation from the ``size`` cells queued in ``heap``, least label first.
 
     A queued cell ``u`` offers ``w[u] + D_u`` to each neighbour; improved neighbours are
     queued. Taking the least label first (the best-first selection rule of the generic
     label-correcting method) settles each cell about once, where FIFO order (Bellman-Ford-
     Moore) re-corrects labels many times on rough maps. Returns the number of label updates.
     """
+    rows, cols, off = grid
+    hkey, hnode, pos = heap
     ndir = off.shape[1]
     updates = 0
     while size > 0:
@@ -231,18 +234,20 @@ def _ordered_relax(w, rows, cols, off, target, dist, succ, hkey, hnode, pos, siz
 
 
 @numba.njit(cache=True)
-def _seed_from_stamp(stamp, last_sweep, dist, hkey, hnode, pos):
+def _seed_from_stamp(stamp, last_sweep, dist, heap):
+    """Queue the cells stamped in the last sweep; returns the heap's size."""
     n = stamp.shape[0]
     size = 0
     for i in range(n):
         if stamp[i] == last_sweep:
-            size = heap_push(hkey, hnode, pos, size, i, dist[i])
+            size = heap_push(heap.key, heap.node, heap.pos, size, i, dist[i])
     return size
 
 
 @numba.njit(cache=True, inline="always")
-def _mark_children(j, rows, cols, off, succ, stack, count, mark):
+def _mark_children(j, grid, succ, stack, count, mark):
     """Append the unmarked children of ``j`` (neighbours with ``succ == j``) to ``stack``."""
+    rows, cols, off = grid
     r = j // cols
     c = j - r * cols
     for k in range(off.shape[1]):
@@ -255,7 +260,7 @@ def _mark_children(j, rows, cols, off, succ, stack, count, mark):
 
 
 @numba.njit(cache=True)
-def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark):
+def _invalidate_subtrees(grid, dist, succ, roots, nroots, stack, mark):
     """Set ``D = inf`` on every cell whose successor chain enters one of ``roots``.
 
     The children of a cell ``j`` are its neighbours ``i`` with ``succ[i] == j``; found locally,
@@ -264,10 +269,10 @@ def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark
     """
     count = 0
     for q in range(nroots):
-        count = _mark_children(roots[q], rows, cols, off, succ, stack, count, mark)
+        count = _mark_children(roots[q], grid, succ, stack, count, mark)
     top = 0  # stack[:count] holds every invalidated cell; top walks it as a work list
     while top < count:
-        count = _mark_children(stack[top], rows, cols, off, succ, stack, count, mark)
+        count = _mark_children(stack[top], grid, succ, stack, count, mark)
         top += 1
     for q in range(count):
         i = stack[q]
@@ -277,8 +282,10 @@ def _invalidate_subtrees(rows, cols, off, dist, succ, roots, nroots, stack, mark
 
 
 @numba.njit(cache=True)
-def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, hkey, hnode, pos, size):
-    """Give each of ``cells`` its best label from its neighbours and queue it if finite."""
+def _reseed(w, grid, target, dist, succ, cells, ncells, heap, size):
+    """Give each of ``cells[:ncells]`` its best label from its neighbours and queue it in
+    ``heap`` (``size`` queued) if finite; returns the heap's new size."""
+    rows, cols, off = grid
     for q in range(ncells):
         i = cells[q]
         if i == target:
@@ -290,21 +297,22 @@ def _reseed(w, rows, cols, off, target, dist, succ, cells, ncells, hkey, hnode, 
             dist[i] = best
             succ[i] = bj
         if dist[i] < _INF:
-            size = heap_push(hkey, hnode, pos, size, i, dist[i])
+            size = heap_push(heap.key, heap.node, heap.pos, size, i, dist[i])
     return size
 
 
 @numba.njit(cache=True)
-def _queue_cells(dist, cells, hkey, hnode, pos, size):
+def _queue_cells(dist, cells, heap, size):
+    """Queue the ``cells`` of finite label; returns the heap's new size."""
     for q in range(cells.shape[0]):
         i = cells[q]
         if dist[i] < _INF:
-            size = heap_push(hkey, hnode, pos, size, i, dist[i])
+            size = heap_push(heap.key, heap.node, heap.pos, size, i, dist[i])
     return size
 
 
 @numba.njit(cache=True)
-def _validate_bare(w, rows, cols, off, target, dist, succ, state):
+def _validate_bare(w, grid, target, dist, succ, state):
     """Check bare labels against Eq. 8 on weights ``w``; invalidate the untrustworthy ones.
 
     For each cell the best neighbour (successor) is recomputed. A label is kept only if every
@@ -313,6 +321,7 @@ def _validate_bare(w, rows, cols, off, target, dist, succ, state):
     an upper bound, which the queue can then lower to the exact value. Returns the number of
     invalidated cells.
     """
+    rows, cols, off = grid
     n = rows * cols
     # state: 0 unknown, 1 trusted, 2 invalid, 3 on the current chain
     dist[target] = 0.0
@@ -383,22 +392,25 @@ def _follow(successor: NDArray[np.int32], origin: int, target: int) -> NDArray[n
 # --------------------------------------------------------------------------- drivers
 def _solve(w, grid, target, dist, succ, max_sweeps=4):
     """Run sweeps then the queue on prepared arrays; returns (sweeps, relaxations)."""
-    rows, cols, off = grid_args(grid)
+    g = grid_args(grid)
     n = grid.n_cells
     stamp = np.full(n, -1, dtype=np.int32)
     # Switch to the queue once a sweep changes under 1/4 of the cells: sweeps then mostly
     # re-read settled labels, while the queue touches only the changing frontier.
-    sweeps, last = _sweeps(
-        w, rows, cols, off, target, dist, succ, stamp, max_sweeps, max(1, n // 4)
-    )
+    sweeps, last = _sweeps(w, g, target, dist, succ, stamp, max_sweeps, max(1, n // 4))
     relax = 0
     if last > 0:
-        hkey = np.empty(n, dtype=np.float64)
-        hnode = np.empty(n, dtype=np.int32)
-        pos = np.full(n, -1, dtype=np.int32)
-        size = _seed_from_stamp(stamp, sweeps - 1, dist, hkey, hnode, pos)
-        relax = _ordered_relax(w, rows, cols, off, target, dist, succ, hkey, hnode, pos, size)
+        heap = _new_heap(n)
+        size = _seed_from_stamp(stamp, sweeps - 1, dist, heap)
+        relax = _ordered_relax(w, g, target, dist, succ, heap, size)
     return sweeps, relax
+
+
+def _new_heap(n: int) -> HeapArrays:
+    """An empty heap of ``n`` cells (int32 ids: Bellman-Ford's successors are int32)."""
+    return HeapArrays(
+        np.empty(n, dtype=np.float64), np.empty(n, dtype=np.int32), np.full(n, -1, dtype=np.int32)
+    )
 
 
 def check_labels_match(labels: Labels, grid: Grid, target: int) -> Labels:
@@ -479,8 +491,7 @@ def cost_to_go(
         dist = _bare_labels(init, n)
         if np.isnan(dist).any():
             raise ValueError("init (warm-start labels) contain NaN: give finite labels or inf.")
-        rows, cols, off = grid_args(grid)
-        _validate_bare(w, rows, cols, off, target, dist, succ, np.empty(n, dtype=np.int8))
+        _validate_bare(w, grid_args(grid), target, dist, succ, np.empty(n, dtype=np.int8))
     sweeps, relax = _solve(w, grid, target, dist, succ)
     return Labels(dist, succ, w.copy(), target, grid, sweeps, relax)
 
@@ -505,15 +516,13 @@ class IncrementalBellmanFord:
                 "labels must be a Labels object of the same grid and target (e.g. path.labels)."
             )
         self.grid = grid
-        self._rows, self._cols, self._off = grid_args(grid)
+        self._grid_args = grid_args(grid)
         n = grid.n_cells
         self.target = labels.target
         self.weights = labels.weights.copy()
         self.distance = labels.distance.copy()
         self.successor = labels.successor.copy()
-        self._hkey = np.empty(n, dtype=np.float64)
-        self._hnode = np.empty(n, dtype=np.int32)
-        self._pos = np.full(n, -1, dtype=np.int32)
+        self._heap = _new_heap(n)
         self._mark = np.zeros(n, dtype=np.bool_)
         self._stack = np.empty(n, dtype=np.int32)
         self.relaxations = 0
@@ -553,14 +562,12 @@ class IncrementalBellmanFord:
         self._repair(rose, fell)
 
     def _repair(self, rose: NDArray[np.int32], fell: NDArray[np.int32]) -> None:
-        rows, cols, off = self._rows, self._cols, self._off
+        g, heap = self._grid_args, self._heap
         dist, succ, w = self.distance, self.successor, self.weights
         size = 0
         inval = 0
         if rose.size:
-            inval = _invalidate_subtrees(
-                rows, cols, off, dist, succ, rose, rose.size, self._stack, self._mark
-            )
+            inval = _invalidate_subtrees(g, dist, succ, rose, rose.size, self._stack, self._mark)
             self._mark[self._stack[:inval]] = False
             if inval > self.grid.n_cells // 32:
                 # A rise near the target invalidates much of the map: labelling it afresh with
@@ -574,39 +581,11 @@ class IncrementalBellmanFord:
                     _, self.relaxations = _solve(w, self.grid, self.target, dist, succ)
                 self.invalidated = int(inval)
                 return
-            size = _reseed(
-                w,
-                rows,
-                cols,
-                off,
-                self.target,
-                dist,
-                succ,
-                self._stack,
-                inval,
-                self._hkey,
-                self._hnode,
-                self._pos,
-                0,
-            )
+            size = _reseed(w, g, self.target, dist, succ, self._stack, inval, heap, 0)
         if fell.size:
             # A fallen cell offers a cheaper entry to its neighbours: queue it.
-            size = _queue_cells(dist, fell, self._hkey, self._hnode, self._pos, size)
-        self.relaxations = int(
-            _ordered_relax(
-                w,
-                rows,
-                cols,
-                off,
-                self.target,
-                dist,
-                succ,
-                self._hkey,
-                self._hnode,
-                self._pos,
-                size,
-            )
-        )
+            size = _queue_cells(dist, fell, heap, size)
+        self.relaxations = int(_ordered_relax(w, g, self.target, dist, succ, heap, size))
         self.invalidated = int(inval)
 
     def labels(self) -> Labels:
