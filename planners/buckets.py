@@ -39,6 +39,7 @@ label, so no cycle can form. Every finite label is ``w[succ] + D[succ]`` (up to 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -49,6 +50,7 @@ from uavthreat_env.grid import Grid
 from .kernels import grid_args, neighbor
 
 __all__ = [
+    "BucketArgs",
     "BucketSolver",
     "bucket_cost_to_go",
     "bucket_pair_labels",
@@ -75,6 +77,22 @@ _MAX_INDEX = 2**31 - 2
 _OK, _NO_CHUNKS, _TOO_MANY_TAKES, _INDEX_OVERFLOW = 0, 1, 2, 3
 
 
+class BucketArgs(NamedTuple):
+    """A :class:`BucketSolver`'s grid, tables and scratch as its kernels take them
+    (:meth:`BucketSolver.kernel_args`)."""
+
+    rows: int
+    cols: int
+    off: NDArray[np.int64]  # (2, D, 2) neighbour offsets (planners.kernels.GridArgs)
+    edge: NDArray[np.bool_]  # (D,) the short (edge) moves of a square-8 grid, else all False
+    inb: NDArray[np.int32]  # (n,) scratch: the bucket of a cell's live entry, -1 if none
+    ccell: NDArray[np.int32]  # (chunks, CHUNK) [cell] the chunk pool: cells of each chunk
+    cnext: NDArray[np.int32]  # (chunks,) the next chunk of a bucket's list, -1 at its end
+    cfill: NDArray[np.int32]  # (chunks,) cells in each chunk
+    max_takes: int  # [takes] re-takes allowed before the search gives up
+    max_buckets: float  # most bucket slots (MAX_BUCKETS when the args were made)
+
+
 @numba.njit(cache=True)
 def _weight_range(w):
     """``(least positive finite weight, largest finite weight)``; ``(inf, 0)`` if none."""
@@ -91,22 +109,19 @@ def _weight_range(w):
 
 
 @numba.njit(cache=True)
-def _bucket_search(
-    w, rows, cols, off, edge, lex, target, delta, nb, max_takes, dist, moves, succ, inb, ccell,
-    cnext, cfill,
-):  # fmt: skip
+def _bucket_search(w, args, lex, target, delta, nb, dist, moves, succ):
     """Labels toward ``target`` by the bucket queue; returns ``(status, updates, takes)``.
 
-    ``edge`` (D,) bool marks the short (edge) moves of a square-8 grid, all False elsewhere:
-    among equal-cost successors an edge move replaces a diagonal one (see the module
-    docstring). With ``lex`` the labels are pairs ``(dist, moves)`` compared
+    ``args`` is a :class:`BucketArgs`: its ``edge`` moves replace a diagonal one among
+    equal-cost successors (see the module docstring), its chunk pool holds the buckets'
+    lists, and ``max_takes`` bounds the re-takes. Buckets are ``delta`` wide, ``nb`` slots
+    (:func:`bucket_width`). With ``lex`` the labels are pairs ``(dist, moves)`` compared
     lexicographically (least cost, then fewest moves; ``moves`` (n,) float64 all inf is filled
     in), the labels of :mod:`planners.dstar_lite`; without it ``moves`` is not touched.
-    ``dist`` (n,) all inf and ``succ`` (n,) all -1 are filled in; ``inb`` (n,) int32 is
-    scratch (the bucket holding a cell's live entry, -1 if none); ``ccell`` (chunks, CHUNK),
-    ``cnext`` and ``cfill`` (chunks,) int32 are the chunk pool. A status other than 0 means
+    ``dist`` (n,) all inf and ``succ`` (n,) all -1 are filled in. A status other than 0 means
     the labels are unfinished (out of chunks, too many re-takes, bucket index overflow).
     """
+    rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, _ = args
     n = rows * cols
     ndir = off.shape[1]
     chunk = ccell.shape[1]
@@ -281,18 +296,21 @@ class BucketSolver:
         self._chunks = 0
         self._pool: tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]] | None = None
 
-    def kernel_args(self, chunks: int) -> tuple:
-        """``(rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets)`` for
-        :func:`plan_cells`: a pool of its own of ``chunks`` chunks (:func:`pool_chunks`; it does
-        not grow, a search that runs out is handed back), the re-take budget and the bucket
-        count of :meth:`solve` (read now, as :meth:`solve` reads them)."""
-        max_takes = MAX_TAKES_PER_CELL * self.grid.n_cells
+    def kernel_args(self, chunks: int) -> BucketArgs:
+        """The :class:`BucketArgs` of :func:`plan_cells`: a pool of its own of ``chunks`` chunks
+        (:func:`pool_chunks`; it does not grow, a search that runs out is handed back), the
+        re-take budget and the bucket count of :meth:`solve` (read now, as :meth:`solve` reads
+        them)."""
         pool = (
             np.empty((chunks, CHUNK), dtype=np.int32),
             np.empty(chunks, dtype=np.int32),
             np.empty(chunks, dtype=np.int32),
         )
-        return (
+        return self._args(pool)
+
+    def _args(self, pool: tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]]):
+        max_takes = MAX_TAKES_PER_CELL * self.grid.n_cells
+        return BucketArgs(
             self._rows, self._cols, self._off, self._edge, self._inb, *pool, max_takes,
             float(MAX_BUCKETS),
         )  # fmt: skip
@@ -322,13 +340,9 @@ class BucketSolver:
         # chunk per live bucket; the pool grows (and the search restarts) in the rare case it
         # runs out.
         chunks = _initial_chunks(n, nb)
-        max_takes = MAX_TAKES_PER_CELL * n
         while True:
-            ccell, cnext, cfill = self._pool_of(chunks)
-            status, updates, _ = _bucket_search(
-                w, self._rows, self._cols, self._off, self._edge, lex, target, delta, nb,
-                max_takes, dist, moves, succ, self._inb, ccell, cnext, cfill,
-            )  # fmt: skip
+            args = self._args(self._pool_of(chunks))
+            status, updates, _ = _bucket_search(w, args, lex, target, delta, nb, dist, moves, succ)
             if status == _OK:
                 return dist, moves, succ, int(updates)
             if status != _NO_CHUNKS:
@@ -345,7 +359,7 @@ _BROKEN_CHAIN = 5
 
 
 @numba.njit(cache=True)
-def plan_cells(w, grid_args, target, origin, dist, succ, out):  # pragma: no cover - compiled
+def plan_cells(w, args, target, origin, dist, succ, out):  # pragma: no cover - compiled
     """One cold plan inside a compiled loop: the labels of :meth:`BucketSolver.solve` on ``w``
     and the successor chain from ``origin``, written to ``out``; returns ``(status, length)``.
 
@@ -353,18 +367,14 @@ def plan_cells(w, grid_args, target, origin, dist, succ, out):  # pragma: no cov
     cells are those of ``plan_path``'s Bellman-Ford. ``status`` 0 is done, :data:`NO_PATH` an
     unreachable target, anything else a search the caller must redo through
     :meth:`BucketSolver.solve` and its fallback (out of chunks, too many re-takes).
-    ``grid_args`` is :meth:`BucketSolver.kernel_args`; ``dist`` and ``succ`` (n,) are
-    scratch, ``out`` (n,) int64.
+    ``args`` is :meth:`BucketSolver.kernel_args`; ``dist`` and ``succ`` (n,) are scratch,
+    ``out`` (n,) int64.
     """
-    rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets = grid_args
-    delta, nb = _width(w, max_buckets)
+    delta, nb = _width(w, args.max_buckets)
     dist[:] = np.inf
     succ[:] = -1
     moves = np.empty(1)  # unused without lex
-    status, _, _ = _bucket_search(
-        w, rows, cols, off, edge, False, target, delta, nb, max_takes, dist, moves, succ, inb,
-        ccell, cnext, cfill,
-    )  # fmt: skip
+    status, _, _ = _bucket_search(w, args, False, target, delta, nb, dist, moves, succ)
     if status != _OK:
         return status, 0
     if not dist[origin] < np.inf:
@@ -372,7 +382,7 @@ def plan_cells(w, grid_args, target, origin, dist, succ, out):  # pragma: no cov
     i = origin
     k = 0
     out[0] = i
-    n = rows * cols
+    n = args.rows * args.cols
     while i != target:  # succ is a tree rooted at the target: the chain ends there
         i = succ[i]
         k += 1
@@ -388,7 +398,7 @@ _SAFE_SPAN = 1e6
 
 
 @numba.njit(cache=True)
-def settles_once(w, grid_args):  # pragma: no cover - compiled
+def settles_once(w, args):  # pragma: no cover - compiled
     """True when :func:`plan_cells` on ``w`` provably finishes (never hands back).
 
     It does when the search is label-setting: every finite weight is > 0 and the bucket
@@ -399,8 +409,8 @@ def settles_once(w, grid_args):  # pragma: no cover - compiled
     re-take budget) and makes at most one offer per direction, so the entries fit in the pool
     (at most ``(1 + n D) / CHUNK`` full chunks plus one part-filled chunk per bucket slot).
     """
-    rows, cols, off, edge, inb, ccell, cnext, cfill, max_takes, max_buckets = grid_args
-    n = rows * cols
+    max_takes, max_buckets = args.max_takes, args.max_buckets
+    n = args.rows * args.cols
     total = 0.0
     low = np.inf
     high = 0.0
@@ -419,11 +429,11 @@ def settles_once(w, grid_args):  # pragma: no cover - compiled
     delta, nb = _width_of(low, high, max_buckets)
     if total / delta > _SAFE_SPAN or max_takes < n:
         return False
-    return (1 + n * off.shape[1]) // ccell.shape[1] + 1 + nb <= ccell.shape[0]
+    return (1 + n * args.off.shape[1]) // args.ccell.shape[1] + 1 + nb <= args.ccell.shape[0]
 
 
 @numba.njit(cache=True)
-def stable_chain(w, grid_args, dist, chain, length):  # pragma: no cover - compiled
+def stable_chain(w, args, dist, chain, length):  # pragma: no cover - compiled
     """True when the successor chain ``chain[:length]`` of labels ``dist`` on ``w`` is the one
     every search of :func:`plan_cells` that finishes picks on any weights ``w2 >= w`` equal to
     ``w`` on the cells the chain enters (the same path for a larger penalty elsewhere).
@@ -437,7 +447,7 @@ def stable_chain(w, grid_args, dist, chain, length):  # pragma: no cover - compi
     diagonal one while the successor is an edge move (which the tie rule prefers, whichever
     comes first). Offers to a cell come from its neighbours: grid moves are symmetric.
     """
-    rows, cols, off, edge = grid_args[0], grid_args[1], grid_args[2], grid_args[3]
+    rows, cols, off, edge = args.rows, args.cols, args.off, args.edge
     for j in range(length - 1):
         x = chain[j]
         s = chain[j + 1]

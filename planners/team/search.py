@@ -30,7 +30,7 @@ Teams and candidate lists are ragged: the cells of path ``j`` are ``flat[bounds[
 
 numba's on-disk cache is checked against this file only: after changing the search of
 :mod:`planners.buckets` or the DP of :mod:`uavthreat_env.exact`, delete the cached kernels
-(``planners/__pycache__/team_search.*.nb*``) so they are compiled again with it.
+(``planners/team/__pycache__/search.*.nb*``) so they are compiled again with it.
 """
 
 from __future__ import annotations
