@@ -5,18 +5,19 @@
 - :mod:`planners.refine`: §6 polygonal path and arc smoothing with the minimum turn radius;
   :mod:`planners.turns`: which turns a given turn radius allows (Eq. 9-10 per grid kind).
 - :class:`IncrementalBellmanFord`, :class:`DStarLite`: replanning after map changes (D* Lite
-  answers rises and §7 penalties with the guided query of :mod:`planners.dstar_lite.guided`).
+  answers rises and §7 penalties with the guided query of :mod:`planners.dstar_lite.query`).
 - :mod:`planners.buckets`: the bucket queue behind cold starts; :class:`planners.team.queries.TargetPlanner`:
   many plans toward one target of one map (the team strategies' inner loop).
 """
 
 from .api import METHODS, plan_path
 from .bellman_ford import IncrementalBellmanFord, Labels, cost_to_go, repair_labels
+from .curve import RefinedPath, RefinementError
 from .dijkstra import dijkstra_cost_to_go
 from .dstar_lite import DStarLite
 from .heading import HeadingPlan, count_heading_changes, heading_sequence, plan_heading
 from .path import NoPathError, Path, path_from_cells
-from .refine import RefinedPath, RefinementError, max_r_min, polygonal_path, refine_path
+from .refine import max_r_min, polygonal_path, refine_path
 from .team import STRATEGIES, plan_team, team_paths
 from .weights import link_weights
 
