@@ -18,11 +18,11 @@ algorithm executes" (Bertsekas & Gallager 1992, §5.2.4). This module makes that
   ``d_ij = w[j]``) learn the new weights and wake up.
 
 The run is an event-driven simulation (a heap of message arrival, wake-up and change times)
-compiled with numba, reproducible from a seed, and fast enough for grids of ~100x100 cells.
-It reports the number of messages, the number of label updates and the simulated time to
-converge, and samples ``max_i |D_i - D*_i|`` over time against the cold labels ``D*`` of the
-weights in force (:func:`planners.cost_to_go`); planners never plot: the convergence figure
-is ``baselines.figures.plot_convergence``.
+compiled with numba (:mod:`planners.message_passing`), reproducible from a seed, and fast
+enough for grids of ~100x100 cells. It reports the number of messages, the number of label
+updates and the simulated time to converge, and samples ``max_i |D_i - D*_i|`` over time
+against the cold labels ``D*`` of the weights in force (:func:`planners.cost_to_go`); planners
+never plot: the convergence figure is ``baselines.figures.plot_convergence``.
 
 Assumptions of §5.2 this relies on
 ----------------------------------
@@ -64,7 +64,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -74,6 +73,7 @@ from uavthreat_env.validation import as_generator, check_cell_ids, check_int
 
 from .bellman_ford import cost_to_go
 from .checks import check_risk
+from .message_passing import Links, Nodes, Schedule, Timing, Trace, run_simulation
 from .weights import check_c, link_weights
 
 __all__ = ["MapChange", "AsyncBellmanFordResult", "NotSettledError", "simulate_async_bellman_ford"]
@@ -82,17 +82,6 @@ __all__ = ["MapChange", "AsyncBellmanFordResult", "NotSettledError", "simulate_a
 class NotSettledError(RuntimeError, ValueError):
     """The run did not settle within ``max_events``: a RuntimeError, and a ValueError naming
     ``max_events`` (the argument to raise)."""
-
-
-# Event kinds, in the order they are handled at equal times.
-_EV_CHANGE, _EV_MESSAGE, _EV_WAKE = 0, 1, 2
-# Status codes of the kernel.
-_DONE, _FULL, _MAX_EVENTS = 0, 1, 2
-# Indices into the int64 counters array.
-_C_MESSAGES, _C_UPDATES, _C_EVENTS, _C_ORDER, _C_SIZE, _C_PHASE, _C_SAMPLES = range(7)
-_C_MSG_AFTER, _C_UPD_AFTER = 7, 8
-# Indices into the float64 clock array.
-_T_NOW, _T_NEXT_SAMPLE, _T_LAST_LABEL_CHANGE, _T_LAST_CHANGE, _T_DT = range(5)
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,190 +136,6 @@ class AsyncBellmanFordResult:
     trace_time: NDArray[np.float64] = field(repr=False)
     trace_max_error: NDArray[np.float64] = field(repr=False)
     trace_wrong: NDArray[np.int64] = field(repr=False)
-
-
-# --------------------------------------------------------------------------- kernels
-@numba.njit(cache=True)
-def _ev_less(ev_t, ev_kind, ev_order, a, b):
-    if ev_t[a] != ev_t[b]:
-        return ev_t[a] < ev_t[b]
-    if ev_kind[a] != ev_kind[b]:
-        return ev_kind[a] < ev_kind[b]
-    return ev_order[a] < ev_order[b]
-
-
-@numba.njit(cache=True)
-def _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, a, b):
-    ev_t[a], ev_t[b] = ev_t[b], ev_t[a]
-    ev_kind[a], ev_kind[b] = ev_kind[b], ev_kind[a]
-    ev_node[a], ev_node[b] = ev_node[b], ev_node[a]
-    ev_slot[a], ev_slot[b] = ev_slot[b], ev_slot[a]
-    ev_val[a], ev_val[b] = ev_val[b], ev_val[a]
-    ev_seq[a], ev_seq[b] = ev_seq[b], ev_seq[a]
-    ev_order[a], ev_order[b] = ev_order[b], ev_order[a]
-
-
-@numba.njit(cache=True)
-def _ev_push(
-    ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt, t, kind, node, slot, val, seq
-):
-    i = cnt[_C_SIZE]
-    cnt[_C_SIZE] = i + 1
-    ev_t[i] = t
-    ev_kind[i] = kind
-    ev_node[i] = node
-    ev_slot[i] = slot
-    ev_val[i] = val
-    ev_seq[i] = seq
-    ev_order[i] = cnt[_C_ORDER]  # ties broken by creation order: deterministic
-    cnt[_C_ORDER] += 1
-    while i > 0:
-        p = (i - 1) >> 1
-        if _ev_less(ev_t, ev_kind, ev_order, i, p):
-            _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, i, p)
-            i = p
-        else:
-            break
-
-
-@numba.njit(cache=True)
-def _ev_pop(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt):
-    """Move the earliest event to the end of the heap's used part; return its index."""
-    last = cnt[_C_SIZE] - 1
-    _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, 0, last)
-    cnt[_C_SIZE] = last
-    i = 0
-    while True:
-        child = 2 * i + 1
-        if child >= last:
-            break
-        if child + 1 < last and _ev_less(ev_t, ev_kind, ev_order, child + 1, child):
-            child += 1
-        if _ev_less(ev_t, ev_kind, ev_order, child, i):
-            _ev_swap(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, i, child)
-            i = child
-        else:
-            break
-    return last
-
-
-@numba.njit(cache=True)
-def _sample(D, ref, phase, clock, cnt, tr_t, tr_err, tr_wrong, rtol):
-    """Record ``max |D - D*|`` and the number of wrong labels at the next sample time.
-
-    When the trace is full, every other sample is dropped and the spacing doubles, so a long
-    run keeps a trace of bounded size over its whole duration.
-    """
-    k = cnt[_C_SAMPLES]
-    if k >= tr_t.shape[0]:
-        half = tr_t.shape[0] // 2
-        for q in range(half):
-            tr_t[q] = tr_t[2 * q]
-            tr_err[q] = tr_err[2 * q]
-            tr_wrong[q] = tr_wrong[2 * q]
-        k = half
-        clock[_T_DT] *= 2.0
-    err = 0.0
-    wrong = 0
-    for i in range(D.shape[0]):
-        a = D[i]
-        b = ref[phase, i]
-        if a == b:
-            continue
-        if math.isinf(a) or math.isinf(b):
-            wrong += 1
-            continue
-        e = abs(a - b)
-        if e > err:
-            err = e
-        if e > rtol * max(1.0, abs(b)):
-            wrong += 1
-    tr_t[k] = clock[_T_NEXT_SAMPLE]
-    tr_err[k] = err
-    tr_wrong[k] = wrong
-    cnt[_C_SAMPLES] = k + 1
-
-
-@numba.njit(cache=True)
-def _run(
-    rng, D, Dhat, seen, sent, pending, w, nbr, rev, target,
-    ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order,
-    ch_ptr, ch_cells, ch_w, ref, cnt, clock,
-    d_lo, d_hi, wake_hi, tr_t, tr_err, tr_wrong, rtol, max_events,
-):  # fmt: skip
-    """Process events until none is left (_DONE), the heap may overflow (_FULL), or max_events."""
-    degree = nbr.shape[1]
-    n = D.shape[0]
-    n_changes = ch_ptr.shape[0] - 1
-    while cnt[_C_SIZE] > 0:
-        # Room for the worst event: a change wakes at most n nodes (one pending wake-up per
-        # node), a wake-up sends at most `degree` messages.
-        if cnt[_C_SIZE] + n + degree + 2 > ev_t.shape[0]:
-            return _FULL
-        if cnt[_C_EVENTS] >= max_events:
-            return _MAX_EVENTS
-        t = ev_t[0]
-        while clock[_T_NEXT_SAMPLE] < t:
-            _sample(D, ref, cnt[_C_PHASE], clock, cnt, tr_t, tr_err, tr_wrong, rtol)
-            clock[_T_NEXT_SAMPLE] += clock[_T_DT]
-        e = _ev_pop(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt)
-        cnt[_C_EVENTS] += 1
-        clock[_T_NOW] = t
-        kind = ev_kind[e]
-        i = ev_node[e]
-        if kind == _EV_CHANGE:
-            # Node-local knowledge of link weights: the neighbours of a changed cell j learn
-            # the new weight of their link into j, and wake up.
-            cnt[_C_PHASE] = i + 1
-            clock[_T_LAST_CHANGE] = t
-            cnt[_C_MSG_AFTER] = 0
-            cnt[_C_UPD_AFTER] = 0
-            for q in range(ch_ptr[i], ch_ptr[i + 1]):
-                j = ch_cells[q]
-                w[j] = ch_w[q]
-                for k in range(degree):
-                    u = nbr[j, k]
-                    if u >= 0 and not pending[u]:
-                        pending[u] = True
-                        _ev_push(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt,
-                                 t + rng.uniform(0.0, wake_hi), _EV_WAKE, u, 0, 0.0, 0)  # fmt: skip
-        elif kind == _EV_MESSAGE:
-            k = ev_slot[e]
-            if ev_seq[e] > seen[i, k]:  # out-of-order delivery: keep the newest label only
-                seen[i, k] = ev_seq[e]
-                Dhat[i, k] = ev_val[e]
-                if not pending[i]:
-                    pending[i] = True
-                    _ev_push(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt,
-                             t + rng.uniform(0.0, wake_hi), _EV_WAKE, i, 0, 0.0, 0)  # fmt: skip
-        else:
-            pending[i] = False
-            cnt[_C_UPDATES] += 1
-            cnt[_C_UPD_AFTER] += 1
-            if i == target:
-                new = 0.0
-            else:
-                new = np.inf
-                for k in range(degree):
-                    j = nbr[i, k]
-                    if j >= 0:
-                        cand = w[j] + Dhat[i, k]  # Eq. 8 with the last label received from j
-                        if cand < new:
-                            new = cand
-            if new != D[i]:
-                D[i] = new
-                clock[_T_LAST_LABEL_CHANGE] = t
-                sent[i] += 1
-                for k in range(degree):
-                    j = nbr[i, k]
-                    if j >= 0:
-                        cnt[_C_MESSAGES] += 1
-                        cnt[_C_MSG_AFTER] += 1
-                        _ev_push(ev_t, ev_kind, ev_node, ev_slot, ev_val, ev_seq, ev_order, cnt,
-                                 t + rng.uniform(d_lo, d_hi), _EV_MESSAGE, j, rev[i, k], new, sent[i])  # fmt: skip
-    # a final sample at the end, so the trace shows the converged state
-    _sample(D, ref, min(cnt[_C_PHASE], n_changes), clock, cnt, tr_t, tr_err, tr_wrong, rtol)
-    return _DONE
 
 
 # --------------------------------------------------------------------------- driver
@@ -449,6 +254,67 @@ def simulate_async_bellman_ford(
     c = check_c(c)
     grid = risk.grid
     t_cell = grid.cell_of("target", target)
+    timing, dt = _check_timing(delay, wake_delay, sample_dt, max_events)
+    if seed is None:  # a run is reproducible from its seed (module docstring)
+        raise ValueError("seed=None: give an int >= 0 or a numpy.random.Generator.")
+    rng = as_generator(seed, "seed")
+    if not isinstance(strict, (bool, np.bool_)):
+        raise ValueError(f"strict={strict!r} is not a bool: give True or False.")
+
+    times, maps = _check_changes(risk, changes, c)
+    weights = [link_weights(m, c) for m in maps]
+    refs = np.stack([cost_to_go(grid, w, t_cell).distance for w in weights])
+    if strict:
+        _check_assumptions(grid, c, weights, refs)
+    n = grid.n_cells
+    nbr = np.ascontiguousarray(grid.neighbors, dtype=np.int64)
+    degree = nbr.shape[1]
+    # D^0 = inf everywhere but the target (Eq. 8); nothing received yet.
+    nodes = Nodes(
+        np.full(n, np.inf),
+        np.full((n, degree), np.inf),
+        np.zeros((n, degree), dtype=np.int64),
+        np.zeros(n, dtype=np.int64),
+        np.zeros(n, dtype=np.bool_),
+    )
+    links = Links(weights[0].copy(), nbr, _reverse_slots(grid), t_cell)
+    n_samples = 4096
+    trace = Trace(np.empty(n_samples), np.empty(n_samples), np.empty(n_samples, dtype=np.int64))
+    sched = _schedule(times, weights, refs)
+    out = run_simulation(rng, nodes, links, sched, times, dt, timing, trace)
+    if out is None:
+        raise NotSettledError(
+            f"the simulation did not settle within max_events={timing.max_events} events; "
+            "raise it or check that the schedule keeps every cell connected with c > 0."
+        )
+    D = nodes.D
+    final = refs[-1]
+    both_inf = np.isinf(D) & np.isinf(final)
+    close = np.isclose(D, final, rtol=1e-9, atol=1e-12) | both_inf
+    last_change = times[-1] if times else 0.0
+    k = out.samples
+    return AsyncBellmanFordResult(
+        labels=D,
+        reference=final.copy(),
+        converged=bool(close.all()),
+        messages=out.messages,
+        updates=out.updates,
+        messages_after_last_change=out.messages_after_last_change,
+        updates_after_last_change=out.updates_after_last_change,
+        converge_time=out.last_label_change,
+        time_after_last_change=max(0.0, out.last_label_change - last_change),
+        change_times=np.asarray(times, dtype=np.float64),
+        trace_time=trace.t[:k].copy(),
+        trace_max_error=trace.err[:k].copy(),
+        trace_wrong=trace.wrong[:k].copy(),
+    )
+
+
+def _check_timing(
+    delay: object, wake_delay: object, sample_dt: object, max_events: object
+) -> tuple[Timing, float]:
+    """The run's :class:`Timing` and the sample spacing, checked (see the parameters of
+    :func:`simulate_async_bellman_ford`)."""
     lo, hi = _check_pair("delay", delay, 0.0)
     try:
         wake_hi = float(wake_delay)
@@ -463,46 +329,38 @@ def simulate_async_bellman_ford(
     if not math.isfinite(dt) or dt <= 0.0:
         raise ValueError(f"sample_dt={sample_dt!r} must be finite and > 0 [simulated time].")
     max_events = check_int("max_events", max_events, lo=1, hi=2**62)  # an int64 in the kernel
-    if seed is None:  # a run is reproducible from its seed (module docstring)
-        raise ValueError("seed=None: give an int >= 0 or a numpy.random.Generator.")
-    rng = as_generator(seed, "seed")
-    if not isinstance(strict, (bool, np.bool_)):
-        raise ValueError(f"strict={strict!r} is not a bool: give True or False.")
+    return Timing(lo, hi, wake_hi, 1e-9, max_events), dt
 
-    times, maps = _check_changes(risk, changes, c)
-    weights = [link_weights(m, c) for m in maps]
-    refs = np.stack([cost_to_go(grid, w, t_cell).distance for w in weights])
-    if strict:
-        for k in range(1, len(weights)):
-            if c == 0.0 and np.any(weights[k] > weights[k - 1]):
-                raise ValueError(
-                    f"changes[{k - 1}] raises link weights while c=0: zero-risk cells then form "
-                    "zero-length cycles (§5.2 assumes every cycle has positive length) and labels "
-                    "made too low by the rise may never recover. Use c > 0."
-                )
-            # A cell that loses its route but keeps a passable neighbour exchanges finite labels
-            # with it forever (count to infinity); an isolated cell just computes inf.
-            nb = grid.neighbors
-            passable_nb = ((nb >= 0) & np.isfinite(weights[k][np.maximum(nb, 0)])).any(axis=1)
-            cut = np.isfinite(refs[k - 1]) & ~np.isfinite(refs[k]) & passable_nb
-            if cut.any():
-                cell = int(np.flatnonzero(cut)[0])
-                raise ValueError(
-                    f"changes[{k - 1}] cuts cell {grid.row_col(cell)} off the target: its label would "
-                    "count to infinity (§5.2 assumes a path from every node to the target). "
-                    "Keep a passable route, or use strict=False."
-                )
-    n = grid.n_cells
-    nbr = np.ascontiguousarray(grid.neighbors, dtype=np.int64)
-    rev = _reverse_slots(grid)
-    degree = nbr.shape[1]
-    # D^0 = inf everywhere but the target (Eq. 8); nothing received yet.
-    D = np.full(n, np.inf)
-    Dhat = np.full((n, degree), np.inf)
-    seen = np.zeros((n, degree), dtype=np.int64)
-    sent = np.zeros(n, dtype=np.int64)
-    pending = np.zeros(n, dtype=np.bool_)
-    w = weights[0].copy()
+
+def _check_assumptions(
+    grid: Grid, c: float, weights: list[NDArray[np.float64]], refs: NDArray[np.float64]
+) -> None:
+    """Refuse a schedule that breaks the assumptions of §5.2 (``strict``, module docstring)."""
+    for k in range(1, len(weights)):
+        if c == 0.0 and np.any(weights[k] > weights[k - 1]):
+            raise ValueError(
+                f"changes[{k - 1}] raises link weights while c=0: zero-risk cells then form "
+                "zero-length cycles (§5.2 assumes every cycle has positive length) and labels "
+                "made too low by the rise may never recover. Use c > 0."
+            )
+        # A cell that loses its route but keeps a passable neighbour exchanges finite labels
+        # with it forever (count to infinity); an isolated cell just computes inf.
+        nb = grid.neighbors
+        passable_nb = ((nb >= 0) & np.isfinite(weights[k][np.maximum(nb, 0)])).any(axis=1)
+        cut = np.isfinite(refs[k - 1]) & ~np.isfinite(refs[k]) & passable_nb
+        if cut.any():
+            cell = int(np.flatnonzero(cut)[0])
+            raise ValueError(
+                f"changes[{k - 1}] cuts cell {grid.row_col(cell)} off the target: its label would "
+                "count to infinity (§5.2 assumes a path from every node to the target). "
+                "Keep a passable route, or use strict=False."
+            )
+
+
+def _schedule(
+    times: list[float], weights: list[NDArray[np.float64]], refs: NDArray[np.float64]
+) -> Schedule:
+    """The :class:`Schedule` of the changes between the weights of consecutive phases."""
     ch_ptr = np.zeros(len(times) + 1, dtype=np.int64)
     cells_list, w_list = [], []
     for k in range(len(times)):
@@ -512,68 +370,4 @@ def simulate_async_bellman_ford(
         ch_ptr[k + 1] = ch_ptr[k] + changed.size
     ch_cells = np.concatenate(cells_list).astype(np.int64) if cells_list else np.zeros(0, np.int64)
     ch_w = np.concatenate(w_list) if w_list else np.zeros(0)
-
-    cap = max(1024, 4 * n)
-    ev = [
-        np.empty(cap),
-        np.empty(cap, dtype=np.int64),
-        np.empty(cap, dtype=np.int64),
-        np.empty(cap, dtype=np.int64),
-        np.empty(cap),
-        np.empty(cap, dtype=np.int64),
-        np.empty(cap, dtype=np.int64),
-    ]
-    cnt = np.zeros(9, dtype=np.int64)
-    clock = np.zeros(5)
-    clock[_T_DT] = dt
-    n_samples = 4096
-    tr_t, tr_err, tr_wrong = (
-        np.empty(n_samples),
-        np.empty(n_samples),
-        np.empty(n_samples, dtype=np.int64),
-    )
-    for k, t in enumerate(times):
-        _ev_push(*ev, cnt, t, _EV_CHANGE, k, 0, 0.0, 0)
-    # The target knows D_T = 0 at time 0 and tells its neighbours.
-    pending[t_cell] = True
-    _ev_push(*ev, cnt, 0.0, _EV_WAKE, t_cell, 0, 0.0, 0)
-    while True:
-        status = _run(
-            rng, D, Dhat, seen, sent, pending, w, nbr, rev, t_cell, *ev, ch_ptr, ch_cells, ch_w,
-            refs, cnt, clock, lo, hi, wake_hi, tr_t, tr_err, tr_wrong, 1e-9, max_events,
-        )  # fmt: skip
-        if status == _DONE:
-            break
-        if status == _MAX_EVENTS:
-            raise NotSettledError(
-                f"the simulation did not settle within max_events={max_events} events; raise it or "
-                "check that the schedule keeps every cell connected with c > 0."
-            )
-        size = int(cnt[_C_SIZE])
-        grown = []
-        for a in ev:
-            b = np.empty(2 * a.shape[0], dtype=a.dtype)
-            b[:size] = a[:size]
-            grown.append(b)
-        ev = grown
-    final = refs[-1]
-    both_inf = np.isinf(D) & np.isinf(final)
-    close = np.isclose(D, final, rtol=1e-9, atol=1e-12) | both_inf
-    last_change = times[-1] if times else 0.0
-    converge_time = float(clock[_T_LAST_LABEL_CHANGE])
-    k = int(cnt[_C_SAMPLES])
-    return AsyncBellmanFordResult(
-        labels=D,
-        reference=final.copy(),
-        converged=bool(close.all()),
-        messages=int(cnt[_C_MESSAGES]),
-        updates=int(cnt[_C_UPDATES]),
-        messages_after_last_change=int(cnt[_C_MSG_AFTER]) if times else int(cnt[_C_MESSAGES]),
-        updates_after_last_change=int(cnt[_C_UPD_AFTER]) if times else int(cnt[_C_UPDATES]),
-        converge_time=converge_time,
-        time_after_last_change=max(0.0, converge_time - last_change),
-        change_times=np.asarray(times, dtype=np.float64),
-        trace_time=tr_t[:k].copy(),
-        trace_max_error=tr_err[:k].copy(),
-        trace_wrong=tr_wrong[:k].copy(),
-    )
+    return Schedule(ch_ptr, ch_cells, ch_w, refs)
