@@ -176,7 +176,7 @@ def query_times(repeats: int) -> list[dict]:
     strategies call after call), and the same sweep written with public calls (a cold
     ``plan_path`` per vehicle and one exact evaluation per team).
     """
-    from planners import strategies
+    from planners.team import strategies
     from planners.team.strategies import optimize_paths, p_at_least, penalty_sweep
     from uavthreat_env import RiskMap
     from uavthreat_env.scenarios import paper_section8
