@@ -79,7 +79,8 @@ _OK, _NO_CHUNKS, _TOO_MANY_TAKES, _INDEX_OVERFLOW = 0, 1, 2, 3
 
 class BucketArgs(NamedTuple):
     """A :class:`BucketSolver`'s grid, tables and scratch as its kernels take them
-    (:meth:`BucketSolver.kernel_args`)."""
+    (:meth:`BucketSolver.kernel_args`). The kernels called from Python take it as a plain
+    tuple and name it again (:mod:`planners.kernels`, "Crossing into numba")."""
 
     rows: int
     cols: int
@@ -341,7 +342,7 @@ class BucketSolver:
         # runs out.
         chunks = _initial_chunks(n, nb)
         while True:
-            args = self._args(self._pool_of(chunks))
+            args = tuple(self._args(self._pool_of(chunks)))
             status, updates, _ = _bucket_search(w, args, lex, target, delta, nb, dist, moves, succ)
             if status == _OK:
                 return dist, moves, succ, int(updates)
@@ -370,6 +371,7 @@ def plan_cells(w, args, target, origin, dist, succ, out):  # pragma: no cover - 
     ``args`` is :meth:`BucketSolver.kernel_args`; ``dist`` and ``succ`` (n,) are scratch,
     ``out`` (n,) int64.
     """
+    args = BucketArgs(*args)
     delta, nb = _width(w, args.max_buckets)
     dist[:] = np.inf
     succ[:] = -1
@@ -409,6 +411,7 @@ def settles_once(w, args):  # pragma: no cover - compiled
     re-take budget) and makes at most one offer per direction, so the entries fit in the pool
     (at most ``(1 + n D) / CHUNK`` full chunks plus one part-filled chunk per bucket slot).
     """
+    args = BucketArgs(*args)
     max_takes, max_buckets = args.max_takes, args.max_buckets
     n = args.rows * args.cols
     total = 0.0
@@ -447,7 +450,7 @@ def stable_chain(w, args, dist, chain, length):  # pragma: no cover - compiled
     diagonal one while the successor is an edge move (which the tie rule prefers, whichever
     comes first). Offers to a cell come from its neighbours: grid moves are symmetric.
     """
-    rows, cols, off, edge = args.rows, args.cols, args.off, args.edge
+    rows, cols, off, edge = args[0], args[1], args[2], args[3]  # (BucketArgs)
     for j in range(length - 1):
         x = chain[j]
         s = chain[j + 1]

@@ -14,6 +14,18 @@ about 1.6x faster on 10^6 cells. :func:`heap_push` of a queued cell with a small
 decrease-key. Used by Dijkstra, the label-ordered phase of Bellman-Ford, the heading planner
 and the disjoint strategy's Dijkstra; one implementation for all.
 
+Crossing into numba
+-------------------
+The kernels take NamedTuples of arrays (:class:`GridArgs`, :class:`HeapArrays`, the state
+types of :mod:`planners.dstar_lite.state`, :class:`planners.buckets.BucketArgs`): compiled,
+attribute access costs nothing. But numba's dispatcher types a NamedTuple argument in about a
+microsecond (its class and field names go into the type's fingerprint), ten times a plain
+tuple of the same arrays; a replan of D* Lite or a plan on the §8 map takes a few hundred
+microseconds, so there it shows. The kernels called from Python that often take their state as
+plain tuples (``tuple(labels)``, kept by the drivers for the state that lasts) and name it again
+on their first line (``lab = PairLabels(*lab)``), which costs nothing compiled; the others, and
+kernels called from kernels, take the NamedTuples.
+
 With ``by_node=True`` the heap is ordered by ``(key, -node)``: among equal keys the highest
 node id leaves first. That order is total, so the order nodes
 leave the heap does not depend on the order they came in; the disjoint strategy's Dijkstra

@@ -39,7 +39,7 @@ __all__ = ["flood_plateau", "flood_step", "lower_flood", "unflood"]
 
 
 @numba.njit(**NO_NRT)
-def flood_plateau(src, npop, q, wts, lab, grid, scratch, heap, route, flood):
+def flood_plateau(src, npop, wts, lab, grid, scratch, heap, route, flood, q):
     """Flood the plateau of free moves (``flood.free != 0``, weight 0) around the cell ``src``
     the search just took, at cost ``G = scratch.ac[src]`` from the start: every cell of the
     plateau costs ``G`` (free moves join them, and the first one taken has the least cost of
@@ -113,7 +113,7 @@ def flood_plateau(src, npop, q, wts, lab, grid, scratch, heap, route, flood):
                 break
         if ok and tail >= check:
             check *= 2
-            ok = not clean_call(fq[tail - 1], q, wts, lab, grid, scratch, route, flood)
+            ok = not clean_call(fq[tail - 1], wts, lab, grid, scratch, route, flood, q)
         if not ok:
             break
     if not ok:
@@ -126,13 +126,13 @@ def flood_plateau(src, npop, q, wts, lab, grid, scratch, heap, route, flood):
             for k in range(degree):
                 v = cell_neighbor(u, k, grid)
                 if v >= 0 and free[v] == 0 and closed[v] != qid:
-                    offer(u, v, g0, float(flev[u]), q, wts, lab, grid, scratch, heap, route)
+                    offer(u, v, g0, float(flev[u]), wts, lab, grid, scratch, heap, route, q)
         return tail
     for i in range(n - 1, ob - 1, -1):
         x = fq[i]
         u = x // n
         v = x - u * n
-        offer(u, v, g0, float(flev[u]), q, wts, lab, grid, scratch, heap, route)
+        offer(u, v, g0, float(flev[u]), wts, lab, grid, scratch, heap, route, q)
     return tail
 
 
@@ -221,7 +221,7 @@ def _lower_levels(m, fep, grid, scratch, flood):
 
 
 @numba.njit(**NO_NRT)
-def lower_flood(v, lv, g0, q, wts, lab, grid, scratch, heap, route, flood):
+def lower_flood(v, lv, g0, wts, lab, grid, scratch, heap, route, flood, q):
     """A later way into the flood: the flooded cell ``v`` is reached with ``lv < level[v]``
     moves at the flood's cost ``g0``. Lower it and the flooded cells whose least moves it lowers
     (:func:`_lower_levels`, from ``v`` alone), and offer the moves out of each of them
@@ -235,7 +235,7 @@ def lower_flood(v, lv, g0, q, wts, lab, grid, scratch, heap, route, flood):
         for d in range(grid.off.shape[1]):
             y = cell_neighbor(x, d, grid)
             if y >= 0 and free[y] != fep and closed[y] != q.qid:
-                offer(x, y, g0, float(flood.level[x]), q, wts, lab, grid, scratch, heap, route)
+                offer(x, y, g0, float(flood.level[x]), wts, lab, grid, scratch, heap, route, q)
 
 
 @numba.njit(**NO_NRT)

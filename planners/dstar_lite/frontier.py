@@ -50,7 +50,7 @@ def lower_label(v, lab, wts, cols, metric):
 
 
 @numba.njit(**NO_NRT, inline="always")
-def offer(u, v, uc, uh, q, wts, lab, grid, scratch, heap, route):
+def offer(u, v, uc, uh, wts, lab, grid, scratch, heap, route, q):
     """Offer the move from the settled cell ``u`` (pair ``(uc, uh)`` from the start) into its
     unsettled neighbour ``v``: queued with key ``(pair from start) + heuristic`` and the
     tie-breaks of :func:`planners.dstar_lite.query.guided_query`."""
@@ -91,7 +91,7 @@ def offer(u, v, uc, uh, q, wts, lab, grid, scratch, heap, route):
 
 
 @numba.njit(**NO_NRT, inline="always")
-def clean(u, q, wts, lab, grid, scratch, route, flood, flooded):
+def clean(u, wts, lab, grid, scratch, route, flood, flooded, q):
     """Whether the route :func:`planners.dstar_lite.route.labelled_walk` takes from ``u`` enters
     no changed cell before the target or a route-optimal cell, i.e. whether ``g(u)`` is also
     exact on the queried weights ``w + pen``.
@@ -133,7 +133,7 @@ def clean(u, q, wts, lab, grid, scratch, route, flood, flooded):
 
 
 @numba.njit(**NO_NRT)
-def clean_call(u, q, wts, lab, grid, scratch, route, flood):
+def clean_call(u, wts, lab, grid, scratch, route, flood, q):
     """:func:`clean` as a call, before any flood is complete (kept out of the flood's loop,
     which it would slow down)."""
-    return clean(u, q, wts, lab, grid, scratch, route, flood, False)
+    return clean(u, wts, lab, grid, scratch, route, flood, False, q)

@@ -58,7 +58,7 @@ from numpy.typing import NDArray
 from uavthreat_env.grid import Grid
 
 from ..buckets import bucket_pair_labels
-from ..kernels import NO_NRT, grid_args
+from ..kernels import NO_NRT, GridArgs, grid_args
 from ..path import NoPathError
 from . import tuning
 from .pair_kernels import (
@@ -73,7 +73,7 @@ from .pair_kernels import (
     sift_down,
 )
 from .route import labelled_walk
-from .state import KeyTerms, PairLabels, RepairLog, RepairStop, Route, new_key_heap
+from .state import KeyHeap, KeyTerms, PairLabels, RepairLog, RepairStop, Route, new_key_heap
 
 __all__ = ["Labelling", "apply_changes", "compute_shortest_path", "rekey", "trace"]
 
@@ -130,8 +130,11 @@ def compute_shortest_path(lab, w, heap, terms, target, grid, stop, log):
 
     Every expanded cell (the only cells whose ``g`` changes) is written to ``log`` while it has
     room (a ``RepairLog``): the guided query then knows whether the labels it read were
-    repaired.
+    repaired. Called from Python with the state as plain tuples (``planners.kernels``,
+    "Crossing into numba").
     """
+    lab, heap, terms = PairLabels(*lab), KeyHeap(*heap), KeyTerms(*terms)
+    grid, stop, log = GridArgs(*grid), RepairStop(*stop), RepairLog(*log)
     gc, gh, rc, rh = lab
     hk, meta = heap.keys, heap.size
     start, cols = terms.start, grid.cols
@@ -196,7 +199,9 @@ def apply_changes(cells, new_w, lab, w, heap, terms, target, grid):
 
     Changing ``w[j]`` changes every link ``(u, j)`` into ``j``: one link from each neighbour
     ``u``. Cells are handled one after another, so a repeated cell ends with its last weight.
+    Called from Python with the state as plain tuples.
     """
+    lab, heap, terms, grid = PairLabels(*lab), KeyHeap(*heap), KeyTerms(*terms), GridArgs(*grid)
     gc, gh, rc, rh = lab
     degree = grid.off.shape[1]
     for i in range(cells.shape[0]):
@@ -224,7 +229,9 @@ def apply_changes(cells, new_w, lab, w, heap, terms, target, grid):
 
 @numba.njit(**NO_NRT)
 def rekey(lab, heap, terms, cols):
-    """Recompute every queued key (after ``w_min`` was lowered) and re-heapify."""
+    """Recompute every queued key (after ``w_min`` was lowered) and re-heapify. Called from
+    Python with the state as plain tuples."""
+    lab, heap, terms = PairLabels(*lab), KeyHeap(*heap), KeyTerms(*terms)
     size = heap.size[0]
     hk = heap.keys
     for i in range(size):
@@ -240,8 +247,10 @@ def trace(start, target, lab, w, grid, route, rid, path):
     (:func:`planners.dstar_lite.route.labelled_walk`); returns the path length.
 
     Costs are pairs that fall by at least one move at every step, so the walk cannot cycle
-    even on zero-cost plateaus. Returns 0 if it does not reach the target (a bug).
+    even on zero-cost plateaus. Returns 0 if it does not reach the target (a bug). Called from
+    Python with the state as plain tuples.
     """
+    lab, grid, route = PairLabels(*lab), GridArgs(*grid), Route(*route)
     path[0] = start
     return labelled_walk(start, target, w, lab, grid, route, rid, path, 1)
 
@@ -292,6 +301,8 @@ class Labelling:
         self.log = RepairLog(
             np.empty(min(n, repair_budget + 1), dtype=np.int64), np.zeros(2, dtype=np.int64)
         )
+        # the same as they cross into numba (planners.kernels, "Crossing into numba")
+        self._plain = tuple(self.labels), tuple(self.heap), tuple(self.grid_args), tuple(self.log)
         self.initialize()
 
     @property
@@ -299,8 +310,9 @@ class Labelling:
         """Cells in D* Lite's queue (0: every label exact)."""
         return int(self.heap.size[0])
 
-    def _terms(self, start: int) -> KeyTerms:
-        return KeyTerms(start, self.km, self.hscale, self.metric)
+    def _terms(self, start: int) -> tuple:
+        """The plain tuple of the ``KeyTerms`` toward ``start``."""
+        return tuple(KeyTerms(start, self.km, self.hscale, self.metric))
 
     def initialize(self) -> None:
         """D* Lite's Initialize(): every label unknown, rhs(target) = 0 and the target queued.
@@ -361,12 +373,11 @@ class Labelling:
         ``budget`` (the labels mid-repair, a valid state)."""
         self.log.meta[:] = 0
         halt = RepairStop(bool(settle_all), int(budget), stop[0], stop[1], stop[2])
+        lab, heap, grid, log = self._plain
+        terms = self._terms(start)
         return int(
-            compute_shortest_path(
-                self.labels, self.w, self.heap, self._terms(start), self.target, self.grid_args,
-                halt, self.log,
-            )
-        )  # fmt: skip
+            compute_shortest_path(lab, self.w, heap, terms, self.target, grid, tuple(halt), log)
+        )
 
     def repair_weights(self, idx: NDArray[np.int64], new_w: NDArray[np.float64]) -> None:
         """D* Lite's edge-cost update of distinct cells ``idx`` to ``new_w``: the affected
@@ -377,11 +388,9 @@ class Labelling:
             self.w_min = float(finite.min())
             self.hscale = self.w_min * tuning.H_SHRINK
             self.km[:] = 0.0
-            rekey(self.labels, self.heap, self._terms(self.s_last), self.grid.cols)
-        apply_changes(
-            idx, new_w, self.labels, self.w, self.heap, self._terms(self.s_last), self.target,
-            self.grid_args,
-        )  # fmt: skip
+            rekey(self._plain[0], self._plain[1], self._terms(self.s_last), self.grid.cols)
+        lab, heap, grid, _ = self._plain
+        apply_changes(idx, new_w, lab, self.w, heap, self._terms(self.s_last), self.target, grid)
 
     def walk(self, o: int, route: Route, rid: int, path: NDArray[np.int64]) -> NDArray[np.int64]:
         """The cells of the labelled walk from ``o`` (:func:`trace`, the labels exact for the
@@ -394,7 +403,9 @@ class Labelling:
                 f"{self.grid.row_col(self.target)}: cells with P(S) = 1 cut them apart. Lower "
                 "those kill probabilities or move the UAV."
             )
-        k = int(trace(o, self.target, self.labels, self.w, self.grid_args, route, rid, path))
+        lab, _, grid, _ = self._plain
+        route = tuple(route)
+        k = int(trace(o, self.target, lab, self.w, grid, route, rid, path))
         if k == 0:  # pragma: no cover - would be a bug in the kernels
             raise RuntimeError(
                 "D* Lite labels are inconsistent: the best-neighbour walk does not reach the target"
@@ -405,7 +416,7 @@ class Labelling:
             # on the labels of the cells it passes: check the result against the UAV's label.
             cost, best = float(self.w[cells[1:]].sum()), float(gc[o])
             if k - 1 > gh[o] or cost > best + 1e-9 * (1.0 + abs(best)):
-                k = int(trace(o, self.target, self.labels, self.w, self.grid_args, route, -1, path))
+                k = int(trace(o, self.target, lab, self.w, grid, route, -1, path))
                 cells = path[:k].copy()
         return cells
 

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.validation import check_cell_ids
 
-from ..kernels import NO_NRT, grid_args
+from ..kernels import NO_NRT, GridArgs, grid_args
 from ..path import NoPathError
 from . import tuning
 from .flood import flood_plateau, flood_step, lower_flood
@@ -59,7 +59,7 @@ __all__ = ["GuidedQueries", "guided_path", "guided_query", "labels_read"]
 
 
 @numba.njit(**NO_NRT)
-def guided_query(q, wts, lab, grid, scratch, heap, route, flood):
+def guided_query(wts, lab, grid, scratch, heap, route, flood, q):
     """A* from ``q.start`` on weights ``w + pen`` guided by labels ``lab`` exact for
     ``wref <= w + pen`` (``pen``: a planning penalty >= 0, all zeros for none).
 
@@ -164,7 +164,7 @@ def guided_query(q, wts, lab, grid, scratch, heap, route, flood):
             n_pop += 1
             if lvl_n >= q.flood_most or (lvl_n >= q.flood_after and uh >= lvl_m0 + q.flood_ahead):
                 can_flood = False
-                got = flood_plateau(u, n_pop, q, wts, lab, grid, scratch, heap, route, flood)
+                got = flood_plateau(u, n_pop, wts, lab, grid, scratch, heap, route, flood, q)
                 if got > 0:
                     flooded = got
                     g_flood = lvl_c
@@ -181,7 +181,7 @@ def guided_query(q, wts, lab, grid, scratch, heap, route, flood):
         if (
             exact
             and fallback < 0
-            and clean(u, q, wts, lab, grid, scratch, route, flood, flooded > 0)
+            and clean(u, wts, lab, grid, scratch, route, flood, flooded > 0, q)
         ):
             if rid < 0 or q.extra <= 0:
                 meet = u
@@ -193,7 +193,7 @@ def guided_query(q, wts, lab, grid, scratch, heap, route, flood):
         if expanded - flooded > q.max_expanded and fallback < 0:
             meet = -2
             break
-        _expand(u, g_flood, q, wts, lab, grid, scratch, heap, route, flood)
+        _expand(u, g_flood, wts, lab, grid, scratch, heap, route, flood, q)
     if meet < 0 and fallback >= 0:
         meet = fallback
     for i in range(meta[0]):
@@ -203,7 +203,7 @@ def guided_query(q, wts, lab, grid, scratch, heap, route, flood):
 
 
 @numba.njit(**NO_NRT, inline="always")
-def _expand(u, g_flood, q, wts, lab, grid, scratch, heap, route, flood):
+def _expand(u, g_flood, wts, lab, grid, scratch, heap, route, flood, q):
     """Offer the moves out of the settled cell ``u``: into unsettled neighbours, and into
     flooded ones only as a way in with fewer moves at the flood's cost ``g_flood``."""
     uc = scratch.ac[u]
@@ -217,9 +217,9 @@ def _expand(u, g_flood, q, wts, lab, grid, scratch, heap, route, flood):
             if uc == g_flood and wts.w[v] + wts.pen[v] == 0.0 and uh + 1.0 < flev[v]:
                 scratch.pred[v] = u
                 lv = np.int32(uh + 1.0)
-                lower_flood(v, lv, g_flood, q, wts, lab, grid, scratch, heap, route, flood)
+                lower_flood(v, lv, g_flood, wts, lab, grid, scratch, heap, route, flood, q)
             continue
-        offer(u, v, uc, uh, q, wts, lab, grid, scratch, heap, route)
+        offer(u, v, uc, uh, wts, lab, grid, scratch, heap, route, q)
 
 
 @numba.njit(**NO_NRT)
@@ -229,7 +229,9 @@ def labels_read(cells, scratch, qid, grid):
     It reads the labels of the cells it queued (``seen``), settled (``closed``) or walked in a
     clean-route check (``vstamp``: the walks after its meeting cell are among them), and of
     the neighbours of settled and walked cells (the skip of cut-off cells, best successors).
+    Called from Python with ``scratch`` and ``grid`` as plain tuples.
     """
+    scratch, grid = QueryScratch(*scratch), GridArgs(*grid)
     seen, closed, vstamp = scratch.seen, scratch.closed, scratch.vstamp
     for i in range(cells.shape[0]):
         u = cells[i]
@@ -242,8 +244,8 @@ def labels_read(cells, scratch, qid, grid):
     return False
 
 
-@numba.njit(cache=True)
-def guided_path(q, meet, on_route, wref, lab, grid, scratch, route, flood, path):
+@numba.njit(**NO_NRT)
+def guided_path(meet, on_route, wref, lab, grid, scratch, route, flood, path, q):
     """Cells from ``q.start`` to ``meet`` (the query's predecessors; through a flood, a
     neighbour one level nearer the start, a cell of the previous route first) then the
     previous route (``on_route``) or :func:`~planners.dstar_lite.route.labelled_walk` on to the
@@ -263,7 +265,8 @@ def guided_path(q, meet, on_route, wref, lab, grid, scratch, route, flood, path)
             return 0
     path[k] = start
     k += 1
-    path[:k] = path[:k][::-1].copy()
+    for i in range(k // 2):  # start first
+        path[i], path[k - 1 - i] = path[k - 1 - i], path[i]
     if on_route:
         s = meet
         while s != target:
@@ -274,6 +277,26 @@ def guided_path(q, meet, on_route, wref, lab, grid, scratch, route, flood, path)
             k += 1
         return k
     return labelled_walk(meet, target, wref, lab, grid, route, rid, path, k)
+
+
+@numba.njit(**NO_NRT)
+def answer_query(wts, lab, grid, scratch, heap, route, flood, path, q):
+    """:func:`guided_query`, then :func:`guided_path` into ``path`` when it found a route: one
+    call from Python, the state as plain tuples (:mod:`planners.kernels`, "Crossing into
+    numba"). Returns ``(meet, expanded, on_route, flooded, length)`` (length 0 when
+    ``meet < 0``)."""
+    q, wts, lab, grid = Query(*q), QueryWeights(*wts), PairLabels(*lab), GridArgs(*grid)
+    scratch, heap, route, flood = (
+        QueryScratch(*scratch),
+        KeyHeap(*heap),
+        Route(*route),
+        Flood(*flood),
+    )
+    meet, expanded, on_route, flooded = guided_query(wts, lab, grid, scratch, heap, route, flood, q)
+    k = 0
+    if meet >= 0:
+        k = guided_path(meet, on_route, wts.wref, lab, grid, scratch, route, flood, path, q)
+    return meet, expanded, on_route, flooded, k
 
 
 # --------------------------------------------------------------------------- driver
@@ -321,6 +344,8 @@ class GuidedQueries:
         self.no_penalty = np.empty(n)
         self.no_penalty.fill(0.0)  # write its pages now (see state.query_arrays)
         self.arrays = query_arrays(n, self.free)
+        # the same as they cross into numba (planners.kernels, "Crossing into numba")
+        self._plain = (tuple(self.grid_args), *(tuple(a) for a in self.arrays))
 
     def set_free(self, idx: NDArray[np.int64], new_w: NDArray[np.float64]) -> None:
         """Cells ``idx`` now weigh ``new_w``: free (1) where 0, never a flood mark."""
@@ -340,8 +365,8 @@ class GuidedQueries:
         self.make_arrays()
         self.rid += 1
         pen = self.no_penalty if pen is None else pen
-        route = self.arrays[2]
-        status = int(route_suffix(cells, w, pen, self.grid_args, self.target, self.rid, route))
+        grid_t, _, _, route_t, _ = self._plain
+        status = int(route_suffix(cells, w, pen, grid_t, self.target, self.rid, route_t))
         if status:
             self.rid += 1  # drop the partial stamps
             why = {
@@ -374,7 +399,6 @@ class GuidedQueries:
         target is unreachable. ``rid``: the previous route to keep to among equal-cost routes
         (:meth:`set_route`), -1 for none."""
         self.make_arrays()
-        scratch, heap, route, flood = self.arrays
         self.qid += 1
         if pen is None:
             pen = self.no_penalty
@@ -394,8 +418,9 @@ class GuidedQueries:
             start, self.target, self.qid, rid, self.fep, self.metric, budget, tuning.ROUTE_EXTRA,
             tuning.FLOOD_AFTER, tuning.FLOOD_AHEAD, flood_most, tuning.FLOOD_CHECK,
         )  # fmt: skip
-        grid = self.grid_args
-        meet, expanded, on_route, _ = guided_query(q, wts, lab, grid, scratch, heap, route, flood)
+        meet, expanded, _, _, k = answer_query(
+            tuple(wts), tuple(lab), *self._plain, self.path, tuple(q)
+        )
         self.expanded = int(expanded)
         if meet == -1:
             g = self.grid
@@ -405,20 +430,18 @@ class GuidedQueries:
             )
         if meet < 0:
             return None
-        path = self.path
-        k = int(guided_path(q, meet, on_route, wref, lab, grid, scratch, route, flood, path))
         if k == 0:  # pragma: no cover - would be a bug in the kernels
             raise RuntimeError("D* Lite's guided query left a broken chain of cells")
-        cells = path[:k].copy()
+        cells = self.path[:k].copy()
         if rid < 0:
-            return cells, float(scratch.ac[meet] + lab.gc[meet])
+            return cells, float(self.arrays[0].ac[meet] + lab.gc[meet])
         if np.unique(cells).size != k:  # pragma: no cover - ties within rounding made a loop
             return self.run(start, lab, w, wref, pen, fall, budget=budget, rid=-1)
         return cells, float((w[cells[1:]] + pen[cells[1:]]).sum())
 
     def read(self, cells: NDArray[np.int64]) -> bool:
         """Whether the last query read the label of any of ``cells``."""
-        return bool(labels_read(cells, self.arrays[0], self.qid, self.grid_args))
+        return bool(labels_read(cells, self._plain[1], self.qid, self._plain[0]))
 
     def route_from(self, o: int, rid: int) -> NDArray[np.int64] | None:
         """The previous route ``rid`` from ``o`` on, or None if ``o`` is not on it."""

@@ -35,8 +35,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..kernels import NO_NRT
+from ..kernels import NO_NRT, GridArgs
 from .pair_kernels import cell_neighbor, link_pair, pair_lt
+from .state import Route
 
 __all__ = ["ROUTE_TOL", "best_successor", "labelled_walk", "route_optimal", "route_suffix"]
 
@@ -84,7 +85,10 @@ def route_suffix(cells, w, pen, grid, target, rid, route):
     its cells the next one and the pair (cost on ``w + pen``, moves) of the rest of the route,
     and its neighbours in ``route.near`` (cells next to the route, for the query's ties).
     Returns 0, or 1 when two consecutive cells are not adjacent, 2 when a cell repeats, 3 when
-    it does not end at the target (the stamps are then partial: the caller drops ``rid``)."""
+    it does not end at the target (the stamps are then partial: the caller drops ``rid``).
+    Called from Python with ``grid`` and ``route`` as plain tuples (``planners.kernels``,
+    "Crossing into numba")."""
+    grid, route = GridArgs(*grid), Route(*route)
     n = cells.shape[0]
     if n == 0 or cells[n - 1] != target:
         return 3

@@ -8,6 +8,12 @@ numba's runtime (:data:`planners.kernels.NO_NRT`), pass them on without referenc
 (for ``c = 0``, minus the log of a survival), [moves] a count of moves, [cell] a flat cell id.
 The types of one query's scalars (:class:`Query`, :class:`QueryWeights`) are made per call; the
 per-cell arrays once per planner (:func:`query_arrays`).
+
+The kernels called from Python per plan take these as plain tuples and name them again on
+their first line (:mod:`planners.kernels`, "Crossing into numba"). The guided query's kernels
+take the query's scalars ``q`` last: with ``q`` first the query's kernel ran about 30% slower
+(measured on the same inputs; the x86-64 calling convention passes the first arguments in
+registers, and the code LLVM made around the search loop came out worse).
 """
 
 from __future__ import annotations

@@ -76,9 +76,12 @@ class TargetPlanner:
         self._kernel_args: tuple | None = None
 
     def kernel_args(self) -> tuple:
-        """The grid and bucket-queue arguments of the compiled team loops (:mod:`planners.team.search`)."""
+        """The grid and bucket-queue arguments of the compiled team loops
+        (:mod:`planners.team.search`): a :class:`planners.buckets.BucketArgs` as a plain tuple,
+        the form in which it crosses into numba (:mod:`planners.kernels`)."""
         if self._kernel_args is None:
-            self._kernel_args = self._solver.kernel_args(pool_chunks(self.grid.n_cells))
+            args = self._solver.kernel_args(pool_chunks(self.grid.n_cells))
+            self._kernel_args = tuple(args)
         return self._kernel_args
 
     def _penalised(self, penalty: ArrayLike | None) -> NDArray[np.float64]:

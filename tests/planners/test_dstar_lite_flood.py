@@ -35,7 +35,7 @@ class FloodSpy:
 
     def __init__(self):
         self.flooded: list[int] = []
-        self._real = query_module.guided_query
+        self._real = query_module.answer_query
 
     def __call__(self, *args):
         out = self._real(*args)
@@ -45,7 +45,7 @@ class FloodSpy:
 
 def spying():
     spy = FloodSpy()
-    return spy, mock.patch.object(query_module, "guided_query", spy)
+    return spy, mock.patch.object(query_module, "answer_query", spy)
 
 
 def fresh_moves(risk: RiskMap, origin: int, target: int, c: float, pen=None) -> int:
@@ -175,7 +175,7 @@ def run_flood(planner: DStarLite, origin: int, check: int = 1 << 40):
         planner._map.w_now, queries.no_penalty, planner._dstar.w, none, np.zeros(0), np.zeros(0)
     )
     got = flood_module.flood_plateau(
-        origin, 0, q, wts, planner._dstar.labels, queries.grid_args, scratch, heap, route, flood
+        origin, 0, wts, planner._dstar.labels, queries.grid_args, scratch, heap, route, flood, q
     )
     return int(got), scratch, heap
 
