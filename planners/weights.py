@@ -10,6 +10,7 @@ weights from :func:`link_weights`.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,9 +25,13 @@ __all__ = ["link_weights", "link_weights_of", "check_c", "check_weights", "kill_
 
 
 def check_c(c: object) -> float:
-    """Validate the per-move constant ``c`` of Eq. 7."""
+    """Validate the per-move constant ``c`` of Eq. 7: a real number (not a string or a bool)."""
+    if isinstance(c, str | bytes | bool | np.bool_) or not isinstance(c, numbers.Real):
+        raise ValueError(
+            f"c={c!r} is not a number: give the per-move cost of Eq. 7 as a float >= 0."
+        )
     try:
-        value = float(c)  # type: ignore[arg-type]
+        value = float(c)
     except (TypeError, ValueError):
         raise ValueError(
             f"c={c!r} is not a number: give the per-move cost of Eq. 7 as a float >= 0."

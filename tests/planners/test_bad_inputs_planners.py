@@ -520,3 +520,12 @@ def test_bad_inputs__simulate_async_bellman_ford(kind, arg, bad):
 def test_bad_inputs__planners_summary():
     print("\n" + summary())
     assert sum(COUNTS.values()) > 0
+
+
+@pytest.mark.parametrize("c", ["0.1", True, np.bool_(False), b"1", 1j, [0.1]])
+def test_bad_inputs__c_is_a_real_number_not_a_string_or_bool(c):
+    # "0.1" and True once planned as 0.1 and 1.0
+    risk = RISKS["square8"]
+    with pytest.raises(ValueError, match=r"^c=.* is not a number"):
+        plan_path(risk, (0, 0), (2, 3), c=c)
+    assert plan_path(risk, (0, 0), (2, 3), c=np.float32(0.1)).cost > 0.0
