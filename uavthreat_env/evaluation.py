@@ -18,8 +18,9 @@ types (:class:`MissionReport`, :func:`wilson_interval`, :class:`EvaluationError`
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,9 +36,6 @@ from .report import EvaluationError, MissionReport, combine_reports, wilson_inte
 from .risk import RiskMap
 from .scenario import Scenario
 from .validation import as_generator, check_int, check_seed
-
-if TYPE_CHECKING:
-    from .sim import BatchSim
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -123,17 +121,41 @@ def _check_count(name: str, value: object, hint: str) -> int:
     return check_int(name, value, lo=1, hint=hint, error=EvaluationError)
 
 
-def _progress_bar(progress: bool | None, total: int, desc: str):
+@contextmanager
+def _progress_bar(progress: bool | None, total: int, desc: str) -> Iterator[Callable[[int], Any]]:
+    """``advance(n)``, which moves a bar of ``total`` episodes on by n episodes (a no-op without
+    a bar: ``progress`` False, or None and stderr not a terminal); the bar closes on exit."""
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
         raise EvaluationError(
             f"progress={progress!r} is not a bool: give True, False or None (bar on a terminal)."
         )
     show = sys.stderr.isatty() if progress is None else bool(progress)
     if not show:
-        return None
+        yield lambda n: None
+        return
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=desc, unit="ep", unit_scale=True, leave=False)
+    bar = tqdm(total=total, desc=desc, unit="ep", unit_scale=True, leave=False)
+    try:
+        yield bar.update
+    finally:
+        bar.close()
+
+
+def _counted_report(
+    counts: NDArray[np.int64], episodes: int, flight_time: float, exposure: float, **fields: Any
+) -> MissionReport:
+    """The report of ``episodes`` flown episodes, ``counts[j]`` of them with j arrivals, from
+    the totals of flight time [steps] and exposure over every UAV of every episode."""
+    m = len(counts) - 1
+    return MissionReport(
+        counts / episodes,
+        episodes=episodes,
+        counts=counts,
+        mean_flight_time=flight_time / (episodes * m),
+        mean_exposure=exposure / (episodes * m),
+        **fields,
+    )
 
 
 def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int64]] | None):
@@ -162,18 +184,8 @@ def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int6
     )
 
 
-def _mission(
-    risk_or_scenario: RiskMap | Scenario | str, paths: Sequence[object]
-) -> tuple[Scenario, list[NDArray[np.int64]]]:
-    """The scenario and the flat cells of ``paths`` of a Monte Carlo run, the paths checked:
-    each runs from the origin to the target, does not visit the target before its end and
-    enters no cell with P(S) = 1 (the simulator masks such a move)."""
-    if isinstance(risk_or_scenario, RiskMap):
-        cell_paths = as_path_cells(risk_or_scenario.grid, paths)
-        sc = _mission_scenario(risk_or_scenario, cell_paths)
-    else:
-        sc = _mission_scenario(risk_or_scenario, None)
-        cell_paths = as_path_cells(sc.grid, paths)
+def _check_flyable(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> None:
+    """Refuse a path that the simulator would not fly as given (:func:`monte_carlo`)."""
     o, t = sc.origin_cell, sc.target_cell
     p_kill = sc.risk.p_kill
     for k, cells in enumerate(cell_paths):
@@ -193,36 +205,10 @@ def _mission(
                 f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
                 "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
             )
-    return sc, cell_paths
 
 
-def _fly_batches(
-    sim: BatchSim, table: NDArray[np.int64], episodes: int, rng: np.random.Generator, bar: Any
-) -> tuple[NDArray[np.int64], int, float]:
-    """Fly ``episodes`` episodes of the open-loop ``table`` on ``sim``, batch
-    after batch: (counts of j arrivals (m + 1,), moves flown, summed exposure [nats])."""
-    chunk, m = sim.n_envs, sim.n_uavs
-    counts = np.zeros(m + 1, dtype=np.int64)
-    moves = 0
-    exposure = 0.0
-    done_eps = 0
-    while done_eps < episodes:
-        b = min(chunk, episodes - done_eps)
-        if done_eps:
-            sim.reset(seed=rng)
-        # episode by episode in the step kernel (BatchSim.run): the same dynamics as
-        # step(), with each episode's state kept in cache; a last, partial batch runs
-        # its first b episodes only
-        sim.run(table, episodes=None if b == chunk else np.arange(chunk) < b)
-        moves += int(sim.flight_time[:b].sum())
-        counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
-        exposure += float(sim.exposure[:b].sum())
-        done_eps += b
-        if bar is not None:
-            bar.update(b)
-    return counts, moves, exposure
-
-
+# A signature with a numpy docstring, alike in shape to the planners' (plan_path, plan_heading)
+# only.
 def monte_carlo(
     risk_or_scenario: RiskMap | Scenario | str,
     paths: Sequence[object],
@@ -293,7 +279,13 @@ def monte_carlo(
     # one stream of draws for the whole run; a non-negative int seed is kept in the report
     rng = as_generator(seed, "seed", error=EvaluationError)
     seed_value = None if isinstance(seed, np.random.Generator) else check_seed("seed", seed)
-    sc, cell_paths = _mission(risk_or_scenario, paths)
+    if isinstance(risk_or_scenario, RiskMap):
+        cell_paths = as_path_cells(risk_or_scenario.grid, paths)
+        sc = _mission_scenario(risk_or_scenario, cell_paths)
+    else:
+        sc = _mission_scenario(risk_or_scenario, None)
+        cell_paths = as_path_cells(sc.grid, paths)
+    _check_flyable(sc, cell_paths)
     m = len(cell_paths)
     actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
     n_moves = actions.shape[0]
@@ -319,8 +311,10 @@ def monte_carlo(
         cap=chunk_size,
     )
     chunk = min(chunk_size, episodes)
-    bar = _progress_bar(progress, episodes, "monte carlo")
-    try:
+    counts = np.zeros(m + 1, dtype=np.int64)
+    moves = 0
+    exposure = 0.0
+    with _progress_bar(progress, episodes, "monte carlo") as advance:
         # one simulator for every batch (its per-map tables are built once); the seed's one
         # stream of draws continues batch after batch
         # fixed paths are open loop: every UAV takes off at once and no loss is fused (with
@@ -334,16 +328,25 @@ def monte_carlo(
             launch_interval=0,
             loss_evidence=False,
         )
-        counts, moves, exposure = _fly_batches(sim, table, episodes, rng, bar)
-    finally:
-        if bar is not None:
-            bar.close()
-    return MissionReport(
-        counts / episodes,
-        episodes=episodes,
-        counts=counts,
-        mean_flight_time=moves / (episodes * m),
-        mean_exposure=exposure / (episodes * m),
+        done_eps = 0
+        while done_eps < episodes:
+            b = min(chunk, episodes - done_eps)
+            if done_eps:
+                sim.reset(seed=rng)
+            # episode by episode in the step kernel (BatchSim.run): the same dynamics as
+            # step(), with each episode's state kept in cache; a last, partial batch runs
+            # its first b episodes only
+            sim.run(table, episodes=None if b == chunk else np.arange(chunk) < b)
+            moves += int(sim.flight_time[:b].sum())
+            counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
+            exposure += float(sim.exposure[:b].sum())
+            done_eps += b
+            advance(b)
+    return _counted_report(
+        counts,
+        episodes,
+        moves,
+        exposure,
         method="monte-carlo",
         seed=seed_value,
         chunk_size=chunk_size,
@@ -442,8 +445,7 @@ def evaluate_policy(
     exposure = 0.0
     use_kw = [True]
     team = bool(getattr(policy, "team_policy", False))
-    bar = _progress_bar(progress, episodes, "policy")
-    try:
+    with _progress_bar(progress, episodes, "policy") as advance:
         for e in range(episodes):
             obs, infos = env.reset(seed=None if seeds is None else int(seeds[e]))
             last = dict(infos)
@@ -462,17 +464,7 @@ def evaluate_policy(
                 last.update(infos)
             counts[sum(bool(last[a]["reached"]) for a in env.possible_agents)] += 1
             exposure += sum(float(last[a]["exposure"]) for a in env.possible_agents)
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
-    return MissionReport(
-        counts / episodes,
-        episodes=episodes,
-        counts=counts,
-        mean_flight_time=steps / (episodes * m),
-        mean_exposure=exposure / (episodes * m),
-        method="policy",
-        seed=None if seed is None else int(seed),
+            advance(1)
+    return _counted_report(
+        counts, episodes, steps, exposure, method="policy", seed=None if seed is None else int(seed)
     )

@@ -120,8 +120,8 @@ def resolve_options(cfg: SimConfig, sc: Scenario) -> SimOptions:
                 "give more UAVs or an event for an existing UAV."
             )
     potential = None
-    if cfg.progress_reward > 0.0:
-        potential = progress_potential(sc, cfg.progress_potential, cfg.progress_reward)
+    if cfg.reward_weights["progress"] > 0.0:
+        potential = progress_potential(sc, cfg.progress_potential, cfg.reward_weights["progress"])
     return SimOptions(
         kinematics=cfg.kinematics,
         turn_limited=turn_limited,
@@ -137,7 +137,7 @@ def resolve_options(cfg: SimConfig, sc: Scenario) -> SimOptions:
         reward_mode=cfg.reward,
         k=cfg.k,
         reward_weights=dict(cfg.reward_weights),
-        step_cost=cfg.step_cost,
+        step_cost=cfg.reward_weights["step_cost"],
         gamma=cfg.gamma,
         shaped=cfg.shaped,
         potential=potential,

@@ -14,7 +14,7 @@ One ``.npz`` archive (:func:`numpy.savez_compressed`, readable with
     (int or null), ``threat_speed``, ``patrols`` (list of lists of flat cell ids),
     ``events`` (list of ``{"step": int|null, "uav": int, "cell": int|null, "risk": k}``,
     where ``k`` indexes the map arrays) and ``n_maps`` (number of risk maps stored); and,
-    only for a :class:`~uavthreat_env.scenarios.closed_loop.ClosedLoopScenario`, the optional
+    only for a :class:`~uavthreat_env.scenarios.closed_loop_mission.ClosedLoopScenario`, the optional
     ``closed_loop`` (``{"launch_interval": int, "loss_evidence": bool}``), loaded back as one.
 ``risk{k}_p_occupied``, ``risk{k}_p_detect_given_threat``, ``risk{k}_p_detect_given_clear``, ``risk{k}_p_kill_given_detect``
     The four per-cell probability arrays of :class:`RiskMap` ``k``, float64 of shape
@@ -46,7 +46,7 @@ from ..grid import Grid, GridError, grid_from_spec
 from ..risk import RiskMap, RiskMapError
 from ..scenario import MapEvent, Scenario, ScenarioError
 from ..validation import check_int, check_path, is_int
-from .closed_loop import ClosedLoopScenario
+from .closed_loop_mission import ClosedLoopScenario
 
 __all__ = [
     "save_scenario",
@@ -146,6 +146,13 @@ _HEADER_KEYS = (
     "events",
     "n_maps",
 )
+#: Header keys that only some scenarios carry.
+_OPTIONAL_HEADER_KEYS = ("closed_loop",)
+
+
+def short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def load_scenario(path: str | os.PathLike, *, max_cells: int = MAX_FILE_CELLS) -> Scenario:
@@ -397,7 +404,7 @@ def _parse_header(text: str, fail: Callable[[str], ScenarioFileError]) -> dict:
         raise fail("its header is not a JSON object.")
     if header.get("format") != FORMAT_NAME:
         raise fail(f"format is {header.get('format')!r}, expected {FORMAT_NAME!r}.")
-    if header.get("version") != FORMAT_VERSION:
+    if type(header.get("version")) is not int or header["version"] != FORMAT_VERSION:
         raise fail(
             f"format version {header.get('version')!r} is not supported: this uavthreat reads "
             f"version {FORMAT_VERSION}; re-save the scenario with a matching version."
@@ -405,6 +412,12 @@ def _parse_header(text: str, fail: Callable[[str], ScenarioFileError]) -> dict:
     missing = [k for k in _HEADER_KEYS if k not in header]
     if missing:
         raise fail(f"header lacks the key(s) {missing}.")
+    unknown = sorted(set(header) - set(_HEADER_KEYS) - set(_OPTIONAL_HEADER_KEYS))
+    if unknown:
+        raise fail(
+            f"header has unknown key(s) {[short(k) for k in unknown[:5]]}: it was not written by "
+            "save_scenario of this version."
+        )
     n_maps = header["n_maps"]
     if not is_int(n_maps) or n_maps < 1:
         raise fail(f"n_maps={n_maps!r} must be an int >= 1.")

@@ -1,0 +1,217 @@
+"""Argument types and shared options of the ``uavthreat`` subcommands.
+
+Every subcommand uses these so that ``--scenario`` means the same everywhere: a registered
+name (``paper``, ``random-areas``, ``tiny``, ...) or the path of a ``.npz`` scenario file, with
+``--set KEY=VALUE`` and ``--seed`` as factory parameters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import math
+import os
+from typing import Any
+
+from uavthreat.experiments.scenario_params import build_scenario, short_repr
+from uavthreat_env.scenario import Scenario
+from uavthreat_env.scenarios import BUILTIN_SCENARIOS, scenario_names
+
+__all__ = [
+    "add_command",
+    "add_out_argument",
+    "add_scenario_arguments",
+    "add_set_argument",
+    "scenario_from_args",
+    "parse_set",
+    "non_negative_float",
+    "positive_float",
+    "positive_int",
+    "seed_range",
+    "add_sim_argument",
+    "sim_options",
+]
+
+
+# --------------------------------------------------------------------------- types
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite float >= 0."""
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is negative: give a number >= 0")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    value = _number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not > 0: give a positive number")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int >= 1."""
+    try:
+        value = int(text)
+    except ValueError:  # also "1e3", "2.5"; int() refuses digits beyond sys.int_info too
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not >= 1")
+    return value
+
+
+def parse_set(text: str) -> tuple[str, object]:
+    """argparse type for ``--set KEY=VALUE``; VALUE is read as JSON, else kept as a string.
+
+    ``rows=50`` gives ``("rows", 50)``, ``grid=hex`` gives ``("grid", "hex")``, ``origin=[3,4]``
+    a list. Dashes in KEY become underscores (``p-max`` = ``p_max``).
+    """
+    key, sep, raw = text.partition("=")
+    key = key.strip().replace("-", "_")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(
+            f"{short_repr(text, 40)} is not KEY=VALUE (e.g. rows=50 or grid=hex)"
+        )
+    try:
+        value: object = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    except RecursionError:
+        raise argparse.ArgumentTypeError(
+            f"{short_repr(text, 40)}: the value is nested too deeply: give a number, a word or a "
+            "short list"
+        ) from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise argparse.ArgumentTypeError(f"{short_repr(text, 40)}: {exc}") from None
+    return key, value
+
+
+# ------------------------------------------------------------------------ commands
+def add_command(
+    subparsers: Any, name: str, help: str, description: str, *, verbatim: bool = False
+) -> argparse.ArgumentParser:
+    """Add the subcommand ``name`` (its ``help`` line in ``uavthreat --help``) and return its
+    parser. ``verbatim``: the description is the command module's docstring, printed with its
+    line breaks and literal blocks; otherwise argparse wraps it."""
+    formatter = argparse.RawDescriptionHelpFormatter if verbatim else argparse.HelpFormatter
+    return subparsers.add_parser(
+        name, help=help, description=description, formatter_class=formatter
+    )
+
+
+def add_out_argument(parser: argparse.ArgumentParser, default: str | None = None) -> None:
+    """Add ``--out DIR``, the output directory: ``default``, or required when None."""
+    if default is None:
+        parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    else:
+        parser.add_argument(
+            "--out", default=default, metavar="DIR", help=f"output directory (default {default})"
+        )
+
+
+# ----------------------------------------------------------------------- scenarios
+def add_set_argument(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """Add the repeatable ``--set KEY=VALUE`` scenario parameter (into ``scenario_params``)."""
+    parser.add_argument(
+        "--set",
+        dest="scenario_params",
+        action="append",
+        type=parse_set,
+        default=[],
+        metavar="KEY=VALUE",
+        help=help
+        or "scenario parameter, repeatable (e.g. --set rows=60 --set grid=hex for random-areas)",
+    )
+
+
+def add_sim_argument(parser: argparse.ArgumentParser) -> None:
+    """Add the repeatable ``--sim KEY=VALUE``: any field of :class:`~uavthreat_env.SimConfig`
+    (``--sim kinematics=turn-limited``), validated as the Python API validates it."""
+    parser.add_argument(
+        "--sim",
+        dest="sim_params",
+        action="append",
+        type=parse_set,
+        default=[],
+        metavar="KEY=VALUE",
+        help="simulation option, repeatable: any SimConfig field (e.g. --sim kinematics=turn-limited "
+        "--sim threat_speed=0.1); VALUE is read as JSON, else as a string",
+    )
+
+
+def sim_options(args: argparse.Namespace, flags: dict[str, str]) -> dict[str, object]:
+    """The ``--sim`` options of ``args`` as SimConfig fields. A field with an option of its
+    own (``flags``: field -> option, e.g. ``n_uavs`` -> ``--n-uavs``) is refused there, so that
+    each setting has one name on the command line; an unknown field is refused naming the
+    fields."""
+    from uavthreat_env.config import option_names
+
+    out: dict[str, object] = {}
+    known = option_names()
+    for key, value in getattr(args, "sim_params", []) or []:
+        if key not in known:
+            raise ValueError(
+                f"--sim {key}={value!r}: {key!r} is not a simulation option; give one of "
+                f"{sorted(known)}."
+            )
+        if key in flags:
+            raise ValueError(f"--sim {key}={value!r}: give it as {flags[key]} instead.")
+        if key in out:
+            raise ValueError(f"--sim {key} is given twice: give each option once.")
+        out[key] = value
+    return out
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "paper") -> None:
+    """Add ``--scenario``, ``--set`` and ``--seed`` to a subcommand's parser."""
+    parser.add_argument(
+        "--scenario",
+        default=default,
+        metavar="NAME|FILE.npz",
+        help=f"a registered scenario ({', '.join(scenario_names())}) or a .npz scenario file (default: {default})",
+    )
+    add_set_argument(parser)
+    parser.add_argument("--seed", type=int, default=None, help="seed of the scenario's random map")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """Build the scenario named by ``args.scenario`` with ``--set`` and ``--seed`` parameters."""
+    params = dict(getattr(args, "scenario_params", []) or [])
+    if getattr(args, "seed", None) is not None:
+        factory = BUILTIN_SCENARIOS.get(args.scenario)
+        if factory is not None and "seed" not in inspect.signature(factory).parameters:
+            raise ValueError(
+                f"--seed {args.seed}: scenario {args.scenario!r} takes no parameter(s) ['seed'] "
+                "(its map is fixed): drop --seed."
+            )
+        params["seed"] = args.seed
+    name = args.scenario
+    if not name.endswith(".npz") and os.path.isfile(name):
+        raise ValueError(
+            f"--scenario {name!r} is a file but not a .npz scenario file: give a FILE.npz or a name."
+        )
+    return build_scenario(name, params)
+
+
+def seed_range(text: str) -> tuple[int, int]:
+    """argparse type: ``LO:HI`` (0 <= LO < HI), a half-open range of map seeds."""
+    lo, sep, hi = text.partition(":")
+    try:
+        pair = (int(lo), int(hi))
+    except ValueError:
+        pair = None
+    if not sep or pair is None or not 0 <= pair[0] < pair[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not LO:HI with 0 <= LO < HI (e.g. 0:10000)")
+    return pair
