@@ -29,6 +29,7 @@ from .adapter import (
     UnknownAgentError,
     check_action,
     make_adapter_sim,
+    replace_masked_turns,
     uav_infos,
 )
 
@@ -58,7 +59,10 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     square-4), 1 straight, 2 turn right; no hovering. The heading starts at ``initial_heading``
     (default: the direction nearest the bearing of the target). A masked relative move taken
     anyway, or entering a cell from which no relative move is legal, loses the UAV
-    (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`.
+    (``info["crashed"]``, terminated); see :mod:`uavthreat_env.sim`. ``masked_turns="replace"``
+    (for policies that ignore the mask, such as PettingZoo's ``max_cycles_test``) flies a legal
+    move instead of a masked one (straight, else left, else right, avoiding a move into a dead
+    end when another legal one does not enter one) and sets ``info["invalid_move"]``.
 
     ## Observation Space
     ``action_mask="obs"`` (default, as PettingZoo's classic envs, TorchRL and Tianshou read it):
@@ -82,7 +86,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     target; ``"team"``: every UAV still flying gets the number of the team's arrivals of the
     step; ``"at_least_k"``: every UAV still flying gets 1 at the step at which the k-th UAV
     arrives. Every active UAV pays ``step_cost`` per step; ``progress`` and ``exposure`` are
-    shaping terms (0 by default). ``info[agent]["reward_terms"]`` has each term's value.
+    shaping terms (0 by default). ``info[agent]["reward_<term>"]`` has each term's value.
 
     ## Episode End
     A UAV is terminated when it reaches the target or is neutralised (detected with P(D|E) or
@@ -98,9 +102,9 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     flying), ``reached``, ``neutralised``, ``detected`` (ever), ``exposure`` (-log of the Eq. 3
     survival so far under the belief), ``invalid_move``, ``crashed`` (turn-limited only: lost),
     ``heading`` (direction index), ``report`` (a map report or scripted event arrived this
-    step), ``reward_terms`` ({term: value} of this step, summing to the reward; with
-    ``reward_terms_info="flat"`` the floats ``reward_arrival``, ``reward_step_cost``, ... instead,
-    since TorchRL's ``PettingZooWrapper`` takes only arrays as info values) and, with
+    step), ``reward_arrival``, ``reward_step_cost``, ``reward_progress``, ``reward_exposure``
+    (the terms of this step, floats summing to the reward: one number per key, which every
+    library takes as an info value) and, with
     ``action_mask="info"``, ``action_mask``.
 
     ## Arguments
@@ -109,8 +113,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     ``"rgb_array"``, ``"ansi"``), ``show_truth`` (draw the true threats in ``rgb_array``
     frames), ``scenario_kwargs`` (parameters of a named scenario), ``finished_agents``
     (``"remove"`` or ``"pad"``), ``action_mask`` (``"obs"`` or ``"info"``), ``strict_actions``
-    (raise on actions for agents not in ``env.agents``), ``reward_terms_info`` (``"dict"`` or
-    ``"flat"``), and as keywords any field of
+    (raise on actions for agents not in ``env.agents``), ``masked_turns`` (``"crash"``, default,
+    or ``"replace"``: turn-limited kinematics), and as keywords any field of
     ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
     (default the scenario's time limit), ``observation`` (``"grid"``, ``"local"`` or ``"egocentric"``),
     ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
@@ -137,7 +141,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         finished_agents: str = "remove",
         action_mask: str = "obs",
         strict_actions: bool = False,
-        reward_terms_info: str = "dict",
+        masked_turns: str = "crash",
         **options: Any,
     ) -> None:
         self.finished_agents = str(
@@ -146,7 +150,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         self._pad = self.finished_agents == "pad"
         self.strict_actions = check_bool("strict_actions", strict_actions, error=SimError)
         sim = make_adapter_sim(scenario, 1, config, options, scenario_kwargs, show_truth)
-        self._setup(sim, show_truth, action_mask, reward_terms_info)
+        self._setup(sim, show_truth, action_mask, masked_turns, states=1)
         self._setup_renderer(render_mode, self.metadata["render_fps"])
         self.max_cycles = self._sim.max_cycles  # settable; read at every reset
         m = self._sim.n_uavs
@@ -177,6 +181,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         self._no_actions = np.zeros((1, m), dtype=np.int64)
         self._pad_mask = np.zeros(self._n_actions, dtype=np.int8)
         self._pad_mask[0] = 1  # a finished UAV's one allowed (and ignored) action
+        self._mask_of = np.ones((m, self._n_actions), dtype=np.int8)  # masked_turns="replace"
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str):
@@ -198,6 +203,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     ) -> tuple[dict[str, Any], NDArray[np.int8]]:
         """The observations of ``agents`` (their UAVs ``uavs``), and their masks."""
         obs, mask = self._observe(self._episode_zeros[len(agents)], uavs)
+        if self._replace_turns:
+            self._mask_of[uavs] = mask
         if self._pad:  # finished UAVs observe zeros and may take only action 0
             gone = self._finished[uavs]
             if gone.any():
@@ -222,9 +229,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         terms: NDArray[np.float64] | None = None,
     ) -> dict[str, dict[str, Any]]:
         """The infos of ``agents`` (UAVs ``ids``); ``terms``: the step's reward terms."""
-        flat = self.reward_terms_info == "flat"
         masks = mask if self.action_mask == "info" else None
-        return uav_infos(self._sim, agents, ids, invalid, report, terms, flat, masks)
+        return uav_infos(self._sim, agents, ids, invalid, report, terms, masks)
 
     def _cache_live(self, live: list[str]) -> tuple:
         """``(live, ids, uavs, live_set)``: the agents ``live``, their UAV ids as a list and an
@@ -310,7 +316,13 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         if live != cached[0]:
             cached = self._cache_live(live)
         _, ids, uavs, live_set = cached
-        res = self._sim.step_trusted(self._actions(actions, live, live_set), self._advance)
+        acts = self._actions(actions, live, live_set)
+        if self._replace_turns:
+            replaced = replace_masked_turns(self._sim, acts, self._mask_of[None], self._sim.active)
+        res = self._sim.step_trusted(acts, self._advance)
+        invalid = res.invalid_move
+        if self._replace_turns and replaced.any():
+            invalid = invalid | replaced
         if self.render_mode is not None:
             for u in ids:
                 if not self._sim.crashed[0, u]:  # a lost UAV left no further trail
@@ -321,9 +333,7 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
         else:
             rew_now, term_now, trunc_now = res.reward, res.terminated, res.truncated
         obs, mask = self._get_obs(live, uavs)
-        infos = self._get_info(
-            live, ids, mask, res.invalid_move, self._last_report, res.reward_terms
-        )
+        infos = self._get_info(live, ids, mask, invalid, self._last_report, res.reward_terms)
         rew, term, trunc = rew_now.tolist()[0], term_now.tolist()[0], trunc_now.tolist()[0]
         rewards, terminations, truncations = {}, {}, {}
         for ag, u in zip(live, ids):  # noqa: B905 - one id per agent (strict= slows zip)
@@ -375,18 +385,21 @@ class UAVThreatAECEnv(parallel_to_aec_wrapper):
 
     The conversion only stores actions until the last agent of the cycle has acted, so a bad
     action would surface at another agent's step; here ``step`` raises a ``ValueError`` naming
-    the agent for an action outside the space or of the wrong type, for ``None`` given to a live
-    agent, and for a non-None action given to a finished one (which must get ``None``).
+    the agent for an action outside the space or of the wrong type and for ``None`` given to a
+    live agent. A finished agent's dead step takes ``None`` (PettingZoo's convention) or any
+    action, which is ignored (TorchRL's AEC wrapper sends an int), as the ParallelEnv ignores
+    actions for finished agents; with ``strict_actions=True`` only ``None``.
     """
 
     def step(self, action: Any) -> None:
         agent = self.agent_selection
         if self.terminations[agent] or self.truncations[agent]:
-            if action is not None:
+            if action is not None and self.env.strict_actions:
                 raise SimError(
                     f"action {action!r} for {agent}, which is finished: give None (PettingZoo's "
-                    "dead step)."
+                    "dead step; strict_actions=True refuses any other)."
                 )
+            action = None
         else:
             if action is None:
                 raise SimError(

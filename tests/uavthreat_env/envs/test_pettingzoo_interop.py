@@ -11,6 +11,7 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, seed_test
 from pettingzoo.utils.conversions import aec_to_parallel
 
+from uavthreat_env.config import REWARD_TERMS
 from uavthreat_env.envs.pettingzoo_env import UAVThreatParallelEnv, env, parallel_env
 from uavthreat_env.sim import SimError
 
@@ -201,24 +202,35 @@ def test_env_interop__aec_checks_the_action_at_its_own_step(action, match):
     assert e.agent_selection == "uav_1"
 
 
-def test_env_interop__aec_non_none_action_for_a_finished_agent_raises():
-    e = env(scenario=small_scenario(risky=0.0), max_cycles=60)
+def finish_uav_0(e):
+    """Fly uav_0 of the AEC env ``e`` into the target; stop at its dead step."""
     e.reset(seed=0)
-    plan = {"uav_0": [7, 7, 7, 7, 0]}
-    t = {"uav_0": 0}
+    plan = iter([7, 7, 7, 7, 0])
     while True:
         agent = e.agent_selection
         _, _, term, trunc, _ = e.last()
         if term or trunc:
             break
-        if agent == "uav_0":
-            e.step(plan["uav_0"][t["uav_0"]])
-            t["uav_0"] += 1
-        else:
-            e.step(4)
+        e.step(next(plan) if agent == "uav_0" else 4)
     assert e.agent_selection == "uav_0"
+
+
+@pytest.mark.parametrize("action", [None, 0, 3, np.int64(0)])
+def test_env_interop__aec_finished_agent_takes_none_or_an_ignored_action(action):
+    """PettingZoo's AEC envs take None at the dead step; TorchRL's AEC wrapper sends an int:
+    both are accepted (an action is ignored, as the ParallelEnv ignores them)."""
+    e = env(scenario=small_scenario(risky=0.0), max_cycles=60)
+    finish_uav_0(e)
+    e.step(action)
+    assert e.agent_selection == "uav_1" and "uav_0" not in e.agents
+
+
+@pytest.mark.parametrize("action", [0, 9, "a"])
+def test_env_interop__aec_strict_actions_refuses_an_action_for_a_finished_agent(action):
+    e = env(scenario=small_scenario(risky=0.0), max_cycles=60, strict_actions=True)
+    finish_uav_0(e)
     with pytest.raises(SimError, match="uav_0, which is finished: give None"):
-        e.step(0)
+        e.step(action)
     e.step(None)
     assert e.agent_selection == "uav_1"
 
@@ -241,24 +253,27 @@ def test_env_interop__bad_options_raise(kwargs, match):
         parallel_env(scenario=small_scenario(), **kwargs)
 
 
-def test_env_interop__flat_reward_terms_in_info():
-    """TorchRL's PettingZooWrapper makes a tensor of every info value: no nested dicts."""
+@pytest.mark.parametrize("mask", ["obs", "info"])
+def test_env_interop__reward_terms_are_flat_numbers_in_info(mask):
+    """Every info value is a number or an array (TorchRL's PettingZooWrapper makes a tensor of
+    each): the reward terms are ``reward_<term>`` entries, by default, with no option."""
     e = parallel_env(
-        scenario=small_scenario(), reward_terms_info="flat", reward_weights={"step_cost": 0.25}
+        scenario=small_scenario(), action_mask=mask, reward_weights={"step_cost": 0.25}
     )
-    e.reset(seed=0)
+    _, info = e.reset(seed=0)
+    assert all(info["uav_0"]["reward_" + t] == 0.0 for t in REWARD_TERMS)
     _, rew, _, _, info = e.step({a: 6 for a in e.agents})
-    i = info["uav_0"]
-    assert "reward_terms" not in i and i["reward_step_cost"] == -0.25
-    assert all(np.asarray(v).dtype != object for v in i.values())
-    d = parallel_env(scenario=small_scenario(), reward_weights={"step_cost": 0.25})
-    d.reset(seed=0)
-    _, _, _, _, dinfo = d.step({a: 6 for a in d.agents})
-    assert {"reward_" + k: v for k, v in dinfo["uav_0"]["reward_terms"].items()} == {
-        k: v for k, v in i.items() if k.startswith("reward_")
-    }
-    with pytest.raises(ValueError, match="reward_terms_info='nested'"):
-        parallel_env(scenario=small_scenario(), reward_terms_info="nested")
+    for i in info.values():
+        assert "reward_terms" not in i and i["reward_step_cost"] == -0.25
+        assert not any(isinstance(v, dict) for v in i.values())
+        assert all(np.asarray(v).dtype != object for v in i.values())
+    assert sum(info["uav_0"]["reward_" + t] for t in REWARD_TERMS) == rew["uav_0"]
+
+
+def test_env_interop__the_removed_nested_option_is_an_unknown_keyword():
+    with pytest.raises(TypeError, match="unexpected keyword argument 'reward_terms_info'") as err:
+        parallel_env(scenario=small_scenario(), reward_terms_info="dict")
+    assert isinstance(err.value, ValueError)
 
 
 def test_env_interop__registry_passes_the_options():
