@@ -2,16 +2,29 @@
 
 :func:`neighbor` finds the neighbour of a cell on the implicit grid from the offsets table
 (``grid.offsets``), so kernels need no materialised neighbour table; :func:`grid_args` gives a
-grid's shape and offsets in the form the kernels take.
+grid's shape and offsets in the form the kernels take (:class:`GridArgs`).
 
 The heap is an indexed binary min-heap of cells with their keys stored inline.
 
 ``hkey[:size]`` / ``hnode[:size]`` hold the keys and cell ids in heap order; ``pos[cell]`` is
-the cell's slot, or -1 when it is not queued. Keeping the keys inline (rather than reading
-them from the label array through the cell id) makes sifting touch contiguous memory,
+the cell's slot, or -1 when it is not queued (the three travel together as a
+:class:`HeapArrays`; the size is the kernels' own variable). Keeping the keys inline (rather
+than reading them from the label array through the cell id) makes sifting touch contiguous memory,
 about 1.6x faster on 10^6 cells. :func:`heap_push` of a queued cell with a smaller key is a
 decrease-key. Used by Dijkstra, the label-ordered phase of Bellman-Ford, the heading planner
 and the disjoint strategy's Dijkstra; one implementation for all.
+
+Crossing into numba
+-------------------
+The kernels take NamedTuples of arrays (:class:`GridArgs`, :class:`HeapArrays`, the state
+types of :mod:`planners.dstar_lite.state`, :class:`planners.buckets.BucketArgs`): compiled,
+attribute access costs nothing. But numba's dispatcher types a NamedTuple argument in about a
+microsecond (its class and field names go into the type's fingerprint), ten times a plain
+tuple of the same arrays; a replan of D* Lite or a plan on the §8 map takes a few hundred
+microseconds, so there it shows. The kernels called from Python that often take their state as
+plain tuples (``tuple(labels)``, kept by the drivers for the state that lasts) and name it again
+on their first line (``lab = PairLabels(*lab)``), which costs nothing compiled; the others, and
+kernels called from kernels, take the NamedTuples.
 
 With ``by_node=True`` the heap is ordered by ``(key, -node)``: among equal keys the highest
 node id leaves first. That order is total, so the order nodes
@@ -23,8 +36,11 @@ strategy used before, so its paths among equal-cost ones stay the same.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 #: ``numba.njit`` options of kernels that allocate no arrays. Compiled without numba's runtime
 #: (NRT), they pass their array arguments on without reference counting: in the guided query's
@@ -104,6 +120,24 @@ def heap_pop(hkey, hnode, pos, size, by_node=False):
     return u, size
 
 
-def grid_args(grid) -> tuple[int, int, np.ndarray]:
-    """``(rows, cols, offsets)`` of a grid as the kernels take them (offsets C-contiguous int64)."""
-    return grid.rows, grid.cols, np.ascontiguousarray(grid.offsets, dtype=np.int64)
+class HeapArrays(NamedTuple):
+    """The arrays of an indexed min-heap of :func:`heap_push` / :func:`heap_pop` (its size is
+    kept by the kernel that uses it)."""
+
+    key: NDArray[np.float64]  # (n,) keys in heap order, [:size]
+    node: NDArray[np.integer]  # (n,) [node] their nodes or cells (int64, or int32)
+    pos: NDArray[np.integer]  # (n,) slot of each node, -1 if not queued (as node)
+
+
+class GridArgs(NamedTuple):
+    """A grid as the kernels see it (flat cell id ``r * cols + c``); unpacks as
+    ``rows, cols, off``."""
+
+    rows: int
+    cols: int
+    off: NDArray[np.int64]  # (2, D, 2): (row, col) step of direction k from a row of parity p
+
+
+def grid_args(grid) -> GridArgs:
+    """The :class:`GridArgs` of a grid (offsets C-contiguous int64)."""
+    return GridArgs(grid.rows, grid.cols, np.ascontiguousarray(grid.offsets, dtype=np.int64))

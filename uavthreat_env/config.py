@@ -22,7 +22,7 @@ work, and a ``ValueError`` like every other bad input.
 Rewards (HighwayEnv style: named terms, weighted)
 -------------------------------------------------
 The reward of a UAV in a step is the sum of the weighted terms of :data:`REWARD_TERMS`, each
-reported in ``info["reward_terms"]`` by every adapter:
+reported by the environments as the info entry ``info["reward_<term>"]``:
 
 ``arrival``    weight x the arrival credit of the ``reward`` mode [reward per arrival]:
                ``"individual"`` 1 to a UAV that arrives; ``"team"`` every UAV still in the
@@ -319,7 +319,8 @@ class SimConfig:
         """The config of :meth:`to_dict` (``format`` and ``version`` may be left out)."""
         if not isinstance(data, Mapping):
             raise SimError(f"data={data!r} is not a mapping: give the dict of SimConfig.to_dict().")
-        if data.get("format", FORMAT) != FORMAT:
+        fmt = data.get("format", FORMAT)
+        if not isinstance(fmt, str) or fmt != FORMAT:  # an array: no ==-test
             raise SimError(f"data has format {data.get('format')!r}: expected {FORMAT!r}.")
         version = data.get("version", VERSION)
         if type(version) is not int or version != VERSION:

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.files import read_regular_file
 from baselines.training.ppo_config import CONFIG_NAME, WEIGHTS_NAME, PPOConfig
 from baselines.training.ppo_networks import make_network, masked_logits
 from uavthreat_env.atomic import atomic_write, write_json
@@ -28,6 +29,10 @@ from uavthreat_env.observations import observation_box
 from uavthreat_env.sim import BatchSim, resolve_scenario
 
 __all__ = ["BatchedPPOPolicy", "save_run", "load_run", "network_for"]
+
+#: The largest ``config.json`` and ``model.pt`` a run may hold [bytes] (read whole, never a FIFO).
+MAX_CONFIG_BYTES = 1 << 20
+MAX_WEIGHTS_BYTES = 1 << 30
 
 
 class BatchedPPOPolicy:
@@ -123,14 +128,16 @@ def load_run(model_path: str | os.PathLike) -> tuple[torch.nn.Module, PPOConfig]
             f"--model {os.fspath(model_path)!r}: expected a run directory with {WEIGHTS_NAME} "
             f"and {CONFIG_NAME} written by 'uavthreat train --engine batched'."
         )
+    text = read_regular_file(cfg_path, MAX_CONFIG_BYTES, "config", error=ValueError)
     try:
-        data = json.loads(cfg_path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise ValueError(f"{os.fspath(cfg_path)!r} is not a JSON config: {exc}") from None
     config = PPOConfig.from_dict(data)
     model = network_for(config)
+    raw = read_regular_file(path, MAX_WEIGHTS_BYTES, "weights", error=ValueError)
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # a foreign or corrupt file: weights_only refuses to run code
         raise ValueError(f"cannot load the weights {os.fspath(path)!r}: {exc}") from None
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
