@@ -44,6 +44,16 @@ route), so the team spreads out as :class:`baselines.reference.ReferencePolicy` 
 ``uavthreat train --scenario random-areas --n-uavs 3 --timesteps 300000 --seed S --out DIR``
 is the team recipe.
 
+Turn-limited kinematics (``--sim kinematics=turn-limited``: left / straight / right relative to
+the heading, no hovering): the imitation recipe labels from the heading-aware planner
+(:class:`baselines.imitation.heading_expert.HeadingPlannerExpert`: the argmin over the three
+turns of link weight plus the cost-to-go of (next cell, new heading), on the (cell, heading)
+state graph) and ``planner-vin`` is the heading-aware network
+(:class:`baselines.networks.heading_vin.HeadingPlannerVIN`, reading the heading planes of the
+``grid`` observation); teams fly it too, every UAV on its own route. So ``uavthreat train
+--scenario random-areas --sim kinematics=turn-limited --timesteps 300000 --seed S --out DIR``
+is the turn-limited recipe.
+
 Defaults: with no ``--algo``, ``--policy`` and ``--observation`` every scenario trains
 ``--algo dagger --policy planner-vin --observation grid`` (``team-planner-vin`` with ``--n-uavs`` > 1; ``--init-from`` alone implies
 ``--algo ppo``). For random-map scenarios (``random-areas``) with no seed ranges,
@@ -317,8 +327,13 @@ def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
     policy = args.policy
     if policy is None:
         imitation = algo in ("bc", "dagger", "bc+ppo")
+        turn_limited = dict(getattr(args, "sim_params", []) or []).get("kinematics") == (
+            "turn-limited"
+        )
         team = getattr(args, "n_uavs", 1) > 1 and args.observation in (None, "grid")
-        vin = "team-planner-vin" if team else "planner-vin"  # team-planner-vin reads grid only
+        # team-planner-vin reads grid only, and plans free moves: turn-limited UAVs each fly
+        # the heading-aware planner-vin
+        vin = "team-planner-vin" if team and not turn_limited else "planner-vin"
         policy = vin if imitation and args.observation != "local" else "auto"
     observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
     train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
