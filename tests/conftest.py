@@ -16,3 +16,10 @@ settings.register_profile(
     "explore", derandomize=False, max_examples=2000, deadline=None, print_blob=True
 )
 settings.load_profile("deterministic")
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """The property suites' example directories go when the session ends."""
+    from tests.scratch import remove_example_dirs
+
+    remove_example_dirs()

@@ -13,7 +13,6 @@ from torchrl.envs.utils import check_env_specs
 from uavthreat_env import parallel_env
 from uavthreat_env.config import REWARD_TERMS
 
-
 WRAPPER_OPTIONS = [
     {},  # bare defaults
     {"use_mask": True},

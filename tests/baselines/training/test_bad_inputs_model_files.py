@@ -14,8 +14,6 @@ import hashlib
 import io
 import json
 import os
-import pathlib
-import tempfile
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -33,6 +31,7 @@ from baselines.training.model_io import (  # noqa: E402
     record_path,
 )
 from baselines.training.train_config import TrainConfig  # noqa: E402
+from tests.scratch import example_dir
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, outcome, summary  # noqa: E402
 
 SETTINGS = settings(
@@ -57,11 +56,6 @@ def saved() -> tuple[bytes, dict]:
     weights = {k: v.clone() for k, v in model.policy.state_dict().items()}
     torch.set_num_threads(1)
     return buf.getvalue(), weights
-
-
-def fresh_dir() -> pathlib.Path:
-    # hypothesis runs many examples in one test: each gets its own directory
-    return pathlib.Path(tempfile.mkdtemp(prefix="uavthreat-model-fuzz-"))
 
 
 def same_weights(loaded: dict) -> None:
@@ -91,7 +85,7 @@ def test_bad_inputs__corrupted_model_zip_is_refused_or_reads_intact(kind, pos, v
         raw[i:i] = bytes([value]) * length
     else:
         raw[i : i + length] = bytes(len(raw[i : i + length]))
-    path = fresh_dir() / "fuzz_model.zip"
+    path = example_dir() / "fuzz_model.zip"
     path.write_bytes(bytes(raw))
     try:
         loaded = read_weights(path)
@@ -110,7 +104,7 @@ RECORD_KEYS = ("format", "version", "num_timesteps", "sha256", "config_sha256", 
 @given(key=st.sampled_from(RECORD_KEYS), bad=BAD, drop=st.booleans())
 def test_bad_inputs__model_record_fields(key, bad, drop):
     data = saved()[0]
-    path = fresh_dir() / "model.zip"
+    path = example_dir() / "model.zip"
     path.write_bytes(data)
     doc = {
         "format": "uavthreat-model-record",
@@ -149,7 +143,7 @@ def test_bad_inputs__model_record_fields(key, bad, drop):
 @given(content=st.one_of(st.binary(max_size=80), st.sampled_from(["fifo", "dir", "huge"])))
 def test_bad_inputs__model_record_files(content):
     data = saved()[0]
-    path = fresh_dir() / "model.zip"
+    path = example_dir() / "model.zip"
     path.write_bytes(data)
     rec = record_path(path)
     if content == "fifo":

@@ -22,12 +22,12 @@ import os
 import pathlib
 import signal
 import string
-import tempfile
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.scratch import example_dir
 from uavthreat.cli import parser as cli
 from uavthreat.experiments.sweeps import CONFIG_KEYS
 from uavthreat.experiments.sweeps import runners as sweep_runners
@@ -108,10 +108,6 @@ def run(capsys, category: str, argv: list, names: list[str], out: pathlib.Path |
     return code
 
 
-def fresh_dir() -> pathlib.Path:
-    return pathlib.Path(tempfile.mkdtemp(prefix="uavthreat-fuzz-"))
-
-
 # ---------------------------------------------------------------- generated values
 HUGE = st.one_of(
     st.integers(min_value=2**63, max_value=2**200), st.integers(max_value=-(2**63), min_value=-(2**200))
@@ -181,7 +177,7 @@ def flag_value():
 @SETTINGS
 @given(key=SET_KEY, value=set_value(), command=st.sampled_from(["plan", "compare"]))
 def test_cli_properties__set_values(capsys, key, value, command):
-    out = fresh_dir() / "o"
+    out = example_dir() / "o"
     argv = [command, "--scenario", "random-areas", *SMALL_MAP, "--set", f"{key}={value}"]
     if command == "compare":
         argv += ["--n-uavs", "2", "--episodes", "20", "--strategies", "same", "--no-progress"]
@@ -219,7 +215,7 @@ def test_cli_properties__flag_values(capsys, data, command, tmp_path_factory):
                 value = str(-int(value))
         except ValueError:
             pass
-    out = fresh_dir() / "o"
+    out = example_dir() / "o"
     argv = [*base, f"{flag}={value}", "--out", out]
     if command == "sweep":
         cfg = out.parent / "c.json"
@@ -242,7 +238,7 @@ def runs_the_demo(text: str) -> bool:
 @settings(SETTINGS, max_examples=max(1, EXAMPLES // 2))
 @given(seed=st.one_of(st.integers(max_value=-1).map(str), flag_value().filter(lambda v: not runs_the_demo(v))))  # fmt: skip
 def test_cli_properties__demo_seed(capsys, seed):
-    out = fresh_dir() / "o"
+    out = example_dir() / "o"
     code = run(capsys, "flag:demo", ["demo", f"--seed={seed}", "--out", out], ["--seed"], out)
     assert code == 2  # only invalid seeds are generated (a valid one runs the whole demo)
 
@@ -272,7 +268,7 @@ def scenario_argument(tmp: pathlib.Path):
 @SETTINGS
 @given(data=st.data(), command=st.sampled_from(["plan", "compare"]))
 def test_cli_properties__scenario_names_and_paths(capsys, data, command):
-    tmp = fresh_dir()
+    tmp = example_dir()
     scenario = data.draw(scenario_argument(tmp), label="scenario")
     out = tmp / "o"
     argv = [command, "--scenario", scenario, "--out", out]
@@ -285,7 +281,7 @@ def test_cli_properties__scenario_names_and_paths(capsys, data, command):
 @SETTINGS
 @given(kind=st.sampled_from(["file", "under-file", "deep-name", "long-name", "nul"]))
 def test_cli_properties__bad_out_paths(capsys, kind):
-    tmp = fresh_dir()
+    tmp = example_dir()
     (tmp / "f").write_text("x")
     out = {
         "file": tmp / "f",
@@ -356,7 +352,7 @@ def config_names() -> list[str]:
 @SETTINGS
 @given(config=CONFIG)
 def test_cli_properties__sweep_config_structures(capsys, fast_cells, config):
-    tmp = fresh_dir()
+    tmp = example_dir()
     path = tmp / "sweep.json"
     path.write_text(json_text(config))
     out = tmp / "o"
@@ -374,7 +370,7 @@ VALID_CONFIG = {"scenarios": ["tiny"], "n_uavs": [1, 2], "k": 1, "strategies": [
 @SETTINGS
 @given(key=st.sampled_from(CONFIG_KEYS), value=JSON_VALUE)
 def test_cli_properties__sweep_config_one_bad_key(capsys, fast_cells, key, value):
-    tmp = fresh_dir()
+    tmp = example_dir()
     path = tmp / "sweep.json"
     path.write_text(json_text({**VALID_CONFIG, key: value}))
     out = tmp / "o"
@@ -392,7 +388,7 @@ def test_cli_properties__sweep_config_one_bad_key(capsys, fast_cells, key, value
     junk=st.binary(min_size=1, max_size=40),
 )
 def test_cli_properties__sweep_config_bytes(capsys, fast_cells, kind, depth, junk):
-    tmp = fresh_dir()
+    tmp = example_dir()
     path = tmp / "sweep.json"
     body = {
         "deep-list": b'{"scenarios": ' + b"[" * depth + b"]" * depth + b"}",
@@ -425,7 +421,7 @@ RECORD_LINE = st.one_of(
 @SETTINGS
 @given(lines=st.lists(RECORD_LINE, min_size=1, max_size=3), torn=st.booleans())
 def test_cli_properties__corrupt_records(capsys, fast_cells, lines, torn):
-    tmp = fresh_dir()
+    tmp = example_dir()
     path = tmp / "sweep.json"
     path.write_text(json.dumps({"scenarios": ["tiny"], "n_uavs": 1, "strategies": ["same"]}))
     out = tmp / "o"
@@ -461,7 +457,7 @@ TRAIN_CONFIG = st.fixed_dictionaries(
 @settings(SETTINGS, max_examples=max(1, 2 * EXAMPLES // 3))
 @given(config=st.one_of(TRAIN_CONFIG, JSON_VALUE), command=st.sampled_from(["evaluate", "benchmark-rl"]))  # fmt: skip
 def test_cli_properties__training_run_configs(capsys, config, command):
-    tmp = fresh_dir()
+    tmp = example_dir()
     run_dir = tmp / "run"
     run_dir.mkdir()
     (run_dir / "model.zip").write_bytes(b"PK\x03\x04 not a model")
@@ -480,7 +476,7 @@ def test_cli_properties__special_floats_are_refused_as_numbers(capsys):
     # a fixed check of the generator's NaN/inf spellings against every float option of plan
     for flag in ("--c", "--penalty", "--r-min"):
         for value in ("nan", "NaN", "inf", "-inf", "1e999"):
-            out = fresh_dir() / "o"
+            out = example_dir() / "o"
             code = run(capsys, "flag:plan", ["plan", "--scenario", "tiny", flag, value, "--out", out], [flag])  # fmt: skip
             assert code == 2 and not out.exists()
     assert math.isnan(float("nan"))

@@ -12,11 +12,11 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import tempfile
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.scratch import example_dir
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, summary
 from uavthreat.rlbench.runs import check_run, run_header, write_run
 from uavthreat.rlbench.suites import get_suite
@@ -44,7 +44,7 @@ RECORD = {
 
 
 def written() -> pathlib.Path:
-    path = pathlib.Path(tempfile.mkdtemp(prefix="uavthreat-run-fuzz-")) / "seed_0.json"
+    path = example_dir() / "seed_0.json"
     write_run(path, RECORD)
     return path
 
