@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 from typing import Any
 
+from baselines.files import read_regular_file
 from baselines.training.sim_options import init_with_sim
 from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import check_choice, check_int, check_map_seeds
@@ -58,7 +59,10 @@ DEFAULT_EVAL_SEEDS = (1_000_000, 1_000_200)
 #: round 0 (the expert, ``expert_noise`` random moves) and later rounds (the policy), BC
 #: epochs / step size / minibatch per round, the expert's per-move constant c (Eq. 7), the
 #: team expert's §7 penalty on earlier UAVs' paths (0: every UAV on one route; ignored for
-#: one UAV) and the share of the budget that ``bc+ppo`` gives to cloning.
+#: one UAV), the share of the budget that ``bc+ppo`` gives to cloning and the action head of
+#: ``planner-vin`` (``"q"``: ``-(Q - min Q) / T``, the same on maps of any size; ``"linear"``:
+#: the head of earlier runs, :class:`~baselines.networks.planner_vin.PlannerPolicy`;
+#: ``team-planner-vin`` keeps ``"linear"`` unless the option is given).
 IMITATION_DEFAULTS: dict[str, Any] = dict(
     rounds=4,
     maps_per_round=50,
@@ -71,6 +75,7 @@ IMITATION_DEFAULTS: dict[str, Any] = dict(
     expert_c=0.05,
     expert_penalty=1.0,
     imitation_fraction=0.5,
+    planner_head="q",
 )
 CONFIG_NAME = "config.json"
 MODEL_NAME = "model.zip"
@@ -122,16 +127,33 @@ def default_hyperparameters(algo: str, observation: str = "local") -> dict[str, 
     return hp
 
 
+#: Largest ``config.json`` read [bytes] (one is about 1 kB).
+MAX_CONFIG_BYTES = 1 << 20
+
+
 def read_config_json(path: FilePath, missing: str, context: str = "") -> Any:
     """The JSON of a run's ``config.json`` at ``path``. ``ValueError`` (its message begins
-    with ``context``, e.g. ``"--resume: "``) when the file is missing (``missing`` says what to
-    give instead) or is not valid JSON."""
-    if not path.is_file():
-        raise ValueError(f"{context}{os.fspath(path)!r} is missing: {missing}")
+    with ``context``, e.g. ``"--resume: "``, and names the file) when the file is missing
+    (``missing`` says what to give instead), is not a regular file (a FIFO is not opened, so
+    it cannot hang), is larger than :data:`MAX_CONFIG_BYTES`, is not UTF-8, or is not valid
+    JSON (nested too deeply, a number of too many digits)."""
+    name = os.fspath(path)
+    if not os.path.lexists(name):
+        raise ValueError(f"{context}{name!r} is missing: {missing}")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{context}{os.fspath(path)!r} is not valid JSON: {exc}") from None
+        raw = read_regular_file(path, MAX_CONFIG_BYTES)
+    except ValueError as exc:
+        raise ValueError(f"{context}{' '.join(str(exc).split()).rstrip('.')}: {missing}") from None
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{context}{name!r} is not UTF-8 text ({exc.reason} at byte {exc.start}): {missing}"
+        ) from None
+    except RecursionError:
+        raise ValueError(f"{context}{name!r} is nested too deeply to be a config.") from None
+    except ValueError as exc:  # JSONDecodeError, or an integer of too many digits
+        raise ValueError(f"{context}{name!r} is not valid JSON: {exc}") from None
 
 
 @dataclass(frozen=True, init=False)
@@ -184,6 +206,16 @@ class TrainConfig:
                 f"policy='team-planner-vin' places the team's §7 penalties on the map's own "
                 f"cells and needs observation='grid', not {self.sim.observation!r}: give "
                 "--observation grid (or leave it out)."
+            )
+        if self.sim.kinematics == "turn-limited" and (
+            self.policy == "team-planner-vin"
+            or (self.policy == "planner-vin" and self.sim.observation != "grid")
+        ):
+            raise ValueError(
+                f"policy={self.policy!r} with observation={self.sim.observation!r} under "
+                "kinematics='turn-limited': the heading-aware network (planner-vin on the "
+                "(cell, heading) states) reads the 'grid' observation and plans each UAV on its "
+                "own; give --policy planner-vin --observation grid (or leave them out)."
             )
         if self.policy in ("planner-vin", "vin", "team-planner-vin") and self.algo in (
             "dqn",

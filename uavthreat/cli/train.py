@@ -44,6 +44,16 @@ route), so the team spreads out as :class:`baselines.reference.ReferencePolicy` 
 ``uavthreat train --scenario random-areas --n-uavs 3 --timesteps 300000 --seed S --out DIR``
 is the team recipe.
 
+Turn-limited kinematics (``--sim kinematics=turn-limited``: left / straight / right relative to
+the heading, no hovering): the imitation recipe labels from the heading-aware planner
+(:class:`baselines.imitation.heading_expert.HeadingPlannerExpert`: the argmin over the three
+turns of link weight plus the cost-to-go of (next cell, new heading), on the (cell, heading)
+state graph) and ``planner-vin`` is the heading-aware network
+(:class:`baselines.networks.heading_vin.HeadingPlannerVIN`, reading the heading planes of the
+``grid`` observation); teams fly it too, every UAV on its own route. So ``uavthreat train
+--scenario random-areas --sim kinematics=turn-limited --timesteps 300000 --seed S --out DIR``
+is the turn-limited recipe.
+
 Defaults: with no ``--algo``, ``--policy`` and ``--observation`` every scenario trains
 ``--algo dagger --policy planner-vin --observation grid`` (``team-planner-vin`` with ``--n-uavs`` > 1; ``--init-from`` alone implies
 ``--algo ppo``). For random-map scenarios (``random-areas``) with no seed ranges,
@@ -225,7 +235,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument(
         "--resume",
         action="store_true",
-        help="continue the run in --out from its newest complete checkpoint (same arguments)",
+        help="continue the run in --out from its newest complete checkpoint (same arguments; "
+        "checkpoints without a valid record are skipped, named); a finished run is left as it "
+        "is (exit 0)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -315,8 +327,13 @@ def resolve_defaults(args: argparse.Namespace) -> dict[str, Any]:
     policy = args.policy
     if policy is None:
         imitation = algo in ("bc", "dagger", "bc+ppo")
+        turn_limited = dict(getattr(args, "sim_params", []) or []).get("kinematics") == (
+            "turn-limited"
+        )
         team = getattr(args, "n_uavs", 1) > 1 and args.observation in (None, "grid")
-        vin = "team-planner-vin" if team else "planner-vin"  # team-planner-vin reads grid only
+        # team-planner-vin reads grid only, and plans free moves: turn-limited UAVs each fly
+        # the heading-aware planner-vin
+        vin = "team-planner-vin" if team and not turn_limited else "planner-vin"
         policy = vin if imitation and args.observation != "local" else "auto"
     observation = args.observation or ("grid" if policy in GRID_POLICIES else "local")
     train_seeds, eval_seeds = args.train_seeds, args.eval_seeds
@@ -551,13 +568,18 @@ def run(args: argparse.Namespace) -> int:
     if config.train_seeds is not None:
         params["seed"] = config.train_seeds[0]
     resolve_scenario(config.scenario, **params)  # a bad name or parameter fails before training
-    try:
-        result = train(config, args.out, progress=not args.no_progress, resume=args.resume)
-    except ValueError as exc:
-        if not str(exc).startswith("--resume"):
-            raise
-        print(f"uavthreat train: error: {exc}", file=sys.stderr)
-        return 2
+
+    def say(line: str) -> None:  # --resume: the checkpoint taken, those skipped and why
+        print(f"uavthreat train: {line}", file=sys.stderr, flush=True)
+
+    result = train(config, args.out, progress=not args.no_progress, resume=args.resume, say=say)
+    if result.already_finished:  # exit 0: the run is done, as a resume until done wants
+        print(
+            f"uavthreat train: --resume: the run in {os.fspath(args.out)!r} is finished "
+            f"({result.transitions} transitions of a {config.timesteps} budget): "
+            f"{MODEL_NAME} is left as it is; train into a new --out to train again."
+        )
+        return 0
     last = result.log[-1]
     print(
         f"trained {config.algo}: {result.transitions} transitions of a {config.timesteps} budget "

@@ -25,11 +25,12 @@ __all__ = [
     "RENDER_MODES",
     "FINISHED_AGENTS",
     "ACTION_MASKS",
-    "REWARD_TERMS_INFO",
-    "FLAT_TERM_KEYS",
+    "MASKED_TURNS",
+    "REWARD_TERM_KEYS",
     "UnknownAgentError",
     "check_scenario_kwargs",
     "check_action",
+    "replace_masked_turns",
     "make_adapter_sim",
     "SimAdapter",
     "uav_infos",
@@ -43,11 +44,16 @@ FINISHED_AGENTS = ("remove", "pad")
 #: ``action_mask=``: ``"obs"`` (in the Dict observation) or ``"info"`` (plain Box observation,
 #: mask in ``info["action_mask"]``).
 ACTION_MASKS = ("obs", "info")
-#: ``reward_terms_info=``: ``"dict"`` (``info["reward_terms"] = {term: value}``) or ``"flat"``
-#: (the entries :data:`FLAT_TERM_KEYS`: TorchRL's wrappers take only arrays as info values).
-REWARD_TERMS_INFO = ("dict", "flat")
-#: The info keys of the reward terms under ``reward_terms_info="flat"``, in REWARD_TERMS order.
-FLAT_TERM_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
+#: ``masked_turns=`` (turn-limited kinematics): ``"crash"`` (the simulator's rule: a masked
+#: relative move loses the UAV) or ``"replace"`` (the adapter flies a legal move instead, one
+#: that does not enter a dead end if it can, :func:`replace_masked_turns`, and flags
+#: ``invalid_move``), for policies that ignore the mask.
+MASKED_TURNS = ("crash", "replace")
+#: The legal moves that replace a masked one under ``masked_turns="replace"``, in order.
+TURN_PREFERENCE = (1, 0, 2)  # straight, left, right
+#: The info keys of the reward terms, in REWARD_TERMS order: one number each (not a nested
+#: dict), which every library takes as an info value (TorchRL makes a tensor of each).
+REWARD_TERM_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
 
 
 class UnknownAgentError(SimError, KeyError):
@@ -87,6 +93,45 @@ def check_action(agent: str, action: object, n_actions: int) -> int:
             f"action {int(action)} for {agent} is outside Discrete({n_actions}): give an int in [0, {n_actions})."
         )
     return int(action)
+
+
+def replace_masked_turns(
+    sim: BatchSim, actions: NDArray[np.int64], masks: NDArray, active: NDArray[np.bool_]
+) -> NDArray[np.bool_]:
+    """Replace, in place, the masked relative moves of the active UAVs (``masked_turns=
+    "replace"``); return where that happened.
+
+    ``actions`` (B, m) relative actions in range, C-contiguous; ``masks`` (B, m, 3), nonzero =
+    legal; ``active`` (B, m). The replacement is the first legal move of
+    :data:`TURN_PREFERENCE` that does not enter a dead end (a cell with no legal move on, which
+    the simulator loses the UAV in), else the first legal one; a UAV with no legal move keeps
+    its action, and the simulator loses it.
+    """
+    legal = masks != 0
+    todo = active & ~np.take_along_axis(legal, actions[..., None], -1)[..., 0]
+    replaced = np.zeros(actions.shape, dtype=bool)
+    if not todo.any():
+        return replaced
+    nb = sim.neighbors
+    D = nb.shape[1]
+    for b, u in np.argwhere(todo):
+        ps = sim.belief_p_kill_of(int(b))
+        cell, heading = sim.position[b, u], sim.heading[b, u]
+        choice = None
+        for k in TURN_PREFERENCE:
+            if not legal[b, u, k]:
+                continue
+            if choice is None:
+                choice = k  # legal, if perhaps into a dead end
+            h = (heading + 1 - k) % D
+            onward = nb[nb[cell, h], [(h + 1) % D, h, (h - 1) % D]]  # its moves from there
+            if ((onward >= 0) & (ps[onward] < 1.0)).any():  # (ps[-1] is masked out)
+                choice = k
+                break
+        if choice is not None:
+            actions[b, u] = choice
+            replaced[b, u] = True
+    return replaced
 
 
 def make_adapter_sim(
@@ -130,7 +175,7 @@ def make_adapter_sim(
 class SimAdapter:
     """The set-up the Gymnasium and PettingZoo adapters share (a mixin): the simulator of
     :func:`make_adapter_sim`, the checked options ``show_truth``, ``action_mask``,
-    ``reward_terms_info`` and ``render_mode``, the attributes read from the simulator's
+    ``masked_turns`` and ``render_mode``, the attributes read from the simulator's
     configuration (``config``, ``scenario``, ``observation_kind``, ``local_size``,
     ``kinematics``), the :class:`~uavthreat_env.observations.ObservationBuilder` of its UAVs and
     the renderer."""
@@ -138,21 +183,33 @@ class SimAdapter:
     _sim: BatchSim
 
     def _setup(
-        self, sim: BatchSim, show_truth: object, action_mask: object, reward_terms_info: object
+        self,
+        sim: BatchSim,
+        show_truth: object,
+        action_mask: object,
+        masked_turns: object = "crash",
+        states: int = 0,
     ) -> None:
+        """``states``: global states the adapter builds (its state space; checked with the
+        observations against ``MAX_OBSERVATION_BYTES`` before any space is made)."""
         self._sim = sim
         self.show_truth = bool(show_truth)  # checked by make_adapter_sim
         self.action_mask = str(
             check_choice("action_mask", action_mask, ACTION_MASKS, error=SimError)
         )
-        self.reward_terms_info = str(
-            check_choice("reward_terms_info", reward_terms_info, REWARD_TERMS_INFO, error=SimError)
+        self.masked_turns = str(
+            check_choice("masked_turns", masked_turns, MASKED_TURNS, error=SimError)
         )
+        #: whether actions go through :func:`replace_masked_turns` (turn-limited only: free
+        #: kinematics keep a UAV whose move is masked in its cell)
+        self._replace_turns = self.masked_turns == "replace" and sim.turn_limited
         self.config = sim.config
         self.scenario = sim.scenario
         self.observation_kind, self.local_size = self.config.observation, self.config.local_size
         self.kinematics = sim.kinematics
-        self._observe = ObservationBuilder(sim, self.observation_kind, self.local_size)
+        self._observe = ObservationBuilder(
+            sim, self.observation_kind, self.local_size, states=states
+        )
 
     def _setup_renderer(self, render_mode: str | None, fps: int) -> None:
         """``render_mode`` (None or one of :data:`RENDER_MODES`) and the episode renderer."""
@@ -180,7 +237,6 @@ def uav_infos(
     invalid: NDArray[np.bool_] | None = None,
     report: bool = False,
     terms: NDArray[np.float64] | None = None,
-    flat_terms: bool = False,
     masks: NDArray[np.int8] | None = None,
 ) -> dict[Any, dict[str, Any]]:
     """``{keys[j]: info}``: the info dict of UAV ``ids[j]`` of episode 0 (the adapters of one
@@ -189,7 +245,7 @@ def uav_infos(
     Keys ``active``, ``reached``, ``neutralised``, ``detected``, ``exposure``,
     ``invalid_move`` (``invalid`` (1, m), the step's; default none), ``crashed``, ``heading``,
     ``report``, then the reward terms of ``terms`` (T, 1, m) (default zeros, at reset):
-    ``reward_terms`` ``{term: value}``, or with ``flat_terms`` the :data:`FLAT_TERM_KEYS`; and
+    :data:`REWARD_TERM_KEYS` (``reward_arrival``, ...); and
     ``action_mask`` ``masks[j]`` if ``masks`` (N, A) is given.
     """
     m = sim.n_uavs
@@ -207,7 +263,7 @@ def uav_infos(
     # the terms' rows have len(REWARD_TERMS) values by construction
     infos = {}
     for j, u in enumerate(ids):
-        infos[keys[j]] = {
+        infos[keys[j]] = info = {
             "active": active[u],
             "reached": arrived[u],
             "neutralised": neutralised[u],
@@ -217,11 +273,8 @@ def uav_infos(
             "crashed": crashed[u],
             "heading": heading[u],
             "report": report,
-            "reward_terms": dict(zip(REWARD_TERMS, terms_l[u])),  # noqa: B905
         }
-    if flat_terms:
-        for info in infos.values():
-            info.update(zip(FLAT_TERM_KEYS, info.pop("reward_terms").values()))  # noqa: B905
+        info.update(zip(REWARD_TERM_KEYS, terms_l[u]))  # noqa: B905
     if masks is not None:
         for j, key in enumerate(keys):
             infos[key]["action_mask"] = masks[j]

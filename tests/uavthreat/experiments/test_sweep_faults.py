@@ -70,6 +70,30 @@ def sleepy_task(pid_dir: str, cell: sweep.SweepCell) -> dict:
     return fake_record(cell)
 
 
+def interrupts_the_idle_worker(state_dir: str, cell: sweep.SweepCell) -> dict:
+    """Cell 0 ends once cell 1 runs (so two workers); cell 1 then sends SIGINT to cell 0's
+    worker, idle by then, as Ctrl-C or ``kill -INT`` would."""
+    state = pathlib.Path(state_dir)
+    deadline = time.monotonic() + 60
+    if cell.index == 0:
+        (state / "pid0").write_text(str(os.getpid()))
+        while not (state / "started1").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return fake_record(cell)
+    if (state / "sent").exists():  # this cell's second attempt, in a new pool
+        return fake_record(cell)
+    (state / "started1").write_text("")
+    while not (state / "pid0").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    pid = int((state / "pid0").read_text())
+    time.sleep(0.8)  # cell 0 has returned: its worker waits for work
+    if pid != os.getpid():
+        os.kill(pid, signal.SIGINT)
+        (state / "sent").write_text("")
+    time.sleep(1.0)  # the pool sees its worker gone while this cell runs
+    return fake_record(cell)
+
+
 # -------------------------------------------------------------------- dying workers
 def test_sweep_faults__a_worker_that_dies_once_loses_no_cell(tmp_path):
     cfg = parse_config(CONFIG)
@@ -82,6 +106,8 @@ def test_sweep_faults__a_worker_that_dies_once_loses_no_cell(tmp_path):
     )  # fmt: skip
     assert (tmp_path / "died").exists()  # the fault was injected
     assert res.failures == [] and len(res.computed) == n
+    died = [x for x in lines if "a worker process died" in x]
+    assert len(died) == 1 and "again" in died[0]  # one line says so
     stored = [json.loads(x) for x in (tmp_path / "out/cells.jsonl").read_text().splitlines()]
     assert sorted(r["index"] for r in stored) == list(range(n))  # every cell, once
     rows = list(csv.DictReader((tmp_path / "out/sweep.csv").open()))
@@ -104,6 +130,24 @@ def test_sweep_faults__a_cell_that_always_kills_its_worker_fails_alone(tmp_path)
     assert WorkerDiedError.__name__ in res.failures[0]["error"]
     assert len(res.computed) == n - 1
     assert json.loads((tmp_path / "out/failures.json").read_text()) == res.failures
+
+
+def test_sweep_faults__a_worker_interrupted_while_idle_leaves_one_line_no_traceback(
+    tmp_path, capfd
+):
+    cfg = parse_config({"scenarios": ["tiny"], "strategies": ["same", "disjoint"], "n_uavs": 1,
+                        "episodes": 0, "retries": 1})  # fmt: skip
+    state = tmp_path / "state"
+    state.mkdir()
+    lines: list[str] = []
+    res = run_sweep(
+        cfg, tmp_path / "out", backend="local", workers=2, figure=False, progress=lines.append,
+        task=functools.partial(interrupts_the_idle_worker, str(state)),
+    )  # fmt: skip
+    err = capfd.readouterr().err  # the workers' own output too: they write to this fd 2
+    assert len(res.computed) == 2 and res.failures == []
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert len([x for x in lines if "a worker process died" in x]) == 1, lines
 
 
 def _alive(pid: int) -> bool:

@@ -7,6 +7,7 @@ raises a ``ValueError`` (subclasses allowed) naming the argument, within the dea
 from __future__ import annotations
 
 import gymnasium
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -22,7 +23,7 @@ GYM_ID = "uavthreat/UAVThreat-v0"
 CTOR_ARGS = [
     "scenario", "n_uavs", "max_cycles", "observation", "local_size", "reward", "k",
     "step_cost", "threat_speed", "render_mode", "show_truth", "finished_agents",
-    "action_mask", "strict_actions", "reward_terms_info", "scenario_kwargs", "config",
+    "action_mask", "strict_actions", "masked_turns", "scenario_kwargs", "config",
     "kinematics", "initial_heading", "gamma", "report_every",
 ]  # fmt: skip
 
@@ -47,8 +48,7 @@ def test_bad_inputs__env_constructors(maker, arg, bad):
     if maker == "gymnasium.make":
         # ParallelEnv-only options; and gymnasium.make itself calls render_mode.endswith(...)
         # before the env exists (an AttributeError inside gymnasium, not ours)
-        if arg in ("finished_agents", "action_mask", "strict_actions", "reward_terms_info",
-                   "render_mode"):  # fmt: skip
+        if arg in ("finished_agents", "strict_actions", "render_mode"):
             arg = "n_uavs"
             kwargs = {"scenario": "tiny", arg: value}
         fn = lambda: gymnasium.make(GYM_ID, **kwargs)  # noqa: E731
@@ -149,3 +149,9 @@ def test_bad_inputs__unknown_agent_is_a_value_and_key_error(method):
 def test_bad_inputs__env_summary():
     print("\n" + summary())
     assert sum(COUNTS.values()) > 0
+
+
+def test_bad_inputs__kinematics_array_is_refused_naming_it():
+    """``kinematics in KINEMATICS`` with an array raised numpy's truth-value error."""
+    with pytest.raises(ValueError, match="kinematics="):
+        parallel_env(scenario="tiny", kinematics=np.zeros((2, 2)))
