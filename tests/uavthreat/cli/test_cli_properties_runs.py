@@ -36,11 +36,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.scratch import example_dir
 from tests.uavthreat.cli.test_cli_properties import (
     EXAMPLES,
     JSON_VALUE,
     SETTINGS,
-    fresh_dir,
     json_text,
     log,
     time_limit,
@@ -189,7 +189,7 @@ TARGETS = st.lists(st.sampled_from([*RUN_FILES, "foreign"]), min_size=1, max_siz
 @settings(SETTINGS, max_examples=max(1, EXAMPLES // 3))
 @given(data=st.data(), finished=st.booleans(), targets=TARGETS)
 def test_cli_properties__train_resume_damaged_runs(capfd, finished_run, data, finished, targets):
-    run = fresh_dir() / "run"
+    run = example_dir() / "run"
     shutil.copytree(finished_run, run)
     marker = run.parent / "payload-ran"
     # a finished run is checked first; the damage to the rest matters for an unfinished one
@@ -304,7 +304,7 @@ def normalised(tmp_path_factory) -> Path:
 @given(policy=policy_source())
 def test_cli_properties__benchmark_policies(capfd, normalised, policy):
     where, body, source = policy
-    tmp = fresh_dir()
+    tmp = example_dir()
     module = tmp / "generated_policy.py"
     module.write_text(source)
     out = tmp / "bench"
