@@ -1,0 +1,103 @@
+"""The clairvoyant ceiling (uavthreat.rlbench.ceiling): exact on enumerable maps, above the
+reference on every v1 task, and the match-only threshold."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+from baselines.agents import reference_policy
+from planners import plan_path
+from planners.path import NoPathError
+from uavthreat.rlbench import get_suite
+from uavthreat.rlbench.ceiling import (
+    MATCH_ONLY_HEADROOM,
+    ceiling_on_map,
+    ceiling_on_task,
+    is_match_only,
+)
+from uavthreat.rlbench.runs import evaluate_on_task, baseline_factory
+from uavthreat_env import RiskMap, Scenario, SquareGrid
+from uavthreat_env.config import SimConfig
+from uavthreat_env.evaluation import exact_outcome
+
+# 3 x 4, origin (0, 0), target (0, 3): two columns of uncertain threats every route crosses
+GRID = SquareGrid(3, 4, connectivity=8)
+P = np.zeros((3, 4))
+P[:, 1] = [0.5, 0.7, 0.4]
+P[:, 2] = [0.3, 0.6, 0.5]
+UNCERTAIN = np.flatnonzero((P.reshape(-1) > 0) & (P.reshape(-1) < 1))
+KILL = {"latent": (1.0, 0.0, 1.0), "noisy": (0.8, 0.1, 0.5)}  # P(D|E), P(D|~E), P(S|D)
+
+
+def scenario(model: str, n_uavs: int) -> Scenario:
+    pdt, pdc, psd = KILL[model]
+    risk = RiskMap(GRID, P.reshape(-1), pdt, pdc, psd)
+    return Scenario(GRID, risk, (0, 0), (0, 3), n_uavs=n_uavs, time_limit=12)
+
+
+def exact_ceiling(model: str, n_uavs: int, k: int) -> tuple[float, float]:
+    """Mean and variance over every presence configuration of the clairvoyant success: the
+    project's planner on the true map, scored by the exact formula (exact_outcome)."""
+    pdt, pdc, psd = KILL[model]
+    p = P.reshape(-1)
+    total = second = 0.0
+    for bits in itertools.product((0, 1), repeat=UNCERTAIN.size):
+        z = (p >= 1.0).astype(float)
+        z[UNCERTAIN] = bits
+        weight = float(np.prod(np.where(z[UNCERTAIN] > 0, p[UNCERTAIN], 1 - p[UNCERTAIN])))
+        true_map = RiskMap(GRID, z, pdt, pdc, psd)  # the presence known: P(E) is 0 or 1
+        try:
+            path = plan_path(true_map, (0, 0), (0, 3), c=1e-3)
+        except NoPathError:
+            success = 0.0
+        else:
+            assert len(path.cells) - 1 <= 12
+            success = float(exact_outcome(true_map, [path] * n_uavs)[k:].sum())
+        total += weight * success
+        second += weight * success**2
+    return total, second - total**2
+
+
+@pytest.mark.parametrize(
+    ("model", "n_uavs", "k"), [("latent", 1, 1), ("noisy", 1, 1), ("noisy", 3, 2)]
+)
+def test_ceiling__equals_the_enumerated_exact_value(model, n_uavs, k):
+    exact, var = exact_ceiling(model, n_uavs, k)
+    assert 0.2 < exact < 0.99  # neither trivial nor certain: a wrong ceiling shows
+    reward = {"reward": "at_least_k", "k": k} if n_uavs > 1 else {}
+    config = SimConfig(n_uavs=n_uavs, observation="grid", **reward)
+    episodes = 400
+    seeds = np.random.SeedSequence(123).generate_state(episodes, dtype=np.uint32)
+    refs, ceils = ceiling_on_map(scenario(model, n_uavs), config, reference_policy(), seeds, k)
+    got = float(np.mean(ceils))
+    assert abs(got - exact) < 4.0 * np.sqrt(var / episodes) + 1e-9, (got, exact)
+    if model == "latent":  # a strict bound episode by episode
+        assert all(c >= r for c, r in zip(ceils, refs, strict=True))
+
+
+V1 = get_suite("v1")
+
+
+@pytest.mark.parametrize("task", V1.tasks, ids=[t.name for t in V1.tasks])
+def test_ceiling__at_least_the_reference_on_every_v1_task(task):
+    got = ceiling_on_task(task, episodes_per_map=1)
+    assert got["bound"] == "upper bound"
+    assert got["violations"] == 0
+    assert got["ceiling"]["mean"] >= got["reference"]["mean"]
+    assert got["headroom"]["mean"] == pytest.approx(
+        got["ceiling"]["mean"] - got["reference"]["mean"]
+    )
+    # the reference flown here is the protocol's: the same episodes, the same score
+    one = dataclasses.replace(task, episodes_per_map=1)
+    protocol = evaluate_on_task(one, baseline_factory("reference", 0), "grid", trajectory=False)
+    assert got["reference"]["mean"] == pytest.approx(protocol["p_success"])
+
+
+def test_ceiling__match_only_threshold():
+    assert MATCH_ONLY_HEADROOM == 0.02
+    assert is_match_only(0.0) and is_match_only(0.0199)
+    assert not is_match_only(0.02) and not is_match_only(0.3)
