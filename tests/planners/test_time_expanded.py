@@ -18,7 +18,9 @@ def test_time_expanded__static_map_matches_plan_path(seed):
     got = plan_time_expanded(sc.grid, sc.risk.p_kill, sc.origin_cell, sc.target_cell, 144)
     assert got.survival == pytest.approx(ref.survival, rel=1e-9)
     assert got.cells[0] == sc.origin_cell and got.cells[-1] == sc.target_cell
-    assert np.all(sc.grid.adjacent(got.cells[:-1], got.cells[1:]) | (got.cells[:-1] == got.cells[1:]))
+    assert np.all(
+        sc.grid.adjacent(got.cells[:-1], got.cells[1:]) | (got.cells[:-1] == got.cells[1:])
+    )
     assert sc.risk.survival(got.cells) == pytest.approx(got.survival)
 
 

@@ -43,7 +43,9 @@ a 95 % stratified-bootstrap interval (strata: the test maps). A task whose headr
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
@@ -70,6 +72,8 @@ __all__ = [
     "ceiling_record",
     "is_match_only",
     "bound_kind",
+    "ceiling_path",
+    "task_ceiling_summary",
 ]
 
 #: Headroom (ceiling - reference P(>= k)) below which a task is match-only.
@@ -337,4 +341,25 @@ def ceiling_record(suite: Suite, task: Task) -> dict[str, Any]:
         **run_header(suite, task, CEILING_AGENT, 0),
         **scores,
         "eval_seconds": round(time.perf_counter() - t0, 3),
+    }
+
+
+def ceiling_path(out: str | os.PathLike, task: str) -> FilePath:
+    """``OUT/ceiling/TASK.json``: the ceiling record of a task."""
+    return FilePath(out) / "ceiling" / f"{task}.json"
+
+
+def task_ceiling_summary(record: dict[str, Any]) -> dict[str, Any]:
+    """The entry of a task in ``results.json``'s ``tasks``: ``reference``, ``ceiling`` and
+    ``headroom`` (P(>= k), each ``{"mean", "ci"}``), ``ceiling_normalised`` (ceiling /
+    reference, the scale of the normalised scores), ``match_only``, ``bound``, ``episodes``."""
+    ref = float(record["reference"]["mean"])
+    return {
+        "reference": record["reference"],
+        "ceiling": record["ceiling"],
+        "headroom": record["headroom"],
+        "ceiling_normalised": float(record["ceiling"]["mean"]) / ref if ref > 0 else None,
+        "match_only": bool(record["match_only"]),
+        "bound": record["bound"],
+        "episodes": int(record["episodes"]),
     }

@@ -9,7 +9,10 @@ improvement, performance profiles, learning curves) of ``statistics.json``;
 figures (:mod:`baselines.figures`) and an animation per task (:mod:`.animation`).
 
 The score of a run is its normalised success: its P(>= k) divided by the reference's P(>= k)
-on the same test episodes (``OUT/reference/TASK.json``).
+on the same test episodes (``OUT/reference/TASK.json``). Every task also reports the
+reference's P(>= k), the clairvoyant ceiling and the headroom between them with 95 % intervals
+(``OUT/ceiling/TASK.json``, :mod:`uavthreat.rlbench.ceiling`), and whether it is match-only
+(headroom below 0.02: learning can at best match the planner there).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from uavthreat.rlbench.ceiling import MATCH_ONLY_HEADROOM, ceiling_path, task_ceiling_summary
 from uavthreat.rlbench.recipes import AGENTS
 from uavthreat.rlbench.runs import read_run, reference_path, run_matches
 from uavthreat.rlbench.scores import (
@@ -35,6 +39,7 @@ from uavthreat_env.atomic import write_json, write_text_atomic
 
 __all__ = [
     "collect",
+    "collect_ceilings",
     "results_document",
     "statistics_document",
     "leaderboard_markdown",
@@ -90,6 +95,16 @@ def collect(out: str | os.PathLike, suite: Suite) -> tuple[dict[str, float], dic
     return ref, {a: runs[a] for a in _agent_order(list(runs))}
 
 
+def collect_ceilings(out: str | os.PathLike, suite: Suite) -> dict[str, dict[str, Any]]:
+    """``{task: ceiling record}`` of ``out`` (the records of this suite version only)."""
+    found = {}
+    for t in suite.tasks:
+        rec = read_run(ceiling_path(out, t.name))
+        if run_matches(rec, suite, t):
+            found[t.name] = rec
+    return found
+
+
 def _normalised(rec: dict[str, Any], ref_p: float) -> float:
     return float(rec["p_success"]) / ref_p if ref_p > 0 else float("nan")
 
@@ -98,8 +113,11 @@ def _scores(ref: dict[str, float], per_task: dict[str, list]) -> list[list[float
     return [[_normalised(r, ref[t]) for r in recs] for t, recs in per_task.items()]
 
 
-def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[str, Any]:
-    """``results.json`` (schema in ``docs/leaderboard.md``)."""
+def results_document(
+    suite: Suite, ref: dict[str, float], runs: dict, ceilings: dict[str, dict] | None = None
+) -> dict[str, Any]:
+    """``results.json`` (schema in ``docs/leaderboard.md``); ``tasks`` holds, per task with a
+    ceiling record, the reference, ``ceiling``, ``headroom`` and ``match_only``."""
     agents: dict[str, Any] = {}
     for agent, per_task in runs.items():
         tasks: dict[str, Any] = {}
@@ -135,7 +153,12 @@ def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[st
                 )
             },
         }
-    return {"suite": suite.name, "version": suite.version, "agents": agents}
+    tasks = {
+        t.name: task_ceiling_summary(ceilings[t.name])
+        for t in suite.tasks
+        if t.name in (ceilings or {})
+    }
+    return {"suite": suite.name, "version": suite.version, "tasks": tasks, "agents": agents}
 
 
 def _band(curves: list[list[list[float]]]) -> dict[str, list] | None:
@@ -204,6 +227,35 @@ def _ci(value: float, ci: list[float]) -> str:
     return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
+def _ceiling_lines(suite: Suite, ceil: dict[str, Any]) -> list[str]:
+    """The table of reference, ceiling and headroom per task (P(>= k), 95 % intervals)."""
+    if not ceil:
+        return []
+    lines = [
+        "",
+        "## Reference, clairvoyant ceiling and headroom per task",
+        "",
+        "P(>= k) on the test episodes, 95 % stratified-bootstrap intervals over the test maps. "
+        "The ceiling is the clairvoyant planner, which knows each episode's true threat field, "
+        "on the same episodes; headroom = ceiling - reference. **match-only**: headroom below "
+        f"{MATCH_ONLY_HEADROOM}, where learning can at best match the planner.",
+        "",
+        "| task | reference | ceiling | headroom | match-only | ceiling is |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in suite.tasks:
+        if t.name not in ceil:
+            continue
+        c = ceil[t.name]
+        lines.append(
+            f"| {t.name} | {_ci(c['reference']['mean'], c['reference']['ci'])} | "
+            f"{_ci(c['ceiling']['mean'], c['ceiling']['ci'])} | "
+            f"{_ci(c['headroom']['mean'], c['headroom']['ci'])} | "
+            f"{'**match-only**' if c['match_only'] else 'no'} | {c['bound']} |"
+        )
+    return lines
+
+
 def leaderboard_markdown(
     suite: Suite, results: dict[str, Any], stats: dict[str, Any], figures: list[str]
 ) -> str:
@@ -242,6 +294,17 @@ def leaderboard_markdown(
             else:
                 cells.append("-")
         lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    ceil = results.get("tasks", {})
+    if ceil:
+        cells = [
+            "-"
+            if t not in ceil or ceil[t]["ceiling_normalised"] is None
+            else f"{ceil[t]['ceiling_normalised']:.2f}"
+            + (" (match-only)" if ceil[t]["match_only"] else "")
+            for t in task_names
+        ]
+        lines.append("| *ceiling (clairvoyant)* | " + " | ".join(cells) + " |")
+    lines += _ceiling_lines(suite, ceil)
     lines += [
         "",
         "## Raw measures per task (means over seeds)",
@@ -302,7 +365,7 @@ def write_outputs(out: str | os.PathLike, suite: Suite, figures: bool = True) ->
     animations of ``out`` (every file atomically); return the results document."""
     out = FilePath(out)
     ref, runs = collect(out, suite)
-    results = results_document(suite, ref, runs)
+    results = results_document(suite, ref, runs, collect_ceilings(out, suite))
     stats = statistics_document(suite, ref, runs)
     write_json(out / "results.json", results)
     write_json(out / "statistics.json", stats)

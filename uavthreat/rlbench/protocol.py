@@ -1,7 +1,8 @@
 """The benchmark protocol: every (agent, task, seed) trained and flown on the frozen test maps.
 
 :func:`run_benchmark` checks the suite's test-map checksums (:func:`~uavthreat.rlbench.suites.
-verify_suite`), evaluates the reference once per task (the normaliser, ``OUT/reference/``),
+verify_suite`), evaluates the reference once per task (the normaliser, ``OUT/reference/``) and
+its clairvoyant ceiling on the same episodes (``OUT/ceiling/``, :mod:`uavthreat.rlbench.ceiling`),
 runs every (agent, task, seed) whose result file ``OUT/runs/AGENT/TASK/seed_S.json`` is not
 there yet (so an interrupted benchmark resumes; a record whose content no longer matches its
 sha256 is named and run again), locally one after another or, with ``address``, as Ray tasks
@@ -22,6 +23,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from uavthreat.rlbench.ceiling import ceiling_path, ceiling_record
 from uavthreat.rlbench.policy_worker import (
     DEFAULT_RUN_TIMEOUT,
     PolicyWorker,
@@ -258,6 +260,15 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
                 f"task {t.name!r} of suite {s.name!r}: the reference never succeeds on its test "
                 "episodes, so no score can be normalised by it: the task needs other maps."
             )
+        path = ceiling_path(out_dir, t.name)  # the clairvoyant ceiling on the same episodes
+        if _usable(path, s, t, say) is None:
+            write_run(path, ceiling_record(s, t))
+        c = read_run(path)
+        say(
+            f"benchmark-rl: {t.name}: reference {c['reference']['mean']:.3f}, ceiling "
+            f"{c['ceiling']['mean']:.3f}, headroom {c['headroom']['mean']:.3f}"
+            + (" (match-only)" if c["match_only"] else "")
+        )
     todo = []
     skipped = 0
     for a in agents:

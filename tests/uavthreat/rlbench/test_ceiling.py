@@ -19,7 +19,8 @@ from uavthreat.rlbench.ceiling import (
     ceiling_on_task,
     is_match_only,
 )
-from uavthreat.rlbench.runs import evaluate_on_task, baseline_factory
+from uavthreat.rlbench.outputs import leaderboard_markdown, results_document
+from uavthreat.rlbench.runs import baseline_factory, evaluate_on_task
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.config import SimConfig
 from uavthreat_env.evaluation import exact_outcome
@@ -101,3 +102,32 @@ def test_ceiling__match_only_threshold():
     assert MATCH_ONLY_HEADROOM == 0.02
     assert is_match_only(0.0) and is_match_only(0.0199)
     assert not is_match_only(0.02) and not is_match_only(0.3)
+
+
+def _record(headroom: float) -> dict:
+    ref = 0.5
+    return {
+        "reference": {"mean": ref, "ci": [ref, ref]},
+        "ceiling": {"mean": ref + headroom, "ci": [ref, ref + 2 * headroom]},
+        "headroom": {"mean": headroom, "ci": [0.0, 2 * headroom]},
+        "match_only": is_match_only(headroom),
+        "bound": "upper bound",
+        "episodes": 40,
+    }
+
+
+def test_ceiling__match_only_in_results_and_leaderboard():
+    smoke = get_suite("smoke")
+    tiny, small = (t.name for t in smoke.tasks)
+    ceilings = {tiny: _record(0.019), small: _record(0.021)}
+    doc = results_document(smoke, {}, {}, ceilings)
+    assert doc["tasks"][tiny]["match_only"] is True
+    assert doc["tasks"][small]["match_only"] is False
+    assert doc["tasks"][small]["ceiling"]["mean"] == pytest.approx(0.521)
+    assert doc["tasks"][small]["ceiling_normalised"] == pytest.approx(0.521 / 0.5)
+    board = leaderboard_markdown(
+        smoke, doc, {"probability_of_improvement": {}, "reference_p_success": {}}, []
+    )
+    rows = {line.split(" | ")[0].strip("| "): line for line in board.splitlines() if "|" in line}
+    assert "**match-only**" in rows[tiny] and "0.019" in rows[tiny]
+    assert "**match-only**" not in rows[small] and "| no |" in rows[small]

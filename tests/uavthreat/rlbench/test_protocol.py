@@ -58,7 +58,17 @@ def test_rlbench__smoke_end_to_end(smoke):
     assert result.ran == len(SMOKE_AGENTS) * 2 * 2
     doc = json.loads((out / "results.json").read_text())
     assert doc == json.loads(json.dumps(result))
-    assert set(doc) == {"suite", "version", "agents"}
+    assert set(doc) == {"suite", "version", "tasks", "agents"}
+    assert set(doc["tasks"]) == {"tiny", "random-8x8"}
+    for name, task in doc["tasks"].items():  # the reference, its ceiling and the headroom
+        assert set(task) >= {"reference", "ceiling", "headroom", "match_only", "bound"}
+        ref_p = doc["agents"]["reference"]["tasks"][name]["p_success"]
+        assert task["reference"]["mean"] == pytest.approx(ref_p)
+        assert task["ceiling"]["mean"] >= ref_p
+        assert task["headroom"]["mean"] == pytest.approx(task["ceiling"]["mean"] - ref_p)
+        assert task["headroom"]["ci"][0] <= task["headroom"]["mean"] <= task["headroom"]["ci"][1]
+        assert task["match_only"] == (task["headroom"]["mean"] < 0.02)
+        assert (out / "ceiling" / f"{name}.json").is_file()
     assert (doc["suite"], doc["version"]) == ("smoke", 1)
     assert list(doc["agents"]) == SMOKE_AGENTS
     for agent in doc["agents"].values():
@@ -90,6 +100,8 @@ def test_rlbench__smoke_end_to_end(smoke):
     for name in SMOKE_AGENTS:
         assert f"| {name} |" in board
     assert maps_checksum(get_suite("smoke").tasks[0])[:16] in board
+    assert "## Reference, clairvoyant ceiling and headroom per task" in board
+    assert "| *ceiling (clairvoyant)* |" in board
     stats = json.loads((out / "statistics.json").read_text())
     assert stats["probability_of_improvement"]["reference"]["random"]["p"] > 0.9
     assert "ppo" in stats["learning_curves"]
