@@ -43,6 +43,7 @@ __all__ = [
     "results_document",
     "statistics_document",
     "leaderboard_markdown",
+    "ceiling_markdown_lines",
     "write_outputs",
     "RUN_KEYS",
     "PROFILE_TAUS",
@@ -227,7 +228,7 @@ def _ci(value: float, ci: list[float]) -> str:
     return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
-def _ceiling_lines(suite: Suite, ceil: dict[str, Any]) -> list[str]:
+def ceiling_markdown_lines(suite: Suite, ceil: dict[str, Any]) -> list[str]:
     """The table of reference, ceiling and headroom per task (P(>= k), 95 % intervals)."""
     if not ceil:
         return []
@@ -304,7 +305,7 @@ def leaderboard_markdown(
             for t in task_names
         ]
         lines.append("| *ceiling (clairvoyant)* | " + " | ".join(cells) + " |")
-    lines += _ceiling_lines(suite, ceil)
+    lines += ceiling_markdown_lines(suite, ceil)
     lines += [
         "",
         "## Raw measures per task (means over seeds)",
