@@ -1,4 +1,5 @@
-"""Agents and policies flown through :func:`uavthreat_env.evaluation.evaluate_policy`.
+"""Agents and policies flown through :func:`uavthreat_env.evaluation.evaluate_policy` (and, by
+their ``act_batch``, :func:`uavthreat_env.batch_evaluation.evaluate_policy_batched`).
 
 :class:`SB3Policy` (a trained stable-baselines3 model, parameter sharing), :class:`RandomPolicy`
 (uniform legal moves), :func:`reference_policy` (the Bellman-Ford planner) and
@@ -61,6 +62,19 @@ class SB3Policy:
         masks = None
         if self._masked:
             masks = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
+        actions = self._actions(obs, masks)
+        out = {a: int(x) for a, x in zip(agents, actions, strict=True)}
+        return (out["_"] if single else out), None
+
+    def act_batch(self, observations: np.ndarray, masks: np.ndarray) -> np.ndarray:
+        """(N,) actions of (N, *obs) observations of any UAVs of any episodes (the batch
+        policy of :func:`uavthreat_env.batch_evaluation.evaluate_policy_batched`): what
+        :meth:`predict` chooses for each, in one forward pass."""
+        obs = np.asarray(observations)
+        return self._actions(obs, np.asarray(masks, dtype=bool) if self._masked else None)
+
+    def _actions(self, obs: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+        """(N,) int64 actions of the stacked observations (masks: MaskablePPO only)."""
         kw = {"action_masks": masks} if self._masked else {}
         if self._fast:
             # SB3's predict / get_distribution without building a torch Categorical: the same
@@ -86,10 +100,9 @@ class SB3Policy:
             actions, _ = self.model.predict(obs, deterministic=True, **kw)
         if self._sampled:
             cum = np.cumsum(probs, axis=1)
-            u = self.rng.random((len(agents), 1)) * cum[:, -1:]
+            u = self.rng.random((len(obs), 1)) * cum[:, -1:]
             actions = np.minimum((cum < u).sum(axis=1), probs.shape[1] - 1)
-        out = {a: int(x) for a, x in zip(agents, np.asarray(actions).reshape(-1), strict=True)}
-        return (out["_"] if single else out), None
+        return np.asarray(actions).reshape(-1).astype(np.int64)
 
 
 class RandomPolicy:
@@ -104,6 +117,18 @@ class RandomPolicy:
         if legal.size == 0:
             return 0, None
         return int(self.rng.choice(legal)), None
+
+    def act_batch(self, observations: np.ndarray, masks: np.ndarray) -> np.ndarray:
+        """(N,) uniformly random legal moves, one per row of ``masks`` (0 where none is legal).
+
+        The batch counterpart of :meth:`predict`: the same distribution, other draws (one
+        uniform per row from this policy's generator)."""
+        legal = np.asarray(masks, dtype=bool)
+        n_legal = legal.sum(axis=1)
+        pick = np.floor(self.rng.random(len(legal)) * n_legal).astype(np.int64)  # the pick-th legal
+        rank = np.cumsum(legal, axis=1) - 1
+        hit = legal & (rank == pick[:, None])
+        return np.where(n_legal > 0, hit.argmax(axis=1), 0).astype(np.int64)
 
 
 def reference_policy():

@@ -2,7 +2,9 @@
 
 :class:`BatchedPPOPolicy` has the ``predict(observation)`` of the
 :class:`~uavthreat_env.evaluation.Policy` protocol (as :class:`baselines.agents.SB3Policy`), so
-:func:`uavthreat_env.evaluation.evaluate_policy` flies it like any other agent.
+:func:`uavthreat_env.evaluation.evaluate_policy` flies it like any other agent, and the
+``act_batch`` of :func:`uavthreat_env.batch_evaluation.evaluate_policy_batched` (many episodes
+of a map in one simulator).
 
 A run directory holds ``config.json`` (:meth:`PPOConfig.to_dict`) and ``model.pt``, the network's
 ``state_dict`` as a plain dict of tensors (:func:`save_run`). :func:`load_run` validates the
@@ -78,15 +80,20 @@ class BatchedPPOPolicy:
         masks = None
         if all("action_mask" in obs_dict[a] for a in agents):
             masks = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
-        probs = self.action_probabilities(obs, masks)
-        if self.deterministic:
-            actions = probs.argmax(axis=1)
-        else:
-            cum = np.cumsum(probs, axis=1)
-            u = self.rng.random((len(agents), 1)) * cum[:, -1:]
-            actions = np.minimum((cum < u).sum(axis=1), probs.shape[1] - 1)
+        actions = self.act_batch(obs, masks)
         out = {a: int(x) for a, x in zip(agents, actions, strict=True)}
         return (out["_"] if single else out), None
+
+    def act_batch(self, observations: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+        """(N,) actions of (N, *obs) observations of any UAVs of any episodes, with their (N, A)
+        masks (the batch policy of :func:`uavthreat_env.batch_evaluation.
+        evaluate_policy_batched`): the most probable legal action, or a sample (module doc)."""
+        probs = self.action_probabilities(observations, masks)
+        if self.deterministic:
+            return probs.argmax(axis=1).astype(np.int64)
+        cum = np.cumsum(probs, axis=1)
+        u = self.rng.random((len(probs), 1)) * cum[:, -1:]
+        return np.minimum((cum < u).sum(axis=1), probs.shape[1] - 1).astype(np.int64)
 
 
 def network_for(config: PPOConfig) -> torch.nn.Module:

@@ -130,3 +130,32 @@ class GreedyPolicy:
             if best_key is None or key < best_key:
                 best, best_key = a, key
         return int(best), None
+
+    def act_batch(self, observations: np.ndarray, masks: np.ndarray) -> np.ndarray:
+        """(N,) moves of (N, C, rows, cols) ``grid`` observations: :meth:`predict`'s rule,
+        row by row, in array operations (the lexicographic key, ties to the first action)."""
+        obs = np.asarray(observations)
+        legal = np.asarray(masks, dtype=bool)
+        n, n_act = legal.shape
+        flat = obs.reshape(n, obs.shape[1], -1)
+        cell = flat[:, 1].argmax(axis=1)
+        target = flat[:, 3].argmax(axis=1)
+        d = self.grid.max_degree
+        if n_act == d:
+            directions = np.broadcast_to(np.arange(d), (n, d))
+        else:
+            h = obs[:, 4 : 4 + d, 0, 0].argmax(axis=1)
+            directions = (h[:, None] + 1 - np.arange(n_act)) % d
+        nxt = self._neighbors[cell[:, None], directions]  # (N, A), -1 off the grid
+        ok = legal & (nxt >= 0)
+        nxt = np.where(nxt >= 0, nxt, 0)
+        goal = self._centers[target]
+        here = np.sqrt(((self._centers[cell] - goal) ** 2).sum(axis=1))
+        dist = np.sqrt(((self._centers[nxt] - goal[:, None]) ** 2).sum(axis=2))
+        closer = dist < here[:, None] - 1e-9
+        belief = np.take_along_axis(flat[:, 0], nxt, axis=1).astype(np.float64)
+        keys = (np.where(closer, 0.0, 1.0), np.where(closer, belief, 0.0), dist)
+        for key in keys:  # keep the rows' minima key by key
+            k = np.where(ok, key, np.inf)
+            ok &= k == k.min(axis=1, keepdims=True)
+        return np.where(ok.any(axis=1), ok.argmax(axis=1), 0).astype(np.int64)
