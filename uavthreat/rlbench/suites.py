@@ -41,11 +41,24 @@ __all__ = [
     "verify_suite",
     "suite_checksums",
     "EPISODE_SEED_BASE",
+    "TIERS",
+    "episode_half_width",
 ]
 
 #: Root of the episode seeds of the test episodes: test map i is flown with
 #: ``evaluate_policy(..., seed=EPISODE_SEED_BASE + i)`` by every agent (the same episodes).
 EPISODE_SEED_BASE = 7_000_000
+
+
+#: The tiers of a suite from v2, in order of difficulty.
+TIERS = ("easy", "medium", "hard")
+
+
+def episode_half_width(episodes: int, p: float = 0.5, z: float = 1.959964) -> float:
+    """The 95 % half-width ``z sqrt(p (1 - p) / n)`` of P(>= k) from the noise of ``episodes``
+    test episodes (the worst case p = 0.5 by default; equal episodes per fixed test map make
+    the stratified variance at most this)."""
+    return z * (p * (1.0 - p) / episodes) ** 0.5
 
 
 class SuiteChecksumError(ValueError):
@@ -60,7 +73,10 @@ class Task:
     generator's ``seed`` parameter; None for a generator without one (the fixed map).
     ``sim`` holds further :class:`~uavthreat_env.config.SimConfig` fields (kinematics,
     threat speed, reports). ``budget`` is the training budget [UAV-steps];
-    ``episodes_per_map`` the test episodes flown on each test map.
+    ``episodes_per_map`` the test episodes flown on each test map. ``tier`` (``easy``,
+    ``medium``, ``hard``; empty before v2) and ``val_episodes_per_map`` (the episodes per
+    validation map of each point of a learning curve; None before v2) are part of the
+    definition only when set, so the tasks of the suites before them keep their fingerprints.
     """
 
     name: str
@@ -77,8 +93,12 @@ class Task:
     budget: int = 20_000
     checksum: str = ""
     description: str = ""
+    tier: str = ""
+    val_episodes_per_map: int | None = None
 
     def __post_init__(self) -> None:
+        if self.tier not in ("",) + TIERS:
+            raise ValueError(f"task {self.name!r}: tier {self.tier!r} is not one of {TIERS}.")
         ranges = [r for r in (self.train_seeds, self.val_seeds, self.test_seeds) if r]
         if ranges and len(ranges) != 3:
             raise ValueError(
@@ -104,6 +124,22 @@ class Task:
             return [None]
         return list(range(*self.test_seeds))
 
+    def val_map_seeds(self) -> list[int | None]:
+        """The map seed of every validation map (``[None]``: the fixed map)."""
+        if self.val_seeds is None:
+            return [None]
+        return list(range(*self.val_seeds))
+
+    @property
+    def test_episodes(self) -> int:
+        """Test episodes of one evaluation: maps x episodes per map."""
+        return len(self.test_map_seeds()) * self.episodes_per_map
+
+    @property
+    def team(self) -> bool:
+        """Whether the task flies a team (m > 1)."""
+        return self.n_uavs > 1
+
     def fingerprint(self) -> str:
         """sha256 of the task's definition (all but its description): a run of another
         definition (another budget, other episodes) is not a run of this task."""
@@ -126,17 +162,39 @@ class Task:
             "budget": self.budget,
             "checksum": self.checksum,
             "description": self.description,
+            # the fields that came with v2, only where set (module doc of Task)
+            **({"tier": self.tier} if self.tier else {}),
+            **(
+                {"val_episodes_per_map": self.val_episodes_per_map}
+                if self.val_episodes_per_map is not None
+                else {}
+            ),
         }
 
 
 @dataclass(frozen=True)
 class Suite:
-    """A named, versioned set of tasks."""
+    """A named, versioned set of tasks.
+
+    ``batched_evaluation``: agents with a batch policy (``act_batch``) fly the test and
+    validation episodes on the batched simulator
+    (:func:`uavthreat_env.batch_evaluation.evaluate_policy_batched`), the others episode by
+    episode (from v2; before it every agent flies episode by episode, as when the suite was
+    frozen). ``configs``: the name of the suite's pinned agent configs
+    (``uavthreat/rlbench/configs/NAME``, :mod:`uavthreat.rlbench.pinned`); None: the built-in
+    recipes of :mod:`uavthreat.rlbench.recipes`.
+    """
 
     name: str
     version: int
     tasks: tuple[Task, ...]
     description: str = ""
+    batched_evaluation: bool = False
+    configs: str | None = None
+
+    def tier_tasks(self, tier: str) -> list[Task]:
+        """The tasks of ``tier``, in order."""
+        return [t for t in self.tasks if t.tier == tier]
 
     def task(self, name: str) -> Task:
         for t in self.tasks:
