@@ -42,6 +42,9 @@ __all__ = [
     "suite_checksums",
     "EPISODE_SEED_BASE",
     "TIERS",
+    "V2_BUDGETS",
+    "V2_TEST_MAPS",
+    "V2_TEST_EPISODES",
     "episode_half_width",
 ]
 
@@ -315,10 +318,118 @@ def _tasks(rows: tuple[tuple[Any, ...], ...], budget: int) -> tuple[Task, ...]:
 _SMOKE = _tasks(_SMOKE_ROWS, budget=1_024)
 _V1 = _tasks(_V1_ROWS, budget=10_000)
 
+#: v2: at least 200 held-out maps per task that draws maps, and 9,800 test episodes per task
+#: (200 x 49, or the one ``tiny`` map x 9,800), so the 95 % half-width of P(>= k) from episode
+#: noise is at most 1.96 sqrt(0.25 / 9800) = 0.0099 (:func:`episode_half_width`).
+V2_TEST_MAPS = 200
+V2_TEST_EPISODES = 9_800
+#: v2 budgets [agent-steps] by tier, as RL benchmarks give them.
+V2_BUDGETS = {"easy": 1_000_000, "medium": 3_000_000, "hard": 10_000_000}
+#: The maps of v2: those of v1 with 200 test maps (the same seeds from _TEST_FROM, more of
+#: them), with their frozen checksums (``--print-checksums``).
+_MAPS_V2: dict[str, tuple[str, dict[str, Any], int | None, str]] = {
+    "tiny": _MAPS["tiny"],
+    "paper": (
+        "paper",
+        {},
+        V2_TEST_MAPS,
+        "40566b98d34a0b8fc3029538f3fce98e9f6fc42ff1eed362a05c4849efd87e13",
+    ),
+    "paper-dynamic": (
+        "paper-dynamic",
+        {},
+        V2_TEST_MAPS,
+        "622244ad8dca5676c71367143bc7e5c9898e641c6237d85c4896f8d403400204",
+    ),
+    "closed-loop": (
+        "closed-loop",
+        {},
+        V2_TEST_MAPS,
+        "1856f6127819a9d335cdcf852cc018b851947c328a2424d081e2eac0d5174766",
+    ),
+    "random-15x15": (
+        "random-areas",
+        {"rows": 15, "cols": 15},
+        V2_TEST_MAPS,
+        "8951543c6b2ed96e87ffd8ee08db344cb964bc1784fdcee7acbe55b91a9260b0",
+    ),
+    "random-30x30": (
+        "random-areas",
+        {"rows": 30, "cols": 30},
+        V2_TEST_MAPS,
+        "5131b2c961774b14279d8cf3e3cae1ebcab82fc9c878a62cfbafe0e30934c078",
+    ),
+}
+#: A team of three on 15x15 maps: MAPPO's state critic over 30x30 maps trains at 2.8k
+#: agent-steps/s (measured), too slow for a leaderboard of 3 hours.
+# fmt: off
+_V2_ROWS = (
+    ("easy",   "tiny",             "tiny",          {},            {},
+     "the 5x7 test map, 1 UAV"),
+    ("easy",   "paper-1uav",       "paper",         {},            {"max_cycles": 120},
+     "the §8 map (its areas, held-out draws of P(S)), 1 UAV"),
+    ("easy",   "random15-1uav",    "random-15x15",  {},            {"max_cycles": 60},
+     "held-out 15x15 random-areas maps, 1 UAV"),
+    ("medium", "random30-1uav",    "random-30x30",  {},            {"max_cycles": 120},
+     "held-out 30x30 random-areas maps, 1 UAV"),
+    ("medium", "turn-limited",     "random-15x15",  {},
+     {"kinematics": "turn-limited", "max_cycles": 60},
+     "15x15 maps, turn-limited kinematics (45 degrees per move), 1 UAV"),
+    ("medium", "random15-3uav-k2", "random-15x15",  _TWO_OF_THREE, {"max_cycles": 60},
+     "held-out 15x15 maps, 3 UAVs, success: at least 2 arrive (at_least_k)"),
+    ("hard",   "paper-dynamic",    "paper-dynamic", {},            {"max_cycles": 120},
+     "the §8 map with a map change reported in flight (Figures 6.7, 6.8), 1 UAV"),
+    ("hard",   "moving-reports",   "random-15x15",  {},
+     {"threat_speed": 0.2, "report_every": 5, "max_cycles": 60},
+     "15x15 maps, threats move (speed 0.2), a map report every 5 steps, 1 UAV"),
+    ("hard",   "closed-loop",      "closed-loop",   _TWO_OF_THREE, {},
+     "the closed-loop mission (staggered launch, a loss is evidence), 3 UAVs, "
+     "success: at least 2 arrive (at_least_k)"),
+)
+# fmt: on
+def _v2_tasks() -> tuple[Task, ...]:
+    """The tasks of v2 (_V2_ROWS): each tier's budget, 9,800 test episodes, 10 validation
+    episodes on each of the 10 validation maps per point of a learning curve."""
+    tasks = []
+    for tier, name, maps, team, sim, description in _V2_ROWS:
+        scenario, params, n_test, checksum = _MAPS_V2[maps]
+        seeds = (None,) * 3 if n_test is None else (_TRAIN, _VAL, (_TEST_FROM, _TEST_FROM + n_test))
+        tasks.append(
+            Task(
+                name,
+                scenario,
+                dict(params),
+                **team,
+                sim=dict(sim),
+                train_seeds=seeds[0],
+                val_seeds=seeds[1],
+                test_seeds=seeds[2],
+                episodes_per_map=V2_TEST_EPISODES // (n_test or 1),
+                budget=V2_BUDGETS[tier],
+                checksum=checksum,
+                description=description,
+                tier=tier,
+                val_episodes_per_map=10,
+            )
+        )
+    return tuple(tasks)
+
+
+_V2 = _v2_tasks()
+
 #: The suites by name.
 SUITES: dict[str, Suite] = {
     "smoke": Suite("smoke", 1, _SMOKE, "two tiny tasks for tests (under 2 minutes)"),
     "v1": Suite("v1", 1, _V1, "the RL benchmark"),
+    "v2": Suite(
+        "v2",
+        2,
+        _V2,
+        "the RL benchmark at RL budgets: three tiers, 9,800 test episodes per task, pinned "
+        "agent configs",
+        batched_evaluation=True,
+        configs="v2",
+    ),
 }
 
 

@@ -1,0 +1,314 @@
+"""The pinned agent configs of a suite version: one versioned JSON file per suite.
+
+As BenchMARL pins its algorithm configs per release, every agent's hyperparameters for a suite
+from v2 live in ``uavthreat/rlbench/configs/NAME.json`` (package data), named by the suite's
+``configs`` field. :func:`load_configs` reads and validates the file (a bad file is a
+``ValueError`` that names the file and the key: ``configs/v2.json: agents.ppo.hyperparameters.
+learning_rate: ...``); ``benchmark-rl`` trains each agent with it (:func:`ppo_config`,
+:func:`imitation_config`) and the leaderboard prints it (:func:`configs_markdown`).
+
+The file (format ``uavthreat-rlbench-configs``)::
+
+    {"format": "uavthreat-rlbench-configs", "suite": "v2", "sweep": "how the values were picked",
+     "agents": {NAME: {"kind": "baseline" | "batched-ppo" | "imitation", ...}}}
+
+``baseline``     ``random``, ``greedy`` or ``reference`` (no training, no further keys).
+``batched-ppo``  the batched PPO / IPPO / MAPPO trainer (:mod:`baselines.training.batched_ppo`):
+                 ``algo`` (``ppo``, ``ippo``, ``mappo``), ``tasks`` (``all``, or ``team``: the
+                 tasks with m > 1 only), ``hyperparameters`` (fields of
+                 :class:`~baselines.training.ppo_config.PPOConfig`) and ``sim`` (the training
+                 reward: ``reward_weights``, ``progress_potential``; ``observation``,
+                 ``local_size``). Training may use the shaping terms; the score is the test
+                 success under the task's mission reward.
+``imitation``    DAgger / BC on stable-baselines3 (:func:`baselines.training.trainer.train`):
+                 ``algo`` (``bc``, ``dagger``), ``policy``, ``observation``, ``tasks``,
+                 ``hyperparameters`` and ``max_timesteps`` (UAV-steps flown at most, below the
+                 task's budget: imitation needs far fewer samples than RL).
+
+The task fixes what a config may not: the scenario, the team, its options, the map seeds, the
+budget, the seed, and the validation episodes of the learning curve.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+from baselines.training.ppo_config import PPO_SIM, PPOConfig
+from baselines.training.train_config import TrainConfig
+from uavthreat.rlbench.suites import Suite, Task
+
+__all__ = [
+    "CONFIGS_FORMAT",
+    "AgentConfig",
+    "PinnedConfigs",
+    "load_configs",
+    "parse_configs",
+    "suite_configs",
+    "ppo_config",
+    "imitation_config",
+    "configs_markdown",
+]
+
+CONFIGS_FORMAT = "uavthreat-rlbench-configs"
+_KINDS = ("baseline", "batched-ppo", "imitation")
+_BASELINES = ("random", "greedy", "reference")
+_TOP_KEYS = {"format", "suite", "sweep", "agents"}
+_AGENT_KEYS = {
+    "baseline": {"kind"},
+    "batched-ppo": {"kind", "tasks", "algo", "hyperparameters", "sim"},
+    "imitation": {
+        "kind",
+        "tasks",
+        "algo",
+        "policy",
+        "observation",
+        "max_timesteps",
+        "hyperparameters",
+    },
+}
+#: PPOConfig fields the task sets, not the config file.
+_TASK_FIELDS = {
+    "algo",
+    "scenario",
+    "scenario_kwargs",
+    "sim",
+    "timesteps",
+    "seed",
+    "train_seeds",
+    "eval_seeds",
+    "eval_every",
+    "eval_episodes",
+}
+_SIM_KEYS = {"reward_weights", "progress_potential", "observation", "local_size", "gamma"}
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """One agent of a pinned-configs file (module doc)."""
+
+    name: str
+    kind: str
+    tasks: str = "all"
+    algo: str | None = None
+    hyperparameters: dict[str, Any] = field(default_factory=dict)
+    sim: dict[str, Any] = field(default_factory=dict)
+    policy: str | None = None
+    observation: str | None = None
+    max_timesteps: int | None = None
+
+    def applies_to(self, task: Task) -> bool:
+        """Whether the agent flies ``task`` (``tasks="team"``: teams only)."""
+        return self.tasks == "all" or task.team
+
+    @property
+    def flies(self) -> str:
+        """The observation the agent flies with (``grid`` for the baselines)."""
+        if self.kind == "baseline":
+            return "grid"
+        if self.kind == "batched-ppo":
+            return str(self.sim.get("observation", PPO_SIM.observation))
+        return self.observation or "local"
+
+
+@dataclass(frozen=True)
+class PinnedConfigs:
+    """A validated configs file: its suite, agents in file order, text and sha256."""
+
+    suite: str
+    sweep: str
+    agents: dict[str, AgentConfig]
+    document: dict[str, Any]
+    sha256: str
+
+    def agent(self, name: str) -> AgentConfig:
+        if name not in self.agents:
+            raise ValueError(
+                f"--agents: {name!r} has no pinned config for suite {self.suite!r}: use some "
+                f"of {list(self.agents)}."
+            )
+        return self.agents[name]
+
+
+def _fail(source: str, key: str, why: str) -> ValueError:
+    return ValueError(f"{source}: {key}: {why}")
+
+
+def _check_keys(source: str, where: str, got: dict, allowed: set[str], required: set[str]):
+    for k in got:
+        if k not in allowed:
+            raise _fail(source, f"{where}{k}", f"unknown key: use some of {sorted(allowed)}.")
+    for k in sorted(required - set(got)):
+        raise _fail(source, f"{where}{k}", "missing: give it.")
+
+
+def _agent(source: str, name: str, d: Any) -> AgentConfig:
+    where = f"agents.{name}"
+    if not isinstance(d, dict):
+        raise _fail(source, where, f"{d!r} is not an object: give {{'kind': ...}}.")
+    kind = d.get("kind")
+    if kind not in _KINDS:
+        raise _fail(source, f"{where}.kind", f"{kind!r} is not one of {list(_KINDS)}.")
+    if kind == "baseline" and name not in _BASELINES:
+        raise _fail(source, where, f"a baseline is one of {list(_BASELINES)}, not {name!r}.")
+    required = {"kind"} if kind == "baseline" else {"kind", "algo", "hyperparameters"}
+    _check_keys(source, f"{where}.", d, _AGENT_KEYS[kind], required)
+    if d.get("tasks", "all") not in ("all", "team"):
+        raise _fail(source, f"{where}.tasks", f"{d['tasks']!r} is not 'all' or 'team'.")
+    hp = d.get("hyperparameters", {})
+    if not isinstance(hp, dict):
+        raise _fail(source, f"{where}.hyperparameters", f"{hp!r} is not an object.")
+    cfg = AgentConfig(
+        name,
+        kind,
+        tasks=d.get("tasks", "all"),
+        algo=d.get("algo"),
+        hyperparameters=dict(hp),
+        sim=dict(d.get("sim", {})),
+        policy=d.get("policy"),
+        observation=d.get("observation"),
+        max_timesteps=d.get("max_timesteps"),
+    )
+    if kind == "batched-ppo":
+        for k in hp:
+            if k in _TASK_FIELDS:
+                raise _fail(source, f"{where}.hyperparameters.{k}", "is set by the task, not here.")
+        if not isinstance(d.get("sim", {}), dict):
+            raise _fail(source, f"{where}.sim", f"{d['sim']!r} is not an object.")
+        for k in cfg.sim:
+            if k not in _SIM_KEYS:
+                raise _fail(
+                    source, f"{where}.sim.{k}", f"unknown key: use some of {sorted(_SIM_KEYS)}."
+                )
+    if kind == "imitation":
+        m = cfg.max_timesteps
+        if m is not None and (type(m) is not int or m < 1):
+            raise _fail(source, f"{where}.max_timesteps", f"{m!r} is not an int >= 1.")
+    probe = Task("probe", "tiny", n_uavs=3, reward="at_least_k", k=2, budget=1_000)
+    try:  # the trainer's own checks, on a probe task: each error names its field
+        if kind == "batched-ppo":
+            ppo_config(cfg, probe, 0)
+        elif kind == "imitation":
+            imitation_config(cfg, probe, 0)
+    except (ValueError, TypeError) as exc:
+        raise _fail(source, f"{where}.hyperparameters", str(exc)) from None
+    return cfg
+
+
+def parse_configs(doc: Any, source: str = "configs") -> PinnedConfigs:
+    """Validate a configs document (module doc); ``source`` names it in the errors."""
+    if not isinstance(doc, dict):
+        raise ValueError(f"{source}: {type(doc).__name__} is not a configs object.")
+    _check_keys(source, "", doc, _TOP_KEYS, {"format", "suite", "agents"})
+    if doc["format"] != CONFIGS_FORMAT:
+        raise _fail(source, "format", f"{doc['format']!r} is not {CONFIGS_FORMAT!r}.")
+    if not isinstance(doc["agents"], dict) or not doc["agents"]:
+        raise _fail(source, "agents", "give an object of at least one agent.")
+    agents = {name: _agent(source, name, d) for name, d in doc["agents"].items()}
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    return PinnedConfigs(
+        suite=str(doc["suite"]),
+        sweep=str(doc.get("sweep", "")),
+        agents=agents,
+        document=doc,
+        sha256=hashlib.sha256(text.encode()).hexdigest(),
+    )
+
+
+def load_configs(name: str) -> PinnedConfigs:
+    """The validated ``uavthreat/rlbench/configs/NAME.json`` (module doc)."""
+    source = f"configs/{name}.json"
+    try:
+        raw = resources.files("uavthreat.rlbench").joinpath("configs", f"{name}.json").read_text()
+    except FileNotFoundError:
+        raise ValueError(f"{source}: no such pinned-configs file in uavthreat/rlbench.") from None
+    try:
+        doc = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{source}: not JSON ({exc}).") from None
+    return parse_configs(doc, source)
+
+
+def suite_configs(suite: Suite) -> PinnedConfigs | None:
+    """The pinned configs of ``suite`` (None: a suite of the built-in recipes, v1 and smoke),
+    checked to be the suite's own."""
+    if suite.configs is None:
+        return None
+    pinned = load_configs(suite.configs)
+    if pinned.suite != suite.name:
+        raise ValueError(
+            f"configs/{suite.configs}.json: suite: {pinned.suite!r} is not {suite.name!r}."
+        )
+    return pinned
+
+
+def _validation(task: Task) -> tuple[int, int]:
+    """(validation episodes, evaluations) of a learning curve: ``val_episodes_per_map`` on every
+    validation map, four times in a run."""
+    per_map = task.val_episodes_per_map or 10
+    return per_map * len(task.val_map_seeds()), 4
+
+
+def ppo_config(cfg: AgentConfig, task: Task, seed: int) -> PPOConfig:
+    """The :class:`PPOConfig` of a ``batched-ppo`` agent on ``task`` with ``seed``."""
+    sim = PPO_SIM.replace(**task.sim_options(), **cfg.sim)
+    episodes, n_evals = _validation(task)
+    return PPOConfig(
+        algo=cfg.algo,
+        scenario=task.scenario,
+        scenario_kwargs=dict(task.scenario_kwargs),
+        sim=sim,
+        timesteps=task.budget,
+        seed=seed,
+        train_seeds=task.train_seeds,
+        eval_seeds=task.val_seeds,
+        eval_every=max(1, task.budget // n_evals),
+        eval_episodes=episodes,
+        **cfg.hyperparameters,
+    )
+
+
+def imitation_budget(cfg: AgentConfig, task: Task) -> int:
+    """UAV-steps an ``imitation`` agent flies on ``task``: the budget, at most ``max_timesteps``."""
+    return min(task.budget, cfg.max_timesteps or task.budget)
+
+
+def imitation_config(cfg: AgentConfig, task: Task, seed: int) -> TrainConfig:
+    """The :class:`TrainConfig` of an ``imitation`` agent on ``task`` with ``seed``."""
+    budget = imitation_budget(cfg, task)
+    episodes, n_evals = _validation(task)
+    extra = {k: v for k, v in (("policy", cfg.policy), ("observation", cfg.observation)) if v}
+    return TrainConfig(
+        algo=cfg.algo,
+        **extra,
+        **task.sim_options(),
+        scenario=task.scenario,
+        scenario_kwargs=dict(task.scenario_kwargs),
+        timesteps=budget,
+        seed=seed,
+        train_seeds=task.train_seeds,
+        eval_seeds=task.val_seeds,
+        eval_every=max(1, budget // n_evals),
+        eval_episodes=episodes,
+        hyperparameters=dict(cfg.hyperparameters),
+    )
+
+
+def configs_markdown(pinned: PinnedConfigs) -> list[str]:
+    """The leaderboard's section of the pinned configs: one row per agent, and the file."""
+    lines = [
+        f"## Pinned agent configs (`configs/{pinned.suite}.json`, sha256 `{pinned.sha256[:16]}`)",
+        "",
+        f"Picked by: {pinned.sweep or '(not said)'}",
+        "",
+        "| agent | kind | tasks | settings |",
+        "|---|---|---|---|",
+    ]
+    for name, d in pinned.document["agents"].items():
+        rest = {k: v for k, v in d.items() if k not in ("kind", "tasks")}
+        text = json.dumps(rest, sort_keys=True) if rest else "-"
+        lines.append(f"| {name} | {d['kind']} | {d.get('tasks', 'all')} | `{text}` |")
+    return lines
