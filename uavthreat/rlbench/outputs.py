@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
+from uavthreat.rlbench.pinned import configs_markdown, suite_configs
 from uavthreat.rlbench.recipes import AGENTS
 from uavthreat.rlbench.runs import read_run, reference_path, run_matches
 from uavthreat.rlbench.scores import (
@@ -110,6 +112,8 @@ def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[st
                 "normalised": {"mean": m, "ci": [ci[0], ci[1]]},
                 "p_success": float(np.mean([r["p_success"] for r in recs])),
                 "p_all": float(np.mean([r["p_all"] for r in recs])),
+                # the interval over seeds beside the one from episode noise (rlbench.intervals)
+                "intervals": task_intervals(recs, ref[t]),
                 "runs": [
                     {
                         **{k: r.get(k) for k in RUN_KEYS if k != "normalised"},
@@ -135,7 +139,11 @@ def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[st
                 )
             },
         }
-    return {"suite": suite.name, "version": suite.version, "agents": agents}
+    doc = {"suite": suite.name, "version": suite.version, "agents": agents}
+    pinned = suite_configs(suite)
+    if pinned is not None:  # the pinned agent configs the runs were trained with
+        doc["configs"] = {"sha256": pinned.sha256, **pinned.document}
+    return doc
 
 
 def _band(curves: list[list[list[float]]]) -> dict[str, list] | None:
@@ -291,6 +299,11 @@ def leaderboard_markdown(
                 f"{len(t.test_map_seeds())} x {t.episodes_per_map} | "
                 f"{stats['reference_p_success'][t.name]:.3f} | `{t.checksum[:16]}` |"
             )
+    if suite.tasks[0].tier:  # v2 on: both intervals, and the pinned configs
+        lines += ["", *intervals_markdown(suite, results)]
+    pinned = suite_configs(suite)
+    if pinned is not None:
+        lines += ["", *configs_markdown(pinned)]
     if figures:
         lines += ["", "## Figures", ""]
         lines += [f"- `{f}`" for f in figures]

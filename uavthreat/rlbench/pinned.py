@@ -31,6 +31,8 @@ budget, the seed, and the validation episodes of the learning curve.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -50,6 +52,7 @@ __all__ = [
     "suite_configs",
     "ppo_config",
     "imitation_config",
+    "imitation_budget",
     "configs_markdown",
 ]
 
@@ -83,6 +86,8 @@ _TASK_FIELDS = {
     "eval_every",
     "eval_episodes",
 }
+#: The hyperparameters a batched-ppo config may set: PPOConfig's own fields but the task's.
+_PPO_KEYS = {f.name for f in dataclasses.fields(PPOConfig)} - _TASK_FIELDS
 _SIM_KEYS = {"reward_weights", "progress_potential", "observation", "local_size", "gamma"}
 
 
@@ -176,6 +181,12 @@ def _agent(source: str, name: str, d: Any) -> AgentConfig:
         for k in hp:
             if k in _TASK_FIELDS:
                 raise _fail(source, f"{where}.hyperparameters.{k}", "is set by the task, not here.")
+            if k not in _PPO_KEYS:
+                raise _fail(
+                    source,
+                    f"{where}.hyperparameters.{k}",
+                    f"unknown hyperparameter: use some of {sorted(_PPO_KEYS)}.",
+                )
         if not isinstance(d.get("sim", {}), dict):
             raise _fail(source, f"{where}.sim", f"{d['sim']!r} is not an object.")
         for k in cfg.sim:
@@ -218,6 +229,7 @@ def parse_configs(doc: Any, source: str = "configs") -> PinnedConfigs:
     )
 
 
+@functools.lru_cache(maxsize=8)
 def load_configs(name: str) -> PinnedConfigs:
     """The validated ``uavthreat/rlbench/configs/NAME.json`` (module doc)."""
     source = f"configs/{name}.json"

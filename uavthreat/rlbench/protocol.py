@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from uavthreat.rlbench.pinned import suite_configs
 from uavthreat.rlbench.policy_worker import (
     DEFAULT_RUN_TIMEOUT,
     PolicyWorker,
@@ -200,8 +201,11 @@ def run_benchmark(
     """
     s = get_suite(suite) if isinstance(suite, str) else suite
     say = progress or (lambda line: None)
+    pinned = suite_configs(s)
     for a in agents:
-        if a not in AGENTS:
+        if pinned is not None:
+            pinned.agent(a)  # an agent without a pinned config is refused, naming the file's
+        elif a not in AGENTS:
             raise ValueError(f"--agents: {a!r} is not a known agent: use some of {list(AGENTS)}.")
     if len(set(agents)) != len(agents):
         raise ValueError(f"--agents {','.join(agents)} names an agent twice: name each once.")
@@ -248,6 +252,9 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
         out_dir / "suite.json",
         {"suite": s.name, "version": s.version, "tasks": [t.to_dict() for t in s.tasks]},
     )
+    pinned = suite_configs(s)
+    if pinned is not None:  # the configs the runs train with, beside their results
+        write_json(out_dir / "configs.json", {"sha256": pinned.sha256, **pinned.document})
     t_start = time.perf_counter()
     for t in chosen:  # the normaliser: the reference on the test maps, once per task
         path = reference_path(out_dir, t.name)
@@ -262,6 +269,8 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
     skipped = 0
     for a in agents:
         for t in chosen:
+            if pinned is not None and not pinned.agent(a).applies_to(t):
+                continue  # e.g. MAPPO on the team tasks only
             for seed in range(seeds):
                 path = run_path(out_dir, a, t.name, seed)
                 if _usable(path, s, t, say) is not None:

@@ -27,6 +27,7 @@ from baselines.files import read_regular_file
 from uavthreat.rlbench.recipes import BASELINE_AGENTS, GreedyPolicy, agent_observation, train_config
 from uavthreat.rlbench.suites import EPISODE_SEED_BASE, Suite, Task, test_maps
 from uavthreat_env.atomic import write_json
+from uavthreat_env.batch_evaluation import evaluate_policy_batched, has_batch_actions
 from uavthreat_env.config import SimConfig
 from uavthreat_env.evaluation import combine_reports, evaluate_policy
 from uavthreat_env.scenario import Scenario
@@ -118,10 +119,14 @@ def evaluate_on_task(
     make_policy: Callable[[int, Scenario], Any],
     observation: str,
     trajectory: bool = True,
+    batched: bool = False,
 ) -> dict[str, Any]:
     """Scores of a policy on the test maps of ``task``.
 
-    ``make_policy(i, scenario)`` gives the policy of test map i. Returns ``p_success``
+    ``make_policy(i, scenario)`` gives the policy of test map i; with ``batched`` a policy
+    with ``act_batch`` flies the episodes of a map together on the batched simulator
+    (:func:`~uavthreat_env.batch_evaluation.evaluate_policy_batched`: the same maps, episode
+    seed and distribution, other draws than episode by episode). Returns ``p_success``
     (P(>= k)), ``p_all``, ``mean_steps`` (per UAV), ``exposure`` (mean per UAV, nats),
     ``episodes``, ``counts`` and, with ``trajectory``, one episode of the first test map.
     """
@@ -132,10 +137,9 @@ def evaluate_on_task(
         policy = make_policy(i, sc)
         if hasattr(policy, "reset"):
             policy.reset()
+        play = evaluate_policy_batched if batched and has_batch_actions(policy) else evaluate_policy
         reports.append(
-            evaluate_policy(
-                sc, policy, task.episodes_per_map, seed=EPISODE_SEED_BASE + i, config=sim
-            )
+            play(sc, policy, task.episodes_per_map, seed=EPISODE_SEED_BASE + i, config=sim)
         )
         if trajectory and i == 0:
             traj = fly_episode(sc, make_policy(i, sc), sim, EPISODE_SEED_BASE)
@@ -173,6 +177,10 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(1)
+    if suite.configs is not None:  # v2 on: the suite's pinned configs
+        from uavthreat.rlbench.pinned_runs import run_pinned
+
+        return run_pinned(suite, task, agent, seed)
     t0 = time.perf_counter()
     curve: list[list[float]] = []
     if agent in BASELINE_AGENTS:
@@ -213,7 +221,13 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
 
 def run_header(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     """The fields that name a run record: format, suite, version, task and its checksum and
-    fingerprint, agent, seed (what resuming matches on)."""
+    fingerprint, agent, seed (what resuming matches on); from v2, the sha256 of the pinned
+    configs (a run of other configs is not reused)."""
+    extra = {}
+    if suite.configs is not None:
+        from uavthreat.rlbench.pinned import suite_configs
+
+        extra["configs_sha256"] = suite_configs(suite).sha256
     return {
         "format": RUN_FORMAT,
         "suite": suite.name,
@@ -223,6 +237,7 @@ def run_header(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
         "task_fingerprint": task.fingerprint(),
         "agent": agent,
         "seed": int(seed),
+        **extra,
     }
 
 
@@ -348,4 +363,13 @@ def run_matches(record: dict[str, Any] | None, suite: Suite, task: Task) -> bool
         and record.get("task") == task.name
         and record.get("checksum") == task.checksum
         and record.get("task_fingerprint") == task.fingerprint()
+        and record.get("configs_sha256") == _configs_sha256(suite)
     )
+
+
+def _configs_sha256(suite: Suite) -> str | None:
+    if suite.configs is None:
+        return None
+    from uavthreat.rlbench.pinned import suite_configs
+
+    return suite_configs(suite).sha256

@@ -1,0 +1,91 @@
+"""The sweep that picked the PPO and MAPPO configs of ``uavthreat/rlbench/configs/v2.json``.
+
+    python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
+
+A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
+are never flown): the weight of the Eq. 6 exposure cost in the training reward x the entropy
+coefficient, 2 seeds each at a reduced budget, PPO on ``random15-1uav`` (easy) and MAPPO on
+``random15-3uav-k2`` (the team task of the medium tier). Every other field is the file's. The
+score is P(>= k) under the task's mission reward (no shaping), flown with the most probable
+action on the batched simulator, ``--episodes`` per validation map. Prints a markdown table
+(mean and the two seeds) and the best setting per agent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import time
+
+import numpy as np
+
+from baselines.training.ppo_run import train_ppo
+from uavthreat.rlbench.pinned import ppo_config, suite_configs
+from uavthreat.rlbench.runs import eval_sim
+from uavthreat.rlbench.suites import get_suite
+from uavthreat_env.batch_evaluation import evaluate_policy_batched
+from uavthreat_env.sim import resolve_scenario
+
+#: (agent, task) pairs swept, and the grid.
+PAIRS = (("ppo", "random15-1uav"), ("mappo", "random15-3uav-k2"))
+EXPOSURE = (0.1, 0.2)
+ENT_COEF = (0.003, 0.01)
+VAL_SEED_BASE = 8_000_000
+
+
+def validation_success(task, policy, episodes: int) -> float:
+    """P(>= k) of ``policy`` pooled over the validation maps of ``task``."""
+    sim = eval_sim(task, "local")
+    hits, n = 0.0, 0
+    for i, s in enumerate(task.val_map_seeds()):
+        sc = resolve_scenario(task.scenario, **task.scenario_kwargs, **({"seed": s} if s else {}))
+        rep = evaluate_policy_batched(sc, policy, episodes, seed=VAL_SEED_BASE + i, config=sim)
+        hits += rep.p_at_least(task.success_k) * episodes
+        n += episodes
+    return hits / n
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=300_000)
+    p.add_argument("--seeds", default="0,1")
+    p.add_argument("--episodes", type=int, default=20)
+    args = p.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    suite = get_suite("v2")
+    pinned = suite_configs(suite)
+    print("| agent | task | exposure weight | ent_coef | val P(>=k) mean | per seed | train [s] |")
+    print("|---|---|---|---|---|---|---|")
+    best: dict[str, tuple[float, tuple]] = {}
+    for agent, task_name in PAIRS:
+        base = pinned.agent(agent)
+        task = dataclasses.replace(suite.task(task_name), budget=args.steps)
+        for expo, ent in itertools.product(EXPOSURE, ENT_COEF):
+            weights = {**base.sim["reward_weights"], "exposure": expo}
+            cfg = dataclasses.replace(
+                base,
+                sim={**base.sim, "reward_weights": weights},
+                hyperparameters={**base.hyperparameters, "ent_coef": ent},
+            )
+            scores, secs = [], 0.0
+            for seed in seeds:
+                t0 = time.perf_counter()
+                result = train_ppo(ppo_config(cfg, task, seed), evaluate=False)
+                secs += time.perf_counter() - t0
+                policy = result.trainer.policy(deterministic=True, seed=seed)
+                scores.append(validation_success(task, policy, args.episodes))
+            m = float(np.mean(scores))
+            if agent not in best or m > best[agent][0]:
+                best[agent] = (m, (expo, ent))
+            print(
+                f"| {agent} | {task_name} | {expo} | {ent} | {m:.3f} | "
+                f"{', '.join(f'{s:.3f}' for s in scores)} | {secs:.0f} |",
+                flush=True,
+            )
+    for agent, (m, (expo, ent)) in best.items():
+        print(f"\nbest {agent}: exposure {expo}, ent_coef {ent} (validation P(>=k) {m:.3f})")
+
+
+if __name__ == "__main__":
+    main()

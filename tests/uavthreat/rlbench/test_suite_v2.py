@@ -1,0 +1,145 @@
+"""Suite v2 (tiers, test sets, frozen checksums), its pinned configs, and v1 left as it was."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+
+from baselines.training.ppo_config import PPOConfig
+from uavthreat.rlbench import get_suite, run_benchmark, verify_suite
+from uavthreat.rlbench.pinned import load_configs, parse_configs, ppo_config, suite_configs
+from uavthreat.rlbench.suites import TIERS, Task, episode_half_width
+
+#: sha256 (first 16) of every v1 task's definition, as v1 was frozen: a change is a new suite.
+V1_FINGERPRINTS = {
+    "tiny": "726041085545cf89",
+    "paper-1uav": "f7f7a011a1245abf",
+    "random15-1uav": "aff6dc46c8af7166",
+    "random30-1uav": "666554c8d767d9e0",
+    "random30-3uav-k2": "a40fb4cc21f27365",
+    "paper-dynamic": "6336c8466b5ef696",
+    "moving-reports": "70db339d41b328e3",
+    "turn-limited": "243d217b1f937ba7",
+    "closed-loop": "3af3d2b83feb007b",
+}
+
+
+def test_v1__definition_unchanged():
+    v1 = get_suite("v1")
+    assert {t.name: t.fingerprint()[:16] for t in v1.tasks} == V1_FINGERPRINTS
+    assert v1.configs is None and not v1.batched_evaluation
+    assert all(t.tier == "" and "tier" not in t.to_dict() for t in v1.tasks)
+
+
+def test_v2__tiers_and_budgets():
+    v2 = get_suite("v2")
+    assert {t.tier for t in v2.tasks} == set(TIERS)
+    for tier in TIERS:
+        assert v2.tier_tasks(tier), tier
+    for t in v2.tier_tasks("easy"):
+        assert t.budget == 1_000_000
+    for t in v2.tier_tasks("hard"):
+        assert 5_000_000 <= t.budget <= 20_000_000
+    assert any(t.team for t in v2.tasks)
+
+
+def test_v2__test_sets_give_a_half_width_of_at_most_0_01():
+    for t in get_suite("v2").tasks:
+        if t.test_seeds is not None:  # a task that draws its maps
+            assert len(t.test_map_seeds()) >= 200, t.name
+        assert episode_half_width(t.test_episodes) <= 0.01, t.name
+        # validation and test maps are disjoint, and both disjoint from training
+        if t.test_seeds is not None:
+            assert not set(t.val_map_seeds()) & set(t.test_map_seeds())
+
+
+def test_episode_half_width():
+    assert episode_half_width(9_604) == pytest.approx(0.01, rel=1e-4)
+    assert episode_half_width(100, p=0.0) == 0.0
+
+
+def test_v2__checksums_frozen():
+    verify_suite(get_suite("v2"))  # raises SuiteChecksumError naming a task that differs
+    verify_suite(get_suite("v1"))
+
+
+def test_task__bad_tier_is_refused():
+    with pytest.raises(ValueError, match="tier 'extreme'"):
+        Task("t", "tiny", tier="extreme")
+
+
+def test_configs__loaded_and_used():
+    v2 = get_suite("v2")
+    pinned = suite_configs(v2)
+    assert pinned is load_configs("v2") and pinned.suite == "v2"
+    assert {"random", "greedy", "reference", "ppo", "mappo", "dagger-vin"} <= set(pinned.agents)
+    task = v2.task("random15-3uav-k2")
+    assert pinned.agent("mappo").applies_to(task)
+    assert not pinned.agent("mappo").applies_to(v2.task("tiny"))
+    cfg = ppo_config(pinned.agent("mappo"), task, 3)
+    assert isinstance(cfg, PPOConfig) and cfg.algo == "mappo"
+    assert cfg.timesteps == task.budget and cfg.seed == 3 and cfg.sim.n_uavs == 3
+    assert cfg.eval_seeds == task.val_seeds and cfg.train_seeds == task.train_seeds
+    want = pinned.document["agents"]["mappo"]
+    assert cfg.learning_rate == want["hyperparameters"]["learning_rate"]
+    assert dict(cfg.sim.reward_weights) == want["sim"]["reward_weights"]
+
+
+def _doc():
+    return copy.deepcopy(load_configs("v2").document)
+
+
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        (lambda d: d["agents"]["ppo"]["hyperparameters"].update(learning_rate=-1), "learning_rate"),
+        (lambda d: d["agents"]["ppo"]["hyperparameters"].update(lr=0.1), "hyperparameters.lr"),
+        (lambda d: d["agents"]["ppo"]["hyperparameters"].update(timesteps=5), "timesteps"),
+        (lambda d: d["agents"]["mappo"].update(tasks="some"), "agents.mappo.tasks"),
+        (lambda d: d["agents"]["ppo"]["sim"].update(reward="x"), "agents.ppo.sim.reward"),
+        (lambda d: d["agents"]["dagger-vin"].update(max_timesteps=0), "max_timesteps"),
+        (lambda d: d["agents"].update(oracle={"kind": "baseline"}), "agents.oracle"),
+        (lambda d: d["agents"]["ppo"].pop("algo"), "agents.ppo.algo"),
+        (lambda d: d.update(format="other"), "format"),
+        (lambda d: d.update(extra=1), "extra"),
+    ],
+)
+def test_configs__bad_file_refused_naming_the_key(edit, key):
+    doc = _doc()
+    edit(doc)
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")) as exc:
+        parse_configs(doc, "configs/v2.json")
+    assert str(exc.value).startswith("configs/v2.json: ")
+
+
+def test_configs__unknown_file_refused():
+    with pytest.raises(ValueError, match="configs/v9.json"):
+        load_configs("v9")
+
+
+def test_configs__unpinned_agent_refused(tmp_path):
+    with pytest.raises(ValueError, match="no pinned config for suite 'v2'"):
+        run_benchmark("v2", ["dqn"], 1, tmp_path / "o")
+
+
+def test_v2__leaderboard_prints_configs_and_episode_interval(tmp_path):
+    out = tmp_path / "v2"
+    run_benchmark("v2", ["random", "greedy", "reference"], 2, out, tasks=["tiny"], figures=False)
+    doc = json.loads((out / "results.json").read_text())
+    pinned = load_configs("v2")
+    assert doc["configs"]["sha256"] == pinned.sha256
+    assert doc["configs"]["agents"] == pinned.document["agents"]
+    greedy = doc["agents"]["greedy"]["tasks"]["tiny"]
+    iv = greedy["intervals"]
+    assert iv["episodes"] == 9_800 and greedy["runs"][0]["episodes"] == 9_800
+    assert 0 <= iv["episode_half_width"] <= 0.01
+    assert iv["seeds_ci"][0] <= iv["p_success"] <= iv["seeds_ci"][1]
+    board = (out / "leaderboard.md").read_text()
+    assert "## P(>= k): the interval over seeds beside the episode interval" in board
+    assert f"| tiny | easy | greedy | {iv['p_success']:.3f} |" in board
+    assert f"± {iv['episode_half_width']:.4f} | 9800 |" in board
+    assert "## Pinned agent configs (`configs/v2.json`" in board
+    assert '"learning_rate": 0.001' in board
+    assert json.loads((out / "configs.json").read_text())["sha256"] == pinned.sha256
