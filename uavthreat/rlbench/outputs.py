@@ -103,6 +103,7 @@ def _scores(ref: dict[str, float], per_task: dict[str, list]) -> list[list[float
 def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[str, Any]:
     """``results.json`` (schema in ``docs/leaderboard.md``)."""
     agents: dict[str, Any] = {}
+    tiered = any(t.tier for t in suite.tasks)  # v2 on; the schema of v1 and smoke as it was
     for agent, per_task in runs.items():
         tasks: dict[str, Any] = {}
         for t, recs in per_task.items():
@@ -112,8 +113,8 @@ def results_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict[st
                 "normalised": {"mean": m, "ci": [ci[0], ci[1]]},
                 "p_success": float(np.mean([r["p_success"] for r in recs])),
                 "p_all": float(np.mean([r["p_all"] for r in recs])),
-                # the interval over seeds beside the one from episode noise (rlbench.intervals)
-                "intervals": task_intervals(recs, ref[t]),
+                # from v2: the interval over seeds beside the episode one (rlbench.intervals)
+                **({"intervals": task_intervals(recs, ref[t])} if tiered else {}),
                 "runs": [
                     {
                         **{k: r.get(k) for k in RUN_KEYS if k != "normalised"},
@@ -299,7 +300,7 @@ def leaderboard_markdown(
                 f"{len(t.test_map_seeds())} x {t.episodes_per_map} | "
                 f"{stats['reference_p_success'][t.name]:.3f} | `{t.checksum[:16]}` |"
             )
-    if suite.tasks[0].tier:  # v2 on: both intervals, and the pinned configs
+    if any(t.tier for t in suite.tasks):  # v2 on: both intervals, and the pinned configs
         lines += ["", *intervals_markdown(suite, results)]
     pinned = suite_configs(suite)
     if pinned is not None:

@@ -22,10 +22,24 @@ from uavthreat.rlbench.pinned import (
     ppo_config,
     suite_configs,
 )
-from uavthreat.rlbench.runs import _unsupported, baseline_factory, evaluate_on_task, run_header
+from uavthreat.rlbench.runs import (
+    baseline_factory,
+    evaluate_on_task,
+    run_header,
+    run_one,
+    unsupported_record,
+)
 from uavthreat.rlbench.suites import Suite, Task
 
-__all__ = ["run_pinned", "run_budget"]
+__all__ = ["run_pinned", "run_budget", "run_job"]
+
+
+def run_job(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
+    """The unit of work of the protocol: :func:`run_pinned` for a suite with pinned configs,
+    else :func:`~uavthreat.rlbench.runs.run_one` (the built-in recipes of v1 and smoke)."""
+    if suite.configs is not None:
+        return run_pinned(suite, task, agent, seed)
+    return run_one(suite, task, agent, seed)
 
 
 def run_budget(suite: Suite, task: Task, agent: str) -> int:
@@ -44,6 +58,9 @@ def _value(x: Any) -> float:
 
 def run_pinned(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     """Train (by its pinned config) and evaluate ``agent`` on ``task`` with ``seed``."""
+    import torch
+
+    torch.set_num_threads(1)
     cfg = suite_configs(suite).agent(agent)
     t0 = time.perf_counter()
     curve: list[list[float]] = []
@@ -66,7 +83,7 @@ def run_pinned(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
         try:
             result = train(imitation_config(cfg, task, seed))
         except ValueError as exc:  # the recipe cannot train on this task (e.g. its expert)
-            return _unsupported(suite, task, agent, seed, str(exc))
+            return unsupported_record(suite, task, agent, seed, str(exc))
         model = result.model
         make = lambda i, sc: SB3Policy(model, deterministic=True)  # noqa: E731
         curve = [

@@ -23,6 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 from uavthreat.rlbench.pinned import suite_configs
+from uavthreat.rlbench.pinned_runs import run_job
 from uavthreat.rlbench.policy_worker import (
     DEFAULT_RUN_TIMEOUT,
     PolicyWorker,
@@ -36,7 +37,6 @@ from uavthreat.rlbench.runs import (
     read_run,
     reference_path,
     run_matches,
-    run_one,
     run_path,
     write_run,
 )
@@ -84,7 +84,7 @@ class BenchmarkResult(dict):
 
 def _ray_run(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     # a module-level function: what ray.remote ships to the workers
-    return run_one(suite, task, agent, seed)
+    return run_job(suite, task, agent, seed)
 
 
 def _run_on_ray(address: str, todo: list, on_done: Callable) -> None:
@@ -259,7 +259,7 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
     for t in chosen:  # the normaliser: the reference on the test maps, once per task
         path = reference_path(out_dir, t.name)
         if _usable(path, s, t, say) is None:
-            write_run(path, run_one(s, t, "reference", 0))
+            write_run(path, run_job(s, t, "reference", 0))
         if read_run(path)["p_success"] <= 0:
             raise ValueError(
                 f"task {t.name!r} of suite {s.name!r}: the reference never succeeds on its test "
@@ -298,7 +298,7 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
         _run_on_ray(address, todo_trained, on_done)
     else:
         for job in todo_trained:
-            on_done(job, run_one(*job[:4]))
+            on_done(job, run_job(*job[:4]))
     ran, user_skipped, failures = _user_runs(s, chosen, seeds, out_dir, user, say)
     from uavthreat.rlbench.outputs import write_outputs
 

@@ -47,6 +47,7 @@ __all__ = [
     "check_run",
     "record_digest",
     "failed_record",
+    "unsupported_record",
     "run_matches",
     "RECORD_HASH",
 ]
@@ -177,10 +178,6 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(1)
-    if suite.configs is not None:  # v2 on: the suite's pinned configs
-        from uavthreat.rlbench.pinned_runs import run_pinned
-
-        return run_pinned(suite, task, agent, seed)
     t0 = time.perf_counter()
     curve: list[list[float]] = []
     if agent in BASELINE_AGENTS:
@@ -193,7 +190,7 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
         try:
             result = train(train_config(agent, task, seed))
         except ValueError as exc:  # the recipe cannot train on this task (e.g. its expert)
-            return _unsupported(suite, task, agent, seed, str(exc))
+            return unsupported_record(suite, task, agent, seed, str(exc))
         train_seconds = time.perf_counter() - t0
         model = result.model
         make = lambda i, sc: SB3Policy(model, deterministic=True)  # noqa: E731
@@ -241,7 +238,7 @@ def run_header(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
     }
 
 
-def _unsupported(suite: Suite, task: Task, agent: str, seed: int, why: str) -> dict[str, Any]:
+def unsupported_record(suite: Suite, task: Task, agent: str, seed: int, why: str) -> dict[str, Any]:
     """The record of a recipe that cannot fly ``task``: it scores 0 (it does not arrive)."""
     return {
         **run_header(suite, task, agent, seed),
