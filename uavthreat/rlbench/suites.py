@@ -324,7 +324,7 @@ _V1 = _tasks(_V1_ROWS, budget=10_000)
 V2_TEST_MAPS = 200
 V2_TEST_EPISODES = 9_800
 #: v2 budgets [agent-steps] by tier, as RL benchmarks give them.
-V2_BUDGETS = {"easy": 1_000_000, "medium": 3_000_000, "hard": 10_000_000}
+V2_BUDGETS = {"easy": 1_000_000, "medium": 2_000_000, "hard": 5_000_000}
 #: The maps of v2: those of v1 with 200 test maps (the same seeds from _TEST_FROM, more of
 #: them), with their frozen checksums (``--print-checksums``).
 _MAPS_V2: dict[str, tuple[str, dict[str, Any], int | None, str]] = {
