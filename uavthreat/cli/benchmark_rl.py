@@ -85,7 +85,10 @@ def add_parser(subparsers: Any) -> None:
         "held-out random maps; write a markdown table, a JSON file and a figure to --out.",
     )
     g = p.add_argument_group("the benchmark protocol")
-    g.add_argument("--suite", help="a frozen suite: smoke or v1")
+    g.add_argument(
+        "--suite",
+        help="a frozen suite: smoke, v1 or v2 (v2: the agents of its pinned configs, uavthreat/rlbench/configs/v2.json)",
+    )
     g.add_argument(
         "--agents",
         type=_name_list,
