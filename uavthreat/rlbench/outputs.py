@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 
 from uavthreat.rlbench.ceiling import MATCH_ONLY_HEADROOM, ceiling_path, task_ceiling_summary
+from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
+from uavthreat.rlbench.pinned import configs_markdown, suite_configs
 from uavthreat.rlbench.recipes import AGENTS
 from uavthreat.rlbench.runs import read_run, reference_path, run_matches
 from uavthreat.rlbench.scores import (
@@ -120,6 +122,7 @@ def results_document(
     """``results.json`` (schema in ``docs/leaderboard.md``); ``tasks`` holds, per task with a
     ceiling record, the reference, ``ceiling``, ``headroom`` and ``match_only``."""
     agents: dict[str, Any] = {}
+    tiered = any(t.tier for t in suite.tasks)  # v2 on; the schema of v1 and smoke as it was
     for agent, per_task in runs.items():
         tasks: dict[str, Any] = {}
         for t, recs in per_task.items():
@@ -129,6 +132,8 @@ def results_document(
                 "normalised": {"mean": m, "ci": [ci[0], ci[1]]},
                 "p_success": float(np.mean([r["p_success"] for r in recs])),
                 "p_all": float(np.mean([r["p_all"] for r in recs])),
+                # from v2: the interval over seeds beside the episode one (rlbench.intervals)
+                **({"intervals": task_intervals(recs, ref[t])} if tiered else {}),
                 "runs": [
                     {
                         **{k: r.get(k) for k in RUN_KEYS if k != "normalised"},
@@ -159,7 +164,11 @@ def results_document(
         for t in suite.tasks
         if t.name in (ceilings or {})
     }
-    return {"suite": suite.name, "version": suite.version, "tasks": tasks, "agents": agents}
+    doc = {"suite": suite.name, "version": suite.version, "tasks": tasks, "agents": agents}
+    pinned = suite_configs(suite)
+    if pinned is not None:  # the pinned agent configs the runs were trained with
+        doc["configs"] = {"sha256": pinned.sha256, **pinned.document}
+    return doc
 
 
 def _band(curves: list[list[list[float]]]) -> dict[str, list] | None:
@@ -355,6 +364,11 @@ def leaderboard_markdown(
                 f"{len(t.test_map_seeds())} x {t.episodes_per_map} | "
                 f"{stats['reference_p_success'][t.name]:.3f} | `{t.checksum[:16]}` |"
             )
+    if any(t.tier for t in suite.tasks):  # v2 on: both intervals, and the pinned configs
+        lines += ["", *intervals_markdown(suite, results)]
+    pinned = suite_configs(suite)
+    if pinned is not None:
+        lines += ["", *configs_markdown(pinned)]
     if figures:
         lines += ["", "## Figures", ""]
         lines += [f"- `{f}`" for f in figures]

@@ -24,6 +24,8 @@ from collections.abc import Callable
 from typing import Any
 
 from uavthreat.rlbench.ceiling import ceiling_path, ceiling_record
+from uavthreat.rlbench.pinned import suite_configs
+from uavthreat.rlbench.pinned_runs import run_job
 from uavthreat.rlbench.policy_worker import (
     DEFAULT_RUN_TIMEOUT,
     PolicyWorker,
@@ -37,7 +39,6 @@ from uavthreat.rlbench.runs import (
     read_run,
     reference_path,
     run_matches,
-    run_one,
     run_path,
     write_run,
 )
@@ -85,7 +86,7 @@ class BenchmarkResult(dict):
 
 def _ray_run(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     # a module-level function: what ray.remote ships to the workers
-    return run_one(suite, task, agent, seed)
+    return run_job(suite, task, agent, seed)
 
 
 def _run_on_ray(address: str, todo: list, on_done: Callable) -> None:
@@ -202,8 +203,11 @@ def run_benchmark(
     """
     s = get_suite(suite) if isinstance(suite, str) else suite
     say = progress or (lambda line: None)
+    pinned = suite_configs(s)
     for a in agents:
-        if a not in AGENTS:
+        if pinned is not None:
+            pinned.agent(a)  # an agent without a pinned config is refused, naming the file's
+        elif a not in AGENTS:
             raise ValueError(f"--agents: {a!r} is not a known agent: use some of {list(AGENTS)}.")
     if len(set(agents)) != len(agents):
         raise ValueError(f"--agents {','.join(agents)} names an agent twice: name each once.")
@@ -250,11 +254,14 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
         out_dir / "suite.json",
         {"suite": s.name, "version": s.version, "tasks": [t.to_dict() for t in s.tasks]},
     )
+    pinned = suite_configs(s)
+    if pinned is not None:  # the configs the runs train with, beside their results
+        write_json(out_dir / "configs.json", {"sha256": pinned.sha256, **pinned.document})
     t_start = time.perf_counter()
     for t in chosen:  # the normaliser: the reference on the test maps, once per task
         path = reference_path(out_dir, t.name)
         if _usable(path, s, t, say) is None:
-            write_run(path, run_one(s, t, "reference", 0))
+            write_run(path, run_job(s, t, "reference", 0))
         if read_run(path)["p_success"] <= 0:
             raise ValueError(
                 f"task {t.name!r} of suite {s.name!r}: the reference never succeeds on its test "
@@ -273,6 +280,8 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
     skipped = 0
     for a in agents:
         for t in chosen:
+            if pinned is not None and not pinned.agent(a).applies_to(t):
+                continue  # e.g. MAPPO on the team tasks only
             for seed in range(seeds):
                 path = run_path(out_dir, a, t.name, seed)
                 if _usable(path, s, t, say) is not None:
@@ -300,7 +309,7 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
         _run_on_ray(address, todo_trained, on_done)
     else:
         for job in todo_trained:
-            on_done(job, run_one(*job[:4]))
+            on_done(job, run_job(*job[:4]))
     ran, user_skipped, failures = _user_runs(s, chosen, seeds, out_dir, user, say)
     from uavthreat.rlbench.outputs import write_outputs
 
