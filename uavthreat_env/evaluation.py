@@ -5,9 +5,13 @@
 * :func:`evaluate_policy` plays any policy with a ``predict(observation)`` method (the
   :class:`Policy` protocol) through the PettingZoo environment.
 
-Monte Carlo runs in batches whose size comes from a memory budget (:func:`chunk_for_budget`,
-:func:`episode_state_bytes`), so the simulator's per-episode state stays bounded whatever the
-map. Both return a :class:`~uavthreat_env.report.MissionReport` and follow the model of
+Fixed paths flown open loop occupy only their own cells, so Monte Carlo simulates only those
+(the simulator's ``region``): its per-cell tables and per-episode state, and so its time and
+memory, grow with the paths, not the map, and its episodes are the whole-map simulator's, draw
+for draw (see :func:`monte_carlo` for when the whole map is simulated instead). It runs in
+batches whose size comes from a memory budget (:func:`chunk_for_budget`,
+:func:`episode_state_bytes`) counted per simulated cell, so the per-episode state stays bounded
+whatever the map. Both return a :class:`~uavthreat_env.report.MissionReport` and follow the model of
 :mod:`uavthreat_env.exact` (presences drawn once per episode and shared by the UAVs, one kill
 chance per entry). For users, this module also re-exports the exact evaluation
 (:func:`exact_outcome`, :func:`exact_report`, :func:`conditional_presence`) and the report
@@ -33,7 +37,7 @@ from .exact import (
     exact_report,
 )
 from .report import EvaluationError, MissionReport, combine_reports, wilson_interval
-from .risk import RiskMap
+from .risk import RiskMap, kill_probability
 from .scenario import Scenario
 from .validation import as_generator, check_int, check_seed
 
@@ -59,9 +63,10 @@ __all__ = [
 
 # --------------------------------------------------------------------------- Monte Carlo
 DEFAULT_CHUNK = 4096  # most episodes per batch: fastest with BatchSim.run in bench_montecarlo
-# Bytes of per-episode simulator state one batch may hold: with the defaults, a map of n cells
-# gets batches of min(4096, 64 MiB / (2 n + ...)) episodes (4096 up to ~8k cells, 8 on a
-# 2000 x 2000 map), so this part of the memory stays at most 64 MiB whatever the map.
+# Bytes of per-episode simulator state one batch may hold: with the defaults, n simulated cells
+# (the paths' cells, or the map's when monte_carlo simulates all of it) get batches of
+# min(4096, 64 MiB / (2 n + ...)) episodes (4096 up to ~8k cells, 8 for 4M cells), so this
+# part of the memory stays at most 64 MiB whatever the map.
 DEFAULT_MEMORY_BUDGET = 64 * 2**20
 
 
@@ -70,6 +75,8 @@ def episode_state_bytes(
 ) -> int:
     """Estimated bytes :class:`~uavthreat_env.sim.BatchSim` holds per episode (its batch state).
 
+    ``n_cells`` is the number of cells simulated: the map's, or the region's when the
+    simulator is restricted to one (:func:`monte_carlo`'s paths).
     Per episode: the threat table ``truth`` (``int16`` per cell, 2 bytes x ``n_cells``), a
     belief row of ``float64`` per cell when beliefs are per episode (moving threats or
     reports; 8 bytes x ``n_cells``), one flag per scripted event, and per UAV about 64 bytes
@@ -207,6 +214,41 @@ def _check_flyable(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> None:
             )
 
 
+def _path_region(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> NDArray[np.int64] | None:
+    """The cells of the paths (sorted unique flat ids), when the simulator restricted to them
+    flies the same episodes as on the whole map; None when it might not (:func:`monte_carlo`).
+
+    A UAV flies its direction table cell by cell along its path unless a move is masked: it
+    then stays, and the rest of its table leads off the path. No move is masked when every
+    cell a path enters has a finite exposure (P(S) < 1) under every map of the scenario (the
+    prior and each event's: which of them holds at an entry may depend on the draws), and no
+    patrol unit that makes its cell impassable (P(S) = 1 once present, e.g. latent model) sits
+    in a cell at the step a UAV on schedule enters it (UAV entries are on schedule until the
+    first masked move). Moving threats act on the whole map: None.
+    """
+    if sc.threat_speed > 0.0:
+        return None
+    maps = [sc.risk] + [ev.risk for ev in sc.events]
+    for cells in cell_paths:
+        entered = cells[1:]  # the cell entered at step s is cells[s + 1]
+        if any(not np.isfinite(mp.exposure[entered]).all() for mp in maps):
+            return None
+        steps = np.arange(entered.size)
+        for route in sc.patrols:
+            r = np.asarray(route, dtype=np.int64)
+            met = entered[r[steps % r.size] == entered]  # entered while the unit is there
+            for mp in maps:
+                pk = kill_probability(
+                    1.0,
+                    mp.p_detect_given_threat[met],
+                    mp.p_detect_given_clear[met],
+                    mp.p_kill_given_detect[met],
+                )
+                if np.any(pk >= 1.0 - 1e-9):  # a margin for the kernel's own rounding
+                    return None
+    return np.unique(np.concatenate(cell_paths))
+
+
 # A signature with a numpy docstring, alike in shape to the planners' (plan_path, plan_heading)
 # only.
 def monte_carlo(
@@ -230,7 +272,15 @@ def monte_carlo(
     paths : list of Path or of sequences of flat ids
         One per UAV; each starts at the origin, ends at the target and does not visit the
         target before its end, nor enter a cell with P(S) = 1 (the simulator masks such a
-        move, so the UAV could not follow the path).
+        move, so the UAV could not follow the path). Only the cells of the paths are
+        simulated (the simulator's ``region``), so time and memory grow with the paths and
+        not with the map, and the episodes are those of the whole-map simulator, draw for draw
+        (presences are drawn lazily, per cell entered). The whole map is simulated instead
+        when a UAV could leave its path: when a scenario's event map makes a cell of a path
+        impassable (P(S) = 1), or a patrol unit that makes its cell impassable is in a cell
+        of a path when a UAV enters it (the simulator masks that move, the UAV stays, and the
+        rest of its open-loop moves lead off the path); and with moving threats (refused by
+        the simulator's ``run``, as before).
     episodes : int
         Number of episodes (missions).
     seed : int, numpy.random.Generator or None
@@ -248,10 +298,11 @@ def monte_carlo(
     memory_budget : int or None
         Bytes of per-episode simulator state a batch may hold (default
         :data:`DEFAULT_MEMORY_BUDGET`, 64 MiB): the batch is
-        ``chunk_for_budget(n_cells, m, memory_budget, cap=chunk_size)`` episodes, so memory
-        stays bounded whatever the map and ``episodes`` (the estimate is
-        :func:`episode_state_bytes`). ``None``: batches of ``chunk_size``. The simulator's
-        per-map tables come on top (they do not grow with the batch).
+        ``chunk_for_budget(n, m, memory_budget, cap=chunk_size)`` episodes, where n is the
+        number of simulated cells (the paths' distinct cells, or the map's when the whole map
+        is simulated), so memory stays bounded whatever the map and ``episodes`` (the estimate
+        is :func:`episode_state_bytes`). ``None``: batches of ``chunk_size``. The simulator's
+        per-cell tables come on top (they do not grow with the batch).
 
     Returns
     -------
@@ -301,9 +352,12 @@ def monte_carlo(
         error=EvaluationError,
     )
     table = np.ascontiguousarray(actions[: min(n_moves, max_cycles)])
+    # only the paths' cells, when the UAVs cannot leave them (the same episodes, draw for draw)
+    region = _path_region(sc, cell_paths)
+    n_simulated = sc.grid.n_cells if region is None else region.size
     # batch size from the memory budget (BatchSim.run needs static threats: shared beliefs)
     chunk_size = chunk_for_budget(
-        sc.grid.n_cells,
+        n_simulated,
         m,
         memory_budget,
         per_episode_beliefs=sc.threat_speed > 0.0,
@@ -327,6 +381,7 @@ def monte_carlo(
             seed=rng,
             launch_interval=0,
             loss_evidence=False,
+            region=region,
         )
         done_eps = 0
         while done_eps < episodes:

@@ -21,9 +21,11 @@ function here may allocate an array (it would not compile).
 
 All inputs are validated in Python (BatchSim) before these are called. The neighbour table is
 compact (:func:`encode_neighbors`): bit k of ``nb_code[c]`` says whether direction k stays on
-the grid, the bits from :data:`PARITY_BIT` up give the row parity, and the neighbour is
-``c + nb_delta[parity, k]``: 4 bytes per cell where an (n, D) int64 table takes 8 D (64 on
-square-8, 256 MB on a 2000 x 2000 map).
+the grid, the bits from :data:`PARITY_BIT` up give the cell's offset class (its row parity),
+and the neighbour is ``c + nb_delta[class, k]``: 4 bytes per cell where an (n, D) int64 table
+takes 8 D (64 on square-8, 256 MB on a 2000 x 2000 map). A simulator restricted to a region of
+the grid (:func:`encode_region_neighbors`, Monte Carlo of fixed paths) numbers the region's
+cells 0..n-1 and gives each cell a class of its own: the same kernels then step the region.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ __all__ = [
     "NO_NRT",
     "PARITY_BIT",
     "encode_neighbors",
+    "encode_region_neighbors",
     "decode_neighbors",
     "patrol_at",
     "exposure_of",
@@ -61,7 +64,7 @@ __all__ = [
 #: runtime (NRT), so array arguments pass without reference counting (module doc). The same
 #: options as ``planners.kernels.NO_NRT``.
 NO_NRT = {"cache": True, "_nrt": False}
-PARITY_BIT = 8  # nb_code[c] >> PARITY_BIT is the row parity of c (bits 0..D-1: valid directions)
+PARITY_BIT = 8  # nb_code[c] >> PARITY_BIT is the offset class of c (bits 0..D-1: valid directions)
 
 
 def encode_neighbors(grid: Grid) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
@@ -90,6 +93,51 @@ def encode_neighbors(grid: Grid) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
         code[parity::2] = block
     delta = off[:, :, 0] * cols + off[:, :, 1]
     return code.reshape(-1), np.ascontiguousarray(delta)
+
+
+def encode_region_neighbors(
+    grid: Grid, cells: NDArray[np.int64]
+) -> tuple[NDArray[np.int32], NDArray[np.int64]]:
+    """The compact neighbour table of the region ``cells`` of ``grid`` (sorted unique flat ids),
+    its cells renumbered ``0..n-1`` in that order: ``(nb_code, nb_delta)`` as
+    :func:`encode_neighbors` gives them, but with one offset class per cell.
+
+    ``nb_code[j] >> PARITY_BIT == j``, bit k is set where direction k of ``cells[j]`` leads to
+    a cell of the region, and ``nb_delta`` (n, D) int64 holds the offset of region ids
+    ``i - j`` of that neighbour ``cells[i]`` (0 where there is none). A move out of the region
+    is therefore masked as a move off the grid is. Costs O(n D), whatever the grid's size.
+
+    Examples
+    --------
+    >>> from uavthreat_env.grid import SquareGrid
+    >>> code, delta = encode_region_neighbors(SquareGrid(3, 3), np.array([0, 4, 8]))
+    >>> nb = decode_neighbors(code, delta, np.arange(3))  # region ids, -1: none in the region
+    >>> nb[:, 1].tolist(), int((nb >= 0).sum())  # direction 1 is (d_row, d_col) = (1, 1)
+    ([1, 2, -1], 4)
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    n = cells.shape[0]
+    if n >= 2 ** (31 - PARITY_BIT):
+        raise ValueError(
+            f"region has {n} cells: the compact neighbour table numbers at most "
+            f"{2 ** (31 - PARITY_BIT) - 1}; simulate the whole grid instead."
+        )
+    off = np.asarray(grid.offsets, dtype=np.int64)  # (2, D, 2) = (d_row, d_col) by parity
+    d = off.shape[1]
+    if d > PARITY_BIT:
+        raise ValueError(f"grid has {d} directions: the compact neighbour table holds at most 8.")
+    r, c = np.divmod(cells, grid.cols)
+    o = off[r % 2]  # (n, D, 2)
+    nr, nc = r[:, None] + o[..., 0], c[:, None] + o[..., 1]
+    inside = (nr >= 0) & (nr < grid.rows) & (nc >= 0) & (nc < grid.cols)
+    flat = np.where(inside, nr * grid.cols + nc, -1)
+    pos = np.minimum(np.searchsorted(cells, flat), max(n - 1, 0))
+    in_region = inside & (cells[pos] == flat)
+    own = np.arange(n, dtype=np.int64)
+    delta = np.where(in_region, pos - own[:, None], 0)
+    bits = (in_region.astype(np.int64) << np.arange(d, dtype=np.int64)).sum(axis=1)
+    code = (own << PARITY_BIT) | bits
+    return code.astype(np.int32), np.ascontiguousarray(delta, dtype=np.int64)
 
 
 def decode_neighbors(

@@ -82,10 +82,10 @@ The model
   shaping terms ``progress`` (potential-based) and ``exposure`` (Eq. 6 weight of the entered
   cell). ``StepResult.reward`` is their sum and ``StepResult.reward_terms`` each of them.
 
-API (shapes: B = ``n_envs`` episodes, m = ``n_uavs``, n = ``grid.n_cells``)
+API (shapes: B = ``n_envs`` episodes, m = ``n_uavs``, n = ``n_cells``: ``grid.n_cells``, or the region's)
 ------------------------------------------------------------------------------
 ``BatchSim(scenario, n_envs, n_uavs=None, *, config=None, auto_reset=False, seed=None,
-**options)``  (``options``: fields of :class:`~uavthreat_env.config.SimConfig`, overriding
+region=None, **options)``  (``options``: fields of :class:`~uavthreat_env.config.SimConfig`, overriding
 ``config``'s)
 
 ``reset(seed=None)``                   reset every episode (``seed`` re-seeds the generator)
@@ -168,7 +168,7 @@ from .sim_views import (
     true_threats,
 )
 from .threats import move_threats, propagate_belief
-from .validation import as_generator, check_int
+from .validation import as_generator, check_cell_ids, check_int
 
 __all__ = [
     "BatchSim",
@@ -219,6 +219,16 @@ class BatchSim:
         Off, it is None and the step writes only the summed reward: materialising four more
         (B, m) arrays per step costs ~10 % of a large-B step.
     seed : int or numpy.random.Generator, optional
+    region : sequence of flat ids, optional
+        Simulate only these cells of the grid (:func:`~uavthreat_env.evaluation.monte_carlo`
+        gives the cells of its fixed paths): the per-map tables and the per-episode state are
+        then sized by the region, not the map, and cells are numbered by their place in
+        ``numpy.unique(region)`` (in ``position``, ``truth``, ``origin``, ``target`` and every
+        view); a move out of the region is masked as a move off the grid. It must hold the
+        origin and the target; static threats only (no motion, reports or loss evidence).
+        While no UAV tries to leave it and presences are drawn lazily (static threats, without
+        ``draw_all_threats``), the episodes, their random draws included, are those of the
+        whole-grid simulator: lazy draws are made per cell entered, never per map cell.
     **options
         Fields of :class:`~uavthreat_env.config.SimConfig` (or its flat aliases such as
         ``step_cost``), overriding ``config``'s: ``max_cycles`` [steps] (default
@@ -266,6 +276,7 @@ class BatchSim:
         auto_reset: bool = False,
         reward_terms: bool = False,
         seed: int | np.random.Generator | None = None,
+        region: ArrayLike | None = None,
         **options: Any,
     ) -> None:
         if n_uavs is not None:
@@ -281,9 +292,11 @@ class BatchSim:
         # the options resolved against the scenario, as attributes of the same names
         vars(self).update(vars(resolve_options(cfg, sc)))
         dynamic = self._dynamic_belief
+        self.region = self._check_region(region, sc, dynamic)
         # refuse before allocating: numpy would raise MemoryError for some sizes and, for others,
         # commit pages until the OS kills the process
-        B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
+        B, m = self.n_envs, self.n_uavs
+        n = self.n_cells = self.grid.n_cells if self.region is None else self.region.size
         need = state_bytes(B, m, n, per_episode_beliefs=dynamic, n_events=len(sc.events))
         if need > MAX_STATE_BYTES:
             raise SimError(
@@ -298,10 +311,15 @@ class BatchSim:
         self.shared_belief = not dynamic
         self.origin = sc.origin_cell
         self.target = sc.target_cell
+        if self.region is not None:  # cells are numbered by their place in the region
+            self.origin, self.target = np.searchsorted(self.region, [self.origin, self.target])
+            self.origin, self.target = int(self.origin), int(self.target)
+            if self.potential is not None:
+                self.potential = self.potential[self.region]
 
         # maps: row 0 = prior, row e + 1 = event e (see "Memory" above)
         self.maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
-        tb, self._ps_table = map_tables(sc, self.maps, MAP_COPY_BYTES)
+        tb, self._ps_table = map_tables(sc, self.maps, MAP_COPY_BYTES, self.region)
         self._tables, self._tables_args = tb, tuple(tb)  # the kernels take plain tuples
         self._pocc = tb.p_occupied
         # the (n, D) valid-neighbour and degree tables only where threats move
@@ -332,6 +350,26 @@ class BatchSim:
         self.reset_episodes(np.ones(B, dtype=bool))
 
     # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _check_region(region: object, sc: Scenario, dynamic: bool) -> NDArray[np.int64] | None:
+        """The region option as sorted unique flat ids holding the origin and the target."""
+        if region is None:
+            return None
+        if dynamic:
+            raise SimError(
+                "region= needs static threats without reports or loss evidence (moving threats "
+                "and reports act on the whole map): leave region=None."
+            )
+        cells = np.unique(check_cell_ids("region", region, sc.grid.n_cells, error=SimError))
+        for name, c in (("origin", sc.origin_cell), ("target", sc.target_cell)):
+            if not np.isin(c, cells):
+                raise SimError(
+                    f"region does not hold the {name} cell {c}: give a region with the cells "
+                    "the UAVs can occupy, origin and target included."
+                )
+        cells.setflags(write=False)
+        return cells
+
     @property
     def _dynamic_belief(self) -> bool:
         """Whether beliefs change in flight (motion, reports, loss evidence): then every
@@ -374,7 +412,10 @@ class BatchSim:
         """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only.
 
         The grid's own table (:attr:`Grid.neighbors`, built on first use: 8 D bytes per cell);
-        the simulator itself steps with a compact one and never builds it."""
+        the simulator itself steps with a compact one and never builds it. With a ``region``:
+        the region's table, in region ids (-1 off the grid or out of the region)."""
+        if self.region is not None:
+            return self.neighbors_of(np.arange(self.n_cells))
         return self.grid.neighbors
 
     def neighbors_of(self, cells: NDArray[np.integer]) -> NDArray[np.int64]:

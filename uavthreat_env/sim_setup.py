@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from .config import SimConfig
 from .errors import SimError
-from .kernels import decode_neighbors, encode_neighbors
+from .kernels import decode_neighbors, encode_neighbors, encode_region_neighbors
 from .kinematics import check_initial_heading
 from .rewards import progress_potential
 from .risk import RiskMap
@@ -157,7 +157,10 @@ def _map_rows(rows: list[NDArray[np.float64]]) -> NDArray[np.float64]:
 
 
 def map_tables(
-    sc: Scenario, maps: list[RiskMap], copy_bytes: int
+    sc: Scenario,
+    maps: list[RiskMap],
+    copy_bytes: int,
+    region: NDArray[np.int64] | None = None,
 ) -> tuple[MapTables, NDArray[np.float64]]:
     """The kernels' :class:`MapTables` of ``sc`` and its ``maps`` (the prior, then each event's),
     and the (K, n) read-only belief P(S) table (Eq. 2) of the maps.
@@ -168,9 +171,18 @@ def map_tables(
     one writable (4, K, n) block instead (and the exposure table copied), the kernels'
     fastest form. P(S) and the exposure are the RiskMaps' cached ``p_kill`` and ``exposure``
     (identical to clipping Eq. 2 here, and shared with the planners and monte_carlo's checks).
+
+    ``region`` (sorted unique flat ids), when given, restricts every table to those cells,
+    renumbered ``0..n-1`` in that order: the values are the same arrays' entries (bit for bit),
+    the neighbour code is :func:`~uavthreat_env.kernels.encode_region_neighbors`, and patrol
+    route cells and event trigger cells outside the region become -1 (never entered there).
     """
+
+    def per_cell(a: NDArray[np.float64]) -> NDArray[np.float64]:
+        return a if region is None else a[region]
+
     fields = [
-        _map_rows([getattr(mp, f) for mp in maps])
+        _map_rows([per_cell(getattr(mp, f)) for mp in maps])
         for f in (
             "p_occupied",
             "p_detect_given_threat",
@@ -178,11 +190,19 @@ def map_tables(
             "p_kill_given_detect",
         )
     ]  # 4 x (K, n) read-only views (K = 1) or stacks
-    ps_table = _map_rows([mp.p_kill for mp in maps])
-    expo = _map_rows([mp.exposure for mp in maps])
+    ps_table = _map_rows([per_cell(mp.p_kill) for mp in maps])
+    expo = _map_rows([per_cell(mp.exposure) for mp in maps])
     if 4 * fields[0].nbytes <= copy_bytes:
         fields = list(np.stack(fields))
         expo = expo.copy()
+
+    def region_ids(c: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Flat ids as region ids (-1 outside the region; -1 stays -1)."""
+        if region is None or region.size == 0:
+            return c
+        pos = np.minimum(np.searchsorted(region, c), region.size - 1)
+        return np.where((c >= 0) & (region[pos] == c), pos, -1)
+
     events = sc.events
     ev = np.array(
         [
@@ -195,9 +215,12 @@ def map_tables(
     routes = sc.patrols
     patrol_routes = np.zeros((len(routes), max((len(r) for r in routes), default=1)), np.int64)
     for p, r in enumerate(routes):
-        patrol_routes[p, : len(r)] = r
+        patrol_routes[p, : len(r)] = region_ids(np.asarray(r, dtype=np.int64))
     # the compact neighbour table: 4 bytes per cell (kernels.encode_neighbors)
-    nb_code, nb_delta = encode_neighbors(sc.grid)
+    if region is None:
+        nb_code, nb_delta = encode_neighbors(sc.grid)
+    else:
+        nb_code, nb_delta = encode_region_neighbors(sc.grid, region)
     tables = MapTables(
         *fields,
         exposure=expo,
@@ -207,7 +230,7 @@ def map_tables(
         patrol_len=np.array([len(r) for r in routes], dtype=np.int64),
         ev_step=ev[0],
         ev_uav=ev[1],
-        ev_cell=ev[2],
+        ev_cell=np.ascontiguousarray(region_ids(ev[2])),
     )
     return tables, ps_table
 

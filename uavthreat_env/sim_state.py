@@ -76,8 +76,9 @@ class MapTables(NamedTuple):
     p_detect_clear: NDArray[np.float64]  # (K, n) P(D|~E)
     p_kill_detect: NDArray[np.float64]  # (K, n) P(S|D)
     exposure: NDArray[np.float64]  # (K, n) -log(1 - P(S)) of an entry [nats], inf: P(S) = 1
-    nb_code: NDArray[np.int32]  # (n,) bit k: direction k stays on the grid; >> PARITY_BIT: parity
-    nb_delta: NDArray[np.int64]  # (2, D) flat-id offset of direction k by row parity [cells]
+    nb_code: NDArray[np.int32]  # (n,) bit k: direction k stays on the grid; >> PARITY_BIT: class
+    nb_delta: NDArray[np.int64]  # (2, D) id offset of direction k by class (row parity) [cells];
+    # (n, D), one class per cell, for a simulator restricted to a region (encode_region_neighbors)
     patrol_routes: NDArray[np.int64]  # (P, L) cyclic route of each patrol unit (zero padded)
     patrol_len: NDArray[np.int64]  # (P,) route lengths [steps]
     ev_step: NDArray[np.int64]  # (E,) step that triggers event e, -1: none [steps]

@@ -211,8 +211,11 @@ def test_monte_carlo__batch_size_follows_the_memory_budget():
     g = SquareGrid(300, 300)
     risk = RiskMap.from_kill_probability(g, 0.01)
     path = [[g.index(299 - i, 299 - i) for i in range(300)]]
+    # only the path's 300 cells are simulated: the budget counts them, not the map's 90,000
     rep = monte_carlo(risk, path, 200, seed=0, memory_budget=4 * 2**20)
-    assert rep.chunk_size == 4 * 2**20 // (2 * 90_000 + 128) == 23
+    assert rep.chunk_size == DEFAULT_CHUNK
+    rep = monte_carlo(risk, path, 200, seed=0, memory_budget=20_000)
+    assert rep.chunk_size == 20_000 // (2 * 300 + 128) == 27
     assert monte_carlo(risk, path, 200, seed=0, chunk_size=10).chunk_size == 10
     assert monte_carlo(risk, path, 50, seed=0, memory_budget=None).chunk_size == DEFAULT_CHUNK
 
@@ -237,7 +240,7 @@ def test_monte_carlo__reproducible_for_a_given_batch_size_whatever_the_budget():
     risk = RiskMap.from_kill_probability(SquareGrid(3, 3), np.linspace(0, 0.4, 9))
     paths = [[0, 4, 8], [0, 1, 5, 8]]
     a = monte_carlo(risk, paths, 5003, seed=5, chunk_size=100, memory_budget=None)
-    per = 2 * 9 + 64 * 2 + 64
+    per = 2 * 5 + 64 * 2 + 64  # the budget counts the paths' 5 distinct cells
     b = monte_carlo(risk, paths, 5003, seed=5, memory_budget=100 * per + per - 1)
     assert b.chunk_size == 100 and a.counts.tolist() == b.counts.tolist()
     assert a.mean_exposure == b.mean_exposure and a.mean_flight_time == b.mean_flight_time
