@@ -263,7 +263,9 @@ class BatchSim:
     (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``,
     ``report_p_detect``, ``report_p_false_alarm``, ``launch_interval``, ``loss_evidence``,
     ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
-    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
+    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None),
+    ``region`` (the simulated cells' flat ids, or None: the whole grid) and ``n_cells`` (how
+    many cells are simulated: the per-cell tables' and ``truth``'s width).
     """
 
     def __init__(
