@@ -272,15 +272,10 @@ def monte_carlo(
     paths : list of Path or of sequences of flat ids
         One per UAV; each starts at the origin, ends at the target and does not visit the
         target before its end, nor enter a cell with P(S) = 1 (the simulator masks such a
-        move, so the UAV could not follow the path). Only the cells of the paths are
-        simulated (the simulator's ``region``), so time and memory grow with the paths and
-        not with the map, and the episodes are those of the whole-map simulator, draw for draw
-        (presences are drawn lazily, per cell entered). The whole map is simulated instead
-        when a UAV could leave its path: when a scenario's event map makes a cell of a path
-        impassable (P(S) = 1), or a patrol unit that makes its cell impassable is in a cell
-        of a path when a UAV enters it (the simulator masks that move, the UAV stays, and the
-        rest of its open-loop moves lead off the path); and with moving threats (refused by
-        the simulator's ``run``, as before).
+        move, so the UAV could not follow the path). Only the paths' cells are simulated
+        (time and memory grow with the paths, not the map; the same episodes, draw for draw),
+        except where a UAV could leave its path: an event map or a patrol met on schedule
+        makes a path cell impassable, or threats move (see :func:`_path_region`).
     episodes : int
         Number of episodes (missions).
     seed : int, numpy.random.Generator or None

@@ -148,7 +148,13 @@ from .kinematics import (
 )
 from .risk import RiskMap
 from .scenario import Scenario
-from .sim_checks import check_action_table, check_actions, check_episodes, moves_to
+from .sim_checks import (
+    check_action_table,
+    check_actions,
+    check_episodes,
+    check_region,
+    moves_to,
+)
 from .sim_evidence import fuse_losses, fuse_map_report, loss_posterior
 from .sim_setup import check_flag, map_tables, motion_tables, resolve_options, resolve_scenario
 from .sim_state import (
@@ -168,7 +174,7 @@ from .sim_views import (
     true_threats,
 )
 from .threats import move_threats, propagate_belief
-from .validation import as_generator, check_cell_ids, check_int
+from .validation import as_generator, check_int
 
 __all__ = [
     "BatchSim",
@@ -220,15 +226,7 @@ class BatchSim:
         (B, m) arrays per step costs ~10 % of a large-B step.
     seed : int or numpy.random.Generator, optional
     region : sequence of flat ids, optional
-        Simulate only these cells of the grid (:func:`~uavthreat_env.evaluation.monte_carlo`
-        gives the cells of its fixed paths): the per-map tables and the per-episode state are
-        then sized by the region, not the map, and cells are numbered by their place in
-        ``numpy.unique(region)`` (in ``position``, ``truth``, ``origin``, ``target`` and every
-        view); a move out of the region is masked as a move off the grid. It must hold the
-        origin and the target; static threats only (no motion, reports or loss evidence).
-        While no UAV tries to leave it and presences are drawn lazily (static threats, without
-        ``draw_all_threats``), the episodes, their random draws included, are those of the
-        whole-grid simulator: lazy draws are made per cell entered, never per map cell.
+        Only these cells, static threats (:func:`~uavthreat_env.sim_checks.check_region`).
     **options
         Fields of :class:`~uavthreat_env.config.SimConfig` (or its flat aliases such as
         ``step_cost``), overriding ``config``'s: ``max_cycles`` [steps] (default
@@ -263,9 +261,8 @@ class BatchSim:
     (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``,
     ``report_p_detect``, ``report_p_false_alarm``, ``launch_interval``, ``loss_evidence``,
     ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
-    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None),
-    ``region`` (the simulated cells' flat ids, or None: the whole grid) and ``n_cells`` (how
-    many cells are simulated: the per-cell tables' and ``truth``'s width).
+    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None), ``region``
+    (simulated cells' flat ids, None: the whole grid), ``n_cells`` (how many are simulated).
     """
 
     def __init__(
@@ -294,7 +291,7 @@ class BatchSim:
         # the options resolved against the scenario, as attributes of the same names
         vars(self).update(vars(resolve_options(cfg, sc)))
         dynamic = self._dynamic_belief
-        self.region = self._check_region(region, sc, dynamic)
+        self.region = check_region(region, sc.grid.n_cells, sc.origin_cell, sc.target_cell, dynamic)
         # refuse before allocating: numpy would raise MemoryError for some sizes and, for others,
         # commit pages until the OS kills the process
         B, m = self.n_envs, self.n_uavs
@@ -311,13 +308,11 @@ class BatchSim:
         self.reward_terms = check_flag("reward_terms", reward_terms) or self.shaped
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
-        self.origin = sc.origin_cell
-        self.target = sc.target_cell
+        ends = np.array([sc.origin_cell, sc.target_cell])
         if self.region is not None:  # cells are numbered by their place in the region
-            self.origin, self.target = np.searchsorted(self.region, [self.origin, self.target])
-            self.origin, self.target = int(self.origin), int(self.target)
-            if self.potential is not None:
-                self.potential = self.potential[self.region]
+            ends = np.searchsorted(self.region, ends)
+            self.potential = None if self.potential is None else self.potential[self.region]
+        self.origin, self.target = int(ends[0]), int(ends[1])
 
         # maps: row 0 = prior, row e + 1 = event e (see "Memory" above)
         self.maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
@@ -352,26 +347,6 @@ class BatchSim:
         self.reset_episodes(np.ones(B, dtype=bool))
 
     # ------------------------------------------------------------------ helpers
-    @staticmethod
-    def _check_region(region: object, sc: Scenario, dynamic: bool) -> NDArray[np.int64] | None:
-        """The region option as sorted unique flat ids holding the origin and the target."""
-        if region is None:
-            return None
-        if dynamic:
-            raise SimError(
-                "region= needs static threats without reports or loss evidence (moving threats "
-                "and reports act on the whole map): leave region=None."
-            )
-        cells = np.unique(check_cell_ids("region", region, sc.grid.n_cells, error=SimError))
-        for name, c in (("origin", sc.origin_cell), ("target", sc.target_cell)):
-            if not np.isin(c, cells):
-                raise SimError(
-                    f"region does not hold the {name} cell {c}: give a region with the cells "
-                    "the UAVs can occupy, origin and target included."
-                )
-        cells.setflags(write=False)
-        return cells
-
     @property
     def _dynamic_belief(self) -> bool:
         """Whether beliefs change in flight (motion, reports, loss evidence): then every
@@ -414,8 +389,7 @@ class BatchSim:
         """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only.
 
         The grid's own table (:attr:`Grid.neighbors`, built on first use: 8 D bytes per cell);
-        the simulator itself steps with a compact one and never builds it. With a ``region``:
-        the region's table, in region ids (-1 off the grid or out of the region)."""
+        the simulator itself steps with a compact one and never builds it (a region's: ids in it)."""
         if self.region is not None:
             return self.neighbors_of(np.arange(self.n_cells))
         return self.grid.neighbors

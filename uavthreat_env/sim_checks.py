@@ -12,8 +12,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import SimError
+from .validation import check_cell_ids
 
-__all__ = ["action_word", "check_actions", "check_action_table", "check_episodes", "moves_to"]
+__all__ = [
+    "action_word",
+    "check_actions",
+    "check_action_table",
+    "check_episodes",
+    "check_region",
+    "moves_to",
+]
 
 
 def action_word(turn_limited: bool) -> str:
@@ -120,3 +128,35 @@ def moves_to(
                 "give the cell ahead or the one ahead to the left or right."
             )
     return np.where(active, k, 0)
+
+
+def check_region(
+    region: object, n_cells: int, origin: int, target: int, dynamic: bool
+) -> NDArray[np.int64] | None:
+    """The ``region`` option of :class:`~uavthreat_env.sim.BatchSim` as read-only sorted
+    unique flat ids holding the origin and the target (None: the whole grid).
+
+    The simulator then sizes its per-cell tables and per-episode state by the region, not the
+    map, and numbers cells by their place in it (in ``position``, ``truth``, ``origin``,
+    ``target`` and every view); a move out of the region is masked as a move off the grid.
+    While no UAV tries to leave it and presences are drawn lazily (static threats without
+    ``draw_all_threats``), the episodes, their random draws included, are the whole grid's:
+    lazy draws are made per cell entered, never per map cell. ``dynamic`` (beliefs that change
+    in flight: moving threats, reports, loss evidence, which act on the whole map) is refused.
+    """
+    if region is None:
+        return None
+    if dynamic:
+        raise SimError(
+            "region= needs static threats without reports or loss evidence (moving threats "
+            "and reports act on the whole map): leave region=None."
+        )
+    cells = np.unique(check_cell_ids("region", region, n_cells, error=SimError))
+    for name, c in (("origin", origin), ("target", target)):
+        if not np.isin(c, cells):
+            raise SimError(
+                f"region does not hold the {name} cell {c}: give a region with the cells "
+                "the UAVs can occupy, origin and target included."
+            )
+    cells.setflags(write=False)
+    return cells
