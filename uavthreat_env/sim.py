@@ -82,10 +82,10 @@ The model
   shaping terms ``progress`` (potential-based) and ``exposure`` (Eq. 6 weight of the entered
   cell). ``StepResult.reward`` is their sum and ``StepResult.reward_terms`` each of them.
 
-API (shapes: B = ``n_envs`` episodes, m = ``n_uavs``, n = ``grid.n_cells``)
+API (shapes: B = ``n_envs`` episodes, m = ``n_uavs``, n = ``n_cells``: ``grid.n_cells``, or the region's)
 ------------------------------------------------------------------------------
 ``BatchSim(scenario, n_envs, n_uavs=None, *, config=None, auto_reset=False, seed=None,
-**options)``  (``options``: fields of :class:`~uavthreat_env.config.SimConfig`, overriding
+region=None, **options)``  (``options``: fields of :class:`~uavthreat_env.config.SimConfig`, overriding
 ``config``'s)
 
 ``reset(seed=None)``                   reset every episode (``seed`` re-seeds the generator)
@@ -148,7 +148,13 @@ from .kinematics import (
 )
 from .risk import RiskMap
 from .scenario import Scenario
-from .sim_checks import check_action_table, check_actions, check_episodes, moves_to
+from .sim_checks import (
+    check_action_table,
+    check_actions,
+    check_episodes,
+    check_region,
+    moves_to,
+)
 from .sim_evidence import fuse_losses, fuse_map_report, loss_posterior
 from .sim_setup import check_flag, map_tables, motion_tables, resolve_options, resolve_scenario
 from .sim_state import (
@@ -219,6 +225,8 @@ class BatchSim:
         Off, it is None and the step writes only the summed reward: materialising four more
         (B, m) arrays per step costs ~10 % of a large-B step.
     seed : int or numpy.random.Generator, optional
+    region : sequence of flat ids, optional
+        Only these cells, static threats (:func:`~uavthreat_env.sim_checks.check_region`).
     **options
         Fields of :class:`~uavthreat_env.config.SimConfig` (or its flat aliases such as
         ``step_cost``), overriding ``config``'s: ``max_cycles`` [steps] (default
@@ -253,7 +261,8 @@ class BatchSim:
     (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``,
     ``report_p_detect``, ``report_p_false_alarm``, ``launch_interval``, ``loss_evidence``,
     ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
-    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None).
+    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None), ``region``
+    (simulated cells' flat ids, None: the whole grid), ``n_cells`` (how many are simulated).
     """
 
     def __init__(
@@ -266,6 +275,7 @@ class BatchSim:
         auto_reset: bool = False,
         reward_terms: bool = False,
         seed: int | np.random.Generator | None = None,
+        region: ArrayLike | None = None,
         **options: Any,
     ) -> None:
         if n_uavs is not None:
@@ -281,9 +291,11 @@ class BatchSim:
         # the options resolved against the scenario, as attributes of the same names
         vars(self).update(vars(resolve_options(cfg, sc)))
         dynamic = self._dynamic_belief
+        self.region = check_region(region, sc.grid.n_cells, sc.origin_cell, sc.target_cell, dynamic)
         # refuse before allocating: numpy would raise MemoryError for some sizes and, for others,
         # commit pages until the OS kills the process
-        B, m, n = self.n_envs, self.n_uavs, self.grid.n_cells
+        B, m = self.n_envs, self.n_uavs
+        n = self.n_cells = self.grid.n_cells if self.region is None else self.region.size
         need = state_bytes(B, m, n, per_episode_beliefs=dynamic, n_events=len(sc.events))
         if need > MAX_STATE_BYTES:
             raise SimError(
@@ -296,12 +308,15 @@ class BatchSim:
         self.reward_terms = check_flag("reward_terms", reward_terms) or self.shaped
         self.lazy = not dynamic and not bool(cfg.draw_all_threats)
         self.shared_belief = not dynamic
-        self.origin = sc.origin_cell
-        self.target = sc.target_cell
+        ends = np.array([sc.origin_cell, sc.target_cell])
+        if self.region is not None:  # cells are numbered by their place in the region
+            ends = np.searchsorted(self.region, ends)
+            self.potential = None if self.potential is None else self.potential[self.region]
+        self.origin, self.target = int(ends[0]), int(ends[1])
 
         # maps: row 0 = prior, row e + 1 = event e (see "Memory" above)
         self.maps: list[RiskMap] = [sc.risk] + [ev.risk for ev in sc.events]
-        tb, self._ps_table = map_tables(sc, self.maps, MAP_COPY_BYTES)
+        tb, self._ps_table = map_tables(sc, self.maps, MAP_COPY_BYTES, self.region)
         self._tables, self._tables_args = tb, tuple(tb)  # the kernels take plain tuples
         self._pocc = tb.p_occupied
         # the (n, D) valid-neighbour and degree tables only where threats move
@@ -374,7 +389,9 @@ class BatchSim:
         """(n, D) int64 C-contiguous neighbour table of the grid (-1 off the grid); read it only.
 
         The grid's own table (:attr:`Grid.neighbors`, built on first use: 8 D bytes per cell);
-        the simulator itself steps with a compact one and never builds it."""
+        the simulator itself steps with a compact one and never builds it (a region's: ids in it)."""
+        if self.region is not None:
+            return self.neighbors_of(np.arange(self.n_cells))
         return self.grid.neighbors
 
     def neighbors_of(self, cells: NDArray[np.integer]) -> NDArray[np.int64]:
