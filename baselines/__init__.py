@@ -7,7 +7,10 @@
   :class:`UAVVecEnv` (the SB3 vector env over the batched simulator), the RLlib engine;
 - :mod:`~baselines.imitation`: the planner's expert labels, the dataset, behaviour cloning and
   DAgger;
-- :mod:`~baselines.networks`: the planner-structured networks and their compiled value iteration.
+- :mod:`~baselines.networks`: the planner-structured networks and their compiled value iteration;
+- :mod:`~baselines.observed`: what a policy sees of the simulator (observations, masks);
+  :mod:`~baselines.logits`: action logits; :mod:`~baselines.files`: bounded reads of model
+  files; :mod:`~baselines.resize`: a trained SB3 policy rebuilt for maps of another size.
 
 :class:`ReferencePolicy` needs only the core dependencies; the other names need the ``rl``
 extra (torch, stable-baselines3) and are imported when first used.

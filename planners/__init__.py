@@ -8,6 +8,12 @@
   answers rises and §7 penalties with the guided query of :mod:`planners.dstar_lite.query`).
 - :mod:`planners.buckets`: the bucket queue behind cold starts; :class:`planners.team.queries.TargetPlanner`:
   many plans toward one target of one map (the team strategies' inner loop).
+- :mod:`planners.heading_cost`: the cost-to-go of every (cell, heading) state to one target;
+  :mod:`planners.time_expanded`: the safest walk of at most T moves on a map that changes with
+  time (the clairvoyant ceiling's planner).
+- :mod:`planners.distributed` and :mod:`planners.message_passing`: the asynchronous distributed
+  Bellman-Ford (§5.2); :mod:`planners.kernels`: the numba heap and neighbour kernels the planners
+  share; :mod:`planners.checks`: the shared argument checks.
 """
 
 from .api import METHODS, plan_path

@@ -6,10 +6,13 @@ scenarios and the multi-UAV simulation.
 - what is true and what is believed: :mod:`~uavthreat_env.scenario`,
   :mod:`~uavthreat_env.scenarios`, :mod:`~uavthreat_env.threats`;
 - the simulation: :mod:`~uavthreat_env.config` (:class:`SimConfig`), :mod:`~uavthreat_env.sim`
-  (:class:`~uavthreat_env.sim.BatchSim`) and its kernels, :mod:`~uavthreat_env.observations`,
-  :mod:`~uavthreat_env.rewards`;
+  (:class:`~uavthreat_env.sim.BatchSim`) with its typed state (:mod:`~uavthreat_env.sim_state`),
+  set-up (:mod:`~uavthreat_env.sim_setup`), in-flight evidence (:mod:`~uavthreat_env.sim_evidence`),
+  read-outs (:mod:`~uavthreat_env.sim_views`), checks (:mod:`~uavthreat_env.sim_checks`) and
+  kernels, :mod:`~uavthreat_env.observations`, :mod:`~uavthreat_env.rewards`;
 - mission success: :mod:`~uavthreat_env.exact`, :mod:`~uavthreat_env.report`,
-  :mod:`~uavthreat_env.evaluation`;
+  :mod:`~uavthreat_env.evaluation`, :mod:`~uavthreat_env.batch_evaluation`;
+- files written completely or not at all: :mod:`~uavthreat_env.atomic`;
 - the environments (PettingZoo, Gymnasium, TorchRL), their ids and rendering:
   :mod:`~uavthreat_env.envs`.
 """

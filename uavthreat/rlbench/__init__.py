@@ -2,7 +2,7 @@
 
 The package, by job:
 
-* :mod:`.suites`: :class:`Task`, :class:`Suite`, :data:`SUITES` (``smoke``, ``v1``), the
+* :mod:`.suites`: :class:`Task`, :class:`Suite`, :data:`SUITES` (``smoke``, ``v1``, ``v2``), the
   test-map checksums (:func:`maps_checksum`, :func:`verify_suite`, :func:`suite_checksums`);
 * :mod:`.recipes`: the named agents (:data:`AGENTS`), :class:`GreedyPolicy`, the training
   configs of the recipes;
@@ -11,6 +11,11 @@ The package, by job:
 * :mod:`.policy_worker`: a user policy's runs in a child process (failures, timeouts);
 * :mod:`.scores`: IQM, optimality gap, stratified bootstrap, probability of improvement,
   performance profiles (a numpy implementation of rliable's algorithms);
+* :mod:`.ceiling`: the clairvoyant ceiling per task and the headroom above the reference;
+* :mod:`.pinned` and :mod:`.pinned_runs`: the pinned agent configs of a suite version (v2 on)
+  and a run trained by them; :mod:`.intervals`: a score's interval over seeds and from the
+  noise of the test episodes;
+* :mod:`.models`: trained models given to ``benchmark-rl --model``;
 * :mod:`.outputs`: ``results.json``, ``statistics.json``, ``leaderboard.md``, figures;
 * :mod:`.animation`: a GIF per task, the best agent beside the reference.
 
