@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from uavthreat.rlbench.scores import bootstrap_mean_interval
+from uavthreat.rlbench.scores import seed_interval
 from uavthreat.rlbench.suites import Suite, episode_half_width
 
 __all__ = ["task_intervals", "intervals_markdown"]
@@ -24,15 +24,16 @@ __all__ = ["task_intervals", "intervals_markdown"]
 def task_intervals(recs: list[dict[str, Any]], ref_p: float) -> dict[str, Any]:
     """``{"p_success": mean, "seeds_ci": [lo, hi], "episode_half_width": hw,
     "normalised_episode_half_width": hw / ref, "episodes": n per run}`` of one agent's runs
-    on one task (runs that flew no episode, an unsupported recipe, give hw None)."""
+    on one task (runs that flew no episode, an unsupported recipe, give hw None; a single run
+    gives ``seeds_ci`` None)."""
     p = [float(r["p_success"]) for r in recs]
-    m, ci = bootstrap_mean_interval(p)
+    m = float(np.mean(p))
     flown = [int(r["episodes"]) for r in recs if r.get("episodes")]
     n = int(min(flown)) if flown else 0
     hw = episode_half_width(n, float(np.clip(np.mean(p), 0.0, 1.0))) if n else None
     return {
         "p_success": m,
-        "seeds_ci": [ci[0], ci[1]],
+        "seeds_ci": seed_interval(p),  # None for one seed
         "episode_half_width": hw,
         "normalised_episode_half_width": (hw / ref_p if hw is not None and ref_p > 0 else None),
         "episodes": n,
@@ -56,10 +57,10 @@ def intervals_markdown(suite: Suite, results: dict[str, Any]) -> list[str]:
             iv = d["tasks"].get(t.name, {}).get("intervals")
             if iv is None:
                 continue
-            hw = iv["episode_half_width"]
+            hw, ci = iv["episode_half_width"], iv["seeds_ci"]
             lines.append(
                 f"| {t.name} | {t.tier or '-'} | {a} | {iv['p_success']:.3f} | "
-                f"[{iv['seeds_ci'][0]:.3f}, {iv['seeds_ci'][1]:.3f}] | "
+                f"{'—' if ci is None else f'[{ci[0]:.3f}, {ci[1]:.3f}]'} | "
                 f"{'n/a' if hw is None else f'± {hw:.4f}'} | {iv['episodes']} |"
             )
     return lines

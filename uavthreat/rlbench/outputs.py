@@ -34,7 +34,9 @@ from uavthreat.rlbench.scores import (
     median,
     performance_profile,
     probability_of_improvement,
+    seed_interval,
     stratified_bootstrap,
+    t_mean_interval,
 )
 from uavthreat.rlbench.suites import Suite
 from uavthreat_env.atomic import write_json, write_text_atomic
@@ -127,9 +129,14 @@ def results_document(
         tasks: dict[str, Any] = {}
         for t, recs in per_task.items():
             norm = [_normalised(r, ref[t]) for r in recs]
-            m, ci = bootstrap_mean_interval(norm)
+            m, ci_t = t_mean_interval(norm)
             tasks[t] = {
-                "normalised": {"mean": m, "ci": [ci[0], ci[1]]},
+                # both 95 % intervals of the mean over seeds; None for one seed
+                "normalised": {
+                    "mean": m,
+                    "ci": seed_interval(norm),
+                    "mean_ci_t": None if ci_t is None else [ci_t[0], ci_t[1]],
+                },
                 "p_success": float(np.mean([r["p_success"] for r in recs])),
                 "p_all": float(np.mean([r["p_all"] for r in recs])),
                 # from v2: the interval over seeds beside the episode one (rlbench.intervals)
@@ -237,6 +244,27 @@ def _ci(value: float, ci: list[float]) -> str:
     return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
+#: A cell of an interval that is undefined (one seed).
+_UNDEFINED = "—"
+
+
+def _mean_ci(mean: float, ci: list[float] | None) -> str:
+    return f"{mean:.2f} " + (_UNDEFINED if ci is None else f"[{ci[0]:.2f}, {ci[1]:.2f}]")
+
+
+def _per_task_lines(agents: dict[str, Any], task_names: list[str], key: str) -> list[str]:
+    """The table of normalised success per agent (rows) and task (columns) with the interval
+    ``key`` of ``normalised`` (``ci`` the bootstrap, ``mean_ci_t`` the Student-t)."""
+    lines = ["| agent | " + " | ".join(task_names) + " |", "|---" * (len(task_names) + 1) + "|"]
+    for a, d in agents.items():
+        cells = []
+        for t in task_names:
+            n = d["tasks"].get(t, {}).get("normalised")
+            cells.append("-" if n is None else _mean_ci(n["mean"], n.get(key)))
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def ceiling_markdown_lines(suite: Suite, ceil: dict[str, Any]) -> list[str]:
     """The table of reference, ceiling and headroom per task (P(>= k), 95 % intervals)."""
     if not ceil:
@@ -292,18 +320,12 @@ def leaderboard_markdown(
             f"{_ci(g['optimality_gap'], g['optimality_gap_ci'])} | {len(d['tasks'])} | {n_runs} |"
         )
     task_names = [t.name for t in suite.tasks if any(t.name in d["tasks"] for d in agents.values())]
-    lines += ["", "## Normalised success per task (mean over seeds, 95% bootstrap interval)", ""]
-    lines.append("| agent | " + " | ".join(task_names) + " |")
-    lines.append("|---" * (len(task_names) + 1) + "|")
-    for a, d in agents.items():
-        cells = []
-        for t in task_names:
-            if t in d["tasks"]:
-                n = d["tasks"][t]["normalised"]
-                cells.append(f"{n['mean']:.2f} [{n['ci'][0]:.2f}, {n['ci'][1]:.2f}]")
-            else:
-                cells.append("-")
-        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Normalised success per task (mean over seeds, 95% bootstrap interval)",
+        "",
+        *_per_task_lines(agents, task_names, "ci"),
+    ]
     ceil = results.get("tasks", {})
     if ceil:
         cells = [
@@ -314,6 +336,16 @@ def leaderboard_markdown(
             for t in task_names
         ]
         lines.append("| *ceiling (clairvoyant)* | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Normalised success per task: the Student-t interval",
+        "",
+        "The mean over seeds with the 95 % interval mean +- t(0.975, n - 1) s / sqrt(n) (s the "
+        "standard deviation over the n seeds), beside the bootstrap interval above; "
+        f"{_UNDEFINED} where a task has one seed (no spread seen).",
+        "",
+        *_per_task_lines(agents, task_names, "mean_ci_t"),
+    ]
     lines += ceiling_markdown_lines(suite, ceil)
     lines += [
         "",

@@ -12,7 +12,11 @@ A small numpy implementation of rliable's algorithms (rliable is not a dependenc
 * :func:`probability_of_improvement` P(X > Y) of two agents: per task the Mann-Whitney
   statistic over all pairs of runs (ties count one half), averaged over tasks, with a
   stratified-bootstrap interval resampling both agents' runs;
-* :func:`performance_profile` the fraction of runs with score > tau, with bootstrap bands.
+* :func:`performance_profile` the fraction of runs with score > tau, with bootstrap bands;
+* :func:`t_mean_interval` the Student-t interval of a mean over seeds,
+  ``mean +- t(0.975, n - 1) s / sqrt(n)``, beside the bootstrap one
+  (:func:`bootstrap_mean_interval`); both undefined (None) for a single run, whose spread
+  over seeds nobody has seen.
 
 Scores of an agent are a list per task of its runs' normalised scores (a task may have fewer
 runs than another).
@@ -24,6 +28,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.stats import t as student_t
 
 from uavthreat_env.validation import as_generator, check_int, check_real
 
@@ -38,6 +43,8 @@ __all__ = [
     "probability_of_improvement",
     "performance_profile",
     "bootstrap_mean_interval",
+    "seed_interval",
+    "t_mean_interval",
     "DEFAULT_REPS",
 ]
 
@@ -214,3 +221,41 @@ def bootstrap_mean_interval(
 ) -> tuple[float, tuple[float, float]]:
     """Mean of ``values`` (e.g. one task's runs) and its 95 % percentile-bootstrap interval."""
     return stratified_bootstrap([values], mean, reps, seed=seed)
+
+
+def seed_interval(
+    values: Sequence[float], reps: int = DEFAULT_REPS, seed: int = 0
+) -> list[float] | None:
+    """The 95 % bootstrap interval of the mean of ``values`` as ``[lo, hi]``, or None for
+    fewer than two values (one run resamples to itself: a zero-width interval that would
+    claim a certainty no second seed has tested)."""
+    if len(values) < 2:
+        return None
+    _, (lo, hi) = bootstrap_mean_interval(values, reps, seed)
+    return [lo, hi]
+
+
+def t_mean_interval(
+    values: Sequence[float], confidence: float = 0.95
+) -> tuple[float, tuple[float, float] | None]:
+    """Mean of ``values`` and its Student-t interval ``mean +- t(q, n - 1) s / sqrt(n)``.
+
+    ``s`` is the sample standard deviation (``ddof=1``) and ``q = (1 + confidence) / 2``; the
+    interval is None for a single value (no spread to measure). With 2 seeds
+    ``t(0.975, 1) = 12.706``: the interval is wide, as it should be.
+
+    >>> m, (lo, hi) = t_mean_interval([0.0, 1.0])
+    >>> m, round(lo, 3), round(hi, 3)
+    (0.5, -5.853, 6.853)
+    >>> t_mean_interval([0.7])
+    (0.7, None)
+    """
+    check_real("confidence", confidence, 0.0, 1.0, hint="give a level in (0, 1), e.g. 0.95")
+    (x,) = _strata([values])
+    m = float(x.mean())
+    if x.size < 2:
+        return m, None
+    half = float(
+        student_t.ppf(0.5 + confidence / 2.0, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)
+    )
+    return m, (m - half, m + half)
