@@ -12,6 +12,7 @@ The package, by job:
 * :mod:`.scores`: IQM, optimality gap, stratified bootstrap, probability of improvement,
   performance profiles (a numpy implementation of rliable's algorithms);
 * :mod:`.outputs`: ``results.json``, ``statistics.json``, ``leaderboard.md``, figures;
+* :mod:`.marl_eval`: the runs in InstaDeep marl-eval's JSON format, ``marl_eval.json``;
 * :mod:`.animation`: a GIF per task, the best agent beside the reference.
 
 The command is ``uavthreat benchmark-rl --suite NAME`` (:mod:`uavthreat.cli.benchmark_rl`);

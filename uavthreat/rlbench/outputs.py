@@ -5,7 +5,8 @@ version (records that match their sha256 only, failed runs left out);
 :func:`results_document` builds ``results.json`` (the schema of ``docs/leaderboard.md``);
 :func:`statistics_document` the further statistics (median interval, probability of
 improvement, performance profiles, learning curves) of ``statistics.json``;
-:func:`leaderboard_markdown` the ``leaderboard.md``; :func:`write_outputs` writes them with the
+:func:`leaderboard_markdown` the ``leaderboard.md``; :func:`write_outputs` writes them, the runs
+in marl-eval's format (``marl_eval.json``, :mod:`.marl_eval`), with the
 figures (:mod:`baselines.figures`) and an animation per task (:mod:`.animation`).
 
 The score of a run is its normalised success: its P(>= k) divided by the reference's P(>= k)
@@ -25,6 +26,7 @@ import numpy as np
 
 from uavthreat.rlbench.ceiling import MATCH_ONLY_HEADROOM, ceiling_path, task_ceiling_summary
 from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
+from uavthreat.rlbench.marl_eval import MARL_EVAL, marl_eval_document
 from uavthreat.rlbench.pinned import configs_markdown, suite_configs
 from uavthreat.rlbench.recipes import AGENTS
 from uavthreat.rlbench.runs import read_run, reference_path, run_matches
@@ -408,14 +410,16 @@ def leaderboard_markdown(
 
 
 def write_outputs(out: str | os.PathLike, suite: Suite, figures: bool = True) -> dict[str, Any]:
-    """Write ``results.json``, ``statistics.json``, ``leaderboard.md``, the figures and the
-    animations of ``out`` (every file atomically); return the results document."""
+    """Write ``results.json``, ``statistics.json``, ``marl_eval.json``, ``leaderboard.md``, the
+    figures and the animations of ``out`` (every file atomically); return the results
+    document."""
     out = FilePath(out)
     ref, runs = collect(out, suite)
     results = results_document(suite, ref, runs, collect_ceilings(out, suite))
     stats = statistics_document(suite, ref, runs)
     write_json(out / "results.json", results)
     write_json(out / "statistics.json", stats)
+    write_json(out / MARL_EVAL, marl_eval_document(suite, ref, runs))  # marl-eval reads it
     made: list[str] = []
     if figures and runs:
         from uavthreat.rlbench.animation import write_task_animations
