@@ -9,6 +9,7 @@ import shutil
 import pytest
 
 from baselines.agents import reference_policy
+from tests.uavthreat.rlbench.test_marl_eval import check_marl_eval
 from uavthreat.cli.parser import main
 from uavthreat.rlbench import SuiteChecksumError, get_suite, run_benchmark, verify_suite
 from uavthreat.rlbench.suites import maps_checksum
@@ -85,7 +86,9 @@ def test_rlbench__smoke_end_to_end(smoke):
         assert set(agent["tasks"]) == {"tiny", "random-8x8"}
         for task in agent["tasks"].values():
             assert set(task) == {"normalised", "p_success", "p_all", "runs"}
-            assert set(task["normalised"]) == {"mean", "ci"}
+            assert set(task["normalised"]) == {"mean", "ci", "mean_ci_t"}
+            lo, hi = task["normalised"]["mean_ci_t"]
+            assert lo <= task["normalised"]["mean"] <= hi
             assert [r["seed"] for r in task["runs"]] == [0, 1]
     ref = doc["agents"]["reference"]
     for task in ref["tasks"].values():
@@ -102,6 +105,10 @@ def test_rlbench__smoke_end_to_end(smoke):
     assert maps_checksum(get_suite("smoke").tasks[0])[:16] in board
     assert "## Reference, clairvoyant ceiling and headroom per task" in board
     assert "| *ceiling (clairvoyant)* |" in board
+    marl = json.loads((out / "marl_eval.json").read_text())  # marl-eval's format, all agents
+    assert list(marl) == ["uavthreat-smoke-v1"]
+    assert all(all(v.values()) for v in check_marl_eval(marl).values())
+    assert sorted(marl["uavthreat-smoke-v1"]["tiny"]) == sorted(SMOKE_AGENTS)
     stats = json.loads((out / "statistics.json").read_text())
     assert stats["probability_of_improvement"]["reference"]["random"]["p"] > 0.9
     assert "ppo" in stats["learning_curves"]

@@ -13,7 +13,9 @@ from uavthreat.rlbench.scores import (
     optimality_gap,
     performance_profile,
     probability_of_improvement,
+    seed_interval,
     stratified_bootstrap,
+    t_mean_interval,
 )
 
 
@@ -90,3 +92,25 @@ def test_rlbench_scores__bad_scores_are_refused():
         stratified_bootstrap([[float("nan")]], mean)
     with pytest.raises(ValueError, match="reps"):
         stratified_bootstrap([[1.0]], mean, reps=0)
+
+
+def test_rlbench_scores__t_interval_of_known_values():
+    # 3 seeds: mean 0.4, s = 0.2, t(0.975, 2) = 4.3027 (the table) -> 0.4 -+ 4.3027 * 0.2 / sqrt(3)
+    m, (lo, hi) = t_mean_interval([0.2, 0.4, 0.6])
+    assert m == pytest.approx(0.4)
+    assert (lo, hi) == pytest.approx((0.4 - 0.49683, 0.4 + 0.49683), abs=1e-4)
+    # 2 seeds: s = sqrt(0.5), t(0.975, 1) = 12.7062 -> 0.5 -+ 12.7062 * sqrt(0.5) / sqrt(2)
+    m, (lo, hi) = t_mean_interval([0.0, 1.0])
+    assert (m, lo, hi) == pytest.approx((0.5, 0.5 - 6.3531, 0.5 + 6.3531), abs=1e-4)
+    # 90 %: t(0.95, 2) = 2.9200
+    _, (lo, _) = t_mean_interval([0.2, 0.4, 0.6], confidence=0.9)
+    assert lo == pytest.approx(0.4 - 2.9200 * 0.2 / 3**0.5, abs=1e-4)
+    assert t_mean_interval([1.0, 1.0, 1.0]) == (1.0, (1.0, 1.0))  # no spread over seeds
+
+
+def test_rlbench_scores__one_seed_has_no_interval():
+    assert t_mean_interval([0.7]) == (0.7, None)
+    assert seed_interval([0.7]) is None
+    # 2 seeds: resamples of (0, 1) have means 0, 0.5, 1 (a quarter each at the ends)
+    assert seed_interval([0.0, 1.0]) == [0.0, 1.0]
+    assert seed_interval([0.25, 0.25]) == [0.25, 0.25]
