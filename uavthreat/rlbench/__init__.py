@@ -17,6 +17,7 @@ The package, by job:
   noise of the test episodes;
 * :mod:`.models`: trained models given to ``benchmark-rl --model``;
 * :mod:`.outputs`: ``results.json``, ``statistics.json``, ``leaderboard.md``, figures;
+* :mod:`.marl_eval`: the runs in InstaDeep marl-eval's JSON format, ``marl_eval.json``;
 * :mod:`.animation`: a GIF per task, the best agent beside the reference.
 
 The command is ``uavthreat benchmark-rl --suite NAME`` (:mod:`uavthreat.cli.benchmark_rl`);

@@ -5,7 +5,8 @@ version (records that match their sha256 only, failed runs left out);
 :func:`results_document` builds ``results.json`` (the schema of ``docs/leaderboard.md``);
 :func:`statistics_document` the further statistics (median interval, probability of
 improvement, performance profiles, learning curves) of ``statistics.json``;
-:func:`leaderboard_markdown` the ``leaderboard.md``; :func:`write_outputs` writes them with the
+:func:`leaderboard_markdown` the ``leaderboard.md``; :func:`write_outputs` writes them, the runs
+in marl-eval's format (``marl_eval.json``, :mod:`.marl_eval`), with the
 figures (:mod:`baselines.figures`) and an animation per task (:mod:`.animation`).
 
 The score of a run is its normalised success: its P(>= k) divided by the reference's P(>= k)
@@ -25,6 +26,7 @@ import numpy as np
 
 from uavthreat.rlbench.ceiling import MATCH_ONLY_HEADROOM, ceiling_path, task_ceiling_summary
 from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
+from uavthreat.rlbench.marl_eval import MARL_EVAL, marl_eval_document
 from uavthreat.rlbench.pinned import configs_markdown, suite_configs
 from uavthreat.rlbench.recipes import AGENTS
 from uavthreat.rlbench.runs import read_run, reference_path, run_matches
@@ -34,7 +36,9 @@ from uavthreat.rlbench.scores import (
     median,
     performance_profile,
     probability_of_improvement,
+    seed_interval,
     stratified_bootstrap,
+    t_mean_interval,
 )
 from uavthreat.rlbench.suites import Suite
 from uavthreat_env.atomic import write_json, write_text_atomic
@@ -127,9 +131,14 @@ def results_document(
         tasks: dict[str, Any] = {}
         for t, recs in per_task.items():
             norm = [_normalised(r, ref[t]) for r in recs]
-            m, ci = bootstrap_mean_interval(norm)
+            m, ci_t = t_mean_interval(norm)
             tasks[t] = {
-                "normalised": {"mean": m, "ci": [ci[0], ci[1]]},
+                # both 95 % intervals of the mean over seeds; None for one seed
+                "normalised": {
+                    "mean": m,
+                    "ci": seed_interval(norm),
+                    "mean_ci_t": None if ci_t is None else [ci_t[0], ci_t[1]],
+                },
                 "p_success": float(np.mean([r["p_success"] for r in recs])),
                 "p_all": float(np.mean([r["p_all"] for r in recs])),
                 # from v2: the interval over seeds beside the episode one (rlbench.intervals)
@@ -237,6 +246,27 @@ def _ci(value: float, ci: list[float]) -> str:
     return f"{value:.3f} [{ci[0]:.3f}, {ci[1]:.3f}]"
 
 
+#: A cell of an interval that is undefined (one seed).
+_UNDEFINED = "—"
+
+
+def _mean_ci(mean: float, ci: list[float] | None) -> str:
+    return f"{mean:.2f} " + (_UNDEFINED if ci is None else f"[{ci[0]:.2f}, {ci[1]:.2f}]")
+
+
+def _per_task_lines(agents: dict[str, Any], task_names: list[str], key: str) -> list[str]:
+    """The table of normalised success per agent (rows) and task (columns) with the interval
+    ``key`` of ``normalised`` (``ci`` the bootstrap, ``mean_ci_t`` the Student-t)."""
+    lines = ["| agent | " + " | ".join(task_names) + " |", "|---" * (len(task_names) + 1) + "|"]
+    for a, d in agents.items():
+        cells = []
+        for t in task_names:
+            n = d["tasks"].get(t, {}).get("normalised")
+            cells.append("-" if n is None else _mean_ci(n["mean"], n.get(key)))
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def ceiling_markdown_lines(suite: Suite, ceil: dict[str, Any]) -> list[str]:
     """The table of reference, ceiling and headroom per task (P(>= k), 95 % intervals)."""
     if not ceil:
@@ -292,18 +322,12 @@ def leaderboard_markdown(
             f"{_ci(g['optimality_gap'], g['optimality_gap_ci'])} | {len(d['tasks'])} | {n_runs} |"
         )
     task_names = [t.name for t in suite.tasks if any(t.name in d["tasks"] for d in agents.values())]
-    lines += ["", "## Normalised success per task (mean over seeds, 95% bootstrap interval)", ""]
-    lines.append("| agent | " + " | ".join(task_names) + " |")
-    lines.append("|---" * (len(task_names) + 1) + "|")
-    for a, d in agents.items():
-        cells = []
-        for t in task_names:
-            if t in d["tasks"]:
-                n = d["tasks"][t]["normalised"]
-                cells.append(f"{n['mean']:.2f} [{n['ci'][0]:.2f}, {n['ci'][1]:.2f}]")
-            else:
-                cells.append("-")
-        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Normalised success per task (mean over seeds, 95% bootstrap interval)",
+        "",
+        *_per_task_lines(agents, task_names, "ci"),
+    ]
     ceil = results.get("tasks", {})
     if ceil:
         cells = [
@@ -314,6 +338,16 @@ def leaderboard_markdown(
             for t in task_names
         ]
         lines.append("| *ceiling (clairvoyant)* | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Normalised success per task: the Student-t interval",
+        "",
+        "The mean over seeds with the 95 % interval mean +- t(0.975, n - 1) s / sqrt(n) (s the "
+        "standard deviation over the n seeds), beside the bootstrap interval above; "
+        f"{_UNDEFINED} where a task has one seed (no spread seen).",
+        "",
+        *_per_task_lines(agents, task_names, "mean_ci_t"),
+    ]
     lines += ceiling_markdown_lines(suite, ceil)
     lines += [
         "",
@@ -376,14 +410,16 @@ def leaderboard_markdown(
 
 
 def write_outputs(out: str | os.PathLike, suite: Suite, figures: bool = True) -> dict[str, Any]:
-    """Write ``results.json``, ``statistics.json``, ``leaderboard.md``, the figures and the
-    animations of ``out`` (every file atomically); return the results document."""
+    """Write ``results.json``, ``statistics.json``, ``marl_eval.json``, ``leaderboard.md``, the
+    figures and the animations of ``out`` (every file atomically); return the results
+    document."""
     out = FilePath(out)
     ref, runs = collect(out, suite)
     results = results_document(suite, ref, runs, collect_ceilings(out, suite))
     stats = statistics_document(suite, ref, runs)
     write_json(out / "results.json", results)
     write_json(out / "statistics.json", stats)
+    write_json(out / MARL_EVAL, marl_eval_document(suite, ref, runs))  # marl-eval reads it
     made: list[str] = []
     if figures and runs:
         from uavthreat.rlbench.animation import write_task_animations
