@@ -44,7 +44,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.training.sim_options import init_with_sim
+from baselines.training.sim_options import check_seed_split, init_with_sim
 from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import (
     check_bool,
@@ -201,21 +201,7 @@ class PPOConfig:
         ev = check_map_seeds(self.eval_seeds, "eval_seeds")
         put(self, "train_seeds", tr)
         put(self, "eval_seeds", ev)
-        if (tr is None) != (ev is None):
-            raise ValueError(
-                f"train_seeds={tr} and eval_seeds={ev}: give both (random maps, held-out maps) "
-                "or neither (one fixed map)."
-            )
-        if tr is not None and ev is not None and tr[0] < ev[1] and ev[0] < tr[1]:
-            raise ValueError(
-                f"train_seeds={tr} and eval_seeds={ev} overlap: held-out maps must not be "
-                "trained on; give disjoint ranges."
-            )
-        if tr is not None and "seed" in self.scenario_kwargs:
-            raise ValueError(
-                "scenario_kwargs has 'seed' and train_seeds is set: the maps' seeds come from "
-                "the seed ranges; drop it."
-            )
+        check_seed_split(tr, ev, self.scenario_kwargs, "drop it")
 
     # ------------------------------------------------------------------ derived
     @property

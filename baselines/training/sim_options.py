@@ -16,7 +16,34 @@ from typing import Any
 
 from uavthreat_env.config import SimConfig, check_options, option_names
 
-__all__ = ["init_with_sim"]
+__all__ = ["check_seed_split", "init_with_sim"]
+
+
+def check_seed_split(
+    train_seeds: tuple[int, int] | None,
+    eval_seeds: tuple[int, int] | None,
+    scenario_kwargs: dict[str, Any],
+    drop: str,
+) -> None:
+    """Check checked ``(lo, hi)`` seed ranges of training and held-out maps as a pair: both or
+    neither, disjoint, and no fixed ``seed`` among ``scenario_kwargs`` (``drop`` ends that
+    error: how the caller's user removes it)."""
+    tr, ev = train_seeds, eval_seeds
+    if (tr is None) != (ev is None):
+        raise ValueError(
+            f"train_seeds={tr} and eval_seeds={ev}: give both (random maps, held-out "
+            "evaluation maps) or neither (one fixed map)."
+        )
+    if tr is not None and ev is not None and tr[0] < ev[1] and ev[0] < tr[1]:
+        raise ValueError(
+            f"train_seeds={tr} and eval_seeds={ev} overlap: held-out maps must not be "
+            "trained on; give disjoint ranges."
+        )
+    if tr is not None and "seed" in scenario_kwargs:
+        raise ValueError(
+            "scenario_kwargs has 'seed' and train_seeds is set: the maps' seeds come from "
+            f"the seed ranges; {drop}."
+        )
 
 
 def init_with_sim(

@@ -20,7 +20,7 @@ from pathlib import Path as FilePath
 from typing import Any
 
 from baselines.files import read_regular_file
-from baselines.training.sim_options import init_with_sim
+from baselines.training.sim_options import check_seed_split, init_with_sim
 from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import check_choice, check_int, check_map_seeds
 
@@ -236,21 +236,7 @@ class TrainConfig:
         ev = check_map_seeds(self.eval_seeds, "eval_seeds")
         object.__setattr__(self, "train_seeds", tr)
         object.__setattr__(self, "eval_seeds", ev)
-        if (tr is None) != (ev is None):
-            raise ValueError(
-                f"train_seeds={tr} and eval_seeds={ev}: give both (random maps, held-out "
-                "evaluation maps) or neither (one fixed map)."
-            )
-        if tr is not None and ev is not None and tr[0] < ev[1] and ev[0] < tr[1]:
-            raise ValueError(
-                f"train_seeds={tr} and eval_seeds={ev} overlap: held-out maps must not be "
-                "trained on; give disjoint ranges."
-            )
-        if tr is not None and "seed" in self.scenario_kwargs:
-            raise ValueError(
-                "scenario_kwargs has 'seed' and train_seeds is set: the maps' seeds come from "
-                "the seed ranges; drop --set seed=..."
-            )
+        check_seed_split(tr, ev, self.scenario_kwargs, "drop --set seed=...")
         unknown = set(self.hyperparameters) - set(default_hyperparameters(self.algo))
         extra_ok = {"net_arch", "features_dim", "max_grad_norm", "vf_coef"}
         if self.init_from is not None and self.algo not in ("ppo", "maskable-ppo"):
