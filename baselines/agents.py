@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from baselines.logits import is_categorical, policy_logits
+from baselines.observed import predict_by_batch
 from baselines.training.train_config import TrainConfig
 
 __all__ = [
@@ -55,16 +56,7 @@ class SB3Policy:
         self._fast = not self._masked and is_categorical(model.policy)
 
     def predict(self, observation: Any, deterministic: bool | None = None, **_: Any):
-        single = "observation" in observation
-        obs_dict = {"_": observation} if single else observation
-        agents = list(obs_dict)
-        obs = np.stack([np.asarray(obs_dict[a]["observation"]) for a in agents])
-        masks = None
-        if self._masked:
-            masks = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
-        actions = self._actions(obs, masks)
-        out = {a: int(x) for a, x in zip(agents, actions, strict=True)}
-        return (out["_"] if single else out), None
+        return predict_by_batch(observation, self._actions, masks=self._masked)
 
     def act_batch(self, observations: np.ndarray, masks: np.ndarray) -> np.ndarray:
         """(N,) actions of (N, *obs) observations of any UAVs of any episodes (the batch

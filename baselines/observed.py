@@ -3,7 +3,8 @@
 :func:`parse_grid_observation` decodes one agent's observation (belief P(S), own cell, target,
 heading under turn-limited kinematics, the number of moves); :func:`grid_of` finds the grid it
 was made on; :class:`LazyRisk` is the belief to replan on, built only as far as the planners
-need it; :func:`agent_order` is the §7 planning order of the agents.
+need it; :func:`agent_order` is the §7 planning order of the agents; :func:`predict_by_batch`
+is SB3's ``predict`` on one agent's or a team's observation dicts by a batch actor.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ __all__ = [
     "LazyRisk",
     "as_risk",
     "agent_order",
+    "predict_by_batch",
 ]
 
 _AGENT_INDEX = re.compile(r"(\d+)$")
@@ -170,6 +172,27 @@ def agent_order(names: list[Any]) -> list[Any]:
         return (0, int(m.group(1)), str(a)) if m else (1, 0, str(a))
 
     return sorted(names, key=key)
+
+
+def predict_by_batch(
+    observation: Mapping[Any, Any],
+    act_batch: Callable[[NDArray, NDArray[np.bool_] | None], NDArray],
+    masks: bool | None,
+) -> tuple[Any, None]:
+    """SB3's ``predict`` return ``(actions, None)`` for one agent's observation dict (an int) or
+    a team's ``{agent: dict}`` (``{agent: int}``), by one call of ``act_batch(obs, masks)`` on
+    the stacked (N, *obs) observations and (N, A) ``"action_mask"``s: read when ``masks`` is
+    True, when every agent has one if None, never if False."""
+    single = "observation" in observation
+    obs_dict = {"_": observation} if single else observation
+    agents = list(obs_dict)
+    obs = np.stack([np.asarray(obs_dict[a]["observation"]) for a in agents])
+    stacked = None
+    if masks or (masks is None and all("action_mask" in obs_dict[a] for a in agents)):
+        stacked = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
+    actions = act_batch(obs, stacked)
+    out = {a: int(x) for a, x in zip(agents, actions, strict=True)}
+    return (out["_"] if single else out), None
 
 
 def changed_cells(held: NDArray | None, belief: NDArray) -> NDArray[np.int64] | None:

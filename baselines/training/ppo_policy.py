@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from baselines.files import read_regular_file
+from baselines.observed import predict_by_batch
 from baselines.training.ppo_config import CONFIG_NAME, WEIGHTS_NAME, PPOConfig
 from baselines.training.ppo_networks import make_network, masked_logits
 from uavthreat_env.atomic import atomic_write, write_json
@@ -73,16 +74,7 @@ class BatchedPPOPolicy:
             return torch.softmax(masked_logits(logits, m), dim=-1).numpy().astype(np.float64)
 
     def predict(self, observation: Any, deterministic: bool | None = None, **_: Any):
-        single = "observation" in observation
-        obs_dict = {"_": observation} if single else observation
-        agents = list(obs_dict)
-        obs = np.stack([np.asarray(obs_dict[a]["observation"]) for a in agents])
-        masks = None
-        if all("action_mask" in obs_dict[a] for a in agents):
-            masks = np.stack([np.asarray(obs_dict[a]["action_mask"], dtype=bool) for a in agents])
-        actions = self.act_batch(obs, masks)
-        out = {a: int(x) for a, x in zip(agents, actions, strict=True)}
-        return (out["_"] if single else out), None
+        return predict_by_batch(observation, self.act_batch, masks=None)
 
     def act_batch(self, observations: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
         """(N,) actions of (N, *obs) observations of any UAVs of any episodes, with their (N, A)
