@@ -65,6 +65,7 @@ from uavthreat.web.export import export_html, package_version, verify_monte_carl
 from uavthreat.web.guard import LOOPBACK_NAMES, TOKEN_HEADER, Guard, new_token
 from uavthreat.web.jobs import INTERNAL_ERROR, Job, JobBoard
 from uavthreat.web.mission import (
+    MAX_SEED,
     MAX_SIDE,
     MAX_UAVS,
     PARAMETER_HINTS,
@@ -83,7 +84,6 @@ from uavthreat.web.mission import (
 from uavthreat.web.plans import (
     ALL,
     MAX_EPISODES,
-    MAX_SEED,
     SLOW_STRATEGIES,
     MonteCarloStore,
     check_mc,

@@ -42,6 +42,7 @@ __all__ = [
     "Mission",
     "MAX_SIDE",
     "MAX_UAVS",
+    "MAX_SEED",
     "PARAMETER_HINTS",
     "parse_mission",
     "mission_json",
@@ -50,6 +51,7 @@ __all__ = [
     "mission_scenario",
     "check_scenario_params",
     "check_team",
+    "check_seed",
     "safe_path",
     "require",
 ]
@@ -58,6 +60,8 @@ __all__ = [
 MAX_SIDE = 500
 #: Largest team the page plans, evaluates and flies (the exact evaluator grows with m).
 MAX_UAVS = 8
+#: Largest seed the page takes: its numbers are JavaScript doubles, exact up to 2**53.
+MAX_SEED = 2**53 - 1
 _CACHE_SIZE = 8  # grids and rebuilt scenarios kept between requests
 _LOCK = threading.Lock()
 
@@ -354,6 +358,18 @@ def safe_path(
     if must_exist and not resolved.is_file():
         raise WebError(f"path {value!r} is not a file in the server's directory.", 404)
     return resolved
+
+
+def check_seed(value: object) -> int:
+    """A request's ``seed``: an int in ``[0, MAX_SEED]``."""
+    return check_int(
+        "seed",
+        value,
+        0,
+        MAX_SEED,
+        hint="give a non-negative int below 2**53 (the page's numbers are doubles)",
+        error=WebError,
+    )
 
 
 def check_team(obj: object) -> dict[str, Any]:

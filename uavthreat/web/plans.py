@@ -31,7 +31,7 @@ from planners import Path, refine_path
 from planners.refine import ArcSegment
 from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat.web.jobs import Job
-from uavthreat.web.mission import Mission, WebError, check_team
+from uavthreat.web.mission import Mission, WebError, check_seed, check_team
 from uavthreat.web.provenance import mission_hash, plan_hash
 from uavthreat_env import RISK_MODELS
 from uavthreat_env.evaluation import (
@@ -48,7 +48,6 @@ __all__ = [
     "ALL",
     "SLOW_STRATEGIES",
     "MAX_EPISODES",
-    "MAX_SEED",
     "PLAN_CACHE_SIZE",
     "MonteCarloStore",
     "plan_strategies",
@@ -66,8 +65,6 @@ ALL = "all"
 SLOW_STRATEGIES = frozenset({"optimize"})
 #: Largest Monte Carlo request (episodes per strategy and model).
 MAX_EPISODES = 1_000_000
-#: Largest seed the page takes: its numbers are JavaScript doubles, exact up to 2**53.
-MAX_SEED = 2**53 - 1
 #: Plans kept by (mission hash, team settings, strategy).
 PLAN_CACHE_SIZE = 64
 _MC_CELL_EPISODES = 20_000_000  # cells x episodes per simulator chunk: ~40 MB of threat state
@@ -218,14 +215,7 @@ def check_mc(obj: object, mission: Mission) -> dict[str, Any]:
     if not isinstance(obj, dict):
         raise WebError("monte_carlo must be an object {'episodes': N, 'seed': S}.")
     episodes = check_int("episodes", obj.get("episodes", 10_000), 1, MAX_EPISODES, error=WebError)
-    seed = check_int(
-        "seed",
-        obj.get("seed", 0),
-        0,
-        MAX_SEED,
-        hint="give a non-negative int below 2**53 (the page's numbers are doubles)",
-        error=WebError,
-    )
+    seed = check_seed(obj.get("seed", 0))
     chunk = obj.get("chunk_size")
     chunk = _chunk(mission, episodes) if chunk is None else chunk
     chunk = check_int("chunk_size", chunk, 1, 65536, error=WebError)

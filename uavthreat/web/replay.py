@@ -28,14 +28,20 @@ import numpy as np
 
 from baselines import ReferencePolicy
 from uavthreat.web.jobs import Job
-from uavthreat.web.mission import MAX_UAVS, Mission, WebError, mission_scenario, safe_path
+from uavthreat.web.mission import (
+    MAX_UAVS,
+    Mission,
+    WebError,
+    check_seed,
+    mission_scenario,
+    safe_path,
+)
 from uavthreat.web.provenance import mission_hash
 from uavthreat_env.validation import check_choice, check_int, check_real
 
 __all__ = [
     "simulate",
     "MAX_STEPS",
-    "MAX_SEED",
     "BELIEF_BUDGET",
     "THREAT_BUDGET",
     "STATE_MEMORY",
@@ -44,8 +50,6 @@ __all__ = [
 
 #: Longest replay [steps]; longer episodes are cut (``summary.cut``).
 MAX_STEPS = 5000
-#: Largest replay seed (the page's numbers are JavaScript doubles, exact up to 2**53).
-MAX_SEED = 2**53 - 1
 #: Most belief numbers sent per replay (map values, or changed cells and their values).
 BELIEF_BUDGET = 5_000_000
 #: Most threat cells sent per replay.
@@ -233,14 +237,7 @@ def simulate(
     import uavthreat_env
 
     m = check_int("n_uavs", request.get("n_uavs", 1), 1, MAX_UAVS, error=WebError)
-    seed = check_int(
-        "seed",
-        request.get("seed", 0),
-        0,
-        MAX_SEED,
-        hint="give a non-negative int below 2**53 (the page's numbers are doubles)",
-        error=WebError,
-    )
+    seed = check_seed(request.get("seed", 0))
     max_steps = check_int(
         "max_steps", request.get("max_steps", MAX_STEPS), 1, MAX_STEPS, error=WebError
     )
