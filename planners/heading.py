@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
-from uavthreat_env.kinematics import check_initial_heading
+from uavthreat_env.kinematics import check_initial_heading, move_directions
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_cell_ids, check_real, is_int
 
@@ -170,19 +170,14 @@ def heading_sequence(grid: Grid, cells: ArrayLike) -> NDArray[np.int64]:
     idx = check_cell_ids("cells", cells, grid.n_cells, ndim=None).reshape(-1)
     if idx.size < 2:
         return np.zeros(0, dtype=np.int64)
-    # Match each move's (d_row, d_col) against the offsets table of its row parity: no
-    # (n_cells, D) neighbour table is built, which matters on 1000x1000 grids.
-    r, c = np.divmod(idx, grid.cols)
-    off = grid.offsets[r[:-1] % 2]  # (moves, D, 2)
-    hit = (off[:, :, 0] == np.diff(r)[:, None]) & (off[:, :, 1] == np.diff(c)[:, None])
-    ok = hit.any(axis=1)
-    if not ok.all():
-        k = int(np.flatnonzero(~ok)[0])
-        raise ValueError(
+
+    def not_adjacent(k: int) -> ValueError:
+        return ValueError(
             f"cells {int(idx[k])} and {int(idx[k + 1])} (positions {k}, {k + 1}) are not adjacent: "
             "consecutive cells must be neighbours."
         )
-    return np.argmax(hit, axis=1).astype(np.int64)
+
+    return move_directions(grid, idx, not_adjacent=not_adjacent)
 
 
 def _turn_steps(grid: Grid, headings: NDArray[np.int64], initial_heading: int) -> NDArray[np.int64]:

@@ -11,6 +11,7 @@ planner (``planners.heading``) both use these helpers.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -72,13 +73,18 @@ def check_initial_heading(grid: Grid, initial_heading: object, origin: int, targ
     return int(initial_heading)
 
 
-def move_directions(grid: Grid, cells: NDArray[np.int64], name: str = "cells") -> NDArray[np.int64]:
+def move_directions(
+    grid: Grid,
+    cells: NDArray[np.int64],
+    name: str = "cells",
+    not_adjacent: Callable[[int], Exception] | None = None,
+) -> NDArray[np.int64]:
     """Direction index of each move of a walk of flat ids ``cells`` (validated ids), ``(len - 1,)``.
 
     Computed from the grid's row/column offsets (:attr:`Grid.offsets`), not from the (n, D)
     :attr:`Grid.neighbors` table, which a path of a large map would otherwise build
     (256 MB on a 2000 x 2000 square grid). Moves between cells that are not adjacent raise
-    :class:`SimError` naming ``name``, the step and the cells.
+    :class:`SimError` naming ``name``, the step and the cells, or ``not_adjacent(step)``.
     """
     r, c = np.divmod(cells, grid.cols)
     dr, dc = np.diff(r), np.diff(c)
@@ -87,6 +93,8 @@ def move_directions(grid: Grid, cells: NDArray[np.int64], name: str = "cells") -
     ok = hit.any(axis=1)
     if not ok.all():
         s = int(np.flatnonzero(~ok)[0])
+        if not_adjacent is not None:
+            raise not_adjacent(s)
         raise SimError(
             f"{name} moves from cell {int(cells[s])} to {int(cells[s + 1])} at step {s}, which are "
             "not adjacent: give a path of adjacent cells."
