@@ -68,6 +68,14 @@ def _first(key_a, node_a, key_b, node_b, by_node):
 
 
 @numba.njit(cache=True, inline="always")
+def _place(hkey, hnode, pos, slot, key, node):
+    """Put ``node`` with ``key`` in heap slot ``slot`` (the one write of the sifts)."""
+    hkey[slot] = key
+    hnode[slot] = node
+    pos[node] = slot
+
+
+@numba.njit(cache=True, inline="always")
 def heap_push(hkey, hnode, pos, size, node, key, by_node=False):
     """Insert ``node`` with ``key``, or lower its key if queued; returns the new size.
     ``by_node``: equal keys leave highest node first (else in no set order)."""
@@ -79,13 +87,9 @@ def heap_push(hkey, hnode, pos, size, node, key, by_node=False):
         parent = (p - 1) >> 1
         if not _first(key, node, hkey[parent], hnode[parent], by_node):
             break
-        hkey[p] = hkey[parent]
-        hnode[p] = hnode[parent]
-        pos[hnode[p]] = p
+        _place(hkey, hnode, pos, p, hkey[parent], hnode[parent])
         p = parent
-    hkey[p] = key
-    hnode[p] = node
-    pos[node] = p
+    _place(hkey, hnode, pos, p, key, node)
     return size
 
 
@@ -110,13 +114,9 @@ def heap_pop(hkey, hnode, pos, size, by_node=False):
                 child += 1
             if not _first(hkey[child], hnode[child], key, node, by_node):
                 break
-            hkey[k] = hkey[child]
-            hnode[k] = hnode[child]
-            pos[hnode[k]] = k
+            _place(hkey, hnode, pos, k, hkey[child], hnode[child])
             k = child
-        hkey[k] = key
-        hnode[k] = node
-        pos[node] = k
+        _place(hkey, hnode, pos, k, key, node)
     return u, size
 
 

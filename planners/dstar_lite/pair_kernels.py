@@ -108,9 +108,18 @@ def _move_row(heap, dst, src):
     heap.slot[hc[dst]] = dst
 
 
+@numba.njit(**NO_NRT, inline="always")
+def _put_row(heap, i, cell, k0, k1, k2, k3):
+    """Put ``cell`` with key ``(k0, k1, k2, k3)`` in slot ``i`` (where a sift ends)."""
+    heap.cells[i] = cell
+    hk = heap.keys
+    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
+    heap.slot[cell] = i
+
+
 @numba.njit(**NO_NRT)
 def _sift_up(heap, i):
-    hc, hk, pos = heap.cells, heap.keys, heap.slot
+    hc, hk = heap.cells, heap.keys
     cell = hc[i]
     k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
     while i > 0:
@@ -120,15 +129,15 @@ def _sift_up(heap, i):
             i = parent
         else:
             break
-    hc[i] = cell
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    pos[cell] = i
+    _put_row(heap, i, cell, k0, k1, k2, k3)
 
 
+# _sift_up's loop the other way (toward the children): a numba kernel cannot take the direction
+# as a closure.
 @numba.njit(**NO_NRT)
 def sift_down(heap, size, i):
     """Sift slot ``i`` down among the first ``size`` slots."""
-    hc, hk, pos = heap.cells, heap.keys, heap.slot
+    hc, hk = heap.cells, heap.keys
     cell = hc[i]
     k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
     while True:
@@ -143,9 +152,7 @@ def sift_down(heap, size, i):
             i = child
         else:
             break
-    hc[i] = cell
-    hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    pos[cell] = i
+    _put_row(heap, i, cell, k0, k1, k2, k3)
 
 
 @numba.njit(**NO_NRT)
