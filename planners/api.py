@@ -19,6 +19,8 @@ __all__ = ["plan_path", "METHODS"]
 METHODS = ("bellman-ford", "dijkstra")
 
 
+# The planners' shared keywords and a numpy docstring: alike in shape to plan_heading's and
+# the evaluators' signatures (batch_evaluation, evaluation, strategy_eval) only.
 def plan_path(
     risk: RiskMap,
     origin,

@@ -215,6 +215,8 @@ def _ordered_relax(w, grid, target, dist, succ, heap, size):
     updates = 0
     while size > 0:
         u, size = heap_pop(hkey, hnode, pos, size)
+        # dijkstra._dijkstra's neighbour loop, label-correcting here (tolerance, no settled set): a
+        # numba kernel cannot take the per-neighbour test as a closure without slowing the loop.
         cand = w[u] + dist[u]
         if not cand < _INF:
             continue

@@ -551,6 +551,7 @@ def _raise_no_path(w, grid: Grid, o: int, t: int, offsets, allowed: NDArray[np.b
     )
 
 
+# plan_heading's parameters again on purpose: a typed wrapper that returns only its Path.
 def plan_heading_path(
     risk: RiskMap,
     origin: object,

@@ -64,6 +64,7 @@ class HeadingLabels:
     target: int
 
 
+# A numba kernel's typed parameters: alike in shape to value_kernels.value_rounds' only.
 @numba.njit(cache=True)
 def heading_distances(
     weights: NDArray[np.float64],
@@ -122,6 +123,8 @@ def heading_distances(
     return dist.reshape(n, d)
 
 
+# grid, weights and target documented as bellman_ford.cost_to_go documents them (numpy
+# docstring blocks of the same parameters).
 def heading_cost_to_go(
     grid: Grid,
     weights: ArrayLike,

@@ -111,6 +111,8 @@ def _fly_batch(sim: BatchSim, build: ObservationBuilder, policy: Any, b: int) ->
     return arrivals, steps, float(sim.exposure[:b].sum())
 
 
+# A driver's signature and numpy docstring: alike in shape to evaluation.evaluate_paths' and
+# the planners' only.
 def evaluate_policy_batched(
     scenario: Scenario | str,
     policy: BatchPolicy,

@@ -53,6 +53,7 @@ class MapEvent:
                 "a MapEvent needs exactly one trigger: step=N (a step count) or cell=C "
                 f"(UAV `uav` enters flat cell C); got step={self.step!r}, cell={self.cell!r}."
             )
+        # check_int calls of other fields (MapEvent's and Scenario's): alike in shape only.
         if self.step is not None:
             check_int(
                 "MapEvent step",

@@ -111,6 +111,7 @@ class RolloutStats:
     """What a rollout measured: UAV-steps flown (env transitions), UAVs, arrivals, agreement of
     the flown policy with the expert on the visited states, 2-cycles the guard broke."""
 
+    # counters, one int field each: alike in shape to the configs' field lists by nature
     transitions: int = 0
     uavs: int = 0
     arrived: int = 0

@@ -127,6 +127,7 @@ class HeadingPlannerExpert(PlannerExpert):
     def __init__(self, c: float = 0.05, rtol: float = 1e-9, cache_size: int = 512) -> None:
         super().__init__(c=c, rtol=rtol, cache_size=cache_size, strategy="same")
 
+    # ExpertPolicy._compute_tables' signature: an override.
     def _compute_tables(
         self,
         grid: Grid,

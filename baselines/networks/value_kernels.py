@@ -214,6 +214,8 @@ def value_fixed_point(
     return out, rounds
 
 
+# A kernel's typed arrays: alike in shape to heading_vin.heading_value_backward's and
+# uavthreat_env.sim_evidence.fuse_losses' signatures only (other states, other kernels).
 @numba.njit(cache=True)
 def value_backward(
     cost: NDArray[np.float32],

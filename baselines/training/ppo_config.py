@@ -121,6 +121,8 @@ class PPOConfig:
     the disjoint held-out maps of the evaluations.
     """
 
+    # Settings, one typed field each: alike in shape to TrainConfig's and RLlibTrainConfig's field
+    # lists by nature (other defaults, other meanings).
     algo: str = "ppo"
     scenario: str = "tiny"
     scenario_kwargs: dict[str, Any] = field(default_factory=dict)

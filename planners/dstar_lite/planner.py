@@ -192,6 +192,7 @@ class DStarLite:
         """
         self._change_weights(*self._map.report(cells, p_kill))
 
+    # numpy docstring of update's ``cells`` parameter again: the same argument.
     def update_penalty(self, cells: ArrayLike, penalty: ArrayLike) -> None:
         """Change the standing penalty (:meth:`set_penalty`) on some cells only.
 

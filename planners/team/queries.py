@@ -171,6 +171,7 @@ class TargetPlanner:
             extra[p.cells[1:-1]] += penalty
         return paths
 
+    # typed array parameters: alike in shape to dstar_lite.query's run only
     def sweep_cells(
         self,
         origin: int,

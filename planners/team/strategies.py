@@ -310,6 +310,8 @@ def _as_paths(risk: RiskMap, paths: Sequence[object], c: float, m: int, name: st
     return out
 
 
+# The team planners' shared parameters (risk, origin, target, n_uavs, k, c) as penalty_sweep
+# has them: public keywords, spelt out in each signature.
 def optimize_paths(
     risk: RiskMap,
     origin,

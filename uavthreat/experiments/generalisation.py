@@ -83,6 +83,7 @@ class MapSet:
 
 # fmt: off
 #: name -> (axis, generator parameters (over random-areas' defaults), maps, checksum, description)
+# A table of map sets, one entry each: alike in shape by nature.
 _SETS: dict[str, tuple[str, dict[str, Any], int, str, str]] = {
     "in-distribution": ("in-distribution", {}, 200,
         "961bed12d553f85ff80e304ca32171614c807ce1ddc86dc0255f3d72c208b992",

@@ -176,6 +176,8 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}
 
+    # The options both adapters take, spelt out in each constructor so that each env's signature
+    # documents itself (the PettingZoo one adds its own among them).
     def __init__(
         self,
         scenario: Scenario | str = "paper",

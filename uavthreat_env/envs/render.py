@@ -97,6 +97,7 @@ def rgb_frame(
     return img
 
 
+# rgb_frame's frame inputs: the two renderers draw the same arguments.
 def ansi_frame(
     grid: Grid,
     p_kill: NDArray[np.float64],

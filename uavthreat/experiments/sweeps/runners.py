@@ -377,6 +377,7 @@ def _call_task(task: Callable[[SweepCell], dict[str, Any]], cell: SweepCell) -> 
     return task(cell)
 
 
+# A driver's keywords and numpy docstring: alike in shape to rlbench.protocol's only.
 def run_sweep(
     config: SweepConfig,
     out_dir: str | os.PathLike,
