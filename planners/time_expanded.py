@@ -58,7 +58,7 @@ def _log_survival(p_kill: ArrayLike, n: int) -> NDArray[np.float64]:
 
 
 # (grid, p_kill, origin, target) and a numpy docstring: alike in shape to other map functions'
-# signatures (run_async_bellman_ford, expert.team_expert_tables) only.
+# signatures (simulate_async_bellman_ford, expert.team_expert_tables) only.
 def plan_time_expanded(
     grid: Grid,
     p_kill: ArrayLike,

@@ -111,7 +111,7 @@ def _fly_batch(sim: BatchSim, build: ObservationBuilder, policy: Any, b: int) ->
     return arrivals, steps, float(sim.exposure[:b].sum())
 
 
-# A driver's signature and numpy docstring: alike in shape to evaluation.evaluate_paths' and
+# A driver's signature and numpy docstring: alike in shape to evaluation.monte_carlo's and
 # the planners' only.
 def evaluate_policy_batched(
     scenario: Scenario | str,
