@@ -4,7 +4,8 @@
   the list of subcommand modules;
 - :mod:`~uavthreat.cli.args`: argument types and the shared ``--scenario`` / ``--set`` options;
 - one module per subcommand (``plan``, ``demo``, ``compare``, ``sweep``, ``train``, ``evaluate``,
-  ``benchmark-rl``, ``serve``), each with ``add_parser(subparsers)`` and ``run(args) -> int``.
+  ``benchmark-rl``, ``serve``), each with ``HELP``, ``add_arguments(parser)`` and
+  ``run(args) -> int`` (the protocol of :mod:`~uavthreat.cli.parser`).
   A command module is thin: it parses its options, calls the library that does the work
   (:mod:`uavthreat.experiments`, :mod:`uavthreat.rlbench`, :mod:`baselines`, ...), prints and
   writes the outputs. It imports its heavy dependencies (torch, stable-baselines3, the web

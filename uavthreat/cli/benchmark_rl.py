@@ -47,7 +47,7 @@ import math
 import sys
 from typing import Any
 
-from uavthreat.cli.args import add_command, positive_float, positive_int, seed_range
+from uavthreat.cli.args import positive_float, positive_int, seed_range
 from uavthreat.experiments.tables import markdown_table
 from uavthreat.rlbench.figures import plot_benchmark_rl
 from uavthreat.rlbench.models import DEFAULT_EVAL_SEEDS, benchmark
@@ -55,7 +55,7 @@ from uavthreat.rlbench.policy_worker import DEFAULT_RUN_TIMEOUT
 from uavthreat.rlbench.protocol import FAILURES, MAX_SEEDS
 from uavthreat_env.atomic import prepare_out_dir, write_json, write_text_atomic
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 #: Flags of the one-table comparison only (``--model`` mode), with their defaults.
 _MODEL_FLAGS = {
@@ -73,17 +73,17 @@ def _name_list(text: str) -> list[str]:
     return names
 
 
-def add_parser(subparsers: Any) -> None:
-    p = add_command(
-        subparsers,
-        "benchmark-rl",
-        "the RL benchmark protocol (--suite), or trained models on the §8 and held-out maps",
-        "With --suite: train every (agent, task, seed) of a frozen suite, fly it on the "
-        "suite's test maps and write results.json, a leaderboard, figures and animations to "
-        "--out (resumable). Without: evaluate the random policy, the Bellman-Ford reference "
-        "and trained models (--model, from 'uavthreat train') on the §8 scenario and on "
-        "held-out random maps; write a markdown table, a JSON file and a figure to --out.",
-    )
+HELP = "the RL benchmark protocol (--suite), or trained models on the §8 and held-out maps"
+DESCRIPTION = (
+    "With --suite: train every (agent, task, seed) of a frozen suite, fly it on the "
+    "suite's test maps and write results.json, a leaderboard, figures and animations to "
+    "--out (resumable). Without: evaluate the random policy, the Bellman-Ford reference "
+    "and trained models (--model, from 'uavthreat train') on the §8 scenario and on "
+    "held-out random maps; write a markdown table, a JSON file and a figure to --out."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("the benchmark protocol")
     g.add_argument(
         "--suite",

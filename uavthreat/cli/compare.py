@@ -31,7 +31,6 @@ import time
 
 from planners.team.strategies import STRATEGIES
 from uavthreat.cli.args import (
-    add_command,
     add_out_argument,
     add_scenario_arguments,
     non_negative_float,
@@ -47,19 +46,12 @@ from uavthreat.experiments.comparison import (
 from uavthreat.experiments.tables import markdown_table
 from uavthreat_env.atomic import prepare_out_dir
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
+
+HELP = "compare team routing strategies: exact and Monte Carlo P(at least k of m arrive)"
 
 
-# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
-# options are argparse calls alike in shape to other commands'.
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(
-        subparsers,
-        "compare",
-        "compare team routing strategies: exact and Monte Carlo P(at least k of m arrive)",
-        __doc__,
-        verbatim=True,
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_scenario_arguments(p)
     p.add_argument("--n-uavs", type=positive_int, default=3, help="team size m (default 3)")
     p.add_argument(

@@ -12,23 +12,16 @@ import argparse
 import time
 from pathlib import Path as FilePath
 
-from uavthreat.cli.args import add_command, add_out_argument
+from uavthreat.cli.args import add_out_argument
 from uavthreat.experiments.paper_demo.run import run_demo
 from uavthreat.experiments.tables import markdown_table
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
+
+HELP = "re-make the paper's §8 figures and a summary table"
 
 
-# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
-# options are argparse calls alike in shape to other commands'.
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(
-        subparsers,
-        "demo",
-        "re-make the paper's §8 figures and a summary table",
-        __doc__,
-        verbatim=True,
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_out_argument(p, "runs/demo")
     p.add_argument("--seed", type=int, default=0, help="seed of the §8 map (default 0)")
 

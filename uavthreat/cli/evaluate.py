@@ -28,10 +28,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
 
 from uavthreat.cli.args import (
-    add_command,
     add_set_argument,
     add_sim_argument,
     positive_int,
@@ -42,17 +40,16 @@ from uavthreat.experiments.generalisation import MAP_SETS
 from uavthreat.experiments.model_eval import evaluate_model, report_summary
 from uavthreat.experiments.scenario_params import build_scenario
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
+
+HELP = "evaluate a trained model against the reference and the random policy"
+DESCRIPTION = (
+    "Reload DIR/model.zip (and DIR/config.json) and print the success of the model, of the "
+    "Bellman-Ford reference and of the random policy on the same episodes."
+)
 
 
-def add_parser(subparsers: Any) -> None:
-    p = add_command(
-        subparsers,
-        "evaluate",
-        "evaluate a trained model against the reference and the random policy",
-        "Reload DIR/model.zip (and DIR/config.json) and print the success of the model, of the "
-        "Bellman-Ford reference and of the random policy on the same episodes.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", required=True, help="DIR/model.zip written by 'uavthreat train'")
     p.add_argument(
         "--scenario",

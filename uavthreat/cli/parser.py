@@ -1,8 +1,10 @@
 """The ``uavthreat`` command line: ``uavthreat <command> [options]``.
 
-Each command lives in its own module (:mod:`uavthreat.cli`) exposing ``add_parser(subparsers) -> None`` (which adds
-one subparser) and ``run(args) -> int`` (the exit code). :data:`COMMANDS` lists those modules
-by import name; adding a command is one line there. Modules are imported when the parser is
+Each command lives in its own module (:mod:`uavthreat.cli`) exposing ``HELP`` (its line in
+``uavthreat --help``), ``add_arguments(parser) -> None`` (its options) and ``run(args) -> int``
+(the exit code); the command's name is the module's, ``-`` for ``_``, and its description the
+module's docstring (printed verbatim) unless it sets ``DESCRIPTION`` (wrapped). :data:`COMMANDS`
+lists those modules by import name; adding a command is one line there. Modules are imported when the parser is
 built, so a command module should import heavy dependencies (torch, ...) inside ``run``.
 
 User errors never end in a traceback. Each is ONE line on stderr, ``uavthreat: error: ...``,
@@ -22,6 +24,8 @@ import importlib
 import sys
 import typing
 from collections.abc import Sequence
+
+from uavthreat.cli.args import add_command
 
 __all__ = ["COMMANDS", "EXTRAS", "CommandLineParser", "build_parser", "error_line", "main"]
 
@@ -90,10 +94,16 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="<command>")
     for name in COMMANDS:
         module = importlib.import_module(name)
-        before = set(subparsers.choices)
-        module.add_parser(subparsers)
-        for added in set(subparsers.choices) - before:
-            subparsers.choices[added].set_defaults(_run=module.run)
+        description = getattr(module, "DESCRIPTION", None)
+        p = add_command(
+            subparsers,
+            name.rsplit(".", 1)[1].replace("_", "-"),
+            module.HELP,
+            module.__doc__ if description is None else description,
+            verbatim=description is None,
+        )
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
     return parser
 
 

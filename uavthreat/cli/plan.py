@@ -12,7 +12,6 @@ import argparse
 
 from planners import METHODS
 from uavthreat.cli.args import (
-    add_command,
     add_out_argument,
     add_scenario_arguments,
     non_negative_float,
@@ -26,19 +25,14 @@ from uavthreat.experiments.tables import markdown_table
 from uavthreat_env.atomic import prepare_out_dir, write_json
 from uavthreat_env.scenarios import save_scenario
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
+
+HELP = "plan minimum-risk paths on a scenario; write plan.png and plan.json"
 
 
-# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
-# options are argparse calls alike in shape to other commands'.
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(
-        subparsers,
-        "plan",
-        "plan minimum-risk paths on a scenario; write plan.png and plan.json",
-        __doc__,
-        verbatim=True,
-    )
+# argparse calls, one per option (and the args helpers imported for them): alike in shape to
+# other commands' (compare, sweep) by nature.
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_scenario_arguments(p)
     p.add_argument(
         "--c",

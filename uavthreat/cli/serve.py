@@ -13,22 +13,17 @@ import argparse
 import os
 import sys
 
-from uavthreat.cli.args import add_command
+__all__ = ["add_arguments", "run"]
 
-__all__ = ["add_parser", "run"]
+HELP = "the mission-planning page on a local web server"
+DESCRIPTION = (
+    "Serve the mission-planning page: paint threat maps, plan teams, compare strategies "
+    "with exact and Monte Carlo numbers, replay episodes, export HTML reports. "
+    "Files are read and written only inside the current directory."
+)
 
 
-# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
-# options are argparse calls alike in shape to other commands'.
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(
-        subparsers,
-        "serve",
-        "the mission-planning page on a local web server",
-        "Serve the mission-planning page: paint threat maps, plan teams, compare strategies "
-        "with exact and Monte Carlo numbers, replay episodes, export HTML reports. "
-        "Files are read and written only inside the current directory.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scenario",
         default="paper",

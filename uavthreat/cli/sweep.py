@@ -86,24 +86,17 @@ import argparse
 import sys
 from dataclasses import replace
 
-from uavthreat.cli.args import add_command, add_out_argument, positive_float, positive_int
+from uavthreat.cli.args import add_out_argument, positive_float, positive_int
 from uavthreat.experiments.sweeps import FAILURES, load_config, run_sweep, table_rows
 from uavthreat.experiments.sweeps.runners import DEFAULT_CONNECT_TIMEOUT
 from uavthreat.experiments.tables import markdown_table
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
+
+HELP = "run a grid of strategy evaluations (maps x strategies x m x k x models) on Ray"
 
 
-# The command protocol of uavthreat.cli.parser: every command module begins like this, and its
-# options are argparse calls alike in shape to other commands'.
-def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(
-        subparsers,
-        "sweep",
-        "run a grid of strategy evaluations (maps x strategies x m x k x models) on Ray",
-        __doc__,
-        verbatim=True,
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", required=True, metavar="SWEEP.yaml", help="the sweep config")
     where = p.add_mutually_exclusive_group()
     where.add_argument(

@@ -16,7 +16,7 @@ fields (``n_steps``, ``batch_size``, ``n_epochs``, ``learning_rate``, ``ent_coef
 reward defaults are :data:`~baselines.training.ppo_config.PPO_SIM` (arrival 1, step cost 0.01,
 progress 1 on the ``risk`` potential, exposure cost 0.2).
 
-The command: its arguments (:func:`add_parser`), the :class:`~baselines.training.train_config.TrainConfig`
+The command: its arguments (:func:`add_arguments`), the :class:`~baselines.training.train_config.TrainConfig`
 they make (:func:`config_from_args`) and :func:`run`. The library is :mod:`baselines.training.trainer`
 (what the run writes, the default hyperparameters and shaping: see its module doc).
 
@@ -90,7 +90,6 @@ from baselines.training.train_config import (
     TrainConfig,
 )
 from uavthreat.cli.args import (
-    add_command,
     add_set_argument,
     add_sim_argument,
     non_negative_float,
@@ -102,7 +101,7 @@ from uavthreat.cli.args import (
 from uavthreat_env.config import PROGRESS_POTENTIALS, REWARD_MODES, SimConfig
 from uavthreat_env.sim import resolve_scenario
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 #: Hyperparameters of the SB3 algorithms that are numbers (what ``--hp`` checks early; others
 #: such as ``policy_kwargs`` are passed on as given).
@@ -139,22 +138,22 @@ BATCHED_ALGOS = ("ppo", "ippo", "mappo")
 ENGINES = ("auto", "batched", "sb3", "rllib")
 
 
-def add_parser(subparsers: Any) -> None:
-    p = add_command(
-        subparsers,
-        "train",
-        "train an agent (DAgger/BC imitation of the planner, PPO, MaskablePPO, DQN) on a scenario",
-        "Train one shared policy for every UAV on the batched simulator; evaluate it against "
-        "the Bellman-Ford reference every --eval-every steps; write config.json, model.zip, "
-        "checkpoints/, progress.csv and learning_curve.png to --out. Defaults: DAgger imitation "
-        "of the planner with the planner-vin network on the grid observation (every UAV-step "
-        "flown counts against --timesteps); on random-map scenarios (random-areas) also "
-        "--train-seeds 0:100000 --eval-seeds 1000000:1000200, the recipe that generalises to "
-        "held-out maps. --algo ppo restores reinforcement learning. Teams (--n-uavs > 1): "
-        "reward at_least_k with --k 1 unless --reward is given, and the team-planner-vin "
-        "network imitating the team expert (UAV i avoids the §7 sequential plans of UAVs "
-        "0..i-1; one shared policy, the UAV's identity in the observation).",
-    )
+HELP = "train an agent (DAgger/BC imitation of the planner, PPO, MaskablePPO, DQN) on a scenario"
+DESCRIPTION = (
+    "Train one shared policy for every UAV on the batched simulator; evaluate it against "
+    "the Bellman-Ford reference every --eval-every steps; write config.json, model.zip, "
+    "checkpoints/, progress.csv and learning_curve.png to --out. Defaults: DAgger imitation "
+    "of the planner with the planner-vin network on the grid observation (every UAV-step "
+    "flown counts against --timesteps); on random-map scenarios (random-areas) also "
+    "--train-seeds 0:100000 --eval-seeds 1000000:1000200, the recipe that generalises to "
+    "held-out maps. --algo ppo restores reinforcement learning. Teams (--n-uavs > 1): "
+    "reward at_least_k with --k 1 unless --reward is given, and the team-planner-vin "
+    "network imitating the team expert (UAV i avoids the §7 sequential plans of UAVs "
+    "0..i-1; one shared policy, the UAV's identity in the observation)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--algo",
         choices=tuple(dict.fromkeys((*ALGOS, *BATCHED_ALGOS))),

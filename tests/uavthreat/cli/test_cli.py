@@ -297,8 +297,9 @@ def test_cli__one_command_module_each_apart_from_the_library():
     for name in cli.COMMANDS:
         assert name.startswith("uavthreat.cli."), name
         module = importlib.import_module(name)
-        assert callable(module.add_parser) and callable(module.run)
-        assert module.__all__ == ["add_parser", "run"]  # a command, not a library
+        assert callable(module.add_arguments) and callable(module.run)
+        assert isinstance(module.HELP, str)
+        assert module.__all__ == ["add_arguments", "run"]  # a command, not a library
     for library in (
         "uavthreat.experiments.comparison",
         "uavthreat.experiments.paper_demo.run",
@@ -308,7 +309,7 @@ def test_cli__one_command_module_each_apart_from_the_library():
         "uavthreat.rlbench.models",
     ):
         module = importlib.import_module(library)
-        assert not hasattr(module, "add_parser"), library
+        assert not hasattr(module, "add_arguments"), library
 
 
 # ---------------------------------------------------------------------- helpers
