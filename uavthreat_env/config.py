@@ -71,6 +71,8 @@ __all__ = [
     "PROGRESS_POTENTIALS",
     "OBSERVATIONS",
     "MAX_REWARD_WEIGHT",
+    "MAX_SENSOR_RADIUS",
+    "SENSOR_FIELDS",
     "RewardWeights",
     "UnknownOptionError",
     "option_names",
@@ -94,6 +96,10 @@ PROGRESS_POTENTIALS = ("hops", "risk")
 OBSERVATIONS = ("grid", "local", "egocentric")
 #: The largest weight of a reward term: a return stays far from overflow over any mission.
 MAX_REWARD_WEIGHT = 1e6
+#: The largest sensor radius [cells]: a reading of more than ~31k cells per UAV and step.
+MAX_SENSOR_RADIUS = 100
+#: The sensor's fields (``to_dict`` leaves out those at their defaults).
+SENSOR_FIELDS = ("sensor_radius", "sensor_p_detect", "sensor_p_false_alarm")
 FORMAT = "uavthreat-sim-config"
 VERSION = 1
 
@@ -167,6 +173,11 @@ class SimConfig:
     scenario's, else 0, all at once); ``loss_evidence`` fuse every loss into the belief as a
     detection report on the loss cell (Eq. 1; None: the scenario's, else False). Both are the
     closed-loop mission's options (:mod:`uavthreat_env.scenarios.closed_loop_mission`).
+    ``sensor_radius`` the UAVs' own sensor [cells of grid distance, the hops of the grid's
+    moves; 0: no sensor]: after every step each active UAV reads every cell within it, D with
+    probability ``sensor_p_detect`` = P(D|E) where a threat is and ``sensor_p_false_alarm`` =
+    P(D|~E) where none is, fused into the team's belief by Eq. 1
+    (:func:`~uavthreat_env.sim_evidence.fuse_sensing`).
     """
 
     n_uavs: int | None = None
@@ -187,6 +198,9 @@ class SimConfig:
     draw_all_threats: bool | None = None
     launch_interval: int | None = None
     loss_evidence: bool | None = None
+    sensor_radius: int = 0  # [cells] grid distance the UAVs sense; 0: off
+    sensor_p_detect: float = 0.9  # P(D|E) of one reading
+    sensor_p_false_alarm: float = 0.1  # P(D|~E) of one reading
 
     def __post_init__(self) -> None:
         e = SimError
@@ -271,6 +285,26 @@ class SimConfig:
         )
         if self.loss_evidence is not None:
             put("loss_evidence", check_bool("loss_evidence", self.loss_evidence, error=e))
+        radius = check_int(
+            "sensor_radius",
+            self.sensor_radius,
+            0,
+            MAX_SENSOR_RADIUS,
+            hint=f"give the sensor's reach in cells, in [0, {MAX_SENSOR_RADIUS}] (0: no sensor)",
+            error=e,
+        )
+        put("sensor_radius", radius)
+        sd = check_probability("sensor_p_detect", self.sensor_p_detect, error=e)
+        sf = check_probability("sensor_p_false_alarm", self.sensor_p_false_alarm, error=e)
+        if radius > 0 and not sd > sf:
+            raise SimError(
+                f"sensor_p_detect={self.sensor_p_detect!r} must exceed sensor_p_false_alarm="
+                f"{self.sensor_p_false_alarm!r}: a sensor whose detections are no likelier than "
+                "its false alarms carries no information (give P(D|E) > P(D|~E), or "
+                "sensor_radius=0)."
+            )
+        put("sensor_p_detect", sd)
+        put("sensor_p_false_alarm", sf)
 
     def __hash__(self) -> int:  # reward_weights is a RewardWeights, hashable
         return hash(tuple(getattr(self, f.name) for f in dataclasses.fields(self)))
@@ -312,6 +346,9 @@ class SimConfig:
         """A JSON-ready dict (``from_dict`` reads it back)."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["reward_weights"] = dict(self.reward_weights)
+        for name in SENSOR_FIELDS:  # only where set: the configs written before them read alike
+            if d[name] == _SENSOR_DEFAULTS[name]:
+                del d[name]
         return {"format": FORMAT, "version": VERSION, **d}
 
     @classmethod
@@ -336,6 +373,11 @@ class SimConfig:
                 f"{{term: weight}} for terms of {REWARD_TERMS}."
             )
         return cls.build(None, **options)
+
+
+_SENSOR_DEFAULTS = {
+    f.name: f.default for f in dataclasses.fields(SimConfig) if f.name in SENSOR_FIELDS
+}
 
 
 def option_names() -> frozenset[str]:

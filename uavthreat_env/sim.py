@@ -60,6 +60,15 @@ The model
   ``report_p_false_alarm``) fused by Eq. 1 (:func:`~uavthreat_env.risk.occupancy_posterior`).
   UAVs observe the belief (P(S) through Eq. 2); outcomes follow the truth. With no motion and
   no reports the belief is the prior and stays it.
+* **Sensing** (``sensor_radius`` r > 0, default 0: off): after every step (after the threats
+  move, before a report) every active UAV reads every cell within grid distance r of its cell
+  (the hops of the grid's moves: :func:`~uavthreat_env.sim_evidence.sensor_offsets`), a reading
+  D with P(D|E) = ``sensor_p_detect`` where the episode's true field has a threat and P(D|~E) =
+  ``sensor_p_false_alarm`` where not, and the team's shared belief P(E) of each sensed cell is
+  updated by Eq. 1 (the update of reports, :func:`~uavthreat_env.sim_evidence.fuse_sensing`);
+  P(S) follows by Eq. 2. A UAV waiting to take off senses from the origin. ``report`` flags
+  the episodes whose belief it changed. Beliefs are then per episode and the field is drawn
+  at reset.
 * **Staggered launch** (``launch_interval`` L, default the scenario's, else 0): UAV i takes off
   at step ``i L``; until then it waits in the origin: it is active, but does not move, is not
   exposed again, pays no step cost and its actions are ignored.
@@ -148,14 +157,8 @@ from .kinematics import (
 )
 from .risk import RiskMap
 from .scenario import Scenario
-from .sim_checks import (
-    check_action_table,
-    check_actions,
-    check_episodes,
-    check_region,
-    moves_to,
-)
-from .sim_evidence import fuse_losses, fuse_map_report, loss_posterior
+from .sim_checks import check_action_table, check_actions, check_episodes, check_region, moves_to
+from .sim_evidence import fuse_losses, fuse_map_report, fuse_sensing, loss_posterior, make_sensor
 from .sim_setup import check_flag, map_tables, motion_tables, resolve_options, resolve_scenario
 from .sim_state import (
     StepResult,
@@ -321,6 +324,10 @@ class BatchSim:
         self._pocc = tb.p_occupied
         # the (n, D) valid-neighbour and degree tables only where threats move
         self._valid_nb, self._deg = motion_tables(tb.nb_code, tb.nb_delta, self.threat_speed)
+        #: the UAVs' own sensor (``sensor_radius`` > 0), else None
+        self.sensor = make_sensor(
+            self.grid, self.sensor_radius, self.sensor_p_detect, self.sensor_p_false_alarm
+        )
 
         if self.shared_belief:
             # the kernels read the shared maps; they get a placeholder for the per-episode rows
@@ -349,9 +356,10 @@ class BatchSim:
     # ------------------------------------------------------------------ helpers
     @property
     def _dynamic_belief(self) -> bool:
-        """Whether beliefs change in flight (motion, reports, loss evidence): then every
+        """Whether beliefs change in flight (motion, reports, loss evidence, sensing): then every
         episode has its own belief row and the whole threat field is drawn at reset."""
-        return self.threat_speed > 0.0 or self.report_every is not None or self.loss_evidence
+        evidence = self.report_every is not None or self.loss_evidence or self.sensor_radius > 0
+        return self.threat_speed > 0.0 or evidence
 
     def _seed(self, seed: object) -> None:
         # numpy-level draws (reports) use ``rng``; the kernels use the xoshiro256+ state seeded from it
@@ -517,6 +525,8 @@ class BatchSim:
             propagate_belief(
                 stepped, self.belief_occupancy, self.belief_row, nb, deg, speed, self._scratch_f
             )
+        if self.sensor is not None:  # after the motion: the UAVs read the field they will fly
+            report |= fuse_sensing(stepped, self._tables, self._state, self.sensor, self.rng)
         if self.report_every is not None:
             due = stepped & (self.t % self.report_every == 0)
             if due.any():

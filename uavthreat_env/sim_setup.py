@@ -74,6 +74,9 @@ class SimOptions:
     report_p_false_alarm: float
     launch_interval: int  # steps between take-offs [steps]
     loss_evidence: bool  # losses fused into the belief (Eq. 1)
+    sensor_radius: int  # grid distance every active UAV senses after a step [cells]; 0: off
+    sensor_p_detect: float  # P(D|E) of one sensor reading
+    sensor_p_false_alarm: float  # P(D|~E) of one sensor reading
     reward_mode: str  # one of config.REWARD_MODES
     k: int  # the k of at_least_k [UAVs]
     reward_weights: dict[str, float]  # weight of each of config.REWARD_TERMS
@@ -134,6 +137,9 @@ def resolve_options(cfg: SimConfig, sc: Scenario) -> SimOptions:
         report_p_false_alarm=cfg.report_p_false_alarm,
         launch_interval=launch_interval,
         loss_evidence=loss_evidence,
+        sensor_radius=cfg.sensor_radius,
+        sensor_p_detect=cfg.sensor_p_detect,
+        sensor_p_false_alarm=cfg.sensor_p_false_alarm,
         reward_mode=cfg.reward,
         k=cfg.k,
         reward_weights=dict(cfg.reward_weights),
