@@ -173,7 +173,7 @@ def evaluate_policy_batched(
     probe = BatchSim(sc, 1, config=cfg, seed=0)
     m = probe.n_uavs
     if batch_size is None:
-        dynamic = probe.threat_speed > 0 or probe.report_every is not None or probe.loss_evidence
+        dynamic = not probe.shared_belief  # motion, reports, loss evidence or sensing
         size = chunk_for_budget(
             sc.grid.n_cells,
             m,
