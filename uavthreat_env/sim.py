@@ -60,15 +60,14 @@ The model
   ``report_p_false_alarm``) fused by Eq. 1 (:func:`~uavthreat_env.risk.occupancy_posterior`).
   UAVs observe the belief (P(S) through Eq. 2); outcomes follow the truth. With no motion and
   no reports the belief is the prior and stays it.
-* **Sensing** (``sensor_radius`` r > 0, default 0: off): after every step (after the threats
-  move, before a report) every active UAV reads every cell within grid distance r of its cell
+* **Sensing** (``sensor_radius`` r > 0, default 0: off): at reset and after every step (after
+  the threats move, before a report) every active UAV reads every cell within grid distance r of its cell
   (the hops of the grid's moves: :func:`~uavthreat_env.sim_evidence.sensor_offsets`), a reading
   D with P(D|E) = ``sensor_p_detect`` where the episode's true field has a threat and P(D|~E) =
   ``sensor_p_false_alarm`` where not, and the team's shared belief P(E) of each sensed cell is
   updated by Eq. 1 (the update of reports, :func:`~uavthreat_env.sim_evidence.fuse_sensing`);
-  P(S) follows by Eq. 2. A UAV waiting to take off senses from the origin. ``report`` flags
-  the episodes whose belief it changed. Beliefs are then per episode and the field is drawn
-  at reset.
+  P(S) follows by Eq. 2. A UAV waiting to take off senses from the origin; ``report`` flags
+  the episodes whose belief it changed. Beliefs are then per episode, the field drawn at reset.
 * **Staggered launch** (``launch_interval`` L, default the scenario's, else 0): UAV i takes off
   at step ``i L``; until then it waits in the origin: it is active, but does not move, is not
   exposed again, pays no step cost and its actions are ignored.
@@ -261,11 +260,12 @@ class BatchSim:
     2000 x 2000 map holds ~200 MB on top of the scenario instead of ~900 MB.
 
     Resolved attributes (read them; :class:`~uavthreat_env.sim_setup.SimOptions`): ``config``
-    (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``,
-    ``report_p_detect``, ``report_p_false_alarm``, ``launch_interval``, ``loss_evidence``,
-    ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
-    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None), ``region``
-    (simulated cells' flat ids, None: the whole grid), ``n_cells`` (how many are simulated).
+    (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``, ``report_p_*``,
+    ``launch_interval``, ``loss_evidence``, ``sensor_radius``, ``sensor_p_*``, ``sensor`` (a
+    :class:`~uavthreat_env.sim_evidence.Sensor` or None), ``reward_mode``, ``k``,
+    ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``, ``initial_heading``,
+    ``potential`` (Phi per cell of the progress term, or None), ``region`` (simulated cells'
+    flat ids, None: the whole grid), ``n_cells`` (how many are simulated).
     """
 
     def __init__(
@@ -324,11 +324,8 @@ class BatchSim:
         self._pocc = tb.p_occupied
         # the (n, D) valid-neighbour and degree tables only where threats move
         self._valid_nb, self._deg = motion_tables(tb.nb_code, tb.nb_delta, self.threat_speed)
-        #: the UAVs' own sensor (``sensor_radius`` > 0), else None
-        self.sensor = make_sensor(
-            self.grid, self.sensor_radius, self.sensor_p_detect, self.sensor_p_false_alarm
-        )
-
+        rates = (self.sensor_p_detect, self.sensor_p_false_alarm)
+        self.sensor = make_sensor(self.grid, self.sensor_radius, *rates)  # None: no sensor
         if self.shared_belief:
             # the kernels read the shared maps; they get a placeholder for the per-episode rows
             self.belief_occupancy = self._pocc  # shared rows, never copied per episode
@@ -441,6 +438,8 @@ class BatchSim:
                 f"mask has shape {mask.shape} and dtype {mask.dtype}: give a ({self.n_envs},) bool array."
             )
         reset_kernel(mask, self._rules(), self._tables_args, self._state_args, self._rs)
+        if self.sensor is not None:  # the UAVs read their surroundings from the origin
+            fuse_sensing(mask, self._tables, self._state, self.sensor, self.rng)
 
     # ------------------------------------------------------------------ step
     def step(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:

@@ -75,16 +75,19 @@ def test_sensing__one_then_two_readings_are_eq1_by_hand(kind):
     pd, pf, p = 0.8, 0.3, 0.4
     sc = uniform_map(kind, 4, 6, p)
     sim = BatchSim(sc, 1, seed=3, sensor_radius=2, sensor_p_detect=pd, sensor_p_false_alarm=pf)
-    present = sim.truth[0] > 0
     reach, inside = sensor_footprint(sim.sensor, np.array([0]))
     reach, inside = reach[0], inside[0]
     readings: dict[int, list[bool]] = {int(c): [] for c in reach[inside]}
     seen = set()
-    for _ in range(2):  # the UAV stays in the origin (a move off the grid): two readings
-        rng = copy.deepcopy(sim.rng)  # the sensor's draws are the step's first from sim.rng
+    for t in range(2):  # at reset, then after a step in which the UAV stays (a move off the grid)
+        rng = copy.deepcopy(sim.rng)  # the sensor's draws are the first of sim.rng
         u = rng.random(reach.shape)
-        sim.step(np.array([[STAY[kind]]]))
+        if t == 0:
+            sim.reset()
+        else:
+            sim.step(np.array([[STAY[kind]]]))
         assert sim.position[0, 0] == 0
+        present = sim.truth[0] > 0
         for c, ui, ok in zip(reach, u, inside, strict=True):
             if ok:
                 d = bool(ui < (pd if present[c] else pf))
@@ -110,7 +113,7 @@ def test_sensing__one_then_two_readings_are_eq1_by_hand(kind):
 def test_sensing__cells_outside_the_radius_are_unchanged(kind):
     sc = uniform_map(kind, 9, 9, 0.3, pdt=0.9, pdc=0.05, pks=0.5)
     sim = BatchSim(sc, 1, seed=1, sensor_radius=1, sensor_p_detect=0.7, sensor_p_false_alarm=0.2)
-    visited = []
+    visited = [0]  # the origin, read at reset
     rng = np.random.default_rng(0)
     for _ in range(6):
         legal = np.flatnonzero(sim.action_mask()[0, 0])
@@ -129,6 +132,7 @@ def test_sensing__cells_outside_the_radius_are_unchanged(kind):
 def test_sensing__a_certain_sensor_makes_the_belief_the_truth(kind):
     sc = uniform_map(kind, 7, 8, 0.5)
     sim = BatchSim(sc, 64, seed=2, sensor_radius=2, sensor_p_detect=1.0, sensor_p_false_alarm=0.0)
+    np.testing.assert_array_equal(sim.belief_occupancy[:, 0], 0.0)  # read at reset already
     sim.step(np.full((64, 1), STAY[kind]))
     reach = within(sc.grid, [0], 2)
     truth = (sim.truth[:, reach] > 0).astype(np.float64)
@@ -163,7 +167,6 @@ def test_sensing__draw_frequency_of_D_matches_the_rates(pd, pf):
     sc = uniform_map("square8", 3, 5, p)
     B = 4000
     sim = BatchSim(sc, B, seed=11, sensor_radius=2, sensor_p_detect=pd, sensor_p_false_alarm=pf)
-    sim.step(np.full((B, 1), STAY["square8"]))
     cells = np.flatnonzero(within(sc.grid, [0], 2) & (sc.risk.p_occupied > 0))
     after = sim.belief_occupancy[:, cells]
     if_d, if_not = posterior(p, [True], pd, pf), posterior(p, [False], pd, pf)
@@ -221,9 +224,12 @@ def test_sensing__a_lost_uav_senses_nothing():
     pe = np.array(sc.risk.p_occupied)
     pe[1] = 0.9  # (0, 1): a likely threat, which kills the UAVs entering it (latent model)
     sc = Scenario(sc.grid, RiskMap.from_kill_probability(sc.grid, pe), (0, 0), (3, 4))
-    sim = BatchSim(sc, 64, seed=0, sensor_radius=2, sensor_p_detect=1.0, sensor_p_false_alarm=0.0)
+    sim = BatchSim(sc, 64, seed=0, sensor_radius=1, sensor_p_detect=0.9, sensor_p_false_alarm=0.1)
+    far = [sc.grid.index(0, 2), sc.grid.index(1, 2)]  # in reach of (0, 1), not of the origin
+    np.testing.assert_array_equal(sim.belief_occupancy[:, far], 0.5)
     res = sim.step(np.zeros((64, 1), dtype=np.int64))  # east, into the threat
     lost = res.neutralised[:, 0]
     assert lost.any() and not lost.all()
-    np.testing.assert_array_equal(sim.belief_occupancy[lost], np.repeat(pe[None], lost.sum(), 0))
+    np.testing.assert_array_equal(sim.belief_occupancy[lost][:, far], 0.5)
     assert not res.report[lost].any() and res.report[~lost].all()
+    assert np.all(sim.belief_occupancy[~lost][:, far] != 0.5)
