@@ -60,14 +60,9 @@ The model
   ``report_p_false_alarm``) fused by Eq. 1 (:func:`~uavthreat_env.risk.occupancy_posterior`).
   UAVs observe the belief (P(S) through Eq. 2); outcomes follow the truth. With no motion and
   no reports the belief is the prior and stays it.
-* **Sensing** (``sensor_radius`` r > 0, default 0: off): at reset and after every step (after
-  the threats move, before a report) every active UAV reads every cell within grid distance r of its cell
-  (the hops of the grid's moves: :func:`~uavthreat_env.sim_evidence.sensor_offsets`), a reading
-  D with P(D|E) = ``sensor_p_detect`` where the episode's true field has a threat and P(D|~E) =
-  ``sensor_p_false_alarm`` where not, and the team's shared belief P(E) of each sensed cell is
-  updated by Eq. 1 (the update of reports, :func:`~uavthreat_env.sim_evidence.fuse_sensing`);
-  P(S) follows by Eq. 2. A UAV waiting to take off senses from the origin; ``report`` flags
-  the episodes whose belief it changed. Beliefs are then per episode, the field drawn at reset.
+* **Sensing** (``sensor_radius`` r, default 0: off): at reset and after every step (after the
+  motion) every active UAV reads each cell within grid distance r, fused into the team's belief
+  by Eq. 1 as a report is (:func:`~uavthreat_env.sim_evidence.fuse_sensing`); ``report`` flags it.
 * **Staggered launch** (``launch_interval`` L, default the scenario's, else 0): UAV i takes off
   at step ``i L``; until then it waits in the origin: it is active, but does not move, is not
   exposed again, pays no step cost and its actions are ignored.
@@ -159,13 +154,7 @@ from .scenario import Scenario
 from .sim_checks import check_action_table, check_actions, check_episodes, check_region, moves_to
 from .sim_evidence import fuse_losses, fuse_map_report, fuse_sensing, loss_posterior, make_sensor
 from .sim_setup import check_flag, map_tables, motion_tables, resolve_options, resolve_scenario
-from .sim_state import (
-    StepResult,
-    new_episode_state,
-    new_step_output,
-    state_bytes,
-    step_result,
-)
+from .sim_state import StepResult, new_episode_state, new_step_output, state_bytes, step_result
 from .sim_views import (
     belief_p_kill,
     direction_mask,

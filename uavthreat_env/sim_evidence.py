@@ -205,10 +205,14 @@ def fuse_sensing(
     ``stepped`` (B,) episodes into their beliefs (Eq. 1, :func:`~uavthreat_env.threats.fuse_report`,
     the update of map reports); returns the (B,) episodes whose belief changed.
 
-    A reading is D with P(D|E) where the episode's true field has a threat, P(D|~E) where not;
-    P(S) follows from the new P(E) by Eq. 2 wherever it is read. UAV after UAV: cells two UAVs
-    reach get two independent readings, fused one after the other. Known patrol cells learn
-    nothing (as in a report).
+    :class:`~uavthreat_env.sim.BatchSim` calls it at reset and after every step, after the
+    threats moved and before a report (the UAVs read the field they will fly next). The reach
+    is the grid distance of :func:`sensor_offsets`. A reading is D with P(D|E) where the
+    episode's true field has a threat, P(D|~E) where not; P(S) follows from the new P(E) by
+    Eq. 2 wherever it is read. The belief row is the episode's, shared by its team. UAV after
+    UAV: cells two UAVs reach get two independent readings, fused one after the other. A UAV
+    waiting to take off reads from the origin; a lost or arrived one reads nothing. Known
+    patrol cells learn nothing (as in a report).
     """
     changed = np.zeros(stepped.shape[0], dtype=bool)
     patrols = bool(tables.patrol_len.size)
