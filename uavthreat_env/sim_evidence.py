@@ -29,6 +29,7 @@ __all__ = [
     "sensor_offsets",
     "sensor_footprint",
     "fuse_sensing",
+    "BELIEF_BELOW_ONE",
 ]
 
 
@@ -122,6 +123,11 @@ def fuse_map_report(
         rng,
         known=known,
     )
+
+
+#: The highest belief an uncertain sensor's readings give (``fuse_sensing``): its P(S) stays
+#: below 1, so the cell stays passable, with an Eq. 6 link weight of about 27.6 nats.
+BELIEF_BELOW_ONE = 1.0 - 1e-12
 
 
 class Sensor(NamedTuple):
@@ -235,6 +241,10 @@ def fuse_sensing(
             rng,
             known=known,
         )
+        if sensor.p_false_alarm > 0.0:
+            # no reading of this sensor is a certain detection: a belief below 1 stays below it
+            # (rounding would otherwise make a cell impassable, P(S) = 1, after ~20 readings D)
+            new = np.where(old < 1.0, np.minimum(new, BELIEF_BELOW_ONE), new)
         write = ~known  # each sensed cell once per UAV; cells outside the region are not written
         state.belief_occ[br[write], reach[write]] = new[write]
         changed[rows] |= (new != old).any(axis=1)

@@ -233,3 +233,26 @@ def test_sensing__a_lost_uav_senses_nothing():
     np.testing.assert_array_equal(sim.belief_occupancy[lost][:, far], 0.5)
     assert not res.report[lost].any() and res.report[~lost].all()
     assert np.all(sim.belief_occupancy[~lost][:, far] != 0.5)
+
+
+def test_sensing__an_uncertain_sensor_never_makes_a_cell_impassable():
+    # UAV 1 waits in the origin for 30 steps, UAV 2 for 60: ~90 readings of each cell around it
+    sc = uniform_map("square8", 4, 4, 0.5)
+    sim = BatchSim(
+        sc,
+        16,
+        3,
+        seed=5,
+        sensor_radius=1,
+        sensor_p_detect=0.95,
+        sensor_p_false_alarm=0.05,
+        launch_interval=30,
+        max_cycles=61,
+    )
+    for _ in range(60):
+        sim.step(np.zeros((16, 3), dtype=np.int64))
+    reach = within(sc.grid, [0], 1) & (sc.risk.p_occupied > 0)
+    present = sim.truth[:, reach] > 0
+    b = sim.belief_occupancy[:, reach]
+    assert np.all(b[present] < 1.0) and np.all(b[present] > 1.0 - 1e-9)
+    assert np.all(b[~present] < 1e-9)
