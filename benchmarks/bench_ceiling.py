@@ -8,6 +8,11 @@ marker) and the seconds each task took. Under a minute for ``v1`` on a 2-core ma
 numba's cache is warm::
 
     nice -n 10 .venv/bin/python benchmarks/bench_ceiling.py [--suite v1]
+    nice -n 10 .venv/bin/python benchmarks/bench_ceiling.py --suite v2 --tasks partial-sensing
+
+``--tasks`` (comma-separated names) measures only those tasks of the suite, in its order;
+``--episodes-per-map N`` flies the first N test episodes of every map (default: all of them,
+as the protocol does).
 """
 
 from __future__ import annotations
@@ -24,12 +29,21 @@ from uavthreat.rlbench.runs import run_header
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", default="v1")
+    ap.add_argument("--tasks", default=None, help="comma-separated task names (default: all)")
+    ap.add_argument("--episodes-per-map", type=int, default=None)
     args = ap.parse_args()
     suite = get_suite(args.suite)
+    tasks = list(suite.tasks)
+    if args.tasks:
+        names = [n.strip() for n in args.tasks.split(",") if n.strip()]
+        for n in names:
+            suite.task(n)  # ValueError naming the suite's tasks
+        tasks = [t for t in tasks if t.name in names]
     summaries = {}
-    for task in suite.tasks:
+    for task in tasks:
         t0 = time.perf_counter()
-        rec = {**run_header(suite, task, "ceiling", 0), **ceiling_on_task(task)}
+        scores = ceiling_on_task(task, args.episodes_per_map)
+        rec = {**run_header(suite, task, "ceiling", 0), **scores}
         summaries[task.name] = rec
         print(
             f"{task.name}: {rec['episodes']} episodes in {time.perf_counter() - t0:.1f} s, "

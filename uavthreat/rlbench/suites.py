@@ -359,7 +359,16 @@ _MAPS_V2: dict[str, tuple[str, dict[str, Any], int | None, str]] = {
         V2_TEST_MAPS,
         "5131b2c961774b14279d8cf3e3cae1ebcab82fc9c878a62cfbafe0e30934c078",
     ),
+    # 12 areas on 15x15: routes must cross uncertain cells, where readings can find gaps
+    "random-15x15-k12": (
+        "random-areas",
+        {"rows": 15, "cols": 15, "k": 12},
+        V2_TEST_MAPS,
+        "e0882afc5bcf4fa0a6b674f6467c2e69f71b9a8f3ca35a37ce885ced371590a6",
+    ),
 }
+#: The UAVs' own sensor of ``partial-sensing``: reach 2 cells, P(D|E) = 0.7, P(D|~E) = 0.3.
+_SENSOR = {"sensor_radius": 2, "sensor_p_detect": 0.7, "sensor_p_false_alarm": 0.3}
 #: A team of three on 15x15 maps: MAPPO's state critic over 30x30 maps trains at 2.8k
 #: agent-steps/s (measured), too slow for a leaderboard of 3 hours.
 # fmt: off
@@ -385,6 +394,12 @@ _V2_ROWS = (
     ("hard",   "closed-loop",      "closed-loop",   _TWO_OF_THREE, {},
      "the closed-loop mission (staggered launch, a loss is evidence), 3 UAVs, "
      "success: at least 2 arrive (at_least_k)"),
+    ("hard",   "partial-sensing",  "random-15x15-k12", _TWO_OF_THREE, {**_SENSOR, "max_cycles": 60},
+     "15x15 maps of 12 areas, each UAV senses the cells within 2 moves (P(D|E) 0.7, P(D|~E) "
+     "0.3) into the team's belief (Eq. 1), 3 UAVs, success: at least 2 arrive (at_least_k)"),
+    ("hard",   "moving-sparse",    "random-15x15",  {},
+     {"threat_speed": 0.5, "report_every": 15, "max_cycles": 60},
+     "15x15 maps, threats move (speed 0.5), a map report every 15 steps only, 1 UAV"),
 )
 # fmt: on
 def _v2_tasks() -> tuple[Task, ...]:
