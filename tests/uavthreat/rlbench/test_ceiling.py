@@ -98,6 +98,40 @@ def test_ceiling__at_least_the_reference_on_every_v1_task(task):
     assert got["reference"]["mean"] == pytest.approx(protocol["p_success"])
 
 
+V2_SENSING = [get_suite("v2").task(n) for n in ("partial-sensing", "moving-sparse")]
+
+
+@pytest.mark.parametrize("task", V2_SENSING, ids=[t.name for t in V2_SENSING])
+def test_ceiling__bounds_the_reference_on_the_v2_sensing_tasks(task):
+    # the first 12 test maps, one episode each: sensing changes the belief, never the truth the
+    # clairvoyant plans on, so it stays an upper bound episode by episode
+    few = dataclasses.replace(task, test_seeds=(task.test_seeds[0], task.test_seeds[0] + 12))
+    got = ceiling_on_task(few, episodes_per_map=1)
+    assert got["bound"] == "upper bound" and got["episodes"] == 12
+    assert got["violations"] == 0
+    assert got["ceiling"]["mean"] >= got["reference"]["mean"]
+    one = dataclasses.replace(few, episodes_per_map=1)
+    protocol = evaluate_on_task(one, baseline_factory("reference", 0), "grid", trajectory=False)
+    assert got["reference"]["mean"] == pytest.approx(protocol["p_success"])
+
+
+def test_ceiling__a_sensing_reference_on_a_band_stays_below_it():
+    # a band of P(E) = 1/2 every route crosses: the reference reads it and crosses at a gap;
+    # the clairvoyant knows the gaps from the start
+    g = SquareGrid(7, 5)
+    pe = np.zeros((7, 5))
+    pe[3] = 0.5
+    sc = Scenario(g, RiskMap.from_kill_probability(g, pe), (6, 2), (0, 2))
+    config = SimConfig(
+        observation="grid", sensor_radius=1, sensor_p_detect=0.9, sensor_p_false_alarm=0.1
+    )
+    policy = reference_policy()
+    refs, ceils = ceiling_on_map(sc, config, policy, np.arange(60), 1)
+    assert all(c >= r for r, c in zip(refs, ceils, strict=True))
+    # the clairvoyant fails only where all 5 band cells hold a threat (1/32)
+    assert np.mean(ceils) > 0.85 and np.mean(refs) > 0.6
+
+
 def test_ceiling__match_only_threshold():
     assert MATCH_ONLY_HEADROOM == 0.02
     assert is_match_only(0.0) and is_match_only(0.0199)
