@@ -125,7 +125,7 @@ class StepOutput(NamedTuple):
     detected: NDArray[np.bool_]  # (B, m) detected on an entry of these steps
     invalid_move: NDArray[np.bool_]  # (B, m)
     crashed: NDArray[np.bool_]  # (B, m)
-    report: NDArray[np.bool_]  # (B,) a report or scripted event changed the belief
+    report: NDArray[np.bool_]  # (B,) a report, event, loss or sensor reading changed the belief
     stepped: NDArray[np.bool_]  # (B,) the episode advanced
 
 
@@ -144,8 +144,8 @@ class StepResult(NamedTuple):
     loss at the origin reported by the first step); ``truncated`` (time limit this step);
     ``arrived``; ``neutralised``; ``detected`` (detected on this step's entry); ``invalid_move``
     (a masked move was taken; the UAV stayed, or under turn-limited kinematics was lost). Per
-    (B,): ``report`` (a map report or a scripted event arrived) and ``stepped`` (the episode
-    advanced). Per (B, m), last: ``crashed`` (turn-limited kinematics only: lost this step
+    (B,): ``report`` (a map report, event, fused loss or sensor reading changed the belief)
+    and ``stepped`` (the episode advanced). Per (B, m), last: ``crashed`` (turn-limited kinematics only: lost this step
     because it took a masked move or was left without a legal one; see the module doc).
     ``reward_terms`` (T, B, m) float64: the value of each of ``REWARD_TERMS`` (arrival,
     step_cost, progress, exposure), summing to ``reward``; None unless the simulator was made

@@ -101,8 +101,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     (each agent gets the one that ended its own flight). ``info[agent]`` has ``active`` (still
     flying), ``reached``, ``neutralised``, ``detected`` (ever), ``exposure`` (-log of the Eq. 3
     survival so far under the belief), ``invalid_move``, ``crashed`` (turn-limited only: lost),
-    ``heading`` (direction index), ``report`` (a map report or scripted event arrived this
-    step), ``reward_arrival``, ``reward_step_cost``, ``reward_progress``, ``reward_exposure``
+    ``heading`` (direction index), ``report`` (a map report, scripted event, fused loss or
+    sensor reading changed the belief this step), ``reward_arrival``, ``reward_step_cost``, ``reward_progress``, ``reward_exposure``
     (the terms of this step, floats summing to the reward: one number per key, which every
     library takes as an info value) and, with
     ``action_mask="info"``, ``action_mask``.
