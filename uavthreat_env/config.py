@@ -174,10 +174,10 @@ class SimConfig:
     detection report on the loss cell (Eq. 1; None: the scenario's, else False). Both are the
     closed-loop mission's options (:mod:`uavthreat_env.scenarios.closed_loop_mission`).
     ``sensor_radius`` the UAVs' own sensor [cells of grid distance, the hops of the grid's
-    moves; 0: no sensor]: after every step each active UAV reads every cell within it, D with
-    probability ``sensor_p_detect`` = P(D|E) where a threat is and ``sensor_p_false_alarm`` =
-    P(D|~E) where none is, fused into the team's belief by Eq. 1
-    (:func:`~uavthreat_env.sim_evidence.fuse_sensing`).
+    moves; 0: no sensor]: at reset and after every step each active UAV reads every cell within
+    it, D with probability ``sensor_p_detect`` = P(D|E) where a threat is and
+    ``sensor_p_false_alarm`` = P(D|~E) where none is, fused into the team's belief by Eq. 1
+    (:func:`~uavthreat_env.sim_evidence.fuse_sensing`); P(D|E) must exceed P(D|~E).
     """
 
     n_uavs: int | None = None
