@@ -247,5 +247,5 @@ def fuse_sensing(
             new = np.where(old < 1.0, np.minimum(new, BELIEF_BELOW_ONE), new)
         write = ~known  # each sensed cell once per UAV; cells outside the region are not written
         state.belief_occ[br[write], reach[write]] = new[write]
-        changed[rows] |= (new != old).any(axis=1)
+        changed[rows] |= ((new != old) & write).any(axis=1)
     return changed
