@@ -34,7 +34,9 @@ P(>= k) grows with each one's survival (the §7 spreading helps only against the
 other kill models (q0 > 0 or q1 < 1, no v1 task) it is the best open-loop plan given the
 field, a strong clairvoyant reference; we have not proved that no adaptive team beats its
 P(>= k) there. A cell-triggered event the reference did not trigger is taken as never firing
-(no v1 task has one).
+(no v1 task has one). The UAVs' own sensor (``sensor_radius``, v2's ``partial-sensing``) and
+map reports change only the belief, never the field: the clairvoyant plans on the same truth
+with or without them, so the bound holds there unchanged.
 
 The **headroom** is the ceiling minus the reference's P(>= k), per episode and averaged, with
 a 95 % stratified-bootstrap interval (strata: the test maps). A task whose headroom is below
