@@ -3,10 +3,10 @@
 :class:`ReferencePolicy` plays :mod:`uavthreat_env` from what the UAVs observe (the ``"grid"``
 observation: belief P(S) channel, own cell, teammates, target). At the start of an episode it
 plans the team on the belief with the §7 strategy (sequential penalties by default, through
-:func:`planners.team.strategies.team_paths`); whenever a report or a scripted event changes the map
-(seen as a change of the observed belief) it replans every UAV from its current cell, one after
-another as in §7, with the penalties kept only on the cells the other UAVs have still to fly
-(§7, last paragraph: "removing penalties in the links that the vehicles have ... passed";
+:func:`planners.team.strategies.team_paths`); whenever a report, a sensor reading, a loss or an
+event changes the map (a change of the observed belief) it replans every UAV from its cell, one
+after another as in §7, with the penalties kept only on the cells the other UAVs have still to
+fly (§7, last paragraph: "removing penalties in the links that the vehicles have ... passed";
 :func:`remaining_penalty`). Replans are incremental and exact: one :class:`planners.DStarLite`
 per §7 slot keeps exact cost-to-go labels of its own map, slot 0 (the first UAV) the plain
 belief and slot ``u`` the belief with UAV ``u``'s §7 penalty (``DStarLite.set_penalty``), each
@@ -76,15 +76,11 @@ REFERENCE_STRATEGIES = ("sequential-penalty", "same", "disjoint")
 #: that are no longer one common origin: a UAV then shares a cell only when every alternative
 #: costs more than this (survival below exp(-50), i.e. never in practice).
 DISJOINT_PENALTY = 50.0
-
-_NO_CELLS = np.zeros(0, dtype=np.int64)
+_NO_CELLS = np.zeros(0, dtype=np.int64)  # no cells (an empty penalty)
 
 
 def remaining_penalty(
-    n_cells: int,
-    remaining: Sequence[NDArray[np.int64]],
-    penalty: float,
-    target: int,
+    n_cells: int, remaining: Sequence[NDArray[np.int64]], penalty: float, target: int
 ) -> NDArray[np.float64]:
     """The §7 penalty map of a replan: ``penalty`` on every cell other UAVs have still to fly.
 
@@ -488,6 +484,15 @@ class ReferencePolicy:
             )
             self._index[a] = 0
 
+    def _plan_or_hold(self, plan: Any, risk: Any, belief: NDArray, *where: Any) -> None:
+        """``plan(risk, *where)``; if cells of P(S) = 1 (certain readings, losses) cut every route,
+        on the belief with them just below 1 (the masked move then holds the UAV in place)."""
+        try:
+            plan(risk, *where)
+        except NoPathError:
+            self._drop_replanners()
+            plan(self._risk(np.minimum(np.asarray(belief, np.float64), 1.0 - 1e-12)), *where)
+
     # ------------------------------------------------------------------ API
     def predict(
         self,
@@ -543,12 +548,9 @@ class ReferencePolicy:
             if cached is not None:
                 self.paths = {a: p.copy() for a, p in cached.items()}
                 self._index = dict.fromkeys(agents, 0)
-            else:
-                risk = self._risk(belief)
-                if len(set(cells.values())) == 1:
-                    self._plan_start(risk, agents, cells, target)
-                else:  # started mid-episode: every UAV from where it is
-                    self._replan(risk, agents, cells, target)
+            else:  # one origin: the start's team plan; mid-episode: each UAV from its cell
+                plan = self._plan_start if len(set(cells.values())) == 1 else self._replan
+                self._plan_or_hold(plan, self._risk(belief), belief, agents, cells, target)
                 if len(self._start_cache) >= 64:
                     self._start_cache.clear()
                 self._start_cache[key] = {a: self.paths[a].copy() for a in agents}
@@ -568,7 +570,8 @@ class ReferencePolicy:
                 else:
                     self._belief.reshape(-1)[changed] = belief.reshape(-1)[changed]
                 self._belief_version += 1
-                self._replan(self._lazy_risk(belief, changed, base), agents, cells, target)
+                risk = self._lazy_risk(belief, changed, base)
+                self._plan_or_hold(self._replan, risk, belief, agents, cells, target)
                 self.replans.append({"step": self._calls, "cells": dict(cells)})
         self._calls += 1
         actions = {}

@@ -57,3 +57,31 @@ def test_reference__replans_on_sensing_and_finds_the_gap(bound):
     assert blind[1] == 0 and sensing[1] > 150  # the static map: no replans without the sensor
     assert abs(blind[0] - 0.5) < 4 * np.sqrt(0.25 / 150)  # it crosses one cell of P(E) = 1/2
     assert sensing[0] > 0.95  # all 7 band cells hold a threat in 1/128 of the episodes
+
+
+@pytest.mark.parametrize("bound", [False, True])
+def test_reference__a_certain_sensor_arrives_exactly_where_a_gap_exists(bound):
+    # a band of 3 cells of P(E) = 1/2 across a 7x3 map: a certain sensor (reach 2) reads the
+    # band before the UAV reaches it; with a gap the UAV flies through it, without one (1/8 of
+    # the episodes) every route is cut (P(S) = 1) and the reference holds instead of failing
+    g = SquareGrid(7, 3)
+    pe = np.zeros((7, 3))
+    pe[3] = 0.5
+    sc = Scenario(g, RiskMap.from_kill_probability(g, pe), (6, 1), (0, 1))
+    certain = {"sensor_radius": 2, "sensor_p_detect": 1.0, "sensor_p_false_alarm": 0.0}
+    env = parallel_env(scenario=sc, max_cycles=20, **certain)
+    policy = ReferencePolicy(env=env) if bound else ReferencePolicy()
+    blocked = 0
+    for seed in range(48):
+        obs, infos = env.reset(seed=seed)
+        gap = bool((env.sim.truth[0, g.index(3, 0) : g.index(3, 2) + 1] == 0).any())
+        last = dict(infos)
+        while env.agents:
+            actions, _ = policy.predict(obs)
+            obs, _, _, _, infos = env.step(actions)
+            last.update(infos)
+        assert last["uav_0"]["reached"] == gap, seed
+        assert not last["uav_0"]["neutralised"]
+        blocked += not gap
+    assert blocked > 0
+    env.close()
