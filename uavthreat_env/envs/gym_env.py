@@ -171,7 +171,8 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     and as keywords any field of ``SimConfig``
     overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``, ``step_cost``,
     ``reward_weights``, ``threat_speed``, ``report_every``, ``report_p_detect``,
-    ``report_p_false_alarm``, ``kinematics``, ``initial_heading``, ...; ``n_uavs`` must be 1).
+    ``report_p_false_alarm``, ``sensor_radius``, ``sensor_p_detect``, ``sensor_p_false_alarm``,
+    ``kinematics``, ``initial_heading``, ...; ``n_uavs`` must be 1).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}

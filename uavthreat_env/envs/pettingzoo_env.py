@@ -119,7 +119,8 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     (default the scenario's time limit), ``observation`` (``"grid"``, ``"local"`` or ``"egocentric"``),
     ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
     ``progress_potential``, ``gamma``, ``threat_speed``, ``report_every``,
-    ``report_p_detect``, ``report_p_false_alarm``, ``kinematics`` (``"free"`` or
+    ``report_p_detect``, ``report_p_false_alarm``, ``sensor_radius`` (the UAVs' own sensor
+    [cells], 0: off), ``sensor_p_detect``, ``sensor_p_false_alarm``, ``kinematics`` (``"free"`` or
     ``"turn-limited"``), ``initial_heading`` (direction index).
     """
 
