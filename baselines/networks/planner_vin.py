@@ -294,9 +294,10 @@ class PlannerVIN(BaseFeaturesExtractor):
         version = tuple(p._version for p in self.parameters())
         keys = [(version, m.numpy().tobytes()) for m in maps]
         missing = [j for j, k in enumerate(keys) if k not in self._cache]
+        if missing and len(self._cache) + len(missing) > self.cache_size:
+            self._cache.clear()  # the maps found in it are gone too: compute every one
+            missing = list(range(len(keys)))
         if missing:
-            if len(self._cache) + len(missing) > self.cache_size:
-                self._cache.clear()
             wv, v = self.slot_values(maps[missing], self.n_slots)
             for r, j in enumerate(missing):
                 self._cache[keys[j]] = (wv[:, r], v[:, r])

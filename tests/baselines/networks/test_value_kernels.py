@@ -155,6 +155,24 @@ def test_cached_read_out_equals_the_computed_one_and_follows_new_weights():
     assert len(net._cache) == 0
 
 
+def test_cache_overflow_keeps_the_maps_it_found():
+    # a batch that meets a full cache: one map is in it, the other is new (the sensor makes a
+    # new belief every step); clearing the cache must not lose the map that was found
+    rows = []
+    for seed in (1, 2):  # two maps of one grid
+        sim = BatchSim(random_areas(12, 12, k=4, seed=seed), n_envs=1, seed=0)
+        rows.append(observations(sim, np.array([0]), np.array([0]), "grid")[0])
+    obs = torch.as_tensor(np.concatenate(rows))
+    net = _policy(sim.grid).features_extractor
+    net.train(False)
+    net.cache_size = 1
+    with torch.no_grad():
+        q0, _ = net.q_values(obs[:1])  # fills the cache
+        q, _ = net.q_values(obs)  # one found, one missing, no room
+    assert torch.equal(q[:1], q0)
+    assert torch.equal(q, net.q_values(obs)[0].detach())
+
+
 def test_team_network_reads_the_same_values_with_and_without_cache():
     sc = random_areas(10, 10, k=3, seed=2)
     sim = BatchSim(sc, n_envs=2, n_uavs=3, seed=0)
