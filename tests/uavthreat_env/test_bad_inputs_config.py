@@ -27,9 +27,12 @@ def valid(cfg) -> None:
     assert set(cfg.reward_weights) == set(REWARD_TERMS)
     for w in cfg.reward_weights.values():
         assert isinstance(w, float) and math.isfinite(w) and 0.0 <= w <= MAX_REWARD_WEIGHT
-    for name in ("n_uavs", "max_cycles", "initial_heading", "report_every", "launch_interval"):
+    names = ("n_uavs", "max_cycles", "initial_heading", "report_every", "launch_interval")
+    for name in (*names, "sensor_radius"):
         v = getattr(cfg, name)
         assert v is None or (type(v) is int and v >= 0), (name, v)
+    if cfg.sensor_radius:  # a sensor's readings carry information
+        assert 0.0 <= cfg.sensor_p_false_alarm < cfg.sensor_p_detect <= 1.0
     assert type(cfg.k) is int and type(cfg.local_size) is int and cfg.local_size % 2 == 1
     assert isinstance(cfg.gamma, float) and 0.0 < cfg.gamma <= 1.0
     hash(cfg)
