@@ -256,3 +256,25 @@ def test_sensing__an_uncertain_sensor_never_makes_a_cell_impassable():
     b = sim.belief_occupancy[:, reach]
     assert np.all(b[present] < 1.0) and np.all(b[present] > 1.0 - 1e-9)
     assert np.all(b[~present] < 1e-9)
+
+
+def test_sensing__reads_the_field_after_the_threats_moved():
+    # moving threats: the reading is of the field the UAV flies next, after this step's motion
+    sc = uniform_map("square8", 6, 6, 0.5)
+    sim = BatchSim(
+        sc,
+        32,
+        seed=6,
+        threat_speed=0.9,
+        sensor_radius=2,
+        sensor_p_detect=1.0,
+        sensor_p_false_alarm=0.0,
+    )
+    for _ in range(3):
+        sim.step(np.full((32, 1), STAY["square8"]))
+        reach = within(sc.grid, [0], 2)
+        live = sim.active[:, 0]
+        assert live.any()
+        np.testing.assert_array_equal(
+            sim.belief_occupancy[live][:, reach], (sim.truth[live][:, reach] > 0).astype(float)
+        )
