@@ -60,6 +60,9 @@ The model
   ``report_p_false_alarm``) fused by Eq. 1 (:func:`~uavthreat_env.risk.occupancy_posterior`).
   UAVs observe the belief (P(S) through Eq. 2); outcomes follow the truth. With no motion and
   no reports the belief is the prior and stays it.
+* **Sensing** (``sensor_radius`` r, default 0: off): at reset and after every step (after the
+  motion) every active UAV reads each cell within grid distance r, fused into the team's belief
+  by Eq. 1 as a report is (:func:`~uavthreat_env.sim_evidence.fuse_sensing`); ``report`` flags it.
 * **Staggered launch** (``launch_interval`` L, default the scenario's, else 0): UAV i takes off
   at step ``i L``; until then it waits in the origin: it is active, but does not move, is not
   exposed again, pays no step cost and its actions are ignored.
@@ -148,22 +151,10 @@ from .kinematics import (
 )
 from .risk import RiskMap
 from .scenario import Scenario
-from .sim_checks import (
-    check_action_table,
-    check_actions,
-    check_episodes,
-    check_region,
-    moves_to,
-)
-from .sim_evidence import fuse_losses, fuse_map_report, loss_posterior
+from .sim_checks import check_action_table, check_actions, check_episodes, check_region, moves_to
+from .sim_evidence import fuse_losses, fuse_map_report, fuse_sensing, loss_posterior, make_sensor
 from .sim_setup import check_flag, map_tables, motion_tables, resolve_options, resolve_scenario
-from .sim_state import (
-    StepResult,
-    new_episode_state,
-    new_step_output,
-    state_bytes,
-    step_result,
-)
+from .sim_state import StepResult, new_episode_state, new_step_output, state_bytes, step_result
 from .sim_views import (
     belief_p_kill,
     direction_mask,
@@ -258,11 +249,12 @@ class BatchSim:
     2000 x 2000 map holds ~200 MB on top of the scenario instead of ~900 MB.
 
     Resolved attributes (read them; :class:`~uavthreat_env.sim_setup.SimOptions`): ``config``
-    (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``,
-    ``report_p_detect``, ``report_p_false_alarm``, ``launch_interval``, ``loss_evidence``,
-    ``reward_mode``, ``k``, ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``,
-    ``initial_heading``, ``potential`` (Phi per cell of the progress term, or None), ``region``
-    (simulated cells' flat ids, None: the whole grid), ``n_cells`` (how many are simulated).
+    (as given), ``n_uavs``, ``max_cycles``, ``threat_speed``, ``report_every``, ``report_p_*``,
+    ``launch_interval``, ``loss_evidence``, ``sensor_radius``, ``sensor_p_*``, ``sensor`` (a
+    :class:`~uavthreat_env.sim_evidence.Sensor` or None), ``reward_mode``, ``k``,
+    ``reward_weights``, ``step_cost``, ``gamma``, ``kinematics``, ``initial_heading``,
+    ``potential`` (Phi per cell of the progress term, or None), ``region`` (simulated cells'
+    flat ids, None: the whole grid), ``n_cells`` (how many are simulated).
     """
 
     def __init__(
@@ -321,7 +313,8 @@ class BatchSim:
         self._pocc = tb.p_occupied
         # the (n, D) valid-neighbour and degree tables only where threats move
         self._valid_nb, self._deg = motion_tables(tb.nb_code, tb.nb_delta, self.threat_speed)
-
+        rates = (self.sensor_p_detect, self.sensor_p_false_alarm)
+        self.sensor = make_sensor(self.grid, self.sensor_radius, *rates)  # None: no sensor
         if self.shared_belief:
             # the kernels read the shared maps; they get a placeholder for the per-episode rows
             self.belief_occupancy = self._pocc  # shared rows, never copied per episode
@@ -349,9 +342,10 @@ class BatchSim:
     # ------------------------------------------------------------------ helpers
     @property
     def _dynamic_belief(self) -> bool:
-        """Whether beliefs change in flight (motion, reports, loss evidence): then every
+        """Whether beliefs change in flight (motion, reports, loss evidence, sensing): then every
         episode has its own belief row and the whole threat field is drawn at reset."""
-        return self.threat_speed > 0.0 or self.report_every is not None or self.loss_evidence
+        evidence = self.report_every is not None or self.loss_evidence or self.sensor_radius > 0
+        return self.threat_speed > 0.0 or evidence
 
     def _seed(self, seed: object) -> None:
         # numpy-level draws (reports) use ``rng``; the kernels use the xoshiro256+ state seeded from it
@@ -433,6 +427,8 @@ class BatchSim:
                 f"mask has shape {mask.shape} and dtype {mask.dtype}: give a ({self.n_envs},) bool array."
             )
         reset_kernel(mask, self._rules(), self._tables_args, self._state_args, self._rs)
+        if self.sensor is not None:  # the UAVs read their surroundings from the origin
+            fuse_sensing(mask, self._tables, self._state, self.sensor, self.rng)
 
     # ------------------------------------------------------------------ step
     def step(self, actions: ArrayLike, episodes: ArrayLike | None = None) -> StepResult:
@@ -517,6 +513,8 @@ class BatchSim:
             propagate_belief(
                 stepped, self.belief_occupancy, self.belief_row, nb, deg, speed, self._scratch_f
             )
+        if self.sensor is not None:  # after the motion: the UAVs read the field they will fly
+            report |= fuse_sensing(stepped, self._tables, self._state, self.sensor, self.rng)
         if self.report_every is not None:
             due = stepped & (self.t % self.report_every == 0)
             if due.any():
