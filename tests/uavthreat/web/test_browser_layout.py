@@ -133,7 +133,22 @@ def test_layout__colours_a_uav_key_distinct_strategies_and_contrast_on_every_p_s
         ), c
 
 
+#: The colours of the 21 x 21 pixels of the first view around a cell's centre.
+SAMPLE_BAND = """(cell) => {
+    const v = app.views.list[0], [x, y] = app.cellToClient(cell), r = v.canvas.getBoundingClientRect();
+    const ctx = v.canvas.getContext('2d'), out = new Set();
+    for (let d = -10; d <= 10; d++) for (let e = -10; e <= 10; e++) {
+      const px = Math.round((x - r.left + d) * v.dpr), py = Math.round((y - r.top + e) * v.dpr);
+      const [R, G, B] = ctx.getImageData(px, py, 1, 1).data;
+      out.add('#' + [R, G, B].map(c => c.toString(16).padStart(2, '0')).join(''));
+    }
+    return Array.from(out);
+}"""
+
+
 def test_layout__paths_of_the_same_strategy_are_drawn_side_by_side(page, tmp_path):
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     b = planned(page)
     page.select_option("[data-testid=strategy]", "same")
     wait_replanned(page, b)
@@ -141,20 +156,20 @@ def test_layout__paths_of_the_same_strategy_are_drawn_side_by_side(page, tmp_pat
     assert page.evaluate(
         "app.plan.plans['same'].paths.every(p => JSON.stringify(p) === JSON.stringify(app.plan.plans['same'].paths[0]))"
     )
-    # along a straight stretch, each UAV's colour shows across the band
-    seen = page.evaluate(
-        """(cell) => {
-        const v = app.views.list[0], [x, y] = app.cellToClient(cell), r = v.canvas.getBoundingClientRect();
-        const ctx = v.canvas.getContext('2d'), out = new Set();
-        for (let d = -10; d <= 10; d++) for (let e = -10; e <= 10; e++) {
-          const px = Math.round((x - r.left + d) * v.dpr), py = Math.round((y - r.top + e) * v.dpr);
-          const [R, G, B] = ctx.getImageData(px, py, 1, 1).data;
-          out.add('#' + [R, G, B].map(c => c.toString(16).padStart(2, '0')).join(''));
-        }
-        return Array.from(out);
-    }""",
-        path[len(path) // 2],
-    )
+    # along a straight stretch, each UAV's colour shows across the band (once the plan's frame
+    # is drawn: under load it can come a few frames after the plan)
+    cell = path[len(path) // 2]
+    want = list(UAV_COLORS[:3])
+    try:
+        page.wait_for_function(
+            f"([cell, want]) => {{ const seen = ({SAMPLE_BAND})(cell); "
+            "return want.every(c => seen.includes(c)); }",
+            arg=[cell, want],
+            timeout=30_000,
+        )
+    except PlaywrightTimeout:
+        pass  # the assertion below says which colour is missing
+    seen = page.evaluate(SAMPLE_BAND, cell)
     for c in UAV_COLORS[:3]:
         assert c in seen, (c, len(seen))
     shot(page, tmp_path, "same-side-by-side")
