@@ -21,16 +21,40 @@ def viewport(page) -> dict:
     )
 
 
+#: RGBA of the first view's canvas at a cell's centre.
+PIXEL = """(cell) => {
+    const v = app.views.list[0], [x, y] = app.cellToClient(cell), r = v.canvas.getBoundingClientRect();
+    const px = Math.round((x - r.left) * v.dpr), py = Math.round((y - r.top) * v.dpr);
+    return Array.from(v.canvas.getContext('2d').getImageData(px, py, 1, 1).data);
+}"""
+
+
 def pixel(page, cell: int) -> list[int]:
     """RGBA of the first view's canvas at a cell's centre."""
-    return page.evaluate(
-        """(cell) => {
-        const v = app.views.list[0], [x, y] = app.cellToClient(cell), r = v.canvas.getBoundingClientRect();
-        const px = Math.round((x - r.left) * v.dpr), py = Math.round((y - r.top) * v.dpr);
-        return Array.from(v.canvas.getContext('2d').getImageData(px, py, 1, 1).data);
-    }""",
-        cell,
-    )
+    return page.evaluate(PIXEL, cell)
+
+
+def redrawn(page, cell: int, *, other_than=None, rgb=None) -> list[int]:
+    """The pixel at ``cell`` once the view is redrawn: once it differs from ``other_than``
+    (RGBA), or once its RGB is ``rgb`` (up to 10 s: a redraw waits for a frame, later under
+    load); the pixel as it is then, for the caller's assertion."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    if other_than is not None:
+        test = "JSON.stringify(now) !== JSON.stringify(want)"
+        want = other_than
+    else:
+        test = "JSON.stringify(now.slice(0, 3)) === JSON.stringify(want)"
+        want = rgb
+    try:
+        page.wait_for_function(
+            f"([cell, want]) => {{ const now = ({PIXEL})(cell); return {test}; }}",
+            arg=[cell, want],
+            timeout=10_000,
+        )
+    except PlaywrightTimeout:
+        pass  # the caller's assertion says what the pixel is
+    return pixel(page, cell)
 
 
 def test_map__wheel_zooms_about_the_pointer_and_right_drag_pans(page, tmp_path):
@@ -160,12 +184,11 @@ def test_map__layers_toggle_paths_curves_and_the_map(page, tmp_path):
     on = pixel(page, cell)
     page.uncheck("[data-testid=layer-paths]")
     page.uncheck("[data-testid=layer-curves]")
-    page.wait_for_timeout(100)
-    off = pixel(page, cell)
+    off = redrawn(page, cell, other_than=on)
     assert on != off
     page.uncheck("[data-testid=layer-belief]")
-    page.wait_for_timeout(100)
-    assert pixel(page, 4 * COLS + 12)[:3] == [255, 255, 255]  # a red cell, without the map
+    # a red cell, without the map
+    assert redrawn(page, 4 * COLS + 12, rgb=[255, 255, 255])[:3] == [255, 255, 255]
     shot(page, tmp_path, "layers-off")
     page.check("[data-testid=layer-belief]")
     page.check("[data-testid=layer-paths]")
