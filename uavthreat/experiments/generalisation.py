@@ -217,7 +217,11 @@ def observation_space_of(config: Any, scenario: Scenario):
 def model_for_maps(model: Any, config: Any, scenario: Scenario, rounds: Any = None) -> Any:
     """``model`` able to fly ``scenario``'s maps (:func:`baselines.resize.resize_policy`): the
     network rebuilt for its size (a team network for its origin), ``rounds`` as there.
-    ``ValueError`` when the model's actions are not the map's (hex: 6 moves, square-8: 8)."""
+    ``ValueError`` when the model's actions are not the map's (hex: 6 moves, square-8: 8).
+    ``model`` itself is left as it was trained (a shallow copy is rebuilt), so ``rounds="train"``
+    and ``None`` on the next set mean the trained K and the map's default, not the last set's K."""
+    import copy
+
     from baselines.resize import resize_policy
     from uavthreat_env.kinematics import TURN_ACTIONS
 
@@ -227,6 +231,9 @@ def model_for_maps(model: Any, config: Any, scenario: Scenario, rounds: Any = No
     have = getattr(getattr(model, "action_space", None), "n", n_act)
     fx = getattr(getattr(model, "policy", None), "features_extractor", None)
     kind = _grid_kind(scenario.grid)
+    # resize_policy and regrid_policy replace model.policy in place: on a copy, so that a run
+    # of sets does not inherit one set's network (its size and K) in the next
+    model = copy.copy(model)
     if have != n_act or getattr(fx, "grid_kind", "square8") != kind:
         if config.sim.observation != "grid" or not hasattr(model, "policy_kwargs"):
             raise ValueError(

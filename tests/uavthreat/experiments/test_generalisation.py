@@ -16,6 +16,7 @@ from uavthreat.experiments.generalisation import (
     get_map_set,
     map_set_checksum,
     map_set_maps,
+    model_for_maps,
     verify_map_set,
 )
 from uavthreat.rlbench.suites import SUITES, scenario_digest
@@ -105,3 +106,30 @@ def test_eval_config__overrides_the_generator_and_the_sim_but_not_the_kinematics
         eval_config(config, {}, {"threat_speed": -1.0})
     with pytest.raises(TypeError, match="unexpected keyword"):
         eval_config(config, {}, {"no_such_option": 1})
+
+
+def test_model_for_maps__leaves_the_trained_model_for_the_next_set():
+    """A run of sets (the rounds experiment: K train, K map, fixed point, then a larger map):
+    each set starts from the trained network, not from the last set's K."""
+    from types import SimpleNamespace
+
+    from gymnasium import spaces
+
+    from baselines.networks.planner_vin import PlannerPolicy, planner_policy_kwargs
+    from baselines.resize import value_rounds_of
+    from uavthreat_env.observations import observation_box
+    from uavthreat_env.scenarios import random_areas
+
+    small, big = random_areas(8, 9, k=2, seed=0), random_areas(16, 16, k=2, seed=0)
+    box = observation_box("grid", small.grid)
+    kwargs = planner_policy_kwargs()
+    policy = PlannerPolicy(box, spaces.Discrete(8), lambda _: 1e-3, **kwargs)
+    model = SimpleNamespace(policy=policy, policy_kwargs=kwargs, observation_space=box)
+    config = SimpleNamespace(
+        sim=SimpleNamespace(kinematics="free", observation="grid", local_size=5)
+    )
+    assert value_rounds_of(model_for_maps(model, config, small, "fixed-point")) == 8 * 9
+    assert value_rounds_of(model_for_maps(model, config, small, None)) == 2 * (8 + 9)
+    assert value_rounds_of(model_for_maps(model, config, big, "train")) == 2 * (8 + 9)
+    assert value_rounds_of(model_for_maps(model, config, big, None)) == 2 * (16 + 16)
+    assert model.policy is policy and model.observation_space is box
