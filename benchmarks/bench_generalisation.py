@@ -230,6 +230,12 @@ def _suffix(a: argparse.Namespace) -> str:
     return "".join("-" + p for p in parts)
 
 
+def _cmd_options(a: argparse.Namespace) -> str:
+    """The ``--timesteps`` (when not the default) and ``--hp`` options of the command line."""
+    out = f" --timesteps {a.timesteps}" if a.timesteps != 300_000 else ""
+    return out + "".join(f" --hp {x}" for x in a.hp)
+
+
 def _save(out: Path, name: str, payload: dict, text: str) -> None:
     (out / f"{name}.json").write_text(json.dumps(payload, indent=1))
     (out / f"{name}.md").write_text(text)
@@ -322,7 +328,7 @@ def run_rounds(a: argparse.Namespace, out: Path) -> str:
     refs: dict[str, float] = {}
     lo, hi = (int(x) for x in a.seeds.split(":"))
     choices = ("train", None, "fixed-point")
-    cmd = f"python benchmarks/bench_generalisation.py rounds --seeds {a.seeds}"
+    cmd = f"python benchmarks/bench_generalisation.py rounds --seeds {a.seeds}" + _cmd_options(a)
     for seed in range(lo, hi):
         model, config, _ = trained("default", seed, a.timesteps, out, hp=a.hp)
         for ms in sets:
@@ -371,6 +377,7 @@ def run_map_count(a: argparse.Namespace, out: Path) -> str:
     refs: dict[str, float] = {}
     cmd = (
         f"python benchmarks/bench_generalisation.py map-count --seeds {a.seeds} --counts {a.counts}"
+        + _cmd_options(a)
     )
     for n in counts:
         for seed in range(lo, hi):
