@@ -72,13 +72,16 @@ def test_rllib__env_wrapper_episodes_end_when_no_uav_flies():
     for episode in range(30):
         obs, _ = env.reset(seed=episode)
         assert set(obs) == {"uav_0", "uav_1"} and all(space.contains(o) for o in obs.values())
-        for _ in range(EASY.max_cycles + 1):
+        for _ in range(EASY.sim.max_cycles + 1):
             actions = {a: int(rng.integers(8)) for a in env.par_env.agents}
             obs, rew, term, trunc, infos = env.step(actions)
             assert all(space.contains(o) for o in obs.values())
             for agent, r in rew.items():  # the core's reward terms reach RLlib's infos
                 terms = {t: v for t, v in infos[agent].items() if t.startswith("reward_")}
-                assert terms["reward_step_cost"] in (0.0, -EASY.step_cost)  # 0: lost at the origin
+                assert terms["reward_step_cost"] in (
+                    0.0,
+                    -EASY.sim.reward_weights["step_cost"],
+                )  # 0: lost at the origin
                 assert sum(terms.values()) == pytest.approx(r)
             done = term["__all__"] or trunc["__all__"]
             assert done == (not env.par_env.agents)  # ends exactly when no UAV is left
