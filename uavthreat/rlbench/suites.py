@@ -405,6 +405,8 @@ _V2_ROWS = (
 def _v2_tasks() -> tuple[Task, ...]:
     """The tasks of v2 (_V2_ROWS): each tier's budget, 9,800 test episodes, 10 validation
     episodes on each of the 10 validation maps per point of a learning curve."""
+    # The loop of _tasks with v2's own rows, map sets, budgets and episodes: kept apart so that a
+    # change for v2 can never move the frozen fingerprints of smoke and v1.
     tasks = []
     for tier, name, maps, team, sim, description in _V2_ROWS:
         scenario, params, n_test, checksum = _MAPS_V2[maps]
