@@ -19,8 +19,7 @@ Lite's own repair). Every UAV is replanned with the rest of its plan as the rout
 so a teammate's penalty moves only where its route really changes. A replan's own work is
 proportional to the cells that changed: the changed cells are found in the comparison of the
 belief with the last one (which every step makes), and no map-sized array is built.
-(``benchmarks/bench_replanning.py`` measures the team replans.) Memory: about 260 MB per slot
-on a 1000x1000 map (16 more with a penalty).
+(``benchmarks/bench_replanning.py``.) Memory: about 260 MB per slot on a 1000x1000 map.
 
 It offers ``predict(observation, state=None, episode_start=None, deterministic=True)`` like a
 stable-baselines3 model, so :func:`uavthreat_env.evaluation.evaluate_policy` compares it with
@@ -65,12 +64,12 @@ from planners.weights import check_c
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.sim import BatchSim, relative_actions
-from uavthreat_env.validation import check_choice, check_real
+from uavthreat_env.validation import check_choice, check_int, check_real
 
 __all__ = ["ReferencePolicy", "REFERENCE_STRATEGIES", "remaining_penalty", "DISJOINT_PENALTY"]
 
 #: Team strategies of the reference policy (the planning ones of :mod:`planners.team.strategies`).
-REFERENCE_STRATEGIES = ("sequential-penalty", "same", "disjoint")
+REFERENCE_STRATEGIES = ("sequential-penalty", "same", "disjoint", "optimize")
 
 #: Penalty [link-weight units] on the cells of the others when ``disjoint`` replans from cells
 #: that are no longer one common origin: a UAV then shares a cell only when every alternative
@@ -122,13 +121,17 @@ class ReferencePolicy:
 
     Parameters
     ----------
-    strategy : {"sequential-penalty", "same", "disjoint"}
+    strategy : {"sequential-penalty", "same", "disjoint", "optimize"}
         Team paths at the start (§7, :func:`planners.team.strategies.team_paths`). ``same``: every
         UAV on the minimum-risk path; ``disjoint``: node-disjoint paths (min-cost flow) at the
         start, and at replans each UAV avoids the others' remaining cells with
-        :data:`DISJOINT_PENALTY`.
+        :data:`DISJOINT_PENALTY`; ``optimize``: the paths that maximise P(at least ``k`` arrive)
+        (§9, :func:`planners.team.strategies.optimize_paths`) at the start, §7 replans.
     penalty : float
-        ``sequential-penalty``: the §7 penalty [link-weight units] on earlier UAVs' cells.
+        ``sequential-penalty`` (and ``optimize``'s replans): the §7 penalty [link-weight units]
+        on earlier UAVs' cells.
+    k : int
+        ``optimize``: the mission's k (success = at least k of the team arrive).
     c : float
         Per-move constant of Eq. 7 (0: the minimum-risk path of Eq. 6).
     grid : Grid, optional
@@ -175,8 +178,10 @@ class ReferencePolicy:
         grid: Grid | None = None,
         *,
         env: Any = None,
+        k: int = 1,
     ) -> None:
         check_choice("strategy", strategy, REFERENCE_STRATEGIES)
+        self.k = check_int("k", k, lo=1)
         pen = check_real(
             "penalty", penalty, lo=0.0, hint="give a §7 penalty >= 0 in link-weight units"
         )
@@ -414,14 +419,10 @@ class ReferencePolicy:
             return
         origin = cells[agents[0]]
         m = len(agents)
-        if self.strategy == "sequential-penalty":
-            paths = team_paths(
-                risk, origin, target, m, "sequential-penalty", c=self.c, penalty=self.penalty
-            )
-        elif self.strategy == "same":
-            paths = team_paths(risk, origin, target, m, "same", c=self.c)
-        else:
-            paths = team_paths(risk, origin, target, m, "disjoint", c=self.c)
+        kw = {"penalty": self.penalty} if self.strategy == "sequential-penalty" else {}
+        if self.strategy == "optimize":  # k of the team at most (a smaller team needs all)
+            kw = {"k": min(self.k, m)}
+        paths = team_paths(risk, origin, target, m, self.strategy, c=self.c, **kw)
         for a, p in zip(agents, paths, strict=True):
             self.paths[a] = np.asarray(p.cells, dtype=np.int64)
             self._index[a] = 0
@@ -442,9 +443,8 @@ class ReferencePolicy:
 
     def _per_uav(self) -> float:
         """The penalty [link-weight units] a replan puts on each cell another UAV still flies."""
-        return {"sequential-penalty": self.penalty, "same": 0.0, "disjoint": DISJOINT_PENALTY}[
-            self.strategy
-        ]
+        table = {"same": 0.0, "disjoint": DISJOINT_PENALTY}
+        return table.get(self.strategy, self.penalty)
 
     def _replan(self, risk: RiskMap | LazyRisk, agents: list, cells: dict, target: int) -> None:
         """Replan every agent from its current cell, in §7 order, penalising only what the

@@ -24,6 +24,9 @@ from uavthreat_env.scenarios import barrier, random_areas, tiny
 from uavthreat_env.sim import BatchSim
 
 
+SEED_K2 = 2  # a 15x15 map on which §9's optimize beats §7 for 2 of 3 (exact 0.62 against 0.32)
+
+
 def _within_4_sigma(freq: float, p: float, n: int) -> bool:
     sigma = math.sqrt(max(p * (1 - p), 1e-12) / n)
     return abs(freq - p) <= 4 * sigma + 1e-12
@@ -256,6 +259,29 @@ def test_reference__same_and_disjoint_strategies():
     assert [p.tolist() for p in zero.initial_paths.values()] == [best] * 3
 
 
+def test_reference__optimize_flies_the_section9_team_and_beats_section7_on_two_of_three():
+    """strategy="optimize" starts on optimize_paths' team for the mission's k; on a latent
+    random-areas map where the §7 spreading costs the second arrival, its exact P(>= 2) is the
+    higher, and the Monte Carlo of the episodes it flies agrees with that exact value."""
+    sc = random_areas(15, 15, k=15, seed=SEED_K2, model="latent", n_uavs=3)
+    env = parallel_env(scenario=sc, observation="grid", reward="at_least_k", k=2)
+    obs, _ = env.reset(seed=0)
+    policies = {s: ReferencePolicy(strategy=s, k=2) for s in ("sequential-penalty", "optimize")}
+    for policy in policies.values():
+        policy.predict(obs)
+    want = team_paths(sc.risk, sc.origin, sc.target, 3, "optimize", k=2)
+    flown = [p.tolist() for p in policies["optimize"].initial_paths.values()]
+    assert flown == [p.cells.tolist() for p in want]
+    p7, p9 = (
+        float(exact_outcome(sc.risk, list(p.initial_paths.values()))[2:].sum())
+        for p in policies.values()
+    )
+    assert p9 > p7 + 0.05
+    n = 2000
+    mc = evaluate_policy(env, ReferencePolicy(strategy="optimize", k=2), n, seed=3)
+    assert _within_4_sigma(mc.p_at_least(2), p9, n)
+
+
 def test_reference__disjoint_replans_keep_uavs_apart():
     sc, wall = _corridor_with_event(n_uavs=2)
     policy = ReferencePolicy(strategy="disjoint", c=0.1)
@@ -369,8 +395,10 @@ def test_reference__bind_errors():
 
 # --------------------------------------------------------------------------- errors
 def test_reference__bad_arguments():
-    with pytest.raises(ValueError, match="strategy='optimize'"):
-        ReferencePolicy(strategy="optimize")
+    with pytest.raises(ValueError, match="strategy='optimise'"):
+        ReferencePolicy(strategy="optimise")
+    with pytest.raises(ValueError, match="k=0"):
+        ReferencePolicy(strategy="optimize", k=0)
     with pytest.raises(ValueError, match="penalty=-1"):
         ReferencePolicy(penalty=-1)
     with pytest.raises(ValueError, match="penalty=nan"):

@@ -148,6 +148,7 @@ def results_document(
                         **{k: r.get(k) for k in RUN_KEYS if k != "normalised"},
                         "normalised": n,
                         **({"unsupported": r["unsupported"]} if r.get("unsupported") else {}),
+                        **({"sampled": r["sampled"]} if r.get("sampled") else {}),
                     }
                     for r, n in zip(recs, norm, strict=True)
                 ],

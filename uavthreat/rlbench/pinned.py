@@ -12,7 +12,8 @@ The file (format ``uavthreat-rlbench-configs``)::
     {"format": "uavthreat-rlbench-configs", "suite": "v2", "sweep": "how the values were picked",
      "agents": {NAME: {"kind": "baseline" | "batched-ppo" | "imitation", ...}}}
 
-``baseline``     ``random``, ``greedy`` or ``reference`` (no training, no further keys).
+``baseline``     ``random``, ``greedy``, ``reference`` or ``reference-optimize`` (no training;
+                 ``tasks`` only: ``all`` or ``team``).
 ``batched-ppo``  the batched PPO / IPPO / MAPPO trainer (:mod:`baselines.training.batched_ppo`):
                  ``algo`` (``ppo``, ``ippo``, ``mappo``), ``tasks`` (``all``, or ``team``: the
                  tasks with m > 1 only), ``hyperparameters`` (fields of
@@ -58,10 +59,10 @@ __all__ = [
 
 CONFIGS_FORMAT = "uavthreat-rlbench-configs"
 _KINDS = ("baseline", "batched-ppo", "imitation")
-_BASELINES = ("random", "greedy", "reference")
+_BASELINES = ("random", "greedy", "reference", "reference-optimize")
 _TOP_KEYS = {"format", "suite", "sweep", "agents"}
 _AGENT_KEYS = {
-    "baseline": {"kind"},
+    "baseline": {"kind", "tasks"},
     "batched-ppo": {"kind", "tasks", "algo", "hyperparameters", "sim"},
     "imitation": {
         "kind",

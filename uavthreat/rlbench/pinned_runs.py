@@ -7,7 +7,9 @@ agent through :func:`baselines.training.trainer.train`, a baseline not at all; e
 with ``act_batch`` then flies the test episodes on the batched simulator
 (:func:`uavthreat_env.batch_evaluation.evaluate_policy_batched`), the reference (a planner
 with ``predict`` only) episode by episode. The learning curve is the trainer's evaluations on
-the validation maps ([agent-steps, P(>= k), the reference's P(>= k) there]).
+the validation maps ([agent-steps, P(>= k), the reference's P(>= k) there]). A learned agent
+flies the test episodes twice, with its deterministic (the score) and its sampled actions
+(``sampled``: P(>= k), P(all), episodes), reported apart.
 """
 
 from __future__ import annotations
@@ -65,13 +67,15 @@ def run_pinned(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
     t0 = time.perf_counter()
     curve: list[list[float]] = []
     if cfg.kind == "baseline":
-        make = baseline_factory(agent, seed)
+        make = baseline_factory(agent, seed, task.success_k)
     elif cfg.kind == "batched-ppo":
         from baselines.training.ppo_run import train_ppo
 
         result = train_ppo(ppo_config(cfg, task, seed))
         policy = result.trainer.policy(deterministic=True, seed=seed)
         make = lambda i, sc: policy  # noqa: E731
+        sampler = result.trainer.policy(deterministic=False, seed=seed)
+        make_sampled = lambda i, sc: sampler  # noqa: E731
         curve = [
             [int(r["agent_steps"]), _value(r["eval_success"]), _value(r["reference_success"])]
             for r in result.log
@@ -86,6 +90,7 @@ def run_pinned(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
             return unsupported_record(suite, task, agent, seed, str(exc))
         model = result.model
         make = lambda i, sc: SB3Policy(model, deterministic=True)  # noqa: E731
+        make_sampled = lambda i, sc: SB3Policy(model, deterministic=False)  # noqa: E731
         curve = [
             [
                 int(r["timesteps"]),
@@ -97,10 +102,17 @@ def run_pinned(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
     train_seconds = 0.0 if cfg.kind == "baseline" else time.perf_counter() - t0
     t1 = time.perf_counter()
     scores = evaluate_on_task(task, make, cfg.flies, batched=suite.batched_evaluation)
+    sampled = {}
+    if cfg.kind != "baseline":  # a learned policy also sampling its actions, reported apart
+        s = evaluate_on_task(
+            task, make_sampled, cfg.flies, trajectory=False, batched=suite.batched_evaluation
+        )
+        sampled = {"sampled": {k: s[k] for k in ("p_success", "p_all", "episodes")}}
     return {
         **run_header(suite, task, agent, seed),
         "budget": run_budget(suite, task, agent),
         **scores,
+        **sampled,
         "train_seconds": round(train_seconds, 3),
         "eval_seconds": round(time.perf_counter() - t1, 3),
         "learning_curve": curve,

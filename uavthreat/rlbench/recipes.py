@@ -37,8 +37,9 @@ __all__ = [
     "agent_observation",
 ]
 
-#: Agents that need no training.
-BASELINE_AGENTS = ("random", "greedy", "reference")
+#: Agents that need no training (``reference-optimize``: the reference with §9's ``optimize``
+#: team at the start, the second reference of the k-of-m team tasks).
+BASELINE_AGENTS = ("random", "greedy", "reference", "reference-optimize")
 #: Training recipes: agent name -> TrainConfig fields.
 TRAINED_AGENTS: dict[str, dict[str, Any]] = {
     "ppo": {"algo": "ppo"},

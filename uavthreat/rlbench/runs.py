@@ -158,8 +158,9 @@ def evaluate_on_task(
     }
 
 
-def baseline_factory(agent: str, seed: int) -> Callable[[int, Scenario], Any]:
-    """``make_policy`` of a baseline agent (:data:`~uavthreat.rlbench.recipes.BASELINE_AGENTS`)."""
+def baseline_factory(agent: str, seed: int, k: int = 1) -> Callable[[int, Scenario], Any]:
+    """``make_policy`` of a baseline agent (:data:`~uavthreat.rlbench.recipes.BASELINE_AGENTS`);
+    ``k``: the task's success k (``reference-optimize`` maximises P(>= k) at the start, §9)."""
     if agent == "random":
         from baselines.agents import RandomPolicy
 
@@ -170,6 +171,10 @@ def baseline_factory(agent: str, seed: int) -> Callable[[int, Scenario], Any]:
         from baselines.agents import reference_policy
 
         return lambda i, sc: reference_policy()
+    if agent == "reference-optimize":
+        from baselines.reference import ReferencePolicy
+
+        return lambda i, sc: ReferencePolicy(strategy="optimize", k=k)
     raise ValueError(f"agent {agent!r} is not a baseline: use one of {BASELINE_AGENTS}.")
 
 
@@ -181,7 +186,7 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     curve: list[list[float]] = []
     if agent in BASELINE_AGENTS:
-        make = baseline_factory(agent, seed)
+        make = baseline_factory(agent, seed, task.success_k)
         train_seconds = 0.0
     else:
         from baselines.agents import SB3Policy

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 
 import pytest
@@ -10,6 +11,8 @@ import pytest
 from baselines.training.ppo_config import PPOConfig
 from uavthreat.rlbench import get_suite, run_benchmark, verify_suite
 from uavthreat.rlbench.pinned import load_configs, parse_configs, ppo_config, suite_configs
+from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
+from uavthreat.rlbench.pinned_runs import run_pinned
 from uavthreat.rlbench.suites import TIERS, Task, episode_half_width
 
 #: sha256 (first 16) of every v1 task's definition, as v1 was frozen: a change is a new suite.
@@ -101,6 +104,11 @@ def _doc():
         (lambda d: d["agents"]["ppo"]["sim"].update(reward="x"), "agents.ppo.sim.reward"),
         (lambda d: d["agents"]["dagger-vin"].update(max_timesteps=0), "max_timesteps"),
         (lambda d: d["agents"].update(oracle={"kind": "baseline"}), "agents.oracle"),
+        (lambda d: d["agents"]["reference"].update(algo="ppo"), "agents.reference.algo"),
+        (
+            lambda d: d["agents"]["reference-optimize"].update(tasks="k2"),
+            "reference-optimize.tasks",
+        ),
         (lambda d: d["agents"]["ppo"].pop("algo"), "agents.ppo.algo"),
         (lambda d: d.update(format="other"), "format"),
         (lambda d: d.update(extra=1), "extra"),
@@ -112,6 +120,45 @@ def test_configs__bad_file_refused_naming_the_key(edit, key):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")) as exc:
         parse_configs(doc, "configs/v2.json")
     assert str(exc.value).startswith("configs/v2.json: ")
+
+
+def test_v2__reference_optimize_is_the_second_reference_of_the_team_tasks():
+    """The §9 `optimize` reference flies the team tasks only, and on the k-of-m task's test maps
+    it beats the §7 reference (the normaliser) on the same episodes."""
+    v2 = get_suite("v2")
+    cfg = suite_configs(v2).agent("reference-optimize")
+    assert cfg.kind == "baseline" and cfg.flies == "grid"
+    assert cfg.applies_to(v2.task("random15-3uav-k2")) and not cfg.applies_to(v2.task("tiny"))
+    task = v2.task("random15-3uav-k2")
+    lo = task.test_seeds[0]
+    few = dataclasses.replace(task, test_seeds=(lo, lo + 6), episodes_per_map=50)
+    ref, opt = (run_pinned(v2, few, a, 0) for a in ("reference", "reference-optimize"))
+    assert ref["k"] == opt["k"] == 2 and ref["episodes"] == opt["episodes"] == 300
+    assert opt["p_success"] > ref["p_success"] + 0.05
+
+
+def test_v2__learned_runs_report_sampled_actions_apart():
+    """A learned agent's run flies the test episodes with its deterministic actions (the score)
+    and its sampled ones; the task's intervals and the leaderboard table carry both, each with
+    its worst seed, and a baseline has no sampled entry."""
+    v2 = get_suite("v2")
+    tiny = dataclasses.replace(v2.task("tiny"), budget=8_192, episodes_per_map=300)
+    ppo = [run_pinned(v2, tiny, "ppo", seed) for seed in (0, 1)]
+    for rec in ppo:
+        assert rec["sampled"]["episodes"] == rec["episodes"] == 300
+        assert 0.0 <= rec["sampled"]["p_success"] <= 1.0
+    assert "sampled" not in run_pinned(v2, tiny, "greedy", 0)
+    iv = task_intervals(ppo, 1.0)
+    assert iv["worst_seed"] == min(r["p_success"] for r in ppo)
+    sm = [r["sampled"]["p_success"] for r in ppo]
+    assert iv["sampled"]["worst_seed"] == min(sm)
+    assert iv["sampled"]["p_success"] == pytest.approx(sum(sm) / 2)
+    results = {"agents": {"ppo": {"tasks": {"tiny": {"intervals": iv}}}}}
+    row = next(x for x in intervals_markdown(v2, results) if x.startswith("| tiny "))
+    assert row.endswith(
+        f"| {iv['sampled']['p_success']:.3f} | [{iv['sampled']['seeds_ci'][0]:.3f}, "
+        f"{iv['sampled']['seeds_ci'][1]:.3f}] | {min(sm):.3f} |"
+    )
 
 
 def test_configs__unknown_file_refused():
