@@ -22,6 +22,8 @@ def test_rlbench_ray__runs_as_ray_tasks_match_the_local_runs(ray_local, tmp_path
     remote = run_benchmark("smoke", AGENTS, 2, tmp_path / "ray", address="auto", figures=False)
     assert remote.ran == local.ran == len(AGENTS) * 2 * 2
     assert _runs(remote) == _runs(local)
+    # the references and ceilings, Ray tasks too, are the local ones
+    assert remote["tasks"] == local["tasks"] and set(remote["tasks"]) == {"tiny", "random-8x8"}
     doc = json.loads((tmp_path / "ray" / "results.json").read_text())
     assert doc["agents"]["reference"]["aggregate"]["iqm"] == 1.0
     again = run_benchmark("smoke", AGENTS, 2, tmp_path / "ray", address="auto", figures=False)

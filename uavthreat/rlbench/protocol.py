@@ -6,7 +6,8 @@ its clairvoyant ceiling on the same episodes (``OUT/ceiling/``, :mod:`uavthreat.
 runs every (agent, task, seed) whose result file ``OUT/runs/AGENT/TASK/seed_S.json`` is not
 there yet (so an interrupted benchmark resumes; a record whose content no longer matches its
 sha256 is named and run again), locally one after another or, with ``address``, as Ray tasks
-(one CPU each, as sweeps do), evaluates the user policies of ``policies``
+(one CPU each, as sweeps do; there the references of all tasks run side by side first, then
+the ceilings beside the trained runs), evaluates the user policies of ``policies``
 (``module:callable`` objects with ``predict(observation)``, no training) on the same test
 maps, each run in a child process with a timeout (:mod:`uavthreat.rlbench.policy_worker`: a
 policy that raises, exits or hangs makes a failed run, recorded in ``OUT/failures.json`` and
@@ -85,33 +86,52 @@ class BenchmarkResult(dict):
 
 
 def _ray_run(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
-    # a module-level function: what ray.remote ships to the workers
+    # module-level functions: what ray.remote ships to the workers
     return run_job(suite, task, agent, seed)
 
 
-def _run_on_ray(address: str, todo: list, on_done: Callable) -> None:
-    try:
-        import ray
-    except ImportError:
-        raise ValueError(
-            "--address needs Ray: install it (the .venv-ray of `make test-ray`), or drop "
-            "--address to run locally."
-        ) from None
-    started = False
-    if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, logging_level="ERROR")
-        started = True
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=1)(_ray_run)
-        pending = {remote.remote(*job[:4]): job for job in todo}
+def _ray_ceiling(suite: Suite, task: Task) -> dict[str, Any]:
+    return ceiling_record(suite, task)
+
+
+class _Jobs:
+    """Calls ``fn(*args)`` of a phase of the benchmark, locally one after another or, with
+    ``address``, as Ray tasks of one CPU each, handing each result to its ``done(result)`` as
+    it arrives. One Ray session for the whole benchmark (:meth:`close` ends one it started)."""
+
+    def __init__(self, address: str | None) -> None:
+        self.ray: Any = None
+        self.started = False
+        if address is None:
+            return
+        try:
+            import ray
+        except ImportError:
+            raise ValueError(
+                "--address needs Ray: install it (the .venv-ray of `make test-ray`), or drop "
+                "--address to run locally."
+            ) from None
+        if not ray.is_initialized():
+            ray.init(address=address, include_dashboard=False, logging_level="ERROR")
+            self.started = True
+        self.ray = ray
+
+    def run(self, calls: list[tuple[Callable, tuple, Callable[[Any], None]]]) -> None:
+        if self.ray is None:
+            for fn, args, done in calls:
+                done(fn(*args))
+            return
+        ray = self.ray
+        remote = {fn: ray.remote(num_cpus=1, max_retries=1)(fn) for fn, _, _ in calls}
+        pending = {remote[fn].remote(*args): done for fn, args, done in calls}
         while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                job = pending.pop(ref)
-                on_done(job, ray.get(ref))
-    finally:
-        if started:
-            ray.shutdown()
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                pending.pop(ref)(ray.get(ref))
+
+    def close(self) -> None:
+        if self.started:
+            self.ray.shutdown()
 
 
 def _usable(path: Any, suite: Suite, task: Task, say: Callable[[str], None]) -> dict | None:
@@ -247,35 +267,36 @@ def run_benchmark(
             w.close()
 
 
-def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> BenchmarkResult:
-    """:func:`run_benchmark` after its checks: the runs, then the outputs."""
-    out_dir = prepare_out_dir(out)
-    write_json(
-        out_dir / "suite.json",
-        {"suite": s.name, "version": s.version, "tasks": [t.to_dict() for t in s.tasks]},
-    )
-    pinned = suite_configs(s)
-    if pinned is not None:  # the configs the runs train with, beside their results
-        write_json(out_dir / "configs.json", {"sha256": pinned.sha256, **pinned.document})
-    t_start = time.perf_counter()
-    for t in chosen:  # the normaliser: the reference on the test maps, once per task
+def _task_records(s: Suite, chosen: list[Task], out_dir: Any, jobs: _Jobs, say: Callable) -> None:
+    """The normaliser of every task: the reference on its test maps (all tasks together on
+    Ray), checked to succeed somewhere before anything is trained."""
+    calls = []
+    for t in chosen:
         path = reference_path(out_dir, t.name)
         if _usable(path, s, t, say) is None:
-            write_run(path, run_job(s, t, "reference", 0))
-        if read_run(path)["p_success"] <= 0:
+            calls.append((_ray_run, (s, t, "reference", 0), lambda rec, p=path: write_run(p, rec)))
+    jobs.run(calls)
+    for t in chosen:
+        if read_run(reference_path(out_dir, t.name))["p_success"] <= 0:
             raise ValueError(
                 f"task {t.name!r} of suite {s.name!r}: the reference never succeeds on its test "
                 "episodes, so no score can be normalised by it: the task needs other maps."
             )
-        path = ceiling_path(out_dir, t.name)  # the clairvoyant ceiling on the same episodes
+
+
+def _ceiling_calls(s: Suite, chosen: list[Task], out_dir: Any, say: Callable) -> list[tuple]:
+    """The clairvoyant ceiling of every task not yet computed, on the reference's episodes."""
+    calls = []
+    for t in chosen:
+        path = ceiling_path(out_dir, t.name)
         if _usable(path, s, t, say) is None:
-            write_run(path, ceiling_record(s, t))
-        c = read_run(path)
-        say(
-            f"benchmark-rl: {t.name}: reference {c['reference']['mean']:.3f}, ceiling "
-            f"{c['ceiling']['mean']:.3f}, headroom {c['headroom']['mean']:.3f}"
-            + (" (match-only)" if c["match_only"] else "")
-        )
+            calls.append((_ray_ceiling, (s, t), lambda rec, p=path: write_run(p, rec)))
+    return calls
+
+
+def _trained_todo(s, chosen, agents, seeds, out_dir, say) -> tuple[list[tuple], int]:
+    """The (suite, task, agent, seed, path) runs not done yet, and the count of those done."""
+    pinned = suite_configs(s)
     todo = []
     skipped = 0
     for a in agents:
@@ -289,27 +310,55 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
                 else:
                     todo.append((s, t, a, seed, path))
     say(f"benchmark-rl: suite {s.name} v{s.version}, {len(todo)} runs to do, {skipped} done")
-    count = [0]
+    return todo, skipped
 
-    def on_done(job: tuple, record: dict[str, Any]) -> None:
-        write_run(job[4], record)
-        count[0] += 1
+
+def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> BenchmarkResult:
+    """:func:`run_benchmark` after its checks: the runs, then the outputs."""
+    out_dir = prepare_out_dir(out)
+    write_json(
+        out_dir / "suite.json",
+        {"suite": s.name, "version": s.version, "tasks": [t.to_dict() for t in s.tasks]},
+    )
+    pinned = suite_configs(s)
+    if pinned is not None:  # the configs the runs train with, beside their results
+        write_json(out_dir / "configs.json", {"sha256": pinned.sha256, **pinned.document})
+    t_start = time.perf_counter()
+    jobs = _Jobs(address)
+    try:
+        _task_records(s, chosen, out_dir, jobs, say)
+        todo, skipped = _trained_todo(s, chosen, agents, seeds, out_dir, say)
+        count = [0]
+
+        def on_done(job: tuple, record: dict[str, Any]) -> None:
+            write_run(job[4], record)
+            count[0] += 1
+            say(
+                f"[{count[0]}/{len(todo)}] {job[2]} on {job[1].name}, seed {job[3]}: "
+                f"P(>={record['k']}) = {record['p_success']:.3f} "
+                f"({record['train_seconds'] + record['eval_seconds']:.1f} s)"
+            )
+
+        # The reference is deterministic (a planner on the same episodes): each of its runs is
+        # its one evaluation of the task, the normaliser, under the run's seed.
+        for job in [j for j in todo if j[2] == "reference"]:
+            on_done(job, {**read_run(reference_path(out_dir, job[1].name)), "seed": job[3]})
+        calls = [
+            (_ray_run, job[:4], lambda rec, job=job: on_done(job, rec))
+            for job in todo
+            if job[2] != "reference"
+        ]
+        # the ceilings (not needed to train) beside the trained runs, first in the queue
+        jobs.run([*_ceiling_calls(s, chosen, out_dir, say), *calls])
+    finally:
+        jobs.close()
+    for t in chosen:
+        c = read_run(ceiling_path(out_dir, t.name))
         say(
-            f"[{count[0]}/{len(todo)}] {job[2]} on {job[1].name}, seed {job[3]}: "
-            f"P(>={record['k']}) = {record['p_success']:.3f} "
-            f"({record['train_seconds'] + record['eval_seconds']:.1f} s)"
+            f"benchmark-rl: {t.name}: reference {c['reference']['mean']:.3f}, ceiling "
+            f"{c['ceiling']['mean']:.3f}, headroom {c['headroom']['mean']:.3f}"
+            + (" (match-only)" if c["match_only"] else "")
         )
-
-    # The reference is deterministic (a planner on the same episodes): each of its runs is
-    # its one evaluation of the task, the normaliser, under the run's seed.
-    for job in [j for j in todo if j[2] == "reference"]:
-        on_done(job, {**read_run(reference_path(out_dir, job[1].name)), "seed": job[3]})
-    todo_trained = [j for j in todo if j[2] != "reference"]
-    if address is not None and todo_trained:
-        _run_on_ray(address, todo_trained, on_done)
-    else:
-        for job in todo_trained:
-            on_done(job, run_job(*job[:4]))
     ran, user_skipped, failures = _user_runs(s, chosen, seeds, out_dir, user, say)
     from uavthreat.rlbench.outputs import write_outputs
 
