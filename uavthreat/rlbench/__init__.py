@@ -14,7 +14,8 @@ The package, by job:
 * :mod:`.ceiling`: the clairvoyant ceiling per task and the headroom above the reference;
 * :mod:`.pinned` and :mod:`.pinned_runs`: the pinned agent configs of a suite version (v2 on)
   and a run trained by them; :mod:`.intervals`: a score's interval over seeds and from the
-  noise of the test episodes;
+  noise of the test episodes; :mod:`.efficiency`: sample-efficiency curves (IQM of
+  normalised validation success against agent-steps, per tier);
 * :mod:`.models`: trained models given to ``benchmark-rl --model``;
 * :mod:`.outputs`: ``results.json``, ``statistics.json``, ``leaderboard.md``, figures;
 * :mod:`.marl_eval`: the runs in InstaDeep marl-eval's JSON format, ``marl_eval.json``;

@@ -116,34 +116,35 @@ def plot_rl_profiles(stats: Mapping[str, Any], out: str | os.PathLike) -> Figure
     return fig
 
 
-def plot_rl_learning_curves(stats: Mapping[str, Any], out: str | os.PathLike) -> Figure:
-    """Per task: normalised validation success against training steps, mean over seeds with a
-    95 % bootstrap band, one line per trained agent."""
-    curves = stats["learning_curves"]
-    tasks = list(dict.fromkeys(t for per in curves.values() for t in per))
-    cols = min(3, max(len(tasks), 1))
-    rows = math.ceil(len(tasks) / cols)
+def _curve_panels(
+    panels: Mapping[str, Mapping[str, Mapping[str, list]]], key: str, ylabel: str, out: Any
+) -> Figure:
+    """One panel per title of ``panels`` ({title: {agent: band}}): ``band[key]`` against
+    ``band["steps"]`` with the ``lo``-``hi`` band (an error bar for a single evaluation)."""
+    titles = list(panels)
+    cols = min(3, max(len(titles), 1))
+    rows = math.ceil(len(titles) / cols)
     fig = Figure(figsize=(4.2 * cols, 3.0 * rows))
     FigureCanvasAgg(fig)
-    agents = list(curves)
-    for j, t in enumerate(tasks):
+    agents = list(dict.fromkeys(a for per in panels.values() for a in per))
+    for j, title in enumerate(titles):
         ax = fig.add_subplot(rows, cols, j + 1)
         for i, a in enumerate(agents):
-            band = curves[a].get(t)
+            band = panels[title].get(a)
             if band is None:
                 continue
             colour = COLORS[i % len(COLORS)]
-            ax.plot(band["steps"], band["mean"], "o-", ms=3, color=colour, label=a)
+            ax.plot(band["steps"], band[key], "o-", ms=3, color=colour, label=a)
             if len(band["steps"]) > 1:
                 ax.fill_between(band["steps"], band["lo"], band["hi"], color=colour, alpha=0.2)
             else:  # one evaluation (imitation): the band is an error bar
-                m = band["mean"][0]
+                m = band[key][0]
                 err = [[max(m - band["lo"][0], 0.0)], [max(band["hi"][0] - m, 0.0)]]
-                ax.errorbar(band["steps"], band["mean"], yerr=err, color=colour, capsize=3)
+                ax.errorbar(band["steps"], band[key], yerr=err, color=colour, capsize=3)
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
-        ax.set_title(t, fontsize=9)
+        ax.set_title(title, fontsize=9)
         ax.set_xlabel("training steps", fontsize=8)
-        ax.set_ylabel("normalised success (val.)", fontsize=8)
+        ax.set_ylabel(ylabel, fontsize=8)
         ax.set_ylim(-0.05, 1.25)
         ax.grid(alpha=0.3)
         if j == 0:
@@ -151,3 +152,23 @@ def plot_rl_learning_curves(stats: Mapping[str, Any], out: str | os.PathLike) ->
     fig.tight_layout()
     save_figure(fig, out, dpi=90)
     return fig
+
+
+def plot_rl_learning_curves(stats: Mapping[str, Any], out: str | os.PathLike) -> Figure:
+    """Per task: normalised validation success against training steps, mean over seeds with a
+    95 % bootstrap band, one line per trained agent."""
+    panels: dict[str, dict[str, Any]] = {}
+    for a, per in stats["learning_curves"].items():
+        for t, band in per.items():
+            panels.setdefault(t, {})[a] = band
+    return _curve_panels(panels, "mean", "normalised success (val.)", out)
+
+
+def plot_rl_sample_efficiency(stats: Mapping[str, Any], out: str | os.PathLike) -> Figure:
+    """Per tier: the IQM of normalised validation success over its tasks and seeds against
+    agent-steps with its 95 % stratified-bootstrap band (:mod:`uavthreat.rlbench.efficiency`)."""
+    panels: dict[str, dict[str, Any]] = {}
+    for a, per in stats["sample_efficiency"].items():
+        for tier, band in per.items():
+            panels.setdefault(f"tier {tier}", {})[a] = band
+    return _curve_panels(panels, "iqm", "IQM normalised success (val.)", out)

@@ -4,7 +4,8 @@
 version (records that match their sha256 only, failed runs left out);
 :func:`results_document` builds ``results.json`` (the schema of ``docs/leaderboard.md``);
 :func:`statistics_document` the further statistics (median interval, probability of
-improvement, performance profiles, learning curves) of ``statistics.json``;
+improvement, performance profiles, learning curves, sample-efficiency curves:
+:mod:`.efficiency`) of ``statistics.json``;
 :func:`leaderboard_markdown` the ``leaderboard.md``; :func:`write_outputs` writes them, the runs
 in marl-eval's format (``marl_eval.json``, :mod:`.marl_eval`), with the
 figures (:mod:`baselines.figures`) and an animation per task (:mod:`.animation`).
@@ -25,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from uavthreat.rlbench.ceiling import MATCH_ONLY_HEADROOM, ceiling_path, task_ceiling_summary
+from uavthreat.rlbench.efficiency import efficiency_markdown, sample_efficiency
 from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
 from uavthreat.rlbench.marl_eval import MARL_EVAL, marl_eval_document
 from uavthreat.rlbench.pinned import configs_markdown, suite_configs
@@ -190,7 +192,7 @@ def _band(curves: list[list[list[float]]]) -> dict[str, list] | None:
     rows: dict[int, list[tuple[float, float]]] = {}
     for curve in curves:
         for i, (steps, p, ref) in enumerate(curve):
-            if ref is not None and ref > 0 and p is not None:
+            if ref is not None and ref > 0 and p is not None and p == p:  # NaN: not evaluated
                 rows.setdefault(i, []).append((float(steps), p / ref))
     if not rows:
         return None
@@ -240,6 +242,7 @@ def statistics_document(suite: Suite, ref: dict[str, float], runs: dict) -> dict
                 curves[t] = band
         if curves:
             doc["learning_curves"][a] = curves
+    doc["sample_efficiency"] = sample_efficiency(suite, runs)
     return doc
 
 
@@ -401,6 +404,8 @@ def leaderboard_markdown(
             )
     if any(t.tier for t in suite.tasks):  # v2 on: both intervals, and the pinned configs
         lines += ["", *intervals_markdown(suite, results)]
+    if stats.get("sample_efficiency"):
+        lines += ["", *efficiency_markdown(stats["sample_efficiency"])]
     pinned = suite_configs(suite)
     if pinned is not None:
         lines += ["", *configs_markdown(pinned)]
@@ -428,6 +433,7 @@ def write_outputs(out: str | os.PathLike, suite: Suite, figures: bool = True) ->
             plot_rl_aggregates,
             plot_rl_learning_curves,
             plot_rl_profiles,
+            plot_rl_sample_efficiency,
         )
 
         plot_rl_aggregates(results, stats, out / "aggregates.png")
@@ -436,6 +442,9 @@ def write_outputs(out: str | os.PathLike, suite: Suite, figures: bool = True) ->
         if stats["learning_curves"]:
             plot_rl_learning_curves(stats, out / "learning_curves.png")
             made.append("learning_curves.png")
+        if stats["sample_efficiency"]:
+            plot_rl_sample_efficiency(stats, out / "sample_efficiency.png")
+            made.append("sample_efficiency.png")
         made += write_task_animations(out, suite, results, runs)
     write_text_atomic(out / "leaderboard.md", leaderboard_markdown(suite, results, stats, made))
     return results

@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from uavthreat.rlbench import get_suite
+from uavthreat.rlbench.efficiency import efficiency_markdown
 from uavthreat.rlbench.outputs import leaderboard_markdown, results_document, statistics_document
+from uavthreat.rlbench.scores import iqm
 
 SMOKE = get_suite("smoke")
 TINY, SMALL = (t.name for t in SMOKE.tasks)
@@ -74,3 +77,40 @@ def test_outputs__probability_of_improvement_table_in_the_leaderboard():
     rows = {line.split(" | ")[0].strip("| "): line for line in board.splitlines() if "|" in line}
     assert rows["good"].startswith("| good | - | 1.00 [1.00, 1.00] |")
     assert "| bad | 0.00 [0.00, 0.00] | - |" in board
+
+
+def test_outputs__sample_efficiency_is_the_iqm_over_tasks_and_seeds_per_tier():
+    """Per tier, the i-th evaluations of every task and seed pooled and normalised by the
+    reference's validation score: the IQM of rliable with a band around it, at the mean
+    agent-steps; the leaderboard prints it, and a tier without curves is left out."""
+    v2 = get_suite("v2")
+    easy = [t.name for t in v2.tier_tasks("easy")]
+    p = {easy[0]: [0.2, 0.4, 0.6], easy[1]: [0.3, 0.5, 0.9], easy[2]: [0.1, 0.1, 0.8]}
+    runs = {
+        "ppo": {
+            t: [
+                {
+                    **_rec(s, 0.5),
+                    "learning_curve": [
+                        [1000 + s, p[t][s] / 2, 0.5],
+                        [2000 + s, p[t][s], 0.5],
+                        [3000, float("nan"), 0.5],
+                    ],
+                }
+                for s in range(3)
+            ]
+            for t in easy
+        },
+        "greedy": {t: [_rec(s, 0.5) for s in range(3)] for t in easy},
+    }
+    stats = statistics_document(v2, dict.fromkeys(easy, 0.5), runs)
+    doc = stats["sample_efficiency"]
+    assert set(doc) == {"ppo"} and set(doc["ppo"]) == {"easy"}
+    c = doc["ppo"]["easy"]
+    assert c["tasks"] == sorted(easy) and c["steps"] == [1001.0, 2001.0]  # NaN point left out
+    pooled = np.array([v / 0.5 for t in easy for v in p[t]])
+    assert c["iqm"][1] == pytest.approx(float(iqm(pooled)))
+    assert c["iqm"][0] == pytest.approx(float(iqm(pooled / 2)))
+    assert all(lo <= v <= hi for v, lo, hi in zip(c["iqm"], c["lo"], c["hi"], strict=True))
+    row = next(x for x in efficiency_markdown(doc) if x.startswith("| ppo | easy |"))
+    assert f"2,001: {c['iqm'][1]:.2f} [{c['lo'][1]:.2f}, {c['hi'][1]:.2f}]" in row
