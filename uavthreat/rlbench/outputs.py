@@ -52,6 +52,7 @@ __all__ = [
     "statistics_document",
     "leaderboard_markdown",
     "ceiling_markdown_lines",
+    "headroom_markdown_lines",
     "write_outputs",
     "RUN_KEYS",
     "PROFILE_TAUS",
@@ -300,6 +301,67 @@ def ceiling_markdown_lines(suite: Suite, ceil: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _learned(task_doc: dict[str, Any]) -> bool:
+    """Whether an agent's runs on a task were trained (a budget > 0; baselines have 0)."""
+    return any((r.get("budget") or 0) > 0 for r in task_doc["runs"])
+
+
+def headroom_markdown_lines(suite: Suite, results: dict[str, Any]) -> list[str]:
+    """Per task with headroom (not match-only): the best learned agent (highest mean P(>= k) of
+    its deterministic actions over seeds) against the reference, ``reference-optimize`` where
+    it flew, and the ceiling: mean with its Student-t interval over seeds, the worst seed, the
+    sampled actions' mean, and the share of the headroom it closed, (agent - reference) /
+    (ceiling - reference)."""
+    ceil = results.get("tasks", {})
+    rows = []
+    for t in suite.tasks:
+        c = ceil.get(t.name)
+        if c is None or c["match_only"]:
+            continue
+        best = None
+        for a, d in results["agents"].items():
+            td = d["tasks"].get(t.name)
+            if td is not None and _learned(td) and (best is None or td["p_success"] > best[1]):
+                best = (a, td["p_success"], td)
+        ref, top = c["reference"]["mean"], c["ceiling"]["mean"]
+        opt = results["agents"].get("reference-optimize", {}).get("tasks", {}).get(t.name)
+        if best is None:
+            rows.append(f"| {t.name} | {ref:.3f} | {_opt(opt)} | {top:.3f} | - | - | - | - | - |")
+            continue
+        a, p, td = best
+        ps = [r["p_success"] for r in td["runs"]]
+        _, ci = t_mean_interval(ps)
+        sm = (td.get("intervals") or {}).get("sampled")
+        sampled = "-" if sm is None else f"{sm['p_success']:.3f}"
+        mean_ci = f"{p:.3f} " + (_UNDEFINED if ci is None else f"[{ci[0]:.3f}, {ci[1]:.3f}]")
+        closed = (p - ref) / (top - ref) if top > ref else float("nan")
+        rows.append(
+            f"| {t.name} | {ref:.3f} | {_opt(opt)} | {top:.3f} | {a} | {mean_ci} | "
+            f"{min(ps):.3f} | {sampled} | {closed:+.2f} |"
+        )
+    if not rows:
+        return []
+    return [
+        "",
+        "## Where learning can beat the planner: the best learned agent against the ceiling",
+        "",
+        "Tasks with headroom (not match-only). P(>= k) on the test episodes; the best learned "
+        "agent by its mean over seeds (deterministic actions) with the 95 % Student-t interval "
+        "over seeds, its worst seed and its sampled actions' mean; *closed*: (agent - "
+        "reference) / (ceiling - reference), the share of the headroom it took (negative: "
+        "below the reference).",
+        "",
+        "| task | reference | reference-optimize | ceiling | best learned | P(>=k) [95 % t] | "
+        "worst seed | sampled | closed |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+
+
+def _opt(task_doc: dict[str, Any] | None) -> str:
+    return "-" if task_doc is None else f"{task_doc['p_success']:.3f}"
+
+
 def leaderboard_markdown(
     suite: Suite, results: dict[str, Any], stats: dict[str, Any], figures: list[str]
 ) -> str:
@@ -353,6 +415,7 @@ def leaderboard_markdown(
         *_per_task_lines(agents, task_names, "mean_ci_t"),
     ]
     lines += ceiling_markdown_lines(suite, ceil)
+    lines += headroom_markdown_lines(suite, results)
     lines += [
         "",
         "## Raw measures per task (means over seeds)",

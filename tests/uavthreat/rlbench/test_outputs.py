@@ -10,8 +10,13 @@ import pytest
 
 from uavthreat.rlbench import get_suite
 from uavthreat.rlbench.efficiency import efficiency_markdown
-from uavthreat.rlbench.outputs import leaderboard_markdown, results_document, statistics_document
-from uavthreat.rlbench.scores import iqm
+from uavthreat.rlbench.outputs import (
+    headroom_markdown_lines,
+    leaderboard_markdown,
+    results_document,
+    statistics_document,
+)
+from uavthreat.rlbench.scores import iqm, t_mean_interval
 
 SMOKE = get_suite("smoke")
 TINY, SMALL = (t.name for t in SMOKE.tasks)
@@ -114,3 +119,51 @@ def test_outputs__sample_efficiency_is_the_iqm_over_tasks_and_seeds_per_tier():
     assert all(lo <= v <= hi for v, lo, hi in zip(c["iqm"], c["lo"], c["hi"], strict=True))
     row = next(x for x in efficiency_markdown(doc) if x.startswith("| ppo | easy |"))
     assert f"2,001: {c['iqm'][1]:.2f} [{c['lo'][1]:.2f}, {c['hi'][1]:.2f}]" in row
+
+
+def test_outputs__headroom_table_names_the_best_learned_agent_against_the_ceiling():
+    """Per task with headroom: the best *learned* agent (a baseline scoring higher is not it),
+    its mean with the t interval over seeds, worst seed, sampled mean and the share of the
+    headroom it closed; match-only tasks are left out."""
+    v2 = get_suite("v2")
+
+    def runs(ps, budget):
+        return [{"p_success": p, "budget": budget} for p in ps]
+
+    results = {
+        "tasks": {
+            "random15-3uav-k2": {
+                "reference": {"mean": 0.5},
+                "ceiling": {"mean": 0.9},
+                "match_only": False,
+            },
+            "tiny": {"reference": {"mean": 1.0}, "ceiling": {"mean": 1.0}, "match_only": True},
+        },
+        "agents": {
+            "greedy": {"tasks": {"random15-3uav-k2": {"p_success": 0.95, "runs": runs([0.95], 0)}}},
+            "reference-optimize": {
+                "tasks": {"random15-3uav-k2": {"p_success": 0.65, "runs": runs([0.65], 0)}}
+            },
+            "ppo": {
+                "tasks": {"random15-3uav-k2": {"p_success": 0.65, "runs": runs([0.6, 0.7], 9)}}
+            },
+            "dagger-vin": {
+                "tasks": {
+                    "random15-3uav-k2": {
+                        "p_success": 0.775,
+                        "runs": runs([0.8, 0.75], 9),
+                        "intervals": {"sampled": {"p_success": 0.7}},
+                    },
+                    "tiny": {"p_success": 1.0, "runs": runs([1.0, 1.0], 9)},
+                }
+            },
+        },
+    }
+    lines = headroom_markdown_lines(v2, results)
+    rows = [x for x in lines if x.startswith("| random15") or x.startswith("| tiny")]
+    _, (lo, hi) = t_mean_interval([0.8, 0.75])
+    assert rows == [
+        f"| random15-3uav-k2 | 0.500 | 0.650 | 0.900 | dagger-vin | 0.775 [{lo:.3f}, {hi:.3f}] "
+        "| 0.750 | 0.700 | +0.69 |"
+    ]
+    assert headroom_markdown_lines(v2, {**results, "tasks": {}}) == []
