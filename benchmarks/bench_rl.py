@@ -17,7 +17,9 @@ benchmark table (P(>= 1), P(all), mean steps with 95 % intervals) and the target
 
 With ``--suite``, the benchmark protocol instead (``uavthreat benchmark-rl --suite``,
 :mod:`uavthreat.rlbench`), timed, and its leaderboard put into ``docs/leaderboard.md``
-between the markers ``<!-- leaderboard:begin -->`` and ``<!-- leaderboard:end -->``::
+between the markers ``<!-- MARKER:begin -->`` and ``<!-- MARKER:end -->`` (``--marker``,
+default ``leaderboard``); ``--address`` sends the runs to a Ray cluster (``local``: one started
+on this machine, one run per core)::
 
     nice -n 5 .venv/bin/python benchmarks/bench_rl.py --suite v1 \
         --agents random,greedy,reference,ppo,dagger --seeds 5 --out /tmp/rlbench/v1 \
@@ -27,6 +29,7 @@ between the markers ``<!-- leaderboard:begin -->`` and ``<!-- leaderboard:end --
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -80,7 +83,9 @@ def adapter_speed(scenario: str, n_episodes: int = 16, steps: int = 2000, **kw) 
     return steps * env.num_envs / (time.perf_counter() - t)
 
 
-BEGIN, END = "<!-- leaderboard:begin -->", "<!-- leaderboard:end -->"
+def markers(name: str) -> tuple[str, str]:
+    """The begin and end markers of the block ``name`` in the leaderboard file."""
+    return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
 
 
 def protocol(args: argparse.Namespace) -> int:
@@ -93,32 +98,42 @@ def protocol(args: argparse.Namespace) -> int:
 
     torch.set_num_threads(1)
     agents = [a for a in args.agents.split(",") if a]
+    load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     result = run_benchmark(
-        args.suite, agents, args.seeds, args.out, progress=lambda s: print(s, flush=True)
+        args.suite,
+        agents,
+        args.seeds,
+        args.out,
+        progress=lambda s: print(s, flush=True),
+        address=args.address,
     )
     wall = time.perf_counter() - t0
+    load1 = os.getloadavg()[0]
     suite = get_suite(args.suite)
     budgets = sorted({t.budget for t in suite.tasks})
     note = (
         f"Made by `uavthreat benchmark-rl --suite {args.suite} --agents {','.join(agents)} "
-        f"--seeds {args.seeds}` (through `benchmarks/bench_rl.py`): {result.ran} runs in "
+        f"--seeds {args.seeds}"
+        + (f" --address {args.address}" if args.address else "")
+        + f"` (through `benchmarks/bench_rl.py`): {result.ran} runs in "
         f"{wall / 60:.1f} min wall ({result.skipped} runs reused from an interrupted start), "
         f"training budget {', '.join(f'{b:,}' for b in budgets)} UAV-steps per run, one torch "
-        f"thread, `nice -n 5`, on a 2-core machine shared with other jobs "
-        f"({platform.python_version()}, torch {torch.__version__})."
+        f"thread per run, on a {os.cpu_count()}-core machine (load average {load0:.1f} at the "
+        f"start, {load1:.1f} at the end; {platform.python_version()}, torch {torch.__version__})."
     )
     board = (Path(args.out) / "leaderboard.md").read_text()
     board = board.replace("\n## ", "\n### ").replace("# Leaderboard", "## Leaderboard", 1)
-    block = f"{BEGIN}\n{note}\n\n{board}{END}"
+    begin, end = markers(args.marker)
+    block = f"{begin}\n{note}\n\n{board}{end}"
     print(note)
     if args.leaderboard:
         path = Path(args.leaderboard)
-        text = path.read_text() if path.is_file() else f"{BEGIN}\n{END}\n"
-        if BEGIN not in text or END not in text:
-            raise SystemExit(f"{path} has no {BEGIN} ... {END} markers")
-        head, rest = text.split(BEGIN, 1)
-        tail = rest.split(END, 1)[1]
+        text = path.read_text() if path.is_file() else f"{begin}\n{end}\n"
+        if begin not in text or end not in text:
+            raise SystemExit(f"{path} has no {begin} ... {end} markers")
+        head, rest = text.split(begin, 1)
+        tail = rest.split(end, 1)[1]
         path.write_text(head + block + tail)
         print(f"wrote {path}")
     return 0
@@ -130,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--agents", default="random,greedy,reference,ppo,dagger")
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--leaderboard", help="the markdown file to put the leaderboard into")
+    ap.add_argument("--marker", default="leaderboard", help="its block: <!-- MARKER:begin -->")
+    ap.add_argument("--address", help="a Ray cluster for the runs (local: start one here)")
     ap.add_argument("--out", default="runs/bench_rl")
     ap.add_argument("--timesteps", type=int, default=300_000)
     ap.add_argument("--episodes", type=int, default=100)

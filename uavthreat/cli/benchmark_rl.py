@@ -102,7 +102,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=5,
         help=f"runs per (agent, task) [5, at most {MAX_SEEDS}]",
     )
-    g.add_argument("--address", help="a Ray cluster (auto or HOST:PORT): the runs go to it")
+    g.add_argument("--address", help="a Ray cluster (auto, HOST:PORT, or local: one started here)")
     g.add_argument(
         "--policy",
         dest="policies",

@@ -212,7 +212,8 @@ def run_benchmark(
         Runs per (agent, task): seeds ``0 .. seeds-1``, at most :data:`MAX_SEEDS`.
     out : directory
     address : str, optional
-        A Ray cluster (``auto`` or ``HOST:PORT``): the runs go to it as Ray tasks.
+        A Ray cluster (``auto``, ``HOST:PORT``, or ``local``: one started here): the runs go to
+        it as Ray tasks.
     policies : list of (name, "module:callable"), optional
         User policies evaluated without training, one run per seed.
     tasks : list of task names, optional
