@@ -109,6 +109,8 @@ def _check_pilot(obj: object) -> dict[str, Any]:
             "pilot penalty", obj.get("penalty", 1.0), 0.0, 1e6, error=WebError
         )
         out["c"] = check_real("pilot c", obj.get("c", 0.0), 0.0, 100.0, error=WebError)
+        if out["strategy"] == "optimize":  # §9: the team that maximises P(at least k arrive)
+            out["k"] = check_int("pilot k", obj.get("k", 1), 1, MAX_UAVS, error=WebError)
     else:
         out["model"] = obj.get("model")
     return out
@@ -209,7 +211,9 @@ def _request_env(request: dict[str, Any], root: FilePath, seed: int):
     """``(pilot settings, policy, env kwargs)`` of a replay request."""
     pilot = _check_pilot(request.get("pilot"))
     if pilot["kind"] == "reference":
-        policy: Any = ReferencePolicy(pilot["strategy"], pilot["penalty"], pilot["c"])
+        policy: Any = ReferencePolicy(
+            pilot["strategy"], pilot["penalty"], pilot["c"], k=pilot.get("k", 1)
+        )
         env_kw: dict[str, Any] = {"observation": "grid"}  # the planner reads the belief map
     else:  # the model's own evaluation settings (observation, rewards, time limit)
         policy, env_kw = load_model_policy(root, pilot["model"], seed)

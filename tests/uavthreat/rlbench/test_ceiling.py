@@ -162,6 +162,9 @@ def test_ceiling__match_only_in_results_and_leaderboard():
     board = leaderboard_markdown(
         smoke, doc, {"probability_of_improvement": {}, "reference_p_success": {}}, []
     )
-    rows = {line.split(" | ")[0].strip("| "): line for line in board.splitlines() if "|" in line}
+    table, headroom = board.split("## Where learning can beat the planner")
+    rows = {line.split(" | ")[0].strip("| "): line for line in table.splitlines() if "|" in line}
     assert "**match-only**" in rows[tiny] and "0.019" in rows[tiny]
     assert "**match-only**" not in rows[small] and "| no |" in rows[small]
+    # the headroom table: the task with headroom only, and no learned agent flew it
+    assert f"| {small} | 0.500 | - | 0.521 | - |" in headroom and f"| {tiny} |" not in headroom

@@ -364,11 +364,27 @@ def test_simulate__sensor_reports_and_moving_threats(client):
     assert any(f["report"] for f in out["frames"])
 
 
+def test_simulate__optimize_pilot_flies_the_section9_team_for_its_k(client):
+    """The reference pilot with strategy optimize starts on optimize_paths' team for its k."""
+    from planners.team.strategies import team_paths
+    from uavthreat.web.mission import parse_mission
+
+    m = mission_of("tiny")
+    pilot = {"kind": "reference", "strategy": "optimize", "k": 2}
+    body = {"mission": m, "n_uavs": 2, "seed": 0, "pilot": pilot}
+    out = client.post("/api/simulate", json=body).json()
+    assert out["summary"]["pilot"] == {**pilot, "penalty": 1.0, "c": 0.0}
+    mission = parse_mission(m)
+    want = team_paths(mission.risk(), mission.origin, mission.target, 2, "optimize", k=2)
+    assert list(out["frames"][0]["plans"].values()) == [p.cells.tolist() for p in want]
+
+
 @pytest.mark.parametrize(
     ("extra", "status", "words"),
     [
         ({"pilot": {"kind": "oracle"}}, 400, "pilot kind"),
-        ({"pilot": {"kind": "reference", "strategy": "optimize"}}, 400, "strategy='optimize'"),
+        ({"pilot": {"kind": "reference", "strategy": "optimise"}}, 400, "strategy='optimise'"),
+        ({"pilot": {"kind": "reference", "strategy": "optimize", "k": 0}}, 400, "pilot k"),
         ({"seed": 2**53}, 400, "seed"),
         ({"background": "yes"}, 400, "background"),
         ({"pilot": {"kind": "model", "model": "runs/none/model.zip"}}, 404, "model"),
