@@ -322,7 +322,12 @@ def test_numbers__the_team_size_survives_loading_a_scenario(page):
     assert page.evaluate("app.plan.team.n_uavs") == 3
     page.fill("[data-testid=params]", "n_uavs=2")
     page.click("[data-testid=load]")
-    wait_replanned(page, b)
+    # the plan of the 2-UAV team itself (a late phase of the first load can also count as a
+    # replan, so the counter alone may be passed before this load is planned)
+    page.wait_for_function(
+        "window.app.plan && window.app.plan.team.n_uavs === 2 && !window.app.inflight "
+        "&& window.app.pending === null"
+    )
     assert page.input_value("[data-testid=n_uavs]") == "2"
     sc = make_scenario("paper")
     want = team_paths(sc.risk, sc.origin, sc.target, 2, "sequential-penalty", c=0.1, penalty=1.0)
