@@ -1,14 +1,16 @@
 """The sweep that picked the PPO and MAPPO configs of ``uavthreat/rlbench/configs/v2.json``.
 
-    python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
+    python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20] [--agents ppo,mappo]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown): the weight of the Eq. 6 exposure cost in the training reward x the entropy
 coefficient, 2 seeds each at a reduced budget, PPO on ``random15-1uav`` (easy) and MAPPO on
-``random15-3uav-k2`` (the team task of the medium tier). Every other field is the file's. The
-score is P(>= k) under the task's mission reward (no shaping), flown with the most probable
-action on the batched simulator, ``--episodes`` per validation map. Prints a markdown table
-(mean and the two seeds) and the best setting per agent.
+``random15-3uav-k2`` (the team task of the medium tier; ``--agents`` picks some of them). Every
+other field is the file's. The score is P(>= k) under the task's mission reward (no shaping),
+flown on the batched simulator, ``--episodes`` per validation map, with the most probable action
+(what picks the best setting) and with sampled actions (reported beside it: a shared team
+policy can score far more sampled). Prints a markdown table (means and the seeds) and the best
+setting per agent.
 """
 
 from __future__ import annotations
@@ -51,14 +53,24 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=300_000)
     p.add_argument("--seeds", default="0,1")
     p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--agents", default=",".join(a for a, _ in PAIRS), help="some of ppo,mappo")
     args = p.parse_args()
+    agents = args.agents.split(",")
+    unknown = set(agents) - {a for a, _ in PAIRS}
+    if unknown:
+        p.error(f"--agents {args.agents}: {sorted(unknown)} not swept here: use ppo and/or mappo")
     seeds = [int(s) for s in args.seeds.split(",")]
     suite = get_suite("v2")
     pinned = suite_configs(suite)
-    print("| agent | task | exposure weight | ent_coef | val P(>=k) mean | per seed | train [s] |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| agent | task | exposure weight | ent_coef | val P(>=k) mean | per seed | "
+        "sampled: mean | per seed | train [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     best: dict[str, tuple[float, tuple]] = {}
     for agent, task_name in PAIRS:
+        if agent not in agents:
+            continue
         base = pinned.agent(agent)
         task = dataclasses.replace(suite.task(task_name), budget=args.steps)
         for expo, ent in itertools.product(EXPOSURE, ENT_COEF):
@@ -68,19 +80,21 @@ def main() -> None:
                 sim={**base.sim, "reward_weights": weights},
                 hyperparameters={**base.hyperparameters, "ent_coef": ent},
             )
-            scores, secs = [], 0.0
+            scores, sampled, secs = [], [], 0.0
             for seed in seeds:
                 t0 = time.perf_counter()
                 result = train_ppo(ppo_config(cfg, task, seed), evaluate=False)
                 secs += time.perf_counter() - t0
-                policy = result.trainer.policy(deterministic=True, seed=seed)
-                scores.append(validation_success(task, policy, args.episodes))
+                for det, out in ((True, scores), (False, sampled)):
+                    policy = result.trainer.policy(deterministic=det, seed=seed)
+                    out.append(validation_success(task, policy, args.episodes))
             m = float(np.mean(scores))
             if agent not in best or m > best[agent][0]:
                 best[agent] = (m, (expo, ent))
             print(
                 f"| {agent} | {task_name} | {expo} | {ent} | {m:.3f} | "
-                f"{', '.join(f'{s:.3f}' for s in scores)} | {secs:.0f} |",
+                f"{', '.join(f'{s:.3f}' for s in scores)} | {np.mean(sampled):.3f} | "
+                f"{', '.join(f'{s:.3f}' for s in sampled)} | {secs:.0f} |",
                 flush=True,
             )
     for agent, (m, (expo, ent)) in best.items():
