@@ -1,16 +1,18 @@
-"""The sweep that picked the PPO and MAPPO configs of ``uavthreat/rlbench/configs/v2.json``.
+"""The sweep that picked the configs of ``uavthreat/rlbench/configs/v2.json``.
 
-    python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20] [--agents ppo,mappo]
+    python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
+                                  [--agents ppo,mappo,dagger-vin]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
-are never flown): the weight of the Eq. 6 exposure cost in the training reward x the entropy
-coefficient, 2 seeds each at a reduced budget, PPO on ``random15-1uav`` (easy) and MAPPO on
-``random15-3uav-k2`` (the team task of the medium tier; ``--agents`` picks some of them). Every
-other field is the file's. The score is P(>= k) under the task's mission reward (no shaping),
-flown on the batched simulator, ``--episodes`` per validation map, with the most probable action
-(what picks the best setting) and with sampled actions (reported beside it: a shared team
-policy can score far more sampled). Prints a markdown table (means and the seeds) and the best
-setting per agent.
+are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
+task of the medium tier): the weight of the Eq. 6 exposure cost in the training reward x the
+entropy coefficient, 2 seeds each at ``--steps``. DAgger-VIN on ``paper-1uav`` and
+``random15-3uav-k2``: the UAV-steps it flies at most (``max_timesteps``: 25k, 100k, 400k).
+``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
+the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
+probable action (what picks the best setting) and with sampled actions (reported beside it: a
+shared team policy can score far more sampled). Prints markdown tables (means and the seeds)
+and the best PPO / MAPPO setting.
 """
 
 from __future__ import annotations
@@ -33,12 +35,16 @@ from uavthreat_env.sim import resolve_scenario
 PAIRS = (("ppo", "random15-1uav"), ("mappo", "random15-3uav-k2"))
 EXPOSURE = (0.1, 0.2)
 ENT_COEF = (0.003, 0.01)
+#: DAgger-VIN: the UAV-steps it flies at most (``max_timesteps``) on the easy task where it
+#: stays farthest below the reference, and on the team task.
+IMITATION_PAIRS = (("dagger-vin", "paper-1uav"), ("dagger-vin", "random15-3uav-k2"))
+MAX_TIMESTEPS = (25_000, 100_000, 400_000)
 VAL_SEED_BASE = 8_000_000
 
 
-def validation_success(task, policy, episodes: int) -> float:
+def validation_success(task, policy, episodes: int, observation: str = "local") -> float:
     """P(>= k) of ``policy`` pooled over the validation maps of ``task``."""
-    sim = eval_sim(task, "local")
+    sim = eval_sim(task, observation)
     hits, n = 0.0, 0
     for i, s in enumerate(task.val_map_seeds()):
         sc = resolve_scenario(task.scenario, **task.scenario_kwargs, **({"seed": s} if s else {}))
@@ -53,12 +59,13 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=300_000)
     p.add_argument("--seeds", default="0,1")
     p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--agents", default=",".join(a for a, _ in PAIRS), help="some of ppo,mappo")
+    names = list(dict.fromkeys(a for a, _ in (*PAIRS, *IMITATION_PAIRS)))
+    p.add_argument("--agents", default=",".join(names), help=f"some of {','.join(names)}")
     args = p.parse_args()
     agents = args.agents.split(",")
-    unknown = set(agents) - {a for a, _ in PAIRS}
+    unknown = set(agents) - set(names)
     if unknown:
-        p.error(f"--agents {args.agents}: {sorted(unknown)} not swept here: use ppo and/or mappo")
+        p.error(f"--agents {args.agents}: {sorted(unknown)} not swept here: use some of {names}")
     seeds = [int(s) for s in args.seeds.split(",")]
     suite = get_suite("v2")
     pinned = suite_configs(suite)
@@ -99,6 +106,40 @@ def main() -> None:
             )
     for agent, (m, (expo, ent)) in best.items():
         print(f"\nbest {agent}: exposure {expo}, ent_coef {ent} (validation P(>=k) {m:.3f})")
+    if "dagger-vin" in agents:
+        imitation(suite, pinned, seeds, args.episodes)
+
+
+def imitation(suite, pinned, seeds: list[int], episodes: int) -> None:
+    """The DAgger-VIN grid: ``max_timesteps`` per task, scored as the PPO grid is."""
+    from baselines.agents import SB3Policy
+    from baselines.training.trainer import train
+    from uavthreat.rlbench.pinned import imitation_config
+
+    print(
+        "\n| agent | task | max_timesteps | val P(>=k) mean | per seed | sampled: mean | "
+        "per seed | train [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for agent, task_name in IMITATION_PAIRS:
+        base = pinned.agent(agent)
+        task = suite.task(task_name)
+        for most in MAX_TIMESTEPS:
+            cfg = dataclasses.replace(base, max_timesteps=most)
+            scores, sampled, secs = [], [], 0.0
+            for seed in seeds:
+                t0 = time.perf_counter()
+                model = train(imitation_config(cfg, task, seed)).model
+                secs += time.perf_counter() - t0
+                for det, out in ((True, scores), (False, sampled)):
+                    policy = SB3Policy(model, deterministic=det)
+                    out.append(validation_success(task, policy, episodes, base.flies))
+            print(
+                f"| {agent} | {task_name} | {most:,} | {np.mean(scores):.3f} | "
+                f"{', '.join(f'{s:.3f}' for s in scores)} | {np.mean(sampled):.3f} | "
+                f"{', '.join(f'{s:.3f}' for s in sampled)} | {secs:.0f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
