@@ -104,6 +104,15 @@ class _Jobs:
         self.started = False
         if address is None:
             return
+        if address != "local":  # a cluster elsewhere: refused at once if nothing listens there
+            from uavthreat.experiments.sweeps.runners import (
+                DEFAULT_CONNECT_TIMEOUT,
+                probe_ray_address,
+            )
+
+            probe_ray_address(
+                address, DEFAULT_CONNECT_TIMEOUT, "give --address local, or drop --address"
+            )
         try:
             import ray
         except ImportError:
@@ -316,6 +325,14 @@ def _trained_todo(s, chosen, agents, seeds, out_dir, say) -> tuple[list[tuple], 
 
 def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> BenchmarkResult:
     """:func:`run_benchmark` after its checks: the runs, then the outputs."""
+    jobs = _Jobs(address)  # a cluster that cannot be reached is refused before anything is written
+    try:
+        return _run_all(s, chosen, agents, seeds, out, jobs, user, say, figures)
+    finally:
+        jobs.close()
+
+
+def _run_all(s, chosen, agents, seeds, out, jobs, user, say, figures) -> BenchmarkResult:
     out_dir = prepare_out_dir(out)
     write_json(
         out_dir / "suite.json",
@@ -325,34 +342,30 @@ def _run(s, chosen, agents, seeds, out, address, user, say, figures) -> Benchmar
     if pinned is not None:  # the configs the runs train with, beside their results
         write_json(out_dir / "configs.json", {"sha256": pinned.sha256, **pinned.document})
     t_start = time.perf_counter()
-    jobs = _Jobs(address)
-    try:
-        _task_records(s, chosen, out_dir, jobs, say)
-        todo, skipped = _trained_todo(s, chosen, agents, seeds, out_dir, say)
-        count = [0]
+    _task_records(s, chosen, out_dir, jobs, say)
+    todo, skipped = _trained_todo(s, chosen, agents, seeds, out_dir, say)
+    count = [0]
 
-        def on_done(job: tuple, record: dict[str, Any]) -> None:
-            write_run(job[4], record)
-            count[0] += 1
-            say(
-                f"[{count[0]}/{len(todo)}] {job[2]} on {job[1].name}, seed {job[3]}: "
-                f"P(>={record['k']}) = {record['p_success']:.3f} "
-                f"({record['train_seconds'] + record['eval_seconds']:.1f} s)"
-            )
+    def on_done(job: tuple, record: dict[str, Any]) -> None:
+        write_run(job[4], record)
+        count[0] += 1
+        say(
+            f"[{count[0]}/{len(todo)}] {job[2]} on {job[1].name}, seed {job[3]}: "
+            f"P(>={record['k']}) = {record['p_success']:.3f} "
+            f"({record['train_seconds'] + record['eval_seconds']:.1f} s)"
+        )
 
-        # The reference is deterministic (a planner on the same episodes): each of its runs is
-        # its one evaluation of the task, the normaliser, under the run's seed.
-        for job in [j for j in todo if j[2] == "reference"]:
-            on_done(job, {**read_run(reference_path(out_dir, job[1].name)), "seed": job[3]})
-        calls = [
-            (_ray_run, job[:4], lambda rec, job=job: on_done(job, rec))
-            for job in todo
-            if job[2] != "reference"
-        ]
-        # the ceilings (not needed to train) beside the trained runs, first in the queue
-        jobs.run([*_ceiling_calls(s, chosen, out_dir, say), *calls])
-    finally:
-        jobs.close()
+    # The reference is deterministic (a planner on the same episodes): each of its runs is
+    # its one evaluation of the task, the normaliser, under the run's seed.
+    for job in [j for j in todo if j[2] == "reference"]:
+        on_done(job, {**read_run(reference_path(out_dir, job[1].name)), "seed": job[3]})
+    calls = [
+        (_ray_run, job[:4], lambda rec, job=job: on_done(job, rec))
+        for job in todo
+        if job[2] != "reference"
+    ]
+    # the ceilings (not needed to train) beside the trained runs, first in the queue
+    jobs.run([*_ceiling_calls(s, chosen, out_dir, say), *calls])
     for t in chosen:
         c = read_run(ceiling_path(out_dir, t.name))
         say(

@@ -245,3 +245,19 @@ def test_rlbench__turn_limited_recipes():
     for agent in ("dagger", "dagger-vin"):
         rec = run_one(suite, task, agent, 0)
         assert "unsupported" not in rec and rec["episodes"] == 2, rec
+
+
+@pytest.mark.parametrize(
+    ("address", "words"),
+    [("nonsense", "is not auto or HOST:PORT"), ("127.0.0.1:1", "cannot reach the Ray cluster")],
+)
+def test_protocol__an_unreachable_address_is_refused_before_anything_is_written(
+    tmp_path, address, words
+):
+    """A Ray address that is not one, or where nothing listens, is a ValueError naming it and
+    what to do, at once (not Ray's minutes of waiting), and leaves no output directory."""
+    out = tmp_path / "o"
+    with pytest.raises(ValueError, match=words) as exc:
+        run_benchmark("smoke", ["random"], 1, out, address=address)
+    assert repr(address) in str(exc.value) and "--address local" in str(exc.value)
+    assert not out.exists()

@@ -40,6 +40,7 @@ __all__ = [
     "SweepResult",
     "WorkerDiedError",
     "describe_cell",
+    "probe_ray_address",
     "exit_with_parent",
     "failure_record",
     "record_summary",
@@ -251,21 +252,27 @@ def exit_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
-def _probe_address(address: str, timeout: float) -> None:
-    """Refuse at once a ``HOST:PORT`` where nothing listens (``ray.init`` would wait minutes)."""
+def probe_ray_address(
+    address: str, timeout: float, hint: str = "run the sweep with --local"
+) -> None:
+    """Refuse at once a ``HOST:PORT`` where nothing listens (``ray.init`` would wait minutes),
+    and an address that is not ``auto`` or ``HOST:PORT``; ``hint``: what else the user can do."""
     import socket
 
     if address == "auto" or "://" in address:
         return
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"--address {address!r} is not auto or HOST:PORT (e.g. 10.0.0.5:6379).")
+        raise ValueError(
+            f"--address {address!r} is not auto or HOST:PORT (e.g. 10.0.0.5:6379): give one, "
+            f"or {hint}."
+        )
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
     except OSError as exc:
         raise ValueError(
             f"cannot reach the Ray cluster at --address {address!r} ({exc.strerror or exc}): "
-            "start it there with 'ray start --head', or run the sweep with --local."
+            f"start it there with 'ray start --head', or {hint}."
         ) from None
 
 
@@ -339,7 +346,7 @@ def _connect_ray(address: str | None, num_cpus: int | None, timeout: float):
         elif num_cpus is not None:
             kwargs["num_cpus"] = num_cpus
         if address is not None:
-            _probe_address(address, timeout)  # nothing listens: at once
+            probe_ray_address(address, timeout)  # nothing listens: at once
             _probe_cluster(address, timeout)  # listens but does not answer: within timeout
         ray.init(**kwargs)
         started = True
