@@ -69,11 +69,12 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",")]
     suite = get_suite("v2")
     pinned = suite_configs(suite)
-    print(
-        "| agent | task | exposure weight | ent_coef | val P(>=k) mean | per seed | "
-        "sampled: mean | per seed | train [s] |"
-    )
-    print("|---|---|---|---|---|---|---|---|---|")
+    if any(a in agents for a, _ in PAIRS):
+        print(
+            "| agent | task | exposure weight | ent_coef | val P(>=k) mean | per seed | "
+            "sampled: mean | per seed | train [s] |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|")
     best: dict[str, tuple[float, tuple]] = {}
     for agent, task_name in PAIRS:
         if agent not in agents:
