@@ -23,7 +23,6 @@ from uavthreat_env.scenario import MapEvent, Scenario
 from uavthreat_env.scenarios import barrier, random_areas, tiny
 from uavthreat_env.sim import BatchSim
 
-
 SEED_K2 = 2  # a 15x15 map on which §9's optimize beats §7 for 2 of 3 (exact 0.62 against 0.32)
 
 

@@ -10,8 +10,8 @@ import pytest
 
 from baselines.training.ppo_config import PPOConfig
 from uavthreat.rlbench import get_suite, run_benchmark, verify_suite
-from uavthreat.rlbench.pinned import load_configs, parse_configs, ppo_config, suite_configs
 from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
+from uavthreat.rlbench.pinned import load_configs, parse_configs, ppo_config, suite_configs
 from uavthreat.rlbench.pinned_runs import run_pinned
 from uavthreat.rlbench.suites import TIERS, Task, episode_half_width
 
