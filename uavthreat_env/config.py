@@ -55,9 +55,9 @@ import numpy as np
 from .errors import SimError
 from .kinematics import check_kinematics
 from .validation import (
-    MAX_STEPS,
     check_bool,
     check_choice,
+    check_count,
     check_int,
     check_probability,
     check_real,
@@ -209,25 +209,16 @@ class SimConfig:
             object.__setattr__(self, name, value)
 
         def put_optional_int(name: str, lo: int, hint: str) -> None:
-            # a count or index in [lo, MAX_STEPS]; None (resolved by BatchSim) stays None
+            # None (resolved by BatchSim) stays None
             value = getattr(self, name)
             if value is not None:
-                put(name, check_int(name, value, lo, MAX_STEPS, hint=hint, error=e))
+                put(name, check_count(name, value, lo, hint=hint, error=e))
 
         put_optional_int("n_uavs", 1, "give the team size")
         put_optional_int("max_cycles", 1, "give the mission time limit in steps")
         check_choice("reward", self.reward, REWARD_MODES, error=e)
-        put(
-            "k",
-            check_int(
-                "k",
-                self.k,
-                1,
-                MAX_STEPS,
-                hint="give the number of arrivals needed by reward='at_least_k'",
-                error=e,
-            ),
-        )
+        k_hint = "give the number of arrivals needed by reward='at_least_k'"
+        put("k", check_count("k", self.k, 1, hint=k_hint, error=e))
         put("reward_weights", _check_weights(self.reward_weights))
         check_choice("progress_potential", self.progress_potential, PROGRESS_POTENTIALS, error=e)
         g = check_real("gamma", self.gamma, 0.0, 1.0, hint="give a discount in (0, 1]", error=e)

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from .grid import Grid
 from .report import EvaluationError, MissionReport
 from .risk import RiskMap, check_risk_map, exposure
-from .validation import check_int, is_int
+from .validation import check_int, is_int, try_asarray
 
 __all__ = [
     "EvaluationError",
@@ -84,13 +84,10 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
                 f"{name}[{k}]={raw!r} is a single cell id: {name} looks like one path; "
                 f"wrap it in a list ([{name}]) to evaluate one UAV."
             )
-        # alike in shape to validation.check_cell_ids, whose errors speak of one path: kept apart
-        try:
-            arr = np.asarray(raw)
-        except (TypeError, ValueError):
-            raise EvaluationError(
-                f"{name}[{k}]={raw!r} is not a sequence of flat cell ids."
-            ) from None
+        # not check_cell_ids: these errors speak of path k of a team (origin first, adjacent)
+        arr = try_asarray(raw)
+        if arr is None:
+            raise EvaluationError(f"{name}[{k}]={raw!r} is not a sequence of flat cell ids.")
         if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
             raise EvaluationError(
                 f"{name}[{k}] has shape {arr.shape} and dtype {arr.dtype}: give a 1-D "

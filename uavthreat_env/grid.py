@@ -19,7 +19,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .validation import check_cell_ids, check_int, check_real, is_int
+from .validation import check_cell_ids, check_int, check_int_pair, check_real, is_int
 
 __all__ = ["Grid", "SquareGrid", "HexGrid", "GridError", "MAX_CELLS"]
 
@@ -128,18 +128,13 @@ class Grid:
         return int(cell)
 
     def _check_row_col(self, name: str, rc: object) -> tuple[int, int]:
-        try:
-            row, col = rc  # type: ignore[misc]
-        except (TypeError, ValueError):
-            raise GridError(f"{name}={rc!r} is not a (row, col) pair of ints.") from None
-        if not (is_int(row) and is_int(col)):
-            raise GridError(f"{name}={rc!r} is not a (row, col) pair of ints.")
-        if not self.contains(int(row), int(col)):
+        row, col = check_int_pair(name, rc, "a (row, col) pair of ints", error=GridError)
+        if not self.contains(row, col):
             raise GridError(
-                f"{name}=({int(row)}, {int(col)}) is outside the {self.rows}x{self.cols} grid: "
+                f"{name}=({row}, {col}) is outside the {self.rows}x{self.cols} grid: "
                 f"rows run 0..{self.rows - 1} and cols 0..{self.cols - 1} (0-based)."
             )
-        return int(row), int(col)
+        return row, col
 
     def cell_of(self, name: str, where: object) -> int:
         """Flat id of ``where``, given as ``(row, col)`` or as a flat id; argument ``name`` in errors."""

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import check_int, check_probabilities, check_real
+from .validation import check_int, check_probabilities, check_real, try_asarray
 
 __all__ = ["EvaluationError", "MissionReport", "combine_reports", "wilson_interval"]
 
@@ -226,11 +226,8 @@ class MissionReport:
 
 def _counts(value: object) -> NDArray[np.int64]:
     """Episode counts: a 1-D array of non-negative ints (floats and bools refused)."""
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):
-        raw = np.asarray(None)
-    if raw.ndim != 1 or (raw.size and raw.dtype.kind not in "iu"):
+    raw = try_asarray(value)
+    if raw is None or raw.ndim != 1 or (raw.size and raw.dtype.kind not in "iu"):
         raise EvaluationError(
             f"counts={value!r} is not a 1-D array of ints: give the episodes with 0..m arrivals."
         )

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
-from .validation import check_cell_ids, check_choice, check_probabilities
+from .validation import check_cell_ids, check_choice, check_probabilities, try_asarray
 
 __all__ = [
     "RiskMap",
@@ -62,11 +62,8 @@ def _real_array(name: str, value: object) -> NDArray[np.float64]:
     def not_numeric() -> RiskMapError:  # built on failure only: repr of a big map is slow
         return RiskMapError(f"{name}={value!r} is not numeric: give probabilities in [0, 1].")
 
-    try:
-        raw = np.asarray(value)
-    except (TypeError, ValueError):
-        raise not_numeric() from None
-    if raw.dtype.kind in "SUV":
+    raw = try_asarray(value)
+    if raw is None or raw.dtype.kind in "SUV":
         raise not_numeric()
     if raw.dtype.kind == "O":
         try:  # e.g. a list mixing numbers and None: let float64 decide (None becomes NaN)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from .grid import Grid
 from .risk import RiskMap
-from .validation import MAX_STEPS, check_cell_ids, check_int, check_name, check_probability
+from .validation import check_cell_ids, check_count, check_name, check_probability
 
 __all__ = ["Scenario", "MapEvent", "ScenarioError", "EndpointCells"]
 
@@ -53,26 +53,11 @@ class MapEvent:
                 "a MapEvent needs exactly one trigger: step=N (a step count) or cell=C "
                 f"(UAV `uav` enters flat cell C); got step={self.step!r}, cell={self.cell!r}."
             )
-        # check_int calls of other fields (MapEvent's and Scenario's): alike in shape only.
         if self.step is not None:
-            check_int(
-                "MapEvent step",
-                self.step,
-                lo=0,
-                hi=MAX_STEPS,
-                hint="give a step count >= 0",
-                error=ScenarioError,
-            )
+            check_count("MapEvent step", self.step, 0, "give a step count >= 0", ScenarioError)
         if self.cell is not None:
             self.risk.grid.check_cell("MapEvent cell", self.cell)
-        check_int(
-            "MapEvent uav",
-            self.uav,
-            lo=0,
-            hi=MAX_STEPS,
-            hint="give a UAV index >= 0",
-            error=ScenarioError,
-        )
+        check_count("MapEvent uav", self.uav, 0, "give a UAV index >= 0", ScenarioError)
 
 
 class EndpointCells:
@@ -141,22 +126,14 @@ class Scenario(EndpointCells):
         o, t = self.grid.endpoints(self.origin, self.target, error=ScenarioError)
         object.__setattr__(self, "origin", self.grid.row_col(o))
         object.__setattr__(self, "target", self.grid.row_col(t))
-        check_int(
-            "n_uavs",
-            self.n_uavs,
-            lo=1,
-            hi=MAX_STEPS,
-            hint="give the team size",
-            error=ScenarioError,
-        )
+        check_count("n_uavs", self.n_uavs, 1, "give the team size", ScenarioError)
         if self.time_limit is not None:
-            check_int(
+            check_count(
                 "time_limit",
                 self.time_limit,
-                lo=1,
-                hi=MAX_STEPS,
-                hint="give None or the mission time limit in steps (>= 1)",
-                error=ScenarioError,
+                1,
+                "give None or the mission time limit in steps (>= 1)",
+                ScenarioError,
             )
         check_name("name", self.name, error=ScenarioError)
         events = _as_tuple("events", self.events, "MapEvent objects")

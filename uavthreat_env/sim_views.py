@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from .errors import SimError
 from .kernels import decode_neighbors
 from .sim_state import EpisodeState, MapTables
-from .validation import check_int, is_int
+from .validation import check_int, is_int, try_asarray
 
 __all__ = [
     "episode_index",
@@ -39,11 +39,8 @@ def episode_ids(episodes: object, n_envs: int) -> NDArray[np.int64]:
         return np.arange(n_envs)
     if is_int(episodes):
         return np.array([episode_index("episodes", episodes, n_envs)], dtype=np.int64)
-    try:
-        idx = np.asarray(episodes)
-    except (TypeError, ValueError):
-        idx = np.asarray(None)
-    if idx.size and idx.dtype.kind not in "iu":
+    idx = try_asarray(episodes)
+    if idx is None or (idx.size and idx.dtype.kind not in "iu"):
         raise SimError(
             f"episodes={episodes!r} is not a sequence of episode indices: give ints in "
             f"[0, {n_envs}) or None (every episode)."

@@ -42,13 +42,16 @@ __all__ = [
     "check_bool",
     "check_cell_ids",
     "check_choice",
+    "check_count",
     "check_int",
+    "check_int_pair",
     "check_path",
     "check_probabilities",
     "check_probability",
     "check_real",
     "check_seed",
     "is_int",
+    "try_asarray",
 ]
 
 #: The largest step count (time limits, event steps, report periods, launch intervals) and team
@@ -93,6 +96,28 @@ def check_int(
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         raise error(f"{name}={v!r} is out of range (want {want}): {tail}.")
     return v
+
+
+def check_count(
+    name: str, value: object, lo: int = 0, hint: str = "", error: type[ValueError] = ValueError
+) -> int:
+    """A step count, team size or index: an ``int`` in ``[lo, MAX_STEPS]`` (:func:`check_int`),
+    so that the simulator's 32-bit counters hold it."""
+    return check_int(name, value, lo, MAX_STEPS, hint=hint, error=error)
+
+
+def check_int_pair(
+    name: str, value: object, what: str, *, error: type[ValueError] = ValueError
+) -> tuple[int, int]:
+    """The two ints of a pair such as ``(row, col)`` or ``(lo, hi)`` (any sequence of two ints,
+    bools refused); else ``error``: "``name``=value is not ``what``."."""
+    try:
+        a, b = value  # type: ignore[misc]
+    except (TypeError, ValueError):
+        raise error(f"{name}={value!r} is not {what}.") from None
+    if not (is_int(a) and is_int(b)):
+        raise error(f"{name}={value!r} is not {what}.")
+    return int(a), int(b)
 
 
 # Alike in shape to other signatures (planners.refine.polygonal_path) only.
@@ -181,6 +206,15 @@ def as_generator(
     return np.random.default_rng(check_seed(name, seed, error=error))
 
 
+def try_asarray(value: object) -> NDArray[Any] | None:
+    """``numpy.asarray(value)``, or ``None`` where numpy refuses ``value`` (ragged nested lists,
+    an ``__array__`` that fails): the caller raises its own error for it."""
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError):
+        return None
+
+
 def check_cell_ids(
     name: str,
     cells: object,
@@ -201,12 +235,11 @@ def check_cell_ids(
             )
         arr = np.asarray([cells], dtype=np.int64)
     else:
-        try:
-            raw = np.asarray(cells)
-        except (TypeError, ValueError):
+        raw = try_asarray(cells)
+        if raw is None:
             raise error(
                 f"{name}={cells!r} is not a sequence of cell ids: give ints in [0, {n_cells})."
-            ) from None
+            )
         if raw.size == 0:
             arr = np.zeros(raw.shape, dtype=np.int64)
         elif raw.dtype.kind not in "iu":
@@ -234,10 +267,9 @@ def check_probabilities(
     error: type[ValueError] = ValueError,
 ) -> NDArray[np.float64]:
     """A float64 array of probabilities in ``[0, 1]`` (complex, object, bool and NaN refused)."""
-    try:
-        raw = np.asarray(values)
-    except (TypeError, ValueError):
-        raise error(f"{name} is not an array of probabilities: give reals in [0, 1].") from None
+    raw = try_asarray(values)
+    if raw is None:
+        raise error(f"{name} is not an array of probabilities: give reals in [0, 1].")
     if raw.dtype.kind not in "iuf":
         raise error(
             f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1] "
@@ -265,19 +297,11 @@ def check_map_seeds(map_seeds: object, name: str = "map_seeds") -> tuple[int, in
         if map_seeds.step != 1:
             raise ValueError(f"{name}={map_seeds!r} must be a contiguous range (step 1).")
         map_seeds = (map_seeds.start, map_seeds.stop)
-    # alike in shape to the report cell's check (scenarios.paper), other errors: kept apart
-    try:
-        lo, hi = map_seeds  # type: ignore[misc]
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name}={map_seeds!r} is not a seed range: give (lo, hi) with 0 <= lo < hi."
-        ) from None
-    ok = all(is_int(v) for v in (lo, hi))
-    if not ok or not 0 <= lo < hi:
-        raise ValueError(
-            f"{name}={map_seeds!r} is not a seed range: give two ints (lo, hi) with 0 <= lo < hi."
-        )
-    return int(lo), int(hi)
+    what = "a seed range: give two ints (lo, hi) with 0 <= lo < hi"
+    lo, hi = check_int_pair(name, map_seeds, what)
+    if not 0 <= lo < hi:
+        raise ValueError(f"{name}={map_seeds!r} is not {what}.")
+    return lo, hi
 
 
 def check_name(name: str, value: object, *, error: type[ValueError] = ValueError) -> str:

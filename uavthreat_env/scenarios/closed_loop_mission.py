@@ -43,7 +43,7 @@ import numpy as np
 from ..grid import SquareGrid
 from ..risk import RiskMap
 from ..scenario import Scenario, ScenarioError
-from ..validation import check_bool, check_int
+from ..validation import check_bool, check_count
 from .common import scenario_rng
 
 __all__ = [
@@ -81,8 +81,9 @@ class ClosedLoopScenario(Scenario):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        # alike in shape to Scenario's check of threat_speed, another field: kept apart
-        li = check_int(
+        # a step count, bounded as SimConfig's launch_interval; alike in shape to Scenario's
+        # check of threat_speed, another field of another kind: kept apart
+        li = check_count(
             "launch_interval",
             self.launch_interval,
             0,
@@ -124,7 +125,7 @@ def closed_loop(
     >>> float(sc.risk.p_kill[sc.grid.index(8, 13)])
     0.4
     """
-    n_uavs = check_int("n_uavs", n_uavs, 1, hint="give the team size", error=ScenarioError)
+    n_uavs = check_count("n_uavs", n_uavs, 1, hint="give the team size", error=ScenarioError)
     rng = scenario_rng(seed)
     rows, cols = CLOSED_LOOP_SHAPE
     grid = SquareGrid(rows, cols, connectivity=8)

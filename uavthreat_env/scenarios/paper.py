@@ -32,7 +32,7 @@ import numpy as np
 from ..grid import SquareGrid
 from ..risk import RiskMap
 from ..scenario import MapEvent, Scenario, ScenarioError
-from ..validation import check_choice, is_int
+from ..validation import check_choice, check_int_pair
 from .areas import ThreatArea, paint_areas
 from .common import check_model, scenario_rng
 
@@ -100,22 +100,18 @@ DYNAMIC_AREAS = (
 
 def _report_cell(report_cell: object, rows: int, cols: int) -> tuple[int, int]:
     """Validate a 1-based ``(row, col)`` and return it 0-based."""
-    try:
-        r, c = report_cell  # type: ignore[misc]
-    except (TypeError, ValueError):
-        raise ScenarioError(
-            f"report_cell={report_cell!r} is not a (row, col) pair: give 1-based ints, e.g. (23, 22)."
-        ) from None
-    if not (is_int(r) and is_int(c)):
-        raise ScenarioError(
-            f"report_cell={report_cell!r} is not a (row, col) pair of ints: give 1-based ints, e.g. (23, 22)."
-        )
+    r, c = check_int_pair(
+        "report_cell",
+        report_cell,
+        "a (row, col) pair of ints: give 1-based ints, e.g. (23, 22)",
+        error=ScenarioError,
+    )
     if not (1 <= r <= rows and 1 <= c <= cols):
         raise ScenarioError(
             f"report_cell={report_cell!r} is outside the {rows}x{cols} map: rows run 1..{rows} and "
             f"cols 1..{cols} (1-based, as in the paper)."
         )
-    return int(r) - 1, int(c) - 1
+    return r - 1, c - 1
 
 
 def paper_dynamic(
