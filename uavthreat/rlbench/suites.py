@@ -291,28 +291,48 @@ _V1_ROWS = (
 # fmt: on
 
 
+def _task(
+    name: str,
+    maps: tuple[str, dict[str, Any], int | None, str],
+    team: dict[str, Any],
+    sim: dict[str, Any],
+    **fields: Any,
+) -> Task:
+    """The task ``name`` of a suite's row: it flies ``maps`` (an entry of ``_MAPS`` or
+    ``_MAPS_V2``, which gives its seeds and checksum) with ``team`` and ``sim``; ``fields``:
+    the further :class:`Task` fields that the suite sets (budget, episodes, ...)."""
+    # Every suite builds its tasks here: tests/uavthreat/rlbench pin v1's fingerprints and every
+    # task's test-map checksum, so a change here that moves a frozen suite fails them.
+    scenario, params, n_test, checksum = maps
+    seeds = (None,) * 3 if n_test is None else (_TRAIN, _VAL, (_TEST_FROM, _TEST_FROM + n_test))
+    return Task(
+        name,
+        scenario,
+        dict(params),
+        **team,
+        sim=dict(sim),
+        train_seeds=seeds[0],
+        val_seeds=seeds[1],
+        test_seeds=seeds[2],
+        checksum=checksum,
+        **fields,
+    )
+
+
 def _tasks(rows: tuple[tuple[Any, ...], ...], budget: int) -> tuple[Task, ...]:
     """The tasks of a suite's rows (above), each trained for ``budget`` UAV-steps."""
-    tasks = []
-    for name, maps, team, sim, episodes_per_map, description in rows:
-        scenario, params, n_test, checksum = _MAPS[maps]
-        seeds = (None,) * 3 if n_test is None else (_TRAIN, _VAL, (_TEST_FROM, _TEST_FROM + n_test))
-        task = Task(
+    return tuple(
+        _task(
             name,
-            scenario,
-            dict(params),
-            **team,
-            sim=dict(sim),
-            train_seeds=seeds[0],
-            val_seeds=seeds[1],
-            test_seeds=seeds[2],
+            _MAPS[maps],
+            team,
+            sim,
             episodes_per_map=episodes_per_map,
             budget=budget,
-            checksum=checksum,
             description=description,
         )
-        tasks.append(task)
-    return tuple(tasks)
+        for name, maps, team, sim, episodes_per_map, description in rows
+    )
 
 
 _SMOKE = _tasks(_SMOKE_ROWS, budget=1_024)
@@ -405,31 +425,21 @@ _V2_ROWS = (
 def _v2_tasks() -> tuple[Task, ...]:
     """The tasks of v2 (_V2_ROWS): each tier's budget, 9,800 test episodes, 10 validation
     episodes on each of the 10 validation maps per point of a learning curve."""
-    # The loop of _tasks with v2's own rows, map sets, budgets and episodes: kept apart so that a
-    # change for v2 can never move the frozen fingerprints of smoke and v1.
-    tasks = []
-    for tier, name, maps, team, sim, description in _V2_ROWS:
-        scenario, params, n_test, checksum = _MAPS_V2[maps]
-        seeds = (None,) * 3 if n_test is None else (_TRAIN, _VAL, (_TEST_FROM, _TEST_FROM + n_test))
-        tasks.append(
-            Task(
-                name,
-                scenario,
-                dict(params),
-                **team,
-                sim=dict(sim),
-                train_seeds=seeds[0],
-                val_seeds=seeds[1],
-                test_seeds=seeds[2],
-                episodes_per_map=V2_TEST_EPISODES // (n_test or 1),
-                budget=V2_BUDGETS[tier],
-                checksum=checksum,
-                description=description,
-                tier=tier,
-                val_episodes_per_map=10,
-            )
+    return tuple(
+        _task(
+            name,
+            _MAPS_V2[maps],
+            team,
+            sim,
+            # the 9,800 test episodes spread over the test maps ([2]; None: the one fixed map)
+            episodes_per_map=V2_TEST_EPISODES // (_MAPS_V2[maps][2] or 1),
+            budget=V2_BUDGETS[tier],
+            description=description,
+            tier=tier,
+            val_episodes_per_map=10,
         )
-    return tuple(tasks)
+        for tier, name, maps, team, sim, description in _V2_ROWS
+    )
 
 
 _V2 = _v2_tasks()
