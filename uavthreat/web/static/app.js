@@ -425,23 +425,20 @@ function applyEntry(entry, forward) {
   edited();
 }
 
-function undo() {
-  const e = app.history.undo.pop();
+// Undo (forward false) or redo (forward true): the newest entry of one stack is applied and
+// moves onto the other.
+function travel(forward) {
+  const e = (forward ? app.history.redo : app.history.undo).pop();
   if (!e) return;
-  applyEntry(e, false);
-  app.history.redo.push(e);
+  applyEntry(e, forward);
+  (forward ? app.history.undo : app.history.redo).push(e);
   syncHistory();
-  setStatus("undone");
+  setStatus(forward ? "redone" : "undone");
 }
 
-function redo() {
-  const e = app.history.redo.pop();
-  if (!e) return;
-  applyEntry(e, true);
-  app.history.undo.push(e);
-  syncHistory();
-  setStatus("redone");
-}
+function undo() { travel(false); }
+
+function redo() { travel(true); }
 
 function syncHistory() {
   $("undo").disabled = !app.history.undo.length;
