@@ -30,12 +30,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .config import SimConfig
-from .evaluation import DEFAULT_MEMORY_BUDGET, chunk_for_budget
+from .evaluation import DEFAULT_MEMORY_BUDGET, chunk_for_budget, episode_seeds
 from .observations import ObservationBuilder
 from .report import EvaluationError, MissionReport
 from .scenario import Scenario
 from .sim import BatchSim, resolve_scenario
-from .validation import check_int, check_seed
+from .validation import check_int
 
 __all__ = [
     "BatchPolicy",
@@ -164,12 +164,7 @@ def evaluate_policy_batched(
         )
     sc = scenario if isinstance(scenario, Scenario) else resolve_scenario(scenario)
     cfg = SimConfig.build(config, **options)
-    seed = check_seed("seed", seed, error=EvaluationError)
-    seeds = (
-        np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)
-        if seed is not None
-        else None
-    )
+    seeds = episode_seeds(seed, episodes)
     probe = BatchSim(sc, 1, config=cfg, seed=0)
     m = probe.n_uavs
     if batch_size is None:

@@ -46,6 +46,7 @@ __all__ = [
     "DEFAULT_MEMORY_BUDGET",
     "chunk_for_budget",
     "episode_state_bytes",
+    "episode_seeds",
     "Policy",
     "evaluate_policy",
     "monte_carlo",
@@ -124,8 +125,21 @@ def chunk_for_budget(
     return max(1, min(cap, budget // per))
 
 
-def _check_count(name: str, value: object, hint: str) -> int:
+def _check_positive(name: str, value: object, hint: str) -> int:
     return check_int(name, value, lo=1, hint=hint, error=EvaluationError)
+
+
+def episode_seeds(seed: object, episodes: int) -> NDArray[np.uint32] | None:
+    """The reset seed of each of ``episodes`` episodes, drawn from
+    ``numpy.random.SeedSequence(seed)``; ``None`` for ``seed=None`` (unseeded episodes).
+
+    :func:`evaluate_policy` and :func:`~uavthreat_env.batch_evaluation.evaluate_policy_batched`
+    both seed their episodes here, so the same seed flies the same episodes in each.
+    """
+    seed = check_seed("seed", seed, error=EvaluationError)
+    if seed is None:
+        return None
+    return np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)
 
 
 @contextmanager
@@ -308,8 +322,8 @@ def monte_carlo(
     """
     from .sim import BatchSim, paths_to_actions
 
-    episodes = _check_count("episodes", episodes, "give the number of simulated missions")
-    chunk_size = _check_count(
+    episodes = _check_positive("episodes", episodes, "give the number of simulated missions")
+    chunk_size = _check_positive(
         "chunk_size",
         DEFAULT_CHUNK if chunk_size is None else chunk_size,
         "give the most episodes simulated per batch",
@@ -474,7 +488,7 @@ def evaluate_policy(
     MissionReport
         ``method = "policy"``; flight time = steps an agent was in ``env.agents``.
     """
-    episodes = _check_count("episodes", episodes, "give the number of episodes to play")
+    episodes = _check_positive("episodes", episodes, "give the number of episodes to play")
     if not callable(getattr(policy, "predict", None)):
         raise EvaluationError(
             f"policy={policy!r} has no predict(observation) method: give a stable-baselines3 model, "
@@ -494,12 +508,7 @@ def evaluate_policy(
             raise EvaluationError(
                 f"env_or_scenario={env_or_scenario!r} is not a ParallelEnv, a Scenario or a scenario name."
             )
-    seed = check_seed("seed", seed, error=EvaluationError)
-    seeds = (
-        np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)
-        if seed is not None
-        else None
-    )
+    seeds = episode_seeds(seed, episodes)
     m = len(env.possible_agents)
     counts = np.zeros(m + 1, dtype=np.int64)
     steps = 0

@@ -57,6 +57,7 @@ from planners.time_expanded import plan_time_expanded
 from uavthreat.rlbench.runs import baseline_factory, eval_sim, run_header
 from uavthreat.rlbench.scores import mean, stratified_bootstrap
 from uavthreat.rlbench.suites import EPISODE_SEED_BASE, Suite, Task, test_maps
+from uavthreat_env.evaluation import episode_seeds
 from uavthreat_env.kernels import encode_neighbors
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.sim import BatchSim
@@ -310,9 +311,7 @@ def ceiling_on_task(task: Task, episodes_per_map: int | None = None) -> dict[str
         if hasattr(policy, "reset"):  # as evaluate_on_task: once per test map
             policy.reset()
         # the protocol's episode seeds of test map i (evaluate_policy's), the first n_eps
-        seeds = np.random.SeedSequence(EPISODE_SEED_BASE + i).generate_state(
-            task.episodes_per_map, dtype=np.uint32
-        )[:n_eps]
+        seeds = episode_seeds(EPISODE_SEED_BASE + i, task.episodes_per_map)[:n_eps]
         refs, ceils = ceiling_on_map(sc, config, policy, seeds, k)
         ref_rows.append(refs)
         ceil_rows.append(ceils)
