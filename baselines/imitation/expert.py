@@ -277,7 +277,11 @@ class PlannerExpert:
             return team_expert_tables(
                 grid, p_kill, origin, target, n_uavs, self.c, self.penalty, self.rtol
             )
-        return (expert_table(grid, p_kill, target, self.c, self.rtol),)
+        return (self._one_table(grid, p_kill, target),)
+
+    def _one_table(self, grid: Grid, p_kill: NDArray[np.float64], target: int) -> ExpertTable:
+        """The 1-UAV table of one belief map (the heading-aware expert has its own)."""
+        return expert_table(grid, p_kill, target, self.c, self.rtol)
 
     def _episode_tables(
         self, sim: BatchSim
@@ -312,45 +316,55 @@ class PlannerExpert:
         return np.stack([np.stack([getattr(t, name) for t in team]) for team in tabs])
 
     # ------------------------------------------------------------------ labels
-    def labels(
-        self, sim: BatchSim, return_optimal: bool = False
-    ) -> NDArray[np.int64] | tuple[NDArray[np.int64], NDArray[np.bool_]]:
-        """The expert's (B, m) directions (:data:`INACTIVE` for UAVs no longer flying).
-
-        With ``return_optimal`` also the (B, m, D) bool set of optimal moves (all False for
-        inactive UAVs). Masked moves (off the grid, into P(S) = 1) are never chosen.
-        """
+    def _check_kinematics(self, sim: BatchSim) -> None:
+        """``ValueError`` unless the sim's UAVs move as this expert's actions assume."""
         if getattr(sim, "turn_limited", False):
             raise ValueError(
                 "sim has turn-limited kinematics: PlannerExpert labels free-kinematics "
                 "directions only; label them with baselines.imitation.heading_expert."
                 "HeadingPlannerExpert (or use BatchSim(kinematics='free'))."
             )
+
+    def _states(self, sim: BatchSim) -> tuple[NDArray[np.int64], ...]:
+        """The (B, m) indices of every UAV's state into a table's leading axes: its cell."""
+        return (np.asarray(sim.position),)
+
+    def labels(
+        self, sim: BatchSim, return_optimal: bool = False
+    ) -> NDArray[np.int64] | tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """The expert's (B, m) actions (:data:`INACTIVE` for UAVs no longer flying): here the
+        directions, for :class:`~baselines.imitation.heading_expert.HeadingPlannerExpert` the
+        relative actions.
+
+        With ``return_optimal`` also the (B, m, A) bool set of optimal actions (all False for
+        inactive UAVs; A: the D directions, or the 3 relative actions). Masked actions (off the
+        grid, into P(S) = 1) are never chosen where a legal one reaches the target.
+        """
+        self._check_kinematics(sim)
         tabs, index = self._episode_tables(sim)
-        pos = np.asarray(sim.position)
+        states = self._states(sim)
         active = np.asarray(sim.active)
         uav = np.arange(sim.n_uavs)[None, :]
+        opt = None
         if len(tabs) == 1:
-            best = np.stack([t.best for t in tabs[0]])  # (m, n)
-            act = best[uav, pos]
-            opt = np.stack([t.optimal for t in tabs[0]])[uav, pos] if return_optimal else None
-        else:
-            act = self._stack(tabs, "best")[index[:, None], uav, pos]
-            opt = None
+            act = np.stack([t.best for t in tabs[0]])[(uav, *states)]
             if return_optimal:
-                opt = self._stack(tabs, "optimal")[index[:, None], uav, pos]
+                opt = np.stack([t.optimal for t in tabs[0]])[(uav, *states)]
+        else:
+            act = self._stack(tabs, "best")[(index[:, None], uav, *states)]
+            if return_optimal:
+                opt = self._stack(tabs, "optimal")[(index[:, None], uav, *states)]
         act = np.where(active, act, INACTIVE).astype(np.int64)
         if not return_optimal:
             return act
-        opt = opt & active[..., None]
-        return act, opt
+        return act, opt & active[..., None]
 
     def q_values(self, sim: BatchSim) -> NDArray[np.float64]:
-        """(B, m, D) ``Q = w_j + D_j`` of every move of every UAV (inf where illegal; on UAV
+        """(B, m, A) ``Q`` of every action of every UAV (module doc; inf where illegal; on UAV
         i's penalised weights under ``sequential-penalty``)."""
         tabs, index = self._episode_tables(sim)
         q = self._stack(tabs, "q")
-        return q[index[:, None], np.arange(sim.n_uavs)[None, :], np.asarray(sim.position)]
+        return q[(index[:, None], np.arange(sim.n_uavs)[None, :], *self._states(sim))]
 
     def __call__(self, sim: BatchSim) -> NDArray[np.int64]:
         return self.labels(sim)  # type: ignore[return-value]

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from baselines.imitation.expert import INACTIVE, PlannerExpert, check_table_args
+from baselines.imitation.expert import PlannerExpert, check_table_args
 from planners import link_weights
 from planners.heading_cost import heading_cost_to_go
 from uavthreat_env import Grid
@@ -127,55 +127,18 @@ class HeadingPlannerExpert(PlannerExpert):
     def __init__(self, c: float = 0.05, rtol: float = 1e-9, cache_size: int = 512) -> None:
         super().__init__(c=c, rtol=rtol, cache_size=cache_size, strategy="same")
 
-    # ExpertPolicy._compute_tables' signature: an override.
-    def _compute_tables(
-        self,
-        grid: Grid,
-        p_kill: NDArray[np.float64],
-        origin: int,
-        target: int,
-        n_uavs: int,
-        team: bool,
-    ) -> tuple[HeadingExpertTable, ...]:  # type: ignore[override]
-        return (heading_expert_table(grid, p_kill, target, self.c, self.rtol),)
+    def _one_table(  # type: ignore[override]
+        self, grid: Grid, p_kill: NDArray[np.float64], target: int
+    ) -> HeadingExpertTable:
+        return heading_expert_table(grid, p_kill, target, self.c, self.rtol)
 
-    def labels(
-        self, sim: BatchSim, return_optimal: bool = False
-    ) -> NDArray[np.int64] | tuple[NDArray[np.int64], NDArray[np.bool_]]:
-        """The expert's (B, m) relative actions (:data:`INACTIVE` for UAVs no longer flying).
-
-        With ``return_optimal`` also the (B, m, 3) bool set of optimal actions (all False for
-        inactive UAVs). Masked actions (off the grid, into P(S) = 1) are never chosen where a
-        legal one reaches the target.
-        """
+    def _check_kinematics(self, sim: BatchSim) -> None:
         if not getattr(sim, "turn_limited", False):
             raise ValueError(
                 "sim has free kinematics: HeadingPlannerExpert labels the relative actions of "
                 "turn-limited UAVs; use PlannerExpert, or BatchSim(kinematics='turn-limited')."
             )
-        tabs, index = self._episode_tables(sim)
-        pos = np.asarray(sim.position)
-        head = np.asarray(sim.heading)
-        active = np.asarray(sim.active)
-        uav = np.arange(sim.n_uavs)[None, :]
-        if len(tabs) == 1:
-            act = np.stack([t.best for t in tabs[0]])[uav, pos, head]
-            opt = None
-            if return_optimal:
-                opt = np.stack([t.optimal for t in tabs[0]])[uav, pos, head]
-        else:
-            act = self._stack(tabs, "best")[index[:, None], uav, pos, head]
-            opt = None
-            if return_optimal:
-                opt = self._stack(tabs, "optimal")[index[:, None], uav, pos, head]
-        act = np.where(active, act, INACTIVE).astype(np.int64)
-        if not return_optimal:
-            return act
-        return act, opt & active[..., None]
 
-    def q_values(self, sim: BatchSim) -> NDArray[np.float64]:
-        """(B, m, 3) ``Q = w_j + D(j, k)`` of every relative action of every UAV."""
-        tabs, index = self._episode_tables(sim)
-        q = self._stack(tabs, "q")
-        uav = np.arange(sim.n_uavs)[None, :]
-        return q[index[:, None], uav, np.asarray(sim.position), np.asarray(sim.heading)]
+    def _states(self, sim: BatchSim) -> tuple[NDArray[np.int64], ...]:
+        """The (B, m) cell and heading of every UAV: its (cell, heading) state."""
+        return np.asarray(sim.position), np.asarray(sim.heading)
