@@ -357,14 +357,9 @@ class RLlibPolicy:
             out = self.module.forward_inference({"obs": torch.from_numpy(flat[None, :])})
         return out["action_dist_inputs"][0].detach().cpu().numpy().astype(np.float64)
 
-    # SB3's predict signature, as ReferencePolicy.predict has it: the Policy protocol.
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[int, None]:
+    # The evaluation module's predict, as RandomPolicy's: SB3's other keywords (state,
+    # episode_start) are accepted and unused, a module without memory has no use for them.
+    def predict(self, observation: Any, deterministic: bool = True, **_: Any) -> tuple[int, None]:
         flat = flat_observation(observation)
         logits = self._logits(flat)
         if self.mask_actions and isinstance(observation, Mapping):
