@@ -89,10 +89,11 @@ DEFAULT_REWARD_WEIGHTS: Mapping[str, float] = {
     "progress": 0.0,  # [reward from the origin to the target]
     "exposure": 0.0,  # [reward per nat of exposure]
 }
-#: Distances of the progress potential: ``"hops"`` (moves to the target, ignoring risk) or
-#: ``"risk"`` (the planner's Bellman-Ford cost-to-go; supplied by ``baselines``, see
-#: :mod:`uavthreat_env.rewards`).
-PROGRESS_POTENTIALS = ("hops", "risk")
+#: Distances of the progress potential: ``"hops"`` (moves to the target, ignoring risk),
+#: ``"risk"`` (the planner's Bellman-Ford cost-to-go at c = 0.05) or ``"survival"`` (the cost-to-go
+#: of the most probable arrival, never negative); the last two are supplied by ``baselines``,
+#: see :mod:`uavthreat_env.rewards`.
+PROGRESS_POTENTIALS = ("hops", "risk", "survival")
 OBSERVATIONS = ("grid", "local", "egocentric")
 #: The largest weight of a reward term: a return stays far from overflow over any mission.
 MAX_REWARD_WEIGHT = 1e6

@@ -7,10 +7,20 @@ once the UAV is terminated. D is a distance to the target per cell, named by
 
 ``"hops"``  moves to the target ignoring risk (:func:`hop_distance`), computed here.
 ``"risk"``  the planner's Bellman-Ford cost-to-go on the prior map (Eq. 7 weights, c = 0.05).
+``"survival"`` the cost-to-go of the reference's route, the most probable arrival (Eq. 6; Eq. 7
+            at c = 0.001 only breaks ties toward fewer moves), capped at the origin's, so that
+            ``Phi`` lies in ``[0, w]``.
+
+Why ``"survival"`` is capped: ``Phi = 0`` once terminated, so where ``Phi`` is negative a loss
+*pays* the shaped reward ``-Phi`` at once. The total over an episode still telescopes, but PPO
+finds the early loss before the arrival: with the uncapped cost-to-go at c = 0.001 (in nats, where
+a threat cell costs a hundred times the origin's zero-risk route) PPO flew into the threats on
+most seeds. Capped, a loss never pays, and a cell far from the route is merely flat.
 
 Layering: ``uavthreat_env`` never imports ``planners``, so the core cannot compute the risk
-distance itself. It keeps a registry of distance functions instead (:func:`register_distance`);
-``baselines.training.vec_env`` (which may import planners) registers ``"risk"`` on import. Asking for an
+distances itself. It keeps a registry of distance functions instead (:func:`register_distance`);
+``baselines.training.vec_env`` (which may import planners) registers ``"risk"`` and ``"survival"``
+on import. Asking for an
 unregistered distance raises :class:`SimError` saying what to import. Potentials are cached per
 scenario object (a distance costs more than an episode of steps on random maps).
 """

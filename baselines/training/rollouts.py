@@ -131,7 +131,7 @@ class RolloutEnv:
         self._rng = np.random.default_rng(seed)
         self._cache: OrderedDict[int, Scenario] = OrderedDict()
         self._index_cache: dict[int, tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
-        if config.progress_potential == "risk" and config.reward_weights["progress"] > 0:
+        if config.progress_potential != "hops" and config.reward_weights["progress"] > 0:
             # the planner's cost-to-go is registered with the core by the SB3 adapter's module
             import baselines.training.vec_env  # noqa: F401
         if self.map_seeds is None:

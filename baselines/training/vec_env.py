@@ -81,8 +81,10 @@ __all__ = [
     "UAVVecMonitor",
     "hop_distance",
     "risk_distance",
+    "survival_distance",
     "PROGRESS_POTENTIALS",
     "RISK_POTENTIAL_C",
+    "SURVIVAL_POTENTIAL_C",
     "DEFAULT_CONFIG",
 ]
 
@@ -103,7 +105,26 @@ def risk_distance(scenario: Scenario) -> NDArray[np.float64]:
     return np.asarray(cost_to_go(scenario.grid, w, scenario.target_cell).distance, dtype=np.float64)
 
 
+#: c of the ``"survival"`` potential: small enough that no route trades risk for moves on a
+#: task's map, so the cost-to-go follows the reference's route (c = 0), and > 0 so that the
+#: potential still grows along a zero-risk route.
+SURVIVAL_POTENTIAL_C = 1e-3
+
+
+def survival_distance(scenario: Scenario) -> NDArray[np.float64]:
+    """The cost-to-go of the most probable arrival (Eq. 7, c = SURVIVAL_POTENTIAL_C), capped at
+    the origin's: the distance of ``progress_potential="survival"`` (``Phi >= 0``; see
+    :mod:`uavthreat_env.rewards` for why)."""
+    from planners.bellman_ford import cost_to_go
+    from planners.weights import link_weights
+
+    w = link_weights(scenario.risk, c=SURVIVAL_POTENTIAL_C)
+    d = np.asarray(cost_to_go(scenario.grid, w, scenario.target_cell).distance, dtype=np.float64)
+    return np.minimum(d, d[scenario.origin_cell])
+
+
 register_distance("risk", risk_distance)
+register_distance("survival", survival_distance)
 
 
 class UAVVecEnv(VecEnv):
@@ -137,8 +158,9 @@ class UAVVecEnv(VecEnv):
         shaping terms of the core: ``progress_reward`` (weight w of the potential-based term
         ``gamma Phi(s') - Phi(s)``, ``Phi = w (1 - D(cell) / D(origin))``, ``Phi = 0`` once
         terminated; Ng, Harada & Russell 1999), ``progress`` (D: ``"hops"``, the moves to the
-        target, or ``"risk"``, the planner's Bellman-Ford cost-to-go of the prior map,
-        :func:`risk_distance`), ``exposure_cost`` (weight of ``-log(1 - P(S_j))`` per entered
+        target, ``"risk"``, the planner's Bellman-Ford cost-to-go of the prior map,
+        :func:`risk_distance`, or ``"survival"``, that of the most probable arrival, capped,
+        :func:`survival_distance`), ``exposure_cost`` (weight of ``-log(1 - P(S_j))`` per entered
         cell j, the Eq. 6 link weight: the return then sums to ``arrival - exposure_cost x
         (-log survival)``, Eq. 3, 5), ``gamma`` (discount of the shaping term: give the
         learning algorithm's). ``infos[j]["reward_terms"]`` has each term's value.

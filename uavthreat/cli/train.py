@@ -304,7 +304,8 @@ def add_simulation_options(p: argparse.ArgumentParser) -> None:
         choices=PROGRESS_POTENTIALS,
         default=None,
         help="kind of the shaping term's potential: planner cost-to-go (risk, the batched "
-        "engine's default) or moves (hops, the other engines')",
+        "engine's default; survival, that of the most probable arrival, never negative) or "
+        "moves (hops, the other engines')",
     )
     p.add_argument(
         "--exposure-cost",

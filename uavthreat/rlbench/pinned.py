@@ -122,7 +122,11 @@ class AgentConfig:
 
 @dataclass(frozen=True)
 class PinnedConfigs:
-    """A validated configs file: its suite, agents in file order, text and sha256."""
+    """A validated configs file: its suite, agents in file order, text and sha256.
+
+    A run record names the config it was trained with by :meth:`agent_sha256`, the digest of
+    its agent's entry alone: editing one agent's entry re-runs that agent's runs, and the
+    records of the others still match."""
 
     suite: str
     sweep: str
@@ -137,6 +141,16 @@ class PinnedConfigs:
                 f"of {list(self.agents)}."
             )
         return self.agents[name]
+
+    def agent_sha256(self, name: str) -> str:
+        """sha256 of the suite name and ``name``'s entry, as canonical JSON."""
+        entry = self.document["agents"][self.agent(name).name]
+        text = json.dumps(
+            {"suite": self.suite, "agent": name, "config": entry},
+            sort_keys=True,
+            separators=(",", ":"),
+        )
+        return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _fail(source: str, key: str, why: str) -> ValueError:

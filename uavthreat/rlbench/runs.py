@@ -223,13 +223,12 @@ def run_one(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
 
 def run_header(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
     """The fields that name a run record: format, suite, version, task and its checksum and
-    fingerprint, agent, seed (what resuming matches on); from v2, the sha256 of the pinned
-    configs (a run of other configs is not reused)."""
+    fingerprint, agent, seed (what resuming matches on); from v2, the sha256 of the agent's
+    pinned config (a run of another config is not reused; agents the file does not pin, the
+    ceiling and brought agents, have none)."""
     extra = {}
     if suite.configs is not None:
-        from uavthreat.rlbench.pinned import suite_configs
-
-        extra["configs_sha256"] = suite_configs(suite).sha256
+        extra["config_sha256"] = _config_sha256(suite, agent)
     return {
         "format": RUN_FORMAT,
         "suite": suite.name,
@@ -365,13 +364,16 @@ def run_matches(record: dict[str, Any] | None, suite: Suite, task: Task) -> bool
         and record.get("task") == task.name
         and record.get("checksum") == task.checksum
         and record.get("task_fingerprint") == task.fingerprint()
-        and record.get("configs_sha256") == _configs_sha256(suite)
+        and record.get("config_sha256") == _config_sha256(suite, record.get("agent"))
     )
 
 
-def _configs_sha256(suite: Suite) -> str | None:
+def _config_sha256(suite: Suite, agent: object) -> str | None:
+    """The digest of ``agent``'s pinned config (:meth:`PinnedConfigs.agent_sha256`), None for
+    a suite without configs or an agent the file does not pin."""
     if suite.configs is None:
         return None
     from uavthreat.rlbench.pinned import suite_configs
 
-    return suite_configs(suite).sha256
+    pinned = suite_configs(suite)
+    return pinned.agent_sha256(agent) if agent in pinned.agents else None

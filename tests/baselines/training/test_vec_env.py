@@ -288,6 +288,37 @@ def test_sb3_vec__risk_potential_follows_the_planner():
         UAVVecEnv("tiny", progress_potential="distance")
 
 
+def test_sb3_vec__survival_potential_follows_the_reference_and_never_pays_a_loss():
+    """progress='survival' on the paper map: Phi rises along the reference's zero-risk route
+    (c = 0), not the shorter risky one that the c = 0.05 cost-to-go of 'risk' follows, and lies
+    in [0, w] (a loss, where Phi becomes 0, is never a shaped gain), where 'risk' goes negative."""
+    from planners.api import plan_path
+
+    w = 0.5
+
+    def potential(kind):
+        env = UAVVecEnv(
+            "paper", n_episodes=1, reward_weights={"progress": w}, progress_potential=kind, seed=0
+        )
+        return env.sims[0], env.sims[0].potential
+
+    sim, phi = potential("survival")
+    safe = plan_path(sim.scenario.risk, sim.origin, sim.target, c=0.0)
+    risky = plan_path(sim.scenario.risk, sim.origin, sim.target, c=0.05)
+    assert safe.survival == pytest.approx(1.0) and risky.survival < 0.95
+    assert len(risky.cells) < len(safe.cells)
+    along = phi[np.asarray(safe.cells)]
+    assert phi[sim.origin] == 0.0 and along[-1] == pytest.approx(w)
+    assert np.all(np.diff(along) > 0)
+    assert phi.min() >= 0.0 and phi.max() == pytest.approx(w)
+    # off the reference's route, the risky route's cells are worth less than the safe route's
+    # cell the same number of moves from the origin
+    n = len(risky.cells) // 2
+    assert phi[risky.cells[n]] < phi[safe.cells[n]]
+    _, risk_phi = potential("risk")
+    assert risk_phi.min() < 0.0  # why 'survival' is capped (uavthreat_env.rewards)
+
+
 def test_sb3_vec__agent_identity_differs_between_teammates():
     """Slot j = b * m + i is UAV i: its observation ends with (i + 1) / m, so one shared
     policy can tell teammates in the same cell apart; the size does not depend on m."""

@@ -13,6 +13,7 @@ from uavthreat.rlbench import get_suite, run_benchmark, verify_suite
 from uavthreat.rlbench.intervals import intervals_markdown, task_intervals
 from uavthreat.rlbench.pinned import load_configs, parse_configs, ppo_config, suite_configs
 from uavthreat.rlbench.pinned_runs import run_pinned
+from uavthreat.rlbench.runs import run_header, run_matches
 from uavthreat.rlbench.suites import TIERS, Task, episode_half_width
 
 #: sha256 (first 16) of every v1 task's definition, as v1 was frozen: a change is a new suite.
@@ -169,6 +170,30 @@ def test_configs__unknown_file_refused():
 def test_configs__unpinned_agent_refused(tmp_path):
     with pytest.raises(ValueError, match="no pinned config for suite 'v2'"):
         run_benchmark("v2", ["dqn"], 1, tmp_path / "o")
+
+
+def test_configs__a_record_names_its_agents_config_alone(monkeypatch):
+    """Editing one agent's entry re-runs that agent only: the other records still match."""
+    from uavthreat.rlbench.ceiling import CEILING_AGENT
+
+    suite = get_suite("v2")
+    task = suite.task("tiny")
+    pinned = load_configs("v2")
+    records = {a: run_header(suite, task, a, 0) for a in ("ppo", "greedy", CEILING_AGENT)}
+    assert all(run_matches(r, suite, task) for r in records.values())
+    assert records["ppo"]["config_sha256"] == pinned.agent_sha256("ppo")
+    assert records[CEILING_AGENT]["config_sha256"] is None  # not pinned: the task alone
+    doc = copy.deepcopy(pinned.document)
+    doc["agents"]["ppo"]["hyperparameters"]["n_epochs"] += 1
+    edited = parse_configs(doc)
+    assert edited.sha256 != pinned.sha256
+    assert edited.agent_sha256("greedy") == pinned.agent_sha256("greedy")
+    assert edited.agent_sha256("ppo") != pinned.agent_sha256("ppo")
+    monkeypatch.setattr("uavthreat.rlbench.pinned.suite_configs", lambda s: edited)
+    assert run_matches(records["greedy"], suite, task)
+    assert run_matches(records[CEILING_AGENT], suite, task)
+    assert not run_matches(records["ppo"], suite, task)
+    assert run_matches(run_header(suite, task, "ppo", 0), suite, task)
 
 
 def test_v2__leaderboard_prints_configs_and_episode_interval(tmp_path):
