@@ -1,14 +1,17 @@
 """The sweep that picked the configs of ``uavthreat/rlbench/configs/v2.json``.
 
     python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
-                                  [--agents ppo,mappo,dagger-vin]
+                                  [--agents ppo,mappo,dagger-vin,ppo-easy]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
 task of the medium tier): the weight of the Eq. 6 exposure cost in the training reward x the
 entropy coefficient, 2 seeds each at ``--steps``. DAgger-VIN on ``paper-1uav`` and
 ``random15-3uav-k2``: the UAV-steps it flies at most (``max_timesteps``: 25k, 100k, 400k).
-``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
+``ppo-easy``: PPO on the three easy tasks, the potential of the progress term (``risk``, the
+c = 0.05 cost-to-go, against ``survival``, the capped cost-to-go of the most probable arrival) x
+the rollout (1024 episodes and minibatches of 4096, against 256 and 1024: four times the
+updates per agent-step). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
 the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
 shared team policy can score far more sampled). Prints markdown tables (means and the seeds)
@@ -39,6 +42,10 @@ ENT_COEF = (0.003, 0.01)
 #: stays farthest below the reference, and on the team task.
 IMITATION_PAIRS = (("dagger-vin", "paper-1uav"), ("dagger-vin", "random15-3uav-k2"))
 MAX_TIMESTEPS = (25_000, 100_000, 400_000)
+#: PPO on the easy tier: the progress potential x (n_episodes, batch_size).
+EASY_TASKS = ("tiny", "paper-1uav", "random15-1uav")
+POTENTIALS = ("risk", "survival")
+ROLLOUTS = ((1024, 4096), (256, 1024))
 VAL_SEED_BASE = 8_000_000
 
 
@@ -59,7 +66,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=300_000)
     p.add_argument("--seeds", default="0,1")
     p.add_argument("--episodes", type=int, default=20)
-    names = list(dict.fromkeys(a for a, _ in (*PAIRS, *IMITATION_PAIRS)))
+    names = list(dict.fromkeys(a for a, _ in (*PAIRS, *IMITATION_PAIRS))) + ["ppo-easy"]
     p.add_argument("--agents", default=",".join(names), help=f"some of {','.join(names)}")
     args = p.parse_args()
     agents = args.agents.split(",")
@@ -88,14 +95,7 @@ def main() -> None:
                 sim={**base.sim, "reward_weights": weights},
                 hyperparameters={**base.hyperparameters, "ent_coef": ent},
             )
-            scores, sampled, secs = [], [], 0.0
-            for seed in seeds:
-                t0 = time.perf_counter()
-                result = train_ppo(ppo_config(cfg, task, seed), evaluate=False)
-                secs += time.perf_counter() - t0
-                for det, out in ((True, scores), (False, sampled)):
-                    policy = result.trainer.policy(deterministic=det, seed=seed)
-                    out.append(validation_success(task, policy, args.episodes))
+            scores, sampled, secs = score_ppo(cfg, task, seeds, args.episodes)
             m = float(np.mean(scores))
             if agent not in best or m > best[agent][0]:
                 best[agent] = (m, (expo, ent))
@@ -109,6 +109,59 @@ def main() -> None:
         print(f"\nbest {agent}: exposure {expo}, ent_coef {ent} (validation P(>=k) {m:.3f})")
     if "dagger-vin" in agents:
         imitation(suite, pinned, seeds, args.episodes)
+    if "ppo-easy" in agents:
+        easy(suite, pinned, seeds, args.episodes, args.steps)
+
+
+def score_ppo(cfg, task, seeds: list[int], episodes: int) -> tuple[list, list, float]:
+    """Validation P(>= k) per seed, most probable and sampled actions, and the training time."""
+    scores, sampled, secs = [], [], 0.0
+    for seed in seeds:
+        t0 = time.perf_counter()
+        result = train_ppo(ppo_config(cfg, task, seed), evaluate=False)
+        secs += time.perf_counter() - t0
+        for det, out in ((True, scores), (False, sampled)):
+            policy = result.trainer.policy(deterministic=det, seed=seed)
+            out.append(validation_success(task, policy, episodes))
+    return scores, sampled, secs
+
+
+def easy(suite, pinned, seeds: list[int], episodes: int, steps: int) -> None:
+    """The PPO grid of the easy tier: potential x rollout, and the reference's validation score
+    beside it (the target: 0.9 of the reference on every seed)."""
+    from baselines.agent_evaluation import evaluate_agent
+    from baselines.agents import reference_policy
+
+    print(
+        "\n| task | potential | n_episodes / batch_size | val P(>=k) mean | per seed | worst / "
+        "reference | sampled: mean | per seed | train [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    base = pinned.agent("ppo")
+    for task_name in EASY_TASKS:
+        task = dataclasses.replace(suite.task(task_name), budget=steps)
+        config = ppo_config(base, task, 0)
+        ref = evaluate_agent(
+            reference_policy(), config, config.eval_episodes, 0, observation="grid"
+        ).p_at_least(task.success_k)
+        for potential, (n_episodes, batch) in itertools.product(POTENTIALS, ROLLOUTS):
+            cfg = dataclasses.replace(
+                base,
+                sim={**base.sim, "progress_potential": potential},
+                hyperparameters={
+                    **base.hyperparameters,
+                    "n_episodes": n_episodes,
+                    "batch_size": batch,
+                },
+            )
+            scores, sampled, secs = score_ppo(cfg, task, seeds, episodes)
+            print(
+                f"| {task_name} | {potential} | {n_episodes} / {batch} | {np.mean(scores):.3f} | "
+                f"{', '.join(f'{s:.3f}' for s in scores)} | {min(scores) / ref:.2f} | "
+                f"{np.mean(sampled):.3f} | {', '.join(f'{s:.3f}' for s in sampled)} | "
+                f"{secs:.0f} |",
+                flush=True,
+            )
 
 
 def imitation(suite, pinned, seeds: list[int], episodes: int) -> None:
