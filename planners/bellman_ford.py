@@ -54,7 +54,7 @@ from uavthreat_env.grid import Grid
 from uavthreat_env.validation import check_cell_ids
 
 from .buckets import bucket_cost_to_go
-from .kernels import HeapArrays, grid_args, heap_pop, heap_push, neighbor
+from .kernels import grid_args, heap_pop, heap_push, neighbor, new_heap, relax_neighbours
 from .weights import as_reals, check_weights
 
 __all__ = ["Labels", "check_labels_match", "cost_to_go", "repair_labels", "IncrementalBellmanFord"]
@@ -209,30 +209,15 @@ def _ordered_relax(w, grid, target, dist, succ, heap, size):
     label-correcting method) settles each cell about once, where FIFO order (Bellman-Ford-
     Moore) re-corrects labels many times on rough maps. Returns the number of label updates.
     """
-    rows, cols, off = grid
     hkey, hnode, pos = heap
-    ndir = off.shape[1]
     updates = 0
     while size > 0:
         u, size = heap_pop(hkey, hnode, pos, size)
-        # dijkstra._dijkstra's neighbour loop, label-correcting here (tolerance, no settled set): a
-        # numba kernel cannot take the per-neighbour test as a closure without slowing the loop.
         cand = w[u] + dist[u]
         if not cand < _INF:
             continue
-        r = u // cols
-        c = u - r * cols
-        for k in range(ndir):
-            i = neighbor(r, c, k, off, rows, cols)
-            if i < 0:
-                continue
-            if i == target:
-                continue
-            if cand < dist[i] - _RTOL * cand:
-                dist[i] = cand
-                succ[i] = u
-                updates += 1
-                size = heap_push(hkey, hnode, pos, size, i, cand)
+        size, changed = relax_neighbours(u, cand, grid, target, dist, succ, heap, size, _RTOL)
+        updates += changed
     return updates
 
 
@@ -403,17 +388,10 @@ def _solve(w, grid, target, dist, succ, max_sweeps=4):
     sweeps, last = _sweeps(w, g, target, dist, succ, stamp, max_sweeps, max(1, n // 4))
     relax = 0
     if last > 0:
-        heap = _new_heap(n)
+        heap = new_heap(n)
         size = _seed_from_stamp(stamp, sweeps - 1, dist, heap)
         relax = _ordered_relax(w, g, target, dist, succ, heap, size)
     return sweeps, relax
-
-
-def _new_heap(n: int) -> HeapArrays:
-    """An empty heap of ``n`` cells (int32 ids: Bellman-Ford's successors are int32)."""
-    return HeapArrays(
-        np.empty(n, dtype=np.float64), np.empty(n, dtype=np.int32), np.full(n, -1, dtype=np.int32)
-    )
 
 
 def check_labels_match(labels: Labels, grid: Grid, target: int) -> Labels:
@@ -525,7 +503,7 @@ class IncrementalBellmanFord:
         self.weights = labels.weights.copy()
         self.distance = labels.distance.copy()
         self.successor = labels.successor.copy()
-        self._heap = _new_heap(n)
+        self._heap = new_heap(n)
         self._mark = np.zeros(n, dtype=np.bool_)
         self._stack = np.empty(n, dtype=np.int32)
         self.relaxations = 0

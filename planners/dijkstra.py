@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 from uavthreat_env.grid import Grid
 
 from .bellman_ford import Labels
-from .kernels import grid_args, heap_pop, heap_push, neighbor
+from .kernels import grid_args, heap_pop, heap_push, new_heap, relax_neighbours
 from .weights import check_weights
 
 __all__ = ["dijkstra_cost_to_go"]
@@ -24,37 +24,26 @@ _INF = np.inf
 
 
 @numba.njit(cache=True)
-def _dijkstra(w, rows, cols, off, target, stop_at, dist, succ, hkey, hnode, pos, done):
+def _dijkstra(w, grid, target, stop_at, dist, succ, heap):
     """Settle cells in order of D from the target; stop after settling ``stop_at`` (>= 0).
 
-    ``hkey`` (n,) float64 and ``hnode`` (n,) int32 are scratch, ``pos`` (n,) int32 all -1,
-    ``done`` (n,) bool all False.
+    ``grid`` a ``GridArgs``, ``heap`` an empty ``HeapArrays`` (``pos`` all -1). No settled set:
+    with weights >= 0 a cell's label is final when it leaves the heap (every later offer is
+    at least that label, also in floating point), so relaxing never lowers it again.
     """
-    ndir = off.shape[1]
+    hkey, hnode, pos = heap
     dist[target] = 0.0
     size = heap_push(hkey, hnode, pos, 0, target, 0.0)
     settled = 0
     while size > 0:
         u, size = heap_pop(hkey, hnode, pos, size)
-        done[u] = True
         settled += 1
         if u == stop_at:
             break
         cand = w[u] + dist[u]
         if not cand < _INF:
             continue
-        r = u // cols
-        c = u - r * cols
-        for k in range(ndir):
-            i = neighbor(r, c, k, off, rows, cols)
-            if i < 0:
-                continue
-            if done[i]:
-                continue
-            if cand < dist[i]:
-                dist[i] = cand
-                succ[i] = u
-                size = heap_push(hkey, hnode, pos, size, i, cand)
+        size, _ = relax_neighbours(u, cand, grid, target, dist, succ, heap, size, 0.0)
     return settled
 
 
@@ -69,14 +58,9 @@ def dijkstra_cost_to_go(
     w = check_weights(grid, weights)
     target = grid.check_cell("target", target)
     stop = -1 if stop_at is None else grid.check_cell("stop_at", stop_at)
-    rows, cols, off = grid_args(grid)
     n = grid.n_cells
     dist = np.full(n, _INF)
     succ = np.full(n, -1, dtype=np.int32)
     # scratch allocated here, not in the kernel, so memory profilers see it
-    hkey = np.empty(n, dtype=np.float64)
-    hnode = np.empty(n, dtype=np.int32)
-    pos = np.full(n, -1, dtype=np.int32)
-    done = np.zeros(n, dtype=np.bool_)
-    settled = _dijkstra(w, rows, cols, off, target, stop, dist, succ, hkey, hnode, pos, done)
+    settled = _dijkstra(w, grid_args(grid), target, stop, dist, succ, new_heap(n))
     return Labels(dist, succ, w.copy(), target, grid, 0, int(settled))

@@ -12,7 +12,8 @@ the cell's slot, or -1 when it is not queued (the three travel together as a
 than reading them from the label array through the cell id) makes sifting touch contiguous memory,
 about 1.6x faster on 10^6 cells. :func:`heap_push` of a queued cell with a smaller key is a
 decrease-key. Used by Dijkstra, the label-ordered phase of Bellman-Ford, the heading planner
-and the disjoint strategy's Dijkstra; one implementation for all.
+and the disjoint strategy's Dijkstra; one implementation for all. :func:`relax_neighbours` is
+the neighbour loop of the first two (:func:`new_heap` their heap).
 
 Crossing into numba
 -------------------
@@ -120,6 +121,33 @@ def heap_pop(hkey, hnode, pos, size, by_node=False):
     return u, size
 
 
+@numba.njit(cache=True, inline="always")
+def relax_neighbours(u, cand, grid, target, dist, succ, heap, size, rtol):
+    """Offer ``cand`` (``w[u] + D_u``, finite) to every neighbour ``i`` of cell ``u`` but ``target``.
+
+    A neighbour takes the offer when ``cand < dist[i] - rtol * cand`` (``rtol = 0``: any
+    decrease), setting ``succ[i] = u`` and queueing ``i`` on ``heap`` (a :class:`HeapArrays`,
+    ``size`` cells queued) with key ``cand``. ``grid`` is a :class:`GridArgs`. Returns
+    ``(size, updates)``. The neighbour loop of Dijkstra and of Bellman-Ford's label-ordered
+    queue, which differ only by the tolerance.
+    """
+    rows, cols, off = grid
+    hkey, hnode, pos = heap
+    r = u // cols
+    c = u - r * cols
+    updates = 0
+    for k in range(off.shape[1]):
+        i = neighbor(r, c, k, off, rows, cols)
+        if i < 0 or i == target:
+            continue
+        if cand < dist[i] - rtol * cand:
+            dist[i] = cand
+            succ[i] = u
+            updates += 1
+            size = heap_push(hkey, hnode, pos, size, i, cand)
+    return size, updates
+
+
 class HeapArrays(NamedTuple):
     """The arrays of an indexed min-heap of :func:`heap_push` / :func:`heap_pop` (its size is
     kept by the kernel that uses it)."""
@@ -127,6 +155,13 @@ class HeapArrays(NamedTuple):
     key: NDArray[np.float64]  # (n,) keys in heap order, [:size]
     node: NDArray[np.integer]  # (n,) [node] their nodes or cells (int64, or int32)
     pos: NDArray[np.integer]  # (n,) slot of each node, -1 if not queued (as node)
+
+
+def new_heap(n: int) -> HeapArrays:
+    """An empty heap of ``n`` cells (int32 ids, as the cost-to-go labels' successors)."""
+    return HeapArrays(
+        np.empty(n, dtype=np.float64), np.empty(n, dtype=np.int32), np.full(n, -1, dtype=np.int32)
+    )
 
 
 class GridArgs(NamedTuple):
