@@ -123,8 +123,6 @@ def heading_distances(
     return dist.reshape(n, d)
 
 
-# grid, weights and target documented as bellman_ford.cost_to_go documents them (numpy
-# docstring blocks of the same parameters).
 def heading_cost_to_go(
     grid: Grid,
     weights: ArrayLike,
@@ -136,11 +134,8 @@ def heading_cost_to_go(
 
     Parameters
     ----------
-    grid : Grid
-    weights : (n_cells,) array
-        Weight of entering each cell (:func:`planners.link_weights`); ``inf`` is impassable.
-    target : int
-        Flat id of the target cell.
+    grid, weights, target
+        The map and the target, as for :func:`planners.cost_to_go` (the plain labels).
     max_turn : int or None
         Largest heading change per move in direction steps (1: the simulator's turn-limited
         kinematics, :mod:`uavthreat_env.kinematics`); None: no limit
