@@ -118,41 +118,36 @@ def _put_row(heap, i, cell, k0, k1, k2, k3):
 
 
 @numba.njit(**NO_NRT)
-def _sift_up(heap, i):
-    hc, hk = heap.cells, heap.keys
-    cell = hc[i]
-    k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
-    while i > 0:
-        parent = (i - 1) >> 1
-        if key_lt(k0, k1, k2, k3, hk[parent, 0], hk[parent, 1], hk[parent, 2], hk[parent, 3]):
-            _move_row(heap, i, parent)
-            i = parent
-        else:
-            break
-    _put_row(heap, i, cell, k0, k1, k2, k3)
-
-
-# _sift_up's loop the other way (toward the children): a numba kernel cannot take the direction
-# as a closure.
-@numba.njit(**NO_NRT)
-def sift_down(heap, size, i):
-    """Sift slot ``i`` down among the first ``size`` slots."""
+def _sift(heap, size, i, up):
+    """Move the row of slot ``i`` toward the root (``up``) or down among the first ``size``
+    slots, until the heap order holds around it."""
     hc, hk = heap.cells, heap.keys
     cell = hc[i]
     k0, k1, k2, k3 = hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3]
     while True:
-        child = 2 * i + 1
-        if child >= size:
-            break
-        right = child + 1
-        if right < size and key_lt_rows(hk, right, child):
-            child = right
-        if key_lt(hk[child, 0], hk[child, 1], hk[child, 2], hk[child, 3], k0, k1, k2, k3):
-            _move_row(heap, i, child)
-            i = child
+        if up:
+            if i == 0:
+                break
+            nxt = (i - 1) >> 1
+            if not key_lt(k0, k1, k2, k3, hk[nxt, 0], hk[nxt, 1], hk[nxt, 2], hk[nxt, 3]):
+                break
         else:
-            break
+            nxt = 2 * i + 1
+            if nxt >= size:
+                break
+            if nxt + 1 < size and key_lt_rows(hk, nxt + 1, nxt):
+                nxt += 1
+            if not key_lt(hk[nxt, 0], hk[nxt, 1], hk[nxt, 2], hk[nxt, 3], k0, k1, k2, k3):
+                break
+        _move_row(heap, i, nxt)
+        i = nxt
     _put_row(heap, i, cell, k0, k1, k2, k3)
+
+
+@numba.njit(**NO_NRT)
+def sift_down(heap, size, i):
+    """Sift slot ``i`` down among the first ``size`` slots."""
+    _sift(heap, size, i, False)
 
 
 @numba.njit(**NO_NRT)
@@ -169,10 +164,7 @@ def key_heap_set(heap, cell, k0, k1, k2, k3):
     else:
         up = key_lt(k0, k1, k2, k3, hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3])
     hk[i, 0], hk[i, 1], hk[i, 2], hk[i, 3] = k0, k1, k2, k3
-    if up:
-        _sift_up(heap, i)
-    else:
-        sift_down(heap, meta[0], i)
+    _sift(heap, meta[0], i, up)
 
 
 @numba.njit(**NO_NRT)
@@ -188,7 +180,4 @@ def key_heap_remove(heap, cell):
     if i == last:
         return
     _move_row(heap, i, last)
-    if i > 0 and key_lt_rows(heap.keys, i, (i - 1) >> 1):
-        _sift_up(heap, i)
-    else:
-        sift_down(heap, meta[0], i)
+    _sift(heap, last, i, i > 0 and key_lt_rows(heap.keys, i, (i - 1) >> 1))
