@@ -192,14 +192,13 @@ class DStarLite:
         """
         self._change_weights(*self._map.report(cells, p_kill))
 
-    # numpy docstring of update's ``cells`` parameter again: the same argument.
     def update_penalty(self, cells: ArrayLike, penalty: ArrayLike) -> None:
         """Change the standing penalty (:meth:`set_penalty`) on some cells only.
 
         Parameters
         ----------
         cells : array_like of int
-            Flat cell ids; a repeated cell takes its last value.
+            As in :meth:`update`.
         penalty : float or array_like
             Their new penalty (broadcast to ``cells``), finite and >= 0.
 
