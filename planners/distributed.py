@@ -204,6 +204,8 @@ def _check_changes(risk: RiskMap, changes: object, c: float) -> tuple[list[float
     return times, maps
 
 
+# Public keywords with a numpy docstring: alike in shape to other functions' (the scenario
+# factories, plan_time_expanded) only.
 def simulate_async_bellman_ford(
     risk: RiskMap,
     target: object,

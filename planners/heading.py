@@ -440,6 +440,8 @@ def _heuristic(weights: NDArray[np.float64], grid: Grid, target: int) -> NDArray
     return np.ascontiguousarray(cost_to_go(grid, weights, target).distance, dtype=np.float64)
 
 
+# The public signature with a numpy docstring: alike in shape to plan_path's (which passes
+# these keywords on, and keeps its own as its contract) and the evaluators' only.
 def plan_heading(
     risk: RiskMap,
     origin: object,
