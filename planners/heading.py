@@ -42,10 +42,7 @@ heading must swing to the bearing of the target). Without the turn bound, zero-r
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ParamSpec, TypeVar
 
 import numba
 import numpy as np
@@ -62,9 +59,6 @@ from .kernels import heap_pop, heap_push
 from .path import NoPathError, Path, path_from_cells
 from .turns import allowed_turns, check_grid, check_length
 from .weights import check_c, link_weights
-
-_P = ParamSpec("_P")
-_R = TypeVar("_R")
 
 __all__ = [
     "HeadingPlan",
@@ -559,24 +553,22 @@ def _raise_no_path(w, grid: Grid, o: int, t: int, offsets, allowed: NDArray[np.b
     )
 
 
-def _parameters_of(plan: Callable[_P, object]) -> Callable[[Callable[..., _R]], Callable[_P, _R]]:
-    """Give a wrapper of ``plan`` (``*args, **kwargs`` passed on) ``plan``'s parameters: for
-    type checkers (a ParamSpec) and for ``help`` / ``inspect.signature``. One signature to
-    keep, where a copy could drift from it."""
-
-    def give(wrapper: Callable[..., _R]) -> Callable[_P, _R]:
-        returns = inspect.signature(wrapper).return_annotation
-        wrapper.__signature__ = inspect.signature(plan).replace(return_annotation=returns)
-        return wrapper
-
-    return give
-
-
-@_parameters_of(plan_heading)
-def plan_heading_path(*args: Any, **kwargs: Any) -> Path:
+# plan_heading's parameters again on purpose: a typed wrapper that returns only its Path.
+def plan_heading_path(
+    risk: RiskMap,
+    origin: object,
+    target: object,
+    c: float = 0.0,
+    turn_penalty: float = 0.0,
+    max_turn: int | None = None,
+    initial_heading: int | None = None,
+    r_min: float | None = None,
+) -> Path:
     """:func:`plan_heading`, returning only the :class:`Path` (what ``planners.plan_path`` returns).
 
     ``Path.cost`` is the link-weight sum without turn costs; use :func:`turn_cost` /
     :func:`count_heading_changes` on its cells, or :func:`plan_heading`, for the turns.
     """
-    return plan_heading(*args, **kwargs).path
+    return plan_heading(
+        risk, origin, target, c, turn_penalty, max_turn, initial_heading, r_min
+    ).path
