@@ -147,7 +147,7 @@ def _usable(path: Any, suite: Suite, task: Task, say: Callable[[str], None]) -> 
     """The finished record in ``path`` of ``task``, or None (saying why, if it is there)."""
     rec, why = check_run(path)
     if rec is not None and not run_matches(rec, suite, task):
-        rec, why = None, "a run of another suite version or other test maps"
+        rec, why = None, "a run of another suite version, other test maps or another pinned config"
     if rec is not None and rec.get("failed"):
         rec, why = None, "a failed run"
     if why:
