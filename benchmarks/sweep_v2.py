@@ -49,9 +49,11 @@ ROLLOUTS = ((1024, 4096), (256, 1024))
 VAL_SEED_BASE = 8_000_000
 
 
-def validation_success(task, policy, episodes: int, observation: str = "local") -> float:
+def validation_success(
+    task, policy, episodes: int, observation: str = "local", local_size: int | None = None
+) -> float:
     """P(>= k) of ``policy`` pooled over the validation maps of ``task``."""
-    sim = eval_sim(task, observation)
+    sim = eval_sim(task, observation, local_size)
     hits, n = 0.0, 0
     for i, s in enumerate(task.val_map_seeds()):
         sc = resolve_scenario(task.scenario, **task.scenario_kwargs, **({"seed": s} if s else {}))
@@ -122,7 +124,7 @@ def score_ppo(cfg, task, seeds: list[int], episodes: int) -> tuple[list, list, f
         secs += time.perf_counter() - t0
         for det, out in ((True, scores), (False, sampled)):
             policy = result.trainer.policy(deterministic=det, seed=seed)
-            out.append(validation_success(task, policy, episodes))
+            out.append(validation_success(task, policy, episodes, local_size=cfg.local_size))
     return scores, sampled, secs
 
 

@@ -119,6 +119,12 @@ class AgentConfig:
             return str(self.sim.get("observation", PPO_SIM.observation))
         return self.observation or "local"
 
+    @property
+    def local_size(self) -> int | None:
+        """The window of a ``local`` observation the agent trains and flies with (None: 7)."""
+        size = self.sim.get("local_size") if self.kind == "batched-ppo" else None
+        return None if size is None else int(size)
+
 
 @dataclass(frozen=True)
 class PinnedConfigs:

@@ -101,12 +101,11 @@ def run_pinned(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
         ]
     train_seconds = 0.0 if cfg.kind == "baseline" else time.perf_counter() - t0
     t1 = time.perf_counter()
-    scores = evaluate_on_task(task, make, cfg.flies, batched=suite.batched_evaluation)
+    flies = {"batched": suite.batched_evaluation, "local_size": cfg.local_size}
+    scores = evaluate_on_task(task, make, cfg.flies, **flies)
     sampled = {}
     if cfg.kind != "baseline":  # a learned policy also sampling its actions, reported apart
-        s = evaluate_on_task(
-            task, make_sampled, cfg.flies, trajectory=False, batched=suite.batched_evaluation
-        )
+        s = evaluate_on_task(task, make_sampled, cfg.flies, trajectory=False, **flies)
         sampled = {"sampled": {k: s[k] for k in ("p_success", "p_all", "episodes")}}
     return {
         **run_header(suite, task, agent, seed),

@@ -59,9 +59,11 @@ RECORD_HASH = "record_sha256"
 MAX_RECORD_BYTES = 64 << 20
 
 
-def eval_sim(task: Task, observation: str) -> SimConfig:
-    """The SimConfig of the test episodes: the task's mission reward (no shaping terms)."""
-    return SimConfig(**task.sim_options(), observation=observation)
+def eval_sim(task: Task, observation: str, local_size: int | None = None) -> SimConfig:
+    """The SimConfig of the test episodes: the task's mission reward (no shaping terms), and
+    the observation the agent was trained on (``local_size``: its window, default 7)."""
+    window = {} if local_size is None else {"local_size": local_size}
+    return SimConfig(**task.sim_options(), observation=observation, **window)
 
 
 def _predict(policy: Any, observation: Any) -> Any:
@@ -121,17 +123,19 @@ def evaluate_on_task(
     observation: str,
     trajectory: bool = True,
     batched: bool = False,
+    local_size: int | None = None,
 ) -> dict[str, Any]:
     """Scores of a policy on the test maps of ``task``.
 
     ``make_policy(i, scenario)`` gives the policy of test map i; with ``batched`` a policy
     with ``act_batch`` flies the episodes of a map together on the batched simulator
     (:func:`~uavthreat_env.batch_evaluation.evaluate_policy_batched`: the same maps, episode
-    seed and distribution, other draws than episode by episode). Returns ``p_success``
+    seed and distribution, other draws than episode by episode); ``local_size`` is the window
+    of a ``local`` observation (default 7). Returns ``p_success``
     (P(>= k)), ``p_all``, ``mean_steps`` (per UAV), ``exposure`` (mean per UAV, nats),
     ``episodes``, ``counts`` and, with ``trajectory``, one episode of the first test map.
     """
-    sim = eval_sim(task, observation)
+    sim = eval_sim(task, observation, local_size)
     reports = []
     traj = None
     for i, (_, sc) in enumerate(test_maps(task)):

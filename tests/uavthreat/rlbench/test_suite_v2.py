@@ -138,6 +138,23 @@ def test_v2__reference_optimize_is_the_second_reference_of_the_team_tasks():
     assert opt["p_success"] > ref["p_success"] + 0.05
 
 
+def test_v2__a_pinned_window_is_the_one_flown(monkeypatch):
+    """A pinned ``local_size`` is the window the agent trains with and the test episodes show it
+    (a 7x7 test window would not even fit the network's input)."""
+    doc = copy.deepcopy(load_configs("v2").document)
+    doc["agents"]["ppo"]["sim"]["local_size"] = 9
+    edited = parse_configs(doc)
+    assert edited.agent("ppo").local_size == 9 and edited.agent("greedy").local_size is None
+    monkeypatch.setattr("uavthreat.rlbench.pinned.suite_configs", lambda s: edited)
+    monkeypatch.setattr("uavthreat.rlbench.pinned_runs.suite_configs", lambda s: edited)
+    v2 = get_suite("v2")
+    tiny = dataclasses.replace(v2.task("tiny"), budget=4_096, episodes_per_map=20)
+    assert ppo_config(edited.agent("ppo"), tiny, 0).sim.local_size == 9
+    rec = run_pinned(v2, tiny, "ppo", 0)
+    assert rec["episodes"] == rec["sampled"]["episodes"] == 20
+    assert rec["config_sha256"] == edited.agent_sha256("ppo")
+
+
 def test_v2__learned_runs_report_sampled_actions_apart():
     """A learned agent's run flies the test episodes with its deterministic actions (the score)
     and its sampled ones; the task's intervals and the leaderboard table carry both, each with
