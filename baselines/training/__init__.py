@@ -11,7 +11,9 @@
 - :mod:`~baselines.training.rllib_engine`: multi-agent PPO on RLlib (needs the ``ray`` extra);
 - :mod:`~baselines.training.curves`: the learning-curve figure of a run;
 - :mod:`~baselines.training.model_io`: models saved and loaded as weights only, with the records
-  that check them; :mod:`~baselines.training.sim_options`: the simulation options of a run;
+  that check them; :mod:`~baselines.training.sim_options`: the simulation options of a run and
+  :class:`~baselines.training.sim_options.RunConfig`, the fields and checks that ``TrainConfig``
+  and ``PPOConfig`` share;
 - the batched PPO, IPPO and MAPPO trainer (``--engine batched``):
   :mod:`~baselines.training.ppo_config` (its hyperparameters), :mod:`~baselines.training.rollouts`
   (B parallel episodes stepped in-process on the batched simulator),

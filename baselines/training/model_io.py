@@ -30,6 +30,7 @@ from typing import Any
 
 from baselines.files import read_regular_file as read_file
 from baselines.training.learners import policy_spec
+from baselines.training.sim_options import short
 from baselines.training.train_config import (
     CONFIG_NAME,
     IMITATION_DEFAULTS,
@@ -37,7 +38,6 @@ from baselines.training.train_config import (
     TrainConfig,
     algo_class,
     read_config_json,
-    short,
 )
 from baselines.training.vec_env import UAVVecEnv, UAVVecMonitor
 from uavthreat_env.atomic import atomic_write, write_json

@@ -41,18 +41,12 @@ the critic the global ``state`` and the UAV's index.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-from baselines.training.sim_options import check_seed_split, init_with_sim
+from baselines.training.sim_options import IMAGE_OBSERVATIONS, RunConfig
 from uavthreat_env.config import SimConfig
-from uavthreat_env.validation import (
-    check_bool,
-    check_choice,
-    check_int,
-    check_map_seeds,
-    check_real,
-)
+from uavthreat_env.validation import check_bool, check_choice, check_int, check_real
 
 __all__ = [
     "PPO_ALGOS",
@@ -89,18 +83,8 @@ PPO_SIM = SimConfig(
 #: Hyperparameters of the map-wide CNN for speed (``--hp n_epochs=2``; module doc).
 CNN_PRESET: dict[str, Any] = {"n_epochs": 2}
 
-_INTS = {
-    "timesteps": 1,
-    "seed": 0,
-    "n_episodes": 1,
-    "n_steps": 1,
-    "n_epochs": 1,
-    "batch_size": 1,
-    "features_dim": 1,
-    "episodes_per_map": 1,
-    "eval_every": 1,
-    "eval_episodes": 1,
-}
+#: The fields that are ints >= 1 (RunConfig checks its own).
+_INTS = ("n_steps", "n_epochs", "batch_size", "features_dim", "episodes_per_map")
 _REALS = {
     "learning_rate": (0.0, 10.0),
     "gamma": (0.0, 1.0),
@@ -113,23 +97,23 @@ _REALS = {
 
 
 @dataclass(frozen=True, init=False)
-class PPOConfig:
+class PPOConfig(RunConfig):
     """Everything a batched PPO run needs (module doc); saved as ``config.json``.
 
-    SimConfig fields given as keywords override ``sim`` (``PPOConfig(n_uavs=3, reward=
-    "at_least_k")``). ``train_seeds`` (lo, hi) flies random maps and ``eval_seeds`` (lo, hi) are
-    the disjoint held-out maps of the evaluations.
+    The fields of :class:`~baselines.training.sim_options.RunConfig` (``sim`` default
+    :data:`PPO_SIM`; SimConfig fields given as keywords override it: ``PPOConfig(n_uavs=3,
+    reward="at_least_k")``), and the trainer's hyperparameters.
     """
 
-    # Settings, one typed field each: alike in shape to TrainConfig's and RLlibTrainConfig's field
-    # lists by nature (other defaults, other meanings).
-    algo: str = "ppo"
+    # The defaults of the recipe (RunConfig leaves these to each kind of run).
     scenario: str = "tiny"
-    scenario_kwargs: dict[str, Any] = field(default_factory=dict)
     sim: SimConfig = PPO_SIM
     timesteps: int = 1_000_000
-    seed: int = 0
     n_episodes: int = 1024
+    eval_every: int = 250_000
+    eval_episodes: int = 200
+    # Hyperparameters, one typed field each: alike in shape to RLlibTrainConfig's field list and
+    # to any list of counters by nature (other algorithms' names, other meanings).
     n_steps: int = 16
     n_epochs: int = 4
     batch_size: int = 4096
@@ -142,45 +126,28 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     normalize_advantage: bool = True
     mask_actions: bool = True
-    policy: str = "auto"
     net_arch: tuple[int, ...] = (64, 64)
     features_dim: int = 128
     loss_impl: str = "native"
-    train_seeds: tuple[int, int] | None = None
-    eval_seeds: tuple[int, int] | None = None
     episodes_per_map: int = 16
     map_steps: int | None = None
-    eval_every: int = 250_000
-    eval_episodes: int = 200
-    eval_deterministic: bool = True
     torch_threads: int | None = None
 
-    def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
-        init_with_sim(self, PPO_SIM, sim, kwargs)
-
     def __post_init__(self) -> None:
+        self._check_run(PPO_ALGOS, ("mlp", "cnn"), "drop it")
         put = object.__setattr__
-        check_choice("algo", self.algo, PPO_ALGOS)
-        if not isinstance(self.scenario, str):
-            raise ValueError(f"scenario={self.scenario!r}: give a registered scenario name.")
-        if not isinstance(self.scenario_kwargs, dict):
-            raise ValueError(f"scenario_kwargs={self.scenario_kwargs!r}: give a dict.")
-        for name, lo in _INTS.items():
-            put(self, name, check_int(name, getattr(self, name), lo))
+        for name in _INTS:
+            put(self, name, check_int(name, getattr(self, name), 1))
         for name, (lo, hi) in _REALS.items():
             put(self, name, float(check_real(name, getattr(self, name), lo, hi)))
         if self.learning_rate <= 0 or self.gamma <= 0:
             raise ValueError(
                 f"learning_rate={self.learning_rate} and gamma={self.gamma} must be > 0."
             )
-        for name in ("normalize_advantage", "mask_actions", "eval_deterministic"):
+        for name in ("normalize_advantage", "mask_actions"):
             put(self, name, check_bool(name, getattr(self, name)))
         check_choice("loss_impl", self.loss_impl, ("native", "torchrl"))
-        check_choice("policy", self.policy, ("auto", "mlp", "cnn"))
-        image = self.sim.observation in ("grid", "egocentric")
-        if self.policy == "auto":
-            put(self, "policy", "cnn" if image else "mlp")
-        if (self.policy == "cnn") != image:
+        if (self.policy == "cnn") != (self.sim.observation in IMAGE_OBSERVATIONS):
             raise ValueError(
                 f"policy={self.policy!r} does not read observation={self.sim.observation!r}: "
                 "use policy='mlp' with 'local' and 'cnn' with 'grid' or 'egocentric'."
@@ -195,15 +162,6 @@ class PPOConfig:
             put(self, "map_steps", check_int("map_steps", self.map_steps, 1))
         if self.torch_threads is not None:
             put(self, "torch_threads", check_int("torch_threads", self.torch_threads, 1))
-        if self.sim.n_uavs is None:
-            raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
-        if self.sim.k > self.sim.n_uavs:
-            raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
-        tr = check_map_seeds(self.train_seeds, "train_seeds")
-        ev = check_map_seeds(self.eval_seeds, "eval_seeds")
-        put(self, "train_seeds", tr)
-        put(self, "eval_seeds", ev)
-        check_seed_split(tr, ev, self.scenario_kwargs, "drop it")
 
     # ------------------------------------------------------------------ derived
     @property
@@ -227,26 +185,10 @@ class PPOConfig:
         """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
         return self.sim.replace(gamma=self.gamma)
 
-    def eval_sim(self, observation: str | None = None) -> SimConfig:
-        """The evaluation env's SimConfig: ``sim`` without the shaping terms."""
-        weights = {**self.sim.reward_weights, "progress": 0.0, "exposure": 0.0}
-        return self.sim.replace(
-            reward_weights=weights, observation=observation or self.sim.observation
-        )
-
-    def env_kwargs(self, observation: str | None = None) -> dict[str, Any]:
-        """Keyword arguments of ``uavthreat_env.parallel_env`` for the evaluation env (the
-        interface :func:`baselines.agent_evaluation.evaluate_agent` reads)."""
-        return {"config": self.eval_sim(observation)}
-
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        d["scenario_kwargs"] = dict(self.scenario_kwargs)
-        d["sim"] = self.sim.to_dict()
+        d = self._json_fields()
         d["net_arch"] = list(self.net_arch)
-        for key in ("train_seeds", "eval_seeds"):
-            d[key] = list(d[key]) if d[key] is not None else None
         return {"format": FORMAT, "version": VERSION, **d}
 
     @classmethod
@@ -259,15 +201,6 @@ class PPOConfig:
         if data.get("version") != VERSION:
             raise ValueError(f"config has version {data.get('version')!r}: expected {VERSION}.")
         data = {k: v for k, v in data.items() if k not in ("format", "version")}
-        for key in ("train_seeds", "eval_seeds"):
-            if data.get(key) is not None:
-                if not isinstance(data[key], (list, tuple)):
-                    raise ValueError(f"config has {key}={data[key]!r}: give [lo, hi] or null.")
-                data[key] = tuple(data[key])
-        if "sim" not in data or not isinstance(data["sim"], dict):
+        if not isinstance(data.get("sim"), dict):
             raise ValueError("config has no 'sim' object: give the config.json a run wrote.")
-        data["sim"] = SimConfig.from_dict(data["sim"])
-        try:
-            return cls(**data)
-        except TypeError as exc:
-            raise ValueError(f"config has unknown or missing fields: {exc}") from None
+        return cls._from_fields(data)

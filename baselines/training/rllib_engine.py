@@ -129,7 +129,7 @@ class RLlibTrainConfig:
     seed: int = 0
 
     def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
-        init_with_sim(self, RLLIB_SIM, sim, kwargs)
+        init_with_sim(self, sim, kwargs)
 
     def __post_init__(self) -> None:
         if self.sim.n_uavs is None:

@@ -1,22 +1,38 @@
 """Settings dataclasses that carry a :class:`~uavthreat_env.config.SimConfig` (``.sim``).
 
-:class:`~baselines.training.train_config.TrainConfig` and
+:class:`~baselines.training.train_config.TrainConfig`,
+:class:`~baselines.training.ppo_config.PPOConfig` and
 :class:`~baselines.training.rllib_engine.RLlibTrainConfig` hold their simulation options as one
 SimConfig field ``sim``, read as ``config.sim.n_uavs``. Their constructors also take the
 SimConfig's fields as keywords, which override ``sim``, as the environments' constructors do
-(``TrainConfig(n_uavs=3)`` is ``TrainConfig(sim=TRAIN_SIM.replace(n_uavs=3))``). Light on
-purpose: imported by the RLlib engine, which must not need stable-baselines3.
+(``TrainConfig(n_uavs=3)`` is ``TrainConfig(sim=TRAIN_SIM.replace(n_uavs=3))``).
+:class:`RunConfig` is what the first two share: the fields of every run that trains on random
+maps and evaluates on held-out ones, their checks, the evaluation env and the JSON of the
+shared fields. Light on purpose: imported by the RLlib engine, which must not need
+stable-baselines3.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import MISSING
-from typing import Any
+from dataclasses import MISSING, dataclass, field
+from typing import Any, TypeVar
 
 from uavthreat_env.config import SimConfig, check_options, option_names
+from uavthreat_env.validation import check_bool, check_choice, check_int, check_map_seeds
 
-__all__ = ["check_seed_split", "init_with_sim"]
+__all__ = ["IMAGE_OBSERVATIONS", "RunConfig", "check_seed_split", "init_with_sim", "short"]
+
+#: The observations that are images of the map (read by the map-wide networks, ``cnn`` and up).
+IMAGE_OBSERVATIONS = ("grid", "egocentric")
+
+_Run = TypeVar("_Run", bound="RunConfig")
+
+
+def short(value: object) -> str:
+    """A repr of ``value`` cut to 60 characters (errors quote what a file held)."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def check_seed_split(
@@ -46,18 +62,17 @@ def check_seed_split(
         )
 
 
-def init_with_sim(
-    obj: Any, default_sim: SimConfig, sim: SimConfig | None, kwargs: dict[str, Any]
-) -> None:
+def init_with_sim(obj: Any, sim: SimConfig | None, kwargs: dict[str, Any]) -> None:
     """``__init__`` of a frozen dataclass with a ``sim`` field: the other fields from
-    ``kwargs`` (or their defaults), ``sim`` = ``sim`` (default ``default_sim``) overridden by
-    the SimConfig options among ``kwargs``; then ``__post_init__``. Unknown names raise
+    ``kwargs`` (or their defaults), ``sim`` = ``sim`` (default: the field's default) overridden
+    by the SimConfig options among ``kwargs``; then ``__post_init__``. Unknown names raise
     :class:`~uavthreat_env.config.UnknownOptionError` (a ``TypeError``, as a generated
     ``__init__`` would raise)."""
     names = option_names()
     sim_options = {k: kwargs.pop(k) for k in list(kwargs) if k in names}
     for f in dataclasses.fields(obj):
         if f.name == "sim":
+            default_sim = f.default
             continue
         if f.name in kwargs:
             value = kwargs.pop(f.name)
@@ -75,3 +90,108 @@ def init_with_sim(
     post = getattr(obj, "__post_init__", None)
     if post is not None:
         post()
+
+
+@dataclass(frozen=True, init=False)
+class RunConfig:
+    """The settings every training run of :class:`~baselines.training.train_config.TrainConfig`
+    (stable-baselines3 and imitation) and :class:`~baselines.training.ppo_config.PPOConfig`
+    (batched PPO) has.
+
+    ``algo`` the learner; ``scenario`` a registered name, ``scenario_kwargs`` its parameters;
+    ``sim`` the simulation options; ``timesteps`` the budget [agent-steps]; ``seed`` the training
+    seed; ``n_episodes`` the episodes stepped together; ``train_seeds`` (lo, hi) flies a fresh
+    map per episode (the scenario's factory takes ``seed``) and ``eval_seeds`` (lo, hi) are the
+    held-out maps of the evaluations (disjoint ranges); every ``eval_every`` agent-steps
+    ``eval_episodes`` episodes are flown (greedy with ``eval_deterministic``); ``policy`` the
+    network, ``"auto"`` stored as ``"cnn"`` for an image observation and ``"mlp"`` otherwise.
+
+    The fields without a default here get their run's defaults in the subclass (the default
+    ``sim`` is what keyword options override), so RunConfig itself is not built. A subclass's ``__post_init__`` begins with
+    :meth:`_check_run`; its ``to_dict`` and ``from_dict`` put a ``format`` and ``version`` of its
+    own around :meth:`_json_fields` and :meth:`_from_fields`.
+    """
+
+    algo: str = "ppo"
+    scenario: str
+    scenario_kwargs: dict[str, Any] = field(default_factory=dict)
+    sim: SimConfig
+    timesteps: int
+    seed: int = 0
+    n_episodes: int
+    train_seeds: tuple[int, int] | None = None
+    eval_seeds: tuple[int, int] | None = None
+    eval_every: int
+    eval_episodes: int
+    eval_deterministic: bool = True
+    policy: str = "auto"
+
+    def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
+        init_with_sim(self, sim, kwargs)
+
+    def _check_run(self, algos: tuple[str, ...], policies: tuple[str, ...], drop: str) -> None:
+        """Check the shared fields (``algo`` one of ``algos``, ``policy`` ``"auto"`` or one of
+        ``policies``), store them normalised and ``policy`` resolved (so ``config.json`` names
+        the network); ``drop`` ends the error of a fixed map seed (:func:`check_seed_split`)."""
+        put = object.__setattr__
+        check_choice("algo", self.algo, algos)
+        if not isinstance(self.scenario, str):
+            raise ValueError(f"scenario={self.scenario!r}: give a registered scenario name.")
+        if not isinstance(self.scenario_kwargs, dict):
+            raise ValueError(f"scenario_kwargs={self.scenario_kwargs!r}: give a dict.")
+        for name in ("timesteps", "n_episodes", "eval_every", "eval_episodes"):
+            put(self, name, check_int(name, getattr(self, name), 1))
+        put(self, "seed", check_int("seed", self.seed, 0, hint="give a training seed, an int >= 0"))
+        put(self, "eval_deterministic", check_bool("eval_deterministic", self.eval_deterministic))
+        check_choice("policy", self.policy, ("auto", *policies))
+        if self.policy == "auto":
+            put(self, "policy", "cnn" if self.sim.observation in IMAGE_OBSERVATIONS else "mlp")
+        if self.sim.n_uavs is None:
+            raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
+        if self.sim.k > self.sim.n_uavs:
+            raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
+        tr = check_map_seeds(self.train_seeds, "train_seeds")
+        ev = check_map_seeds(self.eval_seeds, "eval_seeds")
+        put(self, "train_seeds", tr)
+        put(self, "eval_seeds", ev)
+        check_seed_split(tr, ev, self.scenario_kwargs, drop)
+
+    def eval_sim(self, observation: str | None = None) -> SimConfig:
+        """The SimConfig of the evaluation env: ``sim`` without the shaping terms (they do not
+        change arrivals) and with ``observation`` if given (``"grid"`` for the reference)."""
+        weights = {**self.sim.reward_weights, "progress": 0.0, "exposure": 0.0}
+        return self.sim.replace(
+            reward_weights=weights, observation=observation or self.sim.observation
+        )
+
+    def env_kwargs(self, observation: str | None = None) -> dict[str, Any]:
+        """Keyword arguments of ``uavthreat_env.parallel_env`` for the evaluation env (the
+        interface :func:`baselines.agent_evaluation.evaluate_agent` reads)."""
+        return {"config": self.eval_sim(observation)}
+
+    def _json_fields(self) -> dict[str, Any]:
+        """Every field as JSON values (``sim`` as :meth:`SimConfig.to_dict`, seed ranges as
+        ``[lo, hi]``), in field order; a subclass converts its own fields in place."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["scenario_kwargs"] = dict(self.scenario_kwargs)
+        d["sim"] = self.sim.to_dict()
+        for key in ("train_seeds", "eval_seeds"):
+            d[key] = list(d[key]) if d[key] is not None else None
+        return d
+
+    @classmethod
+    def _from_fields(cls: type[_Run], data: dict[str, Any]) -> _Run:
+        """The config of the fields of :meth:`_json_fields` (``format`` and ``version`` already
+        read and removed); ``ValueError`` naming a bad seed range or unknown or missing fields."""
+        data = dict(data)
+        for key in ("train_seeds", "eval_seeds"):
+            if data.get(key) is not None:
+                if not isinstance(data[key], list | tuple):
+                    raise ValueError(f"config has {key}={short(data[key])}: give [lo, hi] or null.")
+                data[key] = tuple(data[key])
+        try:
+            if "sim" in data:
+                data["sim"] = SimConfig.from_dict(data["sim"])
+            return cls(**data)
+        except TypeError as exc:
+            raise ValueError(f"config has unknown or missing fields: {exc}") from None

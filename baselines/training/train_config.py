@@ -12,7 +12,6 @@ write ``config.sim``. ``config.json`` (:meth:`TrainConfig.to_dict`) stores the S
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 from dataclasses import dataclass, field
@@ -20,9 +19,8 @@ from pathlib import Path as FilePath
 from typing import Any
 
 from baselines.files import read_regular_file
-from baselines.training.sim_options import check_seed_split, init_with_sim
+from baselines.training.sim_options import IMAGE_OBSERVATIONS, RunConfig, short
 from uavthreat_env.config import SimConfig
-from uavthreat_env.validation import check_choice, check_int, check_map_seeds
 
 __all__ = [
     "ALGOS",
@@ -47,7 +45,6 @@ ALGOS = ("ppo", "maskable-ppo", "dqn", "bc", "dagger", "bc+ppo")
 #: one of :data:`IMAGE_OBSERVATIONS` (``team-planner-vin``: ``grid`` only).
 POLICIES = ("mlp", "cnn", "planner-vin", "vin", "team-planner-vin")
 GRID_POLICIES = ("cnn", "planner-vin", "vin", "team-planner-vin")
-IMAGE_OBSERVATIONS = ("grid", "egocentric")
 #: Scenarios whose factory draws a random map from ``seed``: their defaults train on a seed
 #: range and evaluate on disjoint held-out maps (:func:`random_map_defaults`).
 RANDOM_MAP_SCENARIOS = ("random-areas",)
@@ -157,44 +154,30 @@ def read_config_json(path: FilePath, missing: str, context: str = "") -> Any:
 
 
 @dataclass(frozen=True, init=False)
-class TrainConfig:
+class TrainConfig(RunConfig):
     """Everything a training run needs; saved as ``config.json`` next to the model.
 
-    ``scenario`` is a registered name; ``scenario_kwargs`` its parameters. ``sim`` the
-    simulation options (default :data:`TRAIN_SIM`), read as ``config.sim.n_uavs``; any
-    SimConfig field given as a keyword overrides it
-    (``TrainConfig(n_uavs=3, reward="at_least_k", k=2)``).
-    ``train_seeds`` (lo, hi) flies a fresh map per episode (the scenario's factory takes
-    ``seed``) and ``eval_seeds`` (lo, hi) are the held-out maps of the evaluations (disjoint
-    ranges). ``hyperparameters`` override :func:`default_hyperparameters`.
+    The fields of :class:`~baselines.training.sim_options.RunConfig` (``sim`` default
+    :data:`TRAIN_SIM`; any SimConfig field given as a keyword overrides it:
+    ``TrainConfig(n_uavs=3, reward="at_least_k", k=2)``), and ``checkpoint_every`` [agent-steps],
+    ``hyperparameters`` (they override :func:`default_hyperparameters`) and ``init_from`` (a
+    run whose weights PPO starts from).
     """
 
-    algo: str = "ppo"
+    # The defaults of a `uavthreat train` run. RunConfig leaves these to each kind of run:
+    # PPOConfig's lines are alike in shape (the same fields, other values).
     scenario: str = "paper"
-    scenario_kwargs: dict[str, Any] = field(default_factory=dict)
     sim: SimConfig = TRAIN_SIM
     timesteps: int = 300_000
-    seed: int = 0
     n_episodes: int = 16
-    train_seeds: tuple[int, int] | None = None
-    eval_seeds: tuple[int, int] | None = None
     eval_every: int = 50_000
     eval_episodes: int = 100
     checkpoint_every: int | None = None
-    eval_deterministic: bool = True
     hyperparameters: dict[str, Any] = field(default_factory=dict)
-    policy: str = "auto"
     init_from: str | None = None
 
-    def __init__(self, sim: SimConfig | None = None, **kwargs: Any) -> None:
-        init_with_sim(self, TRAIN_SIM, sim, kwargs)
-
     def __post_init__(self) -> None:
-        check_choice("algo", self.algo, ALGOS)
-        check_choice("policy", self.policy, ("auto", *POLICIES))
-        if self.policy == "auto":  # stored resolved, so config.json names the network
-            auto = "cnn" if self.sim.observation in IMAGE_OBSERVATIONS else "mlp"
-            object.__setattr__(self, "policy", auto)
+        self._check_run(ALGOS, POLICIES, "drop --set seed=...")
         if self.policy in GRID_POLICIES and self.sim.observation not in IMAGE_OBSERVATIONS:
             raise ValueError(
                 f"policy={self.policy!r} reads the whole map and needs observation='grid' or "
@@ -225,18 +208,6 @@ class TrainConfig:
                 f"policy={self.policy!r} is an actor-critic policy: use --algo ppo, bc, dagger "
                 f"or bc+ppo, not {self.algo!r}."
             )
-        if self.sim.n_uavs is None:
-            raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
-        for name in ("timesteps", "n_episodes", "eval_every", "eval_episodes"):
-            check_int(name, getattr(self, name), 1)
-        if self.sim.k > self.sim.n_uavs:
-            raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
-        check_int("seed", self.seed, 0, hint="give a training seed, an int >= 0")
-        tr = check_map_seeds(self.train_seeds, "train_seeds")
-        ev = check_map_seeds(self.eval_seeds, "eval_seeds")
-        object.__setattr__(self, "train_seeds", tr)
-        object.__setattr__(self, "eval_seeds", ev)
-        check_seed_split(tr, ev, self.scenario_kwargs, "drop --set seed=...")
         unknown = set(self.hyperparameters) - set(default_hyperparameters(self.algo))
         extra_ok = {"net_arch", "features_dim", "max_grad_norm", "vf_coef"}
         if self.init_from is not None and self.algo not in ("ppo", "maskable-ppo"):
@@ -259,21 +230,9 @@ class TrainConfig:
         """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
         return self.sim.replace(gamma=float(self.hp["gamma"]))
 
-    def eval_sim(self, observation: str | None = None) -> SimConfig:
-        """The SimConfig of the evaluation env: ``sim`` without the shaping terms (they do not
-        change arrivals) and with ``observation`` if given (``"grid"`` for the reference)."""
-        weights = {**self.sim.reward_weights, "progress": 0.0, "exposure": 0.0}
-        return self.sim.replace(
-            reward_weights=weights, observation=observation or self.sim.observation
-        )
-
     def to_dict(self) -> dict[str, Any]:
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        d["scenario_kwargs"] = dict(self.scenario_kwargs)
+        d = self._json_fields()
         d["hyperparameters"] = dict(self.hyperparameters)
-        d["sim"] = self.sim.to_dict()
-        d["train_seeds"] = list(self.train_seeds) if self.train_seeds else None
-        d["eval_seeds"] = list(self.eval_seeds) if self.eval_seeds else None
         return {"format": FORMAT, "version": VERSION, **d}
 
     @classmethod
@@ -299,21 +258,7 @@ class TrainConfig:
         data = {k: v for k, v in data.items() if k not in ("format", "version")}
         if version == 1:
             data = _from_version_1(data)
-        for key in ("train_seeds", "eval_seeds"):
-            if data.get(key) is not None:
-                if not isinstance(data[key], list | tuple):
-                    raise ValueError(f"config has {key}={short(data[key])}: give [lo, hi] or null.")
-                data[key] = tuple(data[key])
-        try:
-            if "sim" in data:
-                data["sim"] = SimConfig.from_dict(data["sim"])
-            return cls(**data)
-        except TypeError as exc:
-            raise ValueError(f"config has unknown or missing fields: {exc}") from None
-
-    def env_kwargs(self, observation: str | None = None) -> dict[str, Any]:
-        """Keyword arguments of ``uavthreat_env.parallel_env`` for the evaluation env."""
-        return {"config": self.eval_sim(observation)}
+        return cls._from_fields(data)
 
 
 def algo_class(algo: str):
@@ -331,12 +276,6 @@ def algo_class(algo: str):
 
         return DQN
     raise ValueError(f"algo={algo!r} is unknown: use one of {ALGOS}.")
-
-
-def short(value: object) -> str:
-    """A repr of ``value`` cut to 60 characters (errors quote what a file held)."""
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 #: Version-1 config keys of the simulation: key -> SimConfig field (a reward term's weight

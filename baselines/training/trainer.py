@@ -105,13 +105,13 @@ from baselines.training.model_io import (
     record_path,
     save_model,
 )
+from baselines.training.sim_options import short
 from baselines.training.train_config import (
     CONFIG_NAME,
     MODEL_NAME,
     TrainConfig,
     algo_class,
     read_config_json,
-    short,
 )
 from uavthreat_env.atomic import prepare_out_dir, write_csv, write_json
 from uavthreat_env.evaluation import MissionReport
