@@ -112,8 +112,8 @@ class PPOConfig(RunConfig):
     n_episodes: int = 1024
     eval_every: int = 250_000
     eval_episodes: int = 200
-    # Hyperparameters, one typed field each: alike in shape to RLlibTrainConfig's field list and
-    # to any list of counters by nature (other algorithms' names, other meanings).
+    # Hyperparameters, one typed field each: alike in shape to one another, to RLlibTrainConfig's
+    # (another library's names) and to RolloutStats' counters by nature, not one thing twice.
     n_steps: int = 16
     n_epochs: int = 4
     batch_size: int = 4096
