@@ -56,7 +56,9 @@ def _team_obs(sim: BatchSim) -> torch.Tensor:
 def test_team_network__hand_set_weights_are_the_team_expert(seed):
     sc = _rough_map(seed)
     c, m = 0.05, 3
-    net = TeamPlannerVIN(observation_box("grid", sc.grid), sc.origin, m, 1.0, sc.grid.n_cells)
+    net = TeamPlannerVIN(
+        observation_box("grid", sc.grid), sc.origin, m, 1.0, n_rounds=sc.grid.n_cells
+    )
     _hand_set(net, c)
     tabs = team_expert_tables(sc.grid, sc.risk.p_kill, sc.origin_cell, sc.target_cell, m, c, 1.0)
     sim = BatchSim(sc, n_envs=4, n_uavs=m, seed=seed)
