@@ -94,15 +94,20 @@ RISK_POTENTIAL_C = 0.05
 DEFAULT_CONFIG = SimConfig(observation="local")
 
 
+def _cost_to_go(scenario: Scenario, c: float) -> NDArray[np.float64]:
+    """The Bellman-Ford cost-to-go to the target on the prior map under the Eq. 7 weights."""
+    from planners.bellman_ford import cost_to_go
+    from planners.weights import link_weights
+
+    w = link_weights(scenario.risk, c=c)
+    return np.asarray(cost_to_go(scenario.grid, w, scenario.target_cell).distance, dtype=np.float64)
+
+
 def risk_distance(scenario: Scenario) -> NDArray[np.float64]:
     """The Bellman-Ford cost-to-go to the target on the prior map (Eq. 7, c = RISK_POTENTIAL_C):
     the distance of ``progress_potential="risk"``, registered with the core on import (the core
     may not import the planners)."""
-    from planners.bellman_ford import cost_to_go
-    from planners.weights import link_weights
-
-    w = link_weights(scenario.risk, c=RISK_POTENTIAL_C)
-    return np.asarray(cost_to_go(scenario.grid, w, scenario.target_cell).distance, dtype=np.float64)
+    return _cost_to_go(scenario, RISK_POTENTIAL_C)
 
 
 #: c of the ``"survival"`` potential: small enough that no route trades risk for moves on a
@@ -115,11 +120,7 @@ def survival_distance(scenario: Scenario) -> NDArray[np.float64]:
     """The cost-to-go of the most probable arrival (Eq. 7, c = SURVIVAL_POTENTIAL_C), capped at
     the origin's: the distance of ``progress_potential="survival"`` (``Phi >= 0``; see
     :mod:`uavthreat_env.rewards` for why)."""
-    from planners.bellman_ford import cost_to_go
-    from planners.weights import link_weights
-
-    w = link_weights(scenario.risk, c=SURVIVAL_POTENTIAL_C)
-    d = np.asarray(cost_to_go(scenario.grid, w, scenario.target_cell).distance, dtype=np.float64)
+    d = _cost_to_go(scenario, SURVIVAL_POTENTIAL_C)
     return np.minimum(d, d[scenario.origin_cell])
 
 
