@@ -186,10 +186,8 @@ class PPOConfig(RunConfig):
         return self.sim.replace(gamma=self.gamma)
 
     # ------------------------------------------------------------------ JSON
-    def to_dict(self) -> dict[str, Any]:
-        d = self._json_fields()
-        d["net_arch"] = list(self.net_arch)
-        return {"format": FORMAT, "version": VERSION, **d}
+    _FORMAT = FORMAT
+    _VERSION = VERSION
 
     @classmethod
     def from_dict(cls, data: object) -> PPOConfig:

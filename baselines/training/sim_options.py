@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import MISSING, dataclass, field
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 from uavthreat_env.config import SimConfig, check_options, option_names
 from uavthreat_env.validation import check_bool, check_choice, check_int, check_map_seeds
@@ -92,6 +92,17 @@ def init_with_sim(obj: Any, sim: SimConfig | None, kwargs: dict[str, Any]) -> No
         post()
 
 
+def _json_value(value: Any) -> Any:
+    """A field's value as :meth:`RunConfig.to_dict` writes it."""
+    if isinstance(value, SimConfig):
+        return value.to_dict()
+    if isinstance(value, tuple):
+        return list(value)
+    if isinstance(value, dict):
+        return dict(value)
+    return value
+
+
 @dataclass(frozen=True, init=False)
 class RunConfig:
     """The settings every training run of :class:`~baselines.training.train_config.TrainConfig`
@@ -108,9 +119,13 @@ class RunConfig:
 
     The fields without a default here get their run's defaults in the subclass (the default
     ``sim`` is what keyword options override), so RunConfig itself is not built. A subclass's ``__post_init__`` begins with
-    :meth:`_check_run`; its ``to_dict`` and ``from_dict`` put a ``format`` and ``version`` of its
-    own around :meth:`_json_fields` and :meth:`_from_fields`.
+    :meth:`_check_run`; it sets the ``format`` and ``version`` of its ``config.json``
+    (``_FORMAT``, ``_VERSION``), which :meth:`to_dict` writes and its ``from_dict`` checks
+    before :meth:`_from_fields`.
     """
+
+    _FORMAT: ClassVar[str]
+    _VERSION: ClassVar[int]
 
     algo: str = "ppo"
     scenario: str
@@ -169,19 +184,16 @@ class RunConfig:
         interface :func:`baselines.agent_evaluation.evaluate_agent` reads)."""
         return {"config": self.eval_sim(observation)}
 
-    def _json_fields(self) -> dict[str, Any]:
-        """Every field as JSON values (``sim`` as :meth:`SimConfig.to_dict`, seed ranges as
-        ``[lo, hi]``), in field order; a subclass converts its own fields in place."""
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        d["scenario_kwargs"] = dict(self.scenario_kwargs)
-        d["sim"] = self.sim.to_dict()
-        for key in ("train_seeds", "eval_seeds"):
-            d[key] = list(d[key]) if d[key] is not None else None
-        return d
+    def to_dict(self) -> dict[str, Any]:
+        """``config.json``: the ``format`` and ``version`` of the subclass, then every field as
+        a JSON value in field order (``sim`` as :meth:`SimConfig.to_dict`, tuples such as the
+        seed ranges as lists, dicts copied)."""
+        d = {f.name: _json_value(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        return {"format": self._FORMAT, "version": self._VERSION, **d}
 
     @classmethod
     def _from_fields(cls: type[_Run], data: dict[str, Any]) -> _Run:
-        """The config of the fields of :meth:`_json_fields` (``format`` and ``version`` already
+        """The config of the fields of :meth:`to_dict` (``format`` and ``version`` already
         read and removed); ``ValueError`` naming a bad seed range or unknown or missing fields."""
         data = dict(data)
         for key in ("train_seeds", "eval_seeds"):

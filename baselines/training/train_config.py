@@ -230,10 +230,8 @@ class TrainConfig(RunConfig):
         """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
         return self.sim.replace(gamma=float(self.hp["gamma"]))
 
-    def to_dict(self) -> dict[str, Any]:
-        d = self._json_fields()
-        d["hyperparameters"] = dict(self.hyperparameters)
-        return {"format": FORMAT, "version": VERSION, **d}
+    _FORMAT = FORMAT
+    _VERSION = VERSION
 
     @classmethod
     def from_dict(cls, data: object) -> TrainConfig:
