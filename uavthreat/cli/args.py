@@ -22,6 +22,7 @@ __all__ = [
     "add_command",
     "add_out_argument",
     "add_scenario_arguments",
+    "add_team_arguments",
     "add_set_argument",
     "scenario_from_args",
     "parse_set",
@@ -184,6 +185,23 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "pape
     )
     add_set_argument(parser)
     parser.add_argument("--seed", type=int, default=None, help="seed of the scenario's random map")
+
+
+def add_team_arguments(parser: argparse.ArgumentParser, n_uavs: int | None, c: float) -> None:
+    """Add the mission of the team commands (plan, compare): the scenario options
+    (:func:`add_scenario_arguments`), ``--n-uavs``, the team size m (default ``n_uavs``; None:
+    the scenario's), and ``--c``, the per-move constant of Eq. 7 (default ``c``; 0 is Eq. 6)."""
+    add_scenario_arguments(parser)
+    team = "the scenario's" if n_uavs is None else n_uavs
+    parser.add_argument(
+        "--n-uavs", type=positive_int, default=n_uavs, help=f"team size m (default: {team})"
+    )
+    parser.add_argument(
+        "--c",
+        type=non_negative_float,
+        default=c,
+        help=f"per-move constant of Eq. 7 (default {c:g}{': Eq. 6' if c == 0 else ''})",
+    )
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:

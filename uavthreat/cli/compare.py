@@ -32,8 +32,7 @@ import time
 from planners.team.strategies import STRATEGIES
 from uavthreat.cli.args import (
     add_out_argument,
-    add_scenario_arguments,
-    non_negative_float,
+    add_team_arguments,
     positive_int,
     scenario_from_args,
 )
@@ -52,8 +51,7 @@ HELP = "compare team routing strategies: exact and Monte Carlo P(at least k of m
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_scenario_arguments(p)
-    p.add_argument("--n-uavs", type=positive_int, default=3, help="team size m (default 3)")
+    add_team_arguments(p, 3, DEFAULT_C)
     p.add_argument(
         "--k", type=positive_int, default=1, help="mission success: at least k arrive (default 1)"
     )
@@ -68,12 +66,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=("latent", "independent"),
         default=None,
         help="risk model of the scenario (default: the scenario's)",
-    )
-    p.add_argument(
-        "--c",
-        type=non_negative_float,
-        default=DEFAULT_C,
-        help=f"Eq. 7 per-move constant (default {DEFAULT_C})",
     )
     p.add_argument(
         "--strategies",

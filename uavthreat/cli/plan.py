@@ -13,10 +13,9 @@ import argparse
 from planners import METHODS
 from uavthreat.cli.args import (
     add_out_argument,
-    add_scenario_arguments,
+    add_team_arguments,
     non_negative_float,
     positive_float,
-    positive_int,
     scenario_from_args,
 )
 from uavthreat.experiments.figures import plot_plan
@@ -33,16 +32,7 @@ HELP = "plan minimum-risk paths on a scenario; write plan.png and plan.json"
 # argparse calls, one per option (and the args helpers imported for them): alike in shape to
 # other commands' (compare, sweep) by nature.
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_scenario_arguments(p)
-    p.add_argument(
-        "--c",
-        type=non_negative_float,
-        default=0.0,
-        help="per-move cost of Eq. 7 (default 0: Eq. 6)",
-    )
-    p.add_argument(
-        "--n-uavs", type=positive_int, default=None, help="team size (default: the scenario's)"
-    )
+    add_team_arguments(p, None, 0.0)
     p.add_argument(
         "--penalty",
         type=non_negative_float,
