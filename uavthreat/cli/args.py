@@ -30,6 +30,7 @@ __all__ = [
     "positive_float",
     "positive_int",
     "seed_range",
+    "add_seeds_argument",
     "add_sim_argument",
     "sim_options",
 ]
@@ -233,3 +234,8 @@ def seed_range(text: str) -> tuple[int, int]:
     if not sep or pair is None or not 0 <= pair[0] < pair[1]:
         raise argparse.ArgumentTypeError(f"{text!r} is not LO:HI with 0 <= LO < HI (e.g. 0:10000)")
     return pair
+
+
+def add_seeds_argument(parser: argparse.ArgumentParser, flag: str, help: str) -> None:
+    """Add ``flag LO:HI``, a range of map seeds (:func:`seed_range`; default None: none)."""
+    parser.add_argument(flag, type=seed_range, default=None, metavar="LO:HI", help=help)

@@ -30,10 +30,10 @@ import argparse
 import json
 
 from uavthreat.cli.args import (
+    add_seeds_argument,
     add_set_argument,
     add_sim_argument,
     positive_int,
-    seed_range,
     sim_options,
 )
 from uavthreat.experiments.generalisation import MAP_SETS
@@ -61,14 +61,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "parameter of --scenario, or with --eval-seeds of the training scenario's generator "
         "(e.g. --set rows=120 --set cols=120), repeatable",
     )
-    # options alike in shape to train's (--local-size, --reward), other options: kept apart
     p.add_argument("--episodes", type=positive_int, default=100)
-    p.add_argument(
+    add_seeds_argument(
+        p,
         "--eval-seeds",
-        type=seed_range,
-        default=None,
-        metavar="LO:HI",
-        help="evaluate on these random maps of the training scenario (held out: a range "
+        "evaluate on these random maps of the training scenario (held out: a range "
         "overlapping the run's train_seeds is refused)",
     )
     p.add_argument(

@@ -90,12 +90,12 @@ from baselines.training.train_config import (
     TrainConfig,
 )
 from uavthreat.cli.args import (
+    add_seeds_argument,
     add_set_argument,
     add_sim_argument,
     non_negative_float,
     parse_set,
     positive_int,
-    seed_range,
     sim_options,
 )
 from uavthreat_env.config import PROGRESS_POTENTIALS, REWARD_MODES, SimConfig
@@ -189,19 +189,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="episodes stepped together (sub-envs = episodes x UAVs; default 16 for sb3, 1024 "
         "for batched)",
     )
-    p.add_argument(
+    add_seeds_argument(
+        p,
         "--train-seeds",
-        type=seed_range,
-        default=None,
-        metavar="LO:HI",
-        help="a fresh map per episode from these seeds (default for random-areas: 0:100000)",
+        "a fresh map per episode from these seeds (default for random-areas: 0:100000)",
     )
-    p.add_argument(
+    add_seeds_argument(
+        p,
         "--eval-seeds",
-        type=seed_range,
-        default=None,
-        metavar="LO:HI",
-        help="held-out evaluation maps, disjoint from --train-seeds (default for random-areas: "
+        "held-out evaluation maps, disjoint from --train-seeds (default for random-areas: "
         "1000000:1000200)",
     )
     p.add_argument(
