@@ -56,7 +56,7 @@ def plan_path(
         Extra per-cell weight used for planning only (the §7 team penalty); ``path.cost``
         is always the plain Eq. 6/7 cost.
     turn_penalty, max_turn, initial_heading, r_min
-        Heading-aware planning (§9): see :func:`planners.heading.plan_heading_path`.
+        Heading-aware planning (§9): see :func:`planners.heading.plan_heading`.
 
     Returns
     -------

@@ -97,7 +97,8 @@ def rgb_frame(
     return img
 
 
-# rgb_frame's frame inputs: the two renderers draw the same arguments.
+# rgb_frame's first parameters: both public renderers draw the same scene, and each
+# signature spells its parameters out (ansi_frame draws text, not rgb_frame's pixels).
 def ansi_frame(
     grid: Grid,
     p_kill: NDArray[np.float64],
