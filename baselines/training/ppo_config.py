@@ -181,9 +181,8 @@ class PPOConfig(RunConfig):
             f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip
         }
 
-    def train_sim(self) -> SimConfig:
-        """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
-        return self.sim.replace(gamma=self.gamma)
+    def _learner_gamma(self) -> tuple[float, str]:
+        return float(self.gamma), "gamma"
 
     # ------------------------------------------------------------------ JSON
     _FORMAT = FORMAT

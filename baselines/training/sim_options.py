@@ -68,7 +68,9 @@ def init_with_sim(obj: Any, sim: SimConfig | None, kwargs: dict[str, Any]) -> No
     by the SimConfig options among ``kwargs``; then ``__post_init__``. Unknown names raise
     :class:`~uavthreat_env.config.UnknownOptionError` (a ``TypeError``, as a generated
     ``__init__`` would raise)."""
-    names = option_names()
+    # a name that is a field of the run and a SimConfig option (``gamma``) is the run's field
+    fields = {f.name for f in dataclasses.fields(obj)}
+    names = option_names() - fields
     sim_options = {k: kwargs.pop(k) for k in list(kwargs) if k in names}
     for f in dataclasses.fields(obj):
         if f.name == "sim":
@@ -82,7 +84,6 @@ def init_with_sim(obj: Any, sim: SimConfig | None, kwargs: dict[str, Any]) -> No
             value = f.default_factory()  # type: ignore[misc]
         object.__setattr__(obj, f.name, value)
     if kwargs:
-        fields = {f.name for f in dataclasses.fields(obj)}
         check_options(kwargs, fields | names, type(obj).__name__)
     object.__setattr__(
         obj, "sim", SimConfig.build(default_sim if sim is None else sim, **sim_options)
@@ -101,6 +102,10 @@ def _json_value(value: Any) -> Any:
     if isinstance(value, dict):
         return dict(value)
     return value
+
+
+#: SimConfig's default discount: a run's ``sim`` that keeps it takes the learner's.
+_SIM_GAMMA = SimConfig().gamma
 
 
 @dataclass(frozen=True, init=False)
@@ -165,11 +170,26 @@ class RunConfig:
             raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
         if self.sim.k > self.sim.n_uavs:
             raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
+        gamma, where = self._learner_gamma()
+        if self.sim.gamma not in (gamma, _SIM_GAMMA):
+            raise ValueError(
+                f"sim gamma={self.sim.gamma} is not the learner's discount {where}={gamma}: the "
+                f"progress shaping discounts by the learner's gamma, so give it once, as {where}."
+            )
         tr = check_map_seeds(self.train_seeds, "train_seeds")
         ev = check_map_seeds(self.eval_seeds, "eval_seeds")
         put(self, "train_seeds", tr)
         put(self, "eval_seeds", ev)
         check_seed_split(tr, ev, self.scenario_kwargs, drop)
+
+    def _learner_gamma(self) -> tuple[float, str]:
+        """The learner's discount and the name it is given by (subclass)."""
+        raise NotImplementedError
+
+    def train_sim(self) -> SimConfig:
+        """The SimConfig of the training env: ``sim`` with the learner's discount (the progress
+        shaping ``gamma Phi(s') - Phi(s)`` must discount as the learner does)."""
+        return self.sim.replace(gamma=self._learner_gamma()[0])
 
     def eval_sim(self, observation: str | None = None) -> SimConfig:
         """The SimConfig of the evaluation env: ``sim`` without the shaping terms (they do not

@@ -226,9 +226,8 @@ class TrainConfig(RunConfig):
         """Defaults updated by :attr:`hyperparameters`."""
         return {**default_hyperparameters(self.algo, self.sim.observation), **self.hyperparameters}
 
-    def train_sim(self) -> SimConfig:
-        """The SimConfig of the training env: ``sim`` with the learner's discount ``gamma``."""
-        return self.sim.replace(gamma=float(self.hp["gamma"]))
+    def _learner_gamma(self) -> tuple[float, str]:
+        return float(self.hp["gamma"]), "hyperparameters['gamma']"
 
     _FORMAT = FORMAT
     _VERSION = VERSION

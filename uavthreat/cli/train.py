@@ -353,6 +353,8 @@ SIM_FLAGS = {
     "k": "--k",
     "max_cycles": "--max-cycles",
     "progress_potential": "--progress-potential",
+    # the shaping's discount is the learner's (RunConfig.train_sim): one name
+    "gamma": "--hp gamma=VALUE",
 }
 #: Reward terms whose weights have an option of their own.
 WEIGHT_FLAGS = {

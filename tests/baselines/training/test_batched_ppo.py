@@ -274,6 +274,19 @@ def test_ppo_config__json_round_trip_and_refusals():
         PPOConfig.from_dict({**data, "momentum": 0.9})
 
 
+def test_ppo_config__the_discount_given_is_the_one_learned_with():
+    """``gamma`` is both a PPOConfig field and a SimConfig option: the run's field takes it
+    (it used to be routed to ``sim`` and lost), the shaping discounts by it, and a ``sim`` whose
+    discount differs from the learner's is refused rather than overwritten."""
+    cfg = PPOConfig(scenario="tiny", gamma=0.999)
+    assert cfg.gamma == 0.999 and cfg.train_sim().gamma == 0.999
+    assert PPOConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))).gamma == 0.999
+    assert make_rollout_env(PPOConfig(**SMALL, gamma=0.9)).config.gamma == 0.9  # the shaping's
+    sim = PPOConfig(scenario="tiny").sim.replace(gamma=0.9)
+    with pytest.raises(ValueError, match=r"sim gamma=0.9 is not the learner's discount gamma"):
+        PPOConfig(scenario="tiny", sim=sim)
+
+
 # ------------------------------------------------------------------ files and logs
 @pytest.mark.parametrize("algo", ["ppo", "mappo"])
 def test_save_load__round_trip_rebuilds_the_network(tmp_path, algo):

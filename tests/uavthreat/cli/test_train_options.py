@@ -55,10 +55,12 @@ def test_train_options__weights_and_potential_have_a_name_each():
 
 def test_train_options__sim_sets_any_simconfig_field():
     cfg = config_from_args(
-        parse("--sim", "kinematics=turn-limited", "--sim", "threat_speed=0.1", "--sim", "gamma=0.9")
+        parse(
+            "--sim", "kinematics=turn-limited", "--sim", "threat_speed=0.1", "--sim", "report_every=5"
+        )
     )
     assert cfg.sim.kinematics == "turn-limited" and cfg.sim.threat_speed == 0.1
-    assert cfg.sim.gamma == 0.9
+    assert cfg.sim.report_every == 5
     arrival = config_from_args(parse("--sim", 'reward_weights={"arrival": 2}'))
     assert arrival.sim.reward_weights["arrival"] == 2.0
     assert arrival.sim.reward_weights["progress"] == TRAIN_SIM.reward_weights["progress"]
@@ -73,7 +75,8 @@ def test_train_options__sim_sets_any_simconfig_field():
         (["--sim", 'reward_weights={"step_cost": 1}'], "as --step-cost instead"),
         (["--sim", "kinematics=sideways"], "kinematics='sideways'"),
         (["--sim", "threat_speed=2"], "threat_speed=2"),
-        (["--sim", "gamma=0.9", "--sim", "gamma=0.8"], "given twice"),
+        (["--sim", "threat_speed=0.1", "--sim", "threat_speed=0.2"], "given twice"),
+        (["--sim", "gamma=0.9"], r"give it as --hp gamma=VALUE instead"),
         (["--progress", "risk"], "ambiguous option"),  # the kind is --progress-potential
         (["--progress-reward", "-1"], "negative"),
     ],
