@@ -52,7 +52,7 @@ def main() -> None:
         else:
             small = dataclasses.replace(task, episodes_per_map=490)
         for agent in AGENTS:
-            cfg = pinned.agent(agent)
+            cfg = pinned.agent(agent, task)
             if not cfg.applies_to(task):
                 continue
             full = run_budget(suite, task, agent)

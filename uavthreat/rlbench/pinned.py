@@ -26,6 +26,14 @@ The file (format ``uavthreat-rlbench-configs``)::
                  ``hyperparameters`` and ``max_timesteps`` (UAV-steps flown at most, below the
                  task's budget: imitation needs far fewer samples than RL).
 
+A trained agent may carry ``tiers``: settings of one tier of the suite (``easy``, ``medium``,
+``hard``) over the entry's own, e.g. ``"tiers": {"easy": {"hyperparameters": {"n_epochs":
+10}}}``, as RL benchmarks tune per budget. A tier's ``hyperparameters`` and ``sim`` are merged
+key by key into the entry's (a given ``reward_weights`` replaces the entry's whole), its
+``max_timesteps`` replaces the entry's. :meth:`PinnedConfigs.agent` with a task gives the
+config of that task's tier, and a run record names that config alone
+(:meth:`PinnedConfigs.agent_sha256`): a tier's settings re-run that tier's runs only.
+
 The task fixes what a config may not: the scenario, the team, its options, the map seeds, the
 budget, the seed, and the validation episodes of the learning curve.
 """
@@ -42,7 +50,7 @@ from typing import Any
 
 from baselines.training.ppo_config import PPO_SIM, PPOConfig
 from baselines.training.train_config import TrainConfig
-from uavthreat.rlbench.suites import Suite, Task
+from uavthreat.rlbench.suites import TIERS, Suite, Task
 
 __all__ = [
     "CONFIGS_FORMAT",
@@ -63,7 +71,7 @@ _BASELINES = ("random", "greedy", "reference", "reference-optimize")
 _TOP_KEYS = {"format", "suite", "sweep", "agents"}
 _AGENT_KEYS = {
     "baseline": {"kind", "tasks"},
-    "batched-ppo": {"kind", "tasks", "algo", "hyperparameters", "sim"},
+    "batched-ppo": {"kind", "tasks", "algo", "hyperparameters", "sim", "tiers"},
     "imitation": {
         "kind",
         "tasks",
@@ -72,7 +80,13 @@ _AGENT_KEYS = {
         "observation",
         "max_timesteps",
         "hyperparameters",
+        "tiers",
     },
+}
+#: What a tier of an agent's ``tiers`` may set (module doc), by kind.
+_TIER_KEYS = {
+    "batched-ppo": {"hyperparameters", "sim"},
+    "imitation": {"hyperparameters", "max_timesteps"},
 }
 #: PPOConfig fields the task sets, not the config file.
 _TASK_FIELDS = {
@@ -89,7 +103,8 @@ _TASK_FIELDS = {
 }
 #: The hyperparameters a batched-ppo config may set: PPOConfig's own fields but the task's.
 _PPO_KEYS = {f.name for f in dataclasses.fields(PPOConfig)} - _TASK_FIELDS
-_SIM_KEYS = {"reward_weights", "progress_potential", "observation", "local_size", "gamma"}
+#: The sim keys of a batched-ppo entry (the discount is the hyperparameter ``gamma``: one name).
+_SIM_KEYS = {"reward_weights", "progress_potential", "observation", "local_size"}
 
 
 @dataclass(frozen=True)
@@ -105,6 +120,12 @@ class AgentConfig:
     policy: str | None = None
     observation: str | None = None
     max_timesteps: int | None = None
+    #: The config of each tier that the entry's ``tiers`` sets (module doc).
+    tiers: dict[str, AgentConfig] = field(default_factory=dict)
+
+    def for_task(self, task: Task) -> AgentConfig:
+        """The config the agent trains with on ``task``: its tier's, else its own."""
+        return self.tiers.get(task.tier, self)
 
     def applies_to(self, task: Task) -> bool:
         """Whether the agent flies ``task`` (``tasks="team"``: teams only)."""
@@ -140,17 +161,23 @@ class PinnedConfigs:
     document: dict[str, Any]
     sha256: str
 
-    def agent(self, name: str) -> AgentConfig:
+    def agent(self, name: str, task: Task | None = None) -> AgentConfig:
+        """``name``'s config; with ``task``, the config of the task's tier (module doc)."""
         if name not in self.agents:
             raise ValueError(
                 f"--agents: {name!r} has no pinned config for suite {self.suite!r}: use some "
                 f"of {list(self.agents)}."
             )
-        return self.agents[name]
+        cfg = self.agents[name]
+        return cfg if task is None else cfg.for_task(task)
 
-    def agent_sha256(self, name: str) -> str:
-        """sha256 of the suite name and ``name``'s entry, as canonical JSON."""
+    def agent_sha256(self, name: str, task: Task | None = None) -> str:
+        """sha256 of the suite name and ``name``'s entry, as canonical JSON; with ``task``,
+        of the entry as it reads for the task's tier (:func:`_resolve`), so that a tier's
+        settings change the digest of that tier's runs only."""
         entry = self.document["agents"][self.agent(name).name]
+        if task is not None:
+            entry = _resolve(entry, task.tier)
         text = json.dumps(
             {"suite": self.suite, "agent": name, "config": entry},
             sort_keys=True,
@@ -171,8 +198,39 @@ def _check_keys(source: str, where: str, got: dict, allowed: set[str], required:
         raise _fail(source, f"{where}{k}", "missing: give it.")
 
 
-def _agent(source: str, name: str, d: Any) -> AgentConfig:
-    where = f"agents.{name}"
+def _resolve(entry: dict[str, Any], tier: str) -> dict[str, Any]:
+    """``entry`` as it reads for ``tier``: without ``tiers``, the tier's settings merged in
+    (module doc). An entry without ``tiers`` is returned as it is (its digest is unchanged)."""
+    if "tiers" not in entry:
+        return entry
+    out = {k: v for k, v in entry.items() if k != "tiers"}
+    for k, v in entry["tiers"].get(tier, {}).items():
+        out[k] = {**out.get(k, {}), **v} if isinstance(v, dict) else v
+    return out
+
+
+def _tiers(source: str, name: str, d: dict[str, Any]) -> dict[str, AgentConfig]:
+    """The configs of the tiers an entry's ``tiers`` sets, each validated as a whole entry."""
+    where = f"agents.{name}.tiers"
+    tiers = d["tiers"]
+    if not isinstance(tiers, dict):
+        raise _fail(source, where, f"{tiers!r} is not an object: give {{'easy': {{...}}}}.")
+    out = {}
+    for tier, over in tiers.items():
+        if tier not in TIERS:
+            raise _fail(source, f"{where}.{tier}", f"unknown tier: use some of {list(TIERS)}.")
+        if not isinstance(over, dict):
+            raise _fail(source, f"{where}.{tier}", f"{over!r} is not an object.")
+        _check_keys(source, f"{where}.{tier}.", over, _TIER_KEYS[d["kind"]], set())
+        for k in ("hyperparameters", "sim"):
+            if k in over and not isinstance(over[k], dict):
+                raise _fail(source, f"{where}.{tier}.{k}", f"{over[k]!r} is not an object.")
+        out[tier] = _agent(source, name, _resolve(d, tier), f"{where}.{tier}")
+    return out
+
+
+def _agent(source: str, name: str, d: Any, where: str = "") -> AgentConfig:
+    where = where or f"agents.{name}"
     if not isinstance(d, dict):
         raise _fail(source, where, f"{d!r} is not an object: give {{'kind': ...}}.")
     kind = d.get("kind")
@@ -197,6 +255,7 @@ def _agent(source: str, name: str, d: Any) -> AgentConfig:
         policy=d.get("policy"),
         observation=d.get("observation"),
         max_timesteps=d.get("max_timesteps"),
+        tiers=_tiers(source, name, d) if "tiers" in d else {},
     )
     if kind == "batched-ppo":
         for k in hp:

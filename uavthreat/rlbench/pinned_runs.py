@@ -46,7 +46,7 @@ def run_job(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any]:
 
 def run_budget(suite: Suite, task: Task, agent: str) -> int:
     """The agent-steps ``agent`` trains for on ``task`` (0 for a baseline)."""
-    cfg = suite_configs(suite).agent(agent)
+    cfg = suite_configs(suite).agent(agent, task)
     if cfg.kind == "baseline":
         return 0
     if cfg.kind == "imitation":
@@ -63,7 +63,7 @@ def run_pinned(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
     import torch
 
     torch.set_num_threads(1)
-    cfg = suite_configs(suite).agent(agent)
+    cfg = suite_configs(suite).agent(agent, task)
     t0 = time.perf_counter()
     curve: list[list[float]] = []
     if cfg.kind == "baseline":

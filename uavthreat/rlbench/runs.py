@@ -232,7 +232,7 @@ def run_header(suite: Suite, task: Task, agent: str, seed: int) -> dict[str, Any
     ceiling and brought agents, have none)."""
     extra = {}
     if suite.configs is not None:
-        extra["config_sha256"] = _config_sha256(suite, agent)
+        extra["config_sha256"] = _config_sha256(suite, agent, task)
     return {
         "format": RUN_FORMAT,
         "suite": suite.name,
@@ -368,16 +368,17 @@ def run_matches(record: dict[str, Any] | None, suite: Suite, task: Task) -> bool
         and record.get("task") == task.name
         and record.get("checksum") == task.checksum
         and record.get("task_fingerprint") == task.fingerprint()
-        and record.get("config_sha256") == _config_sha256(suite, record.get("agent"))
+        and record.get("config_sha256") == _config_sha256(suite, record.get("agent"), task)
     )
 
 
-def _config_sha256(suite: Suite, agent: object) -> str | None:
-    """The digest of ``agent``'s pinned config (:meth:`PinnedConfigs.agent_sha256`), None for
-    a suite without configs or an agent the file does not pin."""
+def _config_sha256(suite: Suite, agent: object, task: Task) -> str | None:
+    """The digest of ``agent``'s pinned config on ``task``'s tier
+    (:meth:`PinnedConfigs.agent_sha256`), None for a suite without configs or an agent the
+    file does not pin."""
     if suite.configs is None:
         return None
     from uavthreat.rlbench.pinned import suite_configs
 
     pinned = suite_configs(suite)
-    return pinned.agent_sha256(agent) if agent in pinned.agents else None
+    return pinned.agent_sha256(agent, task) if agent in pinned.agents else None

@@ -152,7 +152,7 @@ def test_v2__a_pinned_window_is_the_one_flown(monkeypatch):
     assert ppo_config(edited.agent("ppo"), tiny, 0).sim.local_size == 9
     rec = run_pinned(v2, tiny, "ppo", 0)
     assert rec["episodes"] == rec["sampled"]["episodes"] == 20
-    assert rec["config_sha256"] == edited.agent_sha256("ppo")
+    assert rec["config_sha256"] == edited.agent_sha256("ppo", tiny)
 
 
 def test_v2__learned_runs_report_sampled_actions_apart():
@@ -198,7 +198,7 @@ def test_configs__a_record_names_its_agents_config_alone(monkeypatch):
     pinned = load_configs("v2")
     records = {a: run_header(suite, task, a, 0) for a in ("ppo", "greedy", CEILING_AGENT)}
     assert all(run_matches(r, suite, task) for r in records.values())
-    assert records["ppo"]["config_sha256"] == pinned.agent_sha256("ppo")
+    assert records["ppo"]["config_sha256"] == pinned.agent_sha256("ppo", task)
     assert records[CEILING_AGENT]["config_sha256"] is None  # not pinned: the task alone
     doc = copy.deepcopy(pinned.document)
     doc["agents"]["ppo"]["hyperparameters"]["n_epochs"] += 1
@@ -232,3 +232,72 @@ def test_v2__leaderboard_prints_configs_and_episode_interval(tmp_path):
     assert "## Pinned agent configs (`configs/v2.json`" in board
     assert '"learning_rate": 0.001' in board
     assert json.loads((out / "configs.json").read_text())["sha256"] == pinned.sha256
+
+
+def _with_easy_tier(pinned, **hyperparameters):
+    doc = copy.deepcopy(pinned.document)
+    doc["agents"]["ppo"]["tiers"] = {"easy": {"hyperparameters": hyperparameters}}
+    return parse_configs(doc)
+
+
+def test_configs__a_tier_sets_its_own_runs(monkeypatch):
+    """A tier's settings are the config of that tier's tasks only, and re-run only them."""
+    suite = get_suite("v2")
+    pinned = load_configs("v2")
+    pinned = parse_configs(
+        {**pinned.document, "agents": {"ppo": pinned.document["agents"]["ppo"]}}
+    )  # the file's PPO entry without tiers, whatever the file now pins
+    base_epochs = pinned.agent("ppo").hyperparameters["n_epochs"]
+    easy, medium = suite.task("random15-1uav"), suite.task("random30-1uav")
+    old = {t.name: run_header(suite, t, "ppo", 0) for t in (easy, medium)}
+    edited = _with_easy_tier(pinned, n_epochs=base_epochs + 6, ent_coef=0.003)
+    cfg = edited.agent("ppo", easy)
+    assert cfg.hyperparameters["n_epochs"] == base_epochs + 6
+    assert cfg.hyperparameters["ent_coef"] == 0.003
+    # the tier's keys are merged into the entry's: the other hyperparameters are the entry's
+    assert cfg.hyperparameters["batch_size"] == pinned.agent("ppo").hyperparameters["batch_size"]
+    assert ppo_config(cfg, easy, 0).n_epochs == base_epochs + 6
+    assert ppo_config(edited.agent("ppo", medium), medium, 0).n_epochs == base_epochs
+    assert edited.agent("ppo").hyperparameters["n_epochs"] == base_epochs
+    # an entry without tiers keeps its digest on every task; with them, the other tiers keep it
+    assert pinned.agent_sha256("ppo", easy) == pinned.agent_sha256("ppo")
+    assert edited.agent_sha256("ppo", medium) == pinned.agent_sha256("ppo", medium)
+    assert edited.agent_sha256("ppo", easy) != pinned.agent_sha256("ppo", easy)
+    monkeypatch.setattr("uavthreat.rlbench.pinned.suite_configs", lambda s: pinned)
+    assert all(run_matches(old[t.name], suite, t) for t in (easy, medium))
+    monkeypatch.setattr("uavthreat.rlbench.pinned.suite_configs", lambda s: edited)
+    assert run_matches(old[medium.name], suite, medium)
+    assert not run_matches(old[easy.name], suite, easy)
+    assert run_matches(run_header(suite, easy, "ppo", 0), suite, easy)
+
+
+@pytest.mark.parametrize(
+    "tiers, match",
+    [
+        ({"trivial": {}}, r"agents\.ppo\.tiers\.trivial: unknown tier"),
+        ({"easy": {"algo": "mappo"}}, r"agents\.ppo\.tiers\.easy\.algo: unknown key"),
+        ({"easy": {"hyperparameters": [1]}}, r"agents\.ppo\.tiers\.easy\.hyperparameters: "),
+        (
+            {"easy": {"hyperparameters": {"seed": 3}}},
+            r"agents\.ppo\.tiers\.easy\.hyperparameters\.seed: is set by the task",
+        ),
+        (
+            {"easy": {"hyperparameters": {"n_epochs": 0}}},
+            r"agents\.ppo\.tiers\.easy\.hyperparameters: .*n_epochs",
+        ),
+        ({"easy": {"sim": {"local_size": 4}}}, r"agents\.ppo\.tiers\.easy\.hyperparameters: "),
+        ([], r"agents\.ppo\.tiers: \[\] is not an object"),
+    ],
+)
+def test_configs__bad_tiers_refused(tiers, match):
+    doc = copy.deepcopy(load_configs("v2").document)
+    doc["agents"]["ppo"]["tiers"] = tiers
+    with pytest.raises(ValueError, match=match):
+        parse_configs(doc, "configs/v2.json")
+
+
+def test_configs__a_baseline_has_no_tiers():
+    doc = copy.deepcopy(load_configs("v2").document)
+    doc["agents"]["greedy"]["tiers"] = {"easy": {}}
+    with pytest.raises(ValueError, match=r"agents\.greedy\.tiers: unknown key"):
+        parse_configs(doc)
