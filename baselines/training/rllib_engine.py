@@ -59,7 +59,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from baselines.training.sim_options import init_with_sim
+from baselines.training.sim_options import check_sim_gamma, init_with_sim
 from uavthreat_env.config import SimConfig
 from uavthreat_env.validation import check_int, check_real, is_int
 
@@ -154,14 +154,16 @@ class RLlibTrainConfig:
         if not self.hidden or not all(is_int(h) and h >= 1 for h in self.hidden):
             raise ValueError(f"hidden={self.hidden!r} must be a non-empty tuple of ints >= 1.")
         check_int("seed", self.seed, 0, hint="give a training seed, an int >= 0")
+        check_sim_gamma(self.sim, self.gamma, "gamma")
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of ``uavthreat_env.parallel_env`` for this run (the RLlib
-        ``env_config``): the scenario, its parameters and the SimConfig."""
+        ``env_config``): the scenario, its parameters and the SimConfig, with the learner's
+        discount (the progress shaping's)."""
         return {
             "scenario": self.scenario,
             "scenario_kwargs": dict(self.scenario_kwargs) or None,
-            "config": self.sim,
+            "config": self.sim.replace(gamma=self.gamma),
         }
 
     def to_dict(self) -> dict[str, Any]:

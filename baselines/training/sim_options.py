@@ -21,7 +21,14 @@ from typing import Any, ClassVar, TypeVar
 from uavthreat_env.config import SimConfig, check_options, option_names
 from uavthreat_env.validation import check_bool, check_choice, check_int, check_map_seeds
 
-__all__ = ["IMAGE_OBSERVATIONS", "RunConfig", "check_seed_split", "init_with_sim", "short"]
+__all__ = [
+    "IMAGE_OBSERVATIONS",
+    "RunConfig",
+    "check_seed_split",
+    "check_sim_gamma",
+    "init_with_sim",
+    "short",
+]
 
 #: The observations that are images of the map (read by the map-wide networks, ``cnn`` and up).
 IMAGE_OBSERVATIONS = ("grid", "egocentric")
@@ -108,6 +115,17 @@ def _json_value(value: Any) -> Any:
 _SIM_GAMMA = SimConfig().gamma
 
 
+def check_sim_gamma(sim: SimConfig, gamma: float, where: str) -> None:
+    """ValueError unless ``sim``'s discount is the learner's ``gamma`` (named ``where``) or
+    SimConfig's default: the run's env gets the learner's, as the progress shaping
+    ``gamma Phi(s') - Phi(s)`` must discount as the learner does, so another one would be lost."""
+    if sim.gamma not in (gamma, _SIM_GAMMA):
+        raise ValueError(
+            f"sim gamma={sim.gamma} is not the learner's discount {where}={gamma}: the progress "
+            f"shaping discounts by the learner's gamma, so give it once, as {where}."
+        )
+
+
 @dataclass(frozen=True, init=False)
 class RunConfig:
     """The settings every training run of :class:`~baselines.training.train_config.TrainConfig`
@@ -170,12 +188,7 @@ class RunConfig:
             raise ValueError("n_uavs=None: a training run needs a team size, give an int >= 1.")
         if self.sim.k > self.sim.n_uavs:
             raise ValueError(f"k={self.sim.k} exceeds n_uavs={self.sim.n_uavs}: give k <= n_uavs.")
-        gamma, where = self._learner_gamma()
-        if self.sim.gamma not in (gamma, _SIM_GAMMA):
-            raise ValueError(
-                f"sim gamma={self.sim.gamma} is not the learner's discount {where}={gamma}: the "
-                f"progress shaping discounts by the learner's gamma, so give it once, as {where}."
-            )
+        check_sim_gamma(self.sim, *self._learner_gamma())
         tr = check_map_seeds(self.train_seeds, "train_seeds")
         ev = check_map_seeds(self.eval_seeds, "eval_seeds")
         put(self, "train_seeds", tr)

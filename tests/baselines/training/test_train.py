@@ -356,3 +356,18 @@ def test_train__config_keywords_override_its_sim():
         TrainConfig(progress_reward=0.5)  # the weight is reward_weights["progress"]
     with pytest.raises(ValueError, match="k=4 exceeds"):
         TrainConfig(n_uavs=3, k=4)
+
+
+def test_train_configs__the_learners_discount_is_the_envs():
+    """The progress shaping discounts by the learner's gamma: TrainConfig's (a hyperparameter)
+    and RLlib's (a field, which used to be routed to ``sim`` and lost) reach the env, and a
+    ``sim`` discount that differs from the learner's is refused instead of overwritten."""
+    from baselines.training.rllib_engine import RLlibTrainConfig
+
+    assert TrainConfig(scenario="tiny", hyperparameters={"gamma": 0.97}).train_sim().gamma == 0.97
+    rl = RLlibTrainConfig(gamma=0.999)
+    assert rl.gamma == 0.999 and rl.env_kwargs()["config"].gamma == 0.999
+    with pytest.raises(ValueError, match=r"sim gamma=0.9 is not .* hyperparameters\['gamma'\]"):
+        TrainConfig(scenario="tiny", gamma=0.9)
+    with pytest.raises(ValueError, match=r"sim gamma=0.9 is not the learner's discount gamma"):
+        RLlibTrainConfig(sim=rl.sim.replace(gamma=0.9))

@@ -244,9 +244,8 @@ def test_configs__a_tier_sets_its_own_runs(monkeypatch):
     """A tier's settings are the config of that tier's tasks only, and re-run only them."""
     suite = get_suite("v2")
     pinned = load_configs("v2")
-    pinned = parse_configs(
-        {**pinned.document, "agents": {"ppo": pinned.document["agents"]["ppo"]}}
-    )  # the file's PPO entry without tiers, whatever the file now pins
+    entry = {k: v for k, v in pinned.document["agents"]["ppo"].items() if k != "tiers"}
+    pinned = parse_configs({**pinned.document, "agents": {"ppo": entry}})  # whatever the file pins
     base_epochs = pinned.agent("ppo").hyperparameters["n_epochs"]
     easy, medium = suite.task("random15-1uav"), suite.task("random30-1uav")
     old = {t.name: run_header(suite, t, "ppo", 0) for t in (easy, medium)}
