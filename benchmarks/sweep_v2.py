@@ -1,7 +1,7 @@
 """The sweep that picked the configs of ``uavthreat/rlbench/configs/v2.json``.
 
     python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
-                                  [--agents ppo,mappo,dagger-vin,ppo-easy]
+                                  [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
@@ -11,7 +11,12 @@ entropy coefficient, 2 seeds each at ``--steps``. DAgger-VIN on ``paper-1uav`` a
 ``ppo-easy``: PPO on the three easy tasks, the potential of the progress term (``risk``, the
 c = 0.05 cost-to-go, against ``survival``, the capped cost-to-go of the most probable arrival) x
 the rollout (1024 episodes and minibatches of 4096, against 256 and 1024: four times the
-updates per agent-step). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
+updates per agent-step). ``ppo-random15``: PPO on ``random15-1uav`` at its 1M budget, 15
+settings over the file's entry (:data:`RANDOM15_SETTINGS`: epochs, discount, learning rate, maps
+per rollout, width, entropy, exposure weight, window, a critic that reads the global state),
+scored on the validation maps and on 100 maps of the *training* range (:data:`TUNING_MAPS`; the
+10 validation maps do not separate these settings), never the test maps; the reference's exact
+P beside them. ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
 the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
 shared team policy can score far more sampled). Prints markdown tables (means and the seeds)
@@ -47,15 +52,45 @@ EASY_TASKS = ("tiny", "paper-1uav", "random15-1uav")
 POTENTIALS = ("risk", "survival")
 ROLLOUTS = ((1024, 4096), (256, 1024))
 VAL_SEED_BASE = 8_000_000
+#: ``ppo-random15``: PPO on ``random15-1uav`` at its budget (1M agent-steps), each setting over
+#: the file's entry: (label, algo or None, hyperparameters, sim). ``mappo`` with one UAV is PPO
+#: whose critic reads the global state (an asymmetric actor-critic).
+RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
+    ("the file's entry", None, {}, {}),
+    ("n_epochs 10", None, {"n_epochs": 10}, {}),
+    ("n_epochs 20", None, {"n_epochs": 20}, {}),
+    ("n_epochs 10, gamma 0.995", None, {"n_epochs": 10, "gamma": 0.995}, {}),
+    ("n_epochs 10, learning_rate 5e-4", None, {"n_epochs": 10, "learning_rate": 5e-4}, {}),
+    ("n_epochs 10, episodes_per_map 4", None, {"n_epochs": 10, "episodes_per_map": 4}, {}),
+    ("n_epochs 10, net_arch 128x128", None, {"n_epochs": 10, "net_arch": [128, 128]}, {}),
+    ("ent_coef 0.003", None, {"ent_coef": 0.003}, {}),
+    ("exposure 0.5", None, {}, {"reward_weights": {"exposure": 0.5}}),
+    ("local_size 9", None, {}, {"local_size": 9}),
+    ("local_size 11", None, {}, {"local_size": 11}),
+    ("local_size 15", None, {}, {"local_size": 15}),
+    ("state critic", "mappo", {}, {}),
+    ("state critic, ent_coef 0.003", "mappo", {"ent_coef": 0.003}, {}),
+    ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
+)
+#: Maps of the training range (never the test maps) that ``ppo-random15`` flies beside the 10
+#: validation maps: on those 10 the settings score alike (PPO 0.89, the reference 0.89) while the
+#: test maps showed a gap of 0.1, so they cannot pick a setting. Training draws one map per 16
+#: episodes from 100,000, so it has seen about 4 % of these.
+TUNING_MAPS = range(99_000, 99_100)
 
 
 def validation_success(
-    task, policy, episodes: int, observation: str = "local", local_size: int | None = None
+    task,
+    policy,
+    episodes: int,
+    observation: str = "local",
+    local_size: int | None = None,
+    maps=None,
 ) -> float:
-    """P(>= k) of ``policy`` pooled over the validation maps of ``task``."""
+    """P(>= k) of ``policy`` pooled over the validation maps of ``task`` (or ``maps``)."""
     sim = eval_sim(task, observation, local_size)
     hits, n = 0.0, 0
-    for i, s in enumerate(task.val_map_seeds()):
+    for i, s in enumerate(task.val_map_seeds() if maps is None else maps):
         sc = resolve_scenario(task.scenario, **task.scenario_kwargs, **({"seed": s} if s else {}))
         rep = evaluate_policy_batched(sc, policy, episodes, seed=VAL_SEED_BASE + i, config=sim)
         hits += rep.p_at_least(task.success_k) * episodes
@@ -68,7 +103,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=300_000)
     p.add_argument("--seeds", default="0,1")
     p.add_argument("--episodes", type=int, default=20)
-    names = list(dict.fromkeys(a for a, _ in (*PAIRS, *IMITATION_PAIRS))) + ["ppo-easy"]
+    names = list(dict.fromkeys(a for a, _ in (*PAIRS, *IMITATION_PAIRS)))
+    names += ["ppo-easy", "ppo-random15"]
     p.add_argument("--agents", default=",".join(names), help=f"some of {','.join(names)}")
     args = p.parse_args()
     agents = args.agents.split(",")
@@ -113,6 +149,8 @@ def main() -> None:
         imitation(suite, pinned, seeds, args.episodes)
     if "ppo-easy" in agents:
         easy(suite, pinned, seeds, args.episodes, args.steps)
+    if "ppo-random15" in agents:
+        random15(suite, pinned, seeds)
 
 
 def score_ppo(cfg, task, seeds: list[int], episodes: int) -> tuple[list, list, float]:
@@ -164,6 +202,56 @@ def easy(suite, pinned, seeds: list[int], episodes: int, steps: int) -> None:
                 f"{secs:.0f} |",
                 flush=True,
             )
+
+
+def random15(suite, pinned, seeds: list[int]) -> None:
+    """The ``ppo-random15`` grid: :data:`RANDOM15_SETTINGS` on ``random15-1uav`` at its budget,
+    scored on the validation maps (50 episodes each) and on :data:`TUNING_MAPS` (20 each) with
+    the most probable action and sampled; the reference's exact P of arrival beside them."""
+    from planners import plan_path
+
+    task = suite.task("random15-1uav")
+    refs = []
+    for maps in (task.val_map_seeds(), TUNING_MAPS):
+        sc = (resolve_scenario(task.scenario, **task.scenario_kwargs, seed=s) for s in maps)
+        refs.append(np.mean([plan_path(x.risk, x.origin_cell, x.target_cell).survival for x in sc]))
+    print(
+        f"\nReference (exact P of its path): validation {refs[0]:.3f}, tuning maps {refs[1]:.3f}\n"
+    )
+    print(
+        "| setting | tuning maps: P mean | per seed | worst / reference | sampled: mean | "
+        "validation: P mean | per seed | train [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    base = pinned.agent("ppo", task)
+    for label, algo, hp, sim in RANDOM15_SETTINGS:
+        weights = {**base.sim["reward_weights"], **sim.get("reward_weights", {})}
+        cfg = dataclasses.replace(
+            base,
+            algo=algo or base.algo,
+            hyperparameters={**base.hyperparameters, **hp},
+            sim={**base.sim, **sim, "reward_weights": weights},
+        )
+        tune, tune_s, val, secs = [], [], [], 0.0
+        for seed in seeds:
+            t0 = time.perf_counter()
+            result = train_ppo(ppo_config(cfg, task, seed), evaluate=False)
+            secs += time.perf_counter() - t0
+            for det, out, maps, eps in (
+                (True, tune, TUNING_MAPS, 20),
+                (False, tune_s, TUNING_MAPS, 20),
+                (True, val, None, 50),
+            ):
+                policy = result.trainer.policy(deterministic=det, seed=seed)
+                out.append(
+                    validation_success(task, policy, eps, local_size=cfg.local_size, maps=maps)
+                )
+        print(
+            f"| {label} | {np.mean(tune):.3f} | {', '.join(f'{x:.3f}' for x in tune)} | "
+            f"{min(tune) / refs[1]:.2f} | {np.mean(tune_s):.3f} | {np.mean(val):.3f} | "
+            f"{', '.join(f'{x:.3f}' for x in val)} | {secs:.0f} |",
+            flush=True,
+        )
 
 
 def imitation(suite, pinned, seeds: list[int], episodes: int) -> None:
