@@ -24,6 +24,11 @@ Hyperparameters (defaults: the recipe of ``docs/benchmarks.md``, "Batched PPO")
 ``policy``        ``"mlp"`` (``local`` observation) or ``"cnn"`` (``grid`` / ``egocentric``);
                   ``"auto"`` picks by observation; ``net_arch`` MLP widths; ``features_dim``
                   width of the CNN's dense layer
+``critic``        ``"local"``: V of the UAV's own observation (PPO, IPPO); ``"state"``: V of the
+                  episode's global state and the UAV's index, MAPPO's critic, which ``ppo`` /
+                  ``ippo`` may take too (an asymmetric actor-critic: the actor still flies on its
+                  own observation, the critic is used in training only); ``"auto"``: ``"state"``
+                  for ``mappo``, else ``"local"``
 ``loss_impl``     ``"native"`` (this module's clipped loss and GAE in plain torch) or
                   ``"torchrl"`` (TorchRL's ``ClipPPOLoss`` and ``vec_generalized_advantage_estimate``)
 ``episodes_per_map``, ``map_steps`` random maps: episodes sharing a map, steps a map is kept
@@ -35,7 +40,8 @@ bench_training.py``): :data:`CNN_PRESET` (2 epochs) is what reaches 10k agent-st
 
 ``algo``: ``"ppo"`` and ``"ippo"`` are one algorithm (a shared actor, a critic on the UAV's own
 observation: IPPO with parameter sharing, PPO for one UAV); ``"mappo"`` keeps the actor and gives
-the critic the global ``state`` and the UAV's index.
+the critic the global ``state`` and the UAV's index (``critic="state"``, which the other two may
+take as well).
 """
 
 from __future__ import annotations
@@ -128,6 +134,7 @@ class PPOConfig(RunConfig):
     mask_actions: bool = True
     net_arch: tuple[int, ...] = (64, 64)
     features_dim: int = 128
+    critic: str = "auto"
     loss_impl: str = "native"
     episodes_per_map: int = 16
     map_steps: int | None = None
@@ -147,6 +154,14 @@ class PPOConfig(RunConfig):
         for name in ("normalize_advantage", "mask_actions"):
             put(self, name, check_bool(name, getattr(self, name)))
         check_choice("loss_impl", self.loss_impl, ("native", "torchrl"))
+        check_choice("critic", self.critic, ("auto", "local", "state"))
+        if self.critic == "auto":
+            put(self, "critic", "state" if self.algo == "mappo" else "local")
+        if self.algo == "mappo" and self.critic == "local":
+            raise ValueError(
+                "critic='local' with algo='mappo': MAPPO's critic reads the global state; a "
+                "critic on the UAV's own observation is algo='ippo'."
+            )
         if (self.policy == "cnn") != (self.sim.observation in IMAGE_OBSERVATIONS):
             raise ValueError(
                 f"policy={self.policy!r} does not read observation={self.sim.observation!r}: "
@@ -166,8 +181,8 @@ class PPOConfig(RunConfig):
     # ------------------------------------------------------------------ derived
     @property
     def centralised(self) -> bool:
-        """The critic reads the global state (MAPPO)."""
-        return self.algo == "mappo"
+        """The critic reads the global state (MAPPO, or ``critic="state"``)."""
+        return self.critic == "state"
 
     @property
     def rollout_slots(self) -> int:

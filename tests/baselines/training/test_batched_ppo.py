@@ -262,6 +262,19 @@ def test_ppo_config__bad_input_is_a_value_error_naming_it(kwargs, name):
         PPOConfig(**kwargs)
 
 
+def test_ppo_config__critic_resolves_by_algo_and_mappo_keeps_its_own():
+    assert PPOConfig().critic == "local" and not PPOConfig().centralised
+    assert PPOConfig(algo="mappo", n_uavs=2, reward="at_least_k").critic == "state"
+    assert PPOConfig(critic="state").centralised  # PPO with a critic on the global state
+    old = PPOConfig().to_dict()
+    del old["critic"]  # a config.json written before the field: its run's critic
+    assert PPOConfig.from_dict(old).critic == "local"
+    with pytest.raises(ValueError, match="critic='local' with algo='mappo'.*algo='ippo'"):
+        PPOConfig(algo="mappo", n_uavs=2, reward="at_least_k", critic="local")
+    with pytest.raises(ValueError, match="critic"):
+        PPOConfig(critic="global")
+
+
 def test_ppo_config__json_round_trip_and_refusals():
     cfg = PPOConfig(algo="mappo", n_uavs=2, reward="at_least_k", net_arch=(32,), seed=3)
     data = json.loads(json.dumps(cfg.to_dict()))
@@ -288,11 +301,13 @@ def test_ppo_config__the_discount_given_is_the_one_learned_with():
 
 
 # ------------------------------------------------------------------ files and logs
-@pytest.mark.parametrize("algo", ["ppo", "mappo"])
-def test_save_load__round_trip_rebuilds_the_network(tmp_path, algo):
+@pytest.mark.parametrize("algo, critic", [("ppo", "auto"), ("mappo", "auto"), ("ppo", "state")])
+def test_save_load__round_trip_rebuilds_the_network(tmp_path, algo, critic):
     team = {"n_uavs": 2, "reward": "at_least_k"} if algo == "mappo" else {}
-    cfg = PPOConfig(**SMALL, **team, algo=algo, timesteps=300)
+    cfg = PPOConfig(**SMALL, **team, algo=algo, critic=critic, timesteps=300)
     tr = BatchedPPO(cfg).learn(cfg.timesteps)
+    # the critic reads the global state for MAPPO and for critic="state" (one UAV here)
+    assert hasattr(tr.model, "state_body") == (algo == "mappo" or critic == "state")
     save_run(tmp_path, cfg, tr.model)
     model, loaded = load_run(tmp_path)
     assert loaded == cfg
