@@ -255,7 +255,6 @@ def _agent(source: str, name: str, d: Any, where: str = "") -> AgentConfig:
         policy=d.get("policy"),
         observation=d.get("observation"),
         max_timesteps=d.get("max_timesteps"),
-        tiers=_tiers(source, name, d) if "tiers" in d else {},
     )
     if kind == "batched-ppo":
         for k in hp:
@@ -286,6 +285,8 @@ def _agent(source: str, name: str, d: Any, where: str = "") -> AgentConfig:
             imitation_config(cfg, probe, 0)
     except (ValueError, TypeError) as exc:
         raise _fail(source, f"{where}.hyperparameters", str(exc)) from None
+    if "tiers" in d:  # after the entry's own checks, so that an error names where it is
+        cfg = dataclasses.replace(cfg, tiers=_tiers(source, name, d))
     return cfg
 
 

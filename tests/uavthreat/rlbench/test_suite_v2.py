@@ -248,7 +248,6 @@ def test_configs__a_tier_sets_its_own_runs(monkeypatch):
     pinned = parse_configs({**pinned.document, "agents": {"ppo": entry}})  # whatever the file pins
     base_epochs = pinned.agent("ppo").hyperparameters["n_epochs"]
     easy, medium = suite.task("random15-1uav"), suite.task("random30-1uav")
-    old = {t.name: run_header(suite, t, "ppo", 0) for t in (easy, medium)}
     edited = _with_easy_tier(pinned, n_epochs=base_epochs + 6, ent_coef=0.003)
     cfg = edited.agent("ppo", easy)
     assert cfg.hyperparameters["n_epochs"] == base_epochs + 6
@@ -263,6 +262,7 @@ def test_configs__a_tier_sets_its_own_runs(monkeypatch):
     assert edited.agent_sha256("ppo", medium) == pinned.agent_sha256("ppo", medium)
     assert edited.agent_sha256("ppo", easy) != pinned.agent_sha256("ppo", easy)
     monkeypatch.setattr("uavthreat.rlbench.pinned.suite_configs", lambda s: pinned)
+    old = {t.name: run_header(suite, t, "ppo", 0) for t in (easy, medium)}
     assert all(run_matches(old[t.name], suite, t) for t in (easy, medium))
     monkeypatch.setattr("uavthreat.rlbench.pinned.suite_configs", lambda s: edited)
     assert run_matches(old[medium.name], suite, medium)
