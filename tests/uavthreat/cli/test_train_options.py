@@ -56,7 +56,12 @@ def test_train_options__weights_and_potential_have_a_name_each():
 def test_train_options__sim_sets_any_simconfig_field():
     cfg = config_from_args(
         parse(
-            "--sim", "kinematics=turn-limited", "--sim", "threat_speed=0.1", "--sim", "report_every=5"
+            "--sim",
+            "kinematics=turn-limited",
+            "--sim",
+            "threat_speed=0.1",
+            "--sim",
+            "report_every=5",
         )
     )
     assert cfg.sim.kinematics == "turn-limited" and cfg.sim.threat_speed == 0.1
