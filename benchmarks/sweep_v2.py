@@ -1,7 +1,7 @@
 """The sweep that picked the configs of ``uavthreat/rlbench/configs/v2.json``.
 
     python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
-                                  [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15]
+                                  [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15,dagger-local]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
@@ -16,7 +16,8 @@ settings over the file's entry (:data:`RANDOM15_SETTINGS`: epochs, discount, lea
 per rollout, width, entropy, exposure weight, window, a critic that reads the global state),
 scored on the validation maps and on 100 maps of the *training* range (:data:`TUNING_MAPS`; the
 10 validation maps do not separate these settings), never the test maps; the reference's exact
-P beside them. ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
+P beside them. ``dagger-local``: DAgger into the 7x7-window MLP that PPO flies, on the same 100
+maps (what that window allows with the planner as teacher). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
 the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
 shared team policy can score far more sampled). Prints markdown tables (means and the seeds)
@@ -104,7 +105,7 @@ def main() -> None:
     p.add_argument("--seeds", default="0,1")
     p.add_argument("--episodes", type=int, default=20)
     names = list(dict.fromkeys(a for a, _ in (*PAIRS, *IMITATION_PAIRS)))
-    names += ["ppo-easy", "ppo-random15"]
+    names += ["ppo-easy", "ppo-random15", "dagger-local"]
     p.add_argument("--agents", default=",".join(names), help=f"some of {','.join(names)}")
     args = p.parse_args()
     agents = args.agents.split(",")
@@ -151,6 +152,8 @@ def main() -> None:
         easy(suite, pinned, seeds, args.episodes, args.steps)
     if "ppo-random15" in agents:
         random15(suite, pinned, seeds)
+    if "dagger-local" in agents:
+        dagger_local(suite, pinned, seeds)
 
 
 def score_ppo(cfg, task, seeds: list[int], episodes: int) -> tuple[list, list, float]:
@@ -252,6 +255,39 @@ def random15(suite, pinned, seeds: list[int]) -> None:
             f"{', '.join(f'{x:.3f}' for x in val)} | {secs:.0f} |",
             flush=True,
         )
+
+
+#: ``dagger-local``: DAgger into the 7x7-window MLP on ``random15-1uav`` (the observation PPO
+#: flies, the planner as teacher): what that window allows when the target is given.
+DAGGER_LOCAL = {"rounds": 6, "maps_per_round": 500, "bc_epochs": 5, "expert_c": 0.001}
+
+
+def dagger_local(suite, pinned, seeds: list[int]) -> None:
+    """The ``dagger-local`` row: :data:`DAGGER_LOCAL` over DAgger-VIN's entry with the ``mlp``
+    on the ``local`` window, scored on :data:`TUNING_MAPS` (20 episodes each)."""
+    from baselines.agents import SB3Policy
+    from baselines.training.trainer import train
+    from uavthreat.rlbench.pinned import imitation_config
+
+    task = suite.task("random15-1uav")
+    base = pinned.agent("dagger-vin")
+    cfg = dataclasses.replace(
+        base,
+        policy="mlp",
+        observation="local",
+        max_timesteps=task.budget,
+        hyperparameters={**base.hyperparameters, **DAGGER_LOCAL},
+    )
+    det, sampled = [], []
+    for seed in seeds:
+        model = train(imitation_config(cfg, task, seed)).model
+        for d, out in ((True, det), (False, sampled)):
+            policy = SB3Policy(model, deterministic=d)
+            out.append(validation_success(task, policy, 20, maps=TUNING_MAPS))
+    print(
+        f"\n| DAgger, 7x7-window MLP | tuning maps: P per seed {', '.join(f'{x:.3f}' for x in det)} "
+        f"| sampled {', '.join(f'{x:.3f}' for x in sampled)} |"
+    )
 
 
 def imitation(suite, pinned, seeds: list[int], episodes: int) -> None:
