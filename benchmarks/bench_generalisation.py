@@ -108,15 +108,19 @@ def trained(
     n_maps: int | None = None,
     hp: list[str] = (),  # type: ignore[assignment]
 ):
-    """``(model, config, row)`` of a recipe's run: trained now, or reloaded from ``root/runs``."""
+    """``(model, config, row)`` of a recipe's run: trained now, or reloaded from ``root/runs``
+    when the run there was made by the same command (another ``--timesteps`` trains again)."""
     hp = list(hp)
     name = recipe + (f"-n{n_maps}" if n_maps is not None else "")
     name += "".join("-" + x.replace("=", "_") for x in hp)
     out = root / "runs" / f"{name}-{seed}"
     info = out / "bench_train.json"
+    command = "uavthreat " + " ".join(recipe_argv(recipe, seed, timesteps, Path("DIR"), n_maps, hp))
     if (out / "model.zip").is_file() and info.is_file():
-        model, config = load_agent(out / "model.zip")
-        return model, config, json.loads(info.read_text())
+        row = json.loads(info.read_text())
+        if row.get("command") == command:
+            model, config = load_agent(out / "model.zip")
+            return model, config, row
     args = build_parser().parse_args(recipe_argv(recipe, seed, timesteps, out, n_maps, hp))
     config = config_from_args(args)
     t = time.perf_counter()
@@ -126,13 +130,12 @@ def trained(
         "transitions": res.transitions,
         "train_seconds": round(time.perf_counter() - t, 1),
         "load_average": round(os.getloadavg()[0], 2),
-        "command": "uavthreat "
-        + " ".join(recipe_argv(recipe, seed, timesteps, Path("DIR"), n_maps, hp)),
+        "command": command,
     }
     if n_maps is not None:
         row["n_maps"] = n_maps
         row["distinct_maps_flown"] = distinct_maps_flown(config)
-    info.write_text(json.dumps(row))
+    _write(info, json.dumps(row))
     return res.model, config, row
 
 
@@ -236,9 +239,16 @@ def _cmd_options(a: argparse.Namespace) -> str:
     return out + "".join(f" --hp {x}" for x in a.hp)
 
 
+def _write(path: Path, text: str) -> None:
+    """Write ``path`` whole or not at all (a temporary file, then a rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def _save(out: Path, name: str, payload: dict, text: str) -> None:
-    (out / f"{name}.json").write_text(json.dumps(payload, indent=1))
-    (out / f"{name}.md").write_text(text)
+    _write(out / f"{name}.json", json.dumps(payload, indent=1))
+    _write(out / f"{name}.md", text)
 
 
 # ----------------------------------------------------------------------------- experiments
