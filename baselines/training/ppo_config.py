@@ -196,8 +196,8 @@ class PPOConfig(RunConfig):
             f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip
         }
 
-    def _learner_gamma(self) -> tuple[float, str]:
-        return float(self.gamma), "gamma"
+    def _learner_gamma(self) -> tuple[Any, str]:
+        return self.gamma, "gamma"
 
     # ------------------------------------------------------------------ JSON
     _FORMAT = FORMAT

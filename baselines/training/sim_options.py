@@ -118,8 +118,10 @@ _SIM_GAMMA = SimConfig().gamma
 def check_sim_gamma(sim: SimConfig, gamma: float, where: str) -> None:
     """ValueError unless ``sim``'s discount is the learner's ``gamma`` (named ``where``) or
     SimConfig's default: the run's env gets the learner's, as the progress shaping
-    ``gamma Phi(s') - Phi(s)`` must discount as the learner does, so another one would be lost."""
-    if sim.gamma not in (gamma, _SIM_GAMMA):
+    ``gamma Phi(s') - Phi(s)`` must discount as the learner does, so another one would be lost.
+    A ``gamma`` that is not a number is left to the run's own check, which names it."""
+    number = isinstance(gamma, (int, float)) and not isinstance(gamma, bool)
+    if number and sim.gamma not in (gamma, _SIM_GAMMA):
         raise ValueError(
             f"sim gamma={sim.gamma} is not the learner's discount {where}={gamma}: the progress "
             f"shaping discounts by the learner's gamma, so give it once, as {where}."
@@ -195,14 +197,14 @@ class RunConfig:
         put(self, "eval_seeds", ev)
         check_seed_split(tr, ev, self.scenario_kwargs, drop)
 
-    def _learner_gamma(self) -> tuple[float, str]:
-        """The learner's discount and the name it is given by (subclass)."""
+    def _learner_gamma(self) -> tuple[Any, str]:
+        """The learner's discount as given (checked by the subclass) and its name (subclass)."""
         raise NotImplementedError
 
     def train_sim(self) -> SimConfig:
         """The SimConfig of the training env: ``sim`` with the learner's discount (the progress
         shaping ``gamma Phi(s') - Phi(s)`` must discount as the learner does)."""
-        return self.sim.replace(gamma=self._learner_gamma()[0])
+        return self.sim.replace(gamma=float(self._learner_gamma()[0]))
 
     def eval_sim(self, observation: str | None = None) -> SimConfig:
         """The SimConfig of the evaluation env: ``sim`` without the shaping terms (they do not

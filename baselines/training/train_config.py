@@ -226,8 +226,8 @@ class TrainConfig(RunConfig):
         """Defaults updated by :attr:`hyperparameters`."""
         return {**default_hyperparameters(self.algo, self.sim.observation), **self.hyperparameters}
 
-    def _learner_gamma(self) -> tuple[float, str]:
-        return float(self.hp["gamma"]), "hyperparameters['gamma']"
+    def _learner_gamma(self) -> tuple[Any, str]:
+        return self.hp["gamma"], "hyperparameters['gamma']"
 
     _FORMAT = FORMAT
     _VERSION = VERSION

@@ -249,6 +249,8 @@ def test_batched_ppo__finished_uavs_do_not_enter_the_loss():
         ({"n_steps": 0}, "n_steps"),
         ({"batch_size": 2.5}, "batch_size"),
         ({"learning_rate": -1.0}, "learning_rate"),
+        ({"gamma": "x"}, "gamma='x'"),
+        ({"gamma": None}, "gamma=None"),
         ({"algo": "a2c"}, "algo"),
         ({"policy": "cnn"}, "policy"),
         ({"net_arch": [64, 0]}, "net_arch"),
