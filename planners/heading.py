@@ -42,10 +42,7 @@ heading must swing to the bearing of the target). Without the turn bound, zero-r
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import ParamSpec
 
 import numba
 import numpy as np
@@ -556,40 +553,22 @@ def _raise_no_path(w, grid: Grid, o: int, t: int, offsets, allowed: NDArray[np.b
     )
 
 
-_P = ParamSpec("_P")
-
-
-def _returning_path(plan: Callable[_P, HeadingPlan], name: str, doc: str) -> Callable[_P, Path]:
-    """``plan`` with the same parameters, returning only ``plan(...).path``.
-
-    The parameters stay spelt out once, in ``plan``: type checkers read them through ``_P``,
-    help() and ``inspect.signature`` through ``__signature__`` (``plan``'s, returning Path).
-    """
-
-    def path_only(*args: _P.args, **kwargs: _P.kwargs) -> Path:
-        return plan(*args, **kwargs).path
-
-    path_only.__name__ = path_only.__qualname__ = name
-    path_only.__doc__ = doc
-    path_only.__annotations__ = {**plan.__annotations__, "return": "Path"}
-    path_only.__signature__ = inspect.signature(plan).replace(return_annotation="Path")  # type: ignore[attr-defined]
-    return path_only
-
-
-plan_heading_path = _returning_path(
-    plan_heading,
-    "plan_heading_path",
+# plan_heading's parameters again on purpose: a typed wrapper that returns only its Path.
+def plan_heading_path(
+    risk: RiskMap,
+    origin: object,
+    target: object,
+    c: float = 0.0,
+    turn_penalty: float = 0.0,
+    max_turn: int | None = None,
+    initial_heading: int | None = None,
+    r_min: float | None = None,
+) -> Path:
     """:func:`plan_heading`, returning only the :class:`Path` (what ``planners.plan_path`` returns).
 
-    Takes the parameters of :func:`plan_heading`. ``Path.cost`` is the link-weight sum without
-    turn costs; use :func:`turn_cost` / :func:`count_heading_changes` on its cells, or
-    :func:`plan_heading`, for the turns.
-
-    Examples
-    --------
-    >>> from uavthreat_env import SquareGrid, RiskMap
-    >>> risk = RiskMap.from_kill_probability(SquareGrid(3, 3, connectivity=4), 0.0)
-    >>> plan_heading_path(risk, (0, 0), (2, 2), c=1.0, turn_penalty=0.5).cost
-    4.0
-    """,
-)
+    ``Path.cost`` is the link-weight sum without turn costs; use :func:`turn_cost` /
+    :func:`count_heading_changes` on its cells, or :func:`plan_heading`, for the turns.
+    """
+    return plan_heading(
+        risk, origin, target, c, turn_penalty, max_turn, initial_heading, r_min
+    ).path
