@@ -61,6 +61,7 @@ from uavthreat.experiments.generalisation import (
     reference_on_map_set,
     verify_map_set,
 )
+from uavthreat_env.atomic import write_text_atomic
 from uavthreat_env.sim import resolve_scenario
 
 T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
@@ -135,7 +136,7 @@ def trained(
     if n_maps is not None:
         row["n_maps"] = n_maps
         row["distinct_maps_flown"] = distinct_maps_flown(config)
-    _write(info, json.dumps(row))
+    write_text_atomic(info, json.dumps(row))
     return res.model, config, row
 
 
@@ -239,16 +240,9 @@ def _cmd_options(a: argparse.Namespace) -> str:
     return out + "".join(f" --hp {x}" for x in a.hp)
 
 
-def _write(path: Path, text: str) -> None:
-    """Write ``path`` whole or not at all (a temporary file, then a rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _save(out: Path, name: str, payload: dict, text: str) -> None:
-    _write(out / f"{name}.json", json.dumps(payload, indent=1))
-    _write(out / f"{name}.md", text)
+    write_text_atomic(out / f"{name}.json", json.dumps(payload, indent=1))
+    write_text_atomic(out / f"{name}.md", text)
 
 
 # ----------------------------------------------------------------------------- experiments
