@@ -103,6 +103,8 @@ def _doc():
         (lambda d: d["agents"]["ppo"]["hyperparameters"].update(timesteps=5), "timesteps"),
         (lambda d: d["agents"]["mappo"].update(tasks="some"), "agents.mappo.tasks"),
         (lambda d: d["agents"]["ppo"]["sim"].update(reward="x"), "agents.ppo.sim.reward"),
+        # the discount has one name, the hyperparameter gamma
+        (lambda d: d["agents"]["ppo"]["sim"].update(gamma=0.9), "agents.ppo.sim.gamma"),
         (lambda d: d["agents"]["dagger-vin"].update(max_timesteps=0), "max_timesteps"),
         (lambda d: d["agents"].update(oracle={"kind": "baseline"}), "agents.oracle"),
         (lambda d: d["agents"]["reference"].update(algo="ppo"), "agents.reference.algo"),
