@@ -72,6 +72,7 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
     ("state critic", "mappo", {}, {}),
     ("state critic, ent_coef 0.003", "mappo", {"ent_coef": 0.003}, {}),
     ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
+    ("planner-structured network (vin) on the grid", None, {"policy": "vin"}, {"observation": "grid"}),
 )
 #: Maps of the training range (never the test maps) that ``ppo-random15`` flies beside the 10
 #: validation maps: on those 10 the settings score alike (PPO 0.89, the reference 0.89) while the
@@ -247,7 +248,9 @@ def random15(suite, pinned, seeds: list[int]) -> None:
             ):
                 policy = result.trainer.policy(deterministic=det, seed=seed)
                 out.append(
-                    validation_success(task, policy, eps, local_size=cfg.local_size, maps=maps)
+                    validation_success(
+                        task, policy, eps, cfg.flies, local_size=cfg.local_size, maps=maps
+                    )
                 )
         print(
             f"| {label} | {np.mean(tune):.3f} | {', '.join(f'{x:.3f}' for x in tune)} | "

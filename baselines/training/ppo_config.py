@@ -21,9 +21,11 @@ Hyperparameters (defaults: the recipe of ``docs/benchmarks.md``, "Batched PPO")
                   loss (mean squared error); ``max_grad_norm`` global gradient-norm clip
 ``normalize_advantage`` advantages normalised per minibatch (as SB3)
 ``mask_actions``  illegal moves (the observation's ``action_mask``) get logit -inf: never sampled
-``policy``        ``"mlp"`` (``local`` observation) or ``"cnn"`` (``grid`` / ``egocentric``);
-                  ``"auto"`` picks by observation; ``net_arch`` MLP widths; ``features_dim``
-                  width of the CNN's dense layer
+``policy``        ``"mlp"`` (``local`` observation), ``"cnn"`` (``grid`` / ``egocentric``) or
+                  ``"vin"`` (``grid`` of a square grid: the planner-structured network,
+                  :mod:`~baselines.training.ppo_networks`); ``"auto"`` picks ``mlp`` or ``cnn``
+                  by observation; ``net_arch`` MLP widths; ``features_dim`` width of the
+                  CNN's dense layer
 ``critic``        ``"local"``: V of the UAV's own observation (PPO, IPPO); ``"state"``: V of the
                   episode's global state and the UAV's index, MAPPO's critic, which ``ppo`` /
                   ``ippo`` may take too (an asymmetric actor-critic: the actor still flies on its
@@ -56,6 +58,7 @@ from uavthreat_env.validation import check_bool, check_choice, check_int, check_
 
 __all__ = [
     "PPO_ALGOS",
+    "PPO_POLICIES",
     "PPO_SIM",
     "CNN_PRESET",
     "PPOConfig",
@@ -65,6 +68,8 @@ __all__ = [
 ]
 
 PPO_ALGOS = ("ppo", "ippo", "mappo")
+#: The networks of :mod:`baselines.training.ppo_networks` (``policy``; ``"auto"`` besides).
+PPO_POLICIES = ("mlp", "cnn", "vin")
 FORMAT = "uavthreat-ppo-config"
 VERSION = 1
 CONFIG_NAME = "config.json"
@@ -141,7 +146,7 @@ class PPOConfig(RunConfig):
     torch_threads: int | None = None
 
     def __post_init__(self) -> None:
-        self._check_run(PPO_ALGOS, ("mlp", "cnn"), "drop it")
+        self._check_run(PPO_ALGOS, PPO_POLICIES, "drop it")
         put = object.__setattr__
         for name in _INTS:
             put(self, name, check_int(name, getattr(self, name), 1))
@@ -162,10 +167,12 @@ class PPOConfig(RunConfig):
                 "critic='local' with algo='mappo': MAPPO's critic reads the global state; a "
                 "critic on the UAV's own observation is algo='ippo'."
             )
-        if (self.policy == "cnn") != (self.sim.observation in IMAGE_OBSERVATIONS):
+        reads = {"mlp": ("local",), "cnn": IMAGE_OBSERVATIONS, "vin": ("grid",)}[self.policy]
+        if self.sim.observation not in reads:
             raise ValueError(
                 f"policy={self.policy!r} does not read observation={self.sim.observation!r}: "
-                "use policy='mlp' with 'local' and 'cnn' with 'grid' or 'egocentric'."
+                "use policy='mlp' with 'local', 'cnn' with 'grid' or 'egocentric', and 'vin' "
+                "with 'grid'."
             )
         arch = self.net_arch
         if not isinstance(arch, (list, tuple)) or not all(

@@ -17,6 +17,15 @@ a dense layer of ``features_dim`` over the 6 x 6 patches, then the two heads. Wh
 two CPU cores asks for few activations (``benchmarks/bench_training.py``), so cells are seen
 through 5 x 5 patches and distant cells are related by the dense layer only; a planner-like
 network (``baselines.networks``) is the map-wide policy to use for quality.
+
+``policy="vin"`` (the ``grid`` image of a square grid) is that planner-structured network,
+trained by PPO from the reward alone: :class:`~baselines.networks.planner_vin.PlannerVIN` (a
+learned per-cell cost from P(S), K rounds of the Bellman-Ford min, the Q read-out at the UAV's
+cell) with :class:`~baselines.networks.planner_vin.QHead` as the actor (logits ``-(Q - min Q) /
+T``, a learned temperature) and, for the local critic, an MLP of ``net_arch`` over the read-out
+(the relative Q values and the UAV's own cost-to-go). Nothing in it is copied from the planner:
+the cost network starts from random weights; what it shares with the planner is the structure
+of a shortest-path computation (a Value Iteration Network, Tamar et al. 2016).
 """
 
 from __future__ import annotations
@@ -24,10 +33,21 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["ActorCritic", "GridCNN", "mlp", "grid_cnn", "masked_logits", "make_network", "NEG"]
+__all__ = [
+    "ActorCritic",
+    "GridCNN",
+    "mlp",
+    "grid_cnn",
+    "planner_vin",
+    "masked_logits",
+    "make_network",
+    "NEG",
+    "VIN_TEMPERATURE",
+]
 
 #: The logit of a masked action (finite, so that 0 x logit stays 0 in the entropy).
 NEG = -1e9
@@ -108,6 +128,27 @@ class GridCNN(nn.Module):
         return self.dense(self.conv(x).flatten(1))
 
 
+#: The starting temperature of the ``vin`` actor's softmax over ``-Q`` (that of the SB3 engine's
+#: ``PlannerPolicy``, :func:`baselines.networks.planner_vin.planner_policy_kwargs`).
+VIN_TEMPERATURE = 0.05
+
+
+def planner_vin(shape: Sequence[int], n_actions: int) -> nn.Module:
+    """The :class:`~baselines.networks.planner_vin.PlannerVIN` of ``policy="vin"`` on (C, rows,
+    cols) grid images whose actions are the 8 (or 4) moves of a square grid."""
+    from gymnasium import spaces
+
+    from baselines.networks.planner_vin import PlannerVIN
+
+    if n_actions not in (4, 8):
+        raise ValueError(
+            f"policy='vin' reads the moves of a square grid (8 or 4) but the task has "
+            f"{n_actions} actions: use policy='cnn' (hexagonal grids, heading kinematics)."
+        )
+    box = spaces.Box(0.0, 1.0, tuple(int(x) for x in shape), dtype=np.float32)
+    return PlannerVIN(box, connectivity=n_actions)
+
+
 def grid_cnn(shape: Sequence[int], features_dim: int) -> GridCNN:
     """The :class:`GridCNN` of ``policy="cnn"``."""
     return GridCNN(shape, features_dim)
@@ -119,9 +160,9 @@ class ActorCritic(nn.Module):
     Parameters
     ----------
     obs_shape : tuple
-        Shape of one UAV's observation: (D,) for ``mlp``, (C, rows, cols) for ``cnn``.
+        Shape of one UAV's observation: (D,) for ``mlp``, (C, rows, cols) for ``cnn``/``vin``.
     n_actions : int
-    policy : {"mlp", "cnn"}
+    policy : {"mlp", "cnn", "vin"}
     critic : {"local", "state"}
         ``"local"``: V(own observation) (PPO, IPPO); ``"state"``: V(global state, UAV index)
         (MAPPO).
@@ -156,9 +197,20 @@ class ActorCritic(nn.Module):
             self.pi_body = grid_cnn(obs_shape, features_dim)  # shared by both heads
             self.vf_body = None
             width = features_dim
+        elif policy == "vin":
+            self.pi_body, self.vf_body = planner_vin(obs_shape, n_actions), None
+            width = n_actions + 1  # the read-out: D relative Q values and the own V
         else:
-            raise ValueError(f"policy={policy!r} is unknown: give 'mlp' or 'cnn'.")
-        self.pi_head = _init(nn.Linear(width, n_actions), 0.01)
+            raise ValueError(f"policy={policy!r} is unknown: give 'mlp', 'cnn' or 'vin'.")
+        if policy == "vin":
+            from baselines.networks.planner_vin import QHead
+
+            self.pi_head: nn.Module = QHead(n_actions, VIN_TEMPERATURE)
+            if critic == "local":  # the read-out is a few numbers: an MLP over it
+                self.vf_body = mlp(width, net_arch)
+                width = net_arch[-1] if net_arch else width
+        else:
+            self.pi_head = _init(nn.Linear(width, n_actions), 0.01)
         if critic == "local":
             self.vf_head = _init(nn.Linear(width, 1), 1.0)
         elif critic == "state":
@@ -189,8 +241,7 @@ class ActorCritic(nn.Module):
         h = self.pi_body(obs)
         logits = self.pi_head(h)
         if self.critic_kind == "local":
-            hv = h if self.vf_body is None else self.vf_body(obs)
-            return logits, self.vf_head(hv).squeeze(-1)
+            return logits, self.vf_head(self._critic_features(obs, h)).squeeze(-1)
         return logits, self.state_value(state, uav)
 
     def value(
@@ -202,8 +253,16 @@ class ActorCritic(nn.Module):
         """(N,) state values."""
         if self.critic_kind == "state":
             return self.state_value(state, uav)
-        h = self.pi_body(obs) if self.vf_body is None else self.vf_body(obs)
-        return self.vf_head(h).squeeze(-1)
+        return self.vf_head(self._critic_features(obs, None)).squeeze(-1)
+
+    def _critic_features(self, obs: torch.Tensor, h: torch.Tensor | None) -> torch.Tensor:
+        """The local critic's features: the shared body's ``h`` (cnn), the critic's own MLP
+        over the observation (mlp) or over the shared read-out (vin)."""
+        if self.vf_body is None:
+            return self.pi_body(obs) if h is None else h
+        if self.policy_kind == "vin":
+            return self.vf_body(self.pi_body(obs) if h is None else h)
+        return self.vf_body(obs)
 
     def state_value(self, state: torch.Tensor | None, uav: torch.Tensor | None) -> torch.Tensor:
         """(N,) centralised values from the global ``state`` and the UAV index ``uav``."""
