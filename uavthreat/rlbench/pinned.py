@@ -13,10 +13,9 @@ The file (format ``uavthreat-rlbench-configs``)::
      "agents": {NAME: {"kind": "baseline" | "batched-ppo" | "imitation", ...}}}
 
 ``baseline``     ``random``, ``greedy``, ``reference`` or ``reference-optimize`` (no training;
-                 ``tasks`` only: ``all`` or ``team``).
+                 ``tasks`` only).
 ``batched-ppo``  the batched PPO / IPPO / MAPPO trainer (:mod:`baselines.training.batched_ppo`):
-                 ``algo`` (``ppo``, ``ippo``, ``mappo``), ``tasks`` (``all``, or ``team``: the
-                 tasks with m > 1 only), ``hyperparameters`` (fields of
+                 ``algo`` (``ppo``, ``ippo``, ``mappo``), ``tasks``, ``hyperparameters`` (fields of
                  :class:`~baselines.training.ppo_config.PPOConfig`) and ``sim`` (the training
                  reward: ``reward_weights``, ``progress_potential``; ``observation``,
                  ``local_size``). Training may use the shaping terms; the score is the test
@@ -25,6 +24,9 @@ The file (format ``uavthreat-rlbench-configs``)::
                  ``algo`` (``bc``, ``dagger``), ``policy``, ``observation``, ``tasks``,
                  ``hyperparameters`` and ``max_timesteps`` (UAV-steps flown at most, below the
                  task's budget: imitation needs far fewer samples than RL).
+
+``tasks`` says which of the suite's tasks an agent flies: ``all`` (the default), ``team`` (the
+tasks with m > 1), or a tier's name (``easy``, ``medium``, ``hard``: that tier's tasks).
 
 A trained agent may carry ``tiers``: settings of one tier of the suite (``easy``, ``medium``,
 ``hard``) over the entry's own, e.g. ``"tiers": {"easy": {"hyperparameters": {"n_epochs":
@@ -101,6 +103,8 @@ _TASK_FIELDS = {
     "eval_every",
     "eval_episodes",
 }
+#: What an entry's ``tasks`` may say: every task, the team tasks, or one tier's.
+TASK_SELECTIONS = ("all", "team", *TIERS)
 #: The hyperparameters a batched-ppo config may set: PPOConfig's own fields but the task's.
 _PPO_KEYS = {f.name for f in dataclasses.fields(PPOConfig)} - _TASK_FIELDS
 #: The sim keys of a batched-ppo entry (the discount is the hyperparameter ``gamma``: one name).
@@ -128,8 +132,10 @@ class AgentConfig:
         return self.tiers.get(task.tier, self)
 
     def applies_to(self, task: Task) -> bool:
-        """Whether the agent flies ``task`` (``tasks="team"``: teams only)."""
-        return self.tasks == "all" or task.team
+        """Whether the agent flies ``task`` (``tasks``: ``all``, ``team`` or a tier; module doc)."""
+        if self.tasks == "team":
+            return task.team
+        return self.tasks in ("all", task.tier)
 
     @property
     def flies(self) -> str:
@@ -240,8 +246,8 @@ def _agent(source: str, name: str, d: Any, where: str = "") -> AgentConfig:
         raise _fail(source, where, f"a baseline is one of {list(_BASELINES)}, not {name!r}.")
     required = {"kind"} if kind == "baseline" else {"kind", "algo", "hyperparameters"}
     _check_keys(source, f"{where}.", d, _AGENT_KEYS[kind], required)
-    if d.get("tasks", "all") not in ("all", "team"):
-        raise _fail(source, f"{where}.tasks", f"{d['tasks']!r} is not 'all' or 'team'.")
+    if d.get("tasks", "all") not in TASK_SELECTIONS:
+        raise _fail(source, f"{where}.tasks", f"{d['tasks']!r} is not one of {TASK_SELECTIONS}.")
     hp = d.get("hyperparameters", {})
     if not isinstance(hp, dict):
         raise _fail(source, f"{where}.hyperparameters", f"{hp!r} is not an object.")

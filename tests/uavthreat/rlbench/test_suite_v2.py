@@ -96,12 +96,32 @@ def _doc():
 
 
 @pytest.mark.parametrize(
+    "tasks, flies",
+    [
+        ("all", None),
+        ("team", lambda t: t.team),
+        ("easy", lambda t: t.tier == "easy"),
+        ("hard", lambda t: t.tier == "hard"),
+    ],
+)
+def test_configs__tasks_names_all_the_team_or_a_tier(tasks, flies):
+    doc = _doc()
+    doc["agents"]["ppo"]["tasks"] = tasks
+    cfg = parse_configs(doc).agent("ppo")
+    v2 = get_suite("v2")
+    got = {t.name for t in v2.tasks if cfg.applies_to(t)}
+    want = {t.name for t in v2.tasks if flies is None or flies(t)}
+    assert got == want and got
+
+
+@pytest.mark.parametrize(
     "edit, key",
     [
         (lambda d: d["agents"]["ppo"]["hyperparameters"].update(learning_rate=-1), "learning_rate"),
         (lambda d: d["agents"]["ppo"]["hyperparameters"].update(lr=0.1), "hyperparameters.lr"),
         (lambda d: d["agents"]["ppo"]["hyperparameters"].update(timesteps=5), "timesteps"),
         (lambda d: d["agents"]["mappo"].update(tasks="some"), "agents.mappo.tasks"),
+        (lambda d: d["agents"]["ppo"].update(tasks="Easy"), "agents.ppo.tasks: 'Easy' is not"),
         (lambda d: d["agents"]["ppo"]["sim"].update(reward="x"), "agents.ppo.sim.reward"),
         # the discount has one name, the hyperparameter gamma
         (lambda d: d["agents"]["ppo"]["sim"].update(gamma=0.9), "agents.ppo.sim.gamma"),
