@@ -72,7 +72,12 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
     ("state critic", "mappo", {}, {}),
     ("state critic, ent_coef 0.003", "mappo", {"ent_coef": 0.003}, {}),
     ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
-    ("planner-structured network (vin) on the grid", None, {"policy": "vin"}, {"observation": "grid"}),
+    (
+        "planner-structured network (vin) on the grid",
+        None,
+        {"policy": "vin"},
+        {"observation": "grid"},
+    ),
 )
 #: Maps of the training range (never the test maps) that ``ppo-random15`` flies beside the 10
 #: validation maps: on those 10 the settings score alike (PPO 0.89, the reference 0.89) while the

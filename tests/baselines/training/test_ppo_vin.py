@@ -78,7 +78,7 @@ def test_batched_ppo__vin_trains_its_cost_and_reloads(tmp_path, algo):
     before = [p.detach().clone() for p in tr.model.pi_body.cost_net.parameters()]
     tr.learn(cfg.timesteps)
     after = list(tr.model.pi_body.cost_net.parameters())
-    assert any(not torch.equal(a, b) for a, b in zip(after, before))  # the cost is learned
+    assert any(not torch.equal(a, b) for a, b in zip(after, before, strict=True))
     save_run(tmp_path, cfg, tr.model)
     model, loaded = load_run(tmp_path)
     assert loaded == cfg and loaded.policy == "vin"
