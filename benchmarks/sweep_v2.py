@@ -73,9 +73,9 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
     ("state critic, ent_coef 0.003", "mappo", {"ent_coef": 0.003}, {}),
     ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
     (
-        "planner-structured network (vin) on the grid",
+        "planner-structured network (planner-vin) on the grid",
         None,
-        {"policy": "vin"},
+        {"policy": "planner-vin"},
         {"observation": "grid"},
     ),
 )

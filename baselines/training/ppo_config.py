@@ -22,7 +22,7 @@ Hyperparameters (defaults: the recipe of ``docs/benchmarks.md``, "Batched PPO")
 ``normalize_advantage`` advantages normalised per minibatch (as SB3)
 ``mask_actions``  illegal moves (the observation's ``action_mask``) get logit -inf: never sampled
 ``policy``        ``"mlp"`` (``local`` observation), ``"cnn"`` (``grid`` / ``egocentric``) or
-                  ``"vin"`` (``grid`` of a square grid: the planner-structured network,
+                  ``"planner-vin"`` (``grid`` of a square grid: the planner-structured network,
                   :mod:`~baselines.training.ppo_networks`); ``"auto"`` picks ``mlp`` or ``cnn``
                   by observation; ``net_arch`` MLP widths; ``features_dim`` width of the
                   CNN's dense layer
@@ -69,7 +69,7 @@ __all__ = [
 
 PPO_ALGOS = ("ppo", "ippo", "mappo")
 #: The networks of :mod:`baselines.training.ppo_networks` (``policy``; ``"auto"`` besides).
-PPO_POLICIES = ("mlp", "cnn", "vin")
+PPO_POLICIES = ("mlp", "cnn", "planner-vin")
 FORMAT = "uavthreat-ppo-config"
 VERSION = 1
 CONFIG_NAME = "config.json"
@@ -167,11 +167,13 @@ class PPOConfig(RunConfig):
                 "critic='local' with algo='mappo': MAPPO's critic reads the global state; a "
                 "critic on the UAV's own observation is algo='ippo'."
             )
-        reads = {"mlp": ("local",), "cnn": IMAGE_OBSERVATIONS, "vin": ("grid",)}[self.policy]
+        reads = {"mlp": ("local",), "cnn": IMAGE_OBSERVATIONS, "planner-vin": ("grid",)}[
+            self.policy
+        ]
         if self.sim.observation not in reads:
             raise ValueError(
                 f"policy={self.policy!r} does not read observation={self.sim.observation!r}: "
-                "use policy='mlp' with 'local', 'cnn' with 'grid' or 'egocentric', and 'vin' "
+                "use policy='mlp' with 'local', 'cnn' with 'grid' or 'egocentric', and 'planner-vin' "
                 "with 'grid'."
             )
         arch = self.net_arch

@@ -18,7 +18,7 @@ two CPU cores asks for few activations (``benchmarks/bench_training.py``), so ce
 through 5 x 5 patches and distant cells are related by the dense layer only; a planner-like
 network (``baselines.networks``) is the map-wide policy to use for quality.
 
-``policy="vin"`` (the ``grid`` image of a square grid) is that planner-structured network,
+``policy="planner-vin"`` (the ``grid`` image of a square grid) is that planner-structured network,
 trained by PPO from the reward alone: :class:`~baselines.networks.planner_vin.PlannerVIN` (a
 learned per-cell cost from P(S), K rounds of the Bellman-Ford min, the Q read-out at the UAV's
 cell) with :class:`~baselines.networks.planner_vin.QHead` as the actor (logits ``-(Q - min Q) /
@@ -128,13 +128,13 @@ class GridCNN(nn.Module):
         return self.dense(self.conv(x).flatten(1))
 
 
-#: The starting temperature of the ``vin`` actor's softmax over ``-Q`` (that of the SB3 engine's
+#: The starting temperature of the ``planner-vin`` actor's softmax over ``-Q`` (that of the SB3 engine's
 #: ``PlannerPolicy``, :func:`baselines.networks.planner_vin.planner_policy_kwargs`).
 VIN_TEMPERATURE = 0.05
 
 
 def planner_vin(shape: Sequence[int], n_actions: int) -> nn.Module:
-    """The :class:`~baselines.networks.planner_vin.PlannerVIN` of ``policy="vin"`` on (C, rows,
+    """The :class:`~baselines.networks.planner_vin.PlannerVIN` of ``policy="planner-vin"`` on (C, rows,
     cols) grid images whose actions are the 8 (or 4) moves of a square grid."""
     from gymnasium import spaces
 
@@ -142,7 +142,7 @@ def planner_vin(shape: Sequence[int], n_actions: int) -> nn.Module:
 
     if n_actions not in (4, 8):
         raise ValueError(
-            f"policy='vin' reads the moves of a square grid (8 or 4) but the task has "
+            f"policy='planner-vin' reads the moves of a square grid (8 or 4) but the task has "
             f"{n_actions} actions: use policy='cnn' (hexagonal grids, heading kinematics)."
         )
     box = spaces.Box(0.0, 1.0, tuple(int(x) for x in shape), dtype=np.float32)
@@ -160,9 +160,9 @@ class ActorCritic(nn.Module):
     Parameters
     ----------
     obs_shape : tuple
-        Shape of one UAV's observation: (D,) for ``mlp``, (C, rows, cols) for ``cnn``/``vin``.
+        Shape of one UAV's observation: (D,) for ``mlp``, (C, rows, cols) for ``cnn``/``planner-vin``.
     n_actions : int
-    policy : {"mlp", "cnn", "vin"}
+    policy : {"mlp", "cnn", "planner-vin"}
     critic : {"local", "state"}
         ``"local"``: V(own observation) (PPO, IPPO); ``"state"``: V(global state, UAV index)
         (MAPPO).
@@ -197,12 +197,12 @@ class ActorCritic(nn.Module):
             self.pi_body = grid_cnn(obs_shape, features_dim)  # shared by both heads
             self.vf_body = None
             width = features_dim
-        elif policy == "vin":
+        elif policy == "planner-vin":
             self.pi_body, self.vf_body = planner_vin(obs_shape, n_actions), None
             width = n_actions + 1  # the read-out: D relative Q values and the own V
         else:
-            raise ValueError(f"policy={policy!r} is unknown: give 'mlp', 'cnn' or 'vin'.")
-        if policy == "vin":
+            raise ValueError(f"policy={policy!r} is unknown: give 'mlp', 'cnn' or 'planner-vin'.")
+        if policy == "planner-vin":
             from baselines.networks.planner_vin import QHead
 
             self.pi_head: nn.Module = QHead(n_actions, VIN_TEMPERATURE)
@@ -257,10 +257,10 @@ class ActorCritic(nn.Module):
 
     def _critic_features(self, obs: torch.Tensor, h: torch.Tensor | None) -> torch.Tensor:
         """The local critic's features: the shared body's ``h`` (cnn), the critic's own MLP
-        over the observation (mlp) or over the shared read-out (vin)."""
+        over the observation (mlp) or over the shared read-out (planner-vin)."""
         if self.vf_body is None:
             return self.pi_body(obs) if h is None else h
-        if self.policy_kind == "vin":
+        if self.policy_kind == "planner-vin":
             return self.vf_body(self.pi_body(obs) if h is None else h)
         return self.vf_body(obs)
 

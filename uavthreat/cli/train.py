@@ -8,7 +8,8 @@ every ``--algo`` but ``ippo``/``mappo``, checkpoints, ``--resume``, ``--init-fro
 policies) and ``rllib``. The default, ``auto``, is ``batched`` for ``--algo ppo``, ``ippo`` and
 ``mappo`` unless an option only the SB3 engine has is given (``--resume``,
 ``--checkpoint-every``, ``--init-from``, ``--policy`` other than ``mlp``/``cnn``), and ``sb3``
-otherwise. ``--log-dir DIR`` (batched engine) writes a TensorBoard event file and ``train.csv``
+otherwise; ``--engine batched --policy planner-vin`` (and ``--algo ippo|mappo --policy
+planner-vin``) trains the planner-structured network with batched PPO. ``--log-dir DIR`` (batched engine) writes a TensorBoard event file and ``train.csv``
 per run under ``DIR/<algo>-<scenario>-seed<S>/``. The batched engine's run directory holds
 ``config.json`` and ``model.pt`` (a ``state_dict``; ``uavthreat evaluate --model DIR`` reads it),
 its hyperparameters are ``--hp`` keys named as :class:`~baselines.training.ppo_config.PPOConfig`'s
@@ -484,10 +485,18 @@ def resolve_engine(args: argparse.Namespace) -> str:
         or getattr(args, "init_from", None) is not None
         or args.policy not in (None, "mlp", "cnn")
     )
+    if (
+        algo in ("ippo", "mappo")
+        and args.policy == "planner-vin"
+        and not (
+            args.resume or args.checkpoint_every is not None or getattr(args, "init_from", None)
+        )
+    ):
+        return "batched"  # the planner-structured network is the batched engine's too
     if algo in ("ippo", "mappo") and sb3_only:
         raise ValueError(
-            f"--algo {algo}: --resume, --checkpoint-every, --init-from and the VIN policies are "
-            "options of the sb3 engine; drop them."
+            f"--algo {algo}: --resume, --checkpoint-every, --init-from and the policies "
+            "vin and team-planner-vin are options of the sb3 engine; drop them."
         )
     return "batched" if algo in BATCHED_ALGOS and not sb3_only else "sb3"
 
@@ -497,7 +506,7 @@ def ppo_config_from_args(args: argparse.Namespace):
     from baselines.training.ppo_config import PPO_SIM, PPOConfig
 
     d = resolve_defaults(args)
-    observation = args.observation or ("grid" if args.policy == "cnn" else "local")
+    observation = args.observation or ("grid" if args.policy in ("cnn", "planner-vin") else "local")
     hp = dict(args.hyperparameters)
     fields = set(PPOConfig.__dataclass_fields__) - {"algo", "scenario", "scenario_kwargs", "sim"}
     unknown = sorted(set(hp) - fields)

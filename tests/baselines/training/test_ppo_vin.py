@@ -1,4 +1,4 @@
-"""Tests of the batched trainer's ``policy="vin"``: PPO over the planner-structured network."""
+"""Tests of the batched trainer's ``policy="planner-vin"``: PPO over the planner-structured network."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def test_vin_actor__with_eq7_costs_takes_an_optimal_move_from_every_cell(seed):
     the most probable action from every free cell is one of the planner's optimal moves."""
     sc = random_areas(9, 11, k=4, seed=seed)
     box = observation_box("grid", sc.grid)
-    net = ActorCritic(box.shape, 8, policy="vin")
+    net = ActorCritic(box.shape, 8, policy="planner-vin")
     c = 0.05
     _eq7_cost(net.pi_body, c)
     sim = BatchSim(sc, n_envs=1, seed=0)
@@ -60,20 +60,26 @@ def test_vin_actor__with_eq7_costs_takes_an_optimal_move_from_every_cell(seed):
 
 
 def test_ppo_config__vin_reads_the_grid_of_a_square_grid():
-    assert PPOConfig(scenario="tiny", observation="grid", policy="vin").policy == "vin"
-    with pytest.raises(ValueError, match="policy='vin' does not read observation='local'"):
-        PPOConfig(scenario="tiny", policy="vin")
-    with pytest.raises(ValueError, match="policy='vin'.*'grid'"):
-        PPOConfig(scenario="tiny", observation="egocentric", policy="vin")
+    assert (
+        PPOConfig(scenario="tiny", observation="grid", policy="planner-vin").policy == "planner-vin"
+    )
+    with pytest.raises(ValueError, match="policy='planner-vin' does not read observation='local'"):
+        PPOConfig(scenario="tiny", policy="planner-vin")
+    with pytest.raises(ValueError, match="policy='planner-vin'.*'grid'"):
+        PPOConfig(scenario="tiny", observation="egocentric", policy="planner-vin")
     box = observation_box("grid", random_areas(5, 5, k=1, grid="hex", seed=0).grid)
-    with pytest.raises(ValueError, match="policy='vin' reads the moves of a square grid.*6"):
-        ActorCritic(box.shape, 6, policy="vin")
+    with pytest.raises(
+        ValueError, match="policy='planner-vin' reads the moves of a square grid.*6"
+    ):
+        ActorCritic(box.shape, 6, policy="planner-vin")
 
 
 @pytest.mark.parametrize("algo", ["ppo", "mappo"])
 def test_batched_ppo__vin_trains_its_cost_and_reloads(tmp_path, algo):
     team = {"n_uavs": 2, "reward": "at_least_k"} if algo == "mappo" else {}
-    cfg = PPOConfig(**SMALL, **team, algo=algo, observation="grid", policy="vin", timesteps=300)
+    cfg = PPOConfig(
+        **SMALL, **team, algo=algo, observation="grid", policy="planner-vin", timesteps=300
+    )
     tr = BatchedPPO(cfg)
     before = [p.detach().clone() for p in tr.model.pi_body.cost_net.parameters()]
     tr.learn(cfg.timesteps)
@@ -81,7 +87,7 @@ def test_batched_ppo__vin_trains_its_cost_and_reloads(tmp_path, algo):
     assert any(not torch.equal(a, b) for a, b in zip(after, before, strict=True))
     save_run(tmp_path, cfg, tr.model)
     model, loaded = load_run(tmp_path)
-    assert loaded == cfg and loaded.policy == "vin"
+    assert loaded == cfg and loaded.policy == "planner-vin"
     obs = torch.from_numpy(tr.env.obs[:4])
     assert torch.equal(model.logits(obs), tr.model.logits(obs))
 
@@ -90,7 +96,12 @@ def test_batched_ppo__vin_learns_the_detour_of_tiny():
     """From the reward alone (random cost weights at the start), a short run flies ``tiny``'s
     zero-risk detour, the map's only safe route (the direct one arrives 0.4^3 of the time)."""
     cfg = PPOConfig(
-        scenario="tiny", observation="grid", policy="vin", n_episodes=64, batch_size=256, seed=0
+        scenario="tiny",
+        observation="grid",
+        policy="planner-vin",
+        n_episodes=64,
+        batch_size=256,
+        seed=0,
     )
     tr = BatchedPPO(cfg).learn(30_000)
     from uavthreat_env.batch_evaluation import evaluate_policy_batched

@@ -27,6 +27,9 @@ def _args(*argv: str):
         (["--algo", "ppo", "--engine", "sb3"], "sb3"),
         (["--algo", "dqn"], "sb3"),
         ([], "sb3"),  # the imitation default
+        (["--algo", "ppo", "--policy", "planner-vin"], "sb3"),  # SB3's PlannerPolicy, as before
+        (["--algo", "ppo", "--policy", "planner-vin", "--engine", "batched"], "batched"),
+        (["--algo", "mappo", "--policy", "planner-vin"], "batched"),
     ],
 )
 def test_train__engine_rule(argv, engine):
@@ -39,6 +42,8 @@ def test_train__engine_rule(argv, engine):
         (["--algo", "mappo", "--engine", "sb3"], "--engine batched"),
         (["--algo", "dqn", "--engine", "batched"], "ppo, ippo and mappo"),
         (["--algo", "ippo", "--resume"], "sb3 engine"),
+        (["--algo", "ippo", "--policy", "planner-vin", "--resume"], "sb3 engine"),
+        (["--algo", "mappo", "--policy", "vin"], "vin and team-planner-vin"),
     ],
 )
 def test_train__engine_refusals_name_the_fix(argv, match):
@@ -51,6 +56,11 @@ def test_train__hp_keys_of_the_batched_engine():
     assert (cfg.n_steps, cfg.ent_coef, cfg.n_episodes) == (8, 0.02, 1024)
     with pytest.raises(ValueError, match="momentum"):
         ppo_config_from_args(_args("--algo", "ppo", "--hp", "momentum=0.9"))
+
+
+def test_train__batched_planner_vin_reads_the_grid():
+    cfg = ppo_config_from_args(_args("--algo", "mappo", "--policy", "planner-vin", "--n-uavs", "2"))
+    assert (cfg.policy, cfg.sim.observation, cfg.algo) == ("planner-vin", "grid", "mappo")
 
 
 def test_train__mappo_run_logs_and_evaluates(tmp_path, capsys):
