@@ -1,7 +1,8 @@
 """The sweep that picked the configs of ``uavthreat/rlbench/configs/v2.json``.
 
     python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
-                                  [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15,dagger-local]
+                                  [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15,dagger-local,ppo-vin]
+                                  [--vin-settings 0,5] [--vin-tasks tiny,paper-1uav,random15-1uav]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
@@ -17,7 +18,11 @@ per rollout, width, entropy, exposure weight, window, a critic that reads the gl
 scored on the validation maps and on 100 maps of the *training* range (:data:`TUNING_MAPS`; the
 10 validation maps do not separate these settings), never the test maps; the reference's exact
 P beside them. ``dagger-local``: DAgger into the 7x7-window MLP that PPO flies, on the same 100
-maps (what that window allows with the planner as teacher). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
+maps (what that window allows with the planner as teacher). ``ppo-vin``: PPO over the
+planner-structured network on the ``grid`` observation (:data:`VIN_SETTINGS`, over the ``ppo``
+entry with that network), on ``random15-1uav`` as ``ppo-random15`` scores it and on the
+validation maps of ``tiny`` and ``paper-1uav`` (``--vin-settings``, ``--vin-tasks`` pick rows
+and tasks). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
 the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
 shared team policy can score far more sampled). Prints markdown tables (means and the seeds)
@@ -72,11 +77,22 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
     ("state critic", "mappo", {}, {}),
     ("state critic, ent_coef 0.003", "mappo", {"ent_coef": 0.003}, {}),
     ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
+)
+#: ``ppo-vin``: PPO over the planner-structured network (``policy="planner-vin"`` on the
+#: ``grid`` observation), each setting over the ``ppo`` entry with that network: (label,
+#: hyperparameters, reward weights). Scored on ``random15-1uav`` as ``ppo-random15`` is (the
+#: tuning maps and the validation maps) and on the validation maps of the other easy tasks.
+VIN_SETTINGS: tuple[tuple[str, dict, dict], ...] = (
+    ("ppo's entry", {}, {}),
+    ("ent_coef 0.003", {"ent_coef": 0.003}, {}),
+    ("exposure 0.5", {}, {"exposure": 0.5}),
+    ("learning_rate 3e-4", {"learning_rate": 3e-4}, {}),
+    ("n_epochs 10", {"n_epochs": 10}, {}),
+    ("gamma 0.999, step cost 0.001", {"gamma": 0.999}, {"step_cost": 0.001}),
     (
-        "planner-structured network (planner-vin) on the grid",
-        None,
-        {"policy": "planner-vin"},
-        {"observation": "grid"},
+        "gamma 0.999, step cost 0.001, n_epochs 10",
+        {"gamma": 0.999, "n_epochs": 10},
+        {"step_cost": 0.001},
     ),
 )
 #: Maps of the training range (never the test maps) that ``ppo-random15`` flies beside the 10
@@ -111,8 +127,18 @@ def main() -> None:
     p.add_argument("--seeds", default="0,1")
     p.add_argument("--episodes", type=int, default=20)
     names = list(dict.fromkeys(a for a, _ in (*PAIRS, *IMITATION_PAIRS)))
-    names += ["ppo-easy", "ppo-random15", "dagger-local"]
+    names += ["ppo-easy", "ppo-random15", "dagger-local", "ppo-vin"]
     p.add_argument("--agents", default=",".join(names), help=f"some of {','.join(names)}")
+    p.add_argument(
+        "--vin-settings",
+        default=None,
+        help="ppo-vin: the rows of VIN_SETTINGS to run, by index (default: all), e.g. 0,5",
+    )
+    p.add_argument(
+        "--vin-tasks",
+        default=",".join(EASY_TASKS),
+        help=f"ppo-vin: the easy tasks to score on (default {','.join(EASY_TASKS)})",
+    )
     args = p.parse_args()
     agents = args.agents.split(",")
     unknown = set(agents) - set(names)
@@ -160,6 +186,14 @@ def main() -> None:
         random15(suite, pinned, seeds)
     if "dagger-local" in agents:
         dagger_local(suite, pinned, seeds)
+    if "ppo-vin" in agents:
+        rows = range(len(VIN_SETTINGS))
+        if args.vin_settings:
+            rows = [int(i) for i in args.vin_settings.split(",")]
+        tasks = args.vin_tasks.split(",")
+        if not set(tasks) <= set(EASY_TASKS) or not all(0 <= i < len(VIN_SETTINGS) for i in rows):
+            p.error(f"--vin-tasks {args.vin_tasks} / --vin-settings {args.vin_settings}: unknown")
+        ppo_vin(suite, pinned, seeds, [VIN_SETTINGS[i] for i in rows], tasks)
 
 
 def score_ppo(cfg, task, seeds: list[int], episodes: int) -> tuple[list, list, float]:
@@ -217,13 +251,8 @@ def random15(suite, pinned, seeds: list[int]) -> None:
     """The ``ppo-random15`` grid: :data:`RANDOM15_SETTINGS` on ``random15-1uav`` at its budget,
     scored on the validation maps (50 episodes each) and on :data:`TUNING_MAPS` (20 each) with
     the most probable action and sampled; the reference's exact P of arrival beside them."""
-    from planners import plan_path
-
     task = suite.task("random15-1uav")
-    refs = []
-    for maps in (task.val_map_seeds(), TUNING_MAPS):
-        sc = (resolve_scenario(task.scenario, **task.scenario_kwargs, seed=s) for s in maps)
-        refs.append(np.mean([plan_path(x.risk, x.origin_cell, x.target_cell).survival for x in sc]))
+    refs = reference_p(task), reference_p(task, TUNING_MAPS)
     print(
         f"\nReference (exact P of its path): validation {refs[0]:.3f}, tuning maps {refs[1]:.3f}\n"
     )
@@ -263,6 +292,64 @@ def random15(suite, pinned, seeds: list[int]) -> None:
             f"{', '.join(f'{x:.3f}' for x in val)} | {secs:.0f} |",
             flush=True,
         )
+
+
+def reference_p(task, maps=None) -> float:
+    """The reference's exact P of its path, pooled over the validation maps of ``task`` (or
+    ``maps``)."""
+    from planners import plan_path
+
+    ps = []
+    for s in task.val_map_seeds() if maps is None else maps:
+        x = resolve_scenario(task.scenario, **task.scenario_kwargs, **({"seed": s} if s else {}))
+        ps.append(plan_path(x.risk, x.origin_cell, x.target_cell).survival)
+    return float(np.mean(ps))
+
+
+def ppo_vin(suite, pinned, seeds: list[int], settings, tasks: list[str]) -> None:
+    """The ``ppo-vin`` grid: :data:`VIN_SETTINGS` over the ``ppo`` entry with the
+    planner-structured network, at each easy task's budget. ``random15-1uav`` is scored on
+    :data:`TUNING_MAPS` (20 episodes each, the most probable action and sampled) and on its
+    validation maps (50 each), the other tasks on their validation maps (50 each)."""
+    print(
+        "\n| setting | task | P per seed | mean | worst / reference | sampled: mean | "
+        "validation P per seed | train [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for label, hp, weights in settings:
+        for name in tasks:
+            task = suite.task(name)
+            base = pinned.agent("ppo", task)
+            cfg = dataclasses.replace(
+                base,
+                hyperparameters={**base.hyperparameters, "policy": "planner-vin", **hp},
+                sim={
+                    **base.sim,
+                    "observation": "grid",
+                    "reward_weights": {**base.sim["reward_weights"], **weights},
+                },
+            )
+            random15 = name == "random15-1uav"
+            ref = reference_p(task, TUNING_MAPS if random15 else None)
+            det, sampled, val, secs = [], [], [], 0.0
+            for seed in seeds:
+                t0 = time.perf_counter()
+                result = train_ppo(ppo_config(cfg, task, seed), evaluate=False)
+                secs += time.perf_counter() - t0
+                maps, eps = (TUNING_MAPS, 20) if random15 else (None, 50)
+                for d, out, m, e in ((True, det, maps, eps), (False, sampled, maps, eps)):
+                    policy = result.trainer.policy(deterministic=d, seed=seed)
+                    out.append(validation_success(task, policy, e, "grid", maps=m))
+                if random15:
+                    policy = result.trainer.policy(deterministic=True, seed=seed)
+                    val.append(validation_success(task, policy, 50, "grid"))
+            print(
+                f"| {label} | {name}{' (tuning maps)' if random15 else ''} | "
+                f"{', '.join(f'{x:.3f}' for x in det)} | {np.mean(det):.3f} | "
+                f"{min(det) / ref:.2f} | {np.mean(sampled):.3f} | "
+                f"{', '.join(f'{x:.3f}' for x in val) or '(these)'} | {secs:.0f} |",
+                flush=True,
+            )
 
 
 #: ``dagger-local``: DAgger into the 7x7-window MLP on ``random15-1uav`` (the observation PPO

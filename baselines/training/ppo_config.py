@@ -25,7 +25,9 @@ Hyperparameters (defaults: the recipe of ``docs/benchmarks.md``, "Batched PPO")
                   ``"planner-vin"`` (``grid`` of a square grid: the planner-structured network,
                   :mod:`~baselines.training.ppo_networks`); ``"auto"`` picks ``mlp`` or ``cnn``
                   by observation; ``net_arch`` MLP widths; ``features_dim`` width of the
-                  CNN's dense layer
+                  CNN's dense layer; ``temperature`` the ``planner-vin`` actor's starting
+                  softmax temperature over ``-Q`` [cost units], learned after (high: the
+                  first rollouts explore, as the MLP's near-uniform start does)
 ``critic``        ``"local"``: V of the UAV's own observation (PPO, IPPO); ``"state"``: V of the
                   episode's global state and the UAV's index, MAPPO's critic, which ``ppo`` /
                   ``ippo`` may take too (an asymmetric actor-critic: the actor still flies on its
@@ -104,6 +106,7 @@ _REALS = {
     "ent_coef": (0.0, 100.0),
     "vf_coef": (0.0, 100.0),
     "max_grad_norm": (0.0, 1e6),
+    "temperature": (1e-6, 1e6),
 }
 
 
@@ -139,6 +142,7 @@ class PPOConfig(RunConfig):
     mask_actions: bool = True
     net_arch: tuple[int, ...] = (64, 64)
     features_dim: int = 128
+    temperature: float = 1.0
     critic: str = "auto"
     loss_impl: str = "native"
     episodes_per_map: int = 16

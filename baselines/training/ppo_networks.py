@@ -128,9 +128,9 @@ class GridCNN(nn.Module):
         return self.dense(self.conv(x).flatten(1))
 
 
-#: The starting temperature of the ``planner-vin`` actor's softmax over ``-Q`` (that of the SB3 engine's
-#: ``PlannerPolicy``, :func:`baselines.networks.planner_vin.planner_policy_kwargs`).
-VIN_TEMPERATURE = 0.05
+#: The starting temperature of the ``planner-vin`` actor's softmax over ``-Q`` (module doc of
+#: :mod:`baselines.training.ppo_config`, ``temperature``).
+VIN_TEMPERATURE = 1.0
 
 
 def planner_vin(shape: Sequence[int], n_actions: int) -> nn.Module:
@@ -171,6 +171,7 @@ class ActorCritic(nn.Module):
     n_uavs : int
         m, the length of the one-hot index of the centralised critic.
     net_arch : widths of the MLPs; ``features_dim``: width of the CNN's dense layer.
+    temperature : the ``planner-vin`` actor's starting softmax temperature (learned after).
     """
 
     def __init__(
@@ -184,6 +185,7 @@ class ActorCritic(nn.Module):
         n_uavs: int = 1,
         net_arch: Sequence[int] = (64, 64),
         features_dim: int = 128,
+        temperature: float = VIN_TEMPERATURE,
     ) -> None:
         super().__init__()
         self.policy_kind, self.critic_kind, self.n_uavs = policy, critic, int(n_uavs)
@@ -205,7 +207,7 @@ class ActorCritic(nn.Module):
         if policy == "planner-vin":
             from baselines.networks.planner_vin import QHead
 
-            self.pi_head: nn.Module = QHead(n_actions, VIN_TEMPERATURE)
+            self.pi_head: nn.Module = QHead(n_actions, temperature)
             if critic == "local":  # the read-out is a few numbers: an MLP over it
                 self.vf_body = mlp(width, net_arch)
                 width = net_arch[-1] if net_arch else width
@@ -285,4 +287,5 @@ def make_network(config, obs_shape, n_actions: int, state_shape, n_uavs: int) ->
         n_uavs=n_uavs,
         net_arch=config.net_arch,
         features_dim=config.features_dim,
+        temperature=config.temperature,
     )
