@@ -12,7 +12,8 @@ the time covers rollouts and updates (``learn``), not building the trainer. Cand
 * ``batched``: :class:`~baselines.training.batched_ppo.BatchedPPO` at its defaults (B = 1024,
   T = 16, minibatch 4096, 4 epochs), with the plain-torch loss (``native``) and with TorchRL's
   ``ClipPPOLoss`` and GAE (``torchrl``); the local-window MLP and the map-wide CNN on the
-  ``grid`` observation (at the default 4 epochs and at ``CNN_PRESET``, 2 epochs); IPPO and
+  ``grid`` observation (at the default 4 epochs and at ``CNN_PRESET``, 2 epochs), the
+  planner-structured network (``policy="planner-vin"``) on the ``grid`` observation; IPPO and
   MAPPO with 3 UAVs on 8x8 random maps (the team task of ``bench_ppo_learning.py``).
 
 Prints a markdown table with agent-steps/s of wall-clock time and per CPU-second of the process
@@ -103,6 +104,12 @@ def main() -> None:
          lambda: bench_batched(16_384 * q, observation="grid")),
         ("batched, native, CNN_PRESET (2 epochs)", "CNN grid 30x30",
          lambda: bench_batched(16_384 * q, observation="grid", **CNN_PRESET)),
+        ("batched, native", "planner-vin grid 30x30",
+         lambda: bench_batched(16_384 * q, observation="grid", policy="planner-vin")),
+        ("batched, native, ppo-vin's rollouts (B=256, mb 1024), 15x15 maps", "planner-vin grid 15x15",
+         lambda: bench_batched(16_384 * q, observation="grid", policy="planner-vin",
+                               scenario_kwargs={"rows": 15, "cols": 15}, n_episodes=256,
+                               batch_size=1024)),
         ("batched IPPO, 3 UAVs, 8x8 maps", "MLP local",
          lambda: bench_batched(16_384 * 2 * q, algo="ippo", **TEAM8)),
         ("batched MAPPO, 3 UAVs, 8x8 maps", "MLP local + state MLP",
