@@ -261,7 +261,7 @@ def random15(suite, pinned, seeds: list[int]) -> None:
         "validation: P mean | per seed | train [s] |"
     )
     print("|---|---|---|---|---|---|---|---|")
-    base = pinned.agent("ppo", task)
+    base = mlp_entry(pinned, task)
     for label, algo, hp, sim in RANDOM15_SETTINGS:
         weights = {**base.sim["reward_weights"], **sim.get("reward_weights", {})}
         cfg = dataclasses.replace(
@@ -294,6 +294,13 @@ def random15(suite, pinned, seeds: list[int]) -> None:
         )
 
 
+def mlp_entry(pinned, task):
+    """The ``ppo`` entry on the local-window MLP as it reads for ``task``'s tier (without the
+    task's own settings: ``per_task`` gives ``random15-1uav`` the planner-structured network)."""
+    entry = pinned.agent("ppo")
+    return entry.tiers.get(task.tier, entry)
+
+
 def reference_p(task, maps=None) -> float:
     """The reference's exact P of its path, pooled over the validation maps of ``task`` (or
     ``maps``)."""
@@ -319,7 +326,7 @@ def ppo_vin(suite, pinned, seeds: list[int], settings, tasks: list[str]) -> None
     for label, hp, weights in settings:
         for name in tasks:
             task = suite.task(name)
-            base = pinned.agent("ppo", task)
+            base = mlp_entry(pinned, task)
             cfg = dataclasses.replace(
                 base,
                 hyperparameters={**base.hyperparameters, "policy": "planner-vin", **hp},

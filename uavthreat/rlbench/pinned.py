@@ -30,10 +30,14 @@ tasks with m > 1), or a tier's name (``easy``, ``medium``, ``hard``: that tier's
 
 A trained agent may carry ``tiers``: settings of one tier of the suite (``easy``, ``medium``,
 ``hard``) over the entry's own, e.g. ``"tiers": {"easy": {"hyperparameters": {"n_epochs":
-10}}}``, as RL benchmarks tune per budget. A tier's ``hyperparameters`` and ``sim`` are merged
+10}}}``, as RL benchmarks tune per budget; and ``per_task``: settings of one task, over its
+tier's (e.g. ``"per_task": {"random15-1uav": {"hyperparameters": {"policy": "planner-vin"},
+"sim": {"observation": "grid"}}}``), as rl-baselines3-zoo pins hyperparameters and network
+per environment. A tier's ``hyperparameters`` and ``sim`` are merged
 key by key into the entry's (a given ``reward_weights`` replaces the entry's whole), its
-``max_timesteps`` replaces the entry's. :meth:`PinnedConfigs.agent` with a task gives the
-config of that task's tier, and a run record names that config alone
+``max_timesteps`` replaces the entry's (a task's settings likewise, over its tier's).
+:meth:`PinnedConfigs.agent` with a task gives the config of that task, and a run record
+names that config alone
 (:meth:`PinnedConfigs.agent_sha256`): a tier's settings re-run that tier's runs only.
 
 The task fixes what a config may not: the scenario, the team, its options, the map seeds, the
@@ -52,7 +56,7 @@ from typing import Any
 
 from baselines.training.ppo_config import PPO_SIM, PPOConfig
 from baselines.training.train_config import TrainConfig
-from uavthreat.rlbench.suites import TIERS, Suite, Task
+from uavthreat.rlbench.suites import TIERS, Suite, Task, get_suite
 
 __all__ = [
     "CONFIGS_FORMAT",
@@ -73,7 +77,7 @@ _BASELINES = ("random", "greedy", "reference", "reference-optimize")
 _TOP_KEYS = {"format", "suite", "sweep", "agents"}
 _AGENT_KEYS = {
     "baseline": {"kind", "tasks"},
-    "batched-ppo": {"kind", "tasks", "algo", "hyperparameters", "sim", "tiers"},
+    "batched-ppo": {"kind", "tasks", "algo", "hyperparameters", "sim", "tiers", "per_task"},
     "imitation": {
         "kind",
         "tasks",
@@ -83,6 +87,7 @@ _AGENT_KEYS = {
         "max_timesteps",
         "hyperparameters",
         "tiers",
+        "per_task",
     },
 }
 #: What a tier of an agent's ``tiers`` may set (module doc), by kind.
@@ -126,9 +131,14 @@ class AgentConfig:
     max_timesteps: int | None = None
     #: The config of each tier that the entry's ``tiers`` sets (module doc).
     tiers: dict[str, AgentConfig] = field(default_factory=dict)
+    #: The config of each task that the entry's ``per_task`` sets (module doc).
+    per_task: dict[str, AgentConfig] = field(default_factory=dict)
 
     def for_task(self, task: Task) -> AgentConfig:
-        """The config the agent trains with on ``task``: its tier's, else its own."""
+        """The config the agent trains with on ``task``: the task's own (``per_task``), else
+        its tier's, else the entry's."""
+        if task.name in self.per_task:
+            return self.per_task[task.name]
         return self.tiers.get(task.tier, self)
 
     def applies_to(self, task: Task) -> bool:
@@ -179,11 +189,12 @@ class PinnedConfigs:
 
     def agent_sha256(self, name: str, task: Task | None = None) -> str:
         """sha256 of the suite name and ``name``'s entry, as canonical JSON; with ``task``,
-        of the entry as it reads for the task's tier (:func:`_resolve`), so that a tier's
-        settings change the digest of that tier's runs only."""
+        of the entry as it reads for the task (its tier's and its own settings merged in,
+        :func:`_resolve`), so that a tier's or a task's settings change the digest of those
+        runs only."""
         entry = self.document["agents"][self.agent(name).name]
         if task is not None:
-            entry = _resolve(entry, task.tier)
+            entry = _resolve(entry, task.tier, task.name)
         text = json.dumps(
             {"suite": self.suite, "agent": name, "config": entry},
             sort_keys=True,
@@ -204,38 +215,53 @@ def _check_keys(source: str, where: str, got: dict, allowed: set[str], required:
         raise _fail(source, f"{where}{k}", "missing: give it.")
 
 
-def _resolve(entry: dict[str, Any], tier: str) -> dict[str, Any]:
-    """``entry`` as it reads for ``tier``: without ``tiers``, the tier's settings merged in
-    (module doc). An entry without ``tiers`` is returned as it is (its digest is unchanged)."""
-    if "tiers" not in entry:
+def _resolve(entry: dict[str, Any], tier: str, task: str | None = None) -> dict[str, Any]:
+    """``entry`` as it reads for ``tier`` (and the task named ``task``): without ``tiers`` and
+    ``per_task``, the tier's settings merged in, then the task's (module doc). An entry without
+    either is returned as it is (its digest is unchanged)."""
+    if "tiers" not in entry and "per_task" not in entry:
         return entry
-    out = {k: v for k, v in entry.items() if k != "tiers"}
-    for k, v in entry["tiers"].get(tier, {}).items():
-        out[k] = {**out.get(k, {}), **v} if isinstance(v, dict) else v
+    out = {k: v for k, v in entry.items() if k not in ("tiers", "per_task")}
+    overrides = (entry.get("tiers", {}).get(tier, {}), entry.get("per_task", {}).get(task, {}))
+    for over in overrides:
+        for k, v in over.items():
+            out[k] = {**out.get(k, {}), **v} if isinstance(v, dict) else v
     return out
 
 
-def _tiers(source: str, name: str, d: dict[str, Any]) -> dict[str, AgentConfig]:
-    """The configs of the tiers an entry's ``tiers`` sets, each validated as a whole entry."""
-    where = f"agents.{name}.tiers"
-    tiers = d["tiers"]
-    if not isinstance(tiers, dict):
-        raise _fail(source, where, f"{tiers!r} is not an object: give {{'easy': {{...}}}}.")
+def _overrides(
+    source: str, name: str, d: dict[str, Any], key: str, tasks: dict[str, str]
+) -> dict[str, AgentConfig]:
+    """The configs that an entry's ``tiers`` (``key="tiers"``) or ``per_task`` sets, each
+    validated as a whole entry; ``tasks`` maps the suite's task names to their tiers."""
+    where = f"agents.{name}.{key}"
+    given = d[key]
+    example = "easy" if key == "tiers" else "random15-1uav"
+    if not isinstance(given, dict):
+        raise _fail(source, where, f"{given!r} is not an object: give {{'{example}': {{...}}}}.")
+    names = list(TIERS) if key == "tiers" else list(tasks)
     out = {}
-    for tier, over in tiers.items():
-        if tier not in TIERS:
-            raise _fail(source, f"{where}.{tier}", f"unknown tier: use some of {list(TIERS)}.")
+    for label, over in given.items():
+        if label not in names:
+            what = "tier" if key == "tiers" else "task of the suite"
+            raise _fail(source, f"{where}.{label}", f"unknown {what}: use some of {names}.")
         if not isinstance(over, dict):
-            raise _fail(source, f"{where}.{tier}", f"{over!r} is not an object.")
-        _check_keys(source, f"{where}.{tier}.", over, _TIER_KEYS[d["kind"]], set())
+            raise _fail(source, f"{where}.{label}", f"{over!r} is not an object.")
+        _check_keys(source, f"{where}.{label}.", over, _TIER_KEYS[d["kind"]], set())
         for k in ("hyperparameters", "sim"):
             if k in over and not isinstance(over[k], dict):
-                raise _fail(source, f"{where}.{tier}.{k}", f"{over[k]!r} is not an object.")
-        out[tier] = _agent(source, name, _resolve(d, tier), f"{where}.{tier}")
+                raise _fail(source, f"{where}.{label}.{k}", f"{over[k]!r} is not an object.")
+        if key == "tiers":
+            resolved = _resolve({k: v for k, v in d.items() if k != "per_task"}, label)
+        else:
+            resolved = _resolve(d, tasks[label], label)
+        out[label] = _agent(source, name, resolved, f"{where}.{label}", tasks)
     return out
 
 
-def _agent(source: str, name: str, d: Any, where: str = "") -> AgentConfig:
+def _agent(
+    source: str, name: str, d: Any, where: str = "", tasks: dict[str, str] | None = None
+) -> AgentConfig:
     where = where or f"agents.{name}"
     if not isinstance(d, dict):
         raise _fail(source, where, f"{d!r} is not an object: give {{'kind': ...}}.")
@@ -291,8 +317,9 @@ def _agent(source: str, name: str, d: Any, where: str = "") -> AgentConfig:
             imitation_config(cfg, probe, 0)
     except (ValueError, TypeError) as exc:
         raise _fail(source, f"{where}.hyperparameters", str(exc)) from None
-    if "tiers" in d:  # after the entry's own checks, so that an error names where it is
-        cfg = dataclasses.replace(cfg, tiers=_tiers(source, name, d))
+    for key in ("tiers", "per_task"):  # after the entry's own checks: errors name where
+        if key in d:
+            cfg = dataclasses.replace(cfg, **{key: _overrides(source, name, d, key, tasks or {})})
     return cfg
 
 
@@ -305,7 +332,11 @@ def parse_configs(doc: Any, source: str = "configs") -> PinnedConfigs:
         raise _fail(source, "format", f"{doc['format']!r} is not {CONFIGS_FORMAT!r}.")
     if not isinstance(doc["agents"], dict) or not doc["agents"]:
         raise _fail(source, "agents", "give an object of at least one agent.")
-    agents = {name: _agent(source, name, d) for name, d in doc["agents"].items()}
+    try:
+        tasks = {t.name: t.tier for t in get_suite(str(doc["suite"])).tasks}
+    except ValueError:  # an unknown suite: no task to name (per_task is refused)
+        tasks = {}
+    agents = {name: _agent(source, name, d, tasks=tasks) for name, d in doc["agents"].items()}
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
     return PinnedConfigs(
         suite=str(doc["suite"]),

@@ -266,7 +266,8 @@ def test_configs__a_tier_sets_its_own_runs(monkeypatch):
     """A tier's settings are the config of that tier's tasks only, and re-run only them."""
     suite = get_suite("v2")
     pinned = load_configs("v2")
-    entry = {k: v for k, v in pinned.document["agents"]["ppo"].items() if k != "tiers"}
+    entry = pinned.document["agents"]["ppo"]
+    entry = {k: v for k, v in entry.items() if k not in ("tiers", "per_task")}
     pinned = parse_configs({**pinned.document, "agents": {"ppo": entry}})  # whatever the file pins
     base_epochs = pinned.agent("ppo").hyperparameters["n_epochs"]
     easy, medium = suite.task("random15-1uav"), suite.task("random30-1uav")
@@ -290,6 +291,59 @@ def test_configs__a_tier_sets_its_own_runs(monkeypatch):
     assert run_matches(old[medium.name], suite, medium)
     assert not run_matches(old[easy.name], suite, easy)
     assert run_matches(run_header(suite, easy, "ppo", 0), suite, easy)
+
+
+def test_configs__a_task_sets_its_own_runs_over_its_tier(monkeypatch):
+    """``per_task`` settings are the config of that task alone, merged over its tier's; the
+    other tasks of the tier keep the tier's config and their digests."""
+    suite = get_suite("v2")
+    doc = _doc()
+    entry = doc["agents"]["ppo"]
+    entry.pop("per_task", None)
+    entry.pop("tiers", None)
+    plain = parse_configs(doc)
+    entry["tiers"] = {"easy": {"hyperparameters": {"n_epochs": 7}}}
+    entry["per_task"] = {
+        "random15-1uav": {
+            "hyperparameters": {"policy": "planner-vin", "gamma": 0.999},
+            "sim": {"observation": "grid"},
+        }
+    }
+    edited = parse_configs(doc)
+    r15, tiny, medium = (suite.task(n) for n in ("random15-1uav", "tiny", "random30-1uav"))
+    cfg = ppo_config(edited.agent("ppo", r15), r15, 0)
+    assert (cfg.policy, cfg.gamma, cfg.sim.observation, cfg.n_epochs) == (
+        "planner-vin",
+        0.999,
+        "grid",
+        7,  # the tier's setting under the task's
+    )
+    assert edited.agent("ppo", r15).flies == "grid"
+    other = ppo_config(edited.agent("ppo", tiny), tiny, 0)
+    assert (other.policy, other.gamma, other.n_epochs) == ("mlp", 0.99, 7)
+    assert edited.agent_sha256("ppo", medium) == plain.agent_sha256("ppo", medium)
+    assert edited.agent_sha256("ppo", r15) != edited.agent_sha256("ppo", tiny)
+    monkeypatch.setattr("uavthreat.rlbench.pinned.suite_configs", lambda s: edited)
+    assert run_header(suite, r15, "ppo", 0)["config_sha256"] == edited.agent_sha256("ppo", r15)
+
+
+@pytest.mark.parametrize(
+    "per_task, match",
+    [
+        ({"random99": {}}, r"agents\.ppo\.per_task\.random99: unknown task of the suite"),
+        ({"tiny": {"algo": "mappo"}}, r"agents\.ppo\.per_task\.tiny\.algo: unknown key"),
+        (
+            {"tiny": {"hyperparameters": {"policy": "planner-vin"}}},
+            r"agents\.ppo\.per_task\.tiny\.hyperparameters: .*planner-vin",
+        ),
+        ([], r"agents\.ppo\.per_task: \[\] is not an object"),
+    ],
+)
+def test_configs__bad_per_task_refused(per_task, match):
+    doc = _doc()
+    doc["agents"]["ppo"]["per_task"] = per_task
+    with pytest.raises(ValueError, match=match):
+        parse_configs(doc, "configs/v2.json")
 
 
 @pytest.mark.parametrize(
