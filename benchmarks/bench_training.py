@@ -106,7 +106,7 @@ def main() -> None:
          lambda: bench_batched(16_384 * q, observation="grid", **CNN_PRESET)),
         ("batched, native", "planner-vin grid 30x30",
          lambda: bench_batched(16_384 * q, observation="grid", policy="planner-vin")),
-        ("batched, native, ppo-vin's rollouts (B=256, mb 1024), 15x15 maps", "planner-vin grid 15x15",
+        ("batched, native, random15-1uav's pin (B=256, mb 1024), 15x15 maps", "planner-vin grid 15x15",
          lambda: bench_batched(16_384 * q, observation="grid", policy="planner-vin",
                                scenario_kwargs={"rows": 15, "cols": 15}, n_episodes=256,
                                batch_size=1024)),

@@ -80,18 +80,28 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
 )
 #: ``ppo-vin``: PPO over the planner-structured network (``policy="planner-vin"`` on the
 #: ``grid`` observation), each setting over the ``ppo`` entry with that network: (label,
-#: hyperparameters, reward weights). Scored on ``random15-1uav`` as ``ppo-random15`` is (the
-#: tuning maps and the validation maps) and on the validation maps of the other easy tasks.
+#: hyperparameters, reward weights); T is the actor's starting temperature. Scored on
+#: ``random15-1uav`` as ``ppo-random15`` is (the tuning maps and the validation maps) and on the
+#: validation maps of the other easy tasks.
 VIN_SETTINGS: tuple[tuple[str, dict, dict], ...] = (
-    ("ppo's entry", {}, {}),
-    ("ent_coef 0.003", {"ent_coef": 0.003}, {}),
-    ("exposure 0.5", {}, {"exposure": 0.5}),
-    ("learning_rate 3e-4", {"learning_rate": 3e-4}, {}),
-    ("n_epochs 10", {"n_epochs": 10}, {}),
-    ("gamma 0.999, step cost 0.001", {"gamma": 0.999}, {"step_cost": 0.001}),
+    ("ppo's entry, T 0.05", {"temperature": 0.05}, {}),
+    ("ent_coef 0.003, T 0.05", {"ent_coef": 0.003, "temperature": 0.05}, {}),
+    ("exposure 0.5, T 0.05", {"temperature": 0.05}, {"exposure": 0.5}),
+    ("learning_rate 3e-4, T 0.05", {"learning_rate": 3e-4, "temperature": 0.05}, {}),
+    ("n_epochs 10, T 0.05", {"n_epochs": 10, "temperature": 0.05}, {}),
     (
-        "gamma 0.999, step cost 0.001, n_epochs 10",
-        {"gamma": 0.999, "n_epochs": 10},
+        "gamma 0.999, step cost 0.001, T 0.05",
+        {"gamma": 0.999, "temperature": 0.05},
+        {"step_cost": 0.001},
+    ),
+    (
+        "gamma 0.999, step cost 0.001, n_epochs 10, T 0.05",
+        {"gamma": 0.999, "n_epochs": 10, "temperature": 0.05},
+        {"step_cost": 0.001},
+    ),
+    (
+        "gamma 0.999, step cost 0.001, T 1 (the pin)",
+        {"gamma": 0.999, "temperature": 1.0},
         {"step_cost": 0.001},
     ),
 )
