@@ -12,6 +12,7 @@ from gymnasium import spaces
 from baselines.imitation.expert import expert_table
 from baselines.networks.grid_vin import GridPlannerVIN, regrid_policy
 from baselines.networks.planner_vin import BIG, PlannerPolicy, planner_policy_kwargs
+from tests.baselines.vin_weights import eq7_cost
 from uavthreat_env.observations import observation_box, observations
 from uavthreat_env.scenarios import random_areas
 from uavthreat_env.sim import BatchSim
@@ -27,21 +28,12 @@ def _one_torch_thread():
     torch.set_num_threads(n)
 
 
-def _hand_set(net, c: float) -> None:
-    with torch.no_grad():
-        for p in net.cost_net.parameters():
-            p.zero_()
-        net.cost_net[0].weight[0, 1, 0, 0] = 1.0
-        net.cost_net[2].weight[0, 0, 0, 0] = 1.0
-        net.cost_net[2].bias[0] = c - net.min_cost
-
-
 def _square_model(head: str = "q"):
     sc = random_areas(8, 9, k=2, seed=0)
     kwargs = planner_policy_kwargs(head=head)
     box = observation_box("grid", sc.grid)
     policy = PlannerPolicy(box, spaces.Discrete(8), lambda _: 1e-3, **kwargs)
-    _hand_set(policy.features_extractor, C)
+    eq7_cost(policy.features_extractor, C)
     return SimpleNamespace(
         policy=policy, policy_kwargs=kwargs, observation_space=box, action_space=spaces.Discrete(8)
     )

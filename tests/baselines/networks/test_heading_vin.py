@@ -18,10 +18,10 @@ from baselines.networks.planner_vin import (
     BIG,
     SQUARE8_OFFSETS,
     PlannerPolicy,
-    PlannerVIN,
     QHead,
     planner_policy_kwargs,
 )
+from tests.baselines.vin_weights import eq7_cost
 from uavthreat_env.config import SimConfig
 from uavthreat_env.observations import observation_box, observations
 from uavthreat_env.scenarios import random_areas
@@ -37,16 +37,6 @@ def _one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
-
-
-def _hand_set(net: PlannerVIN, c: float) -> None:
-    """Cost = -log(1 - P) + c exactly (hidden unit 0 copies the Eq. 6 feature)."""
-    with torch.no_grad():
-        for p in net.cost_net.parameters():
-            p.zero_()
-        net.cost_net[0].weight[0, 1, 0, 0] = 1.0
-        net.cost_net[2].weight[0, 0, 0, 0] = 1.0
-        net.cost_net[2].bias[0] = c - net.min_cost
 
 
 def _unrolled(cost: torch.Tensor, target: torch.Tensor, rounds: int) -> torch.Tensor:
@@ -100,7 +90,7 @@ def test_heading_vin__hand_set_weights_read_out_the_heading_expert(seed):
     eps = np.flatnonzero(sim.active[:, 0])
     obs, _ = observations(sim, eps, np.zeros(len(eps), np.int64), "grid")
     net = HeadingPlannerVIN(observation_box("grid", sc.grid, kinematics="turn-limited"))
-    _hand_set(net, C)
+    eq7_cost(net, C)
     with torch.no_grad():
         q, v_own = net.q_values(torch.as_tensor(obs))
     tab = heading_expert_table(sc.grid, sc.risk.p_kill, sc.target_cell, c=C)

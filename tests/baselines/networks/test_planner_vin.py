@@ -17,6 +17,7 @@ from baselines.networks.planner_vin import (
     vin_policy_kwargs,
 )
 from planners import cost_to_go, link_weights
+from tests.baselines.vin_weights import eq7_cost
 from uavthreat_env.observations import observation_box, observations
 from uavthreat_env.scenarios import random_areas, tiny
 from uavthreat_env.sim import BatchSim
@@ -38,16 +39,6 @@ def _grid_obs(sim: BatchSim) -> torch.Tensor:
     return torch.as_tensor(obs)
 
 
-def _hand_set(net: PlannerVIN, c: float) -> None:
-    """Cost = -log(1 - P) + c exactly: hidden unit 0 copies the Eq. 6 feature."""
-    with torch.no_grad():
-        for p in net.cost_net.parameters():
-            p.zero_()
-        net.cost_net[0].weight[0, 1, 0, 0] = 1.0
-        net.cost_net[2].weight[0, 0, 0, 0] = 1.0
-        net.cost_net[2].bias[0] = c - net.min_cost
-
-
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_planner_vin__hand_set_weights_reproduce_bellman_ford(seed):
     sc = random_areas(9, 11, k=4, seed=seed)
@@ -55,7 +46,7 @@ def test_planner_vin__hand_set_weights_reproduce_bellman_ford(seed):
     box = observation_box("grid", sc.grid)
     net = PlannerVIN(box, n_rounds=sc.grid.n_cells)
     c = 0.05
-    _hand_set(net, c)
+    eq7_cost(net, c)
     obs = _grid_obs(sim)
     with torch.no_grad():
         w = net.cost(obs)
@@ -78,7 +69,7 @@ def test_planner_vin__too_few_rounds_do_not_reach_the_origin():
     sc = tiny()
     sim = BatchSim(sc, n_envs=1, seed=0)
     net = PlannerVIN(observation_box("grid", sc.grid), n_rounds=3)
-    _hand_set(net, 0.05)
+    eq7_cost(net, 0.05)
     with torch.no_grad():
         _, v_own = net.q_values(_grid_obs(sim))
     assert v_own.item() >= BIG
@@ -90,8 +81,8 @@ def test_planner_vin__soft_min_approaches_hard_min_and_impassable_cells():
     box = observation_box("grid", sc.grid)
     hard = PlannerVIN(box, n_rounds=64)
     soft = PlannerVIN(box, n_rounds=64, soft_tau=1e-3)
-    _hand_set(hard, 0.1)
-    _hand_set(soft, 0.1)
+    eq7_cost(hard, 0.1)
+    eq7_cost(soft, 0.1)
     obs = _grid_obs(sim)
     with torch.no_grad():
         vh = hard.value(hard.cost(obs), obs[:, 3])[0].numpy().reshape(-1)
@@ -107,7 +98,7 @@ def test_planner_vin__square4_matches_bellman_ford():
     sc = random_areas(7, 9, k=3, seed=2, grid="square4")
     sim = BatchSim(sc, n_envs=1, seed=0)
     net = PlannerVIN(observation_box("grid", sc.grid), n_rounds=63, connectivity=4)
-    _hand_set(net, 0.05)
+    eq7_cost(net, 0.05)
     obs = _grid_obs(sim)
     with torch.no_grad():
         v = net.value(net.cost(obs), obs[:, 3])[0].numpy().reshape(-1)
@@ -138,7 +129,7 @@ def test_planner_policy__untrained_head_flies_the_lowest_q():
     box = observation_box("grid", sc.grid)
     kw = planner_policy_kwargs(n_rounds=35)
     policy = PlannerPolicy(box, __import__("gymnasium").spaces.Discrete(8), lambda _: 1e-3, **kw)
-    _hand_set(policy.features_extractor, 0.05)
+    eq7_cost(policy.features_extractor, 0.05)
     obs = _grid_obs(sim)
     with torch.no_grad():
         logits = policy.get_distribution(obs).distribution.logits[0].numpy()
@@ -214,7 +205,7 @@ def test_planner_vin__egocentric_reproduces_bellman_ford_at_every_cell(connectiv
     net = PlannerVIN(
         box, n_rounds=sc.grid.n_cells, connectivity=connectivity, observation="egocentric"
     )
-    _hand_set(net, 0.05)
+    eq7_cost(net, 0.05)
     cells = np.arange(sc.grid.n_cells)
     with torch.no_grad():
         q, v_own = net.q_values(_ego_obs_at(sim, cells))

@@ -12,22 +12,13 @@ from baselines.training.batched_ppo import BatchedPPO  # noqa: E402
 from baselines.training.ppo_config import PPOConfig  # noqa: E402
 from baselines.training.ppo_networks import VIN_TEMPERATURE, ActorCritic  # noqa: E402
 from baselines.training.ppo_policy import load_run, save_run  # noqa: E402
+from tests.baselines.vin_weights import eq7_cost  # noqa: E402
 from uavthreat_env.observations import observation_box, observations  # noqa: E402
 from uavthreat_env.scenarios import random_areas  # noqa: E402
 from uavthreat_env.sim import BatchSim  # noqa: E402
 
 SMALL = dict(scenario="tiny", n_episodes=32, n_steps=8, batch_size=128, n_epochs=2)
 OWN = 1  # the own-cell channel of the grid observation
-
-
-def _eq7_cost(body, c: float) -> None:
-    """The cost network set to Eq. 7's ``-log(1 - P) + c`` (hidden unit 0 copies the feature)."""
-    with torch.no_grad():
-        for p in body.cost_net.parameters():
-            p.zero_()
-        body.cost_net[0].weight[0, 1, 0, 0] = 1.0
-        body.cost_net[2].weight[0, 0, 0, 0] = 1.0
-        body.cost_net[2].bias[0] = c - body.min_cost
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -38,7 +29,7 @@ def test_vin_actor__with_eq7_costs_takes_an_optimal_move_from_every_cell(seed):
     box = observation_box("grid", sc.grid)
     net = ActorCritic(box.shape, 8, policy="planner-vin")
     c = 0.05
-    _eq7_cost(net.pi_body, c)
+    eq7_cost(net.pi_body, c)
     sim = BatchSim(sc, n_envs=1, seed=0)
     obs0, _ = observations(sim, np.zeros(1, np.int64), np.zeros(1, np.int64), "grid")
     tab = expert_table(sc.grid, sc.risk.p_kill, sc.target_cell, c=c)

@@ -11,6 +11,7 @@ from baselines.imitation.expert import team_expert_tables
 from baselines.networks.planner_vin import PlannerPolicy
 from baselines.networks.team_vin import TeamPlannerVIN
 from baselines.training.trainer import train
+from tests.baselines.vin_weights import eq7_cost
 from uavthreat.cli.parser import build_parser
 from uavthreat.cli.train import config_from_args
 from uavthreat_env import RiskMap, SquareGrid
@@ -37,16 +38,6 @@ def _rough_map(seed: int) -> Scenario:
     return Scenario(grid, risk, (6, 8), (0, 0), n_uavs=3, time_limit=grid.n_cells)
 
 
-def _hand_set(net: TeamPlannerVIN, c: float) -> None:
-    """Cost = -log(1 - P) + c exactly (as tests/baselines/test_networks.py)."""
-    with torch.no_grad():
-        for p in net.cost_net.parameters():
-            p.zero_()
-        net.cost_net[0].weight[0, 1, 0, 0] = 1.0
-        net.cost_net[2].weight[0, 0, 0, 0] = 1.0
-        net.cost_net[2].bias[0] = c - net.min_cost
-
-
 def _team_obs(sim: BatchSim) -> torch.Tensor:
     eps, uavs = np.nonzero(sim.active)
     return torch.as_tensor(observations(sim, eps, uavs, "grid")[0]), eps, uavs
@@ -59,7 +50,7 @@ def test_team_network__hand_set_weights_are_the_team_expert(seed):
     net = TeamPlannerVIN(
         observation_box("grid", sc.grid), sc.origin, m, 1.0, n_rounds=sc.grid.n_cells
     )
-    _hand_set(net, c)
+    eq7_cost(net, c)
     tabs = team_expert_tables(sc.grid, sc.risk.p_kill, sc.origin_cell, sc.target_cell, m, c, 1.0)
     sim = BatchSim(sc, n_envs=4, n_uavs=m, seed=seed)
     rng = np.random.default_rng(seed)
