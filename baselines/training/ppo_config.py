@@ -177,8 +177,8 @@ class PPOConfig(RunConfig):
         if self.sim.observation not in reads:
             raise ValueError(
                 f"policy={self.policy!r} does not read observation={self.sim.observation!r}: "
-                "use policy='mlp' with 'local', 'cnn' with 'grid' or 'egocentric', and 'planner-vin' "
-                "with 'grid'."
+                "use policy='mlp' with 'local', 'cnn' with 'grid' or 'egocentric', and "
+                "'planner-vin' with 'grid'."
             )
         arch = self.net_arch
         if not isinstance(arch, (list, tuple)) or not all(

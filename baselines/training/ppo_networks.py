@@ -18,12 +18,13 @@ two CPU cores asks for few activations (``benchmarks/bench_training.py``), so ce
 through 5 x 5 patches and distant cells are related by the dense layer only; a planner-like
 network (``baselines.networks``) is the map-wide policy to use for quality.
 
-``policy="planner-vin"`` (the ``grid`` image of a square grid) is that planner-structured network,
-trained by PPO from the reward alone: :class:`~baselines.networks.planner_vin.PlannerVIN` (a
-learned per-cell cost from P(S), K rounds of the Bellman-Ford min, the Q read-out at the UAV's
-cell) with :class:`~baselines.networks.planner_vin.QHead` as the actor (logits ``-(Q - min Q) /
-T``, a learned temperature) and, for the local critic, an MLP of ``net_arch`` over the read-out
-(the relative Q values and the UAV's own cost-to-go). Nothing in it is copied from the planner:
+``policy="planner-vin"`` (the ``grid`` image of a square grid) is that planner-structured
+network, trained by PPO from the reward alone:
+:class:`~baselines.networks.planner_vin.PlannerVIN` (a learned per-cell cost from P(S), K rounds
+of the Bellman-Ford min, the Q read-out at the UAV's cell) with
+:class:`~baselines.networks.planner_vin.QHead` as the actor (logits ``-(Q - min Q) / T``, a
+learned temperature) and, for the local critic, an MLP of ``net_arch`` over the read-out (the
+relative Q values and the UAV's own cost-to-go). Nothing in it is copied from the planner:
 the cost network starts from random weights; what it shares with the planner is the structure
 of a shortest-path computation (a Value Iteration Network, Tamar et al. 2016).
 """
@@ -134,8 +135,8 @@ VIN_TEMPERATURE = 1.0
 
 
 def planner_vin(shape: Sequence[int], n_actions: int) -> nn.Module:
-    """The :class:`~baselines.networks.planner_vin.PlannerVIN` of ``policy="planner-vin"`` on (C, rows,
-    cols) grid images whose actions are the 8 (or 4) moves of a square grid."""
+    """The :class:`~baselines.networks.planner_vin.PlannerVIN` of ``policy="planner-vin"`` on
+    (C, rows, cols) grid images whose actions are the 8 (or 4) moves of a square grid."""
     from gymnasium import spaces
 
     from baselines.networks.planner_vin import PlannerVIN
@@ -160,7 +161,8 @@ class ActorCritic(nn.Module):
     Parameters
     ----------
     obs_shape : tuple
-        Shape of one UAV's observation: (D,) for ``mlp``, (C, rows, cols) for ``cnn``/``planner-vin``.
+        Shape of one UAV's observation: (D,) for ``mlp``, (C, rows, cols) for ``cnn`` and
+        ``planner-vin``.
     n_actions : int
     policy : {"mlp", "cnn", "planner-vin"}
     critic : {"local", "state"}
