@@ -2,7 +2,7 @@
 
     python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
                                   [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15,dagger-local,ppo-vin]
-                                  [--vin-settings 0,5] [--vin-tasks tiny,paper-1uav,random15-1uav]
+                                  [--vin-settings 0,5] [--vin-tasks tiny,paper-1uav,random15-1uav,random30-1uav]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
@@ -21,8 +21,8 @@ P beside them. ``dagger-local``: DAgger into the 7x7-window MLP that PPO flies, 
 maps (what that window allows with the planner as teacher). ``ppo-vin``: PPO over the
 planner-structured network on the ``grid`` observation (:data:`VIN_SETTINGS`, over the ``ppo``
 entry with that network), on ``random15-1uav`` as ``ppo-random15`` scores it and on the
-validation maps of ``tiny`` and ``paper-1uav`` (``--vin-settings``, ``--vin-tasks`` pick rows
-and tasks). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
+validation maps of ``tiny``, ``paper-1uav`` and ``random30-1uav`` (``--vin-settings``,
+``--vin-tasks`` pick rows and tasks). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
 the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
 shared team policy can score far more sampled). Prints markdown tables (means and the seeds)
@@ -78,6 +78,8 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
     ("state critic, ent_coef 0.003", "mappo", {"ent_coef": 0.003}, {}),
     ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
 )
+#: The tasks ``ppo-vin`` may score on: the easy tier and the medium tier's random 30x30 maps.
+VIN_TASKS = (*EASY_TASKS, "random30-1uav")
 #: ``ppo-vin``: PPO over the planner-structured network (``policy="planner-vin"`` on the
 #: ``grid`` observation), each setting over the ``ppo`` entry with that network: (label,
 #: hyperparameters, reward weights); T is the actor's starting temperature. Scored on
@@ -147,7 +149,7 @@ def main() -> None:
     p.add_argument(
         "--vin-tasks",
         default=",".join(EASY_TASKS),
-        help=f"ppo-vin: the easy tasks to score on (default {','.join(EASY_TASKS)})",
+        help=f"ppo-vin: some of {','.join(VIN_TASKS)} to score on (default the easy tasks)",
     )
     args = p.parse_args()
     agents = args.agents.split(",")
@@ -201,7 +203,7 @@ def main() -> None:
         if args.vin_settings:
             rows = [int(i) for i in args.vin_settings.split(",")]
         tasks = args.vin_tasks.split(",")
-        if not set(tasks) <= set(EASY_TASKS) or not all(0 <= i < len(VIN_SETTINGS) for i in rows):
+        if not set(tasks) <= set(VIN_TASKS) or not all(0 <= i < len(VIN_SETTINGS) for i in rows):
             p.error(f"--vin-tasks {args.vin_tasks} / --vin-settings {args.vin_settings}: unknown")
         ppo_vin(suite, pinned, seeds, [VIN_SETTINGS[i] for i in rows], tasks)
 
