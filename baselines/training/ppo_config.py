@@ -61,6 +61,7 @@ from uavthreat_env.validation import check_bool, check_choice, check_int, check_
 __all__ = [
     "PPO_ALGOS",
     "PPO_POLICIES",
+    "VIN_TEMPERATURE",
     "PPO_SIM",
     "CNN_PRESET",
     "PPOConfig",
@@ -72,6 +73,10 @@ __all__ = [
 PPO_ALGOS = ("ppo", "ippo", "mappo")
 #: The networks of :mod:`baselines.training.ppo_networks` (``policy``; ``"auto"`` besides).
 PPO_POLICIES = ("mlp", "cnn", "planner-vin")
+#: The starting temperature of the ``planner-vin`` actor's softmax over ``-Q`` (``temperature``,
+#: module doc): 1 makes the first rollouts explore; the SB3 engine's 0.05 left seeds on the
+#: route of their random first cost (docs/leaderboard.md, the ``ppo-vin`` sweep).
+VIN_TEMPERATURE = 1.0
 FORMAT = "uavthreat-ppo-config"
 VERSION = 1
 CONFIG_NAME = "config.json"
@@ -142,7 +147,7 @@ class PPOConfig(RunConfig):
     mask_actions: bool = True
     net_arch: tuple[int, ...] = (64, 64)
     features_dim: int = 128
-    temperature: float = 1.0
+    temperature: float = VIN_TEMPERATURE
     critic: str = "auto"
     loss_impl: str = "native"
     episodes_per_map: int = 16

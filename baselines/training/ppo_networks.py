@@ -38,6 +38,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from baselines.training.ppo_config import VIN_TEMPERATURE
+
 __all__ = [
     "ActorCritic",
     "GridCNN",
@@ -47,7 +49,6 @@ __all__ = [
     "masked_logits",
     "make_network",
     "NEG",
-    "VIN_TEMPERATURE",
 ]
 
 #: The logit of a masked action (finite, so that 0 x logit stays 0 in the entropy).
@@ -129,17 +130,16 @@ class GridCNN(nn.Module):
         return self.dense(self.conv(x).flatten(1))
 
 
-#: The starting temperature of the ``planner-vin`` actor's softmax over ``-Q`` (module doc of
-#: :mod:`baselines.training.ppo_config`, ``temperature``).
-VIN_TEMPERATURE = 1.0
-
-
-def planner_vin(shape: Sequence[int], n_actions: int) -> nn.Module:
-    """The :class:`~baselines.networks.planner_vin.PlannerVIN` of ``policy="planner-vin"`` on
-    (C, rows, cols) grid images whose actions are the 8 (or 4) moves of a square grid."""
+def planner_vin(
+    shape: Sequence[int], n_actions: int, temperature: float
+) -> tuple[nn.Module, nn.Module]:
+    """The body and actor head of ``policy="planner-vin"`` on (C, rows, cols) grid images whose
+    actions are the 8 (or 4) moves of a square grid:
+    :class:`~baselines.networks.planner_vin.PlannerVIN` and a
+    :class:`~baselines.networks.planner_vin.QHead` starting at ``temperature``."""
     from gymnasium import spaces
 
-    from baselines.networks.planner_vin import PlannerVIN
+    from baselines.networks.planner_vin import PlannerVIN, QHead
 
     if n_actions not in (4, 8):
         raise ValueError(
@@ -147,7 +147,7 @@ def planner_vin(shape: Sequence[int], n_actions: int) -> nn.Module:
             f"{n_actions} actions: use policy='cnn' (hexagonal grids, heading kinematics)."
         )
     box = spaces.Box(0.0, 1.0, tuple(int(x) for x in shape), dtype=np.float32)
-    return PlannerVIN(box, connectivity=n_actions)
+    return PlannerVIN(box, connectivity=n_actions), QHead(n_actions, temperature)
 
 
 def grid_cnn(shape: Sequence[int], features_dim: int) -> GridCNN:
@@ -202,19 +202,16 @@ class ActorCritic(nn.Module):
             self.vf_body = None
             width = features_dim
         elif policy == "planner-vin":
-            self.pi_body, self.vf_body = planner_vin(obs_shape, n_actions), None
+            self.pi_body, self.pi_head = planner_vin(obs_shape, n_actions, temperature)
+            self.vf_body = None
             width = n_actions + 1  # the read-out: D relative Q values and the own V
-        else:
-            raise ValueError(f"policy={policy!r} is unknown: give 'mlp', 'cnn' or 'planner-vin'.")
-        if policy == "planner-vin":
-            from baselines.networks.planner_vin import QHead
-
-            self.pi_head: nn.Module = QHead(n_actions, temperature)
             if critic == "local":  # the read-out is a few numbers: an MLP over it
                 self.vf_body = mlp(width, net_arch)
                 width = net_arch[-1] if net_arch else width
         else:
-            self.pi_head = _init(nn.Linear(width, n_actions), 0.01)
+            raise ValueError(f"policy={policy!r} is unknown: give 'mlp', 'cnn' or 'planner-vin'.")
+        if policy != "planner-vin":
+            self.pi_head: nn.Module = _init(nn.Linear(width, n_actions), 0.01)
         if critic == "local":
             self.vf_head = _init(nn.Linear(width, 1), 1.0)
         elif critic == "state":

@@ -479,19 +479,13 @@ def resolve_engine(args: argparse.Namespace) -> str:
                 "mappo; give --engine sb3 for the others."
             )
         return args.engine
-    sb3_only = (
+    sb3_options = (
         args.resume
         or args.checkpoint_every is not None
         or getattr(args, "init_from", None) is not None
-        or args.policy not in (None, "mlp", "cnn")
     )
-    if (
-        algo in ("ippo", "mappo")
-        and args.policy == "planner-vin"
-        and not (
-            args.resume or args.checkpoint_every is not None or getattr(args, "init_from", None)
-        )
-    ):
+    sb3_only = sb3_options or args.policy not in (None, "mlp", "cnn")
+    if algo in ("ippo", "mappo") and args.policy == "planner-vin" and not sb3_options:
         return "batched"  # the planner-structured network is the batched engine's too
     if algo in ("ippo", "mappo") and sb3_only:
         raise ValueError(

@@ -254,6 +254,7 @@ def test_batched_ppo__finished_uavs_do_not_enter_the_loss():
         ({"algo": "a2c"}, "algo"),
         ({"policy": "cnn"}, "policy"),
         ({"net_arch": [64, 0]}, "net_arch"),
+        ({"temperature": 0.0}, "temperature"),
         ({"loss_impl": "jax"}, "loss_impl"),
         ({"mask_actions": 1}, "mask_actions"),
         ({"train_seeds": (0, 10), "eval_seeds": (5, 20)}, "overlap"),

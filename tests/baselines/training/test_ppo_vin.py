@@ -9,8 +9,8 @@ torch = pytest.importorskip("torch")
 
 from baselines.imitation.expert import expert_table  # noqa: E402
 from baselines.training.batched_ppo import BatchedPPO  # noqa: E402
-from baselines.training.ppo_config import PPOConfig  # noqa: E402
-from baselines.training.ppo_networks import VIN_TEMPERATURE, ActorCritic  # noqa: E402
+from baselines.training.ppo_config import VIN_TEMPERATURE, PPOConfig  # noqa: E402
+from baselines.training.ppo_networks import ActorCritic  # noqa: E402
 from baselines.training.ppo_policy import load_run, save_run  # noqa: E402
 from tests.baselines.vin_weights import eq7_cost  # noqa: E402
 from uavthreat_env.observations import observation_box, observations  # noqa: E402
