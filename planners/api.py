@@ -83,13 +83,14 @@ def plan_path(
     c = check_c(c)
     check_choice("method", method, METHODS)
     if turn_penalty or max_turn is not None or initial_heading is not None or r_min is not None:
-        from .heading import plan_heading_path
+        from .heading import plan_heading
 
         if labels is not None or penalty is not None:
             raise ValueError(
                 "labels and penalty are not supported with heading-aware planning (turn_penalty, max_turn, initial_heading, r_min)."
             )
-        return plan_heading_path(
+        # the Path alone: its cost is the link-weight sum, the turns are in plan_heading's plan
+        return plan_heading(
             risk,
             origin,
             target,
@@ -98,7 +99,7 @@ def plan_path(
             max_turn=max_turn,
             initial_heading=initial_heading,
             r_min=r_min,
-        )
+        ).path
     o, t = check_endpoints(risk, origin, target)
     grid = risk.grid
     w_plain = link_weights(risk, c)

@@ -63,7 +63,6 @@ from .weights import check_c, link_weights
 __all__ = [
     "HeadingPlan",
     "plan_heading",
-    "plan_heading_path",
     "heading_sequence",
     "count_heading_changes",
     "turn_angles",
@@ -551,24 +550,3 @@ def _raise_no_path(w, grid: Grid, o: int, t: int, offsets, allowed: NDArray[np.b
         f"no path from cell {o} to cell {t}: every route crosses a cell with P(S) = 1 "
         "(impassable) or leaves the grid. Move the origin or target, or lower those P(S)."
     )
-
-
-# plan_heading's parameters again on purpose: a typed wrapper that returns only its Path.
-def plan_heading_path(
-    risk: RiskMap,
-    origin: object,
-    target: object,
-    c: float = 0.0,
-    turn_penalty: float = 0.0,
-    max_turn: int | None = None,
-    initial_heading: int | None = None,
-    r_min: float | None = None,
-) -> Path:
-    """:func:`plan_heading`, returning only the :class:`Path` (what ``planners.plan_path`` returns).
-
-    ``Path.cost`` is the link-weight sum without turn costs; use :func:`turn_cost` /
-    :func:`count_heading_changes` on its cells, or :func:`plan_heading`, for the turns.
-    """
-    return plan_heading(
-        risk, origin, target, c, turn_penalty, max_turn, initial_heading, r_min
-    ).path

@@ -9,6 +9,8 @@ and trains on it (behaviour cloning, DAgger).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +54,23 @@ def _differences(flat, bases, base_ids):
     return idx, val, lens
 
 
+class _Packed(NamedTuple):
+    """The stored chunks of a :class:`Dataset`, joined: N states, P stored differences."""
+
+    groups: NDArray[np.int64]  # (N,) base id of each state
+    idx: NDArray[np.int32]  # (P,) flat position of each difference
+    val: NDArray[np.float32]  # (P,) its value
+    off: NDArray[np.int64]  # (N + 1,) state r's differences are idx[off[r]:off[r + 1]]
+    optimal: NDArray[np.bool_]  # (N, D)
+    masks: NDArray[np.bool_]  # (N, D)
+    weights: NDArray[np.float32]  # (N,)
+
+
+def _packed(name: str, doc: str) -> property:
+    """A read-only property: the field ``name`` of the dataset's packed arrays."""
+    return property(lambda self: getattr(self._pack(), name), doc=doc)
+
+
 class Dataset:
     """Labelled states: observations (stored as sparse differences to per-episode bases), the
     expert's optimal-move sets (N, D), action masks (N, D) and sample weights (N,)."""
@@ -69,7 +88,7 @@ class Dataset:
         self._w: list[NDArray[np.float32]] = []
         self._n_bases = 0
         self._base_keys: dict[bytes, int] = {}
-        self._packed: tuple | None = None
+        self._packed: _Packed | None = None
 
     def __len__(self) -> int:
         return int(sum(len(o) for o in self._opt))
@@ -126,11 +145,11 @@ class Dataset:
             self._bases = [np.concatenate(self._bases)]
         return self._bases[0]
 
-    def _pack(self) -> tuple:
+    def _pack(self) -> _Packed:
         if self._packed is None:
             lens = np.concatenate(self._len)
             off = np.concatenate([[0], np.cumsum(lens)])
-            self._packed = (
+            self._packed = _Packed(
                 np.concatenate(self._base_of),
                 np.concatenate(self._idx),
                 np.concatenate(self._val),
@@ -143,30 +162,17 @@ class Dataset:
 
     def observations(self, rows: NDArray[np.int64]) -> NDArray[np.float32]:
         """The observations (len(rows), *obs_shape) of the given states."""
-        base_of, idx, val, off = self._pack()[:4]
+        base_of, idx, val, off = self._pack()[:4]  # groups, idx, val, off
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
         if len(rows) and (rows.min() < 0 or rows.max() >= len(base_of)):
             raise IndexError(f"rows must lie in [0, {len(base_of)}): the states of the dataset.")
         x = _materialise(self._all_bases(), base_of, idx, val, off, rows)
         return x.reshape(len(rows), *self.obs_shape)
 
-    # The packed arrays, one typed property each: alike in shape by nature.
-    @property
-    def groups(self) -> NDArray[np.int64]:
-        """(N,) base id of every state (states of one map's episodes share it)."""
-        return self._pack()[0]
-
-    @property
-    def optimal(self) -> NDArray[np.bool_]:
-        return self._pack()[4]
-
-    @property
-    def masks(self) -> NDArray[np.bool_]:
-        return self._pack()[5]
-
-    @property
-    def weights(self) -> NDArray[np.float32]:
-        return self._pack()[6]
+    groups = _packed("groups", "(N,) base id of every state (a map's episodes share it).")
+    optimal = _packed("optimal", "(N, D) the expert's optimal moves of every state.")
+    masks = _packed("masks", "(N, D) the legal moves of every state.")
+    weights = _packed("weights", "(N,) the sample weight of every state.")
 
     @property
     def nbytes(self) -> int:

@@ -19,7 +19,6 @@ from planners.heading import (
     count_heading_changes,
     heading_sequence,
     plan_heading,
-    plan_heading_path,
     turn_angles,
     turn_cost,
     turn_steps_table,
@@ -354,7 +353,7 @@ def test_heading__plan_path_routes_heading_options_here():
     grid = SquareGrid(6, 7)
     risk = random_risk(grid, np.random.default_rng(3), p_wall=0.0)
     via_api = planners.plan_path(risk, (0, 0), (5, 6), 0.1, turn_penalty=0.5, max_turn=2)
-    direct = plan_heading_path(risk, (0, 0), (5, 6), 0.1, turn_penalty=0.5, max_turn=2)
+    direct = plan_heading(risk, (0, 0), (5, 6), 0.1, turn_penalty=0.5, max_turn=2).path
     assert via_api.cells.tolist() == direct.cells.tolist()
     assert via_api.cost == direct.cost
 

@@ -34,6 +34,7 @@ __all__ = [
     "make_adapter_sim",
     "SimAdapter",
     "uav_infos",
+    "scene_of",
     "EpisodeRenderer",
 ]
 
@@ -281,6 +282,13 @@ def uav_infos(
     return infos
 
 
+def scene_of(sim: BatchSim, b: int) -> render.Scene:
+    """What episode ``b`` of ``sim`` shows now: its belief map and UAVs."""
+    return render.Scene(
+        sim.grid, sim.belief_p_kill_of(b), sim.position[b], sim.active[b], sim.target, sim.origin
+    )
+
+
 class EpisodeRenderer:
     """Frames of one episode of a :class:`BatchSim` in a render mode (``None``, ``"rgb_array"``,
     ``"ansi"`` or ``"human"``), and the human window that shows them."""
@@ -301,15 +309,10 @@ class EpisodeRenderer:
                 "render() called without a render_mode: pass render_mode= to the constructor."
             )
             return None
-        ps = sim.belief_p_kill_of(b)
         if self.render_mode == "ansi":
-            return render.ansi_frame(
-                sim.grid, ps, sim.position[b], sim.active[b], sim.target, sim.origin
-            )
+            return render.ansi_frame(scene_of(sim, b))
         threats = sim.true_threats(b) if self.show_truth else None
-        frame = render.rgb_frame(
-            sim.grid, ps, sim.position[b], sim.active[b], sim.target, sim.origin, trails, threats
-        )
+        frame = render.rgb_frame(scene_of(sim, b), trails, threats)
         if self.render_mode == "rgb_array":
             return frame
         if self._window is None:

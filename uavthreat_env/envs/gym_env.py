@@ -35,6 +35,7 @@ from .adapter import (
     check_action,
     make_adapter_sim,
     replace_masked_turns,
+    scene_of,
     uav_infos,
 )
 
@@ -512,14 +513,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         s = self._sim
         return tuple(
             _render.rgb_frame(
-                s.grid,
-                s.belief_p_kill_of(b),
-                s.position[b],
-                s.active[b],
-                s.target,
-                s.origin,
-                None,
-                s.true_threats(b) if self.show_truth else None,
+                scene_of(s, b), threats=s.true_threats(b) if self.show_truth else None
             )
             for b in range(self.num_envs)
         )

@@ -1,20 +1,21 @@
 """Rendering of an episode of the simulator: RGB frames, text frames and a matplotlib window.
 
-The functions take plain arrays (the grid, the belief P(S), UAV cells and trails), so any
-front end (ParallelEnv, Gymnasium env, scripts) renders the same picture. Images are in the
+The functions take a :class:`Scene` of plain arrays (the grid, the belief P(S), the UAVs' cells),
+so any front end (ParallelEnv, Gymnasium env, scripts) renders the same picture. Images are in the
 grid's offset layout (row 0 at the top; odd hex rows shifted half a cell to the east).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..grid import Grid
 
-__all__ = ["rgb_frame", "ansi_frame", "HumanWindow", "UAV_COLORS"]
+__all__ = ["Scene", "rgb_frame", "ansi_frame", "HumanWindow", "UAV_COLORS"]
 
 UAV_COLORS = np.array(
     [
@@ -33,6 +34,20 @@ _THREAT = np.array([220, 20, 20], dtype=np.uint8)
 _SHADES = " .:-=+*%@"  # ansi: increasing P(S)
 
 
+class Scene(NamedTuple):
+    """What a frame shows: one episode's map and UAVs at one step."""
+
+    grid: Grid
+    p_kill: NDArray[np.float64]
+    """(n,) the belief P(S) of each cell (1 = impassable)."""
+    positions: Sequence[int]
+    """(m,) each UAV's flat cell."""
+    active: Sequence[bool]
+    """(m,) whether each UAV still flies (drawn filled; hollow once done)."""
+    target: int
+    origin: int | None = None
+
+
 def _cell_px(grid: Grid, cell_px: int | None) -> int:
     if cell_px is None:
         cell_px = max(4, min(24, 480 // max(grid.rows, grid.cols)))
@@ -47,12 +62,7 @@ def _cell_box(grid: Grid, cell: int, s: int) -> tuple[int, int]:
 
 
 def rgb_frame(
-    grid: Grid,
-    p_kill: NDArray[np.float64],
-    positions: Sequence[int],
-    active: Sequence[bool],
-    target: int,
-    origin: int | None = None,
+    scene: Scene,
     trails: Sequence[Sequence[int]] | None = None,
     threats: NDArray | None = None,
     cell_px: int | None = None,
@@ -60,6 +70,7 @@ def rgb_frame(
     """A uint8 (H, W, 3) picture: the map shaded by P(S) (white 0 to black 1), trails, target,
     origin, UAVs (filled while active, hollow when done) and optionally the true threats
     (``threats`` (n,) counts; a red dot where > 0)."""
+    grid, p_kill, positions, active, target, origin = scene
     s = _cell_px(grid, cell_px)
     extra = s // 2 if grid.kind == "hex" else 0
     img = np.full((grid.rows * s, grid.cols * s + extra, 3), 255, dtype=np.uint8)
@@ -97,18 +108,10 @@ def rgb_frame(
     return img
 
 
-# rgb_frame's first parameters: both public renderers draw the same scene, and each
-# signature spells its parameters out (ansi_frame draws text, not rgb_frame's pixels).
-def ansi_frame(
-    grid: Grid,
-    p_kill: NDArray[np.float64],
-    positions: Sequence[int],
-    active: Sequence[bool],
-    target: int,
-    origin: int | None = None,
-) -> str:
+def ansi_frame(scene: Scene) -> str:
     """A text picture: P(S) shaded by ``' .:-=+*%@'``, ``#`` impassable, ``O`` origin, ``T``
     target, UAV i as the letter ``A + i`` (lower case once it is done)."""
+    grid, p_kill, positions, active, target, origin = scene
     ps = np.asarray(p_kill, dtype=np.float64)
     levels = np.minimum((ps * (len(_SHADES) - 1)).round().astype(int), len(_SHADES) - 1)
     chars = np.array([_SHADES[v] for v in levels], dtype="<U1")
