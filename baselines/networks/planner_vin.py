@@ -177,9 +177,7 @@ class PlannerVIN(BaseFeaturesExtractor):
         The observation kind of ``observation_space`` (module doc); sets the default K.
     """
 
-    # TeamPlannerVIN repeats these parameters so that they stay its own keywords and positions
-    # (resize_policy looks for n_rounds in its signature; **kwargs would hide it); StandardVIN's
-    # and the scenario factories' lists are alike in shape only: kept apart.
+    # StandardVIN's and the scenario factories' parameter lists are alike in shape only.
     def __init__(
         self,
         observation_space: spaces.Box,

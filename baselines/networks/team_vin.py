@@ -60,10 +60,12 @@ class TeamPlannerVIN(PlannerVIN):
         expert's plan break the ties of zero-risk plateaus differently, and cloning then shrinks
         a learned penalty (1.0 -> 0.14 on random-areas) and the team spreads out less
         (docs/benchmarks.md, Learning).
-    n_rounds, hidden, connectivity, min_cost, soft_tau, q_clip
-        As :class:`PlannerVIN`.
-    observation : str
-        ``"grid"`` (the only kind: the penalties sit on the map's own cells).
+    n_rounds : int, optional
+        Bellman-Ford rounds K, as :class:`PlannerVIN` (named here for ``resize_policy``).
+    **options
+        :class:`PlannerVIN`'s other keywords (``hidden``, ``connectivity``, ``min_cost``,
+        ``soft_tau``, ``q_clip``); ``observation`` may only be ``"grid"``: the penalties sit
+        on the map's own cells.
     """
 
     def __init__(
@@ -74,28 +76,15 @@ class TeamPlannerVIN(PlannerVIN):
         penalty: float = 1.0,
         learn_penalty: bool = False,
         n_rounds: int | None = None,
-        hidden: int = 32,
-        connectivity: int = 8,
-        min_cost: float = 0.01,
-        soft_tau: float = 0.0,
-        q_clip: float = 30.0,
-        observation: str = "grid",
+        **options: Any,
     ) -> None:
+        observation = options.get("observation", "grid")
         if observation != "grid":  # the §7 penalties sit on the map's own cells
             raise ValueError(
                 f"observation={observation!r}: TeamPlannerVIN reads the 'grid' observation "
                 "only; use PlannerVIN for 'egocentric'."
             )
-        super().__init__(
-            observation_space,
-            n_rounds,
-            hidden,
-            connectivity,
-            min_cost,
-            soft_tau,
-            q_clip,
-            observation,
-        )
+        super().__init__(observation_space, n_rounds, **options)
         _, rows, cols = observation_space.shape
         self.n_uavs = check_int("n_uavs", n_uavs, 1, hint="give the team size, an int >= 1")
         grid = SquareGrid(int(rows), int(cols), connectivity=self.connectivity)
