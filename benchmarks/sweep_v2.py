@@ -2,7 +2,7 @@
 
     python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
                                   [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15,dagger-local,ppo-vin]
-                                  [--vin-settings 0,5] [--vin-tasks tiny,paper-1uav,random15-1uav,random30-1uav]
+                                  [--vin-settings 0,5] [--vin-tasks tiny,paper-1uav,random15-1uav,random30-1uav,random15-3uav-k2]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
@@ -21,7 +21,7 @@ P beside them. ``dagger-local``: DAgger into the 7x7-window MLP that PPO flies, 
 maps (what that window allows with the planner as teacher). ``ppo-vin``: PPO over the
 planner-structured network on the ``grid`` observation (:data:`VIN_SETTINGS`, over the ``ppo``
 entry with that network), on ``random15-1uav`` as ``ppo-random15`` scores it and on the
-validation maps of ``tiny``, ``paper-1uav`` and ``random30-1uav`` (``--vin-settings``,
+validation maps of ``tiny``, ``paper-1uav``, ``random30-1uav`` and ``random15-3uav-k2`` (``--vin-settings``,
 ``--vin-tasks`` pick rows and tasks). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
 the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
@@ -78,8 +78,9 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
     ("state critic, ent_coef 0.003", "mappo", {"ent_coef": 0.003}, {}),
     ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
 )
-#: The tasks ``ppo-vin`` may score on: the easy tier and the medium tier's random 30x30 maps.
-VIN_TASKS = (*EASY_TASKS, "random30-1uav")
+#: The tasks ``ppo-vin`` may score on: the easy tier, the medium tier's random 30x30 maps and
+#: its team task (scored against the §7 reference's P(>= k) on the validation maps).
+VIN_TASKS = (*EASY_TASKS, "random30-1uav", "random15-3uav-k2")
 #: ``ppo-vin``: PPO over the planner-structured network (``policy="planner-vin"`` on the
 #: ``grid`` observation), each setting over the ``ppo`` entry with that network: (label,
 #: hyperparameters, reward weights); T is the actor's starting temperature. Scored on
@@ -325,11 +326,23 @@ def reference_p(task, maps=None) -> float:
     return float(np.mean(ps))
 
 
+def team_reference_p(task, config) -> float:
+    """The §7 reference's P(>= k) on the validation maps of a team ``task`` (50 episodes each;
+    ``config``: the task's PPOConfig, whose held-out maps are those)."""
+    from baselines.agent_evaluation import evaluate_agent
+    from baselines.agents import reference_policy
+
+    episodes = 50 * (task.val_seeds[1] - task.val_seeds[0])
+    report = evaluate_agent(reference_policy(), config, episodes, 0, observation="grid")
+    return report.p_at_least(task.success_k)
+
+
 def ppo_vin(suite, pinned, seeds: list[int], settings, tasks: list[str]) -> None:
     """The ``ppo-vin`` grid: :data:`VIN_SETTINGS` over the ``ppo`` entry with the
-    planner-structured network, at each easy task's budget. ``random15-1uav`` is scored on
+    planner-structured network, at each task's budget. ``random15-1uav`` is scored on
     :data:`TUNING_MAPS` (20 episodes each, the most probable action and sampled) and on its
-    validation maps (50 each), the other tasks on their validation maps (50 each)."""
+    validation maps (50 each), the other tasks on their validation maps (50 each); the
+    reference is the exact P of its path on one UAV, the §7 team's P(>= k) on a team."""
     print(
         "\n| setting | task | P per seed | mean | worst / reference | sampled: mean | "
         "validation P per seed | train [s] |"
@@ -349,7 +362,10 @@ def ppo_vin(suite, pinned, seeds: list[int], settings, tasks: list[str]) -> None
                 },
             )
             random15 = name == "random15-1uav"
-            ref = reference_p(task, TUNING_MAPS if random15 else None)
+            if task.n_uavs > 1:
+                ref = team_reference_p(task, ppo_config(cfg, task, 0))
+            else:
+                ref = reference_p(task, TUNING_MAPS if random15 else None)
             det, sampled, val, secs = [], [], [], 0.0
             for seed in seeds:
                 t0 = time.perf_counter()
