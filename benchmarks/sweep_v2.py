@@ -2,7 +2,7 @@
 
     python benchmarks/sweep_v2.py [--steps 300000] [--seeds 0,1] [--episodes 20]
                                   [--agents ppo,mappo,dagger-vin,ppo-easy,ppo-random15,dagger-local,ppo-vin]
-                                  [--vin-settings 0,5] [--vin-tasks tiny,paper-1uav,random15-1uav,random30-1uav,random15-3uav-k2]
+                                  [--vin-settings 0,5] [--vin-tasks tiny,paper-1uav,random15-1uav,random30-1uav,random15-3uav-k2,closed-loop]
 
 A small grid on the **validation maps only** (seeds 500000-500009 of each task; the test maps
 are never flown). PPO on ``random15-1uav`` (easy) and MAPPO on ``random15-3uav-k2`` (the team
@@ -21,7 +21,8 @@ P beside them. ``dagger-local``: DAgger into the 7x7-window MLP that PPO flies, 
 maps (what that window allows with the planner as teacher). ``ppo-vin``: PPO over the
 planner-structured network on the ``grid`` observation (:data:`VIN_SETTINGS`, over the ``ppo``
 entry with that network), on ``random15-1uav`` as ``ppo-random15`` scores it and on the
-validation maps of ``tiny``, ``paper-1uav``, ``random30-1uav`` and ``random15-3uav-k2`` (``--vin-settings``,
+validation maps of ``tiny``, ``paper-1uav``, ``random30-1uav``, ``random15-3uav-k2`` and
+``closed-loop`` (``--vin-settings``,
 ``--vin-tasks`` pick rows and tasks). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
 the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
@@ -79,8 +80,9 @@ RANDOM15_SETTINGS: tuple[tuple[str, str | None, dict, dict], ...] = (
     ("state critic, local_size 9", "mappo", {}, {"local_size": 9}),
 )
 #: The tasks ``ppo-vin`` may score on: the easy tier, the medium tier's random 30x30 maps and
-#: its team task (scored against the §7 reference's P(>= k) on the validation maps).
-VIN_TASKS = (*EASY_TASKS, "random30-1uav", "random15-3uav-k2")
+#: team task, and the hard tier's closed-loop mission (a team task is scored against the §7
+#: reference's P(>= k) on the validation maps).
+VIN_TASKS = (*EASY_TASKS, "random30-1uav", "random15-3uav-k2", "closed-loop")
 #: ``ppo-vin``: PPO over the planner-structured network (``policy="planner-vin"`` on the
 #: ``grid`` observation), each setting over the ``ppo`` entry with that network: (label,
 #: hyperparameters, reward weights); T is the actor's starting temperature. Scored on
