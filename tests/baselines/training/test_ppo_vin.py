@@ -65,9 +65,11 @@ def test_ppo_config__vin_reads_the_grid_of_a_square_grid():
         ActorCritic(box.shape, 6, policy="planner-vin")
 
 
-@pytest.mark.parametrize("algo", ["ppo", "mappo"])
-def test_batched_ppo__vin_trains_its_cost_and_reloads(tmp_path, algo):
-    team = {"n_uavs": 2, "reward": "at_least_k"} if algo == "mappo" else {}
+@pytest.mark.parametrize("algo, n_uavs", [("ppo", 1), ("ppo", 2), ("mappo", 2)])
+def test_batched_ppo__vin_trains_its_cost_and_reloads(tmp_path, algo, n_uavs):
+    """One UAV, a team under one shared actor (IPPO: the pinned config of v2's team tasks) and
+    MAPPO's state critic."""
+    team = {"n_uavs": n_uavs, "reward": "at_least_k"} if n_uavs > 1 else {}
     cfg = PPOConfig(
         **SMALL, **team, algo=algo, observation="grid", policy="planner-vin", timesteps=300
     )
