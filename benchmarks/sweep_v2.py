@@ -22,9 +22,9 @@ maps (what that window allows with the planner as teacher). ``ppo-vin``: PPO ove
 planner-structured network on the ``grid`` observation (:data:`VIN_SETTINGS`, over the ``ppo``
 entry with that network), on ``random15-1uav`` as ``ppo-random15`` scores it and on the
 validation maps of ``tiny``, ``paper-1uav``, ``random30-1uav``, ``random15-3uav-k2`` and
-``closed-loop`` (``--vin-settings``,
-``--vin-tasks`` pick rows and tasks). ``--agents`` picks some of them; every other field is the file's. The score is P(>= k) under
-the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
+``closed-loop`` (``--vin-settings``, ``--vin-tasks`` pick rows and tasks; a team task is scored
+against the §7 reference's P(>= k)). ``--agents`` picks some of them; every other field is the
+file's. The score is P(>= k) under the task's mission reward (no shaping), ``--episodes`` per validation map, with the most
 probable action (what picks the best setting) and with sampled actions (reported beside it: a
 shared team policy can score far more sampled). Prints markdown tables (means and the seeds)
 and the best PPO / MAPPO setting.

@@ -162,11 +162,11 @@ class Dataset:
 
     def observations(self, rows: NDArray[np.int64]) -> NDArray[np.float32]:
         """The observations (len(rows), *obs_shape) of the given states."""
-        base_of, idx, val, off = self._pack()[:4]  # groups, idx, val, off
+        p = self._pack()
         rows = np.asarray(rows, dtype=np.int64).reshape(-1)
-        if len(rows) and (rows.min() < 0 or rows.max() >= len(base_of)):
-            raise IndexError(f"rows must lie in [0, {len(base_of)}): the states of the dataset.")
-        x = _materialise(self._all_bases(), base_of, idx, val, off, rows)
+        if len(rows) and (rows.min() < 0 or rows.max() >= len(p.groups)):
+            raise IndexError(f"rows must lie in [0, {len(p.groups)}): the states of the dataset.")
+        x = _materialise(self._all_bases(), p.groups, p.idx, p.val, p.off, rows)
         return x.reshape(len(rows), *self.obs_shape)
 
     groups = _packed("groups", "(N,) base id of every state (a map's episodes share it).")
