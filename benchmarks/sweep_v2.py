@@ -227,9 +227,6 @@ def score_ppo(cfg, task, seeds: list[int], episodes: int) -> tuple[list, list, f
 def easy(suite, pinned, seeds: list[int], episodes: int, steps: int) -> None:
     """The PPO grid of the easy tier: potential x rollout, and the reference's validation score
     beside it (the target: 0.9 of the reference on every seed)."""
-    from baselines.agent_evaluation import evaluate_agent
-    from baselines.agents import reference_policy
-
     print(
         "\n| task | potential | n_episodes / batch_size | val P(>=k) mean | per seed | worst / "
         "reference | sampled: mean | per seed | train [s] |"
@@ -239,9 +236,7 @@ def easy(suite, pinned, seeds: list[int], episodes: int, steps: int) -> None:
     for task_name in EASY_TASKS:
         task = dataclasses.replace(suite.task(task_name), budget=steps)
         config = ppo_config(base, task, 0)
-        ref = evaluate_agent(
-            reference_policy(), config, config.eval_episodes, 0, observation="grid"
-        ).p_at_least(task.success_k)
+        ref = planner_p(task, config, config.eval_episodes)
         for potential, (n_episodes, batch) in itertools.product(POTENTIALS, ROLLOUTS):
             cfg = dataclasses.replace(
                 base,
@@ -328,13 +323,12 @@ def reference_p(task, maps=None) -> float:
     return float(np.mean(ps))
 
 
-def team_reference_p(task, config) -> float:
-    """The §7 reference's P(>= k) on the validation maps of a team ``task`` (50 episodes each;
-    ``config``: the task's PPOConfig, whose held-out maps are those)."""
+def planner_p(task, config, episodes: int) -> float:
+    """The reference policy's (the §7 team's on a team) P(>= k) by Monte Carlo, ``episodes`` in
+    all on the held-out maps of ``config`` (the task's PPOConfig: its validation maps)."""
     from baselines.agent_evaluation import evaluate_agent
     from baselines.agents import reference_policy
 
-    episodes = 50 * (task.val_seeds[1] - task.val_seeds[0])
     report = evaluate_agent(reference_policy(), config, episodes, 0, observation="grid")
     return report.p_at_least(task.success_k)
 
@@ -365,7 +359,8 @@ def ppo_vin(suite, pinned, seeds: list[int], settings, tasks: list[str]) -> None
             )
             random15 = name == "random15-1uav"
             if task.n_uavs > 1:
-                ref = team_reference_p(task, ppo_config(cfg, task, 0))
+                maps = task.val_seeds[1] - task.val_seeds[0]
+                ref = planner_p(task, ppo_config(cfg, task, 0), 50 * maps)
             else:
                 ref = reference_p(task, TUNING_MAPS if random15 else None)
             det, sampled, val, secs = [], [], [], 0.0
