@@ -313,8 +313,10 @@ def test_numbers__monte_carlo_rows_follow_their_plan_through_undo(page, tmp_path
 
 
 def test_numbers__the_team_size_survives_loading_a_scenario(page):
-    set_value(page, "n_uavs", 3)
     b = planned(page)
+    set_value(page, "n_uavs", 3)
+    # the 3-UAV replan first: counted late, it would pass for the load's plan below
+    b = wait_replanned(page, b)
     page.select_option("[data-testid=scenario]", "paper")
     page.click("[data-testid=load]")
     b = wait_replanned(page, b)
