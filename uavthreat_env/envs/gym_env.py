@@ -310,7 +310,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
     Gymnasium's ``SyncVectorEnv`` gives the single env's (and TorchRL's ``GymWrapper`` reads
     them). ``config`` and the keyword
     options as in :class:`UAVThreatEnv`. ``render_mode="rgb_array"`` renders every
-    sub-environment (a tuple of frames).
+    sub-environment (a tuple of frames, each the single env's: the map, the UAV and its trail).
     """
 
     def __init__(
@@ -368,6 +368,28 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         self._all = np.ones(self.num_envs, dtype=bool)
         self._mask = np.ones((self.num_envs, self._sim.n_actions), dtype=np.int8)
         self._has_reset = False
+        # each sub-environment's trail, drawn as UAVThreatEnv draws its own (rgb_array only)
+        self._trails: list[list[int]] | None = [] if render_mode == "rgb_array" else None
+
+    def _restart_trails(self, which: NDArray[np.bool_] | None = None) -> None:
+        """Start the trails of the sub-environments ``which`` (default all) at their cells."""
+        if self._trails is None:
+            return
+        cells = self._sim.position[:, 0]
+        if which is None:
+            self._trails = [[int(c)] for c in cells]
+        else:
+            for b in np.flatnonzero(which):
+                self._trails[b] = [int(cells[b])]
+
+    def _extend_trails(self, moved: NDArray[np.bool_]) -> None:
+        """Add the cell of each sub-environment that flew this step (``moved``) and was not
+        lost to a crash, as :meth:`UAVThreatEnv.step` does."""
+        if self._trails is None:
+            return
+        cells = self._sim.position[:, 0]
+        for b in np.flatnonzero(moved & ~self._sim.crashed[:, 0]):
+            self._trails[b].append(int(cells[b]))
 
     def _get_obs(self) -> dict[str, NDArray] | NDArray:
         obs, mask = self._observe(self._episodes, self._uavs)
@@ -432,11 +454,13 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         if mask is not None:
             self._sim.reset_episodes(mask.copy())
             self._autoreset[mask] = False
+            self._restart_trails(mask)
             obs = self._get_obs()
             return obs, self._get_info(report=self._sim.map_id != 0, which=mask.copy())
         _reset_sim(self, seed)
         self._has_reset = True
         self._autoreset[:] = False
+        self._restart_trails()
         obs = self._get_obs()
         return obs, self._get_info(report=self._sim.map_id != 0)
 
@@ -454,6 +478,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         sim = self._sim
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
             sim.reset_episodes(self._autoreset.copy())
+            self._restart_trails(self._autoreset)
             advance = ~self._autoreset
         else:
             advance = self._all
@@ -469,7 +494,10 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
             replaced = replace_masked_turns(
                 sim, a, self._mask[:, None], sim.active & advance[:, None]
             )
+        moved = None if self._trails is None else advance & ~sim.done
         res = sim.step_trusted(a, advance)
+        if moved is not None:
+            self._extend_trails(moved)
         invalid = res.invalid_move[:, 0]
         if self._replace_turns and replaced.any():
             invalid = invalid | replaced[:, 0]
@@ -498,6 +526,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
                 }
                 infos["_final_info"] = done.copy()
                 sim.reset_episodes(done)
+                self._restart_trails(done)
                 obs = self._get_obs()
                 fresh = self._get_info()
                 for key, value in fresh.items():  # the reset episodes report their reset info
@@ -513,7 +542,9 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         s = self._sim
         return tuple(
             _render.rgb_frame(
-                scene_of(s, b), threats=s.true_threats(b) if self.show_truth else None
+                scene_of(s, b),
+                [self._trails[b]] if self._trails else None,
+                s.true_threats(b) if self.show_truth else None,
             )
             for b in range(self.num_envs)
         )

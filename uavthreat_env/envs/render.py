@@ -139,7 +139,11 @@ def _interactive_backend(name: str) -> bool:
 
 
 class HumanWindow:
-    """A matplotlib window showing RGB frames (works, without showing, under the Agg backend)."""
+    """A matplotlib window showing RGB frames (works, without showing, under the Agg backend).
+
+    Each window is a figure of its own, titled ``title``: several environments in one process
+    (two ``render_mode="human"`` envs, a sync vector env of them, an env made again without
+    ``close()``) each draw in their own window."""
 
     def __init__(self, title: str = "uavthreat", fps: int = 4) -> None:
         self.title = title
@@ -151,7 +155,10 @@ class HumanWindow:
         import matplotlib.pyplot as plt  # lazy: matplotlib is only needed for human rendering
 
         if self._fig is None or not plt.fignum_exists(self._fig.number):
-            self._fig, ax = plt.subplots(num=self.title)
+            self._fig, ax = plt.subplots()  # a new figure: a shared `num` would be one window
+            manager = self._fig.canvas.manager
+            if manager is not None:
+                manager.set_window_title(self.title)
             ax.set_axis_off()
             self._im = ax.imshow(frame)
         else:

@@ -176,6 +176,34 @@ def test_gym_env__render():
     assert len(frames) == 2 and frames[0].shape == frame.shape
 
 
+def test_gym_env__human_windows_of_two_envs_are_apart():
+    """Two ``render_mode="human"`` envs in one process draw in windows of their own, titled
+    "uavthreat" (one shared figure name was refused by matplotlib at the second env's first
+    frame), and closing one leaves the other drawing."""
+    import matplotlib.pyplot as plt
+
+    before = set(plt.get_fignums())
+    envs = [UAVThreatEnv(scenario=small(), render_mode="human") for _ in range(2)]
+    for e in envs:
+        e.reset(seed=0)
+        e.step(0)
+    opened = set(plt.get_fignums()) - before
+    assert len(opened) == 2
+    assert {plt.figure(n).canvas.manager.get_window_title() for n in opened} == {"uavthreat"}
+    envs[0].close()
+    assert len(set(plt.get_fignums()) - before) == 1
+    envs[1].step(0)
+    envs[1].close()
+    assert set(plt.get_fignums()) == before
+    sync = gym.make_vec(
+        "uavthreat/UAVThreat-Tiny-v0", num_envs=2, vectorization_mode="sync", render_mode="human"
+    )
+    sync.reset(seed=0)
+    assert len(set(plt.get_fignums()) - before) == 2
+    sync.close()
+    assert set(plt.get_fignums()) == before
+
+
 @pytest.mark.parametrize("kind", ["grid", "local"])
 def test_gym_env__single_uav_agent_identity_is_constant(kind):
     e = gym.make("uavthreat/UAVThreat-Tiny-v0", observation=kind)

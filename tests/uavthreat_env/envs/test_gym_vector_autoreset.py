@@ -44,23 +44,24 @@ def observation_of(obs, b=None):
     return obs if b is None else obs[b]
 
 
-def run_pair(mode: AutoresetMode, action_mask: str, steps: int = 40):
-    """Step our vector env and Gymnasium's SyncVectorEnv with the same actions; compare."""
+def frames_equal(ours, ref) -> None:
+    for b, (f1, f2) in enumerate(zip(ours.render(), ref.render(), strict=True)):
+        np.testing.assert_array_equal(f1, f2, err_msg=f"frame of sub-environment {b}")
+
+
+def run_pair(mode: AutoresetMode, action_mask: str, steps: int = 40, render_mode=None):
+    """Step our vector env and Gymnasium's SyncVectorEnv with the same actions; compare (and
+    their ``rgb_array`` frames after every step, with ``render_mode``)."""
     sc = safe_box()
-    ours = UAVThreatVectorEnv(
-        N, scenario=sc, observation="local", autoreset_mode=mode, action_mask=action_mask
-    )
-    ref = SyncVectorEnv(
-        [
-            lambda: UAVThreatEnv(scenario=sc, observation="local", action_mask=action_mask)
-            for _ in range(N)
-        ],
-        autoreset_mode=mode,
-    )
+    kw = dict(scenario=sc, observation="local", action_mask=action_mask, render_mode=render_mode)
+    ours = UAVThreatVectorEnv(N, autoreset_mode=mode, **kw)
+    ref = SyncVectorEnv([lambda: UAVThreatEnv(**kw) for _ in range(N)], autoreset_mode=mode)
     assert ours.metadata["autoreset_mode"] is mode
     o1, i1 = ours.reset(seed=0)
     o2, i2 = ref.reset(seed=0)
     np.testing.assert_array_equal(observation_of(o1), observation_of(o2))
+    if render_mode:
+        frames_equal(ours, ref)
     rng = np.random.default_rng(1)
     ends = 0
     for _ in range(steps):
@@ -74,6 +75,8 @@ def run_pair(mode: AutoresetMode, action_mask: str, steps: int = 40):
         np.testing.assert_array_equal(u1, u2)
         for k in INFO_KEYS:
             np.testing.assert_array_equal(i1[k], i2[k], err_msg=k)
+        if render_mode:
+            frames_equal(ours, ref)
         if action_mask == "info":
             np.testing.assert_array_equal(i1["action_mask"], i2["action_mask"])
         else:
@@ -94,6 +97,8 @@ def run_pair(mode: AutoresetMode, action_mask: str, steps: int = 40):
             o2, i2 = ref.reset(options={"reset_mask": done.copy()})
             np.testing.assert_array_equal(observation_of(o1), observation_of(o2))
             np.testing.assert_array_equal(i1["_reached"], done)
+            if render_mode:
+                frames_equal(ours, ref)
     assert ends >= N  # episodes ended (arrivals and time limits) and were reset
     return ends
 
@@ -102,6 +107,13 @@ def run_pair(mode: AutoresetMode, action_mask: str, steps: int = 40):
 @pytest.mark.parametrize("action_mask", ["obs", "info"])
 def test_gym_vector__matches_gymnasium_sync_vector_env(mode, action_mask):
     run_pair(mode, action_mask)
+
+
+@pytest.mark.parametrize("mode", AUTORESET_MODES)
+def test_gym_vector__frames_match_gymnasium_sync_vector_env(mode):
+    """Each sub-environment's rgb_array frame is the single env's, its trail included: started
+    at reset, extended by each move, started again at every autoreset and masked reset."""
+    run_pair(mode, "obs", render_mode="rgb_array")
 
 
 def trajectory(mode: AutoresetMode, seed: int, steps: int = 60):
