@@ -10,10 +10,12 @@ layers and no second copy of the dynamics:
   so training and evaluation see the same input. RLlib's default PPO module is an MLP that
   needs a flat Box; the mask is an input feature (a masked move is legal in the environment:
   the UAV stays in its cell and is exposed again, so the policy learns to avoid it).
-* ``ParallelPettingZooEnv`` ends the episode when every agent of the *last step* is
+* ``ParallelPettingZooEnv`` sets ``__all__`` when every agent of the *last step* is
   terminated, or every one truncated. A step in which one UAV arrives while the others are
-  truncated by the time limit is neither, and RLlib would step an empty team; the subclass
-  made by :func:`make_rllib_env` ends the episode when no agent is left in ``env.agents``.
+  truncated by the time limit is neither: RLlib 2.60's ``MultiAgentEpisode`` then ends the
+  episode by itself, as *terminated*. The subclass made by :func:`make_rllib_env` says what
+  happened: the episode ends when no agent is left in ``env.agents``, terminated if every
+  agent of its last step was, truncated otherwise.
 
 PPO configuration (:func:`ppo_config`; RLlib's new API stack: RLModule, Learner, EnvRunners)
 -------------------------------------------------------------------------------------------
