@@ -64,7 +64,10 @@ def atomic_write(
         raise error(
             f"path={dest!r} lies in {directory!r}, which is not a directory: create it first."
         )
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(dest)}.", suffix=".tmp", dir=directory)
+    # a short hidden name beside the destination: the whole name of a long file (up to the
+    # file system's 255 bytes) with a prefix and a suffix would not be a legal name itself
+    stem = os.path.basename(dest)[:40]
+    fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=".tmp", dir=directory)
     try:
         kwargs = {"encoding": encoding or "utf-8", "newline": ""} if mode == "w" else {}
         with os.fdopen(fd, mode, **kwargs) as fh:
@@ -91,7 +94,13 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 
 
 def prepare_out_dir(out: str | os.PathLike) -> FilePath:
-    """Create the output directory (and parents); ``ValueError`` if ``out`` is a file."""
+    """Create the output directory (and parents); ``ValueError`` if ``out`` is a file or empty
+    (``""``, an unset shell variable, would be the working directory)."""
+    if isinstance(out, (str, os.PathLike)) and not os.fspath(out).strip():
+        raise ValueError(
+            f"--out {os.fspath(out)!r} is empty: give a directory for the outputs (use '.' "
+            "for the working directory)."
+        )
     path = FilePath(out)
     try:
         if path.exists() and not path.is_dir():

@@ -522,6 +522,16 @@ def test_atomic__save_into_missing_directory_or_onto_a_directory_is_refused(tmp_
     assert _listing(tmp_path) == ["d"] and _listing(tmp_path / "d") == []
 
 
+def test_atomic__the_longest_legal_file_name_saves(tmp_path):
+    """A 255-byte file name (the usual file-system limit) saves: the temporary file beside it
+    takes a short name of its own (it was the whole name with a prefix and a suffix)."""
+    name = "m" * 251 + ".npz"
+    save_scenario(tiny(), tmp_path / name)
+    assert _listing(tmp_path) == [name]
+    write_text_atomic(tmp_path / ("t" * 255), "x")
+    assert (tmp_path / ("t" * 255)).read_text() == "x"
+
+
 # ------------------------------------------------------------------------------ counts
 def test_bad_inputs__zz_counts():  # last test of the bad-input modules (they run in order)
     """Print what the suite tried (run with -s to see it); the counts go into the report."""

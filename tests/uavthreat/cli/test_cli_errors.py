@@ -71,6 +71,20 @@ def test_cli_errors__out_that_cannot_be_created(tmp_path, capsys):
     assert "--out" in line and "cannot be created" in line
 
 
+@pytest.mark.parametrize("command", [["plan", "--scenario", "tiny"], ["compare"], ["demo"]])
+def test_cli_errors__empty_out_is_refused_and_the_working_directory_kept(
+    tmp_path, capsys, monkeypatch, command
+):
+    """``--out ""`` (an unset shell variable) once wrote the outputs over the working
+    directory's own files."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "plan.json").write_text("precious")
+    line = one_error_line(capsys, [*command, "--out", ""])
+    assert "--out ''" in line and "is empty" in line
+    assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]
+    assert (tmp_path / "plan.json").read_text() == "precious"
+
+
 # ---------------------------------------------------------------------------- sweep
 def test_cli_errors__sweep_config_nested_50k_deep(tmp_path, capsys):
     path = tmp_path / "deep.json"
