@@ -8,7 +8,7 @@ Gymnasium env does not pull in PettingZoo.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ __all__ = [
     "REWARD_TERM_KEYS",
     "UnknownAgentError",
     "check_scenario_kwargs",
+    "check_reset_options",
     "check_action",
     "replace_masked_turns",
     "make_adapter_sim",
@@ -77,6 +78,32 @@ def check_scenario_kwargs(scenario_kwargs: object) -> dict[str, Any]:
             "{name: value} parameters of the named scenario, or None."
         )
     return scenario_kwargs
+
+
+def check_reset_options(options: object, known: tuple[str, ...] | None = None) -> Mapping[str, Any]:
+    """``options`` of ``reset`` as a mapping (None -> empty); a SimError naming it when it is
+    not a mapping.
+
+    Keys the env does not read are ignored, as PettingZoo's and Gymnasium's own environments do
+    (PettingZoo's ``api_test`` resets with ``options={"options": 1}``), unless ``known`` lists
+    the keys the env reads: then any other key is refused, naming it. The vector env does so
+    because it reads ``reset_mask``, and a misspelt ``reset_msk`` would reset every
+    sub-environment instead of the masked ones. (Gymnasium's ``SyncVectorEnv`` takes
+    ``reset_mask`` out of the options before it resets its sub-environments.)"""
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise SimError(
+            f"options={options!r} is not a dict: give None or a dict"
+            + (f" (this env reads {', '.join(map(repr, known))})." if known else ".")
+        )
+    unknown = [k for k in options if known is not None and k not in known]
+    if unknown:
+        raise SimError(
+            f"options={{{unknown[0]!r}: ...}} is not a reset option of this env: it reads "
+            f"{', '.join(map(repr, known))}; leave the key out or fix its spelling."
+        )
+    return options
 
 
 def check_action(agent: str, action: object, n_actions: int) -> int:

@@ -13,7 +13,6 @@ Both share the spaces, observations and rules of the PettingZoo environment
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -33,6 +32,7 @@ from .adapter import (
     REWARD_TERM_KEYS,
     SimAdapter,
     check_action,
+    check_reset_options,
     make_adapter_sim,
     replace_masked_turns,
     scene_of,
@@ -43,18 +43,6 @@ __all__ = ["UAVThreatEnv", "UAVThreatVectorEnv", "AUTORESET_MODES"]
 
 #: The autoreset modes of :class:`UAVThreatVectorEnv` (all three of Gymnasium's).
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
-
-
-def _check_options(options: object) -> Mapping[str, Any]:
-    """``options`` of ``reset`` as a mapping (None -> empty), else a SimError naming it."""
-    if options is None:
-        return {}
-    if not isinstance(options, Mapping):
-        raise SimError(
-            f"options={options!r} is not a dict: give None or a dict (the vector env reads "
-            "{'reset_mask': (num_envs,) bool array})."
-        )
-    return options
 
 
 def _check_gym_seed(seed: object, num_envs: int | None = None) -> int | np.random.Generator | None:
@@ -225,7 +213,7 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
         return self._mask.astype(bool)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        _check_options(options)
+        check_reset_options(options)
         seed = _check_gym_seed(seed)  # gymnasium's own check raises a plain Error
         super().reset(seed=seed if isinstance(seed, int) else None)
         _reset_sim(self, seed)
@@ -429,7 +417,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Reset every sub-environment, or with ``options={"reset_mask": m}`` those where the
         (num_envs,) bool array ``m`` is True (the others keep their state and observation)."""
-        options = _check_options(options)
+        options = check_reset_options(options, ("reset_mask",))
         seed = _check_gym_seed(seed, self.num_envs)
         mask = None
         if "reset_mask" in options:

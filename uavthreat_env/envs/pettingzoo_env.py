@@ -28,6 +28,7 @@ from .adapter import (
     SimAdapter,
     UnknownAgentError,
     check_action,
+    check_reset_options,
     make_adapter_sim,
     replace_masked_turns,
     uav_infos,
@@ -279,7 +280,9 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None):
-        """Start an episode; ``seed`` seeds the simulator (same seed, same episode)."""
+        """Start an episode; ``seed`` seeds the simulator (same seed, same episode). The env
+        reads no ``options`` (a dict or None; its keys are ignored, as PettingZoo's envs do)."""
+        check_reset_options(options)
         self._sim.max_cycles = check_int(
             "max_cycles",
             self.max_cycles,

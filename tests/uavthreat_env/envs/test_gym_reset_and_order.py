@@ -93,6 +93,30 @@ def test_gym_reset__options_must_be_a_dict(make, options):
         make().reset(options=options)
 
 
+@pytest.mark.parametrize("options", ["reset_mask", 5, ["reset_mask"], object()])
+def test_reset__options_must_be_a_dict_in_the_pettingzoo_envs_too(options):
+    from uavthreat_env import env as aec_env
+    from uavthreat_env import parallel_env
+
+    for e in (parallel_env(scenario="tiny"), aec_env(scenario="tiny")):
+        with pytest.raises(ValueError, match="options=.*is not a dict"):
+            e.reset(seed=0, options=options)
+        e.reset(seed=0, options={"options": 1})  # keys it does not read: ignored (api_test's)
+
+
+def test_reset__the_vector_env_refuses_an_option_it_does_not_read():
+    """The vector env reads ``reset_mask``, so another key is refused, naming it: a misspelt
+    ``reset_msk`` once reset every sub-environment instead of none."""
+    v = vector()
+    v.reset(seed=0, options={})  # an empty dict is no option
+    v.step(np.zeros(3, dtype=np.int64))
+    before = v._sim.position.copy()
+    with pytest.raises(ValueError, match="'reset_msk'.*not a reset option.*reads 'reset_mask'"):
+        v.reset(options={"reset_msk": np.zeros(3, dtype=bool)})
+    np.testing.assert_array_equal(v._sim.position, before)  # nothing was reset
+    single().reset(seed=0, options={"options": 1})  # the single env ignores keys, as Gymnasium's
+
+
 # ------------------------------------------------------------------ call order
 @pytest.mark.parametrize("make", [single, vector])
 def test_gym_step__before_reset_is_refused(make):
