@@ -235,7 +235,7 @@ def _exit_distance(polygon: NDArray[np.float64], origin: NDArray[np.float64], u:
     normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)  # outward for counter-clockwise order
     toward = normals @ u
     gap = np.einsum("ij,ij->i", normals, polygon - origin)  # >= 0 for an inside origin
-    out = toward > 1e-15
+    out = toward > 1e-15 * np.hypot(normals[:, 0], normals[:, 1])  # relative: any cell size
     return float(np.min(gap[out] / toward[out]))
 
 

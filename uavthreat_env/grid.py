@@ -40,6 +40,9 @@ def _check_positive_int(name: str, value: object) -> int:
 
 #: Largest cell side [m] accepted: 10^9 m, far beyond any mission region.
 MAX_CELL_SIZE = 1e9
+#: Smallest cell side [m] accepted: a micrometre, far below any mission's cells; smaller sides
+#: (down to subnormal numbers) leave the refinement's geometry (§6) nothing to resolve.
+MIN_CELL_SIZE = 1e-6
 
 
 def _check_cell_size(value: object) -> float:
@@ -48,6 +51,11 @@ def _check_cell_size(value: object) -> float:
     )
     if not math.isfinite(size) or size <= 0.0:
         raise GridError(f"cell_size={value!r} must be a finite length in metres > 0.")
+    if size < MIN_CELL_SIZE:
+        raise GridError(
+            f"cell_size={value!r} is below {MIN_CELL_SIZE:g} m: give a cell size in metres "
+            "(a region's cells are metres to kilometres across)."
+        )
     if size > MAX_CELL_SIZE:
         # coordinates of a large grid would overflow to inf (and area generators with them)
         raise GridError(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tests.oracles import geometric_adjacency
-from uavthreat_env import GridError, HexGrid, SquareGrid
+from uavthreat_env import GridError, HexGrid, RiskMap, SquareGrid
 from uavthreat_env.grid import grid_from_spec
 
 GRIDS = [
@@ -139,3 +139,21 @@ def test_grid__refuses_a_cell_size_whose_coordinates_would_overflow():
         with pytest.raises(GridError, match="cell_size"):
             kind(3, 3, cell_size=1e308)
         assert kind(3, 3, cell_size=MAX_CELL_SIZE).cell_size == MAX_CELL_SIZE
+
+
+def test_grid__refuses_a_cell_size_too_small_to_refine_and_refines_the_smallest():
+    """A subnormal side was accepted and refinement then failed with numpy's own words."""
+    from planners import plan_path, refine_path
+    from uavthreat_env.grid import MIN_CELL_SIZE
+
+    for kind in (SquareGrid, HexGrid):
+        for tiny in (1e-320, 1e-15, MIN_CELL_SIZE / 2):
+            with pytest.raises(GridError, match=r"cell_size=.*is below 1e-06 m"):
+                kind(3, 3, cell_size=tiny)
+        lengths = []
+        for size in (1.0, MIN_CELL_SIZE):  # the geometry scales with the cell: so must the curve
+            g = kind(5, 7, cell_size=size)
+            risk = RiskMap.from_kill_probability(g, np.full(35, 0.1))
+            path = plan_path(risk, (0, 0), (4, 6))
+            lengths.append(refine_path(g, path, r_min=0.2 * size).length / size)
+        assert lengths[1] == pytest.approx(lengths[0], rel=1e-9)
