@@ -163,18 +163,28 @@ def check_bool(name: str, value: object, error: type[ValueError] = ValueError) -
     return bool(value)
 
 
+_MISSING = object()
+
+
 def check_choice(
     name: str, value: object, choices: Iterable[Any], error: type[ValueError] = ValueError
 ) -> Any:
-    """Return ``value`` if it is one of ``choices`` (compared with ``==``, hashable or not)."""
+    """The one of ``choices`` that ``value`` equals (compared with ``==``, hashable or not) and
+    is of the type of (``True`` is not ``1``); a ``str`` subclass such as ``numpy.str_`` is a
+    string, and the plain choice is returned."""
     options = tuple(choices)
+
+    def same(c: Any) -> bool:
+        kind = type(value) is type(c) or (isinstance(c, str) and isinstance(value, str))
+        return kind and bool(value == c)
+
     try:
-        ok = any(value == c and type(value) is type(c) for c in options)
+        match = next((c for c in options if same(c)), _MISSING)
     except Exception:  # a value whose == raises is not one of the choices
-        ok = False
-    if not ok:
+        match = _MISSING
+    if match is _MISSING:
         raise error(f"{name}={value!r} is unknown: use one of {', '.join(map(repr, options))}.")
-    return value
+    return match
 
 
 def check_path(name: str, value: object, error: type[ValueError] = ValueError) -> str:

@@ -241,3 +241,17 @@ def test_check_risk_map__names_the_argument_and_raises_the_given_error():
 
     with pytest.raises(PlanError, match="risk=None is not a RiskMap"):
         check_risk_map(None, error=PlanError)
+
+
+def test_risk_map__a_numpy_string_names_the_model():
+    """``numpy.str_`` (what indexing an array of names gives) is a string: it names the model as
+    the plain string does (it was refused as unknown); ``True`` still does not pass for 1."""
+    from uavthreat_env.validation import check_choice
+
+    g = SquareGrid(2, 2)
+    for model in ("latent", "independent"):
+        risk = RiskMap.from_kill_probability(g, [0.1] * 4, model=np.array([model])[0])
+        assert risk.model == model and type(risk.model) is str
+    assert check_choice("k", np.str_("a"), ["a", 1]) == "a"
+    with pytest.raises(ValueError, match="k=True is unknown"):
+        check_choice("k", True, ["a", 1])
