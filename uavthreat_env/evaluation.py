@@ -39,7 +39,7 @@ from .exact import (
 from .report import EvaluationError, MissionReport, combine_reports, wilson_interval
 from .risk import RiskMap, kill_probability
 from .scenario import Scenario
-from .validation import as_generator, check_int, check_seed, is_int
+from .validation import as_generator, check_int, check_mission_paths, check_seed, is_int
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -207,19 +207,9 @@ def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int6
 
 def _check_flyable(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> None:
     """Refuse a path that the simulator would not fly as given (:func:`monte_carlo`)."""
-    o, t = sc.origin_cell, sc.target_cell
+    check_mission_paths(cell_paths, sc.origin_cell, sc.target_cell, error=EvaluationError)
     p_kill = sc.risk.p_kill
     for k, cells in enumerate(cell_paths):
-        if cells[0] != o or cells[-1] != t:
-            raise EvaluationError(
-                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
-                f"at the origin {o} and end at the target {t} of the mission."
-            )
-        if np.any(cells[:-1] == t):
-            raise EvaluationError(
-                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
-                "there; cut the path at its first visit of the target."
-            )
         if np.any(p_kill[cells[1:]] >= 1.0):
             bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
             raise EvaluationError(

@@ -38,6 +38,7 @@ __all__ = [
     "MAX_STEPS",
     "check_name",
     "check_map_seeds",
+    "check_mission_paths",
     "as_generator",
     "check_bool",
     "check_cell_ids",
@@ -257,6 +258,36 @@ def check_cell_ids(
             f"{name} has cell id {int(bad)} outside [0, {n_cells}): give flat ids of the grid."
         )
     return arr
+
+
+def check_mission_paths(
+    cell_paths: Iterable[object],
+    origin: int,
+    target: int,
+    *,
+    name: str = "paths",
+    error: type[ValueError] = ValueError,
+) -> None:
+    """Refuse a path that is not a flight of the mission from ``origin`` to ``target``.
+
+    ``cell_paths`` holds one sequence of flat cell ids per UAV (already checked to be cells of
+    the grid); each must start at ``origin``, end at ``target`` and not enter ``target``
+    before its last cell (the UAV arrives at its first visit, so the rest would never be
+    flown). Used by Monte Carlo and the web page's evaluation of given paths.
+    """
+    for k, cells in enumerate(cell_paths):
+        arr = np.asarray(cells)
+        if arr.size == 0 or arr[0] != origin or arr[-1] != target:
+            ends = f"from cell {int(arr[0])} to {int(arr[-1])}" if arr.size else "nowhere (empty)"
+            raise error(
+                f"{name}[{k}] runs {ends}: every path must start at the origin {origin} and "
+                f"end at the target {target} of the mission."
+            )
+        if np.any(arr[:-1] == target):
+            raise error(
+                f"{name}[{k}] enters the target {target} before its last cell: the UAV would "
+                "arrive there; cut the path at its first visit of the target."
+            )
 
 
 def check_probabilities(

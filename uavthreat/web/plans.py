@@ -42,7 +42,7 @@ from uavthreat_env.evaluation import (
     monte_carlo,
 )
 from uavthreat_env.grid import Grid
-from uavthreat_env.validation import check_choice, check_int
+from uavthreat_env.validation import check_choice, check_int, check_mission_paths
 
 __all__ = [
     "ALL",
@@ -192,7 +192,8 @@ def plan_strategies(
 
 
 def check_paths(mission: Mission, paths: object) -> list[list[int]]:
-    """Paths of a request as lists of flat cell ids (adjacency is checked by the evaluator)."""
+    """Paths of a request as lists of flat cell ids, each from the mission's origin to its
+    target (adjacency is checked by the evaluator)."""
     if not isinstance(paths, list) or not paths or len(paths) > 64:
         raise WebError("paths must be a non-empty list (at most 64) of lists of flat cell ids.")
     out = []
@@ -203,6 +204,8 @@ def check_paths(mission: Mission, paths: object) -> list[list[int]]:
         if len(cells) > 4 * n:
             raise WebError(f"paths[{j}] has {len(cells)} cells: a path visits at most {4 * n}.")
         out.append([check_int(f"paths[{j}] cell", c, 0, n - 1, error=WebError) for c in cells])
+    # numbers of a path that is not this mission's flight would be reported as its numbers
+    check_mission_paths(out, mission.origin_cell, mission.target_cell, error=WebError)
     return out
 
 

@@ -207,7 +207,8 @@ def test_evaluate__exact_and_monte_carlo_equal_the_library(client):
         ([], "paths"),
         ([[0, 1.5]], "paths[0] cell"),
         ([[0, 10**6]], "paths[0] cell"),
-        ([[899, 0]], ""),  # not adjacent: the evaluator's message
+        ([[899, 64]], "not adjacent"),  # the evaluator's message
+        ([[899, 898]], "paths[0] runs from cell 899 to 898"),  # not to the target 64
         ("all", "paths"),
     ],
 )
