@@ -131,7 +131,8 @@ class ReferencePolicy:
         ``sequential-penalty`` (and ``optimize``'s replans): the §7 penalty [link-weight units]
         on earlier UAVs' cells.
     k : int
-        ``optimize``: the mission's k (success = at least k of the team arrive).
+        ``optimize``: the mission's k (success = at least k of the team arrive); the first
+        ``predict`` of an episode raises ``ValueError`` if the team has fewer than k UAVs.
     c : float
         Per-move constant of Eq. 7 (0: the minimum-risk path of Eq. 6).
     grid : Grid, optional
@@ -420,8 +421,8 @@ class ReferencePolicy:
         origin = cells[agents[0]]
         m = len(agents)
         kw = {"penalty": self.penalty} if self.strategy == "sequential-penalty" else {}
-        if self.strategy == "optimize":  # k of the team at most (a smaller team needs all)
-            kw = {"k": min(self.k, m)}
+        if self.strategy == "optimize":  # team_paths refuses a k above the team's size
+            kw = {"k": self.k}
         paths = team_paths(risk, origin, target, m, self.strategy, c=self.c, **kw)
         for a, p in zip(agents, paths, strict=True):
             self.paths[a] = np.asarray(p.cells, dtype=np.int64)

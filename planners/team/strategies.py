@@ -85,7 +85,7 @@ def _check_k(k: object, m: int) -> int:
         k,
         lo=1,
         hi=m,
-        hint="the mission succeeds when at least k UAVs arrive, 1 <= k <= n_uavs",
+        hint=f"the mission succeeds when at least k of the n_uavs={m} UAVs arrive, 1 <= k <= n_uavs",
     )
 
 

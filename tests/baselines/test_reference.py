@@ -393,6 +393,17 @@ def test_reference__bind_errors():
 
 
 # --------------------------------------------------------------------------- errors
+def test_reference__optimize_refuses_a_k_above_the_team_size():
+    """k = 5 of a 2-UAV team is no mission the team can fly: refused as team_paths refuses it,
+    not flown as k = 2."""
+    env = parallel_env(scenario=tiny(n_uavs=2), observation="grid")
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"k=5 is out of range.*n_uavs=2"):
+        ReferencePolicy(strategy="optimize", k=5).predict(obs)
+    actions, _ = ReferencePolicy(strategy="optimize", k=2).predict(obs)
+    assert set(actions) == set(env.agents)
+
+
 def test_reference__bad_arguments():
     with pytest.raises(ValueError, match="strategy='optimise'"):
         ReferencePolicy(strategy="optimise")
