@@ -71,6 +71,7 @@ from uavthreat.web.mission import (
     PARAMETER_HINTS,
     Mission,
     WebError,
+    check_keys,
     check_scenario_params,
     check_team,
     mission_from_scenario,
@@ -95,7 +96,7 @@ from uavthreat.web.plans import (
     strategies_of,
 )
 from uavthreat.web.provenance import mission_hash, plan_hash
-from uavthreat.web.replay import MAX_STEPS, simulate
+from uavthreat.web.replay import MAX_STEPS, SIMULATE_KEYS, simulate
 from uavthreat.web.uploads import read_scenario_file, scenario_file_error
 from uavthreat.web.warmup import WarmUp
 from uavthreat_env import RISK_MODELS, Scenario, occupancy_posterior
@@ -196,6 +197,7 @@ class WebApp:
 
     # ------------------------------------------------------------------ missions
     def load(self, body: dict) -> dict[str, Any]:
+        check_keys(body, ("scenario", "params", "file"))
         if "file" in body:
             path = safe_path(self.root, body["file"], suffix=".npz", must_exist=True)
             rel = os.fspath(path.relative_to(self.root))
@@ -252,6 +254,7 @@ class WebApp:
         )
 
     def fuse(self, body: dict) -> dict[str, Any]:
+        check_keys(body, ("readings", "prior", "lethality"))
         readings = require(body, "readings")
         if not isinstance(readings, list) or len(readings) > 1000:
             raise WebError("readings must be a list of at most 1000 probabilities P(E | X_j).")
@@ -264,6 +267,7 @@ class WebApp:
 
     # ------------------------------------------------------------------ plans and numbers
     def plan(self, body: dict) -> Any:
+        check_keys(body, ("mission", "team", "background"))
         mission = self.mission(body)
         team = body.get("team")
         settings = check_team(team)
@@ -283,6 +287,7 @@ class WebApp:
         return self.jobs.submit(job).to_dict() if background else Pending(job)
 
     def evaluate(self, body: dict) -> Any:
+        check_keys(body, ("mission", "paths", "monte_carlo"))
         mission = self.mission(body)
         paths = check_paths(mission, require(body, "paths"))
         digest = mission_hash(mission)
@@ -305,6 +310,7 @@ class WebApp:
         )
 
     def montecarlo(self, body: dict) -> dict[str, Any]:
+        check_keys(body, ("mission", "team", "monte_carlo"))
         mission = self.mission(body)
         settings = check_mc(body.get("monte_carlo", {}), mission)
         team = body.get("team")
@@ -316,6 +322,7 @@ class WebApp:
         return self.jobs.submit(job, supersede=True).to_dict()
 
     def simulate(self, body: dict) -> Any:
+        check_keys(body, SIMULATE_KEYS)
         mission = self.mission(body)
         digest = mission_hash(mission)
         job = Job(
@@ -326,6 +333,7 @@ class WebApp:
         return self.jobs.submit(job).to_dict() if _flag(body, "background") else Pending(job)
 
     def export(self, body: dict) -> Pending:
+        check_keys(body, ("mission", "team", "seed", "monte_carlo_result", "monte_carlo_job"))
         mission = self.mission(body)
         team = body.get("team")
         check_team(team)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavthreat.web.mission import WebError
+from uavthreat.web.mission import WebError, check_keys
 from uavthreat.web.provenance import p_kill_hash
 
 __all__ = ["PKillStore", "BASE_UNKNOWN"]
@@ -82,6 +82,7 @@ class PKillStore:
 def _changes(changes: object, n: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     if not isinstance(changes, dict):
         raise WebError("p_kill_changes must be an object {'cells': [...], 'values': [...]}.")
+    check_keys(changes, ("cells", "values"), "mission.p_kill_changes")
     cells, values = changes.get("cells"), changes.get("values")
     if not isinstance(cells, list) or not isinstance(values, list) or len(cells) != len(values):
         raise WebError("p_kill_changes needs lists 'cells' and 'values' of the same length.")

@@ -52,8 +52,11 @@ __all__ = [
     "check_scenario_params",
     "check_team",
     "check_seed",
+    "check_keys",
     "safe_path",
     "require",
+    "MISSION_KEYS",
+    "TEAM_KEYS",
 ]
 
 #: Largest number of rows or columns a map may have (the page draws and replans every cell).
@@ -94,6 +97,29 @@ def require(obj: object, key: str, where: str = "request") -> Any:
     if key not in obj:
         raise WebError(f"{where} has no {key!r}: see docs/web.md for the JSON schema.")
     return obj[key]
+
+
+def check_keys(obj: dict, known: tuple[str, ...], where: str = "") -> None:
+    """Refuse a key of the JSON object ``obj`` that the API does not read (a misspelt
+    ``n_uav`` would otherwise leave the default in force); ``where`` is the object's key path
+    (``"team"``, ``"mission.source"``; ``""`` for the request body itself)."""
+    unknown = [key for key in obj if key not in known]
+    if unknown:
+        names = ", ".join(f"{where}.{key}" if where else str(key) for key in unknown)
+        raise WebError(
+            f"{names}: unknown key{'s' if len(unknown) > 1 else ''} of "
+            f"{where or 'the request'}: its keys are {', '.join(known)}; fix the spelling or "
+            "leave it out (docs/web.md)."
+        )
+
+
+#: Keys of a mission object (``p_kill_base`` and ``p_kill_changes`` are expanded to
+#: ``p_kill`` before it is parsed, :mod:`uavthreat.web.edits`).
+MISSION_KEYS = ("name", "grid", "p_kill", "p_kill_b64", "origin", "target", "model", "source")
+#: Keys of a mission's ``source``: a registered scenario with parameters, or a file.
+SOURCE_KEYS = ("scenario", "params", "file")
+#: Keys of the team settings of ``/api/plan``, ``/api/montecarlo`` and ``/api/export``.
+TEAM_KEYS = ("n_uavs", "c", "penalty", "strategy", "k", "r_min")
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,6 +199,7 @@ def _decode_p_kill(text: object, n_cells: int) -> NDArray[np.float64]:
 def parse_mission(obj: object) -> Mission:
     """A :class:`Mission` from its JSON form; :class:`WebError` naming the bad field."""
     grid = _check_grid_spec(require(obj, "grid", "mission"))
+    check_keys(obj, MISSION_KEYS, "mission")
     if isinstance(obj, dict) and "p_kill_b64" in obj:
         raw = _decode_p_kill(obj["p_kill_b64"], grid.n_cells)
     else:
@@ -195,6 +222,8 @@ def parse_mission(obj: object) -> Mission:
     source = obj.get("source")
     if source is not None and not isinstance(source, dict):
         raise WebError(f"mission source={source!r} must be null or an object.")
+    if source is not None:
+        check_keys(source, SOURCE_KEYS, "mission.source")
     p.setflags(write=False)
     return Mission(grid, p, origin, target, model, name or "custom", source)
 
@@ -379,6 +408,7 @@ def check_team(obj: object) -> dict[str, Any]:
         obj = {}
     if not isinstance(obj, dict):
         raise WebError(f"team={obj!r} must be an object (see docs/web.md).")
+    check_keys(obj, TEAM_KEYS, "team")
     m = check_int("n_uavs", obj.get("n_uavs", 1), 1, MAX_UAVS, error=WebError)
     c = check_real("c", obj.get("c", 0.0), 0.0, 100.0, error=WebError)
     penalty = obj.get("penalty", 1.0)

@@ -31,7 +31,7 @@ from planners import Path, refine_path
 from planners.refine import ArcSegment
 from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat.web.jobs import Job
-from uavthreat.web.mission import Mission, WebError, check_seed, check_team
+from uavthreat.web.mission import Mission, WebError, check_keys, check_seed, check_team
 from uavthreat.web.provenance import mission_hash, plan_hash
 from uavthreat_env import RISK_MODELS
 from uavthreat_env.evaluation import (
@@ -217,6 +217,7 @@ def check_mc(obj: object, mission: Mission) -> dict[str, Any]:
     """Monte Carlo settings: ``episodes``, ``seed``, ``chunk_size`` (default from the map size)."""
     if not isinstance(obj, dict):
         raise WebError("monte_carlo must be an object {'episodes': N, 'seed': S}.")
+    check_keys(obj, ("episodes", "seed", "chunk_size"), "monte_carlo")
     episodes = check_int("episodes", obj.get("episodes", 10_000), 1, MAX_EPISODES, error=WebError)
     seed = check_seed(obj.get("seed", 0))
     chunk = obj.get("chunk_size")

@@ -32,6 +32,7 @@ from uavthreat.web.mission import (
     MAX_UAVS,
     Mission,
     WebError,
+    check_keys,
     check_seed,
     mission_scenario,
     safe_path,
@@ -41,6 +42,8 @@ from uavthreat_env.validation import check_choice, check_int, check_real
 
 __all__ = [
     "simulate",
+    "SIMULATE_KEYS",
+    "PILOT_KEYS",
     "MAX_STEPS",
     "BELIEF_BUDGET",
     "THREAT_BUDGET",
@@ -94,7 +97,26 @@ def load_model_policy(root: FilePath, model_path: object, seed: int | None):
     return agent_policy(model, config, deterministic=True, seed=seed), kwargs
 
 
-def _check_pilot(obj: object) -> dict[str, Any]:
+#: Keys of a ``/api/simulate`` request.
+SIMULATE_KEYS = (
+    "mission",
+    "n_uavs",
+    "seed",
+    "pilot",
+    "report_every",
+    "threat_speed",
+    "max_steps",
+    "background",
+)
+#: Keys of a pilot object, by its kind.
+PILOT_KEYS = {
+    "reference": ("kind", "strategy", "penalty", "c", "k"),
+    "model": ("kind", "model"),
+}
+
+
+def _check_pilot(obj: object, n_uavs: int) -> dict[str, Any]:
+    """The pilot of a replay of ``n_uavs`` UAVs, with its defaults."""
     if obj is None:
         obj = {}
     if not isinstance(obj, dict):
@@ -102,6 +124,7 @@ def _check_pilot(obj: object) -> dict[str, Any]:
     kind = check_choice(
         "pilot kind", obj.get("kind", "reference"), ("reference", "model"), WebError
     )
+    check_keys(obj, PILOT_KEYS[kind], "pilot")
     out: dict[str, Any] = {"kind": kind}
     if kind == "reference":
         out["strategy"] = obj.get("strategy", "sequential-penalty")  # ReferencePolicy checks it
@@ -110,7 +133,19 @@ def _check_pilot(obj: object) -> dict[str, Any]:
         )
         out["c"] = check_real("pilot c", obj.get("c", 0.0), 0.0, 100.0, error=WebError)
         if out["strategy"] == "optimize":  # §9: the team that maximises P(at least k arrive)
-            out["k"] = check_int("pilot k", obj.get("k", 1), 1, MAX_UAVS, error=WebError)
+            out["k"] = check_int(
+                "pilot k",
+                obj.get("k", 1),
+                1,
+                n_uavs,
+                hint=f"give 1..n_uavs={n_uavs}",
+                error=WebError,
+            )
+        elif "k" in obj:
+            raise WebError(
+                f"pilot k={obj['k']!r} applies to strategy 'optimize' only, not "
+                f"{out['strategy']!r}: leave it out or fly 'optimize'."
+            )
     else:
         out["model"] = obj.get("model")
     return out
@@ -207,9 +242,9 @@ def _write_threats(frames: list[dict[str, Any]], kept: _Keyframes) -> None:
             frames[frame]["threats_changed"] = True
 
 
-def _request_env(request: dict[str, Any], root: FilePath, seed: int):
+def _request_env(request: dict[str, Any], root: FilePath, seed: int, n_uavs: int):
     """``(pilot settings, policy, env kwargs)`` of a replay request."""
-    pilot = _check_pilot(request.get("pilot"))
+    pilot = _check_pilot(request.get("pilot"), n_uavs)
     if pilot["kind"] == "reference":
         policy: Any = ReferencePolicy(
             pilot["strategy"], pilot["penalty"], pilot["c"], k=pilot.get("k", 1)
@@ -245,7 +280,7 @@ def simulate(
     max_steps = check_int(
         "max_steps", request.get("max_steps", MAX_STEPS), 1, MAX_STEPS, error=WebError
     )
-    pilot, policy, env_kw = _request_env(request, root, seed)
+    pilot, policy, env_kw = _request_env(request, root, seed, m)
     sc = mission_scenario(mission, root, n_uavs=m)
     t0 = time.perf_counter()
     env = uavthreat_env.parallel_env(scenario=sc, n_uavs=m, show_truth=True, **env_kw)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from .helpers import assert_refused, mission_of
+from .helpers import assert_refused, mission_of, wait_job
 
 # tiny: origin (0, 0) = cell 0, target (0, 6) = cell 6; the direct route is cells 0..6
 DIRECT = [0, 1, 2, 3, 4, 5, 6]
@@ -36,3 +36,116 @@ def test_evaluate__a_path_that_is_not_the_missions_flight_is_refused(client, pat
 def test_evaluate__the_missions_own_paths_still_get_numbers(client):
     res = client.post("/api/evaluate", json={"mission": mission_of("tiny"), "paths": [DIRECT]})
     assert res.status_code == 200, res.text
+
+
+# ------------------------------------------------------------------------------ unknown keys
+TEAM_KEYS = "n_uavs, c, penalty, strategy, k, r_min"
+
+
+@pytest.mark.parametrize(
+    ("endpoint", "extra", "words"),
+    [
+        (
+            "plan",
+            {"team": {"n_uav": 3}},
+            f"team.n_uav: unknown key of team: its keys are {TEAM_KEYS}",
+        ),
+        ("plan", {"team": {"n_uavs": 3, "strateg": "disjoint"}}, "team.strateg"),
+        ("plan", {"tema": {"n_uavs": 3}}, "tema: unknown key of the request"),
+        ("montecarlo", {"team": {"n_uav": 3}}, "team.n_uav"),
+        ("export", {"team": {"n_uav": 3}}, "team.n_uav"),
+        (
+            "evaluate",
+            {"paths": [DIRECT], "monte_carlo": {"episode": 500, "sed": 3}},
+            "monte_carlo.episode, monte_carlo.sed",
+        ),
+        (
+            "montecarlo",
+            {"monte_carlo": {"episode": 500}},
+            "its keys are episodes, seed, chunk_size",
+        ),
+        ("simulate", {"pilot": {"kind": "reference", "stratgy": "disjoint"}}, "pilot.stratgy"),
+        (
+            "simulate",
+            {"pilot": {"kind": "model", "model": "m.zip", "strategy": "same"}},
+            "pilot.strategy: unknown key of pilot: its keys are kind, model",
+        ),
+        ("simulate", {"n_uav": 2}, "n_uav: unknown key of the request"),
+        ("evaluate", {"paths": [DIRECT], "montecarlo": {}}, "montecarlo"),
+        ("save", {"path": "a.npz", "n_uav": 2}, "n_uav"),
+        ("download", {"n_uav": 2}, "n_uav"),
+        ("export", {"sed": 2}, "sed"),
+    ],
+)
+def test_unknown_keys_are_refused_and_the_known_ones_listed(client, root, endpoint, extra, words):
+    body = {"mission": mission_of("tiny"), **extra}
+    assert_refused(client.post(f"/api/{endpoint}", json=body), 400, words)
+    assert not list(root.iterdir())  # nothing saved
+
+
+@pytest.mark.parametrize(
+    ("endpoint", "body", "words"),
+    [
+        ("load", {"scenario": "tiny", "param": {"n_uavs": 2}}, "param: unknown key"),
+        ("fuse", {"readings": [0.5], "prio": 0.2}, "prio: unknown key"),
+    ],
+)
+def test_unknown_keys_of_bodies_without_a_mission(client, endpoint, body, words):
+    assert_refused(client.post(f"/api/{endpoint}", json=body), 400, words)
+
+
+def test_unknown_keys_of_the_mission_and_its_parts(client):
+    m = mission_of("tiny")
+    for key, words in (
+        ("orgin", "mission.orgin: unknown key of mission"),
+        ("source", "mission.source.scenrio"),
+    ):
+        bad = {**m, key: {"scenrio": "tiny"} if key == "source" else [0, 0]}
+        assert_refused(client.post("/api/plan", json={"mission": bad}), 400, words)
+    base = client.post("/api/plan", json={"mission": m}).json()["p_kill_hash"]
+    edit = {k: v for k, v in m.items() if k != "p_kill"}
+    edit["p_kill_base"] = base
+    edit["p_kill_changes"] = {"cells": [3], "values": [0.5], "value": [0.7]}
+    res = client.post("/api/plan", json={"mission": edit})
+    assert_refused(res, 400, "mission.p_kill_changes.value")
+
+
+def test_the_pages_own_requests_pass(client):
+    """The keys the page's JavaScript sends (uavthreat/web/static/app.js) are all known."""
+    m = mission_of("tiny")
+    team = {"n_uavs": 2, "c": 0.0, "penalty": None, "k": 1, "r_min": None, "strategy": "all"}
+    assert (
+        client.post("/api/plan", json={"mission": m, "team": team, "background": False}).status_code
+        == 200
+    )
+    pilot = {"kind": "reference", "strategy": "same", "penalty": 1, "c": 0}
+    body = {
+        "mission": m,
+        "n_uavs": 2,
+        "seed": 0,
+        "pilot": pilot,
+        "report_every": 3,
+        "threat_speed": 0,
+    }
+    assert client.post("/api/simulate", json=body).status_code == 200
+    mc = {"mission": m, "team": team, "monte_carlo": {"episodes": 100, "seed": 0}}
+    assert (
+        wait_job(client, client.post("/api/montecarlo", json=mc).json()["job"])["status"] == "done"
+    )
+    assert (
+        client.post("/api/fuse", json={"readings": [0.5], "prior": 0.5, "lethality": 1}).status_code
+        == 200
+    )
+
+
+def test_simulate__a_pilot_k_above_the_team_is_refused(client):
+    pilot = {"kind": "reference", "strategy": "optimize", "k": 5}
+    body = {"mission": mission_of("tiny"), "n_uavs": 2, "pilot": pilot}
+    assert_refused(client.post("/api/simulate", json=body), 400, "pilot k=5")
+    assert "n_uavs=2" in client.post("/api/simulate", json=body).json()["error"]
+
+
+def test_simulate__a_pilot_k_without_optimize_is_refused(client):
+    pilot = {"kind": "reference", "strategy": "same", "k": 2}
+    body = {"mission": mission_of("tiny"), "n_uavs": 2, "pilot": pilot}
+    assert_refused(client.post("/api/simulate", json=body), 400, "'optimize' only")

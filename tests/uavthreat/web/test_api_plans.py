@@ -243,7 +243,8 @@ def test_montecarlo_job__progress_and_the_same_numbers_as_monte_carlo(client):
     assert state["status"] == "done", state
     # progress per simulator batch: 1500 episodes in batches of 1500 (one per run)
     assert state["done"] == state["total"] == 2 * len(STRATEGIES)
-    plans = client.post("/api/plan", json=body).json()["plans"]
+    plan_body = {"mission": body["mission"], "team": body["team"]}
+    plans = client.post("/api/plan", json=plan_body).json()["plans"]
     assert state["plan_hashes"] == {s: plans[s]["plan_hash"] for s in STRATEGIES}
     sc = make_scenario("paper")
     for strategy in STRATEGIES:
