@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from baselines import ReferencePolicy
+from planners import NoPathError, plan_path
 from uavthreat.web.jobs import Job
 from uavthreat.web.mission import (
     MAX_UAVS,
@@ -263,6 +264,16 @@ def _request_env(request: dict[str, Any], root: FilePath, seed: int, n_uavs: int
     return pilot, policy, env_kw
 
 
+def _check_reachable(mission: Mission) -> None:
+    """Refuse a mission whose target cells of P(S) = 1 cut off, with the message of
+    ``/api/plan``: the reference pilot would otherwise plan through those cells on purpose
+    (it caps P(S) below 1 when a report in flight cuts every route) and hover at the origin."""
+    try:
+        plan_path(mission.risk(), mission.origin, mission.target)
+    except NoPathError as exc:
+        raise WebError(str(exc)) from None
+
+
 def simulate(
     mission: Mission,
     request: dict[str, Any],
@@ -280,6 +291,7 @@ def simulate(
     max_steps = check_int(
         "max_steps", request.get("max_steps", MAX_STEPS), 1, MAX_STEPS, error=WebError
     )
+    _check_reachable(mission)  # before an RL pilot's model is loaded
     pilot, policy, env_kw = _request_env(request, root, seed, m)
     sc = mission_scenario(mission, root, n_uavs=m)
     t0 = time.perf_counter()

@@ -149,3 +149,23 @@ def test_simulate__a_pilot_k_without_optimize_is_refused(client):
     pilot = {"kind": "reference", "strategy": "same", "k": 2}
     body = {"mission": mission_of("tiny"), "n_uavs": 2, "pilot": pilot}
     assert_refused(client.post("/api/simulate", json=body), 400, "'optimize' only")
+
+
+# ------------------------------------------------------------------------------ simulate
+def _cut_off() -> dict:
+    m = mission_of("tiny")
+    m["p_kill"] = [1.0] * len(m["p_kill"])
+    m["p_kill"][0] = m["p_kill"][6] = 0.0
+    return m
+
+
+def test_simulate__a_target_cut_off_by_impassable_cells_gets_the_plans_400(client):
+    m = _cut_off()
+    plan = client.post("/api/plan", json={"mission": m}).json()["plans"]["sequential-penalty"]
+    assert "P(S) = 1" in plan["error"]
+    res = client.post("/api/simulate", json={"mission": m, "seed": 0})
+    assert_refused(res, 400, "no path")
+    assert res.json()["error"] == plan["error"]
+    job = client.post("/api/simulate", json={"mission": m, "background": True}).json()
+    state = wait_job(client, job["job"])
+    assert state["status"] == "error" and state["error"] == plan["error"]
