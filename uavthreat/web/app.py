@@ -34,6 +34,7 @@ loop keeps answering ``/api/info`` and job polls while the machine computes.
 from __future__ import annotations
 
 import contextlib
+import errno
 import logging
 import os
 import tempfile
@@ -233,14 +234,26 @@ class WebApp:
         return mission_scenario(mission, self.root, n_uavs=m)
 
     def save(self, body: dict) -> dict[str, Any]:
-        path = safe_path(self.root, require(body, "path"), suffix=".npz")
+        check_keys(body, ("mission", "path", "n_uavs"))
+        value = require(body, "path")
+        path = safe_path(self.root, value, suffix=".npz")
         sc = self._scenario(body)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        save_scenario(sc, path)
+        made = [d for d in path.parents if not d.exists()]  # the directories this save makes
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_scenario(sc, path)
+        except BaseException as exc:
+            for d in made:  # deepest first; a directory someone filled meanwhile stays
+                with contextlib.suppress(OSError):
+                    d.rmdir()
+            if isinstance(exc, OSError):
+                raise _save_error(exc, value, path, self.root) from None
+            raise
         rel = os.fspath(path.relative_to(self.root))
         return {"path": rel, "bytes": path.stat().st_size}
 
     def download(self, body: dict) -> Response:
+        check_keys(body, ("mission", "n_uavs"))
         sc = self._scenario(body)
         with tempfile.TemporaryDirectory() as tmp:
             path = FilePath(tmp) / "mission.npz"
@@ -358,6 +371,32 @@ class WebApp:
 
         job = Job("plan", work, total=len(strategies_of(check_team(team)["strategy"])))
         return Pending(job, HTMLResponse)
+
+
+_SAVE_ADVICE = {
+    errno.EEXIST: "a part of it is a file, not a directory: choose another directory",
+    errno.ENOTDIR: "a part of it is a file, not a directory: choose another directory",
+    errno.EISDIR: "it is a directory: give a file name ending in .npz",
+    errno.ENAMETOOLONG: "a name in it is too long: give a shorter file name",
+    errno.EACCES: "the server may not write there: choose another directory",
+    errno.EPERM: "the server may not write there: choose another directory",
+    errno.EROFS: "the file system is read-only: choose another directory",
+    errno.ENOSPC: "the disk is full: free space or choose another disk",
+}
+
+
+def _save_error(exc: OSError, value: str, path: FilePath, root: FilePath) -> WebError:
+    """A 400 naming ``path`` for an ``OSError`` of a save: the reason in words and what to do,
+    the failing part of the path only when it is the file or one of its directories (never
+    the hidden temporary file the atomic write uses)."""
+    reason = exc.strerror or type(exc).__name__
+    failed = FilePath(os.fsdecode(exc.filename)) if exc.filename is not None else None
+    if failed is not None and not failed.is_absolute():
+        failed = root / failed
+    if failed is not None and (failed == path or failed in path.parents) and failed != root:
+        reason = f"{os.fspath(failed.relative_to(root))!r}: {reason}"
+    advice = _SAVE_ADVICE.get(exc.errno, "choose another path")
+    return WebError(f"path {value!r} cannot be written ({reason}): {advice}.")
 
 
 def _flag(body: dict, key: str) -> bool:

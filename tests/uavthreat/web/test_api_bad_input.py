@@ -169,3 +169,29 @@ def test_simulate__a_target_cut_off_by_impassable_cells_gets_the_plans_400(clien
     job = client.post("/api/simulate", json={"mission": m, "background": True}).json()
     state = wait_job(client, job["job"])
     assert state["status"] == "error" and state["error"] == plan["error"]
+
+
+# ------------------------------------------------------------------------------ save
+def test_save__a_file_in_the_way_is_a_400_naming_path(client, root):
+    (root / "notes.txt").write_text("x")
+    for path in ("notes.txt/a.npz", "notes.txt/sub/a.npz"):
+        res = client.post("/api/save", json={"mission": mission_of("tiny"), "path": path})
+        assert_refused(res, 400, f"path {path!r} cannot be written")
+        msg = res.json()["error"]
+        assert "Errno" not in msg and "not a directory: choose another directory" in msg
+    assert sorted(p.name for p in root.iterdir()) == ["notes.txt"]
+
+
+@pytest.mark.parametrize("path", ["a" * 300 + ".npz", "sub/deeper/" + "b" * 252 + ".npz"])
+def test_save__a_name_too_long_is_a_400_without_the_temporary_name(client, root, path):
+    res = client.post("/api/save", json={"mission": mission_of("tiny"), "path": path})
+    assert_refused(res, 400, "too long: give a shorter file name")
+    msg = res.json()["error"]
+    assert "Errno" not in msg and "/." not in msg and "'." not in msg and ".tmp" not in msg
+    assert not list(root.iterdir())  # no directory left behind by the failed save
+
+
+def test_save__a_save_into_new_directories_still_makes_them(client, root):
+    res = client.post("/api/save", json={"mission": mission_of("tiny"), "path": "a/b/m.npz"})
+    assert res.status_code == 200, res.text
+    assert (root / "a" / "b" / "m.npz").is_file()
