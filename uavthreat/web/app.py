@@ -34,6 +34,7 @@ loop keeps answering ``/api/info`` and job polls while the machine computes.
 from __future__ import annotations
 
 import contextlib
+import errno
 import logging
 import os
 import tempfile
@@ -71,6 +72,7 @@ from uavthreat.web.mission import (
     PARAMETER_HINTS,
     Mission,
     WebError,
+    check_keys,
     check_scenario_params,
     check_team,
     mission_from_scenario,
@@ -95,7 +97,7 @@ from uavthreat.web.plans import (
     strategies_of,
 )
 from uavthreat.web.provenance import mission_hash, plan_hash
-from uavthreat.web.replay import MAX_STEPS, simulate
+from uavthreat.web.replay import MAX_STEPS, SIMULATE_KEYS, simulate
 from uavthreat.web.uploads import read_scenario_file, scenario_file_error
 from uavthreat.web.warmup import WarmUp
 from uavthreat_env import RISK_MODELS, Scenario, occupancy_posterior
@@ -196,6 +198,7 @@ class WebApp:
 
     # ------------------------------------------------------------------ missions
     def load(self, body: dict) -> dict[str, Any]:
+        check_keys(body, ("scenario", "params", "file"))
         if "file" in body:
             path = safe_path(self.root, body["file"], suffix=".npz", must_exist=True)
             rel = os.fspath(path.relative_to(self.root))
@@ -231,14 +234,26 @@ class WebApp:
         return mission_scenario(mission, self.root, n_uavs=m)
 
     def save(self, body: dict) -> dict[str, Any]:
-        path = safe_path(self.root, require(body, "path"), suffix=".npz")
+        check_keys(body, ("mission", "path", "n_uavs"))
+        value = require(body, "path")
+        path = safe_path(self.root, value, suffix=".npz")
         sc = self._scenario(body)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        save_scenario(sc, path)
+        made = [d for d in path.parents if not d.exists()]  # the directories this save makes
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            save_scenario(sc, path)
+        except BaseException as exc:
+            for d in made:  # deepest first; a directory someone filled meanwhile stays
+                with contextlib.suppress(OSError):
+                    d.rmdir()
+            if isinstance(exc, OSError):
+                raise _save_error(exc, value, path, self.root) from None
+            raise
         rel = os.fspath(path.relative_to(self.root))
         return {"path": rel, "bytes": path.stat().st_size}
 
     def download(self, body: dict) -> Response:
+        check_keys(body, ("mission", "n_uavs"))
         sc = self._scenario(body)
         with tempfile.TemporaryDirectory() as tmp:
             path = FilePath(tmp) / "mission.npz"
@@ -252,6 +267,7 @@ class WebApp:
         )
 
     def fuse(self, body: dict) -> dict[str, Any]:
+        check_keys(body, ("readings", "prior", "lethality"))
         readings = require(body, "readings")
         if not isinstance(readings, list) or len(readings) > 1000:
             raise WebError("readings must be a list of at most 1000 probabilities P(E | X_j).")
@@ -264,6 +280,7 @@ class WebApp:
 
     # ------------------------------------------------------------------ plans and numbers
     def plan(self, body: dict) -> Any:
+        check_keys(body, ("mission", "team", "background"))
         mission = self.mission(body)
         team = body.get("team")
         settings = check_team(team)
@@ -283,6 +300,7 @@ class WebApp:
         return self.jobs.submit(job).to_dict() if background else Pending(job)
 
     def evaluate(self, body: dict) -> Any:
+        check_keys(body, ("mission", "paths", "monte_carlo"))
         mission = self.mission(body)
         paths = check_paths(mission, require(body, "paths"))
         digest = mission_hash(mission)
@@ -305,6 +323,7 @@ class WebApp:
         )
 
     def montecarlo(self, body: dict) -> dict[str, Any]:
+        check_keys(body, ("mission", "team", "monte_carlo"))
         mission = self.mission(body)
         settings = check_mc(body.get("monte_carlo", {}), mission)
         team = body.get("team")
@@ -316,6 +335,7 @@ class WebApp:
         return self.jobs.submit(job, supersede=True).to_dict()
 
     def simulate(self, body: dict) -> Any:
+        check_keys(body, SIMULATE_KEYS)
         mission = self.mission(body)
         digest = mission_hash(mission)
         job = Job(
@@ -326,6 +346,7 @@ class WebApp:
         return self.jobs.submit(job).to_dict() if _flag(body, "background") else Pending(job)
 
     def export(self, body: dict) -> Pending:
+        check_keys(body, ("mission", "team", "seed", "monte_carlo_result", "monte_carlo_job"))
         mission = self.mission(body)
         team = body.get("team")
         check_team(team)
@@ -350,6 +371,32 @@ class WebApp:
 
         job = Job("plan", work, total=len(strategies_of(check_team(team)["strategy"])))
         return Pending(job, HTMLResponse)
+
+
+_SAVE_ADVICE = {
+    errno.EEXIST: "a part of it is a file, not a directory: choose another directory",
+    errno.ENOTDIR: "a part of it is a file, not a directory: choose another directory",
+    errno.EISDIR: "it is a directory: give a file name ending in .npz",
+    errno.ENAMETOOLONG: "a name in it is too long: give a shorter file name",
+    errno.EACCES: "the server may not write there: choose another directory",
+    errno.EPERM: "the server may not write there: choose another directory",
+    errno.EROFS: "the file system is read-only: choose another directory",
+    errno.ENOSPC: "the disk is full: free space or choose another disk",
+}
+
+
+def _save_error(exc: OSError, value: str, path: FilePath, root: FilePath) -> WebError:
+    """A 400 naming ``path`` for an ``OSError`` of a save: the reason in words and what to do,
+    the failing part of the path only when it is the file or one of its directories (never
+    the hidden temporary file the atomic write uses)."""
+    reason = exc.strerror or type(exc).__name__
+    failed = FilePath(os.fsdecode(exc.filename)) if exc.filename is not None else None
+    if failed is not None and not failed.is_absolute():
+        failed = root / failed
+    if failed is not None and (failed == path or failed in path.parents) and failed != root:
+        reason = f"{os.fspath(failed.relative_to(root))!r}: {reason}"
+    advice = _SAVE_ADVICE.get(exc.errno, "choose another path")
+    return WebError(f"path {value!r} cannot be written ({reason}): {advice}.")
 
 
 def _flag(body: dict, key: str) -> bool:

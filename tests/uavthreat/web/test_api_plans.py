@@ -207,7 +207,8 @@ def test_evaluate__exact_and_monte_carlo_equal_the_library(client):
         ([], "paths"),
         ([[0, 1.5]], "paths[0] cell"),
         ([[0, 10**6]], "paths[0] cell"),
-        ([[899, 0]], ""),  # not adjacent: the evaluator's message
+        ([[899, 64]], "not adjacent"),  # the evaluator's message
+        ([[899, 898]], "paths[0] runs from cell 899 to 898"),  # not to the target 64
         ("all", "paths"),
     ],
 )
@@ -242,7 +243,8 @@ def test_montecarlo_job__progress_and_the_same_numbers_as_monte_carlo(client):
     assert state["status"] == "done", state
     # progress per simulator batch: 1500 episodes in batches of 1500 (one per run)
     assert state["done"] == state["total"] == 2 * len(STRATEGIES)
-    plans = client.post("/api/plan", json=body).json()["plans"]
+    plan_body = {"mission": body["mission"], "team": body["team"]}
+    plans = client.post("/api/plan", json=plan_body).json()["plans"]
     assert state["plan_hashes"] == {s: plans[s]["plan_hash"] for s in STRATEGIES}
     sc = make_scenario("paper")
     for strategy in STRATEGIES:
