@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from .exact import (
     MAX_EXACT_STATES,
     as_path_cells,
+    check_flyable,
     conditional_presence,
     exact_outcome,
     exact_report,
@@ -55,6 +56,7 @@ __all__ = [
     "EvaluationError",
     "MissionReport",
     "as_path_cells",
+    "check_flyable",
     "combine_reports",
     "conditional_presence",
     "exact_outcome",
@@ -205,29 +207,6 @@ def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int6
     )
 
 
-def _check_flyable(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> None:
-    """Refuse a path that the simulator would not fly as given (:func:`monte_carlo`)."""
-    o, t = sc.origin_cell, sc.target_cell
-    p_kill = sc.risk.p_kill
-    for k, cells in enumerate(cell_paths):
-        if cells[0] != o or cells[-1] != t:
-            raise EvaluationError(
-                f"paths[{k}] runs from cell {int(cells[0])} to {int(cells[-1])}: every path must start "
-                f"at the origin {o} and end at the target {t} of the mission."
-            )
-        if np.any(cells[:-1] == t):
-            raise EvaluationError(
-                f"paths[{k}] enters the target {t} before its last cell: the UAV would arrive "
-                "there; cut the path at its first visit of the target."
-            )
-        if np.any(p_kill[cells[1:]] >= 1.0):
-            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
-            raise EvaluationError(
-                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
-                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
-            )
-
-
 def _path_region(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> NDArray[np.int64] | None:
     """The cells of the paths (sorted unique flat ids), when the simulator restricted to them
     flies the same episodes as on the whole map; None when it might not (:func:`monte_carlo`).
@@ -345,7 +324,7 @@ def monte_carlo(
     else:
         sc = _mission_scenario(risk_or_scenario, None)
         cell_paths = as_path_cells(sc.grid, paths)
-    _check_flyable(sc, cell_paths)
+    check_flyable(cell_paths, origin=sc.origin_cell, target=sc.target_cell, p_kill=sc.risk.p_kill)
     m = len(cell_paths)
     actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
     n_moves = actions.shape[0]

@@ -41,6 +41,7 @@ __all__ = [
     "exact_report",
     "conditional_presence",
     "as_path_cells",
+    "check_flyable",
     "MAX_EXACT_STATES",
     "entry_survival",
     "team_outcome",
@@ -115,6 +116,49 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
         arr.setflags(write=False)
         out.append(arr)
     return out
+
+
+def check_flyable(
+    cell_paths: Sequence[NDArray[np.int64]],
+    *,
+    origin: int | None = None,
+    target: int | None = None,
+    p_kill: NDArray[np.float64] | None = None,
+    name: str = "paths",
+) -> None:
+    """Refuse a path that a UAV would not fly as given (the evaluators' one check).
+
+    ``cell_paths`` are validated paths (:func:`as_path_cells`). Always: no path visits its
+    last cell (its target) before its end, since a UAV arrives at its first visit of the
+    target and flies no further. With ``origin`` and ``target`` (flat ids of the mission):
+    every path starts at the origin and ends at the target. With ``p_kill`` (P(S) per cell):
+    no path enters a cell with P(S) = 1, since the simulator masks that move (the exact
+    evaluation scores such a path, with 0 arrivals). Raises :class:`EvaluationError` naming
+    ``name[k]``.
+    """
+    for k, cells in enumerate(cell_paths):
+        first, last = int(cells[0]), int(cells[-1])
+        if origin is not None and target is not None and (first != origin or last != target):
+            raise EvaluationError(
+                f"{name}[{k}] runs from cell {first} to {last}: every path must start "
+                f"at the origin {origin} and end at the target {target} of the mission."
+            )
+        early = np.flatnonzero(cells[:-1] == last)
+        if early.size:
+            raise EvaluationError(
+                f"{name}[{k}] enters the target {last} before its last cell (at position "
+                f"{int(early[0])} of {cells.size}): the UAV would arrive there; cut the path "
+                "at its first visit of the target."
+            )
+        if p_kill is not None:
+            dead = p_kill[cells[1:]] >= 1.0
+            if dead.any():
+                bad = int(cells[1:][dead][0])
+                raise EvaluationError(
+                    f"{name}[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and "
+                    "the simulator masks the move; route around it (exact_outcome gives 0 "
+                    "arrivals)."
+                )
 
 
 # --------------------------------------------------------------------------- exact DP
@@ -272,7 +316,8 @@ def exact_outcome(risk: RiskMap, paths: Sequence[object]) -> NDArray[np.float64]
         ``independent`` model (and mixtures).
     paths : list of Path or of sequences of flat cell ids
         One path per UAV, origin first; every listed cell is one entry (the origin included,
-        as in Eq. 3; a cell listed twice is entered twice).
+        as in Eq. 3; a cell listed twice is entered twice). A path ends at its first visit
+        of its last cell, the target (:func:`check_flyable`): the UAV arrives there.
 
     Returns
     -------
@@ -300,7 +345,9 @@ def exact_outcome(risk: RiskMap, paths: Sequence[object]) -> NDArray[np.float64]
     [0.02, 0.26, 0.72]
     """
     risk = check_risk_map(risk, error=EvaluationError)
-    return _solve(_reduce(risk, as_path_cells(risk.grid, paths)))
+    cell_paths = as_path_cells(risk.grid, paths)
+    check_flyable(cell_paths)
+    return _solve(_reduce(risk, cell_paths))
 
 
 def conditional_presence(
@@ -314,7 +361,9 @@ def conditional_presence(
     that outcome has probability 0.
     """
     risk = check_risk_map(risk, error=EvaluationError)
-    prob = _reduce(risk, as_path_cells(risk.grid, paths))
+    cell_paths = as_path_cells(risk.grid, paths)
+    check_flyable(cell_paths)
+    prob = _reduce(risk, cell_paths)
     arrivals = check_int(
         "arrivals",
         arrivals,
@@ -576,6 +625,7 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
     """
     risk = check_risk_map(risk, error=EvaluationError)
     cell_paths = as_path_cells(risk.grid, paths)
+    check_flyable(cell_paths)
     dist = _solve(_reduce(risk, cell_paths))
     w = exposure(risk.p_kill)
     times, expo = [], []

@@ -45,10 +45,14 @@ def random_general_risk(grid, rng) -> RiskMap:
 
 
 def random_walk(grid, start, length, rng) -> list[int]:
+    """A walk of at most ``length`` cells that ends at its first visit of its last cell (a
+    flyable path: the UAV arrives there), revisiting other cells freely."""
     cells = [start]
     for _ in range(length - 1):
         nb = grid.neighbors[cells[-1]]
         cells.append(int(rng.choice(nb[nb >= 0])))
+    while (i := cells.index(cells[-1])) != len(cells) - 1:
+        cells = cells[: i + 1] if i > 0 else cells[:-1]  # back at the start: one step less
     return cells
 
 
