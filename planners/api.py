@@ -115,6 +115,12 @@ def plan_path(
         lab = cost_to_go(grid, w, t, init=labels)  # refuses labels toward another target
         keep = lab
     if not np.isfinite(lab.distance[o]):
+        if np.isfinite(w).all():  # no impassable cell: the sums overflowed (check_c bounds c)
+            raise NoPathError(
+                f"no path from origin {grid.row_col(o)} to target {grid.row_col(t)} has a "
+                f"finite cost: with c={c!r} (and the penalty) the link-weight sums overflow "
+                "to inf, though no cell has P(S) = 1; give a smaller c or penalty."
+            )
         raise NoPathError(
             f"no path from origin {grid.row_col(o)} to target {grid.row_col(t)}: cells with P(S) = 1 cut them apart. "
             "Lower those kill probabilities or move the origin or target."

@@ -21,11 +21,39 @@ from uavthreat_env.risk import RiskMap, exposure
 from .checks import check_risk
 from .turns import check_grid
 
-__all__ = ["link_weights", "link_weights_of", "check_c", "check_weights", "kill_weights"]
+__all__ = [
+    "link_weights",
+    "link_weights_of",
+    "check_c",
+    "check_weights",
+    "kill_weights",
+    "MAX_C",
+    "MAX_PENALTY",
+    "PENALTY_HINT",
+]
+
+# Ceilings of the per-move constant c (Eq. 7) and of a penalty per cell [link-weight units].
+# A path's cost sums at most one link weight per state a planner labels (MAX_CELLS = 1e8 cells,
+# times a few headings or time steps), each weight the exposure (at most ~37 for P(S) < 1)
+# plus c plus the penalties of up to n_uavs earlier UAVs: with c and the penalty at most 1e200
+# every such sum stays below 1e300, far from float overflow (~1.8e308), so an infinite label
+# always means a cell with P(S) = 1. Above ~1e16 either already outweighs every kill
+# probability (the planner then only counts moves or avoids penalised cells), so the ceiling
+# takes nothing away.
+MAX_C = 1e200
+MAX_PENALTY = 1e200
+PENALTY_HINT = (
+    f"give a link-weight penalty, a finite number in [0, {MAX_PENALTY:g}] (MAX_PENALTY: a "
+    "larger one lets a path's cost overflow to inf)"
+)
 
 
 def check_c(c: object) -> float:
-    """Validate the per-move constant ``c`` of Eq. 7: a real number (not a string or a bool)."""
+    """Validate the per-move constant ``c`` of Eq. 7: a real number in ``[0, MAX_C]``.
+
+    Strings and bools are refused; so is ``c > MAX_C`` (1e200), which could make the cost of a
+    path (c per move, up to ``MAX_CELLS`` moves) overflow to ``inf``.
+    """
     if isinstance(c, str | bytes | bool | np.bool_) or not isinstance(c, numbers.Real):
         raise ValueError(
             f"c={c!r} is not a number: give the per-move cost of Eq. 7 as a float >= 0."
@@ -40,6 +68,13 @@ def check_c(c: object) -> float:
         raise ValueError(
             f"c={c!r} must be finite and >= 0: a negative per-move cost makes cycles of "
             "zero-risk cells negative, and no shortest path exists."
+        )
+    if value > MAX_C:
+        raise ValueError(
+            f"c={c!r} is above MAX_C = {MAX_C:g}: c is added on every move, and a path's cost "
+            "must stay finite (a larger c lets it overflow to inf); give c in "
+            f"[0, {MAX_C:g}] (from about 1e16 on, c outweighs every kill probability and "
+            "the planner only counts moves)."
         )
     return value
 
@@ -63,13 +98,23 @@ def as_reals(name: str, values: object) -> NDArray[np.float64]:
 
 
 def check_penalty(penalty: object, n_cells: int) -> NDArray[np.float64]:
-    """A per-cell penalty (scalar or one per cell), finite and >= 0, as float64 ``(n_cells,)``."""
+    """A per-cell penalty (scalar or one per cell) in ``[0, MAX_PENALTY]``, as float64 ``(n_cells,)``.
+
+    ``MAX_PENALTY`` (1e200) keeps the cost of a path (a penalty on each of up to ``MAX_CELLS``
+    cells, for each earlier UAV of a team) finite.
+    """
     pen = as_reals("penalty", penalty)
     pen = np.broadcast_to(pen, (n_cells,)) if pen.ndim == 0 else pen.reshape(-1)
     if pen.shape != (n_cells,):
         raise ValueError(f"penalty has {pen.size} entries: give one per cell ({n_cells}).")
-    if not np.all(np.isfinite(pen)) or np.any(pen < 0):
-        raise ValueError("penalty must be finite and >= 0 in every cell.")
+    bad = ~(np.isfinite(pen) & (pen >= 0) & (pen <= MAX_PENALTY))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"penalty[{i}] is {float(pen[i])!r}: penalty must be finite and >= 0 in every cell, "
+            f"and at most MAX_PENALTY = {MAX_PENALTY:g} (a larger one lets a path's cost "
+            f"overflow to inf); give numbers in [0, {MAX_PENALTY:g}]."
+        )
     return pen
 
 

@@ -21,7 +21,7 @@ from uavthreat_env.validation import check_cell_ids
 
 from ..kernels import NO_NRT
 from ..path import Path, make_path
-from ..weights import check_penalty, kill_weights, link_weights
+from ..weights import MAX_PENALTY, check_penalty, kill_weights, link_weights
 
 __all__ = ["CurrentMap", "penalty_status"]
 
@@ -30,12 +30,12 @@ _Cells = tuple[NDArray[np.int64], NDArray[np.float64]]
 
 @numba.njit(**NO_NRT)
 def penalty_status(pen):
-    """0: a valid penalty with a positive entry, 1: all zeros, 2: a NaN, inf or negative
-    entry (one pass over the map, where numpy would make three)."""
+    """0: a valid penalty with a positive entry, 1: all zeros, 2: a NaN, negative or too large
+    entry (above MAX_PENALTY; one pass over the map, where numpy would make three)."""
     status = 1
     for i in range(pen.shape[0]):
         x = pen[i]
-        if not (0.0 <= x < np.inf):
+        if not (0.0 <= x <= MAX_PENALTY):
             return 2
         if x > 0.0:
             status = 0

@@ -28,7 +28,7 @@ from ..bellman_ford import Labels, cost_to_go
 from ..buckets import NO_PATH, BucketSolver, plan_cells, pool_chunks
 from ..checks import check_n_uavs, check_passable_target, check_risk
 from ..path import NoPathError, Path, make_path
-from ..weights import check_c, check_penalty, link_weights
+from ..weights import MAX_PENALTY, PENALTY_HINT, check_c, check_penalty, link_weights
 from .search import OK, avoiding_paths, join_paths, split_paths, sweep_teams
 
 __all__ = ["MEMO_CELLS", "TargetPlanner", "avoiding_by_plans"]
@@ -151,9 +151,7 @@ class TargetPlanner:
         a sweep.
         """
         n_uavs = check_n_uavs(n_uavs)
-        penalty = check_real(
-            "penalty", penalty, lo=0.0, hint="give a link-weight penalty, a finite number >= 0"
-        )
+        penalty = check_real("penalty", penalty, lo=0.0, hi=MAX_PENALTY, hint=PENALTY_HINT)
         if first is not None and not isinstance(first, Path):
             raise ValueError(f"first={first!r} is not a Path: give self.plan(origin) or None.")
         o = self.grid.cell_of("origin", origin)

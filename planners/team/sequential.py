@@ -10,6 +10,7 @@ from uavthreat_env.validation import check_choice, check_real
 from ..api import METHODS, plan_path
 from ..checks import check_endpoints, check_n_uavs, check_risk
 from ..path import Path
+from ..weights import MAX_PENALTY, PENALTY_HINT
 from .queries import TargetPlanner
 
 __all__ = ["plan_team"]
@@ -44,9 +45,7 @@ def plan_team(
     risk = check_risk(risk)
     check_choice("method", method, METHODS)
     n_uavs = check_n_uavs(n_uavs)
-    pen = check_real(
-        "penalty", penalty, lo=0.0, hint="give a link-weight penalty, a finite number >= 0"
-    )
+    pen = check_real("penalty", penalty, lo=0.0, hi=MAX_PENALTY, hint=PENALTY_HINT)
     o, t = check_endpoints(risk, origin, target)
     if method == "bellman-ford":
         return TargetPlanner(risk, t, c).plan_team(o, n_uavs, pen)

@@ -47,7 +47,7 @@ from uavthreat_env.validation import check_choice, check_int
 from ..api import METHODS, plan_path
 from ..checks import check_endpoints, check_n_uavs, check_risk
 from ..path import NoPathError, Path, make_path, path_from_cells
-from ..weights import as_reals, check_c, link_weights
+from ..weights import MAX_PENALTY, as_reals, check_c, link_weights
 from .disjoint import disjoint_cells, disjoint_paths
 from .queries import TargetPlanner, avoiding_by_plans
 from .search import OK, greedy_replace, join_paths, split_paths
@@ -229,11 +229,17 @@ def penalty_sweep(
 
 
 def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
-    want = "a non-empty list of finite numbers >= 0"
+    want = f"a non-empty list of finite numbers in [0, {MAX_PENALTY:g}] (MAX_PENALTY)"
     if isinstance(penalties, (str, bytes, dict)) or not hasattr(penalties, "__iter__"):
         raise ValueError(f"penalties={penalties!r} is not a list: give {want}.")
     pens = as_reals("penalties", list(penalties))
-    if pens.ndim != 1 or pens.size == 0 or not np.all(np.isfinite(pens)) or np.any(pens < 0):
+    if (
+        pens.ndim != 1
+        or pens.size == 0
+        or not np.all(np.isfinite(pens))
+        or np.any(pens < 0)
+        or np.any(pens > MAX_PENALTY)
+    ):
         raise ValueError(f"penalties={list(penalties)!r} must be {want}.")
     return pens
 

@@ -14,6 +14,7 @@ import math
 import os
 from typing import Any
 
+from planners.weights import MAX_C, MAX_PENALTY
 from uavthreat.experiments.scenario_params import build_scenario, short_repr
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import BUILTIN_SCENARIOS, scenario_names
@@ -27,6 +28,8 @@ __all__ = [
     "scenario_from_args",
     "parse_set",
     "non_negative_float",
+    "per_move_constant",
+    "penalty_value",
     "positive_float",
     "positive_int",
     "seed_range",
@@ -53,6 +56,26 @@ def non_negative_float(text: str) -> float:
     if value < 0:
         raise argparse.ArgumentTypeError(f"{text!r} is negative: give a number >= 0")
     return value
+
+
+def _at_most(text: str, limit: float, what: str) -> float:
+    value = non_negative_float(text)
+    if value > limit:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is above {limit:g}: a larger {what} lets a path's cost overflow to "
+            f"inf; give a number in [0, {limit:g}]"
+        )
+    return value
+
+
+def per_move_constant(text: str) -> float:
+    """argparse type of ``--c``: a float in ``[0, MAX_C]`` (:data:`planners.weights.MAX_C`)."""
+    return _at_most(text, MAX_C, "per-move constant")
+
+
+def penalty_value(text: str) -> float:
+    """argparse type of ``--penalty``: a float in ``[0, MAX_PENALTY]`` (:mod:`planners.weights`)."""
+    return _at_most(text, MAX_PENALTY, "penalty")
 
 
 def positive_float(text: str) -> float:
@@ -199,7 +222,7 @@ def add_team_arguments(parser: argparse.ArgumentParser, n_uavs: int | None, c: f
     )
     parser.add_argument(
         "--c",
-        type=non_negative_float,
+        type=per_move_constant,
         default=c,
         help=f"per-move constant of Eq. 7 (default {c:g}{': Eq. 6' if c == 0 else ''})",
     )

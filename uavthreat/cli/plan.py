@@ -14,7 +14,7 @@ from planners import METHODS
 from uavthreat.cli.args import (
     add_out_argument,
     add_team_arguments,
-    non_negative_float,
+    penalty_value,
     positive_float,
     scenario_from_args,
 )
@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_team_arguments(p, None, 0.0)
     p.add_argument(
         "--penalty",
-        type=non_negative_float,
+        type=penalty_value,
         default=1.0,
         help="§7 penalty on earlier UAVs' cells, link-weight units (default 1)",
     )

@@ -20,6 +20,7 @@ from pathlib import Path as FilePath
 from typing import Any
 
 from planners.team.strategies import STRATEGIES
+from planners.weights import MAX_C
 from uavthreat.experiments.scenario_params import check_scenario_params, short_repr
 from uavthreat.experiments.strategy_eval import DEFAULT_C
 from uavthreat_env.evaluation import DEFAULT_CHUNK
@@ -217,7 +218,9 @@ def parse_config(data: Any) -> SweepConfig:
         "config key 'c'",
         c,
         lo=0.0,
-        hint="give a finite number >= 0 (Eq. 7)",
+        hi=MAX_C,
+        hint=f"give a number in [0, {MAX_C:g}] (Eq. 7; MAX_C: a larger c lets a path's cost "
+        "overflow to inf)",
         error=SweepConfigError,
     )
     seed = _ints("seed", data.get("seed", 0), 0)
