@@ -94,14 +94,14 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
                 f"{name}[{k}] has shape {arr.shape} and dtype {arr.dtype}: give a 1-D "
                 "sequence of integer flat cell ids (origin first)."
             )
-        arr = arr.astype(np.int64)
+        given, arr = arr, arr.astype(np.int64)
         if arr.size < 2:
             raise EvaluationError(
                 f"{name}[{k}]={arr.tolist()} has fewer than 2 cells: a path runs from the "
                 "origin to the target."
             )
         if arr.min() < 0 or arr.max() >= grid.n_cells:
-            bad = int(arr[(arr < 0) | (arr >= grid.n_cells)][0])
+            bad = int(given[(arr < 0) | (arr >= grid.n_cells)][0])  # not the wrapped int64
             raise EvaluationError(
                 f"{name}[{k}] has cell id {bad}, outside [0, {grid.n_cells}) of the "
                 f"{grid.rows}x{grid.cols} grid."

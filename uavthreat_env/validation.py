@@ -233,7 +233,7 @@ def check_cell_ids(
             raise error(
                 f"{name} has cell id {int(cells)} outside [0, {n_cells}): give flat ids of the grid."
             )
-        arr = np.asarray([cells], dtype=np.int64)
+        arr = raw = np.asarray([cells], dtype=np.int64)
     else:
         raw = try_asarray(cells)
         if raw is None:
@@ -252,7 +252,8 @@ def check_cell_ids(
     if ndim is not None and arr.ndim != ndim:
         raise error(f"{name} has shape {arr.shape}: give a {ndim}-d array of cell ids.")
     if arr.size and (arr.min() < 0 or arr.max() >= n_cells):
-        bad = arr[(arr < 0) | (arr >= n_cells)].reshape(-1)[0]
+        # the given value, not its int64 cast (a uint64 above 2**63 wraps to a negative id)
+        bad = raw[((arr < 0) | (arr >= n_cells)).reshape(raw.shape)].reshape(-1)[0]
         raise error(
             f"{name} has cell id {int(bad)} outside [0, {n_cells}): give flat ids of the grid."
         )

@@ -474,7 +474,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
                 f"actions has {what}: give ({self.num_envs},) int actions "
                 f"in [0, {self.single_action_space.n})."
             )
-        a = a.astype(np.int64).reshape(self.num_envs, 1)
+        given, a = a, a.astype(np.int64).reshape(self.num_envs, 1)  # uint64 >= 2**63 wraps < 0
         sim = self._sim
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
             sim.reset_episodes(self._autoreset.copy())
@@ -487,7 +487,7 @@ class UAVThreatVectorEnv(_TimeLimitSpec, SimAdapter, VectorEnv):
         if bad.any():
             b = int(np.argwhere(bad)[0, 0])
             raise SimError(
-                f"actions[{b}]={int(a[b, 0])} is outside Discrete({sim.n_actions}): give an int in range."
+                f"actions[{b}]={int(given[b])} is outside Discrete({sim.n_actions}): give an int in range."
             )
         a = np.ascontiguousarray(np.where(sim.active, a, 0))
         if self._replace_turns:
