@@ -23,6 +23,9 @@ from .validation import check_int, check_probabilities, check_real, try_asarray
 
 __all__ = ["EvaluationError", "MissionReport", "combine_reports", "wilson_interval"]
 
+_INT64_MAX = np.iinfo(np.int64).max
+_FREQ_TOL = 1e-9  # |distribution - counts / episodes| allowed: rounding, not another estimate
+
 
 class EvaluationError(ValueError):
     """A bad argument to an evaluation function; the message names it and says what to do."""
@@ -76,7 +79,8 @@ class MissionReport:
     Attributes
     ----------
     distribution : ndarray, shape ``(m + 1,)``
-        ``distribution[j]`` = P(exactly j arrive) (estimated, or exact when ``episodes == 0``).
+        ``distribution[j]`` = P(exactly j arrive): exact when ``episodes == 0``, else the
+        estimate ``counts[j] / episodes`` (checked, to 1e-9).
     episodes : int
         Number of simulated episodes; 0 for an exact evaluation.
     counts : ndarray of int64, shape ``(m + 1,)``
@@ -135,10 +139,24 @@ class MissionReport:
                 raise EvaluationError(
                     f"counts has shape {c.shape}: give one episode count per entry of distribution {d.shape}."
                 )
-            if episodes and int(c.sum()) != episodes:
+            total = sum(int(x) for x in c)  # Python ints: an int64 sum could wrap
+            if episodes and total != episodes:
                 raise EvaluationError(
-                    f"counts sum to {int(c.sum())}, not episodes={episodes}: give the episodes with 0..m arrivals."
+                    f"counts sum to {total}, not episodes={episodes}: give the episodes with 0..m arrivals."
                 )
+            if episodes:
+                # the estimate is the counts' frequencies (to rounding): else p_at_least and
+                # interval, which come from distribution and counts, would disagree
+                freq = c / episodes
+                off = np.abs(d - freq)
+                if off.max() > _FREQ_TOL:
+                    j = int(np.argmax(off))
+                    raise EvaluationError(
+                        f"distribution[{j}]={float(d[j])!r} is not counts[{j}] / episodes = "
+                        f"{int(c[j])}/{episodes} = {float(freq[j])!r}: a report of simulated "
+                        "episodes gives distribution = counts / episodes (or episodes=0 and no "
+                        "counts for an exact distribution)."
+                    )
         c.setflags(write=False)
         object.__setattr__(self, "counts", c)
         for name in ("mean_flight_time", "mean_exposure"):
@@ -230,6 +248,11 @@ def _counts(value: object) -> NDArray[np.int64]:
     if raw is None or raw.ndim != 1 or (raw.size and raw.dtype.kind not in "iu"):
         raise EvaluationError(
             f"counts={value!r} is not a 1-D array of ints: give the episodes with 0..m arrivals."
+        )
+    if raw.size and raw.dtype.kind == "u" and raw.max() > _INT64_MAX:  # before the cast wraps
+        raise EvaluationError(
+            f"counts has an entry {int(raw.max())} above 2**63 - 1: give episode counts that "
+            "fit in 64-bit signed ints."
         )
     c = raw.astype(np.int64)
     if c.size and c.min() < 0:
