@@ -9,8 +9,6 @@ first call on a map must equal a repeated one (the map cache).
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -238,13 +236,14 @@ def test_strategies__searches_the_compiled_loop_hands_back_are_the_public_calls(
     clear_map_cache()
 
 
-def test_penalty_sweep__a_penalty_that_closes_every_route_raises_as_plan_team():
-    # 1e308 on a cell of two earlier paths overflows to inf: impassable, as in plan_team.
+def test_penalty_sweep__a_penalty_that_could_overflow_is_refused_as_plan_team():
+    # 1e308 on a cell of two earlier paths would overflow to inf (impassable, blamed on
+    # P(S) = 1): both loops refuse a penalty above MAX_PENALTY instead, by name.
     grid = SquareGrid(3, 3, connectivity=4)
     risk = RiskMap.from_kill_probability(grid, 0.1)
-    with pytest.raises(NoPathError) as want:
+    with pytest.raises(ValueError, match="MAX_PENALTY"):
         public_sweep(risk, 0, 8, 4, 1, 0.0, [1e308])
-    with pytest.raises(NoPathError, match=re.escape(str(want.value))):
+    with pytest.raises(ValueError, match=r"penalties=.*MAX_PENALTY"):
         penalty_sweep(risk, 0, 8, 4, 1, penalties=[0.0, 1e308])
 
 
