@@ -37,6 +37,7 @@ from .validation import check_int, is_int, try_asarray
 
 __all__ = [
     "EvaluationError",
+    "ExactStatesError",
     "exact_outcome",
     "exact_report",
     "conditional_presence",
@@ -53,6 +54,18 @@ __all__ = [
 # Largest joint state space of the exact DP (product over groups of identical paths of
 # (group size + 1)); 2**20 states is 8 MB per vector and about a second per 100 cells.
 MAX_EXACT_STATES = 1 << 20
+
+
+class ExactStatesError(EvaluationError):
+    """The paths make more joint states than the exact DP takes (``MAX_EXACT_STATES``).
+
+    ``n_uavs``, ``n_paths`` (distinct) and ``n_states`` say by how much, so that a caller (a
+    command line) can give its own advice.
+    """
+
+    def __init__(self, message: str, n_uavs: int, n_paths: int, n_states: int) -> None:
+        super().__init__(message)
+        self.n_uavs, self.n_paths, self.n_states = n_uavs, n_paths, n_states
 
 
 # --------------------------------------------------------------------------- inputs
@@ -196,10 +209,13 @@ def _reduce(risk: RiskMap, cell_paths: list[NDArray[np.int64]]) -> _Problem:
     radix = np.asarray(sizes, dtype=np.int64) + 1
     n_states = int(np.prod(radix.astype(np.float64)))
     if n_states > MAX_EXACT_STATES:
-        raise EvaluationError(
+        raise ExactStatesError(
             f"paths: {len(cell_paths)} UAVs on {len(sizes)} distinct paths make {n_states} joint "
             f"states, above MAX_EXACT_STATES={MAX_EXACT_STATES}: use monte_carlo(...) instead, "
-            "or fewer distinct paths."
+            "or fewer distinct paths.",
+            len(cell_paths),
+            len(sizes),
+            n_states,
         )
     stride = np.ones(len(sizes), dtype=np.int64)
     for g in range(1, len(sizes)):

@@ -44,6 +44,7 @@ from uavthreat.experiments.comparison import (
 )
 from uavthreat.experiments.tables import markdown_table
 from uavthreat_env.atomic import prepare_out_dir
+from uavthreat_env.exact import MAX_EXACT_STATES, ExactStatesError
 
 __all__ = ["add_arguments", "run"]
 
@@ -105,17 +106,26 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--mc-seed {mc_seed} must be >= 0.")
     out_dir = prepare_out_dir(args.out)
     t0 = time.perf_counter()
-    results = compare_strategies(
-        scenario,
-        args.n_uavs,
-        args.k,
-        args.episodes,
-        seed=mc_seed,
-        c=args.c,
-        strategies=args.strategies,
-        progress=False if args.no_progress else None,
-        chunk_size=args.chunk_size,
-    )
+    try:
+        results = compare_strategies(
+            scenario,
+            args.n_uavs,
+            args.k,
+            args.episodes,
+            seed=mc_seed,
+            c=args.c,
+            strategies=args.strategies,
+            progress=False if args.no_progress else None,
+            chunk_size=args.chunk_size,
+        )
+    except ExactStatesError as exc:  # the library's advice names monte_carlo(...), not flags
+        raise ValueError(
+            f"--n-uavs {args.n_uavs}: the sequential-penalty and optimize strategies choose "
+            f"their paths by the exact P(at least k arrive), and {exc.n_uavs} UAVs on "
+            f"{exc.n_paths} distinct paths make {exc.n_states} joint states, above "
+            f"MAX_EXACT_STATES={MAX_EXACT_STATES}: give a smaller --n-uavs, or --strategies "
+            "same disjoint with --episodes N > 0 (Monte Carlo)."
+        ) from None
     meta = {
         "scenario": args.scenario,
         "scenario_params": dict(args.scenario_params),
@@ -137,5 +147,10 @@ def run(args: argparse.Namespace) -> int:
     for r in results:
         if r.error:
             print(f"{r.strategy}: {r.error}")
+        elif r.exact is None and r.monte_carlo is None:
+            print(
+                f"{r.strategy}: no figure ({r.note}): give --episodes N > 0 for Monte Carlo, "
+                "or a smaller --n-uavs."
+            )
     print(f"wrote {', '.join(files)} to {out_dir} in {time.perf_counter() - t0:.1f} s")
     return 0

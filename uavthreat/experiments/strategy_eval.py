@@ -25,11 +25,11 @@ import numpy as np
 from planners.path import NoPathError, Path
 from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat_env.evaluation import (
-    EvaluationError,
     MissionReport,
     exact_report,
     monte_carlo,
 )
+from uavthreat_env.exact import MAX_EXACT_STATES, ExactStatesError
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.validation import check_choice, check_int
 
@@ -168,8 +168,11 @@ def evaluate_strategy(
     else:
         try:
             exact = exact_report(scenario.risk, paths)
-        except EvaluationError as exc:  # too many joint states: Monte Carlo only
-            note = f"exact skipped: {exc}"
+        except ExactStatesError as exc:  # too many joint states: Monte Carlo only
+            note = (
+                f"exact skipped: {exc.n_uavs} UAVs on {exc.n_paths} distinct paths make "
+                f"{exc.n_states} joint states, above MAX_EXACT_STATES={MAX_EXACT_STATES}"
+            )
     mc = None
     if episodes > 0:
         chunk = {} if chunk_size is None else {"chunk_size": chunk_size}
