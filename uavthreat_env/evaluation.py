@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from .exact import (
     MAX_EXACT_STATES,
     as_path_cells,
+    check_flyable,
     conditional_presence,
     exact_outcome,
     exact_report,
@@ -39,7 +40,7 @@ from .exact import (
 from .report import EvaluationError, MissionReport, combine_reports, wilson_interval
 from .risk import RiskMap, kill_probability
 from .scenario import Scenario
-from .validation import as_generator, check_int, check_mission_paths, check_seed, is_int
+from .validation import as_generator, check_int, check_seed, is_int
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -55,6 +56,7 @@ __all__ = [
     "EvaluationError",
     "MissionReport",
     "as_path_cells",
+    "check_flyable",
     "combine_reports",
     "conditional_presence",
     "exact_outcome",
@@ -205,19 +207,6 @@ def _mission_scenario(risk_or_scenario: object, cell_paths: list[NDArray[np.int6
     )
 
 
-def _check_flyable(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> None:
-    """Refuse a path that the simulator would not fly as given (:func:`monte_carlo`)."""
-    check_mission_paths(cell_paths, sc.origin_cell, sc.target_cell, error=EvaluationError)
-    p_kill = sc.risk.p_kill
-    for k, cells in enumerate(cell_paths):
-        if np.any(p_kill[cells[1:]] >= 1.0):
-            bad = int(cells[1:][p_kill[cells[1:]] >= 1.0][0])
-            raise EvaluationError(
-                f"paths[{k}] enters cell {bad}, which has P(S) = 1: no UAV survives it and the "
-                "simulator masks the move; route around it (exact_outcome gives 0 arrivals)."
-            )
-
-
 def _path_region(sc: Scenario, cell_paths: list[NDArray[np.int64]]) -> NDArray[np.int64] | None:
     """The cells of the paths (sorted unique flat ids), when the simulator restricted to them
     flies the same episodes as on the whole map; None when it might not (:func:`monte_carlo`).
@@ -335,7 +324,7 @@ def monte_carlo(
     else:
         sc = _mission_scenario(risk_or_scenario, None)
         cell_paths = as_path_cells(sc.grid, paths)
-    _check_flyable(sc, cell_paths)
+    check_flyable(cell_paths, origin=sc.origin_cell, target=sc.target_cell, p_kill=sc.risk.p_kill)
     m = len(cell_paths)
     actions = paths_to_actions(sc.grid, cell_paths)  # (T, m) directions
     n_moves = actions.shape[0]

@@ -37,12 +37,13 @@ from uavthreat_env import RISK_MODELS
 from uavthreat_env.evaluation import (
     DEFAULT_MEMORY_BUDGET,
     MissionReport,
+    check_flyable,
     chunk_for_budget,
     exact_outcome,
     monte_carlo,
 )
 from uavthreat_env.grid import Grid
-from uavthreat_env.validation import check_choice, check_int, check_mission_paths
+from uavthreat_env.validation import check_choice, check_int
 
 __all__ = [
     "ALL",
@@ -205,7 +206,11 @@ def check_paths(mission: Mission, paths: object) -> list[list[int]]:
             raise WebError(f"paths[{j}] has {len(cells)} cells: a path visits at most {4 * n}.")
         out.append([check_int(f"paths[{j}] cell", c, 0, n - 1, error=WebError) for c in cells])
     # numbers of a path that is not this mission's flight would be reported as its numbers
-    check_mission_paths(out, mission.origin_cell, mission.target_cell, error=WebError)
+    check_flyable(
+        [np.asarray(cells, dtype=np.int64) for cells in out],
+        origin=mission.origin_cell,
+        target=mission.target_cell,
+    )
     return out
 
 
