@@ -47,7 +47,9 @@ Evaluation: by default the agent's most probable action (SB3's ``deterministic=T
 training rollout can cycle forever when made deterministic (the UAVs share one observation
 and so one argmax), while their sampled versions arrive (benchmarks/bench_rl.py).
 
-Crash safety: ``model.zip`` and every checkpoint are written to a temporary file in the same
+Crash safety: nothing is written to ``--out`` before the config is checked (the ranges of
+:data:`baselines.training.hyperparameters.HP_RANGES`) and the env and the model are built, so a
+setting refused there leaves ``--out`` as it was. ``model.zip`` and every checkpoint are written to a temporary file in the same
 directory and renamed over the target (:func:`save_model`), so a full disk or a killed run
 leaves the previous complete file, never a truncated zip; each one's record is written just
 before it. ``train(..., resume=True)`` (``uavthreat train ... --resume``) continues a run
@@ -449,12 +451,12 @@ def train(
     torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
     if resume and out is None:
         raise ValueError("resume=True needs out: give the directory of the run to continue.")
-    out_dir = prepare_out_dir(out) if out is not None else None
     if resume and config.algo in IMITATION_ALGOS:
         raise ValueError(
             f"--resume continues PPO, MaskablePPO and DQN runs from their checkpoints; algo="
             f"{config.algo!r} imitates the planner in one pass (minutes): train it again into --out."
         )
+    out_dir = FilePath(out) if out is not None else None  # created once the model is built
     old_log: list[dict[str, Any]] = []
     if resume:
         _check_resume(config, out_dir)
@@ -464,10 +466,19 @@ def train(
         old_log = _read_log(out_dir / "progress.csv")  # a damaged log fails before training
     if out_dir is not None:
         _check_outputs(out_dir)  # before training, not after it
+    # The env and the model are built before anything is written: a setting that SB3, torch or
+    # the network refuses leaves --out as it was.
+    env = make_vec_env(config)
+    try:
+        found = latest_checkpoint(out_dir, config, env, say) if resume else None
+        model = make_model(config, env) if found is None else found[2]
+    except BaseException:
+        env.close()
+        raise
+    if out_dir is not None:
+        prepare_out_dir(out_dir)
         write_json(out_dir / CONFIG_NAME, config.to_dict())
         (out_dir / CHECKPOINT_DIR).mkdir(exist_ok=True)
-    env = make_vec_env(config)
-    found = latest_checkpoint(out_dir, config, env, say) if resume else None
     log: list[dict[str, Any]] = []
     start = 0
     if found is None:
@@ -475,7 +486,6 @@ def train(
             say(
                 f"--resume: no usable checkpoint in {os.fspath(out_dir)!r}: training from the start"
             )
-        model = make_model(config, env)
     else:
         path, start, model = found
         say(f"--resume: continuing from {os.fspath(path)!r} ({start} of {config.timesteps} steps)")
