@@ -54,9 +54,10 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+from baselines.training.hyperparameters import HP_RANGES, check_setting
 from baselines.training.sim_options import IMAGE_OBSERVATIONS, RunConfig
 from uavthreat_env.config import SimConfig
-from uavthreat_env.validation import check_bool, check_choice, check_int, check_real
+from uavthreat_env.validation import check_bool, check_choice, check_int
 
 __all__ = [
     "PPO_ALGOS",
@@ -101,18 +102,23 @@ PPO_SIM = SimConfig(
 #: Hyperparameters of the map-wide CNN for speed (``--hp n_epochs=2``; module doc).
 CNN_PRESET: dict[str, Any] = {"n_epochs": 2}
 
-#: The fields that are ints >= 1 (RunConfig checks its own).
-_INTS = ("n_steps", "n_epochs", "batch_size", "features_dim", "episodes_per_map")
-_REALS = {
-    "learning_rate": (0.0, 10.0),
-    "gamma": (0.0, 1.0),
-    "gae_lambda": (0.0, 1.0),
-    "clip_range": (0.0, 10.0),
-    "ent_coef": (0.0, 100.0),
-    "vf_coef": (0.0, 100.0),
-    "max_grad_norm": (0.0, 1e6),
-    "temperature": (1e-6, 1e6),
-}
+#: The hyperparameter fields, checked against the shared table of ranges (RunConfig checks
+#: its own fields).
+_RANGED = (
+    "n_steps",
+    "n_epochs",
+    "batch_size",
+    "features_dim",
+    "episodes_per_map",
+    "learning_rate",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+    "temperature",
+)
 
 
 @dataclass(frozen=True, init=False)
@@ -157,14 +163,10 @@ class PPOConfig(RunConfig):
     def __post_init__(self) -> None:
         self._check_run(PPO_ALGOS, PPO_POLICIES, "drop it")
         put = object.__setattr__
-        for name in _INTS:
-            put(self, name, check_int(name, getattr(self, name), 1))
-        for name, (lo, hi) in _REALS.items():
-            put(self, name, float(check_real(name, getattr(self, name), lo, hi)))
-        if self.learning_rate <= 0 or self.gamma <= 0:
-            raise ValueError(
-                f"learning_rate={self.learning_rate} and gamma={self.gamma} must be > 0."
-            )
+        for name in _RANGED:
+            accepted = HP_RANGES[name]
+            value = check_setting(name, getattr(self, name), accepted, key=name)
+            put(self, name, value if accepted.integer else float(value))
         for name in ("normalize_advantage", "mask_actions"):
             put(self, name, check_bool(name, getattr(self, name)))
         check_choice("loss_impl", self.loss_impl, ("native", "torchrl"))

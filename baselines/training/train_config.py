@@ -19,6 +19,12 @@ from pathlib import Path as FilePath
 from typing import Any
 
 from baselines.files import read_regular_file
+from baselines.training.hyperparameters import (
+    HP_RANGES,
+    SB3_PPO_RANGES,
+    SettingError,
+    check_setting,
+)
 from baselines.training.sim_options import IMAGE_OBSERVATIONS, RunConfig, short
 from uavthreat_env.config import SimConfig
 
@@ -160,8 +166,10 @@ class TrainConfig(RunConfig):
     The fields of :class:`~baselines.training.sim_options.RunConfig` (``sim`` default
     :data:`TRAIN_SIM`; any SimConfig field given as a keyword overrides it:
     ``TrainConfig(n_uavs=3, reward="at_least_k", k=2)``), and ``checkpoint_every`` [agent-steps],
-    ``hyperparameters`` (they override :func:`default_hyperparameters`) and ``init_from`` (a
-    run whose weights PPO starts from).
+    ``hyperparameters`` (they override :func:`default_hyperparameters`; each one within its
+    row of :data:`~baselines.training.hyperparameters.HP_RANGES`, else a
+    :class:`~baselines.training.hyperparameters.SettingError` naming ``hyperparameters[KEY]``)
+    and ``init_from`` (a run whose weights PPO starts from).
     """
 
     # The defaults of a `uavthreat train` run. RunConfig leaves these to each kind of run:
@@ -209,7 +217,9 @@ class TrainConfig(RunConfig):
                 f"or bc+ppo, not {self.algo!r}."
             )
         unknown = set(self.hyperparameters) - set(default_hyperparameters(self.algo))
-        extra_ok = {"net_arch", "features_dim", "max_grad_norm", "vf_coef"}
+        extra_ok = {"net_arch", "features_dim", "max_grad_norm"}
+        if self.algo != "dqn":  # DQN has no value loss
+            extra_ok.add("vf_coef")
         if self.init_from is not None and self.algo not in ("ppo", "maskable-ppo"):
             raise ValueError(
                 f"init_from={self.init_from!r} starts PPO from a run's weights: use --algo ppo "
@@ -219,6 +229,32 @@ class TrainConfig(RunConfig):
             raise ValueError(
                 f"hyperparameters {sorted(unknown - extra_ok)} are not known for {self.algo}: use "
                 f"{sorted(set(default_hyperparameters(self.algo)) | extra_ok)}."
+            )
+        self._check_hyperparameters()
+
+    def _check_hyperparameters(self) -> None:
+        """Each given hyperparameter within its range (:data:`HP_RANGES`), refused as
+        ``hyperparameters[KEY]`` (:class:`SettingError`, its ``key`` the KEY) before anything
+        is built or written. SB3's PPO (also the model of the imitation algorithms) normalises
+        advantages: it needs minibatches and rollouts of 2 transitions or more."""
+        ppo_model = self.algo != "dqn"
+        defaults = default_hyperparameters(self.algo, self.sim.observation)
+        for key, value in self.hyperparameters.items():
+            accepted = (SB3_PPO_RANGES if ppo_model else {}).get(key, HP_RANGES.get(key))
+            if accepted is None:  # net_arch: the network's shape, read by SB3
+                continue
+            hint = f"e.g. the default {defaults[key]!r}" if key in defaults else ""
+            check_setting(f"hyperparameters[{key!r}]", value, accepted, hint, key=key)
+        n_envs = self.n_episodes * int(self.sim.n_uavs or 1)
+        n_steps = self.hp["n_steps"] if ppo_model else None
+        if n_steps is not None and n_steps * n_envs < 2:
+            raise SettingError(
+                "hyperparameters['n_steps']",
+                n_steps,
+                f"with {n_envs} sub-environment (n_episodes={self.n_episodes} x n_uavs="
+                f"{self.sim.n_uavs}) makes rollouts of one transition, and PPO normalises "
+                "advantages over the rollout: give n_steps >= 2 or more episodes.",
+                key="n_steps",
             )
 
     @property
