@@ -77,8 +77,10 @@ import argparse
 import os
 import sys
 from pathlib import Path as FilePath
-from typing import Any
+from typing import Any, TypeVar
 
+from baselines.training.hyperparameters import HP_RANGES, SettingError
+from baselines.training.sim_options import RunConfig
 from baselines.training.train_config import (
     ALGOS,
     DEFAULT_EVAL_SEEDS,
@@ -104,16 +106,24 @@ from uavthreat_env.sim import resolve_scenario
 
 __all__ = ["add_arguments", "run"]
 
-#: Hyperparameters of the SB3 algorithms that are numbers (what ``--hp`` checks early; others
-#: such as ``policy_kwargs`` are passed on as given).
-NUMERIC_HYPERPARAMETERS = frozenset(
-    {
-        "gamma", "learning_rate", "n_steps", "batch_size", "n_epochs", "gae_lambda",
-        "ent_coef", "vf_coef", "clip_range", "max_grad_norm", "buffer_size",
-        "learning_starts", "train_freq", "gradient_steps", "target_update_interval",
-        "exploration_fraction", "exploration_initial_eps", "exploration_final_eps", "tau",
-    }
-)  # fmt: skip
+Config = TypeVar("Config", bound=RunConfig)
+
+#: Hyperparameters that are numbers (what ``--hp`` checks early; others such as ``net_arch``
+#: are passed on as given): the keys of the table of ranges, which the configs check.
+NUMERIC_HYPERPARAMETERS = frozenset(HP_RANGES)
+#: The flags of the run settings that a config refuses by name (:class:`SettingError`); a
+#: hyperparameter is ``--hp KEY``.
+SETTING_FLAGS = {"seed": "--seed"}
+
+
+def build_config(cls: type[Config], **fields: Any) -> Config:
+    """``cls(**fields)`` (a TrainConfig or PPOConfig); a setting it refuses is named by its flag
+    (``--hp n_steps=0 ...``, ``--seed ...``), not by the config's field."""
+    try:
+        return cls(**fields)
+    except SettingError as exc:
+        flag = f"--hp {exc.key}" if exc.key else SETTING_FLAGS.get(exc.name, exc.name)
+        raise SettingError(flag, exc.value, exc.problem, exc.key) from None
 
 
 def parse_hyperparameter(text: str) -> tuple[str, object]:
@@ -404,7 +414,8 @@ def sim_from_args(args: argparse.Namespace, base: SimConfig, observation: str) -
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     d = resolve_defaults(args)
-    return TrainConfig(
+    return build_config(
+        TrainConfig,
         algo=d["algo"],
         policy=d["policy"],
         init_from=getattr(args, "init_from", None),
@@ -516,7 +527,8 @@ def ppo_config_from_args(args: argparse.Namespace):
         "eval_every": args.eval_every,
         "eval_episodes": args.eval_episodes,
     }
-    return PPOConfig(
+    return build_config(
+        PPOConfig,
         algo=args.algo or "ppo",
         scenario=args.scenario,
         scenario_kwargs=dict(args.scenario_params),
