@@ -43,6 +43,7 @@ __all__ = [
     "check_cell_ids",
     "check_choice",
     "check_count",
+    "range_words",
     "check_int",
     "check_int_pair",
     "check_path",
@@ -66,11 +67,13 @@ def is_int(value: object) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
-def _range_words(lo: float | None, hi: float | None) -> str:
+def range_words(lo: float | None, hi: float | None, lo_open: bool = False) -> str:
+    """``"in [lo, hi]"`` (``"(lo"`` when ``lo_open``), ``">= lo"``, ``"<= hi"`` or ``""``: a
+    range in the words of the checks' messages (None: no bound)."""
     if lo is not None and hi is not None:
-        return f"in [{lo}, {hi}]"
+        return f"in {'(' if lo_open else '['}{lo}, {hi}]"
     if lo is not None:
-        return f">= {lo}"
+        return f"{'>' if lo_open else '>='} {lo}"
     if hi is not None:
         return f"<= {hi}"
     return ""
@@ -88,7 +91,7 @@ def check_int(
 
     ``hint`` (optional) says what the argument means, e.g. ``"give the team size"``.
     """
-    want = " ".join(w for w in ("an int", _range_words(lo, hi)) if w)
+    want = " ".join(w for w in ("an int", range_words(lo, hi)) if w)
     tail = f"{hint}" if hint else f"give {want}"
     if not is_int(value):
         raise error(f"{name}={value!r} is not an integer: {tail}.")
@@ -132,7 +135,7 @@ def check_real(
     error: type[ValueError] = ValueError,
 ) -> float:
     """Return ``value`` as a ``float`` in ``[lo, hi]``; refuse bool, str, complex, NaN, inf."""
-    want = " ".join(w for w in ("a real number", _range_words(lo, hi)) if w)
+    want = " ".join(w for w in ("a real number", range_words(lo, hi)) if w)
     tail = hint if hint else f"give {want}"
     ok_type = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
         value, (bool, np.bool_)

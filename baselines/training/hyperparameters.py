@@ -18,7 +18,7 @@ import math
 import numbers
 from typing import NamedTuple
 
-from uavthreat_env.validation import MAX_STEPS, is_int
+from uavthreat_env.validation import MAX_STEPS, is_int, range_words
 
 __all__ = ["HP_RANGES", "SB3_PPO_RANGES", "SEED_RANGE", "Range", "SettingError", "check_setting"]
 
@@ -52,14 +52,7 @@ class Range(NamedTuple):
     def words(self) -> str:
         """``an int >= 1``, ``a real number in (0, 1]``, ..."""
         kind = "an int" if self.integer else "a real number"
-        lo, hi = self.lo, self.hi
-        if lo is not None and hi is not None:
-            return f"{kind} in {'(' if self.lo_open else '['}{lo}, {hi}]"
-        if lo is not None:
-            return f"{kind} {'>' if self.lo_open else '>='} {lo}"
-        if hi is not None:
-            return f"{kind} <= {hi}"
-        return kind
+        return " ".join(w for w in (kind, range_words(self.lo, self.hi, self.lo_open)) if w)
 
 
 def _count(what: str, lo: int = 1) -> Range:

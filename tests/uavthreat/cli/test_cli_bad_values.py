@@ -8,17 +8,7 @@ import json
 
 import pytest
 
-from uavthreat.cli import parser as cli
-
-
-def one_error_line(capsys, argv) -> str:
-    code = cli.main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    assert code == 2, (code, out, err)
-    assert "Traceback" not in err
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("uavthreat: error: "), err
-    return lines[0]
+from tests.uavthreat.cli.errors import one_error_line
 
 
 @pytest.mark.parametrize(

@@ -9,6 +9,7 @@ import json
 
 import pytest
 
+from tests.uavthreat.cli.errors import one_error_line
 from uavthreat.cli import parser as cli
 from uavthreat.experiments import comparison as compare
 from uavthreat.experiments import sweeps as sweep
@@ -19,16 +20,6 @@ from uavthreat_env.evaluation import monte_carlo
 from uavthreat_env.scenarios import make_scenario
 
 TINY = {"scenarios": ["tiny"], "n_uavs": 1, "strategies": ["same"], "episodes": 20}
-
-
-def one_error_line(capsys, argv) -> str:
-    code = cli.main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    assert code == 2, (code, out, err)
-    assert "Traceback" not in err
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("uavthreat: error: "), err
-    return lines[0]
 
 
 def write(path, data) -> str:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from uavthreat.cli import parser as cli
+from tests.uavthreat.cli.errors import one_error_line
 
 
 @pytest.mark.parametrize(
@@ -41,8 +41,6 @@ def test_train_hyperparameters__out_of_range_is_one_line_naming_the_flag(
 ):
     out = tmp_path / "run"
     argv = ["train", "--scenario", "tiny", "--timesteps", "64", "--no-progress", "--out", out]
-    assert cli.main([*map(str, argv), *extra]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("uavthreat: error: "), err
-    assert words in err[0] and "give " in err[0], err[0]
+    line = one_error_line(capsys, [*argv, *extra])
+    assert words in line and "give " in line, line
     assert not out.exists()  # no config.json, no checkpoints/

@@ -7,6 +7,7 @@ import pytest
 
 from baselines.training.rllib_engine import RLLIB_SIM
 from baselines.training.train_config import TRAIN_SIM
+from tests.uavthreat.cli.errors import one_error_line
 from uavthreat.cli import parser as cli
 from uavthreat.cli.train import config_from_args, rllib_config_from_args
 
@@ -15,13 +16,6 @@ BASE = ["train", "--scenario", "tiny", "--out", "unused"]
 
 def parse(*extra: str):
     return cli.build_parser().parse_args([*BASE, *extra])
-
-
-def one_error_line(capsys, argv) -> str:
-    assert cli.main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("uavthreat: error:"), err
-    return err[0]
 
 
 def test_train_options__defaults_are_the_engines():
