@@ -322,6 +322,14 @@ def _solve(prob: _Problem, p: NDArray[np.float64] | None = None) -> NDArray[np.f
     return np.bincount(prob.digit_sum, weights=d, minlength=prob.m + 1)[: prob.m + 1]
 
 
+def _distribution(prob: _Problem) -> NDArray[np.float64]:
+    """P(exactly j arrive), j = 0..m: the DP's sums, clipped to [0, 1]. Rounding can leave an
+    outcome that is nearly certain (every UAV lost on a path of P(S) close to 1) a few units
+    in the last place above 1; the clip changes nothing else, so the compiled team loops,
+    which sum the same terms in the same order, give the same numbers bit for bit."""
+    return np.clip(_solve(prob), 0.0, 1.0)
+
+
 def exact_outcome(risk: RiskMap, paths: Sequence[object]) -> NDArray[np.float64]:
     """Exact probability that exactly j of the m UAVs arrive, j = 0..m (§7, Eq. 2-3).
 
@@ -363,7 +371,7 @@ def exact_outcome(risk: RiskMap, paths: Sequence[object]) -> NDArray[np.float64]
     risk = check_risk_map(risk, error=EvaluationError)
     cell_paths = as_path_cells(risk.grid, paths)
     check_flyable(cell_paths)
-    return _solve(_reduce(risk, cell_paths))
+    return _distribution(_reduce(risk, cell_paths))
 
 
 def conditional_presence(
@@ -642,7 +650,7 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
     risk = check_risk_map(risk, error=EvaluationError)
     cell_paths = as_path_cells(risk.grid, paths)
     check_flyable(cell_paths)
-    dist = _solve(_reduce(risk, cell_paths))
+    dist = _distribution(_reduce(risk, cell_paths))
     w = exposure(risk.p_kill)
     times, expo = [], []
     for cells in cell_paths:

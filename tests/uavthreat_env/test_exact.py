@@ -199,3 +199,25 @@ def test_exact_report__flight_time_and_exposure_by_hand():
     assert rep.mean_exposure == pytest.approx(np.log(2.0))
     assert rep.episodes == 0 and rep.method == "exact"
     assert rep.interval(1) == (0.5, 0.5)
+
+
+def test_exact__a_nearly_certain_loss_is_still_a_distribution():
+    """On corridors of P(S) close to 1 the DP's sums once left P(0 arrive) a few units in the
+    last place above 1, and exact_report (a MissionReport) refused its own valid mission."""
+    from planners import plan_path
+    from uavthreat_env.exact import exact_report
+
+    rng = np.random.default_rng(0)
+    for trial in range(300):
+        length, m = int(rng.integers(3, 12)), int(rng.integers(1, 6))
+        p = 1 - 10.0 ** -rng.uniform(3, 15, length)
+        p[0] = rng.uniform(0, 0.99)
+        model = ("independent", "latent")[trial % 2]
+        risk = RiskMap.from_kill_probability(SquareGrid(1, length), p, model)
+        paths = [plan_path(risk, 0, length - 1)] * m
+        d = exact_outcome(risk, paths)
+        assert d.min() >= 0.0 and d.max() <= 1.0 and d.sum() == pytest.approx(1.0, abs=1e-15)
+        np.testing.assert_array_equal(exact_report(risk, paths).distribution, d)
+    g = SquareGrid(1, 2)  # a P(S) = 1 cell: every UAV lost, exactly
+    d = exact_outcome(RiskMap.from_kill_probability(g, [0.9, 1.0], "independent"), [[0, 1]] * 4)
+    assert d.tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]
