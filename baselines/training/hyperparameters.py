@@ -48,11 +48,14 @@ class Range(NamedTuple):
     integer: bool = False
     lo_open: bool = False
     what: str = ""
+    #: values accepted besides the range (SB3's ``gradient_steps=-1``: as many as env steps)
+    special: tuple[int, ...] = ()
 
     def words(self) -> str:
         """``an int >= 1``, ``a real number in (0, 1]``, ..."""
         kind = "an int" if self.integer else "a real number"
-        return " ".join(w for w in (kind, range_words(self.lo, self.hi, self.lo_open)) if w)
+        words = " ".join(w for w in (kind, range_words(self.lo, self.hi, self.lo_open)) if w)
+        return words + "".join(f" or {v}" for v in self.special)
 
 
 def _count(what: str, lo: int = 1) -> Range:
@@ -83,7 +86,9 @@ HP_RANGES: dict[str, Range] = {
     "buffer_size": _count("the replay buffer [transitions]"),
     "learning_starts": _count("transitions before learning starts", lo=0),
     "train_freq": _count("vector steps between updates"),
-    "gradient_steps": _count("gradient steps per update"),
+    "gradient_steps": _count("gradient steps per update; -1: one per env step")._replace(
+        special=(-1,)
+    ),
     "target_update_interval": _count("transitions between target updates"),
     "exploration_fraction": _real(0.0, 1.0, "the share of the run that epsilon decays over"),
     "exploration_final_eps": _real(0.0, 1.0, "the final epsilon, a probability"),
@@ -141,6 +146,8 @@ def check_setting(
         v = float(value)
         if not math.isfinite(v):
             raise SettingError(name, value, f"is not finite: {tail}.", key)
+    if v in accepted.special:
+        return v
     lo, hi = accepted.lo, accepted.hi
     below = lo is not None and (v <= lo if accepted.lo_open else v < lo)
     if below or (hi is not None and v > hi):

@@ -58,6 +58,7 @@ def test_bad_inputs__every_documented_hyperparameter_has_a_range_its_default_is_
         ("dqn", "learning_starts", -1),
         ("dqn", "train_freq", 0),
         ("dqn", "gradient_steps", 0),
+        ("dqn", "gradient_steps", -2),
         ("dqn", "target_update_interval", 0),
         ("dqn", "exploration_fraction", 1.5),
         ("dqn", "exploration_final_eps", -0.1),
@@ -83,6 +84,15 @@ def test_bad_inputs__hyperparameter_out_of_range_is_refused_by_name(algo, key, v
     assert "give " in str(info.value)  # says what to do
     # a command line names it by its flag
     assert info.value.named(f"--hp {key}").startswith(f"--hp {key}={value!r} ")
+
+
+def test_bad_inputs__sb3s_gradient_steps_minus_one_is_taken():
+    """SB3's documented ``gradient_steps=-1`` (one gradient step per env step of the rollout)
+    is a setting, not an out-of-range count."""
+    cfg = TrainConfig(algo="dqn", scenario="tiny", hyperparameters={"gradient_steps": -1})
+    assert cfg.hyperparameters["gradient_steps"] == -1
+    assert "an int in [1, " in HP_RANGES["gradient_steps"].words()
+    assert HP_RANGES["gradient_steps"].words().endswith(" or -1")
 
 
 def test_bad_inputs__a_rollout_of_one_transition_is_refused():
