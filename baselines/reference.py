@@ -421,8 +421,7 @@ class ReferencePolicy:
         origin = cells[agents[0]]
         m = len(agents)
         kw = {"penalty": self.penalty} if self.strategy == "sequential-penalty" else {}
-        if self.strategy == "optimize":  # team_paths refuses a k above the team's size
-            kw = {"k": self.k}
+        kw = {"k": self.k} if self.strategy == "optimize" else kw  # team_paths: k <= the team
         paths = team_paths(risk, origin, target, m, self.strategy, c=self.c, **kw)
         for a, p in zip(agents, paths, strict=True):
             self.paths[a] = np.asarray(p.cells, dtype=np.int64)

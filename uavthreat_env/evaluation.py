@@ -29,14 +29,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from .exact import (
-    MAX_EXACT_STATES,
-    as_path_cells,
-    check_flyable,
-    conditional_presence,
-    exact_outcome,
-    exact_report,
-)
+from .exact import MAX_EXACT_STATES, conditional_presence, exact_outcome, exact_report
+from .flight_paths import as_path_cells, check_flyable
 from .report import EvaluationError, MissionReport, combine_reports, wilson_interval
 from .risk import RiskMap, kill_probability
 from .scenario import Scenario
@@ -51,7 +45,7 @@ __all__ = [
     "Policy",
     "evaluate_policy",
     "monte_carlo",
-    # re-exported from uavthreat_env.exact and uavthreat_env.report
+    # re-exported from uavthreat_env.exact, .flight_paths and .report
     "MAX_EXACT_STATES",
     "EvaluationError",
     "MissionReport",

@@ -3,6 +3,8 @@
 - :mod:`~uavthreat.cli.parser`: :func:`main`, the parser and :data:`~uavthreat.cli.parser.COMMANDS`,
   the list of subcommand modules;
 - :mod:`~uavthreat.cli.args`: argument types and the shared ``--scenario`` / ``--set`` options;
+- :mod:`~uavthreat.cli.train_settings`: ``train``'s ``--hp`` type and its configs' refusals
+  named by their flags;
 - one module per subcommand (``plan``, ``demo``, ``compare``, ``sweep``, ``train``, ``evaluate``,
   ``benchmark-rl`` in :mod:`~uavthreat.cli.benchmark_rl`, ``serve``), each with ``HELP``,
   ``add_arguments(parser)`` and ``run(args) -> int`` (the protocol of :mod:`~uavthreat.cli.parser`).

@@ -24,7 +24,7 @@ from baselines.agents import load_agent  # noqa: E402
 from baselines.training.model_io import read_weights  # noqa: E402
 from baselines.training.train_config import TrainConfig  # noqa: E402
 from baselines.training.trainer import latest_checkpoint, save_model  # noqa: E402
-from uavthreat.cli.train import parse_hyperparameter  # noqa: E402
+from uavthreat.cli.train_settings import parse_hyperparameter  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
 TIMESTEPS = 20_000
