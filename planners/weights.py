@@ -107,7 +107,7 @@ def check_penalty(penalty: object, n_cells: int) -> NDArray[np.float64]:
     pen = np.broadcast_to(pen, (n_cells,)) if pen.ndim == 0 else pen.reshape(-1)
     if pen.shape != (n_cells,):
         raise ValueError(f"penalty has {pen.size} entries: give one per cell ({n_cells}).")
-    bad = ~(np.isfinite(pen) & (pen >= 0) & (pen <= MAX_PENALTY))
+    bad = ~((pen >= 0) & (pen <= MAX_PENALTY))  # NaN fails both, inf the second
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(

@@ -214,6 +214,15 @@ def _solve(prob: _Problem, p: NDArray[np.float64] | None = None) -> NDArray[np.f
     return np.bincount(prob.digit_sum, weights=d, minlength=prob.m + 1)[: prob.m + 1]
 
 
+def _checked(risk: object, paths: object) -> tuple[RiskMap, list[NDArray[np.int64]]]:
+    """The map and the paths of an exact evaluation, checked: cells of the grid, adjacent,
+    each path ending at its first visit of its target (:mod:`uavthreat_env.flight_paths`)."""
+    risk = check_risk_map(risk, error=EvaluationError)
+    cell_paths = as_path_cells(risk.grid, paths)
+    check_flyable(cell_paths)
+    return risk, cell_paths
+
+
 def _distribution(prob: _Problem) -> NDArray[np.float64]:
     """P(exactly j arrive), j = 0..m: the DP's sums, clipped to [0, 1]. Rounding can leave an
     outcome that is nearly certain (every UAV lost on a path of P(S) close to 1) a few units
@@ -260,9 +269,7 @@ def exact_outcome(risk: RiskMap, paths: Sequence[object]) -> NDArray[np.float64]
     >>> exact_outcome(risk, [[0, 1, 2], [0, 4, 2]]).round(4).tolist()   # different paths
     [0.02, 0.26, 0.72]
     """
-    risk = check_risk_map(risk, error=EvaluationError)
-    cell_paths = as_path_cells(risk.grid, paths)
-    check_flyable(cell_paths)
+    risk, cell_paths = _checked(risk, paths)
     return _distribution(_reduce(risk, cell_paths))
 
 
@@ -276,9 +283,7 @@ def conditional_presence(
     conditioned on exactly k - 1 of the others arriving. Raises :class:`EvaluationError` when
     that outcome has probability 0.
     """
-    risk = check_risk_map(risk, error=EvaluationError)
-    cell_paths = as_path_cells(risk.grid, paths)
-    check_flyable(cell_paths)
+    risk, cell_paths = _checked(risk, paths)
     prob = _reduce(risk, cell_paths)
     arrivals = check_int(
         "arrivals",
@@ -539,9 +544,7 @@ def exact_report(risk: RiskMap, paths: Sequence[object]) -> MissionReport:
     entries; its exposure adds ``-log(1 - P(S))`` (Eq. 2, 6) of every cell it enters, the
     one where it is neutralised included.
     """
-    risk = check_risk_map(risk, error=EvaluationError)
-    cell_paths = as_path_cells(risk.grid, paths)
-    check_flyable(cell_paths)
+    risk, cell_paths = _checked(risk, paths)
     dist = _distribution(_reduce(risk, cell_paths))
     w = exposure(risk.p_kill)
     times, expo = [], []

@@ -102,24 +102,6 @@ PPO_SIM = SimConfig(
 #: Hyperparameters of the map-wide CNN for speed (``--hp n_epochs=2``; module doc).
 CNN_PRESET: dict[str, Any] = {"n_epochs": 2}
 
-#: The hyperparameter fields, checked against the shared table of ranges (RunConfig checks
-#: its own fields).
-_RANGED = (
-    "n_steps",
-    "n_epochs",
-    "batch_size",
-    "features_dim",
-    "episodes_per_map",
-    "learning_rate",
-    "gamma",
-    "gae_lambda",
-    "clip_range",
-    "ent_coef",
-    "vf_coef",
-    "max_grad_norm",
-    "temperature",
-)
-
 
 @dataclass(frozen=True, init=False)
 class PPOConfig(RunConfig):
@@ -163,7 +145,8 @@ class PPOConfig(RunConfig):
     def __post_init__(self) -> None:
         self._check_run(PPO_ALGOS, PPO_POLICIES, "drop it")
         put = object.__setattr__
-        for name in _RANGED:
+        # the hyperparameter fields (those of the shared table of ranges; RunConfig checks its own)
+        for name in (f.name for f in dataclasses.fields(self) if f.name in HP_RANGES):
             accepted = HP_RANGES[name]
             value = check_setting(name, getattr(self, name), accepted, key=name)
             put(self, name, value if accepted.integer else float(value))

@@ -233,13 +233,7 @@ def _check_penalties(penalties: Sequence[float]) -> NDArray[np.float64]:
     if isinstance(penalties, (str, bytes, dict)) or not hasattr(penalties, "__iter__"):
         raise ValueError(f"penalties={penalties!r} is not a list: give {want}.")
     pens = as_reals("penalties", list(penalties))
-    if (
-        pens.ndim != 1
-        or pens.size == 0
-        or not np.all(np.isfinite(pens))
-        or np.any(pens < 0)
-        or np.any(pens > MAX_PENALTY)
-    ):
+    if pens.ndim != 1 or pens.size == 0 or not np.all((pens >= 0) & (pens <= MAX_PENALTY)):
         raise ValueError(f"penalties={list(penalties)!r} must be {want}.")
     return pens
 
