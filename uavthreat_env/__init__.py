@@ -11,7 +11,8 @@ scenarios and the multi-UAV simulation.
   read-outs (:mod:`~uavthreat_env.sim_views`), checks (:mod:`~uavthreat_env.sim_checks`) and
   kernels, :mod:`~uavthreat_env.observations`, :mod:`~uavthreat_env.rewards`;
 - mission success: :mod:`~uavthreat_env.exact`, :mod:`~uavthreat_env.report`,
-  :mod:`~uavthreat_env.evaluation`, :mod:`~uavthreat_env.batch_evaluation`;
+  :mod:`~uavthreat_env.evaluation`, :mod:`~uavthreat_env.batch_evaluation`, and the one check
+  of the paths they score (:mod:`~uavthreat_env.flight_paths`);
 - files written completely or not at all: :mod:`~uavthreat_env.atomic`;
 - the environments (PettingZoo, Gymnasium, TorchRL), their ids and rendering:
   :mod:`~uavthreat_env.envs`.
