@@ -160,16 +160,16 @@ def test_layout__paths_of_the_same_strategy_are_drawn_side_by_side(page, tmp_pat
     # is drawn: under load it can come a few frames after the plan)
     cell = path[len(path) // 2]
     want = list(UAV_COLORS[:3])
+    # the colours are read in the same call that finds them all, so a later redraw cannot race it
     try:
-        page.wait_for_function(
+        seen = page.wait_for_function(
             f"([cell, want]) => {{ const seen = ({SAMPLE_BAND})(cell); "
-            "return want.every(c => seen.includes(c)); }",
+            "return want.every(c => seen.includes(c)) && seen; }",
             arg=[cell, want],
             timeout=30_000,
-        )
+        ).json_value()
     except PlaywrightTimeout:
-        pass  # the assertion below says which colour is missing
-    seen = page.evaluate(SAMPLE_BAND, cell)
+        seen = page.evaluate(SAMPLE_BAND, cell)  # the assertion below says which colour is missing
     for c in UAV_COLORS[:3]:
         assert c in seen, (c, len(seen))
     shot(page, tmp_path, "same-side-by-side")

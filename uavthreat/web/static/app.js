@@ -212,7 +212,9 @@ function layoutViews() {
   app.views.layout(names, titles, all, limit);
   app.layoutPending = false;
   app.layoutAt = performance.now();
-  requestRender();
+  // drawn in the same task: new canvases are blank, and nothing (a test's pixel read, an export)
+  // should find them so between this task and the next animation frame
+  app.views.render();
 }
 
 // ---------------------------------------------------------------------------- planning loop
