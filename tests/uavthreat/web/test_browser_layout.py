@@ -175,6 +175,33 @@ def test_layout__paths_of_the_same_strategy_are_drawn_side_by_side(page, tmp_pat
     shot(page, tmp_path, "same-side-by-side")
 
 
+def test_layout__a_new_layout_is_drawn_before_anything_else_runs(browser, live_server):
+    """A relayout replaces the canvases; the code that runs next (a MutationObserver's callback
+    here, as a pixel read or an export would) finds them drawn, not blank."""
+    context, page, errors = open_page(browser, live_server.url, viewport=(1400, 1000))
+    try:
+        page.evaluate(
+            """() => {
+              window.blankAfterLayout = [];
+              new MutationObserver(() => {
+                for (const v of app.views.list) {
+                  const c = v.canvas, px = c.getContext('2d').getImageData(c.width >> 1, c.height >> 1, 1, 1).data;
+                  window.blankAfterLayout.push(px[3] === 0);
+                }
+              }).observe(app.views.box, {childList: true});
+            }"""
+        )
+        before = page.evaluate("app.layoutAt")
+        page.set_viewport_size({"width": 1200, "height": 900})  # the views follow the workspace
+        page.wait_for_function(f"app.layoutAt > {before} && !app.layoutPending")
+        seen = page.evaluate("window.blankAfterLayout")
+        assert seen, "no relayout was observed"
+        assert not any(seen), seen
+        assert not errors, errors
+    finally:
+        context.close()
+
+
 # ------------------------------------------------------------------------------ shared desktop
 EVIL_PAGE = """<!DOCTYPE html><html><body><script>
 const target = %r;
