@@ -46,7 +46,7 @@ test-ray: $(STAMP_RAY)
 # The property-based bad-input suites with fresh random examples, many more of them than
 # make test's fixed set: run it to look for new failures (each one prints its reproduce blob).
 fuzz: $(STAMP)
-	$(PY) -m pytest -q --hypothesis-profile=explore -k "bad_inputs or properties"
+	$(PY) -m pytest -q --ignore=tests/ray --hypothesis-profile=explore -k "bad_inputs or properties"
 
 demo: $(STAMP)
 	$(VENV)/bin/uavthreat demo --out runs/demo
