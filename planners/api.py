@@ -9,7 +9,7 @@ from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_choice
 
 from .bellman_ford import Labels, cost_to_go
-from .checks import check_endpoints, check_risk
+from .checks import check_endpoints, check_risk, check_turn_penalty
 from .dijkstra import dijkstra_cost_to_go
 from .path import NoPathError, Path, make_path
 from .weights import check_c, link_weights
@@ -82,6 +82,7 @@ def plan_path(
     risk = check_risk(risk)
     c = check_c(c)
     check_choice("method", method, METHODS)
+    turn_penalty = check_turn_penalty(turn_penalty)  # before its truth value is read
     if turn_penalty or max_turn is not None or initial_heading is not None or r_min is not None:
         from .heading import plan_heading
 

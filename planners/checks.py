@@ -8,7 +8,7 @@ planner names a bad argument the same way.
 from __future__ import annotations
 
 from uavthreat_env.risk import RiskMap, check_risk_map
-from uavthreat_env.validation import check_int
+from uavthreat_env.validation import check_int, check_real
 
 __all__ = [
     "MAX_TEAM",
@@ -17,6 +17,7 @@ __all__ = [
     "check_endpoints",
     "check_n_uavs",
     "check_passable_target",
+    "check_turn_penalty",
 ]
 
 #: Largest team the planners accept: each UAV is one full plan, so a huge ``n_uavs`` is a
@@ -67,3 +68,14 @@ def check_endpoints(
     if passable_target:
         check_passable_target(risk, t)
     return o, t
+
+
+def check_turn_penalty(turn_penalty: object) -> float:
+    """The §9 cost of a 45° heading change [link-weight units]: a finite float >= 0."""
+    return check_real(
+        "turn_penalty",
+        turn_penalty,
+        lo=0.0,
+        hint="give the cost of a 45° heading change in link-weight units, a finite float >= 0 "
+        "(a negative penalty would reward zig-zags without bound)",
+    )

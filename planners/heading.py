@@ -51,10 +51,10 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.grid import Grid
 from uavthreat_env.kinematics import check_initial_heading, move_directions
 from uavthreat_env.risk import RiskMap
-from uavthreat_env.validation import check_cell_ids, check_real, is_int
+from uavthreat_env.validation import check_cell_ids, is_int
 
 from .bellman_ford import cost_to_go
-from .checks import check_endpoints, check_risk
+from .checks import check_endpoints, check_risk, check_turn_penalty
 from .kernels import heap_pop, heap_push
 from .path import NoPathError, Path, path_from_cells
 from .turns import allowed_turns, check_grid, check_length
@@ -75,16 +75,6 @@ _MAX_STATES = 2**31 - 1  # state ids and predecessors are int32 in the kernel
 
 
 # ----------------------------------------------------------------------- validation
-def _check_turn_penalty(turn_penalty: object) -> float:
-    return check_real(
-        "turn_penalty",
-        turn_penalty,
-        lo=0.0,
-        hint="give the cost of a 45° heading change in link-weight units, a finite float >= 0 "
-        "(a negative penalty would reward zig-zags without bound)",
-    )
-
-
 def _check_heading(grid: Grid, initial_heading: object) -> int:
     """Direction index in ``[0, D)``, or ``-1`` for None (no heading before the first move).
 
@@ -208,7 +198,7 @@ def turn_cost(
     grid: Grid, cells: ArrayLike, turn_penalty: float, initial_heading: int | None = None
 ) -> float:
     """Turn cost of ``cells``: ``turn_penalty * sum(theta) / 45°`` over its heading changes."""
-    tp = _check_turn_penalty(turn_penalty)
+    tp = check_turn_penalty(turn_penalty)
     return float(tp * np.sum(turn_angles(grid, cells, initial_heading)) / 45.0)
 
 
@@ -491,7 +481,7 @@ def plan_heading(
     # an impassable target is reported by the search ("impassable"), as any cut-off target
     o, t = check_endpoints(risk, origin, target, passable_target=False)
     c = check_c(c)
-    tp = _check_turn_penalty(turn_penalty)
+    tp = check_turn_penalty(turn_penalty)
     h0 = _check_heading(grid, initial_heading)
     allowed = allowed_turn_table(grid, max_turn, r_min)
     d = grid.max_degree

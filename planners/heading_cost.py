@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
 
+from .checks import check_turn_penalty
 from .heading import allowed_turn_table, turn_steps_table
 from .kernels import grid_args, heap_pop, heap_push, neighbor
 from .weights import check_weights
@@ -146,11 +147,7 @@ def heading_cost_to_go(
     w = check_weights(grid, weights)
     target = grid.check_cell("target", target)
     allowed = allowed_turn_table(grid, max_turn)
-    if not np.isfinite(turn_penalty) or turn_penalty < 0.0:
-        raise ValueError(
-            f"turn_penalty={turn_penalty!r}: give the cost of a 45° heading change, a finite "
-            "float >= 0."
-        )
+    turn_penalty = check_turn_penalty(turn_penalty)
     d = grid.max_degree
     turn_costs = float(turn_penalty) * turn_steps_table(grid) * (360.0 / d) / 45.0
     rows, cols, offsets = grid_args(grid)

@@ -32,6 +32,7 @@ from planners import (
     repair_labels,
 )
 from planners.distributed import MapChange, simulate_async_bellman_ford
+from planners.heading_cost import HeadingLabels, heading_cost_to_go
 from planners.team.queries import TargetPlanner
 from planners.team.strategies import STRATEGIES, team_paths
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, outcome, summary
@@ -69,6 +70,7 @@ def _compiled_kernels():
             pen = 0.5 if strategy == "sequential-penalty" else None
             team_paths(risk, (0, 0), (2, 3), 2, strategy, penalty=pen, max_rounds=2)
         refine_path(GRIDS[kind], plan_path(risk, (0, 0), (2, 3)), 0.1, on_violation="flag")
+        heading_cost_to_go(GRIDS[kind], link_weights(risk), 11, turn_penalty=0.5)
 
 
 def _other(planner) -> int:
@@ -351,6 +353,50 @@ def test_bad_inputs__plan_heading(kind, arg, bad):
         _path(hp.path)
 
     outcome("plan_heading", category, lambda: plan_heading(**kwargs), arg, check)
+
+
+@FAST
+@given(
+    kind=st.sampled_from(sorted(GRIDS)),
+    arg=st.sampled_from(["grid", "weights", "target", "max_turn", "turn_penalty"]),
+    bad=BAD_CELL,
+)
+def test_bad_inputs__heading_cost_to_go(kind, arg, bad):
+    category, value = _cat(bad)
+    grid = GRIDS[kind]
+    kwargs = {
+        "grid": grid,
+        "weights": link_weights(RISKS[kind]),
+        "target": 11,
+        "max_turn": 1,
+        "turn_penalty": 0.5,
+    }
+    kwargs[arg] = value
+
+    def check(lab):
+        assert isinstance(lab, HeadingLabels), lab
+        assert lab.distance.shape == (grid.n_cells, grid.max_degree), lab.distance.shape
+        assert np.all(lab.distance >= 0.0), lab.distance
+
+    outcome("heading_cost_to_go", category, lambda: heading_cost_to_go(**kwargs), arg, check)
+
+
+@pytest.mark.parametrize("value", [np.zeros((2, 2)), np.array([0.5, 0.5]), [0.5], "0.5", True])
+@pytest.mark.parametrize("planner", ["plan_path", "plan_heading", "heading_cost_to_go"])
+def test_bad_inputs__turn_penalty_is_one_real_number(planner, value):
+    # an array once reached plan_path's truth test (numpy's "truth value of an array is
+    # ambiguous", naming no argument), and heading_cost_to_go's isfinite (a TypeError on "0.5")
+    risk = RISKS["square8"]
+    call = {
+        "plan_path": lambda tp: plan_path(risk, (0, 0), (2, 3), turn_penalty=tp),
+        "plan_heading": lambda tp: plan_heading(risk, (0, 0), (2, 3), turn_penalty=tp),
+        "heading_cost_to_go": lambda tp: heading_cost_to_go(
+            risk.grid, link_weights(risk), 11, turn_penalty=tp
+        ),
+    }[planner]
+    with pytest.raises(ValueError, match=r"(?s)^turn_penalty=.* is not a real number"):
+        call(value)
+    assert call(np.float64(0.5)) is not None
 
 
 @FAST
