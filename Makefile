@@ -43,8 +43,9 @@ test-ray: $(STAMP_RAY)
 	$(PY_RAY) -c "import gymnasium, ray; print('.venv-ray: ray', ray.__version__, 'gymnasium', gymnasium.__version__)"
 	$(PY_RAY) -m pytest -q tests/ray tests/uavthreat_env
 
-# The property-based bad-input suites with fresh random examples, many more of them than
-# make test's fixed set: run it to look for new failures (each one prints its reproduce blob).
+# The property-based bad-input suites with fresh random examples, ten times as many as make
+# test's fixed set (tests/fuzzing.py): run it to look for new failures (each one prints its
+# reproduce blob).
 fuzz: $(STAMP)
 	$(PY) -m pytest -q --ignore=tests/ray --hypothesis-profile=explore -k "bad_inputs or properties"
 

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from baselines import ReferencePolicy
 from baselines.reference import remaining_penalty
 from planners import NoPathError, path_from_cells, plan_path
+from tests.fuzzing import examples
 from uavthreat_env.grid import SquareGrid
 from uavthreat_env.risk import RiskMap
 
@@ -71,7 +72,7 @@ def missions(draw):
     return grid, p.astype(np.float32), origin, target, c, steps
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(100), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(missions())
 def test_team_replans_cost_what_cold_planning_does(case):
     grid, belief, origin, target, c, steps = case

@@ -13,10 +13,13 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from tests.uavthreat_env.bad_inputs_cases import BAD, outcome
 from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv
 
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 B, M, A = 2, 2, 8  # the env below: 2 episodes x 2 UAVs, 8 directions
 
 

@@ -35,10 +35,13 @@ from planners.distributed import MapChange, simulate_async_bellman_ford
 from planners.heading_cost import HeadingLabels, heading_cost_to_go
 from planners.team.queries import TargetPlanner
 from planners.team.strategies import STRATEGIES, team_paths
+from tests.fuzzing import examples
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, outcome, summary
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
-FAST = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(
+    max_examples=examples(100), deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 
 GRIDS = {
     "square8": SquareGrid(3, 4),

@@ -19,6 +19,7 @@ from planners import (
     plan_path,
     plan_team,
 )
+from tests.fuzzing import examples
 from tests.oracles import oracle_cost, oracle_cost_to_go
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
@@ -64,7 +65,7 @@ def check_path(risk, path, origin, target, c):
     assert path.length == pytest.approx(float(np.hypot(*np.diff(ctr, axis=0).T).sum()))
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(risk_maps(), st.sampled_from(["bellman-ford", "dijkstra"]))
 def test_plan_path__optimal_against_networkx(case, method):
     risk, origin, target, c = case
@@ -78,7 +79,7 @@ def test_plan_path__optimal_against_networkx(case, method):
     assert path.cost == pytest.approx(expected, rel=1e-9, abs=1e-12)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80), deadline=None)
 @given(risk_maps())
 def test_cost_to_go__every_label_matches_oracle_and_dijkstra(case):
     risk, _, target, c = case
@@ -97,7 +98,7 @@ def test_cost_to_go__every_label_matches_oracle_and_dijkstra(case):
             assert w[cells[1:]].sum() == pytest.approx(expected[i], rel=1e-9, abs=1e-12)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(risk_maps(walls=True), st.integers(0, 2**32 - 1), st.integers(1, 6))
 def test_warm_start__after_random_rises_and_falls_equals_cold(case, seed, rounds):
     risk, origin, target, c = case

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 import planners.buckets as buckets
 from planners import cost_to_go, plan_path
 from planners.buckets import bucket_cost_to_go, bucket_pair_labels, bucket_width
+from tests.fuzzing import examples
 from tests.oracles import oracle_cost_to_go
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
@@ -53,7 +54,7 @@ def check_labels(grid, w, target, dist, succ):
     assert (succ[~fin] == -1).all()
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(weighted_grids())
 def test_bucket_queue__labels_and_successors_match_networkx(case):
     grid, w, target = case
@@ -62,7 +63,7 @@ def test_bucket_queue__labels_and_successors_match_networkx(case):
     check_labels(grid, w, target, got[0], got[1])
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=weighted_grids())
 def test_bucket_queue__wide_buckets_correct_labels_within_a_bucket(case):
     """Buckets wider than the least weight (three slots): labels are corrected, still exact."""
@@ -119,7 +120,7 @@ def test_bucket_width__floor_and_cap():
     assert nb <= buckets.MAX_BUCKETS + 2 and delta == pytest.approx(1.0 / buckets.MAX_BUCKETS)
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(80), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=weighted_grids())
 def test_bucket_pair_labels__are_d_star_lites_own_labels(case):
     """(cost, moves) pairs equal those of D* Lite's own full search, bit for bit."""

@@ -17,6 +17,7 @@ from planners.distributed import (
     MapChange,
     simulate_async_bellman_ford,
 )
+from tests.fuzzing import examples
 from tests.oracles import oracle_cost_to_go
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
@@ -50,7 +51,7 @@ def schedules(draw):
     return RiskMap.from_kill_probability(grid, p), target, c, changes, seed
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(40), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(schedules())
 def test_distributed__converges_to_the_cold_solution_despite_changes_mid_run(case):
     risk, target, c, changes, seed = case

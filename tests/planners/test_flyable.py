@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from planners import plan_heading
 from planners.path import NoPathError
 from planners.refine import RefinementError, max_turn_for_r_min, refine_path
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 GRIDS = {
@@ -79,7 +80,7 @@ def check_flyable(grid, plan, r_min: float) -> None:
     assert_in_channel(grid, cells, pts)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(m=maps, r_frac=st.floats(0.05, 1.3))
 def test_flyable__r_min_plan_refines_inside_its_channel(m, r_frac):
     grid, risk, o, t = random_map(m)
@@ -92,7 +93,7 @@ def test_flyable__r_min_plan_refines_inside_its_channel(m, r_frac):
     check_flyable(grid, plan, r_min)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(m=maps, r_frac=st.floats(0.05, 1.3))
 def test_flyable__max_turn_plan_refines_inside_its_channel(m, r_frac):
     grid, risk, o, t = random_map(m)

@@ -24,6 +24,7 @@ from planners.heading import (
     turn_steps_table,
 )
 from planners.refine import allowed_turns, refine_path
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 GRIDS = {
@@ -189,7 +190,7 @@ def _check_plan_consistent(plan, risk, o, t, c, tp, max_turn, h0, r_min=None):
 
 
 # ------------------------------------------------------------------------ exactness
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=examples(120), deadline=None)
 @given(problems(limited=False))
 def test_heading__unlimited_equals_brute_force_over_simple_paths(problem):
     risk, o, t, c, tp, max_turn, h0, r_min = problem
@@ -204,7 +205,7 @@ def test_heading__unlimited_equals_brute_force_over_simple_paths(problem):
     assert math.isclose(plan.total_cost, best, rel_tol=1e-9, abs_tol=1e-9)
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=examples(120), deadline=None)
 @given(problems(limited=True) | problems(limited=True, tight=True))
 def test_heading__turn_limited_is_the_optimal_walk_and_simple_when_it_can_be(problem):
     risk, o, t, c, tp, max_turn, h0, r_min = problem
@@ -323,7 +324,7 @@ def test_heading__cut_loops_removes_loops_unless_they_turn_the_uav_around():
     assert cut(np.array([0, 1, 5, 4, 1, 6]), grid, -1, one_step).tolist() == [0, 1, 6]
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(
     st.sampled_from(sorted(GRIDS)),
     st.integers(2, 12),

@@ -22,6 +22,7 @@ from planners.refine import (
     polygonal_path,
     refine_path,
 )
+from tests.fuzzing import examples
 from uavthreat_env.grid import Grid, HexGrid, SquareGrid
 
 SQ2, SQ3 = math.sqrt(2.0), math.sqrt(3.0)
@@ -173,7 +174,7 @@ def test_refine__two_cells_give_one_straight_piece():
     assert curve.length == pytest.approx(np.hypot(*(g.centers[1] - g.centers[0] - (0.2, 0.4))))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(params=grid_params, seed=st.integers(0, 2**32 - 1), frac=st.floats(0.05, 1.0))
 def test_refine__tangent_continuous_radius_r_min_and_length_formula(params, seed, frac):
     grid = make_grid(*params)
@@ -206,7 +207,7 @@ def test_refine__tangent_continuous_radius_r_min_and_length_formula(params, seed
 
 
 # ----------------------------------------------------------------------------- the channel
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=examples(120), deadline=None)
 @given(params=grid_params, seed=st.integers(0, 2**32 - 1), frac=st.floats(0.05, 1.0))
 @example(params=("square8", 6, 7, 1.0), seed=1, frac=1.0)
 @example(params=("hex", 7, 4, 1.0), seed=2, frac=1.0)
@@ -223,7 +224,7 @@ def test_refine__curve_stays_in_channel_when_condition_holds(params, seed, frac)
     assert inside_channel(grid, pts, cells).all()
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80), deadline=None)
 @given(params=grid_params, seed=st.integers(0, 2**32 - 1), r_rel=st.floats(0.05, 1.5))
 def test_refine__flags_exactly_the_turns_that_do_not_fit(params, seed, r_rel):
     grid = make_grid(*params)
@@ -251,7 +252,7 @@ def test_refine__flags_exactly_the_turns_that_do_not_fit(params, seed, r_rel):
         assert refine_path(grid, cells, r).length == pytest.approx(curve.length)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(params=grid_params, seed=st.integers(0, 2**32 - 1), frac=st.floats(0.05, 1.0))
 def test_refine__custom_end_points_leave_channel_only_on_first_and_last_leg(params, seed, frac):
     grid = make_grid(*params)

@@ -244,6 +244,8 @@ def test_ray_sweep__a_cluster_that_does_not_answer_times_out(tmp_path):
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
+from tests.fuzzing import examples  # noqa: E402
+
 YAML_LEAF = st.one_of(
     st.none(),
     st.booleans(),
@@ -280,7 +282,7 @@ def fake_cell(cell):
 
 
 @settings(
-    max_examples=60,
+    max_examples=examples(60),
     deadline=None,
     database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env.grid import MAX_CELLS, Grid, HexGrid, SquareGrid, grid_from_spec
 from uavthreat_env.report import MissionReport, combine_reports, wilson_interval
 from uavthreat_env.risk import (
@@ -28,7 +29,7 @@ from uavthreat_env.scenarios import BUILTIN_SCENARIOS, make_scenario
 
 from .bad_inputs_cases import BAD, HUGE_INTS, outcome
 
-FAST = settings(max_examples=100, deadline=None)
+FAST = settings(max_examples=examples(100), deadline=None)
 
 GRIDS = {
     "square8": SquareGrid(3, 4),
@@ -66,7 +67,7 @@ def test_bad_inputs__grid_constructors(kind, arg, bad):
     outcome(f"{cls.__name__}()", category, lambda: cls(**args), arg, check)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(rows=st.sampled_from(HUGE_INTS[:5]), cols=st.sampled_from([1, 2, 10**5, 10**9]))
 def test_bad_inputs__huge_grids_are_refused_before_allocating(rows, cols):
     for cls in (SquareGrid, HexGrid):
@@ -95,7 +96,7 @@ _GRID_METHODS = {
 }
 
 
-@settings(max_examples=600, deadline=None)
+@settings(max_examples=examples(600), deadline=None)
 @given(
     grid=st.sampled_from(sorted(GRIDS)),
     method=st.sampled_from(sorted(_GRID_METHODS)),
@@ -191,7 +192,7 @@ def test_bad_inputs__risk_map_from_kill_probability(arg, bad):
     )
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(
     method=st.sampled_from(["survival", "with_p_kill:cells", "with_p_kill:p_kill", "replace:key"]),
     bad=BAD,
@@ -261,7 +262,7 @@ _SCENARIO_ARGS = {
 }
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=examples(120), deadline=None)
 @given(arg=st.sampled_from(sorted(_SCENARIO_ARGS)), bad=BAD)
 def test_bad_inputs__scenario(arg, bad):
     category, value = bad
@@ -295,7 +296,7 @@ def _factory_params() -> list[tuple[str, str]]:
     return out
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(case=st.sampled_from(_factory_params()), bad=BAD)
 def test_bad_inputs__scenario_factories(case, bad):
     """Every registered scenario, through make_scenario, with one wrong keyword argument."""
@@ -361,7 +362,7 @@ _REPORT_ARGS = {
 }
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=examples(120), deadline=None)
 @given(arg=st.sampled_from(sorted(_REPORT_ARGS)), bad=BAD)
 def test_bad_inputs__mission_report(arg, bad):
     category, value = bad

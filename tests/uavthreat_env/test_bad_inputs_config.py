@@ -12,12 +12,13 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env.config import MAX_REWARD_WEIGHT, REWARD_TERMS, SimConfig
 
 from .bad_inputs_cases import BAD, outcome
 
 FIELDS = sorted(f.name for f in dataclasses.fields(SimConfig))
-FAST = settings(max_examples=300, deadline=None)
+FAST = settings(max_examples=examples(300), deadline=None)
 
 
 def valid(cfg) -> None:

@@ -13,6 +13,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env.evaluation import (
     chunk_for_budget,
     conditional_presence,
@@ -71,7 +72,7 @@ def _is_distribution(d) -> None:
 
 
 # ---------------------------------------------------------------------- exact evaluation
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(
     fn=st.sampled_from(["exact_outcome", "exact_report", "conditional_presence"]),
     arg=st.sampled_from(["risk", "paths", "arrivals"]),
@@ -115,7 +116,7 @@ _MC_ARGS = {
 }
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(arg=st.sampled_from(sorted(_MC_ARGS)), bad=BAD_PATHS)
 def test_bad_inputs__monte_carlo(arg, bad):
     category, value = bad
@@ -132,7 +133,7 @@ def test_bad_inputs__monte_carlo(arg, bad):
     outcome("monte_carlo", category, lambda: monte_carlo(**args), names, check)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80), deadline=None)
 @given(
     arg=st.sampled_from(["n_cells", "n_uavs", "memory_budget", "n_events", "cap"]),
     bad=BAD,
@@ -158,7 +159,7 @@ def test_bad_inputs__chunk_sizing(arg, bad):
 
 
 # ------------------------------------------------------------------------ scenario files
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80), deadline=None)
 @given(arg=st.sampled_from(["scenario", "path"]), bad=BAD)
 def test_bad_inputs__save_scenario_leaves_no_partial_file(arg, bad):
     category, value = bad
@@ -177,7 +178,7 @@ def test_bad_inputs__save_scenario_leaves_no_partial_file(arg, bad):
             load_scenario(os.path.join(tmp, written))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(bad=BAD)
 def test_bad_inputs__load_scenario_path(bad):
     category, value = bad

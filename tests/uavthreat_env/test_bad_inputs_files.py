@@ -17,6 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env.atomic import atomic_write, write_text_atomic
 from uavthreat_env.scenarios import (
     ScenarioFileError,
@@ -356,7 +357,9 @@ def _base_bytes() -> bytes:
 
 
 @settings(
-    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=examples(150),
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 @given(
     kind=st.sampled_from(["flip", "truncate", "insert", "zero_run"]),

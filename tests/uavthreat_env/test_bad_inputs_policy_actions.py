@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
+from tests.fuzzing import examples
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.evaluation import evaluate_policy
 
@@ -55,7 +56,7 @@ def test_evaluate_policy__integer_actions_fly(action):
     assert rep.episodes == 2
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(bad=BAD)
 def test_bad_inputs__policy_actions(bad):
     category, value = bad

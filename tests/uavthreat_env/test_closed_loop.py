@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env import RiskMap, Scenario, SquareGrid
 from uavthreat_env.config import SimConfig
 from uavthreat_env.errors import SimError
@@ -254,7 +255,7 @@ def test_closed_loop__every_adapter_passes_the_options_through_simconfig():
     assert vec.sim.n_envs == 3 and not vec.sim.shared_belief
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=examples(120), deadline=None)
 @given(arg=st.sampled_from(["launch_interval", "loss_evidence"]), bad=BAD)
 def test_closed_loop__bad_option_values_through_the_environment(arg, bad):
     import uavthreat_env

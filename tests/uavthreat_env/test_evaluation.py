@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.evaluation import (
     EvaluationError,
@@ -42,7 +43,7 @@ def assert_within_4_sigma(report, exact):
     )
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=examples(8), deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     m=st.integers(1, 4),

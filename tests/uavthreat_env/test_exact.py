@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.exact import (
     MAX_EXACT_STATES,
@@ -89,7 +90,7 @@ def test_exact_outcome__m12_tiny_tail_probabilities_are_relatively_accurate():
     assert np.max(np.abs(got - want) / want) < 1e-10
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     m=st.integers(1, 5),

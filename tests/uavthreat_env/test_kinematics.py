@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from pettingzoo.test import parallel_api_test
 
 from planners import plan_heading
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, RiskMap, Scenario, SquareGrid
 from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 from uavthreat_env.envs.pettingzoo_env import parallel_env
@@ -244,7 +245,7 @@ def test_kinematics__gymnasium_envs():
 
 
 # ------------------------------------------------------------------------ property
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(
     kind=st.sampled_from(list(GRIDS)),
     rows=st.integers(3, 6),

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env import RiskMap, RiskMapError, SquareGrid, occupancy_posterior
 from uavthreat_env.risk import check_risk_map
 
@@ -22,7 +23,7 @@ def eq1_literal(readings, prior):
     return 1 - 1 / (1 + odds)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(
     st.lists(st.floats(0.01, 0.99), min_size=1, max_size=6),
     st.floats(0.05, 0.95),

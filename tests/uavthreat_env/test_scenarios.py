@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from scipy import ndimage
 from scipy.sparse.csgraph import dijkstra
 
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, Scenario, ScenarioError, SquareGrid
 from uavthreat_env.scenarios import (
     GRID_KINDS,
@@ -133,7 +134,7 @@ def test_scenarios__random_areas_grid_kinds(kind):
     assert 0 < np.count_nonzero(p) < s.grid.n_cells and np.all(p < 0.9)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(
     rows=st.integers(2, 15),
     cols=st.integers(2, 15),

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, MapEvent, RiskMap, Scenario, SquareGrid
 from uavthreat_env.sim import BatchSim, SimError, StepResult, paths_to_actions, resolve_scenario
 
@@ -340,7 +341,7 @@ def test_sim__event_for_missing_uav_is_an_error():
         BatchSim(sc, 1, n_uavs=2)
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=examples(12), deadline=None)
 @given(speed=st.floats(0.05, 1.0), seed=st.integers(0, 1000), report=st.sampled_from([None, 1, 3]))
 def test_sim__moving_threats_keep_the_belief_a_probability_map(speed, seed, report):
     g = SquareGrid(4, 5)

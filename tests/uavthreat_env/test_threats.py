@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env import SquareGrid
 from uavthreat_env.threats import fuse_report, move_threats, propagate_belief, reading_posterior
 
@@ -21,7 +22,7 @@ def _tables(grid):
     return np.ascontiguousarray(valid), deg
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=examples(20), deadline=None)
 @given(
     b=st.floats(0.0, 1.0),
     y=st.booleans(),
@@ -61,7 +62,7 @@ def test_threats__certain_reading_against_certain_belief_follows_the_reading():
     np.testing.assert_allclose(out, [1.0, 1.0])
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=examples(15), deadline=None)
 @given(speed=st.floats(0.0, 1.0), seed=st.integers(0, 10_000))
 def test_threats__units_move_to_neighbours_and_are_conserved(speed, seed):
     g = SquareGrid(4, 4)

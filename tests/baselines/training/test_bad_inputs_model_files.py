@@ -19,6 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
+
 pytest.importorskip("stable_baselines3")
 
 from baselines.training.model_io import (  # noqa: E402
@@ -35,7 +37,7 @@ from tests.scratch import example_dir
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, outcome, summary  # noqa: E402
 
 SETTINGS = settings(
-    max_examples=int(os.environ.get("UAVTHREAT_FUZZ_EXAMPLES", "30")),
+    max_examples=examples(int(os.environ.get("UAVTHREAT_FUZZ_EXAMPLES", "30"))),
     deadline=None,
     database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture],

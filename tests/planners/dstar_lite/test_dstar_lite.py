@@ -22,6 +22,7 @@ from planners import (
     path_from_cells,
     plan_path,
 )
+from tests.fuzzing import examples
 from tests.oracles import geometric_adjacency, oracle_cost, oracle_cost_to_go
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
@@ -102,7 +103,7 @@ def scenarios(draw, max_side: int = 8):
     return RiskMap.from_kill_probability(grid, p, model), origin, target, c, steps
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(120), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios())
 def test_dstar_lite__same_cost_as_cold_plan_after_changes_and_moves(case):
     risk, uav, target, c, steps = case
@@ -409,7 +410,7 @@ def rising_scenarios(draw, max_side: int = 9):
     return RiskMap.from_kill_probability(grid, p), origin, target, c, steps
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rising_scenarios(), st.sampled_from([0, 5, 10**9]))
 def test_dstar_lite__rises_alone_are_exact_by_the_guided_query(case, budget):
     """Reports that only raise P(S) are answered by the query guided by the old labels (or,
@@ -516,7 +517,7 @@ def test_dstar_lite__a_query_is_rerun_only_if_the_repair_changed_labels_it_read(
         )
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(120), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 4, 10**9]))
 def test_dstar_lite__penalised_plans_match_plan_path_with_the_penalty(case, seed, budget):
     """plan(origin, penalty) after any reports costs what plan_path(..., penalty=) does on the
@@ -557,7 +558,7 @@ def test_dstar_lite__bad_penalty_is_named(small_risk):
         planner.plan((2, 3), penalty=np.full(12, -1.0))
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(120), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 4, 10**9]))
 def test_dstar_lite__standing_penalty_matches_plan_path_with_the_penalty(case, seed, budget):
     """set_penalty(pen) then reports and new penalties (rises and falls of both, as a team's

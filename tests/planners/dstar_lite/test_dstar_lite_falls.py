@@ -21,6 +21,7 @@ from planners import DStarLite, NoPathError, link_weights, plan_path
 from planners.dstar_lite.frontier import lower_label
 from planners.dstar_lite.pair_kernels import metric_kind
 from planners.dstar_lite.state import PairLabels, QueryWeights
+from tests.fuzzing import examples
 from tests.oracles import oracle_cost_to_go
 from uavthreat_env import RiskMap, SquareGrid
 
@@ -207,7 +208,7 @@ def fall_scripts(draw):
     return RiskMap.from_kill_probability(grid, p), target, c, seeds, int(rng.integers(n))
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(fall_scripts())
 def test_replans_after_small_falls_are_exact(case):
     risk, target, c, seeds, uav = case

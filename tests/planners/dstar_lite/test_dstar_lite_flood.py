@@ -24,6 +24,7 @@ import planners.dstar_lite.query as query_module
 import planners.dstar_lite.tuning as tuning
 from planners import DStarLite, NoPathError, link_weights, plan_path
 from planners.dstar_lite.state import Query, QueryWeights
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 # Flood at the first cell at cost 0 (the UAV's own), with no clean-route checks.
@@ -343,7 +344,7 @@ def plateau_scripts(draw):
     return risk, target, uav, seed, steps, check, after
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(plateau_scripts())
 def test_replans_through_floods_are_exact(case):
     """Random plateaus (c = 0), reports that raise cells on the route and around it, standing

@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from planners import DStarLite, NoPathError, path_from_cells, plan_path
+from tests.fuzzing import examples
 from tests.planners.dstar_lite.test_dstar_lite import (
     check_path,
     check_penalised_plans,
@@ -31,7 +32,7 @@ def _rest(path_cells, uav: int):
     return None if where.size == 0 else path_cells[int(where[0]) :]
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 5, 10**9]))
 def test_dstar_lite__prefer_is_exact_and_keeps_a_least_cost_previous_route(case, seed, budget):
     """After any reports, moves and penalties, plan(uav, prefer=rest of the last plan) costs
@@ -139,7 +140,7 @@ def test_dstar_lite__bad_prefer_is_named(small_risk):
     assert planner.plan((2, 3), prefer=[11, 10, 9, 8, 4, 0]).cells[-1] == 0  # still usable
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(100), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scenarios(), st.integers(0, 2**32 - 1), st.sampled_from([0, 4, 10**9]))
 def test_dstar_lite__update_penalty_is_set_penalty_of_the_changed_cells(case, seed, budget):
     """update_penalty(cells, values) after set_penalty or other update_penalty calls holds the

@@ -25,6 +25,7 @@ from planners.team.disjoint import (
     edge_adjacency,
     residual_dijkstra,
 )
+from tests.fuzzing import examples
 
 
 def random_residual(seed: int, ties: bool):
@@ -95,7 +96,7 @@ def heapq_dijkstra(arcs, n_nodes, src):
     return dist, pred
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), ties=st.booleans())
 def test_residual_dijkstra__distances_are_scipys_and_networkxs(seed, ties):
     tail, head, cost, flow, pot, n_nodes = random_residual(seed, ties)
@@ -130,7 +131,7 @@ def test_residual_dijkstra__distances_are_scipys_and_networkxs(seed, ties):
         assert pred.tolist() == [int(p) for p in want_pred]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_residual_dijkstra__equal_distances_settle_highest_node_first(seed):
     tail, head, cost, flow, pot, n_nodes = random_residual(seed, ties=True)
@@ -150,7 +151,7 @@ def test_residual_dijkstra__the_tie_rule_on_a_diamond():
     assert dist.tolist() == [0.0, 1.0, 1.0, 1.0] and pred.tolist() == [NO_PRED, 0, 0, 2]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), ties=st.booleans())
 def test_residual_dijkstra__stopped_at_a_node_gives_the_same_potentials_and_path(seed, ties):
     # The flow's step stops at the sink: the potentials min(dist, dist[sink]) and the sink's

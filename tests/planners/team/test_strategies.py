@@ -18,6 +18,7 @@ from planners.team.strategies import (
     team_paths,
 )
 from planners.weights import link_weights
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 from uavthreat_env.evaluation import exact_outcome
 from uavthreat_env.scenarios import barrier
@@ -70,7 +71,7 @@ def check_valid(risk, paths, o, t):
 
 # --------------------------------------------------------------------------- disjoint
 @pytest.mark.parametrize("kind", sorted(GRIDS))
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=examples(15), deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 3))
 def test_disjoint__optimal_against_networkx_min_cost_flow(kind, seed, m):
     rng = np.random.default_rng(seed)
@@ -139,7 +140,7 @@ def test_penalty_sweep__keeps_the_best_penalty_by_exact_score():
 
 
 # --------------------------------------------------------------------------- optimize
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=examples(12), deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     m=st.integers(2, 3),

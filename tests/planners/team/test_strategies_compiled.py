@@ -23,6 +23,7 @@ from planners.team.strategies import (
     p_at_least,
     penalty_sweep,
 )
+from tests.fuzzing import examples
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 from uavthreat_env.exact import (
     MAX_EXACT_STATES,
@@ -132,7 +133,7 @@ def test_pairwise_sum__is_numpy_sum_bit_for_bit():
         assert pairwise_sum(x) == x.sum(), n
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(
     seed=st.integers(0, 2**31),
     m=st.integers(1, 5),
@@ -184,7 +185,7 @@ def test_team_outcome__declines_revisits_and_too_many_states():
 
 
 # --------------------------------------------------------------------------- sweep
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(
     seed=st.integers(0, 2**31),
     m=st.integers(1, 4),
@@ -248,7 +249,7 @@ def test_penalty_sweep__a_penalty_that_could_overflow_is_refused_as_plan_team():
 
 
 # --------------------------------------------------------------------------- optimize
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=examples(20), deadline=None)
 @given(
     seed=st.integers(0, 2**31),
     m=st.integers(1, 4),

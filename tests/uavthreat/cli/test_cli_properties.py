@@ -27,6 +27,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from tests.scratch import example_dir
 from uavthreat.cli import parser as cli
 from uavthreat.experiments.sweeps import CONFIG_KEYS
@@ -34,7 +35,9 @@ from uavthreat.experiments.sweeps import runners as sweep_runners
 
 LIMIT = 30  # [s] per generated input: more is a hang
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-EXAMPLES = int(os.environ.get("UAVTHREAT_FUZZ_EXAMPLES", "30"))  # per test; more for a long hunt
+EXAMPLES = examples(
+    int(os.environ.get("UAVTHREAT_FUZZ_EXAMPLES", "30"))
+)  # per test; more for a long hunt
 SETTINGS = settings(
     max_examples=EXAMPLES,
     deadline=None,

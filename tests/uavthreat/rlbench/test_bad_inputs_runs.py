@@ -16,13 +16,14 @@ import pathlib
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from tests.scratch import example_dir
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, summary
 from uavthreat.rlbench.runs import check_run, run_header, write_run
 from uavthreat.rlbench.suites import get_suite
 
 SETTINGS = settings(
-    max_examples=int(os.environ.get("UAVTHREAT_FUZZ_EXAMPLES", "30")),
+    max_examples=examples(int(os.environ.get("UAVTHREAT_FUZZ_EXAMPLES", "30"))),
     deadline=None,
     database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture],

@@ -14,6 +14,7 @@ import uavthreat_env
 from baselines import ReferencePolicy
 from planners import refine_path
 from planners.team.strategies import STRATEGIES, team_paths
+from tests.fuzzing import examples
 from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.evaluation import exact_outcome, monte_carlo
 from uavthreat_env.scenarios import make_scenario
@@ -463,7 +464,9 @@ _VALID = {
 
 
 @settings(
-    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=examples(60),
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 @given(
     endpoint=st.sampled_from(sorted(_VALID)),

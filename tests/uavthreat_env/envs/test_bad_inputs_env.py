@@ -13,12 +13,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import uavthreat_env  # noqa: F401 - registers the ids
+from tests.fuzzing import examples
 from uavthreat_env import env as aec_env
 from uavthreat_env import parallel_env
 
 from ..bad_inputs_cases import BAD, COUNTS, outcome, summary
 
-FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(
+    max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 GYM_ID = "uavthreat/UAVThreat-v0"
 CTOR_ARGS = [
     "scenario", "n_uavs", "max_cycles", "observation", "local_size", "reward", "k",

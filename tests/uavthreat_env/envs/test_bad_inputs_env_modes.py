@@ -15,13 +15,16 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import examples
 from uavthreat_env.envs.gym_env import UAVThreatEnv, UAVThreatVectorEnv
 from uavthreat_env.envs.pettingzoo_env import env as aec_env
 from uavthreat_env.envs.pettingzoo_env import parallel_env
 
 from ..bad_inputs_cases import BAD, outcome
 
-FAST = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(
+    max_examples=examples(300), deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 MODE_KEYS = ("observation", "action_mask", "finished_agents", "masked_turns", "kinematics")
 MODES = [
     dict(zip(MODE_KEYS, m, strict=True))
