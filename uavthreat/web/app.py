@@ -287,15 +287,16 @@ class WebApp:
         names = strategies_of(settings["strategy"])
         digest = mission_hash(mission)
         background = _flag(body, "background")
-        p_digest = self.p_kill_store.add(mission.p_kill)  # the base of the next edit
+        # the base of the next edit, in every answer: at once, a job's result and its meta
+        hashes = {"mission_hash": digest, "p_kill_hash": self.p_kill_store.add(mission.p_kill)}
         if not background and not SLOW_STRATEGIES.intersection(names):
-            return {**plan_strategies(mission, team, digest=digest), "p_kill_hash": p_digest}
+            return {**plan_strategies(mission, team, digest=digest), **hashes}
         job = Job(
             "plan",
-            lambda job: plan_strategies(mission, team, job=job, digest=digest),
+            lambda job: {**plan_strategies(mission, team, job=job, digest=digest), **hashes},
             total=len(names),
             settings=settings,
-            meta={"mission_hash": digest},
+            meta=hashes,
         )
         return self.jobs.submit(job).to_dict() if background else Pending(job)
 

@@ -8,7 +8,7 @@ import base64
 import numpy as np
 import pytest
 
-from .helpers import assert_refused, mission_of
+from .helpers import assert_refused, mission_of, wait_job
 
 TEAM = {"n_uavs": 3, "c": 0.1, "penalty": 1.0, "r_min": 0.2}
 
@@ -76,6 +76,33 @@ def test_p_kill_changes__an_edit_on_a_known_map(client):
         client.post("/api/plan", json={"mission": again, "team": TEAM}).json()["mission_hash"]
         == want["mission_hash"]
     )
+
+
+@pytest.mark.parametrize("how", ["fast", "slow", "background"])
+def test_p_kill_changes__every_plan_answer_names_its_base(client, how):
+    # a slow strategy's answer (and a job's) once came without p_kill_hash: no base to edit on
+    m = mission_of("tiny")
+    strategy = "same" if how == "fast" else ["optimize", "same"]
+    body = {"mission": m, "team": {"n_uavs": 2, "strategy": strategy}}
+    if how == "background":
+        job = client.post("/api/plan", json={**body, "background": True}).json()
+        assert job["p_kill_hash"]
+        res = wait_job(client, job["job"])["result"]
+        assert res["p_kill_hash"] == job["p_kill_hash"]
+    else:
+        res = client.post("/api/plan", json=body).json()
+    base = client.post("/api/plan", json={"mission": m}).json()["p_kill_hash"]
+    assert res["p_kill_hash"] == base
+    p = np.array(m["p_kill"])
+    delta = {
+        **_without_p(m),
+        "p_kill_base": res["p_kill_hash"],
+        "p_kill_changes": {"cells": [1], "values": [0.5]},
+    }
+    p[1] = 0.5
+    want = client.post("/api/plan", json={"mission": {**m, "p_kill": p.tolist()}}).json()
+    got = client.post("/api/plan", json={"mission": delta}).json()
+    assert got["mission_hash"] == want["mission_hash"]
 
 
 @pytest.mark.parametrize(
