@@ -39,6 +39,8 @@ KEEP = {"montecarlo": 32, "plan": 16, "simulate": 2}
 MAX_QUEUED = 8
 #: The message of a job that failed by a bug (its traceback is in the server's log).
 INTERNAL_ERROR = "internal error (a bug): the server logged it; please report it."
+#: Longest a job's work keeps the interpreter from the request threads between steps [s].
+YIELD_EVERY = 0.001
 _log = logging.getLogger("uavthreat.web")
 
 
@@ -78,6 +80,7 @@ class Job:
         self.finished: float | None = None
         self.future: Future[Any] | None = None
         self._work = work
+        self._yielded = 0.0
         self._cancel = threading.Event()
         self.sanitize: Callable[[str], str] = str  # the board's: errors fit for the page
 
@@ -85,6 +88,13 @@ class Job:
     def step(self, n: int = 1) -> None:
         """``n`` more steps done; :class:`JobCancelled` if the job was cancelled."""
         self.done = min(self.total, self.done + n) if self.total else self.done + n
+        # Hand the interpreter to the request threads now and then: a worker busy in Python
+        # gives it up only every switch interval (5 ms), and a request needs it many times, so
+        # with steps of one episode a poll or a cancel took seconds.
+        now = time.monotonic()
+        if now - self._yielded > YIELD_EVERY:
+            time.sleep(0)
+            self._yielded = now
         self.check()
 
     def check(self) -> None:
