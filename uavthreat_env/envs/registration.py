@@ -83,13 +83,24 @@ def _register_pettingzoo(pettingzoo: ModuleType) -> None:
 class _AfterImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     """Registers the PettingZoo ids right after ``pettingzoo`` is imported (a post-import hook;
     PettingZoo's registry loads no entry points of other packages): finds ``pettingzoo`` with the
-    other finders, runs its loader, registers, and takes itself off ``sys.meta_path``."""
+    other finders, runs its loader, registers, and takes itself off ``sys.meta_path``.
+
+    It stays on ``sys.meta_path`` until the module is executed: a library that only probes for
+    PettingZoo (``importlib.util.find_spec("pettingzoo")``, as optional dependencies are
+    checked) must not take the hook away before the import it is waiting for."""
+
+    def __init__(self) -> None:
+        self._finding = False
+        self._loader: Any = None
 
     def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
-        if fullname != "pettingzoo":
+        if fullname != "pettingzoo" or self._finding:
             return None
-        sys.meta_path.remove(self)  # also keeps find_spec below from coming back here
-        spec = importlib.util.find_spec(fullname)
+        self._finding = True  # the other finders' spec: find_spec below skips this one
+        try:
+            spec = importlib.util.find_spec(fullname)
+        finally:
+            self._finding = False
         if spec is None or spec.loader is None:
             return spec  # not installed: the import fails as it would without us
         self._loader = spec.loader
@@ -100,6 +111,8 @@ class _AfterImport(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return self._loader.create_module(spec)
 
     def exec_module(self, module: ModuleType) -> None:
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
         module.__loader__ = module.__spec__.loader = self._loader  # as if never wrapped
         self._loader.exec_module(module)
         _register_pettingzoo(module)

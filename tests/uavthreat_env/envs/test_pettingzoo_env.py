@@ -378,6 +378,22 @@ def test_env__pettingzoo_imported_after_the_package_has_the_ids():
     assert _fresh_python(code) == "['uav_0', 'uav_1'] UAVThreatParallelEnv"
 
 
+def test_env__a_probe_for_pettingzoo_before_its_import_keeps_the_ids():
+    # a library that checks for an optional PettingZoo with find_spec once took the post-import
+    # hook away, and pettingzoo.make then found no 'uavthreat' ids
+    code = (
+        "import importlib.util, sys, uavthreat_env\n"
+        "assert importlib.util.find_spec('pettingzoo') is not None\n"
+        "assert importlib.util.find_spec('pettingzoo') is not None\n"
+        "assert 'pettingzoo' not in sys.modules\n"
+        "import pettingzoo\n"
+        "e = pettingzoo.make('parallel', 'uavthreat/Tiny-v0', n_uavs=2)\n"
+        "hooks = [f for f in sys.meta_path if type(f).__module__.startswith('uavthreat_env')]\n"
+        "print(sorted(e.reset(seed=0)[0]), len(hooks))"
+    )
+    assert _fresh_python(code) == "['uav_0', 'uav_1'] 0"
+
+
 def test_env__package_level_factories():
     e = uavthreat_env.parallel_env(scenario=small_scenario())
     assert isinstance(e, UAVThreatParallelEnv)
