@@ -5,7 +5,8 @@
 Rows (3 UAVs each, ``observation="local"``, uniformly random directions, episodes reset as
 they end):
 * native ``UAVThreatTorchRLEnv`` at B = ``--envs`` on ``"tiny"`` (5 x 7) and on a 30 x 30
-  ``"random-areas"`` map, with and without the ``"state"`` entry, stepped with
+  ``"random-areas"`` map, with and without the ``"state"`` entry, and without the state also
+  without the named reward terms (``reward_terms=False``), stepped with
   ``step_and_maybe_reset`` (what TorchRL's collectors call): partial resets included;
 * TorchRL's stock ``PettingZooWrapper(parallel_env(..., finished_agents="pad"),
   use_mask=True)`` on ``"tiny"``, one episode, ``rollout``.
@@ -29,7 +30,9 @@ from uavthreat_env.envs.torchrl_env import UAVThreatTorchRLEnv
 M = 3
 
 
-def bench_native(scenario: str, kwargs: dict, B: int, with_state: bool, seconds: float):
+def bench_native(
+    scenario: str, kwargs: dict, B: int, with_state: bool, terms: bool, seconds: float
+):
     env = UAVThreatTorchRLEnv(
         scenario,
         B,
@@ -37,6 +40,7 @@ def bench_native(scenario: str, kwargs: dict, B: int, with_state: bool, seconds:
         observation="local",
         scenario_kwargs=kwargs,
         with_state=with_state,
+        reward_terms=terms,
         seed=0,
     )
     td = env.reset()
@@ -85,23 +89,24 @@ def main() -> None:
         ("tiny 5x7", "tiny", {}),
         ("random-areas 30x30", "random-areas", {"seed": 0}),
     ):
-        for with_state in (True, False):
-            wall, cpu = bench_native(scenario, kwargs, B, with_state, args.seconds)
+        for with_state, terms in ((True, True), (False, True), (False, False)):
+            wall, cpu = bench_native(scenario, kwargs, B, with_state, terms, args.seconds)
             rows.append(
                 (
                     f"native UAVThreatTorchRLEnv, B={B}",
                     name,
                     "yes" if with_state else "no",
+                    "yes" if terms else "no",
                     wall,
                     cpu,
                 )
             )
     wall, cpu = bench_wrapper(args.seconds)
-    rows.append(("PettingZooWrapper(parallel_env), B=1", "tiny 5x7", "no", wall, cpu))
-    print("| env | map | state | agent-steps/s (wall) | agent-steps/s (CPU) |")
-    print("|---|---|---|---:|---:|")
-    for env, name, st, wall, cpu in rows:
-        print(f"| {env} | {name} | {st} | {wall:,.0f} | {cpu:,.0f} |")
+    rows.append(("PettingZooWrapper(parallel_env), B=1", "tiny 5x7", "no", "yes", wall, cpu))
+    print("| env | map | state | reward terms | agent-steps/s (wall) | agent-steps/s (CPU) |")
+    print("|---|---|---|---|---:|---:|")
+    for env, name, st, terms, wall, cpu in rows:
+        print(f"| {env} | {name} | {st} | {terms} | {wall:,.0f} | {cpu:,.0f} |")
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ B, M, A = 2, 2, 8  # the env below: 2 episodes x 2 UAVs, 8 directions
         [
             "num_envs",
             "with_state",
+            "reward_terms",
             "seed",
             "scenario_kwargs",
             "n_uavs",

@@ -246,3 +246,42 @@ def test_torchrl_env__unusable_devices_are_refused(device):
         pytest.skip("this machine has CUDA")
     with pytest.raises(SimError, match="device="):
         UAVThreatTorchRLEnv(small(), 1, device=device)
+
+
+def test_torchrl_env__reward_terms_are_the_pettingzoo_envs_infos():
+    # the same map, seed and moves: each ("uav", "info", "reward_<term>") is the PettingZoo
+    # env's info["reward_<term>"], and the terms sum to the reward
+    import uavthreat_env
+    from uavthreat_env.envs.torchrl_env import TERM_KEYS
+
+    weights = {"arrival": 1.0, "step_cost": 0.05, "progress": 0.5, "exposure": 1.0}
+    kw = {"observation": "local", "reward_weights": weights}
+    native = UAVThreatTorchRLEnv(small(n_uavs=2, time_limit=30), 1, seed=3, **kw)
+    pz = uavthreat_env.parallel_env(scenario=small(n_uavs=2, time_limit=30), **kw)
+    td = native.reset()
+    assert all(not td["uav", "info", k].any() for k in TERM_KEYS)
+    obs, _ = pz.reset(seed=3)
+    gen = np.random.default_rng(0)
+    moved = np.zeros(len(TERM_KEYS))
+    while pz.agents:
+        acts = {a: int(gen.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in pz.agents}
+        td["uav", "action"] = torch.tensor([[acts.get(f"uav_{i}", 0) for i in range(2)]])
+        td = native.step(td)["next"]
+        obs, rewards, _, _, infos = pz.step(acts)
+        total = sum(td["uav", "info", k] for k in TERM_KEYS)
+        torch.testing.assert_close(total, td["uav", "reward"], atol=1e-6, rtol=0)
+        for a, info in infos.items():
+            i = int(a.removeprefix("uav_"))
+            got = [float(td["uav", "info", k][0, i, 0]) for k in TERM_KEYS]
+            np.testing.assert_allclose(got, [info[k] for k in TERM_KEYS], atol=1e-6)
+            assert float(td["uav", "reward"][0, i, 0]) == pytest.approx(rewards[a], abs=1e-6)
+            moved += np.abs(got)
+    assert (moved[1:] > 0).all(), moved  # step cost, progress and exposure were all paid
+
+
+def test_torchrl_env__reward_terms_false_leaves_them_out():
+    env = UAVThreatTorchRLEnv(small(), 2, seed=0, observation="local", reward_terms=False)
+    check_env_specs(env)
+    td = env.rollout(5, break_when_any_done=False)
+    assert ("uav", "info") not in td.keys(include_nested=True)
+    assert ("next", "uav", "reward") in td.keys(include_nested=True)

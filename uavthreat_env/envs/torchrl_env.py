@@ -22,6 +22,12 @@ key                            shape            meaning
                                                 (B, m, 1) and one-hot (B, m, A) are read too;
                                                 float, bool or complex actions are refused
 ``("uav", "reward")``          (B, m, 1)        float32, the simulator's reward (0 once finished)
+``("uav", "info", "reward_*")`` (B, m, 1)       float32, each named reward term
+                                                (``reward_arrival``, ``reward_step_cost``,
+                                                ``reward_progress``, ``reward_exposure``;
+                                                :data:`~uavthreat_env.config.REWARD_TERMS`),
+                                                summing to the reward; 0 at a reset
+                                                (``reward_terms=False`` leaves them out)
 ``("uav", "done" | ...)``      (B, m, 1)        per-UAV ``terminated`` / ``truncated`` / ``done``,
                                                 raised at the step that ends its flight and kept
                                                 until the episode's reset
@@ -48,7 +54,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from ..config import SimConfig
+from ..config import REWARD_TERMS, SimConfig
 
 # batched_state lives with the other observations (one implementation); re-exported here
 from ..observations import ObservationBuilder, batched_state, observation_box
@@ -57,9 +63,11 @@ from ..sim import SimError
 from ..validation import check_bool, check_choice, check_int
 from .adapter import MASKED_TURNS, make_adapter_sim, replace_masked_turns
 
-__all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP"]
+__all__ = ["UAVThreatTorchRLEnv", "batched_state", "GROUP", "TERM_KEYS"]
 
 GROUP = "uav"  #: the name of the agent group
+#: The keys of the reward terms under ``(GROUP, "info")``, as in the other adapters' infos.
+TERM_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
 
 
 class UAVThreatTorchRLEnv(EnvBase):
@@ -78,6 +86,10 @@ class UAVThreatTorchRLEnv(EnvBase):
         Parameters of a named scenario.
     with_state : bool
         Emit the ``"state"`` entry (costs (2 + m) rows x cols floats per episode and step).
+    reward_terms : bool
+        Emit the named reward terms ``("uav", "info", "reward_<term>")`` (the other adapters'
+        info entries); ``False`` leaves them out for speed (they cost about 10-15% of the
+        agent-steps/s without the ``"state"``: ``benchmarks/bench_interop.py``).
     seed : int, optional
         Seed of the simulator (also settable with ``env.set_seed``).
     device : str or torch.device
@@ -99,6 +111,7 @@ class UAVThreatTorchRLEnv(EnvBase):
         config: SimConfig | None = None,
         scenario_kwargs: dict[str, Any] | None = None,
         with_state: bool = True,
+        reward_terms: bool = True,
         seed: int | None = None,
         device: str | torch.device = "cpu",
         masked_turns: str = "crash",
@@ -107,12 +120,13 @@ class UAVThreatTorchRLEnv(EnvBase):
         B = check_int("num_envs", num_envs, 1, hint="give the batch size B", error=SimError)
         super().__init__(device=_check_device(device), batch_size=torch.Size([B]))
         with_state = check_bool("with_state", with_state, error=SimError)
+        self.reward_terms = check_bool("reward_terms", reward_terms, error=SimError)
         self.masked_turns = str(
             check_choice("masked_turns", masked_turns, MASKED_TURNS, error=SimError)
         )
         self.sim = make_adapter_sim(
             scenario, B, config, options, scenario_kwargs,
-            reward_terms=False, seed=seed, size_name="num_envs",
+            reward_terms=self.reward_terms, seed=seed, size_name="num_envs",
         )  # fmt: skip
         self.config = self.sim.config
         self.with_state = with_state
@@ -147,10 +161,16 @@ class UAVThreatTorchRLEnv(EnvBase):
         low = torch.as_tensor(box.low).expand(B, m, *box.shape).clone()
         high = torch.as_tensor(box.high).expand(B, m, *box.shape).clone()
         dev = self.device
+        # the reward terms as PettingZooWrapper puts a PettingZoo env's info: ("uav", "info", key)
+        info = Composite(
+            {name: Unbounded(shape=(B, m, 1), dtype=torch.float32) for name in TERM_KEYS},
+            shape=(B, m),
+        )
         group_obs = Composite(
             observation=Bounded(low, high, shape=(B, m, *box.shape), dtype=torch.float32),
             action_mask=Categorical(2, shape=(B, m, A), dtype=torch.bool),
             mask=Categorical(2, shape=(B, m), dtype=torch.bool),
+            **({"info": info} if self.reward_terms else {}),
             shape=(B, m),
         )
         obs = {GROUP: group_obs}
@@ -205,10 +225,16 @@ class UAVThreatTorchRLEnv(EnvBase):
         state = batched_state(s, episodes) if self.with_state else None
         return obs.reshape(N, m, *obs.shape[1:]), mask.reshape(N, m, -1).astype(bool), state
 
-    def _output(self, reward: NDArray[np.float64] | None, reset=None) -> TensorDict:
+    def _output(
+        self,
+        reward: NDArray[np.float64] | None,
+        terms: NDArray[np.float64] | None = None,
+        reset=None,
+    ) -> TensorDict:
         """The TensorDict of every episode, or after a partial reset (``reset`` (B,) bool) one
         whose observations are filled for the reset episodes only: TorchRL's ``reset`` keeps the
-        other episodes' entries of its input (``_update_during_reset``), never these."""
+        other episodes' entries of its input (``_update_during_reset``), never these. ``terms``
+        (T, B, m): the step's reward terms (zeros at a reset)."""
         s = self.sim
         B, m = self.batch_size[0], self.n_agents
         if reset is None:
@@ -238,6 +264,13 @@ class UAVThreatTorchRLEnv(EnvBase):
         }
         if reward is not None:
             group["reward"] = self._tensor(reward.astype(np.float32)[..., None])
+        if self.reward_terms:
+            values = (
+                np.zeros((len(TERM_KEYS), B, m, 1), np.float32)
+                if terms is None
+                else terms.astype(np.float32)[..., None]
+            )
+            group["info"] = {name: self._tensor(values[k]) for k, name in enumerate(TERM_KEYS)}
         done = s.done.copy()
         term = done & self._term.all(axis=1)
         out: dict[str, Any] = {
@@ -271,7 +304,7 @@ class UAVThreatTorchRLEnv(EnvBase):
         self.sim.reset_episodes(which.copy())
         self._term[which] = False
         self._trunc[which] = False
-        return self._output(None, None if reset is None else which)
+        return self._output(None, None, None if reset is None else which)
 
     def _actions(self, tensordict: TensorDictBase) -> NDArray:
         """The (B, m) integer actions of ``tensordict``: indices (B, m) or (B, m, 1), or one-hot
@@ -325,7 +358,7 @@ class UAVThreatTorchRLEnv(EnvBase):
         res = s.step_trusted(a, self._all)
         self._term |= res.terminated
         self._trunc |= res.truncated
-        return self._output(res.reward)
+        return self._output(res.reward, res.reward_terms)
 
     def _set_seed(self, seed: int | None) -> None:
         self.sim.reset(seed)
