@@ -107,6 +107,7 @@ from baselines.training.model_io import (
     record_path,
     save_model,
 )
+from baselines.training.ppo_config import FORMAT as PPO_FORMAT
 from baselines.training.sim_options import short
 from baselines.training.train_config import (
     CONFIG_NAME,
@@ -355,6 +356,13 @@ def _check_resume(config: TrainConfig, out: FilePath) -> None:
         "start one).",
         context="--resume: ",
     )
+    if isinstance(old, dict) and old.get("format") == PPO_FORMAT:
+        raise ValueError(
+            f"--resume: the run in {os.fspath(out)!r} was trained by the batched engine "
+            "(--engine batched, the default of --algo ppo, ippo and mappo), which keeps no "
+            "checkpoints to resume from: train again into a new --out directory, or give "
+            "--engine sb3 to a new --algo ppo run that --resume can continue."
+        )
     if not isinstance(old, dict) or old.get("format") != "uavthreat-train-config":
         raise ValueError(
             f"--resume: {os.fspath(path)!r} holds {type(old).__name__} {short(old)}, not the "

@@ -77,3 +77,17 @@ def test_train__mappo_run_logs_and_evaluates(tmp_path, capsys):
     assert main(["evaluate", "--model", str(out), "--episodes", "4", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["model"]["episodes"] == 4 and summary["model"]["n_uavs"] == 2
+
+
+def test_train__resume_of_a_batched_run_says_the_engine_keeps_no_checkpoints(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["train", "--algo", "ppo", "--scenario", "tiny", "--timesteps", "300",
+            "--n-episodes", "16", "--hp", "n_steps=8", "--hp", "batch_size=128",
+            "--eval-episodes", "4", "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    before = (out / "config.json").read_text()
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and "batched engine" in err and "new --out" in err, err
+    assert (out / "config.json").read_text() == before
