@@ -53,6 +53,7 @@ from uavthreat.rlbench.figures import plot_benchmark_rl
 from uavthreat.rlbench.models import DEFAULT_EVAL_SEEDS, benchmark
 from uavthreat.rlbench.policy_worker import DEFAULT_RUN_TIMEOUT
 from uavthreat.rlbench.protocol import FAILURES, MAX_SEEDS
+from uavthreat.rlbench.recipes import AGENTS
 from uavthreat_env.atomic import prepare_out_dir, write_json, write_text_atomic
 
 __all__ = ["add_arguments", "run"]
@@ -93,8 +94,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--agents",
         type=_name_list,
         metavar="A,B,...",
-        help="named agents: random, greedy, reference, ppo, maskable-ppo, dqn, bc, dagger, "
-        "bc+ppo, dagger-vin",
+        help=f"named agents: {', '.join(AGENTS)}; with --suite v2, the agents of its pinned "
+        "configs (mappo among them: uavthreat/rlbench/configs/v2.json)",
     )
     g.add_argument(
         "--seeds",
