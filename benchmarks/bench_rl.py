@@ -42,24 +42,28 @@ from baselines.training.vec_env import UAVVecEnv
 from uavthreat.experiments.tables import markdown_table
 from uavthreat.rlbench.models import DEFAULT_EVAL_SEEDS, benchmark, figure
 
+#: The reward of these runs, in full: +1 on arrival and a small step cost, no shaping. Given
+#: alone, the step cost would be merged into the training defaults (progress shaping 0.5 and
+#: exposure 1.0, baselines.training.train_config.TRAIN_SIM), under which PPO loiters on the §8
+#: map until the time limit (success 0.000 at 300,000 steps).
+WEIGHTS = {"arrival": 1.0, "step_cost": 0.002, "progress": 0.0, "exposure": 0.0}
+
 RUNS = {
-    "ppo-paper-1uav": dict(
-        scenario="paper", n_uavs=1, reward="individual", reward_weights={"step_cost": 0.002}
-    ),
+    "ppo-paper-1uav": dict(scenario="paper", n_uavs=1, reward="individual", reward_weights=WEIGHTS),
     "maskable-ppo-paper-3uav-atleast1": dict(
         algo="maskable-ppo",
         scenario="paper",
         n_uavs=3,
         reward="at_least_k",
         k=1,
-        reward_weights={"step_cost": 0.002},
+        reward_weights=WEIGHTS,
         eval_deterministic=False,
     ),
     "ppo-random-maps-1uav": dict(
         scenario="random-areas",
         n_uavs=1,
         reward="individual",
-        reward_weights={"step_cost": 0.002},
+        reward_weights=WEIGHTS,
         train_seeds=(0, 100_000),
         eval_seeds=DEFAULT_EVAL_SEEDS,
     ),
