@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.risk import RiskMap
-from uavthreat_env.validation import check_cell_ids
+from uavthreat_env.validation import check_cell_ids, try_asarray
 
 from ..kernels import NO_NRT
 from ..path import Path, make_path
@@ -181,10 +181,13 @@ class CurrentMap:
         finite, in ``[0, hi]``."""
         idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None).reshape(-1)
         what = "probabilities in [0, 1]" if hi == 1.0 else "penalties >= 0"
-        try:
-            p = np.asarray(values, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}={values!r} is not numeric: give {what}.") from None
+        raw = try_asarray(values)
+        if raw is None or raw.dtype.kind not in "iuf":  # a complex value lost its imaginary part
+            raise ValueError(
+                f"{name}={values!r} is not real numbers: give {what} (complex, bool, string and "
+                "object values are refused)."
+            )
+        p = raw.astype(np.float64)
         if p.ndim > 0 and p.size != idx.size:
             raise ValueError(
                 f"{name} has {p.size} values for {idx.size} cells: give one {'P(S)' if hi == 1.0 else 'penalty'} per cell or a scalar."

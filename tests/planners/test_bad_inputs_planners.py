@@ -578,3 +578,17 @@ def test_bad_inputs__c_is_a_real_number_not_a_string_or_bool(c):
     with pytest.raises(ValueError, match=r"^c=.* is not a number"):
         plan_path(risk, (0, 0), (2, 3), c=c)
     assert plan_path(risk, (0, 0), (2, 3), c=np.float32(0.1)).cost > 0.0
+
+
+@pytest.mark.parametrize("values", [[0.5 + 0.7j], [True], ["0.5"], np.array([0.5], dtype=object)])
+@pytest.mark.parametrize("method", ["update", "update_penalty"])
+def test_bad_inputs__dstar_lite_values_are_real_numbers(method, values):
+    # a complex value once lost its imaginary part (0.5 + 0.7j planned as 0.5, with only a
+    # ComplexWarning), and a string was parsed
+    d = DStarLite(RISKS["square8"], (2, 3))
+    d.plan((0, 0))
+    name = "p_kill" if method == "update" else "penalty"
+    with pytest.raises(ValueError, match=rf"^{name}=.* is not real numbers"):
+        getattr(d, method)([1], values)
+    getattr(d, method)([1], [0.5])
+    assert d.plan((0, 0)).cells[0] == 0
