@@ -120,8 +120,10 @@ STEP_TEXT = st.one_of(
 )
 
 
-def damage(data, run: Path, target: str, marker: Path) -> str:
-    """Apply one drawn damage to ``target`` of ``run``; return its label."""
+def damage(data, run: Path, target: str, marker: Path, pristine: Path) -> str:
+    """Apply one drawn damage to ``target`` of ``run``; return its label. A foreign checkpoint
+    is made from ``pristine``'s (the undamaged run): another target may have damaged ``run``'s
+    own, which is no zip to put a payload in."""
     if target == "unfinish":  # killed before its final model: the resume trains
         for name in ("model.zip", "model.json"):
             if (run / name).is_file() or (run / name).is_fifo():
@@ -130,9 +132,7 @@ def damage(data, run: Path, target: str, marker: Path) -> str:
     if target == "foreign":
         steps = data.draw(st.integers(-3, 2**70), label="foreign steps")
         dest = run / "checkpoints" / f"model_{steps}_steps.zip"
-        src = run / RUN_FILES["checkpoint"]
-        if not src.is_file():
-            return "foreign:none"
+        src = pristine / RUN_FILES["checkpoint"]
         if data.draw(st.booleans(), label="payload"):
             with_payload(src, dest, marker)
         else:
@@ -193,8 +193,8 @@ def test_cli_properties__train_resume_damaged_runs(capfd, finished_run, data, fi
     shutil.copytree(finished_run, run)
     marker = run.parent / "payload-ran"
     # a finished run is checked first; the damage to the rest matters for an unfinished one
-    labels = [] if finished else [damage(data, run, "unfinish", marker)]
-    labels += [damage(data, run, t, marker) for t in targets]
+    labels = [] if finished else [damage(data, run, "unfinish", marker, finished_run)]
+    labels += [damage(data, run, t, marker, finished_run) for t in targets]
     before = snapshot(run)
     with time_limit(LIMIT):
         code = cli.main([*TRAIN, "--out", str(run), "--resume"])
