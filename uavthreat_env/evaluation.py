@@ -337,7 +337,7 @@ def monte_carlo(
     # only the paths' cells, when the UAVs cannot leave them (the same episodes, draw for draw)
     region = _path_region(sc, cell_paths)
     n_simulated = sc.grid.n_cells if region is None else region.size
-    # batch size from the memory budget (BatchSim.run needs static threats: shared beliefs)
+    # batch size from the memory budget (moving threats: beliefs per episode)
     chunk_size = chunk_for_budget(
         n_simulated,
         m,
@@ -370,10 +370,15 @@ def monte_carlo(
             b = min(chunk, episodes - done_eps)
             if done_eps:
                 sim.reset(seed=rng)
-            # episode by episode in the step kernel (BatchSim.run): the same dynamics as
-            # step(), with each episode's state kept in cache; a last, partial batch runs
-            # its first b episodes only
-            sim.run(table, episodes=None if b == chunk else np.arange(chunk) < b)
+            # a last, partial batch flies its first b episodes only
+            part = None if b == chunk else np.arange(chunk) < b
+            if sim.shared_belief:
+                # episode by episode in the step kernel (BatchSim.run): the same dynamics as
+                # step(), with each episode's state kept in cache
+                sim.run(table, episodes=part)
+            else:
+                # moving threats act between steps: every episode steps together
+                _step_table(sim, table, part)
             moves += int(sim.flight_time[:b].sum())
             counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
             exposure += float(sim.exposure[:b].sum())
@@ -388,6 +393,21 @@ def monte_carlo(
         seed=seed_value,
         chunk_size=chunk_size,
     )
+
+
+def _step_table(sim: Any, table: NDArray[np.int64], part: NDArray[np.bool_] | None) -> None:
+    """Fly the (S, m) direction ``table`` on ``sim`` (just reset) step by step, in the
+    episodes ``part`` (None: all), until they end or the table does: what ``sim.run(table,
+    part)`` does, for a simulator whose beliefs change between steps (:meth:`BatchSim.run`
+    refuses those)."""
+    fly = np.ones(sim.n_envs, dtype=bool) if part is None else part
+    actions = np.empty((sim.n_envs, sim.n_uavs), dtype=np.int64)
+    for row in table:
+        advance = fly & ~sim.done
+        if not advance.any():
+            break
+        actions[:] = row
+        sim.step_trusted(actions, advance)
 
 
 # --------------------------------------------------------------------------- policies

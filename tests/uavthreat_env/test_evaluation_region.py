@@ -175,12 +175,6 @@ def test_monte_carlo__patrols_on_the_path(monkeypatch, sims, on_schedule):
     assert sims[2].n_cells == len(path)
 
 
-def test_monte_carlo__moving_threats_still_refused():
-    sc = paper_section8(0, n_uavs=3)
-    with pytest.raises(SimError, match="static threats"):
-        monte_carlo(sc.replace(threat_speed=0.2), planned(sc), 10, seed=0)
-
-
 def test_sim__region_matches_the_whole_grid_step_by_step():
     sc = random_areas(40, 40, k=5, seed=1, model="independent", n_uavs=2)
     paths = [p.cells for p in planned(sc, 2)]
