@@ -69,7 +69,11 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     denom = 1.0 + z * z / n
     centre = (phat + z * z / (2 * n)) / denom
     half = z * math.sqrt(phat * (1 - phat) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # the interval holds phat, and reaches 0 (1) at no (every) success: exactly, not up to
+    # the rounding of centre -/+ half
+    lo = 0.0 if successes == 0 else min(phat, max(0.0, centre - half))
+    hi = 1.0 if successes == n else max(phat, min(1.0, centre + half))
+    return lo, hi
 
 
 @dataclass(frozen=True, eq=False)

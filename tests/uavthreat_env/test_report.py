@@ -50,6 +50,20 @@ def test_wilson_interval__known_values_and_errors():
         wilson_interval(1, 2, confidence=1.5)
 
 
+def test_wilson_interval__reaches_0_and_1_exactly_and_holds_its_estimate():
+    # centre -/+ half rounds: 20,000 of 20,000 once gave an upper end of 0.9999999999999999
+    for n in range(1, 20_001):
+        assert wilson_interval(n, n)[1] == 1.0
+        assert wilson_interval(0, n)[0] == 0.0
+    for n in (1, 2, 7, 100, 12_345):
+        for s in range(0, n + 1, max(1, n // 50)):
+            lo, hi = wilson_interval(s, n)
+            assert 0.0 <= lo <= s / n <= hi <= 1.0
+    # a report of a certain mission: its interval holds its point estimate, 1
+    rep = MissionReport(np.array([0.0, 1.0]), episodes=2000, counts=np.array([0, 2000]))
+    assert rep.interval(1) == (wilson_interval(2000, 2000)[0], 1.0)
+
+
 @pytest.mark.parametrize(
     ("args", "match"),
     [
