@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
-from uavthreat_env.validation import check_int
+from uavthreat_env.validation import check_bool, check_int, check_probabilities
 
 __all__ = ["TimedPath", "plan_time_expanded"]
 
@@ -43,16 +43,15 @@ class TimedPath:
 
 
 def _log_survival(p_kill: ArrayLike, n: int) -> NDArray[np.float64]:
-    p = np.asarray(p_kill, dtype=np.float64)
+    # real numbers in [0, 1] (a bool, complex or string map is refused, not cast)
+    p = check_probabilities("p_kill", p_kill)
     if p.ndim == 1:
         p = p[None, :]
     if p.ndim != 2 or p.shape[1] != n or p.shape[0] < 1:
         raise ValueError(
-            f"p_kill has shape {np.shape(p_kill)}: give ({n},) for a static map or (T, {n}), "
+            f"p_kill has shape {p.shape}: give ({n},) for a static map or (T, {n}), "
             "row t the P(S) of an entry made while the world is in its state t."
         )
-    if not np.all(np.isfinite(p)) or p.min() < 0.0 or p.max() > 1.0:
-        raise ValueError("p_kill holds values outside [0, 1]: give probabilities per cell.")
     with np.errstate(divide="ignore"):
         return np.log1p(-p)  # -inf where an entry kills surely
 
@@ -103,8 +102,11 @@ def plan_time_expanded(
     >>> plan_time_expanded(g, p, 0, 8, 2).survival   # two moves must cross the centre
     0.0
     """
+    if not isinstance(grid, Grid):
+        raise ValueError(f"grid={grid!r} is not a Grid: pass a SquareGrid or HexGrid.")
     n = grid.n_cells
     ls = _log_survival(p_kill, n)
+    stay = check_bool("stay", stay)
     origin = check_int("origin", origin, 0, n - 1, hint="give a flat cell id")
     target = check_int("target", target, 0, n - 1, hint="give a flat cell id")
     max_moves = check_int("max_moves", max_moves, 0, hint="give the time limit in steps")
@@ -118,7 +120,11 @@ def plan_time_expanded(
     best[origin] = ls[0, origin]
     parents = []
     arrive, arrive_at = -np.inf, -1
-    for t in range(start + 1, max_moves + 1):
+    # Once the map is static (entries at t >= T use its last row), a walk that arrives more
+    # than n moves later repeats a cell, and cutting the cycle out loses no survival: the
+    # search stops there, so a huge max_moves costs no more than n extra steps.
+    last = min(max_moves, max(ls.shape[0], start + 1) + n)
+    for t in range(start + 1, last + 1):
         cand = best[nb]  # (n, D'): the label of every predecessor
         j = np.argmax(cand, axis=1)
         new = cand[np.arange(n), j] + ls[min(t - 1, ls.shape[0] - 1)]

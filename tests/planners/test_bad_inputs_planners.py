@@ -35,6 +35,7 @@ from planners.distributed import MapChange, simulate_async_bellman_ford
 from planners.heading_cost import HeadingLabels, heading_cost_to_go
 from planners.team.queries import TargetPlanner
 from planners.team.strategies import STRATEGIES, team_paths
+from planners.time_expanded import TimedPath, plan_time_expanded
 from tests.fuzzing import examples
 from tests.uavthreat_env.bad_inputs_cases import BAD, COUNTS, outcome, summary
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
@@ -382,6 +383,53 @@ def test_bad_inputs__heading_cost_to_go(kind, arg, bad):
         assert np.all(lab.distance >= 0.0), lab.distance
 
     outcome("heading_cost_to_go", category, lambda: heading_cost_to_go(**kwargs), arg, check)
+
+
+@FAST
+@given(
+    kind=st.sampled_from(sorted(GRIDS)),
+    arg=st.sampled_from(["grid", "p_kill", "origin", "target", "max_moves", "start", "stay"]),
+    bad=BAD,
+)
+def test_bad_inputs__plan_time_expanded(kind, arg, bad):
+    category, value = _cat(bad)
+    grid = GRIDS[kind]
+    kwargs = {
+        "grid": grid,
+        "p_kill": RISKS[kind].p_kill,
+        "origin": 0,
+        "target": 11,
+        "max_moves": 8,
+        "start": 0,
+        "stay": True,
+    }
+    kwargs[arg] = value
+
+    def check(w):
+        assert isinstance(w, TimedPath), w
+        assert 0.0 <= w.survival <= 1.0, w
+        if w.moves >= 0:
+            assert int(w.cells[0]) == kwargs["origin"] and int(w.cells[-1]) == kwargs["target"]
+
+    outcome("plan_time_expanded", category, lambda: plan_time_expanded(**kwargs), arg, check)
+
+
+@pytest.mark.parametrize(
+    ("arg", "value", "match"),
+    [
+        ("stay", "no", r"^stay='no' is not a bool"),
+        ("p_kill", np.zeros(12, dtype=bool), r"^p_kill has dtype bool"),
+        ("p_kill", np.full(12, 0.1 + 0.5j), r"^p_kill has dtype complex128"),
+        ("grid", "g", r"^grid='g' is not a Grid"),
+    ],
+)
+def test_bad_inputs__plan_time_expanded_casts_nothing(arg, value, match):
+    # "no" was taken for stay=True, a bool or complex map was cast (the imaginary part dropped
+    # with only a ComplexWarning), and a string grid failed with an AttributeError
+    kwargs = {"grid": GRIDS["square8"], "p_kill": np.full(12, 0.1), "origin": 0, "target": 11}
+    kwargs[arg] = value
+    with pytest.raises(ValueError, match=match):
+        plan_time_expanded(max_moves=8, **kwargs)
 
 
 @pytest.mark.parametrize("value", [np.zeros((2, 2)), np.array([0.5, 0.5]), [0.5], "0.5", True])
