@@ -91,7 +91,8 @@ from uavthreat.web.plans import (
     check_mc,
     check_paths,
     evaluate_exact,
-    evaluate_monte_carlo,
+    evaluate_work,
+    mc_batches,
     monte_carlo_work,
     plan_strategies,
     strategies_of,
@@ -124,11 +125,15 @@ _log = logging.getLogger("uavthreat.web")
 
 class Pending:
     """A request answered by a job's result: the endpoint queues the job and awaits it on the
-    event loop (:meth:`JobBoard.run`)."""
+    event loop (:meth:`JobBoard.run`; ``supersede`` cancels the kind's other jobs, as a new
+    Monte Carlo job does); the job is cancelled if the client leaves meanwhile."""
 
-    def __init__(self, job: Job, respond: Callable[[Any], Any] | None = None) -> None:
+    def __init__(
+        self, job: Job, respond: Callable[[Any], Any] | None = None, *, supersede: bool = False
+    ) -> None:
         self.job = job
         self.respond = respond or (lambda value: value)
+        self.supersede = supersede
 
 
 # ------------------------------------------------------------------------------ the state
@@ -301,27 +306,30 @@ class WebApp:
         return self.jobs.submit(job).to_dict() if background else Pending(job)
 
     def evaluate(self, body: dict) -> Any:
-        check_keys(body, ("mission", "paths", "monte_carlo"))
+        check_keys(body, ("mission", "paths", "monte_carlo", "background"))
         mission = self.mission(body)
         paths = check_paths(mission, require(body, "paths"))
         digest = mission_hash(mission)
         hashes = {"mission_hash": digest, "plan_hash": plan_hash(digest, paths)}
-        out: dict[str, Any] = {"exact": evaluate_exact(mission, paths), **hashes}
+        background = _flag(body, "background")
         if body.get("monte_carlo") is None:
-            return out
+            if background:
+                raise WebError("background=true needs monte_carlo: exact numbers come at once.")
+            return {"exact": evaluate_exact(mission, paths), **hashes}
         settings = check_mc(body["monte_carlo"], mission)
-
-        def work(job: Job) -> dict[str, Any]:
-            reports = {}
-            for model in RISK_MODELS:
-                reports[model] = evaluate_monte_carlo(mission, paths, settings, model)
-                self.mc_store.add(hashes["plan_hash"], model, reports[model])
-                job.step()
-            return {**out, "monte_carlo": reports}
-
-        return Pending(
-            Job("montecarlo", work, total=len(RISK_MODELS), settings=settings, meta=hashes)
+        # a Monte Carlo job as the page's: a step per simulator batch, cancelled by a newer
+        # Monte Carlo job, by POST /api/jobs/{id}/cancel or when its client leaves
+        work = evaluate_work(mission, paths, settings, self.mc_store, hashes)
+        job = Job(
+            "montecarlo",
+            work,
+            total=len(RISK_MODELS) * mc_batches(mission, len(paths), settings),
+            settings=settings,
+            meta=hashes,
         )
+        if background:
+            return self.jobs.submit(job, supersede=True).to_dict()
+        return Pending(job, supersede=True)
 
     def montecarlo(self, body: dict) -> dict[str, Any]:
         check_keys(body, ("mission", "team", "monte_carlo"))
@@ -433,6 +441,13 @@ def _small_map(data: dict[str, Any]) -> bool:
     return type(rows) is int and type(cols) is int and rows * cols <= INLINE_CELLS
 
 
+async def _client_left(request: Request) -> None:
+    """Returns once the client has gone (its body is read: the server's next message is the
+    disconnect, sent at the latest when the answer is complete)."""
+    while (await request.receive())["type"] != "http.disconnect":
+        pass
+
+
 def _endpoint(
     state: WebApp,
     work: Callable[..., Any],
@@ -460,7 +475,10 @@ def _endpoint(
                         partial(_run, work, body, raw), limiter=state.fast
                     )
             if isinstance(result, Pending):
-                result = result.respond(await state.jobs.run(result.job))
+                answer = await state.jobs.run(
+                    result.job, supersede=result.supersede, left=partial(_client_left, request)
+                )
+                result = result.respond(answer)
         except ClientDisconnect:  # the client left mid-request: nobody reads an answer
             return Response(status_code=400)
         except (ValueError, OSError) as exc:  # library errors are ValueErrors naming the input

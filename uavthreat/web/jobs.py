@@ -21,7 +21,7 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
@@ -191,12 +191,35 @@ class JobBoard:
         self._max_queued = max_queued
         self._lock = threading.Lock()
 
-    async def run(self, job: Job) -> Any:
+    async def run(
+        self,
+        job: Job,
+        *,
+        supersede: bool = False,
+        left: Callable[[], Awaitable[Any]] | None = None,
+    ) -> Any:
         """Queue ``job`` once its kind has a free place (waiting on the event loop, so a crowd
-        of requests waits in line instead of being refused) and await its result."""
-        async with self._places[job.kind]:
-            self.submit(job, waiting=True)
-            return await self.wait(job)
+        of requests waits in line instead of being refused) and await its result.
+
+        ``supersede`` as in :meth:`submit`. ``left`` returns once the client waiting for the
+        answer has gone: the job is then cancelled (queued or running), since nobody reads it.
+        """
+        if left is None:
+            async with self._places[job.kind]:
+                self.submit(job, supersede=supersede, waiting=True)
+                return await self.wait(job)
+
+        async def watch() -> None:
+            await left()
+            job.cancel()
+
+        watcher = asyncio.ensure_future(watch())  # a task, so the job's errors stay plain
+        try:
+            async with self._places[job.kind]:
+                self.submit(job, supersede=supersede, waiting=True)
+                return await self.wait(job)
+        finally:
+            watcher.cancel()
 
     def submit(self, job: Job, *, supersede: bool = False, waiting: bool = False) -> Job:
         """Queue ``job`` on its kind's workers; ``supersede`` cancels the kind's other jobs.
@@ -211,7 +234,7 @@ class JobBoard:
                 for j in self._jobs.values()
                 if j.kind == job.kind and j.status in ("queued", "running")
             ]
-            if supersede:
+            if supersede and not job.cancelled:  # a job its client left supersedes nothing
                 for old in active:
                     old.cancel()
             elif len(active) >= self._max_queued and not waiting:

@@ -56,6 +56,8 @@ __all__ = [
     "evaluate_exact",
     "evaluate_monte_carlo",
     "monte_carlo_work",
+    "evaluate_work",
+    "mc_batches",
     "check_paths",
     "check_mc",
 ]
@@ -254,7 +256,7 @@ class _BatchClock(np.random.Generator):
         return super().integers(*args, **kwargs)
 
 
-def _batches(mission: Mission, m: int, settings: dict[str, Any]) -> int:
+def mc_batches(mission: Mission, m: int, settings: dict[str, Any]) -> int:
     """Simulator batches of one :func:`evaluate_monte_carlo` run (for the progress bar)."""
     cap = chunk_for_budget(
         mission.grid.n_cells, m, DEFAULT_MEMORY_BUDGET, cap=settings["chunk_size"]
@@ -330,7 +332,7 @@ def monte_carlo_work(
         job.meta["mission_hash"] = planned["mission_hash"]
         job.meta["plan_hashes"] = {s: p["plan_hash"] for s, p in plans.items()}
         m = planned["team"]["n_uavs"]
-        job.total = len(plans) * len(RISK_MODELS) * _batches(mission, m, settings)
+        job.total = len(plans) * len(RISK_MODELS) * mc_batches(mission, m, settings)
         result: dict[str, dict[str, Any]] = {s: {} for s in plans}
         for strategy, plan in plans.items():
             for model in RISK_MODELS:
@@ -339,5 +341,28 @@ def monte_carlo_work(
                 result[strategy][model] = report
                 job.partial = {s: dict(r) for s, r in result.items()}  # a copy: polled meanwhile
         return result
+
+    return work
+
+
+def evaluate_work(
+    mission: Mission,
+    paths: list[list[int]],
+    settings: dict[str, Any],
+    store: MonteCarloStore,
+    hashes: dict[str, str],
+):
+    """The work of the Monte Carlo job of ``/api/evaluate``: the exact numbers of the given
+    paths, then one :func:`evaluate_monte_carlo` per model (a step per simulator batch, so a
+    cancel stops it within one batch); ``partial`` holds the reports finished so far."""
+
+    def work(job: Job) -> dict[str, Any]:
+        out: dict[str, Any] = {"exact": evaluate_exact(mission, paths), **hashes}
+        reports: dict[str, Any] = {}
+        for model in RISK_MODELS:
+            reports[model] = evaluate_monte_carlo(mission, paths, settings, model, job)
+            store.add(hashes["plan_hash"], model, reports[model])
+            job.partial = dict(reports)  # a copy: polled meanwhile
+        return {**out, "monte_carlo": reports}
 
     return work

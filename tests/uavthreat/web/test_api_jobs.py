@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import socket
 import threading
 import time
 
@@ -12,9 +13,11 @@ import numpy as np
 import pytest
 
 from planners.team.strategies import STRATEGIES, team_paths
+from uavthreat.web.app import create_app
 from uavthreat.web.export import STRATEGY_COLORS, UAV_COLORS, map_png, page_rgb
 from uavthreat.web.jobs import Job, JobBoard
 from uavthreat.web.mission import WebError, parse_mission
+from uavthreat.web.server import BackgroundServer
 from uavthreat_env import RiskMap
 from uavthreat_env.evaluation import exact_outcome, monte_carlo
 from uavthreat_env.scenarios import make_scenario
@@ -136,6 +139,85 @@ def test_montecarlo__a_new_job_supersedes_the_running_one(client):
     second = client.post("/api/montecarlo", json={**body, "monte_carlo": {"episodes": 200}}).json()
     assert wait_job(client, first["job"])["status"] == "cancelled"
     assert wait_job(client, second["job"])["status"] == "done"
+
+
+def _evaluate_body(episodes: int, **mc) -> dict:
+    m = mission_of("paper")
+    sc = make_scenario("paper")
+    paths = [p.cells.tolist() for p in team_paths(sc.risk, sc.origin, sc.target, 3, "disjoint")]
+    return {"mission": m, "paths": paths, "monte_carlo": {"episodes": episodes, **mc}}
+
+
+def test_evaluate__monte_carlo_in_the_background_is_a_job_with_the_same_answer(client):
+    body = _evaluate_body(500, seed=4)
+    job = client.post("/api/evaluate", json={**body, "background": True}).json()
+    assert job["kind"] == "montecarlo" and job["total"] == 2  # one batch per model
+    state = wait_job(client, job["job"])
+    assert state["status"] == "done" and state["plan_hash"] == state["result"]["plan_hash"]
+    assert state["result"] == client.post("/api/evaluate", json=body).json()
+    assert_refused(
+        client.post("/api/evaluate", json={**body, "monte_carlo": None, "background": True}),
+        400,
+        "background",
+    )
+
+
+def test_evaluate__a_cancel_stops_its_monte_carlo_within_a_second(client):
+    body = {**_evaluate_body(1_000_000, chunk_size=1), "background": True}
+    job = client.post("/api/evaluate", json=body).json()
+    assert job["total"] == 2 * 1_000_000  # a step per simulator batch
+    while client.get(f"/api/jobs/{job['job']}").json()["done"] < 3:
+        time.sleep(0.02)
+    t0 = time.monotonic()
+    client.post(f"/api/jobs/{job['job']}/cancel")
+    while client.get(f"/api/jobs/{job['job']}").json()["status"] == "running":
+        time.sleep(0.02)
+    state = client.get(f"/api/jobs/{job['job']}").json()
+    assert state["status"] == "cancelled" and time.monotonic() - t0 < 1.0
+    assert state["result"] is None and state["done"] < state["total"]
+
+
+def test_evaluate__a_new_monte_carlo_job_supersedes_its_run_and_runs(client):
+    answers = []
+    waiting = threading.Thread(
+        target=lambda: answers.append(
+            client.post("/api/evaluate", json=_evaluate_body(10**6, chunk_size=1))
+        )
+    )
+    waiting.start()
+    deadline = time.monotonic() + 30
+    while client.get("/api/health").json()["jobs"]["montecarlo"] == 0:
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    body = {"mission": mission_of("paper"), "team": TEAM3, "monte_carlo": {"episodes": 200}}
+    page = client.post("/api/montecarlo", json=body).json()
+    assert wait_job(client, page["job"], timeout=30)["status"] == "done"
+    waiting.join(30)
+    assert_refused(answers[0], 409, "cancelled")
+
+
+def test_evaluate__a_client_that_leaves_cancels_its_monte_carlo(root):
+    app = create_app(root, "paper", warmup=False)
+    body = json.dumps(_evaluate_body(10**6, chunk_size=1)).encode()
+    with BackgroundServer(app) as server:
+        port = int(server.url.rsplit(":", 1)[1].strip("/"))
+        s = socket.create_connection(("127.0.0.1", port))
+        s.sendall(
+            f"POST /api/evaluate HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Type: "
+            f"application/json\r\nX-Uavthreat-Token: {app.state.web.token}\r\n"
+            f"Content-Length: {len(body)}\r\n\r\n".encode()
+            + body
+        )
+        jobs = app.state.web.jobs
+        deadline = time.monotonic() + 30
+        while jobs.counts()["montecarlo"] == 0:
+            assert time.monotonic() < deadline, "the Monte Carlo job never started"
+            time.sleep(0.02)
+        s.close()  # the client gives up
+        deadline = time.monotonic() + 10
+        while jobs.counts()["montecarlo"]:
+            assert time.monotonic() < deadline, "the job ran on after its client left"
+            time.sleep(0.05)
 
 
 def test_jobs__a_kind_holds_a_bounded_queue():
