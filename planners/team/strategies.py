@@ -25,7 +25,7 @@ the safest path for each UAV is the best for every k.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -324,6 +324,7 @@ def optimize_paths(
     penalties: Sequence[float] = DEFAULT_PENALTIES,
     max_rounds: int = 10,
     method: str = "bellman-ford",
+    callback: Callable[[], object] | None = None,
 ) -> OptimizeResult:
     """Paths that maximise P(at least ``k`` of ``n_uavs`` arrive) itself (the §9 direction).
 
@@ -341,6 +342,9 @@ def optimize_paths(
     * the safest path avoiding the others' cells with a penalty from ``penalties``.
 
     ``c`` shapes the candidate paths (Eq. 7) but the score is the probability alone.
+    ``callback()``, when given, is called between the steps of the search (after each seed's
+    planning, before each UAV's replacement); an exception it raises stops the search (how a
+    server cancels it).
     """
     risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
@@ -366,6 +370,8 @@ def optimize_paths(
     reuse: dict[bytes, dict[int, NDArray[np.int64]]] = {}
     if m > 1:
         first = safest if safest is not None else safest_cells
+        if callback is not None:
+            callback()
         _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, first, score_of)
         candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
         key = ("sweep plans", o, t, c, m, method, pens.tobytes())
@@ -374,6 +380,8 @@ def optimize_paths(
         reuse = cache[key]
         key = ("disjoint", o, t, m, c)
         if key not in cache:
+            if callback is not None:
+                callback()
             try:
                 cache[key] = disjoint_cells(risk, o, t, m, c=c)[0]
             except NoPathError:
@@ -396,6 +404,8 @@ def optimize_paths(
     for rounds in range(1, max_rounds + 1):  # noqa: B007 - reported
         improved = False
         for u in range(m):
+            if callback is not None:
+                callback()
             others = team[:u] + team[u + 1 :]
             okey = tuple(p.tobytes() for p in others)
             pool: list[NDArray[np.int64]] = []
@@ -543,6 +553,7 @@ def team_paths(
     method: str = "bellman-ford",
     penalties: Sequence[float] = DEFAULT_PENALTIES,
     max_rounds: int = 10,
+    callback: Callable[[], object] | None = None,
 ) -> list[Path]:
     """m paths from ``origin`` to ``target`` by one of :data:`STRATEGIES` (§7, §9).
 
@@ -560,6 +571,8 @@ def team_paths(
         ``penalties`` and keeps the best by exact P(at least k arrive).
     k : int
         Mission success = at least k arrive (used by the sweep and by ``optimize``).
+    callback : callable, optional
+        ``optimize`` only: called between the steps of its search (:func:`optimize_paths`).
 
     Examples
     --------
@@ -587,5 +600,14 @@ def team_paths(
     if strategy == "disjoint":
         return disjoint_paths(risk, origin, target, m, c=c)
     return optimize_paths(
-        risk, origin, target, m, k, c=c, penalties=penalties, max_rounds=max_rounds, method=method
+        risk,
+        origin,
+        target,
+        m,
+        k,
+        c=c,
+        penalties=penalties,
+        max_rounds=max_rounds,
+        method=method,
+        callback=callback,
     ).paths

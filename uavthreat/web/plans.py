@@ -21,7 +21,7 @@ import math
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from typing import Any
 
@@ -127,7 +127,13 @@ _PLANS: OrderedDict[tuple[str, str, str], dict[str, Any]] = OrderedDict()
 _PLANS_LOCK = threading.Lock()
 
 
-def _plan_one(mission: Mission, settings: dict[str, Any], strategy: str, digest: str) -> dict:
+def _plan_one(
+    mission: Mission,
+    settings: dict[str, Any],
+    strategy: str,
+    digest: str,
+    check: Callable[[], object] | None = None,
+) -> dict:
     key = (digest, strategy, json.dumps({**settings, "strategy": None}, sort_keys=True))
     with _PLANS_LOCK:
         hit = _PLANS.get(key)
@@ -146,6 +152,7 @@ def _plan_one(mission: Mission, settings: dict[str, Any], strategy: str, digest:
             c=settings["c"],
             penalty=penalty,
             k=settings["k"],
+            callback=check,  # a cancelled job stops inside optimize's local search
         )
     except ValueError as exc:  # NoPathError, no disjoint paths, ...
         return {"error": str(exc)}
@@ -172,7 +179,12 @@ def _plan_one(mission: Mission, settings: dict[str, Any], strategy: str, digest:
 
 
 def plan_strategies(
-    mission: Mission, team: object, *, job: Job | None = None, digest: str | None = None
+    mission: Mission,
+    team: object,
+    *,
+    job: Job | None = None,
+    digest: str | None = None,
+    check: Callable[[], object] | None = None,
 ) -> dict[str, Any]:
     """Plan the team by the requested strategy (one, a list, or ``"all"``); evaluate each exactly.
 
@@ -180,15 +192,18 @@ def plan_strategies(
     has ``paths`` (flat cell ids, origin first), ``cost``, ``survival``, ``length`` per UAV,
     ``curves`` (refined with ``r_min``, or null), ``exact`` (both models), ``ms`` (planning
     time) and ``plan_hash``. A strategy that fails (e.g. no ``m`` disjoint paths exist) gets
-    ``{"error": message}``. Inside a ``job``, each strategy is a step (a cancel stops between
-    strategies).
+    ``{"error": message}``. Inside a ``job``, each strategy is a step, and ``optimize``'s
+    search checks the job between its steps (a cancel stops it there). ``check``, when given,
+    is called there instead (e.g. ``job.check`` of a job whose steps count something else).
     """
     settings = check_team(team)
     names = strategies_of(settings["strategy"])
     digest = digest or mission_hash(mission)
+    if check is None and job is not None:
+        check = job.check
     out: dict[str, Any] = {}
     for strategy in names:
-        out[strategy] = _plan_one(mission, settings, strategy, digest)
+        out[strategy] = _plan_one(mission, settings, strategy, digest, check)
         if job is not None:
             job.step()
     return {"team": settings, "mission_hash": digest, "plans": out}
@@ -325,7 +340,7 @@ def monte_carlo_work(
     and plan hashes; ``partial`` holds the reports finished so far."""
 
     def work(job: Job) -> dict[str, dict[str, Any]]:
-        planned = plan_strategies(mission, team)
+        planned = plan_strategies(mission, team, check=job.check)  # its steps are batches
         plans = {s: p for s, p in planned["plans"].items() if "paths" in p}
         if not plans:
             raise WebError("no strategy found a plan: there is nothing to simulate.")

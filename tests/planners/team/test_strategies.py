@@ -181,6 +181,34 @@ def test_optimize__single_uav_is_the_safest_path():
     assert res.score == pytest.approx(plan_path(sc.risk, sc.origin, sc.target).survival)
 
 
+def test_optimize__callback_is_called_between_steps_and_can_stop_the_search():
+    sc = barrier(rows=10, cols=12, band_rows=2, p_low=0.5, p_high=0.51, seed=0, model="latent")
+    args = (sc.risk, sc.origin, sc.target, 4, 2)
+    calls = []
+    res = optimize_paths(
+        *args, penalties=[0.5, 2.0], max_rounds=4, callback=lambda: calls.append(1)
+    )
+    # the seeds (sweep, disjoint: disjoint may be kept per map), then every UAV of every round
+    assert len(calls) >= 1 + 4 * res.rounds
+    plain = optimize_paths(*args, penalties=[0.5, 2.0], max_rounds=4)  # the same search
+    assert [p.cells.tolist() for p in res.paths] == [p.cells.tolist() for p in plain.paths]
+
+    class Stop(Exception):
+        pass
+
+    def stop_at_third():
+        calls.append(1)
+        if len(calls) == 3:
+            raise Stop
+
+    calls.clear()
+    with pytest.raises(Stop):
+        team_paths(
+            *args[:4], "optimize", k=2, penalties=[0.5, 2.0], max_rounds=4, callback=stop_at_third
+        )
+    assert len(calls) == 3
+
+
 # --------------------------------------------------------------------------- §7 claim
 def test_strategies__section7_claim_on_barrier():
     latent = barrier(rows=14, cols=14, band_rows=2, seed=4, model="latent")

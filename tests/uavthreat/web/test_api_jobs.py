@@ -15,8 +15,9 @@ import pytest
 from planners.team.strategies import STRATEGIES, team_paths
 from uavthreat.web.app import create_app
 from uavthreat.web.export import STRATEGY_COLORS, UAV_COLORS, map_png, page_rgb
-from uavthreat.web.jobs import Job, JobBoard
+from uavthreat.web.jobs import Job, JobBoard, JobCancelled
 from uavthreat.web.mission import WebError, parse_mission
+from uavthreat.web.plans import monte_carlo_work, plan_strategies
 from uavthreat.web.server import BackgroundServer
 from uavthreat_env import RiskMap
 from uavthreat_env.evaluation import exact_outcome, monte_carlo
@@ -83,6 +84,37 @@ def test_plan__in_the_background_is_a_job_with_the_same_answer(client):
     direct = client.post("/api/plan", json={"mission": m, "team": team}).json()
     for s in ("optimize", "same"):
         assert direct["plans"][s]["paths"] == state["result"]["plans"][s]["paths"]
+
+
+@pytest.mark.parametrize("kind", ["plan", "montecarlo"])
+def test_jobs__a_cancel_reaches_inside_the_optimize_search(monkeypatch, kind):
+    import planners.team.strategies as strategies
+
+    # a map no other test plans (no kept plan); the cancel arrives during the seeds' sweep
+    mission = parse_mission(_painted(mission_of("paper"), [321], 0.3141592 + 0.01 * len(kind)))
+    team = {"n_uavs": 3, "k": 2, "strategy": "optimize"}
+    job = Job(kind, lambda job: None)
+    sweep, replaced = strategies._sweep, []
+
+    def sweep_then_cancel(*args):
+        out = sweep(*args)
+        job.cancel()
+        return out
+
+    def replace(*args):
+        replaced.append(1)
+        raise AssertionError("the search went on after the cancel")
+
+    monkeypatch.setattr(strategies, "_sweep", sweep_then_cancel)
+    monkeypatch.setattr(strategies, "_replace_vehicle", replace)
+    with pytest.raises(JobCancelled):
+        if kind == "plan":
+            plan_strategies(mission, team, job=job)
+        else:
+            monte_carlo_work(mission, team, {"episodes": 10, "seed": 0, "chunk_size": 10}, None)(
+                job
+            )
+    assert not replaced
 
 
 # ------------------------------------------------------------------------------ Monte Carlo jobs
