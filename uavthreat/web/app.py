@@ -66,6 +66,7 @@ from uavthreat.web.export import export_html, package_version, verify_monte_carl
 from uavthreat.web.guard import LOOPBACK_NAMES, TOKEN_HEADER, Guard, new_token
 from uavthreat.web.jobs import INTERNAL_ERROR, Job, JobBoard
 from uavthreat.web.mission import (
+    MAX_AREA_CELLS,
     MAX_SEED,
     MAX_SIDE,
     MAX_UAVS,
@@ -186,6 +187,7 @@ class WebApp:
                 "max_body": MAX_BODY,
                 "max_depth": MAX_DEPTH,
                 "max_seed": MAX_SEED,
+                "max_area_cells": MAX_AREA_CELLS,
             },
             "strategies": [*STRATEGIES, ALL],
             "models": list(RISK_MODELS),

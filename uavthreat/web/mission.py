@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+import inspect
 import json
 import math
 import os
@@ -34,7 +35,7 @@ from numpy.typing import NDArray
 from uavthreat_env import RISK_MODELS, RiskMap, Scenario
 from uavthreat_env.grid import Grid, GridError, grid_from_spec
 from uavthreat_env.scenario import EndpointCells
-from uavthreat_env.scenarios import load_scenario, make_scenario, scenario_names
+from uavthreat_env.scenarios import load_scenario, make_scenario, random_areas, scenario_names
 from uavthreat_env.validation import check_choice, check_int, check_probabilities, check_real
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "MAX_SIDE",
     "MAX_UAVS",
     "MAX_SEED",
+    "MAX_AREA_CELLS",
     "PARAMETER_HINTS",
     "parse_mission",
     "mission_json",
@@ -63,6 +65,9 @@ __all__ = [
 MAX_SIDE = 500
 #: Largest team the page plans, evaluates and flies (the exact evaluator grows with m).
 MAX_UAVS = 8
+#: Most threat-area cells a scenario load paints (``k`` x rows x cols of ``random-areas``;
+#: about a second of one worker: 40 areas on a 500x500 map, 1000 on 100x100).
+MAX_AREA_CELLS = 10_000_000
 #: Largest seed the page takes: its numbers are JavaScript doubles, exact up to 2**53.
 MAX_SEED = 2**53 - 1
 _CACHE_SIZE = 8  # grids and rebuilt scenarios kept between requests
@@ -281,10 +286,27 @@ def check_scenario_params(name: object, params: object) -> tuple[str, dict[str, 
         if side in params:
             check_int(side, params[side], 1, MAX_SIDE, error=WebError)
     if "k" in params:  # number of random threat areas: each is painted over the whole map
-        check_int("k", params["k"], 0, 1000, error=WebError)
+        k = check_int("k", params["k"], 0, 1000, error=WebError)
+        _check_area_work(k, params)
     if "n_uavs" in params:
         check_int("n_uavs", params["n_uavs"], 1, MAX_UAVS, error=WebError)
     return str(name), dict(params)
+
+
+def _check_area_work(k: int, params: dict[str, Any]) -> None:
+    """Refuse ``k`` areas whose painting (k passes over the map's cells) would hold a worker
+    for seconds: at most :data:`MAX_AREA_CELLS` area-cells."""
+    defaults = inspect.signature(random_areas).parameters
+    rows, cols = (params.get(s, defaults[s].default) for s in ("rows", "cols"))
+    if type(rows) is not int or type(cols) is not int:
+        return  # refused by the factory, which names the parameter
+    if k * rows * cols > MAX_AREA_CELLS:
+        most = MAX_AREA_CELLS // (rows * cols)
+        raise WebError(
+            f"k={k} threat areas on a {rows}x{cols} map is {k * rows * cols} area-cells to "
+            f"paint: the page paints at most k x rows x cols = {MAX_AREA_CELLS} (k <= {most} "
+            "on this map); give a smaller k or map, or use the library or the CLI."
+        )
 
 
 # A few rebuilt scenarios are kept: replay and save need the scenario's events and patrols,

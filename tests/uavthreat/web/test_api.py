@@ -61,6 +61,13 @@ def test_load__hex_and_dynamic_scenarios_report_their_extras(client):
         ({"scenario": "random-areas", "params": {"rows": 501}}, 400, "rows=501"),
         ({"scenario": "random-areas", "params": {"rows": 2.5}}, 400, "rows=2.5"),
         ({"scenario": "random-areas", "params": {"k": 10**9}}, 400, "k="),
+        # k areas are k passes over the map: bounded work per load
+        (
+            {"scenario": "random-areas", "params": {"rows": 500, "cols": 500, "k": 1000}},
+            400,
+            "k=1000 threat areas on a 500x500 map",
+        ),
+        ({"scenario": "random-areas", "params": {"rows": 500, "k": 1000}}, 400, "k <= 666"),
         ({"scenario": "random-areas", "params": {"seed": "x"}}, 400, ""),
         ({"scenario": "random-areas", "params": {"colour": 1}}, 400, "colour"),
         ({"scenario": "paper", "params": [1, 2]}, 400, "params"),
@@ -73,6 +80,15 @@ def test_load__hex_and_dynamic_scenarios_report_their_extras(client):
 )
 def test_load__bad_input_is_refused(client, body, status, words):
     assert_refused(client.post("/api/load", json=body), status, words)
+
+
+def test_load__many_areas_on_a_small_map_are_still_painted(client):
+    res = client.post(
+        "/api/load",
+        json={"scenario": "random-areas", "params": {"rows": 20, "cols": 20, "k": 1000}},
+    )
+    assert res.status_code == 200, res.text
+    assert max(res.json()["mission"]["p_kill"]) > 0
 
 
 def test_load__refuses_a_symlink_leading_out(client, root, tmp_path):
