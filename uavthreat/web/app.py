@@ -22,7 +22,8 @@
 Every request passes :class:`uavthreat.web.guard.Guard` (Host, Origin, token, body type).
 Bad input gets a 4xx with ``{"error": message}`` naming the field, without internals (no
 numpy reprs, no paths outside the server's directory); a 500 is a bug and is logged with its
-traceback. Bodies are at most :data:`MAX_BODY` bytes and :data:`MAX_DEPTH` levels deep.
+traceback. JSON bodies are at most :data:`MAX_JSON_BODY` bytes (uploads :data:`MAX_BODY`) and
+:data:`MAX_DEPTH` levels deep.
 
 Work: at most :data:`ADMITTED` POST requests are read and parsed at once, the fast plans of
 edits run on :data:`FAST_WORKERS` threads (small ones on the event loop), and Monte Carlo,
@@ -56,6 +57,7 @@ from planners.team.strategies import STRATEGIES
 from uavthreat.web.bodies import (
     MAX_BODY,
     MAX_DEPTH,
+    MAX_JSON_BODY,
     SafeJSONResponse,
     parse_json,
     public_message,
@@ -185,6 +187,7 @@ class WebApp:
                 "max_episodes": MAX_EPISODES,
                 "max_steps": MAX_STEPS,
                 "max_body": MAX_BODY,
+                "max_json_body": MAX_JSON_BODY,
                 "max_depth": MAX_DEPTH,
                 "max_seed": MAX_SEED,
                 "max_area_cells": MAX_AREA_CELLS,
@@ -464,7 +467,7 @@ def _endpoint(
     async def endpoint(request: Request) -> Response:
         try:
             async with state.admission:
-                body = await read_body(request)
+                body = await read_body(request, raw)
                 alone = state.admission.borrowed_tokens == 1  # no other request in work
                 if inline is not None and alone and len(body) <= INLINE_BODY:
                     data = parse_json(body)

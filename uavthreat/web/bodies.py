@@ -1,7 +1,8 @@
 """Request bodies and answers of the JSON API: size and depth limits, JSON without NaN, and
 error messages fit for the page.
 
-* :func:`read_body`: at most :data:`MAX_BODY` bytes (413 beyond);
+* :func:`read_body`: at most :data:`MAX_JSON_BODY` bytes of JSON, :data:`MAX_BODY` of an
+  upload (413 beyond);
 * :func:`parse_json`: an object nested at most :data:`MAX_DEPTH` levels (a 400 instead of a
   ``RecursionError`` for ``[`` x 100,000);
 * :class:`SafeJSONResponse`: non-finite numbers as ``null``;
@@ -24,23 +25,43 @@ from starlette.responses import JSONResponse
 
 from uavthreat.web.mission import WebError
 
-__all__ = ["MAX_BODY", "MAX_DEPTH", "read_body", "parse_json", "SafeJSONResponse", "public_message"]
+__all__ = [
+    "MAX_BODY",
+    "MAX_JSON_BODY",
+    "MAX_DEPTH",
+    "read_body",
+    "parse_json",
+    "SafeJSONResponse",
+    "public_message",
+]
 
-#: Largest request body [bytes]: a 500x500 mission is about 5 MB of JSON.
+#: Largest request body [bytes] (an upload's ``.npz`` bytes).
 MAX_BODY = 32 * 1024 * 1024
+#: Largest JSON request body [bytes]: a 500x500 mission is about 5 MB of JSON (6 MB with every
+#: P(S) at full precision in exponent form), and parsing takes about 11 times the body's size
+#: in Python objects, all built before the map's size is checked.
+MAX_JSON_BODY = 8 * 1024 * 1024
 #: Deepest nesting of a JSON body (a mission needs 4 levels, a Monte Carlo result 5).
 MAX_DEPTH = 32
 
 
-async def read_body(request: Request) -> bytes:
+async def read_body(request: Request, raw: bool = False) -> bytes:
+    """The body, at most :data:`MAX_JSON_BODY` bytes (:data:`MAX_BODY` for ``raw`` bytes)."""
+    limit, what = (MAX_BODY, "bytes") if raw else (MAX_JSON_BODY, "JSON")
     size = request.headers.get("content-length")
-    if size is not None and size.isdigit() and int(size) > MAX_BODY:
-        raise WebError(f"the request body has {size} bytes: the limit is {MAX_BODY}.", 413)
+    if size is not None and size.isdigit() and int(size) > limit:
+        raise WebError(
+            f"the request body has {size} bytes: the limit of a {what} body is {limit} "
+            "(a 500x500 mission is about 6 MB of JSON).",
+            413,
+        )
     chunks, total = [], 0
     async for chunk in request.stream():
         total += len(chunk)
-        if total > MAX_BODY:
-            raise WebError(f"the request body exceeds {MAX_BODY} bytes.", 413)
+        if total > limit:
+            raise WebError(
+                f"the request body exceeds {limit} bytes, the limit of a {what} body.", 413
+            )
         chunks.append(chunk)
     return b"".join(chunks)
 

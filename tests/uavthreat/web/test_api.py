@@ -103,8 +103,28 @@ def test_body__not_json_not_an_object_or_too_large(client, monkeypatch):
     assert_refused(client.post("/api/plan", json=[1, 2]), 400, "not an object")
     import uavthreat.web.bodies as bodies
 
-    monkeypatch.setattr(bodies, "MAX_BODY", 1000)
+    monkeypatch.setattr(bodies, "MAX_JSON_BODY", 1000)
     assert_refused(client.post("/api/plan", json={"mission": mission_of()}), 413, "limit")
+
+
+def test_body__json_is_refused_above_its_limit_before_it_is_parsed(client, monkeypatch):
+    import uavthreat.web.app as web_app
+    from uavthreat.web.bodies import MAX_BODY, MAX_JSON_BODY
+
+    # parsing builds about 11x the body in objects: a JSON body is held well below uploads'
+    assert MAX_JSON_BODY <= MAX_BODY // 4
+    parsed = []
+    monkeypatch.setattr(web_app, "parse_json", lambda raw: parsed.append(1))
+    big = b'{"mission": {"p_kill": [' + b"0.1," * (MAX_JSON_BODY // 4) + b"0]}}"
+    assert_refused(client.post("/api/plan", content=big, headers=JSON), 413, str(MAX_JSON_BODY))
+    assert not parsed
+    # the largest legal mission fits: 500x500 cells of P(S) at full precision
+    p = np.random.default_rng(0).uniform(1e-300, 1e-5, 500 * 500)
+    mission = {**mission_of("tiny"), "grid": {"kind": "square", "rows": 500, "cols": 500}}
+    assert len(json.dumps({"mission": {**mission, "p_kill": p.tolist()}})) < MAX_JSON_BODY
+    # an upload's bytes keep the larger limit: a bad file, not a body too large
+    res = client.post("/api/upload", content=b"x" * (MAX_JSON_BODY + 1), headers=BYTES)
+    assert res.status_code == 400, res.text
 
 
 # ------------------------------------------------------------------------------ save, upload
