@@ -39,6 +39,7 @@ import errno
 import logging
 import os
 import tempfile
+import urllib.parse
 from collections.abc import AsyncIterator, Callable
 from functools import partial
 from pathlib import Path as FilePath
@@ -269,11 +270,10 @@ class WebApp:
             path = FilePath(tmp) / "mission.npz"
             save_scenario(sc, path)
             data = path.read_bytes()
-        name = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in sc.name) or "mission"
         return Response(
             data,
             media_type="application/octet-stream",
-            headers={"content-disposition": f'attachment; filename="{name}.npz"'},
+            headers={"content-disposition": _attachment(sc.name, ".npz")},
         )
 
     def fuse(self, body: dict) -> dict[str, Any]:
@@ -411,6 +411,18 @@ def _save_error(exc: OSError, value: str, path: FilePath, root: FilePath) -> Web
         reason = f"{os.fspath(failed.relative_to(root))!r}: {reason}"
     advice = _SAVE_ADVICE.get(exc.errno, "choose another path")
     return WebError(f"path {value!r} cannot be written ({reason}): {advice}.")
+
+
+def _attachment(name: str, suffix: str) -> str:
+    """A ``content-disposition`` naming the file after ``name``: letters, digits, ``-`` and
+    ``_`` kept (others as ``_``), as UTF-8 in ``filename*`` (RFC 5987) with an ASCII
+    ``filename`` for clients without it (headers are Latin-1: "任务" cannot go in as it is)."""
+    kept = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+    plain = "".join(ch if ch.isascii() else "_" for ch in kept)
+    if not any(ch.isalnum() for ch in plain):
+        plain = "mission"
+    utf8 = urllib.parse.quote(f"{kept or 'mission'}{suffix}", safe="")
+    return f"attachment; filename=\"{plain}{suffix}\"; filename*=UTF-8''{utf8}"
 
 
 def _flag(body: dict, key: str) -> bool:

@@ -127,6 +127,24 @@ def test_body__json_is_refused_above_its_limit_before_it_is_parsed(client, monke
     assert res.status_code == 400, res.text
 
 
+@pytest.mark.parametrize(
+    ("name", "plain", "utf8"),
+    [
+        ("任务", "mission.npz", "%E4%BB%BB%E5%8A%A1.npz"),
+        ("café 2", "caf__2.npz", "caf%C3%A9_2.npz"),
+        ('a"b/c', "a_b_c.npz", "a_b_c.npz"),
+        ("paper", "paper.npz", "paper.npz"),
+    ],
+)
+def test_download__any_mission_name_gives_a_file_name(client, tmp_path, name, plain, utf8):
+    got = client.post("/api/download", json={"mission": {**mission_of("tiny"), "name": name}})
+    assert got.status_code == 200, got.text
+    header = got.headers["content-disposition"]
+    assert header == f"attachment; filename=\"{plain}\"; filename*=UTF-8''{utf8}"
+    (tmp_path / "m.npz").write_bytes(got.content)
+    assert load_scenario(tmp_path / "m.npz").name == name
+
+
 # ------------------------------------------------------------------------------ save, upload
 def test_save_and_load__round_trip_of_an_edited_map(client, root):
     m = mission_of("paper")
