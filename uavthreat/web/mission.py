@@ -52,6 +52,7 @@ __all__ = [
     "scenario_from_source",
     "mission_scenario",
     "check_scenario_params",
+    "check_scenario_team",
     "check_team",
     "check_seed",
     "check_keys",
@@ -274,6 +275,20 @@ def _check_size(grid: Grid) -> None:
         )
 
 
+def check_scenario_team(sc: Scenario, shown_as: str) -> Scenario:
+    """``sc`` if its team (a file's header ``n_uavs``) is within :data:`MAX_UAVS`, as an
+    explicit ``n_uavs`` must be; else a :class:`WebError` naming the file."""
+    check_int(
+        f"{shown_as} n_uavs",
+        sc.n_uavs,
+        1,
+        MAX_UAVS,
+        hint=f"the page plans at most {MAX_UAVS} UAVs: save the file with a smaller team",
+        error=WebError,
+    )
+    return sc
+
+
 def check_scenario_params(name: object, params: object) -> tuple[str, dict[str, Any]]:
     """A registered scenario name and its keyword parameters, with the size limits applied."""
     names = scenario_names()
@@ -337,6 +352,8 @@ def scenario_from_source(source: object, root: FilePath) -> Scenario:
     except TypeError as exc:  # a parameter of the wrong type reached the factory
         raise WebError(f"scenario parameters are not accepted: {exc}") from None
     _check_size(sc.grid)
+    if "file" in source:
+        check_scenario_team(sc, f"file {source['file']!r}")
     with _LOCK:
         _CACHE[key] = sc
         _CACHE.move_to_end(key)

@@ -13,7 +13,7 @@ import os
 import re
 from pathlib import Path as FilePath
 
-from uavthreat.web.mission import MAX_SIDE, WebError
+from uavthreat.web.mission import MAX_SIDE, WebError, check_scenario_team
 from uavthreat_env import Scenario
 from uavthreat_env.scenarios import ScenarioFileError, load_scenario
 
@@ -39,8 +39,10 @@ def scenario_file_error(exc: ScenarioFileError, path: FilePath, shown_as: str) -
 
 
 def read_scenario_file(path: FilePath, shown_as: str) -> Scenario:
-    """The scenario in ``path``; :class:`WebError` (400, 413 for a map above the limit)."""
+    """The scenario in ``path``; :class:`WebError` (400, 413 for a map above the limit, 400
+    for a team above :data:`~uavthreat.web.mission.MAX_UAVS`)."""
     try:
-        return load_scenario(path, max_cells=MAX_CELLS)
+        sc = load_scenario(path, max_cells=MAX_CELLS)
     except ScenarioFileError as exc:
         raise scenario_file_error(exc, path, shown_as) from None
+    return check_scenario_team(sc, shown_as)

@@ -290,6 +290,17 @@ def test_load__says_whether_the_team_size_came_from_the_analyst(client, root):
     assert got["n_uavs"] == 5 and got["n_uavs_source"] == "file"
 
 
+def test_load_and_upload__a_file_with_a_team_above_the_limit_is_refused(client, root):
+    save_scenario(make_scenario("tiny", n_uavs=9), root / "nine.npz")
+    res = client.post("/api/load", json={"file": "nine.npz"})
+    assert_refused(res, 400, "file 'nine.npz' n_uavs=9 is out of range")
+    assert "at most 8 UAVs" in res.json()["error"]
+    res = client.post("/api/upload", content=(root / "nine.npz").read_bytes(), headers=BYTES)
+    assert_refused(res, 400, "the uploaded file n_uavs=9")
+    save_scenario(make_scenario("tiny", n_uavs=8), root / "eight.npz")
+    assert client.post("/api/load", json={"file": "eight.npz"}).json()["n_uavs"] == 8
+
+
 def _huge_file(path: Path, side: int = 2048) -> int:
     """A scenario file of a ``side`` x ``side`` map of zeros: small compressed, huge inflated."""
     save_scenario(make_scenario("random-areas", rows=side, cols=side, k=0), path)
