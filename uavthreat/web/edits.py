@@ -59,8 +59,21 @@ class PKillStore:
     def expand(self, mission: object) -> object:
         """``mission`` with ``p_kill_base`` and ``p_kill_changes`` replaced by the map they
         give (as ``p_kill``); any other mission as it is."""
-        if not isinstance(mission, dict) or "p_kill_base" not in mission:
+        if not isinstance(mission, dict):
             return mission
+        if "p_kill_base" not in mission:
+            if "p_kill_changes" in mission:
+                raise WebError(
+                    "mission gives p_kill_changes without p_kill_base: name the map they "
+                    "change (its p_kill_hash), or send the whole map as p_kill."
+                )
+            return mission
+        both = [k for k in ("p_kill", "p_kill_b64") if k in mission]
+        if both:
+            raise WebError(
+                f"mission gives p_kill_base and {both[0]}: send the map once, either as "
+                "p_kill_base with p_kill_changes or whole as p_kill or p_kill_b64."
+            )
         base = mission["p_kill_base"]
         p = self.get(base) if isinstance(base, str) else None
         if p is None:

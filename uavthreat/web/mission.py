@@ -206,6 +206,10 @@ def parse_mission(obj: object) -> Mission:
     """A :class:`Mission` from its JSON form; :class:`WebError` naming the bad field."""
     grid = _check_grid_spec(require(obj, "grid", "mission"))
     check_keys(obj, MISSION_KEYS, "mission")
+    if isinstance(obj, dict) and "p_kill_b64" in obj and "p_kill" in obj:
+        raise WebError(
+            "mission gives both p_kill and p_kill_b64: send the map once, in one of the two."
+        )
     if isinstance(obj, dict) and "p_kill_b64" in obj:
         raw = _decode_p_kill(obj["p_kill_b64"], grid.n_cells)
     else:

@@ -134,3 +134,20 @@ def test_p_kill_changes__an_unknown_base_asks_for_the_whole_map(client):
     assert_refused(
         client.post("/api/plan", json={"mission": {**delta, "p_kill_base": 5}}), 409, "p_kill_base"
     )
+
+
+def test_a_map_given_twice_is_refused_not_chosen(client):
+    # the server chose one map without a word: p_kill_b64 over p_kill, and p_kill_base with its
+    # changes over a p_kill sent beside them
+    m = mission_of("paper")
+    other = _b64(np.full(900, 0.5))
+    res = client.post("/api/plan", json={"mission": {**m, "p_kill_b64": other}})
+    assert_refused(res, 400, "both p_kill and p_kill_b64")
+    base = client.post("/api/plan", json={"mission": m}).json()["p_kill_hash"]
+    changes = {"cells": [1], "values": [0.5]}
+    for key, value in (("p_kill", m["p_kill"]), ("p_kill_b64", other)):
+        delta = {**_without_p(m), key: value, "p_kill_base": base, "p_kill_changes": changes}
+        res = client.post("/api/plan", json={"mission": delta})
+        assert_refused(res, 400, f"p_kill_base and {key}")
+    res = client.post("/api/plan", json={"mission": {**m, "p_kill_changes": changes}})
+    assert_refused(res, 400, "p_kill_changes without p_kill_base")
