@@ -99,6 +99,7 @@ from uavthreat.web.plans import (
     mc_batches,
     monte_carlo_work,
     plan_strategies,
+    plan_work,
     strategies_of,
 )
 from uavthreat.web.provenance import mission_hash, plan_hash
@@ -120,9 +121,12 @@ FAST_WORKERS = 2
 #: runs on the event loop itself: the kernels hold the GIL anyway, and on a busy machine the
 #: two thread hops cost more than such a plan (a 200x200 map plans in a few ms; an edit sends
 #: only its changed cells). With other requests in work it goes to the threads, so the loop
-#: keeps answering (GET /api/info) between their kernels.
+#: keeps answering (GET /api/info) between their kernels. The team counts too: at most
+#: INLINE_WORK map cells times single-UAV plans (8 UAVs on 200x200 plan in about 45 ms; a
+#: penalty sweep is 11 plans per UAV, so such a team on that map goes to the threads).
 INLINE_BODY = 256 * 1024
 INLINE_CELLS = 200 * 200
+INLINE_WORK = 8 * INLINE_CELLS
 _TOKEN_SLOT = "__UAVTHREAT_TOKEN__"
 _log = logging.getLogger("uavthreat.web")
 
@@ -448,14 +452,18 @@ def _run(work: Callable[..., Any], raw: bytes, as_bytes: bool) -> Any:
     return work(raw if as_bytes else parse_json(raw))
 
 
-def _small_map(data: dict[str, Any]) -> bool:
-    """A request whose mission has at most :data:`INLINE_CELLS` cells (or no mission)."""
+def _small_plan(data: dict[str, Any]) -> bool:
+    """A plan request whose mission has at most :data:`INLINE_CELLS` cells (or no mission) and
+    whose team's fast strategies plan at most :data:`INLINE_WORK` cells x single-UAV plans."""
     mission = data.get("mission")
     grid = mission.get("grid") if isinstance(mission, dict) else None
-    if not isinstance(grid, dict):
+    work = plan_work(data.get("team"))
+    if not isinstance(grid, dict) or work is None:
         return True  # refused at once, or no map to plan
     rows, cols = grid.get("rows", 1), grid.get("cols", 1)
-    return type(rows) is int and type(cols) is int and rows * cols <= INLINE_CELLS
+    if type(rows) is not int or type(cols) is not int:
+        return False
+    return rows * cols <= INLINE_CELLS and rows * cols * work <= INLINE_WORK
 
 
 async def _client_left(request: Request) -> None:
@@ -586,7 +594,7 @@ def create_app(
         routes.append(
             Route(f"/api/{name}", _endpoint(state, getattr(state, name)), methods=["POST"])
         )
-    plan = _endpoint(state, state.plan, inline=_small_map)  # the edits' path
+    plan = _endpoint(state, state.plan, inline=_small_plan)  # the edits' path
     routes.append(Route("/api/plan", plan, methods=["POST"]))
     for name in ("simulate", "export"):
         routes.append(

@@ -29,7 +29,7 @@ import numpy as np
 
 from planners import Path, refine_path
 from planners.refine import ArcSegment
-from planners.team.strategies import STRATEGIES, team_paths
+from planners.team.strategies import DEFAULT_PENALTIES, STRATEGIES, team_paths
 from uavthreat.web.jobs import Job
 from uavthreat.web.mission import Mission, WebError, check_keys, check_seed, check_team
 from uavthreat.web.provenance import mission_hash, plan_hash
@@ -53,6 +53,7 @@ __all__ = [
     "MonteCarloStore",
     "plan_strategies",
     "strategies_of",
+    "plan_work",
     "evaluate_exact",
     "evaluate_monte_carlo",
     "monte_carlo_work",
@@ -84,6 +85,20 @@ def strategies_of(strategy: object) -> tuple[str, ...]:
         return tuple(strategy)
     check_choice("strategy", strategy, (*STRATEGIES, ALL), error=WebError)
     return tuple(STRATEGIES) if strategy == ALL else (str(strategy),)
+
+
+def plan_work(team: object) -> int | None:
+    """The single-UAV plans a request's ``team`` asks for before any slow strategy: UAVs x
+    fast strategies x penalties (:data:`DEFAULT_PENALTIES` when ``sequential-penalty`` sweeps,
+    ``penalty=None``); ``None`` for settings that are refused at once."""
+    try:
+        settings = check_team(team)
+        names = [s for s in strategies_of(settings["strategy"]) if s not in SLOW_STRATEGIES]
+    except WebError:
+        return None
+    sweep = len(DEFAULT_PENALTIES) if settings["penalty"] is None else 1
+    per_uav = sum(sweep if s == "sequential-penalty" else 1 for s in names)
+    return settings["n_uavs"] * per_uav
 
 
 @lru_cache(maxsize=256)

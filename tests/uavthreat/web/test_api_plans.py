@@ -539,3 +539,40 @@ def test_simulate__an_rl_model_trained_by_uavthreat_train_flies(client, root):
         positions.append(env.sim.position[0].tolist())
     assert [f["positions"] for f in frames] == positions
     assert "plans" not in frames[0]  # an RL pilot has no plan to show
+
+
+@pytest.mark.parametrize(
+    ("team", "on_loop"),
+    [
+        ({"n_uavs": 8, "penalty": 1.0}, True),
+        ({"n_uavs": 8, "penalty": None}, False),  # a sweep of 11 penalties per UAV
+        ({"n_uavs": 8, "strategy": ["same", "sequential-penalty", "disjoint"]}, True),
+        ({"n_uavs": 8, "penalty": None, "strategy": ["same", "disjoint"]}, True),  # no sweep
+        ({"n_uavs": 2, "strategy": ["same", "disjoint"]}, True),
+    ],
+)
+def test_plan__a_heavy_team_is_planned_off_the_event_loop(client, monkeypatch, team, on_loop):
+    # the event loop planned any request on a small map itself, whatever its team: a penalty
+    # sweep of 8 UAVs held it for a third of a second on 200x200, and every request waited
+    import asyncio
+    import base64
+
+    import uavthreat.web.app as app_module
+
+    seen = []
+    plan = app_module.plan_strategies
+
+    def spy(*args, **kwargs):
+        try:
+            asyncio.get_running_loop()
+            seen.append(True)
+        except RuntimeError:  # a worker thread has no running loop
+            seen.append(False)
+        return plan(*args, **kwargs)
+
+    monkeypatch.setattr(app_module, "plan_strategies", spy)
+    m = mission_of("random-areas", rows=100, cols=100, k=6, seed=3)
+    p = base64.b64encode(np.asarray(m.pop("p_kill"), dtype="<f8").tobytes()).decode()
+    res = client.post("/api/plan", json={"mission": {**m, "p_kill_b64": p}, "team": team})
+    assert res.status_code == 200, res.text
+    assert seen == [on_loop]
