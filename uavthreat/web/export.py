@@ -384,6 +384,28 @@ _STYLE = (
 )
 
 
+def _monte_carlo_text(mc: dict[str, dict[str, Any]], strategies: list[str]) -> str:
+    """The Monte Carlo settings of every run: one line when all runs share them, else one per
+    setting naming its runs (the first run's settings stood for all, so a strategy re-run with
+    other episodes or seed was reported under the wrong ones), and the strategies not run."""
+    groups: dict[tuple[int, int, int], list[str]] = {}
+    for strategy, by_model in mc.items():
+        for model, r in by_model.items():
+            key = (int(r["episodes"]), int(r["seed"]), int(r["chunk_size"]))
+            groups.setdefault(key, []).append(f"{strategy} {model}")
+    if not groups:
+        return "not run"
+    texts = [f"{e} episodes, seed {seed}, batches of {b}" for e, seed, b in groups]
+    if len(groups) == 1:
+        parts = [f"{texts[0]} per strategy and model"]
+    else:
+        parts = [f"{t} ({', '.join(runs)})" for t, runs in zip(texts, groups.values(), strict=True)]
+    missing = [s for s in strategies if not mc.get(s)]
+    if missing:
+        parts.append(f"not run for {', '.join(missing)}")
+    return "; ".join(parts)
+
+
 def export_html(
     mission: Mission,
     planned: dict[str, Any],
@@ -402,13 +424,7 @@ def export_html(
         _section(mission, strategy, plan, mc.get(strategy, {}), m)
         for strategy, plan in planned["plans"].items()
     ]
-    runs = [r for by_model in mc.values() for r in by_model.values()]
-    mc_text = (
-        f"{runs[0]['episodes']} episodes per strategy and model, seed {runs[0]['seed']}, "
-        f"batches of {runs[0]['chunk_size']}"
-        if runs
-        else "not run"
-    )
+    mc_text = _monte_carlo_text(mc, list(planned["plans"]))
     source = mission.source or {}
     params = [
         ["mission", mission.name],

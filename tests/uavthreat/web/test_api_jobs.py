@@ -377,3 +377,28 @@ def test_export__numbers_equal_exact_outcome(client):
         risk = RiskMap.from_kill_probability(sc.grid, sc.risk.p_kill, model)
         for p in exact_outcome(risk, paths):
             assert f"{p:.6f}" in html
+
+
+def test_export__names_the_settings_of_every_monte_carlo_run(client):
+    # the parameters table gave the first run's episodes and seed for every run: a report
+    # merged from two jobs said "2000 episodes, seed 1" of a run of 500 episodes, seed 7
+    m = mission_of("paper")
+    team = {**TEAM3, "strategy": "all"}
+    first = _mc_job(client, m, team)["result"]
+    body = {"mission": m, "team": team, "monte_carlo": {"episodes": 500, "seed": 7}}
+    second = wait_job(client, client.post("/api/montecarlo", json=body).json()["job"])["result"]
+    assert set(first) == set(STRATEGIES)
+    merged = {"same": first["same"], "disjoint": second["disjoint"]}
+    html = client.post(
+        "/api/export", json={"mission": m, "team": team, "monte_carlo_result": merged}
+    ).text
+    b1, b2 = first["same"]["latent"]["chunk_size"], second["disjoint"]["latent"]["chunk_size"]
+    row = html.split("<td>Monte Carlo</td><td>")[1].split("</td>")[0]
+    assert f"2000 episodes, seed 1, batches of {b1} (same latent, same independent)" in row
+    assert f"500 episodes, seed 7, batches of {b2} (disjoint latent, disjoint independent)" in row
+    assert "not run for sequential-penalty, optimize" in row
+    one = client.post(
+        "/api/export", json={"mission": m, "team": team, "monte_carlo_result": first}
+    ).text
+    row = one.split("<td>Monte Carlo</td><td>")[1].split("</td>")[0]
+    assert row == f"2000 episodes, seed 1, batches of {b1} per strategy and model"
