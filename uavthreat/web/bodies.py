@@ -16,6 +16,7 @@ import json
 import math
 import os
 import re
+import sys
 import tempfile
 from pathlib import Path as FilePath
 from typing import Any
@@ -86,6 +87,11 @@ def parse_json(raw: bytes) -> dict[str, Any]:
         raise WebError(f"the request body is not JSON: {exc}.") from None
     except RecursionError:
         raise WebError(f"the request body nests deeper than {MAX_DEPTH} levels.") from None
+    except ValueError:  # an integer past Python's int_max_str_digits (4300 digits)
+        raise WebError(
+            f"the request body holds an integer of more than {sys.get_int_max_str_digits()} "
+            "digits: no field takes one; send numbers in their ranges (see docs/web.md)."
+        ) from None
     if not isinstance(data, dict):
         raise WebError(f"the request body is a JSON {type(data).__name__}, not an object.")
     if raw.count(b"[") + raw.count(b"{") > MAX_DEPTH:  # else it cannot nest deeper

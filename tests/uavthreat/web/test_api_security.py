@@ -130,6 +130,16 @@ def test_errors__deeply_nested_json_is_a_400(client, endpoint, body):
     assert_refused(client.post(f"/api/{endpoint}", content=body, headers=JSON), 400, "nests deeper")
 
 
+@pytest.mark.parametrize("endpoint", ["plan", "load", "fuse"])
+def test_errors__an_integer_of_5000_digits_is_a_400_in_words(client, endpoint):
+    # Python's own message came through: "Exceeds the limit (4300 digits) for integer string
+    # conversion ... use sys.set_int_max_str_digits()", advice for the server's code
+    body = b'{"seed": ' + b"9" * 5000 + b"}"
+    res = client.post(f"/api/{endpoint}", content=body, headers=JSON)
+    assert_refused(res, 400, "an integer of more than 4300 digits")
+    assert "set_int_max_str_digits" not in res.json()["error"]
+
+
 def test_errors__unknown_paths_and_methods_are_json(client):
     assert_refused(client.get("/api/nope"), 404, "/api/nope")
     assert_refused(client.get("/api/plan"), 405, "GET /api/plan")
