@@ -312,6 +312,14 @@ def _as_paths(risk: RiskMap, paths: Sequence[object], c: float, m: int, name: st
 
 # The team planners' shared parameters (risk, origin, target, n_uavs, k, c) as penalty_sweep
 # has them: public keywords, spelt out in each signature.
+def _check_callback(callback: object) -> Callable[[], object] | None:
+    if callback is not None and not callable(callback):
+        raise ValueError(
+            f"callback={callback!r} is not callable: give a function of no arguments, or None."
+        )
+    return callback
+
+
 def optimize_paths(
     risk: RiskMap,
     origin,
@@ -346,6 +354,7 @@ def optimize_paths(
     planning, before each UAV's replacement); an exception it raises stops the search (how a
     server cancels it).
     """
+    callback = _check_callback(callback)
     risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
@@ -581,6 +590,7 @@ def team_paths(
     >>> [p.cells.tolist() for p in team_paths(risk, (0, 1), (2, 1), 2, "disjoint")]
     [[1, 3, 7], [1, 4, 7]]
     """
+    callback = _check_callback(callback)
     risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)

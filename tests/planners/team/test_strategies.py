@@ -261,3 +261,10 @@ def test_strategies__constant_lists_every_strategy():
     risk = RiskMap.from_kill_probability(SquareGrid(4, 4), 0.1)
     for s in STRATEGIES:
         assert len(team_paths(risk, 0, 15, 2, s)) == 2
+
+
+@pytest.mark.parametrize("strategy", ["optimize", "same"])
+def test_team_paths__a_callback_that_cannot_be_called_is_refused(strategy):
+    risk = RiskMap.from_kill_probability(SquareGrid(3, 3), 0.1)
+    with pytest.raises(ValueError, match=r"^callback='stop' is not callable"):
+        team_paths(risk, (0, 1), (2, 1), 2, strategy, callback="stop")
