@@ -25,7 +25,7 @@ the safest path for each UAV is the best for every k.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -312,6 +312,14 @@ def _as_paths(risk: RiskMap, paths: Sequence[object], c: float, m: int, name: st
 
 # The team planners' shared parameters (risk, origin, target, n_uavs, k, c) as penalty_sweep
 # has them: public keywords, spelt out in each signature.
+def _check_callback(callback: object) -> Callable[[], object] | None:
+    if callback is not None and not callable(callback):
+        raise ValueError(
+            f"callback={callback!r} is not callable: give a function of no arguments, or None."
+        )
+    return callback
+
+
 def optimize_paths(
     risk: RiskMap,
     origin,
@@ -324,6 +332,7 @@ def optimize_paths(
     penalties: Sequence[float] = DEFAULT_PENALTIES,
     max_rounds: int = 10,
     method: str = "bellman-ford",
+    callback: Callable[[], object] | None = None,
 ) -> OptimizeResult:
     """Paths that maximise P(at least ``k`` of ``n_uavs`` arrive) itself (the §9 direction).
 
@@ -341,7 +350,11 @@ def optimize_paths(
     * the safest path avoiding the others' cells with a penalty from ``penalties``.
 
     ``c`` shapes the candidate paths (Eq. 7) but the score is the probability alone.
+    ``callback()``, when given, is called between the steps of the search (after each seed's
+    planning, before each UAV's replacement); an exception it raises stops the search (how a
+    server cancels it).
     """
+    callback = _check_callback(callback)
     risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
@@ -366,6 +379,8 @@ def optimize_paths(
     reuse: dict[bytes, dict[int, NDArray[np.int64]]] = {}
     if m > 1:
         first = safest if safest is not None else safest_cells
+        if callback is not None:
+            callback()
         _, best, teams = _sweep(risk, o, t, m, c, pens, method, target_planner, first, score_of)
         candidates["sequential-penalty"] = [getattr(p, "cells", p) for p in teams[best]]
         key = ("sweep plans", o, t, c, m, method, pens.tobytes())
@@ -374,6 +389,8 @@ def optimize_paths(
         reuse = cache[key]
         key = ("disjoint", o, t, m, c)
         if key not in cache:
+            if callback is not None:
+                callback()
             try:
                 cache[key] = disjoint_cells(risk, o, t, m, c=c)[0]
             except NoPathError:
@@ -396,6 +413,8 @@ def optimize_paths(
     for rounds in range(1, max_rounds + 1):  # noqa: B007 - reported
         improved = False
         for u in range(m):
+            if callback is not None:
+                callback()
             others = team[:u] + team[u + 1 :]
             okey = tuple(p.tobytes() for p in others)
             pool: list[NDArray[np.int64]] = []
@@ -543,6 +562,7 @@ def team_paths(
     method: str = "bellman-ford",
     penalties: Sequence[float] = DEFAULT_PENALTIES,
     max_rounds: int = 10,
+    callback: Callable[[], object] | None = None,
 ) -> list[Path]:
     """m paths from ``origin`` to ``target`` by one of :data:`STRATEGIES` (§7, §9).
 
@@ -560,6 +580,8 @@ def team_paths(
         ``penalties`` and keeps the best by exact P(at least k arrive).
     k : int
         Mission success = at least k arrive (used by the sweep and by ``optimize``).
+    callback : callable, optional
+        ``optimize`` only: called between the steps of its search (:func:`optimize_paths`).
 
     Examples
     --------
@@ -568,6 +590,7 @@ def team_paths(
     >>> [p.cells.tolist() for p in team_paths(risk, (0, 1), (2, 1), 2, "disjoint")]
     [[1, 3, 7], [1, 4, 7]]
     """
+    callback = _check_callback(callback)
     risk = check_risk(risk)
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
@@ -587,5 +610,14 @@ def team_paths(
     if strategy == "disjoint":
         return disjoint_paths(risk, origin, target, m, c=c)
     return optimize_paths(
-        risk, origin, target, m, k, c=c, penalties=penalties, max_rounds=max_rounds, method=method
+        risk,
+        origin,
+        target,
+        m,
+        k,
+        c=c,
+        penalties=penalties,
+        max_rounds=max_rounds,
+        method=method,
+        callback=callback,
     ).paths

@@ -22,7 +22,8 @@
 Every request passes :class:`uavthreat.web.guard.Guard` (Host, Origin, token, body type).
 Bad input gets a 4xx with ``{"error": message}`` naming the field, without internals (no
 numpy reprs, no paths outside the server's directory); a 500 is a bug and is logged with its
-traceback. Bodies are at most :data:`MAX_BODY` bytes and :data:`MAX_DEPTH` levels deep.
+traceback. JSON bodies are at most :data:`MAX_JSON_BODY` bytes (uploads :data:`MAX_BODY`) and
+:data:`MAX_DEPTH` levels deep.
 
 Work: at most :data:`ADMITTED` POST requests are read and parsed at once, the fast plans of
 edits run on :data:`FAST_WORKERS` threads (small ones on the event loop), and Monte Carlo,
@@ -38,6 +39,7 @@ import errno
 import logging
 import os
 import tempfile
+import urllib.parse
 from collections.abc import AsyncIterator, Callable
 from functools import partial
 from pathlib import Path as FilePath
@@ -56,6 +58,7 @@ from planners.team.strategies import STRATEGIES
 from uavthreat.web.bodies import (
     MAX_BODY,
     MAX_DEPTH,
+    MAX_JSON_BODY,
     SafeJSONResponse,
     parse_json,
     public_message,
@@ -66,6 +69,7 @@ from uavthreat.web.export import export_html, package_version, verify_monte_carl
 from uavthreat.web.guard import LOOPBACK_NAMES, TOKEN_HEADER, Guard, new_token
 from uavthreat.web.jobs import INTERNAL_ERROR, Job, JobBoard
 from uavthreat.web.mission import (
+    MAX_AREA_CELLS,
     MAX_SEED,
     MAX_SIDE,
     MAX_UAVS,
@@ -91,9 +95,11 @@ from uavthreat.web.plans import (
     check_mc,
     check_paths,
     evaluate_exact,
-    evaluate_monte_carlo,
+    evaluate_work,
+    mc_batches,
     monte_carlo_work,
     plan_strategies,
+    plan_work,
     strategies_of,
 )
 from uavthreat.web.provenance import mission_hash, plan_hash
@@ -115,20 +121,27 @@ FAST_WORKERS = 2
 #: runs on the event loop itself: the kernels hold the GIL anyway, and on a busy machine the
 #: two thread hops cost more than such a plan (a 200x200 map plans in a few ms; an edit sends
 #: only its changed cells). With other requests in work it goes to the threads, so the loop
-#: keeps answering (GET /api/info) between their kernels.
+#: keeps answering (GET /api/info) between their kernels. The team counts too: at most
+#: INLINE_WORK map cells times single-UAV plans (8 UAVs on 200x200 plan in about 45 ms; a
+#: penalty sweep is 11 plans per UAV, so such a team on that map goes to the threads).
 INLINE_BODY = 256 * 1024
 INLINE_CELLS = 200 * 200
+INLINE_WORK = 8 * INLINE_CELLS
 _TOKEN_SLOT = "__UAVTHREAT_TOKEN__"
 _log = logging.getLogger("uavthreat.web")
 
 
 class Pending:
     """A request answered by a job's result: the endpoint queues the job and awaits it on the
-    event loop (:meth:`JobBoard.run`)."""
+    event loop (:meth:`JobBoard.run`; ``supersede`` cancels the kind's other jobs, as a new
+    Monte Carlo job does); the job is cancelled if the client leaves meanwhile."""
 
-    def __init__(self, job: Job, respond: Callable[[Any], Any] | None = None) -> None:
+    def __init__(
+        self, job: Job, respond: Callable[[Any], Any] | None = None, *, supersede: bool = False
+    ) -> None:
         self.job = job
         self.respond = respond or (lambda value: value)
+        self.supersede = supersede
 
 
 # ------------------------------------------------------------------------------ the state
@@ -179,8 +192,10 @@ class WebApp:
                 "max_episodes": MAX_EPISODES,
                 "max_steps": MAX_STEPS,
                 "max_body": MAX_BODY,
+                "max_json_body": MAX_JSON_BODY,
                 "max_depth": MAX_DEPTH,
                 "max_seed": MAX_SEED,
+                "max_area_cells": MAX_AREA_CELLS,
             },
             "strategies": [*STRATEGIES, ALL],
             "models": list(RISK_MODELS),
@@ -259,11 +274,10 @@ class WebApp:
             path = FilePath(tmp) / "mission.npz"
             save_scenario(sc, path)
             data = path.read_bytes()
-        name = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in sc.name) or "mission"
         return Response(
             data,
             media_type="application/octet-stream",
-            headers={"content-disposition": f'attachment; filename="{name}.npz"'},
+            headers={"content-disposition": _attachment(sc.name, ".npz")},
         )
 
     def fuse(self, body: dict) -> dict[str, Any]:
@@ -301,27 +315,30 @@ class WebApp:
         return self.jobs.submit(job).to_dict() if background else Pending(job)
 
     def evaluate(self, body: dict) -> Any:
-        check_keys(body, ("mission", "paths", "monte_carlo"))
+        check_keys(body, ("mission", "paths", "monte_carlo", "background"))
         mission = self.mission(body)
         paths = check_paths(mission, require(body, "paths"))
         digest = mission_hash(mission)
         hashes = {"mission_hash": digest, "plan_hash": plan_hash(digest, paths)}
-        out: dict[str, Any] = {"exact": evaluate_exact(mission, paths), **hashes}
+        background = _flag(body, "background")
         if body.get("monte_carlo") is None:
-            return out
+            if background:
+                raise WebError("background=true needs monte_carlo: exact numbers come at once.")
+            return {"exact": evaluate_exact(mission, paths), **hashes}
         settings = check_mc(body["monte_carlo"], mission)
-
-        def work(job: Job) -> dict[str, Any]:
-            reports = {}
-            for model in RISK_MODELS:
-                reports[model] = evaluate_monte_carlo(mission, paths, settings, model)
-                self.mc_store.add(hashes["plan_hash"], model, reports[model])
-                job.step()
-            return {**out, "monte_carlo": reports}
-
-        return Pending(
-            Job("montecarlo", work, total=len(RISK_MODELS), settings=settings, meta=hashes)
+        # a Monte Carlo job as the page's: a step per simulator batch, cancelled by a newer
+        # Monte Carlo job, by POST /api/jobs/{id}/cancel or when its client leaves
+        work = evaluate_work(mission, paths, settings, self.mc_store, hashes)
+        job = Job(
+            "montecarlo",
+            work,
+            total=len(RISK_MODELS) * mc_batches(mission, len(paths), settings),
+            settings=settings,
+            meta=hashes,
         )
+        if background:
+            return self.jobs.submit(job, supersede=True).to_dict()
+        return Pending(job, supersede=True)
 
     def montecarlo(self, body: dict) -> dict[str, Any]:
         check_keys(body, ("mission", "team", "monte_carlo"))
@@ -400,6 +417,18 @@ def _save_error(exc: OSError, value: str, path: FilePath, root: FilePath) -> Web
     return WebError(f"path {value!r} cannot be written ({reason}): {advice}.")
 
 
+def _attachment(name: str, suffix: str) -> str:
+    """A ``content-disposition`` naming the file after ``name``: letters, digits, ``-`` and
+    ``_`` kept (others as ``_``), as UTF-8 in ``filename*`` (RFC 5987) with an ASCII
+    ``filename`` for clients without it (headers are Latin-1: "任务" cannot go in as it is)."""
+    kept = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+    plain = "".join(ch if ch.isascii() else "_" for ch in kept)
+    if not any(ch.isalnum() for ch in plain):
+        plain = "mission"
+    utf8 = urllib.parse.quote(f"{kept or 'mission'}{suffix}", safe="")
+    return f"attachment; filename=\"{plain}{suffix}\"; filename*=UTF-8''{utf8}"
+
+
 def _flag(body: dict, key: str) -> bool:
     value = body.get(key, False)
     if not isinstance(value, bool):
@@ -423,14 +452,25 @@ def _run(work: Callable[..., Any], raw: bytes, as_bytes: bool) -> Any:
     return work(raw if as_bytes else parse_json(raw))
 
 
-def _small_map(data: dict[str, Any]) -> bool:
-    """A request whose mission has at most :data:`INLINE_CELLS` cells (or no mission)."""
+def _small_plan(data: dict[str, Any]) -> bool:
+    """A plan request whose mission has at most :data:`INLINE_CELLS` cells (or no mission) and
+    whose team's fast strategies plan at most :data:`INLINE_WORK` cells x single-UAV plans."""
     mission = data.get("mission")
     grid = mission.get("grid") if isinstance(mission, dict) else None
-    if not isinstance(grid, dict):
+    work = plan_work(data.get("team"))
+    if not isinstance(grid, dict) or work is None:
         return True  # refused at once, or no map to plan
     rows, cols = grid.get("rows", 1), grid.get("cols", 1)
-    return type(rows) is int and type(cols) is int and rows * cols <= INLINE_CELLS
+    if type(rows) is not int or type(cols) is not int:
+        return False
+    return rows * cols <= INLINE_CELLS and rows * cols * work <= INLINE_WORK
+
+
+async def _client_left(request: Request) -> None:
+    """Returns once the client has gone (its body is read: the server's next message is the
+    disconnect, sent at the latest when the answer is complete)."""
+    while (await request.receive())["type"] != "http.disconnect":
+        pass
 
 
 def _endpoint(
@@ -447,7 +487,7 @@ def _endpoint(
     async def endpoint(request: Request) -> Response:
         try:
             async with state.admission:
-                body = await read_body(request)
+                body = await read_body(request, raw)
                 alone = state.admission.borrowed_tokens == 1  # no other request in work
                 if inline is not None and alone and len(body) <= INLINE_BODY:
                     data = parse_json(body)
@@ -460,7 +500,10 @@ def _endpoint(
                         partial(_run, work, body, raw), limiter=state.fast
                     )
             if isinstance(result, Pending):
-                result = result.respond(await state.jobs.run(result.job))
+                answer = await state.jobs.run(
+                    result.job, supersede=result.supersede, left=partial(_client_left, request)
+                )
+                result = result.respond(answer)
         except ClientDisconnect:  # the client left mid-request: nobody reads an answer
             return Response(status_code=400)
         except (ValueError, OSError) as exc:  # library errors are ValueErrors naming the input
@@ -551,7 +594,7 @@ def create_app(
         routes.append(
             Route(f"/api/{name}", _endpoint(state, getattr(state, name)), methods=["POST"])
         )
-    plan = _endpoint(state, state.plan, inline=_small_map)  # the edits' path
+    plan = _endpoint(state, state.plan, inline=_small_plan)  # the edits' path
     routes.append(Route("/api/plan", plan, methods=["POST"]))
     for name in ("simulate", "export"):
         routes.append(

@@ -21,7 +21,7 @@ import math
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from typing import Any
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from planners import Path, refine_path
 from planners.refine import ArcSegment
-from planners.team.strategies import STRATEGIES, team_paths
+from planners.team.strategies import DEFAULT_PENALTIES, STRATEGIES, team_paths
 from uavthreat.web.jobs import Job
 from uavthreat.web.mission import Mission, WebError, check_keys, check_seed, check_team
 from uavthreat.web.provenance import mission_hash, plan_hash
@@ -53,9 +53,12 @@ __all__ = [
     "MonteCarloStore",
     "plan_strategies",
     "strategies_of",
+    "plan_work",
     "evaluate_exact",
     "evaluate_monte_carlo",
     "monte_carlo_work",
+    "evaluate_work",
+    "mc_batches",
     "check_paths",
     "check_mc",
 ]
@@ -82,6 +85,20 @@ def strategies_of(strategy: object) -> tuple[str, ...]:
         return tuple(strategy)
     check_choice("strategy", strategy, (*STRATEGIES, ALL), error=WebError)
     return tuple(STRATEGIES) if strategy == ALL else (str(strategy),)
+
+
+def plan_work(team: object) -> int | None:
+    """The single-UAV plans a request's ``team`` asks for before any slow strategy: UAVs x
+    fast strategies x penalties (:data:`DEFAULT_PENALTIES` when ``sequential-penalty`` sweeps,
+    ``penalty=None``); ``None`` for settings that are refused at once."""
+    try:
+        settings = check_team(team)
+        names = [s for s in strategies_of(settings["strategy"]) if s not in SLOW_STRATEGIES]
+    except WebError:
+        return None
+    sweep = len(DEFAULT_PENALTIES) if settings["penalty"] is None else 1
+    per_uav = sum(sweep if s == "sequential-penalty" else 1 for s in names)
+    return settings["n_uavs"] * per_uav
 
 
 @lru_cache(maxsize=256)
@@ -125,7 +142,13 @@ _PLANS: OrderedDict[tuple[str, str, str], dict[str, Any]] = OrderedDict()
 _PLANS_LOCK = threading.Lock()
 
 
-def _plan_one(mission: Mission, settings: dict[str, Any], strategy: str, digest: str) -> dict:
+def _plan_one(
+    mission: Mission,
+    settings: dict[str, Any],
+    strategy: str,
+    digest: str,
+    check: Callable[[], object] | None = None,
+) -> dict:
     key = (digest, strategy, json.dumps({**settings, "strategy": None}, sort_keys=True))
     with _PLANS_LOCK:
         hit = _PLANS.get(key)
@@ -144,6 +167,7 @@ def _plan_one(mission: Mission, settings: dict[str, Any], strategy: str, digest:
             c=settings["c"],
             penalty=penalty,
             k=settings["k"],
+            callback=check,  # a cancelled job stops inside optimize's local search
         )
     except ValueError as exc:  # NoPathError, no disjoint paths, ...
         return {"error": str(exc)}
@@ -170,7 +194,12 @@ def _plan_one(mission: Mission, settings: dict[str, Any], strategy: str, digest:
 
 
 def plan_strategies(
-    mission: Mission, team: object, *, job: Job | None = None, digest: str | None = None
+    mission: Mission,
+    team: object,
+    *,
+    job: Job | None = None,
+    digest: str | None = None,
+    check: Callable[[], object] | None = None,
 ) -> dict[str, Any]:
     """Plan the team by the requested strategy (one, a list, or ``"all"``); evaluate each exactly.
 
@@ -178,15 +207,18 @@ def plan_strategies(
     has ``paths`` (flat cell ids, origin first), ``cost``, ``survival``, ``length`` per UAV,
     ``curves`` (refined with ``r_min``, or null), ``exact`` (both models), ``ms`` (planning
     time) and ``plan_hash``. A strategy that fails (e.g. no ``m`` disjoint paths exist) gets
-    ``{"error": message}``. Inside a ``job``, each strategy is a step (a cancel stops between
-    strategies).
+    ``{"error": message}``. Inside a ``job``, each strategy is a step, and ``optimize``'s
+    search checks the job between its steps (a cancel stops it there). ``check``, when given,
+    is called there instead (e.g. ``job.check`` of a job whose steps count something else).
     """
     settings = check_team(team)
     names = strategies_of(settings["strategy"])
     digest = digest or mission_hash(mission)
+    if check is None and job is not None:
+        check = job.check
     out: dict[str, Any] = {}
     for strategy in names:
-        out[strategy] = _plan_one(mission, settings, strategy, digest)
+        out[strategy] = _plan_one(mission, settings, strategy, digest, check)
         if job is not None:
             job.step()
     return {"team": settings, "mission_hash": digest, "plans": out}
@@ -254,7 +286,7 @@ class _BatchClock(np.random.Generator):
         return super().integers(*args, **kwargs)
 
 
-def _batches(mission: Mission, m: int, settings: dict[str, Any]) -> int:
+def mc_batches(mission: Mission, m: int, settings: dict[str, Any]) -> int:
     """Simulator batches of one :func:`evaluate_monte_carlo` run (for the progress bar)."""
     cap = chunk_for_budget(
         mission.grid.n_cells, m, DEFAULT_MEMORY_BUDGET, cap=settings["chunk_size"]
@@ -323,14 +355,14 @@ def monte_carlo_work(
     and plan hashes; ``partial`` holds the reports finished so far."""
 
     def work(job: Job) -> dict[str, dict[str, Any]]:
-        planned = plan_strategies(mission, team)
+        planned = plan_strategies(mission, team, check=job.check)  # its steps are batches
         plans = {s: p for s, p in planned["plans"].items() if "paths" in p}
         if not plans:
             raise WebError("no strategy found a plan: there is nothing to simulate.")
         job.meta["mission_hash"] = planned["mission_hash"]
         job.meta["plan_hashes"] = {s: p["plan_hash"] for s, p in plans.items()}
         m = planned["team"]["n_uavs"]
-        job.total = len(plans) * len(RISK_MODELS) * _batches(mission, m, settings)
+        job.total = len(plans) * len(RISK_MODELS) * mc_batches(mission, m, settings)
         result: dict[str, dict[str, Any]] = {s: {} for s in plans}
         for strategy, plan in plans.items():
             for model in RISK_MODELS:
@@ -339,5 +371,28 @@ def monte_carlo_work(
                 result[strategy][model] = report
                 job.partial = {s: dict(r) for s, r in result.items()}  # a copy: polled meanwhile
         return result
+
+    return work
+
+
+def evaluate_work(
+    mission: Mission,
+    paths: list[list[int]],
+    settings: dict[str, Any],
+    store: MonteCarloStore,
+    hashes: dict[str, str],
+):
+    """The work of the Monte Carlo job of ``/api/evaluate``: the exact numbers of the given
+    paths, then one :func:`evaluate_monte_carlo` per model (a step per simulator batch, so a
+    cancel stops it within one batch); ``partial`` holds the reports finished so far."""
+
+    def work(job: Job) -> dict[str, Any]:
+        out: dict[str, Any] = {"exact": evaluate_exact(mission, paths), **hashes}
+        reports: dict[str, Any] = {}
+        for model in RISK_MODELS:
+            reports[model] = evaluate_monte_carlo(mission, paths, settings, model, job)
+            store.add(hashes["plan_hash"], model, reports[model])
+            job.partial = dict(reports)  # a copy: polled meanwhile
+        return {**out, "monte_carlo": reports}
 
     return work

@@ -61,6 +61,13 @@ def test_load__hex_and_dynamic_scenarios_report_their_extras(client):
         ({"scenario": "random-areas", "params": {"rows": 501}}, 400, "rows=501"),
         ({"scenario": "random-areas", "params": {"rows": 2.5}}, 400, "rows=2.5"),
         ({"scenario": "random-areas", "params": {"k": 10**9}}, 400, "k="),
+        # k areas are k passes over the map: bounded work per load
+        (
+            {"scenario": "random-areas", "params": {"rows": 500, "cols": 500, "k": 1000}},
+            400,
+            "k=1000 threat areas on a 500x500 map",
+        ),
+        ({"scenario": "random-areas", "params": {"rows": 500, "k": 1000}}, 400, "k <= 666"),
         ({"scenario": "random-areas", "params": {"seed": "x"}}, 400, ""),
         ({"scenario": "random-areas", "params": {"colour": 1}}, 400, "colour"),
         ({"scenario": "paper", "params": [1, 2]}, 400, "params"),
@@ -75,6 +82,15 @@ def test_load__bad_input_is_refused(client, body, status, words):
     assert_refused(client.post("/api/load", json=body), status, words)
 
 
+def test_load__many_areas_on_a_small_map_are_still_painted(client):
+    res = client.post(
+        "/api/load",
+        json={"scenario": "random-areas", "params": {"rows": 20, "cols": 20, "k": 1000}},
+    )
+    assert res.status_code == 200, res.text
+    assert max(res.json()["mission"]["p_kill"]) > 0
+
+
 def test_load__refuses_a_symlink_leading_out(client, root, tmp_path):
     outside = tmp_path / "outside.npz"
     save_scenario(make_scenario("tiny"), outside)
@@ -87,8 +103,46 @@ def test_body__not_json_not_an_object_or_too_large(client, monkeypatch):
     assert_refused(client.post("/api/plan", json=[1, 2]), 400, "not an object")
     import uavthreat.web.bodies as bodies
 
-    monkeypatch.setattr(bodies, "MAX_BODY", 1000)
+    monkeypatch.setattr(bodies, "MAX_JSON_BODY", 1000)
     assert_refused(client.post("/api/plan", json={"mission": mission_of()}), 413, "limit")
+
+
+def test_body__json_is_refused_above_its_limit_before_it_is_parsed(client, monkeypatch):
+    import uavthreat.web.app as web_app
+    from uavthreat.web.bodies import MAX_BODY, MAX_JSON_BODY
+
+    # parsing builds about 11x the body in objects: a JSON body is held well below uploads'
+    assert MAX_JSON_BODY <= MAX_BODY // 4
+    parsed = []
+    monkeypatch.setattr(web_app, "parse_json", lambda raw: parsed.append(1))
+    big = b'{"mission": {"p_kill": [' + b"0.1," * (MAX_JSON_BODY // 4) + b"0]}}"
+    assert_refused(client.post("/api/plan", content=big, headers=JSON), 413, str(MAX_JSON_BODY))
+    assert not parsed
+    # the largest legal mission fits: 500x500 cells of P(S) at full precision
+    p = np.random.default_rng(0).uniform(1e-300, 1e-5, 500 * 500)
+    mission = {**mission_of("tiny"), "grid": {"kind": "square", "rows": 500, "cols": 500}}
+    assert len(json.dumps({"mission": {**mission, "p_kill": p.tolist()}})) < MAX_JSON_BODY
+    # an upload's bytes keep the larger limit: a bad file, not a body too large
+    res = client.post("/api/upload", content=b"x" * (MAX_JSON_BODY + 1), headers=BYTES)
+    assert res.status_code == 400, res.text
+
+
+@pytest.mark.parametrize(
+    ("name", "plain", "utf8"),
+    [
+        ("任务", "mission.npz", "%E4%BB%BB%E5%8A%A1.npz"),
+        ("café 2", "caf__2.npz", "caf%C3%A9_2.npz"),
+        ('a"b/c', "a_b_c.npz", "a_b_c.npz"),
+        ("paper", "paper.npz", "paper.npz"),
+    ],
+)
+def test_download__any_mission_name_gives_a_file_name(client, tmp_path, name, plain, utf8):
+    got = client.post("/api/download", json={"mission": {**mission_of("tiny"), "name": name}})
+    assert got.status_code == 200, got.text
+    header = got.headers["content-disposition"]
+    assert header == f"attachment; filename=\"{plain}\"; filename*=UTF-8''{utf8}"
+    (tmp_path / "m.npz").write_bytes(got.content)
+    assert load_scenario(tmp_path / "m.npz").name == name
 
 
 # ------------------------------------------------------------------------------ save, upload
@@ -234,6 +288,17 @@ def test_load__says_whether_the_team_size_came_from_the_analyst(client, root):
     save_scenario(make_scenario("paper", n_uavs=5), root / "five.npz")
     got = client.post("/api/load", json={"file": "five.npz"}).json()
     assert got["n_uavs"] == 5 and got["n_uavs_source"] == "file"
+
+
+def test_load_and_upload__a_file_with_a_team_above_the_limit_is_refused(client, root):
+    save_scenario(make_scenario("tiny", n_uavs=9), root / "nine.npz")
+    res = client.post("/api/load", json={"file": "nine.npz"})
+    assert_refused(res, 400, "file 'nine.npz' n_uavs=9 is out of range")
+    assert "at most 8 UAVs" in res.json()["error"]
+    res = client.post("/api/upload", content=(root / "nine.npz").read_bytes(), headers=BYTES)
+    assert_refused(res, 400, "the uploaded file n_uavs=9")
+    save_scenario(make_scenario("tiny", n_uavs=8), root / "eight.npz")
+    assert client.post("/api/load", json={"file": "eight.npz"}).json()["n_uavs"] == 8
 
 
 def _huge_file(path: Path, side: int = 2048) -> int:
