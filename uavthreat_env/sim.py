@@ -93,6 +93,7 @@ region=None, **options)``  (``options``: fields of :class:`~uavthreat_env.config
 
 ``reset(seed=None)``                   reset every episode (``seed`` re-seeds the generator)
 ``reset_episodes(mask)``               reset the episodes where ``mask`` (B,) is True
+``reseed(seed)``                       re-seed the generator, resetting no episode
 ``step(actions, episodes=None)``       ``actions`` (B, m) int directions (turn-limited: relative
                                        actions) -> :class:`StepResult`;
                                        ``episodes`` (B,) bool: advance only these (others hold)
@@ -415,9 +416,14 @@ class BatchSim:
         Without a seed the random stream simply continues (as Gymnasium's ``reset`` does).
         """
         if seed is not None:
-            self._rs = np.zeros(4, dtype=np.uint64)
-            self._seed(seed)
+            self.reseed(seed)
         self.reset_episodes(np.ones(self.n_envs, dtype=bool))
+
+    def reseed(self, seed: int | np.random.Generator) -> None:
+        """Re-seed the simulator's generator without resetting any episode (the next draws,
+        e.g. of :meth:`reset_episodes`, come from ``seed``)."""
+        self._rs = np.zeros(4, dtype=np.uint64)
+        self._seed(seed)
 
     def reset_episodes(self, mask: ArrayLike) -> None:
         """Reset the episodes where ``mask`` (B,) is True (autoreset of finished episodes)."""

@@ -285,3 +285,23 @@ def test_torchrl_env__reward_terms_false_leaves_them_out():
     td = env.rollout(5, break_when_any_done=False)
     assert ("uav", "info") not in td.keys(include_nested=True)
     assert ("next", "uav", "reward") in td.keys(include_nested=True)
+
+
+def test_torchrl_env__copies_of_an_unseeded_env_fly_their_own_episodes():
+    # the simulator was seeded at construction, so deep copies of a new env replayed one stream;
+    # unseeded, its first reset draws fresh entropy (a seed or set_seed still fixes everything)
+    import copy
+
+    def rewards(env):
+        torch.manual_seed(0)  # the same random actions in every copy
+        out = env.rollout(100, break_when_any_done=False)["next", "uav"]
+        return torch.cat([out["reward"].flatten(), out["done"].flatten().float()])
+
+    new = UAVThreatTorchRLEnv(small(risky=0.5), 16, observation="local")
+    assert not torch.equal(rewards(copy.deepcopy(new)), rewards(copy.deepcopy(new)))
+    seeded = UAVThreatTorchRLEnv(small(risky=0.5), 16, observation="local", seed=2)
+    torch.testing.assert_close(rewards(copy.deepcopy(seeded)), rewards(copy.deepcopy(seeded)))
+    a, b = copy.deepcopy(new), copy.deepcopy(new)
+    a.set_seed(9)
+    b.set_seed(9)
+    torch.testing.assert_close(rewards(a), rewards(b))

@@ -288,3 +288,41 @@ def test_env_interop__registry_passes_the_options():
     aec = pettingzoo.make("aec", "uavthreat/Tiny-v0", finished_agents="pad")
     aec.reset(seed=0)
     assert aec.unwrapped.finished_agents == "pad"
+
+
+def _unseeded_episodes(e: UAVThreatParallelEnv, n: int) -> list:
+    """Per episode, the rewards of ``n`` unseeded episodes flown by one seeded random policy."""
+    rng = np.random.default_rng(0)
+    out = []
+    for _ in range(n):
+        obs, infos = e.reset()
+        rewards = []
+        while e.agents:
+            acts = {a: int(rng.choice(np.flatnonzero(mask_of(e, obs, infos, a)))) for a in e.agents}
+            obs, rew, _, _, infos = e.step(acts)
+            rewards.append(sorted(rew.items()))
+        out.append(rewards)
+    return out
+
+
+@pytest.mark.parametrize("copy_by", ["pickle", "deepcopy"])
+def test_env_interop__copies_made_before_the_first_reset_fly_their_own_episodes(copy_by):
+    # the simulator was seeded at construction, so copies of a new env (as SuperSuit's vector
+    # envs make them) replayed the same stream; the first unseeded reset now draws fresh
+    # entropy, as Gymnasium's np_random does
+    import copy
+    import pickle
+
+    original = parallel_env(scenario=small_scenario(risky=0.5))
+    twins = [
+        pickle.loads(pickle.dumps(original)) if copy_by == "pickle" else copy.deepcopy(original)
+        for _ in range(2)
+    ]
+    first, second = (_unseeded_episodes(e, 8) for e in twins)
+    assert first != second
+    # a seed still fixes the episodes, of every copy
+    a, b = random_episode(twins[0], 5), random_episode(twins[1], 5)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        for dx, dy in zip(x, y, strict=True):
+            assert_same(dx, dy)
