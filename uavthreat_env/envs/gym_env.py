@@ -158,8 +158,9 @@ class UAVThreatEnv(_TimeLimitSpec, SimAdapter, gym.Env):
     ``"ansi"``), ``show_truth``, ``scenario_kwargs``, ``action_mask`` (``"obs"`` or ``"info"``),
     ``masked_turns`` (``"crash"`` or ``"replace"``),
     and as keywords any field of ``SimConfig``
-    overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``, ``step_cost``,
-    ``reward_weights``, ``threat_speed``, ``report_every``, ``report_p_detect``,
+    overriding ``config``'s (``max_cycles``, ``observation``, ``local_size``,
+    ``reward_weights`` (e.g. ``{"step_cost": 0.01}``), ``threat_speed``, ``report_every``,
+    ``report_p_detect``,
     ``report_p_false_alarm``, ``sensor_radius``, ``sensor_p_detect``, ``sensor_p_false_alarm``,
     ``kinematics``, ``initial_heading``, ...; ``n_uavs`` must be 1).
     """

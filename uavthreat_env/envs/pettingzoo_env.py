@@ -118,8 +118,9 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
     or ``"replace"``: turn-limited kinematics), and as keywords any field of
     ``SimConfig``, overriding ``config``'s: ``n_uavs`` (default the scenario's), ``max_cycles``
     (default the scenario's time limit), ``observation`` (``"grid"``, ``"local"`` or ``"egocentric"``),
-    ``local_size`` (odd k), ``reward``, ``k``, ``step_cost``, ``reward_weights``,
-    ``progress_potential``, ``gamma``, ``threat_speed``, ``report_every``,
+    ``local_size`` (odd k), ``reward``, ``k``, ``reward_weights`` (e.g.
+    ``{"step_cost": 0.01}``), ``progress_potential``, ``gamma``, ``threat_speed``,
+    ``launch_interval``, ``draw_all_threats``, ``loss_evidence``, ``report_every``,
     ``report_p_detect``, ``report_p_false_alarm``, ``sensor_radius`` (the UAVs' own sensor
     [cells], 0: off), ``sensor_p_detect``, ``sensor_p_false_alarm``, ``kinematics`` (``"free"`` or
     ``"turn-limited"``), ``initial_heading`` (direction index).

@@ -49,3 +49,17 @@ def test_unknown_options__a_type_error_in_pythons_words_and_a_value_error(maker,
     with pytest.raises(TypeError, match=f"got an unexpected keyword argument '{option}'") as err:
         MAKERS[maker](**{option: 1})
     assert isinstance(err.value, ValueError)
+
+
+@pytest.mark.parametrize("cls", [UAVThreatParallelEnv, UAVThreatEnv])
+def test_unknown_options__the_documented_keywords_are_options(cls):
+    # the docstrings listed step_cost=, which the envs refuse (it is reward_weights["step_cost"])
+    import dataclasses
+    import re
+
+    from uavthreat_env.config import SimConfig
+
+    doc = re.split(r"any field of\s+``SimConfig``", cls.__doc__, maxsplit=1)[1]
+    named = set(re.findall(r"``([a-z_]+)``(?!'s)", doc))  # not "overriding ``config``'s"
+    assert {"max_cycles", "reward_weights"} <= named
+    assert named <= {f.name for f in dataclasses.fields(SimConfig)}, named
