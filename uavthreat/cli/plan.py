@@ -3,12 +3,15 @@
 Paper §5-§7: the minimum-risk path (Eq. 6/7 weights, Bellman-Ford or Dijkstra), for ``M > 1``
 UAVs the §7 sequential penalties, each path refined by arcs of radius ``r_min`` (§6.2).
 Outputs in ``--out``: ``plan.png`` (the map with the paths, Figures 6.5/6.6/6.9 style) and
-``plan.json``.
+``plan.json`` (its ``scenario_file`` names the ``scenario.npz`` that ``--save-scenario``
+wrote beside it, else null).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path as FilePath
 
 from planners import METHODS
 from uavthreat.cli.args import (
@@ -64,10 +67,18 @@ def run(args: argparse.Namespace) -> int:
     plot_plan(
         scenario, result.paths, result.refined, title=plan_title(result), out=out / "plan.png"
     )
-    write_json(out / "plan.json", plan_record(result))
+    saved = out / "scenario.npz"
     if args.save_scenario:
-        save_scenario(scenario, out / "scenario.npz")
+        save_scenario(scenario, saved)
+    # plan.json names the scenario file of this plan, if any: another run's may lie beside it
+    record = {**plan_record(result), "scenario_file": saved.name if args.save_scenario else None}
+    write_json(out / "plan.json", record)
     print(markdown_table(summary_rows(scenario.name, result)))
+    if not args.save_scenario and saved.exists() and not _given(args.scenario, saved):
+        print(
+            f"note: {saved} was not written by this run and need not be this plan's scenario "
+            "(plan.json's scenario_file is null): pass --save-scenario to replace it."
+        )
     infeasible = [k + 1 for k, r in enumerate(result.refined) if not r.feasible]
     if infeasible:
         print(
@@ -75,3 +86,11 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {out / 'plan.png'} and {out / 'plan.json'}")
     return 0
+
+
+def _given(scenario: str, path: FilePath) -> bool:
+    """Whether the scenario argument is the file ``path`` itself."""
+    try:
+        return os.path.samefile(scenario, path)
+    except OSError:  # a scenario name, not a file
+        return False

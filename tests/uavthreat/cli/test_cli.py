@@ -357,3 +357,19 @@ def test_figures__plot_plan_square_hex_and_errors(tmp_path):
         plot_plan("paper", [])
     with pytest.raises(ValueError, match=r"refined\[0\] has shape"):
         plot_plan(s, p, [np.zeros(3)])
+
+
+def test_cli__plan_says_which_scenario_file_is_its_own(tmp_path, capsys):
+    # a re-run into the same --out left the earlier run's scenario.npz beside the new plan,
+    # with nothing to tell them apart
+    out = tmp_path / "o"
+    code, _, _ = run_cli(["plan", "--scenario", "tiny", "--save-scenario", "--out", out], capsys)
+    assert code == 0 and json.loads((out / "plan.json").read_text())["scenario_file"] == (
+        "scenario.npz"
+    )
+    code, stdout, _ = run_cli(["plan", "--scenario", "paper", "--out", out], capsys)
+    assert code == 0 and json.loads((out / "plan.json").read_text())["scenario_file"] is None
+    assert "scenario.npz was not written by this run" in stdout
+    assert (out / "scenario.npz").is_file()  # kept: the command deletes nothing
+    code, stdout, _ = run_cli(["plan", "--scenario", out / "scenario.npz", "--out", out], capsys)
+    assert code == 0 and "not written by this run" not in stdout  # it is this plan's input
