@@ -42,6 +42,7 @@ from uavthreat.experiments.comparison import (
     result_rows,
     write_outputs,
 )
+from uavthreat.experiments.strategy_eval import DYNAMIC_MAP_NOTE
 from uavthreat.experiments.tables import markdown_table
 from uavthreat_env.atomic import prepare_out_dir
 from uavthreat_env.exact import MAX_EXACT_STATES, ExactStatesError
@@ -148,9 +149,10 @@ def run(args: argparse.Namespace) -> int:
         if r.error:
             print(f"{r.strategy}: {r.error}")
         elif r.exact is None and r.monte_carlo is None:
+            # a map that changes in flight has no exact figure at any team size
+            other = "" if r.note == DYNAMIC_MAP_NOTE else ", or a smaller --n-uavs"
             print(
-                f"{r.strategy}: no figure ({r.note}): give --episodes N > 0 for Monte Carlo, "
-                "or a smaller --n-uavs."
+                f"{r.strategy}: no figure ({r.note}): give --episodes N > 0 for Monte Carlo{other}."
             )
     print(f"wrote {', '.join(files)} to {out_dir} in {time.perf_counter() - t0:.1f} s")
     return 0

@@ -373,3 +373,22 @@ def test_cli__plan_says_which_scenario_file_is_its_own(tmp_path, capsys):
     assert (out / "scenario.npz").is_file()  # kept: the command deletes nothing
     code, stdout, _ = run_cli(["plan", "--scenario", out / "scenario.npz", "--out", out], capsys)
     assert code == 0 and "not written by this run" not in stdout  # it is this plan's input
+
+
+def test_cli__compare_on_a_map_that_changes_in_flight(tmp_path, capsys):
+    # Monte Carlo is the only figure there: monte_carlo flies such maps step by step, and with
+    # --episodes 0 the advice leaves out "a smaller --n-uavs", which cannot help
+    argv = ["compare", "--scenario", "paper-dynamic", "--n-uavs", 2, "--no-progress"]
+    argv += ["--strategies", "same", "disjoint"]
+    code, stdout, _ = run_cli([*argv, "--episodes", 0, "--out", tmp_path / "a"], capsys)
+    assert code == 0
+    assert "give --episodes N > 0 for Monte Carlo." in stdout and "smaller" not in stdout
+    code, stdout, _ = run_cli([*argv, "--episodes", 300, "--out", tmp_path / "b"], capsys)
+    assert code == 0 and "no figure" not in stdout
+    got = json.loads((tmp_path / "b" / "compare.json").read_text())["strategies"]
+    assert [r["strategy"] for r in got] == ["same", "disjoint"]
+    for r in got:
+        assert r["exact"] is None and "changes during the flight" in r["note"]
+        mc = r["monte_carlo"]
+        assert mc["episodes"] == sum(mc["counts"]) == 300 and len(mc["counts"]) == 3
+        assert mc["interval_95"]["1"][0] <= mc["p_at_least"]["1"] <= mc["interval_95"]["1"][1]
