@@ -80,7 +80,8 @@ def plan_time_expanded(
     origin, target : int
         Flat cell ids.
     max_moves : int
-        The time limit T [steps]: the walk arrives at step T or before.
+        The time limit T [steps]: the walk arrives at step T or before. Any size: the
+        search ends n steps after the map's last row applies (no later arrival is safer).
     start : int
         The step at which the UAV takes off (a staggered launch); it waits in the origin
         until then without being exposed again.
