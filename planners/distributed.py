@@ -69,7 +69,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap
-from uavthreat_env.validation import as_generator, check_cell_ids, check_int
+from uavthreat_env.validation import (
+    as_generator,
+    check_cell_ids,
+    check_int,
+    check_probabilities,
+    check_real,
+)
 
 from .bellman_ford import cost_to_go
 from .checks import check_risk
@@ -140,12 +146,14 @@ class AsyncBellmanFordResult:
 
 # --------------------------------------------------------------------------- driver
 def _check_pair(name: str, value: object, low_min: float) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in value)  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name}={value!r} is not a (low, high) pair of times: e.g. (0.5, 1.5)."
-        ) from None
+    # two real numbers (a bool, string or complex is refused, not cast: float() parsed "1.5"
+    # and dropped an imaginary part)
+    pair = list(np.ravel(value)) if isinstance(value, np.ndarray) and value.ndim == 1 else None
+    pair = list(value) if isinstance(value, (tuple, list)) else pair
+    if pair is None or len(pair) != 2:
+        raise ValueError(f"{name}={value!r} is not a (low, high) pair of times: e.g. (0.5, 1.5).")
+    hint = "give a (low, high) pair of times, e.g. (0.5, 1.5)"
+    lo, hi = (check_real(f"{name}[{k}]", v, finite=False, hint=hint) for k, v in enumerate(pair))
     if not (math.isfinite(lo) and math.isfinite(hi)) or lo < low_min or hi < lo or hi <= 0.0:
         raise ValueError(
             f"{name}={value!r} must satisfy {low_min} <= low <= high, high > 0, both finite "
@@ -180,25 +188,22 @@ def _check_changes(risk: RiskMap, changes: object, c: float) -> tuple[list[float
     for k, ch in enumerate(changes):
         if not isinstance(ch, MapChange):
             raise ValueError(f"changes[{k}]={ch!r} is not a MapChange(time, cells, p_kill).")
-        try:
-            t = float(ch.time)
-        except (TypeError, ValueError):
-            raise ValueError(f"changes[{k}].time={ch.time!r} is not a number.") from None
-        if not math.isfinite(t) or t < 0.0 or (times and t < times[-1]):
+        t = check_real(f"changes[{k}].time", ch.time, hint="give a time >= 0")
+        if t < 0.0 or (times and t < times[-1]):
             raise ValueError(
                 f"changes[{k}].time={ch.time!r} must be finite, >= 0 and not before the previous "
                 "change: give the schedule in time order."
             )
         idx = check_cell_ids(f"changes[{k}].cells", ch.cells, n, ndim=None).reshape(-1)
+        # real probabilities (a complex, bool or string P(S) is refused, not cast)
+        p = check_probabilities(f"changes[{k}].p_kill", ch.p_kill)
         try:
-            p = np.broadcast_to(np.asarray(ch.p_kill, dtype=np.float64), idx.shape)
-        except (TypeError, ValueError):
+            p = np.broadcast_to(p, idx.shape)
+        except ValueError:
             raise ValueError(
                 f"changes[{k}].p_kill={ch.p_kill!r} does not fit its {idx.size} cells: give one "
                 "P(S) per cell or a scalar."
             ) from None
-        if not np.all(np.isfinite(p)) or np.any((p < 0.0) | (p > 1.0)):
-            raise ValueError(f"changes[{k}].p_kill must be finite and in [0, 1].")
         times.append(t)
         maps.append(maps[-1].with_p_kill(idx, p))
     return times, maps
@@ -318,18 +323,10 @@ def _check_timing(
     """The run's :class:`Timing` and the sample spacing, checked (see the parameters of
     :func:`simulate_async_bellman_ford`)."""
     lo, hi = _check_pair("delay", delay, 0.0)
-    try:
-        wake_hi = float(wake_delay)
-    except (TypeError, ValueError):
-        raise ValueError(f"wake_delay={wake_delay!r} is not a number: give a time >= 0.") from None
-    if not math.isfinite(wake_hi) or wake_hi < 0.0:
-        raise ValueError(f"wake_delay={wake_delay!r} must be finite and >= 0 [simulated time].")
-    try:
-        dt = float(sample_dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"sample_dt={sample_dt!r} is not a number: give a time > 0.") from None
-    if not math.isfinite(dt) or dt <= 0.0:
-        raise ValueError(f"sample_dt={sample_dt!r} must be finite and > 0 [simulated time].")
+    wake_hi = check_real("wake_delay", wake_delay, 0.0, hint="give a time >= 0 [simulated time]")
+    dt = check_real("sample_dt", sample_dt, 0.0, hint="give a time > 0 [simulated time]")
+    if dt == 0.0:
+        raise ValueError(f"sample_dt={sample_dt!r} must be > 0 [simulated time].")
     max_events = check_int("max_events", max_events, lo=1, hi=2**62)  # an int64 in the kernel
     return Timing(lo, hi, wake_hi, 1e-9, max_events), dt
 

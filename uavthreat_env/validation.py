@@ -298,7 +298,7 @@ def check_probabilities(
     if arr.size:
         bad = ~((arr >= 0.0) & (arr <= 1.0))  # NaN fails both comparisons
         if bad.any():
-            v = arr[bad].reshape(-1)[0]
+            v = float(arr[bad].reshape(-1)[0])  # 1.5, not np.float64(1.5)
             raise error(f"{name} has entry {v!r} outside [0, 1]: give probabilities in [0, 1].")
     return arr
 

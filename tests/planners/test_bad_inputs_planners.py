@@ -614,6 +614,25 @@ def test_bad_inputs__simulate_async_bellman_ford(kind, arg, bad):
     )
 
 
+@pytest.mark.parametrize(
+    "value",
+    [("0.5", "1.5"), (True, 2.0), (0.5, 1.5 + 2j), np.array([0.5 + 1j, 1.5]), np.array([1 + 2j])],
+)
+def test_bad_inputs__async_delays_are_pairs_of_real_numbers(value):
+    # float() parsed "0.5", took True for 1.0 and dropped an imaginary part (a ComplexWarning)
+    with pytest.raises(
+        ValueError, match=r"^delay(\[[01]\])?=.* (is not a real number|is not a \(low, high\))"
+    ):
+        simulate_async_bellman_ford(RISKS["square8"], 11, delay=value)
+
+
+@pytest.mark.parametrize("value", ["0.5", True, np.bool_(True), 1 + 0j, np.complex128(0.5)])
+@pytest.mark.parametrize("arg", ["wake_delay", "sample_dt"])
+def test_bad_inputs__async_times_are_real_numbers(arg, value):
+    with pytest.raises(ValueError, match=rf"^{arg}=.* is not a real number"):
+        simulate_async_bellman_ford(RISKS["square8"], 11, **{arg: value})
+
+
 def test_bad_inputs__planners_summary():
     print("\n" + summary())
     assert sum(COUNTS.values()) > 0

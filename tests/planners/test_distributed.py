@@ -173,7 +173,10 @@ def test_distributed__docstring_example_runs():
         ),
         ({"changes": [MapChange(1.0, [99], 0.5)]}, "outside"),
         ({"changes": [MapChange(1.0, [0.5], 0.5)]}, "cells has entries of type float64"),
-        ({"changes": [MapChange(1.0, [1], 1.5)]}, "p_kill must be"),
+        ({"changes": [MapChange(1.0, [1], 1.5)]}, r"changes\[0\].p_kill has entry 1.5 outside"),
+        ({"changes": [MapChange(1.0, [1], 0.5 + 1j)]}, r"p_kill has dtype complex128"),
+        ({"changes": [MapChange("1.0", [1], 0.5)]}, r"changes\[0\].time='1.0' is not a real"),
+        ({"changes": [MapChange(True, [1], 0.5)]}, r"changes\[0\].time=True is not a real"),
         ({"changes": [MapChange(1.0, [1, 2], [0.1, 0.2, 0.3])]}, "does not fit"),
     ],
 )
