@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uavthreat_env.validation import is_int
+from uavthreat_env.validation import check_reals, is_int
 
 from .turns import check_length
 
@@ -214,7 +214,7 @@ class RefinedPath:
 
         ``s`` is clipped to ``[0, length]``. At a junction the later segment is used.
         """
-        s_arr = np.asarray(s, dtype=np.float64).reshape(-1)
+        s_arr = check_reals("s", s, what="arc lengths in metres").reshape(-1)
         if not np.all(np.isfinite(s_arr)):
             raise ValueError("s has NaN or infinite arc lengths: give finite lengths in metres.")
         s_arr = np.clip(s_arr, 0.0, self.length)

@@ -50,6 +50,7 @@ __all__ = [
     "check_probabilities",
     "check_probability",
     "check_real",
+    "check_reals",
     "check_seed",
     "is_int",
     "try_asarray",
@@ -273,6 +274,27 @@ def check_cell_ids(
     return arr
 
 
+def check_reals(
+    name: str,
+    values: object,
+    *,
+    what: str = "real numbers",
+    error: type[ValueError] = ValueError,
+) -> NDArray[np.float64]:
+    """A float64 array of ``values`` (any shape), which must hold integers or floats: complex,
+    bool, string and object arrays are refused, never cast (NaN and infinities are the
+    caller's to check)."""
+    raw = try_asarray(values)
+    if raw is None:
+        raise error(f"{name} is not an array: give {what}.")
+    if raw.dtype.kind not in "iuf":
+        raise error(
+            f"{name} has dtype {raw.dtype}: give {what} "
+            "(complex, bool, string and object arrays are refused)."
+        )
+    return raw.astype(np.float64)
+
+
 def check_probabilities(
     name: str,
     values: object,
@@ -281,15 +303,7 @@ def check_probabilities(
     error: type[ValueError] = ValueError,
 ) -> NDArray[np.float64]:
     """A float64 array of probabilities in ``[0, 1]`` (complex, object, bool and NaN refused)."""
-    raw = try_asarray(values)
-    if raw is None:
-        raise error(f"{name} is not an array of probabilities: give reals in [0, 1].")
-    if raw.dtype.kind not in "iuf":
-        raise error(
-            f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1] "
-            "(complex, bool, string and object arrays are refused)."
-        )
-    arr = raw.astype(np.float64)
+    arr = check_reals(name, values, what="real probabilities in [0, 1]", error=error)
     if shape is not None and arr.shape != tuple(shape):
         if arr.ndim == 0 and len(shape) == 1:
             arr = np.full(shape, float(arr))

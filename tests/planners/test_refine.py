@@ -430,3 +430,16 @@ def test_sample__bad_arguments():
         curve.sample(0.0)
     with pytest.raises(ValueError, match="NaN"):
         curve.evaluate([np.nan])
+
+
+@pytest.mark.parametrize(
+    ("s", "shown"),
+    [("0.5", "<U3"), ([True], "bool"), ([0.5 + 1j], "complex128"), ([None], "object")],
+)
+def test_refine__evaluate_takes_real_arc_lengths_only(s, shown):
+    # "0.5" was parsed, True taken for 1.0 m and a complex length lost its imaginary part
+    curve = refine_path(SquareGrid(2, 2, 4), [0, 1, 3], 0.2)
+    with pytest.raises(ValueError, match=rf"^s has dtype {shown}: give arc lengths in metres"):
+        curve.evaluate(s)
+    pts, _ = curve.evaluate([0, 1])  # integers are lengths too
+    assert pts.shape == (2, 2)
