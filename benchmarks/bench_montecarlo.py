@@ -22,10 +22,17 @@ Prints markdown tables:
    ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss``; "before MC" is the worker's own peak
    after imports and building the scenario and paths, so the difference is monte_carlo's.
 
+4. ``--moving [--compare-with PATH ...]``: ``monte_carlo`` of the paths of 1-2 with the threats
+   moving (``threat_speed`` 0.3; 50,000 episodes or ``--episodes``), stepped one step at a
+   time as such maps are; with ``--compare-with`` the same workload (this file's code) runs on
+   another checkout too (e.g. ``git worktree add ../old HEAD~1``), in turns, in subprocesses,
+   and the counts must be the same.
+
 The paths of 1-2 are the three ``disjoint`` paths with c = 0.1 (Eq. 7) on ``paper_section8(0)``,
 the routes of Figure 6.9's setting, latent model. Run: ``python benchmarks/bench_montecarlo.py
 [--episodes N] [--chunks 8192 32768 ...]`` or ``python benchmarks/bench_montecarlo.py --memory
-[--sizes 300 1000 2000] [--episodes N]``. The machine is shared: compare rows of one run.
+[--sizes 300 1000 2000] [--episodes N]`` or ``python benchmarks/bench_montecarlo.py --moving
+[--compare-with PATH]``. The machine is shared: compare rows of one run.
 """
 
 from __future__ import annotations
@@ -198,6 +205,60 @@ def memory_table(sizes: list[int], episodes: int) -> None:
     print(table(rows))
 
 
+def _moving_once(episodes: int) -> tuple[float, list[int]]:
+    """Seconds and counts of ``monte_carlo`` of the §8 paths with threats moving (speed 0.3)."""
+    import dataclasses
+
+    sc = dataclasses.replace(paper_section8(0, model="latent", n_uavs=3), threat_speed=0.3)
+    paths = section8_paths(sc)
+    monte_carlo(sc, paths, 500, seed=0, progress=False)  # compile / load the kernels
+    t0 = time.perf_counter()
+    rep = monte_carlo(sc, paths, episodes, seed=1, progress=False)
+    return time.perf_counter() - t0, rep.counts.tolist()
+
+
+def moving_table(episodes: int, compare_with: list[str], rounds: int = 3) -> None:
+    """Item 4: this tree and each ``compare_with`` checkout in turns, ``rounds`` times."""
+    trees = [("this tree", None)] + [(path, path) for path in compare_with]
+    times: dict[str, list[float]] = {name: [] for name, _ in trees}
+    counts: dict[str, list[int]] = {}
+    for _ in range(rounds):
+        for name, path in trees:
+            env = dict(os.environ)
+            if path is not None:
+                if not os.path.isdir(os.path.join(path, "uavthreat_env")):
+                    raise SystemExit(f"--compare-with {path}: no uavthreat_env package there.")
+                env["PYTHONPATH"] = os.path.abspath(path)
+            out = subprocess.run(
+                [sys.executable, __file__, "--moving-worker", str(episodes)],
+                env=env, capture_output=True, text=True, check=True,
+            )  # fmt: skip
+            dt, got = json.loads(out.stdout.strip().splitlines()[-1])
+            times[name].append(dt)
+            counts[name] = got
+    base = float(np.median(times["this tree"]))
+    rows = []
+    for name, _ in trees:
+        med = float(np.median(times[name]))
+        rows.append(
+            {
+                "tree": name,
+                "time [s] (median)": f"{med:.2f}",
+                "episodes/s": f"{episodes / med:,.0f}",
+                "this tree is faster by": f"{med / base:.2f}x",
+                "rounds [s]": ", ".join(f"{t:.2f}" for t in times[name]),
+                "counts": counts[name],
+            }
+        )
+    same = len({json.dumps(c) for c in counts.values()}) == 1
+    print(
+        f"## Monte Carlo with moving threats (speed 0.3), {episodes:,} episodes x 3 UAVs "
+        f"(§8 map, latent, disjoint paths c = 0.1), {rounds} rounds in turns\n"
+    )
+    print(table(rows) + "\n")
+    print(f"the same counts in every tree: {same}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -208,7 +269,16 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000, 2000])
     ap.add_argument("--memory-worker", nargs=2, help=argparse.SUPPRESS)
     ap.add_argument("--memory-child", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--moving", action="store_true", help="the moving-threats table (item 4)")
+    ap.add_argument("--compare-with", action="append", default=[], metavar="PATH")
+    ap.add_argument("--rounds", type=int, default=3, help="--moving: turns per tree")
+    ap.add_argument("--moving-worker", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.moving_worker is not None:
+        print(json.dumps(_moving_once(args.moving_worker)))
+        return None
+    if args.moving:
+        return moving_table(args.episodes or 50_000, args.compare_with, args.rounds)
     if args.memory_worker is not None:
         return _memory_worker(args.memory_worker[0], int(args.memory_worker[1]), args.episodes)
     if args.memory_child is not None:

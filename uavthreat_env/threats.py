@@ -71,13 +71,30 @@ def move_threats(stepped, truth, valid_nb, deg, speed, scratch, rs):
 
 @numba.njit(cache=True)
 def propagate_belief(stepped, belief_occ, belief_row, valid_nb, deg, speed, scratch):
-    """b'_j = 1 - prod_i (1 - b_i T_ij) with T_jj = 1 - speed, T_ij = speed / deg(i) (same motion model)."""
+    """b'_j = 1 - prod_i (1 - b_i T_ij) with T_jj = 1 - speed, T_ij = speed / deg(i) (same motion model).
+
+    A row equal to the last one pushed through (without evidence every episode's belief is the
+    same function of its age, so in lockstep all rows are equal) takes that row's result, the
+    same numbers bit for bit, at the cost of a comparison instead of a pass over the map.
+    """
     B = stepped.shape[0]
     n = belief_occ.shape[1]
+    last = np.empty((2, n))  # the last row pushed through, before and after
+    have = False
     for b in range(B):
         if not stepped[b]:
             continue
         r = belief_row[b]
+        if have:
+            same = True
+            for j in range(n):
+                if belief_occ[r, j] != last[0, j]:
+                    same = False
+                    break
+            if same:
+                for j in range(n):
+                    belief_occ[r, j] = last[1, j]
+                continue
         for j in range(n):
             keep = 1.0 - belief_occ[r, j] * (1.0 - speed) if deg[j] > 0 else 1.0 - belief_occ[r, j]
             for k in range(deg[j]):
@@ -87,7 +104,11 @@ def propagate_belief(stepped, belief_occ, belief_row, valid_nb, deg, speed, scra
                 keep *= 1.0 - belief_occ[r, i] * speed / deg[i]
             scratch[j] = 1.0 - keep
         for j in range(n):
-            belief_occ[r, j] = min(max(scratch[j], 0.0), 1.0)
+            last[0, j] = belief_occ[r, j]
+            v = min(max(scratch[j], 0.0), 1.0)
+            last[1, j] = v
+            belief_occ[r, j] = v
+        have = True
 
 
 def reading_posterior(

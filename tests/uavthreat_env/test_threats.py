@@ -96,3 +96,36 @@ def test_threats__propagation_is_identity_without_motion_and_stays_a_probability
     np.testing.assert_allclose(b, b0)
     propagate_belief(np.ones(2, dtype=bool), b, rows, valid, deg, 0.7, np.zeros(g.n_cells))
     assert ((b >= 0) & (b <= 1)).all() and not np.allclose(b, b0)
+
+
+def _propagated(b, valid, deg, speed):
+    """b'_j = 1 - prod_i (1 - b_i T_ij) of one belief row, in numpy (the module doc's formula)."""
+    out = np.empty_like(b)
+    for j in range(b.size):
+        keep = 1.0 - b[j] * (1.0 - speed) if deg[j] > 0 else 1.0 - b[j]
+        for i in valid[j, : deg[j]]:
+            keep *= 1.0 - b[i] * speed / deg[i]
+        out[j] = min(max(1.0 - keep, 0.0), 1.0)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_threats__equal_rows_take_the_result_of_the_first_bit_for_bit(seed):
+    # rows equal to the last one pushed through copy its result; any other row, or one equal
+    # but for its last cell, or one of an episode that does not step, is its own
+    rng = np.random.default_rng(seed)
+    g = SquareGrid(4, 5)
+    valid, deg = _tables(g)
+    base = rng.random(g.n_cells)
+    last_cell = base.copy()
+    last_cell[-1] = 1.0 - last_cell[-1]
+    kinds = [base, base, last_cell, base, rng.random(g.n_cells), base, base]
+    b = np.array(kinds)
+    stepped = np.ones(len(kinds), dtype=bool)
+    stepped[5] = False
+    want = [_propagated(r, valid, deg, 0.4) if s else r for r, s in zip(b, stepped, strict=True)]
+    rows = rng.permutation(len(kinds)).astype(np.int64)  # episode e flies belief row rows[e]
+    got = b.copy()
+    propagate_belief(stepped[rows], got, rows, valid, deg, 0.4, np.zeros(g.n_cells))
+    for r in range(len(kinds)):
+        assert (got[r] == want[r]).all(), r
