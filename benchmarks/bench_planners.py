@@ -177,7 +177,8 @@ def query_times(repeats: int) -> list[dict]:
     ``plan_path`` per vehicle and one exact evaluation per team).
     """
     from planners.team import strategies
-    from planners.team.strategies import optimize_paths, p_at_least, penalty_sweep
+    from planners.team.scores import p_at_least
+    from planners.team.strategies import optimize_paths, penalty_sweep
     from uavthreat_env import RiskMap
     from uavthreat_env.scenarios import paper_section8
 

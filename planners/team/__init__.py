@@ -9,6 +9,7 @@
 - :mod:`~planners.team.queries`: :class:`TargetPlanner`, many plans toward one target of one map
   from shared weights and remembered labels (the strategies' inner loop).
 - :mod:`~planners.team.search`: the compiled loops of the penalty sweep and the local search.
+- :mod:`~planners.team.scores`: the work kept per map (exact team scores, planners, tables).
 """
 
 from .disjoint import disjoint_paths

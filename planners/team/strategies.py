@@ -24,10 +24,8 @@ the safest path for each UAV is the best for every k.
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,20 +34,18 @@ from uavthreat_env.exact import (
     MAX_EXACT_STATES,
     EvaluationError,
     conditional_presence,
-    entry_survival,
-    exact_outcome,
     team_conditioned,
-    team_outcome,
 )
 from uavthreat_env.risk import RiskMap, exposure, kill_probability
 from uavthreat_env.validation import check_choice, check_int
 
-from ..api import METHODS, plan_path
+from ..api import plan_path
 from ..checks import check_endpoints, check_n_uavs, check_risk
 from ..path import NoPathError, Path, make_path, path_from_cells
 from ..weights import MAX_PENALTY, as_reals, check_c, link_weights
 from .disjoint import disjoint_cells, disjoint_paths
-from .queries import TargetPlanner, avoiding_by_plans
+from .queries import avoiding_by_plans
+from .scores import map_cache, planner_of, scores_of, tables_of
 from .search import OK, greedy_replace, join_paths, split_paths
 from .sequential import plan_team
 
@@ -62,9 +58,6 @@ __all__ = [
     "disjoint_paths",
     "optimize_paths",
     "OptimizeResult",
-    "p_at_least",
-    "MAP_CACHE_MAPS",
-    "clear_map_cache",
 ]
 
 STRATEGIES = ("same", "sequential-penalty", "disjoint", "optimize")
@@ -87,98 +80,6 @@ def _check_k(k: object, m: int) -> int:
         hi=m,
         hint=f"the mission succeeds when at least k of the n_uavs={m} UAVs arrive, 1 <= k <= n_uavs",
     )
-
-
-def p_at_least(risk: RiskMap, paths: Sequence[Path], k: int) -> float:
-    """Exact P(at least ``k`` of the UAVs on ``paths`` arrive) (the strategies' score)."""
-    return float(min(1.0, exact_outcome(risk, paths)[k:].sum()))
-
-
-#: Maps whose work (planners with their labels, team scores, disjoint and conditioned paths)
-#: is kept between calls, most recent first: users evaluate strategies by calling
-#: :func:`team_paths`, :func:`penalty_sweep` and :func:`optimize_paths` many times on one map.
-MAP_CACHE_MAPS = 2
-
-_MAP_CACHE: OrderedDict[int, tuple[RiskMap, dict[Any, Any]]] = OrderedDict()
-
-
-def _map_cache(risk: RiskMap) -> dict[Any, Any]:
-    """The kept work of ``risk`` (by identity: a RiskMap is immutable), the last
-    ``MAP_CACHE_MAPS`` maps only. Every entry is a deterministic function of the map and its
-    key, so a result from the cache is the one a fresh computation would give."""
-    entry = _MAP_CACHE.get(id(risk))
-    if entry is None or entry[0] is not risk:
-        entry = (risk, {})
-        _MAP_CACHE[id(risk)] = entry
-        while len(_MAP_CACHE) > MAP_CACHE_MAPS:
-            _MAP_CACHE.popitem(last=False)
-    _MAP_CACHE.move_to_end(id(risk))
-    return entry[1]
-
-
-def clear_map_cache() -> None:
-    """Forget the work kept between calls (see :data:`MAP_CACHE_MAPS`)."""
-    _MAP_CACHE.clear()
-
-
-def _scores_of(risk: RiskMap, k: int) -> _Scores:
-    cache = _map_cache(risk)
-    score = cache.get(("scores", k))
-    if score is None:
-        score = cache[("scores", k)] = _Scores(risk, k)
-    return score
-
-
-class _Scores:
-    """:func:`p_at_least` of one map and k, remembered per (ordered) team of paths.
-
-    Teams are lists of ``Path`` or of cell arrays. Scored by the compiled exact DP on the
-    map's per-cell tables (:func:`uavthreat_env.exact.team_outcome`, the floats of
-    :func:`p_at_least`), or by :func:`p_at_least` itself for a path that enters a cell
-    twice (and for too many joint states, which it refuses by name). A sweep and the local
-    search meet the same teams many times; a team in the same order gets the same float.
-    """
-
-    def __init__(self, risk: RiskMap, k: int) -> None:
-        self.risk, self.k = risk, k
-        self.tables = _tables_of(risk)
-        self._memo: dict[tuple[bytes, ...], float] = {}
-
-    def __call__(self, paths: Sequence[Path] | Sequence[NDArray[np.int64]]) -> float:
-        cells = [np.asarray(getattr(p, "cells", p), dtype=np.int64) for p in paths]
-        key = tuple(c.tobytes() for c in cells)
-        score = self._memo.get(key)
-        if score is None:
-            score = self._memo[key] = self._score(cells)
-        return score
-
-    def _score(self, cells: list[NDArray[np.int64]]) -> float:
-        flat, bounds = join_paths(cells)
-        out = np.empty(len(cells) + 1)
-        st = team_outcome(flat, bounds, *self.tables, MAX_EXACT_STATES, out)
-        if st != 0:
-            return p_at_least(self.risk, cells, self.k)
-        return float(min(1.0, out[self.k :].sum()))  # as p_at_least sums it
-
-
-def _tables_of(risk: RiskMap) -> tuple:
-    cache = _map_cache(risk)
-    tables = cache.get("tables")
-    if tables is None:
-        tables = cache["tables"] = entry_survival(risk)
-    return tables
-
-
-def _planner(risk: RiskMap, o: int, t: int, c: float, method: str):
-    """``plan(penalty=None) -> Path`` from ``o`` to ``t``: plan_path's answer, weights built once."""
-    check_choice("method", method, METHODS)
-    if method == "bellman-ford":
-        cache = _map_cache(risk)
-        target_planner = cache.get(("planner", t, c))
-        if target_planner is None:
-            target_planner = cache[("planner", t, c)] = TargetPlanner(risk, t, c)
-        return target_planner, lambda penalty=None: target_planner.plan(o, penalty)
-    return None, lambda penalty=None: plan_path(risk, o, t, c, method, penalty=penalty)
 
 
 # --------------------------------------------------------------------------- §7 sweep
@@ -216,10 +117,10 @@ def penalty_sweep(
     pens = _check_penalties(penalties)
     o, t = check_endpoints(risk, origin, target)
     c = check_c(c)
-    target_planner, plan = _planner(risk, o, t, c, method)
+    target_planner, plan = planner_of(risk, o, t, c, method)
     first = plan()
     scores, best, teams = _sweep(
-        risk, o, t, m, c, pens, method, target_planner, first, _scores_of(risk, k)
+        risk, o, t, m, c, pens, method, target_planner, first, scores_of(risk, k)
     )
     if target_planner is not None:  # the Path objects of the best team only
         paths = target_planner.plan_team(o, m, float(pens[best]), first=first)
@@ -249,7 +150,7 @@ def _sweep(risk, o, t, m, c, pens, method, target_planner, first, score):
     teams = None
     if target_planner is not None:
         key = ("sweep", o, t, c, m, score.k, pens.tobytes())
-        cache = _map_cache(risk)
+        cache = map_cache(risk)
         got = cache.get(key)
         if got is None:
             got = target_planner.sweep_cells(
@@ -362,9 +263,9 @@ def optimize_paths(
     c = check_c(c)
     max_rounds = check_int("max_rounds", max_rounds, lo=0)
     pens = _check_penalties(penalties)
-    target_planner, plan = _planner(risk, o, t, c, method)
-    score_of = _scores_of(risk, k)
-    cache = _map_cache(risk)
+    target_planner, plan = planner_of(risk, o, t, c, method)
+    score_of = scores_of(risk, k)
+    cache = map_cache(risk)
     # Teams are lists of cell arrays; Path objects are built for the result only.
     candidates: dict[str, list[NDArray[np.int64]]] = {}
     safest = None  # the Path, needed as the result of a single UAV only
@@ -447,7 +348,7 @@ def _conditioned_best(risk, o, t, c, k, method, others, target_planner):
     (cells), or None when that outcome is impossible or the target unreachable."""
     flat, bounds = join_paths(others)
     post = np.array(risk.p_occupied, dtype=np.float64)
-    st = team_conditioned(flat, bounds, *_tables_of(risk), MAX_EXACT_STATES, k - 1, post)
+    st = team_conditioned(flat, bounds, *tables_of(risk), MAX_EXACT_STATES, k - 1, post)
     if st == 3:
         return None  # the others never give exactly k - 1 arrivals
     try:

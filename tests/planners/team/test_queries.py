@@ -7,7 +7,8 @@ import pytest
 
 from planners import NoPathError, plan_path, plan_team
 from planners.team.queries import TargetPlanner
-from planners.team.strategies import p_at_least, penalty_sweep
+from planners.team.scores import p_at_least
+from planners.team.strategies import penalty_sweep
 from uavthreat_env import HexGrid, RiskMap, SquareGrid
 
 

@@ -9,11 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners import NoPathError, plan_path, plan_team
+from planners.team.scores import p_at_least
 from planners.team.strategies import (
     STRATEGIES,
     disjoint_paths,
     optimize_paths,
-    p_at_least,
     penalty_sweep,
     team_paths,
 )

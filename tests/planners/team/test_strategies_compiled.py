@@ -15,12 +15,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners import NoPathError, buckets, plan_path
+from planners.team.scores import clear_map_cache, p_at_least
 from planners.team.strategies import (
     DEFAULT_PENALTIES,
-    clear_map_cache,
     disjoint_paths,
     optimize_paths,
-    p_at_least,
     penalty_sweep,
 )
 from tests.fuzzing import examples
