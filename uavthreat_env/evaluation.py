@@ -346,10 +346,6 @@ def monte_carlo(
         n_events=len(sc.events),
         cap=chunk_size,
     )
-    chunk = min(chunk_size, episodes)
-    counts = np.zeros(m + 1, dtype=np.int64)
-    moves = 0
-    exposure = 0.0
     with _progress_bar(progress, episodes, "monte carlo") as advance:
         # one simulator for every batch (its per-map tables are built once); the seed's one
         # stream of draws continues batch after batch
@@ -357,7 +353,7 @@ def monte_carlo(
         # static threats neither changes what a fixed path meets)
         sim = BatchSim(
             sc,
-            n_envs=chunk,
+            n_envs=min(chunk_size, episodes),
             n_uavs=m,
             max_cycles=max_cycles,
             seed=rng,
@@ -365,25 +361,7 @@ def monte_carlo(
             loss_evidence=False,
             region=region,
         )
-        done_eps = 0
-        while done_eps < episodes:
-            b = min(chunk, episodes - done_eps)
-            if done_eps:
-                sim.reset(seed=rng)
-            # a last, partial batch flies its first b episodes only
-            part = None if b == chunk else np.arange(chunk) < b
-            if sim.shared_belief:
-                # episode by episode in the step kernel (BatchSim.run): the same dynamics as
-                # step(), with each episode's state kept in cache
-                sim.run(table, episodes=part)
-            else:
-                # moving threats act between steps: every episode steps together
-                _step_table(sim, table, part)
-            moves += int(sim.flight_time[:b].sum())
-            counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
-            exposure += float(sim.exposure[:b].sum())
-            done_eps += b
-            advance(b)
+        counts, moves, exposure = _fly_batches(sim, table, episodes, rng, advance)
     return _counted_report(
         counts,
         episodes,
@@ -393,6 +371,39 @@ def monte_carlo(
         seed=seed_value,
         chunk_size=chunk_size,
     )
+
+
+def _fly_batches(
+    sim: Any,
+    table: NDArray[np.int64],
+    episodes: int,
+    rng: np.random.Generator,
+    advance: Callable[[int], object],
+) -> tuple[NDArray[np.int64], int, float]:
+    """``(counts of arrivals, moves flown, exposure)`` of ``episodes`` episodes flying the
+    (S, m) direction ``table`` on ``sim`` (just made), batch after batch of ``sim.n_envs``."""
+    chunk, m = sim.n_envs, sim.n_uavs
+    counts = np.zeros(m + 1, dtype=np.int64)
+    moves, exposure, done_eps = 0, 0.0, 0
+    while done_eps < episodes:
+        b = min(chunk, episodes - done_eps)
+        if done_eps:
+            sim.reset(seed=rng)
+        # a last, partial batch flies its first b episodes only
+        part = None if b == chunk else np.arange(chunk) < b
+        if sim.shared_belief:
+            # episode by episode in the step kernel (BatchSim.run): the same dynamics as
+            # step(), with each episode's state kept in cache
+            sim.run(table, episodes=part)
+        else:
+            # moving threats act between steps: every episode steps together
+            _step_table(sim, table, part)
+        moves += int(sim.flight_time[:b].sum())
+        counts += np.bincount(sim.arrived[:b].sum(axis=1), minlength=m + 1)
+        exposure += float(sim.exposure[:b].sum())
+        done_eps += b
+        advance(b)
+    return counts, moves, exposure
 
 
 def _step_table(sim: Any, table: NDArray[np.int64], part: NDArray[np.bool_] | None) -> None:
