@@ -336,8 +336,7 @@ class BatchSim:
         self._scratch_b = np.zeros((3, m), dtype=bool)  # per-UAV flags of the step in the kernel
         self._scratch_i = np.zeros(n, dtype=np.int16)
         self._scratch_f = np.zeros(n, dtype=np.float64)
-        self._rs = np.zeros(4, dtype=np.uint64)
-        self._seed(seed)
+        self.reseed(seed)
         self.reset_episodes(np.ones(B, dtype=bool))
 
     # ------------------------------------------------------------------ helpers
@@ -347,14 +346,6 @@ class BatchSim:
         episode has its own belief row and the whole threat field is drawn at reset."""
         evidence = self.report_every is not None or self.loss_evidence or self.sensor_radius > 0
         return self.threat_speed > 0.0 or evidence
-
-    def _seed(self, seed: object) -> None:
-        # numpy-level draws (reports) use ``rng``; the kernels use the xoshiro256+ state seeded from it
-        self.rng = as_generator(seed, "seed", error=SimError)
-        state = self.rng.integers(0, 2**63, size=4, dtype=np.int64).astype(np.uint64) * np.uint64(
-            2
-        ) + np.uint64(1)
-        self._rs[:] = state
 
     def _rules(self) -> tuple:
         """The fields of :class:`~uavthreat_env.sim_state.Rules`, in order, as the plain tuple the
@@ -419,11 +410,13 @@ class BatchSim:
             self.reseed(seed)
         self.reset_episodes(np.ones(self.n_envs, dtype=bool))
 
-    def reseed(self, seed: int | np.random.Generator) -> None:
+    def reseed(self, seed: int | np.random.Generator | None) -> None:
         """Re-seed the simulator's generator without resetting any episode (the next draws,
-        e.g. of :meth:`reset_episodes`, come from ``seed``)."""
-        self._rs = np.zeros(4, dtype=np.uint64)
-        self._seed(seed)
+        e.g. of :meth:`reset_episodes`, come from ``seed``; None: fresh entropy)."""
+        # numpy-level draws (reports) use ``rng``; the kernels the xoshiro256+ state seeded from it
+        self.rng = as_generator(seed, "seed", error=SimError)
+        state = self.rng.integers(0, 2**63, size=4, dtype=np.int64).astype(np.uint64)
+        self._rs = state * np.uint64(2) + np.uint64(1)  # odd words, never all zero
 
     def reset_episodes(self, mask: ArrayLike) -> None:
         """Reset the episodes where ``mask`` (B,) is True (autoreset of finished episodes)."""
