@@ -35,11 +35,9 @@ loop keeps answering ``/api/info`` and job polls while the machine computes.
 from __future__ import annotations
 
 import contextlib
-import errno
 import logging
 import os
 import tempfile
-import urllib.parse
 from collections.abc import AsyncIterator, Callable
 from functools import partial
 from pathlib import Path as FilePath
@@ -104,7 +102,12 @@ from uavthreat.web.plans import (
 )
 from uavthreat.web.provenance import mission_hash, plan_hash
 from uavthreat.web.replay import MAX_STEPS, SIMULATE_KEYS, simulate
-from uavthreat.web.uploads import read_scenario_file, scenario_file_error
+from uavthreat.web.uploads import (
+    attachment_header,
+    read_scenario_file,
+    save_error,
+    scenario_file_error,
+)
 from uavthreat.web.warmup import WarmUp
 from uavthreat_env import RISK_MODELS, Scenario, occupancy_posterior
 from uavthreat_env.scenarios import ScenarioFileError, save_scenario, scenario_names
@@ -262,7 +265,7 @@ class WebApp:
                 with contextlib.suppress(OSError):
                     d.rmdir()
             if isinstance(exc, OSError):
-                raise _save_error(exc, value, path, self.root) from None
+                raise save_error(exc, value, path, self.root) from None
             raise
         rel = os.fspath(path.relative_to(self.root))
         return {"path": rel, "bytes": path.stat().st_size}
@@ -277,7 +280,7 @@ class WebApp:
         return Response(
             data,
             media_type="application/octet-stream",
-            headers={"content-disposition": _attachment(sc.name, ".npz")},
+            headers={"content-disposition": attachment_header(sc.name, ".npz")},
         )
 
     def fuse(self, body: dict) -> dict[str, Any]:
@@ -389,44 +392,6 @@ class WebApp:
 
         job = Job("plan", work, total=len(strategies_of(check_team(team)["strategy"])))
         return Pending(job, HTMLResponse)
-
-
-_SAVE_ADVICE = {
-    errno.EEXIST: "a part of it is a file, not a directory: choose another directory",
-    errno.ENOTDIR: "a part of it is a file, not a directory: choose another directory",
-    errno.EISDIR: "it is a directory: give a file name ending in .npz",
-    errno.ENAMETOOLONG: "a name in it is too long: give a shorter file name",
-    errno.EACCES: "the server may not write there: choose another directory",
-    errno.EPERM: "the server may not write there: choose another directory",
-    errno.EROFS: "the file system is read-only: choose another directory",
-    errno.ENOSPC: "the disk is full: free space or choose another disk",
-}
-
-
-def _save_error(exc: OSError, value: str, path: FilePath, root: FilePath) -> WebError:
-    """A 400 naming ``path`` for an ``OSError`` of a save: the reason in words and what to do,
-    the failing part of the path only when it is the file or one of its directories (never
-    the hidden temporary file the atomic write uses)."""
-    reason = exc.strerror or type(exc).__name__
-    failed = FilePath(os.fsdecode(exc.filename)) if exc.filename is not None else None
-    if failed is not None and not failed.is_absolute():
-        failed = root / failed
-    if failed is not None and (failed == path or failed in path.parents) and failed != root:
-        reason = f"{os.fspath(failed.relative_to(root))!r}: {reason}"
-    advice = _SAVE_ADVICE.get(exc.errno, "choose another path")
-    return WebError(f"path {value!r} cannot be written ({reason}): {advice}.")
-
-
-def _attachment(name: str, suffix: str) -> str:
-    """A ``content-disposition`` naming the file after ``name``: letters, digits, ``-`` and
-    ``_`` kept (others as ``_``), as UTF-8 in ``filename*`` (RFC 5987) with an ASCII
-    ``filename`` for clients without it (headers are Latin-1: "任务" cannot go in as it is)."""
-    kept = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
-    plain = "".join(ch if ch.isascii() else "_" for ch in kept)
-    if not any(ch.isalnum() for ch in plain):
-        plain = "mission"
-    utf8 = urllib.parse.quote(f"{kept or 'mission'}{suffix}", safe="")
-    return f"attachment; filename=\"{plain}{suffix}\"; filename*=UTF-8''{utf8}"
 
 
 def _flag(body: dict, key: str) -> bool:

@@ -1,4 +1,5 @@
-"""Scenario files the page reads (uploads, files in the server's directory) in bounded memory.
+"""Scenario files the page reads (uploads, files in the server's directory) in bounded memory,
+and the words for the files it writes (a save's errors, a download's name).
 
 :func:`read_scenario_file` is :func:`uavthreat_env.scenarios.load_scenario` with the page's
 size limit as its ``max_cells``: the library checks the grid a file declares, and every
@@ -9,15 +10,23 @@ it (the upload, or its path in the server's directory), never a temporary path.
 
 from __future__ import annotations
 
+import errno
 import os
 import re
+import urllib.parse
 from pathlib import Path as FilePath
 
 from uavthreat.web.mission import MAX_SIDE, WebError, check_scenario_team
 from uavthreat_env import Scenario
 from uavthreat_env.scenarios import ScenarioFileError, load_scenario
 
-__all__ = ["MAX_CELLS", "read_scenario_file", "scenario_file_error"]
+__all__ = [
+    "MAX_CELLS",
+    "read_scenario_file",
+    "scenario_file_error",
+    "save_error",
+    "attachment_header",
+]
 
 #: Largest grid a file may declare (the page's limit on each side, squared).
 MAX_CELLS = MAX_SIDE * MAX_SIDE
@@ -46,3 +55,41 @@ def read_scenario_file(path: FilePath, shown_as: str) -> Scenario:
     except ScenarioFileError as exc:
         raise scenario_file_error(exc, path, shown_as) from None
     return check_scenario_team(sc, shown_as)
+
+
+_SAVE_ADVICE = {
+    errno.EEXIST: "a part of it is a file, not a directory: choose another directory",
+    errno.ENOTDIR: "a part of it is a file, not a directory: choose another directory",
+    errno.EISDIR: "it is a directory: give a file name ending in .npz",
+    errno.ENAMETOOLONG: "a name in it is too long: give a shorter file name",
+    errno.EACCES: "the server may not write there: choose another directory",
+    errno.EPERM: "the server may not write there: choose another directory",
+    errno.EROFS: "the file system is read-only: choose another directory",
+    errno.ENOSPC: "the disk is full: free space or choose another disk",
+}
+
+
+def save_error(exc: OSError, value: str, path: FilePath, root: FilePath) -> WebError:
+    """A 400 naming ``path`` for an ``OSError`` of a save: the reason in words and what to do,
+    the failing part of the path only when it is the file or one of its directories (never
+    the hidden temporary file the atomic write uses)."""
+    reason = exc.strerror or type(exc).__name__
+    failed = FilePath(os.fsdecode(exc.filename)) if exc.filename is not None else None
+    if failed is not None and not failed.is_absolute():
+        failed = root / failed
+    if failed is not None and (failed == path or failed in path.parents) and failed != root:
+        reason = f"{os.fspath(failed.relative_to(root))!r}: {reason}"
+    advice = _SAVE_ADVICE.get(exc.errno, "choose another path")
+    return WebError(f"path {value!r} cannot be written ({reason}): {advice}.")
+
+
+def attachment_header(name: str, suffix: str) -> str:
+    """A ``content-disposition`` naming the file after ``name``: letters, digits, ``-`` and
+    ``_`` kept (others as ``_``), as UTF-8 in ``filename*`` (RFC 5987) with an ASCII
+    ``filename`` for clients without it (headers are Latin-1: "任务" cannot go in as it is)."""
+    kept = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+    plain = "".join(ch if ch.isascii() else "_" for ch in kept)
+    if not any(ch.isalnum() for ch in plain):
+        plain = "mission"
+    utf8 = urllib.parse.quote(f"{kept or 'mission'}{suffix}", safe="")
+    return f"attachment; filename=\"{plain}{suffix}\"; filename*=UTF-8''{utf8}"
