@@ -211,8 +211,6 @@ def _as_paths(risk: RiskMap, paths: Sequence[object], c: float, m: int, name: st
     return out
 
 
-# The team planners' shared parameters (risk, origin, target, n_uavs, k, c) as penalty_sweep
-# has them: public keywords, spelt out in each signature.
 def _check_callback(callback: object) -> Callable[[], object] | None:
     if callback is not None and not callable(callback):
         raise ValueError(
@@ -221,6 +219,8 @@ def _check_callback(callback: object) -> Callable[[], object] | None:
     return callback
 
 
+# The team planners' shared parameters (risk, origin, target, n_uavs, k, c) as penalty_sweep
+# has them: public keywords, spelt out in each signature.
 def optimize_paths(
     risk: RiskMap,
     origin,
