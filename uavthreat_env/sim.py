@@ -338,6 +338,8 @@ class BatchSim:
         self._scratch_f = np.zeros(n, dtype=np.float64)
         self.reseed(seed)
         self.reset_episodes(np.ones(B, dtype=bool))
+        self._unseeded = seed is None  # the next reset draws fresh entropy: copies made meanwhile
+        # (pickle, deepcopy, SuperSuit's vector envs) fly their own episodes, as Gymnasium's do
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -403,9 +405,7 @@ class BatchSim:
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | np.random.Generator | None = None) -> None:
         """Reset every episode; ``seed`` (int or Generator) re-seeds the simulator's generator.
-
-        Without a seed the random stream simply continues (as Gymnasium's ``reset`` does).
-        """
+        Without a seed the random stream continues (as Gymnasium's ``reset`` does)."""
         if seed is not None:
             self.reseed(seed)
         self.reset_episodes(np.ones(self.n_envs, dtype=bool))
@@ -417,6 +417,7 @@ class BatchSim:
         self.rng = as_generator(seed, "seed", error=SimError)
         state = self.rng.integers(0, 2**63, size=4, dtype=np.int64).astype(np.uint64)
         self._rs = state * np.uint64(2) + np.uint64(1)  # odd words, never all zero
+        self._unseeded = False
 
     def reset_episodes(self, mask: ArrayLike) -> None:
         """Reset the episodes where ``mask`` (B,) is True (autoreset of finished episodes)."""
@@ -425,6 +426,8 @@ class BatchSim:
             raise SimError(
                 f"mask has shape {mask.shape} and dtype {mask.dtype}: give a ({self.n_envs},) bool array."
             )
+        if self._unseeded:  # the first reset after an unseeded construction
+            self.reseed(None)
         reset_kernel(mask, self._rules(), self._tables_args, self._state_args, self._rs)
         if self.sensor is not None:  # the UAVs read their surroundings from the origin
             fuse_sensing(mask, self._tables, self._state, self.sensor, self.rng)

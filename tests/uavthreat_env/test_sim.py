@@ -266,6 +266,27 @@ def test_sim__reset_with_seed_restarts_the_stream():
     assert first[0].shape == (500, 2)
 
 
+@pytest.mark.parametrize("reset", ["reset", "reset_episodes"])
+def test_sim__copies_of_an_unseeded_sim_draw_their_own_streams(reset):
+    # seeded from entropy at construction only, copies made before the first reset (pickle,
+    # deepcopy, SuperSuit's vector envs) replayed one stream; the first reset draws afresh
+    import copy
+    import pickle
+
+    def truths(sim):
+        getattr(sim, reset)(*([] if reset == "reset" else [np.ones(sim.n_envs, dtype=bool)]))
+        a = np.ones((sim.n_envs, 2), dtype=np.int64)
+        return [sim.step(a) and sim.truth.copy() for _ in range(5)]
+
+    new = BatchSim(box_scenario(), 64, threat_speed=0.5)
+    twins = [pickle.loads(pickle.dumps(new)), copy.deepcopy(new)]
+    assert not all(np.array_equal(x, y) for x, y in zip(*map(truths, twins), strict=True))
+    seeded = BatchSim(box_scenario(), 64, threat_speed=0.5, seed=3)
+    twins = [pickle.loads(pickle.dumps(seeded)), copy.deepcopy(seeded)]
+    for x, y in zip(*map(truths, twins), strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
 def test_sim__auto_reset_and_episode_mask():
     sc = line_scenario([0.0, 0.0, 0.0])
     sim = BatchSim(sc, 4, auto_reset=True, seed=0)

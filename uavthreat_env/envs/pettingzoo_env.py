@@ -291,10 +291,6 @@ class UAVThreatParallelEnv(SimAdapter, ParallelEnv):
             hint="give the mission time limit in steps",
             error=SimError,
         )
-        if seed is None and not self._has_reset:
-            # the first unseeded reset draws fresh entropy (as Gymnasium's np_random does): copies
-            # made before it (pickle, SuperSuit's vector envs) would replay one stream
-            seed = np.random.default_rng()
         self._sim.reset(seed)
         self._has_reset = True
         self.agents = self.possible_agents[:]

@@ -130,9 +130,6 @@ class UAVThreatTorchRLEnv(EnvBase):
         )  # fmt: skip
         self.config = self.sim.config
         self.with_state = with_state
-        # unseeded, the first reset draws fresh entropy: copies of a new env (deepcopy, pickle)
-        # would replay one stream
-        self._needs_entropy = seed is None
         s = self.sim
         self._replace_turns = self.masked_turns == "replace" and s.turn_limited
         m, A = s.n_uavs, s.n_actions
@@ -304,9 +301,6 @@ class UAVThreatTorchRLEnv(EnvBase):
                     "tensor, True for the episodes to reset."
                 )
             which = reset.reshape(B).cpu().numpy()
-        if self._needs_entropy:
-            self._needs_entropy = False
-            self.sim.reseed(np.random.default_rng())
         self.sim.reset_episodes(which.copy())
         self._term[which] = False
         self._trunc[which] = False
@@ -367,7 +361,6 @@ class UAVThreatTorchRLEnv(EnvBase):
         return self._output(res.reward, res.reward_terms)
 
     def _set_seed(self, seed: int | None) -> None:
-        self._needs_entropy = False
         self.sim.reset(seed)
         self._term[:] = False
         self._trunc[:] = False
