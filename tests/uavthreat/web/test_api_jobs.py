@@ -147,6 +147,20 @@ def test_montecarlo__progress_per_batch_and_the_numbers_of_monte_carlo(client):
         )
 
 
+def _cancel_stops_it_within_a_second(client, job_id: str) -> None:
+    """Cancel the running job ``job_id`` after its third step: it ends cancelled within a
+    second, with no result and steps left undone."""
+    while client.get(f"/api/jobs/{job_id}").json()["done"] < 3:
+        time.sleep(0.02)
+    t0 = time.monotonic()
+    assert client.post(f"/api/jobs/{job_id}/cancel").json()["job"] == job_id
+    while client.get(f"/api/jobs/{job_id}").json()["status"] == "running":
+        time.sleep(0.02)
+    state = client.get(f"/api/jobs/{job_id}").json()
+    assert state["status"] == "cancelled" and time.monotonic() - t0 < 1.0
+    assert state["result"] is None and state["done"] < state["total"]
+
+
 def test_montecarlo__a_cancel_stops_within_a_second(client):
     body = {
         "mission": mission_of("paper"),
@@ -154,15 +168,7 @@ def test_montecarlo__a_cancel_stops_within_a_second(client):
         "monte_carlo": {"episodes": 1_000_000, "seed": 0, "chunk_size": 1},
     }
     job = client.post("/api/montecarlo", json=body).json()
-    while client.get(f"/api/jobs/{job['job']}").json()["done"] < 3:
-        time.sleep(0.02)
-    t0 = time.monotonic()
-    assert client.post(f"/api/jobs/{job['job']}/cancel").json()["job"] == job["job"]
-    while client.get(f"/api/jobs/{job['job']}").json()["status"] == "running":
-        time.sleep(0.02)
-    state = client.get(f"/api/jobs/{job['job']}").json()
-    assert state["status"] == "cancelled" and time.monotonic() - t0 < 1.0
-    assert state["result"] is None and state["done"] < state["total"]
+    _cancel_stops_it_within_a_second(client, job["job"])
 
 
 def test_montecarlo__a_new_job_supersedes_the_running_one(client):
@@ -198,15 +204,7 @@ def test_evaluate__a_cancel_stops_its_monte_carlo_within_a_second(client):
     body = {**_evaluate_body(1_000_000, chunk_size=1), "background": True}
     job = client.post("/api/evaluate", json=body).json()
     assert job["total"] == 2 * 1_000_000  # a step per simulator batch
-    while client.get(f"/api/jobs/{job['job']}").json()["done"] < 3:
-        time.sleep(0.02)
-    t0 = time.monotonic()
-    client.post(f"/api/jobs/{job['job']}/cancel")
-    while client.get(f"/api/jobs/{job['job']}").json()["status"] == "running":
-        time.sleep(0.02)
-    state = client.get(f"/api/jobs/{job['job']}").json()
-    assert state["status"] == "cancelled" and time.monotonic() - t0 < 1.0
-    assert state["result"] is None and state["done"] < state["total"]
+    _cancel_stops_it_within_a_second(client, job["job"])
 
 
 def test_evaluate__a_new_monte_carlo_job_supersedes_its_run_and_runs(client):
