@@ -461,7 +461,10 @@ def plan_heading(
     Returns
     -------
     HeadingPlan
-        ``plan.path`` is a :class:`Path` whose ``cost`` excludes the turn cost.
+        ``plan.path`` is a :class:`Path` whose ``cost`` excludes the turn cost. A walk that
+        turns around may enter a cell twice: the search weighs each entry (the independent
+        model's risk, a bound on the risk of latent maps from above), and ``path.survival``
+        is the exact one of :meth:`RiskMap.survival`.
 
     Raises
     ------

@@ -25,9 +25,12 @@ class Path:
     cells : ndarray of int64
         Flat cell ids, origin first, target last.
     cost : float
-        Sum of the link weights (Eq. 6/7, without any §7 penalty) of its moves.
+        Sum of the link weights (Eq. 6/7, without any §7 penalty) of its moves: every entry
+        counts, so a walk that enters a cell twice (a heading plan's turn-around) pays twice.
     survival : float
-        Eq. 3: probability that one UAV flying it survives, the origin cell included.
+        Eq. 3: probability that one UAV flying it survives, the origin cell included; a cell
+        entered twice counts as :meth:`RiskMap.survival` says (exactly: its presence is drawn
+        once), which on latent maps is more than the product over the entries.
     length : float
         Length of the polygon through the cell centres [m].
     labels : object, optional
@@ -86,7 +89,15 @@ def path_from_cells(risk: RiskMap, cells, c: float = 0.0, labels: object | None 
             f"cells {int(idx[k])} and {int(idx[k + 1])} (positions {k}, {k + 1}) are not adjacent: "
             "consecutive cells of a path must be neighbours."
         )
-    return make_path(grid, idx, link_weights_of(risk, idx[1:], c), risk.p_kill[idx], labels)
+    early = np.flatnonzero(idx[:-1] == idx[-1])
+    if early.size:
+        raise ValueError(
+            f"cells enters its last cell {int(idx[-1])} (the target) at position "
+            f"{int(early[0])} of {idx.size}: a UAV arrives at its first visit of the target; "
+            "cut the path there."
+        )
+    w = link_weights_of(risk, idx[1:], c)
+    return make_path(grid, idx, w, risk.p_kill[idx], labels, survival=risk.survival(idx))
 
 
 def make_path(
@@ -96,6 +107,8 @@ def make_path(
     cell_p_kill: NDArray[np.float64],
     labels: object | None = None,
     centers: NDArray[np.float64] | None = None,
+    *,
+    survival: float | None = None,
 ) -> Path:
     """A :class:`Path` of already-checked ``cells`` with its numbers.
 
@@ -103,9 +116,11 @@ def make_path(
     the P(S) of every cell of the path, origin included (Eq. 3). Planners that keep their own
     weight arrays (D* Lite, warm starts) build their paths here, so no full map is rebuilt.
     ``centers`` (optional) is ``grid.centers``, for callers that build many paths.
+    ``survival`` (optional) replaces Eq. 3 over ``cell_p_kill``: a walk that enters a cell
+    twice survives as :meth:`RiskMap.survival` says, not as the product of its entries.
     """
     ctr = grid.center_of(cells) if centers is None else centers[cells]
     length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
-    return Path(
-        cells, float(np.sum(move_weights)), survival_probability(cell_p_kill), length, labels
-    )
+    if survival is None:
+        survival = survival_probability(cell_p_kill)
+    return Path(cells, float(np.sum(move_weights)), survival, length, labels)

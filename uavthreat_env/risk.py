@@ -294,9 +294,28 @@ class RiskMap:
         return self.p_kill >= 1.0
 
     def survival(self, cells: ArrayLike) -> float:
-        """Eq. 3: probability that one UAV flying through ``cells`` (each entered once) survives."""
-        idx = check_cell_ids("cells", cells, self.grid.n_cells, ndim=None, error=RiskMapError)
-        return survival_probability(self.p_kill[idx])
+        """Eq. 3: probability that one UAV entering every cell of ``cells`` survives.
+
+        A cell entered once counts ``1 - P(S_i)``. A cell entered ``m > 1`` times (a walk that
+        loops back, e.g. to turn) counts once, exactly: its presence is drawn once, so it
+        survives with ``p_i (1 - a_i)^m + (1 - p_i) (1 - b_i)^m`` (``a``, ``b`` the kill
+        probabilities of an entry with and without the adversary), not ``(1 - P(S_i))^m``;
+        on a latent map a second entry adds no risk, on an independent map it does.
+        """
+        idx = check_cell_ids(
+            "cells", cells, self.grid.n_cells, ndim=None, error=RiskMapError
+        ).reshape(-1)
+        unique, counts = np.unique(idx, return_counts=True)
+        if unique.size == idx.size:  # each entered once: Eq. 3 as it stands, in path order
+            return survival_probability(self.p_kill[idx])
+        once, again, m = unique[counts == 1], unique[counts > 1], counts[counts > 1]
+        p = self.p_occupied[again]
+        loops = (
+            p * (1.0 - self.p_kill_if_threat[again]) ** m
+            + (1.0 - p) * (1.0 - self.p_kill_if_clear[again]) ** m
+        )
+        with np.errstate(divide="ignore"):  # a sure kill gives survival 0
+            return float(np.exp(np.sum(np.log1p(-self.p_kill[once])) + np.sum(np.log(loops))))
 
     def replace(self, **changes: ArrayLike) -> RiskMap:
         """A copy with some of the four probability arrays replaced (validated again)."""

@@ -514,3 +514,25 @@ def test_heading__no_path_messages():
     # Straight flight only, from a corner, to a cell off every line through it.
     with pytest.raises(NoPathError, match="raise max_turn, lower r_min"):
         plan_heading(open_map, (0, 0), (1, 4), max_turn=0)
+
+
+@pytest.mark.parametrize("model", ["latent", "independent"])
+def test_plan_heading__a_turn_around_walk_has_its_exact_survival(model):
+    """Turning back under max_turn=1 re-enters the origin: survival counts it as the math does."""
+    from uavthreat_env.exact import exact_outcome
+
+    p = np.full(16, 0.1)
+    p[2] = 0.5
+    risk = RiskMap.from_kill_probability(SquareGrid(4, 4), p, model)
+    path = plan_heading(risk, 2, 3, max_turn=1, initial_heading=2).path
+    assert path.cells.tolist().count(2) == 2  # it loops back through its origin
+    assert path.survival == pytest.approx(exact_outcome(risk, [path])[1], rel=1e-12)
+    assert path.survival == pytest.approx(risk.survival(path.cells), rel=1e-15)
+    # the latent origin is one presence; the independent one is two draws
+    assert path.survival == pytest.approx(math.exp(-path.cost) * (model == "latent" or 0.5))
+
+
+def test_path_from_cells__refuses_a_walk_through_its_target_before_the_end():
+    risk = RiskMap.from_kill_probability(SquareGrid(1, 4), 0.1)
+    with pytest.raises(ValueError, match=r"enters its last cell 3 \(the target\) at position 3"):
+        planners.path_from_cells(risk, [0, 1, 2, 3, 2, 3])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 
 from tests.fuzzing import examples
 from uavthreat_env import RiskMap, RiskMapError, SquareGrid, occupancy_posterior
+from uavthreat_env.exact import exact_outcome
 from uavthreat_env.risk import check_risk_map
 
 
@@ -256,3 +258,29 @@ def test_risk_map__a_numpy_string_names_the_model():
     assert check_choice("k", np.str_("a"), ["a", 1]) == "a"
     with pytest.raises(ValueError, match="k=True is unknown"):
         check_choice("k", True, ["a", 1])
+
+
+@pytest.mark.parametrize("model", ["latent", "independent", "general"])
+def test_survival__a_cell_entered_twice_counts_its_presence_once(model):
+    """A walk back into a cell: presence drawn once, each entry detected again given it."""
+    grid = SquareGrid(2, 2)
+    if model == "general":
+        risk = RiskMap(grid, [0.4, 0.2, 0.3, 0.0], 0.7, 0.1, 0.8)
+    else:
+        risk = RiskMap.from_kill_probability(grid, [0.4, 0.2, 0.3, 0.0], model)
+    walk = [0, 1, 0, 1, 0, 3]  # cell 0 entered 3 times, cell 1 twice
+    by_cell = {
+        u: risk.p_occupied[u] * (1 - risk.p_kill_if_threat[u]) ** m
+        + (1 - risk.p_occupied[u]) * (1 - risk.p_kill_if_clear[u]) ** m
+        for u, m in [(0, 3), (1, 2), (3, 1)]
+    }
+    assert risk.survival(walk) == pytest.approx(math.prod(by_cell.values()), rel=1e-13)
+    assert risk.survival(walk) == pytest.approx(exact_outcome(risk, [walk])[1], rel=1e-12)
+    once = (1 - risk.p_kill[[0, 1, 3]]).prod()
+    if model == "latent":  # a second entry adds no risk
+        assert risk.survival(walk) == pytest.approx(once, rel=1e-13)
+    elif model == "independent":  # every entry is a new draw
+        assert risk.survival(walk) == pytest.approx(0.6**3 * 0.8**2, rel=1e-13)
+    else:  # between one draw per cell and a fresh draw per entry (Jensen)
+        each_entry = (1 - risk.p_kill[[0, 1, 3]]) ** np.array([3, 2, 1])
+        assert each_entry.prod() < risk.survival(walk) < once
