@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -9,11 +10,17 @@ from numpy.typing import NDArray
 
 from uavthreat_env.grid import Grid
 from uavthreat_env.risk import RiskMap, survival_probability
-from uavthreat_env.validation import check_cell_ids
+from uavthreat_env.validation import check_cell_ids, holds_bool, try_asarray
 
 from .checks import NoPathError, check_risk
 
 __all__ = ["Path", "NoPathError", "path_from_cells", "make_path"]
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,7 +51,23 @@ class Path:
     labels: object | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
-        cells = np.asarray(self.cells, dtype=np.int64).copy()
+        raw = try_asarray(self.cells)
+        if raw is None or raw.ndim != 1 or raw.size < 1 or raw.dtype.kind not in "iu":
+            raise ValueError(
+                f"Path cells={self.cells!r} is not a 1-D sequence of integer flat cell ids: "
+                "build paths with path_from_cells(risk, cells), which checks them on the grid."
+            )
+        if holds_bool(self.cells) or raw.min() < 0:
+            raise ValueError(
+                f"Path cells={self.cells!r} holds a bool or a negative id: give flat cell ids."
+            )
+        for name, lo, hi in (("cost", 0.0, math.inf), ("survival", 0.0, 1.0)):
+            value = getattr(self, name)
+            if not (_is_number(value) and lo <= value <= hi):
+                raise ValueError(f"Path {name}={value!r} is not a number in [{lo}, {hi}].")
+        if not (_is_number(self.length) and 0 <= self.length < math.inf):
+            raise ValueError(f"Path length={self.length!r} is not a finite number >= 0 [m].")
+        cells = raw.astype(np.int64)  # a copy: the caller's array stays its own
         cells.setflags(write=False)
         object.__setattr__(self, "cells", cells)
 

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from .grid import Grid
 from .report import EvaluationError
-from .validation import is_int, try_asarray
+from .validation import holds_bool, is_int, try_asarray
 
 __all__ = ["as_path_cells", "check_flyable"]
 
@@ -54,6 +54,10 @@ def as_path_cells(grid: Grid, paths: object, name: str = "paths") -> list[NDArra
         arr = try_asarray(raw)
         if arr is None:
             raise EvaluationError(f"{name}[{k}]={raw!r} is not a sequence of flat cell ids.")
+        if holds_bool(raw):
+            raise EvaluationError(
+                f"{name}[{k}] holds a bool: give integer flat cell ids; True is not cell 1."
+            )
         if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
             raise EvaluationError(
                 f"{name}[{k}] has shape {arr.shape} and dtype {arr.dtype}: give a 1-D "

@@ -23,7 +23,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .grid import Grid
-from .validation import check_cell_ids, check_choice, check_probabilities, try_asarray
+from .validation import (
+    check_cell_ids,
+    check_choice,
+    check_probabilities,
+    holds_bool,
+    try_asarray,
+)
 
 __all__ = [
     "RiskMap",
@@ -75,6 +81,8 @@ def _real_array(name: str, value: object) -> NDArray[np.float64]:
             f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1]; complex and "
             "bool values are refused, not converted."
         )
+    if holds_bool(value):
+        raise RiskMapError(f"{name} holds a bool: give real probabilities in [0, 1].")
     return raw.astype(np.float64)
 
 
@@ -155,6 +163,8 @@ def occupancy_posterior(readings: ArrayLike, prior: ArrayLike) -> NDArray[np.flo
     k = r.shape[0]
     try:
         cell_shape = np.broadcast_shapes(r.shape[1:], pr.shape)
+        if (k > 0 or r.ndim > 1) and cell_shape != r.shape[1:]:
+            raise ValueError  # the prior would stretch the readings' cells, not fit them
     except ValueError:
         raise RiskMapError(
             f"prior has shape {pr.shape} and readings {r.shape}: give a prior broadcastable to "

@@ -229,6 +229,14 @@ def try_asarray(value: object) -> NDArray[Any] | None:
         return None
 
 
+def holds_bool(value: object) -> bool:
+    """True when a (nested) list or tuple holds a ``bool``: numpy casts ``[True, 2]`` to int64
+    and ``[True, 0.5]`` to float64, so the dtype alone does not show it."""
+    if isinstance(value, (list, tuple)):
+        return any(isinstance(v, (bool, np.bool_)) or holds_bool(v) for v in value)
+    return False
+
+
 def check_cell_ids(
     name: str,
     cells: object,
@@ -261,6 +269,10 @@ def check_cell_ids(
                 f"{name} has entries of type {raw.dtype} (e.g. {raw.reshape(-1)[0]!r}): "
                 f"cell ids are ints in [0, {n_cells}); floats are not truncated."
             )
+        elif holds_bool(cells):
+            raise error(
+                f"{name} holds a bool: cell ids are ints in [0, {n_cells}); True is not cell 1."
+            )
         else:
             arr = raw.astype(np.int64)
     if ndim is not None and arr.ndim != ndim:
@@ -292,6 +304,8 @@ def check_reals(
             f"{name} has dtype {raw.dtype}: give {what} "
             "(complex, bool, string and object arrays are refused)."
         )
+    if holds_bool(values):
+        raise error(f"{name} holds a bool: give {what}; True is not read as 1.")
     return raw.astype(np.float64)
 
 

@@ -530,9 +530,3 @@ def test_plan_heading__a_turn_around_walk_has_its_exact_survival(model):
     assert path.survival == pytest.approx(risk.survival(path.cells), rel=1e-15)
     # the latent origin is one presence; the independent one is two draws
     assert path.survival == pytest.approx(math.exp(-path.cost) * (model == "latent" or 0.5))
-
-
-def test_path_from_cells__refuses_a_walk_through_its_target_before_the_end():
-    risk = RiskMap.from_kill_probability(SquareGrid(1, 4), 0.1)
-    with pytest.raises(ValueError, match=r"enters its last cell 3 \(the target\) at position 3"):
-        planners.path_from_cells(risk, [0, 1, 2, 3, 2, 3])

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from tests.fuzzing import examples
 from uavthreat_env import RiskMap, SquareGrid
+from uavthreat_env.evaluation import monte_carlo
 from uavthreat_env.exact import (
     MAX_EXACT_STATES,
     EvaluationError,
@@ -222,3 +223,10 @@ def test_exact__a_nearly_certain_loss_is_still_a_distribution():
     g = SquareGrid(1, 2)  # a P(S) = 1 cell: every UAV lost, exactly
     d = exact_outcome(RiskMap.from_kill_probability(g, [0.9, 1.0], "independent"), [[0, 1]] * 4)
     assert d.tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def test_exact_and_monte_carlo__a_bool_in_a_path_is_refused():
+    risk = RiskMap.from_kill_probability(SquareGrid(1, 4), 0.1)
+    for call in (exact_outcome, lambda r, p: monte_carlo(r, p, episodes=10)):
+        with pytest.raises(EvaluationError, match=r"paths\[0\] holds a bool"):
+            call(risk, [[True, 2, 3]])

@@ -284,3 +284,21 @@ def test_survival__a_cell_entered_twice_counts_its_presence_once(model):
     else:  # between one draw per cell and a fresh draw per entry (Jensen)
         each_entry = (1 - risk.p_kill[[0, 1, 3]]) ** np.array([3, 2, 1])
         assert each_entry.prod() < risk.survival(walk) < once
+
+
+def test_riskmap__a_bool_among_probabilities_is_refused():
+    """numpy reads [True, 0.1] as float64 [1.0, 0.1]: the check looks at the entries."""
+    with pytest.raises(RiskMapError, match="p_kill holds a bool"):
+        RiskMap.from_kill_probability(SquareGrid(1, 2), [True, 0.1])
+    with pytest.raises(RiskMapError, match="holds a bool"):
+        RiskMap(SquareGrid(1, 2), [[0.5, False]], 1.0, 0.0, 1.0)
+
+
+def test_occupancy_posterior__a_prior_may_not_stretch_the_readings_cells():
+    """The result has the cell shape of readings[0]: a (4, 1) prior for (3,) cells is refused."""
+    with pytest.raises(RiskMapError, match=r"prior has shape \(4, 1\) and readings \(2, 3\)"):
+        occupancy_posterior(np.full((2, 3), 0.7), prior=np.full((4, 1), 0.5))
+    with pytest.raises(RiskMapError, match=r"prior has shape \(3,\) and readings \(2,\)"):
+        occupancy_posterior([0.7, 0.6], prior=[0.5, 0.5, 0.5])  # one cell, two readings
+    assert occupancy_posterior(np.full((2, 3), 0.7), prior=np.full(3, 0.5)).shape == (3,)
+    assert occupancy_posterior(np.zeros((0,)), prior=np.full(3, 0.2)).tolist() == [0.2] * 3
