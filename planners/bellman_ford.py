@@ -44,6 +44,7 @@ share the Eq. 8 right-hand side and the invalidation of risen subtrees, and are 
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numba
@@ -64,6 +65,9 @@ _INF = np.inf
 # (path length) * _RTOL of the exact least cost: far below any physical meaning of a risk,
 # and it stops ulp-sized "improvements" between equal-cost routes from driving extra sweeps.
 _RTOL = 1e-13
+# The Labels the planners computed: exact for their weights, so a warm start repairs them. A
+# Labels built by hand (or unpickled) is not in it: its distances are checked as bare labels.
+_EXACT: weakref.WeakSet[Labels] = weakref.WeakSet()
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,9 +98,30 @@ class Labels:
     sweeps: int = 0
     relaxations: int = 0
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.grid, Grid):
+            raise ValueError(f"Labels grid={self.grid!r} is not a SquareGrid or HexGrid.")
+        n = self.grid.n_cells
+        object.__setattr__(self, "target", self.grid.check_cell("target", self.target))
+        for name, kinds in (("distance", "f"), ("successor", "iu"), ("weights", "f")):
+            arr = getattr(self, name)
+            if not (isinstance(arr, np.ndarray) and arr.shape == (n,) and arr.dtype.kind in kinds):
+                raise ValueError(
+                    f"Labels {name} is {type(arr).__name__} of shape {np.shape(arr)}: give a "
+                    f"({n},) {'int' if kinds == 'iu' else 'float'} array, one entry per cell; "
+                    "labels are made by cost_to_go or a plan (path.labels)."
+                )
+
     def path_from(self, origin: int) -> NDArray[np.int64]:
         """Cells of the least-cost path from ``origin`` (flat id) to the target."""
         return _follow(self.successor, int(origin), int(self.target))
+
+
+def exact_labels(*fields: object) -> Labels:
+    """``Labels(*fields)`` of a planner's own computation, known exact for its weights."""
+    labels = Labels(*fields)
+    _EXACT.add(labels)
+    return labels
 
 
 # --------------------------------------------------------------------------- kernels
@@ -457,13 +482,15 @@ def cost_to_go(
     target = grid.check_cell("target", target)
     if isinstance(init, Labels):
         check_labels_match(init, grid, target)
-        return repair_labels(init, w)
+        if init in _EXACT:
+            return repair_labels(init, w)
+        init = init.distance  # labels not computed here: checked against Eq. 8 as bare ones
     n = grid.n_cells
     if init is None:
         settled = bucket_cost_to_go(grid, w, target)
         if settled is not None:
             dist, succ, updates = settled
-            return Labels(dist, succ, w.copy(), target, grid, 0, updates)
+            return exact_labels(dist, succ, w.copy(), target, grid, 0, updates)
     succ = np.full(n, -1, dtype=np.int32)
     if init is None:
         dist = np.full(n, _INF)
@@ -474,7 +501,7 @@ def cost_to_go(
             raise ValueError("init (warm-start labels) contain NaN: give finite labels or inf.")
         _validate_bare(w, grid_args(grid), target, dist, succ, np.empty(n, dtype=np.int8))
     sweeps, relax = _solve(w, grid, target, dist, succ)
-    return Labels(dist, succ, w.copy(), target, grid, sweeps, relax)
+    return exact_labels(dist, succ, w.copy(), target, grid, sweeps, relax)
 
 
 class IncrementalBellmanFord:
@@ -496,6 +523,8 @@ class IncrementalBellmanFord:
             raise ValueError(
                 "labels must be a Labels object of the same grid and target (e.g. path.labels)."
             )
+        elif labels not in _EXACT:  # not computed here: its distances as checked bare labels
+            labels = cost_to_go(grid, w, target, init=labels.distance)
         self.grid = grid
         self._grid_args = grid_args(grid)
         n = grid.n_cells
@@ -571,7 +600,7 @@ class IncrementalBellmanFord:
 
     def labels(self) -> Labels:
         """A snapshot of the current labels."""
-        return Labels(
+        return exact_labels(
             self.distance.copy(),
             self.successor.copy(),
             self.weights.copy(),
@@ -592,6 +621,6 @@ def repair_labels(labels: Labels, weights: ArrayLike) -> Labels:
             f"labels={labels!r} is not a Labels object (e.g. path.labels of a Bellman-Ford plan)."
         )
     inc = IncrementalBellmanFord(labels.grid, weights, labels.target, labels=labels)
-    return Labels(
+    return exact_labels(
         inc.distance, inc.successor, inc.weights, inc.target, inc.grid, 0, inc.relaxations
     )

@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike
 
 from uavthreat_env.grid import Grid
 
-from .bellman_ford import Labels
+from .bellman_ford import Labels, exact_labels
 from .kernels import grid_args, heap_pop, heap_push, new_heap, relax_neighbours
 from .weights import check_weights
 
@@ -63,4 +63,6 @@ def dijkstra_cost_to_go(
     succ = np.full(n, -1, dtype=np.int32)
     # scratch allocated here, not in the kernel, so memory profilers see it
     settled = _dijkstra(w, grid_args(grid), target, stop, dist, succ, new_heap(n))
-    return Labels(dist, succ, w.copy(), target, grid, 0, int(settled))
+    if stop < 0:  # every label settled: exact, a warm start repairs them
+        return exact_labels(dist, succ, w.copy(), target, grid, 0, int(settled))
+    return Labels(dist, succ, w.copy(), target, grid, 0, int(settled))  # checked if reused

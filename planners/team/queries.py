@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from uavthreat_env.risk import RiskMap
 from uavthreat_env.validation import check_real
 
-from ..bellman_ford import Labels, cost_to_go
+from ..bellman_ford import Labels, cost_to_go, exact_labels
 from ..buckets import NO_PATH, BucketSolver, plan_cells, pool_chunks
 from ..checks import check_n_uavs, check_passable_target, check_risk
 from ..path import NoPathError, Path, make_path
@@ -110,7 +110,7 @@ class TargetPlanner:
         if out is None:  # the bucket queue gave up: the sweeps are exact for any weights
             return cost_to_go(self.grid, w, self.target)
         dist, _, succ, updates = out
-        return Labels(dist, succ, w, self.target, self.grid, 0, updates)
+        return exact_labels(dist, succ, w, self.target, self.grid, 0, updates)
 
     def plan(self, origin: object, penalty: ArrayLike | None = None) -> Path:
         """The path of ``plan_path(risk, origin, target, c, penalty=penalty)``.

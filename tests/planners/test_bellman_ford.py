@@ -340,3 +340,46 @@ def test_incremental_update__a_rise_at_the_target_relabels_the_map_exactly():
     for i in (grid.n_cells - 1, 100):
         path = inc.path_from(i)
         assert path[-1] == 0 and float(w[path[1:]].sum()) == pytest.approx(inc.distance[i])
+
+
+def test_labels__not_computed_by_a_planner_are_checked_before_a_warm_start():
+    """A warm start repairs labels it knows exact; others are checked against Eq. 8 first."""
+    from planners import IncrementalBellmanFord, Labels, dijkstra_cost_to_go, link_weights
+
+    g = SquareGrid(20, 20)
+    risk = RiskMap.from_kill_probability(g, np.random.default_rng(0).uniform(0, 0.3, g.n_cells))
+    w = link_weights(risk, 0.0)
+    exact = cost_to_go(g, w, 399).distance
+    partial = dijkstra_cost_to_go(g, w, 399, stop_at=398)  # upper bounds beyond cell 398
+    made = Labels(np.zeros(400), np.full(400, -1, np.int32), np.zeros(400), 399, g)
+    for labels in (partial, made):
+        np.testing.assert_allclose(cost_to_go(g, w, 399, init=labels).distance, exact)
+        inc = IncrementalBellmanFord(g, w, 399, labels=labels)
+        np.testing.assert_allclose(inc.distance, exact)
+        got = plan_path(risk, 0, 399, labels=labels)
+        assert got.survival == pytest.approx(plan_path(risk, 0, 399).survival, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "fields, match",
+    [
+        ({"distance": np.zeros(3)}, r"Labels distance is ndarray of shape \(3,\)"),
+        ({"successor": np.zeros(4)}, r"Labels successor .* give a \(4,\) int array"),
+        ({"weights": [0.0] * 4}, r"Labels weights is list"),
+        ({"target": 9}, r"target=9 is outside the 2x2 grid"),
+        ({"grid": 2}, r"Labels grid=2 is not a SquareGrid or HexGrid"),
+    ],
+)
+def test_labels__the_constructor_checks_shapes_and_target(fields, match):
+    from planners import Labels
+
+    args = {
+        "distance": np.zeros(4),
+        "successor": np.full(4, -1, np.int32),
+        "weights": np.zeros(4),
+        "target": 3,
+        "grid": SquareGrid(2, 2),
+        **fields,
+    }
+    with pytest.raises(ValueError, match=match):
+        Labels(**args)
