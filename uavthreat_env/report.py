@@ -19,9 +19,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import check_int, check_probabilities, check_real, try_asarray
+from .validation import check_choice, check_int, check_probabilities, check_real, try_asarray
 
-__all__ = ["EvaluationError", "MissionReport", "combine_reports", "wilson_interval"]
+__all__ = [
+    "EvaluationError",
+    "MissionReport",
+    "combine_reports",
+    "wilson_interval",
+    "REPORT_METHODS",
+]
+
+#: How a report's distribution was obtained: computed exactly, by Monte Carlo of fixed paths,
+#: by flying a policy in the ParallelEnv, or a policy in the batched simulator.
+REPORT_METHODS = ("exact", "monte-carlo", "policy", "policy-batched")
 
 _INT64_MAX = np.iinfo(np.int64).max
 _FREQ_TOL = 1e-9  # |distribution - counts / episodes| allowed: rounding, not another estimate
@@ -96,7 +106,8 @@ class MissionReport:
         Mean over UAVs and episodes of the exposure at the end of the flight,
         ``-log`` of the Eq. 3 survival probability of the cells entered (origin included).
     method : str
-        ``"exact"``, ``"monte-carlo"`` or ``"policy"``.
+        One of :data:`REPORT_METHODS`: ``"exact"``, ``"monte-carlo"``, ``"policy"`` or
+        ``"policy-batched"``.
     seed : int or None
     chunk_size : int or None
     """
@@ -172,8 +183,8 @@ class MissionReport:
             if v < 0.0:
                 raise EvaluationError(f"{name}={v!r} is negative: give a mean >= 0 (or NaN).")
             object.__setattr__(self, name, v)
-        if not isinstance(self.method, str):
-            raise EvaluationError(f"method={self.method!r} is not a string, e.g. 'exact'.")
+        method = check_choice("method", self.method, REPORT_METHODS, error=EvaluationError)
+        object.__setattr__(self, "method", method)
         if self.seed is not None:
             object.__setattr__(
                 self, "seed", check_int("seed", self.seed, lo=0, error=EvaluationError)
@@ -269,7 +280,11 @@ def _json_float(x: float) -> float | None:
 
 
 def combine_reports(reports: list[MissionReport]) -> MissionReport:
-    """Pool Monte Carlo / policy reports of the same team size (counts add up)."""
+    """Pool Monte Carlo / policy reports of the same team size (counts add up).
+
+    Reports of one seed are refused (the same episodes twice). The pool of several reports
+    has ``seed=None`` and the reports' seeds in ``extra["seeds"]``.
+    """
     if isinstance(reports, (str, bytes, dict)) or not isinstance(reports, (list, tuple)):
         raise EvaluationError(f"reports={reports!r} is not a list of MissionReport objects.")
     if not reports:
@@ -284,6 +299,13 @@ def combine_reports(reports: list[MissionReport]) -> MissionReport:
     m = reports[0].n_uavs
     if any(r.n_uavs != m for r in reports):
         raise EvaluationError("reports have different team sizes: combine reports of one mission.")
+    seeds = [r.seed for r in reports if r.seed is not None]
+    if len(set(seeds)) < len(seeds):
+        twice = next(x for x in seeds if seeds.count(x) > 1)
+        raise EvaluationError(
+            f"reports holds two reports of seed {twice}: one seed draws the same episodes, so "
+            "the pool would count them twice; combine reports of different seeds."
+        )
     n = sum(r.episodes for r in reports)
     counts = np.sum([r.counts for r in reports], axis=0)
     w = np.array([r.episodes for r in reports], dtype=np.float64) / n
@@ -294,5 +316,7 @@ def combine_reports(reports: list[MissionReport]) -> MissionReport:
         mean_flight_time=float(np.dot(w, [r.mean_flight_time for r in reports])),
         mean_exposure=float(np.dot(w, [r.mean_exposure for r in reports])),
         method=reports[0].method,
-        seed=reports[0].seed,
+        # the pool of several seeds is no one seed's run (the seeds are in extra)
+        seed=reports[0].seed if len(reports) == 1 else None,
+        extra={"seeds": [r.seed for r in reports]} if len(reports) > 1 else {},
     )

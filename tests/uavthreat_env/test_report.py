@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from uavthreat_env import RiskMap, SquareGrid
 from uavthreat_env.report import EvaluationError, MissionReport, combine_reports, wilson_interval
 
 
@@ -100,3 +101,21 @@ def test_combine_reports__refuses_empty_and_mixed_team_sizes():
         combine_reports([])
     with pytest.raises(EvaluationError, match="different team sizes"):
         combine_reports([a, b])
+
+
+def test_combine_reports__one_seed_twice_is_refused_and_the_pool_names_its_seeds():
+    """The same seed is the same sample: pooling it twice would halve the interval for nothing."""
+    from uavthreat_env.evaluation import monte_carlo
+
+    risk = RiskMap.from_kill_probability(SquareGrid(1, 3), 0.3)
+    a, b = (monte_carlo(risk, [[0, 1, 2]], 200, seed=s) for s in (0, 1))
+    with pytest.raises(EvaluationError, match="two reports of seed 0"):
+        combine_reports([a, a])
+    pooled = combine_reports([a, b])
+    assert pooled.seed is None and pooled.extra["seeds"] == [0, 1]
+    assert combine_reports([a]).seed == 0
+
+
+def test_mission_report__method_is_one_of_the_known_ones():
+    with pytest.raises(EvaluationError, match=r"method='foo' is unknown: use one of 'exact'"):
+        MissionReport(np.array([0.5, 0.5]), method="foo")
