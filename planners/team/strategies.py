@@ -39,7 +39,7 @@ from uavthreat_env.exact import (
 from uavthreat_env.risk import RiskMap, exposure, kill_probability
 from uavthreat_env.validation import check_choice, check_int
 
-from ..api import plan_path
+from ..api import METHODS, plan_path
 from ..checks import check_endpoints, check_n_uavs, check_risk
 from ..path import NoPathError, Path, make_path, path_from_cells
 from ..weights import MAX_PENALTY, as_reals, check_c, link_weights
@@ -496,6 +496,10 @@ def team_paths(
     m = _check_n_uavs(n_uavs)
     k = _check_k(k, m)
     check_choice("strategy", strategy, STRATEGIES)
+    # checked whatever the strategy, so a bad value is never silently ignored
+    _check_penalties(penalties)
+    check_int("max_rounds", max_rounds, lo=0)
+    check_choice("method", method, METHODS)
     if penalty is not None and strategy != "sequential-penalty":
         raise ValueError(
             f"penalty={penalty!r} applies to strategy 'sequential-penalty' only, not {strategy!r}."

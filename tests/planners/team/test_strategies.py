@@ -234,6 +234,12 @@ def test_strategies__section7_claim_on_barrier():
         ({"strategy": "same", "n_uavs": 0}, "n_uavs=0"),
         ({"strategy": "same", "n_uavs": 2.5}, "n_uavs=2.5"),
         ({"strategy": "disjoint", "penalty": 1.0}, "penalty=1.0 applies"),
+        # checked whatever the strategy: none of these is silently ignored
+        ({"strategy": "same", "penalties": [float("nan")]}, "penalties"),
+        ({"strategy": "disjoint", "penalties": [-1.0]}, "penalties"),
+        ({"strategy": "same", "max_rounds": -1}, "max_rounds=-1"),
+        ({"strategy": "sequential-penalty", "max_rounds": 1.5}, "max_rounds=1.5"),
+        ({"strategy": "disjoint", "method": "a-star"}, "method='a-star' is unknown"),
     ],
 )
 def test_team_paths__bad_arguments_raise(kwargs, match):
