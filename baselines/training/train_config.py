@@ -27,6 +27,7 @@ from baselines.training.hyperparameters import (
 )
 from baselines.training.sim_options import IMAGE_OBSERVATIONS, RunConfig, short
 from uavthreat_env.config import SimConfig
+from uavthreat_env.validation import check_int, check_path
 
 __all__ = [
     "ALGOS",
@@ -159,6 +160,31 @@ def read_config_json(path: FilePath, missing: str, context: str = "") -> Any:
         raise ValueError(f"{context}{name!r} is not valid JSON: {exc}") from None
 
 
+def _check_net_arch(arch: object) -> None:
+    """SB3's ``net_arch``: a list of layer widths, or ``{"pi": [...], "vf": [...]}``."""
+    if arch is None:
+        return
+
+    def widths(value: object) -> bool:
+        return isinstance(value, (list, tuple)) and all(
+            isinstance(w, int) and not isinstance(w, bool) and w >= 1 for w in value
+        )
+
+    if not (
+        widths(arch)
+        or isinstance(arch, dict)
+        and set(arch) <= {"pi", "vf"}
+        and all(widths(v) for v in arch.values())
+    ):
+        raise SettingError(
+            "hyperparameters['net_arch']",
+            arch,
+            "is not a list of layer widths (ints >= 1) nor a dict {'pi': [...], 'vf': [...]} "
+            "of them: e.g. [64, 64].",
+            key="net_arch",
+        )
+
+
 @dataclass(frozen=True, init=False)
 class TrainConfig(RunConfig):
     """Everything a training run needs; saved as ``config.json`` next to the model.
@@ -185,6 +211,17 @@ class TrainConfig(RunConfig):
     init_from: str | None = None
 
     def __post_init__(self) -> None:
+        put = object.__setattr__
+        if self.checkpoint_every is not None:  # 0 would read as "every eval_every" (trainer)
+            put(self, "checkpoint_every", check_int("checkpoint_every", self.checkpoint_every, 1))
+        if self.init_from is not None:
+            put(self, "init_from", check_path("init_from", self.init_from))
+        if not isinstance(self.hyperparameters, dict):
+            raise ValueError(
+                f"hyperparameters={self.hyperparameters!r} is not a dict: give "
+                "{name: value}, e.g. {'learning_rate': 3e-4} (or leave it out)."
+            )
+        _check_net_arch(self.hyperparameters.get("net_arch"))
         self._check_run(ALGOS, POLICIES, "drop --set seed=...")
         if self.policy in GRID_POLICIES and self.sim.observation not in IMAGE_OBSERVATIONS:
             raise ValueError(

@@ -209,7 +209,7 @@ class UAVVecEnv(VecEnv):
         self.exposure_cost = self.config.reward_weights["exposure"]
         self.gamma = self.config.gamma
         self._map_cache: OrderedDict[int, Scenario] = OrderedDict()
-        self._map_cache_size = max(int(map_cache), 1)
+        self._map_cache_size = check_int("map_cache", map_cache, 1, error=SimError)
         self._rng = np.random.default_rng(seed)
         if self.map_seeds is None:
             first = resolve_scenario(scenario, **self.scenario_kwargs)

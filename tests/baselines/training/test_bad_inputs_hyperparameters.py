@@ -138,3 +138,29 @@ def test_bad_inputs__a_model_that_cannot_be_built_writes_nothing(tmp_path):
     with pytest.raises(ValueError, match="init_from"):
         train(config, out)
     assert not out.exists()  # no config.json, no checkpoints/ of a run that never trained
+
+
+@pytest.mark.parametrize(
+    "fields, match",
+    [
+        ({"checkpoint_every": 0}, r"checkpoint_every=0 is out of range"),  # read as eval_every
+        ({"checkpoint_every": -1}, r"checkpoint_every=-1"),
+        ({"checkpoint_every": True}, r"checkpoint_every=True is not an integer"),
+        ({"init_from": 3}, r"init_from=3 is not a file path"),
+        ({"hyperparameters": None}, r"hyperparameters=None is not a dict"),
+        ({"hyperparameters": [1]}, r"hyperparameters=\[1\] is not a dict"),
+        ({"hyperparameters": {"net_arch": "x"}}, r"hyperparameters\['net_arch'\]='x'"),
+        ({"hyperparameters": {"net_arch": {"pi": [64], "vf": [0]}}}, r"net_arch'\]=\{'pi'"),
+        ({"hyperparameters": {"net_arch": {"actor": [64]}}}, r"net_arch'\]=\{'actor'"),
+    ],
+)
+def test_bad_inputs__run_fields_beside_the_hyperparameters(fields, match):
+    with pytest.raises(ValueError, match=match):
+        TrainConfig(scenario="tiny", **fields)
+
+
+def test_bad_inputs__net_arch_of_both_forms_is_accepted():
+    for arch in ([32, 32], {"pi": [64], "vf": [32]}):
+        assert (
+            TrainConfig(scenario="tiny", hyperparameters={"net_arch": arch}).hp["net_arch"] == arch
+        )

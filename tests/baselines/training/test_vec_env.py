@@ -333,3 +333,10 @@ def test_sb3_vec__agent_identity_differs_between_teammates():
     grid = UAVVecEnv("tiny", n_episodes=1, n_uavs=2, observation="grid", seed=0).reset()
     np.testing.assert_array_equal(grid[0, -1], 0.5)
     np.testing.assert_array_equal(grid[1, -1], 1.0)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True])
+def test_sb3_vec__map_cache_is_a_count_of_maps(bad):
+    """max(int(x), 1) had made -1 and 0 a cache of one map and truncated 1.5."""
+    with pytest.raises(SimError, match=rf"map_cache={bad!r}"):
+        UAVVecEnv("random-areas", map_cache=bad)
