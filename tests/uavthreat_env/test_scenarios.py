@@ -209,3 +209,21 @@ def test_scenarios__tiny_has_risky_direct_route_and_safe_detour():
         assert len(cells) - 1 > 6
         assert cost == pytest.approx(c * (len(cells) - 1), abs=1e-6)
     assert tiny(model="independent").risk.model == "independent"
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda g, r: paint_areas(g, [ThreatArea((np.nan, 0), (1, 1))], r), r"center=nan"),
+        (lambda g, r: paint_areas(g, [ThreatArea((1, 1), (np.nan, 1))], r), r"radii=nan"),
+        (lambda g, r: paint_areas(g, [ThreatArea((1, 1), (1, 1), angle=np.inf)], r), "angle=inf"),
+        (lambda g, r: paint_areas(g, [ThreatArea((1, 1, 1), (1, 1))], r), "not a pair"),
+        (lambda g, r: paint_areas(g, [1], r), r"areas\[0\]=1 is not a ThreatArea"),
+        (lambda g, r: paint_areas(g, [], None), "rng=None is not a numpy Generator"),
+        (lambda g, r: paint_areas(None, [], r), "grid=None is not a SquareGrid"),
+    ],
+)
+def test_scenarios__paint_areas_refuses_what_would_paint_nothing_or_crash(call, match):
+    """A NaN centre or radius had painted an all-zero map without a word."""
+    with pytest.raises(ScenarioError, match=match):
+        call(SquareGrid(3, 3), np.random.default_rng(0))

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from ..grid import Grid
 from ..scenario import ScenarioError
-from ..validation import check_probability
+from ..validation import check_probability, check_real
 
 __all__ = ["ThreatArea", "paint_areas"]
 
@@ -64,9 +64,26 @@ def paint_areas(
     ``p_high <= 1`` always leave a path. Draws come from ``rng`` in the order of ``areas``
     and then of the flat cell ids, so a seed fixes the map.
     """
+    if not isinstance(grid, Grid):
+        raise ScenarioError(f"grid={grid!r} is not a SquareGrid or HexGrid.")
+    if not isinstance(rng, np.random.Generator):
+        raise ScenarioError(
+            f"rng={rng!r} is not a numpy Generator: give np.random.default_rng(seed)."
+        )
+    if not isinstance(areas, (list, tuple)):
+        raise ScenarioError(f"areas={areas!r} is not a list of ThreatArea.")
     p = np.zeros(grid.n_cells)
     below_one = np.nextafter(1.0, 0.0)
     for k, area in enumerate(areas):
+        if not isinstance(area, ThreatArea):
+            raise ScenarioError(f"areas[{k}]={area!r} is not a ThreatArea.")
+        for name in ("center", "radii"):
+            pair = getattr(area, name)
+            if not (isinstance(pair, (list, tuple, np.ndarray)) and len(pair) == 2):
+                raise ScenarioError(f"areas[{k}].{name}={pair!r} is not a pair (x, y) [m].")
+            for v in pair:  # a NaN would paint nothing, silently
+                check_real(f"areas[{k}].{name}", v, error=ScenarioError)
+        check_real(f"areas[{k}].angle", area.angle, error=ScenarioError)
         check_probability(f"areas[{k}].p_low", area.p_low, error=ScenarioError)
         check_probability(f"areas[{k}].p_high", area.p_high, error=ScenarioError)
         if not area.p_low <= area.p_high:
