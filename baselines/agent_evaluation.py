@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from baselines.training.sim_options import RunConfig
 from baselines.training.train_config import TrainConfig
 from uavthreat_env.evaluation import MissionReport, combine_reports, evaluate_policy
 from uavthreat_env.sim import resolve_scenario
+from uavthreat_env.validation import check_int, check_seed
 
 __all__ = ["evaluation_maps", "range_maps", "evaluate_agent"]
 
@@ -33,6 +35,18 @@ def range_maps(seeds: tuple[int, int], episodes: int) -> list[tuple[int | None, 
     return [(lo + i, base + (1 if i < extra else 0)) for i in range(n_maps)]
 
 
+def _check_maps(maps: object) -> None:
+    """``maps`` as :func:`evaluation_maps` gives them: a non-empty list of (seed, episodes)."""
+    what = "give a non-empty list of (map seed or None, episodes >= 1) pairs"
+    if not isinstance(maps, (list, tuple)) or not maps:
+        raise ValueError(f"maps={maps!r} is not a list of map pairs: {what}.")
+    for i, pair in enumerate(maps):
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2):
+            raise ValueError(f"maps[{i}]={pair!r} is not a (map seed, episodes) pair: {what}.")
+        check_seed(f"maps[{i}][0]", pair[0])
+        check_int(f"maps[{i}][1]", pair[1], 1, hint=what)
+
+
 def evaluate_agent(
     policy: Any,
     config: TrainConfig,
@@ -50,12 +64,18 @@ def evaluate_agent(
     observation (``"grid"`` for the reference planner: the dynamics are the same). ``maps``
     gives the ``(map seed, episodes)`` pairs explicitly (default :func:`evaluation_maps`).
     """
-
+    if not isinstance(config, RunConfig):
+        raise ValueError(
+            f"config={config!r} is not a TrainConfig: give the run's config (load_agent(DIR) "
+            "returns it) or TrainConfig(...)."
+        )
     kw = config.env_kwargs(observation)
     if scenario is not None:
         return evaluate_policy(scenario, policy, episodes, seed=seed, **kw)
+    seed = check_int("seed", seed, 0)
+    pairs = evaluation_maps(config, check_int("episodes", episodes, 1)) if maps is None else maps
+    _check_maps(pairs)
     reports = []
-    pairs = evaluation_maps(config, episodes) if maps is None else maps
     for i, (map_seed, n) in enumerate(pairs):
         params = dict(config.scenario_kwargs)
         if map_seed is not None:

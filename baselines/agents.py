@@ -20,6 +20,7 @@ import numpy as np
 from baselines.logits import is_categorical, policy_logits
 from baselines.observed import predict_by_batch
 from baselines.training.train_config import TrainConfig
+from uavthreat_env.validation import as_generator, check_bool, check_path
 
 __all__ = [
     "SB3Policy",
@@ -48,9 +49,14 @@ class SB3Policy:
     team_policy = True
 
     def __init__(self, model: Any, deterministic: bool = True, seed: int | None = 0) -> None:
+        if not (hasattr(model, "predict") and hasattr(model, "policy")):
+            raise ValueError(
+                f"model={model!r} is not a stable-baselines3 model: give one of load_agent(DIR) "
+                "or PPO.load (a model with .predict and .policy)."
+            )
         self.model = model
-        self.deterministic = bool(deterministic)
-        self.rng = np.random.default_rng(seed)
+        self.deterministic = check_bool("deterministic", deterministic)
+        self.rng = as_generator(seed)
         self._masked = type(model).__name__ == "MaskablePPO"
         self._sampled = not self.deterministic and hasattr(model.policy, "get_distribution")
         self._fast = not self._masked and is_categorical(model.policy)
@@ -101,9 +107,15 @@ class RandomPolicy:
     """Uniformly random legal moves (from the observation's ``action_mask``), seeded."""
 
     def __init__(self, seed: int | None = 0) -> None:
-        self.rng = np.random.default_rng(seed)
+        self.rng = as_generator(seed)
 
     def predict(self, observation: Any, deterministic: bool = True, **_: Any):
+        if not (isinstance(observation, dict) and "action_mask" in observation):
+            raise ValueError(
+                f"observation of type {type(observation).__name__} has no 'action_mask': "
+                "RandomPolicy acts for one UAV; give one agent's observation dict of the "
+                "ParallelEnv ({'observation': ..., 'action_mask': ...})."
+            )
         mask = np.asarray(observation["action_mask"], dtype=bool)
         legal = np.flatnonzero(mask)
         if legal.size == 0:
@@ -143,7 +155,7 @@ def load_agent(model_path: str | os.PathLike) -> tuple[Any, TrainConfig]:
     from baselines.training import model_io
     from baselines.training.ppo_config import WEIGHTS_NAME
 
-    path = FilePath(model_path)
+    path = FilePath(check_path("model_path", model_path))
     if path.suffix == ".pt" or (path.is_dir() and (path / WEIGHTS_NAME).is_file()):
         from baselines.training.ppo_policy import load_run
 
