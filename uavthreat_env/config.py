@@ -46,6 +46,7 @@ JSON: :meth:`SimConfig.to_dict` / :meth:`SimConfig.from_dict` round-trip.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -370,6 +371,22 @@ class SimConfig:
 _SENSOR_DEFAULTS = {
     f.name: f.default for f in dataclasses.fields(SimConfig) if f.name in SENSOR_FIELDS
 }
+
+
+def _init_naming_unknown_options(init: Any) -> Any:
+    """The dataclass ``__init__`` of :class:`SimConfig`, with an unknown keyword an
+    :class:`UnknownOptionError` that lists the options (not only Python's TypeError)."""
+
+    @functools.wraps(init)
+    def __init__(self: SimConfig, *args: Any, **kwargs: Any) -> None:
+        check_options(kwargs, _FIELD_NAMES, "SimConfig")
+        init(self, *args, **kwargs)
+
+    return __init__
+
+
+_FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(SimConfig))
+SimConfig.__init__ = _init_naming_unknown_options(SimConfig.__init__)  # type: ignore[method-assign]
 
 
 def option_names() -> frozenset[str]:

@@ -34,7 +34,7 @@ from .flight_paths import as_path_cells, check_flyable
 from .report import EvaluationError, MissionReport, combine_reports, wilson_interval
 from .risk import RiskMap, kill_probability
 from .scenario import Scenario
-from .validation import as_generator, check_int, check_seed, is_int
+from .validation import as_generator, check_count, check_int, check_seed, is_int
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -133,6 +133,7 @@ def episode_seeds(seed: object, episodes: int) -> NDArray[np.uint32] | None:
     both seed their episodes here, so the same seed flies the same episodes in each.
     """
     seed = check_seed("seed", seed, error=EvaluationError)
+    episodes = check_count("episodes", episodes, 0, error=EvaluationError)
     if seed is None:
         return None
     return np.random.SeedSequence(seed).generate_state(episodes, dtype=np.uint32)

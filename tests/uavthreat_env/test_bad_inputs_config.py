@@ -110,3 +110,15 @@ def test_bad_inputs__from_dict_format_that_is_an_array():
 
     with pytest.raises(ValueError, match="format"):
         SimConfig.from_dict({"format": np.zeros((2, 2))})
+
+
+def test_bad_inputs__simconfig_names_an_unknown_keyword_and_the_options():
+    """As parallel_env(foo=1) does: a ValueError (UnknownOptionError) listing the fields."""
+    import pytest
+
+    from uavthreat_env.config import UnknownOptionError
+
+    with pytest.raises(UnknownOptionError, match=r"unexpected keyword argument 'foo'.*'n_uavs'"):
+        SimConfig(foo=1)
+    assert isinstance(UnknownOptionError("x"), ValueError)
+    assert SimConfig(n_uavs=2).replace(k=2).k == 2  # replace goes through the same __init__

@@ -250,3 +250,12 @@ def test_monte_carlo__reproducible_for_a_given_batch_size_whatever_the_budget():
     assert c.chunk_size == 101  # another batch size is recorded, so it can be reproduced too
     assert_within_4_sigma(c, exact_outcome(risk, paths))
     assert_within_4_sigma(a, exact_outcome(risk, paths))
+
+
+@pytest.mark.parametrize("bad", [1.5, -1, True, 2**40])
+def test_episode_seeds__episodes_is_a_count(bad):
+    """1.5 had given numpy's TypeError, -1 'negative dimensions', 10**10 a MemoryError."""
+    from uavthreat_env.evaluation import EvaluationError, episode_seeds
+
+    with pytest.raises(EvaluationError, match=rf"episodes={bad!r}"):
+        episode_seeds(0, bad)

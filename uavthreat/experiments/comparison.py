@@ -68,6 +68,11 @@ def compare_strategies(
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r} is not a Scenario.")
+    if isinstance(strategies, str) or not isinstance(strategies, (list, tuple)):
+        raise ValueError(
+            f"strategies={strategies!r} is not a list of strategy names: give e.g. "
+            f"[{strategies!r}] (some of {STRATEGIES})."
+        )
     for s in strategies:
         if s not in STRATEGIES:
             raise ValueError(f"strategy {s!r} is unknown: use some of {STRATEGIES}.")

@@ -48,6 +48,10 @@ def plan_scenario(
     with which every turn the grid allows can be smoothed inside its cell; a larger one is
     allowed and the vertices it cannot smooth are flagged (``feasible`` false).
     """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(
+            f"scenario={scenario!r} is not a Scenario: give make_scenario(name) or a loaded one."
+        )
     n = scenario.n_uavs if n_uavs is None else n_uavs
     n = check_int("n_uavs", n, lo=1, hint="give the team size, an int >= 1")
     if n == 1:

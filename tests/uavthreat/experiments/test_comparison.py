@@ -179,3 +179,13 @@ def test_compare_cli__dynamic_scenario_writes_monte_carlo_only(tmp_path, capsys)
     data = json.loads((out / "compare.json").read_text())
     assert all(s["exact"] is None and s["note"] == DYNAMIC_MAP_NOTE for s in data["strategies"])
     assert (out / "compare.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_compare_and_plan__bad_scenario_and_strategies_are_named():
+    from uavthreat.experiments.planning import plan_scenario
+
+    sc = barrier()
+    with pytest.raises(ValueError, match=r"strategies='same' is not a list.*\['same'\]"):
+        compare_strategies(sc, 2, strategies="same")  # had read the letters 's', 'a', ...
+    with pytest.raises(ValueError, match="scenario=None is not a Scenario"):
+        plan_scenario(None)
