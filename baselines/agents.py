@@ -20,7 +20,7 @@ import numpy as np
 from baselines.logits import is_categorical, policy_logits
 from baselines.observed import predict_by_batch
 from baselines.training.train_config import TrainConfig
-from uavthreat_env.validation import as_generator, check_bool, check_path
+from uavthreat_env.validation import as_generator, check_bool, check_int, check_path
 
 __all__ = [
     "SB3Policy",
@@ -30,6 +30,16 @@ __all__ = [
     "load_agent",
     "agent_policy",
 ]
+
+
+def _policy_rng(seed: object) -> np.random.Generator:
+    """A policy's generator: from a seed, a Generator, a ``SeedSequence``, or a list of
+    non-negative ints (numpy's entropy, e.g. ``[seed, episode]`` of the RL benchmark)."""
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.default_rng(seed)
+    if isinstance(seed, (list, tuple)) and seed:
+        return np.random.default_rng([check_int(f"seed[{i}]", s, lo=0) for i, s in enumerate(seed)])
+    return as_generator(seed)
 
 
 class SB3Policy:
@@ -56,7 +66,7 @@ class SB3Policy:
             )
         self.model = model
         self.deterministic = check_bool("deterministic", deterministic)
-        self.rng = as_generator(seed)
+        self.rng = _policy_rng(seed)
         self._masked = type(model).__name__ == "MaskablePPO"
         self._sampled = not self.deterministic and hasattr(model.policy, "get_distribution")
         self._fast = not self._masked and is_categorical(model.policy)
@@ -107,7 +117,7 @@ class RandomPolicy:
     """Uniformly random legal moves (from the observation's ``action_mask``), seeded."""
 
     def __init__(self, seed: int | None = 0) -> None:
-        self.rng = as_generator(seed)
+        self.rng = _policy_rng(seed)
 
     def predict(self, observation: Any, deterministic: bool = True, **_: Any):
         if not (isinstance(observation, dict) and "action_mask" in observation):

@@ -214,17 +214,9 @@ def check_seed(name: str, seed: object, error: type[ValueError] = ValueError) ->
 def as_generator(
     seed: object, name: str = "seed", error: type[ValueError] = ValueError
 ) -> np.random.Generator:
-    """A ``numpy.random.Generator`` from ``None``, a non-negative int, a list of them (numpy's
-    entropy of a ``SeedSequence``, e.g. ``[seed, worker]``), a ``SeedSequence``, or a
-    Generator (as is)."""
+    """A ``numpy.random.Generator`` from ``None``, a non-negative int, or a Generator (as is)."""
     if isinstance(seed, np.random.Generator):
         return seed
-    if isinstance(seed, np.random.SeedSequence):
-        return np.random.default_rng(seed)
-    if isinstance(seed, (list, tuple)) and seed:
-        for i, s in enumerate(seed):
-            check_seed(f"{name}[{i}]", s, error=error)
-        return np.random.default_rng([int(s) for s in seed])
     return np.random.default_rng(check_seed(name, seed, error=error))
 
 
