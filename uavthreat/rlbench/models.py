@@ -77,7 +77,7 @@ def _t_interval(means: list[float]) -> tuple[float, float]:
     from scipy.stats import t
 
     half = float(t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
-    return (float(x.mean() - half), float(x.mean() + half))
+    return (max(0.0, float(x.mean() - half)), float(x.mean() + half))  # no negative steps
 
 
 def _missions(configs: list[Any], eval_seeds: tuple[int, int]) -> list[tuple[str, Any]]:
@@ -104,6 +104,16 @@ def _for_mission(model_cfg: Any, mission: Any) -> Any:
         train_seeds=mission.train_seeds,
         eval_seeds=mission.eval_seeds,
     )
+
+
+def _first_map(config: Any) -> Any:
+    """The first map a mission's evaluation flies (the fixed map, or its first held-out one)."""
+    from uavthreat_env.sim import resolve_scenario
+
+    kwargs = dict(config.scenario_kwargs)
+    if config.eval_seeds is not None:
+        kwargs["seed"] = config.eval_seeds[0]
+    return resolve_scenario(config.scenario, **kwargs)
 
 
 def _row(mission: str, name: str, rep: MissionReport, means: list[float], ref: float | None):
@@ -140,7 +150,8 @@ def benchmark(
     and, with ``sampled``, also sampling its action distribution (row ``"<name> (sampled)"``):
     a deterministic policy can cycle where its stochastic version does not.
     """
-    from baselines.agents import RandomPolicy, SB3Policy, load_agent, reference_policy
+    from baselines.agents import RandomPolicy, agent_policy, load_agent, reference_policy
+    from uavthreat.experiments.generalisation import model_for_maps
 
     for d in model_dirs:
         check_model_config(d)  # a config.json without its mission is refused, naming the key
@@ -172,10 +183,12 @@ def benchmark(
             if (cfg.sim.n_uavs, cfg.sim.reward, cfg.sim.k) != team:
                 continue
             mcfg = _for_mission(cfg, mission)
+            # a map-wide network rebuilt for the mission's maps, as `uavthreat evaluate` does
+            fit = model_for_maps(model, mcfg, _first_map(mcfg))
             for det in (True, False) if sampled else (True,):
                 rep, means = evaluate_batches(
-                    lambda b, model=model, det=det: SB3Policy(
-                        model, deterministic=det, seed=seed + 7919 * b
+                    lambda b, fit=fit, cfg=cfg, det=det: agent_policy(
+                        fit, cfg, deterministic=det, seed=seed + 7919 * b
                     ),
                     mcfg,
                     episodes,
