@@ -27,6 +27,8 @@ from typing import Any
 
 from gymnasium import spaces
 
+from uavthreat_env.validation import MAX_STEPS
+
 __all__ = ["ROUNDS_CHOICES", "resize_policy", "value_rounds_of", "check_rounds"]
 
 #: The named choices of ``rounds`` (besides None and an int >= 1).
@@ -37,11 +39,11 @@ def check_rounds(rounds: object) -> int | str | None:
     """``rounds`` validated: None, ``"train"``, ``"fixed-point"`` or an int >= 1."""
     if rounds is None or rounds in ROUNDS_CHOICES:
         return rounds  # type: ignore[return-value]
-    if isinstance(rounds, int) and not isinstance(rounds, bool) and rounds >= 1:
-        return rounds
+    if isinstance(rounds, int) and not isinstance(rounds, bool) and 1 <= rounds <= MAX_STEPS:
+        return rounds  # the kernels count rounds in machine integers
     raise ValueError(
         f"rounds={rounds!r}: give None (the network's default for the map), 'train' (the "
-        "trained K), 'fixed-point' (K = rows * cols) or an int K >= 1."
+        "trained K), 'fixed-point' (K = rows * cols) or an int K in [1, 2**31 - 1]."
     )
 
 

@@ -21,7 +21,14 @@ from typing import IO
 
 from .validation import check_path
 
-__all__ = ["atomic_write", "write_text_atomic", "write_json", "write_csv", "prepare_out_dir"]
+__all__ = [
+    "atomic_write",
+    "write_text_atomic",
+    "write_json",
+    "write_csv",
+    "check_out",
+    "prepare_out_dir",
+]
 
 
 @contextmanager
@@ -93,25 +100,33 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
         fh.write(text)
 
 
-def prepare_out_dir(out: str | os.PathLike) -> FilePath:
-    """Create the output directory (and parents); ``ValueError`` if ``out`` is a file or empty
-    (``""``, an unset shell variable, would be the working directory)."""
+def check_out(out: str | os.PathLike) -> FilePath:
+    """``out`` as a path, refused when empty (``""``, an unset shell variable, would be the
+    working directory); nothing is created."""
     if isinstance(out, (str, os.PathLike)) and not os.fspath(out).strip():
         raise ValueError(
             f"--out {os.fspath(out)!r} is empty: give a directory for the outputs (use '.' "
             "for the working directory)."
         )
-    path = FilePath(out)
+    return FilePath(check_path("--out", out))
+
+
+def prepare_out_dir(out: str | os.PathLike) -> FilePath:
+    """Create the output directory (and parents); ``ValueError`` if ``out`` is a file, empty
+    (:func:`check_out`) or cannot be written (a read-only file system, no permission)."""
+    path = check_out(out)
     try:
         if path.exists() and not path.is_dir():
             raise ValueError(
                 f"--out {os.fspath(out)!r} is a file: give a directory for the outputs."
             )
         path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):  # before any output: none is written half
+            pass
     except OSError as exc:  # a parent is a file, no permission, a name too long, ...
         raise ValueError(
-            f"--out {os.fspath(out)!r} cannot be created ({exc.strerror or exc}): give a "
-            "directory that can be written."
+            f"--out {os.fspath(out)!r} cannot be created or written ({exc.strerror or exc}): "
+            "give a directory that can be written."
         ) from None
     except ValueError as exc:
         if "--out" in str(exc):

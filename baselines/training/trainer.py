@@ -116,7 +116,7 @@ from baselines.training.train_config import (
     algo_class,
     read_config_json,
 )
-from uavthreat_env.atomic import prepare_out_dir, write_csv, write_json
+from uavthreat_env.atomic import check_out, prepare_out_dir, write_csv, write_json
 from uavthreat_env.evaluation import MissionReport
 
 #: Algorithms that imitate the planner (no checkpoints during imitation, so no --resume).
@@ -464,7 +464,8 @@ def train(
             f"--resume continues PPO, MaskablePPO and DQN runs from their checkpoints; algo="
             f"{config.algo!r} imitates the planner in one pass (minutes): train it again into --out."
         )
-    out_dir = FilePath(out) if out is not None else None  # created once the model is built
+    # created once the model is built; "" is refused, not read as the working directory
+    out_dir = check_out(out) if out is not None else None
     old_log: list[dict[str, Any]] = []
     if resume:
         _check_resume(config, out_dir)

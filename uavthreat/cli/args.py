@@ -18,6 +18,7 @@ from planners.weights import MAX_C, MAX_PENALTY
 from uavthreat.experiments.scenario_params import build_scenario, short_repr
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import BUILTIN_SCENARIOS, scenario_names
+from uavthreat_env.validation import MAX_STEPS
 
 __all__ = [
     "add_command",
@@ -32,6 +33,7 @@ __all__ = [
     "penalty_value",
     "positive_float",
     "positive_int",
+    "count",
     "seed_range",
     "add_seeds_argument",
     "add_sim_argument",
@@ -86,15 +88,31 @@ def positive_float(text: str) -> float:
     return value
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an int >= 1."""
+def _whole(text: str, lo: int) -> int:
+    """An int in ``[lo, MAX_STEPS]`` (2**31 - 1: counts of episodes, steps, UAVs, workers and
+    rounds are kept in 32-bit integers, and none needs more)."""
     try:
         value = int(text)
     except ValueError:  # also "1e3", "2.5"; int() refuses digits beyond sys.int_info too
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not >= 1")
+    if value < lo:
+        raise argparse.ArgumentTypeError(f"{text!r} is not >= {lo}")
+    if value > MAX_STEPS:
+        raise argparse.ArgumentTypeError(
+            f"{short_repr(text, 24)} is above {MAX_STEPS} (2**31 - 1), the largest count "
+            "the project takes"
+        )
     return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int in ``[1, MAX_STEPS]``."""
+    return _whole(text, 1)
+
+
+def count(text: str) -> int:
+    """argparse type: an int in ``[0, MAX_STEPS]``."""
+    return _whole(text, 0)
 
 
 def parse_set(text: str) -> tuple[str, object]:

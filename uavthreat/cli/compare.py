@@ -33,6 +33,7 @@ from planners.team.strategies import STRATEGIES
 from uavthreat.cli.args import (
     add_out_argument,
     add_team_arguments,
+    count,
     positive_int,
     scenario_from_args,
 )
@@ -59,7 +60,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--episodes",
-        type=int,
+        type=count,
         default=100000,
         help="Monte Carlo episodes per strategy, 0 = exact only (default 100000)",
     )

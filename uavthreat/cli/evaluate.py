@@ -97,11 +97,12 @@ def vin_rounds(text: str) -> int | str:
     if text in ("train", "fixed-point"):
         return text
     try:
-        return positive_int(text)
-    except argparse.ArgumentTypeError:
+        int(text)
+    except ValueError:
         raise argparse.ArgumentTypeError(
             f"{text!r} is not train, fixed-point or a whole number K >= 1"
         ) from None
+    return positive_int(text)  # its own words for K < 1 and K beyond 2**31 - 1
 
 
 def run(args: argparse.Namespace) -> int:

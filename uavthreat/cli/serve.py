@@ -49,7 +49,18 @@ def run(args: argparse.Namespace) -> int:
     from uavthreat.web.guard import allowed_hosts
     from uavthreat.web.server import bind, url_of
 
-    sock = bind(args.host, args.port)  # bound before printing, so --port 0 shows the real port
+    if not args.host.strip():  # the socket would take "" as every interface
+        raise ValueError(
+            f"--host {args.host!r} is empty: give 127.0.0.1 (this machine only) or, to expose "
+            "the page on every interface, 0.0.0.0."
+        )
+    try:  # bound before printing, so --port 0 shows the real port
+        sock = bind(args.host, args.port)
+    except OSError as exc:  # a port in use, a host that does not resolve
+        raise ValueError(
+            f"--host {args.host} --port {args.port} cannot be bound ({exc.strerror or exc}): "
+            "give a free --port (0 picks one) and a host name or address of this machine."
+        ) from None
     try:
         app = create_app(os.getcwd(), args.scenario, allowed_hosts=allowed_hosts(args.host))
     except BaseException:

@@ -33,7 +33,7 @@ from uavthreat.experiments.strategy_eval import (
 from uavthreat_env.atomic import prepare_out_dir, write_csv, write_json
 from uavthreat_env.scenario import Scenario
 from uavthreat_env.scenarios import paper_section8
-from uavthreat_env.validation import check_int
+from uavthreat_env.validation import check_count, check_int
 
 __all__ = [
     "DEFAULT_C",
@@ -76,8 +76,8 @@ def compare_strategies(
     for s in strategies:
         if s not in STRATEGIES:
             raise ValueError(f"strategy {s!r} is unknown: use some of {STRATEGIES}.")
-    episodes = check_int(
-        "episodes", episodes, lo=0, hint="give an int >= 0 (0 = exact evaluation only)"
+    episodes = check_count(
+        "episodes", episodes, 0, hint="give an int >= 0 (0 = exact evaluation only)"
     )
     if chunk_size is not None:
         check_int("chunk_size", chunk_size, lo=1, hint="give the Monte Carlo episodes per batch")

@@ -41,6 +41,8 @@ __all__ = [
 #: Seconds one run of a user policy may take (``--run-timeout``): the evaluation on every test
 #: map of a task; a run that takes longer is failed and its process ended.
 DEFAULT_RUN_TIMEOUT = 3600.0
+#: The longest ``--run-timeout`` [s]: 30 days (a wait of 1e10 s overflows the system clock).
+MAX_RUN_TIMEOUT = 30 * 86400.0
 #: Seconds for the child to start and import the policy's module (beyond the run timeout).
 STARTUP_TIMEOUT = 120.0
 

@@ -29,6 +29,7 @@ from uavthreat.rlbench.pinned import suite_configs
 from uavthreat.rlbench.pinned_runs import run_job
 from uavthreat.rlbench.policy_worker import (
     DEFAULT_RUN_TIMEOUT,
+    MAX_RUN_TIMEOUT,
     PolicyWorker,
     RunFailed,
     check_policy_spec,
@@ -247,8 +248,11 @@ def run_benchmark(
         )
     if isinstance(run_timeout, bool) or not isinstance(run_timeout, int | float):
         raise ValueError(f"--run-timeout {run_timeout!r} is not a number of seconds.")
-    if not (math.isfinite(run_timeout) and run_timeout > 0):
-        raise ValueError(f"--run-timeout {run_timeout!r} must be a finite number of seconds > 0.")
+    if not (math.isfinite(run_timeout) and 0 < run_timeout <= MAX_RUN_TIMEOUT):
+        raise ValueError(
+            f"--run-timeout {run_timeout!r} must be a number of seconds in (0, "
+            f"{MAX_RUN_TIMEOUT:g}] (30 days; the clock of a wait takes no more)."
+        )
     chosen = [t for t in s.tasks if tasks is None or t.name in tasks]
     for name in tasks or []:
         if name not in [t.name for t in s.tasks]:

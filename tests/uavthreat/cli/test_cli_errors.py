@@ -62,7 +62,15 @@ def test_cli_errors__out_that_cannot_be_created(tmp_path, capsys):
     assert "--out" in line and "cannot be created" in line
 
 
-@pytest.mark.parametrize("command", [["plan", "--scenario", "tiny"], ["compare"], ["demo"]])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["plan", "--scenario", "tiny"],
+        ["compare"],
+        ["demo"],
+        ["train", "--scenario", "tiny", "--timesteps", "300"],  # had written into the cwd
+    ],
+)
 def test_cli_errors__empty_out_is_refused_and_the_working_directory_kept(
     tmp_path, capsys, monkeypatch, command
 ):
@@ -74,6 +82,36 @@ def test_cli_errors__empty_out_is_refused_and_the_working_directory_kept(
     assert "--out ''" in line and "is empty" in line
     assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]
     assert (tmp_path / "plan.json").read_text() == "precious"
+
+
+def test_cli_errors__out_that_cannot_be_written_is_refused_before_any_output(capsys):
+    """An --out that exists but takes no files (here /proc/self, even for root) had met the
+    first output's write: a raw OSError naming a temporary file."""
+    import os
+
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("no /proc on this system")
+    line = one_error_line(capsys, ["plan", "--scenario", "tiny", "--out", "/proc/self"])
+    assert "--out '/proc/self' cannot be created or written" in line
+
+
+BIG = "1" + "0" * 30
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["evaluate", "--model", "m", "--vin-rounds", BIG], "above 2147483647"),
+        (["evaluate", "--model", "m", "--vin-rounds", "0"], "'0' is not >= 1"),
+        (["compare", "--episodes", BIG, "--out", "o"], "above 2147483647"),
+        (["sweep", "--config", "c.json", "--local", "--workers", BIG, "--out", "o"], "above"),
+        (["serve", "--host", ""], "--host '' is empty"),
+    ],
+)
+def test_cli_errors__counts_beyond_the_machine_and_an_empty_host(capsys, argv, words):
+    """A 10**30 --vin-rounds had crashed in numba, --workers in multiprocessing, --episodes
+    ran until killed; --host '' had served on every interface."""
+    assert words in one_error_line(capsys, argv)
 
 
 # ---------------------------------------------------------------------------- sweep

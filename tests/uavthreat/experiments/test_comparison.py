@@ -103,7 +103,7 @@ def test_compare_cli__writes_table_csv_json_and_figure(tmp_path, capsys):
     ("argv", "message"),
     [
         (["--n-uavs", "2", "--k", "3"], "--k 3 exceeds --n-uavs 2"),
-        (["--episodes", "-5"], "--episodes -5"),
+        (["--episodes", "-5"], "--episodes: '-5' is not >= 0"),
         (["--mc-seed", "-1"], "--mc-seed -1"),
     ],
 )

@@ -109,6 +109,8 @@ def _run_local(cells, task, retries, workers, on_done, on_fail, say=None) -> Non
                     on_done(cell, rec)
                     break
         return
+    # no more processes than cells (a pool of 10**30 workers is an OverflowError of multiprocessing)
+    workers = min(workers, len(cells))
     _run_pool(cells, task, retries, workers, on_done, on_fail, say or (lambda line: None))
 
 
