@@ -33,7 +33,8 @@ from baselines.agents import reference_policy
 from baselines.training.batched_ppo import BatchedPPO
 from baselines.training.ppo_config import PPOConfig
 from baselines.training.ppo_policy import save_run
-from uavthreat_env.atomic import prepare_out_dir, write_csv
+from baselines.training.train_config import MODEL_NAME
+from uavthreat_env.atomic import check_out, prepare_out_dir, write_csv
 
 __all__ = ["PPORunResult", "train_ppo", "run_log_dir", "RunLogger"]
 
@@ -116,6 +117,12 @@ def train_ppo(
     evaluate: bool = True,
 ) -> PPORunResult:
     """Train ``config`` (module doc); ``out`` (optional) gets the run's files."""
+    if out is not None and (check_out(out) / MODEL_NAME).exists():
+        raise ValueError(
+            f"--out {os.fspath(out)!r} holds an SB3 run ({MODEL_NAME}): a batched-PPO run beside "
+            "it would leave one directory of two runs; train into a new --out directory or "
+            f"remove {MODEL_NAME} and its config.json."
+        )
     out_path = prepare_out_dir(out) if out is not None else None
     trainer = BatchedPPO(config)
     result = PPORunResult(trainer)

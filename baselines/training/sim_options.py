@@ -20,7 +20,12 @@ from typing import Any, ClassVar, TypeVar
 
 from baselines.training.hyperparameters import SEED_RANGE, check_setting
 from uavthreat_env.config import SimConfig, check_options, option_names
-from uavthreat_env.validation import check_bool, check_choice, check_int, check_map_seeds
+from uavthreat_env.validation import (
+    check_bool,
+    check_choice,
+    check_count,
+    check_map_seeds,
+)
 
 __all__ = [
     "IMAGE_OBSERVATIONS",
@@ -181,7 +186,7 @@ class RunConfig:
         if not isinstance(self.scenario_kwargs, dict):
             raise ValueError(f"scenario_kwargs={self.scenario_kwargs!r}: give a dict.")
         for name in ("timesteps", "n_episodes", "eval_every", "eval_episodes"):
-            put(self, name, check_int(name, getattr(self, name), 1))
+            put(self, name, check_count(name, getattr(self, name), 1))  # before any training
         put(self, "seed", check_setting("seed", self.seed, SEED_RANGE))
         put(self, "eval_deterministic", check_bool("eval_deterministic", self.eval_deterministic))
         check_choice("policy", self.policy, ("auto", *policies))

@@ -108,6 +108,7 @@ from baselines.training.model_io import (
     save_model,
 )
 from baselines.training.ppo_config import FORMAT as PPO_FORMAT
+from baselines.training.ppo_config import WEIGHTS_NAME
 from baselines.training.sim_options import short
 from baselines.training.train_config import (
     CONFIG_NAME,
@@ -419,6 +420,12 @@ def _check_outputs(out: FilePath) -> None:
                 f"--out: {os.fspath(out / name)!r} is a directory, where the run writes a file: "
                 "move it away, or train into a new --out directory."
             )
+    if (out / WEIGHTS_NAME).exists():  # load_agent(out) would read that run, not this one
+        raise ValueError(
+            f"--out {os.fspath(out)!r} holds a batched-PPO run ({WEIGHTS_NAME}): an SB3 run "
+            "beside it would leave one directory of two runs; train into a new --out directory "
+            f"or remove {WEIGHTS_NAME} and its config.json."
+        )
     ck = out / CHECKPOINT_DIR
     if os.path.lexists(ck) and not ck.is_dir():
         raise ValueError(

@@ -91,3 +91,22 @@ def test_train__resume_of_a_batched_run_says_the_engine_keeps_no_checkpoints(tmp
     err = capsys.readouterr().err
     assert "--resume" in err and "batched engine" in err and "new --out" in err, err
     assert (out / "config.json").read_text() == before
+
+
+@pytest.mark.parametrize(
+    "other, argv",
+    [
+        ("model.pt", ["--algo", "dagger"]),  # an SB3-engine run into a batched run's directory
+        ("model.zip", ["--algo", "ppo", "--engine", "batched"]),  # and the other way round
+    ],
+)
+def test_train__refuses_a_directory_of_the_other_engines_run(tmp_path, capsys, other, argv):
+    """Both models side by side had left a directory that evaluate could not read."""
+    from tests.uavthreat.cli.errors import one_error_line
+
+    (tmp_path / other).write_bytes(b"a run of the other engine")
+    line = one_error_line(
+        capsys, ["train", "--scenario", "tiny", *argv, "--timesteps", "300", "--out", tmp_path]
+    )
+    assert "holds" in line and f"({other})" in line and "train into a new --out" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == [other]
