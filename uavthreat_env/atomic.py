@@ -111,10 +111,20 @@ def check_out(out: str | os.PathLike) -> FilePath:
     return FilePath(check_path("--out", out))
 
 
-def prepare_out_dir(out: str | os.PathLike) -> FilePath:
+def prepare_out_dir(out: str | os.PathLike, files: Iterable[str] = ()) -> FilePath:
     """Create the output directory (and parents); ``ValueError`` if ``out`` is a file, empty
-    (:func:`check_out`) or cannot be written (a read-only file system, no permission)."""
+    (:func:`check_out`) or cannot be written (a read-only file system, no permission), or if
+    one of ``files`` (the names the command will write there) stands as a directory or
+    another non-file: refused before any output is written, so that no set of outputs is
+    left half old and half new."""
     path = check_out(out)
+    for name in files:
+        target = path / name
+        if os.path.lexists(target) and not target.is_file():
+            raise ValueError(
+                f"--out: {os.fspath(target)!r} is not a file, where the command writes one: "
+                "move it away, or give another --out directory."
+            )
     try:
         if path.exists() and not path.is_dir():
             raise ValueError(

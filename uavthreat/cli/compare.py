@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if mc_seed < 0:
         raise ValueError(f"--mc-seed {mc_seed} must be >= 0.")
-    out_dir = prepare_out_dir(args.out)
+    out_dir = prepare_out_dir(args.out, ["compare.csv", "compare.json", "compare.png"])
     t0 = time.perf_counter()
     try:
         results = compare_strategies(

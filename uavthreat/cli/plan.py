@@ -63,7 +63,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     scenario = scenario_from_args(args)
     result = plan_scenario(scenario, args.c, args.n_uavs, args.penalty, args.method, args.r_min)
-    out = prepare_out_dir(args.out)
+    names = ["plan.png", "plan.json"] + (["scenario.npz"] if args.save_scenario else [])
+    out = prepare_out_dir(args.out, names)
     plot_plan(
         scenario, result.paths, result.refined, title=plan_title(result), out=out / "plan.png"
     )

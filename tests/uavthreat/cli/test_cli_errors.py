@@ -266,3 +266,24 @@ def test_cli_errors__a_map_too_large_for_memory_is_refused_in_one_line(tmp_path,
     # refused before anything is allocated (the grid's cell limit), not by running out of memory
     assert code == 2 and "Traceback" not in err and len(err.splitlines()) == 1
     assert err.startswith("uavthreat: error: rows=1000000, cols=1000000") and "MAX_CELLS" in err
+
+
+@pytest.mark.parametrize(
+    "argv, blocked, kept",
+    [
+        (["plan", "--scenario", "tiny", "--n-uavs", "2"], "plan.json", "plan.png"),
+        (["plan", "--scenario", "tiny", "--save-scenario"], "scenario.npz", "plan.png"),
+        (["compare", "--scenario", "tiny", "--n-uavs", "1", "--episodes", "0"], "compare.png", "compare.csv"),
+        (["demo"], "summary.csv", "summary.md"),
+    ],
+)  # fmt: skip
+def test_cli_errors__an_output_name_taken_by_a_directory_stops_before_any_output(
+    tmp_path, capsys, argv, blocked, kept
+):
+    """plan.png was replaced by the new plan before plan.json (a directory) failed: a set
+    of outputs half old and half new."""
+    (tmp_path / blocked).mkdir()
+    (tmp_path / kept).write_text("the earlier run's")
+    line = one_error_line(capsys, [*argv, "--out", tmp_path])
+    assert f"{blocked}' is not a file, where the command writes one" in line
+    assert (tmp_path / kept).read_text() == "the earlier run's"

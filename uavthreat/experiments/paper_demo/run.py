@@ -23,7 +23,7 @@ from uavthreat.experiments.paper_demo.section import FIG65_TIE_BREAK_C, DemoSect
 from uavthreat.experiments.paper_demo.turns import turns_demo_step
 from uavthreat.experiments.planning import plan_scenario, summary_rows
 from uavthreat.experiments.tables import markdown_table
-from uavthreat_env.atomic import prepare_out_dir, write_csv, write_text_atomic
+from uavthreat_env.atomic import check_out, prepare_out_dir, write_csv, write_text_atomic
 from uavthreat_env.scenarios import paper_section8
 
 __all__ = [
@@ -95,7 +95,9 @@ DEMO_STEPS: list[Callable[[FilePath, int], list[DemoSection]]] = [
 
 def run_demo(out: str | FilePath, seed: int = 0, steps: list | None = None) -> list[DemoSection]:
     """Run the demo steps into ``out``; write ``summary.md`` and ``summary.csv``."""
-    out_dir = prepare_out_dir(out)
+    # the demo writes .png, .csv and .md files: any such name that is not a file is refused first
+    taken = [p.name for p in check_out(out).glob("*") if p.suffix in (".png", ".csv", ".md")]
+    out_dir = prepare_out_dir(out, ["summary.md", "summary.csv", *taken])
     sections: list[DemoSection] = []
     for step in DEMO_STEPS if steps is None else steps:
         sections += step(out_dir, seed)
