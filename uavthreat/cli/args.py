@@ -21,6 +21,7 @@ from uavthreat_env.scenarios import BUILTIN_SCENARIOS, scenario_names
 from uavthreat_env.validation import MAX_STEPS
 
 __all__ = [
+    "AppendEachKeyOnce",
     "add_command",
     "add_out_argument",
     "add_scenario_arguments",
@@ -141,6 +142,18 @@ def parse_set(text: str) -> tuple[str, object]:
     return key, value
 
 
+class AppendEachKeyOnce(argparse.Action):
+    """``action="append"`` for ``KEY=VALUE`` options (``--set``, ``--sim``, ``--hp``): a key
+    given twice is an error, not the last value silently."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # noqa: ANN001
+        items = list(getattr(namespace, self.dest, None) or [])
+        key = values[0]
+        if any(k == key for k, _ in items):
+            parser.error(f"{option_string} {key} is given twice: give each key once")
+        setattr(namespace, self.dest, [*items, values])
+
+
 # ------------------------------------------------------------------------ commands
 def add_command(
     subparsers: Any, name: str, help: str, description: str, *, verbatim: bool = False
@@ -170,7 +183,7 @@ def add_set_argument(parser: argparse.ArgumentParser, help: str | None = None) -
     parser.add_argument(
         "--set",
         dest="scenario_params",
-        action="append",
+        action=AppendEachKeyOnce,
         type=parse_set,
         default=[],
         metavar="KEY=VALUE",
@@ -185,7 +198,7 @@ def add_sim_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--sim",
         dest="sim_params",
-        action="append",
+        action=AppendEachKeyOnce,
         type=parse_set,
         default=[],
         metavar="KEY=VALUE",
@@ -255,6 +268,11 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
             raise ValueError(
                 f"--seed {args.seed}: scenario {args.scenario!r} takes no parameter(s) ['seed'] "
                 "(its map is fixed): drop --seed."
+            )
+        if "seed" in params:
+            raise ValueError(
+                f"--seed {args.seed} and --set seed={params['seed']!r} both give the map's seed: "
+                "give one of them."
             )
         params["seed"] = args.seed
     name = args.scenario

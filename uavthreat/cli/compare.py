@@ -39,6 +39,7 @@ from uavthreat.cli.args import (
 )
 from uavthreat.experiments.comparison import (
     DEFAULT_C,
+    check_strategies,
     compare_strategies,
     result_rows,
     write_outputs,
@@ -99,6 +100,12 @@ def run(args: argparse.Namespace) -> int:
     if args.k > args.n_uavs:
         raise ValueError(f"--k {args.k} exceeds --n-uavs {args.n_uavs}: give k <= n_uavs.")
     if args.model is not None:
+        given = dict(args.scenario_params).get("model")
+        if given is not None:
+            raise ValueError(
+                f"--model {args.model} and --set model={given!r} both give the risk model: "
+                "give one of them."
+            )
         args.scenario_params = [*args.scenario_params, ("model", args.model)]
     scenario = scenario_from_args(args)
     mc_seed = (
@@ -106,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if mc_seed < 0:
         raise ValueError(f"--mc-seed {mc_seed} must be >= 0.")
+    check_strategies(args.strategies)  # before --out is made: a refused run leaves no directory
     out_dir = prepare_out_dir(args.out, ["compare.csv", "compare.json", "compare.png"])
     t0 = time.perf_counter()
     try:

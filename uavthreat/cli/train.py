@@ -91,6 +91,7 @@ from baselines.training.train_config import (
     TrainConfig,
 )
 from uavthreat.cli.args import (
+    AppendEachKeyOnce,
     add_seeds_argument,
     add_set_argument,
     add_sim_argument,
@@ -192,7 +193,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--hp",
         dest="hyperparameters",
-        action="append",
+        action=AppendEachKeyOnce,
         type=parse_hyperparameter,
         default=[],
         metavar="KEY=VALUE",

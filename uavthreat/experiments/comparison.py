@@ -38,12 +38,28 @@ from uavthreat_env.validation import check_count, check_int
 __all__ = [
     "DEFAULT_C",
     "StrategyResult",
+    "check_strategies",
     "compare_strategies",
     "result_rows",
     "plot_comparison",
     "write_outputs",
     "compare_demo_step",
 ]
+
+
+def check_strategies(strategies: object) -> None:
+    """``strategies`` a list of distinct names of :data:`STRATEGIES`, else a ValueError."""
+    if isinstance(strategies, str) or not isinstance(strategies, (list, tuple)):
+        raise ValueError(
+            f"strategies={strategies!r} is not a list of strategy names: give e.g. "
+            f"[{strategies!r}] (some of {STRATEGIES})."
+        )
+    twice = sorted({s for s in strategies if list(strategies).count(s) > 1}, key=str)
+    if twice:
+        raise ValueError(f"strategies names {twice[0]!r} twice: name each strategy once.")
+    for s in strategies:
+        if s not in STRATEGIES:
+            raise ValueError(f"strategy {s!r} is unknown: use some of {STRATEGIES}.")
 
 
 def compare_strategies(
@@ -68,14 +84,7 @@ def compare_strategies(
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario={scenario!r} is not a Scenario.")
-    if isinstance(strategies, str) or not isinstance(strategies, (list, tuple)):
-        raise ValueError(
-            f"strategies={strategies!r} is not a list of strategy names: give e.g. "
-            f"[{strategies!r}] (some of {STRATEGIES})."
-        )
-    for s in strategies:
-        if s not in STRATEGIES:
-            raise ValueError(f"strategy {s!r} is unknown: use some of {STRATEGIES}.")
+    check_strategies(strategies)
     episodes = check_count(
         "episodes", episodes, 0, hint="give an int >= 0 (0 = exact evaluation only)"
     )

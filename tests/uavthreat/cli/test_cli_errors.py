@@ -287,3 +287,20 @@ def test_cli_errors__an_output_name_taken_by_a_directory_stops_before_any_output
     line = one_error_line(capsys, [*argv, "--out", tmp_path])
     assert f"{blocked}' is not a file, where the command writes one" in line
     assert (tmp_path / kept).read_text() == "the earlier run's"
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["plan", "--scenario", "random-areas", "--set", "rows=8", "--set", "rows=9"], "--set rows is given twice"),
+        (["plan", "--scenario", "random-areas", "--set", "seed=3", "--seed", "4"], "--seed 4 and --set seed=3"),
+        (["compare", "--set", "model=independent", "--model", "latent"], "--model latent and --set model='independent'"),
+        (["compare", "--strategies", "same", "same"], "names 'same' twice"),
+        (["train", "--hp", "gamma=0.9", "--hp", "gamma=0.8"], "--hp gamma is given twice"),
+        (["train", "--sim", "threat_speed=0.1", "--sim", "threat_speed=0.2"], "--sim threat_speed is given twice"),
+    ],
+)  # fmt: skip
+def test_cli_errors__a_setting_given_twice_is_refused(tmp_path, capsys, argv, words):
+    """The last of two values had won without a word."""
+    assert words in one_error_line(capsys, [*argv, "--out", tmp_path / "o"])
+    assert not (tmp_path / "o").exists()
