@@ -28,6 +28,7 @@ __all__ = [
     "add_team_arguments",
     "add_set_argument",
     "scenario_from_args",
+    "scenario_params_of",
     "parse_set",
     "non_negative_float",
     "per_move_constant",
@@ -261,6 +262,16 @@ def add_team_arguments(parser: argparse.ArgumentParser, n_uavs: int | None, c: f
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """Build the scenario named by ``args.scenario`` with ``--set`` and ``--seed`` parameters."""
+    name = args.scenario
+    if not name.endswith(".npz") and os.path.isfile(name):
+        raise ValueError(
+            f"--scenario {name!r} is a file but not a .npz scenario file: give a FILE.npz or a name."
+        )
+    return build_scenario(name, scenario_params_of(args))
+
+
+def scenario_params_of(args: argparse.Namespace) -> dict[str, object]:
+    """The factory parameters of ``args.scenario``: its ``--set`` pairs and ``--seed``."""
     params = dict(getattr(args, "scenario_params", []) or [])
     if getattr(args, "seed", None) is not None:
         factory = BUILTIN_SCENARIOS.get(args.scenario)
@@ -275,12 +286,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
                 "give one of them."
             )
         params["seed"] = args.seed
-    name = args.scenario
-    if not name.endswith(".npz") and os.path.isfile(name):
-        raise ValueError(
-            f"--scenario {name!r} is a file but not a .npz scenario file: give a FILE.npz or a name."
-        )
-    return build_scenario(name, params)
+    return params
 
 
 def seed_range(text: str) -> tuple[int, int]:

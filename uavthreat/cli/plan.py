@@ -3,8 +3,9 @@
 Paper §5-§7: the minimum-risk path (Eq. 6/7 weights, Bellman-Ford or Dijkstra), for ``M > 1``
 UAVs the §7 sequential penalties, each path refined by arcs of radius ``r_min`` (§6.2).
 Outputs in ``--out``: ``plan.png`` (the map with the paths, Figures 6.5/6.6/6.9 style) and
-``plan.json`` (its ``scenario_file`` names the ``scenario.npz`` that ``--save-scenario``
-wrote beside it, else null).
+``plan.json`` (its ``scenario_arg`` and ``scenario_params`` are the ``--scenario`` and the
+``--set``/``--seed`` parameters that rebuild the map; its ``scenario_file`` names the
+``scenario.npz`` that ``--save-scenario`` wrote beside it, else null).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from uavthreat.cli.args import (
     penalty_value,
     positive_float,
     scenario_from_args,
+    scenario_params_of,
 )
 from uavthreat.experiments.figures import plot_plan
 from uavthreat.experiments.planning import plan_record, plan_scenario, plan_title, summary_rows
@@ -72,7 +74,13 @@ def run(args: argparse.Namespace) -> int:
     if args.save_scenario:
         save_scenario(scenario, saved)
     # plan.json names the scenario file of this plan, if any: another run's may lie beside it
-    record = {**plan_record(result), "scenario_file": saved.name if args.save_scenario else None}
+    # and the --scenario and parameters that rebuild its map (a --seed of random-areas, ...)
+    record = {
+        **plan_record(result),
+        "scenario_arg": args.scenario,
+        "scenario_params": scenario_params_of(args),
+        "scenario_file": saved.name if args.save_scenario else None,
+    }
     write_json(out / "plan.json", record)
     print(markdown_table(summary_rows(scenario.name, result)))
     if not args.save_scenario and saved.exists() and not _given(args.scenario, saved):

@@ -375,6 +375,24 @@ def test_cli__plan_says_which_scenario_file_is_its_own(tmp_path, capsys):
     assert code == 0 and "not written by this run" not in stdout  # it is this plan's input
 
 
+def test_cli__plan_json_rebuilds_its_map(tmp_path, capsys):
+    """plan.json of two seeds of random-areas had differed only in their paths."""
+    plans = []
+    for seed in (3, 4):
+        out = tmp_path / str(seed)
+        argv = ["plan", "--scenario", "random-areas", "--set", "rows=12", "--set", "cols=12"]
+        assert run_cli([*argv, "--seed", seed, "--out", out], capsys)[0] == 0
+        plans.append(json.loads((out / "plan.json").read_text()))
+    for seed, plan in zip((3, 4), plans, strict=True):
+        assert plan["scenario_arg"] == "random-areas"
+        assert plan["scenario_params"] == {"rows": 12, "cols": 12, "seed": seed}
+        again = make_scenario(plan["scenario_arg"], **plan["scenario_params"])
+        assert (
+            planners.plan_path(again.risk, again.origin, again.target).cells.tolist()
+            == (plan["uavs"][0]["cell_ids"])
+        )
+
+
 def test_cli__compare_on_a_map_that_changes_in_flight(tmp_path, capsys):
     # Monte Carlo is the only figure there: monte_carlo flies such maps step by step, and with
     # --episodes 0 the advice leaves out "a smaller --n-uavs", which cannot help
