@@ -138,7 +138,11 @@ def load_run(model_path: str | os.PathLike) -> tuple[torch.nn.Module, PPOConfig]
     try:
         state = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # a foreign or corrupt file: weights_only refuses to run code
-        raise ValueError(f"cannot load the weights {os.fspath(path)!r}: {exc}") from None
+        raise ValueError(
+            f"cannot load the weights {os.fspath(path)!r}: it is not a torch state_dict saved "
+            f"by a batched-PPO run ({type(exc).__name__}: {str(exc)[:200]}); train the run again "
+            "or give the directory of another run."
+        ) from None
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise ValueError(f"{os.fspath(path)!r} is not a state_dict of tensors.")
     try:

@@ -331,8 +331,12 @@ def test_save_load__refuses_anything_but_tensors(tmp_path):
     cfg = PPOConfig(**SMALL)
     save_run(tmp_path, cfg, BatchedPPO(cfg).model)
     (tmp_path / "model.pt").write_bytes(pickle.dumps({"x": object()}))
-    with pytest.raises(ValueError, match="cannot load the weights"):
+    with pytest.raises(ValueError, match="cannot load the weights .* is not a torch state_dict"):
         load_run(tmp_path)
+    (tmp_path / "model.pt").write_bytes(b"junk")  # had said only "... model.pt': 174812789"
+    with pytest.raises(ValueError, match=r"not a torch state_dict saved by a batched-PPO run \("):
+        load_run(tmp_path)
+    save_run(tmp_path, cfg, BatchedPPO(cfg).model)
     (tmp_path / "config.json").write_text(json.dumps({"format": "uavthreat-ppo-config"}))
     with pytest.raises(ValueError, match="version"):
         load_run(tmp_path)
