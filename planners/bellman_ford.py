@@ -117,9 +117,17 @@ class Labels:
         return _follow(self.successor, int(origin), int(self.target))
 
 
+_LABEL_FIELDS = ("distance", "successor", "weights", "target", "grid", "sweeps", "relaxations")
+
+
 def exact_labels(*fields: object) -> Labels:
-    """``Labels(*fields)`` of a planner's own computation, known exact for its weights."""
-    labels = Labels(*fields)
+    """``Labels(*fields)`` of a planner's own computation, known exact for its weights.
+
+    Its fields are the planner's, already checked: built without the constructor's checks of a
+    user's fields (3 us of a team search's many queries)."""
+    labels = object.__new__(Labels)
+    for name, value in zip(_LABEL_FIELDS, fields, strict=True):
+        object.__setattr__(labels, name, value)
     _EXACT.add(labels)
     return labels
 

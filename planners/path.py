@@ -146,4 +146,12 @@ def make_path(
     length = float(np.sum(np.hypot(*np.diff(ctr, axis=0).T)))
     if survival is None:
         survival = survival_probability(cell_p_kill)
-    return Path(cells, float(np.sum(move_weights)), survival, length, labels)
+    # the fields are the planner's own, checked: built without Path's checks of a user's
+    # fields (3 us of a team search's thousands of paths)
+    path = object.__new__(Path)
+    own = np.array(cells, dtype=np.int64)  # a copy: the caller's array stays its own
+    own.setflags(write=False)
+    fields = (own, float(np.sum(move_weights)), float(survival), length, labels)
+    for name, value in zip(("cells", "cost", "survival", "length", "labels"), fields, strict=True):
+        object.__setattr__(path, name, value)
+    return path

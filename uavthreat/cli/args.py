@@ -240,7 +240,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, default: str = "pape
         help=f"a registered scenario ({', '.join(scenario_names())}) or a .npz scenario file (default: {default})",
     )
     add_set_argument(parser)
-    parser.add_argument("--seed", type=count, default=None, help="seed of the scenario's random map")
+    parser.add_argument(
+        "--seed", type=count, default=None, help="seed of the scenario's random map"
+    )
 
 
 def add_team_arguments(parser: argparse.ArgumentParser, n_uavs: int | None, c: float) -> None:
