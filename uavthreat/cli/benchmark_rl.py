@@ -100,7 +100,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--seeds",
         type=positive_int,
-        default=5,
+        default=None,
         help=f"runs per (agent, task) [5, at most {MAX_SEEDS}]",
     )
     g.add_argument("--address", help="a Ray cluster (auto, HOST:PORT, or local: one started here)")
@@ -188,7 +188,7 @@ def _run_suite(args: argparse.Namespace) -> int:
     result = run_benchmark(
         suite,
         list(args.agents or []),
-        args.seeds,
+        5 if args.seeds is None else args.seeds,
         args.out,
         address=args.address,
         policies=list(zip(args.names, args.policies, strict=True)),
@@ -229,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
         ("--agents", args.agents),
         ("--address", args.address),
         ("--tasks", args.tasks),
+        ("--seeds", args.seeds),
     ):
         if value is not None:
             raise ValueError(f"{flag} applies to the benchmark protocol: give --suite NAME.")
@@ -256,7 +257,8 @@ def run(args: argparse.Namespace) -> int:
             setattr(args, dest, default)
     if args.seed < 0:
         raise ValueError(f"--seed {args.seed} is negative: give a seed >= 0.")
-    out = prepare_out_dir(args.out)
+    names = ["benchmark_rl.md", "benchmark_rl.json", "benchmark_rl.png"]
+    out = prepare_out_dir(args.out, names)
     rows = benchmark(
         args.models,
         args.episodes,
@@ -275,6 +277,7 @@ def run(args: argparse.Namespace) -> int:
             for r in rows
         ],
     )
-    plot_benchmark_rl(rows, out / "benchmark_rl.png")
+    if not args.no_figures:
+        plot_benchmark_rl(rows, out / "benchmark_rl.png")
     print(table)
     return 0

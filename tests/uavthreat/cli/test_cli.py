@@ -216,7 +216,7 @@ def test_cli__demo_steps_are_pluggable(tmp_path):
             "grid='tri' is unknown",
         ),
         (["plan", "--scenario", "random-areas", "--set", "rows", "--out", "o"], "is not KEY=VALUE"),
-        (["plan", "--scenario", "paper", "--seed", "-1", "--out", "o"], "seed=-1"),
+        (["plan", "--scenario", "paper", "--seed", "-1", "--out", "o"], "--seed: '-1' is not >= 0"),
         (["plan"], "the following arguments are required: --out"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
         ([], "give a command"),

@@ -154,6 +154,14 @@ def test_cli_errors__sweep_without_cells_is_refused(tmp_path, capsys):
         sweep.run_sweep(cfg, tmp_path / "d", backend="local")
 
 
+def test_cli_errors__sweep_records_name_taken_by_a_directory(tmp_path, capsys):
+    """A directory named cells.jsonl had given a raw '[Errno 21] Is a directory'."""
+    (tmp_path / "o" / "cells.jsonl").mkdir(parents=True)
+    path = write(tmp_path / "c.json", TINY)
+    line = one_error_line(capsys, ["sweep", "--config", path, "--local", "--out", tmp_path / "o"])
+    assert "cells.jsonl' is not a file, where the command writes one" in line
+
+
 @pytest.mark.parametrize(
     ("line", "words"),
     [
@@ -304,3 +312,9 @@ def test_cli_errors__a_setting_given_twice_is_refused(tmp_path, capsys, argv, wo
     """The last of two values had won without a word."""
     assert words in one_error_line(capsys, [*argv, "--out", tmp_path / "o"])
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_errors__benchmark_rl_model_mode_refuses_protocol_seeds(tmp_path, capsys):
+    """--seeds had been ignored without a word when comparing trained models."""
+    argv = ["benchmark-rl", "--model", tmp_path, "--seeds", "3", "--out", tmp_path / "o"]
+    assert "--seeds applies to the benchmark protocol" in one_error_line(capsys, argv)

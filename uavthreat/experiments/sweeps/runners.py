@@ -440,7 +440,7 @@ def run_sweep(
         raise ValueError(f"connect_timeout={connect_timeout!r} must be > 0 seconds.")
     task = task or run_cell
     t0 = time.perf_counter()
-    out = prepare_out_dir(out_dir)
+    out = prepare_out_dir(out_dir, [RECORDS, TABLE, FAILURES])
     records_path = out / RECORDS
     cells = expand_cells(config)
     if not cells:
