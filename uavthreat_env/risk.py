@@ -27,7 +27,7 @@ from .validation import (
     check_cell_ids,
     check_choice,
     check_probabilities,
-    holds_bool,
+    check_reals,
     try_asarray,
 )
 
@@ -76,14 +76,7 @@ def _real_array(name: str, value: object) -> NDArray[np.float64]:
             return np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
             raise not_numeric() from None
-    if raw.dtype.kind not in "iuf":
-        raise RiskMapError(
-            f"{name} has dtype {raw.dtype}: give real probabilities in [0, 1]; complex and "
-            "bool values are refused, not converted."
-        )
-    if holds_bool(value):
-        raise RiskMapError(f"{name} holds a bool: give real probabilities in [0, 1].")
-    return raw.astype(np.float64)
+    return check_reals(name, value, what="real probabilities in [0, 1]", error=RiskMapError)
 
 
 def as_cell_probabilities(name: str, value: ArrayLike, grid: Grid) -> NDArray[np.float64]:
