@@ -80,13 +80,27 @@ def _check_depth(data: Any) -> None:
             stack.extend((v, depth + 1) for v in items if isinstance(v, (list, dict)))
 
 
+def _object_of_unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object, refused when it repeats a key (json keeps the last one in silence)."""
+    out = dict(pairs)
+    if len(out) < len(pairs):
+        seen: set[str] = set()
+        twice = next(k for k, _ in pairs if k in seen or seen.add(k))  # type: ignore[func-returns-value]
+        raise WebError(
+            f"the request body gives the key {twice!r} twice in one object: give each key once."
+        )
+    return out
+
+
 def parse_json(raw: bytes) -> dict[str, Any]:
     try:
-        data = json.loads(raw)
+        data = json.loads(raw, object_pairs_hook=_object_of_unique_keys)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise WebError(f"the request body is not JSON: {exc}.") from None
     except RecursionError:
         raise WebError(f"the request body nests deeper than {MAX_DEPTH} levels.") from None
+    except WebError:  # a key given twice (_object_of_unique_keys)
+        raise
     except ValueError:  # an integer past Python's int_max_str_digits (4300 digits)
         raise WebError(
             f"the request body holds an integer of more than {sys.get_int_max_str_digits()} "

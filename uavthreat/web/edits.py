@@ -103,5 +103,8 @@ def _changes(changes: object, n: int) -> tuple[NDArray[np.int64], NDArray[np.flo
         raise WebError(f"p_kill_changes cells must be flat cell ids (ints in [0, {n})).")
     if any(type(v) not in (int, float) for v in values):
         raise WebError("p_kill_changes values must be numbers P(S) in [0, 1].")
+    if len(set(cells)) < len(cells):  # which of its two values would hold is not said
+        twice = next(c for c in cells if cells.count(c) > 1)
+        raise WebError(f"p_kill_changes names cell {twice} twice: give each cell once.")
     idx = np.asarray(cells, dtype=np.int64) if cells else np.zeros(0, dtype=np.int64)
     return idx, np.asarray(values, dtype=np.float64) if values else np.zeros(0)

@@ -309,6 +309,8 @@ def check_scenario_params(name: object, params: object) -> tuple[str, dict[str, 
         _check_area_work(k, params)
     if "n_uavs" in params:
         check_int("n_uavs", params["n_uavs"], 1, MAX_UAVS, error=WebError)
+    if "seed" in params:  # the page keeps it in source as a double: above 2**53 it changes
+        check_seed(params["seed"])
     return str(name), dict(params)
 
 
@@ -371,14 +373,21 @@ def mission_scenario(mission: Mission, root: FilePath, n_uavs: int | None = None
 
     The scripted events, patrols, threat speed and time limit of the scenario the mission came
     from are kept when its grid is the mission's (an event's map replaces the belief when it
-    fires, as in the library). Without a usable source the time limit is ``n_cells`` steps.
+    fires, as in the library). Without a source the time limit is ``n_cells`` steps. A source
+    that cannot be rebuilt (an unknown scenario, parameters it refuses, a path outside the
+    directory, a file that is gone) is refused with its own status: a replay without the
+    scenario's events would answer for another mission.
     """
     base = None
     if mission.source:
         try:
             base = scenario_from_source(mission.source, root)
-        except (WebError, ValueError, OSError):
-            base = None  # the source is gone or no longer valid: the map alone still flies
+        except OSError as exc:  # removed or unreadable since it was checked
+            raise WebError(
+                f"source {mission.source!r} cannot be read ({exc.strerror or exc}): send the "
+                "mission without source to fly its map alone.",
+                404,
+            ) from None
     if base is not None and base.grid != mission.grid:
         base = None
     m = base.n_uavs if base is not None and n_uavs is None else (n_uavs or 1)

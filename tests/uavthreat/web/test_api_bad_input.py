@@ -195,3 +195,44 @@ def test_save__a_save_into_new_directories_still_makes_them(client, root):
     res = client.post("/api/save", json={"mission": mission_of("tiny"), "path": "a/b/m.npz"})
     assert res.status_code == 200, res.text
     assert (root / "a" / "b" / "m.npz").is_file()
+
+
+# ------------------------------------------------------------- answers for another mission
+@pytest.mark.parametrize(
+    ("source", "status", "words"),
+    [
+        ({"scenario": "nope"}, 400, "scenario='nope' is unknown"),
+        ({"scenario": "tiny", "params": {"zzz": 1}}, 400, "zzz"),
+        ({"file": "nope.npz"}, 404, "nope.npz"),
+        ({"file": "/etc/passwd"}, 403, ""),
+    ],
+)
+def test_simulate__a_source_that_cannot_be_rebuilt_is_refused(client, source, status, words):
+    """The replay had flown the map alone, without the scenario's events, and answered 200."""
+    mission = {**mission_of("tiny"), "source": source}
+    res = client.post("/api/simulate", json={"mission": mission, "n_uavs": 1, "max_steps": 20})
+    assert_refused(res, status, words)
+
+
+def test_requests__a_key_given_twice_is_refused(client):
+    """json keeps the last of two values of one key: an answer for one of them, in silence."""
+    import json
+
+    body = json.dumps({"mission": mission_of("tiny"), "team": {"n_uavs": 2}})
+    body = body.replace('"n_uavs": 2', '"n_uavs": 2, "n_uavs": 3')
+    res = client.post("/api/plan", content=body, headers={"content-type": "application/json"})
+    assert_refused(res, 400, "gives the key 'n_uavs' twice")
+
+
+def test_mission__a_cell_changed_twice_is_refused(client):
+    mission = mission_of("tiny")
+    plan = client.post("/api/plan", json={"mission": mission}).json()
+    edited = {k: v for k, v in mission.items() if k != "p_kill"}
+    edited["p_kill_base"] = plan["p_kill_hash"]
+    edited["p_kill_changes"] = {"cells": [5, 5], "values": [0.1, 0.9]}
+    assert_refused(client.post("/api/plan", json={"mission": edited}), 400, "names cell 5 twice")
+
+
+def test_load__a_seed_the_page_cannot_keep_is_refused(client):
+    body = {"scenario": "random-areas", "params": {"seed": 2**60}}
+    assert_refused(client.post("/api/load", json=body), 400, "below 2**53")
