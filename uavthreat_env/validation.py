@@ -232,8 +232,13 @@ def try_asarray(value: object) -> NDArray[Any] | None:
 def holds_bool(value: object) -> bool:
     """True when a (nested) list or tuple holds a ``bool``: numpy casts ``[True, 2]`` to int64
     and ``[True, 0.5]`` to float64, so the dtype alone does not show it."""
-    if isinstance(value, (list, tuple)):
-        return any(isinstance(v, (bool, np.bool_)) or holds_bool(v) for v in value)
+    if not isinstance(value, (list, tuple)):
+        return False
+    kinds = set(map(type, value))  # one pass in C: a map sent as a list has 10^5 numbers
+    if bool in kinds or np.bool_ in kinds:
+        return True
+    if list in kinds or tuple in kinds:
+        return any(holds_bool(v) for v in value if isinstance(v, (list, tuple)))
     return False
 
 
