@@ -27,6 +27,7 @@ __all__ = [
     "write_json",
     "write_csv",
     "check_out",
+    "check_out_files",
     "prepare_out_dir",
 ]
 
@@ -111,6 +112,19 @@ def check_out(out: str | os.PathLike) -> FilePath:
     return FilePath(check_path("--out", out))
 
 
+def check_out_files(out: FilePath, files: Iterable[str]) -> None:
+    """``ValueError`` if one of ``files`` (names a command will write in ``out``) stands there
+    as a directory or another non-file; nothing is created."""
+    for name in files:
+        target = out / name
+        if os.path.lexists(target) and not target.is_file():
+            what = "a directory" if target.is_dir() else "not a regular file"
+            raise ValueError(
+                f"--out: {os.fspath(target)!r} is not a file, where the command writes one (it "
+                f"is {what}): move it away, or give another --out directory."
+            )
+
+
 def prepare_out_dir(out: str | os.PathLike, files: Iterable[str] = ()) -> FilePath:
     """Create the output directory (and parents); ``ValueError`` if ``out`` is a file, empty
     (:func:`check_out`) or cannot be written (a read-only file system, no permission), or if
@@ -118,13 +132,7 @@ def prepare_out_dir(out: str | os.PathLike, files: Iterable[str] = ()) -> FilePa
     another non-file: refused before any output is written, so that no set of outputs is
     left half old and half new."""
     path = check_out(out)
-    for name in files:
-        target = path / name
-        if os.path.lexists(target) and not target.is_file():
-            raise ValueError(
-                f"--out: {os.fspath(target)!r} is not a file, where the command writes one: "
-                "move it away, or give another --out directory."
-            )
+    check_out_files(path, files)
     try:
         if path.exists() and not path.is_dir():
             raise ValueError(

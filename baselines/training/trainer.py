@@ -117,7 +117,13 @@ from baselines.training.train_config import (
     algo_class,
     read_config_json,
 )
-from uavthreat_env.atomic import check_out, prepare_out_dir, write_csv, write_json
+from uavthreat_env.atomic import (
+    check_out,
+    check_out_files,
+    prepare_out_dir,
+    write_csv,
+    write_json,
+)
 from uavthreat_env.evaluation import MissionReport
 
 #: Algorithms that imitate the planner (no checkpoints during imitation, so no --resume).
@@ -414,12 +420,7 @@ def _check_outputs(out: FilePath) -> None:
     """Refuse a run directory where a file of the run cannot be written (a directory in the
     place of ``model.zip``, ``model.json``, ..., or a file in the place of ``checkpoints/``)."""
     names = (CONFIG_NAME, MODEL_NAME, record_path(MODEL_NAME).name, "progress.csv")
-    for name in (*names, "learning_curve.png"):
-        if (out / name).is_dir():
-            raise ValueError(
-                f"--out: {os.fspath(out / name)!r} is a directory, where the run writes a file: "
-                "move it away, or train into a new --out directory."
-            )
+    check_out_files(out, (*names, "learning_curve.png"))
     if (out / WEIGHTS_NAME).exists():  # load_agent(out) would read that run, not this one
         raise ValueError(
             f"--out {os.fspath(out)!r} holds a batched-PPO run ({WEIGHTS_NAME}): an SB3 run "
